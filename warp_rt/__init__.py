@@ -1,0 +1,53 @@
+"""warp_rt: a physically based ray tracer and sensor simulator for USD stages, in Warp kernels.
+
+Public API::
+
+    scene = warp_rt.load_stage("stages/cornell_box.usda")
+    film = warp_rt.render(scene, warp_rt.RenderSettings(width=256, height=256, spp=4))
+    film.write_exr("out.exr")
+
+Heavy modules (pxr, warp, OpenEXR) are imported on first use, so ``import warp_rt`` is fast.
+"""
+
+from __future__ import annotations
+
+from .errors import SettingsError, StageError, WarpRtError
+from .film import Film
+from .settings import AOV_NAMES, Integrator, RenderSettings
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "AOV_NAMES",
+    "Film",
+    "Integrator",
+    "RenderSettings",
+    "SettingsError",
+    "StageError",
+    "WarpRtError",
+    "load_stage",
+    "render",
+    "__version__",
+]
+
+
+def load_stage(path: str, time: float | None = None):
+    """Open a USD stage and convert it to a :class:`warp_rt.scene.Scene` (host data).
+
+    Args:
+        path: a .usd/.usda/.usdc/.usdz file.
+        time: time code to read transforms and attributes at; None = the stage's default time.
+
+    Raises:
+        StageError: the file is missing, unreadable, or holds nothing renderable.
+    """
+    from .usd import load_stage as _load
+
+    return _load(path, time=time)
+
+
+def render(scene, settings: RenderSettings | None = None) -> Film:
+    """Render a Scene and return a :class:`Film` of numpy arrays."""
+    from .render import render as _render
+
+    return _render(scene, settings or RenderSettings())

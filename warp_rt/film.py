@@ -1,0 +1,53 @@
+"""Film: the resolved image and AOVs of one render, as numpy arrays.
+
+Writers (``warp_rt.exr``, ``warp_rt.png``) know only this class.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(eq=False)
+class Film:
+    """A finished render.
+
+    Attributes:
+        beauty: [H, W, 4] float32 linear RGBA (A = 1 where geometry is hit, 0 else).
+        aovs: name -> array: float AOVs are [H, W] (one channel) or [H, W, C] float32;
+            ``instance_id`` / ``semantic_id`` are [H, W] uint32.  Channel names per
+            AOV are in ``warp_rt.settings.AOV_CHANNELS``.  Distances are +inf where
+            nothing is hit.
+        metadata: str -> str/float/array, written to the EXR header (camera matrices,
+            stage path, settings, version).
+        instance_map: instance id -> {"prim": path, "index": instance index or -1}.
+        semantic_map: semantic id -> label.
+    """
+
+    beauty: np.ndarray
+    aovs: dict[str, np.ndarray] = field(default_factory=dict)
+    metadata: dict[str, object] = field(default_factory=dict)
+    instance_map: dict[int, dict] = field(default_factory=dict)
+    semantic_map: dict[int, str] = field(default_factory=dict)
+
+    @property
+    def height(self) -> int:
+        return int(self.beauty.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.beauty.shape[1])
+
+    def write_exr(self, path: str, half: bool = True) -> None:
+        """Write a multi-channel EXR atomically (plus JSON sidecars for the id AOVs)."""
+        from .exr import write_exr
+
+        write_exr(self, path, half=half)
+
+    def write_png(self, path: str, exposure: float = 0.0) -> None:
+        """Write an sRGB PNG preview of the beauty pass (exposure in stops)."""
+        from .png import write_png
+
+        write_png(self, path, exposure=exposure)

@@ -1,0 +1,86 @@
+"""Render settings: one frozen dataclass, validated once, never re-parsed."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from enum import Enum
+
+from .errors import SettingsError
+
+
+class Integrator(str, Enum):
+    RAYCAST = "raycast"
+    WHITTED = "whitted"
+    PATH = "path"
+
+
+#: Ground-truth AOVs: name -> (EXR channel suffixes, numpy dtype of the Film array).
+AOV_CHANNELS: dict[str, tuple[tuple[str, ...], str]] = {
+    "distance_to_image_plane": (("Z",), "float32"),
+    "distance_to_camera": (("Z",), "float32"),
+    "normals": (("X", "Y", "Z"), "float32"),
+    "albedo": (("R", "G", "B"), "float32"),
+    "position": (("X", "Y", "Z"), "float32"),
+    "instance_id": (("I",), "uint32"),
+    "semantic_id": (("I",), "uint32"),
+}
+AOV_NAMES: tuple[str, ...] = tuple(AOV_CHANNELS)
+
+#: Integrators that are implemented; the others answer with a clear message.
+IMPLEMENTED_INTEGRATORS = frozenset({Integrator.RAYCAST})
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """What to render and how.  ``validate()`` raises SettingsError naming the option."""
+
+    width: int | None = None  # pixels; None: stage RenderSettings, else 640
+    height: int | None = None  # pixels; None: stage RenderSettings, else 480
+    camera: str | None = None  # camera prim path; None: first camera, else automatic
+    spp: int = 1  # samples per pixel
+    integrator: Integrator = Integrator.RAYCAST
+    max_depth: int = 8  # path segments from the camera (Mitsuba's max_depth); 1 = direct view only
+    seed: int = 0  # random seed; same seed, same image
+    aovs: tuple[str, ...] = AOV_NAMES  # ground-truth AOVs to produce (beauty is always produced)
+    threads: int | None = None  # CPU worker threads; None: one per core
+    device: str = "cpu"  # Warp device: "cpu" or "cuda[:N]"
+    progress: bool = False  # show a progress bar for renders longer than a second
+
+    def replace(self, **changes) -> "RenderSettings":
+        return dataclasses.replace(self, **changes)
+
+    def validate(self) -> "RenderSettings":
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if value is not None and (not isinstance(value, int) or value <= 0):
+                raise SettingsError(f"--{name} must be a positive integer, got {value!r}")
+        if not isinstance(self.spp, int) or self.spp <= 0:
+            raise SettingsError(f"--spp must be a positive integer, got {self.spp!r}")
+        if not isinstance(self.max_depth, int) or self.max_depth <= 0:
+            raise SettingsError(f"--max-depth must be a positive integer, got {self.max_depth!r}")
+        if self.threads is not None and (not isinstance(self.threads, int) or self.threads <= 0):
+            raise SettingsError(f"--threads must be a positive integer, got {self.threads!r}")
+        if not isinstance(self.seed, int) or self.seed < 0:
+            raise SettingsError(f"--seed must be a non-negative integer, got {self.seed!r}")
+        try:
+            integrator = Integrator(self.integrator)
+        except ValueError:
+            choices = ", ".join(i.value for i in Integrator)
+            raise SettingsError(f"--integrator must be one of {choices}, got {self.integrator!r}") from None
+        if integrator not in IMPLEMENTED_INTEGRATORS:
+            raise SettingsError(f"--integrator {integrator.value} is not implemented yet (available: raycast)")
+        unknown = [a for a in self.aovs if a not in AOV_CHANNELS]
+        if unknown:
+            raise SettingsError(f"--aov: unknown AOV {unknown[0]!r} (known: {', '.join(AOV_NAMES)})")
+        return self.replace(integrator=integrator, aovs=tuple(dict.fromkeys(self.aovs)))
+
+
+def parse_aov_list(text: str) -> tuple[str, ...]:
+    """Parse a comma list of AOV names (``--aov``); 'all' and 'none' are accepted."""
+    text = text.strip()
+    if text == "all":
+        return AOV_NAMES
+    if text in ("", "none"):
+        return ()
+    return tuple(part.strip() for part in text.split(",") if part.strip())
