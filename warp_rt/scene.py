@@ -189,11 +189,13 @@ class AnalyticShapes:
 class Light:
     """A UsdLux light converted to physical quantities.
 
-    ``radiance`` is the emitted radiance of the light's surface (for DISTANT: the
-    radiance of its disc in the sky; for DOME: the environment radiance), already
-    multiplied by intensity, 2**exposure, color and colour temperature, and divided
-    by the light's area (or solid angle) when ``normalize`` is on.  For POINT it is
-    the radiant intensity [W/sr] instead.
+    ``radiance`` is the emitted radiance of the light's surface (for DOME: the
+    environment radiance), already multiplied by intensity, 2**exposure, color and
+    colour temperature, and divided by the light's area when ``normalize`` is on.
+    For POINT it is the radiant intensity [W/sr] instead.  For DISTANT it is the
+    irradiance E [W/m^2] on a surface facing the light (for an unnormalized light
+    with angle > 0: the disc radiance times the disc's solid angle), so that angle 0
+    is well defined.
     """
 
     path: str
