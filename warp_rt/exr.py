@@ -1,0 +1,246 @@
+"""Multi-channel OpenEXR output of a :class:`~warp_rt.film.Film` (plus JSON id sidecars).
+
+Layout of the written file (single part, scanline, ZIP compression):
+
+* beauty: ``R``, ``G``, ``B``, ``A`` -- HALF by default, FLOAT with ``half=False``;
+* each AOV of ``film.aovs`` as ``<aov>.<C>`` with the suffixes of
+  ``warp_rt.settings.AOV_CHANNELS`` (e.g. ``normals.X``); an AOV not listed there
+  gets ``.Y`` (1 channel), ``.R/.G/.B`` (3) or ``.R/.G/.B/.A`` (4);
+* geometric AOVs are always FLOAT (half would lose depth precision; +inf is kept),
+  ``albedo`` follows ``half``, uint32 AOVs (``instance_id``, ``semantic_id``) are UINT;
+* header: every ``film.metadata`` entry under its own key (str -> string,
+  int/bool -> int, float -> float, 4x4 / 3x3 array -> M44f / M33f written row by
+  row as given, length-2/3 vector -> V2f/V3f, sequence of str -> string vector),
+  plus ``warp_rt_version``.
+
+Sidecars next to ``<stem>.exr``: ``<stem>.instance_id.json`` ({id: {"prim", "index"}})
+and ``<stem>.semantic_id.json`` ({id: label}) when those AOVs are in the film.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import numbers
+import os
+
+import numpy as np
+import OpenEXR
+
+from .atomic import atomic_write
+from .errors import SettingsError
+from .film import Film
+from .settings import AOV_CHANNELS
+
+#: Beauty channel names, in Film.beauty's last-axis order.
+BEAUTY_CHANNELS: tuple[str, ...] = ("R", "G", "B", "A")
+
+#: AOVs whose precision may drop to half with ``half=True`` (colours, not geometry).
+HALF_ELIGIBLE_AOVS = frozenset({"albedo"})
+
+#: Channel suffixes for AOVs not in AOV_CHANNELS, by channel count.
+GENERIC_CHANNELS: dict[int, tuple[str, ...]] = {1: ("Y",), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}
+
+#: AOVs that get a JSON sidecar: aov name -> Film attribute holding the id map.
+SIDECAR_MAPS: dict[str, str] = {"instance_id": "instance_map", "semantic_id": "semantic_map"}
+
+#: Header attributes OpenEXR sets itself; metadata may not overwrite them.
+RESERVED_HEADER_KEYS = frozenset(
+    {
+        "channels",
+        "compression",
+        "dataWindow",
+        "displayWindow",
+        "lineOrder",
+        "pixelAspectRatio",
+        "screenWindowCenter",
+        "screenWindowWidth",
+        "type",
+        "tiles",
+        "name",
+        "version",
+        "chunkCount",
+    }
+)
+
+#: Largest value a UINT channel holds.
+_UINT32_MAX = np.iinfo(np.uint32).max
+
+
+def aov_channel_names(name: str, num_channels: int) -> tuple[str, ...]:
+    """Return the EXR channel suffixes of an AOV.
+
+    Args:
+        name: AOV name (key of ``film.aovs``).
+        num_channels: channel count of its array (1 for an [H, W] array).
+
+    Raises:
+        ValueError: the count does not match AOV_CHANNELS, or an unknown AOV has no generic layout.
+    """
+    if name in AOV_CHANNELS:
+        suffixes = AOV_CHANNELS[name][0]
+        if len(suffixes) != num_channels:
+            raise ValueError(f"AOV {name!r} has {num_channels} channels, expected {len(suffixes)}")
+        return suffixes
+    if num_channels not in GENERIC_CHANNELS:
+        raise ValueError(f"AOV {name!r}: no EXR channel layout for {num_channels} channels")
+    return GENERIC_CHANNELS[num_channels]
+
+
+def _as_uint32(name: str, array: np.ndarray) -> np.ndarray:
+    """Return an integer AOV as uint32, refusing values that do not fit."""
+    if array.dtype == np.uint32:
+        return array
+    if not np.issubdtype(array.dtype, np.integer):
+        raise ValueError(f"AOV {name!r} must be an integer array, got {array.dtype}")
+    if array.size and (array.min() < 0 or array.max() > _UINT32_MAX):
+        raise ValueError(f"AOV {name!r} has ids outside the uint32 range")
+    return array.astype(np.uint32)
+
+
+def _aov_planes(name: str, array: np.ndarray, shape: tuple[int, int], half: bool) -> dict[str, np.ndarray]:
+    """Split one AOV into EXR channel planes ``<name>.<C>`` -> [H, W] array."""
+    array = np.asarray(array)
+    if array.shape[:2] != shape or array.ndim not in (2, 3):
+        raise ValueError(f"AOV {name!r} has shape {array.shape}, expected {shape} or {shape} + (C,)")
+    stack = array[..., None] if array.ndim == 2 else array
+    suffixes = aov_channel_names(name, stack.shape[2])
+    wants_uint = (name in AOV_CHANNELS and AOV_CHANNELS[name][1] == "uint32") or (
+        name not in AOV_CHANNELS and np.issubdtype(array.dtype, np.integer)
+    )
+    if wants_uint:
+        stack = _as_uint32(name, stack)
+    else:
+        dtype = np.float16 if (half and name in HALF_ELIGIBLE_AOVS) else np.float32
+        stack = stack.astype(dtype, copy=False)
+    return {f"{name}.{c}": np.ascontiguousarray(stack[..., i]) for i, c in enumerate(suffixes)}
+
+
+def _header_value(key: str, value: object) -> object:
+    """Convert one metadata value to a type the OpenEXR bindings store as an attribute."""
+    if key in RESERVED_HEADER_KEYS:
+        raise ValueError(f"metadata key {key!r} is a reserved EXR header attribute")
+    if isinstance(value, str):
+        return value
+    if isinstance(value, (bool, np.bool_)):
+        return int(value)
+    if isinstance(value, numbers.Integral):
+        return int(value)
+    if isinstance(value, numbers.Real):
+        return float(value)
+    if isinstance(value, (list, tuple)) and value and all(isinstance(v, str) for v in value):
+        return list(value)
+    array = np.asarray(value)
+    if np.issubdtype(array.dtype, np.number) and array.shape in ((4, 4), (3, 3), (2,), (3,)):
+        return np.ascontiguousarray(array, dtype=np.float32)
+    raise TypeError(f"metadata {key!r}: cannot store {type(value).__name__} {getattr(array, 'shape', '')} in EXR")
+
+
+def build_exr(film: Film, half: bool = True) -> tuple[dict, dict[str, np.ndarray]]:
+    """Build the EXR header and channel planes of a Film (no file access).
+
+    Args:
+        film: the render; beauty is [H, W, 4] float32.
+        half: store beauty (and albedo) as 16-bit half floats.
+
+    Returns:
+        (header dict, channel name -> [H, W] array of float16/float32/uint32).
+    """
+    from . import __version__
+
+    beauty = np.asarray(film.beauty)
+    if beauty.ndim != 3 or beauty.shape[2] != len(BEAUTY_CHANNELS):
+        raise ValueError(f"Film.beauty must be [H, W, 4], got shape {beauty.shape}")
+    shape = beauty.shape[:2]
+    beauty_dtype = np.float16 if half else np.float32
+    channels = {c: np.ascontiguousarray(beauty[..., i], dtype=beauty_dtype) for i, c in enumerate(BEAUTY_CHANNELS)}
+    for name, array in film.aovs.items():
+        planes = _aov_planes(name, array, shape, half)
+        clash = channels.keys() & planes.keys()
+        if clash:
+            raise ValueError(f"AOV {name!r} repeats EXR channel {sorted(clash)[0]!r}")
+        channels.update(planes)
+    header: dict[str, object] = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    for key, value in film.metadata.items():
+        header[key] = _header_value(key, value)
+    header["warp_rt_version"] = __version__
+    return header, channels
+
+
+def sidecar_path(path: str | os.PathLike, aov: str) -> str:
+    """Return ``<stem>.<aov>.json`` next to the EXR ``path`` (stem = path without extension)."""
+    stem, _ = os.path.splitext(os.fspath(path))
+    return f"{stem}.{aov}.json"
+
+
+def _sidecar_text(id_map: dict) -> str:
+    """Serialize an id map as JSON with ids as decimal string keys, in ascending id order."""
+    return json.dumps({str(int(k)): id_map[k] for k in sorted(id_map, key=int)}, indent=2, sort_keys=False) + "\n"
+
+
+def write_exr(film: Film, path: str | os.PathLike, half: bool = True) -> None:
+    """Write a Film as one multi-channel EXR (and id sidecars), atomically.
+
+    All files are first written to temporaries in the output directory; the
+    sidecars are moved into place first and the EXR last, so an EXR on disk
+    always has complete sidecars.  On any error no new file is left behind.
+
+    Args:
+        film: the render (see :class:`~warp_rt.film.Film` for array shapes).
+        path: output ``.exr`` file.
+        half: beauty and albedo as HALF (True) or FLOAT (False); geometry is always FLOAT.
+
+    Raises:
+        SettingsError: the output directory is missing or not writable (names ``path``).
+    """
+    path = os.fspath(path)
+    header, channels = build_exr(film, half=half)
+    sidecars = {
+        sidecar_path(path, aov): _sidecar_text(getattr(film, attr))
+        for aov, attr in SIDECAR_MAPS.items()
+        if aov in film.aovs
+    }
+    with contextlib.ExitStack() as stack:
+        tmp_exr = stack.enter_context(atomic_write(path))  # entered first, so replaced last
+        for side_path, text in sidecars.items():
+            tmp_side = stack.enter_context(atomic_write(side_path))
+            with open(tmp_side, "w", encoding="utf-8") as f:
+                f.write(text)
+        try:
+            OpenEXR.File(header, channels).write(tmp_exr)
+        except OSError as err:
+            raise SettingsError(f"cannot write {path}: {err.strerror or err}") from None
+
+
+def read_exr(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read every channel of a single-part EXR.
+
+    Args:
+        path: an ``.exr`` file.
+
+    Returns:
+        channel name -> [H, W] array (float16 for HALF, float32 for FLOAT, uint32 for UINT).
+
+    Raises:
+        SettingsError: the file is missing or not a readable EXR.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise SettingsError(f"cannot read {path}: no such file")
+    try:
+        with OpenEXR.File(path, separate_channels=True) as f:
+            return {name: np.array(ch.pixels) for name, ch in f.channels().items()}
+    except (RuntimeError, OSError) as err:
+        raise SettingsError(f"cannot read {path}: {err}") from None
+
+
+def read_exr_header(path: str | os.PathLike) -> dict:
+    """Return the header attributes of an EXR (name -> value) without reading pixels."""
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise SettingsError(f"cannot read {path}: no such file")
+    try:
+        with OpenEXR.File(path, header_only=True) as f:
+            return dict(f.header())
+    except (RuntimeError, OSError) as err:
+        raise SettingsError(f"cannot read {path}: {err}") from None
