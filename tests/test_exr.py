@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import warp_rt
-from warp_rt import exr
+from warp_rt import atomic, exr
 from warp_rt.errors import SettingsError
 from warp_rt.film import Film
 from warp_rt.settings import AOV_CHANNELS
@@ -191,6 +191,39 @@ def test_metadata(film, tmp_path):
     assert types["fov"] == "float"
 
 
+def test_metadata_value_types(film, tmp_path):
+    from warp_rt.settings import Integrator
+
+    film.metadata = {
+        "aovs": ("normals", "albedo"),
+        "integrator": Integrator.RAYCAST,
+        "threads": None,
+        "settings": {"spp": 4, "seed": 0},
+        "exposure32": np.float32(0.75),
+        "progress": False,
+        "cameraPosition": np.array([1.5, -2.0, 3.25]),
+    }
+    path = tmp_path / "out.exr"
+    film.write_exr(str(path))
+    spec, _, _ = oiio_read(path)
+    types = {a.name: str(a.type) for a in spec.extra_attribs}
+    assert spec.getattribute("aovs") == ("normals", "albedo")
+    assert spec.getattribute("integrator") == "raycast"
+    assert "threads" not in types
+    assert json.loads(spec.getattribute("settings")) == {"spp": 4, "seed": 0}
+    assert spec.getattribute("exposure32") == 0.75 and types["exposure32"] == "float"
+    assert spec.getattribute("progress") == 0 and types["progress"] == "int"
+    assert spec.getattribute("cameraPosition") == (1.5, -2.0, 3.25) and types["cameraPosition"] == "vector"
+    assert exr.read_exr_header(str(path))["integrator"] == "raycast"
+
+
+def test_reserved_metadata_key_rejected(film, tmp_path):
+    film.metadata = {"compression": "none"}
+    with pytest.raises(ValueError, match="compression"):
+        film.write_exr(str(tmp_path / "out.exr"))
+    assert os.listdir(tmp_path) == []
+
+
 def test_sidecars(film, tmp_path):
     path = tmp_path / "shot.0001.exr"
     film.write_exr(str(path))
@@ -267,6 +300,18 @@ def test_read_only_directory(film, tmp_path):
         assert os.listdir(ro) == []
     finally:
         ro.chmod(0o755)
+
+
+def test_permission_denied_is_settings_error(film, tmp_path, monkeypatch):
+    """Directory not writable (simulated: the tests may run as root, which ignores mode bits)."""
+
+    def denied(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(atomic.tempfile, "mkstemp", denied)
+    with pytest.raises(SettingsError, match=r"out\.exr: Permission denied"):
+        film.write_exr(str(tmp_path / "out.exr"))
+    assert os.listdir(tmp_path) == []
 
 
 class _PartialWriteError(RuntimeError):

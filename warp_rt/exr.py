@@ -10,7 +10,8 @@ Layout of the written file (single part, scanline, ZIP compression):
   ``albedo`` follows ``half``, uint32 AOVs (``instance_id``, ``semantic_id``) are UINT;
 * header: every ``film.metadata`` entry under its own key (str -> string,
   int/bool -> int, float -> float, 4x4 / 3x3 array -> M44f / M33f written row by
-  row as given, length-2/3 vector -> V2f/V3f, sequence of str -> string vector),
+  row as given, length-2/3 vector -> V2f/V3f, sequence of str -> string vector,
+  Enum -> its value, any other JSON-able value -> JSON string, None -> omitted),
   plus ``warp_rt_version``.
 
 Sidecars next to ``<stem>.exr``: ``<stem>.instance_id.json`` ({id: {"prim", "index"}})
@@ -23,6 +24,7 @@ import contextlib
 import json
 import numbers
 import os
+from enum import Enum
 
 import numpy as np
 import OpenEXR
@@ -62,6 +64,9 @@ RESERVED_HEADER_KEYS = frozenset(
         "chunkCount",
     }
 )
+
+#: Numeric array shapes stored as typed attributes: M44f, M33f, V2f, V3f.
+MATRIX_VECTOR_SHAPES = ((4, 4), (3, 3), (2,), (3,))
 
 #: Largest value a UINT channel holds.
 _UINT32_MAX = np.iinfo(np.uint32).max
@@ -120,8 +125,10 @@ def _header_value(key: str, value: object) -> object:
     """Convert one metadata value to a type the OpenEXR bindings store as an attribute."""
     if key in RESERVED_HEADER_KEYS:
         raise ValueError(f"metadata key {key!r} is a reserved EXR header attribute")
+    if isinstance(value, Enum):
+        value = value.value
     if isinstance(value, str):
-        return value
+        return str(value)
     if isinstance(value, (bool, np.bool_)):
         return int(value)
     if isinstance(value, numbers.Integral):
@@ -129,11 +136,15 @@ def _header_value(key: str, value: object) -> object:
     if isinstance(value, numbers.Real):
         return float(value)
     if isinstance(value, (list, tuple)) and value and all(isinstance(v, str) for v in value):
-        return list(value)
-    array = np.asarray(value)
-    if np.issubdtype(array.dtype, np.number) and array.shape in ((4, 4), (3, 3), (2,), (3,)):
-        return np.ascontiguousarray(array, dtype=np.float32)
-    raise TypeError(f"metadata {key!r}: cannot store {type(value).__name__} {getattr(array, 'shape', '')} in EXR")
+        return [str(v.value) if isinstance(v, Enum) else str(v) for v in value]
+    if isinstance(value, (np.ndarray, list, tuple)):
+        array = np.asarray(value)
+        if np.issubdtype(array.dtype, np.number) and array.shape in MATRIX_VECTOR_SHAPES:
+            return np.ascontiguousarray(array, dtype=np.float32)
+    try:  # anything else JSON can hold (dicts, empty or mixed lists) goes in as a JSON string
+        return json.dumps(value.tolist() if isinstance(value, np.ndarray) else value)
+    except TypeError:
+        raise TypeError(f"metadata {key!r}: cannot store a {type(value).__name__} in an EXR header") from None
 
 
 def build_exr(film: Film, half: bool = True) -> tuple[dict, dict[str, np.ndarray]]:
@@ -162,7 +173,8 @@ def build_exr(film: Film, half: bool = True) -> tuple[dict, dict[str, np.ndarray
         channels.update(planes)
     header: dict[str, object] = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
     for key, value in film.metadata.items():
-        header[key] = _header_value(key, value)
+        if value is not None:  # None: no value, no attribute
+            header[key] = _header_value(key, value)
     header["warp_rt_version"] = __version__
     return header, channels
 
