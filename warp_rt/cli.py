@@ -1,0 +1,141 @@
+"""The ``warp-rt`` command: ``render`` and ``info``.
+
+User mistakes (bad file, bad option, bad content) print one line
+``warp-rt: error: ...`` on stderr and exit with code 2; no traceback, no output file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+
+from .errors import WarpRtError
+from .settings import AOV_NAMES, Integrator, RenderSettings, parse_aov_list
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but errors are one line (no usage dump) with exit code 2."""
+
+    def error(self, message: str) -> None:  # noqa: D401 - argparse API
+        self.exit(EXIT_USAGE, f"warp-rt: error: {message}\n")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    return value  # range is checked by RenderSettings.validate, which names the option
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="warp-rt", description="Render USD stages with Warp kernels.")
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    r = sub.add_parser("render", help="render a stage to EXR (beauty + ground-truth AOVs)")
+    r.add_argument("stage", help="USD stage (.usd, .usda, .usdc, .usdz)")
+    r.add_argument("-o", "--output", required=True, help="output EXR path")
+    r.add_argument("--camera", help="camera prim path (default: the first camera, else automatic)")
+    r.add_argument("--width", type=_positive_int, help="image width [px] (default: RenderSettings, else 640)")
+    r.add_argument("--height", type=_positive_int, help="image height [px] (default: RenderSettings, else 480)")
+    r.add_argument("--spp", type=_positive_int, default=1, help="samples per pixel (default 1)")
+    r.add_argument(
+        "--integrator", default="raycast", choices=[i.value for i in Integrator], help="light transport (default raycast)"
+    )
+    r.add_argument("--max-depth", type=_positive_int, default=8, help="path segments from the camera, as Mitsuba")
+    r.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
+    r.add_argument("--aov", default="all", help=f"comma list of AOVs, 'all' or 'none' ({', '.join(AOV_NAMES)})")
+    r.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
+    r.add_argument("--png", help="also write an sRGB PNG preview here")
+    r.add_argument("--exposure", type=float, default=0.0, help="PNG preview exposure [stops]")
+    r.add_argument("--float", action="store_true", help="write beauty as float32 instead of half")
+    r.add_argument("--threads", type=_positive_int, default=None, help="CPU worker threads (default: one per core)")
+    r.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
+    r.add_argument("--verbose", action="store_true", help="print the features the scene calls for, and why")
+
+    i = sub.add_parser("info", help="print what a stage holds and what was skipped")
+    i.add_argument("stage")
+    i.add_argument("--time", type=float, default=None)
+    return parser
+
+
+def _print_warnings(scene) -> None:
+    lines = scene.warnings.summary()
+    if lines:
+        print(f"warp-rt: warning: {scene.source}: skipped or approximated:", file=sys.stderr)
+        for line in lines:
+            print(f"  {line}", file=sys.stderr)
+
+
+def cmd_render(args) -> int:
+    from . import load_stage, render
+    from .features import compute_features
+
+    settings = RenderSettings(
+        width=args.width,
+        height=args.height,
+        camera=args.camera,
+        spp=args.spp,
+        integrator=args.integrator,
+        max_depth=args.max_depth,
+        seed=args.seed,
+        aovs=parse_aov_list(args.aov),
+        threads=args.threads,
+        device=args.device,
+        progress=sys.stderr.isatty(),
+    ).validate()
+    if not args.output.lower().endswith(".exr"):
+        raise WarpRtError(f"-o {args.output}: the output must be an .exr file")
+    scene = load_stage(args.stage, time=args.time)
+    _print_warnings(scene)
+    if args.verbose:
+        for line in compute_features(scene, settings).describe():
+            print(f"feature {line}", file=sys.stderr)
+    start = time.perf_counter()
+    film = render(scene, settings)
+    elapsed = time.perf_counter() - start
+    film.write_exr(args.output, half=not args.float)
+    if args.png:
+        film.write_png(args.png, exposure=args.exposure)
+    print(f"wrote {args.output} ({film.width}x{film.height}, {settings.spp} spp, {elapsed:.2f} s)")
+    return 0
+
+
+def cmd_info(args) -> int:
+    from . import load_stage
+    from .info import describe_scene
+
+    scene = load_stage(args.stage, time=args.time)
+    print(describe_scene(scene))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.version:
+        from . import __version__
+
+        print(f"warp-rt {__version__}")
+        return 0
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    logging.basicConfig(format="warp-rt: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)
+    try:
+        return {"render": cmd_render, "info": cmd_info}[args.command](args)
+    except WarpRtError as err:
+        print(f"warp-rt: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("warp-rt: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,196 @@
+"""Scene (host data) -> DeviceScene (Warp meshes, top-level BVH, tables).
+
+One ``wp.Mesh`` per prototype: placements reference it by index and carry only a
+matrix, so 1,000 instances of a mesh cost one copy of its triangles plus a
+1,000-row table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from ..scene import LightKind, Scene, shape_local_bounds, transform_bounds
+from .constants import BOUNDS_PAD_RELATIVE
+from .types import OBJ_MESH, LightData, MaterialData, SceneData
+
+
+@dataclass(eq=False)
+class DeviceScene:
+    """Device-resident scene.  Keeps every Warp object alive as long as ``data`` is used."""
+
+    data: SceneData
+    device: str
+    meshes: list  # wp.Mesh per prototype (None for empty prototypes)
+    bvh: wp.Bvh
+    keep: list  # every array referenced by ``data``
+    num_objects: int
+    memory_bytes: int  # device memory of the geometry tables (meshes, BVH rows, normals)
+
+
+def _array(values: np.ndarray, dtype, device: str, keep: list, min_rows: int = 1) -> wp.array:
+    """A device array; empty tables get one zero row so kernels never see a null array."""
+    values = np.asarray(values)
+    if values.shape[0] < min_rows:
+        values = np.zeros((min_rows,) + values.shape[1:], dtype=values.dtype)
+    arr = wp.array(values, dtype=dtype, device=device)
+    keep.append(arr)
+    return arr
+
+
+def _pad(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    mag = np.maximum(np.abs(lo), np.abs(hi)).max(axis=-1, keepdims=True)
+    pad = BOUNDS_PAD_RELATIVE * np.maximum(mag, 1.0)
+    return lo - pad, hi + pad
+
+
+def material_rows(scene: Scene) -> np.ndarray:
+    """Material table as a structured-free list of MaterialData."""
+    rows = []
+    for mat in scene.materials:
+        m = MaterialData()
+        m.diffuse = wp.vec3(*mat.diffuse_color)
+        m.emissive = wp.vec3(*mat.emissive_color)
+        m.specular = wp.vec3(*mat.specular_color)
+        m.use_specular_workflow = int(mat.use_specular_workflow)
+        m.metallic = float(mat.metallic)
+        m.roughness = float(mat.roughness)
+        m.clearcoat = float(mat.clearcoat)
+        m.clearcoat_roughness = float(mat.clearcoat_roughness)
+        m.opacity = float(mat.opacity)
+        m.opacity_threshold = float(mat.opacity_threshold)
+        m.ior = float(mat.ior)
+        rows.append(m)
+    return rows
+
+
+def light_rows(scene: Scene) -> list:
+    """Light table (all lights except the DomeLight, which becomes the background)."""
+    rows = []
+    for light in scene.lights:
+        if light.kind == LightKind.DOME:
+            continue
+        m = np.asarray(light.object_to_world, np.float64)
+        row = LightData()
+        row.kind = int(light.kind)
+        row.position = wp.vec3(*m[:3, 3])
+        row.axis_x = wp.vec3(*m[:3, 0])
+        row.axis_y = wp.vec3(*m[:3, 1])
+        row.axis_z = wp.vec3(*m[:3, 2])
+        row.radiance = wp.vec3(*light.radiance)
+        row.radius = float(light.radius)
+        row.width = float(light.width)
+        row.height = float(light.height)
+        row.length = float(light.length)
+        row.angle = math.radians(float(light.angle))
+        rows.append(row)
+    return rows
+
+
+def background_radiance(scene: Scene) -> tuple[float, float, float]:
+    """The DomeLights' summed constant radiance, else black."""
+    total = np.zeros(3)
+    for light in scene.lights:
+        if light.kind == LightKind.DOME:
+            total += np.asarray(light.radiance, np.float64)
+    return tuple(float(x) for x in total)
+
+
+def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
+    """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights."""
+    keep: list = []
+    memory = 0
+    # --- prototypes: one wp.Mesh each, triangle tables concatenated ---------------
+    meshes, mesh_ids, tri_offsets, has_normals = [], [], [], []
+    normals_parts, material_parts = [], []
+    offset = 0
+    for proto in scene.prototypes:
+        tri_offsets.append(offset)
+        tris = np.ascontiguousarray(proto.triangles, np.int32)
+        if tris.shape[0] == 0:
+            meshes.append(None)
+            mesh_ids.append(0)
+            has_normals.append(0)
+            continue
+        points = wp.array(np.ascontiguousarray(proto.points, np.float32), dtype=wp.vec3, device=device)
+        indices = wp.array(tris.reshape(-1), dtype=int, device=device)
+        mesh = wp.Mesh(points=points, indices=indices)
+        keep += [points, indices]
+        meshes.append(mesh)
+        mesh_ids.append(mesh.id)
+        memory += points.capacity + indices.capacity + 2 * 32 * tris.shape[0]  # + BVH nodes (estimate)
+        if proto.corner_normals is not None:
+            normals_parts.append(np.asarray(proto.corner_normals, np.float32).reshape(-1, 3))
+            has_normals.append(1)
+        else:
+            normals_parts.append(np.zeros((3 * tris.shape[0], 3), np.float32))
+            has_normals.append(0)
+        material_parts.append(np.asarray(proto.triangle_materials, np.int32))
+        offset += tris.shape[0]
+    corner_normals = np.concatenate(normals_parts) if normals_parts else np.zeros((3, 3), np.float32)
+    tri_material = np.concatenate(material_parts) if material_parts else np.zeros(1, np.int32)
+    memory += corner_normals.nbytes + tri_material.nbytes
+
+    # --- objects: mesh placements then analytic shapes ---------------------------
+    inst, shapes = scene.instances, scene.shapes
+    drawn = np.array([meshes[int(p)] is not None for p in inst.prototype], dtype=bool)
+    inst_rows = np.nonzero(drawn)[0]
+    n_mesh, n_shape = len(inst_rows), len(shapes)
+    kinds = np.concatenate([np.full(n_mesh, int(OBJ_MESH), np.int32), shapes.kind.astype(np.int32)])
+    protos = np.concatenate([inst.prototype[inst_rows].astype(np.int32), np.full(n_shape, -1, np.int32)])
+    o2w = np.concatenate([inst.object_to_world[inst_rows], shapes.object_to_world]).reshape(-1, 4, 4)
+    w2o = np.linalg.inv(o2w) if len(o2w) else np.zeros((0, 4, 4))
+    params = np.concatenate([np.zeros((n_mesh, 4), np.float32), shapes.params.astype(np.float32)])
+    obj_material = np.concatenate([np.full(n_mesh, -1, np.int32), shapes.material.astype(np.int32)])
+    double_sided = np.concatenate(
+        [
+            np.array([int(scene.prototypes[int(p)].double_sided) for p in inst.prototype[inst_rows]], np.int32),
+            shapes.double_sided.astype(np.int32),
+        ]
+    )
+    instance_id = np.concatenate([inst.instance_id[inst_rows], shapes.instance_id]).astype(np.uint32)
+    semantic_id = np.concatenate([inst.semantic_id[inst_rows], shapes.semantic_id]).astype(np.uint32)
+
+    lowers, uppers = [], []
+    for row in inst_rows:
+        proto = scene.prototypes[int(inst.prototype[row])]
+        lo, hi = transform_bounds(proto.points.min(0), proto.points.max(0), inst.object_to_world[row])
+        lowers.append(lo)
+        uppers.append(hi)
+    for i in range(n_shape):
+        lo, hi = shape_local_bounds(int(shapes.kind[i]), shapes.params[i])
+        lo, hi = transform_bounds(lo, hi, shapes.object_to_world[i])
+        lowers.append(lo)
+        uppers.append(hi)
+    lo, hi = _pad(np.array(lowers, np.float64).reshape(-1, 3), np.array(uppers, np.float64).reshape(-1, 3))
+    bvh_lo = _array(lo.astype(np.float32), wp.vec3, device, keep)
+    bvh_hi = _array(hi.astype(np.float32), wp.vec3, device, keep)
+    bvh = wp.Bvh(bvh_lo, bvh_hi)
+    memory += 8 * 64 * max(len(lo), 1)  # object rows + top-level nodes (estimate)
+
+    data = SceneData()
+    data.bvh = bvh.id
+    data.obj_kind = _array(kinds, int, device, keep)
+    data.obj_proto = _array(protos, int, device, keep)
+    data.obj_world_to_object = _array(w2o.astype(np.float32), wp.mat44, device, keep)
+    data.obj_params = _array(params, wp.vec4, device, keep)
+    data.obj_material = _array(obj_material, int, device, keep)
+    data.obj_double_sided = _array(double_sided, int, device, keep)
+    data.obj_instance_id = _array(instance_id, wp.uint32, device, keep)
+    data.obj_semantic_id = _array(semantic_id, wp.uint32, device, keep)
+    data.proto_mesh = _array(np.array(mesh_ids, np.uint64).reshape(-1), wp.uint64, device, keep)
+    data.proto_tri_offset = _array(np.array(tri_offsets, np.int32).reshape(-1), int, device, keep)
+    data.proto_has_normals = _array(np.array(has_normals, np.int32).reshape(-1), int, device, keep)
+    data.corner_normals = _array(corner_normals, wp.vec3, device, keep)
+    data.tri_material = _array(tri_material, int, device, keep)
+    mats = material_rows(scene)
+    data.materials = wp.array(mats, dtype=MaterialData, device=device)
+    lights = light_rows(scene)
+    data.num_lights = len(lights)
+    data.lights = wp.array(lights or [LightData()], dtype=LightData, device=device)
+    keep += [data.materials, data.lights]
+    data.background = wp.vec3(*background_radiance(scene))
+    return DeviceScene(data, device, meshes, bvh, keep, n_mesh + n_shape, int(memory))

@@ -1,0 +1,26 @@
+"""Numerical constants of the ray tracer, named in one place with the reason for each.
+
+Float32 has a 24-bit mantissa: a coordinate of magnitude M is only known to about
+M * 2**-23 ~ M * 1.2e-7.  A secondary ray starting on a surface must be moved off it
+by more than that rounding error, or it re-hits the surface it left (shadow acne);
+but by no more than needed, or it skips thin features (light leaks).  So the
+offset scales with the magnitude of the hit point's coordinates, as in
+"A Fast and Robust Method for Avoiding Self-Intersection" (Wächter & Binder,
+Ray Tracing Gems, ch. 6).
+"""
+
+#: Relative offset of a secondary-ray origin along the geometric normal, times the
+#: largest coordinate magnitude of the hit point (~ 2**-13: 2**10 ulps of headroom
+#: for the transform into object space and the intersection test's own error).
+RAY_OFFSET_RELATIVE = 1.0 / 8192.0
+
+#: Absolute floor of the offset [scene units] so hits near the origin still move:
+#: a little above float32 denormals and far below any feature size in practice.
+RAY_OFFSET_ABSOLUTE = 1.0e-7
+
+#: Padding of world-space bounds of flat objects (planes, axis-aligned quads) so the
+#: top-level BVH slabs test never sees a zero-thickness box, relative to magnitude.
+BOUNDS_PAD_RELATIVE = 1.0e-6
+
+#: A ray parameter larger than any scene extent.
+T_INFINITY = 1.0e30

@@ -1,0 +1,49 @@
+"""Light evaluation helpers shared by the integrators."""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .types import LIGHT_CYLINDER, LIGHT_DISK, LIGHT_DISTANT, LIGHT_POINT, LIGHT_RECT, LIGHT_SPHERE, LightData
+
+
+@wp.func
+def light_irradiance_unshadowed(light: LightData, p: wp.vec3, n: wp.vec3) -> wp.vec3:
+    """Irradiance at p on a surface with unit normal n, ignoring occlusion.
+
+    POINT and SPHERE are exact (a sphere wholly above the horizon acts as a point
+    of intensity L * pi * r^2); DISTANT is exact; RECT, DISK and CYLINDER use the
+    far-field approximation of their radiant intensity (area * projected cosine),
+    which is what a shadowless preview needs.  Used by the raycast integrator.
+    """
+    if light.kind == LIGHT_DISTANT:
+        wl = wp.normalize(light.axis_z)  # DistantLight shines along local -Z
+        return light.radiance * wp.max(wp.dot(n, wl), 0.0)
+    to_light = light.position - p
+    d2 = wp.max(wp.dot(to_light, to_light), 1.0e-20)
+    wl = to_light / wp.sqrt(d2)
+    cos_surface = wp.max(wp.dot(n, wl), 0.0)
+    intensity = wp.vec3(0.0, 0.0, 0.0)
+    if light.kind == LIGHT_POINT:
+        intensity = light.radiance
+    elif light.kind == LIGHT_SPHERE:
+        scale = wp.length(light.axis_x)
+        r = light.radius * scale
+        # sin^2 of the half-angle the sphere subtends, clamped inside the sphere
+        sin2 = wp.min(r * r / d2, 1.0)
+        return light.radiance * (wp.pi * sin2 * cos_surface)
+    elif light.kind == LIGHT_RECT or light.kind == LIGHT_DISK:
+        area = wp.length(light.axis_x) * wp.length(light.axis_y)
+        if light.kind == LIGHT_RECT:
+            area = area * light.width * light.height
+        else:
+            area = area * wp.pi * light.radius * light.radius
+        cos_light = wp.max(wp.dot(wp.normalize(light.axis_z), wl), 0.0)  # emits toward local -Z
+        intensity = light.radiance * (area * cos_light)
+    elif light.kind == LIGHT_CYLINDER:
+        axis = wp.normalize(light.axis_x)
+        c = wp.dot(axis, wl)
+        sin_axis = wp.sqrt(wp.max(1.0 - c * c, 0.0))
+        proj = 2.0 * light.radius * wp.length(light.axis_y) * light.length * wp.length(light.axis_x)
+        intensity = light.radiance * (proj * sin_axis)
+    return intensity * (cos_surface / d2)

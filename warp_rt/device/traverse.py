@@ -1,0 +1,136 @@
+"""Scene traversal: closest hit, any hit (shadow rays), surface resolution, ray offsets.
+
+Two levels: a top-level ``wp.Bvh`` over object bounds in world space, then per
+object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test) in
+the object's frame, or a closed-form analytic shape.  A world ray is carried into
+an object's frame without normalising its direction, so ``t`` means the same in
+both frames.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
+from .intersect import ray_shape
+from .types import OBJ_MESH, Hit, SceneData, Surface
+
+_OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
+_OFFSET_ABS = wp.constant(RAY_OFFSET_ABSOLUTE)
+
+
+@wp.func
+def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> Hit:
+    """Closest hit with 0 <= t < t_max (``hit.obj == -1`` on a miss)."""
+    hit = Hit()
+    hit.t = t_max
+    hit.obj = -1
+    hit.face = -1
+    query = wp.bvh_query_ray(scene.bvh, o, d)
+    i = int(0)
+    while wp.bvh_query_next(query, i, hit.t):
+        m = scene.obj_world_to_object[i]
+        oo = wp.transform_point(m, o)
+        dd = wp.transform_vector(m, d)
+        kind = scene.obj_kind[i]
+        if kind == OBJ_MESH:
+            q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[i]], oo, dd, hit.t)
+            if q.result and q.t < hit.t:
+                hit.t = q.t
+                hit.obj = i
+                hit.face = q.face
+                hit.u = q.u
+                hit.v = q.v
+                hit.n_obj = q.normal
+        else:
+            r = ray_shape(kind, oo, dd, scene.obj_params[i], hit.t)
+            if r[0] < hit.t:
+                hit.t = r[0]
+                hit.obj = i
+                hit.face = -1
+                hit.n_obj = wp.vec3(r[1], r[2], r[3])
+    return hit
+
+
+@wp.func
+def scene_occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
+    """True when anything lies on the ray with 0 <= t < t_max (shadow rays)."""
+    query = wp.bvh_query_ray(scene.bvh, o, d)
+    i = int(0)
+    while wp.bvh_query_next(query, i, t_max):
+        m = scene.obj_world_to_object[i]
+        oo = wp.transform_point(m, o)
+        dd = wp.transform_vector(m, d)
+        kind = scene.obj_kind[i]
+        if kind == OBJ_MESH:
+            if wp.mesh_query_ray_anyhit(scene.proto_mesh[scene.obj_proto[i]], oo, dd, t_max):
+                return True
+        else:
+            r = ray_shape(kind, oo, dd, scene.obj_params[i], t_max)
+            if r[0] < t_max:
+                return True
+    return False
+
+
+@wp.func
+def normal_to_world(m_world_to_object: wp.mat44, n_obj: wp.vec3) -> wp.vec3:
+    """Normals transform by the inverse transpose of object_to_world = transpose(world_to_object)."""
+    n = wp.vec3(
+        m_world_to_object[0, 0] * n_obj[0] + m_world_to_object[1, 0] * n_obj[1] + m_world_to_object[2, 0] * n_obj[2],
+        m_world_to_object[0, 1] * n_obj[0] + m_world_to_object[1, 1] * n_obj[1] + m_world_to_object[2, 1] * n_obj[2],
+        m_world_to_object[0, 2] * n_obj[0] + m_world_to_object[1, 2] * n_obj[1] + m_world_to_object[2, 2] * n_obj[2],
+    )
+    return wp.normalize(n)
+
+
+@wp.func
+def resolve_surface(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> Surface:
+    """World-space position, normals, material and ids of a hit (``hit.obj >= 0``)."""
+    s = Surface()
+    i = hit.obj
+    m = scene.obj_world_to_object[i]
+    s.p = o + hit.t * d
+    s.ng = normal_to_world(m, hit.n_obj)
+    s.ns = s.ng
+    s.front = wp.where(wp.dot(d, s.ng) < 0.0, 1, 0)
+    s.instance_id = scene.obj_instance_id[i]
+    s.semantic_id = scene.obj_semantic_id[i]
+    s.double_sided = scene.obj_double_sided[i]
+    if scene.obj_kind[i] == OBJ_MESH:
+        proto = scene.obj_proto[i]
+        tri = scene.proto_tri_offset[proto] + hit.face
+        s.material = scene.tri_material[tri]
+        if scene.proto_has_normals[proto] != 0:
+            w = 1.0 - hit.u - hit.v
+            n_obj = (
+                hit.u * scene.corner_normals[3 * tri]
+                + hit.v * scene.corner_normals[3 * tri + 1]
+                + w * scene.corner_normals[3 * tri + 2]
+            )
+            ns = normal_to_world(m, n_obj)
+            # Authored normals may disagree with the winding: keep ns on ng's side.
+            if wp.dot(ns, s.ng) < 0.0:
+                ns = -ns
+            if wp.length_sq(ns) > 0.0:
+                s.ns = ns
+    else:
+        s.material = scene.obj_material[i]
+    return s
+
+
+@wp.func
+def offset_ray_origin(p: wp.vec3, ng: wp.vec3, toward: wp.vec3) -> wp.vec3:
+    """Move p off its surface along +-ng, to the side of ``toward``, by a magnitude-scaled amount.
+
+    See warp_rt.device.constants for the reasoning.
+    """
+    mag = wp.max(wp.max(wp.abs(p[0]), wp.abs(p[1])), wp.abs(p[2]))
+    eps = _OFFSET_ABS + _OFFSET_REL * mag
+    side = wp.where(wp.dot(toward, ng) >= 0.0, 1.0, -1.0)
+    return p + (side * eps) * ng
+
+
+@wp.func
+def face_forward(n: wp.vec3, d: wp.vec3) -> wp.vec3:
+    """n flipped to face against the ray direction d."""
+    return wp.where(wp.dot(n, d) > 0.0, -n, n)

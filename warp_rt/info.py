@@ -1,0 +1,51 @@
+"""Text report of a loaded Scene (``warp-rt info``)."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from .features import compute_features
+from .scene import LightKind, Scene, ShapeKind
+from .settings import RenderSettings
+
+
+def describe_scene(scene: Scene) -> str:
+    """Metrics, cameras, lights, materials, geometry counts, features and warnings."""
+    lines = [f"stage: {scene.source}", f"time code: {scene.time}"]
+    m = scene.metrics
+    lines.append(f"metersPerUnit: {m.meters_per_unit}  upAxis: {m.up_axis}")
+    if scene.render_resolution:
+        lines.append(f"RenderSettings resolution: {scene.render_resolution[0]}x{scene.render_resolution[1]}")
+    lines.append(f"cameras ({len(scene.cameras)}):")
+    for cam in scene.cameras:
+        lines.append(f"  {cam.path}  {cam.projection.name.lower()} focalLength {cam.focal_length:g}")
+    lines.append(f"lights ({len(scene.lights)}):")
+    for light in scene.lights:
+        rgb = ", ".join(f"{c:.4g}" for c in light.radiance)
+        lines.append(f"  {light.path}  {LightKind(light.kind).name.lower()}  ({rgb})")
+    lines.append(f"materials ({len(scene.materials)}, including the default):")
+    for mat in scene.materials:
+        lines.append(
+            f"  {mat.path}  diffuse {tuple(round(c, 4) for c in mat.diffuse_color)}"
+            f" metallic {mat.metallic:g} roughness {mat.roughness:g} opacity {mat.opacity:g}"
+            + (f" emissive {tuple(round(c, 4) for c in mat.emissive_color)}" if mat.is_emissive else "")
+        )
+    lines.append(
+        f"meshes: {len(scene.prototypes)} prototype(s), {scene.num_triangles} triangles stored, "
+        f"{len(scene.instances)} placement(s), {scene.num_instanced_triangles} triangles rendered"
+    )
+    kinds = Counter(ShapeKind(int(k)).name.lower() for k in scene.shapes.kind)
+    lines.append(
+        "analytic shapes: " + (", ".join(f"{n} {k}" for k, n in sorted(kinds.items())) if kinds else "none")
+    )
+    if scene.tessellated:
+        lines.append(f"tessellated implicit shapes: {len(scene.tessellated)}: " + ", ".join(scene.tessellated[:5]))
+    lines.append(f"instance ids: {len(scene.instance_paths)}  semantic labels: {len(scene.semantic_labels) - 1}")
+    lo, hi = scene.bounds()
+    lines.append(f"bounds: {tuple(round(float(x), 4) for x in lo)} .. {tuple(round(float(x), 4) for x in hi)}")
+    lines.append("features (default settings):")
+    lines += [f"  {line}" for line in compute_features(scene, RenderSettings()).describe()]
+    warnings = scene.warnings.summary()
+    lines.append(f"skipped or approximated ({len(warnings)}):")
+    lines += [f"  {line}" for line in warnings] or ["  nothing"]
+    return "\n".join(lines)

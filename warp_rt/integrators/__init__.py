@@ -1,0 +1,1 @@
+"""Integrators: kernel factories per light-transport method (raycast; whitted and path to come)."""

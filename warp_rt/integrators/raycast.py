@@ -1,0 +1,113 @@
+"""Ray casting: one camera ray per sample, direct light without shadows, ground-truth AOVs.
+
+Beauty: emission (front side, or both sides when doubleSided) plus Lambert
+diffuse under every light as if nothing occluded it, plus the DomeLight as an
+unoccluded ambient term.  AOVs always come from the ray through the pixel centre,
+so they are noise-free and exactly aligned (a deterministic depth sensor); with
+``spp > 1`` the beauty pass jitters uniformly inside the pixel (box filter).
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..device.camera import camera_eye, camera_forward, camera_ray
+from ..device.film import FilmBuffers
+from ..device.lights import light_irradiance_unshadowed
+from ..device.sampling import pixel_rng
+from ..device.traverse import face_forward, resolve_surface, scene_intersect
+from ..device.types import CameraData, SceneData
+from ..features import Features
+
+_KERNELS: dict[Features, wp.Kernel] = {}
+
+
+def make_raycast_kernel(features: Features) -> wp.Kernel:
+    """Build (or fetch from the cache) the raycast kernel for ``features``.
+
+    Launch with dim=(rows, width); pixel row = tid row + ``row0``.
+    """
+    if features in _KERNELS:
+        return _KERNELS[features]
+    f = features
+
+    @wp.func
+    def shade(scene: SceneData, cam: CameraData, px: float, py: float) -> wp.vec4:
+        ray = camera_ray(cam, px, py)
+        hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
+        if hit.obj < 0:
+            return wp.vec4(scene.background[0], scene.background[1], scene.background[2], 0.0)
+        s = resolve_surface(scene, hit, ray.o, ray.d)
+        mat = scene.materials[s.material]
+        n = face_forward(s.ns, ray.d)
+        c = wp.vec3(0.0, 0.0, 0.0)
+        if wp.static(f.emission):
+            if s.front != 0 or s.double_sided != 0:
+                c = c + mat.emissive
+        if wp.static(f.lights):
+            e = wp.vec3(0.0, 0.0, 0.0)
+            for li in range(scene.num_lights):
+                e = e + light_irradiance_unshadowed(scene.lights[li], s.p, n)
+            c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
+        if wp.static(f.environment):
+            c = c + wp.cw_mul(mat.diffuse, scene.background)
+        return wp.vec4(c[0], c[1], c[2], 1.0)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def raycast_kernel(
+        scene: SceneData,
+        cam: CameraData,
+        row0: int,
+        spp: int,
+        seed: int,
+        film: FilmBuffers,
+    ):
+        r, x = wp.tid()
+        y = r + row0
+        pixel = y * cam.width + x
+        cx = float(x) + 0.5
+        cy = float(y) + 0.5
+        # --- beauty ---------------------------------------------------------
+        acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
+        if spp == 1:
+            acc = shade(scene, cam, cx, cy)
+        else:
+            for s in range(spp):
+                rng = pixel_rng(seed, pixel, s)
+                acc = acc + shade(scene, cam, float(x) + wp.randf(rng), float(y) + wp.randf(rng))
+            acc = acc / float(spp)
+        film.beauty[y, x] = acc
+        # --- ground-truth AOVs from the pixel-centre ray -----------------------
+        if wp.static(f.any_aov):
+            ray = camera_ray(cam, cx, cy)
+            hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
+            inf = float(wp.inf)
+            if hit.obj < 0:
+                if wp.static(f.aov_distance_to_image_plane):
+                    film.distance_to_image_plane[y, x] = inf
+                if wp.static(f.aov_distance_to_camera):
+                    film.distance_to_camera[y, x] = inf
+            else:
+                s = resolve_surface(scene, hit, ray.o, ray.d)
+                if wp.static(f.aov_distance_to_image_plane or f.aov_distance_to_camera):
+                    offset = s.p - camera_eye(cam)
+                    if wp.static(f.aov_distance_to_image_plane):
+                        film.distance_to_image_plane[y, x] = wp.dot(offset, camera_forward(cam))
+                    if wp.static(f.aov_distance_to_camera):
+                        if cam.orthographic != 0:
+                            film.distance_to_camera[y, x] = wp.dot(offset, camera_forward(cam))
+                        else:
+                            film.distance_to_camera[y, x] = wp.length(offset)
+                if wp.static(f.aov_normals):
+                    film.normals[y, x] = face_forward(s.ns, ray.d)
+                if wp.static(f.aov_albedo):
+                    film.albedo[y, x] = scene.materials[s.material].diffuse
+                if wp.static(f.aov_position):
+                    film.position[y, x] = s.p
+                if wp.static(f.aov_instance_id):
+                    film.instance_id[y, x] = s.instance_id
+                if wp.static(f.aov_semantic_id):
+                    film.semantic_id[y, x] = s.semantic_id
+
+    _KERNELS[features] = raycast_kernel
+    return raycast_kernel

@@ -1,0 +1,78 @@
+"""Row-range parallelism for Warp's CPU backend.
+
+Warp runs a CPU kernel as one serial loop but releases the GIL during
+``wp.launch``, so launching disjoint row ranges of one kernel from a thread pool
+uses every core.  Each pixel's result depends only on its own index and the
+seed, never on which thread or in which order it ran: the image is identical for
+any thread count.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+
+import warp as wp
+
+#: Rows per launch: small enough to balance two cores, large enough that the
+#: per-launch overhead (~20 us) stays negligible.
+MAX_ROWS_PER_CHUNK = 16
+
+
+def default_threads() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+
+
+def row_chunks(height: int, threads: int) -> list[tuple[int, int]]:
+    """(row0, rows) pairs covering [0, height)."""
+    rows = max(1, min(MAX_ROWS_PER_CHUNK, height // max(1, 4 * threads)))
+    return [(r, min(rows, height - r)) for r in range(0, height, rows)]
+
+
+def launch_rows(
+    kernel: wp.Kernel,
+    width: int,
+    height: int,
+    inputs: Callable[[int], list],
+    device: str,
+    threads: int | None = None,
+    on_rows: Callable[[int], None] | None = None,
+) -> None:
+    """Launch ``kernel`` with dim=(rows, width) over all rows.
+
+    Args:
+        inputs: row0 -> the kernel's argument list for the chunk starting at row0.
+        threads: CPU worker threads (None: one per core).  Ignored on CUDA, where
+            one launch covers the image.
+        on_rows: called with the number of rows finished (for progress bars).
+    """
+    if not str(device).startswith("cpu"):
+        wp.launch(kernel, dim=(height, width), inputs=inputs(0), device=device)
+        wp.synchronize_device(device)
+        if on_rows:
+            on_rows(height)
+        return
+    threads = threads or default_threads()
+    chunks = row_chunks(height, threads)
+    # The first chunk runs here: it compiles/loads the module before threads race for it.
+    row0, rows = chunks[0]
+    wp.launch(kernel, dim=(rows, width), inputs=inputs(row0), device=device)
+    if on_rows:
+        on_rows(rows)
+    if threads == 1:
+        for row0, rows in chunks[1:]:
+            wp.launch(kernel, dim=(rows, width), inputs=inputs(row0), device=device)
+            if on_rows:
+                on_rows(rows)
+        return
+
+    def run(chunk: tuple[int, int]) -> int:
+        r0, n = chunk
+        wp.launch(kernel, dim=(n, width), inputs=inputs(r0), device=device)
+        return n
+
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        for n in pool.map(run, chunks[1:]):
+            if on_rows:
+                on_rows(n)

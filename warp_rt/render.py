@@ -1,0 +1,163 @@
+"""The render loop: Scene + RenderSettings -> Film.
+
+Phases: validate settings, choose resolution and camera, compute Features, build
+(or reuse) the device scene, fetch the kernel for the Features, launch it over
+row ranges, copy the film back.
+"""
+
+from __future__ import annotations
+
+import logging
+import weakref
+
+import numpy as np
+
+from . import __version__
+from .errors import SettingsError
+from .features import Features, compute_features
+from .film import Film
+from .scene import Camera, Projection, Scene
+from .settings import Integrator, RenderSettings
+
+log = logging.getLogger("warp_rt")
+
+#: Fallback resolution when neither the settings nor the stage's RenderSettings give one.
+DEFAULT_RESOLUTION = (640, 480)
+
+_DEVICE_SCENES: "weakref.WeakKeyDictionary[Scene, dict]" = weakref.WeakKeyDictionary()
+
+
+def init_warp() -> None:
+    import warp as wp
+
+    wp.config.quiet = True
+    wp.init()
+
+
+def resolve_resolution(scene: Scene, settings: RenderSettings) -> tuple[int, int]:
+    """--width/--height, else the stage's RenderSettings, else 640x480 (aspect kept when one is given)."""
+    base = scene.render_resolution or DEFAULT_RESOLUTION
+    w, h = settings.width, settings.height
+    if w is None and h is None:
+        return int(base[0]), int(base[1])
+    if w is None:
+        w = max(1, round(h * base[0] / base[1]))
+    if h is None:
+        h = max(1, round(w * base[1] / base[0]))
+    return int(w), int(h)
+
+
+def select_camera(scene: Scene, settings: RenderSettings, width: int, height: int) -> Camera:
+    """--camera PRIM_PATH, else the first camera, else an automatic camera framing the bounds."""
+    if settings.camera is not None:
+        for cam in scene.cameras:
+            if cam.path == settings.camera:
+                return cam
+        known = ", ".join(c.path for c in scene.cameras) or "none"
+        raise SettingsError(f"--camera {settings.camera}: no such camera in {scene.source} (cameras: {known})")
+    if scene.cameras:
+        return scene.cameras[0]
+    from .usd.camera import auto_camera
+
+    lo, hi = scene.bounds()
+    log.warning("%s: no camera in the stage; using an automatic camera framing the scene bounds", scene.source)
+    return auto_camera(lo, hi, scene.metrics.up_axis, width, height)
+
+
+def device_scene_for(scene: Scene, device: str):
+    """Build the device scene once per (Scene, device) and reuse it across renders."""
+    from .device.build import build_device_scene
+
+    per_scene = _DEVICE_SCENES.setdefault(scene, {})
+    if device not in per_scene:
+        per_scene[device] = build_device_scene(scene, device)
+    return per_scene[device]
+
+
+def camera_data(model):
+    """CameraModel (host) -> CameraData (device struct)."""
+    import warp as wp
+
+    from .device.types import CameraData
+
+    cam = CameraData()
+    cam.camera_to_world = wp.mat44(*np.asarray(model.camera_to_world, np.float32).reshape(-1))
+    cam.orthographic = int(model.projection == Projection.ORTHOGRAPHIC)
+    cam.window = wp.vec4(*[float(v) for v in model.window])
+    cam.near = float(model.near)
+    cam.far = float(model.far)
+    cam.width = int(model.width)
+    cam.height = int(model.height)
+    return cam
+
+
+def film_metadata(scene: Scene, settings: RenderSettings, camera: Camera, model, features: Features) -> dict:
+    """EXR header values: camera matrices (EXR's row-vector convention), stage, settings, version."""
+    cam_to_world = np.asarray(model.camera_to_world, np.float64)
+    world_to_camera = np.linalg.inv(cam_to_world)
+    return {
+        "worldToCamera": world_to_camera.T.astype(np.float32),
+        "cameraToWorld": cam_to_world.T.astype(np.float32),
+        "stage": scene.source,
+        "camera": camera.path,
+        "timeCode": float(scene.time),
+        "metersPerUnit": float(scene.metrics.meters_per_unit),
+        "upAxis": scene.metrics.up_axis,
+        "integrator": settings.integrator.value,
+        "spp": float(settings.spp),
+        "seed": float(settings.seed),
+        "maxDepth": float(settings.max_depth),
+        "features": "; ".join(features.describe()),
+        "warp_rt_version": __version__,
+    }
+
+
+def render(scene: Scene, settings: RenderSettings) -> Film:
+    """Render ``scene`` with ``settings`` and return the Film (numpy arrays)."""
+    settings = settings.validate()
+    width, height = resolve_resolution(scene, settings)
+    camera = select_camera(scene, settings, width, height)
+    from .camera_model import camera_model
+
+    model = camera_model(camera, width, height)
+    features = compute_features(scene, settings)
+    init_warp()
+    from .device.film import allocate_film, film_to_numpy
+    from .parallel import launch_rows
+
+    dev = device_scene_for(scene, settings.device)
+    cam = camera_data(model)
+    film = allocate_film(width, height, settings.aovs, settings.device)
+    if settings.integrator == Integrator.RAYCAST:
+        from .integrators.raycast import make_raycast_kernel
+
+        kernel = make_raycast_kernel(features)
+    else:  # settings.validate() rejects integrators that are not built
+        raise SettingsError(f"--integrator {settings.integrator.value} is not implemented yet")
+
+    def inputs(row0: int) -> list:
+        return [dev.data, cam, row0, settings.spp, settings.seed, film]
+
+    bar = _progress(settings, height)
+    launch_rows(kernel, width, height, inputs, settings.device, settings.threads, bar.update if bar else None)
+    if bar:
+        bar.close()
+    beauty, aovs = film_to_numpy(film, settings.aovs)
+    return Film(
+        beauty=beauty,
+        aovs=aovs,
+        metadata=film_metadata(scene, settings, camera, model, features),
+        instance_map={
+            int(i): {"prim": path, "index": int(index)} for i, (path, index) in scene.instance_paths.items()
+        },
+        semantic_map={i: label for i, label in enumerate(scene.semantic_labels) if i > 0},
+    )
+
+
+def _progress(settings: RenderSettings, rows: int):
+    """A tqdm bar over rows that appears only for renders longer than a second."""
+    if not settings.progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=rows, unit="row", delay=1.0, leave=False, desc="render")
