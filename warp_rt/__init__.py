@@ -48,6 +48,6 @@ def load_stage(path: str, time: float | None = None):
 
 def render(scene, settings: RenderSettings | None = None) -> Film:
     """Render a Scene and return a :class:`Film` of numpy arrays."""
-    from .render import render as _render
+    from .renderer import render as _render
 
     return _render(scene, settings or RenderSettings())

@@ -24,3 +24,9 @@ BOUNDS_PAD_RELATIVE = 1.0e-6
 
 #: A ray parameter larger than any scene extent.
 T_INFINITY = 1.0e30
+
+#: Relative tolerance at the rims of closed analytic shapes (cylinder side/cap
+#: seams): the side accepts |z| <= h/2 (1 + tol) and a cap accepts
+#: x^2 + y^2 <= r^2 (1 + tol), so the two pieces overlap by a few ulps instead of
+#: leaving a crack that a ray through the rim could slip through (watertightness).
+RIM_TOLERANCE = 4.0e-6

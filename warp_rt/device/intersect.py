@@ -18,6 +18,10 @@ from __future__ import annotations
 
 import warp as wp
 
+from .constants import RIM_TOLERANCE
+
+_RIM = wp.constant(RIM_TOLERANCE)
+
 
 @wp.func
 def _stable_roots(a: float, bh: float, c: float, disc: float) -> wp.vec2:
@@ -64,7 +68,7 @@ def ray_disk_z(o: wp.vec3, d: wp.vec3, z: float, radius: float, t_max: float) ->
         return t_max
     x = o[0] + t * d[0]
     y = o[1] + t * d[1]
-    if x * x + y * y > radius * radius:
+    if x * x + y * y > radius * radius * (1.0 + _RIM):
         return t_max
     return t
 
@@ -90,7 +94,7 @@ def ray_cylinder(o: wp.vec3, d: wp.vec3, radius: float, height: float, t_max: fl
                 t = roots[k]
                 if t > 0.0 and t < best:
                     z = o[2] + t * d[2]
-                    if wp.abs(z) <= half:
+                    if wp.abs(z) <= half * (1.0 + _RIM):
                         best = t
                         n = wp.vec3(o[0] + t * d[0], o[1] + t * d[1], 0.0)
     # --- caps ----------------------------------------------------------------

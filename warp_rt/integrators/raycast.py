@@ -72,8 +72,8 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         if spp == 1:
             acc = shade(scene, cam, cx, cy)
         else:
-            for s in range(spp):
-                rng = pixel_rng(seed, pixel, s)
+            for k in range(spp):
+                rng = pixel_rng(seed, pixel, k)
                 acc = acc + shade(scene, cam, float(x) + wp.randf(rng), float(y) + wp.randf(rng))
             acc = acc / float(spp)
         film.beauty[y, x] = acc
@@ -88,9 +88,9 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
                 if wp.static(f.aov_distance_to_camera):
                     film.distance_to_camera[y, x] = inf
             else:
-                s = resolve_surface(scene, hit, ray.o, ray.d)
+                sf = resolve_surface(scene, hit, ray.o, ray.d)
                 if wp.static(f.aov_distance_to_image_plane or f.aov_distance_to_camera):
-                    offset = s.p - camera_eye(cam)
+                    offset = sf.p - camera_eye(cam)
                     if wp.static(f.aov_distance_to_image_plane):
                         film.distance_to_image_plane[y, x] = wp.dot(offset, camera_forward(cam))
                     if wp.static(f.aov_distance_to_camera):
@@ -99,15 +99,15 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
                         else:
                             film.distance_to_camera[y, x] = wp.length(offset)
                 if wp.static(f.aov_normals):
-                    film.normals[y, x] = face_forward(s.ns, ray.d)
+                    film.normals[y, x] = face_forward(sf.ns, ray.d)
                 if wp.static(f.aov_albedo):
-                    film.albedo[y, x] = scene.materials[s.material].diffuse
+                    film.albedo[y, x] = scene.materials[sf.material].diffuse
                 if wp.static(f.aov_position):
-                    film.position[y, x] = s.p
+                    film.position[y, x] = sf.p
                 if wp.static(f.aov_instance_id):
-                    film.instance_id[y, x] = s.instance_id
+                    film.instance_id[y, x] = sf.instance_id
                 if wp.static(f.aov_semantic_id):
-                    film.semantic_id[y, x] = s.semantic_id
+                    film.semantic_id[y, x] = sf.semantic_id
 
     _KERNELS[features] = raycast_kernel
     return raycast_kernel
