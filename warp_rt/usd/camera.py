@@ -1,0 +1,213 @@
+"""Read ``UsdGeom.Camera`` prims into :class:`warp_rt.scene.Camera`; frame a scene automatically.
+
+Cameras are not gprims: their ``visibility`` does not hide them, so every active,
+defined camera is returned (in stage traversal order).  Instance proxies are
+included (a camera inside an instanceable asset is still a camera).
+
+Stereo, depth of field (fStop/focusDistance), shutter, exposure and clippingPlanes
+are not modelled; each is reported once per camera in the WarningLog when authored
+to a value that would change the image.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pxr import Gf, Usd, UsdGeom
+
+from ..errors import StageError
+from ..scene import Camera, Projection, WarningLog
+
+#: Relative tolerance for "the camera transform has no scale".
+SCALE_TOLERANCE = 1e-6
+
+def _matrix(gf: Gf.Matrix4d) -> np.ndarray:
+    """Gf row-vector matrix -> [4, 4] float64 column-vector matrix."""
+    return np.array(gf, dtype=np.float64).T
+
+
+def _check_finite(path: str, name: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise StageError(f"{path}: {name} is NaN or Inf")
+    return value
+
+
+def read_camera(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, warnings: WarningLog) -> Camera:
+    """Convert one ``UsdGeom.Camera`` prim.
+
+    Raises:
+        StageError: NaN/Inf values, non-positive focal length or apertures, or an
+            invalid clipping range (names the prim and attribute).
+    """
+    cam = UsdGeom.Camera(prim)
+    path = str(prim.GetPath())
+    projection_token = cam.GetProjectionAttr().Get(time)
+    if projection_token == UsdGeom.Tokens.orthographic:
+        projection = Projection.ORTHOGRAPHIC
+    elif projection_token == UsdGeom.Tokens.perspective:
+        projection = Projection.PERSPECTIVE
+    else:
+        raise StageError(f"{path}: projection {projection_token!r} is neither perspective nor orthographic")
+
+    focal = _check_finite(path, "focalLength", cam.GetFocalLengthAttr().Get(time))
+    hap = _check_finite(path, "horizontalAperture", cam.GetHorizontalApertureAttr().Get(time))
+    vap = _check_finite(path, "verticalAperture", cam.GetVerticalApertureAttr().Get(time))
+    hoff = _check_finite(path, "horizontalApertureOffset", cam.GetHorizontalApertureOffsetAttr().Get(time))
+    voff = _check_finite(path, "verticalApertureOffset", cam.GetVerticalApertureOffsetAttr().Get(time))
+    clip = cam.GetClippingRangeAttr().Get(time)
+    near = _check_finite(path, "clippingRange", clip[0])
+    far = _check_finite(path, "clippingRange", clip[1])
+
+    if projection == Projection.PERSPECTIVE and focal <= 0.0:
+        raise StageError(f"{path}: focalLength must be positive, got {focal}")
+    if hap <= 0.0 or vap <= 0.0:
+        raise StageError(f"{path}: horizontalAperture and verticalAperture must be positive, got {hap}, {vap}")
+    if not (0.0 <= near < far):
+        raise StageError(f"{path}: clippingRange must satisfy 0 <= near < far, got ({near}, {far})")
+
+    m = _matrix(xform_cache.GetLocalToWorldTransform(prim))
+    if not np.all(np.isfinite(m)):
+        raise StageError(f"{path}: camera transform contains NaN or Inf")
+    lin = m[:3, :3]
+    if abs(np.linalg.det(lin)) < np.finfo(np.float64).tiny:
+        raise StageError(f"{path}: camera transform is singular (zero scale)")
+    gram = lin.T @ lin
+    if not np.allclose(gram, np.eye(3), rtol=0.0, atol=SCALE_TOLERANCE * max(1.0, float(np.abs(gram).max()))):
+        warnings.add("camera transform has scale or shear (ignored: camera made rigid)", path)
+
+    _warn_unsupported(cam, time, path, warnings)
+    return Camera(
+        path=path,
+        camera_to_world=m,
+        projection=projection,
+        focal_length=focal,
+        horizontal_aperture=hap,
+        vertical_aperture=vap,
+        horizontal_aperture_offset=hoff,
+        vertical_aperture_offset=voff,
+        clipping_range=(near, far),
+    )
+
+
+def _warn_unsupported(cam: UsdGeom.Camera, time: Usd.TimeCode, path: str, warnings: WarningLog) -> None:
+    """Warn about authored camera features that would change the image (schema fallbacks are "off")."""
+    fstop = cam.GetFStopAttr().Get(time)
+    if fstop is not None and fstop > 0.0:
+        warnings.add("camera depth of field (fStop) not supported yet (pinhole used)", path)
+    planes = cam.GetClippingPlanesAttr().Get(time)
+    if planes is not None and len(planes) > 0:
+        warnings.add("camera clippingPlanes not supported yet (ignored)", path)
+    exposure = cam.GetExposureAttr().Get(time)
+    if exposure is not None and exposure != 0.0:
+        warnings.add("camera exposure not supported yet (ignored)", path)
+    role = cam.GetStereoRoleAttr().Get(time)
+    if role not in (None, UsdGeom.Tokens.mono):
+        warnings.add("camera stereoRole not supported (rendered as mono)", path)
+
+
+def read_cameras(
+    stage: Usd.Stage, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, warnings: WarningLog
+) -> tuple[Camera, ...]:
+    """All active, defined ``UsdGeom.Camera`` prims, in traversal order (instance proxies included)."""
+    predicate = Usd.TraverseInstanceProxies(Usd.PrimIsActive & Usd.PrimIsDefined & ~Usd.PrimIsAbstract)
+    cameras = []
+    for prim in stage.Traverse(predicate):
+        if prim.IsA(UsdGeom.Camera):
+            cameras.append(read_camera(prim, time, xform_cache, warnings))
+    return tuple(cameras)
+
+
+# ---------------------------------------------------------------------------
+# Automatic camera
+# ---------------------------------------------------------------------------
+
+#: Direction from the scene centre to the automatic camera, per stage up axis: a
+#: three-quarter view from the front-right, elevated by asin(1/sqrt(3)) ~ 35.3 deg.
+#: Y up: front is +Z (a default USD camera looks down -Z), right is +X.
+#: Z up: front is -Y (the camera looks along +Y), right is +X.
+AUTO_VIEW_DIRECTION = {
+    "Y": np.array([1.0, 1.0, 1.0]) / math.sqrt(3.0),
+    "Z": np.array([1.0, -1.0, 1.0]) / math.sqrt(3.0),
+}
+AUTO_UP = {"Y": np.array([0.0, 1.0, 0.0]), "Z": np.array([0.0, 0.0, 1.0])}
+
+#: Focal length and horizontal aperture of the automatic camera (UsdGeomCamera
+#: fallbacks: a 35 mm-style 50 / 20.955 lens, ~23.6 deg horizontal field of view).
+AUTO_FOCAL_LENGTH = 50.0
+AUTO_HORIZONTAL_APERTURE = 20.955
+
+#: The clipping range covers the bounding sphere with this relative margin on each side.
+AUTO_CLIP_MARGIN = 0.05
+
+#: Radius used when the bounds are a single point (nothing to size the view by).
+AUTO_DEGENERATE_RADIUS = 1.0
+
+AUTO_CAMERA_PATH = "<auto>"
+
+
+def auto_camera(bounds_lo, bounds_hi, up_axis: str, width: int, height: int) -> Camera:
+    """A perspective camera that sees the whole bounding sphere of [bounds_lo, bounds_hi].
+
+    The camera looks at the box centre from :data:`AUTO_VIEW_DIRECTION` ``[up_axis]``
+    with the world up axis up.  Its aperture has the image's aspect ratio, and it
+    stands at distance ``r / sin(half_fov)`` where ``half_fov`` is the smaller half
+    field of view, so the bounding sphere (radius r) touches the frame on the
+    narrower side.  The clipping range is [d - r, d + r] widened by
+    :data:`AUTO_CLIP_MARGIN`.
+
+    Args:
+        bounds_lo: [3] world-space minimum corner.
+        bounds_hi: [3] world-space maximum corner.
+        up_axis: the stage up axis, "Y" or "Z".
+        width: image width [pixels].
+        height: image height [pixels].
+
+    Raises:
+        StageError: non-finite bounds.
+        ValueError: unknown up axis or non-positive image size.
+    """
+    if up_axis not in AUTO_VIEW_DIRECTION:
+        raise ValueError(f"up_axis must be 'Y' or 'Z', got {up_axis!r}")
+    if width <= 0 or height <= 0:
+        raise ValueError(f"image size must be positive, got {width}x{height}")
+    lo = np.asarray(bounds_lo, dtype=np.float64).reshape(3)
+    hi = np.asarray(bounds_hi, dtype=np.float64).reshape(3)
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise StageError("scene bounds are not finite; cannot place an automatic camera")
+    center = 0.5 * (lo + hi)
+    radius = 0.5 * float(np.linalg.norm(hi - lo))
+    if radius <= 0.0:
+        radius = AUTO_DEGENERATE_RADIUS
+
+    hap = AUTO_HORIZONTAL_APERTURE
+    vap = hap * height / width
+    half_fov = math.atan(0.5 * min(hap, vap) / AUTO_FOCAL_LENGTH)
+    distance = radius / math.sin(half_fov)
+
+    view_dir = AUTO_VIEW_DIRECTION[up_axis]
+    eye = center + distance * view_dir
+    forward = -view_dir
+    right = np.cross(forward, AUTO_UP[up_axis])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    m = np.eye(4)
+    m[:3, 0] = right
+    m[:3, 1] = up
+    m[:3, 2] = -forward
+    m[:3, 3] = eye
+
+    near = (distance - radius) * (1.0 - AUTO_CLIP_MARGIN)
+    far = (distance + radius) * (1.0 + AUTO_CLIP_MARGIN)
+    return Camera(
+        path=AUTO_CAMERA_PATH,
+        camera_to_world=m,
+        projection=Projection.PERSPECTIVE,
+        focal_length=AUTO_FOCAL_LENGTH,
+        horizontal_aperture=hap,
+        vertical_aperture=vap,
+        horizontal_aperture_offset=0.0,
+        vertical_aperture_offset=0.0,
+        clipping_range=(near, far),
+    )

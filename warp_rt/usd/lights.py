@@ -1,0 +1,375 @@
+"""Read UsdLux lights into :class:`warp_rt.scene.Light` (emitted radiance per light).
+
+UsdLux semantics used here (sources: the UsdLux "Quantities and Units" clarification,
+OpenUSD-proposals ``proposals/usdlux-clarification/README.md``, merged into the
+UsdLuxLightAPI documentation by OpenUSD PR #3182; UsdLux ``schema.usda`` for the
+attribute fallbacks; ``UsdLuxBlackbodyTemperatureAsRgb`` in ``usdLux/blackbody.cpp``):
+
+* Emission is luminance in nits; with an RGB renderer the emitted "radiance" of a
+  light is the RGB tristimulus value ``L``:
+
+      L = intensity * 2**exposure * color * T(colorTemperature) / sizeFactor
+
+  where ``T`` = ``UsdLux.BlackbodyTemperatureAsRgb(colorTemperature)`` (Rec. 709
+  linear RGB normalised to luminance 1; a Catmull-Rom spline through Walker's
+  blackbody table, 1000-10000 K, clamped) when ``enableColorTemperature`` is on,
+  else (1, 1, 1).
+* ``sizeFactor`` is 1 unless ``normalize`` is on.  With ``normalize`` on:
+    - area lights (Rect, Disk, Sphere, Cylinder): the light's *world-space*
+      emitting surface area, including its transform's scale.  A Cylinder emits from
+      its side only (no end caps): area 2*pi*r*length.  A Disk/Rect is one-sided.
+    - DistantLight: with theta = clamp(radians(angle) / 2, 0, pi):
+      1 if theta = 0; pi * sin(theta)**2 if theta <= pi/2; (2 - sin(theta)**2) * pi
+      otherwise.  ``intensity`` then is the illuminance [lux] on a surface facing
+      the light.
+    - DomeLight: ignored (1).
+* Lights emit along their local -Z (Rect, Disk, Distant).  Sizes (radius, width,
+  height, length) are stored in the light's local frame; ``object_to_world`` carries
+  the transform (scale included).
+
+Interpretations where UsdLux is silent (documented choices):
+
+* POINT (SphereLight with ``treatAsPoint``, or radius 0): ``Light.radiance`` is the
+  radiant intensity I [per sr].  For radius r > 0, I is the intensity of the sphere it
+  replaces seen from afar, I = L * A_world / 4 (A_world = world area; 4*pi*r**2 * s**2
+  for uniform scale s), so toggling ``treatAsPoint`` changes shadows, not power.
+  With ``normalize`` (L divided by A_world) that is I = L_unnormalised / 4 for any
+  radius, 0 included.  For radius 0 without ``normalize`` (zero area, no defined
+  power) I = L_unnormalised, i.e. sizeFactor 1, like the DistantLight rule below.
+* DistantLight with angle 0 (a perfectly parallel source has no solid angle):
+  ``radiance`` holds the irradiance on a surface facing the light (sizeFactor 1, the
+  normalize rule for theta = 0), whether or not ``normalize`` is on.
+* Negative intensity or colour components are clamped to 0 with a warning; NaN/Inf
+  values, negative sizes and a negative angle raise StageError naming the prim.
+
+Not supported yet (warned once per light, grouped by reason): ShapingAPI, ShadowAPI,
+light filters, light linking, diffuse/specular multipliers, textures on Rect/Dome
+lights, CylinderLight ``treatAsLine``, MeshLightAPI/VolumeLightAPI, GeometryLight,
+PortalLight, PluginLight.  Invisible lights (``ComputeVisibility``) are skipped.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pxr import Gf, Usd, UsdGeom, UsdLux
+
+from ..errors import StageError
+from ..scene import Light, LightKind, WarningLog
+
+#: Gauss-Legendre nodes in cos(theta) and uniform nodes in phi for the world area of
+#: a non-uniformly scaled sphere/cylinder (the integrand is smooth and periodic in
+#: phi; 48 x 96 nodes integrate spheroids of axis ratio 10 to ~1e-7 relative).
+AREA_QUAD_THETA = 48
+AREA_QUAD_PHI = 96
+
+#: DistantLight angle is assumed in [0, 360) degrees (UsdLux); larger values are clipped.
+MAX_DISTANT_ANGLE_DEG = 360.0
+
+
+def _matrix(gf: Gf.Matrix4d) -> np.ndarray:
+    """Gf row-vector matrix -> [4, 4] float64 column-vector matrix."""
+    return np.array(gf, dtype=np.float64).T
+
+
+# ---------------------------------------------------------------------------
+# World-space areas
+# ---------------------------------------------------------------------------
+
+
+def area_scale(linear: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Area magnification of surface elements with local unit normals under ``linear``.
+
+    For a linear map A, an element dA with unit normal n maps to
+    |det A| * |A^-T n| dA (cofactor formula).
+
+    Args:
+        linear: [3, 3] local-to-world linear part (column convention).
+        normals: [N, 3] unit normals in the local frame.
+
+    Returns:
+        [N] factors (0 where A is singular).
+    """
+    det = float(np.linalg.det(linear))
+    if det == 0.0:
+        return np.zeros(len(normals))
+    inv_t = np.linalg.inv(linear).T
+    return abs(det) * np.linalg.norm(normals @ inv_t.T, axis=1)
+
+
+def world_area(kind: LightKind, linear: np.ndarray, radius: float, width: float, height: float, length: float) -> float:
+    """World-space emitting area of an area light [scene units^2]."""
+    ez = np.array([[0.0, 0.0, 1.0]])
+    if kind == LightKind.RECT:
+        return width * height * float(area_scale(linear, ez)[0])
+    if kind == LightKind.DISK:
+        return math.pi * radius * radius * float(area_scale(linear, ez)[0])
+    phi = (np.arange(AREA_QUAD_PHI) + 0.5) * (2.0 * math.pi / AREA_QUAD_PHI)
+    if kind == LightKind.CYLINDER:  # side only, axis along local X
+        normals = np.stack([np.zeros_like(phi), np.cos(phi), np.sin(phi)], axis=1)
+        mean = float(area_scale(linear, normals).mean())
+        return 2.0 * math.pi * radius * length * mean
+    if kind in (LightKind.SPHERE, LightKind.POINT):
+        z, w = np.polynomial.legendre.leggauss(AREA_QUAD_THETA)
+        zz, pp = np.meshgrid(z, phi, indexing="ij")
+        s = np.sqrt(1.0 - zz * zz)
+        normals = np.stack([s * np.cos(pp), s * np.sin(pp), zz], axis=-1).reshape(-1, 3)
+        f = area_scale(linear, normals).reshape(zz.shape)
+        # integral over the sphere = sum_i w_i * (2 pi / n_phi) * sum_j f_ij
+        integral = float((w[:, None] * f).sum()) * (2.0 * math.pi / AREA_QUAD_PHI)
+        return radius * radius * integral
+    raise ValueError(f"no area for light kind {kind!r}")
+
+
+def distant_size_factor(angle_deg: float) -> float:
+    """UsdLux normalize sizeFactor of a DistantLight with angular diameter ``angle_deg``."""
+    theta = min(max(math.radians(angle_deg) / 2.0, 0.0), math.pi)
+    if theta == 0.0:
+        return 1.0
+    s2 = math.sin(theta) ** 2
+    if theta <= math.pi / 2.0:
+        return math.pi * s2
+    return (2.0 - s2) * math.pi
+
+
+# ---------------------------------------------------------------------------
+# Attribute reading
+# ---------------------------------------------------------------------------
+
+
+def _float(attr: Usd.Attribute, time: Usd.TimeCode, path: str) -> float:
+    value = attr.Get(time)
+    if value is None:
+        raise StageError(f"{path}: {attr.GetName()} has no value")
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise StageError(f"{path}: {attr.GetName()} must be a number, got {value!r}") from None
+    if not math.isfinite(value):
+        raise StageError(f"{path}: {attr.GetName()} is NaN or Inf")
+    return value
+
+
+def _size(attr: Usd.Attribute, time: Usd.TimeCode, path: str) -> float:
+    value = _float(attr, time, path)
+    if value < 0.0:
+        raise StageError(f"{path}: {attr.GetName()} must not be negative, got {value}")
+    return value
+
+
+def _color(attr: Usd.Attribute, time: Usd.TimeCode, path: str, warnings: WarningLog) -> np.ndarray:
+    value = attr.Get(time)
+    try:
+        rgb = np.array([float(value[i]) for i in range(3)], dtype=np.float64)
+    except (TypeError, ValueError, IndexError):
+        raise StageError(f"{path}: {attr.GetName()} must be a color3f, got {value!r}") from None
+    if not np.all(np.isfinite(rgb)):
+        raise StageError(f"{path}: {attr.GetName()} is NaN or Inf")
+    if np.any(rgb < 0.0):
+        warnings.add("negative light color clamped to 0", path)
+        rgb = np.maximum(rgb, 0.0)
+    return rgb
+
+
+def emission_rgb(light: UsdLux.LightAPI, time: Usd.TimeCode, path: str, warnings: WarningLog) -> np.ndarray:
+    """Unnormalised emission: intensity * 2**exposure * color * blackbody(T), [3] float64."""
+    intensity = _float(light.GetIntensityAttr(), time, path)
+    if intensity < 0.0:
+        warnings.add("negative light intensity clamped to 0", path)
+        intensity = 0.0
+    exposure = _float(light.GetExposureAttr(), time, path)
+    rgb = _color(light.GetColorAttr(), time, path, warnings)
+    if bool(light.GetEnableColorTemperatureAttr().Get(time)):
+        kelvin = _float(light.GetColorTemperatureAttr(), time, path)
+        rgb = rgb * np.array(UsdLux.BlackbodyTemperatureAsRgb(kelvin), dtype=np.float64)
+    return intensity * (2.0**exposure) * rgb
+
+
+# ---------------------------------------------------------------------------
+# Unsupported features
+# ---------------------------------------------------------------------------
+
+
+def _asset_authored(attr: Usd.Attribute, time: Usd.TimeCode) -> bool:
+    if not attr or not attr.HasAuthoredValue():
+        return False
+    value = attr.Get(time)
+    return value is not None and bool(value.path)
+
+
+#: ShapingAPI cone angles at or above this [deg] do not restrict emission.
+UNRESTRICTED_CONE_ANGLE = 180.0
+
+
+def _shaping_has_effect(shaping: UsdLux.ShapingAPI, time: Usd.TimeCode) -> bool:
+    """True when the ShapingAPI values would change the emission (cone < 180 deg, focus > 0, IES)."""
+    cone = shaping.GetShapingConeAngleAttr().Get(time)
+    focus = shaping.GetShapingFocusAttr().Get(time)
+    return (
+        (cone is not None and float(cone) < UNRESTRICTED_CONE_ANGLE)
+        or (focus is not None and float(focus) > 0.0)
+        or _asset_authored(shaping.GetShapingIesFileAttr(), time)
+    )
+
+
+def _warn_unsupported(prim: Usd.Prim, light: UsdLux.LightAPI, time: Usd.TimeCode, warnings: WarningLog) -> None:
+    path = str(prim.GetPath())
+    if prim.HasAPI(UsdLux.ShapingAPI) and _shaping_has_effect(UsdLux.ShapingAPI(prim), time):
+        warnings.add("light ShapingAPI not supported yet (ignored)", path)
+    if prim.HasAPI(UsdLux.ShadowAPI):
+        warnings.add("light ShadowAPI not supported yet (ignored)", path)
+    if light.GetFiltersRel().GetTargets():
+        warnings.add("light filters not supported yet (ignored)", path)
+    for collection in (light.GetLightLinkCollectionAPI(), light.GetShadowLinkCollectionAPI()):
+        include_root = collection.GetIncludeRootAttr().Get()
+        if (
+            include_root is False
+            or collection.GetIncludesRel().GetTargets()
+            or collection.GetExcludesRel().GetTargets()
+        ):
+            warnings.add("light linking not supported yet (light affects everything)", path)
+            break
+    for attr in (light.GetDiffuseAttr(), light.GetSpecularAttr()):
+        value = attr.Get(time)
+        if value is not None and float(value) != 1.0:
+            warnings.add("light diffuse/specular multipliers not supported (ignored)", path)
+            break
+
+
+# ---------------------------------------------------------------------------
+# Per-type conversion
+# ---------------------------------------------------------------------------
+
+
+def read_light(
+    prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, warnings: WarningLog
+) -> Light | None:
+    """Convert one UsdLux light prim; None when it is not rendered (warned)."""
+    path = str(prim.GetPath())
+    light = UsdLux.LightAPI(prim)
+    m = _matrix(xform_cache.GetLocalToWorldTransform(prim))
+    if not np.all(np.isfinite(m)):
+        raise StageError(f"{path}: light transform contains NaN or Inf")
+    linear = m[:3, :3]
+    normalize = bool(light.GetNormalizeAttr().Get(time))
+    radius = width = height = length = angle = 0.0
+
+    if prim.IsA(UsdLux.SphereLight):
+        schema = UsdLux.SphereLight(prim)
+        radius = _size(schema.GetRadiusAttr(), time, path)
+        treat_as_point = bool(schema.GetTreatAsPointAttr().Get(time))
+        kind = LightKind.POINT if (treat_as_point or radius == 0.0) else LightKind.SPHERE
+    elif prim.IsA(UsdLux.RectLight):
+        schema = UsdLux.RectLight(prim)
+        width = _size(schema.GetWidthAttr(), time, path)
+        height = _size(schema.GetHeightAttr(), time, path)
+        if _asset_authored(schema.GetTextureFileAttr(), time):
+            warnings.add("RectLight texture not supported yet (constant colour used)", path)
+        kind = LightKind.RECT
+    elif prim.IsA(UsdLux.DiskLight):
+        radius = _size(UsdLux.DiskLight(prim).GetRadiusAttr(), time, path)
+        kind = LightKind.DISK
+    elif prim.IsA(UsdLux.CylinderLight):
+        schema = UsdLux.CylinderLight(prim)
+        radius = _size(schema.GetRadiusAttr(), time, path)
+        length = _size(schema.GetLengthAttr(), time, path)
+        if bool(schema.GetTreatAsLineAttr().Get(time)):
+            warnings.add("CylinderLight treatAsLine not supported (rendered as a cylinder)", path)
+        kind = LightKind.CYLINDER
+    elif prim.IsA(UsdLux.DistantLight):
+        angle = _size(UsdLux.DistantLight(prim).GetAngleAttr(), time, path)
+        if angle >= MAX_DISTANT_ANGLE_DEG:
+            warnings.add("DistantLight angle >= 360 clipped", path)
+            angle = math.nextafter(MAX_DISTANT_ANGLE_DEG, 0.0)
+        kind = LightKind.DISTANT
+    elif prim.IsA(UsdLux.DomeLight) or prim.IsA(UsdLux.DomeLight_1):
+        texture = UsdLux.DomeLight(prim).GetTextureFileAttr() if prim.IsA(UsdLux.DomeLight) else (
+            UsdLux.DomeLight_1(prim).GetTextureFileAttr()
+        )
+        if _asset_authored(texture, time):
+            warnings.add("DomeLight texture not supported yet (constant colour used)", path)
+        kind = LightKind.DOME
+    else:
+        warnings.add(f"light type {prim.GetTypeName() or 'LightAPI'} not supported yet (ignored)", path)
+        return None
+
+    _warn_unsupported(prim, light, time, warnings)
+    emission = emission_rgb(light, time, path, warnings)
+
+    if kind == LightKind.POINT:
+        if radius > 0.0:
+            area = world_area(LightKind.SPHERE, linear, radius, 0.0, 0.0, 0.0)
+            # I = L * A / 4; normalized: (L0 / A) * A / 4.
+            radiance = emission / 4.0 if normalize else emission * area / 4.0
+        else:
+            radiance = emission / 4.0 if normalize else emission
+        radius = 0.0
+    elif kind == LightKind.DISTANT:
+        # angle 0 and normalize off: sizeFactor 1 as well (radiance = irradiance).
+        radiance = emission / distant_size_factor(angle) if normalize else emission
+    elif kind == LightKind.DOME:
+        radiance = emission
+    else:
+        area = world_area(kind, linear, radius, width, height, length)
+        if area <= 0.0:
+            warnings.add("light with zero emitting area (skipped)", path)
+            return None
+        radiance = emission / area if normalize else emission
+
+    return Light(
+        path=path,
+        kind=kind,
+        object_to_world=m,
+        radiance=tuple(float(v) for v in radiance),
+        radius=radius,
+        width=width,
+        height=height,
+        length=length,
+        angle=angle,
+    )
+
+
+#: Light-like prim types that are recognised but not rendered yet.
+_UNSUPPORTED_TYPES = (
+    (UsdLux.PortalLight, "PortalLight not supported yet (ignored)"),
+    (UsdLux.GeometryLight, "GeometryLight not supported yet (ignored)"),
+    (UsdLux.PluginLight, "PluginLight not supported yet (ignored)"),
+    (UsdLux.LightFilter, "light filters not supported yet (ignored)"),
+)
+
+
+def read_lights(
+    stage: Usd.Stage, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, warnings: WarningLog
+) -> tuple[Light, ...]:
+    """All visible, active UsdLux lights of the stage, in traversal order.
+
+    Args:
+        stage: the composed stage.
+        time: time code to read attributes and transforms at.
+        xform_cache: shared transform cache (at ``time``).
+        warnings: receives skipped/approximated features.
+
+    Raises:
+        StageError: NaN/Inf values or negative sizes (names the prim and attribute).
+    """
+    predicate = Usd.TraverseInstanceProxies(Usd.PrimIsActive & Usd.PrimIsDefined & ~Usd.PrimIsAbstract)
+    lights = []
+    for prim in stage.Traverse(predicate):
+        path = str(prim.GetPath())
+        if prim.HasAPI(UsdLux.MeshLightAPI) or prim.HasAPI(UsdLux.VolumeLightAPI):
+            warnings.add("MeshLightAPI/VolumeLightAPI lights not supported yet (ignored)", path)
+            continue
+        skipped = next((reason for cls, reason in _UNSUPPORTED_TYPES if prim.IsA(cls)), None)
+        if skipped:
+            warnings.add(skipped, path)
+            continue
+        if not (prim.HasAPI(UsdLux.LightAPI) or prim.IsA(UsdLux.BoundableLightBase)
+                or prim.IsA(UsdLux.NonboundableLightBase)):
+            continue
+        if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible:
+            continue
+        converted = read_light(prim, time, xform_cache, warnings)
+        if converted is not None:
+            lights.append(converted)
+    return tuple(lights)
