@@ -13,8 +13,8 @@ hit).  Timed, in one run:
   dirs, threads)``, timed apart.  Skipped with a note when the module is absent.
 * ``warp_rt.render`` of a hand-built Scene holding the mesh, with
   ``RenderSettings(integrator="raycast", spp=1)`` and every AOV; its rate is given
-  in camera pixels per second (the raycast kernel traces the beauty ray and the
-  AOV ray of each pixel separately, so it casts two rays per pixel).
+  in camera pixels per second (with spp 1 the raycast kernel traces one ray per
+  pixel, the pixel-centre ray, and shades the beauty and all AOVs from it).
 
 Trace times are medians over ``--repeats`` runs after one untimed warm-up (which
 compiles Warp kernels).  Hits are cross-checked: hit/miss agreement and the
@@ -441,7 +441,7 @@ def main(argv: list[str] | None = None) -> int:
         print(note)
     print(
         "embreex traces on one thread (its run() holds the GIL); 'vs embree' compares wall-clock rates as run. "
-        "render counts pixels: its raycast kernel casts a beauty ray and an AOV ray per pixel."
+        "render counts pixels: at spp 1 its raycast kernel casts one ray per pixel and writes beauty and every AOV from it."
     )
     print(
         f"peak RSS of this process: {peak_rss_bytes() / 2**20:.0f} MiB; mesh arrays: {mesh_bytes / 2**20:.1f} MiB; "

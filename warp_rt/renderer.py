@@ -136,7 +136,7 @@ def render(scene: Scene, settings: RenderSettings) -> Film:
         raise SettingsError(f"--integrator {settings.integrator.value} is not implemented yet")
 
     def inputs(row0: int) -> list:
-        return [dev.data, cam, row0, settings.spp, settings.seed, film]
+        return [dev.data, cam, row0, settings.spp, settings.seed, settings.max_depth, film]
 
     bar = _progress(settings, height)
     launch_rows(kernel, width, height, inputs, settings.device, settings.threads, bar.update if bar else None)

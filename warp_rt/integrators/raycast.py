@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..device.camera import camera_eye, camera_forward, camera_ray
+from ..device.camera import CameraRay, camera_eye, camera_forward, camera_ray
 from ..device.film import FilmBuffers
 from ..device.lights import light_irradiance_unshadowed
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, resolve_surface, scene_intersect
-from ..device.types import CameraData, SceneData
+from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
 
 _KERNELS: dict[Features, wp.Kernel] = {}
@@ -32,9 +32,8 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
     f = features
 
     @wp.func
-    def shade(scene: SceneData, cam: CameraData, px: float, py: float) -> wp.vec4:
-        ray = camera_ray(cam, px, py)
-        hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
+    def shade(scene: SceneData, ray: CameraRay, hit: Hit, max_depth: int) -> wp.vec4:
+        """Beauty of one camera ray: emission, unshadowed Lambert under the lights, ambient dome."""
         if hit.obj < 0:
             return wp.vec4(scene.background[0], scene.background[1], scene.background[2], 0.0)
         s = resolve_surface(scene, hit, ray.o, ray.d)
@@ -44,14 +43,39 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         if wp.static(f.emission):
             if s.front != 0 or s.double_sided != 0:
                 c = c + mat.emissive
-        if wp.static(f.lights):
-            e = wp.vec3(0.0, 0.0, 0.0)
-            for li in range(scene.num_lights):
-                e = e + light_irradiance_unshadowed(scene.lights[li], s.p, n)
-            c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
-        if wp.static(f.environment):
-            c = c + wp.cw_mul(mat.diffuse, scene.background)
+        if max_depth >= 2:  # Mitsuba's max_depth: 1 = only what is seen directly
+            if wp.static(f.lights):
+                e = wp.vec3(0.0, 0.0, 0.0)
+                for li in range(scene.num_lights):
+                    e = e + light_irradiance_unshadowed(scene.lights[li], s.p, n)
+                c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
+            if wp.static(f.environment):
+                c = c + wp.cw_mul(mat.diffuse, scene.background)
         return wp.vec4(c[0], c[1], c[2], 1.0)
+
+    @wp.func
+    def write_aovs(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, film: FilmBuffers, y: int, x: int):
+        """Ground truth of a hit: distances, shading normal, albedo, position, ids."""
+        sf = resolve_surface(scene, hit, ray.o, ray.d)
+        if wp.static(f.aov_distance_to_image_plane or f.aov_distance_to_camera):
+            offset = sf.p - camera_eye(cam)
+            if wp.static(f.aov_distance_to_image_plane):
+                film.distance_to_image_plane[y, x] = wp.dot(offset, camera_forward(cam))
+            if wp.static(f.aov_distance_to_camera):
+                if cam.orthographic != 0:
+                    film.distance_to_camera[y, x] = wp.dot(offset, camera_forward(cam))
+                else:
+                    film.distance_to_camera[y, x] = wp.length(offset)
+        if wp.static(f.aov_normals):
+            film.normals[y, x] = face_forward(sf.ns, ray.d)
+        if wp.static(f.aov_albedo):
+            film.albedo[y, x] = scene.materials[sf.material].diffuse
+        if wp.static(f.aov_position):
+            film.position[y, x] = sf.p
+        if wp.static(f.aov_instance_id):
+            film.instance_id[y, x] = sf.instance_id
+        if wp.static(f.aov_semantic_id):
+            film.semantic_id[y, x] = sf.semantic_id
 
     @wp.kernel(enable_backward=False, module="unique")
     def raycast_kernel(
@@ -60,27 +84,29 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         row0: int,
         spp: int,
         seed: int,
+        max_depth: int,
         film: FilmBuffers,
     ):
         r, x = wp.tid()
         y = r + row0
         pixel = y * cam.width + x
-        cx = float(x) + 0.5
-        cy = float(y) + 0.5
+        # --- the pixel-centre ray: the AOVs, and the beauty when spp == 1 ----------
+        ray = camera_ray(cam, float(x) + 0.5, float(y) + 0.5)
+        hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
         # --- beauty ---------------------------------------------------------
         acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
         if spp == 1:
-            acc = shade(scene, cam, cx, cy)
+            acc = shade(scene, ray, hit, max_depth)
         else:
             for k in range(spp):
                 rng = pixel_rng(seed, pixel, k)
-                acc = acc + shade(scene, cam, float(x) + wp.randf(rng), float(y) + wp.randf(rng))
+                jray = camera_ray(cam, float(x) + wp.randf(rng), float(y) + wp.randf(rng))
+                jhit = scene_intersect(scene, jray.o, jray.d, jray.t_max)
+                acc = acc + shade(scene, jray, jhit, max_depth)
             acc = acc / float(spp)
         film.beauty[y, x] = acc
         # --- ground-truth AOVs from the pixel-centre ray -----------------------
         if wp.static(f.any_aov):
-            ray = camera_ray(cam, cx, cy)
-            hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
             inf = float(wp.inf)
             if hit.obj < 0:
                 if wp.static(f.aov_distance_to_image_plane):
@@ -88,26 +114,7 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
                 if wp.static(f.aov_distance_to_camera):
                     film.distance_to_camera[y, x] = inf
             else:
-                sf = resolve_surface(scene, hit, ray.o, ray.d)
-                if wp.static(f.aov_distance_to_image_plane or f.aov_distance_to_camera):
-                    offset = sf.p - camera_eye(cam)
-                    if wp.static(f.aov_distance_to_image_plane):
-                        film.distance_to_image_plane[y, x] = wp.dot(offset, camera_forward(cam))
-                    if wp.static(f.aov_distance_to_camera):
-                        if cam.orthographic != 0:
-                            film.distance_to_camera[y, x] = wp.dot(offset, camera_forward(cam))
-                        else:
-                            film.distance_to_camera[y, x] = wp.length(offset)
-                if wp.static(f.aov_normals):
-                    film.normals[y, x] = face_forward(sf.ns, ray.d)
-                if wp.static(f.aov_albedo):
-                    film.albedo[y, x] = scene.materials[sf.material].diffuse
-                if wp.static(f.aov_position):
-                    film.position[y, x] = sf.p
-                if wp.static(f.aov_instance_id):
-                    film.instance_id[y, x] = sf.instance_id
-                if wp.static(f.aov_semantic_id):
-                    film.semantic_id[y, x] = sf.semantic_id
+                write_aovs(scene, cam, ray, hit, film, y, x)
 
     _KERNELS[features] = raycast_kernel
     return raycast_kernel

@@ -1,0 +1,92 @@
+"""Cast arbitrary rays against a triangle mesh through warp_rt's traversal (for benchmarks).
+
+The rays go through the same two-level traversal the renderer uses
+(top-level ``wp.Bvh`` over objects, then ``wp.mesh_query_ray``), launched over
+ranges of rays from a thread pool like the renderer's row ranges.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import warp as wp
+
+from ..parallel import default_threads
+from ..scene import AnalyticShapes, Instances, Material, MeshPrototype, Scene, StageMetrics, WarningLog
+from .build import DeviceScene, build_device_scene
+from .traverse import normal_to_world, scene_intersect
+from .types import SceneData
+
+#: Rays per launch in the thread pool.
+RAYS_PER_CHUNK = 65536
+
+
+@wp.kernel(enable_backward=False)
+def cast_kernel(
+    scene: SceneData,
+    start: int,
+    origins: wp.array(dtype=wp.vec3),
+    dirs: wp.array(dtype=wp.vec3),
+    t_out: wp.array(dtype=float),
+    prim_out: wp.array(dtype=int),
+    normal_out: wp.array(dtype=wp.vec3),
+):
+    """Launch with dim=(rays in the chunk,); ray index = tid + start."""
+    i = wp.tid() + start
+    hit = scene_intersect(scene, origins[i], dirs[i], 1.0e30)
+    if hit.obj < 0:
+        t_out[i] = float(wp.inf)
+        prim_out[i] = -1
+    else:
+        t_out[i] = hit.t
+        prim_out[i] = hit.face
+        normal_out[i] = normal_to_world(scene.obj_world_to_object[hit.obj], hit.n_obj)
+
+
+def mesh_scene(points: np.ndarray, triangles: np.ndarray) -> Scene:
+    """A Scene holding one mesh placed at the identity."""
+    tris = np.ascontiguousarray(triangles, np.int32)
+    proto = MeshPrototype("/Mesh", np.ascontiguousarray(points, np.float32), tris, None, np.zeros(len(tris), np.int32))
+    inst = Instances(np.zeros(1, np.int32), np.eye(4)[None], np.ones(1, np.uint32), np.zeros(1, np.uint32))
+    return Scene(
+        "<mesh>", 0.0, StageMetrics(1.0, "Y"), (Material(),), (proto,), inst, AnalyticShapes.empty(), (), (), ("",),
+        {1: ("/Mesh", -1)}, WarningLog(),
+    )
+
+
+def build_mesh(points: np.ndarray, triangles: np.ndarray, device: str = "cpu") -> DeviceScene:
+    """Upload a mesh (builds its BVH and the one-object top level)."""
+    wp.init()
+    return build_device_scene(mesh_scene(points, triangles), device)
+
+
+def cast_rays_prebuilt(
+    handle: DeviceScene, origins: np.ndarray, dirs: np.ndarray, threads: int | None = None
+) -> dict[str, np.ndarray]:
+    """Closest hits of rays [N, 3] (float32): t [N] (inf on miss), prim [N], normal [N, 3]."""
+    device = handle.device
+    n = len(origins)
+    o = wp.array(np.ascontiguousarray(origins, np.float32), dtype=wp.vec3, device=device)
+    d = wp.array(np.ascontiguousarray(dirs, np.float32), dtype=wp.vec3, device=device)
+    t = wp.zeros(n, dtype=float, device=device)
+    prim = wp.zeros(n, dtype=int, device=device)
+    normal = wp.zeros(n, dtype=wp.vec3, device=device)
+
+    def run(start: int) -> None:
+        count = min(RAYS_PER_CHUNK, n - start)
+        wp.launch(cast_kernel, dim=count, inputs=[handle.data, start, o, d, t, prim, normal], device=device)
+
+    starts = list(range(0, n, RAYS_PER_CHUNK))
+    if not device.startswith("cpu"):
+        wp.launch(cast_kernel, dim=n, inputs=[handle.data, 0, o, d, t, prim, normal], device=device)
+    else:
+        run(starts[0])  # loads the module before threads use it
+        with ThreadPoolExecutor(max_workers=threads or default_threads()) as pool:
+            list(pool.map(run, starts[1:]))
+    return {"t": t.numpy(), "prim": prim.numpy(), "normal": normal.numpy()}
+
+
+def cast_rays(points, triangles, origins, dirs, threads: int | None = None) -> dict[str, np.ndarray]:
+    """Build and cast in one call."""
+    return cast_rays_prebuilt(build_mesh(points, triangles), origins, dirs, threads)
