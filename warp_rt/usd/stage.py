@@ -26,6 +26,11 @@ from ..scene import StageMetrics, WarningLog
 FATAL_COMPOSITION_ERRORS = ("InvalidAssetPath", "InvalidSublayerPath", "MutedAssetPath", "UnresolvedPrimPath")
 
 
+#: C and C++ code writes to this file descriptor whatever Python's sys.stderr is
+#: (under pytest's capture, sys.stderr may have no file descriptor at all).
+STDERR_FD = 2
+
+
 @contextlib.contextmanager
 def captured_stderr() -> Iterator[list[str]]:
     """Capture what C++ code writes to file descriptor 2 (pxr's diagnostic output).
@@ -33,13 +38,13 @@ def captured_stderr() -> Iterator[list[str]]:
     Yields a list that holds the captured text (one string) once the block exits.
     """
     out: list[str] = []
+    fd = STDERR_FD
     try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):  # no real stderr (embedded interpreter)
+        saved = os.dup(fd)
+    except OSError:  # no file descriptor 2 (embedded interpreter): nothing to capture
         yield out
         return
     sys.stderr.flush()
-    saved = os.dup(fd)
     with tempfile.TemporaryFile(mode="w+b") as tmp:
         os.dup2(tmp.fileno(), fd)
         try:
