@@ -1,4 +1,4 @@
-"""Camera reading and ray generation, checked against pxr's Gf.Camera / Gf.Frustum."""
+"""Camera reading and ray generation (checked against pxr's Gf.Camera / Gf.Frustum); render settings."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Gf, Usd, UsdGeom
+from pxr import Gf, Usd, UsdGeom, UsdRender
 
 from warp_rt.camera_model import (
     CONFORM_POLICIES,
@@ -20,6 +20,7 @@ from warp_rt.camera_model import (
 from warp_rt.errors import SettingsError, StageError
 from warp_rt.scene import Projection, WarningLog
 from warp_rt.usd.camera import auto_camera, read_cameras
+from warp_rt.usd.render_settings import read_conform_policy, read_render_resolution
 
 ASSETS = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets"
 TIME = Usd.TimeCode.Default()
@@ -289,3 +290,35 @@ def test_real_asset_cameras_match_gf(asset):
         near_ref, far_ref = frustum_corners(frustum)
         got_near = corner_points(model, lambda r: r[0])
         np.testing.assert_allclose(got_near, near_ref, rtol=1e-6, atol=1e-6 * np.abs(near_ref).max())
+
+
+# ---------------------------------------------------------------------------
+# Render settings
+# ---------------------------------------------------------------------------
+
+
+def test_render_resolution_none_first_and_metadata():
+    stage = Usd.Stage.CreateInMemory()
+    assert read_render_resolution(stage) is None
+    assert read_conform_policy(stage) == "expandAperture"
+    first = UsdRender.Settings.Define(stage, "/Render/First")
+    first.CreateResolutionAttr(Gf.Vec2i(320, 240))
+    second = UsdRender.Settings.Define(stage, "/Render/Second")
+    second.CreateResolutionAttr(Gf.Vec2i(64, 48))
+    second.CreateAspectRatioConformPolicyAttr("cropAperture")
+    assert read_render_resolution(stage) == (320, 240)  # first in traversal order
+    stage.SetMetadata("renderSettingsPrimPath", "/Render/Second")
+    assert read_render_resolution(stage) == (64, 48)
+    assert read_conform_policy(stage) == "cropAperture"
+
+
+def test_render_resolution_fallback_and_errors():
+    stage = Usd.Stage.CreateInMemory()
+    settings = UsdRender.Settings.Define(stage, "/Render/S")
+    assert read_render_resolution(stage) == (2048, 1080)  # schema fallback when unauthored
+    settings.CreateResolutionAttr(Gf.Vec2i(0, 10))
+    with pytest.raises(StageError, match="/Render/S: resolution"):
+        read_render_resolution(stage)
+    stage.SetMetadata("renderSettingsPrimPath", "/Nowhere")
+    with pytest.raises(StageError, match="renderSettingsPrimPath"):
+        read_render_resolution(stage)
