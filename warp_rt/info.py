@@ -11,7 +11,8 @@ from .settings import RenderSettings
 
 def describe_scene(scene: Scene) -> str:
     """Metrics, cameras, lights, materials, geometry counts, features and warnings."""
-    lines = [f"stage: {scene.source}", f"time code: {scene.time}"]
+    time = "default" if scene.time != scene.time else f"{scene.time:g}"  # NaN = Usd.TimeCode.Default()
+    lines = [f"stage: {scene.source}", f"time code: {time}"]
     m = scene.metrics
     lines.append(f"metersPerUnit: {m.meters_per_unit}  upAxis: {m.up_axis}")
     if scene.render_resolution:

@@ -27,11 +27,13 @@ DEFAULT_RESOLUTION = (640, 480)
 _DEVICE_SCENES: "weakref.WeakKeyDictionary[Scene, dict]" = weakref.WeakKeyDictionary()
 
 
-def init_warp() -> None:
+def check_device(device: str) -> None:
+    """SettingsError naming --device when Warp has no such device."""
     import warp as wp
 
-    wp.config.quiet = True
-    wp.init()
+    known = ["cpu"] + [f"cuda:{i}" for i in range(wp.get_cuda_device_count())] + (["cuda"] if wp.is_cuda_available() else [])
+    if device not in known:
+        raise SettingsError(f"--device {device}: not available here (available: {', '.join(known)})")
 
 
 def resolve_resolution(scene: Scene, settings: RenderSettings) -> tuple[int, int]:
@@ -121,7 +123,10 @@ def render(scene: Scene, settings: RenderSettings) -> Film:
 
     model = camera_model(camera, width, height)
     features = compute_features(scene, settings)
+    from .device import init_warp
+
     init_warp()
+    check_device(settings.device)
     from .device.film import allocate_film, film_to_numpy
     from .parallel import launch_rows
 

@@ -13,6 +13,7 @@ import numpy as np
 import warp as wp
 
 from ..parallel import default_threads
+from . import init_warp
 from ..scene import AnalyticShapes, Instances, Material, MeshPrototype, Scene, StageMetrics, WarningLog
 from .build import DeviceScene, build_device_scene
 from .traverse import normal_to_world, scene_intersect
@@ -57,7 +58,7 @@ def mesh_scene(points: np.ndarray, triangles: np.ndarray) -> Scene:
 
 def build_mesh(points: np.ndarray, triangles: np.ndarray, device: str = "cpu") -> DeviceScene:
     """Upload a mesh (builds its BVH and the one-object top level)."""
-    wp.init()
+    init_warp()
     return build_device_scene(mesh_scene(points, triangles), device)
 
 
