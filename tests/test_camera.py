@@ -154,8 +154,9 @@ def test_expand_contains_and_crop_is_contained(aspect):
     window = (-0.28, 0.52, -0.16, 0.24)
     ex = conform_window(window, aspect, "expandAperture")
     cr = conform_window(window, aspect, "cropAperture")
-    assert ex[0] <= window[0] + TOL and ex[1] >= window[1] - TOL and ex[2] <= window[2] + TOL and ex[3] >= window[3] - TOL
-    assert cr[0] >= window[0] - TOL and cr[1] <= window[1] + TOL and cr[2] >= window[2] - TOL and cr[3] <= window[3] + TOL
+    lo, hi = np.array(window)[[0, 2]], np.array(window)[[1, 3]]
+    assert np.all(np.array(ex)[[0, 2]] <= lo + TOL) and np.all(np.array(ex)[[1, 3]] >= hi - TOL)
+    assert np.all(np.array(cr)[[0, 2]] >= lo - TOL) and np.all(np.array(cr)[[1, 3]] <= hi + TOL)
     for win in (ex, cr):
         assert (win[1] - win[0]) / (win[3] - win[2]) == pytest.approx(aspect)
         assert 0.5 * (win[0] + win[1]) == pytest.approx(0.12) and 0.5 * (win[2] + win[3]) == pytest.approx(0.04)
@@ -286,7 +287,8 @@ def test_real_asset_cameras_match_gf(asset):
         aspect = (window.max[0] - window.min[0]) / (window.max[1] - window.min[1])
         h = 10
         model = camera_model(camera, max(1, round(aspect * h)), h, "adjustApertureWidth")
-        frustum.window = Gf.Range2d(Gf.Vec2d(model.window[0], model.window[2]), Gf.Vec2d(model.window[1], model.window[3]))
+        xmin, xmax, ymin, ymax = model.window
+        frustum.window = Gf.Range2d(Gf.Vec2d(xmin, ymin), Gf.Vec2d(xmax, ymax))
         near_ref, far_ref = frustum_corners(frustum)
         got_near = corner_points(model, lambda r: r[0])
         np.testing.assert_allclose(got_near, near_ref, rtol=1e-6, atol=1e-6 * np.abs(near_ref).max())

@@ -131,3 +131,5 @@ def test_time_sampled_labels_read_at_earliest_time():
     assert label_of(sem, prim) == "early"
     sem10 = SemanticLabels(WarningLog(), time=Usd.TimeCode(10.0))
     assert label_of(sem10, prim) == "late"
+    default = SemanticLabels(WarningLog(), time=Usd.TimeCode.Default())  # no default value: earliest sample
+    assert label_of(default, prim) == "early"

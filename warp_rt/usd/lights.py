@@ -42,7 +42,8 @@ Interpretations where UsdLux is silent (documented choices):
 * Negative intensity or colour components are clamped to 0 with a warning; NaN/Inf
   values, negative sizes and a negative angle raise StageError naming the prim.
 
-Not supported yet (warned once per light, grouped by reason): ShapingAPI, ShadowAPI,
+Not supported yet (warned once per light, grouped by reason): ShapingAPI (only when
+its cone angle < 180 deg, focus > 0 or an IES file would change the emission), ShadowAPI,
 light filters, light linking, diffuse/specular multipliers, textures on Rect/Dome
 lights, CylinderLight ``treatAsLine``, MeshLightAPI/VolumeLightAPI, GeometryLight,
 PortalLight, PluginLight.  Invisible lights (``ComputeVisibility``) are skipped.

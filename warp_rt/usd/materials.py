@@ -102,7 +102,8 @@ def _components(value, kind: str, where: str) -> list[float]:
         try:
             items = [float(v) for v in value]
         except (TypeError, ValueError):
-            raise StageError(f"{where} must be {'a color3f' if kind == 'color' else 'a float'}, got {value!r}") from None
+            expected = "a color3f" if kind == "color" else "a float"
+            raise StageError(f"{where} must be {expected}, got {value!r}") from None
     if kind == "color":
         if len(items) == 1:
             raise StageError(f"{where} must be a color3f, got a scalar {value!r}")

@@ -55,8 +55,10 @@ class SemanticLabels:
 
     Args:
         warnings: receives incomplete Isaac ``Semantics`` instances.
-        time: time code to read the label attributes at (EarliestTime: the first
-            time sample when labels are animated, else the default value).
+        time: time code to read the label attributes at.  At the default time code
+            (and with the EarliestTime default), an attribute with time samples but
+            no default value is read at its earliest sample, so animated labels are
+            not lost when the stage is read unanimated.
     """
 
     def __init__(self, warnings: WarningLog, time: Usd.TimeCode = Usd.TimeCode.EarliestTime()) -> None:
@@ -92,6 +94,13 @@ class SemanticLabels:
             self._cache[p.GetPath()] = result
         return result
 
+    def _get(self, attr: Usd.Attribute):
+        if self._time.IsDefault() and attr.GetResolveInfo(self._time).GetSource() in (
+            Usd.ResolveInfoSourceNone, Usd.ResolveInfoSourceFallback
+        ):
+            return attr.Get(Usd.TimeCode.EarliestTime())
+        return attr.Get(self._time)
+
     def _intern(self, label: str) -> int:
         if label not in self._ids:
             self._ids[label] = len(self._labels)
@@ -121,7 +130,7 @@ class SemanticLabels:
         for attr in prim.GetAttributes():
             name = attr.GetName()
             if name.startswith(LABELS_PREFIX):
-                add(name[len(LABELS_PREFIX):], _strings(attr.Get(self._time), prim, name))
+                add(name[len(LABELS_PREFIX):], _strings(self._get(attr), prim, name))
             elif name.startswith(ISAAC_PREFIX):
                 for suffix, key in ((ISAAC_TYPE_SUFFIX, "type"), (ISAAC_DATA_SUFFIX, "data")):
                     if name.endswith(suffix):
@@ -133,8 +142,8 @@ class SemanticLabels:
                 self._warnings.add("incomplete Semantics API instance (needs semanticType and semanticData; ignored)",
                                    f"{prim.GetPath()}:{instance}")
                 continue
-            types = _strings(fields["type"].Get(self._time), prim, fields["type"].GetName())
-            data = _strings(fields["data"].Get(self._time), prim, fields["data"].GetName())
+            types = _strings(self._get(fields["type"]), prim, fields["type"].GetName())
+            data = _strings(self._get(fields["data"]), prim, fields["data"].GetName())
             taxonomy = types[0] if types and types[0] else PREFERRED_TAXONOMY
             add(taxonomy, data)
         return {t: labels for t, labels in merged.items() if labels and t}
