@@ -251,6 +251,23 @@ def test_geom_subset_binding():
     assert material_of(lib, subset.GetPrim()).diffuse_color == (1.0, 0.0, 0.0)
 
 
+def test_instanced_materials_are_converted_once():
+    stage = Usd.Stage.CreateInMemory()
+    asset = UsdGeom.Xform.Define(stage, "/Asset").GetPrim()
+    material, _ = preview_material(stage, "/Asset/Looks/Paint", roughness=(F.Float, 0.2))
+    leaf = UsdGeom.Cube.Define(stage, "/Asset/Geo").GetPrim()
+    bind(leaf, material)
+    for i in range(3):
+        inst = UsdGeom.Xform.Define(stage, f"/I{i}").GetPrim()
+        inst.GetReferences().AddInternalReference(asset.GetPath())
+        inst.SetInstanceable(True)
+    lib = MaterialLibrary(stage, WarningLog())
+    indices = [lib.index_for(stage.GetPrimAtPath(f"/I{i}/Geo")) for i in range(3)]
+    assert stage.GetPrimAtPath("/I1/Geo").IsInstanceProxy()
+    assert indices == [1, 1, 1] and len(lib.materials) == 2
+    assert lib.materials[1].path == "/I0/Looks/Paint" and lib.materials[1].roughness == pytest.approx(0.2)
+
+
 @pytest.mark.parametrize("asset", ["mcusd/McUsd.usda", "teapot/Teapot.usd", "native_metallic/nativeMetallic.usda"])
 def test_real_assets(asset):
     path = ASSETS / asset

@@ -149,11 +149,14 @@ class MaterialLibrary:
                 self._unapplied_warned.add(owner.GetPath())
                 self._warnings.add("material:binding without MaterialBindingAPI applied (honoured)",
                                    str(owner.GetPath()))
-        path = material.GetPath()
-        if path not in self._index:
-            self._index[path] = len(self._materials)
+        # Instances of one prototype share its material prims: convert those once
+        # (keyed by the prototype prim; Material.path is the first instance's path).
+        mat_prim = material.GetPrim()
+        key = mat_prim.GetPrimInPrototype().GetPath() if mat_prim.IsInstanceProxy() else mat_prim.GetPath()
+        if key not in self._index:
+            self._index[key] = len(self._materials)
             self._materials.append(self.convert(material))
-        return self._index[path]
+        return self._index[key]
 
     # -- conversion ---------------------------------------------------------
 
