@@ -187,3 +187,26 @@ def test_aov_selection():
     assert set(film.aovs) == {"normals"}
     with pytest.raises(warp_rt.SettingsError, match="unknown AOV"):
         warp_rt.render(scene, warp_rt.RenderSettings(aovs=("depth",)))
+
+
+def test_emissive_quad_lights_by_polygon_formula():
+    """A large emissive square (radiance L, side 2a) at height h over a diffuse point: E = 4 L * form factor.
+
+    Closed form for a point under the centre of an a x a rectangle corner (Siegel & Howell):
+    F = 1/(2 pi) [X/sqrt(1+X^2) atan(Y/sqrt(1+X^2)) + Y/sqrt(1+Y^2) atan(X/sqrt(1+Y^2))], X = Y = a/h.
+    """
+    a, h, L = 1.0, 0.5, 3.0
+    light = quad_prototype(2 * a, material=1)
+    flip = np.diag([1.0, -1.0, -1.0, 1.0])  # face down (-Z)
+    flip[2, 3] = h
+    mats = (Material(diffuse_color=(1.0, 1.0, 1.0)), Material(path="/L", diffuse_color=(0, 0, 0),
+                                                            emissive_color=(L, L, L)))
+    floor = quad_prototype(0.02)
+    scene = make_scene(prototypes=[floor, light], placements=[(0, np.eye(4)), (1, flip)], materials=mats,
+                       cameras=[camera(eye=(0, 0, 0.3), focal=500.0, clip=(0.01, 10))])
+    film = warp_rt.render(scene, warp_rt.RenderSettings(width=4, height=4, aovs=("instance_id",)))
+    x = a / h
+    f = 1 / (2 * np.pi) * 2 * (x / np.sqrt(1 + x * x) * np.arctan(x / np.sqrt(1 + x * x)))
+    e = 4 * f * np.pi * L  # irradiance = pi L F (four corner rectangles)
+    assert np.all(film.aovs["instance_id"] == 1)
+    np.testing.assert_allclose(film.beauty[..., 0], e / np.pi, rtol=2e-3)

@@ -121,7 +121,7 @@ def render(scene: Scene, settings: RenderSettings) -> Film:
     camera = select_camera(scene, settings, width, height)
     from .camera_model import camera_model
 
-    model = camera_model(camera, width, height)
+    model = camera_model(camera, width, height, scene.conform_policy)
     features = compute_features(scene, settings)
     from .device import init_warp
 

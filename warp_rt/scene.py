@@ -272,6 +272,7 @@ class Scene:
     instance_paths: dict[int, tuple[str, int]]  # instance_id -> (prim path, instance index or -1)
     warnings: WarningLog
     render_resolution: tuple[int, int] | None = None  # from RenderSettings, if authored
+    conform_policy: str = "expandAperture"  # RenderSettings aspectRatioConformPolicy
     tessellated: tuple[str, ...] = ()  # implicit shapes drawn as triangles (Cube, Cone, Capsule)
 
     # -- derived -----------------------------------------------------------

@@ -15,7 +15,7 @@ import warp as wp
 
 from ..scene import LightKind, Scene, shape_local_bounds, transform_bounds
 from .constants import BOUNDS_PAD_RELATIVE
-from .types import OBJ_MESH, LightData, MaterialData, SceneData
+from .types import OBJ_MESH, EmitterData, LightData, MaterialData, SceneData
 
 
 @dataclass(eq=False)
@@ -97,6 +97,42 @@ def background_radiance(scene: Scene) -> tuple[float, float, float]:
         if light.kind == LightKind.DOME:
             total += np.asarray(light.radiance, np.float64)
     return tuple(float(x) for x in total)
+
+
+def emitter_rows(scene: Scene) -> tuple[list, np.ndarray]:
+    """Emissive triangles of every placement, in world space, and their selection CDF by power.
+
+    Only emissive triangles are copied (a light fixture is small next to the scene).
+    """
+    emissive = np.array([m.is_emissive for m in scene.materials], dtype=bool)
+    rows, power = [], []
+    for i in range(len(scene.instances)):
+        proto = scene.prototypes[int(scene.instances.prototype[i])]
+        tri_mats = np.asarray(proto.triangle_materials)
+        sel = np.nonzero(emissive[tri_mats])[0] if len(tri_mats) else []
+        if len(sel) == 0:
+            continue
+        m = scene.instances.object_to_world[i]
+        pts = proto.points.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
+        for t in sel:
+            a, b, c = pts[proto.triangles[t]]
+            cross = np.cross(b - a, c - a)
+            area = 0.5 * np.linalg.norm(cross)
+            if not area > 0.0:
+                continue  # degenerate triangles emit nothing
+            mat = scene.materials[int(tri_mats[t])]
+            row = EmitterData()
+            row.v0, row.e1, row.e2 = wp.vec3(*a), wp.vec3(*(b - a)), wp.vec3(*(c - a))
+            row.normal = wp.vec3(*(cross / (2.0 * area)))
+            row.area = float(area)
+            row.radiance = wp.vec3(*mat.emissive_color)
+            row.double_sided = int(proto.double_sided)
+            rows.append(row)
+            power.append(area * np.mean(mat.emissive_color) * (2.0 if proto.double_sided else 1.0))
+    cdf = np.cumsum(power, dtype=np.float64)
+    if len(cdf):
+        cdf /= cdf[-1]
+    return rows, cdf.astype(np.float32)
 
 
 def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
@@ -191,6 +227,10 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     lights = light_rows(scene)
     data.num_lights = len(lights)
     data.lights = wp.array(lights or [LightData()], dtype=LightData, device=device)
-    keep += [data.materials, data.lights]
+    emitters, cdf = emitter_rows(scene)
+    data.num_emitters = len(emitters)
+    data.emitters = wp.array(emitters or [EmitterData()], dtype=EmitterData, device=device)
+    data.emitter_cdf = _array(cdf, float, device, keep)
+    keep += [data.materials, data.lights, data.emitters]
     data.background = wp.vec3(*background_radiance(scene))
     return DeviceScene(data, device, meshes, bvh, keep, n_mesh + n_shape, int(memory))

@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import warp as wp
 
-from .types import LIGHT_CYLINDER, LIGHT_DISK, LIGHT_DISTANT, LIGHT_POINT, LIGHT_RECT, LIGHT_SPHERE, LightData
+from .types import (
+    LIGHT_CYLINDER,
+    LIGHT_DISK,
+    LIGHT_DISTANT,
+    LIGHT_POINT,
+    LIGHT_RECT,
+    LIGHT_SPHERE,
+    EmitterData,
+    LightData,
+)
 
 
 @wp.func
@@ -47,3 +56,35 @@ def light_irradiance_unshadowed(light: LightData, p: wp.vec3, n: wp.vec3) -> wp.
         proj = 2.0 * light.radius * wp.length(light.axis_y) * light.length * wp.length(light.axis_x)
         intensity = light.radiance * (proj * sin_axis)
     return intensity * (cos_surface / d2)
+
+
+@wp.func
+def polygon_edge_term(a: wp.vec3, b: wp.vec3, n: wp.vec3) -> float:
+    """One edge of Lambert's polygon irradiance formula: angle(a, b) * (n . unit(a x b))."""
+    c = wp.cross(a, b)
+    lc = wp.length(c)
+    if lc <= 0.0:
+        return 0.0
+    theta = wp.atan2(lc, wp.dot(a, b))
+    return theta * wp.dot(n, c / lc)
+
+
+@wp.func
+def emitter_irradiance_unshadowed(em: EmitterData, p: wp.vec3, n: wp.vec3) -> wp.vec3:
+    """Exact irradiance at p (normal n) from a uniformly emitting triangle, ignoring occlusion.
+
+    Lambert's formula E = L / 2 * sum_i angle_i (n . gamma_i) (Arvo 1995), exact
+    for a polygon wholly above the horizon of p; clamped at 0 otherwise (a preview).
+    Only the emitting side counts unless the emitter is double-sided.
+    """
+    a = em.v0 - p
+    b = em.v0 + em.e1 - p
+    c = em.v0 + em.e2 - p
+    facing = wp.dot(em.normal, a)  # < 0: p is on the emitting side
+    if facing >= 0.0 and em.double_sided == 0:
+        return wp.vec3(0.0, 0.0, 0.0)
+    s = polygon_edge_term(a, b, n) + polygon_edge_term(b, c, n) + polygon_edge_term(c, a, n)
+    # the sum is signed by the winding seen from p (the side of ``facing``) and by
+    # which side of the horizon the triangle lies: positive when above, once oriented
+    e = wp.max(0.5 * s * wp.sign(facing), 0.0)
+    return em.radiance * e

@@ -58,6 +58,19 @@ class LightData:
 
 
 @wp.struct
+class EmitterData:
+    """One emissive triangle in world space (meshes whose material has emissiveColor)."""
+
+    v0: wp.vec3
+    e1: wp.vec3  # v1 - v0
+    e2: wp.vec3  # v2 - v0
+    normal: wp.vec3  # unit, right-handed winding: the emitting side unless double-sided
+    area: float
+    radiance: wp.vec3
+    double_sided: int
+
+
+@wp.struct
 class SceneData:
     """Everything a kernel needs to trace rays and shade hits.
 
@@ -83,6 +96,9 @@ class SceneData:
     materials: wp.array(dtype=MaterialData)  # [M]
     lights: wp.array(dtype=LightData)  # [L] (at least one row; num_lights may be 0)
     num_lights: int
+    emitters: wp.array(dtype=EmitterData)  # [E] (at least one row; num_emitters may be 0)
+    emitter_cdf: wp.array(dtype=float)  # [E] cumulative selection probability (by power)
+    num_emitters: int
     background: wp.vec3  # radiance seen where nothing is hit (DomeLight colour, else black)
 
 

@@ -1,7 +1,8 @@
 """Ray casting: one camera ray per sample, direct light without shadows, ground-truth AOVs.
 
 Beauty: emission (front side, or both sides when doubleSided) plus Lambert
-diffuse under every light as if nothing occluded it, plus the DomeLight as an
+diffuse under every light and every emissive triangle as if nothing occluded it
+(emissive triangles by Lambert's exact polygon formula), plus the DomeLight as an
 unoccluded ambient term.  AOVs always come from the ray through the pixel centre,
 so they are noise-free and exactly aligned (a deterministic depth sensor); with
 ``spp > 1`` the beauty pass jitters uniformly inside the pixel (box filter).
@@ -13,7 +14,7 @@ import warp as wp
 
 from ..device.camera import CameraRay, camera_eye, camera_forward, camera_ray
 from ..device.film import FilmBuffers
-from ..device.lights import light_irradiance_unshadowed
+from ..device.lights import emitter_irradiance_unshadowed, light_irradiance_unshadowed
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, resolve_surface, scene_intersect
 from ..device.types import CameraData, Hit, SceneData
@@ -48,6 +49,11 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
                 e = wp.vec3(0.0, 0.0, 0.0)
                 for li in range(scene.num_lights):
                     e = e + light_irradiance_unshadowed(scene.lights[li], s.p, n)
+                c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
+            if wp.static(f.emission):
+                e = wp.vec3(0.0, 0.0, 0.0)
+                for ei in range(scene.num_emitters):
+                    e = e + emitter_irradiance_unshadowed(scene.emitters[ei], s.p, n)
                 c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
             if wp.static(f.environment):
                 c = c + wp.cw_mul(mat.diffuse, scene.background)
