@@ -214,9 +214,10 @@ def _strip_expected(interpolation: str, values: np.ndarray, proto) -> np.ndarray
     ("constant", 1), ("uniform", 2), ("vertex", 6), ("varying", 6), ("faceVarying", 8),
 ])
 @pytest.mark.parametrize("source", ["primvar", "primvar-indexed", "attribute"])
-def test_normals_every_interpolation(new_stage, interpolation, count, source):
+@pytest.mark.parametrize("orientation", ["rightHanded", "leftHanded"])
+def test_normals_every_interpolation(new_stage, interpolation, count, source, orientation):
     stage, path = new_stage()
-    mesh = add_mesh(stage, "/M", STRIP_POINTS, STRIP_COUNTS, STRIP_INDICES)
+    mesh = add_mesh(stage, "/M", STRIP_POINTS, STRIP_COUNTS, STRIP_INDICES, Orientation=orientation)
     rng = np.random.default_rng(count)
     values = rng.normal(size=(count, 3)) + [0, 0, 3]
     vt = Vt.Vec3fArray([Gf.Vec3f(*v) for v in values])
@@ -236,6 +237,9 @@ def test_normals_every_interpolation(new_stage, interpolation, count, source):
     assert proto.corner_normals.shape == (proto.num_triangles, 3, 3)
     expected = _strip_expected(interpolation, values.astype(np.float32), proto)
     np.testing.assert_allclose(proto.corner_normals, expected, rtol=0, atol=1e-6)
+    # the strip is listed CCW seen from +Z: right-handed faces +Z, left-handed -Z
+    facing = np.sign(triangle_normals(proto)[:, 2])
+    assert np.all(facing == (1 if orientation == "rightHanded" else -1))
 
 
 def test_primvar_normals_preferred_over_attribute(new_stage):
@@ -583,6 +587,27 @@ def test_point_instancer_prototypes_not_drawn_on_their_own(new_stage):
     for i in range(2):
         np.testing.assert_allclose(scene.shapes.object_to_world[i], world_of(stage, "/PI") @ np.array(xforms[i]).T,
                                    atol=1e-9)
+
+
+def test_nested_point_instancers(new_stage):
+    stage, path = new_stage()
+    outer = UsdGeom.PointInstancer.Define(stage, "/Outer")
+    outer.CreatePositionsAttr(Vt.Vec3fArray([Gf.Vec3f(0, 0, 0), Gf.Vec3f(100, 0, 0)]))
+    outer.CreateProtoIndicesAttr(Vt.IntArray([0, 0]))
+    inner = UsdGeom.PointInstancer.Define(stage, "/Outer/Protos/Inner")
+    inner.AddTranslateOp().Set(Gf.Vec3d(0, 10, 0))
+    inner.CreatePositionsAttr(Vt.Vec3fArray([Gf.Vec3f(1, 0, 0), Gf.Vec3f(2, 0, 0), Gf.Vec3f(3, 0, 0)]))
+    inner.CreateProtoIndicesAttr(Vt.IntArray([0, 0, 0]))
+    quad_mesh(stage, "/Outer/Protos/Inner/Leaf").AddTranslateOp().Set(Gf.Vec3d(0, 0, 7))
+    inner.CreatePrototypesRel().SetTargets(["/Outer/Protos/Inner/Leaf"])
+    outer.CreatePrototypesRel().SetTargets(["/Outer/Protos/Inner"])
+    save(stage)
+    scene = load_stage(path)
+    assert len(scene.prototypes) == 1 and len(scene.instances) == 6
+    # outer instance i owns the three leaves of its inner instancer
+    assert sorted(scene.instance_paths.values()) == [("/Outer", 0), ("/Outer", 1)]
+    got = sorted(map(tuple, np.round(scene.instances.object_to_world[:, :3, 3], 9)))
+    assert got == sorted((100.0 * i + j, 10.0, 7.0) for i in range(2) for j in (1, 2, 3))
 
 
 def _asset(tmp_path, name="asset.usda", with_nested=False) -> str:

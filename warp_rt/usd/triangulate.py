@@ -10,6 +10,7 @@ normal.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,68 +72,87 @@ def convex_mask(polys: np.ndarray, normals: np.ndarray) -> np.ndarray:
 
 def plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors (u, v) with (u, v, normal) right-handed and orthogonal."""
-    n = normal / np.linalg.norm(normal)
-    helper = np.eye(3)[int(np.argmin(np.abs(n)))]
-    u = np.cross(helper, n)
-    u /= np.linalg.norm(u)
-    return u, np.cross(n, u)
+    nx, ny, nz = (float(c) for c in normal)
+    length = math.sqrt(nx * nx + ny * ny + nz * nz)
+    nx, ny, nz = nx / length, ny / length, nz / length
+    # u = helper x n with helper the axis least aligned with n (never parallel to it)
+    if abs(nx) <= abs(ny) and abs(nx) <= abs(nz):
+        u = (0.0, -nz, ny)
+    elif abs(ny) <= abs(nz):
+        u = (nz, 0.0, -nx)
+    else:
+        u = (-ny, nx, 0.0)
+    ul = math.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
+    ux, uy, uz = u[0] / ul, u[1] / ul, u[2] / ul
+    v = (ny * uz - nz * uy, nz * ux - nx * uz, nx * uy - ny * ux)
+    return np.array([ux, uy, uz]), np.array(v)
 
 
-def _cross2(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
-    """Twice the signed area of the 2D triangle abc (positive = CCW)."""
-    return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+class _EarClipper:
+    """Ear clipping of one simple CCW 2D polygon, in plain Python floats.
 
+    Polygons are small (USD n-gons rarely exceed a few dozen vertices), so per-call
+    numpy overhead would dominate; the work is O(N^2) in the vertex count.
+    """
 
-def _is_convex_corner(p: np.ndarray, a: int, b: int, c: int) -> bool:
-    pa, pb, pc = p[a], p[b], p[c]
-    scale = np.linalg.norm(pb - pa) * np.linalg.norm(pc - pb)
-    return _cross2(pa, pb, pc) > COLLINEAR_SINE * scale
+    def __init__(self, p: np.ndarray):
+        self.x = p[:, 0].tolist()
+        self.y = p[:, 1].tolist()
 
+    def cross(self, a: int, b: int, c: int) -> float:
+        """Twice the signed area of triangle abc (positive = CCW)."""
+        x, y = self.x, self.y
+        return (x[b] - x[a]) * (y[c] - y[a]) - (y[b] - y[a]) * (x[c] - x[a])
 
-def _any_inside(p: np.ndarray, a: int, b: int, c: int, candidates: list[int]) -> bool:
-    """Whether any candidate vertex lies inside or on the triangle abc (2D, CCW)."""
-    others = [i for i in candidates if i not in (a, b, c)]
-    if not others:
+    def convex(self, a: int, b: int, c: int) -> bool:
+        """Strictly convex corner at b (collinear corners are not)."""
+        x, y = self.x, self.y
+        scale = math.hypot(x[b] - x[a], y[b] - y[a]) * math.hypot(x[c] - x[b], y[c] - y[b])
+        return self.cross(a, b, c) > COLLINEAR_SINE * scale
+
+    def blocked(self, a: int, b: int, c: int, candidates: list[int]) -> bool:
+        """Whether a candidate vertex lies inside or on triangle abc (a vertex at the
+        same position as a corner, as where a polygon touches itself, does not block)."""
+        x, y = self.x, self.y
+        corners = {(x[a], y[a]), (x[b], y[b]), (x[c], y[c])}
+        for q in candidates:
+            if q in (a, b, c) or (x[q], y[q]) in corners:
+                continue
+            if self.cross(a, b, q) >= 0.0 and self.cross(b, c, q) >= 0.0 and self.cross(c, a, q) >= 0.0:
+                return True
         return False
-    q = p[others]
-    pa, pb, pc = p[a], p[b], p[c]
-    # Vertices at the same position as a corner (touching polygons) do not block.
-    same = np.all(q == pa, axis=1) | np.all(q == pb, axis=1) | np.all(q == pc, axis=1)
-    d1 = (pb[0] - pa[0]) * (q[:, 1] - pa[1]) - (pb[1] - pa[1]) * (q[:, 0] - pa[0])
-    d2 = (pc[0] - pb[0]) * (q[:, 1] - pb[1]) - (pc[1] - pb[1]) * (q[:, 0] - pb[0])
-    d3 = (pa[0] - pc[0]) * (q[:, 1] - pc[1]) - (pa[1] - pc[1]) * (q[:, 0] - pc[0])
-    inside = (d1 >= 0.0) & (d2 >= 0.0) & (d3 >= 0.0) & ~same
-    return bool(inside.any())
 
+    def find_ear(self, ring: list[int]) -> int:
+        """Position in ``ring`` of a clippable ear; falls back to the largest convex corner."""
+        m = len(ring)
+        corners = [(ring[j - 1], ring[j], ring[(j + 1) % m]) for j in range(m)]
+        convex = [self.convex(*abc) for abc in corners]
+        reflex = [ring[j] for j in range(m) if not convex[j]]
+        best, best_area = 0, -math.inf
+        for j, abc in enumerate(corners):
+            if not convex[j]:
+                continue
+            if not self.blocked(*abc, reflex):
+                return j
+            area = self.cross(*abc)
+            if area > best_area:
+                best, best_area = j, area
+        return best  # no true ear: self-intersecting or numerically degenerate polygon
 
-def _find_ear(p: np.ndarray, ring: list[int]) -> int:
-    """Position in ``ring`` of a clippable ear; falls back to the largest convex corner."""
-    m = len(ring)
-    reflex = [ring[j] for j in range(m) if not _is_convex_corner(p, ring[j - 1], ring[j], ring[(j + 1) % m])]
-    best, best_area = 0, -np.inf
-    for j in range(m):
-        a, b, c = ring[j - 1], ring[j], ring[(j + 1) % m]
-        if not _is_convex_corner(p, a, b, c):
-            continue
-        if not _any_inside(p, a, b, c, reflex):
-            return j
-        area = _cross2(p[a], p[b], p[c])
-        if area > best_area:
-            best, best_area = j, area
-    # No true ear (self-intersecting or numerically degenerate polygon).
-    return best
+    def triangulate(self) -> list[tuple[int, int, int]]:
+        ring = list(range(len(self.x)))
+        tris = []
+        while len(ring) > 3:
+            j = self.find_ear(ring)
+            tris.append((ring[j - 1], ring[j], ring[(j + 1) % len(ring)]))
+            del ring[j]
+        tris.append((ring[0], ring[1], ring[2]))
+        return tris
 
 
 def ear_clip_2d(p: np.ndarray) -> np.ndarray:
     """Ear-clip a simple CCW polygon given as [N, 2] points -> [N-2, 3] local indices."""
-    ring = list(range(len(p)))
-    tris = []
-    while len(ring) > 3:
-        j = _find_ear(p, ring)
-        tris.append((ring[j - 1], ring[j], ring[(j + 1) % len(ring)]))
-        del ring[j]
-    tris.append(tuple(ring))
-    return np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    return np.asarray(_EarClipper(np.asarray(p, np.float64)).triangulate(), dtype=np.int64).reshape(-1, 3)
 
 
 def triangulate_polygon(points: np.ndarray) -> np.ndarray:
@@ -149,10 +169,15 @@ def triangulate_polygon(points: np.ndarray) -> np.ndarray:
     if n == 3:
         return np.array([[0, 1, 2]], dtype=np.int64)
     normal = newell_normals(points[None])[0]
-    if np.linalg.norm(normal) == 0.0:  # zero area: any split preserves it
-        return np.stack([np.zeros(n - 2, np.int64), np.arange(1, n - 1), np.arange(2, n)], axis=1)
     if convex_mask(points[None], normal[None])[0]:
         return _fan(n)
+    return _triangulate_nonconvex(points, normal)
+
+
+def _triangulate_nonconvex(points: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Ear-clip [N, 3] points in the plane of their Newell normal -> [N-2, 3] local indices."""
+    if not np.any(normal):  # zero area: any split preserves it
+        return _fan(len(points))
     u, v = plane_basis(normal)
     centred = points - points.mean(axis=0)
     return ear_clip_2d(np.stack([centred @ u, centred @ v], axis=1))
@@ -171,9 +196,10 @@ def _triangulate_size_group(points: np.ndarray, indices: np.ndarray, starts: np.
     if k == 3:
         return local
     polys = points[indices[starts[:, None] + np.arange(k)]]
-    convex = convex_mask(polys, newell_normals(polys))
+    normals = newell_normals(polys)
+    convex = convex_mask(polys, normals)
     for f in np.nonzero(~convex)[0]:
-        local[f] = triangulate_polygon(polys[f])
+        local[f] = _triangulate_nonconvex(polys[f], normals[f])
     return local
 
 
