@@ -34,7 +34,9 @@ ROOTS = {
 
 SUBDIV = "subdivisionScheme catmullClark not applied (rendered as control cage)"
 PYRAMIDS = ["/World/Pyramid_NoCreases", "/World/Pyramid_EdgeCreases", "/World/Pyramid_CornerCreases"]
-NORMALS_MESHES = [f"/NormalsTextureBiasAndScale/Geom/{n}" for n in ("RNormals", "RNormalsReversedX0BiasZ", "RNormalsReversedY")]
+NORMALS_MESHES = [
+    f"/NormalsTextureBiasAndScale/Geom/{n}" for n in ("RNormals", "RNormalsReversedX0BiasZ", "RNormalsReversedY")
+]
 
 
 def asset(name: str) -> str:
@@ -54,7 +56,8 @@ def drawn_gprims(stage: Usd.Stage, time: Usd.TimeCode) -> list[Usd.Prim]:
             continue
         if prim.IsA(UsdGeom.Gprim):
             img = UsdGeom.Imageable(prim)
-            if img.ComputeVisibility(time) != UsdGeom.Tokens.invisible and img.ComputePurpose() in ("default", "render"):
+            visible = img.ComputeVisibility(time) != UsdGeom.Tokens.invisible
+            if visible and img.ComputePurpose() in ("default", "render"):
                 out.append(prim)
     return out
 
@@ -92,7 +95,9 @@ def check_scene_against_pxr(path: str, time: float | None = None):
                 == expected_triangles(UsdGeom.Mesh(prim), tc)]
         assert hits, f"no placement for {prim.GetPath()}"
         unmatched.remove(hits[0])
-    tessellated_rows = [r for r in unmatched if scene.prototypes[scene.instances.prototype[r]].path in scene.tessellated]
+    tessellated_rows = [
+        r for r in unmatched if scene.prototypes[scene.instances.prototype[r]].path in scene.tessellated
+    ]
     assert sorted(tessellated_rows) == unmatched  # the only other rows are tessellated shapes
     # world bounds of everything drawn == BBoxCache over the drawn gprims and instancers
     cache = UsdGeom.BBoxCache(tc, [UsdGeom.Tokens.default_, UsdGeom.Tokens.render], useExtentsHint=False)

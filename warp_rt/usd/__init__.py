@@ -49,22 +49,22 @@ def load_stage(path: str, time: float | None = None) -> Scene:
     semantics = SemanticLabels(warnings, tc)
     placer = Placer(str(path), tc, xform_cache, materials, semantics, warnings)
     placer.place_stage(stage)
-    prototypes, instances, shapes, instance_paths, tessellated = placer.finish()
+    placed = placer.finish()
     scene = Scene(
         source=str(path),
         time=float(tc.GetValue()),
         metrics=read_metrics(stage),
         materials=materials.materials,
-        prototypes=prototypes,
-        instances=instances,
-        shapes=shapes,
+        prototypes=placed.prototypes,
+        instances=placed.instances,
+        shapes=placed.shapes,
         lights=read_lights(stage, tc, xform_cache, warnings),
         cameras=read_cameras(stage, tc, xform_cache, warnings),
         semantic_labels=semantics.labels,
-        instance_paths=instance_paths,
+        instance_paths=placed.instance_paths,
         warnings=warnings,
         render_resolution=read_render_resolution(stage),
-        tessellated=tessellated,
+        tessellated=placed.tessellated,
     )
     scene.validate()
     return scene

@@ -90,7 +90,9 @@ def read_topology(mesh: UsdGeom.Mesh, time: Usd.TimeCode, num_points: int, where
     if counts.size and counts.min() < 0:
         raise StageError(f"{where}: faceVertexCounts has a negative count")
     if int(counts.sum()) != len(indices):
-        raise StageError(f"{where}: faceVertexCounts sum to {int(counts.sum())} but there are {len(indices)} faceVertexIndices")
+        raise StageError(
+            f"{where}: faceVertexCounts sum to {int(counts.sum())} but there are {len(indices)} faceVertexIndices"
+        )
     if indices.size and (indices.min() < 0 or indices.max() >= num_points):
         raise StageError(f"{where}: faceVertexIndices out of range for {num_points} points")
     return counts, indices, holes
@@ -312,7 +314,8 @@ def tessellated_params(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> tuple:
     common = (str(gprim.GetOrientationAttr().Get(time)), bool(gprim.GetDoubleSidedAttr().Get(time)))
     if type_name == "Cube":
         return (type_name, _size(prim, "size", time, where), "Z") + common
-    return (type_name, _size(prim, "radius", time, where), _size(prim, "height", time, where), _axis(prim, time)) + common
+    sizes = (_size(prim, "radius", time, where), _size(prim, "height", time, where))
+    return (type_name, *sizes, _axis(prim, time)) + common
 
 
 def build_tessellated(params: tuple, material: int, path: str) -> MeshPrototype:

@@ -82,6 +82,17 @@ class DrawItem:
     rel: np.ndarray  # [4, 4] column convention
 
 
+@dataclass(frozen=True)
+class Placed:
+    """The result of a walk: Scene fields ``prototypes`` ... ``tessellated``."""
+
+    prototypes: tuple[MeshPrototype, ...]
+    instances: Instances
+    shapes: AnalyticShapes
+    instance_paths: dict[int, tuple[str, int]]  # instance_id -> (prim path, instance index or -1)
+    tessellated: tuple[str, ...]
+
+
 @dataclass
 class _Rows:
     """Accumulated placement rows (lists of per-call arrays)."""
@@ -147,8 +158,8 @@ class Placer:
             rows.handle.append(handles)
             rows.semantic.append(np.full(len(worlds), self._semantic(prim, fallback), np.uint32))
 
-    def finish(self) -> tuple[tuple[MeshPrototype, ...], Instances, AnalyticShapes, dict[int, tuple[str, int]], tuple[str, ...]]:
-        """(prototypes, instances, shapes, instance_paths, tessellated paths)."""
+    def finish(self) -> Placed:
+        """Everything placed, with instance ids assigned in traversal order."""
         mesh_handles = _cat(self._mesh_rows.handle, np.int64)
         shape_handles = _cat(self._shape_rows.handle, np.int64)
         used = np.unique(np.concatenate([mesh_handles, shape_handles]))  # creation (= traversal) order
@@ -162,7 +173,8 @@ class Placer:
             instance_id=ids[mesh_handles],
             semantic_id=_cat(self._mesh_rows.semantic, np.uint32),
         )
-        return tuple(self.prototypes), instances, self._shapes(ids[shape_handles]), instance_paths, tuple(self._tessellated)
+        return Placed(tuple(self.prototypes), instances, self._shapes(ids[shape_handles]), instance_paths,
+                      tuple(self._tessellated))
 
     # -- instances -------------------------------------------------------
 

@@ -135,13 +135,16 @@ def cone(radius: float, height: float, segments: int = ROUND_SEGMENTS) -> TriMes
     return _revolve(profile, segments)
 
 
-def capsule(radius: float, height: float, segments: int = ROUND_SEGMENTS, cap_rings: int = CAPSULE_CAP_RINGS) -> TriMesh:
+def capsule(
+    radius: float, height: float, segments: int = ROUND_SEGMENTS, cap_rings: int = CAPSULE_CAP_RINGS
+) -> TriMesh:
     """Capsule along +Z: a cylinder of ``height`` capped by hemispheres of ``radius``."""
     h2 = 0.5 * height
     profile = []
     for k in range(cap_rings + 1):  # bottom pole to equator
         phi = -0.5 * np.pi + 0.5 * np.pi * k / cap_rings
-        profile.append(_Ring(0.0 if k == 0 else radius * np.cos(phi), -h2 + radius * np.sin(phi), np.cos(phi), np.sin(phi)))
+        rho = 0.0 if k == 0 else radius * np.cos(phi)
+        profile.append(_Ring(rho, -h2 + radius * np.sin(phi), np.cos(phi), np.sin(phi)))
     for k in range(cap_rings + 1):  # equator to top pole
         phi = 0.5 * np.pi * k / cap_rings
         rho = 0.0 if k == cap_rings else radius * np.cos(phi)
