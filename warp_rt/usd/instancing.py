@@ -17,6 +17,11 @@ ancestors apply) or, for PointInstancer prototypes, the prototype prim (labels
 fall back to the PointInstancer's own when the prototype has none).  Meshes are
 shared only between placements whose material bindings agree.
 
+A shared prototype is named (``MeshPrototype.path``) after the first prim drawn
+from it (for instances: the first instance proxy path).  PointInstancer
+prototypes are judged visible from their root prim down (the root's ancestors,
+often an invisible or ``over`` container, do not hide them).
+
 Instance ids (>= 1) follow traversal order.  One rendered instance is: an
 outermost instanceable prim (everything under it, nested instancing included),
 else one instance of a top-level PointInstancer (index = its instance index),
@@ -270,7 +275,7 @@ class Placer:
         key = ("tess", _source_path(prim), params, material)
         if key not in self._prototype_cache:
             self._prototype_cache[key] = self._add_prototype(geometry.build_tessellated(params, material, path))
-        self._tessellated.setdefault(_source_path(prim), None)
+        self._tessellated.setdefault(path, None)
         return self._prototype_cache[key]
 
     def _add_prototype(self, proto: MeshPrototype | None) -> int | None:
