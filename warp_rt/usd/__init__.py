@@ -15,7 +15,7 @@ from .camera import read_cameras
 from .instancing import Placer
 from .lights import read_lights
 from .materials import MaterialLibrary
-from .render_settings import read_render_resolution
+from .render_settings import read_conform_policy, read_render_resolution
 from .semantics import SemanticLabels
 from .stage import open_stage, read_metrics, time_code
 
@@ -64,6 +64,7 @@ def load_stage(path: str, time: float | None = None) -> Scene:
         instance_paths=placed.instance_paths,
         warnings=warnings,
         render_resolution=read_render_resolution(stage),
+        conform_policy=read_conform_policy(stage),
         tessellated=placed.tessellated,
     )
     scene.validate()
