@@ -7,19 +7,29 @@ by this value, so a simple scene never pays for effects it does not use.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
-from .scene import LightKind, Scene
-from .settings import RenderSettings
+from .scene import LightKind, Material, Scene
+from .settings import FresnelMode, Integrator, RenderSettings
+
+#: Lights whose emission comes from a point or a single direction (hard shadows).
+DELTA_KINDS = (LightKind.POINT,)
 
 
 @dataclass(frozen=True)
 class Features:
     """Switches that select kernel code.  ``reasons`` is not part of the identity."""
 
+    integrator: str = "raycast"
     lights: bool = False  # any light other than a DomeLight
     environment: bool = False  # a DomeLight (background radiance)
     emission: bool = False  # any emissive material
+    shadows: bool = False  # shadow rays toward lights and emitters
+    soft_shadows: bool = False  # any light with an area or an angle, or an emissive mesh
+    reflection: bool = False  # any material whose specular response can exceed min_weight
+    refraction: bool = False  # any material with opacity < 1
+    glossy: bool = False  # specular with 0 < roughness < 1: GGX reflection rays
+    fresnel_schlick: bool = False  # Schlick instead of exact dielectric Fresnel (only with refraction)
     aov_distance_to_image_plane: bool = False
     aov_distance_to_camera: bool = False
     aov_normals: bool = False
@@ -33,13 +43,20 @@ class Features:
     def any_aov(self) -> bool:
         return any(getattr(self, f"aov_{name}") for name in AOV_FLAGS)
 
+    @property
+    def secondary_rays(self) -> bool:
+        """Whether any ray can spawn another (reflection or refraction): the loop is compiled."""
+        return self.reflection or self.refraction
+
     def describe(self) -> list[str]:
-        """Human-readable lines: each feature that is on, with the reason."""
+        """Human-readable lines: each effect with on/off and the reason it is on."""
         why = dict(self.reasons)
-        lines = []
-        for name in ("lights", "environment", "emission"):
-            state = "on " if getattr(self, name) else "off"
-            lines.append(f"{state} {name}" + (f": {why[name]}" if name in why else ""))
+        lines = [f"integrator {self.integrator}"]
+        for f in fields(self):
+            if f.type not in ("bool", bool) or f.name.startswith("aov_"):
+                continue
+            state = "on " if getattr(self, f.name) else "off"
+            lines.append(f"{state} {f.name}" + (f": {why[f.name]}" if f.name in why else ""))
         aovs = [name for name in AOV_FLAGS if getattr(self, f"aov_{name}")]
         lines.append("AOVs: " + (", ".join(aovs) if aovs else "none"))
         return lines
@@ -56,23 +73,83 @@ AOV_FLAGS = (
 )
 
 
+def specular_f0(mat: Material) -> tuple[float, float, float]:
+    """UsdPreviewSurface normal-incidence reflectance (same rule as device bsdf.preview_f0)."""
+    if mat.use_specular_workflow:
+        return tuple(float(c) for c in mat.specular_color)
+    r = ((1.0 - mat.ior) / (1.0 + mat.ior)) ** 2
+    return tuple(r + (d - r) * mat.metallic for d in mat.diffuse_color)
+
+
+def specular_f90(f0: tuple[float, float, float]) -> float:
+    """Grazing reflectance: Filament's rule, so F0 = 0 means no specular at all (device preview_f90)."""
+    return min(max(50.0 * 0.33 * sum(f0), 0.0), 1.0)
+
+
+def max_specular(mat: Material) -> float:
+    """The largest reflectance Schlick's curve reaches between F0 and F90."""
+    f0 = specular_f0(mat)
+    return max(max(f0), specular_f90(f0)) if max(f0) > 0.0 else 0.0
+
+
 def compute_features(scene: Scene, settings: RenderSettings) -> Features:
     """Derive the Features of a scene under settings, with a reason for each one on."""
-    reasons: list[tuple[str, str]] = []
+    reasons: dict[str, str] = {}
     lights = [l for l in scene.lights if l.kind != LightKind.DOME]
     domes = [l for l in scene.lights if l.kind == LightKind.DOME]
-    if lights:
-        reasons.append(("lights", f"{len(lights)} light(s), first {lights[0].path}"))
-    if domes:
-        reasons.append(("environment", f"DomeLight {domes[0].path}"))
     emissive = [m for m in scene.materials if m.is_emissive]
+    if lights:
+        reasons["lights"] = f"{len(lights)} light(s), first {lights[0].path}"
+    if domes:
+        reasons["environment"] = f"DomeLight {domes[0].path}"
     if emissive:
-        reasons.append(("emission", f"emissive material {emissive[0].path}"))
+        reasons["emission"] = f"emissive material {emissive[0].path}"
+    on: dict[str, bool] = {"lights": bool(lights), "environment": bool(domes), "emission": bool(emissive)}
+
+    integrator = Integrator(settings.integrator)
+    if integrator != Integrator.RAYCAST:
+        if settings.shadows and (lights or emissive):
+            on["shadows"] = True
+            reasons["shadows"] = reasons.get("lights") or reasons["emission"]
+            soft = [l for l in lights if _has_extent(l)]
+            if soft:
+                on["soft_shadows"] = True
+                reasons["soft_shadows"] = f"area or angular light {soft[0].path}"
+            elif emissive:
+                on["soft_shadows"] = True
+                reasons["soft_shadows"] = f"emissive mesh material {emissive[0].path}"
+        if settings.reflection:
+            shiny = [m for m in scene.materials if m.roughness < 1.0 and max_specular(m) >= settings.min_weight]
+            if shiny:
+                on["reflection"] = True
+                reasons["reflection"] = f"specular material {shiny[0].path} (F up to {max_specular(shiny[0]):.3g})"
+                glossy = [m for m in shiny if m.roughness > 0.0]
+                if settings.glossy and glossy:
+                    on["glossy"] = True
+                    reasons["glossy"] = f"material {glossy[0].path} has roughness {glossy[0].roughness:g}"
+        if settings.refraction:
+            clear = [m for m in scene.materials if m.opacity < 1.0 and not _cut_out(m)]
+            if clear:
+                on["refraction"] = True
+                reasons["refraction"] = f"material {clear[0].path} has opacity {clear[0].opacity:g}"
+                on["fresnel_schlick"] = settings.fresnel == FresnelMode.SCHLICK
     aovs = set(settings.aovs)
     return Features(
-        lights=bool(lights),
-        environment=bool(domes),
-        emission=bool(emissive),
-        reasons=tuple(reasons),
+        integrator=integrator.value,
+        reasons=tuple(sorted(reasons.items())),
+        **on,
         **{f"aov_{name}": name in aovs for name in AOV_FLAGS},
     )
+
+
+def _has_extent(light) -> bool:
+    if light.kind == LightKind.DISTANT:
+        return light.angle > 0.0
+    if light.kind == LightKind.POINT:
+        return False
+    return True
+
+
+def _cut_out(mat: Material) -> bool:
+    """opacityThreshold > 0 makes opacity a presence mask (UsdPreviewSurface): no transmission."""
+    return mat.opacity_threshold > 0.0

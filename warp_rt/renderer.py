@@ -133,15 +133,10 @@ def render(scene: Scene, settings: RenderSettings) -> Film:
     dev = device_scene_for(scene, settings.device)
     cam = camera_data(model)
     film = allocate_film(width, height, settings.aovs, settings.device)
-    if settings.integrator == Integrator.RAYCAST:
-        from .integrators.raycast import make_raycast_kernel
-
-        kernel = make_raycast_kernel(features)
-    else:  # settings.validate() rejects integrators that are not built
-        raise SettingsError(f"--integrator {settings.integrator.value} is not implemented yet")
+    kernel, extra = integrator_kernel(settings, features)
 
     def inputs(row0: int) -> list:
-        return [dev.data, cam, row0, settings.spp, settings.seed, settings.max_depth, film]
+        return [dev.data, cam, row0, settings.spp, settings.seed, settings.max_depth, *extra, film]
 
     bar = _progress(settings, height)
     launch_rows(kernel, width, height, inputs, settings.device, settings.threads, bar.update if bar else None)
@@ -157,6 +152,23 @@ def render(scene: Scene, settings: RenderSettings) -> Film:
         },
         semantic_map={i: label for i, label in enumerate(scene.semantic_labels) if i > 0},
     )
+
+
+def integrator_kernel(settings: RenderSettings, features: Features) -> tuple:
+    """The kernel for the settings' integrator and its integrator-specific arguments.
+
+    Every kernel takes (scene, camera, row0, spp, seed, max_depth, *extra, film).
+    """
+    if settings.integrator == Integrator.RAYCAST:
+        from .integrators.raycast import make_raycast_kernel
+
+        return make_raycast_kernel(features), []
+    if settings.integrator == Integrator.WHITTED:
+        from .integrators.whitted import make_whitted_kernel
+
+        extra = [settings.shadow_samples, settings.glossy_samples, float(settings.min_weight)]
+        return make_whitted_kernel(features), extra
+    raise SettingsError(f"--integrator {settings.integrator.value} is not implemented yet")
 
 
 def _progress(settings: RenderSettings, rows: int):

@@ -28,7 +28,12 @@ AOV_CHANNELS: dict[str, tuple[tuple[str, ...], str]] = {
 AOV_NAMES: tuple[str, ...] = tuple(AOV_CHANNELS)
 
 #: Integrators that are implemented; the others answer with a clear message.
-IMPLEMENTED_INTEGRATORS = frozenset({Integrator.RAYCAST})
+IMPLEMENTED_INTEGRATORS = frozenset({Integrator.RAYCAST, Integrator.WHITTED})
+
+
+class FresnelMode(str, Enum):
+    EXACT = "exact"  # unpolarised dielectric Fresnel equations
+    SCHLICK = "schlick"  # Schlick's approximation (cheaper, less accurate at grazing angles)
 
 
 @dataclass(frozen=True)
@@ -45,6 +50,14 @@ class RenderSettings:
     aovs: tuple[str, ...] = AOV_NAMES  # ground-truth AOVs to produce (beauty is always produced)
     threads: int | None = None  # CPU worker threads; None: one per core
     device: str = "cpu"  # Warp device: "cpu" or "cuda[:N]"
+    shadow_samples: int = 4  # whitted: rays per area light (and per emitter set) per hit
+    glossy_samples: int = 4  # whitted: GGX rays at a camera-ray hit on a glossy surface (1 deeper)
+    min_weight: float = 1.0e-3  # whitted: secondary rays weaker than this are not traced
+    fresnel: FresnelMode = FresnelMode.EXACT  # dielectric Fresnel for reflection/refraction weights
+    shadows: bool = True  # --no-shadows turns shadow rays off (lights never occluded)
+    reflection: bool = True  # --no-reflection: no mirror or glossy reflection rays
+    refraction: bool = True  # --no-refraction: transparent surfaces are treated as opaque
+    glossy: bool = True  # --no-glossy: glossy surfaces get no GGX rays (highlights only)
     progress: bool = False  # show a progress bar for renders longer than a second
 
     def replace(self, **changes) -> "RenderSettings":
@@ -69,11 +82,22 @@ class RenderSettings:
             choices = ", ".join(i.value for i in Integrator)
             raise SettingsError(f"--integrator must be one of {choices}, got {self.integrator!r}") from None
         if integrator not in IMPLEMENTED_INTEGRATORS:
-            raise SettingsError(f"--integrator {integrator.value} is not implemented yet (available: raycast)")
+            available = ", ".join(sorted(i.value for i in IMPLEMENTED_INTEGRATORS))
+            raise SettingsError(f"--integrator {integrator.value} is not implemented yet (available: {available})")
+        for name in ("shadow_samples", "glossy_samples"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value <= 0:
+                raise SettingsError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
+        if not (isinstance(self.min_weight, (int, float)) and 0.0 <= self.min_weight < 1.0):
+            raise SettingsError(f"--min-weight must be in [0, 1), got {self.min_weight!r}")
+        try:
+            fresnel = FresnelMode(self.fresnel)
+        except ValueError:
+            raise SettingsError(f"--fresnel must be exact or schlick, got {self.fresnel!r}") from None
         unknown = [a for a in self.aovs if a not in AOV_CHANNELS]
         if unknown:
             raise SettingsError(f"--aov: unknown AOV {unknown[0]!r} (known: {', '.join(AOV_NAMES)})")
-        return self.replace(integrator=integrator, aovs=tuple(dict.fromkeys(self.aovs)))
+        return self.replace(integrator=integrator, fresnel=fresnel, aovs=tuple(dict.fromkeys(self.aovs)))
 
 
 def parse_aov_list(text: str) -> tuple[str, ...]:

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..device.camera import CameraRay, camera_eye, camera_forward, camera_ray
+from ..device.camera import CameraRay, camera_ray
 from ..device.film import FilmBuffers
 from ..device.lights import emitter_irradiance_unshadowed, light_irradiance_unshadowed
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, resolve_surface, scene_intersect
 from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
+from .aovs import make_aov_writer
 
 _KERNELS: dict[Features, wp.Kernel] = {}
 
@@ -31,6 +32,7 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
     if features in _KERNELS:
         return _KERNELS[features]
     f = features
+    write_aovs = make_aov_writer(features)
 
     @wp.func
     def shade(scene: SceneData, ray: CameraRay, hit: Hit, max_depth: int) -> wp.vec4:
@@ -58,30 +60,6 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
             if wp.static(f.environment):
                 c = c + wp.cw_mul(mat.diffuse, scene.background)
         return wp.vec4(c[0], c[1], c[2], 1.0)
-
-    @wp.func
-    def write_aovs(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, film: FilmBuffers, y: int, x: int):
-        """Ground truth of a hit: distances, shading normal, albedo, position, ids."""
-        sf = resolve_surface(scene, hit, ray.o, ray.d)
-        if wp.static(f.aov_distance_to_image_plane or f.aov_distance_to_camera):
-            offset = sf.p - camera_eye(cam)
-            if wp.static(f.aov_distance_to_image_plane):
-                film.distance_to_image_plane[y, x] = wp.dot(offset, camera_forward(cam))
-            if wp.static(f.aov_distance_to_camera):
-                if cam.orthographic != 0:
-                    film.distance_to_camera[y, x] = wp.dot(offset, camera_forward(cam))
-                else:
-                    film.distance_to_camera[y, x] = wp.length(offset)
-        if wp.static(f.aov_normals):
-            film.normals[y, x] = face_forward(sf.ns, ray.d)
-        if wp.static(f.aov_albedo):
-            film.albedo[y, x] = scene.materials[sf.material].diffuse
-        if wp.static(f.aov_position):
-            film.position[y, x] = sf.p
-        if wp.static(f.aov_instance_id):
-            film.instance_id[y, x] = sf.instance_id
-        if wp.static(f.aov_semantic_id):
-            film.semantic_id[y, x] = sf.semantic_id
 
     @wp.kernel(enable_backward=False, module="unique")
     def raycast_kernel(
@@ -113,14 +91,7 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         film.beauty[y, x] = acc
         # --- ground-truth AOVs from the pixel-centre ray -----------------------
         if wp.static(f.any_aov):
-            inf = float(wp.inf)
-            if hit.obj < 0:
-                if wp.static(f.aov_distance_to_image_plane):
-                    film.distance_to_image_plane[y, x] = inf
-                if wp.static(f.aov_distance_to_camera):
-                    film.distance_to_camera[y, x] = inf
-            else:
-                write_aovs(scene, cam, ray, hit, film, y, x)
+            write_aovs(scene, cam, ray, hit, film, y, x)
 
     _KERNELS[features] = raycast_kernel
     return raycast_kernel

@@ -1,0 +1,53 @@
+"""Ground-truth AOVs of a camera ray's closest hit, shared by every integrator."""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..device.camera import CameraRay, camera_eye, camera_forward
+from ..device.film import FilmBuffers
+from ..device.traverse import face_forward, resolve_surface
+from ..device.types import CameraData, Hit, SceneData
+from ..features import Features
+
+_WRITERS: dict[Features, object] = {}
+
+
+def make_aov_writer(features: Features):
+    """A @wp.func writing the enabled AOVs of pixel (y, x) from a hit (or a miss)."""
+    if features in _WRITERS:
+        return _WRITERS[features]
+    f = features
+
+    @wp.func
+    def write_aovs(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, film: FilmBuffers, y: int, x: int):
+        """Distances (inf on a miss), facing shading normal, albedo, position, ids (0 on a miss)."""
+        if hit.obj < 0:
+            if wp.static(f.aov_distance_to_image_plane):
+                film.distance_to_image_plane[y, x] = float(wp.inf)
+            if wp.static(f.aov_distance_to_camera):
+                film.distance_to_camera[y, x] = float(wp.inf)
+            return
+        sf = resolve_surface(scene, hit, ray.o, ray.d)
+        if wp.static(f.aov_distance_to_image_plane or f.aov_distance_to_camera):
+            offset = sf.p - camera_eye(cam)
+            if wp.static(f.aov_distance_to_image_plane):
+                film.distance_to_image_plane[y, x] = wp.dot(offset, camera_forward(cam))
+            if wp.static(f.aov_distance_to_camera):
+                if cam.orthographic != 0:
+                    film.distance_to_camera[y, x] = wp.dot(offset, camera_forward(cam))
+                else:
+                    film.distance_to_camera[y, x] = wp.length(offset)
+        if wp.static(f.aov_normals):
+            film.normals[y, x] = face_forward(sf.ns, ray.d)
+        if wp.static(f.aov_albedo):
+            film.albedo[y, x] = scene.materials[sf.material].diffuse
+        if wp.static(f.aov_position):
+            film.position[y, x] = sf.p
+        if wp.static(f.aov_instance_id):
+            film.instance_id[y, x] = sf.instance_id
+        if wp.static(f.aov_semantic_id):
+            film.semantic_id[y, x] = sf.semantic_id
+
+    _WRITERS[features] = write_aovs
+    return write_aovs

@@ -1,0 +1,308 @@
+"""Whitted ray tracing: shadows, mirror and glossy reflection, refraction with Fresnel.
+
+Per camera sample, an explicit bounded stack of weighted rays replaces the
+recursion Warp kernels cannot do.  At each hit:
+
+* emission (front side, or both sides when doubleSided);
+* local illumination, if ``depth + 1 <= max_depth``: the UsdPreviewSurface lobes
+  toward every light through shadow rays: one ray for point lights and
+  DistantLight with angle 0 (hard shadows), ``shadow_samples`` rays for area and
+  angular lights and for the emissive triangles (soft shadows); the DomeLight is an
+  unoccluded ambient term on the diffuse lobe;
+* a mirror reflection ray (roughness 0) weighted by Schlick's curve from F0 to F90,
+  or ``glossy_samples`` GGX rays (0 < roughness < 1, sampled by visible normals)
+  at a camera-ray hit and one deeper, averaged; rays whose weight falls below
+  ``min_weight`` are not traced;
+* for opacity < 1, a dielectric layer of weight 1 - opacity: exact (or Schlick)
+  Fresnel splits it into a reflected and a refracted ray (Snell's law, total
+  internal reflection), entering or leaving by the side of the geometric normal.
+
+Double counting is avoided the way Whitted-style tracers must: lights that rays
+can hit (area UsdLux lights, emissive triangles) reach a glossy lobe through its
+GGX rays, so when a surface spawns GGX rays its local illumination from those
+lights is diffuse only; delta lights (point, distant with angle 0) are always
+evaluated with the full BSDF since no ray can hit them.
+
+Depth follows Mitsuba's ``max_depth``: the camera ray is segment 1.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..device.bsdf import (
+    fresnel_dielectric_exact,
+    fresnel_schlick,
+    fresnel_schlick_dielectric,
+    ggx_sample_reflection,
+    preview_diffuse,
+    preview_eval,
+    preview_f0,
+    preview_f90,
+    reflect,
+    refract,
+)
+from ..device.camera import camera_ray
+from ..device.film import FilmBuffers
+from ..device.light_sample import light_intersect, sample_emitter, sample_light
+from ..device.sampling import pixel_rng
+from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
+from ..device.types import LIGHT_DISTANT, LIGHT_POINT, CameraData, MaterialData, SceneData, Surface
+from ..features import Features
+from .aovs import make_aov_writer
+
+#: Capacity of the per-sample ray stack: enough for glossy_samples rays at the first
+#: hit plus a Fresnel split at every deeper level of max_depth; a ray that finds the
+#: stack full is dropped (its weight is lost, which only happens past ~16 branches).
+STACK_SIZE = 24
+#: Roughness below which a lobe is a mirror: alpha = roughness^2 < 1e-4 would make
+#: GGX a spike that float32 sampling cannot resolve.
+MIRROR_ROUGHNESS = 0.01
+#: A shadow ray stops this fraction short of the sampled light point (plus the
+#: magnitude-scaled offset) so it does not hit the emitter's own surface.
+SHADOW_END_FRACTION = 1.0e-4
+
+_stack_vec = wp.types.matrix(shape=(STACK_SIZE, 3), dtype=float)
+_stack_int = wp.types.vector(length=STACK_SIZE, dtype=int)
+
+_KERNELS: dict[Features, wp.Kernel] = {}
+
+
+def make_whitted_kernel(features: Features) -> wp.Kernel:
+    """Build (or fetch from the cache) the Whitted kernel for ``features``.
+
+    Launch with dim=(rows, width); pixel row = tid row + ``row0``.
+    """
+    if features in _KERNELS:
+        return _KERNELS[features]
+    f = features
+    write_aovs = make_aov_writer(features)
+    mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
+    shadow_end = wp.constant(SHADOW_END_FRACTION)
+
+    @wp.func
+    def visible(scene: SceneData, s: Surface, wi: wp.vec3, dist: float) -> float:
+        """1 when nothing blocks the segment from s toward wi up to dist (shadow ray), else 0."""
+        if wp.static(not f.shadows):
+            return 1.0
+        o = offset_ray_origin(s.p, s.ng, wi)
+        t_max = dist * (1.0 - shadow_end)
+        if scene_occluded(scene, o, wi, t_max):
+            return 0.0
+        return 1.0
+
+    @wp.func
+    def direct_light(
+        scene: SceneData,
+        s: Surface,
+        mat: MaterialData,
+        n: wp.vec3,
+        wo: wp.vec3,
+        diffuse_only_for_area: int,
+        shadow_samples: int,
+        rng: wp.uint32,
+    ) -> wp.vec3:
+        """Local illumination at s from every light and emitter, with shadow rays."""
+        total = wp.vec3(0.0, 0.0, 0.0)
+        diffuse = preview_diffuse(mat) * (1.0 / wp.pi)
+        if wp.static(f.lights):
+            for li in range(scene.num_lights):
+                light = scene.lights[li]
+                delta = light.kind == LIGHT_POINT or (light.kind == LIGHT_DISTANT and light.angle <= 0.0)
+                count = wp.where(delta, 1, shadow_samples)
+                acc = wp.vec3(0.0, 0.0, 0.0)
+                for k in range(count):
+                    ls = sample_light(light, s.p, wp.randf(rng), wp.randf(rng))
+                    cos_n = wp.dot(n, ls.wi)
+                    if cos_n > 0.0 and wp.max(ls.li) > 0.0:
+                        fcos = wp.vec3(0.0, 0.0, 0.0)
+                        if delta or diffuse_only_for_area == 0:
+                            fcos = preview_eval(mat, n, wo, ls.wi)
+                        else:
+                            fcos = diffuse * cos_n
+                        contrib = wp.cw_mul(fcos, ls.li)
+                        if ls.pdf > 0.0:
+                            contrib = contrib / ls.pdf
+                        acc = acc + contrib * visible(scene, s, ls.wi, ls.dist)
+                total = total + acc / float(count)
+        if wp.static(f.emission):
+            if scene.num_emitters > 0:
+                acc = wp.vec3(0.0, 0.0, 0.0)
+                for k in range(shadow_samples):
+                    ls = sample_emitter(scene, s.p, wp.randf(rng), wp.randf(rng), wp.randf(rng))
+                    cos_n = wp.dot(n, ls.wi)
+                    if cos_n > 0.0 and ls.pdf > 0.0 and wp.max(ls.li) > 0.0:
+                        fcos = wp.vec3(0.0, 0.0, 0.0)
+                        if diffuse_only_for_area == 0:
+                            fcos = preview_eval(mat, n, wo, ls.wi)
+                        else:
+                            fcos = diffuse * cos_n
+                        acc = acc + wp.cw_mul(fcos, ls.li) * (visible(scene, s, ls.wi, ls.dist) / ls.pdf)
+                total = total + acc / float(shadow_samples)
+        if wp.static(f.environment):
+            total = total + wp.cw_mul(preview_diffuse(mat), scene.background)
+        return total
+
+    @wp.func
+    def lights_seen(scene: SceneData, o: wp.vec3, d: wp.vec3, t_hit: float) -> wp.vec3:
+        """Radiance of area lights that the ray meets before t_hit (lights are visible to rays)."""
+        c = wp.vec3(0.0, 0.0, 0.0)
+        if wp.static(f.lights):
+            for li in range(scene.num_lights):
+                r = light_intersect(scene.lights[li], o, d, t_hit)
+                if r[0] < t_hit:
+                    c = c + wp.vec3(r[1], r[2], r[3])
+        return c
+
+    @wp.func
+    def dielectric_fresnel(cos_i: float, eta: float) -> float:
+        if wp.static(f.fresnel_schlick):
+            return fresnel_schlick_dielectric(cos_i, eta)
+        return fresnel_dielectric_exact(cos_i, eta)
+
+    @wp.func
+    def trace_sample(
+        scene: SceneData,
+        o0: wp.vec3,
+        d0: wp.vec3,
+        t_max0: float,
+        max_depth: int,
+        shadow_samples: int,
+        glossy_samples: int,
+        min_weight: float,
+        rng: wp.uint32,
+    ) -> wp.vec4:
+        """Radiance along one camera ray (alpha = 1 when the camera ray hit something)."""
+        stack_o = _stack_vec()
+        stack_d = _stack_vec()
+        stack_w = _stack_vec()
+        stack_depth = _stack_int()
+        stack_o[0] = o0
+        stack_d[0] = d0
+        stack_w[0] = wp.vec3(1.0, 1.0, 1.0)
+        stack_depth[0] = 1
+        top = int(1)
+        color = wp.vec3(0.0, 0.0, 0.0)
+        alpha = float(0.0)
+        while top > 0:
+            top -= 1
+            o = stack_o[top]
+            d = stack_d[top]
+            w = stack_w[top]
+            depth = stack_depth[top]
+            t_max = wp.where(depth == 1, t_max0, 1.0e30)
+            hit = scene_intersect(scene, o, d, t_max)
+            t_hit = wp.where(hit.obj < 0, t_max, hit.t)
+            color = color + wp.cw_mul(w, lights_seen(scene, o, d, t_hit))
+            if hit.obj < 0:
+                if wp.static(f.environment):
+                    color = color + wp.cw_mul(w, scene.background)
+                continue
+            if depth == 1:
+                alpha = 1.0
+            s = resolve_surface(scene, hit, o, d)
+            mat = scene.materials[s.material]
+            wo = -d
+            n = face_forward(s.ns, d)
+            if wp.static(f.emission):
+                if s.front != 0 or s.double_sided != 0:
+                    color = color + wp.cw_mul(w, mat.emissive)
+            if depth + 1 > max_depth:
+                continue
+            opacity = float(1.0)
+            if wp.static(f.refraction):
+                opacity = mat.opacity
+            # --- the opaque layer: local illumination and specular reflection ---------
+            f0 = preview_f0(mat)
+            f90 = preview_f90(f0)
+            spawns_glossy = int(0)
+            if wp.static(f.glossy):
+                if mat.roughness >= mirror_roughness and mat.roughness < 1.0 and f90 > 0.0:
+                    spawns_glossy = 1
+            local = direct_light(scene, s, mat, n, wo, spawns_glossy, shadow_samples, wp.rand_init(wp.randi(rng)))
+            color = color + wp.cw_mul(w, local) * opacity
+            mirror_w = wp.vec3(0.0, 0.0, 0.0)
+            if wp.static(f.reflection):
+                cos_o = wp.max(wp.dot(n, wo), 0.0)
+                if mat.roughness < mirror_roughness:
+                    mirror_w = fresnel_schlick(cos_o, f0, f90) * opacity
+                elif spawns_glossy != 0:
+                    alpha_g = mat.roughness * mat.roughness
+                    count = wp.where(depth == 1, glossy_samples, 1)
+                    for k in range(count):
+                        g = ggx_sample_reflection(wo, n, alpha_g, wp.randf(rng), wp.randf(rng))
+                        wi = wp.vec3(g[0], g[1], g[2])
+                        h = wp.normalize(wo + wi)
+                        fr = fresnel_schlick(wp.max(wp.dot(wo, h), 0.0), f0, f90)
+                        wg = wp.cw_mul(w, fr) * (g[3] * opacity / float(count))
+                        if g[3] > 0.0 and wp.max(wg) >= min_weight and top < STACK_SIZE:
+                            stack_o[top] = offset_ray_origin(s.p, s.ng, wi)
+                            stack_d[top] = wi
+                            stack_w[top] = wg
+                            stack_depth[top] = depth + 1
+                            top += 1
+            # --- the dielectric layer: Fresnel-weighted reflection and refraction ------
+            if wp.static(f.refraction):
+                if opacity < 1.0:
+                    eta = wp.where(s.front != 0, mat.ior, 1.0 / mat.ior)  # n_transmitted / n_incident
+                    cos_i = wp.dot(wo, n)
+                    fr = dielectric_fresnel(cos_i, eta)
+                    t = refract(wo, n, eta)
+                    if t[3] == 0.0:
+                        fr = 1.0  # total internal reflection
+                    mirror_w = mirror_w + wp.vec3(fr, fr, fr) * (1.0 - opacity)
+                    wt = w * ((1.0 - fr) * (1.0 - opacity))
+                    if t[3] != 0.0 and wp.max(wt) >= min_weight and top < STACK_SIZE:
+                        dt = wp.vec3(t[0], t[1], t[2])
+                        stack_o[top] = offset_ray_origin(s.p, s.ng, dt)
+                        stack_d[top] = dt
+                        stack_w[top] = wt
+                        stack_depth[top] = depth + 1
+                        top += 1
+            if wp.static(f.secondary_rays):
+                wm = wp.cw_mul(w, mirror_w)
+                if wp.max(wm) >= min_weight and top < STACK_SIZE:
+                    dr = reflect(wo, n)
+                    stack_o[top] = offset_ray_origin(s.p, s.ng, dr)
+                    stack_d[top] = dr
+                    stack_w[top] = wm
+                    stack_depth[top] = depth + 1
+                    top += 1
+        return wp.vec4(color[0], color[1], color[2], alpha)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def whitted_kernel(
+        scene: SceneData,
+        cam: CameraData,
+        row0: int,
+        spp: int,
+        seed: int,
+        max_depth: int,
+        shadow_samples: int,
+        glossy_samples: int,
+        min_weight: float,
+        film: FilmBuffers,
+    ):
+        r, x = wp.tid()
+        y = r + row0
+        pixel = y * cam.width + x
+        acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
+        for k in range(spp):
+            rng = pixel_rng(seed, pixel, k)
+            jx = float(0.5)
+            jy = float(0.5)
+            if spp > 1:
+                jx = wp.randf(rng)
+                jy = wp.randf(rng)
+            ray = camera_ray(cam, float(x) + jx, float(y) + jy)
+            acc = acc + trace_sample(
+                scene, ray.o, ray.d, ray.t_max, max_depth, shadow_samples, glossy_samples, min_weight, rng
+            )
+        film.beauty[y, x] = acc / float(spp)
+        if wp.static(f.any_aov):
+            ray = camera_ray(cam, float(x) + 0.5, float(y) + 0.5)
+            hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
+            write_aovs(scene, cam, ray, hit, film, y, x)
+
+    _KERNELS[features] = whitted_kernel
+    return whitted_kernel
