@@ -235,7 +235,8 @@ def test_primitives_content():
     by_type: dict[str, list[Usd.Prim]] = {}
     for prim in stage.Traverse():
         by_type.setdefault(prim.GetTypeName(), []).append(prim)
-    for type_name in ("Sphere", "Cylinder", "Cube", "Plane", "Cone", "Capsule", "SphereLight", "DistantLight", "DomeLight"):
+    expected_once = ("Sphere", "Cylinder", "Cube", "Plane", "Cone", "Capsule", "SphereLight", "DistantLight", "DomeLight")
+    for type_name in expected_once:
         assert len(by_type.get(type_name, [])) == 1, type_name
     assert "Mesh" not in by_type
 
@@ -243,7 +244,8 @@ def test_primitives_content():
     assert (plane.GetWidthAttr().Get(), plane.GetLengthAttr().Get()) == (10.0, 10.0)
     assert plane.GetAxisAttr().Get() == "Y"
     axes = [UsdGeom.Cylinder(by_type["Cylinder"][0]).GetAxisAttr().Get()]
-    axes += [UsdGeom.Cone(by_type["Cone"][0]).GetAxisAttr().Get(), UsdGeom.Capsule(by_type["Capsule"][0]).GetAxisAttr().Get()]
+    axes += [UsdGeom.Cone(by_type["Cone"][0]).GetAxisAttr().Get()]
+    axes += [UsdGeom.Capsule(by_type["Capsule"][0]).GetAxisAttr().Get()]
     assert "X" in axes or "Y" in axes, "at least one non-default axis"
 
     sphere_light = UsdLux.SphereLight(by_type["SphereLight"][0])
@@ -259,7 +261,8 @@ def test_primitives_content():
     assert not dome.GetTextureFileAttr().Get()
     assert dome.GetIntensityAttr().Get() * max(dome.GetColorAttr().Get()) < 1.0, "the dome should be dim"
 
-    colours = {tuple(surface_inputs(p)["diffuseColor"]) for t in ("Sphere", "Cylinder", "Cube", "Cone", "Capsule") for p in by_type[t]}
+    solids = ("Sphere", "Cylinder", "Cube", "Cone", "Capsule")
+    colours = {tuple(surface_inputs(p)["diffuseColor"]) for t in solids for p in by_type[t]}
     assert len(colours) == 5, "each shape has its own colour"
 
 
