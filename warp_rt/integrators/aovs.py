@@ -6,6 +6,7 @@ import warp as wp
 
 from ..device.camera import CameraRay, camera_eye, camera_forward
 from ..device.film import FilmBuffers
+from ..device.materials import surface_material
 from ..device.traverse import face_forward, resolve_surface
 from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
@@ -41,7 +42,7 @@ def make_aov_writer(features: Features):
         if wp.static(f.aov_normals):
             film.normals[y, x] = face_forward(sf.ns, ray.d)
         if wp.static(f.aov_albedo):
-            film.albedo[y, x] = scene.materials[sf.material].diffuse
+            film.albedo[y, x] = surface_material(scene, sf).diffuse
         if wp.static(f.aov_position):
             film.position[y, x] = sf.p
         if wp.static(f.aov_instance_id):

@@ -14,6 +14,7 @@ import warp as wp
 
 from ..device.camera import CameraRay, camera_ray
 from ..device.film import FilmBuffers
+from ..device.materials import surface_material
 from ..device.lights import emitter_irradiance_unshadowed, light_irradiance_unshadowed
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, resolve_surface, scene_intersect
@@ -40,7 +41,7 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         if hit.obj < 0:
             return wp.vec4(scene.background[0], scene.background[1], scene.background[2], 0.0)
         s = resolve_surface(scene, hit, ray.o, ray.d)
-        mat = scene.materials[s.material]
+        mat = surface_material(scene, s)
         n = face_forward(s.ns, ray.d)
         c = wp.vec3(0.0, 0.0, 0.0)
         if wp.static(f.emission):

@@ -44,6 +44,7 @@ from ..device.bsdf import (
 )
 from ..device.camera import camera_ray
 from ..device.film import FilmBuffers
+from ..device.materials import surface_material
 from ..device.light_sample import light_intersect, sample_emitter, sample_light
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
@@ -201,7 +202,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             if depth == 1:
                 alpha = 1.0
             s = resolve_surface(scene, hit, o, d)
-            mat = scene.materials[s.material]
+            mat = surface_material(scene, s)
             wo = -d
             n = face_forward(s.ns, d)
             if wp.static(f.emission):
