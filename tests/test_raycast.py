@@ -210,3 +210,19 @@ def test_emissive_quad_lights_by_polygon_formula():
     e = 4 * f * np.pi * L  # irradiance = pi L F (four corner rectangles)
     assert np.all(film.aovs["instance_id"] == 1)
     np.testing.assert_allclose(film.beauty[..., 0], e / np.pi, rtol=2e-3)
+
+
+def test_cut_out_material_is_absent_and_threshold_makes_opaque():
+    """opacity < opacityThreshold removes the surface; opacity >= threshold is opaque (presence only)."""
+    mats = (Material(), Material(path="/cut", opacity=0.2, opacity_threshold=0.5),
+            Material(path="/kept", opacity=0.7, opacity_threshold=0.5))
+    front = quad_prototype(4.0, material=1)
+    scene = make_scene(prototypes=[front, quad_prototype(4.0, material=0)],
+                       placements=[(0, translate(0, 0, 1)), (1, np.eye(4))],
+                       shapes=[(SPHERE, translate(0, 0, 2), (0.2,), 1)], cameras=[camera(eye=(0, 0, 5))],
+                       materials=mats)
+    film = warp_rt.render(scene, warp_rt.RenderSettings(width=8, height=6))
+    centre = film.aovs["instance_id"][3, 4]
+    assert centre == 2  # the cut-out quad and the cut-out sphere are not there
+    from warp_rt.device.build import material_rows
+    assert material_rows(scene)[2].opacity == 1.0

@@ -47,8 +47,30 @@ def _pad(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo - pad, hi + pad
 
 
-def material_rows(scene: Scene) -> np.ndarray:
-    """Material table as a structured-free list of MaterialData."""
+def cut_out_materials(scene: Scene) -> np.ndarray:
+    """[M] bool: materials whose constant opacity is below opacityThreshold (UsdPreviewSurface cut-outs).
+
+    With constant inputs such a surface is absent everywhere, so its triangles and
+    shapes are left out of the device scene: no ray ever needs to skip them.
+    """
+    return np.array([m.opacity_threshold > 0.0 and m.opacity < m.opacity_threshold for m in scene.materials])
+
+
+def _without_cut_shapes(shapes, cut: np.ndarray):
+    keep = ~cut[shapes.material.astype(np.int64)] if len(shapes) else np.zeros(0, bool)
+    if keep.all():
+        return shapes
+    fields = {name: getattr(shapes, name)[keep] for name in
+              ("kind", "object_to_world", "params", "material", "double_sided", "instance_id", "semantic_id")}
+    return type(shapes)(**fields, path=tuple(p for p, k in zip(shapes.path, keep) if k))
+
+
+def material_rows(scene: Scene) -> list:
+    """Material table as MaterialData rows.
+
+    With opacityThreshold > 0, opacity is presence only (the spec's cut-out mode):
+    surfaces that remain are opaque.
+    """
     rows = []
     for mat in scene.materials:
         m = MaterialData()
@@ -60,7 +82,7 @@ def material_rows(scene: Scene) -> np.ndarray:
         m.roughness = float(mat.roughness)
         m.clearcoat = float(mat.clearcoat)
         m.clearcoat_roughness = float(mat.clearcoat_roughness)
-        m.opacity = float(mat.opacity)
+        m.opacity = 1.0 if mat.opacity_threshold > 0.0 else float(mat.opacity)
         m.opacity_threshold = float(mat.opacity_threshold)
         m.ior = float(mat.ior)
         rows.append(m)
@@ -104,7 +126,7 @@ def emitter_rows(scene: Scene) -> tuple[list, np.ndarray]:
 
     Only emissive triangles are copied (a light fixture is small next to the scene).
     """
-    emissive = np.array([m.is_emissive for m in scene.materials], dtype=bool)
+    emissive = np.array([m.is_emissive for m in scene.materials], dtype=bool) & ~cut_out_materials(scene)
     rows, power = [], []
     for i in range(len(scene.instances)):
         proto = scene.prototypes[int(scene.instances.prototype[i])]
@@ -139,13 +161,16 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights."""
     keep: list = []
     memory = 0
+    cut = cut_out_materials(scene)
+    scene = scene.replace(shapes=_without_cut_shapes(scene.shapes, cut))
     # --- prototypes: one wp.Mesh each, triangle tables concatenated ---------------
     meshes, mesh_ids, tri_offsets, has_normals = [], [], [], []
     normals_parts, material_parts = [], []
     offset = 0
     for proto in scene.prototypes:
         tri_offsets.append(offset)
-        tris = np.ascontiguousarray(proto.triangles, np.int32)
+        present = ~cut[np.asarray(proto.triangle_materials, np.int64)] if len(proto.triangles) else slice(None)
+        tris = np.ascontiguousarray(proto.triangles[present], np.int32)
         if tris.shape[0] == 0:
             meshes.append(None)
             mesh_ids.append(0)
@@ -159,12 +184,12 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
         mesh_ids.append(mesh.id)
         memory += points.capacity + indices.capacity + 2 * 32 * tris.shape[0]  # + BVH nodes (estimate)
         if proto.corner_normals is not None:
-            normals_parts.append(np.asarray(proto.corner_normals, np.float32).reshape(-1, 3))
+            normals_parts.append(np.asarray(proto.corner_normals[present], np.float32).reshape(-1, 3))
             has_normals.append(1)
         else:
             normals_parts.append(np.zeros((3 * tris.shape[0], 3), np.float32))
             has_normals.append(0)
-        material_parts.append(np.asarray(proto.triangle_materials, np.int32))
+        material_parts.append(np.asarray(proto.triangle_materials[present], np.int32))
         offset += tris.shape[0]
     corner_normals = np.concatenate(normals_parts) if normals_parts else np.zeros((3, 3), np.float32)
     tri_material = np.concatenate(material_parts) if material_parts else np.zeros(1, np.int32)
