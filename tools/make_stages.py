@@ -153,6 +153,26 @@ def add_material(
     return material
 
 
+def add_surface(stage: Usd.Stage, name: str, **inputs: object) -> UsdShade.Material:
+    """Define ``/World/Looks/<name>``: a UsdPreviewSurface with the given constant inputs.
+
+    Keyword names are UsdPreviewSurface input names; floats, ints and 3-tuples
+    (colours) are accepted.
+    """
+    material = UsdShade.Material.Define(stage, f"/World/Looks/{name}")
+    shader = UsdShade.Shader.Define(stage, f"/World/Looks/{name}/PreviewSurface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    for key, value in inputs.items():
+        if isinstance(value, tuple):
+            shader.CreateInput(key, Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*value))
+        elif isinstance(value, int):
+            shader.CreateInput(key, Sdf.ValueTypeNames.Int).Set(value)
+        else:
+            shader.CreateInput(key, Sdf.ValueTypeNames.Float).Set(float(value))
+    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    return material
+
+
 def bind(prim: Usd.Prim, material: UsdShade.Material) -> None:
     """Bind ``material`` to ``prim`` (all purposes)."""
     UsdShade.MaterialBindingAPI.Apply(prim).Bind(material)
@@ -406,6 +426,61 @@ def add_sun_and_sky(stage: Usd.Stage) -> None:
     sky.CreateIntensityAttr(0.1)
 
 
+def make_mirror_glass(path: Path) -> None:
+    """A mirror sphere, a glass sphere and a glossy gold torus over a floor, with a rect and a point light."""
+    stage = new_stage(path)
+    UsdGeom.Xform.Define(stage, "/World/Shapes")
+    floor = UsdGeom.Plane.Define(stage, "/World/Shapes/Floor")
+    floor.CreateAxisAttr(UsdGeom.Tokens.y)
+    floor.CreateWidthAttr(12.0)
+    floor.CreateLengthAttr(12.0)
+    mirror = UsdGeom.Sphere.Define(stage, "/World/Shapes/Mirror")
+    mirror.CreateRadiusAttr(0.6)
+    mirror.AddTranslateOp().Set(Gf.Vec3d(-1.4, 0.6, 0.0))
+    glass = UsdGeom.Sphere.Define(stage, "/World/Shapes/Glass")
+    glass.CreateRadiusAttr(0.6)
+    glass.AddTranslateOp().Set(Gf.Vec3d(0.1, 0.6, 0.9))
+    points, normals, counts, indices = torus(0.45, 0.18, 48, 24)
+    gold = add_mesh(stage, "/World/Shapes/GoldTorus", points, counts, indices, normals)
+    gold.AddTranslateOp().Set(Gf.Vec3d(1.5, 0.18, -0.2))
+    back = UsdGeom.Cube.Define(stage, "/World/Shapes/Block")
+    back.CreateSizeAttr(0.8)
+    back.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.4, -1.6))
+    back.AddRotateYOp().Set(20.0)
+    shapes = [
+        (floor, add_surface(stage, "Checker", diffuseColor=(0.6, 0.6, 0.6), useSpecularWorkflow=1,
+                            specularColor=(0.0, 0.0, 0.0), roughness=1.0), "floor"),
+        (mirror, add_surface(stage, "Mirror", diffuseColor=(0.95, 0.95, 0.95), metallic=1.0, roughness=0.0), "mirror"),
+        (glass, add_surface(stage, "Glass", diffuseColor=(1.0, 1.0, 1.0), opacity=0.0, ior=1.5, roughness=0.0),
+         "glass"),
+        (gold, add_surface(stage, "Gold", diffuseColor=(1.0, 0.766, 0.336), metallic=1.0, roughness=0.3), "metal"),
+        (back, add_surface(stage, "Red", diffuseColor=(0.8, 0.1, 0.1), useSpecularWorkflow=1,
+                           specularColor=(0.0, 0.0, 0.0), roughness=1.0), "block"),
+    ]
+    for gprim, material, tag in shapes:
+        set_extent(gprim)
+        bind(gprim.GetPrim(), material)
+        label(gprim.GetPrim(), tag)
+    UsdGeom.Xform.Define(stage, "/World/Lights")
+    panel = UsdLux.RectLight.Define(stage, "/World/Lights/Panel")
+    panel.CreateWidthAttr(1.5)
+    panel.CreateHeightAttr(1.0)
+    panel.CreateIntensityAttr(12.0)
+    panel.AddTranslateOp().Set(Gf.Vec3d(0.0, 3.5, 0.5))
+    panel.AddRotateXOp().Set(-90.0)  # emits along local -Z: now straight down
+    bulb = UsdLux.SphereLight.Define(stage, "/World/Lights/Bulb")
+    bulb.CreateTreatAsPointAttr(True)
+    bulb.CreateRadiusAttr(0.0)
+    bulb.CreateIntensityAttr(8.0)
+    bulb.AddTranslateOp().Set(Gf.Vec3d(2.5, 2.5, 2.5))
+    sky = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")
+    sky.CreateColorAttr(Gf.Vec3f(0.6, 0.7, 1.0))
+    sky.CreateIntensityAttr(0.15)
+    add_camera(stage, (0.0, 1.8, 5.5), (0.0, 0.5, 0.0), 35.0, 4.0 / 3.0, (0.1, 1000.0))
+    add_render_settings(stage, "/World/Camera", (640, 480))
+    stage.GetRootLayer().Save()
+
+
 def make_instancing(path: Path) -> None:
     """A PointInstancer: 20 x 20 tori and icospheres with seeded random rotations and scales."""
     stage = new_stage(path)
@@ -488,6 +563,7 @@ STAGES = {
     "cornell_box.usda": make_cornell_box,
     "primitives.usda": make_primitives,
     "instancing.usda": make_instancing,
+    "mirror_glass.usda": make_mirror_glass,
 }
 
 
