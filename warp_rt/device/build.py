@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..scene import LightKind, Scene, shape_local_bounds, transform_bounds
+from ..scene import LightKind, MeshPrototype, Scene, shape_local_bounds, transform_bounds
 from .constants import BOUNDS_PAD_RELATIVE
 from .types import OBJ_MESH, EmitterData, LightData, MaterialData, SceneData
 
@@ -121,56 +121,88 @@ def background_radiance(scene: Scene) -> tuple[float, float, float]:
     return tuple(float(x) for x in total)
 
 
-def emitter_rows(scene: Scene) -> tuple[list, np.ndarray]:
-    """Emissive triangles of every placement, in world space, and their selection CDF by power.
+def without_cut_outs(scene: Scene) -> Scene:
+    """The scene with cut-out triangles and shapes removed (see cut_out_materials)."""
+    cut = cut_out_materials(scene)
+    if not cut.any():
+        return scene
+    protos = []
+    for proto in scene.prototypes:
+        present = ~cut[np.asarray(proto.triangle_materials, np.int64)]
+        normals = None if proto.corner_normals is None else proto.corner_normals
+        protos.append(
+            MeshPrototype(proto.path, proto.points, proto.triangles[present], normals,
+                          proto.triangle_materials, proto.double_sided)
+        )
+    return scene.replace(prototypes=tuple(protos), shapes=_without_cut_shapes(scene.shapes, cut))
 
-    Only emissive triangles are copied (a light fixture is small next to the scene).
+
+def emissive_ranks(scene: Scene) -> list[np.ndarray]:
+    """Per prototype: [T] int32 rank of each triangle among its emissive triangles, -1 if not emissive."""
+    emissive = np.array([m.is_emissive for m in scene.materials], dtype=bool)
+    ranks = []
+    for proto in scene.prototypes:
+        is_em = emissive[np.asarray(proto.triangle_materials, np.int64)] if proto.num_triangles else np.zeros(0, bool)
+        rank = np.full(proto.num_triangles, -1, np.int32)
+        rank[is_em] = np.arange(int(is_em.sum()), dtype=np.int32)
+        ranks.append(rank)
+    return ranks
+
+
+def emitter_rows(scene: Scene, inst_rows: np.ndarray, ranks: list[np.ndarray]) -> tuple[list, np.ndarray, np.ndarray]:
+    """Emissive triangles of every drawn placement, in world space, and their selection CDF by power.
+
+    Rows are laid out per placement in triangle order, so the emitter row of a hit is
+    ``obj_emitter_base[obj] + tri_emitter_rank[triangle]``.  Only emissive triangles
+    are copied (a light fixture is small next to the scene).  Degenerate triangles keep
+    their row with zero power, so they are never chosen.
+
+    Returns:
+        rows (EmitterData list), cdf [E] float32, obj_emitter_base [len(inst_rows)] int32 (-1: none).
     """
-    emissive = np.array([m.is_emissive for m in scene.materials], dtype=bool) & ~cut_out_materials(scene)
     rows, power = [], []
-    for i in range(len(scene.instances)):
-        proto = scene.prototypes[int(scene.instances.prototype[i])]
-        tri_mats = np.asarray(proto.triangle_materials)
-        sel = np.nonzero(emissive[tri_mats])[0] if len(tri_mats) else []
+    base = np.full(len(inst_rows), -1, np.int32)
+    for j, i in enumerate(inst_rows):
+        p = int(scene.instances.prototype[i])
+        proto, rank = scene.prototypes[p], ranks[p]
+        sel = np.nonzero(rank >= 0)[0]
         if len(sel) == 0:
             continue
+        base[j] = len(rows)
         m = scene.instances.object_to_world[i]
         pts = proto.points.astype(np.float64) @ m[:3, :3].T + m[:3, 3]
         for t in sel:
             a, b, c = pts[proto.triangles[t]]
             cross = np.cross(b - a, c - a)
             area = 0.5 * np.linalg.norm(cross)
-            if not area > 0.0:
-                continue  # degenerate triangles emit nothing
-            mat = scene.materials[int(tri_mats[t])]
+            mat = scene.materials[int(proto.triangle_materials[t])]
             row = EmitterData()
             row.v0, row.e1, row.e2 = wp.vec3(*a), wp.vec3(*(b - a)), wp.vec3(*(c - a))
-            row.normal = wp.vec3(*(cross / (2.0 * area)))
+            row.normal = wp.vec3(*(cross / (2.0 * area))) if area > 0.0 else wp.vec3(0.0, 0.0, 1.0)
             row.area = float(area)
             row.radiance = wp.vec3(*mat.emissive_color)
             row.double_sided = int(proto.double_sided)
             rows.append(row)
             power.append(area * np.mean(mat.emissive_color) * (2.0 if proto.double_sided else 1.0))
     cdf = np.cumsum(power, dtype=np.float64)
-    if len(cdf):
+    if len(cdf) and cdf[-1] > 0.0:
         cdf /= cdf[-1]
-    return rows, cdf.astype(np.float32)
+    return rows, cdf.astype(np.float32), base
 
 
 def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights."""
     keep: list = []
     memory = 0
-    cut = cut_out_materials(scene)
-    scene = scene.replace(shapes=_without_cut_shapes(scene.shapes, cut))
+    scene = without_cut_outs(scene)
+    ranks = emissive_ranks(scene)
     # --- prototypes: one wp.Mesh each, triangle tables concatenated ---------------
     meshes, mesh_ids, tri_offsets, has_normals = [], [], [], []
     normals_parts, material_parts = [], []
     offset = 0
     for proto in scene.prototypes:
         tri_offsets.append(offset)
-        present = ~cut[np.asarray(proto.triangle_materials, np.int64)] if len(proto.triangles) else slice(None)
-        tris = np.ascontiguousarray(proto.triangles[present], np.int32)
+        tris = np.ascontiguousarray(proto.triangles, np.int32)
         if tris.shape[0] == 0:
             meshes.append(None)
             mesh_ids.append(0)
@@ -184,12 +216,12 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
         mesh_ids.append(mesh.id)
         memory += points.capacity + indices.capacity + 2 * 32 * tris.shape[0]  # + BVH nodes (estimate)
         if proto.corner_normals is not None:
-            normals_parts.append(np.asarray(proto.corner_normals[present], np.float32).reshape(-1, 3))
+            normals_parts.append(np.asarray(proto.corner_normals, np.float32).reshape(-1, 3))
             has_normals.append(1)
         else:
             normals_parts.append(np.zeros((3 * tris.shape[0], 3), np.float32))
             has_normals.append(0)
-        material_parts.append(np.asarray(proto.triangle_materials[present], np.int32))
+        material_parts.append(np.asarray(proto.triangle_materials, np.int32))
         offset += tris.shape[0]
     corner_normals = np.concatenate(normals_parts) if normals_parts else np.zeros((3, 3), np.float32)
     tri_material = np.concatenate(material_parts) if material_parts else np.zeros(1, np.int32)
@@ -252,7 +284,9 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     lights = light_rows(scene)
     data.num_lights = len(lights)
     data.lights = wp.array(lights or [LightData()], dtype=LightData, device=device)
-    emitters, cdf = emitter_rows(scene)
+    emitters, cdf, emitter_base = emitter_rows(scene, inst_rows, ranks)
+    data.obj_emitter_base = _array(np.concatenate([emitter_base, np.full(n_shape, -1, np.int32)]), int, device, keep)
+    data.tri_emitter_rank = _array(np.concatenate(ranks) if ranks else np.zeros(1, np.int32), int, device, keep)
     data.num_emitters = len(emitters)
     data.emitters = wp.array(emitters or [EmitterData()], dtype=EmitterData, device=device)
     data.emitter_cdf = _array(cdf, float, device, keep)

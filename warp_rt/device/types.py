@@ -99,6 +99,8 @@ class SceneData:
     emitters: wp.array(dtype=EmitterData)  # [E] (at least one row; num_emitters may be 0)
     emitter_cdf: wp.array(dtype=float)  # [E] cumulative selection probability (by power)
     num_emitters: int
+    obj_emitter_base: wp.array(dtype=int)  # [O] first emitter row of a placement, -1 if none
+    tri_emitter_rank: wp.array(dtype=int)  # [T_total] rank among the prototype's emissive triangles, -1
     background: wp.vec3  # radiance seen where nothing is hit (DomeLight colour, else black)
 
 
