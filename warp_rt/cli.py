@@ -15,6 +15,8 @@ from .errors import WarpRtError
 from .settings import AOV_NAMES, Integrator, RenderSettings, parse_aov_list
 
 EXIT_USAGE = 2
+#: Sample cap when a time budget or a target error decides when to stop.
+DEFAULT_SPP_CAP = 65536
 
 
 class _Parser(argparse.ArgumentParser):
@@ -43,7 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--camera", help="camera prim path (default: the first camera, else automatic)")
     r.add_argument("--width", type=_positive_int, help="image width [px] (default: RenderSettings, else 640)")
     r.add_argument("--height", type=_positive_int, help="image height [px] (default: RenderSettings, else 480)")
-    r.add_argument("--spp", type=_positive_int, default=1, help="samples per pixel (default 1)")
+    r.add_argument(
+        "--spp", type=_positive_int, default=None,
+        help="samples per pixel (default 1; with --time-budget/--target-error: the cap, default 65536)",
+    )
     r.add_argument(
         "--integrator", default="raycast", choices=[i.value for i in Integrator], help="light transport (default raycast)"
     )
@@ -57,6 +62,17 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--threads", type=_positive_int, default=None, help="CPU worker threads (default: one per core)")
     r.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
     r.add_argument("--verbose", action="store_true", help="print the features the scene calls for, and why")
+    w = r.add_argument_group("whitted")
+    w.add_argument("--shadow-samples", type=_positive_int, default=4, help="shadow rays per area light (default 4)")
+    w.add_argument("--glossy-samples", type=_positive_int, default=4, help="GGX rays at a glossy hit (default 4)")
+    w.add_argument("--min-weight", type=float, default=1e-3, help="skip secondary rays below this weight")
+    w.add_argument("--fresnel", default="exact", help="dielectric Fresnel: exact (default) or schlick")
+    for effect in ("shadows", "reflection", "refraction", "glossy"):
+        w.add_argument(f"--no-{effect}", action="store_true", help=f"switch {effect} off (faster, less accurate)")
+    p = r.add_argument_group("path")
+    p.add_argument("--sampler", default="sobol", help="sobol (Owen-scrambled, default) or independent")
+    p.add_argument("--time-budget", type=float, default=None, help="stop adding samples after SECONDS")
+    p.add_argument("--target-error", type=float, default=None, help="stop at this estimated relative error")
 
     i = sub.add_parser("info", help="print what a stage holds and what was skipped")
     i.add_argument("stage")
@@ -76,11 +92,12 @@ def cmd_render(args) -> int:
     from . import load_stage, render
     from .features import compute_features
 
+    budgeted = args.time_budget is not None or args.target_error is not None
     settings = RenderSettings(
         width=args.width,
         height=args.height,
         camera=args.camera,
-        spp=args.spp,
+        spp=args.spp if args.spp is not None else (DEFAULT_SPP_CAP if budgeted else 1),
         integrator=args.integrator,
         max_depth=args.max_depth,
         seed=args.seed,
@@ -88,6 +105,17 @@ def cmd_render(args) -> int:
         threads=args.threads,
         device=args.device,
         progress=sys.stderr.isatty(),
+        shadow_samples=args.shadow_samples,
+        glossy_samples=args.glossy_samples,
+        min_weight=args.min_weight,
+        fresnel=args.fresnel,
+        shadows=not args.no_shadows,
+        reflection=not args.no_reflection,
+        refraction=not args.no_refraction,
+        glossy=not args.no_glossy,
+        sampler=args.sampler,
+        time_budget=args.time_budget,
+        target_error=args.target_error,
     ).validate()
     if not args.output.lower().endswith(".exr"):
         raise WarpRtError(f"-o {args.output}: the output must be an .exr file")
@@ -102,7 +130,9 @@ def cmd_render(args) -> int:
     film.write_exr(args.output, half=not args.float)
     if args.png:
         film.write_png(args.png, exposure=args.exposure)
-    print(f"wrote {args.output} ({film.width}x{film.height}, {settings.spp} spp, {elapsed:.2f} s)")
+    spp = int(film.metadata.get("samplesTaken", settings.spp))
+    extra = f", est. error {film.metadata['relativeError']:.2%}" if "relativeError" in film.metadata else ""
+    print(f"wrote {args.output} ({film.width}x{film.height}, {spp} spp, {elapsed:.2f} s{extra})")
     return 0
 
 

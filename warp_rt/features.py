@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, fields
 
 from .scene import LightKind, Material, Scene
-from .settings import FresnelMode, Integrator, RenderSettings
+from .settings import FresnelMode, Integrator, RenderSettings, Sampler
 
 #: Lights whose emission comes from a point or a single direction (hard shadows).
 DELTA_KINDS = (LightKind.POINT,)
@@ -30,6 +30,7 @@ class Features:
     refraction: bool = False  # any material with opacity < 1
     glossy: bool = False  # specular with 0 < roughness < 1: GGX reflection rays
     fresnel_schlick: bool = False  # Schlick instead of exact dielectric Fresnel (only with refraction)
+    sampler_sobol: bool = False  # path: Owen-scrambled Sobol instead of independent hashes
     aov_distance_to_image_plane: bool = False
     aov_distance_to_camera: bool = False
     aov_normals: bool = False
@@ -62,7 +63,7 @@ class Features:
         return lines
 
 
-AOV_FLAGS = (
+AOV_FLAGS = (  # AOVs written from the pixel-centre hit (variance is the path integrator's own)
     "distance_to_image_plane",
     "distance_to_camera",
     "normals",
@@ -133,6 +134,8 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
                 on["refraction"] = True
                 reasons["refraction"] = f"material {clear[0].path} has opacity {clear[0].opacity:g}"
                 on["fresnel_schlick"] = settings.fresnel == FresnelMode.SCHLICK
+    if integrator == Integrator.PATH:
+        on["sampler_sobol"] = Sampler(settings.sampler) == Sampler.SOBOL
     aovs = set(settings.aovs)
     return Features(
         integrator=integrator.value,

@@ -134,24 +134,66 @@ def render(scene: Scene, settings: RenderSettings) -> Film:
     cam = camera_data(model)
     film = allocate_film(width, height, settings.aovs, settings.device)
     kernel, extra = integrator_kernel(settings, features)
+    metadata = film_metadata(scene, settings, camera, model, features)
+    if settings.integrator == Integrator.PATH:
+        beauty, aovs, stats = _render_progressive(kernel, dev, cam, film, settings, width, height)
+        metadata.update(stats)
+    else:
 
-    def inputs(row0: int) -> list:
-        return [dev.data, cam, row0, settings.spp, settings.seed, settings.max_depth, *extra, film]
+        def inputs(row0: int) -> list:
+            return [dev.data, cam, row0, settings.spp, settings.seed, settings.max_depth, *extra, film]
 
-    bar = _progress(settings, height)
-    launch_rows(kernel, width, height, inputs, settings.device, settings.threads, bar.update if bar else None)
-    if bar:
-        bar.close()
-    beauty, aovs = film_to_numpy(film, settings.aovs)
+        bar = _progress(settings, height, "row")
+        launch_rows(kernel, width, height, inputs, settings.device, settings.threads, bar.update if bar else None)
+        if bar:
+            bar.close()
+        beauty, aovs = film_to_numpy(film, settings.aovs)
     return Film(
         beauty=beauty,
         aovs=aovs,
-        metadata=film_metadata(scene, settings, camera, model, features),
+        metadata=metadata,
         instance_map={
             int(i): {"prim": path, "index": int(index)} for i, (path, index) in scene.instance_paths.items()
         },
         semantic_map={i: label for i, label in enumerate(scene.semantic_labels) if i > 0},
     )
+
+
+def _render_progressive(kernel, dev, cam, film, settings: RenderSettings, width: int, height: int):
+    """Path tracing in passes (time budget, target error, progress with the error estimate)."""
+    from .device.film import film_to_numpy
+    from .parallel import launch_rows
+    from .progressive import mean_variance, run_passes
+
+    def launch(start: int, count: int) -> None:
+        def inputs(row0: int) -> list:
+            return [dev.data, cam, row0, count, settings.seed, settings.max_depth, start, film]
+
+        launch_rows(kernel, width, height, inputs, settings.device, settings.threads)
+
+    def read():
+        return film.beauty.numpy(), film.variance.numpy()
+
+    bar = _progress(settings, settings.spp, "spp")
+
+    def on_pass(done: int, err: float) -> None:
+        bar.update(done - bar.n)
+        bar.set_postfix_str(f"error {err:.2%}")
+
+    result = run_passes(launch, read, settings.spp, settings.time_budget, settings.target_error,
+                        on_pass if bar else None)
+    if bar:
+        bar.close()
+    sums, aovs = film_to_numpy(film, settings.aovs)
+    n = max(result.samples, 1)
+    beauty = (sums / n).astype(np.float32)
+    if "variance" in aovs:
+        aovs["variance"] = mean_variance(sums, film.variance.numpy(), n)
+    stats = {"samplesTaken": float(result.samples), "relativeError": float(result.relative_error),
+             "renderSeconds": float(result.seconds)}
+    log.info("path: %d spp in %.2f s, estimated relative error %.3g", result.samples, result.seconds,
+             result.relative_error)
+    return beauty, aovs, stats
 
 
 def integrator_kernel(settings: RenderSettings, features: Features) -> tuple:
@@ -168,13 +210,17 @@ def integrator_kernel(settings: RenderSettings, features: Features) -> tuple:
 
         extra = [settings.shadow_samples, settings.glossy_samples, float(settings.min_weight)]
         return make_whitted_kernel(features), extra
+    if settings.integrator == Integrator.PATH:
+        from .integrators.path import make_path_kernel
+
+        return make_path_kernel(features), []
     raise SettingsError(f"--integrator {settings.integrator.value} is not implemented yet")
 
 
-def _progress(settings: RenderSettings, rows: int):
-    """A tqdm bar over rows that appears only for renders longer than a second."""
+def _progress(settings: RenderSettings, total: int, unit: str):
+    """A tqdm bar (rows or samples) that appears only for renders longer than a second."""
     if not settings.progress:
         return None
     from tqdm import tqdm
 
-    return tqdm(total=rows, unit="row", delay=1.0, leave=False, desc="render")
+    return tqdm(total=total, unit=unit, delay=1.0, leave=False, desc="render")

@@ -24,11 +24,18 @@ AOV_CHANNELS: dict[str, tuple[tuple[str, ...], str]] = {
     "position": (("X", "Y", "Z"), "float32"),
     "instance_id": (("I",), "uint32"),
     "semantic_id": (("I",), "uint32"),
+    "variance": (("Y",), "float32"),  # path: variance of the pixel's mean luminance (its squared std. error)
 }
-AOV_NAMES: tuple[str, ...] = tuple(AOV_CHANNELS)
+#: The ground-truth AOVs (``--aov all``); the path integrator adds ``variance`` on its own.
+AOV_NAMES: tuple[str, ...] = tuple(name for name in AOV_CHANNELS if name != "variance")
 
 #: Integrators that are implemented; the others answer with a clear message.
-IMPLEMENTED_INTEGRATORS = frozenset({Integrator.RAYCAST, Integrator.WHITTED})
+IMPLEMENTED_INTEGRATORS = frozenset({Integrator.RAYCAST, Integrator.WHITTED, Integrator.PATH})
+
+
+class Sampler(str, Enum):
+    SOBOL = "sobol"  # Owen-scrambled Sobol (Burley 2020) for the camera and the first bounces
+    INDEPENDENT = "independent"  # a hash per (pixel, sample, dimension)
 
 
 class FresnelMode(str, Enum):
@@ -58,6 +65,9 @@ class RenderSettings:
     reflection: bool = True  # --no-reflection: no mirror or glossy reflection rays
     refraction: bool = True  # --no-refraction: transparent surfaces are treated as opaque
     glossy: bool = True  # --no-glossy: glossy surfaces get no GGX rays (highlights only)
+    sampler: Sampler = Sampler.SOBOL  # path: random number sequence
+    time_budget: float | None = None  # path: stop adding samples after this many seconds
+    target_error: float | None = None  # path: stop when the estimated relative error falls below this
     progress: bool = False  # show a progress bar for renders longer than a second
 
     def replace(self, **changes) -> "RenderSettings":
@@ -94,10 +104,25 @@ class RenderSettings:
             fresnel = FresnelMode(self.fresnel)
         except ValueError:
             raise SettingsError(f"--fresnel must be exact or schlick, got {self.fresnel!r}") from None
+        try:
+            sampler = Sampler(self.sampler)
+        except ValueError:
+            raise SettingsError(f"--sampler must be sobol or independent, got {self.sampler!r}") from None
+        for name in ("time_budget", "target_error"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, (int, float)) and value > 0 and value == value):
+                raise SettingsError(f"--{name.replace('_', '-')} must be a positive number, got {value!r}")
         unknown = [a for a in self.aovs if a not in AOV_CHANNELS]
         if unknown:
             raise SettingsError(f"--aov: unknown AOV {unknown[0]!r} (known: {', '.join(AOV_NAMES)})")
-        return self.replace(integrator=integrator, fresnel=fresnel, aovs=tuple(dict.fromkeys(self.aovs)))
+        aovs = tuple(dict.fromkeys(self.aovs))
+        if integrator == Integrator.PATH and "variance" not in aovs:
+            aovs = aovs + ("variance",)
+        elif integrator != Integrator.PATH and "variance" in aovs:
+            raise SettingsError("--aov variance needs --integrator path (the only one that estimates it)")
+        return self.replace(
+            integrator=integrator, fresnel=fresnel, sampler=sampler, aovs=aovs
+        )
 
 
 def parse_aov_list(text: str) -> tuple[str, ...]:

@@ -22,6 +22,7 @@ class FilmBuffers:
     position: wp.array2d(dtype=wp.vec3)  # [H, W] world-space hit point
     instance_id: wp.array2d(dtype=wp.uint32)  # [H, W]
     semantic_id: wp.array2d(dtype=wp.uint32)  # [H, W]
+    variance: wp.array2d(dtype=float)  # [H, W] path: running sum of squared sample luminance
 
 
 _DTYPES = {
@@ -32,6 +33,7 @@ _DTYPES = {
     "position": wp.vec3,
     "instance_id": wp.uint32,
     "semantic_id": wp.uint32,
+    "variance": float,
 }
 
 

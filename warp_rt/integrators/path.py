@@ -1,0 +1,310 @@
+"""Unidirectional path tracing with next-event estimation and multiple importance sampling.
+
+Per sample: a camera ray, then at each hit one light sample (NEE, a shadow ray)
+and one BSDF sample (the next segment), combined by the power heuristic; Russian
+roulette after ``RR_DEPTH`` segments (unbiased: survivors are reweighted).
+``max_depth`` counts segments from the camera exactly as Mitsuba 3 does.
+
+Surfaces: the UsdPreviewSurface opaque lobes (Lambert, GGX specular, clearcoat;
+warp_rt.device.bsdf_sample) with weight ``opacity``, and a smooth dielectric layer
+(ior, Fresnel reflection or Snell refraction) with weight ``1 - opacity``.
+
+Lights: UsdLux lights (sampled by solid angle where it pays, see
+warp_rt.device.light_sample), emissive triangles (by area, chosen by power) and
+the DomeLight; one of these groups is chosen uniformly per NEE sample.
+
+Random numbers: ``sample_dim(pixel_seed, index, dim)`` is a pure function of the
+pixel, the sample index and the dimension: Owen-scrambled Sobol for the camera
+and the first ``LD_BOUNCES`` bounces when the low-discrepancy sampler is on, a
+hash otherwise, so images do not depend on threads or on how passes split samples.
+
+Accumulation: the kernel ADDS to ``film.beauty`` (rgb sum, alpha sum) and to
+``film.variance`` (sum of squared luminance) for samples
+``[sample_start, sample_start + sample_count)``; the renderer divides.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..device.bsdf import fresnel_dielectric_exact, fresnel_schlick_dielectric, reflect, refract
+from ..device.bsdf_sample import preview_pdf, preview_sample, preview_value
+from ..device.camera import camera_ray
+from ..device.film import FilmBuffers
+from ..device.light_sample import light_intersect, light_pdf, sample_emitter, sample_light
+from ..device.materials import surface_material
+from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
+from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
+from ..device.types import CameraData, SceneData
+from ..features import Features
+from .aovs import make_aov_writer
+
+#: Segments before Russian roulette may end a path (Mitsuba's rr_depth default).
+RR_DEPTH = 5
+#: Bounces that draw from the low-discrepancy sequence (deeper ones use the hash).
+LD_BOUNCES = 3
+#: Dimensions per bounce: light group, light u1, u2, layer, lobe, bsdf u1, u2, roulette.
+DIMS_PER_BOUNCE = 8
+#: Shadow rays stop this fraction short of the sampled light point.
+SHADOW_END_FRACTION = 1.0e-4
+
+_KERNELS: dict[Features, wp.Kernel] = {}
+
+
+@wp.func
+def power_heuristic(a: float, b: float) -> float:
+    """Veach's power heuristic (beta = 2) weight of a strategy with pdf a against one with pdf b."""
+    a2 = a * a
+    b2 = b * b
+    if a2 + b2 <= 0.0:
+        return 0.0
+    return a2 / (a2 + b2)
+
+
+@wp.func
+def hash_uniform(seed: wp.uint32, index: int, dim: int) -> float:
+    """An independent uniform in [0, 1) for (pixel seed, sample index, dimension)."""
+    h = hash_u32(hash_combine(hash_combine(seed, wp.uint32(index)), wp.uint32(dim)))
+    return float(h >> wp.uint32(8)) * (1.0 / 16777216.0)
+
+
+@wp.func
+def luminance(c: wp.vec3) -> float:
+    return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+
+
+def make_path_kernel(features: Features) -> wp.Kernel:
+    """Build (or fetch from the cache) the path-tracing kernel for ``features``.
+
+    Launch with dim=(rows, width); pixel row = tid row + ``row0``.
+    """
+    if features in _KERNELS:
+        return _KERNELS[features]
+    f = features
+    write_aovs = make_aov_writer(features)
+    ld_dims = wp.constant(4 + DIMS_PER_BOUNCE * LD_BOUNCES)
+    rr_depth = wp.constant(RR_DEPTH)
+    shadow_end = wp.constant(SHADOW_END_FRACTION)
+
+    @wp.func
+    def sample_dim(seed: wp.uint32, index: int, dim: int) -> float:
+        if wp.static(f.sampler_sobol):
+            if dim < ld_dims:
+                return ld_sample(seed, index, dim)
+        return hash_uniform(seed, index, dim)
+
+    @wp.func
+    def light_groups(scene: SceneData) -> int:
+        """UsdLux lights, plus one group for all emissive triangles, plus one for the dome."""
+        n = int(0)
+        if wp.static(f.lights):
+            n += scene.num_lights
+        if wp.static(f.emission):
+            if scene.num_emitters > 0:
+                n += 1
+        if wp.static(f.environment):
+            n += 1
+        return n
+
+    @wp.func
+    def environment_pdf(d: wp.vec3) -> float:
+        """Solid-angle pdf of the dome's NEE strategy (uniform sphere for a constant dome)."""
+        return 1.0 / (4.0 * wp.pi)
+
+    @wp.func
+    def trace_path(
+        scene: SceneData, o0: wp.vec3, d0: wp.vec3, t_max0: float, max_depth: int, seed: wp.uint32, index: int
+    ) -> wp.vec4:
+        o = o0
+        d = d0
+        t_max = t_max0
+        beta = wp.vec3(1.0, 1.0, 1.0)
+        radiance = wp.vec3(0.0, 0.0, 0.0)
+        alpha = float(0.0)
+        prev_pdf = float(0.0)  # solid-angle pdf of the BSDF sample that made this segment; 0 = delta/camera
+        prev_p = o0
+        n_groups = light_groups(scene)
+        group_prob = wp.where(n_groups > 0, 1.0 / float(wp.max(n_groups, 1)), 0.0)
+        depth = int(1)
+        while depth <= max_depth:
+            base = 4 + DIMS_PER_BOUNCE * (depth - 1)
+            hit = scene_intersect(scene, o, d, t_max)
+            t_hit = wp.where(hit.obj < 0, t_max, hit.t)
+            # --- emitters met along the segment: UsdLux area lights ------------------
+            if wp.static(f.lights):
+                for li in range(scene.num_lights):
+                    r = light_intersect(scene.lights[li], o, d, t_hit)
+                    if r[0] < t_hit:
+                        le = wp.vec3(r[1], r[2], r[3])
+                        w = float(1.0)
+                        if prev_pdf > 0.0:
+                            w = power_heuristic(prev_pdf, group_prob * light_pdf(scene.lights[li], prev_p, d))
+                        radiance = radiance + wp.cw_mul(beta, le) * w
+            if hit.obj < 0:
+                if wp.static(f.environment):
+                    w = float(1.0)
+                    if prev_pdf > 0.0:
+                        w = power_heuristic(prev_pdf, group_prob * environment_pdf(d))
+                    radiance = radiance + wp.cw_mul(beta, scene.background) * w
+                break
+            if depth == 1:
+                alpha = 1.0
+            s = resolve_surface(scene, hit, o, d)
+            mat = surface_material(scene, s)
+            wo = -d
+            n = face_forward(s.ns, d)
+            # --- emission of the surface hit ------------------------------------------
+            if wp.static(f.emission):
+                if s.front != 0 or s.double_sided != 0:
+                    if wp.max(mat.emissive) > 0.0:
+                        w = float(1.0)
+                        if prev_pdf > 0.0 and scene.obj_emitter_base[hit.obj] >= 0:
+                            tri = scene.proto_tri_offset[scene.obj_proto[hit.obj]] + hit.face
+                            row = scene.obj_emitter_base[hit.obj] + scene.tri_emitter_rank[tri]
+                            em = scene.emitters[row]
+                            p_sel = scene.emitter_cdf[row] - wp.where(row > 0, scene.emitter_cdf[row - 1], 0.0)
+                            cos_l = wp.abs(wp.dot(em.normal, d))
+                            if em.area > 0.0 and cos_l > 0.0:
+                                pdf_l = group_prob * p_sel * hit.t * hit.t / (em.area * cos_l)
+                                w = power_heuristic(prev_pdf, pdf_l)
+                        radiance = radiance + wp.cw_mul(beta, mat.emissive) * w
+            if depth + 1 > max_depth:
+                break
+            opacity = float(1.0)
+            if wp.static(f.refraction):
+                opacity = mat.opacity
+            # --- next-event estimation: one light group, one sample, one shadow ray --------
+            if n_groups > 0 and opacity > 0.0:
+                ug = sample_dim(seed, index, base + 0)
+                u1 = sample_dim(seed, index, base + 1)
+                u2 = sample_dim(seed, index, base + 2)
+                g = wp.min(int(ug * float(n_groups)), n_groups - 1)
+                u_sel = wp.min(ug * float(n_groups) - float(g), 0.99999994)  # the remainder: a fresh uniform
+                wi = wp.vec3(0.0, 0.0, 0.0)
+                li = wp.vec3(0.0, 0.0, 0.0)
+                pdf_l = float(0.0)
+                dist = float(1.0e30)
+                is_delta = int(0)
+                handled = int(0)
+                if wp.static(f.lights):
+                    if g < scene.num_lights:
+                        light = scene.lights[g]
+                        ls = sample_light(light, s.p, u1, u2)
+                        wi = ls.wi
+                        li = ls.li
+                        pdf_l = ls.pdf
+                        dist = ls.dist
+                        is_delta = wp.where(ls.pdf <= 0.0, 1, 0)
+                        handled = 1
+                    g = g - scene.num_lights
+                if wp.static(f.emission):
+                    if handled == 0 and scene.num_emitters > 0:
+                        if g == 0:
+                            ls = sample_emitter(scene, s.p, u_sel, u1, u2)
+                            wi = ls.wi
+                            li = ls.li
+                            pdf_l = ls.pdf
+                            dist = ls.dist
+                            handled = 1
+                        g = g - 1
+                if wp.static(f.environment):
+                    if handled == 0:
+                        z = 1.0 - 2.0 * u1
+                        r = wp.sqrt(wp.max(0.0, 1.0 - z * z))
+                        phi = 2.0 * wp.pi * u2
+                        wi = wp.vec3(r * wp.cos(phi), r * wp.sin(phi), z)
+                        li = scene.background
+                        pdf_l = environment_pdf(wi)
+                        handled = 1
+                cos_n = wp.dot(n, wi)
+                if handled != 0 and cos_n > 0.0 and wp.max(li) > 0.0 and (pdf_l > 0.0 or is_delta != 0):
+                    fcos = preview_value(mat, n, wo, wi) * opacity
+                    if wp.max(fcos) > 0.0:
+                        so = offset_ray_origin(s.p, s.ng, wi)
+                        blocked = False
+                        if wp.static(f.shadows):
+                            blocked = scene_occluded(scene, so, wi, dist * (1.0 - shadow_end))
+                        if not blocked:
+                            if is_delta != 0:
+                                radiance = radiance + wp.cw_mul(beta, wp.cw_mul(fcos, li)) / group_prob
+                            else:
+                                pdf_b = opacity * preview_pdf(mat, n, wo, wi)
+                                w = power_heuristic(group_prob * pdf_l, pdf_b)
+                                radiance = radiance + wp.cw_mul(beta, wp.cw_mul(fcos, li)) * (
+                                    w / (group_prob * pdf_l)
+                                )
+            # --- continue the path: dielectric layer or opaque lobes ----------------------
+            u_layer = sample_dim(seed, index, base + 3)
+            u_lobe = sample_dim(seed, index, base + 4)
+            v1 = sample_dim(seed, index, base + 5)
+            v2 = sample_dim(seed, index, base + 6)
+            wi = wp.vec3(0.0, 0.0, 0.0)
+            if u_layer >= opacity:
+                # smooth dielectric (probability 1 - opacity, weight 1): Fresnel picks the branch
+                eta = wp.where(s.front != 0, mat.ior, 1.0 / mat.ior)
+                cos_i = wp.dot(wo, n)
+                fr = float(1.0)
+                if wp.static(f.fresnel_schlick):
+                    fr = fresnel_schlick_dielectric(cos_i, eta)
+                else:
+                    fr = fresnel_dielectric_exact(cos_i, eta)
+                t = refract(wo, n, eta)
+                if t[3] == 0.0 or u_lobe < fr:
+                    wi = reflect(wo, n)
+                else:
+                    wi = wp.vec3(t[0], t[1], t[2])
+                prev_pdf = 0.0  # delta: emitters hit next get full weight
+            else:
+                bs = preview_sample(mat, n, wo, u_lobe, v1, v2)
+                if bs.pdf <= 0.0 or wp.max(bs.weight) <= 0.0:
+                    break
+                wi = bs.wi
+                beta = wp.cw_mul(beta, bs.weight)
+                prev_pdf = bs.pdf * opacity
+            # --- Russian roulette ----------------------------------------------------
+            if depth >= rr_depth:
+                q = wp.min(wp.max(beta), 0.95)
+                if sample_dim(seed, index, base + 7) >= q:
+                    break
+                beta = beta / q
+            prev_p = s.p
+            o = offset_ray_origin(s.p, s.ng, wi)
+            d = wi
+            t_max = 1.0e30
+            depth += 1
+        return wp.vec4(radiance[0], radiance[1], radiance[2], alpha)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def path_kernel(
+        scene: SceneData,
+        cam: CameraData,
+        row0: int,
+        spp: int,
+        seed: int,
+        max_depth: int,
+        sample_start: int,
+        film: FilmBuffers,
+    ):
+        r, x = wp.tid()
+        y = r + row0
+        pixel = y * cam.width + x
+        ps = pixel_seed(seed, pixel)
+        acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
+        sq = float(0.0)
+        for k in range(spp):
+            index = sample_start + k
+            ray = camera_ray(cam, float(x) + sample_dim(ps, index, 0), float(y) + sample_dim(ps, index, 1))
+            c = trace_path(scene, ray.o, ray.d, ray.t_max, max_depth, ps, index)
+            acc = acc + c
+            lum = luminance(wp.vec3(c[0], c[1], c[2]))
+            sq = sq + lum * lum
+        film.beauty[y, x] = film.beauty[y, x] + acc
+        film.variance[y, x] = film.variance[y, x] + sq
+        if wp.static(f.any_aov):
+            if sample_start == 0:
+                ray = camera_ray(cam, float(x) + 0.5, float(y) + 0.5)
+                hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
+                write_aovs(scene, cam, ray, hit, film, y, x)
+
+    _KERNELS[features] = path_kernel
+    return path_kernel
