@@ -431,6 +431,7 @@ def sensor_dict(model: CameraModel, spp: int) -> dict:
             "height": int(model.height),
             "rfilter": {"type": "box"},
             "pixel_format": "rgba",
+            "component_format": "float32",
         },
         "sampler": {"type": "independent", "sample_count": int(spp)},
     }
