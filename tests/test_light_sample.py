@@ -288,6 +288,9 @@ def config(name: str):
     if name == "sphere":
         m = xform(R_TEST, 2.0, (0.5, 3.0, -1.0))  # world radius 0.5 * 2 = 1
         return light_row(LightKind.SPHERE, m, (L_RAD,) * 3, radius=0.5), (0.5, 0.0, -1.0), 1.0
+    if name == "sphere_far":  # world radius 1 at distance 1e4: 1 - cos(theta_max) = 5e-9, below float32's ulp of 1
+        m = xform(R_TEST, 2.0, (0.5, 1.0e4, -1.0))
+        return light_row(LightKind.SPHERE, m, (L_RAD,) * 3, radius=0.5), (0.5, 0.0, -1.0), 1.0
     if name == "sphere_inside":
         m = xform(R_TEST, 2.0, (0.5, 3.0, -1.0))
         return light_row(LightKind.SPHERE, m, (L_RAD,) * 3, radius=0.5), (0.5, 3.3, -0.8), None
@@ -318,7 +321,7 @@ def config(name: str):
     raise ValueError(name)
 
 
-NON_DELTA = ["sphere", "sphere_inside", "rect_near", "rect_far", "rect_sheared", "disk", "cylinder", "distant_cone"]
+NON_DELTA = ["sphere", "sphere_far", "sphere_inside", "rect_near", "rect_far", "rect_sheared", "disk", "cylinder", "distant_cone"]
 
 
 # ---------------------------------------------------------------------------
@@ -340,6 +343,15 @@ def test_sphere_irradiance_matches_cap_formula(warp_cpu):
     ref = wp.zeros(1, wp.vec3, device=DEVICE)
     wp.launch(light_irradiance_kernel, dim=1, inputs=[light, wp.vec3(*p), wp.vec3(*n), ref], device=DEVICE)
     assert ref.numpy()[0, 0] == pytest.approx(expected, rel=1e-5)
+
+
+def test_far_sphere_irradiance_keeps_float32_precision(warp_cpu):
+    """A sphere subtending 1e-4 rad: E = pi L (r/d)^2 cos(psi), though 1 - cos_max = 5e-9 < float32 eps."""
+    light, p, _ = config("sphere_far")
+    n = unit((0.0, 1.0, 0.5))
+    expected = math.pi * L_RAD * (1.0 / 1.0e4) ** 2 * n[1]
+    mean, sigma = irradiance_estimate(run_samples(light, p), n)
+    assert_within_3_sigma(mean, sigma, expected)
 
 
 def test_sphere_irradiance_from_inside_is_pi_l(warp_cpu):
@@ -464,6 +476,9 @@ def test_pdf_matches_sampler_and_intersection(warp_cpu, name):
         nl = s["n_light"][ok]
         np.testing.assert_allclose(np.linalg.norm(nl, axis=1), 1.0, atol=1e-5)
         assert np.all(np.sum(nl * s["wi"][ok], axis=1) < 0.0)  # faces the shading point
+    if name.startswith("sphere"):  # sampled points lie on the sphere (world radius 1)
+        r = np.linalg.norm(s["p_light"] - np.array(light.position), axis=1)
+        np.testing.assert_allclose(r, 1.0, atol=2e-6 * np.linalg.norm(np.array(light.position)))  # ~16 ulp
     np.testing.assert_allclose(s["hit"][ok, 1], s["li"][ok, 0], rtol=1e-6)
 
 

@@ -236,7 +236,9 @@ def plane_coords(ax: wp.vec3, ay: wp.vec3, q: wp.vec3) -> wp.vec2:
 
 @wp.func
 def plane_hit(light: LightData, o: wp.vec3, d: wp.vec3) -> float:
-    """Ray parameter of the hit of a RECT/DISK's emitting face, or -1 (miss or back face)."""
+    """Ray parameter of the hit of a RECT/DISK's emitting face, or -1 (miss, back face, degenerate light)."""
+    if plane_area(light) <= 0.0:
+        return -1.0
     n = plane_front_normal(light)
     denom = wp.dot(n, d)
     if denom >= 0.0:
@@ -531,7 +533,8 @@ def sample_sphere_light(light: LightData, p: wp.vec3, u1: float, u2: float) -> L
     omc_max = sin2_max / (1.0 + cos_max)
     wi = wp.normalize(sample_cone(wc, omc_max, u1, u2))
     cos_t = wp.dot(wi, wc)
-    sin2_t = wp.max(1.0 - cos_t * cos_t, 0.0)
+    sin_v = wp.cross(wi, wc)
+    sin2_t = wp.dot(sin_v, sin_v)  # not 1 - cos^2: exact for the narrow cones of far spheres
     # near root of |p + t wi - c| = r; the discriminant is d^2 (sin^2 max - sin^2 theta) >= 0
     t = dc * cos_t - wp.sqrt(d2c * wp.max(sin2_max - sin2_t, 0.0))
     s = null_sample(p)
