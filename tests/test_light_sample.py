@@ -19,6 +19,7 @@ from warp_rt.device.light_sample import (
     MIN_SPHERICAL_RECT_SOLID_ANGLE,
     emitter_pdf,
     emitter_power,
+    emitter_row,
     emitter_select_prob,
     emitter_select_prob_of_power,
     find_emitter,
@@ -116,6 +117,16 @@ def emitter_table_kernel(scene: SceneData, p: wp.vec3, n: wp.vec3, prob: wp.arra
         prob[i] = emitter_select_prob(scene, i)
         e = e + emitter_irradiance_unshadowed(scene.emitters[i], p, n)
     irradiance[0] = e
+
+
+@wp.kernel
+def emitter_row_kernel(scene: SceneData, obj: wp.array(dtype=int), face: wp.array(dtype=int),
+                       row: wp.array(dtype=int), v0: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    r = emitter_row(scene, obj[i], face[i])
+    row[i] = r
+    if r >= 0:
+        v0[i] = scene.emitters[r].v0
 
 
 @wp.kernel
@@ -321,7 +332,8 @@ def config(name: str):
     raise ValueError(name)
 
 
-NON_DELTA = ["sphere", "sphere_far", "sphere_inside", "rect_near", "rect_far", "rect_sheared", "disk", "cylinder", "distant_cone"]
+NON_DELTA = ["sphere", "sphere_far", "sphere_inside", "rect_near", "rect_far", "rect_sheared", "disk", "cylinder",
+             "distant_cone"]
 
 
 # ---------------------------------------------------------------------------
@@ -613,6 +625,30 @@ def test_emitter_back_side(warp_cpu, double_sided):
     mean, sigma = irradiance_estimate({k: s[k].astype(np.float64) for k in ("wi", "li", "pdf")}, normal)
     assert expected > 0.0
     assert_within_3_sigma(mean, sigma, expected)
+
+
+def test_emitter_row_of_hit_triangles(warp_cpu):
+    """(object, face) -> emitter row, for a non-emissive mesh and two placements of a lamp with one dark face."""
+    pts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    tris = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1]], np.int32)  # the third triangle is not emissive
+    lamp = MeshPrototype("/Lamp", pts, tris, None, np.array([1, 0, 1], np.int32))
+    dark = MeshPrototype("/Dark", pts, tris[:2], None, np.zeros(2, np.int32))
+    mats = (Material(), Material(path="/E", emissive_color=(2.0, 2.0, 2.0)))
+    m0, m1 = xform(t=(0.0, 0.0, 1.0)), xform(R_TEST, 2.0, (3.0, 0.0, 0.0))
+    scene = make_scene(prototypes=[dark, lamp], placements=[(0, np.eye(4)), (1, m0), (1, m1)], materials=mats)
+    dev = build_device_scene(scene, DEVICE)
+    obj = np.array([0, 0, 1, 1, 1, 2, 2, 2], np.int32)
+    face = np.array([0, 1, 0, 1, 2, 0, 1, 2], np.int32)
+    row = wp.zeros(len(obj), int, device=DEVICE)
+    v0 = wp.zeros(len(obj), wp.vec3, device=DEVICE)
+    wp.launch(emitter_row_kernel, dim=len(obj), inputs=[dev.data, wp.array(obj, dtype=int, device=DEVICE),
+                                                         wp.array(face, dtype=int, device=DEVICE), row, v0],
+              device=DEVICE)
+    assert row.numpy().tolist() == [-1, -1, 0, -1, 1, 2, -1, 3]
+    for k in (2, 4, 5, 7):
+        m = (m0, m1)[int(obj[k]) - 1]
+        expected = m[:3, :3] @ pts[tris[face[k], 0]] + m[:3, 3]
+        np.testing.assert_allclose(v0.numpy()[k], expected, atol=1e-6)
 
 
 # ---------------------------------------------------------------------------

@@ -870,10 +870,28 @@ def sample_emitter(scene: SceneData, p: wp.vec3, u_select: float, u1: float, u2:
     if i < 0:
         return null_sample(p)
     em = scene.emitters[i]
+    prob = emitter_select_prob(scene, i)
+    if prob <= 0.0 or em.area <= 0.0:
+        return null_sample(p)  # only when every emitter has zero power (or a degenerate row)
     su = wp.sqrt(u1)
     q = em.v0 + em.e1 * (su * (1.0 - u2)) + em.e2 * (su * u2)
-    return area_to_solid_angle(p, q, em.normal, emitter_select_prob(scene, i) / em.area, em.radiance,
-                               em.double_sided)
+    return area_to_solid_angle(p, q, em.normal, prob / em.area, em.radiance, em.double_sided)
+
+
+@wp.func
+def emitter_row(scene: SceneData, obj: int, face: int) -> int:
+    """Emitter row of triangle ``face`` of object row ``obj`` (a hit's obj and face), or -1 if not emissive.
+
+    Rows are laid out per placement (build.emitter_rows): obj_emitter_base[obj] +
+    tri_emitter_rank[proto_tri_offset[proto] + face].
+    """
+    base = scene.obj_emitter_base[obj]
+    if base < 0:
+        return -1
+    rank = scene.tri_emitter_rank[scene.proto_tri_offset[scene.obj_proto[obj]] + face]
+    if rank < 0:
+        return -1
+    return base + rank
 
 
 @wp.func
@@ -898,7 +916,7 @@ def emitter_pdf(em: EmitterData, p_select: float, p: wp.vec3, wi: wp.vec3, t_hit
 
 @wp.func
 def emitter_pdf(scene: SceneData, em_index: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:  # noqa: F811
-    """As above for emitter row em_index (the path tracer must find the emitter row of a hit triangle)."""
+    """As above for emitter row em_index, e.g. ``emitter_row(scene, hit.obj, hit.face)`` of the hit triangle."""
     if em_index < 0 or em_index >= scene.num_emitters:
         return 0.0
     return emitter_pdf(scene.emitters[em_index], emitter_select_prob(scene, em_index), p, wi, t_hit)
