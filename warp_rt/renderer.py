@@ -116,13 +116,22 @@ def film_metadata(scene: Scene, settings: RenderSettings, camera: Camera, model,
 
 def render(scene: Scene, settings: RenderSettings) -> Film:
     """Render ``scene`` with ``settings`` and return the Film (numpy arrays)."""
+    return render_with_features(scene, settings, None)
+
+
+def render_with_features(scene: Scene, settings: RenderSettings, features: Features | None) -> Film:
+    """Render with an explicit Features value (None: computed from the scene and settings).
+
+    Forcing more features than the scene calls for compiles the general kernel: the
+    benchmarks and tests use this to compare it with the specialised one.
+    """
     settings = settings.validate()
     width, height = resolve_resolution(scene, settings)
     camera = select_camera(scene, settings, width, height)
     from .camera_model import camera_model
 
     model = camera_model(camera, width, height, scene.conform_policy)
-    features = compute_features(scene, settings)
+    features = features or compute_features(scene, settings)
     from .device import init_warp
 
     init_warp()

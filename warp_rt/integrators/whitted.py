@@ -99,11 +99,16 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
         mat: MaterialData,
         n: wp.vec3,
         wo: wp.vec3,
-        diffuse_only_for_area: int,
+        spec_by_rays: int,
         shadow_samples: int,
         rng: wp.uint32,
     ) -> wp.vec3:
-        """Local illumination at s from every light and emitter, with shadow rays."""
+        """Local illumination at s from every light and emitter, with shadow rays.
+
+        ``spec_by_rays`` (mirror or glossy surfaces whose specular lobe is traced by
+        reflection rays): lights that rays can hit get the diffuse lobe only, so no
+        light is counted twice.  A mirror's delta lobe never sees a delta light.
+        """
         total = wp.vec3(0.0, 0.0, 0.0)
         diffuse = preview_diffuse(mat) * (1.0 / wp.pi)
         if wp.static(f.lights):
@@ -117,7 +122,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and wp.max(ls.li) > 0.0:
                         fcos = wp.vec3(0.0, 0.0, 0.0)
-                        if delta or diffuse_only_for_area == 0:
+                        if spec_by_rays == 0 or (delta and mat.roughness >= mirror_roughness):
                             fcos = preview_eval(mat, n, wo, ls.wi)
                         else:
                             fcos = diffuse * cos_n
@@ -134,7 +139,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and ls.pdf > 0.0 and wp.max(ls.li) > 0.0:
                         fcos = wp.vec3(0.0, 0.0, 0.0)
-                        if diffuse_only_for_area == 0:
+                        if spec_by_rays == 0:
                             fcos = preview_eval(mat, n, wo, ls.wi)
                         else:
                             fcos = diffuse * cos_n
@@ -220,7 +225,11 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             if wp.static(f.glossy):
                 if mat.roughness >= mirror_roughness and mat.roughness < 1.0 and f90 > 0.0:
                     spawns_glossy = 1
-            local = direct_light(scene, s, mat, n, wo, spawns_glossy, shadow_samples, wp.rand_init(wp.randi(rng)))
+            spec_by_rays = spawns_glossy
+            if wp.static(f.reflection):
+                if mat.roughness < mirror_roughness:
+                    spec_by_rays = 1
+            local = direct_light(scene, s, mat, n, wo, spec_by_rays, shadow_samples, wp.rand_init(wp.randi(rng)))
             color = color + wp.cw_mul(w, local) * opacity
             mirror_w = wp.vec3(0.0, 0.0, 0.0)
             if wp.static(f.reflection):
