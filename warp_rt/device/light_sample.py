@@ -422,7 +422,7 @@ def cylinder_roots(light: LightData, o: wp.vec3, d: wp.vec3) -> wp.vec3:
 
 
 @wp.func
-def cylinder_local_x(light: LightData, q: wp.vec3) -> wp.vec3:
+def cylinder_local(light: LightData, q: wp.vec3) -> wp.vec3:
     """Local coordinates of the world point q in a CYLINDER light's frame."""
     return cylinder_frame_inverse(light) * (q - light.position)
 
@@ -438,7 +438,7 @@ def cylinder_hit_pdf(light: LightData, o: wp.vec3, d: wp.vec3, t: float) -> floa
     if t <= 0.0:
         return 0.0
     q = o + d * t
-    loc = cylinder_local_x(light, q)
+    loc = cylinder_local(light, q)
     if not cylinder_within_length(light, loc[0]):
         return 0.0
     n = cylinder_outward_normal(light, loc[1], loc[2])
@@ -459,7 +459,7 @@ def cylinder_first_front_hit(light: LightData, o: wp.vec3, d: wp.vec3) -> float:
     roots = cylinder_roots(light, o, d)
     if roots[2] == 0.0 or roots[0] <= 0.0:
         return -1.0
-    loc = cylinder_local_x(light, o + d * roots[0])
+    loc = cylinder_local(light, o + d * roots[0])
     if not cylinder_within_length(light, loc[0]):
         return -1.0
     return roots[0]
@@ -633,7 +633,7 @@ def sample_cylinder_light(light: LightData, p: wp.vec3, u1: float, u2: float) ->
         return s
     s.dist = t_front
     s.p_light = p + wi * t_front
-    loc = cylinder_local_x(light, s.p_light)
+    loc = cylinder_local(light, s.p_light)
     s.n_light = cylinder_outward_normal(light, loc[1], loc[2])
     s.li = light.radiance
     return s
