@@ -30,6 +30,8 @@ class Features:
     refraction: bool = False  # any material with opacity < 1
     glossy: bool = False  # specular with 0 < roughness < 1: GGX reflection rays
     fresnel_schlick: bool = False  # Schlick instead of exact dielectric Fresnel (only with refraction)
+    textures: bool = False  # a material input, DomeLight or RectLight reads a texture
+    alpha_cutouts: bool = False  # textured opacity with opacityThreshold > 0 (rays pass the cut parts)
     sampler_sobol: bool = False  # path: Owen-scrambled Sobol instead of independent hashes
     aov_distance_to_image_plane: bool = False
     aov_distance_to_camera: bool = False
@@ -38,6 +40,7 @@ class Features:
     aov_position: bool = False
     aov_instance_id: bool = False
     aov_semantic_id: bool = False
+    aov_occlusion: bool = False
     reasons: tuple[tuple[str, str], ...] = field(default=(), compare=False, hash=False)
 
     @property
@@ -71,6 +74,7 @@ AOV_FLAGS = (  # AOVs written from the pixel-centre hit (variance is the path in
     "position",
     "instance_id",
     "semantic_id",
+    "occlusion",
 )
 
 
@@ -105,7 +109,21 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
         reasons["environment"] = f"DomeLight {domes[0].path}"
     if emissive:
         reasons["emission"] = f"emissive material {emissive[0].path}"
+    textured = [m for m in scene.materials if m.texture_inputs]
+    lit_textures = [l for l in scene.lights if l.texture >= 0]
+    if not emissive:
+        emissive = [m for m in scene.materials if m.textured("emissiveColor")]
+        if emissive:
+            reasons["emission"] = f"emissiveColor texture of {emissive[0].path}"
     on: dict[str, bool] = {"lights": bool(lights), "environment": bool(domes), "emission": bool(emissive)}
+    if textured or lit_textures:
+        on["textures"] = True
+        reasons["textures"] = (f"material {textured[0].path} reads {textured[0].texture_inputs[0].input} from a texture"
+                               if textured else f"light {lit_textures[0].path} has a texture:file")
+    cutouts = [m for m in textured if m.textured("opacity") and m.opacity_threshold > 0.0]
+    if cutouts:
+        on["alpha_cutouts"] = True
+        reasons["alpha_cutouts"] = f"material {cutouts[0].path}: opacity texture with opacityThreshold"
 
     integrator = Integrator(settings.integrator)
     if integrator != Integrator.RAYCAST:
@@ -129,7 +147,7 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
                     on["glossy"] = True
                     reasons["glossy"] = f"material {glossy[0].path} has roughness {glossy[0].roughness:g}"
         if settings.refraction:
-            clear = [m for m in scene.materials if m.opacity < 1.0 and not _cut_out(m)]
+            clear = [m for m in scene.materials if (m.opacity < 1.0 or m.textured("opacity")) and not _cut_out(m)]
             if clear:
                 on["refraction"] = True
                 reasons["refraction"] = f"material {clear[0].path} has opacity {clear[0].opacity:g}"

@@ -75,13 +75,92 @@ class Material:
     opacity: float = 1.0
     opacity_threshold: float = 0.0
     ior: float = 1.5
+    occlusion: float = 1.0  # UsdPreviewSurface occlusion (an AOV only; no shading effect)
+    texture_inputs: tuple["TextureBinding", ...] = ()  # inputs read from textures (override the constants)
 
     @property
     def is_emissive(self) -> bool:
         return max(self.emissive_color) > 0.0
 
+    def textured(self, name: str) -> bool:
+        """Whether the UsdPreviewSurface input ``name`` comes from a texture."""
+        return any(b.input == name for b in self.texture_inputs)
+
 
 DEFAULT_MATERIAL = Material()
+
+
+class WrapMode(IntEnum):
+    """UsdUVTexture wrapS / wrapT (useMetadata is resolved by the importer)."""
+
+    BLACK = 0
+    CLAMP = 1
+    REPEAT = 2
+    MIRROR = 3
+
+
+@dataclass(frozen=True, eq=False)
+class Texture:
+    """A decoded image, linear float32 (sRGB already decoded when ``color_space`` is "sRGB").
+
+    Attributes:
+        path: resolved asset path (``pkg.usdz[inner.png]`` inside a package).
+        pixels: [H, W, C] float32, row 0 is the TOP of the image (as viewed); C in 1..4.
+        color_space: "sRGB" (decoded to linear on load) or "raw".
+        source_bits: bits per channel in the file (8, 16 or 32).
+    """
+
+    path: str
+    pixels: np.ndarray
+    color_space: str = "raw"
+    source_bits: int = 8
+
+    @property
+    def width(self) -> int:
+        return int(self.pixels.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.pixels.shape[0])
+
+    @property
+    def channels(self) -> int:
+        return int(self.pixels.shape[2])
+
+
+@dataclass(frozen=True)
+class TextureBinding:
+    """One UsdPreviewSurface input fed by a UsdUVTexture (through optional UsdTransform2d / primvar reader).
+
+    value = texel(st') * scale + bias, per channel, where st' = transform2d(st) and
+    ``st`` is the prototype's ``corner_uvs`` (or ``st_fallback`` when the mesh has none).
+    A texture that could not be read has ``texture == -1``: the value is ``fallback``.
+
+    Attributes:
+        input: UsdPreviewSurface input name (diffuseColor, normal, opacity, ...).
+        texture: index into ``Scene.textures``; -1: use ``fallback``.
+        channels: texel components delivered, in order: (0, 1, 2) for rgb, (3,) for a, ...
+            after the spec's expansion (1-channel: rgb = c0, a = 1; 2-channel: rgb = c0, a = c1).
+        scale, bias, fallback: UsdUVTexture inputs (RGBA).
+        wrap_s, wrap_t: :class:`WrapMode`.
+        transform: [2, 3] row-major affine UsdTransform2d matrix (st' = A @ (s, t, 1)).
+        primvar: texture coordinate primvar name ("" when ``st`` is a constant).
+        st_fallback: st used where the mesh has no such primvar (the reader's fallback).
+        shader: prim path of the UsdUVTexture.
+    """
+
+    input: str
+    texture: int
+    channels: tuple[int, ...]
+    scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    bias: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    fallback: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    wrap_s: int = WrapMode.BLACK
+    wrap_t: int = WrapMode.BLACK
+    transform: tuple[tuple[float, float, float], tuple[float, float, float]] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    primvar: str = "st"
+    st_fallback: tuple[float, float] = (0.0, 0.0)
+    shader: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,6 +175,10 @@ class MeshPrototype:
             (prototype-local, unnormalised allowed), or None for faceted shading.
         triangle_materials: [T] int32 index into ``Scene.materials``.
         double_sided: the gprim's ``doubleSided``.
+        corner_uvs: [T, 3, 2] float32 texture coordinates (st) at each corner, or None.  One
+            set per mesh: the primvar named by the first UsdPrimvarReader_float2 feeding a
+            texture of the mesh's materials (``uv_primvar``).
+        uv_primvar: name of the primvar ``corner_uvs`` was read from ("" when None).
     """
 
     path: str
@@ -104,6 +187,8 @@ class MeshPrototype:
     corner_normals: np.ndarray | None
     triangle_materials: np.ndarray
     double_sided: bool = False
+    corner_uvs: np.ndarray | None = None
+    uv_primvar: str = ""
 
     @property
     def num_triangles(self) -> int:
@@ -207,6 +292,8 @@ class Light:
     height: float = 0.0  # RECT
     length: float = 0.0  # CYLINDER
     angle: float = 0.0  # DISTANT: angular diameter [deg]
+    texture: int = -1  # DOME / RECT texture:file: index into Scene.textures (radiance multiplies it)
+    texture_format: str = "latlong"  # DOME: texture:format as rendered
 
 
 @dataclass(frozen=True)
@@ -274,6 +361,7 @@ class Scene:
     render_resolution: tuple[int, int] | None = None  # from RenderSettings, if authored
     conform_policy: str = "expandAperture"  # RenderSettings aspectRatioConformPolicy
     tessellated: tuple[str, ...] = ()  # implicit shapes drawn as triangles (Cube, Cone, Capsule)
+    textures: tuple[Texture, ...] = ()  # decoded images referenced by TextureBinding / Light.texture
 
     # -- derived -----------------------------------------------------------
 

@@ -25,9 +25,12 @@ AOV_CHANNELS: dict[str, tuple[tuple[str, ...], str]] = {
     "instance_id": (("I",), "uint32"),
     "semantic_id": (("I",), "uint32"),
     "variance": (("Y",), "float32"),  # path: variance of the pixel's mean luminance (its squared std. error)
+    "occlusion": (("Y",), "float32"),  # UsdPreviewSurface occlusion input at the hit (1 on a miss); opt-in
 }
+#: AOVs produced only when asked for by name (not part of ``--aov all``).
+OPT_IN_AOVS = ("variance", "occlusion")
 #: The ground-truth AOVs (``--aov all``); the path integrator adds ``variance`` on its own.
-AOV_NAMES: tuple[str, ...] = tuple(name for name in AOV_CHANNELS if name != "variance")
+AOV_NAMES: tuple[str, ...] = tuple(name for name in AOV_CHANNELS if name not in OPT_IN_AOVS)
 
 #: Integrators that are implemented; the others answer with a clear message.
 IMPLEMENTED_INTEGRATORS = frozenset({Integrator.RAYCAST, Integrator.WHITTED, Integrator.PATH})

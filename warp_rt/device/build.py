@@ -13,9 +13,22 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+import dataclasses
+
 from ..scene import LightKind, MeshPrototype, Scene, shape_local_bounds, transform_bounds
 from .constants import BOUNDS_PAD_RELATIVE
-from .types import OBJ_MESH, EmitterData, LightData, MaterialData, SceneData
+from .texture_atlas import env_distribution, env_mean_radiance, pack_atlas
+from .types import (
+    OBJ_MESH,
+    TEXTURE_INPUTS,
+    EmitterData,
+    LightData,
+    MaterialData,
+    SceneData,
+    TexBindingData,
+    TexLevelData,
+    TextureData,
+)
 
 
 @dataclass(eq=False)
@@ -29,6 +42,7 @@ class DeviceScene:
     keep: list  # every array referenced by ``data``
     num_objects: int
     memory_bytes: int  # device memory of the geometry tables (meshes, BVH rows, normals)
+    texture_bytes: int = 0  # device memory of the texture atlas (all mip levels), bindings and dome CDFs
 
 
 def _array(values: np.ndarray, dtype, device: str, keep: list, min_rows: int = 1) -> wp.array:
@@ -53,7 +67,8 @@ def cut_out_materials(scene: Scene) -> np.ndarray:
     With constant inputs such a surface is absent everywhere, so its triangles and
     shapes are left out of the device scene: no ray ever needs to skip them.
     """
-    return np.array([m.opacity_threshold > 0.0 and m.opacity < m.opacity_threshold for m in scene.materials])
+    return np.array([m.opacity_threshold > 0.0 and m.opacity < m.opacity_threshold and not m.textured("opacity")
+                     for m in scene.materials])
 
 
 def _without_cut_shapes(shapes, cut: np.ndarray):
@@ -85,6 +100,7 @@ def material_rows(scene: Scene) -> list:
         m.opacity = 1.0 if mat.opacity_threshold > 0.0 else float(mat.opacity)
         m.opacity_threshold = float(mat.opacity_threshold)
         m.ior = float(mat.ior)
+        m.occlusion = float(mat.occlusion)
         rows.append(m)
     return rows
 
@@ -108,16 +124,18 @@ def light_rows(scene: Scene) -> list:
         row.height = float(light.height)
         row.length = float(light.length)
         row.angle = math.radians(float(light.angle))
+        row.texture = int(light.texture)
         rows.append(row)
     return rows
 
 
 def background_radiance(scene: Scene) -> tuple[float, float, float]:
-    """The DomeLights' summed constant radiance, else black."""
+    """The DomeLights' summed radiance (a textured dome counts with its solid-angle mean), else black."""
     total = np.zeros(3)
     for light in scene.lights:
         if light.kind == LightKind.DOME:
-            total += np.asarray(light.radiance, np.float64)
+            factor = env_mean_radiance(scene.textures[light.texture].pixels) if light.texture >= 0 else 1.0
+            total += np.asarray(light.radiance, np.float64) * factor
     return tuple(float(x) for x in total)
 
 
@@ -129,11 +147,13 @@ def without_cut_outs(scene: Scene) -> Scene:
     protos = []
     for proto in scene.prototypes:
         present = ~cut[np.asarray(proto.triangle_materials, np.int64)]
-        normals = None if proto.corner_normals is None else proto.corner_normals
-        protos.append(
-            MeshPrototype(proto.path, proto.points, proto.triangles[present], normals,
-                          proto.triangle_materials, proto.double_sided)
-        )
+        protos.append(dataclasses.replace(
+            proto,
+            triangles=proto.triangles[present],
+            corner_normals=None if proto.corner_normals is None else proto.corner_normals[present],
+            triangle_materials=proto.triangle_materials[present],
+            corner_uvs=None if proto.corner_uvs is None else proto.corner_uvs[present],
+        ))
     return scene.replace(prototypes=tuple(protos), shapes=_without_cut_shapes(scene.shapes, cut))
 
 
@@ -292,4 +312,106 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     data.emitter_cdf = _array(cdf, float, device, keep)
     keep += [data.materials, data.lights, data.emitters]
     data.background = wp.vec3(*background_radiance(scene))
-    return DeviceScene(data, device, meshes, bvh, keep, n_mesh + n_shape, int(memory))
+    data.obj_object_to_world = _array(o2w.astype(np.float32), wp.mat44, device, keep)
+    tex_bytes = build_textures(scene, data, device, keep)
+    return DeviceScene(data, device, meshes, bvh, keep, n_mesh + n_shape, int(memory), tex_bytes)
+
+
+def binding_rows(scene: Scene) -> tuple[list, np.ndarray, np.ndarray]:
+    """TexBindingData rows grouped by material, with per-material first row and count."""
+    rows, first, count = [], [], []
+    for mat in scene.materials:
+        first.append(len(rows))
+        count.append(len(mat.texture_inputs))
+        for b in mat.texture_inputs:
+            r = TexBindingData()
+            r.input = TEXTURE_INPUTS.index(b.input)
+            r.texture = int(b.texture)
+            r.channel = int(b.channels[0])
+            r.count = len(b.channels)
+            r.wrap_s, r.wrap_t = int(b.wrap_s), int(b.wrap_t)
+            r.scale, r.bias, r.fallback = wp.vec4(*b.scale), wp.vec4(*b.bias), wp.vec4(*b.fallback)
+            r.xf_s, r.xf_t = wp.vec3(*b.transform[0]), wp.vec3(*b.transform[1])
+            r.st_fallback = wp.vec2(*b.st_fallback)
+            r.det = abs(b.transform[0][0] * b.transform[1][1] - b.transform[0][1] * b.transform[1][0])
+            rows.append(r)
+    return rows, np.array(first, np.int32), np.array(count, np.int32)
+
+
+def dome_rotation(m: np.ndarray) -> np.ndarray:
+    """[3, 3] nearest orthogonal matrix to a DomeLight's linear part (scale and shear removed)."""
+    u, _, vt = np.linalg.svd(np.asarray(m, np.float64)[:3, :3])
+    return u @ vt
+
+
+def build_textures(scene: Scene, data: SceneData, device: str, keep: list) -> int:
+    """Fill the texture and environment fields of ``data``; returns their device bytes.
+
+    Scenes without textures get one-row placeholders (a few bytes) and ``num_textures`` 0.
+    """
+    textured_protos = [int(p.corner_uvs is not None) for p in scene.prototypes]
+    uv_parts = []
+    for proto in scene.prototypes:
+        if proto.num_triangles == 0:
+            continue
+        uvs = proto.corner_uvs if proto.corner_uvs is not None else np.zeros((proto.num_triangles, 3, 2))
+        uv_parts.append(np.asarray(uvs, np.float32).reshape(-1, 2))
+    has_bindings = any(m.texture_inputs for m in scene.materials)
+    corner_uvs = np.concatenate(uv_parts) if (uv_parts and has_bindings) else np.zeros((1, 2), np.float32)
+    data.proto_has_uvs = _array(np.array(textured_protos if has_bindings else [0] * len(scene.prototypes),
+                                         np.int32).reshape(-1), int, device, keep)
+    data.corner_uvs = _array(corner_uvs, wp.vec2, device, keep)
+
+    atlas = pack_atlas(scene.textures)
+    data.num_textures = len(scene.textures)
+    data.tex_pixels = _array(atlas.pixels, float, device, keep)
+    tex_rows = []
+    for first, levels, channels, width, height in atlas.textures:
+        t = TextureData()
+        t.first_level, t.num_levels, t.channels, t.width, t.height = (int(first), int(levels), int(channels),
+                                                                      int(width), int(height))
+        tex_rows.append(t)
+    level_rows = []
+    for offset, width, height in atlas.levels:
+        lv = TexLevelData()
+        lv.offset, lv.width, lv.height = int(offset), int(width), int(height)
+        level_rows.append(lv)
+    data.textures = wp.array(tex_rows or [TextureData()], dtype=TextureData, device=device)
+    data.tex_levels = wp.array(level_rows or [TexLevelData()], dtype=TexLevelData, device=device)
+    rows, first, count = binding_rows(scene)
+    data.tex_bindings = wp.array(rows or [TexBindingData()], dtype=TexBindingData, device=device)
+    data.mat_tex_first = _array(first, int, device, keep)
+    data.mat_tex_count = _array(count, int, device, keep)
+    keep += [data.textures, data.tex_levels, data.tex_bindings]
+    nbytes = atlas.nbytes + 64 * len(rows) + corner_uvs.nbytes
+
+    # --- environment: constant domes, and the first textured dome with its sampling CDFs ----------
+    const = np.zeros(3)
+    dome = None
+    for light in scene.lights:
+        if light.kind != LightKind.DOME:
+            continue
+        if light.texture >= 0 and dome is None:
+            dome = light
+        else:
+            const += np.asarray(light.radiance, np.float64) * (
+                env_mean_radiance(scene.textures[light.texture].pixels) if light.texture >= 0 else 1.0)
+    data.env_const = wp.vec3(*const)
+    data.env_texture = -1
+    data.env_width = data.env_height = 0
+    marg, cond = np.zeros(1, np.float32), np.zeros(1, np.float32)
+    rot = np.eye(3)
+    if dome is not None:
+        tex = scene.textures[dome.texture]
+        rot = dome_rotation(dome.object_to_world)
+        data.env_texture = int(dome.texture)
+        data.env_radiance = wp.vec3(*dome.radiance)
+        dist = env_distribution(tex.pixels)
+        if dist is not None:
+            marg, cond = dist[0], dist[1].reshape(-1)
+            data.env_width, data.env_height = tex.width, tex.height
+    data.env_light_to_world = wp.mat33(*rot.astype(np.float32).reshape(-1))
+    data.env_world_to_light = wp.mat33(*rot.T.astype(np.float32).reshape(-1))
+    data.env_marginal_cdf = _array(marg, float, device, keep)
+    data.env_conditional_cdf = _array(cond, float, device, keep)
+    return int(nbytes + marg.nbytes + cond.nbytes)

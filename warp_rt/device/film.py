@@ -23,6 +23,7 @@ class FilmBuffers:
     instance_id: wp.array2d(dtype=wp.uint32)  # [H, W]
     semantic_id: wp.array2d(dtype=wp.uint32)  # [H, W]
     variance: wp.array2d(dtype=float)  # [H, W] path: running sum of squared sample luminance
+    occlusion: wp.array2d(dtype=float)  # [H, W] UsdPreviewSurface occlusion at the pixel-centre hit
 
 
 _DTYPES = {
@@ -34,6 +35,7 @@ _DTYPES = {
     "instance_id": wp.uint32,
     "semantic_id": wp.uint32,
     "variance": float,
+    "occlusion": float,
 }
 
 

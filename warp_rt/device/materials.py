@@ -1,18 +1,143 @@
 """Material lookup at a hit: the one place where a surface's UsdPreviewSurface inputs are resolved.
 
 Integrators call ``surface_material(scene, s)`` rather than indexing the material
-table, so that texture lookups (and normal maps, which change ``s.ns``) slot in
-here without touching any integrator.
+table; texture lookups happen here.  Normal maps change the shading normal:
+``s.ns = surface_shading_normal(scene, s)`` right after ``resolve_surface``.
+
+Both exist as factories over :class:`warp_rt.features.Features`
+(``make_surface_material(features)``, ``make_surface_shading_normal(features)``): with
+``features.textures`` off no texture code is compiled.  The module-level
+``surface_material`` / ``surface_shading_normal`` are the textured variants, for
+kernels that are not built per feature set.
+
+Opacity read from a texture with ``opacityThreshold > 0`` is a presence mask
+(UsdPreviewSurface cut-outs): the surfaces that remain are opaque here.
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-from .types import MaterialData, SceneData, Surface
+from ..features import Features
+from .textures import binding_value
+from .types import (
+    IN_CLEARCOAT,
+    IN_CLEARCOAT_ROUGHNESS,
+    IN_DIFFUSE,
+    IN_EMISSIVE,
+    IN_IOR,
+    IN_METALLIC,
+    IN_NORMAL,
+    IN_OCCLUSION,
+    IN_OPACITY,
+    IN_ROUGHNESS,
+    IN_SPECULAR,
+    MaterialData,
+    SceneData,
+    Surface,
+)
+
+#: Smallest length of a tangent or perturbed normal treated as a direction.
+_MIN_LENGTH = wp.constant(1.0e-12)
+
+_MATERIAL_FUNCS: dict[bool, object] = {}
+_NORMAL_FUNCS: dict[bool, object] = {}
 
 
-@wp.func
-def surface_material(scene: SceneData, s: Surface) -> MaterialData:
-    """The material inputs at surface point s (constants for now)."""
-    return scene.materials[s.material]
+def make_surface_material(features: Features):
+    """``surface_material(scene, s) -> MaterialData`` compiled for ``features`` (textures or not)."""
+    textured = bool(features.textures)
+    if textured in _MATERIAL_FUNCS:
+        return _MATERIAL_FUNCS[textured]
+
+    @wp.func
+    def surface_material(scene: SceneData, s: Surface) -> MaterialData:
+        """The material inputs at surface point s: constants, overridden by connected textures."""
+        m = scene.materials[s.material]
+        if wp.static(textured):
+            count = scene.mat_tex_count[s.material]
+            first = scene.mat_tex_first[s.material]
+            for k in range(count):
+                b = scene.tex_bindings[first + k]
+                if b.input == IN_NORMAL:
+                    continue
+                v = binding_value(scene, s, b)
+                c = b.channel
+                x = v[c]
+                if b.input == IN_DIFFUSE:
+                    m.diffuse = wp.vec3(v[c], v[c + 1], v[c + 2])
+                elif b.input == IN_EMISSIVE:
+                    m.emissive = wp.max(wp.vec3(v[c], v[c + 1], v[c + 2]), wp.vec3(0.0, 0.0, 0.0))
+                elif b.input == IN_SPECULAR:
+                    m.specular = wp.vec3(v[c], v[c + 1], v[c + 2])
+                elif b.input == IN_METALLIC:
+                    m.metallic = wp.clamp(x, 0.0, 1.0)
+                elif b.input == IN_ROUGHNESS:
+                    m.roughness = wp.clamp(x, 0.0, 1.0)
+                elif b.input == IN_CLEARCOAT:
+                    m.clearcoat = wp.clamp(x, 0.0, 1.0)
+                elif b.input == IN_CLEARCOAT_ROUGHNESS:
+                    m.clearcoat_roughness = wp.clamp(x, 0.0, 1.0)
+                elif b.input == IN_OPACITY:
+                    # with a threshold, opacity is presence only: what is hit is opaque
+                    m.opacity = wp.where(m.opacity_threshold > 0.0, 1.0, wp.clamp(x, 0.0, 1.0))
+                elif b.input == IN_IOR:
+                    m.ior = wp.max(x, 1.0)
+                elif b.input == IN_OCCLUSION:
+                    m.occlusion = wp.clamp(x, 0.0, 1.0)
+        return m
+
+    _MATERIAL_FUNCS[textured] = surface_material
+    return surface_material
+
+
+def make_surface_shading_normal(features: Features):
+    """``surface_shading_normal(scene, s) -> vec3`` compiled for ``features``.
+
+    Tangent-space normal maps (UsdPreviewSurface ``normal``, already scaled and biased
+    into [-1, 1]): n = normalize(x T + y B + z N) with N the interpolated shading
+    normal, T the triangle's dp/ds made orthogonal to N (Gram-Schmidt) and
+    B = sign * cross(N, T), sign the handedness of (ng, dp/ds, dp/dt): MikkTSpace's
+    per-pixel convention, with one tangent per triangle (what MikkTSpace produces
+    where triangles do not share uv-continuous smooth vertices, e.g. boxes and
+    cards; an approximation across smooth curved meshes).  Returns ``s.ns`` when
+    there is no normal map, no texture coordinates or a degenerate frame, and
+    never a normal on the other side of the geometric surface.
+    """
+    textured = bool(features.textures)
+    if textured in _NORMAL_FUNCS:
+        return _NORMAL_FUNCS[textured]
+
+    @wp.func
+    def surface_shading_normal(scene: SceneData, s: Surface) -> wp.vec3:
+        """The shading normal at s after normal mapping (s.ns without a normal map)."""
+        n = s.ns
+        if wp.static(textured):
+            if s.has_uv != 0:
+                count = scene.mat_tex_count[s.material]
+                first = scene.mat_tex_first[s.material]
+                for k in range(count):
+                    b = scene.tex_bindings[first + k]
+                    if b.input == IN_NORMAL:
+                        v = binding_value(scene, s, b)
+                        t = s.dpdu - s.ns * wp.dot(s.ns, s.dpdu)
+                        lt = wp.length(t)
+                        if lt > _MIN_LENGTH:
+                            t = t / lt
+                            handed = wp.where(wp.dot(wp.cross(s.ng, s.dpdu), s.dpdv) < 0.0, -1.0, 1.0)
+                            bt = handed * wp.cross(s.ns, t)
+                            p = v[0] * t + v[1] * bt + v[2] * s.ns
+                            lp = wp.length(p)
+                            if lp > _MIN_LENGTH:
+                                p = p / lp
+                                if wp.dot(p, s.ng) > 0.0:
+                                    n = p
+        return n
+
+    _NORMAL_FUNCS[textured] = surface_shading_normal
+    return surface_shading_normal
+
+
+#: Textured variants for kernels not built per Features (a runtime check per material).
+surface_material = make_surface_material(Features(textures=True))
+surface_shading_normal = make_surface_shading_normal(Features(textures=True))

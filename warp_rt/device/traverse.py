@@ -84,6 +84,37 @@ def normal_to_world(m_world_to_object: wp.mat44, n_obj: wp.vec3) -> wp.vec3:
 
 
 @wp.func
+def surface_uv_frame(scene: SceneData, surf: Surface, proto: int, hit: Hit) -> Surface:
+    """surf with uv (interpolated st), dpdu, dpdv (world-space triangle derivatives) and has_uv set."""
+    s = surf
+    tri = s.tri
+    w = 1.0 - hit.u - hit.v
+    t0 = scene.corner_uvs[3 * tri]
+    t1 = scene.corner_uvs[3 * tri + 1]
+    t2 = scene.corner_uvs[3 * tri + 2]
+    s.uv = hit.u * t0 + hit.v * t1 + w * t2
+    mesh = wp.mesh_get(scene.proto_mesh[proto])
+    p0 = mesh.points[mesh.indices[3 * hit.face]]
+    p1 = mesh.points[mesh.indices[3 * hit.face + 1]]
+    p2 = mesh.points[mesh.indices[3 * hit.face + 2]]
+    m = scene.obj_object_to_world[s.obj]
+    dp1 = wp.transform_vector(m, p0 - p2)
+    dp2 = wp.transform_vector(m, p1 - p2)
+    duv1 = t0 - t2
+    duv2 = t1 - t2
+    det = duv1[0] * duv2[1] - duv1[1] * duv2[0]
+    if det != 0.0:
+        inv = 1.0 / det
+        s.dpdu = (duv2[1] * dp1 - duv1[1] * dp2) * inv
+        s.dpdv = (duv1[0] * dp2 - duv2[0] * dp1) * inv
+    else:  # degenerate uv triangle: any frame in the plane (no mip footprint, flat normal map)
+        s.dpdu = wp.vec3(0.0, 0.0, 0.0)
+        s.dpdv = wp.vec3(0.0, 0.0, 0.0)
+    s.has_uv = 1
+    return s
+
+
+@wp.func
 def resolve_surface(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> Surface:
     """World-space position, normals, material and ids of a hit (``hit.obj >= 0``)."""
     s = Surface()
@@ -96,10 +127,16 @@ def resolve_surface(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> Surfa
     s.instance_id = scene.obj_instance_id[i]
     s.semantic_id = scene.obj_semantic_id[i]
     s.double_sided = scene.obj_double_sided[i]
+    s.obj = i
+    s.tri = -1
+    s.cos_view = wp.abs(wp.dot(wp.normalize(d), s.ng))
     if scene.obj_kind[i] == OBJ_MESH:
         proto = scene.obj_proto[i]
         tri = scene.proto_tri_offset[proto] + hit.face
+        s.tri = tri
         s.material = scene.tri_material[tri]
+        if scene.proto_has_uvs[proto] != 0:
+            s = surface_uv_frame(scene, s, proto, hit)
         if scene.proto_has_normals[proto] != 0:
             w = 1.0 - hit.u - hit.v
             n_obj = (

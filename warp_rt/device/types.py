@@ -22,6 +22,27 @@ LIGHT_DISTANT = wp.constant(4)
 LIGHT_DOME = wp.constant(5)
 LIGHT_CYLINDER = wp.constant(6)
 
+#: Texture wrap modes, equal to warp_rt.scene.WrapMode.
+WRAP_BLACK = wp.constant(0)
+WRAP_CLAMP = wp.constant(1)
+WRAP_REPEAT = wp.constant(2)
+WRAP_MIRROR = wp.constant(3)
+
+#: UsdPreviewSurface inputs a texture binding can feed (TexBindingData.input).
+TEXTURE_INPUTS = ("diffuseColor", "emissiveColor", "specularColor", "metallic", "roughness", "clearcoat",
+                  "clearcoatRoughness", "opacity", "ior", "normal", "occlusion")
+IN_DIFFUSE = wp.constant(0)
+IN_EMISSIVE = wp.constant(1)
+IN_SPECULAR = wp.constant(2)
+IN_METALLIC = wp.constant(3)
+IN_ROUGHNESS = wp.constant(4)
+IN_CLEARCOAT = wp.constant(5)
+IN_CLEARCOAT_ROUGHNESS = wp.constant(6)
+IN_OPACITY = wp.constant(7)
+IN_IOR = wp.constant(8)
+IN_NORMAL = wp.constant(9)
+IN_OCCLUSION = wp.constant(10)
+
 
 @wp.struct
 class MaterialData:
@@ -38,6 +59,46 @@ class MaterialData:
     opacity: float
     opacity_threshold: float
     ior: float
+    occlusion: float  # UsdPreviewSurface occlusion (AOV only)
+
+
+@wp.struct
+class TextureData:
+    """One texture of the atlas: its mip levels are rows first_level .. first_level + num_levels - 1."""
+
+    first_level: int
+    num_levels: int
+    channels: int  # 1..4, texels interleaved
+    width: int  # level 0
+    height: int
+
+
+@wp.struct
+class TexLevelData:
+    """One mip level: texel (x, y) channel c is tex_pixels[offset + (y * width + x) * channels + c]; y = 0 is the top row."""
+
+    offset: int
+    width: int
+    height: int
+
+
+@wp.struct
+class TexBindingData:
+    """A material input read from a texture (see warp_rt.scene.TextureBinding)."""
+
+    input: int  # IN_*
+    texture: int  # row of SceneData.textures, -1: fallback
+    channel: int  # first RGBA component delivered (0 for rgb, 3 for a)
+    count: int  # components delivered (1 or 3)
+    wrap_s: int
+    wrap_t: int
+    scale: wp.vec4
+    bias: wp.vec4
+    fallback: wp.vec4
+    xf_s: wp.vec3  # s' = dot(xf_s, (s, t, 1))  (UsdTransform2d)
+    xf_t: wp.vec3
+    st_fallback: wp.vec2  # st where the mesh has no texture coordinates
+    det: float  # |det| of the 2x2 part of the transform (texel-density factor for mip selection)
 
 
 @wp.struct
@@ -55,6 +116,7 @@ class LightData:
     height: float
     length: float
     angle: float  # DISTANT: angular diameter [rad]
+    texture: int  # RECT texture:file: row of SceneData.textures, -1 none (see environment.rect_light_texture)
 
 
 @wp.struct
@@ -102,6 +164,27 @@ class SceneData:
     obj_emitter_base: wp.array(dtype=int)  # [O] first emitter row of a placement, -1 if none
     tri_emitter_rank: wp.array(dtype=int)  # [T_total] rank among the prototype's emissive triangles, -1
     background: wp.vec3  # radiance seen where nothing is hit (DomeLight colour, else black)
+    # --- textures (warp_rt.device.textures); one-row placeholders when the scene has none --------
+    num_textures: int
+    tex_pixels: wp.array(dtype=float)  # every texel of every mip level of every texture
+    textures: wp.array(dtype=TextureData)  # [NT]
+    tex_levels: wp.array(dtype=TexLevelData)  # [sum of levels]
+    tex_bindings: wp.array(dtype=TexBindingData)  # [NB], grouped by material
+    mat_tex_first: wp.array(dtype=int)  # [M] first binding row of a material
+    mat_tex_count: wp.array(dtype=int)  # [M] bindings of a material (0: constants only)
+    proto_has_uvs: wp.array(dtype=int)  # [P]
+    corner_uvs: wp.array(dtype=wp.vec2)  # [3 * T_total] st at triangle corners (zeros without uvs)
+    obj_object_to_world: wp.array(dtype=wp.mat44)  # [O] (for world-space texture derivatives)
+    # --- environment (warp_rt.device.environment) ---------------------------------------------
+    env_const: wp.vec3  # summed radiance of DomeLights without a texture
+    env_texture: int  # row of textures of the textured DomeLight, -1 none
+    env_radiance: wp.vec3  # that DomeLight's colour (multiplies the texture)
+    env_world_to_light: wp.mat33  # direction into the dome's frame (+Y pole)
+    env_light_to_world: wp.mat33
+    env_marginal_cdf: wp.array(dtype=float)  # [H + 1] over rows of the sampling grid
+    env_conditional_cdf: wp.array(dtype=float)  # [H * (W + 1)] per row
+    env_width: int  # sampling grid (level 0 of env_texture)
+    env_height: int
 
 
 @wp.struct
@@ -141,3 +224,11 @@ class Surface:
     instance_id: wp.uint32
     semantic_id: wp.uint32
     double_sided: int
+    obj: int  # object row
+    tri: int  # row of the triangle tables (meshes), -1 for analytic shapes
+    has_uv: int  # 1 when uv, dpdu, dpdv are set (mesh with texture coordinates)
+    uv: wp.vec2  # interpolated texture coordinates (st)
+    dpdu: wp.vec3  # world-space dp/ds of the triangle (tangent)
+    dpdv: wp.vec3  # world-space dp/dt (bitangent)
+    cos_view: float  # |cos| between the ray and ng (for the texture footprint)
+    cone_width: float  # ray-cone width at the hit [scene units]; 0: finest mip level

@@ -6,7 +6,8 @@ import warp as wp
 
 from ..device.camera import CameraRay, camera_eye, camera_forward
 from ..device.film import FilmBuffers
-from ..device.materials import surface_material
+from ..device.materials import make_surface_material, make_surface_shading_normal
+from ..device.textures import camera_cone_width
 from ..device.traverse import face_forward, resolve_surface
 from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
@@ -19,6 +20,8 @@ def make_aov_writer(features: Features):
     if features in _WRITERS:
         return _WRITERS[features]
     f = features
+    surface_material = make_surface_material(features)
+    shading_normal = make_surface_shading_normal(features)
 
     @wp.func
     def write_aovs(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, film: FilmBuffers, y: int, x: int):
@@ -28,8 +31,13 @@ def make_aov_writer(features: Features):
                 film.distance_to_image_plane[y, x] = float(wp.inf)
             if wp.static(f.aov_distance_to_camera):
                 film.distance_to_camera[y, x] = float(wp.inf)
+            if wp.static(f.aov_occlusion):
+                film.occlusion[y, x] = 1.0
             return
         sf = resolve_surface(scene, hit, ray.o, ray.d)
+        if wp.static(f.textures):
+            sf.cone_width = camera_cone_width(cam, ray.t_near + hit.t)
+            sf.ns = shading_normal(scene, sf)
         if wp.static(f.aov_distance_to_image_plane or f.aov_distance_to_camera):
             offset = sf.p - camera_eye(cam)
             if wp.static(f.aov_distance_to_image_plane):
@@ -41,8 +49,12 @@ def make_aov_writer(features: Features):
                     film.distance_to_camera[y, x] = wp.length(offset)
         if wp.static(f.aov_normals):
             film.normals[y, x] = face_forward(sf.ns, ray.d)
-        if wp.static(f.aov_albedo):
-            film.albedo[y, x] = surface_material(scene, sf).diffuse
+        if wp.static(f.aov_albedo or f.aov_occlusion):
+            mat = surface_material(scene, sf)
+            if wp.static(f.aov_albedo):
+                film.albedo[y, x] = mat.diffuse
+            if wp.static(f.aov_occlusion):
+                film.occlusion[y, x] = mat.occlusion
         if wp.static(f.aov_position):
             film.position[y, x] = sf.p
         if wp.static(f.aov_instance_id):

@@ -14,7 +14,9 @@ import warp as wp
 
 from ..device.camera import CameraRay, camera_ray
 from ..device.film import FilmBuffers
-from ..device.materials import surface_material
+from ..device.environment import environment_radiance
+from ..device.materials import make_surface_material, make_surface_shading_normal
+from ..device.textures import camera_cone_width
 from ..device.lights import emitter_irradiance_unshadowed, light_irradiance_unshadowed
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, resolve_surface, scene_intersect
@@ -34,13 +36,25 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         return _KERNELS[features]
     f = features
     write_aovs = make_aov_writer(features)
+    surface_material = make_surface_material(features)
+    shading_normal = make_surface_shading_normal(features)
 
     @wp.func
-    def shade(scene: SceneData, ray: CameraRay, hit: Hit, max_depth: int) -> wp.vec4:
-        """Beauty of one camera ray: emission, unshadowed Lambert under the lights, ambient dome."""
+    def shade(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int) -> wp.vec4:
+        """Beauty of one camera ray: emission, unshadowed Lambert under the lights, ambient dome.
+
+        The dome is seen through environment_radiance (its texture included); as ambient
+        light it counts with its mean radiance (``scene.background``).
+        """
         if hit.obj < 0:
-            return wp.vec4(scene.background[0], scene.background[1], scene.background[2], 0.0)
+            bg = scene.background
+            if wp.static(f.environment):
+                bg = environment_radiance(scene, ray.d)
+            return wp.vec4(bg[0], bg[1], bg[2], 0.0)
         s = resolve_surface(scene, hit, ray.o, ray.d)
+        if wp.static(f.textures):
+            s.cone_width = camera_cone_width(cam, ray.t_near + hit.t)
+            s.ns = shading_normal(scene, s)
         mat = surface_material(scene, s)
         n = face_forward(s.ns, ray.d)
         c = wp.vec3(0.0, 0.0, 0.0)
@@ -81,13 +95,13 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         # --- beauty ---------------------------------------------------------
         acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
         if spp == 1:
-            acc = shade(scene, ray, hit, max_depth)
+            acc = shade(scene, cam, ray, hit, max_depth)
         else:
             for k in range(spp):
                 rng = pixel_rng(seed, pixel, k)
                 jray = camera_ray(cam, float(x) + wp.randf(rng), float(y) + wp.randf(rng))
                 jhit = scene_intersect(scene, jray.o, jray.d, jray.t_max)
-                acc = acc + shade(scene, jray, jhit, max_depth)
+                acc = acc + shade(scene, cam, jray, jhit, max_depth)
             acc = acc / float(spp)
         film.beauty[y, x] = acc
         # --- ground-truth AOVs from the pixel-centre ray -----------------------

@@ -18,6 +18,7 @@ from .materials import MaterialLibrary
 from .render_settings import read_conform_policy, read_render_resolution
 from .semantics import SemanticLabels
 from .stage import open_stage, read_metrics, time_code
+from .textures import TextureLibrary
 
 __all__ = ["load_stage"]
 
@@ -45,7 +46,8 @@ def load_stage(path: str, time: float | None = None) -> Scene:
     tc = time_code(time)
     stage = open_stage(path, warnings)
     xform_cache = UsdGeom.XformCache(tc)
-    materials = MaterialLibrary(stage, warnings)
+    textures = TextureLibrary(warnings)
+    materials = MaterialLibrary(stage, warnings, textures=textures)
     semantics = SemanticLabels(warnings, tc)
     placer = Placer(str(path), tc, xform_cache, materials, semantics, warnings)
     placer.place_stage(stage)
@@ -58,7 +60,7 @@ def load_stage(path: str, time: float | None = None) -> Scene:
         prototypes=placed.prototypes,
         instances=placed.instances,
         shapes=placed.shapes,
-        lights=read_lights(stage, tc, xform_cache, warnings),
+        lights=read_lights(stage, tc, xform_cache, warnings, textures),
         cameras=read_cameras(stage, tc, xform_cache, warnings),
         semantic_labels=semantics.labels,
         instance_paths=placed.instance_paths,
@@ -66,6 +68,7 @@ def load_stage(path: str, time: float | None = None) -> Scene:
         render_resolution=read_render_resolution(stage),
         conform_policy=read_conform_policy(stage),
         tessellated=placed.tessellated,
+        textures=textures.textures,
     )
     scene.validate()
     return scene

@@ -16,6 +16,7 @@ from pxr import Usd, UsdGeom, UsdShade
 from ..errors import StageError
 from ..scene import MeshPrototype, ShapeKind, WarningLog
 from . import tessellate
+from .textures import mesh_texcoord_primvars, read_texcoords
 from .triangulate import FaceTriangulation, triangulate_faces
 
 #: Primvar interpolations and the element each value belongs to.
@@ -245,6 +246,7 @@ def build_mesh(
         normals = expand_to_corners(authored[0], authored[1], tri, len(points), len(counts), len(indices))
         if normals is None:
             warnings.add(f"normals ({authored[1]}, {len(authored[0])} values) do not fit the mesh; faceted", path)
+    uvs, uv_name = read_corner_uvs(prim, time, tri, len(points), len(counts), len(indices), warnings, path)
     return MeshPrototype(
         path=path,
         points=points.astype(np.float32),
@@ -252,7 +254,36 @@ def build_mesh(
         corner_normals=None if normals is None else normals.astype(np.float32),
         triangle_materials=face_materials(prim, key, len(counts), time)[tri.face],
         double_sided=bool(mesh.GetDoubleSidedAttr().Get(time)),
+        corner_uvs=uvs,
+        uv_primvar=uv_name,
     )
+
+
+def read_corner_uvs(
+    prim: Usd.Prim, time: Usd.TimeCode, tri: FaceTriangulation, num_points: int, num_faces: int,
+    num_face_vertices: int, warnings: WarningLog, path: str,
+) -> tuple[np.ndarray | None, str]:
+    """[T, 3, 2] float32 texture coordinates of the primvar the mesh's textures read, and its name.
+
+    The primvar is the one named by the first UsdPrimvarReader_float2 feeding a texture
+    of the bound materials (one set per mesh; a second name is warned and ignored).
+    Any interpolation (constant, uniform, vertex, varying, faceVarying) and indexed
+    primvars are accepted.  None when no texture reads a primvar or the mesh lacks it
+    (the reader's fallback st then applies).
+    """
+    names = mesh_texcoord_primvars(prim)
+    if not names:
+        return None, ""
+    if len(names) > 1:
+        warnings.add(f"several texture coordinate primvars (only {names[0]} used): {', '.join(names)}", path)
+    authored = read_texcoords(prim, names[0], time)
+    if authored is None:
+        return None, ""
+    uvs = expand_to_corners(authored[0], authored[1], tri, num_points, num_faces, num_face_vertices)
+    if uvs is None:
+        warnings.add(f"primvars:{names[0]} ({authored[1]}, {len(authored[0])} values) does not fit the mesh", path)
+        return None, ""
+    return uvs.astype(np.float32), names[0]
 
 
 # ---------------------------------------------------------------------------

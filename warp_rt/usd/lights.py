@@ -44,8 +44,8 @@ Interpretations where UsdLux is silent (documented choices):
 
 Not supported yet (warned once per light, grouped by reason): ShapingAPI (only when
 its cone angle < 180 deg, focus > 0 or an IES file would change the emission), ShadowAPI,
-light filters, light linking, diffuse/specular multipliers, textures on Rect/Dome
-lights, CylinderLight ``treatAsLine``, MeshLightAPI/VolumeLightAPI, GeometryLight,
+light filters, light linking, diffuse/specular multipliers, Rect/Dome light textures
+when no TextureLibrary is given, CylinderLight ``treatAsLine``, MeshLightAPI/VolumeLightAPI, GeometryLight,
 PortalLight, PluginLight.  Invisible lights (``ComputeVisibility``) are skipped.
 """
 
@@ -58,6 +58,17 @@ from pxr import Gf, Usd, UsdGeom, UsdLux
 
 from ..errors import StageError
 from ..scene import Light, LightKind, WarningLog
+from .textures import TextureLibrary
+
+#: DomeLight texture:format values rendered ("automatic" is taken as latlong, as HdEmbree does).
+DOME_FORMATS = ("automatic", "latlong")
+
+
+def _rotate_x_90() -> np.ndarray:
+    """[4, 4] rotation by +90 deg about X: local +Y (the dome's pole) onto +Z."""
+    m = np.eye(4)
+    m[1:3, 1:3] = [[0.0, -1.0], [1.0, 0.0]]
+    return m
 
 #: Gauss-Legendre nodes in cos(theta) and uniform nodes in phi for the world area of
 #: a non-uniformly scaled sphere/cylinder (the integrand is smooth and periodic in
@@ -244,10 +255,19 @@ def _warn_unsupported(prim: Usd.Prim, light: UsdLux.LightAPI, time: Usd.TimeCode
 
 
 def read_light(
-    prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, warnings: WarningLog
+    prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, warnings: WarningLog,
+    textures: TextureLibrary | None = None,
 ) -> Light | None:
-    """Convert one UsdLux light prim; None when it is not rendered (warned)."""
+    """Convert one UsdLux light prim; None when it is not rendered (warned).
+
+    With ``textures``, DomeLight (latlong) and RectLight ``texture:file`` are decoded
+    (colour space auto: 8-bit RGB(A) files are sRGB, float files raw) and the light's
+    ``texture`` indexes ``textures.textures``; without it they are warned and ignored.
+    A DomeLight_1 whose poleAxis is Z (or "scene" on a Z-up stage) gets a +90 deg
+    rotation about X before its transform, so the texture's pole is +Z.
+    """
     path = str(prim.GetPath())
+    texture_index, texture_format = -1, "latlong"
     light = UsdLux.LightAPI(prim)
     m = _matrix(xform_cache.GetLocalToWorldTransform(prim))
     if not np.all(np.isfinite(m)):
@@ -266,7 +286,10 @@ def read_light(
         width = _size(schema.GetWidthAttr(), time, path)
         height = _size(schema.GetHeightAttr(), time, path)
         if _asset_authored(schema.GetTextureFileAttr(), time):
-            warnings.add("RectLight texture not supported yet (constant colour used)", path)
+            if textures is None:
+                warnings.add("RectLight texture not supported yet (constant colour used)", path)
+            else:
+                texture_index = textures.load(schema.GetTextureFileAttr().Get(time), "auto", path)[0]
         kind = LightKind.RECT
     elif prim.IsA(UsdLux.DiskLight):
         radius = _size(UsdLux.DiskLight(prim).GetRadiusAttr(), time, path)
@@ -289,7 +312,19 @@ def read_light(
             UsdLux.DomeLight_1(prim).GetTextureFileAttr()
         )
         if _asset_authored(texture, time):
-            warnings.add("DomeLight texture not supported yet (constant colour used)", path)
+            if textures is None:
+                warnings.add("DomeLight texture not supported yet (constant colour used)", path)
+            else:
+                schema = UsdLux.DomeLight(prim) if prim.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(prim)
+                token = str(schema.GetTextureFormatAttr().Get(time) or "automatic")
+                if token in DOME_FORMATS:
+                    texture_index = textures.load(texture.Get(time), "auto", path)[0]
+                else:
+                    warnings.add(f"DomeLight texture:format {token} not supported (constant colour used)", path)
+        if prim.IsA(UsdLux.DomeLight_1):
+            pole = str(UsdLux.DomeLight_1(prim).GetPoleAxisAttr().Get(time) or "scene")
+            if pole == "Z" or (pole == "scene" and UsdGeom.GetStageUpAxis(prim.GetStage()) == UsdGeom.Tokens.z):
+                m = m @ _rotate_x_90()
         kind = LightKind.DOME
     else:
         warnings.add(f"light type {prim.GetTypeName() or 'LightAPI'} not supported yet (ignored)", path)
@@ -328,6 +363,8 @@ def read_light(
         height=height,
         length=length,
         angle=angle,
+        texture=texture_index,
+        texture_format=texture_format,
     )
 
 
@@ -341,7 +378,8 @@ _UNSUPPORTED_TYPES = (
 
 
 def read_lights(
-    stage: Usd.Stage, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, warnings: WarningLog
+    stage: Usd.Stage, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, warnings: WarningLog,
+    textures: TextureLibrary | None = None,
 ) -> tuple[Light, ...]:
     """All visible, active UsdLux lights of the stage, in traversal order.
 
@@ -370,7 +408,7 @@ def read_lights(
             continue
         if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible:
             continue
-        converted = read_light(prim, time, xform_cache, warnings)
+        converted = read_light(prim, time, xform_cache, warnings, textures)
         if converted is not None:
             lights.append(converted)
     return tuple(lights)

@@ -19,6 +19,12 @@ source shader's authored ``inputs:fallback`` (channel picked by the output name:
 rgb / r / g / b / a), else the UsdPreviewSurface default, with a warning
 "texture input not supported yet (fallback used): <input>".
 
+With a :class:`warp_rt.usd.textures.TextureLibrary` (``load_stage`` passes one), an
+input connected to a ``UsdUVTexture`` output becomes a
+:class:`warp_rt.scene.TextureBinding` in ``Material.texture_inputs`` instead (the
+constant keeps its default); ``normal`` and ``occlusion`` may be textured too.  Inputs
+fed by other nodes (``UsdPrimvarReader_float3``, ...) still use the fallback rule.
+
 Validation:
     * NaN/Inf, or a value of the wrong type (e.g. a string for a colour, a float for
       ``useSpecularWorkflow``) raise StageError naming the shader prim and input.
@@ -38,6 +44,7 @@ from pxr import Sdf, Usd, UsdShade
 
 from ..errors import StageError
 from ..scene import DEFAULT_MATERIAL, Material, WarningLog
+from .textures import TextureLibrary
 
 PREVIEW_SURFACE_ID = "UsdPreviewSurface"
 TEXTURE_ID = "UsdUVTexture"
@@ -69,6 +76,13 @@ INPUTS: tuple[InputSpec, ...] = (
     InputSpec("opacity", "opacity", "float", 0.0, 1.0),
     InputSpec("opacityThreshold", "opacity_threshold", "float", 0.0, 1.0),
     InputSpec("ior", "ior", "float", 1.0, math.inf),
+    InputSpec("occlusion", "occlusion", "float", 0.0, 1.0),
+)
+
+#: Inputs that may be read from a texture (a TextureBinding) when a TextureLibrary is given.
+TEXTURABLE = frozenset(
+    {"diffuseColor", "emissiveColor", "specularColor", "metallic", "roughness", "clearcoat",
+     "clearcoatRoughness", "opacity", "ior", "normal", "occlusion"}
 )
 
 
@@ -125,8 +139,10 @@ class MaterialLibrary:
         purpose: material binding purpose ("full": final-quality render).
     """
 
-    def __init__(self, stage: Usd.Stage, warnings: WarningLog, purpose: str = UsdShade.Tokens.full) -> None:
+    def __init__(self, stage: Usd.Stage, warnings: WarningLog, purpose: str = UsdShade.Tokens.full,
+                 textures: TextureLibrary | None = None) -> None:
         self._stage = stage
+        self._textures = textures
         self._warnings = warnings
         self._purpose = purpose
         self._materials: list[Material] = [DEFAULT_MATERIAL]
@@ -180,12 +196,34 @@ class MaterialLibrary:
             return Material(path=path)
 
         values: dict[str, object] = {}
+        bindings = []
         for spec in INPUTS:
+            binding = self._texture_binding(shader, spec.name)
+            if binding is not None:
+                bindings.append(binding)
+                continue
             value = self._read_input(shader, spec, path)
             if value is not None:
                 values[spec.field] = value
-        self._warn_ignored_inputs(shader, material, path)
-        return Material(path=path, **values)
+        normal = self._texture_binding(shader, "normal")
+        if normal is not None:
+            bindings.append(normal)
+        self._warn_ignored_inputs(shader, material, path, normal_done=normal is not None)
+        return Material(path=path, texture_inputs=tuple(bindings), **values)
+
+    def _texture_binding(self, shader: UsdShade.Shader, name: str):
+        """A TextureBinding when ``name`` is fed by a UsdUVTexture and textures are read, else None."""
+        if self._textures is None or name not in TEXTURABLE:
+            return None
+        shader_input = shader.GetInput(name)
+        if not shader_input:
+            return None
+        producers = shader_input.GetValueProducingAttributes()
+        if not producers or UsdShade.Utils.GetType(producers[0].GetName()) != UsdShade.AttributeType.Output:
+            return None
+        if shader_identity(UsdShade.Shader(producers[0].GetPrim())) != TEXTURE_ID:
+            return None
+        return self._textures.binding(name, producers[0])
 
     def _read_input(self, shader: UsdShade.Shader, spec: InputSpec, material_path: str):
         """Constant value of one input for ``scene.Material``, or None for the default."""
@@ -257,9 +295,10 @@ class MaterialLibrary:
             return bool(clamped[0])
         return clamped[0]
 
-    def _warn_ignored_inputs(self, shader: UsdShade.Shader, material: UsdShade.Material, material_path: str) -> None:
+    def _warn_ignored_inputs(self, shader: UsdShade.Shader, material: UsdShade.Material, material_path: str,
+                             normal_done: bool = False) -> None:
         normal = shader.GetInput("normal")
-        if normal and normal.HasConnectedSource():
+        if normal and normal.HasConnectedSource() and not normal_done:
             self._warnings.add("normal map not supported yet (ignored)", material_path)
         displacement = shader.GetInput("displacement")
         if displacement and (displacement.HasConnectedSource() or displacement.GetAttr().HasAuthoredValue()):
