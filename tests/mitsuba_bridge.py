@@ -86,6 +86,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import warnings
 
 import numpy as np
@@ -132,7 +133,10 @@ def mitsuba_variant():
     """Import Mitsuba, select the variant (scalar_rgb, or $WARP_RT_MITSUBA_VARIANT) and return the module.
 
     Mitsuba objects belong to the variant they were made in, so the scene dict and
-    the render must use the same one; both call this.
+    the render must use the same one; both call this.  ``llvm_ad_rgb`` needs a
+    libLLVM >= 16 on the machine (Dr.Jit's code for LLVM 15 aborts the process) and
+    must not share a process with warp_rt's CPU renderer (two LLVMs in one process
+    crash); the tests use ``scalar_rgb`` and run the llvm variant in a subprocess.
 
     Raises:
         ValueError: the environment variable names an unsupported variant.
@@ -143,6 +147,8 @@ def mitsuba_variant():
     wanted = os.environ.get(VARIANT_ENV, DEFAULT_VARIANT)
     if wanted not in SUPPORTED_VARIANTS:
         raise ValueError(f"${VARIANT_ENV}={wanted!r}: supported variants are {', '.join(SUPPORTED_VARIANTS)}")
+    if wanted.startswith("llvm") and "warp" in sys.modules:
+        warnings.warn(f"Mitsuba {wanted} in a process that imported Warp: two LLVMs may crash it", stacklevel=2)
     if mi.variant() != wanted:
         try:
             mi.set_variant(wanted)

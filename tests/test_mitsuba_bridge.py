@@ -12,6 +12,8 @@ max_depth 1 and 2.  The Cornell box stage renders like Mitsuba's own
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import warnings
 
 import numpy as np
@@ -19,9 +21,8 @@ import pytest
 
 mi = pytest.importorskip("mitsuba")
 
-import warp_rt  # noqa: E402
-from mitsuba_bridge import (  # noqa: E402
-    VARIANT_ENV,
+from conftest import STAGES
+from mitsuba_bridge import (
     material_bsdf,
     mitsuba_scene_dict,
     mitsuba_variant,
@@ -29,11 +30,11 @@ from mitsuba_bridge import (  # noqa: E402
     render_mitsuba,
     world_triangles,
 )
-from scene_builders import CYLINDER, PLANE, SPHERE, camera, look_at, make_scene, quad_prototype, translate  # noqa: E402
-from warp_rt.camera_model import camera_model  # noqa: E402
-from warp_rt.scene import Camera, Light, LightKind, Material, Projection  # noqa: E402
+from scene_builders import CYLINDER, PLANE, SPHERE, camera, look_at, make_scene, quad_prototype, translate
 
-from conftest import STAGES  # noqa: E402
+import warp_rt
+from warp_rt.camera_model import camera_model
+from warp_rt.scene import Camera, Light, LightKind, Material, Projection
 
 #: Relative agreement of pixel-centre distances: both renderers intersect in float32.
 DISTANCE_RTOL = 2.0e-5
@@ -436,15 +437,77 @@ def test_cornell_box_reference_matches_mitsubas_own_cornell_box(warp_cpu):
     assert left[0] > 2 * left[1] and right[1] > 2 * right[0]
 
 
-def test_llvm_variant_gives_the_same_pixel_centre_hits(warp_cpu, monkeypatch):
-    try:
-        mi.set_variant("llvm_ad_rgb")
-    except (ImportError, AttributeError):
-        pytest.skip("llvm_ad_rgb does not load here")
-    monkeypatch.setenv(VARIANT_ENV, "llvm_ad_rgb")
+# ---------------------------------------------------------------------------
+# tools/mitsuba_reference.py
+# ---------------------------------------------------------------------------
+
+TOOL = STAGES.parent / "tools" / "mitsuba_reference.py"
+
+
+def run_tool(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(TOOL), *args], check=False, capture_output=True, text=True, timeout=300)
+
+
+def test_reference_tool_writes_the_bridge_render(tmp_path):
+    from warp_rt.exr import read_exr, read_exr_header
+
+    out = tmp_path / "cornell.exr"
+    result = run_tool(str(STAGES / "cornell_box.usda"), "-o", str(out), "--width", "16", "--height", "16",
+                      "--spp", "16", "--max-depth", "4", "--seed", "3", "--full-float")
+    assert result.returncode == 0, result.stderr
+    assert "samples/s" in result.stdout
+    channels = read_exr(out)
+    assert sorted(channels) == ["A", "B", "G", "R"]
+    header = read_exr_header(out)
+    assert header["renderer"].startswith("mitsuba") and header["camera"] == "/World/Camera"
     scene = warp_rt.load_stage(str(STAGES / "cornell_box.usda"))
-    assert assert_pixel_centres_agree(scene, scene.cameras[0], 16, 16) > 100
-    assert mi.variant() == "llvm_ad_rgb"
-    monkeypatch.delenv(VARIANT_ENV)
-    mitsuba_variant()
-    assert mi.variant() == "scalar_rgb"
+    expected = render_mitsuba(mitsuba_scene_dict(scene, scene.cameras[0], 16, 16, 16, 4, scene.conform_policy),
+                              seed=3)
+    got = np.stack([channels[c] for c in "RGB"], axis=-1)
+    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-7)  # same seed, same samples
+    assert np.all((channels["A"] >= 0.0) & (channels["A"] <= 1.0)) and channels["A"].mean() > 0.5
+
+
+@pytest.mark.parametrize("args, message", [
+    (("missing.usda", "-o", "x.exr"), "missing.usda"),
+    ((str(STAGES / "cornell_box.usda"), "-o", "x.png"), "-o x.png"),
+    ((str(STAGES / "cornell_box.usda"), "-o", "x.exr", "--spp", "0"), "--spp"),
+    ((str(STAGES / "cornell_box.usda"), "-o", "x.exr", "--variant", "cuda_ad_rgb"), "--variant"),
+])
+def test_reference_tool_rejects_bad_input_in_one_line(tmp_path, args, message):
+    result = subprocess.run([sys.executable, str(TOOL), *args], check=False, capture_output=True, text=True, timeout=300,
+                            cwd=tmp_path)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0]
+    assert not list(tmp_path.iterdir())
+
+
+LLVM_PROBE = """
+import mitsuba as mi
+mi.set_variant("llvm_ad_rgb")
+scene = mi.cornell_box()
+scene["sensor"]["film"].update(width=4, height=4)
+mi.render(mi.load_dict(scene), spp=1)
+"""
+
+
+@pytest.mark.slow
+def test_reference_tool_llvm_variant_matches_scalar(tmp_path):
+    """llvm_ad_rgb (in a subprocess: Dr.Jit's libLLVM and Warp's LLVM must not share a process)."""
+    probe = subprocess.run([sys.executable, "-c", LLVM_PROBE], check=False, capture_output=True, text=True,
+                           timeout=300)
+    if probe.returncode != 0:
+        pytest.skip("Dr.Jit's LLVM backend does not render here (needs libLLVM >= 16)")
+    from warp_rt.exr import read_exr
+
+    means = {}
+    for variant in ("llvm_ad_rgb", "scalar_rgb"):
+        out = tmp_path / f"{variant}.exr"
+        result = run_tool(str(STAGES / "cornell_box.usda"), "-o", str(out), "--width", "32", "--height", "32",
+                          "--spp", "64", "--variant", variant)
+        assert result.returncode == 0, result.stderr
+        assert variant in result.stdout
+        channels = read_exr(out)
+        means[variant] = np.array([channels[c].astype(np.float64).mean() for c in "RGB"])
+    np.testing.assert_allclose(means["llvm_ad_rgb"], means["scalar_rgb"], rtol=0.02)
