@@ -92,6 +92,11 @@ def flat_normals(normals: np.ndarray) -> np.ndarray:
     return same
 
 
+def geometry_only(scene_dict: dict) -> dict:
+    """Drop the UsdLux lights: their shapes are hit by Mitsuba's rays but not by warp_rt's AOV rays."""
+    return {k: v for k, v in scene_dict.items() if not k.startswith("light_")}
+
+
 def warp_aovs(scene, cam_path: str | None, width: int, height: int) -> dict:
     settings = warp_rt.RenderSettings(width=width, height=height, spp=1, integrator="raycast", camera=cam_path,
                                       aovs=("distance_to_camera", "normals"))
@@ -101,7 +106,7 @@ def warp_aovs(scene, cam_path: str | None, width: int, height: int) -> dict:
 def assert_pixel_centres_agree(scene, cam: Camera, width: int, height: int) -> int:
     """Mitsuba's pixel-centre hits vs warp_rt's AOVs; returns the number of hit pixels compared."""
     ours = warp_aovs(scene, cam.path, width, height)
-    d = mitsuba_scene_dict(scene, cam, width, height, 1, 1, scene.conform_policy)
+    d = geometry_only(mitsuba_scene_dict(scene, cam, width, height, 1, 1, scene.conform_policy))
     dist, normal = pixel_centre_hits(d)
     ref = ours["distance_to_camera"]
     hit_w, hit_m = np.isfinite(ref), np.isfinite(dist)
@@ -237,7 +242,7 @@ def test_aov_integrator_depth_matches_warp_rt_distance(warp_cpu, stage):
     aov = {"type": "aov", "aovs": "dd:depth,pp:position,nn:sh_normal"}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        d = mitsuba_scene_dict(scene, cam, 32, 32, 64, 1, scene.conform_policy, integrator=aov)
+        d = geometry_only(mitsuba_scene_dict(scene, cam, 32, 32, 64, 1, scene.conform_policy, integrator=aov))
     image = render_mitsuba(d)
     assert image.shape == (32, 32, 7)
     depth, position = image[..., 0], image[..., 1:4]
@@ -400,6 +405,12 @@ def test_cutout_material_leaves_geometry_out():
     assert not [k for k in d if k.startswith(("mesh_", "shape_"))]
 
 
+def test_non_uniformly_scaled_sphere_is_refused():
+    scene = make_scene(shapes=[(SPHERE, np.diag([1.0, 2.0, 1.0, 1.0]), (1.0,), 0)], cameras=(camera(),))
+    with pytest.raises(ValueError, match="/Shape0: Mitsuba spheres need a uniform scale"):
+        mitsuba_scene_dict(scene, scene.cameras[0], 8, 8, 1, 1)
+
+
 def test_double_sided_emitter_warns():
     scene = make_scene([quad_prototype(1.0, 1, double_sided=True)], [(0, np.eye(4))],
                        materials=(Material(), EMITTER), cameras=(camera(),))
@@ -475,8 +486,8 @@ def test_reference_tool_writes_the_bridge_render(tmp_path):
     ((str(STAGES / "cornell_box.usda"), "-o", "x.exr", "--variant", "cuda_ad_rgb"), "--variant"),
 ])
 def test_reference_tool_rejects_bad_input_in_one_line(tmp_path, args, message):
-    result = subprocess.run([sys.executable, str(TOOL), *args], check=False, capture_output=True, text=True, timeout=300,
-                            cwd=tmp_path)
+    result = subprocess.run([sys.executable, str(TOOL), *args], check=False, capture_output=True, text=True,
+                            timeout=300, cwd=tmp_path)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0]

@@ -54,7 +54,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def run(args: argparse.Namespace) -> None:
     import warp_rt
-    from warp_rt.errors import SettingsError
+    from warp_rt.errors import SettingsError, StageError
     from warp_rt.film import Film
     from warp_rt.renderer import resolve_resolution, select_camera
 
@@ -79,8 +79,11 @@ def run(args: argparse.Namespace) -> None:
     mi = mitsuba_variant()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        scene_dict = mitsuba_scene_dict(scene, camera, width, height, settings.spp, settings.max_depth,
-                                        scene.conform_policy)
+        try:
+            scene_dict = mitsuba_scene_dict(scene, camera, width, height, settings.spp, settings.max_depth,
+                                            scene.conform_policy)
+        except ValueError as err:  # content Mitsuba cannot represent (e.g. an ellipsoid)
+            raise StageError(f"{scene.source}: {err}") from None
     for w in caught:
         print(f"mitsuba_reference: warning: {w.message}", file=sys.stderr)
     mscene = mi.load_dict(scene_dict)
