@@ -445,12 +445,11 @@ def test_distant_light_angle_zero_is_exact_and_cone_converges(warp_cpu):
     np.testing.assert_allclose(s["wi"], np.broadcast_to(to_light, s["wi"].shape), atol=1e-6)
     np.testing.assert_allclose(s["li"][:, 0] * (s["wi"] @ n), e * math.cos(math.radians(40.0)), rtol=1e-6)
     assert np.all(s["dist"] == pytest.approx(T_FAR32)) and np.all(s["hit"][:, 0] == T_FAR32)  # never hit
-    # a 30 deg cone: radiance E / Omega; E_n = L pi sin^2(15 deg) cos(40 deg) (cone above the horizon)
+    # a 30 deg cone: disc radiance L = E / (pi sin^2 15 deg) (UsdLux sizeFactor), so a facing
+    # surface receives exactly E and a tilted one E cos(40 deg) (the cone is wholly above its horizon)
     light, p, _ = config("distant_cone")
-    half = math.radians(15.0)
-    omega = 2 * math.pi * (1 - math.cos(half))
     mean, sigma = irradiance_estimate(run_samples(light, p), n)
-    assert_within_3_sigma(mean, sigma, e / omega * math.pi * math.sin(half) ** 2 * math.cos(math.radians(40.0)))
+    assert_within_3_sigma(mean, sigma, e * math.cos(math.radians(40.0)))
     # a sun-sized cone (0.53 deg) gives E cos on the receiver to 1e-5
     sun = light_row(LightKind.DISTANT, m, (e,) * 3, angle=0.53)
     mean, _ = irradiance_estimate(run_samples(sun, p, n=2000), n)

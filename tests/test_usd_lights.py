@@ -54,7 +54,8 @@ def test_distant_light_fallback_intensity_is_50000():
     stage, _ = new_light(UsdLux.DistantLight)
     light, _ = one(stage)
     assert light.kind == LightKind.DISTANT
-    np.testing.assert_allclose(light.radiance, [50000.0] * 3)
+    # the fallback: a sun-sized disc of radiance 50000, i.e. irradiance 50000 * pi sin^2(0.265 deg) ~ 3.4
+    np.testing.assert_allclose(light.radiance, [50000.0 * distant_size_factor(0.53)] * 3, rtol=1e-6)
     assert light.angle == pytest.approx(0.53)
 
 
@@ -114,11 +115,12 @@ def test_distant_normalize_size_factor(angle, factor):
     assert distant_size_factor(angle) == pytest.approx(factor, rel=1e-12)
     stage, _ = new_light(UsdLux.DistantLight, intensity=2.0, angle=angle, normalize=True)
     light, _ = one(stage)
-    assert light.radiance[0] == pytest.approx(2.0 / factor, rel=1e-6)
-    # normalized intensity is the illuminance on a facing surface: E = L * pi * sin^2(theta)
-    theta = math.radians(angle) / 2.0
-    if 0.0 < theta <= math.pi / 2:
-        assert light.radiance[0] * math.pi * math.sin(theta) ** 2 == pytest.approx(2.0, rel=1e-6)
+    # normalized intensity is the illuminance E on a facing surface, which Light.radiance holds for DISTANT
+    assert light.radiance[0] == pytest.approx(2.0, rel=1e-6)
+    # unnormalized intensity is the disc's radiance L: E = L * sizeFactor
+    stage, _ = new_light(UsdLux.DistantLight, intensity=2.0, angle=angle, normalize=False)
+    light, _ = one(stage)
+    assert light.radiance[0] == pytest.approx(2.0 * factor, rel=1e-6)
 
 
 def test_color_temperature_matches_usdlux_and_is_luminance_normalised():

@@ -415,10 +415,11 @@ def make_primitives(path: Path) -> None:
 
 
 def add_sun_and_sky(stage: Usd.Stage) -> None:
-    """A DistantLight (0.53 deg, the sun's angular diameter) and a dim constant DomeLight."""
+    """A normalized DistantLight (0.53 deg, the sun's angular diameter) and a dim constant DomeLight."""
     sun = UsdLux.DistantLight.Define(stage, "/World/Lights/Sun")
     sun.CreateAngleAttr(0.53)
     sun.CreateIntensityAttr(2.0)
+    sun.CreateNormalizeAttr(True)  # intensity is then the illuminance on a facing surface
     sun.AddRotateYOp().Set(-30.0)
     sun.AddRotateXOp().Set(-50.0)  # emits along local -Z: tilted 50 deg below the horizon
     sky = UsdLux.DomeLight.Define(stage, "/World/Lights/Sky")

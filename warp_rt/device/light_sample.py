@@ -15,7 +15,8 @@ Every function is a ``@wp.func`` in float32.  Conventions (see ``types.LightData
 * DISTANT: light travels along local -Z, so the direction to it is
   ``normalize(axis_z)``.  ``radiance`` is the irradiance E on a surface facing it; for
   ``angle`` (angular diameter, radians) > 0 the source is a cone of half-angle
-  angle/2 whose radiance is E / solid_angle.
+  angle/2 whose radiance is E / (pi sin^2(angle/2)) (UsdLux's sizeFactor), so a facing
+  surface receives exactly E.
 * POINT: ``radiance`` is the radiant intensity I; contribution I / d^2 (a delta).
 
 A :class:`LightSample` with ``pdf == 0`` is a delta sample: ``li`` already holds the
@@ -479,6 +480,19 @@ def distant_one_minus_cos(light: LightData) -> float:
 
 
 @wp.func
+def distant_disc_radiance(light: LightData) -> wp.vec3:
+    """Radiance of a DISTANT light's disc from its facing irradiance E (light.radiance).
+
+    UsdLux's sizeFactor: E = L * pi sin^2(theta) for a half-angle theta <= pi/2 (the
+    cosine-weighted solid angle of the cone), (2 - sin^2 theta) pi beyond.
+    """
+    half = wp.min(0.5 * light.angle, wp.pi)
+    s2 = wp.sin(half) * wp.sin(half)
+    factor = wp.where(half <= 0.5 * wp.pi, wp.pi * s2, (2.0 - s2) * wp.pi)
+    return light.radiance / factor
+
+
+@wp.func
 def sample_point_light(light: LightData, p: wp.vec3) -> LightSample:
     to = light.position - p
     d2 = wp.dot(to, to)
@@ -504,7 +518,7 @@ def sample_distant_light(light: LightData, p: wp.vec3, u1: float, u2: float) -> 
         omc = distant_one_minus_cos(light)
         solid_angle = TWO_PI * omc
         s.wi = wp.normalize(sample_cone(w, omc, u1, u2))
-        s.li = light.radiance / solid_angle
+        s.li = distant_disc_radiance(light)
         s.pdf = 1.0 / solid_angle
     s.p_light = p + s.wi * s.dist
     return s
@@ -784,7 +798,7 @@ def light_intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> w
             omc = distant_one_minus_cos(light)
             if in_cone(d, wp.normalize(light.axis_z), omc):
                 t = DISTANT_DISTANCE
-                le = light.radiance / (TWO_PI * omc)
+                le = distant_disc_radiance(light)
     if t > 0.0 and t <= t_max:
         return wp.vec4(t, le[0], le[1], le[2])
     return wp.vec4(t_max, 0.0, 0.0, 0.0)

@@ -8,6 +8,7 @@ roulette after ``RR_DEPTH`` segments (unbiased: survivors are reweighted).
 Surfaces: the UsdPreviewSurface opaque lobes (Lambert, GGX specular, clearcoat;
 warp_rt.device.bsdf_sample) with weight ``opacity``, and a smooth dielectric layer
 (ior, Fresnel reflection or Snell refraction) with weight ``1 - opacity``.
+Transmission is always smooth: a rough transparent surface refracts as a smooth one.
 
 Lights: UsdLux lights (sampled by solid angle where it pays, see
 warp_rt.device.light_sample), emissive triangles (by area, chosen by power) and
@@ -27,8 +28,15 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..device.bsdf import fresnel_dielectric_exact, fresnel_schlick_dielectric, reflect, refract
-from ..device.bsdf_sample import preview_pdf, preview_sample, preview_value
+from ..device.bsdf import (
+    fresnel_dielectric_exact,
+    fresnel_schlick_dielectric,
+    preview_eval,
+    preview_pdf,
+    reflect,
+    refract,
+)
+from ..device.bsdf_sample import preview_sample_weighted
 from ..device.camera import camera_ray
 from ..device.film import FilmBuffers
 from ..device.light_sample import light_intersect, light_pdf, sample_emitter, sample_light
@@ -218,7 +226,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                         handled = 1
                 cos_n = wp.dot(n, wi)
                 if handled != 0 and cos_n > 0.0 and wp.max(li) > 0.0 and (pdf_l > 0.0 or is_delta != 0):
-                    fcos = preview_value(mat, n, wo, wi) * opacity
+                    fcos = preview_eval(mat, n, wo, wi) * opacity
                     if wp.max(fcos) > 0.0:
                         so = offset_ray_origin(s.p, s.ng, wi)
                         blocked = False
@@ -255,7 +263,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                     wi = wp.vec3(t[0], t[1], t[2])
                 prev_pdf = 0.0  # delta: emitters hit next get full weight
             else:
-                bs = preview_sample(mat, n, wo, u_lobe, v1, v2)
+                bs = preview_sample_weighted(mat, n, wo, u_lobe, v1, v2)
                 if bs.pdf <= 0.0 or wp.max(bs.weight) <= 0.0:
                     break
                 wi = bs.wi

@@ -342,8 +342,10 @@ def read_light(
             radiance = emission / 4.0 if normalize else emission
         radius = 0.0
     elif kind == LightKind.DISTANT:
-        # angle 0 and normalize off: sizeFactor 1 as well (radiance = irradiance).
-        radiance = emission / distant_size_factor(angle) if normalize else emission
+        # Light.radiance of a DISTANT light is the irradiance E on a facing surface:
+        # normalized, intensity is E itself; unnormalized, intensity is the disc's
+        # radiance, E = L * sizeFactor (angle 0: sizeFactor 1, E = intensity).
+        radiance = emission if normalize else emission * distant_size_factor(angle)
     elif kind == LightKind.DOME:
         radiance = emission
     else:
