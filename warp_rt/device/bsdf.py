@@ -39,11 +39,15 @@ bounds f0 + (f90 - f0) B_up from ggx_albedo.py; avg is the cosine-weighted
 hemispherical mean).  With kd, the diffuse albedo is exactly
 diffuse * (1 - Es(cos_o)), so spec + diffuse reflect at most Es + (1 - Es) = 1 for
 diffuse <= 1 (Kelemen & Szirmay-Kalos); the base under the coat receives at most
-1 - cc Ec(cos_o) of the light, so the total is <= 1 as well.  The suggested
-simpler rules (diffuse times 1 - max F(wo.h), or times 1 - F(cos_o)) reflect up to
-1.4 at grazing angles (measured), and a bound built from F(cos_o) alone darkens rough
-dielectrics at grazing angles by up to 30 %, hence the table.  kd and T are
+1 - cc Ec(cos_o) of the light, so the total is <= 1 as well.  kd and T are
 symmetric in wo and wi (reciprocal).
+
+Why not simpler rules: diffuse times (1 - max F(wo.h)) reflects up to 1.07 for a
+smooth white plastic at 66 deg and 1.31 at 86 deg, roughness 0.3 (float64
+quadrature); a bound from (1 - cos_o)^5 alone, ignoring roughness, leaves a rough
+dielectric's diffuse ~30 % too dark at 80 deg.  Measured albedos (tests/test_bsdf.py):
+white plastic 0.97-1.0 for view angles up to 80 deg; with clearcoat ~0.9 (light
+crosses the coat twice; inter-reflections under the coat are not modelled).
 """
 
 from __future__ import annotations
@@ -101,8 +105,12 @@ def fresnel_dielectric_exact(cos_i: float, eta: float) -> float:
         eta: n_t / n_i = inside index / outside index.
 
     Returns:
-        R in [0, 1]; 1 under total internal reflection.
+        R in [0, 1]; 1 under total internal reflection; exactly 0 for eta = 1 (an
+        index-matched interface is invisible, even at grazing incidence where the
+        general formula is 0 / 0).
     """
+    if eta == 1.0:
+        return 0.0
     c = wp.clamp(cos_i, -1.0, 1.0)
     e = eta
     if c < 0.0:
@@ -140,6 +148,9 @@ def fresnel_schlick_dielectric(cos_i: float, eta: float) -> float:
     the ray is in the denser medium (effective eta < 1) it is evaluated with the
     refracted cosine, i.e. the angle on the thinner side (R is reciprocal), so it
     rises continuously to 1 at the critical angle; beyond it the result is 1 (TIR).
+    The grazing value follows ``preview_f90``'s rule, clamp(50 * 0.33 * 3 f0, 0, 1):
+    1 for every ior >= 1.334 (water and up), fading to 0 as eta -> 1, so an
+    index-matched interface reflects nothing instead of Schlick's (1 - cos)^5.
     """
     c = wp.clamp(cos_i, -1.0, 1.0)
     e = eta
@@ -153,7 +164,8 @@ def fresnel_schlick_dielectric(cos_i: float, eta: float) -> float:
         if sin2_t >= 1.0:
             return 1.0
         c = wp.sqrt(1.0 - sin2_t)
-    return f0 + (1.0 - f0) * _schlick_weight(c)
+    f90 = wp.clamp(3.0 * _F90_SCALE * f0, 0.0, 1.0)
+    return f0 + (f90 - f0) * _schlick_weight(c)
 
 
 # --- Snell --------------------------------------------------------------------------
@@ -271,9 +283,7 @@ def ggx_g1(w_local: wp.vec3, alpha: float) -> float:
 @wp.func
 def ggx_g2(wo_local: wp.vec3, wi_local: wp.vec3, alpha: float) -> float:
     """Height-correlated Smith masking-shadowing G2 = 1 / (1 + Lambda_o + Lambda_i); 0 if either is below."""
-    return _ggx_g2_cs(
-        wo_local[2], _sin2_local(wo_local), wi_local[2], _sin2_local(wi_local), wp.max(alpha, _ALPHA_MIN)
-    )
+    return _ggx_g2_cs(wo_local[2], _sin2_local(wo_local), wi_local[2], _sin2_local(wi_local), wp.max(alpha, _ALPHA_MIN))
 
 
 @wp.func
@@ -437,7 +447,7 @@ def preview_eval(mat: MaterialData, n: wp.vec3, wo: wp.vec3, wi: wp.vec3) -> wp.
         cos_h, sin2_h, cos_o, sin2_o, cos_i, sin2_i, roughness_to_alpha(rough)
     )
     norm = 1.0 - _albedo_bound_avg(f0_max, f90, rough)
-    kd = float(0.0)
+    kd = float(0.0)  # noqa: UP018 - Warp: float() declares a mutable local
     if norm > _KD_NORM_MIN:
         es_o = preview_specular_albedo_bound(f0_max, f90, cos_o, rough)
         es_i = preview_specular_albedo_bound(f0_max, f90, cos_i, rough)
@@ -504,8 +514,8 @@ def _cosine_hemisphere(u1: float, u2: float) -> wp.vec3:
     sy = 2.0 * u2 - 1.0
     if sx == 0.0 and sy == 0.0:
         return wp.vec3(0.0, 0.0, 1.0)
-    r = float(0.0)
-    theta = float(0.0)
+    r = float(0.0)  # noqa: UP018 - Warp: float() declares a mutable local
+    theta = float(0.0)  # noqa: UP018
     if wp.abs(sx) > wp.abs(sy):
         r = sx
         theta = 0.25 * _PI * (sy / sx)

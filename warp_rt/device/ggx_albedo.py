@@ -23,8 +23,10 @@ raised by the cell's largest excess of B over the interpolant (so the bilinear
 interpolant is above B at every grid point), and BOUND_MARGIN is added.
 
 The simpler closed-form bound B <= (1 - mu_o)^5 (+ 0.003) holds too, but is tight
-only for smooth surfaces: at roughness 0.5 and mu_o = 0.2 it is 0.33 where B is
-0.05, which would darken every rough dielectric's diffuse at grazing angles.
+only for smooth surfaces: at roughness 0.65 and mu_o = 0.19 it is 0.35 where B is
+0.055, which would darken every rough dielectric's diffuse at grazing angles.  The
+table is loosest (by up to ~0.04) near mu_o -> 0 with r < 0.15, where B changes
+from the smooth to the rough regime within one cell.
 
 Regenerate the literal with ``python -m warp_rt.device.ggx_albedo`` (about 30 s).
 """
