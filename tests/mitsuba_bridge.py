@@ -25,7 +25,8 @@ Geometry:
     * Cutout: a material with ``opacityThreshold > 0`` and ``opacity <
       opacityThreshold`` leaves its geometry out (UsdPreviewSurface: invisible).
 
-Materials (UsdPreviewSurface constants; F0 = specularColor in the specular
+Materials (UsdPreviewSurface constants; texture inputs are not mapped: the
+constant is used and a warning names the material; F0 = specularColor in the specular
 workflow, ((ior - 1) / (ior + 1))^2 blended to diffuseColor by metallic in the
 metallic workflow):
     * Lambert (opaque, F0 = 0, metallic 0, clearcoat 0) -> ``diffuse`` with
@@ -64,6 +65,7 @@ Lights (``scene.lights``, radiometric quantities already resolved by the importe
       axis.  An angle > 0 is rendered as angle 0 (a warning): irradiance matches,
       penumbrae do not.
     * DOME -> one ``constant`` emitter with the summed radiance.
+    Light textures (DOME / RECT ``texture:file``) are not mapped (a warning).
     Light shapes are opaque and black (BSDF ``diffuse`` with reflectance 0): they
     are seen by camera and bounce rays and they cast shadows, like emissive
     geometry.
@@ -237,6 +239,10 @@ def material_bsdf(mat: Material, double_sided: bool) -> dict:
 
 def _shape_extras(mat: Material, double_sided: bool, where: str) -> dict:
     """BSDF and (for emissive materials) area emitter entries of a shape dict."""
+    if getattr(mat, "texture_inputs", ()):
+        inputs = ", ".join(sorted({b.input for b in mat.texture_inputs}))
+        warnings.warn(f"{mat.path}: textured inputs ({inputs}) rendered with their constants in Mitsuba",
+                      stacklevel=3)
     out = {"bsdf": material_bsdf(mat, double_sided)}
     if mat.is_emissive:
         out["emitter"] = {"type": "area", "radiance": _rgb(mat.emissive_color)}
@@ -382,6 +388,8 @@ def light_entries(lights: tuple[Light, ...]) -> dict:
     out: dict = {}
     dome = np.zeros(3)
     for i, light in enumerate(lights):
+        if getattr(light, "texture", -1) >= 0:
+            warnings.warn(f"{light.path}: light texture not mapped; constant radiance in Mitsuba", stacklevel=2)
         m = np.asarray(light.object_to_world, np.float64)
         area = {"type": "area", "radiance": _rgb(light.radiance)}
         name = f"light_{i}"
