@@ -139,15 +139,16 @@ def _decode_oiio(path: str) -> DecodedImage:
 def _decode_exr(path: str) -> DecodedImage:
     import OpenEXR
 
-    with OpenEXR.File(path, separate_channels=True) as f:
-        header = f.header()
+    with OpenEXR.File(path, separate_channels=True) as f:  # pixels are valid while the file is open
+        header = dict(f.header())
         chans = f.channels()
-    order = [c for c in ("R", "G", "B", "A") if c in chans]
-    if not order:
-        order = ["Y"] + (["A"] if "A" in chans else []) if "Y" in chans else sorted(chans)[:4]
-    planes = [np.asarray(chans[c].pixels, np.float32) for c in order]
-    arr = np.stack(planes, axis=-1)
-    bits = 16 if chans[order[0]].pixels.dtype == np.float16 else 32
+        order = [c for c in ("R", "G", "B", "A") if c in chans]
+        if not order:
+            order = (["Y"] + (["A"] if "A" in chans else [])) if "Y" in chans else sorted(chans)[:4]
+        if not order:
+            raise ValueError("no channels")
+        arr = np.stack([np.array(chans[c].pixels, np.float32) for c in order], axis=-1)
+        bits = 16 if chans[order[0]].pixels.dtype == np.float16 else 32
     return DecodedImage(np.ascontiguousarray(arr), bits, _wrap_from_metadata(header), False)
 
 
