@@ -73,15 +73,15 @@ def occluder_scene(light: Light, occluder_size=2.0, height=1.0, occluder_x=0.0):
         shapes=[(PLANE, np.eye(4), (40.0, 40.0), 0)],
         materials=(LAMBERT_WHITE, BLACK),
         lights=[light],
-        cameras=[camera(eye=(0, 0, 30), target=(0, 0, 0), h_ap=16.0, projection=Projection.ORTHOGRAPHIC)],
+        cameras=[camera(eye=(0, 0, 30), target=(0, 0, 0), h_ap=160.0, projection=Projection.ORTHOGRAPHIC)],
     )
 
 
 def test_point_light_shadow_edge_falls_where_geometry_says():
     H, h, a = 4.0, 1.0, 1.0  # light height, occluder height, occluder half size
-    lx = 0.7
+    lx = 2.0
     scene = occluder_scene(point_light((lx, 0.0, H), (40.0, 40.0, 40.0)), 2 * a, h)
-    w = hh = 64
+    w = hh = 128
     film = whitted(scene, width=w, height=hh, aovs=("position", "instance_id"))
     p = film.aovs["position"]
     ground = film.aovs["instance_id"] == 2
@@ -105,25 +105,32 @@ def test_point_light_shadow_edge_falls_where_geometry_says():
 def test_disk_light_penumbra_has_the_analytic_width_and_profile():
     """A disk light of radius R at height H, a straight occluder edge at height h: E/E0 = visible disk fraction."""
     H, h, R, xl = 5.0, 1.0, 0.8, -3.0
-    disk_frame = np.diag([1.0, -1.0, -1.0, 1.0])  # emits toward local -Z, so flip to face down
-    disk_frame[:3, 3] = (xl, 0.0, H)
+    disk_frame = translate(xl, 0.0, H)  # UsdLux disks emit toward local -Z: straight down
     L = 10.0
     disk = Light("/Disk", LightKind.DISK, disk_frame, (L, L, L), radius=R)
     # occluder: a half-plane x < 0 at height h, as a big square from x = -20 to 0
-    scene = occluder_scene(disk, occluder_size=20.0, height=h, occluder_x=-10.0)
-    free = make_scene(shapes=[(PLANE, np.eye(4), (40.0, 40.0), 0)], materials=(LAMBERT_WHITE,), lights=[disk],
-                      cameras=scene.cameras)
     w = 96
+    view = camera(eye=(1.5, 0, 30), target=(1.5, 0, 0), h_ap=40.0, v_ap=40.0 * 8 / w,
+                  projection=Projection.ORTHOGRAPHIC)  # x in [-0.5, 3.5], 4 units over 96 px
+    scene = occluder_scene(disk, occluder_size=20.0, height=h, occluder_x=-10.0).replace(cameras=(view,))
+    free = make_scene(shapes=[(PLANE, np.eye(4), (40.0, 40.0), 0)], materials=(LAMBERT_WHITE,), lights=[disk],
+                      cameras=[view])
     kw = dict(width=w, height=8, spp=4, shadow_samples=256, seed=1)
     shadowed = whitted(scene, aovs=("position", "instance_id"), **kw)
     unoccluded = whitted(free, **kw)
     p = shadowed.aovs["position"]
     ground = shadowed.aovs["instance_id"] == 2
     ratio = shadowed.beauty[..., 0] / np.maximum(unoccluded.beauty[..., 0], 1e-12)
-    # ground point g sees light point s (x) iff s > g (1 - H/h); fraction of the disk beyond that line
-    thr = p[..., 0] * (1.0 - H / h)
-    dd = np.clip((thr - xl) / R, -1.0, 1.0)
-    fraction = (np.arccos(dd) - dd * np.sqrt(1.0 - dd * dd)) / np.pi
+    # ground point g sees light point s iff s_x > g_x (1 - H/h); the exact unoccluded fraction of the
+    # disk's irradiance (weights cos_g cos_l / d^2 = H^2 / d^4) by quadrature over the disk
+    rr, aa = np.meshgrid((np.arange(160) + 0.5) / 160, (np.arange(160) + 0.5) / 160 * 2 * np.pi, indexing="ij")
+    sx = (xl + R * np.sqrt(rr) * np.cos(aa)).ravel()  # uniform in area
+    sy = (R * np.sqrt(rr) * np.sin(aa)).ravel()
+    gx, gy = p[..., 0].ravel(), p[..., 1].ravel()
+    d2 = (sx[None, :] - gx[:, None]) ** 2 + (sy[None, :] - gy[:, None]) ** 2 + H * H
+    wgt = 1.0 / (d2 * d2)
+    seen = sx[None, :] > gx[:, None] * (1.0 - H / h)
+    fraction = ((wgt * seen).sum(1) / wgt.sum(1)).reshape(p.shape[:2])
     width = 2 * R * h / (H - h)
     centre = -xl * h / (H - h)
     penumbra = ground & (np.abs(p[..., 0] - centre) < width / 2)
@@ -149,10 +156,10 @@ def test_glass_slab_shifts_the_image_by_the_lateral_displacement():
             m = m @ np.diag([1.0, -1.0, -1.0, 1.0])
         placements.append((1, m))
     eye = np.array([math.sin(theta), 0.0, math.cos(theta)]) * 10.0
-    cam = camera(eye=tuple(eye), target=(0, 0, 0), h_ap=40.0, projection=Projection.ORTHOGRAPHIC)
+    w = 400
+    cam = camera(eye=tuple(eye), target=(0, 0, 0), h_ap=40.0, v_ap=40.0 * 4 / w, projection=Projection.ORTHOGRAPHIC)
     with_slab = make_scene(prototypes=protos, placements=placements, materials=(glass, emit), cameras=[cam])
     without = make_scene(prototypes=protos, placements=placements[:1], materials=(glass, emit), cameras=[cam])
-    w = 400
     a = whitted(with_slab, width=w, height=4, max_depth=8).beauty[2, :, 0]
     b = whitted(without, width=w, height=4, max_depth=8).beauty[2, :, 0]
 

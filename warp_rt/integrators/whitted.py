@@ -243,8 +243,8 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                         g = ggx_sample_reflection(wo, n, alpha_g, wp.randf(rng), wp.randf(rng))
                         wi = wp.vec3(g[0], g[1], g[2])
                         h = wp.normalize(wo + wi)
-                        fr = fresnel_schlick(wp.max(wp.dot(wo, h), 0.0), f0, f90)
-                        wg = wp.cw_mul(w, fr) * (g[3] * opacity / float(count))
+                        fg = fresnel_schlick(wp.max(wp.dot(wo, h), 0.0), f0, f90)
+                        wg = wp.cw_mul(w, fg) * (g[3] * opacity / float(count))
                         if g[3] > 0.0 and wp.max(wg) >= min_weight and top < STACK_SIZE:
                             stack_o[top] = offset_ray_origin(s.p, s.ng, wi)
                             stack_d[top] = wi
