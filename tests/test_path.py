@@ -51,15 +51,16 @@ def test_half_albedo_furnace_closed_form():
     np.testing.assert_allclose(film.beauty[on][:, :3].mean(0), 0.5 * np.array(DOME_L), rtol=0.01)
 
 
-@pytest.mark.parametrize("roughness", [0.0, 0.3, 1.0])
-def test_energy_bounded_for_a_white_metal(roughness):
-    """A metal of F0 = 1 returns at most the dome (GGX loses energy to masking at high roughness, never gains)."""
+@pytest.mark.parametrize("roughness, least", [(0.0, 0.98), (0.3, 0.9), (1.0, 0.25)])
+def test_energy_bounded_for_a_white_metal(roughness, least):
+    """A metal of F0 = 1 returns at most the dome: single-scattering GGX loses energy to masking as it
+    gets rough (about 60% at alpha = 1), never gains; a mirror loses nothing."""
     metal = Material(path="/metal", diffuse_color=(1.0, 1.0, 1.0), metallic=1.0, roughness=roughness)
     film = furnace(metal, spp=32)
     on = film.aovs["instance_id"] > 0
     mean = film.beauty[on][:, :3].mean(0)
     assert np.all(mean <= np.array(DOME_L) * 1.01)
-    assert np.all(mean >= np.array(DOME_L) * (0.98 if roughness == 0.0 else 0.7))
+    assert np.all(mean >= np.array(DOME_L) * least)
 
 
 def test_glass_sphere_in_furnace_returns_the_dome():

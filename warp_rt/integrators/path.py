@@ -140,13 +140,13 @@ def make_path_kernel(features: Features) -> wp.Kernel:
             t_hit = wp.where(hit.obj < 0, t_max, hit.t)
             # --- emitters met along the segment: UsdLux area lights ------------------
             if wp.static(f.lights):
-                for li in range(scene.num_lights):
-                    r = light_intersect(scene.lights[li], o, d, t_hit)
+                for k_light in range(scene.num_lights):
+                    r = light_intersect(scene.lights[k_light], o, d, t_hit)
                     if r[0] < t_hit:
                         le = wp.vec3(r[1], r[2], r[3])
                         w = float(1.0)
                         if prev_pdf > 0.0:
-                            w = power_heuristic(prev_pdf, group_prob * light_pdf(scene.lights[li], prev_p, d))
+                            w = power_heuristic(prev_pdf, group_prob * light_pdf(scene.lights[k_light], prev_p, d))
                         radiance = radiance + wp.cw_mul(beta, le) * w
             if hit.obj < 0:
                 if wp.static(f.environment):
