@@ -443,3 +443,19 @@ def test_textured_material_records(normals_renders):
     assert (b.input, b.channels, b.scale, b.bias, b.primvar) == ("normal", (0, 1, 2), (-2, 2, 1, 2), (1, -1, 0, -1), "st")
     assert b.wrap_s == WrapMode.REPEAT and scene.textures[b.texture].color_space == "raw"
     assert not any(k.startswith("normal map not supported") for k in scene.warnings.entries)
+
+
+def test_info_lists_textures_memory_and_failures(tmp_path):
+    from warp_rt.device.texture_atlas import atlas_bytes, pack_atlas
+    from warp_rt.info import describe_scene
+
+    scene = load_stage(str(quad_stage(tmp_path, four_colour_png(), file="missing.png")))
+    text = describe_scene(scene)
+    assert "textures (0, device texture array 0.00 MiB with mip levels):" in text
+    assert "texture failures (1):\n  /Looks/M/Tex: missing.png (not found)" in text
+    good = load_stage(str(quad_stage(tmp_path, np.zeros((4, 6, 3), np.uint8), color_space="sRGB")))
+    lines = describe_scene(good).splitlines()
+    row = next(line for line in lines if line.strip().startswith(str(tmp_path)))
+    assert "6x4 3 ch 8-bit  sRGB  (diffuseColor)" in row
+    # the reported memory is the packed atlas's: 6x4 + 3x2 + 2x1 + 1x1 texels, 3 floats each
+    assert atlas_bytes(good.textures) == pack_atlas(good.textures).pixels.nbytes == 4 * 3 * (24 + 6 + 2 + 1)

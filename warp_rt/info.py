@@ -44,9 +44,43 @@ def describe_scene(scene: Scene) -> str:
     lines.append(f"instance ids: {len(scene.instance_paths)}  semantic labels: {len(scene.semantic_labels) - 1}")
     lo, hi = scene.bounds()
     lines.append(f"bounds: {tuple(round(float(x), 4) for x in lo)} .. {tuple(round(float(x), 4) for x in hi)}")
+    lines += describe_textures(scene)
     lines.append("features (default settings):")
     lines += [f"  {line}" for line in compute_features(scene, RenderSettings()).describe()]
     warnings = scene.warnings.summary()
     lines.append(f"skipped or approximated ({len(warnings)}):")
     lines += [f"  {line}" for line in warnings] or ["  nothing"]
     return "\n".join(lines)
+
+
+#: Warning reasons that name a texture that could not be read (see warp_rt.usd.textures).
+TEXTURE_FAILURE_PREFIX = "texture file cannot be read"
+
+
+def describe_textures(scene: Scene) -> list[str]:
+    """Decoded textures (size, channels, colour space, users), device atlas memory, and load failures."""
+    from .device.texture_atlas import atlas_bytes
+
+    users: dict[int, list[str]] = {}
+    for mat in scene.materials:
+        for b in mat.texture_inputs:
+            if b.texture >= 0:
+                users.setdefault(b.texture, []).append(b.input)
+    for light in scene.lights:
+        if light.texture >= 0:
+            users.setdefault(light.texture, []).append(f"{LightKind(light.kind).name.lower()} light")
+    mib = atlas_bytes(scene.textures) / 2**20
+    lines = [f"textures ({len(scene.textures)}, device texture array {mib:.2f} MiB with mip levels):"]
+    for i, tex in enumerate(scene.textures):
+        used = sorted(set(users.get(i, [])))
+        lines.append(f"  {tex.path}  {tex.width}x{tex.height} {tex.channels} ch {tex.source_bits}-bit"
+                     f"  {tex.color_space}" + (f"  ({', '.join(used)})" if used else ""))
+    failures = [(reason, paths) for reason, paths in sorted(scene.warnings.entries.items())
+                if reason.startswith(TEXTURE_FAILURE_PREFIX)]
+    lines.append(f"texture failures ({sum(len(p) for _, p in failures)}):")
+    for reason, paths in failures:
+        detail = reason.removeprefix(TEXTURE_FAILURE_PREFIX).removeprefix(" (fallback used):").strip()
+        lines += [f"  {prim}: {detail}" for prim in paths]
+    if not failures:
+        lines.append("  none")
+    return lines

@@ -71,6 +71,20 @@ def pack_atlas(textures: tuple[Texture, ...]) -> Atlas:
     )
 
 
+def level_sizes(width: int, height: int) -> list[tuple[int, int]]:
+    """(width, height) of every mip level, as mip_chain builds them."""
+    sizes = [(width, height)]
+    while sizes[-1] != (1, 1):
+        w, h = sizes[-1]
+        sizes.append((max(1, (w + 1) // 2), max(1, (h + 1) // 2)))
+    return sizes
+
+
+def atlas_bytes(textures: tuple[Texture, ...]) -> int:
+    """Device bytes of the packed texels of ``textures`` (all mip levels, float32), without packing."""
+    return sum(4 * t.channels * sum(w * h for w, h in level_sizes(t.width, t.height)) for t in textures)
+
+
 def luminance(pixels: np.ndarray) -> np.ndarray:
     """[H, W] luminance of [H, W, C] linear pixels (grey for 1-2 channels)."""
     if pixels.shape[2] >= 3:
