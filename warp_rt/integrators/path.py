@@ -218,9 +218,9 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                 if wp.static(f.environment):
                     if handled == 0:
                         z = 1.0 - 2.0 * u1
-                        r = wp.sqrt(wp.max(0.0, 1.0 - z * z))
+                        rad = wp.sqrt(wp.max(0.0, 1.0 - z * z))
                         phi = 2.0 * wp.pi * u2
-                        wi = wp.vec3(r * wp.cos(phi), r * wp.sin(phi), z)
+                        wi = wp.vec3(rad * wp.cos(phi), rad * wp.sin(phi), z)
                         li = scene.background
                         pdf_l = environment_pdf(wi)
                         handled = 1
