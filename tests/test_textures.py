@@ -15,6 +15,7 @@ from warp_rt.device import init_warp
 from warp_rt.device.build import build_device_scene
 from warp_rt.device.raycast_api import mesh_scene
 from warp_rt.device.textures import sample_texture
+from warp_rt.device.traverse import scene_occluded
 from warp_rt.device.types import SceneData
 from warp_rt.renderer import render
 from warp_rt.scene import Camera, Material, Projection, Texture, TextureBinding, WrapMode
@@ -459,3 +460,46 @@ def test_info_lists_textures_memory_and_failures(tmp_path):
     assert "6x4 3 ch 8-bit  sRGB  (diffuseColor)" in row
     # the reported memory is the packed atlas's: 6x4 + 3x2 + 2x1 + 1x1 texels, 3 floats each
     assert atlas_bytes(good.textures) == pack_atlas(good.textures).pixels.nbytes == 4 * 3 * (24 + 6 + 2 + 1)
+
+
+def test_opacity_texture_cutouts_let_rays_through(tmp_path):
+    """Alpha 0 on the left half, 1 on the right, opacityThreshold 0.5: the back quad shows through the left."""
+    rgba = np.zeros((4, 8, 4), np.uint8)
+    rgba[:, :, :3] = 200
+    rgba[:, 4:, 3] = 255
+    path = quad_stage(tmp_path, rgba, wrap="clamp")
+    stage = Usd.Stage.Open(str(path))
+    surf = UsdShade.Shader(stage.GetPrimAtPath("/Looks/M/Surf"))
+    tex = UsdShade.Shader(stage.GetPrimAtPath("/Looks/M/Tex"))
+    surf.CreateInput("opacity", F.Float).ConnectToSource(tex.CreateOutput("a", F.Float))
+    surf.CreateInput("opacityThreshold", F.Float).Set(0.5)
+    back = UsdGeom.Mesh.Define(stage, "/Back")
+    back.CreatePointsAttr([(-1, -1, -1), (2, -1, -1), (2, 2, -1), (-1, 2, -1)])
+    back.CreateFaceVertexCountsAttr([4])
+    back.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    back.CreateSubdivisionSchemeAttr("none")
+    stage.GetRootLayer().Save()
+    scene = load_stage(str(path))
+    from warp_rt.features import compute_features
+
+    assert compute_features(scene, RenderSettings()).alpha_cutouts
+    scene = scene.replace(cameras=(ortho_camera((0.5, 0.5, 0), 0.5),))
+    film = render(scene, RenderSettings(width=16, height=16, aovs=("instance_id", "distance_to_camera")))
+    ids = film.aovs["instance_id"]
+    front_id = next(i for i, (p, _) in scene.instance_paths.items() if p == "/Quad")
+    assert np.all(ids[:, 9:] == front_id)  # opaque half: the textured quad
+    assert np.all((ids[:, :7] != front_id) & (ids[:, :7] > 0))  # cut half: the quad behind
+    np.testing.assert_allclose(film.aovs["distance_to_camera"][:, :7], 11.0, rtol=1e-5)
+    # shadow rays pass the cut half too
+    dev = build_device_scene(scene)
+    origins = np.array([[0.2, 0.5, 1.0], [0.8, 0.5, 1.0]], np.float32)
+    out = wp.zeros(2, dtype=int)
+    wp.launch(_shadow_kernel, dim=2, inputs=[dev.data, wp.array(origins, dtype=wp.vec3), out])
+    assert list(out.numpy()) == [0, 1]
+
+
+@wp.kernel(enable_backward=False)
+def _shadow_kernel(scene: SceneData, o: wp.array(dtype=wp.vec3), out: wp.array(dtype=int)):
+    i = wp.tid()
+    # toward -Z, stopping before the back quad (z = -1): only the textured quad can block
+    out[i] = wp.where(scene_occluded(scene, o[i], wp.vec3(0.0, 0.0, -1.0), 1.5), 1, 0)

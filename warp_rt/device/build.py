@@ -414,4 +414,14 @@ def build_textures(scene: Scene, data: SceneData, device: str, keep: list) -> in
     data.env_world_to_light = wp.mat33(*rot.T.astype(np.float32).reshape(-1))
     data.env_marginal_cdf = _array(marg, float, device, keep)
     data.env_conditional_cdf = _array(cond, float, device, keep)
+
+    # --- opacity textures with opacityThreshold: checked during traversal -----------------------
+    cutout = np.full(len(scene.materials), -1, np.int32)
+    for m, mat in enumerate(scene.materials):
+        if mat.opacity_threshold > 0.0:
+            for k, b in enumerate(mat.texture_inputs):
+                if b.input == "opacity":
+                    cutout[m] = int(first[m]) + k
+    data.alpha_cutouts = int((cutout >= 0).any())
+    data.mat_cutout_binding = _array(cutout, int, device, keep)
     return int(nbytes + marg.nbytes + cond.nbytes)

@@ -5,6 +5,11 @@ object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test) in
 the object's frame, or a closed-form analytic shape.  A world ray is carried into
 an object's frame without normalising its direction, so ``t`` means the same in
 both frames.
+
+Opacity textures with ``opacityThreshold`` (UsdPreviewSurface cut-outs): when the scene
+has any (``scene.alpha_cutouts``, a uniform flag set by the builder), mesh candidates
+are re-queried past every hit whose opacity is below the threshold, for closest hits
+and shadow rays alike.  Scenes without such materials take the plain path.
 """
 
 from __future__ import annotations
@@ -13,10 +18,66 @@ import warp as wp
 
 from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
 from .intersect import ray_shape
+from .textures import binding_value
 from .types import OBJ_MESH, Hit, SceneData, Surface
 
 _OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
 _OFFSET_ABS = wp.constant(RAY_OFFSET_ABSOLUTE)
+#: Cut-out surfaces a ray may pass inside one mesh before the rest of it is treated as missed
+#: (foliage cards stack a few layers; the bound keeps a pathological mesh from looping long).
+MAX_CUTOUT_LAYERS = 64
+_MAX_CUTOUT_LAYERS = wp.constant(MAX_CUTOUT_LAYERS)
+
+
+@wp.func
+def cut_away(scene: SceneData, proto: int, tri: int, u: float, v: float) -> bool:
+    """Whether the textured opacity at barycentrics (u, v) of a triangle is below its opacityThreshold.
+
+    The lookup uses the base mip level (bilinear): presence must not depend on distance.
+    """
+    mat = scene.tri_material[tri]
+    row = scene.mat_cutout_binding[mat]
+    if row < 0:
+        return False
+    b = scene.tex_bindings[row]
+    s = Surface()
+    s.has_uv = scene.proto_has_uvs[proto]
+    if s.has_uv != 0:
+        s.uv = (u * scene.corner_uvs[3 * tri] + v * scene.corner_uvs[3 * tri + 1]
+                + (1.0 - u - v) * scene.corner_uvs[3 * tri + 2])
+    value = binding_value(scene, s, b)
+    return value[b.channel] < scene.materials[mat].opacity_threshold
+
+
+@wp.func
+def mesh_hit_cutouts(scene: SceneData, i: int, oo: wp.vec3, dd: wp.vec3, t_max: float) -> Hit:
+    """Closest hit in object i's mesh (object-space ray) that is not cut away (``obj == -1``: none)."""
+    hit = Hit()
+    hit.obj = -1
+    hit.t = t_max
+    proto = scene.obj_proto[i]
+    mesh = scene.proto_mesh[proto]
+    inv_len = 1.0 / wp.length(dd)
+    t0 = float(0.0)
+    layer = int(0)
+    while layer < _MAX_CUTOUT_LAYERS:
+        q = wp.mesh_query_ray(mesh, oo + t0 * dd, dd, t_max - t0)
+        if not q.result:
+            return hit
+        tri = scene.proto_tri_offset[proto] + q.face
+        if not cut_away(scene, proto, tri, q.u, q.v):
+            hit.t = t0 + q.t
+            hit.obj = i
+            hit.face = q.face
+            hit.u = q.u
+            hit.v = q.v
+            hit.n_obj = q.normal
+            return hit
+        p = oo + (t0 + q.t) * dd  # step just past the cut-away surface
+        mag = wp.max(wp.max(wp.abs(p[0]), wp.abs(p[1])), wp.abs(p[2]))
+        t0 = t0 + q.t + (_OFFSET_ABS + _OFFSET_REL * mag) * inv_len
+        layer += 1
+    return hit
 
 
 @wp.func
@@ -33,7 +94,11 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
         oo = wp.transform_point(m, o)
         dd = wp.transform_vector(m, d)
         kind = scene.obj_kind[i]
-        if kind == OBJ_MESH:
+        if kind == OBJ_MESH and scene.alpha_cutouts != 0:
+            h = mesh_hit_cutouts(scene, i, oo, dd, hit.t)
+            if h.obj >= 0 and h.t < hit.t:
+                hit = h
+        elif kind == OBJ_MESH:
             q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[i]], oo, dd, hit.t)
             if q.result and q.t < hit.t:
                 hit.t = q.t
@@ -62,7 +127,10 @@ def scene_occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bo
         oo = wp.transform_point(m, o)
         dd = wp.transform_vector(m, d)
         kind = scene.obj_kind[i]
-        if kind == OBJ_MESH:
+        if kind == OBJ_MESH and scene.alpha_cutouts != 0:
+            if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
+                return True
+        elif kind == OBJ_MESH:
             if wp.mesh_query_ray_anyhit(scene.proto_mesh[scene.obj_proto[i]], oo, dd, t_max):
                 return True
         else:

@@ -185,6 +185,9 @@ class SceneData:
     env_conditional_cdf: wp.array(dtype=float)  # [H * (W + 1)] per row
     env_width: int  # sampling grid (level 0 of env_texture)
     env_height: int
+    # --- textured opacity cut-outs (opacityThreshold > 0): rays pass where opacity < threshold -----
+    alpha_cutouts: int  # 1 when any material has one (traversal then checks candidate hits)
+    mat_cutout_binding: wp.array(dtype=int)  # [M] row of tex_bindings of the opacity texture, -1 none
 
 
 @wp.struct
