@@ -105,7 +105,10 @@ def dome_stage(tmp_path: Path, pixels: np.ndarray, intensity: float = 1.0, rotat
 
 @pytest.fixture(scope="module", autouse=True)
 def _warp():
+    """Device scenes here are built on the CPU: launch and allocate there too (also on GPU machines)."""
     init_warp()
+    with wp.ScopedDevice("cpu"):
+        yield
 
 
 def test_constant_textured_dome_equals_constant_in_background_and_ambient(tmp_path):

@@ -29,7 +29,10 @@ F = Sdf.ValueTypeNames
 
 @pytest.fixture(scope="module", autouse=True)
 def _warp():
+    """Device scenes here are built on the CPU: launch and allocate there too (also on GPU machines)."""
     init_warp()
+    with wp.ScopedDevice("cpu"):
+        yield
 
 
 def srgb_formula(c8: np.ndarray) -> np.ndarray:
