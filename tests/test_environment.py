@@ -13,7 +13,13 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 from warp_rt.device import init_warp
 from warp_rt.device.build import build_device_scene
-from warp_rt.device.environment import environment_pdf, environment_radiance, environment_sample, latlong_dir
+from warp_rt.device.environment import (
+    environment_pdf,
+    environment_radiance,
+    environment_sample,
+    latlong_dir,
+    rect_light_texture,
+)
 from warp_rt.device.texture_atlas import env_distribution
 from warp_rt.device.types import SceneData
 from warp_rt.renderer import render
@@ -274,3 +280,28 @@ def test_importance_sampling_halves_irradiance_error_on_native_metallic(native_m
     # sampling is too, but the sun is so small that its mean converges too slowly to check here)
     assert f_is.mean() == pytest.approx(reference, rel=0.05)
     assert err_uni >= 2.0 * err_is, (err_uni, err_is)
+
+
+@wp.kernel(enable_backward=False)
+def _rect_kernel(scene: SceneData, uv: wp.array(dtype=wp.vec2), out: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    out[i] = rect_light_texture(scene, 0, uv[i][0], uv[i][1])
+
+
+def test_rect_light_texture_first_pixel_at_plus_x_plus_y(tmp_path):
+    """UsdLux RectLight: the image's min corner (top-left pixel) lies at (+X, +Y), its max at (-X, -Y)."""
+    from PIL import Image
+
+    png = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 255, 255]]], np.uint8)
+    Image.fromarray(png).save(tmp_path / "card.png")
+    stage = Usd.Stage.CreateNew(str(tmp_path / "rect.usda"))
+    UsdGeom.Sphere.Define(stage, "/Ball")
+    rect = UsdLux.RectLight.Define(stage, "/Rect")
+    rect.CreateTextureFileAttr(Sdf.AssetPath("card.png"))
+    stage.GetRootLayer().Save()
+    scene = load_stage(str(tmp_path / "rect.usda"))
+    assert scene.lights[0].texture == 0 and scene.textures[0].color_space == "sRGB"
+    dev = build_device_scene(scene)
+    uv = np.array([[0.99, 0.99], [0.01, 0.99], [0.99, 0.01], [0.01, 0.01]], np.float32)  # (+X+Y), (-X+Y), ...
+    got = _launch(_rect_kernel, dev.data, [wp.array(uv, dtype=wp.vec2)], 4, wp.vec3)
+    np.testing.assert_allclose(got, [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], atol=1e-5)
