@@ -33,6 +33,7 @@ class Features:
     textures: bool = False  # a material input, DomeLight or RectLight reads a texture
     alpha_cutouts: bool = False  # textured opacity with opacityThreshold > 0 (rays pass the cut parts)
     sampler_sobol: bool = False  # path: Owen-scrambled Sobol instead of independent hashes
+    record: bool = False  # ray recording for chosen pixels (warp_rt.debug)
     aov_distance_to_image_plane: bool = False
     aov_distance_to_camera: bool = False
     aov_normals: bool = False

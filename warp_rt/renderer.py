@@ -7,6 +7,7 @@ row ranges, copy the film back.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import weakref
 
@@ -119,11 +120,16 @@ def render(scene: Scene, settings: RenderSettings) -> Film:
     return render_with_features(scene, settings, None)
 
 
-def render_with_features(scene: Scene, settings: RenderSettings, features: Features | None) -> Film:
+def render_with_features(
+    scene: Scene, settings: RenderSettings, features: Features | None, record_pixels=None, max_segments: int = 512
+) -> Film:
     """Render with an explicit Features value (None: computed from the scene and settings).
 
     Forcing more features than the scene calls for compiles the general kernel: the
     benchmarks and tests use this to compare it with the specialised one.
+
+    ``record_pixels`` (a list of (x, y)) turns ray recording on: the Film then carries
+    ``film.rays``, one dict of segment arrays per pixel (see warp_rt.device.record).
     """
     settings = settings.validate()
     width, height = resolve_resolution(scene, settings)
@@ -132,6 +138,8 @@ def render_with_features(scene: Scene, settings: RenderSettings, features: Featu
 
     model = camera_model(camera, width, height, scene.conform_policy)
     features = features or compute_features(scene, settings)
+    if record_pixels:
+        features = dataclasses.replace(features, record=True)
     from .device import init_warp
 
     init_warp()
@@ -142,22 +150,30 @@ def render_with_features(scene: Scene, settings: RenderSettings, features: Featu
     dev = device_scene_for(scene, settings.device)
     cam = camera_data(model)
     film = allocate_film(width, height, settings.aovs, settings.device)
+    from .device.record import allocate_record, inert_record, record_to_numpy
+
+    if record_pixels:
+        lo, hi = scene.bounds()
+        radius = max(float(np.linalg.norm(hi - lo)), 1e-3)
+        rec = allocate_record(width, height, record_pixels, max_segments, 1.5 * radius, settings.device)
+    else:
+        rec = inert_record(settings.device)
     kernel, extra = integrator_kernel(settings, features)
     metadata = film_metadata(scene, settings, camera, model, features)
     if settings.integrator == Integrator.PATH:
-        beauty, aovs, stats = _render_progressive(kernel, dev, cam, film, settings, width, height)
+        beauty, aovs, stats = _render_progressive(kernel, dev, cam, film, rec, settings, width, height)
         metadata.update(stats)
     else:
 
         def inputs(row0: int) -> list:
-            return [dev.data, cam, row0, settings.spp, settings.seed, settings.max_depth, *extra, film]
+            return [dev.data, cam, row0, settings.spp, settings.seed, settings.max_depth, *extra, film, rec]
 
         bar = _progress(settings, height, "row")
         launch_rows(kernel, width, height, inputs, settings.device, settings.threads, bar.update if bar else None)
         if bar:
             bar.close()
         beauty, aovs = film_to_numpy(film, settings.aovs)
-    return Film(
+    result = Film(
         beauty=beauty,
         aovs=aovs,
         metadata=metadata,
@@ -166,9 +182,12 @@ def render_with_features(scene: Scene, settings: RenderSettings, features: Featu
         },
         semantic_map={i: label for i, label in enumerate(scene.semantic_labels) if i > 0},
     )
+    if record_pixels:
+        result.rays = record_to_numpy(rec, record_pixels)
+    return result
 
 
-def _render_progressive(kernel, dev, cam, film, settings: RenderSettings, width: int, height: int):
+def _render_progressive(kernel, dev, cam, film, rec, settings: RenderSettings, width: int, height: int):
     """Path tracing in passes (time budget, target error, progress with the error estimate)."""
     from .device.film import film_to_numpy
     from .parallel import launch_rows
@@ -176,7 +195,7 @@ def _render_progressive(kernel, dev, cam, film, settings: RenderSettings, width:
 
     def launch(start: int, count: int) -> None:
         def inputs(row0: int) -> list:
-            return [dev.data, cam, row0, count, settings.seed, settings.max_depth, start, film]
+            return [dev.data, cam, row0, count, settings.seed, settings.max_depth, start, film, rec]
 
         launch_rows(kernel, width, height, inputs, settings.device, settings.threads)
 

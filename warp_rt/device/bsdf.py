@@ -488,6 +488,10 @@ def _lobe_probabilities(mat: MaterialData, cos_o: float) -> wp.vec3:
     return w / total
 
 
+#: Public name of the lobe selection probabilities (the path tracer labels recorded rays with it).
+preview_lobe_probabilities = _lobe_probabilities
+
+
 @wp.func
 def preview_pdf(mat: MaterialData, n: wp.vec3, wo: wp.vec3, wi: wp.vec3) -> float:
     """Solid-angle density with which ``preview_sample`` returns ``wi`` (0 below the surface)."""

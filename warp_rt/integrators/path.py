@@ -32,6 +32,7 @@ from ..device.bsdf import (
     fresnel_dielectric_exact,
     fresnel_schlick_dielectric,
     preview_eval,
+    preview_lobe_probabilities,
     preview_pdf,
     reflect,
     refract,
@@ -44,6 +45,18 @@ from ..device.materials import surface_material
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
 from ..device.types import CameraData, SceneData
+from ..device.record import (
+    FLAG_BLOCKED,
+    FLAG_MISS,
+    SEG_CAMERA,
+    SEG_DIFFUSE,
+    SEG_GLOSSY,
+    SEG_LIGHT_SAMPLE,
+    SEG_REFLECTION,
+    SEG_REFRACTION,
+    RayRecord,
+    record_segment,
+)
 from ..features import Features
 from .aovs import make_aov_writer
 
@@ -121,7 +134,15 @@ def make_path_kernel(features: Features) -> wp.Kernel:
 
     @wp.func
     def trace_path(
-        scene: SceneData, o0: wp.vec3, d0: wp.vec3, t_max0: float, max_depth: int, seed: wp.uint32, index: int
+        scene: SceneData,
+        o0: wp.vec3,
+        d0: wp.vec3,
+        t_max0: float,
+        max_depth: int,
+        seed: wp.uint32,
+        index: int,
+        rec: RayRecord,
+        pixel: int,
     ) -> wp.vec4:
         o = o0
         d = d0
@@ -134,8 +155,11 @@ def make_path_kernel(features: Features) -> wp.Kernel:
         n_groups = light_groups(scene)
         group_prob = wp.where(n_groups > 0, 1.0 / float(wp.max(n_groups, 1)), 0.0)
         depth = int(1)
+        seg_kind = int(SEG_CAMERA)
         while depth <= max_depth:
             base = 4 + DIMS_PER_BOUNCE * (depth - 1)
+            r0 = radiance  # what this segment's events add is recorded with it
+            beta_seg = beta
             hit = scene_intersect(scene, o, d, t_max)
             t_hit = wp.where(hit.obj < 0, t_max, hit.t)
             # --- emitters met along the segment: UsdLux area lights ------------------
@@ -154,6 +178,10 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                     if prev_pdf > 0.0:
                         w = power_heuristic(prev_pdf, group_prob * environment_pdf(d))
                     radiance = radiance + wp.cw_mul(beta, scene.background) * w
+                if wp.static(f.record):
+                    end = o + d * wp.min(t_hit, rec.miss_length)
+                    record_segment(rec, pixel, o, end, seg_kind, wp.uint32(0), wp.vec3(0.0, 0.0, 0.0), beta_seg,
+                                   radiance - r0, depth, index, FLAG_MISS)
                 break
             if depth == 1:
                 alpha = 1.0
@@ -176,6 +204,9 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                                 pdf_l = group_prob * p_sel * hit.t * hit.t / (em.area * cos_l)
                                 w = power_heuristic(prev_pdf, pdf_l)
                         radiance = radiance + wp.cw_mul(beta, mat.emissive) * w
+            if wp.static(f.record):
+                record_segment(rec, pixel, o, s.p, seg_kind, s.instance_id, n, beta_seg, radiance - r0, depth, index,
+                               0)
             if depth + 1 > max_depth:
                 break
             opacity = float(1.0)
@@ -230,6 +261,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                     if wp.max(fcos) > 0.0:
                         so = offset_ray_origin(s.p, s.ng, wi)
                         blocked = False
+                        nee0 = radiance
                         if wp.static(f.shadows):
                             blocked = scene_occluded(scene, so, wi, dist * (1.0 - shadow_end))
                         if not blocked:
@@ -241,6 +273,11 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                                 radiance = radiance + wp.cw_mul(beta, wp.cw_mul(fcos, li)) * (
                                     w / (group_prob * pdf_l)
                                 )
+                        if wp.static(f.record):
+                            end = so + wi * wp.min(dist, rec.miss_length)
+                            record_segment(rec, pixel, so, end, SEG_LIGHT_SAMPLE, wp.uint32(0), wp.vec3(0.0, 0.0, 0.0),
+                                           beta, radiance - nee0, depth + 1, index,
+                                           wp.where(blocked, int(FLAG_BLOCKED), 0))
             # --- continue the path: dielectric layer or opaque lobes ----------------------
             u_layer = sample_dim(seed, index, base + 3)
             u_lobe = sample_dim(seed, index, base + 4)
@@ -259,8 +296,10 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                 t = refract(wo, n, eta)
                 if t[3] == 0.0 or u_lobe < fr:
                     wi = reflect(wo, n)
+                    seg_kind = SEG_REFLECTION
                 else:
                     wi = wp.vec3(t[0], t[1], t[2])
+                    seg_kind = SEG_REFRACTION
                 prev_pdf = 0.0  # delta: emitters hit next get full weight
             else:
                 bs = preview_sample_weighted(mat, n, wo, u_lobe, v1, v2)
@@ -269,6 +308,14 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                 wi = bs.wi
                 beta = wp.cw_mul(beta, bs.weight)
                 prev_pdf = bs.pdf * opacity
+                if wp.static(f.record):
+                    lobes = preview_lobe_probabilities(mat, wp.dot(n, wo))
+                    if u_lobe < lobes[0]:
+                        seg_kind = SEG_DIFFUSE
+                    elif mat.roughness < 0.01:
+                        seg_kind = SEG_REFLECTION
+                    else:
+                        seg_kind = SEG_GLOSSY
             # --- Russian roulette ----------------------------------------------------
             if depth >= rr_depth:
                 q = wp.min(wp.max(beta), 0.95)
@@ -292,6 +339,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
         max_depth: int,
         sample_start: int,
         film: FilmBuffers,
+        rec: RayRecord,
     ):
         r, x = wp.tid()
         y = r + row0
@@ -302,7 +350,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
         for k in range(spp):
             index = sample_start + k
             ray = camera_ray(cam, float(x) + sample_dim(ps, index, 0), float(y) + sample_dim(ps, index, 1))
-            c = trace_path(scene, ray.o, ray.d, ray.t_max, max_depth, ps, index)
+            c = trace_path(scene, ray.o, ray.d, ray.t_max, max_depth, ps, index, rec, pixel)
             acc = acc + c
             lum = luminance(wp.vec3(c[0], c[1], c[2]))
             sq = sq + lum * lum

@@ -21,6 +21,7 @@ from ..device.lights import emitter_irradiance_unshadowed, light_irradiance_unsh
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, resolve_surface, scene_intersect
 from ..device.types import CameraData, Hit, SceneData
+from ..device.record import FLAG_MISS, SEG_CAMERA, RayRecord, record_segment
 from ..features import Features
 from .aovs import make_aov_writer
 
@@ -76,6 +77,20 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
                 c = c + wp.cw_mul(mat.diffuse, scene.background)
         return wp.vec4(c[0], c[1], c[2], 1.0)
 
+    @wp.func
+    def record_camera_ray(scene: SceneData, rec: RayRecord, pixel: int, ray: CameraRay, hit: Hit, c: wp.vec4, k: int):
+        """Record one camera ray: raycast traces nothing else (its lighting is unshadowed)."""
+        one = wp.vec3(1.0, 1.0, 1.0)
+        rgb = wp.vec3(c[0], c[1], c[2])
+        if hit.obj < 0:
+            end = ray.o + ray.d * wp.min(ray.t_max, rec.miss_length)
+            record_segment(rec, pixel, ray.o, end, SEG_CAMERA, wp.uint32(0), wp.vec3(0.0, 0.0, 0.0), one, rgb, 1, k,
+                           FLAG_MISS)
+        else:
+            s = resolve_surface(scene, hit, ray.o, ray.d)
+            record_segment(rec, pixel, ray.o, s.p, SEG_CAMERA, s.instance_id, face_forward(s.ns, ray.d), one, rgb, 1,
+                           k, 0)
+
     @wp.kernel(enable_backward=False, module="unique")
     def raycast_kernel(
         scene: SceneData,
@@ -85,6 +100,7 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         seed: int,
         max_depth: int,
         film: FilmBuffers,
+        rec: RayRecord,
     ):
         r, x = wp.tid()
         y = r + row0
@@ -96,12 +112,17 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
         if spp == 1:
             acc = shade(scene, cam, ray, hit, max_depth)
+            if wp.static(f.record):
+                record_camera_ray(scene, rec, pixel, ray, hit, acc, 0)
         else:
             for k in range(spp):
                 rng = pixel_rng(seed, pixel, k)
                 jray = camera_ray(cam, float(x) + wp.randf(rng), float(y) + wp.randf(rng))
                 jhit = scene_intersect(scene, jray.o, jray.d, jray.t_max)
-                acc = acc + shade(scene, cam, jray, jhit, max_depth)
+                c = shade(scene, cam, jray, jhit, max_depth)
+                acc = acc + c
+                if wp.static(f.record):
+                    record_camera_ray(scene, rec, pixel, jray, jhit, c, k)
             acc = acc / float(spp)
         film.beauty[y, x] = acc
         # --- ground-truth AOVs from the pixel-centre ray -----------------------

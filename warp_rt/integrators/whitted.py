@@ -49,6 +49,18 @@ from ..device.light_sample import light_intersect, sample_emitter, sample_light
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
 from ..device.types import LIGHT_DISTANT, LIGHT_POINT, CameraData, MaterialData, SceneData, Surface
+from ..device.record import (
+    FLAG_BLOCKED,
+    FLAG_MISS,
+    SEG_CAMERA,
+    SEG_GLOSSY,
+    SEG_REFLECTION,
+    SEG_REFRACTION,
+    SEG_SHADOW,
+    RayRecord,
+    record_add_contribution,
+    record_segment,
+)
 from ..features import Features
 from .aovs import make_aov_writer
 
@@ -69,6 +81,17 @@ _stack_int = wp.types.vector(length=STACK_SIZE, dtype=int)
 _KERNELS: dict[Features, wp.Kernel] = {}
 
 
+@wp.struct
+class Trace:
+    """Where a hit's rays are recorded: the record, the pixel, the sample, the segment depth."""
+
+    rec: RayRecord
+    pixel: int
+    sample: int
+    depth: int
+    row: int  # record row of the segment that reached the hit (-1: none)
+
+
 def make_whitted_kernel(features: Features) -> wp.Kernel:
     """Build (or fetch from the cache) the Whitted kernel for ``features``.
 
@@ -82,15 +105,21 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
     shadow_end = wp.constant(SHADOW_END_FRACTION)
 
     @wp.func
-    def visible(scene: SceneData, s: Surface, wi: wp.vec3, dist: float) -> float:
-        """1 when nothing blocks the segment from s toward wi up to dist (shadow ray), else 0."""
-        if wp.static(not f.shadows):
-            return 1.0
+    def shadow_ray(
+        scene: SceneData, s: Surface, wi: wp.vec3, dist: float, contrib: wp.vec3, tr: Trace, weight: wp.vec3
+    ) -> wp.vec3:
+        """``contrib`` if nothing blocks the way from s toward wi up to dist, else 0 (and record the ray)."""
+        blocked = False
         o = offset_ray_origin(s.p, s.ng, wi)
-        t_max = dist * (1.0 - shadow_end)
-        if scene_occluded(scene, o, wi, t_max):
-            return 0.0
-        return 1.0
+        if wp.static(f.shadows):
+            blocked = scene_occluded(scene, o, wi, dist * (1.0 - shadow_end))
+        out = wp.where(blocked, wp.vec3(0.0, 0.0, 0.0), contrib)
+        if wp.static(f.record):
+            flags = wp.where(blocked, int(FLAG_BLOCKED), 0)
+            end = o + wi * wp.min(dist, tr.rec.miss_length)
+            record_segment(tr.rec, tr.pixel, o, end, SEG_SHADOW, wp.uint32(0), wp.vec3(0.0, 0.0, 0.0), weight,
+                           wp.cw_mul(weight, out), tr.depth + 1, tr.sample, flags)
+        return out
 
     @wp.func
     def direct_light(
@@ -102,8 +131,10 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
         spec_by_rays: int,
         shadow_samples: int,
         rng: wp.uint32,
+        tr: Trace,
+        weight: wp.vec3,
     ) -> wp.vec3:
-        """Local illumination at s from every light and emitter, with shadow rays.
+        """Local illumination at s from every light and emitter through shadow rays, times ``weight``.
 
         ``spec_by_rays`` (mirror or glossy surfaces whose specular lobe is traced by
         reflection rays): lights that rays can hit get the diffuse lobe only, so no
@@ -116,7 +147,6 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                 light = scene.lights[li]
                 delta = light.kind == LIGHT_POINT or (light.kind == LIGHT_DISTANT and light.angle <= 0.0)
                 count = wp.where(delta, 1, shadow_samples)
-                acc = wp.vec3(0.0, 0.0, 0.0)
                 for k in range(count):
                     ls = sample_light(light, s.p, wp.randf(rng), wp.randf(rng))
                     cos_n = wp.dot(n, ls.wi)
@@ -129,11 +159,11 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                         contrib = wp.cw_mul(fcos, ls.li)
                         if ls.pdf > 0.0:
                             contrib = contrib / ls.pdf
-                        acc = acc + contrib * visible(scene, s, ls.wi, ls.dist)
-                total = total + acc / float(count)
+                        share = weight / float(count)
+                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share))
         if wp.static(f.emission):
             if scene.num_emitters > 0:
-                acc = wp.vec3(0.0, 0.0, 0.0)
+                share = weight / float(shadow_samples)
                 for k in range(shadow_samples):
                     ls = sample_emitter(scene, s.p, wp.randf(rng), wp.randf(rng), wp.randf(rng))
                     cos_n = wp.dot(n, ls.wi)
@@ -143,10 +173,8 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                             fcos = preview_eval(mat, n, wo, ls.wi)
                         else:
                             fcos = diffuse * cos_n
-                        acc = acc + wp.cw_mul(fcos, ls.li) * (visible(scene, s, ls.wi, ls.dist) / ls.pdf)
-                total = total + acc / float(shadow_samples)
-        if wp.static(f.environment):
-            total = total + wp.cw_mul(preview_diffuse(mat), scene.background)
+                        contrib = wp.cw_mul(fcos, ls.li) / ls.pdf
+                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share))
         return total
 
     @wp.func
@@ -177,16 +205,21 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
         glossy_samples: int,
         min_weight: float,
         rng: wp.uint32,
+        rec: RayRecord,
+        pixel: int,
+        sample: int,
     ) -> wp.vec4:
         """Radiance along one camera ray (alpha = 1 when the camera ray hit something)."""
         stack_o = _stack_vec()
         stack_d = _stack_vec()
         stack_w = _stack_vec()
         stack_depth = _stack_int()
+        stack_kind = _stack_int()
         stack_o[0] = o0
         stack_d[0] = d0
         stack_w[0] = wp.vec3(1.0, 1.0, 1.0)
         stack_depth[0] = 1
+        stack_kind[0] = SEG_CAMERA
         top = int(1)
         color = wp.vec3(0.0, 0.0, 0.0)
         alpha = float(0.0)
@@ -197,12 +230,24 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             w = stack_w[top]
             depth = stack_depth[top]
             t_max = wp.where(depth == 1, t_max0, 1.0e30)
+            kind = stack_kind[top]
             hit = scene_intersect(scene, o, d, t_max)
             t_hit = wp.where(hit.obj < 0, t_max, hit.t)
-            color = color + wp.cw_mul(w, lights_seen(scene, o, d, t_hit))
+            tr = Trace()
+            tr.rec = rec
+            tr.pixel = pixel
+            tr.sample = sample
+            tr.depth = depth
+            tr.row = int(-1)
+            here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit))
             if hit.obj < 0:
                 if wp.static(f.environment):
-                    color = color + wp.cw_mul(w, scene.background)
+                    here = here + wp.cw_mul(w, scene.background)
+                color = color + here
+                if wp.static(f.record):
+                    end = o + d * wp.min(t_hit, rec.miss_length)
+                    record_segment(rec, pixel, o, end, kind, wp.uint32(0), wp.vec3(0.0, 0.0, 0.0), w, here, depth,
+                                   sample, FLAG_MISS)
                 continue
             if depth == 1:
                 alpha = 1.0
@@ -212,7 +257,10 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             n = face_forward(s.ns, d)
             if wp.static(f.emission):
                 if s.front != 0 or s.double_sided != 0:
-                    color = color + wp.cw_mul(w, mat.emissive)
+                    here = here + wp.cw_mul(w, mat.emissive)
+            color = color + here
+            if wp.static(f.record):
+                tr.row = record_segment(rec, pixel, o, s.p, kind, s.instance_id, n, w, here, depth, sample, 0)
             if depth + 1 > max_depth:
                 continue
             opacity = float(1.0)
@@ -229,8 +277,15 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             if wp.static(f.reflection):
                 if mat.roughness < mirror_roughness:
                     spec_by_rays = 1
-            local = direct_light(scene, s, mat, n, wo, spec_by_rays, shadow_samples, wp.rand_init(wp.randi(rng)))
-            color = color + wp.cw_mul(w, local) * opacity
+            local = direct_light(
+                scene, s, mat, n, wo, spec_by_rays, shadow_samples, wp.rand_init(wp.randi(rng)), tr, w * opacity
+            )
+            if wp.static(f.environment):  # the dome as an unoccluded ambient term on the diffuse lobe
+                ambient = wp.cw_mul(w * opacity, wp.cw_mul(preview_diffuse(mat), scene.background))
+                local = local + ambient
+                if wp.static(f.record):
+                    record_add_contribution(rec, tr.row, ambient)
+            color = color + local
             mirror_w = wp.vec3(0.0, 0.0, 0.0)
             if wp.static(f.reflection):
                 cos_o = wp.max(wp.dot(n, wo), 0.0)
@@ -250,6 +305,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                             stack_d[top] = wi
                             stack_w[top] = wg
                             stack_depth[top] = depth + 1
+                            stack_kind[top] = SEG_GLOSSY
                             top += 1
             # --- the dielectric layer: Fresnel-weighted reflection and refraction ------
             if wp.static(f.refraction):
@@ -268,6 +324,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                         stack_d[top] = dt
                         stack_w[top] = wt
                         stack_depth[top] = depth + 1
+                        stack_kind[top] = SEG_REFRACTION
                         top += 1
             if wp.static(f.secondary_rays):
                 wm = wp.cw_mul(w, mirror_w)
@@ -277,6 +334,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                     stack_d[top] = dr
                     stack_w[top] = wm
                     stack_depth[top] = depth + 1
+                    stack_kind[top] = SEG_REFLECTION
                     top += 1
         return wp.vec4(color[0], color[1], color[2], alpha)
 
@@ -292,6 +350,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
         glossy_samples: int,
         min_weight: float,
         film: FilmBuffers,
+        rec: RayRecord,
     ):
         r, x = wp.tid()
         y = r + row0
@@ -306,7 +365,8 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                 jy = wp.randf(rng)
             ray = camera_ray(cam, float(x) + jx, float(y) + jy)
             acc = acc + trace_sample(
-                scene, ray.o, ray.d, ray.t_max, max_depth, shadow_samples, glossy_samples, min_weight, rng
+                scene, ray.o, ray.d, ray.t_max, max_depth, shadow_samples, glossy_samples, min_weight, rng, rec,
+                pixel, k,
             )
         film.beauty[y, x] = acc / float(spp)
         if wp.static(f.any_aov):
