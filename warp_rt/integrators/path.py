@@ -41,7 +41,9 @@ from ..device.bsdf_sample import preview_sample_weighted
 from ..device.camera import camera_ray
 from ..device.film import FilmBuffers
 from ..device.light_sample import light_intersect, light_pdf, sample_emitter, sample_light
-from ..device.materials import surface_material
+from ..device.environment import environment_pdf, environment_radiance, environment_sample
+from ..device.materials import make_surface_material, make_surface_shading_normal
+from ..device.textures import camera_cone_width
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
 from ..device.types import CameraData, SceneData
@@ -103,6 +105,8 @@ def make_path_kernel(features: Features) -> wp.Kernel:
         return _KERNELS[features]
     f = features
     write_aovs = make_aov_writer(features)
+    surface_material = make_surface_material(features)
+    shading_normal = make_surface_shading_normal(features)
     ld_dims = wp.constant(4 + DIMS_PER_BOUNCE * LD_BOUNCES)
     rr_depth = wp.constant(RR_DEPTH)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
@@ -128,13 +132,10 @@ def make_path_kernel(features: Features) -> wp.Kernel:
         return n
 
     @wp.func
-    def environment_pdf(d: wp.vec3) -> float:
-        """Solid-angle pdf of the dome's NEE strategy (uniform sphere for a constant dome)."""
-        return 1.0 / (4.0 * wp.pi)
-
-    @wp.func
     def trace_path(
         scene: SceneData,
+        cam: CameraData,
+        t_near0: float,
         o0: wp.vec3,
         d0: wp.vec3,
         t_max0: float,
@@ -176,8 +177,8 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                 if wp.static(f.environment):
                     w = float(1.0)
                     if prev_pdf > 0.0:
-                        w = power_heuristic(prev_pdf, group_prob * environment_pdf(d))
-                    radiance = radiance + wp.cw_mul(beta, scene.background) * w
+                        w = power_heuristic(prev_pdf, group_prob * environment_pdf(scene, d))
+                    radiance = radiance + wp.cw_mul(beta, environment_radiance(scene, d)) * w
                 if wp.static(f.record):
                     end = o + d * wp.min(t_hit, rec.miss_length)
                     record_segment(rec, pixel, o, end, seg_kind, wp.uint32(0), wp.vec3(0.0, 0.0, 0.0), beta_seg,
@@ -186,6 +187,9 @@ def make_path_kernel(features: Features) -> wp.Kernel:
             if depth == 1:
                 alpha = 1.0
             s = resolve_surface(scene, hit, o, d)
+            if depth == 1:
+                s.cone_width = camera_cone_width(cam, t_near0 + hit.t)
+            s.ns = shading_normal(scene, s)
             mat = surface_material(scene, s)
             wo = -d
             n = face_forward(s.ns, d)
@@ -248,12 +252,10 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                         g = g - 1
                 if wp.static(f.environment):
                     if handled == 0:
-                        z = 1.0 - 2.0 * u1
-                        rad = wp.sqrt(wp.max(0.0, 1.0 - z * z))
-                        phi = 2.0 * wp.pi * u2
-                        wi = wp.vec3(rad * wp.cos(phi), rad * wp.sin(phi), z)
-                        li = scene.background
-                        pdf_l = environment_pdf(wi)
+                        es = environment_sample(scene, u1, u2)
+                        wi = es.d
+                        li = es.radiance
+                        pdf_l = es.pdf
                         handled = 1
                 cos_n = wp.dot(n, wi)
                 if handled != 0 and cos_n > 0.0 and wp.max(li) > 0.0 and (pdf_l > 0.0 or is_delta != 0):
@@ -350,7 +352,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
         for k in range(spp):
             index = sample_start + k
             ray = camera_ray(cam, float(x) + sample_dim(ps, index, 0), float(y) + sample_dim(ps, index, 1))
-            c = trace_path(scene, ray.o, ray.d, ray.t_max, max_depth, ps, index, rec, pixel)
+            c = trace_path(scene, cam, ray.t_near, ray.o, ray.d, ray.t_max, max_depth, ps, index, rec, pixel)
             acc = acc + c
             lum = luminance(wp.vec3(c[0], c[1], c[2]))
             sq = sq + lum * lum

@@ -44,7 +44,9 @@ from ..device.bsdf import (
 )
 from ..device.camera import camera_ray
 from ..device.film import FilmBuffers
-from ..device.materials import surface_material
+from ..device.environment import environment_radiance
+from ..device.materials import make_surface_material, make_surface_shading_normal
+from ..device.textures import camera_cone_width
 from ..device.light_sample import light_intersect, sample_emitter, sample_light
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
@@ -101,6 +103,8 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
         return _KERNELS[features]
     f = features
     write_aovs = make_aov_writer(features)
+    surface_material = make_surface_material(features)
+    shading_normal = make_surface_shading_normal(features)
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
 
@@ -197,6 +201,8 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
     @wp.func
     def trace_sample(
         scene: SceneData,
+        cam: CameraData,
+        t_near0: float,
         o0: wp.vec3,
         d0: wp.vec3,
         t_max0: float,
@@ -242,7 +248,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit))
             if hit.obj < 0:
                 if wp.static(f.environment):
-                    here = here + wp.cw_mul(w, scene.background)
+                    here = here + wp.cw_mul(w, environment_radiance(scene, d))
                 color = color + here
                 if wp.static(f.record):
                     end = o + d * wp.min(t_hit, rec.miss_length)
@@ -252,6 +258,9 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             if depth == 1:
                 alpha = 1.0
             s = resolve_surface(scene, hit, o, d)
+            if depth == 1:
+                s.cone_width = camera_cone_width(cam, t_near0 + hit.t)
+            s.ns = shading_normal(scene, s)
             mat = surface_material(scene, s)
             wo = -d
             n = face_forward(s.ns, d)
@@ -365,7 +374,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                 jy = wp.randf(rng)
             ray = camera_ray(cam, float(x) + jx, float(y) + jy)
             acc = acc + trace_sample(
-                scene, ray.o, ray.d, ray.t_max, max_depth, shadow_samples, glossy_samples, min_weight, rng, rec,
+                scene, cam, ray.t_near, ray.o, ray.d, ray.t_max, max_depth, shadow_samples, glossy_samples, min_weight, rng, rec,
                 pixel, k,
             )
         film.beauty[y, x] = acc / float(spp)
