@@ -10,7 +10,8 @@ warp_rt.device.bsdf_sample) with weight ``opacity``, and a smooth dielectric lay
 (ior, Fresnel reflection or Snell refraction) with weight ``1 - opacity``.
 Transmission is always smooth: a rough transparent surface refracts as a smooth one.
 
-Lights: UsdLux lights (sampled by solid angle where it pays, see
+Lights: UsdLux lights are invisible to camera rays (as in Storm and HdEmbree) but
+seen by every bounce, so MIS stays unbiased.  UsdLux lights (sampled by solid angle where it pays, see
 warp_rt.device.light_sample), emissive triangles (by area, chosen by power) and
 the DomeLight; one of these groups is chosen uniformly per NEE sample.
 
@@ -164,8 +165,9 @@ def make_path_kernel(features: Features) -> wp.Kernel:
             hit = scene_intersect(scene, o, d, t_max)
             t_hit = wp.where(hit.obj < 0, t_max, hit.t)
             # --- emitters met along the segment: UsdLux area lights ------------------
+            # (not by camera rays: lights have no camera visibility, as in Storm and HdEmbree)
             if wp.static(f.lights):
-                for k_light in range(scene.num_lights):
+                for k_light in range(wp.where(depth > 1, scene.num_lights, 0)):
                     r = light_intersect(scene.lights[k_light], o, d, t_hit)
                     if r[0] < t_hit:
                         le = wp.vec3(r[1], r[2], r[3])

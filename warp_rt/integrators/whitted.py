@@ -17,6 +17,10 @@ recursion Warp kernels cannot do.  At each hit:
   Fresnel splits it into a reflected and a refracted ray (Snell's law, total
   internal reflection), entering or leaving by the side of the geometric normal.
 
+UsdLux lights are invisible to camera rays, as in Storm and HdEmbree (a light
+prim is not geometry), but reflection and refraction rays see their emitting
+surfaces; emissive meshes are geometry and are seen by every ray.
+
 Double counting is avoided the way Whitted-style tracers must: lights that rays
 can hit (area UsdLux lights, emissive triangles) reach a glossy lobe through its
 GGX rays, so when a surface spawns GGX rays its local illumination from those
@@ -245,7 +249,9 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             tr.sample = sample
             tr.depth = depth
             tr.row = int(-1)
-            here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit))
+            here = wp.vec3(0.0, 0.0, 0.0)
+            if depth > 1:  # UsdLux lights have no camera visibility (as in Storm and HdEmbree)
+                here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit))
             if hit.obj < 0:
                 if wp.static(f.environment):
                     here = here + wp.cw_mul(w, environment_radiance(scene, d))
