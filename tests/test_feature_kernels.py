@@ -1,0 +1,64 @@
+"""A kernel specialised to a stage's Features renders the same image as the all-effects kernel.
+
+The all-effects kernel compiles every effect (lights, dome, emission, shadows,
+reflection, refraction, glossy, textures, cut-outs); on a stage that does not use the
+effects the specialised kernel leaves out, both must agree to float tolerance, with
+the same settings and seed.  Tiny images: this checks code paths, not convergence.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import STAGES
+
+import warp_rt
+from warp_rt.features import Features, compute_features
+from warp_rt.renderer import render_with_features
+from warp_rt.settings import RenderSettings
+
+STAGE_FILES = sorted(STAGES.glob("*.usda"))
+#: Every effect switch (not the integrator, sampler, Fresnel mode, recording or AOVs).
+EFFECTS = ("lights", "environment", "emission", "shadows", "soft_shadows", "reflection", "refraction", "glossy",
+           "textures", "alpha_cutouts")
+#: Float tolerance: the two kernels run the same arithmetic on the effects both compile, but
+#: LLVM may contract or reorder it differently (a few ulp on values up to ~20).
+RTOL, ATOL = 1e-5, 1e-6
+#: Image size and samples: enough pixels to hit every object of the stages.
+WIDTH, HEIGHT, SPP = 24, 18, 2
+
+
+#: Known defect (reported): path's light_groups() counts a dome group whenever the environment
+#: code is compiled, so on a stage without a DomeLight the all-effects kernel spends NEE samples
+#: on a dome that is not there and its noise differs.
+DOMELESS_PATH = pytest.mark.xfail(strict=True, reason="path counts a dome light group when none exists")
+
+
+def cases():
+    for path in STAGE_FILES:
+        for integrator in ("whitted", "raycast", "path"):
+            marks = [DOMELESS_PATH] if integrator == "path" and path.name == "cornell_box.usda" else []
+            yield pytest.param(path, integrator, marks=marks, id=f"{path.name}-{integrator}")
+
+
+def all_effects(f: Features) -> Features:
+    return dataclasses.replace(f, **{name: True for name in EFFECTS})
+
+
+@pytest.mark.parametrize(("path", "integrator"), list(cases()))
+def test_specialised_kernel_matches_the_all_effects_kernel(path, integrator):
+    scene = warp_rt.load_stage(str(path))
+    settings = RenderSettings(width=WIDTH, height=HEIGHT, spp=SPP, integrator=integrator, aovs=(), max_depth=4,
+                              shadow_samples=2, glossy_samples=2, seed=7).validate()
+    special = compute_features(scene, settings)
+    everything = all_effects(special)
+    missing = [name for name in EFFECTS if not getattr(special, name)]
+    if integrator != "raycast":
+        assert missing, "the specialised kernel should leave some effect out"
+    fast = render_with_features(scene, settings, special)
+    slow = render_with_features(scene, settings, everything)
+    assert fast.beauty.max() > 0.0  # the stage is lit: the comparison is not between two black images
+    np.testing.assert_allclose(fast.beauty, slow.beauty, rtol=RTOL, atol=ATOL,
+                               err_msg=f"{path.name} {integrator}: kernels without {missing} differ")
