@@ -77,6 +77,29 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="print what a stage holds and what was skipped")
     i.add_argument("stage")
     i.add_argument("--time", type=float, default=None)
+
+    y = sub.add_parser("rays", help="record the rays of chosen pixels and show them with the scene in 3D")
+    y.add_argument("stage", help="USD stage (.usd, .usda, .usdc, .usdz)")
+    y.add_argument("--pixel", nargs=2, type=_positive_int, action="append", default=[], metavar=("X", "Y"),
+                   help="a pixel to record (x right, y down from the top-left); repeat for more")
+    y.add_argument("--random-pixels", type=_positive_int, default=None, metavar="N",
+                   help="also record N pixels drawn at random (with --seed)")
+    y.add_argument("--integrator", default="raycast", choices=[i.value for i in Integrator],
+                   help="light transport (default raycast, as render)")
+    y.add_argument("--spp", type=_positive_int, default=1, help="samples per pixel (default 1)")
+    y.add_argument("--width", type=_positive_int, help="image width [px] (default: RenderSettings, else 640)")
+    y.add_argument("--height", type=_positive_int, help="image height [px] (default: RenderSettings, else 480)")
+    y.add_argument("--camera", help="camera prim path (default: the first camera, else automatic)")
+    y.add_argument("--max-depth", type=_positive_int, default=8, help="path segments from the camera")
+    y.add_argument("--seed", type=_positive_int, default=0, help="random seed (default 0)")
+    y.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
+    y.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
+    y.add_argument("--max-segments", type=_positive_int, default=None,
+                   help="segments kept per pixel (default 512 per sample)")
+    y.add_argument("--screenshot", help="render the 3D view off screen to this PNG")
+    y.add_argument("--save", help="write rays, hits and scene as a VTK MultiBlock (.vtm) for ParaView")
+    y.add_argument("--window", nargs=2, type=_positive_int, default=[1024, 768], metavar=("W", "H"),
+                   help="size of the 3D view [px] (default 1024 768)")
     return parser
 
 
@@ -145,6 +168,44 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_rays(args) -> int:
+    from pathlib import Path
+
+    from . import load_stage
+    from .debug import sample_pixels, save_vtm, show, summary_table, trace_pixels
+    from .debug.view import check_png_path, has_display
+    from .debug.vtk_io import check_vtm_path
+    from .renderer import resolve_resolution
+
+    settings = RenderSettings(
+        width=args.width, height=args.height, camera=args.camera, spp=args.spp, integrator=args.integrator,
+        max_depth=args.max_depth, seed=args.seed, aovs=(), device=args.device,
+    ).validate()
+    if args.screenshot is not None:
+        check_png_path(args.screenshot)
+    if args.save is not None:
+        check_vtm_path(args.save)
+    scene = load_stage(args.stage, time=args.time)
+    _print_warnings(scene)
+    pixels = [tuple(p) for p in args.pixel]
+    if args.random_pixels is not None:
+        width, height = resolve_resolution(scene, settings)
+        pixels += sample_pixels(width, height, args.random_pixels, args.seed)
+    records = trace_pixels(scene, pixels, settings, max_segments=args.max_segments)
+    print(summary_table(records))
+    if args.save:
+        files = save_vtm(args.save, records, scene)
+        print(f"wrote {args.save} ({len(files) - 1} VTK files beside it)")
+    screenshot = args.screenshot
+    if screenshot is None and not has_display():
+        screenshot = f"{Path(args.stage).stem}_rays.png"
+        print(f"warp-rt: no display: rendering the 3D view to {screenshot}", file=sys.stderr)
+    show(records, scene, screenshot=screenshot, window_size=tuple(args.window))
+    if screenshot is not None:
+        print(f"wrote {screenshot}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -161,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     logging.basicConfig(format="warp-rt: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)
     try:
-        return {"render": cmd_render, "info": cmd_info}[args.command](args)
+        return {"render": cmd_render, "info": cmd_info, "rays": cmd_rays}[args.command](args)
     except WarpRtError as err:
         print(f"warp-rt: error: {err}", file=sys.stderr)
         return EXIT_USAGE
