@@ -49,6 +49,8 @@ NORMAL_LENGTH = 0.04
 #: Direction the view looks from, in the render camera's frame (right, up, back): from
 #: the right of and above the camera, so that camera rays are seen from the side.
 VIEW_FROM = (1.0, 0.8, 0.6)
+#: Margin around the framed region, as a fraction of its diagonal.
+FRAME_PAD = 0.05
 #: Pixels listed in the value text at most (the rest are summarised).
 MAX_PIXELS_LISTED = 12
 
@@ -58,6 +60,15 @@ def has_display() -> bool:
     if sys.platform.startswith("linux"):
         return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     return True
+
+
+def check_png_path(path: str) -> None:
+    """SettingsError unless ``path`` ends in .png in an existing folder."""
+    folder = os.path.dirname(os.path.abspath(path))
+    if not path.lower().endswith(".png"):
+        raise SettingsError(f"--screenshot {path}: the file must end in .png")
+    if not os.path.isdir(folder):
+        raise SettingsError(f"--screenshot {path}: folder {folder} does not exist")
 
 
 def _quiet_headless_vtk() -> None:
@@ -83,7 +94,7 @@ def _framed_bounds(records: RayRecords, scene: Scene) -> np.ndarray:
         lo, hi = scene.bounds()
         pts = np.vstack([pts, lo, hi])
     lo, hi = pts.min(0), pts.max(0)
-    pad = 0.05 * max(float(np.linalg.norm(hi - lo)), 1e-6)
+    pad = FRAME_PAD * max(float(np.linalg.norm(hi - lo)), np.finfo(np.float32).eps)
     lo, hi = lo - pad, hi + pad
     return np.array([lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]])
 
@@ -209,11 +220,7 @@ def show(
         SettingsError: ``screenshot`` is not a .png path in an existing folder, or a bad window size.
     """
     if screenshot is not None:
-        folder = os.path.dirname(os.path.abspath(screenshot))
-        if not screenshot.lower().endswith(".png"):
-            raise SettingsError(f"--screenshot {screenshot}: the file must end in .png")
-        if not os.path.isdir(folder):
-            raise SettingsError(f"--screenshot {screenshot}: folder {folder} does not exist")
+        check_png_path(screenshot)
     if len(window_size) != 2 or min(int(v) for v in window_size) <= 0:
         raise SettingsError(f"--window must be two positive integers, got {tuple(window_size)!r}")
     if off_screen is None:

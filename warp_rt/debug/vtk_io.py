@@ -46,6 +46,11 @@ MAX_TRIANGLES_SHOWN = 200_000
 MAX_PLACEMENT_BLOCKS = 256
 #: Size of light markers and arrows, as a fraction of the scene's bounds diagonal.
 GLYPH_SCALE = 0.03
+#: The frustum is drawn this fraction of the way from the camera to the scene's centre (a small
+#: pyramid at the camera: it shows where the camera is without hiding the scene).
+FRUSTUM_DEPTH_FRACTION = 0.25
+#: ... and at least this fraction of the scene's bounds diagonal (a camera inside or past the scene).
+MIN_FRUSTUM_DEPTH = 0.1
 #: Tessellation of analytic spheres / cylinders / disks drawn for the view (segments per turn).
 CIRCLE_RESOLUTION = 48
 
@@ -229,7 +234,7 @@ def light_glyphs(scene: Scene, size: float) -> tuple[list, list[str]]:
         m = np.asarray(light.object_to_world, np.float64)
         pos = m[:3, 3]
         emit = m[:3, :3] @ np.array([0.0, 0.0, -1.0])
-        emit = emit / max(float(np.linalg.norm(emit)), 1e-30)
+        emit = emit / max(float(np.linalg.norm(emit)), np.finfo(np.float64).tiny)
         kind = LightKind(light.kind)
         parts = []
         if kind == LightKind.POINT:
@@ -297,11 +302,11 @@ def frustum_polydata(records: RayRecords, depth: float | None = None) -> "pv.Pol
 
 
 def scene_depth(records: RayRecords, scene: Scene) -> float:
-    """Frustum depth: the distance from the camera to the scene's centre along the view axis."""
+    """Frustum depth [scene units]: a fraction of the distance from the camera to the scene's centre."""
     lo, hi = scene.bounds()
     centre = 0.5 * (lo + hi)
     along = float(np.dot(centre - records.camera.position, records.camera.forward))
-    return max(along, 0.1 * records.scene_radius, 1e-3)
+    return FRUSTUM_DEPTH_FRACTION * max(along, MIN_FRUSTUM_DEPTH * records.scene_radius, np.finfo(np.float32).eps)
 
 
 def build_multiblock(records: RayRecords, scene: Scene, max_triangles: int = MAX_TRIANGLES_SHOWN) -> "pv.MultiBlock":
@@ -323,6 +328,16 @@ def build_multiblock(records: RayRecords, scene: Scene, max_triangles: int = MAX
     return root
 
 
+def check_vtm_path(path: str) -> Path:
+    """``path`` as a Path; SettingsError unless it ends in .vtm in an existing folder."""
+    target = Path(path)
+    if target.suffix.lower() != ".vtm":
+        raise SettingsError(f"--save {path}: the file must end in .vtm (a VTK MultiBlock ParaView opens)")
+    if not target.parent.is_dir():
+        raise SettingsError(f"--save {path}: folder {target.parent} does not exist")
+    return target
+
+
 def save_vtm(path: str, records: RayRecords, scene: Scene, max_triangles: int = MAX_TRIANGLES_SHOWN) -> list[str]:
     """Write the MultiBlock to ``path`` (``.vtm`` plus a folder of ``.vtp`` files) for ParaView.
 
@@ -332,11 +347,7 @@ def save_vtm(path: str, records: RayRecords, scene: Scene, max_triangles: int = 
     Raises:
         SettingsError: ``path`` does not end in .vtm or its folder does not exist.
     """
-    target = Path(path)
-    if target.suffix.lower() != ".vtm":
-        raise SettingsError(f"--save {path}: the file must end in .vtm (a VTK MultiBlock ParaView opens)")
-    if not target.parent.is_dir():
-        raise SettingsError(f"--save {path}: folder {target.parent} does not exist")
+    target = check_vtm_path(path)
     block = build_multiblock(records, scene, max_triangles)
     block.save(str(target))
     folder = target.with_suffix("")
