@@ -265,6 +265,30 @@ def test_scene_meshes_match_pxr_world_bounds(scene):
         assert np.min(np.linalg.norm(glyph.points - c, axis=1)) < 1e-5
 
 
+def test_many_placements_merge_per_prototype_at_pxr_positions():
+    """stages/instancing.usda: 400 PointInstancer placements, merged into one block per prototype."""
+    from pxr import Usd, UsdGeom
+
+    stage_path = STAGES / "instancing.usda"
+    scene = warp_rt.load_stage(str(stage_path))
+    meshes = dict(scene_meshes(scene)[0])
+    stage = Usd.Stage.Open(str(stage_path))
+    pi = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/Instancer"))
+    t = Usd.TimeCode.Default()
+    xforms = np.array(pi.ComputeInstanceTransformsAtTime(t, t))  # [N, 4, 4] row-vector (pxr)
+    proto_index = np.array(pi.GetProtoIndicesAttr().Get())
+    assert len(xforms) > 256  # above MAX_PLACEMENT_BLOCKS
+    for k, target in enumerate(pi.GetPrototypesRel().GetTargets()):
+        mesh = UsdGeom.Mesh(stage.GetPrimAtPath(target))
+        local = np.array(mesh.GetPointsAttr().Get(), np.float64)
+        counts = np.array(mesh.GetFaceVertexCountsAttr().Get())
+        homo = np.column_stack([local, np.ones(len(local))])
+        world = np.concatenate([homo @ xforms[i] for i in np.nonzero(proto_index == k)[0]])[:, :3]
+        block = meshes[f"{target} (merged placements)"]
+        np.testing.assert_allclose(np.array(block.bounds).reshape(3, 2).T, [world.min(0), world.max(0)], atol=1e-4)
+        assert block.n_cells == int(np.sum(counts - 2)) * int(np.count_nonzero(proto_index == k))
+
+
 def test_triangle_cap_keeps_every_kth_triangle(scene):
     total = scene.num_instanced_triangles
     meshes, note = scene_meshes(scene, max_triangles=total // 4)
@@ -325,7 +349,7 @@ def test_cli_end_to_end(scene, tmp_path, capsys):
     (["--pixel", "1", "1", "--screenshot", "out.jpg"], "--screenshot out.jpg"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(args, message, capsys):
-    code, out, err = _cli(["rays", str(STAGE), "--width", "40", "--height", "30", *args], capsys)
+    code, _, err = _cli(["rays", str(STAGE), "--width", "40", "--height", "30", *args], capsys)
     assert code == 2
     assert len(err.strip().splitlines()) == 1 and message in err and err.startswith("warp-rt: error:")
 

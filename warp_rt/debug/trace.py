@@ -85,7 +85,7 @@ class RayRecords:
         out["pixel_index"] = np.repeat(np.arange(len(sizes), dtype=np.int32), sizes)
         return out
 
-    def without_rays(self) -> "RayRecords":
+    def without_rays(self) -> RayRecords:
         """The same render with no pixel recorded (the scene view alone)."""
         return RayRecords((), [], np.zeros((0, 4), np.float32), self.settings, self.width, self.height,
                           self.camera_path, self.camera, self.scene_radius)

@@ -51,6 +51,8 @@ NORMAL_LENGTH = 0.04
 VIEW_FROM = (1.0, 0.8, 0.6)
 #: Margin around the framed region, as a fraction of its diagonal.
 FRAME_PAD = 0.05
+#: Rays drawn this close to the miss length (relative) count as endless when framing.
+FRAME_ENDLESS_TOL = 1.0e-3
 #: Pixels listed in the value text at most (the rest are summarised).
 MAX_PIXELS_LISTED = 12
 
@@ -81,14 +83,19 @@ def _quiet_headless_vtk() -> None:
 def _framed_bounds(records: RayRecords, scene: Scene) -> np.ndarray:
     """[6] (xmin, xmax, ymin, ymax, zmin, zmax) to frame: camera, surface hits and light ends.
 
-    Rays that leave the scene are drawn long (to show their direction) and are left out,
-    as is a huge ground plane when the rays stay near the objects.
+    Rays that leave the scene, and light rays toward the environment or a distant light,
+    are drawn long (to show their direction) and are left out, as is a huge ground plane
+    when the rays stay near the objects.
     """
+    from ..device.record import MISS_LENGTH_SCALE
+
+    endless = (1.0 - FRAME_ENDLESS_TOL) * MISS_LENGTH_SCALE * records.scene_radius
     pts = [records.camera.position[None, :]]
     for r in records.rays:
-        not_miss = (r["flags"] & FLAG_MISS) == 0
+        length = np.linalg.norm(r["end"].astype(np.float64) - r["origin"], axis=-1)
+        finite = ((r["flags"] & FLAG_MISS) == 0) & (length < endless)  # light rays toward a dome or sun: endless
         pts.append(r["origin"].astype(np.float64))
-        pts.append(r["end"][not_miss].astype(np.float64))
+        pts.append(r["end"][finite].astype(np.float64))
     pts = np.concatenate(pts)
     if len(pts) < 2:
         lo, hi = scene.bounds()
@@ -112,7 +119,7 @@ def _value_text(records: RayRecords) -> str:
 
 def _legend_entries(records: RayRecords) -> list[list]:
     seg = records.concatenated()
-    present = set(int(k) for k in np.unique(seg["kind"]))
+    present = {int(k) for k in np.unique(seg["kind"])}
     entries = [[name, tuple(c / 255.0 for c in KIND_COLORS[name])] for k, name in enumerate(SEGMENT_KINDS)
                if k in present]
     if np.any(seg["flags"] & FLAG_BLOCKED):

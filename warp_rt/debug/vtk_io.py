@@ -20,12 +20,16 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import SettingsError
 from ..scene import LightKind, Projection, Scene, ShapeKind
 from .trace import FLAG_BLOCKED, FLAG_MISS, LIGHT_KINDS, SEGMENT_KINDS, RayRecords
+
+if TYPE_CHECKING:
+    import pyvista as pv
 
 #: Colour of each segment kind (sRGB 0..255), fixed so that pictures compare.
 #: Saturated hues far apart from each other and from the dark background.
@@ -70,7 +74,7 @@ def _pv():
     return pv
 
 
-def rays_polydata(records: RayRecords) -> "pv.PolyData":
+def rays_polydata(records: RayRecords) -> pv.PolyData:
     """All recorded segments as line cells (2 points each) with their data as cell arrays."""
     pv = _pv()
     seg = records.concatenated()
@@ -99,7 +103,7 @@ def hit_mask(kind: np.ndarray, flags: np.ndarray) -> np.ndarray:
     return ((np.asarray(flags) & FLAG_MISS) == 0) & ~np.isin(kind, LIGHT_KINDS)
 
 
-def hits_polydata(records: RayRecords) -> "pv.PolyData":
+def hits_polydata(records: RayRecords) -> pv.PolyData:
     """The surface hits (segment ends) as points with their shading normals."""
     pv = _pv()
     seg = records.concatenated()
@@ -198,7 +202,7 @@ def shape_meshes(scene: Scene) -> list:
     return out
 
 
-def _polyline(points: np.ndarray, closed: bool) -> "pv.PolyData":
+def _polyline(points: np.ndarray, closed: bool) -> pv.PolyData:
     pv = _pv()
     idx = list(range(len(points))) + ([0] if closed else [])
     return pv.PolyData(np.asarray(points, np.float64), lines=np.array([len(idx), *idx]))
@@ -264,7 +268,7 @@ def light_glyphs(scene: Scene, size: float) -> tuple[list, list[str]]:
     return out, notes
 
 
-def frustum_polydata(records: RayRecords, depth: float | None = None) -> "pv.PolyData":
+def frustum_polydata(records: RayRecords, depth: float | None = None) -> pv.PolyData:
     """The render camera's frustum as lines: apex (or near rectangle) to the image rectangle.
 
     Args:
@@ -309,7 +313,7 @@ def scene_depth(records: RayRecords, scene: Scene) -> float:
     return FRUSTUM_DEPTH_FRACTION * max(along, MIN_FRUSTUM_DEPTH * records.scene_radius, np.finfo(np.float32).eps)
 
 
-def build_multiblock(records: RayRecords, scene: Scene, max_triangles: int = MAX_TRIANGLES_SHOWN) -> "pv.MultiBlock":
+def build_multiblock(records: RayRecords, scene: Scene, max_triangles: int = MAX_TRIANGLES_SHOWN) -> pv.MultiBlock:
     """Rays, hits, scene meshes and shapes, lights and the camera frustum as one MultiBlock."""
     pv = _pv()
     root = pv.MultiBlock()
