@@ -1,4 +1,4 @@
-"""The ``warp-rt`` command: ``render`` and ``info``.
+"""The ``warp-rt`` command: ``render``, ``info``, ``rays`` (and ``cost``).
 
 User mistakes (bad file, bad option, bad content) print one line
 ``warp-rt: error: ...`` on stderr and exit with code 2; no traceback, no output file.
