@@ -73,6 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sampler", default="sobol", help="sobol (Owen-scrambled, default) or independent")
     p.add_argument("--time-budget", type=float, default=None, help="stop adding samples after SECONDS")
     p.add_argument("--target-error", type=float, default=None, help="stop at this estimated relative error")
+    p.add_argument("--no-russian-roulette", action="store_true",
+                   help="never end paths at random (more deep segments, slightly less noise, same mean)")
 
     i = sub.add_parser("info", help="print what a stage holds and what was skipped")
     i.add_argument("stage")
@@ -100,6 +102,27 @@ def build_parser() -> argparse.ArgumentParser:
     y.add_argument("--save", help="write rays, hits and scene as a VTK MultiBlock (.vtm) for ParaView")
     y.add_argument("--window", nargs=2, type=_positive_int, default=[1024, 768], metavar=("W", "H"),
                    help="size of the 3D view [px] (default 1024 768)")
+
+    c = sub.add_parser("cost", help="measure what accuracy costs in time on a stage: table, plots, advice")
+    c.add_argument("stage", help="USD stage (.usd, .usda, .usdc, .usdz)")
+    c.add_argument("--camera", help="camera prim path (default: the first camera, else automatic)")
+    c.add_argument("--width", type=_positive_int, help="image width [px] (default 64, the stage's aspect)")
+    c.add_argument("--height", type=_positive_int, help="image height [px] (default: from the width)")
+    c.add_argument("--out", default="cost", help="output folder (default ./cost)")
+    c.add_argument("--reference", help="reference EXR (default: render one, path tracing at --reference-spp)")
+    c.add_argument("--reference-spp", type=_positive_int, default=1024, help="samples of the rendered reference")
+    c.add_argument("--budget", type=float, default=None, help="seconds for the whole study (skip what overruns)")
+    c.add_argument("--knob", action="append", default=None,
+                   help="sweep only this knob (repeat; default all): spp, integrator, shadow_samples, "
+                        "glossy_samples, min_weight, russian_roulette, fresnel, tessellation, effects")
+    c.add_argument("--repeats", type=_positive_int, default=3, help="timed renders per configuration (median)")
+    c.add_argument("--target-error", type=float, default=None,
+                   help="print the cheapest settings whose relative RMSE is at most this")
+    c.add_argument("--time-budget", type=float, default=None,
+                   help="print the most accurate settings that render in at most SECONDS")
+    c.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
+    c.add_argument("--threads", type=_positive_int, default=None, help="CPU worker threads (default: one per core)")
+    c.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
     return parser
 
 
@@ -139,6 +162,7 @@ def cmd_render(args) -> int:
         sampler=args.sampler,
         time_budget=args.time_budget,
         target_error=args.target_error,
+        russian_roulette=not args.no_russian_roulette,
     ).validate()
     if not args.output.lower().endswith(".exr"):
         raise WarpRtError(f"-o {args.output}: the output must be an .exr file")
@@ -206,6 +230,41 @@ def cmd_rays(args) -> int:
     return 0
 
 
+def cmd_cost(args) -> int:
+    from . import load_stage
+    from .cost import advise, study, write_outputs
+    from .cost.equal_time import equal_time_renders
+    from .cost.metrics import require
+
+    require("flip_evaluator")
+    require("matplotlib")
+    scene = load_stage(args.stage, time=args.time)
+    _print_warnings(scene)
+    table = study(scene, camera=args.camera, width=args.width, height=args.height, reference=args.reference,
+                  budget=args.budget, knobs=args.knob, repeats=args.repeats, progress=sys.stderr.isatty(),
+                  ref_spp=args.reference_spp, threads=args.threads, device=args.device)
+    advice = []
+    for target, budget in ((args.target_error, None), (None, args.time_budget)):
+        if target is None and budget is None:
+            continue
+        a = advise(table, target_error=target, time_budget=budget)
+        asked = f"--target-error {target:g}" if target is not None else f"--time-budget {budget:g}"
+        if a is None:
+            print(f"{asked}: no configuration of the study meets it (raise the samples or the budget)")
+            continue
+        advice.append(a)
+        print(f"{asked}: {a.reason}")
+        print(f"  {a.command}")
+    floor = table.reference.get("rel_error")
+    if args.target_error is not None and floor is not None and args.target_error < floor:
+        print(f"warp-rt: warning: --target-error {args.target_error:g} is below the reference's own noise "
+              f"{floor:.3g}: raise --reference-spp", file=sys.stderr)
+    written = write_outputs(table, args.out, equal_time=equal_time_renders(table, scene), advice=advice)
+    print(f"wrote {', '.join(written.values())} ({len(table)} configurations, {table.width}x{table.height} px; "
+          f"times at this size, errors per pixel)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -222,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     logging.basicConfig(format="warp-rt: warning: %(message)s", level=logging.WARNING, stream=sys.stderr)
     try:
-        return {"render": cmd_render, "info": cmd_info, "rays": cmd_rays}[args.command](args)
+        return {"render": cmd_render, "info": cmd_info, "rays": cmd_rays, "cost": cmd_cost}[args.command](args)
     except WarpRtError as err:
         print(f"warp-rt: error: {err}", file=sys.stderr)
         return EXIT_USAGE

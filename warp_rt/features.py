@@ -33,6 +33,7 @@ class Features:
     textures: bool = False  # a material input, DomeLight or RectLight reads a texture
     alpha_cutouts: bool = False  # textured opacity with opacityThreshold > 0 (rays pass the cut parts)
     sampler_sobol: bool = False  # path: Owen-scrambled Sobol instead of independent hashes
+    russian_roulette: bool = False  # path: Russian roulette after RR_DEPTH segments (settings.russian_roulette)
     record: bool = False  # ray recording for chosen pixels (warp_rt.debug)
     aov_distance_to_image_plane: bool = False
     aov_distance_to_camera: bool = False
@@ -155,6 +156,9 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
                 on["fresnel_schlick"] = settings.fresnel == FresnelMode.SCHLICK
     if integrator == Integrator.PATH:
         on["sampler_sobol"] = Sampler(settings.sampler) == Sampler.SOBOL
+        if settings.russian_roulette:
+            on["russian_roulette"] = True
+            reasons["russian_roulette"] = "path: weak paths end early by throughput (--no-russian-roulette: never)"
     aovs = set(settings.aovs)
     return Features(
         integrator=integrator.value,

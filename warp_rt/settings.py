@@ -69,6 +69,7 @@ class RenderSettings:
     refraction: bool = True  # --no-refraction: transparent surfaces are treated as opaque
     glossy: bool = True  # --no-glossy: glossy surfaces get no GGX rays (highlights only)
     sampler: Sampler = Sampler.SOBOL  # path: random number sequence
+    russian_roulette: bool = True  # path: end weak paths after RR_DEPTH segments (--no-russian-roulette)
     time_budget: float | None = None  # path: stop adding samples after this many seconds
     target_error: float | None = None  # path: stop when the estimated relative error falls below this
     progress: bool = False  # show a progress bar for renders longer than a second

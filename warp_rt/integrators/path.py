@@ -2,7 +2,8 @@
 
 Per sample: a camera ray, then at each hit one light sample (NEE, a shadow ray)
 and one BSDF sample (the next segment), combined by the power heuristic; Russian
-roulette after ``RR_DEPTH`` segments (unbiased: survivors are reweighted).
+roulette after ``RR_DEPTH`` segments (unbiased: survivors are reweighted; compiled
+only with ``Features.russian_roulette``, off by ``RenderSettings.russian_roulette``).
 ``max_depth`` counts segments from the camera exactly as Mitsuba 3 does.
 
 Surfaces: the UsdPreviewSurface opaque lobes (Lambert, GGX specular, clearcoat;
@@ -321,11 +322,12 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                     else:
                         seg_kind = SEG_GLOSSY
             # --- Russian roulette ----------------------------------------------------
-            if depth >= rr_depth:
-                q = wp.min(wp.max(beta), 0.95)
-                if sample_dim(seed, index, base + 7) >= q:
-                    break
-                beta = beta / q
+            if wp.static(f.russian_roulette):
+                if depth >= rr_depth:
+                    q = wp.min(wp.max(beta), 0.95)
+                    if sample_dim(seed, index, base + 7) >= q:
+                        break
+                    beta = beta / q
             prev_p = s.p
             o = offset_ray_origin(s.p, s.ng, wi)
             d = wi
