@@ -183,12 +183,64 @@ def surface_uv_frame(scene: SceneData, surf: Surface, proto: int, hit: Hit) -> S
 
 
 @wp.func
+def project_to_shape(kind: int, p: wp.vec3, params: wp.vec4, n_obj: wp.vec3) -> wp.vec3:
+    """An object-space point near an analytic shape's hit, moved onto the surface it hit.
+
+    ``n_obj`` is the normal the intersection routine returned (it tells a cylinder's
+    side from its caps).  The result is known to ~ulp(radius), whatever the ray's length.
+    """
+    if kind == 1:  # sphere: radially onto |p| = r
+        length = wp.length(p)
+        if length > 0.0:
+            return p * (params[0] / length)
+        return p
+    if kind == 2:
+        if n_obj[2] == 0.0:  # side: radially in xy onto the radius
+            rho = wp.sqrt(p[0] * p[0] + p[1] * p[1])
+            if rho > 0.0:
+                k = params[0] / rho
+                return wp.vec3(p[0] * k, p[1] * k, p[2])
+            return p
+        return wp.vec3(p[0], p[1], wp.where(n_obj[2] > 0.0, 0.5 * params[1], -0.5 * params[1]))
+    return wp.vec3(p[0], p[1], 0.0)  # plane z = 0
+
+
+@wp.func
+def hit_point(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
+    """World position of a hit, computed in the object's frame and carried to the world.
+
+    ``o + t d`` would carry the rounding of the ray's origin and length (a camera
+    1e4 units away puts ~1e-3 of error into every hit point, more than a ray offset
+    scaled to the hit point's own coordinates).  Instead: meshes interpolate the
+    triangle's vertices with the hit's barycentrics, analytic shapes project the
+    object-space hit onto their surface, so the error is a few ulps of the object's
+    own coordinates and of the world position (Wächter & Binder, Ray Tracing Gems ch. 6).
+    """
+    i = hit.obj
+    m = scene.obj_object_to_world[i]
+    p_obj = wp.vec3(0.0, 0.0, 0.0)
+    kind = scene.obj_kind[i]
+    if kind == OBJ_MESH:
+        mesh = wp.mesh_get(scene.proto_mesh[scene.obj_proto[i]])
+        p0 = mesh.points[mesh.indices[3 * hit.face]]
+        p1 = mesh.points[mesh.indices[3 * hit.face + 1]]
+        p2 = mesh.points[mesh.indices[3 * hit.face + 2]]
+        p_obj = hit.u * p0 + hit.v * p1 + (1.0 - hit.u - hit.v) * p2
+    else:
+        w2o = scene.obj_world_to_object[i]
+        oo = wp.transform_point(w2o, o)
+        dd = wp.transform_vector(w2o, d)
+        p_obj = project_to_shape(kind, oo + hit.t * dd, scene.obj_params[i], hit.n_obj)
+    return wp.transform_point(m, p_obj)
+
+
+@wp.func
 def resolve_surface(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> Surface:
     """World-space position, normals, material and ids of a hit (``hit.obj >= 0``)."""
     s = Surface()
     i = hit.obj
     m = scene.obj_world_to_object[i]
-    s.p = o + hit.t * d
+    s.p = hit_point(scene, hit, o, d)
     s.ng = normal_to_world(m, hit.n_obj)
     s.ns = s.ng
     s.front = wp.where(wp.dot(d, s.ng) < 0.0, 1, 0)

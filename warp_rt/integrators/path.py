@@ -78,12 +78,22 @@ _KERNELS: dict[Features, wp.Kernel] = {}
 
 @wp.func
 def power_heuristic(a: float, b: float) -> float:
-    """Veach's power heuristic (beta = 2) weight of a strategy with pdf a against one with pdf b."""
-    a2 = a * a
-    b2 = b * b
-    if a2 + b2 <= 0.0:
+    """Veach's power heuristic (beta = 2) weight of a strategy with pdf a against one with pdf b.
+
+    Written with the ratio of the smaller pdf to the larger, so that the huge pdfs of tiny
+    or far lights (a sphere of solid angle 1e-24 has pdf ~1e23) do not overflow a^2 to
+    inf and the weight to inf / inf = NaN.
+    """
+    if a <= 0.0:
         return 0.0
-    return a2 / (a2 + b2)
+    if b <= 0.0 or a == b:
+        return wp.where(b <= 0.0, 1.0, 0.5)
+    if a > b:
+        r = b / a
+        return 1.0 / (1.0 + r * r)
+    r = a / b
+    r2 = r * r
+    return r2 / (1.0 + r2)
 
 
 @wp.func

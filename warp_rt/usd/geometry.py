@@ -26,6 +26,32 @@ CONSTANT, UNIFORM, VERTEX, VARYING, FACE_VARYING = "constant", "uniform", "verte
 ANALYTIC_TYPES = {"Sphere": ShapeKind.SPHERE, "Cylinder": ShapeKind.CYLINDER, "Plane": ShapeKind.PLANE}
 TESSELLATED_TYPES = ("Cube", "Cone", "Capsule")
 
+#: Largest finite float32 (the device stores transforms, points and bounds in float32).
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+# ---------------------------------------------------------------------------
+# Placement transforms
+# ---------------------------------------------------------------------------
+
+
+def drawable_transforms(worlds: np.ndarray) -> np.ndarray:
+    """[N] bool: which object-to-world matrices [N, 4, 4] (finite) the renderer can use.
+
+    Rays are carried into an object's frame by the inverse matrix in float32, so a
+    matrix is drawable when its 3x3 part is invertible and both it and its inverse fit
+    in float32.  A zero scale on any axis (a flattened object) is not: it has no
+    inverse, and its surface has no area to be seen from most directions.
+    """
+    m = np.asarray(worlds, np.float64).reshape(-1, 4, 4)
+    ok = np.all(np.abs(m) <= FLOAT32_MAX, axis=(1, 2))
+    det = np.linalg.det(m[:, :3, :3])
+    ok &= np.isfinite(det) & (det != 0.0)
+    if np.any(ok):
+        inv = np.linalg.inv(np.where(ok[:, None, None], m, np.eye(4)))
+        ok &= np.all(np.isfinite(inv) & (np.abs(inv) <= FLOAT32_MAX), axis=(1, 2))
+    return ok
+
+
 # ---------------------------------------------------------------------------
 # Axis frames (column convention, 4x4)
 # ---------------------------------------------------------------------------
@@ -349,8 +375,12 @@ def tessellated_params(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> tuple:
     return (type_name, *sizes, _axis(prim, time)) + common
 
 
-def build_tessellated(params: tuple, material: int, path: str) -> MeshPrototype:
-    """Prototype (prim-local frame, axis baked into the points) from :func:`tessellated_params`."""
+def build_tessellated(params: tuple, material: int, path: str) -> MeshPrototype | None:
+    """Prototype (prim-local frame, axis baked into the points) from :func:`tessellated_params`.
+
+    Returns None when the shape has no surface (a cone or capsule of radius 0 and no
+    height: every triangle collapses), which the caller warns about.
+    """
     type_name, orientation, double_sided = params[0], params[-2], params[-1]
     if type_name == "Cube":
         tri_mesh, axis = tessellate.cube(params[1]), params[2]
@@ -358,6 +388,8 @@ def build_tessellated(params: tuple, material: int, path: str) -> MeshPrototype:
         tri_mesh, axis = tessellate.cone(params[1], params[2]), params[3]
     else:
         tri_mesh, axis = tessellate.capsule(params[1], params[2]), params[3]
+    if len(tri_mesh.triangles) == 0:
+        return None
     rot = axis_rotation(axis)[:3, :3]
     triangles = tri_mesh.triangles
     normals = None if tri_mesh.corner_normals is None else tri_mesh.corner_normals @ rot.T

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdGeom
 
+from ..errors import StageError
 from ..scene import AnalyticShapes, Instances, MeshPrototype, WarningLog
 from . import geometry
 
@@ -146,6 +147,14 @@ class Placer:
         """Add one placement of ``prim`` per row of ``worlds`` [N, 4, 4] (instance handles [N])."""
         type_name = prim.GetTypeName()
         path = str(prim.GetPath())
+        if not np.all(np.isfinite(worlds)):
+            raise StageError(f"{self.source}: {path}: transform contains NaN or Inf")
+        drawable = geometry.drawable_transforms(worlds)
+        if not np.all(drawable):
+            self._warn_once("degenerate transform (zero scale, or beyond float32 range): not drawn", path)
+            worlds, handles = worlds[drawable], handles[drawable]
+            if not len(worlds):
+                return
         if prim.IsA(UsdGeom.Mesh):
             index = self._mesh_prototype(prim, path)
         elif type_name in geometry.TESSELLATED_TYPES:
@@ -275,6 +284,9 @@ class Placer:
         key = ("tess", _source_path(prim), params, material)
         if key not in self._prototype_cache:
             self._prototype_cache[key] = self._add_prototype(geometry.build_tessellated(params, material, path))
+        if self._prototype_cache[key] is None:
+            self._warn_once(f"{prim.GetTypeName()} of zero size has no surface (skipped)", path)
+            return None
         self._tessellated.setdefault(path, None)
         return self._prototype_cache[key]
 

@@ -118,7 +118,11 @@ def _revolve(profile: list[_Ring], segments: int) -> TriMesh:
                     continue  # collapsed at a pole
                 tris.append(idx)
                 normals.append([normal(r, ang) for r, _, ang in tri])
-    return TriMesh(np.asarray(points, np.float64), np.asarray(tris, np.int64), np.asarray(normals, np.float64))
+    return TriMesh(
+        np.asarray(points, np.float64).reshape(-1, 3),
+        np.asarray(tris, np.int64).reshape(-1, 3),
+        np.asarray(normals, np.float64).reshape(-1, 3, 3),
+    )
 
 
 def cone(radius: float, height: float, segments: int = ROUND_SEGMENTS) -> TriMesh:

@@ -1,0 +1,631 @@
+#!/usr/bin/env python
+"""Fuzz warp_rt with random USD stages: no crash, no hang, no NaN, only WarpRtError for bad input.
+
+Usage::
+
+    python tools/fuzz_stages.py --minutes 10            # findings go to fuzz_findings/
+    python tools/fuzz_stages.py --minutes 1 --out DIR --seed 3
+
+Hypothesis generates a plain, JSON-serialisable description of a stage (meshes with
+random and degenerate topology, implicit shapes, transforms with huge, tiny, zero,
+negative and sheared scales, UsdPreviewSurface materials with values at and beyond
+their limits, every UsdLux light kind, cameras), sometimes with a deliberate mistake
+(NaN in points or transforms, out-of-range indices, negative sizes, attributes of the
+wrong type).  pxr writes it to a .usda; a worker process loads it with
+``warp_rt.load_stage`` and renders a tiny image with each integrator.
+
+A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) when:
+
+* load or render raises anything but a ``WarpRtError``, or a WarpRtError whose message
+  is not one line;
+* a stage with a deliberate mistake that must be refused (NaN/Inf points or
+  transforms, out-of-range indices) loads without error;
+* any output (beauty, float AOVs) holds NaN, or Inf where it must be finite
+  (distances are +inf exactly where nothing is hit), or the beauty is negative;
+* the worker dies (a crash in native code) or a case runs past ``--case-timeout``
+  (a hang); the worker is then restarted.
+
+The worker lives across cases so Warp's kernels compile once per feature set; the
+per-case timeout is generous because the first render of a new feature set compiles
+a kernel (seconds to a minute on a small machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing as mp
+import os
+import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+if str(REPO_ROOT) not in sys.path:
+    sys.path.insert(0, str(REPO_ROOT))
+
+#: Image size of every fuzz render [px]: large enough for several objects, tiny to stay fast.
+RENDER_WIDTH, RENDER_HEIGHT = 8, 6
+#: Samples per pixel and path depth: two samples exercise the sample loop and jitter.
+RENDER_SPP = 2
+RENDER_MAX_DEPTH = 4
+INTEGRATORS = ("raycast", "whitted", "path")
+#: A case (load + three renders) taking longer than this is a hang [s].  Compiling a new
+#: kernel variant costs up to ~60 s on a loaded two-core machine, so this has headroom.
+DEFAULT_CASE_TIMEOUT = 240.0
+#: Examples per hypothesis run; runs repeat with fresh seeds until the time is up.
+EXAMPLES_PER_RUN = 20
+
+
+# ---------------------------------------------------------------------------
+# Stage descriptions (hypothesis strategies)
+# ---------------------------------------------------------------------------
+
+
+def strategies():
+    """Build the hypothesis strategies (imported lazily so the worker does not need hypothesis)."""
+    from hypothesis import strategies as st
+
+    finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False, width=32)
+    extreme = st.sampled_from([0.0, 1e-30, 1e-7, -1e-7, 1e-4, 1e4, 1e6, -1e6, 1e7, 3.0e38, -3.0e38])
+    bad_float = st.sampled_from([math.nan, math.inf, -math.inf])
+    coord = st.one_of(finite, finite, finite, extreme)
+    vec3 = st.tuples(coord, coord, coord)
+    size = st.one_of(st.floats(0.0, 5.0, allow_nan=False), st.sampled_from([0.0, 1e-6, 1e-3, 1e3, 1e6]))
+
+    @st.composite
+    def xform(draw):
+        kind = draw(st.sampled_from(["none", "trs", "trs", "matrix"]))
+        if kind == "none":
+            return {"kind": "none"}
+        if kind == "matrix":
+            m = [[draw(st.one_of(finite, st.sampled_from([0.0, 1e6, 1e-6]))) for _ in range(4)] for _ in range(3)]
+            m.append([0.0, 0.0, 0.0, 1.0])
+            return {"kind": "matrix", "m": m}
+        scale_choice = st.one_of(
+            st.just((1.0, 1.0, 1.0)),
+            st.floats(0.01, 10.0).map(lambda s: (s, s, s)),
+            st.tuples(*[st.sampled_from([1.0, -1.0, 0.0, 1e-6, 1e6, 2.0, 0.5])] * 3),
+        )
+        return {
+            "kind": "trs",
+            "t": draw(st.one_of(st.tuples(finite, finite, finite), vec3)),
+            "r": draw(st.tuples(*[st.floats(-360.0, 360.0)] * 3)),
+            "s": draw(scale_choice),
+        }
+
+    @st.composite
+    def mesh(draw):
+        n = draw(st.integers(1, 10))
+        points = [draw(vec3) for _ in range(n)]
+        if n > 1 and draw(st.booleans()):
+            points[-1] = points[0]  # a duplicated vertex
+        faces = draw(st.lists(st.integers(0, 6), min_size=0, max_size=6))
+        indices = [draw(st.integers(0, n - 1)) for _ in range(sum(faces))]
+        spec = {
+            "type": "Mesh",
+            "points": points,
+            "counts": faces,
+            "indices": indices,
+            "double_sided": draw(st.booleans()),
+            "left_handed": draw(st.booleans()),
+            "normals": None,
+        }
+        if draw(st.booleans()):
+            spec["normals"] = [draw(st.one_of(vec3, st.just((0.0, 0.0, 0.0)))) for _ in range(n)]
+        return spec
+
+    @st.composite
+    def implicit(draw):
+        kind = draw(st.sampled_from(["Sphere", "Cylinder", "Cube", "Cone", "Capsule", "Plane"]))
+        spec = {"type": kind, "axis": draw(st.sampled_from("XYZ")), "double_sided": draw(st.booleans())}
+        if kind == "Sphere":
+            spec["radius"] = draw(size)
+        elif kind == "Cube":
+            spec["size"] = draw(size)
+        elif kind == "Plane":
+            spec["width"], spec["length"] = draw(size), draw(size)
+        else:
+            spec["radius"], spec["height"] = draw(size), draw(size)
+        return spec
+
+    unit = st.one_of(st.floats(0.0, 1.0), st.sampled_from([0.0, 1.0, -0.5, 2.0]))
+    colour = st.tuples(unit, unit, unit)
+
+    @st.composite
+    def material(draw):
+        emissive = draw(st.one_of(st.just((0.0, 0.0, 0.0)), colour,
+                                  st.sampled_from([(1e6, 1e6, 1e6), (1e-6, 0.0, 0.0)])))
+        return {
+            "diffuseColor": draw(colour),
+            "emissiveColor": emissive,
+            "metallic": draw(unit),
+            "roughness": draw(unit),
+            "opacity": draw(unit),
+            "ior": draw(st.one_of(st.floats(1.0, 3.0), st.sampled_from([0.0, 0.5, 1.0, 1.0001, 10.0, 100.0]))),
+            "useSpecularWorkflow": draw(st.sampled_from([0, 0, 1])),
+            "specularColor": draw(colour),
+            "clearcoat": draw(unit),
+        }
+
+    @st.composite
+    def light(draw):
+        kind = draw(st.sampled_from(["SphereLight", "RectLight", "DiskLight", "DistantLight", "DomeLight",
+                                     "CylinderLight"]))
+        spec = {
+            "type": kind,
+            "intensity": draw(st.one_of(st.floats(0.0, 100.0), st.sampled_from([0.0, 1e6, -1.0]))),
+            "exposure": draw(st.sampled_from([0.0, 0.0, 2.0, -10.0, 30.0])),
+            "normalize": draw(st.booleans()),
+            "color": draw(colour),
+            "xform": draw(xform()),
+        }
+        if kind == "SphereLight":
+            spec["radius"] = draw(size)
+            spec["treatAsPoint"] = draw(st.booleans())
+        elif kind == "RectLight":
+            spec["width"], spec["height"] = draw(size), draw(size)
+        elif kind == "DiskLight":
+            spec["radius"] = draw(size)
+        elif kind == "DistantLight":
+            spec["angle"] = draw(st.one_of(st.floats(0.0, 180.0), st.sampled_from([0.0, 0.53, 90.0, 180.0, 359.0])))
+        elif kind == "CylinderLight":
+            spec["radius"], spec["length"] = draw(size), draw(size)
+        return spec
+
+    @st.composite
+    def camera(draw):
+        return {
+            "xform": draw(xform()),
+            "projection": draw(st.sampled_from(["perspective", "perspective", "orthographic"])),
+            "focalLength": draw(st.one_of(st.floats(1.0, 200.0), st.sampled_from([1e-3, 1e4]))),
+            "horizontalAperture": draw(st.one_of(st.floats(1.0, 100.0), st.sampled_from([1e-3, 1e4]))),
+            "verticalAperture": draw(st.one_of(st.floats(1.0, 100.0), st.sampled_from([1e-3, 1e4]))),
+            "clippingRange": draw(st.sampled_from([(0.1, 1000.0), (1.0, 1e6), (1e-6, 1e9), (0.0, 10.0)])),
+        }
+
+    @st.composite
+    def gprim(draw):
+        spec = draw(st.one_of(mesh(), implicit()))
+        spec["xform"] = draw(xform())
+        spec["material"] = draw(st.one_of(st.none(), st.integers(0, 3)))
+        return spec
+
+    # Deliberate mistakes.  "refuse": must raise a WarpRtError; "any": may be refused or tolerated.
+    mistakes = st.sampled_from([
+        ("nan_point", "refuse"), ("inf_point", "refuse"), ("nan_translate", "refuse"),
+        ("index_out_of_range", "refuse"), ("negative_radius", "refuse"), ("nan_light_intensity", "refuse"),
+        ("nan_material", "refuse"), ("wrong_type_roughness", "refuse"), ("negative_count", "refuse"),
+        ("missing_reference", "refuse"), ("nan_camera", "refuse"),
+    ])
+
+    @st.composite
+    def stage(draw):
+        return {
+            "up_axis": draw(st.sampled_from(["Y", "Z"])),
+            "meters_per_unit": draw(st.sampled_from([1.0, 0.01, 1e-6])),
+            "gprims": draw(st.lists(gprim(), min_size=0, max_size=4)),
+            "materials": draw(st.lists(material(), min_size=0, max_size=4)),
+            "lights": draw(st.lists(light(), min_size=0, max_size=3)),
+            "cameras": draw(st.lists(camera(), min_size=0, max_size=1)),
+            "instancer": draw(st.one_of(st.none(), st.tuples(st.integers(0, 5), st.booleans()))),
+            "mistake": draw(st.one_of(st.none(), st.none(), mistakes)),
+            "bad_float": draw(bad_float),
+        }
+
+    return stage()
+
+
+# ---------------------------------------------------------------------------
+# Writing a description as a USD stage (pxr)
+# ---------------------------------------------------------------------------
+
+
+def _apply_xform(prim, spec: dict) -> None:
+    from pxr import Gf, UsdGeom
+
+    xf = UsdGeom.Xformable(prim)
+    if spec["kind"] == "trs":
+        xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(*spec["t"]))
+        xf.AddRotateXYZOp().Set(Gf.Vec3f(*spec["r"]))
+        xf.AddScaleOp().Set(Gf.Vec3f(*spec["s"]))
+    elif spec["kind"] == "matrix":
+        m = spec["m"]  # column convention (rows of the 3x4 affine map); USD stores the transpose
+        rows = [[m[r][c] for r in range(4)] for c in range(4)]
+        xf.AddTransformOp().Set(Gf.Matrix4d(*[v for row in rows for v in row]))
+
+
+def write_stage(spec: dict, path: str) -> None:
+    """Write the stage description ``spec`` (see :func:`strategies`) to ``path`` (.usda)."""
+    from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt
+
+    stage = Usd.Stage.CreateNew(path)
+    UsdGeom.SetStageUpAxis(stage, spec["up_axis"])
+    UsdGeom.SetStageMetersPerUnit(stage, spec["meters_per_unit"])
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    mistake = spec["mistake"][0] if spec["mistake"] else None
+    bad = spec["bad_float"]
+
+    materials = []
+    for i, m in enumerate(spec["materials"]):
+        mat = UsdShade.Material.Define(stage, f"/World/Looks/M{i}")
+        shader = UsdShade.Shader.Define(stage, f"/World/Looks/M{i}/PBR")
+        shader.CreateIdAttr("UsdPreviewSurface")
+        for name in ("diffuseColor", "emissiveColor", "specularColor"):
+            shader.CreateInput(name, Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*m[name]))
+        for name in ("metallic", "roughness", "opacity", "ior", "clearcoat"):
+            shader.CreateInput(name, Sdf.ValueTypeNames.Float).Set(float(m[name]))
+        shader.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(int(m["useSpecularWorkflow"]))
+        mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+        materials.append(mat)
+    if materials and mistake == "nan_material":
+        shader = UsdShade.Shader.Get(stage, "/World/Looks/M0/PBR")
+        shader.GetInput("roughness").Set(bad)
+    if materials and mistake == "wrong_type_roughness":
+        shader = UsdShade.Shader.Get(stage, "/World/Looks/M0/PBR")
+        shader.GetPrim().RemoveProperty("inputs:roughness")
+        shader.CreateInput("roughness", Sdf.ValueTypeNames.String).Set("rough")
+
+    gprim_paths = []
+    for i, g in enumerate(spec["gprims"]):
+        path = f"/World/G{i}"
+        kind = g["type"]
+        if kind == "Mesh":
+            mesh = UsdGeom.Mesh.Define(stage, path)
+            points = [tuple(p) for p in g["points"]]
+            mesh.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(*p) for p in points]))
+            mesh.CreateFaceVertexCountsAttr(Vt.IntArray(list(g["counts"])))
+            mesh.CreateFaceVertexIndicesAttr(Vt.IntArray(list(g["indices"])))
+            mesh.CreateSubdivisionSchemeAttr("none")
+            if g["normals"] is not None:
+                mesh.CreateNormalsAttr(Vt.Vec3fArray([Gf.Vec3f(*n) for n in g["normals"]]))
+                mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+            prim = mesh
+        else:
+            prim = getattr(UsdGeom, kind).Define(stage, path)
+            for name in ("radius", "height", "size", "width", "length"):
+                if name in g:
+                    prim.GetPrim().GetAttribute(name).Set(float(g[name]))
+            if kind not in ("Cube", "Sphere"):
+                prim.GetPrim().GetAttribute("axis").Set(g["axis"])
+        gp = UsdGeom.Gprim(prim.GetPrim())
+        gp.CreateDoubleSidedAttr(bool(g["double_sided"]))
+        if g.get("left_handed"):
+            gp.CreateOrientationAttr(UsdGeom.Tokens.leftHanded)
+        _apply_xform(prim.GetPrim(), g["xform"])
+        if g["material"] is not None and g["material"] < len(materials):
+            api = UsdShade.MaterialBindingAPI.Apply(prim.GetPrim())
+            api.Bind(materials[g["material"]])
+        gprim_paths.append((path, g))
+
+    meshes = [(p, g) for p, g in gprim_paths if g["type"] == "Mesh" and g["points"]]
+    if mistake in ("nan_point", "inf_point") and meshes:
+        p, g = meshes[0]
+        pts = [tuple(v) for v in g["points"]]
+        pts[0] = (bad if mistake == "nan_point" else math.inf, pts[0][1], pts[0][2])
+        UsdGeom.Mesh.Get(stage, p).GetPointsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*v) for v in pts]))
+    if mistake == "index_out_of_range" and meshes:
+        p, g = meshes[0]
+        UsdGeom.Mesh.Get(stage, p).GetFaceVertexCountsAttr().Set(Vt.IntArray([3]))
+        UsdGeom.Mesh.Get(stage, p).GetFaceVertexIndicesAttr().Set(Vt.IntArray([0, 0, len(g["points"]) + 5]))
+    if mistake == "negative_count" and meshes:
+        p, g = meshes[0]
+        UsdGeom.Mesh.Get(stage, p).GetFaceVertexCountsAttr().Set(Vt.IntArray([-3]))
+    if mistake == "nan_translate" and gprim_paths:
+        xf = UsdGeom.Xformable(stage.GetPrimAtPath(gprim_paths[0][0]))
+        xf.ClearXformOpOrder()
+        xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "bad").Set(Gf.Vec3d(0.0, bad, 0.0))
+    if mistake == "negative_radius":
+        UsdGeom.Sphere.Define(stage, "/World/NegativeBall").CreateRadiusAttr(-1.0)
+    if mistake == "missing_reference":
+        ref = stage.DefinePrim("/World/Ref")
+        ref.GetReferences().AddReference("./definitely_missing_asset.usda")
+
+    for i, light in enumerate(spec["lights"]):
+        cls = getattr(UsdLux, light["type"])
+        lp = cls.Define(stage, f"/World/L{i}")
+        lp.CreateIntensityAttr(float(light["intensity"]))
+        lp.CreateExposureAttr(float(light["exposure"]))
+        lp.CreateNormalizeAttr(bool(light["normalize"]))
+        lp.CreateColorAttr(Gf.Vec3f(*light["color"]))
+        for name in ("radius", "width", "height", "length", "angle"):
+            if name in light:
+                lp.GetPrim().GetAttribute(f"inputs:{name}").Set(float(light[name]))
+        if "treatAsPoint" in light:
+            lp.CreateTreatAsPointAttr(bool(light["treatAsPoint"]))
+        _apply_xform(lp.GetPrim(), light["xform"])
+    if mistake == "nan_light_intensity":
+        UsdLux.SphereLight.Define(stage, "/World/BadLight").CreateIntensityAttr(bad)
+
+    for i, cam in enumerate(spec["cameras"]):
+        c = UsdGeom.Camera.Define(stage, f"/World/Cam{i}")
+        c.CreateProjectionAttr(cam["projection"])
+        c.CreateFocalLengthAttr(float(cam["focalLength"]))
+        c.CreateHorizontalApertureAttr(float(cam["horizontalAperture"]))
+        c.CreateVerticalApertureAttr(float(cam["verticalAperture"]))
+        c.CreateClippingRangeAttr(Gf.Vec2f(*cam["clippingRange"]))
+        _apply_xform(c.GetPrim(), cam["xform"])
+    if mistake == "nan_camera":
+        c = UsdGeom.Camera.Define(stage, "/World/BadCam")
+        c.CreateFocalLengthAttr(bad)
+
+    if spec["instancer"] is not None and gprim_paths:
+        count, use_scales = spec["instancer"]
+        inst = UsdGeom.PointInstancer.Define(stage, "/World/Instancer")
+        proto_root = stage.DefinePrim("/World/Instancer/Prototypes")
+        proto = stage.DefinePrim("/World/Instancer/Prototypes/P0")
+        proto.GetReferences().AddInternalReference(gprim_paths[0][0])
+        del proto_root
+        inst.CreatePrototypesRel().SetTargets([proto.GetPath()])
+        inst.CreateProtoIndicesAttr(Vt.IntArray([0] * count))
+        inst.CreatePositionsAttr(Vt.Vec3fArray([Gf.Vec3f(float(k), 0.0, 0.0) for k in range(count)]))
+        if use_scales:
+            inst.CreateScalesAttr(Vt.Vec3fArray([Gf.Vec3f(float(k), 1.0, 1e-6) for k in range(count)]))
+    stage.Save()
+
+
+# ---------------------------------------------------------------------------
+# The worker: load + render + checks (runs in a child process)
+# ---------------------------------------------------------------------------
+
+
+def check_film(film, integrator: str) -> list[str]:
+    """Problems with a Film's numbers (empty when all is well)."""
+    import numpy as np
+
+    problems = []
+    beauty = film.beauty
+    if not np.all(np.isfinite(beauty)):
+        problems.append(f"{integrator}: beauty has {int((~np.isfinite(beauty)).sum())} NaN/Inf values")
+    elif beauty[..., :3].min() < 0.0:
+        problems.append(f"{integrator}: negative beauty {float(beauty[..., :3].min()):g}")
+    hit = film.aovs.get("instance_id")
+    for name, arr in film.aovs.items():
+        if arr.dtype.kind != "f":
+            continue
+        if np.isnan(arr).any():
+            problems.append(f"{integrator}: AOV {name} has NaN")
+        elif name.startswith("distance") and hit is not None:
+            if not np.all(np.isfinite(arr[hit > 0])) or not np.all(np.isposinf(arr[hit == 0])):
+                problems.append(f"{integrator}: AOV {name} is not finite exactly where geometry is hit")
+        elif not name.startswith("distance") and not np.all(np.isfinite(arr)):
+            problems.append(f"{integrator}: AOV {name} has Inf")
+    return problems
+
+
+def run_case(spec: dict, workdir: str) -> dict:
+    """Load and render one stage description; returns {status, message, seconds}."""
+    from warp_rt import RenderSettings, WarpRtError, load_stage, render
+
+    start = time.perf_counter()
+    path = os.path.join(workdir, "case.usda")
+    if os.path.exists(path):
+        os.remove(path)
+    write_stage(spec, path)
+    must_refuse = bool(spec["mistake"]) and spec["mistake"][1] == "refuse" and mistake_applies(spec)
+    try:
+        scene = load_stage(path)
+    except WarpRtError as err:
+        text = str(err)
+        if "\n" in text.strip():
+            return {"status": "finding", "message": f"multi-line error: {text!r}"}
+        return {"status": "refused", "message": text, "seconds": time.perf_counter() - start}
+    except Exception as err:  # noqa: BLE001 - the point of fuzzing
+        return {"status": "finding", "message": f"load_stage raised {type(err).__name__}: {err}",
+                "traceback": traceback.format_exc()}
+    if must_refuse:
+        return {"status": "finding", "message": f"accepted a stage with mistake {spec['mistake'][0]}"}
+    problems = []
+    refused = []
+    for integrator in INTEGRATORS:
+        settings = RenderSettings(width=RENDER_WIDTH, height=RENDER_HEIGHT, spp=RENDER_SPP, integrator=integrator,
+                                  max_depth=RENDER_MAX_DEPTH, threads=1, shadow_samples=2, glossy_samples=2)
+        try:
+            film = render(scene, settings)
+        except WarpRtError as err:
+            refused.append(f"{integrator}: {err}")
+            continue
+        except Exception as err:  # noqa: BLE001
+            return {"status": "finding", "message": f"render({integrator}) raised {type(err).__name__}: {err}",
+                    "traceback": traceback.format_exc()}
+        problems += check_film(film, integrator)
+    if problems:
+        return {"status": "finding", "message": "; ".join(problems)}
+    return {"status": "refused" if refused else "ok", "message": "; ".join(refused),
+            "seconds": time.perf_counter() - start}
+
+
+def mistake_applies(spec: dict) -> bool:
+    """Whether the deliberate mistake could be written into this stage (it needs a mesh, a material...)."""
+    name = spec["mistake"][0]
+    meshes = [g for g in spec["gprims"] if g["type"] == "Mesh" and g["points"]]
+    if name in ("nan_point", "inf_point", "index_out_of_range", "negative_count"):
+        return bool(meshes)
+    if name == "nan_translate":
+        return bool(spec["gprims"])
+    if name in ("nan_material", "wrong_type_roughness"):
+        # refused only when the material is used: bound to a drawn prim
+        return any(g["material"] == 0 for g in spec["gprims"]) and bool(spec["materials"])
+    return True
+
+
+def worker_main(conn, workdir: str) -> None:
+    """Serve cases from ``conn`` until it closes."""
+    import logging
+
+    logging.disable(logging.WARNING)  # warp_rt warns about skipped content; the parent needs results only
+    import warp as wp
+
+    wp.config.quiet = True
+    while True:
+        try:
+            spec = conn.recv()
+        except EOFError:
+            return
+        try:
+            result = run_case(spec, workdir)
+        except Exception as err:  # noqa: BLE001 - e.g. pxr refusing to write the description
+            result = {"status": "harness_error", "message": f"{type(err).__name__}: {err}",
+                      "traceback": traceback.format_exc()}
+        conn.send(result)
+
+
+class Worker:
+    """A child process running cases, restarted after a crash or a hang."""
+
+    def __init__(self, workdir: str):
+        self.workdir = workdir
+        self.ctx = mp.get_context("spawn")
+        self.proc = None
+        self.conn = None
+
+    def start(self) -> None:
+        parent, child = self.ctx.Pipe()
+        self.proc = self.ctx.Process(target=worker_main, args=(child, self.workdir), daemon=True)
+        self.proc.start()
+        child.close()
+        self.conn = parent
+
+    def run(self, spec: dict, timeout: float) -> dict:
+        if self.proc is None or not self.proc.is_alive():
+            self.start()
+        self.conn.send(spec)
+        if not self.conn.poll(timeout):
+            self.proc.kill()
+            self.proc.join()
+            self.proc = None
+            return {"status": "finding", "message": f"hang: no result within {timeout:.0f} s"}
+        try:
+            return self.conn.recv()
+        except EOFError:
+            code = self.proc.exitcode
+            self.proc.join()
+            self.proc = None
+            return {"status": "finding", "message": f"worker died (exit code {code})"}
+
+    def stop(self) -> None:
+        if self.proc is not None:
+            self.conn.close()
+            self.proc.join(10)
+            if self.proc.is_alive():
+                self.proc.kill()
+
+
+# ---------------------------------------------------------------------------
+# Driver
+# ---------------------------------------------------------------------------
+
+
+def refusal_kind(message: str, workdir: str) -> str:
+    """A short key for a refusal message: the culprit and the reason, without the file path."""
+    text = message.replace(os.path.join(workdir, "case.usda") + ": ", "")
+    text = "".join(c for c in text if not c.isdigit())
+    return text[:70]
+
+
+class _TimeUp(Exception):
+    pass
+
+
+def fuzz(minutes: float, out: Path, seed: int, case_timeout: float) -> dict:
+    """Run hypothesis-generated cases until ``minutes`` have passed; returns statistics."""
+    from hypothesis import HealthCheck, Phase, given
+    from hypothesis import seed as hseed
+    from hypothesis import settings as hsettings
+
+    out.mkdir(parents=True, exist_ok=True)
+    stats = {"cases": 0, "ok": 0, "refused": 0, "findings": 0, "harness_errors": 0, "max_case_seconds": 0.0,
+             "statuses": {}}
+    deadline = time.monotonic() + 60.0 * minutes
+    workdir = tempfile.mkdtemp(prefix="warp_rt_fuzz_")
+    worker = Worker(workdir)
+    stage_strategy = strategies()
+
+    @hsettings(max_examples=EXAMPLES_PER_RUN, deadline=None, database=None, phases=[Phase.generate],
+               suppress_health_check=list(HealthCheck), print_blob=False)
+    @given(spec=stage_strategy)
+    def one(spec):
+        if time.monotonic() > deadline:
+            raise _TimeUp
+        t0 = time.monotonic()
+        result = worker.run(spec, case_timeout)
+        elapsed = time.monotonic() - t0
+        stats["cases"] += 1
+        stats["max_case_seconds"] = max(stats["max_case_seconds"], elapsed)
+        status = result["status"]
+        if status == "finding":
+            stats["findings"] += 1
+            n = stats["findings"]
+            (out / f"{n:03d}.json").write_text(json.dumps({"spec": spec, "result": result}, indent=1))
+            try:
+                write_stage(spec, str(out / f"{n:03d}.usda"))
+            except Exception:  # noqa: BLE001
+                pass
+            print(f"[{stats['cases']}] FINDING {n}: {result['message'][:300]}", flush=True)
+        elif status == "harness_error":
+            stats["harness_errors"] += 1
+            print(f"[{stats['cases']}] harness error: {result['message'][:200]}", flush=True)
+        else:
+            stats[status] += 1
+            key = refusal_kind(result["message"], workdir) if status == "refused" else "ok"
+            stats["statuses"][key] = stats["statuses"].get(key, 0) + 1
+        if stats["cases"] % 10 == 0:
+            left = (deadline - time.monotonic()) / 60.0
+            print(f"[{stats['cases']}] ok {stats['ok']} refused {stats['refused']} findings {stats['findings']} "
+                  f"({left:.1f} min left)", flush=True)
+
+    run = 0
+    try:
+        while time.monotonic() < deadline:
+            try:
+                hseed(seed * 100003 + run)(one)()
+            except _TimeUp:
+                break
+            except Exception as err:  # noqa: BLE001 - a harness failure must not end the run
+                if isinstance(getattr(err, "__cause__", None), _TimeUp) or "_TimeUp" in repr(err):
+                    break
+                print(f"hypothesis run {run} ended: {type(err).__name__}: {err}", flush=True)
+            run += 1
+    finally:
+        worker.stop()
+    stats["runs"] = run + 1
+    stats["minutes"] = minutes
+    (out / "stats.json").write_text(json.dumps(stats, indent=1))
+    return stats
+
+
+def replay(paths: list[Path]) -> int:
+    """Run saved findings again (in this process, so a debugger or traceback is at hand)."""
+    workdir = tempfile.mkdtemp(prefix="warp_rt_replay_")
+    failed = 0
+    for path in paths:
+        spec = json.loads(Path(path).read_text())["spec"]
+        result = run_case(spec, workdir)
+        failed += result["status"] == "finding"
+        print(f"{path}: {result['status']}: {result['message'][:300]}")
+        if "traceback" in result:
+            print(result["traceback"])
+    return 1 if failed else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--minutes", type=float, default=10.0, help="how long to fuzz (default 10)")
+    parser.add_argument("--out", type=Path, default=REPO_ROOT / "fuzz_findings", help="findings directory")
+    parser.add_argument("--seed", type=int, default=0, help="hypothesis seed base")
+    parser.add_argument("--case-timeout", type=float, default=DEFAULT_CASE_TIMEOUT, help="hang limit per case [s]")
+    parser.add_argument("--replay", type=Path, nargs="*", help="re-run finding .json files in-process and exit")
+    args = parser.parse_args(argv)
+    if args.replay:
+        return replay(args.replay)
+    stats = fuzz(args.minutes, args.out, args.seed, args.case_timeout)
+    print(json.dumps(stats, indent=1))
+    return 1 if stats["findings"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
