@@ -93,10 +93,10 @@ def geometry_errors(
     if normals is not None and normals_ref is not None and both.any():
         a = normals[both].astype(np.float64)
         b = normals_ref[both].astype(np.float64)
-        norm = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
-        ok = norm > 0.0
-        cos = np.clip(np.einsum("ij,ij->i", a[ok], b[ok]) / norm[ok], -1.0, 1.0)
-        out["normal_err_deg"] = float(np.degrees(np.arccos(cos)).mean()) if ok.any() else 0.0
+        ok = (np.linalg.norm(a, axis=1) > 0.0) & (np.linalg.norm(b, axis=1) > 0.0)
+        # atan2(|a x b|, a . b): exact 0 for equal vectors and accurate at small angles (arccos is not)
+        angle = np.arctan2(np.linalg.norm(np.cross(a[ok], b[ok]), axis=1), np.einsum("ij,ij->i", a[ok], b[ok]))
+        out["normal_err_deg"] = float(np.degrees(angle).mean()) if ok.any() else 0.0
     return out
 
 
