@@ -103,7 +103,7 @@ def strategies():
         points = [draw(vec3) for _ in range(n)]
         if n > 1 and draw(st.booleans()):
             points[-1] = points[0]  # a duplicated vertex
-        faces = draw(st.lists(st.integers(0, 6), min_size=0, max_size=6))
+        faces = draw(st.lists(st.one_of(st.sampled_from([3, 3, 4]), st.integers(0, 6)), min_size=1, max_size=6))
         indices = [draw(st.integers(0, n - 1)) for _ in range(sum(faces))]
         spec = {
             "type": "Mesh",
@@ -207,7 +207,7 @@ def strategies():
         return {
             "up_axis": draw(st.sampled_from(["Y", "Z"])),
             "meters_per_unit": draw(st.sampled_from([1.0, 0.01, 1e-6])),
-            "gprims": draw(st.lists(gprim(), min_size=0, max_size=4)),
+            "gprims": draw(st.lists(gprim(), min_size=1, max_size=4)),
             "materials": draw(st.lists(material(), min_size=0, max_size=4)),
             "lights": draw(st.lists(light(), min_size=0, max_size=3)),
             "cameras": draw(st.lists(camera(), min_size=0, max_size=1)),

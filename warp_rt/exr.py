@@ -30,9 +30,13 @@ import numpy as np
 import OpenEXR
 
 from .atomic import atomic_write
-from .errors import SettingsError
+from .errors import SettingsError, WarpRtError
 from .film import Film
 from .settings import AOV_CHANNELS
+
+class FilmContentError(WarpRtError, ValueError):
+    """A Film whose arrays or metadata cannot be written (a WarpRtError; a ValueError as before)."""
+
 
 #: Beauty channel names, in Film.beauty's last-axis order.
 BEAUTY_CHANNELS: tuple[str, ...] = ("R", "G", "B", "A")
@@ -204,9 +208,19 @@ def write_exr(film: Film, path: str | os.PathLike, half: bool = True) -> None:
 
     Raises:
         SettingsError: the output directory is missing or not writable (names ``path``).
+        FilmContentError: the Film's arrays or metadata cannot be stored (wrong shapes,
+            dtypes, header values); nothing is written.
     """
-    path = os.fspath(path)
-    header, channels = build_exr(film, half=half)
+    try:
+        path = os.fspath(path)
+    except TypeError:
+        raise SettingsError(f"write_exr: the path must be a str or os.PathLike, got {type(path).__name__}") from None
+    if not isinstance(film, Film):
+        raise WarpRtError(f"write_exr: needs a warp_rt Film, got {type(film).__name__}")
+    try:
+        header, channels = build_exr(film, half=half)
+    except (ValueError, TypeError) as err:
+        raise FilmContentError(f"cannot write {path}: {err}") from None
     sidecars = {
         sidecar_path(path, aov): _sidecar_text(getattr(film, attr))
         for aov, attr in SIDECAR_MAPS.items()

@@ -131,7 +131,13 @@ def render_with_features(
     ``record_pixels`` (a list of (x, y)) turns ray recording on: the Film then carries
     ``film.rays``, one dict of segment arrays per pixel (see warp_rt.device.record).
     """
+    if not isinstance(settings, RenderSettings):
+        raise SettingsError(f"render() needs a warp_rt.RenderSettings, got {type(settings).__name__}")
     settings = settings.validate()
+    if not isinstance(scene, Scene) or scene not in _DEVICE_SCENES:  # checked once per Scene
+        from .scene_checks import check_scene
+
+        check_scene(scene)
     width, height = resolve_resolution(scene, settings)
     camera = select_camera(scene, settings, width, height)
     from .camera_model import camera_model

@@ -80,15 +80,21 @@ class RenderSettings:
     def validate(self) -> "RenderSettings":
         for name in ("width", "height"):
             value = getattr(self, name)
-            if value is not None and (not isinstance(value, int) or value <= 0):
+            if value is not None and (not _is_int(value) or value <= 0):
                 raise SettingsError(f"--{name} must be a positive integer, got {value!r}")
-        if not isinstance(self.spp, int) or self.spp <= 0:
+        if self.camera is not None and not isinstance(self.camera, str):
+            raise SettingsError(f"--camera must be a prim path (str), got {self.camera!r}")
+        if not isinstance(self.device, str):
+            raise SettingsError(f"--device must be a device name such as 'cpu' or 'cuda:0', got {self.device!r}")
+        if isinstance(self.aovs, str):
+            raise SettingsError(f"--aov: aovs must be a tuple of AOV names, got the string {self.aovs!r}")
+        if not _is_int(self.spp) or self.spp <= 0:
             raise SettingsError(f"--spp must be a positive integer, got {self.spp!r}")
-        if not isinstance(self.max_depth, int) or self.max_depth <= 0:
+        if not _is_int(self.max_depth) or self.max_depth <= 0:
             raise SettingsError(f"--max-depth must be a positive integer, got {self.max_depth!r}")
-        if self.threads is not None and (not isinstance(self.threads, int) or self.threads <= 0):
+        if self.threads is not None and (not _is_int(self.threads) or self.threads <= 0):
             raise SettingsError(f"--threads must be a positive integer, got {self.threads!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
+        if not _is_int(self.seed) or self.seed < 0:
             raise SettingsError(f"--seed must be a non-negative integer, got {self.seed!r}")
         try:
             integrator = Integrator(self.integrator)
@@ -100,9 +106,9 @@ class RenderSettings:
             raise SettingsError(f"--integrator {integrator.value} is not implemented yet (available: {available})")
         for name in ("shadow_samples", "glossy_samples"):
             value = getattr(self, name)
-            if not isinstance(value, int) or value <= 0:
+            if not _is_int(value) or value <= 0:
                 raise SettingsError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
-        if not (isinstance(self.min_weight, (int, float)) and 0.0 <= self.min_weight < 1.0):
+        if not (_is_number(self.min_weight) and 0.0 <= self.min_weight < 1.0):
             raise SettingsError(f"--min-weight must be in [0, 1), got {self.min_weight!r}")
         try:
             fresnel = FresnelMode(self.fresnel)
@@ -114,7 +120,7 @@ class RenderSettings:
             raise SettingsError(f"--sampler must be sobol or independent, got {self.sampler!r}") from None
         for name in ("time_budget", "target_error"):
             value = getattr(self, name)
-            if value is not None and not (isinstance(value, (int, float)) and value > 0 and value == value):
+            if value is not None and not (_is_number(value) and 0 < value < float("inf")):
                 raise SettingsError(f"--{name.replace('_', '-')} must be a positive number, got {value!r}")
         unknown = [a for a in self.aovs if a not in AOV_CHANNELS]
         if unknown:
@@ -127,6 +133,16 @@ class RenderSettings:
         return self.replace(
             integrator=integrator, fresnel=fresnel, sampler=sampler, aovs=aovs
         )
+
+
+def _is_int(value) -> bool:
+    """An integer option value (bool is not one, although Python counts it as an int)."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value) -> bool:
+    """A real number option value (not a bool)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def parse_aov_list(text: str) -> tuple[str, ...]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pxr import UsdGeom
 
+from ..errors import StageError
 from ..scene import Scene, WarningLog
 from .camera import read_cameras
 from .instancing import Placer
@@ -42,6 +43,17 @@ def load_stage(path: str, time: float | None = None) -> Scene:
             cannot be found, holds invalid geometry (NaN points, negative sizes)
             or nothing renderable.
     """
+    try:
+        return _load_stage(path, time)
+    except StageError as err:
+        # readers that see one prim name only the prim: say which file it is in
+        text = str(err)
+        if str(path) not in text:
+            raise StageError(f"{path}: {text}") from None
+        raise
+
+
+def _load_stage(path: str, time: float | None) -> Scene:
     warnings = WarningLog()
     tc = time_code(time)
     stage = open_stage(path, warnings)

@@ -26,32 +26,6 @@ CONSTANT, UNIFORM, VERTEX, VARYING, FACE_VARYING = "constant", "uniform", "verte
 ANALYTIC_TYPES = {"Sphere": ShapeKind.SPHERE, "Cylinder": ShapeKind.CYLINDER, "Plane": ShapeKind.PLANE}
 TESSELLATED_TYPES = ("Cube", "Cone", "Capsule")
 
-#: Largest finite float32 (the device stores transforms, points and bounds in float32).
-FLOAT32_MAX = float(np.finfo(np.float32).max)
-
-# ---------------------------------------------------------------------------
-# Placement transforms
-# ---------------------------------------------------------------------------
-
-
-def drawable_transforms(worlds: np.ndarray) -> np.ndarray:
-    """[N] bool: which object-to-world matrices [N, 4, 4] (finite) the renderer can use.
-
-    Rays are carried into an object's frame by the inverse matrix in float32, so a
-    matrix is drawable when its 3x3 part is invertible and both it and its inverse fit
-    in float32.  A zero scale on any axis (a flattened object) is not: it has no
-    inverse, and its surface has no area to be seen from most directions.
-    """
-    m = np.asarray(worlds, np.float64).reshape(-1, 4, 4)
-    ok = np.all(np.abs(m) <= FLOAT32_MAX, axis=(1, 2))
-    det = np.linalg.det(m[:, :3, :3])
-    ok &= np.isfinite(det) & (det != 0.0)
-    if np.any(ok):
-        inv = np.linalg.inv(np.where(ok[:, None, None], m, np.eye(4)))
-        ok &= np.all(np.isfinite(inv) & (np.abs(inv) <= FLOAT32_MAX), axis=(1, 2))
-    return ok
-
-
 # ---------------------------------------------------------------------------
 # Axis frames (column convention, 4x4)
 # ---------------------------------------------------------------------------
@@ -268,6 +242,9 @@ def build_mesh(
         tri = flip_winding(tri)
     normals = None
     authored = read_normals(mesh, time)
+    if authored is not None and not np.all(np.isfinite(authored[0])):
+        bad = int(np.nonzero(~np.all(np.isfinite(authored[0]), axis=1))[0][0])
+        raise StageError(f"{where}: normals contain NaN or Inf (first at index {bad})")
     if authored is not None:
         normals = expand_to_corners(authored[0], authored[1], tri, len(points), len(counts), len(indices))
         if normals is None:
@@ -329,8 +306,11 @@ class AnalyticSpec:
 
 
 def _size(prim: Usd.Prim, name: str, time: Usd.TimeCode, where: str) -> float:
-    value = prim.GetAttribute(name).Get(time)
-    value = float(value) if value is not None else 0.0
+    raw = prim.GetAttribute(name).Get(time)
+    try:
+        value = float(raw) if raw is not None else 0.0
+    except (TypeError, ValueError):
+        raise StageError(f"{where}: {name} must be a number, got {type(raw).__name__} {raw!r}") from None
     if not np.isfinite(value):
         raise StageError(f"{where}: {name} is {value}")
     if value < 0.0:

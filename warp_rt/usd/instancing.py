@@ -38,6 +38,7 @@ from pxr import Usd, UsdGeom
 
 from ..errors import StageError
 from ..scene import AnalyticShapes, Instances, MeshPrototype, WarningLog
+from ..scene_checks import drawable_transforms
 from . import geometry
 
 #: Purposes that a final-quality render draws (``guide`` and ``proxy`` are skipped).
@@ -149,7 +150,7 @@ class Placer:
         path = str(prim.GetPath())
         if not np.all(np.isfinite(worlds)):
             raise StageError(f"{self.source}: {path}: transform contains NaN or Inf")
-        drawable = geometry.drawable_transforms(worlds)
+        drawable = drawable_transforms(worlds)
         if not np.all(drawable):
             self._warn_once("degenerate transform (zero scale, or beyond float32 range): not drawn", path)
             worlds, handles = worlds[drawable], handles[drawable]
