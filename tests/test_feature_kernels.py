@@ -30,16 +30,10 @@ RTOL, ATOL = 1e-5, 1e-6
 WIDTH, HEIGHT, SPP = 24, 18, 2
 
 
-#: Known defect (reported): path's light_groups() counts a dome group whenever the environment
-#: code is compiled, so on a stage without a DomeLight the all-effects kernel spends NEE samples
-#: on a dome that is not there and its noise differs.
-DOMELESS_PATH = pytest.mark.xfail(strict=True, reason="path counts a dome light group when none exists")
-
-
 def cases():
     for path in STAGE_FILES:
         for integrator in ("whitted", "raycast", "path"):
-            marks = [DOMELESS_PATH] if integrator == "path" and path.name == "cornell_box.usda" else []
+            marks = []
             yield pytest.param(path, integrator, marks=marks, id=f"{path.name}-{integrator}")
 
 

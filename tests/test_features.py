@@ -39,10 +39,8 @@ CONTENT_FLAGS = ("lights", "environment", "emission", "shadows", "soft_shadows",
                  "glossy", "textures", "alpha_cutouts")
 #: A prim path or the default material's name inside a reason.
 REASON_PATH = re.compile(r"(/[^\s:,()]+|<default>)")
-#: Known defect of compute_features (reported): it counts materials no geometry uses, and
-#: Scene.materials[0] (the UsdPreviewSurface default: roughness 0.5, F0 0.04) is always there.
-UNUSED_DEFAULT_MATERIAL = "compute_features counts the default material although no geometry uses it"
-SHINY = ("reflection", "glossy")  # the effects that defect turns on or explains wrongly
+#: Switches the settings turn on (with a reason) whatever the content.
+SETTINGS_FLAGS = ("russian_roulette",)
 
 
 def _stage_ids(paths):
@@ -72,8 +70,7 @@ def check_features(path, integrator: str) -> Features:
     expected = expected_flags(fx, integrator)
     feats = compute_features(_scene(str(path)), RenderSettings(integrator=integrator, aovs=()).validate())
     why = dict(feats.reasons)
-    defect = DEFAULT_MATERIAL not in fx.materials and any(DEFAULT_MATERIAL in why.get(n, "") for n in SHINY)
-    checked = [n for n in CONTENT_FLAGS if not (defect and n in SHINY)]
+    checked = list(CONTENT_FLAGS)
     got = {name: getattr(feats, name) for name in checked}
     want = {name: bool(expected[name]) for name in checked}
     assert got == want, f"{path.name} {integrator}: features {got} != expected {want}"
@@ -86,14 +83,12 @@ def check_features(path, integrator: str) -> Features:
         assert name in why, f"{name} is on without a reason"
         named = set(REASON_PATH.findall(why[name]))
         assert named & expected[name], f"{name}: reason {why[name]!r} names none of {sorted(expected[name])}"
-    assert set(why) <= on, f"reasons for effects that are off: {set(why) - on}"
+    assert set(why) - set(SETTINGS_FLAGS) <= on, f"reasons for effects that are off: {set(why) - on}"
     lines = feats.describe()
     for name in on:
         assert f"on  {name}: {why[name]}" in lines
     for name in set(CONTENT_FLAGS) - on:
         assert f"off {name}" in lines
-    if defect:
-        pytest.xfail(UNUSED_DEFAULT_MATERIAL)
     return feats
 
 

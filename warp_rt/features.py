@@ -99,22 +99,32 @@ def max_specular(mat: Material) -> float:
     return max(max(f0), specular_f90(f0)) if max(f0) > 0.0 else 0.0
 
 
+def used_materials(scene: Scene) -> list[Material]:
+    """Materials some drawn triangle or shape uses (the default material only when one does)."""
+    used: set[int] = set(int(m) for m in scene.shapes.material)
+    drawn = set(int(p) for p in scene.instances.prototype)
+    for index in drawn:
+        used.update(int(m) for m in set(scene.prototypes[index].triangle_materials.tolist()))
+    return [scene.materials[i] for i in sorted(used) if 0 <= i < len(scene.materials)]
+
+
 def compute_features(scene: Scene, settings: RenderSettings) -> Features:
     """Derive the Features of a scene under settings, with a reason for each one on."""
     reasons: dict[str, str] = {}
+    materials = used_materials(scene)
     lights = [l for l in scene.lights if l.kind != LightKind.DOME]
     domes = [l for l in scene.lights if l.kind == LightKind.DOME]
-    emissive = [m for m in scene.materials if m.is_emissive]
+    emissive = [m for m in materials if m.is_emissive]
     if lights:
         reasons["lights"] = f"{len(lights)} light(s), first {lights[0].path}"
     if domes:
         reasons["environment"] = f"DomeLight {domes[0].path}"
     if emissive:
         reasons["emission"] = f"emissive material {emissive[0].path}"
-    textured = [m for m in scene.materials if m.texture_inputs]
+    textured = [m for m in materials if m.texture_inputs]
     lit_textures = [l for l in scene.lights if l.texture >= 0]
     if not emissive:
-        emissive = [m for m in scene.materials if m.textured("emissiveColor")]
+        emissive = [m for m in materials if m.textured("emissiveColor")]
         if emissive:
             reasons["emission"] = f"emissiveColor texture of {emissive[0].path}"
     on: dict[str, bool] = {"lights": bool(lights), "environment": bool(domes), "emission": bool(emissive)}
@@ -140,7 +150,7 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
                 on["soft_shadows"] = True
                 reasons["soft_shadows"] = f"emissive mesh material {emissive[0].path}"
         if settings.reflection:
-            shiny = [m for m in scene.materials if m.roughness < 1.0 and max_specular(m) >= settings.min_weight]
+            shiny = [m for m in materials if m.roughness < 1.0 and max_specular(m) >= settings.min_weight]
             if shiny:
                 on["reflection"] = True
                 reasons["reflection"] = f"specular material {shiny[0].path} (F up to {max_specular(shiny[0]):.3g})"
@@ -149,7 +159,7 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
                     on["glossy"] = True
                     reasons["glossy"] = f"material {glossy[0].path} has roughness {glossy[0].roughness:g}"
         if settings.refraction:
-            clear = [m for m in scene.materials if (m.opacity < 1.0 or m.textured("opacity")) and not _cut_out(m)]
+            clear = [m for m in materials if (m.opacity < 1.0 or m.textured("opacity")) and not _cut_out(m)]
             if clear:
                 on["refraction"] = True
                 reasons["refraction"] = f"material {clear[0].path} has opacity {clear[0].opacity:g}"

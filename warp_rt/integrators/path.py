@@ -140,7 +140,9 @@ def make_path_kernel(features: Features) -> wp.Kernel:
             if scene.num_emitters > 0:
                 n += 1
         if wp.static(f.environment):
-            n += 1
+            # at run time too: a kernel compiled with the environment may render a dome-less scene
+            if scene.env_texture >= 0 or wp.max(scene.env_const) > 0.0:
+                n += 1
         return n
 
     @wp.func
