@@ -22,6 +22,8 @@ import numpy as np
 from ..errors import WarpRtError
 from ..progressive import luminance
 
+__all__ = ["all_errors", "flip", "geometry_errors", "luminance", "rel_rmse", "require", "rmse", "rmse_luminance"]
+
 #: The optional packages of ``pip install warp_rt[cost]``: module -> package to install.
 COST_PACKAGES = {"flip_evaluator": "flip-evaluator", "matplotlib": "matplotlib"}
 
@@ -48,6 +50,11 @@ def _rgb(image: np.ndarray) -> np.ndarray:
 def rmse(test: np.ndarray, ref: np.ndarray) -> float:
     """RMSE over pixels and R, G, B ([H, W, >=3] each)."""
     return float(np.sqrt(np.mean((_rgb(test) - _rgb(ref)) ** 2)))
+
+
+def rmse_luminance(test: np.ndarray, ref: np.ndarray) -> float:
+    """RMSE of the Rec. 709 luminance over pixels ([H, W, >=3] each)."""
+    return float(np.sqrt(np.mean((luminance(_rgb(test)) - luminance(_rgb(ref))) ** 2)))
 
 
 def rel_rmse(test: np.ndarray, ref: np.ndarray) -> float:

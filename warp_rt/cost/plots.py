@@ -39,6 +39,8 @@ def plot_error_vs_time(table: CostTable, path: str | os.PathLike, metrics_shown=
     reference's own relative noise (below it, rel_rmse measures the reference, not the point).
     """
     plt = _pyplot()
+    from matplotlib.ticker import NullFormatter
+
     fig, axes = plt.subplots(1, len(metrics_shown), figsize=ERROR_FIGSIZE, dpi=DPI, squeeze=False)
     knobs = list(dict.fromkeys(r.knob for r in table.rows))
     cmap = plt.get_cmap("tab10")
@@ -65,6 +67,8 @@ def plot_error_vs_time(table: CostTable, path: str | os.PathLike, metrics_shown=
             ax.axhline(floor, color="grey", linestyle=":", linewidth=1.0, label="reference noise")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("median wall time [s]")
         ax.set_ylabel(metric)
         ax.grid(True, which="both", alpha=0.25)

@@ -10,7 +10,8 @@ configuration gives its error.
 
 The reference is a Sobol path trace at ``ref_spp`` and ``REFERENCE_MAX_DEPTH``
 with a seed offset from the sweep's, so its noise is independent of every point's;
-its own estimated relative noise is the floor under every ``rel_rmse``.
+it is rendered as two independent halves, whose difference measures its own relative
+error: the floor under every ``rel_rmse`` (rel_rmse^2 ~ point's error^2 + floor^2).
 """
 
 from __future__ import annotations
@@ -115,6 +116,26 @@ def _reference_spp_for_budget(scene, settings: RenderSettings, ref_spp: int, bud
     return min(spp, ref_spp)
 
 
+def _render_reference(scene: Scene, settings: RenderSettings) -> tuple[np.ndarray, dict, float]:
+    """Render the reference as two independent halves and return their mean and its own relative error.
+
+    Halves with seeds ``seed`` and ``seed + 1`` (settings.spp / 2 each) are independent
+    estimates, so E[(A - B)^2] / 4 is the variance of their mean whatever the sampler (a
+    variance-based estimate would overstate the error of Owen-scrambled Sobol).
+
+    Returns:
+        beauty [H, W, 4], AOVs (from the first half; they do not depend on samples),
+        relative RMS error of the mean (luminance, as metrics.rel_rmse).
+    """
+    half = max(1, settings.spp // 2)
+    a = render(scene, settings.replace(spp=half))
+    b = render(scene, settings.replace(spp=half, seed=settings.seed + 1))
+    beauty = (0.5 * (a.beauty.astype(np.float64) + b.beauty)).astype(np.float32)
+    spread = metrics.rmse_luminance(a.beauty, b.beauty)
+    mean = float(metrics.luminance(beauty[..., :3]).mean())
+    return beauty, a.aovs, (0.5 * spread / mean if mean > 0.0 else math.inf)
+
+
 def study(
     scene: Scene,
     camera: str | None = None,
@@ -191,11 +212,9 @@ def study(
             ref_settings = ref_settings.replace(spp=_reference_spp_for_budget(scene, ref_settings, ref_spp, budget))
         bar.set_postfix_str(f"reference {ref_settings.spp} spp")
         t0 = time.perf_counter()
-        film = render(scene, ref_settings)
-        ref_beauty, ref_aovs = film.beauty, film.aovs
+        ref_beauty, ref_aovs, rel_error = _render_reference(scene, ref_settings)
         ref_info = {"source": "rendered", "spp": ref_settings.spp, "seed": ref_settings.seed,
-                    "max_depth": ref_settings.max_depth, "wall_s": time.perf_counter() - t0,
-                    "rel_error": float(film.metadata.get("relativeError", math.nan))}
+                    "max_depth": ref_settings.max_depth, "wall_s": time.perf_counter() - t0, "rel_error": rel_error}
         bar.update(1)
     path_cost = ref_info["wall_s"] / ref_info["spp"] if ref_info.get("spp") else None
 
