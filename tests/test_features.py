@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import ASSETS, STAGES
 from scene_builders import PLANE, camera, make_scene, point_light
-from usd_features_reference import DEFAULT_MATERIAL, expected_flags, stage_effects
+from usd_features_reference import expected_flags, stage_effects
 
 import warp_rt
 from warp_rt.cli import main
@@ -54,12 +54,12 @@ def _asset(root: str):
     return path
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _scene(path: str):
     return warp_rt.load_stage(path)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _effects(path: str):
     return stage_effects(path)
 
