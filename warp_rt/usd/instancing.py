@@ -150,21 +150,25 @@ class Placer:
         path = str(prim.GetPath())
         if not np.all(np.isfinite(worlds)):
             raise StageError(f"{self.source}: {path}: transform contains NaN or Inf")
+        # the prim's own data is read (and refused if invalid) whether or not a placement is drawn
+        spec = None
+        if prim.IsA(UsdGeom.Mesh):
+            index = self._mesh_prototype(prim, path)
+        elif type_name in geometry.TESSELLATED_TYPES:
+            index = self._tessellated_prototype(prim, path)
+        elif type_name in geometry.ANALYTIC_TYPES:
+            spec = geometry.read_analytic(prim, self.time, f"{self.source}: {path}")
+        else:
+            self._warn_once(f"unsupported prim type {type_name}", path)
+            return
         drawable = drawable_transforms(worlds)
         if not np.all(drawable):
             self._warn_once("degenerate transform (zero scale, or beyond float32 range): not drawn", path)
             worlds, handles = worlds[drawable], handles[drawable]
             if not len(worlds):
                 return
-        if prim.IsA(UsdGeom.Mesh):
-            index = self._mesh_prototype(prim, path)
-        elif type_name in geometry.TESSELLATED_TYPES:
-            index = self._tessellated_prototype(prim, path)
-        elif type_name in geometry.ANALYTIC_TYPES:
-            self._add_shapes(prim, path, worlds, handles, fallback)
-            return
-        else:
-            self._warn_once(f"unsupported prim type {type_name}", path)
+        if spec is not None:
+            self._add_shapes(prim, spec, path, worlds, handles, fallback)
             return
         if index is not None:
             rows = self._mesh_rows
@@ -299,9 +303,8 @@ class Placer:
 
     # -- analytic shapes -------------------------------------------------
 
-    def _add_shapes(self, prim: Usd.Prim, path: str, worlds: np.ndarray, handles: np.ndarray,
-                    fallback: Usd.Prim | None) -> None:
-        spec = geometry.read_analytic(prim, self.time, f"{self.source}: {path}")
+    def _add_shapes(self, prim: Usd.Prim, spec: geometry.AnalyticSpec, path: str, worlds: np.ndarray,
+                    handles: np.ndarray, fallback: Usd.Prim | None) -> None:
         if spec.left_handed:
             self._warn_once(f"orientation leftHanded ignored on implicit {prim.GetTypeName()}", path)
         rows = self._shape_rows
