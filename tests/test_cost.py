@@ -163,8 +163,9 @@ def test_advisor_choice_meets_its_target_when_rendered_again(table, tmp_path, mo
     target = 1.5 * table.find("spp x sampler", "64 sobol").rel_rmse
     advice = advise(table, target_error=target)
     assert advice is not None and advice.row.rel_rmse <= target
-    faster = [r for r in table.rows if r.cli and r.rel_rmse <= target and r.wall_s < advice.row.wall_s]
-    assert all((r.rmse, r.rel_rmse) == (advice.row.rmse, advice.row.rel_rmse) for r in faster)  # only its twins
+    distinct = [(table.rows[i], wall) for i, wall in table.distinct() if table.rows[i].cli]
+    assert len(distinct) < len(table)  # twins (same image under several knobs) count once
+    assert all(wall >= advice.wall_s for r, wall in distinct if r.rel_rmse <= target)  # the cheapest
     out = tmp_path / "advised.exr"
     argv = shlex.split(advice.command)[1:]
     argv[argv.index("-o") + 1] = str(out)
@@ -178,7 +179,7 @@ def test_advisor_choice_meets_its_target_when_rendered_again(table, tmp_path, mo
     budget = table.find("spp x sampler", "256 sobol").wall_s * 1.01
     best = advise(table, time_budget=budget)
     assert best.wall_s <= budget
-    assert all(r.rel_rmse >= best.row.rel_rmse for r in table.rows if r.cli and r.wall_s <= budget)
+    assert all(r.rel_rmse >= best.row.rel_rmse for r, wall in distinct if wall <= budget)  # the most accurate
     assert advise(table, target_error=1e-9) is None
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import shlex
-import statistics
 from dataclasses import dataclass
 
 from ..errors import SettingsError
@@ -100,17 +99,18 @@ def advise(
     for name, value in (("--target-error", target_error), ("--time-budget", time_budget)):
         if value is not None and not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
             raise SettingsError(f"{name} must be a positive number, got {value!r}")
-    candidates = _distinct_images([r for r in table.rows if r.cli and _finite(getattr(r, metric))])
+    eligible = [i for i, r in enumerate(table.rows) if r.cli and _finite(getattr(r, metric))]
+    candidates = [(table.rows[i], i, wall) for i, wall in table.distinct(eligible)]
     if time_budget is not None:
-        candidates = [(r, wall) for r, wall in candidates if wall <= time_budget]
+        candidates = [c for c in candidates if c[2] <= time_budget]
     if target_error is not None:
-        candidates = [(r, wall) for r, wall in candidates if getattr(r, metric) <= target_error]
-        best = min(candidates, key=lambda c: (c[1], getattr(c[0], metric)), default=None)
+        candidates = [c for c in candidates if getattr(c[0], metric) <= target_error]
+        best = min(candidates, key=lambda c: (c[2], getattr(c[0], metric)), default=None)
     else:
-        best = min(candidates, key=lambda c: (getattr(c[0], metric), c[1]), default=None)
+        best = min(candidates, key=lambda c: (getattr(c[0], metric), c[2]), default=None)
     if best is None:
         return None
-    chosen, wall = best
+    chosen, index, wall = best
     asked = " and ".join(
         part for part in (
             f"{metric} <= {target_error:g}" if target_error is not None else "",
@@ -119,25 +119,8 @@ def advise(
     )
     reason = (f"{'cheapest' if target_error is not None else 'most accurate'} settings with {asked}: "
               f"{chosen.knob} = {chosen.value}, {metric} {getattr(chosen, metric):.3g} in {wall:.3g} s")
-    index = next(i for i, r in enumerate(table.rows) if r is chosen)
     return Advice(chosen, index, wall, dict(chosen.settings),
                   command_line(table.stage, chosen.settings), reason)
-
-
-def _distinct_images(rows: list[CostRow]) -> list[tuple[CostRow, float]]:
-    """One (row, wall time) per distinct image: rows whose errors are all equal rendered the same pixels.
-
-    A setting that changes nothing (Schlick Fresnel without glass) differs from the default
-    only in timing noise; the row with the fewest non-default settings speaks for the group,
-    with the group's median wall time [s].
-    """
-    groups: dict[tuple, list[CostRow]] = {}
-    for r in rows:
-        groups.setdefault((r.integrator, r.spp, r.rmse, r.rel_rmse, r.flip), []).append(r)
-    return [
-        (min(group, key=lambda r: (len(r.settings), not r.baseline)), statistics.median(r.wall_s for r in group))
-        for group in groups.values()
-    ]
 
 
 def _finite(v) -> bool:

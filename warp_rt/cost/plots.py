@@ -50,17 +50,17 @@ def plot_error_vs_time(table: CostTable, path: str | os.PathLike, metrics_shown=
             if rows:
                 ax.scatter([r.wall_s for r in rows], [getattr(r, metric) for r in rows], s=22, label=knob,
                            marker=MARKERS[k % len(MARKERS)], color=cmap(k % 10), alpha=0.8)
-        front = [table.rows[i] for i in table.pareto(metric) if _positive(getattr(table.rows[i], metric))]
+        walls = dict(table.distinct())  # representative row -> median wall time of its twins
+        front = [i for i in table.pareto(metric) if _positive(getattr(table.rows[i], metric))]
         if front:
-            ax.step([r.wall_s for r in front], [getattr(r, metric) for r in front], where="post", color="k",
-                    linewidth=1.0, label="Pareto front")
-            ax.scatter([r.wall_s for r in front], [getattr(r, metric) for r in front], s=60, facecolors="none",
-                       edgecolors="k", linewidths=1.0)
+            xs, ys = [walls[i] for i in front], [getattr(table.rows[i], metric) for i in front]
+            ax.step(xs, ys, where="post", color="k", linewidth=1.0, label="Pareto front")
+            ax.scatter(xs, ys, s=60, facecolors="none", edgecolors="k", linewidths=1.0)
         anchor = _mc_anchor(table, metric)
         if anchor is not None:
             t0, e0 = anchor
-            walls = [r.wall_s for r in table.rows if r.wall_s > 0]
-            t = np.geomspace(min(walls), max(walls), 20)
+            times = [r.wall_s for r in table.rows if r.wall_s > 0]
+            t = np.geomspace(min(times), max(times), 20)
             ax.plot(t, e0 * np.sqrt(t0 / t), "--", color="grey", linewidth=1.0, label="error ~ 1/sqrt(time)")
         floor = table.reference.get("rel_error")
         if metric == "rel_rmse" and _positive(floor):

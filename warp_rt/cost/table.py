@@ -11,6 +11,7 @@ import csv
 import io
 import json
 import math
+import statistics
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
@@ -124,12 +125,30 @@ class CostTable:
                 return r
         raise KeyError(f"no row {knob} = {value}")
 
+    def distinct(self, rows: list[int] | None = None) -> list[tuple[int, float]]:
+        """One (row index, wall time [s]) per distinct image among ``rows`` (default all).
+
+        Rows whose errors are all equal rendered the same pixels (a setting that changes
+        nothing, such as Schlick Fresnel without glass, or a knob's baseline listed under
+        several knobs): they differ only in timing noise.  The row with the fewest
+        non-default settings speaks for the group, with the group's median wall time.
+        """
+        groups: dict[tuple, list[int]] = {}
+        for i in range(len(self.rows)) if rows is None else rows:
+            r = self.rows[i]
+            groups.setdefault((r.integrator, r.spp, r.tessellation, r.rmse, r.rel_rmse, r.flip), []).append(i)
+        return [
+            (min(group, key=lambda i: (len(self.rows[i].settings), not self.rows[i].baseline, i)),
+             statistics.median(self.rows[i].wall_s for i in group))
+            for group in groups.values()
+        ]
+
     def pareto(self, metric: str = "rel_rmse") -> list[int]:
-        """Indices of rows no other row beats in both wall time and ``metric``, fastest first."""
+        """Indices of distinct images no other beats in both wall time and ``metric``, fastest first."""
         ok = [i for i, r in enumerate(self.rows) if _finite(getattr(r, metric))]
-        order = sorted(ok, key=lambda i: (self.rows[i].wall_s, getattr(self.rows[i], metric)))
+        order = sorted(self.distinct(ok), key=lambda c: (c[1], getattr(self.rows[c[0]], metric)))
         front, best = [], math.inf
-        for i in order:
+        for i, _ in order:
             e = getattr(self.rows[i], metric)
             if e < best:
                 front.append(i)
