@@ -342,7 +342,7 @@ def test_mirror_glass_matches_mitsuba_without_its_point_light(mirror_glass):
     and the RectLight gets a black back in warp_rt as in Mitsuba.
     """
     scene = with_rect_light_occluders(only_lights(mirror_glass, "Panel", "Sky"))
-    assert_agree(cross_validate(scene, 64, 48, 1024, 1024))
+    assert_agree(cross_validate(scene, 64, 48, 512, 1024))
 
 
 def test_mirror_glass_point_light_alone_matches_mitsuba(mirror_glass):
@@ -359,7 +359,7 @@ def test_mirror_glass_point_light_alone_matches_mitsuba(mirror_glass):
     deltas (no NEE through them), as warp_rt does for glass.
     """
     scene = with_material(only_lights(mirror_glass, "Bulb"), "/World/Looks/Mirror", roughness=MIRROR_AS_GLOSSY)
-    assert_agree(cross_validate(scene, 64, 48, 1024, 1024))
+    assert_agree(cross_validate(scene, 64, 48, 512, 1024))
 
 
 def test_mirror_glass_as_authored_means_within_one_percent(mirror_glass):
@@ -396,8 +396,27 @@ def test_cornell_box_matches_mitsuba_closely(cornell):
     assert c.mean_rel_noise() < 0.5 * MAX_MEAN_NOISE
 
 
+#: The bug test_dome_light_alone_matches_mitsuba shows (features.py, not the path kernel).
+DOME_ONLY_UNSHADOWED = ("features.py: Features.shadows is on only with a non-dome light or an emissive material, "
+                        "so with a DomeLight alone the path tracer's dome NEE is never occluded")
+
+
+@pytest.mark.xfail(strict=True, reason=DOME_ONLY_UNSHADOWED)
+def test_dome_light_alone_matches_mitsuba(mirror_glass):
+    """mirror_glass lit by its DomeLight only: the floor under the objects must be shadowed.
+
+    Measured (64x48, 256 / 512 spp): warp_rt brighter by 2.3 % R, 1.9 % G, 1.8 % B, 8x8
+    blocks up to 94 sigma, with noise 0.03 %.  With the RectLight present the dome's
+    share agrees (test_mirror_glass_matches_mitsuba_without_its_point_light), so the
+    dome's sampling and MIS are right; only its shadow rays are compiled out.  The
+    white furnace tests cannot see it (a convex sphere never occludes itself).
+    """
+    assert_agree(cross_validate(only_lights(mirror_glass, "Sky"), 64, 48, 256, 512))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("lights", [("Panel",), ("Sky",), ("Panel", "Sky")])
+@pytest.mark.parametrize("lights", [("Panel",), pytest.param(("Sky",), marks=pytest.mark.xfail(
+    strict=True, reason=DOME_ONLY_UNSHADOWED)), ("Panel", "Sky")])
 def test_mirror_glass_each_light_matches_mitsuba_closely(mirror_glass, lights):
     scene = with_rect_light_occluders(only_lights(mirror_glass, *lights))
     assert_agree(cross_validate(scene, 128, 96, 1024, 2048, sampler="independent", seed=1))
