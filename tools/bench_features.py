@@ -13,8 +13,8 @@ scene with one point light), with the Whitted integrator and the same settings:
 * the ratio all-effects / variant of whole renders ("all/this") and of the kernel
   launches alone ("kernel"), both in process CPU seconds (all threads: on a shared,
   loaded machine far steadier than wall time, which is also printed), and the max
-  absolute difference of the beauty
-  against the all-effects image (same settings, same seed: equal to float tolerance);
+  absolute difference of the beauty against the all-effects image (same settings,
+  same seed: equal to float tolerance);
 * the compile time of each variant from a cold kernel cache: one subprocess per
   variant with its own empty ``wp.config.kernel_cache_dir`` set before ``wp.init``,
   rendering a tiny image; the module build seconds come from Warp's own load lines
@@ -31,8 +31,9 @@ time on ``diffuse_point``, i.e. what each effect's code costs a diffuse scene.
 
 Usage::
 
-    python tools/bench_features.py                       # 160 x 120, 4 spp, CPU, ~3-4 min
-    python tools/bench_features.py --out bench.json --ablation
+    python tools/bench_features.py                       # 160 x 120, 4 spp, CPU, ~1-2 min
+    python tools/bench_features.py --out bench.json --ablation   # + ~2 min
+    python tools/bench_features.py --no-cold --repeats 21 --threads 1   # steadier ratios
     python tools/bench_features.py --no-cold --repeats 3 # render times only
 """
 
