@@ -179,7 +179,11 @@ def test_advisor_choice_meets_its_target_when_rendered_again(table, tmp_path, mo
     budget = table.find("spp x sampler", "256 sobol").wall_s * 1.01
     best = advise(table, time_budget=budget)
     assert best.wall_s <= budget
-    assert all(r.rel_rmse >= best.row.rel_rmse for r, wall in distinct if wall <= budget)  # the most accurate
+    from warp_rt.cost.advisor import ERROR_TIE
+
+    within = [(r, wall) for r, wall in distinct if wall <= budget]
+    assert all(r.rel_rmse * (1.0 + ERROR_TIE) >= best.row.rel_rmse for r, _ in within)  # the most accurate
+    assert all(wall >= best.wall_s for r, wall in within if r.rel_rmse <= best.row.rel_rmse)  # ... and cheapest
     assert advise(table, target_error=1e-9) is None
 
 

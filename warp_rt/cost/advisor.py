@@ -38,6 +38,12 @@ CLI_FLAGS: dict[str, tuple[str, str]] = {
 }
 
 
+#: Errors within this fraction of each other count as equal when choosing the most accurate
+#: settings in a time budget: a study's errors carry a few per cent of Monte Carlo noise of
+#: their own (the reference's, the seed's), so a smaller difference is not a reason to pay more.
+ERROR_TIE = 0.02
+
+
 @dataclass(frozen=True)
 class Advice:
     """What the advisor chose.
@@ -82,7 +88,8 @@ def advise(
     Args:
         table: a CostTable from warp_rt.cost.study.
         target_error: pick the fastest row (median wall time) whose ``metric`` <= this.
-        time_budget: pick the row with the lowest ``metric`` whose wall time [s] <= this.
+        time_budget: pick the row with the lowest ``metric`` whose wall time [s] <= this (errors
+            within ERROR_TIE of the lowest count as equal; the fastest of those is chosen).
             With both, the fastest row meeting the target within the budget.
         metric: one of rel_rmse (default), rmse, flip.
 
@@ -106,8 +113,13 @@ def advise(
     if target_error is not None:
         candidates = [c for c in candidates if getattr(c[0], metric) <= target_error]
         best = min(candidates, key=lambda c: (c[2], getattr(c[0], metric)), default=None)
+    elif candidates:
+        # the most accurate, where errors within ERROR_TIE of the best count as equal: then the fastest
+        least = min(getattr(c[0], metric) for c in candidates)
+        tied = [c for c in candidates if getattr(c[0], metric) <= least * (1.0 + ERROR_TIE)]
+        best = min(tied, key=lambda c: (c[2], getattr(c[0], metric)))
     else:
-        best = min(candidates, key=lambda c: (getattr(c[0], metric), c[2]), default=None)
+        best = None
     if best is None:
         return None
     chosen, index, wall = best
