@@ -86,6 +86,7 @@ class StageEffects:
     domes: set = field(default_factory=set)
     emissive: set = field(default_factory=set)  # material paths
     reflective: set = field(default_factory=set)
+    specular: set = field(default_factory=set)  # any specular lobe at all (F0 > 0, clearcoat, or textures)
     glossy: set = field(default_factory=set)
     translucent: set = field(default_factory=set)
     cutouts: set = field(default_factory=set)
@@ -181,6 +182,8 @@ def stage_effects(path: str) -> StageEffects:
         assert not 0.0 < f0 < AMBIGUOUS_F0, f"{path_}: F0 {f0} would make reflection depend on --min-weight"
         if m.emissive:
             fx.emissive.add(path_)
+        if f0 > 0.0 or m.textured or getattr(m, "clearcoat", 0.0) > 0.0:
+            fx.specular.add(path_)
         if m.may_be_rough and f0 > 0.0:
             fx.reflective.add(path_)
             if m.may_be_glossy:
@@ -202,6 +205,7 @@ def expected_flags(fx: StageEffects, integrator: str) -> dict[str, set]:
         "emission": fx.emissive,
         "textures": fx.textured,
         "alpha_cutouts": fx.cutouts,
+        "specular": fx.specular if integrator != "raycast" else set(),
     }
     traced = integrator != "raycast"
     out["shadows"] = (fx.lights | fx.emissive) if traced else set()

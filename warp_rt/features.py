@@ -26,6 +26,7 @@ class Features:
     emission: bool = False  # any emissive material
     shadows: bool = False  # shadow rays toward lights and emitters
     soft_shadows: bool = False  # any light with an area or an angle, or an emissive mesh
+    specular: bool = False  # any used material has a specular lobe (F0 > 0); off: pure Lambert shading
     reflection: bool = False  # any material whose specular response can exceed min_weight
     refraction: bool = False  # any material with opacity < 1
     glossy: bool = False  # specular with 0 < roughness < 1: GGX reflection rays
@@ -149,6 +150,10 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
             elif emissive:
                 on["soft_shadows"] = True
                 reasons["soft_shadows"] = f"emissive mesh material {emissive[0].path}"
+        specular = [m for m in materials if max_specular(m) > 0.0 or m.clearcoat > 0.0 or m.texture_inputs]
+        if specular:
+            on["specular"] = True
+            reasons["specular"] = f"material {specular[0].path} has a specular lobe (F0 > 0)"
         if settings.reflection:
             shiny = [m for m in materials if m.roughness < 1.0 and max_specular(m) >= settings.min_weight]
             if shiny:

@@ -51,7 +51,14 @@ from ..device.film import FilmBuffers
 from ..device.environment import environment_radiance
 from ..device.materials import make_surface_material, make_surface_shading_normal
 from ..device.textures import camera_cone_width
-from ..device.light_sample import light_intersect, sample_emitter, sample_light
+from ..device.light_sample import (
+    LightSample,
+    light_intersect,
+    sample_distant_light,
+    sample_emitter,
+    sample_light,
+    sample_point_light,
+)
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
 from ..device.types import LIGHT_DISTANT, LIGHT_POINT, CameraData, MaterialData, SceneData, Surface
@@ -112,7 +119,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
 
-    @wp.func
+    @wp.func(inline=True)
     def shadow_ray(
         scene: SceneData, s: Surface, wi: wp.vec3, dist: float, contrib: wp.vec3, tr: Trace, weight: wp.vec3
     ) -> wp.vec3:
@@ -129,7 +136,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                            wp.cw_mul(weight, out), tr.depth + 1, tr.sample, flags)
         return out
 
-    @wp.func
+    @wp.func(inline=True)
     def direct_light(
         scene: SceneData,
         s: Surface,
@@ -156,14 +163,20 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                 delta = light.kind == LIGHT_POINT or (light.kind == LIGHT_DISTANT and light.angle <= 0.0)
                 count = wp.where(delta, 1, shadow_samples)
                 for k in range(count):
-                    ls = sample_light(light, s.p, wp.randf(rng), wp.randf(rng))
+                    ls = LightSample()
+                    if wp.static(f.soft_shadows):
+                        ls = sample_light(light, s.p, wp.randf(rng), wp.randf(rng))
+                    else:  # every light is a delta: no random numbers, no dispatch over area kinds
+                        if light.kind == LIGHT_POINT:
+                            ls = sample_point_light(light, s.p)
+                        else:
+                            ls = sample_distant_light(light, s.p, 0.5, 0.5)
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and wp.max(ls.li) > 0.0:
-                        fcos = wp.vec3(0.0, 0.0, 0.0)
-                        if spec_by_rays == 0 or (delta and mat.roughness >= mirror_roughness):
-                            fcos = preview_eval(mat, n, wo, ls.wi)
-                        else:
-                            fcos = diffuse * cos_n
+                        fcos = diffuse * cos_n
+                        if wp.static(f.specular):
+                            if spec_by_rays == 0 or (delta and mat.roughness >= mirror_roughness):
+                                fcos = preview_eval(mat, n, wo, ls.wi)
                         contrib = wp.cw_mul(fcos, ls.li)
                         if ls.pdf > 0.0:
                             contrib = contrib / ls.pdf
@@ -176,16 +189,15 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                     ls = sample_emitter(scene, s.p, wp.randf(rng), wp.randf(rng), wp.randf(rng))
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and ls.pdf > 0.0 and wp.max(ls.li) > 0.0:
-                        fcos = wp.vec3(0.0, 0.0, 0.0)
-                        if spec_by_rays == 0:
-                            fcos = preview_eval(mat, n, wo, ls.wi)
-                        else:
-                            fcos = diffuse * cos_n
+                        fcos = diffuse * cos_n
+                        if wp.static(f.specular):
+                            if spec_by_rays == 0:
+                                fcos = preview_eval(mat, n, wo, ls.wi)
                         contrib = wp.cw_mul(fcos, ls.li) / ls.pdf
                         total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share))
         return total
 
-    @wp.func
+    @wp.func(inline=True)
     def lights_seen(scene: SceneData, o: wp.vec3, d: wp.vec3, t_hit: float) -> wp.vec3:
         """Radiance of area lights that the ray meets before t_hit (lights are visible to rays)."""
         c = wp.vec3(0.0, 0.0, 0.0)
@@ -202,7 +214,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             return fresnel_schlick_dielectric(cos_i, eta)
         return fresnel_dielectric_exact(cos_i, eta)
 
-    @wp.func
+    @wp.func(inline=True)
     def trace_sample(
         scene: SceneData,
         cam: CameraData,
