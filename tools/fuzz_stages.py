@@ -49,7 +49,8 @@ if str(REPO_ROOT) not in sys.path:
 
 #: Image size of every fuzz render [px]: large enough for several objects, tiny to stay fast.
 RENDER_WIDTH, RENDER_HEIGHT = 8, 6
-#: Samples per pixel and path depth: two samples exercise the sample loop and jitter.
+#: Most samples per pixel (two exercise the sample loop and jitter) and the default path depth;
+#: each case draws its own spp, depth, Fresnel mode, sampler and shadow switch.
 RENDER_SPP = 2
 RENDER_MAX_DEPTH = 4
 INTEGRATORS = ("raycast", "whitted", "path")
@@ -213,6 +214,13 @@ def strategies():
             "cameras": draw(st.lists(camera(), min_size=0, max_size=1)),
             "instancer": draw(st.one_of(st.none(), st.tuples(st.integers(0, 5), st.booleans()))),
             "mistake": draw(st.one_of(st.none(), st.none(), mistakes)),
+            "render": {
+                "max_depth": draw(st.integers(1, 6)),
+                "spp": draw(st.integers(1, RENDER_SPP)),
+                "fresnel": draw(st.sampled_from(["exact", "schlick"])),
+                "sampler": draw(st.sampled_from(["sobol", "independent"])),
+                "shadows": draw(st.booleans()),
+            },
             "bad_float": draw(bad_float),
         }
 
@@ -422,8 +430,9 @@ def run_case(spec: dict, workdir: str) -> dict:
     problems = []
     refused = []
     for integrator in INTEGRATORS:
-        settings = RenderSettings(width=RENDER_WIDTH, height=RENDER_HEIGHT, spp=RENDER_SPP, integrator=integrator,
-                                  max_depth=RENDER_MAX_DEPTH, threads=1, shadow_samples=2, glossy_samples=2)
+        knobs = spec.get("render", {"max_depth": RENDER_MAX_DEPTH, "spp": RENDER_SPP})
+        settings = RenderSettings(width=RENDER_WIDTH, height=RENDER_HEIGHT, integrator=integrator, threads=1,
+                                  shadow_samples=2, glossy_samples=2, **knobs)
         try:
             film = render(scene, settings)
         except WarpRtError as err:

@@ -3,7 +3,7 @@
 Each routine takes an object-space ray (origin ``o``, direction ``d``, NOT
 necessarily unit length: the ray parameter ``t`` is then the same as in world
 space) and returns ``vec4(t, n)``: the smallest root with ``0 < t < t_max`` and
-the outward geometric normal there (unnormalised), or ``t = t_max`` when none.
+the outward geometric normal there (unit length), or ``t = t_max`` when none.
 
 Numerical care (tested in tests/test_intersect.py against float64):
     * Quadratics use the stable form q = -(b + sign(b) sqrt(disc)) / 2, t0 = q / a,
@@ -12,6 +12,10 @@ Numerical care (tested in tests/test_intersect.py against float64):
       a * (r^2 - |l|^2) with l = o - (o.d / d.d) d, instead of b^2 - 4ac, which
       loses all precision when the ray starts far away (Haines et al., "Precision
       Improvements for Ray/Sphere Intersection", Ray Tracing Gems, ch. 7).
+    * Sphere and cylinder are solved for o / s and r / s with a unit direction, s the
+      larger of the origin's largest coordinate and the shape's size, and t scaled back:
+      float32 squares overflow past 1.8e19 and underflow below 1e-19, which made a
+      sphere of radius 1e19 report its far side and one of 1e20 vanish.
 """
 
 from __future__ import annotations
@@ -38,24 +42,63 @@ def _stable_roots(a: float, bh: float, c: float, disc: float) -> wp.vec2:
 
 
 @wp.func
+def _unit_and_length(d: wp.vec3) -> wp.vec4:
+    """(unit direction, |d|) of d, without squaring d's components (no overflow or underflow).
+
+    Returns (0, 0, 0, 0) for d = 0.
+    """
+    m = wp.max(wp.max(wp.abs(d[0]), wp.abs(d[1])), wp.abs(d[2]))
+    if m == 0.0:
+        return wp.vec4(0.0, 0.0, 0.0, 0.0)
+    e = d / m
+    le = wp.length(e)  # in [1, sqrt(3)]
+    u = e / le
+    return wp.vec4(u[0], u[1], u[2], m * le)
+
+
+@wp.func
+def _length_scale(o: wp.vec3, size: float) -> float:
+    """A length scale of a ray/shape problem: the origin's largest coordinate or the shape's size.
+
+    The quadratics are solved for o / scale and size / scale (all O(1)), so squares
+    neither overflow (|o| or r > 1.8e19 in float32) nor underflow (< 1e-19).
+    """
+    s = wp.max(wp.max(wp.abs(o[0]), wp.abs(o[1])), wp.max(wp.abs(o[2]), size))
+    if s > 0.0:
+        return s
+    return 1.0
+
+
+@wp.func
 def ray_sphere(o: wp.vec3, d: wp.vec3, radius: float, t_max: float) -> wp.vec4:
-    """Sphere of ``radius`` about the origin.  Rays from inside hit the far side."""
-    a = wp.dot(d, d)
-    bh = -wp.dot(o, d)
-    l = o + (bh / a) * d
-    r2 = radius * radius
-    disc = a * (r2 - wp.dot(l, l))
-    if disc < 0.0 or a == 0.0:
+    """Sphere of ``radius`` about the origin.  Rays from inside hit the far side.
+
+    Solved in units of the problem's length scale with a unit direction; the returned
+    normal has unit length.
+    """
+    u = _unit_and_length(d)
+    if u[3] == 0.0 or radius <= 0.0:
         return wp.vec4(t_max, 0.0, 0.0, 0.0)
-    c = wp.dot(o, o) - r2
-    roots = _stable_roots(a, bh, c, disc)
-    t = roots[0]
-    if t <= 0.0:
-        t = roots[1]
-    if t <= 0.0 or t >= t_max:
+    dn = wp.vec3(u[0], u[1], u[2])
+    s = _length_scale(o, radius)
+    os = o / s
+    rs = radius / s
+    bh = -wp.dot(os, dn)
+    l = os + bh * dn
+    r2 = rs * rs
+    disc = r2 - wp.dot(l, l)
+    if disc < 0.0:
         return wp.vec4(t_max, 0.0, 0.0, 0.0)
-    p = o + t * d
-    return wp.vec4(t, p[0], p[1], p[2])
+    c = wp.dot(os, os) - r2
+    roots = _stable_roots(1.0, bh, c, disc)
+    ts = roots[0]
+    if ts <= 0.0:
+        ts = roots[1]
+    t = ts * (s / u[3])
+    if ts <= 0.0 or t >= t_max:
+        return wp.vec4(t_max, 0.0, 0.0, 0.0)
+    n = wp.normalize(os + ts * dn)
+    return wp.vec4(t, n[0], n[1], n[2])
 
 
 @wp.func
@@ -75,38 +118,56 @@ def ray_disk_z(o: wp.vec3, d: wp.vec3, z: float, radius: float, t_max: float) ->
 
 @wp.func
 def ray_cylinder(o: wp.vec3, d: wp.vec3, radius: float, height: float, t_max: float) -> wp.vec4:
-    """Closed cylinder: side x^2 + y^2 = r^2 for |z| <= h/2, plus the two caps."""
-    half = 0.5 * height
-    best = t_max
+    """Closed cylinder: side x^2 + y^2 = r^2 for |z| <= h/2, plus the two caps.
+
+    Solved in units of the problem's length scale with a unit direction (see ray_sphere);
+    the side's normal has unit length.
+    """
+    u = _unit_and_length(d)
+    if u[3] == 0.0:
+        return wp.vec4(t_max, 0.0, 0.0, 0.0)
+    dn = wp.vec3(u[0], u[1], u[2])
+    s = _length_scale(o, wp.max(radius, 0.5 * height))
+    to_t = s / u[3]  # scaled parameter -> ray parameter
+    os = o / s
+    rs = radius / s
+    half = 0.5 * height / s
+    limit = t_max / to_t  # t_max in scaled units (inf when to_t underflows: compares correctly)
+    best = limit
     n = wp.vec3(0.0, 0.0, 0.0)
     # --- side: a 2D circle test on the xy projection ----------------------------
-    a = d[0] * d[0] + d[1] * d[1]
+    a = dn[0] * dn[0] + dn[1] * dn[1]
     if a > 0.0:
-        bh = -(o[0] * d[0] + o[1] * d[1])
-        lx = o[0] + (bh / a) * d[0]
-        ly = o[1] + (bh / a) * d[1]
-        r2 = radius * radius
+        bh = -(os[0] * dn[0] + os[1] * dn[1])
+        lx = os[0] + (bh / a) * dn[0]
+        ly = os[1] + (bh / a) * dn[1]
+        r2 = rs * rs
         disc = a * (r2 - (lx * lx + ly * ly))
         if disc >= 0.0:
-            c = o[0] * o[0] + o[1] * o[1] - r2
+            c = os[0] * os[0] + os[1] * os[1] - r2
             roots = _stable_roots(a, bh, c, disc)
             for k in range(2):
                 t = roots[k]
                 if t > 0.0 and t < best:
-                    z = o[2] + t * d[2]
+                    z = os[2] + t * dn[2]
                     if wp.abs(z) <= half * (1.0 + _RIM):
                         best = t
-                        n = wp.vec3(o[0] + t * d[0], o[1] + t * d[1], 0.0)
+                        n = wp.normalize(wp.vec3(os[0] + t * dn[0], os[1] + t * dn[1], 0.0))
     # --- caps ----------------------------------------------------------------
-    t_top = ray_disk_z(o, d, half, radius, best)
+    t_top = ray_disk_z(os, dn, half, rs, best)
     if t_top < best:
         best = t_top
         n = wp.vec3(0.0, 0.0, 1.0)
-    t_bottom = ray_disk_z(o, d, -half, radius, best)
+    t_bottom = ray_disk_z(os, dn, -half, rs, best)
     if t_bottom < best:
         best = t_bottom
         n = wp.vec3(0.0, 0.0, -1.0)
-    return wp.vec4(best, n[0], n[1], n[2])
+    if best >= limit:
+        return wp.vec4(t_max, 0.0, 0.0, 0.0)
+    t = wp.min(best * to_t, t_max)
+    if t >= t_max:
+        return wp.vec4(t_max, 0.0, 0.0, 0.0)
+    return wp.vec4(t, n[0], n[1], n[2])
 
 
 @wp.func
