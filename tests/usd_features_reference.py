@@ -208,7 +208,7 @@ def expected_flags(fx: StageEffects, integrator: str) -> dict[str, set]:
         "specular": fx.specular if integrator != "raycast" else set(),
     }
     traced = integrator != "raycast"
-    out["shadows"] = (fx.lights | fx.emissive) if traced else set()
+    out["shadows"] = (fx.lights | fx.emissive | (fx.domes if integrator == "path" else set())) if traced else set()
     out["soft_shadows"] = (fx.area_lights | fx.emissive) if traced else set()
     out["reflection"] = fx.reflective if traced else set()
     out["glossy"] = fx.glossy if traced else set()

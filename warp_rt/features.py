@@ -140,9 +140,11 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
 
     integrator = Integrator(settings.integrator)
     if integrator != Integrator.RAYCAST:
-        if settings.shadows and (lights or emissive):
+        # the path tracer samples the dome by next-event estimation too, so a dome alone casts shadows
+        dome_shadows = bool(domes) and integrator == Integrator.PATH
+        if settings.shadows and (lights or emissive or dome_shadows):
             on["shadows"] = True
-            reasons["shadows"] = reasons.get("lights") or reasons["emission"]
+            reasons["shadows"] = reasons.get("lights") or reasons.get("emission") or reasons["environment"]
             soft = [l for l in lights if _has_extent(l)]
             if soft:
                 on["soft_shadows"] = True
