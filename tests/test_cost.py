@@ -323,3 +323,38 @@ def test_unknown_knob_and_bad_reference_size_are_user_errors(scene, tmp_path):
     film.write_exr(str(tmp_path / "ref.exr"))
     with pytest.raises(warp_rt.SettingsError, match="is 6x4"):
         study(scene, width=8, reference=str(tmp_path / "ref.exr"), knobs=["fresnel"], progress=False)
+
+
+def test_budget_skips_what_would_overrun(scene):
+    table = study(scene, width=WIDTH, height=HEIGHT, budget=2.0, knobs={"spp": (1, 65536)}, repeats=1,
+                  progress=False)
+    skipped = {s["value"] for s in table.skipped}
+    assert {"65536 sobol", "65536 independent"} <= skipped  # ~12M samples: far more than the budget
+    assert {r.value for r in table.rows} == {"1 sobol", "1 independent"}
+    assert table.reference["spp"] <= 1024
+
+
+def test_cost_command_end_to_end_with_a_reference_exr(stage_path, tmp_path, capsys):
+    from warp_rt import cli
+
+    ref = tmp_path / "ref.exr"
+    assert cli.main(["render", stage_path, "-o", str(ref), "--width", "16", "--height", "12", "--integrator", "path",
+                     "--spp", "256", "--seed", "99", "--float", "--aov", "distance_to_camera,normals"]) == 0
+    out = tmp_path / "study"
+    code = cli.main(["cost", stage_path, "--out", str(out), "--reference", str(ref), "--knob", "spp", "--knob",
+                     "tessellation", "--target-error", "0.5", "--time-budget", "1", "--repeats", "1"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "--target-error 0.5: cheapest settings" in printed and "warp-rt render" in printed
+    for name in ("table.csv", "table.md", "error_vs_time.png", "equal_time.png", "results.json"):
+        assert (out / name).stat().st_size > 0
+    data = json.loads((out / "results.json").read_text())
+    assert data["reference"]["source"] == str(ref) and (data["width"], data["height"]) == (16, 12)
+    rows = {r["value"]: r for r in data["rows"]}
+    assert rows["analytic"]["depth_rmse"] == 0.0 and rows["level 0"]["depth_rmse"] > rows["level 3"]["depth_rmse"]
+    assert len(data["advice"]) == 2
+
+
+def test_missing_optional_package_names_the_install():
+    with pytest.raises(warp_rt.WarpRtError, match=r"pip install 'warp_rt\[cost\]'"):
+        metrics.require("no_such_module_for_warp_rt")

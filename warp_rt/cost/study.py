@@ -3,10 +3,12 @@
 Timing: each configuration is first rendered once at ``COMPILE_PROBE_PX`` pixels and
 1 spp; that wall time is its compile cost (Warp kernel compile, or Warp's on-disk
 kernel cache load, plus the device-scene build of a new scene), reported apart and
-the same for every row that shares the kernel.  The render itself is then timed
-``repeats`` times (fewer when one repeat already takes ``MAX_REPEAT_SECONDS``) and
-the median is reported.  Renders are deterministic for a seed, so one image per
-configuration gives its error.
+the same for every row that shares the kernel.  The render itself is timed in
+``repeats`` interleaved passes over all configurations (pass 1 also renders the image
+whose error is measured), and the median over passes is reported: a burst of load from
+another process then spoils one sample of several configurations rather than every
+sample of one.  Renders are deterministic for a seed, so one image per configuration
+gives its error.
 
 The reference is a Sobol path trace at ``ref_spp`` and ``REFERENCE_MAX_DEPTH``
 with a seed offset from the sweep's, so its noise is independent of every point's;
@@ -46,12 +48,12 @@ REFERENCE_MAX_DEPTH = 32
 REFERENCE_SEED_OFFSET = 7919
 #: Side [px] of the compile probe render.
 COMPILE_PROBE_PX = 4
-#: Stop repeating a configuration once its repeats add up to this [s] (at least one runs).
+#: A configuration whose first render takes this long [s] is not timed again (one sample).
 MAX_REPEAT_SECONDS = 3.0
-#: Keep repeating a fast configuration until its repeats add up to this [s], so that the
-#: median of millisecond renders is not one scheduler hiccup (at most MAX_REPEATS renders).
-MIN_TIMED_SECONDS = 0.3
-MAX_REPEATS = 25
+#: One timing sample of a fast configuration is the mean of back-to-back renders adding up to
+#: at least this [s] (at most MAX_BURST renders), so a millisecond render is not one scheduler tick.
+MIN_BURST_SECONDS = 0.1
+MAX_BURST = 20
 #: AOVs every study render produces (the geometry errors read them; they cost one ray per pixel).
 STUDY_AOVS = ("distance_to_camera", "normals")
 #: Share of a --budget the reference may take.
@@ -165,7 +167,8 @@ def study(
         budget: seconds for the whole study; the reference is shrunk to fit and points that
             would overrun are skipped (listed in ``table.skipped``).  None: no limit.
         knobs: knob names of warp_rt.cost.knobs.KNOBS, or name -> values; None: all that apply.
-        repeats: timed renders per configuration (median reported).
+        repeats: timing passes over all configurations (the median per configuration is reported;
+            a configuration whose render takes MAX_REPEAT_SECONDS is timed once).
         progress: show a tqdm bar over the sweep.
         ref_spp: reference samples per pixel.
         base_spp: samples per pixel of the base path tracer the single knobs move from.
@@ -222,6 +225,7 @@ def study(
     baselines: dict[tuple[str, str], object] = {}
     rows: list[CostRow] = []
     row_features: list = []
+    done: list[tuple[Point, RenderSettings, _Measured]] = []
     skipped: list[dict] = []
     for point in points:
         bar.set_postfix_str(f"{point.knob}: {point.value}")
@@ -232,13 +236,25 @@ def study(
                 skipped.append({"knob": point.knob, "value": point.value, "reason": "time budget"})
                 bar.update(1)
                 continue
-        measured = _measure(scenes, point, settings, repeats, compiled, cache, ref_beauty, ref_aovs)
+        measured = _measure(scenes, point, settings, compiled, cache, ref_beauty, ref_aovs)
         if point.baseline:
             baselines[(point.knob, settings.integrator.value)] = measured.features
+        done.append((point, settings, measured))
+        bar.update(1)
+    # passes 2..repeats: every configuration once more, in turn
+    again = [(key, m) for key, m in cache.items() if m.walls[0] < MAX_REPEAT_SECONDS]
+    bar.total = bar.n + (repeats - 1) * len(again)
+    for rep in range(1, repeats):
+        bar.set_postfix_str(f"timing pass {rep + 1} of {repeats}")
+        for (level, settings), m in again:
+            if budget is not None and time.perf_counter() - start + m.walls[0] > budget:
+                break
+            m.walls.append(_time_burst(_scene_for(scenes, level), settings))
+            bar.update(1)
+    bar.close()
+    for point, settings, measured in done:
         rows.append(_row(point, settings, measured))
         row_features.append(measured.features)
-        bar.update(1)
-    bar.close()
     for row, features in zip(rows, row_features):
         base_features = baselines.get((row.knob, row.integrator))
         row.same_kernel_as_base = base_features is not None and features == base_features
@@ -268,28 +284,32 @@ def _compile(scene: Scene, fkey, settings: RenderSettings, compiled: dict) -> fl
     return compiled[fkey]
 
 
-def _measure(scenes, point: Point, settings: RenderSettings, repeats: int, compiled: dict, cache: dict,
+def _time_burst(scene: Scene, settings: RenderSettings) -> float:
+    """One timing sample [s per render]: the mean of back-to-back renders adding up to MIN_BURST_SECONDS."""
+    walls = []
+    while not walls or (sum(walls) < MIN_BURST_SECONDS and len(walls) < MAX_BURST):
+        t0 = time.perf_counter()
+        render(scene, settings)
+        walls.append(time.perf_counter() - t0)
+    return sum(walls) / len(walls)
+
+
+def _measure(scenes, point: Point, settings: RenderSettings, compiled: dict, cache: dict,
              ref_beauty, ref_aovs) -> _Measured:
-    """Compile probe, timed repeats and errors of one configuration (cached by scene and settings)."""
+    """Compile probe, first timed render and errors of one configuration (cached by scene and settings)."""
     key = (point.tessellation, settings)
     if key in cache:
         return cache[key]
     scene = _scene_for(scenes, point.tessellation)
     fkey = _features_key(scenes, point, settings)
     _compile(scene, fkey, settings, compiled)
-    walls: list[float] = []
-    film = None
-    while True:
-        t0 = time.perf_counter()
-        film = render(scene, settings)
-        walls.append(time.perf_counter() - t0)
-        total = sum(walls)
-        if total >= MAX_REPEAT_SECONDS or len(walls) >= MAX_REPEATS:
-            break
-        if len(walls) >= repeats and total >= MIN_TIMED_SECONDS:
-            break
+    t0 = time.perf_counter()
+    film = render(scene, settings)
+    first = time.perf_counter() - t0
+    if first < MIN_BURST_SECONDS:
+        first = _time_burst(scene, settings)
     errors = metrics.all_errors(film.beauty, film.aovs, ref_beauty, ref_aovs)
-    cache[key] = _Measured(walls, compiled[fkey], errors, fkey, film.beauty)
+    cache[key] = _Measured([first], compiled[fkey], errors, fkey, film.beauty)
     return cache[key]
 
 

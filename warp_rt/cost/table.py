@@ -36,9 +36,10 @@ class CostRow:
         tessellation: None (analytic shapes) or the tessellate_analytic level.
         settings: RenderSettings fields that differ from their defaults (width, height, camera
             included), JSON-able: what ``RenderSettings(**settings)`` renders.
-        wall_s: median wall time [s] of ``repeats`` renders (kernel compile excluded).
-        wall_min_s: fastest of those renders [s].
-        repeats: renders timed.
+        wall_s: median over ``repeats`` timing passes of the wall time [s] of one render
+            (kernel compile excluded; a fast render's sample is the mean of a short burst).
+        wall_min_s: the fastest sample [s].
+        repeats: timing samples (passes) taken.
         compile_s: wall time [s] of the first, tiny render of this kernel configuration in this
             process: kernel compile (or Warp's on-disk cache load) plus device-scene build.
         rmse, rel_rmse, flip: beauty errors (warp_rt.cost.metrics).
