@@ -206,6 +206,56 @@ def project_to_shape(kind: int, p: wp.vec3, params: wp.vec4, n_obj: wp.vec3) -> 
 
 
 @wp.func
+def _max_abs(v: wp.vec3) -> float:
+    return wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
+
+
+@wp.func
+def hit_extent(scene: SceneData, hit: Hit, p_obj: wp.vec3) -> float:
+    """World-space size that bounds the rounding of an intersection test for a ray starting at the hit.
+
+    A triangle test (Warp's watertight Woop test) works with the vertices relative to the
+    ray's origin, so a ray leaving the surface has an error in t of a few ulps of the
+    largest |vertex - origin|: the triangle's extent around the hit, not the hit's own
+    magnitude (a 2000-unit floor re-hits itself from 1e-6 above it).  Analytic shapes are
+    solved in units of their size (spheres, cylinders); a plane's t = -z / d_z is exact.
+    """
+    i = hit.obj
+    m = scene.obj_object_to_world[i]
+    kind = scene.obj_kind[i]
+    if kind == OBJ_MESH:
+        mesh = wp.mesh_get(scene.proto_mesh[scene.obj_proto[i]])
+        e0 = _max_abs(wp.transform_vector(m, mesh.points[mesh.indices[3 * hit.face]] - p_obj))
+        e1 = _max_abs(wp.transform_vector(m, mesh.points[mesh.indices[3 * hit.face + 1]] - p_obj))
+        e2 = _max_abs(wp.transform_vector(m, mesh.points[mesh.indices[3 * hit.face + 2]] - p_obj))
+        return wp.max(wp.max(e0, e1), e2)
+    if kind == 3:  # plane
+        return 0.0
+    params = scene.obj_params[i]
+    size = wp.max(params[0], 0.5 * params[1])
+    scale = wp.max(wp.max(wp.length(wp.vec3(m[0, 0], m[1, 0], m[2, 0])), wp.length(wp.vec3(m[0, 1], m[1, 1], m[2, 1]))),
+                   wp.length(wp.vec3(m[0, 2], m[1, 2], m[2, 2])))
+    return size * scale
+
+
+@wp.func
+def hit_point_object(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
+    """The hit in the object's frame (see hit_point)."""
+    i = hit.obj
+    kind = scene.obj_kind[i]
+    if kind == OBJ_MESH:
+        mesh = wp.mesh_get(scene.proto_mesh[scene.obj_proto[i]])
+        p0 = mesh.points[mesh.indices[3 * hit.face]]
+        p1 = mesh.points[mesh.indices[3 * hit.face + 1]]
+        p2 = mesh.points[mesh.indices[3 * hit.face + 2]]
+        return hit.u * p0 + hit.v * p1 + (1.0 - hit.u - hit.v) * p2
+    w2o = scene.obj_world_to_object[i]
+    oo = wp.transform_point(w2o, o)
+    dd = wp.transform_vector(w2o, d)
+    return project_to_shape(kind, oo + hit.t * dd, scene.obj_params[i], hit.n_obj)
+
+
+@wp.func
 def hit_point(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
     """World position of a hit, computed in the object's frame and carried to the world.
 
@@ -216,22 +266,7 @@ def hit_point(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
     object-space hit onto their surface, so the error is a few ulps of the object's
     own coordinates and of the world position (Wächter & Binder, Ray Tracing Gems ch. 6).
     """
-    i = hit.obj
-    m = scene.obj_object_to_world[i]
-    p_obj = wp.vec3(0.0, 0.0, 0.0)
-    kind = scene.obj_kind[i]
-    if kind == OBJ_MESH:
-        mesh = wp.mesh_get(scene.proto_mesh[scene.obj_proto[i]])
-        p0 = mesh.points[mesh.indices[3 * hit.face]]
-        p1 = mesh.points[mesh.indices[3 * hit.face + 1]]
-        p2 = mesh.points[mesh.indices[3 * hit.face + 2]]
-        p_obj = hit.u * p0 + hit.v * p1 + (1.0 - hit.u - hit.v) * p2
-    else:
-        w2o = scene.obj_world_to_object[i]
-        oo = wp.transform_point(w2o, o)
-        dd = wp.transform_vector(w2o, d)
-        p_obj = project_to_shape(kind, oo + hit.t * dd, scene.obj_params[i], hit.n_obj)
-    return wp.transform_point(m, p_obj)
+    return wp.transform_point(scene.obj_object_to_world[hit.obj], hit_point_object(scene, hit, o, d))
 
 
 @wp.func
@@ -240,7 +275,9 @@ def resolve_surface(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> Surfa
     s = Surface()
     i = hit.obj
     m = scene.obj_world_to_object[i]
-    s.p = hit_point(scene, hit, o, d)
+    p_obj = hit_point_object(scene, hit, o, d)
+    s.p = wp.transform_point(scene.obj_object_to_world[i], p_obj)
+    s.offset = _OFFSET_ABS + _OFFSET_REL * wp.max(_max_abs(s.p), hit_extent(scene, hit, p_obj))
     s.ng = normal_to_world(m, hit.n_obj)
     s.ns = s.ng
     s.front = wp.where(wp.dot(d, s.ng) < 0.0, 1, 0)
@@ -279,12 +316,21 @@ def resolve_surface(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> Surfa
 def offset_ray_origin(p: wp.vec3, ng: wp.vec3, toward: wp.vec3) -> wp.vec3:
     """Move p off its surface along +-ng, to the side of ``toward``, by a magnitude-scaled amount.
 
-    See warp_rt.device.constants for the reasoning.
+    See warp_rt.device.constants for the reasoning.  Integrators use ``spawn_ray_origin``,
+    whose offset also covers the extent of the triangle or shape that was hit.
     """
     mag = wp.max(wp.max(wp.abs(p[0]), wp.abs(p[1])), wp.abs(p[2]))
     eps = _OFFSET_ABS + _OFFSET_REL * mag
     side = wp.where(wp.dot(toward, ng) >= 0.0, 1.0, -1.0)
     return p + (side * eps) * ng
+
+
+@wp.func
+def spawn_ray_origin(s: Surface, toward: wp.vec3) -> wp.vec3:
+    """Origin of a secondary ray leaving the surface s toward ``toward``: s.p moved by s.offset along
+    +-ng to that side (s.offset from resolve_surface: the hit's magnitude and the extent of what it hit)."""
+    side = wp.where(wp.dot(toward, s.ng) >= 0.0, 1.0, -1.0)
+    return s.p + (side * s.offset) * s.ng
 
 
 @wp.func

@@ -235,3 +235,4 @@ class Surface:
     dpdv: wp.vec3  # world-space dp/dt (bitangent)
     cos_view: float  # |cos| between the ray and ng (for the texture footprint)
     cone_width: float  # ray-cone width at the hit [scene units]; 0: finest mip level
+    offset: float  # how far secondary rays start off the surface [scene units] (traverse.spawn_ray_origin)

@@ -47,7 +47,7 @@ from ..device.environment import environment_pdf, environment_radiance, environm
 from ..device.materials import make_surface_material, make_surface_shading_normal
 from ..device.textures import camera_cone_width
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
-from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
+from ..device.traverse import face_forward, resolve_surface, scene_intersect, scene_occluded, spawn_ray_origin
 from ..device.types import CameraData, SceneData
 from ..device.record import (
     FLAG_BLOCKED,
@@ -276,7 +276,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                 if handled != 0 and cos_n > 0.0 and wp.max(li) > 0.0 and (pdf_l > 0.0 or is_delta != 0):
                     fcos = preview_eval(mat, n, wo, wi) * opacity
                     if wp.max(fcos) > 0.0:
-                        so = offset_ray_origin(s.p, s.ng, wi)
+                        so = spawn_ray_origin(s, wi)
                         blocked = False
                         nee0 = radiance
                         if wp.static(f.shadows):
@@ -341,7 +341,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                         break
                     beta = beta / q
             prev_p = s.p
-            o = offset_ray_origin(s.p, s.ng, wi)
+            o = spawn_ray_origin(s, wi)
             d = wi
             t_max = 1.0e30
             depth += 1

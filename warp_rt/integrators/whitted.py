@@ -60,7 +60,7 @@ from ..device.light_sample import (
     sample_point_light,
 )
 from ..device.sampling import pixel_rng
-from ..device.traverse import face_forward, offset_ray_origin, resolve_surface, scene_intersect, scene_occluded
+from ..device.traverse import face_forward, resolve_surface, scene_intersect, scene_occluded, spawn_ray_origin
 from ..device.types import LIGHT_DISTANT, LIGHT_POINT, CameraData, MaterialData, SceneData, Surface
 from ..device.record import (
     FLAG_BLOCKED,
@@ -125,7 +125,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
     ) -> wp.vec3:
         """``contrib`` if nothing blocks the way from s toward wi up to dist, else 0 (and record the ray)."""
         blocked = False
-        o = offset_ray_origin(s.p, s.ng, wi)
+        o = spawn_ray_origin(s, wi)
         if wp.static(f.shadows):
             blocked = scene_occluded(scene, o, wi, dist * (1.0 - shadow_end))
         out = wp.where(blocked, wp.vec3(0.0, 0.0, 0.0), contrib)
@@ -328,7 +328,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                         fg = fresnel_schlick(wp.max(wp.dot(wo, h), 0.0), f0, f90)
                         wg = wp.cw_mul(w, fg) * (g[3] * opacity / float(count))
                         if g[3] > 0.0 and wp.max(wg) >= min_weight and top < STACK_SIZE:
-                            stack_o[top] = offset_ray_origin(s.p, s.ng, wi)
+                            stack_o[top] = spawn_ray_origin(s, wi)
                             stack_d[top] = wi
                             stack_w[top] = wg
                             stack_depth[top] = depth + 1
@@ -347,7 +347,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                     wt = w * ((1.0 - fr) * (1.0 - opacity))
                     if t[3] != 0.0 and wp.max(wt) >= min_weight and top < STACK_SIZE:
                         dt = wp.vec3(t[0], t[1], t[2])
-                        stack_o[top] = offset_ray_origin(s.p, s.ng, dt)
+                        stack_o[top] = spawn_ray_origin(s, dt)
                         stack_d[top] = dt
                         stack_w[top] = wt
                         stack_depth[top] = depth + 1
@@ -357,7 +357,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                 wm = wp.cw_mul(w, mirror_w)
                 if wp.max(wm) >= min_weight and top < STACK_SIZE:
                     dr = reflect(wo, n)
-                    stack_o[top] = offset_ray_origin(s.p, s.ng, dr)
+                    stack_o[top] = spawn_ray_origin(s, dr)
                     stack_d[top] = dr
                     stack_w[top] = wm
                     stack_depth[top] = depth + 1
