@@ -10,7 +10,9 @@ the bridge documents).  An image pair is compared in two ways:
 * the mean luminance of every ``BLOCK`` x ``BLOCK`` block within the noise both
   renderers report: warp_rt's ``variance`` AOV (the squared standard error of each
   pixel's mean luminance) and Mitsuba's ``moment`` integrator (first and second
-  moments of the samples, so the same estimate).  Every block's z score
+  moments of the samples, so the same estimate; for the Sobol sampler the AOV
+  treats the samples as independent and overestimates the error, which only makes
+  the test more lenient, never wrong).  Every block's z score
   (difference / combined standard error) must be below ``BLOCK_Z_MAX`` and their
   mean square (chi-square per block, 1 when the renderers agree) below
   ``1 + CHI2_SIGMAS * sqrt(2 / blocks)``.
@@ -20,7 +22,8 @@ Faithful configurations (model differences that would otherwise exceed the noise
 * Lambert surfaces use the specular workflow with ``specularColor = 0`` so the
   bridge maps them to Mitsuba's ``diffuse`` (exact); a metallic-workflow
   dielectric (F0 = 0.04) maps to ``principled`` whose diffuse lobe is Burley's, not
-  Lambert's (differs by several % at grazing angles).  The stages are built so.
+  Lambert's (retro-reflective at grazing angles, roughness-dependent).  The stages
+  are built so.
 * Metals (``metallic = 1``) map to ``principled`` with metallic 1: the same GGX
   (alpha = roughness^2, Smith masking) with Schlick Fresnel from the base colour.
   The glossy-metal scene has a bright F0 (as real metals): that is where the two
@@ -38,7 +41,8 @@ Faithful configurations (model differences that would otherwise exceed the noise
   near-delta GGX lobe in both renderers (warp_rt alpha 1e-4, Mitsuba 1e-3); NEE to
   a point light hits it with probability ~alpha^2, so the point light's highlight
   in the mirror sphere shows as rare ~1e4 fireflies in either renderer (Mitsuba's
-  larger alpha makes it a small bright spot instead: a few blocks at 4 sigma).
+  larger alpha makes it a small bright spot instead: one 8x8 block 4.2 sigma
+  brighter than warp_rt in a direct-light render at 256 spp).
   The stage is therefore compared without its point light, and the point light
   alone with the mirror made glossy (roughness 0.25) in both renderers.
 * Single-sided surfaces are black from behind in Mitsuba and shaded in warp_rt; no
@@ -396,12 +400,10 @@ def test_cornell_box_matches_mitsuba_closely(cornell):
     assert c.mean_rel_noise() < 0.5 * MAX_MEAN_NOISE
 
 
-#: The bug test_dome_light_alone_matches_mitsuba shows (features.py, not the path kernel).
-DOME_ONLY_UNSHADOWED = ("features.py: Features.shadows is on only with a non-dome light or an emissive material, "
-                        "so with a DomeLight alone the path tracer's dome NEE is never occluded")
+#: test_dome_light_alone_matches_mitsuba found that a DomeLight alone did not turn Features.shadows
+#: on, so the path tracer's dome NEE was never occluded (fixed in features.py).
 
 
-@pytest.mark.xfail(strict=True, reason=DOME_ONLY_UNSHADOWED)
 def test_dome_light_alone_matches_mitsuba(mirror_glass):
     """mirror_glass lit by its DomeLight only: the floor under the objects must be shadowed.
 
@@ -415,8 +417,7 @@ def test_dome_light_alone_matches_mitsuba(mirror_glass):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("lights", [("Panel",), pytest.param(("Sky",), marks=pytest.mark.xfail(
-    strict=True, reason=DOME_ONLY_UNSHADOWED)), ("Panel", "Sky")])
+@pytest.mark.parametrize("lights", [("Panel",), ("Sky",), ("Panel", "Sky")])
 def test_mirror_glass_each_light_matches_mitsuba_closely(mirror_glass, lights):
     scene = with_rect_light_occluders(only_lights(mirror_glass, *lights))
     assert_agree(cross_validate(scene, 128, 96, 1024, 2048, sampler="independent", seed=1))
