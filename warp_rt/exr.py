@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import numbers
 import os
 from enum import Enum
@@ -37,6 +38,11 @@ from .settings import AOV_CHANNELS
 class FilmContentError(WarpRtError, ValueError):
     """A Film whose arrays or metadata cannot be written (a WarpRtError; a ValueError as before)."""
 
+
+#: Largest finite half float: what a larger finite value is clamped to in a HALF channel.
+HALF_MAX = float(np.finfo(np.float16).max)
+
+log = logging.getLogger("warp_rt")
 
 #: Beauty channel names, in Film.beauty's last-axis order.
 BEAUTY_CHANNELS: tuple[str, ...] = ("R", "G", "B", "A")
@@ -120,9 +126,23 @@ def _aov_planes(name: str, array: np.ndarray, shape: tuple[int, int], half: bool
     if wants_uint:
         stack = _as_uint32(name, stack)
     else:
-        dtype = np.float16 if (half and name in HALF_ELIGIBLE_AOVS) else np.float32
-        stack = stack.astype(dtype, copy=False)
+        stack = _to_half(stack, name) if (half and name in HALF_ELIGIBLE_AOVS) else stack.astype(np.float32, copy=False)
     return {f"{name}.{c}": np.ascontiguousarray(stack[..., i]) for i, c in enumerate(suffixes)}
+
+
+def _to_half(array: np.ndarray, name: str) -> np.ndarray:
+    """float16 copy of ``array`` with finite values beyond the half range clamped to +-HALF_MAX.
+
+    A radiance above 65504 (an emitter of 1e6, a sun seen directly) would otherwise become
+    +inf in the file.  The clamp is logged once per write, naming the channel group.
+    """
+    a = np.asarray(array, np.float32)
+    over = np.isfinite(a) & (np.abs(a) > HALF_MAX)
+    if over.any():
+        log.warning("%s: %d values beyond the half-float range (|x| > %g) clamped; write FLOAT (--float) "
+                    "to keep them", name, int(over.sum()), HALF_MAX)
+        a = np.where(over, np.sign(a) * HALF_MAX, a)
+    return a.astype(np.float16)
 
 
 def _header_value(key: str, value: object) -> object:
@@ -167,8 +187,8 @@ def build_exr(film: Film, half: bool = True) -> tuple[dict, dict[str, np.ndarray
     if beauty.ndim != 3 or beauty.shape[2] != len(BEAUTY_CHANNELS):
         raise ValueError(f"Film.beauty must be [H, W, 4], got shape {beauty.shape}")
     shape = beauty.shape[:2]
-    beauty_dtype = np.float16 if half else np.float32
-    channels = {c: np.ascontiguousarray(beauty[..., i], dtype=beauty_dtype) for i, c in enumerate(BEAUTY_CHANNELS)}
+    beauty = _to_half(beauty, "beauty") if half else beauty.astype(np.float32, copy=False)
+    channels = {c: np.ascontiguousarray(beauty[..., i]) for i, c in enumerate(BEAUTY_CHANNELS)}
     for name, array in film.aovs.items():
         planes = _aov_planes(name, array, shape, half)
         clash = channels.keys() & planes.keys()

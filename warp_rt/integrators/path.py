@@ -182,8 +182,10 @@ def make_path_kernel(features: Features) -> wp.Kernel:
             if wp.static(f.lights):
                 for k_light in range(wp.where(depth > 1, scene.num_lights, 0)):
                     r = light_intersect(scene.lights[k_light], o, d, t_hit)
-                    if r[0] < t_hit:
-                        le = wp.vec3(r[1], r[2], r[3])
+                    le = wp.vec3(r[1], r[2], r[3])
+                    # a hit has radiance (t <= t_hit); not "t < t_hit": an escaping ray meets a wide
+                    # DistantLight exactly at t_hit = t_max = DISTANT_DISTANCE
+                    if wp.max(le) > 0.0:
                         w = float(1.0)
                         if prev_pdf > 0.0:
                             w = power_heuristic(prev_pdf, group_prob * light_pdf(scene.lights[k_light], prev_p, d))

@@ -204,8 +204,9 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
         if wp.static(f.lights):
             for li in range(scene.num_lights):
                 r = light_intersect(scene.lights[li], o, d, t_hit)
-                if r[0] < t_hit:
-                    c = c + wp.vec3(r[1], r[2], r[3])
+                # radiance marks a hit (t <= t_hit): an escaping ray meets an angular DistantLight
+                # exactly at t_hit = t_max = DISTANT_DISTANCE
+                c = c + wp.vec3(r[1], r[2], r[3])
         return c
 
     @wp.func
