@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import itertools
 import json
 import math
 import shlex
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,14 +22,13 @@ import pytest
 pytest.importorskip("flip_evaluator")
 pytest.importorskip("matplotlib")
 
-import warp_rt  # noqa: E402
-from warp_rt import RenderSettings  # noqa: E402
-from warp_rt.cost import advise, command_line, study, write_outputs  # noqa: E402
-from warp_rt.cost import metrics  # noqa: E402
-from warp_rt.cost.table import COLUMNS, CostTable  # noqa: E402
-from warp_rt.features import compute_features  # noqa: E402
-from warp_rt.scene import ShapeKind  # noqa: E402
-from warp_rt.tessellate_shapes import (  # noqa: E402
+import warp_rt
+from warp_rt import RenderSettings
+from warp_rt.cost import advise, command_line, metrics, study, write_outputs
+from warp_rt.cost.table import COLUMNS, CostTable
+from warp_rt.features import compute_features
+from warp_rt.scene import ShapeKind
+from warp_rt.tessellate_shapes import (
     cylinder_mesh,
     sagitta,
     sphere_mesh,
@@ -220,11 +221,11 @@ def test_outputs_are_written_and_well_formed(table, scene, tmp_path):
             im.verify()
         with Image.open(written[kind]) as im:
             assert im.format == "PNG" and im.width > 200 and im.height > 100
-    data = json.loads(open(written["json"]).read())
+    data = json.loads(Path(written["json"]).read_text())
     assert [r for r in data["rows"]] == [r.as_dict() for r in table.rows]
     assert data["width"] == WIDTH and data["height"] == HEIGHT and data["reference"]["spp"] == REF_SPP
     assert len(data["equal_time"]["renders"]) == len(renders) and data["advice"][0]["command"].startswith("warp-rt")
-    md = open(written["markdown"]).read().splitlines()
+    md = Path(written["markdown"]).read_text().splitlines()
     assert sum(1 for line in md if line.startswith("| ") and "knob" not in line) == len(table)
 
 
@@ -234,8 +235,8 @@ def test_tessellation_rows_converge_in_depth_and_normals(table):
     assert analytic.depth_rmse == 0.0 and analytic.normal_err_deg == 0.0
     depth = [r.depth_rmse for r in rows]
     normal = [r.normal_err_deg for r in rows]
-    assert all(b < a for a, b in zip(depth, depth[1:])), depth
-    assert all(b < a for a, b in zip(normal, normal[1:])), normal
+    assert all(b < a for a, b in itertools.pairwise(depth)), depth
+    assert all(b < a for a, b in itertools.pairwise(normal)), normal
     assert not rows[0].cli and analytic.cli
 
 
@@ -257,7 +258,7 @@ def test_tessellate_analytic_converges_to_the_analytic_depth(scene):
             same = np.mean(film.aovs["instance_id"] == ref.aovs["instance_id"])
             assert same > 0.97  # ids kept
             assert np.mean(film.aovs["semantic_id"] == ref.aovs["semantic_id"]) > 0.97
-    ratios = [a / b for a, b in zip(errors, errors[1:])]
+    ratios = [a / b for a, b in itertools.pairwise(errors)]
     print("tessellation depth errors", errors)
     assert all(r > 2.0 for r in ratios), (errors, ratios)
     assert errors[-1] < 2.0 * sagitta(0.5, 4) + 1e-4

@@ -183,8 +183,8 @@ class CostTable:
     def to_markdown(self) -> str:
         shown = ("knob", "value", "wall_s", "compile_s", "rel_rmse", "rmse", "flip", "depth_rmse", "normal_err_deg")
         lines = [
-            f"Stage `{self.stage}`, {self.width} x {self.height} px; reference: {self.reference.get('source')} "
-            f"({self.reference.get('spp')} spp, own relative noise {_fmt(self.reference.get('rel_error'))}).",
+            (f"Stage `{self.stage}`, {self.width} x {self.height} px; reference: {self.reference.get('source')} "
+             f"({self.reference.get('spp')} spp, own relative noise {_fmt(self.reference.get('rel_error'))})."),
             "",
             "| " + " | ".join(shown) + " |",
             "|" + "|".join("---" for _ in shown) + "|",
@@ -196,8 +196,9 @@ class CostTable:
             if i in front:
                 cells[1] = f"**{cells[1]}**"
             lines.append("| " + " | ".join(cells) + " |")
-        lines += ["", "Bold: on the Pareto front of wall time against rel_rmse. Times in seconds, "
-                  "median of repeats, compile apart; rel_rmse is luminance RMSE / mean reference luminance."]
+        lines += ["", ("Bold: on the Pareto front of wall time against rel_rmse (rows that rendered the same image "
+                       "count once). Times in seconds, median of timing passes, compile apart; rel_rmse is "
+                       "luminance RMSE / mean reference luminance.")]
         return "\n".join(lines) + "\n"
 
     @staticmethod
