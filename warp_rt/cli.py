@@ -111,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", default="cost", help="output folder (default ./cost)")
     c.add_argument("--reference", help="reference EXR (default: render one, path tracing at --reference-spp)")
     c.add_argument("--reference-spp", type=_positive_int, default=1024, help="samples of the rendered reference")
-    c.add_argument("--budget", type=float, default=None, help="seconds for the whole study (skip what overruns)")
+    c.add_argument("--budget", type=float, default=None, help="seconds for the sweep, compiles included (skip what overruns)")
     c.add_argument("--knob", action="append", default=None,
                    help="sweep only this knob (repeat; default all): spp, integrator, shadow_samples, "
                         "glossy_samples, min_weight, russian_roulette, fresnel, tessellation, effects")

@@ -164,8 +164,8 @@ def study(
             With ``reference`` the EXR's size is used (a different size given is an error).
         reference: an EXR rendered by warp-rt (beauty, and distance_to_camera / normals AOVs
             for the geometry errors); None: render one (path, ``ref_spp``, REFERENCE_MAX_DEPTH).
-        budget: seconds for the whole study; the reference is shrunk to fit and points that
-            would overrun are skipped (listed in ``table.skipped``).  None: no limit.
+        budget: seconds for the study (compiles included); the reference is shrunk to fit and
+            points that would overrun are skipped (listed in ``table.skipped``).  None: no limit.
         knobs: knob names of warp_rt.cost.knobs.KNOBS, or name -> values; None: all that apply.
         repeats: timing passes over all configurations (the median per configuration is reported;
             a configuration whose render takes MAX_REPEAT_SECONDS is timed once).
@@ -230,7 +230,7 @@ def study(
     for point in points:
         bar.set_postfix_str(f"{point.knob}: {point.value}")
         settings = base.replace(**point.settings).validate()
-        if budget is not None:
+        if budget is not None and (point.tessellation, settings) not in cache:  # a twin already measured is free
             estimate = (settings.spp * path_cost if settings.integrator.value == "path" and path_cost else 0.0)
             if time.perf_counter() - start + estimate > budget:
                 skipped.append({"knob": point.knob, "value": point.value, "reason": "time budget"})
