@@ -82,11 +82,13 @@ AOV_FLAGS = (  # AOVs written from the pixel-centre hit (variance is the path in
 
 
 def specular_f0(mat: Material) -> tuple[float, float, float]:
-    """UsdPreviewSurface normal-incidence reflectance (same rule as device bsdf.preview_f0)."""
+    """UsdPreviewSurface normal-incidence reflectance (same rule as device bsdf.preview_f0: metallic and
+    the result clamped to [0, 1], so out-of-range inputs select the kernel their clamped values need)."""
     if mat.use_specular_workflow:
-        return tuple(float(c) for c in mat.specular_color)
+        return tuple(min(max(float(c), 0.0), 1.0) for c in mat.specular_color)
     r = ((1.0 - mat.ior) / (1.0 + mat.ior)) ** 2
-    return tuple(r + (d - r) * mat.metallic for d in mat.diffuse_color)
+    m = min(max(float(mat.metallic), 0.0), 1.0)
+    return tuple(min(max(r + (d - r) * m, 0.0), 1.0) for d in mat.diffuse_color)
 
 
 def specular_f90(f0: tuple[float, float, float]) -> float:

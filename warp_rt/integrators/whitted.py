@@ -43,6 +43,7 @@ from ..device.bsdf import (
     preview_eval,
     preview_f0,
     preview_f90,
+    preview_specular_albedo_bound,
     reflect,
     refract,
 )
@@ -309,7 +310,13 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                 scene, s, mat, n, wo, spec_by_rays, shadow_samples, wp.rand_init(wp.randi(rng)), tr, w * opacity
             )
             if wp.static(f.environment):  # the dome as an unoccluded ambient term on the diffuse lobe
-                ambient = wp.cw_mul(w * opacity, wp.cw_mul(preview_diffuse(mat), scene.background))
+                # the diffuse lobe's albedo under the specular layer is (1 - Es(cos_o)) (preview_eval's
+                # coupling, integrated): the plain diffuseColor plus the reflection rays' share returned
+                # up to 1.5x the dome in a white furnace
+                es_o = preview_specular_albedo_bound(
+                    wp.max(wp.max(f0[0], f0[1]), f0[2]), f90, wp.max(wp.dot(n, wo), 0.0),
+                    wp.clamp(mat.roughness, 0.0, 1.0))
+                ambient = wp.cw_mul(w * (opacity * (1.0 - es_o)), wp.cw_mul(preview_diffuse(mat), scene.background))
                 local = local + ambient
                 if wp.static(f.record):
                     record_add_contribution(rec, tr.row, ambient)
