@@ -329,6 +329,10 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                 elif spawns_glossy != 0:
                     alpha_g = mat.roughness * mat.roughness
                     count = wp.where(depth == 1, glossy_samples, 1)
+                    # never more rays than half the free stack: deeper hits need room for their own
+                    # branches, and a ray dropped on a full stack loses its weight (64 glossy samples
+                    # returned a third of a rough metal's reflection); the average stays unbiased
+                    count = wp.max(1, wp.min(count, (STACK_SIZE - top) // 2))
                     for k in range(count):
                         g = ggx_sample_reflection(wo, n, alpha_g, wp.randf(rng), wp.randf(rng))
                         wi = wp.vec3(g[0], g[1], g[2])
