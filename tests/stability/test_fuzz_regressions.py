@@ -1,0 +1,123 @@
+"""Case 10: what tools/fuzz_stages.py found, each minimised by hand into a regression test.
+
+Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
+
+1. A Cone or Capsule of radius 0 has no triangles: the tessellator returned a (0,) normal array
+   and ``load_stage`` crashed with a numpy ValueError (116 of the first run's findings).
+2. A transform with a zero scale (or a 3x3 part of rank < 3, or entries beyond float32) crashed
+   ``render`` with numpy's LinAlgError while inverting it (482 findings).
+3. A NaN translate on a prim that draws nothing (a mesh without faces) was accepted (10).
+4. The path tracer returned NaN for a tiny far sphere light: its solid-angle pdf (~1e23) squared
+   overflowed float32 in the power heuristic, inf / inf = NaN (4).
+5. NaN points of a mesh whose only placement has a degenerate transform were accepted once that
+   placement was skipped (2, second run).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+from scene_builders import PLANE, camera, make_scene, translate
+
+import warp_rt
+from warp_rt import StageError
+from warp_rt.integrators.path import power_heuristic
+from warp_rt.scene import Light, LightKind
+
+from .helpers import WHITE, render
+
+MESH = ('def Mesh "m" {{\n    int[] faceVertexCounts = [{counts}]\n    int[] faceVertexIndices = [{indices}]\n'
+        '    point3f[] points = [{points}]\n    uniform token subdivisionScheme = "none"\n{extra}}}\n')
+
+
+def write(tmp_path, body: str, name: str = "case.usda"):
+    path = tmp_path / name
+    path.write_text("#usda 1.0\n" + body)
+    return str(path)
+
+
+@pytest.mark.parametrize("shape", ["Cone", "Capsule"])
+def test_1_zero_radius_cone_and_capsule_are_skipped(shape, tmp_path):
+    path = write(tmp_path, f'def {shape} "thin" {{\n    double radius = 0\n    double height = 0\n}}\n'
+                           'def Sphere "ball" {\n}\n')
+    scene = warp_rt.load_stage(path)
+    assert any(f"{shape} of zero size" in line and "/thin" in line for line in scene.warnings.summary())
+    assert len(scene.prototypes) == 0 and len(scene.shapes) == 1
+    for integrator in ("raycast", "whitted", "path"):
+        render(scene, width=8, height=6, integrator=integrator, check_threads=False)
+
+
+SINGULAR = {
+    "zero_scale": "    float3 xformOp:scale = (1, 0, 1)\n    uniform token[] xformOpOrder = [\"xformOp:scale\"]\n",
+    "rank_2_matrix": ("    matrix4d xformOp:transform = ( (1000000, -9.9, 0, 0), (0, 0, 0, 0), (2, 0, 0, 0), "
+                      "(0, 0, 0, 1) )\n    uniform token[] xformOpOrder = [\"xformOp:transform\"]\n"),
+    "beyond_float32": ("    double3 xformOp:translate = (-1e39, 1e7, 5)\n    float3 xformOp:scale = (9, 9, 9)\n"
+                       "    uniform token[] xformOpOrder = [\"xformOp:translate\", \"xformOp:scale\"]\n"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SINGULAR))
+def test_2_degenerate_transforms_are_not_drawn(case, tmp_path):
+    body = MESH.format(counts="3", indices="0, 1, 2", points="(0, 0, 0), (1, 0, 0), (0, 1, 0)",
+                       extra=SINGULAR[case]) + 'def Sphere "ball" {\n}\n'
+    scene = warp_rt.load_stage(write(tmp_path, body))
+    assert any("degenerate transform" in line and "/m" in line for line in scene.warnings.summary())
+    assert len(scene.instances) == 0
+    for integrator in ("raycast", "whitted", "path"):
+        render(scene, width=8, height=6, integrator=integrator, check_threads=False)
+
+
+def test_2_hand_built_singular_transform_is_a_stage_error():
+    flat = np.diag([1.0, 0.0, 1.0, 1.0])
+    scene = make_scene(shapes=[(PLANE, flat, (2.0, 2.0), 0)], materials=(WHITE,), cameras=[camera()])
+    with pytest.raises(StageError, match="/Shape0.*singular"):
+        warp_rt.render(scene, warp_rt.RenderSettings(width=8, height=6))
+
+
+def test_3_nan_translate_on_a_prim_without_faces(tmp_path):
+    body = MESH.format(counts="", indices="", points="(0, 0, 0), (1, 0, 0), (0, 1, 0)",
+                       extra='    double3 xformOp:translate = (0, nan, 0)\n'
+                             '    uniform token[] xformOpOrder = ["xformOp:translate"]\n') + 'def Sphere "ball" {\n}\n'
+    with pytest.raises(StageError, match="/m: transform contains NaN or Inf"):
+        warp_rt.load_stage(write(tmp_path, body))
+
+
+@wp.kernel
+def _mis_kernel(a: wp.array(dtype=float), b: wp.array(dtype=float), out: wp.array(dtype=float)):
+    i = wp.tid()
+    out[i] = power_heuristic(a[i], b[i])
+
+
+def test_4_power_heuristic_is_finite_for_huge_and_infinite_pdfs():
+    a = np.array([1e23, 1.0, np.inf, 0.0, 0.0, 3.0, 1e-30, 2.0, 1e38], np.float32)
+    b = np.array([1.0, 1e23, 1.0, 0.0, 5.0, 0.0, 1e-30, 1.0, 1e38], np.float32)
+    out = wp.zeros(len(a), dtype=float, device="cpu")
+    wp.launch(_mis_kernel, dim=len(a), inputs=[wp.array(a, dtype=float), wp.array(b, dtype=float), out], device="cpu")
+    got = out.numpy()
+    assert np.all(np.isfinite(got))
+    with np.errstate(over="ignore", invalid="ignore"):
+        a64, b64 = a.astype(np.float64), b.astype(np.float64)
+        expected = np.where(a64 <= 0, 0.0, np.where(np.isinf(a64), 1.0, a64**2 / (a64**2 + b64**2)))
+    np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-30)
+
+
+def test_4_tiny_far_sphere_light_lights_the_floor_like_its_point_equivalent():
+    """A sphere light of radius 1e-8 at 1e4: finite, and the floor receives L * pi r^2 cos / d^2."""
+    d, r, L = 1.0e4, 1.0e-8, 1.0e20
+    light = Light("/Tiny", LightKind.SPHERE, translate(0.0, 0.0, d), (L, L, L), radius=r)
+    scene = make_scene(shapes=[(PLANE, np.eye(4), (10.0, 10.0), 0)], materials=(WHITE,), lights=[light],
+                       cameras=[camera(eye=(0, 0, 5), target=(0, 0, 0), focal=35.0)])
+    expected = L * math.pi * r * r / (d * d) / math.pi  # white Lambert: E / pi
+    for integrator in ("whitted", "path"):
+        film = render(scene, integrator=integrator, spp=2, max_depth=2, check_threads=integrator == "path")
+        np.testing.assert_allclose(film.beauty[..., 0], expected, rtol=1e-3)
+
+
+def test_5_nan_points_are_refused_even_when_the_placement_is_degenerate(tmp_path):
+    body = MESH.format(counts="3", indices="0, 1, 2", points="(nan, 0, 0), (1, 0, 0), (0, 1, 0)",
+                       extra=SINGULAR["zero_scale"]) + 'def Sphere "ball" {\n}\n'
+    with pytest.raises(StageError, match="/m: points contain NaN or Inf"):
+        warp_rt.load_stage(write(tmp_path, body))
