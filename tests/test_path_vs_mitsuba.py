@@ -400,18 +400,14 @@ def test_cornell_box_matches_mitsuba_closely(cornell):
     assert c.mean_rel_noise() < 0.5 * MAX_MEAN_NOISE
 
 
-#: test_dome_light_alone_matches_mitsuba found that a DomeLight alone did not turn Features.shadows
-#: on, so the path tracer's dome NEE was never occluded (fixed in features.py).
-
-
 def test_dome_light_alone_matches_mitsuba(mirror_glass):
     """mirror_glass lit by its DomeLight only: the floor under the objects must be shadowed.
 
-    Measured (64x48, 256 / 512 spp): warp_rt brighter by 2.3 % R, 1.9 % G, 1.8 % B, 8x8
-    blocks up to 94 sigma, with noise 0.03 %.  With the RectLight present the dome's
-    share agrees (test_mirror_glass_matches_mitsuba_without_its_point_light), so the
-    dome's sampling and MIS are right; only its shadow rays are compiled out.  The
-    white furnace tests cannot see it (a convex sphere never occludes itself).
+    This found a bug (fixed in features.py): a DomeLight alone did not turn
+    Features.shadows on, so the path tracer's dome NEE was never occluded; warp_rt was
+    brighter by 2.3 % R, 1.9 % G, 1.8 % B, 8x8 blocks up to 94 sigma (64x48, 256 / 512
+    spp, noise 0.03 %).  With the RectLight present the dome's share agreed, and the
+    white furnace tests could not see it (a convex sphere never occludes itself).
     """
     assert_agree(cross_validate(only_lights(mirror_glass, "Sky"), 64, 48, 256, 512))
 

@@ -13,7 +13,13 @@ and relative RMSE (RMSE / mean of the reference, over RGB) against a high-spp
 reference, and the time each needs to reach the same RMSE (the RMSE of the best
 Mitsuba variant at the largest spp), interpolated in log-log between measured
 points (RMSE ~ 1/sqrt(spp) ~ 1/sqrt(time); extrapolated with that slope outside
-them), with the ratios.  The two renderers' image means are compared too.
+them), with the ratios.  The two renderers' image means are compared too.  On the
+Cornell box the RMSE is dominated by the few pixels on the light quad's edge (its
+radiance is ~100x the walls'; at 128x96, 21 pixels carry ~80 % of the independent
+sampler's squared error), i.e. by pixel antialiasing, where a stratified sampler
+gains most; relMSE (each pixel's error relative to its value) weighs the global
+illumination evenly, so both are reported.  Each spp is one render with a fixed
+seed: errors repeat exactly from run to run, times do not (take medians of runs).
 
 Part 2 (``--sampler-stages``): warp_rt's ``sobol`` and ``independent`` samplers at
 equal time on the example stages (the issue: Sobol becomes the default if it lowers
