@@ -33,6 +33,7 @@ import warp as wp
 from ..device.bsdf import (
     fresnel_dielectric_exact,
     fresnel_schlick_dielectric,
+    preview_diffuse,
     preview_eval,
     preview_lobe_probabilities,
     preview_pdf,
@@ -70,6 +71,8 @@ RR_DEPTH = 5
 LD_BOUNCES = 3
 #: Dimensions per bounce: light group, light u1, u2, layer, lobe, bsdf u1, u2, roulette.
 DIMS_PER_BOUNCE = 8
+#: Roughness below which the specular lobe is a mirror for delta lights (as in whitted).
+MIRROR_ROUGHNESS = 0.01
 #: Shadow rays stop this fraction short of the sampled light point.
 SHADOW_END_FRACTION = 1.0e-4
 
@@ -121,6 +124,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
     shading_normal = make_surface_shading_normal(features)
     ld_dims = wp.constant(4 + DIMS_PER_BOUNCE * LD_BOUNCES)
     rr_depth = wp.constant(RR_DEPTH)
+    mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
 
     @wp.func
@@ -277,6 +281,10 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                 cos_n = wp.dot(n, wi)
                 if handled != 0 and cos_n > 0.0 and wp.max(li) > 0.0 and (pdf_l > 0.0 or is_delta != 0):
                     fcos = preview_eval(mat, n, wo, wi) * opacity
+                    if is_delta != 0 and mat.roughness < mirror_roughness:
+                        # a delta light seen through a (numerically) delta lobe has probability 0:
+                        # evaluating the alpha-1e-4 spike would give rare 1e4 fireflies, never the mean
+                        fcos = preview_diffuse(mat) * (cos_n * opacity / wp.pi)
                     if wp.max(fcos) > 0.0:
                         so = spawn_ray_origin(s, wi)
                         blocked = False
