@@ -36,11 +36,6 @@ AOV_NAMES: tuple[str, ...] = tuple(name for name in AOV_CHANNELS if name not in 
 IMPLEMENTED_INTEGRATORS = frozenset({Integrator.RAYCAST, Integrator.WHITTED, Integrator.PATH})
 
 
-#: Most GGX rays whitted spawns at a camera-ray hit: half of its 24-ray stack (integrators.whitted
-#: STACK_SIZE), so deeper hits keep room for their own reflection and refraction rays.
-MAX_GLOSSY_SAMPLES = 12
-
-
 class Sampler(str, Enum):
     SOBOL = "sobol"  # Owen-scrambled Sobol (Burley 2020) for the camera and the first bounces
     INDEPENDENT = "independent"  # a hash per (pixel, sample, dimension)
@@ -66,7 +61,7 @@ class RenderSettings:
     threads: int | None = None  # CPU worker threads; None: one per core
     device: str = "cpu"  # Warp device: "cpu" or "cuda[:N]"
     shadow_samples: int = 4  # whitted: rays per area light (and per emitter set) per hit
-    glossy_samples: int = 4  # whitted: GGX rays at a camera-ray hit on a glossy surface (1 deeper)
+    glossy_samples: int = 4  # whitted: GGX rays at a camera-ray hit on a glossy surface (1 deeper; at most 12 used)
     min_weight: float = 1.0e-3  # whitted: secondary rays weaker than this are not traced
     fresnel: FresnelMode = FresnelMode.EXACT  # dielectric Fresnel for reflection/refraction weights
     shadows: bool = True  # --no-shadows turns shadow rays off (lights never occluded)
@@ -113,9 +108,6 @@ class RenderSettings:
             value = getattr(self, name)
             if not _is_int(value) or value <= 0:
                 raise SettingsError(f"--{name.replace('_', '-')} must be a positive integer, got {value!r}")
-        if self.glossy_samples > MAX_GLOSSY_SAMPLES:
-            raise SettingsError(f"--glossy-samples must be at most {MAX_GLOSSY_SAMPLES} (whitted's per-sample ray "
-                                f"stack), got {self.glossy_samples}; raise --spp for smoother glossy reflections")
         if not (_is_number(self.min_weight) and 0.0 <= self.min_weight < 1.0):
             raise SettingsError(f"--min-weight must be in [0, 1), got {self.min_weight!r}")
         try:

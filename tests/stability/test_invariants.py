@@ -88,15 +88,13 @@ def test_example_stages_are_finite_and_thread_independent(stage):
 def test_whitted_glossy_samples_do_not_lose_energy():
     """More GGX rays at a camera hit must not lower the mean: each ray's weight is 1 / count, and a ray
     dropped on a full stack would lose its share (64 samples returned 34% instead of 79% of the dome on
-    a rough metal before the count was capped by the free stack; settings now refuse more than 12)."""
+    a rough metal before the count was capped by half the free stack: 12 at a camera hit)."""
     scene = make_scene(shapes=[(SPHERE, np.eye(4), (1.0,), 0)], materials=(FURNACE_MATERIALS["rough_metal"],),
                        lights=[dome(L)], cameras=[camera(eye=(0, -4, 0.5), target=(0, 0, 0), focal=40.0)])
     means = []
-    for samples in (1, 4, 12):
+    for samples in (1, 4, 64):
         film = render(scene, integrator="whitted", max_depth=6, glossy_samples=samples, spp=4, aovs=("instance_id",),
-                      check_threads=samples == 12)
+                      check_threads=samples == 64)
         on = film.aovs["instance_id"] > 0
         means.append(film.beauty[on][:, 0].mean())
     assert max(means) - min(means) <= 0.02 * L, means
-    with pytest.raises(warp_rt.SettingsError, match="--glossy-samples"):
-        warp_rt.RenderSettings(glossy_samples=13).validate()
