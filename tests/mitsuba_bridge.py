@@ -64,8 +64,16 @@ Lights (``scene.lights``, radiometric quantities already resolved by the importe
     * DISTANT -> ``directional`` with irradiance E along the light's world -Z
       axis.  An angle > 0 is rendered as angle 0 (a warning): irradiance matches,
       penumbrae do not.
-    * DOME -> one ``constant`` emitter with the summed radiance.
-    Light textures (DOME / RECT ``texture:file``) are not mapped (a warning).
+    * DOME without a texture -> one ``constant`` emitter with the summed radiance.
+    * DOME with a latlong ``texture:file`` -> ``envmap`` (:func:`dome_emitter`): the
+      decoded pixels times the light's radiance as a ``bitmap``, to_world = the dome's
+      frame (nearest rotation of its transform, as warp_rt uses).  UsdLux's latlong
+      (OpenEXR convention, warp_rt/device/environment.py: u = 0.5 - atan2(x, z) / 2pi,
+      v = acos(y) / pi) and Mitsuba's envmap (src/emitters/envmap.cpp:
+      u = atan2(x, -z) / 2pi, v = acos(y) / pi) are the same mapping, so no extra
+      rotation is needed.  (Mitsuba places texel rows at v = j / (H - 1), pole to
+      pole, warp_rt at texel centres (j + 0.5) / H: a sub-texel vertical offset.)
+    RECT ``texture:file`` and non-latlong dome formats are not mapped (a warning).
     Light shapes are opaque and black (BSDF ``diffuse`` with reflectance 0): they
     are seen by camera and bounce rays and they cast shadows, like emissive
     geometry.
@@ -383,12 +391,50 @@ def shape_entries(scene: Scene) -> dict:
 # ---------------------------------------------------------------------------
 
 
-def light_entries(lights: tuple[Light, ...]) -> dict:
-    """``name -> emitter or shape dict`` for the UsdLux lights (domes summed into one)."""
+def nearest_rotation(m: np.ndarray) -> np.ndarray:
+    """[4, 4] rotation nearest (polar decomposition) to the 3x3 part of ``m``; no translation."""
+    u, _, vt = np.linalg.svd(np.asarray(m, np.float64)[:3, :3])
+    r = np.eye(4)
+    r[:3, :3] = u @ vt
+    if np.linalg.det(r[:3, :3]) < 0.0:  # a mirroring dome transform: keep a proper rotation
+        r[:3, :3] = u @ np.diag([1.0, 1.0, -1.0]) @ vt
+    return r
+
+
+def dome_emitter(light: Light, scene: Scene) -> dict:
+    """Mitsuba ``envmap`` dict of a DomeLight with a latlong texture (see the module docstring).
+
+    Args:
+        light: a DOME light with ``texture >= 0`` and ``texture_format == "latlong"``.
+        scene: the Scene holding ``scene.textures[light.texture]`` ([H, W, C] linear float32).
+
+    Returns:
+        ``{"type": "envmap", "bitmap": mi.Bitmap, "to_world": [4, 4] numpy}``; the radiance
+        (colour x intensity, RGB) multiplies the pixels, so Mitsuba's ``scale`` stays 1.
+    """
+    mi = mitsuba_variant()
+    pixels = np.asarray(scene.textures[light.texture].pixels, np.float32)
+    rgb = pixels[..., :3] if pixels.shape[2] >= 3 else np.repeat(pixels[..., :1], 3, axis=2)
+    rgb = np.ascontiguousarray(rgb * np.asarray(light.radiance, np.float32))
+    return {"type": "envmap", "bitmap": mi.Bitmap(rgb), "scale": 1.0,
+            "to_world": nearest_rotation(light.object_to_world)}
+
+
+def light_entries(lights: tuple[Light, ...], scene: Scene | None = None) -> dict:
+    """``name -> emitter or shape dict`` for the UsdLux lights (untextured domes summed into one).
+
+    ``scene`` supplies the textures of textured domes (:func:`dome_emitter`); without it
+    a textured dome is rendered as its constant radiance (a warning).
+    """
     out: dict = {}
     dome = np.zeros(3)
     for i, light in enumerate(lights):
-        if getattr(light, "texture", -1) >= 0:
+        textured = getattr(light, "texture", -1) >= 0
+        if (textured and light.kind == LightKind.DOME and scene is not None
+                and getattr(light, "texture_format", "latlong") == "latlong"):
+            out[f"light_{i}"] = dome_emitter(light, scene)
+            continue
+        if textured:
             warnings.warn(f"{light.path}: light texture not mapped; constant radiance in Mitsuba", stacklevel=2)
         m = np.asarray(light.object_to_world, np.float64)
         area = {"type": "area", "radiance": _rgb(light.radiance)}
@@ -513,7 +559,7 @@ def mitsuba_scene_dict(
     out["sensor"] = sensor_dict(model, spp)
     out.update(mesh_entries(mi, scene))
     out.update(shape_entries(scene))
-    out.update(light_entries(scene.lights))
+    out.update(light_entries(scene.lights, scene))
     return _to_transforms(mi, out)
 
 
