@@ -3,8 +3,9 @@
 
 Usage::
 
-    python tools/fuzz_stages.py --minutes 10            # findings go to fuzz_findings/
+    python tools/fuzz_stages.py --minutes 10            # findings go to out/fuzz/ (git-ignored)
     python tools/fuzz_stages.py --minutes 1 --out DIR --seed 3
+    python tools/fuzz_stages.py --replay out/fuzz/001.json   # re-run a finding in this process
 
 Hypothesis generates a plain, JSON-serialisable description of a stage (meshes with
 random and degenerate topology, implicit shapes, transforms with huge, tiny, zero,
@@ -624,7 +625,7 @@ def replay(paths: list[Path]) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="how long to fuzz (default 10)")
-    parser.add_argument("--out", type=Path, default=REPO_ROOT / "fuzz_findings", help="findings directory")
+    parser.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "fuzz", help="findings directory")
     parser.add_argument("--seed", type=int, default=0, help="hypothesis seed base")
     parser.add_argument("--case-timeout", type=float, default=DEFAULT_CASE_TIMEOUT, help="hang limit per case [s]")
     parser.add_argument("--replay", type=Path, nargs="*", help="re-run finding .json files in-process and exit")
