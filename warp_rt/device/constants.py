@@ -10,12 +10,14 @@ Ray Tracing Gems, ch. 6).
 """
 
 #: Relative offset of a secondary-ray origin along the geometric normal, times the
-#: largest coordinate magnitude of the hit point: 2**-20, i.e. 8 to 16 ulps of that
-#: magnitude.  The hit point is computed in the object's frame (``traverse.hit_point``),
-#: so its error is ~2 ulps of its own coordinates, plus ~1 ulp for the transform of the
-#: new origin into object space; 8 ulps clear that with margin.  Larger is not safer:
-#: at 1e6 from the origin (ulp 0.0625) the former 2**-13 moved origins by 122 units,
-#: through any occluder closer than that (light leaks, tests/stability).
+#: larger of the hit point's largest coordinate and the extent of the triangle or shape
+#: it lies on (``traverse.hit_extent``): 2**-20, i.e. 8 to 16 ulps of that magnitude.
+#: The hit point is computed in the object's frame (``traverse.hit_point``), so its error
+#: is ~2 ulps of its own coordinates; the next intersection test works with vertices
+#: relative to the new origin, so its error is a few ulps of the triangle's extent; 8 ulps
+#: clear both with margin.  Larger is not safer: at 1e6 from the origin (ulp 0.0625) the
+#: former 2**-13 moved origins by 122 units, through any occluder closer than that (light
+#: leaks, tests/stability/test_self_intersection.py).
 RAY_OFFSET_RELATIVE = 1.0 / 1048576.0
 
 #: Absolute floor of the offset [scene units] so hits near the origin still move:
