@@ -73,9 +73,11 @@ def check_light(light: Light, where: str) -> None:
             raise StageError(f"{where}: light {light.path}: negative {name} {getattr(light, name)}")
     if min(light.radiance) < 0.0:
         raise StageError(f"{where}: light {light.path}: negative radiance {light.radiance}")
+    if max(light.radiance) > FLOAT32_MAX:
+        raise StageError(f"{where}: light {light.path}: radiance {max(light.radiance):g} beyond the float32 range")
     m = np.asarray(light.object_to_world, np.float64)
-    if m.shape != (4, 4) or not np.all(np.isfinite(m)):
-        raise StageError(f"{where}: light {light.path}: transform is not a finite 4x4 matrix")
+    if m.shape != (4, 4) or not np.all(np.isfinite(m)) or np.any(np.abs(m) > FLOAT32_MAX):
+        raise StageError(f"{where}: light {light.path}: transform is not a finite 4x4 matrix in float32 range")
 
 
 def check_camera(cam: Camera, where: str) -> None:

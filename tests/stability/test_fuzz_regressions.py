@@ -11,6 +11,9 @@ Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
    overflowed float32 in the power heuristic, inf / inf = NaN (4).
 5. NaN points of a mesh whose only placement has a degenerate transform were accepted once that
    placement was skipped (2, second run).
+6. A normalized CylinderLight of length 1.4e-45 (a float32 denormal) got radiance 2e49: +inf in
+   float32 on the device, NaN in every pixel of every integrator (1, sixth run).  The same for a
+   huge exposure.  Such lights are now skipped with a warning; hand-built ones are a StageError.
 """
 
 from __future__ import annotations
@@ -121,3 +124,25 @@ def test_5_nan_points_are_refused_even_when_the_placement_is_degenerate(tmp_path
                        extra=SINGULAR["zero_scale"]) + 'def Sphere "ball" {\n}\n'
     with pytest.raises(StageError, match="/m: points contain NaN or Inf"):
         warp_rt.load_stage(write(tmp_path, body))
+
+
+@pytest.mark.parametrize("light", [
+    'def CylinderLight "lamp" {\n    float inputs:radius = 4\n    float inputs:length = 1.4e-45\n'
+    '    float inputs:intensity = 1000000\n    bool inputs:normalize = 1\n}\n',
+    'def SphereLight "lamp" {\n    float inputs:radius = 0.5\n    float inputs:exposure = 200\n}\n',
+    'def DistantLight "lamp" {\n    float inputs:exposure = 150\n}\n',
+])
+def test_6_light_radiance_beyond_float32_is_skipped(light, tmp_path):
+    scene = warp_rt.load_stage(write(tmp_path, 'def Sphere "ball" {\n}\n' + light))
+    assert not [l for l in scene.lights if l.path == "/lamp"]
+    assert any("beyond the float32 range" in line and "/lamp" in line for line in scene.warnings.summary())
+    for integrator in ("raycast", "whitted", "path"):
+        render(scene, width=8, height=6, integrator=integrator, check_threads=False)
+
+
+def test_6_hand_built_light_beyond_float32_is_a_stage_error():
+    light = Light("/Hot", LightKind.RECT, np.eye(4), (1e39, 0.0, 0.0), width=1.0, height=1.0)
+    scene = make_scene(shapes=[(PLANE, np.eye(4), (2.0, 2.0), 0)], materials=(WHITE,), lights=[light],
+                       cameras=[camera()])
+    with pytest.raises(StageError, match="/Hot.*float32"):
+        warp_rt.render(scene, warp_rt.RenderSettings(width=8, height=6))

@@ -76,6 +76,9 @@ def _rotate_x_90() -> np.ndarray:
 AREA_QUAD_THETA = 48
 AREA_QUAD_PHI = 96
 
+#: Largest finite float32: the device stores light radiance and frames in float32.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
 #: DistantLight angle is assumed in [0, 360) degrees (UsdLux); larger values are clipped.
 MAX_DISTANT_ANGLE_DEG = 360.0
 
@@ -354,6 +357,16 @@ def read_light(
             warnings.add("light with zero emitting area (skipped)", path)
             return None
         radiance = emission / area if normalize else emission
+
+    # The device holds lights in float32: a radiance past its range (normalize over a vanishing
+    # area, a huge exposure) would be +inf there and every pixel it lights NaN (inf * 0).
+    if not np.all(np.abs(np.asarray(radiance, np.float64)) <= FLOAT32_MAX):
+        warnings.add("light radiance beyond the float32 range (vanishing area with normalize, or huge "
+                     "intensity/exposure; skipped)", path)
+        return None
+    if not np.all(np.abs(m) <= FLOAT32_MAX):
+        warnings.add("light transform beyond the float32 range (skipped)", path)
+        return None
 
     return Light(
         path=path,
