@@ -342,3 +342,13 @@ def test_write_exr_errors_are_warp_rt_errors(tmp_path):
         film.write_exr(str(tmp_path / "c.exr"))
     assert_one_line(info.value, "normals")
     assert not list(tmp_path.iterdir())  # nothing written, no temporaries
+
+
+def test_camera_beyond_float32_range(tmp_path, capsys):
+    bad = tmp_path / "far_camera.usda"
+    bad.write_text(stage_text(SPHERE_OK + 'def Camera "cam" {\n    double3 xformOp:translate = (1e39, 0, 0)\n'
+                              '    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n'))
+    with pytest.raises(StageError) as info:
+        warp_rt.load_stage(str(bad))
+    assert_one_line(info.value, "/cam")
+    assert_cli_refuses([bad], capsys, tmp_path, "/cam")

@@ -22,6 +22,11 @@ from ..scene import Camera, Projection, WarningLog
 #: Relative tolerance for "the camera transform has no scale".
 SCALE_TOLERANCE = 1e-6
 
+#: Largest camera coordinate [scene units]: rays are generated in float32 (max 3.4e38), and a
+#: camera past 1e30 could not see anything closer than float32 rounding of its own position.
+CAMERA_POSITION_MAX = 1.0e30
+
+
 def _matrix(gf: Gf.Matrix4d) -> np.ndarray:
     """Gf row-vector matrix -> [4, 4] float64 column-vector matrix."""
     return np.array(gf, dtype=np.float64).T
@@ -70,6 +75,9 @@ def read_camera(prim: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCa
     m = _matrix(xform_cache.GetLocalToWorldTransform(prim))
     if not np.all(np.isfinite(m)):
         raise StageError(f"{path}: camera transform contains NaN or Inf")
+    if np.abs(m[:3, 3]).max() > CAMERA_POSITION_MAX:
+        raise StageError(f"{path}: camera position {m[:3, 3].tolist()} is beyond the float32 range the "
+                         "renderer works in")
     lin = m[:3, :3]
     if abs(np.linalg.det(lin)) < np.finfo(np.float64).tiny:
         raise StageError(f"{path}: camera transform is singular (zero scale)")
