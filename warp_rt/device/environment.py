@@ -162,3 +162,24 @@ def rect_light_texture(scene: SceneData, light_index: int, u: float, v: float) -
         return wp.vec3(1.0, 1.0, 1.0)
     t = sample_texture(scene, tex, 1.0 - u, v, 0.0, WRAP_CLAMP, WRAP_CLAMP)
     return wp.vec3(t[0], t[1], t[2])
+
+
+@wp.func
+def rect_light_factor_at(scene: SceneData, light_index: int, q: wp.vec3) -> wp.vec3:
+    """rect_light_texture at the world point q on RectLight ``light_index`` (1 for other lights).
+
+    Light sampling and light hits call this so that a RectLight's texture:file shapes
+    its emission; the sampling pdf stays the untextured one (unbiased, not importance
+    sampled by the image).
+    """
+    light = scene.lights[light_index]
+    if light.texture < 0 or light.kind != 2:  # LIGHT_RECT
+        return wp.vec3(1.0, 1.0, 1.0)
+    rel = q - light.position
+    ax2 = wp.dot(light.axis_x, light.axis_x)
+    ay2 = wp.dot(light.axis_y, light.axis_y)
+    if ax2 <= 0.0 or ay2 <= 0.0 or light.width <= 0.0 or light.height <= 0.0:
+        return wp.vec3(1.0, 1.0, 1.0)
+    u = wp.clamp(wp.dot(rel, light.axis_x) / ax2 / light.width + 0.5, 0.0, 1.0)
+    v = wp.clamp(wp.dot(rel, light.axis_y) / ay2 / light.height + 0.5, 0.0, 1.0)
+    return rect_light_texture(scene, light_index, u, v)

@@ -44,7 +44,7 @@ from ..device.bsdf_sample import preview_sample_weighted
 from ..device.camera import camera_ray
 from ..device.film import FilmBuffers
 from ..device.light_sample import light_intersect, light_pdf, sample_emitter, sample_light
-from ..device.environment import environment_pdf, environment_radiance, environment_sample
+from ..device.environment import environment_pdf, environment_radiance, environment_sample, rect_light_factor_at
 from ..device.materials import make_surface_material, make_surface_shading_normal
 from ..device.textures import camera_cone_width
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
@@ -187,6 +187,8 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                 for k_light in range(wp.where(depth > 1, scene.num_lights, 0)):
                     r = light_intersect(scene.lights[k_light], o, d, t_hit)
                     le = wp.vec3(r[1], r[2], r[3])
+                    if wp.static(f.textures):
+                        le = wp.cw_mul(le, rect_light_factor_at(scene, k_light, o + r[0] * d))
                     # a hit has radiance (t <= t_hit); not "t < t_hit": an escaping ray meets a wide
                     # DistantLight exactly at t_hit = t_max = DISTANT_DISTANCE
                     if wp.max(le) > 0.0:
@@ -254,6 +256,8 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                     if g < scene.num_lights:
                         light = scene.lights[g]
                         ls = sample_light(light, s.p, u1, u2)
+                        if wp.static(f.textures):
+                            ls.li = wp.cw_mul(ls.li, rect_light_factor_at(scene, g, ls.p_light))
                         wi = ls.wi
                         li = ls.li
                         pdf_l = ls.pdf

@@ -49,7 +49,7 @@ from ..device.bsdf import (
 )
 from ..device.camera import camera_ray
 from ..device.film import FilmBuffers
-from ..device.environment import environment_radiance
+from ..device.environment import environment_radiance, rect_light_factor_at
 from ..device.materials import make_surface_material, make_surface_shading_normal
 from ..device.textures import camera_cone_width
 from ..device.light_sample import (
@@ -167,6 +167,8 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                     ls = LightSample()
                     if wp.static(f.soft_shadows):
                         ls = sample_light(light, s.p, wp.randf(rng), wp.randf(rng))
+                        if wp.static(f.textures):
+                            ls.li = wp.cw_mul(ls.li, rect_light_factor_at(scene, li, ls.p_light))
                     else:  # every light is a delta: no random numbers, no dispatch over area kinds
                         if light.kind == LIGHT_POINT:
                             ls = sample_point_light(light, s.p)
@@ -207,7 +209,10 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                 r = light_intersect(scene.lights[li], o, d, t_hit)
                 # radiance marks a hit (t <= t_hit): an escaping ray meets an angular DistantLight
                 # exactly at t_hit = t_max = DISTANT_DISTANCE
-                c = c + wp.vec3(r[1], r[2], r[3])
+                le = wp.vec3(r[1], r[2], r[3])
+                if wp.static(f.textures):
+                    le = wp.cw_mul(le, rect_light_factor_at(scene, li, o + r[0] * d))
+                c = c + le
         return c
 
     @wp.func
