@@ -19,8 +19,11 @@ from __future__ import annotations
 import warp as wp
 
 from ..features import Features
-from .textures import binding_value
+from .textures import binding_value, camera_cone_width
+from .traverse import resolve_surface
 from .types import (
+    CameraData,
+    Hit,
     IN_CLEARCOAT,
     IN_CLEARCOAT_ROUGHNESS,
     IN_DIFFUSE,
@@ -141,3 +144,32 @@ def make_surface_shading_normal(features: Features):
 #: Textured variants for kernels not built per Features (a runtime check per material).
 surface_material = make_surface_material(Features(textures=True))
 surface_shading_normal = make_surface_shading_normal(Features(textures=True))
+
+
+_HIT_FUNCS: dict = {}
+
+
+def make_hit_surface(features: Features):
+    """``hit_surface(scene, cam, hit, o, d, eye_distance) -> Surface`` compiled for ``features``.
+
+    The one place every integrator turns a hit into shading data: resolve_surface,
+    then, with textures, the ray-cone width for mip selection (``eye_distance`` > 0:
+    a camera ray's distance from the eye; 0: finest level, for secondary rays) and
+    the normal-mapped shading normal.
+    """
+    textured = bool(features.textures)
+    if textured in _HIT_FUNCS:
+        return _HIT_FUNCS[textured]
+    shading_normal = make_surface_shading_normal(features)
+
+    @wp.func
+    def hit_surface(scene: SceneData, cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float) -> Surface:
+        s = resolve_surface(scene, hit, o, d)
+        if wp.static(textured):
+            if eye_distance > 0.0:
+                s.cone_width = camera_cone_width(cam, eye_distance)
+            s.ns = shading_normal(scene, s)
+        return s
+
+    _HIT_FUNCS[textured] = hit_surface
+    return hit_surface

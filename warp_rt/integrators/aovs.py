@@ -6,9 +6,8 @@ import warp as wp
 
 from ..device.camera import CameraRay, camera_eye, camera_forward
 from ..device.film import FilmBuffers
-from ..device.materials import make_surface_material, make_surface_shading_normal
-from ..device.textures import camera_cone_width
-from ..device.traverse import face_forward, resolve_surface
+from ..device.materials import make_hit_surface, make_surface_material
+from ..device.traverse import face_forward
 from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
 
@@ -21,7 +20,7 @@ def make_aov_writer(features: Features):
         return _WRITERS[features]
     f = features
     surface_material = make_surface_material(features)
-    shading_normal = make_surface_shading_normal(features)
+    hit_surface = make_hit_surface(features)
 
     @wp.func
     def write_aovs(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, film: FilmBuffers, y: int, x: int):
@@ -34,10 +33,7 @@ def make_aov_writer(features: Features):
             if wp.static(f.aov_occlusion):
                 film.occlusion[y, x] = 1.0
             return
-        sf = resolve_surface(scene, hit, ray.o, ray.d)
-        if wp.static(f.textures):
-            sf.cone_width = camera_cone_width(cam, ray.t_near + hit.t)
-            sf.ns = shading_normal(scene, sf)
+        sf = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t)
         if wp.static(f.aov_distance_to_image_plane or f.aov_distance_to_camera):
             offset = sf.p - camera_eye(cam)
             if wp.static(f.aov_distance_to_image_plane):

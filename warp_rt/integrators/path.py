@@ -45,10 +45,9 @@ from ..device.camera import camera_ray
 from ..device.film import FilmBuffers
 from ..device.light_sample import light_intersect, light_pdf, sample_emitter, sample_light
 from ..device.environment import environment_pdf, environment_radiance, environment_sample, rect_light_factor_at
-from ..device.materials import make_surface_material, make_surface_shading_normal
-from ..device.textures import camera_cone_width
+from ..device.materials import make_hit_surface, make_surface_material
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
-from ..device.traverse import face_forward, resolve_surface, scene_intersect, scene_occluded, spawn_ray_origin
+from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
 from ..device.types import CameraData, SceneData
 from ..device.record import (
     FLAG_BLOCKED,
@@ -121,7 +120,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
     f = features
     write_aovs = make_aov_writer(features)
     surface_material = make_surface_material(features)
-    shading_normal = make_surface_shading_normal(features)
+    hit_surface = make_hit_surface(features)
     ld_dims = wp.constant(4 + DIMS_PER_BOUNCE * LD_BOUNCES)
     rr_depth = wp.constant(RR_DEPTH)
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
@@ -209,10 +208,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
                 break
             if depth == 1:
                 alpha = 1.0
-            s = resolve_surface(scene, hit, o, d)
-            if depth == 1:
-                s.cone_width = camera_cone_width(cam, t_near0 + hit.t)
-            s.ns = shading_normal(scene, s)
+            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0))
             mat = surface_material(scene, s)
             wo = -d
             n = face_forward(s.ns, d)

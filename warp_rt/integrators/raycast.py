@@ -15,8 +15,7 @@ import warp as wp
 from ..device.camera import CameraRay, camera_ray
 from ..device.film import FilmBuffers
 from ..device.environment import environment_radiance
-from ..device.materials import make_surface_material, make_surface_shading_normal
-from ..device.textures import camera_cone_width
+from ..device.materials import make_hit_surface, make_surface_material
 from ..device.lights import emitter_irradiance_unshadowed, light_irradiance_unshadowed
 from ..device.sampling import pixel_rng
 from ..device.traverse import face_forward, resolve_surface, scene_intersect
@@ -38,7 +37,7 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
     f = features
     write_aovs = make_aov_writer(features)
     surface_material = make_surface_material(features)
-    shading_normal = make_surface_shading_normal(features)
+    hit_surface = make_hit_surface(features)
 
     @wp.func
     def shade(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int) -> wp.vec4:
@@ -52,10 +51,7 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
             if wp.static(f.environment):
                 bg = environment_radiance(scene, ray.d)
             return wp.vec4(bg[0], bg[1], bg[2], 0.0)
-        s = resolve_surface(scene, hit, ray.o, ray.d)
-        if wp.static(f.textures):
-            s.cone_width = camera_cone_width(cam, ray.t_near + hit.t)
-            s.ns = shading_normal(scene, s)
+        s = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t)
         mat = surface_material(scene, s)
         n = face_forward(s.ns, ray.d)
         c = wp.vec3(0.0, 0.0, 0.0)

@@ -50,8 +50,7 @@ from ..device.bsdf import (
 from ..device.camera import camera_ray
 from ..device.film import FilmBuffers
 from ..device.environment import environment_radiance, rect_light_factor_at
-from ..device.materials import make_surface_material, make_surface_shading_normal
-from ..device.textures import camera_cone_width
+from ..device.materials import make_hit_surface, make_surface_material
 from ..device.light_sample import (
     LightSample,
     light_intersect,
@@ -61,7 +60,7 @@ from ..device.light_sample import (
     sample_point_light,
 )
 from ..device.sampling import pixel_rng
-from ..device.traverse import face_forward, resolve_surface, scene_intersect, scene_occluded, spawn_ray_origin
+from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
 from ..device.types import LIGHT_DISTANT, LIGHT_POINT, CameraData, MaterialData, SceneData, Surface
 from ..device.record import (
     FLAG_BLOCKED,
@@ -116,7 +115,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
     f = features
     write_aovs = make_aov_writer(features)
     surface_material = make_surface_material(features)
-    shading_normal = make_surface_shading_normal(features)
+    hit_surface = make_hit_surface(features)
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
 
@@ -282,10 +281,7 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
                 continue
             if depth == 1:
                 alpha = 1.0
-            s = resolve_surface(scene, hit, o, d)
-            if depth == 1:
-                s.cone_width = camera_cone_width(cam, t_near0 + hit.t)
-            s.ns = shading_normal(scene, s)
+            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0))
             mat = surface_material(scene, s)
             wo = -d
             n = face_forward(s.ns, d)
