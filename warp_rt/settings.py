@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import difflib
 from dataclasses import dataclass
 from enum import Enum
 
@@ -73,6 +74,19 @@ class RenderSettings:
     time_budget: float | None = None  # path: stop adding samples after this many seconds
     target_error: float | None = None  # path: stop when the estimated relative error falls below this
     progress: bool = False  # show a progress bar for renders longer than a second
+
+    def __new__(cls, *args, **kwargs):
+        """Refuse unknown option names (and too many positional ones) with a SettingsError naming them,
+        instead of the TypeError of the generated __init__; the values are checked by validate()."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        if len(args) > len(names):
+            raise SettingsError(f"RenderSettings takes at most {len(names)} options, got {len(args)} positional ones")
+        for key in kwargs:
+            if key not in names:
+                close = difflib.get_close_matches(key, names, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise SettingsError(f"unknown render option {key!r}{hint}")
+        return super().__new__(cls)
 
     def replace(self, **changes) -> "RenderSettings":
         return dataclasses.replace(self, **changes)

@@ -246,6 +246,20 @@ def test_render_settings_validate(kw, needle):
     assert_one_line(info.value, needle)
 
 
+def test_render_settings_refuse_unknown_options():
+    """A misspelt keyword is a SettingsError naming it (with the close option), not Python's TypeError."""
+    with pytest.raises(SettingsError) as info:
+        RenderSettings(sppp=4)
+    assert_one_line(info.value, "'sppp'")
+    assert "'spp'" in str(info.value)
+    with pytest.raises(SettingsError) as info:
+        RenderSettings().replace(bogus=1)
+    assert_one_line(info.value, "'bogus'")
+    with pytest.raises(SettingsError):
+        RenderSettings(*range(40))
+    assert RenderSettings(spp=3).replace(seed=2) == RenderSettings(spp=3, seed=2)  # known options still work
+
+
 # --- the Python API: render and write_exr ------------------------------------------------
 
 WHITE = Material(path="/white", diffuse_color=(1.0, 1.0, 1.0))

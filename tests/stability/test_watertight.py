@@ -21,8 +21,9 @@ import warp as wp
 from scene_builders import CYLINDER, SPHERE, camera, make_scene, point_light, translate
 
 from warp_rt.device.intersect import ray_shape
-from warp_rt.device.raycast_api import cast_rays
-from warp_rt.scene import Light, LightKind
+from warp_rt.device.build import build_device_scene
+from warp_rt.device.raycast_api import cast_rays, cast_rays_prebuilt
+from warp_rt.scene import Light, LightKind, MeshPrototype
 
 from .helpers import WHITE, box_prototype, dome, render, uv_sphere_prototype
 
@@ -70,13 +71,18 @@ def single_leaf_cast(points: np.ndarray, tris: np.ndarray, o: np.ndarray, d: np.
     return t.numpy()
 
 
-def aimed_rays(name: str, offset: float):
-    """Rays (float32 o, d) from 2 inside and 4 outside points at every vertex and edge midpoint.
+def aimed_rays(name: str, offset: float, distance: float = 3.0):
+    """Rays (float32 o, d) from 2 inside and 4 outside points (``distance`` sizes away) at every vertex
+    and edge midpoint.
 
     From outside only the rays that, as the float32 ray really runs (evaluated in float64),
     enter the solid at their target are kept: a silhouette graze touches the surface in one
-    point and may legitimately be reported either way.  Returns (points, triangles, o, d, tol)
-    with tol the float32 uncertainty of t at the target.
+    point and may legitimately be reported either way.  "Enter" means: a step past the target
+    the ray is inside by more than its own float32 uncertainty (~2 ulps of its length and of
+    the coordinates).  Returns (points, triangles, o, d, tol) with tol the float32 uncertainty
+    of t at the target; for origins farther than 8 sizes, where the traversal moves the origin
+    to the object's box (a rounding as large as the ray's own), tol is that step: a ray that
+    passed through its target would hit the far side, beyond it.
     """
     proto = CLOSED_MESHES[name]()
     pts = (proto.points.astype(np.float64) + offset).astype(np.float32)
@@ -86,21 +92,24 @@ def aimed_rays(name: str, offset: float):
     size = np.ptp(p64, axis=0).max()
     rng = np.random.default_rng(7)
     inside = [centre, centre + 0.1 * size * np.array([0.3, -0.2, 0.1])]
-    outside = [centre + size * 3.0 * v / np.linalg.norm(v) for v in rng.normal(size=(4, 3))]
-    os_, ds_ = [], []
+    outside = [centre + size * distance * v / np.linalg.norm(v) for v in rng.normal(size=(4, 3))]
+    margin = max(1e-6, 2.0**-22 * (distance * size + abs(offset) + size))
+    os_, ds_, tols = [], [], []
     for k, origin in enumerate(inside + outside):
         o32 = np.broadcast_to(origin, targets.shape).astype(np.float32)
         d32 = (targets - origin).astype(np.float32)
+        d64 = d32.astype(np.float64)
+        length = np.linalg.norm(d64, axis=1)
+        tol = 1e-4 + 8 * float(np.spacing(np.float32(max(offset, size)))) / length
         if k >= len(inside):
-            d64 = d32.astype(np.float64)
-            step = 0.02 * size / np.linalg.norm(d64, axis=1, keepdims=True)
-            keep = inside_convex(p64, proto.triangles, o32.astype(np.float64) + (1.0 + step) * d64)
+            step = max(0.02 * size, 4.0 * margin) / length
+            keep = inside_convex(p64, proto.triangles, o32.astype(np.float64) + (1.0 + step[:, None]) * d64, margin)
             o32, d32 = o32[keep], d32[keep]
+            tol = (step if distance > 8.0 else tol)[keep]
         os_.append(o32)
         ds_.append(d32)
-    o, d = np.concatenate(os_), np.concatenate(ds_)
-    tol = 1e-4 + 8 * float(np.spacing(np.float32(max(offset, size)))) / np.linalg.norm(d.astype(np.float64), axis=1)
-    return pts, proto.triangles, o, d, tol
+        tols.append(tol)
+    return pts, proto.triangles, np.concatenate(os_), np.concatenate(ds_), np.concatenate(tols)
 
 
 @pytest.mark.parametrize("name", sorted(CLOSED_MESHES))
@@ -115,26 +124,89 @@ def test_triangle_test_is_watertight_at_edges_and_vertices(name, offset):
     assert np.all(t <= 1.0 + tol), f"{(t > 1.0 + tol).sum()} of {len(t)} rays passed their target"
 
 
-#: Warp 1.19's mesh BVH traversal tests nodes with a slab test that is not conservative
-#: (``intersect_ray_aabb_robust`` in warp/native/intersect.h: no 1 + 2 gamma widening of
-#: t_max, and node bounds are not padded since NVIDIA/warp#1530 removed the old 1e-3
-#: inflation).  A ray through a leaf box's rim -- exactly where shared edges and vertices
-#: of axis-aligned faces and of triangle fans lie -- can be rejected by rounding, so it
-#: passes through the surface.  The triangle test itself is watertight (test above).
-WARP_BVH_LEAKS = {(0.0, "box_4"), (0.0, "uv_sphere")}
+@pytest.mark.parametrize("name", sorted(CLOSED_MESHES))
+@pytest.mark.parametrize("offset", [0.0, 1e5])
+def test_plain_warp_mesh_bvh_is_not_watertight_here(name, offset):
+    """Why warp_rt pads its mesh BVHs (warp_rt.device.padded_mesh): Warp 1.19's own mesh BVH, built
+    from the exact triangle bounds and tested with a plain float32 slab test, loses some of these rays
+    in at least one case.  Informational per case; the assertion is over all of them (see the next
+    test) -- when a Warp release makes this fail everywhere, the padding can go."""
+    pts, tris, o, d, tol = aimed_rays(name, offset)
+    mesh = wp.Mesh(points=wp.array(pts, dtype=wp.vec3), indices=wp.array(tris.reshape(-1), dtype=int))
+    t = wp.zeros(len(o), dtype=float)
+    wp.launch(_mesh_kernel, dim=len(o), inputs=[mesh.id, wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3), t])
+    t = t.numpy()
+    PLAIN_LEAKS[(name, offset)] = int(((t >= T_MAX) | (t > 1.0 + tol)).sum())
+
+
+PLAIN_LEAKS: dict = {}
+
+
+def test_plain_warp_mesh_bvh_leaks_somewhere():
+    """The plain mesh BVH leaked in the cases above (box_4 and the UV sphere's poles at the origin with
+    Warp 1.19); the padded one below never does."""
+    if len(PLAIN_LEAKS) < 2 * len(CLOSED_MESHES):
+        pytest.skip("run with the parametrised cases above")
+    if warp_version() >= (1, 20):
+        pytest.skip(f"Warp {wp.__version__}: re-check whether its BVH is conservative now")
+    assert sum(PLAIN_LEAKS.values()) > 0, PLAIN_LEAKS
+
+
+def warp_version() -> tuple[int, int]:
+    major, minor = wp.__version__.split(".")[:2]
+    return int(major), int(minor)
 
 
 @pytest.mark.parametrize("name", sorted(CLOSED_MESHES))
 @pytest.mark.parametrize("offset", [0.0, 1e5])
-def test_traversal_is_watertight_at_edges_and_vertices(name, offset, request):
-    """The same rays through warp_rt's two-level traversal (top-level BVH, then Warp's mesh BVH)."""
-    if (offset, name) in WARP_BVH_LEAKS:
-        request.applymarker(pytest.mark.xfail(strict=True, reason="Warp mesh BVH slab test is not conservative"))
-    pts, tris, o, d, tol = aimed_rays(name, offset)
+@pytest.mark.parametrize("distance", [3.0, 1e3, 1e5])
+def test_traversal_is_watertight_at_edges_and_vertices(name, offset, distance):
+    """The same rays through warp_rt's two-level traversal (top-level BVH, then the padded mesh BVH),
+    from inside and from 3, 1e3 and 1e5 sizes away: every one hits, at or before its target."""
+    pts, tris, o, d, tol = aimed_rays(name, offset, distance)
     t = cast_rays(pts, tris, o, d, threads=1)["t"]
     missed = ~np.isfinite(t)
     assert not missed.any(), f"{name} at {offset}: {missed.sum()} of {len(d)} rays through edges/vertices missed"
     assert np.all(t <= 1.0 + tol), f"{(t > 1.0 + tol).sum()} of {len(t)} rays passed through their target"
+    targets = len(mesh_targets(pts, tris))
+    assert len(t) - 2 * targets > targets // 2  # an eighth of the rays from the 4 outside origins enter
+
+
+def tile_floor(offset: float):
+    """A 4 x 4 floor of instanced unit quads (one prototype, integer translations: exact seams)."""
+    quad = MeshPrototype("/Tile", np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32),
+                         np.array([[0, 1, 2], [0, 2, 3]], np.int32), None, np.zeros(2, np.int32))
+    places = [(0, translate(offset + i, offset + j, offset)) for i in range(4) for j in range(4)]
+    return make_scene(prototypes=[quad], placements=places, materials=(WHITE,))
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e4])
+@pytest.mark.parametrize("distance", [0.5, 3.0, 1e3, 1e5])
+def test_rays_through_seams_between_instances_hit(offset, distance):
+    """Flat instances meeting at a seam have flat top-level boxes that share a rim: rays aimed at every
+    interior seam vertex and edge midpoint of a tiled floor, from above at 0.5 to 1e5 floor sizes, hit a
+    tile at the floor (no ray slips between two tiles' boxes)."""
+    handle = build_device_scene(tile_floor(offset))
+    k = np.arange(1, 4)
+    vertices = [(i, j) for i in k for j in k]
+    mids = [(i, j + 0.5) for i in k for j in range(4)] + [(i + 0.5, j) for i in range(4) for j in k]
+    targets = np.array([(x + offset, y + offset, offset) for x, y in vertices + mids], np.float64)
+    rng = np.random.default_rng(11)
+    ups = rng.normal(size=(6, 3))
+    ups[:, 2] = np.abs(ups[:, 2]) + 0.3
+    o, d = [], []
+    for up in ups:
+        origin = np.array([offset + 2.0, offset + 2.0, offset]) + 4.0 * distance * up / np.linalg.norm(up)
+        o.append(np.broadcast_to(origin, targets.shape))
+        d.append(targets - origin)
+    o32 = np.concatenate(o).astype(np.float32)
+    d32 = np.concatenate(d).astype(np.float32)
+    t = cast_rays_prebuilt(handle, o32, d32, threads=1)["t"]
+    # where the float32 ray really meets the floor's plane (float64)
+    t_plane = (offset - o32[:, 2].astype(np.float64)) / d32[:, 2].astype(np.float64)
+    missed = ~np.isfinite(t)
+    assert not missed.any(), f"{missed.sum()} of {len(t)} seam rays slipped between tiles (distance {distance})"
+    assert np.allclose(t, t_plane, rtol=1e-5, atol=0.0)
 
 
 @wp.kernel

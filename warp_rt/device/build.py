@@ -16,7 +16,8 @@ import warp as wp
 import dataclasses
 
 from ..scene import LightKind, MeshPrototype, Scene, shape_local_bounds, transform_bounds
-from .constants import BOUNDS_PAD_RELATIVE
+from .bounds import pad_object_bounds
+from .padded_mesh import make_padded_mesh
 from .texture_atlas import env_distribution, env_mean_radiance, pack_atlas
 from .types import (
     OBJ_MESH,
@@ -53,12 +54,6 @@ def _array(values: np.ndarray, dtype, device: str, keep: list, min_rows: int = 1
     arr = wp.array(values, dtype=dtype, device=device)
     keep.append(arr)
     return arr
-
-
-def _pad(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    mag = np.maximum(np.abs(lo), np.abs(hi)).max(axis=-1, keepdims=True)
-    pad = BOUNDS_PAD_RELATIVE * np.maximum(mag, 1.0)
-    return lo - pad, hi + pad
 
 
 def cut_out_materials(scene: Scene) -> np.ndarray:
@@ -210,46 +205,29 @@ def emitter_rows(scene: Scene, inst_rows: np.ndarray, ranks: list[np.ndarray]) -
     return rows, cdf.astype(np.float32), base
 
 
+def prototype_reach(num_protos: int, obj_protos: np.ndarray, w2o: np.ndarray, scene_size: float) -> np.ndarray:
+    """[P] how far, in a prototype's own frame, a ray's origin can be from it: the scene's diagonal
+    times the largest world-to-object scale (Frobenius bound) of its placements (0: not placed).
+
+    Origins lie within a few scene diagonals of the scene's box (scene_intersect starts far rays
+    there); the prototype's BVH padding scales with this (warp_rt.device.padded_mesh).
+    """
+    reach = np.zeros(num_protos, np.float64)
+    if len(obj_protos):
+        scale = np.linalg.norm(w2o[:, :3, :3].reshape(len(w2o), -1), axis=1)
+        np.maximum.at(reach, obj_protos, scale * scene_size)
+    return reach
+
+
 def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights."""
     keep: list = []
     memory = 0
     scene = without_cut_outs(scene)
     ranks = emissive_ranks(scene)
-    # --- prototypes: one wp.Mesh each, triangle tables concatenated ---------------
-    meshes, mesh_ids, tri_offsets, has_normals = [], [], [], []
-    normals_parts, material_parts = [], []
-    offset = 0
-    for proto in scene.prototypes:
-        tri_offsets.append(offset)
-        tris = np.ascontiguousarray(proto.triangles, np.int32)
-        if tris.shape[0] == 0:
-            meshes.append(None)
-            mesh_ids.append(0)
-            has_normals.append(0)
-            continue
-        points = wp.array(np.ascontiguousarray(proto.points, np.float32), dtype=wp.vec3, device=device)
-        indices = wp.array(tris.reshape(-1), dtype=int, device=device)
-        mesh = wp.Mesh(points=points, indices=indices)
-        keep += [points, indices]
-        meshes.append(mesh)
-        mesh_ids.append(mesh.id)
-        memory += points.capacity + indices.capacity + 2 * 32 * tris.shape[0]  # + BVH nodes (estimate)
-        if proto.corner_normals is not None:
-            normals_parts.append(np.asarray(proto.corner_normals, np.float32).reshape(-1, 3))
-            has_normals.append(1)
-        else:
-            normals_parts.append(np.zeros((3 * tris.shape[0], 3), np.float32))
-            has_normals.append(0)
-        material_parts.append(np.asarray(proto.triangle_materials, np.int32))
-        offset += tris.shape[0]
-    corner_normals = np.concatenate(normals_parts) if normals_parts else np.zeros((3, 3), np.float32)
-    tri_material = np.concatenate(material_parts) if material_parts else np.zeros(1, np.int32)
-    memory += corner_normals.nbytes + tri_material.nbytes
-
     # --- objects: mesh placements then analytic shapes ---------------------------
     inst, shapes = scene.instances, scene.shapes
-    drawn = np.array([meshes[int(p)] is not None for p in inst.prototype], dtype=bool)
+    drawn = np.array([len(scene.prototypes[int(p)].triangles) > 0 for p in inst.prototype], dtype=bool)
     inst_rows = np.nonzero(drawn)[0]
     n_mesh, n_shape = len(inst_rows), len(shapes)
     kinds = np.concatenate([np.full(n_mesh, int(OBJ_MESH), np.int32), shapes.kind.astype(np.int32)])
@@ -278,14 +256,53 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
         lo, hi = transform_bounds(lo, hi, shapes.object_to_world[i])
         lowers.append(lo)
         uppers.append(hi)
-    lo, hi = _pad(np.array(lowers, np.float64).reshape(-1, 3), np.array(uppers, np.float64).reshape(-1, 3))
-    bvh_lo = _array(lo.astype(np.float32), wp.vec3, device, keep)
-    bvh_hi = _array(hi.astype(np.float32), wp.vec3, device, keep)
+    lo, hi, scene_lo, scene_hi, scene_size = pad_object_bounds(np.array(lowers, np.float64), np.array(uppers, np.float64))
+    reach = prototype_reach(len(scene.prototypes), protos[:n_mesh], w2o[:n_mesh], scene_size)
+
+    # --- prototypes: one wp.Mesh each, triangle tables concatenated ---------------
+    meshes, mesh_ids, tri_offsets, has_normals = [], [], [], []
+    proto_lower, proto_upper = [], []
+    normals_parts, material_parts = [], []
+    offset = 0
+    for proto in scene.prototypes:
+        tri_offsets.append(offset)
+        tris = np.ascontiguousarray(proto.triangles, np.int32)
+        if tris.shape[0] == 0:
+            meshes.append(None)
+            mesh_ids.append(0)
+            has_normals.append(0)
+            proto_lower.append(np.ones(3, np.float32))  # an empty box
+            proto_upper.append(-np.ones(3, np.float32))
+            continue
+        padded = make_padded_mesh(proto.points, tris, device, reach[len(meshes)])
+        keep += [padded.points, padded.indices]
+        meshes.append(padded.mesh)
+        mesh_ids.append(padded.mesh.id)
+        proto_lower.append(padded.lower)
+        proto_upper.append(padded.upper)
+        memory += padded.points.capacity + padded.indices.capacity + 2 * 32 * tris.shape[0]  # + BVH nodes (estimate)
+        if proto.corner_normals is not None:
+            normals_parts.append(np.asarray(proto.corner_normals, np.float32).reshape(-1, 3))
+            has_normals.append(1)
+        else:
+            normals_parts.append(np.zeros((3 * tris.shape[0], 3), np.float32))
+            has_normals.append(0)
+        material_parts.append(np.asarray(proto.triangle_materials, np.int32))
+        offset += tris.shape[0]
+    corner_normals = np.concatenate(normals_parts) if normals_parts else np.zeros((3, 3), np.float32)
+    tri_material = np.concatenate(material_parts) if material_parts else np.zeros(1, np.int32)
+    memory += corner_normals.nbytes + tri_material.nbytes
+
+    bvh_lo = _array(lo, wp.vec3, device, keep)
+    bvh_hi = _array(hi, wp.vec3, device, keep)
     bvh = wp.Bvh(bvh_lo, bvh_hi)
     memory += 8 * 64 * max(len(lo), 1)  # object rows + top-level nodes (estimate)
 
     data = SceneData()
     data.bvh = bvh.id
+    data.scene_lower = wp.vec3(*scene_lo)
+    data.scene_upper = wp.vec3(*scene_hi)
+    data.scene_size = scene_size
     data.obj_kind = _array(kinds, int, device, keep)
     data.obj_proto = _array(protos, int, device, keep)
     data.obj_world_to_object = _array(w2o.astype(np.float32), wp.mat44, device, keep)
@@ -295,6 +312,8 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     data.obj_instance_id = _array(instance_id, wp.uint32, device, keep)
     data.obj_semantic_id = _array(semantic_id, wp.uint32, device, keep)
     data.proto_mesh = _array(np.array(mesh_ids, np.uint64).reshape(-1), wp.uint64, device, keep)
+    data.proto_lower = _array(np.array(proto_lower, np.float32).reshape(-1, 3), wp.vec3, device, keep)
+    data.proto_upper = _array(np.array(proto_upper, np.float32).reshape(-1, 3), wp.vec3, device, keep)
     data.proto_tri_offset = _array(np.array(tri_offsets, np.int32).reshape(-1), int, device, keep)
     data.proto_has_normals = _array(np.array(has_normals, np.int32).reshape(-1), int, device, keep)
     data.corner_normals = _array(corner_normals, wp.vec3, device, keep)

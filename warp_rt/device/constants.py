@@ -24,9 +24,41 @@ RAY_OFFSET_RELATIVE = 1.0 / 1048576.0
 #: a little above float32 denormals and far below any feature size in practice.
 RAY_OFFSET_ABSOLUTE = 1.0e-7
 
-#: Padding of world-space bounds of flat objects (planes, axis-aligned quads) so the
-#: top-level BVH slabs test never sees a zero-thickness box, relative to magnitude.
+#: Padding of world-space bounds of the top-level objects relative to their magnitude (8 ulps:
+#: a different float32 bound far from the origin) ...
 BOUNDS_PAD_RELATIVE = 1.0e-6
+#: ... and relative to the scene's diagonal.  Flat objects meeting at a seam (a tiled floor) have
+#: flat boxes sharing a rim, and Warp's float32 slab test (no widening) loses rays through it by
+#: rounding of ~2 gamma_3 ~ 2**-21.4 per distance of the origin; scene_intersect starts far rays
+#: near the scene's box, so origins are within ~9 diagonals: 2**-17 leaves a factor 2 (a 10 km
+#: city pads its objects by 8 cm, which costs nothing measurable).
+TOP_BVH_PAD_RELATIVE = 1.0 / 131072.0
+
+#: Padding of the triangle boxes a prototype's mesh BVH is built from (warp_rt.device.padded_mesh),
+#: relative to the larger of the prototype's diagonal and the scene's diagonal in its frame.  A
+#: float32 slab test errs by ~3 ulps of the distance from the ray's origin (gamma_3, Ize 2013,
+#: "Robust BVH Ray Traversal"), for the entry and the exit: 2 gamma_3 ~ 2**-21.4 per unit of
+#: distance.  Origins are within ~9 scene diagonals (far ones start at the scene's box,
+#: SCENE_ENTRY_*): 2**-16 leaves a factor 4.  Warp itself padded by 1e-3 before NVIDIA/warp#1530.
+MESH_BVH_PAD_RELATIVE = 1.0 / 65536.0
+#: ... and at least this many ulps of the prototype's largest coordinate, so that the padded
+#: bound is a different float32 far from the origin (a unit box at 1e5: ulp 0.0078).
+MESH_BVH_PAD_ULPS = 4.0
+
+#: Ray origins farther than SCENE_ENTRY_SHIFT_DIAGONALS scene diagonals from the scene's box
+#: (cameras far away) are moved along the ray to just before the box, once for the whole scene
+#: (every object sees the same moved ray: seams between instances stay closed).  The move carries
+#: a rounding of ~1 ulp of the coordinates, as large as the ray's own; nearer origins keep theirs.
+SCENE_ENTRY_SHIFT_DIAGONALS = 8.0
+#: The moved origin lies this fraction of the scene's diagonal, plus SCENE_ENTRY_BACKOFF_DISTANCE
+#: times the distance travelled and the origin's magnitude (they bound the rounding of the entry t
+#: and of the moved origin, ~2**-22 each), before the box: before any surface the ray can hit.
+SCENE_ENTRY_BACKOFF_SIZE = 1.0 / 1024.0
+SCENE_ENTRY_BACKOFF_DISTANCE = 1.0 / 524288.0
+
+#: Ize's widening of a slab test's exit distance, 1 + 2 gamma_3 (gamma_n = n eps / (1 - n eps),
+#: eps = 2**-24): with it, a float32 slab test never rejects a box the exact ray touches.
+SLAB_EXIT_WIDENING = 1.0 + 2.0 * (3.0 * 2.0**-24) / (1.0 - 3.0 * 2.0**-24)
 
 #: A ray parameter larger than any scene extent.
 T_INFINITY = 1.0e30

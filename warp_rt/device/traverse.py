@@ -1,8 +1,9 @@
 """Scene traversal: closest hit, any hit (shadow rays), surface resolution, ray offsets.
 
 Two levels: a top-level ``wp.Bvh`` over object bounds in world space, then per
-object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test) in
-the object's frame, or a closed-form analytic shape.  A world ray is carried into
+object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test; the BVH
+is padded, warp_rt.device.padded_mesh, and far origins start at the scene's box,
+``scene_entry``) in the object's frame, or a closed-form analytic shape.  A world ray is carried into
 an object's frame without normalising its direction, so ``t`` means the same in
 both frames.
 
@@ -16,17 +17,90 @@ from __future__ import annotations
 
 import warp as wp
 
-from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
+from .constants import (
+    SCENE_ENTRY_BACKOFF_DISTANCE,
+    SCENE_ENTRY_BACKOFF_SIZE,
+    SCENE_ENTRY_SHIFT_DIAGONALS,
+    RAY_OFFSET_ABSOLUTE,
+    RAY_OFFSET_RELATIVE,
+    SLAB_EXIT_WIDENING,
+)
 from .intersect import ray_shape
 from .textures import binding_value
 from .types import OBJ_MESH, Hit, SceneData, Surface
 
 _OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
 _OFFSET_ABS = wp.constant(RAY_OFFSET_ABSOLUTE)
+_ENTRY_BACKOFF_SIZE = wp.constant(SCENE_ENTRY_BACKOFF_SIZE)
+_ENTRY_BACKOFF_DISTANCE = wp.constant(SCENE_ENTRY_BACKOFF_DISTANCE)
+_ENTRY_SHIFT_DIAGONALS = wp.constant(SCENE_ENTRY_SHIFT_DIAGONALS)
+_SLAB_EXIT_WIDENING = wp.constant(SLAB_EXIT_WIDENING)
 #: Cut-out surfaces a ray may pass inside one mesh before the rest of it is treated as missed
 #: (foliage cards stack a few layers; the bound keeps a pathological mesh from looping long).
 MAX_CUTOUT_LAYERS = 64
 _MAX_CUTOUT_LAYERS = wp.constant(MAX_CUTOUT_LAYERS)
+
+
+@wp.func
+def _max_abs(v: wp.vec3) -> float:
+    return wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
+
+
+@wp.func
+def _slab(lo: float, hi: float, o: float, d: float, span: wp.vec2) -> wp.vec2:
+    """span = (t_near, t_far) narrowed by one axis of a box; t_near > t_far once the ray misses.
+
+    The exit is widened by 1 + 2 gamma_3 (Ize 2013): rounding never rejects a touched box.
+    A direction component of exactly 0 keeps the span when the origin lies in the slab.
+    """
+    if d == 0.0:
+        if o < lo or o > hi:
+            return wp.vec2(1.0, 0.0)
+        return span
+    inv = 1.0 / d
+    t1 = (lo - o) * inv
+    t2 = (hi - o) * inv
+    return wp.vec2(wp.max(span[0], wp.min(t1, t2)), wp.min(span[1], wp.max(t1, t2) * _SLAB_EXIT_WIDENING))
+
+
+@wp.func
+def _box_span(lo: wp.vec3, hi: wp.vec3, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec2:
+    """(t_near, t_far) of the ray within a box, clipped to [0, t_max]; t_near > t_far: missed."""
+    span = wp.vec2(0.0, t_max)
+    span = _slab(lo[0], hi[0], o[0], d[0], span)
+    span = _slab(lo[1], hi[1], o[1], d[1], span)
+    return _slab(lo[2], hi[2], o[2], d[2], span)
+
+
+@wp.func
+def scene_entry(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> float:
+    """Ray parameter from which to trace the scene; -1: the ray misses the scene's box before t_max.
+
+    0 for origins inside the box or within SCENE_ENTRY_SHIFT_DIAGONALS of it; a farther origin is
+    moved to just before the box (backed off by more than the rounding of the entry point), so the
+    BVH slab tests run with origins near the box, where the padding of their boxes
+    (device.bounds, device.padded_mesh) makes them conservative.
+    """
+    span = _box_span(scene.scene_lower, scene.scene_upper, o, d, t_max)
+    if span[0] > span[1]:
+        return -1.0
+    if span[0] <= 0.0:
+        return 0.0
+    size = scene.scene_size
+    length = wp.length(d)
+    travel = span[0] * length
+    if travel <= _ENTRY_SHIFT_DIAGONALS * size:
+        return 0.0
+    back = _ENTRY_BACKOFF_SIZE * size + _ENTRY_BACKOFF_DISTANCE * (travel + _max_abs(o))
+    return wp.max(span[0] - back / length, 0.0)
+
+
+@wp.func
+def prototype_box_hit(scene: SceneData, proto: int, oo: wp.vec3, dd: wp.vec3, t_max: float) -> bool:
+    """Whether an object-space ray meets a prototype's padded bounds before t_max (a conservative cull:
+    an instance's world box, which the top level tested, is looser when it is rotated)."""
+    span = _box_span(scene.proto_lower[proto], scene.proto_upper[proto], oo, dd, t_max)
+    return span[0] <= span[1]
 
 
 @wp.func
@@ -58,6 +132,8 @@ def mesh_hit_cutouts(scene: SceneData, i: int, oo: wp.vec3, dd: wp.vec3, t_max: 
     proto = scene.obj_proto[i]
     mesh = scene.proto_mesh[proto]
     inv_len = 1.0 / wp.length(dd)
+    if not prototype_box_hit(scene, proto, oo, dd, t_max):
+        return hit
     t0 = float(0.0)
     layer = int(0)
     while layer < _MAX_CUTOUT_LAYERS:
@@ -87,6 +163,26 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
     hit.t = t_max
     hit.obj = -1
     hit.face = -1
+    t_start = scene_entry(scene, o, d, t_max)
+    if t_start < 0.0:
+        return hit
+    if t_start > 0.0:  # a far origin: trace from just before the scene's box, then count from o again
+        hit = scene_intersect_near(scene, o + t_start * d, d, t_max - t_start)
+        if hit.obj >= 0:
+            hit.t = hit.t + t_start
+        else:
+            hit.t = t_max
+        return hit
+    return scene_intersect_near(scene, o, d, t_max)
+
+
+@wp.func
+def scene_intersect_near(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> Hit:
+    """scene_intersect for an origin in or near the scene's box."""
+    hit = Hit()
+    hit.t = t_max
+    hit.obj = -1
+    hit.face = -1
     query = wp.bvh_query_ray(scene.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, hit.t):
@@ -99,14 +195,16 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
             if h.obj >= 0 and h.t < hit.t:
                 hit = h
         elif kind == OBJ_MESH:
-            q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[i]], oo, dd, hit.t)
-            if q.result and q.t < hit.t:
-                hit.t = q.t
-                hit.obj = i
-                hit.face = q.face
-                hit.u = q.u
-                hit.v = q.v
-                hit.n_obj = q.normal
+            proto = scene.obj_proto[i]
+            if prototype_box_hit(scene, proto, oo, dd, hit.t):
+                q = wp.mesh_query_ray(scene.proto_mesh[proto], oo, dd, hit.t)
+                if q.result and q.t < hit.t:
+                    hit.t = q.t
+                    hit.obj = i
+                    hit.face = q.face
+                    hit.u = q.u
+                    hit.v = q.v
+                    hit.n_obj = q.normal
         else:
             r = ray_shape(kind, oo, dd, scene.obj_params[i], hit.t)
             if r[0] < hit.t:
@@ -120,6 +218,15 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
 @wp.func
 def scene_occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
     """True when anything lies on the ray with 0 <= t < t_max (shadow rays)."""
+    t_start = scene_entry(scene, o, d, t_max)
+    if t_start < 0.0:
+        return False
+    return scene_occluded_near(scene, o + t_start * d, d, t_max - t_start)
+
+
+@wp.func
+def scene_occluded_near(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
+    """scene_occluded for an origin in or near the scene's box."""
     query = wp.bvh_query_ray(scene.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, t_max):
@@ -131,8 +238,10 @@ def scene_occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bo
             if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
                 return True
         elif kind == OBJ_MESH:
-            if wp.mesh_query_ray_anyhit(scene.proto_mesh[scene.obj_proto[i]], oo, dd, t_max):
-                return True
+            proto = scene.obj_proto[i]
+            if prototype_box_hit(scene, proto, oo, dd, t_max):
+                if wp.mesh_query_ray_anyhit(scene.proto_mesh[proto], oo, dd, t_max):
+                    return True
         else:
             r = ray_shape(kind, oo, dd, scene.obj_params[i], t_max)
             if r[0] < t_max:
@@ -203,11 +312,6 @@ def project_to_shape(kind: int, p: wp.vec3, params: wp.vec4, n_obj: wp.vec3) -> 
             return p
         return wp.vec3(p[0], p[1], wp.where(n_obj[2] > 0.0, 0.5 * params[1], -0.5 * params[1]))
     return wp.vec3(p[0], p[1], 0.0)  # plane z = 0
-
-
-@wp.func
-def _max_abs(v: wp.vec3) -> float:
-    return wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
 
 
 @wp.func

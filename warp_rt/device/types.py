@@ -141,7 +141,10 @@ class SceneData:
     ``wp.Mesh`` per prototype, never a copy per instance.
     """
 
-    bvh: wp.uint64  # top-level BVH over objects (world space)
+    bvh: wp.uint64  # top-level BVH over objects (world space), boxes padded (device.bounds)
+    scene_lower: wp.vec3  # union of those boxes (lower > upper: no objects)
+    scene_upper: wp.vec3
+    scene_size: float  # diagonal of the objects' bounds
     obj_kind: wp.array(dtype=int)  # [O] OBJ_*
     obj_proto: wp.array(dtype=int)  # [O] prototype index (meshes) or -1
     obj_world_to_object: wp.array(dtype=wp.mat44)  # [O]
@@ -150,7 +153,9 @@ class SceneData:
     obj_double_sided: wp.array(dtype=int)  # [O]
     obj_instance_id: wp.array(dtype=wp.uint32)  # [O]
     obj_semantic_id: wp.array(dtype=wp.uint32)  # [O]
-    proto_mesh: wp.array(dtype=wp.uint64)  # [P] wp.Mesh ids
+    proto_mesh: wp.array(dtype=wp.uint64)  # [P] wp.Mesh ids (padded BVH: warp_rt.device.padded_mesh)
+    proto_lower: wp.array(dtype=wp.vec3)  # [P] object-space bounds of the prototype, padded like its BVH
+    proto_upper: wp.array(dtype=wp.vec3)  # [P]
     proto_tri_offset: wp.array(dtype=int)  # [P] first row of the prototype in the triangle tables
     proto_has_normals: wp.array(dtype=int)  # [P]
     corner_normals: wp.array(dtype=wp.vec3)  # [3 * T_total] prototype-local shading normals
