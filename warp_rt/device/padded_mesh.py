@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from .bounds import round_down, round_up
+from .bounds import round_up
 from .constants import MESH_BVH_PAD_RELATIVE, MESH_BVH_PAD_ULPS
 
 
@@ -56,18 +56,21 @@ def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float) -> tuple[np
     """(build, exact): [3T, 3] float32 corners per triangle; build's triangle boxes contain exact's grown by pad.
 
     Per axis the corner holding the maximum moves to max + pad and the one holding the minimum
-    (a different corner when all three are equal) to min - pad, rounded outwards.
+    (a different corner when all three are equal) to min - pad, rounded outwards (float32
+    arithmetic, then one more ulp: never short of the exact sum).
     """
     exact = np.asarray(points, np.float32)[tris]  # [T, 3 corners, 3 axes]
-    p64 = exact.astype(np.float64)
-    build = exact.copy()
-    rows = np.arange(len(tris))[:, None]
-    axes = np.arange(3)[None, :]
-    i_max = p64.argmax(axis=1)  # [T, 3]
-    i_min = p64.argmin(axis=1)
-    i_min = np.where(i_min == i_max, (i_max + 1) % 3, i_min)
-    build[rows, i_max, axes] = round_up(p64.max(axis=1) + pad)
-    build[rows, i_min, axes] = round_down(p64.min(axis=1) - pad)
+    build = np.empty_like(exact)
+    corner = np.arange(3)[None, :]
+    pad32 = round_up(np.array([pad]))[0]  # >= pad
+    for axis in range(3):
+        col = exact[:, :, axis]
+        i_max = col.argmax(axis=1)[:, None]
+        i_min = col.argmin(axis=1)[:, None]
+        i_min = np.where(i_min == i_max, (i_max + 1) % 3, i_min)
+        hi = np.nextafter(col.max(axis=1) + pad32, np.float32(np.inf))[:, None]
+        lo = np.nextafter(col.min(axis=1) - pad32, np.float32(-np.inf))[:, None]
+        build[:, :, axis] = np.where(corner == i_max, hi, np.where(corner == i_min, lo, col))
     return build.reshape(-1, 3), exact.reshape(-1, 3)
 
 

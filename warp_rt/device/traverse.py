@@ -166,14 +166,13 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
     t_start = scene_entry(scene, o, d, t_max)
     if t_start < 0.0:
         return hit
-    if t_start > 0.0:  # a far origin: trace from just before the scene's box, then count from o again
-        hit = scene_intersect_near(scene, o + t_start * d, d, t_max - t_start)
-        if hit.obj >= 0:
-            hit.t = hit.t + t_start
-        else:
-            hit.t = t_max
-        return hit
-    return scene_intersect_near(scene, o, d, t_max)
+    # a far origin: trace from just before the scene's box (t_start = 0 leaves o as it is)
+    hit = scene_intersect_near(scene, o + t_start * d, d, t_max - t_start)
+    if hit.obj >= 0:
+        hit.t = hit.t + t_start
+    else:
+        hit.t = t_max
+    return hit
 
 
 @wp.func
