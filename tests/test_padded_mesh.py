@@ -81,8 +81,6 @@ def test_padded_mesh_hits_like_the_exact_mesh(warp_cpu):
     assert (t_ref > 0).mean() > 0.5
     assert np.array_equal(t_pad, t_ref)
     assert (f_pad == f_ref).mean() > 0.999
-    lo, hi = pts[np.unique(tris)].min(0), pts[np.unique(tris)].max(0)
-    assert np.all(padded.lower < lo) and np.all(padded.upper > hi)
 
 
 def test_object_bounds_padding():

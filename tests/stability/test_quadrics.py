@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import warp as wp
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from warp_rt.device.intersect import ray_shape
@@ -207,6 +207,7 @@ def test_rays_parallel_to_a_plane():
 @settings(max_examples=300, deadline=None)
 @given(log_r=st.floats(-12, 12), log_dist=st.floats(0.0, 7.0), ux=st.floats(-1, 1), uy=st.floats(-1, 1),
        uz=st.floats(-1, 1), aim=st.floats(0.0, 1.2))
+@example(log_r=0.0, log_dist=6.5, ux=0.6117070834013204, uy=0.036023861162781445, uz=0.0, aim=0.0)  # was a zero normal
 def test_sphere_far_origins_against_float64(log_r, log_dist, ux, uy, uz, aim):
     """Radii 1e-12..1e12 seen from up to 1e7 radii away (b^2 - 4ac cancels completely there):
     the hit agrees with float64 on the same float32 ray to 16 ulps of the problem's scale."""

@@ -209,6 +209,21 @@ def test_rays_through_seams_between_instances_hit(offset, distance):
     assert np.allclose(t, t_plane, rtol=1e-5, atol=0.0)
 
 
+@pytest.mark.parametrize("integrator", ["raycast", "path"])
+def test_far_camera_sees_a_closed_tiled_floor(integrator):
+    """A camera 1e4 floor sizes above the tiled floor (telephoto): its rays start at the scene's box
+    (traverse.enter_scene), and every pixel still sees a tile at the plane's distance from the eye
+    (t_near carries the move).  The seams themselves are probed exactly by the ray-cast API test above."""
+    eye = np.array([2.0, 2.0, 4e4])
+    scene = tile_floor(0.0).replace(cameras=(camera(eye=eye, target=(2.0, 2.0, 0.0), focal=279400.0, h_ap=20.955,
+                                                    clip=(1.0, 1e6)),), lights=(dome(1.0),))
+    size = 31
+    img = render(scene, width=size, height=size, integrator=integrator, spp=1, max_depth=2,
+                 aovs=("instance_id", "distance_to_image_plane"))
+    assert np.all(img.aovs["instance_id"] > 0), f"{(img.aovs['instance_id'] == 0).sum()} pixels saw through the floor"
+    assert np.allclose(img.aovs["distance_to_image_plane"], 4e4, rtol=1e-6)
+
+
 @wp.kernel
 def _shape_kernel(kind: int, params: wp.vec4, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
                   out: wp.array(dtype=wp.vec4)):

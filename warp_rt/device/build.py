@@ -17,6 +17,7 @@ import dataclasses
 
 from ..scene import LightKind, MeshPrototype, Scene, shape_local_bounds, transform_bounds
 from .bounds import pad_object_bounds
+from .constants import SCENE_ENTRY_SHIFT_DIAGONALS
 from .padded_mesh import make_padded_mesh
 from .texture_atlas import env_distribution, env_mean_radiance, pack_atlas
 from .types import (
@@ -25,6 +26,7 @@ from .types import (
     EmitterData,
     LightData,
     MaterialData,
+    SceneBox,
     SceneData,
     TexBindingData,
     TexLevelData,
@@ -205,6 +207,17 @@ def emitter_rows(scene: Scene, inst_rows: np.ndarray, ranks: list[np.ndarray]) -
     return rows, cdf.astype(np.float32), base
 
 
+def scene_box(lo: np.ndarray, hi: np.ndarray, size: float) -> SceneBox:
+    box = SceneBox()
+    box.lower = wp.vec3(*lo)
+    box.upper = wp.vec3(*hi)
+    box.size = size
+    near = SCENE_ENTRY_SHIFT_DIAGONALS * size
+    box.near_lower = wp.vec3(*(np.asarray(lo, np.float64) - near))
+    box.near_upper = wp.vec3(*(np.asarray(hi, np.float64) + near))
+    return box
+
+
 def prototype_reach(num_protos: int, obj_protos: np.ndarray, w2o: np.ndarray, scene_size: float) -> np.ndarray:
     """[P] how far, in a prototype's own frame, a ray's origin can be from it: the scene's diagonal
     times the largest world-to-object scale (Frobenius bound) of its placements (0: not placed).
@@ -261,7 +274,6 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
 
     # --- prototypes: one wp.Mesh each, triangle tables concatenated ---------------
     meshes, mesh_ids, tri_offsets, has_normals = [], [], [], []
-    proto_lower, proto_upper = [], []
     normals_parts, material_parts = [], []
     offset = 0
     for proto in scene.prototypes:
@@ -271,15 +283,11 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
             meshes.append(None)
             mesh_ids.append(0)
             has_normals.append(0)
-            proto_lower.append(np.ones(3, np.float32))  # an empty box
-            proto_upper.append(-np.ones(3, np.float32))
             continue
         padded = make_padded_mesh(proto.points, tris, device, reach[len(meshes)])
         keep += [padded.points, padded.indices]
         meshes.append(padded.mesh)
         mesh_ids.append(padded.mesh.id)
-        proto_lower.append(padded.lower)
-        proto_upper.append(padded.upper)
         memory += padded.points.capacity + padded.indices.capacity + 2 * 32 * tris.shape[0]  # + BVH nodes (estimate)
         if proto.corner_normals is not None:
             normals_parts.append(np.asarray(proto.corner_normals, np.float32).reshape(-1, 3))
@@ -300,9 +308,7 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
 
     data = SceneData()
     data.bvh = bvh.id
-    data.scene_lower = wp.vec3(*scene_lo)
-    data.scene_upper = wp.vec3(*scene_hi)
-    data.scene_size = scene_size
+    data.box = scene_box(scene_lo, scene_hi, scene_size)
     data.obj_kind = _array(kinds, int, device, keep)
     data.obj_proto = _array(protos, int, device, keep)
     data.obj_world_to_object = _array(w2o.astype(np.float32), wp.mat44, device, keep)
@@ -312,8 +318,6 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     data.obj_instance_id = _array(instance_id, wp.uint32, device, keep)
     data.obj_semantic_id = _array(semantic_id, wp.uint32, device, keep)
     data.proto_mesh = _array(np.array(mesh_ids, np.uint64).reshape(-1), wp.uint64, device, keep)
-    data.proto_lower = _array(np.array(proto_lower, np.float32).reshape(-1, 3), wp.vec3, device, keep)
-    data.proto_upper = _array(np.array(proto_upper, np.float32).reshape(-1, 3), wp.vec3, device, keep)
     data.proto_tri_offset = _array(np.array(tri_offsets, np.int32).reshape(-1), int, device, keep)
     data.proto_has_normals = _array(np.array(has_normals, np.int32).reshape(-1), int, device, keep)
     data.corner_normals = _array(corner_normals, wp.vec3, device, keep)

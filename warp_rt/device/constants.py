@@ -29,9 +29,9 @@ RAY_OFFSET_ABSOLUTE = 1.0e-7
 BOUNDS_PAD_RELATIVE = 1.0e-6
 #: ... and relative to the scene's diagonal.  Flat objects meeting at a seam (a tiled floor) have
 #: flat boxes sharing a rim, and Warp's float32 slab test (no widening) loses rays through it by
-#: rounding of ~2 gamma_3 ~ 2**-21.4 per distance of the origin; scene_intersect starts far rays
-#: near the scene's box, so origins are within ~9 diagonals: 2**-17 leaves a factor 2 (a 10 km
-#: city pads its objects by 8 cm, which costs nothing measurable).
+#: rounding of ~2 gamma_3 ~ 2**-21.4 per distance of the origin; camera rays from afar start near
+#: the scene's box (traverse.enter_scene), secondary rays inside it, so origins are within ~8
+#: diagonals: 2**-17 leaves a factor 2 (a 10 km city pads its objects by 8 cm).
 TOP_BVH_PAD_RELATIVE = 1.0 / 131072.0
 
 #: Padding of the triangle boxes a prototype's mesh BVH is built from (warp_rt.device.padded_mesh),
@@ -45,11 +45,13 @@ MESH_BVH_PAD_RELATIVE = 1.0 / 65536.0
 #: bound is a different float32 far from the origin (a unit box at 1e5: ulp 0.0078).
 MESH_BVH_PAD_ULPS = 4.0
 
-#: Ray origins farther than SCENE_ENTRY_SHIFT_DIAGONALS scene diagonals from the scene's box
-#: (cameras far away) are moved along the ray to just before the box, once for the whole scene
-#: (every object sees the same moved ray: seams between instances stay closed).  The move carries
-#: a rounding of ~1 ulp of the coordinates, as large as the ray's own; nearer origins keep theirs.
-SCENE_ENTRY_SHIFT_DIAGONALS = 8.0
+#: Ray origins outside the scene's box grown by SCENE_ENTRY_SHIFT_DIAGONALS of its diagonal on
+#: every side (cameras far away; at most ~8 diagonals away inside it) are moved along the ray to
+#: just before the box (traverse.enter_scene for camera rays, the ray-cast API's kernel for its
+#: rays), once for the whole scene (every object sees the same moved ray: seams between instances
+#: stay closed).  The move carries a rounding of ~1 ulp of the coordinates, as
+#: large as the ray's own; nearer origins keep theirs, and pay no slab test for it.
+SCENE_ENTRY_SHIFT_DIAGONALS = 4.0
 #: The moved origin lies this fraction of the scene's diagonal, plus SCENE_ENTRY_BACKOFF_DISTANCE
 #: times the distance travelled and the origin's magnitude (they bound the rounding of the entry t
 #: and of the moved origin, ~2**-22 each), before the box: before any surface the ray can hit.

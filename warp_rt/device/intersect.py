@@ -92,12 +92,16 @@ def ray_sphere(o: wp.vec3, d: wp.vec3, radius: float, t_max: float) -> wp.vec4:
     c = wp.dot(os, os) - r2
     roots = _stable_roots(1.0, bh, c, disc)
     ts = roots[0]
+    side = float(-1.0)  # the near root is bh - sqrt(disc)
     if ts <= 0.0:
         ts = roots[1]
+        side = 1.0
     t = ts * (s / u[3])
     if ts <= 0.0 or t >= t_max:
         return wp.vec4(t_max, 0.0, 0.0, 0.0)
-    n = wp.normalize(os + ts * dn)
+    # the hit relative to the centre as l +- sqrt(disc) dn: os + ts dn would cancel to nothing for
+    # an origin far away (|os| ~ 1 against rs ~ 1e-7: a zero normal, fuzz/hypothesis finding)
+    n = wp.normalize(l + (side * wp.sqrt(disc)) * dn)
     return wp.vec4(t, n[0], n[1], n[2])
 
 

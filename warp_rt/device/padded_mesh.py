@@ -17,8 +17,8 @@ not shared indices).
 
 The padding is conservative for ray origins within ~40 times ``max(diagonal, reach)``
 of the prototype, in its own frame; ``reach`` is the scene's diagonal in that frame
-(build.prototype_reach), and the traversal starts far rays just before the scene's box
-(``traverse.scene_entry``), so every ray qualifies.  The origin is moved once for the whole
+(build.prototype_reach); camera rays from afar start just before the scene's box
+(``traverse.enter_scene``) and secondary rays start inside it, so every ray qualifies.  The origin is moved once for the whole
 scene, never per object: two instances meeting at a seam must see the same ray.
 """
 
@@ -38,8 +38,6 @@ class PaddedMesh:
     mesh: wp.Mesh
     points: wp.array  # [3T] exact vertices, one per triangle corner (the mesh's point buffer)
     indices: wp.array  # [3T] 0, 1, 2, ...
-    lower: np.ndarray  # [3] float32 padded bounds of the whole prototype (object space)
-    upper: np.ndarray
 
 
 def bvh_pad(points: np.ndarray, reach: float = 0.0) -> float:
@@ -83,4 +81,4 @@ def make_padded_mesh(points: np.ndarray, tris: np.ndarray, device: str, reach: f
     idx = wp.array(np.arange(3 * len(tris), dtype=np.int32), dtype=int, device=device)
     mesh = wp.Mesh(points=pts, indices=idx)
     pts.assign(exact)  # same buffer, no refit: the BVH keeps the padded boxes
-    return PaddedMesh(mesh, pts, idx, build.min(axis=0), build.max(axis=0))
+    return PaddedMesh(mesh, pts, idx)

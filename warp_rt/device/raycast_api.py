@@ -16,7 +16,7 @@ from ..parallel import default_threads
 from . import init_warp
 from ..scene import AnalyticShapes, Instances, Material, MeshPrototype, Scene, StageMetrics, WarningLog
 from .build import DeviceScene, build_device_scene
-from .traverse import normal_to_world, scene_intersect
+from .traverse import normal_to_world, scene_entry, scene_intersect
 from .types import SceneData
 
 #: Rays per launch in the thread pool.
@@ -35,12 +35,16 @@ def cast_kernel(
 ):
     """Launch with dim=(rays in the chunk,); ray index = tid + start."""
     i = wp.tid() + start
-    hit = scene_intersect(scene, origins[i], dirs[i], 1.0e30)
+    o = origins[i]
+    d = dirs[i]
+    # rays from afar start just before the scene's box (see traverse.enter_scene), t counted from o
+    t0 = wp.max(scene_entry(scene.box, o, d, 1.0e30), 0.0)
+    hit = scene_intersect(scene, o + t0 * d, d, 1.0e30)
     if hit.obj < 0:
         t_out[i] = float(wp.inf)
         prim_out[i] = -1
     else:
-        t_out[i] = hit.t
+        t_out[i] = hit.t + t0
         prim_out[i] = hit.face
         normal_out[i] = normal_to_world(scene.obj_world_to_object[hit.obj], hit.n_obj)
 

@@ -2,8 +2,8 @@
 
 Two levels: a top-level ``wp.Bvh`` over object bounds in world space, then per
 object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test; the BVH
-is padded, warp_rt.device.padded_mesh, and far origins start at the scene's box,
-``scene_entry``) in the object's frame, or a closed-form analytic shape.  A world ray is carried into
+is padded, warp_rt.device.padded_mesh; camera rays from afar start at the scene's box,
+``enter_scene``) in the object's frame, or a closed-form analytic shape.  A world ray is carried into
 an object's frame without normalising its direction, so ``t`` means the same in
 both frames.
 
@@ -20,20 +20,19 @@ import warp as wp
 from .constants import (
     SCENE_ENTRY_BACKOFF_DISTANCE,
     SCENE_ENTRY_BACKOFF_SIZE,
-    SCENE_ENTRY_SHIFT_DIAGONALS,
     RAY_OFFSET_ABSOLUTE,
     RAY_OFFSET_RELATIVE,
     SLAB_EXIT_WIDENING,
 )
+from .camera import CameraRay
 from .intersect import ray_shape
 from .textures import binding_value
-from .types import OBJ_MESH, Hit, SceneData, Surface
+from .types import OBJ_MESH, Hit, SceneBox, SceneData, Surface
 
 _OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
 _OFFSET_ABS = wp.constant(RAY_OFFSET_ABSOLUTE)
 _ENTRY_BACKOFF_SIZE = wp.constant(SCENE_ENTRY_BACKOFF_SIZE)
 _ENTRY_BACKOFF_DISTANCE = wp.constant(SCENE_ENTRY_BACKOFF_DISTANCE)
-_ENTRY_SHIFT_DIAGONALS = wp.constant(SCENE_ENTRY_SHIFT_DIAGONALS)
 _SLAB_EXIT_WIDENING = wp.constant(SLAB_EXIT_WIDENING)
 #: Cut-out surfaces a ray may pass inside one mesh before the rest of it is treated as missed
 #: (foliage cards stack a few layers; the bound keeps a pathological mesh from looping long).
@@ -47,60 +46,49 @@ def _max_abs(v: wp.vec3) -> float:
 
 
 @wp.func
-def _slab(lo: float, hi: float, o: float, d: float, span: wp.vec2) -> wp.vec2:
-    """span = (t_near, t_far) narrowed by one axis of a box; t_near > t_far once the ray misses.
+def scene_entry(box: SceneBox, o: wp.vec3, d: wp.vec3, t_max: float) -> float:
+    """Ray parameter from which to trace a ray whose origin may be far away; -1: it misses the scene.
 
-    The exit is widened by 1 + 2 gamma_3 (Ize 2013): rounding never rejects a touched box.
-    A direction component of exactly 0 keeps the span when the origin lies in the slab.
+    0 for origins within the near box (the scene's box grown by SCENE_ENTRY_SHIFT_DIAGONALS of its
+    diagonal: a few comparisons); a farther origin is moved to just before the scene's box (backed
+    off by more than the rounding of the entry point), so the BVH slab tests run with origins near
+    the box, where the padding of their boxes (device.bounds, device.padded_mesh) makes them
+    conservative.  Branch-free slabs (a zero direction component becomes 1e-30, as in Warp's own
+    traversal) with Ize's widened exit.
     """
-    if d == 0.0:
-        if o < lo or o > hi:
-            return wp.vec2(1.0, 0.0)
-        return span
-    inv = 1.0 / d
-    t1 = (lo - o) * inv
-    t2 = (hi - o) * inv
-    return wp.vec2(wp.max(span[0], wp.min(t1, t2)), wp.min(span[1], wp.max(t1, t2) * _SLAB_EXIT_WIDENING))
-
-
-@wp.func
-def _box_span(lo: wp.vec3, hi: wp.vec3, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec2:
-    """(t_near, t_far) of the ray within a box, clipped to [0, t_max]; t_near > t_far: missed."""
-    span = wp.vec2(0.0, t_max)
-    span = _slab(lo[0], hi[0], o[0], d[0], span)
-    span = _slab(lo[1], hi[1], o[1], d[1], span)
-    return _slab(lo[2], hi[2], o[2], d[2], span)
-
-
-@wp.func
-def scene_entry(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> float:
-    """Ray parameter from which to trace the scene; -1: the ray misses the scene's box before t_max.
-
-    0 for origins inside the box or within SCENE_ENTRY_SHIFT_DIAGONALS of it; a farther origin is
-    moved to just before the box (backed off by more than the rounding of the entry point), so the
-    BVH slab tests run with origins near the box, where the padding of their boxes
-    (device.bounds, device.padded_mesh) makes them conservative.
-    """
-    span = _box_span(scene.scene_lower, scene.scene_upper, o, d, t_max)
-    if span[0] > span[1]:
+    if (o[0] >= box.near_lower[0] and o[0] <= box.near_upper[0] and o[1] >= box.near_lower[1]
+            and o[1] <= box.near_upper[1] and o[2] >= box.near_lower[2] and o[2] <= box.near_upper[2]):
+        return 0.0
+    inv = wp.cw_div(wp.vec3(1.0), wp.vec3(wp.where(d[0] == 0.0, 1.0e-30, d[0]), wp.where(d[1] == 0.0, 1.0e-30, d[1]),
+                                          wp.where(d[2] == 0.0, 1.0e-30, d[2])))
+    t1 = wp.cw_mul(box.lower - o, inv)
+    t2 = wp.cw_mul(box.upper - o, inv)
+    t_near = wp.max(wp.max(wp.max(wp.min(t1[0], t2[0]), wp.min(t1[1], t2[1])), wp.min(t1[2], t2[2])), 0.0)
+    t_far = wp.min(wp.min(wp.max(t1[0], t2[0]), wp.max(t1[1], t2[1])), wp.max(t1[2], t2[2])) * _SLAB_EXIT_WIDENING
+    if t_near > wp.min(t_far, t_max):
         return -1.0
-    if span[0] <= 0.0:
-        return 0.0
-    size = scene.scene_size
     length = wp.length(d)
-    travel = span[0] * length
-    if travel <= _ENTRY_SHIFT_DIAGONALS * size:
-        return 0.0
-    back = _ENTRY_BACKOFF_SIZE * size + _ENTRY_BACKOFF_DISTANCE * (travel + _max_abs(o))
-    return wp.max(span[0] - back / length, 0.0)
+    back = _ENTRY_BACKOFF_SIZE * box.size + _ENTRY_BACKOFF_DISTANCE * (t_near * length + _max_abs(o))
+    return wp.max(t_near - back / length, 0.0)
 
 
 @wp.func
-def prototype_box_hit(scene: SceneData, proto: int, oo: wp.vec3, dd: wp.vec3, t_max: float) -> bool:
-    """Whether an object-space ray meets a prototype's padded bounds before t_max (a conservative cull:
-    an instance's world box, which the top level tested, is looser when it is rotated)."""
-    span = _box_span(scene.proto_lower[proto], scene.proto_upper[proto], oo, dd, t_max)
-    return span[0] <= span[1]
+def enter_scene(box: SceneBox, ray: CameraRay) -> CameraRay:
+    """A camera ray from afar started just before the scene's box (scene_entry): o, t_near and t_max
+    move together, so distances from the eye (t_near + t) are unchanged.  Camera rays see no UsdLux
+    light (lights have no camera visibility), only what lies in the box, so nothing is skipped.
+
+    Secondary rays start on surfaces, inside the box, and need no entry.  The entry test stays out
+    of scene_intersect: a bigger scene_intersect is no longer inlined and copies SceneData at every
+    call (10% of a ray cast, tools/bench_watertight.py).
+    """
+    t0 = wp.max(scene_entry(box, ray.o, ray.d, ray.t_max), 0.0)
+    r = ray
+    if t0 > 0.0:
+        r.o = ray.o + t0 * ray.d
+        r.t_near = ray.t_near + t0
+        r.t_max = ray.t_max - t0
+    return r
 
 
 @wp.func
@@ -132,8 +120,6 @@ def mesh_hit_cutouts(scene: SceneData, i: int, oo: wp.vec3, dd: wp.vec3, t_max: 
     proto = scene.obj_proto[i]
     mesh = scene.proto_mesh[proto]
     inv_len = 1.0 / wp.length(dd)
-    if not prototype_box_hit(scene, proto, oo, dd, t_max):
-        return hit
     t0 = float(0.0)
     layer = int(0)
     while layer < _MAX_CUTOUT_LAYERS:
@@ -163,25 +149,6 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
     hit.t = t_max
     hit.obj = -1
     hit.face = -1
-    t_start = scene_entry(scene, o, d, t_max)
-    if t_start < 0.0:
-        return hit
-    # a far origin: trace from just before the scene's box (t_start = 0 leaves o as it is)
-    hit = scene_intersect_near(scene, o + t_start * d, d, t_max - t_start)
-    if hit.obj >= 0:
-        hit.t = hit.t + t_start
-    else:
-        hit.t = t_max
-    return hit
-
-
-@wp.func
-def scene_intersect_near(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> Hit:
-    """scene_intersect for an origin in or near the scene's box."""
-    hit = Hit()
-    hit.t = t_max
-    hit.obj = -1
-    hit.face = -1
     query = wp.bvh_query_ray(scene.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, hit.t):
@@ -194,16 +161,14 @@ def scene_intersect_near(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float)
             if h.obj >= 0 and h.t < hit.t:
                 hit = h
         elif kind == OBJ_MESH:
-            proto = scene.obj_proto[i]
-            if prototype_box_hit(scene, proto, oo, dd, hit.t):
-                q = wp.mesh_query_ray(scene.proto_mesh[proto], oo, dd, hit.t)
-                if q.result and q.t < hit.t:
-                    hit.t = q.t
-                    hit.obj = i
-                    hit.face = q.face
-                    hit.u = q.u
-                    hit.v = q.v
-                    hit.n_obj = q.normal
+            q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[i]], oo, dd, hit.t)
+            if q.result and q.t < hit.t:
+                hit.t = q.t
+                hit.obj = i
+                hit.face = q.face
+                hit.u = q.u
+                hit.v = q.v
+                hit.n_obj = q.normal
         else:
             r = ray_shape(kind, oo, dd, scene.obj_params[i], hit.t)
             if r[0] < hit.t:
@@ -217,15 +182,6 @@ def scene_intersect_near(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float)
 @wp.func
 def scene_occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
     """True when anything lies on the ray with 0 <= t < t_max (shadow rays)."""
-    t_start = scene_entry(scene, o, d, t_max)
-    if t_start < 0.0:
-        return False
-    return scene_occluded_near(scene, o + t_start * d, d, t_max - t_start)
-
-
-@wp.func
-def scene_occluded_near(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
-    """scene_occluded for an origin in or near the scene's box."""
     query = wp.bvh_query_ray(scene.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, t_max):
@@ -237,10 +193,8 @@ def scene_occluded_near(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) 
             if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
                 return True
         elif kind == OBJ_MESH:
-            proto = scene.obj_proto[i]
-            if prototype_box_hit(scene, proto, oo, dd, t_max):
-                if wp.mesh_query_ray_anyhit(scene.proto_mesh[proto], oo, dd, t_max):
-                    return True
+            if wp.mesh_query_ray_anyhit(scene.proto_mesh[scene.obj_proto[i]], oo, dd, t_max):
+                return True
         else:
             r = ray_shape(kind, oo, dd, scene.obj_params[i], t_max)
             if r[0] < t_max:

@@ -133,6 +133,17 @@ class EmitterData:
 
 
 @wp.struct
+class SceneBox:
+    """The union of the top-level boxes, and the near box around it (traverse.scene_entry)."""
+
+    lower: wp.vec3  # lower > upper: no objects
+    upper: wp.vec3
+    size: float  # diagonal of the objects' bounds
+    near_lower: wp.vec3  # the box grown by SCENE_ENTRY_SHIFT_DIAGONALS sizes: origins in it are not moved
+    near_upper: wp.vec3
+
+
+@wp.struct
 class SceneData:
     """Everything a kernel needs to trace rays and shade hits.
 
@@ -142,9 +153,7 @@ class SceneData:
     """
 
     bvh: wp.uint64  # top-level BVH over objects (world space), boxes padded (device.bounds)
-    scene_lower: wp.vec3  # union of those boxes (lower > upper: no objects)
-    scene_upper: wp.vec3
-    scene_size: float  # diagonal of the objects' bounds
+    box: SceneBox  # where camera rays from afar start (traverse.scene_entry)
     obj_kind: wp.array(dtype=int)  # [O] OBJ_*
     obj_proto: wp.array(dtype=int)  # [O] prototype index (meshes) or -1
     obj_world_to_object: wp.array(dtype=wp.mat44)  # [O]
@@ -154,8 +163,6 @@ class SceneData:
     obj_instance_id: wp.array(dtype=wp.uint32)  # [O]
     obj_semantic_id: wp.array(dtype=wp.uint32)  # [O]
     proto_mesh: wp.array(dtype=wp.uint64)  # [P] wp.Mesh ids (padded BVH: warp_rt.device.padded_mesh)
-    proto_lower: wp.array(dtype=wp.vec3)  # [P] object-space bounds of the prototype, padded like its BVH
-    proto_upper: wp.array(dtype=wp.vec3)  # [P]
     proto_tri_offset: wp.array(dtype=int)  # [P] first row of the prototype in the triangle tables
     proto_has_normals: wp.array(dtype=int)  # [P]
     corner_normals: wp.array(dtype=wp.vec3)  # [3 * T_total] prototype-local shading normals

@@ -47,7 +47,7 @@ from ..device.light_sample import light_intersect, light_pdf, sample_emitter, sa
 from ..device.environment import environment_pdf, environment_radiance, environment_sample, rect_light_factor_at
 from ..device.materials import make_hit_surface, make_surface_material
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
-from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
+from ..device.traverse import enter_scene, face_forward, scene_intersect, scene_occluded, spawn_ray_origin
 from ..device.types import CameraData, SceneData
 from ..device.record import (
     FLAG_BLOCKED,
@@ -377,7 +377,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
         sq = float(0.0)
         for k in range(spp):
             index = sample_start + k
-            ray = camera_ray(cam, float(x) + sample_dim(ps, index, 0), float(y) + sample_dim(ps, index, 1))
+            ray = enter_scene(scene.box, camera_ray(cam, float(x) + sample_dim(ps, index, 0), float(y) + sample_dim(ps, index, 1)))
             c = trace_path(scene, cam, ray.t_near, ray.o, ray.d, ray.t_max, max_depth, ps, index, rec, pixel)
             acc = acc + c
             lum = luminance(wp.vec3(c[0], c[1], c[2]))
@@ -386,7 +386,7 @@ def make_path_kernel(features: Features) -> wp.Kernel:
         film.variance[y, x] = film.variance[y, x] + sq
         if wp.static(f.any_aov):
             if sample_start == 0:
-                ray = camera_ray(cam, float(x) + 0.5, float(y) + 0.5)
+                ray = enter_scene(scene.box, camera_ray(cam, float(x) + 0.5, float(y) + 0.5))
                 hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
                 write_aovs(scene, cam, ray, hit, film, y, x)
 

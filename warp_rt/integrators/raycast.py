@@ -18,7 +18,7 @@ from ..device.environment import environment_radiance
 from ..device.materials import make_hit_surface, make_surface_material
 from ..device.lights import emitter_irradiance_unshadowed, light_irradiance_unshadowed
 from ..device.sampling import pixel_rng
-from ..device.traverse import face_forward, resolve_surface, scene_intersect
+from ..device.traverse import enter_scene, face_forward, resolve_surface, scene_intersect
 from ..device.types import CameraData, Hit, SceneData
 from ..device.record import FLAG_MISS, SEG_CAMERA, RayRecord, record_segment
 from ..features import Features
@@ -102,7 +102,7 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         y = r + row0
         pixel = y * cam.width + x
         # --- the pixel-centre ray: the AOVs, and the beauty when spp == 1 ----------
-        ray = camera_ray(cam, float(x) + 0.5, float(y) + 0.5)
+        ray = enter_scene(scene.box, camera_ray(cam, float(x) + 0.5, float(y) + 0.5))
         hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
         # --- beauty ---------------------------------------------------------
         acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
@@ -113,7 +113,7 @@ def make_raycast_kernel(features: Features) -> wp.Kernel:
         else:
             for k in range(spp):
                 rng = pixel_rng(seed, pixel, k)
-                jray = camera_ray(cam, float(x) + wp.randf(rng), float(y) + wp.randf(rng))
+                jray = enter_scene(scene.box, camera_ray(cam, float(x) + wp.randf(rng), float(y) + wp.randf(rng)))
                 jhit = scene_intersect(scene, jray.o, jray.d, jray.t_max)
                 c = shade(scene, cam, jray, jhit, max_depth)
                 acc = acc + c

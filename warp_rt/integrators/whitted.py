@@ -60,7 +60,7 @@ from ..device.light_sample import (
     sample_point_light,
 )
 from ..device.sampling import pixel_rng
-from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
+from ..device.traverse import enter_scene, face_forward, scene_intersect, scene_occluded, spawn_ray_origin
 from ..device.types import LIGHT_DISTANT, LIGHT_POINT, CameraData, MaterialData, SceneData, Surface
 from ..device.record import (
     FLAG_BLOCKED,
@@ -403,14 +403,14 @@ def make_whitted_kernel(features: Features) -> wp.Kernel:
             if spp > 1:
                 jx = wp.randf(rng)
                 jy = wp.randf(rng)
-            ray = camera_ray(cam, float(x) + jx, float(y) + jy)
+            ray = enter_scene(scene.box, camera_ray(cam, float(x) + jx, float(y) + jy))
             acc = acc + trace_sample(
                 scene, cam, ray.t_near, ray.o, ray.d, ray.t_max, max_depth, shadow_samples, glossy_samples, min_weight, rng, rec,
                 pixel, k,
             )
         film.beauty[y, x] = acc / float(spp)
         if wp.static(f.any_aov):
-            ray = camera_ray(cam, float(x) + 0.5, float(y) + 0.5)
+            ray = enter_scene(scene.box, camera_ray(cam, float(x) + 0.5, float(y) + 0.5))
             hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
             write_aovs(scene, cam, ray, hit, film, y, x)
 

@@ -1,0 +1,153 @@
+#!/usr/bin/env python
+"""What watertight traversal costs: Warp's plain mesh BVH against warp_rt's padded one, same rays.
+
+Timed in one process, interleaved, one thread (a CPU launch is one serial loop), medians over
+``--repeats``:
+
+* ``plain``: ``wp.mesh_query_ray`` on ``wp.Mesh(points, indices)`` (shared vertices, exact
+  triangle boxes: the BVH that loses rays at shared edges, tests/stability/test_watertight.py);
+* ``padded``: ``wp.mesh_query_ray`` on ``padded_mesh.make_padded_mesh`` (one vertex copy per
+  corner, boxes grown by the pad, exact vertices written back);
+* ``scene``: warp_rt's whole ``traverse.scene_intersect`` on the padded mesh (scene-box entry,
+  top-level BVH, prototype box cull, mesh query), what the renderer runs.
+
+Also: build times, and how many rays aimed at edges and vertices each one loses.
+
+Usage::
+
+    python tools/bench_watertight.py                      # 300k triangles, 512 x 512 rays
+    python tools/bench_watertight.py --triangles 1000000 --rays 1048576 --repeats 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from warp_rt.device import init_warp  # noqa: E402
+from warp_rt.device.padded_mesh import make_padded_mesh  # noqa: E402
+from warp_rt.device.raycast_api import build_mesh, cast_kernel  # noqa: E402
+
+
+@wp.kernel(enable_backward=False)
+def mesh_kernel(mesh: wp.uint64, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t: wp.array(dtype=float)):
+    i = wp.tid()
+    q = wp.mesh_query_ray(mesh, o[i], d[i], 1.0e30)
+    t[i] = wp.where(q.result, q.t, wp.inf)
+
+
+def bumpy_sphere(triangles: int):
+    """A UV sphere of about ``triangles`` triangles with radial bumps (shared vertices)."""
+    rings = max(4, int(np.sqrt(triangles / 2)))
+    segs = max(8, triangles // (2 * rings))
+    th = np.linspace(0, np.pi, rings + 1)[1:-1]
+    ph = np.linspace(0, 2 * np.pi, segs, endpoint=False)
+    tt, pp = np.meshgrid(th, ph, indexing="ij")
+    r = 1.0 + 0.03 * np.sin(7 * tt) * np.cos(5 * pp)
+    pts = np.stack([r * np.sin(tt) * np.cos(pp), r * np.cos(tt), r * np.sin(tt) * np.sin(pp)], -1).reshape(-1, 3)
+    pts = np.concatenate([pts, [[0, 1, 0], [0, -1, 0]]]).astype(np.float32)
+    top, bottom = len(pts) - 2, len(pts) - 1
+    tris = []
+    for i in range(rings - 2):
+        for j in range(segs):
+            a, b = i * segs + j, i * segs + (j + 1) % segs
+            c, e = a + segs, b + segs
+            tris += [(a, c, b), (b, c, e)]
+    for j in range(segs):
+        tris.append((top, j, (j + 1) % segs))
+        base = (rings - 2) * segs
+        tris.append((bottom, base + (j + 1) % segs, base + j))
+    return pts, np.array(tris, np.int32)
+
+
+def camera_rays(n: int, distance: float = 3.0):
+    side = int(np.sqrt(n))
+    u = np.linspace(-0.55, 0.55, side)
+    x, y = np.meshgrid(u, u)
+    d = np.stack([x.ravel(), y.ravel(), -np.ones(side * side)], -1)
+    o = np.broadcast_to([0.0, 0.0, distance], d.shape)
+    return np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+
+
+def edge_rays(pts, tris):
+    """Rays from the centre at every vertex and edge midpoint (the watertightness probe)."""
+    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    targets = np.concatenate([pts.astype(np.float64), (pts[e[:, 0]].astype(np.float64) + pts[e[:, 1]]) / 2])
+    o = np.zeros_like(targets, np.float32)
+    return o, targets.astype(np.float32)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--triangles", type=int, default=300_000)
+    ap.add_argument("--rays", type=int, default=512 * 512)
+    ap.add_argument("--repeats", type=int, default=9)
+    args = ap.parse_args(argv)
+    init_warp()
+    pts, tris = bumpy_sphere(args.triangles)
+    o, d = camera_rays(args.rays)
+    print(f"mesh: {len(tris):,} triangles, {len(pts):,} vertices; rays: {len(o):,}; repeats {args.repeats} (medians)")
+
+    t0 = time.perf_counter()
+    plain = wp.Mesh(points=wp.array(pts, dtype=wp.vec3), indices=wp.array(tris.reshape(-1), dtype=int))
+    t1 = time.perf_counter()
+    padded = make_padded_mesh(pts, tris, "cpu")
+    t2 = time.perf_counter()
+    scene = build_mesh(pts, tris)
+    t3 = time.perf_counter()
+    builds = {"plain": t1 - t0, "padded": t2 - t1, "scene": t3 - t2}
+
+    oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)
+    n = len(o)
+    out = wp.zeros(n, dtype=float)
+    prim = wp.zeros(n, dtype=int)
+    nrm = wp.zeros(n, dtype=wp.vec3)
+    runs = {
+        "plain": lambda: wp.launch(mesh_kernel, dim=n, inputs=[plain.id, oa, da, out]),
+        "padded": lambda: wp.launch(mesh_kernel, dim=n, inputs=[padded.mesh.id, oa, da, out]),
+        "scene": lambda: wp.launch(cast_kernel, dim=n, inputs=[scene.data, 0, oa, da, out, prim, nrm]),
+    }
+    for run in runs.values():  # compile / load, warm caches
+        run()
+    wp.synchronize()
+    times = {k: [] for k in runs}
+    for _ in range(args.repeats):
+        for name, run in runs.items():
+            s = time.perf_counter()
+            run()
+            wp.synchronize()
+            times[name].append(time.perf_counter() - s)
+
+    eo, ed = edge_rays(pts, tris)
+    eoa, eda = wp.array(eo, dtype=wp.vec3), wp.array(ed, dtype=wp.vec3)
+    lost = {}
+    for name, mesh_id in (("plain", plain.id), ("padded", padded.mesh.id)):
+        t = wp.zeros(len(eo), dtype=float)
+        wp.launch(mesh_kernel, dim=len(eo), inputs=[mesh_id, eoa, eda, t])
+        lost[name] = int((~np.isfinite(t.numpy())).sum())
+    t = wp.zeros(len(eo), dtype=float)
+    wp.launch(cast_kernel, dim=len(eo), inputs=[scene.data, 0, eoa, eda, t, wp.zeros(len(eo), dtype=int),
+                                                wp.zeros(len(eo), dtype=wp.vec3)])
+    lost["scene"] = int((~np.isfinite(t.numpy())).sum())
+
+    base = statistics.median(times["plain"])
+    print(f"\n{'traversal':10} {'build [s]':>10} {'trace [s]':>10} {'Mrays/s':>8} {'vs plain':>9} "
+          f"{'lost of ' + format(len(eo), ','):>16}")
+    for name in runs:
+        med = statistics.median(times[name])
+        print(f"{name:10} {builds[name]:10.3f} {med:10.4f} {n / med / 1e6:8.2f} {base / med:9.2f}x {lost[name]:16,}")
+    print("\none thread; 'lost': rays from the centre aimed at every vertex and edge midpoint that found no hit.")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
