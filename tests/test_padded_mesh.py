@@ -10,7 +10,12 @@ from hypothesis import strategies as st
 
 from warp_rt.device import init_warp
 from warp_rt.device.bounds import pad_object_bounds, round_down, round_up
-from warp_rt.device.constants import MESH_BVH_PAD_RELATIVE, TOP_BVH_PAD_RELATIVE
+from warp_rt.device.constants import (
+    MESH_BVH_PAD_RELATIVE,
+    MESH_BVH_REACH_CAP,
+    TOP_BVH_PAD_RELATIVE,
+    TOP_BVH_REACH_CAP,
+)
 from warp_rt.device.padded_mesh import bvh_pad, make_padded_mesh, padded_corners
 
 
@@ -29,7 +34,8 @@ def random_triangles(seed: int, scale: float, offset: float, count: int = 200):
 def test_build_boxes_contain_exact_boxes_grown_by_pad(seed, log_scale, log_offset, reach):
     pts, tris = random_triangles(seed, 10.0**log_scale, 10.0**log_offset)
     pad = bvh_pad(pts, reach)
-    assert pad >= MESH_BVH_PAD_RELATIVE * reach
+    diag = float(np.linalg.norm(pts.max(0).astype(np.float64) - pts.min(0)))
+    assert pad >= MESH_BVH_PAD_RELATIVE * min(reach, MESH_BVH_REACH_CAP * diag) * (1 - 1e-12)
     build, exact = padded_corners(pts, tris, pad)
     assert np.array_equal(exact, pts[tris].reshape(-1, 3))  # the triangle test's vertices, bit for bit
     b = build.astype(np.float64).reshape(-1, 3, 3)
@@ -94,3 +100,27 @@ def test_object_bounds_padding():
     assert np.array_equal(s_lo, lo32.min(0)) and np.array_equal(s_hi, hi32.max(0))
     e_lo, e_hi, es_lo, es_hi, e_size = pad_object_bounds(np.zeros((0, 3)), np.zeros((0, 3)))
     assert len(e_lo) == 0 and np.all(es_lo > es_hi) and e_size == 0.0  # no objects: an empty scene box
+
+
+def test_padding_of_a_small_object_in_a_big_scene_is_capped():
+    """A 1-unit object in a 1e6-unit scene: its BVH boxes and its top-level box grow by a bounded
+    fraction of its own size (MESH/TOP_BVH_REACH_CAP), not of the scene's, or its BVH would stop culling."""
+    pts, _ = random_triangles(3, 0.5, 0.0)
+    diag = float(np.linalg.norm(pts.max(0).astype(np.float64) - pts.min(0)))
+    assert bvh_pad(pts, reach=10.0 * diag) == pytest.approx(MESH_BVH_PAD_RELATIVE * 10.0 * diag)
+    assert bvh_pad(pts, reach=1e6) == pytest.approx(MESH_BVH_PAD_RELATIVE * MESH_BVH_REACH_CAP * diag)
+    lo = np.array([[0.0, 0.0, 0.0], [-1e6, -1e6, -1.0]])
+    hi = np.array([[1.0, 1.0, 1.0], [1e6, 1e6, 0.0]])  # a unit box on a huge ground slab
+    lo32, hi32, _, _, size = pad_object_bounds(lo, hi)
+    grow = float(hi32[0, 0]) - 1.0
+    assert TOP_BVH_PAD_RELATIVE * TOP_BVH_REACH_CAP * np.sqrt(3.0) * 0.99 < grow
+    assert grow < TOP_BVH_PAD_RELATIVE * TOP_BVH_REACH_CAP * np.sqrt(3.0) * 1.01 + 1e-6
+    assert float(hi32[1, 0]) - 1e6 >= TOP_BVH_PAD_RELATIVE * size * 0.99  # the slab's own pad is not capped
+
+
+def test_bounds_at_the_float32_limit_stay_finite():
+    pts = np.array([[3.4e38, 0, 0], [-3.4e38, 1, 0], [0, 3.4e38, 1]], np.float32)
+    build, _ = padded_corners(pts, np.array([[0, 1, 2]]), bvh_pad(pts))
+    assert np.all(np.isfinite(build))
+    lo32, hi32, _, _, _ = pad_object_bounds(np.array([[-3.4e38, 0.0, 0.0]]), np.array([[3.4e38, 1.0, 1.0]]))
+    assert np.all(np.isfinite(lo32)) and np.all(np.isfinite(hi32))

@@ -8,8 +8,10 @@ Timed in one process, interleaved, one thread (a CPU launch is one serial loop),
   triangle boxes: the BVH that loses rays at shared edges, tests/stability/test_watertight.py);
 * ``padded``: ``wp.mesh_query_ray`` on ``padded_mesh.make_padded_mesh`` (one vertex copy per
   corner, boxes grown by the pad, exact vertices written back);
-* ``scene``: warp_rt's whole ``traverse.scene_intersect`` on the padded mesh (scene-box entry,
-  top-level BVH, prototype box cull, mesh query), what the renderer runs.
+* ``scene``: warp_rt's ray-cast API kernel on the padded mesh (scene-box entry, top-level BVH,
+  mesh query), what the renderer runs per camera ray;
+* ``pad x K``: the padded mesh with the pad a small object gets in a scene K times its size
+  (2^-16 K diagonals): why the renderer caps K at MESH_BVH_REACH_CAP (more padding, less culling).
 
 Also: build times, and how many rays aimed at edges and vertices each one loses.
 
@@ -33,7 +35,8 @@ import warp as wp
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from warp_rt.device import init_warp  # noqa: E402
-from warp_rt.device.padded_mesh import make_padded_mesh  # noqa: E402
+from warp_rt.device.constants import MESH_BVH_PAD_RELATIVE  # noqa: E402
+from warp_rt.device.padded_mesh import make_padded_mesh, padded_corners  # noqa: E402
 from warp_rt.device.raycast_api import build_mesh, cast_kernel  # noqa: E402
 
 
@@ -91,6 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument("--triangles", type=int, default=300_000)
     ap.add_argument("--rays", type=int, default=512 * 512)
     ap.add_argument("--repeats", type=int, default=9)
+    ap.add_argument("--reaches", default="16,64,256", help="scene sizes (in object diagonals) for the pad rows")
     args = ap.parse_args(argv)
     init_warp()
     pts, tris = bumpy_sphere(args.triangles)
@@ -105,6 +109,16 @@ def main(argv=None) -> int:
     scene = build_mesh(pts, tris)
     t3 = time.perf_counter()
     builds = {"plain": t1 - t0, "padded": t2 - t1, "scene": t3 - t2}
+    diag = float(np.linalg.norm(pts.max(0) - pts.min(0)))
+    wide = {}
+    for k in (float(v) for v in args.reaches.split(",") if v):
+        t4 = time.perf_counter()
+        build, exact = padded_corners(pts, tris, MESH_BVH_PAD_RELATIVE * k * diag)
+        arr = wp.array(build, dtype=wp.vec3)
+        mesh = wp.Mesh(points=arr, indices=wp.array(np.arange(len(build), dtype=np.int32), dtype=int))
+        arr.assign(exact)
+        wide[f"pad x {k:g}"] = (mesh, arr)
+        builds[f"pad x {k:g}"] = time.perf_counter() - t4
 
     oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)
     n = len(o)
@@ -116,6 +130,8 @@ def main(argv=None) -> int:
         "padded": lambda: wp.launch(mesh_kernel, dim=n, inputs=[padded.mesh.id, oa, da, out]),
         "scene": lambda: wp.launch(cast_kernel, dim=n, inputs=[scene.data, 0, oa, da, out, prim, nrm]),
     }
+    for name, (mesh, _) in wide.items():
+        runs[name] = lambda mesh_id=mesh.id: wp.launch(mesh_kernel, dim=n, inputs=[mesh_id, oa, da, out])
     for run in runs.values():  # compile / load, warm caches
         run()
     wp.synchronize()
@@ -138,6 +154,10 @@ def main(argv=None) -> int:
     wp.launch(cast_kernel, dim=len(eo), inputs=[scene.data, 0, eoa, eda, t, wp.zeros(len(eo), dtype=int),
                                                 wp.zeros(len(eo), dtype=wp.vec3)])
     lost["scene"] = int((~np.isfinite(t.numpy())).sum())
+    for name, (mesh, _) in wide.items():
+        t = wp.zeros(len(eo), dtype=float)
+        wp.launch(mesh_kernel, dim=len(eo), inputs=[mesh.id, eoa, eda, t])
+        lost[name] = int((~np.isfinite(t.numpy())).sum())
 
     base = statistics.median(times["plain"])
     print(f"\n{'traversal':10} {'build [s]':>10} {'trace [s]':>10} {'Mrays/s':>8} {'vs plain':>9} "

@@ -209,6 +209,38 @@ def test_rays_through_seams_between_instances_hit(offset, distance):
     assert np.allclose(t, t_plane, rtol=1e-5, atol=0.0)
 
 
+def test_small_mesh_in_a_big_scene_is_watertight():
+    """box_4 (diagonal ~3.7) on a 2000 x 2000 slab: rays from 200 to 800 units away (up to ~220 of the
+    box's diagonals: beyond the ~40 that padding by its own size provably covers) aimed at its vertices and
+    edges all stop at their target.  Its BVH padding follows the scene's size in its frame
+    (build.prototype_reach, capped).  (Without that term these rays happen not to leak either: a leak
+    needs the rounding to go wrong exactly at a rim; this checks the guarantee, it does not show the need.)"""
+    box = CLOSED_MESHES["box_4"]()
+    slab = box_prototype((-1000.0, -1000.0, -2.0), (1000.0, 1000.0, -1.0), path="/Slab")
+    scene = make_scene(prototypes=[box, slab], placements=[(0, np.eye(4)), (1, np.eye(4))], materials=(WHITE,))
+    handle = build_device_scene(scene)
+    p64 = box.points.astype(np.float64)
+    targets = mesh_targets(p64, box.triangles)
+    rng = np.random.default_rng(5)
+    o, d = [], []
+    for _ in range(12):
+        v = rng.normal(size=3)
+        v[2] = abs(v[2]) + 0.2
+        origin = p64.mean(0) + rng.uniform(200.0, 800.0) * v / np.linalg.norm(v)
+        o32 = np.broadcast_to(origin, targets.shape).astype(np.float32)
+        d32 = (targets - origin).astype(np.float32)
+        step = 0.05 / np.linalg.norm(d32.astype(np.float64), axis=1, keepdims=True)
+        keep = inside_convex(p64, box.triangles, o32.astype(np.float64) + (1.0 + step) * d32.astype(np.float64), 1e-4)
+        o.append(o32[keep])
+        d.append(d32[keep])
+    o, d = np.concatenate(o), np.concatenate(d)
+    assert len(o) > 200
+    t = cast_rays_prebuilt(handle, o, d, threads=1)["t"]
+    step = 0.05 / np.linalg.norm(d.astype(np.float64), axis=1)
+    assert np.all(np.isfinite(t)), f"{(~np.isfinite(t)).sum()} of {len(t)} rays missed"
+    assert np.all(t <= 1.0 + step), f"{(t > 1.0 + step).sum()} of {len(t)} rays passed through their target"
+
+
 @pytest.mark.parametrize("integrator", ["raycast", "path"])
 def test_far_camera_sees_a_closed_tiled_floor(integrator):
     """A camera 1e4 floor sizes above the tiled floor (telephoto): its rays start at the scene's box

@@ -17,8 +17,11 @@ not shared indices).
 
 The padding is conservative for ray origins within ~40 times ``max(diagonal, reach)``
 of the prototype, in its own frame; ``reach`` is the scene's diagonal in that frame
-(build.prototype_reach); camera rays from afar start just before the scene's box
-(``traverse.enter_scene``) and secondary rays start inside it, so every ray qualifies.  The origin is moved once for the whole
+(build.prototype_reach), capped at MESH_BVH_REACH_CAP diagonals; camera rays from afar
+start just before the scene's box (``traverse.enter_scene``) and secondary rays start
+inside it, so every ray qualifies unless a small object sits in a scene hundreds of
+times its size (then rays from that far away are not guaranteed; more padding would cost
+the BVH its culling).  The origin is moved once for the whole
 scene, never per object: two instances meeting at a seam must see the same ray.
 """
 
@@ -29,8 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from .bounds import round_up
-from .constants import MESH_BVH_PAD_RELATIVE, MESH_BVH_PAD_ULPS
+from .bounds import FLOAT32_MAX, round_up
+from .constants import MESH_BVH_PAD_RELATIVE, MESH_BVH_PAD_ULPS, MESH_BVH_REACH_CAP
 
 
 @dataclass(eq=False)
@@ -42,12 +45,13 @@ class PaddedMesh:
 
 def bvh_pad(points: np.ndarray, reach: float = 0.0) -> float:
     """How far every triangle box is grown: a fraction of the larger of the prototype's diagonal and
-    ``reach``, and at least a few ulps of its largest coordinate (a different float32 bound)."""
+    ``reach`` (at most MESH_BVH_REACH_CAP diagonals), and at least a few ulps of its largest
+    coordinate (a different float32 bound)."""
     p = np.asarray(points, np.float64)
     diag = float(np.linalg.norm(p.max(0) - p.min(0)))
     mag = float(np.abs(p).max())
-    return max(MESH_BVH_PAD_RELATIVE * max(diag, reach), MESH_BVH_PAD_ULPS * float(np.spacing(np.float32(mag))),
-               1e-30)
+    size = max(diag, min(reach, MESH_BVH_REACH_CAP * diag))
+    return max(MESH_BVH_PAD_RELATIVE * size, MESH_BVH_PAD_ULPS * float(np.spacing(np.float32(mag))), 1e-30)
 
 
 def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
@@ -66,8 +70,9 @@ def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float) -> tuple[np
         i_max = col.argmax(axis=1)[:, None]
         i_min = col.argmin(axis=1)[:, None]
         i_min = np.where(i_min == i_max, (i_max + 1) % 3, i_min)
-        hi = np.nextafter(col.max(axis=1) + pad32, np.float32(np.inf))[:, None]
-        lo = np.nextafter(col.min(axis=1) - pad32, np.float32(-np.inf))[:, None]
+        with np.errstate(over="ignore"):  # at the float32 limit the box stays finite (clipped)
+            hi = np.minimum(np.nextafter(col.max(axis=1) + pad32, np.float32(np.inf)), FLOAT32_MAX)[:, None]
+            lo = np.maximum(np.nextafter(col.min(axis=1) - pad32, np.float32(-np.inf)), -FLOAT32_MAX)[:, None]
         build[:, :, axis] = np.where(corner == i_max, hi, np.where(corner == i_min, lo, col))
     return build.reshape(-1, 3), exact.reshape(-1, 3)
 
