@@ -107,7 +107,7 @@ def test_padding_of_a_small_object_in_a_big_scene_is_capped():
     fraction of its own size (MESH/TOP_BVH_REACH_CAP), not of the scene's, or its BVH would stop culling."""
     pts, _ = random_triangles(3, 0.5, 0.0)
     diag = float(np.linalg.norm(pts.max(0).astype(np.float64) - pts.min(0)))
-    assert bvh_pad(pts, reach=10.0 * diag) == pytest.approx(MESH_BVH_PAD_RELATIVE * 10.0 * diag)
+    assert bvh_pad(pts, reach=5.0 * diag) == pytest.approx(MESH_BVH_PAD_RELATIVE * 5.0 * diag)
     assert bvh_pad(pts, reach=1e6) == pytest.approx(MESH_BVH_PAD_RELATIVE * MESH_BVH_REACH_CAP * diag)
     lo = np.array([[0.0, 0.0, 0.0], [-1e6, -1e6, -1.0]])
     hi = np.array([[1.0, 1.0, 1.0], [1e6, 1e6, 0.0]])  # a unit box on a huge ground slab

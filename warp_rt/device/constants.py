@@ -34,8 +34,8 @@ BOUNDS_PAD_RELATIVE = 1.0e-6
 #: diagonals: 2**-17 leaves a factor 2 (a 10 km city pads its objects by 8 cm).
 TOP_BVH_PAD_RELATIVE = 1.0 / 131072.0
 #: ... with the scene's diagonal counted for at most this many of the object's own diagonals
-#: (as MESH_BVH_REACH_CAP): conservative for origins within ~20 x 16 object diagonals.
-TOP_BVH_REACH_CAP = 16.0
+#: (as MESH_BVH_REACH_CAP): conservative for origins within ~20 x 8 object diagonals.
+TOP_BVH_REACH_CAP = 8.0
 
 #: Padding of the triangle boxes a prototype's mesh BVH is built from (warp_rt.device.padded_mesh),
 #: relative to the larger of the prototype's diagonal and the scene's diagonal in its frame.  A
@@ -46,9 +46,10 @@ TOP_BVH_REACH_CAP = 16.0
 MESH_BVH_PAD_RELATIVE = 1.0 / 65536.0
 #: The scene's diagonal counts for at most this many of the prototype's own diagonals: a small,
 #: dense object in a big scene would otherwise get boxes so padded that its BVH stops culling
-#: (tools/bench_watertight.py, 300k triangles: 0.87x at 64 diagonals, 0.49x at 256, ~1x at 16).
-#: Rays from farther than ~40 x 16 of its diagonals are not guaranteed a watertight BVH there.
-MESH_BVH_REACH_CAP = 16.0
+#: (tools/bench_watertight.py, 300k triangles, trace rate against the plain BVH: 0.97x at 4
+#: diagonals, 0.95x at 8, 0.91x at 16, 0.73x at 64, 0.36x at 256).  Rays from farther than
+#: ~40 x 8 of its diagonals are not guaranteed a watertight BVH there.
+MESH_BVH_REACH_CAP = 8.0
 #: ... and at least this many ulps of the prototype's largest coordinate, so that the padded
 #: bound is a different float32 far from the origin (a unit box at 1e5: ulp 0.0078).
 MESH_BVH_PAD_ULPS = 4.0
