@@ -208,6 +208,7 @@ def emitter_rows(scene: Scene, inst_rows: np.ndarray, ranks: list[np.ndarray]) -
 
 
 def scene_box(lo: np.ndarray, hi: np.ndarray, size: float) -> SceneBox:
+    """The union of the padded object boxes and the near box around it (traverse.scene_entry)."""
     box = SceneBox()
     box.lower = wp.vec3(*lo)
     box.upper = wp.vec3(*hi)
@@ -222,8 +223,9 @@ def prototype_reach(num_protos: int, obj_protos: np.ndarray, w2o: np.ndarray, sc
     """[P] how far, in a prototype's own frame, a ray's origin can be from it: the scene's diagonal
     times the largest world-to-object scale (Frobenius bound) of its placements (0: not placed).
 
-    Origins lie within a few scene diagonals of the scene's box (scene_intersect starts far rays
-    there); the prototype's BVH padding scales with this (warp_rt.device.padded_mesh).
+    Origins lie within a few scene diagonals of the scene's box (camera rays from afar start there,
+    traverse.enter_scene); the prototype's BVH padding scales with this, capped at
+    MESH_BVH_REACH_CAP of its own diagonals (warp_rt.device.padded_mesh.bvh_pad).
     """
     reach = np.zeros(num_protos, np.float64)
     if len(obj_protos):
