@@ -124,32 +124,24 @@ def test_triangle_test_is_watertight_at_edges_and_vertices(name, offset):
     assert np.all(t <= 1.0 + tol), f"{(t > 1.0 + tol).sum()} of {len(t)} rays passed their target"
 
 
-@pytest.mark.parametrize("name", sorted(CLOSED_MESHES))
-@pytest.mark.parametrize("offset", [0.0, 1e5])
-def test_plain_warp_mesh_bvh_is_not_watertight_here(name, offset):
-    """Why warp_rt pads its mesh BVHs (warp_rt.device.padded_mesh): Warp 1.19's own mesh BVH, built
-    from the exact triangle bounds and tested with a plain float32 slab test, loses some of these rays
-    in at least one case.  Informational per case; the assertion is over all of them (see the next
-    test) -- when a Warp release makes this fail everywhere, the padding can go."""
-    pts, tris, o, d, tol = aimed_rays(name, offset)
-    mesh = wp.Mesh(points=wp.array(pts, dtype=wp.vec3), indices=wp.array(tris.reshape(-1), dtype=int))
-    t = wp.zeros(len(o), dtype=float)
-    wp.launch(_mesh_kernel, dim=len(o), inputs=[mesh.id, wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3), t])
-    t = t.numpy()
-    PLAIN_LEAKS[(name, offset)] = int(((t >= T_MAX) | (t > 1.0 + tol)).sum())
-
-
-PLAIN_LEAKS: dict = {}
-
-
-def test_plain_warp_mesh_bvh_leaks_somewhere():
-    """The plain mesh BVH leaked in the cases above (box_4 and the UV sphere's poles at the origin with
-    Warp 1.19); the padded one below never does."""
-    if len(PLAIN_LEAKS) < 2 * len(CLOSED_MESHES):
-        pytest.skip("run with the parametrised cases above")
+def test_plain_warp_mesh_bvh_leaks_without_padding():
+    """Why warp_rt pads its mesh BVHs (warp_rt.device.padded_mesh): Warp 1.19's own mesh BVH, built from
+    the exact triangle bounds and tested with a plain float32 slab test, loses some of the aimed rays
+    (box_4 and the UV sphere's poles at the origin).  When a Warp release makes this fail, re-check
+    whether the padding is still needed."""
     if warp_version() >= (1, 20):
-        pytest.skip(f"Warp {wp.__version__}: re-check whether its BVH is conservative now")
-    assert sum(PLAIN_LEAKS.values()) > 0, PLAIN_LEAKS
+        pytest.skip(f"Warp {wp.__version__}: re-check whether its mesh BVH is conservative now")
+    leaks = {}
+    for name in sorted(CLOSED_MESHES):
+        for offset in (0.0, 1e5):
+            pts, tris, o, d, tol = aimed_rays(name, offset)
+            mesh = wp.Mesh(points=wp.array(pts, dtype=wp.vec3), indices=wp.array(tris.reshape(-1), dtype=int))
+            t = wp.zeros(len(o), dtype=float)
+            wp.launch(_mesh_kernel, dim=len(o),
+                      inputs=[mesh.id, wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3), t])
+            t = t.numpy()
+            leaks[(name, offset)] = int(((t >= T_MAX) | (t > 1.0 + tol)).sum())
+    assert sum(leaks.values()) > 0, leaks
 
 
 def warp_version() -> tuple[int, int]:

@@ -27,10 +27,10 @@ def pad_object_bounds(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.nd
     """World bounds [N, 3] (float64) of the top-level objects -> (lo32, hi32, scene_lo, scene_hi, scene_size).
 
     Each box grows by TOP_BVH_PAD_RELATIVE of the scene's diagonal (at most TOP_BVH_REACH_CAP of its
-    own diagonals; flat objects meeting at a seam, a tiled floor, then never lose a ray between
-    their boxes; see constants) and by
-    BOUNDS_PAD_RELATIVE of its own magnitude (a different float32 far from the origin).  The
-    scene's box is the union of the padded boxes; with no objects it is empty (lower > upper).
+    own diagonals: flat objects meeting at a seam, a tiled floor, then never lose a ray between
+    their boxes; see constants) and by BOUNDS_PAD_RELATIVE of its own magnitude (a different
+    float32 far from the origin).  The scene's box is the union of the padded boxes; with no
+    objects it is empty (lower > upper).
     """
     lo = np.asarray(lo, np.float64).reshape(-1, 3)
     hi = np.asarray(hi, np.float64).reshape(-1, 3)

@@ -21,8 +21,8 @@ of the prototype, in its own frame; ``reach`` is the scene's diagonal in that fr
 start just before the scene's box (``traverse.enter_scene``) and secondary rays start
 inside it, so every ray qualifies unless a small object sits in a scene hundreds of
 times its size (then rays from that far away are not guaranteed; more padding would cost
-the BVH its culling).  The origin is moved once for the whole
-scene, never per object: two instances meeting at a seam must see the same ray.
+the BVH its culling).  The origin is moved once for the whole scene, never per object:
+two instances meeting at a seam must see the same ray.
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """Scene traversal: closest hit, any hit (shadow rays), surface resolution, ray offsets.
 
 Two levels: a top-level ``wp.Bvh`` over object bounds in world space, then per
-object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test; the BVH
-is padded, warp_rt.device.padded_mesh; camera rays from afar start at the scene's box,
-``enter_scene``) in the object's frame, or a closed-form analytic shape.  A world ray is carried into
-an object's frame without normalising its direction, so ``t`` means the same in
-both frames.
+object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test; the
+BVH is padded, warp_rt.device.padded_mesh; camera rays from afar start at the scene's
+box, ``enter_scene``) in the object's frame, or a closed-form analytic shape.  A world
+ray is carried into an object's frame without normalising its direction, so ``t``
+means the same in both frames.
 
 Opacity textures with ``opacityThreshold`` (UsdPreviewSurface cut-outs): when the scene
 has any (``scene.alpha_cutouts``, a uniform flag set by the builder), mesh candidates
@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import warp as wp
 
+from .camera import CameraRay
 from .constants import (
-    SCENE_ENTRY_BACKOFF_DISTANCE,
-    SCENE_ENTRY_BACKOFF_SIZE,
     RAY_OFFSET_ABSOLUTE,
     RAY_OFFSET_RELATIVE,
+    SCENE_ENTRY_BACKOFF_DISTANCE,
+    SCENE_ENTRY_BACKOFF_SIZE,
     SLAB_EXIT_WIDENING,
 )
-from .camera import CameraRay
 from .intersect import ray_shape
 from .textures import binding_value
 from .types import OBJ_MESH, Hit, SceneBox, SceneData, Surface
