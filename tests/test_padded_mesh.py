@@ -36,7 +36,7 @@ def test_build_boxes_contain_exact_boxes_grown_by_pad(seed, log_scale, log_offse
     pad = bvh_pad(pts, reach)
     diag = float(np.linalg.norm(pts.max(0).astype(np.float64) - pts.min(0)))
     assert pad >= MESH_BVH_PAD_RELATIVE * min(reach, MESH_BVH_REACH_CAP * diag) * (1 - 1e-12)
-    build, exact = padded_corners(pts, tris, pad)
+    build, exact = (a.numpy() for a in padded_corners(pts, tris, pad))
     assert np.array_equal(exact, pts[tris].reshape(-1, 3))  # the triangle test's vertices, bit for bit
     b = build.astype(np.float64).reshape(-1, 3, 3)
     e = exact.astype(np.float64).reshape(-1, 3, 3)
@@ -121,6 +121,6 @@ def test_padding_of_a_small_object_in_a_big_scene_is_capped():
 def test_bounds_at_the_float32_limit_stay_finite():
     pts = np.array([[3.4e38, 0, 0], [-3.4e38, 1, 0], [0, 3.4e38, 1]], np.float32)
     build, _ = padded_corners(pts, np.array([[0, 1, 2]]), bvh_pad(pts))
-    assert np.all(np.isfinite(build))
+    assert np.all(np.isfinite(build.numpy()))
     lo32, hi32, _, _, _ = pad_object_bounds(np.array([[-3.4e38, 0.0, 0.0]]), np.array([[3.4e38, 1.0, 1.0]]))
     assert np.all(np.isfinite(lo32)) and np.all(np.isfinite(hi32))

@@ -114,10 +114,9 @@ def main(argv=None) -> int:
     for k in (float(v) for v in args.reaches.split(",") if v):
         t4 = time.perf_counter()
         build, exact = padded_corners(pts, tris, MESH_BVH_PAD_RELATIVE * k * diag)
-        arr = wp.array(build, dtype=wp.vec3)
-        mesh = wp.Mesh(points=arr, indices=wp.array(np.arange(len(build), dtype=np.int32), dtype=int))
-        arr.assign(exact)
-        wide[f"pad x {k:g}"] = (mesh, arr)
+        mesh = wp.Mesh(points=build, indices=wp.array(np.arange(len(build), dtype=np.int32), dtype=int))
+        wp.copy(build, exact)
+        wide[f"pad x {k:g}"] = (mesh, build)
         builds[f"pad x {k:g}"] = time.perf_counter() - t4
 
     oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)

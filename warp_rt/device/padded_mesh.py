@@ -54,36 +54,90 @@ def bvh_pad(points: np.ndarray, reach: float = 0.0) -> float:
     return max(MESH_BVH_PAD_RELATIVE * size, MESH_BVH_PAD_ULPS * float(np.spacing(np.float32(mag))), 1e-30)
 
 
-def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray]:
-    """(build, exact): [3T, 3] float32 corners per triangle; build's triangle boxes contain exact's grown by pad.
+_FLOAT32_MAX = wp.constant(FLOAT32_MAX)
+
+
+@wp.func
+def _outward(x: float, pad: float, up: float) -> float:
+    """x + up * pad rounded outwards: the extra 2^-20 pad + 2^-21 |x| exceed both roundings (<= 2^-24 each of
+    |x| + pad); clipped to the finite float32 range."""
+    y = x + up * (pad * (1.0 + 9.5367431640625e-07) + wp.abs(x) * 4.76837158203125e-07)
+    return wp.clamp(y, -_FLOAT32_MAX, _FLOAT32_MAX)
+
+
+@wp.kernel(enable_backward=False)
+def _pad_corners_kernel(points: wp.array(dtype=wp.vec3), tris: wp.array(dtype=int), pad: float,
+                        build: wp.array(dtype=wp.vec3), exact: wp.array(dtype=wp.vec3)):
+    """One triangle per thread: its three exact corners, and the build corners of padded_corners."""
+    t = wp.tid()
+    p0 = points[tris[3 * t]]
+    p1 = points[tris[3 * t + 1]]
+    p2 = points[tris[3 * t + 2]]
+    exact[3 * t] = p0
+    exact[3 * t + 1] = p1
+    exact[3 * t + 2] = p2
+    b0 = p0
+    b1 = p1
+    b2 = p2
+    for a in range(3):
+        c0 = p0[a]
+        c1 = p1[a]
+        c2 = p2[a]
+        i_max = int(0)  # first corner holding the maximum, as numpy's argmax
+        if c1 > c0 and c1 >= c2:
+            i_max = 1
+        elif c2 > c0 and c2 > c1:
+            i_max = 2
+        i_min = int(0)
+        if c1 < c0 and c1 <= c2:
+            i_min = 1
+        elif c2 < c0 and c2 < c1:
+            i_min = 2
+        if i_min == i_max:
+            i_min = (i_max + 1) % 3
+        hi = _outward(wp.max(wp.max(c0, c1), c2), pad, 1.0)
+        lo = _outward(wp.min(wp.min(c0, c1), c2), pad, -1.0)
+        if i_max == 0:
+            b0[a] = hi
+        elif i_max == 1:
+            b1[a] = hi
+        else:
+            b2[a] = hi
+        if i_min == 0:
+            b0[a] = lo
+        elif i_min == 1:
+            b1[a] = lo
+        else:
+            b2[a] = lo
+    build[3 * t] = b0
+    build[3 * t + 1] = b1
+    build[3 * t + 2] = b2
+
+
+def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float, device: str = "cpu") -> tuple[wp.array, wp.array]:
+    """(build, exact) [3T] vec3 device arrays, one row per triangle corner: build's triangle boxes contain
+    exact's grown by pad.
 
     Per axis the corner holding the maximum moves to max + pad and the one holding the minimum
-    (a different corner when all three are equal) to min - pad, rounded outwards (float32
-    arithmetic, then one more ulp: never short of the exact sum).
+    (a different corner when all three are equal) to min - pad, rounded outwards, clipped to the
+    finite float32 range (``_pad_corners_kernel``).
     """
-    exact = np.asarray(points, np.float32)[tris]  # [T, 3 corners, 3 axes]
-    build = np.empty_like(exact)
-    corner = np.arange(3)[None, :]
-    pad32 = round_up(np.array([pad]))[0]  # >= pad
-    for axis in range(3):
-        col = exact[:, :, axis]
-        i_max = col.argmax(axis=1)[:, None]
-        i_min = col.argmin(axis=1)[:, None]
-        i_min = np.where(i_min == i_max, (i_max + 1) % 3, i_min)
-        with np.errstate(over="ignore"):  # at the float32 limit the box stays finite (clipped)
-            hi = np.minimum(np.nextafter(col.max(axis=1) + pad32, np.float32(np.inf)), FLOAT32_MAX)[:, None]
-            lo = np.maximum(np.nextafter(col.min(axis=1) - pad32, np.float32(-np.inf)), -FLOAT32_MAX)[:, None]
-        build[:, :, axis] = np.where(corner == i_max, hi, np.where(corner == i_min, lo, col))
-    return build.reshape(-1, 3), exact.reshape(-1, 3)
+    tris = np.ascontiguousarray(tris, np.int32)
+    n = 3 * len(tris)
+    src = wp.array(np.ascontiguousarray(points, np.float32), dtype=wp.vec3, device=device)
+    build = wp.empty(n, dtype=wp.vec3, device=device)
+    exact = wp.empty(n, dtype=wp.vec3, device=device)
+    if len(tris):
+        pad32 = float(round_up(np.array([pad]))[0])  # >= pad
+        wp.launch(_pad_corners_kernel, dim=len(tris), device=device,
+                  inputs=[src, wp.array(tris.reshape(-1), dtype=int, device=device), pad32, build, exact])
+    return build, exact
 
 
 def make_padded_mesh(points: np.ndarray, tris: np.ndarray, device: str, reach: float = 0.0) -> PaddedMesh:
     """A wp.Mesh of the triangles with padded BVH bounds (see the module docstring)."""
-    tris = np.ascontiguousarray(tris, np.int32)
-    pad = bvh_pad(points, reach)
-    build, exact = padded_corners(points, tris, pad)
-    pts = wp.array(build, dtype=wp.vec3, device=device)
-    idx = wp.array(np.arange(3 * len(tris), dtype=np.int32), dtype=int, device=device)
-    mesh = wp.Mesh(points=pts, indices=idx)
-    pts.assign(exact)  # same buffer, no refit: the BVH keeps the padded boxes
-    return PaddedMesh(mesh, pts, idx)
+    build, exact = padded_corners(points, tris, bvh_pad(points, reach), device)
+    idx = wp.array(np.arange(len(build), dtype=np.int32), dtype=int, device=device)
+    mesh = wp.Mesh(points=build, indices=idx)
+    wp.copy(build, exact)  # same buffer, no refit: the BVH keeps the padded boxes
+    return PaddedMesh(mesh, build, idx)

@@ -19,8 +19,11 @@ from .build import DeviceScene, build_device_scene
 from .traverse import normal_to_world, scene_entry, scene_intersect
 from .types import SceneData
 
-#: Rays per launch in the thread pool.
+#: Rays per launch in the thread pool: about CHUNKS_PER_THREAD launches per thread (load balance),
+#: between MIN_RAYS_PER_CHUNK (launch overhead ~20 us stays negligible) and RAYS_PER_CHUNK.
 RAYS_PER_CHUNK = 65536
+MIN_RAYS_PER_CHUNK = 4096
+CHUNKS_PER_THREAD = 4
 
 
 @wp.kernel(enable_backward=False)
@@ -78,17 +81,22 @@ def cast_rays_prebuilt(
     prim = wp.zeros(n, dtype=int, device=device)
     normal = wp.zeros(n, dtype=wp.vec3, device=device)
 
+    workers = threads or default_threads()
+    size = min(RAYS_PER_CHUNK, max(MIN_RAYS_PER_CHUNK, -(-n // (CHUNKS_PER_THREAD * workers))))
+
     def run(start: int) -> None:
-        count = min(RAYS_PER_CHUNK, n - start)
+        count = min(size, n - start)
         wp.launch(cast_kernel, dim=count, inputs=[handle.data, start, o, d, t, prim, normal], device=device)
 
-    starts = list(range(0, n, RAYS_PER_CHUNK))
-    if not device.startswith("cpu"):
+    if n == 0:
+        pass
+    elif not device.startswith("cpu"):
         wp.launch(cast_kernel, dim=n, inputs=[handle.data, 0, o, d, t, prim, normal], device=device)
     else:
-        run(starts[0])  # loads the module before threads use it
-        with ThreadPoolExecutor(max_workers=threads or default_threads()) as pool:
-            list(pool.map(run, starts[1:]))
+        wp.launch(cast_kernel, dim=1, inputs=[handle.data, 0, o, d, t, prim, normal], device=device)  # loads the
+        # module before threads race for it (ray 0 is cast again below, with the same result)
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            list(pool.map(run, range(0, n, size)))
     return {"t": t.numpy(), "prim": prim.numpy(), "normal": normal.numpy()}
 
 
