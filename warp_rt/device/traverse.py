@@ -77,6 +77,7 @@ def enter_scene(box: SceneBox, ray: CameraRay) -> CameraRay:
     """A camera ray from afar started just before the scene's box (scene_entry): o, t_near and t_max
     move together, so distances from the eye (t_near + t) are unchanged.  Camera rays see no UsdLux
     light (lights have no camera visibility), only what lies in the box, so nothing is skipped.
+    Ray recordings (warp-rt rays) start such a camera segment at the box too.
 
     Secondary rays start on surfaces, inside the box, and need no entry.  The entry test stays out
     of scene_intersect: a bigger scene_intersect is no longer inlined and copies SceneData at every
