@@ -97,18 +97,9 @@ def _pad_corners_kernel(points: wp.array(dtype=wp.vec3), tris: wp.array(dtype=in
             i_min = (i_max + 1) % 3
         hi = _outward(wp.max(wp.max(c0, c1), c2), pad, 1.0)
         lo = _outward(wp.min(wp.min(c0, c1), c2), pad, -1.0)
-        if i_max == 0:
-            b0[a] = hi
-        elif i_max == 1:
-            b1[a] = hi
-        else:
-            b2[a] = hi
-        if i_min == 0:
-            b0[a] = lo
-        elif i_min == 1:
-            b1[a] = lo
-        else:
-            b2[a] = lo
+        b0[a] = wp.where(i_max == 0, hi, wp.where(i_min == 0, lo, c0))
+        b1[a] = wp.where(i_max == 1, hi, wp.where(i_min == 1, lo, c1))
+        b2[a] = wp.where(i_max == 2, hi, wp.where(i_min == 2, lo, c2))
     build[3 * t] = b0
     build[3 * t + 1] = b1
     build[3 * t + 2] = b2
