@@ -68,7 +68,7 @@ Lights (``scene.lights``, radiometric quantities already resolved by the importe
     * DOME with a latlong ``texture:file`` -> ``envmap`` (:func:`dome_emitter`): the
       decoded pixels times the light's radiance as a ``bitmap``, to_world = the dome's
       frame (nearest rotation of its transform, as warp_rt uses).  UsdLux's latlong
-      (OpenEXR convention, warp_rt/device/environment.py: u = 0.5 - atan2(x, z) / 2pi,
+      (OpenEXR convention, warp_rt/lights/dome.py: u = 0.5 - atan2(x, z) / 2pi,
       v = acos(y) / pi) and Mitsuba's envmap (src/emitters/envmap.cpp:
       u = atan2(x, -z) / 2pi, v = acos(y) / pi) are the same mapping, so no extra
       rotation is needed.  (Mitsuba places texel rows at v = j / (H - 1), pole to

@@ -15,13 +15,13 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 from warp_rt.device import init_warp
 from warp_rt.device.build import build_device_scene
-from warp_rt.device.environment import (
+from warp_rt.lights.dome import (
     environment_pdf,
     environment_radiance,
     environment_sample,
     latlong_dir,
-    rect_light_texture,
 )
+from warp_rt.lights.rect import rect_light_texture
 from warp_rt.device.texture_atlas import env_distribution
 from warp_rt.device.types import SceneData
 from warp_rt.renderer import render

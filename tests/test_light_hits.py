@@ -14,13 +14,13 @@ from scene_builders import make_scene
 from warp_rt.device.build import build_device_scene
 from warp_rt.device.types import SceneData
 from warp_rt.features import Features
-from warp_rt.lights.emitted import make_light_le
 from warp_rt.lights.hits import light_world_box, make_lights_met
+from warp_rt.lights.registry import dispatch_for
 from warp_rt.scene import Light, LightKind
 
 FEATURES = Features(integrator="path", lights=True)
 lights_met = make_lights_met(FEATURES)
-light_le = make_light_le(FEATURES)
+light_le = dispatch_for(FEATURES).le
 
 
 @wp.kernel

@@ -1,4 +1,4 @@
-"""Light sampling (warp_rt.device.light_sample): Monte Carlo irradiance vs closed forms,
+"""Light sampling (warp_rt.lights: each kind's module through the generated dispatch): Monte Carlo irradiance vs closed forms,
 pdf consistency and normalisation, emitter selection by power, distant and point lights.
 
 Every light is built through ``build.light_rows`` from a ``scene.Light`` with a rotated,
@@ -15,28 +15,33 @@ import warp as wp
 
 from scene_builders import make_scene
 from warp_rt.device.build import build_device_scene, light_rows
-from warp_rt.device.light_sample import (
-    MIN_SPHERICAL_RECT_SOLID_ANGLE,
+from warp_rt.device.types import LightData, SceneData
+from warp_rt.features import Features
+from warp_rt.lights.emissive_triangles import (
+    emitter_irradiance_unshadowed,
     emitter_pdf,
-    emitter_power,
     emitter_row,
     emitter_select_prob,
-    emitter_select_prob_of_power,
     find_emitter,
-    intersect_lights,
-    light_intersect,
-    light_pdf,
     sample_emitter,
-    sample_light,
 )
-from warp_rt.device.lights import emitter_irradiance_unshadowed, light_irradiance_unshadowed
-from warp_rt.device.types import LightData, SceneData
+from warp_rt.lights.hits import make_lights_met
+from warp_rt.lights.rect import MIN_SPHERICAL_RECT_SOLID_ANGLE
+from warp_rt.lights.registry import make_light_dispatch
 from warp_rt.scene import Light, LightKind, Material, MeshPrototype
 
 N = 20_000
 DEVICE = "cpu"
 T_FAR = 1.0e30
 T_FAR32 = float(np.float32(T_FAR))  # what a float32 kernel returns for T_FAR
+
+# the one generated per-kind dispatch every integrator uses (on bare light rows here)
+_LIGHTS = make_light_dispatch()
+sample_light = _LIGHTS.sample_row
+light_pdf = _LIGHTS.pdf_row
+light_intersect = _LIGHTS.intersect_row
+light_irradiance_unshadowed = _LIGHTS.irradiance_row
+lights_met = make_lights_met(Features(lights=True))
 
 # ---------------------------------------------------------------------------
 # Kernels
@@ -91,7 +96,6 @@ def emitter_kernel(
     li: wp.array(dtype=wp.vec3),
     pdf: wp.array(dtype=float),
     pdf_back: wp.array(dtype=float),
-    pdf_power: wp.array(dtype=float),
 ):
     i = wp.tid()
     k = find_emitter(scene, u[i][0])
@@ -102,8 +106,6 @@ def emitter_kernel(
     li[i] = s.li
     pdf[i] = s.pdf
     pdf_back[i] = emitter_pdf(scene, k, p, s.wi, s.dist)
-    em = scene.emitters[k]
-    pdf_power[i] = emitter_pdf(em, emitter_select_prob_of_power(scene, emitter_power(em)), p, s.wi, s.dist)
 
 
 @wp.kernel
@@ -129,7 +131,6 @@ def emitter_row_kernel(scene: SceneData, obj: wp.array(dtype=int), face: wp.arra
 
 def make_any_light_kernel():
     """NEE estimates of unshadowed irradiance through warp_rt.lights.sampler (the integrators' light choice)."""
-    from warp_rt.features import Features
     from warp_rt.lights.sampler import make_light_sampler
 
     _, sample_li, _, _, _ = make_light_sampler(Features(lights=True, emission=True))
@@ -160,12 +161,10 @@ def make_any_light_kernel():
 
 
 @wp.kernel
-def intersect_lights_kernel(scene: SceneData, o: wp.vec3, d: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec4),
-                            index: wp.array(dtype=int)):
+def lights_met_kernel(scene: SceneData, o: wp.vec3, d: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
+    """The radiance of the UsdLux lights a BSDF ray meets (warp_rt.lights.hits, as path/whitted use it)."""
     i = wp.tid()
-    h, k = intersect_lights(scene, o, d[i], T_FAR)
-    out[i] = h
-    index[i] = k
+    out[i] = lights_met(scene, o, d[i], T_FAR, o, 0.0)
 
 
 # ---------------------------------------------------------------------------
@@ -583,7 +582,6 @@ def run_emitters(data: SceneData, p, n: int = N, seed: int = 3) -> dict:
         "li": wp.zeros(n, wp.vec3, device=DEVICE),
         "pdf": wp.zeros(n, float, device=DEVICE),
         "pdf_back": wp.zeros(n, float, device=DEVICE),
-        "pdf_power": wp.zeros(n, float, device=DEVICE),
     }
     wp.launch(emitter_kernel, dim=n, inputs=[data, wp.vec3(*p), u] + list(out.values()), device=DEVICE)
     return {k: v.numpy() for k, v in out.items()}
@@ -610,7 +608,6 @@ def test_emitter_selection_by_power_and_irradiance(warp_cpu):
     assert abs(counts[0] - N / 3) < 3 * sigma
     assert np.all(s["pdf"] > 0)
     np.testing.assert_allclose(s["pdf_back"], s["pdf"], rtol=1e-3)
-    np.testing.assert_allclose(s["pdf_power"], s["pdf"], rtol=1e-4)
     np.testing.assert_allclose(s["li"][:, 0], np.where(s["index"] == 0, 1.0, 3.0))
     mean, sigma = irradiance_estimate({k: s[k].astype(np.float64) for k in ("wi", "li", "pdf")}, n)
     assert_within_3_sigma(mean, sigma, expected)
@@ -689,13 +686,10 @@ def test_light_sampler_sums_lights_and_emitters(warp_cpu):
         expected = e_point + e_rect[ch] + e_emit
         assert_within_3_sigma(c[:, ch].mean(), c[:, ch].std() / math.sqrt(len(c)), expected)
     assert min(e_point, e_rect[0], e_emit) > 0.0  # all three contribute: the test can see a missing one
-    # intersect_lights finds the rect (index 1) along the ray to its centre, the point light never
+    # a ray toward the rect's centre meets its radiance, one toward the point light nothing
     d = wp.array(np.array([unit(rect_m[:3, 3] - p), unit(to_pt)], np.float32), dtype=wp.vec3, device=DEVICE)
-    hits = wp.zeros(2, wp.vec4, device=DEVICE)
-    index = wp.zeros(2, int, device=DEVICE)
-    wp.launch(intersect_lights_kernel, dim=2, inputs=[dev.data, wp.vec3(*p), d, hits, index], device=DEVICE)
-    h = hits.numpy()
-    assert index.numpy().tolist() == [1, -1]
-    assert h[0, 0] == pytest.approx(np.linalg.norm(rect_m[:3, 3] - p), rel=1e-5)
-    np.testing.assert_allclose(h[0, 1:], (0.7, 1.4, 2.1), rtol=1e-6)
-    assert h[1, 0] == T_FAR32
+    met = wp.zeros(2, wp.vec3, device=DEVICE)
+    wp.launch(lights_met_kernel, dim=2, inputs=[dev.data, wp.vec3(*p), d, met], device=DEVICE)
+    h = met.numpy()
+    np.testing.assert_allclose(h[0], (0.7, 1.4, 2.1), rtol=1e-6)
+    assert np.all(h[1] == 0.0)

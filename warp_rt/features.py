@@ -219,7 +219,7 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
 
 
 def _has_extent(light) -> bool:
-    from .lights.emitted import is_delta_light
+    from .lights.registry import is_delta_light
 
     return not is_delta_light(light)
 

@@ -5,7 +5,7 @@ tests/test_intersect.py and test_quadrics.py cover spheres, cylinders and planes
 * mesh triangles through warp_rt's traversal (``raycast_api.cast_rays``: top-level BVH, Warp's
   mesh BVH, the watertight triangle test) against a float64 Moller-Trumbore on the same
   float32 inputs, over scales 1e-4..1e4 and offsets up to 1e4;
-* the UsdLux light intersections (``light_sample.light_intersect``: sphere, rect, disk and
+* the UsdLux light intersections (each kind's ``intersect`` through the generated dispatch, ``lights.registry``: sphere, rect, disk and
   cylinder lights in rotated, scaled frames) against float64 closed forms.
 
 Rays are aimed near the surfaces (many graze the edges); the two sides may disagree only
@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from scene_builders import make_scene
 
 from warp_rt.device.build import light_rows
-from warp_rt.device.light_sample import light_intersect
+from warp_rt.lights.registry import make_light_dispatch
 from warp_rt.device.raycast_api import cast_rays
 from warp_rt.device.types import LightData
 from warp_rt.scene import Light, LightKind
@@ -99,6 +99,9 @@ def test_triangles_against_float64_moller_trumbore(case):
 
 
 # --- lights ----------------------------------------------------------------------------
+
+
+light_intersect = make_light_dispatch().intersect_row
 
 
 @wp.kernel

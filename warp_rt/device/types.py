@@ -236,7 +236,7 @@ class SceneData:
     has_corner_primvars: int  # 1 when corner_primvars holds every triangle (a material reads a primvar)
     corner_primvars: wp.array(dtype=wp.vec4)  # [3 * T_total] primvar-reader values at triangle corners
     obj_object_to_world: wp.array(dtype=wp.mat44)  # [O] (for world-space texture derivatives)
-    # --- environment (warp_rt.device.environment) ---------------------------------------------
+    # --- environment (warp_rt.lights.dome) ---------------------------------------------
     env_const: wp.vec3  # summed radiance of DomeLights without a texture
     env_texture: int  # row of textures of the textured DomeLight, -1 none
     env_radiance: wp.vec3  # that DomeLight's colour (multiplies the texture)

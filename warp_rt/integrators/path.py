@@ -14,7 +14,7 @@ is sampled, not part of next-event estimation: emitters met after it get MIS wei
 
 Lights: UsdLux lights are invisible to camera rays (as in Storm and HdEmbree) but
 seen by every bounce, so MIS stays unbiased.  UsdLux lights (sampled by solid angle where it pays, see
-warp_rt.device.light_sample), emissive triangles (by area, chosen by power) and
+one module per kind in warp_rt.lights), emissive triangles (by area, chosen by power) and
 the DomeLight; one of these groups is chosen uniformly per NEE sample.
 
 Random numbers: ``sample_dim(pixel_seed, index, dim)`` is a pure function of the
@@ -39,7 +39,7 @@ from ..device.bsdf import (
 )
 from ..device.bsdf_sample import preview_sample_weighted
 from ..device.camera import CameraRay, CameraSample
-from ..device.environment import environment_radiance
+from ..lights.dome import environment_radiance
 from ..lights.hits import make_lights_met
 from ..lights.sampler import make_light_sampler
 from ..device.materials import make_hit_surface, make_surface_material

@@ -13,12 +13,12 @@ from __future__ import annotations
 import warp as wp
 
 from ..device.camera import CameraRay, CameraSample
-from ..device.environment import environment_radiance
 from ..device.materials import make_hit_surface, make_surface_material
-from ..device.lights import emitter_irradiance_unshadowed, light_irradiance_unshadowed
 from ..device.traverse import face_forward, resolve_surface
-from ..device.types import LIGHT_DISTANT, CameraData, Hit, SceneData
-from ..lights.shaping import shaping_factor
+from ..device.types import CameraData, Hit, SceneData
+from ..lights.dome import environment_radiance
+from ..lights.emissive_triangles import emitter_irradiance_unshadowed
+from ..lights.registry import dispatch_for
 from ..device.record import FLAG_MISS, SEG_CAMERA, RayRecord, record_segment
 from ..features import Features
 from ..settings import RenderSettings
@@ -41,6 +41,7 @@ def make_raycast_trace(features: Features):
     f = features
     surface_material = make_surface_material(features)
     hit_surface = make_hit_surface(features)
+    light_irradiance = dispatch_for(features).irradiance
 
     @wp.func
     def shade(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int) -> wp.vec4:
@@ -65,12 +66,7 @@ def make_raycast_trace(features: Features):
             if wp.static(f.lights):
                 e = wp.vec3(0.0, 0.0, 0.0)
                 for li in range(scene.num_lights):
-                    e_li = light_irradiance_unshadowed(scene.lights[li], s.p, n)
-                    if wp.static(f.light_shaping):
-                        light = scene.lights[li]
-                        if light.kind != LIGHT_DISTANT:
-                            e_li = wp.cw_mul(e_li, shaping_factor(scene, light, wp.normalize(s.p - light.position)))
-                    e = e + e_li
+                    e = e + light_irradiance(scene, li, s.p, n)  # each kind's module, shaping included
                 c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
             if wp.static(f.emission):
                 e = wp.vec3(0.0, 0.0, 0.0)

@@ -19,7 +19,7 @@ import warp as wp
 from ..bsdf.dielectric import beer_lambert
 from ..bsdf.layered import make_bsdf_sample
 from ..device.camera import CameraRay, CameraSample
-from ..device.environment import environment_radiance
+from ..lights.dome import environment_radiance
 from ..lights.hits import make_lights_met
 from ..device.materials import make_hit_surface, make_surface_material
 from ..device.record import RayRecord

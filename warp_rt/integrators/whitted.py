@@ -50,17 +50,9 @@ from ..device.bsdf import (
 from ..bsdf.dielectric import beer_lambert, make_dielectric_sample, thin_sheet
 from ..bsdf.flags import FLAG_GLOSSY
 from ..device.camera import CameraRay, CameraSample
-from ..device.environment import environment_radiance, rect_light_factor_at
 from ..device.materials import make_hit_surface, make_surface_material
-from ..device.light_sample import (
-    LightSample,
-    sample_distant_light,
-    sample_emitter,
-    sample_light,
-    sample_point_light,
-)
 from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
-from ..device.types import LIGHT_DISTANT, LIGHT_POINT, CameraData, Hit, MaterialData, SceneData, Surface
+from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..device.record import (
     FLAG_BLOCKED,
     FLAG_MISS,
@@ -74,9 +66,11 @@ from ..device.record import (
     record_segment,
 )
 from ..features import Features
-from ..lights.emitted import light_is_delta
+from ..lights.common import LightSample
+from ..lights.dome import environment_radiance
+from ..lights.emissive_triangles import sample_emitter
+from ..lights.registry import DELTA_CAPABLE_KINDS, dispatch_for, make_light_dispatch
 from ..lights.hits import make_lights_met
-from ..lights.shaping import shaping_factor
 from ..settings import RenderSettings
 from . import IntegratorSpec
 
@@ -134,6 +128,9 @@ def make_whitted_trace(features: Features):
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     lights_met = make_lights_met(features)
+    light_sample_li, light_delta = dispatch_for(features).sample_li, dispatch_for(features).is_delta
+    # without area lights every light is a delta: no random numbers, no dispatch over area kinds
+    delta_sample_li = make_light_dispatch(DELTA_CAPABLE_KINDS, features.textures, features.light_shaping).sample_li
     dielectric_sample = make_dielectric_sample(features)
     schlick = wp.constant(1 if f.fresnel_schlick else 0)
 
@@ -177,22 +174,14 @@ def make_whitted_trace(features: Features):
         diffuse = preview_diffuse(mat) * (1.0 / wp.pi)
         if wp.static(f.lights):
             for li in range(scene.num_lights):
-                light = scene.lights[li]
-                delta = light_is_delta(light)
+                delta = light_delta(scene, li)
                 count = wp.where(delta, 1, shadow_samples)
                 for k in range(count):
                     ls = LightSample()
                     if wp.static(f.soft_shadows):
-                        ls = sample_light(light, s.p, wp.randf(rng), wp.randf(rng))
-                        if wp.static(f.textures):
-                            ls.li = wp.cw_mul(ls.li, rect_light_factor_at(scene, li, ls.p_light))
-                    else:  # every light is a delta: no random numbers, no dispatch over area kinds
-                        if light.kind == LIGHT_POINT:
-                            ls = sample_point_light(light, s.p)
-                        else:
-                            ls = sample_distant_light(light, s.p, 0.5, 0.5)
-                    if wp.static(f.light_shaping):
-                        ls.li = wp.cw_mul(ls.li, shaping_factor(scene, light, -ls.wi))
+                        ls = light_sample_li(scene, li, s.p, wp.randf(rng), wp.randf(rng))
+                    else:
+                        ls = delta_sample_li(scene, li, s.p, 0.5, 0.5)
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and wp.max(ls.li) > 0.0:
                         fcos = diffuse * cos_n

@@ -2,7 +2,7 @@
 
 A BSDF-sampled ray (path, reference) or a reflection ray (whitted) collects the radiance of
 every light it passes before its surface hit (lights are not occluders, as in
-``light_sample.light_intersect``).  Testing every light made each bounce O(n) in the number of
+each kind's ``intersect``).  Testing every light made each bounce O(n) in the number of
 lights (tools/bench_light_scaling.py: 15.8x the 1-light time per sample at 1000 lights); the
 lights with a finite surface are now found through a Warp BVH over their world boxes
 (``bvh_query_ray``: O(log n) plus the lights actually crossed), and only the unbounded ones
@@ -21,7 +21,7 @@ import warp as wp
 from ..device.types import SceneData
 from ..features import Features
 from ..scene import Light, LightKind
-from .emitted import is_delta_light, make_light_le
+from .registry import MODULE_OF, dispatch_for, is_delta_light
 
 #: Boxes are grown by this fraction of their largest side (flat rect/disk boxes get a thickness).
 BOX_PAD = 1.0e-3
@@ -31,13 +31,8 @@ def light_world_box(light: Light) -> tuple[np.ndarray, np.ndarray] | None:
     """World AABB (lower [3], upper [3]) of a light's emitting surface, None for unbounded/delta lights."""
     if is_delta_light(light) or light.kind in (LightKind.DISTANT, LightKind.DOME):
         return None
-    r, w, h, length = light.radius, light.width, light.height, light.length
-    half = {
-        LightKind.SPHERE: (r, r, r),
-        LightKind.RECT: (0.5 * w, 0.5 * h, 0.0),
-        LightKind.DISK: (r, r, 0.0),
-        LightKind.CYLINDER: (0.5 * length, r, r),
-    }.get(light.kind)
+    module = MODULE_OF.get(light.kind)
+    half = None if module is None or not hasattr(module, "local_half_extent") else module.local_half_extent(light)
     if half is None:
         return None
     m = np.asarray(light.object_to_world, np.float64)
@@ -71,7 +66,7 @@ def make_lights_met(features: Features, light_hit_pdf=None):
     """
     from ..integrators.path import power_heuristic
 
-    light_le = make_light_le(features)
+    light_le = dispatch_for(features).le
     with_mis = light_hit_pdf is not None
 
     @wp.func

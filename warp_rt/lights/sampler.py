@@ -1,20 +1,20 @@
 """The light sampler: the one choice among all emitters, and its probability, for every integrator.
 
-Groups: each UsdLux light (not the dome), then one group for all emissive triangles
-(a triangle is then picked by power, warp_rt.device.light_sample.sample_emitter), then
-the dome.  The group is chosen uniformly: probability ``1 / light_group_count``.
+Groups: each UsdLux light (not the dome; its kind's module through the generated dispatch,
+``registry.make_light_dispatch``), then one group for all emissive triangles (a triangle is
+then picked by power, ``emissive_triangles.sample_emitter``), then the dome (``dome.py``).
+The group is chosen uniformly: probability ``1 / light_group_count``.
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-from ..device.environment import environment_pdf, environment_sample, rect_light_factor_at
-from ..device.light_sample import emitter_pdf, emitter_row, light_pdf, sample_emitter, sample_light
 from ..device.types import SceneData
 from ..features import Features
-from .emitted import light_is_delta
-from .shaping import shaping_factor
+from .dome import environment_pdf, environment_sample
+from .emissive_triangles import emitter_pdf, emitter_row, sample_emitter
+from .registry import dispatch_for
 
 #: A fresh uniform is recovered from the group choice's remainder; kept below 1.
 ONE_MINUS_ULP = 0.99999994
@@ -51,6 +51,8 @@ def make_light_sampler(features: Features):
     * ``environment_hit_pdf(scene, wi) -> float``: the same for the dome.
     """
     f = features
+    lights = dispatch_for(features)
+    light_sample_li, light_pdf_li, light_delta = lights.sample_li, lights.pdf_li, lights.is_delta
     one_minus_ulp = wp.constant(ONE_MINUS_ULP)
 
     @wp.func
@@ -84,17 +86,12 @@ def make_light_sampler(features: Features):
         u_sel = wp.min(u_group * float(n_groups) - float(g), one_minus_ulp)  # the remainder: a fresh uniform
         if wp.static(f.lights):
             if g < scene.num_lights:
-                light = scene.lights[g]
-                ls = sample_light(light, p, u1, u2)
+                ls = light_sample_li(scene, g, p, u1, u2)
                 out.li = ls.li
-                if wp.static(f.textures):
-                    out.li = wp.cw_mul(ls.li, rect_light_factor_at(scene, g, ls.p_light))
-                if wp.static(f.light_shaping):
-                    out.li = wp.cw_mul(out.li, shaping_factor(scene, light, -ls.wi))
                 out.wi = ls.wi
                 out.pdf = ls.pdf
                 out.dist = ls.dist
-                out.delta = wp.where(light_is_delta(light) or ls.pdf <= 0.0, 1, 0)
+                out.delta = wp.where(light_delta(scene, g) or ls.pdf <= 0.0, 1, 0)
                 out.found = 1
                 return out
             g = g - scene.num_lights
@@ -119,7 +116,7 @@ def make_light_sampler(features: Features):
 
     @wp.func
     def light_hit_pdf(scene: SceneData, k: int, p: wp.vec3, wi: wp.vec3) -> float:
-        return choice_prob(scene) * light_pdf(scene.lights[k], p, wi)
+        return choice_prob(scene) * light_pdf_li(scene, k, p, wi)
 
     @wp.func
     def emitter_hit_pdf(scene: SceneData, obj: int, face: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:

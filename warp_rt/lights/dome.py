@@ -25,8 +25,8 @@ from __future__ import annotations
 
 import warp as wp
 
-from .textures import sample_texture
-from .types import WRAP_CLAMP, WRAP_REPEAT, SceneData
+from ..device.textures import sample_texture
+from ..device.types import WRAP_CLAMP, WRAP_REPEAT, SceneData
 
 _INV_4PI = wp.constant(0.25 / 3.141592653589793)
 _TWO_PI_SQ = wp.constant(2.0 * 3.141592653589793 * 3.141592653589793)
@@ -148,38 +148,3 @@ def environment_sample(scene: SceneData, u1: float, u2: float) -> EnvSample:
     out.pdf = wp.where(sin_theta > 0.0, p_uv / (_TWO_PI_SQ * sin_theta), 0.0)
     out.radiance = environment_radiance(scene, out.d)
     return out
-
-
-@wp.func
-def rect_light_texture(scene: SceneData, light_index: int, u: float, v: float) -> wp.vec3:
-    """Factor of a RectLight's texture at (u, v) in [0, 1]^2 (u along local +X, v along +Y); 1 without one.
-
-    UsdLux RectLight: the image's first pixel (top-left) lies at (+X, +Y), its last at
-    (-X, -Y) (as HdEmbree samples it).  The light's radiance is multiplied by this value.
-    """
-    tex = scene.lights[light_index].texture
-    if tex < 0:
-        return wp.vec3(1.0, 1.0, 1.0)
-    t = sample_texture(scene, tex, 1.0 - u, v, 0.0, WRAP_CLAMP, WRAP_CLAMP)
-    return wp.vec3(t[0], t[1], t[2])
-
-
-@wp.func
-def rect_light_factor_at(scene: SceneData, light_index: int, q: wp.vec3) -> wp.vec3:
-    """rect_light_texture at the world point q on RectLight ``light_index`` (1 for other lights).
-
-    Light sampling and light hits call this so that a RectLight's texture:file shapes
-    its emission; the sampling pdf stays the untextured one (unbiased, not importance
-    sampled by the image).
-    """
-    light = scene.lights[light_index]
-    if light.texture < 0 or light.kind != 2:  # LIGHT_RECT
-        return wp.vec3(1.0, 1.0, 1.0)
-    rel = q - light.position
-    ax2 = wp.dot(light.axis_x, light.axis_x)
-    ay2 = wp.dot(light.axis_y, light.axis_y)
-    if ax2 <= 0.0 or ay2 <= 0.0 or light.width <= 0.0 or light.height <= 0.0:
-        return wp.vec3(1.0, 1.0, 1.0)
-    u = wp.clamp(wp.dot(rel, light.axis_x) / ax2 / light.width + 0.5, 0.0, 1.0)
-    v = wp.clamp(wp.dot(rel, light.axis_y) / ay2 / light.height + 0.5, 0.0, 1.0)
-    return rect_light_texture(scene, light_index, u, v)

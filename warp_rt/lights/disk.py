@@ -1,0 +1,112 @@
+"""DiskLight: a disk of ``radius`` in the local XY plane, emitting radiance L toward local -Z only.
+
+Sampling: Shirley & Chiu's concentric map, uniform in area.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..device.types import LightData
+from ..scene import Light, LightKind
+from .common import (
+    RIM_SLACK,
+    LightSample,
+    area_to_solid_angle,
+    hit_radiance,
+    null_sample,
+    plane_front_normal,
+    plane_hit_local,
+    plane_pdf,
+    plane_scale,
+)
+
+KIND = LightKind.DISK
+
+
+def is_delta(light: Light) -> bool:
+    """Host: a disk has an area."""
+    return False
+
+
+def local_half_extent(light: Light) -> tuple[float, float, float]:
+    """Host: half sizes of the local box around the emitting surface (for the lights' BVH, hits.py)."""
+    r = light.radius
+    return (r, r, 0.0)
+
+
+@wp.func
+def delta(light: LightData) -> bool:
+    return False
+
+
+@wp.func
+def disk_area(light: LightData) -> float:
+    """World area of the (possibly affinely mapped) disk."""
+    return plane_scale(light) * wp.pi * light.radius * light.radius
+
+
+@wp.func
+def disk_hit(light: LightData, o: wp.vec3, d: wp.vec3) -> float:
+    """Ray parameter of the hit of the emitting face, or -1 (miss, back face, degenerate light)."""
+    if disk_area(light) <= 0.0:
+        return -1.0
+    h = plane_hit_local(light, o, d)
+    r = light.radius * (1.0 + RIM_SLACK)
+    if h[0] <= 0.0 or h[1] * h[1] + h[2] * h[2] > r * r:
+        return -1.0
+    return h[0]
+
+
+@wp.func
+def concentric_disk(u1: float, u2: float) -> wp.vec2:
+    """Shirley & Chiu's concentric map of the unit square onto the unit disk (area-preserving)."""
+    ox = 2.0 * u1 - 1.0
+    oy = 2.0 * u2 - 1.0
+    if ox == 0.0 and oy == 0.0:
+        return wp.vec2(0.0, 0.0)
+    r = float(0.0)
+    theta = float(0.0)
+    if wp.abs(ox) > wp.abs(oy):
+        r = ox
+        theta = 0.25 * wp.pi * (oy / ox)
+    else:
+        r = oy
+        theta = 0.5 * wp.pi - 0.25 * wp.pi * (ox / oy)
+    return wp.vec2(r * wp.cos(theta), r * wp.sin(theta))
+
+
+@wp.func
+def sample_li(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample:
+    n = plane_front_normal(light)
+    if wp.dot(n, p - light.position) <= 0.0:
+        return null_sample(p)
+    area = disk_area(light)
+    if area <= 0.0:
+        return null_sample(p)
+    xy = concentric_disk(u1, u2) * light.radius
+    q = light.position + light.axis_x * xy[0] + light.axis_y * xy[1]
+    return area_to_solid_angle(p, q, n, 1.0 / area, light.radiance, 0)
+
+
+@wp.func
+def pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
+    """Solid-angle pdf [1/sr] of sample_li for the unit direction wi (0 off the light or from behind)."""
+    return plane_pdf(light, disk_area(light), p, wi, disk_hit(light, p, wi))
+
+
+@wp.func
+def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+    """(t, L) of the emitting face along o + t d, else the miss."""
+    return hit_radiance(disk_hit(light, o, d), t_max, light.radiance)
+
+
+@wp.func
+def irradiance(light: LightData, p: wp.vec3, n: wp.vec3) -> wp.vec3:
+    """Far-field unshadowed irradiance: radiant intensity L * area * cos(light) as a point (a preview)."""
+    to_light = light.position - p
+    d2 = wp.max(wp.dot(to_light, to_light), 1.0e-20)
+    wl = to_light / wp.sqrt(d2)
+    area = wp.length(light.axis_x) * wp.length(light.axis_y) * wp.pi * light.radius * light.radius
+    cos_light = wp.max(wp.dot(wp.normalize(light.axis_z), wl), 0.0)  # emits toward local -Z
+    return light.radiance * (area * cos_light * wp.max(wp.dot(n, wl), 0.0) / d2)

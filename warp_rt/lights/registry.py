@@ -1,0 +1,209 @@
+"""The UsdLux light kinds dispatched by tag, and the ONE generated dispatch for each operation.
+
+``KIND_MODULES`` is the ordered list of per-kind modules; a module's ``KIND`` (a
+``warp_rt.scene.LightKind``) is the tag stored in ``LightData.kind``.  Each module defines,
+with these exact signatures (pbrt-v4's ``Light`` interface, one file per kind):
+
+* ``sample_li(light, p, u1, u2) -> LightSample``: a direction from p toward the light row,
+  the radiance along it (untextured, unshaped), its solid-angle pdf (0: delta);
+* ``pdf_li(light, p, wi) -> float``: the pdf with which sample_li produces wi;
+* ``intersect(light, o, d, t_max) -> vec4 (t, r, g, b)``: the emitting surface a ray
+  meets and its radiance (the miss is (t_max, 0, 0, 0));
+* ``irradiance(light, p, n) -> vec3``: unshadowed irradiance for the raycast preview;
+* ``is_delta(light: Light) -> bool`` (host) and ``delta(light: LightData) -> bool`` (device);
+* optionally ``texture_factor(scene, k, light, q) -> vec3`` (light = scene.lights[k]): a texture on the emission at the
+  light point q (RectLight ``texture:file``), applied only when ``Features.textures``.
+
+``make_light_dispatch(kinds, textures, shaping)`` builds, for the kinds given, one ``wp.func``
+per operation whose body is the unrolled chain ``if light.kind == K: return module.op(...)``
+(``wp.static`` over the registry, like pbrt's ``TaggedPointer::Dispatch``); the emission
+factors every kind shares (UsdLux ShapingAPI, ``shaping.py``) and the texture factors are
+applied there, in one place.  Kinds absent from ``kinds`` are not compiled in.
+
+The DomeLight (``dome.py``) and the emissive triangles (``emissive_triangles.py``) are not
+rows of the light table: the sampler (``sampler.py``) treats each as one group.
+
+Adding a light kind: a ``LightKind`` value, its host reading in ``warp_rt/usd/lights.py``, a
+module here with the functions above, and one line in ``KIND_MODULES``.
+"""
+
+from __future__ import annotations
+
+import functools
+from types import ModuleType
+from typing import NamedTuple
+
+import warp as wp
+
+from ..device.types import LightData, SceneData
+from ..scene import Light, LightKind
+from . import cylinder, disk, distant, point, rect, sphere
+from .common import LightSample, null_sample
+from .shaping import shaping_factor
+
+#: Every UsdLux kind stored in the light table, in dispatch order (most common first).
+KIND_MODULES: tuple[ModuleType, ...] = (rect, sphere, disk, distant, point, cylinder)
+
+#: Every tag in the light table, in dispatch order.
+ALL_KINDS: tuple[LightKind, ...] = tuple(m.KIND for m in KIND_MODULES)
+
+#: Kind -> module.
+MODULE_OF: dict[LightKind, ModuleType] = {m.KIND: m for m in KIND_MODULES}
+
+#: The kinds that can be delta lights (all their rows may be, with no area sampling needed).
+DELTA_CAPABLE_KINDS: tuple[LightKind, ...] = (LightKind.POINT, LightKind.DISTANT)
+
+
+def is_delta_light(light: Light) -> bool:
+    """Host: a light no ray can hit (a point, a DistantLight of angle 0): hard shadows, no MIS."""
+    module = MODULE_OF.get(light.kind)
+    return module is not None and module.is_delta(light)
+
+
+class LightDispatch(NamedTuple):
+    """The generated per-kind dispatch (all ``wp.func``).
+
+    On a light row (``LightData``; the kind's own formulas, no texture, no shaping):
+
+    * ``sample_row(light, p, u1, u2) -> LightSample``, ``pdf_row(light, p, wi) -> float``,
+      ``intersect_row(light, o, d, t_max) -> vec4 (t, r, g, b)``,
+      ``irradiance_row(light, p, n) -> vec3``, ``delta_row(light) -> bool``;
+
+    on light row k of ``scene.lights`` (what integrators call: texture and shaping applied):
+
+    * ``sample_li(scene, k, p, u1, u2) -> LightSample``; ``pdf_li(scene, k, p, wi) -> float``;
+    * ``le(scene, k, o, d, t_max) -> vec4 (t, r, g, b)``: the light along the ray;
+    * ``irradiance(scene, k, p, n) -> vec3``: unshadowed (raycast);
+    * ``is_delta(scene, k) -> bool``.
+    """
+
+    sample_row: object
+    pdf_row: object
+    intersect_row: object
+    irradiance_row: object
+    delta_row: object
+    sample_li: object
+    pdf_li: object
+    le: object
+    irradiance: object
+    is_delta: object
+
+
+@functools.cache
+def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
+                        textures: bool = False, shaping: bool = False) -> LightDispatch:
+    """The dispatch over ``kinds`` (registry order kept), with texture/shaping factors compiled in or not."""
+    wanted = set(kinds)
+    modules = [m for m in KIND_MODULES if m.KIND in wanted]
+    n = len(modules)
+    tags = [int(m.KIND) for m in modules]
+    samplers = [m.sample_li for m in modules]
+    pdfs = [m.pdf_li for m in modules]
+    hits = [m.intersect for m in modules]
+    irrs = [m.irradiance for m in modules]
+    deltas = [m.delta for m in modules]
+    texs = [getattr(m, "texture_factor", None) if textures else None for m in modules]
+    has_tex = [t is not None for t in texs]
+    texs = [t if t is not None else _no_texture for t in texs]
+    distant_tag = int(LightKind.DISTANT)
+
+    # --- the generated chains: ``if light.kind == K: return module.op(...)`` per kind -------------
+
+    @wp.func
+    def sample_row(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample:
+        for i in range(wp.static(n)):
+            if light.kind == wp.static(tags[i]):
+                return wp.static(samplers[i])(light, p, u1, u2)
+        return null_sample(p)
+
+    @wp.func
+    def pdf_row(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
+        for i in range(wp.static(n)):
+            if light.kind == wp.static(tags[i]):
+                return wp.static(pdfs[i])(light, p, wi)
+        return 0.0
+
+    @wp.func
+    def intersect_row(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+        for i in range(wp.static(n)):
+            if light.kind == wp.static(tags[i]):
+                return wp.static(hits[i])(light, o, d, t_max)
+        return wp.vec4(t_max, 0.0, 0.0, 0.0)
+
+    @wp.func
+    def irradiance_row(light: LightData, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
+        for i in range(wp.static(n)):
+            if light.kind == wp.static(tags[i]):
+                return wp.static(irrs[i])(light, p, n_surface)
+        return wp.vec3(0.0, 0.0, 0.0)
+
+    @wp.func
+    def delta_row(light: LightData) -> bool:
+        for i in range(wp.static(n)):
+            if light.kind == wp.static(tags[i]):
+                return wp.static(deltas[i])(light)
+        return False
+
+    # --- on scene rows: the emission factors every kind shares, in one place ---------------------
+
+    @wp.func
+    def texture_at(scene: SceneData, k: int, light: LightData, q: wp.vec3) -> wp.vec3:
+        f = wp.vec3(1.0, 1.0, 1.0)
+        for i in range(wp.static(n)):
+            if wp.static(has_tex[i]):
+                if light.kind == wp.static(tags[i]):
+                    f = wp.static(texs[i])(scene, k, light, q)
+        return f
+
+    @wp.func
+    def sample_li(scene: SceneData, k: int, p: wp.vec3, u1: float, u2: float) -> LightSample:
+        light = scene.lights[k]
+        s = sample_row(light, p, u1, u2)
+        if wp.static(textures):
+            s.li = wp.cw_mul(s.li, texture_at(scene, k, light, s.p_light))
+        if wp.static(shaping):
+            s.li = wp.cw_mul(s.li, shaping_factor(scene, light, -s.wi))
+        return s
+
+    @wp.func
+    def pdf_li(scene: SceneData, k: int, p: wp.vec3, wi: wp.vec3) -> float:
+        return pdf_row(scene.lights[k], p, wi)
+
+    @wp.func
+    def le(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+        light = scene.lights[k]
+        r = intersect_row(light, o, d, t_max)
+        c = wp.vec3(r[1], r[2], r[3])
+        if wp.static(textures):
+            c = wp.cw_mul(c, texture_at(scene, k, light, o + r[0] * d))
+        if wp.static(shaping):
+            c = wp.cw_mul(c, shaping_factor(scene, light, -d))
+        return wp.vec4(r[0], c[0], c[1], c[2])
+
+    @wp.func
+    def irradiance(scene: SceneData, k: int, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
+        light = scene.lights[k]
+        e = irradiance_row(light, p, n_surface)
+        if wp.static(shaping):
+            # as for the far-field intensity: the direction from the light's origin (none for a distant light)
+            if light.kind != wp.static(distant_tag):
+                e = wp.cw_mul(e, shaping_factor(scene, light, wp.normalize(p - light.position)))
+        return e
+
+    @wp.func
+    def is_delta(scene: SceneData, k: int) -> bool:
+        return delta_row(scene.lights[k])
+
+    return LightDispatch(sample_row, pdf_row, intersect_row, irradiance_row, delta_row,
+                         sample_li, pdf_li, le, irradiance, is_delta)
+
+
+@wp.func
+def _no_texture(scene: SceneData, k: int, light: LightData, q: wp.vec3) -> wp.vec3:
+    """Placeholder of kinds without a texture (never called: gated by wp.static)."""
+    return wp.vec3(1.0, 1.0, 1.0)
+
+
+def dispatch_for(features) -> LightDispatch:
+    """The dispatch an integrator compiled for ``features`` uses: every kind, its texture and shaping flags."""
+    return make_light_dispatch(ALL_KINDS, bool(features.textures), bool(features.light_shaping))
