@@ -222,7 +222,10 @@ def test_unsupported_features_warn():
     assert reasons["light linking not supported yet (light affects everything)"] == ["/L"]
     assert reasons["PortalLight not used (a sampling guide for domes per UsdLux: the dome is sampled over the whole sphere, unbiased but noisier behind openings)"] == ["/Portal"]
     assert not any("MeshLightAPI" in r for r in reasons)  # an emissive mesh (tests/test_mesh_light.py)
-    assert reasons["CylinderLight treatAsLine not supported (rendered as a cylinder)"] == ["/Line"]
+    assert not any("treatAsLine" in r for r in reasons)  # a line light (tests/test_lights_line.py)
+    assert lights[1].kind == LightKind.LINE
+    # radius 0.5, length 1, intensity 1: I_l = 2 r L = 1 per unit length (the cylinder's broadside intensity)
+    np.testing.assert_allclose(lights[1].radiance, (1.0, 1.0, 1.0), rtol=1e-6)
 
 
 def test_shaping_without_effect_does_not_warn():

@@ -219,9 +219,9 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
 
 
 def _has_extent(light) -> bool:
-    from .lights.registry import is_delta_light
+    from .lights.registry import has_extent
 
-    return not is_delta_light(light)
+    return has_extent(light)
 
 
 def _cut_out(mat: Material) -> bool:

@@ -47,6 +47,7 @@ class LightKind(IntEnum):
     DISTANT = 4  # emits toward local -Z, angle = angular diameter [deg]
     DOME = 5  # constant colour environment
     CYLINDER = 6  # radius, length along local X
+    LINE = 7  # CylinderLight treatAsLine: the segment of length along local X (warp_rt.lights.line)
 
 
 class Projection(IntEnum):
@@ -348,7 +349,7 @@ class Light:
     radius: float = 0.0  # SPHERE, DISK, CYLINDER
     width: float = 0.0  # RECT
     height: float = 0.0  # RECT
-    length: float = 0.0  # CYLINDER
+    length: float = 0.0  # CYLINDER, LINE
     angle: float = 0.0  # DISTANT: angular diameter [deg]
     texture: int = -1  # DOME / RECT texture:file: index into Scene.textures (radiance multiplies it)
     texture_format: str = "latlong"  # DOME: texture:format as rendered

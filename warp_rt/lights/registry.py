@@ -10,7 +10,9 @@ with these exact signatures (pbrt-v4's ``Light`` interface, one file per kind):
 * ``intersect(light, o, d, t_max) -> vec4 (t, r, g, b)``: the emitting surface a ray
   meets and its radiance (the miss is (t_max, 0, 0, 0));
 * ``irradiance(light, p, n) -> vec3``: unshadowed irradiance for the raycast preview;
-* ``is_delta(light: Light) -> bool`` (host) and ``delta(light: LightData) -> bool`` (device);
+* ``is_delta(light: Light) -> bool`` (host) and ``delta(light: LightData) -> bool`` (device):
+  no ray can hit it (no MIS); optionally ``has_extent(light) -> bool`` (host) where a delta
+  light still casts soft shadows (a line light), default ``not is_delta``;
 * optionally ``texture_factor(scene, k, light, q) -> vec3`` (light = scene.lights[k]): a texture on the emission at the
   light point q (RectLight ``texture:file``), applied only when ``Features.textures``.
 
@@ -37,12 +39,12 @@ import warp as wp
 
 from ..device.types import LightData, SceneData
 from ..scene import Light, LightKind
-from . import cylinder, disk, distant, point, rect, sphere
+from . import cylinder, disk, distant, line, point, rect, sphere
 from .common import LightSample, null_sample
 from .shaping import shaping_factor
 
 #: Every UsdLux kind stored in the light table, in dispatch order (most common first).
-KIND_MODULES: tuple[ModuleType, ...] = (rect, sphere, disk, distant, point, cylinder)
+KIND_MODULES: tuple[ModuleType, ...] = (rect, sphere, disk, distant, point, cylinder, line)
 
 #: Every tag in the light table, in dispatch order.
 ALL_KINDS: tuple[LightKind, ...] = tuple(m.KIND for m in KIND_MODULES)
@@ -58,6 +60,16 @@ def is_delta_light(light: Light) -> bool:
     """Host: a light no ray can hit (a point, a DistantLight of angle 0): hard shadows, no MIS."""
     module = MODULE_OF.get(light.kind)
     return module is not None and module.is_delta(light)
+
+
+def has_extent(light: Light) -> bool:
+    """Host: a light whose shadows are soft (an area, an angle or a length: Features.soft_shadows)."""
+    module = MODULE_OF.get(light.kind)
+    if module is None:
+        return False
+    if hasattr(module, "has_extent"):
+        return module.has_extent(light)
+    return not module.is_delta(light)
 
 
 class LightDispatch(NamedTuple):

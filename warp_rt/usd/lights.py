@@ -39,6 +39,10 @@ Interpretations where UsdLux is silent (documented choices):
 * DistantLight with angle 0 (a perfectly parallel source has no solid angle):
   ``radiance`` holds the irradiance on a surface facing the light (sizeFactor 1, the
   normalize rule for theta = 0), whether or not ``normalize`` is on.
+* LINE (CylinderLight with ``treatAsLine``, warp_rt.lights.line): ``Light.radiance`` is the
+  radiant intensity per unit world length seen broadside, I_l = 2 r L (the far-field
+  intensity of the cylinder it replaces), so toggling ``treatAsLine`` changes shadows, not
+  power; normalized, I_l = emission / (pi length_world) for any radius.
 * Negative intensity or colour components are clamped to 0 with a warning; NaN/Inf
   values, negative sizes and a negative angle raise StageError naming the prim.
 
@@ -47,7 +51,7 @@ falloff itself is warp_rt.lights.shaping.
 
 Not supported yet (warned once per light, grouped by reason): ShadowAPI,
 light filters, light linking, diffuse/specular multipliers, Rect/Dome light textures
-when no TextureLibrary is given, CylinderLight ``treatAsLine``, VolumeLightAPI, GeometryLight,
+when no TextureLibrary is given, VolumeLightAPI, GeometryLight,
 PortalLight, PluginLight.  Invisible lights (``ComputeVisibility``) are skipped.
 """
 
@@ -394,9 +398,7 @@ def read_light(
         schema = UsdLux.CylinderLight(prim)
         radius = _size(schema.GetRadiusAttr(), time, path)
         length = _size(schema.GetLengthAttr(), time, path)
-        if bool(schema.GetTreatAsLineAttr().Get(time)):
-            warnings.add("CylinderLight treatAsLine not supported (rendered as a cylinder)", path)
-        kind = LightKind.CYLINDER
+        kind = LightKind.LINE if bool(schema.GetTreatAsLineAttr().Get(time)) else LightKind.CYLINDER
     elif prim.IsA(UsdLux.DistantLight):
         angle = _size(UsdLux.DistantLight(prim).GetAngleAttr(), time, path)
         if angle >= MAX_DISTANT_ANGLE_DEG:
@@ -437,6 +439,22 @@ def read_light(
         else:
             radiance = emission / 4.0 if normalize else emission
         radius = 0.0
+    elif kind == LightKind.LINE:
+        # The intensity per unit world length of the cylinder it replaces, seen broadside:
+        # I_l = 2 r L with r the mean world radius A_cylinder / (2 pi length_world).  Normalized
+        # (L = emission / A_cylinder) that is emission / (pi length_world) for any radius, 0 included;
+        # radius 0 without normalize has no defined power: I_l = emission (sizeFactor 1, as for POINT).
+        length_world = length * float(np.linalg.norm(linear[:, 0]))
+        if length_world <= 0.0:
+            warnings.add("light with zero emitting area (skipped)", path)
+            return None
+        cyl_area = world_area(LightKind.CYLINDER, linear, radius, 0.0, 0.0, length)
+        if normalize:
+            radiance = emission / (math.pi * length_world)
+        elif radius > 0.0:
+            radiance = emission * (cyl_area / (math.pi * length_world))
+        else:
+            radiance = emission
     elif kind == LightKind.DISTANT:
         # Light.radiance of a DISTANT light is the irradiance E on a facing surface:
         # normalized, intensity is E itself; unnormalized, intensity is the disc's
