@@ -27,7 +27,7 @@ light_le = dispatch_for(FEATURES).le
 def compare_kernel(scene: SceneData, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
                    t_max: wp.array(dtype=float), bvh_out: wp.array(dtype=wp.vec3), loop_out: wp.array(dtype=wp.vec3)):
     i = wp.tid()
-    bvh_out[i] = lights_met(scene, o[i], d[i], t_max[i], o[i], 0.0)
+    bvh_out[i] = lights_met(scene, o[i], d[i], t_max[i], o[i], 0.0, -1)
     total = wp.vec3(0.0, 0.0, 0.0)
     for k in range(scene.num_lights):
         r = light_le(scene, k, o[i], d[i], t_max[i])

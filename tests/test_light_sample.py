@@ -164,7 +164,7 @@ def make_any_light_kernel():
 def lights_met_kernel(scene: SceneData, o: wp.vec3, d: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
     """The radiance of the UsdLux lights a BSDF ray meets (warp_rt.lights.hits, as path/whitted use it)."""
     i = wp.tid()
-    out[i] = lights_met(scene, o, d[i], T_FAR, o, 0.0)
+    out[i] = lights_met(scene, o, d[i], T_FAR, o, 0.0, -1)
 
 
 # ---------------------------------------------------------------------------

@@ -219,7 +219,7 @@ def test_unsupported_features_warn():
     assert lights[0].shaping.cone_angle == 30.0
     assert reasons["light ShadowAPI not supported yet (ignored)"] == ["/L"]
     assert reasons["light filters not supported yet (ignored)"] == ["/L", "/F"]
-    assert reasons["light linking not supported yet (light affects everything)"] == ["/L"]
+    assert not any("link" in r for r in reasons)  # light linking is resolved (tests/test_lights_linking.py)
     assert reasons["PortalLight not used (a sampling guide for domes per UsdLux: the dome is sampled over the whole sphere, unbiased but noisier behind openings)"] == ["/Portal"]
     assert not any("MeshLightAPI" in r for r in reasons)  # an emissive mesh (tests/test_mesh_light.py)
     assert not any("treatAsLine" in r for r in reasons)  # a line light (tests/test_lights_line.py)

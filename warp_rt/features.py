@@ -29,6 +29,7 @@ class Features:
     glossy: bool = False  # specular with 0 < roughness < 1: GGX reflection rays
     fresnel_schlick: bool = False  # Schlick instead of exact dielectric Fresnel (only with refraction)
     light_shaping: bool = False  # a light with UsdLux ShapingAPI (cone, focus, IES): warp_rt.lights.shaping
+    light_linking: bool = False  # a light with a non-default lightLink/shadowLink: warp_rt.lights.linking
     rough_transmission: bool = False  # a transmissive material with roughness >= 0.01: GGX refraction (Walter 2007)
     thin_walled: bool = False  # a transmissive thin-walled material: two interfaces, no bend
     absorption: bool = False  # a transmissive material with transmission_color < 1 (Beer-Lambert or surface tint)
@@ -145,6 +146,10 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
     on: dict[str, bool] = {"lights": bool(lights), "environment": bool(domes), "emission": bool(emissive)}
     if shaped:
         on["light_shaping"] = True
+    linked = [l for l in lights if l.unlit_instances or l.shadowless_instances]
+    if linked:
+        on["light_linking"] = True
+        reasons["light_linking"] = f"collection:lightLink/shadowLink on {linked[0].path}"
     if textured or lit_textures:
         on["textures"] = True
         reasons["textures"] = (f"material {textured[0].path} reads {textured[0].texture_inputs[0].input} from a texture"

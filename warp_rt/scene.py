@@ -354,6 +354,8 @@ class Light:
     texture: int = -1  # DOME / RECT texture:file: index into Scene.textures (radiance multiplies it)
     texture_format: str = "latlong"  # DOME: texture:format as rendered
     shaping: LightShaping | None = None  # ShapingAPI with an effect (cone, focus, IES); None: none
+    unlit_instances: frozenset = frozenset()  # instance ids outside collection:lightLink (lights.linking)
+    shadowless_instances: frozenset = frozenset()  # instance ids outside collection:shadowLink
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ import warp as wp
 import dataclasses
 
 from ..lights.hits import light_hit_tables
+from ..lights.linking import link_tables
 from ..lights.shaping import ies_table, shaping_row_values
 from ..scene import PRIMVAR_TEXTURE, LightKind, MeshPrototype, Scene, shape_local_bounds, transform_bounds
 from ..motion_keys import swept_bounds
@@ -149,6 +150,8 @@ def light_rows(scene: Scene) -> list:
         for name, value in shaping_row_values(light.shaping).items():
             setattr(row, name, wp.vec3(*value) if name == "focus_tint" else value)
         row.ies_first = -1
+        row.link_row = -1  # set by build_device_scene (warp_rt.lights.linking)
+        row.shadow_row = -1
         rows.append(row)
     return rows
 
@@ -369,6 +372,11 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     for row, first in zip(lights, ies_firsts):
         row.ies_first = first
     data.ies_table = _array(table, float, device, keep)
+    link_bits, data.link_words, link_rows, shadow_rows = link_tables(
+        [l for l in scene.lights if l.kind != LightKind.DOME], int(np.max(instance_id, initial=0)) + 1)
+    for row, lr, sr in zip(lights, link_rows, shadow_rows):
+        row.link_row, row.shadow_row = lr, sr
+    data.link_bits = _array(link_bits, wp.uint32, device, keep)
     lo, hi, rows, unbounded = light_hit_tables([l for l in scene.lights if l.kind != LightKind.DOME])
     data.num_bounded_lights = len(rows)
     data.light_bvh_rows = _array(rows, int, device, keep)

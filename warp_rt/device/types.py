@@ -142,6 +142,8 @@ class LightData:
     ies_nv: int  # vertical angles of the profile
     ies_nh: int  # horizontal angles of the profile
     ies_angle_scale: float  # shaping:ies:angleScale
+    link_row: int  # row of SceneData.link_bits of the instances it does not light, -1 none (lights.linking)
+    shadow_row: int  # row of SceneData.link_bits of the instances casting none of its shadows, -1 none
 
 
 @wp.struct
@@ -253,6 +255,8 @@ class SceneData:
     unbounded_lights: wp.array(dtype=int)  # [U] hittable lights without a box (DistantLights with an angle)
     num_unbounded_lights: int
     ies_table: wp.array(dtype=float)  # IES profiles: per light [V vertical deg, H horizontal deg, H * V candela]
+    link_bits: wp.array(dtype=wp.uint32)  # light/shadow-link bitsets over instance ids (warp_rt.lights.linking)
+    link_words: int  # uint32 words per link_bits row
     alpha_cutouts: int  # 1 when any material has one (traversal then checks candidate hits)
     mat_cutout_binding: wp.array(dtype=int)  # [M] row of tex_bindings of the opacity texture, -1 none
     motion: MotionData  # moving objects (read only by kernels compiled with motion_blur)

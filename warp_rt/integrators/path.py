@@ -41,10 +41,11 @@ from ..device.bsdf_sample import preview_sample_weighted
 from ..device.camera import CameraRay, CameraSample
 from ..lights.dome import environment_radiance
 from ..lights.hits import make_lights_met
+from ..lights.linking import light_illuminates, make_shadow_occluded
 from ..lights.sampler import make_light_sampler
 from ..device.materials import make_hit_surface, make_surface_material
 from ..device.sobol import ld_sample
-from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
+from ..device.traverse import face_forward, scene_intersect, spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
 from ..device.record import (
     FLAG_BLOCKED,
@@ -117,6 +118,7 @@ def make_path_trace(features: Features):
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     light_group_count, sample_li, light_hit_pdf, emitter_hit_pdf, environment_hit_pdf = make_light_sampler(features)
     lights_met = make_lights_met(features, light_hit_pdf)
+    shadow_occluded = make_shadow_occluded(features)  # scene_occluded, or with shadow links
     dielectric_sample = make_dielectric_sample(features)
 
     @wp.func
@@ -149,6 +151,7 @@ def make_path_trace(features: Features):
         alpha = float(0.0)
         prev_pdf = float(0.0)  # solid-angle pdf of the BSDF sample that made this segment; 0 = delta/camera
         prev_p = o0
+        prev_obj = int(-1)  # the object the segment leaves (light linking)
         n_groups = light_group_count(scene)
         depth = int(1)
         seg_kind = int(SEG_CAMERA)
@@ -164,7 +167,7 @@ def make_path_trace(features: Features):
             # (not by camera rays: lights have no camera visibility, as in Storm and HdEmbree)
             if wp.static(f.lights):
                 if depth > 1:  # the lights crossed, found through their BVH (warp_rt.lights.hits)
-                    radiance = radiance + wp.cw_mul(beta, lights_met(scene, o, d, t_hit, prev_p, prev_pdf))
+                    radiance = radiance + wp.cw_mul(beta, lights_met(scene, o, d, t_hit, prev_p, prev_pdf, prev_obj))
             if hit.obj < 0:
                 if wp.static(f.environment):
                     w = float(1.0)
@@ -211,6 +214,9 @@ def make_path_trace(features: Features):
                 ls = sample_li(scene, s.p, ug, u1, u2)
                 wi = ls.wi
                 li = ls.li
+                if wp.static(f.light_linking):  # a light outside this object's lightLink sends it nothing
+                    if not light_illuminates(scene, ls.light, hit.obj):
+                        li = wp.vec3(0.0, 0.0, 0.0)
                 pdf_l = ls.pdf
                 dist = ls.dist
                 is_delta = ls.delta
@@ -228,7 +234,7 @@ def make_path_trace(features: Features):
                         blocked = False
                         nee0 = radiance
                         if wp.static(f.shadows):
-                            blocked = scene_occluded(scene, so, wi, dist * (1.0 - shadow_end))
+                            blocked = shadow_occluded(scene, ls.light, so, wi, dist * (1.0 - shadow_end))
                         if not blocked:
                             if is_delta != 0:
                                 radiance = radiance + wp.cw_mul(beta, wp.cw_mul(fcos, li)) / group_prob
@@ -282,6 +288,7 @@ def make_path_trace(features: Features):
                         break
                     beta = beta / q
             prev_p = s.p
+            prev_obj = hit.obj
             o = spawn_ray_origin(s, wi)
             d = wi
             t_max = 1.0e30

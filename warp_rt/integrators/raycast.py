@@ -18,6 +18,7 @@ from ..device.traverse import face_forward, resolve_surface
 from ..device.types import CameraData, Hit, SceneData
 from ..lights.dome import environment_radiance
 from ..lights.emissive_triangles import emitter_irradiance_unshadowed
+from ..lights.linking import light_illuminates
 from ..lights.registry import dispatch_for
 from ..device.record import FLAG_MISS, SEG_CAMERA, RayRecord, record_segment
 from ..features import Features
@@ -66,7 +67,11 @@ def make_raycast_trace(features: Features):
             if wp.static(f.lights):
                 e = wp.vec3(0.0, 0.0, 0.0)
                 for li in range(scene.num_lights):
-                    e = e + light_irradiance(scene, li, s.p, n)  # each kind's module, shaping included
+                    lit = True
+                    if wp.static(f.light_linking):
+                        lit = light_illuminates(scene, li, s.obj)
+                    if lit:
+                        e = e + light_irradiance(scene, li, s.p, n)  # each kind's module, shaping included
                 c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
             if wp.static(f.emission):
                 e = wp.vec3(0.0, 0.0, 0.0)

@@ -65,6 +65,7 @@ def make_reference_trace(features: Features):
         radiance = wp.vec3(0.0, 0.0, 0.0)
         alpha = float(0.0)
         h = hit
+        prev_obj = int(-1)  # the object the segment leaves (light linking)
         depth = int(1)
         while depth <= params.max_depth:
             if depth > 1:
@@ -73,7 +74,7 @@ def make_reference_trace(features: Features):
             # --- emitters the segment meets -------------------------------------------
             if wp.static(f.lights):
                 if depth > 1:  # no camera visibility
-                    radiance = radiance + wp.cw_mul(beta, lights_met(scene, o, d, t_hit, o, 0.0))
+                    radiance = radiance + wp.cw_mul(beta, lights_met(scene, o, d, t_hit, o, 0.0, prev_obj))
             if h.obj < 0:
                 if wp.static(f.environment):
                     radiance = radiance + wp.cw_mul(beta, environment_radiance(scene, d))
@@ -103,6 +104,7 @@ def make_reference_trace(features: Features):
             o = spawn_ray_origin(s, bs.wi)
             d = bs.wi
             t_max = 1.0e30
+            prev_obj = h.obj
             depth += 1
         return wp.vec4(radiance[0], radiance[1], radiance[2], alpha)
 

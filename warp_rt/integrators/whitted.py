@@ -51,7 +51,7 @@ from ..bsdf.dielectric import beer_lambert, make_dielectric_sample, thin_sheet
 from ..bsdf.flags import FLAG_GLOSSY
 from ..device.camera import CameraRay, CameraSample
 from ..device.materials import make_hit_surface, make_surface_material
-from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
+from ..device.traverse import face_forward, scene_intersect, spawn_ray_origin
 from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..device.record import (
     FLAG_BLOCKED,
@@ -71,6 +71,7 @@ from ..lights.dome import environment_radiance
 from ..lights.emissive_triangles import sample_emitter
 from ..lights.registry import DELTA_CAPABLE_KINDS, dispatch_for, make_light_dispatch
 from ..lights.hits import make_lights_met
+from ..lights.linking import light_illuminates, make_shadow_occluded
 from ..settings import RenderSettings
 from . import IntegratorSpec
 
@@ -128,6 +129,7 @@ def make_whitted_trace(features: Features):
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     lights_met = make_lights_met(features)
+    shadow_occluded = make_shadow_occluded(features)  # scene_occluded, or with shadow links
     light_sample_li, light_delta = dispatch_for(features).sample_li, dispatch_for(features).is_delta
     # without area lights every light is a delta: no random numbers, no dispatch over area kinds
     delta_sample_li = make_light_dispatch(DELTA_CAPABLE_KINDS, features.textures, features.light_shaping).sample_li
@@ -136,13 +138,17 @@ def make_whitted_trace(features: Features):
 
     @wp.func(inline=True)
     def shadow_ray(
-        scene: SceneData, s: Surface, wi: wp.vec3, dist: float, contrib: wp.vec3, tr: Trace, weight: wp.vec3
+        scene: SceneData, s: Surface, wi: wp.vec3, dist: float, contrib: wp.vec3, tr: Trace, weight: wp.vec3,
+        light: int,
     ) -> wp.vec3:
-        """``contrib`` if nothing blocks the way from s toward wi up to dist, else 0 (and record the ray)."""
+        """``contrib`` if nothing blocks the way from s toward wi up to dist, else 0 (and record the ray).
+
+        ``light``: the UsdLux light row the ray goes to (its shadow link applies), -1 for an emitter.
+        """
         blocked = False
         o = spawn_ray_origin(s, wi)
         if wp.static(f.shadows):
-            blocked = scene_occluded(scene, o, wi, dist * (1.0 - shadow_end))
+            blocked = shadow_occluded(scene, light, o, wi, dist * (1.0 - shadow_end))
         out = wp.where(blocked, wp.vec3(0.0, 0.0, 0.0), contrib)
         if wp.static(f.record):
             flags = wp.where(blocked, int(FLAG_BLOCKED), 0)
@@ -176,6 +182,9 @@ def make_whitted_trace(features: Features):
             for li in range(scene.num_lights):
                 delta = light_delta(scene, li)
                 count = wp.where(delta, 1, shadow_samples)
+                if wp.static(f.light_linking):  # outside this light's lightLink: no samples
+                    if not light_illuminates(scene, li, s.obj):
+                        count = 0
                 for k in range(count):
                     ls = LightSample()
                     if wp.static(f.soft_shadows):
@@ -192,7 +201,7 @@ def make_whitted_trace(features: Features):
                         if ls.pdf > 0.0:
                             contrib = contrib / ls.pdf
                         share = weight / float(count)
-                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share))
+                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share, li))
         if wp.static(f.emission):
             if scene.num_emitters > 0:
                 share = weight / float(shadow_samples)
@@ -205,7 +214,7 @@ def make_whitted_trace(features: Features):
                             if spec_by_rays == 0:
                                 fcos = preview_eval(mat, n, wo, ls.wi)
                         contrib = wp.cw_mul(fcos, ls.li) / ls.pdf
-                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share))
+                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share, -1))
         return total
 
     @wp.func(inline=True)
@@ -213,7 +222,7 @@ def make_whitted_trace(features: Features):
         """Radiance of area lights that the ray meets before t_hit (lights are visible to rays)."""
         c = wp.vec3(0.0, 0.0, 0.0)
         if wp.static(f.lights):
-            c = lights_met(scene, o, d, t_hit, o, 0.0)  # through the lights' BVH (warp_rt.lights.hits)
+            c = lights_met(scene, o, d, t_hit, o, 0.0, -1)  # through the lights' BVH (warp_rt.lights.hits)
         return c
 
     @wp.func

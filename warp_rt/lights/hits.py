@@ -21,6 +21,7 @@ import warp as wp
 from ..device.types import SceneData
 from ..features import Features
 from ..scene import Light, LightKind
+from .linking import light_illuminates
 from .registry import MODULE_OF, dispatch_for, is_delta_light
 
 #: Boxes are grown by this fraction of their largest side (flat rect/disk boxes get a thickness).
@@ -58,9 +59,11 @@ def light_hit_tables(lights: list[Light]) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def make_lights_met(features: Features, light_hit_pdf=None):
-    """``lights_met(scene, o, d, t_hit, prev_p, prev_pdf) -> vec3``: radiance of the lights along o + t d, t <= t_hit.
+    """``lights_met(scene, o, d, t_hit, prev_p, prev_pdf, receiver) -> vec3``: radiance of the lights along o + t d.
 
-    Each light's radiance is weighted by the power heuristic against ``light_hit_pdf``
+    Only t <= t_hit counts.  ``receiver`` is the object row the segment leaves (-1: none);
+    with ``Features.light_linking`` lights that do not illuminate it are skipped
+    (warp_rt.lights.linking).  Each light's radiance is weighted by the power heuristic against ``light_hit_pdf``
     (the sampler's full pdf toward it from ``prev_p``) when ``prev_pdf`` > 0 (a
     BSDF-sampled segment); ``prev_pdf`` = 0 (or no ``light_hit_pdf``) gives weight 1.
     """
@@ -68,10 +71,14 @@ def make_lights_met(features: Features, light_hit_pdf=None):
 
     light_le = dispatch_for(features).le
     with_mis = light_hit_pdf is not None
+    linking = bool(features.light_linking)
 
     @wp.func
     def one_light(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_hit: float, prev_p: wp.vec3,
-                  prev_pdf: float) -> wp.vec3:
+                  prev_pdf: float, receiver: int) -> wp.vec3:
+        if wp.static(linking):
+            if not light_illuminates(scene, k, receiver):
+                return wp.vec3(0.0, 0.0, 0.0)
         r = light_le(scene, k, o, d, t_hit)
         le = wp.vec3(r[1], r[2], r[3])
         # a hit has radiance (t <= t_hit); an escaping ray meets a wide DistantLight at t_hit = t_max
@@ -83,15 +90,15 @@ def make_lights_met(features: Features, light_hit_pdf=None):
 
     @wp.func
     def lights_met(scene: SceneData, o: wp.vec3, d: wp.vec3, t_hit: float, prev_p: wp.vec3,
-                   prev_pdf: float) -> wp.vec3:
+                   prev_pdf: float, receiver: int) -> wp.vec3:
         total = wp.vec3(0.0, 0.0, 0.0)
         if scene.num_bounded_lights > 0:
             query = wp.bvh_query_ray(scene.light_bvh, o, d)
             i = int(0)
             while wp.bvh_query_next(query, i):
-                total = total + one_light(scene, scene.light_bvh_rows[i], o, d, t_hit, prev_p, prev_pdf)
+                total = total + one_light(scene, scene.light_bvh_rows[i], o, d, t_hit, prev_p, prev_pdf, receiver)
         for j in range(scene.num_unbounded_lights):
-            total = total + one_light(scene, scene.unbounded_lights[j], o, d, t_hit, prev_p, prev_pdf)
+            total = total + one_light(scene, scene.unbounded_lights[j], o, d, t_hit, prev_p, prev_pdf, receiver)
         return total
 
     return lights_met

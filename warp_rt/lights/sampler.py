@@ -27,7 +27,9 @@ class LightLiSample:
     ``pdf`` is the solid-angle pdf of ``wi`` given the chosen group (0 for a delta
     light); ``choice`` the group's probability: the full pdf is ``choice * pdf``.
     ``li`` is the radiance arriving along wi (textures included), ``dist`` the distance
-    to the sampled point (1e30 for the dome), ``found`` 0 when nothing was sampled.
+    to the sampled point (1e30 for the dome), ``found`` 0 when nothing was sampled,
+    ``light`` the UsdLux light row sampled (-1: an emissive triangle or the dome), for
+    light and shadow linking (warp_rt.lights.linking).
     """
 
     wi: wp.vec3
@@ -37,6 +39,7 @@ class LightLiSample:
     choice: float
     delta: int
     found: int
+    light: int
 
 
 def make_light_sampler(features: Features):
@@ -78,6 +81,7 @@ def make_light_sampler(features: Features):
     def sample_li(scene: SceneData, p: wp.vec3, u_group: float, u1: float, u2: float) -> LightLiSample:
         out = LightLiSample()
         out.dist = 1.0e30
+        out.light = -1
         n_groups = light_group_count(scene)
         if n_groups == 0:
             return out
@@ -93,6 +97,7 @@ def make_light_sampler(features: Features):
                 out.dist = ls.dist
                 out.delta = wp.where(light_delta(scene, g) or ls.pdf <= 0.0, 1, 0)
                 out.found = 1
+                out.light = g
                 return out
             g = g - scene.num_lights
         if wp.static(f.emission):

@@ -19,6 +19,7 @@ from ..scene import Scene, WarningLog
 from ..settings import check_subdiv_level
 from .camera import read_cameras
 from .instancing import Placer
+from ..lights.linking import resolve_links
 from .lights import read_lights
 from .materials import MaterialLibrary
 from .mtlx import prepare_mtlx_references
@@ -106,6 +107,7 @@ def _load_stage(path: str, time: float | None, options: StageOptions, session_la
     placer.place_stage(stage)
     placed = placer.finish()
     lights = read_lights(stage, tc, xform_cache, warnings, textures)
+    lights = resolve_links(stage, lights, placed.instance_paths, warnings)  # collection:lightLink/shadowLink
     lit = has_emitters(lights, materials.materials)
     if not lit:
         warnings.add(DEFAULT_LIGHT_WARNING if options.default_light else NO_LIGHT_WARNING, "/")

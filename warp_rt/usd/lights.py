@@ -47,10 +47,11 @@ Interpretations where UsdLux is silent (documented choices):
   values, negative sizes and a negative angle raise StageError naming the prim.
 
 ShapingAPI (cone, softness, focus, focusTint, IES profiles): ``read_shaping``; the
-falloff itself is warp_rt.lights.shaping.
+falloff itself is warp_rt.lights.shaping.  Light and shadow linking (``collection:lightLink``,
+``collection:shadowLink``) are resolved after placement by warp_rt.lights.linking.resolve_links.
 
 Not supported yet (warned once per light, grouped by reason): ShadowAPI,
-light filters, light linking, diffuse/specular multipliers, Rect/Dome light textures
+light filters, diffuse/specular multipliers, Rect/Dome light textures
 when no TextureLibrary is given, VolumeLightAPI, GeometryLight,
 PortalLight, PluginLight.  Invisible lights (``ComputeVisibility``) are skipped.
 """
@@ -299,15 +300,6 @@ def _warn_unsupported(prim: Usd.Prim, light: UsdLux.LightAPI, time: Usd.TimeCode
         warnings.add("light ShadowAPI not supported yet (ignored)", path)
     if light.GetFiltersRel().GetTargets():
         warnings.add("light filters not supported yet (ignored)", path)
-    for collection in (light.GetLightLinkCollectionAPI(), light.GetShadowLinkCollectionAPI()):
-        include_root = collection.GetIncludeRootAttr().Get()
-        if (
-            include_root is False
-            or collection.GetIncludesRel().GetTargets()
-            or collection.GetExcludesRel().GetTargets()
-        ):
-            warnings.add("light linking not supported yet (light affects everything)", path)
-            break
     for attr in (light.GetDiffuseAttr(), light.GetSpecularAttr()):
         value = attr.Get(time)
         if value is not None and float(value) != 1.0:

@@ -1,0 +1,171 @@
+"""Light linking and shadow linking (UsdLux ``collection:lightLink`` / ``collection:shadowLink``).
+
+UsdLux LightAPI: ``lightLink`` names the geometry a light illuminates, ``shadowLink`` the
+geometry that casts its shadows; both are ``Usd.CollectionAPI`` instances whose
+``includeRoot`` defaults to true, so an unauthored link includes everything.  The importer
+(``resolve_links``, pxr only there) evaluates each collection with
+``Usd.CollectionAPI.ComputeMembershipQuery`` on every placed instance's prim path
+(``Scene.instance_paths``; a PointInstancer's instances share its path) and stores on the
+light the instance ids it leaves out (``Light.unlit_instances``, ``Light.shadowless_instances``).
+
+Device (compiled only when ``Features.light_linking``): one bitset row per non-default
+link over instance ids (``SceneData.link_bits``, ``link_words`` words per row; bit set =
+left out), the row of each light in ``LightData.link_row`` / ``shadow_row`` (-1: links
+everything).  Next-event estimation and the lights a BSDF ray meets skip receivers a light
+does not illuminate (``light_illuminates``); a light's shadow rays pass through blockers
+outside its shadow link (``make_shadow_occluded``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ..device.intersect import ray_shape
+from ..device.traverse import mesh_hit_cutouts, scene_occluded
+from ..device.types import OBJ_MESH, SceneData
+
+def resolve_links(stage, lights: tuple, instance_paths: dict[int, tuple[str, int]], warnings) -> tuple:
+    """Host (pxr): each light with its unlit / shadowless instance ids from its authored collections.
+
+    Args:
+        stage: the Usd.Stage the lights were read from.
+        lights: the ``scene.Light`` tuple.
+        instance_paths: instance_id -> (prim path, instance index or -1).
+        warnings: the WarningLog (a collection that cannot be evaluated is reported, the
+            light then links everything).
+    """
+    import dataclasses
+
+    from pxr import Sdf, UsdLux
+
+    out = []
+    for light in lights:
+        prim = stage.GetPrimAtPath(light.path)
+        if not prim or not prim.IsValid():
+            out.append(light)
+            continue
+        api = UsdLux.LightAPI(prim)
+        left_out = {}
+        for name, collection in (("lightLink", api.GetLightLinkCollectionAPI()),
+                                 ("shadowLink", api.GetShadowLinkCollectionAPI())):
+            if not _authored(collection):
+                left_out[name] = frozenset()
+                continue
+            try:
+                query = collection.ComputeMembershipQuery()
+            except Exception as exc:  # noqa: BLE001 - pxr raises Tf errors of its own types
+                warnings.add(f"light {name} collection could not be evaluated ({exc}; light links everything)",
+                             light.path)
+                left_out[name] = frozenset()
+                continue
+            left_out[name] = frozenset(iid for iid, (path, _) in instance_paths.items()
+                                       if path and not query.IsPathIncluded(Sdf.Path(path)))
+        out.append(dataclasses.replace(light, unlit_instances=left_out["lightLink"],
+                                       shadowless_instances=left_out["shadowLink"]))
+    return tuple(out)
+
+
+def _authored(collection) -> bool:
+    """A collection that changes anything: targets, includeRoot, expansion rule or a membership expression."""
+    if collection.GetIncludesRel().GetTargets() or collection.GetExcludesRel().GetTargets():
+        return True
+    for attr in (collection.GetIncludeRootAttr(), collection.GetExpansionRuleAttr()):
+        if attr and attr.HasAuthoredValue():
+            return True
+    get_expr = getattr(collection, "GetMembershipExpressionAttr", None)
+    return bool(get_expr and get_expr() and get_expr().HasAuthoredValue())
+
+
+def link_tables(lights: list, num_instance_ids: int) -> tuple[np.ndarray, int, list[int], list[int]]:
+    """Host: (bits [R * W] uint32, W words per row, link_row per light, shadow_row per light).
+
+    ``lights`` are the light-table lights (no dome), ``num_instance_ids`` one more than the
+    largest instance id.  Only non-empty sets get a row; a row's bit i is set when instance
+    id i is left out.
+    """
+    words = max(1, (int(num_instance_ids) + 31) // 32)
+    rows: list[np.ndarray] = []
+    link_row, shadow_row = [], []
+    for light in lights:
+        for ids, index in ((getattr(light, "unlit_instances", frozenset()), link_row),
+                           (getattr(light, "shadowless_instances", frozenset()), shadow_row)):
+            if not ids:
+                index.append(-1)
+                continue
+            bits = np.zeros(words, np.uint32)
+            for iid in ids:
+                if 0 <= iid < 32 * words:
+                    bits[iid // 32] |= np.uint32(1 << (iid % 32))
+            index.append(len(rows))
+            rows.append(bits)
+    table = np.concatenate(rows) if rows else np.zeros(1, np.uint32)
+    return table, words, link_row, shadow_row
+
+
+def has_links(lights) -> bool:
+    """Host: any light with a non-default light or shadow link (Features.light_linking)."""
+    return any(getattr(l, "unlit_instances", None) or getattr(l, "shadowless_instances", None) for l in lights)
+
+
+@wp.func
+def left_out(scene: SceneData, row: int, obj: int) -> bool:
+    """Whether the object row ``obj``'s instance is left out by bitset row ``row`` (-1: nothing is)."""
+    if row < 0 or obj < 0:
+        return False
+    iid = int(scene.obj_instance_id[obj])
+    word = scene.link_bits[row * scene.link_words + iid // 32]
+    return ((word >> wp.uint32(iid % 32)) & wp.uint32(1)) != wp.uint32(0)
+
+
+@wp.func
+def light_illuminates(scene: SceneData, k: int, obj: int) -> bool:
+    """Whether UsdLux light row k lights the object row ``obj`` (-1 for k or obj: yes)."""
+    if k < 0:
+        return True
+    return not left_out(scene, scene.lights[k].link_row, obj)
+
+
+@wp.func
+def occluded_except(scene: SceneData, row: int, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
+    """As traverse.scene_occluded, ignoring the objects bitset row ``row`` leaves out."""
+    query = wp.bvh_query_ray(scene.bvh, o, d)
+    i = int(0)
+    while wp.bvh_query_next(query, i, t_max):
+        if left_out(scene, row, i):
+            continue
+        m = scene.obj_world_to_object[i]
+        oo = wp.transform_point(m, o)
+        dd = wp.transform_vector(m, d)
+        kind = scene.obj_kind[i]
+        if kind == OBJ_MESH and scene.alpha_cutouts != 0:
+            if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
+                return True
+        elif kind == OBJ_MESH:
+            if wp.mesh_query_ray_anyhit(scene.proto_mesh[scene.obj_proto[i]], oo, dd, t_max):
+                return True
+        else:
+            r = ray_shape(kind, oo, dd, scene.obj_params[i], t_max)
+            if r[0] < t_max:
+                return True
+    return False
+
+
+def make_shadow_occluded(features):
+    """``shadow_occluded(scene, k, o, d, t_max) -> bool``: a shadow ray toward light row k (-1: an emitter/dome).
+
+    Without ``features.light_linking`` it is ``scene_occluded``; with it, blockers outside
+    light k's shadow link are ignored.
+    """
+    linking = bool(getattr(features, "light_linking", False))
+
+    @wp.func
+    def shadow_occluded(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
+        if wp.static(linking):
+            if k >= 0:
+                row = scene.lights[k].shadow_row
+                if row >= 0:
+                    return occluded_except(scene, row, o, d, t_max)
+        return scene_occluded(scene, o, d, t_max)
+
+    return shadow_occluded
