@@ -67,6 +67,16 @@ def _render(path: str, integrator: str = "path"):
     return film.beauty[..., :3], film.aovs["instance_id"], ids, scene
 
 
+def _eroded(mask: np.ndarray) -> np.ndarray:
+    """Pixels of mask whose 8 neighbours are in it too (the pixel footprint lies inside the object)."""
+    m = np.pad(mask, 1)
+    out = mask.copy()
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            out &= m[1 + dy:1 + dy + mask.shape[0], 1 + dx:1 + dx + mask.shape[1]]
+    return out
+
+
 SPHERES = {"A": ((-1.3, 0.8, 0.0), 0.8), "B": ((1.3, 0.8, 0.0), 0.8)}
 
 
@@ -83,8 +93,10 @@ def test_light_linked_to_one_sphere_leaves_the_other_black(warp_cpu, tmp_path, i
         both, iid2, ids2, scene2 = _render(_stage(tmp_path, "both", SPHERES), integrator)
         assert not warp_rt.features.compute_features(scene2, RenderSettings(integrator="path")).light_linking
         assert both[iid2 == ids2["/World/B"]].mean() > 0.05  # unlinked, B is lit
-        # A is lit alike with and without the link: the link changes which receivers, not the light
-        np.testing.assert_allclose(linked[a].mean(), both[iid2 == ids2["/World/A"]].mean(), rtol=1e-5)
+        # A is lit alike with and without the link (pixels inside A: edge pixels average in the floor)
+        inner = _eroded(a) & _eroded(iid2 == ids2["/World/A"])
+        assert inner.sum() > 10
+        np.testing.assert_allclose(linked[inner], both[inner], rtol=1e-5, atol=1e-7)
 
 
 def test_shadow_link_excluding_the_blocker_lights_the_floor_behind_it(warp_cpu, tmp_path):
@@ -93,7 +105,7 @@ def test_shadow_link_excluding_the_blocker_lights_the_floor_behind_it(warp_cpu, 
     excluded, iid_x, ids_x, _ = _render(_stage(tmp_path, "excluded", blocker, shadow_exclude=["/World/Blocker"], **kw))
     shadowed, iid_s, ids_s, _ = _render(_stage(tmp_path, "shadowed", blocker, **kw))
     absent, iid_a, ids_a, _ = _render(_stage(tmp_path, "absent", {}, **kw))
-    floor = (iid_x == ids_x["/World/Floor"]) & (iid_a == ids_a["/World/Floor"])  # floor in both views
+    floor = _eroded(iid_x == ids_x["/World/Floor"]) & _eroded(iid_a == ids_a["/World/Floor"])  # floor in both
     assert floor.sum() > 100
     np.testing.assert_allclose(excluded[floor], absent[floor], rtol=1e-5, atol=1e-7)
     # with the default shadow link the blocker's shadow falls on floor pixels the exclusion lights
