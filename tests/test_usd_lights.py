@@ -13,7 +13,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 from warp_rt.errors import StageError
 from warp_rt.scene import LightKind, WarningLog
-from warp_rt.usd.lights import distant_size_factor, read_lights
+from warp_rt.usd.lights import PORTAL_UNUSED_WARNING, distant_size_factor, read_lights
 
 ASSETS = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets"
 TIME = Usd.TimeCode.Default()
@@ -220,7 +220,7 @@ def test_unsupported_features_warn():
     assert reasons["light ShadowAPI not supported yet (ignored)"] == ["/L"]
     assert reasons["light filters not supported yet (ignored)"] == ["/L", "/F"]
     assert not any("link" in r for r in reasons)  # light linking is resolved (tests/test_lights_linking.py)
-    assert reasons["PortalLight not used (a sampling guide for domes per UsdLux: the dome is sampled over the whole sphere, unbiased but noisier behind openings)"] == ["/Portal"]
+    assert reasons[PORTAL_UNUSED_WARNING] == ["/Portal"]  # no DomeLight names it (tests/test_lights_portal.py)
     assert not any("MeshLightAPI" in r for r in reasons)  # an emissive mesh (tests/test_mesh_light.py)
     assert not any("treatAsLine" in r for r in reasons)  # a line light (tests/test_lights_line.py)
     assert lights[1].kind == LightKind.LINE

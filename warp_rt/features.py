@@ -30,6 +30,7 @@ class Features:
     fresnel_schlick: bool = False  # Schlick instead of exact dielectric Fresnel (only with refraction)
     light_shaping: bool = False  # a light with UsdLux ShapingAPI (cone, focus, IES): warp_rt.lights.shaping
     light_linking: bool = False  # a light with a non-default lightLink/shadowLink: warp_rt.lights.linking
+    dome_portals: bool = False  # a DomeLight with PortalLights: its NEE samples them (warp_rt.lights.dome)
     rough_transmission: bool = False  # a transmissive material with roughness >= 0.01: GGX refraction (Walter 2007)
     thin_walled: bool = False  # a transmissive thin-walled material: two interfaces, no bend
     absorption: bool = False  # a transmissive material with transmission_color < 1 (Beer-Lambert or surface tint)
@@ -146,6 +147,10 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
     on: dict[str, bool] = {"lights": bool(lights), "environment": bool(domes), "emission": bool(emissive)}
     if shaped:
         on["light_shaping"] = True
+    portaled = [l for l in domes if l.portals]
+    if portaled:
+        on["dome_portals"] = True
+        reasons["dome_portals"] = f"DomeLight {portaled[0].path} has {len(portaled[0].portals)} portal(s)"
     linked = [l for l in lights if l.unlit_instances or l.shadowless_instances]
     if linked:
         on["light_linking"] = True

@@ -356,6 +356,7 @@ class Light:
     shaping: LightShaping | None = None  # ShapingAPI with an effect (cone, focus, IES); None: none
     unlit_instances: frozenset = frozenset()  # instance ids outside collection:lightLink (lights.linking)
     shadowless_instances: frozenset = frozenset()  # instance ids outside collection:shadowLink
+    portals: tuple = ()  # DOME: (object_to_world [4, 4], width, height) per PortalLight of its portals
 
 
 @dataclass(frozen=True)

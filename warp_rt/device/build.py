@@ -16,6 +16,7 @@ import warp as wp
 import dataclasses
 
 from ..lights.hits import light_hit_tables
+from ..lights.dome import portal_rows
 from ..lights.linking import link_tables
 from ..lights.shaping import ies_table, shaping_row_values
 from ..scene import PRIMVAR_TEXTURE, LightKind, MeshPrototype, Scene, shape_local_bounds, transform_bounds
@@ -377,6 +378,9 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     for row, lr, sr in zip(lights, link_rows, shadow_rows):
         row.link_row, row.shadow_row = lr, sr
     data.link_bits = _array(link_bits, wp.uint32, device, keep)
+    portals = portal_rows(scene.lights)
+    data.num_portals = len(portals)
+    data.portals = wp.array(portals or [LightData()], dtype=LightData, device=device)
     lo, hi, rows, unbounded = light_hit_tables([l for l in scene.lights if l.kind != LightKind.DOME])
     data.num_bounded_lights = len(rows)
     data.light_bvh_rows = _array(rows, int, device, keep)

@@ -257,6 +257,8 @@ class SceneData:
     ies_table: wp.array(dtype=float)  # IES profiles: per light [V vertical deg, H horizontal deg, H * V candela]
     link_bits: wp.array(dtype=wp.uint32)  # light/shadow-link bitsets over instance ids (warp_rt.lights.linking)
     link_words: int  # uint32 words per link_bits row
+    portals: wp.array(dtype=LightData)  # the dome's PortalLights as RECT rows (warp_rt.lights.dome)
+    num_portals: int
     alpha_cutouts: int  # 1 when any material has one (traversal then checks candidate hits)
     mat_cutout_binding: wp.array(dtype=int)  # [M] row of tex_bindings of the opacity texture, -1 none
     motion: MotionData  # moving objects (read only by kernels compiled with motion_blur)

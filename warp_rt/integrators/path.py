@@ -172,7 +172,7 @@ def make_path_trace(features: Features):
                 if wp.static(f.environment):
                     w = float(1.0)
                     if prev_pdf > 0.0:
-                        w = power_heuristic(prev_pdf, environment_hit_pdf(scene, d))
+                        w = power_heuristic(prev_pdf, environment_hit_pdf(scene, prev_p, d))
                     radiance = radiance + wp.cw_mul(beta, environment_radiance(scene, d)) * w
                 if wp.static(f.record):
                     end = o + d * wp.min(t_hit, rec.miss_length)

@@ -23,10 +23,12 @@ the map is black: combine it with BSDF sampling by MIS).
 
 from __future__ import annotations
 
+import numpy as np
 import warp as wp
 
 from ..device.textures import sample_texture
-from ..device.types import WRAP_CLAMP, WRAP_REPEAT, SceneData
+from ..device.types import WRAP_CLAMP, WRAP_REPEAT, LightData, SceneData
+from . import rect
 
 _INV_4PI = wp.constant(0.25 / 3.141592653589793)
 _TWO_PI_SQ = wp.constant(2.0 * 3.141592653589793 * 3.141592653589793)
@@ -147,4 +149,67 @@ def environment_sample(scene: SceneData, u1: float, u2: float) -> EnvSample:
     p_uv = _texel_pdf_uv(scene, u, v)
     out.pdf = wp.where(sin_theta > 0.0, p_uv / (_TWO_PI_SQ * sin_theta), 0.0)
     out.radiance = environment_radiance(scene, out.d)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# PortalLights: the dome sampled through the openings it enters by
+# ---------------------------------------------------------------------------
+#
+# UsdLux PortalLight: "a rectangular portal in the local XY plane that guides sampling of
+# a dome light; transmits light in the -Z direction" (width along X, height along Y).  A
+# DomeLight's ``portals`` relationship names them.  With portals, next-event estimation
+# picks one portal uniformly and a direction toward it uniform in the solid angle it
+# subtends (the RectLight's spherical-rectangle sampler, ``rect.sample_li``: the portal is
+# a RECT row whose emitting side is the room's); the pdf is the mixture over all portals.
+# Directions through no portal have NEE pdf 0: BSDF sampling alone finds them, with MIS
+# weight 1, so the estimate stays unbiased when light also enters elsewhere.
+
+
+def portal_rows(lights) -> list:
+    """Host: the PortalLights of the first DomeLight that has any, as RECT LightData rows."""
+    from ..scene import LightKind
+
+    rows = []
+    dome = next((l for l in lights if l.kind == LightKind.DOME and l.portals), None)
+    for m, width, height in (dome.portals if dome is not None else ()):
+        m = np.asarray(m, np.float64)
+        row = LightData()
+        row.kind = int(LightKind.RECT)
+        row.position = wp.vec3(*m[:3, 3])
+        row.axis_x = wp.vec3(*m[:3, 0])
+        row.axis_y = wp.vec3(*m[:3, 1])
+        row.axis_z = wp.vec3(*m[:3, 2])
+        row.radiance = wp.vec3(1.0, 1.0, 1.0)
+        row.width = float(width)
+        row.height = float(height)
+        row.texture = -1
+        row.ies_first = -1
+        row.link_row = -1
+        row.shadow_row = -1
+        rows.append(row)
+    return rows
+
+
+@wp.func
+def portal_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
+    """Solid-angle pdf with which portal_sample produces wi from p: the mean of the portals' pdfs."""
+    n = scene.num_portals
+    total = float(0.0)
+    for j in range(n):
+        total += rect.pdf_li(scene.portals[j], p, wi)
+    return total / float(wp.max(n, 1))
+
+
+@wp.func
+def portal_sample(scene: SceneData, p: wp.vec3, u_sel: float, u1: float, u2: float) -> EnvSample:
+    """A direction from p through one of the dome's portals (uniform choice), its dome radiance and pdf."""
+    out = EnvSample()
+    n = scene.num_portals
+    j = wp.min(int(u_sel * float(n)), n - 1)
+    s = rect.sample_li(scene.portals[j], p, u1, u2)
+    out.d = s.wi
+    if s.pdf > 0.0:
+        out.pdf = portal_pdf(scene, p, s.wi)
+        out.radiance = environment_radiance(scene, s.wi)
     return out

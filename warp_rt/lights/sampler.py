@@ -12,7 +12,7 @@ import warp as wp
 
 from ..device.types import SceneData
 from ..features import Features
-from .dome import environment_pdf, environment_sample
+from .dome import EnvSample, environment_pdf, environment_sample, portal_pdf, portal_sample
 from .emissive_triangles import emitter_pdf, emitter_row, sample_emitter
 from .registry import dispatch_for
 
@@ -51,7 +51,7 @@ def make_light_sampler(features: Features):
       sample_li would have produced wi toward UsdLux light k (for MIS of a BSDF ray);
     * ``emitter_hit_pdf(scene, obj, face, p, wi, t_hit) -> float``: the same for the
       emissive triangle a ray hit (0 if it is no emitter row);
-    * ``environment_hit_pdf(scene, wi) -> float``: the same for the dome.
+    * ``environment_hit_pdf(scene, p, wi) -> float``: the same for the dome (through its portals, if any).
     """
     f = features
     lights = dispatch_for(features)
@@ -112,7 +112,14 @@ def make_light_sampler(features: Features):
                     return out
                 g = g - 1
         if wp.static(f.environment):
-            es = environment_sample(scene, u1, u2)
+            es = EnvSample()
+            if wp.static(f.dome_portals):
+                if scene.num_portals > 0:
+                    es = portal_sample(scene, p, u_sel, u1, u2)
+                else:
+                    es = environment_sample(scene, u1, u2)
+            else:
+                es = environment_sample(scene, u1, u2)
             out.wi = es.d
             out.li = es.radiance
             out.pdf = es.pdf
@@ -128,7 +135,10 @@ def make_light_sampler(features: Features):
         return choice_prob(scene) * emitter_pdf(scene, emitter_row(scene, obj, face), p, wi, t_hit)
 
     @wp.func
-    def environment_hit_pdf(scene: SceneData, wi: wp.vec3) -> float:
+    def environment_hit_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
+        if wp.static(f.dome_portals):
+            if scene.num_portals > 0:
+                return choice_prob(scene) * portal_pdf(scene, p, wi)
         return choice_prob(scene) * environment_pdf(scene, wi)
 
     return light_group_count, sample_li, light_hit_pdf, emitter_hit_pdf, environment_hit_pdf

@@ -367,6 +367,7 @@ def read_light(
     linear = m[:3, :3]
     normalize = bool(light.GetNormalizeAttr().Get(time))
     radius = width = height = length = angle = 0.0
+    portals = ()
 
     if prim.IsA(UsdLux.SphereLight):
         schema = UsdLux.SphereLight(prim)
@@ -416,6 +417,7 @@ def read_light(
             if pole == "Z" or (pole == "scene" and UsdGeom.GetStageUpAxis(prim.GetStage()) == UsdGeom.Tokens.z):
                 m = m @ _rotate_x_90()
         kind = LightKind.DOME
+        portals = _read_portals(prim, time, xform_cache, warnings)
     else:
         warnings.add(f"light type {prim.GetTypeName() or 'LightAPI'} not supported yet (ignored)", path)
         return None
@@ -484,13 +486,39 @@ def read_light(
         texture=texture_index,
         texture_format=texture_format,
         shaping=None if kind == LightKind.DOME else read_shaping(prim, time, warnings),
+        portals=portals,
     )
+
+
+def _read_portals(dome: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
+                  warnings: WarningLog) -> tuple:
+    """The DomeLight's ``portals`` targets as (object_to_world [4, 4], width, height) (warp_rt.lights.dome)."""
+    schema = UsdLux.DomeLight(dome) if dome.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(dome)
+    get_rel = getattr(schema, "GetPortalsRel", None)
+    out = []
+    for target in (get_rel().GetForwardedTargets() if get_rel is not None else []):
+        prim = dome.GetStage().GetPrimAtPath(target)
+        path = str(target)
+        if not prim or not prim.IsA(UsdLux.PortalLight):
+            warnings.add("DomeLight portals target that is no PortalLight (ignored)", path)
+            continue
+        if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible or not prim.IsActive():
+            continue
+        portal = UsdLux.PortalLight(prim)
+        w = _size(portal.GetWidthAttr(), time, path)
+        h = _size(portal.GetHeightAttr(), time, path)
+        m = _matrix(xform_cache.GetLocalToWorldTransform(prim))
+        if not np.all(np.isfinite(m)):
+            raise StageError(f"{path}: PortalLight transform contains NaN or Inf")
+        if w <= 0.0 or h <= 0.0:
+            warnings.add("PortalLight with zero area (ignored)", path)
+            continue
+        out.append((m, w, h))
+    return tuple(out)
 
 
 #: Light-like prim types that are recognised but not rendered yet.
 _UNSUPPORTED_TYPES = (
-    (UsdLux.PortalLight, "PortalLight not used (a sampling guide for domes per UsdLux: the dome is sampled "
-                         "over the whole sphere, unbiased but noisier behind openings)"),
     (UsdLux.GeometryLight, "GeometryLight not supported yet (ignored)"),
     (UsdLux.PluginLight, "PluginLight not supported yet (ignored)"),
     (UsdLux.LightFilter, "light filters not supported yet (ignored)"),
@@ -514,8 +542,12 @@ def read_lights(
     """
     predicate = Usd.TraverseInstanceProxies(Usd.PrimIsActive & Usd.PrimIsDefined & ~Usd.PrimIsAbstract)
     lights = []
+    portals = []
     for prim in stage.Traverse(predicate):
         path = str(prim.GetPath())
+        if prim.IsA(UsdLux.PortalLight):
+            portals.append(path)  # read with the DomeLight that names it (_read_portals)
+            continue
         if prim.HasAPI(UsdLux.MeshLightAPI):
             continue  # an emissive mesh (mesh_light_emission): its triangles are area lights
         if prim.HasAPI(UsdLux.VolumeLightAPI):
@@ -533,4 +565,24 @@ def read_lights(
         converted = read_light(prim, time, xform_cache, warnings, textures)
         if converted is not None:
             lights.append(converted)
+    used = {str(p) for light in lights if light.kind == LightKind.DOME
+            for p in _portal_targets(stage.GetPrimAtPath(light.path))}
+    first_dome = next((l for l in lights if l.kind == LightKind.DOME and l.portals), None)
+    for path in portals:
+        if path not in used:
+            warnings.add(PORTAL_UNUSED_WARNING, path)
+    for light in lights:
+        if light.kind == LightKind.DOME and light.portals and light is not first_dome:
+            warnings.add("portals of a second DomeLight not used (the first dome's portals guide sampling)", light.path)
     return tuple(lights)
+
+
+#: A PortalLight no DomeLight names in its ``portals`` relationship.
+PORTAL_UNUSED_WARNING = ("PortalLight not in any DomeLight's portals (ignored: the dome is sampled over the whole "
+                         "sphere, unbiased but noisier behind openings)")
+
+
+def _portal_targets(dome: Usd.Prim) -> list:
+    schema = UsdLux.DomeLight(dome) if dome.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(dome)
+    get_rel = getattr(schema, "GetPortalsRel", None)
+    return list(get_rel().GetForwardedTargets()) if get_rel is not None else []
