@@ -208,6 +208,16 @@ def strategies():
             spec["angle"] = draw(st.one_of(st.floats(0.0, 180.0), st.sampled_from([0.0, 0.53, 90.0, 180.0, 359.0])))
         elif kind == "CylinderLight":
             spec["radius"], spec["length"] = draw(size), draw(size)
+            spec["treatAsLine"] = draw(st.booleans())  # a line light (warp_rt.lights.line)
+        elif kind == "DomeLight" and draw(st.booleans()):  # PortalLights guiding the dome (lights.dome)
+            spec["portals"] = draw(st.lists(st.fixed_dictionaries({"width": size, "height": size, "xform": xform()}),
+                                            min_size=0, max_size=2))
+        if kind != "DomeLight" and draw(st.booleans()):  # light / shadow linking (warp_rt.lights.linking)
+            spec["links"] = {
+                "lightLink": draw(st.lists(st.integers(0, 3), max_size=2)),
+                "shadowLink": draw(st.lists(st.integers(0, 3), max_size=2)),
+                "includeRoot": draw(st.booleans()),
+            }
         if kind != "DomeLight" and draw(st.booleans()):  # UsdLux ShapingAPI (warp_rt.lights.shaping)
             spec["shaping"] = {
                 "cone:angle": draw(st.one_of(st.floats(0.0, 200.0), st.sampled_from([0.0, 1e-6, 90.0, 180.0]))),
@@ -509,6 +519,22 @@ def write_stage(spec: dict, path: str) -> None:
                 lp.GetPrim().GetAttribute(f"inputs:{name}").Set(float(light[name]))
         if "treatAsPoint" in light:
             lp.CreateTreatAsPointAttr(bool(light["treatAsPoint"]))
+        if "treatAsLine" in light:
+            lp.CreateTreatAsLineAttr(bool(light["treatAsLine"]))
+        for j, portal in enumerate(light.get("portals", ())):
+            pp = UsdLux.PortalLight.Define(stage, f"/World/L{i}Portal{j}")
+            pp.CreateWidthAttr(float(portal["width"]))
+            pp.CreateHeightAttr(float(portal["height"]))
+            _apply_xform(pp.GetPrim(), portal["xform"])
+            lp.GetPortalsRel().AddTarget(pp.GetPath())
+        if "links" in light:  # gprim indices that may not exist: a collection naming nothing is fine
+            api = UsdLux.LightAPI(lp.GetPrim())
+            for name, coll in (("lightLink", api.GetLightLinkCollectionAPI()),
+                               ("shadowLink", api.GetShadowLinkCollectionAPI())):
+                coll.CreateIncludeRootAttr(bool(light["links"]["includeRoot"]))
+                for g in light["links"][name]:
+                    rel = coll.GetExcludesRel() if light["links"]["includeRoot"] else coll.GetIncludesRel()
+                    rel.AddTarget(Sdf.Path(f"/World/G{g}"))
         if "shaping" in light:
             shaping = UsdLux.ShapingAPI.Apply(lp.GetPrim())
             for name, value in light["shaping"].items():
