@@ -69,7 +69,7 @@ from ..features import Features
 from ..lights.common import LightSample
 from ..lights.dome import environment_radiance
 from ..lights.emissive_triangles import sample_emitter
-from ..lights.registry import DELTA_CAPABLE_KINDS, dispatch_for, make_light_dispatch
+from ..lights.registry import ALL_KINDS, DELTA_CAPABLE_KINDS, dispatch_for, make_light_dispatch
 from ..lights.hits import make_lights_met
 from ..lights.linking import light_illuminates, make_shadow_occluded
 from ..settings import RenderSettings
@@ -131,8 +131,10 @@ def make_whitted_trace(features: Features):
     lights_met = make_lights_met(features)
     shadow_occluded = make_shadow_occluded(features)  # scene_occluded, or with shadow links
     light_sample_li, light_delta = dispatch_for(features).sample_li, dispatch_for(features).is_delta
-    # without area lights every light is a delta: no random numbers, no dispatch over area kinds
-    delta_sample_li = make_light_dispatch(DELTA_CAPABLE_KINDS, features.textures, features.light_shaping).sample_li
+    # without soft shadows: no random numbers; with shadows on, every light is then a delta (no dispatch
+    # over area kinds), with shadows off area lights are sampled once at their centre (u = 0.5)
+    fixed_kinds = DELTA_CAPABLE_KINDS if features.shadows else ALL_KINDS
+    delta_sample_li = make_light_dispatch(fixed_kinds, features.textures, features.light_shaping).sample_li
     dielectric_sample = make_dielectric_sample(features)
     schlick = wp.constant(1 if f.fresnel_schlick else 0)
 
