@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..scene import PRIMVAR_TEXTURE, LightKind, ShapeKind, WrapMode
+from ..scene import PRIMVAR_TEXTURE, ShapeKind, WrapMode
 
 #: Object kinds in the top-level table: 0 = mesh instance, else the analytic ShapeKind (derived, not restated).
 OBJ_MESH = wp.constant(0)
@@ -16,14 +16,8 @@ OBJ_CYLINDER = wp.constant(int(ShapeKind.CYLINDER))
 OBJ_PLANE = wp.constant(int(ShapeKind.PLANE))
 assert OBJ_MESH not in {int(k) for k in ShapeKind}, "tag 0 is the mesh instance"
 
-#: Light kinds: warp_rt.scene.LightKind.
-LIGHT_POINT = wp.constant(int(LightKind.POINT))
-LIGHT_SPHERE = wp.constant(int(LightKind.SPHERE))
-LIGHT_RECT = wp.constant(int(LightKind.RECT))
-LIGHT_DISK = wp.constant(int(LightKind.DISK))
-LIGHT_DISTANT = wp.constant(int(LightKind.DISTANT))
-LIGHT_DOME = wp.constant(int(LightKind.DOME))
-LIGHT_CYLINDER = wp.constant(int(LightKind.CYLINDER))
+#: Light kinds are warp_rt.scene.LightKind itself: the generated dispatch (warp_rt.lights.registry)
+#: compares LightData.kind with each kind module's KIND.
 
 #: TexBindingData.texture of an input read by a primvar reader (scene.PRIMVAR_TEXTURE): Surface.primvar.
 TEX_PRIMVAR = wp.constant(PRIMVAR_TEXTURE)
@@ -132,7 +126,7 @@ class LightData:
     height: float
     length: float
     angle: float  # DISTANT: angular diameter [rad]
-    texture: int  # RECT texture:file: row of SceneData.textures, -1 none (see environment.rect_light_texture)
+    texture: int  # RECT texture:file: row of SceneData.textures, -1 none (see lights.rect.texture_factor)
     shaping: int  # 1: ShapingAPI factor applies (warp_rt.lights.shaping), 0: none
     cone_angle: float  # [rad] in [0, pi]
     cone_softness: float  # [0, 1]
