@@ -372,15 +372,15 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     table, ies_firsts = ies_table([l for l in scene.lights if l.kind != LightKind.DOME])
     for row, first in zip(lights, ies_firsts):
         row.ies_first = first
-    data.ies_table = _array(table, float, device, keep)
-    link_bits, data.link_words, link_rows, shadow_rows = link_tables(
-        [l for l in scene.lights if l.kind != LightKind.DOME], int(np.max(instance_id, initial=0)) + 1)
+    # light/shadow-link bitsets after the IES profiles (one float table: SceneData is passed by value,
+    # every new array field slows each device call; tools: a cornell path render was 14% slower)
+    link_bits, link_rows, shadow_rows = link_tables(
+        [l for l in scene.lights if l.kind != LightKind.DOME], int(np.max(instance_id, initial=0)) + 1, len(table))
     for row, lr, sr in zip(lights, link_rows, shadow_rows):
         row.link_row, row.shadow_row = lr, sr
-    data.link_bits = _array(link_bits, wp.uint32, device, keep)
-    portals = portal_rows(scene.lights)
+    data.ies_table = _array(np.concatenate([table, link_bits]), float, device, keep)
+    portals = portal_rows(scene.lights)  # after the lights: lights[num_lights:]
     data.num_portals = len(portals)
-    data.portals = wp.array(portals or [LightData()], dtype=LightData, device=device)
     lo, hi, rows, unbounded = light_hit_tables([l for l in scene.lights if l.kind != LightKind.DOME])
     data.num_bounded_lights = len(rows)
     data.light_bvh_rows = _array(rows, int, device, keep)
@@ -392,7 +392,7 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
         keep.append(light_bvh)
         data.light_bvh = light_bvh.id
     data.num_lights = len(lights)
-    data.lights = wp.array(lights or [LightData()], dtype=LightData, device=device)
+    data.lights = wp.array(lights + portals or [LightData()], dtype=LightData, device=device)
     emitters, cdf, emitter_base = emitter_rows(scene, inst_rows, ranks)
     data.obj_emitter_base = _array(np.concatenate([emitter_base, np.full(n_shape, -1, np.int32)]), int, device, keep)
     data.tri_emitter_rank = _array(np.concatenate(ranks) if ranks else np.zeros(1, np.int32), int, device, keep)

@@ -136,8 +136,8 @@ class LightData:
     ies_nv: int  # vertical angles of the profile
     ies_nh: int  # horizontal angles of the profile
     ies_angle_scale: float  # shaping:ies:angleScale
-    link_row: int  # row of SceneData.link_bits of the instances it does not light, -1 none (lights.linking)
-    shadow_row: int  # row of SceneData.link_bits of the instances casting none of its shadows, -1 none
+    link_row: int  # ies_table offset of the bitset of instances it does not light, -1 none (lights.linking)
+    shadow_row: int  # ies_table offset of the bitset of instances casting none of its shadows, -1 none
 
 
 @wp.struct
@@ -248,11 +248,9 @@ class SceneData:
     light_bvh_rows: wp.array(dtype=int)  # [B] light row of each BVH item
     unbounded_lights: wp.array(dtype=int)  # [U] hittable lights without a box (DistantLights with an angle)
     num_unbounded_lights: int
-    ies_table: wp.array(dtype=float)  # IES profiles: per light [V vertical deg, H horizontal deg, H * V candela]
-    link_bits: wp.array(dtype=wp.uint32)  # light/shadow-link bitsets over instance ids (warp_rt.lights.linking)
-    link_words: int  # uint32 words per link_bits row
-    portals: wp.array(dtype=LightData)  # the dome's PortalLights as RECT rows (warp_rt.lights.dome)
-    num_portals: int
+    ies_table: wp.array(dtype=float)  # IES profiles: per light [V vertical deg, H horizontal deg, H * V candela],
+    # then the light/shadow-link bitsets (24 bits per float, exact: warp_rt.lights.linking)
+    num_portals: int  # the dome's PortalLights: RECT rows lights[num_lights:num_lights + num_portals] (lights.dome)
     alpha_cutouts: int  # 1 when any material has one (traversal then checks candidate hits)
     mat_cutout_binding: wp.array(dtype=int)  # [M] row of tex_bindings of the opacity texture, -1 none
     motion: MotionData  # moving objects (read only by kernels compiled with motion_blur)

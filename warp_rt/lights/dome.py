@@ -167,7 +167,11 @@ def environment_sample(scene: SceneData, u1: float, u2: float) -> EnvSample:
 
 
 def portal_rows(lights) -> list:
-    """Host: the PortalLights of the first DomeLight that has any, as RECT LightData rows."""
+    """Host: the PortalLights of the first DomeLight that has any, as RECT LightData rows.
+
+    They are stored after the lights in ``SceneData.lights`` (rows num_lights .. num_lights +
+    num_portals - 1), outside every loop over lights.
+    """
     from ..scene import LightKind
 
     rows = []
@@ -197,7 +201,7 @@ def portal_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
     n = scene.num_portals
     total = float(0.0)
     for j in range(n):
-        total += rect.pdf_li(scene.portals[j], p, wi)
+        total += rect.pdf_li(scene.lights[scene.num_lights + j], p, wi)
     return total / float(wp.max(n, 1))
 
 
@@ -207,7 +211,7 @@ def portal_sample(scene: SceneData, p: wp.vec3, u_sel: float, u1: float, u2: flo
     out = EnvSample()
     n = scene.num_portals
     j = wp.min(int(u_sel * float(n)), n - 1)
-    s = rect.sample_li(scene.portals[j], p, u1, u2)
+    s = rect.sample_li(scene.lights[scene.num_lights + j], p, u1, u2)
     out.d = s.wi
     if s.pdf > 0.0:
         out.pdf = portal_pdf(scene, p, s.wi)

@@ -8,10 +8,10 @@ geometry that casts its shadows; both are ``Usd.CollectionAPI`` instances whose
 (``Scene.instance_paths``; a PointInstancer's instances share its path) and stores on the
 light the instance ids it leaves out (``Light.unlit_instances``, ``Light.shadowless_instances``).
 
-Device (compiled only when ``Features.light_linking``): one bitset row per non-default
-link over instance ids (``SceneData.link_bits``, ``link_words`` words per row; bit set =
-left out), the row of each light in ``LightData.link_row`` / ``shadow_row`` (-1: links
-everything).  Next-event estimation and the lights a BSDF ray meets skip receivers a light
+Device (compiled only when ``Features.light_linking``): one bitset per non-default link over
+instance ids, 24 bits per float after the IES profiles in ``SceneData.ies_table`` (bit set =
+left out; see ``link_tables``), its offset in ``LightData.link_row`` / ``shadow_row`` (-1:
+links everything).  Next-event estimation and the lights a BSDF ray meets skip receivers a light
 does not illuminate (``light_illuminates``); a light's shadow rays pass through blockers
 outside its shadow link (``make_shadow_occluded``).
 """
@@ -77,14 +77,21 @@ def _authored(collection) -> bool:
     return bool(get_expr and get_expr() and get_expr().HasAuthoredValue())
 
 
-def link_tables(lights: list, num_instance_ids: int) -> tuple[np.ndarray, int, list[int], list[int]]:
-    """Host: (bits [R * W] uint32, W words per row, link_row per light, shadow_row per light).
+#: Bits per float of a link bitset: integers below 2^24 are exact in float32.
+BITS_PER_WORD = 24
+
+
+def link_tables(lights: list, num_instance_ids: int, first: int) -> tuple[np.ndarray, list[int], list[int]]:
+    """Host: (bitsets [R * W] float32, link offset per light, shadow offset per light).
 
     ``lights`` are the light-table lights (no dome), ``num_instance_ids`` one more than the
-    largest instance id.  Only non-empty sets get a row; a row's bit i is set when instance
-    id i is left out.
+    largest instance id, ``first`` the index the table will start at in ``SceneData.ies_table``
+    (it follows the IES profiles: one float table keeps SceneData, passed by value to every
+    device function, from growing).  Only non-empty sets get a row of W = ceil(ids / 24)
+    floats; bit i of the row (float i // 24 holds bits as an exact integer) is set when
+    instance id i is left out.  Offsets are -1 for the default link.
     """
-    words = max(1, (int(num_instance_ids) + 31) // 32)
+    words = max(1, (int(num_instance_ids) + BITS_PER_WORD - 1) // BITS_PER_WORD)
     rows: list[np.ndarray] = []
     link_row, shadow_row = [], []
     for light in lights:
@@ -93,14 +100,14 @@ def link_tables(lights: list, num_instance_ids: int) -> tuple[np.ndarray, int, l
             if not ids:
                 index.append(-1)
                 continue
-            bits = np.zeros(words, np.uint32)
+            bits = np.zeros(words, np.int64)
             for iid in ids:
-                if 0 <= iid < 32 * words:
-                    bits[iid // 32] |= np.uint32(1 << (iid % 32))
-            index.append(len(rows))
-            rows.append(bits)
-    table = np.concatenate(rows) if rows else np.zeros(1, np.uint32)
-    return table, words, link_row, shadow_row
+                if 0 <= iid < BITS_PER_WORD * words:
+                    bits[iid // BITS_PER_WORD] |= 1 << (iid % BITS_PER_WORD)
+            index.append(first + len(rows) * words)
+            rows.append(bits.astype(np.float32))
+    table = np.concatenate(rows) if rows else np.zeros(0, np.float32)
+    return table, link_row, shadow_row
 
 
 def has_links(lights) -> bool:
@@ -110,12 +117,12 @@ def has_links(lights) -> bool:
 
 @wp.func
 def left_out(scene: SceneData, row: int, obj: int) -> bool:
-    """Whether the object row ``obj``'s instance is left out by bitset row ``row`` (-1: nothing is)."""
+    """Whether the object row ``obj``'s instance is left out by the bitset at ``row`` (-1: nothing is)."""
     if row < 0 or obj < 0:
         return False
     iid = int(scene.obj_instance_id[obj])
-    word = scene.link_bits[row * scene.link_words + iid // 32]
-    return ((word >> wp.uint32(iid % 32)) & wp.uint32(1)) != wp.uint32(0)
+    word = int(scene.ies_table[row + iid // 24])
+    return ((word >> (iid % 24)) & 1) != 0
 
 
 @wp.func
