@@ -1,0 +1,213 @@
+#!/usr/bin/env python
+"""Traversal levers of issue 18, measured against the renderer's traversal in one process.
+
+One displaced UV sphere (``--triangles``) seen by a pinhole camera (``--side`` x ``--side`` rays, the
+bench_raycast camera), uploaded once through warp_rt's ``build_mesh`` (padded BVH, one-object top
+level). One thread (a CPU launch is one serial loop), interleaved runs, medians over ``--repeats``:
+
+* **top level skipped** -- ``two-level``: the renderer's ray-cast kernel (scene-box entry, top-level
+  ``wp.Bvh`` over objects, then ``wp.mesh_query_ray``); ``one-level``: the same kernel with the
+  top level replaced by a direct query of object 0 (what a one-instance scene could do).
+* **launch order** -- the same two-level kernel with the rays stored (and therefore launched) row
+  by row, in 8x8 tiles, or along a Morton (Z-order) curve: neighbouring launches are neighbouring
+  pixels either way within a row; tiles and Morton keep them close in both directions.
+* **shadow rays** -- from each primary hit toward a point light: closest hit (``mesh_query_ray``)
+  against any hit (``mesh_query_ray_anyhit``, what ``scene_occluded`` uses).
+
+Every variant's answers are checked against the reference (same t / same occlusion on every ray).
+
+Usage::
+
+    python tools/bench_traversal_levers.py                       # 300k triangles, 512 x 512
+    python tools/bench_traversal_levers.py --triangles 1000000 --side 1024 --repeats 7
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_watertight import bumpy_sphere  # noqa: E402
+
+from warp_rt.device import init_warp  # noqa: E402
+from warp_rt.device.raycast_api import build_mesh, cast_kernel  # noqa: E402
+from warp_rt.device.traverse import scene_entry  # noqa: E402
+from warp_rt.device.types import SceneData  # noqa: E402
+
+#: Camera distance from the sphere's centre and vertical field of view [deg] (as bench_raycast).
+EYE_DISTANCE = 3.0
+VERTICAL_FOV_DEG = 30.0
+#: Point light position for the shadow rays [scene units].
+LIGHT = (3.0, 4.0, 2.0)
+#: Shadow-ray origin offset along the hit normal [scene units] (the sphere has radius ~1).
+SHADOW_OFFSET = 1e-4
+
+
+@wp.kernel(enable_backward=False)
+def one_level_kernel(
+    scene: SceneData,
+    origins: wp.array(dtype=wp.vec3),
+    dirs: wp.array(dtype=wp.vec3),
+    t_out: wp.array(dtype=float),
+):
+    """The cast kernel with the top level skipped: object 0 queried directly."""
+    i = wp.tid()
+    o = origins[i]
+    d = dirs[i]
+    t0 = wp.max(scene_entry(scene.box, o, d, 1.0e30), 0.0)
+    m = scene.obj_world_to_object[0]
+    oo = wp.transform_point(m, o + t0 * d)
+    dd = wp.transform_vector(m, d)
+    q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[0]], oo, dd, 1.0e30)
+    t_out[i] = wp.where(q.result, q.t + t0, float(wp.inf))
+
+
+@wp.kernel(enable_backward=False)
+def shadow_closest_kernel(
+    mesh: wp.uint64, origins: wp.array(dtype=wp.vec3), dirs: wp.array(dtype=wp.vec3), dist: wp.array(dtype=float),
+    blocked: wp.array(dtype=int),
+):
+    i = wp.tid()
+    q = wp.mesh_query_ray(mesh, origins[i], dirs[i], dist[i])
+    blocked[i] = wp.where(q.result, 1, 0)
+
+
+@wp.kernel(enable_backward=False)
+def shadow_anyhit_kernel(
+    mesh: wp.uint64, origins: wp.array(dtype=wp.vec3), dirs: wp.array(dtype=wp.vec3), dist: wp.array(dtype=float),
+    blocked: wp.array(dtype=int),
+):
+    i = wp.tid()
+    blocked[i] = wp.where(wp.mesh_query_ray_anyhit(mesh, origins[i], dirs[i], dist[i]), 1, 0)
+
+
+def camera_rays(side: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel-centre rays of a pinhole camera on +z looking at the origin, row-major [side*side, 3]."""
+    half = np.tan(np.radians(VERTICAL_FOV_DEG) / 2)
+    u = (np.arange(side) + 0.5) / side * 2 - 1
+    x, y = np.meshgrid(u * half, -u * half)
+    d = np.stack([x.ravel(), y.ravel(), -np.ones(side * side)], -1)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    o = np.broadcast_to([0.0, 0.0, EYE_DISTANCE], d.shape)
+    return np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+
+
+def tile_order(side: int, tile: int = 8) -> np.ndarray:
+    """Pixel indices (row-major numbering) visited tile by tile, rows within a tile."""
+    y, x = np.divmod(np.arange(side * side), side)
+    key = ((y // tile) * ((side + tile - 1) // tile) + x // tile) * tile * tile + (y % tile) * tile + x % tile
+    return np.argsort(key, kind="stable")
+
+
+def morton_order(side: int) -> np.ndarray:
+    """Pixel indices visited along the Z-order (Morton) curve of (x, y)."""
+    y, x = np.divmod(np.arange(side * side, dtype=np.int64), side)
+
+    def spread(v: np.ndarray) -> np.ndarray:
+        v = v & 0xFFFF
+        v = (v | (v << 8)) & 0x00FF00FF
+        v = (v | (v << 4)) & 0x0F0F0F0F
+        v = (v | (v << 2)) & 0x33333333
+        return (v | (v << 1)) & 0x55555555
+
+    return np.argsort(spread(x) | (spread(y) << 1), kind="stable")
+
+
+def timed(runs: dict, repeats: int) -> dict[str, float]:
+    for run in runs.values():  # compile / load, warm caches
+        run()
+    wp.synchronize()
+    times = {k: [] for k in runs}
+    for _ in range(repeats):
+        for name, run in runs.items():
+            s = time.perf_counter()
+            run()
+            wp.synchronize()
+            times[name].append(time.perf_counter() - s)
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
+def report(title: str, n: int, med: dict[str, float], base: str, agree: dict[str, str]) -> None:
+    print(f"\n{title}")
+    print(f"  {'variant':14} {'time [s]':>9} {'Mrays/s':>8} {'vs ' + base:>14}  agreement")
+    for name, t in med.items():
+        print(f"  {name:14} {t:9.4f} {n / t / 1e6:8.2f} {med[base] / t:13.2f}x  {agree.get(name, '')}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--triangles", type=int, default=300_000)
+    ap.add_argument("--side", type=int, default=512, help="camera rays per side")
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args(argv)
+    init_warp()
+    pts, tris = bumpy_sphere(args.triangles)
+    handle = build_mesh(pts, tris, "cpu")
+    o, d = camera_rays(args.side)
+    n = len(o)
+    print(f"mesh: {len(tris):,} triangles; rays: {n:,} ({args.side}^2); one thread; medians of {args.repeats}")
+
+    # --- top level skipped / launch order -------------------------------------------------------
+    orders = {"row-major": np.arange(n), "8x8 tiles": tile_order(args.side), "Morton": morton_order(args.side)}
+    arrays = {k: (wp.array(o[p], dtype=wp.vec3), wp.array(d[p], dtype=wp.vec3)) for k, p in orders.items()}
+    outs = {k: wp.zeros(n, dtype=float) for k in [*orders, "one-level"]}
+    scratch_prim = wp.zeros(n, dtype=int)
+    scratch_n = wp.zeros(n, dtype=wp.vec3)
+
+    def cast(order: str):
+        oa, da = arrays[order]
+        return lambda: wp.launch(cast_kernel, dim=n, inputs=[handle.data, 0, oa, da, outs[order], scratch_prim,
+                                                             scratch_n])
+
+    oa, da = arrays["row-major"]
+    runs = {
+        "two-level": cast("row-major"),
+        "one-level": lambda: wp.launch(one_level_kernel, dim=n, inputs=[handle.data, oa, da, outs["one-level"]]),
+    }
+    med = timed(runs, args.repeats)
+    ref = outs["row-major"].numpy()
+    one = outs["one-level"].numpy()
+    same = np.isclose(one, ref, rtol=1e-6) | (np.isinf(one) & np.isinf(ref))
+    report("top level skipped (one instance)", n, med, "two-level", {"one-level": f"{same.mean():.4%} same t"})
+
+    med = timed({k: cast(k) for k in orders}, args.repeats)
+    agree = {}
+    for k, p in orders.items():
+        t = np.empty(n, np.float32)
+        t[p] = outs[k].numpy()
+        agree[k] = f"{(np.isclose(t, ref, rtol=1e-6) | (np.isinf(t) & np.isinf(ref))).mean():.4%} same t"
+    report("launch order (two-level cast kernel)", n, med, "row-major", agree)
+
+    # --- shadow rays: closest against any hit ---------------------------------------------------
+    hit = np.isfinite(ref)
+    p = o[hit] + ref[hit, None] * d[hit]
+    nrm = p / np.linalg.norm(p, axis=1, keepdims=True)  # the bumpy sphere's normal ~ radial: the offset only
+    so = (p + SHADOW_OFFSET * nrm).astype(np.float32)
+    to = np.asarray(LIGHT, np.float32) - so
+    dist = np.linalg.norm(to, axis=1)
+    sd = (to / dist[:, None]).astype(np.float32)
+    m = len(so)
+    soa, sda, dista = wp.array(so, dtype=wp.vec3), wp.array(sd, dtype=wp.vec3), wp.array(dist, dtype=float)
+    closest, anyhit = wp.zeros(m, dtype=int), wp.zeros(m, dtype=int)
+    mesh_id = int(handle.data.proto_mesh.numpy()[0])  # the padded mesh the renderer queries
+    med = timed({
+        "closest hit": lambda: wp.launch(shadow_closest_kernel, dim=m, inputs=[mesh_id, soa, sda, dista, closest]),
+        "any hit": lambda: wp.launch(shadow_anyhit_kernel, dim=m, inputs=[mesh_id, soa, sda, dista, anyhit]),
+    }, args.repeats)
+    a, b = closest.numpy(), anyhit.numpy()
+    report(f"shadow rays toward a point light ({a.mean():.0%} blocked)", m, med, "closest hit",
+           {"any hit": f"{(a == b).mean():.4%} same occlusion"})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
