@@ -5,9 +5,10 @@ One displaced UV sphere (``--triangles``) seen by a pinhole camera (``--side`` x
 bench_raycast camera), uploaded once through warp_rt's ``build_mesh`` (padded BVH, one-object top
 level). One thread (a CPU launch is one serial loop), interleaved runs, medians over ``--repeats``:
 
-* **top level skipped** -- ``two-level``: the renderer's ray-cast kernel (scene-box entry, top-level
-  ``wp.Bvh`` over objects, then ``wp.mesh_query_ray``); ``one-level``: the same kernel with the
-  top level replaced by a direct query of object 0 (what a one-instance scene could do).
+* **top level skipped** -- the renderer's ray-cast kernel with ``SceneData.single_mesh`` 0
+  (``two-level``: scene-box entry, top-level ``wp.Bvh`` over objects, then ``wp.mesh_query_ray``)
+  and 1 (``one-level``: object 0's mesh queried directly, what the build sets for a scene of one
+  mesh object without cut-outs).
 * **launch order** -- the same two-level kernel with the rays stored (and therefore launched) row
   by row, in 8x8 tiles, or along a Morton (Z-order) curve: neighbouring launches are neighbouring
   pixels either way within a row; tiles and Morton keep them close in both directions.
@@ -40,8 +41,6 @@ from bench_watertight import bumpy_sphere  # noqa: E402
 
 from warp_rt.device import init_warp  # noqa: E402
 from warp_rt.device.raycast_api import build_mesh, cast_kernel  # noqa: E402
-from warp_rt.device.traverse import scene_entry  # noqa: E402
-from warp_rt.device.types import SceneData  # noqa: E402
 
 #: Camera distance from the sphere's centre and vertical field of view [deg] (as bench_raycast).
 EYE_DISTANCE = 3.0
@@ -50,25 +49,6 @@ VERTICAL_FOV_DEG = 30.0
 LIGHT = (3.0, 4.0, 2.0)
 #: Shadow-ray origin offset along the hit normal [scene units] (the sphere has radius ~1).
 SHADOW_OFFSET = 1e-4
-
-
-@wp.kernel(enable_backward=False)
-def one_level_kernel(
-    scene: SceneData,
-    origins: wp.array(dtype=wp.vec3),
-    dirs: wp.array(dtype=wp.vec3),
-    t_out: wp.array(dtype=float),
-):
-    """The cast kernel with the top level skipped: object 0 queried directly."""
-    i = wp.tid()
-    o = origins[i]
-    d = dirs[i]
-    t0 = wp.max(scene_entry(scene.box, o, d, 1.0e30), 0.0)
-    m = scene.obj_world_to_object[0]
-    oo = wp.transform_point(m, o + t0 * d)
-    dd = wp.transform_vector(m, d)
-    q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[0]], oo, dd, 1.0e30)
-    t_out[i] = wp.where(q.result, q.t + t0, float(wp.inf))
 
 
 @wp.kernel(enable_backward=False)
@@ -163,16 +143,20 @@ def main(argv=None) -> int:
     scratch_prim = wp.zeros(n, dtype=int)
     scratch_n = wp.zeros(n, dtype=wp.vec3)
 
-    def cast(order: str):
-        oa, da = arrays[order]
-        return lambda: wp.launch(cast_kernel, dim=n, inputs=[handle.data, 0, oa, da, outs[order], scratch_prim,
-                                                             scratch_n])
+    single = handle.data.single_mesh
 
-    oa, da = arrays["row-major"]
-    runs = {
-        "two-level": cast("row-major"),
-        "one-level": lambda: wp.launch(one_level_kernel, dim=n, inputs=[handle.data, oa, da, outs["one-level"]]),
-    }
+    def cast(order: str, single_mesh: int = 0, out: str | None = None):
+        oa, da = arrays[order]
+
+        def run():
+            handle.data.single_mesh = single_mesh  # the struct is copied into the launch
+            wp.launch(cast_kernel, dim=n, inputs=[handle.data, 0, oa, da, outs[out or order], scratch_prim, scratch_n])
+
+        return run
+
+    if not single:
+        raise SystemExit("the build did not mark the one-mesh scene single_mesh: nothing to compare")
+    runs = {"two-level": cast("row-major"), "one-level": cast("row-major", 1, "one-level")}
     med = timed(runs, args.repeats)
     ref = outs["row-major"].numpy()
     one = outs["one-level"].numpy()
@@ -185,7 +169,7 @@ def main(argv=None) -> int:
         t = np.empty(n, np.float32)
         t[p] = outs[k].numpy()
         agree[k] = f"{(np.isclose(t, ref, rtol=1e-6) | (np.isinf(t) & np.isinf(ref))).mean():.4%} same t"
-    report("launch order (two-level cast kernel)", n, med, "row-major", agree)
+    report("launch order (cast kernel, two-level)", n, med, "row-major", agree)
 
     # --- shadow rays: closest against any hit ---------------------------------------------------
     hit = np.isfinite(ref)

@@ -262,6 +262,17 @@ def prototype_reach(num_protos: int, obj_protos: np.ndarray, w2o: np.ndarray, sc
     return reach
 
 
+def single_mesh_object(kinds: np.ndarray, protos: np.ndarray, mesh_ids: list, alpha_cutouts: int) -> int:
+    """1 when the scene's only object is a non-empty mesh without cut-outs, else 0.
+
+    Traversal then queries that mesh directly instead of going through the one-leaf top-level BVH
+    (1.45x the rays per second on a 300k-triangle mesh, ``tools/bench_traversal_levers.py``).
+    """
+    if len(kinds) != 1 or int(kinds[0]) != int(OBJ_MESH) or alpha_cutouts:
+        return 0
+    return int(int(mesh_ids[int(protos[0])]) != 0)
+
+
 def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights."""
     keep: list = []
@@ -393,6 +404,7 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     tex_bytes = build_textures(scene, data, device, keep)
     table, camera_keys = motion_rows(motion, inst_rows, n_shape, [c.path for c in scene.cameras])
     data.motion = upload_motion(table, device, keep, deform_rows(motion, scene.prototypes, device, keep))
+    data.single_mesh = single_mesh_object(kinds, protos, mesh_ids, data.alpha_cutouts)
     return DeviceScene(data, device, meshes, bvh, keep, n_mesh + n_shape, int(memory), tex_bytes, camera_keys)
 
 

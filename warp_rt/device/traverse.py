@@ -150,6 +150,18 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
     hit.t = t_max
     hit.obj = -1
     hit.face = -1
+    if scene.single_mesh != 0:  # one mesh object: its own BVH is the whole scene (no top level)
+        m = scene.obj_world_to_object[0]
+        q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[0]], wp.transform_point(m, o),
+                              wp.transform_vector(m, d), t_max)
+        if q.result and q.t < t_max:
+            hit.t = q.t
+            hit.obj = 0
+            hit.face = q.face
+            hit.u = q.u
+            hit.v = q.v
+            hit.n_obj = q.normal
+        return hit
     query = wp.bvh_query_ray(scene.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, hit.t):
@@ -183,6 +195,10 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
 @wp.func
 def scene_occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
     """True when anything lies on the ray with 0 <= t < t_max (shadow rays)."""
+    if scene.single_mesh != 0:
+        m = scene.obj_world_to_object[0]
+        return wp.mesh_query_ray_anyhit(scene.proto_mesh[scene.obj_proto[0]], wp.transform_point(m, o),
+                                        wp.transform_vector(m, d), t_max)
     query = wp.bvh_query_ray(scene.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, t_max):

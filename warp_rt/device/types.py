@@ -254,6 +254,7 @@ class SceneData:
     num_unbounded_lights: int
     ies_table: wp.array(dtype=float)  # IES profiles: per light [V vertical deg, H horizontal deg, H * V candela]
     alpha_cutouts: int  # 1 when any material has one (traversal then checks candidate hits)
+    single_mesh: int  # 1 when the scene is one mesh object without cut-outs: traversal skips the top level
     mat_cutout_binding: wp.array(dtype=int)  # [M] row of tex_bindings of the opacity texture, -1 none
     motion: MotionData  # moving objects (read only by kernels compiled with motion_blur)
 
