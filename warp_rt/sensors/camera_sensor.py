@@ -153,28 +153,13 @@ def load_sensor(spec: str):
         SettingsError: unknown preset, unreadable or malformed file, unknown or bad fields
             (the message names the file and the field).
     """
-    import tomllib
-
+    from ..preset_files import read_preset_toml
     from .isp import IspParams
 
     if not isinstance(spec, (str, os.PathLike)):
         raise SettingsError(f"--sensor must be a preset name or a .toml file, got {spec!r}")
-    spec = os.fspath(spec)
-    if spec.lower().endswith(".toml") or os.sep in spec:
-        path = Path(spec)
-        if not path.is_file():
-            raise SettingsError(f"--sensor {spec}: no such file")
-    else:
-        path = PRESET_DIR / f"{spec}.toml"
-        if not path.is_file():
-            raise SettingsError(f"--sensor {spec}: no such preset (presets: {', '.join(preset_names())}; "
-                                "or give a .toml file)")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as err:
-        raise SettingsError(f"--sensor {path}: cannot read: {err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise SettingsError(f"--sensor {path}: not valid TOML: {err}") from None
+    path, data = read_preset_toml(spec, PRESET_DIR, "--sensor",
+                                  f"no such preset (presets: {', '.join(preset_names())}; or give a .toml file)")
     return sensor_from_dict(data, str(path)), IspParams.from_dict(data.get("isp", {}), str(path))
 
 

@@ -22,20 +22,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ...errors import SettingsError
+from ...preset_files import read_preset_toml
 from . import patterns
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
 
 PRESET_DIR = Path(__file__).with_name("presets")
 PATTERNS = ("rotating", "rosette", "grid", "pinhole")
@@ -156,22 +150,8 @@ def load_preset(name_or_path: str) -> LidarSpec:
     Raises:
         SettingsError: unknown name, unreadable or invalid file (names it).
     """
-    text = str(name_or_path)
-    if text.lower().endswith(".toml") or os.sep in text:
-        path = Path(text)
-        if not path.is_file():
-            raise SettingsError(f"--preset {text}: no such file")
-    else:
-        path = PRESET_DIR / f"{text}.toml"
-        if not path.is_file():
-            raise SettingsError(f"--preset {text}: unknown preset (built-in: {', '.join(builtin_presets())}, "
-                                "generic, or a .toml file)")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as err:
-        raise SettingsError(f"--preset {path}: cannot read: {err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise SettingsError(f"--preset {path}: invalid TOML: {err}") from None
+    path, data = read_preset_toml(str(name_or_path), PRESET_DIR, "--preset",
+                                  f"unknown preset (built-in: {', '.join(builtin_presets())}, generic, or a .toml file)")
     return spec_from_toml(data, str(path))
 
 
