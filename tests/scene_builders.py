@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from warp_rt.camera_model import look_at  # noqa: F401  (re-exported for the tests)
 from warp_rt.scene import (
     AnalyticShapes,
     Camera,
@@ -23,19 +24,6 @@ from warp_rt.scene import (
 def translate(x: float, y: float, z: float) -> np.ndarray:
     m = np.eye(4)
     m[:3, 3] = (x, y, z)
-    return m
-
-
-def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
-    """camera_to_world for a camera at eye looking at target (local -Z forward, +Y up)."""
-    eye, target, up = (np.asarray(v, np.float64) for v in (eye, target, up))
-    back = eye - target
-    back /= np.linalg.norm(back)
-    right = np.cross(up, back)
-    right /= np.linalg.norm(right)
-    true_up = np.cross(back, right)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = right, true_up, back, eye
     return m
 
 

@@ -83,20 +83,10 @@ def _scene_parts():
     return locals()
 
 
-def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
-    """camera_to_world of a camera at ``eye`` looking at ``target`` (USD: -Z forward, +Y up)."""
-    eye, target, up = (np.asarray(v, np.float64) for v in (eye, target, up))
-    back = eye - target
-    back /= np.linalg.norm(back)
-    right = np.cross(up, back)
-    right /= np.linalg.norm(right)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = right, np.cross(back, right), back, eye
-    return m
-
-
 def make_scene(prototypes, placements, lights=(), eye=(0, 0, 3.0), target=(0, 0, 0)):
     """A Scene of mesh instances seen by one perspective camera (40 deg vertical field of view)."""
+    from warp_rt.camera_model import look_at
+
     p = _scene_parts()
     n = len(placements)
     inst = p["Instances"](

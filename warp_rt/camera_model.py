@@ -88,6 +88,22 @@ class CameraModel:
         return -self.camera_to_world[:3, 2].copy()
 
 
+def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """[4, 4] camera_to_world of a camera at ``eye`` looking at ``target`` (USD camera space: -Z forward, +Y up).
+
+    ``up`` must not be parallel to ``target - eye``.
+    """
+    eye, target, up = (np.asarray(v, np.float64) for v in (eye, target, up))
+    back = eye - target
+    back /= np.linalg.norm(back)
+    right = np.cross(up, back)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(back, right)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = right, true_up, back, eye
+    return m
+
+
 def orthonormalize(m: np.ndarray) -> np.ndarray:
     """Rigid part of an affine [4, 4] matrix (column convention): rotation + translation.
 
