@@ -16,7 +16,13 @@ from warp_rt.device.constants import (
     TOP_BVH_PAD_RELATIVE,
     TOP_BVH_REACH_CAP,
 )
-from warp_rt.device.padded_mesh import bvh_pad, make_padded_mesh, padded_corners
+from warp_rt.device.padded_mesh import (
+    _pad_corners_kernel,
+    bvh_pad,
+    make_padded_mesh,
+    padded_corners,
+    padded_corners_host,
+)
 
 
 def random_triangles(seed: int, scale: float, offset: float, count: int = 200):
@@ -43,6 +49,32 @@ def test_build_boxes_contain_exact_boxes_grown_by_pad(seed, log_scale, log_offse
     assert np.all(b.min(axis=1) <= e.min(axis=1) - pad)
     assert np.all(b.max(axis=1) >= e.max(axis=1) + pad)
     assert np.all(b.min(axis=1) < e.min(axis=1)) and np.all(b.max(axis=1) > e.max(axis=1))  # distinct floats
+
+
+def _kernel_corners(pts, tris, pad32):
+    init_warp()
+    n = 3 * len(tris)
+    build, exact = wp.empty(n, dtype=wp.vec3), wp.empty(n, dtype=wp.vec3)
+    wp.launch(_pad_corners_kernel, dim=len(tris), inputs=[wp.array(pts, dtype=wp.vec3),
+              wp.array(tris.reshape(-1), dtype=int), pad32, build, exact])
+    return build.numpy(), exact.numpy()
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31), log_scale=st.floats(-4, 37), log_offset=st.floats(-3, 37),
+       log_pad=st.floats(-30, 30))
+def test_host_padding_is_the_kernel_bit_for_bit(seed, log_scale, log_offset, log_pad):
+    """A cold CPU build pads with numpy (no compile), a warm one with the kernel: both give the same bits,
+    so a render never depends on the state of the kernel cache."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        pts, tris = random_triangles(seed, min(10.0**log_scale, 1e37), min(10.0**log_offset, 1e37))
+    pts = np.nan_to_num(pts, posinf=3.0e38, neginf=-3.0e38)
+    pad32 = float(round_up(np.array([10.0**log_pad]))[0])
+    kb, ke = _kernel_corners(pts, tris, pad32)
+    with np.errstate(over="ignore"):
+        hb, he = padded_corners_host(pts, tris, pad32)
+    assert np.array_equal(ke, he)
+    assert np.array_equal(kb, hb)
 
 
 def test_outward_rounding():

@@ -55,6 +55,19 @@ def _in_cache(module, device, block_dim: int) -> bool:
         return False
 
 
+def kernels_ready(kernels: Iterable, device: str) -> bool:
+    """Whether every module of ``kernels`` is loaded in this process or in Warp's kernel cache (no compile)."""
+    import warp as wp
+
+    dev = wp.get_device(device)
+    for kernel in kernels:
+        module = kernel.module
+        bd = _block_dim(module, dev)
+        if not (_is_loaded(module, dev, bd) or _in_cache(module, dev, bd)):
+            return False
+    return True
+
+
 def load_kernels(kernels: Iterable, device: str, what: str = "this scene") -> float:
     """Load the modules of ``kernels`` on ``device``, announcing and timing any compilation.
 

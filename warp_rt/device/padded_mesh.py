@@ -105,6 +105,37 @@ def _pad_corners_kernel(points: wp.array(dtype=wp.vec3), tris: wp.array(dtype=in
     build[3 * t + 2] = b2
 
 
+#: Up to this many triangles, a CPU build whose corner kernel is not compiled yet pads the corners with
+#: numpy instead (same bits; ~3 s per million triangles on this project's 2-core machine, where compiling
+#: the kernel module costs 4-18 s): a first render of a small scene does not wait for that compile.
+HOST_PADDING_MAX_TRIANGLES = 1_000_000
+
+
+def padded_corners_host(points: np.ndarray, tris: np.ndarray, pad32: float) -> tuple[np.ndarray, np.ndarray]:
+    """numpy twin of ``_pad_corners_kernel``: (build, exact) [3T, 3] float32, bit for bit the kernel's.
+
+    ``pad32`` is the float32 pad (already rounded up).  Every operation is the kernel's, in float32 and
+    in the same order (tests/test_padded_mesh.py compares the two bitwise).
+    """
+    c = np.ascontiguousarray(points, np.float32)[np.ascontiguousarray(tris, np.int32)]  # [T, corner, axis]
+    exact = c.reshape(-1, 3).copy()
+    i_max = np.argmax(c, axis=1)  # first corner holding the maximum, per axis [T, 3]
+    i_min = np.argmin(c, axis=1)
+    i_min = np.where(i_min == i_max, (i_max + 1) % 3, i_min)
+    pad_k = np.float32(pad32) * np.float32(1.0 + 9.5367431640625e-07)
+    rel = np.float32(4.76837158203125e-07)
+    lim = np.float32(FLOAT32_MAX)
+    hi = c.max(axis=1)
+    lo = c.min(axis=1)
+    hi = np.clip(hi + (pad_k + np.abs(hi) * rel), -lim, lim)
+    lo = np.clip(lo - (pad_k + np.abs(lo) * rel), -lim, lim)
+    t = np.arange(len(c))[:, None]
+    a = np.arange(3)[None, :]
+    c[t, i_min, a] = lo
+    c[t, i_max, a] = hi
+    return c.reshape(-1, 3), exact
+
+
 def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float, device: str = "cpu") -> tuple[wp.array, wp.array]:
     """(build, exact) [3T] vec3 device arrays, one row per triangle corner: build's triangle boxes contain
     exact's grown by pad.
@@ -113,15 +144,19 @@ def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float, device: str
     (a different corner when all three are equal) to min - pad, rounded outwards, clipped to the
     finite float32 range (``_pad_corners_kernel``).
     """
+    from ..compile_notice import kernels_ready, load_kernels
+
     tris = np.ascontiguousarray(tris, np.int32)
     n = 3 * len(tris)
+    pad32 = float(round_up(np.array([pad]))[0])  # >= pad
+    if (0 < len(tris) <= HOST_PADDING_MAX_TRIANGLES and wp.get_device(device).is_cpu
+            and not kernels_ready([_pad_corners_kernel], device)):
+        build, exact = padded_corners_host(points, tris, pad32)
+        return wp.array(build, dtype=wp.vec3, device=device), wp.array(exact, dtype=wp.vec3, device=device)
     src = wp.array(np.ascontiguousarray(points, np.float32), dtype=wp.vec3, device=device)
     build = wp.empty(n, dtype=wp.vec3, device=device)
     exact = wp.empty(n, dtype=wp.vec3, device=device)
     if len(tris):
-        pad32 = float(round_up(np.array([pad]))[0])  # >= pad
-        from ..compile_notice import load_kernels
-
         load_kernels([_pad_corners_kernel], device, "the scene's meshes")
         wp.launch(_pad_corners_kernel, dim=len(tris), device=device,
                   inputs=[src, wp.array(tris.reshape(-1), dtype=int, device=device), pad32, build, exact])
