@@ -9,6 +9,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 ASSETS = ROOT.parent / "shared" / "usd_assets"
 STAGES = ROOT / "stages"
+#: The root layers of the shared real assets the importer, renderer and info are tested on (README there).
+ASSET_STAGES = (
+    "teapot/Teapot.usd",
+    "mcusd/McUsd.usda",
+    "primitives/all_primitives.usda",
+    "subdiv_pyramids/Creases_SpinningPyramids.usda",
+    "texcoord/TextureCoordinateTest.usda",
+    "native_metallic/nativeMetallic.usda",
+    "normals_usdz/NormalsTextureBiasAndScale.usdz",
+    "embree_primitives/primitives.usda",
+)
 
 #: ``WARP_RT_TEST_DEVICE=cuda pytest`` runs every render of the suite on that device (tools/gpu_check.sh):
 #: RenderSettings' default device is ``$WARP_RT_DEVICE``.  Unit tests of single device functions keep

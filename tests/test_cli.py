@@ -10,20 +10,9 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 import pytest
-from conftest import ASSETS, STAGES, require_asset
+from conftest import ASSET_STAGES, ASSETS, STAGES, require_asset
 
 from warp_rt.cli import main
-
-ASSET_STAGES = [
-    "teapot/Teapot.usd",
-    "mcusd/McUsd.usda",
-    "primitives/all_primitives.usda",
-    "subdiv_pyramids/Creases_SpinningPyramids.usda",
-    "texcoord/TextureCoordinateTest.usda",
-    "native_metallic/nativeMetallic.usda",
-    "normals_usdz/NormalsTextureBiasAndScale.usdz",
-    "embree_primitives/primitives.usda",
-]
 
 
 def read_exr(path: Path) -> dict[str, np.ndarray]:

@@ -12,7 +12,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import ASSETS, STAGES, require_asset
+from conftest import ASSET_STAGES, ASSETS, STAGES, require_asset
 from scene_builders import PLANE, camera, make_scene, point_light
 from usd_features_reference import expected_flags, stage_effects
 
@@ -23,16 +23,6 @@ from warp_rt.scene import Material
 from warp_rt.settings import RenderSettings
 
 STAGE_FILES = sorted(STAGES.glob("*.usda"))
-ASSET_ROOTS = [
-    "teapot/Teapot.usd",
-    "mcusd/McUsd.usda",
-    "primitives/all_primitives.usda",
-    "subdiv_pyramids/Creases_SpinningPyramids.usda",
-    "texcoord/TextureCoordinateTest.usda",
-    "native_metallic/nativeMetallic.usda",
-    "normals_usdz/NormalsTextureBiasAndScale.usdz",
-    "embree_primitives/primitives.usda",
-]
 INTEGRATORS = ("raycast", "whitted", "path")
 #: Features that depend on the content (the reference decides them); the rest are settings.
 CONTENT_FLAGS = ("lights", "environment", "emission", "shadows", "soft_shadows", "reflection", "refraction",
@@ -98,7 +88,7 @@ def test_features_of_example_stages(path, integrator):
 
 
 @pytest.mark.parametrize("integrator", INTEGRATORS)
-@pytest.mark.parametrize("root", ASSET_ROOTS)
+@pytest.mark.parametrize("root", ASSET_STAGES)
 def test_features_of_real_assets(root, integrator):
     check_features(_asset(root), integrator)
 
