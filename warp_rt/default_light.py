@@ -48,15 +48,33 @@ def has_emitters(lights, materials) -> bool:
     return bool(lights) or any(m.is_emissive or m.textured("emissiveColor") for m in materials)
 
 
-def default_lights(camera: Camera) -> tuple[Light, Light]:
-    """(headlight, dome) for a render through ``camera`` (see module docstring)."""
+def default_lights(camera: Camera | None) -> tuple[Light, Light]:
+    """(headlight, dome) for a render through ``camera`` (see module docstring).
+
+    ``camera`` None: the headlight looks down -Z of the world (for :func:`rig_for_features`,
+    where only the kinds of the rig's lights matter, not their direction).
+    """
     from .camera_model import orthonormalize
 
-    frame = orthonormalize(camera.camera_to_world)  # DistantLight emits along its local -Z: the view direction
+    # DistantLight emits along its local -Z: the view direction
+    frame = np.eye(4) if camera is None else orthonormalize(camera.camera_to_world)
     head = Light(path=HEADLIGHT_PATH, kind=LightKind.DISTANT, object_to_world=frame,
                  radiance=(HEADLIGHT_IRRADIANCE,) * 3)
     dome = Light(path=DOME_PATH, kind=LightKind.DOME, object_to_world=np.eye(4), radiance=(DOME_RADIANCE,) * 3)
     return head, dome
+
+
+def rig_for_features(scene: Scene) -> Scene:
+    """``scene`` with the rig's lights in some direction when ``scene.default_light`` is set, else ``scene``.
+
+    Features (``warp_rt.features.compute_features``) depend on the kinds of the lights only, not
+    on where the headlight points: this lets them be computed before the camera is known, so
+    ``warp-rt info``, a caller of ``render_with_features`` and the renderer agree on a lightless
+    stage (the rig's distant light and dome switch ``lights``, ``environment`` and ``shadows`` on).
+    """
+    if not scene.default_light:
+        return scene
+    return scene.replace(lights=scene.lights + default_lights(None), default_light=False)
 
 
 def with_default_light(scene: Scene, camera: Camera) -> Scene:

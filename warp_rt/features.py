@@ -121,7 +121,14 @@ def used_materials(scene: Scene) -> list[Material]:
 
 
 def compute_features(scene: Scene, settings: RenderSettings) -> Features:
-    """Derive the Features of a scene under settings, with a reason for each one on."""
+    """Derive the Features of a scene under settings, with a reason for each one on.
+
+    A scene with ``default_light`` set counts the default light rig's lights (the renderer adds
+    them once it knows the camera: ``warp_rt.default_light``).
+    """
+    from .default_light import rig_for_features
+
+    scene = rig_for_features(scene)
     reasons: dict[str, str] = {}
     materials = used_materials(scene)
     lights = [l for l in scene.lights if l.kind != LightKind.DOME]
