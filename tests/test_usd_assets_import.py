@@ -132,9 +132,9 @@ def test_teapot():
     assert proto.path == "/Teapot/Geometry" and proto.num_triangles == 2472  # README: 2,472 before subdivision
     assert proto.subdivision == "" and SUBDIV not in scene.warnings.entries  # --subdiv-level 0: the cage
     assert scene.metrics.up_axis == "Y"
-    smooth = load_stage(asset("teapot"))  # default level: the Catmull-Clark limit surface
+    smooth = load_stage(asset("teapot"))  # default level (auto, 640x480 automatic camera): the limit surface
     (refined,) = smooth.prototypes
-    assert refined.subdivision == "catmullClark level 2 (limit surface)"
+    assert refined.subdivision.startswith("catmullClark level 2 (limit surface) (auto: ")
     counts = np.asarray(UsdGeom.Mesh(_.GetPrimAtPath("/Teapot/Geometry")).GetFaceVertexCountsAttr().Get())
     assert refined.num_triangles == 2 * 4 * int(counts.sum())  # k quads per k-gon, then 4 per level, 2 triangles
     assert np.all(np.isfinite(refined.corner_normals))
@@ -168,7 +168,8 @@ def test_subdiv_pyramids_instanced_and_animated():
     assert sorted(scene.instance_paths.values()) == sorted((p, -1) for p in PYRAMIDS)
     assert SUBDIV not in scene.warnings.entries
     smooth = load_stage(asset("subdiv_pyramids"))
-    assert [p.subdivision for p in smooth.prototypes] == ["catmullClark level 4 (limit surface)"] * 3
+    # auto level from /World/Camera at 640x480: the few large cage faces need the cap, level 5
+    assert [p.subdivision.split(" (auto")[0] for p in smooth.prototypes] == ["catmullClark level 5 (limit surface)"] * 3
     later, _ = check_scene_against_pxr(asset("subdiv_pyramids"), time=96.0)
     assert later.time == 96.0
     moved = np.abs(later.instances.object_to_world - scene.instances.object_to_world).max()

@@ -39,10 +39,21 @@ def _positive_int(text: str) -> int:
 _DEFAULTS = RenderSettings()
 
 
+def _subdiv_level(text: str) -> int | None:
+    """``--subdiv-level``: "auto" -> None (per mesh, warp_rt.usd.subdiv_lod), else an integer (range checked later)."""
+    if text == "auto":
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer or 'auto', got {text!r}") from None
+
+
 def _add_subdiv_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--subdiv-level", type=_positive_int, default=None, metavar="N",
-        help="refine subdivision surfaces to level N (0: control cages; default: per mesh, see README)",
+        "--subdiv-level", type=_subdiv_level, default=None, metavar="N|auto",
+        help="refine subdivision surfaces to level N (0: control cages; default auto: per mesh, refined edges "
+             "~4 px in the render camera, levels 1..5; see README)",
     )
 
 

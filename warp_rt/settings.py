@@ -82,7 +82,7 @@ class RenderSettings:
     aperture_blades: int = 0  # depth of field: 0 = circular aperture, >= 3 = a regular polygon of that many blades
     sensor: str | None = None  # camera sensor preset name or TOML file (warp_rt.sensors.camera_sensor); None: none
     sensor_noise: bool = True  # with a sensor: photon shot, dark, read and fixed-pattern noise (--no-noise: off)
-    subdiv_level: int | None = None  # load: subdivision level (None: per-mesh rule, 0: cages); pass to load_stage
+    subdiv_level: int | None = None  # load: subdivision level (None/"auto": per mesh from the projected size, 0: cages)
     denoise: bool = False  # add an Open Image Denoise layer (denoised.R/G/B; biased) to the noisy beauty
     motion_blur: bool | None = None  # None: as the stage authors (shutter:open/close); False: --no-motion-blur
     rolling_shutter: str | None = None  # scan order token (topToBottom, ...); None: as the camera authors
@@ -186,8 +186,9 @@ MAX_SUBDIV_LEVEL = 8
 
 
 def check_subdiv_level(level) -> int | None:
-    """``--subdiv-level``: None or an integer in 0..MAX_SUBDIV_LEVEL (SettingsError naming the option)."""
-    if level is None:
+    """``--subdiv-level``: None or "auto" (-> None: per mesh from the projected size, warp_rt.usd.subdiv_lod)
+    or an integer in 0..MAX_SUBDIV_LEVEL (SettingsError naming the option)."""
+    if level is None or level == "auto":
         return None
     integral = isinstance(level, numbers.Integral) and not isinstance(level, bool)  # numpy ints too
     if not integral or not 0 <= int(level) <= MAX_SUBDIV_LEVEL:

@@ -45,6 +45,10 @@ class StageOptions:
         purposes: purposes drawn besides ``default`` (subset of :data:`PURPOSES`).
         default_light: light a stage without lights and emissive materials with the
             default rig (``warp_rt.default_light``).
+        view_camera: the camera the stage will be rendered through (``--camera``; None: the
+            renderer's choice), for the automatic subdivision level (``warp_rt.usd.subdiv_lod``).
+        view_resolution: (width, height) of that render [pixels]; None: the stage's
+            RenderSettings, else 640x480.
     """
 
     strict: bool = False
@@ -52,6 +56,8 @@ class StageOptions:
     load: str = "all"
     purposes: tuple[str, ...] = DEFAULT_PURPOSES
     default_light: bool = True
+    view_camera: str | None = None
+    view_resolution: tuple[int, int] | None = None
 
     def validate(self) -> "StageOptions":
         """Raise SettingsError naming the option when a value is invalid; returns self."""
@@ -112,4 +118,14 @@ def options_from_args(args) -> StageOptions:
         load=args.load,
         purposes=parse_purposes(args.purpose),
         default_light=not args.no_default_light,
+        view_camera=getattr(args, "camera", None),
+        view_resolution=_view_resolution(args),
     ).validate()
+
+
+def _view_resolution(args) -> tuple[int, int] | None:
+    """(width, height) of ``--width``/``--height`` when the command has both, else None (see StageOptions)."""
+    width, height = getattr(args, "width", None), getattr(args, "height", None)
+    if isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0:
+        return (width, height)
+    return None

@@ -27,6 +27,7 @@ from .render_settings import read_conform_policy, read_render_resolution
 from .semantics import SemanticLabels
 from .skinning import pose_skinned_meshes
 from .stage import open_stage, read_metrics, time_code
+from .subdiv_lod import stage_view
 from .textures import TextureLibrary
 
 __all__ = ["load_stage"]
@@ -45,8 +46,10 @@ def load_stage(path: str, time: float | None = None, session_layer=None, subdiv_
             randomizations); None: a fresh anonymous one.  Variant selections and posed
             skinned points are written on it.
         subdiv_level: meshes whose ``subdivisionScheme`` is not ``none`` (the schema's fallback is
-            catmullClark) are refined to this level and drawn as their limit surface; None picks a
-            level per mesh (``warp_rt.usd.subdiv.default_level``); 0 draws control cages.
+            catmullClark) are refined to this level and drawn as their limit surface; None ("auto")
+            picks a level per mesh from its projected size in the render camera
+            (``warp_rt.usd.subdiv_lod``; ``options.view_camera`` / ``view_resolution``); 0 draws
+            control cages.
         options: composition and drawing choices (strict, variants, payloads,
             purposes, default light); keyword arguments of the same names
             (``strict=True``, ...) override its fields.
@@ -101,15 +104,19 @@ def _load_stage(path: str, time: float | None, options: StageOptions, session_la
     materials = MaterialLibrary(stage, warnings, textures=textures)
     semantics = SemanticLabels(warnings, tc)
     purposes = (UsdGeom.Tokens.default_,) + tuple(options.purposes)
+    cameras = read_cameras(stage, tc, xform_cache, warnings)
+    view = None
+    if subdiv_level is None:  # auto: from the render camera (warp_rt.usd.subdiv_lod)
+        view = stage_view(stage, cameras, tc, purposes, read_metrics(stage).up_axis, options.view_camera,
+                          options.view_resolution)
     placer = Placer(str(path), tc, xform_cache, materials, semantics, warnings, purposes=purposes,
-                    subdiv_level=subdiv_level)
+                    subdiv_level=subdiv_level, subdiv_view=view)
     placer.place_stage(stage)
     placed = placer.finish()
     lights = read_lights(stage, tc, xform_cache, warnings, textures)
     lit = has_emitters(lights, materials.materials)
     if not lit:
         warnings.add(DEFAULT_LIGHT_WARNING if options.default_light else NO_LIGHT_WARNING, "/")
-    cameras = read_cameras(stage, tc, xform_cache, warnings)
     motion = read_motion(stage, tc, placed.prototypes, placed.instances, placed.instance_paths, placed.shapes,
                          cameras, warnings)
     scene = Scene(

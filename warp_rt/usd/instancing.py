@@ -31,6 +31,7 @@ else one gprim.
 from __future__ import annotations
 
 from collections.abc import Iterator
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +40,7 @@ from pxr import Usd, UsdGeom
 from ..errors import StageError
 from ..scene import AnalyticShapes, Instances, MeshPrototype, WarningLog
 from ..scene_checks import drawable_transforms
-from . import geometry, points_curves
+from . import geometry, points_curves, subdiv_lod
 
 #: Purposes that a final-quality render draws by default (``guide`` and ``proxy`` are
 #: skipped; ``StageOptions.purposes`` / ``--purpose`` chooses others besides ``default``).
@@ -116,7 +117,8 @@ class Placer:
     """Walks a stage and accumulates prototypes, placements and analytic shapes."""
 
     def __init__(self, source: str, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, materials, semantics,
-                 warnings: WarningLog, purposes: tuple[str, ...] = DRAWN_PURPOSES, subdiv_level: int | None = None):
+                 warnings: WarningLog, purposes: tuple[str, ...] = DRAWN_PURPOSES, subdiv_level: int | None = None,
+                 subdiv_view=None):
         self.source = source
         self.purposes = tuple(purposes)
         self.time = time
@@ -125,6 +127,7 @@ class Placer:
         self.semantics = semantics
         self.warnings = warnings
         self.subdiv_level = subdiv_level  # refinement of subdivision surfaces (see geometry.build_mesh)
+        self.subdiv_view = subdiv_view  # subdiv_lod.SubdivView: level per mesh when subdiv_level is None
         self.prototypes: list[MeshPrototype] = []
         self._prototype_cache: dict[tuple, int | None] = {}
         self._items_cache: dict[str, list[DrawItem]] = {}
@@ -158,7 +161,7 @@ class Placer:
         spec = None
         shape_rows = None
         if prim.IsA(UsdGeom.Mesh):
-            index = self._mesh_prototype(prim, path)
+            index = self._mesh_prototype(prim, path, worlds)
         elif prim.IsA(UsdGeom.Points):
             shape_rows = points_curves.points_shapes(prim, self.time, f"{self.source}: {path}")
         elif prim.IsA(UsdGeom.BasisCurves):
@@ -290,11 +293,16 @@ class Placer:
 
     # -- prototypes ------------------------------------------------------
 
-    def _mesh_prototype(self, prim: Usd.Prim, path: str) -> int | None:
-        key = ("mesh", _source_path(prim), geometry.material_key(prim, self.materials, self.time))
+    def _mesh_prototype(self, prim: Usd.Prim, path: str, worlds: np.ndarray) -> int | None:
+        level, auto = self.subdiv_level, None
+        if level is None and self.subdiv_view is not None:  # one prototype per level the placements need
+            level = auto = subdiv_lod.mesh_level(prim, self.time, worlds, self.subdiv_view, f"{self.source}: {path}")
+        key = ("mesh", _source_path(prim), geometry.material_key(prim, self.materials, self.time), level)
         if key not in self._prototype_cache:
             proto = geometry.build_mesh(prim, self.time, key[2], self.warnings, f"{self.source}: {path}", path,
-                                        materials=self.materials.materials, subdiv_level=self.subdiv_level)
+                                        materials=self.materials.materials, subdiv_level=level)
+            if proto is not None and auto is not None and proto.subdivision:
+                proto = dataclasses.replace(proto, subdivision=f"{proto.subdivision} ({self.subdiv_view.describe()})")
             self._prototype_cache[key] = self._add_prototype(proto)
         return self._prototype_cache[key]
 
