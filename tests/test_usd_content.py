@@ -493,6 +493,79 @@ def test_points_and_curves_have_exact_depths(points_curves_scene):
         np.testing.assert_allclose(film.aovs["albedo"][on], np.broadcast_to(colour, (int(on.sum()), 3)), atol=1e-6)
 
 
+RIBBONS = """
+def BasisCurves "Facing"
+{
+    uniform token type = "linear"
+    int[] curveVertexCounts = [2]
+    point3f[] points = [(-2, 1, 0), (2, 1, 0)]
+    float[] widths = [0.8] (
+        interpolation = "constant"
+    )
+    normal3f[] normals = [(0, 0, 1)] (
+        interpolation = "constant"
+    )
+}
+def BasisCurves "Tilted"
+{
+    uniform token type = "cubic"
+    uniform token basis = "bezier"
+    int[] curveVertexCounts = [4]
+    point3f[] points = [(-2, -1, 0), (-0.5, -1, 0), (0.5, -1, 0), (2, -1, 0)]
+    float[] widths = [0.8, 0.8, 0.8, 0.8] (
+        interpolation = "vertex"
+    )
+    normal3f[] primvars:normals = [(0, 0.70710678, 0.70710678), (0, 0.70710678, 0.70710678)] (
+        interpolation = "varying"
+    )
+}
+def BasisCurves "BadNormals"
+{
+    uniform token type = "linear"
+    int[] curveVertexCounts = [2]
+    point3f[] points = [(-1, 0, 0), (1, 0, 0)]
+    float[] widths = [0.2]
+    normal3f[] normals = [(0, 0, 1), (0, 0, 1), (0, 0, 1)] (
+        interpolation = "vertex"
+    )
+}
+"""
+
+
+def test_ribbons_have_exact_depths():
+    """Curves with normals are oriented ribbons (UsdGeomBasisCurves): one facing the camera (plane z = 0,
+    |x| <= 2, |y - 1| <= 0.4) and one tilted 45 degrees about its axis (plane y + z = -1 through the
+    straight cubic bezier at y = -1, half-width 0.4 along (0, 1, -1)/sqrt(2)); normals that do not fit the
+    curves fall back to tubes with one warning."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        scene = warp_rt.load_stage(write(Path(d) / "ribbons.usda", RIBBONS + CAMERA))
+    assert "BasisCurves normals (vertex, 3 values) do not fit the curves: drawn as round tubes" in scene.warnings.entries
+    ribbons = {p.path: p for p in scene.prototypes}
+    assert set(ribbons) == {"/Facing", "/Tilted"} and all(p.double_sided for p in ribbons.values())
+    np.testing.assert_allclose(ribbons["/Tilted"].corner_normals.reshape(-1, 3),
+                               np.tile([0, 2 ** -0.5, 2 ** -0.5], (ribbons["/Tilted"].num_triangles * 3, 1)), atol=1e-6)
+    film = raycast(scene)
+    o, d = rays(scene)
+    got = film.aovs["distance_to_camera"]
+    t_face = -o[..., 2] / d[..., 2]
+    p = o + t_face[..., None] * d
+    face_in = (np.abs(p[..., 0]) < 1.95) & (np.abs(p[..., 1] - 1) < 0.37)
+    face_out = (np.abs(p[..., 0]) > 2.05) | (np.abs(p[..., 1] - 1) > 0.43)
+    t_tilt = (-1 - o[..., 1] - o[..., 2]) / (d[..., 1] + d[..., 2])
+    q = o + t_tilt[..., None] * d
+    half = 0.4 / np.sqrt(2)  # extent of the tilted ribbon along y (and z)
+    tilt_in = (np.abs(q[..., 0]) < 1.95) & (np.abs(q[..., 1] + 1) < half - 0.03)
+    tilt_out = (np.abs(q[..., 0]) > 2.05) | (np.abs(q[..., 1] + 1) > half + 0.03)
+    assert face_in.sum() > 50 and tilt_in.sum() > 20
+    np.testing.assert_allclose(got[face_in], t_face[face_in], rtol=2e-5)
+    np.testing.assert_allclose(got[tilt_in], t_tilt[tilt_in], rtol=2e-5)
+    tube = (np.abs(p[..., 0]) < 1.2) & (np.abs(p[..., 1]) < 0.15)  # the tube along x at y = z = 0
+    assert np.all(np.isinf(got[face_out & tilt_out & ~tube]))
+    assert np.isfinite(got[tube]).any()  # the tube fallback is drawn
+
+
 def test_cubic_curves_follow_their_basis():
     from warp_rt.usd.points_curves import CUBIC_SAMPLES, _cubic_polyline
 

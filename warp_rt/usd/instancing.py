@@ -165,9 +165,11 @@ class Placer:
         elif prim.IsA(UsdGeom.Points):
             shape_rows = points_curves.points_shapes(prim, self.time, f"{self.source}: {path}")
         elif prim.IsA(UsdGeom.BasisCurves):
-            shape_rows, normals = points_curves.curves_shapes(prim, self.time, f"{self.source}: {path}")
-            if normals:
-                self._warn_once("BasisCurves normals (oriented ribbons) not honoured: drawn as round tubes", path)
+            index, why = self._ribbon_prototype(prim, path)  # authored normals: oriented ribbons
+            if why:  # no usable normals: round tubes of their widths (the schema's widths-only curves)
+                shape_rows, normals = points_curves.curves_shapes(prim, self.time, f"{self.source}: {path}")
+                if normals:
+                    self._warn_once(f"BasisCurves {why}: drawn as round tubes", path)
         elif type_name in geometry.TESSELLATED_TYPES:
             index = self._tessellated_prototype(prim, path)
         elif type_name in geometry.ANALYTIC_TYPES:
@@ -305,6 +307,28 @@ class Placer:
                 proto = dataclasses.replace(proto, subdivision=f"{proto.subdivision} ({self.subdiv_view.describe()})")
             self._prototype_cache[key] = self._add_prototype(proto)
         return self._prototype_cache[key]
+
+    def _ribbon_prototype(self, prim: Usd.Prim, path: str) -> tuple[int | None, str]:
+        """(prototype index or None, "") of a BasisCurves' oriented ribbons, or (None, why not) for tubes."""
+        key = ("ribbon", _source_path(prim))
+        if key in self._prototype_cache:
+            return self._prototype_cache[key], ""
+        ribbon, why = points_curves.ribbon_mesh(prim, self.time, f"{self.source}: {path}")
+        if ribbon is None:
+            return None, why
+        proto = None
+        if len(ribbon.triangles):
+            per_element = {int(e): self.materials.index_for_constant(prim, self.time, int(e))
+                           for e in np.unique(ribbon.element)}
+            proto = MeshPrototype(
+                path=path, points=ribbon.points.astype(np.float32), triangles=ribbon.triangles.astype(np.int32),
+                corner_normals=ribbon.corner_normals.astype(np.float32),
+                triangle_materials=np.array([per_element[int(e)] for e in ribbon.element], np.int32),
+                double_sided=True)  # a ribbon is a flat sheet: both sides are its surface
+        else:
+            self._warn_once("BasisCurves has nothing to draw (no points, or zero widths)", path)
+        self._prototype_cache[key] = self._add_prototype(proto)
+        return self._prototype_cache[key], ""
 
     def _tessellated_prototype(self, prim: Usd.Prim, path: str) -> int | None:
         params = geometry.tessellated_params(prim, self.time, f"{self.source}: {path}")

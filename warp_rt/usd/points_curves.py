@@ -1,4 +1,4 @@
-"""``UsdGeom.Points`` and ``UsdGeom.BasisCurves`` as analytic spheres and cylinders.
+"""``UsdGeom.Points`` and ``UsdGeom.BasisCurves`` as analytic spheres and cylinders, or oriented ribbons.
 
 Points: one analytic sphere per point, of diameter its width (``widths`` with
 vertex/varying interpolation, a constant width, else the schema's fallback width 1
@@ -10,8 +10,16 @@ is evaluated at :data:`CUBIC_SAMPLES` points per segment; the resulting polyline
 linear curve as authored) is drawn as one analytic cylinder per segment (radius the
 mean of its two end widths / 2) with an analytic sphere at every vertex, so joints and
 ends are round.  A straight segment of constant width is therefore exact: depths are
-those of a cylinder in closed form.  Authored ``normals`` (camera-facing vs oriented
-ribbons) are not honoured: every curve is a round tube (warned once).
+those of a cylinder in closed form.
+
+As the schema says ("curves with only widths defined are imaged as tubes with radius
+width / 2; curves with both widths and normals are imaged as ribbons oriented in the
+direction of the interpolated normal vectors"), a curve with authored ``normals`` (or
+``primvars:normals``) is an **oriented ribbon** (:func:`ribbon_mesh`): a double-sided
+triangle strip over the same polyline, its width across ``normal x tangent``.  Curves
+without normals are tubes; camera-facing ribbons (what some renderers draw for
+widths-only curves) are not made, as the schema asks for tubes.  Normals whose count
+does not fit their interpolation fall back to tubes (warned once).
 
 Written here rather than taken from a library: the shapes are the analytic ones the
 renderer already intersects; what remains is the UsdGeom basis matrices (the
@@ -181,3 +189,145 @@ def curves_shapes(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> tuple[Shape
     rows = ShapeRows(np.asarray(kinds, np.int32), np.asarray(frames, np.float64).reshape(-1, 4, 4),
                      np.asarray(params, np.float32).reshape(-1, 4), np.asarray(elements, np.int64))
     return rows, normals
+
+
+# ---------------------------------------------------------------------------
+# Oriented ribbons: BasisCurves with authored normals
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RibbonMesh:
+    """Oriented ribbons of a BasisCurves as triangles in the prim's local frame.
+
+    Attributes:
+        points: [V, 3] ribbon edge points (two per polyline vertex: centre -/+ half width along n x t).
+        triangles: [T, 3] vertex indices, counter-clockwise seen from the side the normals point to.
+        corner_normals: [T, 3, 3] the interpolated authored normal (made orthogonal to the tangent) at each corner.
+        element: [T] first curve vertex of each triangle's curve (per-curve primvars, as the tubes).
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    corner_normals: np.ndarray
+    element: np.ndarray
+
+
+def _curve_normals(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, str] | None:
+    """(normals [n, 3], interpolation) from ``primvars:normals`` (preferred) or ``normals``; None if unauthored."""
+    curves = UsdGeom.BasisCurves(prim)
+    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("normals")
+    if pv and pv.HasAuthoredValue():
+        raw, interp = pv.ComputeFlattened(time), str(pv.GetInterpolation())
+    elif curves.GetNormalsAttr().HasAuthoredValue():
+        raw, interp = curves.GetNormalsAttr().Get(time), str(curves.GetNormalsInterpolation())
+    else:
+        return None
+    return np.asarray(raw if raw is not None else [], np.float64).reshape(-1, 3), interp
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
+
+
+def _ribbon_strip(pts: np.ndarray, wid: np.ndarray, nrm: np.ndarray, base: int):
+    """One polyline's strip: (vertices [2N, 3], triangles [2(N-1), 3], corner normals [2(N-1), 3, 3])."""
+    tangent = np.gradient(pts, axis=0) if len(pts) > 2 else np.repeat((pts[1] - pts[0])[None], len(pts), axis=0)
+    tangent = _unit(tangent)
+    n = _unit(nrm - np.einsum("ij,ij->i", nrm, tangent)[:, None] * tangent)  # the normal, orthogonal to the tangent
+    side = _unit(np.cross(n, tangent)) * (0.5 * wid)[:, None]
+    left, right = pts - side, pts + side
+    verts = np.stack([left, right], axis=1).reshape(-1, 3)  # vertex 2i: left of sample i, 2i + 1: right
+    i = np.arange(len(pts) - 1)
+    a, b, c, d = 2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3  # (left_i, right_i, left_i+1, right_i+1)
+    tris = np.concatenate([np.stack([a, c, b], 1), np.stack([b, c, d], 1)])  # (l_i, l_i+1, r_i): +n facing
+    normals_v = np.repeat(n, 2, axis=0)
+    return verts, tris + base, normals_v[tris]
+
+
+def ribbon_mesh(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> tuple[RibbonMesh | None, str]:
+    """A BasisCurves with authored normals as oriented ribbons (UsdGeomBasisCurves: "curves with both widths
+    and normals are imaged as ribbons oriented in the direction of the interpolated normal vectors").
+
+    Each curve is evaluated to the same polyline as the tubes (:func:`curves_shapes`); the ribbon spans
+    the polyline with its width across ``normal x tangent``, the normal interpolated like the points
+    (vertex: through the basis; varying: linearly between segment ends; uniform: one per curve;
+    constant: one).
+
+    Returns:
+        (ribbon, "") or (None, reason) when the normals cannot be used (the caller draws tubes and warns).
+    """
+    authored = _curve_normals(prim, time)
+    if authored is None:
+        return None, "no normals"
+    normals, interp = authored
+    curves = UsdGeom.BasisCurves(prim)
+    p = _points(prim, time, where)
+    counts = np.asarray(curves.GetCurveVertexCountsAttr().Get(time) or [], np.int64)
+    if counts.size and (counts.min() < 0 or counts.sum() > len(p)):
+        raise StageError(f"{where}: curveVertexCounts sum to {int(counts.sum())} but there are {len(p)} points")
+    if not np.all(np.isfinite(normals)):
+        raise StageError(f"{where}: normals contain NaN or Inf")
+    w = _widths(prim, time, len(p), where)
+    ctype = str(curves.GetTypeAttr().Get(time) or "cubic")
+    basis = str(curves.GetBasisAttr().Get(time) or "bezier")
+    wrap = str(curves.GetWrapAttr().Get(time) or "nonperiodic")
+    cubic = ctype == "cubic" and basis in _BASES
+    varying_counts = list(_varying_per_curve(counts, basis, wrap)) if cubic else [int(c) for c in counts]
+    expected = {"constant": 1, "uniform": len(counts), "vertex": int(counts.sum()), "varying": sum(varying_counts)}
+    if interp not in expected or len(normals) != expected[interp]:
+        return None, f"normals ({interp}, {len(normals)} values) do not fit the curves"
+    verts, tris, cn, elem = [], [], [], []
+    start = vstart = base = 0
+    for ci, n in enumerate(counts):
+        n = int(n)
+        cv, cw = p[start:start + n], w[start:start + n]
+        if interp == "vertex":
+            cn_v = normals[start:start + n]
+        first = start
+        start += n
+        nv = varying_counts[ci]
+        cn_var = normals[vstart:vstart + nv] if interp == "varying" else None
+        vstart += nv
+        if n < 2:
+            continue
+        if cubic:
+            pts, wid = _cubic_polyline(cv, cw, basis, wrap)
+            if interp == "vertex":
+                nrm, _ = _cubic_polyline(cn_v, cw, basis, wrap)
+        else:
+            pts, wid = (np.concatenate([cv, cv[:1]]), np.concatenate([cw, cw[:1]])) if wrap == "periodic" else (cv, cw)
+            if interp == "vertex":
+                nrm = np.concatenate([cn_v, cn_v[:1]]) if wrap == "periodic" else cn_v
+        if interp in ("constant", "uniform"):
+            nrm = np.repeat(normals[0 if interp == "constant" else ci][None], len(pts), axis=0)
+        elif interp == "varying":
+            knots = cn_var if not (wrap == "periodic") else np.concatenate([cn_var, cn_var[:1]])
+            x = np.linspace(0.0, 1.0, len(knots))
+            s = np.linspace(0.0, 1.0, len(pts))
+            nrm = np.stack([np.interp(s, x, knots[:, k]) for k in range(3)], axis=1)
+        if len(pts) < 2:
+            continue
+        v, t, c = _ribbon_strip(pts, wid, nrm, base)
+        base += len(v)
+        verts.append(v)
+        tris.append(t)
+        cn.append(c)
+        elem.append(np.full(len(t), first, np.int64))
+    if not tris:
+        return RibbonMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros((0, 3, 3)), np.zeros(0, np.int64)), ""
+    return RibbonMesh(np.concatenate(verts), np.concatenate(tris), np.concatenate(cn), np.concatenate(elem)), ""
+
+
+def _varying_per_curve(counts: np.ndarray, basis: str, wrap: str):
+    """Varying values per cubic curve (UsdGeomBasisCurves segment counts): segments + 1, or segments when
+    periodic; segments are n // vstep (periodic), n - 1 (pinned bspline / catmullRom), else (n - 4) // vstep + 1."""
+    _, vstep = _BASES[basis]
+    for n in counts:
+        n = int(n)
+        if wrap == "periodic":
+            yield max(n // vstep, 1)
+        elif wrap == "pinned" and basis in ("bspline", "catmullRom"):
+            yield max(n - 1, 1) + 1
+        else:
+            yield max((n - 4) // vstep + 1, 1) + 1
