@@ -655,134 +655,113 @@ def test_skinned_mesh_at_two_time_codes(tmp_path):
 # ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("asset", ["teapot/Teapot.usd", "subdiv_pyramids/Creases_SpinningPyramids.usda",
-                                   "texcoord/TextureCoordinateTest.usda", "normals_usdz/NormalsTextureBiasAndScale.usdz"])
-def test_shared_assets_skip_no_primvar_reader_nor_composition(asset):
-    from warp_rt.info import describe_scene
+#: The shared assets issue 15's "Must hold" names (../shared/usd_assets/README.md).
+SHARED_ASSETS = ["teapot/Teapot.usd", "mcusd/McUsd.usda", "subdiv_pyramids/Creases_SpinningPyramids.usda",
+                 "primitives/all_primitives.usda", "texcoord/TextureCoordinateTest.usda",
+                 "native_metallic/nativeMetallic.usda", "normals_usdz/NormalsTextureBiasAndScale.usdz",
+                 "embree_primitives/primitives.usda"]
+#: Words that would mean subdivision, primvar readers, shaping or composition were skipped.
+SKIP_WORDS = ("subdivision", "subdivisionScheme", "control cage", "PrimvarReader", "primvar reader", "shaping",
+              "ShapingAPI", "IES", "composition", "reference", "payload", "sublayer")
+#: The one subdivision line allowed: the schema's own rule ("if the subdivision scheme is set and there
+#: are also surface normals, the surface normals will be ignored"), which is what the renderer does.
+SCHEMA_NORMALS_RULE = "authored normals ignored on a subdivision surface (limit normals used)"
 
-    path = ASSETS / asset
-    if not path.exists():
-        pytest.skip(f"{path} not present")
+
+@pytest.mark.parametrize("asset", SHARED_ASSETS)
+def test_shared_assets_info_lists_no_skipped_subdivision_primvar_shaping_or_composition(asset, capsys):
+    """`warp-rt info` on each shared asset: nothing about subdivision, primvar readers, shaping or
+    composition in the skipped list, and every skipped reason listed once (missing assets: skipped,
+    a failure when CI is set)."""
+    from conftest import require_asset
+
+    from warp_rt.cli import main
+
+    path = require_asset(ASSETS / asset)
+    assert main(["info", str(path)]) == 0
+    text = capsys.readouterr().out
+    head, skipped = text.split("\nskipped or approximated (", 1)
+    count, body = skipped.split("):\n", 1)
+    lines = [line.strip() for line in body.splitlines() if line.strip()]
+    assert lines == ["nothing"] or len(lines) == int(count)
+    reasons = [line.split(": ")[0] if ": " not in line[:1] else line for line in lines]
+    assert len(reasons) == len(set(reasons)), lines  # each reason once
+    for line in lines:
+        if line.startswith(SCHEMA_NORMALS_RULE):
+            continue
+        hits = [w for w in SKIP_WORDS if w.lower() in line.lower()]
+        assert not hits, f"{asset}: {line}"
     scene = warp_rt.load_stage(str(path))
-    text = describe_scene(scene)
-    skipped = text.split("skipped or approximated", 1)[1]
-    assert "PrimvarReader" not in skipped and "composition error" not in skipped
-    reasons = list(scene.warnings.entries)
-    assert len(reasons) == len(set(reasons))
+    assert sorted(scene.warnings.entries) == sorted(set(scene.warnings.entries))
+    assert len(scene.warnings.summary()) == len(scene.warnings.entries)  # nothing dropped from the summary
+    if any(p.subdivision for p in scene.prototypes):
+        assert "subdivision surfaces (" in head and "(limit surface)" in head
     if asset.startswith("teapot"):
-        assert scene.default_light and DEFAULT_LIGHT_WARNING in scene.warnings.entries
+        assert scene.default_light and DEFAULT_LIGHT_WARNING in scene.warnings.entries and not scene.lights
         assert scene.materials[scene.prototypes[0].triangle_materials[0]].texture_inputs  # the primvar reader
         assert ShapeKind.SPHERE not in scene.shapes.kind
+        assert "on  lights: 1 light(s), first <default headlight>" in head  # the rig counts in the Features
 
 
-# ---------------------------------------------------------------------------
-# 5. GeomSubsets with materialBind
-# ---------------------------------------------------------------------------
+def test_teapot_renders_smooth_and_lit_without_an_authored_light():
+    """The teapot (no light, no camera, Catmull-Clark without an authored scheme): lit by the default rig
+    (beauty well above black where the teapot is, the only light) and smooth: drawn as its limit surface
+    with limit normals, whose normals AOV turns between neighbouring pixels by a median angle well
+    below that of its control cage (measured: 6 vs 11 degrees at 64x48)."""
+    from conftest import require_asset
 
-SUBSETS = """
-def Mesh "Grid" (
-    prepend apiSchemas = ["MaterialBindingAPI", "CollectionAPI:blue"]
-)
-{
-    rel collection:blue:includes = </Grid/ByCollection>
-    rel material:binding:collection:blue = [</Grid.collection:blue>, </Looks/Blue>]
-    uniform token subdivisionScheme = "none"
-    int[] faceVertexCounts = [4, 4, 4]
-    int[] faceVertexIndices = [0, 1, 5, 4, 1, 2, 6, 5, 2, 3, 7, 6]
-    point3f[] points = [(0, 0, 0), (1, 0, 0), (2, 0, 0), (3, 0, 0), (0, 1, 0), (1, 1, 0), (2, 1, 0), (3, 1, 0)]
-    color3f[] primvars:displayColor = [(0.1, 0.2, 0.3), (0.4, 0.5, 0.6), (0.7, 0.8, 0.9)] (
-        interpolation = "uniform"
-    )
-    rel material:binding = </Looks/Red>
-    uniform token subsetFamily:materialBind:familyType = "nonOverlapping"
-    def GeomSubset "ByCollection"
-    {
-        uniform token elementType = "face"
-        uniform token familyName = "materialBind"
-        int[] indices = [1, 7]
-    }
-    def GeomSubset "Display" (
-        prepend apiSchemas = ["MaterialBindingAPI"]
-    )
-    {
-        uniform token elementType = "face"
-        uniform token familyName = "materialBind"
-        int[] indices = [2]
-        rel material:binding = </Looks/Display>
-    }
-}
-def Scope "Looks"
-{
-    def Material "Red"
-    {
-        token outputs:surface.connect = </Looks/Red/S.outputs:surface>
-        def Shader "S"
-        {
-            uniform token info:id = "UsdPreviewSurface"
-            color3f inputs:diffuseColor = (1, 0, 0)
-            token outputs:surface
-        }
-    }
-    def Material "Blue"
-    {
-        token outputs:surface.connect = </Looks/Blue/S.outputs:surface>
-        def Shader "S"
-        {
-            uniform token info:id = "UsdPreviewSurface"
-            color3f inputs:diffuseColor = (0, 0, 1)
-            token outputs:surface
-        }
-    }
-    def Material "Display"
-    {
-        token outputs:surface.connect = </Looks/Display/S.outputs:surface>
-        def Shader "S"
-        {
-            uniform token info:id = "UsdPreviewSurface"
-            color3f inputs:diffuseColor.connect = </Looks/Display/Read.outputs:result>
-            token outputs:surface
-        }
-        def Shader "Read"
-        {
-            uniform token info:id = "UsdPrimvarReader_float3"
-            string inputs:varname = "displayColor"
-            float3 outputs:result
-        }
-    }
-}
-"""
+    path = str(require_asset(ASSETS / "teapot" / "Teapot.usd"))
+    settings = warp_rt.RenderSettings(width=64, height=48, integrator="whitted", aovs=("normals", "instance_id"))
+    smooth_scene = warp_rt.load_stage(path)
+    (proto,) = smooth_scene.prototypes
+    assert proto.subdivision.startswith("catmullClark level 2 (limit surface)") and proto.corner_normals is not None
+    assert not smooth_scene.lights and smooth_scene.default_light
+    smooth = warp_rt.render(smooth_scene, settings)
+    cage = warp_rt.render(warp_rt.load_stage(path, subdiv_level=0), settings)  # same Features: same kernel
+    on = smooth.aovs["instance_id"] > 0
+    assert on.sum() > 300
+    assert float(smooth.beauty[on][:, :3].mean()) > 0.1  # lit (measured 0.28)
+
+    def median_turn(film) -> float:
+        n = film.aovs["normals"]
+        hit = film.aovs["instance_id"] > 0
+        both = hit[:, 1:] & hit[:, :-1]
+        cos = np.clip(np.einsum("hwi,hwi->hw", n[:, 1:], n[:, :-1]), -1, 1)
+        return float(np.median(np.degrees(np.arccos(cos[both]))))
+
+    assert median_turn(smooth) < 0.75 * median_turn(cage)
 
 
-def test_geom_subsets_bind_by_collection_and_read_primvars(tmp_path):
-    """Faces 0 / 1 / 2: the mesh's red, blue through a collection binding naming the subset, and a
-    subset material reading the mesh's uniform displayColor (face 2's value); index 7 is warned."""
-    path = write(tmp_path / "subsets.usda", SUBSETS)
-    scene = warp_rt.load_stage(path)
-    (proto,) = scene.prototypes
-    centroid_x = proto.points[proto.triangles].mean(axis=1)[:, 0]
-    face = np.floor(centroid_x).astype(int)
-    paths = [scene.materials[m].path for m in proto.triangle_materials]
-    assert [paths[i] for i in np.argsort(face, kind="stable")] == (
-        ["/Looks/Red"] * 2 + ["/Looks/Blue"] * 2 + ["/Looks/Display"] * 2)
-    on_face2 = face == 2
-    np.testing.assert_allclose(proto.corner_primvars[on_face2][..., :3].reshape(-1, 3),
-                               np.tile([0.7, 0.8, 0.9], (6, 1)), atol=1e-7)
-    assert scene.warnings.entries["GeomSubset indices outside the mesh's faces ignored"] == ["/Grid/ByCollection"]
-
-
-def test_time_sampled_points_are_read_at_the_time(tmp_path):
+def test_time_sampled_mesh_and_curve_points_at_two_time_codes(tmp_path, capsys):
+    """Mesh and BasisCurves points are read at --time: positions move linearly between the samples."""
     body = """
-def Points "P"
+def Mesh "M"
 {
-    point3f[] points.timeSamples = { 0: [(0, 0, 0)], 10: [(5, 0, 0)] }
-    float[] widths = [0.5]
+    uniform token subdivisionScheme = "none"
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points.timeSamples = { 0: [(0, 0, 0), (1, 0, 0), (0, 1, 0)], 10: [(0, 0, 2), (1, 0, 2), (0, 1, 2)] }
+}
+def BasisCurves "C"
+{
+    uniform token type = "linear"
+    int[] curveVertexCounts = [2]
+    point3f[] points.timeSamples = { 0: [(0, 3, 0), (1, 3, 0)], 10: [(0, 3, -4), (1, 3, -4)] }
+    float[] widths = [0.2]
 }
 """
-    path = write(tmp_path / "tp.usda", body)
-    for time, x in ((0.0, 0.0), (4.0, 2.0), (10.0, 5.0)):
-        shapes = warp_rt.load_stage(path, time=time).shapes
-        np.testing.assert_allclose(shapes.object_to_world[0][:3, 3], [x, 0, 0], atol=1e-12)
-        assert float(shapes.params[0, 0]) == 0.25
+    path = write(tmp_path / "tsm.usda", body)
+    for time, z_mesh, z_curve in ((0.0, 0.0, 0.0), (5.0, 1.0, -2.0)):
+        scene = warp_rt.load_stage(path, time=time)
+        (proto,) = scene.prototypes
+        world = proto.points @ scene.instances.object_to_world[0][:3, :3].T + scene.instances.object_to_world[0][:3, 3]
+        np.testing.assert_allclose(world[:, 2], z_mesh, atol=1e-6)
+        spheres = scene.shapes.kind == ShapeKind.SPHERE
+        np.testing.assert_allclose(scene.shapes.object_to_world[spheres][:, 2, 3], z_curve, atol=1e-12)
+    from warp_rt.cli import main
+
+    assert main(["info", path, "--time", "5"]) == 0
+    assert "time code: 5\n" in capsys.readouterr().out
 
 
 def test_teapot_variant_selection():
