@@ -246,6 +246,12 @@ def strategies():
             spec["basis"] = draw(st.sampled_from(["bezier", "bspline", "catmullRom"]))
             spec["wrap"] = draw(st.sampled_from(["nonperiodic", "periodic", "pinned"]))
             spec["counts"] = [n] if draw(st.booleans()) or n < 2 else [n // 2, n - n // 2]
+            # oriented ribbons: authored normals of any interpolation, a count that may not fit, zero or
+            # tangent-parallel normals
+            spec["normals"] = draw(st.one_of(st.none(), st.tuples(
+                st.sampled_from(["constant", "uniform", "vertex", "varying"]),
+                st.lists(st.sampled_from([(0, 0, 1), (0, 1, 1), (1, 0, 0), (0, 0, 0)]) | vec3, min_size=1,
+                         max_size=9))))
         return spec
 
     @st.composite
@@ -446,6 +452,10 @@ def write_stage(spec: dict, path: str) -> None:
                 prim.CreateTypeAttr(g["curve_type"])
                 prim.CreateBasisAttr(g["basis"])
                 prim.CreateWrapAttr(g["wrap"])
+                if g.get("normals") is not None:
+                    interp, values = g["normals"]
+                    prim.CreateNormalsAttr(Vt.Vec3fArray([Gf.Vec3f(*v) for v in values]))
+                    prim.SetNormalsInterpolation(interp)
         else:
             prim = getattr(UsdGeom, kind).Define(stage, path)
             for name in ("radius", "height", "size", "width", "length"):

@@ -155,6 +155,9 @@ POINTS_CURVES_BAD = {
                         '    point3f[] points = [(0, 0, 0), (nan, 0, 0)]\n}\n', "/c"),
     "curve_counts": ('def BasisCurves "c" {\n    int[] curveVertexCounts = [5]\n'
                      '    point3f[] points = [(0, 0, 0), (1, 0, 0)]\n}\n', "/c"),
+    "nan_ribbon_normal": ('def BasisCurves "c" {\n    uniform token type = "linear"\n    int[] curveVertexCounts = [2]\n'
+                          '    point3f[] points = [(0, 0, 0), (1, 0, 0)]\n    normal3f[] normals = [(0, nan, 1)] (\n'
+                          '        interpolation = "constant"\n    )\n}\n', "/c"),
 }
 
 

@@ -226,6 +226,11 @@ def _curve_normals(prim: Usd.Prim, time: Usd.TimeCode) -> tuple[np.ndarray, str]
     return np.asarray(raw if raw is not None else [], np.float64).reshape(-1, 3), interp
 
 
+#: A ribbon normal shorter than this fraction of its authored length after removing its tangent part is
+#: degenerate (zero, or along the curve): it cannot orient the ribbon.
+_MIN_NORMAL = 1e-6
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
 
@@ -234,7 +239,15 @@ def _ribbon_strip(pts: np.ndarray, wid: np.ndarray, nrm: np.ndarray, base: int):
     """One polyline's strip: (vertices [2N, 3], triangles [2(N-1), 3], corner normals [2(N-1), 3, 3])."""
     tangent = np.gradient(pts, axis=0) if len(pts) > 2 else np.repeat((pts[1] - pts[0])[None], len(pts), axis=0)
     tangent = _unit(tangent)
-    n = _unit(nrm - np.einsum("ij,ij->i", nrm, tangent)[:, None] * tangent)  # the normal, orthogonal to the tangent
+    n = nrm - np.einsum("ij,ij->i", nrm, tangent)[:, None] * tangent  # the normal, orthogonal to the tangent
+    length = np.linalg.norm(n, axis=1)
+    bad = ~(length > _MIN_NORMAL * np.maximum(np.linalg.norm(nrm, axis=1), 1e-300))
+    if bad.any():  # zero normal, or along the tangent: any direction across the curve (still a flat ribbon)
+        helper = np.where(np.abs(tangent[bad, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+        fallback = np.cross(np.cross(tangent[bad], helper), tangent[bad])
+        fallback[~(np.linalg.norm(fallback, axis=1) > 0)] = (0.0, 0.0, 1.0)  # no tangent either
+        n[bad] = fallback
+    n = _unit(n)
     side = _unit(np.cross(n, tangent)) * (0.5 * wid)[:, None]
     left, right = pts - side, pts + side
     verts = np.stack([left, right], axis=1).reshape(-1, 3)  # vertex 2i: left of sample i, 2i + 1: right
@@ -306,7 +319,7 @@ def ribbon_mesh(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> tuple[RibbonM
             x = np.linspace(0.0, 1.0, len(knots))
             s = np.linspace(0.0, 1.0, len(pts))
             nrm = np.stack([np.interp(s, x, knots[:, k]) for k in range(3)], axis=1)
-        if len(pts) < 2:
+        if len(pts) < 2 or not np.any(wid > 0):  # a zero-width ribbon has no surface (as a zero-width tube)
             continue
         v, t, c = _ribbon_strip(pts, wid, nrm, base)
         base += len(v)
