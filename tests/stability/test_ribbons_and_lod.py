@@ -91,3 +91,19 @@ def test_auto_level_hard_cases_stay_within_the_caps(name, tmp_path):
         if want is not None:
             assert level == want, proto.subdivision
         assert np.all(np.isfinite(proto.points))
+
+
+@pytest.mark.parametrize("scheme", ["catmullClark", "loop", "bilinear"])
+def test_subdivision_mesh_without_a_polygon_is_warned_not_refined(scheme, tmp_path):
+    """Found by the fuzzer: a subdivision mesh whose faces all have fewer than 3 vertices (with a crease)
+    crashed the refiner (an int64 bincount of no edges); it is the cage path's 'no faces' warning."""
+    path = tmp_path / f"{scheme}.usda"
+    path.write_text(
+        f'#usda 1.0\n(\n    upAxis = "Y"\n)\ndef Mesh "M"\n{{\n    uniform token subdivisionScheme = "{scheme}"\n'
+        '    int[] faceVertexCounts = [1, 2]\n    int[] faceVertexIndices = [0, 1, 2]\n'
+        '    point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n    int[] creaseIndices = [0, 1]\n'
+        '    int[] creaseLengths = [2]\n    float[] creaseSharpnesses = [inf]\n}\n'
+        'def Sphere "S"\n{\n}\n' + CAMERA)
+    scene = warp_rt.load_stage(str(path))
+    assert scene.warnings.entries["mesh has no faces"] == ["/M"]
+    assert not scene.prototypes

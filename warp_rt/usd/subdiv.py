@@ -223,8 +223,9 @@ def _vertex_masks(st: _Stencil, topo: _Topo, row0: int, edge_sharp: np.ndarray, 
     # fractional weight of the parent rule where the rules differ (OpenSubdiv)
     t_edge = (eff_p > 0) & (eff_c <= 0)
     e = topo.edges
-    t_sum = np.bincount(e.ravel(), weights=np.repeat(np.where(t_edge, eff_p, 0.0), 2), minlength=nv)
-    t_cnt = np.bincount(e.ravel(), weights=np.repeat(t_edge.astype(np.float64), 2), minlength=nv)
+    # float64 also without edges (np.bincount of an empty array returns int64 whatever the weights)
+    t_sum = np.bincount(e.ravel(), weights=np.repeat(np.where(t_edge, eff_p, 0.0), 2), minlength=nv).astype(np.float64)
+    t_cnt = np.bincount(e.ravel(), weights=np.repeat(t_edge.astype(np.float64), 2), minlength=nv).astype(np.float64)
     t_vert = (vertex_sharp > 0) & (vs_c <= 0)
     t_sum += np.where(t_vert, vertex_sharp, 0.0)
     t_cnt += t_vert
@@ -874,7 +875,7 @@ def refine_usd_mesh(mesh, time, points: np.ndarray, counts: np.ndarray, indices:
         warnings.add(f"subdivisionScheme {scheme} unknown (rendered as control cage)", path)
         return None
     level = level_for(level, counts, scheme)
-    if level <= 0 or not len(counts):
+    if level <= 0 or not np.any(np.asarray(counts) >= 3):  # no polygon to refine: the cage path warns
         return None
     boundary = _token(mesh.GetInterpolateBoundaryAttr(), BOUNDARY_MODES, "edgeAndCorner", time)
     if boundary not in BOUNDARY_MODES:
