@@ -178,6 +178,9 @@ def test_variant_load_and_purpose_select_what_is_drawn(selection_stage):
     ({"variants": ["/Nope:shape=big"]}, "no prim /Nope"),
     ({"purposes": "render,cage"}, "--purpose 'cage'"),
     ({"load": "some"}, "--load 'some'"),
+    ({"view_resolution": (0, 10)}, "view_resolution must be"),
+    ({"view_resolution": "640x480"}, "view_resolution must be"),
+    ({"view_camera": 3}, "view_camera must be"),
 ])
 def test_bad_stage_options_are_one_line_errors(selection_stage, kwargs, match):
     with pytest.raises(SettingsError, match=match) as err:

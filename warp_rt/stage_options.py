@@ -69,6 +69,12 @@ class StageOptions:
         for v in self.variants:
             if not isinstance(v, VariantSelection):
                 raise SettingsError(f"variants must be VariantSelection values, got {v!r}")
+        res = self.view_resolution
+        if res is not None and not (isinstance(res, tuple) and len(res) == 2
+                                    and all(isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in res)):
+            raise SettingsError(f"view_resolution must be (width, height) in pixels, got {res!r}")
+        if self.view_camera is not None and not isinstance(self.view_camera, str):
+            raise SettingsError(f"view_camera must be a camera prim path, got {self.view_camera!r}")
         return self
 
 
