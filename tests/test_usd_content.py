@@ -569,6 +569,38 @@ def test_ribbons_have_exact_depths():
     assert np.isfinite(got[tube]).any()  # the tube fallback is drawn
 
 
+def test_curve_widths_follow_their_interpolation(tmp_path):
+    """Tube radii at the polyline samples (the joint spheres): varying widths run linearly between segment
+    ends, vertex widths go through the basis like the points, uniform ones are per curve; a count that
+    fits no interpolation uses the first width, warned once."""
+    from warp_rt.usd.points_curves import CUBIC_SAMPLES
+
+    def curves(name, widths, interp, basis="bezier", counts="[4]", pts="(0, 0, 0), (1, 0, 0), (2, 0, 0), (3, 0, 0)"):
+        return (f'def BasisCurves "{name}"\n{{\n    uniform token type = "cubic"\n    uniform token basis = "{basis}"\n'
+                f'    int[] curveVertexCounts = {counts}\n    point3f[] points = [{pts}]\n'
+                f'    float[] widths = {widths} (\n        interpolation = "{interp}"\n    )\n}}\n')
+
+    body = (curves("Varying", "[0.4, 0.8]", "varying")
+            + curves("Vertex", "[0.2, 0.4, 0.8, 1.0]", "vertex", basis="bspline")
+            + curves("Uniform", "[0.2, 0.6]", "uniform", counts="[4, 4]",
+                     pts="(0, 2, 0), (1, 2, 0), (2, 2, 0), (3, 2, 0), (0, 3, 0), (1, 3, 0), (2, 3, 0), (3, 3, 0)")
+            + curves("Bad", "[0.2, 0.4, 0.6]", "vertex"))
+    scene = warp_rt.load_stage(write(tmp_path / "widths.usda", body))
+    sh = scene.shapes
+    radii = {}
+    for path in ("/Varying", "/Vertex", "/Uniform", "/Bad"):
+        on = (np.array(sh.path) == path) & (sh.kind == ShapeKind.SPHERE)
+        radii[path] = sh.params[on, 0].astype(np.float64)
+    np.testing.assert_allclose(radii["/Varying"], np.linspace(0.2, 0.4, CUBIC_SAMPLES + 1), rtol=1e-6)
+    w = np.array([0.2, 0.4, 0.8, 1.0])
+    np.testing.assert_allclose(radii["/Vertex"][[0, -1]], [(w[0] + 4 * w[1] + w[2]) / 12, (w[1] + 4 * w[2] + w[3]) / 12],
+                               rtol=1e-6)
+    np.testing.assert_allclose(np.sort(radii["/Uniform"]), [0.1] * (CUBIC_SAMPLES + 1) + [0.3] * (CUBIC_SAMPLES + 1),
+                               rtol=1e-6)
+    np.testing.assert_allclose(radii["/Bad"], 0.1, rtol=1e-6)
+    assert scene.warnings.entries["BasisCurves widths (vertex, 3 values) do not fit the curves: first width used"] == ["/Bad"]
+
+
 def test_cubic_curves_follow_their_basis():
     from warp_rt.usd.points_curves import CUBIC_SAMPLES, _cubic_polyline
 

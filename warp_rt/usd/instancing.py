@@ -167,7 +167,8 @@ class Placer:
         elif prim.IsA(UsdGeom.BasisCurves):
             index, why = self._ribbon_prototype(prim, path)  # authored normals: oriented ribbons
             if why:  # no usable normals: round tubes of their widths (the schema's widths-only curves)
-                shape_rows, normals = points_curves.curves_shapes(prim, self.time, f"{self.source}: {path}")
+                shape_rows, normals = points_curves.curves_shapes(prim, self.time, f"{self.source}: {path}",
+                                                                  lambda reason: self._warn_once(reason, path))
                 if normals:
                     self._warn_once(f"BasisCurves {why}: drawn as round tubes", path)
         elif type_name in geometry.TESSELLATED_TYPES:
@@ -313,7 +314,8 @@ class Placer:
         key = ("ribbon", _source_path(prim))
         if key in self._prototype_cache:
             return self._prototype_cache[key], ""
-        ribbon, why = points_curves.ribbon_mesh(prim, self.time, f"{self.source}: {path}")
+        ribbon, why = points_curves.ribbon_mesh(prim, self.time, f"{self.source}: {path}",
+                                                lambda reason: self._warn_once(reason, path))
         if ribbon is None:
             return None, why
         proto = None

@@ -144,29 +144,125 @@ def _cubic_polyline(cv: np.ndarray, w: np.ndarray, basis: str, wrap: str) -> tup
     return np.concatenate(pts), np.concatenate(wid)
 
 
-def curves_shapes(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> tuple[ShapeRows, bool]:
-    """A UsdGeom.BasisCurves as tubes (cylinders + joint spheres); second value: normals were authored."""
+@dataclass(frozen=True)
+class _Curves:
+    """A BasisCurves prim read once: points [P, 3], curveVertexCounts [C], type, basis, wrap."""
+
+    points: np.ndarray
+    counts: np.ndarray
+    cubic: bool
+    basis: str
+    wrap: str
+
+    def varying_counts(self) -> list[int]:
+        """Varying values per curve (a linear curve's vertices; a cubic curve's segment ends)."""
+        if not self.cubic:
+            return [int(c) for c in self.counts]
+        return list(_varying_per_curve(self.counts, self.basis, self.wrap))
+
+    def expected(self) -> dict[str, int]:
+        """How many values a primvar of each interpolation holds (UsdGeomBasisCurves)."""
+        return {"constant": 1, "uniform": len(self.counts), "vertex": int(self.counts.sum()),
+                "varying": sum(self.varying_counts())}
+
+
+def _read_curves(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> _Curves:
     curves = UsdGeom.BasisCurves(prim)
     p = _points(prim, time, where)
     counts = np.asarray(curves.GetCurveVertexCountsAttr().Get(time) or [], np.int64)
     if counts.size and (counts.min() < 0 or counts.sum() > len(p)):
         raise StageError(f"{where}: curveVertexCounts sum to {int(counts.sum())} but there are {len(p)} points")
-    w = _widths(prim, time, len(p), where)
     ctype = str(curves.GetTypeAttr().Get(time) or "cubic")
     basis = str(curves.GetBasisAttr().Get(time) or "bezier")
     wrap = str(curves.GetWrapAttr().Get(time) or "nonperiodic")
-    kinds, frames, params, elements = [], [], [], []
-    start = 0
-    for n in counts:
-        cv, cw = p[start:start + n], w[start:start + n]
-        first = start
-        start += int(n)
+    return _Curves(p, counts, ctype == "cubic" and basis in _BASES, basis, wrap)
+
+
+def _curve_widths(prim: Usd.Prim, time: Usd.TimeCode, crv: _Curves, where: str, warn) -> tuple[np.ndarray, str]:
+    """(widths [k], interpolation) as authored (constant, uniform, vertex or varying); unauthored: the
+    fallback width, constant.  A count that fits no interpolation: its first value, constant (warned)."""
+    attr = prim.GetAttribute("widths")
+    raw = attr.Get(time) if attr else None
+    w = np.asarray(raw if raw is not None else [], np.float64).reshape(-1)
+    if not np.all(np.isfinite(w)):
+        raise StageError(f"{where}: widths contain NaN or Inf")
+    if np.any(w < 0):
+        raise StageError(f"{where}: negative width {float(w.min()):g}")
+    if w.size == 0:
+        return np.array([FALLBACK_WIDTH]), "constant"
+    interp = str(UsdGeom.BasisCurves(prim).GetWidthsInterpolation())
+    expected = crv.expected()
+    if expected.get(interp) == w.size:
+        return w, interp
+    fits = [name for name in ("constant", "vertex", "varying", "uniform") if expected[name] == w.size]
+    if fits:  # interpolation metadata missing or wrong, the count says which one (as Storm reads it)
+        return w, fits[0]
+    warn(f"BasisCurves widths ({interp}, {w.size} values) do not fit the curves: first width used")
+    return w[:1], "constant"
+
+
+def _per_sample(values: np.ndarray, interp: str, crv: _Curves, ci: int, start: int, vstart: int,
+                samples: int) -> np.ndarray:
+    """[samples, c] values of a curve primvar at the polyline samples of curve ``ci``.
+
+    constant / uniform: one value; vertex: through the curve's basis like the points (a linear curve:
+    as authored); varying: linearly between the segment ends.
+    """
+    if interp == "constant":
+        return np.repeat(values[:1], samples, axis=0)
+    if interp == "uniform":
+        return np.repeat(values[ci:ci + 1], samples, axis=0)
+    n = int(crv.counts[ci])
+    if interp == "vertex":
+        cv = values[start:start + n]
+        if crv.cubic:
+            out, _ = _cubic_polyline(cv, np.zeros(len(cv)), crv.basis, crv.wrap)
+        else:
+            out = np.concatenate([cv, cv[:1]]) if crv.wrap == "periodic" else cv
+        return out
+    knots = values[vstart:vstart + crv.varying_counts()[ci]]
+    if crv.wrap == "periodic":
+        knots = np.concatenate([knots, knots[:1]])
+    if len(knots) == 1:
+        return np.repeat(knots, samples, axis=0)
+    x = np.linspace(0.0, 1.0, len(knots))
+    t = np.linspace(0.0, 1.0, samples)
+    return np.stack([np.interp(t, x, knots[:, k]) for k in range(knots.shape[1])], axis=1)
+
+
+def _polylines(crv: _Curves, widths: np.ndarray, width_interp: str):
+    """Per drawn curve: (curve index, first vertex, start, varying start, points [N, 3], widths [N])."""
+    start = vstart = 0
+    varying = crv.varying_counts()
+    for ci, n in enumerate(crv.counts):
+        n = int(n)
+        cv = crv.points[start:start + n]
+        first, vs = start, vstart
+        start += n
+        vstart += varying[ci]
         if n == 0:
             continue
-        if ctype == "cubic" and basis in _BASES:
-            cv, cw = _cubic_polyline(cv, cw, basis, wrap)
-        elif wrap == "periodic":
-            cv, cw = np.concatenate([cv, cv[:1]]), np.concatenate([cw, cw[:1]])
+        if crv.cubic:
+            pts, _ = _cubic_polyline(cv, np.zeros(n), crv.basis, crv.wrap)
+        else:
+            pts = np.concatenate([cv, cv[:1]]) if crv.wrap == "periodic" and n > 1 else cv
+        wid = _per_sample(widths[:, None], width_interp, crv, ci, first, vs, len(pts))[:, 0]
+        if len(wid) != len(pts):  # a curve too short for its basis is drawn through its control points
+            wid = np.resize(wid, len(pts))
+        yield ci, first, first, vs, pts, np.maximum(wid, 0.0)
+
+
+def curves_shapes(prim: Usd.Prim, time: Usd.TimeCode, where: str, warn=None) -> tuple[ShapeRows, bool]:
+    """A UsdGeom.BasisCurves as tubes (cylinders + joint spheres); second value: normals were authored.
+
+    ``warn(reason)`` receives what is approximated (widths that fit no interpolation).
+    """
+    warn = warn or (lambda reason: None)
+    curves = UsdGeom.BasisCurves(prim)
+    crv = _read_curves(prim, time, where)
+    widths, width_interp = _curve_widths(prim, time, crv, where, warn)
+    kinds, frames, params, elements = [], [], [], []
+    for _, first, _, _, cv, cw in _polylines(crv, widths, width_interp):
         r = 0.5 * cw
         for i in range(len(cv)):  # joints and ends
             if r[i] > 0:
@@ -258,69 +354,38 @@ def _ribbon_strip(pts: np.ndarray, wid: np.ndarray, nrm: np.ndarray, base: int):
     return verts, tris + base, normals_v[tris]
 
 
-def ribbon_mesh(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> tuple[RibbonMesh | None, str]:
+def ribbon_mesh(prim: Usd.Prim, time: Usd.TimeCode, where: str, warn=None) -> tuple[RibbonMesh | None, str]:
     """A BasisCurves with authored normals as oriented ribbons (UsdGeomBasisCurves: "curves with both widths
     and normals are imaged as ribbons oriented in the direction of the interpolated normal vectors").
 
     Each curve is evaluated to the same polyline as the tubes (:func:`curves_shapes`); the ribbon spans
-    the polyline with its width across ``normal x tangent``, the normal interpolated like the points
-    (vertex: through the basis; varying: linearly between segment ends; uniform: one per curve;
-    constant: one).
+    the polyline with its width across ``normal x tangent``; normals and widths are interpolated like
+    any curve primvar (vertex: through the basis; varying: linearly between segment ends; uniform: one
+    per curve; constant: one).
 
     Returns:
         (ribbon, "") or (None, reason) when the normals cannot be used (the caller draws tubes and warns).
     """
+    warn = warn or (lambda reason: None)
     authored = _curve_normals(prim, time)
     if authored is None:
         return None, "no normals"
     normals, interp = authored
-    curves = UsdGeom.BasisCurves(prim)
-    p = _points(prim, time, where)
-    counts = np.asarray(curves.GetCurveVertexCountsAttr().Get(time) or [], np.int64)
-    if counts.size and (counts.min() < 0 or counts.sum() > len(p)):
-        raise StageError(f"{where}: curveVertexCounts sum to {int(counts.sum())} but there are {len(p)} points")
+    crv = _read_curves(prim, time, where)
     if not np.all(np.isfinite(normals)):
         raise StageError(f"{where}: normals contain NaN or Inf")
-    w = _widths(prim, time, len(p), where)
-    ctype = str(curves.GetTypeAttr().Get(time) or "cubic")
-    basis = str(curves.GetBasisAttr().Get(time) or "bezier")
-    wrap = str(curves.GetWrapAttr().Get(time) or "nonperiodic")
-    cubic = ctype == "cubic" and basis in _BASES
-    varying_counts = list(_varying_per_curve(counts, basis, wrap)) if cubic else [int(c) for c in counts]
-    expected = {"constant": 1, "uniform": len(counts), "vertex": int(counts.sum()), "varying": sum(varying_counts)}
+    expected = crv.expected()
     if interp not in expected or len(normals) != expected[interp]:
         return None, f"normals ({interp}, {len(normals)} values) do not fit the curves"
+    widths, width_interp = _curve_widths(prim, time, crv, where, warn)
     verts, tris, cn, elem = [], [], [], []
-    start = vstart = base = 0
-    for ci, n in enumerate(counts):
-        n = int(n)
-        cv, cw = p[start:start + n], w[start:start + n]
-        if interp == "vertex":
-            cn_v = normals[start:start + n]
-        first = start
-        start += n
-        nv = varying_counts[ci]
-        cn_var = normals[vstart:vstart + nv] if interp == "varying" else None
-        vstart += nv
-        if n < 2:
-            continue
-        if cubic:
-            pts, wid = _cubic_polyline(cv, cw, basis, wrap)
-            if interp == "vertex":
-                nrm, _ = _cubic_polyline(cn_v, cw, basis, wrap)
-        else:
-            pts, wid = (np.concatenate([cv, cv[:1]]), np.concatenate([cw, cw[:1]])) if wrap == "periodic" else (cv, cw)
-            if interp == "vertex":
-                nrm = np.concatenate([cn_v, cn_v[:1]]) if wrap == "periodic" else cn_v
-        if interp in ("constant", "uniform"):
-            nrm = np.repeat(normals[0 if interp == "constant" else ci][None], len(pts), axis=0)
-        elif interp == "varying":
-            knots = cn_var if not (wrap == "periodic") else np.concatenate([cn_var, cn_var[:1]])
-            x = np.linspace(0.0, 1.0, len(knots))
-            s = np.linspace(0.0, 1.0, len(pts))
-            nrm = np.stack([np.interp(s, x, knots[:, k]) for k in range(3)], axis=1)
+    base = 0
+    for ci, first, start, vstart, pts, wid in _polylines(crv, widths, width_interp):
         if len(pts) < 2 or not np.any(wid > 0):  # a zero-width ribbon has no surface (as a zero-width tube)
             continue
+        nrm = _per_sample(normals, interp, crv, ci, start, vstart, len(pts))
+        if len(nrm) != len(pts):  # a curve too short for its basis is drawn through its control points
+            nrm = np.resize(nrm, (len(pts), 3))
         v, t, c = _ribbon_strip(pts, wid, nrm, base)
         base += len(v)
         verts.append(v)
