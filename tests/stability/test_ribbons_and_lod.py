@@ -107,3 +107,35 @@ def test_subdivision_mesh_without_a_polygon_is_warned_not_refined(scheme, tmp_pa
     scene = warp_rt.load_stage(str(path))
     assert scene.warnings.entries["mesh has no faces"] == ["/M"]
     assert not scene.prototypes
+
+
+def test_curve_segment_beyond_float32_is_skipped_with_one_warning(tmp_path):
+    """Found by fuzzing: a tube segment between points near -3e38 and +3e38 is longer than float32 holds
+    (a raw numpy overflow warning before); it is skipped and said once, the rest of the curve is drawn."""
+    import warnings
+
+    path = tmp_path / "far.usda"
+    path.write_text('#usda 1.0\n(\n    upAxis = "Y"\n)\ndef BasisCurves "C"\n{\n    uniform token type = "linear"\n'
+                    '    int[] curveVertexCounts = [3]\n    point3f[] points = [(-3e38, 0, 0), (3e38, 0, 0), (3e38, 1, 0)]\n'
+                    '    float[] widths = [0.5]\n}\n' + CAMERA)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no raw RuntimeWarning
+        scene = warp_rt.load_stage(str(path))
+    assert scene.warnings.entries["BasisCurves segments or widths beyond float32 range skipped"] == ["/C"]
+    assert np.all(np.isfinite(scene.shapes.params)) and len(scene.shapes.kind) == 4  # 3 joints + the short segment
+
+
+def test_ribbon_pushed_beyond_float32_by_its_width_is_skipped(tmp_path):
+    import warnings
+
+    path = tmp_path / "wide.usda"
+    path.write_text('#usda 1.0\n(\n    upAxis = "Y"\n)\ndef BasisCurves "C"\n{\n    uniform token type = "linear"\n'
+                    '    int[] curveVertexCounts = [2, 2]\n    point3f[] points = [(0, 3e38, 0), (1, 3e38, 0), (0, 0, 0), (1, 0, 0)]\n'
+                    '    float[] widths = [3e38, 3e38, 0.5, 0.5] (\n        interpolation = "vertex"\n    )\n'
+                    '    normal3f[] normals = [(0, 0, 1)] (\n        interpolation = "constant"\n    )\n}\n' + CAMERA)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        scene = warp_rt.load_stage(str(path))
+    assert scene.warnings.entries["BasisCurves segments or widths beyond float32 range skipped"] == ["/C"]
+    (proto,) = scene.prototypes
+    assert proto.num_triangles == 2 and len(proto.points) == 4 and np.abs(proto.points).max() < 2  # the second strip

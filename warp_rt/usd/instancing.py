@@ -39,7 +39,7 @@ from pxr import Usd, UsdGeom
 
 from ..errors import StageError
 from ..scene import AnalyticShapes, Instances, MeshPrototype, WarningLog
-from ..scene_checks import drawable_transforms
+from ..scene_checks import FLOAT32_MAX, drawable_transforms
 from . import geometry, points_curves, subdiv_lod
 
 #: Purposes that a final-quality render draws by default (``guide`` and ``proxy`` are
@@ -323,7 +323,7 @@ class Placer:
             per_element = {int(e): self.materials.index_for_constant(prim, self.time, int(e))
                            for e in np.unique(ribbon.element)}
             proto = MeshPrototype(
-                path=path, points=ribbon.points.astype(np.float32), triangles=ribbon.triangles.astype(np.int32),
+                path=path, points=np.clip(ribbon.points, -FLOAT32_MAX, FLOAT32_MAX).astype(np.float32), triangles=ribbon.triangles.astype(np.int32),
                 corner_normals=ribbon.corner_normals.astype(np.float32),
                 triangle_materials=np.array([per_element[int(e)] for e in ribbon.element], np.int32),
                 double_sided=True)  # a ribbon is a flat sheet: both sides are its surface

@@ -35,6 +35,7 @@ from pxr import Usd, UsdGeom
 
 from ..errors import StageError
 from ..scene import ShapeKind
+from ..scene_checks import FLOAT32_MAX
 
 #: Points evaluated per cubic segment (the polyline of a cubic curve has this many segments per span).
 CUBIC_SAMPLES = 8
@@ -282,8 +283,13 @@ def curves_shapes(prim: Usd.Prim, time: Usd.TimeCode, where: str, warn=None) -> 
                 params.append((rr, ll, 0.0, 0.0))
                 elements.append(first)
     normals = curves.GetNormalsAttr().HasAuthoredValue() or bool(UsdGeom.PrimvarsAPI(prim).GetPrimvar("normals"))
-    rows = ShapeRows(np.asarray(kinds, np.int32), np.asarray(frames, np.float64).reshape(-1, 4, 4),
-                     np.asarray(params, np.float32).reshape(-1, 4), np.asarray(elements, np.int64))
+    params64 = np.asarray(params, np.float64).reshape(-1, 4)
+    fits = np.all(np.abs(params64) <= FLOAT32_MAX, axis=1)  # a segment longer than float32 holds cannot be drawn
+    if not np.all(fits):
+        warn("BasisCurves segments or widths beyond float32 range skipped")
+    keep = np.nonzero(fits)[0]
+    rows = ShapeRows(np.asarray(kinds, np.int32)[keep], np.asarray(frames, np.float64).reshape(-1, 4, 4)[keep],
+                     params64[keep].astype(np.float32), np.asarray(elements, np.int64)[keep])
     return rows, normals
 
 
@@ -394,7 +400,14 @@ def ribbon_mesh(prim: Usd.Prim, time: Usd.TimeCode, where: str, warn=None) -> tu
         elem.append(np.full(len(t), first, np.int64))
     if not tris:
         return RibbonMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros((0, 3, 3)), np.zeros(0, np.int64)), ""
-    return RibbonMesh(np.concatenate(verts), np.concatenate(tris), np.concatenate(cn), np.concatenate(elem)), ""
+    points, tris, cn, elem = np.concatenate(verts), np.concatenate(tris), np.concatenate(cn), np.concatenate(elem)
+    fits = np.all(np.abs(points[tris]) <= FLOAT32_MAX, axis=(1, 2))  # an edge pushed past float32 by its width
+    if not np.all(fits):
+        warn("BasisCurves segments or widths beyond float32 range skipped")
+        tris, cn, elem = tris[fits], cn[fits], elem[fits]
+        used, tris = np.unique(tris, return_inverse=True)  # keep only the points of the kept triangles
+        points, tris = points[used], tris.reshape(-1, 3)
+    return RibbonMesh(points, tris, cn, elem), ""
 
 
 def _varying_per_curve(counts: np.ndarray, basis: str, wrap: str):
