@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import StageError
 from ..scene import Camera, Projection
 from . import subdiv
 
@@ -145,7 +146,8 @@ def stage_view(stage, cameras: tuple[Camera, ...], time, purposes: tuple, up_axi
         resolution: (width, height) of the render; None: the stage's RenderSettings, else 640x480.
 
     Returns:
-        None when there is nothing to frame (no camera and empty bounds).
+        None when there is nothing to frame (no camera, and empty bounds or bounds no automatic camera
+        can frame): the importer then uses ``subdiv.default_level``.
     """
     from pxr import UsdGeom
 
@@ -164,8 +166,11 @@ def stage_view(stage, cameras: tuple[Camera, ...], time, purposes: tuple, up_axi
         lo, hi = np.array(box.GetMin(), np.float64), np.array(box.GetMax(), np.float64)
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             return None
-        chosen = auto_camera(lo, hi, up_axis if up_axis in ("Y", "Z") else "Y", int(resolution[0]),
-                             int(resolution[1]))
+        try:
+            chosen = auto_camera(lo, hi, up_axis if up_axis in ("Y", "Z") else "Y", int(resolution[0]),
+                                 int(resolution[1]))
+        except StageError:  # bounds beyond float32 (prims that will not be drawn): no view, the fallback rule
+            return None
     return view_of(chosen, resolution)
 
 
