@@ -192,7 +192,7 @@ def check_subdiv_level(level) -> int | None:
         return None
     integral = isinstance(level, numbers.Integral) and not isinstance(level, bool)  # numpy ints too
     if not integral or not 0 <= int(level) <= MAX_SUBDIV_LEVEL:
-        raise SettingsError(f"--subdiv-level must be an integer in 0..{MAX_SUBDIV_LEVEL}, got {level!r}")
+        raise SettingsError(f"--subdiv-level must be an integer in 0..{MAX_SUBDIV_LEVEL} or 'auto', got {level!r}")
     return int(level)
 def default_device() -> str:
     """The Warp device renders use unless told: ``$WARP_RT_DEVICE`` (e.g. ``cuda``), else ``cpu``."""
