@@ -37,8 +37,8 @@ INTEGRATORS = ("raycast", "whitted", "path")
 #: Features that depend on the content (the reference decides them); the rest are settings.
 CONTENT_FLAGS = ("lights", "environment", "emission", "shadows", "soft_shadows", "reflection", "refraction",
                  "glossy", "textures", "alpha_cutouts", "specular", "light_shaping")
-#: A prim path or the default material's name inside a reason.
-REASON_PATH = re.compile(r"(/[^\s:,()]+|<default>)")
+#: A prim path, the default material's name or a default light's name inside a reason.
+REASON_PATH = re.compile(r"(/[^\s:,()]+|<default[^>]*>)")
 #: Switches the settings turn on (with a reason) whatever the content.
 SETTINGS_FLAGS = ("russian_roulette",)
 
