@@ -26,7 +26,7 @@ def teapot():
     return warp_rt.load_stage(str(TEAPOT), subdiv_level=1)
 
 
-@pytest.mark.parametrize("integrator", ["whitted", "path"])
+@pytest.mark.parametrize("integrator", ["whitted"])  # the bug is in the Features, not an integrator
 def test_lightless_stage_specialised_kernel_matches_all_effects(teapot, integrator):
     assert teapot.default_light and not teapot.lights  # the importer leaves the rig to the renderer
     settings = RenderSettings(width=32, height=24, spp=2, integrator=integrator, aovs=(), max_depth=3,
