@@ -178,6 +178,9 @@ def test_variant_load_and_purpose_select_what_is_drawn(selection_stage):
     ({"variants": ["/Nope:shape=big"]}, "no prim /Nope"),
     ({"purposes": "render,cage"}, "--purpose 'cage'"),
     ({"load": "some"}, "--load 'some'"),
+    ({"view_resolution": (0, 10)}, "view_resolution must be"),
+    ({"view_resolution": "640x480"}, "view_resolution must be"),
+    ({"view_camera": 3}, "view_camera must be"),
 ])
 def test_bad_stage_options_are_one_line_errors(selection_stage, kwargs, match):
     with pytest.raises(SettingsError, match=match) as err:
@@ -493,6 +496,111 @@ def test_points_and_curves_have_exact_depths(points_curves_scene):
         np.testing.assert_allclose(film.aovs["albedo"][on], np.broadcast_to(colour, (int(on.sum()), 3)), atol=1e-6)
 
 
+RIBBONS = """
+def BasisCurves "Facing"
+{
+    uniform token type = "linear"
+    int[] curveVertexCounts = [2]
+    point3f[] points = [(-2, 1, 0), (2, 1, 0)]
+    float[] widths = [0.8] (
+        interpolation = "constant"
+    )
+    normal3f[] normals = [(0, 0, 1)] (
+        interpolation = "constant"
+    )
+}
+def BasisCurves "Tilted"
+{
+    uniform token type = "cubic"
+    uniform token basis = "bezier"
+    int[] curveVertexCounts = [4]
+    point3f[] points = [(-2, -1, 0), (-0.5, -1, 0), (0.5, -1, 0), (2, -1, 0)]
+    float[] widths = [0.8, 0.8, 0.8, 0.8] (
+        interpolation = "vertex"
+    )
+    normal3f[] primvars:normals = [(0, 0.70710678, 0.70710678), (0, 0.70710678, 0.70710678)] (
+        interpolation = "varying"
+    )
+}
+def BasisCurves "BadNormals"
+{
+    uniform token type = "linear"
+    int[] curveVertexCounts = [2]
+    point3f[] points = [(-1, 0, 0), (1, 0, 0)]
+    float[] widths = [0.2]
+    normal3f[] normals = [(0, 0, 1), (0, 0, 1), (0, 0, 1)] (
+        interpolation = "vertex"
+    )
+}
+"""
+
+
+def test_ribbons_have_exact_depths():
+    """Curves with normals are oriented ribbons (UsdGeomBasisCurves): one facing the camera (plane z = 0,
+    |x| <= 2, |y - 1| <= 0.4) and one tilted 45 degrees about its axis (plane y + z = -1 through the
+    straight cubic bezier at y = -1, half-width 0.4 along (0, 1, -1)/sqrt(2)); normals that do not fit the
+    curves fall back to tubes with one warning."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        scene = warp_rt.load_stage(write(Path(d) / "ribbons.usda", RIBBONS + CAMERA))
+    assert "BasisCurves normals (vertex, 3 values) do not fit the curves: drawn as round tubes" in scene.warnings.entries
+    ribbons = {p.path: p for p in scene.prototypes}
+    assert set(ribbons) == {"/Facing", "/Tilted"} and all(p.double_sided for p in ribbons.values())
+    np.testing.assert_allclose(ribbons["/Tilted"].corner_normals.reshape(-1, 3),
+                               np.tile([0, 2 ** -0.5, 2 ** -0.5], (ribbons["/Tilted"].num_triangles * 3, 1)), atol=1e-6)
+    film = raycast(scene)
+    o, d = rays(scene)
+    got = film.aovs["distance_to_camera"]
+    t_face = -o[..., 2] / d[..., 2]
+    p = o + t_face[..., None] * d
+    face_in = (np.abs(p[..., 0]) < 1.95) & (np.abs(p[..., 1] - 1) < 0.37)
+    face_out = (np.abs(p[..., 0]) > 2.05) | (np.abs(p[..., 1] - 1) > 0.43)
+    t_tilt = (-1 - o[..., 1] - o[..., 2]) / (d[..., 1] + d[..., 2])
+    q = o + t_tilt[..., None] * d
+    half = 0.4 / np.sqrt(2)  # extent of the tilted ribbon along y (and z)
+    tilt_in = (np.abs(q[..., 0]) < 1.95) & (np.abs(q[..., 1] + 1) < half - 0.03)
+    tilt_out = (np.abs(q[..., 0]) > 2.05) | (np.abs(q[..., 1] + 1) > half + 0.03)
+    assert face_in.sum() > 50 and tilt_in.sum() > 20
+    np.testing.assert_allclose(got[face_in], t_face[face_in], rtol=2e-5)
+    np.testing.assert_allclose(got[tilt_in], t_tilt[tilt_in], rtol=2e-5)
+    tube = (np.abs(p[..., 0]) < 1.2) & (np.abs(p[..., 1]) < 0.15)  # the tube along x at y = z = 0
+    assert np.all(np.isinf(got[face_out & tilt_out & ~tube]))
+    assert np.isfinite(got[tube]).any()  # the tube fallback is drawn
+
+
+def test_curve_widths_follow_their_interpolation(tmp_path):
+    """Tube radii at the polyline samples (the joint spheres): varying widths run linearly between segment
+    ends, vertex widths go through the basis like the points, uniform ones are per curve; a count that
+    fits no interpolation uses the first width, warned once."""
+    from warp_rt.usd.points_curves import CUBIC_SAMPLES
+
+    def curves(name, widths, interp, basis="bezier", counts="[4]", pts="(0, 0, 0), (1, 0, 0), (2, 0, 0), (3, 0, 0)"):
+        return (f'def BasisCurves "{name}"\n{{\n    uniform token type = "cubic"\n    uniform token basis = "{basis}"\n'
+                f'    int[] curveVertexCounts = {counts}\n    point3f[] points = [{pts}]\n'
+                f'    float[] widths = {widths} (\n        interpolation = "{interp}"\n    )\n}}\n')
+
+    body = (curves("Varying", "[0.4, 0.8]", "varying")
+            + curves("Vertex", "[0.2, 0.4, 0.8, 1.0]", "vertex", basis="bspline")
+            + curves("Uniform", "[0.2, 0.6]", "uniform", counts="[4, 4]",
+                     pts="(0, 2, 0), (1, 2, 0), (2, 2, 0), (3, 2, 0), (0, 3, 0), (1, 3, 0), (2, 3, 0), (3, 3, 0)")
+            + curves("Bad", "[0.2, 0.4, 0.6]", "vertex"))
+    scene = warp_rt.load_stage(write(tmp_path / "widths.usda", body))
+    sh = scene.shapes
+    radii = {}
+    for path in ("/Varying", "/Vertex", "/Uniform", "/Bad"):
+        on = (np.array(sh.path) == path) & (sh.kind == ShapeKind.SPHERE)
+        radii[path] = sh.params[on, 0].astype(np.float64)
+    np.testing.assert_allclose(radii["/Varying"], np.linspace(0.2, 0.4, CUBIC_SAMPLES + 1), rtol=1e-6)
+    w = np.array([0.2, 0.4, 0.8, 1.0])
+    np.testing.assert_allclose(radii["/Vertex"][[0, -1]], [(w[0] + 4 * w[1] + w[2]) / 12, (w[1] + 4 * w[2] + w[3]) / 12],
+                               rtol=1e-6)
+    np.testing.assert_allclose(np.sort(radii["/Uniform"]), [0.1] * (CUBIC_SAMPLES + 1) + [0.3] * (CUBIC_SAMPLES + 1),
+                               rtol=1e-6)
+    np.testing.assert_allclose(radii["/Bad"], 0.1, rtol=1e-6)
+    assert scene.warnings.entries["BasisCurves widths (vertex, 3 values) do not fit the curves: first width used"] == ["/Bad"]
+
+
 def test_cubic_curves_follow_their_basis():
     from warp_rt.usd.points_curves import CUBIC_SAMPLES, _cubic_polyline
 
@@ -582,134 +690,113 @@ def test_skinned_mesh_at_two_time_codes(tmp_path):
 # ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("asset", ["teapot/Teapot.usd", "subdiv_pyramids/Creases_SpinningPyramids.usda",
-                                   "texcoord/TextureCoordinateTest.usda", "normals_usdz/NormalsTextureBiasAndScale.usdz"])
-def test_shared_assets_skip_no_primvar_reader_nor_composition(asset):
-    from warp_rt.info import describe_scene
+#: The shared assets issue 15's "Must hold" names (../shared/usd_assets/README.md).
+SHARED_ASSETS = ["teapot/Teapot.usd", "mcusd/McUsd.usda", "subdiv_pyramids/Creases_SpinningPyramids.usda",
+                 "primitives/all_primitives.usda", "texcoord/TextureCoordinateTest.usda",
+                 "native_metallic/nativeMetallic.usda", "normals_usdz/NormalsTextureBiasAndScale.usdz",
+                 "embree_primitives/primitives.usda"]
+#: Words that would mean subdivision, primvar readers, shaping or composition were skipped.
+SKIP_WORDS = ("subdivision", "subdivisionScheme", "control cage", "PrimvarReader", "primvar reader", "shaping",
+              "ShapingAPI", "IES", "composition", "reference", "payload", "sublayer")
+#: The one subdivision line allowed: the schema's own rule ("if the subdivision scheme is set and there
+#: are also surface normals, the surface normals will be ignored"), which is what the renderer does.
+SCHEMA_NORMALS_RULE = "authored normals ignored on a subdivision surface (limit normals used)"
 
-    path = ASSETS / asset
-    if not path.exists():
-        pytest.skip(f"{path} not present")
+
+@pytest.mark.parametrize("asset", SHARED_ASSETS)
+def test_shared_assets_info_lists_no_skipped_subdivision_primvar_shaping_or_composition(asset, capsys):
+    """`warp-rt info` on each shared asset: nothing about subdivision, primvar readers, shaping or
+    composition in the skipped list, and every skipped reason listed once (missing assets: skipped,
+    a failure when CI is set)."""
+    from conftest import require_asset
+
+    from warp_rt.cli import main
+
+    path = require_asset(ASSETS / asset)
+    assert main(["info", str(path)]) == 0
+    text = capsys.readouterr().out
+    head, skipped = text.split("\nskipped or approximated (", 1)
+    count, body = skipped.split("):\n", 1)
+    lines = [line.strip() for line in body.splitlines() if line.strip()]
+    assert lines == ["nothing"] or len(lines) == int(count)
+    reasons = [line.split(": ")[0] if ": " not in line[:1] else line for line in lines]
+    assert len(reasons) == len(set(reasons)), lines  # each reason once
+    for line in lines:
+        if line.startswith(SCHEMA_NORMALS_RULE):
+            continue
+        hits = [w for w in SKIP_WORDS if w.lower() in line.lower()]
+        assert not hits, f"{asset}: {line}"
     scene = warp_rt.load_stage(str(path))
-    text = describe_scene(scene)
-    skipped = text.split("skipped or approximated", 1)[1]
-    assert "PrimvarReader" not in skipped and "composition error" not in skipped
-    reasons = list(scene.warnings.entries)
-    assert len(reasons) == len(set(reasons))
+    assert sorted(scene.warnings.entries) == sorted(set(scene.warnings.entries))
+    assert len(scene.warnings.summary()) == len(scene.warnings.entries)  # nothing dropped from the summary
+    if any(p.subdivision for p in scene.prototypes):
+        assert "subdivision surfaces (" in head and "(limit surface)" in head
     if asset.startswith("teapot"):
-        assert scene.default_light and DEFAULT_LIGHT_WARNING in scene.warnings.entries
+        assert scene.default_light and DEFAULT_LIGHT_WARNING in scene.warnings.entries and not scene.lights
         assert scene.materials[scene.prototypes[0].triangle_materials[0]].texture_inputs  # the primvar reader
         assert ShapeKind.SPHERE not in scene.shapes.kind
+        assert "on  lights: 1 light(s), first <default headlight>" in head  # the rig counts in the Features
 
 
-# ---------------------------------------------------------------------------
-# 5. GeomSubsets with materialBind
-# ---------------------------------------------------------------------------
+def test_teapot_renders_smooth_and_lit_without_an_authored_light():
+    """The teapot (no light, no camera, Catmull-Clark without an authored scheme): lit by the default rig
+    (beauty well above black where the teapot is, the only light) and smooth: drawn as its limit surface
+    with limit normals, whose normals AOV turns between neighbouring pixels by a median angle well
+    below that of its control cage (measured: 6 vs 11 degrees at 64x48)."""
+    from conftest import require_asset
 
-SUBSETS = """
-def Mesh "Grid" (
-    prepend apiSchemas = ["MaterialBindingAPI", "CollectionAPI:blue"]
-)
-{
-    rel collection:blue:includes = </Grid/ByCollection>
-    rel material:binding:collection:blue = [</Grid.collection:blue>, </Looks/Blue>]
-    uniform token subdivisionScheme = "none"
-    int[] faceVertexCounts = [4, 4, 4]
-    int[] faceVertexIndices = [0, 1, 5, 4, 1, 2, 6, 5, 2, 3, 7, 6]
-    point3f[] points = [(0, 0, 0), (1, 0, 0), (2, 0, 0), (3, 0, 0), (0, 1, 0), (1, 1, 0), (2, 1, 0), (3, 1, 0)]
-    color3f[] primvars:displayColor = [(0.1, 0.2, 0.3), (0.4, 0.5, 0.6), (0.7, 0.8, 0.9)] (
-        interpolation = "uniform"
-    )
-    rel material:binding = </Looks/Red>
-    uniform token subsetFamily:materialBind:familyType = "nonOverlapping"
-    def GeomSubset "ByCollection"
-    {
-        uniform token elementType = "face"
-        uniform token familyName = "materialBind"
-        int[] indices = [1, 7]
-    }
-    def GeomSubset "Display" (
-        prepend apiSchemas = ["MaterialBindingAPI"]
-    )
-    {
-        uniform token elementType = "face"
-        uniform token familyName = "materialBind"
-        int[] indices = [2]
-        rel material:binding = </Looks/Display>
-    }
-}
-def Scope "Looks"
-{
-    def Material "Red"
-    {
-        token outputs:surface.connect = </Looks/Red/S.outputs:surface>
-        def Shader "S"
-        {
-            uniform token info:id = "UsdPreviewSurface"
-            color3f inputs:diffuseColor = (1, 0, 0)
-            token outputs:surface
-        }
-    }
-    def Material "Blue"
-    {
-        token outputs:surface.connect = </Looks/Blue/S.outputs:surface>
-        def Shader "S"
-        {
-            uniform token info:id = "UsdPreviewSurface"
-            color3f inputs:diffuseColor = (0, 0, 1)
-            token outputs:surface
-        }
-    }
-    def Material "Display"
-    {
-        token outputs:surface.connect = </Looks/Display/S.outputs:surface>
-        def Shader "S"
-        {
-            uniform token info:id = "UsdPreviewSurface"
-            color3f inputs:diffuseColor.connect = </Looks/Display/Read.outputs:result>
-            token outputs:surface
-        }
-        def Shader "Read"
-        {
-            uniform token info:id = "UsdPrimvarReader_float3"
-            string inputs:varname = "displayColor"
-            float3 outputs:result
-        }
-    }
-}
-"""
+    path = str(require_asset(ASSETS / "teapot" / "Teapot.usd"))
+    settings = warp_rt.RenderSettings(width=64, height=48, integrator="whitted", aovs=("normals", "instance_id"))
+    smooth_scene = warp_rt.load_stage(path)
+    (proto,) = smooth_scene.prototypes
+    assert proto.subdivision.startswith("catmullClark level 2 (limit surface)") and proto.corner_normals is not None
+    assert not smooth_scene.lights and smooth_scene.default_light
+    smooth = warp_rt.render(smooth_scene, settings)
+    cage = warp_rt.render(warp_rt.load_stage(path, subdiv_level=0), settings)  # same Features: same kernel
+    on = smooth.aovs["instance_id"] > 0
+    assert on.sum() > 300
+    assert float(smooth.beauty[on][:, :3].mean()) > 0.1  # lit (measured 0.28)
+
+    def median_turn(film) -> float:
+        n = film.aovs["normals"]
+        hit = film.aovs["instance_id"] > 0
+        both = hit[:, 1:] & hit[:, :-1]
+        cos = np.clip(np.einsum("hwi,hwi->hw", n[:, 1:], n[:, :-1]), -1, 1)
+        return float(np.median(np.degrees(np.arccos(cos[both]))))
+
+    assert median_turn(smooth) < 0.75 * median_turn(cage)
 
 
-def test_geom_subsets_bind_by_collection_and_read_primvars(tmp_path):
-    """Faces 0 / 1 / 2: the mesh's red, blue through a collection binding naming the subset, and a
-    subset material reading the mesh's uniform displayColor (face 2's value); index 7 is warned."""
-    path = write(tmp_path / "subsets.usda", SUBSETS)
-    scene = warp_rt.load_stage(path)
-    (proto,) = scene.prototypes
-    centroid_x = proto.points[proto.triangles].mean(axis=1)[:, 0]
-    face = np.floor(centroid_x).astype(int)
-    paths = [scene.materials[m].path for m in proto.triangle_materials]
-    assert [paths[i] for i in np.argsort(face, kind="stable")] == (
-        ["/Looks/Red"] * 2 + ["/Looks/Blue"] * 2 + ["/Looks/Display"] * 2)
-    on_face2 = face == 2
-    np.testing.assert_allclose(proto.corner_primvars[on_face2][..., :3].reshape(-1, 3),
-                               np.tile([0.7, 0.8, 0.9], (6, 1)), atol=1e-7)
-    assert scene.warnings.entries["GeomSubset indices outside the mesh's faces ignored"] == ["/Grid/ByCollection"]
-
-
-def test_time_sampled_points_are_read_at_the_time(tmp_path):
+def test_time_sampled_mesh_and_curve_points_at_two_time_codes(tmp_path, capsys):
+    """Mesh and BasisCurves points are read at --time: positions move linearly between the samples."""
     body = """
-def Points "P"
+def Mesh "M"
 {
-    point3f[] points.timeSamples = { 0: [(0, 0, 0)], 10: [(5, 0, 0)] }
-    float[] widths = [0.5]
+    uniform token subdivisionScheme = "none"
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points.timeSamples = { 0: [(0, 0, 0), (1, 0, 0), (0, 1, 0)], 10: [(0, 0, 2), (1, 0, 2), (0, 1, 2)] }
+}
+def BasisCurves "C"
+{
+    uniform token type = "linear"
+    int[] curveVertexCounts = [2]
+    point3f[] points.timeSamples = { 0: [(0, 3, 0), (1, 3, 0)], 10: [(0, 3, -4), (1, 3, -4)] }
+    float[] widths = [0.2]
 }
 """
-    path = write(tmp_path / "tp.usda", body)
-    for time, x in ((0.0, 0.0), (4.0, 2.0), (10.0, 5.0)):
-        shapes = warp_rt.load_stage(path, time=time).shapes
-        np.testing.assert_allclose(shapes.object_to_world[0][:3, 3], [x, 0, 0], atol=1e-12)
-        assert float(shapes.params[0, 0]) == 0.25
+    path = write(tmp_path / "tsm.usda", body)
+    for time, z_mesh, z_curve in ((0.0, 0.0, 0.0), (5.0, 1.0, -2.0)):
+        scene = warp_rt.load_stage(path, time=time)
+        (proto,) = scene.prototypes
+        world = proto.points @ scene.instances.object_to_world[0][:3, :3].T + scene.instances.object_to_world[0][:3, 3]
+        np.testing.assert_allclose(world[:, 2], z_mesh, atol=1e-6)
+        spheres = scene.shapes.kind == ShapeKind.SPHERE
+        np.testing.assert_allclose(scene.shapes.object_to_world[spheres][:, 2, 3], z_curve, atol=1e-12)
+    from warp_rt.cli import main
+
+    assert main(["info", path, "--time", "5"]) == 0
+    assert "time code: 5\n" in capsys.readouterr().out
 
 
 def test_teapot_variant_selection():

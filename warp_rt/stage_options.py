@@ -45,6 +45,10 @@ class StageOptions:
         purposes: purposes drawn besides ``default`` (subset of :data:`PURPOSES`).
         default_light: light a stage without lights and emissive materials with the
             default rig (``warp_rt.default_light``).
+        view_camera: the camera the stage will be rendered through (``--camera``; None: the
+            renderer's choice), for the automatic subdivision level (``warp_rt.usd.subdiv_lod``).
+        view_resolution: (width, height) of that render [pixels]; None: the stage's
+            RenderSettings, else 640x480.
     """
 
     strict: bool = False
@@ -52,6 +56,8 @@ class StageOptions:
     load: str = "all"
     purposes: tuple[str, ...] = DEFAULT_PURPOSES
     default_light: bool = True
+    view_camera: str | None = None
+    view_resolution: tuple[int, int] | None = None
 
     def validate(self) -> "StageOptions":
         """Raise SettingsError naming the option when a value is invalid; returns self."""
@@ -63,6 +69,12 @@ class StageOptions:
         for v in self.variants:
             if not isinstance(v, VariantSelection):
                 raise SettingsError(f"variants must be VariantSelection values, got {v!r}")
+        res = self.view_resolution
+        if res is not None and not (isinstance(res, tuple) and len(res) == 2
+                                    and all(isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in res)):
+            raise SettingsError(f"view_resolution must be (width, height) in pixels, got {res!r}")
+        if self.view_camera is not None and not isinstance(self.view_camera, str):
+            raise SettingsError(f"view_camera must be a camera prim path, got {self.view_camera!r}")
         return self
 
 
@@ -112,4 +124,14 @@ def options_from_args(args) -> StageOptions:
         load=args.load,
         purposes=parse_purposes(args.purpose),
         default_light=not args.no_default_light,
+        view_camera=getattr(args, "camera", None),
+        view_resolution=_view_resolution(args),
     ).validate()
+
+
+def _view_resolution(args) -> tuple[int, int] | None:
+    """(width, height) of ``--width``/``--height`` when the command has both, else None (see StageOptions)."""
+    width, height = getattr(args, "width", None), getattr(args, "height", None)
+    if isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0:
+        return (width, height)
+    return None
