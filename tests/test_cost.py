@@ -26,6 +26,7 @@ import warp_rt
 from warp_rt import RenderSettings
 from warp_rt.cost import advise, command_line, metrics, study, write_outputs
 from warp_rt.cost.table import COLUMNS, CostTable
+from warp_rt.exr import write_exr
 from warp_rt.features import compute_features
 from warp_rt.scene import ShapeKind
 from warp_rt.tessellate_shapes import (
@@ -321,7 +322,7 @@ def test_unknown_knob_and_bad_reference_size_are_user_errors(scene, tmp_path):
     with pytest.raises(warp_rt.SettingsError, match="unknown cost knob 'bogus'"):
         study(scene, width=4, height=4, knobs=["bogus"], progress=False)
     film = warp_rt.render(scene, RenderSettings(width=6, height=4, aovs=()))
-    film.write_exr(str(tmp_path / "ref.exr"))
+    write_exr(film, str(tmp_path / "ref.exr"))
     with pytest.raises(warp_rt.SettingsError, match="is 6x4"):
         study(scene, width=8, reference=str(tmp_path / "ref.exr"), knobs=["fresnel"], progress=False)
 

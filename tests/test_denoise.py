@@ -15,6 +15,7 @@ pytest.importorskip("pyoidn")
 
 from warp_rt import RenderSettings, load_stage, render  # noqa: E402
 from warp_rt.errors import SettingsError  # noqa: E402
+from warp_rt.exr import write_exr  # noqa: E402
 
 STAGE = Path(__file__).resolve().parent.parent / "stages" / "cornell_box.usda"
 
@@ -65,7 +66,7 @@ def test_denoised_layer_in_exr(renders, tmp_path):
 
     _, _, _, denoised = renders
     path = tmp_path / "d.exr"
-    denoised.write_exr(str(path), half=False)
+    write_exr(denoised, str(path), half=False)
     with OpenEXR.File(str(path), separate_channels=True) as f:
         ch = f.channels()
         assert {"denoised.R", "denoised.G", "denoised.B", "R", "G", "B"} <= set(ch)

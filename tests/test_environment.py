@@ -14,7 +14,7 @@ import warp as wp
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 from warp_rt.device import init_warp
-from warp_rt.device.build import build_device_scene
+from warp_rt.upload import build_device_scene
 from warp_rt.device.environment import (
     environment_pdf,
     environment_radiance,
@@ -22,7 +22,7 @@ from warp_rt.device.environment import (
     latlong_dir,
     rect_light_texture,
 )
-from warp_rt.device.texture_atlas import env_distribution
+from warp_rt.upload.texture_atlas import env_distribution
 from warp_rt.device.types import SceneData
 from warp_rt.renderer import render
 from warp_rt.scene import Camera, Projection

@@ -114,7 +114,7 @@ def film() -> Film:
 
 def test_channel_names_and_types_half(film, tmp_path):
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     spec, planes, kinds = oiio_read(path)
     assert set(spec.channelnames) == EXPECTED_CHANNELS
     assert len(spec.channelnames) == len(EXPECTED_CHANNELS)
@@ -141,7 +141,7 @@ def test_channel_types_full_float(film, tmp_path):
 
 def test_values_round_trip(film, tmp_path):
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     _, planes, kinds = oiio_read(path)
     expected = expected_planes(film)
     for name, want in expected.items():
@@ -162,7 +162,7 @@ def test_values_round_trip(film, tmp_path):
 
 def test_read_exr_matches_oiio(film, tmp_path):
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     ours = exr.read_exr(str(path))
     _, theirs, _ = oiio_read(path)
     assert set(ours) == EXPECTED_CHANNELS
@@ -174,7 +174,7 @@ def test_read_exr_matches_oiio(film, tmp_path):
 
 def test_metadata(film, tmp_path):
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     spec, _, _ = oiio_read(path)
     assert spec.getattribute("stage") == "/data/cornell_box.usda"
     assert spec.getattribute("camera") == "/World/Camera"
@@ -204,7 +204,7 @@ def test_metadata_value_types(film, tmp_path):
         "cameraPosition": np.array([1.5, -2.0, 3.25]),
     }
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     spec, _, _ = oiio_read(path)
     types = {a.name: str(a.type) for a in spec.extra_attribs}
     assert spec.getattribute("aovs") == ("normals", "albedo")
@@ -220,13 +220,13 @@ def test_metadata_value_types(film, tmp_path):
 def test_reserved_metadata_key_rejected(film, tmp_path):
     film.metadata = {"compression": "none"}
     with pytest.raises(ValueError, match="compression"):
-        film.write_exr(str(tmp_path / "out.exr"))
+        exr.write_exr(film, str(tmp_path / "out.exr"))
     assert os.listdir(tmp_path) == []
 
 
 def test_sidecars(film, tmp_path):
     path = tmp_path / "shot.0001.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     inst = json.loads((tmp_path / "shot.0001.instance_id.json").read_text())
     sem = json.loads((tmp_path / "shot.0001.semantic_id.json").read_text())
     assert inst == {"0": {"prim": "/World/Floor", "index": -1}, "7": {"prim": "/World/Box", "index": -1},
@@ -239,7 +239,7 @@ def test_sidecars(film, tmp_path):
 def test_no_sidecar_without_id_aovs(film, tmp_path):
     film.aovs = {"normals": film.aovs["normals"]}
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     assert sorted(os.listdir(tmp_path)) == ["out.exr"]
     _, planes, _ = oiio_read(path)
     assert set(planes) == {"R", "G", "B", "A", "normals.X", "normals.Y", "normals.Z"}
@@ -251,7 +251,7 @@ def test_generic_aov_names(film, tmp_path):
         "motion_color": np.full((H, W, 3), 0.25, np.float32),
     }
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     _, planes, kinds = oiio_read(path)
     assert set(planes) == {"R", "G", "B", "A", "curvature.Y", "motion_color.R", "motion_color.G", "motion_color.B"}
     assert kinds["curvature.Y"] == "float"
@@ -261,13 +261,13 @@ def test_generic_aov_names(film, tmp_path):
 def test_wrong_channel_count_rejected(film, tmp_path):
     film.aovs = {"normals": np.zeros((H, W, 2), np.float32)}
     with pytest.raises(ValueError, match="normals"):
-        film.write_exr(str(tmp_path / "out.exr"))
+        exr.write_exr(film, str(tmp_path / "out.exr"))
     assert os.listdir(tmp_path) == []
 
 
 def test_file_mode_follows_umask(film, tmp_path):
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     mask = os.umask(0)
     os.umask(mask)
     assert os.stat(path).st_mode & 0o777 == 0o666 & ~mask
@@ -276,7 +276,7 @@ def test_file_mode_follows_umask(film, tmp_path):
 def test_missing_directory(film, tmp_path):
     path = tmp_path / "no_such_dir" / "out.exr"
     with pytest.raises(SettingsError, match="no_such_dir/out.exr"):
-        film.write_exr(str(path))
+        exr.write_exr(film, str(path))
     assert not path.parent.exists()
     assert os.listdir(tmp_path) == []
 
@@ -285,7 +285,7 @@ def test_parent_is_a_file(film, tmp_path):
     blocker = tmp_path / "plain.txt"
     blocker.write_text("x")
     with pytest.raises(SettingsError, match="plain.txt/out.exr"):
-        film.write_exr(str(blocker / "out.exr"))
+        exr.write_exr(film, str(blocker / "out.exr"))
     assert os.listdir(tmp_path) == ["plain.txt"]
 
 
@@ -296,7 +296,7 @@ def test_read_only_directory(film, tmp_path):
     ro.chmod(0o555)
     try:
         with pytest.raises(SettingsError, match="out.exr"):
-            film.write_exr(str(ro / "out.exr"))
+            exr.write_exr(film, str(ro / "out.exr"))
         assert os.listdir(ro) == []
     finally:
         ro.chmod(0o755)
@@ -310,7 +310,7 @@ def test_permission_denied_is_settings_error(film, tmp_path, monkeypatch):
 
     monkeypatch.setattr(atomic.tempfile, "mkstemp", denied)
     with pytest.raises(SettingsError, match=r"out\.exr: Permission denied"):
-        film.write_exr(str(tmp_path / "out.exr"))
+        exr.write_exr(film, str(tmp_path / "out.exr"))
     assert os.listdir(tmp_path) == []
 
 
@@ -337,28 +337,28 @@ def test_failure_mid_write_leaves_nothing(film, tmp_path, monkeypatch):
     monkeypatch.setattr(exr.OpenEXR, "File", _failing_file(exr.OpenEXR.File))
     path = tmp_path / "out.exr"
     with pytest.raises(_PartialWriteError):
-        film.write_exr(str(path))
+        exr.write_exr(film, str(path))
     assert os.listdir(tmp_path) == []  # no temp, no EXR, no sidecar
 
 
 def test_failure_keeps_previous_files(film, tmp_path, monkeypatch):
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     before = {name: (tmp_path / name).read_bytes() for name in os.listdir(tmp_path)}
     assert set(before) == {"out.exr", "out.instance_id.json", "out.semantic_id.json"}
     film.semantic_map = {1: "changed"}
     monkeypatch.setattr(exr.OpenEXR, "File", _failing_file(exr.OpenEXR.File))
     with pytest.raises(_PartialWriteError):
-        film.write_exr(str(path))
+        exr.write_exr(film, str(path))
     after = {name: (tmp_path / name).read_bytes() for name in os.listdir(tmp_path)}
     assert after == before
 
 
 def test_overwrite_replaces(film, tmp_path):
     path = tmp_path / "out.exr"
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     film.beauty = np.zeros_like(film.beauty)
-    film.write_exr(str(path))
+    exr.write_exr(film, str(path))
     _, planes, _ = oiio_read(path)
     assert planes["R"].max() == 0.0
     assert sorted(os.listdir(tmp_path)) == ["out.exr", "out.instance_id.json", "out.semantic_id.json"]

@@ -11,7 +11,7 @@ import numpy as np
 import warp as wp
 
 from scene_builders import make_scene
-from warp_rt.device.build import build_device_scene
+from warp_rt.upload import build_device_scene
 from warp_rt.device.types import SceneData
 from warp_rt.features import Features
 from warp_rt.lights.emitted import make_light_le

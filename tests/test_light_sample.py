@@ -14,7 +14,8 @@ import pytest
 import warp as wp
 
 from scene_builders import make_scene
-from warp_rt.device.build import build_device_scene, light_rows
+from warp_rt.upload import build_device_scene
+from warp_rt.upload.emitters import light_rows
 from warp_rt.device.light_sample import (
     MIN_SPHERICAL_RECT_SOLID_ANGLE,
     emitter_pdf,

@@ -20,7 +20,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
 from scene_builders import SPHERE, make_scene
 
 import warp_rt
-from warp_rt.device.build import material_rows
+from warp_rt.upload.materials import material_rows
 from warp_rt.info import describe_scene
 from warp_rt.scene import Camera, Material, Projection, WarningLog, WrapMode
 from warp_rt.usd import load_stage
@@ -632,7 +632,7 @@ def test_bad_values_are_refused_naming_prim_and_input(name, value, needle):
 
 def test_transmissive_cut_outs_keep_or_drop_the_whole_surface():
     """OmniGlass with enable_opacity: constant cutout_opacity below 0.5 removes it, above keeps the glass."""
-    from warp_rt.device.build import cut_out_materials
+    from warp_rt.upload.geometry import cut_out_materials
 
     stage = Usd.Stage.CreateInMemory()
     kept, _ = convert(mdl_material(stage, "/K", "OmniGlass", enable_opacity=True, cutout_opacity=0.7))

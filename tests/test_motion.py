@@ -148,7 +148,7 @@ def test_rolling_shutter_slants_vertical_bar(tmp_path):
 def test_rotation_keys_follow_slerp_on_device():
     from scipy.spatial.transform import Rotation, Slerp
 
-    from warp_rt.device.motion import motion_rows, upload_motion
+    from warp_rt.upload.motion import motion_rows, upload_motion
     from warp_rt.motion_keys import SceneMotion, interpolate, make_keys
 
     def rz(deg):

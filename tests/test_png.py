@@ -77,7 +77,7 @@ def test_srgb_encode_matches_ocio():
 def test_png_codes_at_probes(tmp_path):
     rgb = np.array([[[x, x, x] for x in PROBES], [[-0.5, np.nan, np.inf]] * len(PROBES)], np.float32)
     path = tmp_path / "out.png"
-    film_of(rgb).write_png(str(path))
+    png.write_png(film_of(rgb), str(path))
     pixels = read_png(path)
     assert pixels.shape == (2, len(PROBES), 3) and pixels.dtype == np.uint8
     assert [int(v) for v in pixels[0, :, 0]] == [reference_code(x) for x in PROBES]
@@ -129,13 +129,13 @@ def test_bad_exposure(tmp_path, bad):
 def test_missing_directory(tmp_path):
     path = tmp_path / "missing" / "x.png"
     with pytest.raises(SettingsError, match="missing/x.png"):
-        film_of(np.zeros((2, 2, 3))).write_png(str(path))
+        png.write_png(film_of(np.zeros((2, 2, 3))), str(path))
     assert os.listdir(tmp_path) == []
 
 
 def test_failure_mid_save_leaves_old_file(tmp_path, monkeypatch):
     path = tmp_path / "x.png"
-    film_of(np.full((2, 2, 3), 0.5)).write_png(str(path))
+    png.write_png(film_of(np.full((2, 2, 3), 0.5)), str(path))
     before = path.read_bytes()
 
     def failing_save(self, fp, format=None, **params):
@@ -145,6 +145,6 @@ def test_failure_mid_save_leaves_old_file(tmp_path, monkeypatch):
 
     monkeypatch.setattr(Image.Image, "save", failing_save)
     with pytest.raises(OSError, match="simulated"):
-        film_of(np.zeros((2, 2, 3))).write_png(str(path))
+        png.write_png(film_of(np.zeros((2, 2, 3))), str(path))
     assert os.listdir(tmp_path) == ["x.png"]
     assert path.read_bytes() == before

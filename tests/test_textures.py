@@ -14,8 +14,8 @@ from PIL import Image
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
 
 from warp_rt.device import init_warp
-from warp_rt.device.build import build_device_scene
-from warp_rt.device.raycast_api import mesh_scene
+from warp_rt.upload import build_device_scene
+from warp_rt.raycast_api import mesh_scene
 from warp_rt.device.textures import sample_texture
 from warp_rt.device.traverse import scene_occluded
 from warp_rt.device.types import SceneData
@@ -450,7 +450,7 @@ def test_textured_material_records(normals_renders):
 
 
 def test_info_lists_textures_memory_and_failures(tmp_path):
-    from warp_rt.device.texture_atlas import atlas_bytes, pack_atlas
+    from warp_rt.upload.texture_atlas import atlas_bytes, pack_atlas
     from warp_rt.info import describe_scene
 
     scene = load_stage(str(quad_stage(tmp_path, four_colour_png(), file="missing.png")))

@@ -129,8 +129,8 @@ def bench_settings(args, integrator: str = "whitted", size=None):
 def kernel_launcher(scene, settings, features):
     """A callable that launches only the integrator kernel over the image, as ``render`` does (no host work)."""
     from warp_rt.camera_model import camera_model
-    from warp_rt.device.film import allocate_film
-    from warp_rt.device.record import inert_record
+    from warp_rt.upload.film import allocate_film
+    from warp_rt.upload.record import inert_record
     from warp_rt.integrators import integrator_spec
     from warp_rt.integrators.shell import camera_kernel, launch_samples
     from warp_rt.renderer import camera_data, device_scene_for, resolve_resolution, select_camera

@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from warp_rt.device import init_warp
-    from warp_rt.device.raycast_api import mesh_scene
+    from warp_rt.raycast_api import mesh_scene
     from warp_rt.parallel import default_threads
     from warp_rt.renderer import device_scene_for
     from warp_rt.sensors.lidar import LidarSettings, load_preset, scan

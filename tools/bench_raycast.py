@@ -8,7 +8,7 @@ hit).  Timed, in one run:
 * Embree (PyPI ``embreex``): BVH build (geometry upload + scene commit) and
   ``EmbreeScene.run``.  embreex traces on one thread (its ``run`` holds the GIL;
   its BVH build uses all cores through TBB).
-* warp_rt's ray-cast API (``--api``, default ``warp_rt.device.raycast_api``):
+* warp_rt's ray-cast API (``--api``, default ``warp_rt.raycast_api``):
   ``build_mesh(points, triangles)`` and ``cast_rays_prebuilt(handle, origins,
   dirs, threads)``, timed apart.  Skipped with a note when the module is absent.
 * ``warp_rt.render`` of a hand-built Scene holding the mesh, with
@@ -54,7 +54,7 @@ T_RELATIVE_TOLERANCE = 1e-4
 #: Geometric normals agree within this angle [deg] (both come from the same triangle's edges).
 NORMAL_TOLERANCE_DEG = 0.1
 #: Module providing warp_rt's build_mesh / cast_rays_prebuilt (written by the renderer).
-DEFAULT_API = "warp_rt.device.raycast_api"
+DEFAULT_API = "warp_rt.raycast_api"
 #: Embree reports a miss as tfar = 1e37 (the ray's initial far distance) and primID = -1.
 EMBREE_MISS_PRIM = -1
 

@@ -36,8 +36,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from warp_rt.device import init_warp  # noqa: E402
 from warp_rt.device.constants import MESH_BVH_PAD_RELATIVE  # noqa: E402
-from warp_rt.device.padded_mesh import make_padded_mesh, padded_corners  # noqa: E402
-from warp_rt.device.raycast_api import build_mesh, cast_kernel  # noqa: E402
+from warp_rt.upload.padded_mesh import make_padded_mesh, padded_corners  # noqa: E402
+from warp_rt.device.cast import cast_kernel  # noqa: E402
+from warp_rt.raycast_api import build_mesh  # noqa: E402
 
 
 @wp.kernel(enable_backward=False)

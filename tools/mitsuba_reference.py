@@ -110,7 +110,9 @@ def run(args: argparse.Namespace) -> None:
             "maxDepth": float(settings.max_depth),
         },
     )
-    film.write_exr(args.output, half=not args.full_float)
+    from warp_rt.exr import write_exr
+
+    write_exr(film, args.output, half=not args.full_float)
     samples = width * height * settings.spp
     print(f"{args.output}: {width}x{height}, {settings.spp} spp, max depth {settings.max_depth}, "
           f"Mitsuba {mi.variant()}: {seconds:.3f} s, {samples / seconds:.4g} samples/s, "

@@ -4,7 +4,8 @@ Public API::
 
     scene = warp_rt.load_stage("stages/cornell_box.usda")
     film = warp_rt.render(scene, warp_rt.RenderSettings(width=256, height=256, spp=4))
-    film.write_exr("out.exr")
+    from warp_rt.exr import write_exr  # warp_rt.png.write_png for a PNG preview
+    write_exr(film, "out.exr")
 
 Heavy modules (pxr, warp, OpenEXR) are imported on first use, so ``import warp_rt`` is fast.
 """

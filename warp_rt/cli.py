@@ -279,7 +279,9 @@ def cmd_render(args) -> int:
             return 0
         film = render(scene, settings)
     elapsed = time.perf_counter() - start
-    film.write_exr(args.output, half=not args.float)
+    from .exr import write_exr
+
+    write_exr(film, args.output, half=not args.float)
     if "calibration" in film.metadata:  # OpenCV K, dist_coeffs, world_to_camera (perspective cameras)
         from .camera.lens import write_camera_json
 
@@ -289,7 +291,9 @@ def cmd_render(args) -> int:
 
         write_sensor_images(film, args.output)
     if args.png:
-        film.write_png(args.png, exposure=args.exposure)
+        from .png import write_png
+
+        write_png(film, args.png, exposure=args.exposure)
     spp = int(film.metadata.get("samplesTaken", settings.spp))
     extra = f", est. error {film.metadata['relativeError']:.2%}" if "relativeError" in film.metadata else ""
     print(f"wrote {args.output} ({film.width}x{film.height}, {spp} spp, {elapsed:.2f} s{extra})")
@@ -460,9 +464,12 @@ def _interrupted(args, exc: KeyboardInterrupt) -> int:
     wrote = None
     if exc.partial is not None and getattr(args, "keep_partial", False):
         try:
-            exc.partial.write_exr(args.output, half=not args.float)
+            from .exr import write_exr
+            from .png import write_png
+
+            write_exr(exc.partial, args.output, half=not args.float)
             if args.png:
-                exc.partial.write_png(args.png, exposure=args.exposure)
+                write_png(exc.partial, args.png, exposure=args.exposure)
             wrote = f"wrote {args.output} ({int(exc.partial.metadata['samplesTaken'])} spp)"
         except WarpRtError as err:
             print(f"warp-rt: error: {err}", file=sys.stderr)

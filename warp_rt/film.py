@@ -1,6 +1,6 @@
 """Film: the resolved image and AOVs of one render, as numpy arrays.
 
-Writers (``warp_rt.exr``, ``warp_rt.png``) know only this class.
+Writers (``warp_rt.exr.write_exr``, ``warp_rt.png.write_png``) know only this class; it knows no writer.
 """
 
 from __future__ import annotations
@@ -41,15 +41,3 @@ class Film:
     @property
     def width(self) -> int:
         return int(self.beauty.shape[1])
-
-    def write_exr(self, path: str, half: bool = True) -> None:
-        """Write a multi-channel EXR atomically (plus JSON sidecars for the id AOVs)."""
-        from .exr import write_exr
-
-        write_exr(self, path, half=half)
-
-    def write_png(self, path: str, exposure: float | str = 0.0) -> None:
-        """Write an sRGB PNG preview of the beauty pass (exposure in stops, or "auto")."""
-        from .png import write_png
-
-        write_png(self, path, exposure=exposure)

@@ -103,7 +103,7 @@ TEXTURE_FAILURE_PREFIX = "texture file cannot be read"
 
 def describe_textures(scene: Scene) -> list[str]:
     """Decoded textures (size, channels, colour space, users), device atlas memory, and load failures."""
-    from .device.texture_atlas import atlas_bytes
+    from .upload.texture_atlas import atlas_bytes
 
     users: dict[int, list[str]] = {}
     for mat in scene.materials:

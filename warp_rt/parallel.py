@@ -1,4 +1,5 @@
-"""Row-range parallelism for Warp's CPU backend.
+"""Row-range and item-range parallelism for Warp's CPU backend: the one launcher of every kernel
+that runs over pixels (``launch_rows``), rays or lidar beams (``launch_ranges``).
 
 Warp runs a CPU kernel as one serial loop but releases the GIL during
 ``wp.launch``, so launching disjoint row ranges of one kernel from a thread pool
@@ -20,6 +21,9 @@ import warp as wp
 #: per-launch overhead (~20 us) stays negligible.
 MAX_ROWS_PER_CHUNK = 16
 
+#: 1D launches (rays, beams): about this many chunks per thread, so a slow chunk does not idle the others.
+CHUNKS_PER_THREAD = 4
+
 #: Serialises the first launch of a kernel (which compiles or loads its module) across
 #: threads that render at the same time: Warp's module loading is not meant to race.
 _MODULE_LOAD_LOCK = threading.RLock()
@@ -33,6 +37,13 @@ def row_chunks(height: int, threads: int) -> list[tuple[int, int]]:
     """(row0, rows) pairs covering [0, height)."""
     rows = max(1, min(MAX_ROWS_PER_CHUNK, height // max(1, 4 * threads)))
     return [(r, min(rows, height - r)) for r in range(0, height, rows)]
+
+
+def range_chunks(count: int, threads: int, min_size: int, max_size: int) -> list[tuple[int, int]]:
+    """(start, size) pairs covering [0, count): about CHUNKS_PER_THREAD chunks per thread (load balance),
+    each of min_size to max_size items (the launch overhead stays negligible)."""
+    size = min(max_size, max(min_size, -(-count // (CHUNKS_PER_THREAD * max(1, threads)))))
+    return [(s, min(size, count - s)) for s in range(0, count, size)]
 
 
 def launch_rows(
@@ -59,28 +70,70 @@ def launch_rows(
             on_rows(height)
         return
     threads = threads or default_threads()
-    chunks = row_chunks(height, threads)
-    # The first chunk runs here: it compiles/loads the module before threads race for it.
-    row0, rows = chunks[0]
+    _launch_chunks(kernel, row_chunks(height, threads), lambda rows: (rows, width), inputs, device, threads, on_rows)
+
+
+def launch_ranges(
+    kernel: wp.Kernel,
+    count: int,
+    inputs: Callable[[int], list],
+    device: str,
+    threads: int | None = None,
+    min_size: int = 4096,
+    max_size: int = 65536,
+) -> None:
+    """Launch ``kernel`` with dim=(items in the chunk,) over [0, count) (rays, lidar beams).
+
+    Args:
+        inputs: start -> the kernel's argument list for the chunk starting at item ``start``
+            (the kernel adds ``start`` to its thread index).
+        threads: CPU worker threads (None: one per core).  Ignored on CUDA, where one
+            launch covers every item.
+        min_size, max_size: bounds on the items per CPU launch (see range_chunks).
+    """
+    if count <= 0:
+        return
+    if not str(device).startswith("cpu"):
+        wp.launch(kernel, dim=count, inputs=inputs(0), device=device)
+        wp.synchronize_device(device)
+        return
+    threads = threads or default_threads()
+    _launch_chunks(kernel, range_chunks(count, threads, min_size, max_size), lambda n: n, inputs, device, threads)
+
+
+def _launch_chunks(
+    kernel: wp.Kernel,
+    chunks: list[tuple[int, int]],
+    dim: Callable[[int], int | tuple[int, int]],
+    inputs: Callable[[int], list],
+    device: str,
+    threads: int,
+    on_done: Callable[[int], None] | None = None,
+) -> None:
+    """Launch ``kernel`` once per (start, size) chunk with dim=dim(size) on the CPU, from ``threads`` threads.
+
+    The first chunk runs here: it compiles/loads the module before threads race for it.
+    """
+    start, size = chunks[0]
     with _MODULE_LOAD_LOCK:
-        wp.launch(kernel, dim=(rows, width), inputs=inputs(row0), device=device)
-    if on_rows:
-        on_rows(rows)
+        wp.launch(kernel, dim=dim(size), inputs=inputs(start), device=device)
+    if on_done:
+        on_done(size)
     if threads == 1:
-        for row0, rows in chunks[1:]:
-            wp.launch(kernel, dim=(rows, width), inputs=inputs(row0), device=device)
-            if on_rows:
-                on_rows(rows)
+        for start, size in chunks[1:]:
+            wp.launch(kernel, dim=dim(size), inputs=inputs(start), device=device)
+            if on_done:
+                on_done(size)
         return
 
     def run(chunk: tuple[int, int]) -> int:
-        r0, n = chunk
-        wp.launch(kernel, dim=(n, width), inputs=inputs(r0), device=device)
+        s, n = chunk
+        wp.launch(kernel, dim=dim(n), inputs=inputs(s), device=device)
         return n
 
     for n in _run_chunks(run, chunks[1:], threads):
-        if on_rows:
-            on_rows(n)
+        if on_done:
+            on_done(n)
 
 
 def _run_chunks(run: Callable[[tuple[int, int]], int], chunks: list[tuple[int, int]], threads: int):

@@ -74,7 +74,7 @@ def select_camera(scene: Scene, settings: RenderSettings, width: int, height: in
 
 def device_scene_for(scene: Scene, device: str):
     """Build the device scene once per (Scene, device) and reuse it across renders."""
-    from .device.build import build_device_scene
+    from .upload import build_device_scene
 
     per_scene = _DEVICE_SCENES.setdefault(scene, {})
     if device not in per_scene:
@@ -176,12 +176,12 @@ def render_with_features(
 
     init_warp()
     check_device(settings.device)
-    from .device.film import allocate_film
+    from .upload.film import allocate_film
 
     dev = device_scene_for(scene, settings.device)
     cam = camera_data(model, camera, settings)
     if features.timed:
-        from .device.motion import set_camera_shutter
+        from .upload.motion import set_camera_shutter
 
         set_camera_shutter(cam, scene, settings, camera.path, dev)
     if settings.denoise:
@@ -189,7 +189,7 @@ def render_with_features(
 
         require_oidn()  # before any work: a one-line error naming --denoise
     film = allocate_film(width, height, settings.aovs, settings.device, guides=features.denoise_guides)
-    from .device.record import allocate_record, inert_record, record_to_numpy
+    from .upload.record import allocate_record, inert_record, record_to_numpy
 
     if record_pixels:
         lo, hi = scene.bounds()
@@ -257,7 +257,7 @@ def id_maps(scene: Scene) -> dict:
 def _render_progressive(kernel, params, dev, cam, film, rec, settings: RenderSettings, width: int, height: int):
     """Samples in passes for every integrator (time budget, target error, progress with the error estimate,
     interruption with --keep-partial)."""
-    from .device.film import film_to_numpy
+    from .upload.film import film_to_numpy
     from .integrators.shell import launch_samples
     from .interrupt import Interrupted, clear_progress, report_progress
     from .progressive import PassSnapshots, mean_variance, relative_error, run_passes

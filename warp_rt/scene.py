@@ -1,7 +1,7 @@
 """Host-side scene: plain numpy arrays and frozen dataclasses, no pxr, no Warp.
 
 The importer (``warp_rt.usd``) fills a :class:`Scene`; the device builder
-(``warp_rt.device.build``) turns it into Warp meshes, BVHs and tables.  Data
+(``warp_rt.upload``) turns it into Warp meshes, BVHs and tables.  Data
 flows one way: nothing here knows USD or kernels.
 
 Conventions:

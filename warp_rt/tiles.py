@@ -199,8 +199,9 @@ def render_tiled(scene, settings: RenderSettings, path: str, tile: int, half: bo
             raise ResourceError(f"--tile: the image planes need {gib(plane_bytes)} of temporary disk space in "
                                 f"{directory}, {gib(free)} free")
 
-    from .device.film import FilmBuffers, allocate_film, film_to_numpy
-    from .device.record import inert_record
+    from .device.film import FilmBuffers
+    from .upload.film import allocate_film, film_to_numpy
+    from .upload.record import inert_record
 
     dev = renderer.device_scene_for(scene, settings.device)
     cam = renderer.camera_data(model, camera, settings)

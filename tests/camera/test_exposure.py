@@ -11,6 +11,8 @@ from pxr import Gf, Usd, UsdGeom, UsdLux
 from warp_rt import RenderSettings, load_stage, render
 from warp_rt.camera.exposure import AUTO_EXPOSURE_KEY, auto_exposure_stops, log_average_luminance
 from warp_rt.errors import StageError
+from warp_rt.exr import write_exr
+from warp_rt.png import write_png
 from warp_rt.exr import read_exr_header
 from warp_rt.png import to_srgb8
 
@@ -75,7 +77,7 @@ def test_02_beauty_ratio_is_the_usd_scale_ratio(renders):
 
 def test_03_scale_in_exr_header(renders, tmp_path):
     scales, films = renders
-    films["/World/Dim"].write_exr(str(tmp_path / "dim.exr"))
+    write_exr(films["/World/Dim"], str(tmp_path / "dim.exr"))
     header = read_exr_header(str(tmp_path / "dim.exr"))
     assert header["exposureScale"] == pytest.approx(scales["/World/Dim"], rel=1e-6)
 
@@ -109,6 +111,6 @@ def test_06_png_auto(tmp_path):
 
     beauty = np.full((4, 5, 4), 0.02, np.float32)
     film = Film(beauty=beauty)
-    film.write_png(str(tmp_path / "a.png"), exposure="auto")
+    write_png(film, str(tmp_path / "a.png"), exposure="auto")
     got = np.asarray(Image.open(tmp_path / "a.png"))
     np.testing.assert_array_equal(got, to_srgb8(beauty, math.log2(0.18 / (0.02 + 1e-6))))

@@ -18,6 +18,7 @@ from scene_builders import SPHERE, camera, make_scene, point_light, quad_prototy
 import warp_rt
 from warp_rt import RenderSettings, SettingsError, StageError, WarpRtError
 from warp_rt.cli import main
+from warp_rt.exr import write_exr
 from warp_rt.film import Film
 from warp_rt.scene import Light, LightKind, Material
 
@@ -432,19 +433,19 @@ def test_render_refuses_wrong_argument_types():
 def test_write_exr_errors_are_warp_rt_errors(tmp_path):
     film = warp_rt.render(good_scene(), RenderSettings(width=8, height=6, aovs=("normals",)))
     with pytest.raises(SettingsError) as info:
-        film.write_exr(str(tmp_path / "missing" / "x.exr"))
+        write_exr(film, str(tmp_path / "missing" / "x.exr"))
     assert_one_line(info.value, "missing")
     with pytest.raises(SettingsError):
-        film.write_exr(str(tmp_path))  # a directory
+        write_exr(film, str(tmp_path))  # a directory
     with pytest.raises(SettingsError):
-        film.write_exr(12)
+        write_exr(film, 12)
     broken = Film(beauty=np.zeros((6, 8), np.float32))
     with pytest.raises(WarpRtError) as info:
-        broken.write_exr(str(tmp_path / "b.exr"))
+        write_exr(broken, str(tmp_path / "b.exr"))
     assert_one_line(info.value, "beauty")
     film.aovs["normals"] = film.aovs["normals"][..., :2]
     with pytest.raises(WarpRtError) as info:
-        film.write_exr(str(tmp_path / "c.exr"))
+        write_exr(film, str(tmp_path / "c.exr"))
     assert_one_line(info.value, "normals")
     assert not list(tmp_path.iterdir())  # nothing written, no temporaries
 

@@ -22,9 +22,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scene_builders import make_scene
 
-from warp_rt.device.build import light_rows
+from warp_rt.upload.emitters import light_rows
 from warp_rt.device.light_sample import light_intersect
-from warp_rt.device.raycast_api import cast_rays
+from warp_rt.raycast_api import cast_rays
 from warp_rt.device.types import LightData
 from warp_rt.scene import Light, LightKind
 

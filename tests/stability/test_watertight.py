@@ -21,8 +21,8 @@ import warp as wp
 from scene_builders import CYLINDER, SPHERE, camera, make_scene, point_light, translate
 
 from warp_rt.device.intersect import ray_shape
-from warp_rt.device.build import build_device_scene
-from warp_rt.device.raycast_api import cast_rays, cast_rays_prebuilt
+from warp_rt.upload import build_device_scene
+from warp_rt.raycast_api import cast_rays, cast_rays_prebuilt
 from warp_rt.scene import Light, LightKind, MeshPrototype
 
 from .helpers import WHITE, box_prototype, dome, render, uv_sphere_prototype
@@ -125,7 +125,7 @@ def test_triangle_test_is_watertight_at_edges_and_vertices(name, offset):
 
 
 def test_plain_warp_mesh_bvh_leaks_without_padding():
-    """Why warp_rt pads its mesh BVHs (warp_rt.device.padded_mesh): Warp 1.19's own mesh BVH, built from
+    """Why warp_rt pads its mesh BVHs (warp_rt.upload.padded_mesh): Warp 1.19's own mesh BVH, built from
     the exact triangle bounds and tested with a plain float32 slab test, loses some of the aimed rays
     (box_4 and the UV sphere's poles at the origin).  When a Warp release makes this fail, re-check
     whether the padding is still needed."""
@@ -205,7 +205,7 @@ def test_small_mesh_in_a_big_scene_is_watertight():
     """box_4 (diagonal ~3.7) on a 2000 x 2000 slab: rays from 200 to 800 units away (up to ~220 of the
     box's diagonals: beyond the ~40 that padding by its own size provably covers) aimed at its vertices and
     edges all stop at their target.  Its BVH padding follows the scene's size in its frame
-    (build.prototype_reach, capped).  (Without that term these rays happen not to leak either: a leak
+    (upload.geometry.prototype_reach, capped).  (Without that term these rays happen not to leak either: a leak
     needs the rounding to go wrong exactly at a rim; this checks the guarantee, it does not show the need.)"""
     box = CLOSED_MESHES["box_4"]()
     slab = box_prototype((-1000.0, -1000.0, -2.0), (1000.0, 1000.0, -1.0), path="/Slab")

@@ -37,7 +37,7 @@ TOP_BVH_PAD_RELATIVE = 1.0 / 131072.0
 #: (as MESH_BVH_REACH_CAP): conservative for origins within ~20 x 8 object diagonals.
 TOP_BVH_REACH_CAP = 8.0
 
-#: Padding of the triangle boxes a prototype's mesh BVH is built from (warp_rt.device.padded_mesh),
+#: Padding of the triangle boxes a prototype's mesh BVH is built from (warp_rt.upload.padded_mesh),
 #: relative to the larger of the prototype's diagonal and the scene's diagonal in its frame.  A
 #: float32 slab test errs by ~3 ulps of the distance from the ray's origin (gamma_3, Ize 2013,
 #: "Robust BVH Ray Traversal"), for the entry and the exit: 2 gamma_3 ~ 2**-21.4 per unit of
@@ -79,3 +79,6 @@ T_INFINITY = 1.0e30
 #: x^2 + y^2 <= r^2 (1 + tol), so the two pieces overlap by a few ulps instead of
 #: leaving a crack that a ray through the rim could slip through (watertightness).
 RIM_TOLERANCE = 4.0e-6
+
+#: Largest finite float32: padded boxes and corners are clipped to it so they stay finite.
+FLOAT32_MAX = 3.4028234663852886e38

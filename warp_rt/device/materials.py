@@ -4,9 +4,9 @@ Integrators call ``surface_material(scene, s)`` rather than indexing the materia
 table; texture lookups happen here.  Normal maps change the shading normal:
 ``s.ns = surface_shading_normal(scene, s)`` right after ``resolve_surface``.
 
-Both exist as factories over :class:`warp_rt.features.Features`
-(``make_surface_material(features)``, ``make_surface_shading_normal(features)``): with
-``features.textures`` off no texture code is compiled.  The module-level
+Both exist as factories over whether the kernel reads textures (``features.textures``:
+``make_surface_material(textured)``, ``make_surface_shading_normal(textured)``): without
+textures no texture code is compiled.  The module-level
 ``surface_material`` / ``surface_shading_normal`` are the textured variants, for
 kernels that are not built per feature set.
 
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..features import Features
 from .textures import binding_value, camera_cone_width
 from .traverse import resolve_surface
 from .types import (
@@ -47,9 +46,9 @@ _MATERIAL_FUNCS: dict[bool, object] = {}
 _NORMAL_FUNCS: dict[bool, object] = {}
 
 
-def make_surface_material(features: Features):
-    """``surface_material(scene, s) -> MaterialData`` compiled for ``features`` (textures or not)."""
-    textured = bool(features.textures)
+def make_surface_material(textured: bool):
+    """``surface_material(scene, s) -> MaterialData`` compiled with texture lookups or without."""
+    textured = bool(textured)
     if textured in _MATERIAL_FUNCS:
         return _MATERIAL_FUNCS[textured]
 
@@ -94,8 +93,8 @@ def make_surface_material(features: Features):
     return surface_material
 
 
-def make_surface_shading_normal(features: Features):
-    """``surface_shading_normal(scene, s) -> vec3`` compiled for ``features``.
+def make_surface_shading_normal(textured: bool):
+    """``surface_shading_normal(scene, s) -> vec3`` compiled with normal maps (``textured``) or without.
 
     Tangent-space normal maps (UsdPreviewSurface ``normal``, already scaled and biased
     into [-1, 1]): n = normalize(x T + y B + z N) with N the interpolated shading
@@ -107,7 +106,7 @@ def make_surface_shading_normal(features: Features):
     there is no normal map, no texture coordinates or a degenerate frame, and
     never a normal on the other side of the geometric surface.
     """
-    textured = bool(features.textures)
+    textured = bool(textured)
     if textured in _NORMAL_FUNCS:
         return _NORMAL_FUNCS[textured]
 
@@ -142,25 +141,25 @@ def make_surface_shading_normal(features: Features):
 
 
 #: Textured variants for kernels not built per Features (a runtime check per material).
-surface_material = make_surface_material(Features(textures=True))
-surface_shading_normal = make_surface_shading_normal(Features(textures=True))
+surface_material = make_surface_material(True)
+surface_shading_normal = make_surface_shading_normal(True)
 
 
 _HIT_FUNCS: dict = {}
 
 
-def make_hit_surface(features: Features):
-    """``hit_surface(scene, cam, hit, o, d, eye_distance) -> Surface`` compiled for ``features``.
+def make_hit_surface(textured: bool):
+    """``hit_surface(scene, cam, hit, o, d, eye_distance) -> Surface``, compiled with textures or without.
 
     The one place every integrator turns a hit into shading data: resolve_surface,
     then, with textures, the ray-cone width for mip selection (``eye_distance`` > 0:
     a camera ray's distance from the eye; 0: finest level, for secondary rays) and
     the normal-mapped shading normal.
     """
-    textured = bool(features.textures)
+    textured = bool(textured)
     if textured in _HIT_FUNCS:
         return _HIT_FUNCS[textured]
-    shading_normal = make_surface_shading_normal(features)
+    shading_normal = make_surface_shading_normal(textured)
 
     @wp.func
     def hit_surface(scene: SceneData, cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float) -> Surface:

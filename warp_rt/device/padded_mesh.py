@@ -1,58 +1,13 @@
-"""Prototype meshes whose BVH never loses a ray through a shared edge or vertex.
+"""Device half of the padded prototype meshes: the kernel that writes padded and exact corners.
 
-Warp's mesh BVH (1.19) tests its nodes with a plain float32 slab test and builds
-them from the exact triangle bounds.  A shared edge or vertex of axis-aligned faces,
-or of a triangle fan, lies exactly on the rim of leaf boxes; the slab test's
-rounding can reject every box that holds it, and the ray passes through a closed
-surface (tests/stability/test_watertight.py).  The triangle test itself (Woop et al.
-2013) is watertight, so padded node bounds are all that is missing.
-
-Warp builds the BVH from the points it is given and reads the points again at every
-query.  So the mesh is built from one copy of the vertices per triangle (the index
-buffer is 0, 1, 2, ...), each corner pushed outwards so that the triangle's box is
-its true box grown by ``pad``, and the true vertices are then written over the same
-buffer without a refit: the BVH keeps the padded boxes, the triangle test sees the
-exact vertices, unchanged bit for bit (watertightness needs identical vertex values,
-not shared indices).
-
-The padding is conservative for ray origins within ~40 times ``max(diagonal, reach)``
-of the prototype, in its own frame; ``reach`` is the scene's diagonal in that frame
-(build.prototype_reach), capped at MESH_BVH_REACH_CAP diagonals; camera rays from afar
-start just before the scene's box (``traverse.enter_scene``) and secondary rays start
-inside it, so every ray qualifies unless a small object sits in a scene hundreds of
-times its size (then rays from that far away are not guaranteed; more padding would cost
-the BVH its culling).  The origin is moved once for the whole scene, never per object:
-two instances meeting at a seam must see the same ray.
+The host builder and the reason for the padding are in :mod:`warp_rt.upload.padded_mesh`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import numpy as np
 import warp as wp
 
-from .bounds import FLOAT32_MAX, round_up
-from .constants import MESH_BVH_PAD_RELATIVE, MESH_BVH_PAD_ULPS, MESH_BVH_REACH_CAP
-
-
-@dataclass(eq=False)
-class PaddedMesh:
-    mesh: wp.Mesh
-    points: wp.array  # [3T] exact vertices, one per triangle corner (the mesh's point buffer)
-    indices: wp.array  # [3T] 0, 1, 2, ...
-
-
-def bvh_pad(points: np.ndarray, reach: float = 0.0) -> float:
-    """How far every triangle box is grown: a fraction of the larger of the prototype's diagonal and
-    ``reach`` (at most MESH_BVH_REACH_CAP diagonals), and at least a few ulps of its largest
-    coordinate (a different float32 bound)."""
-    p = np.asarray(points, np.float64)
-    diag = float(np.linalg.norm(p.max(0) - p.min(0)))
-    mag = float(np.abs(p).max())
-    size = max(diag, min(reach, MESH_BVH_REACH_CAP * diag))
-    return max(MESH_BVH_PAD_RELATIVE * size, MESH_BVH_PAD_ULPS * float(np.spacing(np.float32(mag))), 1e-30)
-
+from .constants import FLOAT32_MAX
 
 _FLOAT32_MAX = wp.constant(FLOAT32_MAX)
 
@@ -66,7 +21,7 @@ def _outward(x: float, pad: float, up: float) -> float:
 
 
 @wp.kernel(enable_backward=False)
-def _pad_corners_kernel(points: wp.array(dtype=wp.vec3), tris: wp.array(dtype=int), pad: float,
+def pad_corners_kernel(points: wp.array(dtype=wp.vec3), tris: wp.array(dtype=int), pad: float,
                         build: wp.array(dtype=wp.vec3), exact: wp.array(dtype=wp.vec3)):
     """One triangle per thread: its three exact corners, and the build corners of padded_corners."""
     t = wp.tid()
@@ -103,35 +58,3 @@ def _pad_corners_kernel(points: wp.array(dtype=wp.vec3), tris: wp.array(dtype=in
     build[3 * t] = b0
     build[3 * t + 1] = b1
     build[3 * t + 2] = b2
-
-
-def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float, device: str = "cpu") -> tuple[wp.array, wp.array]:
-    """(build, exact) [3T] vec3 device arrays, one row per triangle corner: build's triangle boxes contain
-    exact's grown by pad.
-
-    Per axis the corner holding the maximum moves to max + pad and the one holding the minimum
-    (a different corner when all three are equal) to min - pad, rounded outwards, clipped to the
-    finite float32 range (``_pad_corners_kernel``).
-    """
-    tris = np.ascontiguousarray(tris, np.int32)
-    n = 3 * len(tris)
-    src = wp.array(np.ascontiguousarray(points, np.float32), dtype=wp.vec3, device=device)
-    build = wp.empty(n, dtype=wp.vec3, device=device)
-    exact = wp.empty(n, dtype=wp.vec3, device=device)
-    if len(tris):
-        pad32 = float(round_up(np.array([pad]))[0])  # >= pad
-        from ..compile_notice import load_kernels
-
-        load_kernels([_pad_corners_kernel], device, "the scene's meshes")
-        wp.launch(_pad_corners_kernel, dim=len(tris), device=device,
-                  inputs=[src, wp.array(tris.reshape(-1), dtype=int, device=device), pad32, build, exact])
-    return build, exact
-
-
-def make_padded_mesh(points: np.ndarray, tris: np.ndarray, device: str, reach: float = 0.0) -> PaddedMesh:
-    """A wp.Mesh of the triangles with padded BVH bounds (see the module docstring)."""
-    build, exact = padded_corners(points, tris, bvh_pad(points, reach), device)
-    idx = wp.array(np.arange(len(build), dtype=np.int32), dtype=int, device=device)
-    mesh = wp.Mesh(points=build, indices=idx)
-    wp.copy(build, exact)  # same buffer, no refit: the BVH keeps the padded boxes
-    return PaddedMesh(mesh, build, idx)

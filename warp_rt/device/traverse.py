@@ -2,7 +2,7 @@
 
 Two levels: a top-level ``wp.Bvh`` over object bounds in world space, then per
 object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test; the
-BVH is padded, warp_rt.device.padded_mesh; camera rays from afar start at the scene's
+BVH is padded, warp_rt.upload.padded_mesh; camera rays from afar start at the scene's
 box, ``enter_scene``) in the object's frame, or a closed-form analytic shape.  A world
 ray is carried into an object's frame without normalising its direction, so ``t``
 means the same in both frames.
@@ -52,7 +52,7 @@ def scene_entry(box: SceneBox, o: wp.vec3, d: wp.vec3, t_max: float) -> float:
     0 for origins within the near box (the scene's box grown by SCENE_ENTRY_SHIFT_DIAGONALS of its
     diagonal: a few comparisons); a farther origin is moved to just before the scene's box (backed
     off by more than the rounding of the entry point), so the BVH slab tests run with origins near
-    the box, where the padding of their boxes (device.bounds, device.padded_mesh) makes them
+    the box, where the padding of their boxes (upload.bounds, upload.padded_mesh) makes them
     conservative.  Branch-free slabs (a zero direction component becomes 1e-30, as in Warp's own
     traversal) with Ize's widened exit.
     """

@@ -170,7 +170,7 @@ class SceneBox:
 
 @wp.struct
 class MotionData:
-    """Transform keys of moving objects and cameras (warp_rt.device.motion; one-row placeholders when static)."""
+    """Transform keys of moving objects and cameras (warp_rt.upload.motion; one-row placeholders when static)."""
 
     key_time: wp.array(dtype=float)  # [K] time-code offsets from the render time
     key_translation: wp.array(dtype=wp.vec3)  # [K]
@@ -199,7 +199,7 @@ class SceneData:
     ``wp.Mesh`` per prototype, never a copy per instance.
     """
 
-    bvh: wp.uint64  # top-level BVH over objects (world space), boxes padded (device.bounds)
+    bvh: wp.uint64  # top-level BVH over objects (world space), boxes padded (upload.bounds)
     box: SceneBox  # where camera rays from afar start (traverse.scene_entry)
     obj_kind: wp.array(dtype=int)  # [O] OBJ_*
     obj_proto: wp.array(dtype=int)  # [O] prototype index (meshes) or -1
@@ -209,7 +209,7 @@ class SceneData:
     obj_double_sided: wp.array(dtype=int)  # [O]
     obj_instance_id: wp.array(dtype=wp.uint32)  # [O]
     obj_semantic_id: wp.array(dtype=wp.uint32)  # [O]
-    proto_mesh: wp.array(dtype=wp.uint64)  # [P] wp.Mesh ids (padded BVH: warp_rt.device.padded_mesh)
+    proto_mesh: wp.array(dtype=wp.uint64)  # [P] wp.Mesh ids (padded BVH: warp_rt.upload.padded_mesh)
     proto_tri_offset: wp.array(dtype=int)  # [P] first row of the prototype in the triangle tables
     proto_has_normals: wp.array(dtype=int)  # [P]
     corner_normals: wp.array(dtype=wp.vec3)  # [3 * T_total] prototype-local shading normals

@@ -19,8 +19,8 @@ def make_aov_writer(features: Features):
     if features in _WRITERS:
         return _WRITERS[features]
     f = features
-    surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    surface_material = make_surface_material(features.textures)
+    hit_surface = make_hit_surface(features.textures)
 
     @wp.func
     def write_aovs(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, film: FilmBuffers, y: int, x: int):

@@ -42,8 +42,8 @@ def make_guides(features: Features):
     emission = key[1]
     if key in _GUIDES:
         return _GUIDES[key]
-    surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    surface_material = make_surface_material(features.textures)
+    hit_surface = make_hit_surface(features.textures)
 
     @wp.func
     def guides(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit) -> Guides:

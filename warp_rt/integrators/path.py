@@ -109,8 +109,8 @@ def power_heuristic(a: float, b: float) -> float:
 def make_path_trace(features: Features):
     """The path-tracing ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
-    surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    surface_material = make_surface_material(features.textures)
+    hit_surface = make_hit_surface(features.textures)
     ld_dims = wp.constant(CAMERA_DIMS + DIMS_PER_BOUNCE * LD_BOUNCES)
     rr_depth = wp.constant(RR_DEPTH)
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)

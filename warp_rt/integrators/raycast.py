@@ -39,8 +39,8 @@ def raycast_params(settings: RenderSettings) -> RaycastParams:
 def make_raycast_trace(features: Features):
     """The raycast ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
-    surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    surface_material = make_surface_material(features.textures)
+    hit_surface = make_hit_surface(features.textures)
 
     @wp.func
     def shade(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int) -> wp.vec4:

@@ -48,8 +48,8 @@ def reference_params(settings: RenderSettings) -> ReferenceParams:
 def make_reference_trace(features: Features):
     """The reference ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
-    surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    surface_material = make_surface_material(features.textures)
+    hit_surface = make_hit_surface(features.textures)
     bsdf_sample = make_bsdf_sample(features)
     lights_met = make_lights_met(features)
 

@@ -129,8 +129,8 @@ class Trace:
 def make_whitted_trace(features: Features):
     """The Whitted ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
-    surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    surface_material = make_surface_material(features.textures)
+    hit_surface = make_hit_surface(features.textures)
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     lights_met = make_lights_met(features)

@@ -19,7 +19,7 @@ Layout:
   (the dome).  Moving each kind to its own module here is issue 12's remaining step.
 
 How to add a light kind today: a LightKind value (warp_rt.scene), its host reading
-(warp_rt.usd.lights), its row in warp_rt.device.build, and one branch in each of
+(warp_rt.usd.lights), its row in warp_rt.upload.emitters, and one branch in each of
 sample_light / light_pdf / light_intersect / light_irradiance_unshadowed, plus
 ``is_delta_light`` if it is a delta light.  Every integrator then sees it through
 ``sampler.py`` and ``emitted.py`` without change.

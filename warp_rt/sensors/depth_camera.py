@@ -156,7 +156,7 @@ def _incidence(film, cam_to_world: np.ndarray) -> np.ndarray:
 def _projector_visible(scene, film, cam_to_world: np.ndarray, baseline_scene: float, hit: np.ndarray, device: str,
                        threads: int | None) -> np.ndarray:
     """[H, W] bool: the projector at eye + baseline * camera X sees the pixel's surface point."""
-    from ..device.raycast_api import cast_rays_prebuilt
+    from ..raycast_api import cast_rays_prebuilt
     from ..renderer import device_scene_for
 
     proj = cam_to_world[:3, 3] + baseline_scene * cam_to_world[:3, 0]

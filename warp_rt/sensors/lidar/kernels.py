@@ -15,7 +15,6 @@ frozen Features value.
 from __future__ import annotations
 
 import math
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,14 +23,12 @@ import warp as wp
 from ...device.materials import make_surface_material
 from ...device.traverse import normal_to_world, resolve_surface, scene_entry, scene_intersect
 from ...device.types import OBJ_MESH, SceneData
-from ...features import Features
-from ...parallel import default_threads
+from ...parallel import launch_ranges
 
-#: Beams per launch in the CPU thread pool (as warp_rt.device.raycast_api): about CHUNKS_PER_THREAD
-#: launches per thread, between MIN_BEAMS_PER_CHUNK and BEAMS_PER_CHUNK.
+#: Beams per launch in the CPU thread pool (warp_rt.parallel.launch_ranges): between
+#: MIN_BEAMS_PER_CHUNK and BEAMS_PER_CHUNK.
 BEAMS_PER_CHUNK = 32768
 MIN_BEAMS_PER_CHUNK = 2048
-CHUNKS_PER_THREAD = 4
 #: Smallest range [m] in the 1/r^2 law (a hit at the emitter would divide by zero).
 MIN_POWER_RANGE_M = 1.0e-3
 #: |cross(up, d)| below this: the beam is (anti)parallel to the sensor's up axis; use another axis.
@@ -60,7 +57,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
     sub_rays = bool(features.sub_rays)
     intensity = bool(features.intensity)
     textured = bool(features.textures)
-    surface_material = make_surface_material(Features(textures=bool(features.textures)))
+    surface_material = make_surface_material(features.textures)
 
     @wp.kernel(enable_backward=False, module="unique")
     def lidar_kernel(
@@ -201,22 +198,6 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
         return [dev.data, start, o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
                 float(attenuation_per_m), rng, pw, inst, sem]
 
-    if n == 0:
-        pass
-    elif not str(device).startswith("cpu"):
-        wp.launch(kernel, dim=n, inputs=args(0), device=device)
-        wp.synchronize_device(device)
-    else:
-        workers = threads or default_threads()
-        size = min(BEAMS_PER_CHUNK, max(MIN_BEAMS_PER_CHUNK, -(-n // (CHUNKS_PER_THREAD * workers))))
-        first = min(size, n)
-        wp.launch(kernel, dim=first, inputs=args(0), device=device)  # loads the module before threads race
-
-        def run(start: int) -> None:
-            wp.launch(kernel, dim=min(size, n - start), inputs=args(start), device=device)
-
-        if first < n:
-            with ThreadPoolExecutor(max_workers=workers) as pool:
-                list(pool.map(run, range(first, n, size)))
+    launch_ranges(kernel, n, args, device, threads, MIN_BEAMS_PER_CHUNK, BEAMS_PER_CHUNK)
     return {"range": rng.numpy().reshape(n, s), "power": pw.numpy().reshape(n, s),
             "instance_id": inst.numpy().reshape(n, s), "semantic_id": sem.numpy().reshape(n, s)}

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constants import BOUNDS_PAD_RELATIVE, TOP_BVH_PAD_RELATIVE, TOP_BVH_REACH_CAP
-
-FLOAT32_MAX = float(np.finfo(np.float32).max)
+from ..device.constants import BOUNDS_PAD_RELATIVE, FLOAT32_MAX, TOP_BVH_PAD_RELATIVE, TOP_BVH_REACH_CAP
 
 
 def round_down(x64: np.ndarray) -> np.ndarray:

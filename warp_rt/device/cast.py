@@ -1,0 +1,34 @@
+"""The ray-cast kernel of ``warp_rt.raycast_api``: closest hits of arbitrary rays through the renderer's traversal."""
+
+from __future__ import annotations
+
+import warp as wp
+
+from .traverse import normal_to_world, scene_entry, scene_intersect
+from .types import SceneData
+
+
+@wp.kernel(enable_backward=False)
+def cast_kernel(
+    scene: SceneData,
+    start: int,
+    origins: wp.array(dtype=wp.vec3),
+    dirs: wp.array(dtype=wp.vec3),
+    t_out: wp.array(dtype=float),
+    prim_out: wp.array(dtype=int),
+    normal_out: wp.array(dtype=wp.vec3),
+):
+    """Launch with dim=(rays in the chunk,); ray index = tid + start."""
+    i = wp.tid() + start
+    o = origins[i]
+    d = dirs[i]
+    # rays from afar start just before the scene's box (see traverse.enter_scene), t counted from o
+    t0 = wp.max(scene_entry(scene.box, o, d, 1.0e30), 0.0)
+    hit = scene_intersect(scene, o + t0 * d, d, 1.0e30)
+    if hit.obj < 0:
+        t_out[i] = float(wp.inf)
+        prim_out[i] = -1
+    else:
+        t_out[i] = hit.t + t0
+        prim_out[i] = hit.face
+        normal_out[i] = normal_to_world(scene.obj_world_to_object[hit.obj], hit.n_obj)

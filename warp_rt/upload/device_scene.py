@@ -1,0 +1,52 @@
+"""Scene (host data) -> DeviceScene: the composition of the per-part builders.
+
+Each builder fills its own fields of the one ``SceneData`` struct the kernels take
+(``warp_rt.device.types``): geometry, materials, emitters, textures, environment,
+motion.  Every array they create is appended to ``keep`` so it lives as long as the
+DeviceScene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import warp as wp
+
+from ..device.types import SceneData
+from ..scene import Scene
+from .emitters import build_emitters
+from .environment import build_environment
+from .geometry import build_geometry, without_cut_outs
+from .materials import build_materials
+from .motion import deform_rows, motion_rows, upload_motion
+from .textures import build_textures
+
+
+@dataclass(eq=False)
+class DeviceScene:
+    """Device-resident scene.  Keeps every Warp object alive as long as ``data`` is used."""
+
+    data: SceneData
+    device: str
+    meshes: list  # wp.Mesh per prototype (None for empty prototypes)
+    bvh: wp.Bvh
+    keep: list  # every array referenced by ``data``
+    num_objects: int
+    memory_bytes: int  # device memory of the geometry tables (meshes, BVH rows, normals)
+    texture_bytes: int = 0  # device memory of the texture atlas (all mip levels), bindings and dome CDFs
+    camera_keys: dict | None = None  # camera path -> (first, count) rows of data.motion (moving cameras)
+
+
+def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
+    """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights, textures, motion."""
+    keep: list = []
+    scene = without_cut_outs(scene)
+    data = SceneData()
+    geo = build_geometry(scene, data, device, keep)
+    build_materials(scene, data, device, keep)
+    build_emitters(scene, data, geo.inst_rows, geo.n_shape, device, keep)
+    tex_bytes = build_textures(scene, data, device, keep) + build_environment(scene, data, device, keep)
+    table, camera_keys = motion_rows(scene.motion, geo.inst_rows, geo.n_shape, [c.path for c in scene.cameras])
+    data.motion = upload_motion(table, device, keep, deform_rows(scene.motion, scene.prototypes, device, keep))
+    return DeviceScene(data, device, geo.meshes, geo.bvh, keep, geo.num_objects, geo.memory_bytes, tex_bytes,
+                       camera_keys)
