@@ -10,6 +10,7 @@ import argparse
 import logging
 import sys
 import time
+from enum import Enum
 
 from .errors import WarpRtError
 from .settings import AOV_NAMES, Integrator, RenderSettings, parse_aov_list
@@ -37,6 +38,23 @@ def _positive_int(text: str) -> int:
 
 #: Option defaults come from the RenderSettings fields (never restated here).
 _DEFAULTS = RenderSettings()
+
+
+def setting_default(name: str):
+    """RenderSettings' default of field ``name`` as the command line spells it (an enum by its value)."""
+    value = getattr(_DEFAULTS, name)
+    return value.value if isinstance(value, Enum) else value
+
+
+def _setting_option(parser, flag: str, name: str, help: str, **kw) -> None:
+    """``flag`` sets RenderSettings.<name>: its default, and the help's "(default X)", are the dataclass's."""
+    default = setting_default(name)
+    shown = f"{default:g}" if isinstance(default, float) else default
+    parser.add_argument(flag, dest=name, default=default, help=f"{help} (default {shown})", **kw)
+
+
+def _integrator_option(parser, help: str) -> None:
+    _setting_option(parser, "--integrator", "integrator", help, choices=[i.value for i in Integrator])
 
 
 def _add_subdiv_option(parser: argparse.ArgumentParser) -> None:
@@ -68,15 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--height", type=_positive_int, help="image height [px] (default: RenderSettings, else 480)")
     r.add_argument(
         "--spp", type=_positive_int, default=None,
-        help="samples per pixel (default 1; with --time-budget/--target-error: the cap, default 65536)",
+        help=f"samples per pixel (default {_DEFAULTS.spp}; with --time-budget/--target-error: the cap, "
+             f"default {DEFAULT_SPP_CAP})",
     )
-    r.add_argument(
-        "--integrator", default=_DEFAULTS.integrator.value, choices=[i.value for i in Integrator],
-        help=f"light transport (default {_DEFAULTS.integrator.value}; reference: BSDF sampling only, the yardstick)"
-    )
-    r.add_argument("--max-depth", type=_positive_int, default=_DEFAULTS.max_depth,
-                   help=f"path segments from the camera, as Mitsuba (default {_DEFAULTS.max_depth})")
-    r.add_argument("--seed", type=_positive_int, default=_DEFAULTS.seed, help=f"random seed (default {_DEFAULTS.seed})")
+    _integrator_option(r, "light transport (reference: BSDF sampling only, the yardstick)")
+    _setting_option(r, "--max-depth", "max_depth", "path segments from the camera, as Mitsuba", type=_positive_int)
+    _setting_option(r, "--seed", "seed", "random seed", type=_positive_int)
     r.add_argument("--aov", default="all", help=f"comma list of AOVs, 'all' or 'none' ({', '.join(AOV_NAMES)})")
     r.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
     _add_subdiv_option(r)
@@ -85,36 +100,30 @@ def build_parser() -> argparse.ArgumentParser:
                    help="PNG preview exposure [stops], or 'auto' (log-average luminance to middle grey 0.18)")
     r.add_argument("--float", action="store_true", help="write beauty as float32 instead of half")
     r.add_argument("--threads", type=_positive_int, default=None, help="CPU worker threads (default: one per core)")
-    r.add_argument("--device", default=_DEFAULTS.device, help=f"Warp device: cpu or cuda (default $WARP_RT_DEVICE, else cpu: {_DEFAULTS.device})")
+    _setting_option(r, "--device", "device", "Warp device: cpu or cuda ($WARP_RT_DEVICE, else cpu)")
     dof = r.add_mutually_exclusive_group()
     dof.add_argument("--dof", dest="dof", action="store_const", const=True, default=None,
                      help="depth of field from the camera's fStop/focusDistance (default: on when fStop > 0)")
     dof.add_argument("--no-dof", dest="dof", action="store_const", const=False, help="pinhole even when fStop > 0")
-    r.add_argument("--aperture-blades", type=_positive_int, default=_DEFAULTS.aperture_blades,
-                   help=f"depth of field: aperture polygon with this many blades (default {_DEFAULTS.aperture_blades}: "
-                        "circular)")
+    _setting_option(r, "--aperture-blades", "aperture_blades",
+                    "depth of field: aperture polygon with this many blades (0: circular)", type=_positive_int)
     r.add_argument("--sensor", default=None, metavar="PRESET|FILE.toml",
                    help="simulate a camera sensor + ISP: writes OUT.raw.png (16-bit raw mosaic, also raw.Y in the "
                         "EXR) and OUT.isp.png; presets: sony_imx174, sony_imx183, sony_icx625")
     r.add_argument("--no-noise", action="store_true", help="with --sensor: no shot, dark, read or fixed-pattern noise")
     r.add_argument("--verbose", action="store_true", help="print the features the scene calls for, and why")
     w = r.add_argument_group("whitted")
-    w.add_argument("--shadow-samples", type=_positive_int, default=_DEFAULTS.shadow_samples,
-                   help=f"shadow rays per area light (default {_DEFAULTS.shadow_samples})")
-    w.add_argument("--glossy-samples", type=_positive_int, default=_DEFAULTS.glossy_samples,
-                   help=f"GGX rays at a glossy hit (default {_DEFAULTS.glossy_samples})")
-    w.add_argument("--min-weight", type=float, default=_DEFAULTS.min_weight,
-                   help=f"skip secondary rays below this weight (default {_DEFAULTS.min_weight:g})")
-    w.add_argument("--fresnel", default=_DEFAULTS.fresnel.value,
-                   help=f"dielectric Fresnel: exact or schlick (default {_DEFAULTS.fresnel.value})")
+    _setting_option(w, "--shadow-samples", "shadow_samples", "shadow rays per area light", type=_positive_int)
+    _setting_option(w, "--glossy-samples", "glossy_samples", "GGX rays at a glossy hit", type=_positive_int)
+    _setting_option(w, "--min-weight", "min_weight", "skip secondary rays below this weight", type=float)
+    _setting_option(w, "--fresnel", "fresnel", "dielectric Fresnel: exact or schlick")
     for effect in ("shadows", "reflection", "refraction", "glossy"):
         w.add_argument(f"--no-{effect}", action="store_true", help=f"switch {effect} off (faster, less accurate)")
     from .camera.shutter import add_motion_arguments
 
     add_motion_arguments(r)
     p = r.add_argument_group("path")
-    p.add_argument("--sampler", default=_DEFAULTS.sampler.value,
-                   help=f"sobol (Owen-scrambled) or independent (default {_DEFAULTS.sampler.value})")
+    _setting_option(p, "--sampler", "sampler", "sobol (Owen-scrambled) or independent")
     p.add_argument("--time-budget", type=float, default=None,
                    help="stop adding samples after SECONDS (every integrator: samples come in passes)")
     p.add_argument("--target-error", type=float, default=None,
@@ -134,8 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="print what a stage holds and what was skipped")
     i.add_argument("stage")
     i.add_argument("--time", type=float, default=None)
-    i.add_argument("--integrator", default=_DEFAULTS.integrator.value, choices=[i.value for i in Integrator],
-                   help=f"print the features this integrator compiles for the stage (default {_DEFAULTS.integrator.value})")
+    _integrator_option(i, "print the features this integrator compiles for the stage")
     _add_subdiv_option(i)
 
     y = sub.add_parser("rays", help="record the rays of chosen pixels and show them with the scene in 3D")
@@ -144,17 +152,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a pixel to record (x right, y down from the top-left); repeat for more")
     y.add_argument("--random-pixels", type=_positive_int, default=None, metavar="N",
                    help="also record N pixels drawn at random (with --seed)")
-    y.add_argument("--integrator", default=_DEFAULTS.integrator.value, choices=[i.value for i in Integrator],
-                   help=f"light transport (default {_DEFAULTS.integrator.value}, as render)")
-    y.add_argument("--spp", type=_positive_int, default=_DEFAULTS.spp, help=f"samples per pixel (default {_DEFAULTS.spp})")
+    _integrator_option(y, "light transport, as render")
+    _setting_option(y, "--spp", "spp", "samples per pixel", type=_positive_int)
     y.add_argument("--width", type=_positive_int, help="image width [px] (default: RenderSettings, else 640)")
     y.add_argument("--height", type=_positive_int, help="image height [px] (default: RenderSettings, else 480)")
     y.add_argument("--camera", help="camera prim path (default: the first camera, else automatic)")
-    y.add_argument("--max-depth", type=_positive_int, default=_DEFAULTS.max_depth, help="path segments from the camera")
-    y.add_argument("--seed", type=_positive_int, default=_DEFAULTS.seed, help=f"random seed (default {_DEFAULTS.seed})")
+    _setting_option(y, "--max-depth", "max_depth", "path segments from the camera", type=_positive_int)
+    _setting_option(y, "--seed", "seed", "random seed", type=_positive_int)
     y.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
     _add_subdiv_option(y)
-    y.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
+    _setting_option(y, "--device", "device", "Warp device: cpu or cuda ($WARP_RT_DEVICE, else cpu)")
     y.add_argument("--max-segments", type=_positive_int, default=None,
                    help="segments kept per pixel (default 512 per sample)")
     y.add_argument("--screenshot", help="render the 3D view off screen to this PNG")
@@ -182,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
     _add_subdiv_option(c)
     c.add_argument("--threads", type=_positive_int, default=None, help="CPU worker threads (default: one per core)")
-    c.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
+    _setting_option(c, "--device", "device", "Warp device: cpu or cuda ($WARP_RT_DEVICE, else cpu)")
     for stage_parser in (r, i, y, c):  # --strict, --variant, --load, --purpose, --no-default-light
         add_stage_arguments(stage_parser)
 
@@ -208,19 +215,18 @@ def _print_warnings(scene) -> None:
             print(f"  {line}", file=sys.stderr)
 
 
-def cmd_render(args) -> int:
-    from . import load_stage, render
-    from .features import compute_features
-
-    budgeted = args.time_budget is not None or args.target_error is not None
+def render_settings(args) -> RenderSettings:
+    """The RenderSettings of a parsed ``render`` command line (validated; unset options keep the dataclass's
+    defaults)."""
     from .camera.shutter import motion_settings
 
-    settings = RenderSettings(
+    budgeted = args.time_budget is not None or args.target_error is not None
+    return RenderSettings(
         **motion_settings(args),
         width=args.width,
         height=args.height,
         camera=args.camera,
-        spp=args.spp if args.spp is not None else (DEFAULT_SPP_CAP if budgeted else 1),
+        spp=args.spp if args.spp is not None else (DEFAULT_SPP_CAP if budgeted else _DEFAULTS.spp),
         integrator=args.integrator,
         max_depth=args.max_depth,
         seed=args.seed,
@@ -248,6 +254,13 @@ def cmd_render(args) -> int:
         aperture_blades=args.aperture_blades,
         denoise=args.denoise,
     ).validate()
+
+
+def cmd_render(args) -> int:
+    from . import load_stage, render
+    from .features import compute_features
+
+    settings = render_settings(args)
     if not args.output.lower().endswith(".exr"):
         raise WarpRtError(f"-o {args.output}: the output must be an .exr file")
     if args.tile is not None:
@@ -310,6 +323,14 @@ def cmd_info(args) -> int:
     return 0
 
 
+def rays_settings(args) -> RenderSettings:
+    """The RenderSettings of a parsed ``rays`` command line (no AOVs; the rest as ``render``'s defaults)."""
+    return RenderSettings(
+        width=args.width, height=args.height, camera=args.camera, spp=args.spp, integrator=args.integrator,
+        max_depth=args.max_depth, seed=args.seed, aovs=(), device=args.device, subdiv_level=args.subdiv_level,
+    ).validate()
+
+
 def cmd_rays(args) -> int:
     from pathlib import Path
 
@@ -319,10 +340,7 @@ def cmd_rays(args) -> int:
     from .debug.vtk_io import check_vtm_path
     from .renderer import resolve_resolution
 
-    settings = RenderSettings(
-        width=args.width, height=args.height, camera=args.camera, spp=args.spp, integrator=args.integrator,
-        max_depth=args.max_depth, seed=args.seed, aovs=(), device=args.device, subdiv_level=args.subdiv_level,
-    ).validate()
+    settings = rays_settings(args)
     if args.screenshot is not None:
         check_png_path(args.screenshot)
     if args.save is not None:
