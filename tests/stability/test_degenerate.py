@@ -43,8 +43,62 @@ def scene_with(prototypes, materials=(WHITE, RED, BLUE, GLOW), shapes=()):
 
 
 def render_all(scene, **kw):
-    return {i: render(scene, integrator=i, spp=4 if i == "path" else 1, max_depth=4, aovs=("instance_id", "normals"),
-                      **kw) for i in INTEGRATORS}
+    return {i: render(scene, integrator=i, spp=4 if i == "path" else 1, max_depth=4,
+                      aovs=("instance_id", "normals", "distance_to_camera", "albedo"), **kw) for i in INTEGRATORS}
+
+
+def reference_hits(film, points, tris, colours, edge_margin: float = 2e-3):
+    """The independent answer for the pixel-centre AOVs: every pixel's chief ray (rebuilt from the film's
+    cameraToWorld and cameraWindow) against every triangle, float64 Moller-Trumbore in numpy.
+
+    Returns:
+        distance [H, W] (inf on a miss), the set of colours [H][W] of the triangles hit at that distance
+        (several where faces coincide), and clear [H, W]: pixels whose ray passes no closer than
+        ``edge_margin`` (barycentric) to any triangle's edge, where float32 and float64 must agree.
+    """
+    h, w = film.height, film.width
+    c2w = np.asarray(film.metadata["cameraToWorld"], np.float64).T
+    x0, x1, y0, y1 = film.metadata["cameraWindow"]
+    sx = x0 + (np.arange(w) + 0.5) / w * (x1 - x0)
+    sy = y1 - (np.arange(h) + 0.5) / h * (y1 - y0)
+    cam_dirs = np.stack(np.broadcast_arrays(sx[None, :], sy[:, None], -1.0), -1).reshape(-1, 3)
+    d = cam_dirs @ c2w[:3, :3].T
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    o = c2w[:3, 3]
+    p = np.asarray(points, np.float64)[np.asarray(tris).reshape(-1, 3)]  # [T, 3, 3]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    pv = np.cross(d[:, None, :], e2[None])  # [R, T, 3]
+    det = np.einsum("rtk,tk->rt", pv, e1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        tv = o - p[:, 0]  # [T, 3]
+        u = np.einsum("rtk,tk->rt", pv, tv) * inv
+        qv = np.cross(tv, e1)  # [T, 3]
+        v = np.einsum("rk,tk->rt", d, qv) * inv
+        t = np.einsum("tk,tk->t", e2, qv)[None] * inv
+    margin = np.minimum(np.minimum(u, v), 1.0 - u - v)
+    hit = (np.abs(det) > 1e-12) & (margin >= 0.0) & (t > 0.0)
+    t_hit = np.where(hit, t, np.inf)
+    near = np.abs(margin) < edge_margin
+    distance = t_hit.min(axis=1)
+    ties = np.isfinite(t_hit) & (t_hit <= distance[:, None] * (1.0 + 1e-9))
+    clear = ~(near & (t > 0.0)).any(axis=1)
+    cols = [{tuple(colours[k]) for k in np.nonzero(row)[0]} for row in ties]
+    return distance.reshape(h, w), [cols[r * w:(r + 1) * w] for r in range(h)], clear.reshape(h, w)
+
+
+def assert_matches_reference(film, points, tris, colours, label):
+    """distance_to_camera and albedo at the pixel centres are the brute-force answer (where it is clear)."""
+    distance, cols, clear = reference_hits(film, points, tris, colours)
+    assert clear.sum() > 0.5 * clear.size, label  # the comparison covers most of the image
+    got_d = film.aovs["distance_to_camera"]
+    assert np.array_equal(np.isinf(got_d)[clear], np.isinf(distance)[clear]), label
+    lit = clear & np.isfinite(distance)
+    assert lit.sum() > 20, label
+    np.testing.assert_allclose(got_d[lit], distance[lit], rtol=1e-5, err_msg=label)
+    albedo = film.aovs["albedo"]
+    for y, x in zip(*np.nonzero(lit)):
+        assert any(np.allclose(albedo[y, x], c, atol=1e-6) for c in cols[y][x]), (label, y, x, albedo[y, x], cols[y][x])
 
 
 ZERO_AREA = {
@@ -87,23 +141,27 @@ def test_duplicated_vertices_render_like_shared_ones():
 
 
 def test_non_manifold_fin_is_deterministic():
-    """Three quads sharing one edge (a 'fin', non-manifold) plus a dangling triangle: finite, and the same
-    image on every render and thread count: the second render rebuilds the device scene (a new Scene
-    object, so a new BVH) and runs on one thread, so nothing is shared with the first but the kernel."""
+    """Three quads sharing one edge (a 'fin', non-manifold) plus a dangling triangle: every pixel-centre
+    hit (distance, which face) is the independent brute-force answer, and the image is the same on every
+    render and thread count (the second render rebuilds the device scene and runs on one thread)."""
     pts = [[-1, 0, 0], [1, 0, 0], [1, 1, 0], [-1, 1, 0], [1, -0.5, 0.8], [-1, -0.5, 0.8], [1, -0.7, -0.6],
            [-1, -0.7, -0.6], [3, 3, 3]]
     tris = [[0, 1, 2], [0, 2, 3], [0, 1, 4], [0, 4, 5], [1, 0, 7], [1, 7, 6], [8, 2, 3]]
-    first = render_all(scene_with([proto(pts, tris, [0, 0, 1, 1, 2, 2, 0])]))
-    second = render_all(scene_with([proto(pts, tris, [0, 0, 1, 1, 2, 2, 0])]), threads=1)
+    mats = [0, 0, 1, 1, 2, 2, 0]
+    first = render_all(scene_with([proto(pts, tris, mats)]))
+    second = render_all(scene_with([proto(pts, tris, mats)]), threads=1)
+    colours = [(WHITE, RED, BLUE)[m].diffuse_color for m in mats]
     for integrator in INTEGRATORS:
+        assert_matches_reference(first[integrator], pts, tris, colours, integrator)
         np.testing.assert_array_equal(first[integrator].beauty, second[integrator].beauty)
         assert first[integrator].beauty[..., :3].max() > 0
 
 
 def test_coincident_faces_are_deterministic():
     """Two quads in exactly the same place with different materials (z-fighting), and a copy of the whole
-    mesh placed twice: the choice between them may be either, but it is the same on every render (the
-    second from a rebuilt device scene, on one thread)."""
+    mesh placed twice: the distance is the brute-force answer and the face one of the coincident ones;
+    the choice may be either, but it is the same on every render (the second from a rebuilt device
+    scene, on one thread)."""
     pts = QUAD + QUAD
     tris = QUAD_TRIS + [[4, 5, 6], [4, 6, 7]]
 
@@ -112,7 +170,9 @@ def test_coincident_faces_are_deterministic():
 
     first = render_all(build())
     second = render_all(build(), threads=1)
+    colours = [RED.diffuse_color] * 2 + [BLUE.diffuse_color] * 4  # the pair, then the copy: either may win
     for integrator in INTEGRATORS:
+        assert_matches_reference(first[integrator], pts + QUAD, tris + QUAD_TRIS, colours, integrator)
         np.testing.assert_array_equal(first[integrator].beauty, second[integrator].beauty)
         np.testing.assert_array_equal(first[integrator].aovs["instance_id"], second[integrator].aovs["instance_id"])
 
