@@ -20,9 +20,13 @@ from warp_rt.renderer import render_with_features
 from warp_rt.settings import RenderSettings
 
 STAGE_FILES = sorted(STAGES.glob("*.usda"))
-#: Every effect switch (not the integrator, sampler, Fresnel mode, recording or AOVs).
-EFFECTS = ("lights", "environment", "emission", "shadows", "soft_shadows", "specular", "reflection", "refraction", "glossy",
-           "textures", "alpha_cutouts")
+#: Switches that are not effects of the scene: they choose how to sample or what to output, so turning
+#: one on changes the image by design (integrator, sampler, Fresnel mode, camera model, time, recording, AOVs).
+NOT_EFFECTS = {"integrator", "fresnel_schlick", "sampler_sobol", "russian_roulette", "record", "lens_distortion",
+               "lens_model", "depth_of_field", "denoise_guides", "timed", "motion_blur", "rolling_shutter"}
+#: Every effect switch: every other boolean field of Features (a new Feature is an effect unless named above).
+EFFECTS = tuple(f.name for f in dataclasses.fields(Features) if f.type in (bool, "bool") and f.compare
+                and f.name not in NOT_EFFECTS and not f.name.startswith("aov_"))
 #: Float tolerance: the two kernels run the same arithmetic on the effects both compile, but
 #: LLVM may contract or reorder it differently (a few ulp on values up to ~20).
 RTOL, ATOL = 1e-5, 1e-6
@@ -35,6 +39,16 @@ def cases():
         for integrator in ("whitted", "raycast", "path"):
             marks = []
             yield pytest.param(path, integrator, marks=marks, id=f"{path.name}-{integrator}")
+
+
+def test_effects_list_is_every_effect_switch():
+    """The all-effects kernel below turns on every effect, new ones included (specular, shaping, lobes)."""
+    for name in ("specular", "reflection", "glossy", "light_shaping", "rough_transmission", "thin_walled",
+                 "absorption", "textures", "alpha_cutouts", "shadows", "soft_shadows"):
+        assert name in EFFECTS, name
+    identity = {f.name for f in dataclasses.fields(Features) if f.compare and f.name != "reasons"}
+    assert NOT_EFFECTS <= {f.name for f in dataclasses.fields(Features)}  # no stale names
+    assert identity - set(EFFECTS) - NOT_EFFECTS == {n for n in identity if n.startswith("aov_")}
 
 
 def all_effects(f: Features) -> Features:
