@@ -74,11 +74,12 @@ def test_auto_colour_space_by_file_type(tmp_path):
     grey, space_grey = to_linear(decode_image(str(tmp_path / "grey.png")), "auto")
     assert space_rgb == "sRGB" and rgb[0, 0, 0] == pytest.approx(srgb_formula(np.array([128.0]))[0], rel=1e-6)
     assert space_grey == "raw" and grey[0, 0, 0] == pytest.approx(128 / 255, rel=1e-6)
-    hdr = ASSETS / "native_metallic" / "StinsonBeach.hdr"
-    if hdr.exists():
-        decoded = decode_image(str(hdr))
-        assert decoded.bits == 32 and decoded.pixels.shape == (512, 1024, 3)
-        assert to_linear(decoded, "auto")[1] == "raw" and decoded.pixels.max() > 100.0  # real HDR values
+
+
+def test_auto_colour_space_of_a_real_hdr():
+    decoded = decode_image(str(require_asset(ASSETS / "native_metallic" / "StinsonBeach.hdr")))
+    assert decoded.bits == 32 and decoded.pixels.shape == (512, 1024, 3)
+    assert to_linear(decoded, "auto")[1] == "raw" and decoded.pixels.max() > 100.0  # real HDR values
 
 
 # ---------------------------------------------------------------------------

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require_asset
 
 import warp_rt
 from warp_rt.camera_model import camera_model, generate_rays
@@ -587,9 +588,7 @@ def test_skinned_mesh_at_two_time_codes(tmp_path):
 def test_shared_assets_skip_no_primvar_reader_nor_composition(asset):
     from warp_rt.info import describe_scene
 
-    path = ASSETS / asset
-    if not path.exists():
-        pytest.skip(f"{path} not present")
+    path = require_asset(ASSETS / asset)
     scene = warp_rt.load_stage(str(path))
     text = describe_scene(scene)
     skipped = text.split("skipped or approximated", 1)[1]
@@ -713,9 +712,7 @@ def Points "P"
 
 
 def test_teapot_variant_selection():
-    path = ASSETS / "teapot" / "Teapot.usd"
-    if not path.exists():
-        pytest.skip(f"{path} not present")
+    path = require_asset(ASSETS / "teapot" / "Teapot.usd")
     utah = warp_rt.load_stage(str(path))
     fancy = warp_rt.load_stage(str(path), variants=["/Teapot:modelVariant=Fancy"])
     assert [m.path for m in utah.materials[1:]] == ["/Teapot/Materials/Ceramic"]
