@@ -34,20 +34,20 @@ WRAP_CLAMP = wp.constant(int(WrapMode.CLAMP))
 WRAP_REPEAT = wp.constant(int(WrapMode.REPEAT))
 WRAP_MIRROR = wp.constant(int(WrapMode.MIRROR))
 
-#: UsdPreviewSurface inputs a texture binding can feed (TexBindingData.input).
+#: UsdPreviewSurface inputs a texture binding can feed (TexBindingData.input: the index here, derived below).
 TEXTURE_INPUTS = ("diffuseColor", "emissiveColor", "specularColor", "metallic", "roughness", "clearcoat",
                   "clearcoatRoughness", "opacity", "ior", "normal", "occlusion")
-IN_DIFFUSE = wp.constant(0)
-IN_EMISSIVE = wp.constant(1)
-IN_SPECULAR = wp.constant(2)
-IN_METALLIC = wp.constant(3)
-IN_ROUGHNESS = wp.constant(4)
-IN_CLEARCOAT = wp.constant(5)
-IN_CLEARCOAT_ROUGHNESS = wp.constant(6)
-IN_OPACITY = wp.constant(7)
-IN_IOR = wp.constant(8)
-IN_NORMAL = wp.constant(9)
-IN_OCCLUSION = wp.constant(10)
+IN_DIFFUSE = wp.constant(TEXTURE_INPUTS.index("diffuseColor"))
+IN_EMISSIVE = wp.constant(TEXTURE_INPUTS.index("emissiveColor"))
+IN_SPECULAR = wp.constant(TEXTURE_INPUTS.index("specularColor"))
+IN_METALLIC = wp.constant(TEXTURE_INPUTS.index("metallic"))
+IN_ROUGHNESS = wp.constant(TEXTURE_INPUTS.index("roughness"))
+IN_CLEARCOAT = wp.constant(TEXTURE_INPUTS.index("clearcoat"))
+IN_CLEARCOAT_ROUGHNESS = wp.constant(TEXTURE_INPUTS.index("clearcoatRoughness"))
+IN_OPACITY = wp.constant(TEXTURE_INPUTS.index("opacity"))
+IN_IOR = wp.constant(TEXTURE_INPUTS.index("ior"))
+IN_NORMAL = wp.constant(TEXTURE_INPUTS.index("normal"))
+IN_OCCLUSION = wp.constant(TEXTURE_INPUTS.index("occlusion"))
 
 
 @wp.struct
