@@ -1,7 +1,7 @@
 """Light sampling (warp_rt.device.light_sample): Monte Carlo irradiance vs closed forms,
 pdf consistency and normalisation, emitter selection by power, distant and point lights.
 
-Every light is built through ``build.light_rows`` from a ``scene.Light`` with a rotated,
+Every light is built through ``upload.emitters.light_rows`` from a ``scene.Light`` with a rotated,
 scaled frame, so the world conventions of the builder are exercised too.
 """
 
