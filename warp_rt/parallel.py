@@ -112,15 +112,19 @@ def _launch_chunks(
 ) -> None:
     """Launch ``kernel`` once per (start, size) chunk with dim=dim(size) on the CPU, from ``threads`` threads.
 
-    The first chunk runs here: it compiles/loads the module before threads race for it.
+    The first item (one ray, one row) runs here: it compiles/loads the module before threads race for
+    it; the rest of its chunk goes to the pool with the others, so no thread waits on a whole chunk.
     """
     start, size = chunks[0]
     with _MODULE_LOAD_LOCK:
-        wp.launch(kernel, dim=dim(size), inputs=inputs(start), device=device)
+        wp.launch(kernel, dim=dim(1), inputs=inputs(start), device=device)
     if on_done:
-        on_done(size)
+        on_done(1)
+    chunks = ([(start + 1, size - 1)] if size > 1 else []) + list(chunks[1:])
+    if not chunks:
+        return
     if threads == 1:
-        for start, size in chunks[1:]:
+        for start, size in chunks:
             wp.launch(kernel, dim=dim(size), inputs=inputs(start), device=device)
             if on_done:
                 on_done(size)
@@ -131,7 +135,7 @@ def _launch_chunks(
         wp.launch(kernel, dim=dim(n), inputs=inputs(s), device=device)
         return n
 
-    for n in _run_chunks(run, chunks[1:], threads):
+    for n in _run_chunks(run, chunks, threads):
         if on_done:
             on_done(n)
 
