@@ -1,7 +1,7 @@
 """Light sampling (warp_rt.device.light_sample): Monte Carlo irradiance vs closed forms,
 pdf consistency and normalisation, emitter selection by power, distant and point lights.
 
-Every light is built through ``build.light_rows`` from a ``scene.Light`` with a rotated,
+Every light is built through ``upload.emitters.light_rows`` from a ``scene.Light`` with a rotated,
 scaled frame, so the world conventions of the builder are exercised too.
 """
 
@@ -14,7 +14,8 @@ import pytest
 import warp as wp
 
 from scene_builders import make_scene
-from warp_rt.device.build import build_device_scene, light_rows
+from warp_rt.upload import build_device_scene
+from warp_rt.upload.emitters import light_rows
 from warp_rt.device.light_sample import (
     MIN_SPHERICAL_RECT_SOLID_ANGLE,
     emitter_pdf,

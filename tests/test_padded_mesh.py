@@ -1,4 +1,4 @@
-"""warp_rt.device.padded_mesh and device.bounds: padded BVH boxes, exact vertices for the triangle test."""
+"""warp_rt.upload.padded_mesh and upload.bounds: padded BVH boxes, exact vertices for the triangle test."""
 
 from __future__ import annotations
 
@@ -9,20 +9,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from warp_rt.device import init_warp
-from warp_rt.device.bounds import pad_object_bounds, round_down, round_up
+from warp_rt.upload.bounds import pad_object_bounds, round_down, round_up
 from warp_rt.device.constants import (
     MESH_BVH_PAD_RELATIVE,
     MESH_BVH_REACH_CAP,
     TOP_BVH_PAD_RELATIVE,
     TOP_BVH_REACH_CAP,
 )
-from warp_rt.device.padded_mesh import (
-    _pad_corners_kernel,
-    bvh_pad,
-    make_padded_mesh,
-    padded_corners,
-    padded_corners_host,
-)
+from warp_rt.device.padded_mesh import pad_corners_kernel
+from warp_rt.upload.padded_mesh import bvh_pad, make_padded_mesh, padded_corners, padded_corners_host
 
 
 def random_triangles(seed: int, scale: float, offset: float, count: int = 200):
@@ -55,7 +50,7 @@ def _kernel_corners(pts, tris, pad32):
     init_warp()
     n = 3 * len(tris)
     build, exact = wp.empty(n, dtype=wp.vec3), wp.empty(n, dtype=wp.vec3)
-    wp.launch(_pad_corners_kernel, dim=len(tris), inputs=[wp.array(pts, dtype=wp.vec3),
+    wp.launch(pad_corners_kernel, dim=len(tris), inputs=[wp.array(pts, dtype=wp.vec3),
               wp.array(tris.reshape(-1), dtype=int), pad32, build, exact])
     return build.numpy(), exact.numpy()
 

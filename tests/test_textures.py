@@ -14,8 +14,8 @@ from PIL import Image
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
 
 from warp_rt.device import init_warp
-from warp_rt.device.build import build_device_scene
-from warp_rt.device.raycast_api import mesh_scene
+from warp_rt.upload import build_device_scene
+from warp_rt.raycast_api import mesh_scene
 from warp_rt.device.textures import sample_texture
 from warp_rt.device.traverse import scene_occluded
 from warp_rt.device.types import SceneData
@@ -74,11 +74,12 @@ def test_auto_colour_space_by_file_type(tmp_path):
     grey, space_grey = to_linear(decode_image(str(tmp_path / "grey.png")), "auto")
     assert space_rgb == "sRGB" and rgb[0, 0, 0] == pytest.approx(srgb_formula(np.array([128.0]))[0], rel=1e-6)
     assert space_grey == "raw" and grey[0, 0, 0] == pytest.approx(128 / 255, rel=1e-6)
-    hdr = ASSETS / "native_metallic" / "StinsonBeach.hdr"
-    if hdr.exists():
-        decoded = decode_image(str(hdr))
-        assert decoded.bits == 32 and decoded.pixels.shape == (512, 1024, 3)
-        assert to_linear(decoded, "auto")[1] == "raw" and decoded.pixels.max() > 100.0  # real HDR values
+
+
+def test_auto_colour_space_of_a_real_hdr():
+    decoded = decode_image(str(require_asset(ASSETS / "native_metallic" / "StinsonBeach.hdr")))
+    assert decoded.bits == 32 and decoded.pixels.shape == (512, 1024, 3)
+    assert to_linear(decoded, "auto")[1] == "raw" and decoded.pixels.max() > 100.0  # real HDR values
 
 
 # ---------------------------------------------------------------------------
@@ -450,7 +451,7 @@ def test_textured_material_records(normals_renders):
 
 
 def test_info_lists_textures_memory_and_failures(tmp_path):
-    from warp_rt.device.texture_atlas import atlas_bytes, pack_atlas
+    from warp_rt.upload.texture_atlas import atlas_bytes, pack_atlas
     from warp_rt.info import describe_scene
 
     scene = load_stage(str(quad_stage(tmp_path, four_colour_png(), file="missing.png")))

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require_asset
 
 import warp_rt
 from warp_rt.camera_model import camera_model, generate_rays
@@ -708,8 +709,6 @@ def test_shared_assets_info_lists_no_skipped_subdivision_primvar_shaping_or_comp
     """`warp-rt info` on each shared asset: nothing about subdivision, primvar readers, shaping or
     composition in the skipped list, and every skipped reason listed once (missing assets: skipped,
     a failure when CI is set)."""
-    from conftest import require_asset
-
     from warp_rt.cli import main
 
     path = require_asset(ASSETS / asset)
@@ -743,8 +742,6 @@ def test_teapot_renders_smooth_and_lit_without_an_authored_light():
     (beauty well above black where the teapot is, the only light) and smooth: drawn as its limit surface
     with limit normals, whose normals AOV turns between neighbouring pixels by a median angle well
     below that of its control cage (measured: 6 vs 11 degrees at 64x48)."""
-    from conftest import require_asset
-
     path = str(require_asset(ASSETS / "teapot" / "Teapot.usd"))
     settings = warp_rt.RenderSettings(width=64, height=48, integrator="whitted", aovs=("normals", "instance_id"))
     smooth_scene = warp_rt.load_stage(path)
@@ -800,9 +797,7 @@ def BasisCurves "C"
 
 
 def test_teapot_variant_selection():
-    path = ASSETS / "teapot" / "Teapot.usd"
-    if not path.exists():
-        pytest.skip(f"{path} not present")
+    path = require_asset(ASSETS / "teapot" / "Teapot.usd")
     utah = warp_rt.load_stage(str(path))
     fancy = warp_rt.load_stage(str(path), variants=["/Teapot:modelVariant=Fancy"])
     assert [m.path for m in utah.materials[1:]] == ["/Teapot/Materials/Ceramic"]

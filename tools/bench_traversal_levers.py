@@ -40,7 +40,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_watertight import bumpy_sphere  # noqa: E402
 
 from warp_rt.device import init_warp  # noqa: E402
-from warp_rt.device.raycast_api import build_mesh, cast_kernel  # noqa: E402
+from warp_rt.device.cast import cast_kernel  # noqa: E402
+from warp_rt.raycast_api import build_mesh  # noqa: E402
 
 #: Camera distance from the sphere's centre and vertical field of view [deg] (as bench_raycast).
 EYE_DISTANCE = 3.0
