@@ -14,20 +14,20 @@ from scene_builders import make_scene
 from warp_rt.upload import build_device_scene
 from warp_rt.device.types import SceneData
 from warp_rt.features import Features
-from warp_rt.lights.emitted import make_light_le
 from warp_rt.lights.hits import light_world_box, make_lights_met
+from warp_rt.lights.registry import dispatch_for
 from warp_rt.scene import Light, LightKind
 
 FEATURES = Features(integrator="path", lights=True)
 lights_met = make_lights_met(FEATURES)
-light_le = make_light_le(FEATURES)
+light_le = dispatch_for(FEATURES).le
 
 
 @wp.kernel
 def compare_kernel(scene: SceneData, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
                    t_max: wp.array(dtype=float), bvh_out: wp.array(dtype=wp.vec3), loop_out: wp.array(dtype=wp.vec3)):
     i = wp.tid()
-    bvh_out[i] = lights_met(scene, o[i], d[i], t_max[i], o[i], 0.0)
+    bvh_out[i] = lights_met(scene, o[i], d[i], t_max[i], o[i], 0.0, -1)
     total = wp.vec3(0.0, 0.0, 0.0)
     for k in range(scene.num_lights):
         r = light_le(scene, k, o[i], d[i], t_max[i])

@@ -29,6 +29,8 @@ class Features:
     glossy: bool = False  # specular with 0 < roughness < 1: GGX reflection rays
     fresnel_schlick: bool = False  # Schlick instead of exact dielectric Fresnel (only with refraction)
     light_shaping: bool = False  # a light with UsdLux ShapingAPI (cone, focus, IES): warp_rt.lights.shaping
+    light_linking: bool = False  # a light with a non-default lightLink/shadowLink: warp_rt.lights.linking
+    dome_portals: bool = False  # a DomeLight with PortalLights: its NEE samples them (warp_rt.lights.dome)
     rough_transmission: bool = False  # a transmissive material with roughness >= 0.01: GGX refraction (Walter 2007)
     thin_walled: bool = False  # a transmissive thin-walled material: two interfaces, no bend
     absorption: bool = False  # a transmissive material with transmission_color < 1 (Beer-Lambert or surface tint)
@@ -152,6 +154,14 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
     on: dict[str, bool] = {"lights": bool(lights), "environment": bool(domes), "emission": bool(emissive)}
     if shaped:
         on["light_shaping"] = True
+    portaled = [l for l in domes if l.portals]
+    if portaled:
+        on["dome_portals"] = True
+        reasons["dome_portals"] = f"DomeLight {portaled[0].path} has {len(portaled[0].portals)} portal(s)"
+    linked = [l for l in lights if l.unlit_instances or l.shadowless_instances]
+    if linked:
+        on["light_linking"] = True
+        reasons["light_linking"] = f"collection:lightLink/shadowLink on {linked[0].path}"
     if textured or lit_textures:
         on["textures"] = True
         reasons["textures"] = (f"material {textured[0].path} reads {textured[0].texture_inputs[0].input} from a texture"
@@ -226,9 +236,9 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
 
 
 def _has_extent(light) -> bool:
-    from .lights.emitted import is_delta_light
+    from .lights.registry import has_extent
 
-    return not is_delta_light(light)
+    return has_extent(light)
 
 
 def _cut_out(mat: Material) -> bool:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..scene import PRIMVAR_TEXTURE, LightKind, ShapeKind, WrapMode
+from ..scene import PRIMVAR_TEXTURE, ShapeKind, WrapMode
 
 #: Object kinds in the top-level table: 0 = mesh instance, else the analytic ShapeKind (derived, not restated).
 OBJ_MESH = wp.constant(0)
@@ -16,14 +16,8 @@ OBJ_CYLINDER = wp.constant(int(ShapeKind.CYLINDER))
 OBJ_PLANE = wp.constant(int(ShapeKind.PLANE))
 assert OBJ_MESH not in {int(k) for k in ShapeKind}, "tag 0 is the mesh instance"
 
-#: Light kinds: warp_rt.scene.LightKind.
-LIGHT_POINT = wp.constant(int(LightKind.POINT))
-LIGHT_SPHERE = wp.constant(int(LightKind.SPHERE))
-LIGHT_RECT = wp.constant(int(LightKind.RECT))
-LIGHT_DISK = wp.constant(int(LightKind.DISK))
-LIGHT_DISTANT = wp.constant(int(LightKind.DISTANT))
-LIGHT_DOME = wp.constant(int(LightKind.DOME))
-LIGHT_CYLINDER = wp.constant(int(LightKind.CYLINDER))
+#: Light kinds are warp_rt.scene.LightKind itself: the generated dispatch (warp_rt.lights.registry)
+#: compares LightData.kind with each kind module's KIND.
 
 #: TexBindingData.texture of an input read by a primvar reader (scene.PRIMVAR_TEXTURE): Surface.primvar.
 TEX_PRIMVAR = wp.constant(PRIMVAR_TEXTURE)
@@ -132,7 +126,7 @@ class LightData:
     height: float
     length: float
     angle: float  # DISTANT: angular diameter [rad]
-    texture: int  # RECT texture:file: row of SceneData.textures, -1 none (see environment.rect_light_texture)
+    texture: int  # RECT texture:file: row of SceneData.textures, -1 none (see lights.rect.texture_factor)
     shaping: int  # 1: ShapingAPI factor applies (warp_rt.lights.shaping), 0: none
     cone_angle: float  # [rad] in [0, pi]
     cone_softness: float  # [0, 1]
@@ -142,6 +136,8 @@ class LightData:
     ies_nv: int  # vertical angles of the profile
     ies_nh: int  # horizontal angles of the profile
     ies_angle_scale: float  # shaping:ies:angleScale
+    link_row: int  # row of SceneData.link_bits of the instances it does not light, -1 none (lights.linking)
+    shadow_row: int  # row of SceneData.link_bits of the instances casting none of its shadows, -1 none
 
 
 @wp.struct
@@ -236,7 +232,7 @@ class SceneData:
     has_corner_primvars: int  # 1 when corner_primvars holds every triangle (a material reads a primvar)
     corner_primvars: wp.array(dtype=wp.vec4)  # [3 * T_total] primvar-reader values at triangle corners
     obj_object_to_world: wp.array(dtype=wp.mat44)  # [O] (for world-space texture derivatives)
-    # --- environment (warp_rt.device.environment) ---------------------------------------------
+    # --- environment (warp_rt.lights.dome) ---------------------------------------------
     env_const: wp.vec3  # summed radiance of DomeLights without a texture
     env_texture: int  # row of textures of the textured DomeLight, -1 none
     env_radiance: wp.vec3  # that DomeLight's colour (multiplies the texture)
@@ -253,6 +249,10 @@ class SceneData:
     unbounded_lights: wp.array(dtype=int)  # [U] hittable lights without a box (DistantLights with an angle)
     num_unbounded_lights: int
     ies_table: wp.array(dtype=float)  # IES profiles: per light [V vertical deg, H horizontal deg, H * V candela]
+    link_bits: wp.array(dtype=wp.uint32)  # light/shadow-link bitsets over instance ids (warp_rt.lights.linking)
+    link_words: int  # uint32 words per link_bits row
+    portals: wp.array(dtype=LightData)  # the dome's PortalLights as RECT rows (warp_rt.lights.dome)
+    num_portals: int
     alpha_cutouts: int  # 1 when any material has one (traversal then checks candidate hits)
     single_mesh: int  # 1 when the scene is one mesh object without cut-outs: traversal skips the top level
     mat_cutout_binding: wp.array(dtype=int)  # [M] row of tex_bindings of the opacity texture, -1 none

@@ -50,17 +50,9 @@ from ..device.bsdf import (
 from ..bsdf.dielectric import beer_lambert, make_dielectric_sample, thin_sheet
 from ..bsdf.flags import FLAG_GLOSSY
 from ..device.camera import CameraRay, CameraSample
-from ..device.environment import environment_radiance, rect_light_factor_at
 from ..device.materials import make_hit_surface, make_surface_material
-from ..device.light_sample import (
-    LightSample,
-    sample_distant_light,
-    sample_emitter,
-    sample_light,
-    sample_point_light,
-)
-from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
-from ..device.types import LIGHT_DISTANT, LIGHT_POINT, CameraData, Hit, MaterialData, SceneData, Surface
+from ..device.traverse import face_forward, scene_intersect, spawn_ray_origin
+from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..device.record import (
     FLAG_BLOCKED,
     FLAG_MISS,
@@ -74,9 +66,12 @@ from ..device.record import (
     record_segment,
 )
 from ..features import Features
-from ..lights.emitted import light_is_delta
+from ..lights.common import LightSample
+from ..lights.dome import environment_radiance
+from ..lights.emissive_triangles import sample_emitter
+from ..lights.registry import ALL_KINDS, DELTA_CAPABLE_KINDS, dispatch_for, make_light_dispatch
 from ..lights.hits import make_lights_met
-from ..lights.shaping import shaping_factor
+from ..lights.linking import light_illuminates, make_shadow_occluded
 from ..settings import RenderSettings
 from . import IntegratorSpec
 
@@ -134,18 +129,28 @@ def make_whitted_trace(features: Features):
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     lights_met = make_lights_met(features)
+    shadow_occluded = make_shadow_occluded(features)  # scene_occluded, or with shadow links
+    light_sample_li, light_delta = dispatch_for(features).sample_li, dispatch_for(features).is_delta
+    # without soft shadows: no random numbers; with shadows on, every light is then a delta (no dispatch
+    # over area kinds), with shadows off area lights are sampled once at their centre (u = 0.5)
+    fixed_kinds = DELTA_CAPABLE_KINDS if features.shadows else ALL_KINDS
+    delta_sample_li = make_light_dispatch(fixed_kinds, features.textures, features.light_shaping).sample_li
     dielectric_sample = make_dielectric_sample(features)
     schlick = wp.constant(1 if f.fresnel_schlick else 0)
 
     @wp.func(inline=True)
     def shadow_ray(
-        scene: SceneData, s: Surface, wi: wp.vec3, dist: float, contrib: wp.vec3, tr: Trace, weight: wp.vec3
+        scene: SceneData, s: Surface, wi: wp.vec3, dist: float, contrib: wp.vec3, tr: Trace, weight: wp.vec3,
+        light: int,
     ) -> wp.vec3:
-        """``contrib`` if nothing blocks the way from s toward wi up to dist, else 0 (and record the ray)."""
+        """``contrib`` if nothing blocks the way from s toward wi up to dist, else 0 (and record the ray).
+
+        ``light``: the UsdLux light row the ray goes to (its shadow link applies), -1 for an emitter.
+        """
         blocked = False
         o = spawn_ray_origin(s, wi)
         if wp.static(f.shadows):
-            blocked = scene_occluded(scene, o, wi, dist * (1.0 - shadow_end))
+            blocked = shadow_occluded(scene, light, o, wi, dist * (1.0 - shadow_end))
         out = wp.where(blocked, wp.vec3(0.0, 0.0, 0.0), contrib)
         if wp.static(f.record):
             flags = wp.where(blocked, int(FLAG_BLOCKED), 0)
@@ -177,22 +182,17 @@ def make_whitted_trace(features: Features):
         diffuse = preview_diffuse(mat) * (1.0 / wp.pi)
         if wp.static(f.lights):
             for li in range(scene.num_lights):
-                light = scene.lights[li]
-                delta = light_is_delta(light)
+                delta = light_delta(scene, li)
                 count = wp.where(delta, 1, shadow_samples)
+                if wp.static(f.light_linking):  # outside this light's lightLink: no samples
+                    if not light_illuminates(scene, li, s.obj):
+                        count = 0
                 for k in range(count):
                     ls = LightSample()
                     if wp.static(f.soft_shadows):
-                        ls = sample_light(light, s.p, wp.randf(rng), wp.randf(rng))
-                        if wp.static(f.textures):
-                            ls.li = wp.cw_mul(ls.li, rect_light_factor_at(scene, li, ls.p_light))
-                    else:  # every light is a delta: no random numbers, no dispatch over area kinds
-                        if light.kind == LIGHT_POINT:
-                            ls = sample_point_light(light, s.p)
-                        else:
-                            ls = sample_distant_light(light, s.p, 0.5, 0.5)
-                    if wp.static(f.light_shaping):
-                        ls.li = wp.cw_mul(ls.li, shaping_factor(scene, light, -ls.wi))
+                        ls = light_sample_li(scene, li, s.p, wp.randf(rng), wp.randf(rng))
+                    else:
+                        ls = delta_sample_li(scene, li, s.p, 0.5, 0.5)
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and wp.max(ls.li) > 0.0:
                         fcos = diffuse * cos_n
@@ -203,7 +203,7 @@ def make_whitted_trace(features: Features):
                         if ls.pdf > 0.0:
                             contrib = contrib / ls.pdf
                         share = weight / float(count)
-                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share))
+                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share, li))
         if wp.static(f.emission):
             if scene.num_emitters > 0:
                 share = weight / float(shadow_samples)
@@ -216,7 +216,7 @@ def make_whitted_trace(features: Features):
                             if spec_by_rays == 0:
                                 fcos = preview_eval(mat, n, wo, ls.wi)
                         contrib = wp.cw_mul(fcos, ls.li) / ls.pdf
-                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share))
+                        total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share, -1))
         return total
 
     @wp.func(inline=True)
@@ -224,7 +224,7 @@ def make_whitted_trace(features: Features):
         """Radiance of area lights that the ray meets before t_hit (lights are visible to rays)."""
         c = wp.vec3(0.0, 0.0, 0.0)
         if wp.static(f.lights):
-            c = lights_met(scene, o, d, t_hit, o, 0.0)  # through the lights' BVH (warp_rt.lights.hits)
+            c = lights_met(scene, o, d, t_hit, o, 0.0, -1)  # through the lights' BVH (warp_rt.lights.hits)
         return c
 
     @wp.func

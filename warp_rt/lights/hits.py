@@ -2,7 +2,7 @@
 
 A BSDF-sampled ray (path, reference) or a reflection ray (whitted) collects the radiance of
 every light it passes before its surface hit (lights are not occluders, as in
-``light_sample.light_intersect``).  Testing every light made each bounce O(n) in the number of
+each kind's ``intersect``).  Testing every light made each bounce O(n) in the number of
 lights (tools/bench_light_scaling.py: 15.8x the 1-light time per sample at 1000 lights); the
 lights with a finite surface are now found through a Warp BVH over their world boxes
 (``bvh_query_ray``: O(log n) plus the lights actually crossed), and only the unbounded ones
@@ -21,7 +21,8 @@ import warp as wp
 from ..device.types import SceneData
 from ..features import Features
 from ..scene import Light, LightKind
-from .emitted import is_delta_light, make_light_le
+from .linking import light_illuminates
+from .registry import MODULE_OF, dispatch_for, is_delta_light
 
 #: Boxes are grown by this fraction of their largest side (flat rect/disk boxes get a thickness).
 BOX_PAD = 1.0e-3
@@ -31,13 +32,8 @@ def light_world_box(light: Light) -> tuple[np.ndarray, np.ndarray] | None:
     """World AABB (lower [3], upper [3]) of a light's emitting surface, None for unbounded/delta lights."""
     if is_delta_light(light) or light.kind in (LightKind.DISTANT, LightKind.DOME):
         return None
-    r, w, h, length = light.radius, light.width, light.height, light.length
-    half = {
-        LightKind.SPHERE: (r, r, r),
-        LightKind.RECT: (0.5 * w, 0.5 * h, 0.0),
-        LightKind.DISK: (r, r, 0.0),
-        LightKind.CYLINDER: (0.5 * length, r, r),
-    }.get(light.kind)
+    module = MODULE_OF.get(light.kind)
+    half = None if module is None or not hasattr(module, "local_half_extent") else module.local_half_extent(light)
     if half is None:
         return None
     m = np.asarray(light.object_to_world, np.float64)
@@ -63,20 +59,26 @@ def light_hit_tables(lights: list[Light]) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def make_lights_met(features: Features, light_hit_pdf=None):
-    """``lights_met(scene, o, d, t_hit, prev_p, prev_pdf) -> vec3``: radiance of the lights along o + t d, t <= t_hit.
+    """``lights_met(scene, o, d, t_hit, prev_p, prev_pdf, receiver) -> vec3``: radiance of the lights along o + t d.
 
-    Each light's radiance is weighted by the power heuristic against ``light_hit_pdf``
+    Only t <= t_hit counts.  ``receiver`` is the object row the segment leaves (-1: none);
+    with ``Features.light_linking`` lights that do not illuminate it are skipped
+    (warp_rt.lights.linking).  Each light's radiance is weighted by the power heuristic against ``light_hit_pdf``
     (the sampler's full pdf toward it from ``prev_p``) when ``prev_pdf`` > 0 (a
     BSDF-sampled segment); ``prev_pdf`` = 0 (or no ``light_hit_pdf``) gives weight 1.
     """
     from ..integrators.path import power_heuristic
 
-    light_le = make_light_le(features)
+    light_le = dispatch_for(features).le
     with_mis = light_hit_pdf is not None
+    linking = bool(features.light_linking)
 
     @wp.func
     def one_light(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_hit: float, prev_p: wp.vec3,
-                  prev_pdf: float) -> wp.vec3:
+                  prev_pdf: float, receiver: int) -> wp.vec3:
+        if wp.static(linking):
+            if not light_illuminates(scene, k, receiver):
+                return wp.vec3(0.0, 0.0, 0.0)
         r = light_le(scene, k, o, d, t_hit)
         le = wp.vec3(r[1], r[2], r[3])
         # a hit has radiance (t <= t_hit); an escaping ray meets a wide DistantLight at t_hit = t_max
@@ -88,15 +90,15 @@ def make_lights_met(features: Features, light_hit_pdf=None):
 
     @wp.func
     def lights_met(scene: SceneData, o: wp.vec3, d: wp.vec3, t_hit: float, prev_p: wp.vec3,
-                   prev_pdf: float) -> wp.vec3:
+                   prev_pdf: float, receiver: int) -> wp.vec3:
         total = wp.vec3(0.0, 0.0, 0.0)
         if scene.num_bounded_lights > 0:
             query = wp.bvh_query_ray(scene.light_bvh, o, d)
             i = int(0)
             while wp.bvh_query_next(query, i):
-                total = total + one_light(scene, scene.light_bvh_rows[i], o, d, t_hit, prev_p, prev_pdf)
+                total = total + one_light(scene, scene.light_bvh_rows[i], o, d, t_hit, prev_p, prev_pdf, receiver)
         for j in range(scene.num_unbounded_lights):
-            total = total + one_light(scene, scene.unbounded_lights[j], o, d, t_hit, prev_p, prev_pdf)
+            total = total + one_light(scene, scene.unbounded_lights[j], o, d, t_hit, prev_p, prev_pdf, receiver)
         return total
 
     return lights_met

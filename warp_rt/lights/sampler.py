@@ -1,20 +1,20 @@
 """The light sampler: the one choice among all emitters, and its probability, for every integrator.
 
-Groups: each UsdLux light (not the dome), then one group for all emissive triangles
-(a triangle is then picked by power, warp_rt.device.light_sample.sample_emitter), then
-the dome.  The group is chosen uniformly: probability ``1 / light_group_count``.
+Groups: each UsdLux light (not the dome; its kind's module through the generated dispatch,
+``registry.make_light_dispatch``), then one group for all emissive triangles (a triangle is
+then picked by power, ``emissive_triangles.sample_emitter``), then the dome (``dome.py``).
+The group is chosen uniformly: probability ``1 / light_group_count``.
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-from ..device.environment import environment_pdf, environment_sample, rect_light_factor_at
-from ..device.light_sample import emitter_pdf, emitter_row, light_pdf, sample_emitter, sample_light
 from ..device.types import SceneData
 from ..features import Features
-from .emitted import light_is_delta
-from .shaping import shaping_factor
+from .dome import EnvSample, environment_pdf, environment_sample, portal_pdf, portal_sample
+from .emissive_triangles import emitter_pdf, emitter_row, sample_emitter
+from .registry import dispatch_for
 
 #: A fresh uniform is recovered from the group choice's remainder; kept below 1.
 ONE_MINUS_ULP = 0.99999994
@@ -27,7 +27,9 @@ class LightLiSample:
     ``pdf`` is the solid-angle pdf of ``wi`` given the chosen group (0 for a delta
     light); ``choice`` the group's probability: the full pdf is ``choice * pdf``.
     ``li`` is the radiance arriving along wi (textures included), ``dist`` the distance
-    to the sampled point (1e30 for the dome), ``found`` 0 when nothing was sampled.
+    to the sampled point (1e30 for the dome), ``found`` 0 when nothing was sampled,
+    ``light`` the UsdLux light row sampled (-1: an emissive triangle or the dome), for
+    light and shadow linking (warp_rt.lights.linking).
     """
 
     wi: wp.vec3
@@ -37,6 +39,7 @@ class LightLiSample:
     choice: float
     delta: int
     found: int
+    light: int
 
 
 def make_light_sampler(features: Features):
@@ -48,9 +51,11 @@ def make_light_sampler(features: Features):
       sample_li would have produced wi toward UsdLux light k (for MIS of a BSDF ray);
     * ``emitter_hit_pdf(scene, obj, face, p, wi, t_hit) -> float``: the same for the
       emissive triangle a ray hit (0 if it is no emitter row);
-    * ``environment_hit_pdf(scene, wi) -> float``: the same for the dome.
+    * ``environment_hit_pdf(scene, p, wi) -> float``: the same for the dome (through its portals, if any).
     """
     f = features
+    lights = dispatch_for(features)
+    light_sample_li, light_pdf_li, light_delta = lights.sample_li, lights.pdf_li, lights.is_delta
     one_minus_ulp = wp.constant(ONE_MINUS_ULP)
 
     @wp.func
@@ -76,6 +81,7 @@ def make_light_sampler(features: Features):
     def sample_li(scene: SceneData, p: wp.vec3, u_group: float, u1: float, u2: float) -> LightLiSample:
         out = LightLiSample()
         out.dist = 1.0e30
+        out.light = -1
         n_groups = light_group_count(scene)
         if n_groups == 0:
             return out
@@ -84,18 +90,14 @@ def make_light_sampler(features: Features):
         u_sel = wp.min(u_group * float(n_groups) - float(g), one_minus_ulp)  # the remainder: a fresh uniform
         if wp.static(f.lights):
             if g < scene.num_lights:
-                light = scene.lights[g]
-                ls = sample_light(light, p, u1, u2)
+                ls = light_sample_li(scene, g, p, u1, u2)
                 out.li = ls.li
-                if wp.static(f.textures):
-                    out.li = wp.cw_mul(ls.li, rect_light_factor_at(scene, g, ls.p_light))
-                if wp.static(f.light_shaping):
-                    out.li = wp.cw_mul(out.li, shaping_factor(scene, light, -ls.wi))
                 out.wi = ls.wi
                 out.pdf = ls.pdf
                 out.dist = ls.dist
-                out.delta = wp.where(light_is_delta(light) or ls.pdf <= 0.0, 1, 0)
+                out.delta = wp.where(light_delta(scene, g) or ls.pdf <= 0.0, 1, 0)
                 out.found = 1
+                out.light = g
                 return out
             g = g - scene.num_lights
         if wp.static(f.emission):
@@ -110,7 +112,14 @@ def make_light_sampler(features: Features):
                     return out
                 g = g - 1
         if wp.static(f.environment):
-            es = environment_sample(scene, u1, u2)
+            es = EnvSample()
+            if wp.static(f.dome_portals):
+                if scene.num_portals > 0:
+                    es = portal_sample(scene, p, u_sel, u1, u2)
+                else:
+                    es = environment_sample(scene, u1, u2)
+            else:
+                es = environment_sample(scene, u1, u2)
             out.wi = es.d
             out.li = es.radiance
             out.pdf = es.pdf
@@ -119,14 +128,17 @@ def make_light_sampler(features: Features):
 
     @wp.func
     def light_hit_pdf(scene: SceneData, k: int, p: wp.vec3, wi: wp.vec3) -> float:
-        return choice_prob(scene) * light_pdf(scene.lights[k], p, wi)
+        return choice_prob(scene) * light_pdf_li(scene, k, p, wi)
 
     @wp.func
     def emitter_hit_pdf(scene: SceneData, obj: int, face: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:
         return choice_prob(scene) * emitter_pdf(scene, emitter_row(scene, obj, face), p, wi, t_hit)
 
     @wp.func
-    def environment_hit_pdf(scene: SceneData, wi: wp.vec3) -> float:
+    def environment_hit_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
+        if wp.static(f.dome_portals):
+            if scene.num_portals > 0:
+                return choice_prob(scene) * portal_pdf(scene, p, wi)
         return choice_prob(scene) * environment_pdf(scene, wi)
 
     return light_group_count, sample_li, light_hit_pdf, emitter_hit_pdf, environment_hit_pdf

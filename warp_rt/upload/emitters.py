@@ -14,7 +14,9 @@ import numpy as np
 import warp as wp
 
 from ..device.types import EmitterData, LightData, SceneData
+from ..lights.dome import portal_rows
 from ..lights.hits import light_hit_tables
+from ..lights.linking import link_tables
 from ..lights.shaping import ies_table, shaping_row_values
 from ..scene import LightKind, Scene
 from .arrays import device_array
@@ -43,6 +45,8 @@ def light_rows(scene: Scene) -> list:
         for name, value in shaping_row_values(light.shaping).items():
             setattr(row, name, wp.vec3(*value) if name == "focus_tint" else value)
         row.ies_first = -1
+        row.link_row = -1  # set by build_emitters (warp_rt.lights.linking)
+        row.shadow_row = -1
         rows.append(row)
     return rows
 
@@ -114,6 +118,15 @@ def build_emitters(scene: Scene, data: SceneData, inst_rows: np.ndarray, n_shape
     for row, first in zip(lights, ies_firsts):
         row.ies_first = first
     data.ies_table = device_array(table, float, device, keep)
+    instance_ids = np.concatenate([scene.instances.instance_id[inst_rows], scene.shapes.instance_id])
+    link_bits, data.link_words, link_rows, shadow_rows = link_tables(bounded, int(np.max(instance_ids, initial=0)) + 1)
+    for row, lr, sr in zip(lights, link_rows, shadow_rows):
+        row.link_row, row.shadow_row = lr, sr
+    data.link_bits = device_array(link_bits, wp.uint32, device, keep)
+    portals = portal_rows(scene.lights)
+    data.num_portals = len(portals)
+    data.portals = wp.array(portals or [LightData()], dtype=LightData, device=device)
+    keep.append(data.portals)
     lo, hi, rows, unbounded = light_hit_tables(bounded)
     data.num_bounded_lights = len(rows)
     data.light_bvh_rows = device_array(rows, int, device, keep)

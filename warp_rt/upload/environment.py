@@ -1,6 +1,6 @@
 """Host -> device: the DomeLights as the environment (constant domes, one textured dome and its sampling CDFs).
 
-The device lookups and the importance sampling are ``warp_rt.device.environment``.
+The device lookups and the importance sampling are ``warp_rt.lights.dome``.
 """
 
 from __future__ import annotations

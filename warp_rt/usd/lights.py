@@ -39,15 +39,20 @@ Interpretations where UsdLux is silent (documented choices):
 * DistantLight with angle 0 (a perfectly parallel source has no solid angle):
   ``radiance`` holds the irradiance on a surface facing the light (sizeFactor 1, the
   normalize rule for theta = 0), whether or not ``normalize`` is on.
+* LINE (CylinderLight with ``treatAsLine``, warp_rt.lights.line): ``Light.radiance`` is the
+  radiant intensity per unit world length seen broadside, I_l = 2 r L (the far-field
+  intensity of the cylinder it replaces), so toggling ``treatAsLine`` changes shadows, not
+  power; normalized, I_l = emission / (pi length_world) for any radius.
 * Negative intensity or colour components are clamped to 0 with a warning; NaN/Inf
   values, negative sizes and a negative angle raise StageError naming the prim.
 
 ShapingAPI (cone, softness, focus, focusTint, IES profiles): ``read_shaping``; the
-falloff itself is warp_rt.lights.shaping.
+falloff itself is warp_rt.lights.shaping.  Light and shadow linking (``collection:lightLink``,
+``collection:shadowLink``) are resolved after placement by warp_rt.lights.linking.resolve_links.
 
 Not supported yet (warned once per light, grouped by reason): ShadowAPI,
-light filters, light linking, diffuse/specular multipliers, Rect/Dome light textures
-when no TextureLibrary is given, CylinderLight ``treatAsLine``, VolumeLightAPI, GeometryLight,
+light filters, diffuse/specular multipliers, Rect/Dome light textures
+when no TextureLibrary is given, VolumeLightAPI, GeometryLight,
 PortalLight, PluginLight.  Invisible lights (``ComputeVisibility``) are skipped.
 """
 
@@ -295,15 +300,6 @@ def _warn_unsupported(prim: Usd.Prim, light: UsdLux.LightAPI, time: Usd.TimeCode
         warnings.add("light ShadowAPI not supported yet (ignored)", path)
     if light.GetFiltersRel().GetTargets():
         warnings.add("light filters not supported yet (ignored)", path)
-    for collection in (light.GetLightLinkCollectionAPI(), light.GetShadowLinkCollectionAPI()):
-        include_root = collection.GetIncludeRootAttr().Get()
-        if (
-            include_root is False
-            or collection.GetIncludesRel().GetTargets()
-            or collection.GetExcludesRel().GetTargets()
-        ):
-            warnings.add("light linking not supported yet (light affects everything)", path)
-            break
     for attr in (light.GetDiffuseAttr(), light.GetSpecularAttr()):
         value = attr.Get(time)
         if value is not None and float(value) != 1.0:
@@ -371,6 +367,7 @@ def read_light(
     linear = m[:3, :3]
     normalize = bool(light.GetNormalizeAttr().Get(time))
     radius = width = height = length = angle = 0.0
+    portals = ()
 
     if prim.IsA(UsdLux.SphereLight):
         schema = UsdLux.SphereLight(prim)
@@ -394,9 +391,7 @@ def read_light(
         schema = UsdLux.CylinderLight(prim)
         radius = _size(schema.GetRadiusAttr(), time, path)
         length = _size(schema.GetLengthAttr(), time, path)
-        if bool(schema.GetTreatAsLineAttr().Get(time)):
-            warnings.add("CylinderLight treatAsLine not supported (rendered as a cylinder)", path)
-        kind = LightKind.CYLINDER
+        kind = LightKind.LINE if bool(schema.GetTreatAsLineAttr().Get(time)) else LightKind.CYLINDER
     elif prim.IsA(UsdLux.DistantLight):
         angle = _size(UsdLux.DistantLight(prim).GetAngleAttr(), time, path)
         if angle >= MAX_DISTANT_ANGLE_DEG:
@@ -422,6 +417,7 @@ def read_light(
             if pole == "Z" or (pole == "scene" and UsdGeom.GetStageUpAxis(prim.GetStage()) == UsdGeom.Tokens.z):
                 m = m @ _rotate_x_90()
         kind = LightKind.DOME
+        portals = _read_portals(prim, time, xform_cache, warnings)
     else:
         warnings.add(f"light type {prim.GetTypeName() or 'LightAPI'} not supported yet (ignored)", path)
         return None
@@ -437,6 +433,22 @@ def read_light(
         else:
             radiance = emission / 4.0 if normalize else emission
         radius = 0.0
+    elif kind == LightKind.LINE:
+        # The intensity per unit world length of the cylinder it replaces, seen broadside:
+        # I_l = 2 r L with r the mean world radius A_cylinder / (2 pi length_world).  Normalized
+        # (L = emission / A_cylinder) that is emission / (pi length_world) for any radius, 0 included;
+        # radius 0 without normalize has no defined power: I_l = emission (sizeFactor 1, as for POINT).
+        length_world = length * float(np.linalg.norm(linear[:, 0]))
+        if length_world <= 0.0:
+            warnings.add("light with zero emitting area (skipped)", path)
+            return None
+        cyl_area = world_area(LightKind.CYLINDER, linear, radius, 0.0, 0.0, length)
+        if normalize:
+            radiance = emission / (math.pi * length_world)
+        elif radius > 0.0:
+            radiance = emission * (cyl_area / (math.pi * length_world))
+        else:
+            radiance = emission
     elif kind == LightKind.DISTANT:
         # Light.radiance of a DISTANT light is the irradiance E on a facing surface:
         # normalized, intensity is E itself; unnormalized, intensity is the disc's
@@ -474,13 +486,39 @@ def read_light(
         texture=texture_index,
         texture_format=texture_format,
         shaping=None if kind == LightKind.DOME else read_shaping(prim, time, warnings),
+        portals=portals,
     )
+
+
+def _read_portals(dome: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
+                  warnings: WarningLog) -> tuple:
+    """The DomeLight's ``portals`` targets as (object_to_world [4, 4], width, height) (warp_rt.lights.dome)."""
+    schema = UsdLux.DomeLight(dome) if dome.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(dome)
+    get_rel = getattr(schema, "GetPortalsRel", None)
+    out = []
+    for target in (get_rel().GetForwardedTargets() if get_rel is not None else []):
+        prim = dome.GetStage().GetPrimAtPath(target)
+        path = str(target)
+        if not prim or not prim.IsA(UsdLux.PortalLight):
+            warnings.add("DomeLight portals target that is no PortalLight (ignored)", path)
+            continue
+        if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible or not prim.IsActive():
+            continue
+        portal = UsdLux.PortalLight(prim)
+        w = _size(portal.GetWidthAttr(), time, path)
+        h = _size(portal.GetHeightAttr(), time, path)
+        m = _matrix(xform_cache.GetLocalToWorldTransform(prim))
+        if not np.all(np.isfinite(m)):
+            raise StageError(f"{path}: PortalLight transform contains NaN or Inf")
+        if w <= 0.0 or h <= 0.0:
+            warnings.add("PortalLight with zero area (ignored)", path)
+            continue
+        out.append((m, w, h))
+    return tuple(out)
 
 
 #: Light-like prim types that are recognised but not rendered yet.
 _UNSUPPORTED_TYPES = (
-    (UsdLux.PortalLight, "PortalLight not used (a sampling guide for domes per UsdLux: the dome is sampled "
-                         "over the whole sphere, unbiased but noisier behind openings)"),
     (UsdLux.GeometryLight, "GeometryLight not supported yet (ignored)"),
     (UsdLux.PluginLight, "PluginLight not supported yet (ignored)"),
     (UsdLux.LightFilter, "light filters not supported yet (ignored)"),
@@ -504,8 +542,12 @@ def read_lights(
     """
     predicate = Usd.TraverseInstanceProxies(Usd.PrimIsActive & Usd.PrimIsDefined & ~Usd.PrimIsAbstract)
     lights = []
+    portals = []
     for prim in stage.Traverse(predicate):
         path = str(prim.GetPath())
+        if prim.IsA(UsdLux.PortalLight):
+            portals.append(path)  # read with the DomeLight that names it (_read_portals)
+            continue
         if prim.HasAPI(UsdLux.MeshLightAPI):
             continue  # an emissive mesh (mesh_light_emission): its triangles are area lights
         if prim.HasAPI(UsdLux.VolumeLightAPI):
@@ -523,4 +565,24 @@ def read_lights(
         converted = read_light(prim, time, xform_cache, warnings, textures)
         if converted is not None:
             lights.append(converted)
+    used = {str(p) for light in lights if light.kind == LightKind.DOME
+            for p in _portal_targets(stage.GetPrimAtPath(light.path))}
+    first_dome = next((l for l in lights if l.kind == LightKind.DOME and l.portals), None)
+    for path in portals:
+        if path not in used:
+            warnings.add(PORTAL_UNUSED_WARNING, path)
+    for light in lights:
+        if light.kind == LightKind.DOME and light.portals and light is not first_dome:
+            warnings.add("portals of a second DomeLight not used (the first dome's portals guide sampling)", light.path)
     return tuple(lights)
+
+
+#: A PortalLight no DomeLight names in its ``portals`` relationship.
+PORTAL_UNUSED_WARNING = ("PortalLight not in any DomeLight's portals (ignored: the dome is sampled over the whole "
+                         "sphere, unbiased but noisier behind openings)")
+
+
+def _portal_targets(dome: Usd.Prim) -> list:
+    schema = UsdLux.DomeLight(dome) if dome.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(dome)
+    get_rel = getattr(schema, "GetPortalsRel", None)
+    return list(get_rel().GetForwardedTargets()) if get_rel is not None else []

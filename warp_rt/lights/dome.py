@@ -23,10 +23,12 @@ the map is black: combine it with BSDF sampling by MIS).
 
 from __future__ import annotations
 
+import numpy as np
 import warp as wp
 
-from .textures import sample_texture
-from .types import WRAP_CLAMP, WRAP_REPEAT, SceneData
+from ..device.textures import sample_texture
+from ..device.types import WRAP_CLAMP, WRAP_REPEAT, LightData, SceneData
+from . import rect
 
 _INV_4PI = wp.constant(0.25 / 3.141592653589793)
 _TWO_PI_SQ = wp.constant(2.0 * 3.141592653589793 * 3.141592653589793)
@@ -150,36 +152,64 @@ def environment_sample(scene: SceneData, u1: float, u2: float) -> EnvSample:
     return out
 
 
+# ---------------------------------------------------------------------------
+# PortalLights: the dome sampled through the openings it enters by
+# ---------------------------------------------------------------------------
+#
+# UsdLux PortalLight: "a rectangular portal in the local XY plane that guides sampling of
+# a dome light; transmits light in the -Z direction" (width along X, height along Y).  A
+# DomeLight's ``portals`` relationship names them.  With portals, next-event estimation
+# picks one portal uniformly and a direction toward it uniform in the solid angle it
+# subtends (the RectLight's spherical-rectangle sampler, ``rect.sample_li``: the portal is
+# a RECT row whose emitting side is the room's); the pdf is the mixture over all portals.
+# Directions through no portal have NEE pdf 0: BSDF sampling alone finds them, with MIS
+# weight 1, so the estimate stays unbiased when light also enters elsewhere.
+
+
+def portal_rows(lights) -> list:
+    """Host: the PortalLights of the first DomeLight that has any, as RECT LightData rows."""
+    from ..scene import LightKind
+
+    rows = []
+    dome = next((l for l in lights if l.kind == LightKind.DOME and l.portals), None)
+    for m, width, height in (dome.portals if dome is not None else ()):
+        m = np.asarray(m, np.float64)
+        row = LightData()
+        row.kind = int(LightKind.RECT)
+        row.position = wp.vec3(*m[:3, 3])
+        row.axis_x = wp.vec3(*m[:3, 0])
+        row.axis_y = wp.vec3(*m[:3, 1])
+        row.axis_z = wp.vec3(*m[:3, 2])
+        row.radiance = wp.vec3(1.0, 1.0, 1.0)
+        row.width = float(width)
+        row.height = float(height)
+        row.texture = -1
+        row.ies_first = -1
+        row.link_row = -1
+        row.shadow_row = -1
+        rows.append(row)
+    return rows
+
+
 @wp.func
-def rect_light_texture(scene: SceneData, light_index: int, u: float, v: float) -> wp.vec3:
-    """Factor of a RectLight's texture at (u, v) in [0, 1]^2 (u along local +X, v along +Y); 1 without one.
-
-    UsdLux RectLight: the image's first pixel (top-left) lies at (+X, +Y), its last at
-    (-X, -Y) (as HdEmbree samples it).  The light's radiance is multiplied by this value.
-    """
-    tex = scene.lights[light_index].texture
-    if tex < 0:
-        return wp.vec3(1.0, 1.0, 1.0)
-    t = sample_texture(scene, tex, 1.0 - u, v, 0.0, WRAP_CLAMP, WRAP_CLAMP)
-    return wp.vec3(t[0], t[1], t[2])
+def portal_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
+    """Solid-angle pdf with which portal_sample produces wi from p: the mean of the portals' pdfs."""
+    n = scene.num_portals
+    total = float(0.0)
+    for j in range(n):
+        total += rect.pdf_li(scene.portals[j], p, wi)
+    return total / float(wp.max(n, 1))
 
 
 @wp.func
-def rect_light_factor_at(scene: SceneData, light_index: int, q: wp.vec3) -> wp.vec3:
-    """rect_light_texture at the world point q on RectLight ``light_index`` (1 for other lights).
-
-    Light sampling and light hits call this so that a RectLight's texture:file shapes
-    its emission; the sampling pdf stays the untextured one (unbiased, not importance
-    sampled by the image).
-    """
-    light = scene.lights[light_index]
-    if light.texture < 0 or light.kind != 2:  # LIGHT_RECT
-        return wp.vec3(1.0, 1.0, 1.0)
-    rel = q - light.position
-    ax2 = wp.dot(light.axis_x, light.axis_x)
-    ay2 = wp.dot(light.axis_y, light.axis_y)
-    if ax2 <= 0.0 or ay2 <= 0.0 or light.width <= 0.0 or light.height <= 0.0:
-        return wp.vec3(1.0, 1.0, 1.0)
-    u = wp.clamp(wp.dot(rel, light.axis_x) / ax2 / light.width + 0.5, 0.0, 1.0)
-    v = wp.clamp(wp.dot(rel, light.axis_y) / ay2 / light.height + 0.5, 0.0, 1.0)
-    return rect_light_texture(scene, light_index, u, v)
+def portal_sample(scene: SceneData, p: wp.vec3, u_sel: float, u1: float, u2: float) -> EnvSample:
+    """A direction from p through one of the dome's portals (uniform choice), its dome radiance and pdf."""
+    out = EnvSample()
+    n = scene.num_portals
+    j = wp.min(int(u_sel * float(n)), n - 1)
+    s = rect.sample_li(scene.portals[j], p, u1, u2)
+    out.d = s.wi
+    if s.pdf > 0.0:
+        out.pdf = portal_pdf(scene, p, s.wi)
+        out.radiance = environment_radiance(scene, s.wi)
+    return out
