@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 import warp as wp
 
+from warp_rt.bsdf import opaque
+from warp_rt.bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY
 from warp_rt.device import bsdf
 from warp_rt.device.frame import basis_from_normal, to_local, to_world
 from warp_rt.device.ggx_albedo import (
@@ -28,6 +30,7 @@ from warp_rt.device.types import MaterialData
 wp.config.quiet = True
 wp.set_module_options({"enable_backward": False})
 DEV = "cpu"
+LOBES = wp.constant(int(FLAG_DIFFUSE) | int(FLAG_GLOSSY))  # every lobe of the opaque layer
 
 
 # --- kernels --------------------------------------------------------------------------
@@ -71,7 +74,8 @@ def k_snell(
     refl: wp.array(dtype=wp.vec3),
 ):
     i = wp.tid()
-    refr[i] = bsdf.refract(wi[i], n[i], eta)
+    t = bsdf.refract(wi[i], n[i], eta)
+    refr[i] = wp.vec4(t.wt[0], t.wt[1], t.wt[2], float(t.valid))
     refl[i] = bsdf.reflect(wi[i], n[i])
 
 
@@ -120,14 +124,14 @@ def k_sample_reflection(
 ):
     """Sample by VNDF; also preview_eval / pdf at the sample (equal to the weight for F = 1)."""
     i = wp.tid()
-    s = bsdf.ggx_sample_reflection(wo, n, alpha, u[i][0], u[i][1])
-    out[i] = s
-    wi = wp.vec3(s[0], s[1], s[2])
+    g = bsdf.ggx_sample_reflection(wo, n, alpha, u[i][0], u[i][1])
+    out[i] = wp.vec4(g.wi[0], g.wi[1], g.wi[2], g.weight)
+    wi = g.wi
     frame = basis_from_normal(n)
     p = bsdf.ggx_pdf_vndf_reflect(to_local(frame, wo), to_local(frame, wi), alpha)
     r = float(0.0)  # noqa: UP018 - Warp: float() declares a mutable local
     if p > 0.0:
-        r = bsdf.preview_eval(mat, n, wo, wi)[0] / p
+        r = opaque.FULL.eval(mat, n, wo, wi, LOBES)[0] / p
     ratio[i] = r
 
 
@@ -141,8 +145,8 @@ def k_preview_eval(
     pdf: wp.array(dtype=float),
 ):
     i = wp.tid()
-    f[i] = bsdf.preview_eval(mat, n[i], wo[i], wi[i])
-    pdf[i] = bsdf.preview_pdf(mat, n[i], wo[i], wi[i])
+    f[i] = opaque.FULL.eval(mat, n[i], wo[i], wi[i], LOBES)
+    pdf[i] = opaque.FULL.pdf(mat, n[i], wo[i], wi[i])
 
 
 @wp.kernel
@@ -156,13 +160,13 @@ def k_preview_sample(
     weight: wp.array(dtype=wp.vec3),
 ):
     i = wp.tid()
-    s = bsdf.preview_sample(mat, n, wo, u[i][0], u[i][1], u[i][2])
-    d = wp.vec3(s[0], s[1], s[2])
-    wi[i] = d
-    pdf[i] = s[3]
+    s = opaque.FULL.sample(mat, n, wo, u[i][0], u[i][1], u[i][2])
+    wi[i] = s.wi
+    pdf[i] = wp.where(s.flags != 0, s.pdf, 0.0)
     w = wp.vec3(0.0, 0.0, 0.0)
-    if s[3] > 0.0:
-        w = bsdf.preview_eval(mat, n, wo, d) / s[3]
+    if s.flags != 0:
+        # eval / pdf at the sample equals the sampler's weight (checked here, returned from eval)
+        w = opaque.FULL.eval(mat, n, wo, s.wi, LOBES) / s.pdf
     weight[i] = w
 
 

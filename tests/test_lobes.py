@@ -29,7 +29,8 @@ import warp_rt
 from warp_rt.bsdf import dielectric
 from warp_rt.bsdf import sheen as sheen_lobe
 from warp_rt.device import bsdf
-from warp_rt.device.bsdf_sample import preview_sample_weighted
+from warp_rt.bsdf import opaque
+from warp_rt.bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY
 from warp_rt.device.types import MaterialData
 from warp_rt.features import compute_features
 from warp_rt.renderer import render_with_features
@@ -37,6 +38,7 @@ from warp_rt.scene import Light, LightKind, Material, MeshPrototype, Projection
 
 wp.config.quiet = True
 DEV = "cpu"
+OPAQUE_LOBES = wp.constant(int(FLAG_DIFFUSE) | int(FLAG_GLOSSY))
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 Z_MAX = 4.5
 
@@ -73,15 +75,15 @@ def k_thin_sheet(cos_i: wp.array(dtype=float), ior: float, tau: wp.vec3, r: wp.a
 @wp.kernel
 def k_sample_weighted(mat: MaterialData, wo: wp.vec3, u: wp.array(dtype=wp.vec3), weight: wp.array(dtype=wp.vec3)):
     i = wp.tid()
-    bs = preview_sample_weighted(mat, wp.vec3(0.0, 0.0, 1.0), wo, u[i][0], u[i][1], u[i][2])
-    if bs.pdf > 0.0:
+    bs = opaque.FULL.sample(mat, wp.vec3(0.0, 0.0, 1.0), wo, u[i][0], u[i][1], u[i][2])
+    if bs.flags != 0:
         weight[i] = bs.weight
 
 
 @wp.kernel
 def k_eval(mat: MaterialData, wo: wp.vec3, wi: wp.array(dtype=wp.vec3), f: wp.array(dtype=wp.vec3)):
     i = wp.tid()
-    f[i] = bsdf.preview_eval(mat, wp.vec3(0.0, 0.0, 1.0), wo, wi[i])
+    f[i] = opaque.FULL.eval(mat, wp.vec3(0.0, 0.0, 1.0), wo, wi[i], OPAQUE_LOBES)
 
 
 def dir_at(cos_theta: float, phi: float = 0.0) -> np.ndarray:
@@ -589,5 +591,5 @@ def test_info_no_longer_lists_the_rendered_lobes():
                  coat_color=(0.5, 0.5, 1.0), coat_ior=1.8, opacity=0.5, thin_walled=True,
                  transmission_color=(0.5, 0.5, 0.5), transmission_depth=1.0)
     assert not any("not rendered" in line for line in describe_material_mapping(m))
-    rough = dataclasses.replace(m, diffuse_roughness=0.5)  # Oren-Nayar: still mapped only
-    assert any("not rendered yet: diffuse_roughness 0.5" in line for line in describe_material_mapping(rough))
+    rough = dataclasses.replace(m, diffuse_roughness=0.5)  # Oren-Nayar (EON): rendered now
+    assert not any("not rendered" in line for line in describe_material_mapping(rough))

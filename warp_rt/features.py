@@ -32,6 +32,9 @@ class Features:
     rough_transmission: bool = False  # a transmissive material with roughness >= 0.01: GGX refraction (Walter 2007)
     thin_walled: bool = False  # a transmissive thin-walled material: two interfaces, no bend
     absorption: bool = False  # a transmissive material with transmission_color < 1 (Beer-Lambert or surface tint)
+    sheen: bool = False  # a material with a sheen lobe (sheen > 0, sheen_color > 0): warp_rt.bsdf.sheen
+    coat_color: bool = False  # a clearcoat with coat_color != white or coat_IOR != 1.5: warp_rt.bsdf.opaque
+    oren_nayar: bool = False  # a material with diffuse_roughness > 0: energy-preserving Oren-Nayar (bsdf.oren_nayar)
     textures: bool = False  # a material input, DomeLight or RectLight reads a texture
     alpha_cutouts: bool = False  # textured opacity with opacityThreshold > 0 (rays pass the cut parts)
     sampler_sobol: bool = False  # path: Owen-scrambled Sobol instead of independent hashes
@@ -168,6 +171,7 @@ def compute_features(scene: Scene, settings: RenderSettings) -> Features:
             elif emissive:
                 on["soft_shadows"] = True
                 reasons["soft_shadows"] = f"emissive mesh material {emissive[0].path}"
+        _opaque_lobes(materials, on, reasons)
         specular = [m for m in materials if max_specular(m) > 0.0 or m.clearcoat > 0.0 or m.texture_inputs]
         if specular:
             on["specular"] = True
@@ -249,3 +253,21 @@ def _dielectric_lobes(clear: list[Material], on: dict[str, bool], reasons: dict[
                and not tinted[0].thin_walled else "tint at the surface")
         reasons["absorption"] = (f"material {tinted[0].path} has transmission_color "
                                  f"{tinted[0].transmission_color} ({how})")
+
+
+def _opaque_lobes(materials: list[Material], on: dict[str, bool], reasons: dict[str, str]) -> None:
+    """The opaque layer's optional lobes (warp_rt.bsdf.opaque) the used materials need (every integrator)."""
+    sheen = [m for m in materials if m.sheen > 0.0 and max(m.sheen_color) > 0.0]
+    if sheen:
+        on["sheen"] = True
+        reasons["sheen"] = f"material {sheen[0].path} has sheen {sheen[0].sheen:g}"
+    coated = [m for m in materials if (m.clearcoat > 0.0 or m.textured("clearcoat"))
+              and (min(m.coat_color) < 1.0 or abs(m.coat_ior - 1.5) > 1e-6)]
+    if coated:
+        on["coat_color"] = True
+        reasons["coat_color"] = (f"material {coated[0].path}: coat_color {coated[0].coat_color}, "
+                                 f"coat_IOR {coated[0].coat_ior:g}")
+    rough = [m for m in materials if m.diffuse_roughness > 0.0]
+    if rough:
+        on["oren_nayar"] = True
+        reasons["oren_nayar"] = f"material {rough[0].path} has diffuse_roughness {rough[0].diffuse_roughness:g}"

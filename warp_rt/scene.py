@@ -80,8 +80,8 @@ class Material:
     # -- what it was read as (warp_rt.usd.material_models) ------------------------------
     model: str = "UsdPreviewSurface"  # shading model read: "OmniPBR", "MaterialX standard_surface", ...
     unmapped: tuple[str, ...] = ()  # authored inputs not mapped or only approximated, "name (why)"
-    # -- lobes beyond UsdPreviewSurface (warp_rt.bsdf.dielectric, warp_rt.bsdf.sheen;
-    # diffuse_roughness: mapped, not rendered yet, see NOT_RENDERED) -------------------
+    # -- lobes beyond UsdPreviewSurface (warp_rt.bsdf.dielectric, warp_rt.bsdf.sheen,
+    # warp_rt.bsdf.oren_nayar) -----------------------------------------------------------
     # The defaults reproduce the UsdPreviewSurface look: no sheen, a white coat of index
     # 1.5, clear solid transmission, Lambertian diffuse.
     sheen: float = 0.0  # sheen (fuzz) lobe weight in [0, 1]
@@ -107,10 +107,11 @@ class Material:
 DEFAULT_MATERIAL = Material()
 
 #: Material fields read from MDL / MaterialX / RenderMan surfaces that the BSDF does not
-#: render yet; their defaults leave the look unchanged.  (coat_color, coat_ior, thin_walled,
+#: render yet; their defaults leave the look unchanged.  Empty: coat_color, coat_ior, thin_walled,
 #: transmission_color and transmission_depth are rendered by warp_rt.bsdf.dielectric, sheen,
-#: sheen_color and sheen_roughness by warp_rt.bsdf.sheen.)
-NOT_RENDERED = ("diffuse_roughness",)
+#: sheen_color and sheen_roughness by warp_rt.bsdf.sheen, diffuse_roughness by
+#: warp_rt.bsdf.oren_nayar (energy-preserving Oren-Nayar).
+NOT_RENDERED: tuple[str, ...] = ()
 #: ``TextureBinding.texture`` of an input read by a UsdPrimvarReader_*: the value is the
 #: prototype's ``corner_primvars`` (channels ``TextureBinding.channels``) at the hit.
 PRIMVAR_TEXTURE = -2

@@ -32,6 +32,7 @@ Hand-written because the lobes run inside Warp kernels; the formulas follow pbrt
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import warp as wp
 
@@ -50,7 +51,7 @@ from ..device.frame import basis_from_normal, to_local, to_world
 from ..device.types import MaterialData
 from ..features import Features
 from .flags import FLAG_DELTA_REFLECTION, FLAG_DELTA_TRANSMISSION, FLAG_GLOSSY, FLAG_GLOSSY_TRANSMISSION
-from .sample import BSDFSample
+from .sample import BSDFEval, BSDFSample, DeltaLobes
 
 #: Roughness below which the dielectric (and the GGX lobe) counts as a mirror (alpha < 1e-4).
 MIRROR_ROUGHNESS = 0.01
@@ -172,6 +173,21 @@ def rough_dielectric_pdf(wo: wp.vec3, wi: wp.vec3, alpha: float, eta: float, sch
 
 
 @wp.func
+def rough_dielectric_fcos(wo: wp.vec3, wi: wp.vec3, alpha: float, eta: float, schlick: int) -> float:
+    """f(wo, wi) |cos_i| of the rough interface (local frame, n = +Z on wo's side; eta = n_t / n_i).
+
+    Reflection F D G2 / (4 cos_o); refraction (1 - F) D G2 |wi.h| (wo.h) / (cos_o (wi.h + wo.h / eta)^2),
+    written as rough_dielectric_pdf x G2 / G1(wo), the sampler's weight (Walter et al. 2007, eq. 21
+    without the 1 / eta^2 radiance scaling, like the smooth layer).
+    """
+    p = rough_dielectric_pdf(wo, wi, alpha, eta, schlick)
+    if p <= 0.0:
+        return 0.0
+    wi_m = wp.vec3(wi[0], wi[1], wp.abs(wi[2]))  # masking depends on |cos| only
+    return p * ggx_g2(wo, wi_m, alpha) / ggx_g1(wo, alpha)
+
+
+@wp.func
 def rough_dielectric_sample(
     n: wp.vec3, wo: wp.vec3, alpha: float, eta: float, schlick: int, u_lobe: float, u1: float, u2: float
 ) -> BSDFSample:
@@ -207,14 +223,14 @@ def rough_dielectric_sample(
     t = refract(wo_l, h, eta)
     wi_l = wp.vec3(0.0, 0.0, 1.0)
     flag = int(0)
-    if t[3] == 0.0 or u_lobe < fr:
+    if t.valid == 0 or u_lobe < fr:
         wi_l = reflect(wo_l, h)
         if wi_l[2] <= 0.0:
             return out
         flag = FLAG_GLOSSY
         out.weight = wp.vec3(1.0, 1.0, 1.0) * (ggx_g2(wo_l, wi_l, alpha) / ggx_g1(wo_l, alpha))
     else:
-        wi_l = wp.normalize(wp.vec3(t[0], t[1], t[2]))
+        wi_l = wp.normalize(t.wt)
         if wi_l[2] >= 0.0:
             return out
         flag = FLAG_GLOSSY_TRANSMISSION
@@ -226,8 +242,17 @@ def rough_dielectric_sample(
     return out
 
 
-def make_dielectric_sample(features: Features):
-    """``dielectric_sample(mat, front, n, wo, u_lobe, u1, u2) -> BSDFSample``: the dielectric layer for ``features``.
+class DielectricLayer(NamedTuple):
+    """The generated device functions of the dielectric layer (see make_dielectric_layer)."""
+
+    sample: object  # (mat, front, n, wo, u_lobe, u1, u2) -> BSDFSample
+    eval: object  # (mat, front, n, wo, wi) -> BSDFEval of the rough (non-delta) lobes, 0 when smooth
+    rough: object  # (mat) -> int: 1 when the material's layer is the rough GGX interface
+    delta: object  # (mat, front, n, wo) -> DeltaLobes of the smooth solid or thin wall (weight 1 layer)
+
+
+def make_dielectric_layer(features: Features) -> DielectricLayer:
+    """The dielectric layer for ``features``: sample / eval / delta split (weights within the layer).
 
     ``n`` faces ``wo``; ``front`` (Surface.front) picks the side of a solid (entering: eta = ior).
     Smooth solids: Fresnel (exact or Schlick) chooses reflection or refraction, weight 1 (times the
@@ -238,15 +263,80 @@ def make_dielectric_sample(features: Features):
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
 
     @wp.func
+    def surface_tint(mat: MaterialData) -> wp.vec3:
+        tint = wp.vec3(1.0, 1.0, 1.0)
+        if wp.static(f.absorption):
+            tint = wp.vec3(1.0, 1.0, 1.0) - mat.trans_absorb
+        return tint
+
+    @wp.func
+    def is_rough(mat: MaterialData) -> int:
+        if wp.static(f.rough_transmission):
+            if mat.roughness >= mirror_roughness and mat.rough_transmission != 0 and mat.thin_walled == 0:
+                return 1
+        return 0
+
+    @wp.func
+    def fresnel(cos_i: float, eta: float) -> float:
+        if wp.static(f.fresnel_schlick):
+            return fresnel_schlick_dielectric(cos_i, eta)
+        return fresnel_dielectric_exact(cos_i, eta)
+
+    @wp.func
+    def dielectric_eval(mat: MaterialData, front: int, n: wp.vec3, wo: wp.vec3, wi: wp.vec3) -> BSDFEval:
+        out = BSDFEval()
+        if wp.static(f.rough_transmission):
+            if is_rough(mat) != 0:
+                eta = wp.where(front != 0, mat.ior, 1.0 / mat.ior)
+                frame = basis_from_normal(n)
+                wo_l = to_local(frame, wo)
+                wi_l = to_local(frame, wi)
+                alpha = roughness_to_alpha(mat.roughness)
+                fc = rough_dielectric_fcos(wo_l, wi_l, alpha, eta, schlick)
+                out.f = wp.vec3(fc, fc, fc)
+                if wi_l[2] < 0.0:
+                    out.f = wp.cw_mul(out.f, surface_tint(mat))
+                out.pdf = rough_dielectric_pdf(wo_l, wi_l, alpha, eta, schlick)
+        return out
+
+    @wp.func
+    def dielectric_delta(mat: MaterialData, front: int, n: wp.vec3, wo: wp.vec3) -> DeltaLobes:
+        out = DeltaLobes()
+        out.flags = 0
+        cos_i = wp.dot(wo, n)
+        tint = surface_tint(mat)
+        out.reflect_dir = reflect(wo, n)
+        thin = int(0)
+        if wp.static(f.thin_walled):
+            if mat.thin_walled != 0:
+                thin = 1
+                sheet = thin_sheet(cos_i, mat.ior, tint, schlick)
+                out.reflect_weight = sheet.r
+                out.transmit_weight = sheet.t
+                out.transmit_dir = -wo  # two parallel interfaces: no bend
+        if thin == 0:
+            eta = wp.where(front != 0, mat.ior, 1.0 / mat.ior)  # n_transmitted / n_incident
+            fr = fresnel(cos_i, eta)
+            t = refract(wo, n, eta)
+            if t.valid == 0:
+                fr = 1.0  # total internal reflection
+            out.reflect_weight = wp.vec3(fr, fr, fr)
+            out.transmit_weight = tint * (1.0 - fr)
+            out.transmit_dir = t.wt
+        if wp.max(out.reflect_weight) > 0.0:
+            out.flags = out.flags | FLAG_DELTA_REFLECTION
+        if wp.max(out.transmit_weight) > 0.0:
+            out.flags = out.flags | FLAG_DELTA_TRANSMISSION
+        return out
+
+    @wp.func
     def dielectric_sample(
         mat: MaterialData, front: int, n: wp.vec3, wo: wp.vec3, u_lobe: float, u1: float, u2: float
     ) -> BSDFSample:
         out = BSDFSample()
         out.flags = 0
         out.pdf = 0.0
-        tint = wp.vec3(1.0, 1.0, 1.0)
-        if wp.static(f.absorption):
-            tint = wp.vec3(1.0, 1.0, 1.0) - mat.trans_absorb
+        tint = surface_tint(mat)
         cos_i = wp.dot(wo, n)
         if wp.static(f.thin_walled):
             if mat.thin_walled != 0:
@@ -263,25 +353,26 @@ def make_dielectric_sample(features: Features):
                 return out
         eta = wp.where(front != 0, mat.ior, 1.0 / mat.ior)  # n_transmitted / n_incident
         if wp.static(f.rough_transmission):
-            if mat.roughness >= mirror_roughness and mat.rough_transmission != 0:
+            if is_rough(mat) != 0:
                 bs = rough_dielectric_sample(n, wo, roughness_to_alpha(mat.roughness), eta, schlick, u_lobe, u1, u2)
                 if bs.flags == FLAG_GLOSSY_TRANSMISSION:
                     bs.weight = wp.cw_mul(bs.weight, tint)
                 return bs
-        fr = float(1.0)
-        if wp.static(f.fresnel_schlick):
-            fr = fresnel_schlick_dielectric(cos_i, eta)
-        else:
-            fr = fresnel_dielectric_exact(cos_i, eta)
+        fr = fresnel(cos_i, eta)
         t = refract(wo, n, eta)
         out.weight = wp.vec3(1.0, 1.0, 1.0)  # Fresnel picks the branch: its weight is 1
-        if t[3] == 0.0 or u_lobe < fr:
+        if t.valid == 0 or u_lobe < fr:
             out.wi = reflect(wo, n)
             out.flags = FLAG_DELTA_REFLECTION
         else:
-            out.wi = wp.vec3(t[0], t[1], t[2])
+            out.wi = t.wt
             out.weight = tint
             out.flags = FLAG_DELTA_TRANSMISSION
         return out
 
-    return dielectric_sample
+    return DielectricLayer(sample=dielectric_sample, eval=dielectric_eval, rough=is_rough, delta=dielectric_delta)
+
+
+def make_dielectric_sample(features: Features):
+    """``dielectric_sample(mat, front, n, wo, u_lobe, u1, u2) -> BSDFSample`` (make_dielectric_layer(...).sample)."""
+    return make_dielectric_layer(features).sample

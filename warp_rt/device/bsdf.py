@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..bsdf.sheen import sheen_fcos
 from .frame import basis_from_normal, to_local, to_world
 from .ggx_albedo import schlick_weight_albedo_bound, schlick_weight_albedo_bound_avg
 from .types import MaterialData
@@ -128,7 +127,7 @@ def fresnel_dielectric_exact(cos_i: float, eta: float) -> float:
 
 
 @wp.func
-def _schlick_weight(cos_theta: float) -> float:
+def schlick_weight(cos_theta: float) -> float:
     """(1 - cos)^5 with cos clamped to [0, 1]."""
     m = 1.0 - wp.clamp(cos_theta, 0.0, 1.0)
     m2 = m * m
@@ -138,7 +137,7 @@ def _schlick_weight(cos_theta: float) -> float:
 @wp.func
 def fresnel_schlick(cos_i: float, f0: wp.vec3, f90: float) -> wp.vec3:
     """Schlick's approximation f0 + (f90 - f0) (1 - cos_i)^5, per channel."""
-    return f0 + (wp.vec3(f90, f90, f90) - f0) * _schlick_weight(cos_i)
+    return f0 + (wp.vec3(f90, f90, f90) - f0) * schlick_weight(cos_i)
 
 
 @wp.func
@@ -166,7 +165,7 @@ def fresnel_schlick_dielectric(cos_i: float, eta: float) -> float:
             return 1.0
         c = wp.sqrt(1.0 - sin2_t)
     f90 = wp.clamp(3.0 * _F90_SCALE * f0, 0.0, 1.0)
-    return f0 + (f90 - f0) * _schlick_weight(c)
+    return f0 + (f90 - f0) * schlick_weight(c)
 
 
 # --- Snell --------------------------------------------------------------------------
@@ -178,8 +177,16 @@ def reflect(wi: wp.vec3, n: wp.vec3) -> wp.vec3:
     return 2.0 * wp.dot(wi, n) * n - wi
 
 
+@wp.struct
+class Refraction:
+    """A refracted direction by Snell's law, or none (total internal reflection)."""
+
+    wt: wp.vec3  # unit, pointing into the far side (zero under TIR)
+    valid: int  # 1: refracted; 0: total internal reflection
+
+
 @wp.func
-def refract(wi: wp.vec3, n: wp.vec3, eta: float) -> wp.vec4:
+def refract(wi: wp.vec3, n: wp.vec3, eta: float) -> Refraction:
     """Refracted direction by Snell's law: sin(theta_t) = sin(theta_i) / eta.
 
     Args:
@@ -188,17 +195,20 @@ def refract(wi: wp.vec3, n: wp.vec3, eta: float) -> wp.vec4:
         eta: n_t / n_i (index on the far side over the index on wi's side).
 
     Returns:
-        (wt.x, wt.y, wt.z, 1) with unit ``wt`` pointing into the far side, or
-        (0, 0, 0, 0) under total internal reflection.
+        ``Refraction`` with unit ``wt`` pointing into the far side and valid = 1, or
+        valid = 0 (wt = 0) under total internal reflection.
     """
+    out = Refraction()
+    out.valid = 0
     cos_i = wp.dot(n, wi)
     sin2_i = wp.max(0.0, 1.0 - cos_i * cos_i)
     sin2_t = sin2_i / (eta * eta)
     if sin2_t >= 1.0:
-        return wp.vec4(0.0, 0.0, 0.0, 0.0)
+        return out
     cos_t = wp.sqrt(1.0 - sin2_t)
-    wt = -wi / eta + (cos_i / eta - cos_t) * n
-    return wp.vec4(wt[0], wt[1], wt[2], 1.0)
+    out.wt = -wi / eta + (cos_i / eta - cos_t) * n
+    out.valid = 1
+    return out
 
 
 # --- GGX (Trowbridge-Reitz), isotropic ------------------------------------------------
@@ -320,47 +330,41 @@ def ggx_pdf_vndf_reflect(wo_local: wp.vec3, wi_local: wp.vec3, alpha: float) -> 
     return g1 * _ggx_d_cs(h[2], _sin2_local(h), a) / (4.0 * wo_local[2])
 
 
+@wp.struct
+class GGXReflection:
+    """A VNDF-sampled GGX reflection and its Fresnel-free estimator weight."""
+
+    wi: wp.vec3  # world, unit (zero when wo is below the surface)
+    weight: float  # G2(wo, wi) / G1(wo) = f_spec cos_i / pdf for F = 1; 0: below the surface
+
+
 @wp.func
-def ggx_sample_reflection(wo_world: wp.vec3, n: wp.vec3, alpha: float, u1: float, u2: float) -> wp.vec4:
+def ggx_sample_reflection(wo_world: wp.vec3, n: wp.vec3, alpha: float, u1: float, u2: float) -> GGXReflection:
     """Reflected direction by VNDF sampling, with the estimator weight (Fresnel excluded).
 
-    Returns:
-        (wi.x, wi.y, wi.z, w) with w = G2(wo, wi) / G1(wo) = f_spec cos_i / pdf for
-        F = 1; w = 0 when wi falls below the surface (or wo is below it, then wi = 0).
+    weight = G2(wo, wi) / G1(wo); 0 when wi falls below the surface (or wo is below it, then wi = 0).
     """
+    out = GGXReflection()
     frame = basis_from_normal(n)
     wo = to_local(frame, wo_world)
     if wo[2] <= 0.0:
-        return wp.vec4(0.0, 0.0, 0.0, 0.0)
+        return out
     a = wp.max(alpha, _ALPHA_MIN)
     h = ggx_sample_vndf(wo, a, u1, u2)
     wi = reflect(wo, h)
-    wi_world = to_world(frame, wi)
+    out.wi = to_world(frame, wi)
     if wi[2] <= 0.0:
-        return wp.vec4(wi_world[0], wi_world[1], wi_world[2], 0.0)
+        return out
     s2o = _sin2_local(wo)
-    w = _ggx_g2_cs(wo[2], s2o, wi[2], _sin2_local(wi), a) / _ggx_g1_cs(wo[2], s2o, a)
-    return wp.vec4(wi_world[0], wi_world[1], wi_world[2], w)
+    out.weight = _ggx_g2_cs(wo[2], s2o, wi[2], _sin2_local(wi), a) / _ggx_g1_cs(wo[2], s2o, a)
+    return out
 
 
 # --- UsdPreviewSurface --------------------------------------------------------------
 
 
 @wp.func
-def _coat_f0(mat: MaterialData) -> float:
-    """The clearcoat's F0 from coat_IOR; CLEARCOAT_F0 (index 1.5) where the table leaves 0."""
-    return wp.where(mat.coat_f0 > 0.0, mat.coat_f0, _CLEARCOAT_F0)
-
-
-@wp.func
-def _coat_tint(mat: MaterialData, cc: float) -> wp.vec3:
-    """Light reaching the base crosses the coat twice: (1 - cc) + cc coat_color^2 (coat_absorb = 1 - coat_color)."""
-    c = wp.vec3(1.0, 1.0, 1.0) - mat.coat_absorb
-    return wp.vec3(1.0 - cc, 1.0 - cc, 1.0 - cc) + cc * wp.cw_mul(c, c)
-
-
-@wp.func
-def _max3(v: wp.vec3) -> float:
+def max3(v: wp.vec3) -> float:
     return wp.max(v[0], wp.max(v[1], v[2]))
 
 
@@ -409,13 +413,13 @@ def preview_specular_albedo_bound(f0_max: float, f90: float, cos_o: float, rough
 
 
 @wp.func
-def _albedo_bound_avg(f0_max: float, f90: float, roughness: float) -> float:
+def albedo_bound_avg(f0_max: float, f90: float, roughness: float) -> float:
     """Cosine-weighted hemispherical mean of ``preview_specular_albedo_bound``."""
     return f0_max + (f90 - f0_max) * schlick_weight_albedo_bound_avg(roughness)
 
 
 @wp.func
-def _ggx_lobe(
+def ggx_reflection_fcos(
     cos_h: float, sin2_h: float, cos_o: float, sin2_o: float, cos_i: float, sin2_i: float, alpha: float
 ) -> float:
     """Fresnel-free GGX reflection f * cos_i = D G2 / (4 cos_o)."""
@@ -423,160 +427,5 @@ def _ggx_lobe(
 
 
 @wp.func
-def _len2(v: wp.vec3) -> float:
+def len2(v: wp.vec3) -> float:
     return wp.dot(v, v)
-
-
-@wp.func
-def preview_eval(mat: MaterialData, n: wp.vec3, wo: wp.vec3, wi: wp.vec3) -> wp.vec3:
-    """UsdPreviewSurface reflection: BSDF value times cos(wi, n) (see the module docstring).
-
-    Opacity and transmission are not included (the integrators handle them).
-
-    Args:
-        mat: the material.
-        n: unit shading normal on the side of ``wo``.
-        wo, wi: unit directions away from the surface (viewer, light).
-
-    Returns:
-        RGB f(wo, wi) * cos_i [1/sr]; 0 when wo or wi is below the surface.
-    """
-    cos_o = wp.dot(n, wo)
-    cos_i = wp.dot(n, wi)
-    if cos_o <= 0.0 or cos_i <= 0.0:
-        return wp.vec3(0.0, 0.0, 0.0)
-    sin2_o = _len2(wp.cross(n, wo))
-    sin2_i = _len2(wp.cross(n, wi))
-    h = wp.normalize(wo + wi)
-    cos_h = wp.dot(n, h)
-    sin2_h = _len2(wp.cross(n, h))
-    wo_h = wp.dot(wo, h)
-
-    # base: Schlick-GGX specular over a coupled Lambertian
-    f0 = preview_f0(mat)
-    f90 = preview_f90(f0)
-    f0_max = _max3(f0)
-    rough = wp.clamp(mat.roughness, 0.0, 1.0)
-    spec = fresnel_schlick(wo_h, f0, f90) * _ggx_lobe(
-        cos_h, sin2_h, cos_o, sin2_o, cos_i, sin2_i, roughness_to_alpha(rough)
-    )
-    norm = 1.0 - _albedo_bound_avg(f0_max, f90, rough)
-    kd = float(0.0)  # noqa: UP018 - Warp: float() declares a mutable local
-    if norm > _KD_NORM_MIN:
-        es_o = preview_specular_albedo_bound(f0_max, f90, cos_o, rough)
-        es_i = preview_specular_albedo_bound(f0_max, f90, cos_i, rough)
-        kd = (1.0 - es_o) * (1.0 - es_i) / norm
-    base = spec + preview_diffuse(mat) * (kd * cos_i * _INV_PI)
-    if _max3(mat.sheen) > 0.0:  # sheen over the base (warp_rt.bsdf.sheen)
-        base = base * (1.0 - mat.sheen_loss) + mat.sheen * sheen_fcos(cos_h, cos_o, cos_i, mat.sheen_roughness)
-
-    # clearcoat layered on top
-    cc = wp.clamp(mat.clearcoat, 0.0, 1.0)
-    if cc <= 0.0:
-        return base
-    cc_rough = wp.clamp(mat.clearcoat_roughness, 0.0, 1.0)
-    c_f0 = _coat_f0(mat)
-    cc_f90 = preview_f90(wp.vec3(c_f0, c_f0, c_f0))
-    fc = c_f0 + (cc_f90 - c_f0) * _schlick_weight(wo_h)
-    coat = fc * _ggx_lobe(cos_h, sin2_h, cos_o, sin2_o, cos_i, sin2_i, roughness_to_alpha(cc_rough))
-    ec_o = preview_specular_albedo_bound(c_f0, cc_f90, cos_o, cc_rough)
-    ec_i = preview_specular_albedo_bound(c_f0, cc_f90, cos_i, cc_rough)
-    t = (1.0 - cc * ec_o) * (1.0 - cc * ec_i)
-    return wp.cw_mul(base, _coat_tint(mat, cc)) * t + wp.vec3(cc * coat, cc * coat, cc * coat)
-
-
-# --- importance sampling of preview_eval (for the path tracer) ---------------------
-
-
-@wp.func
-def _lobe_probabilities(mat: MaterialData, cos_o: float) -> wp.vec3:
-    """(diffuse, specular, clearcoat) selection probabilities ~ each lobe's albedo bound at wo."""
-    f0 = preview_f0(mat)
-    f90 = preview_f90(f0)
-    es = preview_specular_albedo_bound(_max3(f0), f90, cos_o, mat.roughness)
-    cc = wp.clamp(mat.clearcoat, 0.0, 1.0)
-    c_f0 = _coat_f0(mat)
-    cc_f90 = preview_f90(wp.vec3(c_f0, c_f0, c_f0))
-    ec = cc * preview_specular_albedo_bound(c_f0, cc_f90, cos_o, mat.clearcoat_roughness)
-    t = 1.0 - ec
-    # the sheen lobe (broad) is sampled with the diffuse lobe's cosine hemisphere
-    w = wp.vec3(t * ((1.0 - es) * wp.max(_max3(preview_diffuse(mat)), 0.0) + _max3(mat.sheen)), t * es, ec)
-    total = w[0] + w[1] + w[2]
-    if total <= 0.0:
-        return wp.vec3(0.0, 0.0, 0.0)
-    return w / total
-
-
-#: Public name of the lobe selection probabilities (the path tracer labels recorded rays with it).
-preview_lobe_probabilities = _lobe_probabilities
-
-
-@wp.func
-def preview_pdf(mat: MaterialData, n: wp.vec3, wo: wp.vec3, wi: wp.vec3) -> float:
-    """Solid-angle density with which ``preview_sample`` returns ``wi`` (0 below the surface)."""
-    cos_o = wp.dot(n, wo)
-    cos_i = wp.dot(n, wi)
-    if cos_o <= 0.0 or cos_i <= 0.0:
-        return 0.0
-    p = _lobe_probabilities(mat, cos_o)
-    frame = basis_from_normal(n)
-    wo_l = to_local(frame, wo)
-    wi_l = to_local(frame, wi)
-    pdf = p[0] * cos_i * _INV_PI
-    if p[1] > 0.0:
-        pdf += p[1] * ggx_pdf_vndf_reflect(wo_l, wi_l, roughness_to_alpha(mat.roughness))
-    if p[2] > 0.0:
-        pdf += p[2] * ggx_pdf_vndf_reflect(wo_l, wi_l, roughness_to_alpha(mat.clearcoat_roughness))
-    return pdf
-
-
-@wp.func
-def _cosine_hemisphere(u1: float, u2: float) -> wp.vec3:
-    """Cosine-weighted local direction: Shirley-Chiu concentric disk lifted to the hemisphere."""
-    sx = 2.0 * u1 - 1.0
-    sy = 2.0 * u2 - 1.0
-    if sx == 0.0 and sy == 0.0:
-        return wp.vec3(0.0, 0.0, 1.0)
-    r = float(0.0)  # noqa: UP018 - Warp: float() declares a mutable local
-    theta = float(0.0)  # noqa: UP018
-    if wp.abs(sx) > wp.abs(sy):
-        r = sx
-        theta = 0.25 * _PI * (sy / sx)
-    else:
-        r = sy
-        theta = 0.5 * _PI - 0.25 * _PI * (sx / sy)
-    x = r * wp.cos(theta)
-    y = r * wp.sin(theta)
-    return wp.vec3(x, y, wp.sqrt(wp.max(0.0, 1.0 - x * x - y * y)))
-
-
-@wp.func
-def preview_sample(mat: MaterialData, n: wp.vec3, wo: wp.vec3, u_lobe: float, u1: float, u2: float) -> wp.vec4:
-    """Draw wi for ``preview_eval``: one lobe by ``u_lobe``, then its own sampler with (u1, u2).
-
-    Returns:
-        (wi.x, wi.y, wi.z, pdf) with pdf = preview_pdf(mat, n, wo, wi), the density
-        of the whole mixture (one-sample MIS, balance heuristic).  The estimate is
-        preview_eval(mat, n, wo, wi) / pdf; pdf = 0 means "no contribution" (wo
-        below the surface, a black material, or a reflection sent below).
-    """
-    cos_o = wp.dot(n, wo)
-    if cos_o <= 0.0:
-        return wp.vec4(0.0, 0.0, 0.0, 0.0)
-    p = _lobe_probabilities(mat, cos_o)
-    if p[0] + p[1] + p[2] <= 0.0:
-        return wp.vec4(0.0, 0.0, 0.0, 0.0)
-    frame = basis_from_normal(n)
-    wi_l = wp.vec3(0.0, 0.0, 1.0)
-    if u_lobe < p[0]:
-        wi_l = _cosine_hemisphere(u1, u2)
-    else:
-        alpha = roughness_to_alpha(mat.roughness)
-        if u_lobe >= p[0] + p[1]:
-            alpha = roughness_to_alpha(mat.clearcoat_roughness)
-        wo_l = to_local(frame, wo)
-        wi_l = reflect(wo_l, ggx_sample_vndf(wo_l, alpha, u1, u2))
-    wi = to_world(frame, wi_l)
-    if wi_l[2] <= 0.0:
-        return wp.vec4(wi[0], wi[1], wi[2], 0.0)
-    return wp.vec4(wi[0], wi[1], wi[2], preview_pdf(mat, n, wo, wi))

@@ -124,6 +124,7 @@ def lobe_rows(m, mat) -> None:
     m.sheen = wp.vec3(*colour)
     m.sheen_loss = float(loss)
     m.sheen_roughness = float(r)
+    m.diffuse_roughness = min(max(float(mat.diffuse_roughness), 0.0), 1.0)  # EON (warp_rt.bsdf.oren_nayar)
 
 
 def light_rows(scene: Scene) -> list:

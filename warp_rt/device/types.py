@@ -76,6 +76,7 @@ class MaterialData:
     sheen: wp.vec3  # sheen weight x sheen_color, normalised (warp_rt.bsdf.sheen); 0: no sheen lobe
     sheen_loss: float  # what the sheen takes from the base below it (the base is scaled by 1 - sheen_loss)
     sheen_roughness: float  # Charlie r
+    diffuse_roughness: float  # energy-preserving Oren-Nayar roughness in [0, 1] (warp_rt.bsdf.oren_nayar); 0: Lambert
 
 
 @wp.struct

@@ -6,11 +6,12 @@ roulette after ``RR_DEPTH`` segments (unbiased: survivors are reweighted; compil
 only with ``Features.russian_roulette``, off by ``RenderSettings.russian_roulette``).
 ``max_depth`` counts segments from the camera exactly as Mitsuba 3 does.
 
-Surfaces: the UsdPreviewSurface opaque lobes (Lambert, GGX specular, clearcoat;
-warp_rt.device.bsdf_sample) with weight ``opacity``, and a smooth dielectric layer
-(ior, Fresnel reflection or Snell refraction) with weight ``1 - opacity``.
-The dielectric layer (smooth, rough GGX, thin-walled, absorbing: warp_rt.bsdf.dielectric)
-is sampled, not part of next-event estimation: emitters met after it get MIS weight 1.
+Surfaces: the layered BSDF of warp_rt.bsdf.layered (``sample`` / ``eval`` with lobe flags):
+the opaque lobes (diffuse or Oren-Nayar, sheen, GGX specular, clearcoat) with weight
+``opacity`` and the dielectric layer with weight ``1 - opacity``.  Every non-delta lobe,
+rough GGX transmission included, gets next-event estimation and MIS weights (a light behind
+a frosted pane is sampled through it); the delta lobes (smooth dielectric, thin wall) are
+only sampled, so emitters met after them get MIS weight 1.
 
 Lights: UsdLux lights are invisible to camera rays (as in Storm and HdEmbree) but
 seen by every bounce, so MIS stays unbiased.  UsdLux lights (sampled by solid angle where it pays, see
@@ -30,14 +31,9 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..bsdf.dielectric import beer_lambert, make_dielectric_sample
-from ..device.bsdf import (
-    preview_diffuse,
-    preview_eval,
-    preview_lobe_probabilities,
-    preview_pdf,
-)
-from ..device.bsdf_sample import preview_sample_weighted
+from ..bsdf.dielectric import beer_lambert
+from ..bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY, FLAG_GLOSSY_TRANSMISSION
+from ..bsdf.layered import LOBES_ALL, make_bsdf
 from ..device.camera import CameraRay, CameraSample
 from ..device.environment import environment_radiance
 from ..lights.hits import make_lights_met
@@ -59,6 +55,7 @@ from ..device.record import (
     record_segment,
 )
 from ..features import Features
+from ..bsdf.opaque import MIRROR_ROUGHNESS
 from ..settings import RenderSettings
 from . import IntegratorSpec
 from .shell import CAMERA_DIMS, hash_uniform, luminance
@@ -69,8 +66,6 @@ RR_DEPTH = 5
 LD_BOUNCES = 3
 #: Dimensions per bounce: light group, light u1, u2, layer, lobe, bsdf u1, u2, roulette.
 DIMS_PER_BOUNCE = 8
-#: Roughness below which the specular lobe is a mirror for delta lights (as in whitted).
-MIRROR_ROUGHNESS = 0.01
 #: Shadow rays stop this fraction short of the sampled light point.
 SHADOW_END_FRACTION = 1.0e-4
 
@@ -113,11 +108,12 @@ def make_path_trace(features: Features):
     hit_surface = make_hit_surface(features)
     ld_dims = wp.constant(CAMERA_DIMS + DIMS_PER_BOUNCE * LD_BOUNCES)
     rr_depth = wp.constant(RR_DEPTH)
-    mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     light_group_count, sample_li, light_hit_pdf, emitter_hit_pdf, environment_hit_pdf = make_light_sampler(features)
     lights_met = make_lights_met(features, light_hit_pdf)
-    dielectric_sample = make_dielectric_sample(features)
+    bsdf = make_bsdf(features)
+    lobes_all = wp.constant(LOBES_ALL)
+    lobes_diffuse = wp.constant(int(FLAG_DIFFUSE) | int(FLAG_GLOSSY_TRANSMISSION))
 
     @wp.func
     def sample_dim(seed: wp.uint32, index: int, dim: int) -> float:
@@ -204,7 +200,10 @@ def make_path_trace(features: Features):
             if wp.static(f.refraction):
                 opacity = mat.opacity
             # --- next-event estimation: one light group, one sample, one shadow ray --------
-            if n_groups > 0 and opacity > 0.0:
+            nee = opacity > 0.0
+            if wp.static(f.rough_transmission):
+                nee = nee or bsdf.dielectric.rough(mat) != 0  # GGX transmission: lights behind get NEE too
+            if n_groups > 0 and nee:
                 ug = sample_dim(seed, index, base + 0)
                 u1 = sample_dim(seed, index, base + 1)
                 u2 = sample_dim(seed, index, base + 2)
@@ -217,12 +216,17 @@ def make_path_trace(features: Features):
                 handled = ls.found
                 group_prob = ls.choice
                 cos_n = wp.dot(n, wi)
-                if handled != 0 and cos_n > 0.0 and wp.max(li) > 0.0 and (pdf_l > 0.0 or is_delta != 0):
-                    fcos = preview_eval(mat, n, wo, wi) * opacity
-                    if is_delta != 0 and mat.roughness < mirror_roughness:
+                side_ok = cos_n > 0.0
+                if wp.static(f.rough_transmission):
+                    side_ok = cos_n != 0.0
+                if handled != 0 and side_ok and wp.max(li) > 0.0 and (pdf_l > 0.0 or is_delta != 0):
+                    lobes = int(lobes_all)
+                    if is_delta != 0 and mat.roughness < MIRROR_ROUGHNESS:
                         # a delta light seen through a (numerically) delta lobe has probability 0:
                         # evaluating the alpha-1e-4 spike would give rare 1e4 fireflies, never the mean
-                        fcos = preview_diffuse(mat) * (cos_n * opacity / wp.pi)
+                        lobes = lobes_diffuse
+                    be = bsdf.eval(mat, s, n, wo, wi, lobes)
+                    fcos = be.f
                     if wp.max(fcos) > 0.0:
                         so = spawn_ray_origin(s, wi)
                         blocked = False
@@ -233,8 +237,7 @@ def make_path_trace(features: Features):
                             if is_delta != 0:
                                 radiance = radiance + wp.cw_mul(beta, wp.cw_mul(fcos, li)) / group_prob
                             else:
-                                pdf_b = opacity * preview_pdf(mat, n, wo, wi)
-                                w = power_heuristic(group_prob * pdf_l, pdf_b)
+                                w = power_heuristic(group_prob * pdf_l, be.pdf)
                                 radiance = radiance + wp.cw_mul(beta, wp.cw_mul(fcos, li)) * (
                                     w / (group_prob * pdf_l)
                                 )
@@ -243,37 +246,26 @@ def make_path_trace(features: Features):
                             record_segment(rec, pixel, so, end, SEG_LIGHT_SAMPLE, wp.uint32(0), wp.vec3(0.0, 0.0, 0.0),
                                            beta, radiance - nee0, depth + 1, index,
                                            wp.where(blocked, int(FLAG_BLOCKED), 0))
-            # --- continue the path: dielectric layer or opaque lobes ----------------------
+            # --- continue the path: one sample of the layered BSDF (warp_rt.bsdf.layered) ----
             u_layer = sample_dim(seed, index, base + 3)
             u_lobe = sample_dim(seed, index, base + 4)
             v1 = sample_dim(seed, index, base + 5)
             v2 = sample_dim(seed, index, base + 6)
-            wi = wp.vec3(0.0, 0.0, 0.0)
-            if u_layer >= opacity:
-                # the dielectric layer (probability 1 - opacity; warp_rt.bsdf.dielectric): Fresnel picks
-                # the branch; not part of NEE, so emitters hit next get full weight (prev_pdf 0)
-                ds = dielectric_sample(mat, s.front, n, wo, u_lobe, v1, v2)
-                if ds.flags == 0:
-                    break
-                wi = ds.wi
-                beta = wp.cw_mul(beta, ds.weight)
-                seg_kind = wp.where(wp.dot(wi, n) > 0.0, int(SEG_REFLECTION), int(SEG_REFRACTION))
-                prev_pdf = 0.0
-            else:
-                bs = preview_sample_weighted(mat, n, wo, u_lobe, v1, v2)
-                if bs.pdf <= 0.0 or wp.max(bs.weight) <= 0.0:
-                    break
-                wi = bs.wi
-                beta = wp.cw_mul(beta, bs.weight)
-                prev_pdf = bs.pdf * opacity
-                if wp.static(f.record):
-                    lobes = preview_lobe_probabilities(mat, wp.dot(n, wo))
-                    if u_lobe < lobes[0]:
-                        seg_kind = SEG_DIFFUSE
-                    elif mat.roughness < 0.01:
-                        seg_kind = SEG_REFLECTION
-                    else:
-                        seg_kind = SEG_GLOSSY
+            bs = bsdf.sample(mat, s, n, wo, u_layer, u_lobe, v1, v2)
+            if bs.flags == 0:
+                break
+            wi = bs.wi
+            beta = wp.cw_mul(beta, bs.weight)
+            prev_pdf = bs.pdf  # 0 for delta lobes: emitters hit next get full weight
+            if wp.static(f.record):
+                if bs.flags == FLAG_DIFFUSE:
+                    seg_kind = SEG_DIFFUSE
+                elif bs.flags == FLAG_GLOSSY or bs.flags == FLAG_GLOSSY_TRANSMISSION:
+                    seg_kind = SEG_GLOSSY
+                elif wp.dot(wi, n) > 0.0:
+                    seg_kind = SEG_REFLECTION
+                else:
+                    seg_kind = SEG_REFRACTION
             # --- Russian roulette ----------------------------------------------------
             if wp.static(f.russian_roulette):
                 if depth >= rr_depth:

@@ -34,21 +34,11 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..device.bsdf import (
-    fresnel_dielectric_exact,
-    fresnel_schlick,
-    fresnel_schlick_dielectric,
-    ggx_sample_reflection,
-    preview_diffuse,
-    preview_eval,
-    preview_f0,
-    preview_f90,
-    preview_specular_albedo_bound,
-    reflect,
-    refract,
-)
-from ..bsdf.dielectric import beer_lambert, make_dielectric_sample, thin_sheet
-from ..bsdf.flags import FLAG_GLOSSY
+from ..bsdf.dielectric import beer_lambert
+from ..bsdf.flags import FLAG_DELTA_TRANSMISSION, FLAG_DIFFUSE, FLAG_GLOSSY
+from ..bsdf.layered import make_bsdf
+from ..bsdf.opaque import MIRROR_ROUGHNESS, diffuse_albedo, specular_sample
+from ..device.bsdf import preview_f0, preview_f90
 from ..device.camera import CameraRay, CameraSample
 from ..device.environment import environment_radiance, rect_light_factor_at
 from ..device.materials import make_hit_surface, make_surface_material
@@ -87,9 +77,6 @@ STACK_SIZE = 24
 #: GGX rays a camera-ray hit can spawn: never more than half the free stack (the camera ray's
 #: hit finds it empty), so --glossy-samples above this trace this many (the cost study says so).
 GLOSSY_SAMPLES_CAP = STACK_SIZE // 2
-#: Roughness below which a lobe is a mirror: alpha = roughness^2 < 1e-4 would make
-#: GGX a spike that float32 sampling cannot resolve.
-MIRROR_ROUGHNESS = 0.01
 #: A shadow ray stops this fraction short of the sampled light point (plus the
 #: magnitude-scaled offset) so it does not hit the emitter's own surface.
 SHADOW_END_FRACTION = 1.0e-4
@@ -134,8 +121,8 @@ def make_whitted_trace(features: Features):
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     lights_met = make_lights_met(features)
-    dielectric_sample = make_dielectric_sample(features)
-    schlick = wp.constant(1 if f.fresnel_schlick else 0)
+    bsdf = make_bsdf(features)
+    lobes_spec = wp.constant(int(FLAG_DIFFUSE) | int(FLAG_GLOSSY))
 
     @wp.func(inline=True)
     def shadow_ray(
@@ -174,7 +161,9 @@ def make_whitted_trace(features: Features):
         light is counted twice.  A mirror's delta lobe never sees a delta light.
         """
         total = wp.vec3(0.0, 0.0, 0.0)
-        diffuse = preview_diffuse(mat) * (1.0 / wp.pi)
+        opacity = float(1.0)
+        if wp.static(f.refraction):
+            opacity = mat.opacity
         if wp.static(f.lights):
             for li in range(scene.num_lights):
                 light = scene.lights[li]
@@ -195,10 +184,12 @@ def make_whitted_trace(features: Features):
                         ls.li = wp.cw_mul(ls.li, shaping_factor(scene, light, -ls.wi))
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and wp.max(ls.li) > 0.0:
-                        fcos = diffuse * cos_n
+                        lobes = int(FLAG_DIFFUSE)
                         if wp.static(f.specular):
                             if spec_by_rays == 0 or (delta and mat.roughness >= mirror_roughness):
-                                fcos = preview_eval(mat, n, wo, ls.wi)
+                                lobes = lobes_spec
+                        # the opaque layer only: the dielectric layer is traced by its own rays
+                        fcos = bsdf.opaque.eval(mat, n, wo, ls.wi, lobes) * opacity
                         contrib = wp.cw_mul(fcos, ls.li)
                         if ls.pdf > 0.0:
                             contrib = contrib / ls.pdf
@@ -211,10 +202,11 @@ def make_whitted_trace(features: Features):
                     ls = sample_emitter(scene, s.p, wp.randf(rng), wp.randf(rng), wp.randf(rng))
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and ls.pdf > 0.0 and wp.max(ls.li) > 0.0:
-                        fcos = diffuse * cos_n
+                        lobes = int(FLAG_DIFFUSE)
                         if wp.static(f.specular):
                             if spec_by_rays == 0:
-                                fcos = preview_eval(mat, n, wo, ls.wi)
+                                lobes = lobes_spec
+                        fcos = bsdf.opaque.eval(mat, n, wo, ls.wi, lobes) * opacity
                         contrib = wp.cw_mul(fcos, ls.li) / ls.pdf
                         total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share))
         return total
@@ -226,12 +218,6 @@ def make_whitted_trace(features: Features):
         if wp.static(f.lights):
             c = lights_met(scene, o, d, t_hit, o, 0.0)  # through the lights' BVH (warp_rt.lights.hits)
         return c
-
-    @wp.func
-    def dielectric_fresnel(cos_i: float, eta: float) -> float:
-        if wp.static(f.fresnel_schlick):
-            return fresnel_schlick_dielectric(cos_i, eta)
-        return fresnel_dielectric_exact(cos_i, eta)
 
     @wp.func(inline=True)
     def trace_sample(
@@ -326,109 +312,66 @@ def make_whitted_trace(features: Features):
             if wp.static(f.reflection):
                 if mat.roughness < mirror_roughness:
                     spec_by_rays = 1
-            local = direct_light(
-                scene, s, mat, n, wo, spec_by_rays, shadow_samples, wp.rand_init(wp.randi(rng)), tr, w * opacity
-            )
+            local = direct_light(scene, s, mat, n, wo, spec_by_rays, shadow_samples, wp.rand_init(wp.randi(rng)), tr, w)
             if wp.static(f.environment):  # the dome as an unoccluded ambient term on the diffuse lobe
-                # the diffuse lobe's albedo under the specular layer is (1 - Es(cos_o)) (preview_eval's
-                # coupling, integrated): the plain diffuseColor plus the reflection rays' share returned
-                # up to 1.5x the dome in a white furnace
-                es_o = preview_specular_albedo_bound(
-                    wp.max(wp.max(f0[0], f0[1]), f0[2]), f90, wp.max(wp.dot(n, wo), 0.0),
-                    wp.clamp(mat.roughness, 0.0, 1.0))
-                ambient = wp.cw_mul(w * (opacity * (1.0 - es_o)), wp.cw_mul(preview_diffuse(mat), scene.background))
+                # the diffuse lobe's albedo under the specular layer is (1 - Es(cos_o)) (the coupling of
+                # warp_rt.bsdf.opaque, integrated): the plain diffuseColor plus the reflection rays' share
+                # returned up to 1.5x the dome in a white furnace
+                ambient = wp.cw_mul(w * opacity, wp.cw_mul(diffuse_albedo(mat, n, wo), scene.background))
                 local = local + ambient
                 if wp.static(f.record):
                     record_add_contribution(rec, tr.row, ambient)
             color = color + local
-            mirror_w = wp.vec3(0.0, 0.0, 0.0)
+            # --- the delta lobes (warp_rt.bsdf.layered.delta): mirror and Fresnel split -----
+            dl = bsdf.delta(mat, s, n, wo)
             if wp.static(f.reflection):
-                cos_o = wp.max(wp.dot(n, wo), 0.0)
-                if mat.roughness < mirror_roughness:
-                    mirror_w = fresnel_schlick(cos_o, f0, f90) * opacity
-                elif spawns_glossy != 0:
-                    alpha_g = mat.roughness * mat.roughness
+                if spawns_glossy != 0:  # the GGX specular lobe by its own rays (warp_rt.bsdf.opaque)
                     count = wp.where(depth == 1, glossy_samples, 1)
                     # never more rays than half the free stack: deeper hits need room for their own
                     # branches, and a ray dropped on a full stack loses its weight (64 glossy samples
                     # returned a third of a rough metal's reflection); the average stays unbiased
                     count = wp.max(1, wp.min(count, (STACK_SIZE - top) // 2))
                     for k in range(count):
-                        g = ggx_sample_reflection(wo, n, alpha_g, wp.randf(rng), wp.randf(rng))
-                        wi = wp.vec3(g[0], g[1], g[2])
-                        h = wp.normalize(wo + wi)
-                        fg = fresnel_schlick(wp.max(wp.dot(wo, h), 0.0), f0, f90)
-                        wg = wp.cw_mul(w, fg) * (g[3] * opacity / float(count))
-                        if g[3] > 0.0 and wp.max(wg) >= min_weight and top < STACK_SIZE:
-                            stack_o[top] = spawn_ray_origin(s, wi)
-                            stack_d[top] = wi
+                        bs = specular_sample(mat, n, wo, wp.randf(rng), wp.randf(rng))
+                        wg = wp.cw_mul(w, bs.weight) * (opacity / float(count))
+                        if bs.flags == FLAG_GLOSSY and wp.max(wg) >= min_weight and top < STACK_SIZE:
+                            stack_o[top] = spawn_ray_origin(s, bs.wi)
+                            stack_d[top] = bs.wi
                             stack_w[top] = wg
                             stack_depth[top] = depth + 1
                             stack_kind[top] = SEG_GLOSSY
                             top += 1
-            # --- the dielectric layer: Fresnel-weighted reflection and refraction ------
-            if wp.static(f.refraction):
-                if opacity < 1.0:
-                    rough = int(0)
-                    if wp.static(f.rough_transmission):
-                        if mat.roughness >= mirror_roughness and mat.thin_walled == 0 and mat.rough_transmission != 0:
-                            rough = 1
-                    if rough != 0:
-                        # rough dielectric (warp_rt.bsdf.dielectric): sampled glossy reflection and
-                        # refraction rays, as many as the glossy reflection's, with the same stack rule
-                        count = wp.where(depth == 1, glossy_samples, 1)
-                        count = wp.max(1, wp.min(count, (STACK_SIZE - top) // 2))
-                        for k in range(count):
-                            ds = dielectric_sample(mat, s.front, n, wo, wp.randf(rng), wp.randf(rng), wp.randf(rng))
-                            wt = wp.cw_mul(w, ds.weight) * ((1.0 - opacity) / float(count))
-                            if ds.flags != 0 and wp.max(wt) >= min_weight and top < STACK_SIZE:
-                                stack_o[top] = spawn_ray_origin(s, ds.wi)
-                                stack_d[top] = ds.wi
-                                stack_w[top] = wt
-                                stack_depth[top] = depth + 1
-                                stack_kind[top] = wp.where(ds.flags == FLAG_GLOSSY, int(SEG_GLOSSY),
-                                                           int(SEG_REFRACTION))
-                                top += 1
-                    else:
-                        cos_i = wp.dot(wo, n)
-                        tint = wp.vec3(1.0, 1.0, 1.0)
-                        if wp.static(f.absorption):
-                            tint = wp.vec3(1.0, 1.0, 1.0) - mat.trans_absorb
-                        refl = wp.vec3(1.0, 1.0, 1.0)
-                        trans = wp.vec3(0.0, 0.0, 0.0)
-                        dt = wp.vec3(0.0, 0.0, 0.0)
-                        thin = int(0)
-                        if wp.static(f.thin_walled):
-                            if mat.thin_walled != 0:
-                                thin = 1
-                                sheet = thin_sheet(cos_i, mat.ior, tint, schlick)
-                                refl = sheet.r
-                                trans = sheet.t
-                                dt = -wo  # two parallel interfaces: no bend
-                        if thin == 0:
-                            eta = wp.where(s.front != 0, mat.ior, 1.0 / mat.ior)  # n_transmitted / n_incident
-                            fr = dielectric_fresnel(cos_i, eta)
-                            t = refract(wo, n, eta)
-                            if t[3] == 0.0:
-                                fr = 1.0  # total internal reflection
-                            refl = wp.vec3(fr, fr, fr)
-                            trans = tint * (1.0 - fr)
-                            dt = wp.vec3(t[0], t[1], t[2])
-                        mirror_w = mirror_w + refl * (1.0 - opacity)
-                        wt = wp.cw_mul(w, trans) * (1.0 - opacity)
-                        if wp.max(trans) > 0.0 and wp.max(wt) >= min_weight and top < STACK_SIZE:
-                            stack_o[top] = spawn_ray_origin(s, dt)
-                            stack_d[top] = dt
+            if wp.static(f.rough_transmission):
+                if opacity < 1.0 and bsdf.dielectric.rough(mat) != 0:
+                    # rough dielectric (warp_rt.bsdf.dielectric): sampled glossy reflection and
+                    # refraction rays, as many as the glossy reflection's, with the same stack rule
+                    count = wp.where(depth == 1, glossy_samples, 1)
+                    count = wp.max(1, wp.min(count, (STACK_SIZE - top) // 2))
+                    for k in range(count):
+                        ds = bsdf.dielectric.sample(mat, s.front, n, wo, wp.randf(rng), wp.randf(rng), wp.randf(rng))
+                        wt = wp.cw_mul(w, ds.weight) * ((1.0 - opacity) / float(count))
+                        if ds.flags != 0 and wp.max(wt) >= min_weight and top < STACK_SIZE:
+                            stack_o[top] = spawn_ray_origin(s, ds.wi)
+                            stack_d[top] = ds.wi
                             stack_w[top] = wt
                             stack_depth[top] = depth + 1
-                            stack_kind[top] = SEG_REFRACTION
+                            stack_kind[top] = wp.where(ds.flags == FLAG_GLOSSY, int(SEG_GLOSSY), int(SEG_REFRACTION))
                             top += 1
+            if wp.static(f.refraction):
+                if (dl.flags & FLAG_DELTA_TRANSMISSION) != 0:
+                    wt = wp.cw_mul(w, dl.transmit_weight)
+                    if wp.max(wt) >= min_weight and top < STACK_SIZE:
+                        stack_o[top] = spawn_ray_origin(s, dl.transmit_dir)
+                        stack_d[top] = dl.transmit_dir
+                        stack_w[top] = wt
+                        stack_depth[top] = depth + 1
+                        stack_kind[top] = SEG_REFRACTION
+                        top += 1
             if wp.static(f.secondary_rays):
-                wm = wp.cw_mul(w, mirror_w)
+                wm = wp.cw_mul(w, dl.reflect_weight)
                 if wp.max(wm) >= min_weight and top < STACK_SIZE:
-                    dr = reflect(wo, n)
-                    stack_o[top] = spawn_ray_origin(s, dr)
-                    stack_d[top] = dr
+                    stack_o[top] = spawn_ray_origin(s, dl.reflect_dir)
+                    stack_d[top] = dl.reflect_dir
                     stack_w[top] = wm
                     stack_depth[top] = depth + 1
                     stack_kind[top] = SEG_REFLECTION
