@@ -13,6 +13,10 @@ Each scene has an answer that does not need another renderer:
   disappears (radiance 1) up to what deep internal reflections past max_depth take;
 * rough metal in the furnace: no closed form (single-scattering GGX loses energy),
   so the fast path tracer must agree with the reference within the noise both report;
+* a rough glass sphere (GGX transmission, Walter et al. 2007) in front of a sphere light, no
+  dome: the path tracer reaches the light by next-event estimation through the rough exit
+  interface with MIS against its BSDF samples; it must agree with the reference, which only
+  finds the light by BSDF sampling;
 * the Cornell box: tests/test_path_vs_mitsuba.py holds the path tracer to Mitsuba 3;
   here path and reference must agree within their noise, so the reference inherits
   that agreement without Mitsuba installed.
@@ -93,6 +97,20 @@ def closed_furnace_scene():
     return make_scene(prototypes=[uv_sphere(2.0)], placements=[(0, np.eye(4))], materials=(mat,), cameras=[cam])
 
 
+def rough_glass_lit_scene():
+    glass = Material(path="/RoughGlass", diffuse_color=(0.0,) * 3, opacity=0.0, ior=1.5, roughness=0.35,
+                     rough_transmission=True, **{k: v for k, v in LAMBERT.items() if k != "roughness"})
+    light = Light("/Sphere", LightKind.SPHERE, _translate(0.0, 0.0, -3.0), (2.0,) * 3, radius=1.5)
+    cam = camera(eye=(0, 0, 5), target=(0, 0, 0), h_ap=6.0)
+    return make_scene(shapes=[(SPHERE, np.eye(4), (1.0,), 0)], materials=(glass,), lights=[light], cameras=[cam])
+
+
+def _translate(x: float, y: float, z: float) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = (x, y, z)  # column vectors (warp_rt.scene's object_to_world convention)
+    return m
+
+
 #: name -> (scene factory, max_depth, {integrator: expected mean luminance or None (compare with reference)}).
 SCENES = {
     "white_furnace": (lambda: furnace_scene(Material(path="/White", diffuse_color=(RHO,) * 3, **LAMBERT)), 8,
@@ -108,6 +126,7 @@ SCENES = {
                                                    roughness=0.5)), 8,
                     {"path": None}),
 }
+SCENES["rough_glass_lit"] = (lambda: rough_glass_lit_scene(), 6, {"path": None})
 #: spp per integrator (the reference converges slowest).
 SPP = {"raycast": 4, "whitted": 16, "path": 64, "reference": 128}
 

@@ -1,14 +1,13 @@
 """The BSDF of a surface over all its layers, with lobe flags (pbrt's BxDFFlags, Mitsuba's BSDFFlags).
 
 ``flags.py``: the lobe flags (a Python IntFlag; the device constants derive from it).
-``layered.py``: ``make_bsdf_sample(features)`` -> ``bsdf_sample(mat, s, n, wo, u_layer, u_lobe, u1, u2)``
-returning a ``BSDFSample`` (direction, weight f cos / pdf, pdf, flags), over the
-UsdPreviewSurface opaque lobes (Lambert, GGX specular, clearcoat; warp_rt.device.bsdf)
-with weight ``opacity`` and the smooth dielectric layer with weight ``1 - opacity``.
-
-The lobe formulas themselves still live in warp_rt.device.bsdf (``preview_eval``,
-``preview_pdf``, ``preview_sample``); the path tracer and Whitted still call them and
-their own dielectric code (issue 12: moving them onto this API is not done yet).
+``sample.py``: the structs every sampler / evaluator returns (BSDFSample, BSDFEval, DeltaLobes).
+``layered.py``: ``make_bsdf(features)`` -> ``BSDF(sample, eval, pdf, delta, ...)`` over both layers:
+the opaque layer (``opaque.py``: diffuse or Oren-Nayar ``oren_nayar.py``, sheen ``sheen.py``,
+GGX specular, clearcoat) with weight ``opacity`` and the dielectric layer (``dielectric.py``:
+smooth, rough GGX, thin-walled, absorbing) with weight ``1 - opacity``, each lobe compiled
+only when the scene's Features call for it.  The building blocks (Fresnel, Snell, GGX) are
+in warp_rt.device.bsdf.  Path, Whitted and reference integrators all use ``make_bsdf``.
 """
 
 from .flags import BSDFFlags

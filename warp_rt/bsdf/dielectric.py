@@ -20,8 +20,8 @@ Lobes, each compiled only when a used material needs it (warp_rt.features):
   inside a solid dielectric, sigma_a = -ln(transmission_color) / transmission_depth
   (standard_surface / OpenPBR / OmniGlass ``depth``); with transmission_depth = 0 the
   colour tints each refraction at the surface instead;
-* coloured clearcoat: lives with the coat in warp_rt.device.bsdf.preview_eval (data only, no
-  feature: it already branches on clearcoat): coat_IOR sets the coat's F0 =
+* coloured clearcoat: lives with the coat in warp_rt.bsdf.opaque (``Features.coat_color``):
+  coat_IOR sets the coat's F0 =
   ((ior - 1) / (ior + 1))^2 (``coat_f0`` here fills the table), and light reaching the base
   crosses the coat twice, tinted by coat_color each time ((1 - cc) + cc coat_color^2).
 

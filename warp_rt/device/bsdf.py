@@ -1,4 +1,7 @@
-"""BSDF building blocks: Fresnel, Snell, GGX microfacets and the UsdPreviewSurface lobes.
+"""BSDF building blocks: Fresnel, Snell, GGX microfacets and the UsdPreviewSurface inputs (F0, F90, albedo).
+
+The lobes themselves, generated per Features, are in warp_rt.bsdf (opaque.py evaluates the
+model below; layered.py mixes it with the dielectric layer).
 
 Conventions: float32; every direction is a unit vector pointing AWAY from the
 surface (``wo`` toward the viewer / where the ray came from, ``wi`` toward the
@@ -25,7 +28,7 @@ References:
       short papers; clearcoat transmission as in A. Weidlich, A. Wilkie,
       "Arbitrarily Layered Micro-Facet Surfaces", GRAPHITE 2007.
 
-The UsdPreviewSurface model (``preview_eval``), energy conserving by construction:
+The UsdPreviewSurface model (warp_rt.bsdf.opaque ``eval``), energy conserving by construction:
 
     f cos_i = T(wo, wi) * [ spec + kd(wo, wi) * diffuse / pi * cos_i ] + cc * coat
 
@@ -407,7 +410,7 @@ def preview_specular_albedo_bound(f0_max: float, f90: float, cos_o: float, rough
     """Upper bound Es(cos_o) >= directional albedo of a Schlick-GGX lobe (any channel <= f0_max).
 
     Es = f0 + (f90 - f0) B_up(cos_o, roughness); valid for f90 >= f0_max, which
-    preview_f90 guarantees.  Also the lobe-selection weight in ``preview_sample``.
+    preview_f90 guarantees.  Also the lobe-selection weight of warp_rt.bsdf.opaque's sampler.
     """
     return f0_max + (f90 - f0_max) * schlick_weight_albedo_bound(cos_o, roughness)
 
