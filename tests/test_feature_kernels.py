@@ -22,7 +22,9 @@ from warp_rt.settings import RenderSettings
 STAGE_FILES = sorted(STAGES.glob("*.usda"))
 #: Every effect switch (not the integrator, sampler, Fresnel mode, recording or AOVs).
 EFFECTS = ("lights", "environment", "emission", "shadows", "soft_shadows", "specular", "reflection", "refraction", "glossy",
-           "textures", "alpha_cutouts")
+           "textures", "alpha_cutouts",
+           # the BSDF's optional lobes (warp_rt.bsdf): neutral on materials that do not use them
+           "rough_transmission", "thin_walled", "absorption", "sheen", "coat_color", "oren_nayar")
 #: Float tolerance: the two kernels run the same arithmetic on the effects both compile, but
 #: LLVM may contract or reorder it differently (a few ulp on values up to ~20).
 RTOL, ATOL = 1e-5, 1e-6

@@ -355,7 +355,11 @@ def _write_model_shader(mat, shader, model: str, m: dict) -> None:
         for name, value in (("base_color", m["diffuseColor"]), ("metalness", m["metallic"]),
                             ("specular_roughness", m["roughness"]), ("transmission", 1.0 - m["opacity"]),
                             ("specular_IOR", m["ior"]), ("coat", m["clearcoat"]), ("emission", 1.0),
-                            ("emission_color", m["emissiveColor"])):
+                            ("emission_color", m["emissiveColor"]),
+                            # the optional lobes (warp_rt.bsdf.opaque) from values already drawn, so stored
+                            # fuzz cases replay unchanged: Oren-Nayar, sheen, coloured coat
+                            ("diffuse_roughness", m.get("diffuseRoughness", m["roughness"])),
+                            ("sheen", m.get("sheen", m["metallic"])), ("coat_color", m["specularColor"])):
             put(name, value)
         mat.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", F.Token))
         return

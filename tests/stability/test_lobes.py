@@ -1,4 +1,4 @@
-"""The dielectric layer's and the sheen's hard cases (warp_rt.bsdf.dielectric, warp_rt.bsdf.sheen).
+"""The dielectric layer's, the sheen's and Oren-Nayar's hard cases (warp_rt.bsdf.dielectric, sheen, oren_nayar).
 
 One furnace scene (dome of radiance 1) holds a grid of spheres: rough glass at roughness
 1e-4 .. 1 and ior 1 .. 3, thin-walled and absorbing glass, and white Lambert spheres under a
@@ -33,9 +33,11 @@ def lobe_grid_scene():
         Material(path="/thin", ior=1.5, thin_walled=True, transmission_color=(0.2, 0.5, 0.9), **glass),
         Material(path="/absorbing", ior=1.5, roughness=0.4, rough_transmission=True,
                  transmission_color=(0.1, 0.5, 0.9), transmission_depth=0.3, **glass),
-        Material(path="/sheen0", diffuse_color=(1.0, 1.0, 1.0), sheen=1.0, sheen_roughness=0.0),
+        # with the Oren-Nayar (EON) diffuse at its extremes of roughness (1e-4: ~Lambert, 1: flattest)
+        Material(path="/sheen0", diffuse_color=(1.0, 1.0, 1.0), sheen=1.0, sheen_roughness=0.0,
+                 diffuse_roughness=1.0),
         Material(path="/sheen1", diffuse_color=(1.0, 1.0, 1.0), sheen=1.0, sheen_roughness=1.0, clearcoat=1.0,
-                 coat_color=(0.3, 0.6, 0.9), coat_ior=3.0),
+                 coat_color=(0.3, 0.6, 0.9), coat_ior=3.0, diffuse_roughness=1e-4),
     ]
     for k, m in enumerate(extras):
         mats.append(m)

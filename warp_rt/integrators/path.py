@@ -34,6 +34,7 @@ import warp as wp
 from ..bsdf.dielectric import beer_lambert
 from ..bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY, FLAG_GLOSSY_TRANSMISSION
 from ..bsdf.layered import LOBES_ALL, make_bsdf
+from ..bsdf.opaque import MIRROR_ROUGHNESS
 from ..device.camera import CameraRay, CameraSample
 from ..device.environment import environment_radiance
 from ..lights.hits import make_lights_met
@@ -55,7 +56,6 @@ from ..device.record import (
     record_segment,
 )
 from ..features import Features
-from ..bsdf.opaque import MIRROR_ROUGHNESS
 from ..settings import RenderSettings
 from . import IntegratorSpec
 from .shell import CAMERA_DIMS, hash_uniform, luminance
