@@ -3,7 +3,8 @@
 * EON (energy-preserving Oren-Nayar, Portsmouth et al. 2025): roughness 0 is exactly the Lambert
   kernel's value (same bits, the lobe compiled in or not); the Warp lobe equals an independent
   float64 transcription; a white EON lobe reflects 1 at every view angle (the point of the
-  model), a grey one less, and with the specular coupling nothing reflects more than it receives;
+  model), a grey one less, and with the specular coupling nothing reflects more than it receives
+  (renders: tests/test_known_answers.py ``rough_diffuse_furnace``);
 * the layered BSDF (opaque lobes + rough GGX dielectric, opacity 0.5): chi-square of ``sample``
   against ``pdf`` over the whole sphere, the pdf returned with a sample equals ``pdf`` and
   ``eval``'s pdf, and ``eval / pdf`` equals the sample's weight;
@@ -177,23 +178,6 @@ def test_oren_nayar_white_furnace(r):
         assert 0.4 < a < 0.5 + 1e-3, (r, cos_o, a)
         a, _, _ = opaque_albedo(plastic, cos_o)
         assert a <= 1.0 + 5e-3, (r, cos_o, a)
-
-
-def test_oren_nayar_render_white_furnace(warp_cpu):
-    """Path tracer: a white EON sphere in a unit dome is the dome (nothing reflects more than it receives)."""
-    from warp_rt.scene import Light, LightKind
-
-    mat = Material(path="/Rough", diffuse_color=(1.0, 1.0, 1.0), diffuse_roughness=0.8, **LAMBERT)
-    cam = camera(eye=(0, 0, 5), target=(0, 0, 0), h_ap=6.0)
-    scene = make_scene(shapes=[(SPHERE, np.eye(4), (1.0,), 0)], materials=(mat,),
-                       lights=[Light("/Dome", LightKind.DOME, np.eye(4), (1.0,) * 3)], cameras=[cam])
-    settings = warp_rt.RenderSettings(width=16, height=16, spp=32, integrator="path", max_depth=4, seed=2,
-                                      aovs=("variance",))
-    assert compute_features(scene, settings.validate()).oren_nayar
-    film = warp_rt.render(scene, settings)
-    covered = film.beauty[..., 3] >= 1.0 - 1e-6
-    lum = film.beauty[..., :3].mean(-1)[covered]
-    assert abs(lum.mean() - 1.0) < 5e-3, lum.mean()
 
 
 # --- the layered BSDF: sampling against pdf and eval ------------------------------------------

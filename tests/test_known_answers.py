@@ -13,6 +13,8 @@ Each scene has an answer that does not need another renderer:
   disappears (radiance 1) up to what deep internal reflections past max_depth take;
 * rough metal in the furnace: no closed form (single-scattering GGX loses energy),
   so the fast path tracer must agree with the reference within the noise both report;
+* rough white diffuse in the furnace: the energy-preserving Oren-Nayar lobe (EON) of albedo 1
+  reflects all it receives at every angle, so every pixel is the dome's 1 for every integrator;
 * a rough glass sphere (GGX transmission, Walter et al. 2007) in front of a sphere light, no
   dome: the path tracer reaches the light by next-event estimation through the rough exit
   interface with MIS against its BSDF samples; it must agree with the reference, which only
@@ -127,6 +129,9 @@ SCENES = {
                     {"path": None}),
 }
 SCENES["rough_glass_lit"] = (lambda: rough_glass_lit_scene(), 6, {"path": None})
+SCENES["rough_diffuse_furnace"] = (
+    lambda: furnace_scene(Material(path="/RoughWhite", diffuse_color=(1.0,) * 3, diffuse_roughness=0.9, **LAMBERT)), 8,
+    dict.fromkeys(INTEGRATORS, 1.0))
 #: spp per integrator (the reference converges slowest).
 SPP = {"raycast": 4, "whitted": 16, "path": 64, "reference": 128}
 
