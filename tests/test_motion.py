@@ -217,3 +217,71 @@ def test_aovs_see_the_middle_of_the_exposure(tmp_path):
     depth = film.aovs["distance_to_camera"]
     assert np.allclose(depth[H // 2, W // 2], 9.0, atol=1e-4)
     assert film.aovs["instance_id"][H // 2, W // 2] > 0
+
+
+def make_shadow_stage(path, d_units: float, height: float = 5.0):
+    """A black bar (x in [-3, 3], y in [-6, -3]) at z = ``height`` translating by ``d_units`` in x over the
+    shutter, above a white floor at z = 0, under a distant light tilted 45 degrees about x (towards +y):
+    the bar's shadow falls ``height`` units further along +y (y in [-1, 2]), apart from the bar itself."""
+    from pxr import Sdf, UsdLux, UsdShade
+
+    path = make_stage(path, size=1e-3)  # the orthographic camera of make_stage; its square is negligible
+    stage = Usd.Stage.Open(path)
+
+    def quad(name, pts, grey):
+        mesh = UsdGeom.Mesh.Define(stage, name)
+        mesh.CreatePointsAttr(pts)
+        mesh.CreateFaceVertexCountsAttr([4])
+        mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+        mesh.CreateSubdivisionSchemeAttr("none")
+        mat = UsdShade.Material.Define(stage, name + "_mat")
+        sh = UsdShade.Shader.Define(stage, name + "_mat/pbr")
+        sh.CreateIdAttr("UsdPreviewSurface")
+        sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(grey, grey, grey))
+        sh.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(0, 0, 0))
+        sh.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
+        mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
+        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
+        return mesh
+
+    quad("/floor", [(-40, -40, 0), (40, -40, 0), (40, 40, 0), (-40, 40, 0)], 0.8)
+    bar = quad("/bar", [(-3, -6, height), (3, -6, height), (3, -3, height), (-3, -3, height)], 0.0)
+    op = bar.AddTranslateOp()
+    op.Set(Gf.Vec3d(-0.5 * d_units, 0, 0), 0.0)
+    op.Set(Gf.Vec3d(0.5 * d_units, 0, 0), 1.0)
+    sun = UsdLux.DistantLight.Define(stage, "/sun")
+    sun.CreateIntensityAttr(2.0)
+    sun.CreateAngleAttr(0.0)
+    UsdGeom.Xformable(sun).AddRotateXOp().Set(45.0)
+    stage.GetRootLayer().Save()
+    return path
+
+
+@pytest.mark.parametrize("integrator", ["whitted", "path"])
+def test_moving_occluder_shadow_blurs_like_the_occluder(tmp_path, integrator):
+    """Shadow rays at the camera sample's time: the shadow's edge ramp is as wide as the bar's own
+    (its image-space displacement), not the sharp shadow of the bar at the render time."""
+    from warp_rt.renderer import render
+    from warp_rt.usd import load_stage
+
+    d_units = 3.0  # 6 px over the shutter
+    path = make_shadow_stage(tmp_path / "shadow.usda", d_units)
+    scene = load_stage(path, time=0.0)
+    film = render(scene, RenderSettings(width=W, height=H, spp=64, integrator=integrator, max_depth=2,
+                                        aovs=AOVS))
+    assert "on  motion_blur" in film.metadata["features"]
+    lum = film.beauty[..., :3].mean(axis=-1)
+    lit = np.median(lum[:4])  # rows y > 6: the lit floor
+    assert lit > 0.05
+
+    def rows_at(y0, y1):  # image rows whose centres lie in y in (y0, y1) (row r: y = 8 - 0.5 (r + 0.5))
+        y = 8.0 - UNITS_PER_PX * (np.arange(H) + 0.5)
+        return lum[(y > y0 + 0.5) & (y < y1 - 0.5)].mean(axis=0)
+
+    want = d_units / UNITS_PER_PX
+    for name, (y0, y1) in {"bar": (-6.0, -3.0), "shadow": (-1.0, 2.0)}.items():
+        dark = 1.0 - rows_at(y0, y1) / lit  # 1 where the bar or its shadow covers the floor at every time
+        assert dark.max() > 0.9, (name, dark.max())
+        left = dark[: W // 2]
+        assert abs(ramp_width(left) - want) < 1.0, (name, ramp_width(left))
+        assert abs(ramp_width(dark[::-1][: W // 2]) - want) < 1.0, name

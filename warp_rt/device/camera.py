@@ -75,14 +75,14 @@ class CameraSample:
     receives it with the primary ray and draws its own dimensions from (seed, index).
 
     Camera models plug in here: ``lens`` (the thin lens's aperture sample) and ``time``
-    (motion blur, rolling shutter: not built yet) are drawn by the shell from the dimensions
+    (motion blur, rolling shutter) are drawn by the shell from the dimensions
     ``DIM_LENS_U``/``DIM_LENS_V``/``DIM_TIME`` (warp_rt.integrators.shell) and read
     by the camera's generate_camera_ray (:func:`make_generate_camera_ray`).
     """
 
     p_film: wp.vec2  # continuous pixel coordinates [px]; (0, 0) is the top-left corner of the image
     lens: wp.vec2  # uniform aperture sample in [0, 1)^2; (0.5, 0.5) = lens centre (unused without depth of field)
-    time: float  # shutter time in [0, 1) of the frame interval (unused until motion blur)
+    time: float  # [time codes from the render time]: set by timed kernels (shutter_time), 0 otherwise
     seed: wp.uint32  # the pixel's random seed (warp_rt.device.sobol.pixel_seed)
     index: int  # sample index within the pixel: a pure function of it gives the sample's random numbers
     pixel: int  # y * width + x

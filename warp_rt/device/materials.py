@@ -173,3 +173,40 @@ def make_hit_surface(features: Features):
 
     _HIT_FUNCS[textured] = hit_surface
     return hit_surface
+
+
+_HIT_AT_FUNCS: dict = {}
+
+
+def make_hit_surface_at(features: Features):
+    """``hit_surface(scene, cam, hit, o, d, eye_distance, time) -> Surface``: make_hit_surface at the camera
+    sample's ``time`` [time codes from the render time] for the integrators' own rays.
+
+    With ``features.timed`` the surface is resolved where the hit object is at ``time``
+    (warp_rt.device.motion.resolve_surface_at), so shadow rays and bounces start there; otherwise
+    ``time`` is ignored and the code is make_hit_surface's.
+    """
+    from .motion import resolve_surface_at
+
+    key = (bool(features.textures), bool(features.timed))
+    if key in _HIT_AT_FUNCS:
+        return _HIT_AT_FUNCS[key]
+    textured, timed = key
+    shading_normal = make_surface_shading_normal(features)
+
+    @wp.func
+    def hit_surface_at(scene: SceneData, cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float,
+                       time: float) -> Surface:
+        if wp.static(timed):
+            s = resolve_surface_at(scene, hit, o, d, time)
+        else:
+            s = resolve_surface(scene, hit, o, d)
+        if wp.static(textured):
+            if eye_distance > 0.0:
+                s.cone_width = camera_cone_width(cam, eye_distance)
+            s.ns = shading_normal(scene, s)
+        return s
+
+    _HIT_AT_FUNCS[key] = hit_surface_at
+    return hit_surface_at
+

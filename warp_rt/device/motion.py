@@ -13,8 +13,12 @@ import warp as wp
 
 from .camera import CameraRay
 from .intersect import ray_shape
-from .traverse import mesh_hit_cutouts
-from .types import OBJ_MESH, CameraData, Hit, MotionData, SceneData
+from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
+from .traverse import mesh_hit_cutouts, normal_to_world, resolve_surface, scene_intersect, scene_occluded
+from .types import OBJ_MESH, CameraData, Hit, MotionData, SceneData, Surface
+
+_OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
+_OFFSET_ABS = wp.constant(RAY_OFFSET_ABSOLUTE)
 
 SCAN_TOP_TO_BOTTOM = wp.constant(1)
 SCAN_BOTTOM_TO_TOP = wp.constant(2)
@@ -114,14 +118,8 @@ def deform_vertex(md: MotionData, proto: int, j: int, k: int, a: float) -> wp.ve
 
 
 @wp.func
-def deform_hit(scene: SceneData, i: int, proto: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> Hit:
-    """Closest hit (object space) in a deforming prototype at ``time``: its triangle BVH (boxes over all
-    keys), then Moller-Trumbore on the vertices blended at ``time``; Warp's barycentric convention
-    (p = u p0 + v p1 + (1 - u - v) p2) and normal (p1 - p0) x (p2 - p0)."""
-    md = scene.motion
-    hit = Hit()
-    hit.obj = -1
-    hit.t = t_max
+def deform_key(md: MotionData, proto: int, time: float) -> wp.vec2:
+    """(key k as a float, blend a): the points at ``time`` are (1 - a) key k + a key k + 1 (clamped)."""
     first = md.proto_deform_time_first[proto]
     count = md.proto_deform_time_count[proto]
     k = int(0)
@@ -133,6 +131,21 @@ def deform_hit(scene: SceneData, i: int, proto: int, oo: wp.vec3, dd: wp.vec3, t
             k += 1
         dt = md.deform_time[first + k + 1] - md.deform_time[first + k]
         a = wp.clamp(wp.where(dt > 0.0, (time - md.deform_time[first + k]) / dt, 0.0), 0.0, 1.0)
+    return wp.vec2(float(k), a)
+
+
+@wp.func
+def deform_hit(scene: SceneData, i: int, proto: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> Hit:
+    """Closest hit (object space) in a deforming prototype at ``time``: its triangle BVH (boxes over all
+    keys), then Moller-Trumbore on the vertices blended at ``time``; Warp's barycentric convention
+    (p = u p0 + v p1 + (1 - u - v) p2) and normal (p1 - p0) x (p2 - p0)."""
+    md = scene.motion
+    hit = Hit()
+    hit.obj = -1
+    hit.t = t_max
+    ka = deform_key(md, proto, time)
+    k = int(ka[0])
+    a = ka[1]
     tri0 = md.proto_deform_tri_first[proto]
     query = wp.bvh_query_ray(md.proto_deform_bvh[proto], oo, dd)
     f = int(0)
@@ -205,6 +218,111 @@ def scene_intersect_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, t
                 hit.face = -1
                 hit.n_obj = wp.vec3(r[1], r[2], r[3])
     return hit
+
+
+@wp.func
+def scene_occluded_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
+    """traverse.scene_occluded with every moving object where it is at ``time`` (shadow rays)."""
+    query = wp.bvh_query_ray(scene.bvh, o, d)
+    i = int(0)
+    while wp.bvh_query_next(query, i, t_max):
+        m = object_world_to_object(scene, i, time)
+        oo = wp.transform_point(m, o)
+        dd = wp.transform_vector(m, d)
+        kind = scene.obj_kind[i]
+        proto = scene.obj_proto[i]
+        if kind == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
+            if deform_hit(scene, i, proto, oo, dd, t_max, time).obj >= 0:
+                return True
+        elif kind == OBJ_MESH and scene.alpha_cutouts != 0:
+            if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
+                return True
+        elif kind == OBJ_MESH:
+            if wp.mesh_query_ray_anyhit(scene.proto_mesh[proto], oo, dd, t_max):
+                return True
+        else:
+            r = ray_shape(kind, oo, dd, scene.obj_params[i], t_max)
+            if r[0] < t_max:
+                return True
+    return False
+
+
+@wp.func
+def _max_abs(v: wp.vec3) -> float:
+    return wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
+
+
+@wp.func
+def resolve_surface_at(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3, time: float) -> Surface:
+    """traverse.resolve_surface for a hit of ``scene_intersect_at`` at ``time``: the surface where the
+    object is at ``time`` (position, normals, tangents), so shadow rays and bounces leave it there.
+
+    A rigidly moving object is resolved in the render-time scene (the ray carried there by
+    rest_pose_transfer, so the hit, t and barycentrics stay valid) and the result carried back by
+    the inverse map (points and tangents by it, normals by its inverse transpose).  A deforming mesh
+    gets its point and geometric normal from the vertices blended at ``time`` (deform_hit's normal);
+    its shading normal is the render-time one, kept on the geometric normal's side.
+    """
+    x = rest_pose_transfer(scene, hit, time)  # world at time -> world at the render time
+    s = resolve_surface(scene, hit, wp.transform_point(x, o), wp.transform_vector(x, d))
+    i = hit.obj
+    xi = wp.inverse(x)
+    s.p = wp.transform_point(xi, s.p)
+    s.ng = normal_to_world(x, s.ng)  # inverse transpose of xi = transpose of x
+    s.ns = normal_to_world(x, s.ns)
+    s.dpdu = wp.transform_vector(xi, s.dpdu)
+    s.dpdv = wp.transform_vector(xi, s.dpdv)
+    proto = scene.obj_proto[i]
+    if scene.obj_kind[i] == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
+        md = scene.motion
+        ka = deform_key(md, proto, time)
+        k = int(ka[0])
+        a = ka[1]
+        tri0 = md.proto_deform_tri_first[proto]
+        p0 = deform_vertex(md, proto, md.deform_tris[tri0 + 3 * hit.face], k, a)
+        p1 = deform_vertex(md, proto, md.deform_tris[tri0 + 3 * hit.face + 1], k, a)
+        p2 = deform_vertex(md, proto, md.deform_tris[tri0 + 3 * hit.face + 2], k, a)
+        w2o = object_world_to_object(scene, i, time)
+        s.p = wp.transform_point(wp.inverse(w2o), hit.u * p0 + hit.v * p1 + (1.0 - hit.u - hit.v) * p2)
+        s.ng = normal_to_world(w2o, hit.n_obj)
+        if wp.dot(s.ns, s.ng) < 0.0:
+            s.ns = -s.ns
+        extent = wp.max(wp.max(wp.length(p1 - p0), wp.length(p2 - p0)), wp.length(p2 - p1))
+        s.offset = wp.max(s.offset, _OFFSET_ABS + _OFFSET_REL * extent)
+    s.offset = wp.max(s.offset, _OFFSET_ABS + _OFFSET_REL * _max_abs(s.p))
+    s.front = wp.where(wp.dot(d, s.ng) < 0.0, 1, 0)
+    s.cos_view = wp.abs(wp.dot(wp.normalize(d), s.ng))
+    return s
+
+
+_TRAVERSALS: dict = {}
+
+
+def make_timed_traversal(features):
+    """``(intersect, occluded)`` for an integrator's secondary rays, each taking the camera sample's time last.
+
+    With ``features.timed`` they are scene_intersect_at / scene_occluded_at (every moving object at the
+    sample's time); otherwise the static traversal, the time ignored (the same code as before motion
+    blur: no motion table is read).
+    """
+    timed = bool(features.timed)
+    if timed in _TRAVERSALS:
+        return _TRAVERSALS[timed]
+
+    @wp.func
+    def intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
+        if wp.static(timed):
+            return scene_intersect_at(scene, o, d, t_max, time)
+        return scene_intersect(scene, o, d, t_max)
+
+    @wp.func
+    def occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
+        if wp.static(timed):
+            return scene_occluded_at(scene, o, d, t_max, time)
+        return scene_occluded(scene, o, d, t_max)
+
+    _TRAVERSALS[timed] = (intersect, occluded)
+    return intersect, occluded
 
 
 def deform_rows(motion, prototypes, device: str, keep: list) -> dict:
@@ -340,10 +458,10 @@ def set_camera_shutter(cam: CameraData, scene, settings, camera_path: str, dev) 
 def rest_pose_transfer(scene: SceneData, hit: Hit, time: float) -> wp.mat44:
     """World-to-world map carrying the hit object's pose at ``time`` to its pose at the render time.
 
-    The shell applies it to the camera ray and the camera: the ray keeps its object-space origin and
-    direction (``hit`` stays valid, t included) and the integrator's ``resolve_surface`` (which uses
-    the render-time matrices) sees a consistent hit (point, normals, front/back side, view angle and,
-    for rigid motion, distances from the camera); shading then happens in the render-time scene.
+    The ray keeps its object-space origin and direction (``hit`` stays valid, t included), so
+    ``resolve_surface`` (which uses the render-time matrices) sees a consistent hit.  The shell applies
+    it to the camera ray and camera for the AOVs and denoiser guides (render-time ground truth);
+    shading and the integrators' own rays happen at the sample's time (resolve_surface_at).
     Identity for a miss, a static object or a deforming mesh (shaded on its render-time triangle).
     """
     m = wp.identity(n=4, dtype=float)

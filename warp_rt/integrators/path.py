@@ -42,9 +42,10 @@ from ..device.camera import CameraRay, CameraSample
 from ..device.environment import environment_radiance
 from ..lights.hits import make_lights_met
 from ..lights.sampler import make_light_sampler
-from ..device.materials import make_hit_surface, make_surface_material
+from ..device.materials import make_hit_surface_at, make_surface_material
+from ..device.motion import make_timed_traversal
 from ..device.sobol import ld_sample
-from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
+from ..device.traverse import face_forward, spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
 from ..device.record import (
     FLAG_BLOCKED,
@@ -110,7 +111,8 @@ def make_path_trace(features: Features):
     """The path-tracing ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    hit_surface = make_hit_surface_at(features)
+    scene_intersect, scene_occluded = make_timed_traversal(features)  # at the camera sample's time
     ld_dims = wp.constant(CAMERA_DIMS + DIMS_PER_BOUNCE * LD_BOUNCES)
     rr_depth = wp.constant(RR_DEPTH)
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
@@ -140,6 +142,7 @@ def make_path_trace(features: Features):
         index: int,
         rec: RayRecord,
         pixel: int,
+        time: float,
     ) -> wp.vec4:
         o = o0
         d = d0
@@ -158,7 +161,7 @@ def make_path_trace(features: Features):
             beta_seg = beta
             hit = hit0
             if depth > 1:
-                hit = scene_intersect(scene, o, d, t_max)
+                hit = scene_intersect(scene, o, d, t_max, time)
             t_hit = wp.where(hit.obj < 0, t_max, hit.t)
             # --- emitters met along the segment: UsdLux area lights ------------------
             # (not by camera rays: lights have no camera visibility, as in Storm and HdEmbree)
@@ -178,7 +181,7 @@ def make_path_trace(features: Features):
                 break
             if depth == 1:
                 alpha = 1.0
-            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0))
+            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time)
             mat = surface_material(scene, s)
             wo = -d
             n = face_forward(s.ns, d)
@@ -228,7 +231,7 @@ def make_path_trace(features: Features):
                         blocked = False
                         nee0 = radiance
                         if wp.static(f.shadows):
-                            blocked = scene_occluded(scene, so, wi, dist * (1.0 - shadow_end))
+                            blocked = scene_occluded(scene, so, wi, dist * (1.0 - shadow_end), time)
                         if not blocked:
                             if is_delta != 0:
                                 radiance = radiance + wp.cw_mul(beta, wp.cw_mul(fcos, li)) / group_prob
@@ -295,7 +298,7 @@ def make_path_trace(features: Features):
     ) -> wp.vec4:
         """Radiance and alpha of one camera sample (the shell gives the primary ray and its hit)."""
         return trace_path(scene, cam, ray.t_near, ray.o, ray.d, ray.t_max, hit, params.max_depth, cs.seed, cs.index,
-                          rec, cs.pixel)
+                          rec, cs.pixel, cs.time)
 
     return trace
 

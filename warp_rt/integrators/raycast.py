@@ -14,7 +14,7 @@ import warp as wp
 
 from ..device.camera import CameraRay, CameraSample
 from ..device.environment import environment_radiance
-from ..device.materials import make_hit_surface, make_surface_material
+from ..device.materials import make_hit_surface_at, make_surface_material
 from ..device.lights import emitter_irradiance_unshadowed, light_irradiance_unshadowed
 from ..device.traverse import face_forward, resolve_surface
 from ..device.types import LIGHT_DISTANT, CameraData, Hit, SceneData
@@ -40,10 +40,10 @@ def make_raycast_trace(features: Features):
     """The raycast ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    hit_surface = make_hit_surface_at(features)
 
     @wp.func
-    def shade(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int) -> wp.vec4:
+    def shade(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int, time: float) -> wp.vec4:
         """Beauty of one camera ray: emission, unshadowed Lambert under the lights, ambient dome.
 
         The dome is seen through environment_radiance (its texture included); as ambient
@@ -54,7 +54,7 @@ def make_raycast_trace(features: Features):
             if wp.static(f.environment):
                 bg = environment_radiance(scene, ray.d)
             return wp.vec4(bg[0], bg[1], bg[2], 0.0)
-        s = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t)
+        s = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t, time)
         mat = surface_material(scene, s)
         n = face_forward(s.ns, ray.d)
         c = wp.vec3(0.0, 0.0, 0.0)
@@ -101,7 +101,7 @@ def make_raycast_trace(features: Features):
         rec: RayRecord,
     ) -> wp.vec4:
         """The beauty of one camera sample (the shell gives the primary ray and its hit)."""
-        c = shade(scene, cam, ray, hit, params.max_depth)
+        c = shade(scene, cam, ray, hit, params.max_depth, cs.time)
         if wp.static(f.record):
             record_camera_ray(scene, rec, cs.pixel, ray, hit, c, cs.index)
         return c

@@ -21,9 +21,10 @@ from ..bsdf.layered import make_bsdf_sample
 from ..device.camera import CameraRay, CameraSample
 from ..device.environment import environment_radiance
 from ..lights.hits import make_lights_met
-from ..device.materials import make_hit_surface, make_surface_material
+from ..device.materials import make_hit_surface_at, make_surface_material
+from ..device.motion import make_timed_traversal
 from ..device.record import RayRecord
-from ..device.traverse import face_forward, scene_intersect, spawn_ray_origin
+from ..device.traverse import face_forward, spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
 from ..settings import RenderSettings
@@ -49,7 +50,8 @@ def make_reference_trace(features: Features):
     """The reference ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    hit_surface = make_hit_surface_at(features)
+    scene_intersect, _ = make_timed_traversal(features)  # at the camera sample's time
     bsdf_sample = make_bsdf_sample(features)
     lights_met = make_lights_met(features)
 
@@ -68,7 +70,7 @@ def make_reference_trace(features: Features):
         depth = int(1)
         while depth <= params.max_depth:
             if depth > 1:
-                h = scene_intersect(scene, o, d, t_max)
+                h = scene_intersect(scene, o, d, t_max, cs.time)
             t_hit = wp.where(h.obj < 0, t_max, h.t)
             # --- emitters the segment meets -------------------------------------------
             if wp.static(f.lights):
@@ -80,7 +82,7 @@ def make_reference_trace(features: Features):
                 break
             if depth == 1:
                 alpha = 1.0
-            s = hit_surface(scene, cam, h, o, d, wp.where(depth == 1, ray.t_near + h.t, 0.0))
+            s = hit_surface(scene, cam, h, o, d, wp.where(depth == 1, ray.t_near + h.t, 0.0), cs.time)
             mat = surface_material(scene, s)
             if wp.static(f.absorption):
                 if s.front == 0 and mat.thin_walled == 0:  # the segment ran inside this solid

@@ -117,7 +117,7 @@ def make_camera_sample(features: Features, jitter_single_sample: bool):
         cs.pixel = pixel
         cs.p_film = wp.vec2(float(x) + 0.5, float(y) + 0.5)
         cs.lens = wp.vec2(0.5, 0.5)
-        cs.time = 0.0  # motion blur (not built): cs.time = hash_uniform(seed, index, dim_t)
+        cs.time = 0.0  # timed kernels: the shell sets it (shutter_time) before the primary ray
         if always != 0 or total_spp > 1:
             cs.p_film = wp.vec2(float(x) + camera_dim(seed, index, dim_x), float(y) + camera_dim(seed, index, dim_y))
             if wp.static(dof):
@@ -213,13 +213,14 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 cam_s = camera_at(scene, cam, cs.time)
                 ray = enter_scene(scene.box, generate_camera_ray(cam_s, cs))
                 hit = scene_intersect_at(scene, ray.o, ray.d, ray.t_max, cs.time)
-                to_rest = rest_pose_transfer(scene, hit, cs.time)  # shade the hit in the render-time scene
+                c = trace(scene, cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
+                to_rest = rest_pose_transfer(scene, hit, cs.time)  # guides and AOVs: the render-time scene
                 ray = transfer_ray(ray, to_rest)
                 cam_s = transfer_camera(cam_s, to_rest)
             else:
                 ray = enter_scene(scene.box, generate_camera_ray(cam, cs))
                 hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
-            c = trace(scene, cam_s, params, ray, hit, cs, rec)
+                c = trace(scene, cam_s, params, ray, hit, cs, rec)
             acc = acc + c
             lum = luminance(wp.vec3(c[0], c[1], c[2]))
             sq = sq + lum * lum

@@ -51,7 +51,8 @@ from ..bsdf.dielectric import beer_lambert, make_dielectric_sample, thin_sheet
 from ..bsdf.flags import FLAG_GLOSSY
 from ..device.camera import CameraRay, CameraSample
 from ..device.environment import environment_radiance, rect_light_factor_at
-from ..device.materials import make_hit_surface, make_surface_material
+from ..device.materials import make_hit_surface_at, make_surface_material
+from ..device.motion import make_timed_traversal
 from ..device.light_sample import (
     LightSample,
     sample_distant_light,
@@ -59,7 +60,7 @@ from ..device.light_sample import (
     sample_light,
     sample_point_light,
 )
-from ..device.traverse import face_forward, scene_intersect, scene_occluded, spawn_ray_origin
+from ..device.traverse import face_forward, spawn_ray_origin
 from ..device.types import LIGHT_DISTANT, LIGHT_POINT, CameraData, Hit, MaterialData, SceneData, Surface
 from ..device.record import (
     FLAG_BLOCKED,
@@ -124,13 +125,15 @@ class Trace:
     sample: int
     depth: int
     row: int  # record row of the segment that reached the hit (-1: none)
+    time: float  # the camera sample's time [time codes from the render time]: where moving objects are
 
 
 def make_whitted_trace(features: Features):
     """The Whitted ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features)
-    hit_surface = make_hit_surface(features)
+    hit_surface = make_hit_surface_at(features)
+    scene_intersect, scene_occluded = make_timed_traversal(features)  # at the camera sample's time
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     lights_met = make_lights_met(features)
@@ -145,7 +148,7 @@ def make_whitted_trace(features: Features):
         blocked = False
         o = spawn_ray_origin(s, wi)
         if wp.static(f.shadows):
-            blocked = scene_occluded(scene, o, wi, dist * (1.0 - shadow_end))
+            blocked = scene_occluded(scene, o, wi, dist * (1.0 - shadow_end), tr.time)
         out = wp.where(blocked, wp.vec3(0.0, 0.0, 0.0), contrib)
         if wp.static(f.record):
             flags = wp.where(blocked, int(FLAG_BLOCKED), 0)
@@ -250,6 +253,7 @@ def make_whitted_trace(features: Features):
         rec: RayRecord,
         pixel: int,
         sample: int,
+        time: float,
     ) -> wp.vec4:
         """Radiance along one camera ray (alpha = 1 when the camera ray hit something)."""
         stack_o = _stack_vec()
@@ -275,7 +279,7 @@ def make_whitted_trace(features: Features):
             kind = stack_kind[top]
             hit = hit0
             if depth > 1:  # only the camera ray has depth 1: its hit comes from the shell
-                hit = scene_intersect(scene, o, d, t_max)
+                hit = scene_intersect(scene, o, d, t_max, time)
             t_hit = wp.where(hit.obj < 0, t_max, hit.t)
             tr = Trace()
             tr.rec = rec
@@ -283,6 +287,7 @@ def make_whitted_trace(features: Features):
             tr.sample = sample
             tr.depth = depth
             tr.row = int(-1)
+            tr.time = time
             here = wp.vec3(0.0, 0.0, 0.0)
             if depth > 1:  # UsdLux lights have no camera visibility (as in Storm and HdEmbree)
                 here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit))
@@ -297,7 +302,7 @@ def make_whitted_trace(features: Features):
                 continue
             if depth == 1:
                 alpha = 1.0
-            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0))
+            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time)
             mat = surface_material(scene, s)
             wo = -d
             n = face_forward(s.ns, d)
@@ -444,7 +449,7 @@ def make_whitted_trace(features: Features):
         rng = wp.rand_init(int(cs.seed), cs.index)
         return trace_sample(
             scene, cam, ray.t_near, ray.o, ray.d, ray.t_max, hit, params.max_depth, params.shadow_samples,
-            params.glossy_samples, params.min_weight, rng, rec, cs.pixel, cs.index,
+            params.glossy_samples, params.min_weight, rng, rec, cs.pixel, cs.index, cs.time,
         )
 
     return trace
