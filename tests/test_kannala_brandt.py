@@ -8,11 +8,20 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_rt.camera.kannala_brandt import KannalaBrandtK3, project, read_kannala_brandt_k3, unproject
+from warp_rt.camera.kannala_brandt import opencv_fisheye_d
+from warp_rt.camera.lens import LensDistortion, LensModel, project, unproject
 from warp_rt.device.kannala_brandt import kb3_direction
 from warp_rt.errors import StageError
 
-LENS = KannalaBrandtK3(k=(300.0, -12.0, 1.5, -0.08), cx=319.3, cy=241.7, image_size=(640, 480), max_fov=200.0)
+LENS = LensDistortion(LensModel.KANNALA_BRANDT_K3, fx=300.0, fy=300.0, cx=319.3, cy=241.7, image_size=(640, 480),
+                      coeffs=(300.0, -12.0, 1.5, -0.08), max_fov=200.0)
+
+
+def read_kannala_brandt_k3(prim, time, path):
+    from warp_rt.scene import WarningLog
+    from warp_rt.usd.lens import read_lens
+
+    return read_lens(prim, time, WarningLog())
 
 
 @wp.kernel
@@ -27,7 +36,8 @@ def test_projection_matches_opencv_fisheye():
     rng = np.random.default_rng(3)
     pts = np.column_stack([rng.uniform(-2, 2, 200), rng.uniform(-1.5, 1.5, 200), rng.uniform(0.5, 4, 200)])
     ours = project(LENS, pts)
-    ref, _ = cv2.fisheye.projectPoints(pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), LENS.K, LENS.opencv_fisheye_d)
+    ref, _ = cv2.fisheye.projectPoints(pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), LENS.K,
+                                       opencv_fisheye_d(LENS.coeffs))
     assert np.abs(ours - ref.reshape(-1, 2)).max() < 1e-6
 
 
@@ -38,7 +48,7 @@ def test_device_inverse_round_trips_beyond_90_degrees():
     d = np.column_stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
     uv = project(LENS, d)
     out = wp.zeros(len(uv), dtype=wp.vec4, device="cpu")
-    wp.launch(_directions, dim=len(uv), inputs=[wp.vec4(*LENS.k), LENS.cx, LENS.cy, math.radians(100.0),
+    wp.launch(_directions, dim=len(uv), inputs=[wp.vec4(*LENS.coeffs), LENS.cx, LENS.cy, math.radians(100.0),
                                                 wp.array(uv.astype(np.float32), dtype=wp.vec2), out], device="cpu")
     got = out.numpy()
     assert np.all(got[:, 3] == 1.0)
@@ -63,7 +73,7 @@ def test_usd_attributes_and_bad_values(tmp_path):
     stage = Usd.Stage.CreateInMemory()
     prim = UsdGeom.Camera.Define(stage, "/cam").GetPrim()
     prim.CreateAttribute("omni:lensdistortion:model", Sdf.ValueTypeNames.Token).Set("kannalaBrandtK3")
-    for i, v in enumerate(LENS.k):
+    for i, v in enumerate(LENS.coeffs):
         prim.CreateAttribute(f"omni:lensdistortion:kannalaBrandtK3:k{i}", Sdf.ValueTypeNames.Float).Set(v)
     prim.CreateAttribute("omni:lensdistortion:kannalaBrandtK3:opticalCenter", Sdf.ValueTypeNames.Float2).Set(
         Gf.Vec2f(LENS.cx, LENS.cy))
@@ -71,7 +81,9 @@ def test_usd_attributes_and_bad_values(tmp_path):
     prim.CreateAttribute("omni:lensdistortion:kannalaBrandtK3:nominalHeight", Sdf.ValueTypeNames.Float).Set(480)
     prim.CreateAttribute("omni:lensdistortion:kannalaBrandtK3:maxFov", Sdf.ValueTypeNames.Float).Set(200)
     lens = read_kannala_brandt_k3(prim, Usd.TimeCode.Default(), "/cam")
-    assert np.allclose(lens.k, LENS.k, rtol=1e-6) and abs(lens.cx - LENS.cx) < 1e-4 and lens.image_size == (640, 480)
+    assert lens.model == LensModel.KANNALA_BRANDT_K3 and lens.token == "kannalaBrandtK3"
+    assert np.allclose(lens.coeffs, LENS.coeffs, rtol=1e-6) and abs(lens.cx - LENS.cx) < 1e-4
+    assert lens.image_size == (640, 480) and lens.fx == lens.fy == lens.coeffs[0] and lens.max_fov == 200.0
     prim.GetAttribute("omni:lensdistortion:kannalaBrandtK3:k0").Set(0.0)
     with pytest.raises(StageError, match="k0"):
         read_kannala_brandt_k3(prim, Usd.TimeCode.Default(), "/cam")

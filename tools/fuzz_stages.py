@@ -230,7 +230,8 @@ def strategies():
             "fStop": draw(st.sampled_from([0.0, 0.0, 1.4, 16.0, 1e-3, 1e6])),
             "focusDistance": draw(st.sampled_from([1.0, 10.0, 1e-6, 1e9])),
             "exposure": draw(st.sampled_from([0.0, 0.0, 3.0, -20.0, 60.0])),
-            "lens": draw(st.sampled_from([None, None, "opencvPinhole", "opencvFisheye", "ftheta", "bogus"])),
+            "lens": draw(st.sampled_from([None, None, "opencvPinhole", "opencvFisheye", "ftheta", "kannalaBrandtK3",
+                                           "bogus"])),
             "lensK": draw(st.sampled_from([0.0, -0.3, 0.2, 1e3, -1e5])),
         }
 
@@ -311,6 +312,9 @@ def _author_lens(prim, model: str, k: float) -> None:
     ns = f"omni:lensdistortion:{model}"
     if model == "ftheta":
         values = {"nominalWidth": 64.0, "nominalHeight": 48.0, "maxFov": 200.0, "k0": 0.0, "k1": 0.03, "k2": k * 1e-4}
+        prim.CreateAttribute(f"{ns}:opticalCenter", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(31.5, 23.5))
+    elif model == "kannalaBrandtK3":  # r = k0 theta + k1 theta^3 + ... [px]
+        values = {"nominalWidth": 64.0, "nominalHeight": 48.0, "maxFov": 200.0, "k0": 30.0, "k1": k, "k2": 0.1}
         prim.CreateAttribute(f"{ns}:opticalCenter", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(31.5, 23.5))
     else:
         values = {"fx": 40.0, "fy": 40.0, "cx": 31.5, "cy": 23.5, "k1": k}

@@ -20,10 +20,22 @@ LENS_AOVS = ("distance_to_camera", "distance_to_image_plane", "position")  # one
 PINHOLE = {"fx": 70.0, "fy": 72.0, "cx": 47.3, "cy": 30.8, "k1": -0.25, "k2": 0.06, "p1": 0.002, "p2": -0.003,
            "k3": -0.004, "k4": 0.01, "k5": 0.0, "k6": 0.0, "s1": 0.001, "s2": 0.0, "s3": -0.002, "s4": 0.0}
 FISHEYE = {"fx": 30.0, "fy": 30.0, "cx": 47.5, "cy": 31.5, "k1": 0.05, "k2": -0.01, "k3": 0.002, "k4": -0.0005}
+#: kannalaBrandtK3 (r = k0 theta + k1 theta^3 + ... [px]); fx = fy = k0 only for sphere_points' LensDistortion
+KB3 = {"k0": 30.0, "k1": 1.6, "k2": -0.35, "k3": 0.05, "cx": 47.2, "cy": 31.9, "fx": 30.0, "fy": 30.0}
+VALUES = {"opencvPinhole": PINHOLE, "opencvFisheye": FISHEYE, "kannalaBrandtK3": KB3}
 
 
 def author_lens(cam_prim: Usd.Prim, model: str, values: dict, size=(W, H)) -> None:
     cam_prim.CreateAttribute("omni:lensdistortion:model", Sdf.ValueTypeNames.Token).Set(model)
+    if model == "kannalaBrandtK3":  # OmniLensDistortionKannalaBrandtK3API: nominal size, optical centre, maxFov
+        ns = "omni:lensdistortion:kannalaBrandtK3:"
+        for name in ("k0", "k1", "k2", "k3"):
+            cam_prim.CreateAttribute(ns + name, Sdf.ValueTypeNames.Float).Set(values[name])
+        cam_prim.CreateAttribute(ns + "nominalWidth", Sdf.ValueTypeNames.Float).Set(size[0])
+        cam_prim.CreateAttribute(ns + "nominalHeight", Sdf.ValueTypeNames.Float).Set(size[1])
+        cam_prim.CreateAttribute(ns + "opticalCenter", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(values["cx"], values["cy"]))
+        cam_prim.CreateAttribute(ns + "maxFov", Sdf.ValueTypeNames.Float).Set(200.0)
+        return
     for name, value in values.items():
         cam_prim.CreateAttribute(f"omni:lensdistortion:{model}:{name}", Sdf.ValueTypeNames.Float).Set(value)
     cam_prim.CreateAttribute(f"omni:lensdistortion:{model}:imageSize", Sdf.ValueTypeNames.Int2).Set(Gf.Vec2i(*size))
@@ -38,7 +50,7 @@ def sphere_points(model: str) -> np.ndarray:
     lens_dirs_v = gv.ravel() + rng.uniform(-4, 4, 8)
     from warp_rt.camera.lens import COEFF_NAMES, MODEL_TOKENS, LensDistortion
 
-    vals = PINHOLE if model == "opencvPinhole" else FISHEYE
+    vals = VALUES[model]
     m = MODEL_TOKENS[model]
     lens = LensDistortion(m, vals["fx"], vals["fy"], vals["cx"], vals["cy"], (W, H),
                           tuple(vals[n] for n in COEFF_NAMES[m]))
@@ -56,7 +68,7 @@ def lens_stage(path, model: str) -> tuple[np.ndarray, object, np.ndarray]:
     cam.AddTranslateOp().Set(Gf.Vec3d(0.5, -0.25, 1.0))
     cam.AddRotateXYZOp().Set(Gf.Vec3f(5.0, -10.0, 3.0))
     cam.CreateClippingRangeAttr(Gf.Vec2f(0.1, 100.0))
-    author_lens(cam.GetPrim(), model, PINHOLE if model == "opencvPinhole" else FISHEYE)
+    author_lens(cam.GetPrim(), model, VALUES[model])
     c2w = np.array(UsdGeom.Xformable(cam).ComputeLocalToWorldTransform(Usd.TimeCode.Default())).T
     usd_pts = pts_cv * np.array([1.0, -1.0, -1.0])
     world = (c2w[:3, :3] @ usd_pts.T).T + c2w[:3, 3]
@@ -78,7 +90,7 @@ def centroids(alpha: np.ndarray, guesses: np.ndarray, half: int = 5) -> np.ndarr
     return np.array(out)
 
 
-@pytest.fixture(scope="module", params=["opencvPinhole", "opencvFisheye"])
+@pytest.fixture(scope="module", params=["opencvPinhole", "opencvFisheye", "kannalaBrandtK3"])
 def lens_render(request, tmp_path_factory):
     model = request.param
     path = tmp_path_factory.mktemp("lens") / f"{model}.usda"
@@ -174,14 +186,19 @@ def test_04_bad_lens_is_a_stage_error(tmp_path, attr, value, match):
 
 
 def test_05_unknown_model_warns(tmp_path):
-    stage = Usd.Stage.CreateNew(str(tmp_path / "kb.usda"))
+    stage = Usd.Stage.CreateNew(str(tmp_path / "rt.usda"))
     UsdGeom.Sphere.Define(stage, "/Ball")
     cam = UsdGeom.Camera.Define(stage, "/Cam")
-    cam.GetPrim().CreateAttribute("omni:lensdistortion:model", Sdf.ValueTypeNames.Token).Set("kannalaBrandtK3")
+    cam.GetPrim().CreateAttribute("omni:lensdistortion:model", Sdf.ValueTypeNames.Token).Set("radTanThinPrism")
     stage.Save()
-    scene = load_stage(str(tmp_path / "kb.usda"))
+    scene = load_stage(str(tmp_path / "rt.usda"))
     assert scene.cameras[0].lens is None
-    assert any("kannalaBrandtK3" in line for line in scene.warnings.summary())
+    assert any("radTanThinPrism" in line for line in scene.warnings.summary())
+    # kannalaBrandtK3 is supported: without its focal length k0 it is a one-line error naming the attribute
+    cam.GetPrim().GetAttribute("omni:lensdistortion:model").Set("kannalaBrandtK3")
+    stage.Save()
+    with pytest.raises(StageError, match="kannalaBrandtK3:k0"):
+        load_stage(str(tmp_path / "rt.usda"))
 
 
 def test_06_resolution_defaults_to_the_calibrated_image_size(tmp_path):
@@ -197,3 +214,25 @@ def test_06_resolution_defaults_to_the_calibrated_image_size(tmp_path):
     assert resolve_resolution(scene, RenderSettings(width=60)) == (60, 40)
     lens = scene.cameras[0].lens.scaled(60, 40)
     assert (lens.fx, lens.cx) == pytest.approx((PINHOLE["fx"] / 2, (PINHOLE["cx"] + 0.5) / 2 - 0.5))
+
+
+def test_07_kannala_brandt_k3_sidecar_info_and_features(lens_render):
+    """kannalaBrandtK3 end to end: the sidecar names the model and its authored coefficients, and gives
+    OpenCV's fisheye form (fx = fy = k0, D = k1..k3 / k0); `warp-rt info` and the Features name it."""
+    from warp_rt.camera.lens import LensModel
+    from warp_rt.info import describe_scene
+
+    model, _, _, film, scene = lens_render
+    if model != "kannalaBrandtK3":
+        pytest.skip("kannalaBrandtK3 only")
+    calib = film.metadata["calibration"]
+    assert calib["model"] == "kannalaBrandtK3" and calib["opencv_model"] == "fisheye"
+    assert calib["lens_coeffs"] == pytest.approx({n: KB3[n] for n in ("k0", "k1", "k2", "k3")}, rel=1e-6)
+    K = np.array(calib["K"])
+    assert K[0, 0] == pytest.approx(KB3["k0"], rel=1e-6) and K[1, 1] == pytest.approx(KB3["k0"], rel=1e-6)
+    assert calib["dist_coeffs"] == pytest.approx([KB3["k1"] / KB3["k0"], KB3["k2"] / KB3["k0"],
+                                                  KB3["k3"] / KB3["k0"], 0.0], rel=1e-6)
+    assert (K[0, 2], K[1, 2]) == pytest.approx((KB3["cx"], KB3["cy"]), abs=1e-5)
+    assert scene.cameras[0].lens.model == LensModel.KANNALA_BRANDT_K3
+    assert "lens kannalaBrandtK3" in describe_scene(scene)
+    assert "omni:lensdistortion:model = kannalaBrandtK3" in film.metadata["features"]

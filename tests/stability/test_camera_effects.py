@@ -116,3 +116,41 @@ def test_04_bad_camera_options(tmp_path, capsys, extra, needle):
     lines = [line for line in err.splitlines() if line.startswith("warp-rt: error:")]
     assert len(lines) == 1 and needle in lines[0], err
     assert "Traceback" not in err and not out.exists()
+
+
+@pytest.mark.parametrize("k1,behind", [(-1e5, False), (0.5, True)])
+def test_05_kannala_brandt_k3_extremes(tmp_path, k1, behind):
+    """kannalaBrandtK3: a huge negative k1 (r(theta) folds back: the inverse fails) gives empty rays, never
+    NaN; maxFov 200 degrees sees a ball 95 degrees off the axis, behind the camera, where the host model
+    projects it (centroid within 0.25 px)."""
+    ns = "omni:lensdistortion:kannalaBrandtK3:"
+    k = (12.0, k1, 0.0, 0.0)
+
+    def setup(cam):
+        prim = cam.GetPrim()
+        prim.CreateAttribute("omni:lensdistortion:model", Sdf.ValueTypeNames.Token).Set("kannalaBrandtK3")
+        for i, v in enumerate(k):
+            prim.CreateAttribute(f"{ns}k{i}", Sdf.ValueTypeNames.Float).Set(v)
+        for name, v in (("nominalWidth", W), ("nominalHeight", H), ("maxFov", 200.0)):
+            prim.CreateAttribute(ns + name, Sdf.ValueTypeNames.Float).Set(v)
+        prim.CreateAttribute(ns + "opticalCenter", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(23.5, 15.5))
+    path = ball_stage(tmp_path / "kb.usda", setup)
+    centre = np.array([0.0, 0.0, -5.0])
+    if behind:
+        angle = math.radians(95.0)
+        centre = np.array([6.0 * math.sin(angle), 0.0, -6.0 * math.cos(angle)])
+        stage = Usd.Stage.Open(path)
+        ball = UsdGeom.Sphere.Get(stage, "/Ball")
+        ball.GetRadiusAttr().Set(0.6)
+        ball.GetPrim().GetAttribute("xformOp:translate").Set(Gf.Vec3d(*centre))
+        stage.Save()
+    film = render(load_stage(path), RenderSettings(width=W, height=H, spp=64 if behind else 4, aovs=LENS_AOVS))
+    assert_clean(film)
+    if behind:
+        lens = LensDistortion(LensModel.KANNALA_BRANDT_K3, k[0], k[0], 23.5, 15.5, (W, H), k, 200.0)
+        uv = project(lens, (centre * np.array([1.0, -1.0, -1.0]))[None, :])[0]
+        alpha = film.beauty[..., 3].astype(np.float64)
+        assert alpha.sum() > 1.0 and uv[0] > 23.5 + 12.0 * math.radians(90.0)  # beyond the 90-degree circle
+        jj, ii = np.meshgrid(np.arange(W), np.arange(H))
+        got = np.array([(alpha * jj).sum(), (alpha * ii).sum()]) / alpha.sum()
+        assert np.linalg.norm(got - uv) < 0.25, (got, uv)

@@ -10,6 +10,9 @@ Models (Omniverse's ``omni:lensdistortion:model`` tokens):
 * ``ftheta``: NVIDIA's f-theta model, the angle to the axis as a polynomial of the pixel
   distance from the optical centre: ``theta = k0 + k1 r + k2 r^2 + k3 r^3 + k4 r^4`` [rad, px],
   for ``theta <= maxFov / 2``.
+* ``kannalaBrandtK3``: Kannala-Brandt with four terms, the pixel distance as an odd polynomial of
+  the angle, ``r = k0 theta + k1 theta^3 + k2 theta^5 + k3 theta^7`` [px] (warp_rt.camera.kannala_brandt):
+  OpenCV's fisheye with ``fx = fy = k0`` and ``D = (k1/k0, k2/k0, k3/k0, 0)``.
 
 Pixel coordinates follow OpenCV everywhere (``cx``, ``cy``, ``opticalCenter`` and every projected
 point): the centre of the top-left pixel is (0, 0), x right, y down.  (warp_rt's own continuous
@@ -42,6 +45,7 @@ class LensModel(IntEnum):
     OPENCV_PINHOLE = 1
     OPENCV_FISHEYE = 2
     FTHETA = 3
+    KANNALA_BRANDT_K3 = 4
 
 
 #: omni:lensdistortion:model token -> LensModel.
@@ -49,6 +53,7 @@ MODEL_TOKENS = {
     "opencvPinhole": LensModel.OPENCV_PINHOLE,
     "opencvFisheye": LensModel.OPENCV_FISHEYE,
     "ftheta": LensModel.FTHETA,
+    "kannalaBrandtK3": LensModel.KANNALA_BRANDT_K3,
 }
 
 #: Coefficient names per model, in the order stored in ``LensDistortion.coeffs`` and in
@@ -57,7 +62,11 @@ COEFF_NAMES = {
     LensModel.OPENCV_PINHOLE: ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4"),
     LensModel.OPENCV_FISHEYE: ("k1", "k2", "k3", "k4"),
     LensModel.FTHETA: ("k0", "k1", "k2", "k3", "k4"),
+    LensModel.KANNALA_BRANDT_K3: ("k0", "k1", "k2", "k3"),
 }
+
+#: Models whose calibration is an angle polynomial at a nominal size (nominalWidth/Height, opticalCenter).
+NOMINAL_MODELS = (LensModel.FTHETA, LensModel.KANNALA_BRANDT_K3)
 
 #: Largest |coefficient| accepted (beyond it float32 ray generation is meaningless).
 MAX_COEFF = 1.0e6
@@ -73,7 +82,7 @@ class LensDistortion:
 
     Attributes:
         model: the LensModel.
-        fx, fy: focal lengths [px] (ftheta: unused, 0).
+        fx, fy: focal lengths [px] (ftheta: unused, 0; kannalaBrandtK3: both k0, the paraxial px per radian).
         cx, cy: principal point / optical centre [px], top-left pixel centre = (0, 0).
         image_size: (width, height) [px] the calibration is for.
         coeffs: the model's coefficients in :data:`COEFF_NAMES` order.
@@ -105,6 +114,9 @@ class LensDistortion:
             raise StageError(f"{self.path}: lens distortion ({self.token}) has NaN or Inf parameters")
         if any(abs(c) > MAX_COEFF for c in self.coeffs):
             raise StageError(f"{self.path}: lens distortion ({self.token}) coefficient beyond +-{MAX_COEFF:g}")
+        if self.model == LensModel.KANNALA_BRANDT_K3 and not self.coeffs[0] > 0.0:
+            raise StageError(f"{self.path}: omni:lensdistortion:kannalaBrandtK3:k0 (focal length [px/rad]) must be "
+                             f"positive, got {self.coeffs[0]}")
         if self.model != LensModel.FTHETA and not (self.fx > 0.0 and self.fy > 0.0):
             raise StageError(f"{self.path}: lens distortion ({self.token}) fx and fy must be positive, "
                              f"got {self.fx}, {self.fy}")
@@ -123,6 +135,10 @@ class LensDistortion:
             coeffs = tuple(c / s**i for i, c in enumerate(self.coeffs))
             return replace(self, cx=(self.cx + 0.5) * sx - 0.5, cy=(self.cy + 0.5) * sy - 0.5,
                            image_size=(int(width), int(height)), coeffs=coeffs)
+        if self.model == LensModel.KANNALA_BRANDT_K3:  # pixel radii scale by s = sx (square pixels)
+            return replace(self, fx=self.fx * sx, fy=self.fy * sx, cx=(self.cx + 0.5) * sx - 0.5,
+                           cy=(self.cy + 0.5) * sy - 0.5, image_size=(int(width), int(height)),
+                           coeffs=tuple(c * sx for c in self.coeffs))
         return replace(self, fx=self.fx * sx, fy=self.fy * sy, cx=(self.cx + 0.5) * sx - 0.5,
                        cy=(self.cy + 0.5) * sy - 0.5, image_size=(int(width), int(height)))
 
@@ -168,6 +184,10 @@ def project(lens: LensDistortion, points_cv: np.ndarray) -> np.ndarray:
     """
     p = np.asarray(points_cv, np.float64).reshape(-1, 3)
     x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    if lens.model == LensModel.KANNALA_BRANDT_K3:
+        from .kannala_brandt import project as kb3_project
+
+        return kb3_project(lens.coeffs, lens.cx, lens.cy, p)
     if lens.model == LensModel.OPENCV_PINHOLE:
         xd, yd = _pinhole_distort(lens, x / z, y / z)
         return np.stack([lens.fx * xd + lens.cx, lens.fy * yd + lens.cy], axis=1)
@@ -199,6 +219,10 @@ def unproject(lens: LensDistortion, u: np.ndarray, v: np.ndarray) -> tuple[np.nd
     u = np.asarray(u, np.float64).ravel()
     v = np.asarray(v, np.float64).ravel()
     max_theta = math.radians(lens.max_fov) * 0.5
+    if lens.model == LensModel.KANNALA_BRANDT_K3:
+        from .kannala_brandt import unproject as kb3_unproject
+
+        return kb3_unproject(lens.coeffs, lens.cx, lens.cy, max_theta, u, v)
     if lens.model == LensModel.OPENCV_PINHOLE:
         xd, yd = (u - lens.cx) / lens.fx, (v - lens.cy) / lens.fy
         x, y = xd.copy(), yd.copy()
@@ -287,6 +311,14 @@ def calibration(model, lens: LensDistortion | None) -> dict:
     }
     if lens is not None and lens.model != LensModel.OPENCV_PINHOLE:
         out["max_fov_deg"] = float(lens.max_fov)
+    if lens is not None and lens.model == LensModel.KANNALA_BRANDT_K3:
+        # OpenCV's own form of the same projection: cv2.fisheye with K (fx = fy = k0) and these D
+        from .kannala_brandt import opencv_fisheye_d
+
+        out["dist_coeffs"] = [float(c) for c in opencv_fisheye_d(lens.coeffs)]
+        out["dist_coeff_names"] = list(COEFF_NAMES[LensModel.OPENCV_FISHEYE])
+        out["opencv_model"] = "fisheye"
+        out["lens_coeffs"] = {n: float(c) for n, c in zip(COEFF_NAMES[lens.model], lens.coeffs)}
     return out
 
 

@@ -107,6 +107,7 @@ def make_camera_ray_lens(features):
     from .lens import (
         concentric_disk,
         lens_dir_ftheta,
+        lens_dir_kannala_brandt,
         lens_dir_opencv_fisheye,
         lens_dir_opencv_pinhole,
         polygon_aperture,
@@ -137,6 +138,8 @@ def make_camera_ray_lens(features):
                 q = lens_dir_opencv_fisheye(cam, px - 0.5, py - 0.5)
             if wp.static(model == 3):
                 q = lens_dir_ftheta(cam, px - 0.5, py - 0.5)
+            if wp.static(model == 4):
+                q = lens_dir_kannala_brandt(cam, px - 0.5, py - 0.5)
             d_cam = wp.normalize(wp.vec3(q[0], -q[1], -q[2]))  # OpenCV axes -> USD axes
             valid = q[3]
         o_cam = wp.vec3(0.0, 0.0, 0.0)
@@ -178,7 +181,7 @@ def make_generate_camera_ray(features):
 
     The single place a camera model turns a CameraSample into a primary ray (world space,
     clipped to the clipping range): the lens model (``features.lens_model``: OpenCV
-    pinhole/fisheye, f-theta) and the thin lens (``features.depth_of_field``, aperture
+    pinhole/fisheye, f-theta, Kannala-Brandt K3) and the thin lens (``features.depth_of_field``, aperture
     sample ``cs.lens``) are compiled in under ``wp.static`` only where the camera has them;
     otherwise it is exactly :func:`camera_ray` (so ``fStop`` 0 and ``--no-dof`` render the
     pinhole image bit for bit).  No integrator contains camera code: the shell

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import warp as wp
 
+from .kannala_brandt import kb3_direction
 from .types import CameraData
 
 #: Newton iterations of the inverses, and the residual [normalised image units] of a converged one
@@ -120,6 +121,13 @@ def lens_dir_ftheta(cam: CameraData, u: float, v: float) -> wp.vec4:
     k = cam.lens_k0
     theta = k[0] + r * (k[1] + r * (k[2] + r * (k[3] + r * cam.lens_k1[0])))
     return lens_dir_from_angle(a, b, r, theta, cam.lens_max_theta, 1.0)
+
+
+@wp.func
+def lens_dir_kannala_brandt(cam: CameraData, u: float, v: float) -> wp.vec4:
+    """Invert r = k0 theta + k1 theta^3 + k2 theta^5 + k3 theta^7 [px] (lens_k0 = k0..k3, lens_fc = k0, k0, cx, cy)."""
+    fc = cam.lens_fc
+    return kb3_direction(cam.lens_k0, fc[2], fc[3], cam.lens_max_theta, u, v)
 
 
 @wp.func

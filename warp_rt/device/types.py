@@ -271,7 +271,7 @@ class CameraData:
     height: int
     # physical camera (warp_rt.device.lens; read only by kernels whose Features ask for it)
     lens_fc: wp.vec4  # fx, fy, cx, cy [px] at the render size, OpenCV pixel convention
-    lens_k0: wp.vec4  # opencvPinhole: k1 k2 p1 p2; opencvFisheye: k1 k2 k3 k4; ftheta: k0 k1 k2 k3
+    lens_k0: wp.vec4  # opencvPinhole: k1 k2 p1 p2; opencvFisheye: k1 k2 k3 k4; ftheta, kannalaBrandtK3: k0 k1 k2 k3
     lens_k1: wp.vec4  # opencvPinhole: k3 k4 k5 k6; ftheta: k4
     lens_k2: wp.vec4  # opencvPinhole: s1 s2 s3 s4
     lens_max_theta: float  # largest angle from the optical axis [rad]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pxr import Usd
 
-from ..camera.lens import COEFF_NAMES, MODEL_TOKENS, LensDistortion, LensModel
+from ..camera.lens import COEFF_NAMES, MODEL_TOKENS, NOMINAL_MODELS, LensDistortion, LensModel
 from ..errors import StageError
 from ..scene import WarningLog
 
@@ -50,12 +50,15 @@ def read_lens(prim: Usd.Prim, time: Usd.TimeCode, warnings: WarningLog) -> LensD
             raise StageError(f"{path}: {ns}:{name} must be a number, got {value!r}") from None
 
     coeffs = tuple(number(n) for n in COEFF_NAMES[model])
-    if model == LensModel.FTHETA:
+    if model in NOMINAL_MODELS:
         w, h = number("nominalWidth", 1936.0), number("nominalHeight", 1216.0)
         centre = _get(prim, f"{ns}:opticalCenter", time, (w / 2.0, h / 2.0))
         if round(w) != w or round(h) != h:
             raise StageError(f"{path}: {ns}:nominalWidth/nominalHeight must be whole pixels, got {w}, {h}")
-        lens = LensDistortion(model=model, fx=0.0, fy=0.0, cx=float(centre[0]), cy=float(centre[1]),
+        if min(w, h) <= 0:
+            raise StageError(f"{path}: {ns}:nominalWidth/nominalHeight must be positive, got {w}, {h}")
+        f = coeffs[0] if model == LensModel.KANNALA_BRANDT_K3 else 0.0  # KB3: k0 is the focal length [px/rad]
+        lens = LensDistortion(model=model, fx=f, fy=f, cx=float(centre[0]), cy=float(centre[1]),
                               image_size=(int(w), int(h)), coeffs=coeffs, max_fov=number("maxFov", 200.0), path=path)
     else:
         size = _get(prim, f"{ns}:imageSize", time)
