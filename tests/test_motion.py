@@ -57,7 +57,7 @@ def make_stage(path, translate_keys=None, rotate_keys=None, size=6.0, half_heigh
         attr.Set([(x + 0.5 * deform_shift, y, z) for x, y, z in square], 1.0)
     mesh.CreateFaceVertexCountsAttr([4])
     mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
-    mesh.CreateSubdivisionSchemeAttr("none")  # a polygon: deforming subdivision surfaces are not blurred (warned)
+    mesh.CreateSubdivisionSchemeAttr("none")  # a polygon (subdivision surfaces: test_deforming_subdivision_...)
     if translate_keys:
         op = mesh.AddTranslateOp()
         for t, v in translate_keys.items():
@@ -285,3 +285,94 @@ def test_moving_occluder_shadow_blurs_like_the_occluder(tmp_path, integrator):
         left = dark[: W // 2]
         assert abs(ramp_width(left) - want) < 1.0, (name, ramp_width(left))
         assert abs(ramp_width(dark[::-1][: W // 2]) - want) < 1.0, name
+
+
+def make_instancer_stage(path, positions=None, velocities=None, tcps=24.0):
+    """make_stage's camera over a PointInstancer of one square (side 6) with time-sampled ``positions``
+    ({time: [(x, y, z), ...]}) or positions at 0 plus ``velocities`` [units per second]."""
+    from pxr import Vt
+
+    path = make_stage(path, size=1e-3, tcps=tcps)  # the camera; its own square is negligible
+    stage = Usd.Stage.Open(path)
+    inst = UsdGeom.PointInstancer.Define(stage, "/inst")
+    proto = UsdGeom.Mesh.Define(stage, "/inst/protos/sq")
+    proto.CreatePointsAttr([(-3, -3, 0), (3, -3, 0), (3, 3, 0), (-3, 3, 0)])
+    proto.CreateFaceVertexCountsAttr([4])
+    proto.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    proto.CreateSubdivisionSchemeAttr("none")
+    inst.CreatePrototypesRel().SetTargets([proto.GetPath()])
+    inst.CreateProtoIndicesAttr([0])
+    attr = inst.CreatePositionsAttr()
+    if positions is not None:
+        for t, p in positions.items():
+            attr.Set(Vt.Vec3fArray([Gf.Vec3f(*v) for v in p]), t)
+    else:
+        attr.Set(Vt.Vec3fArray([Gf.Vec3f(0, 0, 0)]), 0.0)
+        inst.CreateVelocitiesAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*v) for v in velocities]), 0.0)
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_point_instancer_motion_gives_the_ramp_of_its_displacement(tmp_path):
+    """Time-sampled positions, and velocities (units per second, UsdGeomPointInstancer), both blur an
+    instance by its displacement over the shutter; no "not blurred" warning."""
+    d_units = 3.0  # 6 px
+    want = d_units / UNITS_PER_PX
+    sampled = make_instancer_stage(tmp_path / "p.usda", positions={0.0: [(-0.5 * d_units, 0, 0)],
+                                                                   1.0: [(0.5 * d_units, 0, 0)]})
+    moving = make_instancer_stage(tmp_path / "v.usda", velocities=[(d_units * 24.0, 0, 0)])  # 1 frame at 24 tc/s
+    for path, shift in ((sampled, 0.0), (moving, 0.5 * d_units)):
+        scene, film, alpha = render_alpha(path)
+        assert "on  motion_blur" in film.metadata["features"], path
+        assert not any("not blurred" in line or "not motion blurred" in line for line in scene.warnings.summary())
+        rows = alpha[10:22].mean(axis=0)
+        assert abs(ramp_width(rows[: W // 2]) - want) < 1.0, (path, ramp_width(rows[: W // 2]))
+        assert abs(ramp_width(rows[::-1][: W // 2]) - want) < 1.0, path
+        assert abs(rows.sum() - 6.0 / UNITS_PER_PX) < 0.5
+        x = np.arange(W) + 0.5
+        centre = (rows * x).sum() / rows.sum()  # the square's mean position over the shutter
+        assert abs(centre - (W / 2 + shift / UNITS_PER_PX)) < 0.25, (path, centre)
+
+
+def make_subdiv_stage(path, stretch: float):
+    """A Catmull-Clark 2 x 2 quad grid (side 8) whose cage stretches in x by ``stretch`` over [0, 1]."""
+    path = make_stage(path, size=1e-3)
+    stage = Usd.Stage.Open(path)
+    mesh = UsdGeom.Mesh.Define(stage, "/blob")
+    grid = [(x, y, 0.0) for y in (-4.0, 0.0, 4.0) for x in (-4.0, 0.0, 4.0)]
+    mesh.CreateFaceVertexCountsAttr([4, 4, 4, 4])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 4, 3, 1, 2, 5, 4, 3, 4, 7, 6, 4, 5, 8, 7])
+    mesh.CreateSubdivisionSchemeAttr("catmullClark")
+    attr = mesh.CreatePointsAttr()
+    attr.Set(grid, 0.0)
+    attr.Set([(x * stretch, y, z) for x, y, z in grid], 1.0)
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_deforming_subdivision_surface_blurs_like_the_average_of_its_keys(tmp_path):
+    """Time-sampled cage points of a Catmull-Clark mesh: each key refined (usd/subdiv.py), blended per
+    ray; the blurred coverage equals the mean of static renders across the shutter (refinement is
+    linear in the cage, so the refined keys' blend is the refinement of the blended cage)."""
+    from warp_rt.renderer import render
+    from warp_rt.usd import load_stage
+
+    path = make_subdiv_stage(tmp_path / "s.usda", stretch=1.6)
+    scene = load_stage(path, time=0.0, subdiv_level=2)
+    film = render(scene, RenderSettings(width=W, height=H, spp=64, aovs=AOVS))
+    alpha = film.beauty[..., 3]
+    assert "deforming" in film.metadata["features"] and 1 in scene.motion.prototypes
+    assert scene.prototypes[1].subdivision.startswith("catmullClark level 2")
+    assert not any("not motion blurred" in line for line in scene.warnings.summary())
+    times = (np.arange(16) + 0.5) / 16
+    static = []
+    for t in times:
+        s = load_stage(path, time=float(t), subdiv_level=2)
+        static.append(render(s, RenderSettings(width=W, height=H, spp=16, aovs=AOVS, motion_blur=False))
+                      .beauty[..., 3])
+    mean = np.mean(static, axis=0)
+    assert np.abs(alpha - mean).mean() < 0.01, np.abs(alpha - mean).mean()
+    cols, cols_mean = alpha[8:24].mean(axis=0), mean[8:24].mean(axis=0)  # coverage across x (rows average noise)
+    assert np.abs(cols - cols_mean).max() < 0.05, np.abs(cols - cols_mean).max()
+    mid = static[8][8:24].mean(axis=0)  # a sharp frame differs from the blur along the moving sides
+    assert np.abs(cols - mid).max() > 0.2, np.abs(cols - mid).max()

@@ -576,6 +576,11 @@ def write_stage(spec: dict, path: str) -> None:
         inst.CreatePositionsAttr(Vt.Vec3fArray([Gf.Vec3f(float(k), 0.0, 0.0) for k in range(count)]))
         if use_scales:
             inst.CreateScalesAttr(Vt.Vec3fArray([Gf.Vec3f(float(k), 1.0, 1e-6) for k in range(count)]))
+        if motion:  # PointInstancer motion blur: time-sampled positions, angular velocities [deg/s]
+            dt = Gf.Vec3f(*motion["dt"])
+            inst.GetPositionsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(float(k), 0.0, 0.0) for k in range(count)]), 0.0)
+            inst.GetPositionsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(float(k), 0.0, 0.0) + dt for k in range(count)]), 1.0)
+            inst.CreateAngularVelocitiesAttr(Vt.Vec3fArray([Gf.Vec3f(0.0, 0.0, float(motion["rot"]) * 24.0)] * count))
     stage.Save()
 
 

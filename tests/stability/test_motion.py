@@ -57,3 +57,38 @@ def test_bad_motion_values_are_refused(extra, args, needle, tmp_path, capsys):
 def test_shutter_closing_before_it_opens_is_refused(tmp_path, capsys):
     assert_cli_refuses([write(tmp_path, "c.usda", open_=1.0, close=0.0), "--time", "0"], capsys, tmp_path,
                        "shutter:close")
+
+
+INSTANCER = ('def PointInstancer "inst" {{\n    rel prototypes = </inst/protos/ball>\n    int[] protoIndices = {idx}\n'
+             '    point3f[] positions.timeSamples = {{0: {p0}, 1: {p1}}}\n{extra}'
+             '    def Scope "protos" {{\n        def Sphere "ball" {{\n            double radius = 1\n        }}\n    }}\n}}\n')
+
+
+@pytest.mark.parametrize("case", [
+    dict(p1="[(1e20, 0, 0)]"),  # a huge displacement
+    dict(p1="[(2, 0, 0), (4, 0, 0)]"),  # the count changes: USD holds the render time's sample (no blur)
+    dict(p1="[(2, 0, 0)]", extra="    vector3f[] angularVelocities = [(0, 0, 1e9)]\n"),  # deg/s: many turns
+    dict(p1="[(2, 0, 0)]", extra="    vector3f[] velocities = [(1e30, 0, 0)]\n"),
+])
+def test_hard_point_instancer_motion_is_finite(case, tmp_path):
+    """PointInstancer motion blur (time-sampled positions, velocities, angular velocities) with extreme
+    values gives finite images; positions whose count changes cannot be interpolated (the schema keeps
+    the sample at the render time, UsdGeomPointInstancer::ComputeInstanceTransformsAtTime): no motion."""
+    body = INSTANCER.format(idx="[0]", p0="[(0, 0, 0)]", p1=case["p1"], extra=case.get("extra", ""))
+    path = tmp_path / "i.usda"
+    path.write_text(stage_text(CAMERA.format(open=0.0, close=1.0, extra="") + body))
+    scene = load_stage(str(path), time=0.0)
+    if case["p1"].count("(") == 2:
+        assert scene.motion is None or not scene.motion.shapes
+    else:  # the instanced sphere (an analytic shape row) moves
+        assert 0 in scene.motion.shapes
+    film = render(scene, RenderSettings(width=12, height=8, spp=2, integrator="raycast", threads=1,
+                                        aovs=("distance_to_camera", "instance_id")))
+    assert np.all(np.isfinite(film.beauty)) and np.all(film.beauty >= 0.0), case
+
+
+def test_nan_in_time_sampled_instancer_positions_is_refused(tmp_path, capsys):
+    body = INSTANCER.format(idx="[0]", p0="[(0, 0, 0)]", p1="[(nan, 0, 0)]", extra="")
+    path = tmp_path / "n.usda"
+    path.write_text(stage_text(CAMERA.format(open=0.0, close=1.0, extra="") + body))
+    assert_cli_refuses([str(path), "--time", "0"], capsys, tmp_path, "/inst")

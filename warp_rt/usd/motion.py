@@ -7,6 +7,16 @@ xformOps or an ancestor's) is time-varying, the world matrix is taken from a
 window's ends.  A placement's matrix at key time t is ``W(t) W(t0)^-1 M(t0)`` with W the prim's
 local-to-world, so the placement's own offset (instancing, prototype frames) is kept.
 
+PointInstancer instances: W is the instancer's local-to-world times the instance's transform from
+``UsdGeom.PointInstancer.ComputeInstanceTransformsAtTime(t, t0)`` (the schema's own evaluation:
+time-sampled positions/orientations/scales interpolated, or ``velocities``/``angularVelocities``
+extrapolated from the samples at the render time ``t0``), keyed at the attributes' time samples,
+the instancer's transform samples and, with velocities, ``VELOCITY_KEYS`` times across the window.
+
+Deforming meshes: time-sampled ``points`` give PointKeys; a subdivision surface's keys are each
+key's cage refined by the prototype's own refinement (warp_rt.usd.subdiv: the same level, so the
+refined vertices correspond one to one).
+
 The key window covers every camera's shutter interval (with its authored rolling-shutter
 readout) and at least one frame either side of the render time, so ``--rolling-shutter``
 from the command line finds keys too; later sample times hold the last key.
@@ -26,6 +36,9 @@ from ..scene import WarningLog
 
 #: Scan lines assumed when sizing the key window for an authored rolling shutter.
 WINDOW_LINES = 4096
+#: Keys across the window for a PointInstancer with velocities or angular velocities (its motion is
+#: linear in time per sample interval; several keys keep large angular velocities on their arc).
+VELOCITY_KEYS = 9
 
 
 def _seconds(value, path: str, name: str) -> float | None:
@@ -130,18 +143,31 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
         return make_keys(offsets, mats)
 
     motion = SceneMotion(shutters=shutters, interval=(lo, hi), time_codes_per_second=tcps)
+    instancers: dict = {}
+
+    def instance_keys(path: str, index: int, m_now: np.ndarray):
+        if path not in instancers:
+            instancers[path] = _instancer_worlds(stage, path, t0, lo, hi, world, warnings)
+        entry = instancers[path]
+        if entry is None or index >= entry[1].shape[1]:
+            return None
+        offsets, worlds, now = entry
+        rel = np.linalg.inv(now[index]) @ m_now
+        mats = [w @ rel for w in worlds[:, index]]
+        if all(np.array_equal(m, mats[0]) for m in mats):
+            return None
+        return make_keys(offsets, mats)
+
     for row in range(len(instances.prototype)):
         path, index = instance_paths.get(int(instances.instance_id[row]), ("", -1))
-        if index >= 0:
-            prim = stage.GetPrimAtPath(path)
-            if prim and UsdGeom.Xformable(prim).TransformMightBeTimeVarying():
-                warnings.add("PointInstancer motion (time-sampled positions/orientations) not blurred", path)
-            continue
-        k = keys_of(path, instances.object_to_world[row])
+        k = (instance_keys(path, index, instances.object_to_world[row]) if index >= 0
+             else keys_of(path, instances.object_to_world[row]))
         if k is not None:
             motion.instances[row] = k
     for row, path in enumerate(shapes.path):
-        k = keys_of(path, shapes.object_to_world[row])
+        inst_path, index = instance_paths.get(int(shapes.instance_id[row]), ("", -1))
+        k = (instance_keys(inst_path, index, shapes.object_to_world[row]) if index >= 0
+             else keys_of(path, shapes.object_to_world[row]))
         if k is not None:
             motion.shapes[row] = k
     for cam in cameras:
@@ -153,6 +179,57 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
         if k is not None:
             motion.prototypes[index] = k
     return motion
+
+
+def _instancer_worlds(stage: Usd.Stage, path: str, t0: float, lo: float, hi: float, world, warnings: WarningLog):
+    """(key offsets [K], instance-to-world [K, M, 4, 4] at each key, at the render time [M, 4, 4]) of a
+    PointInstancer whose instances move over the window (None: static, or not a PointInstancer).
+
+    ``world(prim, offset)`` is the prim's local-to-world at a time-code offset from ``t0``.
+    """
+    prim = stage.GetPrimAtPath(path)
+    if not prim or not prim.IsA(UsdGeom.PointInstancer):
+        return None
+    pi = UsdGeom.PointInstancer(prim)
+    interval = Gf.Interval(t0 + lo, t0 + hi)
+    attrs = [pi.GetPositionsAttr(), pi.GetOrientationsAttr(), pi.GetScalesAttr()]
+    if hasattr(pi, "GetOrientationsfAttr"):  # usd-core >= 24.11: half or float orientations
+        attrs.append(pi.GetOrientationsfAttr())
+    times: set[float] = set()
+    sampled = False
+    for attr in attrs:
+        if attr and attr.GetNumTimeSamples() > 1:
+            sampled = True
+            times.update(float(t) for t in attr.GetTimeSamplesInInterval(interval))
+    spinning = False
+    for attr in (pi.GetVelocitiesAttr(), pi.GetAngularVelocitiesAttr()):
+        value = attr.Get(Usd.TimeCode(t0)) if attr and attr.HasAuthoredValue() else None
+        if value is not None and len(value) and np.any(np.asarray(value, np.float64) != 0.0):
+            spinning = True
+    xform_times = _key_times(prim, t0 + lo, t0 + hi)
+    if not (sampled or spinning or xform_times):
+        return None
+    times.update((t0 + lo, t0 + hi))
+    times.update(xform_times or ())
+    if spinning:
+        times.update(float(t) for t in np.linspace(t0 + lo, t0 + hi, VELOCITY_KEYS))
+    times = sorted(times)
+
+    def at(t: float) -> np.ndarray:
+        x = pi.ComputeInstanceTransformsAtTime(Usd.TimeCode(t), Usd.TimeCode(t0),
+                                               UsdGeom.PointInstancer.IncludeProtoXform,
+                                               UsdGeom.PointInstancer.IgnoreMask)
+        return world(prim, t - t0) @ np.transpose(np.array(x, np.float64).reshape(-1, 4, 4), (0, 2, 1))
+
+    now = at(t0)
+    keys = [at(t) for t in times]
+    if any(k.shape != now.shape for k in keys):
+        warnings.add("PointInstancer whose instance count changes over the shutter not motion blurred", path)
+        return None
+    stack = np.stack(keys)
+    if not np.all(np.isfinite(stack)):
+        raise StageError(f"{path}: time-sampled PointInstancer transforms contain NaN or Inf")
+    return np.array([t - t0 for t in times]), stack, now
 
 
 def _point_keys(stage: Usd.Stage, proto, t0: float, lo: float, hi: float, warnings: WarningLog):
@@ -167,9 +244,12 @@ def _point_keys(stage: Usd.Stage, proto, t0: float, lo: float, hi: float, warnin
                    | {t0 + lo, t0 + hi})
     pts = [np.asarray(attr.Get(Usd.TimeCode(t)), np.float32).reshape(-1, 3) for t in times]
     n = len(proto.points)
+    if proto.subdivision and pts and all(len(p) == len(pts[0]) for p in pts):
+        pts = _refined_keys(prim, proto, t0, pts, warnings)
+        if pts is None:
+            return None
     if any(p.shape[0] != n for p in pts):
-        warnings.add("deforming mesh whose vertex count changes over the shutter (or is refined) not "
-                     "motion blurred", proto.path)
+        warnings.add("deforming mesh whose vertex count changes over the shutter not motion blurred", proto.path)
         return None
     stack = np.stack(pts)
     if not np.all(np.isfinite(stack)):
@@ -177,3 +257,34 @@ def _point_keys(stage: Usd.Stage, proto, t0: float, lo: float, hi: float, warnin
     if all(np.array_equal(p, stack[0]) for p in stack):
         return None
     return PointKeys(np.array([t - t0 for t in times]), stack)
+
+
+def _refined_keys(prim: Usd.Prim, proto, t0: float, cages: list, warnings: WarningLog) -> list | None:
+    """Each key's cage points [V, 3] refined as the prototype was (its subdivision level, read from
+    ``MeshPrototype.subdivision``, e.g. "catmullClark level 2 (limit surface)"): limit positions [V', 3]
+    in the prototype's vertex order.  None (warned) when the refinement does not reproduce the prototype."""
+    import re
+
+    from . import subdiv
+    from .geometry import read_topology
+
+    match = re.search(r"level (\d+)", proto.subdivision)
+    mesh = UsdGeom.Mesh(prim)
+    tc = Usd.TimeCode(t0)
+    counts, indices, holes = read_topology(mesh, tc, len(cages[0]), proto.path)
+    surface = None
+    if match is not None:
+        surface = subdiv.refine_usd_mesh(mesh, tc, np.asarray(cages[0], np.float64), counts, indices, holes,
+                                         int(match.group(1)), WarningLog(), proto.path)
+    if surface is None or len(surface.points) != len(proto.points):
+        warnings.add("deforming subdivision surface whose refinement could not be repeated per key: not "
+                     "motion blurred", proto.path)
+        return None
+    out = []
+    for cage in cages:
+        limit, _ = surface.refiner.points(np.asarray(cage, np.float64))
+        if surface.kept_vertices is not None:
+            limit = limit[surface.kept_vertices]
+        out.append(limit.astype(np.float32))
+    return out
+
