@@ -37,6 +37,9 @@ CLI_FLAGS: dict[str, tuple[str, str]] = {
     "russian_roulette": ("--no-russian-roulette", "neg"),
     "dof": ("--no-dof", "neg"),
     "denoise": ("--denoise", "pos"),
+    "motion_blur": ("--no-motion-blur", "neg"),
+    "sensor": ("--sensor", "value"),
+    "sensor_noise": ("--no-noise", "neg"),
 }
 
 
@@ -111,7 +114,9 @@ def advise(
     for name, value in (("--target-error", target_error), ("--time-budget", time_budget)):
         if value is not None and not (isinstance(value, (int, float)) and value > 0 and math.isfinite(value)):
             raise SettingsError(f"{name} must be a positive number, got {value!r}")
-    eligible = [i for i, r in enumerate(table.rows) if r.cli and _finite(getattr(r, metric))]
+    # sensor rows measure the ISP image against another reference (the knob's own comparison): not advised
+    eligible = [i for i, r in enumerate(table.rows)
+                if r.cli and _finite(getattr(r, metric)) and r.settings.get("sensor") is None]
     candidates = [(table.rows[i], i, wall) for i, wall in table.distinct(eligible)]
     if time_budget is not None:
         candidates = [c for c in candidates if c[2] <= time_budget]

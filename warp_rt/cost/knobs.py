@@ -158,6 +158,41 @@ def _dof(scene: Scene, values: Sequence, base_spp: int) -> list[Point]:
     return points
 
 
+def _motion_blur(scene: Scene, values: Sequence, base_spp: int) -> list[Point]:
+    """Path samples with the stage's shutter (motion blur), against the sharp frame (--no-motion-blur)."""
+    points = [_point("motion_blur spp", f"sharp {base_spp}", **base_path(base_spp), motion_blur=False)]
+    points += [_point("motion_blur spp", f"{n}", baseline=(n == base_spp), integrator="path", spp=int(n))
+               for n in values]
+    return points
+
+
+def _has_motion_blur(scene: Scene) -> bool:
+    from ..camera.shutter import motion_features
+    from ..settings import RenderSettings
+
+    return bool(motion_features(scene, RenderSettings())[0].get("motion_blur"))
+
+
+def _sensor_noise(scene: Scene, values: Sequence, base_spp: int) -> list[Point]:
+    """The base path tracer through a camera sensor preset, its noise off (baseline) and on.
+
+    The errors of these rows are the sensor image's (warp_rt.cost.study: the ISP's 8-bit sRGB
+    image, decoded to linear, against the reference through the same sensor without noise), so
+    the "on" row adds the sensor's photon, dark and read noise to the render's own.
+    """
+    points = []
+    for preset in values:
+        points.append(_point("sensor_noise", f"{preset} off", baseline=True, **base_path(base_spp), sensor=str(preset),
+                             sensor_noise=False))
+        points.append(_point("sensor_noise", f"{preset} on", **base_path(base_spp), sensor=str(preset),
+                             sensor_noise=True))
+    return points
+
+
+#: The sensor preset the sensor_noise knob uses by default (warp_rt/sensors/presets).
+SENSOR_NOISE_PRESET = "sony_imx174"
+
+
 KNOBS: dict[str, Knob] = {
     k.name: k
     for k in (
@@ -191,6 +226,13 @@ KNOBS: dict[str, Knob] = {
              "depth of field (thin lens, the camera's fStop): samples a converged bokeh needs; --no-dof renders the "
              "sharp pinhole image (cheaper, and wrong out of focus)",
              applies=lambda scene: any(c.f_stop > 0.0 for c in scene.cameras)),
+        Knob("motion_blur", (1, 4, 16, 64, 256), _motion_blur,
+             "motion blur (the camera's shutter over moving prims): samples a converged blur needs; "
+             "--no-motion-blur renders the sharp frame at the render time (cheaper, and wrong where things move)",
+             applies=_has_motion_blur),
+        Knob("sensor_noise", (SENSOR_NOISE_PRESET,), _sensor_noise,
+             "--sensor PRESET with noise on vs --no-noise: the sensor + ISP after the render (a fixed cost per "
+             "image); errors are of the ISP image against the noise-free sensor image of the reference"),
     )
 }
 

@@ -315,9 +315,31 @@ def _measure(scenes, point: Point, settings: RenderSettings, compiled: dict, cac
     beauty = film.beauty
     if settings.denoise:  # the denoise knob: the error of the denoised layer (alpha from the beauty)
         beauty = np.concatenate([film.aovs["denoised"], film.beauty[..., 3:]], axis=-1)
-    errors = metrics.all_errors(beauty, film.aovs, ref_beauty, ref_aovs)
+    reference = ref_beauty
+    if settings.sensor is not None:  # the sensor_noise knob: the ISP image against the reference's, noise free
+        beauty, reference = sensor_images(film, settings, ref_beauty)
+    errors = metrics.all_errors(beauty, film.aovs, reference, ref_aovs)
     cache[key] = _Measured([first], compiled[fkey], errors, fkey, beauty)
     return cache[key]
+
+
+def sensor_images(film, settings: RenderSettings, ref_beauty: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """([H, W, 4], [H, W, 4]): the film's sensor + ISP image and the reference's through the same sensor
+    without noise, both decoded from 8-bit sRGB to linear [0, 1] (alpha from the beauties)."""
+    from types import SimpleNamespace
+
+    from ..sensors.camera_sensor import load_sensor, simulate
+
+    sensor, isp = load_sensor(settings.sensor)
+    ref_film = SimpleNamespace(beauty=np.asarray(ref_beauty, np.float32), metadata=dict(film.metadata))
+    ref_isp = simulate(ref_film, sensor, isp, seed=settings.seed, noise=False).isp
+
+    def linear(srgb8: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        c = srgb8.astype(np.float64) / 255.0
+        lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+        return np.concatenate([lin, alpha[..., None]], axis=-1).astype(np.float32)
+
+    return linear(film.isp, film.beauty[..., 3]), linear(ref_isp, np.asarray(ref_beauty)[..., 3])
 
 
 def _row(point: Point, settings: RenderSettings, m: _Measured) -> CostRow:
