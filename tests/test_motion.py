@@ -376,3 +376,27 @@ def test_deforming_subdivision_surface_blurs_like_the_average_of_its_keys(tmp_pa
     assert np.abs(cols - cols_mean).max() < 0.05, np.abs(cols - cols_mean).max()
     mid = static[8][8:24].mean(axis=0)  # a sharp frame differs from the blur along the moving sides
     assert np.abs(cols - mid).max() > 0.2, np.abs(cols - mid).max()
+
+
+def test_rotating_bar_sweeps_the_slerp_sector(tmp_path):
+    """A bar (half-length 6, half-width 0.5) turning 0 -> 90 degrees about z over the shutter: each pixel's
+    coverage equals the fraction of the shutter the rotating bar covers it (numpy, 4 x 4 sub-pixels x 512
+    times). A linear blend of the two matrices would shrink the bar to cos 45 of its length half way:
+    the tips' arc at 45 degrees (radius 5.5, never reached by the blend) must be covered."""
+    path = make_stage(tmp_path / "rot.usda", size=12.0, half_height=0.5, rotate_keys={0.0: 0.0, 1.0: 90.0})
+    _, film, alpha = render_alpha(path, spp=256)
+    sub = (np.arange(4) + 0.5) / 4
+    jj = (np.arange(W)[:, None] + sub[None, :]).ravel()
+    ii = (np.arange(H)[:, None] + sub[None, :]).ravel()
+    x = -12.0 + UNITS_PER_PX * jj[None, :] + 0.0 * ii[:, None]
+    y = 8.0 - UNITS_PER_PX * ii[:, None] + 0.0 * jj[None, :]
+    cover = np.zeros_like(x)
+    for a in np.radians(90.0 * (np.arange(512) + 0.5) / 512):  # the bar at angle a: rotate the point by -a
+        xr = np.cos(a) * x + np.sin(a) * y
+        yr = -np.sin(a) * x + np.cos(a) * y
+        cover += (np.abs(xr) <= 6.0) & (np.abs(yr) <= 0.5)
+    expected = (cover / 512).reshape(H, 4, W, 4).mean(axis=(1, 3))
+    assert np.abs(alpha - expected).mean() < 0.01, np.abs(alpha - expected).mean()
+    # the tips' arc at 45 degrees: (5.5 cos 45, 5.5 sin 45) = (3.9, 3.9) -> pixel (row 8, col 31)
+    r, c = int((8.0 - 3.9) / UNITS_PER_PX), int((12.0 + 3.9) / UNITS_PER_PX)
+    assert expected[r, c] > 0.05 and abs(alpha[r, c] - expected[r, c]) < 0.05, (alpha[r, c], expected[r, c])
