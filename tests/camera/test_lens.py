@@ -33,7 +33,8 @@ def author_lens(cam_prim: Usd.Prim, model: str, values: dict, size=(W, H)) -> No
             cam_prim.CreateAttribute(ns + name, Sdf.ValueTypeNames.Float).Set(values[name])
         cam_prim.CreateAttribute(ns + "nominalWidth", Sdf.ValueTypeNames.Float).Set(size[0])
         cam_prim.CreateAttribute(ns + "nominalHeight", Sdf.ValueTypeNames.Float).Set(size[1])
-        cam_prim.CreateAttribute(ns + "opticalCenter", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(values["cx"], values["cy"]))
+        centre = Gf.Vec2f(values["cx"], values["cy"])
+        cam_prim.CreateAttribute(ns + "opticalCenter", Sdf.ValueTypeNames.Float2).Set(centre)
         cam_prim.CreateAttribute(ns + "maxFov", Sdf.ValueTypeNames.Float).Set(200.0)
         return
     for name, value in values.items():

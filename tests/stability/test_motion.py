@@ -59,7 +59,8 @@ def test_shutter_closing_before_it_opens_is_refused(tmp_path, capsys):
                        "shutter:close")
 
 
-INSTANCER = ('def PointInstancer "inst" {{\n    rel prototypes = </inst/protos/ball>\n    int[] protoIndices = {idx}\n'
+INSTANCER = ('def PointInstancer "inst" {{\n    rel prototypes = </inst/protos/ball>\n'
+             '    int[] protoIndices = {idx}\n'
              '    point3f[] positions.timeSamples = {{0: {p0}, 1: {p1}}}\n{extra}'
              '    def Scope "protos" {{\n        def Sphere "ball" {{\n            double radius = 1\n        }}\n    }}\n}}\n')
 

@@ -107,7 +107,6 @@ def make_camera_sample(features: Features, jitter_single_sample: bool):
     dim_y = wp.constant(DIM_PIXEL_Y)
     dim_u = wp.constant(DIM_LENS_U)
     dim_v = wp.constant(DIM_LENS_V)
-    dim_t = wp.constant(DIM_TIME)
 
     @wp.func
     def camera_sample(seed: wp.uint32, index: int, pixel: int, x: int, y: int, total_spp: int) -> CameraSample:
