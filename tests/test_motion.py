@@ -257,7 +257,7 @@ def make_shadow_stage(path, d_units: float, height: float = 5.0):
     return path
 
 
-@pytest.mark.parametrize("integrator", ["whitted", "path"])
+@pytest.mark.parametrize("integrator", [pytest.param("whitted", marks=pytest.mark.slow), "path"])
 def test_moving_occluder_shadow_blurs_like_the_occluder(tmp_path, integrator):
     """Shadow rays at the camera sample's time: the shadow's edge ramp is as wide as the bar's own
     (its image-space displacement), not the sharp shadow of the bar at the render time."""

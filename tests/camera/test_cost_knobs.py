@@ -42,6 +42,7 @@ def test_01_knobs_apply_only_where_they_mean_something(moving, tmp_path):
     assert not [p for p in sweep_points(static, None, 16) if p.knob == "motion_blur spp"]
 
 
+@pytest.mark.slow  # two path kernels (timed and static) compiled cold: ~100 s on a loaded 2-core CPU
 def test_02_rows_have_positive_finite_figures(table):
     rows = [r for r in table.rows if r.knob in ("motion_blur spp", "sensor_noise")]
     assert [(r.knob, r.value) for r in rows] == [
@@ -53,6 +54,7 @@ def test_02_rows_have_positive_finite_figures(table):
             assert v is not None and math.isfinite(v) and v > 0.0, (r.knob, r.value, name, v)
 
 
+@pytest.mark.slow
 def test_03_figures_show_the_effect(table):
     by = {(r.knob, r.value): r for r in table.rows}
     # the sharp frame is wrong where the square moves; blurred samples converge towards the reference
@@ -62,6 +64,7 @@ def test_03_figures_show_the_effect(table):
     assert by[("sensor_noise", "sony_imx174 on")].rmse > by[("sensor_noise", "sony_imx174 off")].rmse
 
 
+@pytest.mark.slow
 def test_04_rows_are_warp_rt_commands(table):
     from warp_rt.cli import build_parser
     from warp_rt.cost.advisor import advise, command_line
