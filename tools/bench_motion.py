@@ -5,7 +5,10 @@ Prints seconds per render (best of --repeats, after a warm-up that compiles both
 their ratio.  ``--no-motion-blur`` compiles the plain kernel (the static scene's), so the ratio
 is the price of the per-ray key interpolation and the swept top-level boxes.
 
-    python tools/bench_motion.py [--size 160 120] [--spp 16] [--objects 16] [--repeats 3]
+    python tools/bench_motion.py [--size 160 120] [--spp 16] [--objects 16] [--repeats 3] [--integrator path]
+
+With ``--integrator path`` or ``whitted`` the shadow rays and bounces are traced at each sample's
+time too (warp_rt.device.motion.make_timed_traversal), so the ratio includes their interpolation.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ def main() -> int:
     p.add_argument("--spp", type=int, default=16)
     p.add_argument("--objects", type=int, default=16)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--integrator", default="raycast", choices=("raycast", "whitted", "path", "reference"))
     args = p.parse_args()
     from warp_rt import RenderSettings, load_stage, render
 
@@ -57,7 +61,8 @@ def main() -> int:
     w, h = args.size
     times = {}
     for label, blur in (("motion blur on", None), ("motion blur off", False)):
-        settings = RenderSettings(width=w, height=h, spp=args.spp, aovs=(), motion_blur=blur)
+        settings = RenderSettings(width=w, height=h, spp=args.spp, aovs=(), motion_blur=blur,
+                                  integrator=args.integrator)
         render(scene, settings)  # compile
         best = float("inf")
         for _ in range(args.repeats):
@@ -65,7 +70,8 @@ def main() -> int:
             render(scene, settings)
             best = min(best, time.perf_counter() - t0)
         times[label] = best
-        print(f"{label:16s} {best:8.3f} s  ({w}x{h}, {args.spp} spp, {args.objects} moving spheres)")
+        print(f"{label:16s} {best:8.3f} s  ({w}x{h}, {args.spp} spp, {args.objects} moving spheres, "
+              f"{args.integrator})")
     print(f"ratio on/off     {times['motion blur on'] / times['motion blur off']:8.2f}")
     return 0
 
