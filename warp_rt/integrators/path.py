@@ -40,9 +40,10 @@ from ..lights.dome import environment_radiance
 from ..lights.hits import make_lights_met
 from ..lights.linking import light_illuminates, make_shadow_occluded
 from ..lights.sampler import make_light_sampler
-from ..device.materials import make_hit_surface, make_surface_material
+from ..device.materials import make_hit_surface_at, make_surface_material
+from ..device.motion import make_timed_traversal
 from ..device.sobol import ld_sample
-from ..device.traverse import face_forward, scene_intersect, spawn_ray_origin
+from ..device.traverse import face_forward, spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
 from ..device.record import (
     FLAG_BLOCKED,
@@ -106,7 +107,8 @@ def make_path_trace(features: Features):
     """The path-tracing ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface(features.textures)
+    hit_surface = make_hit_surface_at(features.textures, features.timed)
+    scene_intersect, _ = make_timed_traversal(features)  # at the camera sample's time (shadows: shadow_occluded)
     ld_dims = wp.constant(CAMERA_DIMS + DIMS_PER_BOUNCE * LD_BOUNCES)
     rr_depth = wp.constant(RR_DEPTH)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
@@ -138,6 +140,7 @@ def make_path_trace(features: Features):
         index: int,
         rec: RayRecord,
         pixel: int,
+        time: float,
     ) -> wp.vec4:
         o = o0
         d = d0
@@ -157,7 +160,7 @@ def make_path_trace(features: Features):
             beta_seg = beta
             hit = hit0
             if depth > 1:
-                hit = scene_intersect(scene, o, d, t_max)
+                hit = scene_intersect(scene, o, d, t_max, time)
             t_hit = wp.where(hit.obj < 0, t_max, hit.t)
             # --- emitters met along the segment: UsdLux area lights ------------------
             # (not by camera rays: lights have no camera visibility, as in Storm and HdEmbree)
@@ -177,7 +180,7 @@ def make_path_trace(features: Features):
                 break
             if depth == 1:
                 alpha = 1.0
-            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0))
+            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time)
             mat = surface_material(scene, s)
             wo = -d
             n = face_forward(s.ns, d)
@@ -238,7 +241,7 @@ def make_path_trace(features: Features):
                         blocked = False
                         nee0 = radiance
                         if wp.static(f.shadows):
-                            blocked = shadow_occluded(scene, ls.light, so, wi, dist * (1.0 - shadow_end))
+                            blocked = shadow_occluded(scene, ls.light, so, wi, dist * (1.0 - shadow_end), time)
                         if not blocked:
                             if is_delta != 0:
                                 radiance = radiance + wp.cw_mul(beta, wp.cw_mul(fcos, li)) / group_prob
@@ -294,7 +297,7 @@ def make_path_trace(features: Features):
     ) -> wp.vec4:
         """Radiance and alpha of one camera sample (the shell gives the primary ray and its hit)."""
         return trace_path(scene, cam, ray.t_near, ray.o, ray.d, ray.t_max, hit, params.max_depth, cs.seed, cs.index,
-                          rec, cs.pixel)
+                          rec, cs.pixel, cs.time)
 
     return trace
 

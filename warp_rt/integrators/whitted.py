@@ -40,8 +40,9 @@ from ..bsdf.layered import make_bsdf
 from ..bsdf.opaque import MIRROR_ROUGHNESS, diffuse_albedo, specular_sample
 from ..device.bsdf import preview_f0, preview_f90
 from ..device.camera import CameraRay, CameraSample
-from ..device.materials import make_hit_surface, make_surface_material
-from ..device.traverse import face_forward, scene_intersect, spawn_ray_origin
+from ..device.materials import make_hit_surface_at, make_surface_material
+from ..device.motion import make_timed_traversal
+from ..device.traverse import face_forward, spawn_ray_origin
 from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..device.record import (
     FLAG_BLOCKED,
@@ -106,13 +107,15 @@ class Trace:
     sample: int
     depth: int
     row: int  # record row of the segment that reached the hit (-1: none)
+    time: float  # the camera sample's time [time codes from the render time]: where moving objects are
 
 
 def make_whitted_trace(features: Features):
     """The Whitted ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface(features.textures)
+    hit_surface = make_hit_surface_at(features.textures, features.timed)
+    scene_intersect, _ = make_timed_traversal(features)  # at the camera sample's time (shadows: shadow_occluded)
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     lights_met = make_lights_met(features)
@@ -137,7 +140,7 @@ def make_whitted_trace(features: Features):
         blocked = False
         o = spawn_ray_origin(s, wi)
         if wp.static(f.shadows):
-            blocked = shadow_occluded(scene, light, o, wi, dist * (1.0 - shadow_end))
+            blocked = shadow_occluded(scene, light, o, wi, dist * (1.0 - shadow_end), tr.time)
         out = wp.where(blocked, wp.vec3(0.0, 0.0, 0.0), contrib)
         if wp.static(f.record):
             flags = wp.where(blocked, int(FLAG_BLOCKED), 0)
@@ -236,6 +239,7 @@ def make_whitted_trace(features: Features):
         rec: RayRecord,
         pixel: int,
         sample: int,
+        time: float,
     ) -> wp.vec4:
         """Radiance along one camera ray (alpha = 1 when the camera ray hit something)."""
         stack_o = _stack_vec()
@@ -261,7 +265,7 @@ def make_whitted_trace(features: Features):
             kind = stack_kind[top]
             hit = hit0
             if depth > 1:  # only the camera ray has depth 1: its hit comes from the shell
-                hit = scene_intersect(scene, o, d, t_max)
+                hit = scene_intersect(scene, o, d, t_max, time)
             t_hit = wp.where(hit.obj < 0, t_max, hit.t)
             tr = Trace()
             tr.rec = rec
@@ -269,6 +273,7 @@ def make_whitted_trace(features: Features):
             tr.sample = sample
             tr.depth = depth
             tr.row = int(-1)
+            tr.time = time
             here = wp.vec3(0.0, 0.0, 0.0)
             if depth > 1:  # UsdLux lights have no camera visibility (as in Storm and HdEmbree)
                 here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit))
@@ -283,7 +288,7 @@ def make_whitted_trace(features: Features):
                 continue
             if depth == 1:
                 alpha = 1.0
-            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0))
+            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time)
             mat = surface_material(scene, s)
             wo = -d
             n = face_forward(s.ns, d)
@@ -387,7 +392,7 @@ def make_whitted_trace(features: Features):
         rng = wp.rand_init(int(cs.seed), cs.index)
         return trace_sample(
             scene, cam, ray.t_near, ray.o, ray.d, ray.t_max, hit, params.max_depth, params.shadow_samples,
-            params.glossy_samples, params.min_weight, rng, rec, cs.pixel, cs.index,
+            params.glossy_samples, params.min_weight, rng, rec, cs.pixel, cs.index, cs.time,
         )
 
     return trace
