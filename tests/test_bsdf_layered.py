@@ -28,7 +28,7 @@ from warp_rt.bsdf import oren_nayar
 from warp_rt.bsdf.flags import FLAG_DELTA_REFLECTION, FLAG_DELTA_TRANSMISSION, FLAG_DIFFUSE, FLAG_GLOSSY
 from warp_rt.bsdf.layered import LOBES_ALL, make_bsdf
 from warp_rt.bsdf.opaque import make_opaque_lobes
-from warp_rt.device.build import material_rows
+from warp_rt.upload.materials import material_rows
 from warp_rt.device.types import MaterialData, Surface
 from warp_rt.features import Features, compute_features
 from warp_rt.scene import Material
