@@ -48,6 +48,8 @@ _NORMAL_FUNCS: dict[bool, object] = {}
 
 def make_surface_material(textured: bool):
     """``surface_material(scene, s) -> MaterialData`` compiled with texture lookups or without."""
+    if hasattr(textured, "textures"):  # the old signature took Features: refused, not read as True
+        raise TypeError(f"pass features.textures (a bool), not a {type(textured).__name__}")
     textured = bool(textured)
     if textured in _MATERIAL_FUNCS:
         return _MATERIAL_FUNCS[textured]
@@ -106,6 +108,8 @@ def make_surface_shading_normal(textured: bool):
     there is no normal map, no texture coordinates or a degenerate frame, and
     never a normal on the other side of the geometric surface.
     """
+    if hasattr(textured, "textures"):  # the old signature took Features: refused, not read as True
+        raise TypeError(f"pass features.textures (a bool), not a {type(textured).__name__}")
     textured = bool(textured)
     if textured in _NORMAL_FUNCS:
         return _NORMAL_FUNCS[textured]
@@ -156,6 +160,8 @@ def make_hit_surface(textured: bool):
     a camera ray's distance from the eye; 0: finest level, for secondary rays) and
     the normal-mapped shading normal.
     """
+    if hasattr(textured, "textures"):  # the old signature took Features: refused, not read as True
+        raise TypeError(f"pass features.textures (a bool), not a {type(textured).__name__}")
     textured = bool(textured)
     if textured in _HIT_FUNCS:
         return _HIT_FUNCS[textured]
