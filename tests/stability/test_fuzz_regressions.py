@@ -16,6 +16,9 @@ Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
    huge exposure.  Such lights are now skipped with a warning; hand-built ones are a StageError.
 7. A pinned bspline/catmullRom BasisCurves curve of a single vertex crashed ``load_stage`` with an
    IndexError building its phantom end points (1, merge of usdcontent with main).
+8. A Points prim with a point at 3e38 scaled by 8.9: its sphere's placement (2.6e39) is beyond
+   float32; the device build hit a raw numpy overflow casting it (9 findings, camera run).
+   Such elements are now left out with one warning.
 """
 
 from __future__ import annotations
@@ -159,3 +162,22 @@ def test_7_pinned_single_vertex_curve_is_a_sphere(basis, tmp_path):
     assert scene.shapes.kind.tolist() == [ShapeKind.SPHERE]  # the one vertex: a sphere of diameter its width
     assert scene.shapes.params[0, 0] == pytest.approx(0.25)
     np.testing.assert_allclose(scene.shapes.object_to_world[0, :3, 3], [1, 2, 3])
+
+
+def test_8_points_placed_beyond_float32_are_left_out_with_a_warning(tmp_path):
+    import warnings
+
+    from warp_rt.device import init_warp
+    from warp_rt.device.build import build_device_scene
+
+    path = write(tmp_path, 'def Points "pts" {\n    point3f[] points = [(0, 0, 0), (3e38, 0, 0), (1, 0, 0)]\n'
+                           '    float[] widths = [0.5, 1e-7, 0.5]\n    float3 xformOp:scale = (10, 10, 10)\n'
+                           '    uniform token[] xformOpOrder = ["xformOp:scale"]\n}\n')
+    scene = warp_rt.load_stage(path)
+    assert len(scene.shapes) == 2  # the near points
+    lines = [line for line in scene.warnings.summary() if "beyond the float32 range" in line]
+    assert len(lines) == 1 and "/pts" in lines[0]
+    init_warp()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        build_device_scene(scene)

@@ -380,11 +380,16 @@ class Placer:
                 materials[e] = self.materials.index_for_constant(prim, self.time, e)
             self._shape_info.append((int(kind), tuple(float(x) for x in params), materials[e], double_sided, path))
         n = len(worlds)
+        matrix = (worlds[:, None] @ shapes.frame[None]).reshape(n * k, 4, 4)
+        keep = drawable_transforms(matrix)  # a far point with a tiny width: its inverse leaves float32
+        if not np.all(keep):
+            self._warn_once(f"{prim.GetTypeName()} elements whose placement is beyond the float32 range (or of zero "
+                            "size): not drawn", path)
         rows = self._shape_rows
-        rows.matrix.append((worlds[:, None] @ shapes.frame[None]).reshape(n * k, 4, 4))
-        rows.handle.append(np.repeat(handles, k))
-        rows.semantic.append(np.full(n * k, self._semantic(prim, fallback), np.uint32))
-        rows.prototype.append(np.tile(np.arange(base, base + k, dtype=np.int64), n))
+        rows.matrix.append(matrix[keep])
+        rows.handle.append(np.repeat(handles, k)[keep])
+        rows.semantic.append(np.full(int(keep.sum()), self._semantic(prim, fallback), np.uint32))
+        rows.prototype.append(np.tile(np.arange(base, base + k, dtype=np.int64), n)[keep])
 
     def _shapes(self, instance_ids: np.ndarray) -> AnalyticShapes:
         if not self._shape_info:
