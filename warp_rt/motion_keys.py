@@ -148,6 +148,34 @@ def interpolate(keys: TransformKeys, time: float) -> np.ndarray:
     return compose(t, slerp(keys.rotation[k], keys.rotation[k + 1], a), s)
 
 
+def rigid_poses_at(keys: TransformKeys, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations [N, 3, 3] and translations [N, 3] at ``times`` [N] (clamped to the keys), vectorised.
+
+    The same interpolation as :func:`interpolate` (translations linearly, rotations by the keys'
+    shorter-arc slerp, nlerp for nearly equal keys) without the stretch: for rigid tracks such as a
+    sensor's pose (``warp_rt.sensors.lidar.motion``).
+    """
+    from scipy.spatial.transform import Rotation
+
+    t = np.clip(np.asarray(times, np.float64), keys.times[0], keys.times[-1])
+    if len(keys.times) == 1:
+        rot = np.broadcast_to(Rotation.from_quat(keys.rotation[0]).as_matrix(), (len(t), 3, 3))
+        return rot, np.broadcast_to(keys.translation[0], (len(t), 3))
+    k = np.clip(np.searchsorted(keys.times, t, side="right") - 1, 0, len(keys.times) - 2)
+    a = ((t - keys.times[k]) / (keys.times[k + 1] - keys.times[k]))[:, None]
+    q0, q1 = keys.rotation[k], keys.rotation[k + 1]
+    d = np.sum(q0 * q1, axis=1, keepdims=True)
+    q1 = np.where(d < 0.0, -q1, q1)
+    d = np.abs(d)
+    theta = np.arccos(np.minimum(d, 1.0))
+    near = d > 0.9995
+    sin_t = np.where(near, 1.0, np.sin(theta))
+    q = np.where(near, q0 + a * (q1 - q0), (np.sin((1.0 - a) * theta) * q0 + np.sin(a * theta) * q1) / sin_t)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    pos = (1.0 - a) * keys.translation[k] + a * keys.translation[k + 1]
+    return Rotation.from_quat(q).as_matrix(), pos
+
+
 def swept_bounds(lo: np.ndarray, hi: np.ndarray, keys: TransformKeys) -> tuple[np.ndarray, np.ndarray]:
     """World box [3], [3] covering the local box (lo, hi) over the whole motion.
 

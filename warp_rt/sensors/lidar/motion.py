@@ -2,9 +2,9 @@
 
 The USD reader (``warp_rt.usd.lidar_sensor``) evaluates the sensor prim's world transform at the scan's
 knots (evenly spaced over the scan plus every authored time sample inside it); between knots the
-translation is interpolated linearly and the rotation by spherical linear interpolation (scipy's
-``Slerp``), which is what USD's linear interpolation of a translate/rotate stack gives to within the
-knot spacing.  Scale is removed (polar decomposition): rays keep unit directions in world units.
+translation is interpolated linearly and the rotation by spherical linear interpolation, by the
+renderer's own key interpolation (``warp_rt.motion_keys``, as motion blur does), which is what USD's
+linear interpolation of a translate/rotate stack gives to within the knot spacing.  Scale is removed (polar decomposition): rays keep unit directions in world units.
 """
 
 from __future__ import annotations
@@ -50,10 +50,6 @@ class PoseTrack:
         if self.times.shape[0] == 1:
             m = self.matrices[0]
             return np.broadcast_to(m[:3, :3], (t.shape[0], 3, 3)), np.broadcast_to(m[:3, 3], (t.shape[0], 3))
-        from scipy.spatial.transform import Rotation, Slerp
+        from ...motion_keys import make_keys, rigid_poses_at
 
-        tc = np.clip(t, self.times[0], self.times[-1])
-        slerp = Slerp(self.times, Rotation.from_matrix(self.matrices[:, :3, :3]))
-        rot = slerp(tc).as_matrix()
-        pos = np.stack([np.interp(tc, self.times, self.matrices[:, i, 3]) for i in range(3)], axis=-1)
-        return rot, pos
+        return rigid_poses_at(make_keys(self.times, self.matrices), t)
