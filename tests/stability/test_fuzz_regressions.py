@@ -168,7 +168,7 @@ def test_8_points_placed_beyond_float32_are_left_out_with_a_warning(tmp_path):
     import warnings
 
     from warp_rt.device import init_warp
-    from warp_rt.device.build import build_device_scene
+    from warp_rt.upload import build_device_scene
 
     path = write(tmp_path, 'def Points "pts" {\n    point3f[] points = [(0, 0, 0), (3e38, 0, 0), (1, 0, 0)]\n'
                            '    float[] widths = [0.5, 1e-7, 0.5]\n    float3 xformOp:scale = (10, 10, 10)\n'
