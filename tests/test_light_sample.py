@@ -1,7 +1,7 @@
 """Light sampling (warp_rt.lights: each kind's module through the generated dispatch): Monte Carlo irradiance vs closed forms,
 pdf consistency and normalisation, emitter selection by power, distant and point lights.
 
-Every light is built through ``build.light_rows`` from a ``scene.Light`` with a rotated,
+Every light is built through ``upload.emitters.light_rows`` from a ``scene.Light`` with a rotated,
 scaled frame, so the world conventions of the builder are exercised too.
 """
 
@@ -14,7 +14,6 @@ import pytest
 import warp as wp
 
 from scene_builders import make_scene
-from warp_rt.device.build import build_device_scene, light_rows
 from warp_rt.device.types import LightData, SceneData
 from warp_rt.features import Features
 from warp_rt.lights.emissive_triangles import (
@@ -29,6 +28,8 @@ from warp_rt.lights.hits import make_lights_met
 from warp_rt.lights.rect import MIN_SPHERICAL_RECT_SOLID_ANGLE
 from warp_rt.lights.registry import make_light_dispatch
 from warp_rt.scene import Light, LightKind, Material, MeshPrototype
+from warp_rt.upload import build_device_scene
+from warp_rt.upload.emitters import light_rows
 
 N = 20_000
 DEVICE = "cpu"

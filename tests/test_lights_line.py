@@ -19,7 +19,8 @@ import warp as wp
 from scipy import integrate
 
 from scene_builders import make_scene
-from warp_rt.device.build import build_device_scene, light_rows
+from warp_rt.upload import build_device_scene
+from warp_rt.upload.emitters import light_rows
 from warp_rt.device.types import LightData, SceneData
 from warp_rt.features import Features
 from warp_rt.lights.registry import has_extent, is_delta_light, make_light_dispatch

@@ -57,7 +57,7 @@ def make_stage(path, translate_keys=None, rotate_keys=None, size=6.0, half_heigh
         attr.Set([(x + 0.5 * deform_shift, y, z) for x, y, z in square], 1.0)
     mesh.CreateFaceVertexCountsAttr([4])
     mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
-    mesh.CreateSubdivisionSchemeAttr("none")  # a polygon: deforming subdivision surfaces are not blurred (warned)
+    mesh.CreateSubdivisionSchemeAttr("none")  # a polygon (subdivision surfaces: test_deforming_subdivision_...)
     if translate_keys:
         op = mesh.AddTranslateOp()
         for t, v in translate_keys.items():
@@ -148,7 +148,7 @@ def test_rolling_shutter_slants_vertical_bar(tmp_path):
 def test_rotation_keys_follow_slerp_on_device():
     from scipy.spatial.transform import Rotation, Slerp
 
-    from warp_rt.device.motion import motion_rows, upload_motion
+    from warp_rt.upload.motion import motion_rows, upload_motion
     from warp_rt.motion_keys import SceneMotion, interpolate, make_keys
 
     def rz(deg):
@@ -217,3 +217,186 @@ def test_aovs_see_the_middle_of_the_exposure(tmp_path):
     depth = film.aovs["distance_to_camera"]
     assert np.allclose(depth[H // 2, W // 2], 9.0, atol=1e-4)
     assert film.aovs["instance_id"][H // 2, W // 2] > 0
+
+
+def make_shadow_stage(path, d_units: float, height: float = 5.0):
+    """A black bar (x in [-3, 3], y in [-6, -3]) at z = ``height`` translating by ``d_units`` in x over the
+    shutter, above a white floor at z = 0, under a distant light tilted 45 degrees about x (towards +y):
+    the bar's shadow falls ``height`` units further along +y (y in [-1, 2]), apart from the bar itself."""
+    from pxr import Sdf, UsdLux, UsdShade
+
+    path = make_stage(path, size=1e-3)  # the orthographic camera of make_stage; its square is negligible
+    stage = Usd.Stage.Open(path)
+
+    def quad(name, pts, grey):
+        mesh = UsdGeom.Mesh.Define(stage, name)
+        mesh.CreatePointsAttr(pts)
+        mesh.CreateFaceVertexCountsAttr([4])
+        mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+        mesh.CreateSubdivisionSchemeAttr("none")
+        mat = UsdShade.Material.Define(stage, name + "_mat")
+        sh = UsdShade.Shader.Define(stage, name + "_mat/pbr")
+        sh.CreateIdAttr("UsdPreviewSurface")
+        sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(grey, grey, grey))
+        sh.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(0, 0, 0))
+        sh.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
+        mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
+        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
+        return mesh
+
+    quad("/floor", [(-40, -40, 0), (40, -40, 0), (40, 40, 0), (-40, 40, 0)], 0.8)
+    bar = quad("/bar", [(-3, -6, height), (3, -6, height), (3, -3, height), (-3, -3, height)], 0.0)
+    op = bar.AddTranslateOp()
+    op.Set(Gf.Vec3d(-0.5 * d_units, 0, 0), 0.0)
+    op.Set(Gf.Vec3d(0.5 * d_units, 0, 0), 1.0)
+    sun = UsdLux.DistantLight.Define(stage, "/sun")
+    sun.CreateIntensityAttr(2.0)
+    sun.CreateAngleAttr(0.0)
+    UsdGeom.Xformable(sun).AddRotateXOp().Set(45.0)
+    stage.GetRootLayer().Save()
+    return path
+
+
+@pytest.mark.parametrize("integrator", [pytest.param("whitted", marks=pytest.mark.slow), "path"])
+def test_moving_occluder_shadow_blurs_like_the_occluder(tmp_path, integrator):
+    """Shadow rays at the camera sample's time: the shadow's edge ramp is as wide as the bar's own
+    (its image-space displacement), not the sharp shadow of the bar at the render time."""
+    from warp_rt.renderer import render
+    from warp_rt.usd import load_stage
+
+    d_units = 3.0  # 6 px over the shutter
+    path = make_shadow_stage(tmp_path / "shadow.usda", d_units)
+    scene = load_stage(path, time=0.0)
+    film = render(scene, RenderSettings(width=W, height=H, spp=64, integrator=integrator, max_depth=2,
+                                        aovs=AOVS))
+    assert "on  motion_blur" in film.metadata["features"]
+    lum = film.beauty[..., :3].mean(axis=-1)
+    lit = np.median(lum[:4])  # rows y > 6: the lit floor
+    assert lit > 0.05
+
+    def rows_at(y0, y1):  # image rows whose centres lie in y in (y0, y1) (row r: y = 8 - 0.5 (r + 0.5))
+        y = 8.0 - UNITS_PER_PX * (np.arange(H) + 0.5)
+        return lum[(y > y0 + 0.5) & (y < y1 - 0.5)].mean(axis=0)
+
+    want = d_units / UNITS_PER_PX
+    for name, (y0, y1) in {"bar": (-6.0, -3.0), "shadow": (-1.0, 2.0)}.items():
+        dark = 1.0 - rows_at(y0, y1) / lit  # 1 where the bar or its shadow covers the floor at every time
+        assert dark.max() > 0.9, (name, dark.max())
+        left = dark[: W // 2]
+        assert abs(ramp_width(left) - want) < 1.0, (name, ramp_width(left))
+        assert abs(ramp_width(dark[::-1][: W // 2]) - want) < 1.0, name
+
+
+def make_instancer_stage(path, positions=None, velocities=None, tcps=24.0):
+    """make_stage's camera over a PointInstancer of one square (side 6) with time-sampled ``positions``
+    ({time: [(x, y, z), ...]}) or positions at 0 plus ``velocities`` [units per second]."""
+    from pxr import Vt
+
+    path = make_stage(path, size=1e-3, tcps=tcps)  # the camera; its own square is negligible
+    stage = Usd.Stage.Open(path)
+    inst = UsdGeom.PointInstancer.Define(stage, "/inst")
+    proto = UsdGeom.Mesh.Define(stage, "/inst/protos/sq")
+    proto.CreatePointsAttr([(-3, -3, 0), (3, -3, 0), (3, 3, 0), (-3, 3, 0)])
+    proto.CreateFaceVertexCountsAttr([4])
+    proto.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    proto.CreateSubdivisionSchemeAttr("none")
+    inst.CreatePrototypesRel().SetTargets([proto.GetPath()])
+    inst.CreateProtoIndicesAttr([0])
+    attr = inst.CreatePositionsAttr()
+    if positions is not None:
+        for t, p in positions.items():
+            attr.Set(Vt.Vec3fArray([Gf.Vec3f(*v) for v in p]), t)
+    else:
+        attr.Set(Vt.Vec3fArray([Gf.Vec3f(0, 0, 0)]), 0.0)
+        inst.CreateVelocitiesAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*v) for v in velocities]), 0.0)
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_point_instancer_motion_gives_the_ramp_of_its_displacement(tmp_path):
+    """Time-sampled positions, and velocities (units per second, UsdGeomPointInstancer), both blur an
+    instance by its displacement over the shutter; no "not blurred" warning."""
+    d_units = 3.0  # 6 px
+    want = d_units / UNITS_PER_PX
+    sampled = make_instancer_stage(tmp_path / "p.usda", positions={0.0: [(-0.5 * d_units, 0, 0)],
+                                                                   1.0: [(0.5 * d_units, 0, 0)]})
+    moving = make_instancer_stage(tmp_path / "v.usda", velocities=[(d_units * 24.0, 0, 0)])  # 1 frame at 24 tc/s
+    for path, shift in ((sampled, 0.0), (moving, 0.5 * d_units)):
+        scene, film, alpha = render_alpha(path)
+        assert "on  motion_blur" in film.metadata["features"], path
+        assert not any("not blurred" in line or "not motion blurred" in line for line in scene.warnings.summary())
+        rows = alpha[10:22].mean(axis=0)
+        assert abs(ramp_width(rows[: W // 2]) - want) < 1.0, (path, ramp_width(rows[: W // 2]))
+        assert abs(ramp_width(rows[::-1][: W // 2]) - want) < 1.0, path
+        assert abs(rows.sum() - 6.0 / UNITS_PER_PX) < 0.5
+        x = np.arange(W) + 0.5
+        centre = (rows * x).sum() / rows.sum()  # the square's mean position over the shutter
+        assert abs(centre - (W / 2 + shift / UNITS_PER_PX)) < 0.25, (path, centre)
+
+
+def make_subdiv_stage(path, stretch: float):
+    """A Catmull-Clark 2 x 2 quad grid (side 8) whose cage stretches in x by ``stretch`` over [0, 1]."""
+    path = make_stage(path, size=1e-3)
+    stage = Usd.Stage.Open(path)
+    mesh = UsdGeom.Mesh.Define(stage, "/blob")
+    grid = [(x, y, 0.0) for y in (-4.0, 0.0, 4.0) for x in (-4.0, 0.0, 4.0)]
+    mesh.CreateFaceVertexCountsAttr([4, 4, 4, 4])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 4, 3, 1, 2, 5, 4, 3, 4, 7, 6, 4, 5, 8, 7])
+    mesh.CreateSubdivisionSchemeAttr("catmullClark")
+    attr = mesh.CreatePointsAttr()
+    attr.Set(grid, 0.0)
+    attr.Set([(x * stretch, y, z) for x, y, z in grid], 1.0)
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_deforming_subdivision_surface_blurs_like_the_average_of_its_keys(tmp_path):
+    """Time-sampled cage points of a Catmull-Clark mesh: each key refined (usd/subdiv.py), blended per
+    ray; the blurred coverage equals the mean of static renders across the shutter (refinement is
+    linear in the cage, so the refined keys' blend is the refinement of the blended cage)."""
+    from warp_rt.renderer import render
+    from warp_rt.usd import load_stage
+
+    path = make_subdiv_stage(tmp_path / "s.usda", stretch=1.6)
+    scene = load_stage(path, time=0.0, subdiv_level=2)
+    film = render(scene, RenderSettings(width=W, height=H, spp=64, aovs=AOVS))
+    alpha = film.beauty[..., 3]
+    assert "deforming" in film.metadata["features"] and 1 in scene.motion.prototypes
+    assert scene.prototypes[1].subdivision.startswith("catmullClark level 2")
+    assert not any("not motion blurred" in line for line in scene.warnings.summary())
+    times = (np.arange(16) + 0.5) / 16
+    static = []
+    for t in times:
+        s = load_stage(path, time=float(t), subdiv_level=2)
+        static.append(render(s, RenderSettings(width=W, height=H, spp=16, aovs=AOVS, motion_blur=False))
+                      .beauty[..., 3])
+    mean = np.mean(static, axis=0)
+    assert np.abs(alpha - mean).mean() < 0.01, np.abs(alpha - mean).mean()
+    cols, cols_mean = alpha[8:24].mean(axis=0), mean[8:24].mean(axis=0)  # coverage across x (rows average noise)
+    assert np.abs(cols - cols_mean).max() < 0.05, np.abs(cols - cols_mean).max()
+    mid = static[8][8:24].mean(axis=0)  # a sharp frame differs from the blur along the moving sides
+    assert np.abs(cols - mid).max() > 0.2, np.abs(cols - mid).max()
+
+
+def test_rotating_bar_sweeps_the_slerp_sector(tmp_path):
+    """A bar (half-length 6, half-width 0.5) turning 0 -> 90 degrees about z over the shutter: each pixel's
+    coverage equals the fraction of the shutter the rotating bar covers it (numpy, 4 x 4 sub-pixels x 512
+    times). A linear blend of the two matrices would shrink the bar to cos 45 of its length half way:
+    the tips' arc at 45 degrees (radius 5.5, never reached by the blend) must be covered."""
+    path = make_stage(tmp_path / "rot.usda", size=12.0, half_height=0.5, rotate_keys={0.0: 0.0, 1.0: 90.0})
+    _, film, alpha = render_alpha(path, spp=256)
+    sub = (np.arange(4) + 0.5) / 4
+    jj = (np.arange(W)[:, None] + sub[None, :]).ravel()
+    ii = (np.arange(H)[:, None] + sub[None, :]).ravel()
+    x = -12.0 + UNITS_PER_PX * jj[None, :] + 0.0 * ii[:, None]
+    y = 8.0 - UNITS_PER_PX * ii[:, None] + 0.0 * jj[None, :]
+    cover = np.zeros_like(x)
+    for a in np.radians(90.0 * (np.arange(512) + 0.5) / 512):  # the bar at angle a: rotate the point by -a
+        xr = np.cos(a) * x + np.sin(a) * y
+        yr = -np.sin(a) * x + np.cos(a) * y
+        cover += (np.abs(xr) <= 6.0) & (np.abs(yr) <= 0.5)
+    expected = (cover / 512).reshape(H, 4, W, 4).mean(axis=(1, 3))
+    assert np.abs(alpha - expected).mean() < 0.01, np.abs(alpha - expected).mean()
+    # the tips' arc at 45 degrees: (5.5 cos 45, 5.5 sin 45) = (3.9, 3.9) -> pixel (row 8, col 31)
+    r, c = int((8.0 - 3.9) / UNITS_PER_PX), int((12.0 + 3.9) / UNITS_PER_PX)
+    assert expected[r, c] > 0.05 and abs(alpha[r, c] - expected[r, c]) < 0.05, (alpha[r, c], expected[r, c])

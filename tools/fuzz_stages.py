@@ -240,7 +240,8 @@ def strategies():
             "fStop": draw(st.sampled_from([0.0, 0.0, 1.4, 16.0, 1e-3, 1e6])),
             "focusDistance": draw(st.sampled_from([1.0, 10.0, 1e-6, 1e9])),
             "exposure": draw(st.sampled_from([0.0, 0.0, 3.0, -20.0, 60.0])),
-            "lens": draw(st.sampled_from([None, None, "opencvPinhole", "opencvFisheye", "ftheta", "bogus"])),
+            "lens": draw(st.sampled_from([None, None, "opencvPinhole", "opencvFisheye", "ftheta", "kannalaBrandtK3",
+                                           "bogus"])),
             "lensK": draw(st.sampled_from([0.0, -0.3, 0.2, 1e3, -1e5])),
         }
 
@@ -256,6 +257,12 @@ def strategies():
             spec["basis"] = draw(st.sampled_from(["bezier", "bspline", "catmullRom"]))
             spec["wrap"] = draw(st.sampled_from(["nonperiodic", "periodic", "pinned"]))
             spec["counts"] = [n] if draw(st.booleans()) or n < 2 else [n // 2, n - n // 2]
+            # oriented ribbons: authored normals of any interpolation, a count that may not fit, zero or
+            # tangent-parallel normals
+            spec["normals"] = draw(st.one_of(st.none(), st.tuples(
+                st.sampled_from(["constant", "uniform", "vertex", "varying"]),
+                st.lists(st.sampled_from([(0, 0, 1), (0, 1, 1), (1, 0, 0), (0, 0, 0)]) | vec3, min_size=1,
+                         max_size=9))))
         return spec
 
     @st.composite
@@ -322,6 +329,9 @@ def _author_lens(prim, model: str, k: float) -> None:
     if model == "ftheta":
         values = {"nominalWidth": 64.0, "nominalHeight": 48.0, "maxFov": 200.0, "k0": 0.0, "k1": 0.03, "k2": k * 1e-4}
         prim.CreateAttribute(f"{ns}:opticalCenter", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(31.5, 23.5))
+    elif model == "kannalaBrandtK3":  # r = k0 theta + k1 theta^3 + ... [px]
+        values = {"nominalWidth": 64.0, "nominalHeight": 48.0, "maxFov": 200.0, "k0": 30.0, "k1": k, "k2": 0.1}
+        prim.CreateAttribute(f"{ns}:opticalCenter", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(31.5, 23.5))
     else:
         values = {"fx": 40.0, "fy": 40.0, "cx": 31.5, "cy": 23.5, "k1": k}
         prim.CreateAttribute(f"{ns}:imageSize", Sdf.ValueTypeNames.Int2).Set(Gf.Vec2i(64, 48))
@@ -365,7 +375,11 @@ def _write_model_shader(mat, shader, model: str, m: dict) -> None:
         for name, value in (("base_color", m["diffuseColor"]), ("metalness", m["metallic"]),
                             ("specular_roughness", m["roughness"]), ("transmission", 1.0 - m["opacity"]),
                             ("specular_IOR", m["ior"]), ("coat", m["clearcoat"]), ("emission", 1.0),
-                            ("emission_color", m["emissiveColor"])):
+                            ("emission_color", m["emissiveColor"]),
+                            # the optional lobes (warp_rt.bsdf.opaque) from values already drawn, so stored
+                            # fuzz cases replay unchanged: Oren-Nayar, sheen, coloured coat
+                            ("diffuse_roughness", m.get("diffuseRoughness", m["roughness"])),
+                            ("sheen", m.get("sheen", m["metallic"])), ("coat_color", m["specularColor"])):
             put(name, value)
         mat.CreateSurfaceOutput("mtlx").ConnectToSource(shader.CreateOutput("surface", F.Token))
         return
@@ -456,6 +470,10 @@ def write_stage(spec: dict, path: str) -> None:
                 prim.CreateTypeAttr(g["curve_type"])
                 prim.CreateBasisAttr(g["basis"])
                 prim.CreateWrapAttr(g["wrap"])
+                if g.get("normals") is not None:
+                    interp, values = g["normals"]
+                    prim.CreateNormalsAttr(Vt.Vec3fArray([Gf.Vec3f(*v) for v in values]))
+                    prim.SetNormalsInterpolation(interp)
         else:
             prim = getattr(UsdGeom, kind).Define(stage, path)
             for name in ("radius", "height", "size", "width", "length"):
@@ -598,6 +616,11 @@ def write_stage(spec: dict, path: str) -> None:
         inst.CreatePositionsAttr(Vt.Vec3fArray([Gf.Vec3f(float(k), 0.0, 0.0) for k in range(count)]))
         if use_scales:
             inst.CreateScalesAttr(Vt.Vec3fArray([Gf.Vec3f(float(k), 1.0, 1e-6) for k in range(count)]))
+        if motion:  # PointInstancer motion blur: time-sampled positions, angular velocities [deg/s]
+            dt = Gf.Vec3f(*motion["dt"])
+            inst.GetPositionsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(float(k), 0.0, 0.0) for k in range(count)]), 0.0)
+            inst.GetPositionsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(float(k), 0.0, 0.0) + dt for k in range(count)]), 1.0)
+            inst.CreateAngularVelocitiesAttr(Vt.Vec3fArray([Gf.Vec3f(0.0, 0.0, float(motion["rot"]) * 24.0)] * count))
     stage.Save()
 
 

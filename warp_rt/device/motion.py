@@ -8,13 +8,16 @@ call these; a static scene keeps ``traverse.scene_intersect`` and the camera's o
 
 from __future__ import annotations
 
-import numpy as np
 import warp as wp
 
 from .camera import CameraRay
 from .intersect import ray_shape
-from .traverse import mesh_hit_cutouts
-from .types import OBJ_MESH, CameraData, Hit, MotionData, SceneData
+from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
+from .traverse import mesh_hit_cutouts, normal_to_world, resolve_surface, scene_intersect, scene_occluded
+from .types import OBJ_MESH, CameraData, Hit, MotionData, SceneData, Surface
+
+_OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
+_OFFSET_ABS = wp.constant(RAY_OFFSET_ABSOLUTE)
 
 SCAN_TOP_TO_BOTTOM = wp.constant(1)
 SCAN_BOTTOM_TO_TOP = wp.constant(2)
@@ -114,14 +117,8 @@ def deform_vertex(md: MotionData, proto: int, j: int, k: int, a: float) -> wp.ve
 
 
 @wp.func
-def deform_hit(scene: SceneData, i: int, proto: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> Hit:
-    """Closest hit (object space) in a deforming prototype at ``time``: its triangle BVH (boxes over all
-    keys), then Moller-Trumbore on the vertices blended at ``time``; Warp's barycentric convention
-    (p = u p0 + v p1 + (1 - u - v) p2) and normal (p1 - p0) x (p2 - p0)."""
-    md = scene.motion
-    hit = Hit()
-    hit.obj = -1
-    hit.t = t_max
+def deform_key(md: MotionData, proto: int, time: float) -> wp.vec2:
+    """(key k as a float, blend a): the points at ``time`` are (1 - a) key k + a key k + 1 (clamped)."""
     first = md.proto_deform_time_first[proto]
     count = md.proto_deform_time_count[proto]
     k = int(0)
@@ -133,6 +130,21 @@ def deform_hit(scene: SceneData, i: int, proto: int, oo: wp.vec3, dd: wp.vec3, t
             k += 1
         dt = md.deform_time[first + k + 1] - md.deform_time[first + k]
         a = wp.clamp(wp.where(dt > 0.0, (time - md.deform_time[first + k]) / dt, 0.0), 0.0, 1.0)
+    return wp.vec2(float(k), a)
+
+
+@wp.func
+def deform_hit(scene: SceneData, i: int, proto: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> Hit:
+    """Closest hit (object space) in a deforming prototype at ``time``: its triangle BVH (boxes over all
+    keys), then Moller-Trumbore on the vertices blended at ``time``; Warp's barycentric convention
+    (p = u p0 + v p1 + (1 - u - v) p2) and normal (p1 - p0) x (p2 - p0)."""
+    md = scene.motion
+    hit = Hit()
+    hit.obj = -1
+    hit.t = t_max
+    ka = deform_key(md, proto, time)
+    k = int(ka[0])
+    a = ka[1]
     tri0 = md.proto_deform_tri_first[proto]
     query = wp.bvh_query_ray(md.proto_deform_bvh[proto], oo, dd)
     f = int(0)
@@ -207,143 +219,117 @@ def scene_intersect_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, t
     return hit
 
 
-def deform_rows(motion, prototypes, device: str, keep: list) -> dict:
-    """Host: the deforming prototypes' tables and triangle BVHs (boxes: union over the keys, padded
-    outwards by a relative 1e-6 of the prototype's size and rounded outwards to float32)."""
-    from .bounds import round_down, round_up
-
-    n_proto = max(len(prototypes), 1)
-    bvh = np.zeros(n_proto, np.uint64)
-    t_first = np.zeros(n_proto, np.int32)
-    t_count = np.zeros(n_proto, np.int32)
-    p_first = np.zeros(n_proto, np.int32)
-    p_num = np.zeros(n_proto, np.int32)
-    tri_first = np.zeros(n_proto, np.int32)
-    times, points, tris = [np.zeros(1, np.float32)], [np.zeros((1, 3), np.float32)], [np.zeros(3, np.int32)]
-    rows_t, rows_p, rows_tri = 1, 1, 3
-    for index, keys in sorted((motion.prototypes if motion is not None else {}).items()):
-        proto = prototypes[index]
-        tri = np.asarray(proto.triangles, np.int32).reshape(-1, 3)
-        if not len(tri):
-            continue
-        corners = keys.points[:, tri]  # [K, T, 3, 3]
-        lo = corners.min(axis=(0, 2)).astype(np.float64)
-        hi = corners.max(axis=(0, 2)).astype(np.float64)
-        pad = 1e-6 * float(np.linalg.norm(hi.max(0) - lo.min(0))) + 1e-30
-        b_lo = wp.array(round_down(lo - pad), dtype=wp.vec3, device=device)
-        b_hi = wp.array(round_up(hi + pad), dtype=wp.vec3, device=device)
-        tree = wp.Bvh(b_lo, b_hi)
-        keep += [b_lo, b_hi, tree]
-        bvh[index] = tree.id
-        t_first[index], t_count[index] = rows_t, len(keys.times)
-        p_first[index], p_num[index] = rows_p, keys.points.shape[1]
-        tri_first[index] = rows_tri
-        times.append(keys.times.astype(np.float32))
-        points.append(keys.points.reshape(-1, 3).astype(np.float32))
-        tris.append(tri.reshape(-1))
-        rows_t += len(keys.times)
-        rows_p += keys.points.shape[0] * keys.points.shape[1]
-        rows_tri += tri.size
-    return {"bvh": bvh, "t_first": t_first, "t_count": t_count, "p_first": p_first, "p_num": p_num,
-            "tri_first": tri_first, "times": np.concatenate(times), "points": np.concatenate(points),
-            "tris": np.concatenate(tris)}
+@wp.func
+def scene_occluded_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
+    """traverse.scene_occluded with every moving object where it is at ``time`` (shadow rays)."""
+    query = wp.bvh_query_ray(scene.bvh, o, d)
+    i = int(0)
+    while wp.bvh_query_next(query, i, t_max):
+        m = object_world_to_object(scene, i, time)
+        oo = wp.transform_point(m, o)
+        dd = wp.transform_vector(m, d)
+        kind = scene.obj_kind[i]
+        proto = scene.obj_proto[i]
+        if kind == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
+            if deform_hit(scene, i, proto, oo, dd, t_max, time).obj >= 0:
+                return True
+        elif kind == OBJ_MESH and scene.alpha_cutouts != 0:
+            if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
+                return True
+        elif kind == OBJ_MESH:
+            if wp.mesh_query_ray_anyhit(scene.proto_mesh[proto], oo, dd, t_max):
+                return True
+        else:
+            r = ray_shape(kind, oo, dd, scene.obj_params[i], t_max)
+            if r[0] < t_max:
+                return True
+    return False
 
 
-def motion_rows(motion, inst_rows: np.ndarray, n_shape: int, camera_paths) -> tuple[dict, dict]:
-    """Host: key tables for the device (numpy) and camera path -> (first, count).
+@wp.func
+def _max_abs(v: wp.vec3) -> float:
+    return wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
 
-    Object rows are mesh placements (``inst_rows``, the drawn instance rows) then shapes, as in
-    build_device_scene.
+
+@wp.func
+def resolve_surface_at(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3, time: float) -> Surface:
+    """traverse.resolve_surface for a hit of ``scene_intersect_at`` at ``time``: the surface where the
+    object is at ``time`` (position, normals, tangents), so shadow rays and bounces leave it there.
+
+    A rigidly moving object is resolved in the render-time scene (the ray carried there by
+    rest_pose_transfer, so the hit, t and barycentrics stay valid) and the result carried back by
+    the inverse map (points and tangents by it, normals by its inverse transpose).  A deforming mesh
+    gets its point and geometric normal from the vertices blended at ``time`` (deform_hit's normal);
+    its shading normal is the render-time one, kept on the geometric normal's side.
     """
-    n_obj = len(inst_rows) + n_shape
-    first = np.full(max(n_obj, 1), -1, np.int32)
-    count = np.zeros(max(n_obj, 1), np.int32)
-    parts = []
-    rows = 0
-
-    def add(keys) -> tuple[int, int]:
-        nonlocal rows
-        parts.append(keys)
-        rows += len(keys.times)
-        return rows - len(keys.times), len(keys.times)
-
-    cams = {}
-    if motion is not None:
-        for obj, row in enumerate(inst_rows):
-            k = motion.instances.get(int(row))
-            if k is not None:
-                first[obj], count[obj] = add(k)
-        for j in range(n_shape):
-            k = motion.shapes.get(j)
-            if k is not None:
-                first[len(inst_rows) + j], count[len(inst_rows) + j] = add(k)
-        for path in camera_paths:
-            k = motion.cameras.get(path)
-            if k is not None:
-                cams[path] = add(k)
-    if parts:
-        table = {
-            "time": np.concatenate([k.times for k in parts]).astype(np.float32),
-            "translation": np.concatenate([k.translation for k in parts]).astype(np.float32),
-            "rotation": np.concatenate([k.rotation for k in parts]).astype(np.float32),
-            "stretch": np.concatenate([k.stretch for k in parts]).astype(np.float32),
-        }
-    else:
-        table = {"time": np.zeros(1, np.float32), "translation": np.zeros((1, 3), np.float32),
-                 "rotation": np.array([[0, 0, 0, 1]], np.float32), "stretch": np.eye(3, dtype=np.float32)[None]}
-    table["first"], table["count"] = first, count
-    return table, cams
+    x = rest_pose_transfer(scene, hit, time)  # world at time -> world at the render time
+    s = resolve_surface(scene, hit, wp.transform_point(x, o), wp.transform_vector(x, d))
+    i = hit.obj
+    xi = wp.inverse(x)
+    s.p = wp.transform_point(xi, s.p)
+    s.ng = normal_to_world(x, s.ng)  # inverse transpose of xi = transpose of x
+    s.ns = normal_to_world(x, s.ns)
+    s.dpdu = wp.transform_vector(xi, s.dpdu)
+    s.dpdv = wp.transform_vector(xi, s.dpdv)
+    proto = scene.obj_proto[i]
+    if scene.obj_kind[i] == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
+        md = scene.motion
+        ka = deform_key(md, proto, time)
+        k = int(ka[0])
+        a = ka[1]
+        tri0 = md.proto_deform_tri_first[proto]
+        p0 = deform_vertex(md, proto, md.deform_tris[tri0 + 3 * hit.face], k, a)
+        p1 = deform_vertex(md, proto, md.deform_tris[tri0 + 3 * hit.face + 1], k, a)
+        p2 = deform_vertex(md, proto, md.deform_tris[tri0 + 3 * hit.face + 2], k, a)
+        w2o = object_world_to_object(scene, i, time)
+        s.p = wp.transform_point(wp.inverse(w2o), hit.u * p0 + hit.v * p1 + (1.0 - hit.u - hit.v) * p2)
+        s.ng = normal_to_world(w2o, hit.n_obj)
+        if wp.dot(s.ns, s.ng) < 0.0:
+            s.ns = -s.ns
+        extent = wp.max(wp.max(wp.length(p1 - p0), wp.length(p2 - p0)), wp.length(p2 - p1))
+        s.offset = wp.max(s.offset, _OFFSET_ABS + _OFFSET_REL * extent)
+    s.offset = wp.max(s.offset, _OFFSET_ABS + _OFFSET_REL * _max_abs(s.p))
+    s.front = wp.where(wp.dot(d, s.ng) < 0.0, 1, 0)
+    s.cos_view = wp.abs(wp.dot(wp.normalize(d), s.ng))
+    return s
 
 
-def upload_motion(table: dict, device: str, keep: list, deform: dict | None = None) -> MotionData:
-    """MotionData from motion_rows' table and deform_rows' (None: no deforming mesh)."""
-    md = MotionData()
-    if deform is None:
-        deform = deform_rows(None, [], device, keep)
-    md.proto_deform_bvh = wp.array(deform["bvh"], dtype=wp.uint64, device=device)
-    md.proto_deform_time_first = wp.array(deform["t_first"], dtype=int, device=device)
-    md.proto_deform_time_count = wp.array(deform["t_count"], dtype=int, device=device)
-    md.proto_deform_point_first = wp.array(deform["p_first"], dtype=int, device=device)
-    md.proto_deform_num_points = wp.array(deform["p_num"], dtype=int, device=device)
-    md.proto_deform_tri_first = wp.array(deform["tri_first"], dtype=int, device=device)
-    md.deform_time = wp.array(deform["times"], dtype=float, device=device)
-    md.deform_points = wp.array(deform["points"], dtype=wp.vec3, device=device)
-    md.deform_tris = wp.array(deform["tris"], dtype=int, device=device)
-    keep += [md.proto_deform_bvh, md.proto_deform_time_first, md.proto_deform_time_count, md.proto_deform_point_first,
-             md.proto_deform_num_points, md.proto_deform_tri_first, md.deform_time, md.deform_points, md.deform_tris]
-    md.key_time = wp.array(table["time"], dtype=float, device=device)
-    md.key_translation = wp.array(table["translation"], dtype=wp.vec3, device=device)
-    md.key_rotation = wp.array(table["rotation"], dtype=wp.quat, device=device)
-    md.key_stretch = wp.array(table["stretch"], dtype=wp.mat33, device=device)
-    md.obj_key_first = wp.array(table["first"], dtype=int, device=device)
-    md.obj_key_count = wp.array(table["count"], dtype=int, device=device)
-    keep += [md.key_time, md.key_translation, md.key_rotation, md.key_stretch, md.obj_key_first, md.obj_key_count]
-    return md
+_TRAVERSALS: dict = {}
 
 
-def set_camera_shutter(cam: CameraData, scene, settings, camera_path: str, dev) -> None:
-    """Fill CameraData's shutter fields and camera keys for a render with the motion features."""
-    from ..camera.shutter import render_shutter
+def make_timed_traversal(features):
+    """``(intersect, occluded)`` for an integrator's secondary rays, each taking the camera sample's time last.
 
-    shutter = render_shutter(scene, settings, camera_path)
-    cam.shutter_open = float(shutter.open)
-    cam.exposure = float(shutter.exposure)
-    cam.line_time = float(shutter.line_time) if shutter.rolling else 0.0
-    cam.scan_order = int(shutter.scan_order)
-    cam.blur = int(shutter.blur)
-    first, count = (dev.camera_keys or {}).get(camera_path, (-1, 0))
-    cam.key_first = int(first)
-    cam.key_count = int(count)
+    With ``features.timed`` they are scene_intersect_at / scene_occluded_at (every moving object at the
+    sample's time); otherwise the static traversal, the time ignored (the same code as before motion
+    blur: no motion table is read).
+    """
+    timed = bool(features.timed)
+    if timed in _TRAVERSALS:
+        return _TRAVERSALS[timed]
 
+    @wp.func
+    def intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
+        if wp.static(timed):
+            return scene_intersect_at(scene, o, d, t_max, time)
+        return scene_intersect(scene, o, d, t_max)
 
+    @wp.func
+    def occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
+        if wp.static(timed):
+            return scene_occluded_at(scene, o, d, t_max, time)
+        return scene_occluded(scene, o, d, t_max)
+
+    _TRAVERSALS[timed] = (intersect, occluded)
+    return intersect, occluded
 @wp.func
 def rest_pose_transfer(scene: SceneData, hit: Hit, time: float) -> wp.mat44:
     """World-to-world map carrying the hit object's pose at ``time`` to its pose at the render time.
 
-    The shell applies it to the camera ray and the camera: the ray keeps its object-space origin and
-    direction (``hit`` stays valid, t included) and the integrator's ``resolve_surface`` (which uses
-    the render-time matrices) sees a consistent hit (point, normals, front/back side, view angle and,
-    for rigid motion, distances from the camera); shading then happens in the render-time scene.
+    The ray keeps its object-space origin and direction (``hit`` stays valid, t included), so
+    ``resolve_surface`` (which uses the render-time matrices) sees a consistent hit.  The shell applies
+    it to the camera ray and camera for the AOVs and denoiser guides (render-time ground truth);
+    shading and the integrators' own rays happen at the sample's time (resolve_surface_at).
     Identity for a miss, a static object or a deforming mesh (shaded on its render-time triangle).
     """
     m = wp.identity(n=4, dtype=float)

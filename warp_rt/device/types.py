@@ -28,20 +28,20 @@ WRAP_CLAMP = wp.constant(int(WrapMode.CLAMP))
 WRAP_REPEAT = wp.constant(int(WrapMode.REPEAT))
 WRAP_MIRROR = wp.constant(int(WrapMode.MIRROR))
 
-#: UsdPreviewSurface inputs a texture binding can feed (TexBindingData.input).
+#: UsdPreviewSurface inputs a texture binding can feed (TexBindingData.input: the index here, derived below).
 TEXTURE_INPUTS = ("diffuseColor", "emissiveColor", "specularColor", "metallic", "roughness", "clearcoat",
                   "clearcoatRoughness", "opacity", "ior", "normal", "occlusion")
-IN_DIFFUSE = wp.constant(0)
-IN_EMISSIVE = wp.constant(1)
-IN_SPECULAR = wp.constant(2)
-IN_METALLIC = wp.constant(3)
-IN_ROUGHNESS = wp.constant(4)
-IN_CLEARCOAT = wp.constant(5)
-IN_CLEARCOAT_ROUGHNESS = wp.constant(6)
-IN_OPACITY = wp.constant(7)
-IN_IOR = wp.constant(8)
-IN_NORMAL = wp.constant(9)
-IN_OCCLUSION = wp.constant(10)
+IN_DIFFUSE = wp.constant(TEXTURE_INPUTS.index("diffuseColor"))
+IN_EMISSIVE = wp.constant(TEXTURE_INPUTS.index("emissiveColor"))
+IN_SPECULAR = wp.constant(TEXTURE_INPUTS.index("specularColor"))
+IN_METALLIC = wp.constant(TEXTURE_INPUTS.index("metallic"))
+IN_ROUGHNESS = wp.constant(TEXTURE_INPUTS.index("roughness"))
+IN_CLEARCOAT = wp.constant(TEXTURE_INPUTS.index("clearcoat"))
+IN_CLEARCOAT_ROUGHNESS = wp.constant(TEXTURE_INPUTS.index("clearcoatRoughness"))
+IN_OPACITY = wp.constant(TEXTURE_INPUTS.index("opacity"))
+IN_IOR = wp.constant(TEXTURE_INPUTS.index("ior"))
+IN_NORMAL = wp.constant(TEXTURE_INPUTS.index("normal"))
+IN_OCCLUSION = wp.constant(TEXTURE_INPUTS.index("occlusion"))
 
 
 @wp.struct
@@ -70,6 +70,7 @@ class MaterialData:
     sheen: wp.vec3  # sheen weight x sheen_color, normalised (warp_rt.bsdf.sheen); 0: no sheen lobe
     sheen_loss: float  # what the sheen takes from the base below it (the base is scaled by 1 - sheen_loss)
     sheen_roughness: float  # Charlie r
+    diffuse_roughness: float  # energy-preserving Oren-Nayar roughness in [0, 1] (warp_rt.bsdf.oren_nayar); 0: Lambert
 
 
 @wp.struct
@@ -166,7 +167,7 @@ class SceneBox:
 
 @wp.struct
 class MotionData:
-    """Transform keys of moving objects and cameras (warp_rt.device.motion; one-row placeholders when static)."""
+    """Transform keys of moving objects and cameras (warp_rt.upload.motion; one-row placeholders when static)."""
 
     key_time: wp.array(dtype=float)  # [K] time-code offsets from the render time
     key_translation: wp.array(dtype=wp.vec3)  # [K]
@@ -195,7 +196,7 @@ class SceneData:
     ``wp.Mesh`` per prototype, never a copy per instance.
     """
 
-    bvh: wp.uint64  # top-level BVH over objects (world space), boxes padded (device.bounds)
+    bvh: wp.uint64  # top-level BVH over objects (world space), boxes padded (upload.bounds)
     box: SceneBox  # where camera rays from afar start (traverse.scene_entry)
     obj_kind: wp.array(dtype=int)  # [O] OBJ_*
     obj_proto: wp.array(dtype=int)  # [O] prototype index (meshes) or -1
@@ -205,7 +206,7 @@ class SceneData:
     obj_double_sided: wp.array(dtype=int)  # [O]
     obj_instance_id: wp.array(dtype=wp.uint32)  # [O]
     obj_semantic_id: wp.array(dtype=wp.uint32)  # [O]
-    proto_mesh: wp.array(dtype=wp.uint64)  # [P] wp.Mesh ids (padded BVH: warp_rt.device.padded_mesh)
+    proto_mesh: wp.array(dtype=wp.uint64)  # [P] wp.Mesh ids (padded BVH: warp_rt.upload.padded_mesh)
     proto_tri_offset: wp.array(dtype=int)  # [P] first row of the prototype in the triangle tables
     proto_has_normals: wp.array(dtype=int)  # [P]
     corner_normals: wp.array(dtype=wp.vec3)  # [3 * T_total] prototype-local shading normals
@@ -252,6 +253,7 @@ class SceneData:
     # then the light/shadow-link bitsets (24 bits per float, exact: warp_rt.lights.linking)
     num_portals: int  # the dome's PortalLights: RECT rows lights[num_lights:num_lights + num_portals] (lights.dome)
     alpha_cutouts: int  # 1 when any material has one (traversal then checks candidate hits)
+    single_mesh: int  # 1 when the scene is one mesh object without cut-outs: traversal skips the top level
     mat_cutout_binding: wp.array(dtype=int)  # [M] row of tex_bindings of the opacity texture, -1 none
     motion: MotionData  # moving objects (read only by kernels compiled with motion_blur)
 
@@ -269,7 +271,7 @@ class CameraData:
     height: int
     # physical camera (warp_rt.device.lens; read only by kernels whose Features ask for it)
     lens_fc: wp.vec4  # fx, fy, cx, cy [px] at the render size, OpenCV pixel convention
-    lens_k0: wp.vec4  # opencvPinhole: k1 k2 p1 p2; opencvFisheye: k1 k2 k3 k4; ftheta: k0 k1 k2 k3
+    lens_k0: wp.vec4  # opencvPinhole: k1 k2 p1 p2; opencvFisheye: k1 k2 k3 k4; ftheta, kannalaBrandtK3: k0 k1 k2 k3
     lens_k1: wp.vec4  # opencvPinhole: k3 k4 k5 k6; ftheta: k4
     lens_k2: wp.vec4  # opencvPinhole: s1 s2 s3 s4
     lens_max_theta: float  # largest angle from the optical axis [rad]

@@ -1,6 +1,6 @@
 """What every emitter kind shares: the LightSample struct, named tolerances and small sampling helpers.
 
-Conventions (see ``device.types.LightData``, ``device.build.light_rows``, ``scene.Light``):
+Conventions (see ``device.types.LightData``, ``upload.emitters.light_rows``, ``scene.Light``):
 a light's frame has ``position`` as its world origin and ``axis_x/y/z`` the world images of the
 local axes, scale included.  A :class:`LightSample` with ``pdf == 0`` is a delta sample:
 ``li`` already holds the delta's contribution (I / d^2 or E) and is used without dividing by a

@@ -1,6 +1,6 @@
 """Emissive triangles (meshes with an emissive material, UsdLux MeshLightAPI): one emitter row per triangle.
 
-Rows are laid out per placement by the host (``device.build.emitter_rows``); a triangle is
+Rows are laid out per placement by the host (``upload.emitters.emitter_rows``); a triangle is
 picked by power through ``emitter_cdf`` (binary search), then a uniform point on it.  Not a
 UsdLux tag: the light sampler treats all rows as one group.
 """

@@ -22,7 +22,7 @@ import numpy as np
 import warp as wp
 
 from ..device.intersect import ray_shape
-from ..device.traverse import mesh_hit_cutouts, scene_occluded
+from ..device.traverse import mesh_hit_cutouts
 from ..device.types import OBJ_MESH, SceneData
 
 def resolve_links(stage, lights: tuple, instance_paths: dict[int, tuple[str, int]], warnings) -> tuple:
@@ -159,20 +159,25 @@ def occluded_except(scene: SceneData, row: int, o: wp.vec3, d: wp.vec3, t_max: f
 
 
 def make_shadow_occluded(features):
-    """``shadow_occluded(scene, k, o, d, t_max) -> bool``: a shadow ray toward light row k (-1: an emitter/dome).
+    """``shadow_occluded(scene, k, o, d, t_max, time) -> bool``: a shadow ray toward light row k (-1: an
+    emitter/dome) at the camera sample's ``time``.
 
-    Without ``features.light_linking`` it is ``scene_occluded``; with it, blockers outside
-    light k's shadow link are ignored.
+    Without ``features.light_linking`` it is the timed traversal's occlusion test
+    (``device.motion.make_timed_traversal``: ``scene_occluded`` for a static scene); with it, blockers
+    outside light k's shadow link are ignored (those rays are tested in the render-time pose).
     """
+    from ..device.motion import make_timed_traversal
+
     linking = bool(getattr(features, "light_linking", False))
+    _, occluded = make_timed_traversal(features)
 
     @wp.func
-    def shadow_occluded(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
+    def shadow_occluded(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
         if wp.static(linking):
             if k >= 0:
                 row = scene.lights[k].shadow_row
                 if row >= 0:
                     return occluded_except(scene, row, o, d, t_max)
-        return scene_occluded(scene, o, d, t_max)
+        return occluded(scene, o, d, t_max, time)
 
     return shadow_occluded

@@ -30,6 +30,7 @@ else one gprim.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -38,8 +39,8 @@ from pxr import Usd, UsdGeom
 
 from ..errors import StageError
 from ..scene import AnalyticShapes, Instances, MeshPrototype, WarningLog
-from ..scene_checks import drawable_transforms
-from . import geometry, points_curves
+from ..scene_checks import FLOAT32_MAX, drawable_transforms
+from . import geometry, points_curves, subdiv_lod
 
 #: Purposes that a final-quality render draws by default (``guide`` and ``proxy`` are
 #: skipped; ``StageOptions.purposes`` / ``--purpose`` chooses others besides ``default``).
@@ -116,7 +117,8 @@ class Placer:
     """Walks a stage and accumulates prototypes, placements and analytic shapes."""
 
     def __init__(self, source: str, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache, materials, semantics,
-                 warnings: WarningLog, purposes: tuple[str, ...] = DRAWN_PURPOSES, subdiv_level: int | None = None):
+                 warnings: WarningLog, purposes: tuple[str, ...] = DRAWN_PURPOSES, subdiv_level: int | None = None,
+                 subdiv_view=None):
         self.source = source
         self.purposes = tuple(purposes)
         self.time = time
@@ -125,6 +127,7 @@ class Placer:
         self.semantics = semantics
         self.warnings = warnings
         self.subdiv_level = subdiv_level  # refinement of subdivision surfaces (see geometry.build_mesh)
+        self.subdiv_view = subdiv_view  # subdiv_lod.SubdivView: level per mesh when subdiv_level is None
         self.prototypes: list[MeshPrototype] = []
         self._prototype_cache: dict[tuple, int | None] = {}
         self._items_cache: dict[str, list[DrawItem]] = {}
@@ -158,13 +161,16 @@ class Placer:
         spec = None
         shape_rows = None
         if prim.IsA(UsdGeom.Mesh):
-            index = self._mesh_prototype(prim, path)
+            index = self._mesh_prototype(prim, path, worlds)
         elif prim.IsA(UsdGeom.Points):
             shape_rows = points_curves.points_shapes(prim, self.time, f"{self.source}: {path}")
         elif prim.IsA(UsdGeom.BasisCurves):
-            shape_rows, normals = points_curves.curves_shapes(prim, self.time, f"{self.source}: {path}")
-            if normals:
-                self._warn_once("BasisCurves normals (oriented ribbons) not honoured: drawn as round tubes", path)
+            index, why = self._ribbon_prototype(prim, path)  # authored normals: oriented ribbons
+            if why:  # no usable normals: round tubes of their widths (the schema's widths-only curves)
+                shape_rows, normals = points_curves.curves_shapes(prim, self.time, f"{self.source}: {path}",
+                                                                  lambda reason: self._warn_once(reason, path))
+                if normals:
+                    self._warn_once(f"BasisCurves {why}: drawn as round tubes", path)
         elif type_name in geometry.TESSELLATED_TYPES:
             index = self._tessellated_prototype(prim, path)
         elif type_name in geometry.ANALYTIC_TYPES:
@@ -290,13 +296,41 @@ class Placer:
 
     # -- prototypes ------------------------------------------------------
 
-    def _mesh_prototype(self, prim: Usd.Prim, path: str) -> int | None:
-        key = ("mesh", _source_path(prim), geometry.material_key(prim, self.materials, self.time))
+    def _mesh_prototype(self, prim: Usd.Prim, path: str, worlds: np.ndarray) -> int | None:
+        level, auto = self.subdiv_level, None
+        if level is None and self.subdiv_view is not None:  # one prototype per level the placements need
+            level = auto = subdiv_lod.mesh_level(prim, self.time, worlds, self.subdiv_view, f"{self.source}: {path}")
+        key = ("mesh", _source_path(prim), geometry.material_key(prim, self.materials, self.time), level)
         if key not in self._prototype_cache:
             proto = geometry.build_mesh(prim, self.time, key[2], self.warnings, f"{self.source}: {path}", path,
-                                        materials=self.materials.materials, subdiv_level=self.subdiv_level)
+                                        materials=self.materials.materials, subdiv_level=level)
+            if proto is not None and auto is not None and proto.subdivision:
+                proto = dataclasses.replace(proto, subdivision=f"{proto.subdivision} ({self.subdiv_view.describe()})")
             self._prototype_cache[key] = self._add_prototype(proto)
         return self._prototype_cache[key]
+
+    def _ribbon_prototype(self, prim: Usd.Prim, path: str) -> tuple[int | None, str]:
+        """(prototype index or None, "") of a BasisCurves' oriented ribbons, or (None, why not) for tubes."""
+        key = ("ribbon", _source_path(prim))
+        if key in self._prototype_cache:
+            return self._prototype_cache[key], ""
+        ribbon, why = points_curves.ribbon_mesh(prim, self.time, f"{self.source}: {path}",
+                                                lambda reason: self._warn_once(reason, path))
+        if ribbon is None:
+            return None, why
+        proto = None
+        if len(ribbon.triangles):
+            per_element = {int(e): self.materials.index_for_constant(prim, self.time, int(e))
+                           for e in np.unique(ribbon.element)}
+            proto = MeshPrototype(
+                path=path, points=np.clip(ribbon.points, -FLOAT32_MAX, FLOAT32_MAX).astype(np.float32), triangles=ribbon.triangles.astype(np.int32),
+                corner_normals=ribbon.corner_normals.astype(np.float32),
+                triangle_materials=np.array([per_element[int(e)] for e in ribbon.element], np.int32),
+                double_sided=True)  # a ribbon is a flat sheet: both sides are its surface
+        else:
+            self._warn_once("BasisCurves has nothing to draw (no points, or zero widths)", path)
+        self._prototype_cache[key] = self._add_prototype(proto)
+        return self._prototype_cache[key], ""
 
     def _tessellated_prototype(self, prim: Usd.Prim, path: str) -> int | None:
         params = geometry.tessellated_params(prim, self.time, f"{self.source}: {path}")
@@ -346,11 +380,16 @@ class Placer:
                 materials[e] = self.materials.index_for_constant(prim, self.time, e)
             self._shape_info.append((int(kind), tuple(float(x) for x in params), materials[e], double_sided, path))
         n = len(worlds)
+        matrix = (worlds[:, None] @ shapes.frame[None]).reshape(n * k, 4, 4)
+        keep = drawable_transforms(matrix)  # a far point with a tiny width: its inverse leaves float32
+        if not np.all(keep):
+            self._warn_once(f"{prim.GetTypeName()} elements whose placement is beyond the float32 range (or of zero "
+                            "size): not drawn", path)
         rows = self._shape_rows
-        rows.matrix.append((worlds[:, None] @ shapes.frame[None]).reshape(n * k, 4, 4))
-        rows.handle.append(np.repeat(handles, k))
-        rows.semantic.append(np.full(n * k, self._semantic(prim, fallback), np.uint32))
-        rows.prototype.append(np.tile(np.arange(base, base + k, dtype=np.int64), n))
+        rows.matrix.append(matrix[keep])
+        rows.handle.append(np.repeat(handles, k)[keep])
+        rows.semantic.append(np.full(int(keep.sum()), self._semantic(prim, fallback), np.uint32))
+        rows.prototype.append(np.tile(np.arange(base, base + k, dtype=np.int64), n)[keep])
 
     def _shapes(self, instance_ids: np.ndarray) -> AnalyticShapes:
         if not self._shape_info:
