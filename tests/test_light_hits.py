@@ -29,7 +29,7 @@ def compare_kernel(scene: SceneData, o: wp.array(dtype=wp.vec3), d: wp.array(dty
     i = wp.tid()
     bvh_out[i] = lights_met(scene, o[i], d[i], t_max[i], o[i], 0.0, -1)
     total = wp.vec3(0.0, 0.0, 0.0)
-    for k in range(scene.num_lights):
+    for k in range(scene.light.num_lights):
         r = light_le(scene, k, o[i], d[i], t_max[i])
         total = total + wp.vec3(r[1], r[2], r[3])
     loop_out[i] = total
@@ -60,7 +60,7 @@ def test_bvh_lights_met_equals_loop_over_all_lights():
     rng = np.random.default_rng(5)
     lights = mixed_lights(rng)
     dev = build_device_scene(make_scene(lights=lights), "cpu")
-    assert dev.data.num_bounded_lights == 40 and dev.data.num_unbounded_lights == 6
+    assert dev.data.light.num_bounded_lights == 40 and dev.data.light.num_unbounded_lights == 6
     n = 4000
     o = rng.uniform(-4, 4, (n, 3))
     # half the rays aim at a light's centre (so many hit), half are random

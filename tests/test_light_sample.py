@@ -114,9 +114,9 @@ def emitter_table_kernel(scene: SceneData, p: wp.vec3, n: wp.vec3, prob: wp.arra
                          irradiance: wp.array(dtype=wp.vec3)):
     """Selection probability per emitter row and the exact irradiance summed over rows."""
     e = wp.vec3(0.0, 0.0, 0.0)
-    for i in range(scene.num_emitters):
+    for i in range(scene.light.num_emitters):
         prob[i] = emitter_select_prob(scene, i)
-        e = e + emitter_irradiance_unshadowed(scene.emitters[i], p, n)
+        e = e + emitter_irradiance_unshadowed(scene.light.emitters[i], p, n)
     irradiance[0] = e
 
 
@@ -127,7 +127,7 @@ def emitter_row_kernel(scene: SceneData, obj: wp.array(dtype=int), face: wp.arra
     r = emitter_row(scene, obj[i], face[i])
     row[i] = r
     if r >= 0:
-        v0[i] = scene.emitters[r].v0
+        v0[i] = scene.light.emitters[r].v0
 
 
 def make_any_light_kernel():
@@ -589,7 +589,7 @@ def run_emitters(data: SceneData, p, n: int = N, seed: int = 3) -> dict:
 
 
 def emitter_reference(data: SceneData, p, n) -> tuple[np.ndarray, float]:
-    prob = wp.zeros(data.num_emitters, float, device=DEVICE)
+    prob = wp.zeros(data.light.num_emitters, float, device=DEVICE)
     irr = wp.zeros(1, wp.vec3, device=DEVICE)
     wp.launch(emitter_table_kernel, dim=1, inputs=[data, wp.vec3(*p), wp.vec3(*n), prob, irr], device=DEVICE)
     return prob.numpy(), float(irr.numpy()[0, 0])
@@ -670,7 +670,7 @@ def test_light_sampler_sums_lights_and_emitters(warp_cpu):
               Light("/R", LightKind.RECT, rect_m, (0.7, 1.4, 2.1), width=1.0, height=2.0)]
     scene = lamp.replace(lights=tuple(lights))
     dev = build_device_scene(scene, DEVICE)
-    assert dev.data.num_lights == 2 and dev.data.num_emitters == 2
+    assert dev.data.light.num_lights == 2 and dev.data.light.num_emitters == 2
     _, e_emit = emitter_reference(dev.data, p, n)
     # point light: I cos / d^2; rect: Lambert polygon formula per channel
     to_pt = np.array([1.0, 0.0, 3.0])

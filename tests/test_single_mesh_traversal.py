@@ -24,7 +24,7 @@ def _cast(handle, o, d, single: int):
     n = len(o)
     oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)
     t, prim, nrm = wp.zeros(n, dtype=float), wp.zeros(n, dtype=int), wp.zeros(n, dtype=wp.vec3)
-    handle.data.single_mesh = single
+    handle.data.geom.single_mesh = single
     wp.launch(cast_kernel, dim=n, inputs=[handle.data, 0, oa, da, t, prim, nrm])
     return t.numpy(), prim.numpy(), nrm.numpy()
 
@@ -32,7 +32,7 @@ def _cast(handle, o, d, single: int):
 def test_single_mesh_fast_path_equals_two_level_traversal():
     pts, tris = _bumpy_grid()
     handle = build_mesh(pts, tris, "cpu")
-    assert handle.data.single_mesh == 1
+    assert handle.data.geom.single_mesh == 1
     rng = np.random.default_rng(7)
     o = rng.uniform(-1.5, 1.5, (4000, 3)).astype(np.float32)
     o[:, 2] = rng.uniform(-2, 2, len(o))

@@ -144,13 +144,13 @@ def main(argv=None) -> int:
     scratch_prim = wp.zeros(n, dtype=int)
     scratch_n = wp.zeros(n, dtype=wp.vec3)
 
-    single = handle.data.single_mesh
+    single = handle.data.geom.single_mesh
 
     def cast(order: str, single_mesh: int = 0, out: str | None = None):
         oa, da = arrays[order]
 
         def run():
-            handle.data.single_mesh = single_mesh  # the struct is copied into the launch
+            handle.data.geom.single_mesh = single_mesh  # the struct is copied into the launch
             wp.launch(cast_kernel, dim=n, inputs=[handle.data, 0, oa, da, outs[out or order], scratch_prim, scratch_n])
 
         return run
@@ -183,7 +183,7 @@ def main(argv=None) -> int:
     m = len(so)
     soa, sda, dista = wp.array(so, dtype=wp.vec3), wp.array(sd, dtype=wp.vec3), wp.array(dist, dtype=float)
     closest, anyhit = wp.zeros(m, dtype=int), wp.zeros(m, dtype=int)
-    mesh_id = int(handle.data.proto_mesh.numpy()[0])  # the padded mesh the renderer queries
+    mesh_id = int(handle.data.geom.proto_mesh.numpy()[0])  # the padded mesh the renderer queries
     med = timed({
         "closest hit": lambda: wp.launch(shadow_closest_kernel, dim=m, inputs=[mesh_id, soa, sda, dista, closest]),
         "any hit": lambda: wp.launch(shadow_anyhit_kernel, dim=m, inputs=[mesh_id, soa, sda, dista, anyhit]),

@@ -23,7 +23,7 @@ def cast_kernel(
     o = origins[i]
     d = dirs[i]
     # rays from afar start just before the scene's box (see traverse.enter_scene), t counted from o
-    t0 = wp.max(scene_entry(scene.box, o, d, 1.0e30), 0.0)
+    t0 = wp.max(scene_entry(scene.geom.box, o, d, 1.0e30), 0.0)
     hit = scene_intersect(scene, o + t0 * d, d, 1.0e30)
     if hit.obj < 0:
         t_out[i] = float(wp.inf)
@@ -31,4 +31,4 @@ def cast_kernel(
     else:
         t_out[i] = hit.t + t0
         prim_out[i] = hit.face
-        normal_out[i] = normal_to_world(scene.obj_world_to_object[hit.obj], hit.n_obj)
+        normal_out[i] = normal_to_world(scene.geom.obj_world_to_object[hit.obj], hit.n_obj)

@@ -57,12 +57,12 @@ def make_surface_material(textured: bool):
     @wp.func
     def surface_material(scene: SceneData, s: Surface) -> MaterialData:
         """The material inputs at surface point s: constants, overridden by connected textures."""
-        m = scene.materials[s.material]
+        m = scene.mat.materials[s.material]
         if wp.static(textured):
-            count = scene.mat_tex_count[s.material]
-            first = scene.mat_tex_first[s.material]
+            count = scene.tex.mat_tex_count[s.material]
+            first = scene.tex.mat_tex_first[s.material]
             for k in range(count):
-                b = scene.tex_bindings[first + k]
+                b = scene.tex.tex_bindings[first + k]
                 if b.input == IN_NORMAL:
                     continue
                 v = binding_value(scene, s, b)
@@ -120,10 +120,10 @@ def make_surface_shading_normal(textured: bool):
         n = s.ns
         if wp.static(textured):
             if s.has_uv != 0:
-                count = scene.mat_tex_count[s.material]
-                first = scene.mat_tex_first[s.material]
+                count = scene.tex.mat_tex_count[s.material]
+                first = scene.tex.mat_tex_first[s.material]
                 for k in range(count):
-                    b = scene.tex_bindings[first + k]
+                    b = scene.tex.tex_bindings[first + k]
                     if b.input == IN_NORMAL:
                         v = binding_value(scene, s, b)
                         t = s.dpdu - s.ns * wp.dot(s.ns, s.dpdu)

@@ -102,7 +102,7 @@ def camera_at(scene: SceneData, cam: CameraData, time: float) -> CameraData:
 def object_world_to_object(scene: SceneData, i: int, time: float) -> wp.mat44:
     first = scene.motion.obj_key_first[i]
     if first < 0:
-        return scene.obj_world_to_object[i]
+        return scene.geom.obj_world_to_object[i]
     return wp.inverse(key_transform(scene.motion, first, scene.motion.obj_key_count[i], time))
 
 
@@ -183,25 +183,25 @@ def scene_intersect_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, t
     hit.t = t_max
     hit.obj = -1
     hit.face = -1
-    query = wp.bvh_query_ray(scene.bvh, o, d)
+    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, hit.t):
         m = object_world_to_object(scene, i, time)
         oo = wp.transform_point(m, o)
         dd = wp.transform_vector(m, d)
-        kind = scene.obj_kind[i]
-        proto = scene.obj_proto[i]
+        kind = scene.geom.obj_kind[i]
+        proto = scene.geom.obj_proto[i]
         deforming = kind == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0)
         if deforming:
             h = deform_hit(scene, i, proto, oo, dd, hit.t, time)
             if h.obj >= 0 and h.t < hit.t:
                 hit = h
-        elif kind == OBJ_MESH and scene.alpha_cutouts != 0:
+        elif kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
             h = mesh_hit_cutouts(scene, i, oo, dd, hit.t)
             if h.obj >= 0 and h.t < hit.t:
                 hit = h
         elif kind == OBJ_MESH:
-            q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[i]], oo, dd, hit.t)
+            q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, hit.t)
             if q.result and q.t < hit.t:
                 hit.t = q.t
                 hit.obj = i
@@ -210,7 +210,7 @@ def scene_intersect_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, t
                 hit.v = q.v
                 hit.n_obj = q.normal
         else:
-            r = ray_shape(kind, oo, dd, scene.obj_params[i], hit.t)
+            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], hit.t)
             if r[0] < hit.t:
                 hit.t = r[0]
                 hit.obj = i
@@ -222,25 +222,25 @@ def scene_intersect_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, t
 @wp.func
 def scene_occluded_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
     """traverse.scene_occluded with every moving object where it is at ``time`` (shadow rays)."""
-    query = wp.bvh_query_ray(scene.bvh, o, d)
+    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, t_max):
         m = object_world_to_object(scene, i, time)
         oo = wp.transform_point(m, o)
         dd = wp.transform_vector(m, d)
-        kind = scene.obj_kind[i]
-        proto = scene.obj_proto[i]
+        kind = scene.geom.obj_kind[i]
+        proto = scene.geom.obj_proto[i]
         if kind == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
             if deform_hit(scene, i, proto, oo, dd, t_max, time).obj >= 0:
                 return True
-        elif kind == OBJ_MESH and scene.alpha_cutouts != 0:
+        elif kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
             if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
                 return True
         elif kind == OBJ_MESH:
-            if wp.mesh_query_ray_anyhit(scene.proto_mesh[proto], oo, dd, t_max):
+            if wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[proto], oo, dd, t_max):
                 return True
         else:
-            r = ray_shape(kind, oo, dd, scene.obj_params[i], t_max)
+            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
             if r[0] < t_max:
                 return True
     return False
@@ -271,8 +271,8 @@ def resolve_surface_at(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3, time:
     s.ns = normal_to_world(x, s.ns)
     s.dpdu = wp.transform_vector(xi, s.dpdu)
     s.dpdv = wp.transform_vector(xi, s.dpdv)
-    proto = scene.obj_proto[i]
-    if scene.obj_kind[i] == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
+    proto = scene.geom.obj_proto[i]
+    if scene.geom.obj_kind[i] == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
         md = scene.motion
         ka = deform_key(md, proto, time)
         k = int(ka[0])
@@ -336,7 +336,7 @@ def rest_pose_transfer(scene: SceneData, hit: Hit, time: float) -> wp.mat44:
     if hit.obj >= 0:
         i = hit.obj
         if scene.motion.obj_key_first[i] >= 0:
-            m = scene.obj_object_to_world[i] * object_world_to_object(scene, i, time)
+            m = scene.geom.obj_object_to_world[i] * object_world_to_object(scene, i, time)
     return m
 
 

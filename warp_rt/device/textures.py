@@ -64,24 +64,24 @@ def wrap_index(i: int, n: int, mode: int) -> int:
 @wp.func
 def texel(scene: SceneData, level: int, channels: int, x: int, y: int) -> wp.vec4:
     """RGBA of one texel, expanded as UsdUVTexture specifies (1 ch: rgb = c0, a = 1; 2 ch: a = c1; 3 ch: a = 1)."""
-    lv = scene.tex_levels[level]
+    lv = scene.tex.tex_levels[level]
     base = lv.offset + (y * lv.width + x) * channels
-    c0 = scene.tex_pixels[base]
+    c0 = scene.tex.tex_pixels[base]
     if channels == 1:
         return wp.vec4(c0, c0, c0, 1.0)
     if channels == 2:
-        return wp.vec4(c0, c0, c0, scene.tex_pixels[base + 1])
-    c1 = scene.tex_pixels[base + 1]
-    c2 = scene.tex_pixels[base + 2]
+        return wp.vec4(c0, c0, c0, scene.tex.tex_pixels[base + 1])
+    c1 = scene.tex.tex_pixels[base + 1]
+    c2 = scene.tex.tex_pixels[base + 2]
     if channels == 3:
         return wp.vec4(c0, c1, c2, 1.0)
-    return wp.vec4(c0, c1, c2, scene.tex_pixels[base + 3])
+    return wp.vec4(c0, c1, c2, scene.tex.tex_pixels[base + 3])
 
 
 @wp.func
 def bilinear(scene: SceneData, level: int, channels: int, s: float, t: float, wrap_s: int, wrap_t: int) -> wp.vec4:
     """Bilinear lookup of one mip level at st (texel centres at (i + 0.5) / W); black outside for WRAP_BLACK."""
-    lv = scene.tex_levels[level]
+    lv = scene.tex.tex_levels[level]
     fx = s * float(lv.width) - 0.5
     fy = (1.0 - t) * float(lv.height) - 0.5
     x0f = wp.floor(fx)
@@ -105,7 +105,7 @@ def bilinear(scene: SceneData, level: int, channels: int, s: float, t: float, wr
 @wp.func
 def sample_texture(scene: SceneData, tex: int, s: float, t: float, lod: float, wrap_s: int, wrap_t: int) -> wp.vec4:
     """Trilinear lookup of texture ``tex`` at st and level of detail ``lod`` (0 = base level)."""
-    td = scene.textures[tex]
+    td = scene.tex.textures[tex]
     top = float(td.num_levels - 1)
     lam = wp.clamp(lod, 0.0, top)
     l0 = int(wp.floor(lam))
@@ -125,7 +125,7 @@ def texture_lod(scene: SceneData, s: Surface, tex: int, det: float) -> float:
     jac = wp.length(wp.cross(s.dpdu, s.dpdv))
     if jac <= _MIN_JACOBIAN:
         return -1.0
-    td = scene.textures[tex]
+    td = scene.tex.textures[tex]
     texels = float(td.width) * float(td.height) * wp.max(det, 1.0e-20)
     cos_v = wp.max(s.cos_view, _MIN_COS)
     return 0.5 * wp.log2(texels / jac) + wp.log2(s.cone_width / cos_v)

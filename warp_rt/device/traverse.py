@@ -98,18 +98,18 @@ def cut_away(scene: SceneData, proto: int, tri: int, u: float, v: float) -> bool
 
     The lookup uses the base mip level (bilinear): presence must not depend on distance.
     """
-    mat = scene.tri_material[tri]
-    row = scene.mat_cutout_binding[mat]
+    mat = scene.geom.tri_material[tri]
+    row = scene.tex.mat_cutout_binding[mat]
     if row < 0:
         return False
-    b = scene.tex_bindings[row]
+    b = scene.tex.tex_bindings[row]
     s = Surface()
-    s.has_uv = scene.proto_has_uvs[proto]
+    s.has_uv = scene.tex.proto_has_uvs[proto]
     if s.has_uv != 0:
-        s.uv = (u * scene.corner_uvs[3 * tri] + v * scene.corner_uvs[3 * tri + 1]
-                + (1.0 - u - v) * scene.corner_uvs[3 * tri + 2])
+        s.uv = (u * scene.tex.corner_uvs[3 * tri] + v * scene.tex.corner_uvs[3 * tri + 1]
+                + (1.0 - u - v) * scene.tex.corner_uvs[3 * tri + 2])
     value = binding_value(scene, s, b)
-    return value[b.channel] < scene.materials[mat].opacity_threshold
+    return value[b.channel] < scene.mat.materials[mat].opacity_threshold
 
 
 @wp.func
@@ -118,8 +118,8 @@ def mesh_hit_cutouts(scene: SceneData, i: int, oo: wp.vec3, dd: wp.vec3, t_max: 
     hit = Hit()
     hit.obj = -1
     hit.t = t_max
-    proto = scene.obj_proto[i]
-    mesh = scene.proto_mesh[proto]
+    proto = scene.geom.obj_proto[i]
+    mesh = scene.geom.proto_mesh[proto]
     inv_len = 1.0 / wp.length(dd)
     t0 = float(0.0)
     layer = int(0)
@@ -127,7 +127,7 @@ def mesh_hit_cutouts(scene: SceneData, i: int, oo: wp.vec3, dd: wp.vec3, t_max: 
         q = wp.mesh_query_ray(mesh, oo + t0 * dd, dd, t_max - t0)
         if not q.result:
             return hit
-        tri = scene.proto_tri_offset[proto] + q.face
+        tri = scene.geom.proto_tri_offset[proto] + q.face
         if not cut_away(scene, proto, tri, q.u, q.v):
             hit.t = t0 + q.t
             hit.obj = i
@@ -150,9 +150,9 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
     hit.t = t_max
     hit.obj = -1
     hit.face = -1
-    if scene.single_mesh != 0:  # one mesh object: its own BVH is the whole scene (no top level)
-        m = scene.obj_world_to_object[0]
-        q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[0]], wp.transform_point(m, o),
+    if scene.geom.single_mesh != 0:  # one mesh object: its own BVH is the whole scene (no top level)
+        m = scene.geom.obj_world_to_object[0]
+        q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[0]], wp.transform_point(m, o),
                               wp.transform_vector(m, d), t_max)
         if q.result and q.t < t_max:
             hit.t = q.t
@@ -162,19 +162,19 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
             hit.v = q.v
             hit.n_obj = q.normal
         return hit
-    query = wp.bvh_query_ray(scene.bvh, o, d)
+    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, hit.t):
-        m = scene.obj_world_to_object[i]
+        m = scene.geom.obj_world_to_object[i]
         oo = wp.transform_point(m, o)
         dd = wp.transform_vector(m, d)
-        kind = scene.obj_kind[i]
-        if kind == OBJ_MESH and scene.alpha_cutouts != 0:
+        kind = scene.geom.obj_kind[i]
+        if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
             h = mesh_hit_cutouts(scene, i, oo, dd, hit.t)
             if h.obj >= 0 and h.t < hit.t:
                 hit = h
         elif kind == OBJ_MESH:
-            q = wp.mesh_query_ray(scene.proto_mesh[scene.obj_proto[i]], oo, dd, hit.t)
+            q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, hit.t)
             if q.result and q.t < hit.t:
                 hit.t = q.t
                 hit.obj = i
@@ -183,7 +183,7 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
                 hit.v = q.v
                 hit.n_obj = q.normal
         else:
-            r = ray_shape(kind, oo, dd, scene.obj_params[i], hit.t)
+            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], hit.t)
             if r[0] < hit.t:
                 hit.t = r[0]
                 hit.obj = i
@@ -195,25 +195,25 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
 @wp.func
 def scene_occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
     """True when anything lies on the ray with 0 <= t < t_max (shadow rays)."""
-    if scene.single_mesh != 0:
-        m = scene.obj_world_to_object[0]
-        return wp.mesh_query_ray_anyhit(scene.proto_mesh[scene.obj_proto[0]], wp.transform_point(m, o),
+    if scene.geom.single_mesh != 0:
+        m = scene.geom.obj_world_to_object[0]
+        return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[0]], wp.transform_point(m, o),
                                         wp.transform_vector(m, d), t_max)
-    query = wp.bvh_query_ray(scene.bvh, o, d)
+    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, t_max):
-        m = scene.obj_world_to_object[i]
+        m = scene.geom.obj_world_to_object[i]
         oo = wp.transform_point(m, o)
         dd = wp.transform_vector(m, d)
-        kind = scene.obj_kind[i]
-        if kind == OBJ_MESH and scene.alpha_cutouts != 0:
+        kind = scene.geom.obj_kind[i]
+        if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
             if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
                 return True
         elif kind == OBJ_MESH:
-            if wp.mesh_query_ray_anyhit(scene.proto_mesh[scene.obj_proto[i]], oo, dd, t_max):
+            if wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max):
                 return True
         else:
-            r = ray_shape(kind, oo, dd, scene.obj_params[i], t_max)
+            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
             if r[0] < t_max:
                 return True
     return False
@@ -236,15 +236,15 @@ def surface_uv_frame(scene: SceneData, surf: Surface, proto: int, hit: Hit) -> S
     s = surf
     tri = s.tri
     w = 1.0 - hit.u - hit.v
-    t0 = scene.corner_uvs[3 * tri]
-    t1 = scene.corner_uvs[3 * tri + 1]
-    t2 = scene.corner_uvs[3 * tri + 2]
+    t0 = scene.tex.corner_uvs[3 * tri]
+    t1 = scene.tex.corner_uvs[3 * tri + 1]
+    t2 = scene.tex.corner_uvs[3 * tri + 2]
     s.uv = hit.u * t0 + hit.v * t1 + w * t2
-    mesh = wp.mesh_get(scene.proto_mesh[proto])
+    mesh = wp.mesh_get(scene.geom.proto_mesh[proto])
     p0 = mesh.points[mesh.indices[3 * hit.face]]
     p1 = mesh.points[mesh.indices[3 * hit.face + 1]]
     p2 = mesh.points[mesh.indices[3 * hit.face + 2]]
-    m = scene.obj_object_to_world[s.obj]
+    m = scene.geom.obj_object_to_world[s.obj]
     dp1 = wp.transform_vector(m, p0 - p2)
     dp2 = wp.transform_vector(m, p1 - p2)
     duv1 = t0 - t2
@@ -295,17 +295,17 @@ def hit_extent(scene: SceneData, hit: Hit, p_obj: wp.vec3) -> float:
     solved in units of their size (spheres, cylinders); a plane's t = -z / d_z is exact.
     """
     i = hit.obj
-    m = scene.obj_object_to_world[i]
-    kind = scene.obj_kind[i]
+    m = scene.geom.obj_object_to_world[i]
+    kind = scene.geom.obj_kind[i]
     if kind == OBJ_MESH:
-        mesh = wp.mesh_get(scene.proto_mesh[scene.obj_proto[i]])
+        mesh = wp.mesh_get(scene.geom.proto_mesh[scene.geom.obj_proto[i]])
         e0 = _max_abs(wp.transform_vector(m, mesh.points[mesh.indices[3 * hit.face]] - p_obj))
         e1 = _max_abs(wp.transform_vector(m, mesh.points[mesh.indices[3 * hit.face + 1]] - p_obj))
         e2 = _max_abs(wp.transform_vector(m, mesh.points[mesh.indices[3 * hit.face + 2]] - p_obj))
         return wp.max(wp.max(e0, e1), e2)
     if kind == 3:  # plane
         return 0.0
-    params = scene.obj_params[i]
+    params = scene.geom.obj_params[i]
     size = wp.max(params[0], 0.5 * params[1])
     scale = wp.max(wp.max(wp.length(wp.vec3(m[0, 0], m[1, 0], m[2, 0])), wp.length(wp.vec3(m[0, 1], m[1, 1], m[2, 1]))),
                    wp.length(wp.vec3(m[0, 2], m[1, 2], m[2, 2])))
@@ -316,17 +316,17 @@ def hit_extent(scene: SceneData, hit: Hit, p_obj: wp.vec3) -> float:
 def hit_point_object(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
     """The hit in the object's frame (see hit_point)."""
     i = hit.obj
-    kind = scene.obj_kind[i]
+    kind = scene.geom.obj_kind[i]
     if kind == OBJ_MESH:
-        mesh = wp.mesh_get(scene.proto_mesh[scene.obj_proto[i]])
+        mesh = wp.mesh_get(scene.geom.proto_mesh[scene.geom.obj_proto[i]])
         p0 = mesh.points[mesh.indices[3 * hit.face]]
         p1 = mesh.points[mesh.indices[3 * hit.face + 1]]
         p2 = mesh.points[mesh.indices[3 * hit.face + 2]]
         return hit.u * p0 + hit.v * p1 + (1.0 - hit.u - hit.v) * p2
-    w2o = scene.obj_world_to_object[i]
+    w2o = scene.geom.obj_world_to_object[i]
     oo = wp.transform_point(w2o, o)
     dd = wp.transform_vector(w2o, d)
-    return project_to_shape(kind, oo + hit.t * dd, scene.obj_params[i], hit.n_obj)
+    return project_to_shape(kind, oo + hit.t * dd, scene.geom.obj_params[i], hit.n_obj)
 
 
 @wp.func
@@ -340,7 +340,7 @@ def hit_point(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
     object-space hit onto their surface, so the error is a few ulps of the object's
     own coordinates and of the world position (Wächter & Binder, Ray Tracing Gems ch. 6).
     """
-    return wp.transform_point(scene.obj_object_to_world[hit.obj], hit_point_object(scene, hit, o, d))
+    return wp.transform_point(scene.geom.obj_object_to_world[hit.obj], hit_point_object(scene, hit, o, d))
 
 
 @wp.func
@@ -348,35 +348,35 @@ def resolve_surface(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> Surfa
     """World-space position, normals, material and ids of a hit (``hit.obj >= 0``)."""
     s = Surface()
     i = hit.obj
-    m = scene.obj_world_to_object[i]
+    m = scene.geom.obj_world_to_object[i]
     p_obj = hit_point_object(scene, hit, o, d)
-    s.p = wp.transform_point(scene.obj_object_to_world[i], p_obj)
+    s.p = wp.transform_point(scene.geom.obj_object_to_world[i], p_obj)
     s.offset = _OFFSET_ABS + _OFFSET_REL * wp.max(_max_abs(s.p), hit_extent(scene, hit, p_obj))
     s.ng = normal_to_world(m, hit.n_obj)
     s.ns = s.ng
     s.front = wp.where(wp.dot(d, s.ng) < 0.0, 1, 0)
-    s.instance_id = scene.obj_instance_id[i]
-    s.semantic_id = scene.obj_semantic_id[i]
-    s.double_sided = scene.obj_double_sided[i]
+    s.instance_id = scene.geom.obj_instance_id[i]
+    s.semantic_id = scene.geom.obj_semantic_id[i]
+    s.double_sided = scene.geom.obj_double_sided[i]
     s.obj = i
     s.tri = -1
     s.cos_view = wp.abs(wp.dot(wp.normalize(d), s.ng))
-    if scene.obj_kind[i] == OBJ_MESH:
-        proto = scene.obj_proto[i]
-        tri = scene.proto_tri_offset[proto] + hit.face
+    if scene.geom.obj_kind[i] == OBJ_MESH:
+        proto = scene.geom.obj_proto[i]
+        tri = scene.geom.proto_tri_offset[proto] + hit.face
         s.tri = tri
-        s.material = scene.tri_material[tri]
-        if scene.proto_has_uvs[proto] != 0:
+        s.material = scene.geom.tri_material[tri]
+        if scene.tex.proto_has_uvs[proto] != 0:
             s = surface_uv_frame(scene, s, proto, hit)
-        if scene.has_corner_primvars != 0:
-            s.primvar = (hit.u * scene.corner_primvars[3 * tri] + hit.v * scene.corner_primvars[3 * tri + 1]
-                         + (1.0 - hit.u - hit.v) * scene.corner_primvars[3 * tri + 2])
-        if scene.proto_has_normals[proto] != 0:
+        if scene.tex.has_corner_primvars != 0:
+            s.primvar = (hit.u * scene.tex.corner_primvars[3 * tri] + hit.v * scene.tex.corner_primvars[3 * tri + 1]
+                         + (1.0 - hit.u - hit.v) * scene.tex.corner_primvars[3 * tri + 2])
+        if scene.geom.proto_has_normals[proto] != 0:
             w = 1.0 - hit.u - hit.v
             n_obj = (
-                hit.u * scene.corner_normals[3 * tri]
-                + hit.v * scene.corner_normals[3 * tri + 1]
-                + w * scene.corner_normals[3 * tri + 2]
+                hit.u * scene.geom.corner_normals[3 * tri]
+                + hit.v * scene.geom.corner_normals[3 * tri + 1]
+                + w * scene.geom.corner_normals[3 * tri + 2]
             )
             ns = normal_to_world(m, n_obj)
             # Authored normals may disagree with the winding: keep ns on ng's side.
@@ -385,7 +385,7 @@ def resolve_surface(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> Surfa
             if wp.length_sq(ns) > 0.0:
                 s.ns = ns
     else:
-        s.material = scene.obj_material[i]
+        s.material = scene.geom.obj_material[i]
     return s
 
 

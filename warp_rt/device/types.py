@@ -98,7 +98,7 @@ class TexBindingData:
     """A material input read from a texture (see warp_rt.scene.TextureBinding)."""
 
     input: int  # IN_*
-    texture: int  # row of SceneData.textures, -1: fallback
+    texture: int  # row of SceneData.tex.textures, -1: fallback
     channel: int  # first RGBA component delivered (0 for rgb, 3 for a)
     count: int  # components delivered (1 or 3)
     wrap_s: int
@@ -127,13 +127,13 @@ class LightData:
     height: float
     length: float
     angle: float  # DISTANT: angular diameter [rad]
-    texture: int  # RECT texture:file: row of SceneData.textures, -1 none (see lights.rect.texture_factor)
+    texture: int  # RECT texture:file: row of SceneData.tex.textures, -1 none (see lights.rect.texture_factor)
     shaping: int  # 1: ShapingAPI factor applies (warp_rt.lights.shaping), 0: none
     cone_angle: float  # [rad] in [0, pi]
     cone_softness: float  # [0, 1]
     focus: float  # >= 0
     focus_tint: wp.vec3
-    ies_first: int  # first entry of SceneData.ies_table of this light's profile, -1 none
+    ies_first: int  # first entry of SceneData.light.ies_table of this light's profile, -1 none
     ies_nv: int  # vertical angles of the profile
     ies_nh: int  # horizontal angles of the profile
     ies_angle_scale: float  # shaping:ies:angleScale
@@ -188,13 +188,8 @@ class MotionData:
 
 
 @wp.struct
-class SceneData:
-    """Everything a kernel needs to trace rays and shade hits.
-
-    Objects (the top level): one row per mesh placement or analytic shape, in one
-    ``wp.Bvh`` over their world bounds.  Meshes are shared by placements: one
-    ``wp.Mesh`` per prototype, never a copy per instance.
-    """
+class GeometryTables:
+    """SceneData.geom: objects (the top level) and prototype meshes: traversal and hit resolution (upload.geometry)."""
 
     bvh: wp.uint64  # top-level BVH over objects (world space), boxes padded (upload.bounds)
     box: SceneBox  # where camera rays from afar start (traverse.scene_entry)
@@ -211,7 +206,21 @@ class SceneData:
     proto_has_normals: wp.array(dtype=int)  # [P]
     corner_normals: wp.array(dtype=wp.vec3)  # [3 * T_total] prototype-local shading normals
     tri_material: wp.array(dtype=int)  # [T_total]
+    obj_object_to_world: wp.array(dtype=wp.mat44)  # [O] (for world-space texture derivatives)
+    single_mesh: int  # 1 when the scene is one mesh object without cut-outs: traversal skips the top level
+
+
+@wp.struct
+class MaterialTables:
+    """SceneData.mat: the material rows (upload.materials)."""
+
     materials: wp.array(dtype=MaterialData)  # [M]
+
+
+@wp.struct
+class EmitterTables:
+    """SceneData.light: UsdLux lights, emissive triangles, the BVH of lights, IES profiles, links, portals (upload.emitters)."""
+
     lights: wp.array(dtype=LightData)  # [L] (at least one row; num_lights may be 0)
     num_lights: int
     emitters: wp.array(dtype=EmitterData)  # [E] (at least one row; num_emitters may be 0)
@@ -219,8 +228,20 @@ class SceneData:
     num_emitters: int
     obj_emitter_base: wp.array(dtype=int)  # [O] first emitter row of a placement, -1 if none
     tri_emitter_rank: wp.array(dtype=int)  # [T_total] rank among the prototype's emissive triangles, -1
-    background: wp.vec3  # radiance seen where nothing is hit (DomeLight colour, else black)
-    # --- textures (warp_rt.device.textures); one-row placeholders when the scene has none --------
+    light_bvh: wp.uint64  # BVH over the world boxes of lights with a surface (warp_rt.lights.hits); 0 if none
+    num_bounded_lights: int
+    light_bvh_rows: wp.array(dtype=int)  # [B] light row of each BVH item
+    unbounded_lights: wp.array(dtype=int)  # [U] hittable lights without a box (DistantLights with an angle)
+    num_unbounded_lights: int
+    ies_table: wp.array(dtype=float)  # IES profiles: per light [V vertical deg, H horizontal deg, H * V candela],
+    # then the light/shadow-link bitsets (24 bits per float, exact: warp_rt.lights.linking)
+    num_portals: int  # the dome's PortalLights: RECT rows lights[num_lights:num_lights + num_portals] (lights.dome)
+
+
+@wp.struct
+class TextureTables:
+    """SceneData.tex: texture atlas, bindings, uvs, primvar-reader values and opacity cut-outs (upload.textures)."""
+
     num_textures: int
     tex_pixels: wp.array(dtype=float)  # every texel of every mip level of every texture
     textures: wp.array(dtype=TextureData)  # [NT]
@@ -232,8 +253,15 @@ class SceneData:
     corner_uvs: wp.array(dtype=wp.vec2)  # [3 * T_total] st at triangle corners (zeros without uvs)
     has_corner_primvars: int  # 1 when corner_primvars holds every triangle (a material reads a primvar)
     corner_primvars: wp.array(dtype=wp.vec4)  # [3 * T_total] primvar-reader values at triangle corners
-    obj_object_to_world: wp.array(dtype=wp.mat44)  # [O] (for world-space texture derivatives)
-    # --- environment (warp_rt.lights.dome) ---------------------------------------------
+    alpha_cutouts: int  # 1 when any material has one (traversal then checks candidate hits)
+    mat_cutout_binding: wp.array(dtype=int)  # [M] row of tex_bindings of the opacity texture, -1 none
+
+
+@wp.struct
+class EnvironmentData:
+    """SceneData.env: the background and the textured dome's sampling tables (upload.environment)."""
+
+    background: wp.vec3  # radiance seen where nothing is hit (DomeLight colour, else black)
     env_const: wp.vec3  # summed radiance of DomeLights without a texture
     env_texture: int  # row of textures of the textured DomeLight, -1 none
     env_radiance: wp.vec3  # that DomeLight's colour (multiplies the texture)
@@ -243,18 +271,23 @@ class SceneData:
     env_conditional_cdf: wp.array(dtype=float)  # [H * (W + 1)] per row
     env_width: int  # sampling grid (level 0 of env_texture)
     env_height: int
-    # --- textured opacity cut-outs (opacityThreshold > 0): rays pass where opacity < threshold -----
-    light_bvh: wp.uint64  # BVH over the world boxes of lights with a surface (warp_rt.lights.hits); 0 if none
-    num_bounded_lights: int
-    light_bvh_rows: wp.array(dtype=int)  # [B] light row of each BVH item
-    unbounded_lights: wp.array(dtype=int)  # [U] hittable lights without a box (DistantLights with an angle)
-    num_unbounded_lights: int
-    ies_table: wp.array(dtype=float)  # IES profiles: per light [V vertical deg, H horizontal deg, H * V candela],
-    # then the light/shadow-link bitsets (24 bits per float, exact: warp_rt.lights.linking)
-    num_portals: int  # the dome's PortalLights: RECT rows lights[num_lights:num_lights + num_portals] (lights.dome)
-    alpha_cutouts: int  # 1 when any material has one (traversal then checks candidate hits)
-    single_mesh: int  # 1 when the scene is one mesh object without cut-outs: traversal skips the top level
-    mat_cutout_binding: wp.array(dtype=int)  # [M] row of tex_bindings of the opacity texture, -1 none
+
+
+@wp.struct
+class SceneData:
+    """Everything a kernel needs to trace rays and shade hits: one sub-struct per part of the scene, each
+    filled by its own builder in ``warp_rt.upload`` (``scene.geom.obj_kind``, ``scene.light.lights``, ...).
+
+    Objects (the top level): one row per mesh placement or analytic shape, in one
+    ``wp.Bvh`` over their world bounds.  Meshes are shared by placements: one
+    ``wp.Mesh`` per prototype, never a copy per instance.
+    """
+
+    geom: GeometryTables  # objects (the top level) and prototype meshes: traversal and hit resolution (upload.geometry)
+    mat: MaterialTables  # the material rows (upload.materials)
+    light: EmitterTables  # UsdLux lights, emissive triangles, the BVH of lights, IES profiles, links, portals (upload.emitters)
+    tex: TextureTables  # texture atlas, bindings, uvs, primvar-reader values and opacity cut-outs (upload.textures)
+    env: EnvironmentData  # the background and the textured dome's sampling tables (upload.environment)
     motion: MotionData  # moving objects (read only by kernels compiled with motion_blur)
 
 

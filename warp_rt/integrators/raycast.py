@@ -52,7 +52,7 @@ def make_raycast_trace(features: Features):
         light it counts with its mean radiance (``scene.background``).
         """
         if hit.obj < 0:
-            bg = scene.background
+            bg = scene.env.background
             if wp.static(f.environment):
                 bg = environment_radiance(scene, ray.d)
             return wp.vec4(bg[0], bg[1], bg[2], 0.0)
@@ -66,7 +66,7 @@ def make_raycast_trace(features: Features):
         if max_depth >= 2:  # Mitsuba's max_depth: 1 = only what is seen directly
             if wp.static(f.lights):
                 e = wp.vec3(0.0, 0.0, 0.0)
-                for li in range(scene.num_lights):
+                for li in range(scene.light.num_lights):
                     lit = True
                     if wp.static(f.light_linking):
                         lit = light_illuminates(scene, li, s.obj)
@@ -75,11 +75,11 @@ def make_raycast_trace(features: Features):
                 c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
             if wp.static(f.emission):
                 e = wp.vec3(0.0, 0.0, 0.0)
-                for ei in range(scene.num_emitters):
-                    e = e + emitter_irradiance_unshadowed(scene.emitters[ei], s.p, n)
+                for ei in range(scene.light.num_emitters):
+                    e = e + emitter_irradiance_unshadowed(scene.light.emitters[ei], s.p, n)
                 c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
             if wp.static(f.environment):
-                c = c + wp.cw_mul(mat.diffuse, scene.background)
+                c = c + wp.cw_mul(mat.diffuse, scene.env.background)
         return wp.vec4(c[0], c[1], c[2], 1.0)
 
     @wp.func

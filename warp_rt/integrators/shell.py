@@ -210,14 +210,14 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the scene then
                 cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
                 cam_s = camera_at(scene, cam, cs.time)
-                ray = enter_scene(scene.box, generate_camera_ray(cam_s, cs))
+                ray = enter_scene(scene.geom.box, generate_camera_ray(cam_s, cs))
                 hit = scene_intersect_at(scene, ray.o, ray.d, ray.t_max, cs.time)
                 c = trace(scene, cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
                 to_rest = rest_pose_transfer(scene, hit, cs.time)  # guides and AOVs: the render-time scene
                 ray = transfer_ray(ray, to_rest)
                 cam_s = transfer_camera(cam_s, to_rest)
             else:
-                ray = enter_scene(scene.box, generate_camera_ray(cam, cs))
+                ray = enter_scene(scene.geom.box, generate_camera_ray(cam, cs))
                 hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
                 c = trace(scene, cam_s, params, ray, hit, cs, rec)
             acc = acc + c
@@ -242,13 +242,13 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 if wp.static(f.timed):  # the AOVs at the middle of the pixel's exposure
                     t_mid = shutter_time(cam, x, y, 0.5)
                     cam_c = camera_at(scene, cam, t_mid)
-                    cray = enter_scene(scene.box, camera_ray_centre(cam_c, x, y))
+                    cray = enter_scene(scene.geom.box, camera_ray_centre(cam_c, x, y))
                     chit = scene_intersect_at(scene, cray.o, cray.d, cray.t_max, t_mid)
                     to_rest_c = rest_pose_transfer(scene, chit, t_mid)
                     write_aovs(scene, transfer_camera(cam_c, to_rest_c), transfer_ray(cray, to_rest_c), chit,
                                film, y, x)
                 else:
-                    cray = enter_scene(scene.box, camera_ray_centre(cam, x, y))
+                    cray = enter_scene(scene.geom.box, camera_ray_centre(cam, x, y))
                     chit = scene_intersect(scene, cray.o, cray.d, cray.t_max)
                     write_aovs(scene, cam, cray, chit, film, y, x)
 

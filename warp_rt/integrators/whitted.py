@@ -173,7 +173,7 @@ def make_whitted_trace(features: Features):
         if wp.static(f.refraction):
             opacity = mat.opacity
         if wp.static(f.lights):
-            for li in range(scene.num_lights):
+            for li in range(scene.light.num_lights):
                 delta = light_delta(scene, li)
                 count = wp.where(delta, 1, shadow_samples)
                 if wp.static(f.light_linking):  # outside this light's lightLink: no samples
@@ -199,7 +199,7 @@ def make_whitted_trace(features: Features):
                         share = weight / float(count)
                         total = total + wp.cw_mul(share, shadow_ray(scene, s, ls.wi, ls.dist, contrib, tr, share, li))
         if wp.static(f.emission):
-            if scene.num_emitters > 0:
+            if scene.light.num_emitters > 0:
                 share = weight / float(shadow_samples)
                 for k in range(shadow_samples):
                     ls = sample_emitter(scene, s.p, wp.randf(rng), wp.randf(rng), wp.randf(rng))
@@ -322,7 +322,7 @@ def make_whitted_trace(features: Features):
                 # the diffuse lobe's albedo under the specular layer is (1 - Es(cos_o)) (the coupling of
                 # warp_rt.bsdf.opaque, integrated): the plain diffuseColor plus the reflection rays' share
                 # returned up to 1.5x the dome in a white furnace
-                ambient = wp.cw_mul(w * opacity, wp.cw_mul(diffuse_albedo(mat, n, wo), scene.background))
+                ambient = wp.cw_mul(w * opacity, wp.cw_mul(diffuse_albedo(mat, n, wo), scene.env.background))
                 local = local + ambient
                 if wp.static(f.record):
                     record_add_contribution(rec, tr.row, ambient)

@@ -67,12 +67,12 @@ def latlong_dir(u: float, v: float) -> wp.vec3:
 @wp.func
 def environment_radiance(scene: SceneData, d_world: wp.vec3) -> wp.vec3:
     """Radiance arriving from direction d_world (any length): constant domes plus colour * texture."""
-    c = scene.env_const
-    if scene.env_texture >= 0:
-        dl = wp.normalize(scene.env_world_to_light * d_world)
+    c = scene.env.env_const
+    if scene.env.env_texture >= 0:
+        dl = wp.normalize(scene.env.env_world_to_light * d_world)
         uv = latlong_uv(dl)
-        texel = sample_texture(scene, scene.env_texture, uv[0], 1.0 - uv[1], 0.0, WRAP_REPEAT, WRAP_CLAMP)
-        c = c + wp.cw_mul(scene.env_radiance, wp.vec3(texel[0], texel[1], texel[2]))
+        texel = sample_texture(scene, scene.env.env_texture, uv[0], 1.0 - uv[1], 0.0, WRAP_REPEAT, WRAP_CLAMP)
+        c = c + wp.cw_mul(scene.env.env_radiance, wp.vec3(texel[0], texel[1], texel[2]))
     return c
 
 
@@ -93,22 +93,22 @@ def _cdf_find(cdf: wp.array(dtype=float), offset: int, n: int, x: float) -> int:
 @wp.func
 def _texel_pdf_uv(scene: SceneData, u: float, v: float) -> float:
     """Density over the unit (u, v) square of the sampling grid at (u, v)."""
-    w = scene.env_width
-    h = scene.env_height
+    w = scene.env.env_width
+    h = scene.env.env_height
     x = wp.clamp(int(u * float(w)), 0, w - 1)
     y = wp.clamp(int(v * float(h)), 0, h - 1)
-    p_row = scene.env_marginal_cdf[y + 1] - scene.env_marginal_cdf[y]
+    p_row = scene.env.env_marginal_cdf[y + 1] - scene.env.env_marginal_cdf[y]
     row = y * (w + 1)
-    p_col = scene.env_conditional_cdf[row + x + 1] - scene.env_conditional_cdf[row + x]
+    p_col = scene.env.env_conditional_cdf[row + x + 1] - scene.env.env_conditional_cdf[row + x]
     return p_row * p_col * float(w) * float(h)
 
 
 @wp.func
 def environment_pdf(scene: SceneData, d_world: wp.vec3) -> float:
     """Solid-angle density [1/sr] with which environment_sample draws direction d_world."""
-    if scene.env_texture < 0 or scene.env_width == 0:
+    if scene.env.env_texture < 0 or scene.env.env_width == 0:
         return _INV_4PI
-    dl = wp.normalize(scene.env_world_to_light * d_world)
+    dl = wp.normalize(scene.env.env_world_to_light * d_world)
     sin_theta = wp.sqrt(wp.max(1.0 - dl[1] * dl[1], 0.0))
     if sin_theta <= 0.0:
         return 0.0
@@ -120,7 +120,7 @@ def environment_pdf(scene: SceneData, d_world: wp.vec3) -> float:
 def environment_sample(scene: SceneData, u1: float, u2: float) -> EnvSample:
     """Draw a direction by the environment's luminance (uniformly without a texture)."""
     out = EnvSample()
-    if scene.env_texture < 0 or scene.env_width == 0:
+    if scene.env.env_texture < 0 or scene.env.env_width == 0:
         z = 1.0 - 2.0 * u1
         r = wp.sqrt(wp.max(1.0 - z * z, 0.0))
         phi = 2.0 * wp.pi * u2
@@ -128,23 +128,23 @@ def environment_sample(scene: SceneData, u1: float, u2: float) -> EnvSample:
         out.pdf = _INV_4PI
         out.radiance = environment_radiance(scene, out.d)
         return out
-    w = scene.env_width
-    h = scene.env_height
+    w = scene.env.env_width
+    h = scene.env.env_height
     xv = wp.min(u2, _ONE_MINUS_EPS)
-    y = _cdf_find(scene.env_marginal_cdf, 0, h, xv)
-    c0 = scene.env_marginal_cdf[y]
-    c1 = scene.env_marginal_cdf[y + 1]
+    y = _cdf_find(scene.env.env_marginal_cdf, 0, h, xv)
+    c0 = scene.env.env_marginal_cdf[y]
+    c1 = scene.env.env_marginal_cdf[y + 1]
     ry = wp.where(c1 > c0, (xv - c0) / (c1 - c0), 0.5)
     xu = wp.min(u1, _ONE_MINUS_EPS)
     row = y * (w + 1)
-    x = _cdf_find(scene.env_conditional_cdf, row, w, xu)
-    d0 = scene.env_conditional_cdf[row + x]
-    d1 = scene.env_conditional_cdf[row + x + 1]
+    x = _cdf_find(scene.env.env_conditional_cdf, row, w, xu)
+    d0 = scene.env.env_conditional_cdf[row + x]
+    d1 = scene.env.env_conditional_cdf[row + x + 1]
     rx = wp.where(d1 > d0, (xu - d0) / (d1 - d0), 0.5)
     u = (float(x) + wp.clamp(rx, 0.0, 1.0)) / float(w)
     v = (float(y) + wp.clamp(ry, 0.0, 1.0)) / float(h)
     dl = latlong_dir(u, v)
-    out.d = wp.normalize(scene.env_light_to_world * dl)
+    out.d = wp.normalize(scene.env.env_light_to_world * dl)
     sin_theta = wp.sin(wp.pi * v)
     p_uv = _texel_pdf_uv(scene, u, v)
     out.pdf = wp.where(sin_theta > 0.0, p_uv / (_TWO_PI_SQ * sin_theta), 0.0)
@@ -169,7 +169,7 @@ def environment_sample(scene: SceneData, u1: float, u2: float) -> EnvSample:
 def portal_rows(lights) -> list:
     """Host: the PortalLights of the first DomeLight that has any, as RECT LightData rows.
 
-    They are stored after the lights in ``SceneData.lights`` (rows num_lights .. num_lights +
+    They are stored after the lights in ``SceneData.light.lights`` (rows num_lights .. num_lights +
     num_portals - 1), outside every loop over lights.
     """
     from ..scene import LightKind
@@ -198,10 +198,10 @@ def portal_rows(lights) -> list:
 @wp.func
 def portal_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
     """Solid-angle pdf with which portal_sample produces wi from p: the mean of the portals' pdfs."""
-    n = scene.num_portals
+    n = scene.light.num_portals
     total = float(0.0)
     for j in range(n):
-        total += rect.pdf_li(scene.lights[scene.num_lights + j], p, wi)
+        total += rect.pdf_li(scene.light.lights[scene.light.num_lights + j], p, wi)
     return total / float(wp.max(n, 1))
 
 
@@ -209,9 +209,9 @@ def portal_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
 def portal_sample(scene: SceneData, p: wp.vec3, u_sel: float, u1: float, u2: float) -> EnvSample:
     """A direction from p through one of the dome's portals (uniform choice), its dome radiance and pdf."""
     out = EnvSample()
-    n = scene.num_portals
+    n = scene.light.num_portals
     j = wp.min(int(u_sel * float(n)), n - 1)
-    s = rect.sample_li(scene.lights[scene.num_lights + j], p, u1, u2)
+    s = rect.sample_li(scene.light.lights[scene.light.num_lights + j], p, u1, u2)
     out.d = s.wi
     if s.pdf > 0.0:
         out.pdf = portal_pdf(scene, p, s.wi)

@@ -20,25 +20,25 @@ COPLANAR_FRACTION = wp.constant(1.0e-4)
 @wp.func
 def emitter_select_prob(scene: SceneData, i: int) -> float:
     """Probability that sample_emitter picks emitter row i (cdf[i] - cdf[i - 1]); 0 out of range."""
-    if i < 0 or i >= scene.num_emitters:
+    if i < 0 or i >= scene.light.num_emitters:
         return 0.0
     prev = float(0.0)
     if i > 0:
-        prev = scene.emitter_cdf[i - 1]
-    return scene.emitter_cdf[i] - prev
+        prev = scene.light.emitter_cdf[i - 1]
+    return scene.light.emitter_cdf[i] - prev
 
 
 @wp.func
 def find_emitter(scene: SceneData, u: float) -> int:
     """Emitter row chosen by u in [0, 1): the first i with cdf[i] > u (binary search); -1 if none."""
-    n = scene.num_emitters
+    n = scene.light.num_emitters
     if n <= 0:
         return -1
     lo = int(0)
     hi = n - 1
     while lo < hi:
         mid = (lo + hi) // 2
-        if scene.emitter_cdf[mid] > u:
+        if scene.light.emitter_cdf[mid] > u:
             hi = mid
         else:
             lo = mid + 1
@@ -55,7 +55,7 @@ def sample_emitter(scene: SceneData, p: wp.vec3, u_select: float, u1: float, u2:
     i = find_emitter(scene, u_select)
     if i < 0:
         return null_sample(p)
-    em = scene.emitters[i]
+    em = scene.light.emitters[i]
     prob = emitter_select_prob(scene, i)
     if prob <= 0.0 or em.area <= 0.0:
         return null_sample(p)  # only when every emitter has zero power (or a degenerate row)
@@ -71,10 +71,10 @@ def emitter_row(scene: SceneData, obj: int, face: int) -> int:
     Rows are laid out per placement (build.emitter_rows): obj_emitter_base[obj] +
     tri_emitter_rank[proto_tri_offset[proto] + face].
     """
-    base = scene.obj_emitter_base[obj]
+    base = scene.light.obj_emitter_base[obj]
     if base < 0:
         return -1
-    rank = scene.tri_emitter_rank[scene.proto_tri_offset[scene.obj_proto[obj]] + face]
+    rank = scene.light.tri_emitter_rank[scene.geom.proto_tri_offset[scene.geom.obj_proto[obj]] + face]
     if rank < 0:
         return -1
     return base + rank
@@ -103,9 +103,9 @@ def emitter_pdf(em: EmitterData, p_select: float, p: wp.vec3, wi: wp.vec3, t_hit
 @wp.func
 def emitter_pdf(scene: SceneData, em_index: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:  # noqa: F811
     """As above for emitter row em_index, e.g. ``emitter_row(scene, hit.obj, hit.face)`` of the hit triangle."""
-    if em_index < 0 or em_index >= scene.num_emitters:
+    if em_index < 0 or em_index >= scene.light.num_emitters:
         return 0.0
-    return emitter_pdf(scene.emitters[em_index], emitter_select_prob(scene, em_index), p, wi, t_hit)
+    return emitter_pdf(scene.light.emitters[em_index], emitter_select_prob(scene, em_index), p, wi, t_hit)
 
 
 @wp.func

@@ -92,13 +92,13 @@ def make_lights_met(features: Features, light_hit_pdf=None):
     def lights_met(scene: SceneData, o: wp.vec3, d: wp.vec3, t_hit: float, prev_p: wp.vec3,
                    prev_pdf: float, receiver: int) -> wp.vec3:
         total = wp.vec3(0.0, 0.0, 0.0)
-        if scene.num_bounded_lights > 0:
-            query = wp.bvh_query_ray(scene.light_bvh, o, d)
+        if scene.light.num_bounded_lights > 0:
+            query = wp.bvh_query_ray(scene.light.light_bvh, o, d)
             i = int(0)
             while wp.bvh_query_next(query, i):
-                total = total + one_light(scene, scene.light_bvh_rows[i], o, d, t_hit, prev_p, prev_pdf, receiver)
-        for j in range(scene.num_unbounded_lights):
-            total = total + one_light(scene, scene.unbounded_lights[j], o, d, t_hit, prev_p, prev_pdf, receiver)
+                total = total + one_light(scene, scene.light.light_bvh_rows[i], o, d, t_hit, prev_p, prev_pdf, receiver)
+        for j in range(scene.light.num_unbounded_lights):
+            total = total + one_light(scene, scene.light.unbounded_lights[j], o, d, t_hit, prev_p, prev_pdf, receiver)
         return total
 
     return lights_met

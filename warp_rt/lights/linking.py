@@ -9,7 +9,7 @@ geometry that casts its shadows; both are ``Usd.CollectionAPI`` instances whose
 light the instance ids it leaves out (``Light.unlit_instances``, ``Light.shadowless_instances``).
 
 Device (compiled only when ``Features.light_linking``): one bitset per non-default link over
-instance ids, 24 bits per float after the IES profiles in ``SceneData.ies_table`` (bit set =
+instance ids, 24 bits per float after the IES profiles in ``SceneData.light.ies_table`` (bit set =
 left out; see ``link_tables``), its offset in ``LightData.link_row`` / ``shadow_row`` (-1:
 links everything).  Next-event estimation and the lights a BSDF ray meets skip receivers a light
 does not illuminate (``light_illuminates``); a light's shadow rays pass through blockers
@@ -85,7 +85,7 @@ def link_tables(lights: list, num_instance_ids: int, first: int) -> tuple[np.nda
     """Host: (bitsets [R * W] float32, link offset per light, shadow offset per light).
 
     ``lights`` are the light-table lights (no dome), ``num_instance_ids`` one more than the
-    largest instance id, ``first`` the index the table will start at in ``SceneData.ies_table``
+    largest instance id, ``first`` the index the table will start at in ``SceneData.light.ies_table``
     (it follows the IES profiles: one float table keeps SceneData, passed by value to every
     device function, from growing).  Only non-empty sets get a row of W = ceil(ids / 24)
     floats; bit i of the row (float i // 24 holds bits as an exact integer) is set when
@@ -120,8 +120,8 @@ def left_out(scene: SceneData, row: int, obj: int) -> bool:
     """Whether the object row ``obj``'s instance is left out by the bitset at ``row`` (-1: nothing is)."""
     if row < 0 or obj < 0:
         return False
-    iid = int(scene.obj_instance_id[obj])
-    word = int(scene.ies_table[row + iid // 24])
+    iid = int(scene.geom.obj_instance_id[obj])
+    word = int(scene.light.ies_table[row + iid // 24])
     return ((word >> (iid % 24)) & 1) != 0
 
 
@@ -130,29 +130,29 @@ def light_illuminates(scene: SceneData, k: int, obj: int) -> bool:
     """Whether UsdLux light row k lights the object row ``obj`` (-1 for k or obj: yes)."""
     if k < 0:
         return True
-    return not left_out(scene, scene.lights[k].link_row, obj)
+    return not left_out(scene, scene.light.lights[k].link_row, obj)
 
 
 @wp.func
 def occluded_except(scene: SceneData, row: int, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
     """As traverse.scene_occluded, ignoring the objects bitset row ``row`` leaves out."""
-    query = wp.bvh_query_ray(scene.bvh, o, d)
+    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, t_max):
         if left_out(scene, row, i):
             continue
-        m = scene.obj_world_to_object[i]
+        m = scene.geom.obj_world_to_object[i]
         oo = wp.transform_point(m, o)
         dd = wp.transform_vector(m, d)
-        kind = scene.obj_kind[i]
-        if kind == OBJ_MESH and scene.alpha_cutouts != 0:
+        kind = scene.geom.obj_kind[i]
+        if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
             if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
                 return True
         elif kind == OBJ_MESH:
-            if wp.mesh_query_ray_anyhit(scene.proto_mesh[scene.obj_proto[i]], oo, dd, t_max):
+            if wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max):
                 return True
         else:
-            r = ray_shape(kind, oo, dd, scene.obj_params[i], t_max)
+            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
             if r[0] < t_max:
                 return True
     return False
@@ -175,7 +175,7 @@ def make_shadow_occluded(features):
     def shadow_occluded(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
         if wp.static(linking):
             if k >= 0:
-                row = scene.lights[k].shadow_row
+                row = scene.light.lights[k].shadow_row
                 if row >= 0:
                     return occluded_except(scene, row, o, d, t_max)
         return occluded(scene, o, d, t_max, time)

@@ -241,7 +241,7 @@ def rect_light_texture(scene: SceneData, light_index: int, u: float, v: float) -
     UsdLux RectLight: the image's first pixel (top-left) lies at (+X, +Y), its last at
     (-X, -Y) (as HdEmbree samples it).  The light's radiance is multiplied by this value.
     """
-    tex = scene.lights[light_index].texture
+    tex = scene.light.lights[light_index].texture
     if tex < 0:
         return wp.vec3(1.0, 1.0, 1.0)
     t = sample_texture(scene, tex, 1.0 - u, v, 0.0, WRAP_CLAMP, WRAP_CLAMP)

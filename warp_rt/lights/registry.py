@@ -169,7 +169,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
     @wp.func
     def sample_li(scene: SceneData, k: int, p: wp.vec3, u1: float, u2: float) -> LightSample:
-        light = scene.lights[k]
+        light = scene.light.lights[k]
         s = sample_row(light, p, u1, u2)
         if wp.static(textures):
             s.li = wp.cw_mul(s.li, texture_at(scene, k, light, s.p_light))
@@ -179,11 +179,11 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
     @wp.func
     def pdf_li(scene: SceneData, k: int, p: wp.vec3, wi: wp.vec3) -> float:
-        return pdf_row(scene.lights[k], p, wi)
+        return pdf_row(scene.light.lights[k], p, wi)
 
     @wp.func
     def le(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
-        light = scene.lights[k]
+        light = scene.light.lights[k]
         r = intersect_row(light, o, d, t_max)
         c = wp.vec3(r[1], r[2], r[3])
         if wp.static(textures):
@@ -194,7 +194,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
     @wp.func
     def irradiance(scene: SceneData, k: int, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
-        light = scene.lights[k]
+        light = scene.light.lights[k]
         e = irradiance_row(light, p, n_surface)
         if wp.static(shaping):
             # as for the far-field intensity: the direction from the light's origin (none for a distant light)
@@ -204,7 +204,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
     @wp.func
     def is_delta(scene: SceneData, k: int) -> bool:
-        return delta_row(scene.lights[k])
+        return delta_row(scene.light.lights[k])
 
     return LightDispatch(sample_row, pdf_row, intersect_row, irradiance_row, delta_row,
                          sample_li, pdf_li, le, irradiance, is_delta)

@@ -62,13 +62,13 @@ def make_light_sampler(features: Features):
     def light_group_count(scene: SceneData) -> int:
         n = int(0)
         if wp.static(f.lights):
-            n += scene.num_lights
+            n += scene.light.num_lights
         if wp.static(f.emission):
-            if scene.num_emitters > 0:
+            if scene.light.num_emitters > 0:
                 n += 1
         if wp.static(f.environment):
             # at run time too: a kernel compiled with the environment may render a dome-less scene
-            if scene.env_texture >= 0 or wp.max(scene.env_const) > 0.0:
+            if scene.env.env_texture >= 0 or wp.max(scene.env.env_const) > 0.0:
                 n += 1
         return n
 
@@ -89,7 +89,7 @@ def make_light_sampler(features: Features):
         g = wp.min(int(u_group * float(n_groups)), n_groups - 1)
         u_sel = wp.min(u_group * float(n_groups) - float(g), one_minus_ulp)  # the remainder: a fresh uniform
         if wp.static(f.lights):
-            if g < scene.num_lights:
+            if g < scene.light.num_lights:
                 ls = light_sample_li(scene, g, p, u1, u2)
                 out.li = ls.li
                 out.wi = ls.wi
@@ -99,9 +99,9 @@ def make_light_sampler(features: Features):
                 out.found = 1
                 out.light = g
                 return out
-            g = g - scene.num_lights
+            g = g - scene.light.num_lights
         if wp.static(f.emission):
-            if scene.num_emitters > 0:
+            if scene.light.num_emitters > 0:
                 if g == 0:
                     ls = sample_emitter(scene, p, u_sel, u1, u2)
                     out.wi = ls.wi
@@ -114,7 +114,7 @@ def make_light_sampler(features: Features):
         if wp.static(f.environment):
             es = EnvSample()
             if wp.static(f.dome_portals):
-                if scene.num_portals > 0:
+                if scene.light.num_portals > 0:
                     es = portal_sample(scene, p, u_sel, u1, u2)
                 else:
                     es = environment_sample(scene, u1, u2)
@@ -137,7 +137,7 @@ def make_light_sampler(features: Features):
     @wp.func
     def environment_hit_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
         if wp.static(f.dome_portals):
-            if scene.num_portals > 0:
+            if scene.light.num_portals > 0:
                 return choice_prob(scene) * portal_pdf(scene, p, wi)
         return choice_prob(scene) * environment_pdf(scene, wi)
 

@@ -99,7 +99,7 @@ def ies_lookup(scene: SceneData, light: LightData, theta_deg: float, phi_deg: fl
     nv = light.ies_nv
     nh = light.ies_nh
     f0 = light.ies_first
-    t = scene.ies_table
+    t = scene.light.ies_table
     if theta_deg < t[f0] or theta_deg > t[f0 + nv - 1]:
         return 0.0
     h0 = f0 + nv

@@ -123,28 +123,28 @@ def build_emitters(scene: Scene, data: SceneData, inst_rows: np.ndarray, n_shape
     link_bits, link_rows, shadow_rows = link_tables(bounded, int(np.max(instance_ids, initial=0)) + 1, len(table))
     for row, lr, sr in zip(lights, link_rows, shadow_rows):
         row.link_row, row.shadow_row = lr, sr
-    data.ies_table = device_array(np.concatenate([table, link_bits]), float, device, keep)
+    data.light.ies_table = device_array(np.concatenate([table, link_bits]), float, device, keep)
     portals = portal_rows(scene.lights)  # after the lights: lights[num_lights:]
-    data.num_portals = len(portals)
+    data.light.num_portals = len(portals)
     lo, hi, rows, unbounded = light_hit_tables(bounded)
-    data.num_bounded_lights = len(rows)
-    data.light_bvh_rows = device_array(rows, int, device, keep)
-    data.num_unbounded_lights = len(unbounded)
-    data.unbounded_lights = device_array(unbounded, int, device, keep)
-    data.light_bvh = wp.uint64(0)
+    data.light.num_bounded_lights = len(rows)
+    data.light.light_bvh_rows = device_array(rows, int, device, keep)
+    data.light.num_unbounded_lights = len(unbounded)
+    data.light.unbounded_lights = device_array(unbounded, int, device, keep)
+    data.light.light_bvh = wp.uint64(0)
     if len(rows):
         light_bvh = wp.Bvh(device_array(lo, wp.vec3, device, keep), device_array(hi, wp.vec3, device, keep))
         keep.append(light_bvh)
-        data.light_bvh = light_bvh.id
-    data.num_lights = len(lights)
-    data.lights = wp.array(lights + portals or [LightData()], dtype=LightData, device=device)
+        data.light.light_bvh = light_bvh.id
+    data.light.num_lights = len(lights)
+    data.light.lights = wp.array(lights + portals or [LightData()], dtype=LightData, device=device)
 
     ranks = emissive_ranks(scene)
     emitters, cdf, emitter_base = emitter_rows(scene, inst_rows, ranks)
-    data.obj_emitter_base = device_array(np.concatenate([emitter_base, np.full(n_shape, -1, np.int32)]), int,
+    data.light.obj_emitter_base = device_array(np.concatenate([emitter_base, np.full(n_shape, -1, np.int32)]), int,
                                          device, keep)
-    data.tri_emitter_rank = device_array(np.concatenate(ranks) if ranks else np.zeros(1, np.int32), int, device, keep)
-    data.num_emitters = len(emitters)
-    data.emitters = wp.array(emitters or [EmitterData()], dtype=EmitterData, device=device)
-    data.emitter_cdf = device_array(cdf, float, device, keep)
-    keep += [data.lights, data.emitters]
+    data.light.tri_emitter_rank = device_array(np.concatenate(ranks) if ranks else np.zeros(1, np.int32), int, device, keep)
+    data.light.num_emitters = len(emitters)
+    data.light.emitters = wp.array(emitters or [EmitterData()], dtype=EmitterData, device=device)
+    data.light.emitter_cdf = device_array(cdf, float, device, keep)
+    keep += [data.light.lights, data.light.emitters]

@@ -34,7 +34,7 @@ def build_environment(scene: Scene, data: SceneData, device: str, keep: list) ->
     """Fill the environment fields of ``data``: the constant domes' summed radiance, the first textured
     dome (texture index, radiance, rotation, marginal and conditional CDFs) and the background; returns
     the CDFs' device bytes."""
-    data.background = wp.vec3(*background_radiance(scene))
+    data.env.background = wp.vec3(*background_radiance(scene))
     const = np.zeros(3)
     dome = None
     for light in scene.lights:
@@ -45,22 +45,22 @@ def build_environment(scene: Scene, data: SceneData, device: str, keep: list) ->
         else:
             const += np.asarray(light.radiance, np.float64) * (
                 env_mean_radiance(scene.textures[light.texture].pixels) if light.texture >= 0 else 1.0)
-    data.env_const = wp.vec3(*const)
-    data.env_texture = -1
-    data.env_width = data.env_height = 0
+    data.env.env_const = wp.vec3(*const)
+    data.env.env_texture = -1
+    data.env.env_width = data.env.env_height = 0
     marg, cond = np.zeros(1, np.float32), np.zeros(1, np.float32)
     rot = np.eye(3)
     if dome is not None:
         tex = scene.textures[dome.texture]
         rot = dome_rotation(dome.object_to_world)
-        data.env_texture = int(dome.texture)
-        data.env_radiance = wp.vec3(*dome.radiance)
+        data.env.env_texture = int(dome.texture)
+        data.env.env_radiance = wp.vec3(*dome.radiance)
         dist = env_distribution(tex.pixels)
         if dist is not None:
             marg, cond = dist[0], dist[1].reshape(-1)
-            data.env_width, data.env_height = tex.width, tex.height
-    data.env_light_to_world = wp.mat33(*rot.astype(np.float32).reshape(-1))
-    data.env_world_to_light = wp.mat33(*rot.T.astype(np.float32).reshape(-1))
-    data.env_marginal_cdf = device_array(marg, float, device, keep)
-    data.env_conditional_cdf = device_array(cond, float, device, keep)
+            data.env.env_width, data.env.env_height = tex.width, tex.height
+    data.env.env_light_to_world = wp.mat33(*rot.astype(np.float32).reshape(-1))
+    data.env.env_world_to_light = wp.mat33(*rot.T.astype(np.float32).reshape(-1))
+    data.env.env_marginal_cdf = device_array(marg, float, device, keep)
+    data.env.env_conditional_cdf = device_array(cond, float, device, keep)
     return int(marg.nbytes + cond.nbytes)

@@ -1,4 +1,4 @@
-"""Host -> device: the material table (``SceneData.materials``, rows of ``device.types.MaterialData``)."""
+"""Host -> device: the material table (``SceneData.mat.materials``, rows of ``device.types.MaterialData``)."""
 
 from __future__ import annotations
 
@@ -55,5 +55,5 @@ def lobe_rows(m, mat) -> None:
 
 def build_materials(scene: Scene, data: SceneData, device: str, keep: list) -> None:
     """Fill ``data.materials`` (one row per Scene material)."""
-    data.materials = wp.array(material_rows(scene), dtype=MaterialData, device=device)
-    keep.append(data.materials)
+    data.mat.materials = wp.array(material_rows(scene), dtype=MaterialData, device=device)
+    keep.append(data.mat.materials)

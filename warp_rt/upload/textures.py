@@ -58,17 +58,17 @@ def build_textures(scene: Scene, data: SceneData, device: str, keep: list) -> in
         uv_parts.append(np.asarray(uvs, np.float32).reshape(-1, 2))
     has_bindings = any(m.texture_inputs for m in scene.materials)
     corner_uvs = np.concatenate(uv_parts) if (uv_parts and has_bindings) else np.zeros((1, 2), np.float32)
-    data.proto_has_uvs = device_array(np.array(textured_protos if has_bindings else [0] * len(scene.prototypes),
+    data.tex.proto_has_uvs = device_array(np.array(textured_protos if has_bindings else [0] * len(scene.prototypes),
                                                np.int32).reshape(-1), int, device, keep)
-    data.corner_uvs = device_array(corner_uvs, wp.vec2, device, keep)
+    data.tex.corner_uvs = device_array(corner_uvs, wp.vec2, device, keep)
     corner_primvars = corner_primvar_rows(scene)
-    data.has_corner_primvars = int(corner_primvars is not None)
+    data.tex.has_corner_primvars = int(corner_primvars is not None)
     corner_primvars = corner_primvars if corner_primvars is not None else np.zeros((1, 4), np.float32)
-    data.corner_primvars = device_array(corner_primvars, wp.vec4, device, keep)
+    data.tex.corner_primvars = device_array(corner_primvars, wp.vec4, device, keep)
 
     atlas = pack_atlas(scene.textures)
-    data.num_textures = len(scene.textures)
-    data.tex_pixels = device_array(atlas.pixels, float, device, keep)
+    data.tex.num_textures = len(scene.textures)
+    data.tex.tex_pixels = device_array(atlas.pixels, float, device, keep)
     tex_rows = []
     for first, levels, channels, width, height in atlas.textures:
         t = TextureData()
@@ -80,13 +80,13 @@ def build_textures(scene: Scene, data: SceneData, device: str, keep: list) -> in
         lv = TexLevelData()
         lv.offset, lv.width, lv.height = int(offset), int(width), int(height)
         level_rows.append(lv)
-    data.textures = wp.array(tex_rows or [TextureData()], dtype=TextureData, device=device)
-    data.tex_levels = wp.array(level_rows or [TexLevelData()], dtype=TexLevelData, device=device)
+    data.tex.textures = wp.array(tex_rows or [TextureData()], dtype=TextureData, device=device)
+    data.tex.tex_levels = wp.array(level_rows or [TexLevelData()], dtype=TexLevelData, device=device)
     rows, first, count = binding_rows(scene)
-    data.tex_bindings = wp.array(rows or [TexBindingData()], dtype=TexBindingData, device=device)
-    data.mat_tex_first = device_array(first, int, device, keep)
-    data.mat_tex_count = device_array(count, int, device, keep)
-    keep += [data.textures, data.tex_levels, data.tex_bindings]
+    data.tex.tex_bindings = wp.array(rows or [TexBindingData()], dtype=TexBindingData, device=device)
+    data.tex.mat_tex_first = device_array(first, int, device, keep)
+    data.tex.mat_tex_count = device_array(count, int, device, keep)
+    keep += [data.tex.textures, data.tex.tex_levels, data.tex.tex_bindings]
     nbytes = atlas.nbytes + 64 * len(rows) + corner_uvs.nbytes + corner_primvars.nbytes
 
     # --- opacity textures with opacityThreshold: checked during traversal -----------------------
@@ -96,6 +96,6 @@ def build_textures(scene: Scene, data: SceneData, device: str, keep: list) -> in
             for k, b in enumerate(mat.texture_inputs):
                 if b.input == "opacity" and b.texture != PRIMVAR_TEXTURE:
                     cutout[m] = int(first[m]) + k
-    data.alpha_cutouts = int((cutout >= 0).any())
-    data.mat_cutout_binding = device_array(cutout, int, device, keep)
+    data.tex.alpha_cutouts = int((cutout >= 0).any())
+    data.tex.mat_cutout_binding = device_array(cutout, int, device, keep)
     return int(nbytes)

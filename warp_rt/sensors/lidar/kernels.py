@@ -108,7 +108,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                 dd = wp.normalize(d + off[0] * h + off[1] * v)
                 w = off[2]
             row = i * n + s
-            t0 = wp.max(scene_entry(scene.box, o, dd, t_max), 0.0)
+            t0 = wp.max(scene_entry(scene.geom.box, o, dd, t_max), 0.0)
             hit = scene_intersect(scene, o + t0 * dd, dd, t_max - t0)
             if hit.obj < 0 or t0 < 0.0:
                 out_range[row] = float(wp.inf)
@@ -118,12 +118,12 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
             else:
                 r = (hit.t + t0) * meters_per_unit
                 out_range[row] = r
-                out_instance[row] = scene.obj_instance_id[hit.obj]
-                out_semantic[row] = scene.obj_semantic_id[hit.obj]
+                out_instance[row] = scene.geom.obj_instance_id[hit.obj]
+                out_semantic[row] = scene.geom.obj_semantic_id[hit.obj]
                 p = w
                 if wp.static(intensity):
                     rho = float(-1.0)
-                    iid = int(scene.obj_instance_id[hit.obj])
+                    iid = int(scene.geom.obj_instance_id[hit.obj])
                     if iid < reflectance.shape[0]:
                         rho = reflectance[iid]
                     cos_inc = float(0.0)
@@ -133,13 +133,13 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                         if rho < 0.0:
                             rho = wp.clamp(wp.dot(surface_material(scene, surf).diffuse, _LUMA), 0.0, 1.0)
                     else:  # constants only: the geometric normal and the material row are enough
-                        ng = normal_to_world(scene.obj_world_to_object[hit.obj], hit.n_obj)
+                        ng = normal_to_world(scene.geom.obj_world_to_object[hit.obj], hit.n_obj)
                         cos_inc = wp.abs(wp.dot(dd, ng))
                         if rho < 0.0:
-                            mat = scene.obj_material[hit.obj]
-                            if scene.obj_kind[hit.obj] == OBJ_MESH:
-                                mat = scene.tri_material[scene.proto_tri_offset[scene.obj_proto[hit.obj]] + hit.face]
-                            rho = wp.clamp(wp.dot(scene.materials[mat].diffuse, _LUMA), 0.0, 1.0)
+                            mat = scene.geom.obj_material[hit.obj]
+                            if scene.geom.obj_kind[hit.obj] == OBJ_MESH:
+                                mat = scene.geom.tri_material[scene.geom.proto_tri_offset[scene.geom.obj_proto[hit.obj]] + hit.face]
+                            rho = wp.clamp(wp.dot(scene.mat.materials[mat].diffuse, _LUMA), 0.0, 1.0)
                     rr = wp.max(r, _MIN_POWER_RANGE)
                     p = w * rho * cos_inc / (rr * rr) * wp.exp(-2.0 * attenuation * r)
                 out_power[row] = p
