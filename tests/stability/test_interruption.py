@@ -73,6 +73,8 @@ def _interrupt_render(tmp_path: Path, signum: int, *extra: str) -> tuple[int, fl
         while True:
             line = reader.line()
             assert line is not None, "the render ended before reporting progress"
+            if line.startswith("warp-rt: compil"):  # a cold kernel cache announces its compile first
+                continue
             m = re.match(r"warp-rt: progress: (\d+) of", line)
             assert m, f"unexpected stderr line before the signal: {line!r}"
             if int(m.group(1)) > 0:
