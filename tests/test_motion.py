@@ -400,3 +400,19 @@ def test_rotating_bar_sweeps_the_slerp_sector(tmp_path):
     # the tips' arc at 45 degrees: (5.5 cos 45, 5.5 sin 45) = (3.9, 3.9) -> pixel (row 8, col 31)
     r, c = int((8.0 - 3.9) / UNITS_PER_PX), int((12.0 + 3.9) / UNITS_PER_PX)
     assert expected[r, c] > 0.05 and abs(alpha[r, c] - expected[r, c]) < 0.05, (alpha[r, c], expected[r, c])
+
+
+def test_moving_light_is_reported_not_silently_static(tmp_path):
+    """A light whose transform moves over the shutter is not blurred: one warning names it (a static one: none)."""
+    from warp_rt.usd import load_stage
+
+    path = make_shadow_stage(tmp_path / "shadow.usda", 3.0)
+    still = load_stage(path, time=0.0)
+    assert not [w for w in still.warnings.summary() if "light moving" in w]
+    stage = Usd.Stage.Open(path)
+    UsdGeom.Xformable(stage.GetPrimAtPath("/sun")).AddRotateYOp().Set(10.0, 1.0)
+    UsdGeom.Xformable(stage.GetPrimAtPath("/sun")).GetOrderedXformOps()[-1].Set(-10.0, -1.0)
+    stage.GetRootLayer().Save()
+    moving = load_stage(path, time=0.0)
+    lines = [w for w in moving.warnings.summary() if "light moving over the shutter" in w]
+    assert len(lines) == 1 and "/sun" in lines[0]

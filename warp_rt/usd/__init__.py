@@ -120,7 +120,7 @@ def _load_stage(path: str, time: float | None, options: StageOptions, session_la
     if not lit:
         warnings.add(DEFAULT_LIGHT_WARNING if options.default_light else NO_LIGHT_WARNING, "/")
     motion = read_motion(stage, tc, placed.prototypes, placed.instances, placed.instance_paths, placed.shapes,
-                         cameras, warnings)
+                         cameras, warnings, lights=lights)
     scene = Scene(
         source=str(path),
         time=float(tc.GetValue()),

@@ -97,8 +97,12 @@ def _key_times(prim: Usd.Prim, lo: float, hi: float) -> list[float] | None:
 
 
 def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, instance_paths, shapes, cameras,
-                warnings: WarningLog, lines: int = WINDOW_LINES) -> SceneMotion | None:
-    """The SceneMotion of a stage read at ``time`` (None when nothing moves or time is the default)."""
+                warnings: WarningLog, lines: int = WINDOW_LINES, lights=()) -> SceneMotion | None:
+    """The SceneMotion of a stage read at ``time`` (None when nothing moves or time is the default).
+
+    Lights that move over the shutter are not blurred (they light the scene from their pose at the render
+    time): each is reported once in the warning summary.
+    """
     shutters = {}
     for cam in cameras:
         prim = stage.GetPrimAtPath(cam.path)
@@ -178,6 +182,10 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
         k = _point_keys(stage, proto, t0, lo, hi, warnings)
         if k is not None:
             motion.prototypes[index] = k
+    for light in lights:
+        if keys_of(light.path, np.asarray(light.object_to_world, np.float64)) is not None:
+            warnings.add("light moving over the shutter not motion blurred (lit from its pose at the render time)",
+                         light.path)
     return motion
 
 
