@@ -416,3 +416,32 @@ def test_moving_light_is_reported_not_silently_static(tmp_path):
     moving = load_stage(path, time=0.0)
     lines = [w for w in moving.warnings.summary() if "light moving over the shutter" in w]
     assert len(lines) == 1 and "/sun" in lines[0]
+
+
+def test_nested_moving_instancer_is_reported(tmp_path):
+    """A moving PointInstancer inside another one's prototype keeps only the outer motion: warned once."""
+    from pxr import Vt
+
+    from warp_rt.usd import load_stage
+
+    path = make_instancer_stage(tmp_path / "outer.usda", positions={0.0: [(0, 0, 0)], 1.0: [(1, 0, 0)]})
+    stage = Usd.Stage.Open(path)
+    inner = UsdGeom.PointInstancer.Define(stage, "/inst/protos/inner")
+    sq = UsdGeom.Mesh.Define(stage, "/inst/protos/inner/protos/sq")
+    sq.CreatePointsAttr([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)])
+    sq.CreateFaceVertexCountsAttr([4])
+    sq.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    inner.CreatePrototypesRel().SetTargets([sq.GetPath()])
+    inner.CreateProtoIndicesAttr([0])
+    pos = inner.CreatePositionsAttr()
+    pos.Set(Vt.Vec3fArray([Gf.Vec3f(0, 0, 0)]), 0.0)
+    pos.Set(Vt.Vec3fArray([Gf.Vec3f(0, 2, 0)]), 1.0)
+    outer = UsdGeom.PointInstancer(stage.GetPrimAtPath("/inst"))
+    outer.GetPrototypesRel().AddTarget(inner.GetPath())
+    stage.GetRootLayer().Save()
+    scene = load_stage(path, time=0.0)
+    lines = [w for w in scene.warnings.summary() if "inside another PointInstancer" in w]
+    assert len(lines) == 1 and "/inst/protos/inner" in lines[0], scene.warnings.summary()
+    plain = load_stage(make_instancer_stage(tmp_path / "plain.usda", positions={0.0: [(0, 0, 0)], 1.0: [(1, 0, 0)]}),
+                       time=0.0)
+    assert not [w for w in plain.warnings.summary() if "inside another PointInstancer" in w]

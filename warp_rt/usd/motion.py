@@ -182,11 +182,44 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
         k = _point_keys(stage, proto, t0, lo, hi, warnings)
         if k is not None:
             motion.prototypes[index] = k
+    for path in _nested_moving_instancers(stage, t0):
+        warnings.add("PointInstancer inside another PointInstancer's prototype: its own motion not blurred (the outer "
+                     "instancer's is)", path)
     for light in lights:
         if keys_of(light.path, np.asarray(light.object_to_world, np.float64)) is not None:
             warnings.add("light moving over the shutter not motion blurred (lit from its pose at the render time)",
                          light.path)
     return motion
+
+
+def _instancer_moves(pi: UsdGeom.PointInstancer, t0: float) -> bool:
+    """Whether a PointInstancer's own instances move: time-sampled positions/orientations/scales or
+    non-zero velocities at ``t0``."""
+    for attr in (pi.GetPositionsAttr(), pi.GetOrientationsAttr(), pi.GetScalesAttr()):
+        if attr and attr.GetNumTimeSamples() > 1:
+            return True
+    for attr in (pi.GetVelocitiesAttr(), pi.GetAngularVelocitiesAttr()):
+        value = attr.Get(Usd.TimeCode(t0)) if attr and attr.HasAuthoredValue() else None
+        if value is not None and len(value) and np.any(np.asarray(value, np.float64) != 0.0):
+            return True
+    return False
+
+
+def _nested_moving_instancers(stage: Usd.Stage, t0: float = 0.0) -> list[str]:
+    """Paths of moving PointInstancers inside another PointInstancer's prototypes (their motion is not keyed)."""
+    found = []
+    for prim in stage.Traverse():
+        if not prim.IsA(UsdGeom.PointInstancer):
+            continue
+        for target in UsdGeom.PointInstancer(prim).GetPrototypesRel().GetTargets():
+            proto = stage.GetPrimAtPath(target)
+            if not proto:
+                continue
+            for inner in Usd.PrimRange(proto):
+                if inner != prim and inner.IsA(UsdGeom.PointInstancer) and \
+                        _instancer_moves(UsdGeom.PointInstancer(inner), t0):
+                    found.append(str(inner.GetPath()))
+    return sorted(set(found))
 
 
 def _instancer_worlds(stage: Usd.Stage, path: str, t0: float, lo: float, hi: float, world, warnings: WarningLog):
