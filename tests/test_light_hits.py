@@ -30,8 +30,7 @@ def compare_kernel(scene: SceneData, o: wp.array(dtype=wp.vec3), d: wp.array(dty
     bvh_out[i] = lights_met(scene, o[i], d[i], t_max[i], o[i], 0.0, -1)
     total = wp.vec3(0.0, 0.0, 0.0)
     for k in range(scene.light.num_lights):
-        r = light_le(scene, k, o[i], d[i], t_max[i])
-        total = total + wp.vec3(r[1], r[2], r[3])
+        total = total + light_le(scene, k, o[i], d[i], t_max[i]).le
     loop_out[i] = total
 
 

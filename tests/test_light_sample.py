@@ -72,7 +72,8 @@ def sample_kernel(
     p_light[i] = s.p_light
     n_light[i] = s.n_light
     pdf_back[i] = light_pdf(light, p, s.wi)
-    hit[i] = light_intersect(light, p, s.wi, T_FAR)
+    h = light_intersect(light, p, s.wi, T_FAR)
+    hit[i] = wp.vec4(h.t, h.le[0], h.le[1], h.le[2])
 
 
 @wp.kernel

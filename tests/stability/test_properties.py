@@ -108,7 +108,8 @@ light_intersect = make_light_dispatch().intersect_row
 def _light_kernel(light: LightData, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
                   out: wp.array(dtype=wp.vec4)):
     i = wp.tid()
-    out[i] = light_intersect(light, o[i], d[i], T_FAR)
+    h = light_intersect(light, o[i], d[i], T_FAR)
+    out[i] = wp.vec4(h.t, h.le[0], h.le[1], h.le[2])
 
 
 def intersect(light: Light, o: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -207,12 +207,32 @@ def plane_pdf(light: LightData, area: float, p: wp.vec3, wi: wp.vec3, t: float) 
     return t * t / (area * cos_l)
 
 
+@wp.struct
+class LightHit:
+    """What a ray meets on a light: its distance and the radiance it receives from there."""
+
+    t: float  # ray parameter of the hit (t_max on a miss)
+    le: wp.vec3  # emitted radiance toward the ray's origin (0 on a miss)
+
+
 @wp.func
-def hit_radiance(t: float, t_max: float, le: wp.vec3) -> wp.vec4:
-    """(t, le) when 0 < t <= t_max, else the miss (t_max, 0, 0, 0): what every ``intersect`` returns."""
+def light_miss(t_max: float) -> LightHit:
+    """The miss: t = t_max, no radiance."""
+    h = LightHit()
+    h.t = t_max
+    h.le = wp.vec3(0.0, 0.0, 0.0)
+    return h
+
+
+@wp.func
+def hit_radiance(t: float, t_max: float, le: wp.vec3) -> LightHit:
+    """(t, le) when 0 < t <= t_max, else the miss: what every ``intersect`` returns."""
     if t > 0.0 and t <= t_max:
-        return wp.vec4(t, le[0], le[1], le[2])
-    return wp.vec4(t_max, 0.0, 0.0, 0.0)
+        h = LightHit()
+        h.t = t
+        h.le = le
+        return h
+    return light_miss(t_max)
 
 
 @wp.func

@@ -10,7 +10,7 @@ import warp as wp
 
 from ..device.types import LightData
 from ..scene import Light, LightKind
-from .common import MIN_DISTANCE_SQUARED, RIM_SLACK, TWO_PI, LightSample, hit_radiance, null_sample
+from .common import hit_radiance, LightHit, LightSample, MIN_DISTANCE_SQUARED, null_sample, RIM_SLACK, TWO_PI
 
 KIND = LightKind.CYLINDER
 
@@ -186,7 +186,7 @@ def pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
 
 
 @wp.func
-def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
     """(t, L) of the visible outer side along o + t d, else the miss."""
     t = -1.0
     if light.radius > 0.0 and light.length > 0.0:

@@ -10,15 +10,16 @@ import warp as wp
 from ..device.types import LightData
 from ..scene import Light, LightKind
 from .common import (
-    RIM_SLACK,
-    LightSample,
     area_to_solid_angle,
     hit_radiance,
+    LightHit,
+    LightSample,
     null_sample,
     plane_front_normal,
     plane_hit_local,
     plane_pdf,
     plane_scale,
+    RIM_SLACK,
 )
 
 KIND = LightKind.DISK
@@ -96,7 +97,7 @@ def pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
 
 
 @wp.func
-def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
     """(t, L) of the emitting face along o + t d, else the miss."""
     return hit_radiance(disk_hit(light, o, d), t_max, light.radiance)
 

@@ -12,7 +12,7 @@ import warp as wp
 
 from ..device.types import LightData
 from ..scene import Light, LightKind
-from .common import DISTANT_DISTANCE, TWO_PI, LightSample, hit_radiance, in_cone, null_sample, sample_cone
+from .common import DISTANT_DISTANCE, hit_radiance, in_cone, LightHit, LightSample, null_sample, sample_cone, TWO_PI
 
 KIND = LightKind.DISTANT
 
@@ -79,7 +79,7 @@ def pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
 
 
 @wp.func
-def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
     """Hit at DISTANT_DISTANCE by an escaping ray (t_max >= DISTANT_DISTANCE) inside the cone, else the miss."""
     t = -1.0
     if light.angle > 0.0 and t_max >= DISTANT_DISTANCE:

@@ -86,8 +86,8 @@ def emitter_pdf(em: EmitterData, p_select: float, p: wp.vec3, wi: wp.vec3, t_hit
 
     Args:
         em: the hit emitter row.
-        p_select: its selection probability (emitter_select_prob or emitter_select_prob_of_power).
-        p: ray origin (unused: the distance is t_hit; kept for symmetry with light_pdf).
+        p_select: its selection probability (emitter_select_prob).
+        p: ray origin (unused: the distance is t_hit; kept for symmetry with the kinds' pdf_li).
         wi: unit ray direction.
         t_hit: hit distance along wi.
     """

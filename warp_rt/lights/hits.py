@@ -79,8 +79,7 @@ def make_lights_met(features: Features, light_hit_pdf=None):
         if wp.static(linking):
             if not light_illuminates(scene, k, receiver):
                 return wp.vec3(0.0, 0.0, 0.0)
-        r = light_le(scene, k, o, d, t_hit)
-        le = wp.vec3(r[1], r[2], r[3])
+        le = light_le(scene, k, o, d, t_hit).le
         # a hit has radiance (t <= t_hit); an escaping ray meets a wide DistantLight at t_hit = t_max
         if wp.max(le) > 0.0:
             if wp.static(with_mis):

@@ -24,7 +24,7 @@ import warp as wp
 
 from ..device.types import LightData
 from ..scene import Light, LightKind
-from .common import MIN_DISTANCE_SQUARED, LightSample, null_sample
+from .common import light_miss, LightHit, LightSample, MIN_DISTANCE_SQUARED, null_sample
 
 KIND = LightKind.LINE
 
@@ -72,9 +72,9 @@ def pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
 
 
 @wp.func
-def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
-    """Never hit: the miss (t_max, 0, 0, 0)."""
-    return wp.vec4(t_max, 0.0, 0.0, 0.0)
+def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
+    """Never hit: the miss."""
+    return light_miss(t_max)
 
 
 @wp.func

@@ -14,16 +14,17 @@ from ..device.textures import sample_texture
 from ..device.types import WRAP_CLAMP, LightData, SceneData
 from ..scene import Light, LightKind
 from .common import (
-    RIM_SLACK,
-    TWO_PI,
-    LightSample,
     area_to_solid_angle,
     hit_radiance,
+    LightHit,
+    LightSample,
     null_sample,
     plane_front_normal,
     plane_hit_local,
     plane_pdf,
     plane_scale,
+    RIM_SLACK,
+    TWO_PI,
 )
 
 KIND = LightKind.RECT
@@ -218,7 +219,7 @@ def pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
 
 
 @wp.func
-def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
     """(t, L) of the emitting face along o + t d (untextured: see texture_factor), else the miss."""
     return hit_radiance(rect_hit(light, o, d), t_max, light.radiance)
 

@@ -7,8 +7,8 @@ with these exact signatures (pbrt-v4's ``Light`` interface, one file per kind):
 * ``sample_li(light, p, u1, u2) -> LightSample``: a direction from p toward the light row,
   the radiance along it (untextured, unshaped), its solid-angle pdf (0: delta);
 * ``pdf_li(light, p, wi) -> float``: the pdf with which sample_li produces wi;
-* ``intersect(light, o, d, t_max) -> vec4 (t, r, g, b)``: the emitting surface a ray
-  meets and its radiance (the miss is (t_max, 0, 0, 0));
+* ``intersect(light, o, d, t_max) -> LightHit``: the emitting surface a ray meets and its
+  radiance (``common.LightHit(t, le)``; the miss is ``light_miss(t_max)``: t_max, no radiance);
 * ``irradiance(light, p, n) -> vec3``: unshadowed irradiance for the raycast preview;
 * ``is_delta(light: Light) -> bool`` (host) and ``delta(light: LightData) -> bool`` (device):
   no ray can hit it (no MIS); optionally ``has_extent(light) -> bool`` (host) where a delta
@@ -40,7 +40,7 @@ import warp as wp
 from ..device.types import LightData, SceneData
 from ..scene import Light, LightKind
 from . import cylinder, disk, distant, line, point, rect, sphere
-from .common import LightSample, null_sample
+from .common import LightHit, LightSample, light_miss, null_sample
 from .shaping import shaping_factor
 
 #: Every UsdLux kind stored in the light table, in dispatch order (most common first).
@@ -78,13 +78,13 @@ class LightDispatch(NamedTuple):
     On a light row (``LightData``; the kind's own formulas, no texture, no shaping):
 
     * ``sample_row(light, p, u1, u2) -> LightSample``, ``pdf_row(light, p, wi) -> float``,
-      ``intersect_row(light, o, d, t_max) -> vec4 (t, r, g, b)``,
+      ``intersect_row(light, o, d, t_max) -> LightHit``,
       ``irradiance_row(light, p, n) -> vec3``, ``delta_row(light) -> bool``;
 
     on light row k of ``scene.lights`` (what integrators call: texture and shaping applied):
 
     * ``sample_li(scene, k, p, u1, u2) -> LightSample``; ``pdf_li(scene, k, p, wi) -> float``;
-    * ``le(scene, k, o, d, t_max) -> vec4 (t, r, g, b)``: the light along the ray;
+    * ``le(scene, k, o, d, t_max) -> LightHit``: the light along the ray;
     * ``irradiance(scene, k, p, n) -> vec3``: unshadowed (raycast);
     * ``is_delta(scene, k) -> bool``.
     """
@@ -136,11 +136,11 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
         return 0.0
 
     @wp.func
-    def intersect_row(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+    def intersect_row(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
         for i in range(wp.static(n)):
             if light.kind == wp.static(tags[i]):
                 return wp.static(hits[i])(light, o, d, t_max)
-        return wp.vec4(t_max, 0.0, 0.0, 0.0)
+        return light_miss(t_max)
 
     @wp.func
     def irradiance_row(light: LightData, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
@@ -182,15 +182,14 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
         return pdf_row(scene.light.lights[k], p, wi)
 
     @wp.func
-    def le(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+    def le(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
         light = scene.light.lights[k]
         r = intersect_row(light, o, d, t_max)
-        c = wp.vec3(r[1], r[2], r[3])
         if wp.static(textures):
-            c = wp.cw_mul(c, texture_at(scene, k, light, o + r[0] * d))
+            r.le = wp.cw_mul(r.le, texture_at(scene, k, light, o + r.t * d))
         if wp.static(shaping):
-            c = wp.cw_mul(c, shaping_factor(scene, light, -d))
-        return wp.vec4(r[0], c[0], c[1], c[2])
+            r.le = wp.cw_mul(r.le, shaping_factor(scene, light, -d))
+        return r
 
     @wp.func
     def irradiance(scene: SceneData, k: int, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:

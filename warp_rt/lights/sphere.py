@@ -12,14 +12,15 @@ import warp as wp
 from ..device.types import LightData
 from ..scene import Light, LightKind
 from .common import (
-    FOUR_PI,
-    TWO_PI,
-    LightSample,
     area_to_solid_angle,
+    FOUR_PI,
     hit_radiance,
     in_cone,
+    LightHit,
+    LightSample,
     null_sample,
     sample_cone,
+    TWO_PI,
 )
 
 KIND = LightKind.SPHERE
@@ -115,7 +116,7 @@ def pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
 
 
 @wp.func
-def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> wp.vec4:
+def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
     """(t, L) of the first visible surface along o + t d (the inner one from inside), else the miss."""
     t = -1.0
     c = light.position
