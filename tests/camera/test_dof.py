@@ -127,7 +127,8 @@ def test_05_aperture_samplers_are_uniform():
     import warp as wp
 
     from warp_rt.device import init_warp
-    from warp_rt.device.lens import concentric_disk, polygon_aperture
+    from warp_rt.device.lens import polygon_aperture
+    from warp_rt.device.sampling import concentric_disk
 
     init_warp()
 

@@ -105,13 +105,13 @@ def make_camera_ray_lens(features):
     A pixel outside the lens's field of view gets an empty ray (``t_max`` = 0: it hits nothing).
     """
     from .lens import (
-        concentric_disk,
         lens_dir_ftheta,
         lens_dir_kannala_brandt,
         lens_dir_opencv_fisheye,
         lens_dir_opencv_pinhole,
         polygon_aperture,
     )
+    from .sampling import concentric_disk
 
     model = int(features.lens_model)
     dof = bool(features.depth_of_field)

@@ -131,24 +131,6 @@ def lens_dir_kannala_brandt(cam: CameraData, u: float, v: float) -> wp.vec4:
 
 
 @wp.func
-def concentric_disk(u1: float, u2: float) -> wp.vec2:
-    """Shirley-Chiu concentric map of [0, 1)^2 onto the unit disk (low discrepancy is kept)."""
-    ox = 2.0 * u1 - 1.0
-    oy = 2.0 * u2 - 1.0
-    if ox == 0.0 and oy == 0.0:
-        return wp.vec2(0.0, 0.0)
-    r = float(0.0)
-    phi = float(0.0)
-    if wp.abs(ox) > wp.abs(oy):
-        r = ox
-        phi = (wp.pi / 4.0) * (oy / ox)
-    else:
-        r = oy
-        phi = (wp.pi / 2.0) - (wp.pi / 4.0) * (ox / oy)
-    return wp.vec2(r * wp.cos(phi), r * wp.sin(phi))
-
-
-@wp.func
 def polygon_aperture(u1: float, u2: float, blades: int) -> wp.vec2:
     """Uniform point in a regular ``blades``-gon inscribed in the unit circle (one vertex on +x):
     pick a triangle (centre, vertex i, vertex i + 1) by u1, then a uniform point in it."""

@@ -1,4 +1,5 @@
-"""Random streams: decorrelated per pixel and per sample, independent of thread count."""
+"""Random streams (decorrelated per pixel and per sample, independent of thread count) and the
+sample warps shared by the camera and the lights."""
 
 from __future__ import annotations
 
@@ -17,3 +18,24 @@ def pixel_rng(seed: int, pixel: int, sample: int) -> wp.uint32:
     """
     pixel_seed = wp.rand_init(seed, pixel)
     return wp.rand_init(int(pixel_seed), sample)
+
+
+@wp.func
+def concentric_disk(u1: float, u2: float) -> wp.vec2:
+    """Shirley-Chiu concentric map of [0, 1)^2 onto the unit disk (area-preserving, keeps low discrepancy).
+
+    Used by the thin-lens aperture (``device.lens``) and the DiskLight (``lights.disk``).
+    """
+    ox = 2.0 * u1 - 1.0
+    oy = 2.0 * u2 - 1.0
+    if ox == 0.0 and oy == 0.0:
+        return wp.vec2(0.0, 0.0)
+    r = float(0.0)
+    phi = float(0.0)
+    if wp.abs(ox) > wp.abs(oy):
+        r = ox
+        phi = (wp.pi / 4.0) * (oy / ox)
+    else:
+        r = oy
+        phi = (wp.pi / 2.0) - (wp.pi / 4.0) * (ox / oy)
+    return wp.vec2(r * wp.cos(phi), r * wp.sin(phi))

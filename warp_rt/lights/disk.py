@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import warp as wp
 
+from ..device.sampling import concentric_disk
 from ..device.types import LightData
 from ..scene import Light, LightKind
 from .common import (
@@ -57,24 +58,6 @@ def disk_hit(light: LightData, o: wp.vec3, d: wp.vec3) -> float:
     if h[0] <= 0.0 or h[1] * h[1] + h[2] * h[2] > r * r:
         return -1.0
     return h[0]
-
-
-@wp.func
-def concentric_disk(u1: float, u2: float) -> wp.vec2:
-    """Shirley & Chiu's concentric map of the unit square onto the unit disk (area-preserving)."""
-    ox = 2.0 * u1 - 1.0
-    oy = 2.0 * u2 - 1.0
-    if ox == 0.0 and oy == 0.0:
-        return wp.vec2(0.0, 0.0)
-    r = float(0.0)
-    theta = float(0.0)
-    if wp.abs(ox) > wp.abs(oy):
-        r = ox
-        theta = 0.25 * wp.pi * (oy / ox)
-    else:
-        r = oy
-        theta = 0.5 * wp.pi - 0.25 * wp.pi * (ox / oy)
-    return wp.vec2(r * wp.cos(theta), r * wp.sin(theta))
 
 
 @wp.func
