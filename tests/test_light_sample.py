@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import warp as wp
 
+from light_estimates import nee_weight
 from scene_builders import make_scene
 from warp_rt.device.types import LightData, SceneData
 from warp_rt.features import Features
@@ -149,14 +150,7 @@ def make_any_light_kernel():
         """Per-sample estimate li cos / (pdf * choice) (delta: li cos / choice)."""
         i = wp.tid()
         s = sample_li(scene, p, u[i][0], u[i][1], u[i][2])
-        c = wp.max(wp.dot(s.wi, n), 0.0)
-        w = float(0.0)
-        if s.found != 0 and s.choice > 0.0:
-            if s.delta != 0:
-                w = c / s.choice
-            elif s.pdf > 0.0:
-                w = c / (s.pdf * s.choice)
-        contrib[i] = s.li * w
+        contrib[i] = s.li * nee_weight(s, n)
         choice[i] = s.choice
 
     return any_light_kernel

@@ -18,6 +18,7 @@ import pytest
 import warp as wp
 from scipy import integrate
 
+from light_estimates import nee_weight
 from scene_builders import make_scene
 from warp_rt.upload import build_device_scene
 from warp_rt.upload.emitters import light_rows
@@ -40,14 +41,7 @@ def nee_kernel(scene: SceneData, p: wp.vec3, n: wp.vec3, u: wp.array(dtype=wp.ve
     """Per-sample NEE estimate of the unshadowed irradiance (red channel)."""
     i = wp.tid()
     s = _sample_li(scene, p, u[i][0], u[i][1], u[i][2])
-    c = wp.max(wp.dot(s.wi, n), 0.0)
-    w = float(0.0)
-    if s.found != 0 and s.choice > 0.0:
-        if s.delta != 0:
-            w = c / s.choice
-        elif s.pdf > 0.0:
-            w = c / (s.pdf * s.choice)
-    out[i] = s.li[0] * w
+    out[i] = s.li[0] * nee_weight(s, n)
 
 
 @wp.kernel
