@@ -55,7 +55,7 @@ def make_surface_material(textured: bool):
         return _MATERIAL_FUNCS[textured]
 
     @wp.func
-    def surface_material(scene: SceneData, s: Surface) -> MaterialData:
+    def surface_material(scene: wp.ref[SceneData], s: Surface) -> MaterialData:
         """The material inputs at surface point s: constants, overridden by connected textures."""
         m = scene.mat.materials[s.material]
         if wp.static(textured):
@@ -115,7 +115,7 @@ def make_surface_shading_normal(textured: bool):
         return _NORMAL_FUNCS[textured]
 
     @wp.func
-    def surface_shading_normal(scene: SceneData, s: Surface) -> wp.vec3:
+    def surface_shading_normal(scene: wp.ref[SceneData], s: Surface) -> wp.vec3:
         """The shading normal at s after normal mapping (s.ns without a normal map)."""
         n = s.ns
         if wp.static(textured):
@@ -168,7 +168,7 @@ def make_hit_surface(textured: bool):
     shading_normal = make_surface_shading_normal(textured)
 
     @wp.func
-    def hit_surface(scene: SceneData, cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float) -> Surface:
+    def hit_surface(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float) -> Surface:
         s = resolve_surface(scene, hit, o, d)
         if wp.static(textured):
             if eye_distance > 0.0:
@@ -200,7 +200,7 @@ def make_hit_surface_at(textured: bool, timed: bool):
     shading_normal = make_surface_shading_normal(textured)
 
     @wp.func
-    def hit_surface_at(scene: SceneData, cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float,
+    def hit_surface_at(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float,
                        time: float) -> Surface:
         if wp.static(timed):
             s = resolve_surface_at(scene, hit, o, d, time)

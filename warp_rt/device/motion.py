@@ -90,7 +90,7 @@ def shutter_time(cam: CameraData, x: int, y: int, u: float) -> float:
 
 
 @wp.func
-def camera_at(scene: SceneData, cam: CameraData, time: float) -> CameraData:
+def camera_at(scene: wp.ref[SceneData], cam: CameraData, time: float) -> CameraData:
     """The camera with its camera_to_world at ``time`` (itself when static)."""
     c = cam
     if cam.key_first >= 0:
@@ -99,7 +99,7 @@ def camera_at(scene: SceneData, cam: CameraData, time: float) -> CameraData:
 
 
 @wp.func
-def object_world_to_object(scene: SceneData, i: int, time: float) -> wp.mat44:
+def object_world_to_object(scene: wp.ref[SceneData], i: int, time: float) -> wp.mat44:
     first = scene.motion.obj_key_first[i]
     if first < 0:
         return scene.geom.obj_world_to_object[i]
@@ -134,7 +134,7 @@ def deform_key(md: MotionData, proto: int, time: float) -> wp.vec2:
 
 
 @wp.func
-def deform_hit(scene: SceneData, i: int, proto: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> Hit:
+def deform_hit(scene: wp.ref[SceneData], i: int, proto: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> Hit:
     """Closest hit (object space) in a deforming prototype at ``time``: its triangle BVH (boxes over all
     keys), then Moller-Trumbore on the vertices blended at ``time``; Warp's barycentric convention
     (p = u p0 + v p1 + (1 - u - v) p2) and normal (p1 - p0) x (p2 - p0)."""
@@ -174,7 +174,7 @@ def deform_hit(scene: SceneData, i: int, proto: int, oo: wp.vec3, dd: wp.vec3, t
 
 
 @wp.func
-def scene_intersect_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
+def scene_intersect_at(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
     """traverse.scene_intersect with every moving object placed where it is at ``time``.
 
     The top-level boxes cover each object's whole motion (warp_rt.motion_keys.swept_bounds).
@@ -220,7 +220,7 @@ def scene_intersect_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, t
 
 
 @wp.func
-def scene_occluded_at(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
+def scene_occluded_at(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
     """traverse.scene_occluded with every moving object where it is at ``time`` (shadow rays)."""
     query = wp.bvh_query_ray(scene.geom.bvh, o, d)
     i = int(0)
@@ -252,7 +252,7 @@ def _max_abs(v: wp.vec3) -> float:
 
 
 @wp.func
-def resolve_surface_at(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3, time: float) -> Surface:
+def resolve_surface_at(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3, time: float) -> Surface:
     """traverse.resolve_surface for a hit of ``scene_intersect_at`` at ``time``: the surface where the
     object is at ``time`` (position, normals, tangents), so shadow rays and bounces leave it there.
 
@@ -309,13 +309,13 @@ def make_timed_traversal(features):
         return _TRAVERSALS[timed]
 
     @wp.func
-    def intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
+    def intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
         if wp.static(timed):
             return scene_intersect_at(scene, o, d, t_max, time)
         return scene_intersect(scene, o, d, t_max)
 
     @wp.func
-    def occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
+    def occluded(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
         if wp.static(timed):
             return scene_occluded_at(scene, o, d, t_max, time)
         return scene_occluded(scene, o, d, t_max)
@@ -323,7 +323,7 @@ def make_timed_traversal(features):
     _TRAVERSALS[timed] = (intersect, occluded)
     return intersect, occluded
 @wp.func
-def rest_pose_transfer(scene: SceneData, hit: Hit, time: float) -> wp.mat44:
+def rest_pose_transfer(scene: wp.ref[SceneData], hit: Hit, time: float) -> wp.mat44:
     """World-to-world map carrying the hit object's pose at ``time`` to its pose at the render time.
 
     The ray keeps its object-space origin and direction (``hit`` stays valid, t included), so

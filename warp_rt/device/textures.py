@@ -62,7 +62,7 @@ def wrap_index(i: int, n: int, mode: int) -> int:
 
 
 @wp.func
-def texel(scene: SceneData, level: int, channels: int, x: int, y: int) -> wp.vec4:
+def texel(scene: wp.ref[SceneData], level: int, channels: int, x: int, y: int) -> wp.vec4:
     """RGBA of one texel, expanded as UsdUVTexture specifies (1 ch: rgb = c0, a = 1; 2 ch: a = c1; 3 ch: a = 1)."""
     lv = scene.tex.tex_levels[level]
     base = lv.offset + (y * lv.width + x) * channels
@@ -79,7 +79,7 @@ def texel(scene: SceneData, level: int, channels: int, x: int, y: int) -> wp.vec
 
 
 @wp.func
-def bilinear(scene: SceneData, level: int, channels: int, s: float, t: float, wrap_s: int, wrap_t: int) -> wp.vec4:
+def bilinear(scene: wp.ref[SceneData], level: int, channels: int, s: float, t: float, wrap_s: int, wrap_t: int) -> wp.vec4:
     """Bilinear lookup of one mip level at st (texel centres at (i + 0.5) / W); black outside for WRAP_BLACK."""
     lv = scene.tex.tex_levels[level]
     fx = s * float(lv.width) - 0.5
@@ -103,7 +103,7 @@ def bilinear(scene: SceneData, level: int, channels: int, s: float, t: float, wr
 
 
 @wp.func
-def sample_texture(scene: SceneData, tex: int, s: float, t: float, lod: float, wrap_s: int, wrap_t: int) -> wp.vec4:
+def sample_texture(scene: wp.ref[SceneData], tex: int, s: float, t: float, lod: float, wrap_s: int, wrap_t: int) -> wp.vec4:
     """Trilinear lookup of texture ``tex`` at st and level of detail ``lod`` (0 = base level)."""
     td = scene.tex.textures[tex]
     top = float(td.num_levels - 1)
@@ -118,7 +118,7 @@ def sample_texture(scene: SceneData, tex: int, s: float, t: float, lod: float, w
 
 
 @wp.func
-def texture_lod(scene: SceneData, s: Surface, tex: int, det: float) -> float:
+def texture_lod(scene: wp.ref[SceneData], s: Surface, tex: int, det: float) -> float:
     """Ray-cone level of detail of texture ``tex`` at surface s (see module docstring); -1 for none."""
     if s.cone_width <= 0.0 or s.has_uv == 0:
         return -1.0
@@ -140,7 +140,7 @@ def binding_st(b: TexBindingData, s: Surface) -> wp.vec2:
 
 
 @wp.func
-def binding_value(scene: SceneData, s: Surface, b: TexBindingData) -> wp.vec4:
+def binding_value(scene: wp.ref[SceneData], s: Surface, b: TexBindingData) -> wp.vec4:
     """texel * scale + bias (RGBA) of a binding at s, or its fallback when the file could not be read.
 
     A primvar reader's binding (``TEX_PRIMVAR``) gives the interpolated corner primvars ``s.primvar``.

@@ -5,7 +5,11 @@ object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test; the
 BVH is padded, warp_rt.upload.padded_mesh; camera rays from afar start at the scene's
 box, ``enter_scene``) in the object's frame, or a closed-form analytic shape.  A world
 ray is carried into an object's frame without normalising its direction, so ``t``
-means the same in both frames.
+means the same in both frames.  A static scene of a few mesh objects and no analytic shapes
+has their triangles flattened into one world-space BVH as well (``scene.geom.flat_mesh``,
+upload.geometry.flat_world_mesh): closest hits and shadow rays then make one query, and the
+hit is reported in the object's terms (row, prototype triangle, object-space normal) as
+before; the top level stays for the traversals that work per object (motion, light links).
 
 Opacity textures with ``opacityThreshold`` (UsdPreviewSurface cut-outs): when the scene
 has any (``scene.alpha_cutouts``, a uniform flag set by the builder), mesh candidates
@@ -93,7 +97,7 @@ def enter_scene(box: SceneBox, ray: CameraRay) -> CameraRay:
 
 
 @wp.func
-def cut_away(scene: SceneData, proto: int, tri: int, u: float, v: float) -> bool:
+def cut_away(scene: wp.ref[SceneData], proto: int, tri: int, u: float, v: float) -> bool:
     """Whether the textured opacity at barycentrics (u, v) of a triangle is below its opacityThreshold.
 
     The lookup uses the base mip level (bilinear): presence must not depend on distance.
@@ -113,7 +117,7 @@ def cut_away(scene: SceneData, proto: int, tri: int, u: float, v: float) -> bool
 
 
 @wp.func
-def mesh_hit_cutouts(scene: SceneData, i: int, oo: wp.vec3, dd: wp.vec3, t_max: float) -> Hit:
+def mesh_hit_cutouts(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, t_max: float) -> Hit:
     """Closest hit in object i's mesh (object-space ray) that is not cut away (``obj == -1``: none)."""
     hit = Hit()
     hit.obj = -1
@@ -144,7 +148,25 @@ def mesh_hit_cutouts(scene: SceneData, i: int, oo: wp.vec3, dd: wp.vec3, t_max: 
 
 
 @wp.func
-def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> Hit:
+def flat_normal_to_object(m_object_to_world: wp.mat44, n_world: wp.vec3) -> wp.vec3:
+    """The object-space normal that normal_to_world maps back to a flat-mesh hit's world normal:
+    transpose(M) n (M = object_to_world), times sign(det M) because a mirroring placement
+    turns the world triangle's winding (its cross product) against the transformed normal."""
+    n = wp.vec3(
+        m_object_to_world[0, 0] * n_world[0] + m_object_to_world[1, 0] * n_world[1] + m_object_to_world[2, 0] * n_world[2],
+        m_object_to_world[0, 1] * n_world[0] + m_object_to_world[1, 1] * n_world[1] + m_object_to_world[2, 1] * n_world[2],
+        m_object_to_world[0, 2] * n_world[0] + m_object_to_world[1, 2] * n_world[1] + m_object_to_world[2, 2] * n_world[2],
+    )
+    c0 = wp.vec3(m_object_to_world[0, 0], m_object_to_world[1, 0], m_object_to_world[2, 0])
+    c1 = wp.vec3(m_object_to_world[0, 1], m_object_to_world[1, 1], m_object_to_world[2, 1])
+    c2 = wp.vec3(m_object_to_world[0, 2], m_object_to_world[1, 2], m_object_to_world[2, 2])
+    if wp.dot(wp.cross(c0, c1), c2) < 0.0:
+        n = -n
+    return n
+
+
+@wp.func
+def scene_intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float) -> Hit:
     """Closest hit with 0 <= t < t_max (``hit.obj == -1`` on a miss)."""
     hit = Hit()
     hit.t = t_max
@@ -161,6 +183,17 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
             hit.u = q.u
             hit.v = q.v
             hit.n_obj = q.normal
+        return hit
+    if scene.geom.flat_mesh != wp.uint64(0):  # static mesh objects, flattened into one world-space BVH
+        q = wp.mesh_query_ray(scene.geom.flat_mesh, o, d, t_max)
+        if q.result and q.t < t_max:
+            of = scene.geom.flat_faces[q.face]
+            hit.t = q.t
+            hit.obj = of[0]
+            hit.face = of[1]
+            hit.u = q.u
+            hit.v = q.v
+            hit.n_obj = flat_normal_to_object(scene.geom.obj_object_to_world[of[0]], q.normal)
         return hit
     query = wp.bvh_query_ray(scene.geom.bvh, o, d)
     i = int(0)
@@ -193,12 +226,14 @@ def scene_intersect(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> H
 
 
 @wp.func
-def scene_occluded(scene: SceneData, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
+def scene_occluded(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
     """True when anything lies on the ray with 0 <= t < t_max (shadow rays)."""
     if scene.geom.single_mesh != 0:
         m = scene.geom.obj_world_to_object[0]
         return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[0]], wp.transform_point(m, o),
                                         wp.transform_vector(m, d), t_max)
+    if scene.geom.flat_mesh != wp.uint64(0):
+        return wp.mesh_query_ray_anyhit(scene.geom.flat_mesh, o, d, t_max)
     query = wp.bvh_query_ray(scene.geom.bvh, o, d)
     i = int(0)
     while wp.bvh_query_next(query, i, t_max):
@@ -231,7 +266,7 @@ def normal_to_world(m_world_to_object: wp.mat44, n_obj: wp.vec3) -> wp.vec3:
 
 
 @wp.func
-def surface_uv_frame(scene: SceneData, surf: Surface, proto: int, hit: Hit) -> Surface:
+def surface_uv_frame(scene: wp.ref[SceneData], surf: Surface, proto: int, hit: Hit) -> Surface:
     """surf with uv (interpolated st), dpdu, dpdv (world-space triangle derivatives) and has_uv set."""
     s = surf
     tri = s.tri
@@ -285,7 +320,7 @@ def project_to_shape(kind: int, p: wp.vec3, params: wp.vec4, n_obj: wp.vec3) -> 
 
 
 @wp.func
-def hit_extent(scene: SceneData, hit: Hit, p_obj: wp.vec3) -> float:
+def hit_extent(scene: wp.ref[SceneData], hit: Hit, p_obj: wp.vec3) -> float:
     """World-space size that bounds the rounding of an intersection test for a ray starting at the hit.
 
     A triangle test (Warp's watertight Woop test) works with the vertices relative to the
@@ -313,7 +348,7 @@ def hit_extent(scene: SceneData, hit: Hit, p_obj: wp.vec3) -> float:
 
 
 @wp.func
-def hit_point_object(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
+def hit_point_object(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
     """The hit in the object's frame (see hit_point)."""
     i = hit.obj
     kind = scene.geom.obj_kind[i]
@@ -330,7 +365,7 @@ def hit_point_object(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.v
 
 
 @wp.func
-def hit_point(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
+def hit_point(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
     """World position of a hit, computed in the object's frame and carried to the world.
 
     ``o + t d`` would carry the rounding of the ray's origin and length (a camera
@@ -344,7 +379,7 @@ def hit_point(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
 
 
 @wp.func
-def resolve_surface(scene: SceneData, hit: Hit, o: wp.vec3, d: wp.vec3) -> Surface:
+def resolve_surface(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) -> Surface:
     """World-space position, normals, material and ids of a hit (``hit.obj >= 0``)."""
     s = Surface()
     i = hit.obj

@@ -208,6 +208,8 @@ class GeometryTables:
     tri_material: wp.array(dtype=int)  # [T_total]
     obj_object_to_world: wp.array(dtype=wp.mat44)  # [O] (for world-space texture derivatives)
     single_mesh: int  # 1 when the scene is one mesh object without cut-outs: traversal skips the top level
+    flat_mesh: wp.uint64  # every mesh object's triangles in world space, one BVH (upload.geometry.flat_world_mesh); 0: none
+    flat_faces: wp.array(dtype=wp.vec2i)  # [T_flat] (object row, prototype triangle) of each flat_mesh triangle
 
 
 @wp.struct

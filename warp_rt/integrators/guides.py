@@ -46,7 +46,7 @@ def make_guides(features: Features):
     hit_surface = make_hit_surface(features.textures)
 
     @wp.func
-    def guides(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit) -> Guides:
+    def guides(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit) -> Guides:
         g = Guides()
         g.albedo = wp.vec3(0.0)
         g.normal = wp.vec3(0.0)

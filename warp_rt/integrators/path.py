@@ -128,7 +128,7 @@ def make_path_trace(features: Features):
 
     @wp.func
     def trace_path(
-        scene: SceneData,
+        scene: wp.ref[SceneData],
         cam: CameraData,
         t_near0: float,
         o0: wp.vec3,
@@ -292,7 +292,7 @@ def make_path_trace(features: Features):
 
     @wp.func
     def trace(
-        scene: SceneData, cam: CameraData, params: PathParams, ray: CameraRay, hit: Hit, cs: CameraSample,
+        scene: wp.ref[SceneData], cam: CameraData, params: PathParams, ray: CameraRay, hit: Hit, cs: CameraSample,
         rec: RayRecord,
     ) -> wp.vec4:
         """Radiance and alpha of one camera sample (the shell gives the primary ray and its hit)."""

@@ -45,7 +45,7 @@ def make_raycast_trace(features: Features):
     light_irradiance = dispatch_for(features).irradiance
 
     @wp.func
-    def shade(scene: SceneData, cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int, time: float) -> wp.vec4:
+    def shade(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int, time: float) -> wp.vec4:
         """Beauty of one camera ray: emission, unshadowed Lambert under the lights, ambient dome.
 
         The dome is seen through environment_radiance (its texture included); as ambient
@@ -83,7 +83,7 @@ def make_raycast_trace(features: Features):
         return wp.vec4(c[0], c[1], c[2], 1.0)
 
     @wp.func
-    def record_camera_ray(scene: SceneData, rec: RayRecord, pixel: int, ray: CameraRay, hit: Hit, c: wp.vec4, k: int):
+    def record_camera_ray(scene: wp.ref[SceneData], rec: RayRecord, pixel: int, ray: CameraRay, hit: Hit, c: wp.vec4, k: int):
         """Record one camera ray: raycast traces nothing else (its lighting is unshadowed)."""
         one = wp.vec3(1.0, 1.0, 1.0)
         rgb = wp.vec3(c[0], c[1], c[2])
@@ -98,7 +98,7 @@ def make_raycast_trace(features: Features):
 
     @wp.func
     def trace(
-        scene: SceneData, cam: CameraData, params: RaycastParams, ray: CameraRay, hit: Hit, cs: CameraSample,
+        scene: wp.ref[SceneData], cam: CameraData, params: RaycastParams, ray: CameraRay, hit: Hit, cs: CameraSample,
         rec: RayRecord,
     ) -> wp.vec4:
         """The beauty of one camera sample (the shell gives the primary ray and its hit)."""

@@ -57,7 +57,7 @@ def make_reference_trace(features: Features):
 
     @wp.func
     def trace(
-        scene: SceneData, cam: CameraData, params: ReferenceParams, ray: CameraRay, hit: Hit, cs: CameraSample,
+        scene: wp.ref[SceneData], cam: CameraData, params: ReferenceParams, ray: CameraRay, hit: Hit, cs: CameraSample,
         rec: RayRecord,
     ) -> wp.vec4:
         o = ray.o

@@ -130,7 +130,7 @@ def make_whitted_trace(features: Features):
 
     @wp.func(inline=True)
     def shadow_ray(
-        scene: SceneData, s: Surface, wi: wp.vec3, dist: float, contrib: wp.vec3, tr: Trace, weight: wp.vec3,
+        scene: wp.ref[SceneData], s: Surface, wi: wp.vec3, dist: float, contrib: wp.vec3, tr: Trace, weight: wp.vec3,
         light: int,
     ) -> wp.vec3:
         """``contrib`` if nothing blocks the way from s toward wi up to dist, else 0 (and record the ray).
@@ -151,7 +151,7 @@ def make_whitted_trace(features: Features):
 
     @wp.func(inline=True)
     def direct_light(
-        scene: SceneData,
+        scene: wp.ref[SceneData],
         s: Surface,
         mat: MaterialData,
         n: wp.vec3,
@@ -215,7 +215,7 @@ def make_whitted_trace(features: Features):
         return total
 
     @wp.func(inline=True)
-    def lights_seen(scene: SceneData, o: wp.vec3, d: wp.vec3, t_hit: float) -> wp.vec3:
+    def lights_seen(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_hit: float) -> wp.vec3:
         """Radiance of area lights that the ray meets before t_hit (lights are visible to rays)."""
         c = wp.vec3(0.0, 0.0, 0.0)
         if wp.static(f.lights):
@@ -224,7 +224,7 @@ def make_whitted_trace(features: Features):
 
     @wp.func(inline=True)
     def trace_sample(
-        scene: SceneData,
+        scene: wp.ref[SceneData],
         cam: CameraData,
         t_near0: float,
         o0: wp.vec3,
@@ -385,7 +385,7 @@ def make_whitted_trace(features: Features):
 
     @wp.func
     def trace(
-        scene: SceneData, cam: CameraData, params: WhittedParams, ray: CameraRay, hit: Hit, cs: CameraSample,
+        scene: wp.ref[SceneData], cam: CameraData, params: WhittedParams, ray: CameraRay, hit: Hit, cs: CameraSample,
         rec: RayRecord,
     ) -> wp.vec4:
         """Radiance and alpha of one camera sample (the shell gives the primary ray and its hit)."""

@@ -65,7 +65,7 @@ def latlong_dir(u: float, v: float) -> wp.vec3:
 
 
 @wp.func
-def environment_radiance(scene: SceneData, d_world: wp.vec3) -> wp.vec3:
+def environment_radiance(scene: wp.ref[SceneData], d_world: wp.vec3) -> wp.vec3:
     """Radiance arriving from direction d_world (any length): constant domes plus colour * texture."""
     c = scene.env.env_const
     if scene.env.env_texture >= 0:
@@ -91,7 +91,7 @@ def _cdf_find(cdf: wp.array(dtype=float), offset: int, n: int, x: float) -> int:
 
 
 @wp.func
-def _texel_pdf_uv(scene: SceneData, u: float, v: float) -> float:
+def _texel_pdf_uv(scene: wp.ref[SceneData], u: float, v: float) -> float:
     """Density over the unit (u, v) square of the sampling grid at (u, v)."""
     w = scene.env.env_width
     h = scene.env.env_height
@@ -104,7 +104,7 @@ def _texel_pdf_uv(scene: SceneData, u: float, v: float) -> float:
 
 
 @wp.func
-def environment_pdf(scene: SceneData, d_world: wp.vec3) -> float:
+def environment_pdf(scene: wp.ref[SceneData], d_world: wp.vec3) -> float:
     """Solid-angle density [1/sr] with which environment_sample draws direction d_world."""
     if scene.env.env_texture < 0 or scene.env.env_width == 0:
         return _INV_4PI
@@ -117,7 +117,7 @@ def environment_pdf(scene: SceneData, d_world: wp.vec3) -> float:
 
 
 @wp.func
-def environment_sample(scene: SceneData, u1: float, u2: float) -> EnvSample:
+def environment_sample(scene: wp.ref[SceneData], u1: float, u2: float) -> EnvSample:
     """Draw a direction by the environment's luminance (uniformly without a texture)."""
     out = EnvSample()
     if scene.env.env_texture < 0 or scene.env.env_width == 0:
@@ -196,7 +196,7 @@ def portal_rows(lights) -> list:
 
 
 @wp.func
-def portal_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
+def portal_pdf(scene: wp.ref[SceneData], p: wp.vec3, wi: wp.vec3) -> float:
     """Solid-angle pdf with which portal_sample produces wi from p: the mean of the portals' pdfs."""
     n = scene.light.num_portals
     total = float(0.0)
@@ -206,7 +206,7 @@ def portal_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
 
 
 @wp.func
-def portal_sample(scene: SceneData, p: wp.vec3, u_sel: float, u1: float, u2: float) -> EnvSample:
+def portal_sample(scene: wp.ref[SceneData], p: wp.vec3, u_sel: float, u1: float, u2: float) -> EnvSample:
     """A direction from p through one of the dome's portals (uniform choice), its dome radiance and pdf."""
     out = EnvSample()
     n = scene.light.num_portals

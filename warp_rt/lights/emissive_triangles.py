@@ -18,7 +18,7 @@ COPLANAR_FRACTION = wp.constant(1.0e-4)
 
 
 @wp.func
-def emitter_select_prob(scene: SceneData, i: int) -> float:
+def emitter_select_prob(scene: wp.ref[SceneData], i: int) -> float:
     """Probability that sample_emitter picks emitter row i (cdf[i] - cdf[i - 1]); 0 out of range."""
     if i < 0 or i >= scene.light.num_emitters:
         return 0.0
@@ -29,7 +29,7 @@ def emitter_select_prob(scene: SceneData, i: int) -> float:
 
 
 @wp.func
-def find_emitter(scene: SceneData, u: float) -> int:
+def find_emitter(scene: wp.ref[SceneData], u: float) -> int:
     """Emitter row chosen by u in [0, 1): the first i with cdf[i] > u (binary search); -1 if none."""
     n = scene.light.num_emitters
     if n <= 0:
@@ -46,7 +46,7 @@ def find_emitter(scene: SceneData, u: float) -> int:
 
 
 @wp.func
-def sample_emitter(scene: SceneData, p: wp.vec3, u_select: float, u1: float, u2: float) -> LightSample:
+def sample_emitter(scene: wp.ref[SceneData], p: wp.vec3, u_select: float, u1: float, u2: float) -> LightSample:
     """Sample an emissive triangle by power (emitter_cdf), then a uniform point on it.
 
     The pdf includes the selection probability: pdf_w = p_select * d^2 / (area * |cos|).
@@ -65,7 +65,7 @@ def sample_emitter(scene: SceneData, p: wp.vec3, u_select: float, u1: float, u2:
 
 
 @wp.func
-def emitter_row(scene: SceneData, obj: int, face: int) -> int:
+def emitter_row(scene: wp.ref[SceneData], obj: int, face: int) -> int:
     """Emitter row of triangle ``face`` of object row ``obj`` (a hit's obj and face), or -1 if not emissive.
 
     Rows are laid out per placement (build.emitter_rows): obj_emitter_base[obj] +
@@ -101,7 +101,7 @@ def emitter_pdf(em: EmitterData, p_select: float, p: wp.vec3, wi: wp.vec3, t_hit
 
 
 @wp.func
-def emitter_pdf(scene: SceneData, em_index: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:  # noqa: F811
+def emitter_pdf(scene: wp.ref[SceneData], em_index: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:  # noqa: F811
     """As above for emitter row em_index, e.g. ``emitter_row(scene, hit.obj, hit.face)`` of the hit triangle."""
     if em_index < 0 or em_index >= scene.light.num_emitters:
         return 0.0

@@ -74,7 +74,7 @@ def make_lights_met(features: Features, light_hit_pdf=None):
     linking = bool(features.light_linking)
 
     @wp.func
-    def one_light(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_hit: float, prev_p: wp.vec3,
+    def one_light(scene: wp.ref[SceneData], k: int, o: wp.vec3, d: wp.vec3, t_hit: float, prev_p: wp.vec3,
                   prev_pdf: float, receiver: int) -> wp.vec3:
         if wp.static(linking):
             if not light_illuminates(scene, k, receiver):
@@ -88,7 +88,7 @@ def make_lights_met(features: Features, light_hit_pdf=None):
         return le
 
     @wp.func
-    def lights_met(scene: SceneData, o: wp.vec3, d: wp.vec3, t_hit: float, prev_p: wp.vec3,
+    def lights_met(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_hit: float, prev_p: wp.vec3,
                    prev_pdf: float, receiver: int) -> wp.vec3:
         total = wp.vec3(0.0, 0.0, 0.0)
         if scene.light.num_bounded_lights > 0:

@@ -116,7 +116,7 @@ def has_links(lights) -> bool:
 
 
 @wp.func
-def left_out(scene: SceneData, row: int, obj: int) -> bool:
+def left_out(scene: wp.ref[SceneData], row: int, obj: int) -> bool:
     """Whether the object row ``obj``'s instance is left out by the bitset at ``row`` (-1: nothing is)."""
     if row < 0 or obj < 0:
         return False
@@ -126,7 +126,7 @@ def left_out(scene: SceneData, row: int, obj: int) -> bool:
 
 
 @wp.func
-def light_illuminates(scene: SceneData, k: int, obj: int) -> bool:
+def light_illuminates(scene: wp.ref[SceneData], k: int, obj: int) -> bool:
     """Whether UsdLux light row k lights the object row ``obj`` (-1 for k or obj: yes)."""
     if k < 0:
         return True
@@ -134,7 +134,7 @@ def light_illuminates(scene: SceneData, k: int, obj: int) -> bool:
 
 
 @wp.func
-def occluded_except(scene: SceneData, row: int, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
+def occluded_except(scene: wp.ref[SceneData], row: int, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
     """As traverse.scene_occluded, ignoring the objects bitset row ``row`` leaves out."""
     query = wp.bvh_query_ray(scene.geom.bvh, o, d)
     i = int(0)
@@ -172,7 +172,7 @@ def make_shadow_occluded(features):
     _, occluded = make_timed_traversal(features)
 
     @wp.func
-    def shadow_occluded(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
+    def shadow_occluded(scene: wp.ref[SceneData], k: int, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
         if wp.static(linking):
             if k >= 0:
                 row = scene.light.lights[k].shadow_row

@@ -236,7 +236,7 @@ def irradiance(light: LightData, p: wp.vec3, n: wp.vec3) -> wp.vec3:
 
 
 @wp.func
-def rect_light_texture(scene: SceneData, light_index: int, u: float, v: float) -> wp.vec3:
+def rect_light_texture(scene: wp.ref[SceneData], light_index: int, u: float, v: float) -> wp.vec3:
     """Factor of a RectLight's texture at (u, v) in [0, 1]^2 (u along local +X, v along +Y); 1 without one.
 
     UsdLux RectLight: the image's first pixel (top-left) lies at (+X, +Y), its last at
@@ -250,7 +250,7 @@ def rect_light_texture(scene: SceneData, light_index: int, u: float, v: float) -
 
 
 @wp.func
-def texture_factor(scene: SceneData, k: int, light: LightData, q: wp.vec3) -> wp.vec3:
+def texture_factor(scene: wp.ref[SceneData], k: int, light: LightData, q: wp.vec3) -> wp.vec3:
     """rect_light_texture at the world point q on RectLight row k (1 without a texture).
 
     Light sampling and light hits apply it (through the dispatch) so that a RectLight's

@@ -159,7 +159,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
     # --- on scene rows: the emission factors every kind shares, in one place ---------------------
 
     @wp.func
-    def texture_at(scene: SceneData, k: int, light: LightData, q: wp.vec3) -> wp.vec3:
+    def texture_at(scene: wp.ref[SceneData], k: int, light: LightData, q: wp.vec3) -> wp.vec3:
         f = wp.vec3(1.0, 1.0, 1.0)
         for i in range(wp.static(n)):
             if wp.static(has_tex[i]):
@@ -168,7 +168,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
         return f
 
     @wp.func
-    def sample_li(scene: SceneData, k: int, p: wp.vec3, u1: float, u2: float) -> LightSample:
+    def sample_li(scene: wp.ref[SceneData], k: int, p: wp.vec3, u1: float, u2: float) -> LightSample:
         light = scene.light.lights[k]
         s = sample_row(light, p, u1, u2)
         if wp.static(textures):
@@ -178,11 +178,11 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
         return s
 
     @wp.func
-    def pdf_li(scene: SceneData, k: int, p: wp.vec3, wi: wp.vec3) -> float:
+    def pdf_li(scene: wp.ref[SceneData], k: int, p: wp.vec3, wi: wp.vec3) -> float:
         return pdf_row(scene.light.lights[k], p, wi)
 
     @wp.func
-    def le(scene: SceneData, k: int, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
+    def le(scene: wp.ref[SceneData], k: int, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
         light = scene.light.lights[k]
         r = intersect_row(light, o, d, t_max)
         if wp.static(textures):
@@ -192,7 +192,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
         return r
 
     @wp.func
-    def irradiance(scene: SceneData, k: int, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
+    def irradiance(scene: wp.ref[SceneData], k: int, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
         light = scene.light.lights[k]
         e = irradiance_row(light, p, n_surface)
         if wp.static(shaping):
@@ -202,7 +202,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
         return e
 
     @wp.func
-    def is_delta(scene: SceneData, k: int) -> bool:
+    def is_delta(scene: wp.ref[SceneData], k: int) -> bool:
         return delta_row(scene.light.lights[k])
 
     return LightDispatch(sample_row, pdf_row, intersect_row, irradiance_row, delta_row,
@@ -210,7 +210,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
 
 @wp.func
-def _no_texture(scene: SceneData, k: int, light: LightData, q: wp.vec3) -> wp.vec3:
+def _no_texture(scene: wp.ref[SceneData], k: int, light: LightData, q: wp.vec3) -> wp.vec3:
     """Placeholder of kinds without a texture (never called: gated by wp.static)."""
     return wp.vec3(1.0, 1.0, 1.0)
 

@@ -59,7 +59,7 @@ def make_light_sampler(features: Features):
     one_minus_ulp = wp.constant(ONE_MINUS_ULP)
 
     @wp.func
-    def light_group_count(scene: SceneData) -> int:
+    def light_group_count(scene: wp.ref[SceneData]) -> int:
         n = int(0)
         if wp.static(f.lights):
             n += scene.light.num_lights
@@ -73,12 +73,12 @@ def make_light_sampler(features: Features):
         return n
 
     @wp.func
-    def choice_prob(scene: SceneData) -> float:
+    def choice_prob(scene: wp.ref[SceneData]) -> float:
         n = light_group_count(scene)
         return wp.where(n > 0, 1.0 / float(wp.max(n, 1)), 0.0)
 
     @wp.func
-    def sample_li(scene: SceneData, p: wp.vec3, u_group: float, u1: float, u2: float) -> LightLiSample:
+    def sample_li(scene: wp.ref[SceneData], p: wp.vec3, u_group: float, u1: float, u2: float) -> LightLiSample:
         out = LightLiSample()
         out.dist = 1.0e30
         out.light = -1
@@ -127,15 +127,15 @@ def make_light_sampler(features: Features):
         return out
 
     @wp.func
-    def light_hit_pdf(scene: SceneData, k: int, p: wp.vec3, wi: wp.vec3) -> float:
+    def light_hit_pdf(scene: wp.ref[SceneData], k: int, p: wp.vec3, wi: wp.vec3) -> float:
         return choice_prob(scene) * light_pdf_li(scene, k, p, wi)
 
     @wp.func
-    def emitter_hit_pdf(scene: SceneData, obj: int, face: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:
+    def emitter_hit_pdf(scene: wp.ref[SceneData], obj: int, face: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:
         return choice_prob(scene) * emitter_pdf(scene, emitter_row(scene, obj, face), p, wi, t_hit)
 
     @wp.func
-    def environment_hit_pdf(scene: SceneData, p: wp.vec3, wi: wp.vec3) -> float:
+    def environment_hit_pdf(scene: wp.ref[SceneData], p: wp.vec3, wi: wp.vec3) -> float:
         if wp.static(f.dome_portals):
             if scene.light.num_portals > 0:
                 return choice_prob(scene) * portal_pdf(scene, p, wi)

@@ -94,7 +94,7 @@ def angle_index(table: wp.array(dtype=float), first: int, n: int, x: float) -> w
 
 
 @wp.func
-def ies_lookup(scene: SceneData, light: LightData, theta_deg: float, phi_deg: float) -> float:
+def ies_lookup(scene: wp.ref[SceneData], light: LightData, theta_deg: float, phi_deg: float) -> float:
     """Bilinear candela (table units) at (theta, phi) [deg]; 0 outside the vertical range."""
     nv = light.ies_nv
     nh = light.ies_nh
@@ -126,7 +126,7 @@ def ies_lookup(scene: SceneData, light: LightData, theta_deg: float, phi_deg: fl
 
 
 @wp.func
-def shaping_factor(scene: SceneData, light: LightData, w: wp.vec3) -> wp.vec3:
+def shaping_factor(scene: wp.ref[SceneData], light: LightData, w: wp.vec3) -> wp.vec3:
     """RGB factor on the radiance ``light`` emits along the unit direction w (light -> lit point)."""
     one = wp.vec3(1.0, 1.0, 1.0)
     if light.shaping == 0:

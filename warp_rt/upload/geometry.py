@@ -32,6 +32,7 @@ class Geometry:
     n_shape: int  # analytic shapes, object rows n_mesh..n_mesh+n_shape-1
     memory_bytes: int  # device memory of the geometry tables (meshes, BVH rows, normals)
     single_mesh: int = 0  # 1: one non-empty mesh object, no shapes (traversal may skip the top level)
+    flat: "FlatMesh | None" = None  # every mesh object's triangles in one world-space BVH (flat_world_mesh)
 
     @property
     def num_objects(self) -> int:
@@ -47,6 +48,67 @@ def single_mesh_object(kinds: np.ndarray, protos: np.ndarray, mesh_ids: list, al
     if len(kinds) != 1 or int(kinds[0]) != int(OBJ_MESH) or alpha_cutouts:
         return 0
     return int(int(mesh_ids[int(protos[0])]) != 0)
+
+
+#: A flattened world-space copy is built only when it stores at most this many times the scene's
+#: prototype triangles (or FLAT_MIN_TRIANGLES, whichever is more): it duplicates the geometry, and
+#: instancing exists to avoid exactly that.
+FLAT_MAX_EXPANSION = 2.0
+FLAT_MIN_TRIANGLES = 65536
+#: ... and at most this many triangles in all (memory: ~160 bytes per triangle with the padded BVH).
+FLAT_MAX_TRIANGLES = 2_000_000
+#: ... and only while world coordinates stay within this many diagonals of the smallest object:
+#: float32 world vertices far from the origin lose the precision an object-space test keeps.
+FLAT_MAX_OFFSET_DIAGONALS = 1024.0
+
+
+@dataclass(eq=False)
+class FlatMesh:
+    """The mesh objects' triangles in world space, one padded BVH (``SceneData.geom.flat_mesh``)."""
+
+    padded: object  # upload.padded_mesh.PaddedMesh
+    faces: np.ndarray  # [T, 2] int32: (object row, triangle of its prototype) per world triangle
+
+
+def flat_mesh_allowed(n_shape: int, obj_protos: np.ndarray, proto_tris: np.ndarray, motion,
+                      lowers: np.ndarray, uppers: np.ndarray) -> bool:
+    """Whether one world-space BVH may replace the two-level traversal (see flat_world_mesh)."""
+    n = len(obj_protos)
+    if n < 2 or n_shape:  # one object: single_mesh; analytic shapes stay in the top level
+        return False
+    if motion is not None and (motion.instances or motion.prototypes or motion.shapes):
+        return False  # moving geometry: the timed traversal (device.motion) works per object
+    flat = int(proto_tris[obj_protos].sum())
+    stored = int(proto_tris[np.unique(obj_protos)].sum())
+    if flat > max(FLAT_MAX_EXPANSION * stored, FLAT_MIN_TRIANGLES) or flat > FLAT_MAX_TRIANGLES:
+        return False
+    smallest = float(np.linalg.norm(uppers - lowers, axis=1).min())
+    far = float(np.abs(np.concatenate([lowers, uppers])).max())
+    return np.isfinite(far) and far <= FLAT_MAX_OFFSET_DIAGONALS * max(smallest, 1e-30)
+
+
+def flat_world_mesh(scene: Scene, obj_protos: np.ndarray, o2w: np.ndarray, device: str, reach: float) -> FlatMesh:
+    """Every mesh object's triangles transformed to world space (float64, then float32) in one
+    padded wp.Mesh, with each world triangle's (object row, prototype triangle).
+
+    A scene of a few objects (the Cornell box: 8 objects, 36 triangles) spends much of a ray
+    in the top level and in one ``mesh_query_ray`` set-up per object box the ray enters; one
+    query of the flattened mesh returns the same hit (barycentrics are affine invariant, t is
+    the world ray's) at 1.42x the rays per second there (tools/bench_traversal_levers.py).
+    """
+    pts, tris, faces = [], [], []
+    base = 0
+    for row, (p, m) in enumerate(zip(obj_protos, o2w)):
+        proto = scene.prototypes[int(p)]
+        v = np.asarray(proto.points, np.float64) @ m[:3, :3].T + m[:3, 3]
+        pts.append(v)
+        tris.append(np.asarray(proto.triangles, np.int64) + base)
+        nt = len(proto.triangles)
+        faces.append(np.stack([np.full(nt, row, np.int32), np.arange(nt, dtype=np.int32)], -1))
+        base += len(v)
+    points = np.concatenate(pts).astype(np.float32)
+    padded = make_padded_mesh(points, np.concatenate(tris).astype(np.int32), device, reach)
+    return FlatMesh(padded, np.concatenate(faces))
 
 
 def cut_out_materials(scene: Scene) -> np.ndarray:
@@ -218,4 +280,16 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list) -> Ge
     data.geom.proto_has_normals = device_array(np.array(has_normals, np.int32).reshape(-1), int, device, keep)
     data.geom.corner_normals = device_array(corner_normals, wp.vec3, device, keep)
     data.geom.tri_material = device_array(tri_material, int, device, keep)
-    return Geometry(meshes, bvh, inst_rows, n_shape, int(memory), single_mesh_object(kinds, protos, mesh_ids, 0))
+    flat = None
+    proto_tris = np.array([len(p.triangles) for p in scene.prototypes], np.int64)
+    if flat_mesh_allowed(n_shape, protos[:n_mesh], proto_tris, scene.motion, lowers[:n_mesh], uppers[:n_mesh]):
+        flat = flat_world_mesh(scene, protos[:n_mesh], o2w[:n_mesh], device, scene_size)
+        keep += [flat.padded.mesh, flat.padded.points, flat.padded.indices]  # the wp.Mesh too: kernels hold only its id
+        memory += flat.padded.points.capacity + flat.padded.indices.capacity + 2 * 32 * len(flat.faces)
+        data.geom.flat_mesh = flat.padded.mesh.id
+        data.geom.flat_faces = device_array(flat.faces, wp.vec2i, device, keep)
+    else:
+        data.geom.flat_mesh = wp.uint64(0)
+        data.geom.flat_faces = device_array(np.zeros((1, 2), np.int32), wp.vec2i, device, keep)
+    return Geometry(meshes, bvh, inst_rows, n_shape, int(memory), single_mesh_object(kinds, protos, mesh_ids, 0),
+                    flat)
