@@ -23,7 +23,7 @@ lights_met = make_lights_met(FEATURES)
 light_le = dispatch_for(FEATURES).le
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def compare_kernel(scene: SceneData, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
                    t_max: wp.array(dtype=float), bvh_out: wp.array(dtype=wp.vec3), loop_out: wp.array(dtype=wp.vec3)):
     i = wp.tid()

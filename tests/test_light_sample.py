@@ -50,7 +50,7 @@ lights_met = make_lights_met(Features(lights=True))
 # ---------------------------------------------------------------------------
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def sample_kernel(
     light: LightData,
     p: wp.vec3,
@@ -77,18 +77,18 @@ def sample_kernel(
     hit[i] = wp.vec4(h.t, h.le[0], h.le[1], h.le[2])
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def pdf_kernel(light: LightData, p: wp.vec3, wi: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
     i = wp.tid()
     out[i] = light_pdf(light, p, wi[i])
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def light_irradiance_kernel(light: LightData, p: wp.vec3, n: wp.vec3, out: wp.array(dtype=wp.vec3)):
     out[0] = light_irradiance_unshadowed(light, p, n)
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def emitter_kernel(
     scene: SceneData,
     p: wp.vec3,
@@ -111,7 +111,7 @@ def emitter_kernel(
     pdf_back[i] = emitter_pdf(scene, k, p, s.wi, s.dist)
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def emitter_table_kernel(scene: SceneData, p: wp.vec3, n: wp.vec3, prob: wp.array(dtype=float),
                          irradiance: wp.array(dtype=wp.vec3)):
     """Selection probability per emitter row and the exact irradiance summed over rows."""
@@ -122,7 +122,7 @@ def emitter_table_kernel(scene: SceneData, p: wp.vec3, n: wp.vec3, prob: wp.arra
     irradiance[0] = e
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def emitter_row_kernel(scene: SceneData, obj: wp.array(dtype=int), face: wp.array(dtype=int),
                        row: wp.array(dtype=int), v0: wp.array(dtype=wp.vec3)):
     i = wp.tid()
@@ -138,7 +138,7 @@ def make_any_light_kernel():
 
     _, sample_li, _, _, _ = make_light_sampler(Features(lights=True, emission=True))
 
-    @wp.kernel
+    @wp.kernel(enable_backward=False)
     def any_light_kernel(
         scene: SceneData,
         p: wp.vec3,
@@ -156,7 +156,7 @@ def make_any_light_kernel():
     return any_light_kernel
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def lights_met_kernel(scene: SceneData, o: wp.vec3, d: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
     """The radiance of the UsdLux lights a BSDF ray meets (warp_rt.lights.hits, as path/whitted use it)."""
     i = wp.tid()

@@ -36,7 +36,7 @@ _, _sample_li, _, _, _ = make_light_sampler(Features(lights=True, soft_shadows=T
 _irradiance_row = make_light_dispatch().irradiance_row
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def nee_kernel(scene: SceneData, p: wp.vec3, n: wp.vec3, u: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
     """Per-sample NEE estimate of the unshadowed irradiance (red channel)."""
     i = wp.tid()
@@ -44,7 +44,7 @@ def nee_kernel(scene: SceneData, p: wp.vec3, n: wp.vec3, u: wp.array(dtype=wp.ve
     out[i] = s.li[0] * nee_weight(s, n)
 
 
-@wp.kernel
+@wp.kernel(enable_backward=False)
 def irradiance_kernel(light: LightData, p: wp.array(dtype=wp.vec3), n: wp.array(dtype=wp.vec3),
                       out: wp.array(dtype=float)):
     i = wp.tid()

@@ -14,6 +14,10 @@ level). One thread (a CPU launch is one serial loop), interleaved runs, medians 
   pixels either way within a row; tiles and Morton keep them close in both directions.
 * **shadow rays** -- from each primary hit toward a point light: closest hit (``mesh_query_ray``)
   against any hit (``mesh_query_ray_anyhit``, what ``scene_occluded`` uses).
+* **flattened scene** (``--flat-stage``, default the Cornell box: 8 mesh objects) -- the two-level
+  traversal against the one world-space BVH the build adds for a static scene of a few mesh
+  objects (``SceneData.geom.flat_mesh``): random rays from inside the scene's box (as bounces
+  are), then whole renders (raycast 4 spp, path 16 spp, 128x96) with the flat mesh on and off.
 
 Every variant's answers are checked against the reference (same t / same occlusion on every ray).
 
@@ -21,6 +25,7 @@ Usage::
 
     python tools/bench_traversal_levers.py                       # 300k triangles, 512 x 512
     python tools/bench_traversal_levers.py --triangles 1000000 --side 1024 --repeats 7
+    python tools/bench_traversal_levers.py --only-flat            # the flattened-scene lever alone
 """
 
 from __future__ import annotations
@@ -41,6 +46,8 @@ from bench_watertight import bumpy_sphere  # noqa: E402
 
 from warp_rt.device import init_warp  # noqa: E402
 from warp_rt.device.cast import cast_kernel  # noqa: E402
+from warp_rt.device.traverse import scene_intersect  # noqa: E402
+from warp_rt.device.types import SceneData  # noqa: E402
 from warp_rt.raycast_api import build_mesh  # noqa: E402
 
 #: Camera distance from the sphere's centre and vertical field of view [deg] (as bench_raycast).
@@ -69,6 +76,61 @@ def shadow_anyhit_kernel(
 ):
     i = wp.tid()
     blocked[i] = wp.where(wp.mesh_query_ray_anyhit(mesh, origins[i], dirs[i], dist[i]), 1, 0)
+
+
+@wp.kernel(enable_backward=False)
+def scene_t_kernel(scene: SceneData, origins: wp.array(dtype=wp.vec3), dirs: wp.array(dtype=wp.vec3),
+                   t_out: wp.array(dtype=float)):
+    i = wp.tid()
+    h = scene_intersect(scene, origins[i], dirs[i], 1.0e30)
+    t_out[i] = wp.where(h.obj >= 0, h.t, -1.0)
+
+
+def flattened_scene(stage: str, n: int, repeats: int) -> None:
+    """The flat world-space BVH against the two-level traversal: rays, then whole renders."""
+    import warp_rt
+    from warp_rt.renderer import device_scene_for
+
+    scene = warp_rt.load_stage(stage)
+    ds = device_scene_for(scene, "cpu")
+    flat = ds.data.geom.flat_mesh
+    if int(flat) == 0:
+        print(f"\n{stage}: not flattened (see upload.geometry.flat_mesh_allowed)")
+        return
+    lo, hi = (np.asarray(v, np.float64) for v in scene.bounds())
+    rng = np.random.default_rng(1)
+    o = (lo + (hi - lo) * rng.uniform(0.1, 0.9, (n, 3))).astype(np.float32)
+    d = rng.normal(size=(n, 3)).astype(np.float32)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)
+    outs = {"two-level": wp.zeros(n, dtype=float), "flat": wp.zeros(n, dtype=float)}
+
+    def cast(name):
+        def run():
+            ds.data.geom.flat_mesh = flat if name == "flat" else wp.uint64(0)
+            wp.launch(scene_t_kernel, dim=n, inputs=[ds.data, oa, da, outs[name]])
+        return run
+
+    med = timed({k: cast(k) for k in outs}, repeats)
+    a, b = outs["two-level"].numpy(), outs["flat"].numpy()
+    report(f"flattened scene: {stage}, {len(scene.instances.prototype)} objects, {scene.num_triangles} triangles, "
+           f"random rays from inside", n, med, "two-level",
+           {"flat": f"{np.isclose(a, b, rtol=2e-5, atol=1e-6).mean():.4%} same t"})
+    for integrator, spp in (("raycast", 4), ("path", 16)):
+        st = warp_rt.RenderSettings(width=128, height=96, integrator=integrator, spp=spp, threads=1)
+        images = {}
+
+        def render(name, st=st):
+            def run():
+                ds.data.geom.flat_mesh = flat if name == "flat" else wp.uint64(0)
+                images[name] = warp_rt.render(scene, st).beauty
+            return run
+
+        med = timed({k: render(k) for k in ("two-level", "flat")}, repeats)
+        print(f"  render {integrator} 128x96 {spp} spp: two-level {med['two-level']:.3f} s, flat {med['flat']:.3f} s, "
+              f"{med['two-level'] / med['flat']:.2f}x; image means {images['two-level'].mean():.5f} / "
+              f"{images['flat'].mean():.5f}")
+    ds.data.geom.flat_mesh = flat
 
 
 def camera_rays(side: int) -> tuple[np.ndarray, np.ndarray]:
@@ -129,8 +191,13 @@ def main(argv=None) -> int:
     ap.add_argument("--triangles", type=int, default=300_000)
     ap.add_argument("--side", type=int, default=512, help="camera rays per side")
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--flat-stage", default=str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
+    ap.add_argument("--only-flat", action="store_true", help="measure the flattened-scene lever only")
     args = ap.parse_args(argv)
     init_warp()
+    if args.only_flat:
+        flattened_scene(args.flat_stage, 400_000, args.repeats)
+        return 0
     pts, tris = bumpy_sphere(args.triangles)
     handle = build_mesh(pts, tris, "cpu")
     o, d = camera_rays(args.side)
@@ -191,6 +258,7 @@ def main(argv=None) -> int:
     a, b = closest.numpy(), anyhit.numpy()
     report(f"shadow rays toward a point light ({a.mean():.0%} blocked)", m, med, "closest hit",
            {"any hit": f"{(a == b).mean():.4%} same occlusion"})
+    flattened_scene(args.flat_stage, 400_000, args.repeats)
     return 0
 
 
