@@ -118,6 +118,16 @@ def test_rendering_a_python_scene_loads_no_pxr():
     assert result["loaded"] == []
 
 
+def test_loading_a_stage_loads_no_warp():
+    """Mitsuba's LLVM backend must not share a process with Warp: a stage loads without it."""
+    code = ("import sys, warp_rt; s = warp_rt.load_stage('stages/cornell_box.usda'); "
+            "print(len(s.instances.prototype), sorted(m for m in sys.modules if m.split('.')[0] == 'warp'))")
+    out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                         capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "8 []"
+
+
 @pytest.mark.parametrize("module", ["warp_rt.upload", "warp_rt.raycast_api"])
 def test_upload_modules_import_without_pxr(module):
     code = f"import sys, {module}; print(sorted(m for m in sys.modules if m.split('.')[0] == 'pxr'))"

@@ -3,7 +3,7 @@
 UsdLux LightAPI: ``lightLink`` names the geometry a light illuminates, ``shadowLink`` the
 geometry that casts its shadows; both are ``Usd.CollectionAPI`` instances whose
 ``includeRoot`` defaults to true, so an unauthored link includes everything.  The importer
-(``resolve_links``, pxr only there) evaluates each collection with
+(``warp_rt.usd.light_links.resolve_links``: pxr, no Warp) evaluates each collection with
 ``Usd.CollectionAPI.ComputeMembershipQuery`` on every placed instance's prim path
 (``Scene.instance_paths``; a PointInstancer's instances share its path) and stores on the
 light the instance ids it leaves out (``Light.unlit_instances``, ``Light.shadowless_instances``).
@@ -25,58 +25,6 @@ from ..device.intersect import ray_shape
 from ..device.traverse import mesh_hit_cutouts
 from ..device.types import OBJ_MESH, SceneData
 
-def resolve_links(stage, lights: tuple, instance_paths: dict[int, tuple[str, int]], warnings) -> tuple:
-    """Host (pxr): each light with its unlit / shadowless instance ids from its authored collections.
-
-    Args:
-        stage: the Usd.Stage the lights were read from.
-        lights: the ``scene.Light`` tuple.
-        instance_paths: instance_id -> (prim path, instance index or -1).
-        warnings: the WarningLog (a collection that cannot be evaluated is reported, the
-            light then links everything).
-    """
-    import dataclasses
-
-    from pxr import Sdf, UsdLux
-
-    out = []
-    for light in lights:
-        prim = stage.GetPrimAtPath(light.path)
-        if not prim or not prim.IsValid():
-            out.append(light)
-            continue
-        api = UsdLux.LightAPI(prim)
-        left_out = {}
-        for name, collection in (("lightLink", api.GetLightLinkCollectionAPI()),
-                                 ("shadowLink", api.GetShadowLinkCollectionAPI())):
-            if not _authored(collection):
-                left_out[name] = frozenset()
-                continue
-            try:
-                query = collection.ComputeMembershipQuery()
-            except Exception as exc:  # noqa: BLE001 - pxr raises Tf errors of its own types
-                warnings.add(f"light {name} collection could not be evaluated ({exc}; light links everything)",
-                             light.path)
-                left_out[name] = frozenset()
-                continue
-            left_out[name] = frozenset(iid for iid, (path, _) in instance_paths.items()
-                                       if path and not query.IsPathIncluded(Sdf.Path(path)))
-        out.append(dataclasses.replace(light, unlit_instances=left_out["lightLink"],
-                                       shadowless_instances=left_out["shadowLink"]))
-    return tuple(out)
-
-
-def _authored(collection) -> bool:
-    """A collection that changes anything: targets, includeRoot, expansion rule or a membership expression."""
-    if collection.GetIncludesRel().GetTargets() or collection.GetExcludesRel().GetTargets():
-        return True
-    for attr in (collection.GetIncludeRootAttr(), collection.GetExpansionRuleAttr()):
-        if attr and attr.HasAuthoredValue():
-            return True
-    get_expr = getattr(collection, "GetMembershipExpressionAttr", None)
-    return bool(get_expr and get_expr() and get_expr().HasAuthoredValue())
-
-
 #: Bits per float of a link bitset: integers below 2^24 are exact in float32.
 BITS_PER_WORD = 24
 
@@ -86,8 +34,7 @@ def link_tables(lights: list, num_instance_ids: int, first: int) -> tuple[np.nda
 
     ``lights`` are the light-table lights (no dome), ``num_instance_ids`` one more than the
     largest instance id, ``first`` the index the table will start at in ``SceneData.light.ies_table``
-    (it follows the IES profiles: one float table keeps SceneData, passed by value to every
-    device function, from growing).  Only non-empty sets get a row of W = ceil(ids / 24)
+    (it follows the IES profiles: one float table keeps SceneData from growing).  Only non-empty sets get a row of W = ceil(ids / 24)
     floats; bit i of the row (float i // 24 holds bits as an exact integer) is set when
     instance id i is left out.  Offsets are -1 for the default link.
     """

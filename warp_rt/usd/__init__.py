@@ -19,7 +19,7 @@ from ..scene import Scene, WarningLog
 from ..settings import check_subdiv_level
 from .camera import read_cameras
 from .instancing import Placer
-from ..lights.linking import resolve_links
+from .light_links import resolve_links
 from .lights import read_lights
 from .materials import MaterialLibrary
 from .mtlx import prepare_mtlx_references

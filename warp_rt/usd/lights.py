@@ -48,7 +48,7 @@ Interpretations where UsdLux is silent (documented choices):
 
 ShapingAPI (cone, softness, focus, focusTint, IES profiles): ``read_shaping``; the
 falloff itself is warp_rt.lights.shaping.  Light and shadow linking (``collection:lightLink``,
-``collection:shadowLink``) are resolved after placement by warp_rt.lights.linking.resolve_links.
+``collection:shadowLink``) are resolved after placement by warp_rt.usd.light_links.resolve_links.
 
 Not supported yet (warned once per light, grouped by reason): ShadowAPI,
 light filters, diffuse/specular multipliers, Rect/Dome light textures
