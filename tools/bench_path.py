@@ -349,9 +349,15 @@ def bench_renderers(args: argparse.Namespace, scene) -> dict:
             print(f"  skipped: {skipped[-1]}")
             worker.close()
             continue
+        try:
+            worker.render(1, 0)  # warm up (llvm: compiles the 1-spp kernel; a wrong libLLVM aborts here)
+        except RuntimeError as exc:
+            skipped.append(str(exc).splitlines()[0])
+            print(f"  skipped: {skipped[-1]}")
+            worker.close()
+            continue
         workers.append(worker)
         renderers[f"mitsuba {variant}"] = worker.render
-        worker.render(1, 0)  # warm up (llvm: compiles the 1-spp kernel)
     try:
         series = {name: Series(name, []) for name in renderers}
         images: dict[str, list[np.ndarray]] = {name: [] for name in renderers}
