@@ -25,7 +25,7 @@ def _cast(handle, o, d, single: int):
     oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)
     t, prim, nrm = wp.zeros(n, dtype=float), wp.zeros(n, dtype=int), wp.zeros(n, dtype=wp.vec3)
     handle.data.geom.single_mesh = single
-    wp.launch(cast_kernel, dim=n, inputs=[handle.data, 0, oa, da, t, prim, nrm])
+    wp.launch(cast_kernel, dim=n, inputs=[handle.data_array(), 0, oa, da, t, prim, nrm])
     return t.numpy(), prim.numpy(), nrm.numpy()
 
 

@@ -218,7 +218,7 @@ def main(argv=None) -> int:
 
         def run():
             handle.data.geom.single_mesh = single_mesh  # the struct is copied into the launch
-            wp.launch(cast_kernel, dim=n, inputs=[handle.data, 0, oa, da, outs[out or order], scratch_prim, scratch_n])
+            wp.launch(cast_kernel, dim=n, inputs=[handle.data_array(), 0, oa, da, outs[out or order], scratch_prim, scratch_n])
 
         return run
 

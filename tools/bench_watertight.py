@@ -128,7 +128,7 @@ def main(argv=None) -> int:
     runs = {
         "plain": lambda: wp.launch(mesh_kernel, dim=n, inputs=[plain.id, oa, da, out]),
         "padded": lambda: wp.launch(mesh_kernel, dim=n, inputs=[padded.mesh.id, oa, da, out]),
-        "scene": lambda: wp.launch(cast_kernel, dim=n, inputs=[scene.data, 0, oa, da, out, prim, nrm]),
+        "scene": lambda: wp.launch(cast_kernel, dim=n, inputs=[scene.data_array(), 0, oa, da, out, prim, nrm]),
     }
     for name, (mesh, _) in wide.items():
         runs[name] = lambda mesh_id=mesh.id: wp.launch(mesh_kernel, dim=n, inputs=[mesh_id, oa, da, out])
@@ -151,7 +151,7 @@ def main(argv=None) -> int:
         wp.launch(mesh_kernel, dim=len(eo), inputs=[mesh_id, eoa, eda, t])
         lost[name] = int((~np.isfinite(t.numpy())).sum())
     t = wp.zeros(len(eo), dtype=float)
-    wp.launch(cast_kernel, dim=len(eo), inputs=[scene.data, 0, eoa, eda, t, wp.zeros(len(eo), dtype=int),
+    wp.launch(cast_kernel, dim=len(eo), inputs=[scene.data_array(), 0, eoa, eda, t, wp.zeros(len(eo), dtype=int),
                                                 wp.zeros(len(eo), dtype=wp.vec3)])
     lost["scene"] = int((~np.isfinite(t.numpy())).sum())
     for name, (mesh, _) in wide.items():

@@ -57,7 +57,8 @@ def cast_rays_prebuilt(
     from .compile_notice import load_kernels
 
     load_kernels([cast_kernel], device, "ray casting")
-    launch_ranges(cast_kernel, n, lambda start: [handle.data, start, o, d, t, prim, normal], device, threads,
+    scenes = handle.data_array()
+    launch_ranges(cast_kernel, n, lambda start: [scenes, start, o, d, t, prim, normal], device, threads,
                   MIN_RAYS_PER_CHUNK, RAYS_PER_CHUNK)
     return {"t": t.numpy(), "prim": prim.numpy(), "normal": normal.numpy()}
 

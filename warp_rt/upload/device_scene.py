@@ -36,6 +36,12 @@ class DeviceScene:
     texture_bytes: int = 0  # device memory of the texture atlas (all mip levels), bindings and dome CDFs
     camera_keys: dict | None = None  # camera path -> (first, count) rows of data.motion (moving cameras)
 
+    def data_array(self) -> wp.array:
+        """``data`` as a one-element array, made now (so it sees any change to ``data``): kernels with
+        one thread per ray take the scene this way and pass ``scenes[0]`` on by reference instead
+        of copying the 3 KB struct into every thread (device.cast.cast_kernel)."""
+        return wp.array([self.data], dtype=SceneData, device=self.device)
+
 
 def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights, textures, motion."""
