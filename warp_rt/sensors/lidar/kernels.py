@@ -61,7 +61,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
 
     @wp.kernel(enable_backward=False, module="unique")
     def lidar_kernel(
-        scene: SceneData,
+        scenes: wp.array(dtype=SceneData),
         start: int,
         origins: wp.array(dtype=wp.vec3),
         dirs: wp.array(dtype=wp.vec3),
@@ -83,7 +83,8 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
         [S] (tan of the horizontal and vertical angle off the beam axis, footprint weight, sum 1);
         t_max in scene units; the reflectance per instance id (< 0: the material's albedo luminance).
         Outputs [N * S], row beam * S + s: range [m] (+inf on a miss), received power, instance id,
-        semantic id.
+        semantic id.  The scene is a one-element array passed on as ``scenes[0]`` (by reference: no
+        3 KB struct copy per beam, device.cast.cast_kernel).
         """
         i = wp.tid() + start
         o = origins[i]
@@ -108,8 +109,8 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                 dd = wp.normalize(d + off[0] * h + off[1] * v)
                 w = off[2]
             row = i * n + s
-            t0 = wp.max(scene_entry(scene.geom.box, o, dd, t_max), 0.0)
-            hit = scene_intersect(scene, o + t0 * dd, dd, t_max - t0)
+            t0 = wp.max(scene_entry(scenes[0].geom.box, o, dd, t_max), 0.0)
+            hit = scene_intersect(scenes[0], o + t0 * dd, dd, t_max - t0)
             if hit.obj < 0 or t0 < 0.0:
                 out_range[row] = float(wp.inf)
                 out_power[row] = 0.0
@@ -118,28 +119,28 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
             else:
                 r = (hit.t + t0) * meters_per_unit
                 out_range[row] = r
-                out_instance[row] = scene.geom.obj_instance_id[hit.obj]
-                out_semantic[row] = scene.geom.obj_semantic_id[hit.obj]
+                out_instance[row] = scenes[0].geom.obj_instance_id[hit.obj]
+                out_semantic[row] = scenes[0].geom.obj_semantic_id[hit.obj]
                 p = w
                 if wp.static(intensity):
                     rho = float(-1.0)
-                    iid = int(scene.geom.obj_instance_id[hit.obj])
+                    iid = int(scenes[0].geom.obj_instance_id[hit.obj])
                     if iid < reflectance.shape[0]:
                         rho = reflectance[iid]
                     cos_inc = float(0.0)
                     if wp.static(textured):  # the full surface (uv) for textured albedo
-                        surf = resolve_surface(scene, hit, o + t0 * dd, dd)
+                        surf = resolve_surface(scenes[0], hit, o + t0 * dd, dd)
                         cos_inc = surf.cos_view
                         if rho < 0.0:
-                            rho = wp.clamp(wp.dot(surface_material(scene, surf).diffuse, _LUMA), 0.0, 1.0)
+                            rho = wp.clamp(wp.dot(surface_material(scenes[0], surf).diffuse, _LUMA), 0.0, 1.0)
                     else:  # constants only: the geometric normal and the material row are enough
-                        ng = normal_to_world(scene.geom.obj_world_to_object[hit.obj], hit.n_obj)
+                        ng = normal_to_world(scenes[0].geom.obj_world_to_object[hit.obj], hit.n_obj)
                         cos_inc = wp.abs(wp.dot(dd, ng))
                         if rho < 0.0:
-                            mat = scene.geom.obj_material[hit.obj]
-                            if scene.geom.obj_kind[hit.obj] == OBJ_MESH:
-                                mat = scene.geom.tri_material[scene.geom.proto_tri_offset[scene.geom.obj_proto[hit.obj]] + hit.face]
-                            rho = wp.clamp(wp.dot(scene.mat.materials[mat].diffuse, _LUMA), 0.0, 1.0)
+                            mat = scenes[0].geom.obj_material[hit.obj]
+                            if scenes[0].geom.obj_kind[hit.obj] == OBJ_MESH:
+                                mat = scenes[0].geom.tri_material[scenes[0].geom.proto_tri_offset[scenes[0].geom.obj_proto[hit.obj]] + hit.face]
+                            rho = wp.clamp(wp.dot(scenes[0].mat.materials[mat].diffuse, _LUMA), 0.0, 1.0)
                     rr = wp.max(r, _MIN_POWER_RANGE)
                     p = w * rho * cos_inc / (rr * rr) * wp.exp(-2.0 * attenuation * r)
                 out_power[row] = p
@@ -194,8 +195,10 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
     sem = wp.zeros(n * s, dtype=wp.uint32, device=device)
     kernel = make_lidar_kernel(features)
 
+    scenes = dev.data_array()
+
     def args(start: int) -> list:
-        return [dev.data, start, o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
+        return [scenes, start, o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
                 float(attenuation_per_m), rng, pw, inst, sem]
 
     launch_ranges(kernel, n, args, device, threads, MIN_BEAMS_PER_CHUNK, BEAMS_PER_CHUNK)
