@@ -33,6 +33,9 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   fraction outside [0, 1] or a non-finite 3D box;
 * the lidar scan (``check_lidar``: a small lidar at the origin with divergence and dual returns) gives
   non-finite points, negative intensity, ranges beyond its maximum, or a cloud that depends on threads;
+* a scene flattened into one world-space BVH (``SceneData.geom.flat_mesh``) answers random rays
+  differently from the two-level traversal (``check_flat_traversal``: hit or miss on more than 1%
+  of the rays, or t off by more than 1e-3 relative on more than 1% of the common hits);
 * the worker dies (a crash in native code) or a case runs past ``--case-timeout``
   (a hang); the worker is then restarted.
 
@@ -708,6 +711,44 @@ def check_lidar(scene) -> list[str]:
     return problems
 
 
+def check_flat_traversal(scene) -> list[str]:
+    """Random rays through the scene's box with its flattened BVH on and off (when it has one)."""
+    import numpy as np
+    import warp as wp
+
+    from warp_rt.raycast_api import cast_rays_prebuilt
+    from warp_rt.renderer import device_scene_for
+
+    ds = device_scene_for(scene, "cpu")
+    flat = ds.data.geom.flat_mesh
+    if int(flat) == 0:
+        return []
+    lo, hi = (np.asarray(v, np.float64) for v in scene.bounds())
+    rng = np.random.default_rng(5)
+    o = lo + (hi - lo) * rng.uniform(-0.25, 1.25, (2000, 3))
+    d = lo + (hi - lo) * rng.uniform(0.0, 1.0, (2000, 3)) - o
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-30)
+    o32, d32 = o.astype(np.float32), d.astype(np.float32)
+    if not (np.isfinite(o32).all() and np.isfinite(d32).all()):
+        return []  # a box beyond float32: no rays to compare
+    try:
+        t_flat = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
+        ds.data.geom.flat_mesh = wp.uint64(0)
+        t_two = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
+    finally:
+        ds.data.geom.flat_mesh = flat
+    problems = []
+    if np.isnan(t_flat).any():
+        problems.append("flat traversal: NaN t")
+    hit_f, hit_t = np.isfinite(t_flat), np.isfinite(t_two)
+    if np.mean(hit_f != hit_t) > 0.01:
+        problems.append(f"flat traversal: hit/miss differs from two-level on {np.mean(hit_f != hit_t):.1%} of rays")
+    both = hit_f & hit_t
+    if both.any() and np.mean(~np.isclose(t_flat[both], t_two[both], rtol=1e-3, atol=0.0)) > 0.01:
+        problems.append("flat traversal: t differs from two-level on > 1% of common hits")
+    return problems
+
+
 def run_case(spec: dict, workdir: str) -> dict:
     """Load and render one stage description; returns {status, message, seconds}."""
 
@@ -782,6 +823,11 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
         except Exception as err:  # noqa: BLE001
             return {"status": "finding", "message": f"oversized render raised {type(err).__name__}: {err}",
                     "traceback": traceback.format_exc()}
+    try:
+        problems += check_flat_traversal(scene)
+    except Exception as err:  # noqa: BLE001
+        return {"status": "finding", "message": f"flat traversal check raised {type(err).__name__}: {err}",
+                "traceback": traceback.format_exc()}
     try:
         problems += check_lidar(scene)
     except WarpRtError as err:

@@ -371,3 +371,50 @@ def test_camera_inside_closed_surface_sees_black(kind, size):
             assert not lit.any(), f"{kind} whitted: light leaked into {lit.sum()} pixels at {offset}, eye {eye}"
     p = render(inside_scene(kind, 0.0, CAMERAS[1]), width=size, height=size, integrator="path", max_depth=5, spp=2)
     assert np.all(p.beauty[..., :3] == 0.0), f"{kind} path: light leaked in"
+
+
+def six_face_box(offset: float):
+    """A closed cube [-1, 1]^3 (+ offset) made of six separate objects: one unit-quad prototype placed
+    by exact permutation matrices (no rounding), so the faces meet exactly at the cube's edges."""
+    quad = MeshPrototype("/Face", np.array([[-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], np.float32),
+                         np.array([[0, 1, 2], [0, 2, 3]], np.int32), None, np.zeros(2, np.int32))
+    frames = []
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            m = np.eye(4)
+            perm = np.roll(np.eye(3), axis, axis=0)  # z -> the face's axis
+            m[:3, :3] = perm * np.array([1.0, 1.0, sign])  # and to its side (a mirror for sign -1)
+            m[:3, 3] = offset
+            frames.append(m)
+    return make_scene(prototypes=[quad], placements=[(0, f) for f in frames], materials=(WHITE,))
+
+
+@pytest.mark.parametrize("offset", [0.0, 100.0])
+@pytest.mark.parametrize("flat", [True, False])
+def test_box_of_six_objects_is_watertight_flat_and_two_level(offset, flat):
+    """The flattened world-space BVH (SceneData.geom.flat_mesh) is as watertight as the two-level traversal:
+    rays from inside a cube made of six face objects, aimed at its 12 edges and 8 corners and at random
+    points on it, all hit the cube at distance <= the target's; mirrored placements included."""
+    handle = build_device_scene(six_face_box(offset))
+    assert int(handle.data.geom.flat_mesh) != 0
+    if not flat:
+        handle.data.geom.flat_mesh = wp.uint64(0)
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float64)
+    edges = [(a + b) / 2 for i, a in enumerate(corners) for b in corners[i + 1:] if np.sum(a != b) == 1]
+    rng = np.random.default_rng(4)
+    surface = rng.uniform(-1, 1, (400, 3))
+    surface[np.arange(400), rng.integers(0, 3, 400)] = rng.choice([-1.0, 1.0], 400)
+    targets = np.concatenate([corners, np.array(edges), surface]) + offset
+    o, d = [], []
+    for eye in rng.uniform(-0.9, 0.9, (25, 3)):
+        origin = eye + offset
+        o.append(np.broadcast_to(origin, targets.shape))
+        d.append(targets - origin)
+    o32 = np.concatenate(o).astype(np.float32)
+    d = np.tile(targets, (25, 1)) - o32.astype(np.float64)  # from the float32 origins the kernel sees
+    dist = np.linalg.norm(d, axis=1)
+    d32 = (d / dist[:, None]).astype(np.float32)
+    t = cast_rays_prebuilt(handle, o32, d32, threads=1)["t"]
+    missed = ~np.isfinite(t)
+    assert not missed.any(), f"{missed.sum()} of {len(t)} rays left the six-object box (flat {flat})"
+    assert np.all(t <= dist * (1 + 1e-5) + 4 * float(np.spacing(np.float32(offset + 1.0))))
