@@ -183,7 +183,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
 
     @wp.kernel(enable_backward=False, module="unique")
     def camera_shell_kernel(
-        scene: SceneData,
+        scenes: wp.array(dtype=SceneData),
         cam: CameraData,
         params: Params,
         row0: int,
@@ -209,28 +209,28 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             cam_s = cam
             if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the scene then
                 cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
-                cam_s = camera_at(scene, cam, cs.time)
-                ray = enter_scene(scene.geom.box, generate_camera_ray(cam_s, cs))
-                hit = scene_intersect_at(scene, ray.o, ray.d, ray.t_max, cs.time)
-                c = trace(scene, cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
-                to_rest = rest_pose_transfer(scene, hit, cs.time)  # guides and AOVs: the render-time scene
+                cam_s = camera_at(scenes[0], cam, cs.time)
+                ray = enter_scene(scenes[0].geom.box, generate_camera_ray(cam_s, cs))
+                hit = scene_intersect_at(scenes[0], ray.o, ray.d, ray.t_max, cs.time)
+                c = trace(scenes[0], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
+                to_rest = rest_pose_transfer(scenes[0], hit, cs.time)  # guides and AOVs: the render-time scene
                 ray = transfer_ray(ray, to_rest)
                 cam_s = transfer_camera(cam_s, to_rest)
             else:
-                ray = enter_scene(scene.geom.box, generate_camera_ray(cam, cs))
-                hit = scene_intersect(scene, ray.o, ray.d, ray.t_max)
-                c = trace(scene, cam_s, params, ray, hit, cs, rec)
+                ray = enter_scene(scenes[0].geom.box, generate_camera_ray(cam, cs))
+                hit = scene_intersect(scenes[0], ray.o, ray.d, ray.t_max)
+                c = trace(scenes[0], cam_s, params, ray, hit, cs, rec)
             acc = acc + c
             lum = luminance(wp.vec3(c[0], c[1], c[2]))
             sq = sq + lum * lum
             if wp.static(f.denoise_guides):
-                g = guides(scene, cam, ray, hit)
+                g = guides(scenes[0], cam, ray, hit)
                 g_albedo = g_albedo + g.albedo
                 g_normal = g_normal + g.normal
                 g_emission = g_emission + g.emission
             if wp.static(f.any_aov):
                 if centred and cs.index == 0:
-                    write_aovs(scene, cam_s, ray, hit, film, y, x)
+                    write_aovs(scenes[0], cam_s, ray, hit, film, y, x)
         film.beauty[y, x] = film.beauty[y, x] + acc
         film.variance[y, x] = film.variance[y, x] + sq
         if wp.static(f.denoise_guides):
@@ -241,16 +241,16 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if sample_start == 0 and not centred:
                 if wp.static(f.timed):  # the AOVs at the middle of the pixel's exposure
                     t_mid = shutter_time(cam, x, y, 0.5)
-                    cam_c = camera_at(scene, cam, t_mid)
-                    cray = enter_scene(scene.geom.box, camera_ray_centre(cam_c, x, y))
-                    chit = scene_intersect_at(scene, cray.o, cray.d, cray.t_max, t_mid)
-                    to_rest_c = rest_pose_transfer(scene, chit, t_mid)
-                    write_aovs(scene, transfer_camera(cam_c, to_rest_c), transfer_ray(cray, to_rest_c), chit,
+                    cam_c = camera_at(scenes[0], cam, t_mid)
+                    cray = enter_scene(scenes[0].geom.box, camera_ray_centre(cam_c, x, y))
+                    chit = scene_intersect_at(scenes[0], cray.o, cray.d, cray.t_max, t_mid)
+                    to_rest_c = rest_pose_transfer(scenes[0], chit, t_mid)
+                    write_aovs(scenes[0], transfer_camera(cam_c, to_rest_c), transfer_ray(cray, to_rest_c), chit,
                                film, y, x)
                 else:
-                    cray = enter_scene(scene.geom.box, camera_ray_centre(cam, x, y))
-                    chit = scene_intersect(scene, cray.o, cray.d, cray.t_max)
-                    write_aovs(scene, cam, cray, chit, film, y, x)
+                    cray = enter_scene(scenes[0].geom.box, camera_ray_centre(cam, x, y))
+                    chit = scene_intersect(scenes[0], cray.o, cray.d, cray.t_max)
+                    write_aovs(scenes[0], cam, cray, chit, film, y, x)
 
     return camera_shell_kernel
 
@@ -264,7 +264,9 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     """
     from ..parallel import launch_rows
 
+    scenes = dev.data_array()  # by reference into the kernel: no 3 KB copy per pixel and pass
+
     def inputs(r0: int) -> list:
-        return [dev.data, cam, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
+        return [scenes, cam, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
 
     launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows)
