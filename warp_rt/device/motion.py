@@ -13,7 +13,7 @@ import warp as wp
 from .camera import CameraRay
 from .intersect import ray_shape
 from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
-from .traverse import mesh_hit_cutouts, normal_to_world, resolve_surface, scene_intersect, scene_occluded
+from .traverse import mesh_hit_cutouts, normal_to_world, object_occludes, resolve_surface, scene_intersect, scene_occluded
 from .types import OBJ_MESH, CameraData, Hit, MotionData, SceneData, Surface
 
 _OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
@@ -228,21 +228,12 @@ def scene_occluded_at(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: f
         m = object_world_to_object(scene, i, time)
         oo = wp.transform_point(m, o)
         dd = wp.transform_vector(m, d)
-        kind = scene.geom.obj_kind[i]
         proto = scene.geom.obj_proto[i]
-        if kind == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
+        if scene.geom.obj_kind[i] == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
             if deform_hit(scene, i, proto, oo, dd, t_max, time).obj >= 0:
                 return True
-        elif kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
-            if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
-                return True
-        elif kind == OBJ_MESH:
-            if wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[proto], oo, dd, t_max):
-                return True
-        else:
-            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
-            if r[0] < t_max:
-                return True
+        elif object_occludes(scene, i, oo, dd, t_max):
+            return True
     return False
 
 

@@ -226,6 +226,20 @@ def scene_intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: flo
 
 
 @wp.func
+def object_occludes(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, t_max: float) -> bool:
+    """Whether object row i has anything on the ray with 0 <= t < t_max, the ray (oo, dd) already in the
+    object's frame: the per-object test of every shadow-ray traversal (scene_occluded, the timed one in
+    device.motion, shadow linking's occluded_except)."""
+    kind = scene.geom.obj_kind[i]
+    if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
+        return mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0
+    if kind == OBJ_MESH:
+        return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max)
+    r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
+    return r[0] < t_max
+
+
+@wp.func
 def scene_occluded(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
     """True when anything lies on the ray with 0 <= t < t_max (shadow rays)."""
     if scene.geom.single_mesh != 0:
@@ -238,19 +252,8 @@ def scene_occluded(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: floa
     i = int(0)
     while wp.bvh_query_next(query, i, t_max):
         m = scene.geom.obj_world_to_object[i]
-        oo = wp.transform_point(m, o)
-        dd = wp.transform_vector(m, d)
-        kind = scene.geom.obj_kind[i]
-        if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
-            if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
-                return True
-        elif kind == OBJ_MESH:
-            if wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max):
-                return True
-        else:
-            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
-            if r[0] < t_max:
-                return True
+        if object_occludes(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), t_max):
+            return True
     return False
 
 

@@ -21,9 +21,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ..device.intersect import ray_shape
-from ..device.traverse import mesh_hit_cutouts
-from ..device.types import OBJ_MESH, SceneData
+from ..device.traverse import object_occludes
+from ..device.types import SceneData
 
 #: Bits per float of a link bitset: integers below 2^24 are exact in float32.
 BITS_PER_WORD = 24
@@ -89,19 +88,8 @@ def occluded_except(scene: wp.ref[SceneData], row: int, o: wp.vec3, d: wp.vec3, 
         if left_out(scene, row, i):
             continue
         m = scene.geom.obj_world_to_object[i]
-        oo = wp.transform_point(m, o)
-        dd = wp.transform_vector(m, d)
-        kind = scene.geom.obj_kind[i]
-        if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
-            if mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0:
-                return True
-        elif kind == OBJ_MESH:
-            if wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max):
-                return True
-        else:
-            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
-            if r[0] < t_max:
-                return True
+        if object_occludes(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), t_max):
+            return True
     return False
 
 
