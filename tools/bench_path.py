@@ -37,6 +37,7 @@ Usage::
     python tools/bench_path.py                        # default run (~5 min once references are cached)
     python tools/bench_path.py --spp 4,16,64 --sampler-stages cornell_box --out bench.json
     python tools/bench_path.py --quick                # tiny sizes, a smoke test
+    python tools/bench_path.py --runs 5 --sampler-stages ""   # the equal-error goal judged in each of 5 runs
 
 Prints a table; ``--out FILE`` also writes every number as JSON.
 """
@@ -498,6 +499,36 @@ def print_part1(r: dict) -> None:
         print(f"  skipped: {line}")
 
 
+def summarize_runs(runs: list[dict]) -> dict:
+    """Per Mitsuba variant: each run's time ratios (Mitsuba time / warp_rt time to its error) and
+    throughput ratio, their medians, and in how many runs warp_rt was at least as fast (ratio >= 1)."""
+    out = {}
+    for name in runs[0]["time_ratio_vs_warp_rt"]:
+        rm = [r["time_ratio_vs_warp_rt"][name] for r in runs]
+        rel = [r["time_ratio_vs_warp_rt_relmse"][name] for r in runs]
+        thr = []
+        for r in runs:
+            rates = {s["name"]: s["points"][-1]["samples_per_second"] for s in r["series"]}
+            warp = next(v for k, v in rates.items() if k.startswith("warp_rt"))
+            thr.append(warp / rates[name])
+        out[name] = {"rmse": rm, "relmse": rel, "throughput": thr,
+                     "median_rmse": float(np.median(rm)), "median_relmse": float(np.median(rel)),
+                     "median_throughput": float(np.median(thr)),
+                     "met_rmse": sum(x >= 1.0 for x in rm), "met_relmse": sum(x >= 1.0 for x in rel),
+                     "runs": len(runs)}
+    return out
+
+
+def print_runs_summary(summary: dict) -> None:
+    print("\nOver the runs (time ratio = Mitsuba time / warp_rt time to that Mitsuba's target error; >= 1 meets the goal):")
+    for name, s in summary.items():
+        fmt = lambda xs: ", ".join(_num(x, ".2f") for x in xs)  # noqa: E731
+        print(f"  {name}: RMSE {fmt(s['rmse'])} (median {s['median_rmse']:.2f}, met in {s['met_rmse']} of "
+              f"{s['runs']}); relMSE {fmt(s['relmse'])} (median {s['median_relmse']:.2f}, met in "
+              f"{s['met_relmse']} of {s['runs']}); warp_rt throughput / its {fmt(s['throughput'])} "
+              f"(median {s['median_throughput']:.2f})")
+
+
 def print_part2(rows: list[dict]) -> None:
     print(f"\n{'stage':<30}{'sampler':<13}{'spp':>6}{'seconds':>9}{'RMSE':>10}{'rel RMSE':>10}{'relMSE':>10}")
     for r in rows:
@@ -549,6 +580,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="where references are cached")
     p.add_argument("--quick", action="store_true", help="tiny sizes and spp (a smoke test, not a benchmark)")
     p.add_argument("--out", default=None, help="write the numbers as JSON here")
+    p.add_argument("--runs", type=int, default=1,
+                   help="repeat part 1 this many times (the goal is judged in each run: 'met in k of N')")
     # subprocess worker (internal)
     p.add_argument("--mitsuba-worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--variant", default="scalar_rgb", help=argparse.SUPPRESS)
@@ -562,7 +595,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         args.sampler_spp_list = int_list(args.sampler_spp)
     except argparse.ArgumentTypeError as err:
         p.error(str(err))
-    for name in ("width", "height", "sampler_width", "sampler_height", "threads", "max_depth"):
+    for name in ("width", "height", "sampler_width", "sampler_height", "threads", "max_depth", "runs"):
         if getattr(args, name) <= 0:
             p.error(f"--{name.replace('_', '-')} must be a positive integer")
     for name in ("reference_spp", "sampler_reference_spp"):
@@ -589,9 +622,16 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     try:
         scene = warp_rt.load_stage(args.stage)
-        results = {"machine": {"cpus": os.cpu_count(), "load_average": list(os.getloadavg())},
-                   "renderers": bench_renderers(args, scene)}
-        print_part1(results["renderers"])
+        results = {"machine": {"cpus": os.cpu_count(), "load_average": list(os.getloadavg())}, "runs": []}
+        for run in range(args.runs):
+            if args.runs > 1:
+                print(f"\n=== Part 1, run {run + 1} of {args.runs} (load average {os.getloadavg()[0]:.2f}) ===")
+            results["runs"].append(bench_renderers(args, scene))
+            print_part1(results["runs"][-1])
+        results["renderers"] = results["runs"][0]
+        if args.runs > 1:
+            results["summary"] = summarize_runs(results["runs"])
+            print_runs_summary(results["summary"])
         if args.sampler_stages:
             results["samplers"] = bench_samplers(args)
             print_part2(results["samplers"])
