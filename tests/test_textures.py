@@ -507,3 +507,16 @@ def _shadow_kernel(scene: SceneData, o: wp.array(dtype=wp.vec3), out: wp.array(d
     i = wp.tid()
     # toward -Z, stopping before the back quad (z = -1): only the textured quad can block
     out[i] = wp.where(scene_occluded(scene, o[i], wp.vec3(0.0, 0.0, -1.0), 1.5), 1, 0)
+
+
+def test_texture_colour_beyond_unit_range_is_clamped(tmp_path):
+    """texel * scale + bias of a diffuseColor texture outside [0, 1] is clamped per channel, as every textured
+    input is clamped to its range (a negative albedo would make negative radiance)."""
+    path = quad_stage(tmp_path, np.full((2, 2, 3), 255, np.uint8))
+    stage = Usd.Stage.Open(str(path))
+    tex = UsdShade.Shader(stage.GetPrimAtPath("/Looks/M/Tex"))
+    tex.CreateInput("scale", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(2.0, -1.0, 0.5, 1.0))
+    tex.CreateInput("bias", Sdf.ValueTypeNames.Float4).Set(Gf.Vec4f(0.5, 0.0, 0.1, 0.0))
+    stage.GetRootLayer().Save()
+    albedo = quad_albedo(path, n=8)
+    np.testing.assert_allclose(albedo[2:6, 2:6], np.broadcast_to([1.0, 0.0, 0.6], (4, 4, 3)), atol=1e-5)

@@ -19,6 +19,11 @@ Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
 8. A Points prim with a point at 3e38 scaled by 8.9: its sphere's placement (2.6e39) is beyond
    float32; the device build hit a raw numpy overflow casting it (9 findings, camera run).
    Such elements are now left out with one warning.
+9. A mesh's displayColor of (-0.5, 2, 0.87) fed diffuseColor unclamped (authored constants were
+   clamped, primvar-read values were not): negative radiance, -3e7 in the ray-cast beauty under a
+   1e6 SphereLight (1, camera run, with a 1e20 motion key that did not matter).  Primvar values are
+   now clamped to their input's range with one warning; texture values (texel * scale + bias) to a
+   colour's [0, 1] on the device, like every other textured input.
 """
 
 from __future__ import annotations
@@ -181,3 +186,21 @@ def test_8_points_placed_beyond_float32_are_left_out_with_a_warning(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
         build_device_scene(scene)
+
+
+def test_9_out_of_range_display_color_is_clamped_with_a_warning(tmp_path):
+    body = MESH.format(counts="4", indices="0, 1, 2, 3", points="(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)",
+                       extra='    color3f[] primvars:displayColor = [(-0.5, 2, 0.87)] (interpolation = "constant")\n')
+    body += ('def SphereLight "sun" {\n    float inputs:intensity = 1000000\n    float inputs:radius = 0.1\n'
+             '    double3 xformOp:translate = (0, 0, 3)\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
+    scene = warp_rt.load_stage(write(tmp_path, body))
+    lines = [line for line in scene.warnings.summary() if "primvars:displayColor outside the range of diffuseColor" in line]
+    assert len(lines) == 1 and "/m" in lines[0]
+    for integrator in ("raycast", "whitted", "path"):
+        film = render(scene, width=8, height=8, integrator=integrator, aovs=("albedo", "instance_id"),
+                      check_threads=False)  # render() asserts radiance >= 0
+        hit = film.aovs["instance_id"] > 0
+        assert hit.sum() > 10
+        np.testing.assert_allclose(film.aovs["albedo"][hit], np.broadcast_to([0.0, 1.0, 0.87], (hit.sum(), 3)),
+                                   atol=1e-6)
+        assert film.beauty[hit][:, 1].min() > 0.0  # the green channel, clamped to 1, is lit

@@ -46,6 +46,12 @@ _MATERIAL_FUNCS: dict[bool, object] = {}
 _NORMAL_FUNCS: dict[bool, object] = {}
 
 
+@wp.func
+def _unit_rgb(v: wp.vec4, c: int) -> wp.vec3:
+    """Channels c..c+2 of a binding's value, each clamped to [0, 1] (a colour input's range)."""
+    return wp.vec3(wp.clamp(v[c], 0.0, 1.0), wp.clamp(v[c + 1], 0.0, 1.0), wp.clamp(v[c + 2], 0.0, 1.0))
+
+
 def make_surface_material(textured: bool):
     """``surface_material(scene, s) -> MaterialData`` compiled with texture lookups or without."""
     if hasattr(textured, "textures"):  # the old signature took Features: refused, not read as True
@@ -68,12 +74,12 @@ def make_surface_material(textured: bool):
                 v = binding_value(scene, s, b)
                 c = b.channel
                 x = v[c]
-                if b.input == IN_DIFFUSE:
-                    m.diffuse = wp.vec3(v[c], v[c + 1], v[c + 2])
+                if b.input == IN_DIFFUSE:  # colours in [0, 1] like every input (texel * scale + bias may leave it)
+                    m.diffuse = _unit_rgb(v, c)
                 elif b.input == IN_EMISSIVE:
                     m.emissive = wp.max(wp.vec3(v[c], v[c + 1], v[c + 2]), wp.vec3(0.0, 0.0, 0.0))
                 elif b.input == IN_SPECULAR:
-                    m.specular = wp.vec3(v[c], v[c + 1], v[c + 2])
+                    m.specular = _unit_rgb(v, c)
                 elif b.input == IN_METALLIC:
                     m.metallic = wp.clamp(x, 0.0, 1.0)
                 elif b.input == IN_ROUGHNESS:
@@ -165,19 +171,37 @@ def make_hit_surface(textured: bool):
     textured = bool(textured)
     if textured in _HIT_FUNCS:
         return _HIT_FUNCS[textured]
-    shading_normal = make_surface_shading_normal(textured)
+    finish = _make_finish_surface(textured)
 
     @wp.func
     def hit_surface(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float) -> Surface:
-        s = resolve_surface(scene, hit, o, d)
-        if wp.static(textured):
-            if eye_distance > 0.0:
-                s.cone_width = camera_cone_width(cam, eye_distance)
-            s.ns = shading_normal(scene, s)
-        return s
+        return finish(scene, cam, resolve_surface(scene, hit, o, d), eye_distance)
 
     _HIT_FUNCS[textured] = hit_surface
     return hit_surface
+
+
+_FINISH_FUNCS: dict = {}
+
+
+def _make_finish_surface(textured: bool):
+    """``finish(scene, cam, s, eye_distance) -> Surface``: what make_hit_surface and make_hit_surface_at add
+    to a resolved surface (with textures: the ray-cone width, the normal-mapped shading normal)."""
+    if textured in _FINISH_FUNCS:
+        return _FINISH_FUNCS[textured]
+    shading_normal = make_surface_shading_normal(textured)
+
+    @wp.func
+    def finish_surface(scene: wp.ref[SceneData], cam: CameraData, s: Surface, eye_distance: float) -> Surface:
+        out = s
+        if wp.static(textured):
+            if eye_distance > 0.0:
+                out.cone_width = camera_cone_width(cam, eye_distance)
+            out.ns = shading_normal(scene, out)
+        return out
+
+    _FINISH_FUNCS[textured] = finish_surface
+    return finish_surface
 
 
 _HIT_AT_FUNCS: dict = {}
@@ -197,20 +221,14 @@ def make_hit_surface_at(textured: bool, timed: bool):
     if key in _HIT_AT_FUNCS:
         return _HIT_AT_FUNCS[key]
     textured, timed = key
-    shading_normal = make_surface_shading_normal(textured)
+    finish = _make_finish_surface(textured)
 
     @wp.func
     def hit_surface_at(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float,
                        time: float) -> Surface:
         if wp.static(timed):
-            s = resolve_surface_at(scene, hit, o, d, time)
-        else:
-            s = resolve_surface(scene, hit, o, d)
-        if wp.static(textured):
-            if eye_distance > 0.0:
-                s.cone_width = camera_cone_width(cam, eye_distance)
-            s.ns = shading_normal(scene, s)
-        return s
+            return finish(scene, cam, resolve_surface_at(scene, hit, o, d, time), eye_distance)
+        return finish(scene, cam, resolve_surface(scene, hit, o, d), eye_distance)
 
     _HIT_AT_FUNCS[key] = hit_surface_at
     return hit_surface_at

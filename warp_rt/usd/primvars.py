@@ -208,8 +208,25 @@ def corner_primvars(
             if corners is None:
                 out[np.ix_(sel, np.arange(3), ch)] = np.asarray(b.fallback, np.float32)[ch]
             else:
-                out[np.ix_(sel, np.arange(3), ch)] = fit_components(corners[sel], len(ch))
+                values = clamped_to_input(fit_components(corners[sel], len(ch)), b, warnings, path)
+                out[np.ix_(sel, np.arange(3), ch)] = values
     return out
+
+
+def clamped_to_input(values: np.ndarray, binding: TextureBinding, warnings: WarningLog, path: str) -> np.ndarray:
+    """Primvar values clamped to the valid range of the input they feed (diffuseColor in [0, 1], ...),
+    with one warning per primvar and input when any was outside: the rule of authored constants
+    (warp_rt.usd.materials.INPUTS), so a negative displayColor cannot make negative radiance."""
+    from .materials import INPUTS  # materials imports this module
+
+    spec = next((s for s in INPUTS if s.name == binding.input), None)
+    if spec is None:
+        return values
+    clipped = np.clip(values, spec.lo, spec.hi)
+    if not np.array_equal(clipped, values):
+        warnings.add(f"primvars:{binding.primvar} outside the range of {binding.input} "
+                     f"[{spec.lo:g}, {spec.hi:g}] (clamped)", path)
+    return clipped
 
 
 def constant_value(prim: Usd.Prim, binding: TextureBinding, time: Usd.TimeCode, element: int = 0) -> tuple:
