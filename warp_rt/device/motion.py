@@ -11,9 +11,9 @@ from __future__ import annotations
 import warp as wp
 
 from .camera import CameraRay
-from .intersect import ray_shape
 from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
-from .traverse import mesh_hit_cutouts, normal_to_world, object_occludes, resolve_surface, scene_intersect, scene_occluded
+from .traverse import (normal_to_world, object_closest_hit, object_occludes, resolve_surface, scene_intersect,
+                       scene_occluded)
 from .types import OBJ_MESH, CameraData, Hit, MotionData, SceneData, Surface
 
 _OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
@@ -192,30 +192,13 @@ def scene_intersect_at(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: 
         kind = scene.geom.obj_kind[i]
         proto = scene.geom.obj_proto[i]
         deforming = kind == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0)
+        h = Hit()
         if deforming:
             h = deform_hit(scene, i, proto, oo, dd, hit.t, time)
-            if h.obj >= 0 and h.t < hit.t:
-                hit = h
-        elif kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
-            h = mesh_hit_cutouts(scene, i, oo, dd, hit.t)
-            if h.obj >= 0 and h.t < hit.t:
-                hit = h
-        elif kind == OBJ_MESH:
-            q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, hit.t)
-            if q.result and q.t < hit.t:
-                hit.t = q.t
-                hit.obj = i
-                hit.face = q.face
-                hit.u = q.u
-                hit.v = q.v
-                hit.n_obj = q.normal
         else:
-            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], hit.t)
-            if r[0] < hit.t:
-                hit.t = r[0]
-                hit.obj = i
-                hit.face = -1
-                hit.n_obj = wp.vec3(r[1], r[2], r[3])
+            h = object_closest_hit(scene, i, oo, dd, hit.t)
+        if h.obj >= 0 and h.t < hit.t:
+            hit = h
     return hit
 
 

@@ -199,29 +199,39 @@ def scene_intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: flo
     i = int(0)
     while wp.bvh_query_next(query, i, hit.t):
         m = scene.geom.obj_world_to_object[i]
-        oo = wp.transform_point(m, o)
-        dd = wp.transform_vector(m, d)
-        kind = scene.geom.obj_kind[i]
-        if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
-            h = mesh_hit_cutouts(scene, i, oo, dd, hit.t)
-            if h.obj >= 0 and h.t < hit.t:
-                hit = h
-        elif kind == OBJ_MESH:
-            q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, hit.t)
-            if q.result and q.t < hit.t:
-                hit.t = q.t
-                hit.obj = i
-                hit.face = q.face
-                hit.u = q.u
-                hit.v = q.v
-                hit.n_obj = q.normal
-        else:
-            r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], hit.t)
-            if r[0] < hit.t:
-                hit.t = r[0]
-                hit.obj = i
-                hit.face = -1
-                hit.n_obj = wp.vec3(r[1], r[2], r[3])
+        h = object_closest_hit(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), hit.t)
+        if h.obj >= 0 and h.t < hit.t:
+            hit = h
+    return hit
+
+
+@wp.func
+def object_closest_hit(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, t_max: float) -> Hit:
+    """Closest hit in object row i with 0 <= t < t_max (``obj == -1``: none), the ray (oo, dd) already in the
+    object's frame: the per-object test of every closest-hit traversal (scene_intersect, the timed one in
+    device.motion); object_occludes is its shadow-ray twin."""
+    kind = scene.geom.obj_kind[i]
+    if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
+        return mesh_hit_cutouts(scene, i, oo, dd, t_max)
+    hit = Hit()
+    hit.t = t_max
+    hit.obj = -1
+    hit.face = -1
+    if kind == OBJ_MESH:
+        q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max)
+        if q.result and q.t < t_max:
+            hit.t = q.t
+            hit.obj = i
+            hit.face = q.face
+            hit.u = q.u
+            hit.v = q.v
+            hit.n_obj = q.normal
+    else:
+        r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
+        if r[0] < t_max:
+            hit.t = r[0]
+            hit.obj = i
+            hit.n_obj = wp.vec3(r[1], r[2], r[3])
     return hit
 
 

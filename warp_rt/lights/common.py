@@ -169,6 +169,17 @@ def plane_scale(light: LightData) -> float:
 
 
 @wp.func
+def planar_irradiance(light: LightData, p: wp.vec3, n: wp.vec3, area: float) -> wp.vec3:
+    """Far-field unshadowed irradiance of a RECT/DISK of world ``area``: its radiant intensity
+    L * area * cos(light) as a point at its centre (a preview), lit side local -Z."""
+    to_light = light.position - p
+    d2 = wp.max(wp.dot(to_light, to_light), 1.0e-20)
+    wl = to_light / wp.sqrt(d2)
+    cos_light = wp.max(wp.dot(wp.normalize(light.axis_z), wl), 0.0)  # emits toward local -Z
+    return light.radiance * (area * cos_light * wp.max(wp.dot(n, wl), 0.0) / d2)
+
+
+@wp.func
 def plane_coords(ax: wp.vec3, ay: wp.vec3, q: wp.vec3) -> wp.vec2:
     """Local (x, y) of the in-plane offset q = x * ax + y * ay (ax, ay need not be orthogonal)."""
     g11 = wp.dot(ax, ax)

@@ -19,6 +19,7 @@ from .common import (
     LightHit,
     LightSample,
     null_sample,
+    planar_irradiance,
     plane_front_normal,
     plane_hit_local,
     plane_pdf,
@@ -226,13 +227,9 @@ def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHi
 
 @wp.func
 def irradiance(light: LightData, p: wp.vec3, n: wp.vec3) -> wp.vec3:
-    """Far-field unshadowed irradiance: radiant intensity L * area * cos(light) as a point (a preview)."""
-    to_light = light.position - p
-    d2 = wp.max(wp.dot(to_light, to_light), 1.0e-20)
-    wl = to_light / wp.sqrt(d2)
-    area = wp.length(light.axis_x) * wp.length(light.axis_y) * light.width * light.height
-    cos_light = wp.max(wp.dot(wp.normalize(light.axis_z), wl), 0.0)  # emits toward local -Z
-    return light.radiance * (area * cos_light * wp.max(wp.dot(n, wl), 0.0) / d2)
+    """Far-field unshadowed irradiance (common.planar_irradiance of this light's area)."""
+    area = rect_area(light)
+    return planar_irradiance(light, p, n, area)
 
 
 @wp.func
