@@ -14,6 +14,11 @@ level). One thread (a CPU launch is one serial loop), interleaved runs, medians 
   pixels either way within a row; tiles and Morton keep them close in both directions.
 * **shadow rays** -- from each primary hit toward a point light: closest hit (``mesh_query_ray``)
   against any hit (``mesh_query_ray_anyhit``, what ``scene_occluded`` uses).
+* **BVH builder and leaf size** (``--only-bvh``) -- ``sah`` / ``median`` / ``cubql`` with leaves of
+  1, 2, 4 and 8 triangles for the padded mesh BVH (``upload.padded_mesh.BVH_CONSTRUCTOR`` /
+  ``BVH_LEAF_SIZE``): build time, then camera rays and rays from just inside the surface in random
+  directions (as bounces leave it) through ``wp.mesh_query_ray``; then Cornell-box path renders
+  (the flat mesh) by builder and leaf size.
 * **flattened scene** (``--flat-stage``, default the Cornell box: 8 mesh objects) -- the two-level
   traversal against the one world-space BVH the build adds for a static scene of a few mesh
   objects (``SceneData.geom.flat_mesh``): random rays from inside the scene's box (as bounces
@@ -26,6 +31,7 @@ Usage::
     python tools/bench_traversal_levers.py                       # 300k triangles, 512 x 512
     python tools/bench_traversal_levers.py --triangles 1000000 --side 1024 --repeats 7
     python tools/bench_traversal_levers.py --only-flat            # the flattened-scene lever alone
+    python tools/bench_traversal_levers.py --only-bvh             # BVH builder and leaf size alone
 """
 
 from __future__ import annotations
@@ -133,6 +139,88 @@ def flattened_scene(stage: str, n: int, repeats: int) -> None:
     ds.data.geom.flat_mesh = flat
 
 
+#: (builder, leaf size) variants of the BVH lever; ("sah", 4) is Warp's CPU default, the reference.
+BVH_VARIANTS = [(c, leaf) for c in ("sah", "median", "cubql") for leaf in (1, 2, 4, 8)]
+
+
+@wp.kernel(enable_backward=False)
+def mesh_t_kernel(mesh: wp.uint64, origins: wp.array(dtype=wp.vec3), dirs: wp.array(dtype=wp.vec3),
+                  t_out: wp.array(dtype=float)):
+    i = wp.tid()
+    q = wp.mesh_query_ray(mesh, origins[i], dirs[i], 1.0e30)
+    t_out[i] = wp.where(q.result, q.t, -1.0)
+
+
+def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
+    """The padded mesh BVH built by each (builder, leaf size): build time, camera and bounce-like rays, renders."""
+    import warp_rt
+    import warp_rt.renderer as renderer
+    from warp_rt.upload import build_device_scene
+    from warp_rt.upload import padded_mesh
+
+    pts, tris = bumpy_sphere(triangles)
+    pts = np.asarray(pts, np.float32)
+    tris = np.asarray(tris, np.int32).reshape(-1, 3)
+    o, d = camera_rays(side)
+    n = len(o)
+    rng = np.random.default_rng(0)
+    o2 = (pts[tris[rng.integers(0, len(tris), n), 0]] * 0.97).astype(np.float32)  # just inside the surface
+    d2 = rng.normal(size=(n, 3)).astype(np.float32)
+    d2 /= np.linalg.norm(d2, axis=1, keepdims=True)
+    sets = {"camera": (wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)),
+            "bounce": (wp.array(o2, dtype=wp.vec3), wp.array(d2, dtype=wp.vec3))}
+    meshes, build_s = {}, {}
+    saved = padded_mesh.BVH_CONSTRUCTOR, padded_mesh.BVH_LEAF_SIZE
+    try:
+        for v in BVH_VARIANTS:
+            padded_mesh.BVH_CONSTRUCTOR, padded_mesh.BVH_LEAF_SIZE = v
+            times = []
+            for _ in range(3):
+                start = time.perf_counter()
+                meshes[v] = padded_mesh.make_padded_mesh(pts, tris, "cpu")
+                times.append(time.perf_counter() - start)
+            build_s[v] = statistics.median(times)
+        outs = {(v, k): wp.zeros(n, dtype=float) for v in BVH_VARIANTS for k in sets}
+
+        def cast(v, k):
+            return lambda: wp.launch(mesh_t_kernel, dim=n, inputs=[meshes[v].mesh.id, *sets[k], outs[(v, k)]])
+
+        med = timed({(v, k): cast(v, k) for v in BVH_VARIANTS for k in sets}, repeats)
+        ref = ("sah", 4)
+        print(f"\nBVH builder and leaf size: {len(tris):,} triangles (padded mesh), {n:,} rays per set, one thread, "
+              f"medians of {repeats}")
+        print(f"  {'builder':8} {'leaf':>4} {'build [s]':>10} {'camera Mrays/s':>15} {'vs sah 4':>9} "
+              f"{'bounce Mrays/s':>15} {'vs sah 4':>9}  agreement")
+        for v in BVH_VARIANTS:
+            same = all(np.allclose(outs[(v, k)].numpy(), outs[(ref, k)].numpy(), rtol=1e-5, atol=1e-6) for k in sets)
+            cells = " ".join(f"{n / med[(v, k)] / 1e6:15.2f} {med[(ref, k)] / med[(v, k)]:8.2f}x" for k in sets)
+            print(f"  {v[0]:8} {v[1]:4d} {build_s[v]:10.3f} {cells}  {'same t' if same else 'DIFFERENT t'}")
+
+        scene = warp_rt.load_stage(stage)
+        settings = warp_rt.RenderSettings(width=128, height=96, integrator="path", spp=16, threads=1)
+        render_variants = [(c, leaf) for c in ("sah", "cubql") for leaf in (1, 2, 4, 8)]
+        devs = {}
+        for v in render_variants:
+            padded_mesh.BVH_CONSTRUCTOR, padded_mesh.BVH_LEAF_SIZE = v
+            devs[v] = build_device_scene(scene, "cpu")
+        means = {}
+
+        def render(v):
+            def run():
+                renderer._DEVICE_SCENES[scene] = {"cpu": devs[v]}
+                means[v] = float(warp_rt.render(scene, settings).beauty[..., :3].mean())
+            return run
+
+        med = timed({v: render(v) for v in render_variants}, repeats)
+        renderer._DEVICE_SCENES.pop(scene, None)
+        print(f"  {Path(stage).name} path 128x96 16 spp (flat mesh: {int(devs[ref].data.geom.flat_mesh) != 0}), "
+              "one thread:")
+        for v in render_variants:
+            print(f"    {v[0]:6} leaf {v[1]}: {med[v]:.3f} s, {med[ref] / med[v]:.2f}x vs sah 4; image mean {means[v]:.6f}")
+    finally:
+        padded_mesh.BVH_CONSTRUCTOR, padded_mesh.BVH_LEAF_SIZE = saved
+
+
 def camera_rays(side: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixel-centre rays of a pinhole camera on +z looking at the origin, row-major [side*side, 3]."""
     half = np.tan(np.radians(VERTICAL_FOV_DEG) / 2)
@@ -193,10 +281,14 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--flat-stage", default=str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
     ap.add_argument("--only-flat", action="store_true", help="measure the flattened-scene lever only")
+    ap.add_argument("--only-bvh", action="store_true", help="measure the BVH builder / leaf size lever only")
     args = ap.parse_args(argv)
     init_warp()
     if args.only_flat:
         flattened_scene(args.flat_stage, 400_000, args.repeats)
+        return 0
+    if args.only_bvh:
+        bvh_variants(args.triangles, args.side, args.flat_stage, args.repeats)
         return 0
     pts, tris = bumpy_sphere(args.triangles)
     handle = build_mesh(pts, tris, "cpu")
@@ -259,6 +351,7 @@ def main(argv=None) -> int:
     report(f"shadow rays toward a point light ({a.mean():.0%} blocked)", m, med, "closest hit",
            {"any hit": f"{(a == b).mean():.4%} same occlusion"})
     flattened_scene(args.flat_stage, 400_000, args.repeats)
+    bvh_variants(args.triangles, args.side, args.flat_stage, args.repeats)
     return 0
 
 

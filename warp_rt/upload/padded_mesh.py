@@ -113,10 +113,19 @@ def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float, device: str
     return build, exact
 
 
+#: BVH builder and leaf size of every mesh BVH the renderer builds (None: Warp's default for the device,
+#: SAH with leaves of 4 triangles on the CPU).  ``python tools/bench_traversal_levers.py --only-bvh``
+#: measures sah / median / cubql with leaves of 1-8 on a 300k-triangle mesh and the Cornell box: the
+#: default is the fastest to trace or within noise of it (see README "Performance"); cubql builds
+#: 2-2.5x faster and traces 0.9-1.0x.
+BVH_CONSTRUCTOR: str | None = None
+BVH_LEAF_SIZE: int | None = None
+
+
 def make_padded_mesh(points: np.ndarray, tris: np.ndarray, device: str, reach: float = 0.0) -> PaddedMesh:
     """A wp.Mesh of the triangles with padded BVH bounds (see the module docstring)."""
     build, exact = padded_corners(points, tris, bvh_pad(points, reach), device)
     idx = wp.array(np.arange(len(build), dtype=np.int32), dtype=int, device=device)
-    mesh = wp.Mesh(points=build, indices=idx)
+    mesh = wp.Mesh(points=build, indices=idx, bvh_constructor=BVH_CONSTRUCTOR, bvh_leaf_size=BVH_LEAF_SIZE)
     wp.copy(build, exact)  # same buffer, no refit: the BVH keeps the padded boxes
     return PaddedMesh(mesh, build, idx)
