@@ -6,10 +6,13 @@ is cold (every module compiles), the second warm (every module comes from the di
 cache).  Per run it prints the wall time, the modules loaded with the seconds each
 took (``warp_rt.compile_notice.LOAD_TIMES``) and the render time; with
 ``--opt-levels`` it repeats the pair for each Warp ``optimization_level`` (CPU
-default: 2) to weigh compile time against render speed.
+default: 2) to weigh compile time against render speed, and with ``--cpu-flags`` for each
+set of CPU compiler flags (``wp.config.cpu_compiler_flags``, Warp's default ``-march=native``;
+Warp's ``fast_math`` option is ignored on the CPU, so fast math is measured through the flags).
 
     python tools/bench_compile.py                         # default level, README command
     python tools/bench_compile.py --opt-levels 2 1 0 --spp 16
+    python tools/bench_compile.py --cpu-flags "-march=native -ffast-math -fno-finite-math-only"
 
 Timings are noisy on a shared machine: the load average is printed; compare levels
 only within one run of this script.
@@ -32,25 +35,27 @@ CHILD = r"""
 import json, sys, time
 t0 = time.perf_counter()
 import warp as wp
-cache, level = sys.argv[1], sys.argv[2]
+cache, level, flags = sys.argv[1], sys.argv[2], sys.argv[3]
 wp.config.kernel_cache_dir = cache
 wp.config.quiet = True
 if level != "default":
     wp.config.optimization_level = int(level)
+if flags != "default":
+    wp.config.cpu_compiler_flags = flags
 from warp_rt.cli import main
 try:
     from warp_rt.compile_notice import LOAD_TIMES
 except ImportError:  # a checkout from before the compile notices: no per-module times
     LOAD_TIMES = []
-rc = main(sys.argv[3:])
+rc = main(sys.argv[4:])
 print("BENCH" + json.dumps({"rc": rc, "process_s": time.perf_counter() - t0, "loads": LOAD_TIMES}))
 """
 
 
-def run_once(cache: str, level: str, argv: list[str]) -> dict:
+def run_once(cache: str, level: str, argv: list[str], flags: str = "default") -> dict:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", CHILD, cache, level, *argv], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-c", CHILD, cache, level, flags, *argv], capture_output=True, text=True,
                           env=env, cwd=ROOT, check=False)
     wall = time.perf_counter() - start
     line = next((l for l in proc.stdout.splitlines() if l.startswith("BENCH")), None)
@@ -66,6 +71,8 @@ def run_once(cache: str, level: str, argv: list[str]) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--opt-levels", nargs="*", default=["default"], help="Warp optimization_level values to try")
+    ap.add_argument("--cpu-flags", nargs="*", default=[],
+                    help="CPU compiler flag sets to try at the default level (each a quoted string)")
     ap.add_argument("--width", type=int, default=256)
     ap.add_argument("--height", type=int, default=256)
     ap.add_argument("--spp", type=int, default=64)
@@ -80,12 +87,14 @@ def main() -> None:
                 "--spp", str(args.spp)]
         print("command: warp-rt " + " ".join(argv[:1] + ["stages/cornell_box.usda"] + argv[2:]).replace(tmp, "TMP"))
         summary = []
-        for level in args.opt_levels:
-            cache = f"{tmp}/cache_{level}"
-            cold = run_once(cache, level, argv)
-            warm = [run_once(cache, level, argv) for _ in range(args.warm_repeats)]
+        rows = [(level, "default") for level in args.opt_levels] + [("default", f) for f in args.cpu_flags]
+        for k, (level, flags) in enumerate(rows):
+            cache = f"{tmp}/cache_{k}"
+            cold = run_once(cache, level, argv, flags)
+            warm = [run_once(cache, level, argv, flags) for _ in range(args.warm_repeats)]
             warm_wall = sorted(w["wall_s"] for w in warm)[len(warm) // 2]
-            print(f"\n== optimization_level {level}")
+            name = level if flags == "default" else f"flags {flags!r}"
+            print(f"\n== optimization_level {level}, cpu_compiler_flags {flags}")
             print(f"cold: {cold['wall_s']:.2f} s wall   ({cold['render_line']})")
             for name, seconds, compiled in cold["loads"]:
                 print(f"    module {name:<40s} {seconds:7.2f} s {'compiled' if compiled else 'cached'}")
@@ -96,11 +105,11 @@ def main() -> None:
                 print(f"    module {name:<40s} {seconds:7.2f} s {'compiled' if compiled else 'cached'}")
             render_s = [float(w["render_line"].split(", ")[2].split(" s")[0]) for w in warm if w["render_line"]]
             compile_s = sum(s for _, s, c in cold["loads"] if c)
-            summary.append((level, cold["wall_s"], compile_s, warm_wall, sorted(render_s)[len(render_s) // 2]))
-        print("\nlevel   cold wall [s]  compiling [s]  warm wall [s]  warm render [s]")
+            summary.append((name, cold["wall_s"], compile_s, warm_wall, sorted(render_s)[len(render_s) // 2]))
+        print("\nlevel / flags   cold wall [s]  compiling [s]  warm wall [s]  warm render [s]")
         base = summary[0]
         for level, cold_s, comp_s, warm_s, render_s in summary:
-            print(f"{level:<7s} {cold_s:13.2f}  {comp_s:13.2f}  {warm_s:13.2f}  {render_s:15.2f}   "
+            print(f"{level:<15s} {cold_s:13.2f}  {comp_s:13.2f}  {warm_s:13.2f}  {render_s:15.2f}   "
                   f"compile x{comp_s / max(base[2], 1e-9):.2f}, render x{render_s / max(base[4], 1e-9):.2f}")
     print(f"load average {os.getloadavg()[0]:.2f}")
 

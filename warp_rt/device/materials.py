@@ -171,7 +171,7 @@ def make_hit_surface(textured: bool):
     textured = bool(textured)
     if textured in _HIT_FUNCS:
         return _HIT_FUNCS[textured]
-    finish = _make_finish_surface(textured)
+    finish = make_finish_surface(textured)
 
     @wp.func
     def hit_surface(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float) -> Surface:
@@ -184,7 +184,7 @@ def make_hit_surface(textured: bool):
 _FINISH_FUNCS: dict = {}
 
 
-def _make_finish_surface(textured: bool):
+def make_finish_surface(textured: bool):
     """``finish(scene, cam, s, eye_distance) -> Surface``: what make_hit_surface and make_hit_surface_at add
     to a resolved surface (with textures: the ray-cone width, the normal-mapped shading normal)."""
     if textured in _FINISH_FUNCS:
@@ -221,7 +221,7 @@ def make_hit_surface_at(textured: bool, timed: bool):
     if key in _HIT_AT_FUNCS:
         return _HIT_AT_FUNCS[key]
     textured, timed = key
-    finish = _make_finish_surface(textured)
+    finish = make_finish_surface(textured)
 
     @wp.func
     def hit_surface_at(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float,
