@@ -93,7 +93,7 @@ def main() -> None:
             cold = run_once(cache, level, argv, flags)
             warm = [run_once(cache, level, argv, flags) for _ in range(args.warm_repeats)]
             warm_wall = sorted(w["wall_s"] for w in warm)[len(warm) // 2]
-            name = level if flags == "default" else f"flags {flags!r}"
+            label = level if flags == "default" else f"flags {flags.strip()!r}"
             print(f"\n== optimization_level {level}, cpu_compiler_flags {flags}")
             print(f"cold: {cold['wall_s']:.2f} s wall   ({cold['render_line']})")
             for name, seconds, compiled in cold["loads"]:
@@ -105,11 +105,11 @@ def main() -> None:
                 print(f"    module {name:<40s} {seconds:7.2f} s {'compiled' if compiled else 'cached'}")
             render_s = [float(w["render_line"].split(", ")[2].split(" s")[0]) for w in warm if w["render_line"]]
             compile_s = sum(s for _, s, c in cold["loads"] if c)
-            summary.append((name, cold["wall_s"], compile_s, warm_wall, sorted(render_s)[len(render_s) // 2]))
+            summary.append((label, cold["wall_s"], compile_s, warm_wall, sorted(render_s)[len(render_s) // 2]))
         print("\nlevel / flags   cold wall [s]  compiling [s]  warm wall [s]  warm render [s]")
         base = summary[0]
         for level, cold_s, comp_s, warm_s, render_s in summary:
-            print(f"{level:<15s} {cold_s:13.2f}  {comp_s:13.2f}  {warm_s:13.2f}  {render_s:15.2f}   "
+            print(f"{level}\n{'':<15s} {cold_s:13.2f}  {comp_s:13.2f}  {warm_s:13.2f}  {render_s:15.2f}   "
                   f"compile x{comp_s / max(base[2], 1e-9):.2f}, render x{render_s / max(base[4], 1e-9):.2f}")
     print(f"load average {os.getloadavg()[0]:.2f}")
 
