@@ -48,7 +48,7 @@ import warp as wp
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_watertight import bumpy_sphere  # noqa: E402
+from bench_watertight import bumpy_sphere, mesh_kernel  # noqa: E402
 
 from warp_rt.device import init_warp  # noqa: E402
 from warp_rt.device.cast import cast_kernel  # noqa: E402
@@ -143,14 +143,6 @@ def flattened_scene(stage: str, n: int, repeats: int) -> None:
 BVH_VARIANTS = [(c, leaf) for c in ("sah", "median", "cubql") for leaf in (1, 2, 4, 8)]
 
 
-@wp.kernel(enable_backward=False)
-def mesh_t_kernel(mesh: wp.uint64, origins: wp.array(dtype=wp.vec3), dirs: wp.array(dtype=wp.vec3),
-                  t_out: wp.array(dtype=float)):
-    i = wp.tid()
-    q = wp.mesh_query_ray(mesh, origins[i], dirs[i], 1.0e30)
-    t_out[i] = wp.where(q.result, q.t, -1.0)
-
-
 def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
     """The padded mesh BVH built by each (builder, leaf size): build time, camera and bounce-like rays, renders."""
     import warp_rt
@@ -183,7 +175,7 @@ def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
         outs = {(v, k): wp.zeros(n, dtype=float) for v in BVH_VARIANTS for k in sets}
 
         def cast(v, k):
-            return lambda: wp.launch(mesh_t_kernel, dim=n, inputs=[meshes[v].mesh.id, *sets[k], outs[(v, k)]])
+            return lambda: wp.launch(mesh_kernel, dim=n, inputs=[meshes[v].mesh.id, *sets[k], outs[(v, k)]])
 
         med = timed({(v, k): cast(v, k) for v in BVH_VARIANTS for k in sets}, repeats)
         ref = ("sah", 4)
