@@ -496,6 +496,7 @@ def test_opacity_texture_cutouts_let_rays_through(tmp_path):
     np.testing.assert_allclose(film.aovs["distance_to_camera"][:, :7], 11.0, rtol=1e-5)
     # shadow rays pass the cut half too
     dev = build_device_scene(scene)
+    assert int(dev.data.geom.flat_mesh) == 0  # two static meshes, but a cut-out: no flattened BVH
     origins = np.array([[0.2, 0.5, 1.0], [0.8, 0.5, 1.0]], np.float32)
     out = wp.zeros(2, dtype=int)
     wp.launch(_shadow_kernel, dim=2, inputs=[dev.data, wp.array(origins, dtype=wp.vec3), out])

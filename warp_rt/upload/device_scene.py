@@ -54,8 +54,6 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     tex_bytes = build_textures(scene, data, device, keep) + build_environment(scene, data, device, keep)
     table, camera_keys = motion_rows(scene.motion, geo.inst_rows, geo.n_shape, [c.path for c in scene.cameras])
     data.motion = upload_motion(table, device, keep, deform_rows(scene.motion, scene.prototypes, device, keep))
-    data.geom.single_mesh = int(geo.single_mesh and not data.tex.alpha_cutouts)  # cut-outs are checked per candidate hit
-    if data.tex.alpha_cutouts:
-        data.geom.flat_mesh = wp.uint64(0)
+    data.geom.single_mesh = geo.single_mesh
     return DeviceScene(data, device, geo.meshes, geo.bvh, keep, geo.num_objects, geo.memory_bytes, tex_bytes,
                        camera_keys)

@@ -20,6 +20,7 @@ from ..scene import Scene, shape_local_bounds, transform_bounds
 from .arrays import device_array
 from .bounds import pad_object_bounds
 from .padded_mesh import make_padded_mesh
+from .textures import cutout_inputs
 
 
 @dataclass(eq=False)
@@ -31,7 +32,7 @@ class Geometry:
     inst_rows: np.ndarray  # [n_mesh] the drawn instance rows (object rows 0..n_mesh-1)
     n_shape: int  # analytic shapes, object rows n_mesh..n_mesh+n_shape-1
     memory_bytes: int  # device memory of the geometry tables (meshes, BVH rows, normals)
-    single_mesh: int = 0  # 1: one non-empty mesh object, no shapes (traversal may skip the top level)
+    single_mesh: int = 0  # 1: one non-empty mesh object, no shapes, no cut-outs (traversal may skip the top level)
     flat: "FlatMesh | None" = None  # every mesh object's triangles in one world-space BVH (flat_world_mesh)
 
     @property
@@ -282,7 +283,9 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list) -> Ge
     data.geom.tri_material = device_array(tri_material, int, device, keep)
     flat = None
     proto_tris = np.array([len(p.triangles) for p in scene.prototypes], np.int64)
-    if flat_mesh_allowed(n_shape, protos[:n_mesh], proto_tris, scene.motion, lowers[:n_mesh], uppers[:n_mesh]):
+    cutouts = int(bool(cutout_inputs(scene)))  # tested per candidate hit: no traversal shortcut
+    if not cutouts and flat_mesh_allowed(n_shape, protos[:n_mesh], proto_tris, scene.motion, lowers[:n_mesh],
+                                         uppers[:n_mesh]):
         flat = flat_world_mesh(scene, protos[:n_mesh], o2w[:n_mesh], device, scene_size)
         keep += [flat.padded.mesh, flat.padded.points, flat.padded.indices]  # the wp.Mesh too: kernels hold only its id
         memory += flat.padded.points.capacity + flat.padded.indices.capacity + 2 * 32 * len(flat.faces)
@@ -291,5 +294,6 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list) -> Ge
     else:
         data.geom.flat_mesh = wp.uint64(0)
         data.geom.flat_faces = device_array(np.zeros((1, 2), np.int32), wp.vec2i, device, keep)
-    return Geometry(meshes, bvh, inst_rows, n_shape, int(memory), single_mesh_object(kinds, protos, mesh_ids, 0),
+    return Geometry(meshes, bvh, inst_rows, n_shape, int(memory),
+                    single_mesh_object(kinds, protos, mesh_ids, cutouts),
                     flat)

@@ -44,6 +44,14 @@ def binding_rows(scene: Scene) -> tuple[list, np.ndarray, np.ndarray]:
     return rows, np.array(first, np.int32), np.array(count, np.int32)
 
 
+def cutout_inputs(scene: Scene) -> list[tuple[int, int]]:
+    """(material, texture input) of every opacity texture with an opacityThreshold (a cut-out, checked
+    during traversal): what build_textures binds and what build_geometry's traversal shortcuts
+    (single_mesh, flat_mesh) must not skip."""
+    return [(m, k) for m, mat in enumerate(scene.materials) if mat.opacity_threshold > 0.0
+            for k, b in enumerate(mat.texture_inputs) if b.input == "opacity" and b.texture != PRIMVAR_TEXTURE]
+
+
 def build_textures(scene: Scene, data: SceneData, device: str, keep: list) -> int:
     """Fill the texture fields of ``data`` (the dome's are upload.environment's); returns their device bytes.
 
@@ -91,11 +99,8 @@ def build_textures(scene: Scene, data: SceneData, device: str, keep: list) -> in
 
     # --- opacity textures with opacityThreshold: checked during traversal -----------------------
     cutout = np.full(len(scene.materials), -1, np.int32)
-    for m, mat in enumerate(scene.materials):
-        if mat.opacity_threshold > 0.0:
-            for k, b in enumerate(mat.texture_inputs):
-                if b.input == "opacity" and b.texture != PRIMVAR_TEXTURE:
-                    cutout[m] = int(first[m]) + k
+    for m, k in cutout_inputs(scene):
+        cutout[m] = int(first[m]) + k
     data.tex.alpha_cutouts = int((cutout >= 0).any())
     data.tex.mat_cutout_binding = device_array(cutout, int, device, keep)
     return int(nbytes)
