@@ -114,3 +114,65 @@ def test_shadow_link_excluding_the_blocker_lights_the_floor_behind_it(warp_cpu, 
     assert np.all(excluded[in_shadow][:, 0] > 0.0)
     # the blocker itself is still lit by the light (it is in the light link)
     assert excluded[iid_x == ids_x["/World/Blocker"]].mean() > 0.0
+
+
+def _mirror_stage(tmp_path, name: str, link_floor_only: bool) -> str:
+    """A floor, a mirror quad facing the camera and a RectLight behind the camera facing the mirror: the mirror
+    shows the light's face.  ``link_floor_only``: the light's lightLink holds the floor only (not the mirror)."""
+    from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+
+    path = tmp_path / f"{name}.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    UsdGeom.Xform.Define(stage, "/World")
+    floor = UsdGeom.Mesh.Define(stage, "/World/Floor")
+    floor.CreatePointsAttr([(-8, 0, -8), (8, 0, -8), (8, 0, 8), (-8, 0, 8)])
+    floor.CreateFaceVertexCountsAttr([4])
+    floor.CreateFaceVertexIndicesAttr([0, 3, 2, 1])  # normal +Y
+    floor.CreateSubdivisionSchemeAttr("none")
+    mirror = UsdGeom.Mesh.Define(stage, "/World/Mirror")
+    mirror.CreatePointsAttr([(-2, 0.2, -1), (2, 0.2, -1), (2, 3.2, -1), (-2, 3.2, -1)])  # normal +Z
+    mirror.CreateFaceVertexCountsAttr([4])
+    mirror.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    mirror.CreateSubdivisionSchemeAttr("none")
+    material = UsdShade.Material.Define(stage, "/World/Looks/Mirror")
+    shader = UsdShade.Shader.Define(stage, "/World/Looks/Mirror/Surface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(0.9, 0.9, 0.9))  # metallic: F0
+    shader.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(1.0)
+    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.0)
+    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(mirror.GetPrim()).Bind(material)
+    light = UsdLux.RectLight.Define(stage, "/World/Light")  # faces -Z (toward the mirror), behind the camera
+    light.CreateWidthAttr(1.5)
+    light.CreateHeightAttr(1.0)
+    light.CreateIntensityAttr(20.0)
+    UsdGeom.XformCommonAPI(light).SetTranslate(Gf.Vec3d(0.0, 1.7, 9.0))
+    if link_floor_only:
+        link = UsdLux.LightAPI(light.GetPrim()).GetLightLinkCollectionAPI()
+        link.CreateIncludeRootAttr(False)
+        link.GetIncludesRel().AddTarget(Sdf.Path("/World/Floor"))
+    cam = UsdGeom.Camera.Define(stage, "/World/Camera")
+    cam.CreateFocalLengthAttr(35.0)
+    m = Gf.Matrix4d().SetLookAt(Gf.Vec3d(0, 1.7, 7.0), Gf.Vec3d(0, 1.7, -1), Gf.Vec3d(0, 1, 0)).GetInverse()
+    cam.AddTransformOp().Set(m)
+    stage.Save()
+    return str(path)
+
+
+@pytest.mark.parametrize("integrator", ["whitted", "path"])
+def test_light_left_out_of_the_link_is_not_seen_in_a_mirror(warp_cpu, tmp_path, integrator):
+    """A mirror outside the light's lightLink reflects no light from it, whether the light is sampled or its
+    surface is met by the reflection ray (whitted's mirror rays used to see it); the default link shows it."""
+    seen, iid, ids, _ = _render(_mirror_stage(tmp_path, "seen", False), integrator)
+    hidden, iid_h, ids_h, _ = _render(_mirror_stage(tmp_path, "hidden", True), integrator)
+    mirror = _eroded(iid == ids["/World/Mirror"]) & _eroded(iid_h == ids_h["/World/Mirror"])
+    assert mirror.sum() > 50
+    # the light's reflection: the mirror pixels that are far brighter than anything the floor sends
+    reflection = mirror & (seen.max(axis=-1) > 1.0)
+    assert reflection.sum() > 10
+    assert np.all(hidden[reflection] == 0.0)  # nothing lies behind the light: the reflection ray finds no light
+    # the floor is linked in both stages, so it is lit alike where the camera sees it directly
+    floor = _eroded(iid == ids["/World/Floor"]) & _eroded(iid_h == ids_h["/World/Floor"])
+    assert floor.sum() > 20 and seen[floor].mean() > 0.0

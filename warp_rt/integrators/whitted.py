@@ -215,11 +215,15 @@ def make_whitted_trace(features: Features):
         return total
 
     @wp.func(inline=True)
-    def lights_seen(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_hit: float) -> wp.vec3:
-        """Radiance of area lights that the ray meets before t_hit (lights are visible to rays)."""
+    def lights_seen(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_hit: float, leaves: int) -> wp.vec3:
+        """Radiance of area lights that the ray meets before t_hit (lights are visible to rays).
+
+        ``leaves``: the object the ray was reflected or refracted by; a light whose lightLink leaves it out
+        sends it nothing along its rays either, as in the path tracer (warp_rt.lights.hits).
+        """
         c = wp.vec3(0.0, 0.0, 0.0)
         if wp.static(f.lights):
-            c = lights_met(scene, o, d, t_hit, o, 0.0, -1)  # through the lights' BVH (warp_rt.lights.hits)
+            c = lights_met(scene, o, d, t_hit, o, 0.0, leaves)  # through the lights' BVH (warp_rt.lights.hits)
         return c
 
     @wp.func(inline=True)
@@ -247,11 +251,13 @@ def make_whitted_trace(features: Features):
         stack_w = _stack_vec()
         stack_depth = _stack_int()
         stack_kind = _stack_int()
+        stack_obj = _stack_int()  # the object a ray leaves (light linking: -1 for the camera ray)
         stack_o[0] = o0
         stack_d[0] = d0
         stack_w[0] = wp.vec3(1.0, 1.0, 1.0)
         stack_depth[0] = 1
         stack_kind[0] = SEG_CAMERA
+        stack_obj[0] = -1
         top = int(1)
         color = wp.vec3(0.0, 0.0, 0.0)
         alpha = float(0.0)
@@ -263,6 +269,7 @@ def make_whitted_trace(features: Features):
             depth = stack_depth[top]
             t_max = wp.where(depth == 1, t_max0, 1.0e30)
             kind = stack_kind[top]
+            leaves = stack_obj[top]
             hit = hit0
             if depth > 1:  # only the camera ray has depth 1: its hit comes from the shell
                 hit = scene_intersect(scene, o, d, t_max, time)
@@ -276,7 +283,7 @@ def make_whitted_trace(features: Features):
             tr.time = time
             here = wp.vec3(0.0, 0.0, 0.0)
             if depth > 1:  # UsdLux lights have no camera visibility (as in Storm and HdEmbree)
-                here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit))
+                here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit, leaves))
             if hit.obj < 0:
                 if wp.static(f.environment):
                     here = here + wp.cw_mul(w, environment_radiance(scene, d))
@@ -345,6 +352,7 @@ def make_whitted_trace(features: Features):
                             stack_w[top] = wg
                             stack_depth[top] = depth + 1
                             stack_kind[top] = SEG_GLOSSY
+                            stack_obj[top] = hit.obj
                             top += 1
             if wp.static(f.rough_transmission):
                 if opacity < 1.0 and bsdf.dielectric.rough(mat) != 0:
@@ -361,6 +369,7 @@ def make_whitted_trace(features: Features):
                             stack_w[top] = wt
                             stack_depth[top] = depth + 1
                             stack_kind[top] = wp.where(ds.flags == FLAG_GLOSSY, int(SEG_GLOSSY), int(SEG_REFRACTION))
+                            stack_obj[top] = hit.obj
                             top += 1
             if wp.static(f.refraction):
                 if (dl.flags & FLAG_DELTA_TRANSMISSION) != 0:
@@ -371,6 +380,7 @@ def make_whitted_trace(features: Features):
                         stack_w[top] = wt
                         stack_depth[top] = depth + 1
                         stack_kind[top] = SEG_REFRACTION
+                        stack_obj[top] = hit.obj
                         top += 1
             if wp.static(f.secondary_rays):
                 wm = wp.cw_mul(w, dl.reflect_weight)
@@ -380,6 +390,7 @@ def make_whitted_trace(features: Features):
                     stack_w[top] = wm
                     stack_depth[top] = depth + 1
                     stack_kind[top] = SEG_REFLECTION
+                    stack_obj[top] = hit.obj
                     top += 1
         return wp.vec4(color[0], color[1], color[2], alpha)
 
