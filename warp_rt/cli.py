@@ -421,6 +421,17 @@ def cmd_lidar(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from . import startup
+
+    if argv is None:  # the command itself: no garbage collection while it starts (warp_rt.startup)
+        startup.pause_collection()
+    try:
+        return _main(argv)
+    finally:
+        startup.end_startup()
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

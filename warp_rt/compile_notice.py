@@ -98,6 +98,9 @@ def load_kernels(kernels: Iterable, device: str, what: str = "this scene") -> fl
     spent = time.perf_counter() - start
     if cold:
         log.info("compiled kernels in %.1f s", spent)
+    from .startup import end_startup
+
+    end_startup()  # the kernels are loaded: the command's start-up is over
     return spent if cold else 0.0
 
 

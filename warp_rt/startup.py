@@ -1,0 +1,34 @@
+"""Start-up of the ``warp-rt`` process: the cyclic garbage collector paused while it loads.
+
+Starting a render creates a few hundred thousand long-lived Python objects (Warp's builtins, the
+device functions, USD's bindings, the kernel's code generation) and almost no garbage; CPython's
+collector would walk that growing heap again and again (about 10% of a small render's process
+time here).  The command pauses it (``pause_collection``) and, once the kernels are loaded and the
+heavy part begins (``end_startup``, from ``compile_notice.load_kernels``), moves everything alive
+to the permanent generation (``gc.freeze``) and resumes it: later garbage is collected as usual
+and never has to walk the start-up's objects.  Only the command does this (``cli.main`` with
+``argv=None``); ``import warp_rt`` from a program changes nothing.
+"""
+
+from __future__ import annotations
+
+import gc
+
+_paused = False
+
+
+def pause_collection() -> None:
+    """Pause the cyclic collector until ``end_startup`` (reference counting still frees memory)."""
+    global _paused
+    if gc.isenabled():
+        gc.disable()
+        _paused = True
+
+
+def end_startup() -> None:
+    """Freeze the objects alive now and resume the collector paused by ``pause_collection`` (else nothing)."""
+    global _paused
+    if _paused:
+        _paused = False
+        gc.freeze()
+        gc.enable()
