@@ -468,8 +468,13 @@ def _main(argv: list[str] | None) -> int:
         except WarpRtError as err:
             print(f"warp-rt: error: {err}", file=sys.stderr)
             return EXIT_USAGE
-        except KeyboardInterrupt as exc:  # SIGINT or SIGTERM (warp_rt.interrupt)
-            code = _interrupted(args, exc)
+        except (KeyboardInterrupt, Exception) as exc:  # SIGINT or SIGTERM (warp_rt.interrupt)
+            from .interrupt import interruption_behind
+
+            stop = interruption_behind(exc)  # the signal's exception, or one a library made of it
+            if stop is None:
+                raise
+            code = _interrupted(args, stop)
             if argv is None:  # the command itself, not a call from Python: end now (see below)
                 _exit_now(code, raw)
             return code

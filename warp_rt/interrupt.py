@@ -174,6 +174,8 @@ def message(exc: Interrupted, wrote: str | None = None) -> str:
 
 _acknowledged = threading.Event()
 _exiting = threading.Lock()
+#: The signal ``_handler`` raised Interrupted for in this command (cleared by ``signals_as_interrupts``).
+_raised: list[int] = []
 
 
 def acknowledge() -> None:
@@ -197,7 +199,25 @@ def hard_exit(signum: int) -> None:
 def _handler(signum: int, frame) -> None:
     if _acknowledged.is_set():  # a second signal while winding down: stop at once
         hard_exit(signum)
+    _raised.append(signum)
     raise Interrupted(signum)
+
+
+def interruption_behind(exc: BaseException) -> Interrupted | None:
+    """The interruption ``exc`` stands for: itself when it is a KeyboardInterrupt, else the signal's
+    Interrupted when one was raised in this command; None for an exception of its own.
+
+    The handler raises Interrupted wherever the main thread is, and some library code turns any
+    exception into one of its own: numpy, converting a ctypes struct to a dtype (``wp.array`` of a
+    Warp struct), clears it and raises ``ValueError: cannot create an OBJECT array``.  Such an
+    exception is the interruption all the same (it was a traceback and exit code 1, one SIGTERM in
+    about ten in tests/stability/test_interruption.py).
+    """
+    if isinstance(exc, KeyboardInterrupt):
+        return Interrupted.from_exception(exc)
+    if _raised:
+        return Interrupted(_raised[-1])
+    return None
 
 
 def _watch(sock: socket.socket, grace: float) -> None:
@@ -242,6 +262,7 @@ def signals_as_interrupts(grace: float = GRACE_SECONDS) -> Iterator[None]:
         yield
         return
     _acknowledged.clear()
+    _raised.clear()
     _quiet_resource_tracker()
     previous = {s: signal.getsignal(s) for s in HANDLED_SIGNALS}
     reader, writer = socket.socketpair()
@@ -254,6 +275,7 @@ def signals_as_interrupts(grace: float = GRACE_SECONDS) -> Iterator[None]:
     try:
         yield
     finally:
+        _raised.clear()
         for s, h in previous.items():
             signal.signal(s, h)
         signal.set_wakeup_fd(old_fd)

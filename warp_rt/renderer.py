@@ -259,7 +259,7 @@ def _render_progressive(kernel, params, dev, cam, film, rec, settings: RenderSet
     interruption with --keep-partial)."""
     from .upload.film import film_to_numpy
     from .integrators.shell import launch_samples
-    from .interrupt import Interrupted, clear_progress, report_progress
+    from .interrupt import Interrupted, clear_progress, interruption_behind, report_progress
     from .progressive import PassSnapshots, mean_variance, relative_error, run_passes
 
     def launch(start: int, count: int) -> None:
@@ -290,7 +290,10 @@ def _render_progressive(kernel, params, dev, cam, film, rec, settings: RenderSet
 
     try:
         result = run_passes(launch, read, settings.spp, settings.time_budget, settings.target_error, on_pass)
-    except KeyboardInterrupt as exc:
+    except (KeyboardInterrupt, Exception) as exc:
+        stop = interruption_behind(exc)  # a signal's exception, perhaps turned into another by a library
+        if stop is None:
+            raise
         partial = None
         if snapshots is not None and snapshots.samples > 0:
             _, aovs = film_to_numpy(film, settings.aovs)  # the AOVs are final after the first pass
@@ -298,7 +301,7 @@ def _render_progressive(kernel, params, dev, cam, film, rec, settings: RenderSet
             err = relative_error(snapshots.sums, snapshots.squares, snapshots.samples)
             partial = (beauty, aovs, {"samplesTaken": float(snapshots.samples), "relativeError": float(err),
                                       "partial": 1})
-        raise Interrupted.from_exception(exc, partial=partial) from None
+        raise Interrupted.from_exception(stop, partial=partial) from None
     if bar:
         bar.close()
     sums, aovs = film_to_numpy(film, settings.aovs)

@@ -94,7 +94,7 @@ def _interrupt_render(tmp_path: Path, signum: int, *extra: str) -> tuple[int, fl
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_mid_render_exits_cleanly_without_output(tmp_path, signum):
     code, elapsed, lines = _interrupt_render(tmp_path, signum)
-    assert code == 128 + signum
+    assert code == 128 + signum, "\n".join(lines)
     assert elapsed < EXIT_WITHIN_S, f"took {elapsed:.2f} s to exit"
     assert len(lines) == 1, lines
     m = LINE.fullmatch(lines[0])
@@ -107,7 +107,7 @@ def test_signal_mid_render_exits_cleanly_without_output(tmp_path, signum):
 
 def test_keep_partial_writes_the_finished_samples(tmp_path):
     code, elapsed, lines = _interrupt_render(tmp_path, signal.SIGTERM, "--keep-partial", "--float")
-    assert code == 143 and elapsed < EXIT_WITHIN_S
+    assert code == 143 and elapsed < EXIT_WITHIN_S, (code, elapsed, lines)
     assert len(lines) == 1 and LINE.fullmatch(lines[0]), lines
     out = tmp_path / "out.exr"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.exr"]  # no temporaries
@@ -210,3 +210,42 @@ def test_sigterm_to_a_dataset_job_keeps_finished_items_and_a_consistent_manifest
     records = [json.loads(line) for line in manifest.read_text().splitlines()]  # every line whole
     assert len(records) >= 1 and all(r["status"] == "done" and complete(r, str(out)) for r in records)
     assert not [p for p in out.rglob("*.tmp")]
+
+
+def test_a_signal_a_library_turns_into_another_error_still_interrupts(tmp_path, monkeypatch, capsys):
+    """numpy turns an exception raised inside its ctypes-to-dtype conversion (``wp.array`` of the scene
+    struct, made at every pass) into ``ValueError: cannot create an OBJECT array``; a SIGTERM landing there
+    was a traceback and exit code 1.  Here the second pass's launch receives the signal inside such a
+    conversion: the command still ends as terminated (143, one line, no output) and --keep-partial keeps the
+    first pass; an error of its own, with no signal, still propagates."""
+    from warp_rt import cli
+    from warp_rt.integrators import shell
+
+    real = shell.launch_samples
+
+    def launch_swallowing_a_signal(*args, **kw):
+        if args[9] > 0:  # start: the second pass
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)  # the handler raises Interrupted right here
+                time.sleep(1.0)
+            except BaseException as exc:
+                raise ValueError("cannot create an OBJECT array from memory buffer") from exc
+        return real(*args, **kw)
+
+    monkeypatch.setattr(shell, "launch_samples", launch_swallowing_a_signal)
+    out = tmp_path / "out.exr"
+    argv = ["render", STAGE, "-o", str(out), "--width", "16", "--height", "12", "--integrator", "path",
+            "--spp", "8", "--float"]
+    assert cli.main(argv) == 143
+    assert capsys.readouterr().err.splitlines() == ["warp-rt: terminated after 1 of 8 samples (no output written)"]
+    assert not out.exists()
+    assert cli.main([*argv, "--keep-partial"]) == 143
+    assert capsys.readouterr().err.splitlines() == [f"warp-rt: terminated after 1 of 8 samples: wrote {out} (1 spp)"]
+    assert read_exr_header(out)["samplesTaken"] == 1
+
+    def launch_failing(*args, **kw):
+        raise ValueError("an error of its own")
+
+    monkeypatch.setattr(shell, "launch_samples", launch_failing)
+    with pytest.raises(ValueError, match="of its own"):
+        cli.main(argv)
