@@ -47,7 +47,8 @@ try:
     from warp_rt.compile_notice import LOAD_TIMES
 except ImportError:  # a checkout from before the compile notices: no per-module times
     LOAD_TIMES = []
-rc = main(sys.argv[4:])
+sys.argv = ["warp-rt", *sys.argv[4:]]  # as the command runs (cli.main() reading sys.argv: warp_rt.startup applies)
+rc = main()
 print("BENCH" + json.dumps({"rc": rc, "process_s": time.perf_counter() - t0, "loads": LOAD_TIMES}))
 """
 
