@@ -8,11 +8,16 @@ took (``warp_rt.compile_notice.LOAD_TIMES``) and the render time; with
 ``--opt-levels`` it repeats the pair for each Warp ``optimization_level`` (CPU
 default: 2) to weigh compile time against render speed, and with ``--cpu-flags`` for each
 set of CPU compiler flags (``wp.config.cpu_compiler_flags``, Warp's default ``-march=native``;
-Warp's ``fast_math`` option is ignored on the CPU, so fast math is measured through the flags).
+Warp's ``fast_math`` option is ignored on the CPU, so fast math is measured through the flags), and
+with ``--noinline`` for each set of device functions compiled as calls instead of inlined
+(``@wp.func(inline=False)``, Warp's ``noinline`` hint, set on the functions as they are defined):
+``traversal`` (scene_intersect / scene_occluded and their timed twins, inlined at 3-4 call sites
+each) or ``all`` (every warp_rt device function without an inline hint of its own).
 
     python tools/bench_compile.py                         # default level, README command
     python tools/bench_compile.py --opt-levels 2 1 0 --spp 16
     python tools/bench_compile.py --cpu-flags "-march=native -ffast-math -fno-finite-math-only"
+    python tools/bench_compile.py --noinline traversal all
 
 Timings are noisy on a shared machine: the load average is printed; compare levels
 only within one run of this script.
@@ -35,7 +40,17 @@ CHILD = r"""
 import json, sys, time
 t0 = time.perf_counter()
 import warp as wp
-cache, level, flags = sys.argv[1], sys.argv[2], sys.argv[3]
+cache, level, flags, noinline = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
+if noinline != "none":
+    from warp._src import context as _ctx
+    _TRAVERSAL = {"scene_intersect", "scene_occluded", "scene_intersect_at", "scene_occluded_at"}
+    _init = _ctx.Function.__init__
+    def _no_inline(self, *a, **kw):
+        _init(self, *a, **kw)
+        mod = getattr(getattr(self, "func", None), "__module__", "") or ""
+        if self.inline_hint is None and mod.startswith("warp_rt") and (noinline == "all" or self.key in _TRAVERSAL):
+            self.inline_hint = "noinline"
+    _ctx.Function.__init__ = _no_inline
 wp.config.kernel_cache_dir = cache
 wp.config.quiet = True
 if level != "default":
@@ -47,16 +62,16 @@ try:
     from warp_rt.compile_notice import LOAD_TIMES
 except ImportError:  # a checkout from before the compile notices: no per-module times
     LOAD_TIMES = []
-sys.argv = ["warp-rt", *sys.argv[4:]]  # as the command runs (cli.main() reading sys.argv: warp_rt.startup applies)
+sys.argv = ["warp-rt", *sys.argv[5:]]  # as the command runs (cli.main() reading sys.argv: warp_rt.startup applies)
 rc = main()
 print("BENCH" + json.dumps({"rc": rc, "process_s": time.perf_counter() - t0, "loads": LOAD_TIMES}))
 """
 
 
-def run_once(cache: str, level: str, argv: list[str], flags: str = "default") -> dict:
+def run_once(cache: str, level: str, argv: list[str], flags: str = "default", noinline: str = "none") -> dict:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", CHILD, cache, level, flags, *argv], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-c", CHILD, cache, level, flags, noinline, *argv], capture_output=True, text=True,
                           env=env, cwd=ROOT, check=False)
     wall = time.perf_counter() - start
     line = next((l for l in proc.stdout.splitlines() if l.startswith("BENCH")), None)
@@ -74,6 +89,8 @@ def main() -> None:
     ap.add_argument("--opt-levels", nargs="*", default=["default"], help="Warp optimization_level values to try")
     ap.add_argument("--cpu-flags", nargs="*", default=[],
                     help="CPU compiler flag sets to try at the default level (each a quoted string)")
+    ap.add_argument("--noinline", nargs="*", default=[], choices=["traversal", "all"],
+                    help="device functions to compile as calls (Warp's noinline hint) at the default level")
     ap.add_argument("--width", type=int, default=256)
     ap.add_argument("--height", type=int, default=256)
     ap.add_argument("--spp", type=int, default=64)
@@ -88,14 +105,17 @@ def main() -> None:
                 "--spp", str(args.spp)]
         print("command: warp-rt " + " ".join(argv[:1] + ["stages/cornell_box.usda"] + argv[2:]).replace(tmp, "TMP"))
         summary = []
-        rows = [(level, "default") for level in args.opt_levels] + [("default", f) for f in args.cpu_flags]
-        for k, (level, flags) in enumerate(rows):
+        rows = ([(level, "default", "none") for level in args.opt_levels]
+                + [("default", f, "none") for f in args.cpu_flags] + [("default", "default", n) for n in args.noinline])
+        for k, (level, flags, noinline) in enumerate(rows):
             cache = f"{tmp}/cache_{k}"
-            cold = run_once(cache, level, argv, flags)
-            warm = [run_once(cache, level, argv, flags) for _ in range(args.warm_repeats)]
+            cold = run_once(cache, level, argv, flags, noinline)
+            warm = [run_once(cache, level, argv, flags, noinline) for _ in range(args.warm_repeats)]
             warm_wall = sorted(w["wall_s"] for w in warm)[len(warm) // 2]
             label = level if flags == "default" else f"flags {flags.strip()!r}"
-            print(f"\n== optimization_level {level}, cpu_compiler_flags {flags}")
+            if noinline != "none":
+                label = f"noinline {noinline}"
+            print(f"\n== optimization_level {level}, cpu_compiler_flags {flags}, noinline {noinline}")
             print(f"cold: {cold['wall_s']:.2f} s wall   ({cold['render_line']})")
             for name, seconds, compiled in cold["loads"]:
                 print(f"    module {name:<40s} {seconds:7.2f} s {'compiled' if compiled else 'cached'}")
