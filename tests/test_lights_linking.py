@@ -18,11 +18,10 @@ from warp_rt.settings import RenderSettings
 W, H = 48, 32
 
 
-def _stage(tmp_path, name: str, spheres: dict, light_link=None, shadow_exclude=(), light_pos=(0.0, 5.0, 3.0),
-           eye=(0.0, 2.0, 9.0), target=(0.0, 0.6, 0.0)):
-    from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
+def _stage_with_floor(path):
+    """A new Y-up stage in metres at ``path`` with a 16 m floor /World/Floor (normal +Y)."""
+    from pxr import Usd, UsdGeom
 
-    path = tmp_path / f"{name}.usda"
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
@@ -32,6 +31,15 @@ def _stage(tmp_path, name: str, spheres: dict, light_link=None, shadow_exclude=(
     floor.CreateFaceVertexCountsAttr([4])
     floor.CreateFaceVertexIndicesAttr([0, 3, 2, 1])  # normal +Y
     floor.CreateSubdivisionSchemeAttr("none")
+    return stage
+
+
+def _stage(tmp_path, name: str, spheres: dict, light_link=None, shadow_exclude=(), light_pos=(0.0, 5.0, 3.0),
+           eye=(0.0, 2.0, 9.0), target=(0.0, 0.6, 0.0)):
+    from pxr import Gf, Sdf, UsdGeom, UsdLux
+
+    path = tmp_path / f"{name}.usda"
+    stage = _stage_with_floor(path)
     for sphere_name, (centre, radius) in spheres.items():
         s = UsdGeom.Sphere.Define(stage, f"/World/{sphere_name}")
         s.CreateRadiusAttr(radius)
@@ -119,18 +127,10 @@ def test_shadow_link_excluding_the_blocker_lights_the_floor_behind_it(warp_cpu, 
 def _mirror_stage(tmp_path, name: str, link_floor_only: bool) -> str:
     """A floor, a mirror quad facing the camera and a RectLight behind the camera facing the mirror: the mirror
     shows the light's face.  ``link_floor_only``: the light's lightLink holds the floor only (not the mirror)."""
-    from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+    from pxr import Gf, Sdf, UsdGeom, UsdLux, UsdShade
 
     path = tmp_path / f"{name}.usda"
-    stage = Usd.Stage.CreateNew(str(path))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    UsdGeom.Xform.Define(stage, "/World")
-    floor = UsdGeom.Mesh.Define(stage, "/World/Floor")
-    floor.CreatePointsAttr([(-8, 0, -8), (8, 0, -8), (8, 0, 8), (-8, 0, 8)])
-    floor.CreateFaceVertexCountsAttr([4])
-    floor.CreateFaceVertexIndicesAttr([0, 3, 2, 1])  # normal +Y
-    floor.CreateSubdivisionSchemeAttr("none")
+    stage = _stage_with_floor(path)
     mirror = UsdGeom.Mesh.Define(stage, "/World/Mirror")
     mirror.CreatePointsAttr([(-2, 0.2, -1), (2, 0.2, -1), (2, 3.2, -1), (-2, 3.2, -1)])  # normal +Z
     mirror.CreateFaceVertexCountsAttr([4])
