@@ -24,6 +24,9 @@ Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
    1e6 SphereLight (1, camera run, with a 1e20 motion key that did not matter).  Primvar values are
    now clamped to their input's range with one warning; texture values (texel * scale + bias) to a
    colour's [0, 1] on the device, like every other textured input.
+10. Two meshes whose points (3e38) and transforms fit float32 but whose world coordinates (4.5e38) do not:
+   the flattened world-space BVH of small static scenes cast them to float32 with a raw numpy overflow
+   (1, seventh run).  Flattening now also requires world coordinates within 1e30.
 """
 
 from __future__ import annotations
@@ -204,3 +207,24 @@ def test_9_out_of_range_display_color_is_clamped_with_a_warning(tmp_path):
         np.testing.assert_allclose(film.aovs["albedo"][hit], np.broadcast_to([0.0, 1.0, 0.87], (hit.sum(), 3)),
                                    atol=1e-6)
         assert film.beauty[hit][:, 1].min() > 0.0  # the green channel, clamped to 1, is lit
+
+
+def test_10_world_coordinates_beyond_float32_are_not_flattened(tmp_path):
+    """Two huge meshes whose object points and transforms fit float32 while the world coordinates of one do
+    not (3e38 scaled by 1.5): the flattened world-space BVH (upload.geometry.flat_world_mesh) cast them with a raw
+    numpy overflow.  Such a scene keeps the two-level traversal, where each mesh stays in its own frame."""
+    import warnings
+
+    from warp_rt.device import init_warp
+    from warp_rt.upload import build_device_scene
+
+    big = MESH.format(counts="3", indices="0, 1, 2", points="(-3e38, 0, 0), (3e38, 0, 0), (0, 3e38, 0)",
+                      extra='    float3 xformOp:scale = (1.5, 1, 1)\n    uniform token[] xformOpOrder = ["xformOp:scale"]\n')
+    other = MESH.format(counts="3", indices="0, 1, 2", points="(-3e38, 0, 1), (3e38, 0, 1), (0, 3e38, 1)", extra="")
+    scene = warp_rt.load_stage(write(tmp_path, big + other.replace('Mesh "m"', 'Mesh "n"')))
+    assert len(scene.instances) == 2
+    init_warp()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        dev = build_device_scene(scene)
+    assert int(dev.data.geom.flat_mesh) == 0  # two objects, yet not flattened

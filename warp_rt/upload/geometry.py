@@ -61,6 +61,9 @@ FLAT_MAX_TRIANGLES = 2_000_000
 #: ... and only while world coordinates stay within this many diagonals of the smallest object:
 #: float32 world vertices far from the origin lose the precision an object-space test keeps.
 FLAT_MAX_OFFSET_DIAGONALS = 1024.0
+#: ... and within this distance of the origin, far below float32's 3.4e38: points and transforms that fit
+#: float32 can still place a world vertex beyond it (fuzz finding 10), where its object frame keeps it.
+FLAT_MAX_WORLD_COORDINATE = 1.0e30
 
 
 @dataclass(eq=False)
@@ -85,7 +88,8 @@ def flat_mesh_allowed(n_shape: int, obj_protos: np.ndarray, proto_tris: np.ndarr
         return False
     smallest = float(np.linalg.norm(uppers - lowers, axis=1).min())
     far = float(np.abs(np.concatenate([lowers, uppers])).max())
-    return np.isfinite(far) and far <= FLAT_MAX_OFFSET_DIAGONALS * max(smallest, 1e-30)
+    return (np.isfinite(far) and far <= FLAT_MAX_WORLD_COORDINATE
+            and far <= FLAT_MAX_OFFSET_DIAGONALS * max(smallest, 1e-30))
 
 
 def flat_world_mesh(scene: Scene, obj_protos: np.ndarray, o2w: np.ndarray, device: str, reach: float) -> FlatMesh:
