@@ -71,3 +71,22 @@ def test_loading_kernels_ends_the_start_up(collector_restored, warp_cpu):
     load_kernels([_startup_probe], "cpu", "the start-up test")
     assert gc.isenabled()
     gc.unfreeze()
+
+
+def test_the_first_launch_ends_the_start_up(collector_restored, warp_cpu):
+    """A command whose kernels load on their first launch (the lidar's) resumes collection there."""
+    import numpy as np
+    import warp as wp
+
+    from warp_rt.parallel import launch_ranges
+
+    @wp.kernel
+    def _startup_fill(start: int, a: wp.array(dtype=float)):
+        a[start + wp.tid()] = 2.0
+
+    out = wp.zeros(10, dtype=float, device="cpu")
+    startup.pause_collection()
+    launch_ranges(_startup_fill, 10, lambda start: [start, out], "cpu", threads=2, min_size=4)
+    assert gc.isenabled()
+    gc.unfreeze()
+    assert np.all(out.numpy() == 2.0)

@@ -17,6 +17,8 @@ from collections.abc import Callable
 
 import warp as wp
 
+from .startup import end_startup
+
 #: Rows per launch: small enough to balance two cores, large enough that the
 #: per-launch overhead (~20 us) stays negligible.
 MAX_ROWS_PER_CHUNK = 16
@@ -63,6 +65,7 @@ def launch_rows(
             one launch covers the image.
         on_rows: called with the number of rows finished (for progress bars).
     """
+    end_startup()  # the work has begun (warp_rt.startup)
     if not str(device).startswith("cpu"):
         wp.launch(kernel, dim=(height, width), inputs=inputs(0), device=device)
         wp.synchronize_device(device)
@@ -93,6 +96,7 @@ def launch_ranges(
     """
     if count <= 0:
         return
+    end_startup()  # the work has begun (warp_rt.startup)
     if not str(device).startswith("cpu"):
         wp.launch(kernel, dim=count, inputs=inputs(0), device=device)
         wp.synchronize_device(device)

@@ -3,8 +3,9 @@
 Starting a render creates a few hundred thousand long-lived Python objects (Warp's builtins, the
 device functions, USD's bindings, the kernel's code generation) and almost no garbage; CPython's
 collector would walk that growing heap again and again (about 10% of a small render's process
-time here).  The command pauses it (``pause_collection``) and, once the kernels are loaded and the
-heavy part begins (``end_startup``, from ``compile_notice.load_kernels``), moves everything alive
+time here).  The command pauses it (``pause_collection``) and, once the work begins
+(``end_startup``: the kernels loaded in ``compile_notice.load_kernels``, the first launch in
+``parallel``, a dataset job handed to its executor, or the command's end), moves everything alive
 to the permanent generation (``gc.freeze``) and resumes it: later garbage is collected as usual
 and never has to walk the start-up's objects.  Only the command does this (``cli.main`` with
 ``argv=None``); ``import warp_rt`` from a program changes nothing.

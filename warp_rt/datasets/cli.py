@@ -18,10 +18,12 @@ def add_parser(sub, positive_int) -> None:
 
 
 def cmd_dataset(args) -> int:
+    from ..startup import end_startup
     from .job import load_job
     from .run import run_job
 
     job = load_job(args.job)
+    end_startup()  # the job's items may render in worker processes: this one's start-up is over
     result = run_job(job, args.out, backend=args.backend, workers=args.workers, resume=args.resume,
                      ray_address=args.ray_address, retries=args.retries, progress=sys.stderr.isatty())
     failed = f", {len(result.failed)} failed (see manifest.jsonl)" if result.failed else ""
