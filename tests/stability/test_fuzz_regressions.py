@@ -27,6 +27,10 @@ Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
 10. Two meshes whose points (3e38) and transforms fit float32 but whose world coordinates (4.5e38) do not:
    the flattened world-space BVH of small static scenes cast them to float32 with a raw numpy overflow
    (1, seventh run).  Flattening now also requires world coordinates within 1e30.
+11. A subdivision surface with a -inf point in a time sample: each key's limit surface was refined before
+   the keys were checked for NaN/Inf (a raw numpy warning; 4 findings, eighth run).  Checked first now.
+12. A negative ShapingAPI focusTint emitted negative light off the axis (1, eighth run): clamped to 0 with
+   a warning, as a light's colour is.
 """
 
 from __future__ import annotations
@@ -228,3 +232,44 @@ def test_10_world_coordinates_beyond_float32_are_not_flattened(tmp_path):
         warnings.simplefilter("error", RuntimeWarning)
         dev = build_device_scene(scene)
     assert int(dev.data.geom.flat_mesh) == 0  # two objects, yet not flattened
+
+
+def test_11_non_finite_point_keys_of_a_subdivision_surface_are_refused(tmp_path):
+    """A catmullClark mesh whose second points time sample holds -inf: the limit surface of each key was
+    refined before the keys were checked, a raw numpy 'invalid value' warning; now the one-line StageError
+    that unrefined meshes already gave."""
+    import warnings
+
+    body = ('def Mesh "m" {\n    int[] faceVertexCounts = [4]\n    int[] faceVertexIndices = [0, 1, 2, 3]\n'
+            '    point3f[] points = [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]\n'
+            '    point3f[] points.timeSamples = {\n        0: [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],\n'
+            '        1: [(-1, -1, -inf), (1, -1, 0), (1, 1, 0), (-1, 1, 0)],\n    }\n'
+            '    uniform token subdivisionScheme = "catmullClark"\n}\n')
+    path = write(tmp_path, body)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.raises(StageError, match="/m: time-sampled points contain NaN or Inf"):
+            warp_rt.load_stage(path, time=0.0)
+
+
+def test_12_negative_focus_tint_is_clamped_with_a_warning(tmp_path):
+    """A ShapingAPI focusTint of (-0.5, 0, 0.8) made the light emit negative radiance away from its axis
+    (-4e-23 in the whitted and path beauty, seventh run).  Like a light's colour it is clamped to 0 with one
+    warning; the lit quad then gets no negative value with any integrator."""
+    quad = MESH.format(counts="4", indices="0, 1, 2, 3", points="(-6, -6, 0), (6, -6, 0), (6, 6, 0), (-6, 6, 0)",
+                       extra="")
+    light = ('def SphereLight "lamp" (\n    prepend apiSchemas = ["ShapingAPI"]\n) {\n'
+             '    float inputs:radius = 0.2\n    float inputs:intensity = 200\n'
+             '    float inputs:shaping:focus = 15\n    color3f inputs:shaping:focusTint = (-0.5, 0, 0.8)\n'
+             '    double3 xformOp:translate = (0, 0, 3)\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
+    cam = ('def Camera "cam" {\n    float focalLength = 18\n    double3 xformOp:translate = (0, 0, 8)\n'
+           '    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
+    scene = warp_rt.load_stage(write(tmp_path, quad + light + cam))
+    lamp = next(l for l in scene.lights if l.path == "/lamp")
+    assert lamp.shaping is not None
+    np.testing.assert_allclose(lamp.shaping.focus_tint, (0.0, 0.0, 0.8), rtol=1e-6)
+    lines = [line for line in scene.warnings.summary() if "focusTint clamped" in line]
+    assert len(lines) == 1 and "/lamp" in lines[0]
+    for integrator in ("raycast", "whitted", "path"):
+        film = render(scene, width=16, height=16, integrator=integrator, check_threads=False)  # asserts >= 0
+        assert film.beauty[..., 2].max() > 0.0  # lit (the blue channel of the tint)

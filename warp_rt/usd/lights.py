@@ -239,7 +239,8 @@ def read_shaping(prim: Usd.Prim, time: Usd.TimeCode, warnings: WarningLog) -> Li
     """The light's ShapingAPI as a LightShaping, or None when it has no effect (or is not applied).
 
     Validation (the schema's rules where it gives them): softness clamped to [0, 1] and
-    focus < 0 ignored (usdLux/schema.usda); a cone angle >= 180 deg restricts nothing;
+    focus < 0 ignored (usdLux/schema.usda); negative focusTint components clamped to 0 with a
+    warning (as a light's colour); a cone angle >= 180 deg restricts nothing;
     a negative cone angle or NaN/Inf raises StageError naming the prim.  An IES file that
     cannot be resolved, read or parsed is a warning (the light is rendered without it).
     """
@@ -256,6 +257,9 @@ def read_shaping(prim: Usd.Prim, time: Usd.TimeCode, warnings: WarningLog) -> Li
     tint = (0.0, 0.0, 0.0) if tint_value is None else tuple(float(c) for c in tint_value)
     if not all(math.isfinite(c) for c in tint):
         raise StageError(f"{path}: inputs:shaping:focusTint is NaN or Inf")
+    if min(tint) < 0.0:  # a colour, like inputs:color: negative components would emit negative light
+        warnings.add("negative inputs:shaping:focusTint clamped to 0", path)
+        tint = tuple(max(c, 0.0) for c in tint)
     angle_scale = _shaping_float(shaping.GetShapingIesAngleScaleAttr(), time, path, 0.0)
     ies = None
     ies_attr = shaping.GetShapingIesFileAttr()

@@ -284,6 +284,8 @@ def _point_keys(stage: Usd.Stage, proto, t0: float, lo: float, hi: float, warnin
     times = sorted(set(float(t) for t in attr.GetTimeSamplesInInterval(Gf.Interval(t0 + lo, t0 + hi)))
                    | {t0 + lo, t0 + hi})
     pts = [np.asarray(attr.Get(Usd.TimeCode(t)), np.float32).reshape(-1, 3) for t in times]
+    if not all(np.all(np.isfinite(p)) for p in pts):  # before a subdivision surface refines them (fuzz finding 11)
+        raise StageError(f"{proto.path}: time-sampled points contain NaN or Inf")
     n = len(proto.points)
     if proto.subdivision and pts and all(len(p) == len(pts[0]) for p in pts):
         pts = _refined_keys(prim, proto, t0, pts, warnings)
@@ -293,8 +295,6 @@ def _point_keys(stage: Usd.Stage, proto, t0: float, lo: float, hi: float, warnin
         warnings.add("deforming mesh whose vertex count changes over the shutter not motion blurred", proto.path)
         return None
     stack = np.stack(pts)
-    if not np.all(np.isfinite(stack)):
-        raise StageError(f"{proto.path}: time-sampled points contain NaN or Inf")
     if all(np.array_equal(p, stack[0]) for p in stack):
         return None
     return PointKeys(np.array([t - t0 for t in times]), stack)
