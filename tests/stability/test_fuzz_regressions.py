@@ -31,6 +31,9 @@ Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
    the keys were checked for NaN/Inf (a raw numpy warning; 4 findings, eighth run).  Checked first now.
 12. A negative ShapingAPI focusTint emitted negative light off the axis (1, eighth run): clamped to 0 with
    a warning, as a light's colour is.
+13. A spinning object far out (a ribbon at 3e38) whose render-time pose fits float32 while a motion key
+   does not: a raw numpy overflow uploading the motion table (1, eighth run).  Such an object is rendered
+   at its render-time pose, with a warning.
 """
 
 from __future__ import annotations
@@ -273,3 +276,28 @@ def test_12_negative_focus_tint_is_clamped_with_a_warning(tmp_path):
     for integrator in ("raycast", "whitted", "path"):
         film = render(scene, width=16, height=16, integrator=integrator, check_threads=False)  # asserts >= 0
         assert film.beauty[..., 2].max() > 0.0  # lit (the blue channel of the tint)
+
+
+def test_13_motion_keys_beyond_float32_are_not_blurred(tmp_path):
+    """A sphere placed at (3e38, 3e38, 0), its pose at the render time within float32, spun about Z over the
+    camera's shutter: the key at 45 degrees puts it at 4.2e38, and uploading the motion table cast that to
+    float32 with a raw numpy overflow (a spinning BasisCurves ribbon in the eighth run).  Such an object is
+    now rendered at its render-time pose, with one warning."""
+    import warnings
+
+    from warp_rt.device import init_warp
+    from warp_rt.upload import build_device_scene
+
+    body = ('def Points "pts" {\n    point3f[] points = [(3e38, 3e38, 0)]\n    float[] widths = [1]\n'
+            '    float xformOp:rotateZ.timeSamples = {\n        0: 0,\n        0.5: 45,\n        1: 90,\n    }\n'
+            '    uniform token[] xformOpOrder = ["xformOp:rotateZ"]\n}\n'
+            'def Sphere "ball" {\n}\n'
+            'def Camera "cam" {\n    double shutter:open = 0\n    double shutter:close = 1\n'
+            '    double3 xformOp:translate = (0, 0, 10)\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
+    scene = warp_rt.load_stage(write(tmp_path, body), time=0.0)
+    lines = [line for line in scene.warnings.summary() if "beyond the float32 range: not motion blurred" in line]
+    assert len(lines) == 1 and "/pts" in lines[0]
+    init_warp()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        build_device_scene(scene)

@@ -31,8 +31,9 @@ from ..camera.shutter import (ATTR_LINE_EXPOSURE, ATTR_LINE_OFFSET, ATTR_SCAN_OR
                               scan_order)
 from ..camera_model import orthonormalize
 from ..errors import SettingsError, StageError
-from ..motion_keys import PointKeys, SceneMotion, make_keys
+from ..motion_keys import PointKeys, SceneMotion, TransformKeys, make_keys
 from ..scene import WarningLog
+from ..scene_checks import FLOAT32_MAX
 
 #: Scan lines assumed when sizing the key window for an authored rolling shutter.
 WINDOW_LINES = 4096
@@ -128,6 +129,14 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
             caches[t] = UsdGeom.XformCache(Usd.TimeCode(t0 + t))
         return np.array(caches[t].GetLocalToWorldTransform(prim), np.float64).T
 
+    def within_float32(keys: TransformKeys, path: str) -> TransformKeys | None:
+        """keys, or None (warned) when a key places the object beyond the float32 range the device keeps
+        them in (its pose at the render time fit: fuzz finding 13)."""
+        if all(np.all(np.abs(a) <= FLOAT32_MAX) for a in (keys.translation, keys.stretch)):
+            return keys
+        warnings.add("transform over the shutter beyond the float32 range: not motion blurred", path)
+        return None
+
     def keys_of(prim_path: str, m_now: np.ndarray, rigid: bool = False):
         prim = stage.GetPrimAtPath(prim_path)
         if not prim:
@@ -144,7 +153,7 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
             mats = [orthonormalize(m) for m in mats]
         if all(np.array_equal(m, mats[0]) for m in mats):
             return None
-        return make_keys(offsets, mats)
+        return within_float32(make_keys(offsets, mats), prim_path)
 
     motion = SceneMotion(shutters=shutters, interval=(lo, hi), time_codes_per_second=tcps)
     instancers: dict = {}
@@ -160,7 +169,7 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
         mats = [w @ rel for w in worlds[:, index]]
         if all(np.array_equal(m, mats[0]) for m in mats):
             return None
-        return make_keys(offsets, mats)
+        return within_float32(make_keys(offsets, mats), f"{path}[{index}]")
 
     for row in range(len(instances.prototype)):
         path, index = instance_paths.get(int(instances.instance_id[row]), ("", -1))
