@@ -594,7 +594,9 @@ def write_stage(spec: dict, path: str) -> None:
         rot.Set(float(motion["rot"]), 1.0)
         mesh = UsdGeom.Mesh(stage.GetPrimAtPath(gprim_paths[0][0]))
         if motion["deform"] and mesh and gprim_paths[0][1].get("points"):
-            pts = [Gf.Vec3f(*v) for v in gprim_paths[0][1]["points"]]
+            # the authored points, a deliberate NaN/Inf point included: the samples replace the default at every
+            # time, so keys made from the spec's clean points hid the mistake (a false finding, tenth run)
+            pts = list(mesh.GetPointsAttr().Get())
             mesh.GetPointsAttr().Set(Vt.Vec3fArray(pts), 0.0)
             mesh.GetPointsAttr().Set(Vt.Vec3fArray([v * 2.0 for v in pts]), 1.0)
         for i in range(len(spec["cameras"])):
