@@ -62,6 +62,25 @@ def write(tmp_path, body: str, name: str = "case.usda"):
     return str(path)
 
 
+def build_without_raw_warnings(scene):
+    """build_device_scene(scene) with any numpy RuntimeWarning (overflow, invalid value) raised as an error."""
+    import warnings
+
+    from warp_rt.device import init_warp
+    from warp_rt.upload import build_device_scene
+
+    init_warp()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        return build_device_scene(scene)
+
+
+def assert_one_warning(scene, text: str, prim: str) -> None:
+    """Exactly one line of the scene's warning summary contains ``text``, and it names ``prim``."""
+    lines = [line for line in scene.warnings.summary() if text in line]
+    assert len(lines) == 1 and prim in lines[0], lines
+
+
 @pytest.mark.parametrize("shape", ["Cone", "Capsule"])
 def test_1_zero_radius_cone_and_capsule_are_skipped(shape, tmp_path):
     path = write(tmp_path, f'def {shape} "thin" {{\n    double radius = 0\n    double height = 0\n}}\n'
@@ -180,22 +199,13 @@ def test_7_pinned_single_vertex_curve_is_a_sphere(basis, tmp_path):
 
 
 def test_8_points_placed_beyond_float32_are_left_out_with_a_warning(tmp_path):
-    import warnings
-
-    from warp_rt.device import init_warp
-    from warp_rt.upload import build_device_scene
-
     path = write(tmp_path, 'def Points "pts" {\n    point3f[] points = [(0, 0, 0), (3e38, 0, 0), (1, 0, 0)]\n'
                            '    float[] widths = [0.5, 1e-7, 0.5]\n    float3 xformOp:scale = (10, 10, 10)\n'
                            '    uniform token[] xformOpOrder = ["xformOp:scale"]\n}\n')
     scene = warp_rt.load_stage(path)
     assert len(scene.shapes) == 2  # the near points
-    lines = [line for line in scene.warnings.summary() if "beyond the float32 range" in line]
-    assert len(lines) == 1 and "/pts" in lines[0]
-    init_warp()
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
-        build_device_scene(scene)
+    assert_one_warning(scene, "beyond the float32 range", "/pts")
+    build_without_raw_warnings(scene)
 
 
 def test_9_out_of_range_display_color_is_clamped_with_a_warning(tmp_path):
@@ -204,8 +214,7 @@ def test_9_out_of_range_display_color_is_clamped_with_a_warning(tmp_path):
     body += ('def SphereLight "sun" {\n    float inputs:intensity = 1000000\n    float inputs:radius = 0.1\n'
              '    double3 xformOp:translate = (0, 0, 3)\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
     scene = warp_rt.load_stage(write(tmp_path, body))
-    lines = [line for line in scene.warnings.summary() if "primvars:displayColor outside the range of diffuseColor" in line]
-    assert len(lines) == 1 and "/m" in lines[0]
+    assert_one_warning(scene, "primvars:displayColor outside the range of diffuseColor", "/m")
     for integrator in ("raycast", "whitted", "path"):
         film = render(scene, width=8, height=8, integrator=integrator, aovs=("albedo", "instance_id"),
                       check_threads=False)  # render() asserts radiance >= 0
@@ -220,20 +229,12 @@ def test_10_world_coordinates_beyond_float32_are_not_flattened(tmp_path):
     """Two huge meshes whose object points and transforms fit float32 while the world coordinates of one do
     not (3e38 scaled by 1.5): the flattened world-space BVH (upload.geometry.flat_world_mesh) cast them with a raw
     numpy overflow.  Such a scene keeps the two-level traversal, where each mesh stays in its own frame."""
-    import warnings
-
-    from warp_rt.device import init_warp
-    from warp_rt.upload import build_device_scene
-
     big = MESH.format(counts="3", indices="0, 1, 2", points="(-3e38, 0, 0), (3e38, 0, 0), (0, 3e38, 0)",
                       extra='    float3 xformOp:scale = (1.5, 1, 1)\n    uniform token[] xformOpOrder = ["xformOp:scale"]\n')
     other = MESH.format(counts="3", indices="0, 1, 2", points="(-3e38, 0, 1), (3e38, 0, 1), (0, 3e38, 1)", extra="")
     scene = warp_rt.load_stage(write(tmp_path, big + other.replace('Mesh "m"', 'Mesh "n"')))
     assert len(scene.instances) == 2
-    init_warp()
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
-        dev = build_device_scene(scene)
+    dev = build_without_raw_warnings(scene)
     assert int(dev.data.geom.flat_mesh) == 0  # two objects, yet not flattened
 
 
@@ -271,8 +272,7 @@ def test_12_negative_focus_tint_is_clamped_with_a_warning(tmp_path):
     lamp = next(l for l in scene.lights if l.path == "/lamp")
     assert lamp.shaping is not None
     np.testing.assert_allclose(lamp.shaping.focus_tint, (0.0, 0.0, 0.8), rtol=1e-6)
-    lines = [line for line in scene.warnings.summary() if "focusTint clamped" in line]
-    assert len(lines) == 1 and "/lamp" in lines[0]
+    assert_one_warning(scene, "focusTint clamped", "/lamp")
     for integrator in ("raycast", "whitted", "path"):
         film = render(scene, width=16, height=16, integrator=integrator, check_threads=False)  # asserts >= 0
         assert film.beauty[..., 2].max() > 0.0  # lit (the blue channel of the tint)
@@ -283,11 +283,6 @@ def test_13_motion_keys_beyond_float32_are_not_blurred(tmp_path):
     camera's shutter: the key at 45 degrees puts it at 4.2e38, and uploading the motion table cast that to
     float32 with a raw numpy overflow (a spinning BasisCurves ribbon in the eighth run).  Such an object is
     now rendered at its render-time pose, with one warning."""
-    import warnings
-
-    from warp_rt.device import init_warp
-    from warp_rt.upload import build_device_scene
-
     body = ('def Points "pts" {\n    point3f[] points = [(3e38, 3e38, 0)]\n    float[] widths = [1]\n'
             '    float xformOp:rotateZ.timeSamples = {\n        0: 0,\n        0.5: 45,\n        1: 90,\n    }\n'
             '    uniform token[] xformOpOrder = ["xformOp:rotateZ"]\n}\n'
@@ -295,9 +290,5 @@ def test_13_motion_keys_beyond_float32_are_not_blurred(tmp_path):
             'def Camera "cam" {\n    double shutter:open = 0\n    double shutter:close = 1\n'
             '    double3 xformOp:translate = (0, 0, 10)\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
     scene = warp_rt.load_stage(write(tmp_path, body), time=0.0)
-    lines = [line for line in scene.warnings.summary() if "beyond the float32 range: not motion blurred" in line]
-    assert len(lines) == 1 and "/pts" in lines[0]
-    init_warp()
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
-        build_device_scene(scene)
+    assert_one_warning(scene, "beyond the float32 range: not motion blurred", "/pts")
+    build_without_raw_warnings(scene)
