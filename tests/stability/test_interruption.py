@@ -212,6 +212,11 @@ def test_sigterm_to_a_dataset_job_keeps_finished_items_and_a_consistent_manifest
     assert not [p for p in out.rglob("*.tmp")]
 
 
+def _stderr_lines(capsys) -> list[str]:
+    """What the command wrote to stderr, less the compile notices a cold kernel cache prints first (CI's is cold)."""
+    return [line for line in capsys.readouterr().err.splitlines() if not line.startswith("warp-rt: compil")]
+
+
 def test_a_signal_a_library_turns_into_another_error_still_interrupts(tmp_path, monkeypatch, capsys):
     """numpy turns an exception raised inside its ctypes-to-dtype conversion (``wp.array`` of the scene
     struct, made at every pass) into ``ValueError: cannot create an OBJECT array``; a SIGTERM landing there
@@ -237,10 +242,10 @@ def test_a_signal_a_library_turns_into_another_error_still_interrupts(tmp_path, 
     argv = ["render", STAGE, "-o", str(out), "--width", "16", "--height", "12", "--integrator", "path",
             "--spp", "8", "--float"]
     assert cli.main(argv) == 143
-    assert capsys.readouterr().err.splitlines() == ["warp-rt: terminated after 1 of 8 samples (no output written)"]
+    assert _stderr_lines(capsys) == ["warp-rt: terminated after 1 of 8 samples (no output written)"]
     assert not out.exists()
     assert cli.main([*argv, "--keep-partial"]) == 143
-    assert capsys.readouterr().err.splitlines() == [f"warp-rt: terminated after 1 of 8 samples: wrote {out} (1 spp)"]
+    assert _stderr_lines(capsys) == [f"warp-rt: terminated after 1 of 8 samples: wrote {out} (1 spp)"]
     assert read_exr_header(out)["samplesTaken"] == 1
 
     def launch_failing(*args, **kw):
