@@ -149,7 +149,7 @@ def make_any_light_kernel():
     ):
         """Per-sample estimate li cos / (pdf * choice) (delta: li cos / choice)."""
         i = wp.tid()
-        s = sample_li(scene, p, u[i][0], u[i][1], u[i][2])
+        s = sample_li(scene, p, u[i][0], u[i][1], u[i][2], 0.0)
         contrib[i] = s.li * nee_weight(s, n)
         choice[i] = s.choice
 
@@ -160,7 +160,7 @@ def make_any_light_kernel():
 def lights_met_kernel(scene: SceneData, o: wp.vec3, d: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
     """The radiance of the UsdLux lights a BSDF ray meets (warp_rt.lights.hits, as path/whitted use it)."""
     i = wp.tid()
-    out[i] = lights_met(scene, o, d[i], T_FAR, o, 0.0, -1)
+    out[i] = lights_met(scene, o, d[i], T_FAR, o, 0.0, -1, 0.0)
 
 
 # ---------------------------------------------------------------------------

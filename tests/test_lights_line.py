@@ -40,7 +40,7 @@ _irradiance_row = make_light_dispatch().irradiance_row
 def nee_kernel(scene: SceneData, p: wp.vec3, n: wp.vec3, u: wp.array(dtype=wp.vec3), out: wp.array(dtype=float)):
     """Per-sample NEE estimate of the unshadowed irradiance (red channel)."""
     i = wp.tid()
-    s = _sample_li(scene, p, u[i][0], u[i][1], u[i][2])
+    s = _sample_li(scene, p, u[i][0], u[i][1], u[i][2], 0.0)
     out[i] = s.li[0] * nee_weight(s, n)
 
 

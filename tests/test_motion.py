@@ -160,7 +160,7 @@ def test_rotation_keys_follow_slerp_on_device():
     keys180 = make_keys([0.0, 1.0], [rz(0), rz(180)])  # degenerate: two shortest arcs
     keys0 = make_keys([0.0, 1.0], [rz(30), rz(30)])  # equal keys: no division by sin 0
     motion = SceneMotion(instances={0: keys90, 1: keys180, 2: keys0})
-    table, _ = motion_rows(motion, np.arange(3), 0, [])
+    table, _, _ = motion_rows(motion, np.arange(3), 0, [])
     keep = []
     md = upload_motion(table, "cpu", keep)
     times = np.linspace(0.0, 1.0, 9).astype(np.float32)
@@ -219,33 +219,37 @@ def test_aovs_see_the_middle_of_the_exposure(tmp_path):
     assert film.aovs["instance_id"][H // 2, W // 2] > 0
 
 
+def grey_quad(stage, name: str, pts, grey: float):
+    """A quad of diffuse grey ``grey`` (no specular lobe) with corners ``pts``."""
+    from pxr import Sdf, UsdShade
+
+    mesh = UsdGeom.Mesh.Define(stage, name)
+    mesh.CreatePointsAttr(pts)
+    mesh.CreateFaceVertexCountsAttr([4])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    mesh.CreateSubdivisionSchemeAttr("none")
+    mat = UsdShade.Material.Define(stage, name + "_mat")
+    sh = UsdShade.Shader.Define(stage, name + "_mat/pbr")
+    sh.CreateIdAttr("UsdPreviewSurface")
+    sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(grey, grey, grey))
+    sh.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(0, 0, 0))
+    sh.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
+    mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
+    return mesh
+
+
 def make_shadow_stage(path, d_units: float, height: float = 5.0):
     """A black bar (x in [-3, 3], y in [-6, -3]) at z = ``height`` translating by ``d_units`` in x over the
     shutter, above a white floor at z = 0, under a distant light tilted 45 degrees about x (towards +y):
     the bar's shadow falls ``height`` units further along +y (y in [-1, 2]), apart from the bar itself."""
-    from pxr import Sdf, UsdLux, UsdShade
+
+    from pxr import UsdLux
 
     path = make_stage(path, size=1e-3)  # the orthographic camera of make_stage; its square is negligible
     stage = Usd.Stage.Open(path)
-
-    def quad(name, pts, grey):
-        mesh = UsdGeom.Mesh.Define(stage, name)
-        mesh.CreatePointsAttr(pts)
-        mesh.CreateFaceVertexCountsAttr([4])
-        mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
-        mesh.CreateSubdivisionSchemeAttr("none")
-        mat = UsdShade.Material.Define(stage, name + "_mat")
-        sh = UsdShade.Shader.Define(stage, name + "_mat/pbr")
-        sh.CreateIdAttr("UsdPreviewSurface")
-        sh.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(grey, grey, grey))
-        sh.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(0, 0, 0))
-        sh.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
-        mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
-        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(mat)
-        return mesh
-
-    quad("/floor", [(-40, -40, 0), (40, -40, 0), (40, 40, 0), (-40, 40, 0)], 0.8)
-    bar = quad("/bar", [(-3, -6, height), (3, -6, height), (3, -3, height), (-3, -3, height)], 0.0)
+    grey_quad(stage, "/floor", [(-40, -40, 0), (40, -40, 0), (40, 40, 0), (-40, 40, 0)], 0.8)
+    bar = grey_quad(stage, "/bar", [(-3, -6, height), (3, -6, height), (3, -3, height), (-3, -3, height)], 0.0)
     op = bar.AddTranslateOp()
     op.Set(Gf.Vec3d(-0.5 * d_units, 0, 0), 0.0)
     op.Set(Gf.Vec3d(0.5 * d_units, 0, 0), 1.0)
@@ -402,20 +406,105 @@ def test_rotating_bar_sweeps_the_slerp_sector(tmp_path):
     assert expected[r, c] > 0.05 and abs(alpha[r, c] - expected[r, c]) < 0.05, (alpha[r, c], expected[r, c])
 
 
-def test_moving_light_is_reported_not_silently_static(tmp_path):
-    """A light whose transform moves over the shutter is not blurred: one warning names it (a static one: none)."""
+def make_moving_light_stage(path, half_travel: float, height: float = 3.0):
+    """A point light (SphereLight, treatAsPoint) at z = ``height`` translating from x = -half_travel to
+    +half_travel over the shutter [0, 1], above a diffuse floor (albedo 0.8) at z = 0."""
+    from pxr import UsdLux
+
+    path = make_stage(path, size=1e-3)
+    stage = Usd.Stage.Open(path)
+    grey_quad(stage, "/floor", [(-40, -40, 0), (40, -40, 0), (40, 40, 0), (-40, 40, 0)], 0.8)
+    bulb = UsdLux.SphereLight.Define(stage, "/bulb")
+    bulb.CreateTreatAsPointAttr(True)
+    bulb.CreateRadiusAttr(0.0)
+    bulb.CreateIntensityAttr(10.0)
+    op = bulb.AddTranslateOp()
+    op.Set(Gf.Vec3d(-half_travel, 0, height), 0.0)
+    op.Set(Gf.Vec3d(half_travel, 0, height), 1.0)
+    stage.GetRootLayer().Save()
+    return path
+
+
+def point_light_floor_radiance(intensity: float, height: float, x0: float, x1: float) -> np.ndarray:
+    """[H, W] floor radiance 0.8 / pi * E averaged over the shutter, E = I h / r^3 from a point light
+    moving uniformly in x from x0 to x1 (x0 = x1: at rest), on a 4 x 4 grid per pixel: the time average
+    of I h / (u^2 + c^2)^1.5 over u = x - x_light is I h [u / (c^2 sqrt(u^2 + c^2))] / (x1 - x0)."""
+    sub = (np.arange(4) + 0.5) / 4
+    x = -12.0 + UNITS_PER_PX * (np.arange(W)[:, None] + sub).ravel()[None, :]
+    y = 8.0 - UNITS_PER_PX * (np.arange(H)[:, None] + sub).ravel()[:, None]
+    c2 = y ** 2 + height ** 2
+    if x1 == x0:
+        e = intensity * height / ((x - x0) ** 2 + c2) ** 1.5
+    else:
+        def f(u):
+            return intensity * height * u / (c2 * np.sqrt(u ** 2 + c2))
+        e = (f(x - x0) - f(x - x1)) / (x1 - x0)
+    return (0.8 / np.pi * e).reshape(H, 4, W, 4).mean(axis=(1, 3))
+
+
+@pytest.mark.parametrize("integrator", ["raycast", "path", pytest.param("whitted", marks=pytest.mark.slow)])
+def test_moving_light_lights_the_floor_with_its_time_average(tmp_path, integrator):
+    """A point light travelling from x = -4 to 4 (16 px) over the shutter [0, 1]: the floor shows the time
+    average of the irradiance along its path (closed form), not the light at its render-time pose
+    (x = -4, 2.8x brighter below it): per-column means within 3%, per-pixel median within 3%.  Without
+    motion blur the floor is lit from the render-time pose."""
+    from warp_rt.renderer import render
+    from warp_rt.usd import load_stage
+
+    path = make_moving_light_stage(tmp_path / "bulb.usda", half_travel=4.0)
+    scene = load_stage(path, time=0.0)
+    assert list(scene.motion.lights) == ["/bulb"]
+    assert not [w for w in scene.warnings.summary() if "light" in w]
+    intensity = float(scene.lights[0].radiance[0])
+    film = render(scene, RenderSettings(width=W, height=H, spp=512, integrator=integrator, max_depth=2, aovs=AOVS))
+    assert "on  moving_lights" in film.metadata["features"]
+    got = film.beauty[..., 0]
+    want = point_light_floor_radiance(intensity, 3.0, -4.0, 4.0)
+    posed = point_light_floor_radiance(intensity, 3.0, -4.0, -4.0)
+    below = int((-4.0 + 12.0) / UNITS_PER_PX)
+    assert posed[H // 2, below] > 2.5 * want[H // 2, below]  # the blur is far from the render-time pose
+    # the time sampling's noise: 1.0% per column, 1.4% per pixel (median) at 512 spp, measured
+    np.testing.assert_allclose(got.mean(axis=0), want.mean(axis=0), rtol=0.03)
+    assert np.median(np.abs(got / want - 1.0)) < 0.03
+    assert abs(got.mean() / want.mean() - 1.0) < 0.01
+    film = render(scene, RenderSettings(width=W, height=H, spp=16, integrator=integrator, max_depth=2, aovs=AOVS,
+                                        motion_blur=False))
+    np.testing.assert_allclose(film.beauty[..., 0].mean(axis=0), posed.mean(axis=0), rtol=0.03)
+
+
+def test_static_light_scene_compiles_no_moving_lights(tmp_path):
+    """Only lights that move turn on the moving-light posing: a moving occluder under a still sun does not."""
+    from warp_rt.features import compute_features
+    from warp_rt.usd import load_stage
+
+    scene = load_stage(make_shadow_stage(tmp_path / "shadow.usda", 3.0), time=0.0)
+    assert scene.motion.instances and not scene.motion.lights
+    f = compute_features(scene, RenderSettings(width=W, height=H, integrator="path"))
+    assert f.timed and f.motion_blur and not f.moving_lights
+
+
+def test_turning_dome_light_is_reported_not_silently_static(tmp_path):
+    """A DomeLight turning over the shutter is lit from its render-time pose: one warning names it; a
+    moving DistantLight is blurred instead (keys, no warning)."""
+    from pxr import UsdLux
+
     from warp_rt.usd import load_stage
 
     path = make_shadow_stage(tmp_path / "shadow.usda", 3.0)
-    still = load_stage(path, time=0.0)
-    assert not [w for w in still.warnings.summary() if "light moving" in w]
     stage = Usd.Stage.Open(path)
-    UsdGeom.Xformable(stage.GetPrimAtPath("/sun")).AddRotateYOp().Set(10.0, 1.0)
-    UsdGeom.Xformable(stage.GetPrimAtPath("/sun")).GetOrderedXformOps()[-1].Set(-10.0, -1.0)
+    op = UsdGeom.Xformable(stage.GetPrimAtPath("/sun")).AddRotateYOp()
+    op.Set(-10.0, -1.0)
+    op.Set(10.0, 1.0)
+    dome = UsdLux.DomeLight.Define(stage, "/sky")
+    dome.CreateIntensityAttr(0.1)
+    spin = dome.AddRotateYOp()
+    spin.Set(-30.0, -1.0)
+    spin.Set(30.0, 1.0)
     stage.GetRootLayer().Save()
-    moving = load_stage(path, time=0.0)
-    lines = [w for w in moving.warnings.summary() if "light moving over the shutter" in w]
-    assert len(lines) == 1 and "/sun" in lines[0]
+    scene = load_stage(path, time=0.0)
+    lines = [w for w in scene.warnings.summary() if "over the shutter" in w]
+    assert len(lines) == 1 and "/sky" in lines[0] and "DomeLight" in lines[0], lines
+    assert list(scene.motion.lights) == ["/sun"]
 
 
 def test_nested_moving_instancer_is_reported(tmp_path):

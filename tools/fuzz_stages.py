@@ -312,6 +312,10 @@ def strategies():
                 "rot": st.sampled_from([0.0, 90.0, 180.0, 360.0, 720.0]),
                 "rolling": st.sampled_from([None, "topToBottom", "rightToLeft"]),
                 "deform": st.booleans(),
+                # the first light moves too (posed at each sample's time: device.motion.light_at), and may
+                # shrink to nothing or stretch past float32 areas at the shutter's close
+                "light": st.booleans(),
+                "light_scale": st.sampled_from([(1.0, 1.0, 1.0), (0.0, 0.0, 0.0), (1e-20, 1e20, 1.0)]),
             }))),
         }
 
@@ -584,6 +588,17 @@ def write_stage(spec: dict, path: str) -> None:
         c.CreateFocalLengthAttr(bad)
 
     motion = spec.get("motion")
+    if motion and motion.get("light") and spec["lights"]:
+        xf = UsdGeom.Xformable(stage.GetPrimAtPath("/World/L0"))
+        op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "motion")
+        op.Set(Gf.Vec3d(0.0, 0.0, 0.0), 0.0)
+        op.Set(Gf.Vec3d(*motion["dt"]), 1.0)
+        rot = xf.AddRotateXOp(UsdGeom.XformOp.PrecisionFloat, "motion")
+        rot.Set(0.0, 0.0)
+        rot.Set(float(motion["rot"]), 1.0)
+        scale = xf.AddScaleOp(UsdGeom.XformOp.PrecisionFloat, "motion")
+        scale.Set(Gf.Vec3f(1.0, 1.0, 1.0), 0.0)
+        scale.Set(Gf.Vec3f(*motion["light_scale"]), 1.0)
     if motion and gprim_paths:
         xf = UsdGeom.Xformable(stage.GetPrimAtPath(gprim_paths[0][0]))
         op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "motion")

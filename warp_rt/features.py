@@ -47,6 +47,7 @@ class Features:
     depth_of_field: bool = False  # thin lens: the camera's fStop > 0 (and not --no-dof)
     denoise_guides: bool = False  # accumulate the denoiser's albedo/normal guides (settings.denoise)
     timed: bool = False  # camera samples carry a time: the moving traversal is compiled (motion_blur or rolling_shutter)
+    moving_lights: bool = False  # timed, and a UsdLux light moves: lights are posed at each sample's time (device.motion.light_at)
     # what the time is for (reported; one kernel serves both, so they are not part of the identity):
     motion_blur: bool = field(default=False, compare=False)  # moving objects/camera over an open shutter
     rolling_shutter: bool = field(default=False, compare=False)  # per-line exposure start, something moving

@@ -1,6 +1,6 @@
 """Transform keys for motion blur (host side, numpy): decomposition, interpolation, swept bounds.
 
-A moving object or camera carries ``TransformKeys``: its object-to-world matrix at the authored
+A moving object, camera or light carries ``TransformKeys``: its object-to-world matrix at the authored
 time samples inside the shutter interval (and at the interval's ends), each decomposed as
 ``M = T R S`` (translation, a unit quaternion, a symmetric stretch from the polar decomposition,
 as pbrt's AnimatedTransform does).  Between keys the translation and the stretch are blended
@@ -45,6 +45,8 @@ class SceneMotion:
         instances: row of ``Scene.instances`` -> its keys.
         shapes: row of ``Scene.shapes`` -> its keys.
         cameras: camera prim path -> its keys (camera_to_world, orthonormalised).
+        lights: UsdLux light prim path -> its keys (object_to_world; every kind but the DomeLight and
+            PortalLights, which keep their pose at the render time).
         prototypes: index of ``Scene.prototypes`` -> its time-sampled points (deforming meshes).
         shutters: camera prim path -> its authored CameraShutter (every camera).
         interval: (open, close) time-code offsets the keys cover.
@@ -54,6 +56,7 @@ class SceneMotion:
     instances: dict[int, TransformKeys] = field(default_factory=dict)
     shapes: dict[int, TransformKeys] = field(default_factory=dict)
     cameras: dict[str, TransformKeys] = field(default_factory=dict)
+    lights: dict[str, TransformKeys] = field(default_factory=dict)
     prototypes: dict[int, "PointKeys"] = field(default_factory=dict)
     shutters: dict = field(default_factory=dict)  # camera path -> warp_rt.camera.shutter.CameraShutter
     interval: tuple[float, float] = (0.0, 0.0)
@@ -61,7 +64,7 @@ class SceneMotion:
 
     @property
     def moving(self) -> bool:
-        return bool(self.instances or self.shapes or self.cameras or self.prototypes)
+        return bool(self.instances or self.shapes or self.cameras or self.prototypes or self.lights)
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@
 * A dome whose only portal is edge-on to the floor, or behind it: finite, and the floor
   (seen from the portal's back side, which NEE never samples) still gets the dome by BSDF
   sampling: not black.
+* Rect, disk and cylinder lights scaled beyond float32 areas: finite, the raycast preview capped at pi L.
 * Bad input loads with one warning each and no traceback: a zero-length line, a zero-size
   portal, a portals target that is no PortalLight, a link naming a missing prim.
 """
@@ -54,6 +55,28 @@ def test_dome_through_an_edge_on_or_back_facing_portal(behind):
     rgb = film.beauty[..., :3]
     assert np.all(np.isfinite(rgb)) and rgb.min() >= 0.0
     assert rgb.mean() > 0.05  # BSDF sampling still finds the dome (MIS weight 1 where portals have pdf 0)
+
+
+SCALES = {"one_axis_2e19": (2e19, 1.0, 1.0), "two_axes_3e19": (1.0, 3e19, 3e19), "1e-20_by_1e20": (1e-20, 1e20, 1.0)}
+AREA_KINDS = {LightKind.RECT: dict(width=2.0, height=1.0), LightKind.DISK: dict(radius=0.5),
+              LightKind.CYLINDER: dict(radius=0.5, length=2.0)}
+
+
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+@pytest.mark.parametrize("scale", sorted(SCALES))
+@pytest.mark.parametrize("kind", sorted(AREA_KINDS, key=int), ids=lambda k: k.name.lower())
+def test_area_light_scaled_beyond_float32_areas_is_finite(kind, scale, integrator):
+    """A rect, disk or cylinder light scaled by 1e19-1e20 along an axis: its world area overflows float32
+    (the squares of its axes did too).  Raycast's far-field preview was inf or NaN on every pixel; it is
+    now capped at pi L (no emitter seen from one side delivers more): floor radiance <= albedo * L."""
+    m = np.diag([*SCALES[scale], 1.0])
+    m[2, 3] = 3.0
+    light = Light("/Big", kind, m, (5.0,) * 3, **AREA_KINDS[kind])
+    film = render(_floor_scene([light]), integrator=integrator, spp=2, max_depth=2)
+    rgb = film.beauty[..., :3]
+    assert np.all(np.isfinite(rgb)) and rgb.min() >= 0.0
+    if integrator == "raycast":
+        assert rgb.max() <= 0.5 * 5.0 * (1.0 + 1e-5)
 
 
 def _stage(tmp_path, author):

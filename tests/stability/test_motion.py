@@ -93,3 +93,57 @@ def test_nan_in_time_sampled_instancer_positions_is_refused(tmp_path, capsys):
     path = tmp_path / "n.usda"
     path.write_text(stage_text(CAMERA.format(open=0.0, close=1.0, extra="") + body))
     assert_cli_refuses([str(path), "--time", "0"], capsys, tmp_path, "/inst")
+
+
+FLOOR = ('def Mesh "floor" {\n    point3f[] points = [(-20, -20, 0), (20, -20, 0), (20, 20, 0), (-20, 20, 0)]\n'
+         '    int[] faceVertexCounts = [4]\n    int[] faceVertexIndices = [0, 1, 2, 3]\n'
+         '    uniform token subdivisionScheme = "none"\n}\n')
+MOVING_LIGHT = ('def {kind} "lamp" {{\n{attrs}    double3 xformOp:translate.timeSamples = {{0: (0, 0, 3), 1: {t1}}}\n'
+                '    float xformOp:rotateX.timeSamples = {{0: 0, 1: {rot}}}\n'
+                '    double3 xformOp:scale.timeSamples = {{0: (1, 1, 1), 1: {s1}}}\n'
+                '    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX", "xformOp:scale"]\n}}\n')
+LIGHT_ATTRS = {"RectLight": '    float inputs:width = 2\n    float inputs:height = 1\n    float inputs:intensity = 5\n',
+               "SphereLight": '    float inputs:radius = 0.5\n    float inputs:intensity = 5\n',
+               "DiskLight": '    float inputs:radius = 0.5\n    float inputs:intensity = 5\n'}
+
+
+def write_moving_light(tmp_path, kind="RectLight", t1="(2, 0, 3)", rot=0.0, s1="(1, 1, 1)"):
+    path = tmp_path / "l.usda"
+    body = MOVING_LIGHT.format(kind=kind, attrs=LIGHT_ATTRS[kind], t1=t1, rot=rot, s1=s1)
+    path.write_text(stage_text(CAMERA.format(open=0.0, close=1.0, extra="") + FLOOR + body))
+    return str(path)
+
+
+@pytest.mark.parametrize("case", [
+    dict(rot=180.0),  # the two shortest arcs: slerp's degenerate case
+    dict(rot=360.0),
+    dict(t1="(1e20, 0, 3)"),  # flies off: a huge swept box in the lights' BVH
+    dict(t1="(1e-30, 0, 3)"),
+    dict(s1="(0, 0, 0)"),  # shrinks to nothing: a zero-area light at the shutter's close
+    dict(s1="(1e-20, 1e20, 1)", kind="DiskLight"),
+    dict(rot=90.0, kind="SphereLight", s1="(1, 1e-12, 1)"),
+])
+def test_hard_moving_light_cases_are_finite(case, tmp_path):
+    """A light moving over the shutter (posed at each sample's time) with degenerate keys: finite,
+    non-negative images from NEE and from BSDF rays meeting it (path), the same for one and two threads."""
+    scene = load_stage(write_moving_light(tmp_path, **case), time=0.0)
+    assert list(scene.motion.lights) == ["/lamp"], case
+    for integrator in ("raycast", "path"):
+        films = [render(scene, RenderSettings(width=12, height=8, spp=4, integrator=integrator, threads=n,
+                                              aovs=("distance_to_camera", "instance_id"))) for n in (1, 2)]
+        assert "on  moving_lights" in films[0].metadata["features"]
+        assert np.all(np.isfinite(films[0].beauty)), (case, integrator)
+        assert np.all(films[0].beauty >= 0.0), (case, integrator)
+        np.testing.assert_array_equal(films[0].beauty, films[1].beauty)
+
+
+def test_moving_light_beyond_float32_is_unblurred_with_a_warning(tmp_path):
+    """A light whose key lies beyond float32 (its render-time pose inside): lit from that pose, warned once."""
+    scene = load_stage(write_moving_light(tmp_path, t1="(1e39, 0, 3)"), time=0.0)
+    assert not scene.motion.lights
+    lines = [w for w in scene.warnings.summary() if "float32" in w]
+    assert len(lines) == 1 and "/lamp" in lines[0], scene.warnings.summary()
+
+
+def test_nan_in_a_moving_light_transform_is_refused(tmp_path, capsys):
+    assert_cli_refuses([write_moving_light(tmp_path, t1="(nan, 0, 3)"), "--time", "0"], capsys, tmp_path, "/lamp")

@@ -8,7 +8,8 @@ Times are time-code offsets from the render time (``Scene.time``), as ``UsdGeomC
 
 where ``line`` is the pixel's scan line in scan order (0 for a global shutter) and ``exposure``
 is the per-line exposure (``close - open`` unless a rolling shutter authors ``lineExposure``).
-With motion blur off (``--no-motion-blur``) every line looks at the middle of its exposure.
+With motion blur off (``--no-motion-blur``) and a rolling shutter, every line looks at the middle of
+its exposure; with neither, nothing is timed and the scene is rendered at the render time.
 
 Rolling shutter as Omniverse's ``OmniRtxRollingShutterAPI`` authors it on the camera:
 ``token omni:rtx:rollingShutter:scanOrder`` (``none``, ``topToBottom``, ``bottomToTop``,
@@ -169,7 +170,7 @@ def render_shutter(scene, settings, camera_path: str | None) -> Shutter:
 
 
 def motion_features(scene, settings) -> tuple[dict[str, bool], dict[str, str]]:
-    """Feature switches ``motion_blur`` / ``rolling_shutter`` with their reasons.
+    """Feature switches ``motion_blur`` / ``rolling_shutter`` (and ``moving_lights``) with their reasons.
 
     On only when something the camera sees moves over a shutter that is open for a while
     (``close > open``) or rolls: a static scene compiles and renders exactly as without them.
@@ -182,11 +183,13 @@ def motion_features(scene, settings) -> tuple[dict[str, bool], dict[str, str]]:
             return on, reasons
     path = settings.camera or (scene.cameras[0].path if scene.cameras else None)
     shutter = render_shutter(scene, settings, path)
-    moving = bool(motion.instances or motion.shapes or motion.prototypes or (path in motion.cameras))
+    lights = getattr(motion, "lights", {})
+    moving = bool(motion.instances or motion.shapes or motion.prototypes or (path in motion.cameras) or lights)
     if not moving:
         return on, reasons
     what = (f"{len(motion.instances) + len(motion.shapes)} moving object(s), "
             f"{len(motion.prototypes)} deforming mesh(es)"
+            + (f", {len(lights)} moving light(s)" if lights else "")
             + (", moving camera" if path in motion.cameras else ""))
     if shutter.blur and shutter.exposure > 0.0:
         on["motion_blur"] = True
@@ -195,6 +198,9 @@ def motion_features(scene, settings) -> tuple[dict[str, bool], dict[str, str]]:
         on["rolling_shutter"] = True
         reasons["rolling_shutter"] = (f"{what}, {shutter.scan_order.name.lower()} scan, "
                                       f"{shutter.line_time:g} time codes per line")
+    if lights and (on.get("motion_blur") or on.get("rolling_shutter")):
+        on["moving_lights"] = True
+        reasons["moving_lights"] = f"{len(lights)} light(s) moving over the shutter: " + ", ".join(sorted(lights)[:3])
     return on, reasons
 
 
@@ -204,7 +210,8 @@ def add_motion_arguments(parser) -> None:
     g.add_argument("--motion-blur", dest="motion_blur", action="store_true", default=None,
                    help="blur what moves over the camera's shutter:open..shutter:close (default: as authored)")
     g.add_argument("--no-motion-blur", dest="motion_blur", action="store_false",
-                   help="no blur: each scan line sees the scene at the middle of its exposure")
+                   help="no blur: the scene at the render time (with a rolling shutter: each scan line at "
+                        "the middle of its exposure)")
     g.add_argument("--rolling-shutter", metavar="ORDER", default=None,
                    help=f"rolling-shutter scan order: {', '.join(SCAN_TOKENS)} (default: the camera's "
                         f"{ATTR_SCAN_ORDER})")

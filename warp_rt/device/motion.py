@@ -14,7 +14,7 @@ from .camera import CameraRay
 from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
 from .traverse import (normal_to_world, object_closest_hit, object_occludes, resolve_surface, scene_intersect,
                        scene_occluded)
-from .types import OBJ_MESH, CameraData, Hit, MotionData, SceneData, Surface
+from .types import OBJ_MESH, CameraData, Hit, LightData, MotionData, SceneData, Surface
 
 _OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
 _OFFSET_ABS = wp.constant(RAY_OFFSET_ABSOLUTE)
@@ -96,6 +96,20 @@ def camera_at(scene: wp.ref[SceneData], cam: CameraData, time: float) -> CameraD
     if cam.key_first >= 0:
         c.camera_to_world = key_transform(scene.motion, cam.key_first, cam.key_count, time)
     return c
+
+
+@wp.func
+def light_at(scene: wp.ref[SceneData], light: LightData, time: float) -> LightData:
+    """The light row with its frame at ``time`` (itself when static): the columns of its object_to_world
+    at that time, as ``upload.emitters.light_rows`` makes them from the render-time matrix."""
+    out = light
+    if light.key_first >= 0:
+        m = key_transform(scene.motion, light.key_first, light.key_count, time)
+        out.position = wp.vec3(m[0, 3], m[1, 3], m[2, 3])
+        out.axis_x = wp.vec3(m[0, 0], m[1, 0], m[2, 0])
+        out.axis_y = wp.vec3(m[0, 1], m[1, 1], m[2, 1])
+        out.axis_z = wp.vec3(m[0, 2], m[1, 2], m[2, 2])
+    return out
 
 
 @wp.func

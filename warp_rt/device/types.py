@@ -139,6 +139,8 @@ class LightData:
     ies_angle_scale: float  # shaping:ies:angleScale
     link_row: int  # ies_table offset of the bitset of instances it does not light, -1 none (lights.linking)
     shadow_row: int  # ies_table offset of the bitset of instances casting none of its shadows, -1 none
+    key_first: int  # object_to_world keys in SceneData.motion (a light moving over the shutter), -1: static
+    key_count: int
 
 
 @wp.struct

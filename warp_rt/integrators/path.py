@@ -166,7 +166,8 @@ def make_path_trace(features: Features):
             # (not by camera rays: lights have no camera visibility, as in Storm and HdEmbree)
             if wp.static(f.lights):
                 if depth > 1:  # the lights crossed, found through their BVH (warp_rt.lights.hits)
-                    radiance = radiance + wp.cw_mul(beta, lights_met(scene, o, d, t_hit, prev_p, prev_pdf, prev_obj))
+                    radiance = radiance + wp.cw_mul(beta, lights_met(scene, o, d, t_hit, prev_p, prev_pdf, prev_obj,
+                                                                           time))
             if hit.obj < 0:
                 if wp.static(f.environment):
                     w = float(1.0)
@@ -213,7 +214,7 @@ def make_path_trace(features: Features):
                 ug = sample_dim(seed, index, base + 0)
                 u1 = sample_dim(seed, index, base + 1)
                 u2 = sample_dim(seed, index, base + 2)
-                ls = sample_li(scene, s.p, ug, u1, u2)
+                ls = sample_li(scene, s.p, ug, u1, u2, time)
                 wi = ls.wi
                 li = ls.li
                 if wp.static(f.light_linking):  # a light outside this object's lightLink sends it nothing

@@ -71,7 +71,7 @@ def make_raycast_trace(features: Features):
                     if wp.static(f.light_linking):
                         lit = light_illuminates(scene, li, s.obj)
                     if lit:
-                        e = e + light_irradiance(scene, li, s.p, n)  # each kind's module, shaping included
+                        e = e + light_irradiance(scene, li, s.p, n, time)  # each kind's module, shaping included
                 c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
             if wp.static(f.emission):
                 e = wp.vec3(0.0, 0.0, 0.0)

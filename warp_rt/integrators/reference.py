@@ -76,7 +76,7 @@ def make_reference_trace(features: Features):
             # --- emitters the segment meets -------------------------------------------
             if wp.static(f.lights):
                 if depth > 1:  # no camera visibility
-                    radiance = radiance + wp.cw_mul(beta, lights_met(scene, o, d, t_hit, o, 0.0, prev_obj))
+                    radiance = radiance + wp.cw_mul(beta, lights_met(scene, o, d, t_hit, o, 0.0, prev_obj, cs.time))
             if h.obj < 0:
                 if wp.static(f.environment):
                     radiance = radiance + wp.cw_mul(beta, environment_radiance(scene, d))

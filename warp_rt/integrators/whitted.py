@@ -124,7 +124,8 @@ def make_whitted_trace(features: Features):
     # without soft shadows: no random numbers; with shadows on, every light is then a delta (no dispatch
     # over area kinds), with shadows off area lights are sampled once at their centre (u = 0.5)
     fixed_kinds = DELTA_CAPABLE_KINDS if features.shadows else ALL_KINDS
-    delta_sample_li = make_light_dispatch(fixed_kinds, features.textures, features.light_shaping).sample_li
+    delta_sample_li = make_light_dispatch(fixed_kinds, features.textures, features.light_shaping,
+                                          features.moving_lights).sample_li
     bsdf = make_bsdf(features)
     lobes_spec = wp.constant(int(FLAG_DIFFUSE) | int(FLAG_GLOSSY))
 
@@ -182,9 +183,9 @@ def make_whitted_trace(features: Features):
                 for k in range(count):
                     ls = LightSample()
                     if wp.static(f.soft_shadows):
-                        ls = light_sample_li(scene, li, s.p, wp.randf(rng), wp.randf(rng))
+                        ls = light_sample_li(scene, li, s.p, wp.randf(rng), wp.randf(rng), tr.time)
                     else:
-                        ls = delta_sample_li(scene, li, s.p, 0.5, 0.5)
+                        ls = delta_sample_li(scene, li, s.p, 0.5, 0.5, tr.time)
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and wp.max(ls.li) > 0.0:
                         lobes = int(FLAG_DIFFUSE)
@@ -215,7 +216,8 @@ def make_whitted_trace(features: Features):
         return total
 
     @wp.func(inline=True)
-    def lights_seen(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_hit: float, leaves: int) -> wp.vec3:
+    def lights_seen(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_hit: float, leaves: int,
+                    time: float) -> wp.vec3:
         """Radiance of area lights that the ray meets before t_hit (lights are visible to rays).
 
         ``leaves``: the object the ray was reflected or refracted by; a light whose lightLink leaves it out
@@ -223,7 +225,7 @@ def make_whitted_trace(features: Features):
         """
         c = wp.vec3(0.0, 0.0, 0.0)
         if wp.static(f.lights):
-            c = lights_met(scene, o, d, t_hit, o, 0.0, leaves)  # through the lights' BVH (warp_rt.lights.hits)
+            c = lights_met(scene, o, d, t_hit, o, 0.0, leaves, time)  # through the lights' BVH (warp_rt.lights.hits)
         return c
 
     @wp.func(inline=True)
@@ -283,7 +285,7 @@ def make_whitted_trace(features: Features):
             tr.time = time
             here = wp.vec3(0.0, 0.0, 0.0)
             if depth > 1:  # UsdLux lights have no camera visibility (as in Storm and HdEmbree)
-                here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit, leaves))
+                here = wp.cw_mul(w, lights_seen(scene, o, d, t_hit, leaves, time))
             if hit.obj < 0:
                 if wp.static(f.environment):
                     here = here + wp.cw_mul(w, environment_radiance(scene, d))

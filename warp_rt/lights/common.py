@@ -154,9 +154,29 @@ def area_to_solid_angle(
 
 
 @wp.func
+def scaled_length(v: wp.vec3) -> float:
+    """|v| without overflowing its squares (a light scaled by 1e20 along an axis): inf only beyond float32."""
+    m = wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
+    if m <= 0.0:
+        return 0.0
+    return m * wp.length(v / m)
+
+
+@wp.func
+def plane_unit_cross(light: LightData) -> wp.vec3:
+    """cross(axis_x / |axis_x|, axis_y / |axis_y|) of a RECT/DISK: along its normal, of length the sine of
+    the axes' angle (no overflow whatever the scale); zero for a degenerate frame."""
+    la = scaled_length(light.axis_x)
+    lb = scaled_length(light.axis_y)
+    if la <= 0.0 or lb <= 0.0:
+        return wp.vec3(0.0, 0.0, 0.0)
+    return wp.cross(light.axis_x / la, light.axis_y / lb)
+
+
+@wp.func
 def plane_front_normal(light: LightData) -> wp.vec3:
     """Unit normal of a RECT/DISK on its emitting side (the side local -Z points to)."""
-    n = -wp.normalize(wp.cross(light.axis_x, light.axis_y))
+    n = -wp.normalize(plane_unit_cross(light))
     if wp.dot(n, light.axis_z) > 0.0:
         n = -n
     return n
@@ -164,19 +184,32 @@ def plane_front_normal(light: LightData) -> wp.vec3:
 
 @wp.func
 def plane_scale(light: LightData) -> float:
-    """World area of the unit local square of a planar light, |axis_x x axis_y| (any affine frame)."""
-    return wp.length(wp.cross(light.axis_x, light.axis_y))
+    """World area of the unit local square of a planar light, |axis_x x axis_y| (any affine frame;
+    inf, never NaN, when it exceeds float32)."""
+    s = wp.length(plane_unit_cross(light))
+    if s <= 0.0:
+        return 0.0
+    return (scaled_length(light.axis_x) * scaled_length(light.axis_y)) * s
+
+
+@wp.func
+def capped_far_field(radiance: wp.vec3, size: float, d2: float, cosines: float) -> wp.vec3:
+    """``radiance * size * cosines / d2`` (a far-field preview: ``size`` the light's projected area at
+    normal incidence, ``cosines`` its angular factors), capped at ``pi * radiance``: no emitter seen from
+    one side delivers more (its projected solid angle is at most pi).  Finite for ``size`` = inf."""
+    g = wp.min(size / d2, 1.0e30)
+    return radiance * wp.min(g * cosines, wp.pi)
 
 
 @wp.func
 def planar_irradiance(light: LightData, p: wp.vec3, n: wp.vec3, area: float) -> wp.vec3:
     """Far-field unshadowed irradiance of a RECT/DISK of world ``area``: its radiant intensity
-    L * area * cos(light) as a point at its centre (a preview), lit side local -Z."""
+    L * area * cos(light) as a point at its centre (a preview, capped at pi L), lit side local -Z."""
     to_light = light.position - p
     d2 = wp.max(wp.dot(to_light, to_light), 1.0e-20)
     wl = to_light / wp.sqrt(d2)
     cos_light = wp.max(wp.dot(wp.normalize(light.axis_z), wl), 0.0)  # emits toward local -Z
-    return light.radiance * (area * cos_light * wp.max(wp.dot(n, wl), 0.0) / d2)
+    return capped_far_field(light.radiance, area, d2, cos_light * wp.max(wp.dot(n, wl), 0.0))
 
 
 @wp.func

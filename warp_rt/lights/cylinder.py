@@ -10,7 +10,8 @@ import warp as wp
 
 from ..device.types import LightData
 from ..scene import Light, LightKind
-from .common import hit_radiance, LightHit, LightSample, MIN_DISTANCE_SQUARED, null_sample, RIM_SLACK, TWO_PI
+from .common import (capped_far_field, hit_radiance, LightHit, LightSample, MIN_DISTANCE_SQUARED, null_sample, RIM_SLACK,
+                     scaled_length, TWO_PI)
 
 KIND = LightKind.CYLINDER
 
@@ -196,11 +197,12 @@ def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHi
 
 @wp.func
 def irradiance(light: LightData, p: wp.vec3, n: wp.vec3) -> wp.vec3:
-    """Far-field unshadowed irradiance: intensity L * 2 r length sin(axis angle) as a point (a preview)."""
+    """Far-field unshadowed irradiance: intensity L * 2 r length sin(axis angle) as a point (a preview,
+    capped at pi L: common.capped_far_field)."""
     to_light = light.position - p
     d2 = wp.max(wp.dot(to_light, to_light), 1.0e-20)
     wl = to_light / wp.sqrt(d2)
     c = wp.dot(wp.normalize(light.axis_x), wl)
     sin_axis = wp.sqrt(wp.max(1.0 - c * c, 0.0))
-    proj = 2.0 * light.radius * wp.length(light.axis_y) * light.length * wp.length(light.axis_x)
-    return light.radiance * (proj * sin_axis * wp.max(wp.dot(n, wl), 0.0) / d2)
+    proj = (2.0 * light.radius * scaled_length(light.axis_y)) * (light.length * scaled_length(light.axis_x))
+    return capped_far_field(light.radiance, proj, d2, sin_axis * wp.max(wp.dot(n, wl), 0.0))

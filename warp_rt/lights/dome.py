@@ -191,6 +191,7 @@ def portal_rows(lights) -> list:
         row.ies_first = -1
         row.link_row = -1
         row.shadow_row = -1
+        row.key_first = -1  # portals keep their pose at the render time
         rows.append(row)
     return rows
 

@@ -32,11 +32,15 @@ module here with the functions above, and one line in ``KIND_MODULES``.
 from __future__ import annotations
 
 import functools
+import hashlib
+import sys
+from pathlib import Path
 from types import ModuleType
 from typing import NamedTuple
 
 import warp as wp
 
+from ..device.motion import light_at
 from ..device.types import LightData, SceneData
 from ..scene import Light, LightKind
 from . import cylinder, disk, distant, line, point, rect, sphere
@@ -81,11 +85,12 @@ class LightDispatch(NamedTuple):
       ``intersect_row(light, o, d, t_max) -> LightHit``,
       ``irradiance_row(light, p, n) -> vec3``, ``delta_row(light) -> bool``;
 
-    on light row k of ``scene.lights`` (what integrators call: texture and shaping applied):
+    on light row k of ``scene.lights`` at the sample's ``time`` (what integrators call: texture and
+    shaping applied; a moving light posed at ``time`` when compiled with ``moving``, ``device.motion.light_at``):
 
-    * ``sample_li(scene, k, p, u1, u2) -> LightSample``; ``pdf_li(scene, k, p, wi) -> float``;
-    * ``le(scene, k, o, d, t_max) -> LightHit``: the light along the ray;
-    * ``irradiance(scene, k, p, n) -> vec3``: unshadowed (raycast);
+    * ``sample_li(scene, k, p, u1, u2, time) -> LightSample``; ``pdf_li(scene, k, p, wi, time) -> float``;
+    * ``le(scene, k, o, d, t_max, time) -> LightHit``: the light along the ray;
+    * ``irradiance(scene, k, p, n, time) -> vec3``: unshadowed (raycast);
     * ``is_delta(scene, k) -> bool``.
     """
 
@@ -101,10 +106,47 @@ class LightDispatch(NamedTuple):
     is_delta: object
 
 
+def source_modules(modules) -> set[str]:
+    """Names of ``modules`` and of every warp_rt module their Warp functions (or imported modules) come
+    from, transitively: the code a generated chain runs."""
+    seen: set[str] = set()
+    todo = list(modules)
+    while todo:
+        module = todo.pop()
+        if module.__name__ in seen:
+            continue
+        seen.add(module.__name__)
+        for value in vars(module).values():
+            name = None
+            if isinstance(value, wp.Function):
+                name = getattr(getattr(value, "func", None), "__module__", None)
+            elif isinstance(value, ModuleType):
+                name = value.__name__
+            if name and name.startswith("warp_rt.") and name not in seen and name in sys.modules:
+                todo.append(sys.modules[name])
+    return seen
+
+
+def sources_digest(modules) -> int:
+    """A 31-bit digest of the source files of ``source_modules(modules)``.
+
+    The generated chains call each kind's functions through ``wp.static(samplers[i])`` inside the
+    unrolled loop: Warp (1.20.1) evaluates such a static at code generation, after it has looked the
+    module up in the kernel cache by its hash, so the hash misses them and an edited kind function
+    (``common.planar_irradiance``, say) would leave a stale kernel in ``~/.cache/warp``.  Each chain
+    therefore holds this digest as a static constant, which the hash does see."""
+    digest = hashlib.sha256()
+    for name in sorted(source_modules(modules)):
+        digest.update(name.encode())
+        digest.update(Path(sys.modules[name].__file__).read_bytes())
+    return int.from_bytes(digest.digest()[:4], "little") & 0x7FFFFFFF
+
+
 @functools.cache
 def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
-                        textures: bool = False, shaping: bool = False) -> LightDispatch:
-    """The dispatch over ``kinds`` (registry order kept), with texture/shaping factors compiled in or not."""
+                        textures: bool = False, shaping: bool = False, moving: bool = False) -> LightDispatch:
+    """The dispatch over ``kinds`` (registry order kept), with texture/shaping factors and the posing of
+    moving lights (``Features.moving_lights``) compiled in or not."""
     wanted = set(kinds)
     modules = [m for m in KIND_MODULES if m.KIND in wanted]
     n = len(modules)
@@ -118,11 +160,13 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
     has_tex = [t is not None for t in texs]
     texs = [t if t is not None else _no_texture for t in texs]
     distant_tag = int(LightKind.DISTANT)
+    sources = sources_digest(modules)  # in every chain: the kernel cache's hash sees the kinds' code
 
     # --- the generated chains: ``if light.kind == K: return module.op(...)`` per kind -------------
 
     @wp.func
     def sample_row(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample:
+        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
         for i in range(wp.static(n)):
             if light.kind == wp.static(tags[i]):
                 return wp.static(samplers[i])(light, p, u1, u2)
@@ -130,6 +174,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
     @wp.func
     def pdf_row(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
+        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
         for i in range(wp.static(n)):
             if light.kind == wp.static(tags[i]):
                 return wp.static(pdfs[i])(light, p, wi)
@@ -137,6 +182,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
     @wp.func
     def intersect_row(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
+        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
         for i in range(wp.static(n)):
             if light.kind == wp.static(tags[i]):
                 return wp.static(hits[i])(light, o, d, t_max)
@@ -144,6 +190,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
     @wp.func
     def irradiance_row(light: LightData, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
+        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
         for i in range(wp.static(n)):
             if light.kind == wp.static(tags[i]):
                 return wp.static(irrs[i])(light, p, n_surface)
@@ -151,6 +198,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
     @wp.func
     def delta_row(light: LightData) -> bool:
+        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
         for i in range(wp.static(n)):
             if light.kind == wp.static(tags[i]):
                 return wp.static(deltas[i])(light)
@@ -160,6 +208,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
     @wp.func
     def texture_at(scene: wp.ref[SceneData], k: int, light: LightData, q: wp.vec3) -> wp.vec3:
+        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
         f = wp.vec3(1.0, 1.0, 1.0)
         for i in range(wp.static(n)):
             if wp.static(has_tex[i]):
@@ -168,8 +217,14 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
         return f
 
     @wp.func
-    def sample_li(scene: wp.ref[SceneData], k: int, p: wp.vec3, u1: float, u2: float) -> LightSample:
-        light = scene.light.lights[k]
+    def row_at(scene: wp.ref[SceneData], k: int, time: float) -> LightData:
+        if wp.static(moving):
+            return light_at(scene, scene.light.lights[k], time)
+        return scene.light.lights[k]
+
+    @wp.func
+    def sample_li(scene: wp.ref[SceneData], k: int, p: wp.vec3, u1: float, u2: float, time: float) -> LightSample:
+        light = row_at(scene, k, time)
         s = sample_row(light, p, u1, u2)
         if wp.static(textures):
             s.li = wp.cw_mul(s.li, texture_at(scene, k, light, s.p_light))
@@ -178,12 +233,12 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
         return s
 
     @wp.func
-    def pdf_li(scene: wp.ref[SceneData], k: int, p: wp.vec3, wi: wp.vec3) -> float:
-        return pdf_row(scene.light.lights[k], p, wi)
+    def pdf_li(scene: wp.ref[SceneData], k: int, p: wp.vec3, wi: wp.vec3, time: float) -> float:
+        return pdf_row(row_at(scene, k, time), p, wi)
 
     @wp.func
-    def le(scene: wp.ref[SceneData], k: int, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
-        light = scene.light.lights[k]
+    def le(scene: wp.ref[SceneData], k: int, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> LightHit:
+        light = row_at(scene, k, time)
         r = intersect_row(light, o, d, t_max)
         if wp.static(textures):
             r.le = wp.cw_mul(r.le, texture_at(scene, k, light, o + r.t * d))
@@ -192,8 +247,8 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
         return r
 
     @wp.func
-    def irradiance(scene: wp.ref[SceneData], k: int, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
-        light = scene.light.lights[k]
+    def irradiance(scene: wp.ref[SceneData], k: int, p: wp.vec3, n_surface: wp.vec3, time: float) -> wp.vec3:
+        light = row_at(scene, k, time)
         e = irradiance_row(light, p, n_surface)
         if wp.static(shaping):
             # as for the far-field intensity: the direction from the light's origin (none for a distant light)
@@ -216,5 +271,7 @@ def _no_texture(scene: wp.ref[SceneData], k: int, light: LightData, q: wp.vec3) 
 
 
 def dispatch_for(features) -> LightDispatch:
-    """The dispatch an integrator compiled for ``features`` uses: every kind, its texture and shaping flags."""
-    return make_light_dispatch(ALL_KINDS, bool(features.textures), bool(features.light_shaping))
+    """The dispatch an integrator compiled for ``features`` uses: every kind, its texture, shaping and
+    moving-light flags."""
+    return make_light_dispatch(ALL_KINDS, bool(features.textures), bool(features.light_shaping),
+                               bool(getattr(features, "moving_lights", False)))

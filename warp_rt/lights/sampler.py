@@ -46,9 +46,11 @@ def make_light_sampler(features: Features):
     """(light_group_count, sample_li, light_hit_pdf, emitter_hit_pdf, environment_hit_pdf) for ``features``.
 
     * ``light_group_count(scene) -> int``
-    * ``sample_li(scene, p, u_group, u1, u2) -> LightLiSample``
-    * ``light_hit_pdf(scene, k, p, wi) -> float``: full pdf (choice included) with which
+    * ``sample_li(scene, p, u_group, u1, u2, time) -> LightLiSample``
+    * ``light_hit_pdf(scene, k, p, wi, time) -> float``: full pdf (choice included) with which
       sample_li would have produced wi toward UsdLux light k (for MIS of a BSDF ray);
+
+    ``time`` is the camera sample's (where a moving light is: ``Features.moving_lights``).
     * ``emitter_hit_pdf(scene, obj, face, p, wi, t_hit) -> float``: the same for the
       emissive triangle a ray hit (0 if it is no emitter row);
     * ``environment_hit_pdf(scene, p, wi) -> float``: the same for the dome (through its portals, if any).
@@ -78,7 +80,8 @@ def make_light_sampler(features: Features):
         return wp.where(n > 0, 1.0 / float(wp.max(n, 1)), 0.0)
 
     @wp.func
-    def sample_li(scene: wp.ref[SceneData], p: wp.vec3, u_group: float, u1: float, u2: float) -> LightLiSample:
+    def sample_li(scene: wp.ref[SceneData], p: wp.vec3, u_group: float, u1: float, u2: float,
+                  time: float) -> LightLiSample:
         out = LightLiSample()
         out.dist = 1.0e30
         out.light = -1
@@ -90,7 +93,7 @@ def make_light_sampler(features: Features):
         u_sel = wp.min(u_group * float(n_groups) - float(g), one_minus_ulp)  # the remainder: a fresh uniform
         if wp.static(f.lights):
             if g < scene.light.num_lights:
-                ls = light_sample_li(scene, g, p, u1, u2)
+                ls = light_sample_li(scene, g, p, u1, u2, time)
                 out.li = ls.li
                 out.wi = ls.wi
                 out.pdf = ls.pdf
@@ -127,8 +130,8 @@ def make_light_sampler(features: Features):
         return out
 
     @wp.func
-    def light_hit_pdf(scene: wp.ref[SceneData], k: int, p: wp.vec3, wi: wp.vec3) -> float:
-        return choice_prob(scene) * light_pdf_li(scene, k, p, wi)
+    def light_hit_pdf(scene: wp.ref[SceneData], k: int, p: wp.vec3, wi: wp.vec3, time: float) -> float:
+        return choice_prob(scene) * light_pdf_li(scene, k, p, wi, time)
 
     @wp.func
     def emitter_hit_pdf(scene: wp.ref[SceneData], obj: int, face: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:

@@ -50,9 +50,10 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     data = SceneData()
     geo = build_geometry(scene, data, device, keep)
     build_materials(scene, data, device, keep)
-    build_emitters(scene, data, geo.inst_rows, geo.n_shape, device, keep)
+    table, camera_keys, light_keys = motion_rows(scene.motion, geo.inst_rows, geo.n_shape,
+                                                 [c.path for c in scene.cameras], [l.path for l in scene.lights])
+    build_emitters(scene, data, geo.inst_rows, geo.n_shape, device, keep, light_keys)
     tex_bytes = build_textures(scene, data, device, keep) + build_environment(scene, data, device, keep)
-    table, camera_keys = motion_rows(scene.motion, geo.inst_rows, geo.n_shape, [c.path for c in scene.cameras])
     data.motion = upload_motion(table, device, keep, deform_rows(scene.motion, scene.prototypes, device, keep))
     data.geom.single_mesh = geo.single_mesh
     return DeviceScene(data, device, geo.meshes, geo.bvh, keep, geo.num_objects, geo.memory_bytes, tex_bytes,

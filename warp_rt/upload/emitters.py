@@ -47,6 +47,8 @@ def light_rows(scene: Scene) -> list:
         row.ies_first = -1
         row.link_row = -1  # set by build_emitters (warp_rt.lights.linking)
         row.shadow_row = -1
+        row.key_first = -1  # set by build_emitters for a moving light
+        row.key_count = 0
         rows.append(row)
     return rows
 
@@ -105,12 +107,14 @@ def emitter_rows(scene: Scene, inst_rows: np.ndarray, ranks: list[np.ndarray]) -
 
 
 def build_emitters(scene: Scene, data: SceneData, inst_rows: np.ndarray, n_shape: int, device: str,
-                   keep: list) -> None:
+                   keep: list, light_keys: dict | None = None) -> None:
     """Fill the light and emitter fields of ``data``.
 
     Args:
         inst_rows: [n_mesh] the drawn instance rows (object rows 0..n_mesh-1, upload.geometry).
         n_shape: analytic shapes after them in the object table (they never emit).
+        light_keys: light path -> (first, count) rows of the motion key table (upload.motion.motion_rows)
+            for the lights moving over the shutter.
     """
     lights = light_rows(scene)
     bounded = [l for l in scene.lights if l.kind != LightKind.DOME]
@@ -123,10 +127,14 @@ def build_emitters(scene: Scene, data: SceneData, inst_rows: np.ndarray, n_shape
     link_bits, link_rows, shadow_rows = link_tables(bounded, int(np.max(instance_ids, initial=0)) + 1, len(table))
     for row, lr, sr in zip(lights, link_rows, shadow_rows):
         row.link_row, row.shadow_row = lr, sr
+    for row, light in zip(lights, bounded):
+        row.key_first, row.key_count = (light_keys or {}).get(light.path, (-1, 0))
     data.light.ies_table = device_array(np.concatenate([table, link_bits]), float, device, keep)
     portals = portal_rows(scene.lights)  # after the lights: lights[num_lights:]
     data.light.num_portals = len(portals)
-    lo, hi, rows, unbounded = light_hit_tables(bounded)
+    moving = {l.path: scene.motion.lights[l.path] for l in bounded
+              if light_keys and l.path in light_keys and scene.motion is not None}
+    lo, hi, rows, unbounded = light_hit_tables(bounded, moving)
     data.light.num_bounded_lights = len(rows)
     data.light.light_bvh_rows = device_array(rows, int, device, keep)
     data.light.num_unbounded_lights = len(unbounded)

@@ -1,4 +1,4 @@
-"""Host -> device: motion-blur key tables (moving objects and cameras) and deforming meshes.
+"""Host -> device: motion-blur key tables (moving objects, cameras and lights) and deforming meshes.
 
 Builds the ``MotionData`` sub-struct of SceneData (``warp_rt.device.types``) and the camera's
 shutter fields; the device side that reads them is ``warp_rt.device.motion``.
@@ -53,8 +53,10 @@ def deform_rows(motion, prototypes, device: str, keep: list) -> dict:
             "tris": np.concatenate(tris)}
 
 
-def motion_rows(motion, inst_rows: np.ndarray, n_shape: int, camera_paths) -> tuple[dict, dict]:
-    """Host: key tables for the device (numpy) and camera path -> (first, count).
+def motion_rows(motion, inst_rows: np.ndarray, n_shape: int, camera_paths,
+                light_paths=()) -> tuple[dict, dict, dict]:
+    """Host: key tables for the device (numpy), camera path -> (first, count) and light path -> (first, count)
+    (the moving ones among ``light_paths``: ``LightData.key_first/key_count``, build_emitters).
 
     Object rows are mesh placements (``inst_rows``, the drawn instance rows) then shapes, as in
     build_device_scene.
@@ -71,7 +73,7 @@ def motion_rows(motion, inst_rows: np.ndarray, n_shape: int, camera_paths) -> tu
         rows += len(keys.times)
         return rows - len(keys.times), len(keys.times)
 
-    cams = {}
+    cams, lights = {}, {}
     if motion is not None:
         for obj, row in enumerate(inst_rows):
             k = motion.instances.get(int(row))
@@ -85,6 +87,10 @@ def motion_rows(motion, inst_rows: np.ndarray, n_shape: int, camera_paths) -> tu
             k = motion.cameras.get(path)
             if k is not None:
                 cams[path] = add(k)
+        for path in light_paths:
+            k = motion.lights.get(path)
+            if k is not None and path not in lights:
+                lights[path] = add(k)
     if parts:
         table = {
             "time": np.concatenate([k.times for k in parts]).astype(np.float32),
@@ -96,7 +102,7 @@ def motion_rows(motion, inst_rows: np.ndarray, n_shape: int, camera_paths) -> tu
         table = {"time": np.zeros(1, np.float32), "translation": np.zeros((1, 3), np.float32),
                  "rotation": np.array([[0, 0, 0, 1]], np.float32), "stretch": np.eye(3, dtype=np.float32)[None]}
     table["first"], table["count"] = first, count
-    return table, cams
+    return table, cams, lights
 
 
 def upload_motion(table: dict, device: str, keep: list, deform: dict | None = None) -> MotionData:

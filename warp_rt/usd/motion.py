@@ -1,6 +1,6 @@
 """Motion keys from a USD stage: shutters, and transforms at their authored time samples.
 
-For every drawn prim (mesh placement or analytic shape) and camera whose transform (its own
+For every drawn prim (mesh placement or analytic shape), camera and UsdLux light whose transform (its own
 xformOps or an ancestor's) is time-varying, the world matrix is taken from a
 ``UsdGeom.XformCache`` at each authored time sample inside the key window
 (``UsdGeom.Xformable.GetTimeSamplesInInterval`` over the prim and its ancestors) and at the
@@ -32,7 +32,7 @@ from ..camera.shutter import (ATTR_LINE_EXPOSURE, ATTR_LINE_OFFSET, ATTR_SCAN_OR
 from ..camera_model import orthonormalize
 from ..errors import SettingsError, StageError
 from ..motion_keys import PointKeys, SceneMotion, TransformKeys, make_keys
-from ..scene import WarningLog
+from ..scene import LightKind, WarningLog
 from ..scene_checks import FLOAT32_MAX
 
 #: Scan lines assumed when sizing the key window for an authored rolling shutter.
@@ -101,8 +101,9 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
                 warnings: WarningLog, lines: int = WINDOW_LINES, lights=()) -> SceneMotion | None:
     """The SceneMotion of a stage read at ``time`` (None when nothing moves or time is the default).
 
-    Lights that move over the shutter are not blurred (they light the scene from their pose at the render
-    time): each is reported once in the warning summary.
+    Lights that move over the shutter get keys like objects (``SceneMotion.lights``: each sample lights
+    the scene from the light's pose at its time); a turning DomeLight is not blurred (reported once in
+    the warning summary).
     """
     shutters = {}
     for cam in cameras:
@@ -195,9 +196,14 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
         warnings.add("PointInstancer inside another PointInstancer's prototype: its own motion not blurred (the outer "
                      "instancer's is)", path)
     for light in lights:
-        if keys_of(light.path, np.asarray(light.object_to_world, np.float64)) is not None:
-            warnings.add("light moving over the shutter not motion blurred (lit from its pose at the render time)",
-                         light.path)
+        k = keys_of(light.path, np.asarray(light.object_to_world, np.float64))
+        if k is None:
+            continue
+        if light.kind == LightKind.DOME:
+            warnings.add("DomeLight turning over the shutter not motion blurred (lit from its pose at the render "
+                         "time)", light.path)
+        else:
+            motion.lights[light.path] = k
     return motion
 
 
