@@ -406,6 +406,21 @@ def _write_model_shader(mat, shader, model: str, m: dict) -> None:
     mat.CreateSurfaceOutput("mdl").ConnectToSource(shader.CreateOutput("out", F.Token))
 
 
+def _author_motion(stage, path: str, motion: dict, axis: str):
+    """Time samples on prim ``path``: a translation by motion["dt"] and a turn by motion["rot"] degrees
+    about ``axis`` over [0, 1]; its Xformable."""
+    from pxr import Gf, UsdGeom
+
+    xf = UsdGeom.Xformable(stage.GetPrimAtPath(path))
+    op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "motion")
+    op.Set(Gf.Vec3d(0.0, 0.0, 0.0), 0.0)
+    op.Set(Gf.Vec3d(*motion["dt"]), 1.0)
+    rot = getattr(xf, f"AddRotate{axis}Op")(UsdGeom.XformOp.PrecisionFloat, "motion")
+    rot.Set(0.0, 0.0)
+    rot.Set(float(motion["rot"]), 1.0)
+    return xf
+
+
 def write_stage(spec: dict, path: str) -> None:
     """Write the stage description ``spec`` (see :func:`strategies`) to ``path`` (.usda)."""
     from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt
@@ -589,24 +604,12 @@ def write_stage(spec: dict, path: str) -> None:
 
     motion = spec.get("motion")
     if motion and motion.get("light") and spec["lights"]:
-        xf = UsdGeom.Xformable(stage.GetPrimAtPath("/World/L0"))
-        op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "motion")
-        op.Set(Gf.Vec3d(0.0, 0.0, 0.0), 0.0)
-        op.Set(Gf.Vec3d(*motion["dt"]), 1.0)
-        rot = xf.AddRotateXOp(UsdGeom.XformOp.PrecisionFloat, "motion")
-        rot.Set(0.0, 0.0)
-        rot.Set(float(motion["rot"]), 1.0)
+        xf = _author_motion(stage, "/World/L0", motion, "X")
         scale = xf.AddScaleOp(UsdGeom.XformOp.PrecisionFloat, "motion")
         scale.Set(Gf.Vec3f(1.0, 1.0, 1.0), 0.0)
         scale.Set(Gf.Vec3f(*motion["light_scale"]), 1.0)
     if motion and gprim_paths:
-        xf = UsdGeom.Xformable(stage.GetPrimAtPath(gprim_paths[0][0]))
-        op = xf.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble, "motion")
-        op.Set(Gf.Vec3d(0.0, 0.0, 0.0), 0.0)
-        op.Set(Gf.Vec3d(*motion["dt"]), 1.0)
-        rot = xf.AddRotateZOp(UsdGeom.XformOp.PrecisionFloat, "motion")
-        rot.Set(0.0, 0.0)
-        rot.Set(float(motion["rot"]), 1.0)
+        _author_motion(stage, gprim_paths[0][0], motion, "Z")
         mesh = UsdGeom.Mesh(stage.GetPrimAtPath(gprim_paths[0][0]))
         if motion["deform"] and mesh and gprim_paths[0][1].get("points"):
             # the authored points, a deliberate NaN/Inf point included: the samples replace the default at every
