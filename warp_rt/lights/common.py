@@ -173,10 +173,20 @@ def plane_unit_cross(light: LightData) -> wp.vec3:
     return wp.cross(light.axis_x / la, light.axis_y / lb)
 
 
+#: |axis_x x axis_y|^2 inside (PLANE_CROSS_MIN, PLANE_CROSS_MAX): the direct formulas hold (every light
+#: of sane size, at the old cost); outside, the scaled ones (plane_unit_cross) avoid overflow and underflow.
+PLANE_CROSS_MIN = wp.constant(1.0e-30)
+PLANE_CROSS_MAX = wp.constant(1.0e30)
+
+
 @wp.func
 def plane_front_normal(light: LightData) -> wp.vec3:
     """Unit normal of a RECT/DISK on its emitting side (the side local -Z points to)."""
-    n = -wp.normalize(plane_unit_cross(light))
+    c = wp.cross(light.axis_x, light.axis_y)
+    c2 = wp.dot(c, c)
+    if not (c2 > PLANE_CROSS_MIN and c2 < PLANE_CROSS_MAX):
+        c = plane_unit_cross(light)
+    n = -wp.normalize(c)
     if wp.dot(n, light.axis_z) > 0.0:
         n = -n
     return n
@@ -186,6 +196,10 @@ def plane_front_normal(light: LightData) -> wp.vec3:
 def plane_scale(light: LightData) -> float:
     """World area of the unit local square of a planar light, |axis_x x axis_y| (any affine frame;
     inf, never NaN, when it exceeds float32)."""
+    c = wp.cross(light.axis_x, light.axis_y)
+    c2 = wp.dot(c, c)
+    if c2 > PLANE_CROSS_MIN and c2 < PLANE_CROSS_MAX:
+        return wp.sqrt(c2)
     s = wp.length(plane_unit_cross(light))
     if s <= 0.0:
         return 0.0
