@@ -34,6 +34,10 @@ Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
 13. A spinning object far out (a ribbon at 3e38) whose render-time pose fits float32 while a motion key
    does not: a raw numpy overflow uploading the motion table (1, eighth run).  Such an object is rendered
    at its render-time pose, with a warning.
+14. A DomeLight scaled by (0, -1, 0.5) and moving over the shutter: inverting its singular render-time
+   transform to key its motion raised numpy's LinAlgError out of ``load_stage`` (1, eleventh run, the first
+   with moving lights in the fuzzer).  Any prim whose transform is singular at the render time is now left
+   unblurred with one warning.
 """
 
 from __future__ import annotations
@@ -292,3 +296,21 @@ def test_13_motion_keys_beyond_float32_are_not_blurred(tmp_path):
     scene = warp_rt.load_stage(write(tmp_path, body), time=0.0)
     assert_one_warning(scene, "beyond the float32 range: not motion blurred", "/pts")
     build_without_raw_warnings(scene)
+
+
+@pytest.mark.parametrize("prim", ["DomeLight", "DistantLight"])
+def test_14_singular_moving_light_is_not_blurred(tmp_path, prim):
+    """A light scaled to zero along an axis at the render time and moving over the shutter: its motion
+    cannot be keyed relative to a singular matrix (LinAlgError out of load_stage before).  It loads with one
+    warning, keeps no keys, and the scene renders."""
+    body = (f'def {prim} "lamp" {{\n    float inputs:intensity = 5\n'
+            '    double3 xformOp:translate.timeSamples = {\n        0: (0, 0, 3),\n        1: (1, 0, 3),\n    }\n'
+            '    double3 xformOp:scale = (0, -1, 0.5)\n'
+            '    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:scale"]\n}\n'
+            'def Sphere "ball" {\n}\n'
+            'def Camera "cam" {\n    double shutter:open = 0\n    double shutter:close = 1\n'
+            '    double3 xformOp:translate = (0, 0, 10)\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
+    scene = warp_rt.load_stage(write(tmp_path, body), time=0.0)
+    assert_one_warning(scene, "transform singular at the render time: not motion blurred", "/lamp")
+    assert scene.motion is None or not scene.motion.lights
+    render(scene, width=12, height=8, integrator="path", check_threads=False)  # finite, >= 0

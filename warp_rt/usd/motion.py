@@ -145,7 +145,14 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
         times = _key_times(prim, t0 + lo, t0 + hi)
         if times is None:
             return None
-        rel = np.linalg.inv(world(prim, 0.0)) @ m_now
+        try:
+            with np.errstate(all="ignore"):
+                rel = np.linalg.inv(world(prim, 0.0)) @ m_now
+        except np.linalg.LinAlgError:
+            rel = None
+        if rel is None or not np.all(np.isfinite(rel)):  # a zero scale at the render time (fuzz finding 14)
+            warnings.add("transform singular at the render time: not motion blurred", prim_path)
+            return None
         offsets = [t - t0 for t in times]
         mats = [world(prim, t) @ rel for t in offsets]
         if not all(np.all(np.isfinite(m)) for m in mats):
