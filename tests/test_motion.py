@@ -507,6 +507,31 @@ def test_turning_dome_light_is_reported_not_silently_static(tmp_path):
     assert list(scene.motion.lights) == ["/sun"]
 
 
+@pytest.mark.parametrize("emissive", [True, False])
+def test_moving_emissive_mesh_is_reported(tmp_path, emissive):
+    """An emissive mesh moving over the shutter: rays see it move, its next-event samples come from its
+    render-time pose (the emitter table): one warning names it; a moving mesh that does not emit: none."""
+    from pxr import Sdf, UsdShade
+
+    from warp_rt.usd import load_stage
+
+    path = make_stage(tmp_path / "glow.usda", translate_keys={0.0: (-1, 0, 0), 1.0: (1, 0, 0)})
+    stage = Usd.Stage.Open(path)
+    mat = UsdShade.Material.Define(stage, "/glow_mat")
+    sh = UsdShade.Shader.Define(stage, "/glow_mat/pbr")
+    sh.CreateIdAttr("UsdPreviewSurface")
+    sh.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(1, 1, 1) if emissive else Gf.Vec3f(0, 0, 0))
+    mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(stage.GetPrimAtPath("/sq")).Bind(mat)
+    stage.GetRootLayer().Save()
+    scene = load_stage(path, time=0.0)
+    assert 0 in scene.motion.instances
+    lines = [w for w in scene.warnings.summary() if "emissive mesh moving" in w]
+    assert len(lines) == (1 if emissive else 0), lines
+    if emissive:
+        assert "/sq" in lines[0]
+
+
 def test_nested_moving_instancer_is_reported(tmp_path):
     """A moving PointInstancer inside another one's prototype keeps only the outer motion: warned once."""
     from pxr import Vt

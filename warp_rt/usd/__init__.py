@@ -23,7 +23,7 @@ from .light_links import resolve_links
 from .lights import read_lights
 from .materials import MaterialLibrary
 from .mtlx import prepare_mtlx_references
-from .motion import read_motion
+from .motion import read_motion, warn_moving_emitters
 from .render_settings import read_conform_policy, read_render_resolution
 from .semantics import SemanticLabels
 from .skinning import pose_skinned_meshes
@@ -121,6 +121,8 @@ def _load_stage(path: str, time: float | None, options: StageOptions, session_la
         warnings.add(DEFAULT_LIGHT_WARNING if options.default_light else NO_LIGHT_WARNING, "/")
     motion = read_motion(stage, tc, placed.prototypes, placed.instances, placed.instance_paths, placed.shapes,
                          cameras, warnings, lights=lights)
+    warn_moving_emitters(motion, placed.prototypes, placed.instances, placed.instance_paths, materials.materials,
+                         warnings)
     scene = Scene(
         source=str(path),
         time=float(tc.GetValue()),
