@@ -220,3 +220,14 @@ def test_the_kinds_code_is_in_the_kernel_cache_hash(monkeypatch):
     assert hashes[0] != hashes[1]
     read = registry.source_modules(registry.KIND_MODULES)
     assert {m.__name__ for m in registry.KIND_MODULES} | {"warp_rt.lights.common", "warp_rt.device.sampling"} <= read
+
+
+def test_sources_digest_without_readable_sources(monkeypatch):
+    """A zipped or frozen install has no readable source files: the digest falls back to the version."""
+    from warp_rt.lights import common, registry
+
+    before = registry.sources_digest(registry.KIND_MODULES)
+    monkeypatch.setattr(common, "__file__", "/nonexistent/common.py")
+    after = registry.sources_digest(registry.KIND_MODULES)
+    assert isinstance(after, int) and 0 <= after < 2 ** 31 and after != before
+    assert registry.sources_digest(registry.KIND_MODULES) == after

@@ -138,7 +138,12 @@ def sources_digest(modules) -> int:
     digest = hashlib.sha256()
     for name in sorted(source_modules(modules)):
         digest.update(name.encode())
-        digest.update(Path(sys.modules[name].__file__).read_bytes())
+        try:
+            digest.update(Path(sys.modules[name].__file__).read_bytes())
+        except (OSError, TypeError):  # no readable source (a zipped or frozen install): its version stands in
+            from .. import __version__
+
+            digest.update(str(__version__).encode())
     return int.from_bytes(digest.digest()[:4], "little") & 0x7FFFFFFF
 
 
