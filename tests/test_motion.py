@@ -507,29 +507,81 @@ def test_turning_dome_light_is_reported_not_silently_static(tmp_path):
     assert list(scene.motion.lights) == ["/sun"]
 
 
-@pytest.mark.parametrize("emissive", [True, False])
-def test_moving_emissive_mesh_is_reported(tmp_path, emissive):
-    """An emissive mesh moving over the shutter: rays see it move, its next-event samples come from its
-    render-time pose (the emitter table): one warning names it; a moving mesh that does not emit: none."""
+def make_moving_emitter_stage(path, half_travel: float, height: float = 3.0, side: float = 0.2,
+                              glow: float = 100.0, deform: bool = False):
+    """A small emissive square (side ``side``, emitting downwards, black otherwise) at z = ``height``
+    translating from x = -half_travel to +half_travel over the shutter (or, with ``deform``, its points
+    time-sampled), above the diffuse floor (albedo 0.8)."""
     from pxr import Sdf, UsdShade
 
+    path = make_stage(path, size=1e-3)
+    stage = Usd.Stage.Open(path)
+    grey_quad(stage, "/floor", [(-40, -40, 0), (40, -40, 0), (40, 40, 0), (-40, 40, 0)], 0.8)
+    h = 0.5 * side
+    square = [(-h, -h, height), (-h, h, height), (h, h, height), (h, -h, height)]  # normal -z
+    glow_quad = grey_quad(stage, "/glow", square, 0.0)
+    sh = UsdShade.Shader.Get(stage, "/glow_mat/pbr")
+    sh.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(glow, glow, glow))
+    if deform:
+        attr = glow_quad.GetPointsAttr()
+        attr.Set([(x, y, z) for x, y, z in square], 0.0)
+        attr.Set([(x + 0.1, y, z) for x, y, z in square], 1.0)
+    else:
+        op = glow_quad.AddTranslateOp()
+        op.Set(Gf.Vec3d(-half_travel, 0, 0), 0.0)
+        op.Set(Gf.Vec3d(half_travel, 0, 0), 1.0)
+    stage.GetRootLayer().Save()
+    return path
+
+
+def small_emitter_floor_radiance(power: float, height: float, x0: float, x1: float) -> np.ndarray:
+    """[H, W] floor radiance 0.8 / pi * E averaged over the shutter under a small downward emitter of
+    L * area = ``power`` moving in x from x0 to x1: E = L A cos cos / r^2 = L A h^2 / r^4, whose average
+    over u = x - x_emitter is L A h^2 [u / (2 c^2 (u^2 + c^2)) + atan(u / c) / (2 c^3)] / (x1 - x0)."""
+    sub = (np.arange(4) + 0.5) / 4
+    x = -12.0 + UNITS_PER_PX * (np.arange(W)[:, None] + sub).ravel()[None, :]
+    y = 8.0 - UNITS_PER_PX * (np.arange(H)[:, None] + sub).ravel()[:, None]
+    c2 = y ** 2 + height ** 2
+    c = np.sqrt(c2)
+
+    def f(u):
+        return power * height ** 2 * (u / (2 * c2 * (u ** 2 + c2)) + np.arctan(u / c) / (2 * c2 * c))
+    e = (f(x - x0) - f(x - x1)) / (x1 - x0)
+    return (0.8 / np.pi * e).reshape(H, 4, W, 4).mean(axis=(1, 3))
+
+
+@pytest.mark.parametrize("integrator", ["raycast", "path", pytest.param("whitted", marks=pytest.mark.slow)])
+def test_moving_emissive_mesh_lights_the_floor_with_its_time_average(tmp_path, integrator):
+    """A small emissive square moving 8 units over the shutter: its next-event samples (the emitter rows,
+    posed at each sample's time, device.motion.emitter_at) light the floor with the time average of its
+    irradiance (closed form), as the moving point light does; no warning."""
+    from warp_rt.renderer import render
     from warp_rt.usd import load_stage
 
-    path = make_stage(tmp_path / "glow.usda", translate_keys={0.0: (-1, 0, 0), 1.0: (1, 0, 0)})
-    stage = Usd.Stage.Open(path)
-    mat = UsdShade.Material.Define(stage, "/glow_mat")
-    sh = UsdShade.Shader.Define(stage, "/glow_mat/pbr")
-    sh.CreateIdAttr("UsdPreviewSurface")
-    sh.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(1, 1, 1) if emissive else Gf.Vec3f(0, 0, 0))
-    mat.CreateSurfaceOutput().ConnectToSource(sh.ConnectableAPI(), "surface")
-    UsdShade.MaterialBindingAPI.Apply(stage.GetPrimAtPath("/sq")).Bind(mat)
-    stage.GetRootLayer().Save()
+    path = make_moving_emitter_stage(tmp_path / "glow.usda", half_travel=4.0)
     scene = load_stage(path, time=0.0)
-    assert 0 in scene.motion.instances
-    lines = [w for w in scene.warnings.summary() if "emissive mesh moving" in w]
-    assert len(lines) == (1 if emissive else 0), lines
-    if emissive:
-        assert "/sq" in lines[0]
+    assert scene.motion.instances and not [w for w in scene.warnings.summary() if "emissive" in w]
+    glow = next(m for m in scene.materials if m.is_emissive)
+    film = render(scene, RenderSettings(width=W, height=H, spp=512, integrator=integrator, max_depth=2, aovs=AOVS))
+    assert "on  moving_lights" in film.metadata["features"]
+    want = small_emitter_floor_radiance(float(glow.emissive_color[0]) * 0.04, 3.0, -4.0, 4.0)
+    y = 8.0 - UNITS_PER_PX * (np.arange(H) + 0.5)
+    floor = np.abs(y) > 0.75  # rows away from the square's own (black) streak
+    got = film.beauty[floor, :, 0]
+    np.testing.assert_allclose(got.mean(axis=0), want[floor].mean(axis=0), rtol=0.04)
+    assert np.median(np.abs(got / want[floor] - 1.0)) < 0.04
+    assert abs(got.mean() / want[floor].mean() - 1.0) < 0.015
+
+
+def test_deforming_emissive_mesh_is_reported(tmp_path):
+    """An emissive mesh whose points are time-sampled: rays see it deform, its next-event light keeps
+    its render-time shape: one warning names it."""
+    from warp_rt.usd import load_stage
+
+    scene = load_stage(make_moving_emitter_stage(tmp_path / "d.usda", 0.0, deform=True), time=0.0)
+    assert scene.motion.prototypes
+    lines = [w for w in scene.warnings.summary() if "emissive mesh deforming" in w]
+    assert len(lines) == 1 and "/glow" in lines[0], lines
 
 
 def test_nested_moving_instancer_is_reported(tmp_path):

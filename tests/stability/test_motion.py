@@ -147,3 +147,35 @@ def test_moving_light_beyond_float32_is_unblurred_with_a_warning(tmp_path):
 
 def test_nan_in_a_moving_light_transform_is_refused(tmp_path, capsys):
     assert_cli_refuses([write_moving_light(tmp_path, t1="(nan, 0, 3)"), "--time", "0"], capsys, tmp_path, "/lamp")
+
+
+GLOW = ('def Mesh "glow" (\n    prepend apiSchemas = ["MaterialBindingAPI"]\n) {{\n'
+        '    point3f[] points = [(-0.5, -0.5, 0), (-0.5, 0.5, 0), (0.5, 0.5, 0), (0.5, -0.5, 0)]\n'
+        '    int[] faceVertexCounts = [4]\n    int[] faceVertexIndices = [0, 1, 2, 3]\n'
+        '    uniform token subdivisionScheme = "none"\n    rel material:binding = </glow_mat>\n'
+        '    double3 xformOp:translate.timeSamples = {{0: (0, 0, 3), 1: {t1}}}\n'
+        '    float xformOp:rotateX.timeSamples = {{0: 0, 1: {rot}}}\n'
+        '    double3 xformOp:scale.timeSamples = {{0: (1, 1, 1), 1: {s1}}}\n'
+        '    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX", "xformOp:scale"]\n}}\n'
+        'def Material "glow_mat" {{\n    token outputs:surface.connect = </glow_mat/pbr.outputs:surface>\n'
+        '    def Shader "pbr" {{\n        uniform token info:id = "UsdPreviewSurface"\n'
+        '        color3f inputs:emissiveColor = (20, 20, 20)\n        color3f inputs:diffuseColor = (0, 0, 0)\n'
+        '        token outputs:surface\n    }}\n}}\n')
+
+
+@pytest.mark.parametrize("case", [
+    dict(rot=180.0), dict(t1="(1e20, 0, 3)"), dict(s1="(0, 0, 0)"), dict(s1="(1e-20, 1e20, 1)"),
+])
+def test_hard_moving_emissive_mesh_cases_are_finite(case, tmp_path):
+    """An emissive quad moving over the shutter (its emitter rows posed per sample, device.motion.emitter_at)
+    with degenerate keys: finite, non-negative images from NEE and MIS, the same for one and two threads."""
+    path = tmp_path / "g.usda"
+    body = GLOW.format(t1=case.get("t1", "(2, 0, 3)"), rot=case.get("rot", 0.0), s1=case.get("s1", "(1, 1, 1)"))
+    path.write_text(stage_text(CAMERA.format(open=0.0, close=1.0, extra="") + FLOOR + body))
+    scene = load_stage(str(path), time=0.0)
+    for integrator in ("raycast", "path"):
+        films = [render(scene, RenderSettings(width=12, height=8, spp=4, integrator=integrator, threads=n,
+                                              aovs=("distance_to_camera", "instance_id"))) for n in (1, 2)]
+        assert "on  moving_lights" in films[0].metadata["features"], case
+        assert np.all(np.isfinite(films[0].beauty)) and np.all(films[0].beauty >= 0.0), (case, integrator)
+        np.testing.assert_array_equal(films[0].beauty, films[1].beauty)

@@ -198,10 +198,23 @@ def motion_features(scene, settings) -> tuple[dict[str, bool], dict[str, str]]:
         on["rolling_shutter"] = True
         reasons["rolling_shutter"] = (f"{what}, {shutter.scan_order.name.lower()} scan, "
                                       f"{shutter.line_time:g} time codes per line")
-    if lights and (on.get("motion_blur") or on.get("rolling_shutter")):
+    glowing = _moving_emitters(scene, motion)
+    if (lights or glowing) and (on.get("motion_blur") or on.get("rolling_shutter")):
         on["moving_lights"] = True
-        reasons["moving_lights"] = f"{len(lights)} light(s) moving over the shutter: " + ", ".join(sorted(lights)[:3])
+        reasons["moving_lights"] = ", ".join(
+            ([f"{len(lights)} light(s) moving over the shutter: " + ", ".join(sorted(lights)[:3])] if lights else [])
+            + ([f"{glowing} moving emissive mesh placement(s)"] if glowing else []))
     return on, reasons
+
+
+def _moving_emitters(scene, motion) -> int:
+    """How many moving mesh placements have emissive triangles (their emitter rows are posed per sample)."""
+    from ..lights.emissive_triangles import prototype_emits
+
+    protos = getattr(scene, "prototypes", ())
+    materials = getattr(scene, "materials", ())
+    return sum(1 for row in motion.instances
+               if prototype_emits(protos[int(scene.instances.prototype[row])], materials))
 
 
 def add_motion_arguments(parser) -> None:

@@ -14,7 +14,7 @@ from .camera import CameraRay
 from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
 from .traverse import (normal_to_world, object_closest_hit, object_occludes, resolve_surface, scene_intersect,
                        scene_occluded)
-from .types import OBJ_MESH, CameraData, Hit, LightData, MotionData, SceneData, Surface
+from .types import OBJ_MESH, CameraData, EmitterData, Hit, LightData, MotionData, SceneData, Surface
 
 _OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
 _OFFSET_ABS = wp.constant(RAY_OFFSET_ABSOLUTE)
@@ -109,6 +109,26 @@ def light_at(scene: wp.ref[SceneData], light: LightData, time: float) -> LightDa
         out.axis_x = wp.vec3(m[0, 0], m[1, 0], m[2, 0])
         out.axis_y = wp.vec3(m[0, 1], m[1, 1], m[2, 1])
         out.axis_z = wp.vec3(m[0, 2], m[1, 2], m[2, 2])
+    return out
+
+
+@wp.func
+def emitter_at(scene: wp.ref[SceneData], em: EmitterData, time: float) -> EmitterData:
+    """An emissive triangle's row where its object is at ``time`` (itself when the object is static): the
+    render-time world triangle carried by key_transform(time) * world_to_object(render time); area and
+    normal recomputed as ``upload.emitters.emitter_rows`` makes them (the unit cross of the world edges)."""
+    first = scene.motion.obj_key_first[em.obj]
+    if first < 0:
+        return em
+    m = key_transform(scene.motion, first, scene.motion.obj_key_count[em.obj], time) * \
+        scene.geom.obj_world_to_object[em.obj]
+    out = em
+    out.v0 = wp.transform_point(m, em.v0)
+    out.e1 = wp.transform_vector(m, em.e1)
+    out.e2 = wp.transform_vector(m, em.e2)
+    c = wp.cross(out.e1, out.e2)
+    out.area = 0.5 * wp.length(c)
+    out.normal = wp.normalize(c)
     return out
 
 

@@ -154,6 +154,7 @@ class EmitterData:
     area: float
     radiance: wp.vec3
     double_sided: int
+    obj: int  # object row of its placement: a moving one poses the row (device.motion.emitter_at)
 
 
 @wp.struct

@@ -194,7 +194,7 @@ def make_path_trace(features: Features):
                     if wp.max(mat.emissive) > 0.0:
                         w = float(1.0)
                         if prev_pdf > 0.0:
-                            pdf_l = emitter_hit_pdf(scene, hit.obj, hit.face, prev_p, d, hit.t)
+                            pdf_l = emitter_hit_pdf(scene, hit.obj, hit.face, prev_p, d, hit.t, time)
                             if pdf_l > 0.0:
                                 w = power_heuristic(prev_pdf, pdf_l)
                         radiance = radiance + wp.cw_mul(beta, mat.emissive) * w

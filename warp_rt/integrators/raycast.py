@@ -17,7 +17,7 @@ from ..device.materials import make_hit_surface_at, make_surface_material
 from ..device.traverse import face_forward, resolve_surface
 from ..device.types import CameraData, Hit, SceneData
 from ..lights.dome import environment_radiance
-from ..lights.emissive_triangles import emitter_irradiance_unshadowed
+from ..lights.emissive_triangles import make_emitter_ops
 from ..lights.linking import light_illuminates
 from ..lights.registry import dispatch_for
 from ..device.record import FLAG_MISS, SEG_CAMERA, RayRecord, record_segment
@@ -43,6 +43,7 @@ def make_raycast_trace(features: Features):
     surface_material = make_surface_material(features.textures)
     hit_surface = make_hit_surface_at(features.textures, features.timed)
     light_irradiance = dispatch_for(features).irradiance
+    emitter_irradiance = make_emitter_ops(features.moving_lights).irradiance
 
     @wp.func
     def shade(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int, time: float) -> wp.vec4:
@@ -76,7 +77,7 @@ def make_raycast_trace(features: Features):
             if wp.static(f.emission):
                 e = wp.vec3(0.0, 0.0, 0.0)
                 for ei in range(scene.light.num_emitters):
-                    e = e + emitter_irradiance_unshadowed(scene.light.emitters[ei], s.p, n)
+                    e = e + emitter_irradiance(scene, ei, s.p, n, time)
                 c = c + wp.cw_mul(mat.diffuse, e) * (1.0 / wp.pi)
             if wp.static(f.environment):
                 c = c + wp.cw_mul(mat.diffuse, scene.env.background)

@@ -59,7 +59,7 @@ from ..device.record import (
 from ..features import Features
 from ..lights.common import LightSample
 from ..lights.dome import environment_radiance
-from ..lights.emissive_triangles import sample_emitter
+from ..lights.emissive_triangles import make_emitter_ops
 from ..lights.registry import ALL_KINDS, DELTA_CAPABLE_KINDS, dispatch_for, make_light_dispatch
 from ..lights.hits import make_lights_met
 from ..lights.linking import light_illuminates, make_shadow_occluded
@@ -126,6 +126,7 @@ def make_whitted_trace(features: Features):
     fixed_kinds = DELTA_CAPABLE_KINDS if features.shadows else ALL_KINDS
     delta_sample_li = make_light_dispatch(fixed_kinds, features.textures, features.light_shaping,
                                           features.moving_lights).sample_li
+    sample_emitter = make_emitter_ops(features.moving_lights).sample
     bsdf = make_bsdf(features)
     lobes_spec = wp.constant(int(FLAG_DIFFUSE) | int(FLAG_GLOSSY))
 
@@ -203,7 +204,7 @@ def make_whitted_trace(features: Features):
             if scene.light.num_emitters > 0:
                 share = weight / float(shadow_samples)
                 for k in range(shadow_samples):
-                    ls = sample_emitter(scene, s.p, wp.randf(rng), wp.randf(rng), wp.randf(rng))
+                    ls = sample_emitter(scene, s.p, wp.randf(rng), wp.randf(rng), wp.randf(rng), tr.time)
                     cos_n = wp.dot(n, ls.wi)
                     if cos_n > 0.0 and ls.pdf > 0.0 and wp.max(ls.li) > 0.0:
                         lobes = int(FLAG_DIFFUSE)

@@ -7,8 +7,13 @@ UsdLux tag: the light sampler treats all rows as one group.
 
 from __future__ import annotations
 
+import functools
+from typing import NamedTuple
+
+import numpy as np
 import warp as wp
 
+from ..device.motion import emitter_at
 from ..device.types import EmitterData, SceneData
 from .common import LightSample, area_to_solid_angle, null_sample
 
@@ -46,8 +51,19 @@ def find_emitter(scene: wp.ref[SceneData], u: float) -> int:
 
 
 @wp.func
+def sample_emitter_row(em: EmitterData, prob: float, p: wp.vec3, u1: float, u2: float) -> LightSample:
+    """A uniform point on emitter row ``em`` picked with probability ``prob``: pdf_w = prob d^2 / (area |cos|)."""
+    if prob <= 0.0 or em.area <= 0.0:
+        return null_sample(p)  # only when every emitter has zero power (or a degenerate row)
+    su = wp.sqrt(u1)
+    q = em.v0 + em.e1 * (su * (1.0 - u2)) + em.e2 * (su * u2)
+    return area_to_solid_angle(p, q, em.normal, prob / em.area, em.radiance, em.double_sided)
+
+
+@wp.func
 def sample_emitter(scene: wp.ref[SceneData], p: wp.vec3, u_select: float, u1: float, u2: float) -> LightSample:
-    """Sample an emissive triangle by power (emitter_cdf), then a uniform point on it.
+    """Sample an emissive triangle by power (emitter_cdf), then a uniform point on it (the rows as uploaded,
+    at the render time; ``make_emitter_ops`` for moving ones).
 
     The pdf includes the selection probability: pdf_w = p_select * d^2 / (area * |cos|).
     The emitter row picked is ``find_emitter(scene, u_select)``.
@@ -55,13 +71,7 @@ def sample_emitter(scene: wp.ref[SceneData], p: wp.vec3, u_select: float, u1: fl
     i = find_emitter(scene, u_select)
     if i < 0:
         return null_sample(p)
-    em = scene.light.emitters[i]
-    prob = emitter_select_prob(scene, i)
-    if prob <= 0.0 or em.area <= 0.0:
-        return null_sample(p)  # only when every emitter has zero power (or a degenerate row)
-    su = wp.sqrt(u1)
-    q = em.v0 + em.e1 * (su * (1.0 - u2)) + em.e2 * (su * u2)
-    return area_to_solid_angle(p, q, em.normal, prob / em.area, em.radiance, em.double_sided)
+    return sample_emitter_row(scene.light.emitters[i], emitter_select_prob(scene, i), p, u1, u2)
 
 
 @wp.func
@@ -145,3 +155,56 @@ def emitter_irradiance_unshadowed(em: EmitterData, p: wp.vec3, n: wp.vec3) -> wp
     # which side of the horizon the triangle lies: positive when above, once oriented
     e = wp.max(0.5 * s * wp.sign(facing), 0.0)
     return em.radiance * e
+
+
+class EmitterOps(NamedTuple):
+    """What integrators call on the emitter table at a camera sample's ``time`` (all ``wp.func``):
+
+    * ``sample(scene, p, u_select, u1, u2, time) -> LightSample`` (sample_emitter);
+    * ``pdf(scene, em_index, p, wi, t_hit, time) -> float`` (emitter_pdf);
+    * ``irradiance(scene, i, p, n, time) -> vec3`` (emitter_irradiance_unshadowed of row i).
+
+    Compiled with ``moving`` (``Features.moving_lights``), a row whose object moves over the shutter is
+    posed at ``time`` first (``device.motion.emitter_at``); the choice among rows keeps the render-time
+    powers (any fixed choice is unbiased: the pdf uses the same probabilities)."""
+
+    sample: object
+    pdf: object
+    irradiance: object
+
+
+@functools.cache
+def make_emitter_ops(moving: bool = False) -> EmitterOps:
+    """The emitter operations with or without the posing of moving rows."""
+
+    @wp.func
+    def row_at(scene: wp.ref[SceneData], i: int, time: float) -> EmitterData:
+        if wp.static(moving):
+            return emitter_at(scene, scene.light.emitters[i], time)
+        return scene.light.emitters[i]
+
+    @wp.func
+    def sample(scene: wp.ref[SceneData], p: wp.vec3, u_select: float, u1: float, u2: float,
+               time: float) -> LightSample:
+        i = find_emitter(scene, u_select)
+        if i < 0:
+            return null_sample(p)
+        return sample_emitter_row(row_at(scene, i, time), emitter_select_prob(scene, i), p, u1, u2)
+
+    @wp.func
+    def pdf(scene: wp.ref[SceneData], em_index: int, p: wp.vec3, wi: wp.vec3, t_hit: float, time: float) -> float:
+        if em_index < 0 or em_index >= scene.light.num_emitters:
+            return 0.0
+        return emitter_pdf(row_at(scene, em_index, time), emitter_select_prob(scene, em_index), p, wi, t_hit)
+
+    @wp.func
+    def irradiance(scene: wp.ref[SceneData], i: int, p: wp.vec3, n: wp.vec3, time: float) -> wp.vec3:
+        return emitter_irradiance_unshadowed(row_at(scene, i, time), p, n)
+
+    return EmitterOps(sample, pdf, irradiance)
+
+
+def prototype_emits(proto, materials) -> bool:
+    """Host: whether any triangle of the mesh prototype ``proto`` has an emissive material."""
+    mats = np.asarray(proto.triangle_materials, np.int64)
+    return bool(len(mats)) and any(materials[int(m)].is_emissive for m in np.unique(mats) if 0 <= m < len(materials))

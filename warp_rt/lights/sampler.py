@@ -13,7 +13,7 @@ import warp as wp
 from ..device.types import SceneData
 from ..features import Features
 from .dome import EnvSample, environment_pdf, environment_sample, portal_pdf, portal_sample
-from .emissive_triangles import emitter_pdf, emitter_row, sample_emitter
+from .emissive_triangles import emitter_row, make_emitter_ops
 from .registry import dispatch_for
 
 #: A fresh uniform is recovered from the group choice's remainder; kept below 1.
@@ -50,14 +50,16 @@ def make_light_sampler(features: Features):
     * ``light_hit_pdf(scene, k, p, wi, time) -> float``: full pdf (choice included) with which
       sample_li would have produced wi toward UsdLux light k (for MIS of a BSDF ray);
 
-    ``time`` is the camera sample's (where a moving light is: ``Features.moving_lights``).
-    * ``emitter_hit_pdf(scene, obj, face, p, wi, t_hit) -> float``: the same for the
+    ``time`` is the camera sample's (where a moving light or emissive mesh is: ``Features.moving_lights``).
+    * ``emitter_hit_pdf(scene, obj, face, p, wi, t_hit, time) -> float``: the same for the
       emissive triangle a ray hit (0 if it is no emitter row);
     * ``environment_hit_pdf(scene, p, wi) -> float``: the same for the dome (through its portals, if any).
     """
     f = features
     lights = dispatch_for(features)
     light_sample_li, light_pdf_li, light_delta = lights.sample_li, lights.pdf_li, lights.is_delta
+    emitters = make_emitter_ops(bool(getattr(features, "moving_lights", False)))
+    sample_emitter, emitter_pdf = emitters.sample, emitters.pdf
     one_minus_ulp = wp.constant(ONE_MINUS_ULP)
 
     @wp.func
@@ -106,7 +108,7 @@ def make_light_sampler(features: Features):
         if wp.static(f.emission):
             if scene.light.num_emitters > 0:
                 if g == 0:
-                    ls = sample_emitter(scene, p, u_sel, u1, u2)
+                    ls = sample_emitter(scene, p, u_sel, u1, u2, time)
                     out.wi = ls.wi
                     out.li = ls.li
                     out.pdf = ls.pdf
@@ -134,8 +136,9 @@ def make_light_sampler(features: Features):
         return choice_prob(scene) * light_pdf_li(scene, k, p, wi, time)
 
     @wp.func
-    def emitter_hit_pdf(scene: wp.ref[SceneData], obj: int, face: int, p: wp.vec3, wi: wp.vec3, t_hit: float) -> float:
-        return choice_prob(scene) * emitter_pdf(scene, emitter_row(scene, obj, face), p, wi, t_hit)
+    def emitter_hit_pdf(scene: wp.ref[SceneData], obj: int, face: int, p: wp.vec3, wi: wp.vec3, t_hit: float,
+                        time: float) -> float:
+        return choice_prob(scene) * emitter_pdf(scene, emitter_row(scene, obj, face), p, wi, t_hit, time)
 
     @wp.func
     def environment_hit_pdf(scene: wp.ref[SceneData], p: wp.vec3, wi: wp.vec3) -> float:

@@ -98,6 +98,7 @@ def emitter_rows(scene: Scene, inst_rows: np.ndarray, ranks: list[np.ndarray]) -
             row.area = float(area)
             row.radiance = wp.vec3(*mat.emissive_color)
             row.double_sided = int(proto.double_sided)
+            row.obj = j
             rows.append(row)
             power.append(area * np.mean(mat.emissive_color) * (2.0 if proto.double_sided else 1.0))
     cdf = np.cumsum(power, dtype=np.float64)

@@ -121,8 +121,7 @@ def _load_stage(path: str, time: float | None, options: StageOptions, session_la
         warnings.add(DEFAULT_LIGHT_WARNING if options.default_light else NO_LIGHT_WARNING, "/")
     motion = read_motion(stage, tc, placed.prototypes, placed.instances, placed.instance_paths, placed.shapes,
                          cameras, warnings, lights=lights)
-    warn_moving_emitters(motion, placed.prototypes, placed.instances, placed.instance_paths, materials.materials,
-                         warnings)
+    warn_moving_emitters(motion, placed.prototypes, materials.materials, warnings)
     scene = Scene(
         source=str(path),
         time=float(tc.GetValue()),

@@ -214,31 +214,20 @@ def read_motion(stage: Usd.Stage, time: Usd.TimeCode, prototypes, instances, ins
     return motion
 
 
-def warn_moving_emitters(motion: SceneMotion | None, prototypes, instances, instance_paths, materials,
-                         warnings: WarningLog) -> None:
-    """One warning per emissive mesh that moves or deforms over the shutter: rays see it where it is at
-    their time, but its next-event samples (the emitter table, world space at the render time) come from
-    its render-time pose."""
-    if motion is None or not (motion.instances or motion.prototypes):
-        return
-    emissive = np.array([m.is_emissive for m in materials], bool)
+def warn_moving_emitters(motion: SceneMotion | None, prototypes, materials, warnings: WarningLog) -> None:
+    """One warning per emissive mesh that deforms over the shutter: rays see its vertices move, but its
+    next-event samples (the emitter table, world space at the render time) keep their render-time shape.
+    A rigidly moving one is posed per sample instead (``device.motion.emitter_at``)."""
+    from ..lights.emissive_triangles import prototype_emits
 
-    def emits(proto) -> bool:
-        mats = np.asarray(proto.triangle_materials, np.int64)
-        return bool(len(mats) and len(emissive) and emissive[mats[mats < len(emissive)]].any())
-
-    for row in sorted(motion.instances):
-        proto = prototypes[int(instances.prototype[row])]
-        if emits(proto):
-            warnings.add(MOVING_EMITTER_WARNING, instance_paths.get(int(instances.instance_id[row]), (proto.path,))[0])
-    for index in sorted(motion.prototypes):
-        if emits(prototypes[index]):
-            warnings.add(MOVING_EMITTER_WARNING, prototypes[index].path)
+    for index in sorted(motion.prototypes if motion is not None else ()):
+        if prototype_emits(prototypes[index], materials):
+            warnings.add(DEFORMING_EMITTER_WARNING, prototypes[index].path)
 
 
 #: What warn_moving_emitters reports.
-MOVING_EMITTER_WARNING = ("emissive mesh moving over the shutter: rays see it move, its next-event light comes "
-                          "from its render-time pose")
+DEFORMING_EMITTER_WARNING = ("emissive mesh deforming over the shutter: rays see it deform, its next-event light "
+                             "keeps its render-time shape")
 
 
 def _instancer_moves(pi: UsdGeom.PointInstancer, t0: float) -> bool:
