@@ -233,6 +233,11 @@ class MeshPrototype:
     def num_triangles(self) -> int:
         return int(self.triangles.shape[0])
 
+    def emits(self, materials) -> bool:
+        """Whether any of its triangles has an emissive material (of ``materials``, Scene.materials)."""
+        mats = np.unique(np.asarray(self.triangle_materials, np.int64))
+        return any(materials[int(m)].is_emissive for m in mats if 0 <= m < len(materials))
+
 
 @dataclass(frozen=True, eq=False)
 class Instances:

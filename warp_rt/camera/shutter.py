@@ -209,12 +209,9 @@ def motion_features(scene, settings) -> tuple[dict[str, bool], dict[str, str]]:
 
 def _moving_emitters(scene, motion) -> int:
     """How many moving mesh placements have emissive triangles (their emitter rows are posed per sample)."""
-    from ..lights.emissive_triangles import prototype_emits
-
     protos = getattr(scene, "prototypes", ())
     materials = getattr(scene, "materials", ())
-    return sum(1 for row in motion.instances
-               if prototype_emits(protos[int(scene.instances.prototype[row])], materials))
+    return sum(1 for row in motion.instances if protos[int(scene.instances.prototype[row])].emits(materials))
 
 
 def add_motion_arguments(parser) -> None:

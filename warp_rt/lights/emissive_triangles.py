@@ -10,7 +10,6 @@ from __future__ import annotations
 import functools
 from typing import NamedTuple
 
-import numpy as np
 import warp as wp
 
 from ..device.motion import emitter_at
@@ -202,9 +201,3 @@ def make_emitter_ops(moving: bool = False) -> EmitterOps:
         return emitter_irradiance_unshadowed(row_at(scene, i, time), p, n)
 
     return EmitterOps(sample, pdf, irradiance)
-
-
-def prototype_emits(proto, materials) -> bool:
-    """Host: whether any triangle of the mesh prototype ``proto`` has an emissive material."""
-    mats = np.asarray(proto.triangle_materials, np.int64)
-    return bool(len(mats)) and any(materials[int(m)].is_emissive for m in np.unique(mats) if 0 <= m < len(materials))

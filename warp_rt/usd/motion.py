@@ -218,10 +218,8 @@ def warn_moving_emitters(motion: SceneMotion | None, prototypes, materials, warn
     """One warning per emissive mesh that deforms over the shutter: rays see its vertices move, but its
     next-event samples (the emitter table, world space at the render time) keep their render-time shape.
     A rigidly moving one is posed per sample instead (``device.motion.emitter_at``)."""
-    from ..lights.emissive_triangles import prototype_emits
-
     for index in sorted(motion.prototypes if motion is not None else ()):
-        if prototype_emits(prototypes[index], materials):
+        if prototypes[index].emits(materials):
             warnings.add(DEFORMING_EMITTER_WARNING, prototypes[index].path)
 
 
