@@ -282,6 +282,13 @@ def test_12_negative_focus_tint_is_clamped_with_a_warning(tmp_path):
         assert film.beauty[..., 2].max() > 0.0  # lit (the blue channel of the tint)
 
 
+#: A unit sphere and a camera whose shutter is open over [0, 1] (the motion findings 13 and 14).
+BALL_UNDER_SHUTTER_CAMERA = ('def Sphere "ball" {\n}\n'
+                             'def Camera "cam" {\n    double shutter:open = 0\n    double shutter:close = 1\n'
+                             '    double3 xformOp:translate = (0, 0, 10)\n'
+                             '    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
+
+
 def test_13_motion_keys_beyond_float32_are_not_blurred(tmp_path):
     """A sphere placed at (3e38, 3e38, 0), its pose at the render time within float32, spun about Z over the
     camera's shutter: the key at 45 degrees puts it at 4.2e38, and uploading the motion table cast that to
@@ -290,9 +297,7 @@ def test_13_motion_keys_beyond_float32_are_not_blurred(tmp_path):
     body = ('def Points "pts" {\n    point3f[] points = [(3e38, 3e38, 0)]\n    float[] widths = [1]\n'
             '    float xformOp:rotateZ.timeSamples = {\n        0: 0,\n        0.5: 45,\n        1: 90,\n    }\n'
             '    uniform token[] xformOpOrder = ["xformOp:rotateZ"]\n}\n'
-            'def Sphere "ball" {\n}\n'
-            'def Camera "cam" {\n    double shutter:open = 0\n    double shutter:close = 1\n'
-            '    double3 xformOp:translate = (0, 0, 10)\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
+            + BALL_UNDER_SHUTTER_CAMERA)
     scene = warp_rt.load_stage(write(tmp_path, body), time=0.0)
     assert_one_warning(scene, "beyond the float32 range: not motion blurred", "/pts")
     build_without_raw_warnings(scene)
@@ -307,9 +312,7 @@ def test_14_singular_moving_light_is_not_blurred(tmp_path, prim):
             '    double3 xformOp:translate.timeSamples = {\n        0: (0, 0, 3),\n        1: (1, 0, 3),\n    }\n'
             '    double3 xformOp:scale = (0, -1, 0.5)\n'
             '    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:scale"]\n}\n'
-            'def Sphere "ball" {\n}\n'
-            'def Camera "cam" {\n    double shutter:open = 0\n    double shutter:close = 1\n'
-            '    double3 xformOp:translate = (0, 0, 10)\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
+            + BALL_UNDER_SHUTTER_CAMERA)
     scene = warp_rt.load_stage(write(tmp_path, body), time=0.0)
     assert_one_warning(scene, "transform singular at the render time: not motion blurred", "/lamp")
     assert scene.motion is None or not scene.motion.lights

@@ -133,9 +133,8 @@ def build_emitters(scene: Scene, data: SceneData, inst_rows: np.ndarray, n_shape
     data.light.ies_table = device_array(np.concatenate([table, link_bits]), float, device, keep)
     portals = portal_rows(scene.lights)  # after the lights: lights[num_lights:]
     data.light.num_portals = len(portals)
-    moving = {l.path: scene.motion.lights[l.path] for l in bounded
-              if light_keys and l.path in light_keys and scene.motion is not None}
-    lo, hi, rows, unbounded = light_hit_tables(bounded, moving)
+    # the boxes sweep the keys just uploaded for the device (light_keys: the moving lights' paths)
+    lo, hi, rows, unbounded = light_hit_tables(bounded, {p: scene.motion.lights[p] for p in (light_keys or {})})
     data.light.num_bounded_lights = len(rows)
     data.light.light_bvh_rows = device_array(rows, int, device, keep)
     data.light.num_unbounded_lights = len(unbounded)
