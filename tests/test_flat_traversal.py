@@ -1,7 +1,7 @@
 """The flattened world-space BVH (``SceneData.geom.flat_mesh``) answers as the two-level traversal.
 
 A static scene of a few mesh objects is also uploaded as one world-space mesh
-(upload.geometry.flat_world_mesh); scene_intersect and scene_occluded then make one query.
+(upload.geometry.flat_world_mesh); the scene query's intersect and occluded then make one mesh query.
 Every ray must report the same object, prototype triangle, world normal and (within the
 rounding of a world-space against an object-space test) the same t and barycentrics as the
 per-object traversal, mirrored and scaled placements included.
@@ -14,10 +14,14 @@ import pytest
 import warp as wp
 
 import warp_rt
-from warp_rt.device.traverse import normal_to_world, scene_intersect, scene_occluded
+from warp_rt.device.query import STATIC_QUERY
+from warp_rt.device.traverse import normal_to_world
 from warp_rt.device.types import SceneData
 from warp_rt.upload import build_device_scene
 from warp_rt.upload.geometry import FLAT_MAX_OFFSET_DIAGONALS, flat_mesh_allowed
+
+scene_intersect = STATIC_QUERY.intersect
+scene_occluded = STATIC_QUERY.occluded
 
 MIRRORED = """#usda 1.0
 (
@@ -58,13 +62,13 @@ def _probe(scene: SceneData, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.ve
            obj: wp.array(dtype=int), face: wp.array(dtype=int), tuv: wp.array(dtype=wp.vec3),
            n: wp.array(dtype=wp.vec3), blocked: wp.array(dtype=int)):
     i = wp.tid()
-    h = scene_intersect(scene, o[i], d[i], t_max[i])
+    h = scene_intersect(scene, o[i], d[i], t_max[i], 0.0)
     obj[i] = h.obj
     face[i] = h.face
     tuv[i] = wp.vec3(h.t, h.u, h.v)
     if h.obj >= 0:
         n[i] = normal_to_world(scene.geom.obj_world_to_object[h.obj], h.n_obj)
-    blocked[i] = int(scene_occluded(scene, o[i], d[i], t_max[i]))
+    blocked[i] = int(scene_occluded(scene, o[i], d[i], t_max[i], 0.0, -1))
 
 
 def _rays(scene, n: int, seed: int):

@@ -23,8 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "warp_rt"
 
 #: Top-level host functions allowed in device/: Warp's one-time initialisation, and the generator of
-#: the Sobol direction numbers the sampler embeds as a constant (run once at import).
-DEVICE_HOST_EXCEPTIONS = {("__init__.py", "init_warp"), ("sobol.py", "sobol_directions")}
+#: the Sobol direction numbers the sampler embeds as a constant (run once at import), and the named tuple
+#: of the scene query's three functions (device.query.make_scene_query returns it).
+DEVICE_HOST_EXCEPTIONS = {("__init__.py", "init_warp"), ("sobol.py", "sobol_directions"), ("query.py", "SceneQuery")}
 
 WP_DECORATORS = ("wp.func", "wp.kernel", "wp.struct")
 

@@ -291,6 +291,43 @@ def test_moving_occluder_shadow_blurs_like_the_occluder(tmp_path, integrator):
         assert abs(ramp_width(dark[::-1][: W // 2]) - want) < 1.0, name
 
 
+@pytest.mark.parametrize("integrator", ["whitted", "path"])
+def test_shadow_linked_light_blurs_the_shadow_of_a_moving_occluder(tmp_path, integrator):
+    """Shadow links and motion compose in the one scene query: the sun's shadow link leaves out a static
+    ghost quad (its shadow is absent), and the moving bar's shadow under that linked light still has the
+    edge ramp of the bar's displacement (time-averaged), not the sharp shadow of its render-time pose."""
+    from pxr import Sdf, UsdLux
+
+    from warp_rt.renderer import render
+    from warp_rt.usd import load_stage
+
+    d_units = 3.0  # 6 px over the shutter
+    path = make_shadow_stage(tmp_path / "linked_shadow.usda", d_units)
+    stage = Usd.Stage.Open(path)
+    # off the frame (y < -8), its shadow would fall on the floor at x in [7, 11], y in [-6, -4]
+    grey_quad(stage, "/ghost", [(7, -11, 5), (11, -11, 5), (11, -9, 5), (7, -9, 5)], 0.0)
+    shadow_link = UsdLux.LightAPI(stage.GetPrimAtPath("/sun")).GetShadowLinkCollectionAPI()
+    shadow_link.GetExcludesRel().AddTarget(Sdf.Path("/ghost"))
+    stage.GetRootLayer().Save()
+    scene = load_stage(path, time=0.0)
+    film = render(scene, RenderSettings(width=W, height=H, spp=64, integrator=integrator, max_depth=2,
+                                        aovs=AOVS))
+    assert "on  motion_blur" in film.metadata["features"]
+    assert "on  light_linking" in film.metadata["features"]
+    lum = film.beauty[..., :3].mean(axis=-1)
+    lit = np.median(lum[:4])  # rows y > 6: the lit floor
+    assert lit > 0.05
+    y = 8.0 - UNITS_PER_PX * (np.arange(H) + 0.5)  # row centres
+    x = -12.0 + UNITS_PER_PX * (np.arange(W) + 0.5)  # column centres
+    ghost_shadow = lum[np.ix_((y > -5.5) & (y < -4.5), (x > 7.5) & (x < 10.5))]
+    assert np.abs(ghost_shadow / lit - 1.0).max() < 0.1  # left out of the sun's shadow link: lit floor
+    shadow = 1.0 - lum[(y > -0.5) & (y < 1.5)].mean(axis=0) / lit  # the bar's shadow, y in (-1, 2)
+    assert shadow.max() > 0.9
+    want = d_units / UNITS_PER_PX
+    assert abs(ramp_width(shadow[: W // 2]) - want) < 1.0, ramp_width(shadow[: W // 2])
+    assert abs(ramp_width(shadow[::-1][: W // 2]) - want) < 1.0, ramp_width(shadow[::-1][: W // 2])
+
+
 def make_instancer_stage(path, positions=None, velocities=None, tcps=24.0):
     """make_stage's camera over a PointInstancer of one square (side 6) with time-sampled ``positions``
     ({time: [(x, y, z), ...]}) or positions at 0 plus ``velocities`` [units per second]."""

@@ -17,13 +17,15 @@ from warp_rt.device import init_warp
 from warp_rt.upload import build_device_scene
 from warp_rt.raycast_api import mesh_scene
 from warp_rt.device.textures import sample_texture
-from warp_rt.device.traverse import scene_occluded
+from warp_rt.device.query import STATIC_QUERY
 from warp_rt.device.types import SceneData
 from warp_rt.renderer import render
 from warp_rt.scene import Camera, Material, Projection, Texture, TextureBinding, WrapMode
 from warp_rt.settings import RenderSettings
 from warp_rt.usd import load_stage
 from warp_rt.usd.textures import decode_image, to_linear
+
+scene_occluded = STATIC_QUERY.occluded
 
 ASSETS = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets"
 F = Sdf.ValueTypeNames
@@ -507,7 +509,7 @@ def test_opacity_texture_cutouts_let_rays_through(tmp_path):
 def _shadow_kernel(scene: SceneData, o: wp.array(dtype=wp.vec3), out: wp.array(dtype=int)):
     i = wp.tid()
     # toward -Z, stopping before the back quad (z = -1): only the textured quad can block
-    out[i] = wp.where(scene_occluded(scene, o[i], wp.vec3(0.0, 0.0, -1.0), 1.5), 1, 0)
+    out[i] = wp.where(scene_occluded(scene, o[i], wp.vec3(0.0, 0.0, -1.0), 1.5, 0.0, -1), 1, 0)
 
 
 def test_texture_colour_beyond_unit_range_is_clamped(tmp_path):

@@ -11,7 +11,7 @@ set of CPU compiler flags (``wp.config.cpu_compiler_flags``, Warp's default ``-m
 Warp's ``fast_math`` option is ignored on the CPU, so fast math is measured through the flags), and
 with ``--noinline`` for each set of device functions compiled as calls instead of inlined
 (``@wp.func(inline=False)``, Warp's ``noinline`` hint, set on the functions as they are defined):
-``traversal`` (scene_intersect / scene_occluded and their timed twins, inlined at 3-4 call sites
+``traversal`` (the scene query's intersect / occluded and its object loop, inlined at 3-4 call sites
 each) or ``all`` (every warp_rt device function without an inline hint of its own).
 
     python tools/bench_compile.py                         # default level, README command
@@ -43,7 +43,7 @@ import warp as wp
 cache, level, flags, noinline = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
 if noinline != "none":
     from warp._src import context as _ctx
-    _TRAVERSAL = {"scene_intersect", "scene_occluded", "scene_intersect_at", "scene_occluded_at"}
+    _TRAVERSAL = {"intersect", "occluded", "object_loop"}  # the scene query (warp_rt.device.query)
     _init = _ctx.Function.__init__
     def _no_inline(self, *a, **kw):
         _init(self, *a, **kw)

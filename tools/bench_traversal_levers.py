@@ -52,7 +52,9 @@ from bench_watertight import bumpy_sphere, mesh_kernel  # noqa: E402
 
 from warp_rt.device import init_warp  # noqa: E402
 from warp_rt.device.cast import cast_kernel  # noqa: E402
-from warp_rt.device.traverse import scene_intersect  # noqa: E402
+from warp_rt.device.query import STATIC_QUERY  # noqa: E402
+
+scene_intersect = STATIC_QUERY.intersect
 from warp_rt.device.types import SceneData  # noqa: E402
 from warp_rt.raycast_api import build_mesh  # noqa: E402
 
@@ -88,7 +90,7 @@ def shadow_anyhit_kernel(
 def scene_t_kernel(scene: SceneData, origins: wp.array(dtype=wp.vec3), dirs: wp.array(dtype=wp.vec3),
                    t_out: wp.array(dtype=float)):
     i = wp.tid()
-    h = scene_intersect(scene, origins[i], dirs[i], 1.0e30)
+    h = scene_intersect(scene, origins[i], dirs[i], 1.0e30, 0.0)
     t_out[i] = wp.where(h.obj >= 0, h.t, -1.0)
 
 

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import warp as wp
 
-from .traverse import normal_to_world, scene_entry, scene_intersect
+from .query import STATIC_QUERY
+from .traverse import normal_to_world, scene_entry
 from .types import SceneData
+
+_intersect = STATIC_QUERY.intersect
 
 
 @wp.kernel(enable_backward=False)
@@ -29,7 +32,7 @@ def cast_kernel(
     d = dirs[i]
     # rays from afar start just before the scene's box (see traverse.enter_scene), t counted from o
     t0 = wp.max(scene_entry(scenes[0].geom.box, o, d, 1.0e30), 0.0)
-    hit = scene_intersect(scenes[0], o + t0 * d, d, 1.0e30)
+    hit = _intersect(scenes[0], o + t0 * d, d, 1.0e30, 0.0)
     if hit.obj < 0:
         t_out[i] = float(wp.inf)
         prim_out[i] = -1

@@ -16,10 +16,12 @@ Opacity read from a texture with ``opacityThreshold > 0`` is a presence mask
 
 from __future__ import annotations
 
+import functools
+
 import warp as wp
 
 from .textures import binding_value, camera_cone_width
-from .traverse import resolve_surface
+from .query import make_scene_query
 from .types import (
     CameraData,
     Hit,
@@ -155,29 +157,28 @@ surface_material = make_surface_material(True)
 surface_shading_normal = make_surface_shading_normal(True)
 
 
-_HIT_FUNCS: dict = {}
+@functools.cache
+def make_hit_surface(textured: bool, timed: bool = False):
+    """``hit_surface(scene, cam, hit, o, d, eye_distance, time) -> Surface``: the one place every integrator
+    turns a hit into shading data.
 
-
-def make_hit_surface(textured: bool):
-    """``hit_surface(scene, cam, hit, o, d, eye_distance) -> Surface``, compiled with textures or without.
-
-    The one place every integrator turns a hit into shading data: resolve_surface,
-    then, with textures, the ray-cone width for mip selection (``eye_distance`` > 0:
-    a camera ray's distance from the eye; 0: finest level, for secondary rays) and
-    the normal-mapped shading normal.
+    The scene query's ``resolve`` (warp_rt.device.query: with ``timed``, where the hit object is at the
+    camera sample's ``time`` [time codes from the render time], so shadow rays and bounces start there;
+    without, ``time`` is ignored), then, with ``textured``, the ray-cone width for mip selection
+    (``eye_distance`` > 0: a camera ray's distance from the eye; 0: finest level, for secondary rays)
+    and the normal-mapped shading normal.  The AOVs and denoiser guides (the render-time scene) take
+    ``timed`` False.
     """
     if hasattr(textured, "textures"):  # the old signature took Features: refused, not read as True
         raise TypeError(f"pass features.textures (a bool), not a {type(textured).__name__}")
-    textured = bool(textured)
-    if textured in _HIT_FUNCS:
-        return _HIT_FUNCS[textured]
-    finish = make_finish_surface(textured)
+    resolve = make_scene_query(timed=bool(timed)).resolve
+    finish = make_finish_surface(bool(textured))
 
     @wp.func
-    def hit_surface(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float) -> Surface:
-        return finish(scene, cam, resolve_surface(scene, hit, o, d), eye_distance)
+    def hit_surface(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float,
+                    time: float) -> Surface:
+        return finish(scene, cam, resolve(scene, hit, o, d, time), eye_distance)
 
-    _HIT_FUNCS[textured] = hit_surface
     return hit_surface
 
 
@@ -185,7 +186,7 @@ _FINISH_FUNCS: dict = {}
 
 
 def make_finish_surface(textured: bool):
-    """``finish(scene, cam, s, eye_distance) -> Surface``: what make_hit_surface and make_hit_surface_at add
+    """``finish(scene, cam, s, eye_distance) -> Surface``: what make_hit_surface adds
     to a resolved surface (with textures: the ray-cone width, the normal-mapped shading normal)."""
     if textured in _FINISH_FUNCS:
         return _FINISH_FUNCS[textured]
@@ -202,34 +203,3 @@ def make_finish_surface(textured: bool):
 
     _FINISH_FUNCS[textured] = finish_surface
     return finish_surface
-
-
-_HIT_AT_FUNCS: dict = {}
-
-
-def make_hit_surface_at(textured: bool, timed: bool):
-    """``hit_surface(scene, cam, hit, o, d, eye_distance, time) -> Surface``: make_hit_surface at the camera
-    sample's ``time`` [time codes from the render time] for the integrators' own rays.
-
-    With ``timed`` (``Features.timed``) the surface is resolved where the hit object is at ``time``
-    (warp_rt.device.motion.resolve_surface_at), so shadow rays and bounces start there; otherwise
-    ``time`` is ignored and the code is make_hit_surface's.
-    """
-    from .motion import resolve_surface_at
-
-    key = (bool(textured), bool(timed))
-    if key in _HIT_AT_FUNCS:
-        return _HIT_AT_FUNCS[key]
-    textured, timed = key
-    finish = make_finish_surface(textured)
-
-    @wp.func
-    def hit_surface_at(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float,
-                       time: float) -> Surface:
-        if wp.static(timed):
-            return finish(scene, cam, resolve_surface_at(scene, hit, o, d, time), eye_distance)
-        return finish(scene, cam, resolve_surface(scene, hit, o, d), eye_distance)
-
-    _HIT_AT_FUNCS[key] = hit_surface_at
-    return hit_surface_at
-

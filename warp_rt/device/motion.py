@@ -2,8 +2,9 @@
 
 The device copy of ``warp_rt.motion_keys.interpolate`` (translation and stretch linear, rotation
 by shorter-arc slerp, nlerp for nearly equal keys so 0- and 180-degree keys give no NaN) and of
-``warp_rt.camera.shutter.sample_time``.  Only kernels compiled with the ``motion_blur`` feature
-call these; a static scene keeps ``traverse.scene_intersect`` and the camera's own matrix.
+``warp_rt.camera.shutter.sample_time``.  Only kernels compiled with the ``timed`` feature
+call these, through the one scene query (warp_rt.device.query) and the camera shell; a static scene's
+query reads no motion table and keeps the camera's own matrix.
 """
 
 from __future__ import annotations
@@ -12,8 +13,7 @@ import warp as wp
 
 from .camera import CameraRay
 from .constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
-from .traverse import (normal_to_world, object_closest_hit, object_occludes, resolve_surface, scene_intersect,
-                       scene_occluded)
+from .traverse import normal_to_world, resolve_surface
 from .types import OBJ_MESH, CameraData, EmitterData, Hit, LightData, MotionData, SceneData, Surface
 
 _OFFSET_REL = wp.constant(RAY_OFFSET_RELATIVE)
@@ -208,60 +208,13 @@ def deform_hit(scene: wp.ref[SceneData], i: int, proto: int, oo: wp.vec3, dd: wp
 
 
 @wp.func
-def scene_intersect_at(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
-    """traverse.scene_intersect with every moving object placed where it is at ``time``.
-
-    The top-level boxes cover each object's whole motion (warp_rt.motion_keys.swept_bounds).
-    """
-    hit = Hit()
-    hit.t = t_max
-    hit.obj = -1
-    hit.face = -1
-    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
-    i = int(0)
-    while wp.bvh_query_next(query, i, hit.t):
-        m = object_world_to_object(scene, i, time)
-        oo = wp.transform_point(m, o)
-        dd = wp.transform_vector(m, d)
-        kind = scene.geom.obj_kind[i]
-        proto = scene.geom.obj_proto[i]
-        deforming = kind == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0)
-        h = Hit()
-        if deforming:
-            h = deform_hit(scene, i, proto, oo, dd, hit.t, time)
-        else:
-            h = object_closest_hit(scene, i, oo, dd, hit.t)
-        if h.obj >= 0 and h.t < hit.t:
-            hit = h
-    return hit
-
-
-@wp.func
-def scene_occluded_at(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
-    """traverse.scene_occluded with every moving object where it is at ``time`` (shadow rays)."""
-    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
-    i = int(0)
-    while wp.bvh_query_next(query, i, t_max):
-        m = object_world_to_object(scene, i, time)
-        oo = wp.transform_point(m, o)
-        dd = wp.transform_vector(m, d)
-        proto = scene.geom.obj_proto[i]
-        if scene.geom.obj_kind[i] == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0):
-            if deform_hit(scene, i, proto, oo, dd, t_max, time).obj >= 0:
-                return True
-        elif object_occludes(scene, i, oo, dd, t_max):
-            return True
-    return False
-
-
-@wp.func
 def _max_abs(v: wp.vec3) -> float:
     return wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
 
 
 @wp.func
-def resolve_surface_at(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3, time: float) -> Surface:
-    """traverse.resolve_surface for a hit of ``scene_intersect_at`` at ``time``: the surface where the
+def resolve_moving_surface(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3, time: float) -> Surface:
+    """traverse.resolve_surface for a hit of the timed scene query (device.query) at ``time``: the surface where the
     object is at ``time`` (position, normals, tangents), so shadow rays and bounces leave it there.
 
     A rigidly moving object is resolved in the render-time scene (the ray carried there by
@@ -302,34 +255,6 @@ def resolve_surface_at(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec
     return s
 
 
-_TRAVERSALS: dict = {}
-
-
-def make_timed_traversal(features):
-    """``(intersect, occluded)`` for an integrator's secondary rays, each taking the camera sample's time last.
-
-    With ``features.timed`` they are scene_intersect_at / scene_occluded_at (every moving object at the
-    sample's time); otherwise the static traversal, the time ignored (the same code as before motion
-    blur: no motion table is read).
-    """
-    timed = bool(features.timed)
-    if timed in _TRAVERSALS:
-        return _TRAVERSALS[timed]
-
-    @wp.func
-    def intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
-        if wp.static(timed):
-            return scene_intersect_at(scene, o, d, t_max, time)
-        return scene_intersect(scene, o, d, t_max)
-
-    @wp.func
-    def occluded(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
-        if wp.static(timed):
-            return scene_occluded_at(scene, o, d, t_max, time)
-        return scene_occluded(scene, o, d, t_max)
-
-    _TRAVERSALS[timed] = (intersect, occluded)
-    return intersect, occluded
 @wp.func
 def rest_pose_transfer(scene: wp.ref[SceneData], hit: Hit, time: float) -> wp.mat44:
     """World-to-world map carrying the hit object's pose at ``time`` to its pose at the render time.
@@ -337,7 +262,7 @@ def rest_pose_transfer(scene: wp.ref[SceneData], hit: Hit, time: float) -> wp.ma
     The ray keeps its object-space origin and direction (``hit`` stays valid, t included), so
     ``resolve_surface`` (which uses the render-time matrices) sees a consistent hit.  The shell applies
     it to the camera ray and camera for the AOVs and denoiser guides (render-time ground truth);
-    shading and the integrators' own rays happen at the sample's time (resolve_surface_at).
+    shading and the integrators' own rays happen at the sample's time (resolve_moving_surface).
     Identity for a miss, a static object or a deforming mesh (shaded on its render-time triangle).
     """
     m = wp.identity(n=4, dtype=float)

@@ -84,7 +84,7 @@ def enter_scene(box: SceneBox, ray: CameraRay) -> CameraRay:
     Ray recordings (warp-rt rays) start such a camera segment at the box too.
 
     Secondary rays start on surfaces, inside the box, and need no entry.  The entry test stays out
-    of scene_intersect: a bigger scene_intersect is no longer inlined and copies SceneData at every
+    of the scene query's intersect (device.query): a bigger intersect is no longer inlined and copies SceneData at every
     call (10% of a ray cast, tools/bench_watertight.py).
     """
     t0 = wp.max(scene_entry(box, ray.o, ray.d, ray.t_max), 0.0)
@@ -166,50 +166,10 @@ def flat_normal_to_object(m_object_to_world: wp.mat44, n_world: wp.vec3) -> wp.v
 
 
 @wp.func
-def scene_intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float) -> Hit:
-    """Closest hit with 0 <= t < t_max (``hit.obj == -1`` on a miss)."""
-    hit = Hit()
-    hit.t = t_max
-    hit.obj = -1
-    hit.face = -1
-    if scene.geom.single_mesh != 0:  # one mesh object: its own BVH is the whole scene (no top level)
-        m = scene.geom.obj_world_to_object[0]
-        q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[0]], wp.transform_point(m, o),
-                              wp.transform_vector(m, d), t_max)
-        if q.result and q.t < t_max:
-            hit.t = q.t
-            hit.obj = 0
-            hit.face = q.face
-            hit.u = q.u
-            hit.v = q.v
-            hit.n_obj = q.normal
-        return hit
-    if scene.geom.flat_mesh != wp.uint64(0):  # static mesh objects, flattened into one world-space BVH
-        q = wp.mesh_query_ray(scene.geom.flat_mesh, o, d, t_max)
-        if q.result and q.t < t_max:
-            of = scene.geom.flat_faces[q.face]
-            hit.t = q.t
-            hit.obj = of[0]
-            hit.face = of[1]
-            hit.u = q.u
-            hit.v = q.v
-            hit.n_obj = flat_normal_to_object(scene.geom.obj_object_to_world[of[0]], q.normal)
-        return hit
-    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
-    i = int(0)
-    while wp.bvh_query_next(query, i, hit.t):
-        m = scene.geom.obj_world_to_object[i]
-        h = object_closest_hit(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), hit.t)
-        if h.obj >= 0 and h.t < hit.t:
-            hit = h
-    return hit
-
-
-@wp.func
 def object_closest_hit(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, t_max: float) -> Hit:
     """Closest hit in object row i with 0 <= t < t_max (``obj == -1``: none), the ray (oo, dd) already in the
-    object's frame: the per-object test of every closest-hit traversal (scene_intersect, the timed one in
-    device.motion); object_occludes is its shadow-ray twin."""
+    object's frame: the per-object test of the scene query's closest-hit loop (device.query);
+    object_occludes is its shadow-ray twin."""
     kind = scene.geom.obj_kind[i]
     if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
         return mesh_hit_cutouts(scene, i, oo, dd, t_max)
@@ -238,8 +198,8 @@ def object_closest_hit(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec
 @wp.func
 def object_occludes(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, t_max: float) -> bool:
     """Whether object row i has anything on the ray with 0 <= t < t_max, the ray (oo, dd) already in the
-    object's frame: the per-object test of every shadow-ray traversal (scene_occluded, the timed one in
-    device.motion, shadow linking's occluded_except)."""
+    object's frame: the per-object test of the scene query's any-hit loop (device.query), shadow links and
+    motion included."""
     kind = scene.geom.obj_kind[i]
     if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
         return mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0
@@ -247,24 +207,6 @@ def object_occludes(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, 
         return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max)
     r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
     return r[0] < t_max
-
-
-@wp.func
-def scene_occluded(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
-    """True when anything lies on the ray with 0 <= t < t_max (shadow rays)."""
-    if scene.geom.single_mesh != 0:
-        m = scene.geom.obj_world_to_object[0]
-        return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[0]], wp.transform_point(m, o),
-                                        wp.transform_vector(m, d), t_max)
-    if scene.geom.flat_mesh != wp.uint64(0):
-        return wp.mesh_query_ray_anyhit(scene.geom.flat_mesh, o, d, t_max)
-    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
-    i = int(0)
-    while wp.bvh_query_next(query, i, t_max):
-        m = scene.geom.obj_world_to_object[i]
-        if object_occludes(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), t_max):
-            return True
-    return False
 
 
 @wp.func

@@ -20,7 +20,7 @@ def make_aov_writer(features: Features):
         return _WRITERS[features]
     f = features
     surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface(features.textures)
+    hit_surface = make_hit_surface(features.textures)  # the render-time scene (timed False)
 
     @wp.func
     def write_aovs(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit, film: FilmBuffers, y: int, x: int):
@@ -33,7 +33,7 @@ def make_aov_writer(features: Features):
             if wp.static(f.aov_occlusion):
                 film.occlusion[y, x] = 1.0
             return
-        sf = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t)
+        sf = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t, 0.0)
         if wp.static(f.aov_distance_to_image_plane or f.aov_distance_to_camera):
             offset = sf.p - camera_eye(cam)
             if wp.static(f.aov_distance_to_image_plane):

@@ -43,7 +43,7 @@ def make_guides(features: Features):
     if key in _GUIDES:
         return _GUIDES[key]
     surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface(features.textures)
+    hit_surface = make_hit_surface(features.textures)  # the render-time scene (timed False)
 
     @wp.func
     def guides(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit) -> Guides:
@@ -52,7 +52,7 @@ def make_guides(features: Features):
         g.normal = wp.vec3(0.0)
         g.emission = wp.vec3(0.0)
         if hit.obj >= 0:
-            sf = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t)
+            sf = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t, 0.0)
             mat = surface_material(scene, sf)
             g.albedo = mat.diffuse
             g.normal = face_forward(sf.ns, ray.d)

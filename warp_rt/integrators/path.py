@@ -38,10 +38,10 @@ from ..bsdf.opaque import MIRROR_ROUGHNESS
 from ..device.camera import CameraRay, CameraSample
 from ..lights.dome import environment_radiance
 from ..lights.hits import make_lights_met
-from ..lights.linking import light_illuminates, make_shadow_occluded
+from ..lights.linking import light_illuminates
 from ..lights.sampler import make_light_sampler
-from ..device.materials import make_hit_surface_at, make_surface_material
-from ..device.motion import make_timed_traversal
+from ..device.materials import make_hit_surface, make_surface_material
+from ..device.query import make_scene_query
 from ..device.sobol import ld_sample
 from ..device.traverse import face_forward, spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
@@ -107,14 +107,15 @@ def make_path_trace(features: Features):
     """The path-tracing ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface_at(features.textures, features.timed)
-    scene_intersect, _ = make_timed_traversal(features)  # at the camera sample's time (shadows: shadow_occluded)
+    hit_surface = make_hit_surface(features.textures, features.timed)
+    query = make_scene_query(features)  # every ray at the camera sample's time, shadow links included
+    scene_intersect = query.intersect
+    scene_occluded = query.occluded
     ld_dims = wp.constant(CAMERA_DIMS + DIMS_PER_BOUNCE * LD_BOUNCES)
     rr_depth = wp.constant(RR_DEPTH)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     light_group_count, sample_li, light_hit_pdf, emitter_hit_pdf, environment_hit_pdf = make_light_sampler(features)
     lights_met = make_lights_met(features, light_hit_pdf)
-    shadow_occluded = make_shadow_occluded(features)  # scene_occluded, or with shadow links
     bsdf = make_bsdf(features)
     lobes_all = wp.constant(LOBES_ALL)
     lobes_diffuse = wp.constant(int(FLAG_DIFFUSE) | int(FLAG_GLOSSY_TRANSMISSION))
@@ -242,7 +243,7 @@ def make_path_trace(features: Features):
                         blocked = False
                         nee0 = radiance
                         if wp.static(f.shadows):
-                            blocked = shadow_occluded(scene, ls.light, so, wi, dist * (1.0 - shadow_end), time)
+                            blocked = scene_occluded(scene, so, wi, dist * (1.0 - shadow_end), time, ls.light)
                         if not blocked:
                             if is_delta != 0:
                                 radiance = radiance + wp.cw_mul(beta, wp.cw_mul(fcos, li)) / group_prob

@@ -13,7 +13,7 @@ from __future__ import annotations
 import warp as wp
 
 from ..device.camera import CameraRay, CameraSample
-from ..device.materials import make_hit_surface_at, make_surface_material
+from ..device.materials import make_hit_surface, make_surface_material
 from ..device.traverse import face_forward, resolve_surface
 from ..device.types import CameraData, Hit, SceneData
 from ..lights.dome import environment_radiance
@@ -41,7 +41,7 @@ def make_raycast_trace(features: Features):
     """The raycast ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface_at(features.textures, features.timed)
+    hit_surface = make_hit_surface(features.textures, features.timed)
     light_irradiance = dispatch_for(features).irradiance
     emitter_irradiance = make_emitter_ops(features.moving_lights).irradiance
 

@@ -21,8 +21,8 @@ from ..bsdf.layered import make_bsdf_sample
 from ..device.camera import CameraRay, CameraSample
 from ..lights.dome import environment_radiance
 from ..lights.hits import make_lights_met
-from ..device.materials import make_hit_surface_at, make_surface_material
-from ..device.motion import make_timed_traversal
+from ..device.materials import make_hit_surface, make_surface_material
+from ..device.query import make_scene_query
 from ..device.record import RayRecord
 from ..device.traverse import face_forward, spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
@@ -50,8 +50,8 @@ def make_reference_trace(features: Features):
     """The reference ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface_at(features.textures, features.timed)
-    scene_intersect, _ = make_timed_traversal(features)  # at the camera sample's time
+    hit_surface = make_hit_surface(features.textures, features.timed)
+    scene_intersect = make_scene_query(features).intersect  # at the camera sample's time
     bsdf_sample = make_bsdf_sample(features)
     lights_met = make_lights_met(features)
 

@@ -7,7 +7,8 @@ One kernel factory owns, in this order, for each pixel of a row range:
    ``generate_camera_ray``: pinhole, lens distortion, thin lens -- the camera seam,
    warp_rt.device.camera.make_generate_camera_ray -- started at the scene box by
    ``enter_scene``);
-2. the primary hit (``scene_intersect``), handed to the integrator's ``trace``;
+2. the primary hit (the scene query's ``intersect``, warp_rt.device.query, at the sample's time), handed to
+   the integrator's ``trace``;
 3. accumulation: ``film.beauty`` += rgb and alpha, ``film.variance`` += squared
    luminance (and, with ``Features.denoise_guides``, the denoiser's albedo and normal
    guides of the primary hit: ``integrators/guides.py``), for samples ``[sample_start, sample_start + sample_count)``; the host
@@ -33,11 +34,11 @@ import warp as wp
 
 from ..device.camera import CameraRay, CameraSample, make_generate_camera_ray
 from ..device.film import FilmBuffers
-from ..device.motion import (camera_at, rest_pose_transfer, scene_intersect_at, shutter_time, transfer_camera,
-                             transfer_ray)
+from ..device.motion import camera_at, rest_pose_transfer, shutter_time, transfer_camera, transfer_ray
+from ..device.query import make_scene_query
 from ..device.record import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
-from ..device.traverse import enter_scene, scene_intersect
+from ..device.traverse import enter_scene
 from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
 from . import integrator_spec
@@ -171,6 +172,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     write_aovs = make_aov_writer(features)
     generate_camera_ray = make_generate_camera_ray(features)
     guides = make_guides(features)
+    intersect = make_scene_query(features).intersect
     always = wp.constant(int(spec.jitter_single_sample))
 
     @wp.func
@@ -207,19 +209,16 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         for k in range(sample_count):
             cs = camera_sample(ps, sample_start + k, pixel, x, y, total_spp)
             cam_s = cam
-            if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the scene then
+            if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
                 cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
                 cam_s = camera_at(scenes[0], cam, cs.time)
-                ray = enter_scene(scenes[0].geom.box, generate_camera_ray(cam_s, cs))
-                hit = scene_intersect_at(scenes[0], ray.o, ray.d, ray.t_max, cs.time)
-                c = trace(scenes[0], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
-                to_rest = rest_pose_transfer(scenes[0], hit, cs.time)  # guides and AOVs: the render-time scene
+            ray = enter_scene(scenes[0].geom.box, generate_camera_ray(cam_s, cs))
+            hit = intersect(scenes[0], ray.o, ray.d, ray.t_max, cs.time)
+            c = trace(scenes[0], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
+            if wp.static(f.timed):  # guides and AOVs: the render-time scene
+                to_rest = rest_pose_transfer(scenes[0], hit, cs.time)
                 ray = transfer_ray(ray, to_rest)
                 cam_s = transfer_camera(cam_s, to_rest)
-            else:
-                ray = enter_scene(scenes[0].geom.box, generate_camera_ray(cam, cs))
-                hit = scene_intersect(scenes[0], ray.o, ray.d, ray.t_max)
-                c = trace(scenes[0], cam_s, params, ray, hit, cs, rec)
             acc = acc + c
             lum = luminance(wp.vec3(c[0], c[1], c[2]))
             sq = sq + lum * lum
@@ -239,18 +238,18 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             film.guide_emission[y, x] = film.guide_emission[y, x] + g_emission
         if wp.static(f.any_aov):
             if sample_start == 0 and not centred:
+                t_mid = float(0.0)
+                cam_c = cam
                 if wp.static(f.timed):  # the AOVs at the middle of the pixel's exposure
                     t_mid = shutter_time(cam, x, y, 0.5)
                     cam_c = camera_at(scenes[0], cam, t_mid)
-                    cray = enter_scene(scenes[0].geom.box, camera_ray_centre(cam_c, x, y))
-                    chit = scene_intersect_at(scenes[0], cray.o, cray.d, cray.t_max, t_mid)
+                cray = enter_scene(scenes[0].geom.box, camera_ray_centre(cam_c, x, y))
+                chit = intersect(scenes[0], cray.o, cray.d, cray.t_max, t_mid)
+                if wp.static(f.timed):  # written in the render-time scene
                     to_rest_c = rest_pose_transfer(scenes[0], chit, t_mid)
-                    write_aovs(scenes[0], transfer_camera(cam_c, to_rest_c), transfer_ray(cray, to_rest_c), chit,
-                               film, y, x)
-                else:
-                    cray = enter_scene(scenes[0].geom.box, camera_ray_centre(cam, x, y))
-                    chit = scene_intersect(scenes[0], cray.o, cray.d, cray.t_max)
-                    write_aovs(scenes[0], cam, cray, chit, film, y, x)
+                    cray = transfer_ray(cray, to_rest_c)
+                    cam_c = transfer_camera(cam_c, to_rest_c)
+                write_aovs(scenes[0], cam_c, cray, chit, film, y, x)
 
     return camera_shell_kernel
 

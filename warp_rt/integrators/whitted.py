@@ -40,8 +40,8 @@ from ..bsdf.layered import make_bsdf
 from ..bsdf.opaque import MIRROR_ROUGHNESS, diffuse_albedo, specular_sample
 from ..device.bsdf import preview_f0, preview_f90
 from ..device.camera import CameraRay, CameraSample
-from ..device.materials import make_hit_surface_at, make_surface_material
-from ..device.motion import make_timed_traversal
+from ..device.materials import make_hit_surface, make_surface_material
+from ..device.query import make_scene_query
 from ..device.traverse import face_forward, spawn_ray_origin
 from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..device.record import (
@@ -62,7 +62,7 @@ from ..lights.dome import environment_radiance
 from ..lights.emissive_triangles import make_emitter_ops
 from ..lights.registry import ALL_KINDS, DELTA_CAPABLE_KINDS, dispatch_for, make_light_dispatch
 from ..lights.hits import make_lights_met
-from ..lights.linking import light_illuminates, make_shadow_occluded
+from ..lights.linking import light_illuminates
 from ..settings import RenderSettings
 from . import IntegratorSpec
 
@@ -114,12 +114,13 @@ def make_whitted_trace(features: Features):
     """The Whitted ``trace`` for ``features`` (see warp_rt.integrators.shell.TRACE_SIGNATURE)."""
     f = features
     surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface_at(features.textures, features.timed)
-    scene_intersect, _ = make_timed_traversal(features)  # at the camera sample's time (shadows: shadow_occluded)
+    hit_surface = make_hit_surface(features.textures, features.timed)
+    query = make_scene_query(features)  # every ray at the camera sample's time, shadow links included
+    scene_intersect = query.intersect
+    scene_occluded = query.occluded
     mirror_roughness = wp.constant(MIRROR_ROUGHNESS)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
     lights_met = make_lights_met(features)
-    shadow_occluded = make_shadow_occluded(features)  # scene_occluded, or with shadow links
     light_sample_li, light_delta = dispatch_for(features).sample_li, dispatch_for(features).is_delta
     # without soft shadows: no random numbers; with shadows on, every light is then a delta (no dispatch
     # over area kinds), with shadows off area lights are sampled once at their centre (u = 0.5)
@@ -142,7 +143,7 @@ def make_whitted_trace(features: Features):
         blocked = False
         o = spawn_ray_origin(s, wi)
         if wp.static(f.shadows):
-            blocked = shadow_occluded(scene, light, o, wi, dist * (1.0 - shadow_end), tr.time)
+            blocked = scene_occluded(scene, o, wi, dist * (1.0 - shadow_end), tr.time, light)
         out = wp.where(blocked, wp.vec3(0.0, 0.0, 0.0), contrib)
         if wp.static(f.record):
             flags = wp.where(blocked, int(FLAG_BLOCKED), 0)

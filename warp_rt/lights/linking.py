@@ -13,7 +13,7 @@ instance ids, 24 bits per float after the IES profiles in ``SceneData.light.ies_
 left out; see ``link_tables``), its offset in ``LightData.link_row`` / ``shadow_row`` (-1:
 links everything).  Next-event estimation and the lights a BSDF ray meets skip receivers a light
 does not illuminate (``light_illuminates``); a light's shadow rays pass through blockers
-outside its shadow link (``make_shadow_occluded``).
+outside its shadow link (the scene query's ``occluded``, warp_rt.device.query, at the ray's time).
 """
 
 from __future__ import annotations
@@ -21,11 +21,11 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ..device.traverse import object_occludes
+from ..device.query import LINK_BITS_PER_WORD, left_out
 from ..device.types import SceneData
 
-#: Bits per float of a link bitset: integers below 2^24 are exact in float32.
-BITS_PER_WORD = 24
+#: Bits per float of a link bitset: integers below 2^24 are exact in float32 (read by device.query.left_out).
+BITS_PER_WORD = LINK_BITS_PER_WORD
 
 
 def link_tables(lights: list, num_instance_ids: int, first: int) -> tuple[np.ndarray, list[int], list[int]]:
@@ -62,57 +62,8 @@ def has_links(lights) -> bool:
 
 
 @wp.func
-def left_out(scene: wp.ref[SceneData], row: int, obj: int) -> bool:
-    """Whether the object row ``obj``'s instance is left out by the bitset at ``row`` (-1: nothing is)."""
-    if row < 0 or obj < 0:
-        return False
-    iid = int(scene.geom.obj_instance_id[obj])
-    word = int(scene.light.ies_table[row + iid // 24])
-    return ((word >> (iid % 24)) & 1) != 0
-
-
-@wp.func
 def light_illuminates(scene: wp.ref[SceneData], k: int, obj: int) -> bool:
     """Whether UsdLux light row k lights the object row ``obj`` (-1 for k or obj: yes)."""
     if k < 0:
         return True
     return not left_out(scene, scene.light.lights[k].link_row, obj)
-
-
-@wp.func
-def occluded_except(scene: wp.ref[SceneData], row: int, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
-    """As traverse.scene_occluded, ignoring the objects bitset row ``row`` leaves out."""
-    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
-    i = int(0)
-    while wp.bvh_query_next(query, i, t_max):
-        if left_out(scene, row, i):
-            continue
-        m = scene.geom.obj_world_to_object[i]
-        if object_occludes(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), t_max):
-            return True
-    return False
-
-
-def make_shadow_occluded(features):
-    """``shadow_occluded(scene, k, o, d, t_max, time) -> bool``: a shadow ray toward light row k (-1: an
-    emitter/dome) at the camera sample's ``time``.
-
-    Without ``features.light_linking`` it is the timed traversal's occlusion test
-    (``device.motion.make_timed_traversal``: ``scene_occluded`` for a static scene); with it, blockers
-    outside light k's shadow link are ignored (those rays are tested in the render-time pose).
-    """
-    from ..device.motion import make_timed_traversal
-
-    linking = bool(getattr(features, "light_linking", False))
-    _, occluded = make_timed_traversal(features)
-
-    @wp.func
-    def shadow_occluded(scene: wp.ref[SceneData], k: int, o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> bool:
-        if wp.static(linking):
-            if k >= 0:
-                row = scene.light.lights[k].shadow_row
-                if row >= 0:
-                    return occluded_except(scene, row, o, d, t_max)
-        return occluded(scene, o, d, t_max, time)
-
-    return shadow_occluded

@@ -1,6 +1,6 @@
 """The lidar kernel: beams and their divergence sub-rays traced through the whole stage.
 
-The same two-level traversal as the renderer (``warp_rt.device.traverse.scene_intersect``: top-level BVH
+The same scene query as the renderer (``warp_rt.device.query``, static: top-level BVH
 over instances and analytic shapes, Warp mesh BVHs, cut-outs), so a lidar sees what the camera sees.
 The kernel only records, per sub-ray, the range, the received power and the ids of what it hit; the
 sensor physics that follows (grouping into returns, noise, dropout) is host code in ``returns.py`` /
@@ -21,7 +21,8 @@ import numpy as np
 import warp as wp
 
 from ...device.materials import make_surface_material
-from ...device.traverse import normal_to_world, resolve_surface, scene_entry, scene_intersect
+from ...device.query import STATIC_QUERY
+from ...device.traverse import normal_to_world, scene_entry
 from ...device.types import OBJ_MESH, SceneData
 from ...parallel import launch_ranges
 
@@ -36,6 +37,9 @@ _PARALLEL = wp.constant(1.0e-6)
 _MIN_POWER_RANGE = wp.constant(MIN_POWER_RANGE_M)
 #: Rec. 709 luminance weights (albedo luminance as the reflectance at the laser wavelength).
 _LUMA = wp.constant(wp.vec3(0.2126, 0.7152, 0.0722))
+#: Beams are traced in the scene at the scan's slice time (moving objects: sensors.lidar.motion's slices).
+_intersect = STATIC_QUERY.intersect
+_resolve = STATIC_QUERY.resolve
 
 
 @dataclass(frozen=True)
@@ -110,7 +114,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                 w = off[2]
             row = i * n + s
             t0 = wp.max(scene_entry(scenes[0].geom.box, o, dd, t_max), 0.0)
-            hit = scene_intersect(scenes[0], o + t0 * dd, dd, t_max - t0)
+            hit = _intersect(scenes[0], o + t0 * dd, dd, t_max - t0, 0.0)
             if hit.obj < 0 or t0 < 0.0:
                 out_range[row] = float(wp.inf)
                 out_power[row] = 0.0
@@ -129,7 +133,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                         rho = reflectance[iid]
                     cos_inc = float(0.0)
                     if wp.static(textured):  # the full surface (uv) for textured albedo
-                        surf = resolve_surface(scenes[0], hit, o + t0 * dd, dd)
+                        surf = _resolve(scenes[0], hit, o + t0 * dd, dd, 0.0)
                         cos_inc = surf.cos_view
                         if rho < 0.0:
                             rho = wp.clamp(wp.dot(surface_material(scenes[0], surf).diffuse, _LUMA), 0.0, 1.0)
