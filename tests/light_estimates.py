@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from warp_rt.lights.sampler import LightLiSample
+from warp_rt.rendering.lights.sampler import LightLiSample
 
 
 @wp.func

@@ -1,7 +1,7 @@
 """Bridge from warp_rt's host Scene to Mitsuba 3, the independent reference renderer.
 
 :func:`mitsuba_scene_dict` turns the SAME host data warp_rt renders (a
-:class:`warp_rt.scene.Scene` and one of its cameras) into a Mitsuba 3 scene
+:class:`warp_rt.core.scene.Scene` and one of its cameras) into a Mitsuba 3 scene
 dictionary for ``mi.load_dict``; :func:`render_mitsuba` renders it to an
 [H, W, C] float32 array.  Nothing here reads USD: geometry, materials, lights
 and the camera all come from the Scene, so a disagreement between the two
@@ -78,7 +78,7 @@ Lights (``scene.lights``, radiometric quantities already resolved by the importe
     are seen by camera and bounce rays and they cast shadows, like emissive
     geometry.
 
-Camera: :func:`warp_rt.camera_model.camera_model` gives the conformed window;
+Camera: :func:`warp_rt.core.camera_model.camera_model` gives the conformed window;
 perspective -> ``perspective`` with fov_axis 'x', fov = 2 atan(half window width)
 and the window centre as ``principal_point_offset_x/y`` (fractions of the film
 width / height, y down); orthographic -> ``orthographic`` with the window scale in
@@ -101,8 +101,8 @@ import warnings
 
 import numpy as np
 
-from warp_rt.camera_model import CameraModel, camera_model
-from warp_rt.scene import Camera, Light, LightKind, Material, Projection, Scene, ShapeKind
+from warp_rt.core.camera_model import CameraModel, camera_model
+from warp_rt.core.scene import Camera, Light, LightKind, Material, Projection, Scene, ShapeKind
 
 #: Environment variable that may ask for another Mitsuba variant.
 VARIANT_ENV = "WARP_RT_MITSUBA_VARIANT"

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from warp_rt.camera_model import look_at  # noqa: F401  (re-exported for the tests)
-from warp_rt.scene import (
+from warp_rt.core.camera_model import look_at  # noqa: F401  (re-exported for the tests)
+from warp_rt.core.scene import (
     AnalyticShapes,
     Camera,
     Instances,

@@ -16,16 +16,16 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_rt.bsdf import opaque
-from warp_rt.bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY
-from warp_rt.device import bsdf
-from warp_rt.device.frame import basis_from_normal, to_local, to_world
-from warp_rt.device.ggx_albedo import (
+from warp_rt.rendering.bsdf import opaque
+from warp_rt.rendering.bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY
+from warp_rt.rendering.bsdf import microfacet as bsdf
+from warp_rt.rendering.device.frame import basis_from_normal, to_local, to_world
+from warp_rt.rendering.materials.device.ggx_albedo import (
     B_UP_TABLE,
     schlick_weight_albedo_bound,
     schlick_weight_albedo_bound_avg,
 )
-from warp_rt.device.types import MaterialData
+from warp_rt.rendering.device.types import MaterialData
 
 wp.config.quiet = True
 wp.set_module_options({"enable_backward": False})

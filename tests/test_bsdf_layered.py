@@ -1,4 +1,4 @@
-"""The layered BSDF of warp_rt.bsdf.layered and the Oren-Nayar lobe (warp_rt.bsdf.oren_nayar).
+"""The layered BSDF of warp_rt.rendering.bsdf.layered and the Oren-Nayar lobe (warp_rt.rendering.bsdf.oren_nayar).
 
 * EON (energy-preserving Oren-Nayar, Portsmouth et al. 2025): roughness 0 is exactly the Lambert
   kernel's value (same bits, the lobe compiled in or not); the Warp lobe equals an independent
@@ -24,14 +24,14 @@ import warp as wp
 from test_lobes import dir_at, sphere_cell_integrals, sphere_chi2_pvalue
 
 import warp_rt
-from warp_rt.bsdf import oren_nayar
-from warp_rt.bsdf.flags import FLAG_DELTA_REFLECTION, FLAG_DELTA_TRANSMISSION, FLAG_DIFFUSE, FLAG_GLOSSY
-from warp_rt.bsdf.layered import LOBES_ALL, make_bsdf
-from warp_rt.bsdf.opaque import make_opaque_lobes
-from warp_rt.upload.materials import material_rows
-from warp_rt.device.types import MaterialData, Surface
-from warp_rt.features import Features, compute_features
-from warp_rt.scene import Material
+from warp_rt.rendering.bsdf import oren_nayar
+from warp_rt.rendering.bsdf.flags import FLAG_DELTA_REFLECTION, FLAG_DELTA_TRANSMISSION, FLAG_DIFFUSE, FLAG_GLOSSY
+from warp_rt.rendering.bsdf.layered import LOBES_ALL, make_bsdf
+from warp_rt.rendering.bsdf.opaque import make_opaque_lobes
+from warp_rt.rendering.materials.upload import material_rows
+from warp_rt.rendering.device.types import MaterialData, Surface
+from warp_rt.rendering.features import Features, compute_features
+from warp_rt.core.scene import Material
 
 from scene_builders import SPHERE, camera, make_scene
 
@@ -48,7 +48,7 @@ ALL = wp.constant(LOBES_ALL)
 
 
 def row(**kw) -> MaterialData:
-    """The device row of a warp_rt.scene.Material (through the real upload code)."""
+    """The device row of a warp_rt.core.scene.Material (through the real upload code)."""
     mat = Material(path="/M", **kw)
     scene = make_scene(shapes=[(SPHERE, np.eye(4), (1.0,), 0)], materials=(mat,), cameras=[camera()])
     return material_rows(scene)[0]

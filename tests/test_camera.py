@@ -11,7 +11,7 @@ import pytest
 from conftest import require_asset
 from pxr import Gf, Usd, UsdGeom, UsdRender
 
-from warp_rt.camera_model import (
+from warp_rt.core.camera_model import (
     CONFORM_POLICIES,
     authored_window,
     camera_model,
@@ -19,8 +19,8 @@ from warp_rt.camera_model import (
     generate_rays,
     ray_t_range,
 )
-from warp_rt.errors import SettingsError, StageError
-from warp_rt.scene import Projection, WarningLog
+from warp_rt.core.errors import SettingsError, StageError
+from warp_rt.core.scene import Projection, WarningLog
 from warp_rt.usd.camera import auto_camera, read_cameras
 from warp_rt.usd.render_settings import read_conform_policy, read_render_resolution
 

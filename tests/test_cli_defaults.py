@@ -9,8 +9,8 @@ from enum import Enum
 
 import pytest
 
-from warp_rt.cli import build_parser, rays_settings, render_settings
-from warp_rt.settings import RenderSettings
+from warp_rt.cli.main import build_parser, rays_settings, render_settings
+from warp_rt.core.settings import RenderSettings
 
 #: Fields the command line sets on purpose from something other than the dataclass default.
 CLI_CHOSEN = {"progress"}  # a progress bar when stderr is a terminal
@@ -78,7 +78,7 @@ def test_every_settings_option_defaults_to_the_field_and_says_so():
 
 
 def test_render_spp_default_is_the_fields_and_the_cap_with_a_budget():
-    from warp_rt.cli import DEFAULT_SPP_CAP
+    from warp_rt.cli.main import DEFAULT_SPP_CAP
 
     parse = build_parser().parse_args
     assert render_settings(parse(["render", "s.usda", "-o", "x.exr"])).spp == RenderSettings().spp

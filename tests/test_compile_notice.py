@@ -5,8 +5,8 @@ import uuid
 
 import warp as wp
 
-from warp_rt import compile_notice
-from warp_rt.device import init_warp
+from warp_rt.rendering import compile_notice
+from warp_rt.rendering.device import init_warp
 
 
 def _fresh_kernel():

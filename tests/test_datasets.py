@@ -312,7 +312,7 @@ def test_loose_box_of_a_sphere_is_its_silhouette_extent(tmp_path):
 
 def test_dome_texture_rotation_box_camera_and_temperature_reach_the_scene(tmp_path):
     from warp_rt.datasets.item import build_scene
-    from warp_rt.scene import LightKind
+    from warp_rt.core.scene import LightKind
 
     for name, colour in (("red.png", (255, 0, 0)), ("blue.png", (0, 0, 255))):
         Image.new("RGB", (8, 4), colour).save(tmp_path / name)

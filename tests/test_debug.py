@@ -17,7 +17,7 @@ import warp_rt
 from warp_rt.debug import KIND_COLORS, SEGMENT_KINDS, sample_pixels, save_vtm, show, summary_table, trace_pixels
 from warp_rt.debug.trace import FLAG_BLOCKED, FLAG_MISS, KIND_INDEX, LIGHT_KINDS
 from warp_rt.debug.vtk_io import frustum_polydata, hit_mask, light_glyphs, scene_meshes, shape_meshes
-from warp_rt.device.constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
+from warp_rt.rendering.device.constants import RAY_OFFSET_ABSOLUTE, RAY_OFFSET_RELATIVE
 
 STAGE = STAGES / "mirror_glass.usda"
 #: Authored in stages/mirror_glass.usda.
@@ -26,7 +26,7 @@ GLASS_CENTER, GLASS_RADIUS, GLASS_IOR = np.array([0.1, 0.6, 0.9]), 0.6, 1.5
 RECT_LIGHT = ("/World/Lights/Panel", 1.5, 1.0)  # path, width (local X), height (local Y)
 #: Float32 directions from segment end points a few units long: errors ~2e-7 measured; 50x headroom.
 ANGLE_TOL = 1e-5
-#: GGX with the smallest alpha (warp_rt.device.bsdf.ALPHA_MIN = 1e-4) stands in for a
+#: GGX with the smallest alpha (warp_rt.rendering.bsdf.microfacet.ALPHA_MIN = 1e-4) stands in for a
 #: perfect mirror in the path tracer: reflected directions spread by a few alpha.
 GGX_MIRROR_TOL = 2e-3
 SIZE = (40, 30)
@@ -95,7 +95,7 @@ def _checked_geometry(rays, child, parent):
 
 
 def test_kind_table_matches_the_device_record():
-    from warp_rt.device import record
+    from warp_rt.rendering.record import device as record
 
     assert SEGMENT_KINDS == record.SEGMENT_KINDS
     assert (FLAG_BLOCKED, FLAG_MISS) == (int(record.FLAG_BLOCKED), int(record.FLAG_MISS))
@@ -299,7 +299,7 @@ def test_triangle_cap_keeps_every_kth_triangle(scene):
 
 
 def test_frustum_corners_lie_on_the_image_corner_rays(whitted_records):
-    from warp_rt.camera_model import generate_rays
+    from warp_rt.core.camera_model import generate_rays
 
     model = whitted_records.camera
     w, h = whitted_records.width, whitted_records.height

@@ -10,7 +10,7 @@ checked against a float64 brute-force Moller-Trumbore over all triangles.
 
 import numpy as np
 
-from warp_rt.raycast_api import cast_rays
+from warp_rt.rendering.raycast_api import cast_rays
 
 NESTED = 3000
 DEGENERATE = 500

@@ -12,9 +12,9 @@ import pytest
 from conftest import ASSETS, require_asset
 
 import warp_rt
-from warp_rt.features import compute_features
-from warp_rt.renderer import render_with_features
-from warp_rt.settings import RenderSettings
+from warp_rt.rendering.features import compute_features
+from warp_rt.rendering.renderer import render_with_features
+from warp_rt.core.settings import RenderSettings
 from test_feature_kernels import ATOL, EFFECTS, RTOL
 
 TEAPOT = ASSETS / "teapot" / "Teapot.usd"

@@ -14,8 +14,8 @@ import pytest
 pytest.importorskip("pyoidn")
 
 from warp_rt import RenderSettings, load_stage, render  # noqa: E402
-from warp_rt.errors import SettingsError  # noqa: E402
-from warp_rt.exr import write_exr  # noqa: E402
+from warp_rt.core.errors import SettingsError  # noqa: E402
+from warp_rt.output.exr import write_exr  # noqa: E402
 
 STAGE = Path(__file__).resolve().parent.parent / "stages" / "cornell_box.usda"
 

@@ -9,7 +9,7 @@ import pytest
 from scene_builders import camera, make_scene, quad_prototype, translate
 
 from warp_rt import RenderSettings
-from warp_rt.errors import SettingsError
+from warp_rt.core.errors import SettingsError
 from warp_rt.sensors.depth_camera import (StructuredLight, TimeOfFlight, axial_sigma_m, depth_camera,
                                           write_depth_exr)
 
@@ -104,7 +104,7 @@ def test_06_seeded_and_exr(scenes, tmp_path):
     b = depth_camera(plain, SETTINGS.replace(threads=1), StructuredLight(), seed=5)
     c = depth_camera(plain, SETTINGS, StructuredLight(), seed=6)
     assert np.array_equal(a.depth, b.depth) and not np.array_equal(a.depth, c.depth)
-    from warp_rt.exr import read_exr
+    from warp_rt.output.exr import read_exr
 
     write_depth_exr(tmp_path / "d.exr", a)
     assert np.array_equal(read_exr(tmp_path / "d.exr")["Z"], a.depth)

@@ -34,7 +34,7 @@ from mitsuba_bridge import mitsuba_scene_dict, nearest_rotation, render_mitsuba
 from scene_builders import SPHERE, look_at, make_scene, translate
 
 import warp_rt
-from warp_rt.scene import Camera, Material
+from warp_rt.core.scene import Camera, Material
 
 STAGE = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets" / "native_metallic" / "nativeMetallic.usda"
 

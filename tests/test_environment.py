@@ -13,20 +13,15 @@ from conftest import require_asset
 import warp as wp
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
-from warp_rt.device import init_warp
-from warp_rt.lights.dome import (
-    environment_pdf,
-    environment_radiance,
-    environment_sample,
-    latlong_dir,
-)
-from warp_rt.lights.rect import rect_light_texture
-from warp_rt.upload import build_device_scene
-from warp_rt.upload.texture_atlas import env_distribution
-from warp_rt.device.types import SceneData
-from warp_rt.renderer import render
-from warp_rt.scene import Camera, Projection
-from warp_rt.settings import RenderSettings
+from warp_rt.rendering.device import init_warp
+from warp_rt.rendering.lights.dome import environment_pdf, environment_radiance, environment_sample, latlong_dir
+from warp_rt.rendering.lights.rect import rect_light_texture
+from warp_rt.rendering.device_scene import build_device_scene
+from warp_rt.rendering.materials.texture_atlas import env_distribution
+from warp_rt.rendering.device.types import SceneData
+from warp_rt.rendering.renderer import render
+from warp_rt.core.scene import Camera, Projection
+from warp_rt.core.settings import RenderSettings
 from warp_rt.usd import load_stage
 
 ASSETS = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets"

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import warp_rt
-from warp_rt import atomic, exr
-from warp_rt.errors import SettingsError
-from warp_rt.film import Film
-from warp_rt.settings import AOV_CHANNELS
+from warp_rt.output import atomic, exr
+from warp_rt.core.errors import SettingsError
+from warp_rt.core.film import Film
+from warp_rt.core.settings import AOV_CHANNELS
 
 oiio = pytest.importorskip("OpenImageIO")
 
@@ -192,7 +192,7 @@ def test_metadata(film, tmp_path):
 
 
 def test_metadata_value_types(film, tmp_path):
-    from warp_rt.settings import Integrator
+    from warp_rt.core.settings import Integrator
 
     film.metadata = {
         "aovs": ("normals", "albedo"),

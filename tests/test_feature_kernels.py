@@ -15,9 +15,9 @@ import pytest
 from conftest import STAGES
 
 import warp_rt
-from warp_rt.features import Features, compute_features
-from warp_rt.renderer import render_with_features
-from warp_rt.settings import RenderSettings
+from warp_rt.rendering.features import Features, compute_features
+from warp_rt.rendering.renderer import render_with_features
+from warp_rt.core.settings import RenderSettings
 
 STAGE_FILES = sorted(STAGES.glob("*.usda"))
 #: Switches that are not effects of the scene: they choose how to sample or what to output, so turning

@@ -18,9 +18,9 @@ from usd_features_reference import expected_flags, stage_effects
 
 import warp_rt
 from warp_rt.cli import main
-from warp_rt.features import Features, compute_features
-from warp_rt.scene import Material
-from warp_rt.settings import RenderSettings
+from warp_rt.rendering.features import Features, compute_features
+from warp_rt.core.scene import Material
+from warp_rt.core.settings import RenderSettings
 
 STAGE_FILES = sorted(STAGES.glob("*.usda"))
 INTEGRATORS = ("raycast", "whitted", "path")
@@ -163,7 +163,7 @@ def test_knobs_that_cannot_matter_make_no_new_variant():
 
 
 def test_kernels_are_cached_by_the_features_value():
-    from warp_rt.integrators.shell import camera_kernel
+    from warp_rt.rendering.integrators.shell import camera_kernel
 
     kernels = set()
     for integrator in ("whitted", "raycast", "path"):
@@ -183,7 +183,7 @@ def test_kernel_cache_is_a_bounded_lru(monkeypatch):
     (building a kernel does not compile it: nothing is launched here)."""
     from warp._src import context as wp_context
 
-    from warp_rt.integrators import shell
+    from warp_rt.rendering.integrators import shell
 
     monkeypatch.setattr(shell, "KERNEL_CACHE_SIZE", 2)
     monkeypatch.setattr(shell, "_KERNELS", type(shell._KERNELS)())

@@ -14,11 +14,11 @@ import pytest
 import warp as wp
 
 import warp_rt
-from warp_rt.device.query import STATIC_QUERY
-from warp_rt.device.traverse import normal_to_world
-from warp_rt.device.types import SceneData
-from warp_rt.upload import build_device_scene
-from warp_rt.upload.geometry import FLAT_MAX_OFFSET_DIAGONALS, flat_mesh_allowed
+from warp_rt.rendering.accel.device.query import STATIC_QUERY
+from warp_rt.rendering.accel.device.traverse import normal_to_world
+from warp_rt.rendering.device.types import SceneData
+from warp_rt.rendering.device_scene import build_device_scene
+from warp_rt.rendering.accel.upload import FLAT_MAX_OFFSET_DIAGONALS, flat_mesh_allowed
 
 scene_intersect = STATIC_QUERY.intersect
 scene_occluded = STATIC_QUERY.occluded
@@ -134,7 +134,7 @@ def test_flat_mesh_answers_as_two_level_traversal(name, tmp_path, warp_cpu):
 
 def test_flat_mesh_render_matches_two_level(warp_cpu):
     """The Cornell box rendered with the flattened BVH equals the two-level render within rounding."""
-    from warp_rt.renderer import device_scene_for
+    from warp_rt.rendering.renderer import device_scene_for
 
     scene = warp_rt.load_stage("stages/cornell_box.usda")
     st = warp_rt.RenderSettings(width=48, height=48, integrator="path", spp=4, threads=1)

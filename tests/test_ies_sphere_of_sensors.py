@@ -19,8 +19,8 @@ from scipy.interpolate import RegularGridInterpolator
 
 import warp_rt
 from scene_builders import SPHERE, camera, make_scene
-from warp_rt.camera_model import camera_model, generate_rays
-from warp_rt.scene import Camera, Light, LightKind, LightShaping, Material, Projection
+from warp_rt.core.camera_model import camera_model, generate_rays
+from warp_rt.core.scene import Camera, Light, LightKind, LightShaping, Material, Projection
 
 R = 5.0  # sensor sphere radius
 W = 24  # pixels per cube face

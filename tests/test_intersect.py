@@ -8,7 +8,7 @@ import warp as wp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from warp_rt.device.intersect import ray_shape
+from warp_rt.rendering.accel.device.shapes import ray_shape
 
 wp.config.quiet = True
 T_MAX = 1.0e30

@@ -8,17 +8,17 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_rt.camera.kannala_brandt import opencv_fisheye_d
-from warp_rt.camera.lens import LensDistortion, LensModel, project, unproject
-from warp_rt.device.kannala_brandt import kb3_direction
-from warp_rt.errors import StageError
+from warp_rt.core.kannala_brandt import opencv_fisheye_d
+from warp_rt.core.lens import LensDistortion, LensModel, project, unproject
+from warp_rt.rendering.camera.device.kannala_brandt import kb3_direction
+from warp_rt.core.errors import StageError
 
 LENS = LensDistortion(LensModel.KANNALA_BRANDT_K3, fx=300.0, fy=300.0, cx=319.3, cy=241.7, image_size=(640, 480),
                       coeffs=(300.0, -12.0, 1.5, -0.08), max_fov=200.0)
 
 
 def read_kannala_brandt_k3(prim, time, path):
-    from warp_rt.scene import WarningLog
+    from warp_rt.core.scene import WarningLog
     from warp_rt.usd.lens import read_lens
 
     return read_lens(prim, time, WarningLog())

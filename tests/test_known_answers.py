@@ -43,9 +43,9 @@ from conftest import STAGES
 from scene_builders import SPHERE, camera, make_scene
 
 import warp_rt
-from warp_rt.features import compute_features
-from warp_rt.renderer import render_with_features
-from warp_rt.scene import Light, LightKind, Material, MeshPrototype
+from warp_rt.rendering.features import compute_features
+from warp_rt.rendering.renderer import render_with_features
+from warp_rt.core.scene import Light, LightKind, Material, MeshPrototype
 
 #: Rec. 709 luminance (the variance AOV's).
 LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
@@ -109,7 +109,7 @@ def rough_glass_lit_scene():
 
 def _translate(x: float, y: float, z: float) -> np.ndarray:
     m = np.eye(4)
-    m[:3, 3] = (x, y, z)  # column vectors (warp_rt.scene's object_to_world convention)
+    m[:3, 3] = (x, y, z)  # column vectors (warp_rt.core.scene's object_to_world convention)
     return m
 
 

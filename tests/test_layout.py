@@ -1,11 +1,15 @@
 """The package layout's rules, checked on the source and on what a process actually imports.
 
-- ``warp_rt/device/`` holds device code only (``@wp.func``, ``@wp.struct``, ``@wp.kernel`` and the
-  ``make_*`` factories that build them); host upload code lives in ``warp_rt/upload/``, which may
-  import ``device`` but not the other way round.
-- No back edges: ``device/materials.py`` knows nothing of ``Features``; the Film knows no writer
-  (``exr``/``png`` import ``film``, never the reverse); rendering a Scene built in Python never loads
-  ``pxr`` (nor the writers).
+The layout is by pipeline stage (see warp_rt/rendering/__init__.py and the architecture page):
+``core`` (plain host data) <- ``geometry`` (numpy geometry) <- ``usd`` (the only pxr code);
+``core`` <- ``rendering`` (the render core, one folder per concept) <- the applications (``sensors``,
+``datasets``, ``cost``, ``debug``) <- ``cli``; ``output`` (writers) knows only ``core``.
+
+- Device code lives in a ``device`` folder or a ``device.py`` module: ``@wp.func``, ``@wp.struct``,
+  ``@wp.kernel`` and the ``make_*`` factories that build them, nothing that runs on the host.
+- No import circle anywhere in ``warp_rt``, imports inside functions included.
+- No back edges: device code knows nothing of ``Features``; the Film knows no writer; rendering a Scene
+  built in Python never loads ``pxr`` (nor the writers).
 """
 
 from __future__ import annotations
@@ -22,10 +26,26 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "warp_rt"
 
-#: Top-level host functions allowed in device/: Warp's one-time initialisation, and the generator of
+#: Top-level host functions allowed in device code: Warp's one-time initialisation, the generator of
 #: the Sobol direction numbers the sampler embeds as a constant (run once at import), and the named tuple
-#: of the scene query's three functions (device.query.make_scene_query returns it).
+#: of the scene query's three functions (make_scene_query returns it).
 DEVICE_HOST_EXCEPTIONS = {("__init__.py", "init_warp"), ("sobol.py", "sobol_directions"), ("query.py", "SceneQuery")}
+
+#: Which top-level parts of warp_rt each part may import (itself always).  ``warp_rt`` is the facade, which
+#: only ``cli`` may import.  Among the applications, the cost study runs the camera sensor and the lidar's
+#: view draws with the ray debugger's scene meshes.
+ALLOWED = {
+    "core": set(),
+    "geometry": {"core"},
+    "usd": {"core", "geometry"},
+    "output": {"core"},
+    "rendering": {"core", "geometry", "output"},
+    "sensors": {"core", "geometry", "usd", "rendering", "output", "debug"},
+    "datasets": {"core", "geometry", "usd", "rendering", "output", "sensors"},
+    "cost": {"core", "geometry", "usd", "rendering", "output", "sensors"},
+    "debug": {"core", "geometry", "usd", "rendering", "output"},
+    "cli": {"core", "geometry", "usd", "rendering", "output", "sensors", "datasets", "cost", "debug"},
+}
 
 WP_DECORATORS = ("wp.func", "wp.kernel", "wp.struct")
 
@@ -57,41 +77,140 @@ def _imports(path: Path, module: str, root: Path = ROOT) -> bool:
     return any(n == module or n.startswith(module + ".") for n in _imported_modules(path, root))
 
 
+def _device_files() -> list[Path]:
+    """Every device module: a file in a ``device`` folder or named ``device.py``."""
+    return sorted(p for p in PKG.rglob("*.py")
+                  if "device" in p.relative_to(PKG).parts[:-1] or p.name == "device.py")
+
+
 def test_device_holds_only_device_code():
     offenders = []
-    for path in sorted((PKG / "device").glob("*.py")):
+    files = _device_files()
+    assert len(files) >= 20, files  # the rule sees the device code
+    for path in files:
         for node in _tree(path).body:
             if not isinstance(node, (ast.FunctionDef, ast.ClassDef)):
                 continue
             decorated = any(ast.unparse(d).startswith(WP_DECORATORS) for d in node.decorator_list)
             factory = isinstance(node, ast.FunctionDef) and node.name.startswith("make_")
             if not (decorated or factory or (path.name, node.name) in DEVICE_HOST_EXCEPTIONS):
-                offenders.append(f"{path.name}:{node.lineno} {node.name}")
-    assert offenders == [], f"host code in warp_rt/device (move it to warp_rt/upload): {offenders}"
+                offenders.append(f"{path.relative_to(PKG)}:{node.lineno} {node.name}")
+    assert offenders == [], f"host code in device modules (move it beside them, to an upload module): {offenders}"
+
+
+def _module_name(path: Path, root: Path = ROOT) -> str:
+    parts = path.relative_to(root).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _import_graph(root: Path = ROOT) -> dict[str, set[str]]:
+    """Module -> the warp_rt modules it imports, lazy imports included.  ``from pkg import a`` counts the
+    submodule ``pkg.a`` when there is one, else ``pkg``; a module's own ancestor packages are implied by
+    Python and not counted."""
+    pkg = root / "warp_rt"
+    modules = {_module_name(p, root): p for p in pkg.rglob("*.py")}
+    graph = {}
+    for name, path in modules.items():
+        is_pkg = path.name == "__init__.py"
+        here = name.split(".") if is_pkg else name.split(".")[:-1]
+        targets = set()
+        for node in ast.walk(_tree(path)):
+            if isinstance(node, ast.ImportFrom):
+                mod = ".".join(here[: len(here) - node.level + 1] + ([node.module] if node.module else [])) \
+                    if node.level else (node.module or "")
+                for a in node.names:
+                    targets.add(f"{mod}.{a.name}" if f"{mod}.{a.name}" in modules else mod)
+            elif isinstance(node, ast.Import):
+                targets.update(a.name for a in node.names)
+        ancestors = {".".join(name.split(".")[:k]) for k in range(1, name.count(".") + 1)}
+        graph[name] = {t for t in targets if t in modules} - ancestors - {name}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index, low, stack, on, out, counter = {}, {}, [], set(), [], [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_circle():
+    cycles = _cycles(_import_graph())
+    assert cycles == [], cycles
+
+
+def test_cycle_checker_finds_a_lazy_circle(tmp_path):
+    """The checker above can fail: a circle closed by an import inside a function is found."""
+    pkg = tmp_path / "warp_rt"
+    (pkg / "core").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "core" / "__init__.py").write_text("")
+    (pkg / "core" / "a.py").write_text("from . import b\n")
+    (pkg / "core" / "b.py").write_text("def f():\n    from .a import x\n")
+    assert _cycles(_import_graph(tmp_path)) == [["warp_rt.core.a", "warp_rt.core.b"]]
 
 
 def test_import_directions():
-    device_files = sorted((PKG / "device").glob("*.py"))
-    assert device_files and all(not _imports(p, "warp_rt.upload") for p in device_files), \
-        [p.name for p in device_files if _imports(p, "warp_rt.upload")]
-    assert all(not _imports(p, "warp_rt.features") for p in device_files), \
-        [p.name for p in device_files if _imports(p, "warp_rt.features")]
-    film = PKG / "film.py"
-    assert not _imports(film, "warp_rt.exr") and not _imports(film, "warp_rt.png")
-    assert _imports(PKG / "exr.py", "warp_rt.film") and _imports(PKG / "png.py", "warp_rt.film")
-    assert not _imports(PKG / "renderer.py", "warp_rt.usd")
+    """core <- geometry <- usd; core <- rendering <- applications <- cli (ALLOWED), lazy imports included."""
+    offenders = []
+    for path in sorted(PKG.rglob("*.py")):
+        rel = path.relative_to(PKG).parts
+        if len(rel) == 1:  # the facade (warp_rt/__init__.py)
+            continue
+        part = rel[0]
+        assert part in ALLOWED, f"{part}: a new top-level part of warp_rt needs its place in ALLOWED"
+        for n in _imported_modules(path):
+            other = n.split(".")[1] if n.count(".") else None
+            if other is None:
+                if part != "cli":  # the commands may use the facade; nothing below them does
+                    offenders.append(f"{'/'.join(rel)} imports the facade warp_rt")
+            elif other != part and other not in ALLOWED[part] and other in ALLOWED:
+                offenders.append(f"{'/'.join(rel)} -> {n}")
+    assert offenders == [], offenders
+    device_files = _device_files()
+    assert all(not _imports(p, "warp_rt.rendering.features") for p in device_files), \
+        [p.name for p in device_files if _imports(p, "warp_rt.rendering.features")]
+    film = PKG / "core" / "film.py"
+    assert not _imports(film, "warp_rt.output")
+    assert _imports(PKG / "output" / "exr.py", "warp_rt.core.film")
+    assert _imports(PKG / "output" / "png.py", "warp_rt.core.film")
 
 
-@pytest.mark.parametrize("line", ["    from ..exr import write_exr", "    from .. import png",
-                                  "    import warp_rt.exr", "    from ..upload import film"])
+@pytest.mark.parametrize("line", ["    from .exr import write_exr", "    from . import png",
+                                  "    import warp_rt.output.exr", "    from .upload import film"])
 def test_import_checker_sees_lazy_and_relative_imports(tmp_path, line):
     """The checker above can fail: a lazy import inside a method, relative or absolute, is found."""
-    probe = tmp_path / "warp_rt" / "device" / "probe.py"
+    probe = tmp_path / "warp_rt" / "output" / "probe.py"
     probe.parent.mkdir(parents=True)
     probe.write_text("class Film:\n    def write(self):\n    " + line + "\n")
-    target = "warp_rt.upload" if "upload" in line else ("warp_rt.png" if "png" in line else "warp_rt.exr")
+    target = "warp_rt.output.upload" if "upload" in line else ("warp_rt.output.png" if "png" in line else "warp_rt.output.exr")
     assert _imports(probe, target, tmp_path)
-    assert not _imports(probe, "warp_rt.features", tmp_path)
+    assert not _imports(probe, "warp_rt.rendering.features", tmp_path)
 
 
 _RENDER_PY_SCENE = r"""
@@ -105,7 +224,7 @@ scene = make_scene(prototypes=[quad_prototype(4.0)], placements=[(0, translate(0
 film = warp_rt.render(scene, warp_rt.RenderSettings(width=8, height=6, spp=1, integrator="raycast"))
 print(json.dumps({"mean": float(film.beauty[..., :3].mean()),
                   "loaded": sorted(m for m in sys.modules if m.split(".")[0] in ("pxr", "OpenEXR")
-                                   or m in ("warp_rt.usd", "warp_rt.exr", "warp_rt.png"))}))
+                                   or m in ("warp_rt.usd", "warp_rt.output.exr", "warp_rt.output.png"))}))
 """
 
 
@@ -129,7 +248,7 @@ def test_loading_a_stage_loads_no_warp():
     assert out.stdout.strip() == "8 []"
 
 
-@pytest.mark.parametrize("module", ["warp_rt.upload", "warp_rt.raycast_api"])
+@pytest.mark.parametrize("module", ["warp_rt.rendering.device_scene", "warp_rt.rendering.raycast_api"])
 def test_upload_modules_import_without_pxr(module):
     code = f"import sys, {module}; print(sorted(m for m in sys.modules if m.split('.')[0] == 'pxr'))"
     out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=str(ROOT)),
@@ -142,8 +261,8 @@ def test_ggx_albedo_literals_are_the_generators_output():
     """device.ggx_albedo embeds B_UP_AVG as a literal; upload.ggx_albedo derives it from B_UP_TABLE."""
     import numpy as np
 
-    from warp_rt.device.ggx_albedo import B_UP_AVG, B_UP_TABLE
-    from warp_rt.upload.ggx_albedo import row_averages, row_averages_f32
+    from warp_rt.rendering.materials.device.ggx_albedo import B_UP_AVG, B_UP_TABLE
+    from warp_rt.rendering.materials.ggx_albedo import row_averages, row_averages_f32
 
     assert B_UP_AVG.dtype == np.float32
     np.testing.assert_array_equal(B_UP_AVG, row_averages_f32(B_UP_TABLE))

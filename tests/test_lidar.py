@@ -13,7 +13,7 @@ from lidar_stages import ground, new_stage, quad, sensor, wall_x
 from scene_builders import SPHERE, make_scene, quad_prototype, translate
 
 import warp_rt
-from warp_rt.errors import SettingsError, StageError
+from warp_rt.core.errors import SettingsError, StageError
 from warp_rt.sensors.lidar import POINT_DTYPE, LidarSettings, LidarSpec, generic_spec, load_preset, scan, scan_frame
 from warp_rt.sensors.lidar.presets import beams_for, builtin_presets
 
@@ -330,7 +330,7 @@ def test_60_omni_sensor_core_attributes(tmp_path):
 
 
 def test_61_ply_and_range_image_roundtrip(ground_scene, tmp_path):
-    from warp_rt.exr import read_exr
+    from warp_rt.output.exr import read_exr
     from warp_rt.sensors.lidar import write_ply, write_range_image
     from warp_rt.sensors.lidar.output import read_ply
 

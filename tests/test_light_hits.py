@@ -1,4 +1,4 @@
-"""The lights a ray meets, found through the lights' BVH (warp_rt.lights.hits), equal the loop over every light.
+"""The lights a ray meets, found through the lights' BVH (warp_rt.rendering.lights.hits), equal the loop over every light.
 
 Random rays through a scene of 60 lights of every kind with random transforms (delta lights,
 wide DistantLights, flat rects/disks, spheres, cylinders): ``lights_met`` (BVH + unbounded
@@ -12,13 +12,13 @@ import numpy as np
 import warp as wp
 
 from scene_builders import make_scene
-from warp_rt.upload import build_device_scene
-from warp_rt.device.motion import light_at
-from warp_rt.device.types import LightData, SceneData
-from warp_rt.features import Features
-from warp_rt.lights.hits import light_world_box, make_lights_met
-from warp_rt.lights.registry import dispatch_for
-from warp_rt.scene import Light, LightKind
+from warp_rt.rendering.device_scene import build_device_scene
+from warp_rt.rendering.motion.device import light_at
+from warp_rt.rendering.device.types import LightData, SceneData
+from warp_rt.rendering.features import Features
+from warp_rt.rendering.lights.hits import light_world_box, make_lights_met
+from warp_rt.rendering.lights.registry import dispatch_for
+from warp_rt.core.scene import Light, LightKind
 
 FEATURES = Features(integrator="path", lights=True)
 lights_met = make_lights_met(FEATURES)
@@ -126,7 +126,7 @@ def test_moving_lights_met_through_swept_boxes_equals_loop_at_the_ray_time():
     """Lights moving over the shutter (translations of several of their sizes, turns up to 150 degrees):
     at each ray's time the BVH over their swept boxes finds every light the loop over all lights
     (posed at that time, device.motion.light_at) finds; the lights' render-time poses would differ."""
-    from warp_rt.motion_keys import SceneMotion, make_keys
+    from warp_rt.core.motion_keys import SceneMotion, make_keys
     from scipy.spatial.transform import Rotation
 
     rng = np.random.default_rng(11)
@@ -177,7 +177,7 @@ def light_at_kernel(scene: SceneData, k: int, time: wp.array(dtype=float), out: 
 def test_light_at_poses_the_row_as_the_host_interpolates_its_keys():
     """device.motion.light_at gives the light row the frame of motion_keys.interpolate at each time,
     clamped outside the keys, and leaves a static light as uploaded."""
-    from warp_rt.motion_keys import SceneMotion, interpolate, make_keys
+    from warp_rt.core.motion_keys import SceneMotion, interpolate, make_keys
     from scipy.spatial.transform import Rotation
 
     rng = np.random.default_rng(2)
@@ -205,7 +205,7 @@ def test_the_kinds_code_is_in_the_kernel_cache_hash(monkeypatch):
     the stale kernel from ~/.cache/warp (found when capping common.planar_irradiance).  The chains carry
     ``registry.sources_digest``: another digest is another module hash; and the digest covers the kind
     modules and the shared code they call."""
-    from warp_rt.lights import registry
+    from warp_rt.rendering.lights import registry
 
     hashes = []
     for digest in (1, 2):
@@ -219,12 +219,12 @@ def test_the_kinds_code_is_in_the_kernel_cache_hash(monkeypatch):
         hashes.append(kernel.module.get_module_hash(1))
     assert hashes[0] != hashes[1]
     read = registry.source_modules(registry.KIND_MODULES)
-    assert {m.__name__ for m in registry.KIND_MODULES} | {"warp_rt.lights.common", "warp_rt.device.sampling"} <= read
+    assert {m.__name__ for m in registry.KIND_MODULES} | {"warp_rt.rendering.lights.common", "warp_rt.rendering.device.sampling"} <= read
 
 
 def test_sources_digest_without_readable_sources(monkeypatch):
     """A zipped or frozen install has no readable source files: the digest falls back to the version."""
-    from warp_rt.lights import common, registry
+    from warp_rt.rendering.lights import common, registry
 
     before = registry.sources_digest(registry.KIND_MODULES)
     monkeypatch.setattr(common, "__file__", "/nonexistent/common.py")

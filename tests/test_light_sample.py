@@ -1,4 +1,4 @@
-"""Light sampling (warp_rt.lights: each kind's module through the generated dispatch): Monte Carlo irradiance vs closed forms,
+"""Light sampling (warp_rt.rendering.lights: each kind's module through the generated dispatch): Monte Carlo irradiance vs closed forms,
 pdf consistency and normalisation, emitter selection by power, distant and point lights.
 
 Every light is built through ``upload.emitters.light_rows`` from a ``scene.Light`` with a rotated,
@@ -15,9 +15,9 @@ import warp as wp
 
 from light_estimates import nee_weight
 from scene_builders import make_scene
-from warp_rt.device.types import LightData, SceneData
-from warp_rt.features import Features
-from warp_rt.lights.emissive_triangles import (
+from warp_rt.rendering.device.types import LightData, SceneData
+from warp_rt.rendering.features import Features
+from warp_rt.rendering.lights.emissive_triangles import (
     emitter_irradiance_unshadowed,
     emitter_pdf,
     emitter_row,
@@ -25,12 +25,12 @@ from warp_rt.lights.emissive_triangles import (
     find_emitter,
     sample_emitter,
 )
-from warp_rt.lights.hits import make_lights_met
-from warp_rt.lights.rect import MIN_SPHERICAL_RECT_SOLID_ANGLE
-from warp_rt.lights.registry import make_light_dispatch
-from warp_rt.scene import Light, LightKind, Material, MeshPrototype
-from warp_rt.upload import build_device_scene
-from warp_rt.upload.emitters import light_rows
+from warp_rt.rendering.lights.hits import make_lights_met
+from warp_rt.rendering.lights.rect import MIN_SPHERICAL_RECT_SOLID_ANGLE
+from warp_rt.rendering.lights.registry import make_light_dispatch
+from warp_rt.core.scene import Light, LightKind, Material, MeshPrototype
+from warp_rt.rendering.device_scene import build_device_scene
+from warp_rt.rendering.lights.upload import light_rows
 
 N = 20_000
 DEVICE = "cpu"
@@ -133,8 +133,8 @@ def emitter_row_kernel(scene: SceneData, obj: wp.array(dtype=int), face: wp.arra
 
 
 def make_any_light_kernel():
-    """NEE estimates of unshadowed irradiance through warp_rt.lights.sampler (the integrators' light choice)."""
-    from warp_rt.lights.sampler import make_light_sampler
+    """NEE estimates of unshadowed irradiance through warp_rt.rendering.lights.sampler (the integrators' light choice)."""
+    from warp_rt.rendering.lights.sampler import make_light_sampler
 
     _, sample_li, _, _, _ = make_light_sampler(Features(lights=True, emission=True))
 
@@ -158,7 +158,7 @@ def make_any_light_kernel():
 
 @wp.kernel(enable_backward=False)
 def lights_met_kernel(scene: SceneData, o: wp.vec3, d: wp.array(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
-    """The radiance of the UsdLux lights a BSDF ray meets (warp_rt.lights.hits, as path/whitted use it)."""
+    """The radiance of the UsdLux lights a BSDF ray meets (warp_rt.rendering.lights.hits, as path/whitted use it)."""
     i = wp.tid()
     out[i] = lights_met(scene, o, d[i], T_FAR, o, 0.0, -1, 0.0)
 

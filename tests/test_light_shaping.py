@@ -15,8 +15,8 @@ from scipy.interpolate import RegularGridInterpolator
 
 import warp_rt
 from scene_builders import camera, make_scene, quad_prototype, translate
-from warp_rt.lights.ies import IesError, IesProfile, parse_ies, read_ies, write_ies
-from warp_rt.scene import Light, LightKind, LightShaping, Material, Projection
+from warp_rt.core.ies import IesError, IesProfile, parse_ies, read_ies, write_ies
+from warp_rt.core.scene import Light, LightKind, LightShaping, Material, Projection
 
 H = 3.0  # light height above the floor
 HALF = 6.0  # the image covers [-HALF, HALF]^2 of the floor
@@ -168,7 +168,7 @@ def _stage_with_spot(tmp_path, **inputs):
 def _read(stage):
     from pxr import Usd, UsdGeom
 
-    from warp_rt.scene import WarningLog
+    from warp_rt.core.scene import WarningLog
     from warp_rt.usd.lights import read_lights
 
     warnings = WarningLog()
@@ -184,8 +184,8 @@ def test_usd_shaping_values_and_schema_fallbacks(tmp_path):
     assert (s.cone_angle, s.cone_softness, s.focus, s.ies_candela) == (90.0, 1.0, 0.0, None)
     lights, _ = _read(_stage_with_spot(tmp_path, ConeAngle=180.0))
     assert lights[0].shaping is None  # no effect: no shaping code compiled
-    assert warp_rt.features.compute_features(floor_scene(None), RAYCAST).light_shaping is False
-    assert warp_rt.features.compute_features(floor_scene(LightShaping(30.0)), RAYCAST).light_shaping is True
+    assert warp_rt.rendering.features.compute_features(floor_scene(None), RAYCAST).light_shaping is False
+    assert warp_rt.rendering.features.compute_features(floor_scene(LightShaping(30.0)), RAYCAST).light_shaping is True
 
 
 def test_usd_ies_file_relative_path_and_normalize(tmp_path):
@@ -220,7 +220,7 @@ def test_usd_missing_or_garbled_ies_warns_light_kept(tmp_path, content):
 @pytest.mark.parametrize("name,value,match", [("ConeAngle", -5.0, "negative inputs:shaping:cone:angle"),
                                               ("Focus", float("nan"), "inputs:shaping:focus is NaN")])
 def test_usd_bad_shaping_raises_naming_prim(tmp_path, name, value, match):
-    from warp_rt.errors import StageError
+    from warp_rt.core.errors import StageError
 
     with pytest.raises(StageError, match=f"/Spot: {match}"):
         _read(_stage_with_spot(tmp_path, **{name: value}))

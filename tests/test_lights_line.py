@@ -1,4 +1,4 @@
-"""CylinderLight ``treatAsLine`` (warp_rt.lights.line): irradiance of a finite line source.
+"""CylinderLight ``treatAsLine`` (warp_rt.rendering.lights.line): irradiance of a finite line source.
 
 The line of length l along its local X emits, per element dx, the intensity
 I_l sin(theta) dx (theta to the axis), so at a point p (normal n) at distance h from the
@@ -20,13 +20,13 @@ from scipy import integrate
 
 from light_estimates import nee_weight
 from scene_builders import make_scene
-from warp_rt.upload import build_device_scene
-from warp_rt.upload.emitters import light_rows
-from warp_rt.device.types import LightData, SceneData
-from warp_rt.features import Features
-from warp_rt.lights.registry import has_extent, is_delta_light, make_light_dispatch
-from warp_rt.lights.sampler import make_light_sampler
-from warp_rt.scene import Light, LightKind
+from warp_rt.rendering.device_scene import build_device_scene
+from warp_rt.rendering.lights.upload import light_rows
+from warp_rt.rendering.device.types import LightData, SceneData
+from warp_rt.rendering.features import Features
+from warp_rt.rendering.lights.registry import has_extent, is_delta_light, make_light_dispatch
+from warp_rt.rendering.lights.sampler import make_light_sampler
+from warp_rt.core.scene import Light, LightKind
 
 DEVICE = "cpu"
 N = 20_000

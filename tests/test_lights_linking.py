@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import warp_rt
-from warp_rt.settings import RenderSettings
+from warp_rt.core.settings import RenderSettings
 
 W, H = 48, 32
 
@@ -99,7 +99,7 @@ def test_light_linked_to_one_sphere_leaves_the_other_black(warp_cpu, tmp_path, i
     assert linked[a].mean() > 0.05
     if integrator == "path":
         both, iid2, ids2, scene2 = _render(_stage(tmp_path, "both", SPHERES), integrator)
-        assert not warp_rt.features.compute_features(scene2, RenderSettings(integrator="path")).light_linking
+        assert not warp_rt.rendering.features.compute_features(scene2, RenderSettings(integrator="path")).light_linking
         assert both[iid2 == ids2["/World/B"]].mean() > 0.05  # unlinked, B is lit
         # A is lit alike with and without the link (pixels inside A: edge pixels average in the floor)
         inner = _eroded(a) & _eroded(iid2 == ids2["/World/A"])

@@ -1,7 +1,7 @@
 """PortalLight: a closed room lit by a constant DomeLight through one window.
 
 With the window's PortalLight in the dome's ``portals``, next-event estimation aims at the
-window (warp_rt.lights.dome.portal_sample); without it the dome is sampled over the whole
+window (warp_rt.rendering.lights.dome.portal_sample); without it the dome is sampled over the whole
 sphere and most shadow rays hit the walls.  Both are unbiased: the image means agree
 within their standard errors (the portal-less render with 4x the samples), and the
 variance per sample is far lower with the portal.
@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 import warp_rt
-from warp_rt.settings import RenderSettings
+from warp_rt.core.settings import RenderSettings
 
 W, H = 32, 24
 SPP_PORTAL, SPP_PLAIN = 16, 64
@@ -77,9 +77,9 @@ def test_portal_matches_the_plain_dome_with_lower_variance(warp_cpu, tmp_path):
     scene, portal_img, portal_var = _render(_room(tmp_path, "portal", True), SPP_PORTAL)
     dome = next(l for l in scene.lights if l.path == "/World/Sky")
     assert len(dome.portals) == 1
-    assert warp_rt.features.compute_features(scene, RenderSettings(integrator="path")).dome_portals
+    assert warp_rt.rendering.features.compute_features(scene, RenderSettings(integrator="path")).dome_portals
     plain_scene, plain_img, plain_var = _render(_room(tmp_path, "plain", False), SPP_PLAIN)
-    assert not warp_rt.features.compute_features(plain_scene, RenderSettings(integrator="path")).dome_portals
+    assert not warp_rt.rendering.features.compute_features(plain_scene, RenderSettings(integrator="path")).dome_portals
     n = portal_img.size
     se = math.sqrt(portal_var.sum() / n ** 2 + plain_var.sum() / n ** 2)  # standard error of the mean difference
     diff = float(portal_img.mean() - plain_img.mean())

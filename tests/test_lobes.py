@@ -1,4 +1,4 @@
-"""The dielectric layer's lobes and the coloured coat (warp_rt.bsdf.dielectric) against closed forms.
+"""The dielectric layer's lobes and the coloured coat (warp_rt.rendering.bsdf.dielectric) against closed forms.
 
 * rough dielectric (GGX, Walter et al. 2007): chi-square of its sampler against its pdf over
   the whole sphere (reflection and refraction, entering and leaving), the pdf returned with a
@@ -26,15 +26,15 @@ import warp as wp
 from scene_builders import SPHERE, camera, make_scene
 
 import warp_rt
-from warp_rt.bsdf import dielectric
-from warp_rt.bsdf import sheen as sheen_lobe
-from warp_rt.device import bsdf
-from warp_rt.bsdf import opaque
-from warp_rt.bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY
-from warp_rt.device.types import MaterialData
-from warp_rt.features import compute_features
-from warp_rt.renderer import render_with_features
-from warp_rt.scene import Light, LightKind, Material, MeshPrototype, Projection
+from warp_rt.rendering.bsdf import dielectric
+from warp_rt.rendering.bsdf import sheen as sheen_lobe
+from warp_rt.rendering.bsdf import microfacet as bsdf
+from warp_rt.rendering.bsdf import opaque
+from warp_rt.rendering.bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY
+from warp_rt.rendering.device.types import MaterialData
+from warp_rt.rendering.features import compute_features
+from warp_rt.rendering.renderer import render_with_features
+from warp_rt.core.scene import Light, LightKind, Material, MeshPrototype, Projection
 
 wp.config.quiet = True
 DEV = "cpu"
@@ -585,7 +585,7 @@ def test_rough_glass_matches_mitsuba(lobe_renders, name):
 
 
 def test_info_no_longer_lists_the_rendered_lobes():
-    from warp_rt.info import describe_material_mapping
+    from warp_rt.cli.info import describe_material_mapping
 
     m = Material(path="/Cloth", sheen=0.5, sheen_color=(0.9, 0.2, 0.2), sheen_roughness=0.7, clearcoat=1.0,
                  coat_color=(0.5, 0.5, 1.0), coat_ior=1.8, opacity=0.5, thin_walled=True,

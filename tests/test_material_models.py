@@ -20,9 +20,9 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
 from scene_builders import SPHERE, make_scene
 
 import warp_rt
-from warp_rt.upload.materials import material_rows
-from warp_rt.info import describe_scene
-from warp_rt.scene import Camera, Material, Projection, WarningLog, WrapMode
+from warp_rt.rendering.materials.upload import material_rows
+from warp_rt.cli.info import describe_scene
+from warp_rt.core.scene import Camera, Material, Projection, WarningLog, WrapMode
 from warp_rt.usd import load_stage
 from warp_rt.usd import material_models as mm
 from warp_rt.usd.materials import MaterialLibrary
@@ -596,7 +596,7 @@ def test_stage_referencing_mtlx_files_opens_renders_and_info_lists_them():
     text = describe_scene(scene)
     assert "/MaterialX/Materials/Tiled_Metal" in text and "[MaterialX standard_surface]" in text
     assert "not mapped: specular_anisotropy" in text
-    assert "not rendered yet" not in text  # sheen and the coloured coat are rendered (warp_rt.bsdf)
+    assert "not rendered yet" not in text  # sheen and the coloured coat are rendered (warp_rt.rendering.bsdf)
 
 
 def test_malformed_mtlx_is_a_warning_not_a_crash():
@@ -619,7 +619,7 @@ def test_mtlx_files_on_disk_are_not_modified(tmp_path):
 @pytest.mark.parametrize("name, value, needle", [("reflection_roughness_constant", float("nan"), "NaN or Inf"),
                                                  ("diffuse_color_constant", "red", "must be 3 floats")])
 def test_bad_values_are_refused_naming_prim_and_input(name, value, needle):
-    from warp_rt.errors import StageError
+    from warp_rt.core.errors import StageError
 
     stage = Usd.Stage.CreateInMemory()
     mat = mdl_material(stage, "/Looks/P", "OmniPBR")
@@ -632,7 +632,7 @@ def test_bad_values_are_refused_naming_prim_and_input(name, value, needle):
 
 def test_transmissive_cut_outs_keep_or_drop_the_whole_surface():
     """OmniGlass with enable_opacity: constant cutout_opacity below 0.5 removes it, above keeps the glass."""
-    from warp_rt.upload.geometry import cut_out_materials
+    from warp_rt.rendering.accel.upload import cut_out_materials
 
     stage = Usd.Stage.CreateInMemory()
     kept, _ = convert(mdl_material(stage, "/K", "OmniGlass", enable_opacity=True, cutout_opacity=0.7))
@@ -701,6 +701,6 @@ def test_mtlx_loose_nodes_open_pbr_and_a_sublayer(tmp_path):
     assert look.roughness == pytest.approx(0.25) and look.sheen == pytest.approx(0.5)
     (b,) = look.texture_inputs
     assert b.input == "diffuseColor" and scene.textures[b.texture].color_space == "sRGB"
-    from warp_rt.default_light import DEFAULT_LIGHT_WARNING
+    from warp_rt.core.default_light import DEFAULT_LIGHT_WARNING
 
     assert list(scene.warnings.entries) == [DEFAULT_LIGHT_WARNING]  # the .mtlx itself raised none (no light: the rig)

@@ -33,8 +33,8 @@ from mitsuba_bridge import (
 from scene_builders import CYLINDER, PLANE, SPHERE, camera, look_at, make_scene, quad_prototype, translate
 
 import warp_rt
-from warp_rt.camera_model import camera_model
-from warp_rt.scene import Camera, Light, LightKind, Material, Projection
+from warp_rt.core.camera_model import camera_model
+from warp_rt.core.scene import Camera, Light, LightKind, Material, Projection
 
 #: Relative agreement of pixel-centre distances: both renderers intersect in float32.
 DISTANCE_RTOL = 2.0e-5
@@ -261,7 +261,7 @@ def test_aov_integrator_depth_matches_warp_rt_distance(warp_cpu, stage):
     np.testing.assert_allclose(from_position[smooth], ref[smooth], rtol=AOV_RTOL)
     # depth AOV: distance beyond the near plane along the ray
     ys, xs = np.mgrid[0:32, 0:32]
-    from warp_rt.camera_model import generate_rays
+    from warp_rt.core.camera_model import generate_rays
 
     _, dirs = generate_rays(model, xs.ravel() + 0.5, ys.ravel() + 0.5)
     cos_axis = (dirs @ model.forward).reshape(32, 32)
@@ -460,7 +460,7 @@ def run_tool(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_reference_tool_writes_the_bridge_render(tmp_path):
-    from warp_rt.exr import read_exr, read_exr_header
+    from warp_rt.output.exr import read_exr, read_exr_header
 
     out = tmp_path / "cornell.exr"
     result = run_tool(str(STAGES / "cornell_box.usda"), "-o", str(out), "--width", "16", "--height", "16",
@@ -510,7 +510,7 @@ def test_reference_tool_llvm_variant_matches_scalar(tmp_path):
                            timeout=300)
     if probe.returncode != 0:
         pytest.skip("Dr.Jit's LLVM backend does not render here (needs libLLVM >= 16)")
-    from warp_rt.exr import read_exr
+    from warp_rt.output.exr import read_exr
 
     means = {}
     for variant in ("llvm_ad_rgb", "scalar_rgb"):

@@ -9,12 +9,12 @@ pxr = pytest.importorskip("pxr")
 from pxr import Gf, Usd, UsdGeom  # noqa: E402
 
 from warp_rt import RenderSettings  # noqa: E402
-from warp_rt.errors import SettingsError, StageError  # noqa: E402
+from warp_rt.core.errors import SettingsError, StageError  # noqa: E402
 
 import warp as wp  # noqa: E402
 
-from warp_rt.device.motion import key_transform  # noqa: E402
-from warp_rt.device.types import MotionData  # noqa: E402
+from warp_rt.rendering.motion.device import key_transform  # noqa: E402
+from warp_rt.rendering.device.types import MotionData  # noqa: E402
 
 
 @wp.kernel
@@ -71,7 +71,7 @@ def make_stage(path, translate_keys=None, rotate_keys=None, size=6.0, half_heigh
 
 
 def render_alpha(path, spp=64, **kw):
-    from warp_rt.renderer import render
+    from warp_rt.rendering.renderer import render
     from warp_rt.usd import load_stage
 
     scene = load_stage(path, time=0.0)
@@ -148,8 +148,8 @@ def test_rolling_shutter_slants_vertical_bar(tmp_path):
 def test_rotation_keys_follow_slerp_on_device():
     from scipy.spatial.transform import Rotation, Slerp
 
-    from warp_rt.upload.motion import motion_rows, upload_motion
-    from warp_rt.motion_keys import SceneMotion, interpolate, make_keys
+    from warp_rt.rendering.motion.upload import motion_rows, upload_motion
+    from warp_rt.core.motion_keys import SceneMotion, interpolate, make_keys
 
     def rz(deg):
         m = np.eye(4)
@@ -208,7 +208,7 @@ def test_huge_velocity_and_closed_shutter_give_no_nan(tmp_path):
 
 def test_aovs_see_the_middle_of_the_exposure(tmp_path):
     """A square flying toward the camera (z 0 -> 2 over the shutter): depth at mid-exposure is 10 - 1."""
-    from warp_rt.renderer import render
+    from warp_rt.rendering.renderer import render
     from warp_rt.usd import load_stage
 
     path = make_stage(tmp_path / "z.usda", translate_keys={0.0: (0, 0, 0), 1.0: (0, 0, 2.0)})
@@ -265,7 +265,7 @@ def make_shadow_stage(path, d_units: float, height: float = 5.0):
 def test_moving_occluder_shadow_blurs_like_the_occluder(tmp_path, integrator):
     """Shadow rays at the camera sample's time: the shadow's edge ramp is as wide as the bar's own
     (its image-space displacement), not the sharp shadow of the bar at the render time."""
-    from warp_rt.renderer import render
+    from warp_rt.rendering.renderer import render
     from warp_rt.usd import load_stage
 
     d_units = 3.0  # 6 px over the shutter
@@ -298,7 +298,7 @@ def test_shadow_linked_light_blurs_the_shadow_of_a_moving_occluder(tmp_path, int
     edge ramp of the bar's displacement (time-averaged), not the sharp shadow of its render-time pose."""
     from pxr import Sdf, UsdLux
 
-    from warp_rt.renderer import render
+    from warp_rt.rendering.renderer import render
     from warp_rt.usd import load_stage
 
     d_units = 3.0  # 6 px over the shutter
@@ -395,7 +395,7 @@ def test_deforming_subdivision_surface_blurs_like_the_average_of_its_keys(tmp_pa
     """Time-sampled cage points of a Catmull-Clark mesh: each key refined (usd/subdiv.py), blended per
     ray; the blurred coverage equals the mean of static renders across the shutter (refinement is
     linear in the cage, so the refined keys' blend is the refinement of the blended cage)."""
-    from warp_rt.renderer import render
+    from warp_rt.rendering.renderer import render
     from warp_rt.usd import load_stage
 
     path = make_subdiv_stage(tmp_path / "s.usda", stretch=1.6)
@@ -485,7 +485,7 @@ def test_moving_light_lights_the_floor_with_its_time_average(tmp_path, integrato
     average of the irradiance along its path (closed form), not the light at its render-time pose
     (x = -4, 2.8x brighter below it): per-column means within 3%, per-pixel median within 3%.  Without
     motion blur the floor is lit from the render-time pose."""
-    from warp_rt.renderer import render
+    from warp_rt.rendering.renderer import render
     from warp_rt.usd import load_stage
 
     path = make_moving_light_stage(tmp_path / "bulb.usda", half_travel=4.0)
@@ -511,7 +511,7 @@ def test_moving_light_lights_the_floor_with_its_time_average(tmp_path, integrato
 
 def test_static_light_scene_compiles_no_moving_lights(tmp_path):
     """Only lights that move turn on the moving-light posing: a moving occluder under a still sun does not."""
-    from warp_rt.features import compute_features
+    from warp_rt.rendering.features import compute_features
     from warp_rt.usd import load_stage
 
     scene = load_stage(make_shadow_stage(tmp_path / "shadow.usda", 3.0), time=0.0)
@@ -592,7 +592,7 @@ def test_moving_emissive_mesh_lights_the_floor_with_its_time_average(tmp_path, i
     """A small emissive square moving 8 units over the shutter: its next-event samples (the emitter rows,
     posed at each sample's time, device.motion.emitter_at) light the floor with the time average of its
     irradiance (closed form), as the moving point light does; no warning."""
-    from warp_rt.renderer import render
+    from warp_rt.rendering.renderer import render
     from warp_rt.usd import load_stage
 
     path = make_moving_emitter_stage(tmp_path / "glow.usda", half_travel=4.0)

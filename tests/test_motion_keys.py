@@ -1,11 +1,11 @@
-"""warp_rt.motion_keys: the one home of transform-key interpolation (motion blur and lidar poses)."""
+"""warp_rt.core.motion_keys: the one home of transform-key interpolation (motion blur and lidar poses)."""
 
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from warp_rt.motion_keys import interpolate, make_keys, rigid_poses_at
+from warp_rt.core.motion_keys import interpolate, make_keys, rigid_poses_at
 from warp_rt.sensors.lidar.motion import PoseTrack
 
 

@@ -1,4 +1,4 @@
-"""warp_rt.upload.padded_mesh and upload.bounds: padded BVH boxes, exact vertices for the triangle test."""
+"""warp_rt.rendering.accel.padded_mesh and upload.bounds: padded BVH boxes, exact vertices for the triangle test."""
 
 from __future__ import annotations
 
@@ -8,16 +8,16 @@ import warp as wp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from warp_rt.device import init_warp
-from warp_rt.upload.bounds import pad_object_bounds, round_down, round_up
-from warp_rt.device.constants import (
+from warp_rt.rendering.device import init_warp
+from warp_rt.rendering.accel.bounds import pad_object_bounds, round_down, round_up
+from warp_rt.rendering.device.constants import (
     MESH_BVH_PAD_RELATIVE,
     MESH_BVH_REACH_CAP,
     TOP_BVH_PAD_RELATIVE,
     TOP_BVH_REACH_CAP,
 )
-from warp_rt.device.padded_mesh import pad_corners_kernel
-from warp_rt.upload.padded_mesh import bvh_pad, make_padded_mesh, padded_corners, padded_corners_host
+from warp_rt.rendering.accel.device.padded_mesh import pad_corners_kernel
+from warp_rt.rendering.accel.padded_mesh import bvh_pad, make_padded_mesh, padded_corners, padded_corners_host
 
 
 def random_triangles(seed: int, scale: float, offset: float, count: int = 200):

@@ -8,8 +8,8 @@ import warp as wp
 from scene_builders import PLANE, SPHERE, camera, make_scene, point_light, translate
 
 import warp_rt
-from warp_rt.integrators.path import power_heuristic
-from warp_rt.scene import Light, LightKind, Material
+from warp_rt.rendering.device.sampling import power_heuristic
+from warp_rt.core.scene import Light, LightKind, Material
 
 DOME_L = (0.8, 0.6, 0.4)
 

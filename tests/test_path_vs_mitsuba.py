@@ -68,7 +68,7 @@ from mitsuba_bridge import mitsuba_scene_dict, render_mitsuba
 from scene_builders import PLANE, SPHERE, camera, make_scene, quad_prototype, translate
 
 import warp_rt
-from warp_rt.scene import Instances, Light, LightKind, Material, Scene
+from warp_rt.core.scene import Instances, Light, LightKind, Material, Scene
 
 #: Per-channel image means must agree to 1 % (the issue's bound).
 MEAN_RTOL = 0.01

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from warp_rt import png
-from warp_rt.errors import SettingsError
-from warp_rt.film import Film
+from warp_rt.output import png
+from warp_rt.core.errors import SettingsError
+from warp_rt.core.film import Film
 
 #: Linear values at which the encoding is checked: black, the segment joint, mid grey, white, over-white.
 PROBES = (0.0, 0.0031308, 0.5, 1.0, 2.0)

@@ -7,8 +7,8 @@ import pytest
 from scene_builders import CYLINDER, PLANE, SPHERE, camera, make_scene, point_light, quad_prototype, translate
 
 import warp_rt
-from warp_rt.camera_model import camera_model, generate_rays
-from warp_rt.scene import Material, Projection
+from warp_rt.core.camera_model import camera_model, generate_rays
+from warp_rt.core.scene import Material, Projection
 
 W, H = 40, 30
 
@@ -224,5 +224,5 @@ def test_cut_out_material_is_absent_and_threshold_makes_opaque():
     film = warp_rt.render(scene, warp_rt.RenderSettings(width=8, height=6))
     centre = film.aovs["instance_id"][3, 4]
     assert centre == 2  # the cut-out quad and the cut-out sphere are not there
-    from warp_rt.upload.materials import material_rows
+    from warp_rt.rendering.materials.upload import material_rows
     assert material_rows(scene)[2].opacity == 1.0

@@ -7,7 +7,7 @@ import pytest
 from conftest import STAGES
 
 import warp_rt
-from warp_rt.renderer import render_with_features
+from warp_rt.rendering.renderer import render_with_features
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdSemantics
 
-from warp_rt.errors import StageError
-from warp_rt.scene import WarningLog
+from warp_rt.core.errors import StageError
+from warp_rt.core.scene import WarningLog
 from warp_rt.usd.semantics import SemanticLabels
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from warp_rt.device.cast import cast_kernel
-from warp_rt.device.types import OBJ_MESH
-from warp_rt.raycast_api import build_mesh
-from warp_rt.upload.geometry import single_mesh_object
+from warp_rt.rendering.accel.device.cast import cast_kernel
+from warp_rt.rendering.device.types import OBJ_MESH
+from warp_rt.rendering.raycast_api import build_mesh
+from warp_rt.rendering.accel.upload import single_mesh_object
 
 
 def _bumpy_grid(n: int = 24) -> tuple[np.ndarray, np.ndarray]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from warp_rt.device.sobol import ld_sample, pixel_seed, sobol_directions, sobol_u32
+from warp_rt.rendering.device.sobol import ld_sample, pixel_seed, sobol_directions, sobol_u32
 
 
 @wp.kernel

@@ -1,5 +1,5 @@
 """The command's start-up pauses CPython's cyclic collector and resumes it once the kernels are loaded
-(warp_rt.startup): only for the command itself, never for a program that calls ``cli.main(argv)``."""
+(warp_rt.core.startup): only for the command itself, never for a program that calls ``cli.main(argv)``."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from warp_rt import cli, startup
+from warp_rt.cli import main as cli
+from warp_rt.core import startup
 
 CORNELL = str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda")
 
@@ -61,7 +62,7 @@ def test_the_command_ends_with_the_collector_running():
 def test_loading_kernels_ends_the_start_up(collector_restored, warp_cpu):
     import warp as wp
 
-    from warp_rt.compile_notice import load_kernels
+    from warp_rt.rendering.compile_notice import load_kernels
 
     @wp.kernel
     def _startup_probe(a: wp.array(dtype=float)):
@@ -78,7 +79,7 @@ def test_the_first_launch_ends_the_start_up(collector_restored, warp_cpu):
     import numpy as np
     import warp as wp
 
-    from warp_rt.parallel import launch_ranges
+    from warp_rt.rendering.parallel import launch_ranges
 
     @wp.kernel
     def _startup_fill(start: int, a: wp.array(dtype=float)):

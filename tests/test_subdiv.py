@@ -1,4 +1,4 @@
-"""Subdivision surfaces (warp_rt.usd.subdiv) against closed forms, and their import from USD.
+"""Subdivision surfaces (warp_rt.geometry.subdiv) against closed forms, and their import from USD.
 
 Closed forms used: the Catmull-Clark limit of a vertex of valence n,
 ``(n^2 v + 4 sum e_i + sum d_i) / (n (n + 5))``; the uniform bicubic B-spline of a regular
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from warp_rt.usd.subdiv import Creases, Refiner, default_level
+from warp_rt.geometry.subdiv import Creases, Refiner, default_level
 
 CUBE_POINTS = np.array([[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)], float) - 0.5
 CUBE_FACES = np.array([[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]])
@@ -290,7 +290,7 @@ def test_13_vertex_varying_uniform_primvars():
 
 
 def test_14_default_level_rule():
-    from warp_rt.usd.subdiv import DEFAULT_MAX_FACES, DEFAULT_TARGET_FACES, level_for
+    from warp_rt.geometry.subdiv import DEFAULT_MAX_FACES, DEFAULT_TARGET_FACES, level_for
 
     assert default_level(24, "catmullClark") == 4  # a cube: 24 * 4^3 = 1536 faces, capped at level 4
     assert default_level(4944, "catmullClark") == 2  # the teapot: 4944 * 4 = 19776 >= 16000
@@ -333,7 +333,7 @@ def test_15_usd_cube_loads_as_its_limit_surface(tmp_path, orientation):
     from pxr import Vt
 
     import warp_rt
-    from warp_rt.info import describe_scene
+    from warp_rt.cli.info import describe_scene
 
     faces = CUBE_FACES if orientation == "rightHanded" else CUBE_FACES[:, ::-1]
     indices = Vt.IntArray([int(i) for i in faces.ravel()])
@@ -348,7 +348,7 @@ def test_15_usd_cube_loads_as_its_limit_surface(tmp_path, orientation):
     dots = np.einsum("tc,tkc->tk", _geometric_normals(proto), proto.corner_normals)
     assert np.all(dots > 0)
     assert "/Cube  catmullClark level 3 (limit surface)" in describe_scene(scene)
-    from warp_rt.default_light import DEFAULT_LIGHT_WARNING
+    from warp_rt.core.default_light import DEFAULT_LIGHT_WARNING
 
     assert set(scene.warnings.entries) == {DEFAULT_LIGHT_WARNING}  # a lightless stage; nothing about the mesh
 
@@ -406,7 +406,7 @@ def test_18_usd_holes_drop_their_points_and_vertex_primvars_follow(tmp_path):
     from pxr import Vt
 
     import warp_rt
-    from warp_rt.usd import subdiv
+    from warp_rt.geometry import subdiv
 
     path = _cube_stage(tmp_path, HoleIndices=Vt.IntArray([0, 1, 2, 3]), InterpolateBoundary="edgeOnly")
     (proto,) = warp_rt.load_stage(path, subdiv_level=2).prototypes
@@ -416,7 +416,7 @@ def test_18_usd_holes_drop_their_points_and_vertex_primvars_follow(tmp_path):
 
     stage = Usd.Stage.Open(path)
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Cube"))
-    from warp_rt.scene import WarningLog
+    from warp_rt.core.scene import WarningLog
 
     surface = subdiv.refine_usd_mesh(mesh, Usd.TimeCode.Default(), CUBE_POINTS, np.full(6, 4), CUBE_FACES.ravel(),
                                      np.array([0, 1, 2, 3]), 2, WarningLog(), "/Cube")

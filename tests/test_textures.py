@@ -13,15 +13,15 @@ import warp as wp
 from PIL import Image
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
 
-from warp_rt.device import init_warp
-from warp_rt.upload import build_device_scene
-from warp_rt.raycast_api import mesh_scene
-from warp_rt.device.textures import sample_texture
-from warp_rt.device.query import STATIC_QUERY
-from warp_rt.device.types import SceneData
-from warp_rt.renderer import render
-from warp_rt.scene import Camera, Material, Projection, Texture, TextureBinding, WrapMode
-from warp_rt.settings import RenderSettings
+from warp_rt.rendering.device import init_warp
+from warp_rt.rendering.device_scene import build_device_scene
+from warp_rt.rendering.raycast_api import mesh_scene
+from warp_rt.rendering.materials.device.textures import sample_texture
+from warp_rt.rendering.accel.device.query import STATIC_QUERY
+from warp_rt.rendering.device.types import SceneData
+from warp_rt.rendering.renderer import render
+from warp_rt.core.scene import Camera, Material, Projection, Texture, TextureBinding, WrapMode
+from warp_rt.core.settings import RenderSettings
 from warp_rt.usd import load_stage
 from warp_rt.usd.textures import decode_image, to_linear
 
@@ -453,8 +453,8 @@ def test_textured_material_records(normals_renders):
 
 
 def test_info_lists_textures_memory_and_failures(tmp_path):
-    from warp_rt.upload.texture_atlas import atlas_bytes, pack_atlas
-    from warp_rt.info import describe_scene
+    from warp_rt.rendering.materials.texture_atlas import atlas_bytes, pack_atlas
+    from warp_rt.cli.info import describe_scene
 
     scene = load_stage(str(quad_stage(tmp_path, four_colour_png(), file="missing.png")))
     text = describe_scene(scene)
@@ -486,7 +486,7 @@ def test_opacity_texture_cutouts_let_rays_through(tmp_path):
     back.CreateSubdivisionSchemeAttr("none")
     stage.GetRootLayer().Save()
     scene = load_stage(str(path))
-    from warp_rt.features import compute_features
+    from warp_rt.rendering.features import compute_features
 
     assert compute_features(scene, RenderSettings()).alpha_cutouts
     scene = scene.replace(cameras=(ortho_camera((0.5, 0.5, 0), 0.5),))

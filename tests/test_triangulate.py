@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from warp_rt.usd.triangulate import newell_normals, triangulate_faces, triangulate_polygon
+from warp_rt.geometry.triangulate import newell_normals, triangulate_faces, triangulate_polygon
 
 L_SHAPE = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)
 COLLINEAR_SQUARE = np.array([[0, 0], [1, 0], [2, 0], [2, 2], [0, 2]], float)

@@ -18,7 +18,7 @@ import pytest
 from conftest import require_asset
 from pxr import Usd, UsdGeom
 
-from warp_rt.scene import ShapeKind
+from warp_rt.core.scene import ShapeKind
 from warp_rt.usd import load_stage
 
 ASSETS = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets"

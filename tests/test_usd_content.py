@@ -12,11 +12,11 @@ import pytest
 from conftest import require_asset
 
 import warp_rt
-from warp_rt.camera_model import camera_model, generate_rays
-from warp_rt.default_light import DEFAULT_LIGHT_WARNING, NO_LIGHT_WARNING, with_default_light
-from warp_rt.errors import SettingsError, StageError
-from warp_rt.scene import LightKind, ShapeKind
-from warp_rt.stage_options import parse_purposes, parse_variant
+from warp_rt.core.camera_model import camera_model, generate_rays
+from warp_rt.core.default_light import DEFAULT_LIGHT_WARNING, NO_LIGHT_WARNING, with_default_light
+from warp_rt.core.errors import SettingsError, StageError
+from warp_rt.core.scene import LightKind, ShapeKind
+from warp_rt.core.stage_options import parse_purposes, parse_variant
 
 ASSETS = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets"
 W, H = 48, 32
@@ -322,7 +322,7 @@ def primvar_scene(tmp_path_factory):
 def test_primvar_readers_need_no_warning(primvar_scene):
     reasons = " ".join(primvar_scene.warnings.entries)
     assert "PrimvarReader" not in reasons and "fallback used" not in reasons
-    from warp_rt.features import compute_features
+    from warp_rt.rendering.features import compute_features
 
     display = [m for m in primvar_scene.materials if m.path == "<displayColor>" and m.texture_inputs]
     assert [b.input for m in display for b in m.texture_inputs] == ["diffuseColor"]  # no displayOpacity authored

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, Vt
 
-from warp_rt.errors import StageError
-from warp_rt.scene import ShapeKind, shape_local_bounds, transform_bounds
+from warp_rt.core.errors import StageError
+from warp_rt.core.scene import ShapeKind, shape_local_bounds, transform_bounds
 from warp_rt.usd import load_stage
 
 DEFAULT = Usd.TimeCode.Default()

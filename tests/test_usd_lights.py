@@ -11,8 +11,8 @@ import pytest
 from conftest import require_asset
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
-from warp_rt.errors import StageError
-from warp_rt.scene import LightKind, WarningLog
+from warp_rt.core.errors import StageError
+from warp_rt.core.scene import LightKind, WarningLog
 from warp_rt.usd.lights import PORTAL_UNUSED_WARNING, distant_size_factor, read_lights
 
 ASSETS = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets"
@@ -215,7 +215,7 @@ def test_unsupported_features_warn():
     lights, warnings = convert(stage)
     assert [l.path for l in lights] == ["/L", "/Line"]
     reasons = warnings.entries
-    assert "light ShapingAPI not supported yet (ignored)" not in reasons  # read: warp_rt.lights.shaping
+    assert "light ShapingAPI not supported yet (ignored)" not in reasons  # read: warp_rt.rendering.lights.shaping
     assert lights[0].shaping.cone_angle == 30.0
     assert reasons["light ShadowAPI not supported yet (ignored)"] == ["/L"]
     assert reasons["light filters not supported yet (ignored)"] == ["/L", "/F"]

@@ -10,8 +10,8 @@ import pytest
 from conftest import require_asset
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
 
-from warp_rt.errors import StageError
-from warp_rt.scene import DEFAULT_MATERIAL, Material, WarningLog
+from warp_rt.core.errors import StageError
+from warp_rt.core.scene import DEFAULT_MATERIAL, Material, WarningLog
 from warp_rt.usd.materials import MaterialLibrary
 
 ASSETS = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets"

@@ -9,8 +9,8 @@ import pytest
 from scene_builders import PLANE, SPHERE, camera, make_scene, point_light, quad_prototype, translate
 
 import warp_rt
-from warp_rt.camera_model import camera_model, generate_rays
-from warp_rt.scene import Light, LightKind, Material, Projection
+from warp_rt.core.camera_model import camera_model, generate_rays
+from warp_rt.core.scene import Light, LightKind, Material, Projection
 
 LAMBERT_WHITE = Material(path="/white", diffuse_color=(1.0, 1.0, 1.0), use_specular_workflow=True,
                          specular_color=(0.0, 0.0, 0.0), roughness=1.0)
@@ -177,7 +177,7 @@ def test_glass_slab_shifts_the_image_by_the_lateral_displacement():
 
 def test_specialised_kernel_matches_the_all_effects_kernel():
     """On a diffuse scene the Features-specialised kernel and the all-effects kernel give the same image."""
-    from warp_rt.features import compute_features
+    from warp_rt.rendering.features import compute_features
 
     scene = make_scene(
         prototypes=[quad_prototype(10.0)],
@@ -191,7 +191,7 @@ def test_specialised_kernel_matches_the_all_effects_kernel():
     special = compute_features(scene, settings)
     assert not special.reflection and not special.refraction and not special.soft_shadows
     fast = warp_rt.render(scene, settings)
-    from warp_rt import renderer
+    from warp_rt.rendering import renderer
 
     everything = special.__class__(**{**special.__dict__, "reflection": True, "refraction": True, "glossy": True,
                                       "soft_shadows": True, "emission": True, "environment": True})

@@ -14,8 +14,8 @@ from scene_builders import SPHERE, camera, make_scene, point_light, quad_prototy
 
 import warp_rt
 from warp_rt.cost.knobs import KNOBS
-from warp_rt.integrators.whitted import GLOSSY_SAMPLES_CAP
-from warp_rt.scene import Material
+from warp_rt.rendering.integrators.whitted import GLOSSY_SAMPLES_CAP
+from warp_rt.core.scene import Material
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """What effects a USD stage calls for, read with pxr alone (the reference for Features tests).
 
-Independent of ``warp_rt.features`` and of the importer: lights, bound materials and
+Independent of ``warp_rt.rendering.features`` and of the importer: lights, bound materials and
 their UsdPreviewSurface inputs are read straight from the composed stage, with the
 UsdPreviewSurface specification's input defaults.  Each effect comes with the set of
 prim paths that justify it, so a test can check that a reason names one of them.

@@ -4,7 +4,7 @@ Each run is a fresh process (``python -m warp_rt.cli render ...`` with the READM
 arguments) whose Warp kernel cache is a temporary folder: the first run in a folder
 is cold (every module compiles), the second warm (every module comes from the disk
 cache).  Per run it prints the wall time, the modules loaded with the seconds each
-took (``warp_rt.compile_notice.LOAD_TIMES``) and the render time; with
+took (``warp_rt.rendering.compile_notice.LOAD_TIMES``) and the render time; with
 ``--opt-levels`` it repeats the pair for each Warp ``optimization_level`` (CPU
 default: 2) to weigh compile time against render speed, and with ``--cpu-flags`` for each
 set of CPU compiler flags (``wp.config.cpu_compiler_flags``, Warp's default ``-march=native``;
@@ -43,7 +43,7 @@ import warp as wp
 cache, level, flags, noinline = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4]
 if noinline != "none":
     from warp._src import context as _ctx
-    _TRAVERSAL = {"intersect", "occluded", "object_loop"}  # the scene query (warp_rt.device.query)
+    _TRAVERSAL = {"intersect", "occluded", "object_loop"}  # the scene query (warp_rt.rendering.accel.device.query)
     _init = _ctx.Function.__init__
     def _no_inline(self, *a, **kw):
         _init(self, *a, **kw)
@@ -59,10 +59,10 @@ if flags != "default":
     wp.config.cpu_compiler_flags = flags
 from warp_rt.cli import main
 try:
-    from warp_rt.compile_notice import LOAD_TIMES
+    from warp_rt.rendering.compile_notice import LOAD_TIMES
 except ImportError:  # a checkout from before the compile notices: no per-module times
     LOAD_TIMES = []
-sys.argv = ["warp-rt", *sys.argv[5:]]  # as the command runs (cli.main() reading sys.argv: warp_rt.startup applies)
+sys.argv = ["warp-rt", *sys.argv[5:]]  # as the command runs (cli.main() reading sys.argv: warp_rt.core.startup applies)
 rc = main()
 print("BENCH" + json.dumps({"rc": rc, "process_s": time.perf_counter() - t0, "loads": LOAD_TIMES}))
 """

@@ -83,7 +83,7 @@ DIFFUSE_POINT = "diffuse_point"
 def load_bench_scene(name: str):
     """A stage of stages/ by file name, or the synthetic ``diffuse_point`` scene."""
     import warp_rt
-    from warp_rt.scene import Light, LightKind
+    from warp_rt.core.scene import Light, LightKind
 
     if name != DIFFUSE_POINT:
         return warp_rt.load_stage(str(STAGES / name))
@@ -104,7 +104,7 @@ def features_to_json(features) -> dict:
 
 
 def features_from_json(data: dict):
-    from warp_rt.features import Features
+    from warp_rt.rendering.features import Features
 
     return Features(**data)
 
@@ -114,7 +114,7 @@ def effects_on(features) -> str:
 
 
 def bench_settings(args, integrator: str = "whitted", size=None):
-    from warp_rt.settings import RenderSettings
+    from warp_rt.core.settings import RenderSettings
 
     w, h = size or (args.width, args.height)
     return RenderSettings(width=w, height=h, spp=args.spp, integrator=integrator, aovs=(), seed=1,
@@ -128,12 +128,12 @@ def bench_settings(args, integrator: str = "whitted", size=None):
 
 def kernel_launcher(scene, settings, features):
     """A callable that launches only the integrator kernel over the image, as ``render`` does (no host work)."""
-    from warp_rt.camera_model import camera_model
-    from warp_rt.upload.film import allocate_film
-    from warp_rt.upload.record import inert_record
-    from warp_rt.integrators import integrator_spec
-    from warp_rt.integrators.shell import camera_kernel, launch_samples
-    from warp_rt.renderer import camera_data, device_scene_for, resolve_resolution, select_camera
+    from warp_rt.core.camera_model import camera_model
+    from warp_rt.rendering.film.upload import allocate_film
+    from warp_rt.rendering.record.upload import inert_record
+    from warp_rt.rendering.integrators import integrator_spec
+    from warp_rt.rendering.integrators.shell import camera_kernel, launch_samples
+    from warp_rt.rendering.renderer import camera_data, device_scene_for, resolve_resolution, select_camera
 
     w, h = resolve_resolution(scene, settings)
     cam = camera_data(camera_model(select_camera(scene, settings, w, h), w, h, scene.conform_policy))
@@ -151,7 +151,7 @@ def time_variants(scene, settings, variants: dict, repeats: int) -> dict[str, di
     The ratios use CPU seconds (all threads of this process): on a shared, loaded
     machine they depend far less on what other processes do than wall time does.
     """
-    from warp_rt.renderer import render_with_features
+    from warp_rt.rendering.renderer import render_with_features
 
     films = {name: render_with_features(scene, settings, f) for name, f in variants.items()}  # warm-up / compile
     launchers = {name: kernel_launcher(scene, settings, f) for name, f in variants.items()}
@@ -183,12 +183,12 @@ def cold_child(scene_name: str, features_json: str, args) -> None:
 
     cache = tempfile.mkdtemp(prefix="warp_rt_cold_")
     wp.config.kernel_cache_dir = cache
-    import warp_rt.device  # sets Warp's log level to WARNING: restore INFO to see module loads
+    import warp_rt.rendering.device  # sets Warp's log level to WARNING: restore INFO to see module loads
 
     wp.config.log_level = wp.LOG_INFO
-    warp_rt.device.init_warp()
+    warp_rt.rendering.device.init_warp()
     wp.config.log_level = wp.LOG_INFO
-    from warp_rt.renderer import render_with_features
+    from warp_rt.rendering.renderer import render_with_features
 
     features = features_from_json(json.loads(features_json))
     scene = load_bench_scene(scene_name)
@@ -239,8 +239,8 @@ def scene_names(args) -> list[str]:
 
 
 def run_benchmark(args) -> dict:
-    from warp_rt.device import init_warp
-    from warp_rt.features import compute_features
+    from warp_rt.rendering.device import init_warp
+    from warp_rt.rendering.features import compute_features
 
     init_warp()
     results = {"settings": {"width": args.width, "height": args.height, "spp": args.spp, "integrator": "whitted",
@@ -290,7 +290,7 @@ def ablation(args) -> list[dict]:
     """All-effects kernel with one effect off at a time, on diffuse_point: the cost of each effect's code."""
     scene = load_bench_scene(DIFFUSE_POINT)
     settings = bench_settings(args)
-    from warp_rt.features import compute_features
+    from warp_rt.rendering.features import compute_features
 
     full = all_effects(compute_features(scene, settings))
     variants = {"all-effects": full}

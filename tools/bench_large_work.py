@@ -15,7 +15,7 @@ Part 2 renders one depth map (``--aov distance_to_image_plane``, raycast) whole 
 bands of ``--tile`` rows, each in its own process (after one untimed process that
 compiles the kernel into the cache), and prints wall time, peak resident
 memory (ru_maxrss of that process) and the ratios tiled / whole, next to the
-estimate of ``warp_rt.resources`` for the image buffers.  Both outputs are compared
+estimate of ``warp_rt.rendering.resources`` for the image buffers.  Both outputs are compared
 for equality.
 """
 
@@ -71,8 +71,8 @@ def many_renders(n: int) -> None:
 
 
 def depth_map(size: int, tile: int) -> None:
-    from warp_rt.exr import read_exr
-    from warp_rt.resources import gib, image_estimate
+    from warp_rt.output.exr import read_exr
+    from warp_rt.rendering.resources import gib, image_estimate
 
     aovs = ("distance_to_image_plane",)
     print(f"\npart 2: {size} x {size} depth map (raycast, --aov distance_to_image_plane), whole vs --tile {tile}")

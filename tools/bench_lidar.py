@@ -111,14 +111,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", default="cpu")
     args = ap.parse_args(argv)
 
-    from warp_rt.device import init_warp
-    from warp_rt.raycast_api import mesh_scene
-    from warp_rt.parallel import default_threads
-    from warp_rt.renderer import device_scene_for
+    from warp_rt.rendering.device import init_warp
+    from warp_rt.rendering.raycast_api import mesh_scene
+    from warp_rt.rendering.parallel import default_threads
+    from warp_rt.rendering.renderer import device_scene_for
     from warp_rt.sensors.lidar import LidarSettings, load_preset, scan
     from warp_rt.sensors.lidar.kernels import LidarFeatures, trace_beams
     from warp_rt.sensors.lidar.presets import beams_for
-    from warp_rt.scene import StageMetrics
+    from warp_rt.core.scene import StageMetrics
 
     init_warp()
     device = args.device

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import warp_rt  # noqa: E402
 from scene_builders import camera, make_scene, quad_prototype, translate  # noqa: E402
-from warp_rt.scene import Light, LightKind, Material  # noqa: E402
+from warp_rt.core.scene import Light, LightKind, Material  # noqa: E402
 
 
 def lights_scene(n: int, seed: int = 1) -> warp_rt.Scene:

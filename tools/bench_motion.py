@@ -8,11 +8,11 @@ is the price of the per-ray key interpolation and the swept top-level boxes.
     python tools/bench_motion.py [--size 160 120] [--spp 16] [--objects 16] [--repeats 3] [--integrator path]
 
 With ``--integrator path`` or ``whitted`` the shadow rays and bounces are traced at each sample's
-time too (warp_rt.device.motion.make_timed_traversal), so the ratio includes their interpolation.
+time too (warp_rt.rendering.motion.device.make_timed_traversal), so the ratio includes their interpolation.
 
 ``--lights N`` adds N RectLights above the spheres and a third render with the same lights moving
 over the shutter (``Features.moving_lights``: each light posed at the sample's time,
-warp_rt.device.motion.light_at): the ratio moving/still is the price of posing the lights.
+warp_rt.rendering.motion.device.light_at): the ratio moving/still is the price of posing the lights.
 
     python tools/bench_motion.py --integrator path --lights 4
 """

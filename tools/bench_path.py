@@ -413,8 +413,8 @@ def bench_renderers(args: argparse.Namespace, scene) -> dict:
 
 def bench_samplers(args: argparse.Namespace) -> list[dict]:
     import warp_rt
-    from warp_rt.errors import SettingsError
-    from warp_rt.scene import LightKind
+    from warp_rt.core.errors import SettingsError
+    from warp_rt.core.scene import LightKind
 
     out = []
     w, h, depth = args.sampler_width, args.sampler_height, args.max_depth
@@ -617,7 +617,7 @@ def main(argv: list[str] | None = None) -> int:
 
     wp.config.quiet = True
     import warp_rt
-    from warp_rt.errors import WarpRtError
+    from warp_rt.core.errors import WarpRtError
 
     start = time.perf_counter()
     try:

@@ -8,7 +8,7 @@ hit).  Timed, in one run:
 * Embree (PyPI ``embreex``): BVH build (geometry upload + scene commit) and
   ``EmbreeScene.run``.  embreex traces on one thread (its ``run`` holds the GIL;
   its BVH build uses all cores through TBB).
-* warp_rt's ray-cast API (``--api``, default ``warp_rt.raycast_api``):
+* warp_rt's ray-cast API (``--api``, default ``warp_rt.rendering.raycast_api``):
   ``build_mesh(points, triangles)`` and ``cast_rays_prebuilt(handle, origins,
   dirs, threads)``, timed apart.  Skipped with a note when the module is absent.
 * ``warp_rt.render`` of a hand-built Scene holding the mesh, with
@@ -54,7 +54,7 @@ T_RELATIVE_TOLERANCE = 1e-4
 #: Geometric normals agree within this angle [deg] (both come from the same triangle's edges).
 NORMAL_TOLERANCE_DEG = 0.1
 #: Module providing warp_rt's build_mesh / cast_rays_prebuilt (written by the renderer).
-DEFAULT_API = "warp_rt.raycast_api"
+DEFAULT_API = "warp_rt.rendering.raycast_api"
 #: Embree reports a miss as tfar = 1e37 (the ray's initial far distance) and primID = -1.
 EMBREE_MISS_PRIM = -1
 
@@ -117,7 +117,7 @@ def make_rays(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
     """Pinhole rays through pixel centres, row-major from the top-left pixel.
 
     The eye is at (0, 0, EYE_DISTANCE) looking down -Z with +Y up (USD's camera frame,
-    translated); pixel (i, j) maps to camera-space (sx, sy, -1) as in warp_rt.camera_model.
+    translated); pixel (i, j) maps to camera-space (sx, sy, -1) as in warp_rt.core.camera_model.
 
     Returns:
         origins [W*H, 3] float32, unit directions [W*H, 3] float32.
@@ -266,7 +266,7 @@ def bench_warp_api(module_name, points, triangles, origins, dirs, repeats, threa
 
 def make_scene(points: np.ndarray, triangles: np.ndarray, width: int, height: int):
     """A warp_rt Scene with the mesh drawn once and a camera matching ``make_rays``."""
-    from warp_rt.scene import (
+    from warp_rt.core.scene import (
         DEFAULT_MATERIAL,
         AnalyticShapes,
         Camera,
@@ -321,7 +321,7 @@ def make_scene(points: np.ndarray, triangles: np.ndarray, width: int, height: in
 def bench_render(points, triangles, width, height, repeats, threads) -> tuple[Row, dict] | str:
     try:
         import warp_rt
-        from warp_rt.settings import RenderSettings
+        from warp_rt.core.settings import RenderSettings
     except ImportError as err:
         return f"warp_rt not importable ({err}); render row skipped"
     init_warp()
@@ -330,11 +330,11 @@ def bench_render(points, triangles, width, height, repeats, threads) -> tuple[Ro
     build_s = None
     rss0 = current_rss_bytes()
     try:  # the renderer caches one device scene per Scene: build it here to time it apart
-        from warp_rt.renderer import device_scene_for
+        from warp_rt.rendering.renderer import device_scene_for
 
         build_s, _ = timed(lambda: device_scene_for(scene, settings.device))
     except ImportError:
-        print("  (warp_rt.renderer.device_scene_for not found: render build time not measured)")
+        print("  (warp_rt.rendering.renderer.device_scene_for not found: render build time not measured)")
     rss1 = current_rss_bytes()
     warm_s, _ = timed(lambda: warp_rt.render(scene, settings.replace(width=16, height=16)))
     print(f"  warp_rt.render warm-up (16x16, includes kernel compile/load): {warm_s:.2f} s")

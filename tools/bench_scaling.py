@@ -66,7 +66,7 @@ SPPS = (1, 4, 16, 64)
 
 
 def _scene_parts():
-    from warp_rt.scene import (
+    from warp_rt.core.scene import (
         AnalyticShapes,
         Camera,
         Instances,
@@ -85,7 +85,7 @@ def _scene_parts():
 
 def make_scene(prototypes, placements, lights=(), eye=(0, 0, 3.0), target=(0, 0, 0)):
     """A Scene of mesh instances seen by one perspective camera (40 deg vertical field of view)."""
-    from warp_rt.camera_model import look_at
+    from warp_rt.core.camera_model import look_at
 
     p = _scene_parts()
     n = len(placements)
@@ -178,7 +178,7 @@ def measure_point(series: str, size: int, repeats: int) -> dict:
     import gc
 
     import warp_rt
-    from warp_rt import renderer
+    from warp_rt.rendering import renderer
 
     scene, fields = scene_for(series, size)
     # Warp's initialisation and its first allocations are not the build's: warm them on a 2-triangle scene.

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Process time of ``warp-rt`` commands with the start-up's garbage-collector pause (warp_rt.startup) and without.
+"""Process time of ``warp-rt`` commands with the start-up's garbage-collector pause (warp_rt.core.startup) and without.
 
 Each repetition runs the command twice in fresh processes, alternating: once as the command runs
 (``cli.main()`` reading ``sys.argv``: the collector is paused until the kernels load, then what

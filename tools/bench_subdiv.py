@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     import warp_rt
-    from warp_rt.usd.subdiv import Refiner
+    from warp_rt.geometry.subdiv import Refiner
 
     stages = args.stages or [str(ASSETS / s) for s in DEFAULT_STAGES]
     print(f"{'stage':<40} {'cage load':>10} {'subdiv load':>12} {'ratio':>6} {'cage tris':>10} {'subdiv tris':>12}")

@@ -38,7 +38,7 @@ def without_textures(scene):
 
 
 def timed_renders(scene, settings, repeats: int) -> tuple[float, object]:
-    from warp_rt.renderer import render
+    from warp_rt.rendering.renderer import render
 
     film = render(scene, settings)  # warm-up: compiles kernels, builds and caches the device scene
     times = []
@@ -64,9 +64,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     sys.path.insert(0, str(ROOT))
-    from warp_rt.device import init_warp
-    from warp_rt.renderer import device_scene_for
-    from warp_rt.settings import RenderSettings
+    from warp_rt.rendering.device import init_warp
+    from warp_rt.rendering.renderer import device_scene_for
+    from warp_rt.core.settings import RenderSettings
     from warp_rt.usd import load_stage
 
     init_warp()

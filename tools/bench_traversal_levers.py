@@ -50,13 +50,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_watertight import bumpy_sphere, mesh_kernel  # noqa: E402
 
-from warp_rt.device import init_warp  # noqa: E402
-from warp_rt.device.cast import cast_kernel  # noqa: E402
-from warp_rt.device.query import STATIC_QUERY  # noqa: E402
+from warp_rt.rendering.device import init_warp  # noqa: E402
+from warp_rt.rendering.accel.device.cast import cast_kernel  # noqa: E402
+from warp_rt.rendering.accel.device.query import STATIC_QUERY  # noqa: E402
 
 scene_intersect = STATIC_QUERY.intersect
-from warp_rt.device.types import SceneData  # noqa: E402
-from warp_rt.raycast_api import build_mesh  # noqa: E402
+from warp_rt.rendering.device.types import SceneData  # noqa: E402
+from warp_rt.rendering.raycast_api import build_mesh  # noqa: E402
 
 #: Camera distance from the sphere's centre and vertical field of view [deg] (as bench_raycast).
 EYE_DISTANCE = 3.0
@@ -97,7 +97,7 @@ def scene_t_kernel(scene: SceneData, origins: wp.array(dtype=wp.vec3), dirs: wp.
 def flattened_scene(stage: str, n: int, repeats: int) -> None:
     """The flat world-space BVH against the two-level traversal: rays, then whole renders."""
     import warp_rt
-    from warp_rt.renderer import device_scene_for
+    from warp_rt.rendering.renderer import device_scene_for
 
     scene = warp_rt.load_stage(stage)
     ds = device_scene_for(scene, "cpu")
@@ -148,9 +148,9 @@ BVH_VARIANTS = [(c, leaf) for c in ("sah", "median", "cubql") for leaf in (1, 2,
 def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
     """The padded mesh BVH built by each (builder, leaf size): build time, camera and bounce-like rays, renders."""
     import warp_rt
-    import warp_rt.renderer as renderer
-    from warp_rt.upload import build_device_scene
-    from warp_rt.upload import padded_mesh
+    import warp_rt.rendering.renderer as renderer
+    from warp_rt.rendering.device_scene import build_device_scene
+    from warp_rt.rendering.accel import padded_mesh
 
     pts, tris = bumpy_sphere(triangles)
     pts = np.asarray(pts, np.float32)

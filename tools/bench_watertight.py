@@ -34,11 +34,11 @@ import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from warp_rt.device import init_warp  # noqa: E402
-from warp_rt.device.constants import MESH_BVH_PAD_RELATIVE  # noqa: E402
-from warp_rt.upload.padded_mesh import make_padded_mesh, padded_corners  # noqa: E402
-from warp_rt.device.cast import cast_kernel  # noqa: E402
-from warp_rt.raycast_api import build_mesh  # noqa: E402
+from warp_rt.rendering.device import init_warp  # noqa: E402
+from warp_rt.rendering.device.constants import MESH_BVH_PAD_RELATIVE  # noqa: E402
+from warp_rt.rendering.accel.padded_mesh import make_padded_mesh, padded_corners  # noqa: E402
+from warp_rt.rendering.accel.device.cast import cast_kernel  # noqa: E402
+from warp_rt.rendering.raycast_api import build_mesh  # noqa: E402
 
 
 @wp.kernel(enable_backward=False)

@@ -211,17 +211,17 @@ def strategies():
             spec["angle"] = draw(st.one_of(st.floats(0.0, 180.0), st.sampled_from([0.0, 0.53, 90.0, 180.0, 359.0])))
         elif kind == "CylinderLight":
             spec["radius"], spec["length"] = draw(size), draw(size)
-            spec["treatAsLine"] = draw(st.booleans())  # a line light (warp_rt.lights.line)
+            spec["treatAsLine"] = draw(st.booleans())  # a line light (warp_rt.rendering.lights.line)
         elif kind == "DomeLight" and draw(st.booleans()):  # PortalLights guiding the dome (lights.dome)
             spec["portals"] = draw(st.lists(st.fixed_dictionaries({"width": size, "height": size, "xform": xform()}),
                                             min_size=0, max_size=2))
-        if kind != "DomeLight" and draw(st.booleans()):  # light / shadow linking (warp_rt.lights.linking)
+        if kind != "DomeLight" and draw(st.booleans()):  # light / shadow linking (warp_rt.rendering.lights.linking)
             spec["links"] = {
                 "lightLink": draw(st.lists(st.integers(0, 3), max_size=2)),
                 "shadowLink": draw(st.lists(st.integers(0, 3), max_size=2)),
                 "includeRoot": draw(st.booleans()),
             }
-        if kind != "DomeLight" and draw(st.booleans()):  # UsdLux ShapingAPI (warp_rt.lights.shaping)
+        if kind != "DomeLight" and draw(st.booleans()):  # UsdLux ShapingAPI (warp_rt.rendering.lights.shaping)
             spec["shaping"] = {
                 "cone:angle": draw(st.one_of(st.floats(0.0, 200.0), st.sampled_from([0.0, 1e-6, 90.0, 180.0]))),
                 "cone:softness": draw(st.one_of(st.floats(0.0, 1.0), st.sampled_from([-1.0, 0.0, 1.0, 5.0]))),
@@ -383,7 +383,7 @@ def _write_model_shader(mat, shader, model: str, m: dict) -> None:
                             ("specular_roughness", m["roughness"]), ("transmission", 1.0 - m["opacity"]),
                             ("specular_IOR", m["ior"]), ("coat", m["clearcoat"]), ("emission", 1.0),
                             ("emission_color", m["emissiveColor"]),
-                            # the optional lobes (warp_rt.bsdf.opaque) from values already drawn, so stored
+                            # the optional lobes (warp_rt.rendering.bsdf.opaque) from values already drawn, so stored
                             # fuzz cases replay unchanged: Oren-Nayar, sheen, coloured coat
                             ("diffuse_roughness", m.get("diffuseRoughness", m["roughness"])),
                             ("sheen", m.get("sheen", m["metallic"])), ("coat_color", m["specularColor"])):
@@ -680,9 +680,9 @@ def check_annotations(scene, film, settings) -> list[str]:
     """Problems with the dataset annotations of a raycast Film (empty when all is well)."""
     import numpy as np
 
-    from warp_rt.camera_model import camera_model
+    from warp_rt.core.camera_model import camera_model
     from warp_rt.datasets.annotations import annotate
-    from warp_rt.renderer import resolve_resolution, select_camera
+    from warp_rt.rendering.renderer import resolve_resolution, select_camera
 
     settings = settings.validate()
     width, height = resolve_resolution(scene, settings)
@@ -736,8 +736,8 @@ def check_flat_traversal(scene) -> list[str]:
     import numpy as np
     import warp as wp
 
-    from warp_rt.raycast_api import cast_rays_prebuilt
-    from warp_rt.renderer import device_scene_for
+    from warp_rt.rendering.raycast_api import cast_rays_prebuilt
+    from warp_rt.rendering.renderer import device_scene_for
 
     ds = device_scene_for(scene, "cpu")
     flat = ds.data.geom.flat_mesh
@@ -780,7 +780,7 @@ def run_case(spec: dict, workdir: str) -> dict:
     must_refuse = bool(spec["mistake"]) and spec["mistake"][1] == "refuse" and mistake_applies(spec)
     with warnings.catch_warnings(record=True) as raw:  # issue 19: no raw library warning may escape
         warnings.simplefilter("always")
-        from warp_rt.library_warnings import DEVELOPER_WARNINGS
+        from warp_rt.core.library_warnings import DEVELOPER_WARNINGS
 
         for category in DEVELOPER_WARNINGS:  # hidden from users by warp-rt (and by Python) anyway
             warnings.simplefilter("ignore", category)

@@ -7,7 +7,7 @@ geometry, materials, lights and camera warp_rt renders.  Resolution and camera
 are chosen as ``warp-rt`` chooses them (--width/--height, else the stage's
 RenderSettings, else 640x480; --camera, else the stage's first camera, else an
 automatic one).  The EXR holds the beauty as RGBA (A = pixel coverage) written by
-``warp_rt.exr.write_exr`` with the camera matrices and settings in the header;
+``warp_rt.output.exr.write_exr`` with the camera matrices and settings in the header;
 the render rate (camera samples per second, scene loading excluded) is printed.
 
 Usage::
@@ -54,9 +54,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def run(args: argparse.Namespace) -> None:
     import warp_rt
-    from warp_rt.errors import SettingsError, StageError
-    from warp_rt.film import Film
-    from warp_rt.renderer import resolve_resolution, select_camera
+    from warp_rt.core.errors import SettingsError, StageError
+    from warp_rt.core.film import Film
+    from warp_rt.rendering.renderer import resolve_resolution, select_camera
 
     if not args.output.lower().endswith(".exr"):
         raise SettingsError(f"-o {args.output}: the output must be an .exr file")
@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> None:
     seconds = time.perf_counter() - start
     beauty = image[..., :4] if image.shape[-1] >= 4 else np.concatenate([image, np.ones_like(image[..., :1])], -1)
 
-    from warp_rt.camera_model import camera_model
+    from warp_rt.core.camera_model import camera_model
 
     model = camera_model(camera, width, height, scene.conform_policy)
     cam_to_world = np.asarray(model.camera_to_world, np.float64)
@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> None:
             "maxDepth": float(settings.max_depth),
         },
     )
-    from warp_rt.exr import write_exr
+    from warp_rt.output.exr import write_exr
 
     write_exr(film, args.output, half=not args.full_float)
     samples = width * height * settings.spp
@@ -120,7 +120,7 @@ def run(args: argparse.Namespace) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from warp_rt.errors import WarpRtError
+    from warp_rt.core.errors import WarpRtError
 
     args = parse_args(argv)
     try:

@@ -4,7 +4,7 @@ Public API::
 
     scene = warp_rt.load_stage("stages/cornell_box.usda")
     film = warp_rt.render(scene, warp_rt.RenderSettings(width=256, height=256, spp=4))
-    from warp_rt.exr import write_exr  # warp_rt.png.write_png for a PNG preview
+    from warp_rt.output.exr import write_exr  # warp_rt.output.png.write_png for a PNG preview
     write_exr(film, "out.exr")
 
 Heavy modules (pxr, warp, OpenEXR) are imported on first use, so ``import warp_rt`` is fast.
@@ -12,11 +12,11 @@ Heavy modules (pxr, warp, OpenEXR) are imported on first use, so ``import warp_r
 
 from __future__ import annotations
 
-from .errors import ResourceError, SettingsError, StageError, WarpRtError
-from .film import Film
-from .settings import AOV_NAMES, Integrator, RenderSettings
+from .core.errors import ResourceError, SettingsError, StageError, WarpRtError
+from .core.film import Film
+from .core.settings import AOV_NAMES, Integrator, RenderSettings
 
-__version__ = "0.1.0"
+from .core import __version__
 
 __all__ = [
     "AOV_NAMES",
@@ -35,14 +35,14 @@ __all__ = [
 
 def load_stage(path: str, time: float | None = None, session_layer=None, subdiv_level: int | None = None,
                options=None, **overrides):
-    """Open a USD stage and convert it to a :class:`warp_rt.scene.Scene` (host data).
+    """Open a USD stage and convert it to a :class:`warp_rt.core.scene.Scene` (host data).
 
     Args:
         path: a .usd/.usda/.usdc/.usdz file.
         time: time code to read transforms and attributes at; None = the stage's default time.
         session_layer: an ``Sdf.Layer`` of opinions composed over the file; None: none.
         subdiv_level: refinement level of subdivision surfaces (None: chosen per mesh; 0: control cages).
-        options: a :class:`warp_rt.stage_options.StageOptions`; keyword arguments
+        options: a :class:`warp_rt.core.stage_options.StageOptions`; keyword arguments
             ``strict``, ``variants`` (``"PRIM:SET=VALUE"`` strings), ``load`` ("all"/"none"),
             ``purposes`` and ``default_light`` override its fields.
 
@@ -59,6 +59,6 @@ def load_stage(path: str, time: float | None = None, session_layer=None, subdiv_
 
 def render(scene, settings: RenderSettings | None = None) -> Film:
     """Render a Scene and return a :class:`Film` of numpy arrays."""
-    from .renderer import render as _render
+    from .sensors.camera_sensor import render_with_sensor  # the Film, then RenderSettings.sensor if any
 
-    return _render(scene, settings or RenderSettings())
+    return render_with_sensor(scene, settings or RenderSettings())

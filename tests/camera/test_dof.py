@@ -10,10 +10,10 @@ import pytest
 from pxr import Gf, Usd, UsdGeom
 
 from warp_rt import RenderSettings, load_stage, render
-from warp_rt.camera.thin_lens import circle_of_confusion_px
-from warp_rt.camera_model import camera_model
-from warp_rt.errors import StageError
-from warp_rt.features import compute_features
+from warp_rt.rendering.camera.thin_lens import circle_of_confusion_px
+from warp_rt.core.camera_model import camera_model
+from warp_rt.core.errors import StageError
+from warp_rt.rendering.features import compute_features
 
 W, H = 96, 8
 FOCUS = 10.0
@@ -102,8 +102,8 @@ def test_03_fstop_zero_and_no_dof_are_the_pinhole(tmp_path):
     assert compute_features(zero, settings) == f_pin
     assert compute_features(lens, settings.replace(dof=False)) == f_pin
     assert not f_pin.depth_of_field and not f_pin.lens_distortion and f_pin.lens_model == 0
-    from warp_rt.device.camera import camera_ray, make_generate_camera_ray
-    from warp_rt.integrators.shell import camera_kernel
+    from warp_rt.rendering.camera.device.camera import camera_ray, make_generate_camera_ray
+    from warp_rt.rendering.integrators.shell import camera_kernel
 
     assert camera_kernel(compute_features(zero, settings)) is camera_kernel(f_pin)
     assert make_generate_camera_ray(f_pin) is make_generate_camera_ray(compute_features(zero, settings))
@@ -126,9 +126,9 @@ def test_05_aperture_samplers_are_uniform():
     E[r^2] = (1 + 2 cos^2(pi/n)) / 6)."""
     import warp as wp
 
-    from warp_rt.device import init_warp
-    from warp_rt.device.lens import polygon_aperture
-    from warp_rt.device.sampling import concentric_disk
+    from warp_rt.rendering.device import init_warp
+    from warp_rt.rendering.camera.device.lens import polygon_aperture
+    from warp_rt.rendering.device.sampling import concentric_disk
 
     init_warp()
 
@@ -165,7 +165,7 @@ def test_06_cost_study_dof_knob(tmp_path):
     the advisor's command line for the pinhole row says --no-dof."""
     import shlex
 
-    from warp_rt.cli import build_parser
+    from warp_rt.cli.main import build_parser
     from warp_rt.cost.advisor import command_line
     from warp_rt.cost.knobs import sweep_points
 

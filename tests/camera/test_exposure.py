@@ -9,12 +9,12 @@ import pytest
 from pxr import Gf, Usd, UsdGeom, UsdLux
 
 from warp_rt import RenderSettings, load_stage, render
-from warp_rt.camera.exposure import AUTO_EXPOSURE_KEY, auto_exposure_stops, log_average_luminance
-from warp_rt.errors import StageError
-from warp_rt.exr import write_exr
-from warp_rt.png import write_png
-from warp_rt.exr import read_exr_header
-from warp_rt.png import to_srgb8
+from warp_rt.core.exposure import AUTO_EXPOSURE_KEY, auto_exposure_stops, log_average_luminance
+from warp_rt.core.errors import StageError
+from warp_rt.output.exr import write_exr
+from warp_rt.output.png import write_png
+from warp_rt.output.exr import read_exr_header
+from warp_rt.output.png import to_srgb8
 
 EXPOSURES = {  # camera name -> (exposure, iso, time, fStop, responsivity); None = not authored
     "Plain": None,
@@ -107,7 +107,7 @@ def test_05_auto_exposure_maps_log_average_to_middle_grey():
 def test_06_png_auto(tmp_path):
     from PIL import Image
 
-    from warp_rt.film import Film
+    from warp_rt.core.film import Film
 
     beauty = np.full((4, 5, 4), 0.02, np.float32)
     film = Film(beauty=beauty)

@@ -10,8 +10,8 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom
 
 from warp_rt import RenderSettings, load_stage, render
-from warp_rt.camera.lens import unproject
-from warp_rt.errors import StageError
+from warp_rt.core.lens import unproject
+from warp_rt.core.errors import StageError
 
 cv2 = pytest.importorskip("cv2")
 
@@ -49,7 +49,7 @@ def sphere_points(model: str) -> np.ndarray:
     gu, gv = np.meshgrid(np.linspace(12, W - 12, 4), np.linspace(13, H - 13, 2))  # apart: one sphere per window
     lens_dirs_u = gu.ravel() + rng.uniform(-4, 4, 8)
     lens_dirs_v = gv.ravel() + rng.uniform(-4, 4, 8)
-    from warp_rt.camera.lens import COEFF_NAMES, MODEL_TOKENS, LensDistortion
+    from warp_rt.core.lens import COEFF_NAMES, MODEL_TOKENS, LensDistortion
 
     vals = VALUES[model]
     m = MODEL_TOKENS[model]
@@ -203,7 +203,7 @@ def test_05_unknown_model_warns(tmp_path):
 
 
 def test_06_resolution_defaults_to_the_calibrated_image_size(tmp_path):
-    from warp_rt.renderer import resolve_resolution
+    from warp_rt.rendering.renderer import resolve_resolution
 
     stage = Usd.Stage.CreateNew(str(tmp_path / "size.usda"))
     UsdGeom.Sphere.Define(stage, "/Ball")
@@ -220,8 +220,8 @@ def test_06_resolution_defaults_to_the_calibrated_image_size(tmp_path):
 def test_07_kannala_brandt_k3_sidecar_info_and_features(lens_render):
     """kannalaBrandtK3 end to end: the sidecar names the model and its authored coefficients, and gives
     OpenCV's fisheye form (fx = fy = k0, D = k1..k3 / k0); `warp-rt info` and the Features name it."""
-    from warp_rt.camera.lens import LensModel
-    from warp_rt.info import describe_scene
+    from warp_rt.core.lens import LensModel
+    from warp_rt.cli.info import describe_scene
 
     model, _, _, film, scene = lens_render
     if model != "kannalaBrandtK3":

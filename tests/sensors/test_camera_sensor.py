@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from warp_rt.errors import SettingsError
-from warp_rt.film import Film
+from warp_rt.core.errors import SettingsError
+from warp_rt.core.film import Film
 from warp_rt.sensors.camera_sensor import (
     CFA_PATTERNS,
     SensorParams,
@@ -204,7 +204,7 @@ def test_11_vignetting_cos4():
 
 
 def test_12_isp_auto_gain_maps_the_log_average_to_middle_grey():
-    from warp_rt.camera.exposure import log_average_luminance
+    from warp_rt.core.exposure import log_average_luminance
 
     sensor = dataclasses.replace(PTC_SENSOR, temporal_dark_noise_e=0.0, dsnu_e=0.0, prnu=0.0, black_level_dn=0.0)
     rng = np.random.default_rng(5)

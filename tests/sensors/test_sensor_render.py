@@ -11,8 +11,8 @@ from PIL import Image
 from tests.camera.test_exposure import exposure_stage
 from warp_rt import RenderSettings, load_stage, render
 from warp_rt.cli import main
-from warp_rt.errors import SettingsError
-from warp_rt.exr import read_exr, read_exr_header
+from warp_rt.core.errors import SettingsError
+from warp_rt.output.exr import read_exr, read_exr_header
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import numpy as np
 from scene_builders import translate
 
 import warp_rt
-from warp_rt.scene import Light, LightKind, Material, MeshPrototype
+from warp_rt.core.scene import Light, LightKind, Material, MeshPrototype
 
 #: Image size of most stability renders [px]: tiny (the suite runs in CI on two cores),
 #: large enough that analytic masks have interior pixels.

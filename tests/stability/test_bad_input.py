@@ -18,9 +18,9 @@ from scene_builders import SPHERE, camera, make_scene, point_light, quad_prototy
 import warp_rt
 from warp_rt import RenderSettings, SettingsError, StageError, WarpRtError
 from warp_rt.cli import main
-from warp_rt.exr import write_exr
-from warp_rt.film import Film
-from warp_rt.scene import Light, LightKind, Material
+from warp_rt.output.exr import write_exr
+from warp_rt.core.film import Film
+from warp_rt.core.scene import Light, LightKind, Material
 
 SPHERE_OK = 'def Sphere "ball" {\n    double radius = 1\n}\n'
 

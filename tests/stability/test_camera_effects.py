@@ -10,7 +10,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom
 
 from warp_rt import RenderSettings, load_stage, render
-from warp_rt.camera.lens import LensDistortion, LensModel, project
+from warp_rt.core.lens import LensDistortion, LensModel, project
 from warp_rt.cli import main
 
 W, H = 48, 32

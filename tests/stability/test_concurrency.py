@@ -15,7 +15,7 @@ import pytest
 from scene_builders import SPHERE, camera, make_scene, point_light, translate
 
 import warp_rt
-from warp_rt.exr import read_exr
+from warp_rt.output.exr import read_exr
 
 from .helpers import WHITE
 
@@ -35,7 +35,7 @@ def test_two_processes_sharing_an_empty_kernel_cache(tmp_path):
     for p in procs:
         _, err = p.communicate(timeout=600)
         assert p.returncode == 0, err.decode()
-        # nothing on stderr but the compile notices of a cold cache (warp_rt.compile_notice)
+        # nothing on stderr but the compile notices of a cold cache (warp_rt.rendering.compile_notice)
         other = [line for line in err.decode().splitlines() if not line.startswith("warp-rt: compil")]
         assert other == [], err.decode()
     assert any(cache.rglob("*")), "the processes did not use the shared cache"

@@ -14,7 +14,7 @@ import pytest
 from scene_builders import CYLINDER, PLANE, SPHERE, camera, make_scene, point_light, translate
 
 import warp_rt
-from warp_rt.scene import Light, LightKind, Material, MeshPrototype
+from warp_rt.core.scene import Light, LightKind, Material, MeshPrototype
 
 from .helpers import WHITE, render
 

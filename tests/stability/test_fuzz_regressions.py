@@ -51,8 +51,8 @@ from scene_builders import PLANE, camera, make_scene, translate
 
 import warp_rt
 from warp_rt import StageError
-from warp_rt.integrators.path import power_heuristic
-from warp_rt.scene import Light, LightKind, ShapeKind
+from warp_rt.rendering.device.sampling import power_heuristic
+from warp_rt.core.scene import Light, LightKind, ShapeKind
 
 from .helpers import WHITE, render
 
@@ -70,8 +70,8 @@ def build_without_raw_warnings(scene):
     """build_device_scene(scene) with any numpy RuntimeWarning (overflow, invalid value) raised as an error."""
     import warnings
 
-    from warp_rt.device import init_warp
-    from warp_rt.upload import build_device_scene
+    from warp_rt.rendering.device import init_warp
+    from warp_rt.rendering.device_scene import build_device_scene
 
     init_warp()
     with warnings.catch_warnings():

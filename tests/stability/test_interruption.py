@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 import warp_rt
-from warp_rt.exr import read_exr, read_exr_header
+from warp_rt.output.exr import read_exr, read_exr_header
 
 ROOT = Path(__file__).resolve().parents[2]
 STAGE = str(ROOT / "stages" / "cornell_box.usda")
@@ -131,8 +131,8 @@ def test_watchdog_ends_a_process_stuck_in_native_code(tmp_path):
     grace period with the same line and code, and remove the pending atomic temporary."""
     script = textwrap.dedent(f"""
         import ctypes, sys
-        from warp_rt.atomic import atomic_write
-        from warp_rt.interrupt import report_progress, signals_as_interrupts
+        from warp_rt.output.atomic import atomic_write
+        from warp_rt.rendering.interrupt import report_progress, signals_as_interrupts
         with signals_as_interrupts(), atomic_write({str(tmp_path / "x.exr")!r}) as tmp:
             report_progress(3, 10, "samples")
             system = ctypes.CDLL(None).system
@@ -161,7 +161,7 @@ def test_watchdog_ends_a_process_stuck_in_native_code(tmp_path):
 def test_keep_partial_works_for_every_integrator(monkeypatch, integrator):
     """Every integrator renders in passes (the camera-kernel shell): interrupted after the passes of 1 + 2
     samples, ``Interrupted.partial`` is the Film a 3-spp render gives, bit for bit."""
-    from warp_rt import interrupt
+    from warp_rt.rendering import interrupt
 
     def interrupt_after_three(done, total, unit):
         if done >= 3:
@@ -223,8 +223,8 @@ def test_a_signal_a_library_turns_into_another_error_still_interrupts(tmp_path, 
     was a traceback and exit code 1.  Here the second pass's launch receives the signal inside such a
     conversion: the command still ends as terminated (143, one line, no output) and --keep-partial keeps the
     first pass; an error of its own, with no signal, still propagates."""
-    from warp_rt import cli
-    from warp_rt.integrators import shell
+    from warp_rt.cli import main as cli
+    from warp_rt.rendering.integrators import shell
 
     real = shell.launch_samples
 

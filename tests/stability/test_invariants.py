@@ -14,7 +14,7 @@ import pytest
 from scene_builders import SPHERE, camera, make_scene
 
 import warp_rt
-from warp_rt.scene import Material
+from warp_rt.core.scene import Material
 
 from .helpers import WHITE, box_prototype, dome, render
 

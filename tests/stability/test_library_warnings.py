@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import warp_rt
-from warp_rt import info
+from warp_rt.cli import info
 from warp_rt.cli import main
 
 from .test_bad_input import SPHERE_OK, stage_text

@@ -13,7 +13,7 @@ import pytest
 from scene_builders import SPHERE, make_scene, quad_prototype, translate
 
 from stability.helpers import box_prototype
-from warp_rt.errors import SettingsError
+from warp_rt.core.errors import SettingsError
 from warp_rt.sensors.lidar import LidarSettings, LidarSpec, generic_spec, load_preset, scan
 from warp_rt.sensors.lidar.presets import beams_for
 

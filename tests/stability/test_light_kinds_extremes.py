@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scene_builders import camera, make_scene, quad_prototype, translate
 
-from warp_rt.scene import Light, LightKind, Material, Projection
+from warp_rt.core.scene import Light, LightKind, Material, Projection
 
 from .helpers import render
 

@@ -18,8 +18,8 @@ from scene_builders import PLANE, SPHERE, camera, make_scene, point_light, trans
 
 import warp_rt
 from warp_rt.cli import main
-from warp_rt.exr import read_exr
-from warp_rt.scene import Light, LightKind, Material, Projection
+from warp_rt.output.exr import read_exr
+from warp_rt.core.scene import Light, LightKind, Material, Projection
 
 from .helpers import WHITE, box_prototype, distant_light, dome, render
 

@@ -1,4 +1,4 @@
-"""The dielectric layer's, the sheen's and Oren-Nayar's hard cases (warp_rt.bsdf.dielectric, sheen, oren_nayar).
+"""The dielectric layer's, the sheen's and Oren-Nayar's hard cases (warp_rt.rendering.bsdf.dielectric, sheen, oren_nayar).
 
 One furnace scene (dome of radiance 1) holds a grid of spheres: rough glass at roughness
 1e-4 .. 1 and ior 1 .. 3, thin-walled and absorbing glass, and white Lambert spheres under a
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scene_builders import SPHERE, camera, make_scene, translate
 
-from warp_rt.scene import Material
+from warp_rt.core.scene import Material
 
 from .helpers import dome, render
 

@@ -22,11 +22,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scene_builders import make_scene
 
-from warp_rt.lights.registry import make_light_dispatch
-from warp_rt.raycast_api import cast_rays
-from warp_rt.upload.emitters import light_rows
-from warp_rt.device.types import LightData
-from warp_rt.scene import Light, LightKind
+from warp_rt.rendering.lights.registry import make_light_dispatch
+from warp_rt.rendering.raycast_api import cast_rays
+from warp_rt.rendering.lights.upload import light_rows
+from warp_rt.rendering.device.types import LightData
+from warp_rt.core.scene import Light, LightKind
 
 EPS32 = 2.0**-23
 T_FAR = 1.0e30

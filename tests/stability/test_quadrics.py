@@ -16,8 +16,8 @@ import warp as wp
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from warp_rt.device.intersect import ray_shape
-from warp_rt.scene import ShapeKind
+from warp_rt.rendering.accel.device.shapes import ray_shape
+from warp_rt.core.scene import ShapeKind
 
 T_MAX = float(np.float32(1.0e30))  # the routines' t_max as the float32 they receive
 EPS32 = 2.0**-23

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 from scene_builders import SPHERE, camera, make_scene, translate
 
-from warp_rt.camera_model import camera_model, generate_rays
-from warp_rt.scene import Material
+from warp_rt.core.camera_model import camera_model, generate_rays
+from warp_rt.core.scene import Material
 
 from .helpers import BLACK, box_prototype, dome, glass, render, uv_sphere_prototype
 

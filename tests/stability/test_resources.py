@@ -14,12 +14,12 @@ import pytest
 from scene_builders import SPHERE, camera, make_scene, point_light, translate
 
 import warp_rt
-from warp_rt import renderer, resources
+from warp_rt.rendering import renderer, resources
 from warp_rt.cli import main
-from warp_rt.errors import ResourceError
-from warp_rt.exr import read_exr, read_exr_header
-from warp_rt.resources import GIB, MemoryEstimate, check_estimate, image_estimate
-from warp_rt.settings import AOV_NAMES
+from warp_rt.core.errors import ResourceError
+from warp_rt.output.exr import read_exr, read_exr_header
+from warp_rt.rendering.resources import GIB, MemoryEstimate, check_estimate, image_estimate
+from warp_rt.core.settings import AOV_NAMES
 
 from .helpers import WHITE
 

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 from scene_builders import PLANE, camera, make_scene, point_light, translate
 
-from warp_rt.scene import Projection
+from warp_rt.core.scene import Projection
 
 from .helpers import BLACK, EMIT_WHITE, MIRROR, WHITE, box_prototype, distant_light, dome, glass, render, scaled
 

@@ -15,7 +15,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 import warp_rt
 from warp_rt import SettingsError
 from warp_rt.cli import main
-from warp_rt.usd.subdiv import BOUNDARY_MODES, FVAR_MODES, Creases, Refiner
+from warp_rt.geometry.subdiv import BOUNDARY_MODES, FVAR_MODES, Creases, Refiner
 
 SQUARE = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
 
@@ -40,7 +40,7 @@ HARD_CAGES = {
 
 
 def _triangulated(points, counts, indices):
-    from warp_rt.usd.triangulate import triangulate_faces
+    from warp_rt.geometry.triangulate import triangulate_faces
 
     tri = triangulate_faces(np.asarray(points, float), np.asarray(counts), np.asarray(indices))
     return np.full(tri.num_triangles, 3), tri.triangles.ravel(), tri.face, tri.corners

@@ -20,10 +20,10 @@ import pytest
 import warp as wp
 from scene_builders import CYLINDER, SPHERE, camera, make_scene, point_light, translate
 
-from warp_rt.device.intersect import ray_shape
-from warp_rt.upload import build_device_scene
-from warp_rt.raycast_api import cast_rays, cast_rays_prebuilt
-from warp_rt.scene import Light, LightKind, MeshPrototype
+from warp_rt.rendering.accel.device.shapes import ray_shape
+from warp_rt.rendering.device_scene import build_device_scene
+from warp_rt.rendering.raycast_api import cast_rays, cast_rays_prebuilt
+from warp_rt.core.scene import Light, LightKind, MeshPrototype
 
 from .helpers import WHITE, box_prototype, dome, render, uv_sphere_prototype
 
@@ -125,7 +125,7 @@ def test_triangle_test_is_watertight_at_edges_and_vertices(name, offset):
 
 
 def test_plain_warp_mesh_bvh_leaks_without_padding():
-    """Why warp_rt pads its mesh BVHs (warp_rt.upload.padded_mesh): Warp 1.19's own mesh BVH, built from
+    """Why warp_rt pads its mesh BVHs (warp_rt.rendering.accel.padded_mesh): Warp 1.19's own mesh BVH, built from
     the exact triangle bounds and tested with a plain float32 slab test, loses some of the aimed rays
     (box_4 and the UV sphere's poles at the origin).  When a Warp release makes this fail, re-check
     whether the padding is still needed."""

@@ -12,7 +12,7 @@ import math
 import shlex
 from dataclasses import dataclass
 
-from ..errors import SettingsError
+from ..core.errors import SettingsError
 from .table import ERROR_METRICS, CostRow, CostTable
 
 #: RenderSettings field -> how ``warp-rt render`` spells it (flag, kind); "neg" flags are

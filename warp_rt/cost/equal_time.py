@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..renderer import render
-from ..scene import Scene
-from ..settings import RenderSettings
+from ..rendering.renderer import render
+from ..core.scene import Scene
+from ..core.settings import RenderSettings
 from . import metrics
 from .table import CostRow, CostTable
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
-from ..errors import SettingsError
-from ..scene import Scene
+from ..core.errors import SettingsError
+from ..core.scene import Scene
 
 #: Samples per pixel of the base path tracer every single path knob moves from:
 #: enough that a knob's bias shows above the noise at study sizes, cheap enough to repeat.
@@ -88,7 +88,7 @@ def _integrator(scene: Scene, values: Sequence, base_spp: int) -> list[Point]:
 
 def _whitted_samples(name: str) -> Callable[[Scene, Sequence, int], list[Point]]:
     def build(scene: Scene, values: Sequence, base_spp: int) -> list[Point]:
-        from ..integrators.whitted import GLOSSY_SAMPLES_CAP
+        from ..rendering.integrators.whitted import GLOSSY_SAMPLES_CAP
 
         def label(n: int) -> str:  # whitted traces at most GLOSSY_SAMPLES_CAP glossy rays: say what was measured
             if name == "glossy_samples" and n > GLOSSY_SAMPLES_CAP:
@@ -167,8 +167,8 @@ def _motion_blur(scene: Scene, values: Sequence, base_spp: int) -> list[Point]:
 
 
 def _has_motion_blur(scene: Scene) -> bool:
-    from ..camera.shutter import motion_features
-    from ..settings import RenderSettings
+    from ..core.shutter import motion_features
+    from ..core.settings import RenderSettings
 
     return bool(motion_features(scene, RenderSettings())[0].get("motion_blur"))
 

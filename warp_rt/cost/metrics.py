@@ -5,7 +5,7 @@ Definitions (all on linear RGB, alpha ignored):
 * ``rmse``: sqrt(mean over pixels and R, G, B of (test - ref)^2), in radiance units.
 * ``rel_rmse``: sqrt(mean over pixels of (Y - Y_ref)^2) / mean(Y_ref), Y the Rec. 709
   luminance: the same normalisation as the path integrator's ``--target-error``
-  estimate (warp_rt.progressive.relative_error), so the two can be compared.
+  estimate (warp_rt.rendering.progressive.relative_error), so the two can be compared.
 * ``flip``: mean HDR-FLIP (NVIDIA, Andersson et al. 2021, package ``flip-evaluator``):
   an error after tone mapping at several exposures, in [0, 1], 0 = identical.
 * ``depth_rmse``: RMSE of ``distance_to_camera`` [scene units] over pixels that hit
@@ -19,8 +19,8 @@ import math
 
 import numpy as np
 
-from ..errors import WarpRtError
-from ..progressive import luminance
+from ..core.errors import WarpRtError
+from ..rendering.progressive import luminance
 
 __all__ = ["all_errors", "flip", "geometry_errors", "luminance", "rel_rmse", "require", "rmse", "rmse_luminance"]
 

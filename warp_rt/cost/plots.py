@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from ..png import to_srgb8
+from ..output.png import to_srgb8
 from . import metrics
 from .table import CostTable
 

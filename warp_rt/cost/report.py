@@ -6,8 +6,8 @@ import json
 import os
 from pathlib import Path
 
-from ..atomic import atomic_write
-from ..errors import SettingsError
+from ..output.atomic import atomic_write
+from ..core.errors import SettingsError
 from .table import CostTable
 
 #: File names inside the output folder.

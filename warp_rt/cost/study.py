@@ -26,11 +26,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..errors import SettingsError
-from ..features import compute_features
-from ..renderer import render, resolve_resolution
-from ..scene import Scene
-from ..settings import RenderSettings
+from ..core.errors import SettingsError
+from ..rendering.features import compute_features
+from ..rendering.renderer import render, resolve_resolution
+from ..core.scene import Scene
+from ..core.settings import RenderSettings
 from . import metrics
 from .knobs import BASE_SPP, Point, sweep_points
 from .table import CostRow, CostTable
@@ -89,7 +89,7 @@ def settings_dict(settings: RenderSettings) -> dict:
 
 def load_reference(path: str | os.PathLike) -> tuple[np.ndarray, dict]:
     """Beauty [H, W, 4] float32 and the distance_to_camera / normals AOVs found in an EXR."""
-    from ..exr import read_exr
+    from ..output.exr import read_exr
 
     ch = read_exr(path)
     if not all(c in ch for c in "RGB"):
@@ -227,7 +227,7 @@ def study(
     row_features: list = []
     done: list[tuple[Point, RenderSettings, _Measured]] = []
     skipped: list[dict] = []
-    from ..interrupt import report_task
+    from ..rendering.interrupt import report_task
 
     for point in points:
         report_task(len(done) + len(skipped), len(points), "configurations")  # names it when interrupted
@@ -268,7 +268,7 @@ def study(
 
 def _scene_for(scenes: dict, level: int | None) -> Scene:
     if level not in scenes:
-        from ..tessellate_shapes import tessellate_analytic
+        from ..geometry.implicit_shapes import tessellate_analytic
 
         scenes[level] = tessellate_analytic(scenes[None], level)
     return scenes[level]

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene import AnalyticShapes, Instances, Scene, shape_local_bounds, transform_bounds
+from ..core.scene import AnalyticShapes, Instances, Scene, shape_local_bounds, transform_bounds
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,7 @@ def instance_pieces(scene: Scene) -> dict[int, list[_Piece]]:
             _Piece(pts.min(0), pts.max(0), inst.object_to_world[row], pts, _edges(proto.triangles))
         )
     shapes = scene.shapes
-    from ..tessellate_shapes import shape_prototype
+    from ..geometry.implicit_shapes import shape_prototype
 
     for row in range(len(shapes)):
         lo, hi = shape_local_bounds(int(shapes.kind[row]), shapes.params[row])
@@ -105,7 +105,7 @@ def projected_extent(
     Returns:
         The extent, or None when everything is behind the near plane.
     """
-    from ..scene import Projection
+    from ..core.scene import Projection
 
     w2c = np.linalg.inv(model.camera_to_world)
     xmin, xmax, ymin, ymax = model.window
@@ -191,8 +191,8 @@ def annotate(scene: Scene, film, model, settings) -> list[InstanceAnnotation]:
     ``settings`` is the item's RenderSettings; the alone renders use the raycast
     integrator at 1 spp with the instance_id AOV only (pixel-centre rays, as the film's AOVs).
     """
-    from .. import render
-    from ..settings import Integrator
+    from ..sensors.camera_sensor import render_with_sensor as render
+    from ..core.settings import Integrator
 
     ids = film.aovs["instance_id"]
     height, width = ids.shape

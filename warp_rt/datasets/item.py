@@ -15,8 +15,8 @@ import socket
 import time
 import traceback
 
-from .. import __version__
-from ..errors import WarpRtError
+from ..core import __version__
+from ..core.errors import WarpRtError
 from .job import Item, Job
 
 #: Test hook: ``"INDEX:MARKER"`` makes the worker running item INDEX kill itself (SIGKILL)
@@ -88,9 +88,9 @@ def render_item(job: Job, index: int, out_dir: str, values: dict | None = None, 
     Returns:
         ``{"index", "status": "done", "item", "randomized", "settings", "files": {rel: sha256}, "version"}``.
     """
-    from .. import render
-    from ..camera_model import camera_model
-    from ..renderer import resolve_resolution, select_camera
+    from ..sensors.camera_sensor import render_with_sensor as render
+    from ..core.camera_model import camera_model
+    from ..rendering.renderer import resolve_resolution, select_camera
     from .annotations import annotate
     from .writers import WRITERS, ItemContext, sha256
 

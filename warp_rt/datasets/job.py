@@ -33,17 +33,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SettingsError, WarpRtError
-from ..settings import AOV_NAMES, RenderSettings
+from ..core.errors import SettingsError, WarpRtError
+from .errors import JobError
+from ..core.settings import AOV_NAMES, RenderSettings
 
 #: AOVs the annotations are computed from (added to the job's [render] aovs).
 ANNOTATION_AOVS = ("distance_to_camera", "distance_to_image_plane", "normals", "instance_id", "semantic_id")
 #: Preview contact sheet: items shown by default.
 DEFAULT_PREVIEW_ITEMS = 16
-
-
-class JobError(WarpRtError):
-    """The job file is invalid (names the file and the key, stage or camera)."""
 
 
 @dataclass(frozen=True)
@@ -355,7 +352,7 @@ def check_job(job: Job) -> None:
     """
     from pxr import UsdGeom
 
-    from ..scene import WarningLog
+    from ..core.scene import WarningLog
     from ..usd.stage import open_stage
 
     for path in job.stages:

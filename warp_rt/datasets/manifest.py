@@ -6,7 +6,7 @@ relative to DIR with SHA-256 checksums), the warp_rt version and its status
 and attempt counts are under ``timing`` only.  Lines are appended as items finish
 (one ``write`` per line on an O_APPEND file, flushed and fsynced, so a killed
 driver leaves at most a torn last line, which ``read_manifest`` skips); when the
-job ends the file is rewritten in item order through ``warp_rt.atomic``, so apart
+job ends the file is rewritten in item order through ``warp_rt.output.atomic``, so apart
 from ``timing`` it is byte-identical whatever the backend, worker count or resumption.
 """
 
@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import os
 
-from ..atomic import atomic_write
+from ..output.atomic import atomic_write
 
 MANIFEST = "manifest.jsonl"
 

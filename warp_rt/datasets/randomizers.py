@@ -54,7 +54,7 @@ _KIND_KEYS = {
 
 
 def _job_error(message: str):
-    from .job import JobError
+    from .errors import JobError
 
     return JobError(message)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-from ..errors import SettingsError
+from ..core.errors import SettingsError
 from .item import frame_padding
 from .job import Job
 from .manifest import MANIFEST, ManifestWriter, complete, read_manifest
@@ -58,11 +58,11 @@ def run_job(job: Job, out_dir: str, backend: str = "local", workers: int | None 
 
         bar = tqdm(total=len(job), initial=len(keep), unit="item", desc="warp-rt dataset", leave=False)
 
-    from ..interrupt import report_task
+    from ..rendering.interrupt import report_task
 
-    from ..interrupt import note_kept
+    from ..rendering.interrupt import note_kept
 
-    report_task(len(keep), len(job), "items")  # named by the line of an interrupted job (warp_rt.interrupt)
+    report_task(len(keep), len(job), "items")  # named by the line of an interrupted job (warp_rt.rendering.interrupt)
     note_kept(f"finished items and manifest.jsonl kept in {out_dir} (--resume continues)")
 
     def on_record(record: dict) -> None:
@@ -88,7 +88,7 @@ def run_job(job: Job, out_dir: str, backend: str = "local", workers: int | None 
 
 
 def remove_stray_temporaries(out_dir: str) -> int:
-    """Delete the temporaries of ``warp_rt.atomic`` writes that a killed worker left (``.NAME.XXXX.tmp``):
+    """Delete the temporaries of ``warp_rt.output.atomic`` writes that a killed worker left (``.NAME.XXXX.tmp``):
     never an output, and their names would make two runs' folders differ.  Returns how many."""
     removed = 0
     for root, _, names in os.walk(out_dir):

@@ -12,18 +12,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..camera_model import CameraModel
-from ..errors import SettingsError
-from ..scene import Scene
-from ..settings import RenderSettings
+from ..core.camera_model import CameraModel
+from ..core.errors import SettingsError
+from ..core.scene import Scene
+from ..core.settings import RenderSettings
 
-#: Segment kind names, indexed by the recorded ``kind`` (warp_rt.device.record.SEGMENT_KINDS).
+#: Segment kind names, indexed by the recorded ``kind`` (warp_rt.rendering.record.device.SEGMENT_KINDS).
 SEGMENT_KINDS = ("camera", "shadow", "reflection", "refraction", "glossy", "diffuse", "light_sample")
 KIND_INDEX = {name: i for i, name in enumerate(SEGMENT_KINDS)}
 #: Kinds that end a path at a light (they spawn nothing): never the parent of another segment.
 LIGHT_KINDS = (KIND_INDEX["shadow"], KIND_INDEX["light_sample"])
 
-#: Segment flags (warp_rt.device.record).
+#: Segment flags (warp_rt.rendering.record.device).
 FLAG_BLOCKED = 1  # a shadow / light-sample ray that something occluded
 FLAG_MISS = 2  # a ray that left the scene
 
@@ -50,7 +50,7 @@ class RayRecords:
         pixels: the (x, y) pixels recorded, in order (x right, y down, from the top-left).
         rays: one dict per pixel, with [N, 3] float32 ``origin``, ``end``, ``normal``,
             ``weight``, ``contribution`` and [N] ``kind``, ``instance_id`` (uint32),
-            ``depth``, ``sample``, ``flags`` (see :mod:`warp_rt.device.record`), plus
+            ``depth``, ``sample``, ``flags`` (see :mod:`warp_rt.rendering.record.device`), plus
             ``pixel`` (x, y) and ``truncated`` (bool: more segments than were kept).
         values: [P, 4] float32 linear RGBA of each recorded pixel in the render.
         settings: the validated settings of the render.
@@ -153,8 +153,8 @@ def trace_pixels(
     Raises:
         SettingsError: bad settings, or a pixel outside the image.
     """
-    from ..camera_model import camera_model
-    from ..renderer import render_with_features, resolve_resolution, select_camera
+    from ..core.camera_model import camera_model
+    from ..rendering.renderer import render_with_features, resolve_resolution, select_camera
 
     settings = (settings or RenderSettings()).validate()
     width, height = resolve_resolution(scene, settings)

@@ -14,8 +14,8 @@ import sys
 
 import numpy as np
 
-from ..errors import SettingsError
-from ..scene import Scene
+from ..core.errors import SettingsError
+from ..core.scene import Scene
 from .trace import FLAG_BLOCKED, FLAG_MISS, SEGMENT_KINDS, RayRecords
 from .vtk_io import (
     BLOCKED_SHADE,
@@ -87,7 +87,7 @@ def _framed_bounds(records: RayRecords, scene: Scene) -> np.ndarray:
     are drawn long (to show their direction) and are left out, as is a huge ground plane
     when the rays stay near the objects.
     """
-    from ..device.record import MISS_LENGTH_SCALE
+    from ..rendering.record.device import MISS_LENGTH_SCALE
 
     endless = (1.0 - FRAME_ENDLESS_TOL) * MISS_LENGTH_SCALE * records.scene_radius
     pts = [records.camera.position[None, :]]

@@ -24,8 +24,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import SettingsError
-from ..scene import LightKind, Projection, Scene, ShapeKind
+from ..core.errors import SettingsError
+from ..core.scene import LightKind, Projection, Scene, ShapeKind
 from .trace import FLAG_BLOCKED, FLAG_MISS, LIGHT_KINDS, SEGMENT_KINDS, RayRecords
 
 if TYPE_CHECKING:

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import SettingsError
+from ..core.errors import SettingsError
 
 #: Bayer 2x2 patterns: name -> colour index (0 R, 1 G, 2 B) at (row, col) = (0,0), (0,1), (1,0), (1,1).
 CFA_PATTERNS: dict[str, tuple[int, int, int, int]] = {
@@ -153,7 +153,7 @@ def load_sensor(spec: str):
         SettingsError: unknown preset, unreadable or malformed file, unknown or bad fields
             (the message names the file and the field).
     """
-    from ..preset_files import read_preset_toml
+    from ..core.preset_files import read_preset_toml
     from .isp import IspParams
 
     if not isinstance(spec, (str, os.PathLike)):
@@ -340,6 +340,22 @@ def attach(film, output: SensorOutput) -> None:
     film.isp = output.isp
 
 
+def render_with_sensor(scene, settings, **kwargs):
+    """``warp_rt.render``: the render (warp_rt.rendering.renderer.render), then, when
+    ``settings.sensor`` names one, the camera sensor and its ISP after the Film (``film.aovs`` gains
+    the raw mosaic and the ISP image, as :func:`attach` adds them).  The preset is read first, so a
+    bad one fails before the render."""
+    from ..rendering.renderer import render
+
+    sensor = isp = None
+    if getattr(settings, "sensor", None) is not None:
+        sensor, isp = load_sensor(settings.sensor)
+    film = render(scene, settings, **kwargs)
+    if sensor is not None:
+        attach(film, simulate(film, sensor, isp, seed=settings.seed, noise=settings.sensor_noise))
+    return film
+
+
 def sensor_image_paths(exr_path: str) -> tuple[str, str]:
     """(``OUT.raw.png``, ``OUT.isp.png``) beside ``OUT.exr``."""
     stem, _ = os.path.splitext(os.fspath(exr_path))
@@ -355,7 +371,7 @@ def write_sensor_images(film, exr_path: str) -> tuple[str, str]:
     """
     from PIL import Image
 
-    from ..atomic import atomic_write
+    from ..output.atomic import atomic_write
 
     if "raw" not in film.aovs or film.isp is None:
         raise SettingsError("write_sensor_images: the film has no sensor output (render with a sensor)")

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SettingsError
+from ..core.errors import SettingsError
 
 #: AOVs the models read.
 DEPTH_AOVS = ("distance_to_image_plane", "distance_to_camera", "normals", "albedo", "position")
@@ -156,8 +156,8 @@ def _incidence(film, cam_to_world: np.ndarray) -> np.ndarray:
 def _projector_visible(scene, film, cam_to_world: np.ndarray, baseline_scene: float, hit: np.ndarray, device: str,
                        threads: int | None) -> np.ndarray:
     """[H, W] bool: the projector at eye + baseline * camera X sees the pixel's surface point."""
-    from ..raycast_api import cast_rays_prebuilt
-    from ..renderer import device_scene_for
+    from ..rendering.raycast_api import cast_rays_prebuilt
+    from ..rendering.renderer import device_scene_for
 
     proj = cam_to_world[:3, 3] + baseline_scene * cam_to_world[:3, 0]
     pts = film.aovs["position"].astype(np.float64)[hit]
@@ -180,7 +180,7 @@ def depth_camera(scene, settings, model: StructuredLight | TimeOfFlight, seed: i
     ``noise=False`` keeps the deterministic effects (projector shadows, range limits, incidence and signal
     limits) and switches off every random one (axial, lateral, flying pixels, ToF range noise).
     """
-    from .. import render
+    from ..rendering.renderer import render
 
     if invalid not in ("zero", "nan"):
         raise SettingsError(f"depth camera: invalid must be 'zero' or 'nan', got {invalid!r}")
@@ -226,7 +226,7 @@ def write_depth_exr(path, image: DepthImage) -> None:
     """Write a depth frame as a one-channel FLOAT EXR ``Z`` [m] (invalid = 0 or NaN, in the header), atomically."""
     import OpenEXR
 
-    from ..atomic import atomic_write
+    from ..output.atomic import atomic_write
 
     path = os.fspath(path)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,

@@ -8,7 +8,7 @@ Steps, in order:
        response, normalised to green, so a grey scene stays grey);
     4. colour-correction matrix (3x3, camera RGB -> linear sRGB; default identity);
     5. digital gain, then the tone curve (``linear``: clip; ``reinhard``: x / (1 + x));
-    6. the sRGB OETF and 8-bit quantisation (``warp_rt.png.to_srgb8``).
+    6. the sRGB OETF and 8-bit quantisation (``warp_rt.output.png.to_srgb8``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SettingsError
+from ..core.errors import SettingsError
 
 #: Demosaicing methods -> colour_demosaicing function name.
 DEMOSAIC_METHODS = {
@@ -40,7 +40,7 @@ class IspParams:
         white_balance: (R, G, B) gains, or None for the inverse channel response.
         ccm: 3x3 row-major matrix applied to white-balanced camera RGB (linear sRGB out).
         gain: digital gain on the normalised linear image (1: full well -> 1.0), or "auto": the gain that
-            brings the log-average luminance to middle grey 0.18 (warp_rt.camera.exposure).
+            brings the log-average luminance to middle grey 0.18 (warp_rt.core.exposure).
         tone_curve: "linear" or "reinhard".
     """
 
@@ -129,7 +129,7 @@ def process_linear(raw: np.ndarray, sensor, isp: IspParams) -> np.ndarray:
     rgb = rgb * white_balance_gains(sensor, isp)
     rgb = rgb @ np.asarray(isp.ccm, np.float64).T
     if isp.gain == "auto":
-        from ..camera.exposure import auto_exposure_stops
+        from ..core.exposure import auto_exposure_stops
 
         return rgb * 2.0 ** auto_exposure_stops(rgb)
     return rgb * isp.gain
@@ -137,7 +137,7 @@ def process_linear(raw: np.ndarray, sensor, isp: IspParams) -> np.ndarray:
 
 def process(raw: np.ndarray, sensor, isp: IspParams) -> np.ndarray:
     """Raw mosaic [DN] -> [H, W, 3] uint8 sRGB."""
-    from ..png import to_srgb8
+    from ..output.png import to_srgb8
 
     rgb = process_linear(raw, sensor, isp)
     if isp.tone_curve == "reinhard":

@@ -1,4 +1,4 @@
-"""USD importer: a composed stage -> :class:`warp_rt.scene.Scene` (host data only).
+"""USD importer: a composed stage -> :class:`warp_rt.core.scene.Scene` (host data only).
 
 ``load_stage`` opens the file (``stage``), walks the composed stage once
 (``instancing`` places what ``geometry`` converts), and asks the readers of
@@ -12,11 +12,11 @@ import dataclasses
 
 from pxr import UsdGeom
 
-from ..default_light import DEFAULT_LIGHT_WARNING, NO_LIGHT_WARNING, has_emitters
-from ..errors import SettingsError, StageError
-from ..stage_options import StageOptions, VariantSelection, parse_purposes, parse_variant
-from ..scene import Scene, WarningLog
-from ..settings import check_subdiv_level
+from ..core.default_light import DEFAULT_LIGHT_WARNING, NO_LIGHT_WARNING, has_emitters
+from ..core.errors import SettingsError, StageError
+from ..core.stage_options import StageOptions, VariantSelection, parse_purposes, parse_variant
+from ..core.scene import Scene, WarningLog
+from ..core.settings import check_subdiv_level
 from .camera import read_cameras
 from .instancing import Placer
 from .light_links import resolve_links

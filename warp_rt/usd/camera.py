@@ -1,4 +1,4 @@
-"""Read ``UsdGeom.Camera`` prims into :class:`warp_rt.scene.Camera`; frame a scene automatically.
+"""Read ``UsdGeom.Camera`` prims into :class:`warp_rt.core.scene.Camera`; frame a scene automatically.
 
 Cameras are not gprims: their ``visibility`` does not hide them, so every active,
 defined camera is returned (in stage traversal order).  Instance proxies are
@@ -17,13 +17,13 @@ import math
 import numpy as np
 from pxr import Gf, Usd, UsdGeom
 
-from ..errors import StageError
-from ..scene import Camera, Projection, WarningLog
+from ..core.errors import StageError
+from ..core.scene import Camera, Projection, WarningLog
 
 #: Relative tolerance for "the camera transform has no scale".
 SCALE_TOLERANCE = 1e-6
 
-from ..auto_camera import CAMERA_POSITION_MAX  # noqa: E402  (one home: the automatic camera's module)
+from ..core.auto_camera import CAMERA_POSITION_MAX  # noqa: E402  (one home: the automatic camera's module)
 
 
 def _matrix(gf: Gf.Matrix4d) -> np.ndarray:
@@ -142,9 +142,9 @@ def read_cameras(
     return tuple(cameras)
 
 
-# The automatic camera lives in warp_rt.auto_camera (no pxr: the renderer uses it for
+# The automatic camera lives in warp_rt.core.auto_camera (no pxr: the renderer uses it for
 # hand-built Scenes too); re-exported here for the importer's callers.
-from ..auto_camera import (  # noqa: E402,F401
+from ..core.auto_camera import (
     AUTO_CAMERA_PATH,
     AUTO_CLIP_MARGIN,
     AUTO_DEGENERATE_RADIUS,

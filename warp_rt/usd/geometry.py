@@ -1,7 +1,7 @@
 """Per-prim geometry conversion: UsdGeom.Mesh -> MeshPrototype, implicit shapes -> specs.
 
 Nothing here knows where a prim is placed (see ``instancing``); every result is
-in the prim's own local frame.  Conventions (see ``warp_rt.scene``): triangles
+in the prim's own local frame.  Conventions (see ``warp_rt.core.scene``): triangles
 wind counter-clockwise around their geometric normal; ``leftHanded`` meshes are
 flipped (winding only: authored normals keep their direction).
 """
@@ -13,12 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
-from ..errors import StageError
-from ..scene import MeshPrototype, ShapeKind, WarningLog
-from . import subdiv, tessellate
+from ..core.errors import StageError
+from ..core.scene import MeshPrototype, ShapeKind, WarningLog
+from ..geometry import subdiv, shape_meshes as tessellate
 from .primvars import corner_primvars
-from .textures import mesh_texcoord_primvars, read_texcoords
-from .triangulate import FaceTriangulation, triangulate_faces
+from .material_models import mesh_texcoord_primvars
+from .textures import read_texcoords
+from ..geometry.triangulate import FaceTriangulation, triangulate_faces
 
 #: Primvar interpolations and the element each value belongs to.
 CONSTANT, UNIFORM, VERTEX, VARYING, FACE_VARYING = "constant", "uniform", "vertex", "varying", "faceVarying"
@@ -242,7 +243,7 @@ def build_mesh(
         materials: the material table so far (``scene.Material``; indices of ``key``), to
             read the primvars its primvar readers ask for; () reads none.
         subdiv_level: subdivision surfaces (``subdivisionScheme`` not ``none``) are refined to
-            this level (None: ``subdiv.default_level``; 0: the cage) -- see ``warp_rt.usd.subdiv``.
+            this level (None: ``subdiv.default_level``; 0: the cage) -- see ``warp_rt.geometry.subdiv``.
             Their UVs and primvar-reader values are refined with the surface
             (``SubdividedMesh.primvar``) before they are split into triangle corners.
 

@@ -37,9 +37,9 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdGeom
 
-from ..errors import StageError
-from ..scene import AnalyticShapes, Instances, MeshPrototype, WarningLog
-from ..scene_checks import FLOAT32_MAX, drawable_transforms
+from ..core.errors import StageError
+from ..core.scene import AnalyticShapes, Instances, MeshPrototype, WarningLog
+from ..core.scene_checks import FLOAT32_MAX, drawable_transforms
 from . import geometry, points_curves, subdiv_lod
 
 #: Purposes that a final-quality render draws by default (``guide`` and ``proxy`` are

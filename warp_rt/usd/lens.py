@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pxr import Usd
 
-from ..camera.lens import COEFF_NAMES, MODEL_TOKENS, NOMINAL_MODELS, LensDistortion, LensModel
-from ..errors import StageError
-from ..scene import WarningLog
+from ..core.lens import COEFF_NAMES, MODEL_TOKENS, NOMINAL_MODELS, LensDistortion, LensModel
+from ..core.errors import StageError
+from ..core.scene import WarningLog
 
 PREFIX = "omni:lensdistortion"
 

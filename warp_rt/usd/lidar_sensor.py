@@ -13,8 +13,8 @@ import math
 import numpy as np
 from pxr import Gf, Usd, UsdGeom
 
-from ..errors import StageError
-from ..scene import WarningLog
+from ..core.errors import StageError
+from ..core.scene import WarningLog
 from .stage import open_stage
 
 OMNI_CORE_PREFIX = "omni:sensor:Core:"

@@ -1,7 +1,7 @@
 """Light and shadow links read from the stage (UsdLux ``collection:lightLink`` / ``collection:shadowLink``).
 
 The host half of light linking that needs pxr: which placed instances each light's
-collections leave out.  The bitsets and the device side are in ``warp_rt.lights.linking``;
+collections leave out.  The bitsets and the device side are in ``warp_rt.rendering.lights.linking``;
 this module imports no Warp, so loading a stage never loads it (Dr.Jit's LLVM backend must
 not share a process with Warp: tools/bench_path.py's Mitsuba workers load stages).
 """

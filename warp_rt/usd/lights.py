@@ -1,4 +1,4 @@
-"""Read UsdLux lights into :class:`warp_rt.scene.Light` (emitted radiance per light).
+"""Read UsdLux lights into :class:`warp_rt.core.scene.Light` (emitted radiance per light).
 
 UsdLux semantics used here (sources: the UsdLux "Quantities and Units" clarification,
 OpenUSD-proposals ``proposals/usdlux-clarification/README.md``, merged into the
@@ -39,7 +39,7 @@ Interpretations where UsdLux is silent (documented choices):
 * DistantLight with angle 0 (a perfectly parallel source has no solid angle):
   ``radiance`` holds the irradiance on a surface facing the light (sizeFactor 1, the
   normalize rule for theta = 0), whether or not ``normalize`` is on.
-* LINE (CylinderLight with ``treatAsLine``, warp_rt.lights.line): ``Light.radiance`` is the
+* LINE (CylinderLight with ``treatAsLine``, warp_rt.rendering.lights.line): ``Light.radiance`` is the
   radiant intensity per unit world length seen broadside, I_l = 2 r L (the far-field
   intensity of the cylinder it replaces), so toggling ``treatAsLine`` changes shadows, not
   power; normalized, I_l = emission / (pi length_world) for any radius.
@@ -47,7 +47,7 @@ Interpretations where UsdLux is silent (documented choices):
   values, negative sizes and a negative angle raise StageError naming the prim.
 
 ShapingAPI (cone, softness, focus, focusTint, IES profiles): ``read_shaping``; the
-falloff itself is warp_rt.lights.shaping.  Light and shadow linking (``collection:lightLink``,
+falloff itself is warp_rt.rendering.lights.shaping.  Light and shadow linking (``collection:lightLink``,
 ``collection:shadowLink``) are resolved after placement by warp_rt.usd.light_links.resolve_links.
 
 Not supported yet (warned once per light, grouped by reason): ShadowAPI,
@@ -63,9 +63,9 @@ import math
 import numpy as np
 from pxr import Gf, Usd, UsdGeom, UsdLux
 
-from ..errors import StageError
-from ..lights.ies import IesError, read_ies
-from ..scene import Light, LightKind, LightShaping, WarningLog
+from ..core.errors import StageError
+from ..core.ies import IesError, read_ies
+from ..core.scene import Light, LightKind, LightShaping, WarningLog
 from .textures import TextureLibrary
 
 #: DomeLight texture:format values rendered ("automatic" is taken as latlong, as HdEmbree does).
@@ -496,7 +496,7 @@ def read_light(
 
 def _read_portals(dome: Usd.Prim, time: Usd.TimeCode, xform_cache: UsdGeom.XformCache,
                   warnings: WarningLog) -> tuple:
-    """The DomeLight's ``portals`` targets as (object_to_world [4, 4], width, height) (warp_rt.lights.dome)."""
+    """The DomeLight's ``portals`` targets as (object_to_world [4, 4], width, height) (warp_rt.rendering.lights.dome)."""
     schema = UsdLux.DomeLight(dome) if dome.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(dome)
     get_rel = getattr(schema, "GetPortalsRel", None)
     out = []

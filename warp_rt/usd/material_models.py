@@ -1,8 +1,8 @@
-"""Surface models other than UsdPreviewSurface, mapped by parameters onto :class:`warp_rt.scene.Material`.
+"""Surface models other than UsdPreviewSurface, mapped by parameters onto :class:`warp_rt.core.scene.Material`.
 
 warp_rt compiles neither MDL nor MaterialX nor RenderMan shaders.  It recognises the
 shaders real assets bind and maps their documented inputs onto its BSDF (the
-UsdPreviewSurface-like model of ``warp_rt.device.bsdf``):
+UsdPreviewSurface-like model of ``warp_rt.rendering.bsdf.microfacet``):
 
 * **MDL by parameters** (``info:mdl:sourceAsset`` + ``info:mdl:sourceAsset:subIdentifier``):
   ``OmniPBR`` (and ``OmniPBR_ClearCoat``/``_Opacity`` variants), ``OmniGlass``
@@ -19,7 +19,7 @@ UsdPreviewSurface-like model of ``warp_rt.device.bsdf``):
   ``ND_UsdPreviewSurface_surfaceshader``, with the node graphs real assets use
   (image / tiledimage, texcoord / geompropvalue, constant, multiply / add / mix /
   dot, normalmap), evaluated as "one texture times a constant plus a constant" (a
-  :class:`TexExpr`), which is what :class:`warp_rt.scene.TextureBinding` renders.
+  :class:`TexExpr`), which is what :class:`warp_rt.core.scene.TextureBinding` renders.
   Defaults: the MaterialX 1.39 standard library nodedefs (a test checks the tables
   below against the installed ``MaterialX`` package).
 * **RenderMan**: ``PxrSurface``, ``PxrDisney``, ``PxrDisneyBsdf`` (``info:id``), the
@@ -30,7 +30,7 @@ Every authored input that is not mapped, or only approximated, is listed in
 ``Material.unmapped`` (``warp-rt info`` prints it) and once in the warning summary
 ("<model> input not mapped: <name>").  Lobes the BSDF does not render yet (sheen,
 thin-walled transmission, transmission colour, coloured coat, diffuse roughness) are
-mapped onto their ``Material`` fields; ``warp_rt.scene.NOT_RENDERED`` names them.
+mapped onto their ``Material`` fields; ``warp_rt.core.scene.NOT_RENDERED`` names them.
 """
 
 from __future__ import annotations
@@ -41,9 +41,9 @@ from dataclasses import dataclass, replace
 
 from pxr import Sdf, Usd, UsdShade
 
-from ..errors import StageError
-from ..scene import NOT_RENDERED, Material, TextureBinding, WarningLog, WrapMode  # noqa: F401 - re-exported
-from .textures import TextureLibrary
+from ..core.errors import StageError
+from ..core.scene import NOT_RENDERED, Material, TextureBinding, WarningLog, WrapMode  # noqa: F401 - re-exported
+from .textures import TEXTURE_ID, TextureLibrary, _shader_id, resolve_st
 
 
 #: MDL luminance weights (``math::luminance``: Rec. 709 / sRGB primaries).
@@ -70,7 +70,7 @@ class TexExpr:
 
     ``channels`` are the texel components the value reads (3 for a colour, 1 for a
     scalar); ``scale`` / ``bias`` are indexed by texel component, as in
-    :class:`warp_rt.scene.TextureBinding`.
+    :class:`warp_rt.core.scene.TextureBinding`.
     """
 
     texture: int
@@ -822,7 +822,7 @@ def omniglass(r: InputReader, variant: str) -> Lobes:
     glass_color (or glass_color_texture, noted) and depth map to transmission_color /
     transmission_depth (Beer-Lambert absorption); thin_walled maps to Material.thin_walled;
     frosting_roughness is the surface roughness, which also roughens the refraction (GGX,
-    warp_rt.bsdf.dielectric).  cutout_opacity (enable_opacity) is a presence cut-out.
+    warp_rt.rendering.bsdf.dielectric).  cutout_opacity (enable_opacity) is a presence cut-out.
     """
     lobes = Lobes(base_color=(0.0, 0.0, 0.0), transmission=1.0)
     lobes.ior = r.scalar("glass_ior")
@@ -1323,7 +1323,6 @@ def _network_primvars(shader: UsdShade.Shader) -> list[str]:
         if fam in ("image", "tiledimage"):
             names.append(_texcoord(node, _Silent(node), 0)[0])
         if _node_id(node) in ("UsdUVTexture", "ND_UsdUVTexture"):
-            from .textures import resolve_st
             names.append(resolve_st(node)[0] or "st")
         for inp in node.GetInputs():
             for p in inp.GetValueProducingAttributes():
@@ -1337,3 +1336,33 @@ class _Silent(InputReader):
 
     def __init__(self, node: UsdShade.Shader) -> None:
         super().__init__(node, "", "", WarningLog(), None, {})
+
+
+def surface_texcoord_primvars(material: UsdShade.Material) -> list[str]:
+    """Primvar names read by UsdPrimvarReader_float2 nodes feeding the textures of a material's surface."""
+    shader, _, _ = material.ComputeSurfaceSource("")
+    names: list[str] = texcoord_primvars(material)  # MDL / MaterialX / RenderMan surfaces
+    if names or not shader:
+        return names
+    for inp in shader.GetInputs():
+        producers = inp.GetValueProducingAttributes()
+        if not producers or UsdShade.Utils.GetType(producers[0].GetName()) != UsdShade.AttributeType.Output:
+            continue
+        tex = UsdShade.Shader(producers[0].GetPrim())
+        if _shader_id(tex) != TEXTURE_ID:
+            continue
+        varname = resolve_st(tex)[0]
+        if varname and varname not in names:
+            names.append(varname)
+    return names
+
+
+def mesh_texcoord_primvars(prim: Usd.Prim, purpose: str = UsdShade.Tokens.full) -> list[str]:
+    """Texture coordinate primvars wanted by the materials bound to a mesh and its subsets."""
+    names: list[str] = []
+    prims = [prim] + [s.GetPrim() for s in UsdShade.MaterialBindingAPI(prim).GetMaterialBindSubsets()]
+    for p in prims:
+        material, _ = UsdShade.MaterialBindingAPI(p).ComputeBoundMaterial(purpose)
+        if material:
+            names += [n for n in surface_texcoord_primvars(material) if n not in names]
+    return names

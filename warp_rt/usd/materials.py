@@ -1,9 +1,9 @@
-"""Bound UsdPreviewSurface materials as constant :class:`warp_rt.scene.Material` records.
+"""Bound UsdPreviewSurface materials as constant :class:`warp_rt.core.scene.Material` records.
 
 Binding: ``UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial(purpose)`` with
 purpose "full" (UsdShade falls back to allPurpose bindings), so collection-based
 bindings, ``bindMaterialAs`` strength and inherited bindings follow UsdShade.
-Unbound prims get index 0, :data:`warp_rt.scene.DEFAULT_MATERIAL`.
+Unbound prims get index 0, :data:`warp_rt.core.scene.DEFAULT_MATERIAL`.
 
 Surface: ``UsdShade.Material.ComputeSurfaceSource("")`` (the universal
 ``outputs:surface``, connections followed through node graphs).  A shader whose id is
@@ -24,7 +24,7 @@ fallback material reading them.
 
 With a :class:`warp_rt.usd.textures.TextureLibrary` (``load_stage`` passes one), an
 input connected to a ``UsdUVTexture`` output becomes a
-:class:`warp_rt.scene.TextureBinding` in ``Material.texture_inputs`` instead (the
+:class:`warp_rt.core.scene.TextureBinding` in ``Material.texture_inputs`` instead (the
 constant keeps its default); ``normal`` and ``occlusion`` may be textured too.  Inputs
 fed by other nodes (``UsdPrimvarReader_float3``, ...) still use the fallback rule.
 
@@ -46,10 +46,11 @@ from dataclasses import dataclass
 
 from pxr import Sdf, Usd, UsdShade
 
-from ..errors import StageError
-from ..scene import DEFAULT_MATERIAL, Material, WarningLog
+from ..core.errors import StageError
+from ..core.scene import DEFAULT_MATERIAL, Material, WarningLog
 from . import material_models
 from . import primvars as pv
+from .preview_inputs import INPUTS, InputSpec
 from .textures import TextureLibrary
 
 PREVIEW_SURFACE_ID = "UsdPreviewSurface"
@@ -59,31 +60,6 @@ TEXTURE_ID = "UsdUVTexture"
 _CHANNELS = {"rgb": slice(0, 3), "r": slice(0, 1), "g": slice(1, 2), "b": slice(2, 3), "a": slice(3, 4)}
 
 
-@dataclass(frozen=True)
-class InputSpec:
-    """One UsdPreviewSurface input: Material field, kind, valid range."""
-
-    name: str  # USD input name
-    field: str  # scene.Material attribute
-    kind: str  # "color", "float" or "int"
-    lo: float
-    hi: float
-
-
-INPUTS: tuple[InputSpec, ...] = (
-    InputSpec("diffuseColor", "diffuse_color", "color", 0.0, 1.0),
-    InputSpec("emissiveColor", "emissive_color", "color", 0.0, math.inf),
-    InputSpec("useSpecularWorkflow", "use_specular_workflow", "int", 0, 1),
-    InputSpec("specularColor", "specular_color", "color", 0.0, 1.0),
-    InputSpec("metallic", "metallic", "float", 0.0, 1.0),
-    InputSpec("roughness", "roughness", "float", 0.0, 1.0),
-    InputSpec("clearcoat", "clearcoat", "float", 0.0, 1.0),
-    InputSpec("clearcoatRoughness", "clearcoat_roughness", "float", 0.0, 1.0),
-    InputSpec("opacity", "opacity", "float", 0.0, 1.0),
-    InputSpec("opacityThreshold", "opacity_threshold", "float", 0.0, 1.0),
-    InputSpec("ior", "ior", "float", 1.0, math.inf),
-    InputSpec("occlusion", "occlusion", "float", 0.0, 1.0),
-)
 
 #: Inputs that may be read from a texture (a TextureBinding) when a TextureLibrary is given.
 _SPECS = {spec.name: spec for spec in INPUTS}

@@ -14,7 +14,7 @@ extrapolated from the samples at the render time ``t0``), keyed at the attribute
 the instancer's transform samples and, with velocities, ``VELOCITY_KEYS`` times across the window.
 
 Deforming meshes: time-sampled ``points`` give PointKeys; a subdivision surface's keys are each
-key's cage refined by the prototype's own refinement (warp_rt.usd.subdiv: the same level, so the
+key's cage refined by the prototype's own refinement (warp_rt.geometry.subdiv: the same level, so the
 refined vertices correspond one to one).
 
 The key window covers every camera's shutter interval (with its authored rolling-shutter
@@ -27,13 +27,12 @@ from __future__ import annotations
 import numpy as np
 from pxr import Gf, Usd, UsdGeom
 
-from ..camera.shutter import (ATTR_LINE_EXPOSURE, ATTR_LINE_OFFSET, ATTR_SCAN_ORDER, CameraShutter, ScanOrder,
-                              scan_order)
-from ..camera_model import orthonormalize
-from ..errors import SettingsError, StageError
-from ..motion_keys import PointKeys, SceneMotion, TransformKeys, make_keys
-from ..scene import LightKind, WarningLog
-from ..scene_checks import FLOAT32_MAX
+from ..core.shutter import ATTR_LINE_EXPOSURE, ATTR_LINE_OFFSET, ATTR_SCAN_ORDER, CameraShutter, ScanOrder, scan_order
+from ..core.camera_model import orthonormalize
+from ..core.errors import SettingsError, StageError
+from ..core.motion_keys import PointKeys, SceneMotion, TransformKeys, make_keys
+from ..core.scene import LightKind, WarningLog
+from ..core.scene_checks import FLOAT32_MAX
 
 #: Scan lines assumed when sizing the key window for an authored rolling shutter.
 WINDOW_LINES = 4096
@@ -342,7 +341,7 @@ def _refined_keys(prim: Usd.Prim, proto, t0: float, cages: list, warnings: Warni
     in the prototype's vertex order.  None (warned) when the refinement does not reproduce the prototype."""
     import re
 
-    from . import subdiv
+    from ..geometry import subdiv
     from .geometry import read_topology
 
     match = re.search(r"level (\d+)", proto.subdivision)

@@ -37,7 +37,7 @@ import os
 
 from pxr import Gf, Sdf, Usd, UsdShade
 
-from ..scene import WarningLog
+from ..core.scene import WarningLog
 
 #: Most layers followed from the root when looking for .mtlx dependencies.
 MAX_LAYERS = 4096

@@ -33,9 +33,9 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Usd, UsdGeom
 
-from ..errors import StageError
-from ..scene import ShapeKind
-from ..scene_checks import FLOAT32_MAX
+from ..core.errors import StageError
+from ..core.scene import ShapeKind
+from ..core.scene_checks import FLOAT32_MAX
 
 #: Points evaluated per cubic segment (the polyline of a cubic curve has this many segments per span).
 CUBIC_SAMPLES = 8

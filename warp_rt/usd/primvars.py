@@ -1,7 +1,7 @@
 """Primvar readers: ``UsdPrimvarReader_float/_float2/_float3/_float4/_int`` feeding UsdPreviewSurface inputs.
 
 A material input connected to a primvar reader becomes a
-:class:`warp_rt.scene.TextureBinding` with ``texture == PRIMVAR_TEXTURE``: the input's
+:class:`warp_rt.core.scene.TextureBinding` with ``texture == PRIMVAR_TEXTURE``: the input's
 value is the primvar ``varname`` of the drawn gprim, interpolated at the hit, else
 the reader's ``fallback`` (spec fallback: zeros).  The values are stored per triangle
 corner (``MeshPrototype.corner_primvars``, [T, 3, 4]) packed at the binding's
@@ -32,7 +32,7 @@ import math
 import numpy as np
 from pxr import Usd, UsdGeom, UsdShade
 
-from ..scene import PRIMVAR_TEXTURE, Material, TextureBinding, WarningLog
+from ..core.scene import PRIMVAR_TEXTURE, Material, TextureBinding, WarningLog
 
 #: UsdPrimvarReader shader ids -> number of components of their ``result``.
 READER_COMPONENTS = {
@@ -217,7 +217,7 @@ def clamped_to_input(values: np.ndarray, binding: TextureBinding, warnings: Warn
     """Primvar values clamped to the valid range of the input they feed (diffuseColor in [0, 1], ...),
     with one warning per primvar and input when any was outside: the rule of authored constants
     (warp_rt.usd.materials.INPUTS), so a negative displayColor cannot make negative radiance."""
-    from .materials import INPUTS  # materials imports this module
+    from .preview_inputs import INPUTS
 
     spec = next((s for s in INPUTS if s.name == binding.input), None)
     if spec is None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pxr import Usd, UsdRender
 
-from ..errors import StageError
+from ..core.errors import StageError
 
 
 def find_render_settings(stage: Usd.Stage) -> UsdRender.Settings | None:

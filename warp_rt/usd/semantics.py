@@ -25,8 +25,8 @@ from __future__ import annotations
 
 from pxr import Sdf, Usd
 
-from ..errors import StageError
-from ..scene import WarningLog
+from ..core.errors import StageError
+from ..core.scene import WarningLog
 
 LABELS_PREFIX = "semantics:labels:"
 ISAAC_PREFIX = "semantic:"

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdSkel
 
-from ..scene import WarningLog
+from ..core.scene import WarningLog
 
 
 def pose_skinned_meshes(stage: Usd.Stage, time: Usd.TimeCode, warnings: WarningLog) -> int:

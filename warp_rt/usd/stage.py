@@ -22,9 +22,9 @@ from pathlib import Path
 
 from pxr import Sdf, Tf, Usd, UsdGeom
 
-from ..errors import SettingsError, StageError
-from ..scene import StageMetrics, WarningLog
-from ..stage_options import StageOptions
+from ..core.errors import SettingsError, StageError
+from ..core.scene import StageMetrics, WarningLog
+from ..core.stage_options import StageOptions
 
 #: Composition errors that mean "a file or prim that a reference, payload or sublayer
 #: names is not there or cannot be read".  They are warnings (the rest of the stage

@@ -18,7 +18,7 @@ level 0 draws the control cage, which is not the surface the asset describes.
 
 The render camera is the one the renderer will use: ``StageOptions.view_camera``
 (``--camera``), else the stage's first camera, else the automatic camera framing the
-stage's bounds (``warp_rt.auto_camera``, on UsdGeom.BBoxCache's bounds of the cages,
+stage's bounds (``warp_rt.core.auto_camera``, on UsdGeom.BBoxCache's bounds of the cages,
 which contain the limit surfaces); the image size is ``StageOptions.view_resolution``
 (``--width``/``--height``), else the stage's RenderSettings resolution, else
 RenderSettings' default 640x480.
@@ -34,9 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import StageError
-from ..scene import Camera, Projection
-from . import subdiv
+from ..core.errors import StageError
+from ..core.scene import Camera, Projection
+from ..geometry import subdiv
 
 #: Target projected length of a refined edge [pixels].
 AUTO_EDGE_PIXELS = 4.0
@@ -157,7 +157,7 @@ def stage_view(stage, cameras: tuple[Camera, ...], time, purposes: tuple, up_axi
         resolution = read_render_resolution(stage) or FALLBACK_RESOLUTION
     chosen = next((c for c in cameras if c.path == camera_path), None) or (cameras[0] if cameras else None)
     if chosen is None:
-        from ..auto_camera import auto_camera
+        from ..core.auto_camera import auto_camera
 
         cache = UsdGeom.BBoxCache(time, list(purposes), useExtentsHint=False)
         box = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()

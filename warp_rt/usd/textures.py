@@ -1,4 +1,4 @@
-"""UsdUVTexture networks -> :class:`warp_rt.scene.TextureBinding` and decoded :class:`warp_rt.scene.Texture`.
+"""UsdUVTexture networks -> :class:`warp_rt.core.scene.TextureBinding` and decoded :class:`warp_rt.core.scene.Texture`.
 
 Semantics (UsdPreviewSurface specification, ``docs/spec_usdpreviewsurface.rst``):
 
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade
 
-from ..scene import Texture, TextureBinding, WarningLog, WrapMode
+from ..core.scene import Texture, TextureBinding, WarningLog, WrapMode
 
 TEXTURE_ID = "UsdUVTexture"
 PRIMVAR_READER_ID = "UsdPrimvarReader_float2"
@@ -280,38 +280,6 @@ def resolve_st(texture: UsdShade.Shader):
             return (str(varname) if varname else ""), xf, fallback
         return "", xf, (0.0, 0.0)
     return "", xf, (0.0, 0.0)
-
-
-def texcoord_primvars(material: UsdShade.Material) -> list[str]:
-    """Primvar names read by UsdPrimvarReader_float2 nodes feeding the textures of a material's surface."""
-    shader, _, _ = material.ComputeSurfaceSource("")
-    from .material_models import texcoord_primvars as model_primvars  # MDL / MaterialX / RenderMan surfaces
-
-    names: list[str] = model_primvars(material)
-    if names or not shader:
-        return names
-    for inp in shader.GetInputs():
-        producers = inp.GetValueProducingAttributes()
-        if not producers or UsdShade.Utils.GetType(producers[0].GetName()) != UsdShade.AttributeType.Output:
-            continue
-        tex = UsdShade.Shader(producers[0].GetPrim())
-        if _shader_id(tex) != TEXTURE_ID:
-            continue
-        varname = resolve_st(tex)[0]
-        if varname and varname not in names:
-            names.append(varname)
-    return names
-
-
-def mesh_texcoord_primvars(prim: Usd.Prim, purpose: str = UsdShade.Tokens.full) -> list[str]:
-    """Texture coordinate primvars wanted by the materials bound to a mesh and its subsets."""
-    names: list[str] = []
-    prims = [prim] + [s.GetPrim() for s in UsdShade.MaterialBindingAPI(prim).GetMaterialBindSubsets()]
-    for p in prims:
-        material, _ = UsdShade.MaterialBindingAPI(p).ComputeBoundMaterial(purpose)
-        if material:
-            names += [n for n in texcoord_primvars(material) if n not in names]
-    return names
 
 
 def read_texcoords(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> tuple[np.ndarray, str] | None:

@@ -31,7 +31,7 @@ class Attempts:
             error = record.get("error", "unknown error")
         if self.count[index] <= self.retries:
             return True
-        from ... import __version__
+        from ...core import __version__
         from ..job import Job
 
         timing = dict(record.get("timing", {})) if record else {}
@@ -52,7 +52,7 @@ def get_executor(name: str):
     elif name == "ray":
         from .ray import run
     else:
-        from ...errors import SettingsError
+        from ...core.errors import SettingsError
 
         raise SettingsError(f"--backend must be one of {', '.join(BACKENDS)}, got {name!r}")
     return run

@@ -28,7 +28,7 @@ def run(job_dict: dict, indices: list[int], out_dir: str, workers: int | None, t
     try:
         import ray
     except ImportError:
-        from ...errors import SettingsError
+        from ...core.errors import SettingsError
 
         raise SettingsError("--backend ray needs Ray: pip install 'warp_rt[ray]'") from None
     started = False

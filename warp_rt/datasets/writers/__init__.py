@@ -20,7 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ...atomic import atomic_write
+from ...output.atomic import atomic_write
 
 
 @dataclass
@@ -32,9 +32,9 @@ class ItemContext:
         frame: the zero-padded item index used in file names ("0007").
         item: the ``warp_rt.datasets.job.Item``.
         film: the rendered ``warp_rt.Film``.
-        scene: the ``warp_rt.scene.Scene`` it was rendered from.
-        model: the ``warp_rt.camera_model.CameraModel`` of the image.
-        camera: the ``warp_rt.scene.Camera``.
+        scene: the ``warp_rt.core.scene.Scene`` it was rendered from.
+        model: the ``warp_rt.core.camera_model.CameraModel`` of the image.
+        camera: the ``warp_rt.core.scene.Camera``.
         annotations: list of ``InstanceAnnotation`` (visible instances).
         sensors: other sensor outputs by name (lidar, when a job has one).
     """

@@ -62,7 +62,7 @@ def label_dict(label: str) -> dict:
 
 def rgba8(film) -> np.ndarray:
     """[H, W, 4] uint8: the sRGB-encoded beauty (exact OETF, clipped) and its coverage as alpha."""
-    from ...png import srgb_encode
+    from ...output.png import srgb_encode
 
     rgba = np.empty(film.beauty.shape, np.uint8)
     rgba[..., :3] = np.round(np.clip(srgb_encode(film.beauty[..., :3]), 0.0, 1.0) * 255.0).astype(np.uint8)
@@ -90,7 +90,7 @@ class BasicWriter:
         # --- segmentation --------------------------------------------------------------
         sem = np.where(hit, film.aovs["semantic_id"].astype(np.int64) + 1, BACKGROUND_ID)
         if sem.max(initial=0) > MAX_PNG_ID or ids.max(initial=0) > MAX_PNG_ID:
-            from ...errors import SettingsError
+            from ...core.errors import SettingsError
 
             raise SettingsError(f"{ctx.scene.source}: more than {MAX_PNG_ID} instances or labels: "
                                 "the 16-bit segmentation PNGs cannot hold them")
@@ -142,7 +142,7 @@ class BasicWriter:
 def camera_params(ctx: ItemContext) -> dict:
     """Replicator's camera_params keys (matrices flattened row-major, USD row-vector layout),
     plus ``intrinsics`` (K, OpenCV convention) and ``cameraToWorld`` (column convention)."""
-    from ...scene import Projection
+    from ...core.scene import Projection
     from ..annotations import intrinsics
 
     model, cam = ctx.model, ctx.camera

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import SettingsError
+from ...core.errors import SettingsError
 from . import noise as _noise
 from .patterns import direction_from_angles
 from .presets import LidarSpec, beams_for, builtin_presets, generic_spec, load_preset, spec_from_omni_attributes
@@ -197,7 +197,7 @@ def _object_slices(scene, settings: LidarSettings, start: float | None, duration
     k = int(settings.object_slices)
     if k <= 1 or start is None or duration <= 0.0:
         return [(scene, -np.inf, np.inf, start)]
-    from ... import load_stage
+    from ...usd import load_stage
 
     edges = np.linspace(0.0, duration, k + 1)
     edges[-1] = np.nextafter(duration, np.inf)
@@ -228,7 +228,7 @@ def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int 
     """Scan ``frame`` (0, 1, ...: consecutive revolutions from settings.time) of the sensor in ``scene``.
 
     Args:
-        scene: a :class:`warp_rt.scene.Scene`.  Objects stay where the scene has them during the scan, unless
+        scene: a :class:`warp_rt.core.scene.Scene`.  Objects stay where the scene has them during the scan, unless
             ``settings.object_slices`` > 1: the stage (``scene.source``) is then re-read at the middle of each
             slice of the scan and the beams fired in a slice see that scene.
         sensor: a prim path of the scene's stage (any Xformable; its omni:sensor:Core attributes are read
@@ -238,9 +238,10 @@ def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int 
     Raises:
         SettingsError: unknown preset, bad option values.  StageError: missing sensor prim.
     """
-    from ...device import init_warp
-    from ...renderer import check_device, device_scene_for
-    from ...scene import Scene
+    from ...rendering.device import init_warp
+    from ...rendering.renderer import device_scene_for
+    from ...rendering.resources import check_device
+    from ...core.scene import Scene
     from .kernels import LidarFeatures, sub_ray_offsets, trace_beams
 
     settings = (settings or LidarSettings()).validate()

@@ -1,6 +1,6 @@
 """The lidar kernel: beams and their divergence sub-rays traced through the whole stage.
 
-The same scene query as the renderer (``warp_rt.device.query``, static: top-level BVH
+The same scene query as the renderer (``warp_rt.rendering.accel.device.query``, static: top-level BVH
 over instances and analytic shapes, Warp mesh BVHs, cut-outs), so a lidar sees what the camera sees.
 The kernel only records, per sub-ray, the range, the received power and the ids of what it hit; the
 sensor physics that follows (grouping into returns, noise, dropout) is host code in ``returns.py`` /
@@ -14,19 +14,20 @@ frozen Features value.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
 
-from ...device.materials import make_surface_material
-from ...device.query import STATIC_QUERY
-from ...device.traverse import normal_to_world, scene_entry
-from ...device.types import OBJ_MESH, SceneData
-from ...parallel import launch_ranges
+from ...rendering.materials.device.materials import make_surface_material
+from ...rendering.accel.device.query import STATIC_QUERY
+from ...rendering.accel.device.traverse import normal_to_world, scene_entry
+from ...rendering.device.types import OBJ_MESH, SceneData
+from ...rendering.parallel import launch_ranges
 
-#: Beams per launch in the CPU thread pool (warp_rt.parallel.launch_ranges): between
+#: Beams per launch in the CPU thread pool (warp_rt.rendering.parallel.launch_ranges): between
 #: MIN_BEAMS_PER_CHUNK and BEAMS_PER_CHUNK.
 BEAMS_PER_CHUNK = 32768
 MIN_BEAMS_PER_CHUNK = 2048
@@ -51,13 +52,9 @@ class LidarFeatures:
     textures: bool = False  # material inputs may come from textures (albedo lookups read them)
 
 
-_KERNELS: dict[LidarFeatures, wp.Kernel] = {}
-
-
+@functools.cache
 def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
     """The lidar kernel compiled for ``features`` (cached)."""
-    if features in _KERNELS:
-        return _KERNELS[features]
     sub_rays = bool(features.sub_rays)
     intensity = bool(features.intensity)
     textured = bool(features.textures)
@@ -149,7 +146,6 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                     p = w * rho * cos_inc / (rr * rr) * wp.exp(-2.0 * attenuation * r)
                 out_power[row] = p
 
-    _KERNELS[features] = lidar_kernel
     return lidar_kernel
 
 

@@ -3,7 +3,7 @@
 The USD reader (``warp_rt.usd.lidar_sensor``) evaluates the sensor prim's world transform at the scan's
 knots (evenly spaced over the scan plus every authored time sample inside it); between knots the
 translation is interpolated linearly and the rotation by spherical linear interpolation, by the
-renderer's own key interpolation (``warp_rt.motion_keys``, as motion blur does), which is what USD's
+renderer's own key interpolation (``warp_rt.core.motion_keys``, as motion blur does), which is what USD's
 linear interpolation of a translate/rotate stack gives to within the knot spacing.  Scale is removed (polar decomposition): rays keep unit directions in world units.
 """
 
@@ -13,19 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...core.motion_keys import rigid_part
 
-def rigid(m: np.ndarray) -> np.ndarray:
-    """The rotation + translation part of an affine 4x4 (column convention), scale and shear removed."""
-    m = np.asarray(m, np.float64)
-    u, _, vt = np.linalg.svd(m[:3, :3])
-    r = u @ vt
-    if np.linalg.det(r) < 0:  # a mirrored sensor: keep a proper rotation, flip the last axis
-        u[:, -1] *= -1
-        r = u @ vt
-    out = np.eye(4)
-    out[:3, :3] = r
-    out[:3, 3] = m[:3, 3]
-    return out
+
+#: The rotation + translation part of an affine 4x4 (scale and shear removed): motion_keys.rigid_part.
+rigid = rigid_part
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,6 +42,6 @@ class PoseTrack:
         if self.times.shape[0] == 1:
             m = self.matrices[0]
             return np.broadcast_to(m[:3, :3], (t.shape[0], 3, 3)), np.broadcast_to(m[:3, 3], (t.shape[0], 3))
-        from ...motion_keys import make_keys, rigid_poses_at
+        from ...core.motion_keys import make_keys, rigid_poses_at
 
         return rigid_poses_at(make_keys(self.times, self.matrices), t)

@@ -10,8 +10,8 @@ import os
 
 import numpy as np
 
-from ...atomic import atomic_write
-from ...errors import SettingsError
+from ...output.atomic import atomic_write
+from ...core.errors import SettingsError
 
 
 def check_output_path(path: str, suffix: str, option: str) -> None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import SettingsError
+from ...core.errors import SettingsError
 
 
 @dataclass(frozen=True, eq=False)

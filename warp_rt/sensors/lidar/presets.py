@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import SettingsError
-from ...preset_files import read_preset_toml
+from ...core.errors import SettingsError
+from ...core.preset_files import read_preset_toml
 from . import patterns
 
 PRESET_DIR = Path(__file__).with_name("presets")

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import SettingsError
+from ...core.errors import SettingsError
 
 RETURN_MODES = ("first", "last", "strongest", "dual")
 

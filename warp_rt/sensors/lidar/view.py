@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import SettingsError
+from ...core.errors import SettingsError
 
 COLOR_BY = ("intensity", "ring", "label", "range")
 BACKGROUND = (0.12, 0.12, 0.14)
@@ -68,7 +68,7 @@ def show_cloud(scene, result, screenshot: str | None = None, color_by: str = "in
         _quiet_headless_vtk()
     plotter = cloud_plotter(scene, result, color_by, off, window_size)
     if screenshot is not None:
-        from ...atomic import atomic_write
+        from ...output.atomic import atomic_write
 
         with atomic_write(screenshot) as tmp:
             plotter.screenshot(tmp + ".png")

@@ -1,0 +1,1 @@
+"""Numpy geometry, no pxr: subdivision surfaces, polygon triangulation, meshes of implicit shapes."""

@@ -1,0 +1,1 @@
+"""Writers that know only their inputs: OpenEXR, PNG previews, and the atomic write they share."""

@@ -1,0 +1,226 @@
+"""The one scene query: closest hit, occlusion and hit resolution for every ray of every integrator and sensor.
+
+``make_scene_query(features)`` returns a :class:`SceneQuery` of three ``@wp.func``, the same signatures
+whatever the scene calls for, with the ray's time always an argument::
+
+    intersect(scene, o, d, t_max, time) -> Hit              closest hit with 0 <= t < t_max (obj == -1: none)
+    occluded(scene, o, d, t_max, time, light) -> bool       anything on the ray? (shadow rays toward light row
+                                                            ``light``; -1: an emitter, the dome or no light)
+    resolve(scene, hit, o, d, time) -> Surface              world position, normals, material and ids of a hit
+
+What the scene calls for is composed here, under ``wp.static``, and nowhere else:
+
+- **Fast paths** of a static scene (runtime flags the upload sets: ``geom.single_mesh``, one mesh object
+  and no top level; ``geom.flat_mesh``, static meshes flattened into one world-space BVH) in front of the
+  top-level ``wp.Bvh`` over object bounds.
+- **Motion** (``timed``: ``Features.timed``): every object where it is at ``time`` (its motion keys; a deforming
+  mesh's points blended at ``time``: device.motion), the top-level boxes sweeping the motion, hits
+  resolved where the object is then.  Without it, ``time`` is ignored and the code is the static scene's
+  (no motion table is read): a static scene keeps its kernel and its images bit for bit.
+- **Cut-outs** (opacity below ``opacityThreshold``): a runtime flag of the scene read by the per-object
+  tests (device.traverse.object_closest_hit / object_occludes).
+- **Shadow links** (``shadow_links``: ``Features.light_linking``): a shadow ray toward a light whose
+  ``collection:shadowLink`` leaves objects out passes through them, at the ray's time like every other
+  blocker.
+
+There is one loop over the top level (``make_object_loop``), generated for closest hits and for any hit.
+Kernels that are not built per render Features (the ray-cast API, tests) use :data:`STATIC_QUERY`.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, NamedTuple
+
+import warp as wp
+
+from ...motion.device import deform_hit, object_world_to_object, resolve_moving_surface
+from .traverse import flat_normal_to_object, object_closest_hit, object_occludes, resolve_surface
+from ...device.types import OBJ_MESH, Hit, SceneData, Surface
+
+#: Bits per float of a light-link bitset (integers below 2^24 are exact in float32; lights.linking builds them).
+LINK_BITS_PER_WORD = 24
+_LINK_BITS = wp.constant(LINK_BITS_PER_WORD)
+
+
+class SceneQuery(NamedTuple):
+    """The three ``@wp.func`` of one scene query (see the module docstring for their signatures), and the
+    switches they were compiled with."""
+
+    intersect: Any
+    occluded: Any
+    resolve: Any
+    timed: bool
+    shadow_links: bool
+
+
+@wp.func
+def left_out(scene: wp.ref[SceneData], row: int, obj: int) -> bool:
+    """Whether the object row ``obj``'s instance is left out by the link bitset at ``row`` (-1: nothing is).
+
+    The bitsets (lights.linking.link_tables) follow the IES profiles in ``scene.light.ies_table``.
+    """
+    if row < 0 or obj < 0:
+        return False
+    iid = int(scene.geom.obj_instance_id[obj])
+    word = int(scene.light.ies_table[row + iid // _LINK_BITS])
+    return ((word >> (iid % _LINK_BITS)) & 1) != 0
+
+
+@functools.cache
+def make_object_ops(timed: bool):
+    """``(world_to_object, closest, blocks)`` of one object row at a time: the per-object part of the loop."""
+
+    @wp.func
+    def world_to_object(scene: wp.ref[SceneData], i: int, time: float) -> wp.mat44:
+        if wp.static(timed):
+            return object_world_to_object(scene, i, time)
+        return scene.geom.obj_world_to_object[i]
+
+    @wp.func
+    def deforming(scene: wp.ref[SceneData], i: int) -> bool:
+        proto = scene.geom.obj_proto[i]
+        return scene.geom.obj_kind[i] == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0)
+
+    @wp.func
+    def closest(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> Hit:
+        if wp.static(timed):
+            if deforming(scene, i):
+                return deform_hit(scene, i, scene.geom.obj_proto[i], oo, dd, t_max, time)
+        return object_closest_hit(scene, i, oo, dd, t_max)
+
+    @wp.func
+    def blocks(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> bool:
+        if wp.static(timed):
+            if deforming(scene, i):
+                return deform_hit(scene, i, scene.geom.obj_proto[i], oo, dd, t_max, time).obj >= 0
+        return object_occludes(scene, i, oo, dd, t_max)
+
+    return world_to_object, closest, blocks
+
+
+@functools.cache
+def make_object_loop(timed: bool, any_hit: bool, links: bool):
+    """The loop over the top-level BVH: ``loop(scene, o, d, t_max, time, skip_row) -> Hit``.
+
+    Closest hit (``any_hit`` False) or the first blocker found (``hit.obj >= 0``: occluded); with
+    ``links``, objects the link bitset at ``skip_row`` leaves out are passed through (-1: none).
+    The world ray is carried into each object's frame without normalising its direction, so t means
+    the same in both frames.
+    """
+    world_to_object, closest, blocks = make_object_ops(timed)
+
+    @wp.func
+    def object_loop(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float,
+                    skip_row: int) -> Hit:
+        hit = Hit()
+        hit.t = t_max
+        hit.obj = -1
+        hit.face = -1
+        query = wp.bvh_query_ray(scene.geom.bvh, o, d)
+        i = int(0)
+        while wp.bvh_query_next(query, i, hit.t):
+            if wp.static(links):
+                if left_out(scene, skip_row, i):
+                    continue
+            m = world_to_object(scene, i, time)
+            oo = wp.transform_point(m, o)
+            dd = wp.transform_vector(m, d)
+            if wp.static(any_hit):
+                if blocks(scene, i, oo, dd, t_max, time):
+                    hit.obj = i
+                    return hit
+            else:
+                h = closest(scene, i, oo, dd, hit.t, time)
+                if h.obj >= 0 and h.t < hit.t:
+                    hit = h
+        return hit
+
+    return object_loop
+
+
+@functools.cache
+def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
+    """The scene query compiled with motion (``timed``) and shadow links (``links``) or without."""
+    static = not timed
+    closest_loop = make_object_loop(timed, False, False)
+    any_loop = make_object_loop(timed, True, links)
+
+    @wp.func
+    def intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
+        """Closest hit with 0 <= t < t_max (``hit.obj == -1`` on a miss) at ``time``."""
+        if wp.static(static):
+            if scene.geom.single_mesh != 0:  # one mesh object: its own BVH is the whole scene (no top level)
+                hit = Hit()
+                hit.t = t_max
+                hit.obj = -1
+                hit.face = -1
+                m = scene.geom.obj_world_to_object[0]
+                q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[0]], wp.transform_point(m, o),
+                                      wp.transform_vector(m, d), t_max)
+                if q.result and q.t < t_max:
+                    hit.t = q.t
+                    hit.obj = 0
+                    hit.face = q.face
+                    hit.u = q.u
+                    hit.v = q.v
+                    hit.n_obj = q.normal
+                return hit
+            if scene.geom.flat_mesh != wp.uint64(0):  # static mesh objects, flattened into one world-space BVH
+                hit = Hit()
+                hit.t = t_max
+                hit.obj = -1
+                hit.face = -1
+                q = wp.mesh_query_ray(scene.geom.flat_mesh, o, d, t_max)
+                if q.result and q.t < t_max:
+                    of = scene.geom.flat_faces[q.face]
+                    hit.t = q.t
+                    hit.obj = of[0]
+                    hit.face = of[1]
+                    hit.u = q.u
+                    hit.v = q.v
+                    hit.n_obj = flat_normal_to_object(scene.geom.obj_object_to_world[of[0]], q.normal)
+                return hit
+        return closest_loop(scene, o, d, t_max, time, -1)
+
+    @wp.func
+    def occluded(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float, light: int) -> bool:
+        """True when anything lies on the ray with 0 <= t < t_max at ``time`` (shadow rays toward light row
+        ``light``: its shadow link's left-out blockers are passed through; -1 for no UsdLux light)."""
+        row = int(-1)
+        if wp.static(links):
+            if light >= 0:
+                row = scene.light.lights[light].shadow_row
+        if wp.static(static):
+            if row < 0:  # the fast paths hold every object: none may be skipped
+                if scene.geom.single_mesh != 0:
+                    m = scene.geom.obj_world_to_object[0]
+                    return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[0]],
+                                                    wp.transform_point(m, o), wp.transform_vector(m, d), t_max)
+                if scene.geom.flat_mesh != wp.uint64(0):
+                    return wp.mesh_query_ray_anyhit(scene.geom.flat_mesh, o, d, t_max)
+        return any_loop(scene, o, d, t_max, time, row).obj >= 0
+
+    @wp.func
+    def resolve(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3, time: float) -> Surface:
+        """World-space position, normals, material and ids of a hit (``hit.obj >= 0``) where its object is at
+        ``time``."""
+        if wp.static(timed):
+            return resolve_moving_surface(scene, hit, o, d, time)
+        return resolve_surface(scene, hit, o, d)
+
+    return SceneQuery(intersect, occluded, resolve, timed, links)
+
+
+def make_scene_query(features: Any = None, timed: bool = False, shadow_links: bool = False) -> SceneQuery:
+    """The scene query compiled for ``features``: anything with the render Features' ``timed`` and
+    ``light_linking`` switches (a sensor's features may lack them: off), or None and the switches given
+    as keywords.  Cached: equal switches give the same functions (and kernels built on them)."""
+    if features is not None:
+        timed = getattr(features, "timed", False)
+        shadow_links = getattr(features, "light_linking", False)
+    return make_query_funcs(bool(timed), bool(shadow_links))
+
+
+#: The query of a static scene without light links (the ray-cast API, kernels not built per Features).
+STATIC_QUERY = make_scene_query()

@@ -1,0 +1,128 @@
+"""First-use compilation made visible: a cold kernel module is announced, loaded, timed.
+
+Warp compiles a module the first time one of its kernels launches on a device, and
+keeps the binary in its kernel cache (``wp.config.kernel_cache_dir``) under the
+module's hash.  Without a word that first launch looks like a hang (4-20 s per
+variant on a small CPU).  ``load_kernels`` is called before a render's first
+launch: for each module not yet loaded in this process it checks the cache for the
+module's binary; when one is missing it logs "compiling kernels for this scene, first
+run only" on the ``warp_rt.compile`` logger, loads (compiles) the module, and logs
+the time taken.  The CLI prints that logger on stderr (``install_cli_handler``);
+library users see it through ``logging`` at INFO level.
+
+The timings of every load are kept in ``LOAD_TIMES`` (module name, seconds, compiled?)
+for ``tools/bench_compile.py``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from collections.abc import Iterable
+
+log = logging.getLogger("warp_rt.compile")
+
+#: (module name, seconds, compiled) of every module loaded through load_kernels in this process.
+LOAD_TIMES: list[tuple[str, float, bool]] = []
+
+
+def _block_dim(module, device) -> int:
+    """The block_dim a plain ``wp.launch`` on ``device`` loads the module with (1 on CPU by default)."""
+    try:
+        from warp._src.context import _resolve_launch_block_dim  # private; the launch's own rule
+
+        return int(_resolve_launch_block_dim(device, None))
+    except Exception:  # noqa: BLE001 - older/newer Warp: the module's own default
+        return int(module.options.get("block_dim", 256)) if not device.is_cpu else 1
+
+
+def _is_loaded(module, device, block_dim: int) -> bool:
+    exec_ = module.execs.get((device.context, block_dim))
+    return exec_ is not None and exec_.module_hash == module.get_module_hash(block_dim)
+
+
+def _in_cache(module, device, block_dim: int) -> bool:
+    """Whether Warp's kernel cache holds this module's binary for ``device``."""
+    import warp as wp
+
+    try:
+        folder = os.path.join(wp.config.kernel_cache_dir, module.get_module_identifier(block_dim))
+        name = module._get_compile_output_name(device, block_dim=block_dim)  # noqa: SLF001 - Warp's file name
+        return os.path.exists(os.path.join(folder, name))
+    except Exception:  # noqa: BLE001 - cannot tell: treat as cold (a notice too many, never a silent pause)
+        return False
+
+
+def kernels_ready(kernels: Iterable, device: str) -> bool:
+    """Whether every module of ``kernels`` is loaded in this process or in Warp's kernel cache (no compile)."""
+    import warp as wp
+
+    dev = wp.get_device(device)
+    for kernel in kernels:
+        module = kernel.module
+        bd = _block_dim(module, dev)
+        if not (_is_loaded(module, dev, bd) or _in_cache(module, dev, bd)):
+            return False
+    return True
+
+
+def load_kernels(kernels: Iterable, device: str, what: str = "this scene") -> float:
+    """Load the modules of ``kernels`` on ``device``, announcing and timing any compilation.
+
+    Returns the seconds spent compiling (0.0 when every module was loaded or cached).
+    """
+    import warp as wp
+
+    dev = wp.get_device(device)
+    modules = []
+    for kernel in kernels:
+        module = kernel.module
+        if all(module is not m for m in modules):
+            modules.append(module)
+    todo = []
+    for module in modules:
+        bd = _block_dim(module, dev)
+        if not _is_loaded(module, dev, bd):
+            todo.append((module, bd, not _in_cache(module, dev, bd)))
+    cold = [m for m, _, c in todo if c]
+    if cold:
+        log.info("compiling kernels for %s on %s (first run only, cached afterwards: %d module%s)...",
+                 what, dev, len(cold), "s" if len(cold) > 1 else "")
+    start = time.perf_counter()
+    for module, bd, compiling in todo:
+        t0 = time.perf_counter()
+        module.load(dev, bd)
+        LOAD_TIMES.append((module.name, time.perf_counter() - t0, compiling))
+    spent = time.perf_counter() - start
+    if cold:
+        log.info("compiled kernels in %.1f s", spent)
+    from ..core.startup import end_startup
+
+    end_startup()  # the kernels are loaded: the command's start-up is over
+    return spent if cold else 0.0
+
+
+class _StderrHandler(logging.StreamHandler):
+    """Writes to whatever ``sys.stderr`` is at the time of the record (tests and tools swap it)."""
+
+    @property
+    def stream(self):  # type: ignore[override]
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value) -> None:
+        pass
+
+
+def install_cli_handler() -> None:
+    """Print the compile notices on stderr as ``warp-rt: ...`` lines (the CLI calls this once)."""
+    if getattr(log, "_warp_rt_cli", False):
+        return
+    handler = _StderrHandler()
+    handler.setFormatter(logging.Formatter("warp-rt: %(message)s"))
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+    log.propagate = False
+    log._warp_rt_cli = True  # type: ignore[attr-defined]

@@ -1,0 +1,60 @@
+"""Scene (host data) -> DeviceScene: the composition of the per-part builders.
+
+Each builder fills its own fields of the one ``SceneData`` struct the kernels take
+(``warp_rt.rendering.device.types``): geometry, materials, emitters, textures, environment,
+motion.  Every array they create is appended to ``keep`` so it lives as long as the
+DeviceScene.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import warp as wp
+
+from .device.types import SceneData
+from ..core.scene import Scene
+from .lights.upload import build_emitters
+from .lights.environment import build_environment
+from .accel.upload import build_geometry, without_cut_outs
+from .materials.upload import build_materials
+from .motion.upload import deform_rows, motion_rows, upload_motion
+from .materials.textures import build_textures
+
+
+@dataclass(eq=False)
+class DeviceScene:
+    """Device-resident scene.  Keeps every Warp object alive as long as ``data`` is used."""
+
+    data: SceneData
+    device: str
+    meshes: list  # wp.Mesh per prototype (None for empty prototypes)
+    bvh: wp.Bvh
+    keep: list  # every array referenced by ``data``
+    num_objects: int
+    memory_bytes: int  # device memory of the geometry tables (meshes, BVH rows, normals)
+    texture_bytes: int = 0  # device memory of the texture atlas (all mip levels), bindings and dome CDFs
+    camera_keys: dict | None = None  # camera path -> (first, count) rows of data.motion (moving cameras)
+
+    def data_array(self) -> wp.array:
+        """``data`` as a one-element array, made now (so it sees any change to ``data``): kernels with
+        one thread per ray take the scene this way and pass ``scenes[0]`` on by reference instead
+        of copying the 3 KB struct into every thread (device.cast.cast_kernel)."""
+        return wp.array([self.data], dtype=SceneData, device=self.device)
+
+
+def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
+    """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights, textures, motion."""
+    keep: list = []
+    scene = without_cut_outs(scene)
+    data = SceneData()
+    geo = build_geometry(scene, data, device, keep)
+    build_materials(scene, data, device, keep)
+    table, camera_keys, light_keys = motion_rows(scene.motion, geo.inst_rows, geo.n_shape,
+                                                 [c.path for c in scene.cameras], [l.path for l in scene.lights])
+    build_emitters(scene, data, geo.inst_rows, geo.n_shape, device, keep, light_keys)
+    tex_bytes = build_textures(scene, data, device, keep) + build_environment(scene, data, device, keep)
+    data.motion = upload_motion(table, device, keep, deform_rows(scene.motion, scene.prototypes, device, keep))
+    data.geom.single_mesh = geo.single_mesh
+    return DeviceScene(data, device, geo.meshes, geo.bvh, keep, geo.num_objects, geo.memory_bytes, tex_bytes,
+                       camera_keys)

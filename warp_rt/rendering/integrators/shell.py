@@ -1,0 +1,271 @@
+"""The camera-kernel shell shared by every integrator.
+
+One kernel factory owns, in this order, for each pixel of a row range:
+
+1. the camera sample (``CameraSample``: pixel position, aperture sample; the time
+   dimension reserved for motion blur) and the primary ray (the camera's
+   ``generate_camera_ray``: pinhole, lens distortion, thin lens -- the camera seam,
+   warp_rt.rendering.camera.device.camera.make_generate_camera_ray -- started at the scene box by
+   ``enter_scene``);
+2. the primary hit (the scene query's ``intersect``, warp_rt.rendering.accel.device.query, at the sample's time), handed to
+   the integrator's ``trace``;
+3. accumulation: ``film.beauty`` += rgb and alpha, ``film.variance`` += squared
+   luminance (and, with ``Features.denoise_guides``, the denoiser's albedo and normal
+   guides of the primary hit: ``integrators/guides.py``), for samples ``[sample_start, sample_start + sample_count)``; the host
+   divides by the samples taken (so progressive passes, ``--time-budget`` and
+   ``--target-error`` work for every integrator);
+4. the ground-truth AOVs from the pixel-centre ray (re-using the primary hit when
+   the only sample looks through the centre).
+
+An integrator supplies only ``trace`` and a Params struct (warp_rt.rendering.integrators.IntegratorSpec).
+Kernels are cached here by the frozen Features value (which names the integrator), in an LRU
+bounded by ``KERNEL_CACHE_SIZE`` so a long-running process that renders many kinds of scene
+keeps a bounded number of kernels (and their compiled modules) alive.
+
+Random dimensions: a sample's numbers are a pure function of (pixel seed, sample
+index, dimension).  The shell uses dimensions 0..3 (``DIM_PIXEL_X`` .. ``DIM_LENS_V``)
+and ``DIM_TIME``; integrators start at ``CAMERA_DIMS``.
+"""
+
+import threading
+from collections import OrderedDict
+
+import warp as wp
+
+from ..camera.device.camera import CameraRay, CameraSample, make_generate_camera_ray
+from ..film.device import FilmBuffers
+from ..motion.device import camera_at, rest_pose_transfer, shutter_time, transfer_camera, transfer_ray
+from ..accel.device.query import make_scene_query
+from ..record.device import RayRecord
+from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
+from ..accel.device.traverse import enter_scene
+from ..device.types import CameraData, Hit, SceneData
+from ..features import Features
+from . import integrator_spec
+from .aovs import make_aov_writer
+from .guides import make_guides
+
+#: Random dimensions of the camera sample (the low-discrepancy sequence's first group of four).
+DIM_PIXEL_X = 0
+DIM_PIXEL_Y = 1
+DIM_LENS_U = 2
+DIM_LENS_V = 3
+#: Dimensions the camera sample reserves; an integrator's own dimensions start here.
+CAMERA_DIMS = 4
+#: Shutter time comes from the hash (never the Sobol sequence), so adding it shifted
+#: no integrator dimension.
+DIM_TIME = 1 << 20
+
+#: The signature every integrator's trace function has (documentation; Warp checks the types):
+TRACE_SIGNATURE = ("trace(scene: SceneData, cam: CameraData, params: <Params>, ray: CameraRay, hit: Hit, "
+                   "cs: CameraSample, rec: RayRecord) -> wp.vec4")
+
+#: Most camera kernels (Features values) kept alive; the least recently used one is dropped first.
+KERNEL_CACHE_SIZE = 32
+
+_KERNELS: "OrderedDict[Features, wp.Kernel]" = OrderedDict()
+_KERNELS_LOCK = threading.Lock()
+
+
+@wp.func
+def hash_uniform(seed: wp.uint32, index: int, dim: int) -> float:
+    """An independent uniform in [0, 1) for (pixel seed, sample index, dimension)."""
+    h = hash_u32(hash_combine(hash_combine(seed, wp.uint32(index)), wp.uint32(dim)))
+    return float(h >> wp.uint32(8)) * (1.0 / 16777216.0)
+
+
+@wp.func
+def luminance(c: wp.vec3) -> float:
+    """Rec. 709 luminance of linear RGB."""
+    return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+
+
+def make_camera_dim(features: Features):
+    """A @wp.func (seed, index, dim) -> uniform for the camera sample: Sobol when the sampler is, else the hash."""
+    sobol = features.sampler_sobol
+
+    @wp.func
+    def camera_dim(seed: wp.uint32, index: int, dim: int) -> float:
+        if wp.static(sobol):
+            return ld_sample(seed, index, dim)
+        return hash_uniform(seed, index, dim)
+
+    return camera_dim
+
+
+def make_camera_sample(features: Features, jitter_single_sample: bool):
+    """The one producer of CameraSample: (seed, index, pixel, x, y, total_spp) -> CameraSample.
+
+    The pixel position comes from ``DIM_PIXEL_X/Y`` and, for a camera with depth of field,
+    the aperture sample from ``DIM_LENS_U/V`` (Sobol with ``--sampler sobol``, else the hash):
+    both only when the sample is jittered (``jitter_single_sample`` or more than one sample
+    per pixel); a single centred sample looks through the pixel and lens centres (the chief ray).
+    """
+    camera_dim = make_camera_dim(features)
+    dof = bool(features.depth_of_field)
+    always = wp.constant(int(jitter_single_sample))
+    dim_x = wp.constant(DIM_PIXEL_X)
+    dim_y = wp.constant(DIM_PIXEL_Y)
+    dim_u = wp.constant(DIM_LENS_U)
+    dim_v = wp.constant(DIM_LENS_V)
+
+    @wp.func
+    def camera_sample(seed: wp.uint32, index: int, pixel: int, x: int, y: int, total_spp: int) -> CameraSample:
+        cs = CameraSample()
+        cs.seed = seed
+        cs.index = index
+        cs.pixel = pixel
+        cs.p_film = wp.vec2(float(x) + 0.5, float(y) + 0.5)
+        cs.lens = wp.vec2(0.5, 0.5)
+        cs.time = 0.0  # timed kernels: the shell sets it (shutter_time) before the primary ray
+        if always != 0 or total_spp > 1:
+            cs.p_film = wp.vec2(float(x) + camera_dim(seed, index, dim_x), float(y) + camera_dim(seed, index, dim_y))
+            if wp.static(dof):
+                cs.lens = wp.vec2(camera_dim(seed, index, dim_u), camera_dim(seed, index, dim_v))
+        return cs
+
+    return camera_sample
+
+
+def camera_kernel(features: Features) -> wp.Kernel:
+    """The camera kernel of ``features.integrator`` for ``features`` (cached, LRU of ``KERNEL_CACHE_SIZE``).
+
+    Launch with dim=(rows, width); pixel row = tid row + ``row0``.  Inputs: scene, camera,
+    the integrator's Params, row0, sample_start, sample_count, total_spp (samples the render
+    will take: 1 means the pixel centre), seed.  Outputs: film (beauty and variance are
+    added to; AOVs written when sample_start == 0), rec.
+    """
+    with _KERNELS_LOCK:  # two threads rendering at once build one kernel per Features value
+        kernel = _KERNELS.get(features)
+        if kernel is None:
+            kernel = _build_camera_kernel(features)
+            _KERNELS[features] = kernel
+            while len(_KERNELS) > max(1, KERNEL_CACHE_SIZE):
+                _release(_KERNELS.popitem(last=False)[1])
+        else:
+            _KERNELS.move_to_end(features)
+        return kernel
+
+
+def _release(kernel: wp.Kernel) -> None:
+    """Forget an evicted kernel: Warp registers every ``module="unique"`` module in its global
+    ``user_modules`` table (to share identical kernels), which would keep it and its loaded
+    binary alive forever.  Only the table entry is dropped (no unload): a launch still holding
+    the kernel keeps it working, and the module is freed with the last reference."""
+    try:
+        from warp._src import context as wp_context
+    except ImportError:  # another Warp layout: the kernel then lives as long as Warp keeps it
+        return
+    modules = getattr(wp_context, "user_modules", None)
+    name = getattr(getattr(kernel, "module", None), "name", None)
+    if isinstance(modules, dict) and name is not None and modules.get(name) is kernel.module:
+        del modules[name]
+
+
+def _build_camera_kernel(features: Features) -> wp.Kernel:
+    """Build (not compile: Warp compiles at the first launch) the camera kernel for ``features``."""
+    f = features
+    spec = integrator_spec(f.integrator)
+    trace = spec.make_trace(features)
+    Params = spec.params_type
+    camera_sample = make_camera_sample(features, spec.jitter_single_sample)
+    write_aovs = make_aov_writer(features)
+    generate_camera_ray = make_generate_camera_ray(features)
+    guides = make_guides(features)
+    intersect = make_scene_query(features).intersect
+    always = wp.constant(int(spec.jitter_single_sample))
+
+    @wp.func
+    def camera_ray_centre(cam: CameraData, x: int, y: int) -> CameraRay:
+        """The chief ray through the centre of pixel (x, y) and of the lens: the AOVs' ray."""
+        cs = CameraSample()
+        cs.p_film = wp.vec2(float(x) + 0.5, float(y) + 0.5)
+        cs.lens = wp.vec2(0.5, 0.5)
+        return generate_camera_ray(cam, cs)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def camera_shell_kernel(
+        scenes: wp.array(dtype=SceneData),
+        cam: CameraData,
+        params: Params,
+        row0: int,
+        sample_start: int,
+        sample_count: int,
+        total_spp: int,
+        seed: int,
+        film: FilmBuffers,
+        rec: RayRecord,
+    ):
+        r, x = wp.tid()
+        y = r + row0
+        pixel = y * cam.width + x
+        ps = pixel_seed(seed, pixel)
+        centred = always == 0 and total_spp == 1
+        acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
+        sq = float(0.0)
+        g_albedo = wp.vec3(0.0)
+        g_normal = wp.vec3(0.0)
+        g_emission = wp.vec3(0.0)
+        for k in range(sample_count):
+            cs = camera_sample(ps, sample_start + k, pixel, x, y, total_spp)
+            cam_s = cam
+            if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
+                cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
+                cam_s = camera_at(scenes[0], cam, cs.time)
+            ray = enter_scene(scenes[0].geom.box, generate_camera_ray(cam_s, cs))
+            hit = intersect(scenes[0], ray.o, ray.d, ray.t_max, cs.time)
+            c = trace(scenes[0], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
+            if wp.static(f.timed):  # guides and AOVs: the render-time scene
+                to_rest = rest_pose_transfer(scenes[0], hit, cs.time)
+                ray = transfer_ray(ray, to_rest)
+                cam_s = transfer_camera(cam_s, to_rest)
+            acc = acc + c
+            lum = luminance(wp.vec3(c[0], c[1], c[2]))
+            sq = sq + lum * lum
+            if wp.static(f.denoise_guides):
+                g = guides(scenes[0], cam, ray, hit)
+                g_albedo = g_albedo + g.albedo
+                g_normal = g_normal + g.normal
+                g_emission = g_emission + g.emission
+            if wp.static(f.any_aov):
+                if centred and cs.index == 0:
+                    write_aovs(scenes[0], cam_s, ray, hit, film, y, x)
+        film.beauty[y, x] = film.beauty[y, x] + acc
+        film.variance[y, x] = film.variance[y, x] + sq
+        if wp.static(f.denoise_guides):
+            film.guide_albedo[y, x] = film.guide_albedo[y, x] + g_albedo
+            film.guide_normal[y, x] = film.guide_normal[y, x] + g_normal
+            film.guide_emission[y, x] = film.guide_emission[y, x] + g_emission
+        if wp.static(f.any_aov):
+            if sample_start == 0 and not centred:
+                t_mid = float(0.0)
+                cam_c = cam
+                if wp.static(f.timed):  # the AOVs at the middle of the pixel's exposure
+                    t_mid = shutter_time(cam, x, y, 0.5)
+                    cam_c = camera_at(scenes[0], cam, t_mid)
+                cray = enter_scene(scenes[0].geom.box, camera_ray_centre(cam_c, x, y))
+                chit = intersect(scenes[0], cray.o, cray.d, cray.t_max, t_mid)
+                if wp.static(f.timed):  # written in the render-time scene
+                    to_rest_c = rest_pose_transfer(scenes[0], chit, t_mid)
+                    cray = transfer_ray(cray, to_rest_c)
+                    cam_c = transfer_camera(cam_c, to_rest_c)
+                write_aovs(scenes[0], cam_c, cray, chit, film, y, x)
+
+    return camera_shell_kernel
+
+
+def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, width: int, height: int,
+                   start: int, count: int, on_rows=None, row0: int = 0) -> None:
+    """Add samples ``[start, start + count)`` of every pixel to the film (thread pool on CPU).
+
+    Covers image rows ``[row0, row0 + height)`` (the whole image: row0 = 0; a band of
+    warp_rt.rendering.tiles: its first row, with a film whose row ``row0 + r`` is the band's row r).
+    """
+    from ..parallel import launch_rows
+
+    scenes = dev.data_array()  # by reference into the kernel: no 3 KB copy per pixel and pass
+
+    def inputs(r0: int) -> list:
+        return [scenes, cam, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
+
+    launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows)

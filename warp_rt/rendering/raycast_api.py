@@ -1,0 +1,68 @@
+"""Cast arbitrary rays against a triangle mesh through warp_rt's traversal (for benchmarks).
+
+The rays go through the same two-level traversal the renderer uses
+(top-level ``wp.Bvh`` over objects, then ``wp.mesh_query_ray``), launched over
+ranges of rays by the renderer's launcher (``warp_rt.rendering.parallel.launch_ranges``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .device import init_warp
+from .accel.device.cast import cast_kernel
+from .parallel import launch_ranges
+from ..core.scene import AnalyticShapes, Instances, Material, MeshPrototype, Scene, StageMetrics, WarningLog
+from .device_scene import DeviceScene, build_device_scene
+
+#: Rays per launch in the CPU thread pool (warp_rt.rendering.parallel.launch_ranges): between MIN_RAYS_PER_CHUNK
+#: (launch overhead ~20 us stays negligible) and RAYS_PER_CHUNK.
+RAYS_PER_CHUNK = 65536
+MIN_RAYS_PER_CHUNK = 4096
+
+
+def mesh_scene(points: np.ndarray, triangles: np.ndarray) -> Scene:
+    """A Scene holding one mesh placed at the identity."""
+    tris = np.ascontiguousarray(triangles, np.int32)
+    proto = MeshPrototype("/Mesh", np.ascontiguousarray(points, np.float32), tris, None, np.zeros(len(tris), np.int32))
+    inst = Instances(np.zeros(1, np.int32), np.eye(4)[None], np.ones(1, np.uint32), np.zeros(1, np.uint32))
+    return Scene(
+        "<mesh>", 0.0, StageMetrics(1.0, "Y"), (Material(),), (proto,), inst, AnalyticShapes.empty(), (), (), ("",),
+        {1: ("/Mesh", -1)}, WarningLog(),
+    )
+
+
+def build_mesh(points: np.ndarray, triangles: np.ndarray, device: str | None = None) -> DeviceScene:
+    """Upload a mesh (builds its BVH and the one-object top level) to ``device`` (None: ``$WARP_RT_DEVICE``, else cpu)."""
+    from ..core.settings import default_device
+
+    device = device or default_device()
+    init_warp()
+    return build_device_scene(mesh_scene(points, triangles), device)
+
+
+def cast_rays_prebuilt(
+    handle: DeviceScene, origins: np.ndarray, dirs: np.ndarray, threads: int | None = None
+) -> dict[str, np.ndarray]:
+    """Closest hits of rays [N, 3] (float32): t [N] (inf on miss), prim [N], normal [N, 3]."""
+    device = handle.device
+    n = len(origins)
+    o = wp.array(np.ascontiguousarray(origins, np.float32), dtype=wp.vec3, device=device)
+    d = wp.array(np.ascontiguousarray(dirs, np.float32), dtype=wp.vec3, device=device)
+    t = wp.zeros(n, dtype=float, device=device)
+    prim = wp.zeros(n, dtype=int, device=device)
+    normal = wp.zeros(n, dtype=wp.vec3, device=device)
+
+    from .compile_notice import load_kernels
+
+    load_kernels([cast_kernel], device, "ray casting")
+    scenes = handle.data_array()
+    launch_ranges(cast_kernel, n, lambda start: [scenes, start, o, d, t, prim, normal], device, threads,
+                  MIN_RAYS_PER_CHUNK, RAYS_PER_CHUNK)
+    return {"t": t.numpy(), "prim": prim.numpy(), "normal": normal.numpy()}
+
+
+def cast_rays(points, triangles, origins, dirs, threads: int | None = None) -> dict[str, np.ndarray]:
+    """Build and cast in one call."""
+    return cast_rays_prebuilt(build_mesh(points, triangles), origins, dirs, threads)

@@ -1,0 +1,312 @@
+"""The render loop: Scene + RenderSettings -> Film.
+
+Phases: validate settings, choose resolution and camera, compute Features, build
+(or reuse) the device scene, fetch the kernel for the Features, launch it over
+row ranges, copy the film back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import weakref
+
+import numpy as np
+
+from ..core import __version__
+from ..core.errors import SettingsError
+from .features import Features, compute_features
+from ..core.film import Film
+from ..core.scene import Camera, Projection, Scene
+from ..core.settings import Integrator, RenderSettings
+
+log = logging.getLogger("warp_rt")
+
+#: Fallback resolution when neither the settings nor the stage's RenderSettings give one.
+DEFAULT_RESOLUTION = (640, 480)
+
+_DEVICE_SCENES: "weakref.WeakKeyDictionary[Scene, dict]" = weakref.WeakKeyDictionary()
+
+
+def resolve_resolution(scene: Scene, settings: RenderSettings) -> tuple[int, int]:
+    """--width/--height, else the stage's RenderSettings, else the camera's calibrated lens imageSize, else
+    640x480 (aspect kept when one is given)."""
+    from .camera.features import render_camera
+
+    cam = render_camera(scene, settings)
+    lens_size = cam.lens.image_size if cam is not None and cam.lens is not None else None
+    base = scene.render_resolution or lens_size or DEFAULT_RESOLUTION
+    w, h = settings.width, settings.height
+    if w is None and h is None:
+        return int(base[0]), int(base[1])
+    if w is None:
+        w = max(1, round(h * base[0] / base[1]))
+    if h is None:
+        h = max(1, round(w * base[1] / base[0]))
+    return int(w), int(h)
+
+
+def select_camera(scene: Scene, settings: RenderSettings, width: int, height: int) -> Camera:
+    """--camera PRIM_PATH, else the first camera, else an automatic camera framing the bounds."""
+    if settings.camera is not None:
+        for cam in scene.cameras:
+            if cam.path == settings.camera:
+                return cam
+        known = ", ".join(c.path for c in scene.cameras) or "none"
+        raise SettingsError(f"--camera {settings.camera}: no such camera in {scene.source} (cameras: {known})")
+    if scene.cameras:
+        return scene.cameras[0]
+    from ..core.auto_camera import auto_camera
+
+    lo, hi = scene.bounds()
+    log.warning("%s: no camera in the stage; using an automatic camera framing the scene bounds", scene.source)
+    return auto_camera(lo, hi, scene.metrics.up_axis, width, height)
+
+
+def device_scene_for(scene: Scene, device: str):
+    """Build the device scene once per (Scene, device) and reuse it across renders."""
+    from .device_scene import build_device_scene
+
+    per_scene = _DEVICE_SCENES.setdefault(scene, {})
+    if device not in per_scene:
+        per_scene[device] = build_device_scene(scene, device)
+    return per_scene[device]
+
+
+def camera_data(model, camera: Camera | None = None, settings: RenderSettings | None = None):
+    """CameraModel (host) -> CameraData (device struct); with ``camera``, its lens and thin lens too."""
+    import warp as wp
+
+    from .device.types import CameraData
+
+    cam = CameraData()
+    cam.camera_to_world = wp.mat44(*np.asarray(model.camera_to_world, np.float32).reshape(-1))
+    cam.orthographic = int(model.projection == Projection.ORTHOGRAPHIC)
+    cam.window = wp.vec4(*[float(v) for v in model.window])
+    cam.near = float(model.near)
+    cam.far = float(model.far)
+    cam.width = int(model.width)
+    cam.height = int(model.height)
+    from .camera.thin_lens import fill_camera_lens
+
+    fill_camera_lens(cam, camera, model, settings)
+    return cam
+
+
+def film_metadata(scene: Scene, settings: RenderSettings, camera: Camera, model, features: Features) -> dict:
+    """EXR header values: camera matrices (EXR's row-vector convention), stage, settings, version."""
+    cam_to_world = np.asarray(model.camera_to_world, np.float64)
+    world_to_camera = np.linalg.inv(cam_to_world)
+    return {
+        "worldToCamera": world_to_camera.T.astype(np.float32),
+        "cameraToWorld": cam_to_world.T.astype(np.float32),
+        "stage": scene.source,
+        "camera": camera.path,
+        "timeCode": float(scene.time),
+        "metersPerUnit": float(scene.metrics.meters_per_unit),
+        "upAxis": scene.metrics.up_axis,
+        "integrator": settings.integrator.value,
+        "spp": float(settings.spp),
+        "seed": float(settings.seed),
+        "maxDepth": float(settings.max_depth),
+        "exposureScale": float(camera.exposure_scale),  # beauty = radiance * this (ComputeLinearExposureScale)
+        "exposureTime": float(camera.exposure_time),  # [s] exposure:time
+        "projection": "orthographic" if model.projection == Projection.ORTHOGRAPHIC else "perspective",
+        "cameraWindow": [float(v) for v in model.window],  # (xmin, xmax, ymin, ymax), see warp_rt.core.camera_model
+        "features": "; ".join(features.describe()),
+        "warp_rt_version": __version__,
+    }
+
+
+def render(scene: Scene, settings: RenderSettings) -> Film:
+    """Render ``scene`` with ``settings`` and return the Film (numpy arrays)."""
+    return render_with_features(scene, settings, None)
+
+
+def render_with_features(
+    scene: Scene, settings: RenderSettings, features: Features | None, record_pixels=None, max_segments: int = 512
+) -> Film:
+    """Render with an explicit Features value (None: computed from the scene and settings).
+
+    Forcing more features than the scene calls for compiles the general kernel: the
+    benchmarks and tests use this to compare it with the specialised one.
+
+    ``record_pixels`` (a list of (x, y)) turns ray recording on: the Film then carries
+    ``film.rays``, one dict of segment arrays per pixel (see warp_rt.rendering.record.device).
+    """
+    if not isinstance(settings, RenderSettings):
+        raise SettingsError(f"render() needs a warp_rt.RenderSettings, got {type(settings).__name__}")
+    settings = settings.validate()
+    if not isinstance(scene, Scene) or scene not in _DEVICE_SCENES:  # checked once per Scene
+        from ..core.scene_checks import check_scene
+
+        check_scene(scene)
+    width, height = resolve_resolution(scene, settings)
+    camera = select_camera(scene, settings, width, height)
+    from ..core.default_light import with_default_light
+
+    scene = with_default_light(scene, camera)  # a stage without lights: headlight + dim dome
+    from ..core.camera_model import camera_model
+
+    model = camera_model(camera, width, height, scene.conform_policy)
+    features = features or compute_features(scene, settings)
+    if record_pixels:
+        features = dataclasses.replace(features, record=True)
+    from .resources import check_device, check_render_memory
+
+    check_render_memory(scene, settings, width, height, record_pixels, max_segments,
+                        scene_on_device=settings.device in _DEVICE_SCENES.get(scene, {}))
+    if settings.denoise and not features.denoise_guides:
+        features = dataclasses.replace(features, denoise_guides=True)
+    from .device import init_warp
+
+    init_warp()
+    check_device(settings.device)
+    from .film.upload import allocate_film
+
+    dev = device_scene_for(scene, settings.device)
+    cam = camera_data(model, camera, settings)
+    if features.timed:
+        from .motion.upload import set_camera_shutter
+
+        set_camera_shutter(cam, scene, settings, camera.path, dev)
+    if settings.denoise:
+        from .film.denoise import require_oidn
+
+        require_oidn()  # before any work: a one-line error naming --denoise
+    film = allocate_film(width, height, settings.aovs, settings.device, guides=features.denoise_guides)
+    from .record.upload import allocate_record, inert_record, record_to_numpy
+
+    if record_pixels:
+        lo, hi = scene.bounds()
+        radius = max(float(np.linalg.norm(hi - lo)), 1e-3)
+        rec = allocate_record(width, height, record_pixels, max_segments, 1.5 * radius, settings.device)
+    else:
+        rec = inert_record(settings.device)
+    from .integrators import integrator_spec
+    from .integrators.shell import camera_kernel
+
+    kernel = camera_kernel(features)
+    params = integrator_spec(settings.integrator).make_params(settings)
+    metadata = film_metadata(scene, settings, camera, model, features)
+    from .camera.thin_lens import camera_metadata
+
+    metadata.update(camera_metadata(camera, model, settings))
+    from .interrupt import Interrupted
+
+    from .compile_notice import load_kernels
+
+    load_kernels([kernel], settings.device, f"this scene ({settings.integrator.value})")
+    try:
+        beauty, aovs, stats = _render_progressive(kernel, params, dev, cam, film, rec, settings, width, height)
+    except Interrupted as exc:
+        if exc.partial is not None:  # --keep-partial: a Film of the finished passes
+            beauty, aovs, stats = exc.partial
+            beauty, aovs = exposed(beauty, aovs, camera)
+            exc.partial = Film(beauty=beauty, aovs=aovs, metadata={**metadata, **stats}, **id_maps(scene))
+        raise
+    metadata.update(stats)
+    beauty, aovs = exposed(beauty, aovs, camera)
+    result = Film(beauty=beauty, aovs=aovs, metadata=metadata, **id_maps(scene))
+    if record_pixels:
+        result.rays = record_to_numpy(rec, record_pixels)
+    return result  # RenderSettings.sensor is applied after the Film (sensors.camera_sensor.render_with_sensor)
+
+
+def exposed(beauty: np.ndarray, aovs: dict, camera: Camera) -> tuple[np.ndarray, dict]:
+    """Beauty [H, W, 4] times the camera's exposure scale (the denoised layer too, the variance AOV times its
+    square)."""
+    from ..core.exposure import apply_exposure
+
+    beauty = apply_exposure(beauty, camera.exposure_scale)
+    if "denoised" in aovs and camera.exposure_scale != 1.0:
+        aovs["denoised"] = (aovs["denoised"] * np.float32(camera.exposure_scale)).astype(np.float32)
+    if "variance" in aovs and camera.exposure_scale != 1.0:
+        aovs["variance"] = (aovs["variance"] * np.float32(camera.exposure_scale**2)).astype(np.float32)
+    return beauty, aovs
+
+
+def id_maps(scene: Scene) -> dict:
+    """The Film's ``instance_map`` and ``semantic_map`` of a scene (keyword arguments of Film)."""
+    return {
+        "instance_map": {
+            int(i): {"prim": path, "index": int(index)} for i, (path, index) in scene.instance_paths.items()
+        },
+        "semantic_map": {i: label for i, label in enumerate(scene.semantic_labels) if i > 0},
+    }
+
+
+def _render_progressive(kernel, params, dev, cam, film, rec, settings: RenderSettings, width: int, height: int):
+    """Samples in passes for every integrator (time budget, target error, progress with the error estimate,
+    interruption with --keep-partial)."""
+    from .film.upload import film_to_numpy
+    from .integrators.shell import launch_samples
+    from .interrupt import Interrupted, clear_progress, interruption_behind, report_progress
+    from .progressive import PassSnapshots, mean_variance, relative_error, run_passes
+
+    def launch(start: int, count: int) -> None:
+        launch_samples(kernel, params, dev, cam, film, rec, settings, width, height, start, count)
+
+    def read():
+        return film.beauty.numpy(), film.variance.numpy()
+
+    bar = _progress(settings, settings.spp, "spp")
+    snapshots = PassSnapshots(read) if settings.keep_partial else None
+    clear_progress()
+    report_progress(0, settings.spp, "samples")
+
+    def on_pass(done: int, err: float) -> None:
+        if bar:
+            bar.update(done - bar.n)
+            bar.set_postfix_str(f"error {err:.2%}")
+        if snapshots is not None:
+            snapshots.take(done)
+        report_progress(done, settings.spp, "samples")
+
+    def resolve(sums, squares, aovs, samples: int):
+        n = max(samples, 1)
+        beauty = (sums / n).astype(np.float32)
+        if "variance" in aovs:
+            aovs["variance"] = mean_variance(sums, squares, n)
+        return beauty, aovs
+
+    try:
+        result = run_passes(launch, read, settings.spp, settings.time_budget, settings.target_error, on_pass)
+    except (KeyboardInterrupt, Exception) as exc:
+        stop = interruption_behind(exc)  # a signal's exception, perhaps turned into another by a library
+        if stop is None:
+            raise
+        partial = None
+        if snapshots is not None and snapshots.samples > 0:
+            _, aovs = film_to_numpy(film, settings.aovs)  # the AOVs are final after the first pass
+            beauty, aovs = resolve(snapshots.sums, snapshots.squares, aovs, snapshots.samples)
+            err = relative_error(snapshots.sums, snapshots.squares, snapshots.samples)
+            partial = (beauty, aovs, {"samplesTaken": float(snapshots.samples), "relativeError": float(err),
+                                      "partial": 1})
+        raise Interrupted.from_exception(stop, partial=partial) from None
+    if bar:
+        bar.close()
+    sums, aovs = film_to_numpy(film, settings.aovs)
+    beauty, aovs = resolve(sums, film.variance.numpy(), aovs, result.samples)
+    if settings.denoise:
+        from .film.denoise import denoise_rgb
+
+        n = max(result.samples, 1)
+        aovs["denoise_albedo"] = (film.guide_albedo.numpy() / n).astype(np.float32)
+        aovs["denoise_normal"] = (film.guide_normal.numpy() / n).astype(np.float32)
+        emitted = film.guide_emission.numpy() / n
+        aovs["denoised"] = denoise_rgb(beauty[..., :3], aovs["denoise_albedo"], aovs["denoise_normal"], emitted)
+    stats = {"samplesTaken": float(result.samples), "relativeError": float(result.relative_error),
+             "renderSeconds": float(result.seconds)}
+    log.info("%s: %d spp in %.2f s, estimated relative error %.3g", settings.integrator.value, result.samples,
+             result.seconds, result.relative_error)
+    return beauty, aovs, stats
+
+
+def _progress(settings: RenderSettings, total: int, unit: str):
+    """A tqdm bar (rows or samples) that appears only for renders longer than a second."""
+    if not settings.progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit=unit, delay=1.0, leave=False, desc="render")
