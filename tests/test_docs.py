@@ -27,13 +27,16 @@ README = REPO / "README.md"
 DOCS = REPO / "docs"
 MAX_README_LINES = 300
 
-FENCE = re.compile(r"^```([\w-]*)[^\n]*\n(.*?)^```", re.M | re.S)
+FENCE = re.compile(r"^```([\w-]*)[^\n]*\n(.*?)^```", re.MULTILINE | re.DOTALL)
 SHELL_LANGS = ("bash", "sh", "shell", "console")
 
 #: Options whose value is a file or folder the command writes: redirected into tmp_path.
 OUTPUT_OPTIONS = ("-o", "--output", "--png", "--screenshot", "--range-image", "--save", "--out")
 #: Options made small for the test run (value -> at most this).
 SMALL_CAPS = {"--width": 48, "--height": 48, "--spp": 4, "--tile": 16, "--reference-spp": 16, "--frames": 1}
+#: Per sub-command: tighter caps, and options added when absent.
+COMMAND_CAPS = {"cost": {"--width": 16, "--height": 16}}
+COMMAND_EXTRAS = {"cost": ["--reference-spp", "16"]}
 #: Sub-commands whose image size is tied to other arguments (pixel coordinates): size kept.
 KEEP_SIZE = ("rays",)
 
@@ -76,19 +79,23 @@ def parse_error(argv: list[str]) -> str | None:
 def small(argv: list[str], out_dir: Path) -> list[str]:
     """``argv`` made small: sizes, samples and tiles capped, outputs written into ``out_dir``."""
     out = list(argv)
+    caps = {**SMALL_CAPS, **COMMAND_CAPS.get(out[0], {})}
     for i, word in enumerate(out[:-1]):
         value = out[i + 1]
         if word in OUTPUT_OPTIONS:
             out[i + 1] = str(out_dir / Path(value).name)
-        elif word in SMALL_CAPS and not (out[0] in KEEP_SIZE and word in ("--width", "--height")):
-            out[i + 1] = str(min(int(value), SMALL_CAPS[word]))
+        elif word in caps and not (out[0] in KEEP_SIZE and word in ("--width", "--height")):
+            out[i + 1] = str(min(int(value), caps[word]))
+    extras = COMMAND_EXTRAS.get(out[0], [])
+    if extras and extras[0] not in out:
+        out += extras
     return out
 
 
 def run_cli(argv: list[str], cwd: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
-    return subprocess.run([sys.executable, "-m", "warp_rt.cli", *argv], cwd=cwd, env=env, capture_output=True,
-                          text=True, timeout=600)
+    return subprocess.run([sys.executable, "-m", "warp_rt.cli", *argv], check=False, cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=600)
 
 
 def doc_pages() -> list[Path]:
@@ -103,7 +110,7 @@ def test_mkdocs_build_strict(tmp_path):
     pytest.importorskip("mkdocstrings_handlers.python")
     site = tmp_path / "site"
     proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(REPO / "mkdocs.yml"),
-                           "-d", str(site)], cwd=REPO, capture_output=True, text=True, timeout=300,
+                           "-d", str(site)], check=False, cwd=REPO, capture_output=True, text=True, timeout=300,
                           env=dict(os.environ, NO_MKDOCS_2_WARNING="1"))
     assert proc.returncode == 0, proc.stderr[-4000:]
     for page in ("index.html", "architecture/index.html", "performance/index.html", "changelog/index.html"):
@@ -116,7 +123,7 @@ def test_mkdocs_build_strict(tmp_path):
 def test_every_page_is_in_the_nav_or_named_for_later():
     """A page left out of the nav is unreachable; mkdocs only reports it at INFO level."""
     text = (REPO / "mkdocs.yml").read_text()
-    nav = set(re.findall(r":\s*([\w/.-]+\.md)\s*$", text, re.M))
+    nav = set(re.findall(r":\s*([\w/.-]+\.md)\s*$", text, re.MULTILINE))
     pages = {p.relative_to(DOCS).as_posix() for p in doc_pages()}
     assert pages - nav == set(), "pages missing from mkdocs.yml's nav"
     assert nav - pages == set(), "nav entries without a page"
@@ -137,15 +144,16 @@ def test_readme_links_resolve():
 def test_readme_is_short_and_has_no_history():
     text = README.read_text()
     assert len(text.splitlines()) <= MAX_README_LINES
-    assert "```bash\npython3 -m venv .venv && . .venv/bin/activate && pip install -e \".[dev]\" && warp-rt render" in text
+    setup = '```bash\npython3 -m venv .venv && . .venv/bin/activate && pip install -e ".[dev]" && warp-rt render'
+    assert setup in text
     assert "```bash\n. .venv/bin/activate && python -m pytest -q\n```" in text  # .ci/run runs this command
 
 
 @pytest.mark.parametrize("path", [README, REPO / "CHANGELOG.md", *doc_pages()], ids=lambda p: p.name)
 def test_nothing_is_organised_by_development_period(path):
     text = path.read_text()
-    assert not re.search(r"^#+ .*\bsession\b", text, re.M | re.I), "a 'Session' heading"
-    assert not re.search(r"\bsession[ -]\d", text, re.I), "a 'session N' note"
+    assert not re.search(r"^#+ .*\bsession\b", text, re.MULTILINE | re.IGNORECASE), "a 'Session' heading"
+    assert not re.search(r"\bsession[ -]\d", text, re.IGNORECASE), "a 'session N' note"
 
 
 # --- the commands --------------------------------------------------------------------------------------------
@@ -168,6 +176,8 @@ def test_command_extraction_joins_lines_and_chains(tmp_path):
         ["lidar", "s.usda", "-o", str(tmp_path / "c.ply"), "--frames", "1"]
     assert small(["rays", "s.usda", "--width", "160", "--spp", "64"], tmp_path) == \
         ["rays", "s.usda", "--width", "160", "--spp", "4"]
+    assert small(["cost", "s.usda", "--out", "c", "--width", "32"], tmp_path) == \
+        ["cost", "s.usda", "--out", str(tmp_path / "c"), "--width", "16", "--reference-spp", "16"]
 
 
 def test_readme_shows_a_command_per_use():
@@ -182,10 +192,10 @@ def test_every_shown_command_parses(path):
     assert errors == []
 
 
-def test_readme_commands_run_small(tmp_path):
-    """Every README command, made small, exits 0 and writes the files it names."""
+def run_small_commands(commands: list[list[str]], tmp_path: Path) -> list[str]:
+    """Run each command made small; the failures (exit code, or a named output not written)."""
     failures = []
-    for n, argv in enumerate(warp_rt_commands(README.read_text())):
+    for n, argv in enumerate(commands):
         out_dir = tmp_path / f"cmd{n}"
         out_dir.mkdir()
         run = small(argv, out_dir)
@@ -196,7 +206,33 @@ def test_readme_commands_run_small(tmp_path):
         for i, word in enumerate(run[:-1]):
             if word in OUTPUT_OPTIONS and not Path(run[i + 1]).exists():
                 failures.append(f"warp-rt {shlex.join(run)}: wrote no {run[i + 1]}")
-    assert failures == []
+    return failures
+
+
+def too_long_to_run(argv: list[str]) -> bool:
+    """A full cost sweep (every knob: minutes) or a command that needs a Ray cluster: parsed, not run."""
+    return (argv[0] == "cost" and "--knob" not in argv) or "--ray-address" in argv
+
+
+def test_readme_commands_run_small(tmp_path):
+    """Every README command, made small, exits 0 and writes the files it names."""
+    commands = warp_rt_commands(README.read_text())
+    assert not any(too_long_to_run(argv) for argv in commands), "the README shows only commands the test runs"
+    assert run_small_commands(commands, tmp_path) == []
+
+
+def test_docs_commands_run_small(tmp_path):
+    """The docs pages' commands that the README test does not already run, made small, exit 0."""
+    seen = {shlex.join(small(argv, tmp_path)) for argv in warp_rt_commands(README.read_text())}
+    commands = []
+    for page in doc_pages():
+        for argv in warp_rt_commands(page.read_text()):
+            key = shlex.join(small(argv, tmp_path))
+            if key not in seen and not too_long_to_run(argv):
+                seen.add(key)
+                commands.append(argv)
+    assert len(commands) >= 5
+    assert run_small_commands(commands, tmp_path) == []
 
 
 def test_cli_reference_synopses_name_real_options():
@@ -206,7 +242,7 @@ def test_cli_reference_synopses_name_real_options():
     parser = build_parser()
     subparsers = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction").choices
     text = (DOCS / "cli.md").read_text()
-    sections = re.split(r"^## `warp-rt (\w+)`\s*$", text, flags=re.M)[1:]
+    sections = re.split(r"^## `warp-rt (\w+)`\s*$", text, flags=re.MULTILINE)[1:]
     assert len(sections) // 2 == len(subparsers), "a section per command"
     unknown = []
     for name, body in zip(sections[::2], sections[1::2]):
