@@ -38,7 +38,7 @@ PRIMVAR_READER_IDS = ("UsdPrimvarReader_float", "UsdPrimvarReader_float2", "UsdP
                       "UsdPrimvarReader_float4", "UsdPrimvarReader_int")
 
 
-#: The default light rig's light names (README "Default light"), as the Features' reasons name them.
+#: The default light rig's light names (docs/usd.md, "Default light"), as the Features' reasons name them.
 DEFAULT_HEADLIGHT = "<default headlight>"
 DEFAULT_DOME = "<default dome>"
 
@@ -213,7 +213,7 @@ def stage_effects(path: str) -> StageEffects:
             fx.textured.add(path_)
     if not fx.lights and not fx.domes and not fx.emissive and not any("emissiveColor" in m.textured
                                                                       for m in fx.materials.values()):
-        # nothing emits: the renderer lights the stage with its default rig (README "Default light"):
+        # nothing emits: the renderer lights the stage with its default rig (docs/usd.md, "Default light"):
         # a headlight (a DistantLight of angle 0: hard shadows) and a constant dome
         fx.lights.add(DEFAULT_HEADLIGHT)
         fx.domes.add(DEFAULT_DOME)

@@ -71,7 +71,7 @@ def _add_subdiv_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--subdiv-level", type=_subdiv_level, default=None, metavar="N|auto",
         help="refine subdivision surfaces to level N (0: control cages; default auto: per mesh, refined edges "
-             "~4 px in the render camera, levels 1..5; see README)",
+             "~4 px in the render camera, levels 1..5; see docs/usd.md)",
     )
 
 

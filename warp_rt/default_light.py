@@ -35,7 +35,7 @@ DOME_PATH = "<default dome>"
 
 #: The warning the importer records when it sets ``Scene.default_light``.
 DEFAULT_LIGHT_WARNING = ("no light and no emissive material: default light rig used (camera headlight "
-                         "+ dim dome, see README); --no-default-light turns it off")
+                         "+ dim dome, see docs/usd.md); --no-default-light turns it off")
 #: The warning recorded when the rig is turned off and the stage has nothing that emits.
 NO_LIGHT_WARNING = "no light and no emissive material: renders black except AOVs (default light turned off)"
 

@@ -116,7 +116,7 @@ def padded_corners(points: np.ndarray, tris: np.ndarray, pad: float, device: str
 #: BVH builder and leaf size of every mesh BVH the renderer builds (None: Warp's default for the device,
 #: SAH with leaves of 4 triangles on the CPU).  ``python tools/bench_traversal_levers.py --only-bvh``
 #: measures sah / median / cubql with leaves of 1-8 on 20k- and 300k-triangle meshes and the Cornell box:
-#: the default is the fastest to trace or within noise of it (see README "Performance"); cubql builds
+#: the default is the fastest to trace or within noise of it (see docs/performance.md); cubql builds
 #: 2-2.4x faster there but only 1.1x at 1M-3M triangles, where it traces 0.67-0.95x.
 BVH_CONSTRUCTOR: str | None = None
 BVH_LEAF_SIZE: int | None = None

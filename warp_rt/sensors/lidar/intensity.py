@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: The primvar that gives a surface's reflectance at the laser wavelength (documented in README).
+#: The primvar that gives a surface's reflectance at the laser wavelength (documented in docs/lidar.md).
 REFLECTANCE_PRIMVAR = "primvars:warp_rt:lidarReflectance"
 
 
