@@ -1,7 +1,11 @@
 # The documentation site: `mkdocs serve` (live preview at http://127.0.0.1:8000), `mkdocs build --strict`.
-# Pages live in docs/. To add a page, put docs/<name>.md there and add ONE line under the section it
-# belongs to in `nav` below, e.g. `      - Radar: radar.md` under "Sensors". tests/test_docs.py builds
-# the site with --strict, so a page that links to a missing file fails the tests.
+# Pages live in docs/. To add a page, put docs/<name>.md there and add ONE line under its section in
+# `nav` below; the pages planned next go under "Sensors":
+#       - Robotics: robotics.md
+#       - Radar: radar.md
+#       - Live view: live.md
+# tests/test_docs.py builds the site with --strict (a link to a missing file or image fails) and fails
+# when a page in docs/ is not in the nav, or the nav names a page that does not exist.
 site_name: warp_rt
 site_description: A physically based ray tracer and sensor simulator for USD stages, in NVIDIA Warp kernels
 docs_dir: docs

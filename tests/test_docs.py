@@ -120,10 +120,19 @@ def test_mkdocs_build_strict(tmp_path):
     assert "Keep a Changelog" in (site / "changelog" / "index.html").read_text()  # CHANGELOG.md included
 
 
-def test_every_page_is_in_the_nav_or_named_for_later():
-    """A page left out of the nav is unreachable; mkdocs only reports it at INFO level."""
-    text = (REPO / "mkdocs.yml").read_text()
-    nav = set(re.findall(r":\s*([\w/.-]+\.md)\s*$", text, re.MULTILINE))
+def nav_pages(entry) -> set[str]:
+    """The page paths of a (nested) mkdocs nav."""
+    if isinstance(entry, str):
+        return {entry}
+    if isinstance(entry, dict):
+        return set().union(*(nav_pages(v) for v in entry.values()))
+    return set().union(*(nav_pages(v) for v in entry))
+
+
+def test_every_page_is_in_the_nav():
+    """A page left out of the nav is unreachable; mkdocs only reports it at INFO level (one nav line adds it)."""
+    yaml = pytest.importorskip("yaml")
+    nav = nav_pages(yaml.safe_load((REPO / "mkdocs.yml").read_text())["nav"])
     pages = {p.relative_to(DOCS).as_posix() for p in doc_pages()}
     assert pages - nav == set(), "pages missing from mkdocs.yml's nav"
     assert nav - pages == set(), "nav entries without a page"
