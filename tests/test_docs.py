@@ -6,7 +6,11 @@
   parsed by the CLI's own parser (an option the CLI does not accept fails), and the README's
   commands are run, made small (size, samples, tiles) and writing into ``tmp_path``.
 * The option synopses of docs/cli.md name only options the command accepts.
+* The Python examples of the README and the docs pages run as shown.
 * README.md has at most 300 lines, and nothing is organised by development period.
+
+The two tests that run the commands are marked ``slow`` (a fresh interpreter per command); the
+parse checks, which catch an option the CLI does not accept, are not.
 """
 
 from __future__ import annotations
@@ -223,6 +227,7 @@ def too_long_to_run(argv: list[str]) -> bool:
     return (argv[0] == "cost" and "--knob" not in argv) or "--ray-address" in argv
 
 
+@pytest.mark.slow  # 17-40 s of wall time on the shared 2-core machine (a dozen fresh interpreters)
 def test_readme_commands_run_small(tmp_path):
     """Every README command, made small, exits 0 and writes the files it names."""
     commands = warp_rt_commands(README.read_text())
@@ -230,6 +235,7 @@ def test_readme_commands_run_small(tmp_path):
     assert run_small_commands(commands, tmp_path) == []
 
 
+@pytest.mark.slow  # 14-23 s on the shared 2-core machine
 def test_docs_commands_run_small(tmp_path):
     """The docs pages' commands that the README test does not already run, made small, exit 0."""
     seen = {shlex.join(small(argv, tmp_path)) for argv in warp_rt_commands(README.read_text())}
@@ -242,6 +248,27 @@ def test_docs_commands_run_small(tmp_path):
                 commands.append(argv)
     assert len(commands) >= 5
     assert run_small_commands(commands, tmp_path) == []
+
+
+def python_script(text: str) -> str:
+    """A page's python blocks as one script (they build on each other), stage paths made absolute."""
+    body = "\n".join(fenced_blocks(text, ("python",)))
+    return re.sub(r'"((?:stages|examples)/[^"]+)"', lambda m: repr(str(REPO / m.group(1))), body)
+
+
+@pytest.mark.parametrize("path", [README, *(p for p in doc_pages() if "```python" in p.read_text())],
+                         ids=lambda p: p.relative_to(REPO).as_posix())
+def test_python_examples_run(path, tmp_path):
+    """The Python examples run as shown (in a fresh interpreter, writing into tmp_path)."""
+    script = python_script(path.read_text())
+    assert "import warp_rt" in script or "from warp_rt" in script
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+               PYVISTA_OFF_SCREEN="true")
+    proc = subprocess.run([sys.executable, "-c", script], check=False, cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    written = re.findall(r'"([\w.]+\.(?:exr|png|ply|vtm))"', script)
+    assert all((tmp_path / name).exists() for name in written), written
 
 
 def test_cli_reference_synopses_name_real_options():
