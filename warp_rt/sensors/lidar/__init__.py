@@ -101,6 +101,9 @@ class ScanResult:
         world_xyz: [M, 3] float64 the points in world coordinates [scene units] (for views).
         spec: the sensor scanned.
         start_time: time code of the scan's start (NaN: the default time).
+        sensor_to_world: [4, 4] float64 the sensor's rigid pose at the scan's start (scene units, REP 103 axes).
+        time_codes_per_second: the stage's clock (24 for a sensor given as a matrix or track).
+        t0_seconds: frame / rate [s] (the stamp at the default time).
     """
 
     points: np.ndarray
@@ -111,6 +114,15 @@ class ScanResult:
     world_xyz: np.ndarray
     spec: LidarSpec
     start_time: float
+    sensor_to_world: np.ndarray | None = None
+    time_codes_per_second: float = 24.0
+    t0_seconds: float = 0.0  # frame / rate: the scan's start counted from frame 0 [s]
+
+    @property
+    def stamp_seconds(self) -> float:
+        """The scan's start on the stage's clock [s]: time code / timeCodesPerSecond; at the default time
+        frame k starts k revolutions after 0 (k / rate)."""
+        return self.start_time / self.time_codes_per_second if math.isfinite(self.start_time) else self.t0_seconds
 
 
 def resolve_spec(settings: LidarSettings, omni_attrs: dict | None = None, prim: str = "") -> LidarSpec:
@@ -340,7 +352,11 @@ def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int 
     rr, cc = beams.ring[b[first]], beams.column[b[first]]
     for img, values in zip(images, (rng_m, raw, refl_out, echoes.instance_id)):
         img[rr, cc] = values[first]
-    return ScanResult(pts, *images, world_xyz=world, spec=spec, start_time=float("nan") if start is None else start)
+    rot0, pos0 = track.at(np.zeros(1))
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = rot0[0], pos0[0]
+    return ScanResult(pts, *images, world_xyz=world, spec=spec, start_time=float("nan") if start is None else start,
+                      sensor_to_world=pose, time_codes_per_second=float(where.tcps), t0_seconds=float(t0_abs))
 
 
 def scan(scene, sensor, settings: LidarSettings | None = None, frame: int = 0) -> np.ndarray:

@@ -23,7 +23,9 @@ def add_lidar_parser(sub, positive_int) -> argparse.ArgumentParser:
     ld.add_argument("--preset", default=None,
                     help="velodyne_vlp16, ouster_os1_32, ouster_os1_128, livox_rosette, isaac_grid, isaac_pinhole, "
                          "generic (with --channels/--vfov/--hres/--rate) or a .toml file")
-    ld.add_argument("-o", "--output", required=True, help="output .ply (with --frames N: NAME_0000.ply, ...)")
+    ld.add_argument("-o", "--output", required=True,
+                    help="output .ply (with --frames N: NAME_0000.ply, ...), .bin (KITTI velodyne, as .ply) or "
+                         ".mcap (a ROS 2 recording: one PointCloud2 per frame, and TF)")
     ld.add_argument("--frames", type=positive_int, default=1, help="consecutive scans from --time (default 1)")
     ld.add_argument("--time", type=float, default=None,
                     help="time code of the first scan's start (default: the default time, sensor static)")
@@ -64,6 +66,17 @@ def frame_path(path: str, frame: int, frames: int) -> str:
     return f"{stem}_{frame:04d}{ext}"
 
 
+def record_scans(path: str, results: list, sensor: str, frame: str, meters_per_unit: float) -> None:
+    """Write ScanResults as one ROS 2 recording: a PointCloud2 per scan (stamped at its start), and TF."""
+    from ...io import McapRecorder
+    from ...io.ros2 import WORLD_FRAME, in_metres
+
+    with McapRecorder(path) as rec:
+        for result in results:
+            rec.add_scan(result.points, result.stamp_seconds, sensor, in_metres(result.sensor_to_world, meters_per_unit),
+                         frame_id=WORLD_FRAME if frame == "world" else None)
+
+
 def _settings(args):
     from . import LidarSettings
     from .presets import generic_spec
@@ -98,7 +111,9 @@ def cmd_lidar(args) -> int:
     settings = _settings(args)
     if settings.spec is not None or settings.preset is not None:
         resolve_spec(settings)  # unknown preset / bad values: fail before loading the stage
-    check_output_path(args.output, ".ply", "-o")
+    from ...io import output_format
+
+    fmt = output_format("lidar", args.output)
     if args.range_image:
         check_output_path(args.range_image, ".exr", "--range-image")
     if args.screenshot:
@@ -119,14 +134,23 @@ def cmd_lidar(args) -> int:
                                default_light=False)
         results.append(scan_frame(scene, args.sensor, settings, frame))
     elapsed = time.perf_counter() - start
+    if fmt == "mcap":
+        record_scans(args.output, results, args.sensor, settings.frame, float(scene.metrics.meters_per_unit))
     for frame, result in enumerate(results):
         comments = (f"warp_rt lidar {result.spec.name}", f"stage {args.stage}", f"sensor {args.sensor}",
                     f"frame {settings.frame} (metres, ROS REP 103 sensor axes)", f"start_time_code {result.start_time}")
-        write_ply(frame_path(args.output, frame, args.frames), result.points, binary=not args.ascii, comments=comments)
+        if fmt == "ply":
+            write_ply(frame_path(args.output, frame, args.frames), result.points, binary=not args.ascii,
+                      comments=comments)
+        elif fmt == "kitti":
+            from ...io.kitti import write_velodyne
+
+            write_velodyne(frame_path(args.output, frame, args.frames), result.points)
         if args.range_image:
             write_range_image(frame_path(args.range_image, frame, args.frames), result)
     total = sum(len(r.points) for r in results)
-    print(f"wrote {frame_path(args.output, 0, args.frames)}{' ...' if args.frames > 1 else ''} "
+    many = args.frames > 1 and fmt != "mcap"
+    print(f"wrote {frame_path(args.output, 0, 1 if fmt == 'mcap' else args.frames)}{' ...' if many else ''} "
           f"({args.frames} frame(s), {total} points, {results[0].spec.name}, {elapsed:.2f} s)")
     if args.screenshot:
         from .view import show_cloud

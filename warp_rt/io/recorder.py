@@ -1,0 +1,214 @@
+"""McapRecorder: ROS 2 messages into one MCAP file (``mcap`` + ``mcap-ros2-support`` encode; see ros2.py).
+
+Every producer (``warp-rt lidar -o x.mcap``, ``warp-rt render -o x.mcap``, the dataset job's ``mcap``
+writer, scripts) records through this class::
+
+    with warp_rt.io.McapRecorder("drive.mcap") as rec:
+        rec.add_scan(points, seconds=0.0, sensor="/World/Car/Lidar", sensor_to_world=pose_m)
+        rec.add_capture(rgb8, seconds=0.0, camera="/World/Cam", calibration=calib, depth=depth_m,
+                        camera_to_world=pose_cv_m)
+
+Topics: ``/<sensor>/points`` (PointCloud2), ``/<camera>/image_raw`` (Image rgb8), ``/<camera>/camera_info``,
+``/<camera>/depth/image_raw`` (Image 32FC1) and ``/<camera>/depth/camera_info``, ``/tf_static`` and ``/tf``
+(TFMessage, ``world`` -> each sensor frame).  The poses are gathered and written on close: a frame whose
+pose never changes gets one transform on ``/tf_static``; a moving one gets one transform per stamp on
+``/tf``.
+
+The file is written to a hidden temporary beside ``path`` and renamed onto it by :meth:`close`, after the
+MCAP summary: a reader finds either a complete recording or none.  Leaving the ``with`` block by an
+exception (Ctrl-C included) discards the recording.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+
+import numpy as np
+
+from ..errors import SettingsError
+from . import msgdefs, ros2
+
+_LOG = logging.getLogger("warp_rt")
+
+
+class McapRecorder:
+    """A ROS 2 recording being written (see the module docstring).
+
+    Args:
+        path: the ``.mcap`` file to write (its folder must exist).
+        world_frame: the TF parent of every sensor frame.
+
+    Raises:
+        SettingsError: the path does not end in ``.mcap`` or cannot be written (names it).
+    """
+
+    def __init__(self, path: str | os.PathLike, world_frame: str = ros2.WORLD_FRAME):
+        from mcap_ros2.writer import Writer
+
+        from ..atomic import atomic_write
+
+        self.path = os.fspath(path)
+        if not self.path.lower().endswith(".mcap"):
+            raise SettingsError(f"{self.path}: a ROS 2 recording must end in .mcap")
+        self.world_frame = str(world_frame)
+        self._atomic = atomic_write(self.path)
+        tmp = self._atomic.__enter__()  # SettingsError for a missing or unwritable folder
+        try:
+            self._file = open(tmp, "wb")
+            self._writer = Writer(self._file)
+        except BaseException as err:
+            self._atomic.__exit__(type(err), err, err.__traceback__)
+            raise
+        self._schemas: dict = {}
+        self._poses: dict[str, list[tuple[float, np.ndarray]]] = {}
+        self._sidecars: dict[str, dict] = {}  # camera frame -> calibration ROS has no model for
+        self.messages = 0
+        self.closed = False
+
+    # -- messages ------------------------------------------------------------------------------------
+
+    def _write(self, topic: str, datatype: str, message: dict, seconds: float) -> None:
+        if self.closed:
+            raise SettingsError(f"{self.path}: the recording is closed")
+        schema = self._schemas.get(datatype)
+        if schema is None:
+            schema = self._schemas[datatype] = self._writer.register_msgdef(datatype, msgdefs.msgdef(datatype))
+        t = ros2.stamp_ns(seconds)
+        self._writer.write_message(topic, schema, message, log_time=t, publish_time=t, sequence=self.messages)
+        self.messages += 1
+
+    def add_pose(self, frame: str, frame_to_world: np.ndarray, seconds: float) -> None:
+        """Record ``frame``'s pose in the world frame at ``seconds`` ([4, 4] frame-to-world, metres)."""
+        m = np.asarray(frame_to_world, np.float64)
+        if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+            raise SettingsError(f"pose of {frame}: needs a finite 4x4 matrix")
+        poses = self._poses.setdefault(str(frame), [])
+        if not any(t == seconds for t, _ in poses):  # one transform per sensor per stamp
+            poses.append((float(seconds), m.copy()))
+
+    def add_scan(self, points: np.ndarray, seconds: float, sensor: str = "lidar",
+                 sensor_to_world: np.ndarray | None = None, frame_id: str | None = None) -> str:
+        """One PointCloud2 on ``/<sensor>/points``.
+
+        Args:
+            points: [N] structured array (``warp_rt.sensors.lidar.POINT_DTYPE`` or any scalar fields).
+            seconds: the scan's start time [s] (header.stamp and the log time).
+            sensor: the sensor's prim path or name (topic and frame name).
+            sensor_to_world: [4, 4] the sensor's pose [m] at the scan's start, for TF; None: no TF.
+            frame_id: the cloud's frame (default: the sensor's; ``"world"`` for world-frame points).
+
+        Returns:
+            The topic written.
+        """
+        name = ros2.frame_name(sensor)
+        topic = f"/{name}/points"
+        self._write(topic, msgdefs.POINT_CLOUD2, ros2.point_cloud2(points, seconds, frame_id or name), seconds)
+        if sensor_to_world is not None:
+            self.add_pose(name, sensor_to_world, seconds)
+        return topic
+
+    def add_capture(self, rgb: np.ndarray, seconds: float, camera: str = "camera", calibration: dict | None = None,
+                    depth: np.ndarray | None = None, camera_to_world: np.ndarray | None = None) -> list[str]:
+        """One camera capture: the image, its CameraInfo, optionally the depth image, and the camera's pose.
+
+        Args:
+            rgb: [H, W, 3] uint8 display-ready RGB (``rgb8``).
+            seconds: capture time [s].
+            camera: the camera's prim path or name.
+            calibration: the ``camera.json`` dict (``warp_rt.camera.lens.calibration``); a lens ROS has no
+                model for (f-theta, thin prism) gets no CameraInfo: its calibration is written as
+                ``<stem>.camera.json`` beside the recording on close, with one warning.
+            depth: [H, W] float32 depth [m] along the optical axis (REP 118; +Inf: no hit), or None.
+            camera_to_world: [4, 4] pose of the optical frame (OpenCV axes) [m], for TF; None: no TF.
+
+        Returns:
+            The topics written.
+        """
+        name = ros2.frame_name(camera)
+        frame = name + ros2.OPTICAL_SUFFIX
+        topics = [f"/{name}/image_raw"]
+        self._write(topics[0], msgdefs.IMAGE, ros2.image(rgb, seconds, frame), seconds)
+        info = ros2.camera_info(calibration, seconds, frame) if calibration is not None else None
+        if calibration is not None and info is None and frame not in self._sidecars:
+            self._sidecars[frame] = calibration
+            _LOG.warning("%s: the %s lens has no ROS camera model: no CameraInfo in %s; its calibration is in %s",
+                         camera, calibration.get("model"), self.path, self._sidecar_path(frame))
+        if info is not None:
+            topics.append(f"/{name}/camera_info")
+            self._write(topics[-1], msgdefs.CAMERA_INFO, info, seconds)
+        if depth is not None:
+            topics.append(f"/{name}/depth/image_raw")
+            self._write(topics[-1], msgdefs.IMAGE, ros2.image(np.asarray(depth, np.float32), seconds, frame), seconds)
+            if info is not None:
+                topics.append(f"/{name}/depth/camera_info")
+                self._write(topics[-1], msgdefs.CAMERA_INFO, info, seconds)
+        if camera_to_world is not None:
+            self.add_pose(frame, camera_to_world, seconds)
+        return topics
+
+    # -- closing -------------------------------------------------------------------------------------
+
+    def _sidecar_path(self, frame: str) -> str:
+        stem = os.path.splitext(self.path)[0]
+        first = next(iter(self._sidecars), frame)
+        return f"{stem}.camera.json" if frame == first else f"{stem}.{frame}.camera.json"
+
+    def _write_transforms(self) -> None:
+        static, moving = [], []
+        for frame, poses in self._poses.items():
+            poses.sort(key=lambda p: p[0])
+            if all(np.array_equal(poses[0][1], m) for _, m in poses[1:]):
+                static.append(ros2.transform(poses[0][1], poses[0][0], self.world_frame, frame))
+            else:
+                moving.extend((t, ros2.transform(m, t, self.world_frame, frame)) for t, m in poses)
+        if static:
+            first = min(p[0][0] for p in self._poses.values())
+            self._write("/tf_static", msgdefs.TF_MESSAGE, {"transforms": static}, first)
+        by_stamp: dict[float, list] = {}
+        for t, tf in moving:
+            by_stamp.setdefault(t, []).append(tf)
+        for t in sorted(by_stamp):
+            self._write("/tf", msgdefs.TF_MESSAGE, {"transforms": by_stamp[t]}, t)
+
+    def close(self) -> str:
+        """Write the transforms and the MCAP summary, and move the file onto ``path``; returns ``path``."""
+        if self.closed:
+            return self.path
+        try:
+            self._write_transforms()
+            self._writer.finish()
+            self._file.close()
+        except BaseException as err:
+            self.abort(err)
+            raise
+        self.closed = True
+        self._atomic.__exit__(None, None, None)
+        if self._sidecars:
+            from ..camera.lens import write_camera_json
+
+            for frame, calib in self._sidecars.items():
+                write_camera_json(calib, self._sidecar_path(frame).removesuffix(".camera.json") + ".mcap")
+        return self.path
+
+    def abort(self, err: BaseException | None = None) -> None:
+        """Discard the recording: the temporary file is removed, ``path`` is left as it was."""
+        if self.closed:
+            return
+        self.closed = True
+        self._file.close()
+        err = err if err is not None else RuntimeError("recording aborted")
+        try:
+            self._atomic.__exit__(type(err), err, err.__traceback__)
+        except BaseException as raised:  # the generator re-raises what it was given
+            if raised is not err:
+                raise
+
+    def __enter__(self) -> "McapRecorder":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc is None:
+            self.close()
+        else:
+            self.abort(exc)
