@@ -91,7 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("render", help="render a stage to EXR (beauty + ground-truth AOVs)")
     r.add_argument("stage", help="USD stage (.usd, .usda, .usdc, .usdz)")
-    r.add_argument("-o", "--output", required=True, help="output EXR path")
+    r.add_argument("-o", "--output", required=True,
+                   help="output .exr, or .mcap (a ROS 2 recording: Image, CameraInfo, depth, TF; see docs/robotics.md)")
     r.add_argument("--camera", help="camera prim path (default: the first camera, else automatic)")
     r.add_argument("--width", type=_positive_int, help="image width [px] (default: RenderSettings, else 640)")
     r.add_argument("--height", type=_positive_int, help="image height [px] (default: RenderSettings, else 480)")
@@ -271,9 +272,12 @@ def cmd_render(args) -> int:
     from . import load_stage, render
     from .features import compute_features
 
+    from .io import output_format
+
     settings = render_settings(args)
-    if not args.output.lower().endswith(".exr"):
-        raise WarpRtError(f"-o {args.output}: the output must be an .exr file")
+    fmt = output_format("render", args.output)
+    if fmt != "exr" and (args.tile is not None or args.keep_partial):
+        raise WarpRtError(f"-o {args.output}: --tile and --keep-partial write EXR files only")
     if args.tile is not None:
         from .tiles import check_tiled_settings
 
@@ -303,10 +307,17 @@ def cmd_render(args) -> int:
             return 0
         film = render(scene, settings)
     elapsed = time.perf_counter() - start
-    from .exr import write_exr
+    if fmt == "mcap":
+        from .io import McapRecorder
+        from .io.capture import film_seconds, record_film
 
-    write_exr(film, args.output, half=not args.float)
-    if "calibration" in film.metadata:  # OpenCV K, dist_coeffs, world_to_camera (perspective cameras)
+        with McapRecorder(args.output) as rec:
+            record_film(rec, film, film_seconds(film, scene.metrics.time_codes_per_second), args.exposure)
+    else:
+        from .exr import write_exr
+
+        write_exr(film, args.output, half=not args.float)
+    if "calibration" in film.metadata and fmt == "exr":  # OpenCV K, dist_coeffs, world_to_camera (perspective cameras)
         from .camera.lens import write_camera_json
 
         write_camera_json(film.metadata["calibration"], args.output)

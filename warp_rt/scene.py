@@ -393,6 +393,7 @@ class Camera:
 class StageMetrics:
     meters_per_unit: float = 0.01
     up_axis: str = "Y"
+    time_codes_per_second: float = 24.0  # the stage's clock (stamps of recordings: time code / this)
 
 
 @dataclass

@@ -105,7 +105,10 @@ def render_item(job: Job, index: int, out_dir: str, values: dict | None = None, 
     annotations = annotate(scene, film, model, run_settings)
     ctx = ItemContext(out_dir, frame_name(index, frame_padding(job)), item, film, scene, model, camera, annotations)
     if job.lidar:
-        ctx.sensors["lidar"] = scan_lidar(job, item, scene, threads)
+        result = scan_lidar(job, item, scene, threads)
+        ctx.sensors["lidar"] = result.points
+        ctx.sensors["lidar_scan"] = result  # the ScanResult (pose, stamp) for the mcap and kitti writers
+        ctx.sensors["lidar_config"] = job.lidar  # its [lidar] table (sensor prim, frame)
     files: list[str] = []
     for name in job.output.writers:
         files.extend(WRITERS[name].write_item(ctx))
@@ -123,14 +126,14 @@ def render_item(job: Job, index: int, out_dir: str, values: dict | None = None, 
 
 
 def scan_lidar(job: Job, item, scene, threads: int | None = None):
-    """The item's lidar cloud (a structured array): the job's [lidar] sensor at the item's time, item seed."""
-    from ..sensors.lidar import LidarSettings, scan
+    """The item's lidar scan (a ScanResult): the job's [lidar] sensor at the item's time, item seed."""
+    from ..sensors.lidar import LidarSettings, scan_frame
 
     cfg = job.lidar
     settings = LidarSettings(preset=cfg.get("preset"), returns=cfg["returns"], noise=cfg["noise"],
                              intensity=cfg["intensity"], seed=item.item_seed, frame=cfg["frame"],
                              time=item.time_code, threads=threads)
-    return scan(scene, cfg["sensor"], settings)
+    return scan_frame(scene, cfg["sensor"], settings)
 
 
 def one_line(err: BaseException) -> str:

@@ -65,6 +65,7 @@ class McapRecorder:
         self._sidecars: dict[str, dict] = {}  # camera frame -> calibration ROS has no model for
         self.messages = 0
         self.closed = False
+        self.sidecar_paths: list[str] = []  # camera.json files written beside on close
 
     # -- messages ------------------------------------------------------------------------------------
 
@@ -188,7 +189,9 @@ class McapRecorder:
             from ..camera.lens import write_camera_json
 
             for frame, calib in self._sidecars.items():
-                write_camera_json(calib, self._sidecar_path(frame).removesuffix(".camera.json") + ".mcap")
+                sidecar = self._sidecar_path(frame)
+                write_camera_json(calib, sidecar.removesuffix(".camera.json") + ".mcap")
+                self.sidecar_paths.append(sidecar)
         return self.path
 
     def abort(self, err: BaseException | None = None) -> None:

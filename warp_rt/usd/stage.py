@@ -185,6 +185,7 @@ def read_metrics(stage: Usd.Stage) -> StageMetrics:
     return StageMetrics(
         meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)),
         up_axis=str(UsdGeom.GetStageUpAxis(stage)),
+        time_codes_per_second=float(stage.GetTimeCodesPerSecond()) or 24.0,
     )
 
 

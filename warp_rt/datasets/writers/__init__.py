@@ -109,11 +109,15 @@ def sha256(path: str) -> str:
 def _register_builtin() -> None:
     from .basic import BasicWriter
     from .coco import CocoWriter
+    from .kitti import KittiWriter
     from .lidar_ply import LidarPlyWriter
+    from .mcap_writer import McapWriter
 
     register_writer("basic", BasicWriter())
     register_writer("coco", CocoWriter())
     register_writer("lidar_ply", LidarPlyWriter())
+    register_writer("mcap", McapWriter())  # ROS 2 recording per item (warp_rt.io)
+    register_writer("kitti", KittiWriter())  # KITTI object layout (warp_rt.io.kitti)
 
 
 _register_builtin()
