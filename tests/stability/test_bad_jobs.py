@@ -18,7 +18,7 @@ CASES = {
                                 "prim /World/Gone: no such prim"),
     "light randomizer on a cube": (JOB_TOML.replace('prims = ["/World/Light"]', 'prims = ["/World/Box"]'),
                                    "not a UsdLux light"),
-    "unknown writer": (JOB_TOML.replace('"basic", "coco"', '"basic", "kitti"'), "unknown writer 'kitti'"),
+    "unknown writer": (JOB_TOML.replace('"basic", "coco"', '"basic", "kitty"'), "unknown writer 'kitty'"),
     "bad range": (JOB_TOML.replace("intensity = [20, 80]", "intensity = [80, 20]"), "intensity must be [lo, hi]"),
     "unknown randomizer key": (JOB_TOML.replace("translate = 0.3", "translation = 0.3"), "unknown key 'translation'"),
     "no camera at all": (JOB_TOML.replace('cameras = ["/World/Camera", "/World/Side"]', "cameras = []"),
