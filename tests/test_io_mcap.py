@@ -331,3 +331,17 @@ def test_mcap_has_its_summary(tmp_path):
     assert summary is not None and summary.statistics.message_count == 4  # 3 clouds + 1 /tf_static
     assert sorted(c.topic for c in summary.channels.values()) == ["/L/points", "/tf_static"]
     assert summary.chunk_indexes
+
+
+def test_importing_warp_rt_io_loads_no_encoder():
+    """``import warp_rt.io`` stays light: mcap, mcap_ros2, scipy and pxr load only when a recorder is made."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys, warp_rt.io; print(sorted({m.split('.')[0] for m in sys.modules} & "
+            "{'mcap', 'mcap_ros2', 'scipy', 'pxr', 'warp'}))")
+    out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                         capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "[]"
