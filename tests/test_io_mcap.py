@@ -345,3 +345,28 @@ def test_importing_warp_rt_io_loads_no_encoder():
                          capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip() == "[]"
+
+
+def test_render_time_range_records_a_sequence(tmp_path, capsys):
+    """render --time 0:2 -o seq.mcap: three captures stamped 0, 1/24, 2/24 s, each the image a single
+    render at that time code records; a static camera: one /tf_static transform.  A range with -o .exr
+    is one line."""
+    stage = tmp_path / "s.usda"
+    stage.write_text(stage_text().replace('double3 xformOp:translate = (-1.5, 0.0, 0.0)',
+                                          'double3 xformOp:translate.timeSamples = {0: (-1.5, 0, 0), 2: (1.5, 0, 0)}'))
+    args = ["render", str(stage), "--width", "16", "--height", "12", "--spp", "1", "--integrator", "raycast"]
+    assert main([*args, "--time", "0:2", "-o", str(tmp_path / "seq.mcap")]) == 0
+    assert main([*args, "--time", "1", "-o", str(tmp_path / "one.mcap")]) == 0
+    seq = read_bag(tmp_path / "seq.mcap")
+    images = [m for topic, _, _, m in seq if topic == "/Camera/image_raw"]
+    assert [seconds(m.header.stamp) for m in images] == pytest.approx([0.0, 1 / 24, 2 / 24], abs=1e-9)
+    (one,) = [m for topic, _, _, m in read_bag(tmp_path / "one.mcap") if topic == "/Camera/image_raw"]
+    np.testing.assert_array_equal(np.asarray(images[1].data), np.asarray(one.data))
+    assert not np.array_equal(np.asarray(images[0].data), np.asarray(images[2].data))  # the box moved
+    assert [topic for topic, *_ in seq].count("/tf_static") == 1 and "/tf" not in [topic for topic, *_ in seq]
+    capsys.readouterr()
+    assert main([*args, "--time", "0:2", "-o", str(tmp_path / "seq.exr")]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "warp-rt: error: --time 0:2: a sequence is written to one -o NAME.mcap"
+    assert main([*args, "--time", "2:0", "-o", str(tmp_path / "bad.mcap")]) == 2
+    assert "END >= START" in capsys.readouterr().err

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 import time
 from enum import Enum
@@ -75,6 +76,22 @@ def _add_subdiv_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _time_or_range(text: str) -> float | tuple[float, ...]:
+    """``--time`` of render: a time code, or START:END[:STEP] -> the tuple of time codes of the sequence."""
+    parts = text.split(":")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a time code or START:END[:STEP], got {text!r}") from None
+    if len(values) == 1:
+        return values[0]
+    start, end, step = (values + [1.0])[:3] if len(values) in (2, 3) else (0.0, -1.0, 0.0)
+    if not (len(values) in (2, 3) and step > 0 and end >= start and all(map(math.isfinite, values))):
+        raise argparse.ArgumentTypeError(f"expected START:END[:STEP] with END >= START and STEP > 0, got {text!r}")
+    count = int(math.floor((end - start) / step + 1e-9)) + 1
+    return tuple(start + k * step for k in range(count))
+
+
 def _exposure(text: str) -> float | str:
     if text == "auto":
         return text
@@ -105,7 +122,9 @@ def build_parser() -> argparse.ArgumentParser:
     _setting_option(r, "--max-depth", "max_depth", "path segments from the camera, as Mitsuba", type=_positive_int)
     _setting_option(r, "--seed", "seed", "random seed", type=_positive_int)
     r.add_argument("--aov", default="all", help=f"comma list of AOVs, 'all' or 'none' ({', '.join(AOV_NAMES)})")
-    r.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
+    r.add_argument("--time", type=_time_or_range, default=None, metavar="T|START:END[:STEP]",
+                   help="USD time code (default: the stage's default time); a range renders a sequence "
+                        "(time codes START, START+STEP, ... <= END; STEP default 1) into one -o NAME.mcap")
     _add_subdiv_option(r)
     r.add_argument("--png", help="also write an sRGB PNG preview here")
     r.add_argument("--exposure", type=_exposure, default=0.0,
@@ -278,11 +297,14 @@ def cmd_render(args) -> int:
     fmt = output_format("render", args.output)
     if fmt != "exr" and (args.tile is not None or args.keep_partial):
         raise WarpRtError(f"-o {args.output}: --tile and --keep-partial write EXR files only")
+    times = args.time if isinstance(args.time, tuple) else (args.time,)
+    if len(times) > 1 and fmt != "mcap":
+        raise WarpRtError(f"--time {times[0]:g}:{times[-1]:g}: a sequence is written to one -o NAME.mcap")
     if args.tile is not None:
         from .tiles import check_tiled_settings
 
         check_tiled_settings(settings, args.tile, args.png)
-    scene = load_stage(args.stage, time=args.time, subdiv_level=settings.subdiv_level,
+    scene = load_stage(args.stage, time=times[0], subdiv_level=settings.subdiv_level,
                        options=options_from_args(args))
     _print_warnings(scene)
     if args.verbose:
@@ -311,8 +333,14 @@ def cmd_render(args) -> int:
         from .io import McapRecorder
         from .io.capture import film_seconds, record_film
 
-        with McapRecorder(args.output) as rec:
+        with McapRecorder(args.output) as rec:  # a sequence: each time code's stage and render, in turn
             record_film(rec, film, film_seconds(film, scene.metrics.time_codes_per_second), args.exposure)
+            for code in times[1:]:
+                later = load_stage(args.stage, time=code, subdiv_level=settings.subdiv_level,
+                                   options=options_from_args(args))
+                later_film = render(later, settings)
+                record_film(rec, later_film, film_seconds(later_film, later.metrics.time_codes_per_second),
+                            args.exposure)
     else:
         from .exr import write_exr
 
@@ -331,7 +359,8 @@ def cmd_render(args) -> int:
         write_png(film, args.png, exposure=args.exposure)
     spp = int(film.metadata.get("samplesTaken", settings.spp))
     extra = f", est. error {film.metadata['relativeError']:.2%}" if "relativeError" in film.metadata else ""
-    print(f"wrote {args.output} ({film.width}x{film.height}, {spp} spp, {elapsed:.2f} s{extra})")
+    frames = f", {len(times)} frames" if len(times) > 1 else ""
+    print(f"wrote {args.output} ({film.width}x{film.height}{frames}, {spp} spp, {elapsed:.2f} s{extra})")
     return 0
 
 
