@@ -333,9 +333,9 @@ def cmd_render(args) -> int:
         from .io import McapRecorder
         from .io.capture import film_seconds, record_film
 
-        with McapRecorder(args.output) as rec:  # a sequence: each time code's stage and render, in turn
+        with McapRecorder(args.output) as rec, log_progress() if args.log_progress else nullcontext():
             record_film(rec, film, film_seconds(film, scene.metrics.time_codes_per_second), args.exposure)
-            for code in times[1:]:
+            for code in times[1:]:  # a sequence: each time code's stage and render, in turn
                 later = load_stage(args.stage, time=code, subdiv_level=settings.subdiv_level,
                                    options=options_from_args(args))
                 later_film = render(later, settings)

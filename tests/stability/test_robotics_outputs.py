@@ -93,3 +93,45 @@ def test_kitti_writer_refuses_a_fisheye_camera(tmp_path):
                                             r"\(opencvFisheye\)") as err:
         render_item(job, 0, str(tmp_path / "out"))
     assert "\n" not in str(err.value)
+
+
+def test_signal_mid_sequence_leaves_no_recording(tmp_path):
+    """SIGINT while `render --time 0:500 -o seq.mcap` renders its second frame (the first one already in
+    the open recording): exit 130 with one line, and neither seq.mcap nor a temporary is left."""
+    import os
+    import re
+    import signal
+    import subprocess
+    import sys
+
+    from stability.test_interruption import _Lines
+
+    stage = tmp_path / "s.usda"
+    stage.write_text(stage_text().replace('double3 xformOp:translate = (-1.5, 0.0, 0.0)',
+                                          'double3 xformOp:translate.timeSamples = {0: (-1.5, 0, 0), 500: (1.5, 0, 0)}'))
+    out = tmp_path / "seq.mcap"
+    cmd = [sys.executable, "-m", "warp_rt.cli", "render", str(stage), "--width", "48", "--height", "32",
+           "--integrator", "path", "--spp", "64", "--time", "0:500", "--log-progress", "-o", str(out)]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                            env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    reader = _Lines(proc.stderr)
+    try:
+        last = -1
+        while True:
+            line = reader.line()
+            assert line is not None, "the sequence ended before its second frame"
+            m = re.match(r"warp-rt: progress: (\d+) of", line)
+            if m is None:
+                continue
+            if int(m.group(1)) < last:  # a new frame's render began: frame 0 is in the recording
+                break
+            last = int(m.group(1))
+        proc.send_signal(signal.SIGINT)
+        rest = [x for x in reader.rest() if not x.startswith("warp-rt: progress:")]
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, rest
+    assert len(rest) == 1 and rest[0].startswith("warp-rt: interrupted"), rest
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.usda"]  # no recording, no temporary
