@@ -370,3 +370,22 @@ def test_render_time_range_records_a_sequence(tmp_path, capsys):
     assert err.strip() == "warp-rt: error: --time 0:2: a sequence is written to one -o NAME.mcap"
     assert main([*args, "--time", "2:0", "-o", str(tmp_path / "bad.mcap")]) == 2
     assert "END >= START" in capsys.readouterr().err
+
+
+def test_tf_static_is_latched_for_ros2_bag_play(tmp_path):
+    """/tf_static's channel carries rosbag2's offered_qos_profiles: reliable, transient local, keep last 1
+    (as rosbags parses them); the cloud's channel has the defaults."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import QosDurability, QosHistory, QosReliability
+
+    from warp_rt.io import McapRecorder
+    from warp_rt.sensors.lidar import POINT_DTYPE
+
+    with McapRecorder(tmp_path / "q.mcap") as rec:
+        rec.add_scan(np.zeros(2, POINT_DTYPE), 0.0, "/L", np.eye(4))
+    with AnyReader([tmp_path / "q.mcap"]) as reader:
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    (static,) = qos["/tf_static"]
+    assert static.durability == QosDurability.TRANSIENT_LOCAL and static.reliability == QosReliability.RELIABLE
+    assert static.history == QosHistory.KEEP_LAST and static.depth == 1
+    assert qos["/L/points"] == []

@@ -31,6 +31,13 @@ from . import msgdefs, ros2
 
 _LOG = logging.getLogger("warp_rt")
 
+#: rosbag2's channel metadata for /tf_static: the QoS tf2's static broadcaster offers (keep last 1, reliable,
+#: transient local; rmw enum values), so that ``ros2 bag play`` latches the static transforms for late subscribers.
+_INFINITE = "{sec: 2147483647, nsec: 4294967295}"
+TF_STATIC_QOS = (f"- history: 1\n  depth: 1\n  reliability: 1\n  durability: 1\n  deadline: {_INFINITE}\n"
+                 f"  lifespan: {_INFINITE}\n  liveliness: 1\n  liveliness_lease_duration: {_INFINITE}\n"
+                 "  avoid_ros_namespace_conventions: false\n")
+
 
 class McapRecorder:
     """A ROS 2 recording being written (see the module docstring).
@@ -75,9 +82,20 @@ class McapRecorder:
         schema = self._schemas.get(datatype)
         if schema is None:
             schema = self._schemas[datatype] = self._writer.register_msgdef(datatype, msgdefs.msgdef(datatype))
+        if topic == "/tf_static":
+            self._register_latched(topic, schema)
         t = ros2.stamp_ns(seconds)
         self._writer.write_message(topic, schema, message, log_time=t, publish_time=t, sequence=self.messages)
         self.messages += 1
+
+    def _register_latched(self, topic: str, schema) -> None:
+        """Register ``topic``'s channel with :data:`TF_STATIC_QOS` (mcap-ros2-support's Writer registers channels
+        without metadata; its inner mcap Writer takes them).  Skipped if that Writer's layout is not the known one."""
+        inner, channels = getattr(self._writer, "_writer", None), getattr(self._writer, "_channel_ids", None)
+        if topic in (channels or {}) or not hasattr(inner, "register_channel") or not isinstance(channels, dict):
+            return
+        channels[topic] = inner.register_channel(topic=topic, message_encoding="cdr", schema_id=schema.id,
+                                                 metadata={"offered_qos_profiles": TF_STATIC_QOS})
 
     def add_pose(self, frame: str, frame_to_world: np.ndarray, seconds: float) -> None:
         """Record ``frame``'s pose in the world frame at ``seconds`` ([4, 4] frame-to-world, metres)."""
