@@ -389,3 +389,29 @@ def test_tf_static_is_latched_for_ros2_bag_play(tmp_path):
     assert static.durability == QosDurability.TRANSIENT_LOCAL and static.reliability == QosReliability.RELIABLE
     assert static.history == QosHistory.KEEP_LAST and static.depth == 1
     assert qos["/L/points"] == []
+
+
+def test_dataset_sequence_recording_merges_the_items(tmp_path):
+    """mcap_sequence: each item's ros2_NNNN.mcap, and ros2_sequence.mcap with every item's messages by stamp
+    (byte-equal images); the camera moves between the items' time codes, so its pose is on /tf per stamp."""
+    from warp_rt.datasets import job_from_dict, run_job
+
+    stage = tmp_path / "s.usda"
+    stage.write_text(stage_text().replace('double3 xformOp:translate = (0, 0, 10)',
+                                          'double3 xformOp:translate.timeSamples = {0: (0, 0, 10), 2: (0.5, 0, 10)}', 1))
+    job = job_from_dict({"stages": [str(stage)], "cameras": ["/World/Camera"], "time_codes": [2, 0],
+                         "render": {"width": 16, "height": 12, "integrator": "raycast"},
+                         "output": {"writers": ["mcap_sequence"], "preview_items": 0}},
+                        source="test", base_dir=str(tmp_path))
+    out = tmp_path / "out"
+    run_job(job, str(out), backend="local", workers=1)
+    seq = read_bag(out / "ros2_sequence.mcap")
+    images = [m for topic, _, _, m in seq if topic == "/Camera/image_raw"]
+    assert [seconds(m.header.stamp) for m in images] == pytest.approx([0.0, 2 / 24], abs=1e-9)
+    for k, msg in zip((1, 0), images):  # item 0 is time code 2, item 1 time code 0
+        (item,) = [m for topic, _, _, m in read_bag(out / f"ros2_{k:04d}.mcap") if topic == "/Camera/image_raw"]
+        np.testing.assert_array_equal(np.asarray(msg.data), np.asarray(item.data))
+    tfs = [m.transforms for topic, _, _, m in seq if topic == "/tf"]
+    assert "/tf_static" not in [topic for topic, *_ in seq] and len(tfs) == 2
+    xs = [tf_matrix(t[0])[0, 3] for t in tfs]
+    assert xs == pytest.approx([0.0, 0.5], abs=1e-12)

@@ -33,6 +33,8 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   fraction outside [0, 1] or a non-finite 3D box;
 * the lidar scan (``check_lidar``: a small lidar at the origin with divergence and dual returns) gives
   non-finite points, negative intensity, ranges beyond its maximum, or a cloud that depends on threads;
+* the MCAP recording of the raycast film and a lidar scan (``check_recording``, warp_rt.io), decoded
+  with rosbags, does not give back the cloud's bytes, the image's pixels or camera.json's K;
 * a scene flattened into one world-space BVH (``SceneData.geom.flat_mesh``) answers random rays
   differently from the two-level traversal (``check_flat_traversal``: hit or miss on more than 1%
   of the rays, or t off by more than 1e-3 relative on more than 1% of the common hits);
@@ -731,6 +733,46 @@ def check_lidar(scene) -> list[str]:
     return problems
 
 
+def check_recording(scene, film, folder: str) -> list[str]:
+    """Record the raycast film and a fuzz-lidar scan with warp_rt.io.McapRecorder, decode the file with rosbags
+    (an independent reader): the cloud's bytes, the image's pixels and the CameraInfo's K must come back."""
+    from pathlib import Path
+
+    import numpy as np
+    from rosbags.highlevel import AnyReader
+
+    from warp_rt.io import McapRecorder
+    from warp_rt.io.capture import record_film
+    from warp_rt.io.ros2 import packed_little_endian
+    from warp_rt.png import to_srgb8
+    from warp_rt.sensors.lidar import LidarSettings, LidarSpec, scan_frame
+
+    spec = LidarSpec(name="fuzz", pattern="rotating",
+                     pattern_params={"elevation_deg": LIDAR_ELEVATIONS, "columns": LIDAR_COLUMNS, "rate_hz": 10.0},
+                     min_range_m=1e-3, max_range_m=1e4).validate()
+    result = scan_frame(scene, np.eye(4), LidarSettings(spec=spec, seed=1, threads=1))
+    path = Path(folder) / "fuzz.mcap"
+    with McapRecorder(path) as rec:
+        rec.add_scan(result.points, result.stamp_seconds, "fuzz_lidar", result.sensor_to_world)
+        record_film(rec, film, 0.0)
+    problems = []
+    with AnyReader([path]) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            data = np.asarray(msg.data, np.uint8).tobytes() if hasattr(msg, "data") else b""
+            if conn.topic == "/fuzz_lidar/points" and data != packed_little_endian(result.points).tobytes():
+                problems.append("recording: the decoded cloud differs from the scan")
+            if conn.topic.endswith("/image_raw") and "depth" not in conn.topic and \
+                    data != to_srgb8(np.asarray(film.beauty)).tobytes():
+                problems.append("recording: the decoded image differs from the film")
+            calib = film.metadata.get("calibration")
+            if conn.msgtype == "sensor_msgs/msg/CameraInfo" and calib is not None and \
+                    not np.array_equal(np.asarray(msg.k), np.asarray(calib["K"], np.float64).ravel()):
+                problems.append("recording: CameraInfo K differs from camera.json")
+    path.unlink()
+    return problems
+
+
 def check_flat_traversal(scene) -> list[str]:
     """Random rays through the scene's box with its flattened BVH on and off (when it has one)."""
     import numpy as np
@@ -810,6 +852,7 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
         return {"status": "finding", "message": f"accepted a stage with mistake {spec['mistake'][0]}"}
     problems = []
     refused = []
+    raycast_film = None
     for integrator in INTEGRATORS:
         knobs = spec.get("render", {"max_depth": RENDER_MAX_DEPTH, "spp": RENDER_SPP})
         settings = RenderSettings(width=RENDER_WIDTH, height=RENDER_HEIGHT, integrator=integrator, threads=1,
@@ -823,6 +866,8 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
             return {"status": "finding", "message": f"render({integrator}) raised {type(err).__name__}: {err}",
                     "traceback": traceback.format_exc()}
         problems += check_film(film, integrator)
+        if integrator == "raycast":
+            raycast_film = film
         if integrator == "raycast" and not problems:
             try:
                 problems += check_annotations(scene, film, settings)
@@ -855,6 +900,14 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
     except Exception as err:  # noqa: BLE001
         return {"status": "finding", "message": f"lidar scan raised {type(err).__name__}: {err}",
                 "traceback": traceback.format_exc()}
+    if raycast_film is not None and not problems:
+        try:
+            problems += check_recording(scene, raycast_film, os.path.dirname(os.path.abspath(path)))
+        except WarpRtError as err:
+            refused.append(f"recording: {err}")
+        except Exception as err:  # noqa: BLE001
+            return {"status": "finding", "message": f"MCAP recording raised {type(err).__name__}: {err}",
+                    "traceback": traceback.format_exc()}
     if problems:
         return {"status": "finding", "message": "; ".join(problems)}
     return {"status": "refused" if refused else "ok", "message": "; ".join(refused),

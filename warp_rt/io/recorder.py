@@ -76,7 +76,7 @@ class McapRecorder:
 
     # -- messages ------------------------------------------------------------------------------------
 
-    def _write(self, topic: str, datatype: str, message: dict, seconds: float) -> None:
+    def _write(self, topic: str, datatype: str, message, seconds: float, log_ns: int | None = None) -> None:
         if self.closed:
             raise SettingsError(f"{self.path}: the recording is closed")
         schema = self._schemas.get(datatype)
@@ -84,7 +84,7 @@ class McapRecorder:
             schema = self._schemas[datatype] = self._writer.register_msgdef(datatype, msgdefs.msgdef(datatype))
         if topic == "/tf_static":
             self._register_latched(topic, schema)
-        t = ros2.stamp_ns(seconds)
+        t = ros2.stamp_ns(seconds) if log_ns is None else int(log_ns)
         self._writer.write_message(topic, schema, message, log_time=t, publish_time=t, sequence=self.messages)
         self.messages += 1
 
@@ -233,3 +233,32 @@ class McapRecorder:
             self.close()
         else:
             self.abort(exc)
+
+
+def merge_recordings(paths: list[str], out_path: str) -> str:
+    """One recording of several (a dataset sequence): every message by log time, re-encoded from its decoded
+    form; the transforms are gathered again, so a frame whose pose never changes across the recordings gets
+    one ``/tf_static`` transform and a moving one a ``/tf`` transform per stamp.  Returns ``out_path``."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from scipy.spatial.transform import Rotation
+
+    messages = []
+    for k, path in enumerate(paths):
+        with open(path, "rb") as f:
+            for schema, channel, msg, decoded in make_reader(f, decoder_factories=[DecoderFactory()]
+                                                             ).iter_decoded_messages():
+                messages.append((msg.log_time, k, msg.sequence, channel.topic, schema.name, decoded))
+    messages.sort(key=lambda m: m[:3])
+    with McapRecorder(out_path) as rec:
+        for log_ns, _, _, topic, datatype, decoded in messages:
+            if datatype != msgdefs.TF_MESSAGE:
+                rec._write(topic, datatype, decoded, 0.0, log_ns=log_ns)
+                continue
+            for tf in decoded.transforms:
+                m = np.eye(4)
+                q, t = tf.transform.rotation, tf.transform.translation
+                m[:3, :3] = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
+                m[:3, 3] = (t.x, t.y, t.z)
+                rec.add_pose(tf.child_frame_id, m, tf.header.stamp.sec + tf.header.stamp.nanosec * 1e-9)
+    return out_path

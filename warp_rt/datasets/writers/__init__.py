@@ -111,12 +111,13 @@ def _register_builtin() -> None:
     from .coco import CocoWriter
     from .kitti import KittiWriter
     from .lidar_ply import LidarPlyWriter
-    from .mcap_writer import McapWriter
+    from .mcap_writer import McapSequenceWriter, McapWriter
 
     register_writer("basic", BasicWriter())
     register_writer("coco", CocoWriter())
     register_writer("lidar_ply", LidarPlyWriter())
     register_writer("mcap", McapWriter())  # ROS 2 recording per item (warp_rt.io)
+    register_writer("mcap_sequence", McapSequenceWriter())  # ... and one of the whole job
     register_writer("kitti", KittiWriter())  # KITTI object layout (warp_rt.io.kitti)
 
 

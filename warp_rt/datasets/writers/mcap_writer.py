@@ -1,4 +1,6 @@
-"""``mcap``: each item as one ROS 2 recording ``ros2_NNNN.mcap`` (warp_rt.io.McapRecorder).
+"""``mcap``: each item as one ROS 2 recording ``ros2_NNNN.mcap`` (warp_rt.io.McapRecorder); ``mcap_sequence``:
+the same files, and when the job ends one ``ros2_sequence.mcap`` holding every finished item's messages by
+stamp (a camera or lidar that moves between items gets ``/tf`` transforms, a fixed one ``/tf_static``).
 
 The camera's Image (rgb8, the sRGB beauty), CameraInfo, 32FC1 depth [m] (distance_to_image_plane, when
 rendered), the lidar's PointCloud2 when the job has a ``[lidar]`` table, and ``/tf_static`` (world ->
@@ -33,3 +35,19 @@ class McapWriter:
 
     def finish(self, out_dir: str, records: list[dict], padding: int) -> list[str]:
         return []
+
+
+class McapSequenceWriter(McapWriter):
+    """``mcap``'s item files, merged into ``ros2_sequence.mcap`` by :meth:`finish`."""
+
+    SEQUENCE = "ros2_sequence.mcap"
+
+    def finish(self, out_dir: str, records: list[dict], padding: int) -> list[str]:
+        from ...io.recorder import merge_recordings
+
+        items = sorted({rel for r in records if r.get("status") == "done" for rel in r.get("files", {})
+                        if rel.startswith("ros2_") and rel.endswith(".mcap") and rel != self.SEQUENCE})
+        if not items:
+            return []
+        merge_recordings([os.path.join(out_dir, rel) for rel in items], os.path.join(out_dir, self.SEQUENCE))
+        return [self.SEQUENCE]
