@@ -112,9 +112,8 @@ def kitti_item(tmp_path_factory):
 def test_kitti_layout_and_calib(kitti_item):
     """The four folders; P2 = [K | 0] with K the pinhole's closed form; Tr_velo_to_cam = the camera's and
     lidar's pxr world transforms (metres), REP 103 lidar axes to KITTI camera axes."""
-    from pxr import Usd, UsdGeom
-
     from datasets_helpers import APERTURE, FOCAL
+    from pxr import Usd, UsdGeom
 
     tmp, stage_path, record = kitti_item
     for rel in ("image_2/000000.png", "velodyne/000000.bin", "calib/000000.txt", "label_2/000000.txt",

@@ -15,9 +15,9 @@ import pytest
 rosbags = pytest.importorskip("rosbags")
 cv2 = pytest.importorskip("cv2")
 
-from datasets_helpers import stage_text  # noqa: E402
+from datasets_helpers import stage_text
 
-from warp_rt.cli import main  # noqa: E402
+from warp_rt.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 LIDAR_STAGE = ROOT / "stages" / "lidar_demo.usda"
@@ -296,16 +296,14 @@ def test_interrupted_recording_leaves_nothing(tmp_path):
     from warp_rt.sensors.lidar import POINT_DTYPE
 
     pts = np.zeros(4, POINT_DTYPE)
-    with pytest.raises(KeyboardInterrupt):
-        with McapRecorder(tmp_path / "a.mcap") as rec:
-            rec.add_scan(pts, 0.0, "/L")
-            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt), McapRecorder(tmp_path / "a.mcap") as rec:
+        rec.add_scan(pts, 0.0, "/L")
+        raise KeyboardInterrupt
     assert list(tmp_path.iterdir()) == []
     (tmp_path / "b.mcap").write_bytes(b"old")
-    with pytest.raises(KeyboardInterrupt):
-        with McapRecorder(tmp_path / "b.mcap") as rec:
-            rec.add_scan(pts, 0.0, "/L")
-            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt), McapRecorder(tmp_path / "b.mcap") as rec:
+        rec.add_scan(pts, 0.0, "/L")
+        raise KeyboardInterrupt
     assert [p.name for p in tmp_path.iterdir()] == ["b.mcap"] and (tmp_path / "b.mcap").read_bytes() == b"old"
     rec = McapRecorder(tmp_path / "b.mcap")
     rec.add_scan(pts, 0.0, "/L")

@@ -13,7 +13,7 @@ import os
 
 from ..errors import SettingsError
 
-__all__ = ["McapRecorder", "OUTPUT_FORMATS", "output_format"]
+__all__ = ["OUTPUT_FORMATS", "McapRecorder", "output_format"]
 
 #: command -> {-o suffix: format}: how ``warp-rt lidar`` and ``warp-rt render`` pick a writer.
 OUTPUT_FORMATS = {

@@ -48,9 +48,8 @@ def velodyne(points: np.ndarray) -> np.ndarray:
 def write_velodyne(path: str | os.PathLike, points: np.ndarray) -> None:
     """Write :func:`velodyne` of ``points`` to ``path`` (raw little-endian float32), atomically."""
     data = velodyne(points).astype("<f4").tobytes()
-    with atomic_write(path) as tmp:
-        with open(tmp, "wb") as f:
-            f.write(data)
+    with atomic_write(path) as tmp, open(tmp, "wb") as f:
+        f.write(data)
 
 
 def read_velodyne(path: str | os.PathLike) -> np.ndarray:

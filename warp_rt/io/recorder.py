@@ -62,7 +62,7 @@ class McapRecorder:
         self._atomic = atomic_write(self.path)
         tmp = self._atomic.__enter__()  # SettingsError for a missing or unwritable folder
         try:
-            self._file = open(tmp, "wb")
+            self._file = open(tmp, "wb")  # noqa: SIM115 - closed by close() / abort()
             self._writer = Writer(self._file)
         except BaseException as err:
             self._atomic.__exit__(type(err), err, err.__traceback__)
@@ -225,7 +225,7 @@ class McapRecorder:
             if raised is not err:
                 raise
 
-    def __enter__(self) -> "McapRecorder":
+    def __enter__(self) -> McapRecorder:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:

@@ -37,7 +37,7 @@ def stamp(seconds: float) -> dict:
     """builtin_interfaces/Time of a time in seconds (nanoseconds rounded to nearest)."""
     if not math.isfinite(seconds):
         raise SettingsError(f"stamp must be a finite time in seconds, got {seconds!r}")
-    ns = int(round(seconds * 1e9))
+    ns = round(seconds * 1e9)
     sec, nanosec = divmod(ns, 1_000_000_000)
     return {"sec": int(sec), "nanosec": int(nanosec)}
 
