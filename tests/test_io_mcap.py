@@ -17,6 +17,7 @@ cv2 = pytest.importorskip("cv2")
 
 from datasets_helpers import stage_text
 
+from warp_rt import SettingsError
 from warp_rt.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -413,3 +414,21 @@ def test_dataset_sequence_recording_merges_the_items(tmp_path):
     assert "/tf_static" not in [topic for topic, *_ in seq] and len(tfs) == 2
     xs = [tf_matrix(t[0])[0, 3] for t in tfs]
     assert xs == pytest.approx([0.0, 0.5], abs=1e-12)
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_every_compression_decodes_to_the_same_cloud(tmp_path, compression):
+    from warp_rt.io import McapRecorder
+    from warp_rt.sensors.lidar import POINT_DTYPE
+
+    pts = np.zeros(500, POINT_DTYPE)
+    pts["x"] = np.linspace(-3, 3, 500)
+    pts["ring"] = np.arange(500) % 16
+    pts["time"] = np.linspace(0, 0.1, 500)
+    with McapRecorder(tmp_path / "c.mcap", compression=compression) as rec:
+        rec.add_scan(pts, 0.0, "/L")
+    (msg,) = [m for topic, _, _, m in read_bag(tmp_path / "c.mcap") if topic == "/L/points"]
+    assert cloud_array(msg).tobytes() == pts.tobytes()
+    with pytest.raises(SettingsError, match="compression 'gzip': expected zstd, lz4 or none"):
+        McapRecorder(tmp_path / "d.mcap", compression="gzip")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.mcap"]

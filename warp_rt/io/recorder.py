@@ -45,12 +45,15 @@ class McapRecorder:
     Args:
         path: the ``.mcap`` file to write (its folder must exist).
         world_frame: the TF parent of every sensor frame.
+        compression: MCAP chunk compression, ``"zstd"`` (default: the smallest files), ``"lz4"`` or ``"none"``
+            (the fastest to write).
 
     Raises:
         SettingsError: the path does not end in ``.mcap`` or cannot be written (names it).
     """
 
-    def __init__(self, path: str | os.PathLike, world_frame: str = ros2.WORLD_FRAME):
+    def __init__(self, path: str | os.PathLike, world_frame: str = ros2.WORLD_FRAME, compression: str = "zstd"):
+        from mcap.writer import CompressionType
         from mcap_ros2.writer import Writer
 
         from ..atomic import atomic_write
@@ -59,11 +62,14 @@ class McapRecorder:
         if not self.path.lower().endswith(".mcap"):
             raise SettingsError(f"{self.path}: a ROS 2 recording must end in .mcap")
         self.world_frame = str(world_frame)
+        kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+        if compression not in kinds:
+            raise SettingsError(f"{self.path}: compression {compression!r}: expected zstd, lz4 or none")
         self._atomic = atomic_write(self.path)
         tmp = self._atomic.__enter__()  # SettingsError for a missing or unwritable folder
         try:
             self._file = open(tmp, "wb")  # noqa: SIM115 - closed by close() / abort()
-            self._writer = Writer(self._file)
+            self._writer = Writer(self._file, compression=kinds[compression])
         except BaseException as err:
             self._atomic.__exit__(type(err), err, err.__traceback__)
             raise
