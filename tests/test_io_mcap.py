@@ -432,3 +432,37 @@ def test_every_compression_decodes_to_the_same_cloud(tmp_path, compression):
     with pytest.raises(SettingsError, match="compression 'gzip': expected zstd, lz4 or none"):
         McapRecorder(tmp_path / "d.mcap", compression="gzip")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.mcap"]
+
+
+def test_orthographic_capture_has_no_camera_info_and_one_warning(tmp_path, caplog):
+    """An orthographic Film (no calibration): its image and pose are recorded, no CameraInfo, one warning
+    naming the camera; ``warp_rt.io`` is reachable from ``import warp_rt`` alone."""
+    import warp_rt
+    from warp_rt.film import Film
+    from warp_rt.io.capture import record_film
+
+    c2w = np.eye(4)
+    c2w[:3, 3] = (1.0, 2.0, 3.0)
+    film = Film(beauty=np.full((6, 8, 4), 0.5, np.float32),
+                metadata={"camera": "/World/Ortho", "metersPerUnit": 0.01, "cameraToWorld": c2w.T.astype(np.float32),
+                          "timeCode": float("nan")})
+    with caplog.at_level("WARNING", logger="warp_rt"), warp_rt.io.McapRecorder(tmp_path / "o.mcap") as rec:
+        record_film(rec, film, 0.0)
+    assert [r.getMessage() for r in caplog.records if "orthographic" in r.getMessage()] == [
+        f"/World/Ortho: an orthographic camera has no ROS camera model: no CameraInfo in {tmp_path / 'o.mcap'}"]
+    msgs = {topic: m for topic, _, _, m in read_bag(tmp_path / "o.mcap")}
+    assert set(msgs) == {"/Ortho/image_raw", "/tf_static"}
+    (tf,) = msgs["/tf_static"].transforms
+    expected = c2w @ np.diag([1.0, -1.0, -1.0, 1.0])  # USD camera axes -> optical (OpenCV) axes
+    expected[:3, 3] *= 0.01
+    np.testing.assert_allclose(tf_matrix(tf), expected, atol=1e-7)
+
+
+def test_world_frame_cloud_is_stamped_in_world(tmp_path):
+    """lidar --frame world -o .mcap: the cloud's frame_id is world (its points are already placed)."""
+    out = tmp_path / "w.mcap"
+    assert main(["lidar", str(LIDAR_STAGE), *LIDAR_ARGS, "--frame", "world", "-o", str(out)]) == 0
+    (msg,) = [m for topic, _, _, m in read_bag(out) if topic == "/Lidar/points"]
+    assert msg.header.frame_id == "world"
+    z = cloud_array(msg)["z"]
+    assert abs(np.median(z)) < 0.5  # most points are on the road (world z = 0), not 1.9 m below the sensor

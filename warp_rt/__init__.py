@@ -27,9 +27,9 @@ __all__ = [
     "SettingsError",
     "StageError",
     "WarpRtError",
+    "__version__",
     "load_stage",
     "render",
-    "__version__",
 ]
 
 
@@ -62,3 +62,13 @@ def render(scene, settings: RenderSettings | None = None) -> Film:
     from .renderer import render as _render
 
     return _render(scene, settings or RenderSettings())
+
+
+def __getattr__(name: str):
+    """``warp_rt.io`` (robotics outputs: ``warp_rt.io.McapRecorder``, KITTI) without an explicit import;
+    loaded on first use so that ``import warp_rt`` stays light."""
+    if name == "io":
+        import importlib
+
+        return importlib.import_module(".io", __name__)
+    raise AttributeError(f"module 'warp_rt' has no attribute {name!r}")
