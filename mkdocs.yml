@@ -1,7 +1,6 @@
 # The documentation site: `mkdocs serve` (live preview at http://127.0.0.1:8000), `mkdocs build --strict`.
 # Pages live in docs/. To add a page, put docs/<name>.md there and add ONE line under its section in
 # `nav` below; the pages planned next go under "Sensors":
-#       - Robotics: robotics.md
 #       - Radar: radar.md
 #       - Live view: live.md
 # tests/test_docs.py builds the site with --strict (a link to a missing file or image fails) and fails
@@ -74,6 +73,7 @@ nav:
       - Stability: stability.md
   - Sensors:
       - Lidar and depth cameras: lidar.md
+      - Robotics outputs (ROS 2, KITTI): robotics.md
   - Datasets: datasets.md
   - CLI reference: cli.md
   - Architecture: architecture.md

@@ -39,12 +39,13 @@ ALLOWED = {
     "geometry": {"core"},
     "usd": {"core", "geometry"},
     "output": {"core"},
+    "io": {"core", "output"},  # robotics formats (ROS 2 MCAP, KITTI): writers like output's, named by the API
     "rendering": {"core", "geometry", "output"},
-    "sensors": {"core", "geometry", "usd", "rendering", "output", "debug"},
-    "datasets": {"core", "geometry", "usd", "rendering", "output", "sensors"},
-    "cost": {"core", "geometry", "usd", "rendering", "output", "sensors"},
-    "debug": {"core", "geometry", "usd", "rendering", "output"},
-    "cli": {"core", "geometry", "usd", "rendering", "output", "sensors", "datasets", "cost", "debug"},
+    "sensors": {"core", "geometry", "usd", "rendering", "output", "debug", "io"},
+    "datasets": {"core", "geometry", "usd", "rendering", "output", "sensors", "io"},
+    "cost": {"core", "geometry", "usd", "rendering", "output", "sensors", "io"},
+    "debug": {"core", "geometry", "usd", "rendering", "output", "io"},
+    "cli": {"core", "geometry", "usd", "rendering", "output", "io", "sensors", "datasets", "cost", "debug"},
 }
 
 WP_DECORATORS = ("wp.func", "wp.kernel", "wp.struct")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 import time
 from enum import Enum
@@ -76,6 +77,22 @@ def _add_subdiv_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _time_or_range(text: str) -> float | tuple[float, ...]:
+    """``--time`` of render: a time code, or START:END[:STEP] -> the tuple of time codes of the sequence."""
+    parts = text.split(":")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a time code or START:END[:STEP], got {text!r}") from None
+    if len(values) == 1:
+        return values[0]
+    start, end, step = (values + [1.0])[:3] if len(values) in (2, 3) else (0.0, -1.0, 0.0)
+    if not (len(values) in (2, 3) and step > 0 and end >= start and all(map(math.isfinite, values))):
+        raise argparse.ArgumentTypeError(f"expected START:END[:STEP] with END >= START and STEP > 0, got {text!r}")
+    count = int(math.floor((end - start) / step + 1e-9)) + 1
+    return tuple(start + k * step for k in range(count))
+
+
 def _exposure(text: str) -> float | str:
     if text == "auto":
         return text
@@ -92,7 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("render", help="render a stage to EXR (beauty + ground-truth AOVs)")
     r.add_argument("stage", help="USD stage (.usd, .usda, .usdc, .usdz)")
-    r.add_argument("-o", "--output", required=True, help="output EXR path")
+    r.add_argument("-o", "--output", required=True,
+                   help="output .exr, or .mcap (a ROS 2 recording: Image, CameraInfo, depth, TF; see docs/robotics.md)")
     r.add_argument("--camera", help="camera prim path (default: the first camera, else automatic)")
     r.add_argument("--width", type=_positive_int, help="image width [px] (default: RenderSettings, else 640)")
     r.add_argument("--height", type=_positive_int, help="image height [px] (default: RenderSettings, else 480)")
@@ -105,7 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
     _setting_option(r, "--max-depth", "max_depth", "path segments from the camera, as Mitsuba", type=_positive_int)
     _setting_option(r, "--seed", "seed", "random seed", type=_positive_int)
     r.add_argument("--aov", default="all", help=f"comma list of AOVs, 'all' or 'none' ({', '.join(AOV_NAMES)})")
-    r.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
+    r.add_argument("--time", type=_time_or_range, default=None, metavar="T|START:END[:STEP]",
+                   help="USD time code (default: the stage's default time); a range renders a sequence "
+                        "(time codes START, START+STEP, ... <= END; STEP default 1) into one -o NAME.mcap")
     _add_subdiv_option(r)
     r.add_argument("--png", help="also write an sRGB PNG preview here")
     r.add_argument("--exposure", type=_exposure, default=0.0,
@@ -264,14 +284,20 @@ def cmd_render(args) -> int:
     from .. import load_stage, render
     from ..rendering.features import compute_features
 
+    from ..io import output_format
+
     settings = render_settings(args)
-    if not args.output.lower().endswith(".exr"):
-        raise WarpRtError(f"-o {args.output}: the output must be an .exr file")
+    fmt = output_format("render", args.output)
+    if fmt != "exr" and (args.tile is not None or args.keep_partial):
+        raise WarpRtError(f"-o {args.output}: --tile and --keep-partial write EXR files only")
+    times = args.time if isinstance(args.time, tuple) else (args.time,)
+    if len(times) > 1 and fmt != "mcap":
+        raise WarpRtError(f"--time {times[0]:g}:{times[-1]:g}: a sequence is written to one -o NAME.mcap")
     if args.tile is not None:
         from ..rendering.tiles import check_tiled_settings
 
         check_tiled_settings(settings, args.tile, args.png)
-    scene = load_stage(args.stage, time=args.time, subdiv_level=settings.subdiv_level,
+    scene = load_stage(args.stage, time=times[0], subdiv_level=settings.subdiv_level,
                        options=options_from_args(args))
     print_stage_warnings(scene)
     if args.verbose:
@@ -296,10 +322,23 @@ def cmd_render(args) -> int:
             return 0
         film = render(scene, settings)
     elapsed = time.perf_counter() - start
-    from ..output.exr import write_exr
+    if fmt == "mcap":
+        from ..io import McapRecorder
+        from ..io.capture import film_seconds, record_film
 
-    write_exr(film, args.output, half=not args.float)
-    if "calibration" in film.metadata:  # OpenCV K, dist_coeffs, world_to_camera (perspective cameras)
+        with McapRecorder(args.output) as rec, log_progress() if args.log_progress else nullcontext():
+            record_film(rec, film, film_seconds(film, scene.metrics.time_codes_per_second), args.exposure)
+            for code in times[1:]:  # a sequence: each time code's stage and render, in turn
+                later = load_stage(args.stage, time=code, subdiv_level=settings.subdiv_level,
+                                   options=options_from_args(args))
+                later_film = render(later, settings)
+                record_film(rec, later_film, film_seconds(later_film, later.metrics.time_codes_per_second),
+                            args.exposure)
+    else:
+        from ..output.exr import write_exr
+
+        write_exr(film, args.output, half=not args.float)
+    if "calibration" in film.metadata and fmt == "exr":  # OpenCV K, dist_coeffs, world_to_camera (perspective cameras)
         from ..output.camera_json import write_camera_json
 
         write_camera_json(film.metadata["calibration"], args.output)
@@ -313,7 +352,8 @@ def cmd_render(args) -> int:
         write_png(film, args.png, exposure=args.exposure)
     spp = int(film.metadata.get("samplesTaken", settings.spp))
     extra = f", est. error {film.metadata['relativeError']:.2%}" if "relativeError" in film.metadata else ""
-    print(f"wrote {args.output} ({film.width}x{film.height}, {spp} spp, {elapsed:.2f} s{extra})")
+    frames = f", {len(times)} frames" if len(times) > 1 else ""
+    print(f"wrote {args.output} ({film.width}x{film.height}{frames}, {spp} spp, {elapsed:.2f} s{extra})")
     return 0
 
 
