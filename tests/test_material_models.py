@@ -24,7 +24,7 @@ from warp_rt.rendering.materials.upload import material_rows
 from warp_rt.cli.info import describe_scene
 from warp_rt.core.scene import Camera, Material, Projection, WarningLog, WrapMode
 from warp_rt.usd import load_stage
-from warp_rt.usd import material_models as mm
+from warp_rt.usd import shading as mm
 from warp_rt.usd.materials import MaterialLibrary
 from warp_rt.usd.textures import TextureLibrary
 

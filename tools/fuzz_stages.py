@@ -448,7 +448,7 @@ def write_stage(spec: dict, path: str) -> None:
                 shader.CreateInput(name, Sdf.ValueTypeNames.Float).Set(float(m[name]))
             shader.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(int(m["useSpecularWorkflow"]))
             mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-        else:  # the same values under the MDL / MaterialX names (warp_rt.usd.material_models)
+        else:  # the same values under the MDL / MaterialX names (warp_rt.usd.shading)
             _write_model_shader(mat, shader, model, m)
         materials.append(mat)
     if materials and mistake in ("nan_material", "wrong_type_roughness"):

@@ -78,7 +78,7 @@ class Material:
     ior: float = 1.5
     occlusion: float = 1.0  # UsdPreviewSurface occlusion (an AOV only; no shading effect)
     texture_inputs: tuple["TextureBinding", ...] = ()  # inputs read from textures (override the constants)
-    # -- what it was read as (warp_rt.usd.material_models) ------------------------------
+    # -- what it was read as (warp_rt.usd.shading) ------------------------------
     model: str = "UsdPreviewSurface"  # shading model read: "OmniPBR", "MaterialX standard_surface", ...
     unmapped: tuple[str, ...] = ()  # authored inputs not mapped or only approximated, "name (why)"
     # -- lobes beyond UsdPreviewSurface (warp_rt.rendering.bsdf.dielectric, warp_rt.rendering.bsdf.sheen,

@@ -17,7 +17,7 @@ from ..core.errors import StageError
 from ..core.scene import MeshPrototype, ShapeKind, WarningLog
 from ..geometry import subdiv, shape_meshes as tessellate
 from .primvars import corner_primvars
-from .material_models import mesh_texcoord_primvars
+from .shading import mesh_texcoord_primvars
 from .textures import read_texcoords
 from ..geometry.triangulate import FaceTriangulation, triangulate_faces
 

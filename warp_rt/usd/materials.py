@@ -48,7 +48,7 @@ from pxr import Sdf, Usd, UsdShade
 
 from ..core.errors import StageError
 from ..core.scene import DEFAULT_MATERIAL, Material, WarningLog
-from . import material_models
+from . import shading
 from . import primvars as pv
 from .preview_inputs import INPUTS, InputSpec
 from .textures import TextureLibrary
@@ -214,11 +214,11 @@ class MaterialLibrary:
         """UsdShade.Material -> scene.Material (see module docstring)."""
         path = str(material.GetPath())
         # MDL / MaterialX / RenderMan surfaces (render contexts first, then the universal output)
-        shaders = material_models.surface_shaders(material)
+        shaders = shading.surface_shaders(material)
         for candidate in shaders:
             if shader_identity(candidate) == PREVIEW_SURFACE_ID:
                 break
-            converted = material_models.convert_shader(candidate, path, self._warnings, self._textures)
+            converted = shading.convert_shader(candidate, path, self._warnings, self._textures)
             if converted is not None:
                 return converted
         shader, _, _ = material.ComputeSurfaceSource("")
