@@ -406,7 +406,7 @@ def test_18_usd_holes_drop_their_points_and_vertex_primvars_follow(tmp_path):
     from pxr import Vt
 
     import warp_rt
-    from warp_rt.geometry import subdiv
+    from warp_rt.usd import subdiv_mesh
 
     path = _cube_stage(tmp_path, HoleIndices=Vt.IntArray([0, 1, 2, 3]), InterpolateBoundary="edgeOnly")
     (proto,) = warp_rt.load_stage(path, subdiv_level=2).prototypes
@@ -418,7 +418,7 @@ def test_18_usd_holes_drop_their_points_and_vertex_primvars_follow(tmp_path):
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Cube"))
     from warp_rt.core.scene import WarningLog
 
-    surface = subdiv.refine_usd_mesh(mesh, Usd.TimeCode.Default(), CUBE_POINTS, np.full(6, 4), CUBE_FACES.ravel(),
+    surface = subdiv_mesh.refine_usd_mesh(mesh, Usd.TimeCode.Default(), CUBE_POINTS, np.full(6, 4), CUBE_FACES.ravel(),
                                      np.array([0, 1, 2, 3]), 2, WarningLog(), "/Cube")
     values, interp = surface.primvar(CUBE_POINTS, "vertex")
     np.testing.assert_allclose(values, surface.points, atol=1e-12)  # vertex primvars = the limit points

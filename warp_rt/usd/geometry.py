@@ -15,7 +15,8 @@ from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
 from ..core.errors import StageError
 from ..core.scene import MeshPrototype, ShapeKind, WarningLog
-from ..geometry import subdiv, shape_meshes as tessellate
+from ..geometry import shape_meshes as tessellate
+from . import subdiv_mesh
 from .primvars import corner_primvars
 from .shading import mesh_texcoord_primvars
 from .textures import read_texcoords
@@ -254,7 +255,7 @@ def build_mesh(
     points = read_points(mesh, time, where)
     counts, indices, holes = read_topology(mesh, time, len(points), where)
     num_faces = len(counts)
-    surface = subdiv.refine_usd_mesh(mesh, time, points, counts, indices, holes, subdiv_level, warnings, path)
+    surface = subdiv_mesh.refine_usd_mesh(mesh, time, points, counts, indices, holes, subdiv_level, warnings, path)
     if surface is not None:  # drawn: the refined limit surface, with its limit normals
         points, counts, indices, holes = surface.points, surface.counts, surface.indices, None
     tri = triangulate_faces(points, counts, indices, holes) if surface is None else surface.triangulation()
@@ -317,7 +318,7 @@ def _primvar_indices(prim: Usd.Prim, name: str, time: Usd.TimeCode, interpolatio
 
 def read_corner_uvs(
     prim: Usd.Prim, time: Usd.TimeCode, tri: FaceTriangulation, num_points: int, num_faces: int,
-    num_face_vertices: int, warnings: WarningLog, path: str, surface: subdiv.SubdividedMesh | None = None,
+    num_face_vertices: int, warnings: WarningLog, path: str, surface: subdiv_mesh.SubdividedMesh | None = None,
 ) -> tuple[np.ndarray | None, str]:
     """[T, 3, 2] float32 texture coordinates of the primvar the mesh's textures read, and its name.
 

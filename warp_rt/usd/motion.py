@@ -341,7 +341,7 @@ def _refined_keys(prim: Usd.Prim, proto, t0: float, cages: list, warnings: Warni
     in the prototype's vertex order.  None (warned) when the refinement does not reproduce the prototype."""
     import re
 
-    from ..geometry import subdiv
+    from . import subdiv_mesh
     from .geometry import read_topology
 
     match = re.search(r"level (\d+)", proto.subdivision)
@@ -350,7 +350,7 @@ def _refined_keys(prim: Usd.Prim, proto, t0: float, cages: list, warnings: Warni
     counts, indices, holes = read_topology(mesh, tc, len(cages[0]), proto.path)
     surface = None
     if match is not None:
-        surface = subdiv.refine_usd_mesh(mesh, tc, np.asarray(cages[0], np.float64), counts, indices, holes,
+        surface = subdiv_mesh.refine_usd_mesh(mesh, tc, np.asarray(cages[0], np.float64), counts, indices, holes,
                                          int(match.group(1)), WarningLog(), proto.path)
     if surface is None or len(surface.points) != len(proto.points):
         warnings.add("deforming subdivision surface whose refinement could not be repeated per key: not "

@@ -37,6 +37,7 @@ import numpy as np
 from ..core.errors import StageError
 from ..core.scene import Camera, Projection
 from ..geometry import subdiv
+from . import subdiv_mesh
 
 #: Target projected length of a refined edge [pixels].
 AUTO_EDGE_PIXELS = 4.0
@@ -181,7 +182,7 @@ def mesh_level(prim, time, worlds: np.ndarray, view: SubdivView, where: str) -> 
     from .geometry import read_points, read_topology
 
     mesh = UsdGeom.Mesh(prim)
-    scheme = subdiv._token(mesh.GetSubdivisionSchemeAttr(), subdiv.SCHEMES, "catmullClark", time)
+    scheme = subdiv_mesh._token(mesh.GetSubdivisionSchemeAttr(), subdiv.SCHEMES, "catmullClark", time)
     if scheme not in subdiv.SCHEMES:
         return None
     points = read_points(mesh, time, where)
