@@ -382,7 +382,7 @@ def cmd_rays(args) -> int:
     from ..debug import sample_pixels, save_vtm, show, summary_table, trace_pixels
     from ..debug.view import check_png_path, has_display
     from ..debug.vtk_io import check_vtm_path
-    from ..rendering.renderer import resolve_resolution
+    from ..rendering.plan import resolve_resolution
 
     settings = rays_settings(args)
     if args.screenshot is not None:

@@ -33,6 +33,7 @@ class Film:
     semantic_map: dict[int, str] = field(default_factory=dict)
     isp: np.ndarray | None = None  # [H, W, 3] uint8 sRGB from the sensor + ISP (warp_rt.sensors), when asked for
     rays: list | None = None  # recorded ray segments per pixel (warp_rt.debug), when asked for
+    plan: object = None  # the RenderPlan it was rendered from (warp_rt.rendering.plan): camera, model, Features
 
     @property
     def height(self) -> int:

@@ -28,7 +28,8 @@ import numpy as np
 
 from ..core.errors import SettingsError
 from ..rendering.features import compute_features
-from ..rendering.renderer import render, resolve_resolution
+from ..rendering.plan import resolve_resolution
+from ..rendering.renderer import render
 from ..core.scene import Scene
 from ..core.settings import RenderSettings
 from . import metrics

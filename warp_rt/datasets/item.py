@@ -89,8 +89,6 @@ def render_item(job: Job, index: int, out_dir: str, values: dict | None = None, 
         ``{"index", "status": "done", "item", "randomized", "settings", "files": {rel: sha256}, "version"}``.
     """
     from ..sensors.camera_sensor import render_with_sensor as render
-    from ..core.camera_model import camera_model
-    from ..rendering.renderer import resolve_resolution, select_camera
     from .annotations import annotate
     from .writers import WRITERS, ItemContext, sha256
 
@@ -99,9 +97,7 @@ def render_item(job: Job, index: int, out_dir: str, values: dict | None = None, 
     scene, values = build_scene(job, item, values)
     run_settings = settings.replace(threads=threads) if threads and "threads" not in job.render else settings
     film = render(scene, run_settings)
-    width, height = resolve_resolution(scene, settings)
-    camera = select_camera(scene, settings, width, height)
-    model = camera_model(camera, width, height, scene.conform_policy)
+    model, camera = film.plan.model, film.plan.camera  # resolved once by the render (rendering.plan)
     annotations = annotate(scene, film, model, run_settings)
     ctx = ItemContext(out_dir, frame_name(index, frame_padding(job)), item, film, scene, model, camera, annotations)
     if job.lidar:

@@ -201,7 +201,7 @@ def draw_values(job, item, stage) -> dict:
     Returns:
         ``{"camera": {...} or None, "edits": [{"kind", "prim", ...values}, ...]}``, JSON-able.
     """
-    from pxr import Gf, Usd, UsdGeom
+    from pxr import Gf, Usd
 
     rng = np.random.default_rng(item.item_seed)
     tc = Usd.TimeCode.Default() if item.time_code is None else Usd.TimeCode(item.time_code)

@@ -153,8 +153,8 @@ def trace_pixels(
     Raises:
         SettingsError: bad settings, or a pixel outside the image.
     """
-    from ..core.camera_model import camera_model
-    from ..rendering.renderer import render_with_features, resolve_resolution, select_camera
+    from ..rendering.plan import plan_render, resolve_resolution
+    from ..rendering.renderer import execute
 
     settings = (settings or RenderSettings()).validate()
     width, height = resolve_resolution(scene, settings)
@@ -163,10 +163,9 @@ def trace_pixels(
         max_segments = min(SEGMENTS_PER_SAMPLE * settings.spp, MAX_SEGMENTS_PER_PIXEL)
     if not (isinstance(max_segments, int) and max_segments > 0):
         raise SettingsError(f"--max-segments must be a positive integer, got {max_segments!r}")
-    # The renderer resolves the same camera; asked here too for the frustum of the 3D view.
-    camera = select_camera(scene, settings, width, height)
-    model = camera_model(camera, width, height, scene.conform_policy)
-    film = render_with_features(scene, settings, None, record_pixels=list(chosen), max_segments=max_segments)
+    plan = plan_render(scene, settings, None, record_pixels=list(chosen), max_segments=max_segments)
+    camera, model = plan.camera, plan.model  # the frustum of the 3D view: the camera the render used
+    film = execute(plan)
     values = np.array([film.beauty[y, x] for x, y in chosen], np.float32).reshape(-1, 4)
     lo, hi = scene.bounds()
     return RayRecords(

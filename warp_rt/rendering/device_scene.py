@@ -8,6 +8,7 @@ DeviceScene.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import warp as wp
@@ -58,3 +59,24 @@ def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
     data.geom.single_mesh = geo.single_mesh
     return DeviceScene(data, device, geo.meshes, geo.bvh, keep, geo.num_objects, geo.memory_bytes, tex_bytes,
                        camera_keys)
+
+
+#: Device scenes built so far, per Scene and device (released with their Scene).
+_DEVICE_SCENES: "weakref.WeakKeyDictionary[Scene, dict]" = weakref.WeakKeyDictionary()
+
+
+def device_scene_for(scene: Scene, device: str) -> DeviceScene:
+    """Build the device scene once per (Scene, device) and reuse it across renders."""
+    per_scene = _DEVICE_SCENES.setdefault(scene, {})
+    if device not in per_scene:
+        per_scene[device] = build_device_scene(scene, device)
+    return per_scene[device]
+
+
+def scene_on_device(scene: Scene, device: str | None = None) -> bool:
+    """Whether ``scene`` has a device scene (on ``device``; None: on any device)."""
+    try:
+        per_scene = _DEVICE_SCENES.get(scene, {})
+    except TypeError:  # not weak-referenceable: not a Scene
+        return False
+    return bool(per_scene) if device is None else device in per_scene

@@ -7,70 +7,21 @@ row ranges, copy the film back.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
-import weakref
 
 import numpy as np
 
-from ..core import __version__
-from ..core.errors import SettingsError
-from .features import Features, compute_features
+from .device_scene import _DEVICE_SCENES, device_scene_for  # noqa: F401 - re-exported (tests, tools)
+from .features import Features
+from .plan import RenderPlan, plan_render, resolve_resolution, select_camera  # noqa: F401 - re-exported
 from ..core.film import Film
 from ..core.scene import Camera, Projection, Scene
-from ..core.settings import Integrator, RenderSettings
+from ..core.settings import RenderSettings
 
 log = logging.getLogger("warp_rt")
 
-#: Fallback resolution when neither the settings nor the stage's RenderSettings give one.
-DEFAULT_RESOLUTION = (640, 480)
-
-_DEVICE_SCENES: "weakref.WeakKeyDictionary[Scene, dict]" = weakref.WeakKeyDictionary()
-
-
-def resolve_resolution(scene: Scene, settings: RenderSettings) -> tuple[int, int]:
-    """--width/--height, else the stage's RenderSettings, else the camera's calibrated lens imageSize, else
-    640x480 (aspect kept when one is given)."""
-    from .camera.features import render_camera
-
-    cam = render_camera(scene, settings)
-    lens_size = cam.lens.image_size if cam is not None and cam.lens is not None else None
-    base = scene.render_resolution or lens_size or DEFAULT_RESOLUTION
-    w, h = settings.width, settings.height
-    if w is None and h is None:
-        return int(base[0]), int(base[1])
-    if w is None:
-        w = max(1, round(h * base[0] / base[1]))
-    if h is None:
-        h = max(1, round(w * base[1] / base[0]))
-    return int(w), int(h)
-
-
-def select_camera(scene: Scene, settings: RenderSettings, width: int, height: int) -> Camera:
-    """--camera PRIM_PATH, else the first camera, else an automatic camera framing the bounds."""
-    if settings.camera is not None:
-        for cam in scene.cameras:
-            if cam.path == settings.camera:
-                return cam
-        known = ", ".join(c.path for c in scene.cameras) or "none"
-        raise SettingsError(f"--camera {settings.camera}: no such camera in {scene.source} (cameras: {known})")
-    if scene.cameras:
-        return scene.cameras[0]
-    from ..core.auto_camera import auto_camera
-
-    lo, hi = scene.bounds()
-    log.warning("%s: no camera in the stage; using an automatic camera framing the scene bounds", scene.source)
-    return auto_camera(lo, hi, scene.metrics.up_axis, width, height)
-
-
-def device_scene_for(scene: Scene, device: str):
-    """Build the device scene once per (Scene, device) and reuse it across renders."""
-    from .device_scene import build_device_scene
-
-    per_scene = _DEVICE_SCENES.setdefault(scene, {})
-    if device not in per_scene:
-        per_scene[device] = build_device_scene(scene, device)
-    return per_scene[device]
+# Resolution, camera choice, Features, memory and metadata are resolved once, in the plan (plan.py); the
+# device scene is built once per Scene and device (device_scene.device_scene_for).
 
 
 def camera_data(model, camera: Camera | None = None, settings: RenderSettings | None = None):
@@ -93,31 +44,6 @@ def camera_data(model, camera: Camera | None = None, settings: RenderSettings | 
     return cam
 
 
-def film_metadata(scene: Scene, settings: RenderSettings, camera: Camera, model, features: Features) -> dict:
-    """EXR header values: camera matrices (EXR's row-vector convention), stage, settings, version."""
-    cam_to_world = np.asarray(model.camera_to_world, np.float64)
-    world_to_camera = np.linalg.inv(cam_to_world)
-    return {
-        "worldToCamera": world_to_camera.T.astype(np.float32),
-        "cameraToWorld": cam_to_world.T.astype(np.float32),
-        "stage": scene.source,
-        "camera": camera.path,
-        "timeCode": float(scene.time),
-        "metersPerUnit": float(scene.metrics.meters_per_unit),
-        "upAxis": scene.metrics.up_axis,
-        "integrator": settings.integrator.value,
-        "spp": float(settings.spp),
-        "seed": float(settings.seed),
-        "maxDepth": float(settings.max_depth),
-        "exposureScale": float(camera.exposure_scale),  # beauty = radiance * this (ComputeLinearExposureScale)
-        "exposureTime": float(camera.exposure_time),  # [s] exposure:time
-        "projection": "orthographic" if model.projection == Projection.ORTHOGRAPHIC else "perspective",
-        "cameraWindow": [float(v) for v in model.window],  # (xmin, xmax, ymin, ymax), see warp_rt.core.camera_model
-        "features": "; ".join(features.describe()),
-        "warp_rt_version": __version__,
-    }
-
-
 def render(scene: Scene, settings: RenderSettings) -> Film:
     """Render ``scene`` with ``settings`` and return the Film (numpy arrays)."""
     return render_with_features(scene, settings, None)
@@ -134,38 +60,25 @@ def render_with_features(
     ``record_pixels`` (a list of (x, y)) turns ray recording on: the Film then carries
     ``film.rays``, one dict of segment arrays per pixel (see warp_rt.rendering.record.device).
     """
-    if not isinstance(settings, RenderSettings):
-        raise SettingsError(f"render() needs a warp_rt.RenderSettings, got {type(settings).__name__}")
-    settings = settings.validate()
-    if not isinstance(scene, Scene) or scene not in _DEVICE_SCENES:  # checked once per Scene
-        from ..core.scene_checks import check_scene
+    return execute(plan_render(scene, settings, features, record_pixels, max_segments))
 
-        check_scene(scene)
-    width, height = resolve_resolution(scene, settings)
-    camera = select_camera(scene, settings, width, height)
-    from ..core.default_light import with_default_light
 
-    scene = with_default_light(scene, camera)  # a stage without lights: headlight + dim dome
-    from ..core.camera_model import camera_model
+def execute(plan: RenderPlan) -> Film:
+    """Launch a planned render: the device scene, the camera's device data, the film, the kernel, the passes.
 
-    model = camera_model(camera, width, height, scene.conform_policy)
-    features = features or compute_features(scene, settings)
-    if record_pixels:
-        features = dataclasses.replace(features, record=True)
-    from .resources import check_device, check_render_memory
-
-    check_render_memory(scene, settings, width, height, record_pixels, max_segments,
-                        scene_on_device=settings.device in _DEVICE_SCENES.get(scene, {}))
-    if settings.denoise and not features.denoise_guides:
-        features = dataclasses.replace(features, denoise_guides=True)
+    The returned Film carries the plan (``film.plan``) and its metadata.
+    """
+    scene, settings, features, camera = plan.scene, plan.settings, plan.features, plan.camera
+    width, height = plan.width, plan.height
     from .device import init_warp
+    from .resources import check_device
 
     init_warp()
     check_device(settings.device)
     from .film.upload import allocate_film
 
     dev = device_scene_for(scene, settings.device)
-    cam = camera_data(model, camera, settings)
+    cam = camera_data(plan.model, camera, settings)
     if features.timed:
         from .motion.upload import set_camera_shutter
 
@@ -177,10 +90,11 @@ def render_with_features(
     film = allocate_film(width, height, settings.aovs, settings.device, guides=features.denoise_guides)
     from .record.upload import allocate_record, inert_record, record_to_numpy
 
-    if record_pixels:
+    if plan.record_pixels:
         lo, hi = scene.bounds()
         radius = max(float(np.linalg.norm(hi - lo)), 1e-3)
-        rec = allocate_record(width, height, record_pixels, max_segments, 1.5 * radius, settings.device)
+        rec = allocate_record(width, height, list(plan.record_pixels), plan.max_segments, 1.5 * radius,
+                              settings.device)
     else:
         rec = inert_record(settings.device)
     from .integrators import integrator_spec
@@ -188,13 +102,9 @@ def render_with_features(
 
     kernel = camera_kernel(features)
     params = integrator_spec(settings.integrator).make_params(settings)
-    metadata = film_metadata(scene, settings, camera, model, features)
-    from .camera.thin_lens import camera_metadata
-
-    metadata.update(camera_metadata(camera, model, settings))
-    from .interrupt import Interrupted
-
+    metadata = dict(plan.metadata)
     from .compile_notice import load_kernels
+    from .interrupt import Interrupted
 
     load_kernels([kernel], settings.device, f"this scene ({settings.integrator.value})")
     try:
@@ -203,13 +113,14 @@ def render_with_features(
         if exc.partial is not None:  # --keep-partial: a Film of the finished passes
             beauty, aovs, stats = exc.partial
             beauty, aovs = exposed(beauty, aovs, camera)
-            exc.partial = Film(beauty=beauty, aovs=aovs, metadata={**metadata, **stats}, **id_maps(scene))
+            exc.partial = Film(beauty=beauty, aovs=aovs, metadata={**metadata, **stats}, plan=plan,
+                               **id_maps(scene))
         raise
     metadata.update(stats)
     beauty, aovs = exposed(beauty, aovs, camera)
-    result = Film(beauty=beauty, aovs=aovs, metadata=metadata, **id_maps(scene))
-    if record_pixels:
-        result.rays = record_to_numpy(rec, record_pixels)
+    result = Film(beauty=beauty, aovs=aovs, metadata=metadata, plan=plan, **id_maps(scene))
+    if plan.record_pixels:
+        result.rays = record_to_numpy(rec, list(plan.record_pixels))
     return result  # RenderSettings.sensor is applied after the Film (sensors.camera_sensor.render_with_sensor)
 
 

@@ -34,7 +34,6 @@ import contextlib
 import logging
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass
 
 import numpy as np
@@ -160,35 +159,25 @@ def render_tiled(scene, settings: RenderSettings, path: str, tile: int, half: bo
 
     from . import renderer
     from ..output.atomic import atomic_write, temporary_directory
-    from ..core.camera_model import camera_model
     from .device import init_warp
+    from .device_scene import device_scene_for
     from ..output.exr import SIDECAR_MAPS, _header_value, _sidecar_text, sidecar_path
-    from .features import compute_features
-    from ..core.default_light import with_default_light
     from .integrators import integrator_spec
     from .integrators.shell import camera_kernel, launch_samples
     from .interrupt import clear_progress, report_progress
+    from .plan import plan_render, resolve_resolution
     from .progressive import luminance, mean_variance, run_passes
-    from .resources import check_render_memory, gib
+    from .resources import check_device, gib
 
     if not isinstance(settings, RenderSettings):
         raise SettingsError(f"render_tiled() needs a warp_rt.RenderSettings, got {type(settings).__name__}")
     settings = settings.validate()
     check_tiled_settings(settings, tile)
-    if not isinstance(scene, renderer.Scene) or scene not in renderer._DEVICE_SCENES:
-        from ..core.scene_checks import check_scene
-
-        check_scene(scene)
-    width, height = renderer.resolve_resolution(scene, settings)
-    rows = min(tile, height)
-    camera = renderer.select_camera(scene, settings, width, height)
-    scene = with_default_light(scene, camera)  # as renderer.render: a stage without lights gets the rig
-    model = camera_model(camera, width, height, scene.conform_policy)
-    features = compute_features(scene, settings)
-    check_render_memory(scene, settings, width, height, scene_on_device=settings.device in
-                        renderer._DEVICE_SCENES.get(scene, {}), rows=rows)
+    rows = min(tile, resolve_resolution(scene, settings)[1])
+    plan = plan_render(scene, settings, rows=rows)  # the memory estimate holds one band of rows
+    scene, features, camera, width, height = plan.scene, plan.features, plan.camera, plan.width, plan.height
     init_warp()
-    renderer.check_device(settings.device)
+    check_device(settings.device)
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     plane_bytes = width * height * (8 if half else 16) + sum(
@@ -203,15 +192,12 @@ def render_tiled(scene, settings: RenderSettings, path: str, tile: int, half: bo
     from .film.upload import allocate_film, film_to_numpy
     from .record.upload import inert_record
 
-    dev = renderer.device_scene_for(scene, settings.device)
-    cam = renderer.camera_data(model, camera, settings)
+    dev = device_scene_for(scene, settings.device)
+    cam = renderer.camera_data(plan.model, camera, settings)
     rec = inert_record(settings.device)
     kernel = camera_kernel(features)
     params = integrator_spec(settings.integrator).make_params(settings)
-    metadata = renderer.film_metadata(scene, settings, camera, model, features)
-    from .camera.thin_lens import camera_metadata
-
-    metadata.update(camera_metadata(camera, model, settings))
+    metadata = dict(plan.metadata)
     film = allocate_film(width, rows, settings.aovs, settings.device)
     lum_sum, var_sum, clamped, samples = 0.0, 0.0, 0, settings.spp
     clear_progress()

@@ -157,7 +157,7 @@ def _projector_visible(scene, film, cam_to_world: np.ndarray, baseline_scene: fl
                        threads: int | None) -> np.ndarray:
     """[H, W] bool: the projector at eye + baseline * camera X sees the pixel's surface point."""
     from ..rendering.raycast_api import cast_rays_prebuilt
-    from ..rendering.renderer import device_scene_for
+    from ..rendering.device_scene import device_scene_for
 
     proj = cam_to_world[:3, 3] + baseline_scene * cam_to_world[:3, 0]
     pts = film.aovs["position"].astype(np.float64)[hit]

@@ -61,7 +61,7 @@ from ..record.device import (
 from ..features import Features
 from ...core.settings import RenderSettings
 from . import IntegratorSpec
-from .shell import CAMERA_DIMS, hash_uniform, luminance
+from .shell import CAMERA_DIMS, hash_uniform
 
 #: Segments before Russian roulette may end a path (Mitsuba's rr_depth default).
 RR_DEPTH = 5

@@ -39,7 +39,7 @@ from ..accel.device.query import make_scene_query
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
-from ..device.types import CameraData, Hit, SceneData
+from ..device.types import CameraData, SceneData
 from ..features import Features
 from . import integrator_spec
 from .aovs import make_aov_writer

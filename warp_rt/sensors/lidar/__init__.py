@@ -251,7 +251,7 @@ def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int 
         SettingsError: unknown preset, bad option values.  StageError: missing sensor prim.
     """
     from ...rendering.device import init_warp
-    from ...rendering.renderer import device_scene_for
+    from ...rendering.device_scene import device_scene_for
     from ...rendering.resources import check_device
     from ...core.scene import Scene
     from .kernels import LidarFeatures, sub_ray_offsets, trace_beams

@@ -21,7 +21,6 @@ import warp as wp
 
 from ...device.types import (
     TEX_PRIMVAR,
-    WRAP_BLACK,
     WRAP_CLAMP,
     WRAP_MIRROR,
     WRAP_REPEAT,
