@@ -43,12 +43,16 @@ class DeviceScene:
         return wp.array([self.data], dtype=SceneData, device=self.device)
 
 
-def build_device_scene(scene: Scene, device: str = "cpu") -> DeviceScene:
-    """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights, textures, motion."""
+def build_device_scene(scene: Scene, device: str = "cpu", flat: bool = True) -> DeviceScene:
+    """Upload a Scene: prototype meshes, object table, top-level BVH, materials, lights, textures, motion.
+
+    ``flat=False`` never bakes the mesh objects into one world-space BVH (``geom.flat_mesh``): a live scene
+    (warp_rt.live) moves objects by rewriting their rows and refitting the top level.
+    """
     keep: list = []
     scene = without_cut_outs(scene)
     data = SceneData()
-    geo = build_geometry(scene, data, device, keep)
+    geo = build_geometry(scene, data, device, keep, flat)
     build_materials(scene, data, device, keep)
     table, camera_keys, light_keys = motion_rows(scene.motion, geo.inst_rows, geo.n_shape,
                                                  [c.path for c in scene.cameras], [l.path for l in scene.lights])

@@ -208,8 +208,9 @@ def object_bounds(scene: Scene, inst_rows: np.ndarray) -> tuple[np.ndarray, np.n
     return np.array(lowers, np.float64), np.array(uppers, np.float64)
 
 
-def build_geometry(scene: Scene, data: SceneData, device: str, keep: list) -> Geometry:
-    """Fill the object, prototype and top-level BVH fields of ``data`` (``scene`` without cut-outs)."""
+def build_geometry(scene: Scene, data: SceneData, device: str, keep: list, flat_allowed: bool = True) -> Geometry:
+    """Fill the object, prototype and top-level BVH fields of ``data`` (``scene`` without cut-outs); ``flat_allowed``
+    False: no flattened world-space mesh (warp_rt.live)."""
     memory = 0
     # --- objects: mesh placements then analytic shapes ---------------------------
     inst, shapes = scene.instances, scene.shapes
@@ -288,7 +289,7 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list) -> Ge
     flat = None
     proto_tris = np.array([len(p.triangles) for p in scene.prototypes], np.int64)
     cutouts = int(bool(cutout_inputs(scene)))  # tested per candidate hit: no traversal shortcut
-    if not cutouts and flat_mesh_allowed(n_shape, protos[:n_mesh], proto_tris, scene.motion, lowers[:n_mesh],
+    if flat_allowed and not cutouts and flat_mesh_allowed(n_shape, protos[:n_mesh], proto_tris, scene.motion, lowers[:n_mesh],
                                          uppers[:n_mesh]):
         flat = flat_world_mesh(scene, protos[:n_mesh], o2w[:n_mesh], device, scene_size)
         keep += [flat.padded.mesh, flat.padded.points, flat.padded.indices]  # the wp.Mesh too: kernels hold only its id

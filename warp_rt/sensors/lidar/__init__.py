@@ -217,7 +217,7 @@ def _start_time(scene, settings: LidarSettings, frame: int, rate_hz: float, tcps
 
 def frame_start_time(scene, sensor, settings: LidarSettings, frame: int) -> float | None:
     """Time code at which scan ``frame`` starts (None: the default time, a static sensor)."""
-    where = _Sensor(scene, sensor, settings)
+    where = sensor if isinstance(sensor, _Sensor) else _Sensor(scene, sensor, settings)  # live: opened once
     base = settings.time if settings.time is not None else scene.time
     attrs = where.omni_attributes(base if base is not None and math.isfinite(base) else None)
     spec = resolve_spec(settings, attrs, where.name)
@@ -246,7 +246,7 @@ def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int 
     settings = (settings or LidarSettings()).validate()
     if not isinstance(scene, Scene):
         raise SettingsError(f"scan() needs a warp_rt Scene, got {type(scene).__name__}")
-    where = _Sensor(scene, sensor, settings)
+    where = sensor if isinstance(sensor, _Sensor) else _Sensor(scene, sensor, settings)  # live: opened once
     base_time = settings.time if settings.time is not None else scene.time
     attrs = where.omni_attributes(base_time if base_time is not None and math.isfinite(base_time) else None)
     spec = resolve_spec(settings, attrs, where.name)

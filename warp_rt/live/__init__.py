@@ -1,0 +1,22 @@
+"""Live scenes: sensors inside a simulation loop, many environments over one upload.
+
+API::
+
+    from warp_rt.live import LiveScene
+    live = LiveScene.open("stage.usda", envs=16, env_spacing=(10.0, 0.0, 0.0))
+    live.set_transform("/World/Ball", m)          # 4x4 local-to-world, USD's row-vector convention, env 0
+    live.set_transforms("/World/Ball", ms)        # [envs, 4, 4] numpy, or a wp.array of wp.transform / wp.mat44
+    lidar = live.lidar("/World/Lidar", LidarSettings(preset="velodyne_vlp16", noise=False))
+    points = lidar.scan(env=0)
+    cam = live.camera("/World/Camera", RenderSettings(width=320, height=240, integrator="raycast"))
+    film = cam.capture(env=0)
+
+An update rewrites the moved object rows on the device and refits the env's top-level BVH (no mesh
+rebuild, no re-upload of materials or textures); see docs/live.md.
+"""
+
+from __future__ import annotations
+
+from .scene import LiveScene
+
+__all__ = ["LiveScene"]

@@ -1,0 +1,329 @@
+"""LiveScene: a stage uploaded once, moved every step by rewriting object rows and refitting the top level."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+
+import numpy as np
+
+from ..errors import SettingsError
+from ..scene import Scene
+from .rows import PrimIndex, check_matrices, compose, quat_to_matrix, under
+
+log = logging.getLogger("warp_rt")
+
+
+class _OncePerScene(logging.Filter):
+    """Lets each distinct warp_rt warning through once per live scene (not once per step)."""
+
+    def __init__(self):
+        super().__init__()
+        self.seen: set[str] = set()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.levelno < logging.WARNING:
+            return True
+        msg = record.getMessage()
+        if msg in self.seen:
+            return False
+        self.seen.add(msg)
+        return True
+
+
+class LiveScene:
+    """A scene for a simulation loop: N environments, each with its own transforms, over shared meshes.
+
+    Args:
+        scene: a :class:`warp_rt.scene.Scene` (``warp_rt.load_stage``).
+        envs: number of environments (copies of the stage's geometry, lights and sensors), >= 1.
+        env_spacing: (x, y, z) [scene units]: env k sits at ``k * env_spacing`` in the world.  Each env is
+            traced in its own frame (no cross-talk whatever the spacing); only outputs reported in the world
+            frame (lidar ``frame="world"`` points, the ``position`` AOV) are offset by it.
+        device: Warp device.
+        motion_blur: reserved; True raises SettingsError (not implemented: see docs/live.md).
+    """
+
+    def __init__(self, scene: Scene, envs: int = 1, env_spacing=(0.0, 0.0, 0.0), device: str = "cpu",
+                 motion_blur: bool = False):
+        from ..renderer import check_device
+        from ..scene_checks import check_scene
+
+        if not isinstance(scene, Scene):
+            raise SettingsError(f"LiveScene needs a warp_rt Scene, got {type(scene).__name__}")
+        if isinstance(envs, bool) or not isinstance(envs, (int, np.integer)) or envs < 1:
+            raise SettingsError(f"LiveScene: envs must be an integer >= 1, got {envs!r}")
+        spacing = np.asarray(env_spacing, np.float64)
+        if spacing.shape != (3,) or not np.all(np.isfinite(spacing)):
+            raise SettingsError(f"LiveScene: env_spacing must be 3 finite numbers, got {env_spacing!r}")
+        if motion_blur:
+            raise SettingsError("LiveScene: motion_blur=True is not implemented yet (moving objects are sampled at "
+                                "the step's transforms)")
+        from ..device import init_warp
+
+        init_warp()
+        check_device(device)
+        self.filter = _OncePerScene()
+        log.addFilter(self.filter)
+        check_scene(scene)
+        if scene.default_light:  # the default rig is baked for the stage's first camera (or the automatic one)
+            scene = self._lit(scene)
+        self.scene = scene
+        self.envs = int(envs)
+        self.env_spacing = spacing
+        self.device = device
+        self.index = PrimIndex(scene)
+        self._build()
+
+    @classmethod
+    def open(cls, path: str, envs: int = 1, env_spacing=(0.0, 0.0, 0.0), device: str = "cpu",
+             motion_blur: bool = False, **load_options) -> "LiveScene":
+        """Load ``path`` (``warp_rt.load_stage(path, **load_options)``) and make it live."""
+        from .. import load_stage
+
+        return cls(load_stage(path, **load_options), envs, env_spacing, device, motion_blur)
+
+    # -- set-up --------------------------------------------------------------------------------------------
+
+    def _lit(self, scene: Scene) -> Scene:
+        from ..default_light import with_default_light
+        from ..renderer import select_camera
+        from ..settings import RenderSettings
+
+        cam = select_camera(scene, RenderSettings(), 640, 480)
+        return with_default_light(scene, cam)
+
+    def _build(self) -> None:
+        from ..upload import build_device_scene
+        from ..upload.geometry import object_bounds, without_cut_outs
+        from .envs import EnvTables, ObjectLayout
+
+        uploaded = without_cut_outs(self.scene)
+        self._uploaded_shapes = _kept_shapes(self.scene, uploaded)
+        self.base = build_device_scene(uploaded, self.device, flat=False)
+        self.layout = ObjectLayout(uploaded)
+        lay = self.layout
+        inst, shapes = uploaded.instances, uploaded.shapes
+        o2w = np.concatenate([inst.object_to_world[lay.inst_rows], shapes.object_to_world]).reshape(-1, 4, 4)
+        lo, hi = object_bounds(uploaded, lay.inst_rows)
+        self.inst_o2w = [np.array(self.scene.instances.object_to_world, np.float64) for _ in range(self.envs)]
+        self.shape_o2w = [np.array(self.scene.shapes.object_to_world, np.float64) for _ in range(self.envs)]
+        self.lights = [self.scene.lights for _ in range(self.envs)]
+        self.cameras = [self.scene.cameras for _ in range(self.envs)]
+        self.tables = [EnvTables(self.base, lay, o2w.copy(), lo.reshape(-1, 3).copy(), hi.reshape(-1, 3).copy(),
+                                 own=k > 0) for k in range(self.envs)]
+        self._scenes: list = [None] * self.envs
+        self._sensor_moves: dict = {}  # env -> {moved prim path: new world @ inv(load world)}
+        self.updates = 0
+
+    # -- updates -------------------------------------------------------------------------------------------
+
+    def _env(self, env) -> int:
+        if isinstance(env, bool) or not isinstance(env, (int, np.integer)) or not 0 <= int(env) < self.envs:
+            raise SettingsError(f"live scene: env {env!r} out of range (this scene has {self.envs} env(s): 0.."
+                                f"{self.envs - 1})")
+        return int(env)
+
+    def set_transform(self, path: str, m, env: int = 0) -> None:
+        """Place prim ``path`` (and everything under it) at ``m``: its 4x4 local-to-world, USD's row-vector
+        convention (as ``Gf.Matrix4d``), in env ``env``'s own frame.  A failed call changes nothing."""
+        k = self._env(env)
+        rows = self.index.rows(path)
+        mats = check_matrices(np.asarray(m, np.float64)[None] if np.ndim(m) == 2 else m, path)
+        if len(mats) != 1:
+            raise SettingsError(f"live scene: {path}: set_transform takes one 4x4 matrix, got shape {np.shape(m)}")
+        self._apply(rows, {k: mats[0]})
+
+    def set_transforms(self, path: str, ms) -> None:
+        """Place prim ``path`` in every env at once: ``ms`` is [envs, 4, 4] (numpy, USD's row convention), or a
+        ``wp.array`` on the scene's device of ``wp.transform`` [envs] or ``wp.mat44`` [envs] (row convention,
+        as numpy)."""
+        rows = self.index.rows(path)
+        mats = self._matrices(path, ms)
+        if len(mats) != self.envs:
+            raise SettingsError(f"live scene: {path}: set_transforms needs one matrix per env ({self.envs}), got "
+                                f"{len(mats)}")
+        self._apply(rows, dict(enumerate(mats)))
+
+    def _matrices(self, path: str, ms) -> np.ndarray:
+        import warp as wp
+
+        if isinstance(ms, wp.array):
+            if str(ms.device) != str(wp.get_device(self.device)):
+                raise SettingsError(f"live scene: {path}: transforms are on {ms.device}, the scene on {self.device}")
+            host = ms.numpy()  # on the CPU a view (no copy); on CUDA one envs x 64-byte download
+            if ms.dtype == wp.transform or ms.dtype == wp.transformf:
+                m, bad = quat_to_matrix(host[:, :3], host[:, 3:])
+                if np.any(bad) or not np.all(np.isfinite(host)):
+                    raise SettingsError(f"live scene: {path}: a wp.transform has NaN/Inf or a zero quaternion")
+                return check_matrices(np.transpose(m, (0, 2, 1)), path)
+            if ms.dtype == wp.mat44 or ms.dtype == wp.mat44d:
+                return check_matrices(host, path)
+            raise SettingsError(f"live scene: {path}: a wp.array of wp.transform or wp.mat44 is needed, got "
+                                f"{ms.dtype.__name__}")
+        return check_matrices(ms, path)
+
+    def _apply(self, rows, per_env: dict) -> None:
+        """Write every env's new matrices (already checked): object rows, lights, cameras, the scene cache."""
+        from ..upload.bounds import FLOAT32_MAX
+
+        lay = self.layout
+        plans = []
+        for k, world in per_env.items():
+            inst = [compose(world, r) for r in rows.inst_rel]
+            shp = [compose(world, r) for r in rows.shape_rel]
+            objs = [(int(lay.obj_of_inst[i]), m) for i, m in zip(rows.inst, inst) if lay.obj_of_inst[i] >= 0]
+            objs += [(lay.n_mesh + int(self._uploaded_shapes[s]), m) for s, m in zip(rows.shapes, shp)
+                     if self._uploaded_shapes[s] >= 0]
+            if objs:
+                mats = np.stack([m for _, m in objs])
+                with np.errstate(all="ignore"):
+                    inv = np.linalg.inv(mats)
+                if not (np.all(np.isfinite(inv)) and np.abs(mats).max() <= FLOAT32_MAX
+                        and np.abs(inv).max() <= FLOAT32_MAX):
+                    raise SettingsError(f"live scene: {rows.path}: transform (env {k}) puts an object beyond float32 "
+                                        "(or makes it singular)")
+            plans.append((k, inst, shp, objs))
+        for k, inst, shp, objs in plans:  # everything checked: now write
+            if len(rows.inst):
+                self.inst_o2w[k][rows.inst] = np.stack(inst)
+            if len(rows.shapes):
+                self.shape_o2w[k][rows.shapes] = np.stack(shp)
+            if objs:
+                self.tables[k].write(np.array([r for r, _ in objs], np.int64), np.stack([m for _, m in objs]))
+            world = per_env[k]
+            if len(rows.lights):
+                lights = list(self.lights[k])
+                for i, r in zip(rows.lights, rows.light_rel):
+                    lights[i] = dataclasses.replace(lights[i], object_to_world=compose(world, r))
+                self.lights[k] = tuple(lights)
+                self._relight(k)
+            if len(rows.cameras):
+                cams = list(self.cameras[k])
+                for i, r in zip(rows.cameras, rows.camera_rel):
+                    cams[i] = dataclasses.replace(cams[i], camera_to_world=compose(world, r))
+                self.cameras[k] = tuple(cams)
+            self._scenes[k] = None
+            self._sensor_moves.setdefault(k, {})[rows.path] = world @ np.linalg.inv(rows.world0)
+            if self._moves_emitters(rows):
+                self._relight(k)
+        self.updates += 1
+
+    def _moves_emitters(self, rows) -> bool:
+        s = self.scene
+        return any(s.prototypes[int(s.instances.prototype[i])].emits(s.materials) for i in rows.inst)
+
+    def _relight(self, k: int) -> None:
+        """Rebuild env k's light and emitter tables (a light or an emissive mesh moved: costs what it must)."""
+        from ..upload.emitters import build_emitters
+        from ..upload.geometry import without_cut_outs
+
+        t = self.tables[k]
+        uploaded = without_cut_outs(self.env_scene(k))
+        from .envs import copy_struct
+
+        data = t.dev.data
+        data.light = copy_struct(data.light)  # env k's own light tables (the other envs keep theirs)
+        build_emitters(uploaded, data, self.layout.inst_rows, self.layout.n_shape, self.device, t.keep)
+        t.dev.data = data
+
+    def set_time(self, t: float) -> None:
+        """Every transform of the stage at time code ``t`` (all envs; the stage is re-read on the host, the
+        meshes are not re-uploaded).  SettingsError if the stage's geometry changes its row layout at ``t``."""
+        from .. import load_stage
+
+        if not isinstance(t, (int, float, np.floating, np.integer)) or not np.isfinite(t):
+            raise SettingsError(f"live scene: set_time: time code must be finite, got {t!r}")
+        new = load_stage(self.scene.source, time=float(t), default_light=False)
+        if (len(new.instances) != len(self.scene.instances) or len(new.shapes) != len(self.scene.shapes)
+                or len(new.lights) != len(self.scene.lights) or len(new.cameras) != len(self.scene.cameras)):
+            raise SettingsError(f"live scene: set_time({t}): the stage's objects differ at that time")
+        lay = self.layout
+        inst_o2w = np.asarray(new.instances.object_to_world, np.float64)
+        shape_o2w = np.asarray(new.shapes.object_to_world, np.float64)
+        keep = self._uploaded_shapes >= 0
+        obj = np.concatenate([inst_o2w[lay.inst_rows], shape_o2w[keep]]).reshape(-1, 4, 4)
+        lights = tuple(dataclasses.replace(l, object_to_world=n.object_to_world)
+                       for l, n in zip(self.scene.lights, new.lights))
+        cams = tuple(dataclasses.replace(c, camera_to_world=n.camera_to_world)
+                     for c, n in zip(self.scene.cameras, new.cameras))
+        for k in range(self.envs):
+            self.inst_o2w[k] = inst_o2w.copy()
+            self.shape_o2w[k] = shape_o2w.copy()
+            self.lights[k], self.cameras[k] = lights, cams
+            self.tables[k].write(np.arange(len(obj)), obj.copy())
+            self._scenes[k] = None
+            self._relight(k)
+        self.scene = self.scene.replace(time=float(t))
+        self.updates += 1
+
+    # -- what sensors read -----------------------------------------------------------------------------------
+
+    def env_scene(self, env: int = 0) -> Scene:
+        """The host Scene of env ``env`` now, registered with its device tables (the renderer and the lidar use
+        them instead of uploading).  Equal, transform for transform, to the stage with those poses authored."""
+        from ..renderer import _DEVICE_SCENES
+        from .envs import env_scene
+
+        k = self._env(env)
+        if self._scenes[k] is None:
+            s = env_scene(self.scene, self.inst_o2w[k], self.shape_o2w[k], self.lights[k], self.cameras[k])
+            _DEVICE_SCENES[s] = {self.device: self.tables[k].dev}
+            self._scenes[k] = s
+        return self._scenes[k]
+
+    def sensor_move(self, path: str, env: int) -> np.ndarray | None:
+        """[4, 4] column convention: how env ``env`` moved the sensor prim ``path`` since load (through the
+        moved prim above it, or itself), None when it has not moved."""
+        moves = self._sensor_moves.get(env, {})
+        best = None
+        for root, move in moves.items():  # the deepest moved prim at or above the sensor decides
+            if under(path, root) and (best is None or len(root) > len(best)):
+                best = root
+        return None if best is None else moves[best]
+
+    def env_offset(self, env: int) -> np.ndarray:
+        """[3] scene units: where env ``env``'s frame sits in the world."""
+        return self._env(env) * self.env_spacing
+
+    def lidar(self, path: str, settings=None):
+        """A lidar on prim ``path`` (LidarSettings; default: the prim's omni:sensor attributes)."""
+        from .sensors import LiveLidar
+
+        return LiveLidar(self, path, settings)
+
+    def camera(self, path: str | None, settings=None):
+        """A camera on prim ``path`` (None: the stage's first, else an automatic one) with RenderSettings."""
+        from .sensors import LiveCamera
+
+        return LiveCamera(self, path, settings)
+
+    def depth_camera(self, path: str | None, settings, model, seed: int = 0, noise: bool = True,
+                     invalid: str = "zero"):
+        """A depth camera (warp_rt.sensors.depth_camera: StructuredLight or TimeOfFlight) on camera ``path``."""
+        from .sensors import LiveDepthCamera
+
+        return LiveDepthCamera(self, path, settings, model, seed, noise, invalid)
+
+    def close(self) -> None:
+        """Stop filtering repeated warnings (the device tables are freed with the object)."""
+        log.removeFilter(self.filter)
+
+    def __del__(self):
+        try:
+            log.removeFilter(self.filter)
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+
+def _kept_shapes(scene: Scene, uploaded: Scene) -> np.ndarray:
+    """[S] rank of each shape of ``scene`` among the uploaded (not cut-out) shapes, -1 where cut out."""
+    if len(uploaded.shapes) == len(scene.shapes):
+        return np.arange(len(scene.shapes))
+    from ..upload.geometry import cut_out_materials
+
+    cut = cut_out_materials(scene)
+    keep = ~cut[scene.shapes.material.astype(np.int64)]
+    out = np.full(len(scene.shapes), -1, np.int64)
+    out[keep] = np.arange(int(keep.sum()))
+    return out

@@ -1,0 +1,156 @@
+"""Sensors of a live scene: lidar, camera and depth camera, per env or over every env.
+
+Each reads the env's registered Scene (LiveScene.env_scene) through the batch entry points
+(``warp_rt.sensors.lidar.scan_frame``, ``warp_rt.render``, ``warp_rt.sensors.depth_camera.depth_camera``),
+so a live output is the batch output of the stage with those poses authored, by construction; the device
+scene is the env's tables, never a new upload.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..errors import SettingsError
+
+
+class _LiveSensor:
+    def __init__(self, live, path):
+        self.live = live
+        self.path = path
+
+    def _all(self, fn) -> list:
+        return [fn(k) for k in range(self.live.envs)]
+
+
+class LiveLidar(_LiveSensor):
+    """``scan(env)`` -> POINT_DTYPE points, as ``warp_rt.sensors.lidar.scan``; ``scan_all()`` -> one per env.
+
+    The sensor prim is opened once; a lidar under a moved prim follows it (its pose track left-multiplied by
+    the prim's move).  ``frame="world"`` points are offset by the env's ``k * env_spacing``.
+    """
+
+    def __init__(self, live, path: str, settings=None):
+        from ..sensors.lidar import LidarSettings, _Sensor
+
+        super().__init__(live, path)
+        settings = (settings or LidarSettings()).validate()
+        if settings.object_slices > 1:
+            raise SettingsError("live lidar: object_slices > 1 re-reads the stage; a live scene moves objects with "
+                                "set_transform (use object_slices=1)")
+        if settings.device != live.device:
+            settings = dataclasses.replace(settings, device=live.device)
+        self.settings = settings
+        self.sensor = _Sensor(live.scene, path, settings)  # StageError naming the prim when it is missing
+        self._tracks: dict = {}
+        track_for = self.sensor.track_for
+
+        def cached_track(start, duration_s, s):  # the stage's pose track, read once per (start, duration)
+            key = (start, duration_s)
+            if key not in self._tracks:
+                self._tracks[key] = track_for(start, duration_s, s)
+            return self._tracks[key]
+
+        self.sensor.track_for = cached_track
+        self._moved: dict = {}  # env -> column-convention move of the sensor (new world @ inv(load world))
+
+    def _where(self, k: int):
+        """The sensor, posed for env k (a copy whose track carries the env's move of an ancestor prim)."""
+        move = self.live.sensor_move(self.path, k)
+        if move is None:
+            return self.sensor
+        from ..sensors.lidar.motion import PoseTrack, rigid
+
+        where = self.sensor.__class__.__new__(self.sensor.__class__)
+        where.__dict__.update(self.sensor.__dict__)
+        base = self.sensor.track_for
+
+        def moved(start, duration_s, s):
+            t = base(start, duration_s, s)
+            return PoseTrack(t.times, np.stack([rigid(move @ m) for m in t.matrices]))
+
+        where.track_for = moved
+        return where
+
+    def scan_result(self, env: int = 0, frame: int = 0):
+        """The full ScanResult (points, range images) of env ``env``."""
+        from ..sensors.lidar import scan_frame
+
+        k = self.live._env(env)
+        res = scan_frame(self.live.env_scene(k), self._where(k), self.settings, frame)
+        if k and self.settings.frame == "world" and np.any(self.live.env_spacing):
+            mpu = float(self.live.scene.metrics.meters_per_unit) or 1.0
+            off = (self.live.env_offset(k) * mpu).astype(np.float64)
+            pts = res.points
+            for axis, name in enumerate("xyz"):
+                pts[name] = (pts[name].astype(np.float64) + off[axis]).astype(np.float32)
+        return res
+
+    def scan(self, env: int = 0, frame: int = 0) -> np.ndarray:
+        """POINT_DTYPE points of env ``env`` (``frame``: revolution index, as scan's)."""
+        return self.scan_result(env, frame).points
+
+    def scan_all(self, frame: int = 0) -> list:
+        """One POINT_DTYPE array per env (env order)."""
+        return self._all(lambda k: self.scan(k, frame))
+
+
+class LiveCamera(_LiveSensor):
+    """``capture(env)`` -> a Film, as ``warp_rt.render`` of the env's scene with these RenderSettings."""
+
+    def __init__(self, live, path: str | None, settings=None):
+        from ..settings import RenderSettings
+
+        super().__init__(live, path)
+        settings = settings or RenderSettings()
+        if not isinstance(settings, RenderSettings):
+            raise SettingsError(f"live camera: settings must be a RenderSettings, got {type(settings).__name__}")
+        changes = {"device": live.device}
+        if path is not None:
+            changes["camera"] = path
+            if not any(c.path == path for c in live.scene.cameras):
+                known = ", ".join(c.path for c in live.scene.cameras) or "none"
+                raise SettingsError(f"live camera: {path}: no such camera in {live.scene.source} (cameras: {known})")
+        self.settings = settings.replace(**changes).validate()
+
+    def capture(self, env: int = 0):
+        """The Film of env ``env`` (``position`` AOV offset by the env's place in the world)."""
+        from ..renderer import render
+
+        k = self.live._env(env)
+        film = render(self.live.env_scene(k), self.settings)
+        _offset_positions(film.aovs, self.live, k)
+        return film
+
+    def capture_all(self) -> list:
+        """One Film per env (env order)."""
+        return self._all(self.capture)
+
+
+class LiveDepthCamera(_LiveSensor):
+    """``capture(env)`` -> a DepthImage, as ``warp_rt.sensors.depth_camera.depth_camera``."""
+
+    def __init__(self, live, path, settings, model, seed: int = 0, noise: bool = True, invalid: str = "zero"):
+        cam = LiveCamera(live, path, settings)
+        super().__init__(live, path)
+        self.settings = cam.settings
+        self.model = model.validate()
+        self.seed, self.noise, self.invalid = int(seed), bool(noise), invalid
+
+    def capture(self, env: int = 0):
+        from ..sensors.depth_camera import depth_camera
+
+        k = self.live._env(env)
+        img = depth_camera(self.live.env_scene(k), self.settings, self.model, self.seed, self.noise, self.invalid)
+        if k and np.any(self.live.env_spacing):
+            img = dataclasses.replace(img, position=(img.position + self.live.env_offset(k)).astype(np.float32))
+        return img
+
+    def capture_all(self) -> list:
+        return self._all(self.capture)
+
+
+def _offset_positions(aovs: dict, live, k: int) -> None:
+    if k and "position" in aovs and np.any(live.env_spacing):
+        aovs["position"] = (aovs["position"] + live.env_offset(k)).astype(np.float32)
