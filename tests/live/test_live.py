@@ -1,0 +1,222 @@
+"""warp_rt.live: a moved live scene equals the batch path of the stage with that transform authored, bit for bit;
+updates refit (no upload, no kernel build); envs are independent; bad input changes nothing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import warp as wp
+
+import warp_rt
+from warp_rt import RenderSettings, SettingsError
+from warp_rt.live import LiveScene
+from warp_rt.sensors.lidar import LidarSettings, scan
+
+from .stages import BALL_AT, BODY_AT, translation, write_stage
+
+LIDAR = LidarSettings(preset="velodyne_vlp16", noise=False, threads=2)
+AOVS = ("distance_to_camera", "distance_to_image_plane", "normals", "albedo", "position", "instance_id",
+        "semantic_id")
+MOVE_BODY = translation(3.0, 1.0, 0.5, yaw_deg=30.0)
+MOVE_BALL = translation(5.0, -1.0, 1.0, scale=1.5)
+
+
+@pytest.fixture(scope="module")
+def stage(tmp_path_factory):
+    return write_stage(tmp_path_factory.mktemp("live") / "live.usda")
+
+
+@pytest.fixture(scope="module")
+def moved(tmp_path_factory):
+    return write_stage(tmp_path_factory.mktemp("live") / "moved.usda", body=MOVE_BODY, ball=MOVE_BALL)
+
+
+def settings(integrator: str) -> RenderSettings:
+    return RenderSettings(width=40, height=28, spp=2, integrator=integrator, aovs=AOVS, threads=2, seed=3)
+
+
+def test_lidar_after_move_equals_batch_scan_of_the_authored_stage(stage, moved):
+    live = LiveScene.open(stage)
+    lidar = live.lidar("/World/Lidar", LIDAR)
+    before = lidar.scan()
+    assert np.array_equal(before, scan(warp_rt.load_stage(stage), "/World/Lidar", LIDAR))
+    live.set_transform("/World/Body", MOVE_BODY)  # an Xform parent: both meshes under it move
+    live.set_transform("/World/Ball", MOVE_BALL)  # an analytic sphere, scaled
+    after = lidar.scan()
+    ref = scan(warp_rt.load_stage(moved), "/World/Lidar", LIDAR)
+    assert len(ref) > 1000
+    assert not np.array_equal(before, ref)  # the move is visible
+    assert np.array_equal(after, ref)
+    live.set_transform("/World/Body", BODY_AT)  # and back
+    live.set_transform("/World/Ball", BALL_AT)
+    assert np.array_equal(lidar.scan(), before)
+
+
+@pytest.mark.parametrize("integrator", ["raycast", "path"])
+def test_camera_after_move_equals_batch_render_for_every_aov(stage, moved, integrator):
+    live = LiveScene.open(stage)
+    cam = live.camera("/World/Camera", settings(integrator))
+    live.set_transform("/World/Body", MOVE_BODY)
+    live.set_transform("/World/Ball", MOVE_BALL)
+    film = cam.capture()
+    ref = warp_rt.render(warp_rt.load_stage(moved), settings(integrator))
+    assert np.array_equal(film.beauty, ref.beauty)
+    for name in AOVS:
+        assert np.array_equal(film.aovs[name], ref.aovs[name], equal_nan=True), name
+    hit = ref.aovs["instance_id"]
+    assert len(np.unique(hit)) >= 3  # ground, body meshes and the ball are in view
+
+
+def test_env_k_equals_the_single_env_scene_with_env_k_pose(stage):
+    multi = LiveScene.open(stage, envs=3, env_spacing=(10.0, 0.0, 0.0))
+    single = LiveScene.open(stage)
+    poses = [translation(3.0 + k, 0.5 * k, 0.5, yaw_deg=20.0 * k) for k in range(3)]
+    multi.set_transforms("/World/Body", np.stack(poses))
+    lidar_m = multi.lidar("/World/Lidar", LIDAR)
+    lidar_s = single.lidar("/World/Lidar", LIDAR)
+    cam_m = multi.camera("/World/Camera", settings("raycast"))
+    cam_s = single.camera("/World/Camera", settings("raycast"))
+    clouds = lidar_m.scan_all()
+    films = cam_m.capture_all()
+    for k in range(3):
+        single.set_transform("/World/Body", poses[k])
+        assert np.array_equal(clouds[k], lidar_s.scan())
+        f = cam_s.capture()
+        assert np.array_equal(films[k].beauty, f.beauty)
+        assert np.array_equal(films[k].aovs["distance_to_camera"], f.aovs["distance_to_camera"], equal_nan=True)
+        # world positions are reported in the world: env k sits at k * env_spacing
+        expect = f.aovs["position"] + np.float32([10.0 * k, 0.0, 0.0])
+        assert np.array_equal(films[k].aovs["position"], expect.astype(np.float32), equal_nan=True)
+    assert not np.array_equal(clouds[0], clouds[2])
+
+
+def test_no_crosstalk_with_zero_spacing(stage):
+    """Envs overlap in the world (spacing 0) yet each sees only its own objects."""
+    live = LiveScene.open(stage, envs=2, env_spacing=(0.0, 0.0, 0.0))
+    live.set_transform("/World/Body", translation(2.0, 0.0, 0.5), env=1)  # in front of the lidar in env 1 only
+    lidar = live.lidar("/World/Lidar", LIDAR)
+    a, b = lidar.scan_all()
+    ref = scan(warp_rt.load_stage(stage), "/World/Lidar", LIDAR)
+    assert np.array_equal(a, ref)
+    assert not np.array_equal(b, ref)
+
+
+def test_updates_refit_without_upload_or_kernel_build(stage, monkeypatch):
+    import warp_rt.integrators.shell as shell
+    import warp_rt.sensors.lidar.kernels as lk
+    import warp_rt.upload as upload
+    import warp_rt.upload.padded_mesh as pm
+
+    live = LiveScene.open(stage, envs=2)
+    lidar = live.lidar("/World/Lidar", LIDAR)
+    cam = live.camera("/World/Camera", settings("raycast"))
+    lidar.scan_all()
+    cam.capture_all()  # the first step compiles
+    calls = {"kernel": 0, "upload": 0, "mesh": 0, "refit": 0}
+
+    def count(name, fn):
+        def wrapper(*a, **k):
+            calls[name] += 1
+            return fn(*a, **k)
+        return wrapper
+
+    monkeypatch.setattr(shell, "_build_camera_kernel", count("kernel", shell._build_camera_kernel))
+    monkeypatch.setattr(upload, "build_device_scene", count("upload", upload.build_device_scene))
+    monkeypatch.setattr(pm, "make_padded_mesh", count("mesh", pm.make_padded_mesh))
+    monkeypatch.setattr(wp.Bvh, "refit", count("refit", wp.Bvh.refit))
+    kernels = (dict(shell._KERNELS), dict(lk._KERNELS))
+    for step in range(3):
+        live.set_transforms("/World/Body", np.stack([translation(3.0 + 0.1 * step, 0, 0.5)] * 2))
+        lidar.scan_all()
+        cam.capture_all()
+    assert calls["refit"] == 3 * 2  # one refit per env per update
+    assert calls["kernel"] == calls["upload"] == calls["mesh"] == 0
+    assert dict(shell._KERNELS) == kernels[0] and dict(lk._KERNELS) == kernels[1]  # the same kernel objects
+
+
+def test_wp_array_transforms_equal_numpy(stage):
+    a = LiveScene.open(stage, envs=2)
+    b = LiveScene.open(stage, envs=2)
+    q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), 0.5)
+    xf = wp.array([wp.transform(wp.vec3(3.0, 1.0, 0.5), q), wp.transform(wp.vec3(2.5, -1.0, 0.5), q)],
+                  dtype=wp.transform, device="cpu")
+    a.set_transforms("/World/Body", xf)
+    # the same poses as USD row-convention matrices, from Warp's own transform_point
+    ms = []
+    for t in xf.numpy():
+        m = np.eye(4)
+        tr = wp.transform(wp.vec3(*t[:3]), wp.quat(*t[3:]))
+        for i, e in enumerate(np.eye(3)):
+            m[i, :3] = np.array(wp.transform_vector(tr, wp.vec3(*e)))
+        m[3, :3] = t[:3]
+        ms.append(m)
+    b.set_transforms("/World/Body", np.stack(ms))
+    la, lb = a.lidar("/World/Lidar", LIDAR), b.lidar("/World/Lidar", LIDAR)
+    for k in range(2):
+        pa, pb = la.scan(k), lb.scan(k)
+        assert len(pa) == len(pb)
+        assert np.abs(pa["x"] - pb["x"]).max() < 1e-4  # float32 quaternion vs its float64 matrix
+    m44 = wp.array(np.stack(ms).astype(np.float32), dtype=wp.mat44, device="cpu")
+    b.set_transforms("/World/Body", m44)
+    assert len(lb.scan(1)) == len(la.scan(1))
+
+
+def test_set_time_equals_load_at_that_time(tmp_path):
+    from pxr import Gf, Usd, UsdGeom
+
+    path = write_stage(tmp_path / "timed.usda")
+    st = Usd.Stage.Open(path)
+    op = UsdGeom.Xformable(st.GetPrimAtPath("/World/Ball")).GetOrderedXformOps()[0]
+    op.Set(Gf.Matrix4d(*BALL_AT.reshape(-1).tolist()), 0.0)
+    op.Set(Gf.Matrix4d(*translation(2.0, 0.0, 1.0).reshape(-1).tolist()), 10.0)
+    st.GetRootLayer().Save()
+    live = LiveScene.open(path, time=0.0)
+    lidar = live.lidar("/World/Lidar", LIDAR)
+    live.set_time(5.0)
+    ref = scan(warp_rt.load_stage(path, time=5.0), "/World/Lidar", LIDAR)
+    assert np.array_equal(lidar.scan(), ref)
+    assert not np.array_equal(ref, scan(warp_rt.load_stage(path, time=0.0), "/World/Lidar", LIDAR))
+
+
+def test_moving_an_emissive_mesh_moves_its_light(tmp_path):
+    a = write_stage(tmp_path / "e0.usda", emissive_body=True)
+    b = write_stage(tmp_path / "e1.usda", body=MOVE_BODY, emissive_body=True)
+    live = LiveScene.open(a)
+    s = RenderSettings(width=32, height=24, spp=2, integrator="path", threads=2)
+    cam = live.camera("/World/Camera", s)
+    live.set_transform("/World/Body", MOVE_BODY)
+    assert np.array_equal(cam.capture().beauty, warp_rt.render(warp_rt.load_stage(b), s).beauty)
+
+
+def test_a_moved_camera_follows(stage, tmp_path):
+    m = np.array([[0, -1, 0, 0], [0, 0, 1, 0], [-1, 0, 0, 0], [-2.0, 0.5, 1.5, 1]])
+    from pxr import Gf, Usd, UsdGeom
+
+    path = write_stage(tmp_path / "cam.usda")
+    st = Usd.Stage.Open(path)
+    UsdGeom.Xformable(st.GetPrimAtPath("/World/Camera")).GetOrderedXformOps()[0].Set(
+        Gf.Matrix4d(*m.reshape(-1).tolist()))
+    st.GetRootLayer().Save()
+    live = LiveScene.open(stage)
+    cam = live.camera("/World/Camera", settings("raycast"))
+    live.set_transform("/World/Camera", m)
+    ref = warp_rt.render(warp_rt.load_stage(path), settings("raycast"))
+    assert np.array_equal(cam.capture().aovs["distance_to_camera"], ref.aovs["distance_to_camera"], equal_nan=True)
+
+
+def test_warnings_once_per_live_scene(tmp_path, caplog):
+    from pxr import Usd
+
+    path = write_stage(tmp_path / "nocam.usda")
+    st = Usd.Stage.Open(path)
+    st.RemovePrim("/World/Camera")
+    st.GetRootLayer().Save()
+    live = LiveScene.open(path)
+    cam = live.camera(None, RenderSettings(width=16, height=12, integrator="raycast", threads=1))
+    with caplog.at_level("WARNING", logger="warp_rt"):
+        for _ in range(3):
+            live.set_transform("/World/Ball", translation(1.0, 0.0, 1.0))
+            cam.capture()
+    auto = [r for r in caplog.records if "automatic camera" in r.getMessage()]
+    assert len(auto) == 1
+    live.close()
