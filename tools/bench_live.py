@@ -79,14 +79,14 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp())
     path = write_bench_stage(tmp / "bench_live.usda", args.boxes)
     scene = warp_rt.load_stage(path)
+    from warp_rt.sensors.lidar.presets import beams_for, load_preset
+
+    beams = len(beams_for(load_preset("velodyne_vlp16")).time)
     print(f"stage: {scene.num_instanced_triangles} triangles, {args.boxes} moving boxes; threads {args.threads}; "
           f"VLP-16 {beams} beams + 320x240 depth per env")
     ls = LidarSettings(preset="velodyne_vlp16", noise=False, intensity=False, threads=args.threads)
     rs = RenderSettings(width=320, height=240, integrator="raycast", spp=1, aovs=("distance_to_image_plane",),
                         threads=args.threads, progress=False)
-    from warp_rt.sensors.lidar.presets import beams_for, load_preset
-
-    beams = len(beams_for(load_preset("velodyne_vlp16")).time)
     box_paths = [f"/World/Box{b}" for b in range(args.boxes)]
 
     # ---- peer: rebuild the Scene each step (scene.replace + a fresh upload) ----------------------------------

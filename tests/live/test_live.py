@@ -127,9 +127,10 @@ def test_updates_refit_without_upload_or_kernel_build(stage, monkeypatch):
     kernels = (dict(shell._KERNELS), dict(lk._KERNELS))
     for step in range(3):
         live.set_transforms("/World/Body", np.stack([translation(3.0 + 0.1 * step, 0, 0.5)] * 2))
+        live.set_transform("/World/Ball", translation(5.0, 0.1 * step, 1.0), env=1)
         lidar.scan_all()
         cam.capture_all()
-    assert calls["refit"] == 3 * 2  # one refit per env per update
+    assert calls["refit"] == 3 * 2  # one refit per env per step, however many prims moved
     assert calls["kernel"] == calls["upload"] == calls["mesh"] == 0
     assert dict(shell._KERNELS) == kernels[0] and dict(lk._KERNELS) == kernels[1]  # the same kernel objects
 
@@ -220,3 +221,43 @@ def test_warnings_once_per_live_scene(tmp_path, caplog):
     auto = [r for r in caplog.records if "automatic camera" in r.getMessage()]
     assert len(auto) == 1
     live.close()
+
+
+def test_set_points_refits_the_mesh_and_equals_the_authored_points(stage, tmp_path, monkeypatch):
+    from pxr import Gf, Usd, UsdGeom
+
+    import warp_rt.upload.padded_mesh as pm
+
+    s = 30.0
+    raised = np.array([(-s, -s, 0.1), (s, -s, 0.4), (s, s, 0.4), (-s, s, 0.1)])  # a tilted plane
+    path = write_stage(tmp_path / "pts.usda")
+    st = Usd.Stage.Open(path)
+    UsdGeom.Mesh(st.GetPrimAtPath("/World/Ground")).GetPointsAttr().Set([Gf.Vec3f(*p) for p in raised])
+    st.GetRootLayer().Save()
+    live = LiveScene.open(stage)
+    lidar = live.lidar("/World/Lidar", LIDAR)
+    lidar.scan()
+    built = []
+    monkeypatch.setattr(pm, "make_padded_mesh", lambda *a, **k: built.append(1))
+    live.set_points("/World/Ground", raised)
+    ref = scan(warp_rt.load_stage(path), "/World/Lidar", LIDAR)
+    assert np.array_equal(lidar.scan(), ref)
+    assert not built  # refitted, not rebuilt
+    with pytest.raises(SettingsError, match="shape"):
+        live.set_points("/World/Ground", raised[:3])
+    with pytest.raises(SettingsError, match="/World/Nope"):
+        live.set_points("/World/Nope", raised)
+
+
+def test_same_seed_same_output_for_any_thread_or_env_count(stage):
+    outs = []
+    for envs, threads in ((1, 1), (3, 2)):
+        live = LiveScene.open(stage, envs=envs)
+        live.set_transform("/World/Body", MOVE_BODY, env=envs - 1)
+        s = RenderSettings(width=40, height=28, spp=2, integrator="path", threads=threads, seed=3, aovs=AOVS)
+        f = live.camera("/World/Camera", s).capture(envs - 1)
+        ls = LidarSettings(preset="velodyne_vlp16", noise=True, seed=5, threads=threads)
+        outs.append((f, live.lidar("/World/Lidar", ls).scan(envs - 1)))
+    (f1, p1), (f2, p2) = outs
+    assert np.array_equal(f1.beauty, f2.beauty)
+    assert np.array_equal(p1, p2)

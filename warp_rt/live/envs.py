@@ -87,13 +87,15 @@ class EnvTables:
         self.geom = geom
         data = copy_struct(base.data)
         data.geom = geom
+        self.dirty = False
+        self.light_keep: list = []  # arrays of a rebuilt light table (LiveScene._rebuild_lights)
         self.keep = [geom.obj_object_to_world, geom.obj_world_to_object, self.bvh]
         self.dev = DeviceScene(data, base.device, base.meshes, self.bvh, base.keep + self.keep,
                                base.num_objects, base.memory_bytes, base.texture_bytes, base.camera_keys)
 
     def write(self, obj_rows: np.ndarray, mats: np.ndarray) -> None:
         """Object rows ``obj_rows`` take the column-convention float64 matrices ``mats`` [n, 4, 4]: their rows
-        (float32, inverse from float64 as a batch upload computes it), every padded box, the scene box, refit."""
+        (float32, inverse from float64 as a batch upload computes it) and raw world boxes; ``refit`` follows."""
         if len(obj_rows) == 0:
             return
         self.o2w[obj_rows] = mats
@@ -113,12 +115,20 @@ class EnvTables:
         lay = self.layout
         for r, m in zip(obj_rows, mats):
             self.raw_lo[r], self.raw_hi[r] = transform_bounds(lay.local_lo[r], lay.local_hi[r], m)
+        self.dirty = True
+
+    def refit(self) -> None:
+        """After writes: every padded box and the scene box (as a batch upload pads them), one ``wp.Bvh.refit``.
+        Called once before a sensor reads the env, however many prims moved since."""
+        if not self.dirty:
+            return
         lo, hi, s_lo, s_hi, size = pad_object_bounds(self.raw_lo, self.raw_hi)
         self.bvh.lowers.assign(wp.array(lo, dtype=wp.vec3, device=self.device))
         self.bvh.uppers.assign(wp.array(hi, dtype=wp.vec3, device=self.device))
         self.bvh.refit()
-        geom.box = scene_box(s_lo, s_hi, size)
-        self.dev.data.geom = geom
+        self.geom.box = scene_box(s_lo, s_hi, size)
+        self.dev.data.geom = self.geom
+        self.dirty = False
 
 
 def env_scene(scene: Scene, inst_o2w: np.ndarray, shape_o2w: np.ndarray, lights: tuple, cameras: tuple) -> Scene:

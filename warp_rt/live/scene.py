@@ -6,6 +6,7 @@ import dataclasses
 import logging
 
 import numpy as np
+import warp as wp
 
 from ..errors import SettingsError
 from ..scene import Scene
@@ -101,11 +102,18 @@ class LiveScene:
         uploaded = without_cut_outs(self.scene)
         self._uploaded_shapes = _kept_shapes(self.scene, uploaded)
         self.base = build_device_scene(uploaded, self.device, flat=False)
+        self._uploaded = uploaded
         self.layout = ObjectLayout(uploaded)
         lay = self.layout
         inst, shapes = uploaded.instances, uploaded.shapes
         o2w = np.concatenate([inst.object_to_world[lay.inst_rows], shapes.object_to_world]).reshape(-1, 4, 4)
         lo, hi = object_bounds(uploaded, lay.inst_rows)
+        from ..upload.bounds import pad_object_bounds
+        from ..upload.geometry import prototype_reach
+
+        size = pad_object_bounds(lo, hi)[4]
+        self._reach = prototype_reach(len(uploaded.prototypes), inst.prototype[lay.inst_rows].astype(np.int32),
+                                      np.linalg.inv(o2w[:lay.n_mesh]) if lay.n_mesh else np.zeros((0, 4, 4)), size)
         self.inst_o2w = [np.array(self.scene.instances.object_to_world, np.float64) for _ in range(self.envs)]
         self.shape_o2w = [np.array(self.scene.shapes.object_to_world, np.float64) for _ in range(self.envs)]
         self.lights = [self.scene.lights for _ in range(self.envs)]
@@ -113,6 +121,7 @@ class LiveScene:
         self.tables = [EnvTables(self.base, lay, o2w.copy(), lo.reshape(-1, 3).copy(), hi.reshape(-1, 3).copy(),
                                  own=k > 0) for k in range(self.envs)]
         self._scenes: list = [None] * self.envs
+        self._stale_lights: set = set()  # envs whose light tables wait for a rebuild
         self._sensor_moves: dict = {}  # env -> {moved prim path: new world @ inv(load world)}
         self.updates = 0
 
@@ -214,18 +223,70 @@ class LiveScene:
         return any(s.prototypes[int(s.instances.prototype[i])].emits(s.materials) for i in rows.inst)
 
     def _relight(self, k: int) -> None:
-        """Rebuild env k's light and emitter tables (a light or an emissive mesh moved: costs what it must)."""
+        """Env k's light and emitter tables are rebuilt before its next read (a light or an emissive mesh
+        moved: costs what it must, and nothing when neither did)."""
+        self._stale_lights.add(k)
+
+    def _rebuild_lights(self, k: int, scene: Scene) -> None:
         from ..upload.emitters import build_emitters
         from ..upload.geometry import without_cut_outs
-
-        t = self.tables[k]
-        uploaded = without_cut_outs(self.env_scene(k))
         from .envs import copy_struct
 
+        t = self.tables[k]
         data = t.dev.data
         data.light = copy_struct(data.light)  # env k's own light tables (the other envs keep theirs)
-        build_emitters(uploaded, data, self.layout.inst_rows, self.layout.n_shape, self.device, t.keep)
+        t.light_keep = []  # the previous rebuild's arrays are freed with this list
+        build_emitters(without_cut_outs(scene), data, self.layout.inst_rows, self.layout.n_shape, self.device,
+                       t.light_keep)
         t.dev.data = data
+        self._stale_lights.discard(k)
+
+    def set_points(self, path: str, points) -> None:
+        """New vertex positions [V, 3] (prototype-local, scene units) of mesh ``path``, in every env (prototypes
+        are shared by the envs): the mesh's BVH is refitted in place (``wp.Mesh.refit``, padded as at upload),
+        never rebuilt; its placements' boxes follow.  Same topology only (V as loaded)."""
+        from ..upload.padded_mesh import bvh_pad, padded_corners
+        from ..upload.bounds import FLOAT32_MAX
+
+        protos = [i for i, p in enumerate(self._uploaded.prototypes) if p.path == path]
+        if not protos:
+            raise SettingsError(f"live scene: set_points: {path}: no mesh of that path in {self.scene.source}")
+        p = protos[0]
+        proto = self._uploaded.prototypes[p]
+        try:
+            pts = np.asarray(points, np.float64)
+        except (TypeError, ValueError):
+            raise SettingsError(f"live scene: set_points: {path}: points must be a [V, 3] array") from None
+        if pts.shape != proto.points.shape:
+            raise SettingsError(f"live scene: set_points: {path}: points must have shape {proto.points.shape} (the "
+                                f"mesh's vertex count), got {pts.shape}")
+        if not np.all(np.isfinite(pts)) or np.abs(pts).max(initial=0.0) > FLOAT32_MAX:
+            raise SettingsError(f"live scene: set_points: {path}: points contain NaN, Inf or values beyond float32")
+        pts32 = pts.astype(np.float32)
+        mesh = self.base.meshes[p]
+        if mesh is not None:
+            build, exact = padded_corners(pts32, proto.triangles, bvh_pad(pts32, self._reach[p]), self.device)
+            wp.copy(mesh.points, build)
+            mesh.refit()  # the BVH takes the padded corners' boxes ...
+            wp.copy(mesh.points, exact)  # ... and the triangle test the exact vertices (upload.padded_mesh)
+        new = dataclasses.replace(proto, points=pts32)
+        self._uploaded = self._uploaded.replace(prototypes=tuple(new if i == p else q for i, q in
+                                                                 enumerate(self._uploaded.prototypes)))
+        src = [i for i, q in enumerate(self.scene.prototypes) if q.path == path]
+        self.scene = self.scene.replace(prototypes=tuple(
+            dataclasses.replace(q, points=pts32) if i in src else q for i, q in enumerate(self.scene.prototypes)))
+        lay = self.layout
+        objs = np.array([j for j, r in enumerate(lay.inst_rows) if int(self._uploaded.instances.prototype[r]) == p],
+                        np.int64)
+        if len(objs):
+            lay.local_lo[objs], lay.local_hi[objs] = pts32.min(0), pts32.max(0)
+        for k in range(self.envs):
+            if len(objs):
+                self.tables[k].write(objs, self.tables[k].o2w[objs].copy())
+            self._scenes[k] = None
+            if proto.emits(self.scene.materials):
+                self._relight(k)
+        self.updates += 1
 
     def set_time(self, t: float) -> None:
         """Every transform of the stage at time code ``t`` (all envs; the stage is re-read on the host, the
@@ -253,7 +314,8 @@ class LiveScene:
             self.lights[k], self.cameras[k] = lights, cams
             self.tables[k].write(np.arange(len(obj)), obj.copy())
             self._scenes[k] = None
-            self._relight(k)
+            if self.scene.lights or any(p.emits(self.scene.materials) for p in self.scene.prototypes):
+                self._relight(k)
         self.scene = self.scene.replace(time=float(t))
         self.updates += 1
 
@@ -266,8 +328,11 @@ class LiveScene:
         from .envs import env_scene
 
         k = self._env(env)
+        self.tables[k].refit()
         if self._scenes[k] is None:
             s = env_scene(self.scene, self.inst_o2w[k], self.shape_o2w[k], self.lights[k], self.cameras[k])
+            if k in self._stale_lights:
+                self._rebuild_lights(k, s)
             _DEVICE_SCENES[s] = {self.device: self.tables[k].dev}
             self._scenes[k] = s
         return self._scenes[k]
