@@ -33,6 +33,10 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   fraction outside [0, 1] or a non-finite 3D box;
 * the lidar scan (``check_lidar``: a small lidar at the origin with divergence and dual returns) gives
   non-finite points, negative intensity, ranges beyond its maximum, or a cloud that depends on threads;
+* a live scene (``check_live``: random env counts, the first object moved by huge, tiny, mirrored,
+  singular, NaN or beyond-float32 transforms) raises anything but a one-line SettingsError, changes a
+  scan on a refused move, lets one env see another's move, or gives an env a scan unlike a one-env
+  live scene with the same pose (or unlike itself with 2 threads);
 * a scene flattened into one world-space BVH (``SceneData.geom.flat_mesh``) answers random rays
   differently from the two-level traversal (``check_flat_traversal``: hit or miss on more than 1%
   of the rays, or t off by more than 1e-3 relative on more than 1% of the common hits);
@@ -305,6 +309,13 @@ def strategies():
             },
             "bad_float": draw(bad_float),
             "oversize": draw(st.integers(0, 9)) == 0,  # also ask for an image too large to allocate
+            # warp_rt.live: random env counts and transforms of the first gprim (huge, tiny, degenerate, NaN)
+            "live": draw(st.fixed_dictionaries({
+                "envs": st.integers(1, 4),
+                "moves": st.lists(st.tuples(st.integers(0, 4), st.sampled_from(LIVE_SCALES),
+                                            st.sampled_from(LIVE_OFFSETS), st.floats(-720.0, 720.0)),
+                                  min_size=1, max_size=3),
+            })),
             # motion blur / rolling shutter: the first gprim moves over [0, 1] (read at time 0)
             "motion": draw(st.one_of(st.none(), st.fixed_dictionaries({
                 "shutter": st.sampled_from([(0.0, 1.0), (-0.5, 0.5), (0.5, 0.5), (0.0, 1e-6)]),
@@ -731,6 +742,74 @@ def check_lidar(scene) -> list[str]:
     return problems
 
 
+#: Scales and offsets of the live moves (check_live): degenerate, mirrored, huge, tiny, beyond float32, NaN.
+LIVE_SCALES = (1.0, -1.0, 0.0, 1e-20, 1e20, 1e39, float("nan"))
+LIVE_OFFSETS = (0.0, 1.0, -1e-30, 1e30, float("inf"))
+
+
+def check_live(scene, live_spec: dict) -> list[str]:
+    """Move the first object of a LiveScene with random envs and transforms: problems found.
+
+    Invariants: a move is applied or refused with a one-line SettingsError (and a refused move changes no scan);
+    untouched envs scan exactly as the unmoved scene; a moved env scans as a one-env live scene given the same
+    pose, with 1 and 2 threads alike; every point is finite.
+    """
+    import numpy as np
+
+    from warp_rt import SettingsError
+    from warp_rt.live import LiveScene
+    from warp_rt.sensors.lidar import LidarSettings, LidarSpec
+
+    paths = [p for p, _ in scene.instance_paths.values()] + list(scene.shapes.path)
+    if not paths:
+        return []
+    spec = LidarSpec(name="fuzz", pattern="rotating",
+                     pattern_params={"elevation_deg": LIDAR_ELEVATIONS, "columns": LIDAR_COLUMNS, "rate_hz": 10.0},
+                     min_range_m=1e-3, max_range_m=1e4).validate()
+    problems = []
+    envs = int(live_spec["envs"])
+    live = LiveScene(scene, envs=envs)
+    try:
+        from warp_rt.sensors.lidar import scan_frame
+
+        def cloud(ls, k, threads=1):
+            return scan_frame(ls.env_scene(k), np.eye(4), LidarSettings(spec=spec, noise=False, threads=threads)).points
+
+        rest = cloud(live, 0)
+        moved = {}
+        for env, scale, offset, yaw in live_spec["moves"]:
+            c, s_ = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+            m = np.eye(4)
+            m[:3, :3] = scale * np.array([[c, s_, 0], [-s_, c, 0], [0, 0, 1]])
+            m[3, :3] = offset
+            k = env % (envs + 1)  # sometimes one past the last env: must be refused
+            before = cloud(live, min(k, envs - 1))
+            try:
+                live.set_transform(paths[0], m, env=k)
+                moved[k] = m
+            except SettingsError as err:
+                if "\n" in str(err).strip():
+                    problems.append(f"live: multi-line SettingsError {err!r}")
+                if cloud(live, min(k, envs - 1)).tobytes() != before.tobytes():
+                    problems.append(f"live: a refused move ({err}) changed the scan")
+        for k in range(envs):
+            pts = cloud(live, k)
+            for name in ("x", "y", "z"):
+                if not np.all(np.isfinite(pts[name])):
+                    problems.append(f"live: env {k} {name} has NaN/Inf")
+            if k not in moved and pts.tobytes() != rest.tobytes():
+                problems.append(f"live: env {k} (not moved) differs from the unmoved scene")
+            if k in moved:
+                one = LiveScene(scene)
+                one.set_transform(paths[0], moved[k])
+                if cloud(one, 0).tobytes() != pts.tobytes() or cloud(live, k, 2).tobytes() != pts.tobytes():
+                    problems.append(f"live: env {k} differs from a one-env scene with its pose, or with 2 threads")
+                one.close()
+    finally:
+        live.close()
+    return problems
+
+
 def check_flat_traversal(scene) -> list[str]:
     """Random rays through the scene's box with its flattened BVH on and off (when it has one)."""
     import numpy as np
@@ -847,6 +926,14 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
         problems += check_flat_traversal(scene)
     except Exception as err:  # noqa: BLE001
         return {"status": "finding", "message": f"flat traversal check raised {type(err).__name__}: {err}",
+                "traceback": traceback.format_exc()}
+    try:
+        if spec.get("live"):
+            problems += check_live(scene, spec["live"])
+    except WarpRtError as err:
+        refused.append(f"live: {err}")
+    except Exception as err:  # noqa: BLE001
+        return {"status": "finding", "message": f"live scene raised {type(err).__name__}: {err}",
                 "traceback": traceback.format_exc()}
     try:
         problems += check_lidar(scene)
