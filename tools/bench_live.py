@@ -64,6 +64,61 @@ def box_poses(step: int, envs: int, boxes: int) -> np.ndarray:
     return out
 
 
+def newton_peer(scene, worlds: int, steps: int, boxes: int, live_depth: np.ndarray | None):
+    """Newton's SensorCamera on the same geometry (ground, wall mesh, the boxes as kinematic bodies): per-step
+    (move the boxes, render 320x240 ray depth in every world) median seconds, and the median |depth difference|
+    to warp_rt's distance_to_camera of world 0 [m].  None when newton is not installed."""
+    try:
+        import newton
+    except ImportError:
+        return None
+    import warp as wp
+    from newton.sensors import SensorCamera
+
+    wall = next(p for p in scene.prototypes if p.path == "/World/Wall")
+    ground = next(p for p in scene.prototypes if p.path == "/World/Ground")
+    box = next(p for p in scene.prototypes if p.path.startswith("/World/Box"))
+    one = newton.ModelBuilder()
+    for proto in (wall, ground):
+        one.add_shape_mesh(-1, mesh=newton.Mesh(proto.points, proto.triangles.reshape(-1), compute_inertia=False))
+    box_mesh = newton.Mesh(box.points, box.triangles.reshape(-1), compute_inertia=False)
+    for b in range(boxes):
+        body = one.add_body(xform=wp.transform(wp.vec3(4.0 + b * 0.6, -5 + b, 0.5), wp.quat_identity()),
+                            is_kinematic=True)
+        one.add_shape_mesh(body, mesh=box_mesh)
+    builder = newton.ModelBuilder()
+    builder.replicate(one, worlds)
+    model = builder.finalize(device="cpu")
+    state = model.state()
+    sensor = SensorCamera(model)
+    rays = SensorCamera.compute_camera_rays_pinhole(320, 240, focal_length=18.0, horizontal_aperture=20.955,
+                                                    vertical_aperture=20.955 * 240 / 320, device="cpu")
+    rot = wp.quat_from_matrix(wp.mat33(0.0, 0.0, -1.0, -1.0, 0.0, 0.0, 0.0, 1.0, 0.0))  # camera axes: as the stage's
+    cams = wp.array([wp.transform(wp.vec3(-2.0, 0.0, 2.0), rot)] * worlds, dtype=wp.transformf, device="cpu")
+    depth = sensor.allocate_image_depth(worlds, 320, 240)
+    times = []
+    for step in range(steps + 1):
+        poses = box_poses(step, worlds, boxes)
+        q = state.body_q.numpy()
+        for b in range(boxes):
+            for k in range(worlds):
+                q[k * boxes + b, :3] = poses[b, k, 3, :3]
+                q[k * boxes + b, 3:] = (0.0, 0.0, 0.0, 1.0)
+        t0 = time.perf_counter()
+        state.body_q.assign(q)
+        sensor.update(state, cams, rays, depth_image=depth)
+        d = depth.numpy()
+        if step:
+            times.append(time.perf_counter() - t0)
+    diff = None
+    if live_depth is not None:
+        ours = live_depth.astype(np.float64)
+        theirs = d[0].reshape(240, 320).astype(np.float64)
+        both = np.isfinite(ours) & (theirs > 0) & (theirs < 1e5)
+        diff = float(np.median(np.abs(ours[both] - theirs[both]))) if both.any() else float("nan")
+    return statistics.median(times), diff
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=5)
@@ -85,7 +140,8 @@ def main() -> None:
     print(f"stage: {scene.num_instanced_triangles} triangles, {args.boxes} moving boxes; threads {args.threads}; "
           f"VLP-16 {beams} beams + 320x240 depth per env")
     ls = LidarSettings(preset="velodyne_vlp16", noise=False, intensity=False, threads=args.threads)
-    rs = RenderSettings(width=320, height=240, integrator="raycast", spp=1, aovs=("distance_to_image_plane",),
+    rs = RenderSettings(width=320, height=240, integrator="raycast", spp=1,
+                        aovs=("distance_to_image_plane", "distance_to_camera"),
                         threads=args.threads, progress=False)
     box_paths = [f"/World/Box{b}" for b in range(args.boxes)]
 
@@ -123,7 +179,7 @@ def main() -> None:
             t1 = time.perf_counter()
             lidar.scan_all()
             t2 = time.perf_counter()
-            cam.capture_all()
+            films = cam.capture_all()
             t3 = time.perf_counter()
             if step:
                 upd.append(t1 - t0)
@@ -137,6 +193,13 @@ def main() -> None:
               f"{statistics.median(cap_t) * 1e3:7.1f}); per env {m / envs * 1e3:7.1f} ms; "
               f"{rays / m / 1e6:.2f} M rays/s ({rays / m / 1e6 / (args.threads or 1):.2f} per thread); "
               f"rebuild / live per env {rb / (m / envs):.1f}x")
+        peer = newton_peer(scene, envs, args.steps, args.boxes, films[0].aovs["distance_to_camera"])
+        if peer is not None:
+            cam_per_env = statistics.median(cap_t) / envs
+            pix = 320 * 240 * envs
+            print(f"  newton SensorCamera {envs:3d} worlds: step {peer[0] * 1e3:8.1f} ms, {pix / peer[0] / 1e6:.2f} M rays/s"
+                  f" vs warp_rt depth capture {320 * 240 / cam_per_env / 1e6:.2f} M rays/s (ratio "
+                  f"{peer[0] / envs / cam_per_env:.2f}x time); median |depth diff| {peer[1]:.2e} m")
         live.close()
 
 
