@@ -67,7 +67,6 @@ def run(steps: int, out: str | None = None, device: str = "cpu", substeps: int =
     """Simulate ``steps`` frames; returns {"clouds": [per step POINT_DTYPE], "depth": [H, W] per step,
     "body_q": [steps, bodies, 7]} (and writes them to ``out`` as .npz)."""
     import newton
-    import warp as wp
 
     from warp_rt import RenderSettings
     from warp_rt.live import LiveScene
@@ -101,10 +100,9 @@ def run(steps: int, out: str | None = None, device: str = "cpu", substeps: int =
     if out:
         from warp_rt.atomic import atomic_write
 
-        with atomic_write(out) as tmp:
-            with open(tmp, "wb") as f:
-                np.savez_compressed(f, depth=result["depth"], body_q=result["body_q"],
-                                    **{f"cloud_{k:04d}": c for k, c in enumerate(clouds)})
+        with atomic_write(out) as tmp, open(tmp, "wb") as f:
+            np.savez_compressed(f, depth=result["depth"], body_q=result["body_q"],
+                                **{f"cloud_{k:04d}": c for k, c in enumerate(clouds)})
     live.close()
     return result
 

@@ -21,7 +21,7 @@ import numpy as np
 
 
 def write_bench_stage(path: Path, boxes: int = 10) -> str:
-    from pxr import Gf, UsdGeom, Usd
+    from pxr import Gf, Usd, UsdGeom
 
     st = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(st, "Z")

@@ -102,10 +102,10 @@ def test_no_crosstalk_with_zero_spacing(stage):
 
 
 def test_updates_refit_without_upload_or_kernel_build(stage, monkeypatch):
-    import warp_rt.integrators.shell as shell
     import warp_rt.sensors.lidar.kernels as lk
-    import warp_rt.upload as upload
     import warp_rt.upload.padded_mesh as pm
+    from warp_rt import upload
+    from warp_rt.integrators import shell
 
     live = LiveScene.open(stage, envs=2)
     lidar = live.lidar("/World/Lidar", LIDAR)
@@ -261,3 +261,19 @@ def test_same_seed_same_output_for_any_thread_or_env_count(stage):
     (f1, p1), (f2, p2) = outs
     assert np.array_equal(f1.beauty, f2.beauty)
     assert np.array_equal(p1, p2)
+
+
+def test_depth_camera_after_move_equals_batch_depth_camera(stage, moved):
+    from warp_rt.sensors.depth_camera import StructuredLight, depth_camera
+
+    s = RenderSettings(width=40, height=28, threads=2)
+    model = StructuredLight(min_depth_m=0.1, max_depth_m=40.0)
+    live = LiveScene.open(stage, envs=2, env_spacing=(0.0, 25.0, 0.0))
+    cam = live.depth_camera("/World/Camera", s, model, seed=4)
+    live.set_transform("/World/Body", MOVE_BODY, env=1)
+    live.set_transform("/World/Ball", MOVE_BALL, env=1)
+    img = cam.capture(1)
+    ref = depth_camera(warp_rt.load_stage(moved), s, model, seed=4)
+    assert np.array_equal(img.depth, ref.depth) and np.array_equal(img.valid, ref.valid)
+    assert img.valid.mean() > 0.5
+    np.testing.assert_array_equal(img.position, (ref.position + np.float32([0.0, 25.0, 0.0])).astype(np.float32))

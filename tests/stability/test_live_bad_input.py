@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import warp as wp
+from live.stages import translation, write_stage
 
 from warp_rt import SettingsError
 from warp_rt.live import LiveScene
 from warp_rt.sensors.lidar import LidarSettings
-
-from live.stages import translation, write_stage
 
 LIDAR = LidarSettings(preset="velodyne_vlp16", noise=False, threads=2)
 

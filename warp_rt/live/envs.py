@@ -14,7 +14,6 @@ import dataclasses
 import numpy as np
 import warp as wp
 
-from ..device.types import GeometryTables, SceneData
 from ..scene import Scene, shape_local_bounds, transform_bounds
 from ..upload import DeviceScene
 from ..upload.bounds import pad_object_bounds

@@ -78,7 +78,7 @@ class LiveScene:
 
     @classmethod
     def open(cls, path: str, envs: int = 1, env_spacing=(0.0, 0.0, 0.0), device: str = "cpu",
-             motion_blur: bool = False, **load_options) -> "LiveScene":
+             motion_blur: bool = False, **load_options) -> LiveScene:
         """Load ``path`` (``warp_rt.load_stage(path, **load_options)``) and make it live."""
         from .. import load_stage
 
@@ -245,8 +245,8 @@ class LiveScene:
         """New vertex positions [V, 3] (prototype-local, scene units) of mesh ``path``, in every env (prototypes
         are shared by the envs): the mesh's BVH is refitted in place (``wp.Mesh.refit``, padded as at upload),
         never rebuilt; its placements' boxes follow.  Same topology only (V as loaded)."""
-        from ..upload.padded_mesh import bvh_pad, padded_corners
         from ..upload.bounds import FLOAT32_MAX
+        from ..upload.padded_mesh import bvh_pad, padded_corners
 
         protos = [i for i, p in enumerate(self._uploaded.prototypes) if p.path == path]
         if not protos:
@@ -342,7 +342,7 @@ class LiveScene:
         moved prim above it, or itself), None when it has not moved."""
         moves = self._sensor_moves.get(env, {})
         best = None
-        for root, move in moves.items():  # the deepest moved prim at or above the sensor decides
+        for root in moves:  # the deepest moved prim at or above the sensor decides
             if under(path, root) and (best is None or len(root) > len(best)):
                 best = root
         return None if best is None else moves[best]
@@ -375,10 +375,9 @@ class LiveScene:
         log.removeFilter(self.filter)
 
     def __del__(self):
-        try:
-            log.removeFilter(self.filter)
-        except Exception:  # noqa: BLE001 - interpreter shutdown
-            pass
+        filt = getattr(self, "filter", None)
+        if filt is not None and log is not None:
+            log.removeFilter(filt)
 
 
 def _kept_shapes(scene: Scene, uploaded: Scene) -> np.ndarray:
