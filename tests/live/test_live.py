@@ -67,7 +67,12 @@ def test_camera_after_move_equals_batch_render_for_every_aov(stage, moved, integ
     assert len(np.unique(hit)) >= 3  # ground, body meshes and the ball are in view
 
 
-def test_env_k_equals_the_single_env_scene_with_env_k_pose(stage):
+def test_env_k_equals_the_single_env_scene_with_env_k_pose(stage, monkeypatch):
+    import warp_rt.sensors.lidar.kernels as lk
+
+    launches = []
+    trace = lk.trace_beams
+    monkeypatch.setattr(lk, "trace_beams", lambda dev, *a, **k: launches.append(dev) or trace(dev, *a, **k))
     multi = LiveScene.open(stage, envs=3, env_spacing=(10.0, 0.0, 0.0))
     single = LiveScene.open(stage)
     poses = [translation(3.0 + k, 0.5 * k, 0.5, yaw_deg=20.0 * k) for k in range(3)]
@@ -77,6 +82,7 @@ def test_env_k_equals_the_single_env_scene_with_env_k_pose(stage):
     cam_m = multi.camera("/World/Camera", settings("raycast"))
     cam_s = single.camera("/World/Camera", settings("raycast"))
     clouds = lidar_m.scan_all()
+    assert len(launches) == 1 and len(launches[0]) == 3  # every env's beams in one trace
     films = cam_m.capture_all()
     for k in range(3):
         single.set_transform("/World/Body", poses[k])

@@ -21,7 +21,7 @@ class _LiveSensor:
         self.path = path
 
     def _all(self, fn) -> list:
-        return [fn(k) for k in range(self.live.envs)]
+        return [fn(k) for k in range(self.live.envs)]  # one launch per env (the camera kernel has no env axis yet)
 
 
 class LiveLidar(_LiveSensor):
@@ -53,7 +53,7 @@ class LiveLidar(_LiveSensor):
             return self._tracks[key]
 
         self.sensor.track_for = cached_track
-        self._moved: dict = {}  # env -> column-convention move of the sensor (new world @ inv(load world))
+        self._cache: dict = {}  # the spec and beams, resolved once (sensors.lidar._plan)
 
     def _where(self, k: int):
         """The sensor, posed for env k (a copy whose track carries the env's move of an ancestor prim)."""
@@ -73,27 +73,35 @@ class LiveLidar(_LiveSensor):
         where.track_for = moved
         return where
 
+    def _results(self, envs: list, frame: int) -> list:
+        from ..sensors.lidar import scan_frames
+
+        scenes = [self.live.env_scene(k) for k in envs]
+        out = scan_frames(scenes, [self._where(k) for k in envs], self.settings, frame, [self._cache] * len(envs))
+        for k, res in zip(envs, out):
+            if k and self.settings.frame == "world" and np.any(self.live.env_spacing):
+                mpu = float(self.live.scene.metrics.meters_per_unit) or 1.0
+                off = (self.live.env_offset(k) * mpu).astype(np.float64)
+                pts = res.points
+                for axis, name in enumerate("xyz"):
+                    pts[name] = (pts[name].astype(np.float64) + off[axis]).astype(np.float32)
+        return out
+
     def scan_result(self, env: int = 0, frame: int = 0):
         """The full ScanResult (points, range images) of env ``env``."""
-        from ..sensors.lidar import scan_frame
-
-        k = self.live._env(env)
-        res = scan_frame(self.live.env_scene(k), self._where(k), self.settings, frame)
-        if k and self.settings.frame == "world" and np.any(self.live.env_spacing):
-            mpu = float(self.live.scene.metrics.meters_per_unit) or 1.0
-            off = (self.live.env_offset(k) * mpu).astype(np.float64)
-            pts = res.points
-            for axis, name in enumerate("xyz"):
-                pts[name] = (pts[name].astype(np.float64) + off[axis]).astype(np.float32)
-        return res
+        return self._results([self.live._env(env)], frame)[0]
 
     def scan(self, env: int = 0, frame: int = 0) -> np.ndarray:
         """POINT_DTYPE points of env ``env`` (``frame``: revolution index, as scan's)."""
         return self.scan_result(env, frame).points
 
+    def scan_all_results(self, frame: int = 0) -> list:
+        """One ScanResult per env, every env's beams traced in one launch."""
+        return self._results(list(range(self.live.envs)), frame)
+
     def scan_all(self, frame: int = 0) -> list:
-        """One POINT_DTYPE array per env (env order)."""
-        return self._all(lambda k: self.scan(k, frame))
+        """One POINT_DTYPE array per env (env order), every env's beams traced in one launch."""
+        return [r.points for r in self.scan_all_results(frame)]
 
 
 class LiveCamera(_LiveSensor):

@@ -32,7 +32,7 @@ from .presets import LidarSpec, beams_for, builtin_presets, generic_spec, load_p
 from .returns import RETURN_MODES, check_mode, group_returns
 
 __all__ = ["LidarSettings", "LidarSpec", "POINT_DTYPE", "RETURN_MODES", "ScanResult", "builtin_presets",
-           "generic_spec", "load_preset", "scan", "scan_frame", "write_ply", "write_range_image"]
+           "generic_spec", "load_preset", "scan", "scan_frame", "scan_frames", "write_ply", "write_range_image"]
 
 #: One point of the cloud (PLY vertex properties in this order).
 POINT_DTYPE = np.dtype([
@@ -224,35 +224,29 @@ def frame_start_time(scene, sensor, settings: LidarSettings, frame: int) -> floa
     return _start_time(scene, settings, frame, spec.rate_hz, where.tcps)
 
 
-def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int = 0) -> ScanResult:
-    """Scan ``frame`` (0, 1, ...: consecutive revolutions from settings.time) of the sensor in ``scene``.
-
-    Args:
-        scene: a :class:`warp_rt.scene.Scene`.  Objects stay where the scene has them during the scan, unless
-            ``settings.object_slices`` > 1: the stage (``scene.source``) is then re-read at the middle of each
-            slice of the scan and the beams fired in a slice see that scene.
-        sensor: a prim path of the scene's stage (any Xformable; its omni:sensor:Core attributes are read
-            when no preset is given), a 4x4 sensor-to-world matrix (scene units), or a motion.PoseTrack.
-        settings: :class:`LidarSettings`.
-
-    Raises:
-        SettingsError: unknown preset, bad option values.  StageError: missing sensor prim.
-    """
+def _plan(scene, sensor, settings: LidarSettings | None, frame: int, cache: dict | None = None) -> dict:
+    """Everything of a scan before tracing: the sensor, spec, beams, their world rays, the random draws made
+    so far (the generator goes on in _finish)."""
     from ...device import init_warp
-    from ...renderer import check_device, device_scene_for
+    from ...renderer import check_device
     from ...scene import Scene
-    from .kernels import LidarFeatures, sub_ray_offsets, trace_beams
+    from .kernels import LidarFeatures, sub_ray_offsets
 
     settings = (settings or LidarSettings()).validate()
     if not isinstance(scene, Scene):
         raise SettingsError(f"scan() needs a warp_rt Scene, got {type(scene).__name__}")
     where = sensor if isinstance(sensor, _Sensor) else _Sensor(scene, sensor, settings)  # live: opened once
     base_time = settings.time if settings.time is not None else scene.time
-    attrs = where.omni_attributes(base_time if base_time is not None and math.isfinite(base_time) else None)
-    spec = resolve_spec(settings, attrs, where.name)
+    cache = {} if cache is None else cache  # spec and beams of a sensor scanned again (warp_rt.live)
+    if "spec" not in cache:
+        attrs = where.omni_attributes(base_time if base_time is not None and math.isfinite(base_time) else None)
+        cache["spec"] = resolve_spec(settings, attrs, where.name)
+    spec = cache["spec"]
     start = _start_time(scene, settings, frame, spec.rate_hz, where.tcps)
     t0_abs = frame / spec.rate_hz
-    beams = beams_for(spec, t0=t0_abs)
+    if cache.get("beams_frame") != frame:
+        cache["beams"], cache["beams_frame"] = beams_for(spec, t0=t0_abs), frame
+    beams = cache["beams"]
     n = len(beams)
     duration = float(beams.time.max()) if n else 0.0
     track = where.track_for(start, duration, settings)
@@ -280,6 +274,20 @@ def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int 
     offsets = sub_ray_offsets(spec.divergence_h_rad, spec.divergence_v_rad, spec.sub_ray_rings) \
         if features.sub_rays else None
     slices = _object_slices(scene, settings, start, duration, where.tcps)
+    return {"scene": scene, "settings": settings, "where": where, "spec": spec, "start": start, "beams": beams,
+            "n": n, "rng": rng, "keep_beam": keep_beam, "origin_w": origin_w, "dir_w": dir_w, "up_w": up_w,
+            "rot": rot, "pos": pos, "mpu": mpu, "features": features, "offsets": offsets, "slices": slices}
+
+
+def _trace(plan: dict) -> dict:
+    """Trace a plan's beams (per object slice) on the scene's device tables."""
+    from ...renderer import device_scene_for
+    from .kernels import trace_beams
+
+    settings, spec, beams, n, offsets = plan["settings"], plan["spec"], plan["beams"], plan["n"], plan["offsets"]
+    where, mpu, features = plan["where"], plan["mpu"], plan["features"]
+    origin_w, dir_w, up_w = plan["origin_w"], plan["dir_w"], plan["up_w"]
+    slices = plan["slices"]
     parts = []
     for slice_scene, lo, hi, slice_time in slices:
         sel = slice(None) if len(slices) == 1 else np.nonzero((beams.time >= lo) & (beams.time < hi))[0]
@@ -288,14 +296,20 @@ def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int 
                                        up_w[sel], offsets, spec.max_range_m / mpu * (1.0 + 1e-6), mpu, refl,
                                        spec.attenuation_per_m, features, settings.threads)))
     if len(parts) == 1:
-        hits = parts[0][1]
-    else:
-        s = 1 if offsets is None else len(offsets)
-        hits = {"range": np.full((n, s), np.inf, np.float32), "power": np.zeros((n, s), np.float32),
-                "instance_id": np.zeros((n, s), np.uint32), "semantic_id": np.zeros((n, s), np.uint32)}
-        for sel, h in parts:
-            for key in hits:
-                hits[key][sel] = h[key]
+        return parts[0][1]
+    s = 1 if offsets is None else len(offsets)
+    hits = {"range": np.full((n, s), np.inf, np.float32), "power": np.zeros((n, s), np.float32),
+            "instance_id": np.zeros((n, s), np.uint32), "semantic_id": np.zeros((n, s), np.uint32)}
+    for sel, h in parts:
+        for key in hits:
+            hits[key][sel] = h[key]
+    return hits
+
+
+def _finish(plan: dict, hits: dict) -> ScanResult:
+    """Returns, noise and points of a traced plan."""
+    settings, spec, beams, rng, keep_beam = plan["settings"], plan["spec"], plan["beams"], plan["rng"], plan["keep_beam"]
+    rot, pos, mpu, start = plan["rot"], plan["pos"], plan["mpu"], plan["start"]
 
     # ---- returns, range noise, intensity dropout ---------------------------------------------------------
     echoes = group_returns(hits["range"], hits["power"], hits["instance_id"], hits["semantic_id"], spec.min_range_m,
@@ -341,6 +355,49 @@ def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int 
     for img, values in zip(images, (rng_m, raw, refl_out, echoes.instance_id)):
         img[rr, cc] = values[first]
     return ScanResult(pts, *images, world_xyz=world, spec=spec, start_time=float("nan") if start is None else start)
+
+
+def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int = 0) -> ScanResult:
+    """Scan ``frame`` (0, 1, ...: consecutive revolutions from settings.time) of the sensor in ``scene``.
+
+    Args:
+        scene: a :class:`warp_rt.scene.Scene`.  Objects stay where the scene has them during the scan, unless
+            ``settings.object_slices`` > 1: the stage (``scene.source``) is then re-read at the middle of each
+            slice of the scan and the beams fired in a slice see that scene.
+        sensor: a prim path of the scene's stage (any Xformable; its omni:sensor:Core attributes are read
+            when no preset is given), a 4x4 sensor-to-world matrix (scene units), or a motion.PoseTrack.
+        settings: :class:`LidarSettings`.
+
+    Raises:
+        SettingsError: unknown preset, bad option values.  StageError: missing sensor prim.
+    """
+    plan = _plan(scene, sensor, settings, frame)
+    return _finish(plan, _trace(plan))
+
+
+def scan_frames(scenes: list, sensors: list, settings: LidarSettings | None = None, frame: int = 0,
+                caches: list | None = None) -> list[ScanResult]:
+    """``scan_frame`` of each (scene, sensor) pair, every beam of every pair traced in one launch (the scenes'
+    device tables side by side: warp_rt.live's envs).  Each result equals its own ``scan_frame``, bit for bit.
+
+    Pairs scanned with object slices (or a different beam count) are traced one by one.
+    """
+    from ...renderer import device_scene_for
+    from .kernels import trace_beams
+
+    caches = caches or [None] * len(scenes)
+    plans = [_plan(s, w, settings, frame, c) for s, w, c in zip(scenes, sensors, caches)]
+    first = plans[0] if plans else None
+    if not plans or any(len(p["slices"]) != 1 or p["n"] != first["n"] for p in plans) or first["n"] == 0:
+        return [_finish(p, _trace(p)) for p in plans]
+    p0, n = first, first["n"]
+    st = p0["settings"]
+    refl = p0["where"].reflectance(p0["scene"], p0["slices"][0][3]) if st.intensity else np.full(1, -1.0, np.float32)
+    devs = [device_scene_for(p["scene"], st.device) for p in plans]
+    rays = [np.concatenate([p[key] for p in plans]) for key in ("origin_w", "dir_w", "up_w")]
+    hits = trace_beams(devs, *rays, p0["offsets"], p0["spec"].max_range_m / p0["mpu"] * (1.0 + 1e-6), p0["mpu"],
+                       refl, p0["spec"].attenuation_per_m, p0["features"], st.threads)
+    return [_finish(p, {k: v[e * n:(e + 1) * n] for k, v in hits.items()}) for e, p in enumerate(plans)]
 
 
 def scan(scene, sensor, settings: LidarSettings | None = None, frame: int = 0) -> np.ndarray:

@@ -63,6 +63,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
     def lidar_kernel(
         scenes: wp.array(dtype=SceneData),
         start: int,
+        beams_per_env: int,
         origins: wp.array(dtype=wp.vec3),
         dirs: wp.array(dtype=wp.vec3),
         ups: wp.array(dtype=wp.vec3),
@@ -83,10 +84,12 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
         [S] (tan of the horizontal and vertical angle off the beam axis, footprint weight, sum 1);
         t_max in scene units; the reflectance per instance id (< 0: the material's albedo luminance).
         Outputs [N * S], row beam * S + s: range [m] (+inf on a miss), received power, instance id,
-        semantic id.  The scene is a one-element array passed on as ``scenes[0]`` (by reference: no
-        3 KB struct copy per beam, device.cast.cast_kernel).
+        semantic id.  The scene is an array passed on as ``scenes[e]`` (by reference: no 3 KB struct copy per
+        beam, device.cast.cast_kernel); beam i belongs to env e = i // beams_per_env (warp_rt.live: the envs'
+        beams side by side, one launch; a single scene: beams_per_env = N, e = 0).
         """
         i = wp.tid() + start
+        e = i // beams_per_env
         o = origins[i]
         d = dirs[i]
         h = wp.vec3(0.0)
@@ -109,8 +112,8 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                 dd = wp.normalize(d + off[0] * h + off[1] * v)
                 w = off[2]
             row = i * n + s
-            t0 = wp.max(scene_entry(scenes[0].geom.box, o, dd, t_max), 0.0)
-            hit = scene_intersect(scenes[0], o + t0 * dd, dd, t_max - t0)
+            t0 = wp.max(scene_entry(scenes[e].geom.box, o, dd, t_max), 0.0)
+            hit = scene_intersect(scenes[e], o + t0 * dd, dd, t_max - t0)
             if hit.obj < 0 or t0 < 0.0:
                 out_range[row] = float(wp.inf)
                 out_power[row] = 0.0
@@ -119,28 +122,28 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
             else:
                 r = (hit.t + t0) * meters_per_unit
                 out_range[row] = r
-                out_instance[row] = scenes[0].geom.obj_instance_id[hit.obj]
-                out_semantic[row] = scenes[0].geom.obj_semantic_id[hit.obj]
+                out_instance[row] = scenes[e].geom.obj_instance_id[hit.obj]
+                out_semantic[row] = scenes[e].geom.obj_semantic_id[hit.obj]
                 p = w
                 if wp.static(intensity):
                     rho = float(-1.0)
-                    iid = int(scenes[0].geom.obj_instance_id[hit.obj])
+                    iid = int(scenes[e].geom.obj_instance_id[hit.obj])
                     if iid < reflectance.shape[0]:
                         rho = reflectance[iid]
                     cos_inc = float(0.0)
                     if wp.static(textured):  # the full surface (uv) for textured albedo
-                        surf = resolve_surface(scenes[0], hit, o + t0 * dd, dd)
+                        surf = resolve_surface(scenes[e], hit, o + t0 * dd, dd)
                         cos_inc = surf.cos_view
                         if rho < 0.0:
-                            rho = wp.clamp(wp.dot(surface_material(scenes[0], surf).diffuse, _LUMA), 0.0, 1.0)
+                            rho = wp.clamp(wp.dot(surface_material(scenes[e], surf).diffuse, _LUMA), 0.0, 1.0)
                     else:  # constants only: the geometric normal and the material row are enough
-                        ng = normal_to_world(scenes[0].geom.obj_world_to_object[hit.obj], hit.n_obj)
+                        ng = normal_to_world(scenes[e].geom.obj_world_to_object[hit.obj], hit.n_obj)
                         cos_inc = wp.abs(wp.dot(dd, ng))
                         if rho < 0.0:
-                            mat = scenes[0].geom.obj_material[hit.obj]
-                            if scenes[0].geom.obj_kind[hit.obj] == OBJ_MESH:
-                                mat = scenes[0].geom.tri_material[scenes[0].geom.proto_tri_offset[scenes[0].geom.obj_proto[hit.obj]] + hit.face]
-                            rho = wp.clamp(wp.dot(scenes[0].mat.materials[mat].diffuse, _LUMA), 0.0, 1.0)
+                            mat = scenes[e].geom.obj_material[hit.obj]
+                            if scenes[e].geom.obj_kind[hit.obj] == OBJ_MESH:
+                                mat = scenes[e].geom.tri_material[scenes[e].geom.proto_tri_offset[scenes[e].geom.obj_proto[hit.obj]] + hit.face]
+                            rho = wp.clamp(wp.dot(scenes[e].mat.materials[mat].diffuse, _LUMA), 0.0, 1.0)
                     rr = wp.max(r, _MIN_POWER_RANGE)
                     p = w * rho * cos_inc / (rr * rr) * wp.exp(-2.0 * attenuation * r)
                 out_power[row] = p
@@ -176,11 +179,16 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
                 features: LidarFeatures, threads: int | None = None) -> dict[str, np.ndarray]:
     """Trace N beams (world origins/directions [N, 3], scene units) with S sub-rays each.
 
+    ``dev``: a DeviceScene, or a list of E of them on one device (warp_rt.live's envs): the beams are then E
+    equal blocks of N / E, block e traced in ``dev[e]``, all in one launch.
+
     Returns range [N, S] float32 metres (+inf: no hit within max range), power [N, S] float32,
     instance_id / semantic_id [N, S] uint32.  Same result for any thread count (no randomness here).
     """
-    device = dev.device
+    devs = list(dev) if isinstance(dev, (list, tuple)) else [dev]
+    device = devs[0].device
     n = int(origins.shape[0])
+    per_env = max(n // len(devs), 1)
     offs = offsets if features.sub_rays and offsets is not None else np.array([[0.0, 0.0, 1.0]], np.float32)
     s = int(offs.shape[0])
     o = wp.array(np.ascontiguousarray(origins, np.float32), dtype=wp.vec3, device=device)
@@ -195,10 +203,10 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
     sem = wp.zeros(n * s, dtype=wp.uint32, device=device)
     kernel = make_lidar_kernel(features)
 
-    scenes = dev.data_array()
+    scenes = devs[0].data_array() if len(devs) == 1 else wp.array([x.data for x in devs], dtype=SceneData, device=device)
 
     def args(start: int) -> list:
-        return [scenes, start, o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
+        return [scenes, start, per_env, o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
                 float(attenuation_per_m), rng, pw, inst, sem]
 
     launch_ranges(kernel, n, args, device, threads, MIN_BEAMS_PER_CHUNK, BEAMS_PER_CHUNK)
