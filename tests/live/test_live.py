@@ -283,3 +283,22 @@ def test_depth_camera_after_move_equals_batch_depth_camera(stage, moved):
     assert np.array_equal(img.depth, ref.depth) and np.array_equal(img.valid, ref.valid)
     assert img.valid.mean() > 0.5
     np.testing.assert_array_equal(img.position, (ref.position + np.float32([0.0, 25.0, 0.0])).astype(np.float32))
+
+
+def test_a_moved_lidar_follows_its_prim(stage, tmp_path):
+    from pxr import Gf, Usd, UsdGeom
+
+    path = write_stage(tmp_path / "lidar.usda")
+    st = Usd.Stage.Open(path)
+    UsdGeom.Xformable(st.GetPrimAtPath("/World/Lidar")).GetOrderedXformOps()[0].Set(Gf.Vec3d(1.0, -2.0, 0.8))
+    st.GetRootLayer().Save()
+    live = LiveScene.open(stage, envs=2)
+    lidar = live.lidar("/World/Lidar", LIDAR)
+    live.set_transform("/World/Lidar", translation(1.0, -2.0, 0.8), env=1)
+    ref = scan(warp_rt.load_stage(path), "/World/Lidar", LIDAR)
+    got = lidar.scan(1)
+    assert len(got) == len(ref)
+    for name in ("x", "y", "z"):  # the pose is composed in float64 (move @ load pose), USD's read directly
+        np.testing.assert_allclose(got[name], ref[name], atol=1e-5)
+    assert np.array_equal(got["instance_id"], ref["instance_id"])
+    assert np.array_equal(lidar.scan(0), scan(warp_rt.load_stage(stage), "/World/Lidar", LIDAR))
