@@ -197,7 +197,8 @@ def main() -> None:
         if peer is not None:
             cam_per_env = statistics.median(cap_t) / envs
             pix = 320 * 240 * envs
-            print(f"  newton SensorCamera {envs:3d} worlds: step {peer[0] * 1e3:8.1f} ms, {pix / peer[0] / 1e6:.2f} M rays/s"
+            print(f"  newton SensorCamera {envs:3d} worlds: step {peer[0] * 1e3:8.1f} ms, "
+                  f"{pix / peer[0] / 1e6:.2f} M rays/s"
                   f" vs warp_rt depth capture {320 * 240 / cam_per_env / 1e6:.2f} M rays/s (ratio "
                   f"{peer[0] / envs / cam_per_env:.2f}x time); median |depth diff| {peer[1]:.2e} m")
         live.close()

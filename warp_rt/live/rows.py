@@ -116,9 +116,11 @@ def check_matrices(ms, path: str, what: str = "transform") -> np.ndarray:
     try:
         m = np.asarray(ms, np.float64)
     except (TypeError, ValueError):
-        raise SettingsError(f"live scene: {path}: {what} must be a 4x4 numeric matrix, got {type(ms).__name__}") from None
+        raise SettingsError(f"live scene: {path}: {what} must be a 4x4 numeric matrix, got "
+                            f"{type(ms).__name__}") from None
     if m.ndim != 3 or m.shape[1:] != (4, 4):
-        raise SettingsError(f"live scene: {path}: {what} must have shape (4, 4) per env, got {m.shape[1:] if m.ndim == 3 else m.shape}")
+        got = m.shape[1:] if m.ndim == 3 else m.shape
+        raise SettingsError(f"live scene: {path}: {what} must have shape (4, 4) per env, got {got}")
     if not np.all(np.isfinite(m)):
         raise SettingsError(f"live scene: {path}: {what} contains NaN or Inf")
     if np.any(np.abs(m) > FLOAT32_MAX):

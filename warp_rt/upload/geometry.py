@@ -289,8 +289,8 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list, flat_
     flat = None
     proto_tris = np.array([len(p.triangles) for p in scene.prototypes], np.int64)
     cutouts = int(bool(cutout_inputs(scene)))  # tested per candidate hit: no traversal shortcut
-    if flat_allowed and not cutouts and flat_mesh_allowed(n_shape, protos[:n_mesh], proto_tris, scene.motion, lowers[:n_mesh],
-                                         uppers[:n_mesh]):
+    if flat_allowed and not cutouts and flat_mesh_allowed(n_shape, protos[:n_mesh], proto_tris, scene.motion,
+                                                          lowers[:n_mesh], uppers[:n_mesh]):
         flat = flat_world_mesh(scene, protos[:n_mesh], o2w[:n_mesh], device, scene_size)
         keep += [flat.padded.mesh, flat.padded.points, flat.padded.indices]  # the wp.Mesh too: kernels hold only its id
         memory += flat.padded.points.capacity + flat.padded.indices.capacity + 2 * 32 * len(flat.faces)

@@ -308,7 +308,8 @@ def _trace(plan: dict) -> dict:
 
 def _finish(plan: dict, hits: dict) -> ScanResult:
     """Returns, noise and points of a traced plan."""
-    settings, spec, beams, rng, keep_beam = plan["settings"], plan["spec"], plan["beams"], plan["rng"], plan["keep_beam"]
+    settings, spec, beams = plan["settings"], plan["spec"], plan["beams"]
+    rng, keep_beam = plan["rng"], plan["keep_beam"]
     rot, pos, mpu, start = plan["rot"], plan["pos"], plan["mpu"], plan["start"]
 
     # ---- returns, range noise, intensity dropout ---------------------------------------------------------
