@@ -302,3 +302,46 @@ def test_a_moved_lidar_follows_its_prim(stage, tmp_path):
         np.testing.assert_allclose(got[name], ref[name], atol=1e-5)
     assert np.array_equal(got["instance_id"], ref["instance_id"])
     assert np.array_equal(lidar.scan(0), scan(warp_rt.load_stage(stage), "/World/Lidar", LIDAR))
+
+
+def _shutter_stage(path, ball_samples=None):
+    """The test stage with the camera's shutter open over [-1, 0]; ``ball_samples`` {time: matrix} animates it."""
+    from pxr import Gf, Usd, UsdGeom
+
+    write_stage(path)
+    st = Usd.Stage.Open(str(path))
+    cam = UsdGeom.Camera(st.GetPrimAtPath("/World/Camera"))
+    cam.GetShutterOpenAttr().Set(-1.0)
+    cam.GetShutterCloseAttr().Set(0.0)
+    if ball_samples:
+        op = UsdGeom.Xformable(st.GetPrimAtPath("/World/Ball")).GetOrderedXformOps()[0]
+        op.GetAttr().Clear()
+        for t, m in ball_samples.items():
+            op.Set(Gf.Matrix4d(*np.asarray(m, np.float64).reshape(-1).tolist()), t)
+    st.GetRootLayer().Save()
+    return str(path)
+
+
+def test_motion_blur_keys_the_previous_and_current_step_as_the_authored_samples(tmp_path):
+    p1, p2 = translation(4.0, 1.5, 1.0), translation(6.0, -1.0, 1.2)
+    live = LiveScene.open(_shutter_stage(tmp_path / "a.usda"), motion_blur=True)
+    s = RenderSettings(width=40, height=28, spp=8, integrator="raycast", threads=2, seed=2,
+                       aovs=("distance_to_camera",))
+    cam = live.camera("/World/Camera", s)
+    live.set_transform("/World/Ball", p1)
+    cam.capture()  # step 1: the ball at p1
+    live.set_transform("/World/Ball", p2)
+    blurred = cam.capture()  # step 2: the ball swept from p1 (time -1) to p2 (time 0)
+    ref = warp_rt.render(warp_rt.load_stage(_shutter_stage(tmp_path / "b.usda", {-1.0: p1, 0.0: p2}), time=0.0), s)
+    assert np.array_equal(blurred.beauty, ref.beauty)
+    sharp = warp_rt.render(warp_rt.load_stage(write_stage(tmp_path / "c.usda", ball=p2)), s)
+    assert not np.array_equal(blurred.beauty, sharp.beauty)  # the sweep is visible
+    # a step in which nothing moves: no blur, the same kernel
+    from warp_rt.integrators import shell
+
+    kernels = dict(shell._KERNELS)
+    still = cam.capture()
+    assert dict(shell._KERNELS) == kernels
+    live.set_transform("/World/Body", MOVE_BODY)  # the ball stays at p2
+    moved = cam.capture()
+    assert not np.array_equal(still.beauty, moved.beauty)

@@ -42,7 +42,9 @@ class LiveScene:
             traced in its own frame (no cross-talk whatever the spacing); only outputs reported in the world
             frame (lidar ``frame="world"`` points, the ``position`` AOV) are offset by it.
         device: Warp device.
-        motion_blur: reserved; True raises SettingsError (not implemented: see docs/live.md).
+        motion_blur: True: moving objects are blurred over the camera's authored shutter (shutter:open/close, time
+            codes from the step), the previous read's transform the key at -1 and the current one at 0, as a
+            stage with those two time samples renders; False: every read sees the step's transforms only.
     """
 
     def __init__(self, scene: Scene, envs: int = 1, env_spacing=(0.0, 0.0, 0.0), device: str = "cpu",
@@ -57,9 +59,6 @@ class LiveScene:
         spacing = np.asarray(env_spacing, np.float64)
         if spacing.shape != (3,) or not np.all(np.isfinite(spacing)):
             raise SettingsError(f"LiveScene: env_spacing must be 3 finite numbers, got {env_spacing!r}")
-        if motion_blur:
-            raise SettingsError("LiveScene: motion_blur=True is not implemented yet (moving objects are sampled at "
-                                "the step's transforms)")
         from ..device import init_warp
 
         init_warp()
@@ -74,6 +73,7 @@ class LiveScene:
         self.env_spacing = spacing
         self.device = device
         self.index = PrimIndex(scene)
+        self.motion_blur = bool(motion_blur)
         self._build()
 
     @classmethod
@@ -121,6 +121,7 @@ class LiveScene:
         self.tables = [EnvTables(self.base, lay, o2w.copy(), lo.reshape(-1, 3).copy(), hi.reshape(-1, 3).copy(),
                                  own=k > 0) for k in range(self.envs)]
         self._scenes: list = [None] * self.envs
+        self._prev = [None] * self.envs  # motion_blur: (instances, shapes) matrices at the env's last read
         self._stale_lights: set = set()  # envs whose light tables wait for a rebuild
         self._sensor_moves: dict = {}  # env -> {moved prim path: new world @ inv(load world)}
         self.updates = 0
@@ -194,6 +195,7 @@ class LiveScene:
                                         "(or makes it singular)")
             plans.append((k, inst, shp, objs))
         for k, inst, shp, objs in plans:  # everything checked: now write
+            self._snapshot(k)
             if len(rows.inst):
                 self.inst_o2w[k][rows.inst] = np.stack(inst)
             if len(rows.shapes):
@@ -217,6 +219,62 @@ class LiveScene:
             if self._moves_emitters(rows):
                 self._relight(k)
         self.updates += 1
+
+    def _snapshot(self, k: int) -> None:
+        """motion_blur: the first write after a read keeps that read's matrices as the next read's key at -1."""
+        if self.motion_blur and self._scenes[k] is not None:
+            self._prev[k] = (self.inst_o2w[k].copy(), self.shape_o2w[k].copy())
+
+    def _step_motion(self, k: int):
+        """motion_blur: the SceneMotion of env k's step (keys at -1: the previous read, 0: now, for the rows that
+        moved, as usd.motion.read_motion keys a stage with those two samples) and its device key table."""
+        from ..motion_keys import SceneMotion, make_keys, swept_bounds
+        from ..upload.motion import deform_rows, motion_rows, upload_motion
+
+        lay, t = self.layout, self.tables[k]
+        prev = self._prev[k]
+        motion = SceneMotion(shutters=self._shutters(), interval=(-1.0, 1.0), time_codes_per_second=self._tcps)
+        if prev is not None:
+            for i in lay.inst_rows:
+                if not np.array_equal(prev[0][i], self.inst_o2w[k][i]):
+                    motion.instances[int(i)] = make_keys([-1.0, 0.0], [prev[0][i], self.inst_o2w[k][i]])
+            for j in range(len(self.scene.shapes)):
+                if self._uploaded_shapes[j] >= 0 and not np.array_equal(prev[1][j], self.shape_o2w[k][j]):
+                    motion.shapes[int(self._uploaded_shapes[j])] = make_keys([-1.0, 0.0], [prev[1][j],
+                                                                                          self.shape_o2w[k][j]])
+        for i, keys in motion.instances.items():  # the top level must hold the whole sweep
+            r = int(lay.obj_of_inst[i])
+            t.raw_lo[r], t.raw_hi[r] = swept_bounds(lay.local_lo[r], lay.local_hi[r], keys)
+            t.dirty = True
+        for j, keys in motion.shapes.items():
+            r = lay.n_mesh + j
+            t.raw_lo[r], t.raw_hi[r] = swept_bounds(lay.local_lo[r], lay.local_hi[r], keys)
+            t.dirty = True
+        table = motion_rows(motion, lay.inst_rows, lay.n_shape, [], [])[0]
+        t.motion_keep = []  # the previous step's key table is freed with this list
+        deform = deform_rows(None, self._uploaded.prototypes, self.device, t.motion_keep)  # [P] rows, none deform
+        t.dev.data.motion = upload_motion(table, self.device, t.motion_keep, deform)
+        return motion
+
+    def _shutters(self) -> dict:
+        """Every camera's authored shutter (read once from the stage)."""
+        if not hasattr(self, "_shutter_cache"):
+            from pxr import UsdGeom
+
+            from ..usd.motion import read_shutter
+
+            for cam in self.scene.cameras[:1]:
+                self.index._stage_world(cam.path)  # opens the stage once
+            stage = self.index._stage
+            self._shutter_cache = {}
+            self._tcps = float(stage.GetTimeCodesPerSecond()) or 24.0 if stage is not None else 24.0
+            for cam in self.scene.cameras:
+                prim = stage.GetPrimAtPath(cam.path) if stage is not None else None
+                if prim and prim.IsA(UsdGeom.Camera):
+                    from pxr import Usd
+
+                    self._shutter_cache[cam.path] = read_shutter(prim, Usd.TimeCode.Default())
+        return self._shutter_cache
 
     def _moves_emitters(self, rows) -> bool:
         s = self.scene
@@ -309,6 +367,7 @@ class LiveScene:
         cams = tuple(dataclasses.replace(c, camera_to_world=n.camera_to_world)
                      for c, n in zip(self.scene.cameras, new.cameras))
         for k in range(self.envs):
+            self._snapshot(k)
             self.inst_o2w[k] = inst_o2w.copy()
             self.shape_o2w[k] = shape_o2w.copy()
             self.lights[k], self.cameras[k] = lights, cams
@@ -328,9 +387,12 @@ class LiveScene:
         from .envs import env_scene
 
         k = self._env(env)
+        motion = self._step_motion(k) if self.motion_blur and self._scenes[k] is None else None
         self.tables[k].refit()
         if self._scenes[k] is None:
             s = env_scene(self.scene, self.inst_o2w[k], self.shape_o2w[k], self.lights[k], self.cameras[k])
+            if motion is not None:
+                s = s.replace(motion=motion)
             if k in self._stale_lights:
                 self._rebuild_lights(k, s)
             _DEVICE_SCENES[s] = {self.device: self.tables[k].dev}

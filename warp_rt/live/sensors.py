@@ -121,13 +121,14 @@ class LiveCamera(_LiveSensor):
                 known = ", ".join(c.path for c in live.scene.cameras) or "none"
                 raise SettingsError(f"live camera: {path}: no such camera in {live.scene.source} (cameras: {known})")
         self.settings = settings.replace(**changes).validate()
+        self.features = _blur_features(live, self.settings) if live.motion_blur else None
 
     def capture(self, env: int = 0):
         """The Film of env ``env`` (``position`` AOV offset by the env's place in the world)."""
-        from ..renderer import render
+        from ..renderer import render_with_features
 
         k = self.live._env(env)
-        film = render(self.live.env_scene(k), self.settings)
+        film = render_with_features(self.live.env_scene(k), self.settings, self.features)
         _offset_positions(film.aovs, self.live, k)
         return film
 
@@ -157,6 +158,21 @@ class LiveDepthCamera(_LiveSensor):
 
     def capture_all(self) -> list:
         return self._all(self.capture)
+
+
+def _blur_features(live, settings):
+    """motion_blur: the Features of a step in which something moves, used for every step (one kernel, compiled
+    once, whether or not anything moved in a step)."""
+    from ..features import compute_features
+    from ..motion_keys import SceneMotion, make_keys
+    from ..renderer import resolve_resolution, select_camera
+
+    cam = select_camera(live.scene, settings, *resolve_resolution(live.scene, settings))
+    moved = cam.camera_to_world.copy()
+    moved[0, 3] += 1.0
+    probe = SceneMotion(shutters=live._shutters(), interval=(-1.0, 1.0), time_codes_per_second=live._tcps)
+    probe.cameras[cam.path] = make_keys([-1.0, 0.0], [cam.camera_to_world, moved])
+    return compute_features(live.scene.replace(motion=probe), settings)
 
 
 def _offset_positions(aovs: dict, live, k: int) -> None:
