@@ -345,3 +345,19 @@ def test_motion_blur_keys_the_previous_and_current_step_as_the_authored_samples(
     live.set_transform("/World/Body", MOVE_BODY)  # the ball stays at p2
     moved = cam.capture()
     assert not np.array_equal(still.beauty, moved.beauty)
+
+
+def test_prim_transforms_read_through_the_session_layer(stage, moved):
+    """A scene loaded with a session layer that moves the body: set_transform composes against that pose."""
+    from pxr import Gf, Sdf, Usd, UsdGeom
+
+    layer = Sdf.Layer.CreateAnonymous()
+    st = Usd.Stage.Open(Sdf.Layer.FindOrOpen(stage), layer)
+    with Usd.EditContext(st, layer):
+        UsdGeom.Xformable(st.GetPrimAtPath("/World/Body")).GetOrderedXformOps()[0].Set(
+            Gf.Matrix4d(*translation(1.0, 2.0, 0.5, yaw_deg=45.0).reshape(-1).tolist()))
+    live = LiveScene.open(stage, session_layer=layer)
+    lidar = live.lidar("/World/Lidar", LIDAR)
+    live.set_transform("/World/Body", MOVE_BODY)
+    live.set_transform("/World/Ball", MOVE_BALL)
+    assert np.array_equal(lidar.scan(), scan(warp_rt.load_stage(moved), "/World/Lidar", LIDAR))

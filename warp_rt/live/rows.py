@@ -58,8 +58,9 @@ class PrimIndex:
     """Prim path -> PrimRows of a Scene (its stage opened once with pxr for the transforms of prims that hold
     no geometry themselves, such as an Xform parent)."""
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, session_layer=None):
         self.scene = scene
+        self.session_layer = session_layer  # the Sdf.Layer the scene was loaded with (None: none)
         self.inst_paths = [scene.instance_paths.get(int(i), ("", -1))[0] for i in scene.instances.instance_id]
         self._stage = None
         self._cache: dict[str, PrimRows] = {}
@@ -73,7 +74,7 @@ class PrimIndex:
                 from ..scene import WarningLog
                 from ..usd.stage import open_stage
 
-                self._stage = open_stage(self.scene.source, WarningLog())
+                self._stage = open_stage(self.scene.source, WarningLog(), session_layer=self.session_layer)
             prim = self._stage.GetPrimAtPath(path)
         except Exception:  # noqa: BLE001 - an in-memory scene without a readable stage: rows only
             return None

@@ -42,13 +42,14 @@ class LiveScene:
             traced in its own frame (no cross-talk whatever the spacing); only outputs reported in the world
             frame (lidar ``frame="world"`` points, the ``position`` AOV) are offset by it.
         device: Warp device.
+        session_layer: the ``Sdf.Layer`` the scene was loaded with, if any (prim transforms are read through it).
         motion_blur: True: moving objects are blurred over the camera's authored shutter (shutter:open/close, time
             codes from the step), the previous read's transform the key at -1 and the current one at 0, as a
             stage with those two time samples renders; False: every read sees the step's transforms only.
     """
 
     def __init__(self, scene: Scene, envs: int = 1, env_spacing=(0.0, 0.0, 0.0), device: str = "cpu",
-                 motion_blur: bool = False):
+                 motion_blur: bool = False, session_layer=None):
         from ..renderer import check_device
         from ..scene_checks import check_scene
 
@@ -72,7 +73,7 @@ class LiveScene:
         self.envs = int(envs)
         self.env_spacing = spacing
         self.device = device
-        self.index = PrimIndex(scene)
+        self.index = PrimIndex(scene, session_layer)
         self.motion_blur = bool(motion_blur)
         self._build()
 
@@ -82,7 +83,8 @@ class LiveScene:
         """Load ``path`` (``warp_rt.load_stage(path, **load_options)``) and make it live."""
         from .. import load_stage
 
-        return cls(load_stage(path, **load_options), envs, env_spacing, device, motion_blur)
+        return cls(load_stage(path, **load_options), envs, env_spacing, device, motion_blur,
+                   load_options.get("session_layer"))
 
     # -- set-up --------------------------------------------------------------------------------------------
 
