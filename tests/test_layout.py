@@ -45,7 +45,8 @@ ALLOWED = {
     "datasets": {"core", "geometry", "usd", "rendering", "output", "sensors", "io"},
     "cost": {"core", "geometry", "usd", "rendering", "output", "sensors", "io"},
     "debug": {"core", "geometry", "usd", "rendering", "output", "io"},
-    "cli": {"core", "geometry", "usd", "rendering", "output", "io", "sensors", "datasets", "cost", "debug"},
+    "live": {"core", "geometry", "usd", "rendering", "output", "io", "sensors"},
+    "cli": {"core", "geometry", "usd", "rendering", "output", "io", "sensors", "datasets", "cost", "debug", "live"},
 }
 
 WP_DECORATORS = ("wp.func", "wp.kernel", "wp.struct")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..rendering.renderer import render
+from ..sensors.camera_sensor import render_with_sensor as render  # the Film, then the camera sensor if any
 from ..core.scene import Scene
 from ..core.settings import RenderSettings
 from . import metrics

@@ -29,7 +29,7 @@ import numpy as np
 from ..core.errors import SettingsError
 from ..rendering.features import compute_features
 from ..rendering.plan import resolve_resolution
-from ..rendering.renderer import render
+from ..sensors.camera_sensor import render_with_sensor as render  # the Film, then the camera sensor if any
 from ..core.scene import Scene
 from ..core.settings import RenderSettings
 from . import metrics
