@@ -5,10 +5,10 @@ Each revision is checked out into a temporary ``git worktree`` and gets its own 
 (the module hash does not see every change that matters, e.g. how the code is generated), then
 one long-lived worker process per revision loads the stage and compiles once; renders are then
 requested round-robin (A, B, A, B, ...) so that slow spells of a shared machine hit every variant
-alike.  ``--pin CPU`` runs every worker on one core (default 0): the two vCPUs of the project's
+alike (the harness's interleaving, across processes).  ``--pin CPU`` runs every worker on one core (default 0): the two vCPUs of the project's
 machine are not alike, and a variant left on the busier one looks slower than it is.
 
-Prints per revision the min and median render time over ``--reps`` and the ratio to the first
+Prints per revision the min and median render time over ``--repeats`` and the ratio to the first
 revision (> 1: faster), plus each image's mean (the same image is expected unless the change
 alters sampling).
 
@@ -16,21 +16,19 @@ Usage::
 
     python tools/bench_ab.py HEAD~1 HEAD                       # Cornell box, path, 128x96, 16 spp
     python tools/bench_ab.py main my-branch --integrator whitted --stage stages/mirror_glass.usda
-    python tools/bench_ab.py HEAD HEAD --reps 9                # noise floor: two copies of one revision
+    python tools/bench_ab.py HEAD HEAD --repeats 9             # noise floor: two copies of one revision
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
-import statistics
+import shutil
 import subprocess
 import sys
-import tempfile
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+import harness
+
+ROOT = harness.ROOT
 
 WORKER = r"""
 import json, os, sys, time
@@ -54,7 +52,7 @@ for _ in sys.stdin:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = harness.arg_parser(__doc__, repeats=15, repeat_aliases=("--reps",))
     ap.add_argument("revisions", nargs="+", help="git revisions (the first is the baseline)")
     ap.add_argument("--stage", default="stages/cornell_box.usda", help="stage path inside the checkout")
     ap.add_argument("--integrator", default="path")
@@ -62,44 +60,41 @@ def main(argv=None) -> int:
     ap.add_argument("--height", type=int, default=96)
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--reps", type=int, default=15)
-    ap.add_argument("--pin", default="0", help="CPU list for taskset ('' : no pinning)")
-    args = ap.parse_args(argv)
+    ap.add_argument("--pin", default="0", help="CPU list, e.g. 0 or 0-1 ('' : no pinning)")
+    args = harness.apply_quick(ap.parse_args(argv), width=16, height=12, spp=1)
     job = json.dumps({k: getattr(args, k) for k in ("stage", "integrator", "width", "height", "spp", "threads")})
-    tmp = Path(tempfile.mkdtemp(prefix="bench_ab_"))
+    tmp = harness.scratch("bench_ab")
+    pin = harness.parse_cpus(args.pin) if args.pin else None
     trees, workers = [], {}
     try:
         for k, rev in enumerate(args.revisions):
             tree = tmp / f"tree{k}"
             subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(tree), rev], check=True)
             trees.append(tree)
-            env = dict(os.environ, PYTHONPATH=str(tree), BENCH_AB_CACHE=str(tmp / f"cache{k}"))
-            cmd = [sys.executable, "-c", WORKER, job]
-            if args.pin:
-                cmd = ["taskset", "-c", args.pin] + cmd
+            env = harness.child_env(tree, BENCH_AB_CACHE=str(tmp / f"cache{k}"))
             name = f"{k}:{rev}"
-            workers[name] = subprocess.Popen(cmd, cwd=tree, env=env, text=True, stdin=subprocess.PIPE,
-                                             stdout=subprocess.PIPE)
+            with harness.pinned(pin):  # the child inherits this affinity
+                workers[name] = subprocess.Popen([sys.executable, "-c", WORKER, job], cwd=tree, env=env, text=True,
+                                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        print(harness.load_line())
         print(f"{args.stage} {args.integrator} {args.width}x{args.height} {args.spp} spp, {args.threads} thread(s), "
-              f"pinned to CPU {args.pin or '-'}, {args.reps} interleaved renders per revision")
+              f"pinned to CPU {args.pin or '-'}, {args.repeats} interleaved renders per revision")
         means = {}
         for name, p in workers.items():
             r = json.loads(p.stdout.readline())
             means[name] = r["mean"]
             print(f"  {name}: first render (compile + load) {r['first']:.1f} s")
         times = {name: [] for name in workers}
-        for _ in range(args.reps):
+        for _ in range(args.repeats):  # A, B, A, B, ...: each worker times its own render
             for name, p in workers.items():
                 p.stdin.write("go\n")
                 p.stdin.flush()
                 times[name].append(json.loads(p.stdout.readline())["wall"])
-        base = None
+        report = harness.Report("render seconds per revision (speedup > 1: faster than the first)", kind="speedup")
         for name, ts in times.items():
-            lo, med = min(ts), statistics.median(ts)
-            base = base or (lo, med)
-            print(f"  {name:24s} min {lo:.3f} s  median {med:.3f} s  speedup {base[0] / lo:.2f}x (min) "
-                  f"{base[1] / med:.2f}x (median)  image mean {means[name]:.6f}")
-        return 0
+            report.add(name, harness.Timing(ts), image_mean=round(means[name], 6))
+        report.print()
+        return harness.finish(args, report.as_dict())
     finally:
         for p in workers.values():
             if p.stdin:
@@ -107,7 +102,7 @@ def main(argv=None) -> int:
             p.wait()
         for tree in trees:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False)
-        subprocess.run(["rm", "-rf", str(tmp)], check=False)
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 if __name__ == "__main__":

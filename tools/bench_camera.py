@@ -9,8 +9,8 @@ One stage (a ball in front of a wall, a distant light), rendered with the raycas
 * ``opencvFisheye``: OpenCV fisheye (1-D Newton inverse per ray);
 * ``dof``: thin lens, fStop 2.8 focused on the ball.
 
-Times are medians over ``--repeats`` renders after an untimed one (which compiles the kernel);
-ratios are against ``pinhole`` in the same run.  The sensor + ISP (host numpy, sony_imx174,
+Times are medians over ``--repeats`` renders after an untimed one (which compiles the kernel),
+the cameras interleaved (harness.interleaved); ratios are against ``pinhole`` in the same run.  The sensor + ISP (host numpy, sony_imx174,
 Malvar 2004) is timed on the pinhole film, with and without noise.
 
 Usage::
@@ -21,15 +21,10 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import sys
 import tempfile
-import time
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO_ROOT))
+import harness
 
 
 def write_stage(path: Path, width: int, height: int) -> None:
@@ -65,24 +60,14 @@ def write_stage(path: Path, width: int, height: int) -> None:
     stage.Save()
 
 
-def median_time(fn, repeats: int) -> float:
-    fn()  # compile / warm up
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = harness.arg_parser(__doc__, repeats=5)
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
     parser.add_argument("--spp", type=int, default=4)
-    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=None)
-    args = parser.parse_args(argv)
+    args = harness.apply_quick(parser.parse_args(argv), width=32, height=24, spp=1)
+    print(harness.load_line())
 
     from warp_rt import RenderSettings, load_stage, render
     from warp_rt.sensors.camera_sensor import load_sensor, simulate
@@ -93,26 +78,21 @@ def main(argv: list[str] | None = None) -> int:
         scene = load_stage(str(path))
     base = RenderSettings(width=args.width, height=args.height, spp=args.spp, threads=args.threads,
                           aovs=("distance_to_camera",))
-    rows = []
-    films = {}
-    for name in ("pinhole", "opencvPinhole", "opencvFisheye", "dof"):
-        settings = base.replace(camera=f"/World/{name}")
-
-        def run(settings=settings, name=name):
-            films[name] = render(scene, settings)
-
-        rows.append((name, median_time(run, args.repeats)))
-    ref = rows[0][1]
-    print(f"raycast {args.width}x{args.height}, {args.spp} spp, median of {args.repeats}")
-    print(f"{'camera':<16}{'seconds':>10}{'vs pinhole':>12}")
-    for name, t in rows:
-        print(f"{name:<16}{t:>10.4f}{t / ref:>11.2f}x")
+    lenses = ("pinhole", "opencvPinhole", "opencvFisheye", "dof")
+    timings = harness.interleaved({name: lambda name=name: render(scene, base.replace(camera=f"/World/{name}"))
+                                   for name in lenses}, args.repeats)
+    report = harness.Report(f"raycast {args.width}x{args.height}, {args.spp} spp, median of {args.repeats}",
+                            peer="pinhole")
+    for name in lenses:
+        report.add(name, timings[name])
     sensor, isp = load_sensor("sony_imx174")
+    film = timings["pinhole"].result
     for noise in (True, False):
-        t = median_time(lambda: simulate(films["pinhole"], sensor, isp, seed=1, noise=noise), args.repeats)
-        print(f"sensor+ISP {'noise on ' if noise else 'noise off'}{t:>10.4f} s  ({t / ref:.2f}x the pinhole render)")
-    return 0
+        report.add(f"sensor+ISP {'noise on' if noise else 'noise off'}",
+                   harness.time_it(lambda noise=noise: simulate(film, sensor, isp, seed=1, noise=noise), args.repeats))
+    report.print()
+    return harness.finish(args, report.as_dict())
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -25,16 +25,14 @@ only within one run of this script.
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
-import subprocess
+import statistics
 import sys
 import tempfile
-import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+import harness
+
+ROOT = harness.ROOT
 
 CHILD = r"""
 import json, sys, time
@@ -69,11 +67,8 @@ print("BENCH" + json.dumps({"rc": rc, "process_s": time.perf_counter() - t0, "lo
 
 
 def run_once(cache: str, level: str, argv: list[str], flags: str = "default", noinline: str = "none") -> dict:
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", CHILD, cache, level, flags, noinline, *argv], capture_output=True, text=True,
-                          env=env, cwd=ROOT, check=False)
-    wall = time.perf_counter() - start
+    wall, proc = harness.timed_run([sys.executable, "-c", CHILD, cache, level, flags, noinline, *argv],
+                                   capture_output=True, text=True, env=harness.child_env(), cwd=ROOT)
     line = next((l for l in proc.stdout.splitlines() if l.startswith("BENCH")), None)
     if line is None:
         raise SystemExit(f"bench_compile: child failed:\n{proc.stdout}\n{proc.stderr}")
@@ -84,8 +79,8 @@ def run_once(cache: str, level: str, argv: list[str], flags: str = "default", no
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> int:
+    ap = harness.arg_parser(__doc__, repeats=1, repeat_aliases=("--warm-repeats",))
     ap.add_argument("--opt-levels", nargs="*", default=["default"], help="Warp optimization_level values to try")
     ap.add_argument("--cpu-flags", nargs="*", default=[],
                     help="CPU compiler flag sets to try at the default level (each a quoted string)")
@@ -95,10 +90,8 @@ def main() -> None:
     ap.add_argument("--height", type=int, default=256)
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--integrator", default="path")
-    ap.add_argument("--warm-repeats", type=int, default=1, help="warm runs per level (median)")
-    args = ap.parse_args()
-    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}, "
-          f"{os.cpu_count()} CPUs")
+    args = harness.apply_quick(ap.parse_args(argv), width=16, height=16, spp=1)
+    print(harness.load_line())
     with tempfile.TemporaryDirectory() as tmp:
         argv = ["render", str(ROOT / "stages" / "cornell_box.usda"), "-o", f"{tmp}/c.exr", "--png", f"{tmp}/c.png",
                 "--width", str(args.width), "--height", str(args.height), "--integrator", args.integrator,
@@ -110,8 +103,8 @@ def main() -> None:
         for k, (level, flags, noinline) in enumerate(rows):
             cache = f"{tmp}/cache_{k}"
             cold = run_once(cache, level, argv, flags, noinline)
-            warm = [run_once(cache, level, argv, flags, noinline) for _ in range(args.warm_repeats)]
-            warm_wall = sorted(w["wall_s"] for w in warm)[len(warm) // 2]
+            warm = [run_once(cache, level, argv, flags, noinline) for _ in range(args.repeats)]
+            warm_wall = statistics.median(w["wall_s"] for w in warm)
             label = level if flags == "default" else f"flags {flags.strip()!r}"
             if noinline != "none":
                 label = f"noinline {noinline}"
@@ -126,14 +119,15 @@ def main() -> None:
                 print(f"    module {name:<40s} {seconds:7.2f} s {'compiled' if compiled else 'cached'}")
             render_s = [float(w["render_line"].split(", ")[2].split(" s")[0]) for w in warm if w["render_line"]]
             compile_s = sum(s for _, s, c in cold["loads"] if c)
-            summary.append((label, cold["wall_s"], compile_s, warm_wall, sorted(render_s)[len(render_s) // 2]))
+            summary.append((label, cold["wall_s"], compile_s, warm_wall, statistics.median(render_s or [float("nan")])))
         print("\nlevel / flags   cold wall [s]  compiling [s]  warm wall [s]  warm render [s]")
         base = summary[0]
         for level, cold_s, comp_s, warm_s, render_s in summary:
             print(f"{level}\n{'':<15s} {cold_s:13.2f}  {comp_s:13.2f}  {warm_s:13.2f}  {render_s:15.2f}   "
                   f"compile x{comp_s / max(base[2], 1e-9):.2f}, render x{render_s / max(base[4], 1e-9):.2f}")
-    print(f"load average {os.getloadavg()[0]:.2f}")
+    keys = ("label", "cold_wall_s", "compile_s", "warm_wall_s", "warm_render_s")
+    return harness.finish(args, {"rows": [dict(zip(keys, row)) for row in summary]})
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

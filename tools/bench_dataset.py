@@ -4,7 +4,7 @@ and where an item's time goes (render, annotations: the per-instance alone rende
 
 Usage::
 
-    python tools/bench_dataset.py [--items 8] [--workers 2] [--size 64 48]
+    python tools/bench_dataset.py [--items 8] [--workers 2] [--size 64 48] [--repeats 3]
 
 Prints figures and ratios against the 1-worker run of the same script (same machine,
 warm kernel cache: a first run compiles kernels in every worker).
@@ -12,13 +12,11 @@ warm kernel cache: a first run compiles kernels in every worker).
 
 from __future__ import annotations
 
-import argparse
 import os
-import sys
-import tempfile
+import shutil
 import time
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import harness
 
 STAGE = """#usda 1.0
 (
@@ -50,15 +48,16 @@ def Xform "World"
 ''' for i in range(5)) + "}\n"
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> int:
+    parser = harness.arg_parser(__doc__, repeats=3)
     parser.add_argument("--items", type=int, default=8)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--size", type=int, nargs=2, default=[64, 48])
-    args = parser.parse_args()
+    args = harness.apply_quick(parser.parse_args(argv), items=2, size=[16, 12])
     from warp_rt.datasets import job_from_dict, render_item, run_job
 
-    tmp = tempfile.mkdtemp(prefix="bench_dataset_")
+    print(harness.load_line())
+    tmp = str(harness.scratch("bench_dataset"))
     with open(os.path.join(tmp, "s.usda"), "w") as f:
         f.write(STAGE)
     job = job_from_dict({
@@ -82,26 +81,25 @@ def main() -> int:
             spent[0] += time.perf_counter() - t
 
     annotations_module.annotate = timed_annotate  # render_item imports it at call time
-    n_in = 3
-    t0 = time.perf_counter()
-    for i in range(1, 1 + n_in):
-        render_item(job, i, tmp)
-    per_item = (time.perf_counter() - t0) / n_in
+    n_in = args.repeats
+    items = iter(range(1, 1 + n_in))
+    per_item = harness.time_it(lambda: render_item(job, next(items), tmp), n_in, warmup=0).median
     annotations_module.annotate = real_annotate
-    print(f"one item in process ({args.size[0]}x{args.size[1]}, 5 instances): {per_item * 1e3:.0f} ms, "
+    print(f"one item in process ({args.size[0]}x{args.size[1]}, 5 instances, median of {n_in}): {per_item * 1e3:.0f} ms, "
           f"of which annotations (alone renders) {spent[0] / n_in * 1e3:.0f} ms ({spent[0] / n_in / per_item:.0%})")
     # --- the job on the local backend ---------------------------------------------------
     rates = {}
     for workers in (1, args.workers):
-        out = os.path.join(tmp, f"out{workers}")
-        t = time.perf_counter()
-        run_job(job, out, backend="local", workers=workers)
-        rates[workers] = len(job) / (time.perf_counter() - t)
+        seconds, _ = harness.once(lambda workers=workers: run_job(job, os.path.join(tmp, f"out{workers}"),
+                                                                 backend="local", workers=workers))
+        rates[workers] = len(job) / seconds
         print(f"local, {workers} worker(s): {len(job)} items in {len(job) / rates[workers]:.1f} s "
               f"= {rates[workers]:.2f} items/s (process start-up included)")
-    print(f"ratio {args.workers} workers / 1 worker: {rates[args.workers] / rates[1]:.2f}x on {os.cpu_count()} cores")
-    return 0
+    print(f"ratio {args.workers} workers / 1 worker: {rates[args.workers] / rates[1]:.2f}x on "
+          f"{harness.cpu_count()} cores")
+    shutil.rmtree(tmp, ignore_errors=True)
+    return harness.finish(args, {"per_item_s": per_item, "annotations_s": spent[0] / n_in, "items_per_s": rates})
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -43,22 +43,18 @@ import argparse
 import dataclasses
 import json
 import math
-import os
-import platform
 import re
 import shutil
-import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import harness
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-STAGES = ROOT / "stages"
+ROOT = harness.ROOT
+STAGES = harness.STAGES
 #: Every effect switch of Features (not the integrator, sampler, Fresnel mode, recording, AOVs).
 EFFECTS = ("lights", "environment", "emission", "shadows", "soft_shadows", "reflection", "refraction", "glossy",
            "textures", "alpha_cutouts")
@@ -130,9 +126,9 @@ def kernel_launcher(scene, settings, features):
     """A callable that launches only the integrator kernel over the image, as ``render`` does (no host work)."""
     from warp_rt.core.camera_model import camera_model
     from warp_rt.rendering.film.upload import allocate_film
-    from warp_rt.rendering.record.upload import inert_record
     from warp_rt.rendering.integrators import integrator_spec
     from warp_rt.rendering.integrators.shell import camera_kernel, launch_samples
+    from warp_rt.rendering.record.upload import inert_record
     from warp_rt.rendering.renderer import camera_data, device_scene_for, resolve_resolution, select_camera
 
     w, h = resolve_resolution(scene, settings)
@@ -153,22 +149,14 @@ def time_variants(scene, settings, variants: dict, repeats: int) -> dict[str, di
     """
     from warp_rt.rendering.renderer import render_with_features
 
-    films = {name: render_with_features(scene, settings, f) for name, f in variants.items()}  # warm-up / compile
-    launchers = {name: kernel_launcher(scene, settings, f) for name, f in variants.items()}
-    wall: dict[str, list[float]] = {name: [] for name in variants}
-    cpu: dict[str, list[float]] = {name: [] for name in variants}
-    kernel: dict[str, list[float]] = {name: [] for name in variants}
-    for _ in range(repeats):
-        for name, f in variants.items():
-            w0, c0 = time.perf_counter(), time.process_time()
-            films[name] = render_with_features(scene, settings, f)
-            cpu[name].append(time.process_time() - c0)
-            wall[name].append(time.perf_counter() - w0)
-            c0 = time.process_time()
-            launchers[name]()
-            kernel[name].append(time.process_time() - c0)
-    return {name: {"seconds": statistics.median(cpu[name]), "wall_seconds": statistics.median(wall[name]),
-                   "kernel_seconds": statistics.median(kernel[name]), "beauty": films[name].beauty}
+    runs = {}
+    for name, f in variants.items():
+        runs[("render", name)] = lambda f=f: render_with_features(scene, settings, f)
+        runs[("kernel", name)] = kernel_launcher(scene, settings, f)
+    # warm-up / compile, then render A, kernel A, render B, kernel B, ... in CPU seconds
+    t = harness.interleaved(runs, repeats, clock=time.process_time)
+    return {name: {"seconds": t["render", name].median, "wall_seconds": t["render", name].wall_median,
+                   "kernel_seconds": t["kernel", name].median, "beauty": t["render", name].result.beauty}
             for name in variants}
 
 
@@ -193,23 +181,17 @@ def cold_child(scene_name: str, features_json: str, args) -> None:
     features = features_from_json(json.loads(features_json))
     scene = load_bench_scene(scene_name)
     settings = bench_settings(args, features.integrator, COLD_SIZE)
-    t0, c0 = time.perf_counter(), time.process_time()
-    render_with_features(scene, settings, features)
-    first_render, first_cpu = time.perf_counter() - t0, time.process_time() - c0
-    t0, c0 = time.perf_counter(), time.process_time()
-    render_with_features(scene, settings, features)
-    warm_render, warm_cpu = time.perf_counter() - t0, time.process_time() - c0
-    print(json.dumps({"first_render_s": first_render, "warm_render_s": warm_render,
-                      "compile_cpu_s": first_cpu - warm_cpu, "cache": cache}))
+    first, warm = (harness.time_it(lambda: render_with_features(scene, settings, features), 1, warmup=0,
+                                   clock=time.process_time) for _ in range(2))
+    print(json.dumps({"first_render_s": first.wall_median, "warm_render_s": warm.wall_median,
+                      "compile_cpu_s": first.median - warm.median, "cache": cache}))
 
 
 def cold_compile(scene_name: str, features, args) -> dict:
     """Compile seconds of every module a render with ``features`` builds, from an empty cache."""
     cmd = [sys.executable, str(Path(__file__).resolve()), "--cold-child", scene_name,
            json.dumps(features_to_json(features)), "--device", args.device]
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, check=False, capture_output=True, text=True, cwd=str(ROOT))
-    wall = time.perf_counter() - t0
+    wall, proc = harness.timed_run(cmd, capture_output=True, text=True, cwd=str(ROOT), env=harness.child_env())
     if proc.returncode != 0:
         raise RuntimeError(f"cold compile of {scene_name} failed:\n{proc.stderr[-2000:]}")
     text = proc.stdout + proc.stderr
@@ -245,8 +227,7 @@ def run_benchmark(args) -> dict:
     init_warp()
     results = {"settings": {"width": args.width, "height": args.height, "spp": args.spp, "integrator": "whitted",
                             "repeats": args.repeats, "device": args.device, "threads": args.threads},
-               "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
-                           "platform": platform.platform()},
+               "machine": harness.machine(),
                "scenes": []}
     import warp as wp
 
@@ -359,28 +340,25 @@ def print_table(results: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = harness.arg_parser(__doc__, repeats=5, json_aliases=("--out",))
     parser.add_argument("--width", type=int, default=160)
     parser.add_argument("--height", type=int, default=120)
     parser.add_argument("--spp", type=int, default=4)
-    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=None, help="CPU threads (default: one per core)")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--stages", nargs="*", help="stage file names in stages/ (default: all)")
     parser.add_argument("--no-cold", action="store_true", help="skip the cold-cache compile subprocesses")
     parser.add_argument("--ablation", action="store_true", help="cost of each effect's code on diffuse_point")
-    parser.add_argument("--out", help="write the results as JSON here")
     parser.add_argument("--cold-child", nargs=2, metavar=("SCENE", "FEATURES_JSON"), help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
+    args = harness.apply_quick(parser.parse_args(argv), width=16, height=12, spp=1, no_cold=True,
+                               stages=["primitives.usda"])
     if args.cold_child:
         cold_child(args.cold_child[0], args.cold_child[1], args)
         return 0
+    print(harness.load_line())
     results = run_benchmark(args)
     print_table(results)
-    if args.out:
-        Path(args.out).write_text(json.dumps(results, indent=2))
-        print(f"wrote {args.out}")
-    return 0
+    return harness.finish(args, results)
 
 
 if __name__ == "__main__":

@@ -21,20 +21,18 @@ for equality.
 
 from __future__ import annotations
 
-import argparse
 import gc
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-if str(REPO_ROOT) not in sys.path:
-    sys.path.insert(0, str(REPO_ROOT))
+import harness
 
-STAGE = str(REPO_ROOT / "stages" / "primitives.usda")
+STAGE = str(harness.STAGES / "primitives.usda")
 
 CHILD = """
 import resource, sys, time
@@ -43,11 +41,6 @@ t = time.perf_counter()
 code = main(sys.argv[1:])
 print("RESULT", code, time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 """
-
-
-def rss_mib() -> float:
-    with open("/proc/self/statm", encoding="ascii") as f:
-        return int(f.read().split()[1]) * 4096 / 2**20
 
 
 def many_renders(n: int) -> None:
@@ -64,33 +57,38 @@ def many_renders(n: int) -> None:
         del scene
         if i in probes:
             gc.collect()
-            rss = rss_mib()
+            rss = harness.rss_bytes() / 2**20
             first = first if first is not None else rss
             print(f"  after render {i:5d}: resident {rss:8.1f} MiB  (+{rss - first:6.1f} MiB since render "
                   f"{probes[0]}; {time.perf_counter() - start:6.1f} s)")
 
 
-def depth_map(size: int, tile: int) -> None:
+def depth_map(size: int, tile: int, repeats: int = 1) -> dict:
     from warp_rt.output.exr import read_exr
     from warp_rt.rendering.resources import gib, image_estimate
 
     aovs = ("distance_to_image_plane",)
-    print(f"\npart 2: {size} x {size} depth map (raycast, --aov distance_to_image_plane), whole vs --tile {tile}")
-    env = dict(os.environ, PYTHONPATH=str(REPO_ROOT))
+    print(f"\npart 2: {size} x {size} depth map (raycast, --aov distance_to_image_plane), whole vs --tile {tile}"
+          f" (median of {repeats} process(es) each)")
+    env = harness.child_env()
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         warm = ["render", STAGE, "-o", os.path.join(tmp, "warm.exr"), "--width", "16", "--height", "16", "--aov", aovs[0]]
-        subprocess.run([sys.executable, "-c", CHILD, *warm], capture_output=True, env=env)  # compile once, not timed
+        subprocess.run([sys.executable, "-c", CHILD, *warm], check=False, capture_output=True, env=env)  # compile once, not timed
         for name, extra in (("whole", []), ("tiled", ["--tile", str(tile)])):
             out = os.path.join(tmp, f"{name}.exr")
             args = ["render", STAGE, "-o", out, "--width", str(size), "--height", str(size), "--aov", aovs[0], *extra]
-            proc = subprocess.run([sys.executable, "-c", CHILD, *args], capture_output=True, text=True, env=env)
-            line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT")]
-            if proc.returncode != 0 or not line:
-                print(f"  {name}: failed: {proc.stderr.strip()[-500:]}")
-                return
-            _, code, seconds, peak = line[0].split()
-            results[name] = (float(seconds), float(peak))
+            runs = []
+            for _ in range(repeats):
+                proc = subprocess.run([sys.executable, "-c", CHILD, *args], check=False, capture_output=True, text=True,
+                                      env=env)
+                line = [x for x in proc.stdout.splitlines() if x.startswith("RESULT")]
+                if proc.returncode != 0 or not line:
+                    print(f"  {name}: failed: {proc.stderr.strip()[-500:]}")
+                    return results
+                runs.append([float(v) for v in line[0].split()[2:]])
+            seconds, peak = statistics.median(r[0] for r in runs), max(r[1] for r in runs)
+            results[name] = (seconds, peak)
             dev, host = image_estimate(size, size, aovs, rows=tile if name == "tiled" else None)
             print(f"  {name:5s}: {float(seconds):7.2f} s   peak resident {float(peak):8.1f} MiB   "
                   f"estimated image buffers {gib(dev + host)}")
@@ -99,18 +97,19 @@ def depth_map(size: int, tile: int) -> None:
                                               for k in a)
     (tw, mw), (tt, mt) = results["whole"], results["tiled"]
     print(f"  tiled / whole: time x{tt / tw:.2f}, peak memory x{mt / mw:.2f}; outputs identical: {same}")
+    return {"seconds_and_peak_mib": results, "identical": bool(same)}
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = harness.arg_parser(__doc__, repeats=1)
     parser.add_argument("--renders", type=int, default=200, help="renders in part 1 (default 200)")
     parser.add_argument("--size", type=int, default=2048, help="depth map edge in part 2 [px] (default 2048)")
     parser.add_argument("--tile", type=int, default=256, help="rows per band in part 2 (default 256)")
-    args = parser.parse_args(argv)
+    args = harness.apply_quick(parser.parse_args(argv), renders=10, size=64, tile=16)
+    print(harness.load_line())
     many_renders(args.renders)
-    depth_map(args.size, args.tile)
-    return 0
+    return harness.finish(args, {"part2": depth_map(args.size, args.tile, args.repeats)})
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -27,20 +27,11 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
+import harness
 import numpy as np
-
-REPO_ROOT = Path(__file__).resolve().parents[1]
-if str(REPO_ROOT) not in sys.path:
-    sys.path.insert(0, str(REPO_ROOT))
-
-import warp as wp  # noqa: E402
+import warp as wp
 
 #: Sensor height above the ground [m] (a car roof) and the ground's half size [m].
 SENSOR_HEIGHT = 1.8
@@ -91,34 +82,25 @@ def street_mesh(grid: int, boxes: int, seed: int = 0) -> tuple[np.ndarray, np.nd
     return np.concatenate(pts).astype(np.float32), np.concatenate(tris).astype(np.int32)
 
 
-def median_time(fn, repeats: int) -> float:
-    fn()  # warm-up: compiles
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
-
-
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = harness.arg_parser(__doc__, repeats=5)
     ap.add_argument("--grid", type=int, default=200, help="ground quads per side (2 grid^2 triangles)")
     ap.add_argument("--boxes", type=int, default=300)
-    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--presets", default="velodyne_vlp16,ouster_os1_128")
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--device", default="cpu")
-    args = ap.parse_args(argv)
+    args = harness.apply_quick(ap.parse_args(argv), grid=10, boxes=5, presets="velodyne_vlp16")
+    print(harness.load_line())
+    results = {}
 
+    from warp_rt.core.scene import StageMetrics
     from warp_rt.rendering.device import init_warp
-    from warp_rt.rendering.raycast_api import mesh_scene
     from warp_rt.rendering.parallel import default_threads
+    from warp_rt.rendering.raycast_api import mesh_scene
     from warp_rt.rendering.renderer import device_scene_for
     from warp_rt.sensors.lidar import LidarSettings, load_preset, scan
     from warp_rt.sensors.lidar.kernels import LidarFeatures, trace_beams
     from warp_rt.sensors.lidar.presets import beams_for
-    from warp_rt.core.scene import StageMetrics
 
     init_warp()
     device = args.device
@@ -174,8 +156,10 @@ def main(argv: list[str] | None = None) -> int:
                  lambda: scan(scene, pose, full))]
         base = None
         period = 1.0 / spec.rate_hz
-        for label, fn in rows:
-            t = median_time(fn, args.repeats)
+        timings = harness.interleaved(dict(rows), args.repeats)  # one warm-up each compiles
+        results[name] = timings
+        for label, _ in rows:
+            t = timings[label].median
             base = base or t
             rtf = f"{period / t:7.2f}" if label.startswith("warp_rt scan") else "      -"
             print(f"{name:16s} {label:16s} {n:8d} {1e3 * t:9.2f} {n / t / 1e6:8.3f} {base / t:9.2f} {rtf}")
@@ -186,8 +170,8 @@ def main(argv: list[str] | None = None) -> int:
         rel = np.abs(got[both] - ref[both]) / np.maximum(ref[both], 1e-6)
         print(f"{name:16s} check: hit/miss agreement {agree:.5f}, ranges within 1e-4: {np.mean(rel < 1e-4):.5f} "
               f"of {both.sum()} common hits; sensor rate {n * spec.rate_hz / 1e6:.3f} Mpts/s")
-    return 0
+    return harness.finish(args, {"presets": results})
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -1,63 +1,49 @@
 """Path-tracing time per sample against the number of UsdLux lights (the light sampler's scaling).
 
-n small SphereLights (total power fixed) scattered over a floor; one path kernel for every n
-(only scene data changes), a warm-up render first, then the best of ``--repeat`` timed
-renders.  Prints seconds per sample and the ratio to the 1-light run of the same script.
+n small SphereLights (total power fixed) scattered over a floor (harness.sphere_lights); one path
+kernel for every n (only scene data changes), a warm-up render first, then the best and the median
+of ``--repeats`` timed renders.  Prints seconds per sample and the ratio to the 1-light run of the
+same script.
 
-    PYTHONPATH=. python tools/bench_light_scaling.py [--counts 1,10,100,1000] [--size 64x48] [--spp 4]
+    python tools/bench_light_scaling.py [--counts 1,10,100,1000] [--size 64x48] [--spp 4]
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
-import time
-from pathlib import Path
+import math
 
+import harness
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-import warp_rt  # noqa: E402
-from scene_builders import camera, make_scene, quad_prototype, translate  # noqa: E402
-from warp_rt.core.scene import Light, LightKind, Material  # noqa: E402
+import warp_rt
 
 
 def lights_scene(n: int, seed: int = 1) -> warp_rt.Scene:
-    rng = np.random.default_rng(seed)
-    pos = np.column_stack([rng.uniform(-4, 4, n), rng.uniform(-4, 4, n), rng.uniform(0.5, 3.0, n)])
-    radiance = 200.0 / n
-    lights = [Light(f"/L{i}", LightKind.SPHERE, translate(*p), (radiance,) * 3, radius=0.05) for i, p in enumerate(pos)]
-    mat = Material(diffuse_color=(0.6, 0.6, 0.6), roughness=0.5)
-    return make_scene(prototypes=[quad_prototype(20.0)], placements=[(0, np.eye(4))], lights=lights,
-                      materials=(mat,), cameras=[camera(eye=(0, -6, 5), target=(0, 0, 0), focal=25.0)])
+    """A 20 x 20 floor under ``n`` sphere lights 0.5 to 3 units above it (total radiance 200)."""
+    lights = harness.sphere_lights(n, 200.0, height=(0.5, 3.0), seed=seed)
+    camera = harness.pinhole_camera(eye=(0, 5, 6), vertical_fov_deg=math.degrees(2 * math.atan(20.955 / 50.0)),
+                                    clipping_range=(0.01, 1000.0))
+    return harness.instances_scene([harness.quad_prototype(20.0)], [(0, np.eye(4))], lights, [camera],
+                                   source="<bench_light_scaling>")
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.arg_parser(__doc__, repeats=3, repeat_aliases=("--repeat",))
     ap.add_argument("--counts", default="1,10,100,1000")
     ap.add_argument("--size", default="64x48")
     ap.add_argument("--spp", type=int, default=4)
-    ap.add_argument("--repeat", type=int, default=3)
-    args = ap.parse_args(argv)
+    args = harness.apply_quick(ap.parse_args(argv), counts="1,10", size="16x12", spp=1)
     w, h = (int(v) for v in args.size.split("x"))
     settings = warp_rt.RenderSettings(width=w, height=h, spp=args.spp, integrator="path", max_depth=4, seed=3)
-    base = None
-    print(f"{'lights':>7} {'s/sample':>10} {'ratio to 1':>10}")
+    print(harness.load_line())
+    report = harness.Report(f"path {w}x{h}, {args.spp} spp, seconds per render; ratio to 1 light", peer="1 lights")
     for n in (int(c) for c in args.counts.split(",")):
         scene = lights_scene(n)
-        warp_rt.render(scene, settings)  # compile / upload
-        best = min(_timed(scene, settings) for _ in range(args.repeat))
-        per_sample = best / args.spp
-        base = base or per_sample
-        print(f"{n:>7} {per_sample:>10.4f} {per_sample / base:>10.2f}", flush=True)
-    return 0
-
-
-def _timed(scene, settings) -> float:
-    t = time.perf_counter()
-    warp_rt.render(scene, settings)
-    return time.perf_counter() - t
+        t = harness.time_it(lambda scene=scene: warp_rt.render(scene, settings), args.repeats)
+        report.add(f"{n} lights", t, s_per_sample_min=t.min / args.spp)
+        print(f"{n:>7} lights {t.min / args.spp:>10.4f} s/sample (min)", flush=True)
+    report.print()
+    return harness.finish(args, report.as_dict())
 
 
 if __name__ == "__main__":

@@ -19,15 +19,10 @@ warp_rt.rendering.motion.device.light_at): the ratio moving/still is the price o
 
 from __future__ import annotations
 
-import argparse
-import sys
 import tempfile
-import time
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-if str(REPO_ROOT) not in sys.path:
-    sys.path.insert(0, str(REPO_ROOT))
+import harness
 
 
 def make_stage(path: str, objects: int, lights: int = 0, lights_move: bool = False) -> str:
@@ -64,53 +59,42 @@ def make_stage(path: str, objects: int, lights: int = 0, lights_move: bool = Fal
     return path
 
 
-def timed_renders(scene, settings, repeats: int) -> tuple[float, float]:
-    """(min, median) seconds of ``repeats`` renders after one that compiles."""
-    import statistics
-
-    from warp_rt import render
-
-    render(scene, settings)  # compile
-    runs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        render(scene, settings)
-        runs.append(time.perf_counter() - t0)
-    return min(runs), statistics.median(runs)
-
-
-def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> int:
+    p = harness.arg_parser(__doc__, repeats=3)
     p.add_argument("--size", nargs=2, type=int, default=[160, 120])
     p.add_argument("--spp", type=int, default=16)
     p.add_argument("--objects", type=int, default=16)
-    p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--integrator", default="raycast", choices=("raycast", "whitted", "path", "reference"))
     p.add_argument("--lights", type=int, default=0, help="RectLights above the spheres, also rendered moving")
-    args = p.parse_args()
-    from warp_rt import RenderSettings, load_stage
+    args = harness.apply_quick(p.parse_args(argv), size=[16, 12], spp=1, objects=2)
+    from warp_rt import RenderSettings, load_stage, render
+
+    print(harness.load_line())
 
     w, h = args.size
     runs = [("motion blur on", False, None), ("motion blur off", False, False)]
     if args.lights:
         runs.insert(0, ("lights moving", True, None))
-    times = {}
+    variants = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for label, lights_move, blur in runs:
-            path = make_stage(str(Path(tmp) / f"m{len(times)}.usda"), args.objects, args.lights, lights_move)
-            scene = load_stage(path, time=0.0)
+        for k, (label, lights_move, blur) in enumerate(runs):
+            scene = load_stage(make_stage(str(Path(tmp) / f"m{k}.usda"), args.objects, args.lights, lights_move),
+                               time=0.0)
             settings = RenderSettings(width=w, height=h, spp=args.spp, aovs=(), motion_blur=blur,
                                       integrator=args.integrator)
-            times[label] = timed_renders(scene, settings, args.repeats)
-            print(f"{label:16s} min {times[label][0]:8.3f} s  median {times[label][1]:8.3f} s  ({w}x{h}, "
-                  f"{args.spp} spp, {args.objects} moving spheres, {args.lights} lights, {args.integrator})")
+            variants[label] = lambda scene=scene, settings=settings: render(scene, settings)
+        timings = harness.interleaved(variants, args.repeats)  # one warm-up each compiles
+    times = {label: (t.min, t.median) for label, t in timings.items()}
+    for label, t in times.items():
+        print(f"{label:16s} min {t[0]:8.3f} s  median {t[1]:8.3f} s  ({w}x{h}, "
+              f"{args.spp} spp, {args.objects} moving spheres, {args.lights} lights, {args.integrator})")
     on, off = times["motion blur on"], times["motion blur off"]
     print(f"ratio on/off     min {on[0] / off[0]:8.2f}    median {on[1] / off[1]:8.2f}")
     if args.lights:
         moving = times["lights moving"]
         print(f"ratio lights moving/still  min {moving[0] / on[0]:8.2f}    median {moving[1] / on[1]:8.2f}")
-    return 0
+    return harness.finish(args, {"timings": timings})
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 import math
 import os
 import subprocess
@@ -56,10 +55,10 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import harness
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))  # mitsuba_bridge lives with the tests that validate it
+ROOT = harness.ROOT
 
 #: Debian's libllvm19 (``apt-get install libllvm19``): Dr.Jit's LLVM backend needs >= 16.
 DEFAULT_LIBLLVM = "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1"
@@ -213,7 +212,7 @@ def mitsuba_worker(args: argparse.Namespace) -> int:
 
     if hasattr(dr, "set_thread_count"):
         dr.set_thread_count(args.threads)
-    from mitsuba_bridge import mitsuba_scene_dict
+    mitsuba_scene_dict = harness.tests_module("mitsuba_bridge").mitsuba_scene_dict  # validated by the tests
 
     import warp_rt
 
@@ -232,9 +231,8 @@ def mitsuba_worker(args: argparse.Namespace) -> int:
         if args.variant.startswith("llvm") and spp not in compiled:  # JIT-compile this spp's kernel first
             np.array(mi.render(mscene, seed=seed + 7919, spp=spp))
             compiled.add(spp)
-        start = time.perf_counter()
-        image = np.array(mi.render(mscene, seed=seed, spp=spp), dtype=np.float32)[..., :3]  # waits for the result
-        seconds = time.perf_counter() - start
+        seconds, image = harness.once(lambda spp=spp, seed=seed: np.array(mi.render(mscene, seed=seed, spp=spp),
+                                                                          dtype=np.float32)[..., :3])  # waits
         np.save(path, image)
         print(f"{seconds:.6f}", flush=True)
     return 0
@@ -311,10 +309,7 @@ def load_or_render_reference(cache: Path, stage: str, label: str, parts: tuple, 
         return {"image": data["image"], "noise": data["noise"], "noise_var": float(data["noise"].mean()),
                 "path": str(path), "cached": True, "seconds": float(data["seconds"])}
     print(f"  reference: {label} (cached afterwards in {path})", flush=True)
-    start = time.perf_counter()
-    a = render_half(REFERENCE_SEED).astype(np.float64)
-    b = render_half(REFERENCE_SEED + 1).astype(np.float64)
-    seconds = time.perf_counter() - start
+    seconds, (a, b) = harness.once(lambda: [render_half(REFERENCE_SEED + k).astype(np.float64) for k in (0, 1)])
     image = 0.5 * (a + b)
     noise = (a - b) ** 2 / 4.0
     noise_var = float(noise.mean())
@@ -522,7 +517,7 @@ def summarize_runs(runs: list[dict]) -> dict:
 def print_runs_summary(summary: dict) -> None:
     print("\nOver the runs (time ratio = Mitsuba time / warp_rt time to that Mitsuba's target error; >= 1 meets the goal):")
     for name, s in summary.items():
-        fmt = lambda xs: ", ".join(_num(x, ".2f") for x in xs)  # noqa: E731
+        fmt = lambda xs: ", ".join(_num(x, ".2f") for x in xs)
         print(f"  {name}: RMSE {fmt(s['rmse'])} (median {s['median_rmse']:.2f}, met in {s['met_rmse']} of "
               f"{s['runs']}); relMSE {fmt(s['relmse'])} (median {s['median_relmse']:.2f}, met in "
               f"{s['met_relmse']} of {s['runs']}); warp_rt throughput / its {fmt(s['throughput'])} "
@@ -560,7 +555,7 @@ def int_list(text: str) -> list[int]:
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = harness.arg_parser(__doc__, repeats=1, repeat_aliases=("--runs",), json_aliases=("--out",))
     p.add_argument("--stage", default=str(ROOT / "stages" / "cornell_box.usda"), help="part 1 stage")
     p.add_argument("--width", type=int, default=256)
     p.add_argument("--height", type=int, default=256)
@@ -578,14 +573,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=2, help="CPU threads for every renderer (default 2)")
     p.add_argument("--cache", default=os.path.join(tempfile.gettempdir(), "warp_rt_bench"),
                    help="where references are cached")
-    p.add_argument("--quick", action="store_true", help="tiny sizes and spp (a smoke test, not a benchmark)")
-    p.add_argument("--out", default=None, help="write the numbers as JSON here")
-    p.add_argument("--runs", type=int, default=1,
-                   help="repeat part 1 this many times (the goal is judged in each run: 'met in k of N')")
     # subprocess worker (internal)
     p.add_argument("--mitsuba-worker", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--variant", default="scalar_rgb", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    args.runs = args.repeats  # part 1 is repeated --repeats (--runs) times: the goal is judged in each run
     if args.quick:
         args.width = args.height = 32
         args.spp, args.reference_spp = "2,8", 256
@@ -620,12 +612,13 @@ def main(argv: list[str] | None = None) -> int:
     from warp_rt.core.errors import WarpRtError
 
     start = time.perf_counter()
+    print(harness.load_line())
     try:
         scene = warp_rt.load_stage(args.stage)
-        results = {"machine": {"cpus": os.cpu_count(), "load_average": list(os.getloadavg())}, "runs": []}
+        results = {"machine": harness.machine(), "runs": []}
         for run in range(args.runs):
             if args.runs > 1:
-                print(f"\n=== Part 1, run {run + 1} of {args.runs} (load average {os.getloadavg()[0]:.2f}) ===")
+                print(f"\n=== Part 1, run {run + 1} of {args.runs} ({harness.load_line()}) ===")
             results["runs"].append(bench_renderers(args, scene))
             print_part1(results["runs"][-1])
         results["renderers"] = results["runs"][0]
@@ -640,12 +633,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     results["seconds"] = time.perf_counter() - start
     results["machine"]["load_average_end"] = list(os.getloadavg())
-    print(f"\nTotal {results['seconds']:.0f} s; load average at start {results['machine']['load_average'][0]:.2f}, "
-          f"at end {results['machine']['load_average_end'][0]:.2f} on {os.cpu_count()} CPUs")
-    if args.out:
-        Path(args.out).write_text(json.dumps(results, indent=2))
-        print(f"wrote {args.out}")
-    return 0
+    print(f"\nTotal {results['seconds']:.0f} s")
+    return harness.finish(args, results)
 
 
 if __name__ == "__main__":

@@ -9,42 +9,29 @@ capture (random rgb8, 32FC1 depth, CameraInfo).  File sizes are printed too.
 
 from __future__ import annotations
 
-import argparse
 import os
-import statistics
 import tempfile
-import time
 
+import harness
 import numpy as np
 
 
 def clouds(frames: int) -> list[np.ndarray]:
     """Real VLP-16 scans of stages/lidar_demo.usda (the car driving: --time 0, consecutive frames)."""
-    from pathlib import Path
-
     import warp_rt
     from warp_rt.sensors.lidar import LidarSettings, scan
 
-    stage = Path(__file__).resolve().parents[1] / "stages" / "lidar_demo.usda"
+    stage = harness.STAGES / "lidar_demo.usda"
     scene = warp_rt.load_stage(str(stage), time=0.0, default_light=False)
     return [scan(scene, "/World/Car/Lidar", LidarSettings(preset="velodyne_vlp16", time=0.0), frame=k)
             for k in range(frames)]
 
 
-def timed(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
-
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> int:
+    parser = harness.arg_parser(__doc__, repeats=5)
     parser.add_argument("--frames", type=int, default=10)
-    parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
+    args = harness.apply_quick(parser.parse_args(argv), frames=1)
+    print(harness.load_line())
     from warp_rt.io import McapRecorder
     from warp_rt.io.kitti import write_velodyne
     from warp_rt.sensors.lidar import write_ply
@@ -74,20 +61,21 @@ def main() -> None:
             with McapRecorder(os.path.join(tmp, "i.mcap")) as rec:
                 rec.add_capture(rgb, 0.0, "/Cam", calibration=calib, depth=depth, camera_to_world=np.eye(4))
 
-        results = {name: timed(fn, args.repeats) for name, fn in
-                   (("ply", ply), ("mcap", mcap), ("mcap_none", lambda: mcap("none")), ("kitti_bin", kitti),
-                    ("capture_640x480", capture))}
+        results = harness.interleaved({"ply": ply, "mcap": mcap, "mcap_none": lambda: mcap("none"),
+                                       "kitti_bin": kitti, "capture_640x480": capture}, args.repeats, warmup=0)
         sizes = {"ply": sum(os.path.getsize(os.path.join(tmp, f"c_{k}.ply")) for k in range(args.frames)),
                  "mcap": os.path.getsize(os.path.join(tmp, "c_zstd.mcap")),
                  "mcap_none": os.path.getsize(os.path.join(tmp, "c_none.mcap")),
                  "kitti_bin": sum(os.path.getsize(os.path.join(tmp, f"c_{k}.bin")) for k in range(args.frames)),
                  "capture_640x480": os.path.getsize(os.path.join(tmp, "i.mcap"))}
-    print(f"{args.frames} VLP-16 clouds of {sum(map(len, data)) // len(data)} points (mean), median of "
-          f"{args.repeats}:")
+    report = harness.Report(f"{args.frames} VLP-16 clouds of {sum(map(len, data)) // len(data)} points (mean), "
+                            f"median of {args.repeats} (capture_640x480: one image, not comparable to ply)",
+                            peer="ply", unit="ms")
     for name, t in results.items():
-        ratio = f"  {t / results['ply']:.2f}x ply" if name != "capture_640x480" else ""
-        print(f"  {name:16s} {t * 1e3:8.1f} ms  {sizes[name] / 1e6:7.2f} MB{ratio}")
+        report.add(name, t, MB=round(sizes[name] / 1e6, 2))
+    report.print()
+    return harness.finish(args, report.as_dict())
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

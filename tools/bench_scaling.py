@@ -39,18 +39,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 
+import harness
 import numpy as np
+from harness import bumpy_sphere, instances_scene, mesh_prototype, pinhole_camera, quad_prototype
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tools"))
+ROOT = harness.ROOT
 
 SERIES = ("triangles", "instances", "lights", "resolution", "spp")
 TRIANGLE_COUNTS = (10_000, 30_000, 100_000, 300_000, 1_000_000, 3_000_000, 10_000_000)
@@ -61,76 +58,18 @@ SPPS = (1, 4, 16, 64)
 
 
 # ---------------------------------------------------------------------------
-# Scenes (host data, no USD)
+# Scenes (host data, no USD: the harness's builders)
 # ---------------------------------------------------------------------------
-
-
-def _scene_parts():
-    from warp_rt.core.scene import (
-        AnalyticShapes,
-        Camera,
-        Instances,
-        Light,
-        LightKind,
-        Material,
-        MeshPrototype,
-        Projection,
-        Scene,
-        StageMetrics,
-        WarningLog,
-    )
-
-    return locals()
 
 
 def make_scene(prototypes, placements, lights=(), eye=(0, 0, 3.0), target=(0, 0, 0)):
     """A Scene of mesh instances seen by one perspective camera (40 deg vertical field of view)."""
-    from warp_rt.core.camera_model import look_at
-
-    p = _scene_parts()
-    n = len(placements)
-    inst = p["Instances"](
-        np.array([i for i, _ in placements], np.int32).reshape(n),
-        np.array([m for _, m in placements], np.float64).reshape(n, 4, 4),
-        np.arange(1, n + 1, dtype=np.uint32),
-        np.zeros(n, np.uint32),
-    )
-    shapes = p["AnalyticShapes"](
-        np.zeros(0, np.int32), np.zeros((0, 4, 4)), np.zeros((0, 4), np.float32), np.zeros(0, np.int32),
-        np.zeros(0, bool), np.zeros(0, np.uint32), np.zeros(0, np.uint32), (),
-    )
-    aperture = 20.955
-    focal = aperture / (2.0 * math.tan(math.radians(20.0)))
-    cam = p["Camera"]("/Camera", look_at(eye, target), p["Projection"].PERSPECTIVE, focal, aperture, aperture,
-                      0.0, 0.0, (0.01, 1.0e5))
-    return p["Scene"](
-        source="<bench_scaling>", time=0.0, metrics=p["StageMetrics"](1.0, "Y"),
-        materials=(p["Material"](),), prototypes=tuple(prototypes), instances=inst, shapes=shapes,
-        lights=tuple(lights), cameras=(cam,), semantic_labels=("",),
-        instance_paths={i + 1: (f"/Mesh{i}", -1) for i in range(n)}, warnings=p["WarningLog"](),
-    )
+    return instances_scene(prototypes, placements, lights, [pinhole_camera(eye, target, 40.0)],
+                           source="<bench_scaling>")
 
 
 def sphere_prototype(triangles: int, path: str = "/Sphere"):
-    from bench_raycast import make_mesh
-
-    p = _scene_parts()
-    points, tris = make_mesh(triangles)
-    return p["MeshPrototype"](path, points, tris, None, np.zeros(len(tris), np.int32), False)
-
-
-def quad_prototype(size: float):
-    p = _scene_parts()
-    h = 0.5 * size
-    points = np.array([[-h, 0, -h], [h, 0, -h], [h, 0, h], [-h, 0, h]], np.float32)
-    return p["MeshPrototype"]("/Floor", points, np.array([[0, 2, 1], [0, 3, 2]], np.int32), None,
-                              np.zeros(2, np.int32), False)
-
-
-def translate(x, y, z) -> np.ndarray:
-    m = np.eye(4)
-    m[:3, 3] = (x, y, z)
-    return m
+    return mesh_prototype(path, *bumpy_sphere(triangles))
 
 
 def scene_for(series: str, size: int):
@@ -140,20 +79,13 @@ def scene_for(series: str, size: int):
     if series == "resolution":
         return make_scene([sphere_prototype(100_000)], [(0, np.eye(4))]), dict(width=size, height=size)
     if series == "instances":
-        side = math.ceil(math.sqrt(size))
-        placements = [(0, translate(2.5 * (i % side), 2.5 * (i // side), 0.0)) for i in range(size)]
+        placements, side = harness.grid_placements(size, 2.5)
         c = 1.25 * (side - 1)
         dist = 3.0 + 2.5 * side / (2.0 * math.tan(math.radians(20.0)))
         scene = make_scene([sphere_prototype(2_000)], placements, eye=(c, c, dist), target=(c, c, 0.0))
         return scene, dict(width=256, height=256)
     if series == "lights":
-        p = _scene_parts()
-        rng = np.random.default_rng(1)
-        lights = []
-        for i in range(size):
-            x, z = rng.uniform(-4, 4, 2)
-            lights.append(p["Light"](f"/Light{i}", p["LightKind"].SPHERE, translate(x, 2.0, z),
-                                     (10.0 / size,) * 3, radius=0.05))
+        lights = harness.sphere_lights(size, 10.0, height=2.0, seed=1)
         scene = make_scene([quad_prototype(10.0)], [(0, np.eye(4))], lights, eye=(0, 4, 6), target=(0, 0, 0))
         return scene, dict(width=64, height=64)
     if series == "spp":
@@ -166,11 +98,6 @@ def scene_for(series: str, size: int):
 # ---------------------------------------------------------------------------
 # One point, in a child process
 # ---------------------------------------------------------------------------
-
-
-def current_rss() -> int:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
 def measure_point(series: str, size: int, repeats: int) -> dict:
@@ -189,29 +116,22 @@ def measure_point(series: str, size: int, repeats: int) -> dict:
     elif series == "spp":
         runs = {"path": dict(integrator="path", aovs=())}
     gc.collect()
-    rss0 = current_rss()
-    t0 = time.perf_counter()
-    renderer.device_scene_for(scene, "cpu")
-    build_s = time.perf_counter() - t0
-    build_bytes = current_rss() - rss0
+    rss0 = harness.rss_bytes()
+    build_s, _ = harness.once(lambda: renderer.device_scene_for(scene, "cpu"))
+    build_bytes = harness.rss_bytes() - rss0
     out = {"series": series, "size": size, "build_s": build_s, "build_bytes": build_bytes}
     for name, extra in runs.items():
         settings = warp_rt.RenderSettings(**{**fields, **extra})
-        warp_rt.render(scene, settings)  # warm-up: compiles or loads the kernel
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            warp_rt.render(scene, settings)
-            times.append(time.perf_counter() - t0)
+        timing = harness.time_it(lambda settings=settings: warp_rt.render(scene, settings), repeats)  # 1 warm-up
         samples = settings.width * settings.height * settings.spp
-        out[f"{name}_s"] = statistics.median(times)
+        out[f"{name}_s"] = timing.median
         out[f"{name}_samples"] = samples
     return out
 
 
 def run_point(series: str, size: int, repeats: int) -> dict:
     cmd = [sys.executable, __file__, "--point", series, str(size), "--repeats", str(repeats)]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = subprocess.run(cmd, check=False, capture_output=True, text=True, env=harness.child_env())
     if proc.returncode != 0:
         raise SystemExit(f"bench_scaling: {series} {size} failed:\n{proc.stderr[-2000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -230,7 +150,10 @@ def slope(xs, ys) -> float:
     return float(np.polyfit(*zip(*pts), 1)[0])
 
 
-def sizes_of(series: str, max_triangles: int) -> tuple[int, ...]:
+def sizes_of(series: str, max_triangles: int, quick: bool = False) -> tuple[int, ...]:
+    if quick:
+        return {"triangles": (1_000, 3_000), "instances": (1, 4), "lights": (1, 4), "resolution": (16, 32),
+                "spp": (1, 2)}[series]
     return {
         "triangles": tuple(n for n in TRIANGLE_COUNTS if n <= max_triangles),
         "instances": INSTANCE_COUNTS,
@@ -297,11 +220,11 @@ def plot(results: dict[str, list[dict]], out_dir: Path) -> list[Path]:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = harness.arg_parser(__doc__, repeats=3)
     parser.add_argument("--series", nargs="+", choices=SERIES, default=list(SERIES))
     parser.add_argument("--max-triangles", type=int, default=1_000_000)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--out", type=Path, default=ROOT / "docs")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="folder of scaling.json and the plots (default docs/; with --quick a scratch folder)")
     parser.add_argument("--point", nargs=2, metavar=("SERIES", "SIZE"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.point:
@@ -310,11 +233,12 @@ def main(argv=None) -> int:
         wp.config.quiet = True
         print(json.dumps(measure_point(args.point[0], int(args.point[1]), args.repeats)))
         return 0
-    print(f"bench_scaling: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
+    print(f"bench_scaling: {harness.load_line()}")
+    args.out = args.out or (harness.scratch("bench_scaling") if args.quick else harness.DOCS)
     results = {}
     for series in args.series:
         results[series] = []
-        for size in sizes_of(series, args.max_triangles):
+        for size in sizes_of(series, args.max_triangles, args.quick):
             row = run_point(series, size, args.repeats)
             results[series].append(row)
             print(f"  {series} {size}: build {row['build_s']:.3f} s, "
@@ -325,7 +249,7 @@ def main(argv=None) -> int:
     (args.out / "scaling.json").write_text(json.dumps({"results": results, "slopes": slopes}, indent=1))
     for path in plot(results, args.out):
         print(f"wrote {path}")
-    return 0
+    return harness.finish(args, {"results": results, "slopes": slopes})
 
 
 if __name__ == "__main__":

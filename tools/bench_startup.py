@@ -8,20 +8,16 @@ start-up made is frozen) and once through ``cli.main(argv)`` as a Python program
 figure is the start-up and the render, not compilation.  Prints the medians, minima and ratios.
 
     python tools/bench_startup.py                      # warp-rt info, a 64x64 1-spp render, the README render
-    python tools/bench_startup.py --reps 9 --only info
+    python tools/bench_startup.py --repeats 9 --only info
 """
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import subprocess
 import sys
-import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-CORNELL = str(ROOT / "stages" / "cornell_box.usda")
+import harness
+
+CORNELL = str(harness.STAGES / "cornell_box.usda")
 
 COMMANDS = {
     "info": ["info", CORNELL],
@@ -44,35 +40,33 @@ sys.exit(rc)
 """
 
 
-def run(variant: str, argv: list[str]) -> float:
-    start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", CHILD, variant, *argv], check=True, capture_output=True, cwd=ROOT)
-    return time.perf_counter() - start
+def run(variant: str, argv: list[str]) -> None:
+    """One fresh process running ``warp-rt argv`` as ``variant`` ("paused" or "usual")."""
+    import subprocess
+
+    subprocess.run([sys.executable, "-c", CHILD, variant, *argv], check=True, capture_output=True, cwd=harness.ROOT,
+                   env=harness.child_env())
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--reps", type=int, default=5)
+def main(argv: list[str] | None = None) -> int:
+    ap = harness.arg_parser(__doc__, repeats=5, repeat_aliases=("--reps",))
     ap.add_argument("--only", choices=sorted(COMMANDS), action="append", help="measure only these commands")
-    args = ap.parse_args()
-    import os
-
-    print(f"load average {os.getloadavg()[0]:.2f}; {args.reps} alternating runs per variant, fresh processes")
+    args = harness.apply_quick(ap.parse_args(argv), only=["info"])
+    print(f"{harness.load_line()}; {args.repeats} alternating runs per variant, fresh processes")
     print("| command | collector as usual: median / min [s] | paused at start-up: median / min [s] | ratio median / min |")
     print("|---|---|---|---|")
-    for name, argv in COMMANDS.items():
+    results = {}
+    for name, cmd in COMMANDS.items():
         if args.only and name not in args.only:
             continue
-        run("paused", argv)  # warm the kernel cache and the file system
-        usual, paused = [], []
-        for _ in range(args.reps):
-            usual.append(run("usual", argv))
-            paused.append(run("paused", argv))
-        mu, mp = statistics.median(usual), statistics.median(paused)
-        print(f"| {name} | {mu:.2f} / {min(usual):.2f} | {mp:.2f} / {min(paused):.2f} | "
-              f"{mu / mp:.2f}x / {min(usual) / min(paused):.2f}x |")
-    print(f"load average {os.getloadavg()[0]:.2f} at the end")
+        # one warm-up each (kernel cache, file system), then usual, paused, usual, paused, ...
+        t = harness.interleaved({v: lambda v=v, cmd=cmd: run(v, cmd) for v in ("usual", "paused")}, args.repeats)
+        results[name] = t
+        usual, paused = t["usual"], t["paused"]
+        print(f"| {name} | {usual.median:.2f} / {usual.min:.2f} | {paused.median:.2f} / {paused.min:.2f} | "
+              f"{usual.median / paused.median:.2f}x / {usual.min / paused.min:.2f}x |")
+    return harness.finish(args, {"commands": results})
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -19,15 +19,13 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import statistics
 import sys
-import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_STAGE = ROOT.parent / "shared" / "usd_assets" / "mcusd" / "McUsd.usda"
+import harness
+
+DEFAULT_STAGE = harness.ASSETS / "mcusd" / "McUsd.usda"
 
 
 def without_textures(scene):
@@ -37,51 +35,37 @@ def without_textures(scene):
     return scene.replace(materials=materials, lights=lights, textures=())
 
 
-def timed_renders(scene, settings, repeats: int) -> tuple[float, object]:
-    from warp_rt.rendering.renderer import render
-
-    film = render(scene, settings)  # warm-up: compiles kernels, builds and caches the device scene
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        film = render(scene, settings)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), film
-
-
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = harness.arg_parser(__doc__, repeats=3)
     parser.add_argument("--stage", default=str(DEFAULT_STAGE))
     parser.add_argument("--width", type=int, default=320)
     parser.add_argument("--height", type=int, default=240)
     parser.add_argument("--spp", type=int, default=4)
-    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--threads", type=int, default=None)
-    args = parser.parse_args(argv)
+    args = harness.apply_quick(parser.parse_args(argv), width=32, height=24, spp=1)
     if not Path(args.stage).exists():
         print(f"{args.stage}: not found", file=sys.stderr)
         return 2
 
-    sys.path.insert(0, str(ROOT))
-    from warp_rt.rendering.device import init_warp
-    from warp_rt.rendering.renderer import device_scene_for
     from warp_rt.core.settings import RenderSettings
+    from warp_rt.rendering.device import init_warp
+    from warp_rt.rendering.renderer import device_scene_for, render
     from warp_rt.usd import load_stage
 
     init_warp()
-    t0 = time.perf_counter()
-    textured = load_stage(args.stage)
-    load_s = time.perf_counter() - t0
+    print(harness.load_line())
+    load_s, textured = harness.once(lambda: load_stage(args.stage))
     plain = without_textures(textured)
     settings = RenderSettings(width=args.width, height=args.height, spp=args.spp, integrator="raycast",
                               aovs=("albedo", "normals"), device=args.device, threads=args.threads)
     samples = args.width * args.height * args.spp
-    rows = []
-    for label, scene in (("textured", textured), ("textures ignored", plain)):
-        seconds, film = timed_renders(scene, settings, args.repeats)
-        dev = device_scene_for(scene, args.device)
-        rows.append((label, seconds, dev.texture_bytes, film))
+    scenes = {"textured": textured, "textures ignored": plain}
+    # the warm-up compiles kernels, builds and caches the device scene; then the two interleaved
+    timings = harness.interleaved({label: lambda s=scene: render(s, settings) for label, s in scenes.items()},
+                                  args.repeats)
+    rows = [(label, timings[label].median, device_scene_for(scene, args.device).texture_bytes, timings[label].result)
+            for label, scene in scenes.items()]
     print(f"stage: {args.stage}  ({len(textured.textures)} textures decoded in {load_s:.2f} s with the stage)")
     print(f"render: raycast {args.width}x{args.height}, {args.spp} spp ({samples} samples), device {args.device}, "
           f"median of {args.repeats}")
@@ -93,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{(rows[0][2] - rows[1][2]) / 2**20:.2f} MiB of device memory")
     albedo_t, albedo_p = rows[0][3].aovs["albedo"], rows[1][3].aovs["albedo"]
     print(f"(check: mean albedo textured {albedo_t.mean():.4f} vs constants {albedo_p.mean():.4f})")
-    return 0
+    return harness.finish(args, {"load_s": load_s, "samples": samples, "rows": {
+        label: {**timings[label].as_dict(), "texture_bytes": nbytes} for label, _, nbytes, _ in rows}})
 
 
 if __name__ == "__main__":

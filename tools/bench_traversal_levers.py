@@ -36,27 +36,21 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import sys
-import time
 from pathlib import Path
 
+import harness
 import numpy as np
 import warp as wp
+from bench_watertight import mesh_kernel
+from harness import bumpy_sphere
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from bench_watertight import bumpy_sphere, mesh_kernel  # noqa: E402
-
-from warp_rt.rendering.device import init_warp  # noqa: E402
-from warp_rt.rendering.accel.device.cast import cast_kernel  # noqa: E402
-from warp_rt.rendering.accel.device.query import STATIC_QUERY  # noqa: E402
+from warp_rt.rendering.accel.device.cast import cast_kernel
+from warp_rt.rendering.accel.device.query import STATIC_QUERY
+from warp_rt.rendering.device import init_warp
+from warp_rt.rendering.device.types import SceneData
+from warp_rt.rendering.raycast_api import build_mesh
 
 scene_intersect = STATIC_QUERY.intersect
-from warp_rt.rendering.device.types import SceneData  # noqa: E402
-from warp_rt.rendering.raycast_api import build_mesh  # noqa: E402
 
 #: Camera distance from the sphere's centre and vertical field of view [deg] (as bench_raycast).
 EYE_DISTANCE = 3.0
@@ -119,7 +113,7 @@ def flattened_scene(stage: str, n: int, repeats: int) -> None:
             wp.launch(scene_t_kernel, dim=n, inputs=[ds.data, oa, da, outs[name]])
         return run
 
-    med = timed({k: cast(k) for k in outs}, repeats)
+    med = medians({k: cast(k) for k in outs}, repeats)
     a, b = outs["two-level"].numpy(), outs["flat"].numpy()
     report(f"flattened scene: {stage}, {len(scene.instances.prototype)} objects, {scene.num_triangles} triangles, "
            f"random rays from inside", n, med, "two-level",
@@ -134,7 +128,7 @@ def flattened_scene(stage: str, n: int, repeats: int) -> None:
                 images[name] = warp_rt.render(scene, st).beauty
             return run
 
-        med = timed({k: render(k) for k in ("two-level", "flat")}, repeats)
+        med = medians({k: render(k) for k in ("two-level", "flat")}, repeats)
         print(f"  render {integrator} 128x96 {spp} spp: two-level {med['two-level']:.3f} s, flat {med['flat']:.3f} s, "
               f"{med['two-level'] / med['flat']:.2f}x; image means {images['two-level'].mean():.5f} / "
               f"{images['flat'].mean():.5f}")
@@ -148,9 +142,9 @@ BVH_VARIANTS = [(c, leaf) for c in ("sah", "median", "cubql") for leaf in (1, 2,
 def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
     """The padded mesh BVH built by each (builder, leaf size): build time, camera and bounce-like rays, renders."""
     import warp_rt
-    import warp_rt.rendering.renderer as renderer
-    from warp_rt.rendering.device_scene import build_device_scene
+    from warp_rt.rendering import renderer
     from warp_rt.rendering.accel import padded_mesh
+    from warp_rt.rendering.device_scene import build_device_scene
 
     pts, tris = bumpy_sphere(triangles)
     pts = np.asarray(pts, np.float32)
@@ -168,18 +162,14 @@ def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
     try:
         for v in BVH_VARIANTS:
             padded_mesh.BVH_CONSTRUCTOR, padded_mesh.BVH_LEAF_SIZE = v
-            times = []
-            for _ in range(3):
-                start = time.perf_counter()
-                meshes[v] = padded_mesh.make_padded_mesh(pts, tris, "cpu")
-                times.append(time.perf_counter() - start)
-            build_s[v] = statistics.median(times)
+            build = harness.time_it(lambda: padded_mesh.make_padded_mesh(pts, tris, "cpu"), 3, warmup=0)
+            meshes[v], build_s[v] = build.result, build.median
         outs = {(v, k): wp.zeros(n, dtype=float) for v in BVH_VARIANTS for k in sets}
 
         def cast(v, k):
             return lambda: wp.launch(mesh_kernel, dim=n, inputs=[meshes[v].mesh.id, *sets[k], outs[(v, k)]])
 
-        med = timed({(v, k): cast(v, k) for v in BVH_VARIANTS for k in sets}, repeats)
+        med = medians({(v, k): cast(v, k) for v in BVH_VARIANTS for k in sets}, repeats)
         ref = ("sah", 4)
         print(f"\nBVH builder and leaf size: {len(tris):,} triangles (padded mesh), {n:,} rays per set, one thread, "
               f"medians of {repeats}")
@@ -205,7 +195,7 @@ def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
                 means[v] = float(warp_rt.render(scene, settings).beauty[..., :3].mean())
             return run
 
-        med = timed({v: render(v) for v in render_variants}, repeats)
+        med = medians({v: render(v) for v in render_variants}, repeats)
         renderer._DEVICE_SCENES.pop(scene, None)
         print(f"  {Path(stage).name} path 128x96 16 spp (flat mesh: {int(devs[ref].data.geom.flat_mesh) != 0}), "
               "one thread:")
@@ -217,13 +207,7 @@ def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
 
 def camera_rays(side: int) -> tuple[np.ndarray, np.ndarray]:
     """Pixel-centre rays of a pinhole camera on +z looking at the origin, row-major [side*side, 3]."""
-    half = np.tan(np.radians(VERTICAL_FOV_DEG) / 2)
-    u = (np.arange(side) + 0.5) / side * 2 - 1
-    x, y = np.meshgrid(u * half, -u * half)
-    d = np.stack([x.ravel(), y.ravel(), -np.ones(side * side)], -1)
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    o = np.broadcast_to([0.0, 0.0, EYE_DISTANCE], d.shape)
-    return np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+    return harness.pinhole_rays(side, side, EYE_DISTANCE, VERTICAL_FOV_DEG)
 
 
 def tile_order(side: int, tile: int = 8) -> np.ndarray:
@@ -247,21 +231,17 @@ def morton_order(side: int) -> np.ndarray:
     return np.argsort(spread(x) | (spread(y) << 1), kind="stable")
 
 
-def timed(runs: dict, repeats: int) -> dict[str, float]:
-    for run in runs.values():  # compile / load, warm caches
-        run()
-    wp.synchronize()
-    times = {k: [] for k in runs}
-    for _ in range(repeats):
-        for name, run in runs.items():
-            s = time.perf_counter()
-            run()
-            wp.synchronize()
-            times[name].append(time.perf_counter() - s)
-    return {k: statistics.median(v) for k, v in times.items()}
+def medians(runs: dict, repeats: int) -> dict[str, float]:
+    """Median seconds of each run, interleaved after one warm-up each (compile / load, warm caches)."""
+    return {k: t.median for k, t in harness.interleaved(runs, repeats, sync=wp.synchronize).items()}
+
+
+#: Every table printed by :func:`report` (title -> variant -> median seconds), for ``--json``.
+REPORTS: dict[str, dict[str, float]] = {}
 
 
 def report(title: str, n: int, med: dict[str, float], base: str, agree: dict[str, str]) -> None:
+    REPORTS[title] = dict(med)
     print(f"\n{title}")
     print(f"  {'variant':14} {'time [s]':>9} {'Mrays/s':>8} {'vs ' + base:>14}  agreement")
     for name, t in med.items():
@@ -269,21 +249,22 @@ def report(title: str, n: int, med: dict[str, float], base: str, agree: dict[str
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = harness.arg_parser(__doc__, repeats=7)
     ap.add_argument("--triangles", type=int, default=300_000)
     ap.add_argument("--side", type=int, default=512, help="camera rays per side")
-    ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--flat-stage", default=str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
+    ap.add_argument("--flat-stage", default=str(harness.STAGES / "cornell_box.usda"))
+    ap.add_argument("--flat-rays", type=int, default=400_000, help="random rays of the flattened-scene lever")
     ap.add_argument("--only-flat", action="store_true", help="measure the flattened-scene lever only")
     ap.add_argument("--only-bvh", action="store_true", help="measure the BVH builder / leaf size lever only")
-    args = ap.parse_args(argv)
+    args = harness.apply_quick(ap.parse_args(argv), triangles=2_000, side=32, flat_rays=4_096)
     init_warp()
+    print(harness.load_line())
     if args.only_flat:
-        flattened_scene(args.flat_stage, 400_000, args.repeats)
-        return 0
+        flattened_scene(args.flat_stage, args.flat_rays, args.repeats)
+        return harness.finish(args, {"reports": REPORTS})
     if args.only_bvh:
         bvh_variants(args.triangles, args.side, args.flat_stage, args.repeats)
-        return 0
+        return harness.finish(args, {"reports": REPORTS})
     pts, tris = bumpy_sphere(args.triangles)
     handle = build_mesh(pts, tris, "cpu")
     o, d = camera_rays(args.side)
@@ -311,13 +292,13 @@ def main(argv=None) -> int:
     if not single:
         raise SystemExit("the build did not mark the one-mesh scene single_mesh: nothing to compare")
     runs = {"two-level": cast("row-major"), "one-level": cast("row-major", 1, "one-level")}
-    med = timed(runs, args.repeats)
+    med = medians(runs, args.repeats)
     ref = outs["row-major"].numpy()
     one = outs["one-level"].numpy()
     same = np.isclose(one, ref, rtol=1e-6) | (np.isinf(one) & np.isinf(ref))
     report("top level skipped (one instance)", n, med, "two-level", {"one-level": f"{same.mean():.4%} same t"})
 
-    med = timed({k: cast(k) for k in orders}, args.repeats)
+    med = medians({k: cast(k) for k in orders}, args.repeats)
     agree = {}
     for k, p in orders.items():
         t = np.empty(n, np.float32)
@@ -337,16 +318,16 @@ def main(argv=None) -> int:
     soa, sda, dista = wp.array(so, dtype=wp.vec3), wp.array(sd, dtype=wp.vec3), wp.array(dist, dtype=float)
     closest, anyhit = wp.zeros(m, dtype=int), wp.zeros(m, dtype=int)
     mesh_id = int(handle.data.geom.proto_mesh.numpy()[0])  # the padded mesh the renderer queries
-    med = timed({
+    med = medians({
         "closest hit": lambda: wp.launch(shadow_closest_kernel, dim=m, inputs=[mesh_id, soa, sda, dista, closest]),
         "any hit": lambda: wp.launch(shadow_anyhit_kernel, dim=m, inputs=[mesh_id, soa, sda, dista, anyhit]),
     }, args.repeats)
     a, b = closest.numpy(), anyhit.numpy()
     report(f"shadow rays toward a point light ({a.mean():.0%} blocked)", m, med, "closest hit",
            {"any hit": f"{(a == b).mean():.4%} same occlusion"})
-    flattened_scene(args.flat_stage, 400_000, args.repeats)
+    flattened_scene(args.flat_stage, args.flat_rays, args.repeats)
     bvh_variants(args.triangles, args.side, args.flat_stage, args.repeats)
-    return 0
+    return harness.finish(args, {"reports": REPORTS})
 
 
 if __name__ == "__main__":

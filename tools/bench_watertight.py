@@ -23,22 +23,16 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import sys
-import time
-from pathlib import Path
-
+import harness
 import numpy as np
 import warp as wp
+from harness import bumpy_sphere, once
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from warp_rt.rendering.device import init_warp  # noqa: E402
-from warp_rt.rendering.device.constants import MESH_BVH_PAD_RELATIVE  # noqa: E402
-from warp_rt.rendering.accel.padded_mesh import make_padded_mesh, padded_corners  # noqa: E402
-from warp_rt.rendering.accel.device.cast import cast_kernel  # noqa: E402
-from warp_rt.rendering.raycast_api import build_mesh  # noqa: E402
+from warp_rt.rendering.accel.device.cast import cast_kernel
+from warp_rt.rendering.accel.padded_mesh import make_padded_mesh, padded_corners
+from warp_rt.rendering.device import init_warp
+from warp_rt.rendering.device.constants import MESH_BVH_PAD_RELATIVE
+from warp_rt.rendering.raycast_api import build_mesh
 
 
 @wp.kernel(enable_backward=False)
@@ -46,30 +40,6 @@ def mesh_kernel(mesh: wp.uint64, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=w
     i = wp.tid()
     q = wp.mesh_query_ray(mesh, o[i], d[i], 1.0e30)
     t[i] = wp.where(q.result, q.t, wp.inf)
-
-
-def bumpy_sphere(triangles: int):
-    """A UV sphere of about ``triangles`` triangles with radial bumps (shared vertices)."""
-    rings = max(4, int(np.sqrt(triangles / 2)))
-    segs = max(8, triangles // (2 * rings))
-    th = np.linspace(0, np.pi, rings + 1)[1:-1]
-    ph = np.linspace(0, 2 * np.pi, segs, endpoint=False)
-    tt, pp = np.meshgrid(th, ph, indexing="ij")
-    r = 1.0 + 0.03 * np.sin(7 * tt) * np.cos(5 * pp)
-    pts = np.stack([r * np.sin(tt) * np.cos(pp), r * np.cos(tt), r * np.sin(tt) * np.sin(pp)], -1).reshape(-1, 3)
-    pts = np.concatenate([pts, [[0, 1, 0], [0, -1, 0]]]).astype(np.float32)
-    top, bottom = len(pts) - 2, len(pts) - 1
-    tris = []
-    for i in range(rings - 2):
-        for j in range(segs):
-            a, b = i * segs + j, i * segs + (j + 1) % segs
-            c, e = a + segs, b + segs
-            tris += [(a, c, b), (b, c, e)]
-    for j in range(segs):
-        tris.append((top, j, (j + 1) % segs))
-        base = (rings - 2) * segs
-        tris.append((bottom, base + (j + 1) % segs, base + j))
-    return pts, np.array(tris, np.int32)
 
 
 def camera_rays(n: int, distance: float = 3.0):
@@ -91,34 +61,32 @@ def edge_rays(pts, tris):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = harness.arg_parser(__doc__, repeats=9)
     ap.add_argument("--triangles", type=int, default=300_000)
     ap.add_argument("--rays", type=int, default=512 * 512)
-    ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--reaches", default="16,64,256", help="scene sizes (in object diagonals) for the pad rows")
-    args = ap.parse_args(argv)
+    args = harness.apply_quick(ap.parse_args(argv), triangles=2_000, rays=32 * 32, reaches="16")
     init_warp()
+    print(harness.load_line())
     pts, tris = bumpy_sphere(args.triangles)
     o, d = camera_rays(args.rays)
     print(f"mesh: {len(tris):,} triangles, {len(pts):,} vertices; rays: {len(o):,}; repeats {args.repeats} (medians)")
 
-    t0 = time.perf_counter()
-    plain = wp.Mesh(points=wp.array(pts, dtype=wp.vec3), indices=wp.array(tris.reshape(-1), dtype=int))
-    t1 = time.perf_counter()
-    padded = make_padded_mesh(pts, tris, "cpu")
-    t2 = time.perf_counter()
-    scene = build_mesh(pts, tris)
-    t3 = time.perf_counter()
-    builds = {"plain": t1 - t0, "padded": t2 - t1, "scene": t3 - t2}
+    builds = {}
+    builds["plain"], plain = once(lambda: wp.Mesh(points=wp.array(pts, dtype=wp.vec3),
+                                                  indices=wp.array(tris.reshape(-1), dtype=int)))
+    builds["padded"], padded = once(lambda: make_padded_mesh(pts, tris, "cpu"))
+    builds["scene"], scene = once(lambda: build_mesh(pts, tris))
     diag = float(np.linalg.norm(pts.max(0) - pts.min(0)))
     wide = {}
     for k in (float(v) for v in args.reaches.split(",") if v):
-        t4 = time.perf_counter()
-        build, exact = padded_corners(pts, tris, MESH_BVH_PAD_RELATIVE * k * diag)
-        mesh = wp.Mesh(points=build, indices=wp.array(np.arange(len(build), dtype=np.int32), dtype=int))
-        wp.copy(build, exact)
-        wide[f"pad x {k:g}"] = (mesh, build)
-        builds[f"pad x {k:g}"] = time.perf_counter() - t4
+        def wide_mesh(k=k):
+            build, exact = padded_corners(pts, tris, MESH_BVH_PAD_RELATIVE * k * diag)
+            mesh = wp.Mesh(points=build, indices=wp.array(np.arange(len(build), dtype=np.int32), dtype=int))
+            wp.copy(build, exact)
+            return mesh, build
+
+        builds[f"pad x {k:g}"], wide[f"pad x {k:g}"] = once(wide_mesh)
 
     oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)
     n = len(o)
@@ -132,16 +100,7 @@ def main(argv=None) -> int:
     }
     for name, (mesh, _) in wide.items():
         runs[name] = lambda mesh_id=mesh.id: wp.launch(mesh_kernel, dim=n, inputs=[mesh_id, oa, da, out])
-    for run in runs.values():  # compile / load, warm caches
-        run()
-    wp.synchronize()
-    times = {k: [] for k in runs}
-    for _ in range(args.repeats):
-        for name, run in runs.items():
-            s = time.perf_counter()
-            run()
-            wp.synchronize()
-            times[name].append(time.perf_counter() - s)
+    timings = harness.interleaved(runs, args.repeats, sync=wp.synchronize)  # the warm-up compiles, fills caches
 
     eo, ed = edge_rays(pts, tris)
     eoa, eda = wp.array(eo, dtype=wp.vec3), wp.array(ed, dtype=wp.vec3)
@@ -159,14 +118,14 @@ def main(argv=None) -> int:
         wp.launch(mesh_kernel, dim=len(eo), inputs=[mesh.id, eoa, eda, t])
         lost[name] = int((~np.isfinite(t.numpy())).sum())
 
-    base = statistics.median(times["plain"])
+    base = timings["plain"].median
     print(f"\n{'traversal':10} {'build [s]':>10} {'trace [s]':>10} {'Mrays/s':>8} {'vs plain':>9} "
           f"{'lost of ' + format(len(eo), ','):>16}")
     for name in runs:
-        med = statistics.median(times[name])
+        med = timings[name].median
         print(f"{name:10} {builds[name]:10.3f} {med:10.4f} {n / med / 1e6:8.2f} {base / med:9.2f}x {lost[name]:16,}")
     print("\none thread; 'lost': rays from the centre aimed at every vertex and edge midpoint that found no hit.")
-    return 0
+    return harness.finish(args, {"builds_s": builds, "trace": timings, "lost": lost, "probe_rays": len(eo)})
 
 
 if __name__ == "__main__":

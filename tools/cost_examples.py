@@ -10,14 +10,11 @@ relative RMSE against each stage's reference.
 
 from __future__ import annotations
 
-import argparse
 import shutil
 import sys
-import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import harness
 
 #: (label in the summary, knob, value) of the rows shown.
 SUMMARY = (
@@ -44,26 +41,28 @@ SUMMARY = (
 )
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    parser = harness.arg_parser(__doc__, repeats=3)
+    parser.add_argument("--out", default="cost_examples")
+    parser.add_argument("--plot-stage", default="mirror_glass")
+    parser.add_argument("--docs", default=str(harness.DOCS))
+    parser.add_argument("--stages", nargs="*", default=["cornell_box", "primitives", "mirror_glass", "instancing"])
+    args = harness.apply_quick(parser.parse_args(argv), stages=["primitives"], plot_stage="")
     import warp_rt
     from warp_rt.cost import study, write_outputs
     from warp_rt.cost.equal_time import equal_time_renders
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="cost_examples")
-    parser.add_argument("--plot-stage", default="mirror_glass")
-    parser.add_argument("--docs", default=str(ROOT / "docs"))
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--stages", nargs="*", default=["cornell_box", "primitives", "mirror_glass", "instancing"])
-    args = parser.parse_args()
+    print(harness.load_line(), file=sys.stderr)
     tables = {}
     for name in args.stages:
-        t0 = time.perf_counter()
-        scene = warp_rt.load_stage(str(ROOT / "stages" / f"{name}.usda"))
-        table = study(scene, repeats=args.repeats, progress=sys.stderr.isatty())
-        written = write_outputs(table, Path(args.out) / name, equal_time=equal_time_renders(table, scene))
+        def one(name=name):
+            scene = warp_rt.load_stage(str(harness.STAGES / f"{name}.usda"))
+            table = study(scene, repeats=args.repeats, progress=sys.stderr.isatty())
+            return table, write_outputs(table, Path(args.out) / name, equal_time=equal_time_renders(table, scene))
+
+        seconds, (table, written) = harness.once(one)
         tables[name] = table
-        print(f"{name}: {len(table)} configurations in {time.perf_counter() - t0:.0f} s "
+        print(f"{name}: {len(table)} configurations in {seconds:.0f} s "
               f"(reference {table.reference['wall_s']:.1f} s, own error {table.reference['rel_error']:.3g})",
               file=sys.stderr)
         if name == args.plot_stage:
@@ -83,8 +82,17 @@ def main() -> int:
         print(f"| {label} | " + " | ".join(cells) + " |")
     sizes = ", ".join(f"{n} {t.width}x{t.height}" for n, t in tables.items())
     print(f"\nSizes: {sizes} px; references: path, {next(iter(tables.values())).reference['spp']} spp.")
-    return 0
+    return harness.finish(args, {"summary": {n: {label: _row(t, knob, value) for label, knob, value in SUMMARY}
+                                             for n, t in tables.items()}})
+
+
+def _row(table, knob: str, value: str) -> dict | None:
+    try:
+        r = table.find(knob, value)
+    except KeyError:
+        return None
+    return {"wall_s": r.wall_s, "rel_rmse": r.rel_rmse}
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

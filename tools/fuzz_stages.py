@@ -60,9 +60,9 @@ import traceback
 import warnings
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-if str(REPO_ROOT) not in sys.path:
-    sys.path.insert(0, str(REPO_ROOT))
+import harness
+
+REPO_ROOT = harness.ROOT
 
 #: Image size of every fuzz render [px]: large enough for several objects, tiny to stay fast.
 RENDER_WIDTH, RENDER_HEIGHT = 8, 6

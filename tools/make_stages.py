@@ -24,11 +24,11 @@ import argparse
 import math
 from pathlib import Path
 
+import harness
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdRender, UsdSemantics, UsdShade, Vt
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_OUT = REPO_ROOT / "stages"
+DEFAULT_OUT = harness.STAGES
 
 #: Focal length authored on every camera (tenths of a scene unit, like the apertures;
 #: only the aperture/focal-length ratio matters for a pinhole camera).

@@ -24,14 +24,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 import warnings
-from pathlib import Path
 
+import harness
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))  # mitsuba_bridge lives with the tests that validate it
 
 #: Exit code for user mistakes, as in ``warp-rt``.
 EXIT_USAGE = 2
@@ -61,7 +57,8 @@ def run(args: argparse.Namespace) -> None:
     if not args.output.lower().endswith(".exr"):
         raise SettingsError(f"-o {args.output}: the output must be an .exr file")
     if args.variant is not None:
-        from mitsuba_bridge import SUPPORTED_VARIANTS, VARIANT_ENV
+        bridge = harness.tests_module("mitsuba_bridge")  # lives with the tests that validate it
+        SUPPORTED_VARIANTS, VARIANT_ENV = bridge.SUPPORTED_VARIANTS, bridge.VARIANT_ENV
 
         if args.variant not in SUPPORTED_VARIANTS:
             raise SettingsError(f"--variant {args.variant}: supported variants are {', '.join(SUPPORTED_VARIANTS)}")
@@ -74,7 +71,8 @@ def run(args: argparse.Namespace) -> None:
     width, height = resolve_resolution(scene, settings)
     camera = select_camera(scene, settings, width, height)
 
-    from mitsuba_bridge import mitsuba_scene_dict, mitsuba_variant
+    bridge = harness.tests_module("mitsuba_bridge")
+    mitsuba_scene_dict, mitsuba_variant = bridge.mitsuba_scene_dict, bridge.mitsuba_variant
 
     mi = mitsuba_variant()
     with warnings.catch_warnings(record=True) as caught:
@@ -87,9 +85,7 @@ def run(args: argparse.Namespace) -> None:
     for w in caught:
         print(f"mitsuba_reference: warning: {w.message}", file=sys.stderr)
     mscene = mi.load_dict(scene_dict)
-    start = time.perf_counter()
-    image = np.array(mi.render(mscene, seed=settings.seed), dtype=np.float32)
-    seconds = time.perf_counter() - start
+    seconds, image = harness.once(lambda: np.array(mi.render(mscene, seed=settings.seed), dtype=np.float32))
     beauty = image[..., :4] if image.shape[-1] >= 4 else np.concatenate([image, np.ones_like(image[..., :1])], -1)
 
     from warp_rt.core.camera_model import camera_model

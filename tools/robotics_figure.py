@@ -17,10 +17,11 @@ import sys
 import tempfile
 from pathlib import Path
 
+import harness
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-STAGE = ROOT / "stages" / "lidar_demo.usda"
+ROOT = harness.ROOT
+STAGE = harness.STAGES / "lidar_demo.usda"
 
 
 def stage_with_camera(folder: Path) -> Path:
@@ -55,7 +56,7 @@ over "World"
 
 
 def warp_rt(*args: str) -> None:
-    subprocess.run([sys.executable, "-m", "warp_rt.cli", *args], check=True, cwd=ROOT)
+    subprocess.run([sys.executable, "-m", "warp_rt.cli", *args], check=True, cwd=ROOT, env=harness.child_env())
 
 
 def decode(path: Path) -> dict:
@@ -87,7 +88,7 @@ def tf_matrix(tf) -> np.ndarray:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(ROOT / "docs" / "robotics_recording.png"))
+    parser.add_argument("--out", default=str(harness.DOCS / "robotics_recording.png"))
     args = parser.parse_args()
     import matplotlib
 
