@@ -252,14 +252,19 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  embree: {hits.mean():.1%} of rays hit")
     notes = []
 
-    print("warp_rt cast_rays ...")
-    result = bench_warp_api(args.api, points, triangles, origins, dirs, args.repeats, args.threads)
-    if isinstance(result, str):
-        notes.append(result)
-        print("  " + result)
-    else:
-        row, warp = result
-        rows.append(row)
+    def run_engine(label: str, result: tuple[Row, dict] | str) -> dict | None:
+        """Print the engine's label; keep its row, or its one-line reason for being skipped."""
+        print(label)
+        if isinstance(result, str):
+            notes.append(result)
+            print("  " + result)
+            return None
+        rows.append(result[0])
+        return result[1]
+
+    warp = run_engine("warp_rt cast_rays ...",
+                      bench_warp_api(args.api, points, triangles, origins, dirs, args.repeats, args.threads))
+    if warp is not None:
         agree, bad_t, common = agreement(embree["t"], warp["t"].astype(np.float32))
         both = hits & np.isfinite(warp["t"])
         prim_same = float(np.mean(warp["prim"][both] == embree["prim"][both])) if both.any() else 0.0
@@ -269,20 +274,14 @@ def main(argv: list[str] | None = None) -> int:
             f"normals off by > {NORMAL_TOLERANCE_DEG:g} deg on {normal_mismatch(embree, warp, both):.4%}"
         )
 
-    if not args.skip_render:
-        print("warp_rt.render ...")
-        result = bench_render(points, triangles, args.width, args.height, args.repeats, args.threads)
-        if isinstance(result, str):
-            notes.append(result)
-            print("  " + result)
-        else:
-            row, rendered = result
-            rows.append(row)
-            agree, bad_t, common = agreement(embree["t"], rendered["t"])
-            notes.append(
-                f"render distance_to_camera vs embree t: hit/miss agree on {agree:.4%} of pixels; "
-                f"|dt| > {T_RELATIVE_TOLERANCE:g} t on {bad_t:.4%} of {common:,} common hits"
-            )
+    rendered = None if args.skip_render else run_engine(
+        "warp_rt.render ...", bench_render(points, triangles, args.width, args.height, args.repeats, args.threads))
+    if rendered is not None:
+        agree, bad_t, common = agreement(embree["t"], rendered["t"])
+        notes.append(
+            f"render distance_to_camera vs embree t: hit/miss agree on {agree:.4%} of pixels; "
+            f"|dt| > {T_RELATIVE_TOLERANCE:g} t on {bad_t:.4%} of {common:,} common hits"
+        )
 
     print()
     print_table(rows, embree_row)

@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     samples = args.width * args.height * args.spp
     scenes = {"textured": textured, "textures ignored": plain}
     # the warm-up compiles kernels, builds and caches the device scene; then the two interleaved
-    timings = harness.interleaved({label: lambda s=scene: render(s, settings) for label, s in scenes.items()},
+    timings = harness.interleaved({label: lambda s=s: render(s, settings) for label, s in scenes.items()},
                                   args.repeats)
     rows = [(label, timings[label].median, device_scene_for(scene, args.device).texture_bytes, timings[label].result)
             for label, scene in scenes.items()]

@@ -319,19 +319,32 @@ def common_options(repeats: int = 5, *, repeat_aliases: Sequence[str] = (),
     """The options every script takes: ``--repeats N``, ``--quick``, ``--json OUT`` (an argparse parent)."""
     p = argparse.ArgumentParser(add_help=False)
     g = p.add_argument_group("harness options (every tools/ script)")
-    g.add_argument("--repeats", *repeat_aliases, dest="repeats", type=_positive, default=repeats,
-                   help=f"timed runs per variant; medians quoted (default {repeats})")
+    g.add_argument("--repeats", *repeat_aliases, dest="repeats", type=_positive, default=None,
+                   help=f"timed runs per variant; medians quoted (default {repeats}; 1 with --quick)")
+    p.set_defaults(_default_repeats=repeats)
     g.add_argument("--quick", action="store_true", help="tiny sizes, one repeat: a smoke test, not a benchmark")
     g.add_argument("--json", *json_aliases, dest="json", metavar="OUT", default=None,
                    help="also write the numbers as JSON to OUT")
     return p
 
 
+class _Parser(argparse.ArgumentParser):
+    """Fills ``--repeats`` after parsing: as given, else 1 with ``--quick``, else the script's default."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        ns, rest = super().parse_known_args(args, namespace)
+        if hasattr(ns, "_default_repeats"):
+            default = ns.__dict__.pop("_default_repeats")
+            if ns.repeats is None:
+                ns.repeats = 1 if ns.quick else default
+        return ns, rest
+
+
 def arg_parser(doc: str | None, repeats: int = 5, *, repeat_aliases: Sequence[str] = (),
                json_aliases: Sequence[str] = ()) -> argparse.ArgumentParser:
     """An ArgumentParser described by the script's docstring (first paragraph) with :func:`common_options`."""
     text = (doc or "").strip()
-    return argparse.ArgumentParser(
+    return _Parser(
         description=text.split("\n\n")[0], epilog="\n\n".join(text.split("\n\n")[1:]) or None,
         formatter_class=argparse.RawDescriptionHelpFormatter,
         parents=[common_options(repeats, repeat_aliases=repeat_aliases, json_aliases=json_aliases)])
@@ -345,9 +358,9 @@ def _positive(text: str) -> int:
 
 
 def apply_quick(args: argparse.Namespace, **small: Any) -> argparse.Namespace:
-    """With ``--quick``: one repeat and the ``small`` values (``apply_quick(args, width=16, height=12)``)."""
+    """With ``--quick``: the ``small`` values (``apply_quick(args, width=16, height=12)``); the parser has
+    already made ``--repeats`` 1 unless it was given."""
     if getattr(args, "quick", False):
-        args.repeats = small.pop("repeats", 1)
         for name, value in small.items():
             setattr(args, name, value)
     return args

@@ -352,19 +352,31 @@ def make_cornell_box(path: Path) -> None:
     stage.GetRootLayer().Save()
 
 
+def add_floor(stage: Usd.Stage, size: float) -> UsdGeom.Plane:
+    """``/World/Shapes/Floor``: a ``size`` x ``size`` plane facing +Y."""
+    floor = UsdGeom.Plane.Define(stage, "/World/Shapes/Floor")
+    floor.CreateAxisAttr(UsdGeom.Tokens.y)
+    floor.CreateWidthAttr(size)
+    floor.CreateLengthAttr(size)
+    return floor
+
+
+def add_sphere(stage: Usd.Stage, path: str, radius: float, at: tuple[float, float, float]) -> UsdGeom.Sphere:
+    """A sphere of ``radius`` translated to ``at``."""
+    sphere = UsdGeom.Sphere.Define(stage, path)
+    sphere.CreateRadiusAttr(radius)
+    sphere.AddTranslateOp().Set(Gf.Vec3d(*at))
+    return sphere
+
+
 def make_primitives(path: Path) -> None:
     """Analytic gprims on a 10 m plane, lit by a sphere light, a sun and a dim dome."""
     stage = new_stage(path)
     UsdGeom.Xform.Define(stage, "/World/Shapes")
 
-    floor = UsdGeom.Plane.Define(stage, "/World/Shapes/Floor")
-    floor.CreateAxisAttr(UsdGeom.Tokens.y)
-    floor.CreateWidthAttr(10.0)
-    floor.CreateLengthAttr(10.0)
+    floor = add_floor(stage, 10.0)
 
-    sphere = UsdGeom.Sphere.Define(stage, "/World/Shapes/Sphere")
-    sphere.CreateRadiusAttr(0.5)
-    sphere.AddTranslateOp().Set(Gf.Vec3d(-1.5, 0.5, 0.0))
+    sphere = add_sphere(stage, "/World/Shapes/Sphere", 0.5, (-1.5, 0.5, 0.0))
 
     cube = UsdGeom.Cube.Define(stage, "/World/Shapes/Cube")
     cube.CreateSizeAttr(0.8)
@@ -431,16 +443,9 @@ def make_mirror_glass(path: Path) -> None:
     """A mirror sphere, a glass sphere and a glossy gold torus over a floor, with a rect and a point light."""
     stage = new_stage(path)
     UsdGeom.Xform.Define(stage, "/World/Shapes")
-    floor = UsdGeom.Plane.Define(stage, "/World/Shapes/Floor")
-    floor.CreateAxisAttr(UsdGeom.Tokens.y)
-    floor.CreateWidthAttr(12.0)
-    floor.CreateLengthAttr(12.0)
-    mirror = UsdGeom.Sphere.Define(stage, "/World/Shapes/Mirror")
-    mirror.CreateRadiusAttr(0.6)
-    mirror.AddTranslateOp().Set(Gf.Vec3d(-1.4, 0.6, 0.0))
-    glass = UsdGeom.Sphere.Define(stage, "/World/Shapes/Glass")
-    glass.CreateRadiusAttr(0.6)
-    glass.AddTranslateOp().Set(Gf.Vec3d(0.1, 0.6, 0.9))
+    floor = add_floor(stage, 12.0)
+    mirror = add_sphere(stage, "/World/Shapes/Mirror", 0.6, (-1.4, 0.6, 0.0))
+    glass = add_sphere(stage, "/World/Shapes/Glass", 0.6, (0.1, 0.6, 0.9))
     points, normals, counts, indices = torus(0.45, 0.18, 48, 24)
     gold = add_mesh(stage, "/World/Shapes/GoldTorus", points, counts, indices, normals)
     gold.AddTranslateOp().Set(Gf.Vec3d(1.5, 0.18, -0.2))
