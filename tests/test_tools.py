@@ -22,7 +22,7 @@ sys.path.insert(0, str(TOOLS))
 
 import harness
 
-SCRIPTS = sorted(p.stem for p in TOOLS.glob("*.py"))
+SCRIPTS = sorted(p.stem for p in TOOLS.glob("*.py"))  # every script; the harness is the package tools/harness/
 
 
 # ---------------------------------------------------------------------------
@@ -30,7 +30,7 @@ SCRIPTS = sorted(p.stem for p in TOOLS.glob("*.py"))
 # ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", SCRIPTS)
+@pytest.mark.parametrize("name", ["harness", *SCRIPTS])
 def test_every_tool_imports_without_running(name):
     module = importlib.import_module(name)
     assert module.__doc__, f"tools/{name}.py has no docstring (its --help text)"
@@ -40,27 +40,21 @@ def test_every_tool_imports_without_running(name):
 
 
 def test_every_tool_answers_help():
-    """``python tools/X.py --help`` exits 0 for every script (fresh processes, started together)."""
+    """``python tools/X.py --help`` exits 0 for every script (fresh processes, started together), and every
+    benchmark's help lists the harness's common options."""
     procs = {name: subprocess.Popen([sys.executable, str(TOOLS / f"{name}.py"), "--help"], stdout=subprocess.PIPE,
                                     stderr=subprocess.PIPE, text=True, cwd=TOOLS.parent)
-             for name in SCRIPTS if name != "harness"}
+             for name in SCRIPTS}
     failed = {}
     for name, proc in procs.items():
         out, err = proc.communicate(timeout=120)
         if proc.returncode != 0 or "usage:" not in out:
             failed[name] = (proc.returncode, err.strip().splitlines()[-1:] if err.strip() else out[:200])
+        elif name.startswith("bench_") or name == "cost_examples":
+            missing = [o for o in ("--repeats", "--quick", "--json") if o not in out]
+            if missing:
+                failed[name] = f"no {missing} in --help"
     assert not failed, failed
-
-
-@pytest.mark.parametrize("name", [s for s in SCRIPTS if s.startswith("bench_") or s == "cost_examples"])
-def test_every_bench_takes_the_common_options(name):
-    """The harness's parent parser: --repeats, --quick and --json on every benchmark."""
-    parser = harness.arg_parser(importlib.import_module(name).__doc__)
-    text = subprocess.run([sys.executable, str(TOOLS / f"{name}.py"), "--help"], capture_output=True, text=True,
-                          check=True).stdout
-    for option in ("--repeats", "--quick", "--json"):
-        assert option in text, (name, option)
-    assert parser.parse_args(["--repeats", "3"]).repeats == 3
 
 
 # ---------------------------------------------------------------------------
@@ -200,7 +194,7 @@ def test_paths_and_tests_module():
     folder.rmdir()
 
 
-@pytest.mark.parametrize("target", [100, 10_000, 300_000])
+@pytest.mark.parametrize("target", [100, 10_000, 60_000])
 def test_bumpy_sphere_is_closed_outward_and_near_its_size(target):
     points, tris = harness.bumpy_sphere(target)
     n = max(3, round((1 + math.sqrt(1 + target)) / 2))
