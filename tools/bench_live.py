@@ -6,18 +6,19 @@ step), a lidar and a camera.  For envs 1, 4, 16, 64 (``--envs``) it times, per s
 capture of every env; and the peer: today's only way, ``scene.replace(instances=...)`` + a fresh upload + scan +
 render, single env.  Prints medians, per-env costs and ratios.  Timings only here, never in tests.
 
-    python tools/bench_live.py --steps 5 --envs 1 4 16 64 --threads 2
+    python tools/bench_live.py --repeats 5 --envs 1 4 16 64 --threads 2   # --steps is --repeats
 """
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+import harness
 
 
 def write_bench_stage(path: Path, boxes: int = 10) -> str:
@@ -119,13 +120,13 @@ def newton_peer(scene, worlds: int, steps: int, boxes: int, live_depth: np.ndarr
     return statistics.median(times), diff
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=5)
+def main() -> int:
+    ap = harness.arg_parser(__doc__, repeats=5, repeat_aliases=("--steps",))  # --repeats: timed steps
     ap.add_argument("--envs", type=int, nargs="+", default=[1, 4, 16, 64])
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--boxes", type=int, default=10)
-    args = ap.parse_args()
+    args = harness.apply_quick(ap.parse_args(), envs=[1, 2], boxes=2)
+    print(harness.load_line())
     import warp_rt
     from warp_rt import RenderSettings
     from warp_rt.live import LiveScene
@@ -149,7 +150,7 @@ def main() -> None:
     rebuild = []
     rows = [next(i for i, (p, _) in enumerate(scene.instance_paths.values()) if p == bp) for bp in box_paths]
     ids = list(scene.instance_paths)
-    for step in range(args.steps + 1):
+    for step in range(args.repeats + 1):
         poses = box_poses(step, 1, args.boxes)
         t0 = time.perf_counter()
         o2w = np.array(scene.instances.object_to_world)
@@ -171,7 +172,7 @@ def main() -> None:
         lidar = live.lidar("/World/Lidar", ls)
         cam = live.camera("/World/Camera", rs)
         upd, stp, scan_t, cap_t = [], [], [], []
-        for step in range(args.steps + 1):
+        for step in range(args.repeats + 1):
             poses = box_poses(step, envs, args.boxes)
             t0 = time.perf_counter()
             for b, bp in enumerate(box_paths):
@@ -193,7 +194,7 @@ def main() -> None:
               f"{statistics.median(cap_t) * 1e3:7.1f}); per env {m / envs * 1e3:7.1f} ms; "
               f"{rays / m / 1e6:.2f} M rays/s ({rays / m / 1e6 / (args.threads or 1):.2f} per thread); "
               f"rebuild / live per env {rb / (m / envs):.1f}x")
-        peer = newton_peer(scene, envs, args.steps, args.boxes, films[0].aovs["distance_to_camera"])
+        peer = newton_peer(scene, envs, args.repeats, args.boxes, films[0].aovs["distance_to_camera"])
         if peer is not None:
             cam_per_env = statistics.median(cap_t) / envs
             pix = 320 * 240 * envs
@@ -202,7 +203,8 @@ def main() -> None:
                   f" vs warp_rt depth capture {320 * 240 / cam_per_env / 1e6:.2f} M rays/s (ratio "
                   f"{peer[0] / envs / cam_per_env:.2f}x time); median |depth diff| {peer[1]:.2e} m")
         live.close()
+    return harness.finish(args, {"envs": args.envs, "boxes": args.boxes})
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
