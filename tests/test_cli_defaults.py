@@ -9,7 +9,7 @@ from enum import Enum
 
 import pytest
 
-from warp_rt.cli.main import build_parser, rays_settings, render_settings
+from warp_rt.cli.commands import build_parser, rays_settings, render_settings
 from warp_rt.core.settings import RenderSettings
 
 #: Fields the command line sets on purpose from something other than the dataclass default.
@@ -78,7 +78,7 @@ def test_every_settings_option_defaults_to_the_field_and_says_so():
 
 
 def test_render_spp_default_is_the_fields_and_the_cap_with_a_budget():
-    from warp_rt.cli.main import DEFAULT_SPP_CAP
+    from warp_rt.cli.commands import DEFAULT_SPP_CAP
 
     parse = build_parser().parse_args
     assert render_settings(parse(["render", "s.usda", "-o", "x.exr"])).spp == RenderSettings().spp
@@ -88,7 +88,7 @@ def test_render_spp_default_is_the_fields_and_the_cap_with_a_budget():
 @pytest.mark.parametrize("field, value", [("max_depth", 3), ("glossy_samples", 2)])
 def test_changed_dataclass_default_reaches_the_command_line(monkeypatch, field, value):
     """The defaults are read from the dataclass: change the field's default and the parser follows."""
-    import warp_rt.cli as cli
+    import warp_rt.cli.commands as cli
 
     monkeypatch.setattr(cli, "_DEFAULTS", dataclasses.replace(RenderSettings(), **{field: value}))
     args = cli.build_parser().parse_args(["render", "s.usda", "-o", "x.exr"])

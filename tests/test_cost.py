@@ -165,7 +165,7 @@ def test_fresnel_mode_changes_nothing_without_a_dielectric(table, scene):
 
 def test_advisor_choice_meets_its_target_when_rendered_again(table, tmp_path, monkeypatch):
     """The advised command line, run through the CLI to an EXR, meets the target against the reference."""
-    from warp_rt.cli import main as cli
+    from warp_rt.cli import commands as cli
     from warp_rt.output.exr import read_exr
 
     target = 1.5 * table.find("spp x sampler", "64 sobol").rel_rmse
@@ -196,7 +196,7 @@ def test_advisor_choice_meets_its_target_when_rendered_again(table, tmp_path, mo
 
 
 def test_command_line_round_trips_through_the_parser():
-    from warp_rt.cli.main import build_parser
+    from warp_rt.cli.commands import build_parser
 
     settings = {"width": 32, "height": 24, "integrator": "path", "spp": 64, "sampler": "independent",
                 "russian_roulette": False, "min_weight": 0.01, "shadows": False, "camera": "/World/Cam era"}
@@ -343,7 +343,7 @@ def test_budget_skips_what_would_overrun(scene):
 
 
 def test_cost_command_end_to_end_with_a_reference_exr(stage_path, tmp_path, capsys):
-    from warp_rt.cli import main as cli
+    from warp_rt.cli import commands as cli
 
     ref = tmp_path / "ref.exr"
     assert cli.main(["render", stage_path, "-o", str(ref), "--width", "16", "--height", "12", "--integrator", "path",

@@ -68,7 +68,7 @@ def warp_rt_commands(text: str) -> list[list[str]]:
 
 def parse_error(argv: list[str]) -> str | None:
     """The one-line error the warp-rt parser gives for ``argv``, or None when it accepts it."""
-    from warp_rt.cli.main import build_parser
+    from warp_rt.cli.commands import build_parser
 
     err = io.StringIO()
     try:
@@ -273,7 +273,7 @@ def test_python_examples_run(path, tmp_path):
 
 def test_cli_reference_synopses_name_real_options():
     """Each ``## `warp-rt X``` section's option synopsis lists only options X accepts."""
-    from warp_rt.cli.main import build_parser
+    from warp_rt.cli.commands import build_parser
 
     parser = build_parser()
     subparsers = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction").choices

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from warp_rt.cli import main as cli
+from warp_rt.cli import commands as cli
 from warp_rt.core import startup
 
 CORNELL = str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda")

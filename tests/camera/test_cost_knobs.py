@@ -66,7 +66,7 @@ def test_03_figures_show_the_effect(table):
 
 @pytest.mark.slow
 def test_04_rows_are_warp_rt_commands(table):
-    from warp_rt.cli.main import build_parser
+    from warp_rt.cli.commands import build_parser
     from warp_rt.cost.advisor import advise, command_line
 
     by = {(r.knob, r.value): r for r in table.rows}

@@ -165,7 +165,7 @@ def test_06_cost_study_dof_knob(tmp_path):
     the advisor's command line for the pinhole row says --no-dof."""
     import shlex
 
-    from warp_rt.cli.main import build_parser
+    from warp_rt.cli.commands import build_parser
     from warp_rt.cost.advisor import command_line
     from warp_rt.cost.knobs import sweep_points
 

@@ -223,7 +223,7 @@ def test_a_signal_a_library_turns_into_another_error_still_interrupts(tmp_path, 
     was a traceback and exit code 1.  Here the second pass's launch receives the signal inside such a
     conversion: the command still ends as terminated (143, one line, no output) and --keep-partial keeps the
     first pass; an error of its own, with no signal, still propagates."""
-    from warp_rt.cli import main as cli
+    from warp_rt.cli import commands as cli
     from warp_rt.rendering.integrators import shell
 
     real = shell.launch_samples
