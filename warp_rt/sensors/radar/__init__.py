@@ -1,0 +1,1 @@
+"""Ray-traced FMCW radar (work in progress: see docs/radar.md)."""
