@@ -212,6 +212,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_lidar_parser(sub, _positive_int)
 
+    from .sensors.radar.cli import add_radar_parser
+
+    add_radar_parser(sub, _positive_int)
+
     from .warmup import add_parser as add_warmup_parser
 
     add_warmup_parser(sub)
@@ -420,6 +424,12 @@ def cmd_lidar(args) -> int:
     return _cmd(args)
 
 
+def cmd_radar(args) -> int:
+    from .sensors.radar.cli import cmd_radar as _cmd
+
+    return _cmd(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     from . import startup
 
@@ -457,7 +467,7 @@ def _main(argv: list[str] | None) -> int:
         from .warmup import cmd_warmup
 
         handler = {"render": cmd_render, "info": cmd_info, "rays": cmd_rays, "cost": cmd_cost,
-                   "lidar": cmd_lidar, "warmup": cmd_warmup}[args.command]
+                   "lidar": cmd_lidar, "radar": cmd_radar, "warmup": cmd_warmup}[args.command]
     from .compile_notice import install_cli_handler
 
     install_cli_handler()

@@ -1,0 +1,283 @@
+"""Radar known answers: PO RCS against closed forms, Doppler from motion, CFAR false-alarm rate,
+Swerling 0 detection probability, determinism, bad inputs."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import warp_rt
+from warp_rt.errors import SettingsError, StageError
+from warp_rt.sensors.radar import RadarSettings, load_preset, scan, scan_frame, signal
+from warp_rt.sensors.radar.rcs import monostatic_rcs
+
+from .radar_stages import dihedral, new_stage, plate, sphere, trihedral, xform
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+SMALL = str(Path(__file__).with_name("small_radar.toml"))
+LAM = 0.0039  # 77 GHz [m]
+
+
+def _db(x: float) -> float:
+    return 10.0 * math.log10(x)
+
+
+def _scene(tmp_path, name, build, time=None):
+    p = tmp_path / f"{name}.usda"
+    st = new_stage(p)
+    build(st)
+    st.Save()
+    return warp_rt.load_stage(str(p), time=time, default_light=False)
+
+
+# ---- RCS: physical optics against closed forms --------------------------------------------------------
+
+RCS_CASES = {
+    # name: (builder, incident direction, target centre, grid extent [m], tube width [m], closed form [m^2])
+    "plate": (lambda st: plate(st, a=0.2), (1, 0, 0), (0, 0, 0), 0.3, 0.01, 4 * math.pi * 0.2 ** 4 / LAM ** 2),
+    "dihedral": (lambda st: dihedral(st, a=0.1, b=0.2), (1, 0, 0), (0, 0, 0), 0.3, 0.005,
+                 8 * math.pi * 0.1 ** 2 * 0.2 ** 2 / LAM ** 2),
+    "trihedral": (lambda st: trihedral(st, a=0.1), -np.ones(3) / math.sqrt(3), (0.03, 0.03, 0.03), 0.3, 0.003,
+                  4 * math.pi * 0.1 ** 4 / (3 * LAM ** 2)),
+    "sphere": (lambda st: sphere(st, r=0.1), (1, 0, 0), (0, 0, 0), 0.25, 0.001, math.pi * 0.1 ** 2),
+}
+
+
+@pytest.mark.parametrize("name", list(RCS_CASES))
+def test_rcs_matches_closed_form(tmp_path, name):
+    """Normal incidence (the trihedral: along its symmetry axis): PO RCS within 1 dB of the closed form;
+    the dihedral and trihedral through their double and triple bounces."""
+    build, d, c, extent, spacing, closed = RCS_CASES[name]
+    sigma, sc = monostatic_rcs(_scene(tmp_path, name, build), d, c, extent, spacing, LAM, scatterers=True)
+    err = _db(sigma / closed)
+    print(f"{name}: {err:+.3f} dB")
+    assert abs(err) < 1.0
+    expected_bounces = {"plate": 1, "sphere": 1, "dihedral": 2, "trihedral": 3}[name]
+    strongest = np.bincount(sc.bounces, np.abs(sc.sqrt_rcs)).argmax()
+    assert strongest == expected_bounces
+
+
+def test_plate_rcs_follows_sinc_lobe_to_first_null(tmp_path):
+    """A square plate of side a turned by theta: sigma = 4 pi A^2 / lambda^2 cos^2 theta sinc^2(k a sin theta)."""
+    a = 0.2
+    scene = _scene(tmp_path, "plate", lambda st: plate(st, a=a))
+    peak = 4 * math.pi * a ** 4 / LAM ** 2
+    k = 2 * math.pi / LAM
+    null = math.asin(LAM / (2 * a))
+    for frac in (0.0, 0.25, 0.5, 0.75, 0.9, 1.0):
+        th = frac * null
+        sigma = monostatic_rcs(scene, (math.cos(th), math.sin(th), 0.0), (0, 0, 0), 0.3, 0.01, LAM)
+        x = k * a * math.sin(th)
+        closed = peak * math.cos(th) ** 2 * (1.0 if x == 0 else (math.sin(x) / x) ** 2)
+        assert abs(sigma - closed) / peak < 0.01, (frac, sigma / peak, closed / peak)
+        if frac <= 0.75:
+            assert abs(_db(sigma / closed)) < 1.0
+
+
+def test_dielectric_plate_scales_by_fresnel_coefficient(tmp_path):
+    """eps_r = 4 at normal incidence: Gamma = (1 - 2) / (1 + 2) = -1/3, sigma = sigma_PEC / 9."""
+    pec = monostatic_rcs(_scene(tmp_path, "pec", lambda st: plate(st, a=0.2)), (1, 0, 0), (0, 0, 0), 0.3, 0.01, LAM)
+    die = monostatic_rcs(_scene(tmp_path, "die", lambda st: plate(st, a=0.2, eps=4.0)), (1, 0, 0), (0, 0, 0), 0.3,
+                         0.01, LAM)
+    assert die / pec == pytest.approx(1.0 / 9.0, rel=1e-4)
+
+
+# ---- Doppler from motion --------------------------------------------------------------------------------
+
+def _rotated_trihedral(st, path: str, a: float = 0.1) -> None:
+    """A trihedral under ``path`` whose boresight looks down -X (toward a radar at the origin)."""
+    from pxr import Gf, UsdGeom
+
+    trihedral(st, path, a=a)
+    r = Gf.Rotation(Gf.Vec3d(1, 1, 1).GetNormalized(), Gf.Vec3d(-1, 0, 0))
+    UsdGeom.Xformable(st.GetPrimAtPath(path)).AddOrientOp().Set(Gf.Quatf(r.GetQuat()))
+
+
+@pytest.mark.parametrize("noise", [False, True])
+def test_approaching_corner_reflector_range_and_velocity(tmp_path, noise):
+    """A trihedral at 6 m moving toward the radar at 5 m/s: one detection within one range bin of 6 m and
+    one velocity bin of -5 m/s, labelled with 3 bounces and the target's instance."""
+    v = 5.0
+
+    def build(st):
+        xform(st, "/World/Radar")
+        xform(st, "/World/Target", samples={0: (6.0 + 0.5 * v, 0, 0), 24: (6.0 - 0.5 * v, 0, 0)})
+        _rotated_trihedral(st, "/World/Target/Tri")
+
+    scene = _scene(tmp_path, "approach", build, time=12.0)
+    spec = load_preset(SMALL)
+    res = scan_frame(scene, "/World/Radar", RadarSettings(preset=SMALL, time=12.0, noise=noise, seed=3))
+    d = res.detections
+    assert len(d) >= 1
+    best = d[np.argmax(d["snr_db"])]
+    apex = 6.0 - 0.1 / math.sqrt(3) * 0.0  # the corner itself at 6 m
+    assert abs(best["range"] - apex) < spec.range_resolution_m
+    assert abs(best["radial_velocity"] + v) < spec.velocity_resolution_mps
+    assert best["bounces"] == 3
+    assert best["instance_id"] != 0
+    assert abs(best["azimuth"]) < math.radians(3.0)
+
+
+def test_crossing_target_radial_velocity_follows_line_of_sight(tmp_path):
+    """CARLA #2328 regression: a sphere crossing at 8 m with speed v along +Y: v_r = v sin(azimuth)
+    (v times the cosine of the angle between its motion and the line of sight), the sign included."""
+    v = 10.0
+    spec = load_preset(SMALL)
+    for y in (-3.0, 0.0, 3.0):
+        def build(st, y=y):
+            xform(st, "/World/Radar")
+            xform(st, "/World/Target", samples={0: (8.0, y - 0.5 * v, 0), 24: (8.0, y + 0.5 * v, 0)})
+            sphere(st, "/World/Target/Ball", r=0.2)
+
+        scene = _scene(tmp_path, f"cross{y}", build, time=12.0)
+        d = scan(scene, "/World/Radar", RadarSettings(preset=SMALL, time=12.0, noise=False))
+        best = d[np.argmax(d["snr_db"])]
+        az = math.atan2(y, 8.0)
+        assert abs(best["azimuth"] - az) < math.radians(4.0)
+        assert abs(best["radial_velocity"] - v * math.sin(az)) < spec.velocity_resolution_mps, (y, best)
+
+
+def test_sensor_velocity_counts(tmp_path):
+    """A static trihedral and a radar driving toward it at 4 m/s: v_r = -4 m/s."""
+    def build(st):
+        xform(st, "/World/Radar", samples={0: (-2.0, 0, 0), 24: (2.0, 0, 0)})
+        xform(st, "/World/Target", translate=(6.0, 0, 0))
+        _rotated_trihedral(st, "/World/Target/Tri")
+
+    scene = _scene(tmp_path, "ego", build, time=12.0)
+    d = scan(scene, "/World/Radar", RadarSettings(preset=SMALL, time=12.0, noise=False))
+    best = d[np.argmax(d["snr_db"])]
+    assert abs(best["range"] - 6.0) < load_preset(SMALL).range_resolution_m
+    assert abs(best["radial_velocity"] + 4.0) < load_preset(SMALL).velocity_resolution_mps
+
+
+# ---- CFAR and detection statistics ----------------------------------------------------------------------
+
+def test_cfar_false_alarm_rate_on_noise(tmp_path):
+    """Noise only: the CA-CFAR's false alarms per cell within 20 % of the preset's rate (1e-3 here)."""
+    spec = load_preset(SMALL).replace(false_alarm_rate=1.0e-3)
+    rng = np.random.default_rng(5)
+    empty = signal.echoes_from_rcs(spec, [], [], [], [], np.zeros((0, 3)), np.zeros((0, 3)))
+    hits = cells = 0
+    for _ in range(60):
+        rd = signal.range_doppler(spec, signal.synthesize(spec, empty, True, rng))
+        det, _ = signal.cfar(spec, np.sum(np.abs(rd) ** 2, axis=0))
+        hits += int(det.sum())
+        cells += det.size
+    rate = hits / cells
+    assert abs(rate / spec.false_alarm_rate - 1.0) < 0.2, rate
+
+
+def _pd_theory(spec, snr: float) -> float:
+    """Swerling 0 (steady target) detection probability under CA-CFAR: the non-central chi-square tail
+    (Marcum Q) averaged over the training mean's (Satterthwaite) gamma distribution."""
+    from scipy import integrate, stats
+
+    m = spec.virtual_antennas
+    g, t = spec.cfar_guard_cells, spec.cfar_training_cells
+    wr, wd = signal.windows(spec)
+    rho_r, rho_d = signal._window_correlation(wr, t), signal._window_correlation(wd, t)
+    n = 4 * t
+    srho = 2 * signal._block_sum(rho_r, t) + 2 * signal._block_sum(rho_d, t)
+    k_t = n * n * m / srho
+    alpha = stats.f.isf(spec.false_alarm_rate, 2 * m, 2 * k_t)
+    # training mean / mu ~ Gamma(k_t, scale m / k_t); 2 CUT / mu ~ ncx2(2m, 2 m snr)
+    gam = stats.gamma(k_t, scale=m / k_t)
+    f = lambda z: stats.ncx2.sf(2 * alpha * z, 2 * m, 2 * m * snr) * gam.pdf(z)  # noqa: E731
+    return integrate.quad(f, 0, gam.ppf(1 - 1e-12), limit=200)[0]
+
+
+def test_detection_probability_matches_swerling0():
+    """A steady target at a bin centre with a given per-cell SNR: detected as often as Marcum Q says."""
+    spec = load_preset(SMALL).replace(false_alarm_rate=1.0e-4)
+    wr, wd = signal.windows(spec)
+    snr = 10.0 ** (3.0 / 10.0)  # per antenna, in the range-Doppler cell
+    mu = signal.noise_power_w(spec) * np.sum(wr ** 2) * np.sum(wd ** 2)
+    amp = math.sqrt(snr * mu) / (np.sum(wr) * np.sum(wd))
+    rbin, vbin = 20, 0
+    path = 2 * rbin * spec.range_resolution_m
+    # the range-Doppler coupling shifts the beat by f0 dtau: a velocity of 0 keeps the target on its bin
+    echoes = signal.Echoes(np.array([amp + 0j]), np.array([path]), np.array([0.0]), np.array([[1.0, 0, 0]]),
+                           np.array([[1.0, 0, 0]]), np.zeros(1, np.uint32), np.zeros(1, np.uint32), np.ones(1, np.uint8))
+    # the beat sits at rbin only if S tau * samples / fs is an integer: check the geometry first
+    assert spec.slope_hz_per_s * path / signal.C * spec.adc_samples / spec.sample_rate_hz == pytest.approx(rbin)
+    rng = np.random.default_rng(11)
+    trials, found = 400, 0
+    for _ in range(trials):
+        rd = signal.range_doppler(spec, signal.synthesize(spec, echoes, True, rng))
+        det, _ = signal.cfar(spec, np.sum(np.abs(rd) ** 2, axis=0))
+        found += bool(det[spec.loops_per_frame // 2 + vbin, rbin])
+    pd, theory = found / trials, _pd_theory(spec, snr)
+    assert 0.15 < theory < 0.85  # a test in the steep part of the curve
+    assert abs(pd - theory) < 0.08, (pd, theory)
+
+
+# ---- determinism and bad inputs -------------------------------------------------------------------------
+
+def _approach_scene(tmp_path):
+    def build(st):
+        xform(st, "/World/Radar")
+        xform(st, "/World/Target", samples={0: (8.0, 1.0, 0), 24: (6.0, 1.0, 0)})
+        _rotated_trihedral(st, "/World/Target/Tri")
+        plate(st, "/World/Wall", a=2.0, x=12.0, eps=5.0)
+
+    return _scene(tmp_path, "approach2", build, time=12.0)
+
+
+def test_same_seed_same_detections_any_thread_count(tmp_path):
+    scene = _approach_scene(tmp_path)
+    base = RadarSettings(preset=SMALL, time=12.0, seed=7)
+    one = scan_frame(scene, "/World/Radar", replace(base, threads=1))
+    two = scan_frame(scene, "/World/Radar", replace(base, threads=2))
+    assert len(one.detections) >= 2
+    assert np.array_equal(one.detections, two.detections)
+    assert np.array_equal(one.cube, two.cube)
+    other = scan_frame(scene, "/World/Radar", replace(base, seed=8))
+    assert not np.array_equal(one.cube, other.cube)
+
+
+def test_bad_inputs_give_one_line_errors(tmp_path):
+    scene = _approach_scene(tmp_path)
+    with pytest.raises(SettingsError, match="unknown radar preset"):
+        scan(scene, "/World/Radar", RadarSettings(preset="no_such_radar"))
+    with pytest.raises(StageError, match="no such prim"):
+        scan(scene, "/World/Missing", RadarSettings(preset=SMALL))
+    bad = _scene(tmp_path, "bad", lambda st: (xform(st, "/World/Radar"), plate(st, a=1.0, x=5.0, eps=-2.0)))
+    with pytest.raises(StageError, match="radarPermittivity must be > 0"):
+        scan(bad, "/World/Radar", RadarSettings(preset=SMALL))
+    out = tmp_path / "d.ply"
+    r = subprocess.run([sys.executable, "-m", "warp_rt.cli", "radar", str(tmp_path / "bad.usda"), "--sensor",
+                        "/World/Radar", "--preset", SMALL, "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and r.stderr.startswith("warp-rt: error:")
+    assert not out.exists()
+
+
+def test_cli_writes_ply_exr_and_cube(tmp_path):
+    """The command's outputs hold what scan() returns (PLY fields, the map and the cube's shape)."""
+    from warp_rt.sensors.lidar.output import read_ply
+
+    _approach_scene(tmp_path)
+    out, rd, cube = tmp_path / "d.ply", tmp_path / "rd.exr", tmp_path / "c.npy"
+    r = subprocess.run([sys.executable, "-m", "warp_rt.cli", "radar", str(tmp_path / "approach2.usda"), "--sensor",
+                        "/World/Radar", "--preset", SMALL, "-o", str(out), "--time", "12", "--range-doppler", str(rd),
+                        "--adc-cube", str(cube), "--no-noise"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    pts = read_ply(out)
+    assert list(pts.dtype.names)[:11] == ["x", "y", "z", "range", "azimuth", "elevation", "radial_velocity",
+                                          "rcs_dbsm", "snr_db", "instance_id", "semantic_id"]
+    spec = load_preset(SMALL)
+    assert np.load(cube).shape == (spec.virtual_antennas, spec.loops_per_frame, spec.adc_samples)
+    import OpenEXR
+
+    with OpenEXR.File(str(rd)) as f:
+        assert f.channels()["power"].pixels.shape == (spec.loops_per_frame, spec.adc_samples)
+    near = pts[np.argmin(np.abs(pts["range"] - 7.07))]
+    assert abs(near["radial_velocity"] + 2.0 * 7.0 / math.hypot(7.0, 1.0)) < spec.velocity_resolution_mps

@@ -1,0 +1,122 @@
+"""``warp-rt radar``: scan a stage with a radar prim and write detections (parser and handler).
+
+Registered by warp_rt.cli with ``add_radar_parser(sub)``; the handler is :func:`cmd_radar`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import numpy as np
+
+from ...atomic import atomic_write
+from ...errors import SettingsError
+
+
+def add_radar_parser(sub, positive_int) -> argparse.ArgumentParser:
+    """Add the ``radar`` subcommand to an argparse subparsers object."""
+    from .settings import builtin_presets
+
+    rd = sub.add_parser("radar", help="scan a stage with an FMCW radar: PLY detections, range-Doppler maps")
+    rd.add_argument("stage", help="USD stage (.usd, .usda, .usdc, .usdz)")
+    rd.add_argument("--sensor", required=True, metavar="PRIM", help="the radar prim (any Xform; REP 103 axes)")
+    rd.add_argument("--preset", required=True, help=f"{', '.join(builtin_presets())} or a .toml file")
+    rd.add_argument("-o", "--output", required=True, help="output .ply (with --frames N: NAME_0000.ply, ...)")
+    rd.add_argument("--frames", type=positive_int, default=1, help="consecutive frames from --time (default 1)")
+    rd.add_argument("--time", type=float, default=None, help="time code of the (first) scan (default: the default "
+                    "time, everything static)")
+    rd.add_argument("--no-noise", action="store_true", help="no thermal noise")
+    rd.add_argument("--seed", type=positive_int, default=0, help="random seed (default 0)")
+    rd.add_argument("--sensor-axes", default="rep103", choices=("rep103", "camera"),
+                    help="the prim's local frame: rep103 (+X forward, +Z up; default) or camera (-Z forward, +Y up)")
+    rd.add_argument("--tube-spacing", type=float, default=None, metavar="DEG", help="override the ray-tube spacing")
+    rd.add_argument("--bounces", type=int, default=None, help="override the preset's maximum bounces")
+    rd.add_argument("--range-doppler", default=None, metavar="OUT.exr", help="also write the range-Doppler map")
+    rd.add_argument("--adc-cube", default=None, metavar="OUT.npy", help="also write the raw ADC cube (complex64)")
+    rd.add_argument("--ascii", action="store_true", help="write ASCII PLY instead of binary")
+    rd.add_argument("--threads", type=positive_int, default=None, help="CPU worker threads (default: one per core)")
+    rd.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
+    return rd
+
+
+def frame_path(path: str, frame: int, frames: int) -> str:
+    if frames == 1:
+        return path
+    stem, ext = os.path.splitext(path)
+    return f"{stem}_{frame:04d}{ext}"
+
+
+def write_range_doppler(path, result) -> None:
+    """The range-Doppler map as a one-channel EXR ``power`` (units of the cell noise power; rows = Doppler
+    bins from -v_max, columns = range bins), atomically."""
+    import OpenEXR
+
+    path = os.fspath(path)
+    channels = {"power": np.ascontiguousarray(result.range_doppler[::-1], np.float32)}
+    s = result.spec
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, "radar": str(s.name),
+              "rangeBin_m": f"{s.range_resolution_m:.6g}", "velocityBin_mps": f"{s.velocity_resolution_mps:.6g}",
+              "rows": "top row +v_max - 1 bin ... bottom row -v_max"}
+    with atomic_write(path) as tmp:
+        try:
+            OpenEXR.File(header, channels).write(tmp)
+        except OSError as err:
+            raise SettingsError(f"cannot write {path}: {err.strerror or err}") from None
+
+
+def write_cube(path, cube: np.ndarray) -> None:
+    with atomic_write(path) as tmp, open(tmp, "wb") as f:  # a file object: np.save would append ".npy"
+        np.save(f, cube)
+
+
+def cmd_radar(args) -> int:
+    """Scan --frames frames, then write every file (nothing is written when any frame fails)."""
+    import time
+
+    from ... import load_stage
+    from ...cli import _print_warnings
+    from ...default_light import NO_LIGHT_WARNING
+    from ..lidar.output import check_output_path
+    from . import RadarSettings, scan_frame, write_ply
+
+    settings = RadarSettings(preset=args.preset, noise=not args.no_noise, seed=args.seed, time=args.time,
+                             axes=args.sensor_axes, tube_spacing_deg=args.tube_spacing, max_bounces=args.bounces,
+                             threads=args.threads, device=args.device).validate()
+    spec = settings.resolve_spec()  # unknown preset / bad values: fail before loading the stage
+    check_output_path(args.output, ".ply", "-o")
+    if args.range_doppler:
+        check_output_path(args.range_doppler, ".exr", "--range-doppler")
+    if args.adc_cube:
+        check_output_path(args.adc_cube, ".npy", "--adc-cube")
+    start = time.perf_counter()
+    results = []
+    for frame in range(args.frames):
+        t = None if args.time is None else args.time + frame * 1.0 / spec.frame_rate_hz * _fps(args.stage)
+        scene = load_stage(args.stage, time=t, default_light=False)
+        scene.warnings.entries.pop(NO_LIGHT_WARNING, None)
+        if frame == 0:
+            _print_warnings(scene)
+        from dataclasses import replace
+
+        results.append(scan_frame(scene, args.sensor, replace(settings, time=t), frame))
+    elapsed = time.perf_counter() - start
+    for frame, res in enumerate(results):
+        comments = (f"warp_rt radar {res.spec.name}", f"stage {args.stage}", f"sensor {args.sensor}",
+                    "frame sensor (metres, ROS REP 103 sensor axes)", f"time_code {res.time}")
+        write_ply(frame_path(args.output, frame, args.frames), res.detections, binary=not args.ascii,
+                  comments=comments)
+        if args.range_doppler:
+            write_range_doppler(frame_path(args.range_doppler, frame, args.frames), res)
+        if args.adc_cube:
+            write_cube(frame_path(args.adc_cube, frame, args.frames), res.cube)
+    total = sum(len(r.detections) for r in results)
+    print(f"wrote {frame_path(args.output, 0, args.frames)}{' ...' if args.frames > 1 else ''} "
+          f"({args.frames} frame(s), {total} detections, {results[0].spec.name}, {elapsed:.2f} s)")
+    return 0
+
+
+def _fps(stage_path: str) -> float:
+    from ...usd.radar_sensor import RadarStage
+
+    return RadarStage(stage_path).time_codes_per_second
