@@ -33,6 +33,9 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   fraction outside [0, 1] or a non-finite 3D box;
 * the lidar scan (``check_lidar``: a small lidar at the origin with divergence and dual returns) gives
   non-finite points, negative intensity, ranges beyond its maximum, or a cloud that depends on threads;
+* with ``--radar``, the radar scan (``check_radar``: a small FMCW radar at the origin, forward and
+  backward) gives non-finite detections or ADC samples, ranges or velocities outside its limits, or
+  results that depend on threads;
 * a scene flattened into one world-space BVH (``SceneData.geom.flat_mesh``) answers random rays
   differently from the two-level traversal (``check_flat_traversal``: hit or miss on more than 1%
   of the rays, or t off by more than 1e-3 relative on more than 1% of the common hits);
@@ -731,6 +734,40 @@ def check_lidar(scene) -> list[str]:
     return problems
 
 
+def check_radar(scene) -> list[str]:
+    """Scan the stage with a small FMCW radar at the origin (all around: two scans, +X and -X): problems found.
+
+    Invariants: finite detection fields, ranges inside [min, max], radial velocities inside +-v_max, and
+    one vs two threads giving the same bytes (detections and ADC cube).
+    """
+    import numpy as np
+
+    from warp_rt.sensors.radar import RadarSettings, RadarSpec, scan_frame
+
+    spec = RadarSpec(name="fuzz", adc_samples=32, loops_per_frame=8, tx=2, rx=2, tube_spacing_deg=6.0,
+                     azimuth_fov_deg=180.0, elevation_fov_deg=120.0, min_range_m=0.01, max_range_m=100.0,
+                     cfar_training_cells=2, cfar_guard_cells=1, ramp_end_time_us=20.0, sample_rate_ksps=2000.0,
+                     slope_mhz_per_us=5.0).validate()
+    problems = []
+    flip = np.diag([-1.0, -1.0, 1.0, 1.0])
+    for pose in (np.eye(4), flip):
+        runs = [scan_frame(scene, pose, RadarSettings(spec=spec, seed=1, threads=t)) for t in (1, 2)]
+        d = runs[0].detections
+        if d.tobytes() != runs[1].detections.tobytes() or runs[0].cube.tobytes() != runs[1].cube.tobytes():
+            problems.append("radar: detections differ between 1 and 2 threads")
+        for name in d.dtype.names:
+            if d.dtype[name].kind == "f" and not np.all(np.isfinite(d[name])):
+                problems.append(f"radar: {name} has NaN/Inf")
+        if not np.all(np.isfinite(runs[0].cube)):
+            problems.append("radar: the ADC cube has NaN/Inf")
+        if len(d) and (d["range"].min() < spec.min_range_m - spec.range_resolution_m
+                       or d["range"].max() > spec.max_range_m + spec.range_resolution_m):
+            problems.append(f"radar: range {d['range'].min():g}..{d['range'].max():g} m outside the limits")
+        if len(d) and np.abs(d["radial_velocity"]).max() > spec.max_velocity_mps * 1.01:
+            problems.append("radar: radial velocity beyond +-v_max")
+    return problems
+
+
 def check_flat_traversal(scene) -> list[str]:
     """Random rays through the scene's box with its flattened BVH on and off (when it has one)."""
     import numpy as np
@@ -855,6 +892,14 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
     except Exception as err:  # noqa: BLE001
         return {"status": "finding", "message": f"lidar scan raised {type(err).__name__}: {err}",
                 "traceback": traceback.format_exc()}
+    if spec.get("radar"):
+        try:
+            problems += check_radar(scene)
+        except WarpRtError as err:
+            refused.append(f"radar: {err}")
+        except Exception as err:  # noqa: BLE001
+            return {"status": "finding", "message": f"radar scan raised {type(err).__name__}: {err}",
+                    "traceback": traceback.format_exc()}
     if problems:
         return {"status": "finding", "message": "; ".join(problems)}
     return {"status": "refused" if refused else "ok", "message": "; ".join(refused),
@@ -955,7 +1000,7 @@ class _TimeUp(Exception):
     pass
 
 
-def fuzz(minutes: float, out: Path, seed: int, case_timeout: float) -> dict:
+def fuzz(minutes: float, out: Path, seed: int, case_timeout: float, radar: bool = False) -> dict:
     """Run hypothesis-generated cases until ``minutes`` have passed; returns statistics."""
     from hypothesis import HealthCheck, Phase, given
     from hypothesis import seed as hseed
@@ -973,6 +1018,8 @@ def fuzz(minutes: float, out: Path, seed: int, case_timeout: float) -> dict:
                suppress_health_check=list(HealthCheck), print_blob=False)
     @given(spec=stage_strategy)
     def one(spec):
+        if radar:  # --radar: the case also runs check_radar (recorded in the spec, so replays do too)
+            spec = {**spec, "radar": True}
         if time.monotonic() > deadline:
             raise _TimeUp
         t0 = time.monotonic()
@@ -1042,11 +1089,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "fuzz", help="findings directory")
     parser.add_argument("--seed", type=int, default=0, help="hypothesis seed base")
     parser.add_argument("--case-timeout", type=float, default=DEFAULT_CASE_TIMEOUT, help="hang limit per case [s]")
+    parser.add_argument("--radar", action="store_true",
+                        help="also scan every case with a small FMCW radar at the origin (check_radar)")
     parser.add_argument("--replay", type=Path, nargs="*", help="re-run finding .json files in-process and exit")
     args = parser.parse_args(argv)
     if args.replay:
         return replay(args.replay)
-    stats = fuzz(args.minutes, args.out, args.seed, args.case_timeout)
+    stats = fuzz(args.minutes, args.out, args.seed, args.case_timeout, radar=args.radar)
     print(json.dumps(stats, indent=1))
     return 1 if stats["findings"] else 0
 

@@ -181,7 +181,7 @@ def _pd_theory(spec, snr: float) -> float:
     from scipy import integrate, stats
 
     m = spec.virtual_antennas
-    g, t = spec.cfar_guard_cells, spec.cfar_training_cells
+    t = spec.cfar_training_cells
     wr, wd = signal.windows(spec)
     rho_r, rho_d = signal._window_correlation(wr, t), signal._window_correlation(wd, t)
     n = 4 * t
@@ -190,7 +190,7 @@ def _pd_theory(spec, snr: float) -> float:
     alpha = stats.f.isf(spec.false_alarm_rate, 2 * m, 2 * k_t)
     # training mean / mu ~ Gamma(k_t, scale m / k_t); 2 CUT / mu ~ ncx2(2m, 2 m snr)
     gam = stats.gamma(k_t, scale=m / k_t)
-    f = lambda z: stats.ncx2.sf(2 * alpha * z, 2 * m, 2 * m * snr) * gam.pdf(z)  # noqa: E731
+    f = lambda z: stats.ncx2.sf(2 * alpha * z, 2 * m, 2 * m * snr) * gam.pdf(z)
     return integrate.quad(f, 0, gam.ppf(1 - 1e-12), limit=200)[0]
 
 
@@ -254,7 +254,7 @@ def test_bad_inputs_give_one_line_errors(tmp_path):
         scan(bad, "/World/Radar", RadarSettings(preset=SMALL))
     out = tmp_path / "d.ply"
     r = subprocess.run([sys.executable, "-m", "warp_rt.cli", "radar", str(tmp_path / "bad.usda"), "--sensor",
-                        "/World/Radar", "--preset", SMALL, "-o", str(out)], capture_output=True, text=True)
+                        "/World/Radar", "--preset", SMALL, "-o", str(out)], capture_output=True, text=True, check=False)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and r.stderr.startswith("warp-rt: error:")
     assert not out.exists()
@@ -268,7 +268,7 @@ def test_cli_writes_ply_exr_and_cube(tmp_path):
     out, rd, cube = tmp_path / "d.ply", tmp_path / "rd.exr", tmp_path / "c.npy"
     r = subprocess.run([sys.executable, "-m", "warp_rt.cli", "radar", str(tmp_path / "approach2.usda"), "--sensor",
                         "/World/Radar", "--preset", SMALL, "-o", str(out), "--time", "12", "--range-doppler", str(rd),
-                        "--adc-cube", str(cube), "--no-noise"], capture_output=True, text=True)
+                        "--adc-cube", str(cube), "--no-noise"], capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stderr
     pts = read_ply(out)
     assert list(pts.dtype.names)[:11] == ["x", "y", "z", "range", "azimuth", "elevation", "radial_velocity",

@@ -58,8 +58,8 @@ def ray_grid(spec: RadarSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(dirs [N, 3], axis_u [N, 3], width_rate [N, 2]) of the launched tubes in the sensor frame: an
     azimuth x elevation grid of tube_spacing_deg cells over the preset's field of view."""
     step = math.radians(spec.tube_spacing_deg)
-    na = max(1, int(round(spec.azimuth_fov_deg / spec.tube_spacing_deg)))
-    ne = max(1, int(round(spec.elevation_fov_deg / spec.tube_spacing_deg)))
+    na = max(1, round(spec.azimuth_fov_deg / spec.tube_spacing_deg))
+    ne = max(1, round(spec.elevation_fov_deg / spec.tube_spacing_deg))
     az = (np.arange(na) - 0.5 * (na - 1)) * step
     el = (np.arange(ne) - 0.5 * (ne - 1)) * step
     a, e = np.meshgrid(az, el, indexing="ij")
@@ -93,12 +93,12 @@ class _Sensor:
             self.velocity = np.zeros(3)
 
     def tables(self, scene, time):
-        if self.stage is not None:
-            st = self.stage
-        else:
-            from ...usd.radar_sensor import RadarStage
+        """(permittivity [I], V [I, 3, 3], v0 [I, 3]) per instance id (see sbr.py)."""
+        if self.stage is None:
+            from .rcs import scene_tables
 
-            st = RadarStage(scene.source)
+            return scene_tables(scene, time)
+        st = self.stage
         return (st.permittivity_table(scene.instance_paths, time), *st.velocity_tables(scene.instance_paths, time))
 
 

@@ -14,8 +14,13 @@ import numpy as np
 
 def scene_tables(scene, time: float | None = None):
     """(permittivity [I], V [I, 3, 3], v0 [I, 3]) per instance id of ``scene`` (read from its stage)."""
+    import os
+
     from ...usd.radar_sensor import RadarStage
 
+    if not (isinstance(scene.source, str) and os.path.isfile(scene.source)):  # an in-memory scene: defaults
+        size = max(scene.instance_paths) + 1 if scene.instance_paths else 1
+        return np.zeros(size, np.float32), np.zeros((size, 3, 3), np.float32), np.zeros((size, 3), np.float32)
     st = RadarStage(scene.source)
     return (st.permittivity_table(scene.instance_paths, time), *st.velocity_tables(scene.instance_paths, time))
 

@@ -128,10 +128,10 @@ class RadarSpec:
     def virtual_antennas(self) -> int:
         return self.tx * self.rx
 
-    def replace(self, **changes) -> "RadarSpec":
+    def replace(self, **changes) -> RadarSpec:
         return dataclasses.replace(self, **changes)
 
-    def validate(self, where: str = "") -> "RadarSpec":
+    def validate(self, where: str = "") -> RadarSpec:
         """SettingsError naming the preset and the field of any impossible value."""
         tag = f"radar preset {where or self.name}"
         positive = ("start_frequency_ghz", "slope_mhz_per_us", "sample_rate_ksps", "ramp_end_time_us", "frame_rate_hz",
@@ -235,7 +235,7 @@ class RadarSettings:
     threads: int | None = None
     device: str = "cpu"
 
-    def validate(self) -> "RadarSettings":
+    def validate(self) -> RadarSettings:
         if self.axes not in AXES:
             raise SettingsError(f"--sensor-axes {self.axes}: expected rep103 or camera")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:

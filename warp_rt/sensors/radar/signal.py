@@ -81,7 +81,7 @@ class Echoes:
     semantic_id: np.ndarray
     bounces: np.ndarray
 
-    def take(self, idx) -> "Echoes":
+    def take(self, idx) -> Echoes:
         return Echoes(*(getattr(self, f)[idx] for f in ("amplitude", "path_m", "dldt_mps", "tx_dir", "rx_dir",
                                                           "instance_id", "semantic_id", "bounces")))
 

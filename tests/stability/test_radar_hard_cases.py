@@ -1,0 +1,117 @@
+"""Radar hard cases: a sensor inside a closed box, grazing ground, edge-on plates, far and tiny targets,
+a stage in centimetres, metal materials, and bad radar input.
+
+Every scan is checked for the invariants of a detection list (finite fields, ranges inside
+[min, max], velocities inside +-v_max, finite ADC cube) and for one vs two threads giving the same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scene_builders import make_scene, quad_prototype, translate
+
+from stability.helpers import box_prototype
+from warp_rt.errors import SettingsError
+from warp_rt.scene import Material
+from warp_rt.sensors.radar import RadarSettings, RadarSpec, scan_frame
+
+FACE_MINUS_X = np.array([[0, 0, -1, 0], [0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1]], np.float64)  # quad +Z -> -X
+SPEC = RadarSpec(name="hard", adc_samples=64, loops_per_frame=16, tx=2, rx=4, tube_spacing_deg=1.0,
+                 azimuth_fov_deg=90.0, elevation_fov_deg=40.0, min_range_m=0.05, max_range_m=40.0,
+                 ramp_end_time_us=20.0, sample_rate_ksps=5000.0, slope_mhz_per_us=20.0).validate()
+
+
+def checked_scan(scene, pose, spec: RadarSpec = SPEC, **kw):
+    a = scan_frame(scene, pose, RadarSettings(spec=spec, threads=1, seed=2, **kw))
+    b = scan_frame(scene, pose, RadarSettings(spec=spec, threads=2, seed=2, **kw))
+    assert a.detections.tobytes() == b.detections.tobytes(), "detections depend on the thread count"
+    assert a.cube.tobytes() == b.cube.tobytes()
+    d = a.detections
+    for name in d.dtype.names:
+        if d.dtype[name].kind == "f":
+            assert np.all(np.isfinite(d[name])), name
+    assert np.all(np.isfinite(a.cube)) and np.all(np.isfinite(a.range_doppler))
+    if len(d):
+        assert d["range"].min() >= spec.min_range_m - spec.range_resolution_m
+        assert d["range"].max() <= spec.max_range_m + spec.range_resolution_m
+        assert np.abs(d["radial_velocity"]).max() <= spec.max_velocity_mps * 1.01
+    return a
+
+
+def test_sensor_inside_a_closed_metal_box():
+    """Every tube bounces inside a cavity: finite, deterministic, bounded."""
+    box = box_prototype((-1, -1, -1), (1, 1, 1), inward=True, double_sided=True)
+    scene = make_scene(prototypes=[box], placements=[(0, np.eye(4))], materials=(Material(metallic=1.0),))
+    res = checked_scan(scene, np.eye(4), noise=False)
+    assert len(res.detections) >= 1
+    assert np.min(np.abs(res.detections["range"] - 1.0)) < 2 * SPEC.range_resolution_m  # the facing wall
+
+
+@pytest.mark.parametrize("height", [1e-3, 0.5])
+def test_grazing_ground(height):
+    ground = quad_prototype(400.0, path="/Ground")  # the XY plane? quad_prototype lies in z = 0
+    scene = make_scene(prototypes=[ground], placements=[(0, np.eye(4))])
+    checked_scan(scene, translate(0, 0, height))
+
+
+def test_edge_on_plate_and_degenerate_geometry():
+    """A plate seen exactly edge-on (cos_i = 0) and a zero-size one: no NaN from the 1 / cos_i terms."""
+    edge_on = np.array([[1, 0, 0, 5], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], np.float64)  # in the XZ plane
+    tiny = translate(5, 1, 0) @ FACE_MINUS_X @ np.diag([1e-9, 1e-9, 1e-9, 1.0])
+    scene = make_scene(prototypes=[quad_prototype(1.0)], placements=[(0, edge_on), (0, tiny)])
+    checked_scan(scene, np.eye(4), noise=False)
+
+
+def test_target_beyond_max_range_is_not_reported():
+    big = translate(60.0, 0, 0) @ FACE_MINUS_X
+    scene = make_scene(prototypes=[quad_prototype(20.0)], placements=[(0, big)], materials=(Material(metallic=1.0),))
+    res = checked_scan(scene, np.eye(4), noise=False)
+    assert len(res.detections) == 0
+
+
+def test_metal_and_concrete_plates_by_material_class():
+    """No primvar: metallic >= 0.5 is a conductor, else concrete (eps 5.24): |Gamma|^2 apart in RCS."""
+    place = [(0, translate(8, 0, 0) @ FACE_MINUS_X)]
+    metal = make_scene(prototypes=[quad_prototype(1.0)], placements=place, materials=(Material(metallic=1.0),))
+    plain = make_scene(prototypes=[quad_prototype(1.0)], placements=place, materials=(Material(),))
+    a = checked_scan(metal, np.eye(4), noise=False).detections
+    b = checked_scan(plain, np.eye(4), noise=False).detections
+    assert len(a) and len(b)
+    gamma = (1 - math.sqrt(5.24)) / (1 + math.sqrt(5.24))
+    diff = a["rcs_dbsm"].max() - b["rcs_dbsm"].max()
+    assert diff == pytest.approx(-20 * math.log10(abs(gamma)), abs=0.3)
+
+
+def test_sensor_far_from_the_origin():
+    """float32 traversal far away: a target 8 m from a sensor at 1e4 m is still found at 8 m."""
+    pose = translate(1.0e4, 0, 0)
+    plate = translate(1.0e4 + 8.0, 0, 0) @ FACE_MINUS_X
+    scene = make_scene(prototypes=[quad_prototype(1.0)], placements=[(0, plate)], materials=(Material(metallic=1.0),))
+    d = checked_scan(scene, pose, noise=False).detections
+    assert len(d) and abs(d["range"][np.argmax(d["snr_db"])] - 8.0) < SPEC.range_resolution_m
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"adc_samples": 4}, "adc_samples must be an integer >= 8"),
+    ({"sample_rate_ksps": 100.0}, "ADC samples past the ramp end"),
+    ({"false_alarm_rate": 1.5}, "false_alarm_rate"),
+    ({"tube_spacing_deg": float("nan")}, "tube_spacing_deg"),
+    ({"min_range_m": 50.0}, "min_range_m must be < max_range_m"),
+])
+def test_bad_radar_specs_are_one_line_errors(changes, match):
+    with pytest.raises(SettingsError, match=match) as err:
+        SPEC.replace(**changes).validate()
+    assert "\n" not in str(err.value)
+
+
+def test_bad_settings_are_one_line_errors():
+    scene = make_scene(prototypes=[quad_prototype(1.0)], placements=[(0, np.eye(4))])
+    for kw, match in (({"seed": -1}, "--seed"), ({"tube_spacing_deg": 0.0}, "--tube-spacing"),
+                      ({"max_bounces": 0}, "--bounces"), ({"axes": "up"}, "--sensor-axes")):
+        with pytest.raises(SettingsError, match=match):
+            scan_frame(scene, np.eye(4), RadarSettings(spec=SPEC, **kw))
+    with pytest.raises(SettingsError, match="4x4"):
+        scan_frame(scene, np.full((4, 4), np.nan), RadarSettings(spec=SPEC))
