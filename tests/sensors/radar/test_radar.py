@@ -281,3 +281,48 @@ def test_cli_writes_ply_exr_and_cube(tmp_path):
         assert f.channels()["power"].pixels.shape == (spec.loops_per_frame, spec.adc_samples)
     near = pts[np.argmin(np.abs(pts["range"] - 7.07))]
     assert abs(near["radial_velocity"] + 2.0 * 7.0 / math.hypot(7.0, 1.0)) < spec.velocity_resolution_mps
+
+
+def test_snr_and_rcs_of_a_plate_follow_the_radar_equation(tmp_path):
+    """A 5 cm conductor plate at 10 m on boresight (far field): the detection's SNR is the radar equation's
+    (Pt G^2 lambda^2 sigma / ((4 pi)^3 R^4) over k T0 F fs, times the FFTs' coherent gains) and its
+    rcs_dbsm the plate's 4 pi A^2 / lambda^2, each within 1 dB."""
+    a, r = 0.05, 10.0
+    spec = load_preset(SMALL).replace(azimuth_fov_deg=1.0, elevation_fov_deg=1.0, tube_spacing_deg=0.005)
+
+    def build(st):
+        xform(st, "/World/Radar")
+        plate(st, a=a, x=r)
+
+    scene = _scene(tmp_path, "snr", build)
+    d = scan(scene, "/World/Radar", RadarSettings(spec=spec, noise=False))
+    best = d[np.argmax(d["snr_db"])]
+    lam = spec.wavelength_m
+    sigma = 4 * math.pi * a ** 4 / lam ** 2
+    g = 10 ** (spec.gain_dbi / 10)
+    p_r = 10 ** (spec.tx_power_dbm / 10) * 1e-3 * g * g * lam ** 2 * sigma / ((4 * math.pi) ** 3 * r ** 4)
+    wr, wd = signal.windows(spec)
+    gain = np.sum(wr) ** 2 / np.sum(wr ** 2) * np.sum(wd) ** 2 / np.sum(wd ** 2)
+    snr = p_r / signal.noise_power_w(spec) * gain
+    print(f"snr {best['snr_db']:.2f} dB vs {_db(snr):.2f}; rcs {best['rcs_dbsm']:.2f} vs {_db(sigma):.2f} dBsm")
+    assert abs(best["range"] - r) < spec.range_resolution_m
+    assert abs(best["snr_db"] - _db(snr)) < 1.0
+    assert abs(best["rcs_dbsm"] - _db(sigma)) < 1.0
+
+
+def test_omniverse_radar_attributes_are_read(tmp_path):
+    """omni:sensor:WpmDmat:waveLengthMm moves the carrier, traceTreeDepth sets the bounces."""
+    from pxr import Sdf
+
+    def build(st):
+        prim = xform(st, "/World/Radar").GetPrim()
+        prim.CreateAttribute("omni:sensor:WpmDmat:waveLengthMm", Sdf.ValueTypeNames.Float).Set(3.8)
+        prim.CreateAttribute("omni:sensor:WpmDmat:traceTreeDepth", Sdf.ValueTypeNames.Int).Set(1)
+        xform(st, "/World/Target", translate=(6.0, 0, 0))
+        _rotated_trihedral(st, "/World/Target/Tri")
+
+    scene = _scene(tmp_path, "omni", build)
+    res = scan_frame(scene, "/World/Radar", RadarSettings(preset=SMALL, noise=False))
+    assert res.spec.wavelength_m == pytest.approx(3.8e-3, rel=1e-5)
+    assert res.spec.max_bounces == 1
+    assert len(res.echoes.bounces) and res.echoes.bounces.max() == 1  # no triple bounce: the corner is weak

@@ -300,11 +300,14 @@ def detect(spec: RadarSpec, rd: np.ndarray, noise: bool, echoes: Echoes | None =
         k_lo, k_hi = np.clip(dk - 1, 0, ns - 1), np.clip(dk + 1, 0, ns - 1)
         k_off = _parabolic(lp[dn, k_lo], lp[dn, dk], lp[dn, k_hi])
         d_off = _parabolic(lp[(dn - 1) % nl, dk], lp[dn, dk], lp[(dn + 1) % nl, dk])
+        # the peak of each parabola: undoes most of the windows' scalloping loss (up to 1.4 dB each for Hann)
+        peak_db = lp[dn, dk] - 0.25 * (lp[dn, k_lo] - lp[dn, k_hi]) * k_off \
+            - 0.25 * (lp[(dn - 1) % nl, dk] - lp[(dn + 1) % nl, dk]) * d_off
         rng_m = (dk + k_off) * spec.range_resolution_m
         vel = (dn + d_off - nl // 2) * spec.velocity_resolution_mps
         az = _azimuths(spec, rd[:, dn, dk], vel)
         wr, wd = windows(spec)
-        peak = power[dn, dk]
+        peak = 10.0 ** (peak_db / 10.0)
         p_rx = peak / (spec.virtual_antennas * np.sum(wr) ** 2 * np.sum(wd) ** 2)
         dirs = np.stack([np.cos(az), np.sin(az), np.zeros_like(az)], axis=1)
         g = gain_pattern(spec, dirs)
