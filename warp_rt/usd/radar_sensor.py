@@ -12,16 +12,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Usd
 
 from ..errors import StageError
 from .lidar_sensor import CAMERA_TO_REP103, SensorStage
 
 PERMITTIVITY_PRIMVAR = "primvars:warp_rt:radarPermittivity"
 OMNI_RADAR_PREFIX = "omni:sensor:"
-#: Half-step of the central difference for velocities [time codes] (USD interpolates transforms linearly
-#: between samples, so the difference is exact inside a segment).
-VELOCITY_STEP = 1.0e-2
+from .velocity import VELOCITY_STEP
 
 
 class RadarStage:
@@ -34,6 +32,12 @@ class RadarStage:
         self.path = str(path)
         self.stage = open_stage(self.path, WarningLog())
         self.time_codes_per_second = float(self.stage.GetTimeCodesPerSecond()) or 24.0
+
+    def velocity_tables(self, instance_paths: dict, time: float | None) -> tuple[np.ndarray, np.ndarray]:
+        """Per-instance velocity fields (:func:`warp_rt.usd.velocity.velocity_tables`)."""
+        from .velocity import velocity_tables
+
+        return velocity_tables(self.stage, self.time_codes_per_second, instance_paths, time)
 
     def permittivity_table(self, instance_paths: dict, time: float | None) -> np.ndarray:
         """[max instance id + 1] float32: eps_r per instance id, -1 for a perfect conductor (an authored
@@ -76,40 +80,6 @@ class RadarStage:
             p = p.GetParent()
         return None
 
-    def velocity_tables(self, instance_paths: dict, time: float | None) -> tuple[np.ndarray, np.ndarray]:
-        """(V [I, 3, 3], v0 [I, 3]) float32 per instance id: the velocity of a world point x on the
-        instance is V x + v0 [scene units / s] (central difference of its world transform at ``time``;
-        a PointInstancer's instances move with the instancer).  Zero at the default time."""
-        size = max(instance_paths) + 1 if instance_paths else 1
-        vm = np.zeros((size, 3, 3), np.float32)
-        vo = np.zeros((size, 3), np.float32)
-        if time is None:
-            return vm, vo
-        cache: dict[str, np.ndarray | None] = {}
-        for iid, (path, _index) in instance_paths.items():
-            if path not in cache:
-                prim = self.stage.GetPrimAtPath(path)
-                cache[path] = self._velocity_field(prim, time) if prim and prim.IsA(UsdGeom.Xformable) else None
-            a = cache[path]
-            if a is not None:
-                vm[iid], vo[iid] = a[:3, :3], a[:3, 3]
-        return vm, vo
-
-    def _velocity_field(self, prim, time: float) -> np.ndarray | None:
-        xf = UsdGeom.Xformable(prim)
-
-        def world(t: float) -> np.ndarray:
-            return np.array(xf.ComputeLocalToWorldTransform(Usd.TimeCode(t)), np.float64).T
-
-        m = world(time)
-        try:
-            inv = np.linalg.inv(m)
-        except np.linalg.LinAlgError:
-            return None
-        a = (world(time + VELOCITY_STEP) - world(time - VELOCITY_STEP)) @ inv
-        a *= self.time_codes_per_second / (2.0 * VELOCITY_STEP)
-        return a if np.any(a != 0.0) and np.all(np.isfinite(a)) else None
-
 
 class RadarSensorStage(SensorStage, RadarStage):
     """An opened stage, its radar prim (as the lidar's SensorStage), and the radar's per-instance tables."""
@@ -137,5 +107,5 @@ class RadarSensorStage(SensorStage, RadarStage):
         if time is None:
             return np.zeros(3)
         a = self._world(Usd.TimeCode(time + VELOCITY_STEP))[:3, 3]
-        b = self._world(Usd.TimeCode(time - VELOCITY_STEP))[:3, 3]
-        return (a - b) / (2.0 * VELOCITY_STEP) * self.time_codes_per_second
+        b = self._world(Usd.TimeCode(time))[:3, 3]
+        return (a - b) / VELOCITY_STEP * self.time_codes_per_second  # forward: as usd.velocity

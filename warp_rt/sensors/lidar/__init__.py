@@ -66,6 +66,7 @@ class LidarSettings:
     object_slices: int = 1  # >1: moving objects re-read at the middle of this many parts of each scan
     threads: int | None = None
     device: str = "cpu"
+    radial_velocity: bool = False  # FMCW lidar: a per-point radial_velocity [m/s] field (velocity.py)
 
     def validate(self) -> "LidarSettings":
         check_mode(self.returns)
@@ -330,6 +331,11 @@ def scan_frame(scene, sensor, settings: LidarSettings | None = None, frame: int 
     pts["return"] = echoes.echo
     pts["instance_id"] = echoes.instance_id
     pts["semantic_id"] = echoes.semantic_id
+    if settings.radial_velocity:
+        from .velocity import radial_velocities, with_field
+
+        pts = with_field(pts, radial_velocities(scene, where.stage.stage if where.stage is not None else None, track,
+                                                beams.time[b], world, echoes.instance_id, start))
 
     # ---- organized range image: the first reported return of each beam ----------------------------------
     shape = (beams.rings, beams.columns)

@@ -29,6 +29,8 @@ def add_lidar_parser(sub, positive_int) -> argparse.ArgumentParser:
                     help="time code of the first scan's start (default: the default time, sensor static)")
     ld.add_argument("--returns", default="strongest", choices=RETURN_MODES, help="reported echoes (default strongest)")
     ld.add_argument("--no-noise", action="store_true", help="no range noise, angular jitter or random dropout")
+    ld.add_argument("--radial-velocity", action="store_true",
+                    help="FMCW lidar: add each point's radial velocity [m/s] (PLY property radial_velocity)")
     ld.add_argument("--no-intensity", action="store_true", help="skip the intensity model (intensity = 0)")
     ld.add_argument("--seed", type=positive_int, default=0, help="random seed (default 0)")
     ld.add_argument("--frame", default="sensor", choices=("sensor", "world"), help="point coordinates (default sensor)")
@@ -84,6 +86,7 @@ def _settings(args):
         preset=preset, spec=spec, returns=args.returns, noise=not args.no_noise, intensity=not args.no_intensity,
         seed=args.seed, frame=args.frame, axes=args.sensor_axes, time=args.time, min_range_m=args.min_range,
         max_range_m=args.max_range, sub_ray_rings=args.sub_rays, object_slices=args.object_slices, threads=args.threads, device=args.device,
+        radial_velocity=args.radial_velocity,
     ).validate()
 
 
