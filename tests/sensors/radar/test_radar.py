@@ -160,9 +160,10 @@ def test_sensor_velocity_counts(tmp_path):
 
 # ---- CFAR and detection statistics ----------------------------------------------------------------------
 
-def test_cfar_false_alarm_rate_on_noise(tmp_path):
-    """Noise only: the CA-CFAR's false alarms per cell within 20 % of the preset's rate (1e-3 here)."""
-    spec = load_preset(SMALL).replace(false_alarm_rate=1.0e-3)
+@pytest.mark.parametrize("mode", ["ca", "so"])
+def test_cfar_false_alarm_rate_on_noise(mode):
+    """Noise only: the CFAR's false alarms per cell within 20 % of the preset's rate (1e-3 here)."""
+    spec = load_preset(SMALL).replace(false_alarm_rate=1.0e-3, cfar_mode=mode)
     rng = np.random.default_rng(5)
     empty = signal.echoes_from_rcs(spec, [], [], [], [], np.zeros((0, 3)), np.zeros((0, 3)))
     hits = cells = 0
@@ -194,9 +195,10 @@ def _pd_theory(spec, snr: float) -> float:
     return integrate.quad(f, 0, gam.ppf(1 - 1e-12), limit=200)[0]
 
 
-def test_detection_probability_matches_swerling0():
+@pytest.mark.parametrize("mode", ["ca", "so"])
+def test_detection_probability_matches_swerling0(mode):
     """A steady target at a bin centre with a given per-cell SNR: detected as often as Marcum Q says."""
-    spec = load_preset(SMALL).replace(false_alarm_rate=1.0e-4)
+    spec = load_preset(SMALL).replace(false_alarm_rate=1.0e-4, cfar_mode=mode)
     wr, wd = signal.windows(spec)
     snr = 10.0 ** (3.0 / 10.0)  # per antenna, in the range-Doppler cell
     mu = signal.noise_power_w(spec) * np.sum(wr ** 2) * np.sum(wd ** 2)

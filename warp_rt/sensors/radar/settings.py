@@ -10,7 +10,7 @@ A preset file (``presets/*.toml``; every number carries its source in a comment)
     [antenna]    tx_power_dbm, gain_dbi, azimuth_beamwidth_deg, elevation_beamwidth_deg (3 dB, two-way
                  pattern = product of TX and RX Gaussian beams), system_loss_db
     [receiver]   noise_figure_db
-    [detection]  false_alarm_rate, cfar_guard_cells, cfar_training_cells, min_range_m, max_range_m
+    [detection]  false_alarm_rate, cfar_mode (ca | so), cfar_guard_cells, cfar_training_cells, min_range_m, max_range_m
     [rays]       tube_spacing_deg, max_bounces, azimuth_fov_deg, elevation_fov_deg (the launched ray grid)
 
 Derived figures (:attr:`RadarSpec.range_resolution_m` ...) follow the TI mmWave conventions
@@ -31,6 +31,7 @@ from ...preset_files import read_preset_toml
 
 PRESET_DIR = Path(__file__).with_name("presets")
 C = 299_792_458.0  # speed of light [m/s]
+CFAR_MODES = ("ca", "so")
 #: The sections and keys a preset may hold (anything else is reported as a typo).
 _KEYS = {
     "chirp": ("start_frequency_ghz", "slope_mhz_per_us", "adc_samples", "sample_rate_ksps", "idle_time_us",
@@ -38,7 +39,7 @@ _KEYS = {
     "array": ("tx", "rx"),
     "antenna": ("tx_power_dbm", "gain_dbi", "azimuth_beamwidth_deg", "elevation_beamwidth_deg", "system_loss_db"),
     "receiver": ("noise_figure_db",),
-    "detection": ("false_alarm_rate", "cfar_guard_cells", "cfar_training_cells", "min_range_m", "max_range_m"),
+    "detection": ("false_alarm_rate", "cfar_mode", "cfar_guard_cells", "cfar_training_cells", "min_range_m", "max_range_m"),
     "rays": ("tube_spacing_deg", "max_bounces", "azimuth_fov_deg", "elevation_fov_deg"),
 }
 
@@ -66,6 +67,7 @@ class RadarSpec:
     system_loss_db: float = 0.0
     noise_figure_db: float = 14.0
     false_alarm_rate: float = 1.0e-6
+    cfar_mode: str = "so"  # "ca": cell averaging; "so": smallest of the range and Doppler means
     cfar_guard_cells: int = 2
     cfar_training_cells: int = 8
     min_range_m: float = 0.0
@@ -151,6 +153,8 @@ class RadarSpec:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
                 raise SettingsError(f"{tag}: {name} must be an integer >= {low}, got {v!r}")
+        if self.cfar_mode not in CFAR_MODES:
+            raise SettingsError(f"{tag}: cfar_mode must be one of {', '.join(CFAR_MODES)}, got {self.cfar_mode!r}")
         if not 0.0 < self.false_alarm_rate < 1.0:
             raise SettingsError(f"{tag}: false_alarm_rate must be in (0, 1), got {self.false_alarm_rate!r}")
         if self.adc_start_time_us + self.adc_samples / self.sample_rate_ksps * 1e3 > self.ramp_end_time_us * (1 + 1e-9):

@@ -18,11 +18,12 @@ Scatterers closer than 1/8 of a range bin, 1/8 of a velocity bin and 1/(8 M) in 
 merged coherently before synthesis (their carrier phases are exact at the chirp centre): a plate's
 thousand ray tubes cost one scatterer.
 
-CA-CFAR on the range-Doppler power map (summed over the M virtual antennas): training cells on both
-sides in range (truncated at the edges) and in Doppler (cyclic) past the guard cells; threshold =
-alpha * (mean of the training cells), with alpha = F.isf(Pfa, 2M, 2 k_T): the cell under test over the
+CFAR on the range-Doppler power map (summed over the M virtual antennas): training cells on both
+sides in range (truncated at the edges) and in Doppler (cyclic) past the guard cells.  CA: threshold
+= alpha * (mean of the training cells), alpha = F.isf(Pfa, 2M, 2 k_T): the cell under test over the
 training mean is F(2M, 2 k_T)-distributed for noise, k_T the Satterthwaite shape of the training sum
-(which counts the correlation of neighbouring cells that the Hann windows cause).
+(which counts the correlation of neighbouring cells that the Hann windows cause).  SO (smallest of the
+range and the Doppler means): alpha solved numerically for the same Pfa.
 """
 
 from __future__ import annotations
@@ -219,48 +220,106 @@ def _block_sum(rho: np.ndarray, count: int) -> float:
                      for i in range(count) for j in range(count)))
 
 
+def _mean_shape(n: int, rho: np.ndarray, m: int) -> float:
+    """Satterthwaite gamma shape of the mean of n contiguous training cells (each a sum over m antennas)."""
+    srho = _block_sum(rho, n)
+    return n * n * m / srho if srho > 0 else 0.0
+
+
+def _gamma_shape_pair(n_left: int, n_right: int, rho: np.ndarray, m: int) -> float:
+    """Shape of the mean of two separate windows of n_left and n_right cells (uncorrelated with each other)."""
+    n = n_left + n_right
+    srho = _block_sum(rho, n_left) + _block_sum(rho, n_right)
+    return n * n * m / srho if srho > 0 else 0.0
+
+
+def so_alpha(pfa: float, m: int, k_a: float, k_b: float) -> float:
+    """Threshold factor of the smallest-of CFAR: P(CUT > alpha min(mean_a, mean_b)) = pfa for noise, with
+    CUT / mu ~ Gamma(m) and mean_i / mu ~ Gamma(k_i, scale m / k_i) independent."""
+    from scipy import integrate, optimize, special, stats
+
+    ga, gb = stats.gamma(k_a, scale=m / k_a), stats.gamma(k_b, scale=m / k_b)
+    top = max(ga.ppf(1 - 1e-13), gb.ppf(1 - 1e-13))
+
+    def rate(alpha: float) -> float:
+        f = lambda z: special.gammaincc(m, alpha * z) * (ga.pdf(z) * gb.sf(z) + gb.pdf(z) * ga.sf(z))  # noqa: E731
+        return integrate.quad(f, 0.0, top, limit=400, points=[m])[0]
+
+    root = optimize.brentq(lambda la: math.log(max(rate(math.exp(la)), 1e-300)) - math.log(pfa), -5.0, 12.0,
+                           xtol=1e-12)
+    return math.exp(root)
+
+
+def cfar_threshold_factors(spec: RadarSpec, ns: int, nl: int) -> dict:
+    """{(n_left, n_right): alpha} per range-window truncation, and the (range, Doppler) shapes.
+
+    ``ca``: alpha = F.isf(Pfa, 2M, 2 k) for the mean of all training cells (k its Satterthwaite shape);
+    ``so``: alpha of the smallest of the range mean and the Doppler mean (:func:`so_alpha`).
+    """
+    from scipy.stats import f as fdist
+
+    g, t, m = spec.cfar_guard_cells, spec.cfar_training_cells, spec.virtual_antennas
+    wr, wd = windows(spec)
+    rho_r, rho_d = _window_correlation(wr, t), _window_correlation(wd, t)
+    n_d = 2 * t if nl > 2 * (g + t) else 0
+    s_d = 2.0 * _block_sum(rho_d, t) if n_d else 0.0
+    out = {}
+    idx = np.arange(ns)
+    for key in set(zip(np.clip(idx - g, 0, t).tolist(), np.clip(ns - 1 - idx - g, 0, t).tolist())):
+        n_r = key[0] + key[1]
+        if spec.cfar_mode == "so" and n_d and n_r:
+            k_r = _gamma_shape_pair(key[0], key[1], rho_r, m)
+            k_d = n_d * n_d * m / s_d
+            out[key] = so_alpha(spec.false_alarm_rate, m, k_r, k_d)
+        else:
+            n_tot = n_d + n_r
+            srho = s_d + _block_sum(rho_r, key[0]) + _block_sum(rho_r, key[1])
+            k_t = n_tot * n_tot * m / srho if srho > 0 else 0.0
+            out[key] = float(fdist.isf(spec.false_alarm_rate, 2 * m, 2 * k_t)) if k_t > 0 else np.inf
+    return out
+
+
+_ALPHA_CACHE: dict = {}
+
+
 def cfar(spec: RadarSpec, power: np.ndarray, noise_floor: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """CA-CFAR on a range-Doppler power map [loops, samples] (summed over M antennas).
+    """CA-CFAR (``cfar_mode = "ca"``) or smallest-of CFAR (``"so"``) on a range-Doppler power map
+    [loops, samples] (summed over M antennas).
+
+    Training: cfar_training_cells on each side past cfar_guard_cells, in range (truncated at the map's
+    edges) and in Doppler (cyclic).  ``ca`` averages all of them; ``so`` takes the smaller of the range
+    mean and the Doppler mean, so that a strong target (or the zero-Doppler clutter) in one direction
+    does not mask its neighbours.  alpha gives the preset's false-alarm rate on noise (see
+    :func:`cfar_threshold_factors`).
 
     Args:
-        noise_floor: added to the training mean (the expected noise level when the cube has no noise).
+        noise_floor: added to the training means (the expected noise level when the cube has no noise).
     Returns:
         (detected [loops, samples] bool, threshold [loops, samples]).
     """
     from scipy.ndimage import correlate1d
-    from scipy.stats import f as fdist
 
-    g, t, m = spec.cfar_guard_cells, spec.cfar_training_cells, spec.virtual_antennas
+    g, t = spec.cfar_guard_cells, spec.cfar_training_cells
     nl, ns = power.shape
     kern = np.zeros(2 * (g + t) + 1)
     kern[:t] = 1.0
     kern[-t:] = 1.0
-    left = np.zeros_like(kern)
-    left[:t] = 1.0
-    dop_sum = correlate1d(power, kern, axis=0, mode="wrap")
+    n_d = 2 * t if nl > 2 * (g + t) else 0
+    dop_sum = correlate1d(power, kern, axis=0, mode="wrap") if n_d else np.zeros_like(power)
     rng_sum = correlate1d(power, kern, axis=1, mode="constant", cval=0.0)
     idx = np.arange(ns)
-    n_left = np.clip(idx - g, 0, t)  # training cells left of k: k-g-t .. k-g-1 inside [0, ns)
-    n_right = np.clip(ns - 1 - idx - g, 0, t)
-    wr, wd = windows(spec)
-    rho_r = _window_correlation(wr, t)
-    rho_d = _window_correlation(wd, t)
-    s_d = 2.0 * _block_sum(rho_d, t) if nl > 2 * (g + t) else 0.0
-    n_d = 2 * t if nl > 2 * (g + t) else 0
-    if n_d == 0:  # too few loops for Doppler training: range only
-        dop_sum = np.zeros_like(power)
-    alpha = np.zeros(ns)
-    count = np.zeros(ns)
-    cache: dict = {}
-    for k in range(ns):
-        key = (int(n_left[k]), int(n_right[k]))
-        if key not in cache:
-            n_tot = n_d + key[0] + key[1]
-            srho = s_d + _block_sum(rho_r, key[0]) + _block_sum(rho_r, key[1])
-            k_t = n_tot * n_tot * m / srho if srho > 0 else 0.0
-            cache[key] = (float(fdist.isf(spec.false_alarm_rate, 2 * m, 2 * k_t)) if k_t > 0 else np.inf, n_tot)
-        alpha[k], count[k] = cache[key]
-    mean = (dop_sum + rng_sum) / np.maximum(count, 1)[None, :] + noise_floor
+    n_left, n_right = np.clip(idx - g, 0, t), np.clip(ns - 1 - idx - g, 0, t)
+    key = (spec, ns, nl)
+    if key not in _ALPHA_CACHE:
+        _ALPHA_CACHE[key] = cfar_threshold_factors(spec, ns, nl)
+    table = _ALPHA_CACHE[key]
+    alpha = np.array([table[(int(a), int(b))] for a, b in zip(n_left, n_right)])
+    n_r = (n_left + n_right).astype(np.float64)
+    if spec.cfar_mode == "so" and n_d:
+        mean_r = np.where(n_r > 0, rng_sum / np.maximum(n_r, 1)[None, :], np.inf)
+        mean = np.minimum(mean_r, dop_sum / n_d) + noise_floor
+    else:
+        mean = (dop_sum + rng_sum) / np.maximum(n_r + n_d, 1)[None, :] + noise_floor
     threshold = alpha[None, :] * mean
     return power > threshold, threshold
 
