@@ -6,7 +6,9 @@ t_k = adc_start + k / fs from the ramp start, delay tau = L / c0, rate dtau = (d
 
     x[m, c, k] = A exp(j 2 pi [f_start (tau + dtau t_c) + (S tau + f_start dtau) t_k]) exp(-j k0 (y_tx u_tx + y_rx u_rx))
 
-(the range-Doppler coupling kept, range migration within a frame and the S dtau t_k^2 term dropped).
+(the range-Doppler coupling kept, range migration within a frame and the S dtau t_k^2 term dropped; the
+chirp-to-chirp phase uses dL/dt on the merge grid of 1/8 velocity bin, which lets echoes of one velocity
+share their Doppler phasors).
 Chirps are time-division MIMO: chirp c = loop n * tx + t is sent by TX t.  Virtual element m = t * rx + r
 sits at y = (t rx + r) lambda / 2 on the sensor's +Y axis.  A = sqrt(Pt Gt Gr / L_sys) lambda
 sqrt_rcs / ((4 pi)^1.5 R_out R_back): the radar equation with the Gaussian beam of the preset's 3 dB
@@ -123,8 +125,8 @@ def merge_echoes(spec: RadarSpec, echoes: Echoes) -> Echoes:
     du = 1.0 / (q * spec.virtual_antennas)
     keys = np.stack([np.round(echoes.path_m / (2.0 * spec.range_resolution_m / q)),
                      np.round(echoes.dldt_mps / (2.0 * spec.velocity_resolution_mps / q)),
-                     np.round(echoes.tx_dir[:, 1] / du), np.round(echoes.rx_dir[:, 1] / du),
-                     np.round(echoes.rx_dir[:, 2] / du)], axis=1).astype(np.int64)
+                     np.round(echoes.tx_dir[:, 1] / du), np.round(echoes.rx_dir[:, 1] / du)],
+                    axis=1).astype(np.int64)  # the array is along +Y: only the Y direction sines matter
     uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     g = len(uniq)
@@ -169,16 +171,28 @@ def synthesize(spec: RadarSpec, echoes: Echoes, noise: bool, rng: np.random.Gene
         t_mid = spec.adc_start_time_us * 1e-6 + 0.5 * ns / spec.sample_rate_hz
         beat = spec.slope_hz_per_s * tau + f0 * dtau
         # samples: the beat, its phase referenced to the chirp centre (the amplitude carries fc tau there)
-        rng_vec = np.exp(2j * math.pi * np.outer(beat, tk - t_mid))  # [I, ns]
+        rng_vec = np.exp(2j * math.pi * np.outer(beat, tk - t_mid)).astype(np.complex64)  # [I, ns]
         ytx, yrx = virtual_positions(spec)
         k0 = 2.0 * math.pi / spec.wavelength_m
+        # echoes grouped by their path rate on the merge grid (1/8 velocity bin): one Doppler phasor per group,
+        # so the cost is (echoes x rx x samples) + (groups x loops x rx x samples) per TX, not echoes x loops x ...
+        step = 2.0 * spec.velocity_resolution_mps / MERGE_FRACTION
+        vkey, group = np.unique(np.round(echoes.dldt_mps / step).astype(np.int64), return_inverse=True)
+        group = group.reshape(-1)
+        n_g = len(vkey)
+        from scipy.sparse import csr_matrix
+
+        onehot = csr_matrix((np.ones(len(group), np.complex64), (group, np.arange(len(group)))),
+                            shape=(n_g, len(group)))
+        dtau_g = vkey * step / C
         for t in range(ntx):
             t_c = (np.arange(nl) * ntx + t) * spec.chirp_period_s
-            dop = np.exp(2j * math.pi * fc * np.outer(dtau, t_c))  # [I, nl]
-            for r in range(nrx):
-                steer = np.exp(-1j * k0 * (ytx[t] * echoes.tx_dir[:, 1] + yrx[r] * echoes.rx_dir[:, 1]))
-                w = echoes.amplitude * steer
-                cube[t * nrx + r] = ((dop * w[:, None]).T @ rng_vec).astype(np.complex64)
+            dop = np.exp(2j * math.pi * fc * np.outer(t_c, dtau_g)).astype(np.complex64)  # [nl, G]
+            steer = np.exp(-1j * k0 * (ytx[t] * echoes.tx_dir[:, 1, None] + yrx[None, :] * echoes.rx_dir[:, 1, None]))
+            w = (echoes.amplitude[:, None] * steer).astype(np.complex64)  # [I, rx]
+            per_group = np.stack([onehot @ (w[:, r, None] * rng_vec) for r in range(nrx)], axis=1)  # [G, rx, ns]
+            cube[t * nrx:(t + 1) * nrx] = (dop @ per_group.reshape(n_g, nrx * ns)).reshape(nl, nrx, ns) \
+                .transpose(1, 0, 2)
     if noise:
         sigma = math.sqrt(noise_power_w(spec) / 2.0)
         cube += (rng.normal(0.0, sigma, cube.shape) + 1j * rng.normal(0.0, sigma, cube.shape)).astype(np.complex64)
