@@ -8,10 +8,10 @@ frame) costs in time and in RCS error.
 Part 1: each preset on the street at t = 1 s (median of --repeats after a warm-up that compiles the
 kernel): seconds per frame, of which ray tracing (SBR) and signal chain, detections, detections/s.
 
-Part 2: the knobs, on the ARS 408 preset (narrowed to a 6 x 6 deg field for speed) looking at a
-triangular trihedral (a = 0.1 m) 15 m away in the far field: per setting the seconds per frame, the
-ratio to the preset's own setting, and the detection's rcs_dbsm minus the closed form
-4 pi a^4 / (3 lambda^2) [dB] (no noise).  Coarser tubes and fewer bounces are faster and less exact;
+Part 2: the knobs of the ARS 408 preset: per setting the seconds per frame on the street, the ratio
+to the preset's own setting, and the RCS error of a triangular trihedral (a = 0.1 m) 15 m away in the
+far field (the preset narrowed to a 6 x 6 deg field; the detection's rcs_dbsm minus the closed form
+4 pi a^4 / (3 lambda^2) [dB], no noise).  Coarser tubes and fewer bounces are faster and less exact;
 more chirps cost signal time only.
 """
 
@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     import warp_rt
-    from warp_rt.sensors.radar import RadarSettings, load_preset
+    from warp_rt.sensors.radar import RadarSettings, load_preset, scan
 
     print(f"== presets on {STAGE.name} at t = 24 (1 s), median of {args.repeats}, threads {args.threads or 'all'}")
     street = warp_rt.load_stage(str(STAGE), time=24.0, default_light=False)
@@ -107,10 +107,12 @@ def main(argv: list[str] | None = None) -> int:
               f"{len(res.echoes.path_m)} merged echoes")
 
     with tempfile.TemporaryDirectory() as tmp:
-        scene = warp_rt.load_stage(trihedral_stage(tmp), default_light=False)
-        base = load_preset("continental_ars408").replace(azimuth_fov_deg=6.0, elevation_fov_deg=6.0)
-        closed = 10 * math.log10(4 * math.pi * 0.1 ** 4 / (3 * base.wavelength_m ** 2))
-        print(f"\n== knobs: ARS 408 (6 x 6 deg field), trihedral a = 0.1 m at 15 m, closed form {closed:.2f} dBsm")
+        target = warp_rt.load_stage(trihedral_stage(tmp), default_light=False)
+        full = load_preset("continental_ars408")
+        narrow = full.replace(azimuth_fov_deg=6.0, elevation_fov_deg=6.0)
+        closed = 10 * math.log10(4 * math.pi * 0.1 ** 4 / (3 * full.wavelength_m ** 2))
+        print(f"\n== knobs of continental_ars408: time per frame on the street; RCS error on a trihedral "
+              f"(a = 0.1 m, 15 m, closed form {closed:.2f} dBsm)")
         knobs = {
             "tube_spacing_deg": [0.2, 0.1, 0.05, 0.025] if not args.quick else [0.1, 0.05],
             "max_bounces": [1, 2, 3],
@@ -119,16 +121,16 @@ def main(argv: list[str] | None = None) -> int:
         for knob, values in knobs.items():
             rows = []
             for v in values:
-                spec = base.replace(**{knob: v})
-                sec, traced, res = timed_frame(scene, "/World/Radar", RadarSettings(spec=spec, noise=False,
-                                                                                   threads=args.threads), args.repeats)
-                d = res.detections
+                sec, traced, _ = timed_frame(street, "/World/Radar", RadarSettings(
+                    spec=full.replace(**{knob: v}), time=24.0, threads=args.threads), args.repeats)
+                d = scan(target, "/World/Radar", RadarSettings(spec=narrow.replace(**{knob: v}), noise=False,
+                                                               threads=args.threads))
                 err = d["rcs_dbsm"][np.argmax(d["snr_db"])] - closed if len(d) else float("nan")
                 rows.append((v, sec, traced, err))
-            ref = next((sec for v, sec, _, _ in rows if v == getattr(base, knob)), rows[-1][1])
+            ref = next((sec for v, sec, _, _ in rows if v == getattr(full, knob)), rows[-1][1])
             for v, sec, traced, err in rows:
                 print(f"{knob:17s} {v!s:>6s}: {sec:7.3f} s/frame (SBR {traced:.3f} s), x{sec / ref:5.2f} of the "
-                      f"preset's {getattr(base, knob)}, RCS error {err:+6.2f} dB")
+                      f"preset's {getattr(full, knob)}, RCS error {err:+6.2f} dB")
     return 0
 
 
