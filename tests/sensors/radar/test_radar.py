@@ -328,3 +328,45 @@ def test_omniverse_radar_attributes_are_read(tmp_path):
     assert res.spec.wavelength_m == pytest.approx(3.8e-3, rel=1e-5)
     assert res.spec.max_bounces == 1
     assert len(res.echoes.bounces) and res.echoes.bounces.max() == 1  # no triple bounce: the corner is weak
+
+
+def test_multipath_ghost_in_a_metal_wall(tmp_path):
+    """A metal wall along the line of sight (y = 2 m) and a 0.3 m plate at (8, 0) turned to face the radar's
+    mirror image (0, 4): the radar -> wall -> plate -> wall -> radar path is a ghost at the plate's range
+    from the image, 8.94 m, and azimuth atan(4 / 8) = 26.6 deg, labelled with 3 bounces."""
+    h = 0.15
+    n = np.array([-8.0, 4.0, 0.0]) / math.hypot(8.0, 4.0)  # toward the image radar
+    u = np.array([-n[1], n[0], 0.0])
+    c = np.array([8.0, 0.0, 0.0])
+    corners = [tuple(c + a * h * u + b * h * np.array([0, 0, 1.0])) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+
+    def build(st):
+        from .radar_stages import mesh
+
+        xform(st, "/World/Radar")
+        mesh(st, "/World/Plate", corners, [(0, 1, 2, 3)])
+        mesh(st, "/World/Wall", [(0, 2, -2), (20, 2, -2), (20, 2, 2), (0, 2, 2)], [(0, 1, 2, 3)])
+
+    scene = _scene(tmp_path, "ghost", build)
+    spec = load_preset(SMALL)
+    d = scan(scene, "/World/Radar", RadarSettings(preset=SMALL, noise=False))
+    ghost = d[d["bounces"] == 3]
+    assert len(ghost)
+    g = ghost[np.argmax(ghost["snr_db"])]
+    assert abs(g["range"] - math.hypot(8.0, 4.0)) < spec.range_resolution_m
+    assert abs(g["azimuth"] - math.atan2(4.0, 8.0)) < math.radians(4)
+    assert g["snr_db"] > d[d["bounces"] == 1]["snr_db"].max()  # the plate faces away from the radar itself
+
+
+def test_smooth_wall_at_grazing_incidence_stays_dark(tmp_path):
+    """A 20 x 4 m metal wall along the line of sight (y = 2 m) has no specular point in the field of view:
+    its PO return, coherently summed over thousands of tubes, stays below -30 dBsm in every detection
+    (regression: merged echoes once lost their relative carrier phases and added up to 0 .. +14 dBsm)."""
+    from .radar_stages import mesh
+
+    def build(st):
+        xform(st, "/World/Radar")
+        mesh(st, "/World/Wall", [(0, 2, -2), (20, 2, -2), (20, 2, 2), (0, 2, 2)], [(0, 1, 2, 3)])
+
+    d = scan(_scene(tmp_path, "wall", build), "/World/Radar", RadarSettings(preset=SMALL, noise=False))
+    assert len(d) == 0 or d["rcs_dbsm"].max() < -30.0

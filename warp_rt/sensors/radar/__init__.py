@@ -54,20 +54,40 @@ class RadarResult:
     time: float
 
 
+#: Fraction of each half extent of the ray grid over which the launched tubes fade out (raised cosine): a
+#: hard edge of the illuminated area would radiate like a physical edge (a PO artefact on large surfaces).
+FOV_TAPER = 0.1
+
+
+def _taper(angle: np.ndarray, half: float) -> np.ndarray:
+    """1 inside (1 - FOV_TAPER) * half, a raised-cosine fade to 0 at ``half`` [rad]."""
+    inner = (1.0 - FOV_TAPER) * half
+    x = np.clip((np.abs(angle) - inner) / max(half - inner, 1e-12), 0.0, 1.0)
+    return 0.5 * (1.0 + np.cos(np.pi * x))
+
+
 def ray_grid(spec: RadarSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(dirs [N, 3], axis_u [N, 3], width_rate [N, 2]) of the launched tubes in the sensor frame: an
-    azimuth x elevation grid of tube_spacing_deg cells over the preset's field of view."""
+    """(dirs [N, 3], corner_dirs [N, 4, 3], weight [N]) of the launched tubes in the sensor frame: an
+    azimuth x elevation grid of tube_spacing_deg cells over the preset's field of view (corner rays at the
+    cells' corners, shared by neighbours), each tube's field weighted by the field-of-view taper
+    (:data:`FOV_TAPER`)."""
     step = math.radians(spec.tube_spacing_deg)
-    na = max(1, round(spec.azimuth_fov_deg / spec.tube_spacing_deg))
-    ne = max(1, round(spec.elevation_fov_deg / spec.tube_spacing_deg))
+    half_az, half_el = spec.ray_extent_deg()
+    na = max(1, round(2.0 * half_az / spec.tube_spacing_deg))
+    ne = max(1, round(2.0 * half_el / spec.tube_spacing_deg))
     az = (np.arange(na) - 0.5 * (na - 1)) * step
     el = (np.arange(ne) - 0.5 * (ne - 1)) * step
     a, e = np.meshgrid(az, el, indexing="ij")
     a, e = a.reshape(-1), e.reshape(-1)
-    dirs = np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)], axis=1)
-    axis_u = np.stack([-np.sin(a), np.cos(a), np.zeros_like(a)], axis=1)
-    rate = np.stack([step * np.cos(e), np.full_like(e, step)], axis=1)
-    return dirs, axis_u, rate
+
+    def direction(aa, ee):
+        return np.stack([np.cos(ee) * np.cos(aa), np.cos(ee) * np.sin(aa), np.sin(ee)], axis=-1)
+
+    h = 0.5 * step
+    corners = np.stack([direction(a - h, e - h), direction(a + h, e - h), direction(a + h, e + h),
+                        direction(a - h, e + h)], axis=1)
+    weight = _taper(a, na * 0.5 * step) * _taper(e, ne * 0.5 * step)
+    return direction(a, e), corners, weight
 
 
 class _Sensor:
@@ -135,18 +155,18 @@ def scan_frame(scene, sensor, settings: RadarSettings | None = None, frame: int 
     spec = settings.resolve_spec(attrs, where.name)
     mpu = float(scene.metrics.meters_per_unit) or 1.0
 
-    dirs_s, axis_s, rate = ray_grid(spec)
+    dirs_s, corners_s, weight = ray_grid(spec)
     rot, pos = where.matrix[:3, :3], where.matrix[:3, 3]
-    dirs_w, axis_w = dirs_s @ rot.T, axis_s @ rot.T
+    dirs_w, corners_w = dirs_s @ rot.T, corners_s @ rot.T
     perm, vm, vo = where.tables(scene, time)
     init_warp()
     check_device(settings.device)
     t_max = min(spec.max_beat_range_m, 2.0 * spec.max_range_m) / mpu
-    sc = trace_tubes(device_scene_for(scene, settings.device), np.broadcast_to(pos, dirs_w.shape), dirs_w, axis_w,
-                     rate, 0.0, False, pos, where.velocity, spec.max_bounces, t_max, mpu, spec.wavelength_m, perm,
-                     vm, vo, SbrFeatures(), threads=settings.threads)
+    sc = trace_tubes(device_scene_for(scene, settings.device), np.broadcast_to(pos, dirs_w.shape), dirs_w,
+                     np.broadcast_to(pos, corners_w.shape), corners_w, False, pos, where.velocity, spec.max_bounces,
+                     t_max, mpu, spec.wavelength_m, perm, vm, vo, SbrFeatures(), threads=settings.threads)
     back = np.linalg.norm(sc.point - pos[None, :], axis=1) * mpu
-    echoes = signal.echoes_from_rcs(spec, sc.sqrt_rcs, sc.path_m, back, sc.dldt_mps, sc.tx_dir @ rot, sc.rx_dir @ rot,
+    echoes = signal.echoes_from_rcs(spec, sc.sqrt_rcs * weight[sc.tube], sc.path_m, back, sc.dldt_mps, sc.tx_dir @ rot, sc.rx_dir @ rot,
                                     sc.instance_id, sc.semantic_id, sc.bounces)
     echoes = signal.merge_echoes(spec, echoes)
     rng = np.random.default_rng([settings.seed, frame])

@@ -8,8 +8,6 @@ from __future__ import annotations
 import argparse
 import os
 
-import numpy as np
-
 from ...atomic import atomic_write
 from ...errors import SettingsError
 
@@ -50,6 +48,7 @@ def frame_path(path: str, frame: int, frames: int) -> str:
 def write_range_doppler(path, result) -> None:
     """The range-Doppler map as a one-channel EXR ``power`` (units of the cell noise power; rows = Doppler
     bins from -v_max, columns = range bins), atomically."""
+    import numpy as np
     import OpenEXR
 
     path = os.fspath(path)
@@ -65,7 +64,10 @@ def write_range_doppler(path, result) -> None:
             raise SettingsError(f"cannot write {path}: {err.strerror or err}") from None
 
 
-def write_cube(path, cube: np.ndarray) -> None:
+def write_cube(path, cube) -> None:
+    """The ADC cube as .npy, atomically."""
+    import numpy as np
+
     with atomic_write(path) as tmp, open(tmp, "wb") as f:  # a file object: np.save would append ".npy"
         np.save(f, cube)
 

@@ -42,10 +42,10 @@ def monostatic_rcs(scene, direction, center, extent_m: float, spacing_m: float, 
 
     init_warp()
     mpu = float(scene.metrics.meters_per_unit) or 1.0
-    origins, dirs, axis_u = plane_wave_tubes(direction, center, extent_m / mpu, spacing_m / mpu)
+    origins, dirs, corner_o, corner_d = plane_wave_tubes(direction, center, extent_m / mpu, spacing_m / mpu)
     perm, vm, vo = scene_tables(scene)
-    sc = trace_tubes(device_scene_for(scene, "cpu"), origins, dirs, axis_u, np.zeros((len(dirs), 2)), spacing_m,
-                     True, np.zeros(3), np.zeros(3), max_bounces, 4.0 * extent_m / mpu, mpu, wavelength_m, perm,
-                     vm * 0.0, vo * 0.0, SbrFeatures(), threads=threads)
+    sc = trace_tubes(device_scene_for(scene, "cpu"), origins, dirs, corner_o, corner_d, True, np.zeros(3),
+                     np.zeros(3), max_bounces, 4.0 * extent_m / mpu, mpu, wavelength_m, perm, vm * 0.0, vo * 0.0,
+                     SbrFeatures(), threads=threads)
     sigma = abs(sc.complex_rcs(wavelength_m)) ** 2
     return (sigma, sc) if scatterers else sigma

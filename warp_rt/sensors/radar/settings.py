@@ -11,7 +11,9 @@ A preset file (``presets/*.toml``; every number carries its source in a comment)
                  pattern = product of TX and RX Gaussian beams), system_loss_db
     [receiver]   noise_figure_db
     [detection]  false_alarm_rate, cfar_mode (ca | so), cfar_guard_cells, cfar_training_cells, min_range_m, max_range_m
-    [rays]       tube_spacing_deg, max_bounces, azimuth_fov_deg, elevation_fov_deg (the launched ray grid)
+    [rays]       tube_spacing_deg, max_bounces, azimuth_fov_deg, elevation_fov_deg (the field of view: detections
+                 outside its azimuths are dropped), illumination_db (the ray grid covers the beams down to
+                 this two-way gain, at least the field of view)
 
 Derived figures (:attr:`RadarSpec.range_resolution_m` ...) follow the TI mmWave conventions
 (TI SWRA553 "The fundamentals of millimeter wave radar sensors"): complex (IQ) sampling,
@@ -40,7 +42,7 @@ _KEYS = {
     "antenna": ("tx_power_dbm", "gain_dbi", "azimuth_beamwidth_deg", "elevation_beamwidth_deg", "system_loss_db"),
     "receiver": ("noise_figure_db",),
     "detection": ("false_alarm_rate", "cfar_mode", "cfar_guard_cells", "cfar_training_cells", "min_range_m", "max_range_m"),
-    "rays": ("tube_spacing_deg", "max_bounces", "azimuth_fov_deg", "elevation_fov_deg"),
+    "rays": ("tube_spacing_deg", "max_bounces", "azimuth_fov_deg", "elevation_fov_deg", "illumination_db"),
 }
 
 
@@ -76,6 +78,15 @@ class RadarSpec:
     max_bounces: int = 3
     azimuth_fov_deg: float = 120.0
     elevation_fov_deg: float = 30.0
+    illumination_db: float = 0.0  # > 0: rays cover the beams down to this two-way gain below the peak [dB]
+
+    def ray_extent_deg(self) -> tuple[float, float]:
+        """Half extents [deg] (azimuth, elevation) of the launched ray grid: the field of view, or farther,
+        to where the two-way Gaussian gain is ``illumination_db`` below its peak (a grid cut where the
+        beam still shines would radiate from its edge like a physical edge)."""
+        x = math.sqrt(max(self.illumination_db, 0.0) * math.log(10.0) / 10.0 / (8.0 * math.log(2.0)))
+        return (max(0.5 * self.azimuth_fov_deg, x * self.azimuth_beamwidth_deg),
+                max(0.5 * self.elevation_fov_deg, x * self.elevation_beamwidth_deg))
 
     # ---- derived --------------------------------------------------------------------------------------
     @property
@@ -144,7 +155,7 @@ class RadarSpec:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise SettingsError(f"{tag}: {name} must be a finite number > 0, got {v!r}")
         for name in ("idle_time_us", "adc_start_time_us", "system_loss_db", "noise_figure_db", "min_range_m",
-                     "tx_power_dbm", "gain_dbi"):
+                     "tx_power_dbm", "gain_dbi", "illumination_db"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise SettingsError(f"{tag}: {name} must be a finite number, got {v!r}")

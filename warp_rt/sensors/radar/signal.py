@@ -17,8 +17,8 @@ widths, G(az, el) = G0 exp(-4 ln 2 (az^2 / w_az^2 + el^2 / w_el^2)).
 Thermal noise: complex white Gaussian, power k T0 F fs per sample (T0 = 290 K, noise bandwidth fs).
 
 Scatterers closer than 1/8 of a range bin, 1/8 of a velocity bin and 1/(8 M) in direction sine are
-merged coherently before synthesis (their carrier phases are exact at the chirp centre): a plate's
-thousand ray tubes cost one scatterer.
+merged coherently before synthesis (their complex amplitudes, carrier phases included, summed: exact at
+the chirp centre): a plate's thousand ray tubes cost one scatterer.
 
 CFAR on the range-Doppler power map (summed over the M virtual antennas): training cells on both
 sides in range (truncated at the edges) and in Doppler (cyclic) past the guard cells.  CA: threshold
@@ -97,7 +97,7 @@ def echoes_from_rcs(spec: RadarSpec, sqrt_rcs, path_m, back_m, dldt_mps, tx_dir,
                     semantic_id=None, bounces=None) -> Echoes:
     """The radar equation: PO amplitudes [m] of scatterers at ``path_m`` (of which ``back_m`` the last leg)
     -> received amplitudes [sqrt W] with the carrier phase at the chirp centre."""
-    sqrt_rcs = np.asarray(sqrt_rcs, np.float64)
+    sqrt_rcs = np.asarray(sqrt_rcs, np.complex128)
     n = len(sqrt_rcs)
     tx_dir = np.asarray(tx_dir, np.float64).reshape(n, 3)
     rx_dir = np.asarray(rx_dir, np.float64).reshape(n, 3)
@@ -137,9 +137,9 @@ def merge_echoes(spec: RadarSpec, echoes: Echoes) -> Echoes:
         return np.bincount(inverse, w * v, g) / wsum
 
     path = mean(echoes.path_m)
-    # carrier phase re-referenced to each group's path (exact at the chirp centre)
-    f = centre_frequency_hz(spec)
-    amp = echoes.amplitude * np.exp(-2j * math.pi * f * (echoes.path_m - path[inverse]) / C)
+    # each amplitude already holds its carrier phase at the chirp centre: the group's signal there is their
+    # plain sum (the members' beat offsets from the group's delay vanish at the centre sample time)
+    amp = echoes.amplitude
     amp_g = np.bincount(inverse, amp.real, g) + 1j * np.bincount(inverse, amp.imag, g)
     tx = np.stack([mean(echoes.tx_dir[:, i]) for i in range(3)], axis=1)
     rx = np.stack([mean(echoes.rx_dir[:, i]) for i in range(3)], axis=1)
@@ -367,6 +367,10 @@ def detect(spec: RadarSpec, rd: np.ndarray, noise: bool, echoes: Echoes | None =
     in_range = (r_bin >= spec.min_range_m) & (r_bin <= spec.max_range_m)
     hit &= in_range[None, :] & _local_max(power) & (power > 0.0)
     dn, dk = np.nonzero(hit)
+    if len(dn):  # the field of view: detections outside its azimuths are not reported
+        inside = np.abs(_azimuths(spec, rd[:, dn, dk], (dn - nl // 2) * spec.velocity_resolution_mps)) \
+            <= math.radians(0.5 * spec.azimuth_fov_deg) + 1e-9
+        dn, dk = dn[inside], dk[inside]
     out = np.zeros(len(dn), DETECTION_DTYPE)
     if len(dn):
         lp = 10.0 * np.log10(power + floor * 1e-12)
