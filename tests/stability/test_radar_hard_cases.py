@@ -115,3 +115,33 @@ def test_bad_settings_are_one_line_errors():
             scan_frame(scene, np.eye(4), RadarSettings(spec=SPEC, **kw))
     with pytest.raises(SettingsError, match="4x4"):
         scan_frame(scene, np.full((4, 4), np.nan), RadarSettings(spec=SPEC))
+
+
+def test_absurdly_fast_object_is_clipped_without_warnings(tmp_path):
+    """Fuzz finding (--radar, seed 33): a prim translated by 1e20 per time code gave path rates past int64 in
+    the echo merge (numpy's 'invalid value encountered in cast').  Rates are clipped to 2e4 m/s: the scan is
+    finite and raises no warning."""
+    import warnings
+
+    from pxr import Gf, Usd, UsdGeom
+
+    import warp_rt
+
+    path = tmp_path / "fast.usda"
+    st = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(st, "Z")
+    UsdGeom.Xform.Define(st, "/World/Radar")
+    x = UsdGeom.Xform.Define(st, "/World/Mover")
+    op = x.AddTranslateOp()
+    op.Set(Gf.Vec3d(0, 0, 0), 0)
+    op.Set(Gf.Vec3d(1e20, 0, 0), 1)
+    m = UsdGeom.Mesh.Define(st, "/World/Mover/Plate")
+    m.CreatePointsAttr([(5, -1, -1), (5, 1, -1), (5, 1, 1), (5, -1, 1)])
+    m.CreateFaceVertexCountsAttr([4])
+    m.CreateFaceVertexIndicesAttr([0, 1, 2, 3])
+    st.Save()
+    scene = warp_rt.load_stage(str(path), time=0.0, default_light=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = checked_scan(scene, "/World/Radar", time=0.0)
+    assert len(res.echoes.dldt_mps) and np.all(np.abs(res.echoes.dldt_mps) <= 2.0e4 * (1 + 1e-9))

@@ -41,6 +41,9 @@ K_BOLTZMANN = 1.380649e-23
 T0_K = 290.0
 #: Merge grid: fractions of a bin (range, velocity) and of 1 / M in direction sine.
 MERGE_FRACTION = 8
+#: Path rates beyond this [m/s] (radial velocities beyond 10 km/s: a stage moving something absurdly fast)
+#: are clipped to it; the Doppler they give aliases into +-v_max like any other.
+MAX_PATH_RATE_MPS = 2.0e4
 
 #: One detection (PLY vertex properties in this order).
 DETECTION_DTYPE = np.dtype([
@@ -111,7 +114,9 @@ def echoes_from_rcs(spec: RadarSpec, sqrt_rcs, path_m, back_m, dldt_mps, tx_dir,
     amp = amp * sqrt_rcs / (out_m * np.maximum(back_m, 1e-6))
     phase = 2.0 * math.pi * centre_frequency_hz(spec) * path_m / C
     zeros = np.zeros(n, np.uint32)
-    return Echoes(amp * np.exp(1j * phase), path_m, np.asarray(dldt_mps, np.float64).reshape(n), tx_dir, rx_dir,
+    dldt = np.asarray(dldt_mps, np.float64).reshape(n)
+    dldt = np.clip(np.where(np.isfinite(dldt), dldt, 0.0), -MAX_PATH_RATE_MPS, MAX_PATH_RATE_MPS)
+    return Echoes(amp * np.exp(1j * phase), path_m, dldt, tx_dir, rx_dir,
                   zeros if instance_id is None else np.asarray(instance_id, np.uint32),
                   zeros if semantic_id is None else np.asarray(semantic_id, np.uint32),
                   np.ones(n, np.uint8) if bounces is None else np.asarray(bounces, np.uint8))
