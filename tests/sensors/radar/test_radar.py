@@ -370,3 +370,21 @@ def test_smooth_wall_at_grazing_incidence_stays_dark(tmp_path):
 
     d = scan(_scene(tmp_path, "wall", build), "/World/Radar", RadarSettings(preset=SMALL, noise=False))
     assert len(d) == 0 or d["rcs_dbsm"].max() < -30.0
+
+
+def test_cli_frames_advance_the_stage_time(tmp_path):
+    """--frames 2 writes NAME_0000.ply and NAME_0001.ply, the second 1 / frame_rate later: the trihedral
+    moving at 1 m/s toward the radar (over 24 time codes) is 1 / 20 m closer in the interpolated range."""
+    from warp_rt.sensors.lidar.output import read_ply
+
+    _approach_scene(tmp_path)
+    out = tmp_path / "f.ply"
+    r = subprocess.run([sys.executable, "-m", "warp_rt.cli", "radar", str(tmp_path / "approach2.usda"), "--sensor",
+                        "/World/Radar", "--preset", SMALL, "-o", str(out), "--time", "6", "--frames", "2",
+                        "--no-noise"], capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
+    a, b = read_ply(tmp_path / "f_0000.ply"), read_ply(tmp_path / "f_0001.ply")
+    ra = a["range"][np.argmin(np.abs(a["range"] - 7.57))]  # the trihedral (the wall at 12 m is static)
+    rb = b["range"][np.argmin(np.abs(b["range"] - 7.57))]
+    dt = 1.0 / load_preset(SMALL).frame_rate_hz
+    assert rb - ra == pytest.approx(-2.0 * 7.5 / math.hypot(7.5, 1.0) * dt, abs=0.03)

@@ -93,14 +93,16 @@ def cmd_radar(args) -> int:
         check_output_path(args.adc_cube, ".npy", "--adc-cube")
     start = time.perf_counter()
     results = []
+    from dataclasses import replace
+
+    scene = None
     for frame in range(args.frames):
         t = None if args.time is None else args.time + frame * 1.0 / spec.frame_rate_hz * _fps(args.stage)
-        scene = load_stage(args.stage, time=t, default_light=False)
-        scene.warnings.entries.pop(NO_LIGHT_WARNING, None)
-        if frame == 0:
-            _print_warnings(scene)
-        from dataclasses import replace
-
+        if scene is None or t is not None:  # moving objects: the stage at each frame's time
+            scene = load_stage(args.stage, time=t, default_light=False)
+            scene.warnings.entries.pop(NO_LIGHT_WARNING, None)
+            if frame == 0:
+                _print_warnings(scene)
         results.append(scan_frame(scene, args.sensor, replace(settings, time=t), frame))
     elapsed = time.perf_counter() - start
     for frame, res in enumerate(results):
