@@ -388,3 +388,37 @@ def test_cli_frames_advance_the_stage_time(tmp_path):
     rb = b["range"][np.argmin(np.abs(b["range"] - 7.57))]
     dt = 1.0 / load_preset(SMALL).frame_rate_hz
     assert rb - ra == pytest.approx(-2.0 * 7.5 / math.hypot(7.5, 1.0) * dt, abs=0.03)
+
+
+def test_permittivity_is_inherited_from_an_ancestor(tmp_path):
+    """primvars:warp_rt:radarPermittivity = 4 on a parent Xform applies to the plate under it (1/9 of PEC)."""
+    from .radar_stages import conductor
+
+    def build(st):
+        parent = xform(st, "/World/Group")
+        conductor(parent.GetPrim(), 4.0)
+        plate(st, "/World/Group/Plate", a=0.2, eps=None)
+
+    die = monostatic_rcs(_scene(tmp_path, "inherit", build), (1, 0, 0), (0, 0, 0), 0.3, 0.01, LAM)
+    pec = monostatic_rcs(_scene(tmp_path, "pec2", lambda st: plate(st, a=0.2)), (1, 0, 0), (0, 0, 0), 0.3, 0.01, LAM)
+    assert die / pec == pytest.approx(1.0 / 9.0, rel=1e-4)
+
+
+def test_camera_prim_with_camera_axes(tmp_path):
+    """A UsdGeom.Camera looks down its -Z: with axes="camera" a trihedral 6 m down -Z is on boresight."""
+    from pxr import Gf, UsdGeom
+
+    def build(st):
+        UsdGeom.Camera.Define(st, "/World/Cam")
+        from .radar_stages import trihedral
+
+        xform(st, "/World/Target", translate=(0.0, 0.0, -6.0))
+        trihedral(st, "/World/Target/Tri", a=0.1)
+        r = Gf.Rotation(Gf.Vec3d(1, 1, 1).GetNormalized(), Gf.Vec3d(0, 0, 1))  # boresight toward the camera
+        UsdGeom.Xformable(st.GetPrimAtPath("/World/Target/Tri")).AddOrientOp().Set(Gf.Quatf(r.GetQuat()))
+
+    scene = _scene(tmp_path, "cam", build)
+    d = scan(scene, "/World/Cam", RadarSettings(preset=SMALL, noise=False, axes="camera"))
+    best = d[np.argmax(d["snr_db"])]
+    assert abs(best["range"] - 6.0) < load_preset(SMALL).range_resolution_m
+    assert abs(best["azimuth"]) < math.radians(3) and best["bounces"] == 3
