@@ -145,3 +145,26 @@ def test_absurdly_fast_object_is_clipped_without_warnings(tmp_path):
         warnings.simplefilter("error")
         res = checked_scan(scene, "/World/Radar", time=0.0)
     assert len(res.echoes.dldt_mps) and np.all(np.abs(res.echoes.dldt_mps) <= 2.0e4 * (1 + 1e-9))
+
+
+def test_velocity_field_far_from_the_origin_fits_float32(tmp_path):
+    """Fuzz finding (--radar, seed 34): a prim spinning about an axis 3e38 away from the world origin gave a
+    velocity field beyond float32 ('overflow encountered in cast'); the tables are clipped to +-1e30, finite,
+    without a warning."""
+    import warnings
+
+    from pxr import Gf, Usd, UsdGeom
+
+    from warp_rt.usd.velocity import velocity_tables
+
+    st = Usd.Stage.CreateInMemory()
+    x = UsdGeom.Xform.Define(st, "/Spin")
+    x.AddTranslateOp().Set(Gf.Vec3d(3e38, 0.0, 0.0))
+    op = x.AddRotateZOp()
+    op.Set(0.0, 0)
+    op.Set(90.0, 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        vm, vo = velocity_tables(st, 24.0, {1: ("/Spin", -1)}, 0.0)
+    assert np.all(np.isfinite(vm)) and np.all(np.isfinite(vo))
+    assert np.abs(vm).max() > 0 and np.abs(vo).max() == pytest.approx(1e30)

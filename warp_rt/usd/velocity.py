@@ -13,6 +13,8 @@ from pxr import Usd, UsdGeom
 
 #: Step of the forward difference [time codes].
 VELOCITY_STEP = 1.0e-2
+#: Entries of a velocity field are clipped to +-this [1/s, scene units/s] before the float32 tables.
+MAX_FIELD = 1.0e30
 
 
 def velocity_tables(stage, time_codes_per_second: float, instance_paths: dict,
@@ -33,7 +35,8 @@ def velocity_tables(stage, time_codes_per_second: float, instance_paths: dict,
             cache[path] = velocity_field(prim, time, time_codes_per_second) \
                 if prim and prim.IsA(UsdGeom.Xformable) else None
         a = cache[path]
-        if a is not None:
+        if a is not None:  # clipped to what float32 holds (absurd stages: fuzz finding with --radar, seed 34)
+            a = np.clip(a, -MAX_FIELD, MAX_FIELD)
             vm[iid], vo[iid] = a[:3, :3], a[:3, 3]
     return vm, vo
 
