@@ -1,8 +1,6 @@
 # The documentation site: `mkdocs serve` (live preview at http://127.0.0.1:8000), `mkdocs build --strict`.
 # Pages live in docs/. To add a page, put docs/<name>.md there and add ONE line under its section in
-# `nav` below; the pages planned next go under "Sensors":
-#       - Radar: radar.md
-#       - Live view: live.md
+# `nav` below.
 # tests/test_docs.py builds the site with --strict (a link to a missing file or image fails) and fails
 # when a page in docs/ is not in the nav, or the nav names a page that does not exist.
 site_name: warp_rt
@@ -74,6 +72,8 @@ nav:
   - Sensors:
       - Lidar and depth cameras: lidar.md
       - Robotics outputs (ROS 2, KITTI): robotics.md
+      - Radar: radar.md
+      - Live scenes (simulation loops): live.md
   - Datasets: datasets.md
   - CLI reference: cli.md
   - Architecture: architecture.md

@@ -66,6 +66,7 @@ class LidarSettings:
     object_slices: int = 1  # >1: moving objects re-read at the middle of this many parts of each scan
     threads: int | None = None
     device: str = "cpu"
+    radial_velocity: bool = False  # FMCW lidar: a per-point radial_velocity [m/s] field (velocity.py)
 
     def validate(self) -> "LidarSettings":
         check_mode(self.returns)
@@ -324,7 +325,7 @@ def _finish(plan: dict, hits: dict) -> ScanResult:
     settings, spec, beams = plan["settings"], plan["spec"], plan["beams"]
     rng, keep_beam = plan["rng"], plan["keep_beam"]
     rot, pos, mpu, start = plan["rot"], plan["pos"], plan["mpu"], plan["start"]
-    track, where, t0_abs = plan["track"], plan["where"], plan["t0_abs"]
+    track, where, t0_abs, scene = plan["track"], plan["where"], plan["t0_abs"], plan["scene"]
 
     # ---- returns, range noise, intensity dropout ---------------------------------------------------------
     echoes = group_returns(hits["range"], hits["power"], hits["instance_id"], hits["semantic_id"], spec.min_range_m,
@@ -359,6 +360,11 @@ def _finish(plan: dict, hits: dict) -> ScanResult:
     pts["return"] = echoes.echo
     pts["instance_id"] = echoes.instance_id
     pts["semantic_id"] = echoes.semantic_id
+    if settings.radial_velocity:
+        from .velocity import radial_velocities, with_field
+
+        pts = with_field(pts, radial_velocities(scene, where.stage.stage if where.stage is not None else None, track,
+                                                beams.time[b], world, echoes.instance_id, start))
 
     # ---- organized range image: the first reported return of each beam ----------------------------------
     shape = (beams.rings, beams.columns)
