@@ -61,11 +61,11 @@ def test_03_projector_shadow_matches_geometry(scenes):
     pos = img.position.astype(np.float64)
     on_wall = np.abs(pos[..., 2] + WALL_Z) < 1e-4
     x, y = pos[..., 0], pos[..., 1]
-    # shadow of the card (x in +-0.1, y in +-0.2 at z = -1) cast by the projector at (b, 0, 0) onto z = -3
+    # shadow of the card (x in +-0.1, y in +-0.2 at z = -1) cast by the projector at (b, 0, 0) onto z = -3:
+    # x0 < x < x1, |y| < y0 on the wall; `deep` is that rectangle shrunk by the margin, `clear` its outside grown by it
     k = WALL_Z / CARD_Z
     x0, x1 = b + (-CARD_HALF_X - b) * k, b + (CARD_HALF_X - b) * k
     y0 = CARD_HALF_Y * k
-    shadow = on_wall & (x > x0) & (x < x1) & (np.abs(y) < y0)
     margin = 0.05
     clear = on_wall & ((x < x0 - margin) | (x > x1 + margin) | (np.abs(y) > y0 + margin))
     deep = on_wall & (x > x0 + margin) & (x < x1 - margin) & (np.abs(y) < y0 - margin)

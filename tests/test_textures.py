@@ -20,7 +20,7 @@ from warp_rt.rendering.materials.device.textures import sample_texture
 from warp_rt.rendering.accel.device.query import STATIC_QUERY
 from warp_rt.rendering.device.types import SceneData
 from warp_rt.rendering.renderer import render
-from warp_rt.core.scene import Camera, Material, Projection, Texture, TextureBinding, WrapMode
+from warp_rt.core.scene import Camera, Projection, Texture, WrapMode
 from warp_rt.core.settings import RenderSettings
 from warp_rt.usd import load_stage
 from warp_rt.usd.textures import decode_image, to_linear

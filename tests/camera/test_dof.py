@@ -102,7 +102,7 @@ def test_03_fstop_zero_and_no_dof_are_the_pinhole(tmp_path):
     assert compute_features(zero, settings) == f_pin
     assert compute_features(lens, settings.replace(dof=False)) == f_pin
     assert not f_pin.depth_of_field and not f_pin.lens_distortion and f_pin.lens_model == 0
-    from warp_rt.rendering.camera.device.camera import camera_ray, make_generate_camera_ray
+    from warp_rt.rendering.camera.device.camera import make_generate_camera_ray
     from warp_rt.rendering.integrators.shell import camera_kernel
 
     assert camera_kernel(compute_features(zero, settings)) is camera_kernel(f_pin)

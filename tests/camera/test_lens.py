@@ -45,7 +45,6 @@ def author_lens(cam_prim: Usd.Prim, model: str, values: dict, size=(W, H)) -> No
 def sphere_points(model: str) -> np.ndarray:
     """Camera-frame (OpenCV axes) sphere centres spread over the image, 4..7 units away."""
     rng = np.random.default_rng(11)
-    pts = []
     gu, gv = np.meshgrid(np.linspace(12, W - 12, 4), np.linspace(13, H - 13, 2))  # apart: one sphere per window
     lens_dirs_u = gu.ravel() + rng.uniform(-4, 4, 8)
     lens_dirs_v = gv.ravel() + rng.uniform(-4, 4, 8)

@@ -62,7 +62,7 @@ def test_failing_item_is_retried_then_recorded_and_the_job_goes_on(tmp_path, cap
     (tmp_path / "empty.usda").write_text(  # opens and has the camera, but nothing to render
         '#usda 1.0\ndef Xform "World" {\n def Camera "Camera" {\n }\n}\n')
     job = tmp_path / "job.toml"
-    job.write_text(f'''stages = ["a.usda", "empty.usda"]
+    job.write_text('''stages = ["a.usda", "empty.usda"]
 cameras = ["/World/Camera"]
 [render]
 width = 16

@@ -9,7 +9,6 @@ brighter than the dome: clear dielectrics, absorbers and sheen only lose energy.
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 from scene_builders import SPHERE, camera, make_scene, translate
 

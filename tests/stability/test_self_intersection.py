@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 import pytest
-from scene_builders import PLANE, camera, make_scene, point_light, translate
+from scene_builders import PLANE, camera, make_scene, point_light
 
 from warp_rt.core.scene import Projection
 

@@ -73,7 +73,6 @@ def test_hard_cages_refine_to_finite_surfaces(name, scheme):
 @pytest.mark.parametrize("mode", FVAR_MODES)
 def test_face_varying_modes_on_seams_are_finite(mode):
     """A cube whose UVs have seams (indexed, a cross layout), every faceVaryingLinearInterpolation."""
-    pts = np.array([[x, y, z] for z in (0, 1) for y in (0, 1) for x in (0, 1)], float)
     faces = np.array([[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]])
     rng = np.random.default_rng(1)
     ids = rng.integers(0, 14, size=24)

@@ -144,7 +144,7 @@ def read_cameras(
 
 # The automatic camera lives in warp_rt.core.auto_camera (no pxr: the renderer uses it for
 # hand-built Scenes too); re-exported here for the importer's callers.
-from ..core.auto_camera import (
+from ..core.auto_camera import (  # noqa: E402, F401 (re-exports)
     AUTO_CAMERA_PATH,
     AUTO_CLIP_MARGIN,
     AUTO_DEGENERATE_RADIUS,

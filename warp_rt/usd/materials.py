@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
 
 from pxr import Sdf, Usd, UsdShade
 
