@@ -4,6 +4,8 @@ from pathlib import Path
 
 import pytest
 
+from warp_rt.rendering.features import ALL_EFFECTS_ENV
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -27,6 +29,35 @@ ASSET_STAGES = (
 TEST_DEVICE = os.environ.get("WARP_RT_TEST_DEVICE", "").strip()
 if TEST_DEVICE:
     os.environ["WARP_RT_DEVICE"] = TEST_DEVICE
+
+#: Every render of the suite (subprocesses inherit it) compiles the all-effects kernel of its Features: one
+#: kernel per integrator and non-effect switches instead of one per stage (warp_rt.rendering.features.ALL_EFFECTS_ENV;
+#: tests/test_feature_kernels.py holds it to the specialised kernels' images).  A test whose subject is the
+#: specialisation is marked ``specialised_kernels``; ``WARP_RT_ALL_EFFECTS_KERNEL=0 pytest`` runs the whole
+#: suite with the specialised kernels.
+os.environ.setdefault(ALL_EFFECTS_ENV, "1")
+
+
+def pytest_configure(config):
+    if os.environ.get("WARP_RT_TEST_KERNEL_COUNTS"):
+        import kernel_counts
+
+        kernel_counts.install()
+
+
+def pytest_unconfigure(config):
+    directory = os.environ.get("WARP_RT_TEST_KERNEL_COUNTS")
+    if directory:  # each xdist worker, and the controller (which renders nothing)
+        import kernel_counts
+
+        kernel_counts.write(directory, os.environ.get("PYTEST_XDIST_WORKER", "main"))
+
+
+@pytest.fixture(autouse=True)
+def _specialised_kernels(request, monkeypatch):
+    """Tests marked ``specialised_kernels`` render with the kernel their own Features select."""
+    if request.node.get_closest_marker("specialised_kernels") is not None:
+        monkeypatch.delenv(ALL_EFFECTS_ENV, raising=False)
 
 
 def require_asset(path) -> Path:

@@ -184,6 +184,7 @@ def test_negative_radius(capsys, tmp_path):
     _bad([str(bad)], capsys, tmp_path, "/ball")
 
 
+@pytest.mark.subprocess
 def test_console_script_exit_code(tmp_path):
     """The installed entry point: a user mistake exits 2 with one line and no traceback."""
     proc = subprocess.run([sys.executable, "-m", "warp_rt.cli", "render", str(tmp_path / "none.usda"), "-o",

@@ -141,6 +141,7 @@ def local_run(job_dir):
     return out
 
 
+@pytest.mark.subprocess
 def test_coco_masks_decode_to_the_instance_masks(local_run):
     from pycocotools.coco import COCO
 
@@ -162,6 +163,7 @@ def test_coco_masks_decode_to_the_instance_masks(local_run):
     assert (local_run / "preview.png").is_file()
 
 
+@pytest.mark.subprocess
 def test_item_rerendered_alone_from_its_manifest_line(local_run, job_dir, tmp_path):
     job, _ = job_dir
     record = read_manifest(str(local_run))[5]
@@ -180,6 +182,7 @@ def ray_session():
     ray.shutdown()
 
 
+@pytest.mark.subprocess
 def test_local_and_ray_give_identical_files(local_run, job_dir, ray_session):
     job, folder = job_dir
     out = folder / "ray"
@@ -189,6 +192,7 @@ def test_local_and_ray_give_identical_files(local_run, job_dir, ray_session):
     assert manifest_without_timing(out) == manifest_without_timing(local_run)
 
 
+@pytest.mark.subprocess
 def test_killed_worker_is_retried_and_the_manifest_stays_consistent(local_run, job_dir):
     _, folder = job_dir
     assert (folder / "killed").exists()  # the worker of item 3 did die
@@ -205,6 +209,7 @@ def test_killed_worker_is_retried_and_the_manifest_stays_consistent(local_run, j
     assert set(output_files(local_run)) == listed | job_level  # no stray temporary of the killed worker
 
 
+@pytest.mark.subprocess
 def test_killed_job_resumes_and_renders_only_the_missing_items(local_run, job_dir, tmp_path):
     job, folder = job_dir
     out = tmp_path / "out"

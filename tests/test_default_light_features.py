@@ -12,12 +12,14 @@ import pytest
 from conftest import ASSETS, require_asset
 
 import warp_rt
-from warp_rt.rendering.features import compute_features
+from warp_rt.rendering.features import EFFECTS, compute_features
 from warp_rt.rendering.renderer import render_with_features
 from warp_rt.core.settings import RenderSettings
-from test_feature_kernels import ATOL, EFFECTS, RTOL
+from test_feature_kernels import ATOL, RTOL
 
 TEAPOT = ASSETS / "teapot" / "Teapot.usd"
+#: The subject is the specialised kernel: the suite's all-effects kernel (conftest) is off.
+pytestmark = pytest.mark.specialised_kernels
 
 
 @pytest.fixture(scope="module")

@@ -36,6 +36,8 @@ from scene_builders import SPHERE, look_at, make_scene, translate
 import warp_rt
 from warp_rt.core.scene import Camera, Material
 
+pytestmark = pytest.mark.mitsuba  # every test here compares with (or runs) Mitsuba 3
+
 STAGE = Path(__file__).resolve().parents[1].parent / "shared" / "usd_assets" / "native_metallic" / "nativeMetallic.usda"
 
 #: The issue's bound on per-channel means.

@@ -15,18 +15,13 @@ import pytest
 from conftest import STAGES
 
 import warp_rt
-from warp_rt.rendering.features import Features, compute_features
+from warp_rt.rendering.features import EFFECTS, NOT_EFFECTS, Features, all_effects, compute_features
 from warp_rt.rendering.renderer import render_with_features
 from warp_rt.core.settings import RenderSettings
 
 STAGE_FILES = sorted(STAGES.glob("*.usda"))
-#: Switches that are not effects of the scene: they choose how to sample or what to output, so turning
-#: one on changes the image by design (integrator, sampler, Fresnel mode, camera model, time, recording, AOVs).
-NOT_EFFECTS = {"integrator", "fresnel_schlick", "sampler_sobol", "russian_roulette", "record", "lens_distortion",
-               "lens_model", "depth_of_field", "denoise_guides", "timed", "motion_blur", "rolling_shutter"}
-#: Every effect switch: every other boolean field of Features (a new Feature is an effect unless named above).
-EFFECTS = tuple(f.name for f in dataclasses.fields(Features) if f.type in (bool, "bool") and f.compare
-                and f.name not in NOT_EFFECTS and not f.name.startswith("aov_"))
+#: The subject here is the specialised kernel: the suite's all-effects kernel (conftest) is off.
+pytestmark = pytest.mark.specialised_kernels
 #: Float tolerance: the two kernels run the same arithmetic on the effects both compile, but
 #: LLVM may contract or reorder it differently (a few ulp on values up to ~20).
 RTOL, ATOL = 1e-5, 1e-6
@@ -51,10 +46,6 @@ def test_effects_list_is_every_effect_switch():
     assert identity - set(EFFECTS) - NOT_EFFECTS == {n for n in identity if n.startswith("aov_")}
 
 
-def all_effects(f: Features) -> Features:
-    return dataclasses.replace(f, **{name: True for name in EFFECTS})
-
-
 @pytest.mark.parametrize(("path", "integrator"), list(cases()))
 def test_specialised_kernel_matches_the_all_effects_kernel(path, integrator):
     scene = warp_rt.load_stage(str(path))
@@ -70,3 +61,20 @@ def test_specialised_kernel_matches_the_all_effects_kernel(path, integrator):
     assert fast.beauty.max() > 0.0  # the stage is lit: the comparison is not between two black images
     np.testing.assert_allclose(fast.beauty, slow.beauty, rtol=RTOL, atol=ATOL,
                                err_msg=f"{path.name} {integrator}: kernels without {missing} differ")
+
+
+def test_the_all_effects_environment_variable_selects_the_general_kernel(monkeypatch):
+    """``$WARP_RT_ALL_EFFECTS_KERNEL=1`` (the suite's setting, conftest) makes camera_kernel build the
+    all-effects kernel of the Features it is given; unset, the specialised one (building compiles nothing)."""
+    from warp_rt.rendering.features import ALL_EFFECTS_ENV
+    from warp_rt.rendering.integrators.shell import camera_kernel
+
+    scene = warp_rt.load_stage(str(STAGES / "cornell_box.usda"))
+    special = compute_features(scene, RenderSettings(integrator="path", aovs=()).validate())
+    general = all_effects(special)
+    assert special != general and general.integrator == "path" and not general.record
+    assert camera_kernel(special) is not camera_kernel(general)
+    monkeypatch.setenv(ALL_EFFECTS_ENV, "1")
+    assert camera_kernel(special) is camera_kernel(general)
+    monkeypatch.setenv(ALL_EFFECTS_ENV, "0")
+    assert camera_kernel(special) is not camera_kernel(general)

@@ -23,6 +23,8 @@ from warp_rt.core.scene import Material
 from warp_rt.core.settings import RenderSettings
 
 STAGE_FILES = sorted(STAGES.glob("*.usda"))
+#: The subject is the specialisation: the suite's all-effects kernel (conftest) is off.
+pytestmark = pytest.mark.specialised_kernels
 INTEGRATORS = ("raycast", "whitted", "path")
 #: Features that depend on the content (the reference decides them); the rest are settings.
 CONTENT_FLAGS = ("lights", "environment", "emission", "shadows", "soft_shadows", "reflection", "refraction",

@@ -230,6 +230,7 @@ print(json.dumps({"mean": float(film.beauty[..., :3].mean()),
 """
 
 
+@pytest.mark.subprocess
 def test_rendering_a_python_scene_loads_no_pxr():
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     out = subprocess.run([sys.executable, "-c", _RENDER_PY_SCENE, str(ROOT / "tests")], env=env,
@@ -240,6 +241,7 @@ def test_rendering_a_python_scene_loads_no_pxr():
     assert result["loaded"] == []
 
 
+@pytest.mark.subprocess
 def test_loading_a_stage_loads_no_warp():
     """Mitsuba's LLVM backend must not share a process with Warp: a stage loads without it."""
     code = ("import sys, warp_rt; s = warp_rt.load_stage('stages/cornell_box.usda'); "
@@ -250,6 +252,7 @@ def test_loading_a_stage_loads_no_warp():
     assert out.stdout.strip() == "8 []"
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("module", ["warp_rt.rendering.device_scene", "warp_rt.rendering.raycast_api"])
 def test_upload_modules_import_without_pxr(module):
     code = f"import sys, {module}; print(sorted(m for m in sys.modules if m.split('.')[0] == 'pxr'))"

@@ -563,6 +563,7 @@ def test_rough_glass_sphere_keeps_its_energy(lobe_renders):
     assert lum.mean() > 0.96, lum.mean()
 
 
+@pytest.mark.mitsuba
 @pytest.mark.parametrize("name", ["furnace_rough_03", "furnace_rough_1"])
 def test_rough_glass_matches_mitsuba(lobe_renders, name):
     """warp_rt's rough dielectric = Mitsuba 3's roughdielectric (GGX, visible normals): furnace means within noise."""

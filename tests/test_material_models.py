@@ -642,6 +642,7 @@ def test_transmissive_cut_outs_keep_or_drop_the_whole_surface():
     assert kept.opacity == 0.0 and kept.ior == pytest.approx(1.491)
 
 
+@pytest.mark.mitsuba
 @pytest.mark.slow
 def test_standard_surface_metals_and_lambert_match_mitsuba_principled():
     """Cross-check where the models coincide: MaterialX standard_surface metals (metalness 1, GGX, Schlick from

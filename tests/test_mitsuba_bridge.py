@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 mi = pytest.importorskip("mitsuba")
+pytestmark = pytest.mark.mitsuba  # every test here compares with (or runs) Mitsuba 3
 
 from conftest import STAGES
 from mitsuba_bridge import (
@@ -459,6 +460,7 @@ def run_tool(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(TOOL), *args], check=False, capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.subprocess
 def test_reference_tool_writes_the_bridge_render(tmp_path):
     from warp_rt.output.exr import read_exr, read_exr_header
 
@@ -479,6 +481,7 @@ def test_reference_tool_writes_the_bridge_render(tmp_path):
     assert np.all((channels["A"] >= 0.0) & (channels["A"] <= 1.0)) and channels["A"].mean() > 0.5
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("args, message", [
     (("missing.usda", "-o", "x.exr"), "missing.usda"),
     ((str(STAGES / "cornell_box.usda"), "-o", "x.png"), "-o x.png"),
@@ -503,6 +506,7 @@ mi.render(mi.load_dict(scene), spp=1)
 """
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_reference_tool_llvm_variant_matches_scalar(tmp_path):
     """llvm_ad_rgb (in a subprocess: Dr.Jit's libLLVM and Warp's LLVM must not share a process)."""

@@ -70,6 +70,8 @@ from scene_builders import PLANE, SPHERE, camera, make_scene, quad_prototype, tr
 import warp_rt
 from warp_rt.core.scene import Instances, Light, LightKind, Material, Scene
 
+pytestmark = pytest.mark.mitsuba  # every test here compares with (or runs) Mitsuba 3
+
 #: Per-channel image means must agree to 1 % (the issue's bound).
 MEAN_RTOL = 0.01
 #: Combined relative standard error of the mean-luminance difference must stay below

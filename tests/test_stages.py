@@ -129,6 +129,7 @@ def test_meshes_are_polygonal(name):
             assert UsdGeom.Mesh(prim).GetSubdivisionSchemeAttr().Get() == UsdGeom.Tokens.none
 
 
+@pytest.mark.subprocess
 def test_make_stages_regenerates_identical_files(tmp_path):
     subprocess.run(
         [sys.executable, str(REPO / "tools" / "make_stages.py"), "--out", str(tmp_path)],

@@ -52,6 +52,7 @@ def test_main_called_from_python_does_not_touch_the_collector(collector_restored
     assert gc.get_freeze_count() == frozen
 
 
+@pytest.mark.subprocess
 def test_the_command_ends_with_the_collector_running():
     code = ("import gc, sys; from warp_rt import cli; sys.argv = ['warp-rt', 'info', sys.argv[1]]; "
             "rc = cli.main(); print('GC', gc.isenabled(), gc.get_freeze_count() > 0, rc)")

@@ -100,6 +100,7 @@ def test_mtlx_corrupt_reference_and_missing_sublayer_are_warnings(broken_refs):
     assert len(scene.shapes) == 1
 
 
+@pytest.mark.subprocess
 def test_cli_strict_is_one_line_exit_2(broken_refs, tmp_path):
     env_path = str(Path(__file__).resolve().parents[1])
     cmd = [sys.executable, "-m", "warp_rt.cli", "info", "--strict", str(broken_refs / "missing_ref.usda")]

@@ -175,6 +175,7 @@ def test_glass_slab_shifts_the_image_by_the_lateral_displacement():
     assert shift == pytest.approx(expected, abs=1.5 * pixel)
 
 
+@pytest.mark.specialised_kernels
 def test_specialised_kernel_matches_the_all_effects_kernel():
     """On a diffuse scene the Features-specialised kernel and the all-effects kernel give the same image."""
     from warp_rt.rendering.features import compute_features

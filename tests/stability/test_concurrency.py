@@ -24,6 +24,7 @@ STAGE = str(ROOT / "stages" / "cornell_box.usda")
 ARGS = ["--width", "32", "--height", "24", "--aov", "distance_to_camera,instance_id", "--float"]
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow  # each process compiles every module into the empty cache: minutes of wall time on 2 busy cores
 def test_two_processes_sharing_an_empty_kernel_cache(tmp_path):
     cache = tmp_path / "kernels"

@@ -66,3 +66,57 @@ def test_instance_cut_by_the_image_border(tmp_path):
     assert loose["y_min"] <= tight["y_min"] and loose["x_max"] >= tight["x_max"] and loose["y_max"] >= tight["y_max"]
     assert max(tight["y_min"] - loose["y_min"], loose["x_max"] - tight["x_max"], loose["y_max"] - tight["y_max"]) <= 1
     assert tight["occlusionRatio"] == 0.0  # cut by the border is not occluded
+
+
+class _FakePool:
+    """A ProcessPoolExecutor stand-in for the local backend: item 1's worker dies in the first pool, and the
+    pool notices it between two submissions (submit raises; the dead item's future fails at the next wait)."""
+
+    pools: list = []
+
+    def __init__(self, max_workers, mp_context):
+        self.first = not _FakePool.pools
+        self.submitted: list[int] = []
+        self.dying = None
+        _FakePool.pools.append(self)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def submit(self, fn, job_dict, index, out_dir, threads):
+        from concurrent.futures import Future
+        from concurrent.futures.process import BrokenProcessPool
+
+        if self.dying is not None:  # the worker of item 1 is gone: the pool refuses work, its future fails
+            self.dying.set_exception(BrokenProcessPool("a child process terminated abruptly"))
+            raise BrokenProcessPool("a child process terminated abruptly")
+        self.submitted.append(index)
+        future = Future()
+        if self.first and index == 1:
+            self.dying = future  # still running when the next submission comes
+        else:
+            future.set_result({"index": index, "status": "done"})
+        return future
+
+    def shutdown(self, wait=True, cancel_futures=False):
+        pass
+
+
+def test_a_worker_dying_between_two_submissions_retries_its_item(monkeypatch):
+    """Found by the suite under load: the local pool broke after a wait, so the next ``submit`` raised
+    BrokenProcessPool out of the job.  Now the item not yet submitted waits for the new pool (uncharged)
+    and the dead worker's item is retried there (charged one attempt)."""
+    from warp_rt.datasets.executors import local
+
+    _FakePool.pools = []
+    monkeypatch.setattr(local, "ProcessPoolExecutor", _FakePool)
+    records: list[dict] = []
+    local.run({}, [0, 1, 2, 3], "unused", 2, None, 1, records.append)
+    first, second = _FakePool.pools
+    assert first.submitted == [0, 1] and second.submitted == [1, 2, 3]
+    assert sorted(r["index"] for r in records) == [0, 1, 2, 3]
+    attempts = {r["index"]: r["timing"]["attempts"] for r in records}
+    assert attempts == {0: 1, 1: 2, 2: 1, 3: 1}

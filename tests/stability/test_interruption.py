@@ -91,6 +91,7 @@ def _interrupt_render(tmp_path: Path, signum: int, *extra: str) -> tuple[int, fl
     return proc.returncode, elapsed, after
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_mid_render_exits_cleanly_without_output(tmp_path, signum):
     code, elapsed, lines = _interrupt_render(tmp_path, signum)
@@ -105,6 +106,7 @@ def test_signal_mid_render_exits_cleanly_without_output(tmp_path, signum):
     assert list(tmp_path.iterdir()) == []  # no EXR, no sidecar, no temporary
 
 
+@pytest.mark.subprocess
 def test_keep_partial_writes_the_finished_samples(tmp_path):
     code, elapsed, lines = _interrupt_render(tmp_path, signal.SIGTERM, "--keep-partial", "--float")
     assert code == 143 and elapsed < EXIT_WITHIN_S, (code, elapsed, lines)
@@ -125,6 +127,7 @@ def test_keep_partial_writes_the_finished_samples(tmp_path):
     np.testing.assert_array_equal(partial["distance_to_camera.Z"], full.aovs["distance_to_camera"])
 
 
+@pytest.mark.subprocess
 def test_watchdog_ends_a_process_stuck_in_native_code(tmp_path):
     """The main thread blocked in C (here libc ``system("sleep 5")``, which retries its wait on EINTR, like a
     kernel compile or launch) never runs Python's handler: the watcher thread must end the process after the
@@ -178,6 +181,7 @@ def test_keep_partial_works_for_every_integrator(monkeypatch, integrator):
     np.testing.assert_array_equal(partial.beauty, full.beauty)
 
 
+@pytest.mark.subprocess
 def test_sigterm_to_a_dataset_job_keeps_finished_items_and_a_consistent_manifest(tmp_path):
     import json
 

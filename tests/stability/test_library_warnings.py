@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,3 +103,16 @@ def test_a_library_warning_becomes_one_summary_entry(tmp_path, capfd, monkeypatc
     for line in err:
         assert OWN_LINE.fullmatch(line), line
     assert not [line for line in err if "deprecation" in line]
+
+
+def test_origin_names_the_package_file_and_not_a_checkout_called_warp_rt(tmp_path):
+    """A warning raised in a test of a checkout cloned as ``warp_rt/`` is named by its file, not as
+    ``warp_rt/tests/...`` (the fresh-clone run of the suite failed on that); package files keep their
+    ``warp_rt/...`` name, a dependency its package path."""
+    from warp_rt.core import library_warnings
+
+    package = Path(library_warnings.__file__)
+    assert library_warnings._origin(str(package)) == "warp_rt/core/library_warnings.py"
+    clone_test = tmp_path / "warp_rt" / "tests" / "stability" / "test_x.py"
+    assert library_warnings._origin(str(clone_test)) == "test_x.py"
+    assert library_warnings._origin(str(tmp_path / "site-packages" / "numpy" / "core" / "a.py")) == "numpy/core/a.py"

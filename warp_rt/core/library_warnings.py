@@ -40,10 +40,17 @@ def warning_context(name: str) -> Iterator[None]:
         _context.pop()
 
 
+#: The warp_rt package folder (this file is warp_rt/core/library_warnings.py).
+_PACKAGE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
 def _origin(filename: str) -> str:
     """A short name of the code that raised a warning: ``warp_rt/renderer.py``, ``numpy/...``, a file name."""
-    parts = os.path.normpath(filename).split(os.sep)
-    for package in ("warp_rt", "warp", "numpy", "pxr", "scipy", "OpenEXR"):
+    path = os.path.normpath(os.path.abspath(filename))
+    if path.startswith(_PACKAGE_DIR + os.sep):  # this package, wherever it is (a checkout named warp_rt too)
+        return "/".join(["warp_rt", *os.path.relpath(path, _PACKAGE_DIR).split(os.sep)])
+    parts = path.split(os.sep)
+    for package in ("warp", "numpy", "pxr", "scipy", "OpenEXR"):
         if package in parts:
             i = len(parts) - 1 - parts[::-1].index(package)
             return "/".join(parts[i:])

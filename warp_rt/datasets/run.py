@@ -75,6 +75,13 @@ def run_job(job: Job, out_dir: str, backend: str = "local", workers: int | None 
         if todo:
             execute(job.to_dict(), todo, out_dir, workers, threads, retries, on_record, ray_address=ray_address)
         manifest.finalize()
+    except BaseException as exc:
+        from ..rendering.interrupt import interruption_behind
+
+        if interruption_behind(exc) is None:  # an error, not a signal: a later interruption names nothing of this job
+            report_task(len(job), len(job), "items")
+            note_kept(None)
+        raise
     finally:
         manifest.close()
         if bar:

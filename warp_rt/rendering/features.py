@@ -7,7 +7,7 @@ by this value, so a simple scene never pays for effects it does not use.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 from ..core.scene import LightKind, Material, Scene
 from ..core.settings import FresnelMode, Integrator, RenderSettings, Sampler
@@ -94,6 +94,26 @@ AOV_FLAGS = (  # AOVs written from the pixel-centre hit (variance is the path in
     "semantic_id",
     "occlusion",
 )
+
+
+#: Switches that are not effects of the scene: they choose how to sample or what to output, so turning
+#: one on changes the image by design (integrator, sampler, Fresnel mode, camera model, time, recording, AOVs).
+NOT_EFFECTS = frozenset({"integrator", "fresnel_schlick", "sampler_sobol", "russian_roulette", "record",
+                         "lens_distortion", "lens_model", "depth_of_field", "denoise_guides", "timed", "motion_blur",
+                         "rolling_shutter"})
+#: Every effect switch: every other boolean field of Features (a new Feature is an effect unless named above).
+EFFECTS = tuple(f.name for f in fields(Features) if f.type in (bool, "bool") and f.compare
+                and f.name not in NOT_EFFECTS and not f.name.startswith("aov_"))
+#: ``WARP_RT_ALL_EFFECTS_KERNEL=1``: every render compiles the all-effects kernel of its Features
+#: (integrators.shell.camera_kernel), one kernel per integrator and non-effect switches instead of one per
+#: scene; the same images to float tolerance (tests/test_feature_kernels.py), slower per sample.  The test
+#: suite sets it (tests/conftest.py) to compile fewer kernels.
+ALL_EFFECTS_ENV = "WARP_RT_ALL_EFFECTS_KERNEL"
+
+
+def all_effects(f: Features) -> Features:
+    """``f`` with every effect switch on (the switches in NOT_EFFECTS and the AOVs kept): the general kernel."""
+    return replace(f, **{name: True for name in EFFECTS})
 
 
 def specular_f0(mat: Material) -> tuple[float, float, float]:

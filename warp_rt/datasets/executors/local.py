@@ -4,7 +4,9 @@ Workers are started with ``spawn`` (a clean interpreter: no forked Warp or USD
 state) and live for the whole job, so each keeps its opened stages and compiled
 kernels across items (``warp_rt.datasets.item`` caches).  At most ``workers`` items
 are in flight, so when a worker process dies (``BrokenProcessPool``) only the items
-that were running are charged an attempt; the pool is restarted and they are retried.
+that were running are charged an attempt; the pool is restarted and they are retried.  A worker may die
+between two submissions (the pool then refuses the next one): the item not yet submitted waits for the new
+pool, uncharged.
 """
 
 from __future__ import annotations
@@ -29,8 +31,13 @@ def run(job_dict: dict, indices: list[int], out_dir: str, workers: int, threads:
             inflight: dict = {}
             while (queue or inflight) and not broken:
                 while queue and len(inflight) < workers:
-                    index = queue.pop(0)
-                    inflight[pool.submit(run_item, job_dict, index, out_dir, threads)] = index
+                    try:
+                        future = pool.submit(run_item, job_dict, queue[0], out_dir, threads)
+                    except BrokenProcessPool:  # a worker died since the last wait: its item's future fails below
+                        if not inflight:  # nothing running broke it: not an item's fault
+                            raise
+                        break
+                    inflight[future] = queue.pop(0)
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 for fut in done:
                     index = inflight.pop(fut)
