@@ -30,11 +30,11 @@ TEST_DEVICE = os.environ.get("WARP_RT_TEST_DEVICE", "").strip()
 if TEST_DEVICE:
     os.environ["WARP_RT_DEVICE"] = TEST_DEVICE
 
-#: Every render of the suite (subprocesses inherit it) compiles the all-effects kernel of its Features: one
-#: kernel per integrator and non-effect switches instead of one per stage (warp_rt.rendering.features.ALL_EFFECTS_ENV;
-#: tests/test_feature_kernels.py holds it to the specialised kernels' images).  A test whose subject is the
-#: specialisation is marked ``specialised_kernels``; ``WARP_RT_ALL_EFFECTS_KERNEL=0 pytest`` runs the whole
-#: suite with the specialised kernels.
+#: Every render of the suite (subprocesses inherit it) compiles the general kernel of its Features (every
+#: effect and AOV on: warp_rt.rendering.features.general_kernel_features): one kernel per integrator and
+#: non-effect switch instead of one per stage and AOV set; tests/test_feature_kernels.py holds it to the
+#: specialised kernels' images.  A test whose subject is the specialisation is marked ``specialised_kernels``;
+#: ``WARP_RT_ALL_EFFECTS_KERNEL=0 pytest`` runs the whole suite with the specialised kernels.
 os.environ.setdefault(ALL_EFFECTS_ENV, "1")
 
 

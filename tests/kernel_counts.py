@@ -25,7 +25,7 @@ _BUILT: set = set()
 
 def install() -> None:
     """Wrap ``warp_rt.rendering.integrators.shell.camera_kernel`` (renderer and tiles look it up at each render)."""
-    from warp_rt.rendering.features import ALL_EFFECTS_ENV, all_effects
+    from warp_rt.rendering.features import general_kernel_features, general_kernels
     from warp_rt.rendering.integrators import shell
 
     if getattr(shell.camera_kernel, "_counting", False):
@@ -33,7 +33,7 @@ def install() -> None:
     original = shell.camera_kernel
 
     def camera_kernel(features):
-        built = all_effects(features) if os.environ.get(ALL_EFFECTS_ENV, "").strip() == "1" else features
+        built = general_kernel_features(features) if general_kernels() else features
         with _LOCK:
             _ASKED.add(features)
             _BUILT.add(built)

@@ -64,17 +64,38 @@ def test_specialised_kernel_matches_the_all_effects_kernel(path, integrator):
 
 
 def test_the_all_effects_environment_variable_selects_the_general_kernel(monkeypatch):
-    """``$WARP_RT_ALL_EFFECTS_KERNEL=1`` (the suite's setting, conftest) makes camera_kernel build the
-    all-effects kernel of the Features it is given; unset, the specialised one (building compiles nothing)."""
-    from warp_rt.rendering.features import ALL_EFFECTS_ENV
+    """``$WARP_RT_ALL_EFFECTS_KERNEL=1`` (the suite's setting, conftest) makes camera_kernel build the general
+    kernel (every effect and AOV) of the Features it is given; unset or 0, the specialised one (building
+    compiles nothing)."""
+    from warp_rt.rendering.features import ALL_EFFECTS_ENV, AOV_FLAGS, general_kernel_features
     from warp_rt.rendering.integrators.shell import camera_kernel
 
     scene = warp_rt.load_stage(str(STAGES / "cornell_box.usda"))
     special = compute_features(scene, RenderSettings(integrator="path", aovs=()).validate())
-    general = all_effects(special)
+    general = general_kernel_features(special)
+    assert general == dataclasses.replace(all_effects(special), **{f"aov_{n}": True for n in AOV_FLAGS})
     assert special != general and general.integrator == "path" and not general.record
     assert camera_kernel(special) is not camera_kernel(general)
     monkeypatch.setenv(ALL_EFFECTS_ENV, "1")
     assert camera_kernel(special) is camera_kernel(general)
     monkeypatch.setenv(ALL_EFFECTS_ENV, "0")
     assert camera_kernel(special) is not camera_kernel(general)
+
+
+@pytest.mark.parametrize("integrator", ["whitted", "path"])
+def test_the_general_kernel_gives_the_images_and_aovs_asked_for(monkeypatch, integrator):
+    """The suite's general kernel writes every AOV into a film holding them all; the Film has only the AOVs
+    asked for, with the values (and the beauty) the specialised kernel gives."""
+    from warp_rt.rendering.features import ALL_EFFECTS_ENV
+
+    scene = warp_rt.load_stage(str(STAGES / "mirror_glass.usda"))
+    settings = RenderSettings(width=WIDTH, height=HEIGHT, spp=SPP, integrator=integrator, seed=7, max_depth=4,
+                              aovs=("distance_to_camera", "instance_id")).validate()
+    special = warp_rt.render(scene, settings)
+    monkeypatch.setenv(ALL_EFFECTS_ENV, "1")
+    general = warp_rt.render(scene, settings)
+    assert sorted(general.aovs) == sorted(special.aovs)  # variance joins the path integrator's AOVs in both
+    assert (general.aovs["instance_id"] > 0).any()
+    np.testing.assert_array_equal(general.aovs["instance_id"], special.aovs["instance_id"])
+    np.testing.assert_allclose(general.aovs["distance_to_camera"], special.aovs["distance_to_camera"], rtol=RTOL)
+    np.testing.assert_allclose(general.beauty, special.beauty, rtol=RTOL, atol=ATOL)

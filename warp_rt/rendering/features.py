@@ -7,6 +7,7 @@ by this value, so a simple scene never pays for effects it does not use.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, fields, replace
 
 from ..core.scene import LightKind, Material, Scene
@@ -104,16 +105,27 @@ NOT_EFFECTS = frozenset({"integrator", "fresnel_schlick", "sampler_sobol", "russ
 #: Every effect switch: every other boolean field of Features (a new Feature is an effect unless named above).
 EFFECTS = tuple(f.name for f in fields(Features) if f.type in (bool, "bool") and f.compare
                 and f.name not in NOT_EFFECTS and not f.name.startswith("aov_"))
-#: ``WARP_RT_ALL_EFFECTS_KERNEL=1``: every render compiles the all-effects kernel of its Features
-#: (integrators.shell.camera_kernel), one kernel per integrator and non-effect switches instead of one per
-#: scene; the same images to float tolerance (tests/test_feature_kernels.py), slower per sample.  The test
-#: suite sets it (tests/conftest.py) to compile fewer kernels.
+#: ``WARP_RT_ALL_EFFECTS_KERNEL=1``: every render compiles the general kernel of its Features
+#: (:func:`general_kernel_features`; integrators.shell.camera_kernel, film.upload.allocate_film): one kernel
+#: per integrator and non-effect switch instead of one per scene and AOV set; the same images to float
+#: tolerance (tests/test_feature_kernels.py), slower per sample.  The test suite sets it (tests/conftest.py)
+#: to compile fewer kernels.
 ALL_EFFECTS_ENV = "WARP_RT_ALL_EFFECTS_KERNEL"
 
 
 def all_effects(f: Features) -> Features:
     """``f`` with every effect switch on (the switches in NOT_EFFECTS and the AOVs kept): the general kernel."""
     return replace(f, **{name: True for name in EFFECTS})
+
+
+def general_kernel_features(f: Features) -> Features:
+    """The all-effects kernel of ``f`` that also writes every AOV (the film then holds every AOV buffer)."""
+    return replace(all_effects(f), **{f"aov_{name}": True for name in AOV_FLAGS})
+
+
+def general_kernels() -> bool:
+    """Whether ``$WARP_RT_ALL_EFFECTS_KERNEL`` is ``1`` (renders use :func:`general_kernel_features`)."""
+    return os.environ.get(ALL_EFFECTS_ENV, "").strip() == "1"
 
 
 def specular_f0(mat: Material) -> tuple[float, float, float]:

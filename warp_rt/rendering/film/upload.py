@@ -26,7 +26,12 @@ _DTYPES = {
 
 
 def allocate_film(width: int, height: int, aovs: tuple[str, ...], device: str, guides: bool = False) -> FilmBuffers:
-    """Zeroed buffers for the beauty pass and the requested AOVs (and the denoiser guides with ``guides``)."""
+    """Zeroed buffers for the beauty pass and the requested AOVs (and the denoiser guides with ``guides``).
+    Every AOV's with ``$WARP_RT_ALL_EFFECTS_KERNEL=1`` (its general kernel writes them all)."""
+    from ..features import general_kernels
+
+    if general_kernels():
+        aovs = tuple(_DTYPES)
     buf = FilmBuffers()
     buf.beauty = wp.zeros((height, width), dtype=wp.vec4, device=device)
     for name, dtype in _DTYPES.items():

@@ -27,7 +27,6 @@ index, dimension).  The shell uses dimensions 0..3 (``DIM_PIXEL_X`` .. ``DIM_LEN
 and ``DIM_TIME``; integrators start at ``CAMERA_DIMS``.
 """
 
-import os
 import threading
 from collections import OrderedDict
 
@@ -41,7 +40,7 @@ from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
 from ..device.types import CameraData, SceneData
-from ..features import ALL_EFFECTS_ENV, Features, all_effects
+from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
 from .aovs import make_aov_writer
 from .guides import make_guides
@@ -135,10 +134,10 @@ def camera_kernel(features: Features) -> wp.Kernel:
     the integrator's Params, row0, sample_start, sample_count, total_spp (samples the render
     will take: 1 means the pixel centre), seed.  Outputs: film (beauty and variance are
     added to; AOVs written when sample_start == 0), rec.  With ``$WARP_RT_ALL_EFFECTS_KERNEL=1``: the
-    all-effects kernel of ``features`` (warp_rt.rendering.features.all_effects; the test suite's kernels).
+    general kernel of ``features`` (every effect and AOV: features.general_kernel_features; the test suite's).
     """
-    if os.environ.get(ALL_EFFECTS_ENV, "").strip() == "1":
-        features = all_effects(features)
+    if general_kernels():
+        features = general_kernel_features(features)
     with _KERNELS_LOCK:  # two threads rendering at once build one kernel per Features value
         kernel = _KERNELS.get(features)
         if kernel is None:
