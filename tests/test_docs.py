@@ -109,6 +109,7 @@ def doc_pages() -> list[Path]:
 # --- the site ------------------------------------------------------------------------------------------------
 
 
+@pytest.mark.subprocess
 def test_mkdocs_build_strict(tmp_path):
     pytest.importorskip("mkdocs")
     pytest.importorskip("mkdocstrings_handlers.python")
@@ -227,6 +228,7 @@ def too_long_to_run(argv: list[str]) -> bool:
     return (argv[0] == "cost" and "--knob" not in argv) or "--ray-address" in argv
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow  # 17-40 s of wall time on the shared 2-core machine (a dozen fresh interpreters)
 def test_readme_commands_run_small(tmp_path):
     """Every README command, made small, exits 0 and writes the files it names."""
@@ -235,6 +237,7 @@ def test_readme_commands_run_small(tmp_path):
     assert run_small_commands(commands, tmp_path) == []
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow  # 14-23 s on the shared 2-core machine
 def test_docs_commands_run_small(tmp_path):
     """The docs pages' commands that the README test does not already run, made small, exit 0."""
@@ -256,6 +259,7 @@ def python_script(text: str) -> str:
     return re.sub(r'"((?:stages|examples)/[^"]+)"', lambda m: repr(str(REPO / m.group(1))), body)
 
 
+@pytest.mark.subprocess
 @pytest.mark.parametrize("path", [README, *(p for p in doc_pages() if "```python" in p.read_text())],
                          ids=lambda p: p.relative_to(REPO).as_posix())
 def test_python_examples_run(path, tmp_path):

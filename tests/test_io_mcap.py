@@ -332,6 +332,7 @@ def test_mcap_has_its_summary(tmp_path):
     assert summary.chunk_indexes
 
 
+@pytest.mark.subprocess
 def test_importing_warp_rt_io_loads_no_encoder():
     """``import warp_rt.io`` stays light: mcap, mcap_ros2, scipy and pxr load only when a recorder is made."""
     import os

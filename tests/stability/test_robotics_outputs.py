@@ -95,6 +95,7 @@ def test_kitti_writer_refuses_a_fisheye_camera(tmp_path):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.subprocess
 def test_signal_mid_sequence_leaves_no_recording(tmp_path):
     """SIGINT while `render --time 0:500 -o seq.mcap` renders its second frame (the first one already in
     the open recording): exit 130 with one line, and neither seq.mcap nor a temporary is left."""
