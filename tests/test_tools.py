@@ -39,6 +39,7 @@ def test_every_tool_imports_without_running(name):
         assert "sys.path.insert" not in Path(module.__file__).read_text(), f"tools/{name}.py edits sys.path"
 
 
+@pytest.mark.subprocess
 def test_every_tool_answers_help():
     """``python tools/X.py --help`` exits 0 for every script (fresh processes, started together), and every
     benchmark's help lists the harness's common options."""
@@ -272,6 +273,7 @@ def run_bench(name: str, tmp_path: Path, *args: str) -> dict:
     return json.loads(out.read_text())
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_bench_watertight_quick(tmp_path):
     data = run_bench("bench_watertight", tmp_path)
@@ -280,6 +282,7 @@ def test_bench_watertight_quick(tmp_path):
     assert all(len(t["times_s"]) == 1 for t in data["trace"].values())  # --quick: one repeat
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_bench_light_scaling_quick(tmp_path):
     data = run_bench("bench_light_scaling", tmp_path)
@@ -289,6 +292,7 @@ def test_bench_light_scaling_quick(tmp_path):
     assert rows["10 lights"]["ratio_median"] == pytest.approx(rows["10 lights"]["median_s"] / rows["1 lights"]["median_s"])
 
 
+@pytest.mark.subprocess
 @pytest.mark.slow
 def test_bench_raycast_quick(tmp_path):
     pytest.importorskip("embreex")
