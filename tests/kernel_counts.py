@@ -1,7 +1,7 @@
 """Count the camera kernels a test run asks for and the ones it builds (``WARP_RT_TEST_KERNEL_COUNTS=DIR``).
 
 Each distinct ``Features`` value is its own camera kernel (4-18 s to compile on a CPU).  The suite renders
-with the all-effects kernel of each test's Features (``warp_rt.rendering.features.ALL_EFFECTS_ENV``, set in conftest),
+with the general kernel of each test's Features (``warp_rt.rendering.features.ALL_EFFECTS_ENV``, set in conftest),
 so it builds fewer kernels than its tests ask for.  With ``WARP_RT_TEST_KERNEL_COUNTS=DIR`` every pytest
 process (each xdist worker) writes ``DIR/<worker>.json``: the distinct Features values asked for (what the
 suite compiled before the all-effects kernel) and built; ``python tests/kernel_counts.py DIR`` sums them.
