@@ -15,18 +15,13 @@ import pytest
 from conftest import STAGES
 
 import warp_rt
-from warp_rt.rendering.features import Features, compute_features
+from warp_rt.rendering.features import EFFECTS, NOT_EFFECTS, Features, all_effects, compute_features
 from warp_rt.rendering.renderer import render_with_features
 from warp_rt.core.settings import RenderSettings
 
 STAGE_FILES = sorted(STAGES.glob("*.usda"))
-#: Switches that are not effects of the scene: they choose how to sample or what to output, so turning
-#: one on changes the image by design (integrator, sampler, Fresnel mode, camera model, time, recording, AOVs).
-NOT_EFFECTS = {"integrator", "fresnel_schlick", "sampler_sobol", "russian_roulette", "record", "lens_distortion",
-               "lens_model", "depth_of_field", "denoise_guides", "timed", "motion_blur", "rolling_shutter"}
-#: Every effect switch: every other boolean field of Features (a new Feature is an effect unless named above).
-EFFECTS = tuple(f.name for f in dataclasses.fields(Features) if f.type in (bool, "bool") and f.compare
-                and f.name not in NOT_EFFECTS and not f.name.startswith("aov_"))
+#: The subject here is the specialised kernel: the suite's all-effects kernel (conftest) is off.
+pytestmark = pytest.mark.specialised_kernels
 #: Float tolerance: the two kernels run the same arithmetic on the effects both compile, but
 #: LLVM may contract or reorder it differently (a few ulp on values up to ~20).
 RTOL, ATOL = 1e-5, 1e-6
@@ -51,10 +46,6 @@ def test_effects_list_is_every_effect_switch():
     assert identity - set(EFFECTS) - NOT_EFFECTS == {n for n in identity if n.startswith("aov_")}
 
 
-def all_effects(f: Features) -> Features:
-    return dataclasses.replace(f, **{name: True for name in EFFECTS})
-
-
 @pytest.mark.parametrize(("path", "integrator"), list(cases()))
 def test_specialised_kernel_matches_the_all_effects_kernel(path, integrator):
     scene = warp_rt.load_stage(str(path))
@@ -70,3 +61,41 @@ def test_specialised_kernel_matches_the_all_effects_kernel(path, integrator):
     assert fast.beauty.max() > 0.0  # the stage is lit: the comparison is not between two black images
     np.testing.assert_allclose(fast.beauty, slow.beauty, rtol=RTOL, atol=ATOL,
                                err_msg=f"{path.name} {integrator}: kernels without {missing} differ")
+
+
+def test_the_all_effects_environment_variable_selects_the_general_kernel(monkeypatch):
+    """``$WARP_RT_ALL_EFFECTS_KERNEL=1`` (the suite's setting, conftest) makes camera_kernel build the general
+    kernel (every effect and AOV) of the Features it is given; unset or 0, the specialised one (building
+    compiles nothing)."""
+    from warp_rt.rendering.features import ALL_EFFECTS_ENV, AOV_FLAGS, general_kernel_features
+    from warp_rt.rendering.integrators.shell import camera_kernel
+
+    scene = warp_rt.load_stage(str(STAGES / "cornell_box.usda"))
+    special = compute_features(scene, RenderSettings(integrator="path", aovs=()).validate())
+    general = general_kernel_features(special)
+    assert general == dataclasses.replace(all_effects(special), **{f"aov_{n}": True for n in AOV_FLAGS})
+    assert special != general and general.integrator == "path" and not general.record
+    assert camera_kernel(special) is not camera_kernel(general)
+    monkeypatch.setenv(ALL_EFFECTS_ENV, "1")
+    assert camera_kernel(special) is camera_kernel(general)
+    monkeypatch.setenv(ALL_EFFECTS_ENV, "0")
+    assert camera_kernel(special) is not camera_kernel(general)
+
+
+@pytest.mark.parametrize("integrator", ["whitted", "path"])
+def test_the_general_kernel_gives_the_images_and_aovs_asked_for(monkeypatch, integrator):
+    """The suite's general kernel writes every AOV into a film holding them all; the Film has only the AOVs
+    asked for, with the values (and the beauty) the specialised kernel gives."""
+    from warp_rt.rendering.features import ALL_EFFECTS_ENV
+
+    scene = warp_rt.load_stage(str(STAGES / "mirror_glass.usda"))
+    settings = RenderSettings(width=WIDTH, height=HEIGHT, spp=SPP, integrator=integrator, seed=7, max_depth=4,
+                              aovs=("distance_to_camera", "instance_id")).validate()
+    special = warp_rt.render(scene, settings)
+    monkeypatch.setenv(ALL_EFFECTS_ENV, "1")
+    general = warp_rt.render(scene, settings)
+    assert sorted(general.aovs) == sorted(special.aovs)  # variance joins the path integrator's AOVs in both
+    assert (general.aovs["instance_id"] > 0).any()
+    np.testing.assert_array_equal(general.aovs["instance_id"], special.aovs["instance_id"])
+    np.testing.assert_allclose(general.aovs["distance_to_camera"], special.aovs["distance_to_camera"], rtol=RTOL)
+    np.testing.assert_allclose(general.beauty, special.beauty, rtol=RTOL, atol=ATOL)

@@ -17,30 +17,24 @@ more chirps cost signal time only.
 
 from __future__ import annotations
 
-import argparse
 import math
-import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-if str(REPO_ROOT) not in sys.path:
-    sys.path.insert(0, str(REPO_ROOT))
-
 import numpy as np
 
-STAGE = REPO_ROOT / "stages" / "radar_street.usda"
+import harness
+
+STAGE = harness.STAGES / "radar_street.usda"
 
 
 def timed_frame(scene, sensor, settings, repeats: int):
     """(median seconds, median SBR seconds, result) of scan_frame."""
     from warp_rt.sensors.radar import sbr, scan_frame
 
-    total, traced = [], []
     original = sbr.trace_tubes
-    spent = []
+    spent, traced = [], []
 
     def wrapped(*a, **k):
         t = time.perf_counter()
@@ -48,18 +42,18 @@ def timed_frame(scene, sensor, settings, repeats: int):
         spent.append(time.perf_counter() - t)
         return out
 
+    def frame():
+        spent.clear()
+        out = scan_frame(scene, sensor, settings)
+        traced.append(sum(spent))
+        return out
+
     sbr.trace_tubes = wrapped
     try:
-        res = scan_frame(scene, sensor, settings)  # warm-up (compiles)
-        for _ in range(repeats):
-            spent.clear()
-            t = time.perf_counter()
-            res = scan_frame(scene, sensor, settings)
-            total.append(time.perf_counter() - t)
-            traced.append(sum(spent))
+        timing = harness.time_it(frame, repeats, warmup=1)  # the warm-up compiles
     finally:
         sbr.trace_tubes = original
-    return statistics.median(total), statistics.median(traced), res
+    return timing.median, float(np.median(traced[1:])), timing.result
 
 
 def trihedral_stage(folder: str) -> str:
@@ -85,11 +79,10 @@ def trihedral_stage(folder: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser = harness.arg_parser(__doc__, repeats=3)  # --quick: fewer knob settings
     parser.add_argument("--threads", type=int, default=None)
-    parser.add_argument("--quick", action="store_true", help="fewer knob settings")
     args = parser.parse_args(argv)
+    print(harness.load_line())
 
     import warp_rt
     from warp_rt.sensors.radar import RadarSettings, load_preset, scan
@@ -131,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             for v, sec, traced, err in rows:
                 print(f"{knob:17s} {v!s:>6s}: {sec:7.3f} s/frame (SBR {traced:.3f} s), x{sec / ref:5.2f} of the "
                       f"preset's {getattr(full, knob)}, RCS error {err:+6.2f} dB")
-    return 0
+    return harness.finish(args, {"threads": args.threads})
 
 
 if __name__ == "__main__":

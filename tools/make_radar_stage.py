@@ -12,12 +12,23 @@ value: ITU-R P.2040 has no asphalt; published mm-wave values lie around 2.5-3.5)
 
 from __future__ import annotations
 
+import argparse
+
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
 
-PATH = "stages/radar_street.usda"
+import harness
+
+PATH = str(harness.STAGES / "radar_street.usda")
 
 
-def main(path: str = PATH) -> None:
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", default=PATH, help="the stage to write (default: stages/radar_street.usda)")
+    write_stage(parser.parse_args(argv).out)
+    return 0
+
+
+def write_stage(path: str = PATH) -> None:
     st = Usd.Stage.CreateNew(path)
     UsdGeom.SetStageUpAxis(st, "Z")
     UsdGeom.SetStageMetersPerUnit(st, 1.0)
@@ -104,4 +115,4 @@ def main(path: str = PATH) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

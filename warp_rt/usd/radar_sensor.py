@@ -16,10 +16,10 @@ from pxr import Usd
 
 from ..core.errors import StageError
 from .lidar_sensor import CAMERA_TO_REP103, SensorStage
+from .velocity import VELOCITY_STEP
 
 PERMITTIVITY_PRIMVAR = "primvars:warp_rt:radarPermittivity"
 OMNI_RADAR_PREFIX = "omni:sensor:"
-from .velocity import VELOCITY_STEP
 
 
 class RadarStage:

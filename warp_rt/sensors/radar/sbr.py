@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ...rendering.device.types import Hit, SceneData, Surface
+from ...rendering.device.types import SceneData
 from ...rendering.parallel import launch_ranges
 
 TUBES_PER_CHUNK = 16384
