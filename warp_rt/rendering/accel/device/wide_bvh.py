@@ -1,0 +1,234 @@
+"""Device half of the 4-wide BVH (accel.wide_bvh): closest-hit and any-hit traversal.
+
+One wide node's four child boxes are tested in one straight-line block (the 24 floats of the node
+side by side: lo_x[0..3], lo_y[0..3], ..., hi_z[0..3]), the hit children sorted by entry distance
+(a five-exchange sorting network) and pushed farthest first, each with its entry distance, so a
+popped entry farther than the closest hit so far is dropped unvisited.  The stack holds
+accel.wide_bvh.STACK_SIZE entries; the builder guarantees the tree fits it (no hit lost in a deep
+tree, unlike a fixed stack that overflows).
+
+The triangle test is Warp's own watertight test (``intersect_ray_tri_woop``, native/intersect.h,
+Woop, Benthin and Wald 2013) written out operation for operation, its a*b - c*d in plain float32
+(Warp's uses an FMA-compensated difference: the edge functions can differ in the last bit, t
+within a few ulps; tests/test_wide_bvh.py compares hit for hit with ``wp.mesh_query_ray``).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import warp as wp
+
+from ..wide_bvh import STACK_SIZE
+
+_STACK_SIZE = wp.constant(STACK_SIZE)
+_IntStack = wp.types.vector(length=STACK_SIZE, dtype=wp.int32)
+_FloatStack = wp.types.vector(length=STACK_SIZE, dtype=wp.float32)
+
+
+@wp.struct
+class WideMesh:
+    """The device arrays of accel.wide_bvh.WideBvh."""
+
+    boxes: wp.array(dtype=float)
+    children: wp.array(dtype=int)
+    tri_points: wp.array(dtype=wp.vec3)
+    tri_face: wp.array(dtype=int)
+
+
+@wp.struct
+class WideHit:
+    """Closest hit of a wide-BVH query: as ``wp.mesh_query_ray``'s result (``face`` the mesh's triangle,
+    ``normal`` the unnormalised cross(b - a, c - a))."""
+
+    result: bool
+    t: float
+    u: float
+    v: float
+    face: int
+    normal: wp.vec3
+
+
+@wp.func
+def _slab(boxes: wp.array(dtype=float), base: int, k: int, o: wp.vec3, inv: wp.vec3, best: float) -> float:
+    """Entry distance of the ray into child k's box (inf: missed or beyond ``best``), as Warp's slab test."""
+    x1 = (boxes[base + k] - o[0]) * inv[0]
+    y1 = (boxes[base + 4 + k] - o[1]) * inv[1]
+    z1 = (boxes[base + 8 + k] - o[2]) * inv[2]
+    x2 = (boxes[base + 12 + k] - o[0]) * inv[0]
+    y2 = (boxes[base + 16 + k] - o[1]) * inv[1]
+    z2 = (boxes[base + 20 + k] - o[2]) * inv[2]
+    t_near = wp.max(wp.max(wp.min(x1, x2), wp.min(y1, y2)), wp.min(z1, z2))
+    t_far = wp.min(wp.min(wp.max(x1, x2), wp.max(y1, y2)), wp.max(z1, z2))
+    return wp.where(t_far >= 0.0 and t_far >= t_near and t_near < best, t_near, float(wp.inf))
+
+
+@wp.func
+def _edge(ax: float, ay: float, bx: float, by: float) -> float:
+    """ax * by - ay * bx in float32, recomputed in float64 by the caller when any edge is 0 (as Warp)."""
+    return ax * by - ay * bx
+
+
+@wp.func
+def _edge64(ax: float, ay: float, bx: float, by: float) -> float:
+    return float(wp.float64(ax) * wp.float64(by) - wp.float64(ay) * wp.float64(bx))
+
+
+@wp.func
+def tri_woop(o: wp.vec3, kx: int, ky: int, kz: int, shear: wp.vec3, a: wp.vec3, b: wp.vec3, c: wp.vec3) -> wp.vec3:
+    """(t, u, v) of the ray at triangle (a, b, c), t = -1 on a miss: Warp's intersect_ray_tri_woop
+    with the ray's precomputed axes and shear (Sx, Sy, Sz)."""
+    aa = a - o
+    bb = b - o
+    cc = c - o
+    ax = aa[kx] - shear[0] * aa[kz]
+    ay = aa[ky] - shear[1] * aa[kz]
+    bx = bb[kx] - shear[0] * bb[kz]
+    by = bb[ky] - shear[1] * bb[kz]
+    cx = cc[kx] - shear[0] * cc[kz]
+    cy = cc[ky] - shear[1] * cc[kz]
+    u = _edge(cx, cy, bx, by)
+    v = _edge(ax, ay, cx, cy)
+    w = _edge(bx, by, ax, ay)
+    if u == 0.0 or v == 0.0 or w == 0.0:
+        u = _edge64(cx, cy, bx, by)
+        v = _edge64(ax, ay, cx, cy)
+        w = _edge64(bx, by, ax, ay)
+    if (u < 0.0 or v < 0.0 or w < 0.0) and (u > 0.0 or v > 0.0 or w > 0.0):
+        return wp.vec3(-1.0, 0.0, 0.0)
+    det = u + v + w
+    if det == 0.0:
+        return wp.vec3(-1.0, 0.0, 0.0)
+    tt = u * (shear[2] * aa[kz]) + v * (shear[2] * bb[kz]) + w * (shear[2] * cc[kz])
+    if (det < 0.0 and tt > 0.0) or (det > 0.0 and tt < 0.0):  # T and det of different signs: behind
+        return wp.vec3(-1.0, 0.0, 0.0)
+    r = 1.0 / det
+    return wp.vec3(tt * r, u * r, v * r)
+
+
+@functools.cache
+def make_wide_query(any_hit: bool):
+    """``query(mesh: WideMesh, o, d, t_max) -> WideHit``: closest hit with 0 <= t < t_max, or with
+    ``any_hit`` the first hit found (``result`` only)."""
+
+    @wp.func
+    def query(m: WideMesh, o: wp.vec3, d: wp.vec3, t_max: float) -> WideHit:
+        sd = wp.vec3(wp.where(d[0] == 0.0, 1.0e-20, d[0]), wp.where(d[1] == 0.0, 1.0e-20, d[1]),
+                     wp.where(d[2] == 0.0, 1.0e-20, d[2]))
+        inv = wp.vec3(1.0 / sd[0], 1.0 / sd[1], 1.0 / sd[2])
+        kz = int(0)
+        if wp.abs(d[1]) > wp.abs(d[0]):
+            kz = 1
+        if wp.abs(d[2]) > wp.abs(d[kz]):
+            kz = 2
+        kx = (kz + 1) % 3
+        ky = (kx + 1) % 3
+        if d[kz] < 0.0:
+            tmp = kx
+            kx = ky
+            ky = tmp
+        shear = wp.vec3(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz])
+        hit = WideHit()
+        hit.result = False
+        hit.t = t_max
+        hit.face = -1
+        best_j = int(-1)
+        refs = _IntStack()
+        dist = _FloatStack()
+        refs[0] = 0
+        dist[0] = -1.0
+        sp = int(1)
+        while sp > 0:
+            sp -= 1
+            ref = refs[sp]
+            if dist[sp] >= hit.t:
+                continue
+            if ref >= 0:
+                base = ref * 24
+                t0 = _slab(m.boxes, base, 0, o, inv, hit.t)
+                t1 = _slab(m.boxes, base, 1, o, inv, hit.t)
+                t2 = _slab(m.boxes, base, 2, o, inv, hit.t)
+                t3 = _slab(m.boxes, base, 3, o, inv, hit.t)
+                c = ref * 4
+                r0 = m.children[c]
+                r1 = m.children[c + 1]
+                r2 = m.children[c + 2]
+                r3 = m.children[c + 3]
+                # sort (t, r) ascending: exchanges (0,1) (2,3) (0,2) (1,3) (1,2)
+                if t1 < t0:
+                    tt = t0
+                    t0 = t1
+                    t1 = tt
+                    rr = r0
+                    r0 = r1
+                    r1 = rr
+                if t3 < t2:
+                    tt = t2
+                    t2 = t3
+                    t3 = tt
+                    rr = r2
+                    r2 = r3
+                    r3 = rr
+                if t2 < t0:
+                    tt = t0
+                    t0 = t2
+                    t2 = tt
+                    rr = r0
+                    r0 = r2
+                    r2 = rr
+                if t3 < t1:
+                    tt = t1
+                    t1 = t3
+                    t3 = tt
+                    rr = r1
+                    r1 = r3
+                    r3 = rr
+                if t2 < t1:
+                    tt = t1
+                    t1 = t2
+                    t2 = tt
+                    rr = r1
+                    r1 = r2
+                    r2 = rr
+                if t3 < hit.t:  # empty slots have infinite boxes' misses (inf): never pushed
+                    refs[sp] = r3
+                    dist[sp] = t3
+                    sp += 1
+                if t2 < hit.t:
+                    refs[sp] = r2
+                    dist[sp] = t2
+                    sp += 1
+                if t1 < hit.t:
+                    refs[sp] = r1
+                    dist[sp] = t1
+                    sp += 1
+                if t0 < hit.t:
+                    refs[sp] = r0
+                    dist[sp] = t0
+                    sp += 1
+            elif ref < -1:
+                code = -2 - ref
+                start = code >> 3
+                for j in range(start, start + (code & 7)):
+                    r = tri_woop(o, kx, ky, kz, shear, m.tri_points[3 * j], m.tri_points[3 * j + 1],
+                                 m.tri_points[3 * j + 2])
+                    if r[0] >= 0.0 and r[0] < hit.t:
+                        hit.t = r[0]
+                        hit.u = r[1]
+                        hit.v = r[2]
+                        best_j = j
+                        if wp.static(any_hit):
+                            hit.result = True
+                            return hit
+        if best_j >= 0:
+            hit.result = True
+            hit.face = m.tri_face[best_j]
+            a = m.tri_points[3 * best_j]
+            hit.normal = wp.cross(m.tri_points[3 * best_j + 1] - a, m.tri_points[3 * best_j + 2] - a)
+        return hit
+
+    return query
+
+
+wide_closest_hit = make_wide_query(False)
+wide_any_hit = make_wide_query(True)

@@ -1,0 +1,229 @@
+"""A 4-wide BVH over a mesh's triangles, child boxes side by side (issue 31, lever 1).
+
+Warp 1.20.1 exposes neither ``wp.Mesh``'s BVH nor a ``wp.Bvh``'s nodes to Python (``wp.Mesh`` has
+``points``, ``velocities`` and ``refit``; ``wp.Bvh`` has ``rebuild`` and ``refit``; the node arrays
+live in the native ``BVH`` struct), so the binary tree is built here with numpy: a binned SAH
+(16 bins, the axis of the largest centroid extent, leaves of at most ``LEAF_SIZE`` triangles, as
+Warp's CPU default), one vectorised pass per tree level.  Below ``SAH_MAX_DEPTH`` levels the split
+is the object median, so no tree gets deeper than ~SAH_MAX_DEPTH + log2(T) levels whatever the
+triangles (tests/test_deep_bvh.py's nested fan) and the traversal's fixed stack always suffices.
+
+The binary tree is collapsed into a 4-wide one (each wide node takes the two children of its
+binary node, then repeatedly opens the child of largest surface area until it holds four), stored
+as structure-of-arrays: per wide node 24 floats, ``lo_x[0..3], lo_y[0..3], lo_z[0..3], hi_x[0..3],
+hi_y[0..3], hi_z[0..3]``, and 4 child references (>= 0: a wide node; < -1: a leaf ``-(2 + start * 8
++ count)`` of the leaf-ordered triangles; -1: an empty slot).  The triangle boxes are the padded
+ones of accel.padded_mesh (the corners pushed outwards and rounded outwards, ``padded_corners``), so
+rays through shared edges and vertices never slip between boxes, exactly as with the padded
+``wp.Mesh``; a node's box is a min/max of those float32 values and so exact.  The triangles keep
+their exact vertices (device.wide_bvh tests them with Warp's watertight test, written out).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+#: Triangles per leaf at most (Warp's CPU default for its SAH mesh BVH).
+LEAF_SIZE = 4
+#: SAH bins per split.
+SAH_BINS = 16
+#: Tree levels split by SAH; deeper ones split at the object median (bounds the depth, see the module docstring).
+SAH_MAX_DEPTH = 40
+#: Children per wide node.
+WIDTH = 4
+#: Entries of the traversal's stack (device.wide_bvh); the builder checks that the tree fits it.
+STACK_SIZE = 192
+#: Wide node slot sentinels.
+EMPTY = -1
+#: Most triangles one leaf reference can hold (3 bits of count).
+MAX_LEAF_COUNT = 7
+
+
+@dataclass(eq=False)
+class BinaryTree:
+    """Binary BVH in numpy: per node its box, children (-1: a leaf) and triangle range in ``order``."""
+
+    lo: np.ndarray  # [N, 3] float32
+    hi: np.ndarray  # [N, 3] float32
+    left: np.ndarray  # [N] int64
+    right: np.ndarray  # [N] int64
+    start: np.ndarray  # [N] int64
+    count: np.ndarray  # [N] int64
+    order: np.ndarray  # [T] triangle indices in leaf order
+    depth: int
+
+
+def _half_area(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    e = np.maximum(hi - lo, 0.0)
+    return e[..., 0] * e[..., 1] + e[..., 1] * e[..., 2] + e[..., 2] * e[..., 0]
+
+
+def build_binary(lo: np.ndarray, hi: np.ndarray, leaf_size: int = LEAF_SIZE, bins: int = SAH_BINS,
+                 sah_max_depth: int = SAH_MAX_DEPTH) -> BinaryTree:
+    """Binned-SAH binary BVH over the boxes [T, 3] (float32), one vectorised pass per level."""
+    lo = np.ascontiguousarray(lo, np.float32)
+    hi = np.ascontiguousarray(hi, np.float32)
+    n_tri = len(lo)
+    cen = 0.5 * (lo.astype(np.float64) + hi.astype(np.float64))
+    order = np.arange(n_tri, dtype=np.int64)
+    starts, counts, lefts, rights, los, his = [0], [n_tri], [-1], [-1], [None], [None]
+    level = np.array([0], np.int64)  # nodes of the current level
+    depth = 0
+    while len(level):
+        s0 = np.array([starts[i] for i in level], np.int64)
+        c0 = np.array([counts[i] for i in level], np.int64)
+        offs = np.concatenate([[0], np.cumsum(c0)[:-1]])
+        seg = np.repeat(np.arange(len(level)), c0)
+        idx = np.arange(int(c0.sum())) - np.repeat(offs - s0, c0)
+        el = order[idx]
+        blo = np.minimum.reduceat(lo[el], offs)
+        bhi = np.maximum.reduceat(hi[el], offs)
+        for k, node in enumerate(level):
+            los[node], his[node] = blo[k], bhi[k]
+        split = c0 > leaf_size
+        if not split.any():
+            break
+        cc = cen[el]
+        cmin = np.minimum.reduceat(cc, offs)
+        cmax = np.maximum.reduceat(cc, offs)
+        ext = cmax - cmin
+        axis = np.argmax(ext, axis=1)
+        ca = cc[np.arange(len(el)), axis[seg]]
+        perm = np.lexsort((ca, seg))  # within each node, by centroid along its axis
+        order[idx] = el[perm]
+        el, ca = el[perm], ca[perm]
+        e = ext[np.arange(len(level)), axis]
+        n_left = c0 // 2  # object median
+        sah = split & (e > 0) & (depth < sah_max_depth)
+        if sah.any():
+            amin = cmin[np.arange(len(level)), axis]
+            scale = np.where(e > 0, bins / np.where(e > 0, e, 1.0), 0.0)
+            b = np.clip(((ca - amin[seg]) * scale[seg]).astype(np.int64), 0, bins - 1)
+            key = seg * bins + b  # non-decreasing: bins follow the centroid order
+            first = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+            ukey = key[first]
+            cnt = np.zeros(len(level) * bins, np.int64)
+            cnt[ukey] = np.diff(np.concatenate([first, [len(key)]]))
+            glo = np.full((len(level) * bins, 3), np.inf)
+            ghi = np.full((len(level) * bins, 3), -np.inf)
+            glo[ukey] = np.minimum.reduceat(lo[el], first)
+            ghi[ukey] = np.maximum.reduceat(hi[el], first)
+            cnt = cnt.reshape(-1, bins)
+            glo, ghi = glo.reshape(-1, bins, 3), ghi.reshape(-1, bins, 3)
+            lc = np.cumsum(cnt, 1)
+            la = _half_area(np.minimum.accumulate(glo, 1), np.maximum.accumulate(ghi, 1))
+            rc = np.cumsum(cnt[:, ::-1], 1)[:, ::-1]
+            ra = _half_area(np.minimum.accumulate(glo[:, ::-1], 1)[:, ::-1],
+                            np.maximum.accumulate(ghi[:, ::-1], 1)[:, ::-1])
+            cost = la[:, :-1] * lc[:, :-1] + ra[:, 1:] * rc[:, 1:]
+            cost = np.where((lc[:, :-1] > 0) & (rc[:, 1:] > 0), np.nan_to_num(cost, posinf=1e300), np.inf)
+            best = np.argmin(cost, axis=1)
+            ok = sah & np.isfinite(cost[np.arange(len(level)), best])
+            n_left = np.where(ok, lc[np.arange(len(level)), best], n_left)
+        nxt = []
+        for k, node in enumerate(level):
+            if not split[k]:
+                continue
+            nl = int(n_left[k])
+            for st, ct in ((s0[k], nl), (s0[k] + nl, c0[k] - nl)):
+                starts.append(int(st))
+                counts.append(int(ct))
+                lefts.append(-1)
+                rights.append(-1)
+                los.append(None)
+                his.append(None)
+                nxt.append(len(starts) - 1)
+            lefts[node], rights[node] = nxt[-2], nxt[-1]
+        level = np.array(nxt, np.int64)
+        depth += 1
+    return BinaryTree(np.array(los, np.float32).reshape(-1, 3), np.array(his, np.float32).reshape(-1, 3),
+                      np.array(lefts, np.int64), np.array(rights, np.int64), np.array(starts, np.int64),
+                      np.array(counts, np.int64), order, depth + 1)
+
+
+@dataclass(eq=False)
+class WideTree:
+    """The 4-wide tree in numpy (see the module docstring for the layout)."""
+
+    boxes: np.ndarray  # [W, 24] float32
+    children: np.ndarray  # [W, 4] int32
+    order: np.ndarray  # [T] leaf-ordered triangle indices
+    depth: int  # wide levels
+    root_leaf: bool  # the whole mesh is one leaf (the root wide node holds it in slot 0)
+
+
+def collapse(tree: BinaryTree) -> WideTree:
+    """The binary tree collapsed into 4-wide nodes (largest-area child opened first)."""
+    area = _half_area(tree.lo.astype(np.float64), tree.hi.astype(np.float64))
+    wide_of = {}
+    boxes, children = [], []
+    depth = 0
+    stack = [(0, 1)]
+    while stack:
+        node, level = stack.pop()
+        depth = max(depth, level)
+        kids = [node] if tree.left[node] < 0 else [int(tree.left[node]), int(tree.right[node])]
+        while len(kids) < WIDTH:
+            inner = [k for k in kids if tree.left[k] >= 0]
+            if not inner:
+                break
+            k = max(inner, key=lambda i: area[i])
+            j = kids.index(k)
+            kids[j:j + 1] = [int(tree.left[k]), int(tree.right[k])]
+        wide_of[node] = len(boxes)
+        box = np.empty((6, WIDTH), np.float32)
+        box[:] = np.float32(np.inf)  # an empty slot: lo = hi = +inf, missed by every ray (no NaN: 1/d is finite)
+        refs = [EMPTY] * WIDTH
+        for j, k in enumerate(kids):
+            box[:3, j] = tree.lo[k]
+            box[3:, j] = tree.hi[k]
+            if tree.left[k] < 0:
+                assert tree.count[k] <= MAX_LEAF_COUNT
+                refs[j] = -(2 + int(tree.start[k]) * 8 + int(tree.count[k]))
+            else:
+                refs[j] = k  # binary id for now, wide id below
+                stack.append((k, level + 1))
+        boxes.append(box.reshape(-1))
+        children.append(refs)
+    ch = np.array(children, np.int64)
+    inner = ch >= 0
+    ch[inner] = np.array([wide_of[int(k)] for k in ch[inner]], np.int64)
+    if (WIDTH - 1) * depth + 1 > STACK_SIZE:
+        raise ValueError(f"wide BVH of {depth} levels exceeds the traversal stack ({STACK_SIZE} entries)")
+    return WideTree(np.array(boxes, np.float32), ch.astype(np.int32), tree.order, depth, bool(tree.left[0] < 0))
+
+
+@dataclass(eq=False)
+class WideBvh:
+    """Device arrays of a wide BVH over one mesh (device.wide_bvh.WideMesh holds the same arrays)."""
+
+    boxes: wp.array  # [24 W] float
+    children: wp.array  # [4 W] int
+    tri_points: wp.array  # [3 T] vec3: exact vertices in leaf order
+    tri_face: wp.array  # [T] int: the mesh's triangle index of each leaf-ordered triangle
+    depth: int
+    nodes: int
+
+
+def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", reach: float = 0.0) -> WideBvh:
+    """Wide BVH over the triangles ``tris`` [T, 3] of ``points`` [V, 3], boxes padded as the renderer's
+    meshes (accel.padded_mesh.bvh_pad with ``reach``)."""
+    from .bounds import round_up
+    from .padded_mesh import bvh_pad, padded_corners_host
+
+    tris = np.ascontiguousarray(tris, np.int32)
+    pad32 = float(round_up(np.array([bvh_pad(points, reach)]))[0])
+    build, exact = padded_corners_host(points, tris, pad32)
+    corners = build.reshape(-1, 3, 3)
+    wide = collapse(build_binary(corners.min(1), corners.max(1)))
+    ex = exact.reshape(-1, 3, 3)[wide.order].reshape(-1, 3)
+    return WideBvh(
+        wp.array(wide.boxes.reshape(-1), dtype=float, device=device),
+        wp.array(wide.children.reshape(-1), dtype=int, device=device),
+        wp.array(np.ascontiguousarray(ex), dtype=wp.vec3, device=device),
+        wp.array(wide.order.astype(np.int32), dtype=int, device=device),
+        wide.depth, len(wide.boxes),
+    )
