@@ -8,9 +8,8 @@ accel.wide_bvh.STACK_SIZE entries; the builder guarantees the tree fits it (no h
 tree, unlike a fixed stack that overflows).
 
 The triangle test is Warp's own watertight test (``intersect_ray_tri_woop``, native/intersect.h,
-Woop, Benthin and Wald 2013) written out operation for operation, its a*b - c*d in plain float32
-(Warp's uses an FMA-compensated difference: the edge functions can differ in the last bit, t
-within a few ulps; tests/test_wide_bvh.py compares hit for hit with ``wp.mesh_query_ray``).
+Woop, Benthin and Wald 2013) written out operation for operation, its FMA-compensated a*b - c*d
+emulated in float64 (``_edge``); tests/test_wide_bvh.py compares hit for hit with ``wp.mesh_query_ray``.
 """
 
 from __future__ import annotations
@@ -65,8 +64,14 @@ def _slab(boxes: wp.array(dtype=float), base: int, k: int, o: wp.vec3, inv: wp.v
 
 @wp.func
 def _edge(ax: float, ay: float, bx: float, by: float) -> float:
-    """ax * by - ay * bx in float32, recomputed in float64 by the caller when any edge is 0 (as Warp)."""
-    return ax * by - ay * bx
+    """ax * by - ay * bx as Warp's ``diff_product`` (native/intersect.h): ``fmaf(ax, by, -cd) + fmaf(-ay, bx, cd)``
+    with cd = ay * bx.  Warp's Python has no fma: a product of two float32 is exact in float64, so each fmaf is
+    one float64 expression rounded to float32 (the second exactly, the first rounded twice, which differs
+    from one rounding only when the float64 result falls on a float32 halfway point)."""
+    cd = ay * bx
+    diff = float(wp.float64(ax) * wp.float64(by) - wp.float64(cd))
+    err = float(wp.float64(cd) - wp.float64(ay) * wp.float64(bx))
+    return diff + err
 
 
 @wp.func
