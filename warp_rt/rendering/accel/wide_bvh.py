@@ -200,7 +200,7 @@ def collapse(tree: BinaryTree) -> WideTree:
 class WideBvh:
     """Device arrays of a wide BVH over one mesh (device.wide_bvh.WideMesh holds the same arrays)."""
 
-    boxes: wp.array  # [24 W] float
+    boxes: wp.array  # [6 W] vec4: lo_x, lo_y, lo_z, hi_x, hi_y, hi_z of the 4 children
     children: wp.array  # [4 W] int
     tri_points: wp.array  # [3 T] vec3: exact vertices in leaf order
     tri_face: wp.array  # [T] int: the mesh's triangle index of each leaf-ordered triangle
@@ -221,7 +221,7 @@ def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", re
     wide = collapse(build_binary(corners.min(1), corners.max(1)))
     ex = exact.reshape(-1, 3, 3)[wide.order].reshape(-1, 3)
     return WideBvh(
-        wp.array(wide.boxes.reshape(-1), dtype=float, device=device),
+        wp.array(wide.boxes.reshape(-1, 4), dtype=wp.vec4, device=device),
         wp.array(wide.children.reshape(-1), dtype=int, device=device),
         wp.array(np.ascontiguousarray(ex), dtype=wp.vec3, device=device),
         wp.array(wide.order.astype(np.int32), dtype=int, device=device),

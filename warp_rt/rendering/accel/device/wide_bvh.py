@@ -29,7 +29,7 @@ _FloatStack = wp.types.vector(length=STACK_SIZE, dtype=wp.float32)
 class WideMesh:
     """The device arrays of accel.wide_bvh.WideBvh."""
 
-    boxes: wp.array(dtype=float)
+    boxes: wp.array(dtype=wp.vec4)
     children: wp.array(dtype=int)
     tri_points: wp.array(dtype=wp.vec3)
     tri_face: wp.array(dtype=int)
@@ -49,17 +49,27 @@ class WideHit:
 
 
 @wp.func
-def _slab(boxes: wp.array(dtype=float), base: int, k: int, o: wp.vec3, inv: wp.vec3, best: float) -> float:
-    """Entry distance of the ray into child k's box (inf: missed or beyond ``best``), as Warp's slab test."""
-    x1 = (boxes[base + k] - o[0]) * inv[0]
-    y1 = (boxes[base + 4 + k] - o[1]) * inv[1]
-    z1 = (boxes[base + 8 + k] - o[2]) * inv[2]
-    x2 = (boxes[base + 12 + k] - o[0]) * inv[0]
-    y2 = (boxes[base + 16 + k] - o[1]) * inv[1]
-    z2 = (boxes[base + 20 + k] - o[2]) * inv[2]
-    t_near = wp.max(wp.max(wp.min(x1, x2), wp.min(y1, y2)), wp.min(z1, z2))
+def _slab4(boxes: wp.array(dtype=wp.vec4), node: int, o: wp.vec3, inv: wp.vec3, best: float) -> wp.vec4:
+    """Entry distances of the ray into the four child boxes of wide node ``node`` (inf: missed, or entered
+    at best or beyond), Warp's slab test (hit when t_far >= max(t_near, 0)) on four lanes at once: the six
+    vec4 loads and the componentwise arithmetic are what clang's vectoriser turns into packed SIMD."""
+    b = node * 6
+    ox = wp.vec4(o[0])
+    oy = wp.vec4(o[1])
+    oz = wp.vec4(o[2])
+    x1 = (boxes[b] - ox) * inv[0]
+    y1 = (boxes[b + 1] - oy) * inv[1]
+    z1 = (boxes[b + 2] - oz) * inv[2]
+    x2 = (boxes[b + 3] - ox) * inv[0]
+    y2 = (boxes[b + 4] - oy) * inv[1]
+    z2 = (boxes[b + 5] - oz) * inv[2]
+    t_near = wp.max(wp.max(wp.max(wp.min(x1, x2), wp.min(y1, y2)), wp.min(z1, z2)), wp.vec4(0.0))
     t_far = wp.min(wp.min(wp.max(x1, x2), wp.max(y1, y2)), wp.max(z1, z2))
-    return wp.where(t_far >= 0.0 and t_far >= t_near and t_near < best, t_near, float(wp.inf))
+    inf = float(wp.inf)
+    return wp.vec4(wp.where(t_far[0] >= t_near[0] and t_near[0] < best, t_near[0], inf),
+                   wp.where(t_far[1] >= t_near[1] and t_near[1] < best, t_near[1], inf),
+                   wp.where(t_far[2] >= t_near[2] and t_near[2] < best, t_near[2], inf),
+                   wp.where(t_far[3] >= t_near[3] and t_near[3] < best, t_near[3], inf))
 
 
 @wp.func
@@ -149,11 +159,11 @@ def make_wide_query(any_hit: bool):
             if dist[sp] >= hit.t:
                 continue
             if ref >= 0:
-                base = ref * 24
-                t0 = _slab(m.boxes, base, 0, o, inv, hit.t)
-                t1 = _slab(m.boxes, base, 1, o, inv, hit.t)
-                t2 = _slab(m.boxes, base, 2, o, inv, hit.t)
-                t3 = _slab(m.boxes, base, 3, o, inv, hit.t)
+                ts = _slab4(m.boxes, ref, o, inv, hit.t)
+                t0 = ts[0]
+                t1 = ts[1]
+                t2 = ts[2]
+                t3 = ts[3]
                 c = ref * 4
                 r0 = m.children[c]
                 r1 = m.children[c + 1]

@@ -1,0 +1,157 @@
+#!/usr/bin/env python
+"""Issue 31 lever 1: the 4-wide BVH (accel.wide_bvh) against ``wp.mesh_query_ray`` on the same padded triangles.
+
+Meshes: the Cornell box flattened to world space (36 triangles, the flat mesh the renderer builds for it),
+and bench_raycast's bumpy sphere at ``--triangles`` sizes.  Rays: the bench_raycast pinhole camera
+(``--side`` squared, coherent) and rays from random points inside the mesh's box in random directions
+(incoherent, as path bounces).  One thread (pin the process with ``taskset -c 0``), the two traversals
+interleaved, medians over ``--repeats``; every ray's face and t are compared.  Prints ns per ray and the
+ratio reference / wide (> 1: the wide BVH is faster).
+
+Usage::
+
+    taskset -c 0 python tools/bench_wide_bvh.py --triangles 20000 300000 --side 256 --repeats 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_raycast import make_mesh, make_rays  # noqa: E402
+
+from warp_rt.rendering.accel.device.wide_bvh import WideMesh, wide_any_hit, wide_closest_hit  # noqa: E402
+from warp_rt.rendering.accel.padded_mesh import make_padded_mesh  # noqa: E402
+from warp_rt.rendering.accel.wide_bvh import build_wide_bvh  # noqa: E402
+
+
+@wp.kernel(enable_backward=False)
+def wide_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t: wp.array(dtype=float),
+                f: wp.array(dtype=int)):
+    i = wp.tid()
+    h = wide_closest_hit(m, o[i], d[i], 1.0e30)
+    t[i] = wp.where(h.result, h.t, -1.0)
+    f[i] = h.face
+
+
+@wp.kernel(enable_backward=False)
+def ref_kernel(mesh: wp.uint64, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t: wp.array(dtype=float),
+               f: wp.array(dtype=int)):
+    i = wp.tid()
+    q = wp.mesh_query_ray(mesh, o[i], d[i], 1.0e30)
+    t[i] = wp.where(q.result, q.t, -1.0)
+    f[i] = wp.where(q.result, q.face, -1)
+
+
+@wp.kernel(enable_backward=False)
+def wide_any_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t: wp.array(dtype=float),
+                    f: wp.array(dtype=int)):
+    i = wp.tid()
+    f[i] = wp.where(wide_any_hit(m, o[i], d[i], 1.0e30).result, 1, 0)
+
+
+@wp.kernel(enable_backward=False)
+def ref_any_kernel(mesh: wp.uint64, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t: wp.array(dtype=float),
+                   f: wp.array(dtype=int)):
+    i = wp.tid()
+    f[i] = wp.where(wp.mesh_query_ray_anyhit(mesh, o[i], d[i], 1.0e30), 1, 0)
+
+
+def wide_struct(points, tris) -> tuple[WideMesh, object, float]:
+    t0 = time.perf_counter()
+    wb = build_wide_bvh(points, tris)
+    build = time.perf_counter() - t0
+    m = WideMesh()
+    m.boxes, m.children, m.tri_points, m.tri_face = wb.boxes, wb.children, wb.tri_points, wb.tri_face
+    return m, wb, build
+
+
+def cornell_world() -> tuple[np.ndarray, np.ndarray]:
+    import warp_rt
+
+    scene = warp_rt.load_stage(str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
+    pts, tris, base = [], [], 0
+    for p, m in zip(scene.instances.prototype, scene.instances.object_to_world):
+        proto = scene.prototypes[int(p)]
+        m = np.asarray(m, np.float64).reshape(4, 4)
+        pts.append(np.asarray(proto.points, np.float64) @ m[:3, :3].T + m[:3, 3])
+        tris.append(np.asarray(proto.triangles, np.int64) + base)
+        base += len(proto.points)
+    return np.concatenate(pts).astype(np.float32), np.concatenate(tris).astype(np.int32)
+
+
+def inside_rays(points: np.ndarray, n: int, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = points.min(0), points.max(0)
+    rng = np.random.default_rng(seed)
+    o = (lo + (hi - lo) * rng.uniform(0.2, 0.8, (n, 3))).astype(np.float32)
+    d = rng.normal(size=(n, 3)).astype(np.float32)
+    return o, (d / np.linalg.norm(d, axis=1, keepdims=True)).astype(np.float32)
+
+
+def compare(name: str, points, tris, o, d, repeats: int) -> None:
+    pm = make_padded_mesh(points, tris, "cpu")
+    m, wb, build = wide_struct(points, tris)
+    n = len(o)
+    oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)
+    outs = {k: (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int)) for k in ("ref", "wide", "ref_any", "wide_any")}
+    runs = {"ref": (ref_kernel, pm.mesh.id), "wide": (wide_kernel, m),
+            "ref_any": (ref_any_kernel, pm.mesh.id), "wide_any": (wide_any_kernel, m)}
+    times = {k: [] for k in runs}
+    for k, (kern, arg) in runs.items():  # compile and warm
+        wp.launch(kern, dim=n, inputs=[arg, oa, da, *outs[k]])
+    for _ in range(repeats):
+        for k, (kern, arg) in runs.items():
+            wp.synchronize()
+            t0 = time.perf_counter()
+            wp.launch(kern, dim=n, inputs=[arg, oa, da, *outs[k]])
+            wp.synchronize()
+            times[k].append(time.perf_counter() - t0)
+    med = {k: statistics.median(v) / n * 1e9 for k, v in times.items()}
+    tr, fr = (a.numpy() for a in outs["ref"])
+    tw, fw = (a.numpy() for a in outs["wide"])
+    hit = tr >= 0
+    rel = np.abs(tw[hit] - tr[hit]) / np.maximum(np.abs(tr[hit]), 1e-30)
+    same_any = (outs["ref_any"][1].numpy() == outs["wide_any"][1].numpy()).mean()
+    print(f"{name}: {len(tris)} triangles, {wb.nodes} wide nodes, {wb.depth} levels, build {build:.2f} s; {n} rays, "
+          f"{hit.mean():.1%} hit")
+    print(f"  closest: mesh_query_ray {med['ref']:.1f} ns/ray, wide {med['wide']:.1f} ns/ray, "
+          f"ratio {med['ref'] / med['wide']:.3f}x; faces differ on {(fr != fw).sum()} rays, "
+          f"hit/miss differ on {((tr >= 0) != (tw >= 0)).sum()}, max rel t {rel.max() if len(rel) else 0:.2e}")
+    print(f"  any hit: mesh_query_ray_anyhit {med['ref_any']:.1f} ns/ray, wide {med['wide_any']:.1f} ns/ray, "
+          f"ratio {med['ref_any'] / med['wide_any']:.3f}x; answers agree on {same_any:.4%}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--triangles", type=int, nargs="*", default=[20000, 300000])
+    ap.add_argument("--side", type=int, default=256)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--no-cornell", action="store_true")
+    args = ap.parse_args(argv)
+    wp.config.quiet = True
+    wp.init()
+    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}; affinity "
+          f"{sorted(os.sched_getaffinity(0))}; warp {wp.__version__}")
+    n = args.side * args.side
+    if not args.no_cornell:
+        p, t = cornell_world()
+        compare("cornell box (flat, world space), rays from inside", p, t, *inside_rays(p, n), args.repeats)
+    for tri in args.triangles:
+        p, t = make_mesh(tri)
+        compare(f"bumpy sphere {tri}, camera rays {args.side}^2", p, t, *make_rays(args.side, args.side), args.repeats)
+        compare(f"bumpy sphere {tri}, rays from inside", p, t, *inside_rays(p, n), args.repeats)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
