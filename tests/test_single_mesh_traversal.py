@@ -20,8 +20,9 @@ def _bumpy_grid(n: int = 24) -> tuple[np.ndarray, np.ndarray]:
     return pts, np.concatenate([np.stack([a, b, c], -1), np.stack([b, d, c], -1)]).astype(np.int32)
 
 
-def _cast(handle, o, d, single: int):
+def _cast(handle, o, d, single: int, wide: int = 0):
     n = len(o)
+    handle.data.geom.wide_on = wide
     oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)
     t, prim, nrm = wp.zeros(n, dtype=float), wp.zeros(n, dtype=int), wp.zeros(n, dtype=wp.vec3)
     handle.data.geom.single_mesh = single
@@ -48,6 +49,14 @@ def test_single_mesh_fast_path_equals_two_level_traversal():
     np.testing.assert_array_equal(fast[0][hits], slow[0][hits])
     np.testing.assert_array_equal(fast[1][hits], slow[1][hits])
     np.testing.assert_array_equal(fast[2][hits], slow[2][hits])
+    # the fast path through the wide BVH (accel.wide_bvh): same t and triangle; the normal's cross product
+    # is another code site, fused differently by clang (1 ulp)
+    assert handle.data.geom.wide.tri_face.shape[0] == len(tris)  # the upload built it (accel.wide_bvh.wide_allowed)
+    wide = _cast(handle, o, d, 1, 1)
+    np.testing.assert_array_equal(np.isfinite(wide[0]), hits)
+    np.testing.assert_array_equal(wide[0][hits], slow[0][hits])
+    np.testing.assert_array_equal(wide[1][hits], slow[1][hits])
+    np.testing.assert_allclose(wide[2][hits], slow[2][hits], rtol=0, atol=3e-7)
 
 
 def test_single_mesh_only_for_one_mesh_object_without_cutouts():

@@ -72,6 +72,8 @@ class FlatMesh:
 
     padded: object  # upload.padded_mesh.PaddedMesh
     faces: np.ndarray  # [T, 2] int32: (object row, triangle of its prototype) per world triangle
+    points: np.ndarray | None = None  # [V, 3] float32 world vertices (the wide BVH is built from them)
+    tris: np.ndarray | None = None  # [T, 3] int32
 
 
 def flat_mesh_allowed(n_shape: int, obj_protos: np.ndarray, proto_tris: np.ndarray, motion,
@@ -112,8 +114,9 @@ def flat_world_mesh(scene: Scene, obj_protos: np.ndarray, o2w: np.ndarray, devic
         faces.append(np.stack([np.full(nt, row, np.int32), np.arange(nt, dtype=np.int32)], -1))
         base += len(v)
     points = np.concatenate(pts).astype(np.float32)
-    padded = make_padded_mesh(points, np.concatenate(tris).astype(np.int32), device, reach)
-    return FlatMesh(padded, np.concatenate(faces))
+    all_tris = np.concatenate(tris).astype(np.int32)
+    padded = make_padded_mesh(points, all_tris, device, reach)
+    return FlatMesh(padded, np.concatenate(faces), points, all_tris)
 
 
 def cut_out_materials(scene: Scene) -> np.ndarray:
@@ -298,6 +301,28 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list) -> Ge
     else:
         data.geom.flat_mesh = wp.uint64(0)
         data.geom.flat_faces = device_array(np.zeros((1, 2), np.int32), wp.vec2i, device, keep)
-    return Geometry(meshes, bvh, inst_rows, n_shape, int(memory),
-                    single_mesh_object(kinds, protos, mesh_ids, cutouts),
-                    flat)
+    single = single_mesh_object(kinds, protos, mesh_ids, cutouts)
+    memory += attach_wide_bvh(data, scene, device, keep, single, protos, reach, flat, scene_size)
+    return Geometry(meshes, bvh, inst_rows, n_shape, int(memory), single, flat)
+
+
+def attach_wide_bvh(data: SceneData, scene: Scene, device: str, keep: list, single: int, protos: np.ndarray,
+                    reach: np.ndarray, flat: "FlatMesh | None", scene_size: float) -> int:
+    """Build the wide BVH of the fast path's mesh (the single mesh, else the flat mesh) when
+    accel.wide_bvh.wide_allowed says so and set ``geom.wide_on``; returns its device bytes."""
+    from .wide_bvh import build_wide_bvh, wide_allowed, wide_struct
+
+    data.geom.wide_on = 0
+    src = None
+    if single:
+        proto = scene.prototypes[int(protos[0])]
+        src = (proto.points, proto.triangles, float(reach[int(protos[0])]))
+    elif flat is not None:
+        src = (flat.points, flat.tris, scene_size)  # flat_world_mesh's reach
+    if src is None or not wide_allowed(device, len(src[1])):
+        return 0
+    wide = build_wide_bvh(src[0], src[1], device, src[2])
+    keep.append(wide)
+    data.geom.wide = wide_struct(wide)
+    data.geom.wide_on = 1
+    return sum(a.capacity for a in (wide.boxes, wide.children, wide.tri_points, wide.tri_face))

@@ -32,6 +32,12 @@ LEAF_SIZE = 4
 SAH_BINS = 16
 #: Tree levels split by SAH; deeper ones split at the object median (bounds the depth, see the module docstring).
 SAH_MAX_DEPTH = 40
+#: Whether the upload builds a wide BVH for the single-mesh and flat-mesh fast paths (device.query); False:
+#: ``wp.mesh_query_ray`` as before, images bit for bit.  See wide_allowed for which scenes get one.
+WIDE_BVH = True
+#: Largest mesh given a wide BVH: the numpy build costs ~1 s per 100k triangles on this project's 2-core
+#: machine (tools/bench_wide_bvh.py) against a fraction of that for Warp's native build.
+WIDE_MAX_TRIANGLES = 400_000
 #: Children per wide node.
 WIDTH = 4
 #: Entries of the traversal's stack (device.wide_bvh); the builder checks that the tree fits it.
@@ -69,20 +75,25 @@ def build_binary(lo: np.ndarray, hi: np.ndarray, leaf_size: int = LEAF_SIZE, bin
     n_tri = len(lo)
     cen = 0.5 * (lo.astype(np.float64) + hi.astype(np.float64))
     order = np.arange(n_tri, dtype=np.int64)
-    starts, counts, lefts, rights, los, his = [0], [n_tri], [-1], [-1], [None], [None]
+    cap = max(2 * n_tri, 1)
+    starts = np.zeros(cap, np.int64)
+    counts = np.zeros(cap, np.int64)
+    lefts = np.full(cap, -1, np.int64)
+    rights = np.full(cap, -1, np.int64)
+    los = np.zeros((cap, 3), np.float32)
+    his = np.zeros((cap, 3), np.float32)
+    counts[0] = n_tri
+    n_nodes = 1
     level = np.array([0], np.int64)  # nodes of the current level
     depth = 0
     while len(level):
-        s0 = np.array([starts[i] for i in level], np.int64)
-        c0 = np.array([counts[i] for i in level], np.int64)
+        s0, c0 = starts[level], counts[level]
         offs = np.concatenate([[0], np.cumsum(c0)[:-1]])
         seg = np.repeat(np.arange(len(level)), c0)
         idx = np.arange(int(c0.sum())) - np.repeat(offs - s0, c0)
         el = order[idx]
-        blo = np.minimum.reduceat(lo[el], offs)
-        bhi = np.maximum.reduceat(hi[el], offs)
-        for k, node in enumerate(level):
-            los[node], his[node] = blo[k], bhi[k]
+        los[level] = np.minimum.reduceat(lo[el], offs)
+        his[level] = np.maximum.reduceat(hi[el], offs)
         split = c0 > leaf_size
         if not split.any():
             break
@@ -123,25 +134,18 @@ def build_binary(lo: np.ndarray, hi: np.ndarray, leaf_size: int = LEAF_SIZE, bin
             best = np.argmin(cost, axis=1)
             ok = sah & np.isfinite(cost[np.arange(len(level)), best])
             n_left = np.where(ok, lc[np.arange(len(level)), best], n_left)
-        nxt = []
-        for k, node in enumerate(level):
-            if not split[k]:
-                continue
-            nl = int(n_left[k])
-            for st, ct in ((s0[k], nl), (s0[k] + nl, c0[k] - nl)):
-                starts.append(int(st))
-                counts.append(int(ct))
-                lefts.append(-1)
-                rights.append(-1)
-                los.append(None)
-                his.append(None)
-                nxt.append(len(starts) - 1)
-            lefts[node], rights[node] = nxt[-2], nxt[-1]
-        level = np.array(nxt, np.int64)
+        parents = level[split]
+        kids = n_nodes + np.arange(2 * len(parents))
+        lefts[parents], rights[parents] = kids[0::2], kids[1::2]
+        nl = n_left[split]
+        starts[kids[0::2]], counts[kids[0::2]] = s0[split], nl
+        starts[kids[1::2]], counts[kids[1::2]] = s0[split] + nl, c0[split] - nl
+        n_nodes += len(kids)
+        level = kids
         depth += 1
-    return BinaryTree(np.array(los, np.float32).reshape(-1, 3), np.array(his, np.float32).reshape(-1, 3),
-                      np.array(lefts, np.int64), np.array(rights, np.int64), np.array(starts, np.int64),
-                      np.array(counts, np.int64), order, depth + 1)
+    n = n_nodes
+    return BinaryTree(los[:n].copy(), his[:n].copy(), lefts[:n].copy(), rights[:n].copy(), starts[:n].copy(),
+                      counts[:n].copy(), order, depth + 1)
 
 
 @dataclass(eq=False)
@@ -157,43 +161,47 @@ class WideTree:
 
 def collapse(tree: BinaryTree) -> WideTree:
     """The binary tree collapsed into 4-wide nodes (largest-area child opened first)."""
-    area = _half_area(tree.lo.astype(np.float64), tree.hi.astype(np.float64))
+    area = _half_area(tree.lo.astype(np.float64), tree.hi.astype(np.float64)).tolist()
+    left, right, start, count = tree.left.tolist(), tree.right.tolist(), tree.start.tolist(), tree.count.tolist()
     wide_of = {}
-    boxes, children = [], []
+    slots = []  # per wide node: its (up to 4) binary children
     depth = 0
     stack = [(0, 1)]
     while stack:
         node, level = stack.pop()
         depth = max(depth, level)
-        kids = [node] if tree.left[node] < 0 else [int(tree.left[node]), int(tree.right[node])]
+        kids = [node] if left[node] < 0 else [left[node], right[node]]
         while len(kids) < WIDTH:
-            inner = [k for k in kids if tree.left[k] >= 0]
+            inner = [k for k in kids if left[k] >= 0]
             if not inner:
                 break
             k = max(inner, key=lambda i: area[i])
             j = kids.index(k)
-            kids[j:j + 1] = [int(tree.left[k]), int(tree.right[k])]
-        wide_of[node] = len(boxes)
-        box = np.empty((6, WIDTH), np.float32)
-        box[:] = np.float32(np.inf)  # an empty slot: lo = hi = +inf, missed by every ray (no NaN: 1/d is finite)
-        refs = [EMPTY] * WIDTH
-        for j, k in enumerate(kids):
-            box[:3, j] = tree.lo[k]
-            box[3:, j] = tree.hi[k]
-            if tree.left[k] < 0:
-                assert tree.count[k] <= MAX_LEAF_COUNT
-                refs[j] = -(2 + int(tree.start[k]) * 8 + int(tree.count[k]))
-            else:
-                refs[j] = k  # binary id for now, wide id below
-                stack.append((k, level + 1))
-        boxes.append(box.reshape(-1))
-        children.append(refs)
-    ch = np.array(children, np.int64)
-    inner = ch >= 0
-    ch[inner] = np.array([wide_of[int(k)] for k in ch[inner]], np.int64)
+            kids[j:j + 1] = [left[k], right[k]]
+        wide_of[node] = len(slots)
+        slots.append(kids)
+        stack += [(k, level + 1) for k in kids if left[k] >= 0]
+    w = len(slots)
+    kid = np.full((w, WIDTH), -1, np.int64)
+    for i, kids in enumerate(slots):
+        kid[i, :len(kids)] = kids
+    used = kid >= 0
+    boxes = np.full((w, 6, WIDTH), np.inf, np.float32)  # an empty slot: lo = hi = +inf, missed by every ray
+    ki = np.where(used, kid, 0)
+    boxes[:, :3] = np.where(used[:, None], tree.lo[ki].transpose(0, 2, 1), np.float32(np.inf))
+    boxes[:, 3:] = np.where(used[:, None], tree.hi[ki].transpose(0, 2, 1), np.float32(np.inf))
+    is_leaf = used & (tree.left[ki] < 0)
+    if (tree.count[ki][is_leaf] > MAX_LEAF_COUNT).any():
+        raise ValueError("wide BVH leaf over MAX_LEAF_COUNT triangles")
+    ch = np.full((w, WIDTH), EMPTY, np.int64)
+    ch[is_leaf] = -(2 + tree.start[ki][is_leaf] * 8 + tree.count[ki][is_leaf])
+    inner = used & ~is_leaf
+    ch[inner] = np.array([wide_of[int(k)] for k in kid[inner]], np.int64)
+    boxes = boxes.reshape(w, -1)
+
     if (WIDTH - 1) * depth + 1 > STACK_SIZE:
         raise ValueError(f"wide BVH of {depth} levels exceeds the traversal stack ({STACK_SIZE} entries)")
-    return WideTree(np.array(boxes, np.float32), ch.astype(np.int32), tree.order, depth, bool(tree.left[0] < 0))
+    return WideTree(boxes, ch.astype(np.int32), tree.order, depth, bool(tree.left[0] < 0))
 
 
 @dataclass(eq=False)
@@ -206,6 +214,22 @@ class WideBvh:
     tri_face: wp.array  # [T] int: the mesh's triangle index of each leaf-ordered triangle
     depth: int
     nodes: int
+
+
+def wide_allowed(device: str, triangles: int) -> bool:
+    """Whether a mesh of ``triangles`` on ``device`` is traced through a wide BVH: on the CPU only (its
+    stack of STACK_SIZE entries per thread suits a CPU core, not a GPU thread; ``wp.mesh_query_ray``
+    stays there), up to WIDE_MAX_TRIANGLES, while WIDE_BVH is on."""
+    return WIDE_BVH and 0 < triangles <= WIDE_MAX_TRIANGLES and wp.get_device(device).is_cpu
+
+
+def wide_struct(wide: WideBvh):
+    """The device struct (device.types.WideMesh) of a built wide BVH."""
+    from ..device.types import WideMesh
+
+    m = WideMesh()
+    m.boxes, m.children, m.tri_points, m.tri_face = wide.boxes, wide.children, wide.tri_points, wide.tri_face
+    return m
 
 
 def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", reach: float = 0.0) -> WideBvh:

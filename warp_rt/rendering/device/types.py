@@ -191,6 +191,16 @@ class MotionData:
 
 
 @wp.struct
+class WideMesh:
+    """A 4-wide BVH over one mesh's triangles (accel.wide_bvh builds it, accel.device.wide_bvh traverses it)."""
+
+    boxes: wp.array(dtype=wp.vec4)  # [6 W] per wide node lo_x, lo_y, lo_z, hi_x, hi_y, hi_z of its 4 children
+    children: wp.array(dtype=int)  # [4 W] >= 0 wide node, < -1 leaf -(2 + 8 start + count), -1 empty
+    tri_points: wp.array(dtype=wp.vec3)  # [3 T] exact vertices in leaf order
+    tri_face: wp.array(dtype=int)  # [T] the mesh's triangle index of each leaf-ordered triangle
+
+
+@wp.struct
 class GeometryTables:
     """SceneData.geom: objects (the top level) and prototype meshes: traversal and hit resolution (upload.geometry)."""
 
@@ -213,6 +223,8 @@ class GeometryTables:
     single_mesh: int  # 1 when the scene is one mesh object without cut-outs: traversal skips the top level
     flat_mesh: wp.uint64  # every mesh object's triangles in world space, one BVH (upload.geometry.flat_world_mesh); 0: none
     flat_faces: wp.array(dtype=wp.vec2i)  # [T_flat] (object row, prototype triangle) of each flat_mesh triangle
+    wide_on: int  # 1: the single_mesh / flat_mesh fast path traces ``wide`` instead (accel.wide_bvh.wide_allowed)
+    wide: WideMesh  # that mesh's triangles in a 4-wide BVH, same faces, same padded boxes
 
 
 @wp.struct

@@ -12,7 +12,9 @@ What the scene calls for is composed here, under ``wp.static``, and nowhere else
 
 - **Fast paths** of a static scene (runtime flags the upload sets: ``geom.single_mesh``, one mesh object
   and no top level; ``geom.flat_mesh``, static meshes flattened into one world-space BVH) in front of the
-  top-level ``wp.Bvh`` over object bounds.
+  top-level ``wp.Bvh`` over object bounds.  Either fast path traces a 4-wide BVH of the same triangles
+  instead of ``wp.mesh_query_ray`` when the upload built one (``geom.wide_on``: accel.wide_bvh.wide_allowed;
+  the same hits, tests/test_wide_bvh.py).
 - **Motion** (``timed``: ``Features.timed``): every object where it is at ``time`` (its motion keys; a deforming
   mesh's points blended at ``time``: device.motion), the top-level boxes sweeping the motion, hits
   resolved where the object is then.  Without it, ``time`` is ignored and the code is the static scene's
@@ -35,6 +37,7 @@ from typing import Any, NamedTuple
 import warp as wp
 
 from ...motion.device import deform_hit, object_world_to_object, resolve_moving_surface
+from .wide_bvh import fast_any, fast_closest
 from .traverse import flat_normal_to_object, object_closest_hit, object_occludes, resolve_surface
 from ...device.types import OBJ_MESH, Hit, SceneData, Surface
 
@@ -156,8 +159,8 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
                 hit.obj = -1
                 hit.face = -1
                 m = scene.geom.obj_world_to_object[0]
-                q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[0]], wp.transform_point(m, o),
-                                      wp.transform_vector(m, d), t_max)
+                q = fast_closest(scene.geom.wide_on, scene.geom.wide, scene.geom.proto_mesh[scene.geom.obj_proto[0]],
+                                 wp.transform_point(m, o), wp.transform_vector(m, d), t_max)
                 if q.result and q.t < t_max:
                     hit.t = q.t
                     hit.obj = 0
@@ -171,7 +174,7 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
                 hit.t = t_max
                 hit.obj = -1
                 hit.face = -1
-                q = wp.mesh_query_ray(scene.geom.flat_mesh, o, d, t_max)
+                q = fast_closest(scene.geom.wide_on, scene.geom.wide, scene.geom.flat_mesh, o, d, t_max)
                 if q.result and q.t < t_max:
                     of = scene.geom.flat_faces[q.face]
                     hit.t = q.t
@@ -195,10 +198,10 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
             if row < 0:  # the fast paths hold every object: none may be skipped
                 if scene.geom.single_mesh != 0:
                     m = scene.geom.obj_world_to_object[0]
-                    return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[0]],
-                                                    wp.transform_point(m, o), wp.transform_vector(m, d), t_max)
+                    return fast_any(scene.geom.wide_on, scene.geom.wide, scene.geom.proto_mesh[scene.geom.obj_proto[0]],
+                                    wp.transform_point(m, o), wp.transform_vector(m, d), t_max)
                 if scene.geom.flat_mesh != wp.uint64(0):
-                    return wp.mesh_query_ray_anyhit(scene.geom.flat_mesh, o, d, t_max)
+                    return fast_any(scene.geom.wide_on, scene.geom.wide, scene.geom.flat_mesh, o, d, t_max)
         return any_loop(scene, o, d, t_max, time, row).obj >= 0
 
     @wp.func

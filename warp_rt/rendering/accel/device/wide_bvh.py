@@ -19,20 +19,11 @@ import functools
 import warp as wp
 
 from ..wide_bvh import STACK_SIZE
+from ...device.types import WideMesh
 
 _STACK_SIZE = wp.constant(STACK_SIZE)
 _IntStack = wp.types.vector(length=STACK_SIZE, dtype=wp.int32)
 _FloatStack = wp.types.vector(length=STACK_SIZE, dtype=wp.float32)
-
-
-@wp.struct
-class WideMesh:
-    """The device arrays of accel.wide_bvh.WideBvh."""
-
-    boxes: wp.array(dtype=wp.vec4)
-    children: wp.array(dtype=int)
-    tri_points: wp.array(dtype=wp.vec3)
-    tri_face: wp.array(dtype=int)
 
 
 @wp.struct
@@ -169,42 +160,43 @@ def make_wide_query(any_hit: bool):
                 r1 = m.children[c + 1]
                 r2 = m.children[c + 2]
                 r3 = m.children[c + 3]
-                # sort (t, r) ascending: exchanges (0,1) (2,3) (0,2) (1,3) (1,2)
-                if t1 < t0:
-                    tt = t0
-                    t0 = t1
-                    t1 = tt
-                    rr = r0
-                    r0 = r1
-                    r1 = rr
-                if t3 < t2:
-                    tt = t2
-                    t2 = t3
-                    t3 = tt
-                    rr = r2
-                    r2 = r3
-                    r3 = rr
-                if t2 < t0:
-                    tt = t0
-                    t0 = t2
-                    t2 = tt
-                    rr = r0
-                    r0 = r2
-                    r2 = rr
-                if t3 < t1:
-                    tt = t1
-                    t1 = t3
-                    t3 = tt
-                    rr = r1
-                    r1 = r3
-                    r3 = rr
-                if t2 < t1:
-                    tt = t1
-                    t1 = t2
-                    t2 = tt
-                    rr = r1
-                    r1 = r2
-                    r2 = rr
+                if wp.static(not any_hit):  # closest hit: nearest child on top; any hit takes them as they come
+                    # sort (t, r) ascending: exchanges (0,1) (2,3) (0,2) (1,3) (1,2)
+                    if t1 < t0:
+                        tt = t0
+                        t0 = t1
+                        t1 = tt
+                        rr = r0
+                        r0 = r1
+                        r1 = rr
+                    if t3 < t2:
+                        tt = t2
+                        t2 = t3
+                        t3 = tt
+                        rr = r2
+                        r2 = r3
+                        r3 = rr
+                    if t2 < t0:
+                        tt = t0
+                        t0 = t2
+                        t2 = tt
+                        rr = r0
+                        r0 = r2
+                        r2 = rr
+                    if t3 < t1:
+                        tt = t1
+                        t1 = t3
+                        t3 = tt
+                        rr = r1
+                        r1 = r3
+                        r3 = rr
+                    if t2 < t1:
+                        tt = t1
+                        t1 = t2
+                        t2 = tt
+                        rr = r1
+                        r1 = r2
+                        r2 = rr
                 if t3 < hit.t:  # empty slots have infinite boxes' misses (inf): never pushed
                     refs[sp] = r3
                     dist[sp] = t3
@@ -247,3 +239,27 @@ def make_wide_query(any_hit: bool):
 
 wide_closest_hit = make_wide_query(False)
 wide_any_hit = make_wide_query(True)
+
+
+@wp.func
+def fast_closest(wide_on: int, wide: WideMesh, mesh: wp.uint64, o: wp.vec3, d: wp.vec3, t_max: float) -> WideHit:
+    """Closest hit in one mesh through its wide BVH (``wide_on``) or ``wp.mesh_query_ray`` (the same fields)."""
+    if wide_on != 0:
+        return wide_closest_hit(wide, o, d, t_max)
+    q = wp.mesh_query_ray(mesh, o, d, t_max)
+    h = WideHit()
+    h.result = q.result
+    h.t = q.t
+    h.u = q.u
+    h.v = q.v
+    h.face = q.face
+    h.normal = q.normal
+    return h
+
+
+@wp.func
+def fast_any(wide_on: int, wide: WideMesh, mesh: wp.uint64, o: wp.vec3, d: wp.vec3, t_max: float) -> bool:
+    """Any hit in one mesh through its wide BVH (``wide_on``) or ``wp.mesh_query_ray_anyhit``."""
+    if wide_on != 0:
+        return wide_any_hit(wide, o, d, t_max).result
+    return wp.mesh_query_ray_anyhit(mesh, o, d, t_max)
