@@ -9,7 +9,10 @@ tree, unlike a fixed stack that overflows).
 
 The triangle test is Warp's own watertight test (``intersect_ray_tri_woop``, native/intersect.h,
 Woop, Benthin and Wald 2013) written out operation for operation, its FMA-compensated a*b - c*d
-emulated in float64 (``_edge``); tests/test_wide_bvh.py compares hit for hit with ``wp.mesh_query_ray``.
+emulated in float64 (``_edge``): t is Warp's to the bit.  Where several triangles are met at the same t
+(a ray through a shared edge or vertex, coincident surfaces) the lowest triangle index wins, whatever
+order the tree visits them in; Warp's binary traversal keeps the first it tests, so there the two may
+name different triangles of the tie (tests/stability/test_wide_bvh.py compares hit for hit).
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ class WideHit:
 @wp.func
 def _slab4(boxes: wp.array(dtype=wp.vec4), node: int, o: wp.vec3, inv: wp.vec3, best: float) -> wp.vec4:
     """Entry distances of the ray into the four child boxes of wide node ``node`` (inf: missed, or entered
-    at best or beyond), Warp's slab test (hit when t_far >= max(t_near, 0)) on four lanes at once: the six
+    beyond best; a box entered at best itself may hold a tie), Warp's slab test (hit when t_far >= max(t_near, 0)) on four lanes at once: the six
     vec4 loads and the componentwise arithmetic are what clang's vectoriser turns into packed SIMD."""
     b = node * 6
     ox = wp.vec4(o[0])
@@ -57,10 +60,10 @@ def _slab4(boxes: wp.array(dtype=wp.vec4), node: int, o: wp.vec3, inv: wp.vec3, 
     t_near = wp.max(wp.max(wp.max(wp.min(x1, x2), wp.min(y1, y2)), wp.min(z1, z2)), wp.vec4(0.0))
     t_far = wp.min(wp.min(wp.max(x1, x2), wp.max(y1, y2)), wp.max(z1, z2))
     inf = float(wp.inf)
-    return wp.vec4(wp.where(t_far[0] >= t_near[0] and t_near[0] < best, t_near[0], inf),
-                   wp.where(t_far[1] >= t_near[1] and t_near[1] < best, t_near[1], inf),
-                   wp.where(t_far[2] >= t_near[2] and t_near[2] < best, t_near[2], inf),
-                   wp.where(t_far[3] >= t_near[3] and t_near[3] < best, t_near[3], inf))
+    return wp.vec4(wp.where(t_far[0] >= t_near[0] and t_near[0] <= best, t_near[0], inf),
+                   wp.where(t_far[1] >= t_near[1] and t_near[1] <= best, t_near[1], inf),
+                   wp.where(t_far[2] >= t_near[2] and t_near[2] <= best, t_near[2], inf),
+                   wp.where(t_far[3] >= t_near[3] and t_near[3] <= best, t_near[3], inf))
 
 
 @wp.func
@@ -147,7 +150,7 @@ def make_wide_query(any_hit: bool):
         while sp > 0:
             sp -= 1
             ref = refs[sp]
-            if dist[sp] >= hit.t:
+            if dist[sp] > hit.t:  # entered beyond the closest hit (at it: a tie may be inside)
                 continue
             if ref >= 0:
                 ts = _slab4(m.boxes, ref, o, inv, hit.t)
@@ -197,19 +200,19 @@ def make_wide_query(any_hit: bool):
                         rr = r1
                         r1 = r2
                         r2 = rr
-                if t3 < hit.t:  # empty slots have infinite boxes' misses (inf): never pushed
+                if t3 <= hit.t and t3 < float(wp.inf):  # misses and empty slots (inf) are never pushed
                     refs[sp] = r3
                     dist[sp] = t3
                     sp += 1
-                if t2 < hit.t:
+                if t2 <= hit.t and t2 < float(wp.inf):
                     refs[sp] = r2
                     dist[sp] = t2
                     sp += 1
-                if t1 < hit.t:
+                if t1 <= hit.t and t1 < float(wp.inf):
                     refs[sp] = r1
                     dist[sp] = t1
                     sp += 1
-                if t0 < hit.t:
+                if t0 <= hit.t and t0 < float(wp.inf):
                     refs[sp] = r0
                     dist[sp] = t0
                     sp += 1
@@ -219,7 +222,10 @@ def make_wide_query(any_hit: bool):
                 for j in range(start, start + (code & 7)):
                     r = tri_woop(o, kx, ky, kz, shear, m.tri_points[3 * j], m.tri_points[3 * j + 1],
                                  m.tri_points[3 * j + 2])
-                    if r[0] >= 0.0 and r[0] < hit.t:
+                    # a tie (an edge or vertex shared by triangles met at the same t) goes to the lowest
+                    # triangle index, whatever the order the tree visits them in
+                    if r[0] >= 0.0 and (r[0] < hit.t or (r[0] == hit.t and best_j >= 0
+                                                          and m.tri_face[j] < m.tri_face[best_j])):
                         hit.t = r[0]
                         hit.u = r[1]
                         hit.v = r[2]

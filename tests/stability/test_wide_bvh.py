@@ -1,0 +1,194 @@
+"""The 4-wide BVH (warp_rt.rendering.accel.wide_bvh) answers hit for hit as ``wp.mesh_query_ray``.
+
+The same triangles, the same padded boxes, the same watertight triangle test: on every hard case
+(rays aimed at the vertices and edges of closed meshes from inside and from 3, 1e3 and 1e5 sizes
+away, at the origin and 1e5 from it; a deliberately deep tree; grazing rays in a mesh's plane;
+triangle soups at tiny and huge scales) the closest triangle is the same and t is the same bits,
+through the renderer's ray cast (scene entry, then the single-mesh fast path with ``geom.wide_on``
+1 or 0).  Shadow rays (any hit) agree too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warp_rt.rendering.accel import wide_bvh
+from warp_rt.rendering.accel.device.cast import cast_kernel
+from warp_rt.rendering.accel.device.wide_bvh import wide_any_hit, wide_closest_hit
+from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
+from warp_rt.rendering.device.types import WideMesh
+from warp_rt.rendering.raycast_api import build_mesh
+
+from test_deep_bvh import brute_force, deep_mesh
+from .test_watertight import CLOSED_MESHES, aimed_rays
+
+
+def _cast(handle, o, d, wide: int):
+    n = len(o)
+    handle.data.geom.wide_on = wide
+    t, prim, nrm = wp.zeros(n, dtype=float), wp.zeros(n, dtype=int), wp.zeros(n, dtype=wp.vec3)
+    wp.launch(cast_kernel, dim=n, inputs=[handle.data_array(), 0, wp.array(o, dtype=wp.vec3),
+                                          wp.array(d, dtype=wp.vec3), t, prim, nrm])
+    return t.numpy(), prim.numpy(), nrm.numpy()
+
+
+def assert_same_hits(points, tris, o, d, shared: bool | None = True) -> np.ndarray:
+    """Cast through the wide BVH and through wp.mesh_query_ray: same hits, same triangles, same t.
+    Returns t."""
+    handle = build_mesh(points, tris, "cpu")
+    assert handle.data.geom.single_mesh == 1
+    assert handle.data.geom.wide.tri_face.shape[0] == len(tris), "the upload must build the wide BVH"
+    o = np.ascontiguousarray(o, np.float32)
+    d = np.ascontiguousarray(d, np.float32)
+    ref = _cast(handle, o, d, 0)
+    wide = _cast(handle, o, d, 1)
+    hit = np.isfinite(ref[0])
+    np.testing.assert_array_equal(np.isfinite(wide[0]), hit)
+    np.testing.assert_array_equal(wide[0][hit], ref[0][hit])  # bit for bit (the issue asks for 1e-6 relative)
+    same = hit & (wide[1] == ref[1])
+    assert_ties(points, tris, ref[1][hit & ~same], wide[1][hit & ~same], shared)
+    np.testing.assert_allclose(wide[2][same], ref[2][same], rtol=0, atol=3e-7)  # unit normals: a cross product's ulp
+    return ref[0]
+
+
+def assert_ties(points, tris, a: np.ndarray, b: np.ndarray, shared: bool | None = True) -> None:
+    """Another triangle than wp.mesh_query_ray's only in a tie: met at the same t (checked by the caller;
+    the wide BVH then names the lowest index) and, with ``shared``, sharing a vertex position with the
+    reference's (the ray went through their shared edge or vertex; False: soups, whose triangles cross
+    and, 1e6 from the origin, round onto each other).  Triangle soups at 1e-18 meet unrelated
+    triangles at the same t too (``shared`` None: t alone is checked): their edge functions'
+    products (~1e-36) are subnormal, t comes out coarsely rounded, and Warp's fmaf and the float64
+    emulation of it (device.wide_bvh._edge) part ways on which of those triangles count as hit."""
+    if shared is None:
+        return
+    assert (b < a).all()
+    if not shared:
+        return
+    p = np.asarray(points, np.float32)[np.asarray(tris)]
+    shared = (p[a][:, :, None, :] == p[b][:, None, :, :]).all(-1).any((1, 2))
+    assert shared.all(), f"{(~shared).sum()} rays hit another triangle that shares no vertex"
+
+
+@wp.kernel(enable_backward=False)
+def _direct(m: WideMesh, mesh: wp.uint64, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
+            t_max: wp.array(dtype=float), out: wp.array(dtype=wp.vec4)):
+    """(wide t, wide face, reference t, reference face) and any-hit flags packed in out[2 i + 1]."""
+    i = wp.tid()
+    h = wide_closest_hit(m, o[i], d[i], t_max[i])
+    q = wp.mesh_query_ray(mesh, o[i], d[i], t_max[i])
+    out[2 * i] = wp.vec4(wp.where(h.result, h.t, -1.0), float(wp.where(h.result, h.face, -1)),
+                         wp.where(q.result, q.t, -1.0), float(wp.where(q.result, q.face, -1)))
+    a = wide_any_hit(m, o[i], d[i], t_max[i]).result
+    b = wp.mesh_query_ray_anyhit(mesh, o[i], d[i], t_max[i])
+    out[2 * i + 1] = wp.vec4(wp.where(a, 1.0, 0.0), wp.where(b, 1.0, 0.0), 0.0, 0.0)
+
+
+def direct_compare(points, tris, o, d, t_max, shared: bool | None = True) -> np.ndarray:
+    """wide_closest_hit / wide_any_hit against mesh_query_ray(_anyhit) on the same padded mesh, any t_max."""
+    pm = make_padded_mesh(points, tris, "cpu")
+    wide = wide_bvh.build_wide_bvh(points, tris, "cpu")
+    out = wp.zeros(2 * len(o), dtype=wp.vec4)
+    wp.launch(_direct, dim=len(o), inputs=[wide_bvh.wide_struct(wide), pm.mesh.id, wp.array(o, dtype=wp.vec3),
+                                           wp.array(d, dtype=wp.vec3), wp.array(t_max, dtype=float), out])
+    r = out.numpy().reshape(-1, 2, 4)
+    np.testing.assert_array_equal(r[:, 0, 0], r[:, 0, 2])  # t (-1: miss)
+    differ = r[:, 0, 1] != r[:, 0, 3]  # face: the same, or a tie at a shared edge or vertex
+    assert_ties(points, tris, r[differ, 0, 3].astype(np.int64), r[differ, 0, 1].astype(np.int64), shared)
+    np.testing.assert_array_equal(r[:, 1, 0], r[:, 1, 1])  # any hit
+    return r[:, 0, 2]
+
+
+@pytest.mark.parametrize("name", sorted(CLOSED_MESHES))
+@pytest.mark.parametrize("offset", [0.0, 1e5])
+@pytest.mark.parametrize("distance", [3.0, 1e3, 1e5])
+def test_wide_bvh_hits_as_mesh_query_ray_at_edges_and_vertices(name, offset, distance):
+    pts, tris, o, d, tol = aimed_rays(name, offset, distance)
+    t = assert_same_hits(pts, tris, o, d)
+    assert np.isfinite(t).all()  # watertight: the padded boxes let no aimed ray slip between them
+    assert np.all(t <= 1.0 + tol)
+
+
+def test_deep_tree_fits_the_stack_and_loses_no_hit():
+    points, tris = deep_mesh()
+    corners = points[tris].astype(np.float32)
+    tree = wide_bvh.build_binary(corners.min(1), corners.max(1))
+    # the object median below SAH_MAX_DEPTH levels bounds the depth whatever the triangles
+    assert tree.depth <= wide_bvh.SAH_MAX_DEPTH + int(np.ceil(np.log2(len(tris)))) + 1
+    wide = wide_bvh.collapse(tree)
+    assert (wide_bvh.WIDTH - 1) * wide.depth + 1 <= wide_bvh.STACK_SIZE
+    assert sorted(wide.order.tolist()) == list(range(len(tris)))  # every triangle in exactly one leaf
+    n = 48
+    xs = np.linspace(-0.9, 0.9, n)
+    gx, gy = np.meshgrid(xs, xs)
+    o = np.stack([gx.ravel(), gy.ravel(), np.full(n * n, 10.0)], -1)
+    d = np.tile([0.0, 0.0, -1.0], (n * n, 1))
+    t = assert_same_hits(points, tris, o, d)
+    expect = brute_force(points.astype(np.float32).astype(np.float64), tris, o, d)
+    np.testing.assert_array_equal(np.isfinite(t), np.isfinite(expect))
+    np.testing.assert_allclose(t[np.isfinite(t)], expect[np.isfinite(t)], rtol=1e-5)
+
+
+def _grid(n: int, scale: float = 1.0, offset: float = 0.0):
+    x, y = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n))
+    pts = np.stack([x.ravel(), y.ravel(), np.zeros(n * n)], -1) * scale + offset
+    i = np.arange(n * n).reshape(n, n)
+    a, b, c, e = i[:-1, :-1].ravel(), i[:-1, 1:].ravel(), i[1:, :-1].ravel(), i[1:, 1:].ravel()
+    return pts.astype(np.float32), np.concatenate([np.stack([a, b, c], -1), np.stack([b, e, c], -1)]).astype(np.int32)
+
+
+def test_grazing_rays_and_rays_along_shared_edges():
+    pts, tris = _grid(17)
+    rng = np.random.default_rng(5)
+    n = 3000
+    # in the grid's plane (z = 0, d_z = 0: coplanar, the triangle test's degenerate case), just above and
+    # below it at grazing angles, and down through vertices and along the shared edges
+    o = np.concatenate([np.c_[rng.uniform(-2, 2, (n, 2)), np.zeros(n)],
+                        np.c_[rng.uniform(-2, 2, (n, 2)), rng.choice([-1e-6, 1e-6], n)],
+                        np.c_[pts[rng.integers(0, len(pts), n), :2], np.full(n, 1.0)]])
+    d = np.concatenate([np.c_[rng.normal(size=(n, 2)), np.zeros(n)],
+                        np.c_[rng.normal(size=(n, 2)), rng.choice([-1e-4, 1e-4], n)],
+                        np.tile([0.0, 0.0, -1.0], (n, 1))])
+    t = assert_same_hits(pts, tris, o, d)
+    assert np.isfinite(t[2 * n:]).all()  # straight down through vertices: always a hit
+    direct_compare(pts, tris, o.astype(np.float32), d.astype(np.float32), np.full(len(o), 1e30, np.float32))
+
+
+@pytest.mark.parametrize("scale,offset", [(1.0, 0.0), (1e-18, 0.0), (1e12, 0.0), (1.0, 1e6), (1e-3, 1e4)])
+def test_random_soups_at_tiny_and_huge_coordinates(scale, offset):
+    rng = np.random.default_rng(11)
+    n_tri = 3000
+    centres = rng.uniform(-1, 1, (n_tri, 1, 3))
+    pts = ((centres + 0.08 * rng.normal(size=(n_tri, 3, 3))).reshape(-1, 3) * scale + offset).astype(np.float32)
+    tris = np.arange(3 * n_tri, dtype=np.int32).reshape(-1, 3)
+    m = 4000
+    o = (rng.uniform(-1.2, 1.2, (m, 3)) * scale + offset).astype(np.float32)
+    d = rng.normal(size=(m, 3)).astype(np.float32)
+    d[: m // 4, 0] = 0.0  # zero direction components (the slab test's robust case)
+    ties = None if scale < 1e-6 else False
+    t = assert_same_hits(pts, tris, o, d, shared=ties)
+    assert 0.5 < np.isfinite(t).mean()
+    t_max = (rng.uniform(0.0, 2.0, m) * scale).astype(np.float32)  # short rays: shadow-ray and t_max culling
+    direct_compare(pts, tris, o, d, t_max, shared=ties)
+
+
+@pytest.mark.parametrize("n_tri", [1, 2, 5, 17])
+def test_tiny_meshes_one_leaf_and_empty_slots(n_tri):
+    rng = np.random.default_rng(n_tri)
+    pts = rng.uniform(-1, 1, (3 * n_tri, 3)).astype(np.float32)
+    tris = np.arange(3 * n_tri, dtype=np.int32).reshape(-1, 3)
+    o = rng.uniform(-2, 2, (2000, 3)).astype(np.float32)
+    d = (rng.uniform(-1, 1, (2000, 3)) * 0.5 - 0.25 * o).astype(np.float32)
+    t = direct_compare(pts, tris, o, d, np.full(len(o), 1e30, np.float32))
+    assert (t >= 0).any()
+
+
+def test_not_selected_on_gpu_or_when_off_or_too_big(monkeypatch):
+    assert wide_bvh.wide_allowed("cpu", 1000)
+    assert not wide_bvh.wide_allowed("cpu", 0)
+    assert not wide_bvh.wide_allowed("cpu", wide_bvh.WIDE_MAX_TRIANGLES + 1)
+    monkeypatch.setattr(wide_bvh, "WIDE_BVH", False)
+    assert not wide_bvh.wide_allowed("cpu", 1000)
+    pts, tris = _grid(5)
+    assert build_mesh(pts, tris, "cpu").data.geom.wide_on == 0
