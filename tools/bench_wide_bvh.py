@@ -131,12 +131,42 @@ def compare(name: str, points, tris, o, d, repeats: int) -> None:
           f"ratio {med['ref_any'] / med['wide_any']:.3f}x; answers agree on {same_any:.4%}")
 
 
+def renders(repeats: int) -> None:
+    """Whole Cornell-box renders (flat mesh) with the device scene's ``geom.wide_on`` 1 and 0, interleaved."""
+    import warp_rt
+    from warp_rt.rendering.renderer import device_scene_for
+
+    scene = warp_rt.load_stage(str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
+    ds = device_scene_for(scene, "cpu")
+    if not ds.data.geom.wide_on:
+        print("cornell box: no wide BVH built (WARP_RT_WIDE_BVH=0?)")
+        return
+    for integrator, spp in (("raycast", 4), ("path", 16)):
+        st = warp_rt.RenderSettings(width=128, height=96, integrator=integrator, spp=spp, threads=1)
+        times, images = {1: [], 0: []}, {}
+        for on in (1, 0):
+            ds.data.geom.wide_on = on
+            images[on] = warp_rt.render(scene, st).beauty  # compile / warm
+        for _ in range(repeats):
+            for on in (1, 0):
+                ds.data.geom.wide_on = on
+                t0 = time.perf_counter()
+                images[on] = warp_rt.render(scene, st).beauty
+                times[on].append(time.perf_counter() - t0)
+        ds.data.geom.wide_on = 1
+        a, b = statistics.median(times[1]), statistics.median(times[0])
+        differ = (np.abs(images[1] - images[0]).max(-1) > 1e-4).mean()
+        print(f"  render cornell {integrator} 128x96 {spp} spp, 1 thread: mesh_query_ray {b:.3f} s, wide {a:.3f} s, "
+              f"{b / a:.3f}x; pixels differing > 1e-4: {differ:.3%}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--triangles", type=int, nargs="*", default=[20000, 300000])
     ap.add_argument("--side", type=int, default=256)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-cornell", action="store_true")
+    ap.add_argument("--renders", action="store_true", help="also time whole Cornell-box renders, wide on / off")
     args = ap.parse_args(argv)
     wp.config.quiet = True
     wp.init()
@@ -146,6 +176,8 @@ def main(argv=None) -> int:
     if not args.no_cornell:
         p, t = cornell_world()
         compare("cornell box (flat, world space), rays from inside", p, t, *inside_rays(p, n), args.repeats)
+    if args.renders:
+        renders(args.repeats)
     for tri in args.triangles:
         p, t = make_mesh(tri)
         compare(f"bumpy sphere {tri}, camera rays {args.side}^2", p, t, *make_rays(args.side, args.side), args.repeats)

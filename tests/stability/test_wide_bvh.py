@@ -192,3 +192,23 @@ def test_not_selected_on_gpu_or_when_off_or_too_big(monkeypatch):
     assert not wide_bvh.wide_allowed("cpu", 1000)
     pts, tris = _grid(5)
     assert build_mesh(pts, tris, "cpu").data.geom.wide_on == 0
+
+
+def test_warp_tree_is_read_and_checked():
+    """The wide BVH collapses the padded wp.Mesh's own SAH tree, read from host memory and trusted only when
+    the fields Python knows agree (accel.wide_bvh.tree_from_warp_mesh)."""
+    pts, tris = _grid(33)
+    pm = make_padded_mesh(pts, tris, "cpu")
+    got = wide_bvh.tree_from_warp_mesh(pm.mesh, pm.points, len(tris))
+    assert got is not None
+    tree, root = got
+    assert sorted(tree.order.tolist()) == list(range(len(tris)))  # every triangle in exactly one leaf
+    corners = pm.points.numpy().reshape(-1, 3, 3)  # exact corners: inside the padded root box
+    assert (tree.lo[root] < corners.min((0, 1))).all() and (tree.hi[root] > corners.max((0, 1))).all()
+    leaves = tree.left < 0
+    assert tree.count[leaves].sum() == len(tris)
+    wide = wide_bvh.build_wide_bvh(pts, tris, "cpu", padded=pm)
+    assert wide.source == "warp"
+    assert wide_bvh.tree_from_warp_mesh(pm.mesh, pm.points, len(tris) + 1) is None  # counts disagree
+    other = make_padded_mesh(pts, tris, "cpu")
+    assert wide_bvh.tree_from_warp_mesh(pm.mesh, other.points, len(tris)) is None  # not this mesh's points

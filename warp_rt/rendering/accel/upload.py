@@ -239,19 +239,21 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list) -> Ge
     reach = prototype_reach(len(scene.prototypes), protos[:n_mesh], w2o[:n_mesh], scene_size)
 
     # --- prototypes: one wp.Mesh each, triangle tables concatenated ---------------
-    meshes, mesh_ids, tri_offsets, has_normals = [], [], [], []
+    meshes, mesh_ids, tri_offsets, has_normals, padded_meshes = [], [], [], [], []
     normals_parts, material_parts = [], []
     offset = 0
     for proto in scene.prototypes:
         tri_offsets.append(offset)
         tris = np.ascontiguousarray(proto.triangles, np.int32)
         if tris.shape[0] == 0:
+            padded_meshes.append(None)
             meshes.append(None)
             mesh_ids.append(0)
             has_normals.append(0)
             continue
         padded = make_padded_mesh(proto.points, tris, device, reach[len(meshes)])
         keep += [padded.points, padded.indices]
+        padded_meshes.append(padded)
         meshes.append(padded.mesh)
         mesh_ids.append(padded.mesh.id)
         memory += padded.points.capacity + padded.indices.capacity + 2 * 32 * tris.shape[0]  # + BVH nodes (estimate)
@@ -302,12 +304,12 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list) -> Ge
         data.geom.flat_mesh = wp.uint64(0)
         data.geom.flat_faces = device_array(np.zeros((1, 2), np.int32), wp.vec2i, device, keep)
     single = single_mesh_object(kinds, protos, mesh_ids, cutouts)
-    memory += attach_wide_bvh(data, scene, device, keep, single, protos, reach, flat, scene_size)
+    memory += attach_wide_bvh(data, scene, device, keep, single, protos, reach, flat, scene_size, padded_meshes)
     return Geometry(meshes, bvh, inst_rows, n_shape, int(memory), single, flat)
 
 
 def attach_wide_bvh(data: SceneData, scene: Scene, device: str, keep: list, single: int, protos: np.ndarray,
-                    reach: np.ndarray, flat: "FlatMesh | None", scene_size: float) -> int:
+                    reach: np.ndarray, flat: "FlatMesh | None", scene_size: float, padded_meshes: list) -> int:
     """Build the wide BVH of the fast path's mesh (the single mesh, else the flat mesh) when
     accel.wide_bvh.wide_allowed says so and set ``geom.wide_on``; returns its device bytes."""
     from .wide_bvh import build_wide_bvh, wide_allowed, wide_struct
@@ -316,12 +318,14 @@ def attach_wide_bvh(data: SceneData, scene: Scene, device: str, keep: list, sing
     src = None
     if single:
         proto = scene.prototypes[int(protos[0])]
-        src = (proto.points, proto.triangles, float(reach[int(protos[0])]))
+        src = (proto.points, proto.triangles, float(reach[int(protos[0])]), padded_meshes[int(protos[0])])
     elif flat is not None:
-        src = (flat.points, flat.tris, scene_size)  # flat_world_mesh's reach
+        src = (flat.points, flat.tris, scene_size, flat.padded)  # flat_world_mesh's reach
     if src is None or not wide_allowed(device, len(src[1])):
         return 0
-    wide = build_wide_bvh(src[0], src[1], device, src[2])
+    wide = build_wide_bvh(src[0], src[1], device, src[2], padded=src[3])
+    if wide is None:
+        return 0
     keep.append(wide)
     data.geom.wide = wide_struct(wide)
     data.geom.wide_on = 1

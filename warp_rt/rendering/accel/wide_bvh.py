@@ -21,6 +21,7 @@ their exact vertices (device.wide_bvh tests them with Warp's watertight test, wr
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,11 +34,17 @@ SAH_BINS = 16
 #: Tree levels split by SAH; deeper ones split at the object median (bounds the depth, see the module docstring).
 SAH_MAX_DEPTH = 40
 #: Whether the upload builds a wide BVH for the single-mesh and flat-mesh fast paths (device.query); False:
-#: ``wp.mesh_query_ray`` as before, images bit for bit.  See wide_allowed for which scenes get one.
-WIDE_BVH = True
-#: Largest mesh given a wide BVH: the numpy build costs ~1 s per 100k triangles on this project's 2-core
-#: machine (tools/bench_wide_bvh.py) against a fraction of that for Warp's native build.
-WIDE_MAX_TRIANGLES = 400_000
+#: ``wp.mesh_query_ray`` as before, images bit for bit.  See wide_allowed for which scenes get one.  The
+#: environment variable WARP_RT_WIDE_BVH=0 turns it off at import (A/B runs of the benches).
+WIDE_BVH = os.environ.get("WARP_RT_WIDE_BVH", "1") != "0"
+#: Largest mesh given a wide BVH.  Collapsing Warp's own tree costs ~0.3 s per million triangles; the numpy
+#: build (when Warp's tree cannot be read or is too deep) ~1.5 s per 100k on this project's 2-core machine
+#: (tools/bench_wide_bvh.py), so it is used only up to WIDE_NUMPY_MAX_TRIANGLES.
+WIDE_MAX_TRIANGLES = 4_000_000
+WIDE_NUMPY_MAX_TRIANGLES = 400_000
+#: Nodes of fewer triangles split at the object median of their longest centroid axis instead of by SAH
+#: (the per-bin tables of the many small nodes are most of the build's time).
+SAH_MIN_COUNT = int(os.environ.get("WARP_RT_WIDE_SAH_MIN", "0"))
 #: Children per wide node.
 WIDTH = 4
 #: Entries of the traversal's stack (device.wide_bvh); the builder checks that the tree fits it.
@@ -108,7 +115,7 @@ def build_binary(lo: np.ndarray, hi: np.ndarray, leaf_size: int = LEAF_SIZE, bin
         el, ca = el[perm], ca[perm]
         e = ext[np.arange(len(level)), axis]
         n_left = c0 // 2  # object median
-        sah = split & (e > 0) & (depth < sah_max_depth)
+        sah = split & (e > 0) & (depth < sah_max_depth) & (c0 >= SAH_MIN_COUNT)
         if sah.any():
             amin = cmin[np.arange(len(level)), axis]
             scale = np.where(e > 0, bins / np.where(e > 0, e, 1.0), 0.0)
@@ -159,32 +166,35 @@ class WideTree:
     root_leaf: bool  # the whole mesh is one leaf (the root wide node holds it in slot 0)
 
 
-def collapse(tree: BinaryTree) -> WideTree:
-    """The binary tree collapsed into 4-wide nodes (largest-area child opened first)."""
-    area = _half_area(tree.lo.astype(np.float64), tree.hi.astype(np.float64)).tolist()
-    left, right, start, count = tree.left.tolist(), tree.right.tolist(), tree.start.tolist(), tree.count.tolist()
-    wide_of = {}
-    slots = []  # per wide node: its (up to 4) binary children
+def collapse(tree: BinaryTree, root: int = 0) -> WideTree:
+    """The binary tree collapsed into 4-wide nodes: a wide node holds its binary node's grandchildren
+    (a leaf child stands for itself), one vectorised pass per wide level."""
+    left, right = tree.left, tree.right
+    parts = []  # per wide level: [n, 4] binary children (-1: empty)
+    frontier = np.array([root], np.int64)
+    first = 0
+    wide_ids = {}
     depth = 0
-    stack = [(0, 1)]
-    while stack:
-        node, level = stack.pop()
-        depth = max(depth, level)
-        kids = [node] if left[node] < 0 else [left[node], right[node]]
-        while len(kids) < WIDTH:
-            inner = [k for k in kids if left[k] >= 0]
-            if not inner:
-                break
-            k = max(inner, key=lambda i: area[i])
-            j = kids.index(k)
-            kids[j:j + 1] = [left[k], right[k]]
-        wide_of[node] = len(slots)
-        slots.append(kids)
-        stack += [(k, level + 1) for k in kids if left[k] >= 0]
-    w = len(slots)
-    kid = np.full((w, WIDTH), -1, np.int64)
-    for i, kids in enumerate(slots):
-        kid[i, :len(kids)] = kids
+    while len(frontier):
+        depth += 1
+        if left[frontier[0]] < 0 and depth == 1:  # the root is a leaf: one wide node holding it
+            kid = np.array([[frontier[0], -1, -1, -1]], np.int64)
+        else:
+            ln, rn = left[frontier], right[frontier]
+            lin, rin = left[ln] >= 0, left[rn] >= 0
+            kid = np.stack([np.where(lin, left[ln], ln), np.where(lin, right[ln], -1),
+                            np.where(rin, left[rn], rn), np.where(rin, right[rn], -1)], -1)
+        parts.append(kid)
+        wide_ids[depth] = (frontier, first)
+        first += len(frontier)
+        inner = (kid >= 0) & (left[np.maximum(kid, 0)] >= 0)
+        frontier = kid[inner]
+    kid = np.concatenate(parts)
+    w = len(kid)
+    # wide id of every binary node that heads a wide node: levels are consecutive id ranges
+    head = np.full(len(left), -1, np.int64)
+    for frontier_nodes, start in wide_ids.values():
+        head[frontier_nodes] = start + np.arange(len(frontier_nodes))
     used = kid >= 0
     boxes = np.full((w, 6, WIDTH), np.inf, np.float32)  # an empty slot: lo = hi = +inf, missed by every ray
     ki = np.where(used, kid, 0)
@@ -196,12 +206,12 @@ def collapse(tree: BinaryTree) -> WideTree:
     ch = np.full((w, WIDTH), EMPTY, np.int64)
     ch[is_leaf] = -(2 + tree.start[ki][is_leaf] * 8 + tree.count[ki][is_leaf])
     inner = used & ~is_leaf
-    ch[inner] = np.array([wide_of[int(k)] for k in kid[inner]], np.int64)
+    ch[inner] = head[kid[inner]]
     boxes = boxes.reshape(w, -1)
 
     if (WIDTH - 1) * depth + 1 > STACK_SIZE:
         raise ValueError(f"wide BVH of {depth} levels exceeds the traversal stack ({STACK_SIZE} entries)")
-    return WideTree(boxes, ch.astype(np.int32), tree.order, depth, bool(tree.left[0] < 0))
+    return WideTree(boxes, ch.astype(np.int32), tree.order, depth, bool(tree.left[root] < 0))
 
 
 @dataclass(eq=False)
@@ -214,6 +224,7 @@ class WideBvh:
     tri_face: wp.array  # [T] int: the mesh's triangle index of each leaf-ordered triangle
     depth: int
     nodes: int
+    source: str = "numpy"  # "warp": collapsed from the padded wp.Mesh's own SAH tree; "numpy": build_binary
 
 
 def wide_allowed(device: str, triangles: int) -> bool:
@@ -232,22 +243,95 @@ def wide_struct(wide: WideBvh):
     return m
 
 
-def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", reach: float = 0.0) -> WideBvh:
+def _mesh_struct():
+    """ctypes view of the head of Warp 1.20's native ``Mesh`` (native/mesh.h) and its ``BVH`` (native/bvh.h)."""
+    import ctypes
+
+    from warp._src.types import array_t
+
+    vp, i32 = ctypes.c_void_p, ctypes.c_int32
+
+    class NativeMesh(ctypes.Structure):
+        _fields_ = [("points", array_t), ("velocities", array_t), ("indices", array_t), ("lowers", vp),
+                    ("uppers", vp), ("solid_angle_props", vp), ("num_points", i32), ("num_tris", i32),
+                    ("node_lowers", vp), ("node_uppers", vp), ("node_parents", vp), ("node_counts", vp),
+                    ("primitive_indices", vp), ("max_depth", i32), ("max_nodes", i32), ("num_nodes", i32),
+                    ("num_leaf_nodes", i32), ("root", vp), ("item_lowers", vp), ("item_uppers", vp),
+                    ("item_groups", vp), ("num_items", i32), ("leaf_size", i32)]
+
+    return NativeMesh
+
+
+def tree_from_warp_mesh(mesh: wp.Mesh, points: wp.array, n_tri: int) -> tuple[BinaryTree, int] | None:
+    """(tree, root) of Warp's own SAH tree of a CPU ``wp.Mesh`` read from host memory (Warp 1.20 exposes no
+    node arrays to Python), or None when the memory does not read as expected (another Warp layout, another device).
+
+    The native struct is trusted only when the fields Python knows agree: the points pointer is
+    ``points.ptr``, ``num_points`` is 3 ``n_tri`` (accel.padded_mesh's one vertex per corner),
+    ``num_tris`` and the BVH's item count are ``n_tri``, node counts are in range.  Nodes are
+    ``BVHPackedNodeHalf`` pairs (x, y, z float32, then 31 bits of child or primitive index and the leaf bit).
+    """
+    import ctypes
+
+    if not wp.get_device(mesh.device).is_cpu or not wp.__version__.startswith("1.20.") or n_tri <= 0:
+        return None
+    nm = _mesh_struct().from_address(int(mesh.id))
+    if (nm.points.data != points.ptr or nm.num_points != 3 * n_tri or nm.num_tris != n_tri
+            or nm.num_items != n_tri or not 0 < nm.num_nodes <= nm.max_nodes <= 4 * n_tri + 8 or not nm.root):
+        return None
+    n = nm.num_nodes
+    half = np.dtype([("p", np.float32, 3), ("i", np.uint32)])
+    lower = np.frombuffer(ctypes.string_at(nm.node_lowers, 16 * n), half)
+    upper = np.frombuffer(ctypes.string_at(nm.node_uppers, 16 * n), half)
+    order = np.frombuffer(ctypes.string_at(nm.primitive_indices, 4 * n_tri), np.int32).astype(np.int64)
+    root = int(np.frombuffer(ctypes.string_at(nm.root, 4), np.int32)[0])
+    leaf = (lower["i"] >> 31) != 0
+    a = (lower["i"] & 0x7FFFFFFF).astype(np.int64)
+    b = (upper["i"] & 0x7FFFFFFF).astype(np.int64)
+    if not 0 <= root < n or np.any(leaf & ((b < a) | (b > n_tri))) or np.any(~leaf & ((a >= n) | (b >= n))):
+        return None
+    if np.bincount(order, minlength=n_tri).max(initial=0) != 1 or order.min(initial=0) < 0:
+        return None
+    tree = BinaryTree(np.ascontiguousarray(lower["p"]), np.ascontiguousarray(upper["p"]), np.where(leaf, -1, a),
+                      np.where(leaf, -1, b), np.where(leaf, a, 0), np.where(leaf, b - a, 0), order, 0)
+    return tree, root
+
+
+def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", reach: float = 0.0,
+                   padded=None) -> WideBvh | None:
     """Wide BVH over the triangles ``tris`` [T, 3] of ``points`` [V, 3], boxes padded as the renderer's
-    meshes (accel.padded_mesh.bvh_pad with ``reach``)."""
+    meshes (accel.padded_mesh.bvh_pad with ``reach``).
+
+    With ``padded`` (the accel.padded_mesh.PaddedMesh of the same triangles and reach) Warp's own SAH tree
+    of it is collapsed (tree_from_warp_mesh: its boxes are those padded boxes); otherwise, or when its
+    memory does not read as expected or its tree is too deep or has leaves over MAX_LEAF_COUNT, the
+    numpy build here (build_binary), up to WIDE_NUMPY_MAX_TRIANGLES (None beyond: no wide BVH).
+    ``WideBvh.source`` says which."""
     from .bounds import round_up
     from .padded_mesh import bvh_pad, padded_corners_host
 
     tris = np.ascontiguousarray(tris, np.int32)
-    pad32 = float(round_up(np.array([bvh_pad(points, reach)]))[0])
-    build, exact = padded_corners_host(points, tris, pad32)
-    corners = build.reshape(-1, 3, 3)
-    wide = collapse(build_binary(corners.min(1), corners.max(1)))
+    wide, source = None, "numpy"
+    got = tree_from_warp_mesh(padded.mesh, padded.points, len(tris)) if padded is not None else None
+    if got is not None and got[0].count.max(initial=0) <= MAX_LEAF_COUNT:
+        try:
+            wide, source = collapse(*got), "warp"
+        except ValueError:  # deeper than the stack: the numpy build bounds the depth
+            wide = None
+    if wide is None and padded is not None and len(tris) > WIDE_NUMPY_MAX_TRIANGLES:
+        return None
+    if wide is None:
+        pad32 = float(round_up(np.array([bvh_pad(points, reach)]))[0])
+        build, exact = padded_corners_host(points, tris, pad32)
+        corners = build.reshape(-1, 3, 3)
+        wide = collapse(build_binary(corners.min(1), corners.max(1)))
+    else:
+        exact = padded.points.numpy()  # the padded mesh's exact corners, the vertices mesh_query_ray tests
     ex = exact.reshape(-1, 3, 3)[wide.order].reshape(-1, 3)
     return WideBvh(
         wp.array(wide.boxes.reshape(-1, 4), dtype=wp.vec4, device=device),
         wp.array(wide.children.reshape(-1), dtype=int, device=device),
         wp.array(np.ascontiguousarray(ex), dtype=wp.vec3, device=device),
         wp.array(wide.order.astype(np.int32), dtype=int, device=device),
-        wide.depth, len(wide.boxes),
+        wide.depth, len(wide.boxes), source,
     )
