@@ -49,14 +49,13 @@ def test_single_mesh_fast_path_equals_two_level_traversal():
     np.testing.assert_array_equal(fast[0][hits], slow[0][hits])
     np.testing.assert_array_equal(fast[1][hits], slow[1][hits])
     np.testing.assert_array_equal(fast[2][hits], slow[2][hits])
-    # the fast path through the wide BVH (accel.wide_bvh): same t and triangle; the normal's cross product
-    # is another code site, fused differently by clang (1 ulp)
+    # the fast path through the wide BVH (accel.wide_bvh): the same answers, bit for bit
     assert handle.data.geom.wide.tri_face.shape[0] == len(tris)  # the upload built it (accel.wide_bvh.wide_allowed)
     wide = _cast(handle, o, d, 1, 1)
     np.testing.assert_array_equal(np.isfinite(wide[0]), hits)
     np.testing.assert_array_equal(wide[0][hits], slow[0][hits])
     np.testing.assert_array_equal(wide[1][hits], slow[1][hits])
-    np.testing.assert_allclose(wide[2][hits], slow[2][hits], rtol=0, atol=3e-7)
+    np.testing.assert_array_equal(wide[2][hits], slow[2][hits])
 
 
 def test_single_mesh_only_for_one_mesh_object_without_cutouts():

@@ -67,9 +67,9 @@ def ref_any_kernel(mesh: wp.uint64, o: wp.array(dtype=wp.vec3), d: wp.array(dtyp
     f[i] = wp.where(wp.mesh_query_ray_anyhit(mesh, o[i], d[i], 1.0e30), 1, 0)
 
 
-def wide_struct(points, tris) -> tuple[WideMesh, object, float]:
+def wide_struct(points, tris, padded=None) -> tuple[WideMesh, object, float]:
     t0 = time.perf_counter()
-    wb = build_wide_bvh(points, tris)
+    wb = build_wide_bvh(points, tris, padded=padded)
     build = time.perf_counter() - t0
     m = WideMesh()
     m.boxes, m.children, m.tri_points, m.tri_face = wb.boxes, wb.children, wb.tri_points, wb.tri_face
@@ -99,8 +99,10 @@ def inside_rays(points: np.ndarray, n: int, seed: int = 1) -> tuple[np.ndarray, 
 
 
 def compare(name: str, points, tris, o, d, repeats: int) -> None:
+    t0 = time.perf_counter()
     pm = make_padded_mesh(points, tris, "cpu")
-    m, wb, build = wide_struct(points, tris)
+    build_ref = time.perf_counter() - t0
+    m, wb, build = wide_struct(points, tris, pm)
     n = len(o)
     oa, da = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3)
     outs = {k: (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int)) for k in ("ref", "wide", "ref_any", "wide_any")}
@@ -122,7 +124,7 @@ def compare(name: str, points, tris, o, d, repeats: int) -> None:
     hit = tr >= 0
     rel = np.abs(tw[hit] - tr[hit]) / np.maximum(np.abs(tr[hit]), 1e-30)
     same_any = (outs["ref_any"][1].numpy() == outs["wide_any"][1].numpy()).mean()
-    print(f"{name}: {len(tris)} triangles, {wb.nodes} wide nodes, {wb.depth} levels, build {build:.2f} s; {n} rays, "
+    print(f"{name}: {len(tris)} triangles, {wb.nodes} wide nodes, {wb.depth} levels ({wb.source} tree), padded wp.Mesh build {build_ref:.2f} s + wide {build:.2f} s; {n} rays, "
           f"{hit.mean():.1%} hit")
     print(f"  closest: mesh_query_ray {med['ref']:.1f} ns/ray, wide {med['wide']:.1f} ns/ray, "
           f"ratio {med['ref'] / med['wide']:.3f}x; faces differ on {(fr != fw).sum()} rays, "
@@ -131,18 +133,32 @@ def compare(name: str, points, tris, o, d, repeats: int) -> None:
           f"ratio {med['ref_any'] / med['wide_any']:.3f}x; answers agree on {same_any:.4%}")
 
 
-def renders(repeats: int) -> None:
-    """Whole Cornell-box renders (flat mesh) with the device scene's ``geom.wide_on`` 1 and 0, interleaved."""
+def renders(repeats: int, mesh_triangles: list[int], side: int) -> None:
+    """Whole renders with the device scene's ``geom.wide_on`` 1 and 0, interleaved: the Cornell box (flat
+    mesh; raycast 4 spp and path 16 spp at 128 x 96) and bench_raycast's sphere scenes (single mesh; raycast
+    1 spp with all AOVs at ``side`` squared)."""
+    import warp_rt
+    from bench_raycast import make_scene
+
+    cornell = warp_rt.load_stage(str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
+    cases = [("cornell", cornell, "raycast", 4, 128, 96), ("cornell", cornell, "path", 16, 128, 96)]
+    for tri in mesh_triangles:
+        p, t = make_mesh(tri)
+        cases.append((f"sphere {tri}", make_scene(p, t, side, side), "raycast", 1, side, side))
+    for name, scene, integrator, spp, w, h in cases:
+        render_ab(name, scene, integrator, spp, w, h, repeats)
+
+
+def render_ab(name, scene, integrator, spp, w, h, repeats) -> None:
     import warp_rt
     from warp_rt.rendering.renderer import device_scene_for
 
-    scene = warp_rt.load_stage(str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
     ds = device_scene_for(scene, "cpu")
     if not ds.data.geom.wide_on:
-        print("cornell box: no wide BVH built (WARP_RT_WIDE_BVH=0?)")
+        print(f"{name}: no wide BVH built (WARP_RT_WIDE_BVH=0?)")
         return
-    for integrator, spp in (("raycast", 4), ("path", 16)):
-        st = warp_rt.RenderSettings(width=128, height=96, integrator=integrator, spp=spp, threads=1)
+    if True:
+        st = warp_rt.RenderSettings(width=w, height=h, integrator=integrator, spp=spp, threads=1)
         times, images = {1: [], 0: []}, {}
         for on in (1, 0):
             ds.data.geom.wide_on = on
@@ -156,7 +172,7 @@ def renders(repeats: int) -> None:
         ds.data.geom.wide_on = 1
         a, b = statistics.median(times[1]), statistics.median(times[0])
         differ = (np.abs(images[1] - images[0]).max(-1) > 1e-4).mean()
-        print(f"  render cornell {integrator} 128x96 {spp} spp, 1 thread: mesh_query_ray {b:.3f} s, wide {a:.3f} s, "
+        print(f"  render {name} {integrator} {w}x{h} {spp} spp, 1 thread: mesh_query_ray {b:.3f} s, wide {a:.3f} s, "
               f"{b / a:.3f}x; pixels differing > 1e-4: {differ:.3%}")
 
 
@@ -177,7 +193,7 @@ def main(argv=None) -> int:
         p, t = cornell_world()
         compare("cornell box (flat, world space), rays from inside", p, t, *inside_rays(p, n), args.repeats)
     if args.renders:
-        renders(args.repeats)
+        renders(args.repeats, args.triangles, args.side)
     for tri in args.triangles:
         p, t = make_mesh(tri)
         compare(f"bumpy sphere {tri}, camera rays {args.side}^2", p, t, *make_rays(args.side, args.side), args.repeats)

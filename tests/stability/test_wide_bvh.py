@@ -49,7 +49,7 @@ def assert_same_hits(points, tris, o, d, shared: bool | None = True) -> np.ndarr
     np.testing.assert_array_equal(wide[0][hit], ref[0][hit])  # bit for bit (the issue asks for 1e-6 relative)
     same = hit & (wide[1] == ref[1])
     assert_ties(points, tris, ref[1][hit & ~same], wide[1][hit & ~same], shared)
-    np.testing.assert_allclose(wide[2][same], ref[2][same], rtol=0, atol=3e-7)  # unit normals: a cross product's ulp
+    np.testing.assert_array_equal(wide[2][same], ref[2][same])  # world normals
     return ref[0]
 
 

@@ -32,7 +32,7 @@ _FloatStack = wp.types.vector(length=STACK_SIZE, dtype=wp.float32)
 @wp.struct
 class WideHit:
     """Closest hit of a wide-BVH query: as ``wp.mesh_query_ray``'s result (``face`` the mesh's triangle,
-    ``normal`` the unnormalised cross(b - a, c - a))."""
+    ``normal`` normalize(cross(b - a, c - a)), as Warp's)."""
 
     result: bool
     t: float
@@ -237,7 +237,7 @@ def make_wide_query(any_hit: bool):
             hit.result = True
             hit.face = m.tri_face[best_j]
             a = m.tri_points[3 * best_j]
-            hit.normal = wp.cross(m.tri_points[3 * best_j + 1] - a, m.tri_points[3 * best_j + 2] - a)
+            hit.normal = wp.normalize(wp.cross(m.tri_points[3 * best_j + 1] - a, m.tri_points[3 * best_j + 2] - a))
         return hit
 
     return query
