@@ -28,11 +28,11 @@ import warp as wp
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_raycast import make_mesh, make_rays  # noqa: E402
+from bench_raycast import make_mesh, make_rays
 
-from warp_rt.rendering.accel.device.wide_bvh import WideMesh, wide_any_hit, wide_closest_hit  # noqa: E402
-from warp_rt.rendering.accel.padded_mesh import make_padded_mesh  # noqa: E402
-from warp_rt.rendering.accel.wide_bvh import build_wide_bvh  # noqa: E402
+from warp_rt.rendering.accel.device.wide_bvh import WideMesh, wide_any_hit, wide_closest_hit
+from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
+from warp_rt.rendering.accel.wide_bvh import build_wide_bvh
 
 
 @wp.kernel(enable_backward=False)
@@ -137,8 +137,9 @@ def renders(repeats: int, mesh_triangles: list[int], side: int) -> None:
     """Whole renders with the device scene's ``geom.wide_on`` 1 and 0, interleaved: the Cornell box (flat
     mesh; raycast 4 spp and path 16 spp at 128 x 96) and bench_raycast's sphere scenes (single mesh; raycast
     1 spp with all AOVs at ``side`` squared)."""
-    import warp_rt
     from bench_raycast import make_scene
+
+    import warp_rt
 
     cornell = warp_rt.load_stage(str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
     cases = [("cornell", cornell, "raycast", 4, 128, 96), ("cornell", cornell, "path", 16, 128, 96)]

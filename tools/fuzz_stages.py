@@ -38,6 +38,8 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
 * a scene flattened into one world-space BVH (``SceneData.geom.flat_mesh``) answers random rays
   differently from the two-level traversal (``check_flat_traversal``: hit or miss on more than 1%
   of the rays, or t off by more than 1e-3 relative on more than 1% of the common hits);
+* a scene traced through its wide BVH (``SceneData.geom.wide_on``) gives another t than ``wp.mesh_query_ray``
+  on any ray (``check_wide_traversal``, bit for bit);
 * the worker dies (a crash in native code) or a case runs past ``--case-timeout``
   (a hang); the worker is then restarted.
 
@@ -811,6 +813,36 @@ def check_flat_traversal(scene) -> list[str]:
     return problems
 
 
+def check_wide_traversal(scene) -> list[str]:
+    """Random rays through the scene's box with its wide BVH (``SceneData.geom.wide_on``, accel.wide_bvh) on
+    and off: the same hits and the same t, bit for bit (the same triangle but for ties: not compared)."""
+    import numpy as np
+
+    from warp_rt.rendering.raycast_api import cast_rays_prebuilt
+    from warp_rt.rendering.renderer import device_scene_for
+
+    ds = device_scene_for(scene, "cpu")
+    if not ds.data.geom.wide_on:
+        return []
+    lo, hi = (np.asarray(v, np.float64) for v in scene.bounds())
+    rng = np.random.default_rng(6)
+    o = lo + (hi - lo) * rng.uniform(-0.25, 1.25, (2000, 3))
+    d = lo + (hi - lo) * rng.uniform(0.0, 1.0, (2000, 3)) - o
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-30)
+    o32, d32 = o.astype(np.float32), d.astype(np.float32)
+    if not (np.isfinite(o32).all() and np.isfinite(d32).all()):
+        return []
+    try:
+        t_wide = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
+        ds.data.geom.wide_on = 0
+        t_ref = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
+    finally:
+        ds.data.geom.wide_on = 1
+    if not np.array_equal(t_wide, t_ref, equal_nan=True):
+        return [f"wide BVH: t differs from mesh_query_ray on {np.mean(t_wide != t_ref):.2%} of rays"]
+    return []
+
+
 def run_case(spec: dict, workdir: str) -> dict:
     """Load and render one stage description; returns {status, message, seconds}."""
 
@@ -890,6 +922,7 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
                     "traceback": traceback.format_exc()}
     try:
         problems += check_flat_traversal(scene)
+        problems += check_wide_traversal(scene)
     except Exception as err:  # noqa: BLE001
         return {"status": "finding", "message": f"flat traversal check raised {type(err).__name__}: {err}",
                 "traceback": traceback.format_exc()}

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import warp as wp
+from test_deep_bvh import brute_force, deep_mesh
 
 from warp_rt.rendering.accel import wide_bvh
 from warp_rt.rendering.accel.device.cast import cast_kernel
@@ -21,7 +22,6 @@ from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
 from warp_rt.rendering.device.types import WideMesh
 from warp_rt.rendering.raycast_api import build_mesh
 
-from test_deep_bvh import brute_force, deep_mesh
 from .test_watertight import CLOSED_MESHES, aimed_rays
 
 
