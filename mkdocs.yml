@@ -78,6 +78,7 @@ nav:
   - CLI reference: cli.md
   - Architecture: architecture.md
   - Performance: performance.md
+  - Performance levers: performance-levers.md
   - API reference:
       - Facade (warp_rt): api/index.md
       - Scene: api/scene.md
