@@ -1,15 +1,18 @@
 """A 4-wide BVH over a mesh's triangles, child boxes side by side (issue 31, lever 1).
 
-Warp 1.20.1 exposes neither ``wp.Mesh``'s BVH nor a ``wp.Bvh``'s nodes to Python (``wp.Mesh`` has
-``points``, ``velocities`` and ``refit``; ``wp.Bvh`` has ``rebuild`` and ``refit``; the node arrays
-live in the native ``BVH`` struct), so the binary tree is built here with numpy: a binned SAH
+The binary tree is Warp's own: the SAH BVH of the padded ``wp.Mesh`` the renderer builds anyway
+(accel.padded_mesh).  Warp 1.20.1 exposes neither ``wp.Mesh``'s BVH nor a ``wp.Bvh``'s nodes to Python
+(``wp.Mesh`` has ``points``, ``velocities`` and ``refit``; ``wp.Bvh`` has ``rebuild`` and ``refit``), so
+``tree_from_warp_mesh`` reads them from host memory (the native ``Mesh`` / ``BVH`` structs), trusting
+them only when the fields Python knows agree.  Where that fails (another Warp layout) or Warp's tree
+is deeper than the traversal stack, the tree is built here with numpy (``build_binary``): a binned SAH
 (16 bins, the axis of the largest centroid extent, leaves of at most ``LEAF_SIZE`` triangles, as
-Warp's CPU default), one vectorised pass per tree level.  Below ``SAH_MAX_DEPTH`` levels the split
-is the object median, so no tree gets deeper than ~SAH_MAX_DEPTH + log2(T) levels whatever the
+Warp's CPU default), one vectorised pass per tree level; below ``SAH_MAX_DEPTH`` levels the split is
+the object median, so no tree gets deeper than ~SAH_MAX_DEPTH + log2(T) levels whatever the
 triangles (tests/test_deep_bvh.py's nested fan) and the traversal's fixed stack always suffices.
 
-The binary tree is collapsed into a 4-wide one (each wide node takes the two children of its
-binary node, then repeatedly opens the child of largest surface area until it holds four), stored
+The binary tree is collapsed into a 4-wide one (each wide node takes the grandchildren of its binary
+node, a leaf child standing for itself), stored
 as structure-of-arrays: per wide node 24 floats, ``lo_x[0..3], lo_y[0..3], lo_z[0..3], hi_x[0..3],
 hi_y[0..3], hi_z[0..3]``, and 4 child references (>= 0: a wide node; < -1: a leaf ``-(2 + start * 8
 + count)`` of the leaf-ordered triangles; -1: an empty slot).  The triangle boxes are the padded
