@@ -15,20 +15,16 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import os
 import statistics
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import warp as wp
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from bench_raycast import make_mesh, make_rays
+import harness
+from bench_raycast import make_rays
+from harness import bumpy_sphere as make_mesh
 
 from warp_rt.rendering.accel.device.wide_bvh import WideMesh, wide_any_hit, wide_closest_hit
 from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
@@ -79,7 +75,7 @@ def wide_struct(points, tris, padded=None) -> tuple[WideMesh, object, float]:
 def cornell_world() -> tuple[np.ndarray, np.ndarray]:
     import warp_rt
 
-    scene = warp_rt.load_stage(str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
+    scene = warp_rt.load_stage(str(harness.STAGES / "cornell_box.usda"))
     pts, tris, base = [], [], 0
     for p, m in zip(scene.instances.prototype, scene.instances.object_to_world):
         proto = scene.prototypes[int(p)]
@@ -141,7 +137,7 @@ def renders(repeats: int, mesh_triangles: list[int], side: int) -> None:
 
     import warp_rt
 
-    cornell = warp_rt.load_stage(str(Path(__file__).resolve().parents[1] / "stages" / "cornell_box.usda"))
+    cornell = warp_rt.load_stage(str(harness.STAGES / "cornell_box.usda"))
     cases = [("cornell", cornell, "raycast", 4, 128, 96), ("cornell", cornell, "path", 16, 128, 96)]
     for tri in mesh_triangles:
         p, t = make_mesh(tri)
@@ -178,17 +174,15 @@ def render_ab(name, scene, integrator, spp, w, h, repeats) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = harness.arg_parser(__doc__, repeats=5)
     ap.add_argument("--triangles", type=int, nargs="*", default=[20000, 300000])
     ap.add_argument("--side", type=int, default=256)
-    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-cornell", action="store_true")
     ap.add_argument("--renders", action="store_true", help="also time whole Cornell-box renders, wide on / off")
-    args = ap.parse_args(argv)
+    args = harness.apply_quick(ap.parse_args(argv), triangles=[2000], side=32)
     wp.config.quiet = True
     wp.init()
-    print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}; affinity "
-          f"{sorted(os.sched_getaffinity(0))}; warp {wp.__version__}")
+    print(f"{harness.load_line()}; warp {wp.__version__}")
     n = args.side * args.side
     if not args.no_cornell:
         p, t = cornell_world()
@@ -199,7 +193,7 @@ def main(argv=None) -> int:
         p, t = make_mesh(tri)
         compare(f"bumpy sphere {tri}, camera rays {args.side}^2", p, t, *make_rays(args.side, args.side), args.repeats)
         compare(f"bumpy sphere {tri}, rays from inside", p, t, *inside_rays(p, n), args.repeats)
-    return 0
+    return harness.finish(args, {"triangles": args.triangles, "side": args.side})
 
 
 if __name__ == "__main__":
