@@ -1,4 +1,4 @@
-"""Hard cases of the light kinds added in session 4: line lights, dome portals, light/shadow links.
+"""Hard cases of the line lights, dome portals and light/shadow links.
 
 * A line light lying in the floor's plane, on its axis extension and through the floor:
   finite, non-negative images for raycast and path, the same for 1 and 2 threads
