@@ -74,25 +74,25 @@ def left_out(scene: wp.ref[SceneData], row: int, obj: int) -> bool:
 def make_object_ops(timed: bool):
     """``(world_to_object, closest, blocks)`` of one object row at a time: the per-object part of the loop."""
 
-    @wp.func
+    @wp.func(inline=True)
     def world_to_object(scene: wp.ref[SceneData], i: int, time: float) -> wp.mat44:
         if wp.static(timed):
             return object_world_to_object(scene, i, time)
         return scene.geom.obj_world_to_object[i]
 
-    @wp.func
+    @wp.func(inline=True)
     def deforming(scene: wp.ref[SceneData], i: int) -> bool:
         proto = scene.geom.obj_proto[i]
         return scene.geom.obj_kind[i] == OBJ_MESH and scene.motion.proto_deform_bvh[wp.max(proto, 0)] != wp.uint64(0)
 
-    @wp.func
+    @wp.func(inline=True)
     def closest(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> Hit:
         if wp.static(timed):
             if deforming(scene, i):
                 return deform_hit(scene, i, scene.geom.obj_proto[i], oo, dd, t_max, time)
         return object_closest_hit(scene, i, oo, dd, t_max)
 
-    @wp.func
+    @wp.func(inline=True)
     def blocks(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, t_max: float, time: float) -> bool:
         if wp.static(timed):
             if deforming(scene, i):
@@ -113,7 +113,7 @@ def make_object_loop(timed: bool, any_hit: bool, links: bool):
     """
     world_to_object, closest, blocks = make_object_ops(timed)
 
-    @wp.func
+    @wp.func(inline=True)
     def object_loop(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float,
                     skip_row: int) -> Hit:
         hit = Hit()
@@ -149,7 +149,7 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
     closest_loop = make_object_loop(timed, False, False)
     any_loop = make_object_loop(timed, True, links)
 
-    @wp.func
+    @wp.func(inline=True)
     def intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
         """Closest hit with 0 <= t < t_max (``hit.obj == -1`` on a miss) at ``time``."""
         if wp.static(static):
@@ -186,7 +186,7 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
                 return hit
         return closest_loop(scene, o, d, t_max, time, -1)
 
-    @wp.func
+    @wp.func(inline=True)
     def occluded(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float, light: int) -> bool:
         """True when anything lies on the ray with 0 <= t < t_max at ``time`` (shadow rays toward light row
         ``light``: its shadow link's left-out blockers are passed through; -1 for no UsdLux light)."""
@@ -204,7 +204,7 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
                     return fast_any(scene.geom.wide_on, scene.geom.wide, scene.geom.flat_mesh, o, d, t_max)
         return any_loop(scene, o, d, t_max, time, row).obj >= 0
 
-    @wp.func
+    @wp.func(inline=True)
     def resolve(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3, time: float) -> Surface:
         """World-space position, normals, material and ids of a hit (``hit.obj >= 0``) where its object is at
         ``time``."""
