@@ -10,6 +10,7 @@ import os
 
 from ..output.atomic import atomic_write
 from ..core.errors import SettingsError
+from .lidar import frame_path  # one frame-numbering rule for every sensor command
 
 
 def add_radar_parser(sub, positive_int) -> argparse.ArgumentParser:
@@ -36,13 +37,6 @@ def add_radar_parser(sub, positive_int) -> argparse.ArgumentParser:
     rd.add_argument("--threads", type=positive_int, default=None, help="CPU worker threads (default: one per core)")
     rd.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
     return rd
-
-
-def frame_path(path: str, frame: int, frames: int) -> str:
-    if frames == 1:
-        return path
-    stem, ext = os.path.splitext(path)
-    return f"{stem}_{frame:04d}{ext}"
 
 
 def write_range_doppler(path, result) -> None:
