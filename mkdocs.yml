@@ -1,7 +1,7 @@
 # The documentation site: `mkdocs serve` (live preview at http://127.0.0.1:8000), `mkdocs build --strict`.
 # Pages live in docs/. To add a page, put docs/<name>.md there and add ONE line under its section in
 # `nav` below.
-# tests/test_docs.py builds the site with --strict (a link to a missing file or image fails) and fails
+# tests/project/test_docs.py builds the site with --strict (a link to a missing file or image fails) and fails
 # when a page in docs/ is not in the nav, or the nav names a page that does not exist.
 site_name: warp_rt
 site_description: A physically based ray tracer and sensor simulator for USD stages, in NVIDIA Warp kernels

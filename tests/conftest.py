@@ -32,7 +32,7 @@ if TEST_DEVICE:
 
 #: Every render of the suite (subprocesses inherit it) compiles the general kernel of its Features (every
 #: effect and AOV on: warp_rt.rendering.features.general_kernel_features): one kernel per integrator and
-#: non-effect switch instead of one per stage and AOV set; tests/test_feature_kernels.py holds it to the
+#: non-effect switch instead of one per stage and AOV set; tests/rendering/test_feature_kernels.py holds it to the
 #: specialised kernels' images.  A test whose subject is the specialisation is marked ``specialised_kernels``;
 #: ``WARP_RT_ALL_EFFECTS_KERNEL=0 pytest`` runs the whole suite with the specialised kernels.
 os.environ.setdefault(ALL_EFFECTS_ENV, "1")

@@ -74,7 +74,7 @@ RELMSE_EPSILON = 1.0e-2
 #: Bumped when the cached reference format changes (the cache key includes it).
 CACHE_FORMAT = 2
 #: ``--sampler-stages`` suffix dropping the stage's point lights (``mirror_glass:no_point_lights``):
-#: a point light seen in a roughness-0 metal makes rare ~1e4 fireflies (tests/test_path_vs_mitsuba.py)
+#: a point light seen in a roughness-0 metal makes rare ~1e4 fireflies (tests/rendering/integrators/test_path_vs_mitsuba.py)
 #: that swamp any RMSE, the reference's included.
 NO_POINT_LIGHTS = "no_point_lights"
 #: Exit code for user mistakes, as in ``warp-rt``.

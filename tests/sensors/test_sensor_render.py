@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from tests.camera.test_exposure import exposure_stage
+from tests.rendering.camera.test_exposure import exposure_stage
 from warp_rt import RenderSettings, load_stage, render
 from warp_rt.cli import main
 from warp_rt.core.errors import SettingsError

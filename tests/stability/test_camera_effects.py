@@ -14,7 +14,7 @@ from warp_rt.core.lens import LensDistortion, LensModel, project
 from warp_rt.cli import main
 
 W, H = 48, 32
-LENS_AOVS = ("distance_to_camera", "distance_to_image_plane", "position")  # as tests/camera/test_lens.py
+LENS_AOVS = ("distance_to_camera", "distance_to_image_plane", "position")  # as tests/rendering/camera/test_lens.py
 
 
 def ball_stage(path, camera_setup) -> str:

@@ -1,6 +1,6 @@
 """Case 8: property-based tests (hypothesis) of the intersection routines without one elsewhere.
 
-tests/test_intersect.py and test_quadrics.py cover spheres, cylinders and planes.  Here:
+tests/rendering/accel/test_intersect.py and test_quadrics.py cover spheres, cylinders and planes.  Here:
 
 * mesh triangles through warp_rt's traversal (``raycast_api.cast_rays``: top-level BVH, Warp's
   mesh BVH, the watertight triangle test) against a float64 Moller-Trumbore on the same

@@ -1,7 +1,7 @@
 """Case 3: quadrics.  Tangent rays, rays on or inside, along a cylinder's axis, parallel to a plane,
 huge and tiny radii, and catastrophic cancellation, against float64 references.
 
-tests/test_intersect.py covers the ordinary range (known answers, random rays, origins up
+tests/rendering/accel/test_intersect.py covers the ordinary range (known answers, random rays, origins up
 to 1e4, radii 1e-4..1e4, hypothesis for moderate scales); this file pushes each routine to
 the edges of float32.  The references run in float64 on the *float32-rounded* inputs, so
 they measure the routine, not the rounding of the question.  Error bounds are stated in

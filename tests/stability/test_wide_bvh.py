@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import warp as wp
-from test_deep_bvh import brute_force, deep_mesh
+from tests.rendering.accel.test_deep_bvh import brute_force, deep_mesh
 
 from warp_rt.rendering.accel import wide_bvh
 from warp_rt.rendering.accel.device.cast import cast_kernel

@@ -1,7 +1,7 @@
 """The render core: a Scene on the device, the kernels that trace it, and the Film they fill.
 
 One folder per concept, each with its host upload beside its device code (device code lives in a
-``device`` folder or a ``device.py`` module; ``tests/test_layout.py`` holds it to that):
+``device`` folder or a ``device.py`` module; ``tests/project/test_layout.py`` holds it to that):
 
 - ``device/``       what every kernel shares: the ``SceneData`` structs (``types``), named constants,
                     random streams and the Sobol sampler, shading frames, ``init_warp``

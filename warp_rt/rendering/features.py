@@ -108,7 +108,7 @@ EFFECTS = tuple(f.name for f in fields(Features) if f.type in (bool, "bool") and
 #: ``WARP_RT_ALL_EFFECTS_KERNEL=1``: every render compiles the general kernel of its Features
 #: (:func:`general_kernel_features`; integrators.shell.camera_kernel, film.upload.allocate_film): one kernel
 #: per integrator and non-effect switch instead of one per scene and AOV set; the same images to float
-#: tolerance (tests/test_feature_kernels.py), slower per sample.  The test suite sets it (tests/conftest.py)
+#: tolerance (tests/rendering/test_feature_kernels.py), slower per sample.  The test suite sets it (tests/conftest.py)
 #: to compile fewer kernels.
 ALL_EFFECTS_ENV = "WARP_RT_ALL_EFFECTS_KERNEL"
 

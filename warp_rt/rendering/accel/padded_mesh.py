@@ -65,7 +65,7 @@ def padded_corners_host(points: np.ndarray, tris: np.ndarray, pad32: float) -> t
     """numpy twin of ``device.padded_mesh.pad_corners_kernel``: (build, exact) [3T, 3] float32, bit for bit.
 
     ``pad32`` is the float32 pad (already rounded up).  Every operation is the kernel's, in float32 and
-    in the same order (tests/test_padded_mesh.py compares the two bitwise).
+    in the same order (tests/rendering/accel/test_padded_mesh.py compares the two bitwise).
     """
     c = np.ascontiguousarray(points, np.float32)[np.ascontiguousarray(tris, np.int32)]  # [T, corner, axis]
     exact = c.reshape(-1, 3).copy()

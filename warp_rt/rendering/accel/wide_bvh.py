@@ -9,7 +9,7 @@ is deeper than the traversal stack, the tree is built here with numpy (``build_b
 (16 bins, the axis of the largest centroid extent, leaves of at most ``LEAF_SIZE`` triangles, as
 Warp's CPU default), one vectorised pass per tree level; below ``SAH_MAX_DEPTH`` levels the split is
 the object median, so no tree gets deeper than ~SAH_MAX_DEPTH + log2(T) levels whatever the
-triangles (tests/test_deep_bvh.py's nested fan) and the traversal's fixed stack always suffices.
+triangles (tests/rendering/accel/test_deep_bvh.py's nested fan) and the traversal's fixed stack always suffices.
 
 The binary tree is collapsed into a 4-wide one (each wide node takes the grandchildren of its binary
 node, a leaf child standing for itself), stored

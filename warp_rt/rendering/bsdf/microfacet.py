@@ -48,7 +48,7 @@ symmetric in wo and wi (reciprocal).
 Why not simpler rules: diffuse times (1 - max F(wo.h)) reflects up to 1.07 for a
 smooth white plastic at 66 deg and 1.31 at 86 deg, roughness 0.3 (float64
 quadrature); a bound from (1 - cos_o)^5 alone, ignoring roughness, leaves a rough
-dielectric's diffuse ~30 % too dark at 80 deg.  Measured albedos (tests/test_bsdf.py):
+dielectric's diffuse ~30 % too dark at 80 deg.  Measured albedos (tests/rendering/bsdf/test_bsdf.py):
 white plastic 0.97-1.0 for view angles up to 80 deg; with clearcoat ~0.9 (light
 crosses the coat twice; inter-reflections under the coat are not modelled).
 """

@@ -4,7 +4,7 @@ No light sampling, no multiple importance sampling, no Russian roulette: each
 segment follows one ``bsdf_sample`` (warp_rt.rendering.bsdf.layered) and adds whatever emitter
 the ray meets (UsdLux area lights except for camera rays, emissive surfaces, the
 dome on a miss).  As slow to converge as it must be, and short enough to check by
-eye: it is the yardstick the known-answer tests (tests/test_known_answers.py) hold
+eye: it is the yardstick the known-answer tests (tests/rendering/test_known_answers.py) hold
 the fast integrators to.
 
 Not seen by construction: delta lights (point lights, DistantLight with angle 0),

@@ -15,7 +15,7 @@ contributes
 Next-event estimation samples x uniformly on the segment (pdf 1 / length): a delta sample
 (pdf 0) whose ``li`` is I_l sin(theta) length / |r|^2.  ``irradiance`` integrates dE in
 closed form over the part of the segment above p's horizon (used by raycast, and the
-known answer of tests/test_lights_line.py).
+known answer of tests/rendering/lights/test_lights_line.py).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 The bound, its derivation and its margin are described in :mod:`warp_rt.rendering.materials.device.ggx_albedo`.
 Run ``python -m warp_rt.rendering.materials.ggx_albedo`` (about 30 s) to print ``B_UP_TABLE`` and ``B_UP_AVG``;
-``tests/test_bsdf.py`` checks that the literals are this module's output.
+``tests/rendering/bsdf/test_bsdf.py`` checks that the literals are this module's output.
 """
 
 from __future__ import annotations

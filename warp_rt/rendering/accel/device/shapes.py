@@ -5,7 +5,7 @@ necessarily unit length: the ray parameter ``t`` is then the same as in world
 space) and returns ``vec4(t, n)``: the smallest root with ``0 < t < t_max`` and
 the outward geometric normal there (unit length), or ``t = t_max`` when none.
 
-Numerical care (tested in tests/test_intersect.py against float64):
+Numerical care (tested in tests/rendering/accel/test_intersect.py against float64):
     * Quadratics use the stable form q = -(b + sign(b) sqrt(disc)) / 2, t0 = q / a,
       t1 = c / q, so no root is computed as a difference of nearly equal numbers.
     * The discriminant is computed from the ray's closest approach to the axis,
