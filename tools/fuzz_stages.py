@@ -861,10 +861,10 @@ def check_radar(scene) -> list[str]:
 
     from warp_rt.sensors.radar import RadarSettings, RadarSpec, scan_frame
 
-    spec = RadarSpec(name="fuzz", adc_samples=32, loops_per_frame=8, tx=2, rx=2, tube_spacing_deg=6.0,
+    spec = RadarSpec(name="fuzz", adc_samples=32, loops_per_frame=8, tx=3, rx=2, tube_spacing_deg=6.0,
                      azimuth_fov_deg=180.0, elevation_fov_deg=120.0, min_range_m=0.01, max_range_m=100.0,
                      cfar_training_cells=2, cfar_guard_cells=1, ramp_end_time_us=20.0, sample_rate_ksps=2000.0,
-                     slope_mhz_per_us=5.0).validate()
+                     slope_mhz_per_us=5.0, tx_positions_halfwl=((0, 0), (2, 0), (1, 1))).validate()  # rows in z
     problems = []
     flip = np.diag([-1.0, -1.0, 1.0, 1.0])
     for pose in (np.eye(4), flip):
@@ -882,6 +882,9 @@ def check_radar(scene) -> list[str]:
             problems.append(f"radar: range {d['range'].min():g}..{d['range'].max():g} m outside the limits")
         if len(d) and np.abs(d["radial_velocity"]).max() > spec.max_velocity_mps * 1.01:
             problems.append("radar: radial velocity beyond +-v_max")
+        if len(d) and not np.allclose(np.sqrt(d["x"].astype(np.float64) ** 2 + d["y"] ** 2 + d["z"] ** 2),
+                                      d["range"], rtol=1e-4, atol=1e-4):
+            problems.append("radar: x y z off the sphere of the detection's range")
     return problems
 
 

@@ -50,6 +50,20 @@ def test_sensor_inside_a_closed_metal_box():
     assert np.min(np.abs(res.detections["range"] - 1.0)) < 2 * SPEC.range_resolution_m  # the facing wall
 
 
+SPEC_3D = SPEC.replace(tx=3, tx_positions_halfwl=((0, 0), (4, 0), (2, 1))).validate()  # the AWR1843's rows
+
+
+def test_elevation_array_inside_a_closed_metal_box():
+    """The 2-D virtual array in a cavity (returns from every direction, multipath): finite, deterministic,
+    x y z on the sphere of the detection's range, elevations within +-90 deg."""
+    box = box_prototype((-1, -1, -1), (1, 1, 1), inward=True, double_sided=True)
+    scene = make_scene(prototypes=[box], placements=[(0, np.eye(4))], materials=(Material(metallic=1.0),))
+    d = checked_scan(scene, np.eye(4), spec=SPEC_3D).detections
+    assert len(d)
+    assert np.allclose(np.sqrt(d["x"].astype(np.float64) ** 2 + d["y"] ** 2 + d["z"] ** 2), d["range"], atol=1e-4)
+    assert np.all(np.abs(d["elevation"]) <= math.pi / 2)
+
+
 @pytest.mark.parametrize("height", [1e-3, 0.5])
 def test_grazing_ground(height):
     ground = quad_prototype(400.0, path="/Ground")  # the XY plane? quad_prototype lies in z = 0
@@ -100,6 +114,9 @@ def test_sensor_far_from_the_origin():
     ({"false_alarm_rate": 1.5}, "false_alarm_rate"),
     ({"tube_spacing_deg": float("nan")}, "tube_spacing_deg"),
     ({"min_range_m": 50.0}, "min_range_m must be < max_range_m"),
+    ({"tx_positions_halfwl": ((0, 0),)}, "tx_positions_halfwl must be 2 pairs"),
+    ({"rx_positions_halfwl": ((0, 0), (1, 0), (2, 0), (True, 0))}, "rx_positions_halfwl must be 4 pairs"),
+    ({"tx_positions_halfwl": ((0, 0), (1e9, 0))}, "tx_positions_halfwl"),
 ])
 def test_bad_radar_specs_are_one_line_errors(changes, match):
     with pytest.raises(SettingsError, match=match) as err:

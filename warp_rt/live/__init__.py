@@ -10,6 +10,8 @@ API::
     points = lidar.scan(env=0)
     cam = live.camera("/World/Camera", RenderSettings(width=320, height=240, integrator="raycast"))
     film = cam.capture(env=0)
+    radar = live.radar("/World/Radar", RadarSettings(preset="ti_awr1843", noise=False))
+    detections = radar.scan(env=0)                # Doppler from the motion since env 0's previous scan
 
 An update rewrites the moved object rows on the device and refits the env's top-level BVH (no mesh
 rebuild, no re-upload of materials or textures); see docs/live.md.

@@ -12,7 +12,8 @@ counter-clockwise about +Z, as the lidar), ``radial_velocity`` [m/s] (d(range)/d
 approaching), ``rcs_dbsm`` (from the detection's power by the radar equation), ``snr_db`` (over the
 thermal noise of a range-Doppler cell), ``instance_id`` / ``semantic_id`` (of the strongest echo in the
 cell, as the renderer's AOVs) and ``bounces`` (1: direct echo; 2, 3: dihedral / trihedral paths and
-multipath ghosts).  The radars here measure azimuth only (a horizontal array): elevation and z are 0.
+multipath ghosts).  Elevation (and z) comes from a virtual array with rows in z (``ti_awr1843``: TX2 half a
+wavelength up); an azimuth-only array (``continental_ars408``) reports elevation 0 and z 0.
 
 Physics: ``sbr.py`` (ray tubes, PO returns, Fresnel / conductor surfaces, path rates), ``signal.py``
 (radar equation, beat signal per virtual antenna, FFTs, CA-CFAR), ``settings.py`` (presets).
@@ -30,7 +31,7 @@ from .settings import RadarSettings, RadarSpec, builtin_presets, load_preset
 from .signal import DETECTION_DTYPE
 
 __all__ = ["DETECTION_DTYPE", "RadarResult", "RadarSettings", "RadarSpec", "builtin_presets", "load_preset", "scan",
-           "scan_frame", "write_ply"]
+           "scan_frame", "scan_posed", "write_ply"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,12 +141,7 @@ def scan_frame(scene, sensor, settings: RadarSettings | None = None, frame: int 
     Raises:
         SettingsError: unknown preset, bad option values.  StageError: missing sensor prim, bad primvars.
     """
-    from ...rendering.device import init_warp
-    from ...rendering.device_scene import device_scene_for
-    from ...rendering.resources import check_device
     from ...core.scene import Scene
-    from . import signal
-    from .sbr import SbrFeatures, trace_tubes
 
     settings = (settings or RadarSettings()).validate()
     if not isinstance(scene, Scene):
@@ -154,21 +150,40 @@ def scan_frame(scene, sensor, settings: RadarSettings | None = None, frame: int 
     where = _Sensor(scene, sensor, settings, time)
     attrs = where.stage.omni_radar_attributes(time) if where.stage is not None else {}
     spec = settings.resolve_spec(attrs, where.name)
-    mpu = float(scene.metrics.meters_per_unit) or 1.0
+    return scan_posed(scene, where.matrix, where.velocity, spec, settings, where.tables(scene, time), frame, time)
 
+
+def scan_posed(scene, matrix: np.ndarray, velocity: np.ndarray, spec: RadarSpec, settings: RadarSettings,
+               tables: tuple, frame: int = 0, time: float | None = None) -> RadarResult:
+    """One frame of a radar at a given pose (the live scene's entry point; :func:`scan_frame` reads these
+    from the stage).
+
+    Args:
+        matrix: [4, 4] sensor-to-world (column convention, rigid, scene units).  velocity: [3] the sensor's
+            [scene units / s].  spec: the resolved radar.  settings: validated RadarSettings (noise, seed,
+            threads, device).  tables: (permittivity [I], V [I, 3, 3], v0 [I, 3]) per instance id (sbr.py).
+        time: the scan's time code, None for the default time (reported in RadarResult.time).
+    """
+    from ...rendering.device import init_warp
+    from ...rendering.device_scene import device_scene_for
+    from ...rendering.resources import check_device
+    from . import signal
+    from .sbr import SbrFeatures, trace_tubes
+
+    mpu = float(scene.metrics.meters_per_unit) or 1.0
     dirs_s, corners_s, weight = ray_grid(spec)
-    rot, pos = where.matrix[:3, :3], where.matrix[:3, 3]
+    rot, pos = matrix[:3, :3], matrix[:3, 3]
     dirs_w, corners_w = dirs_s @ rot.T, corners_s @ rot.T
-    perm, vm, vo = where.tables(scene, time)
+    perm, vm, vo = tables
     init_warp()
     check_device(settings.device)
     t_max = min(spec.max_beat_range_m, 2.0 * spec.max_range_m) / mpu
     sc = trace_tubes(device_scene_for(scene, settings.device), np.broadcast_to(pos, dirs_w.shape), dirs_w,
-                     np.broadcast_to(pos, corners_w.shape), corners_w, False, pos, where.velocity, spec.max_bounces,
+                     np.broadcast_to(pos, corners_w.shape), corners_w, False, pos, velocity, spec.max_bounces,
                      t_max, mpu, spec.wavelength_m, perm, vm, vo, SbrFeatures(), threads=settings.threads)
     back = np.linalg.norm(sc.point - pos[None, :], axis=1) * mpu
-    echoes = signal.echoes_from_rcs(spec, sc.sqrt_rcs * weight[sc.tube], sc.path_m, back, sc.dldt_mps, sc.tx_dir @ rot, sc.rx_dir @ rot,
-                                    sc.instance_id, sc.semantic_id, sc.bounces)
+    echoes = signal.echoes_from_rcs(spec, sc.sqrt_rcs * weight[sc.tube], sc.path_m, back, sc.dldt_mps, sc.tx_dir @ rot,
+                                    sc.rx_dir @ rot, sc.instance_id, sc.semantic_id, sc.bounces)
     echoes = signal.merge_echoes(spec, echoes)
     rng = np.random.default_rng([settings.seed, frame])
     cube = signal.synthesize(spec, echoes, settings.noise, rng)

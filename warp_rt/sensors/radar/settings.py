@@ -5,8 +5,11 @@ A preset file (``presets/*.toml``; every number carries its source in a comment)
     name = "my_radar"
     [chirp]      start_frequency_ghz, slope_mhz_per_us, adc_samples, sample_rate_ksps, idle_time_us,
                  adc_start_time_us, ramp_end_time_us, loops_per_frame, frame_rate_hz
-    [array]      tx, rx (uniform linear arrays along the sensor's +Y: RX at lambda/2, TX at rx * lambda/2,
-                 time-division MIMO: one TX per chirp)
+    [array]      tx, rx (time-division MIMO: one TX per chirp, in chirp order), and optionally
+                 tx_positions_halfwl / rx_positions_halfwl: [[y, z], ...] per antenna in whole half
+                 wavelengths (+Y left, +Z up of the sensor frame).  Default: uniform linear arrays along +Y,
+                 RX at r, TX at t * rx (an azimuth-only array: elevation 0).  A virtual array with more
+                 than one row in z also measures elevation.
     [antenna]    tx_power_dbm, gain_dbi, azimuth_beamwidth_deg, elevation_beamwidth_deg (3 dB, two-way
                  pattern = product of TX and RX Gaussian beams), system_loss_db
     [receiver]   noise_figure_db
@@ -38,7 +41,7 @@ CFAR_MODES = ("ca", "so")
 _KEYS = {
     "chirp": ("start_frequency_ghz", "slope_mhz_per_us", "adc_samples", "sample_rate_ksps", "idle_time_us",
               "adc_start_time_us", "ramp_end_time_us", "loops_per_frame", "frame_rate_hz"),
-    "array": ("tx", "rx"),
+    "array": ("tx", "rx", "tx_positions_halfwl", "rx_positions_halfwl"),
     "antenna": ("tx_power_dbm", "gain_dbi", "azimuth_beamwidth_deg", "elevation_beamwidth_deg", "system_loss_db"),
     "receiver": ("noise_figure_db",),
     "detection": ("false_alarm_rate", "cfar_mode", "cfar_guard_cells", "cfar_training_cells", "min_range_m", "max_range_m"),
@@ -79,6 +82,8 @@ class RadarSpec:
     azimuth_fov_deg: float = 120.0
     elevation_fov_deg: float = 30.0
     illumination_db: float = 0.0  # > 0: rays cover the beams down to this two-way gain below the peak [dB]
+    tx_positions_halfwl: tuple = ()  # ((y, z), ...) per TX in chirp order [lambda / 2]; (): (t * rx, 0)
+    rx_positions_halfwl: tuple = ()  # ((y, z), ...) per RX [lambda / 2]; (): (r, 0)
 
     def ray_extent_deg(self) -> tuple[float, float]:
         """Half extents [deg] (azimuth, elevation) of the launched ray grid: the field of view, or farther,
@@ -141,6 +146,37 @@ class RadarSpec:
     def virtual_antennas(self) -> int:
         return self.tx * self.rx
 
+    def tx_positions(self) -> tuple[tuple[int, int], ...]:
+        """(y, z) [lambda / 2] of each TX in chirp order (the preset's, else a line along +Y at rx spacing)."""
+        return tuple(self.tx_positions_halfwl) or tuple((t * self.rx, 0) for t in range(self.tx))
+
+    def rx_positions(self) -> tuple[tuple[int, int], ...]:
+        """(y, z) [lambda / 2] of each RX (the preset's, else a line along +Y at lambda / 2)."""
+        return tuple(self.rx_positions_halfwl) or tuple((r, 0) for r in range(self.rx))
+
+    def virtual_grid(self) -> tuple[list[int], list[int]]:
+        """(iy [M], iz [M]): virtual element m = t * rx + r at (iy, iz) half wavelengths from the array's
+        lowest, rightmost corner (the sum of its TX's and RX's positions)."""
+        ty, ry = self.tx_positions(), self.rx_positions()
+        y = [ty[t][0] + ry[r][0] for t in range(self.tx) for r in range(self.rx)]
+        z = [ty[t][1] + ry[r][1] for t in range(self.tx) for r in range(self.rx)]
+        return [v - min(y) for v in y], [v - min(z) for v in z]
+
+    @property
+    def has_elevation(self) -> bool:
+        """True when the virtual array has more than one row in z (it measures elevation)."""
+        return len(set(self.virtual_grid()[1])) > 1
+
+    @property
+    def azimuth_resolution_deg(self) -> float:
+        """Rayleigh resolution at boresight of the virtual array's extent along +Y: 2 / N_y rad [deg]."""
+        return math.degrees(2.0 / (max(self.virtual_grid()[0]) + 1))
+
+    @property
+    def elevation_resolution_deg(self) -> float:
+        """As azimuth, along +Z (2 / N_z rad); inf for an azimuth-only array (elevation reported as 0)."""
+        return math.degrees(2.0 / (max(self.virtual_grid()[1]) + 1)) if self.has_elevation else math.inf
+
     def replace(self, **changes) -> RadarSpec:
         return dataclasses.replace(self, **changes)
 
@@ -173,6 +209,14 @@ class RadarSpec:
                                 f"sample_rate > ramp_end_time_us)")
         if self.min_range_m >= self.max_range_m:
             raise SettingsError(f"{tag}: min_range_m must be < max_range_m")
+        for name, count in (("tx_positions_halfwl", self.tx), ("rx_positions_halfwl", self.rx)):
+            v = getattr(self, name)
+            ok = isinstance(v, (tuple, list)) and (len(v) == 0 or len(v) == count) and all(
+                isinstance(p, (tuple, list)) and len(p) == 2 and all(
+                    isinstance(c, int) and not isinstance(c, bool) and abs(c) <= 4096 for c in p) for p in v)
+            if not ok:
+                raise SettingsError(f"{tag}: {name} must be {count} pairs [y, z] of whole half wavelengths "
+                                    f"(integers), got {v!r}")
         return self
 
 
@@ -197,6 +241,9 @@ def load_preset(spec: str) -> RadarSpec:
             if key not in keys:
                 raise SettingsError(f"--preset {path}: unknown key {key} in [{section}] (known: {', '.join(keys)})")
             values[key] = value
+    for key in ("tx_positions_halfwl", "rx_positions_halfwl"):  # TOML arrays -> hashable tuples
+        if isinstance(values.get(key), list):
+            values[key] = tuple(tuple(p) if isinstance(p, list) else p for p in values[key])
     ints = {f.name for f in dataclasses.fields(RadarSpec) if f.type in ("int", int)}
     for key in list(values):
         if key in ints and isinstance(values[key], float) and values[key].is_integer():

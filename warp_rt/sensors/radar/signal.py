@@ -4,15 +4,17 @@ FFTs, CA-CFAR with the preset's false-alarm rate, detections.  numpy and scipy.
 Beat signal of one scatterer (complex IQ sampling, chirp c of the frame at t_c = c T_chirp, sample k at
 t_k = adc_start + k / fs from the ramp start, delay tau = L / c0, rate dtau = (dL/dt) / c0)::
 
-    x[m, c, k] = A exp(j 2 pi [f_start (tau + dtau t_c) + (S tau + f_start dtau) t_k]) exp(-j k0 (y_tx u_tx + y_rx u_rx))
+    x[m, c, k] = A exp(j 2 pi [f_start (tau + dtau t_c) + (S tau + f_start dtau) t_k]) exp(-j k0 phi_m)
 
 (the range-Doppler coupling kept, range migration within a frame and the S dtau t_k^2 term dropped; the
 chirp-to-chirp phase uses dL/dt on the merge grid of 1/8 velocity bin, which lets echoes of one velocity
 share their Doppler phasors).
 Chirps are time-division MIMO: chirp c = loop n * tx + t is sent by TX t.  Virtual element m = t * rx + r
-sits at y = (t rx + r) lambda / 2 on the sensor's +Y axis.  A = sqrt(Pt Gt Gr / L_sys) lambda
-sqrt_rcs / ((4 pi)^1.5 R_out R_back): the radar equation with the Gaussian beam of the preset's 3 dB
-widths, G(az, el) = G0 exp(-4 ln 2 (az^2 / w_az^2 + el^2 / w_el^2)).
+sits at p_tx(t) + p_rx(r) in the sensor's Y-Z plane (RadarSpec.tx_positions / rx_positions, in half
+wavelengths; by default a line along +Y: y = (t rx + r) lambda / 2), with the array phase
+phi_m = p_tx . u_tx + p_rx . u_rx for the unit directions u of the first and the last leg.
+A = sqrt(Pt Gt Gr / L_sys) lambda sqrt_rcs / ((4 pi)^1.5 R_out R_back): the radar equation with the
+Gaussian beam of the preset's 3 dB widths, G(az, el) = G0 exp(-4 ln 2 (az^2 / w_az^2 + el^2 / w_el^2)).
 
 Thermal noise: complex white Gaussian, power k T0 F fs per sample (T0 = 290 K, noise bandwidth fs).
 
@@ -128,10 +130,12 @@ def merge_echoes(spec: RadarSpec, echoes: Echoes) -> Echoes:
         return echoes
     q = MERGE_FRACTION
     du = 1.0 / (q * spec.virtual_antennas)
-    keys = np.stack([np.round(echoes.path_m / (2.0 * spec.range_resolution_m / q)),
-                     np.round(echoes.dldt_mps / (2.0 * spec.velocity_resolution_mps / q)),
-                     np.round(echoes.tx_dir[:, 1] / du), np.round(echoes.rx_dir[:, 1] / du)],
-                    axis=1).astype(np.int64)  # the array is along +Y: only the Y direction sines matter
+    cols = [np.round(echoes.path_m / (2.0 * spec.range_resolution_m / q)),
+            np.round(echoes.dldt_mps / (2.0 * spec.velocity_resolution_mps / q)),
+            np.round(echoes.tx_dir[:, 1] / du), np.round(echoes.rx_dir[:, 1] / du)]
+    if spec.has_elevation:  # an array with rows in z also tells the Z direction sines apart
+        cols += [np.round(echoes.tx_dir[:, 2] / du), np.round(echoes.rx_dir[:, 2] / du)]
+    keys = np.stack(cols, axis=1).astype(np.int64)  # a line along +Y: only the Y direction sines matter
     uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     g = len(uniq)
@@ -158,9 +162,10 @@ def merge_echoes(spec: RadarSpec, echoes: Echoes) -> Echoes:
 
 
 def virtual_positions(spec: RadarSpec) -> tuple[np.ndarray, np.ndarray]:
-    """(y_tx [tx], y_rx [rx]) [m] on the sensor's +Y axis."""
+    """(p_tx [tx, 2], p_rx [rx, 2]) [m]: (y, z) of each antenna in the sensor's Y-Z plane."""
     half = 0.5 * spec.wavelength_m
-    return np.arange(spec.tx) * spec.rx * half, np.arange(spec.rx) * half
+    return (np.array(spec.tx_positions(), np.float64).reshape(-1, 2) * half,
+            np.array(spec.rx_positions(), np.float64).reshape(-1, 2) * half)
 
 
 def synthesize(spec: RadarSpec, echoes: Echoes, noise: bool, rng: np.random.Generator | None) -> np.ndarray:
@@ -193,7 +198,7 @@ def synthesize(spec: RadarSpec, echoes: Echoes, noise: bool, rng: np.random.Gene
         for t in range(ntx):
             t_c = (np.arange(nl) * ntx + t) * spec.chirp_period_s
             dop = np.exp(2j * math.pi * fc * np.outer(t_c, dtau_g)).astype(np.complex64)  # [nl, G]
-            steer = np.exp(-1j * k0 * (ytx[t] * echoes.tx_dir[:, 1, None] + yrx[None, :] * echoes.rx_dir[:, 1, None]))
+            steer = np.exp(-1j * k0 * ((echoes.tx_dir[:, 1:3] @ ytx[t])[:, None] + echoes.rx_dir[:, 1:3] @ yrx.T))
             w = (echoes.amplitude[:, None] * steer).astype(np.complex64)  # [I, rx]
             per_group = np.stack([onehot @ (w[:, r, None] * rng_vec) for r in range(nrx)], axis=1)  # [G, rx, ns]
             cube[t * nrx:(t + 1) * nrx] = (dop @ per_group.reshape(n_g, nrx * ns)).reshape(nl, nrx, ns) \
@@ -373,7 +378,7 @@ def detect(spec: RadarSpec, rd: np.ndarray, noise: bool, echoes: Echoes | None =
     hit &= in_range[None, :] & _local_max(power) & (power > 0.0)
     dn, dk = np.nonzero(hit)
     if len(dn):  # the field of view: detections outside its azimuths are not reported
-        inside = np.abs(_azimuths(spec, rd[:, dn, dk], (dn - nl // 2) * spec.velocity_resolution_mps)) \
+        inside = np.abs(_angles(spec, rd[:, dn, dk], (dn - nl // 2) * spec.velocity_resolution_mps)[0]) \
             <= math.radians(0.5 * spec.azimuth_fov_deg) + 1e-9
         dn, dk = dn[inside], dk[inside]
     out = np.zeros(len(dn), DETECTION_DTYPE)
@@ -387,18 +392,18 @@ def detect(spec: RadarSpec, rd: np.ndarray, noise: bool, echoes: Echoes | None =
             - 0.25 * (lp[(dn - 1) % nl, dk] - lp[(dn + 1) % nl, dk]) * d_off
         rng_m = (dk + k_off) * spec.range_resolution_m
         vel = (dn + d_off - nl // 2) * spec.velocity_resolution_mps
-        az = _azimuths(spec, rd[:, dn, dk], vel)
+        az, el = _angles(spec, rd[:, dn, dk], vel)
         wr, wd = windows(spec)
         peak = 10.0 ** (peak_db / 10.0)
         p_rx = peak / (spec.virtual_antennas * np.sum(wr) ** 2 * np.sum(wd) ** 2)
-        dirs = np.stack([np.cos(az), np.sin(az), np.zeros_like(az)], axis=1)
+        dirs = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=1)
         g = gain_pattern(spec, dirs)
         pt = 10.0 ** (spec.tx_power_dbm / 10.0) * 1e-3
         lam = spec.wavelength_m
         sigma = p_rx * (4.0 * math.pi) ** 3 * np.maximum(rng_m, 1e-3) ** 4 * 10.0 ** (spec.system_loss_db / 10.0) \
             / (pt * np.maximum(g, 1e-30) ** 2 * lam ** 2)
-        out["x"], out["y"], out["z"] = rng_m * np.cos(az), rng_m * np.sin(az), 0.0
-        out["range"], out["azimuth"], out["elevation"] = rng_m, az, 0.0
+        out["x"], out["y"], out["z"] = rng_m * dirs[:, 0], rng_m * dirs[:, 1], rng_m * dirs[:, 2]
+        out["range"], out["azimuth"], out["elevation"] = rng_m, az, el
         out["radial_velocity"] = vel
         out["rcs_dbsm"] = 10.0 * np.log10(np.maximum(sigma, 1e-30))
         out["snr_db"] = 10.0 * np.log10(np.maximum(peak, 1e-300) / floor)
@@ -407,22 +412,42 @@ def detect(spec: RadarSpec, rd: np.ndarray, noise: bool, echoes: Echoes | None =
     return out, power / floor
 
 
-def _azimuths(spec: RadarSpec, snapshots: np.ndarray, vel: np.ndarray) -> np.ndarray:
-    """Azimuth [rad] of each detection from its virtual-array snapshot [M, D] (TDM Doppler compensated)."""
+def _angles(spec: RadarSpec, snapshots: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(azimuth [D], elevation [D]) [rad] of each detection from its virtual-array snapshot [M, D].
+
+    The snapshot (TDM Doppler compensated) is placed on the virtual array's grid of half wavelengths
+    (RadarSpec.virtual_grid; elements at one place summed) and 2-D FFT beamformed, zero padded; the peak
+    (parabolic sub-bin) gives the direction sines u_y = cos(el) sin(az), u_z = sin(el).  An array with one
+    row in z measures azimuth only: elevation 0, az = asin(u_y).
+    """
     m = spec.virtual_antennas
+    d = snapshots.shape[1]
     if m == 1:
-        return np.zeros(snapshots.shape[1])
+        return np.zeros(d), np.zeros(d)
     fd = 2.0 * vel / spec.wavelength_m
     t_slot = (np.arange(m) // spec.rx) * spec.chirp_period_s
-    comp = np.exp(-2j * math.pi * np.outer(t_slot, fd))
-    n_fft = max(256, 8 * m)
-    spec_a = np.abs(np.fft.fftshift(np.fft.fft(snapshots * comp, n=n_fft, axis=0), axes=0))
-    b = np.argmax(spec_a, axis=0)
+    comp = snapshots * np.exp(-2j * math.pi * np.outer(t_slot, fd))
+    iy, iz = spec.virtual_grid()
+    ny, nz = max(iy) + 1, max(iz) + 1
+    grid = np.zeros((ny, nz, d), np.complex128)
+    np.add.at(grid, (np.array(iy), np.array(iz)), comp)
+    n_y = max(256, 8 * ny)
+    n_z = 1 if nz == 1 else max(128, 16 * nz)
+    spec_a = np.abs(np.fft.fftshift(np.fft.fft2(grid, s=(n_y, n_z), axes=(0, 1)), axes=(0, 1)))
+    flat = spec_a.reshape(n_y * n_z, d)
+    best = np.argmax(flat, axis=0)
+    by, bz = best // n_z, best % n_z
+    cols = np.arange(d)
     lp = np.log(spec_a + 1e-300)
-    cols = np.arange(spec_a.shape[1])
-    off = _parabolic(lp[(b - 1) % n_fft, cols], lp[b, cols], lp[(b + 1) % n_fft, cols])
-    freq = (b + off - n_fft // 2) / n_fft  # cycles per element
-    return np.arcsin(np.clip(-2.0 * freq, -1.0, 1.0))  # phase -pi u per element at lambda / 2
+    off_y = _parabolic(lp[(by - 1) % n_y, bz, cols], lp[by, bz, cols], lp[(by + 1) % n_y, bz, cols])
+    u_y = -2.0 * (by + off_y - n_y // 2) / n_y  # phase -pi u per element at lambda / 2
+    if n_z == 1:
+        return np.arcsin(np.clip(u_y, -1.0, 1.0)), np.zeros(d)
+    off_z = _parabolic(lp[by, (bz - 1) % n_z, cols], lp[by, bz, cols], lp[by, (bz + 1) % n_z, cols])
+    u_z = np.clip(-2.0 * (bz + off_z - n_z // 2) / n_z, -1.0, 1.0)
+    el = np.arcsin(u_z)
+    az = np.arcsin(np.clip(u_y / np.maximum(np.cos(el), 1e-12), -1.0, 1.0))
+    return az, el
 
 
 def _label(spec: RadarSpec, out: np.ndarray, dn, dk, echoes: Echoes, nl: int) -> None:
