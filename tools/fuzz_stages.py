@@ -786,6 +786,9 @@ def check_recording(scene, film, folder: str) -> list[str]:
                     not np.array_equal(np.asarray(msg.k), np.asarray(calib["K"], np.float64).ravel()):
                 problems.append("recording: CameraInfo K differs from camera.json")
     path.unlink()
+    return problems
+
+
 #: Scales and offsets of the live moves (check_live): degenerate, mirrored, huge, tiny, beyond float32, NaN.
 LIVE_SCALES = (1.0, -1.0, 0.0, 1e-20, 1e20, 1e39, float("nan"))
 LIVE_OFFSETS = (0.0, 1.0, -1e-30, 1e30, float("inf"))
@@ -851,6 +854,7 @@ def check_live(scene, live_spec: dict) -> list[str]:
                 one.close()
     finally:
         live.close()
+    return problems
 def check_radar(scene) -> list[str]:
     """Scan the stage with a small FMCW radar at the origin (all around: two scans, +X and -X): problems found.
 
@@ -885,6 +889,70 @@ def check_radar(scene) -> list[str]:
         if len(d) and not np.allclose(np.sqrt(d["x"].astype(np.float64) ** 2 + d["y"] ** 2 + d["z"] ** 2),
                                       d["range"], rtol=1e-4, atol=1e-4):
             problems.append("radar: x y z off the sphere of the detection's range")
+    problems += _radar_recording_problems(runs[0])
+    problems += check_live_radar(scene, spec)
+    return problems
+
+
+def _radar_recording_problems(result) -> list[str]:
+    """The detections recorded with McapRecorder (as ``warp-rt radar -o x.mcap``) and decoded by rosbags."""
+    import tempfile
+    from pathlib import Path
+
+    import numpy as np
+    from rosbags.highlevel import AnyReader
+
+    from warp_rt.io import McapRecorder
+    from warp_rt.io.ros2 import packed_little_endian
+
+    problems = []
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "radar.mcap"
+        with McapRecorder(path) as rec:
+            rec.add_scan(result.detections, 0.0, "fuzz_radar", result.sensor_to_world, topic="detections")
+        with AnyReader([path]) as reader:
+            for conn, _, raw in reader.messages():
+                msg = reader.deserialize(raw, conn.msgtype)
+                if conn.topic == "/fuzz_radar/detections" and np.asarray(msg.data, np.uint8).tobytes() != \
+                        packed_little_endian(result.detections).tobytes():
+                    problems.append("radar: the decoded MCAP detections differ from the scan")
+    return problems
+
+
+def check_live_radar(scene, spec) -> list[str]:
+    """The radar in a two-env LiveScene with the first object moved in env 1, twice: env 0 scans as the batch
+    radar of the unmoved scene (bit for bit); env 1's scans are finite, their velocities inside +-v_max."""
+    import numpy as np
+
+    from warp_rt import SettingsError
+    from warp_rt.live import LiveScene
+    from warp_rt.sensors.radar import RadarSettings, scan_frame
+
+    paths = [p for p, _ in scene.instance_paths.values()] + list(scene.shapes.path)
+    if not paths:
+        return []
+    settings = RadarSettings(spec=spec, seed=1, threads=1)
+    problems = []
+    live = LiveScene(scene, envs=2)
+    try:
+        radar = live.radar(np.eye(4), settings)
+        for step in (1, 2):
+            m = np.eye(4)
+            m[3, :3] = (0.25 * step, 0.0, 0.0)
+            try:
+                live.set_transform(paths[0], m, env=1)
+            except SettingsError:
+                pass  # a prim the live scene cannot move (refused with one line)
+            d0, d1 = radar.scan_all()
+            if step == 1 and d0.tobytes() != scan_frame(scene, np.eye(4), settings).detections.tobytes():
+                problems.append("live radar: env 0 (not moved) differs from the batch scan")
+            for name in d1.dtype.names:
+                if d1.dtype[name].kind == "f" and not np.all(np.isfinite(d1[name])):
+                    problems.append(f"live radar: env 1 {name} has NaN/Inf")
+            if len(d1) and np.abs(d1["radial_velocity"]).max() > spec.max_velocity_mps * 1.01:
+                problems.append("live radar: radial velocity beyond +-v_max")
+    finally:
+        live.close()
     return problems
 
 

@@ -21,7 +21,8 @@ def add_radar_parser(sub, positive_int) -> argparse.ArgumentParser:
     rd.add_argument("stage", help="USD stage (.usd, .usda, .usdc, .usdz)")
     rd.add_argument("--sensor", required=True, metavar="PRIM", help="the radar prim (any Xform; REP 103 axes)")
     rd.add_argument("--preset", required=True, help=f"{', '.join(builtin_presets())} or a .toml file")
-    rd.add_argument("-o", "--output", required=True, help="output .ply (with --frames N: NAME_0000.ply, ...)")
+    rd.add_argument("-o", "--output", required=True, help="output .ply (with --frames N: NAME_0000.ply, ...) or "
+                    ".mcap (a ROS 2 recording: one PointCloud2 per frame on /<radar>/detections, and TF)")
     rd.add_argument("--frames", type=positive_int, default=1, help="consecutive frames from --time (default 1)")
     rd.add_argument("--time", type=float, default=None, help="time code of the (first) scan (default: the default "
                     "time, everything static)")
@@ -80,7 +81,9 @@ def cmd_radar(args) -> int:
                              axes=args.sensor_axes, tube_spacing_deg=args.tube_spacing, max_bounces=args.bounces,
                              threads=args.threads, device=args.device).validate()
     spec = settings.resolve_spec()  # unknown preset / bad values: fail before loading the stage
-    check_output_path(args.output, ".ply", "-o")
+    from ..io import output_format
+
+    fmt = output_format("radar", args.output)
     if args.range_doppler:
         check_output_path(args.range_doppler, ".exr", "--range-doppler")
     if args.adc_cube:
@@ -99,19 +102,46 @@ def cmd_radar(args) -> int:
                 print_stage_warnings(scene)
         results.append(scan_frame(scene, args.sensor, replace(settings, time=t), frame))
     elapsed = time.perf_counter() - start
+    if fmt == "mcap":
+        record_detections(args.output, results, args.sensor, _fps(args.stage), float(scene.metrics.meters_per_unit))
     for frame, res in enumerate(results):
         comments = (f"warp_rt radar {res.spec.name}", f"stage {args.stage}", f"sensor {args.sensor}",
                     "frame sensor (metres, ROS REP 103 sensor axes)", f"time_code {res.time}")
-        write_ply(frame_path(args.output, frame, args.frames), res.detections, binary=not args.ascii,
-                  comments=comments)
+        if fmt == "ply":
+            write_ply(frame_path(args.output, frame, args.frames), res.detections, binary=not args.ascii,
+                      comments=comments)
         if args.range_doppler:
             write_range_doppler(frame_path(args.range_doppler, frame, args.frames), res)
         if args.adc_cube:
             write_cube(frame_path(args.adc_cube, frame, args.frames), res.cube)
     total = sum(len(r.detections) for r in results)
-    print(f"wrote {frame_path(args.output, 0, args.frames)}{' ...' if args.frames > 1 else ''} "
+    many = args.frames > 1 and fmt != "mcap"
+    print(f"wrote {frame_path(args.output, 0, 1 if fmt == 'mcap' else args.frames)}{' ...' if many else ''} "
           f"({args.frames} frame(s), {total} detections, {results[0].spec.name}, {elapsed:.2f} s)")
     return 0
+
+
+def stamp_seconds(result, frame: int, time_codes_per_second: float) -> float:
+    """A frame's stamp on the stage's clock [s]: its time code / timeCodesPerSecond; at the default time
+    frame k is stamped k / frame_rate_hz (as the lidar's frames)."""
+    import math
+
+    if math.isfinite(result.time):
+        return result.time / time_codes_per_second
+    return frame / result.spec.frame_rate_hz
+
+
+def record_detections(path: str, results: list, sensor: str, time_codes_per_second: float,
+                      meters_per_unit: float) -> None:
+    """RadarResults as one ROS 2 recording: a PointCloud2 of the detections per frame on
+    ``/<radar>/detections`` (sensor frame, fields as the PLY's), and the sensor's pose on TF."""
+    from ..io import McapRecorder
+    from ..io.ros2 import in_metres
+
+    with McapRecorder(path) as rec:
+        for frame, res in enumerate(results):
+            rec.add_scan(res.detections, stamp_seconds(res, frame, time_codes_per_second), sensor,
+                         in_metres(res.sensor_to_world, meters_per_unit), topic="detections")
 
 
 def _fps(stage_path: str) -> float:

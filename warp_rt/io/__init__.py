@@ -19,6 +19,7 @@ __all__ = ["OUTPUT_FORMATS", "McapRecorder", "output_format"]
 OUTPUT_FORMATS = {
     "lidar": {".ply": "ply", ".bin": "kitti", ".mcap": "mcap"},
     "render": {".exr": "exr", ".mcap": "mcap"},
+    "radar": {".ply": "ply", ".mcap": "mcap"},
 }
 
 

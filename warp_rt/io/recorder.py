@@ -5,10 +5,11 @@ writer, scripts) records through this class::
 
     with warp_rt.io.McapRecorder("drive.mcap") as rec:
         rec.add_scan(points, seconds=0.0, sensor="/World/Car/Lidar", sensor_to_world=pose_m)
+        rec.add_scan(detections, seconds=0.0, sensor="/World/Radar", sensor_to_world=pose_m, topic="detections")
         rec.add_capture(rgb8, seconds=0.0, camera="/World/Cam", calibration=calib, depth=depth_m,
                         camera_to_world=pose_cv_m)
 
-Topics: ``/<sensor>/points`` (PointCloud2), ``/<camera>/image_raw`` (Image rgb8), ``/<camera>/camera_info``,
+Topics: ``/<sensor>/points`` (PointCloud2; a radar's ``/<radar>/detections``), ``/<camera>/image_raw`` (Image rgb8), ``/<camera>/camera_info``,
 ``/<camera>/depth/image_raw`` (Image 32FC1) and ``/<camera>/depth/camera_info``, ``/tf_static`` and ``/tf``
 (TFMessage, ``world`` -> each sensor frame).  The poses are gathered and written on close: a frame whose
 pose never changes gets one transform on ``/tf_static``; a moving one gets one transform per stamp on
@@ -113,8 +114,9 @@ class McapRecorder:
             poses.append((float(seconds), m.copy()))
 
     def add_scan(self, points: np.ndarray, seconds: float, sensor: str = "lidar",
-                 sensor_to_world: np.ndarray | None = None, frame_id: str | None = None) -> str:
-        """One PointCloud2 on ``/<sensor>/points``.
+                 sensor_to_world: np.ndarray | None = None, frame_id: str | None = None,
+                 topic: str = "points") -> str:
+        """One PointCloud2 on ``/<sensor>/<topic>`` (``points``; a radar's ``detections``).
 
         Args:
             points: [N] structured array (``warp_rt.sensors.lidar.POINT_DTYPE`` or any scalar fields).
@@ -127,7 +129,7 @@ class McapRecorder:
             The topic written.
         """
         name = ros2.frame_name(sensor)
-        topic = f"/{name}/points"
+        topic = f"/{name}/{topic}"
         self._write(topic, msgdefs.POINT_CLOUD2, ros2.point_cloud2(points, seconds, frame_id or name), seconds)
         if sensor_to_world is not None:
             self.add_pose(name, sensor_to_world, seconds)

@@ -25,24 +25,25 @@ from ..core.errors import SettingsError
 class LiveRadar:
     """``scan(env)`` -> DETECTION_DTYPE detections (sensor frame, REP 103), ``scan_all()`` -> one per env.
 
-    The sensor prim is opened once; a radar under a moved prim follows it (its pose left-multiplied by the
-    prim's move, as the live lidar's).  Detections are in the sensor frame, so no env offset applies.
+    ``path``: the sensor prim (opened once; a radar under a moved prim follows it, its pose left-multiplied by
+    the prim's move, as the live lidar's), or a fixed 4x4 sensor-to-world matrix (scene units, column
+    convention).  Detections are in the sensor frame, so no env offset applies.
     """
 
-    def __init__(self, live, path: str, settings=None, step_s: float | None = None):
-        from ..sensors.radar import RadarSettings, _scan_time
-        from ..sensors.lidar.motion import rigid
-        from ..usd.radar_sensor import RadarSensorStage
+    def __init__(self, live, path, settings=None, step_s: float | None = None):
+        from ..sensors.radar import RadarSettings, _scan_time, _Sensor
 
         settings = (settings or RadarSettings()).validate()
         if settings.device != live.device:
             settings = dataclasses.replace(settings, device=live.device)
-        self.live, self.path, self.settings = live, path, settings
+        self.live, self.settings = live, settings
         self.time = _scan_time(live.scene, settings)
-        stage = RadarSensorStage(live.scene.source, path)  # StageError naming the prim when it is missing
-        self.spec = settings.resolve_spec(stage.omni_radar_attributes(self.time), path)
-        self.pose0 = rigid(stage.pose(self.time, settings.axes))
-        self.permittivity = stage.permittivity_table(live.scene.instance_paths, self.time)
+        where = _Sensor(live.scene, path, settings, self.time)  # StageError naming a missing prim; a 4x4 pose
+        self.path = path if isinstance(path, str) else None  # a fixed pose follows no prim
+        attrs = where.stage.omni_radar_attributes(self.time) if where.stage is not None else {}
+        self.spec = settings.resolve_spec(attrs, where.name)
+        self.pose0 = where.matrix
+        self.permittivity = where.tables(live.scene, self.time)[0]
         if step_s is None:
             step_s = 1.0 / self.spec.frame_rate_hz
         if isinstance(step_s, bool) or not isinstance(step_s, (int, float)) or not math.isfinite(step_s) \
@@ -55,7 +56,7 @@ class LiveRadar:
     def _pose(self, k: int) -> np.ndarray:
         from ..sensors.lidar.motion import rigid
 
-        move = self.live.sensor_move(self.path, k)
+        move = None if self.path is None else self.live.sensor_move(self.path, k)
         return self.pose0 if move is None else rigid(move @ self.pose0)
 
     def _velocity_tables(self, k: int, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

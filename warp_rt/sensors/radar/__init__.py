@@ -45,6 +45,7 @@ class RadarResult:
         cube: [M, loops, samples] complex64 ADC samples [sqrt W] (M = tx * rx).
         echoes: the merged scatterers (signal.Echoes) that made the cube.
         spec: the radar.  time: the scan's time code (NaN: the default time).
+        sensor_to_world: [4, 4] the sensor's pose (column convention, scene units; rigid).
     """
 
     detections: np.ndarray
@@ -53,6 +54,7 @@ class RadarResult:
     echoes: object
     spec: RadarSpec
     time: float
+    sensor_to_world: np.ndarray | None = None
 
 
 #: Fraction of each half extent of the ray grid over which the launched tubes fade out (raised cosine): a
@@ -188,7 +190,8 @@ def scan_posed(scene, matrix: np.ndarray, velocity: np.ndarray, spec: RadarSpec,
     rng = np.random.default_rng([settings.seed, frame])
     cube = signal.synthesize(spec, echoes, settings.noise, rng)
     dets, rd_map = signal.detect(spec, signal.range_doppler(spec, cube), settings.noise, echoes)
-    return RadarResult(dets, rd_map.astype(np.float32), cube, echoes, spec, float("nan") if time is None else time)
+    return RadarResult(dets, rd_map.astype(np.float32), cube, echoes, spec, float("nan") if time is None else time,
+                       np.array(matrix, np.float64))
 
 
 def scan(scene, sensor, settings: RadarSettings | None = None, frame: int = 0) -> np.ndarray:

@@ -265,8 +265,17 @@ def so_alpha(pfa: float, m: int, k_a: float, k_b: float) -> float:
     ga, gb = stats.gamma(k_a, scale=m / k_a), stats.gamma(k_b, scale=m / k_b)
     top = max(ga.ppf(1 - 1e-13), gb.ppf(1 - 1e-13))
 
+    sa, sb = m / k_a, m / k_b
+    la, lb = -special.gammaln(k_a) - k_a * math.log(sa), -special.gammaln(k_b) - k_b * math.log(sb)
+
+    def pdf(z, k, s, log_norm):  # the gamma densities written with scipy.special (10x faster than stats')
+        return math.exp(log_norm + (k - 1.0) * math.log(z) - z / s) if z > 0.0 else 0.0
+
     def rate(alpha: float) -> float:
-        f = lambda z: special.gammaincc(m, alpha * z) * (ga.pdf(z) * gb.sf(z) + gb.pdf(z) * ga.sf(z))  # noqa: E731
+        def f(z):
+            a_sf, b_sf = special.gammaincc(k_a, z / sa), special.gammaincc(k_b, z / sb)
+            return special.gammaincc(m, alpha * z) * (pdf(z, k_a, sa, la) * b_sf + pdf(z, k_b, sb, lb) * a_sf)
+
         return integrate.quad(f, 0.0, top, limit=400, points=[m])[0]
 
     root = optimize.brentq(lambda la: math.log(max(rate(math.exp(la)), 1e-300)) - math.log(pfa), -5.0, 12.0,
@@ -333,7 +342,8 @@ def cfar(spec: RadarSpec, power: np.ndarray, noise_floor: float = 0.0) -> tuple[
     rng_sum = correlate1d(power, kern, axis=1, mode="constant", cval=0.0)
     idx = np.arange(ns)
     n_left, n_right = np.clip(idx - g, 0, t), np.clip(ns - 1 - idx - g, 0, t)
-    key = (spec, ns, nl)
+    key = (spec.cfar_mode, spec.cfar_guard_cells, spec.cfar_training_cells, spec.false_alarm_rate,
+           spec.virtual_antennas, spec.adc_samples, spec.loops_per_frame, ns, nl)  # all the factors depend on
     if key not in _ALPHA_CACHE:
         _ALPHA_CACHE[key] = cfar_threshold_factors(spec, ns, nl)
     table = _ALPHA_CACHE[key]
