@@ -18,7 +18,8 @@ Gaussian beam of the preset's 3 dB widths, G(az, el) = G0 exp(-4 ln 2 (az^2 / w_
 
 Thermal noise: complex white Gaussian, power k T0 F fs per sample (T0 = 290 K, noise bandwidth fs).
 
-Scatterers closer than 1/8 of a range bin, 1/8 of a velocity bin and 1/(8 M) in direction sine are
+Scatterers closer than 1/8 of a range bin, 1/8 of a velocity bin and 1/(8 N) in direction sine (N the
+virtual array's extent in half wavelengths along Y, and along Z where it has rows there) are
 merged coherently before synthesis (their complex amplitudes, carrier phases included, summed: exact at
 the chirp centre): a plate's thousand ray tubes cost one scatterer.
 
@@ -129,12 +130,14 @@ def merge_echoes(spec: RadarSpec, echoes: Echoes) -> Echoes:
     if len(echoes.path_m) <= 1:
         return echoes
     q = MERGE_FRACTION
-    du = 1.0 / (q * spec.virtual_antennas)
+    iy, iz = spec.virtual_grid()
+    du = 1.0 / (q * (max(iy) + 1))  # 1 / (8 N) for N elements along the axis: at most pi / 8 across the array
     cols = [np.round(echoes.path_m / (2.0 * spec.range_resolution_m / q)),
             np.round(echoes.dldt_mps / (2.0 * spec.velocity_resolution_mps / q)),
             np.round(echoes.tx_dir[:, 1] / du), np.round(echoes.rx_dir[:, 1] / du)]
     if spec.has_elevation:  # an array with rows in z also tells the Z direction sines apart
-        cols += [np.round(echoes.tx_dir[:, 2] / du), np.round(echoes.rx_dir[:, 2] / du)]
+        dz = 1.0 / (q * (max(iz) + 1))
+        cols += [np.round(echoes.tx_dir[:, 2] / dz), np.round(echoes.rx_dir[:, 2] / dz)]
     keys = np.stack(cols, axis=1).astype(np.int64)  # a line along +Y: only the Y direction sines matter
     uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
