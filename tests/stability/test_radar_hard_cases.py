@@ -185,3 +185,41 @@ def test_velocity_field_far_from_the_origin_fits_float32(tmp_path):
         vm, vo = velocity_tables(st, 24.0, {1: ("/Spin", -1)}, 0.0)
     assert np.all(np.isfinite(vm)) and np.all(np.isfinite(vo))
     assert np.abs(vm).max() > 0 and np.abs(vo).max() == pytest.approx(1e30)
+
+
+def test_live_radar_absurd_step_is_clipped_and_refused_moves_change_nothing():
+    """A live radar (fixed pose) on an in-memory scene: a plate moved 1 m in a step of 1e-12 s (1e12 m/s) gives
+    path rates clipped to 2e4 m/s, finite detections and no numpy warning; a move refused with a one-line
+    SettingsError (NaN) leaves the next scan as it was; 1 and 2 threads give the same bytes."""
+    import warnings
+
+    from warp_rt.live import LiveScene
+
+    plate = translate(8.0, 0, 0) @ FACE_MINUS_X
+    scene = make_scene(prototypes=[quad_prototype(1.0)], placements=[(0, plate)], materials=(Material(metallic=1.0),))
+    path = next(iter(scene.instance_paths.values()))[0]
+    outs = []
+    for threads in (1, 2):
+        live = LiveScene(scene)
+        radar = live.radar(np.eye(4), RadarSettings(spec=SPEC, seed=2, threads=threads), step_s=1e-12)
+        first = radar.scan_result()
+        assert len(first.detections) and abs(first.detections["radial_velocity"]).max() < SPEC.velocity_resolution_mps
+        moved = plate.copy()
+        moved[0, 3] -= 1.0
+        live.set_transform(path, moved.T)  # USD row convention
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            fast = radar.scan_result()
+        assert np.all(np.abs(fast.echoes.dldt_mps) <= 2.0e4 * (1 + 1e-9)) and np.abs(fast.echoes.dldt_mps).max() > 1e3
+        for name in fast.detections.dtype.names:
+            if fast.detections.dtype[name].kind == "f":
+                assert np.all(np.isfinite(fast.detections[name])), name
+        with pytest.raises(SettingsError) as err:
+            live.set_transform(path, np.full((4, 4), np.nan))
+        assert "\n" not in str(err.value)
+        still = radar.scan_result()  # no move since the last scan: static again, the plate where it was moved to
+        assert abs(still.detections["radial_velocity"]).max() < SPEC.velocity_resolution_mps
+        assert abs(still.detections["range"][np.argmax(still.detections["snr_db"])] - 7.0) < SPEC.range_resolution_m
+        outs.append((first.cube.tobytes(), fast.cube.tobytes(), still.detections.tobytes()))
+        live.close()
+    assert outs[0] == outs[1]
