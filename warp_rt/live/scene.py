@@ -421,13 +421,6 @@ class LiveScene:
 
         return LiveLidar(self, path, settings)
 
-    def radar(self, path: str, settings=None, step_s: float | None = None):
-        """A radar on prim ``path`` (RadarSettings); Doppler from each env's motion between its scans, over
-        ``step_s`` seconds (default one radar frame).  See warp_rt/live/radar.py."""
-        from .radar import LiveRadar
-
-        return LiveRadar(self, path, settings, step_s)
-
     def camera(self, path: str | None, settings=None):
         """A camera on prim ``path`` (None: the stage's first, else an automatic one) with RenderSettings."""
         from .sensors import LiveCamera
@@ -440,6 +433,13 @@ class LiveScene:
         from .sensors import LiveDepthCamera
 
         return LiveDepthCamera(self, path, settings, model, seed, noise, invalid)
+
+    def radar(self, path: str, settings=None, step_s: float | None = None):
+        """A radar on prim ``path`` (RadarSettings); Doppler from each env's motion between its scans, over
+        ``step_s`` seconds (default one radar frame).  See warp_rt/live/radar.py."""
+        from .radar import LiveRadar
+
+        return LiveRadar(self, path, settings, step_s)
 
     def close(self) -> None:
         """Stop filtering repeated warnings (the device tables are freed with the object)."""
