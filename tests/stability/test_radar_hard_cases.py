@@ -50,6 +50,20 @@ def test_sensor_inside_a_closed_metal_box():
     assert np.min(np.abs(res.detections["range"] - 1.0)) < 2 * SPEC.range_resolution_m  # the facing wall
 
 
+SPEC_3D = SPEC.replace(tx=3, tx_positions_halfwl=((0, 0), (4, 0), (2, 1))).validate()  # the AWR1843's rows
+
+
+def test_elevation_array_inside_a_closed_metal_box():
+    """The 2-D virtual array in a cavity (returns from every direction, multipath): finite, deterministic,
+    x y z on the sphere of the detection's range, elevations within +-90 deg."""
+    box = box_prototype((-1, -1, -1), (1, 1, 1), inward=True, double_sided=True)
+    scene = make_scene(prototypes=[box], placements=[(0, np.eye(4))], materials=(Material(metallic=1.0),))
+    d = checked_scan(scene, np.eye(4), spec=SPEC_3D).detections
+    assert len(d)
+    assert np.allclose(np.sqrt(d["x"].astype(np.float64) ** 2 + d["y"] ** 2 + d["z"] ** 2), d["range"], atol=1e-4)
+    assert np.all(np.abs(d["elevation"]) <= math.pi / 2)
+
+
 @pytest.mark.parametrize("height", [1e-3, 0.5])
 def test_grazing_ground(height):
     ground = quad_prototype(400.0, path="/Ground")  # the XY plane? quad_prototype lies in z = 0
@@ -100,6 +114,9 @@ def test_sensor_far_from_the_origin():
     ({"false_alarm_rate": 1.5}, "false_alarm_rate"),
     ({"tube_spacing_deg": float("nan")}, "tube_spacing_deg"),
     ({"min_range_m": 50.0}, "min_range_m must be < max_range_m"),
+    ({"tx_positions_halfwl": ((0, 0),)}, "tx_positions_halfwl must be 2 pairs"),
+    ({"rx_positions_halfwl": ((0, 0), (1, 0), (2, 0), (True, 0))}, "rx_positions_halfwl must be 4 pairs"),
+    ({"tx_positions_halfwl": ((0, 0), (1e9, 0))}, "tx_positions_halfwl"),
 ])
 def test_bad_radar_specs_are_one_line_errors(changes, match):
     with pytest.raises(SettingsError, match=match) as err:
@@ -168,3 +185,41 @@ def test_velocity_field_far_from_the_origin_fits_float32(tmp_path):
         vm, vo = velocity_tables(st, 24.0, {1: ("/Spin", -1)}, 0.0)
     assert np.all(np.isfinite(vm)) and np.all(np.isfinite(vo))
     assert np.abs(vm).max() > 0 and np.abs(vo).max() == pytest.approx(1e30)
+
+
+def test_live_radar_absurd_step_is_clipped_and_refused_moves_change_nothing():
+    """A live radar (fixed pose) on an in-memory scene: a plate moved 1 m in a step of 1e-12 s (1e12 m/s) gives
+    path rates clipped to 2e4 m/s, finite detections and no numpy warning; a move refused with a one-line
+    SettingsError (NaN) leaves the next scan as it was; 1 and 2 threads give the same bytes."""
+    import warnings
+
+    from warp_rt.live import LiveScene
+
+    plate = translate(8.0, 0, 0) @ FACE_MINUS_X
+    scene = make_scene(prototypes=[quad_prototype(1.0)], placements=[(0, plate)], materials=(Material(metallic=1.0),))
+    path = next(iter(scene.instance_paths.values()))[0]
+    outs = []
+    for threads in (1, 2):
+        live = LiveScene(scene)
+        radar = live.radar(np.eye(4), RadarSettings(spec=SPEC, seed=2, threads=threads), step_s=1e-12)
+        first = radar.scan_result()
+        assert len(first.detections) and abs(first.detections["radial_velocity"]).max() < SPEC.velocity_resolution_mps
+        moved = plate.copy()
+        moved[0, 3] -= 1.0
+        live.set_transform(path, moved.T)  # USD row convention
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            fast = radar.scan_result()
+        assert np.all(np.abs(fast.echoes.dldt_mps) <= 2.0e4 * (1 + 1e-9)) and np.abs(fast.echoes.dldt_mps).max() > 1e3
+        for name in fast.detections.dtype.names:
+            if fast.detections.dtype[name].kind == "f":
+                assert np.all(np.isfinite(fast.detections[name])), name
+        with pytest.raises(SettingsError) as err:
+            live.set_transform(path, np.full((4, 4), np.nan))
+        assert "\n" not in str(err.value)
+        still = radar.scan_result()  # no move since the last scan: static again, the plate where it was moved to
+        assert abs(still.detections["radial_velocity"]).max() < SPEC.velocity_resolution_mps
+        assert abs(still.detections["range"][np.argmax(still.detections["snr_db"])] - 7.0) < SPEC.range_resolution_m
+        outs.append((first.cube.tobytes(), fast.cube.tobytes(), still.detections.tobytes()))
+        live.close()
+    assert outs[0] == outs[1]
