@@ -3,8 +3,11 @@
 Generates a stage of >= 200,000 triangles (a 199,712-triangle wall grid, a ground, 10 boxes that move every
 step), a lidar and a camera.  For envs 1, 4, 16, 64 (``--envs``) it times, per step: the update
 (``set_transforms`` of the 10 boxes), the lidar scan of every env and a raycast ``distance_to_image_plane``
-capture of every env; and the peer: today's only way, ``scene.replace(instances=...)`` + a fresh upload + scan +
-render, single env.  Prints medians, per-env costs and ratios.  Timings only here, never in tests.
+capture of every env (``capture_all``: one launch); interleaved with it, the same depth by the AOV-only kernel
+(``live.camera(..., beauty=False)``) and one capture per env (one launch each); and the peers: today's only way,
+``scene.replace(instances=...)`` + a fresh upload + scan + render, single env, and Newton's ``SensorCamera`` on
+the same geometry (rays per CPU-second: the per-core rate, which other jobs on a shared machine move far less
+than wall time).  Prints medians, per-env costs and ratios.  Timings only here, never in tests.
 
     python tools/bench_live.py --repeats 5 --envs 1 4 16 64 --threads 2   # --steps is --repeats
 """
@@ -56,6 +59,17 @@ def write_bench_stage(path: Path, boxes: int = 10) -> str:
     return str(path)
 
 
+def clock() -> tuple[float, float]:
+    """(wall, process CPU) seconds now: CPU seconds of every thread of this process, far less moved than wall time
+    by the other jobs of a shared machine (rays per CPU-second is the per-core rate)."""
+    return time.perf_counter(), time.process_time()
+
+
+def _median(spans: list) -> tuple[float, float]:
+    """Median (wall, CPU) seconds of a list of (start, end) clock() pairs' differences."""
+    return tuple(statistics.median(b[i] - a[i] for a, b in spans) for i in (0, 1))
+
+
 def box_poses(step: int, envs: int, boxes: int) -> np.ndarray:
     """[boxes, envs, 4, 4] USD row-convention poses of the moving boxes at ``step``."""
     out = np.tile(np.eye(4), (boxes, envs, 1, 1))
@@ -67,7 +81,7 @@ def box_poses(step: int, envs: int, boxes: int) -> np.ndarray:
 
 def newton_peer(scene, worlds: int, steps: int, boxes: int, live_depth: np.ndarray | None):
     """Newton's SensorCamera on the same geometry (ground, wall mesh, the boxes as kinematic bodies): per-step
-    (move the boxes, render 320x240 ray depth in every world) median seconds, and the median |depth difference|
+    (move the boxes, render 320x240 ray depth in every world) median (wall, CPU) seconds, and the median |depth difference|
     to warp_rt's distance_to_camera of world 0 [m].  None when newton is not installed."""
     try:
         import newton
@@ -105,19 +119,19 @@ def newton_peer(scene, worlds: int, steps: int, boxes: int, live_depth: np.ndarr
             for k in range(worlds):
                 q[k * boxes + b, :3] = poses[b, k, 3, :3]
                 q[k * boxes + b, 3:] = (0.0, 0.0, 0.0, 1.0)
-        t0 = time.perf_counter()
+        t0 = clock()
         state.body_q.assign(q)
         sensor.update(state, cams, rays, depth_image=depth)
         d = depth.numpy()
         if step:
-            times.append(time.perf_counter() - t0)
+            times.append((t0, clock()))
     diff = None
     if live_depth is not None:
         ours = live_depth.astype(np.float64)
         theirs = d[0].reshape(240, 320).astype(np.float64)
         both = np.isfinite(ours) & (theirs > 0) & (theirs < 1e5)
         diff = float(np.median(np.abs(ours[both] - theirs[both]))) if both.any() else float("nan")
-    return statistics.median(times), diff
+    return _median(times), diff
 
 
 def main() -> int:
@@ -167,43 +181,66 @@ def main() -> int:
     rb = statistics.median(rebuild)
     print(f"rebuild each step (1 env): {rb * 1e3:.1f} ms/step")
 
+    results = {}
     for envs in args.envs:
         live = LiveScene(scene, envs=envs, env_spacing=(40.0, 0.0, 0.0))
         lidar = live.lidar("/World/Lidar", ls)
         cam = live.camera("/World/Camera", rs)
-        upd, stp, scan_t, cap_t = [], [], [], []
+        depth = live.camera("/World/Camera", rs, beauty=False)  # the depth-only path (AOV-only kernel)
+        t = {name: [] for name in ("update", "scan", "capture", "step", "depth", "loop")}
         for step in range(args.repeats + 1):
             poses = box_poses(step, envs, args.boxes)
-            t0 = time.perf_counter()
+            marks = [clock()]
             for b, bp in enumerate(box_paths):
                 live.set_transforms(bp, poses[b])
-            t1 = time.perf_counter()
+            marks.append(clock())
             lidar.scan_all()
-            t2 = time.perf_counter()
+            marks.append(clock())
             films = cam.capture_all()
-            t3 = time.perf_counter()
-            if step:
-                upd.append(t1 - t0)
-                scan_t.append(t2 - t1)
-                cap_t.append(t3 - t2)
-                stp.append(t3 - t0)
-        m = statistics.median(stp)
+            marks.append(clock())
+            depth_films = depth.capture_all()  # interleaved peers: the depth-only capture of every env ...
+            marks.append(clock())
+            if envs > 1:  # ... and one capture (one launch) per env, as before capture_all had one launch
+                for k in range(envs):
+                    cam.capture(k)
+            marks.append(clock())
+            if step:  # step 0 compiles
+                for name, (a, b) in zip(("update", "scan", "capture", "depth", "loop"), zip(marks, marks[1:])):
+                    t[name].append((a, b))
+                t["step"].append((marks[0], marks[3]))
+        assert np.array_equal(depth_films[0].aovs["distance_to_camera"], films[0].aovs["distance_to_camera"],
+                              equal_nan=True)
+        med = {name: _median(v) for name, v in t.items() if v}
+        wall, cpu = med["step"]
         rays = envs * (beams + 320 * 240)  # lidar beams + pixels, every env
-        print(f"live envs {envs:3d}: step {m * 1e3:8.1f} ms (update {statistics.median(upd) * 1e3:6.2f} ms = "
-              f"{statistics.median(upd) / m:5.1%}, scan {statistics.median(scan_t) * 1e3:7.1f}, capture "
-              f"{statistics.median(cap_t) * 1e3:7.1f}); per env {m / envs * 1e3:7.1f} ms; "
-              f"{rays / m / 1e6:.2f} M rays/s ({rays / m / 1e6 / (args.threads or 1):.2f} per thread); "
-              f"rebuild / live per env {rb / (m / envs):.1f}x")
+        print(f"live envs {envs:3d}: step {wall * 1e3:8.1f} ms (update {med['update'][0] * 1e3:6.2f} ms = "
+              f"{med['update'][0] / wall:5.1%}, scan {med['scan'][0] * 1e3:7.1f}, capture "
+              f"{med['capture'][0] * 1e3:7.1f}); per env {wall / envs * 1e3:7.1f} ms wall, {cpu / envs * 1e3:7.1f} ms "
+              f"CPU; {rays / cpu / 1e6:.2f} M rays per CPU-second; rebuild / live per env {rb / (wall / envs):.1f}x")
+        pix = 320 * 240 * envs
+        line = (f"  depth capture_all: full camera kernel {med['capture'][1] / envs * 1e3:6.1f} ms CPU per env "
+                f"({pix / med['capture'][1] / 1e6:.2f} M rays per CPU-s), AOV-only {med['depth'][1] / envs * 1e3:6.1f} ms "
+                f"CPU per env ({pix / med['depth'][1] / 1e6:.2f} M rays per CPU-s)")
+        if envs > 1:
+            line += (f"; one capture per env {med['loop'][1] / envs * 1e3:6.1f} ms CPU per env (capture_all "
+                     f"{med['loop'][1] / med['capture'][1]:.2f}x faster)")
+        print(line)
+        res = {"step_ms": wall * 1e3, "step_cpu_ms": cpu * 1e3, "per_env_ms": wall / envs * 1e3,
+               "per_env_cpu_ms": cpu / envs * 1e3, "depth_cpu_ms_per_env": med["depth"][1] / envs * 1e3,
+               "capture_cpu_ms_per_env": med["capture"][1] / envs * 1e3}
         peer = newton_peer(scene, envs, args.repeats, args.boxes, films[0].aovs["distance_to_camera"])
         if peer is not None:
-            cam_per_env = statistics.median(cap_t) / envs
-            pix = 320 * 240 * envs
-            print(f"  newton SensorCamera {envs:3d} worlds: step {peer[0] * 1e3:8.1f} ms, "
-                  f"{pix / peer[0] / 1e6:.2f} M rays/s"
-                  f" vs warp_rt depth capture {320 * 240 / cam_per_env / 1e6:.2f} M rays/s (ratio "
-                  f"{peer[0] / envs / cam_per_env:.2f}x time); median |depth diff| {peer[1]:.2e} m")
+            (n_wall, n_cpu), diff = peer
+            ours = pix / med["depth"][1]
+            theirs = pix / n_cpu
+            print(f"  newton SensorCamera {envs:3d} worlds: step {n_wall * 1e3:8.1f} ms wall, {n_cpu * 1e3:8.1f} ms CPU, "
+                  f"{theirs / 1e6:.2f} M rays per CPU-s; warp_rt depth-only / newton rays per CPU-s "
+                  f"{ours / theirs:.2f}x (full camera kernel {pix / med['capture'][1] / theirs:.2f}x); "
+                  f"median |depth diff| {diff:.2e} m")
+            res.update(newton_cpu_ms=n_cpu * 1e3, newton_ratio=ours / theirs)
+        results[envs] = res
         live.close()
-    return harness.finish(args, {"envs": args.envs, "boxes": args.boxes})
+    return harness.finish(args, {"envs": args.envs, "boxes": args.boxes, "results": results})
 
 
 if __name__ == "__main__":

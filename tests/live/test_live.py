@@ -96,6 +96,100 @@ def test_env_k_equals_the_single_env_scene_with_env_k_pose(stage, monkeypatch):
     assert not np.array_equal(clouds[0], clouds[2])
 
 
+@pytest.mark.parametrize("integrator", ["raycast", "path"])
+def test_capture_all_is_one_launch_equal_to_each_capture_and_to_the_batch_render(stage, moved, integrator,
+                                                                                 monkeypatch):
+    """capture_all traces every env in one camera launch (env e's rows of one stacked film), and env e's Film
+    equals capture(env=e) and the batch render of the stage with env e's poses, every AOV, bit for bit; the
+    envs differ (a moved body in env 1, a moved camera in env 2)."""
+    from warp_rt.rendering.integrators import shell
+
+    launches = []
+    real = shell.launch_samples
+    monkeypatch.setattr(shell, "launch_samples", lambda k, p, dev, cam, *a, **kw: launches.append(
+        (len(dev) if isinstance(dev, list) else 1, a[4])) or real(k, p, dev, cam, *a, **kw))
+    live = LiveScene.open(stage, envs=3, env_spacing=(0.0, 30.0, 0.0))
+    live.set_transform("/World/Body", MOVE_BODY, env=1)
+    live.set_transform("/World/Ball", MOVE_BALL, env=1)
+    eye = np.array([[0, -1, 0, 0], [0, 0, 1, 0], [-1, 0, 0, 0], [-2.0, 0.5, 1.5, 1]])
+    live.set_transform("/World/Camera", eye, env=2)
+    cam = live.camera("/World/Camera", settings(integrator))
+    films = cam.capture_all()
+    assert [n for n, _ in launches] == [3] * len(launches) and len(launches) >= 1  # every pass: all 3 envs
+    assert launches[0][1] == 3 * 28  # the stacked film's rows
+    launches.clear()
+    ref = warp_rt.render(warp_rt.load_stage(moved), settings(integrator))
+    for k, film in enumerate(films):
+        one = cam.capture(env=k)
+        assert launches.pop() == (1, 28)
+        assert np.array_equal(film.beauty, one.beauty), k
+        for name in AOVS:
+            assert np.array_equal(film.aovs[name], one.aovs[name], equal_nan=True), (k, name)
+        assert np.array_equal(film.metadata["cameraToWorld"], one.metadata["cameraToWorld"])
+    assert np.array_equal(films[1].beauty, ref.beauty)
+    for name in AOVS:
+        expect = ref.aovs[name] + np.float32([0.0, 30.0, 0.0]) if name == "position" else ref.aovs[name]
+        assert np.array_equal(films[1].aovs[name], expect.astype(ref.aovs[name].dtype), equal_nan=True), name
+    assert not np.array_equal(films[0].beauty, films[1].beauty)
+    assert not np.array_equal(films[0].aovs["distance_to_camera"], films[2].aovs["distance_to_camera"],
+                              equal_nan=True)
+    assert not np.array_equal(films[0].metadata["cameraToWorld"], films[2].metadata["cameraToWorld"])
+
+
+def test_aov_only_capture_equals_the_batch_render_aovs(stage, moved, monkeypatch):
+    """beauty=False traces only the AOVs (the AOV-only kernel, no camera kernel launch): every AOV equals the
+    batch render's, bit for bit, alone and in capture_all; the beauty is zeros."""
+    from warp_rt.rendering.integrators import shell
+
+    launches = []
+    real = shell.launch_samples
+    monkeypatch.setattr(shell, "launch_samples", lambda *a, **k: launches.append(1) or real(*a, **k))
+    live = LiveScene.open(stage, envs=2)
+    live.set_transform("/World/Body", MOVE_BODY, env=1)
+    live.set_transform("/World/Ball", MOVE_BALL, env=1)
+    s = settings("raycast").replace(spp=1)
+    cam = live.camera("/World/Camera", s, beauty=False)
+    films = cam.capture_all()
+    one = cam.capture(env=1)
+    assert not launches  # no camera-kernel pass
+    ref = warp_rt.render(warp_rt.load_stage(moved), s)
+    ref0 = warp_rt.render(warp_rt.load_stage(stage), s)
+    for name in AOVS:
+        assert np.array_equal(films[1].aovs[name], ref.aovs[name], equal_nan=True), name
+        assert np.array_equal(one.aovs[name], ref.aovs[name], equal_nan=True), name
+        assert np.array_equal(films[0].aovs[name], ref0.aovs[name], equal_nan=True), name
+    assert not np.any(films[1].beauty) and films[1].beauty.shape == ref.beauty.shape
+    assert np.isfinite(ref.aovs["distance_to_camera"]).mean() > 0.3 and len(np.unique(ref.aovs["instance_id"])) >= 3
+    with pytest.raises(SettingsError, match="aovs is empty"):
+        live.camera("/World/Camera", s.replace(aovs=()), beauty=False)
+
+
+def test_flat_mesh_stage_equals_the_batch_render_without_flattening():
+    """A stage the batch upload flattens into one world-space BVH (geom.flat_mesh: several static meshes, no
+    analytic shapes) is traced by the live scene in object space: it equals, bit for bit, the batch render of a
+    device scene built without that flattening (build_device_scene(flat=False)), so the flattening is the only
+    difference between live and batch there (docs/live.md: within 1.4e-6 of the flattened render)."""
+    from pathlib import Path
+
+    from warp_rt.rendering.device_scene import _DEVICE_SCENES, build_device_scene
+
+    path = str(Path(__file__).resolve().parents[2] / "stages" / "cornell_box.usda")
+    s = RenderSettings(width=32, height=32, spp=1, integrator="raycast", aovs=("distance_to_camera", "normals",
+                                                                               "instance_id"), threads=2)
+    live = LiveScene.open(path)
+    film = live.camera(None, s).capture()
+    batch = warp_rt.load_stage(path)
+    flat = build_device_scene(batch, "cpu")
+    assert flat.data.geom.flat_mesh != 0  # the batch path flattens this stage ...
+    _DEVICE_SCENES[batch] = {"cpu": build_device_scene(batch, "cpu", flat=False)}  # ... here it does not
+    ref = warp_rt.render(batch, s)
+    assert _DEVICE_SCENES[ref.plan.scene]["cpu"].data.geom.flat_mesh == 0  # the unflattened one was traced
+    assert np.isfinite(ref.aovs["distance_to_camera"]).mean() > 0.8
+    assert np.array_equal(film.beauty, ref.beauty)
+    for name in s.aovs:
+        assert np.array_equal(film.aovs[name], ref.aovs[name], equal_nan=True), name
+
+
 def test_no_crosstalk_with_zero_spacing(stage):
     """Envs overlap in the world (spacing 0) yet each sees only its own objects."""
     live = LiveScene.open(stage, envs=2, env_spacing=(0.0, 0.0, 0.0))
@@ -167,6 +261,69 @@ def test_wp_array_transforms_equal_numpy(stage):
     m44 = wp.array(np.stack(ms).astype(np.float32), dtype=wp.mat44, device="cpu")
     b.set_transforms("/World/Body", m44)
     assert len(lb.scan(1)) == len(la.scan(1))
+
+
+def test_wp_array_transforms_are_checked_on_the_device_without_a_host_read(stage, monkeypatch):
+    """set_transforms(path, wp.array) never reads the array on the host (no .numpy(), list() or __array__ of
+    it: a kernel converts and checks it), and the staged matrices and the object rows they write equal the
+    numpy path's (rows.quat_to_matrix + check_matrices) bit for bit; a refused array changes nothing."""
+    from warp_rt.live.rows import check_matrices, quat_to_matrix
+
+    rng = np.random.default_rng(7)
+    envs = 4
+    q = rng.normal(size=(envs, 4)) * rng.uniform(0.1, 3.0, size=(envs, 1))  # not unit: both paths normalise
+    p = rng.uniform(-3.0, 3.0, size=(envs, 3)) + np.array([3.0, 0.0, 0.5])
+    rows32 = np.concatenate([p, q], axis=1).astype(np.float32)
+    m44 = np.tile(np.eye(4), (envs, 1, 1))
+    m44[:, :3, :3] = rng.normal(size=(envs, 3, 3))
+    m44[:, 3, :3] = p
+    m44 = m44.astype(np.float32)
+    xf = wp.array(rows32, dtype=wp.transform, device="cpu")
+    mats = wp.array(m44, dtype=wp.mat44, device="cpu")
+    mats_d = wp.array(m44.astype(np.float64), dtype=wp.mat44d, device="cpu")
+    refs = {id(xf): np.transpose(quat_to_matrix(rows32[:, :3], rows32[:, 3:])[0], (0, 2, 1)), id(mats): m44,
+            id(mats_d): m44.astype(np.float64)}
+    inputs = {id(xf), id(mats), id(mats_d)}
+    reads = []
+    for name in ("numpy", "list", "__array__"):
+        real = getattr(wp.array, name, None)
+        if real is not None:
+            monkeypatch.setattr(wp.array, name, lambda self, *a, _r=real, **k: (reads.append(id(self)), _r(self, *a,
+                                                                                                              **k))[1])
+    for arr in (xf, mats, mats_d):
+        dev, host = LiveScene.open(stage, envs=envs), LiveScene.open(stage, envs=envs)
+        dev.set_transforms("/World/Body", arr)
+        assert reads  # the hook sees reads (the staged matrices, the flag) ...
+        assert not set(reads) & inputs, "the input array was read on the host"  # ... and none of the input
+        expect = refs[id(arr)]
+        host.set_transforms("/World/Body", expect)
+        assert not set(reads) & inputs
+        for k in range(envs):
+            assert np.array_equal(dev.inst_o2w[k], host.inst_o2w[k])
+            assert np.array_equal(dev.tables[k].o2w, host.tables[k].o2w)
+            for name in ("obj_object_to_world", "obj_world_to_object"):
+                a, b = getattr(dev.tables[k].geom, name), getattr(host.tables[k].geom, name)
+                assert np.array_equal(a.numpy(), b.numpy())  # the float32 rows the kernels read
+        assert np.array_equal(np.stack(dev.inst_o2w), np.stack(host.inst_o2w))
+    staged = check_matrices(refs[id(xf)], "/World/Body")
+    live = LiveScene.open(stage, envs=envs)
+    live.set_transforms("/World/Body", xf)
+    assert np.array_equal(np.stack([live.tables[k].o2w[live.layout.obj_of_inst[live.index.rows("/World/Body").inst[0]]]
+                                    for k in range(envs)]), staged)
+    before = [t.o2w.copy() for t in live.tables]
+    bad = rows32.copy()
+    bad[2, 5] = np.nan  # env 2's quaternion
+    with pytest.raises(SettingsError, match=r"/World/Body.*env 2.*NaN"):
+        live.set_transforms("/World/Body", wp.array(bad, dtype=wp.transform, device="cpu"))
+    sing = m44.copy()
+    sing[1, :3, 2] = sing[1, :3, 0]  # env 1: two equal columns
+    with pytest.raises(SettingsError, match=r"env 1.*singular"):
+        live.set_transforms("/World/Body", wp.array(sing, dtype=wp.mat44, device="cpu"))
+    notaff = m44.copy()
+    notaff[3, 0, 3] = 0.5
+    with pytest.raises(SettingsError, match=r"env 3.*not affine"):
+        live.set_transforms("/World/Body", wp.array(notaff, dtype=wp.mat44, device="cpu"))
+    assert all(np.array_equal(a, t.o2w) for a, t in zip(before, live.tables))
 
 
 def test_set_time_equals_load_at_that_time(tmp_path):
@@ -284,6 +441,11 @@ def test_depth_camera_after_move_equals_batch_depth_camera(stage, moved):
     assert np.array_equal(img.depth, ref.depth) and np.array_equal(img.valid, ref.valid)
     assert img.valid.mean() > 0.5
     np.testing.assert_array_equal(img.position, (ref.position + np.float32([0.0, 25.0, 0.0])).astype(np.float32))
+    both = cam.capture_all()  # one launch for the two envs' ideal depth, then each env's model
+    for k, one in enumerate((cam.capture(0), img)):
+        for name in ("depth", "valid", "ideal", "position", "incidence"):
+            assert np.array_equal(getattr(both[k], name), getattr(one, name), equal_nan=True), (k, name)
+    assert not np.array_equal(both[0].ideal, both[1].ideal)
 
 
 def test_a_moved_lidar_follows_its_prim(stage, tmp_path):

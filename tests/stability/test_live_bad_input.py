@@ -7,7 +7,7 @@ import pytest
 import warp as wp
 from live.stages import translation, write_stage
 
-from warp_rt import SettingsError
+from warp_rt import RenderSettings, SettingsError
 from warp_rt.live import LiveScene
 from warp_rt.sensors.lidar import LidarSettings
 
@@ -59,6 +59,19 @@ def _projective():
     (lambda l: l.set_transforms("/World/Body", np.stack([translation(1, 0, 0), _nan()])), "NaN"),
     (lambda l: l.set_transforms("/World/Body", wp.zeros(2, dtype=wp.vec3)), "wp.transform or wp.mat44"),
     (lambda l: l.set_transforms("/World/Body", wp.zeros(2, dtype=wp.transform)), "zero quaternion"),
+    (lambda l: l.set_transforms("/World/Body", wp.zeros(3, dtype=wp.transform)), "one transform per env"),
+    (lambda l: l.set_transforms("/World/Body", wp.zeros((2, 2), dtype=wp.mat44)), "one transform per env"),
+    (lambda l: l.set_transforms("/World/Body", wp.array(np.stack([translation(1, 0, 0), _nan()]), dtype=wp.mat44)),
+     r"env 1\) contains NaN"),
+    (lambda l: l.set_transforms("/World/Body", wp.array(np.stack([_singular(), np.eye(4)]), dtype=wp.mat44d)),
+     r"env 0\) has a singular"),
+    (lambda l: l.set_transforms("/World/Body", wp.array(np.stack([np.eye(4), _projective()]), dtype=wp.mat44)),
+     "not affine"),
+    (lambda l: l.set_transforms("/World/Body", wp.array(np.stack([np.eye(4), translation(1, 0, 0, scale=1e39)]),
+                                                        dtype=wp.mat44d)), "beyond float32"),
+    (lambda l: l.camera("/World/Camera", RenderSettings(width=32, height=24, aovs=()), beauty=False), "aovs is empty"),
+    (lambda l: l.camera("/World/Camera", RenderSettings(width=32, height=24, aovs=("variance",)), beauty=False),
+     "variance"),
     (lambda l: l.set_time(float("nan")), "finite"),
     (lambda l: l.lidar("/World/Lidar", LidarSettings(preset="velodyne_vlp16", object_slices=3)), "object_slices"),
     (lambda l: l.camera("/World/NoCamera"), "/World/NoCamera"),

@@ -10,7 +10,7 @@ import warp as wp
 
 from ..core.errors import SettingsError
 from ..core.scene import Scene
-from .rows import PrimIndex, check_matrices, compose, quat_to_matrix, under
+from .rows import PrimIndex, check_matrices, compose, under
 
 log = logging.getLogger("warp_rt")
 
@@ -163,16 +163,9 @@ class LiveScene:
         if isinstance(ms, wp.array):
             if str(ms.device) != str(wp.get_device(self.device)):
                 raise SettingsError(f"live scene: {path}: transforms are on {ms.device}, the scene on {self.device}")
-            host = ms.numpy()  # on the CPU a view (no copy); on CUDA one envs x 64-byte download
-            if ms.dtype == wp.transform or ms.dtype == wp.transformf:
-                m, bad = quat_to_matrix(host[:, :3], host[:, 3:])
-                if np.any(bad) or not np.all(np.isfinite(host)):
-                    raise SettingsError(f"live scene: {path}: a wp.transform has NaN/Inf or a zero quaternion")
-                return check_matrices(np.transpose(m, (0, 2, 1)), path)
-            if ms.dtype == wp.mat44 or ms.dtype == wp.mat44d:
-                return check_matrices(host, path)
-            raise SettingsError(f"live scene: {path}: a wp.array of wp.transform or wp.mat44 is needed, got "
-                                f"{ms.dtype.__name__}")
+            from .device_transforms import stage_device_transforms
+
+            return stage_device_transforms(ms, path, self.envs, self.device)  # checked on the device
         return check_matrices(ms, path)
 
     def _apply(self, rows, per_env: dict) -> None:
@@ -421,11 +414,12 @@ class LiveScene:
 
         return LiveLidar(self, path, settings)
 
-    def camera(self, path: str | None, settings=None):
-        """A camera on prim ``path`` (None: the stage's first, else an automatic one) with RenderSettings."""
+    def camera(self, path: str | None, settings=None, beauty: bool = True):
+        """A camera on prim ``path`` (None: the stage's first, else an automatic one) with RenderSettings;
+        ``beauty=False``: only the AOVs (the Film's beauty is zeros; depth-only captures' fast path)."""
         from .sensors import LiveCamera
 
-        return LiveCamera(self, path, settings)
+        return LiveCamera(self, path, settings, beauty)
 
     def depth_camera(self, path: str | None, settings, model, seed: int = 0, noise: bool = True,
                      invalid: str = "zero"):

@@ -1,9 +1,10 @@
 """Sensors of a live scene: lidar, camera and depth camera, per env or over every env.
 
-Each reads the env's registered Scene (LiveScene.env_scene) through the batch entry points
-(``warp_rt.sensors.lidar.scan_frame``, ``warp_rt.render``, ``warp_rt.sensors.depth_camera.depth_camera``),
-so a live output is the batch output of the stage with those poses authored, by construction; the device
-scene is the env's tables, never a new upload.
+Each reads the env's registered Scene (LiveScene.env_scene) through the batch code paths
+(``warp_rt.sensors.lidar.scan_frames``, ``rendering.plan.plan_render`` and the camera kernel through
+live.capture, ``warp_rt.sensors.depth_camera.depth_from_film``), so a live output is the batch output of the
+stage with those poses authored, by construction; the device scene is the env's tables, never a new upload.
+``scan_all`` and ``capture_all`` trace every env in one launch.
 """
 
 from __future__ import annotations
@@ -19,9 +20,6 @@ class _LiveSensor:
     def __init__(self, live, path):
         self.live = live
         self.path = path
-
-    def _all(self, fn) -> list:
-        return [fn(k) for k in range(self.live.envs)]  # one launch per env (the camera kernel has no env axis yet)
 
 
 class LiveLidar(_LiveSensor):
@@ -105,12 +103,18 @@ class LiveLidar(_LiveSensor):
 
 
 class LiveCamera(_LiveSensor):
-    """``capture(env)`` -> a Film, as ``warp_rt.render`` of the env's scene with these RenderSettings."""
+    """``capture(env)`` -> a Film, as ``warp_rt.render`` of the env's scene with these RenderSettings.
 
-    def __init__(self, live, path: str | None, settings=None):
+    ``beauty=False``: only the AOVs are traced (the AOV-only kernel, integrators.shell.aov_kernel: no
+    integrator, no shading, their values the batch render's bit for bit); the Film's beauty is zeros.  For
+    depth-only captures (``aovs=("distance_to_image_plane",)``), the fastest path.
+    """
+
+    def __init__(self, live, path: str | None, settings=None, beauty: bool = True):
         from ..core.settings import RenderSettings
 
         super().__init__(live, path)
+        self.beauty = bool(beauty)
         settings = settings or RenderSettings()
         if not isinstance(settings, RenderSettings):
             raise SettingsError(f"live camera: settings must be a RenderSettings, got {type(settings).__name__}")
@@ -121,43 +125,89 @@ class LiveCamera(_LiveSensor):
                 known = ", ".join(c.path for c in live.scene.cameras) or "none"
                 raise SettingsError(f"live camera: {path}: no such camera in {live.scene.source} (cameras: {known})")
         self.settings = settings.replace(**changes).validate()
+        if not self.beauty:
+            if not self.settings.aovs:
+                raise SettingsError("live camera: beauty=False renders only the AOVs, and settings.aovs is empty")
+            if "variance" in self.settings.aovs or self.settings.denoise:
+                raise SettingsError("live camera: beauty=False cannot give the variance AOV or denoise (both are "
+                                    "made from the beauty's samples)")
         self.features = _blur_features(live, self.settings) if live.motion_blur else None
+        self._computed = None  # (live.scene it was computed for, Features)
+
+    def _features(self, scene):
+        """The Features of every env's render (computed once per live scene state: envs and steps differ only in
+        transforms, which no Feature depends on; motion_blur: the blurring kernel's, fixed at creation)."""
+        if self.features is not None:
+            return self.features
+        if self._computed is None or self._computed[0] is not self.live.scene:
+            from ..rendering.features import compute_features
+
+            self._computed = (self.live.scene, compute_features(scene, self.settings))
+        return self._computed[1]
+
+    def films(self, envs: list) -> list:
+        """The Films of ``envs`` in one launch, in each env's own frame (``position`` not offset)."""
+        from .capture import capture_envs
+
+        scenes = [self.live.env_scene(k) for k in envs]
+        return capture_envs(scenes, self.settings, self._features(scenes[0]), self.beauty)
+
+    def _capture(self, envs: list) -> list:
+        films = self.films(envs)
+        for k, film in zip(envs, films):
+            _offset_positions(film.aovs, self.live, k)
+        return films
 
     def capture(self, env: int = 0):
         """The Film of env ``env`` (``position`` AOV offset by the env's place in the world)."""
-        from ..rendering.renderer import render_with_features
-
-        k = self.live._env(env)
-        film = render_with_features(self.live.env_scene(k), self.settings, self.features)
-        _offset_positions(film.aovs, self.live, k)
-        return film
+        return self._capture([self.live._env(env)])[0]
 
     def capture_all(self) -> list:
-        """One Film per env (env order)."""
-        return self._all(self.capture)
+        """One Film per env (env order), every env's pixels traced in one camera launch (live.capture): each
+        equal, bit for bit, to ``capture(env=k)``."""
+        return self._capture(list(range(self.live.envs)))
 
 
 class LiveDepthCamera(_LiveSensor):
-    """``capture(env)`` -> a DepthImage, as ``warp_rt.sensors.depth_camera.depth_camera``."""
+    """``capture(env)`` -> a DepthImage, as ``warp_rt.sensors.depth_camera.depth_camera``; ``capture_all()``
+    renders every env's ideal depth in one camera launch, then applies the model to each."""
 
     def __init__(self, live, path, settings, model, seed: int = 0, noise: bool = True, invalid: str = "zero"):
-        cam = LiveCamera(live, path, settings)
+        from ..sensors.depth_camera import check_invalid, ideal_settings
+
+        check_invalid(invalid)
+        # the model reads only the AOVs: the AOV-only kernel (the batch render's AOVs, bit for bit)
+        self.camera = LiveCamera(live, path, ideal_settings(settings or _default_settings()), beauty=False)
         super().__init__(live, path)
-        self.settings = cam.settings
+        self.settings = self.camera.settings
         self.model = model.validate()
         self.seed, self.noise, self.invalid = int(seed), bool(noise), invalid
 
-    def capture(self, env: int = 0):
-        from ..sensors.depth_camera import depth_camera
+    def _images(self, envs: list) -> list:
+        from ..sensors.depth_camera import depth_from_film
 
-        k = self.live._env(env)
-        img = depth_camera(self.live.env_scene(k), self.settings, self.model, self.seed, self.noise, self.invalid)
-        if k and np.any(self.live.env_spacing):
-            img = dataclasses.replace(img, position=(img.position + self.live.env_offset(k)).astype(np.float32))
-        return img
+        out = []
+        for k, film in zip(envs, self.camera.films(envs)):
+            img = depth_from_film(self.live.env_scene(k), film, self.settings, self.model, self.seed, self.noise,
+                                  self.invalid)
+            if k and np.any(self.live.env_spacing):
+                img = dataclasses.replace(img, position=(img.position + self.live.env_offset(k)).astype(np.float32))
+            out.append(img)
+        return out
+
+    def capture(self, env: int = 0):
+        """The DepthImage of env ``env`` (``position`` offset by the env's place in the world)."""
+        return self._images([self.live._env(env)])[0]
 
     def capture_all(self) -> list:
-        return self._all(self.capture)
+        """One DepthImage per env (env order), the ideal depth of every env rendered in one launch."""
+        return self._images(list(range(self.live.envs)))
+
+
+def _default_settings():
+    from ..core.settings import RenderSettings
+
+    return RenderSettings()
 
 
 def _blur_features(live, settings):

@@ -15,3 +15,16 @@ def device_array(values: np.ndarray, dtype, device: str, keep: list, min_rows: i
     arr = wp.array(values, dtype=dtype, device=device)
     keep.append(arr)
     return arr
+
+
+def struct_array(values: list, dtype, device: str) -> wp.array:
+    """A device array of Warp struct instances ``values`` (each copied by value, as ``wp.array(values)``
+    copies them), built by one memory copy per struct instead of numpy's ctypes-dtype conversion (which
+    costs ~1.5 ms for the 3 KB SceneData on the CPU, at every render)."""
+    import ctypes
+
+    host = wp.empty(len(values), dtype=dtype, device="cpu")
+    size = ctypes.sizeof(dtype.ctype)
+    for i, v in enumerate(values):
+        ctypes.memmove(host.ptr + i * size, ctypes.addressof(v._ctype), size)
+    return host if wp.get_device(device).is_cpu else host.to(device)

@@ -41,7 +41,9 @@ class DeviceScene:
         """``data`` as a one-element array, made now (so it sees any change to ``data``): kernels with
         one thread per ray take the scene this way and pass ``scenes[0]`` on by reference instead
         of copying the 3 KB struct into every thread (device.cast.cast_kernel)."""
-        return wp.array([self.data], dtype=SceneData, device=self.device)
+        from .arrays import struct_array
+
+        return struct_array([self.data], SceneData, self.device)
 
 
 def build_device_scene(scene: Scene, device: str = "cpu", flat: bool = True) -> DeviceScene:

@@ -182,10 +182,27 @@ def depth_camera(scene, settings, model: StructuredLight | TimeOfFlight, seed: i
     """
     from ..rendering.renderer import render
 
+    check_invalid(invalid)
+    model = model.validate()
+    film = render(scene, ideal_settings(settings))
+    return depth_from_film(scene, film, settings, model, seed, noise, invalid)
+
+
+def check_invalid(invalid: str) -> None:
+    """SettingsError unless ``invalid`` is 'zero' or 'nan'."""
     if invalid not in ("zero", "nan"):
         raise SettingsError(f"depth camera: invalid must be 'zero' or 'nan', got {invalid!r}")
-    model = model.validate()
-    film = render(scene, settings.replace(aovs=DEPTH_AOVS, integrator="raycast", spp=1))
+
+
+def ideal_settings(settings):
+    """The RenderSettings of the ideal depth render: ``settings`` with the depth AOVs, raycast, 1 spp."""
+    return settings.replace(aovs=DEPTH_AOVS, integrator="raycast", spp=1)
+
+
+def depth_from_film(scene, film, settings, model: StructuredLight | TimeOfFlight, seed: int = 0, noise: bool = True,
+                    invalid: str = "zero") -> DepthImage:
+    """``model`` (validated) applied to ``film``, the render of ``scene`` with ``ideal_settings(settings)``
+    (warp_rt.live renders every env's film in one launch and applies the model to each)."""
     mpu = float(scene.metrics.meters_per_unit) or 1.0
     ideal = film.aovs["distance_to_image_plane"].astype(np.float64) * mpu
     cam_to_world = np.asarray(film.metadata["cameraToWorld"], np.float64).T

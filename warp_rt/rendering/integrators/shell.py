@@ -130,23 +130,29 @@ def make_camera_sample(features: Features, jitter_single_sample: bool):
 def camera_kernel(features: Features) -> wp.Kernel:
     """The camera kernel of ``features.integrator`` for ``features`` (cached, LRU of ``KERNEL_CACHE_SIZE``).
 
-    Launch with dim=(rows, width); pixel row = tid row + ``row0``.  Inputs: scene, camera,
-    the integrator's Params, row0, sample_start, sample_count, total_spp (samples the render
+    Launch with dim=(rows, width); film row = tid row + ``row0``.  Inputs: scenes and cameras (one per env:
+    film row R is row R mod height of env R // height, launch_samples), the integrator's Params, row0, sample_start, sample_count, total_spp (samples the render
     will take: 1 means the pixel centre), seed.  Outputs: film (beauty and variance are
     added to; AOVs written when sample_start == 0), rec.  With ``$WARP_RT_ALL_EFFECTS_KERNEL=1``: the
     general kernel of ``features`` (every effect and AOV: features.general_kernel_features; the test suite's).
     """
     if general_kernels():
         features = general_kernel_features(features)
+    return _cached(_KERNELS, features, _build_camera_kernel)
+
+
+def _cached(cache: OrderedDict, features: Features, build) -> wp.Kernel:
+    """``cache[features]``, built by ``build(features)`` on a miss; the least recently used one dropped past
+    ``KERNEL_CACHE_SIZE``."""
     with _KERNELS_LOCK:  # two threads rendering at once build one kernel per Features value
-        kernel = _KERNELS.get(features)
+        kernel = cache.get(features)
         if kernel is None:
-            kernel = _build_camera_kernel(features)
-            _KERNELS[features] = kernel
-            while len(_KERNELS) > max(1, KERNEL_CACHE_SIZE):
-                _release(_KERNELS.popitem(last=False)[1])
+            kernel = build(features)
+            cache[features] = kernel
+            while len(cache) > max(1, KERNEL_CACHE_SIZE):
+                _release(cache.popitem(last=False)[1])
         else:
-            _KERNELS.move_to_end(features)
+            cache.move_to_end(features)
         return kernel
 
 
@@ -189,7 +195,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     @wp.kernel(enable_backward=False, module="unique")
     def camera_shell_kernel(
         scenes: wp.array(dtype=SceneData),
-        cam: CameraData,
+        cams: wp.array(dtype=CameraData),
         params: Params,
         row0: int,
         sample_start: int,
@@ -200,7 +206,10 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         rec: RayRecord,
     ):
         r, x = wp.tid()
-        y = r + row0
+        rows = r + row0  # the film's row: env e's image is rows [e * height, (e + 1) * height)
+        env = rows // cams[0].height
+        y = rows - env * cams[0].height  # the row in env's image (its pixels' seeds are a one-env render's)
+        cam = cams[env]
         pixel = y * cam.width + x
         ps = pixel_seed(seed, pixel)
         centred = always == 0 and total_spp == 1
@@ -214,47 +223,98 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             cam_s = cam
             if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
                 cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
-                cam_s = camera_at(scenes[0], cam, cs.time)
-            ray = enter_scene(scenes[0].geom.box, generate_camera_ray(cam_s, cs))
-            hit = intersect(scenes[0], ray.o, ray.d, ray.t_max, cs.time)
-            c = trace(scenes[0], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
+                cam_s = camera_at(scenes[env], cam, cs.time)
+            ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
+            hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
+            c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
             if wp.static(f.timed):  # guides and AOVs: the render-time scene
-                to_rest = rest_pose_transfer(scenes[0], hit, cs.time)
+                to_rest = rest_pose_transfer(scenes[env], hit, cs.time)
                 ray = transfer_ray(ray, to_rest)
                 cam_s = transfer_camera(cam_s, to_rest)
             acc = acc + c
             lum = luminance(wp.vec3(c[0], c[1], c[2]))
             sq = sq + lum * lum
             if wp.static(f.denoise_guides):
-                g = guides(scenes[0], cam, ray, hit)
+                g = guides(scenes[env], cam, ray, hit)
                 g_albedo = g_albedo + g.albedo
                 g_normal = g_normal + g.normal
                 g_emission = g_emission + g.emission
             if wp.static(f.any_aov):
                 if centred and cs.index == 0:
-                    write_aovs(scenes[0], cam_s, ray, hit, film, y, x)
-        film.beauty[y, x] = film.beauty[y, x] + acc
-        film.variance[y, x] = film.variance[y, x] + sq
+                    write_aovs(scenes[env], cam_s, ray, hit, film, rows, x)
+        film.beauty[rows, x] = film.beauty[rows, x] + acc
+        film.variance[rows, x] = film.variance[rows, x] + sq
         if wp.static(f.denoise_guides):
-            film.guide_albedo[y, x] = film.guide_albedo[y, x] + g_albedo
-            film.guide_normal[y, x] = film.guide_normal[y, x] + g_normal
-            film.guide_emission[y, x] = film.guide_emission[y, x] + g_emission
+            film.guide_albedo[rows, x] = film.guide_albedo[rows, x] + g_albedo
+            film.guide_normal[rows, x] = film.guide_normal[rows, x] + g_normal
+            film.guide_emission[rows, x] = film.guide_emission[rows, x] + g_emission
         if wp.static(f.any_aov):
             if sample_start == 0 and not centred:
                 t_mid = float(0.0)
                 cam_c = cam
                 if wp.static(f.timed):  # the AOVs at the middle of the pixel's exposure
                     t_mid = shutter_time(cam, x, y, 0.5)
-                    cam_c = camera_at(scenes[0], cam, t_mid)
-                cray = enter_scene(scenes[0].geom.box, camera_ray_centre(cam_c, x, y))
-                chit = intersect(scenes[0], cray.o, cray.d, cray.t_max, t_mid)
+                    cam_c = camera_at(scenes[env], cam, t_mid)
+                cray = enter_scene(scenes[env].geom.box, camera_ray_centre(cam_c, x, y))
+                chit = intersect(scenes[env], cray.o, cray.d, cray.t_max, t_mid)
                 if wp.static(f.timed):  # written in the render-time scene
-                    to_rest_c = rest_pose_transfer(scenes[0], chit, t_mid)
+                    to_rest_c = rest_pose_transfer(scenes[env], chit, t_mid)
                     cray = transfer_ray(cray, to_rest_c)
                     cam_c = transfer_camera(cam_c, to_rest_c)
-                write_aovs(scenes[0], cam_c, cray, chit, film, y, x)
+                write_aovs(scenes[env], cam_c, cray, chit, film, rows, x)
 
     return camera_shell_kernel
+
+
+_AOV_KERNELS: "OrderedDict[Features, wp.Kernel]" = OrderedDict()
+
+
+def aov_kernel(features: Features) -> wp.Kernel:
+    """The AOV-only twin of :func:`camera_kernel` (cached per Features, LRU as it): for each pixel the chief
+    ray through its centre, the scene query's ``intersect`` and the shell's AOV writer, nothing else (no
+    integrator, no beauty, no samples).  Its AOVs are, bit for bit, the camera kernel's (the same ray, hit
+    and writer); a static scene only (``features.timed`` off).  Launch with dim=(rows, width); inputs:
+    scenes, cameras (one per env, as the camera kernel's), row0, film.  warp_rt.live's depth captures use it.
+    """
+    if features.timed:
+        raise ValueError("aov_kernel: the AOV-only kernel is for static scenes (features.timed is on)")
+    return _cached(_AOV_KERNELS, features, _build_aov_kernel)
+
+
+def _build_aov_kernel(features: Features) -> wp.Kernel:
+    write_aovs = make_aov_writer(features)
+    generate_camera_ray = make_generate_camera_ray(features)
+    intersect = make_scene_query(features).intersect
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def aov_shell_kernel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData), row0: int,
+                         film: FilmBuffers):
+        r, x = wp.tid()
+        rows = r + row0
+        env = rows // cams[0].height
+        y = rows - env * cams[0].height
+        cam = cams[env]
+        cs = CameraSample()
+        cs.p_film = wp.vec2(float(x) + 0.5, float(y) + 0.5)
+        cs.lens = wp.vec2(0.5, 0.5)
+        ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam, cs))
+        hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, 0.0)
+        write_aovs(scenes[env], cam, ray, hit, film, rows, x)
+
+    return aov_shell_kernel
+
+
+def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height: int) -> None:
+    """Write the AOVs of every pixel with :func:`aov_kernel`'s ``kernel`` (``dev`` / ``cam``: one or one per
+    env, the film stacking the envs' images, as :func:`launch_samples`)."""
+    from ..arrays import struct_array
+    from ..parallel import launch_rows
+
+    devs = dev if isinstance(dev, (list, tuple)) else [dev]
+    cams = cam if isinstance(cam, (list, tuple)) else [cam]
+    scenes = struct_array([d.data for d in devs], SceneData, settings.device)
+    cam_rows = struct_array(cams, CameraData, settings.device)
+    launch_rows(kernel, width, height, lambda r0: [scenes, cam_rows, r0, film], settings.device, settings.threads)
 
 
 def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, width: int, height: int,
@@ -263,12 +323,22 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
 
     Covers image rows ``[row0, row0 + height)`` (the whole image: row0 = 0; a band of
     warp_rt.rendering.tiles: its first row, with a film whose row ``row0 + r`` is the band's row r).
+
+    ``dev`` and ``cam``: a DeviceScene and its CameraData, or lists of E of each (warp_rt.live's envs, on one
+    device, every camera of one size): the film then stacks E images (``height`` = E x the camera's height),
+    env e's rows ``[e * h, (e + 1) * h)`` traced in ``dev[e]`` through ``cam[e]``, all in one launch; each
+    env's image is, bit for bit, the one-env launch of its scene and camera.
     """
+    from ..arrays import struct_array
     from ..parallel import launch_rows
 
-    scenes = dev.data_array()  # by reference into the kernel: no 3 KB copy per pixel and pass
+    devs = dev if isinstance(dev, (list, tuple)) else [dev]
+    cams = cam if isinstance(cam, (list, tuple)) else [cam]
+    # by reference into the kernel: no 3 KB copy per pixel and pass
+    scenes = struct_array([d.data for d in devs], SceneData, settings.device)
+    cam_rows = struct_array(cams, CameraData, settings.device)
 
     def inputs(r0: int) -> list:
-        return [scenes, cam, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
+        return [scenes, cam_rows, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
 
     launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows)

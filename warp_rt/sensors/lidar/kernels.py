@@ -203,8 +203,9 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
     sem = wp.zeros(n * s, dtype=wp.uint32, device=device)
     kernel = make_lidar_kernel(features)
 
-    scenes = (devs[0].data_array() if len(devs) == 1
-              else wp.array([x.data for x in devs], dtype=SceneData, device=device))
+    from ...rendering.arrays import struct_array
+
+    scenes = struct_array([x.data for x in devs], SceneData, device)
 
     def args(start: int) -> list:
         return [scenes, start, per_env, o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
