@@ -791,12 +791,13 @@ LIVE_SCALES = (1.0, -1.0, 0.0, 1e-20, 1e20, 1e39, float("nan"))
 LIVE_OFFSETS = (0.0, 1.0, -1e-30, 1e30, float("inf"))
 
 
-def check_live(scene, live_spec: dict) -> list[str]:
+def check_live(scene, live_spec: dict, camera_settings=None) -> list[str]:
     """Move the first object of a LiveScene with random envs and transforms: problems found.
 
     Invariants: a move is applied or refused with a one-line SettingsError (and a refused move changes no scan);
     untouched envs scan exactly as the unmoved scene; a moved env scans as a one-env live scene given the same
-    pose, with 1 and 2 threads alike; every point is finite.
+    pose, with 1 and 2 threads alike; every point is finite; the same moves as a wp.array are accepted or refused
+    as numpy's, writing the same rows; with ``camera_settings``, capture_all equals each env's capture.
     """
     import numpy as np
 
@@ -849,8 +850,62 @@ def check_live(scene, live_spec: dict) -> list[str]:
                 if cloud(one, 0).tobytes() != pts.tobytes() or cloud(live, k, 2).tobytes() != pts.tobytes():
                     problems.append(f"live: env {k} differs from a one-env scene with its pose, or with 2 threads")
                 one.close()
+        problems += _check_live_device_transforms(scene, paths[0], envs, live_spec["moves"])
+        if camera_settings is not None:
+            problems += _check_live_capture_all(live, camera_settings)
     finally:
         live.close()
+    return problems
+
+
+def _check_live_device_transforms(scene, path: str, envs: int, moves: list) -> list[str]:
+    """The moves as one wp.array (mat44d) per step: accepted or refused exactly as the numpy path, with the
+    same object rows (the device-side check and conversion, live.device_transforms)."""
+    import numpy as np
+    import warp as wp
+
+    from warp_rt import SettingsError
+    from warp_rt.live import LiveScene
+
+    problems = []
+    a, b = LiveScene(scene, envs=envs), LiveScene(scene, envs=envs)
+    try:
+        for _, scale, offset, yaw in moves:
+            c, s_ = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+            m = np.eye(4)
+            m[:3, :3] = scale * np.array([[c, s_, 0], [-s_, c, 0], [0, 0, 1]])
+            m[3, :3] = offset
+            ms = np.stack([m] * envs)
+            errs = []
+            for live, arg in ((a, ms), (b, wp.array(ms, dtype=wp.mat44d, device="cpu"))):
+                try:
+                    live.set_transforms(path, arg)
+                    errs.append(None)
+                except SettingsError as err:
+                    errs.append(str(err))
+            if (errs[0] is None) != (errs[1] is None):
+                problems.append(f"live: numpy and wp.array transforms disagree on {m.tolist()}: {errs}")
+            if any(not np.array_equal(ta.o2w, tb.o2w) for ta, tb in zip(a.tables, b.tables)):
+                problems.append("live: wp.array transforms wrote other object rows than the numpy path")
+    finally:
+        a.close()
+        b.close()
+    return problems
+
+
+def _check_live_capture_all(live, settings) -> list[str]:
+    """capture_all (one launch over every env) equals each env's capture, beauty and AOVs, byte for byte."""
+    problems = []
+    cam = live.camera(None, settings)
+    for k, film in enumerate(cam.capture_all()):
+        one = cam.capture(k)
+        same = film.beauty.tobytes() == one.beauty.tobytes() and all(
+            film.aovs[n].tobytes() == one.aovs[n].tobytes() for n in one.aovs)
+        if not same:
+            problems.append(f"live: capture_all env {k} differs from capture(env={k})")
+    return problems
+
+
 def check_radar(scene) -> list[str]:
     """Scan the stage with a small FMCW radar at the origin (all around: two scans, +X and -X): problems found.
 
@@ -1038,7 +1093,7 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
                 "traceback": traceback.format_exc()}
     try:
         if spec.get("live"):
-            problems += check_live(scene, spec["live"])
+            problems += check_live(scene, spec["live"], raycast_film.plan.settings if raycast_film else None)
     except WarpRtError as err:
         refused.append(f"live: {err}")
     except Exception as err:  # noqa: BLE001
