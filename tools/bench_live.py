@@ -166,7 +166,7 @@ def main() -> int:
     ids = list(scene.instance_paths)
     for step in range(args.repeats + 1):
         poses = box_poses(step, 1, args.boxes)
-        t0 = time.perf_counter()
+        t0 = clock()
         o2w = np.array(scene.instances.object_to_world)
         for b, r in enumerate(rows):
             inst_row = int(np.nonzero(scene.instances.instance_id == ids[r])[0][0])
@@ -177,9 +177,9 @@ def main() -> int:
         scan(s, "/World/Lidar", ls)
         warp_rt.render(s, rs)
         if step:  # step 0 compiles
-            rebuild.append(time.perf_counter() - t0)
-    rb = statistics.median(rebuild)
-    print(f"rebuild each step (1 env): {rb * 1e3:.1f} ms/step")
+            rebuild.append((t0, clock()))
+    rb, rb_cpu = _median(rebuild)
+    print(f"rebuild each step (1 env): {rb * 1e3:.1f} ms/step wall, {rb_cpu * 1e3:.1f} ms CPU")
 
     results = {}
     for envs in args.envs:
@@ -216,7 +216,8 @@ def main() -> int:
         print(f"live envs {envs:3d}: step {wall * 1e3:8.1f} ms (update {med['update'][0] * 1e3:6.2f} ms = "
               f"{med['update'][0] / wall:5.1%}, scan {med['scan'][0] * 1e3:7.1f}, capture "
               f"{med['capture'][0] * 1e3:7.1f}); per env {wall / envs * 1e3:7.1f} ms wall, {cpu / envs * 1e3:7.1f} ms "
-              f"CPU; {rays / cpu / 1e6:.2f} M rays per CPU-second; rebuild / live per env {rb / (wall / envs):.1f}x")
+              f"CPU; {rays / cpu / 1e6:.2f} M rays per CPU-second; rebuild / live per env {rb / (wall / envs):.1f}x wall, "
+              f"{rb_cpu / (cpu / envs):.1f}x CPU")
         pix = 320 * 240 * envs
         line = (f"  depth capture_all: full camera kernel {med['capture'][1] / envs * 1e3:6.1f} ms CPU per env "
                 f"({pix / med['capture'][1] / 1e6:.2f} M rays per CPU-s), AOV-only {med['depth'][1] / envs * 1e3:6.1f} ms "

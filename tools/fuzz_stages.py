@@ -786,6 +786,9 @@ def check_recording(scene, film, folder: str) -> list[str]:
                     not np.array_equal(np.asarray(msg.k), np.asarray(calib["K"], np.float64).ravel()):
                 problems.append("recording: CameraInfo K differs from camera.json")
     path.unlink()
+    return problems
+
+
 #: Scales and offsets of the live moves (check_live): degenerate, mirrored, huge, tiny, beyond float32, NaN.
 LIVE_SCALES = (1.0, -1.0, 0.0, 1e-20, 1e20, 1e39, float("nan"))
 LIVE_OFFSETS = (0.0, 1.0, -1e-30, 1e30, float("inf"))

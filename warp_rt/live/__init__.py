@@ -10,6 +10,8 @@ API::
     points = lidar.scan(env=0)
     cam = live.camera("/World/Camera", RenderSettings(width=320, height=240, integrator="raycast"))
     film = cam.capture(env=0)
+    films = cam.capture_all()                     # every env in one camera launch
+    depth = live.camera("/World/Camera", settings, beauty=False)   # AOVs only (depth captures' fast path)
 
 An update rewrites the moved object rows on the device and refits the env's top-level BVH (no mesh
 rebuild, no re-upload of materials or textures); see docs/live.md.
