@@ -99,7 +99,7 @@ def test_env_k_equals_the_single_env_scene_with_env_k_pose(stage, monkeypatch):
 @pytest.mark.parametrize("integrator", ["raycast", "path"])
 def test_capture_all_is_one_launch_equal_to_each_capture_and_to_the_batch_render(stage, moved, integrator,
                                                                                  monkeypatch):
-    """capture_all traces every env in one camera launch (env e's rows of one stacked film), and env e's Film
+    """capture_all traces every env in one camera launch (the envs' rows interleaved in one film), and env e's Film
     equals capture(env=e) and the batch render of the stage with env e's poses, every AOV, bit for bit; the
     envs differ (a moved body in env 1, a moved camera in env 2)."""
     from warp_rt.rendering.integrators import shell
@@ -116,7 +116,7 @@ def test_capture_all_is_one_launch_equal_to_each_capture_and_to_the_batch_render
     cam = live.camera("/World/Camera", settings(integrator))
     films = cam.capture_all()
     assert [n for n, _ in launches] == [3] * len(launches) and len(launches) >= 1  # every pass: all 3 envs
-    assert launches[0][1] == 3 * 28  # the stacked film's rows
+    assert launches[0][1] == 3 * 28  # every env's rows in one film
     launches.clear()
     ref = warp_rt.render(warp_rt.load_stage(moved), settings(integrator))
     for k, film in enumerate(films):

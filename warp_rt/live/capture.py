@@ -1,8 +1,9 @@
 """Camera captures of a live scene: one env, or every env in one camera launch.
 
 ``capture_envs`` plans each env's render as ``warp_rt.render`` plans it (``rendering.plan.plan_render``, the
-Features computed once per live camera: envs differ only in their transforms), stacks the envs' images in one
-film (env e's rows ``[e * h, (e + 1) * h)``) and launches the camera kernel once over all of them
+Features computed once per live camera: envs differ only in their transforms), holds the envs' images in one
+film (row y of env e at film row ``y * envs + e``: consecutive rows trace the same image row in each env,
+through the shared prototype BVHs while they are in cache) and launches the camera kernel once over all of them
 (``integrators.shell.launch_samples`` with one DeviceScene and one camera per env).  A pixel's samples, seeds
 and traversal are the one-env render's, so each env's Film equals ``capture(env=e)`` bit for bit.
 """
@@ -74,7 +75,7 @@ def capture_envs(scenes: list, settings, features, beauty: bool = True) -> list:
                                                        settings, w, h * len(plans))
     out = []
     for e, p in enumerate(plans):
-        rows = slice(e * h, (e + 1) * h)
+        rows = slice(e, None, len(plans))
         b, a = exposed(np.ascontiguousarray(beauty_rows[rows]),
                        {k: np.ascontiguousarray(v[rows]) for k, v in aovs.items()}, p.camera)
         out.append(Film(beauty=b, aovs=a, metadata={**p.metadata, **stats}, plan=p, **id_maps(p.scene)))

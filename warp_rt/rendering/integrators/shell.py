@@ -131,7 +131,7 @@ def camera_kernel(features: Features) -> wp.Kernel:
     """The camera kernel of ``features.integrator`` for ``features`` (cached, LRU of ``KERNEL_CACHE_SIZE``).
 
     Launch with dim=(rows, width); film row = tid row + ``row0``.  Inputs: scenes and cameras (one per env:
-    film row R is row R mod height of env R // height, launch_samples), the integrator's Params, row0, sample_start, sample_count, total_spp (samples the render
+    film row R is row R // envs of env R mod envs, launch_samples), the integrator's Params, row0, sample_start, sample_count, total_spp (samples the render
     will take: 1 means the pixel centre), seed.  Outputs: film (beauty and variance are
     added to; AOVs written when sample_start == 0), rec.  With ``$WARP_RT_ALL_EFFECTS_KERNEL=1``: the
     general kernel of ``features`` (every effect and AOV: features.general_kernel_features; the test suite's).
@@ -206,9 +206,10 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         rec: RayRecord,
     ):
         r, x = wp.tid()
-        rows = r + row0  # the film's row: env e's image is rows [e * height, (e + 1) * height)
-        env = rows // cams[0].height
-        y = rows - env * cams[0].height  # the row in env's image (its pixels' seeds are a one-env render's)
+        rows = r + row0  # the film's row: row y of env e is film row y * envs + e (envs interleaved: the same
+        envs = cams.shape[0]  # rays run one after the other through the envs' shared prototype BVHs)
+        y = rows // envs  # the row in env's image (its pixels' seeds are a one-env render's)
+        env = rows - y * envs
         cam = cams[env]
         pixel = y * cam.width + x
         ps = pixel_seed(seed, pixel)
@@ -291,8 +292,9 @@ def _build_aov_kernel(features: Features) -> wp.Kernel:
                          film: FilmBuffers):
         r, x = wp.tid()
         rows = r + row0
-        env = rows // cams[0].height
-        y = rows - env * cams[0].height
+        envs = cams.shape[0]
+        y = rows // envs
+        env = rows - y * envs
         cam = cams[env]
         cs = CameraSample()
         cs.p_film = wp.vec2(float(x) + 0.5, float(y) + 0.5)
@@ -325,9 +327,11 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     warp_rt.rendering.tiles: its first row, with a film whose row ``row0 + r`` is the band's row r).
 
     ``dev`` and ``cam``: a DeviceScene and its CameraData, or lists of E of each (warp_rt.live's envs, on one
-    device, every camera of one size): the film then stacks E images (``height`` = E x the camera's height),
-    env e's rows ``[e * h, (e + 1) * h)`` traced in ``dev[e]`` through ``cam[e]``, all in one launch; each
-    env's image is, bit for bit, the one-env launch of its scene and camera.
+    device, every camera of one size): the film then holds E images with their rows interleaved (``height`` =
+    E x the camera's height; row y of env e is film row ``y * E + e``, so consecutive launch rows trace the
+    same image row in each env, through the envs' shared prototype BVHs while they are in cache), env e traced
+    in ``dev[e]`` through ``cam[e]``, all in one launch; each env's image is, bit for bit, the one-env launch of
+    its scene and camera.
     """
     from ..arrays import struct_array
     from ..parallel import launch_rows

@@ -64,7 +64,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
     def lidar_kernel(
         scenes: wp.array(dtype=SceneData),
         start: int,
-        beams_per_env: int,
+        num_envs: int,
         origins: wp.array(dtype=wp.vec3),
         dirs: wp.array(dtype=wp.vec3),
         ups: wp.array(dtype=wp.vec3),
@@ -86,11 +86,12 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
         t_max in scene units; the reflectance per instance id (< 0: the material's albedo luminance).
         Outputs [N * S], row beam * S + s: range [m] (+inf on a miss), received power, instance id,
         semantic id.  The scene is an array passed on as ``scenes[e]`` (by reference: no 3 KB struct copy per
-        beam, device.cast.cast_kernel); beam i belongs to env e = i // beams_per_env (warp_rt.live: the envs'
-        beams side by side, one launch; a single scene: beams_per_env = N, e = 0).
+        beam, device.cast.cast_kernel); beam i belongs to env e = i mod num_envs (warp_rt.live: the envs'
+        beams interleaved, beam b of env e at b * num_envs + e, so the same beam of each env runs next while
+        the shared prototype BVHs are in cache; one launch; a single scene: num_envs = 1, e = 0).
         """
         i = wp.tid() + start
-        e = i // beams_per_env
+        e = i % num_envs
         o = origins[i]
         d = dirs[i]
         h = wp.vec3(0.0)
@@ -179,8 +180,8 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
                 features: LidarFeatures, threads: int | None = None) -> dict[str, np.ndarray]:
     """Trace N beams (world origins/directions [N, 3], scene units) with S sub-rays each.
 
-    ``dev``: a DeviceScene, or a list of E of them on one device (warp_rt.live's envs): the beams are then E
-    equal blocks of N / E, block e traced in ``dev[e]``, all in one launch.
+    ``dev``: a DeviceScene, or a list of E of them on one device (warp_rt.live's envs): the beams are then
+    interleaved, beam b of env e at row ``b * E + e``, traced in ``dev[e]``, all in one launch.
 
     Returns range [N, S] float32 metres (+inf: no hit within max range), power [N, S] float32,
     instance_id / semantic_id [N, S] uint32.  Same result for any thread count (no randomness here).
@@ -188,7 +189,6 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
     devs = list(dev) if isinstance(dev, (list, tuple)) else [dev]
     device = devs[0].device
     n = int(origins.shape[0])
-    per_env = max(n // len(devs), 1)
     offs = offsets if features.sub_rays and offsets is not None else np.array([[0.0, 0.0, 1.0]], np.float32)
     s = int(offs.shape[0])
     o = wp.array(np.ascontiguousarray(origins, np.float32), dtype=wp.vec3, device=device)
@@ -208,7 +208,7 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
     scenes = struct_array([x.data for x in devs], SceneData, device)
 
     def args(start: int) -> list:
-        return [scenes, start, per_env, o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
+        return [scenes, start, len(devs), o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
                 float(attenuation_per_m), rng, pw, inst, sem]
 
     launch_ranges(kernel, n, args, device, threads, MIN_BEAMS_PER_CHUNK, BEAMS_PER_CHUNK)
