@@ -10,6 +10,8 @@ API::
     points = lidar.scan(env=0)
     cam = live.camera("/World/Camera", RenderSettings(width=320, height=240, integrator="raycast"))
     film = cam.capture(env=0)
+    films = cam.capture_all()                     # every env in one camera launch
+    depth = live.camera("/World/Camera", settings, beauty=False)   # AOVs only (depth captures' fast path)
     radar = live.radar("/World/Radar", RadarSettings(preset="ti_awr1843", noise=False))
     detections = radar.scan(env=0)                # Doppler from the motion since env 0's previous scan
 
