@@ -24,7 +24,8 @@ nominalWidth`` (all coefficients times s) and the centre by ``c' = (c + 0.5) s -
 (``LensDistortion.scaled``).
 
 Written here rather than taken from OpenCV because OpenCV has no inverse for theta beyond 90
-degrees and none on the device; ``warp_rt.rendering.camera.device.kannala_brandt`` is the device copy of ``unproject``.
+degrees and none on the device; ``warp_rt.rendering.camera.device.kannala_brandt`` is the device copy of ``unproject``
+(its Newton inverse is ``odd_polynomial.odd_poly_inverse``, shared with the fisheye model).
 """
 
 from __future__ import annotations
@@ -36,11 +37,34 @@ ITERATIONS = 20
 TOLERANCE_PX = 1.0e-3
 
 
+def odd_polynomial(c0: float, c, theta: np.ndarray) -> np.ndarray:
+    """``theta (c0 + c[0] theta^2 + c[1] theta^4 + c[2] theta^6 + c[3] theta^8)`` (Horner; ``c`` 4 values).
+
+    The image radius of the radially symmetric models: Kannala-Brandt (``c0 = k0``) and OpenCV's
+    fisheye ``theta_d`` (``c0 = 1``, ``warp_rt.core.lens``).
+    """
+    t2 = theta * theta
+    return theta * (c0 + t2 * (c[0] + t2 * (c[1] + t2 * (c[2] + t2 * c[3]))))
+
+
+def invert_odd_polynomial(c0: float, c, target: np.ndarray, iterations: int = ITERATIONS) -> np.ndarray:
+    """theta with ``odd_polynomial(c0, c, theta) = target``: Newton's method from ``target / c0``.
+
+    The numpy reference of ``warp_rt.rendering.camera.device.odd_polynomial.odd_poly_inverse``; the
+    caller checks the residual and the field of view.
+    """
+    theta = target / c0
+    for _ in range(iterations):
+        t2 = theta * theta
+        f = odd_polynomial(c0, c, theta) - target
+        df = c0 + t2 * (3 * c[0] + t2 * (5 * c[1] + t2 * (7 * c[2] + t2 * 9 * c[3])))
+        theta = theta - f / np.where(np.abs(df) > 1e-12, df, 1e-12)
+    return theta
+
+
 def radius(k, theta: np.ndarray) -> np.ndarray:
     """r(theta) [px] for coefficients ``k = (k0, k1, k2, k3)``."""
-    k0, k1, k2, k3 = k
-    t2 = theta * theta
-    return theta * (k0 + t2 * (k1 + t2 * (k2 + t2 * k3)))
+    return odd_polynomial(k[0], (k[1], k[2], k[3], 0.0), theta)
 
 
 def opencv_fisheye_d(k) -> np.ndarray:
@@ -68,13 +92,7 @@ def unproject(k, cx: float, cy: float, max_theta: float, u: np.ndarray, v: np.nd
     a = np.asarray(u, np.float64).ravel() - cx
     b = np.asarray(v, np.float64).ravel() - cy
     r = np.hypot(a, b)
-    k0, k1, k2, k3 = k
-    theta = r / k0
-    for _ in range(ITERATIONS):
-        t2 = theta * theta
-        f = radius(k, theta) - r
-        df = k0 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * 7 * k3))
-        theta = theta - f / np.where(np.abs(df) > 1e-12, df, 1e-12)
+    theta = invert_odd_polynomial(k[0], (k[1], k[2], k[3], 0.0), r)
     valid = (np.abs(radius(k, theta) - r) < TOLERANCE_PX) & (theta >= 0.0) & (theta <= max_theta)
     safe = np.where(r > 0, r, 1.0)
     s = np.sin(theta)

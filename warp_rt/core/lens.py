@@ -35,6 +35,7 @@ from enum import IntEnum
 import numpy as np
 
 from .errors import StageError
+from .kannala_brandt import invert_odd_polynomial, odd_polynomial
 
 
 class LensModel(IntEnum):
@@ -165,9 +166,7 @@ def _pinhole_distort(lens: LensDistortion, x: np.ndarray, y: np.ndarray):
 
 
 def _fisheye_theta_d(lens: LensDistortion, theta: np.ndarray) -> np.ndarray:
-    k1, k2, k3, k4 = lens.coeffs
-    t2 = theta * theta
-    return theta * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+    return odd_polynomial(1.0, lens.coeffs, theta)
 
 
 def _ftheta_theta(lens: LensDistortion, r: np.ndarray) -> np.ndarray:
@@ -244,13 +243,7 @@ def unproject(lens: LensDistortion, u: np.ndarray, v: np.ndarray) -> tuple[np.nd
         if lens.model == LensModel.OPENCV_FISHEYE:
             a, b = (u - lens.cx) / lens.fx, (v - lens.cy) / lens.fy
             td = np.hypot(a, b)
-            theta = td.copy()
-            for _ in range(INVERSE_ITERATIONS):
-                k1, k2, k3, k4 = lens.coeffs
-                t2 = theta * theta
-                f = _fisheye_theta_d(lens, theta) - td
-                df = 1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
-                theta = theta - f / np.where(np.abs(df) > 1e-12, df, 1e-12)
+            theta = invert_odd_polynomial(1.0, lens.coeffs, td, INVERSE_ITERATIONS)
             valid = np.abs(_fisheye_theta_d(lens, theta) - td) < INVERSE_TOLERANCE
         else:
             a, b = u - lens.cx, v - lens.cy

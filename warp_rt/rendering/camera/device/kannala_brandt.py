@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import warp as wp
 
-KB3_ITERATIONS = wp.constant(20)
+from .odd_polynomial import odd_poly, odd_poly_inverse
+
 KB3_TOLERANCE_PX = wp.constant(1.0e-2)  # float32: px residual of a converged inverse
 
 
 @wp.func
 def kb3_radius(k: wp.vec4, theta: float) -> float:
-    t2 = theta * theta
-    return theta * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])))
+    """r(theta) [px] for ``k = (k0, k1, k2, k3)``: the odd polynomial with c0 = k0."""
+    return odd_poly(k[0], wp.vec4(k[1], k[2], k[3], 0.0), theta)
 
 
 @wp.func
@@ -24,12 +25,7 @@ def kb3_direction(k: wp.vec4, cx: float, cy: float, max_theta: float, u: float, 
     a = u - cx
     b = v - cy
     r = wp.sqrt(a * a + b * b)
-    theta = r / k[0]
-    for _ in range(KB3_ITERATIONS):
-        t2 = theta * theta
-        f = kb3_radius(k, theta) - r
-        df = k[0] + t2 * (3.0 * k[1] + t2 * (5.0 * k[2] + t2 * 7.0 * k[3]))
-        theta = theta - f / wp.where(wp.abs(df) > 1.0e-12, df, 1.0e-12)
+    theta = odd_poly_inverse(k[0], wp.vec4(k[1], k[2], k[3], 0.0), r)
     ok = wp.abs(kb3_radius(k, theta) - r) < KB3_TOLERANCE_PX and theta >= 0.0 and theta <= max_theta
     s = wp.sin(theta)
     x = float(0.0)

@@ -11,9 +11,10 @@ from __future__ import annotations
 import warp as wp
 
 from .kannala_brandt import kb3_direction
+from .odd_polynomial import odd_poly, odd_poly_inverse
 from ...device.types import CameraData
 
-#: Newton iterations of the inverses, and the residual [normalised image units] of a converged one
+#: Newton iterations of the pinhole inverse, and the residual [normalised image units] of a converged one
 #: (float32: about 100x the rounding of the normalised coordinates).
 LENS_ITERATIONS = wp.constant(20)
 LENS_TOLERANCE = wp.constant(1.0e-4)
@@ -68,13 +69,6 @@ def lens_dir_opencv_pinhole(cam: CameraData, u: float, v: float) -> wp.vec4:
 
 
 @wp.func
-def fisheye_theta_d(cam: CameraData, theta: float) -> float:
-    k = cam.lens_k0
-    t2 = theta * theta
-    return theta * (1.0 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3]))))
-
-
-@wp.func
 def lens_dir_from_angle(a: float, b: float, td: float, theta: float, max_theta: float, valid_in: float) -> wp.vec4:
     """Unit direction at angle theta from +z towards the image-plane direction (a, b) / td."""
     valid = valid_in
@@ -96,17 +90,9 @@ def lens_dir_opencv_fisheye(cam: CameraData, u: float, v: float) -> wp.vec4:
     a = (u - fc[2]) / fc[0]
     b = (v - fc[3]) / fc[1]
     td = wp.sqrt(a * a + b * b)
-    k = cam.lens_k0
-    theta = td
-    for _ in range(LENS_ITERATIONS):
-        t2 = theta * theta
-        f = fisheye_theta_d(cam, theta) - td
-        df = 1.0 + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])))
-        if wp.abs(df) < 1.0e-12:
-            df = 1.0e-12
-        theta = theta - f / df
+    theta = odd_poly_inverse(1.0, cam.lens_k0, td)
     valid = float(0.0)
-    if wp.abs(fisheye_theta_d(cam, theta) - td) < LENS_TOLERANCE * wp.max(1.0, td):
+    if wp.abs(odd_poly(1.0, cam.lens_k0, theta) - td) < LENS_TOLERANCE * wp.max(1.0, td):
         valid = 1.0
     return lens_dir_from_angle(a, b, td, theta, cam.lens_max_theta, valid)
 
