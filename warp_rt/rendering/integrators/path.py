@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..bsdf.dielectric import beer_lambert
 from ..bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY, FLAG_GLOSSY_TRANSMISSION
 from ..bsdf.layered import LOBES_ALL, make_bsdf
 from ..bsdf.opaque import MIRROR_ROUGHNESS
@@ -40,11 +39,10 @@ from ..lights.dome import environment_radiance
 from ..lights.hits import make_lights_met
 from ..lights.linking import light_illuminates
 from ..lights.sampler import make_light_sampler
-from ..materials.device.materials import make_hit_surface, make_surface_material
 from ..accel.device.query import make_scene_query
 from ..device.sampling import power_heuristic
 from ..device.sobol import ld_sample
-from ..accel.device.traverse import face_forward, spawn_ray_origin
+from ..accel.device.traverse import spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
 from ..record.device import (
     FLAG_BLOCKED,
@@ -61,6 +59,7 @@ from ..record.device import (
 from ..features import Features
 from ...core.settings import RenderSettings
 from . import IntegratorSpec
+from .shading import make_shade_hit
 from .shell import CAMERA_DIMS, hash_uniform
 
 #: Segments before Russian roulette may end a path (Mitsuba's rr_depth default).
@@ -87,8 +86,7 @@ def path_params(settings: RenderSettings) -> PathParams:
 def make_path_trace(features: Features):
     """The path-tracing ``trace`` for ``features`` (see warp_rt.rendering.integrators.shell.TRACE_SIGNATURE)."""
     f = features
-    surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface(features.textures, features.timed)
+    shade_hit = make_shade_hit(features)  # surface, material, facing normal, absorption
     query = make_scene_query(features)  # every ray at the camera sample's time, shadow links included
     scene_intersect = query.intersect
     scene_occluded = query.occluded
@@ -163,13 +161,8 @@ def make_path_trace(features: Features):
                 break
             if depth == 1:
                 alpha = 1.0
-            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time)
-            mat = surface_material(scene, s)
+            s, mat, n, beta = shade_hit(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time, beta)
             wo = -d
-            n = face_forward(s.ns, d)
-            if wp.static(f.absorption):
-                if s.front == 0 and mat.thin_walled == 0:  # the segment ran inside this solid
-                    beta = wp.cw_mul(beta, beer_lambert(mat, hit.t))
             # --- emission of the surface hit ------------------------------------------
             if wp.static(f.emission):
                 if s.front != 0 or s.double_sided != 0:

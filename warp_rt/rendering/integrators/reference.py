@@ -16,19 +16,18 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..bsdf.dielectric import beer_lambert
 from ..bsdf.layered import make_bsdf_sample
 from ..camera.device.camera import CameraRay, CameraSample
 from ..lights.dome import environment_radiance
 from ..lights.hits import make_lights_met
-from ..materials.device.materials import make_hit_surface, make_surface_material
 from ..accel.device.query import make_scene_query
 from ..record.device import RayRecord
-from ..accel.device.traverse import face_forward, spawn_ray_origin
+from ..accel.device.traverse import spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
 from ...core.settings import RenderSettings
 from . import IntegratorSpec
+from .shading import make_shade_hit
 from .shell import CAMERA_DIMS, hash_uniform
 
 #: Random dimensions per bounce: layer, lobe, u1, u2.
@@ -49,8 +48,7 @@ def reference_params(settings: RenderSettings) -> ReferenceParams:
 def make_reference_trace(features: Features):
     """The reference ``trace`` for ``features`` (see warp_rt.rendering.integrators.shell.TRACE_SIGNATURE)."""
     f = features
-    surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface(features.textures, features.timed)
+    shade_hit = make_shade_hit(features)  # surface, material, facing normal, absorption
     scene_intersect = make_scene_query(features).intersect  # at the camera sample's time
     bsdf_sample = make_bsdf_sample(features)
     lights_met = make_lights_met(features)
@@ -83,11 +81,7 @@ def make_reference_trace(features: Features):
                 break
             if depth == 1:
                 alpha = 1.0
-            s = hit_surface(scene, cam, h, o, d, wp.where(depth == 1, ray.t_near + h.t, 0.0), cs.time)
-            mat = surface_material(scene, s)
-            if wp.static(f.absorption):
-                if s.front == 0 and mat.thin_walled == 0:  # the segment ran inside this solid
-                    beta = wp.cw_mul(beta, beer_lambert(mat, h.t))
+            s, mat, n, beta = shade_hit(scene, cam, h, o, d, wp.where(depth == 1, ray.t_near + h.t, 0.0), cs.time, beta)
             if wp.static(f.emission):
                 if s.front != 0 or s.double_sided != 0:
                     radiance = radiance + wp.cw_mul(beta, mat.emissive)
@@ -96,7 +90,6 @@ def make_reference_trace(features: Features):
             # --- one BSDF sample continues the path ------------------------------------
             base = CAMERA_DIMS + DIMS_PER_BOUNCE * (depth - 1)
             wo = -d
-            n = face_forward(s.ns, d)
             bs = bsdf_sample(mat, s, n, wo, hash_uniform(cs.seed, cs.index, base),
                              hash_uniform(cs.seed, cs.index, base + 1), hash_uniform(cs.seed, cs.index, base + 2),
                              hash_uniform(cs.seed, cs.index, base + 3))

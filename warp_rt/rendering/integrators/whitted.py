@@ -34,15 +34,13 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..bsdf.dielectric import beer_lambert
 from ..bsdf.flags import FLAG_DELTA_TRANSMISSION, FLAG_DIFFUSE, FLAG_GLOSSY
 from ..bsdf.layered import make_bsdf
 from ..bsdf.opaque import MIRROR_ROUGHNESS, diffuse_albedo, specular_sample
 from ..bsdf.microfacet import preview_f0, preview_f90
 from ..camera.device.camera import CameraRay, CameraSample
-from ..materials.device.materials import make_hit_surface, make_surface_material
 from ..accel.device.query import make_scene_query
-from ..accel.device.traverse import face_forward, spawn_ray_origin
+from ..accel.device.traverse import spawn_ray_origin
 from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..record.device import (
     FLAG_BLOCKED,
@@ -65,6 +63,7 @@ from ..lights.hits import make_lights_met
 from ..lights.linking import light_illuminates
 from ...core.settings import RenderSettings
 from . import IntegratorSpec
+from .shading import make_shade_hit
 
 #: Capacity of the per-sample ray stack: enough for glossy_samples rays at the first
 #: hit plus a Fresnel split at every deeper level of max_depth; a ray that finds the
@@ -113,8 +112,7 @@ class Trace:
 def make_whitted_trace(features: Features):
     """The Whitted ``trace`` for ``features`` (see warp_rt.rendering.integrators.shell.TRACE_SIGNATURE)."""
     f = features
-    surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface(features.textures, features.timed)
+    shade_hit = make_shade_hit(features)  # surface, material, facing normal, absorption
     query = make_scene_query(features)  # every ray at the camera sample's time, shadow links included
     scene_intersect = query.intersect
     scene_occluded = query.occluded
@@ -299,13 +297,8 @@ def make_whitted_trace(features: Features):
                 continue
             if depth == 1:
                 alpha = 1.0
-            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time)
-            mat = surface_material(scene, s)
+            s, mat, n, w = shade_hit(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time, w)
             wo = -d
-            n = face_forward(s.ns, d)
-            if wp.static(f.absorption):
-                if s.front == 0 and mat.thin_walled == 0:  # the segment ran inside this solid
-                    w = wp.cw_mul(w, beer_lambert(mat, hit.t))
             if wp.static(f.emission):
                 if s.front != 0 or s.double_sided != 0:
                     here = here + wp.cw_mul(w, mat.emissive)
