@@ -134,7 +134,7 @@ def test_flat_mesh_answers_as_two_level_traversal(name, tmp_path, warp_cpu):
 
 def test_flat_mesh_render_matches_two_level(warp_cpu):
     """The Cornell box rendered with the flattened BVH equals the two-level render within rounding."""
-    from warp_rt.rendering.renderer import device_scene_for
+    from warp_rt.rendering.device_scene import device_scene_for
 
     scene = warp_rt.load_stage("stages/cornell_box.usda")
     st = warp_rt.RenderSettings(width=48, height=48, integrator="path", spp=4, threads=1)

@@ -129,7 +129,9 @@ def kernel_launcher(scene, settings, features):
     from warp_rt.rendering.integrators import integrator_spec
     from warp_rt.rendering.integrators.shell import camera_kernel, launch_samples
     from warp_rt.rendering.record.upload import inert_record
-    from warp_rt.rendering.renderer import camera_data, device_scene_for, resolve_resolution, select_camera
+    from warp_rt.rendering.device_scene import device_scene_for
+    from warp_rt.rendering.plan import resolve_resolution, select_camera
+    from warp_rt.rendering.renderer import camera_data
 
     w, h = resolve_resolution(scene, settings)
     cam = camera_data(camera_model(select_camera(scene, settings, w, h), w, h, scene.conform_policy))

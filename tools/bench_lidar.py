@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     from warp_rt.rendering.device import init_warp
     from warp_rt.rendering.parallel import default_threads
     from warp_rt.rendering.raycast_api import mesh_scene
-    from warp_rt.rendering.renderer import device_scene_for
+    from warp_rt.rendering.device_scene import device_scene_for
     from warp_rt.sensors.lidar import LidarSettings, load_preset, scan
     from warp_rt.sensors.lidar.kernels import LidarFeatures, trace_beams
     from warp_rt.sensors.lidar.presets import beams_for

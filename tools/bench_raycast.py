@@ -179,11 +179,11 @@ def bench_render(points, triangles, width, height, repeats, threads) -> tuple[Ro
     build_s = None
     rss0 = rss_bytes()
     try:  # the renderer caches one device scene per Scene: build it here to time it apart
-        from warp_rt.rendering.renderer import device_scene_for
+        from warp_rt.rendering.device_scene import device_scene_for
 
         build_s, _ = once(lambda: device_scene_for(scene, settings.device))
     except ImportError:
-        print("  (warp_rt.rendering.renderer.device_scene_for not found: render build time not measured)")
+        print("  (warp_rt.rendering.device_scene.device_scene_for not found: render build time not measured)")
     rss1 = rss_bytes()
     warm_s, _ = once(lambda: warp_rt.render(scene, settings.replace(width=16, height=16)))
     print(f"  warp_rt.render warm-up (16x16, includes kernel compile/load): {warm_s:.2f} s")

@@ -105,11 +105,11 @@ def measure_point(series: str, size: int, repeats: int) -> dict:
     import gc
 
     import warp_rt
-    from warp_rt.rendering import renderer
+    from warp_rt.rendering import device_scene
 
     scene, fields = scene_for(series, size)
     # Warp's initialisation and its first allocations are not the build's: warm them on a 2-triangle scene.
-    renderer.device_scene_for(make_scene([quad_prototype(1.0)], [(0, np.eye(4))]), "cpu")
+    device_scene.device_scene_for(make_scene([quad_prototype(1.0)], [(0, np.eye(4))]), "cpu")
     runs = {"raycast": dict(integrator="raycast", aovs=())}
     if series == "lights":
         runs = {"path": dict(integrator="path", spp=4, aovs=()), "whitted": dict(integrator="whitted", aovs=())}
@@ -117,7 +117,7 @@ def measure_point(series: str, size: int, repeats: int) -> dict:
         runs = {"path": dict(integrator="path", aovs=())}
     gc.collect()
     rss0 = harness.rss_bytes()
-    build_s, _ = harness.once(lambda: renderer.device_scene_for(scene, "cpu"))
+    build_s, _ = harness.once(lambda: device_scene.device_scene_for(scene, "cpu"))
     build_bytes = harness.rss_bytes() - rss0
     out = {"series": series, "size": size, "build_s": build_s, "build_bytes": build_bytes}
     for name, extra in runs.items():

@@ -50,7 +50,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from warp_rt.core.settings import RenderSettings
     from warp_rt.rendering.device import init_warp
-    from warp_rt.rendering.renderer import device_scene_for, render
+    from warp_rt.rendering.device_scene import device_scene_for
+    from warp_rt.rendering.renderer import render
     from warp_rt.usd import load_stage
 
     init_warp()

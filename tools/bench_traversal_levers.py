@@ -91,7 +91,7 @@ def scene_t_kernel(scene: SceneData, origins: wp.array(dtype=wp.vec3), dirs: wp.
 def flattened_scene(stage: str, n: int, repeats: int) -> None:
     """The flat world-space BVH against the two-level traversal: rays, then whole renders."""
     import warp_rt
-    from warp_rt.rendering.renderer import device_scene_for
+    from warp_rt.rendering.device_scene import device_scene_for
 
     scene = warp_rt.load_stage(stage)
     ds = device_scene_for(scene, "cpu")
@@ -142,9 +142,8 @@ BVH_VARIANTS = [(c, leaf) for c in ("sah", "median", "cubql") for leaf in (1, 2,
 def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
     """The padded mesh BVH built by each (builder, leaf size): build time, camera and bounce-like rays, renders."""
     import warp_rt
-    from warp_rt.rendering import renderer
     from warp_rt.rendering.accel import padded_mesh
-    from warp_rt.rendering.device_scene import build_device_scene
+    from warp_rt.rendering.device_scene import _DEVICE_SCENES, build_device_scene
 
     pts, tris = bumpy_sphere(triangles)
     pts = np.asarray(pts, np.float32)
@@ -191,12 +190,12 @@ def bvh_variants(triangles: int, side: int, stage: str, repeats: int) -> None:
 
         def render(v):
             def run():
-                renderer._DEVICE_SCENES[scene] = {"cpu": devs[v]}
+                _DEVICE_SCENES[scene] = {"cpu": devs[v]}
                 means[v] = float(warp_rt.render(scene, settings).beauty[..., :3].mean())
             return run
 
         med = medians({v: render(v) for v in render_variants}, repeats)
-        renderer._DEVICE_SCENES.pop(scene, None)
+        _DEVICE_SCENES.pop(scene, None)
         print(f"  {Path(stage).name} path 128x96 16 spp (flat mesh: {int(devs[ref].data.geom.flat_mesh) != 0}), "
               "one thread:")
         for v in render_variants:

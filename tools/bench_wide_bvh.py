@@ -148,7 +148,7 @@ def renders(repeats: int, mesh_triangles: list[int], side: int) -> None:
 
 def render_ab(name, scene, integrator, spp, w, h, repeats) -> None:
     import warp_rt
-    from warp_rt.rendering.renderer import device_scene_for
+    from warp_rt.rendering.device_scene import device_scene_for
 
     ds = device_scene_for(scene, "cpu")
     if not ds.data.geom.wide_on:

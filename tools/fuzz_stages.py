@@ -700,7 +700,7 @@ def check_annotations(scene, film, settings) -> list[str]:
 
     from warp_rt.core.camera_model import camera_model
     from warp_rt.datasets.annotations import annotate
-    from warp_rt.rendering.renderer import resolve_resolution, select_camera
+    from warp_rt.rendering.plan import resolve_resolution, select_camera
 
     settings = settings.validate()
     width, height = resolve_resolution(scene, settings)
@@ -891,7 +891,7 @@ def check_flat_traversal(scene) -> list[str]:
     import warp as wp
 
     from warp_rt.rendering.raycast_api import cast_rays_prebuilt
-    from warp_rt.rendering.renderer import device_scene_for
+    from warp_rt.rendering.device_scene import device_scene_for
 
     ds = device_scene_for(scene, "cpu")
     flat = ds.data.geom.flat_mesh
@@ -929,7 +929,7 @@ def check_wide_traversal(scene) -> list[str]:
     import numpy as np
 
     from warp_rt.rendering.raycast_api import cast_rays_prebuilt
-    from warp_rt.rendering.renderer import device_scene_for
+    from warp_rt.rendering.device_scene import device_scene_for
 
     ds = device_scene_for(scene, "cpu")
     if not ds.data.geom.wide_on:

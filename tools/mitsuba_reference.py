@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> None:
     import warp_rt
     from warp_rt.core.errors import SettingsError, StageError
     from warp_rt.core.film import Film
-    from warp_rt.rendering.renderer import resolve_resolution, select_camera
+    from warp_rt.rendering.plan import resolve_resolution, select_camera
 
     if not args.output.lower().endswith(".exr"):
         raise SettingsError(f"-o {args.output}: the output must be an .exr file")

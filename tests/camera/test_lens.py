@@ -202,7 +202,7 @@ def test_05_unknown_model_warns(tmp_path):
 
 
 def test_06_resolution_defaults_to_the_calibrated_image_size(tmp_path):
-    from warp_rt.rendering.renderer import resolve_resolution
+    from warp_rt.rendering.plan import resolve_resolution
 
     stage = Usd.Stage.CreateNew(str(tmp_path / "size.usda"))
     UsdGeom.Sphere.Define(stage, "/Ball")

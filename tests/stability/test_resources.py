@@ -14,7 +14,7 @@ import pytest
 from scene_builders import SPHERE, camera, make_scene, point_light, translate
 
 import warp_rt
-from warp_rt.rendering import renderer, resources
+from warp_rt.rendering import device_scene, resources
 from warp_rt.cli import main
 from warp_rt.core.errors import ResourceError
 from warp_rt.output.exr import read_exr, read_exr_header
@@ -46,7 +46,7 @@ def test_oversized_render_is_a_resource_error_on_the_api():
     per_pixel = 16 + 4 + 4 + 12 + 12 + 12 + 4 + 4 + 4
     need = 1e10 * (2 * per_pixel + 16) / GIB
     assert f"need {need:.0f} GiB, " in text and "GiB available" in text
-    assert scene not in renderer._DEVICE_SCENES  # refused before the device scene was built
+    assert scene not in device_scene._DEVICE_SCENES  # refused before the device scene was built
 
 
 def test_oversized_render_is_refused_on_the_command_line(tmp_path, capfd):
@@ -153,7 +153,7 @@ def test_resident_memory_stays_bounded_over_200_renders():
         film = warp_rt.render(s, warp_rt.RenderSettings(width=w, height=h, seed=i % 2, aovs=("distance_to_camera",)))
         assert np.isfinite(film.aovs["distance_to_camera"]).any()
         if i % 50 == 0:
-            refs.append(weakref.ref(renderer._DEVICE_SCENES[s]["cpu"]))
+            refs.append(weakref.ref(device_scene._DEVICE_SCENES[s]["cpu"]))
         del s, film
         if i in (10, 200):
             gc.collect()

@@ -11,9 +11,9 @@ import logging
 
 import numpy as np
 
-from .device_scene import _DEVICE_SCENES, device_scene_for  # noqa: F401 - re-exported (tests, tools)
+from .device_scene import device_scene_for
 from .features import Features
-from .plan import RenderPlan, plan_render, resolve_resolution, select_camera  # noqa: F401 - re-exported
+from .plan import RenderPlan, plan_render
 from ..core.film import Film
 from ..core.scene import Camera, Projection, Scene
 from ..core.settings import RenderSettings

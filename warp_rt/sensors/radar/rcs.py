@@ -37,7 +37,7 @@ def monostatic_rcs(scene, direction, center, extent_m: float, spacing_m: float, 
         scatterers: also return the :class:`~warp_rt.sensors.radar.sbr.Scatterers`.
     """
     from ...rendering.device import init_warp
-    from ...rendering.renderer import device_scene_for
+    from ...rendering.device_scene import device_scene_for
     from .sbr import SbrFeatures, plane_wave_tubes, trace_tubes
 
     init_warp()
