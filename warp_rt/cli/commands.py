@@ -16,6 +16,8 @@ from enum import Enum
 from ..core.errors import WarpRtError
 from ..core.settings import AOV_NAMES, Integrator, RenderSettings, parse_aov_list
 from ..core.stage_options import add_stage_arguments, options_from_args
+from .options import add_device_options
+from .options import positive_int as _positive_int
 from .stage_warnings import print_stage_warnings
 
 EXIT_USAGE = 2
@@ -28,14 +30,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # noqa: D401 - argparse API
         self.exit(EXIT_USAGE, f"warp-rt: error: {message}\n")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    return value  # range is checked by RenderSettings.validate, which names the option
 
 
 #: Option defaults come from the RenderSettings fields (never restated here).
@@ -131,8 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--exposure", type=_exposure, default=0.0,
                    help="PNG preview exposure [stops], or 'auto' (log-average luminance to middle grey 0.18)")
     r.add_argument("--float", action="store_true", help="write beauty as float32 instead of half")
-    r.add_argument("--threads", type=_positive_int, default=None, help="CPU worker threads (default: one per core)")
-    _setting_option(r, "--device", "device", "Warp device: cpu or cuda ($WARP_RT_DEVICE, else cpu)")
+    add_device_options(r)
     dof = r.add_mutually_exclusive_group()
     dof.add_argument("--dof", dest="dof", action="store_const", const=True, default=None,
                      help="depth of field from the camera's fStop/focusDistance (default: on when fStop > 0)")
@@ -193,7 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     _setting_option(y, "--seed", "seed", "random seed", type=_positive_int)
     y.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
     _add_subdiv_option(y)
-    _setting_option(y, "--device", "device", "Warp device: cpu or cuda ($WARP_RT_DEVICE, else cpu)")
+    add_device_options(y, threads=False)
     y.add_argument("--max-segments", type=_positive_int, default=None,
                    help="segments kept per pixel (default 512 per sample)")
     y.add_argument("--screenshot", help="render the 3D view off screen to this PNG")
@@ -220,8 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print the most accurate settings that render in at most SECONDS")
     c.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default time)")
     _add_subdiv_option(c)
-    c.add_argument("--threads", type=_positive_int, default=None, help="CPU worker threads (default: one per core)")
-    _setting_option(c, "--device", "device", "Warp device: cpu or cuda ($WARP_RT_DEVICE, else cpu)")
+    add_device_options(c)
     for stage_parser in (r, i, y, c):  # --strict, --variant, --load, --purpose, --no-default-light
         add_stage_arguments(stage_parser)
 

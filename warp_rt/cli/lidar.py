@@ -10,6 +10,7 @@ import os
 
 from ..core.errors import SettingsError
 from ..sensors.lidar.returns import RETURN_MODES
+from .options import add_sensor_options
 
 GENERIC = "generic"
 
@@ -34,10 +35,7 @@ def add_lidar_parser(sub, positive_int) -> argparse.ArgumentParser:
     ld.add_argument("--radial-velocity", action="store_true",
                     help="FMCW lidar: add each point's radial velocity [m/s] (PLY property radial_velocity)")
     ld.add_argument("--no-intensity", action="store_true", help="skip the intensity model (intensity = 0)")
-    ld.add_argument("--seed", type=positive_int, default=0, help="random seed (default 0)")
     ld.add_argument("--frame", default="sensor", choices=("sensor", "world"), help="point coordinates (default sensor)")
-    ld.add_argument("--sensor-axes", default="rep103", choices=("rep103", "camera"),
-                    help="the prim's local frame: rep103 (+X forward, +Z up; default) or camera (-Z forward, +Y up)")
     ld.add_argument("--min-range", type=float, default=None, help="override the preset's minimum range [m]")
     ld.add_argument("--max-range", type=float, default=None, help="override the preset's maximum range [m]")
     ld.add_argument("--sub-rays", type=int, default=None, metavar="RINGS",
@@ -54,9 +52,7 @@ def add_lidar_parser(sub, positive_int) -> argparse.ArgumentParser:
     ld.add_argument("--screenshot", default=None, metavar="OUT.png", help="render a 3D view of cloud + scene")
     ld.add_argument("--color", default="intensity", choices=("intensity", "ring", "label", "range"),
                     help="point colours of the view (default intensity)")
-    ld.add_argument("--ascii", action="store_true", help="write ASCII PLY instead of binary")
-    ld.add_argument("--threads", type=positive_int, default=None, help="CPU worker threads (default: one per core)")
-    ld.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
+    add_sensor_options(ld)  # --seed, --sensor-axes, --ascii, --threads, --device
     return ld
 
 

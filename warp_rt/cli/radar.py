@@ -11,6 +11,7 @@ import os
 from ..output.atomic import atomic_write
 from ..core.errors import SettingsError
 from .lidar import frame_path  # one frame-numbering rule for every sensor command
+from .options import add_sensor_options
 
 
 def add_radar_parser(sub, positive_int) -> argparse.ArgumentParser:
@@ -26,16 +27,11 @@ def add_radar_parser(sub, positive_int) -> argparse.ArgumentParser:
     rd.add_argument("--time", type=float, default=None, help="time code of the (first) scan (default: the default "
                     "time, everything static)")
     rd.add_argument("--no-noise", action="store_true", help="no thermal noise")
-    rd.add_argument("--seed", type=positive_int, default=0, help="random seed (default 0)")
-    rd.add_argument("--sensor-axes", default="rep103", choices=("rep103", "camera"),
-                    help="the prim's local frame: rep103 (+X forward, +Z up; default) or camera (-Z forward, +Y up)")
     rd.add_argument("--tube-spacing", type=float, default=None, metavar="DEG", help="override the ray-tube spacing")
     rd.add_argument("--bounces", type=int, default=None, help="override the preset's maximum bounces")
     rd.add_argument("--range-doppler", default=None, metavar="OUT.exr", help="also write the range-Doppler map")
     rd.add_argument("--adc-cube", default=None, metavar="OUT.npy", help="also write the raw ADC cube (complex64)")
-    rd.add_argument("--ascii", action="store_true", help="write ASCII PLY instead of binary")
-    rd.add_argument("--threads", type=positive_int, default=None, help="CPU worker threads (default: one per core)")
-    rd.add_argument("--device", default="cpu", help="Warp device: cpu or cuda (default cpu)")
+    add_sensor_options(rd)  # --seed, --sensor-axes, --ascii, --threads, --device
     return rd
 
 

@@ -30,9 +30,9 @@ def add_parser(sub) -> None:
     w.add_argument("--integrator", action="append", choices=[i.value for i in Integrator], default=None,
                    help=f"integrator to compile for (repeat; default {', '.join(DEFAULT_INTEGRATORS)})")
     w.add_argument("--aov", default="all", help="AOVs the renders will ask for (default all, as render)")
-    from ..core.settings import default_device
+    from .options import add_device_options
 
-    w.add_argument("--device", default=default_device(), help="Warp device: cpu or cuda (default $WARP_RT_DEVICE, else cpu)")
+    add_device_options(w, threads=False)
 
 
 def warmup(stages: list[str], integrators: tuple[str, ...], aovs: tuple[str, ...], device: str) -> list[tuple[str, str, float]]:
