@@ -25,7 +25,7 @@ nominalWidth`` (all coefficients times s) and the centre by ``c' = (c + 0.5) s -
 
 Written here rather than taken from OpenCV because OpenCV has no inverse for theta beyond 90
 degrees and none on the device; ``warp_rt.rendering.camera.device.kannala_brandt`` is the device copy of ``unproject``
-(its Newton inverse is ``odd_polynomial.odd_poly_inverse``, shared with the fisheye model).
+(its Newton inverse is ``radial.odd_poly_inverse``, shared with the fisheye model).
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def odd_polynomial(c0: float, c, theta: np.ndarray) -> np.ndarray:
 def invert_odd_polynomial(c0: float, c, target: np.ndarray, iterations: int = ITERATIONS) -> np.ndarray:
     """theta with ``odd_polynomial(c0, c, theta) = target``: Newton's method from ``target / c0``.
 
-    The numpy reference of ``warp_rt.rendering.camera.device.odd_polynomial.odd_poly_inverse``; the
+    The numpy reference of ``warp_rt.rendering.camera.device.radial.odd_poly_inverse``; the
     caller checks the residual and the field of view.
     """
     theta = target / c0

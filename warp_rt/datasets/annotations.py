@@ -21,11 +21,11 @@ Conventions:
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.memo import per_object
 from ..core.scene import AnalyticShapes, Instances, Scene, shape_local_bounds, transform_bounds
 
 
@@ -146,20 +146,10 @@ def semantic_of_instances(scene: Scene) -> dict[int, int]:
     return out
 
 
-#: Scene -> {instance id: the scene holding only it}: a worker rendering many items of one
-#: (unrandomized) Scene builds each instance's device scene once.
-_ALONE: "weakref.WeakKeyDictionary[Scene, dict[int, Scene]]" = weakref.WeakKeyDictionary()
-
-
+@per_object
 def scene_with_only(scene: Scene, instance_id: int) -> Scene:
-    """The scene holding only the rows of ``instance_id`` (same materials, lights, cameras); cached per Scene."""
-    per_scene = _ALONE.setdefault(scene, {})
-    if instance_id not in per_scene:
-        per_scene[instance_id] = _scene_with_only(scene, instance_id)
-    return per_scene[instance_id]
-
-
-def _scene_with_only(scene: Scene, instance_id: int) -> Scene:
+    """The scene holding only the rows of ``instance_id`` (same materials, lights, cameras); cached per Scene,
+    so a worker rendering many items of one (unrandomized) Scene builds each instance's device scene once."""
     inst = scene.instances
     rows = np.nonzero(inst.instance_id == instance_id)[0]
     used = sorted({int(p) for p in inst.prototype[rows]})

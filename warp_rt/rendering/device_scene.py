@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import warp as wp
 
 from .device.types import SceneData
+from ..core.memo import per_object
 from ..core.scene import Scene
 from .lights.upload import build_emitters
 from .lights.environment import build_environment
@@ -65,16 +66,14 @@ def build_device_scene(scene: Scene, device: str = "cpu", flat: bool = True) -> 
                        camera_keys)
 
 
-#: Device scenes built so far, per Scene and device (released with their Scene).
-_DEVICE_SCENES: "weakref.WeakKeyDictionary[Scene, dict]" = weakref.WeakKeyDictionary()
-
-
+@per_object
 def device_scene_for(scene: Scene, device: str) -> DeviceScene:
     """Build the device scene once per (Scene, device) and reuse it across renders."""
-    per_scene = _DEVICE_SCENES.setdefault(scene, {})
-    if device not in per_scene:
-        per_scene[device] = build_device_scene(scene, device)
-    return per_scene[device]
+    return build_device_scene(scene, device)
+
+
+#: Device scenes built so far, per Scene and device (released with their Scene).
+_DEVICE_SCENES: "weakref.WeakKeyDictionary[Scene, dict]" = device_scene_for.cache
 
 
 def scene_on_device(scene: Scene, device: str | None = None) -> bool:

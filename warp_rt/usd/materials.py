@@ -50,6 +50,7 @@ from ..core.scene import DEFAULT_MATERIAL, Material, WarningLog
 from . import shading
 from . import primvars as pv
 from .preview_inputs import INPUTS, InputSpec
+from .shader_values import source_output
 from .textures import TextureLibrary
 
 PREVIEW_SURFACE_ID = "UsdPreviewSurface"
@@ -266,15 +267,10 @@ class MaterialLibrary:
         """A TextureBinding when ``name`` is fed by a UsdUVTexture and textures are read, else None."""
         if self._textures is None or name not in TEXTURABLE:
             return None
-        shader_input = shader.GetInput(name)
-        if not shader_input:
+        output = source_output(shader, name)
+        if output is None or shader_identity(UsdShade.Shader(output.GetPrim())) != TEXTURE_ID:
             return None
-        producers = shader_input.GetValueProducingAttributes()
-        if not producers or UsdShade.Utils.GetType(producers[0].GetName()) != UsdShade.AttributeType.Output:
-            return None
-        if shader_identity(UsdShade.Shader(producers[0].GetPrim())) != TEXTURE_ID:
-            return None
-        return self._textures.binding(name, producers[0])
+        return self._textures.binding(name, output)
 
     def _read_input(self, shader: UsdShade.Shader, spec: InputSpec, material_path: str):
         """Constant value of one input for ``scene.Material``, or None for the default."""

@@ -61,8 +61,9 @@ class ShapeRows:
     element: np.ndarray
 
 
-def _widths(prim: Usd.Prim, time: Usd.TimeCode, count: int, where: str) -> np.ndarray:
-    """[count] width per point / curve vertex (constant and per-vertex widths; fallback FALLBACK_WIDTH)."""
+def _authored_widths(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> np.ndarray:
+    """The ``widths`` attribute at ``time`` as float64 [k] (empty when unauthored); NaN, Inf or a negative
+    width is a StageError naming ``where``."""
     attr = prim.GetAttribute("widths")
     raw = attr.Get(time) if attr else None
     w = np.asarray(raw if raw is not None else [], np.float64).reshape(-1)
@@ -70,6 +71,12 @@ def _widths(prim: Usd.Prim, time: Usd.TimeCode, count: int, where: str) -> np.nd
         raise StageError(f"{where}: widths contain NaN or Inf")
     if np.any(w < 0):
         raise StageError(f"{where}: negative width {float(w.min()):g}")
+    return w
+
+
+def _widths(prim: Usd.Prim, time: Usd.TimeCode, count: int, where: str) -> np.ndarray:
+    """[count] width per point / curve vertex (constant and per-vertex widths; fallback FALLBACK_WIDTH)."""
+    w = _authored_widths(prim, time, where)
     if w.size == 0:
         return np.full(count, FALLBACK_WIDTH)
     if w.size == 1:
@@ -182,13 +189,7 @@ def _read_curves(prim: Usd.Prim, time: Usd.TimeCode, where: str) -> _Curves:
 def _curve_widths(prim: Usd.Prim, time: Usd.TimeCode, crv: _Curves, where: str, warn) -> tuple[np.ndarray, str]:
     """(widths [k], interpolation) as authored (constant, uniform, vertex or varying); unauthored: the
     fallback width, constant.  A count that fits no interpolation: its first value, constant (warned)."""
-    attr = prim.GetAttribute("widths")
-    raw = attr.Get(time) if attr else None
-    w = np.asarray(raw if raw is not None else [], np.float64).reshape(-1)
-    if not np.all(np.isfinite(w)):
-        raise StageError(f"{where}: widths contain NaN or Inf")
-    if np.any(w < 0):
-        raise StageError(f"{where}: negative width {float(w.min()):g}")
+    w = _authored_widths(prim, time, where)
     if w.size == 0:
         return np.array([FALLBACK_WIDTH]), "constant"
     interp = str(UsdGeom.BasisCurves(prim).GetWidthsInterpolation())

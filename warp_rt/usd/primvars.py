@@ -33,6 +33,7 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdShade
 
 from ..core.scene import PRIMVAR_TEXTURE, Material, TextureBinding, WarningLog
+from .shader_values import constant_input, source_output
 
 #: UsdPrimvarReader shader ids -> number of components of their ``result``.
 READER_COMPONENTS = {
@@ -52,24 +53,11 @@ DISPLAY_MATERIAL_PATH = "<displayColor>"
 
 def reader_output(shader: UsdShade.Shader, name: str) -> Usd.Attribute | None:
     """The output of a UsdPrimvarReader_* feeding input ``name`` of ``shader``, else None."""
-    inp = shader.GetInput(name)
-    if not inp:
+    output = source_output(shader, name)
+    if output is None:
         return None
-    producers = inp.GetValueProducingAttributes()
-    if not producers or UsdShade.Utils.GetType(producers[0].GetName()) != UsdShade.AttributeType.Output:
-        return None
-    source = UsdShade.Shader(producers[0].GetPrim())
-    return producers[0] if str(source.GetShaderId() or "") in READER_COMPONENTS else None
-
-
-def _constant(shader: UsdShade.Shader, name: str):
-    inp = shader.GetInput(name)
-    if not inp:
-        return None
-    producers = inp.GetValueProducingAttributes()
-    if not producers or UsdShade.Utils.GetType(producers[0].GetName()) == UsdShade.AttributeType.Output:
-        return None
-    return producers[0].Get()
+    source = UsdShade.Shader(output.GetPrim())
+    return output if str(source.GetShaderId() or "") in READER_COMPONENTS else None
 
 
 def _as_components(value, n: int) -> tuple[float, ...] | None:
@@ -90,8 +78,8 @@ def _as_components(value, n: int) -> tuple[float, ...] | None:
 def reader_binding(input_name: str, width: int, output_attr: Usd.Attribute, first_channel: int) -> TextureBinding:
     """The binding of one input (``width`` 3 for a colour, 1 else) read by the reader owning ``output_attr``."""
     reader = UsdShade.Shader(output_attr.GetPrim())
-    varname = _constant(reader, "varname")
-    fallback = _as_components(_constant(reader, "fallback"), width) or (0.0,) * width
+    varname = constant_input(reader, "varname")
+    fallback = _as_components(constant_input(reader, "fallback"), width) or (0.0,) * width
     channels = tuple(range(first_channel, first_channel + width))
     packed = [0.0, 0.0, 0.0, 1.0]
     for c, v in zip(channels, fallback):

@@ -34,6 +34,7 @@ import numpy as np
 from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade
 
 from ..core.scene import Texture, TextureBinding, WarningLog, WrapMode
+from .shader_values import constant_input, source_output
 
 TEXTURE_ID = "UsdUVTexture"
 PRIMVAR_READER_ID = "UsdPrimvarReader_float2"
@@ -198,28 +199,6 @@ def to_linear(decoded: DecodedImage, color_space: str) -> tuple[np.ndarray, str]
 # ---------------------------------------------------------------------------
 
 
-def _value(shader: UsdShade.Shader, name: str):
-    """Constant value of a shader input (interface connections followed), else None."""
-    inp = shader.GetInput(name)
-    if not inp:
-        return None
-    producers = inp.GetValueProducingAttributes()
-    if not producers or UsdShade.Utils.GetType(producers[0].GetName()) == UsdShade.AttributeType.Output:
-        return None
-    return producers[0].Get()
-
-
-def _source_output(shader: UsdShade.Shader, name: str) -> Usd.Attribute | None:
-    """The shader output feeding input ``name``, if it is connected to one."""
-    inp = shader.GetInput(name)
-    if not inp:
-        return None
-    producers = inp.GetValueProducingAttributes()
-    if producers and UsdShade.Utils.GetType(producers[0].GetName()) == UsdShade.AttributeType.Output:
-        return producers[0]
-    return None
-
-
 def _shader_id(shader: UsdShade.Shader) -> str:
     return str(shader.GetShaderId() or "")
 
@@ -260,23 +239,23 @@ def resolve_st(texture: UsdShade.Shader):
     xf = _IDENTITY
     shader, name = texture, "st"
     for _ in range(MAX_CHAIN):
-        src = _source_output(shader, name)
+        src = source_output(shader, name)
         if src is None:
-            st = _vec(_value(shader, name), 2, (0.0, 0.0))
+            st = _vec(constant_input(shader, name), 2, (0.0, 0.0))
             return "", xf, st
         node = UsdShade.Shader(src.GetPrim())
         node_id = _shader_id(node)
         if node_id == TRANSFORM2D_ID:
-            rot = _value(node, "rotation")
+            rot = constant_input(node, "rotation")
             m = transform2d_matrix(float(rot) if rot is not None else 0.0,
-                                   _vec(_value(node, "scale"), 2, (1.0, 1.0)),
-                                   _vec(_value(node, "translation"), 2, (0.0, 0.0)))
+                                   _vec(constant_input(node, "scale"), 2, (1.0, 1.0)),
+                                   _vec(constant_input(node, "translation"), 2, (0.0, 0.0)))
             xf = _compose(xf, m)
             shader, name = node, "in"
             continue
         if node_id.startswith("UsdPrimvarReader_float"):
-            varname = _value(node, "varname")
-            fallback = _vec(_value(node, "fallback"), 2, (0.0, 0.0))
+            varname = constant_input(node, "varname")
+            fallback = _vec(constant_input(node, "fallback"), 2, (0.0, 0.0))
             return (str(varname) if varname else ""), xf, fallback
         return "", xf, (0.0, 0.0)
     return "", xf, (0.0, 0.0)
@@ -357,11 +336,11 @@ class TextureLibrary:
         shader_path = str(tex.GetPath())
         output_name = UsdShade.Utils.GetBaseNameAndType(output_attr.GetName())[0]
         channels = OUTPUT_CHANNELS.get(str(output_name), (0, 1, 2))
-        color_space = _value(tex, "sourceColorSpace")
-        index, decoded = self.load(_value(tex, "file"), str(color_space or "auto"), shader_path)
+        color_space = constant_input(tex, "sourceColorSpace")
+        index, decoded = self.load(constant_input(tex, "file"), str(color_space or "auto"), shader_path)
         wrap = []
         for name, meta in (("wrapS", 0), ("wrapT", 1)):
-            token = str(_value(tex, name) or "useMetadata")
+            token = str(constant_input(tex, name) or "useMetadata")
             if token == "useMetadata":
                 token = (decoded.wrap[meta] if decoded is not None else None) or "black"
             if token not in _WRAP_TOKENS:
@@ -372,9 +351,9 @@ class TextureLibrary:
             input=input_name,
             texture=index,
             channels=channels,
-            scale=_vec(_value(tex, "scale"), 4, DEFAULT_SCALE),
-            bias=_vec(_value(tex, "bias"), 4, DEFAULT_BIAS),
-            fallback=_vec(_value(tex, "fallback"), 4, DEFAULT_FALLBACK),
+            scale=_vec(constant_input(tex, "scale"), 4, DEFAULT_SCALE),
+            bias=_vec(constant_input(tex, "bias"), 4, DEFAULT_BIAS),
+            fallback=_vec(constant_input(tex, "fallback"), 4, DEFAULT_FALLBACK),
             wrap_s=int(wrap[0]),
             wrap_t=int(wrap[1]),
             transform=xf,

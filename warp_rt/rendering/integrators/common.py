@@ -1,6 +1,6 @@
-"""The hit-shading preamble every bounce of whitted, path and reference opens with.
+"""What several integrators share: their Params (``DepthParams``) and the hit-shading preamble.
 
-At a hit: the shading surface (``materials.device.materials.make_hit_surface``), its material, the
+``make_shade_hit``: the preamble every bounce of whitted, path and reference opens with. At a hit: the shading surface (``materials.device.materials.make_hit_surface``), its material, the
 normal facing the ray and, with ``Features.absorption``, the Beer-Lambert attenuation of a segment
 that ran inside a solid. One factory so the three integrators stay in step; inlined into each
 (``inline=True``: the hot path of every bounce).
@@ -17,6 +17,22 @@ from ..bsdf.dielectric import beer_lambert
 from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
 from ..materials.device.materials import make_hit_surface, make_surface_material
+from ...core.settings import RenderSettings
+
+
+@wp.struct
+class DepthParams:
+    """The Params of raycast, path and reference: ``max_depth``, segments from the camera (Mitsuba's
+    max_depth; raycast: 1 sees only emission, >= 2 adds the unshadowed direct light)."""
+
+    max_depth: int
+
+
+def depth_params(settings: RenderSettings) -> DepthParams:
+    """``DepthParams`` of validated settings (the ``make_params`` of raycast, path and reference)."""
+    params = DepthParams()
+    params.max_depth = int(settings.max_depth)
+    return params
 
 
 @functools.cache

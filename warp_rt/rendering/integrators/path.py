@@ -24,7 +24,7 @@ and the first ``LD_BOUNCES`` bounces when the low-discrepancy sampler is on, a
 hash otherwise, so images do not depend on threads or on how passes split samples.
 
 Accumulation, camera samples, AOVs and passes belong to the camera-kernel shell
-(warp_rt.rendering.integrators.shell); this module supplies ``trace`` and ``PathParams``.
+(warp_rt.rendering.integrators.shell); this module supplies ``trace`` (its Params: ``common.DepthParams``).
 """
 
 from __future__ import annotations
@@ -57,9 +57,8 @@ from ..record.device import (
     record_segment,
 )
 from ..features import Features
-from ...core.settings import RenderSettings
 from . import IntegratorSpec
-from .shading import make_shade_hit
+from .common import DepthParams, depth_params, make_shade_hit
 from .shell import CAMERA_DIMS, hash_uniform
 
 #: Segments before Russian roulette may end a path (Mitsuba's rr_depth default).
@@ -70,17 +69,6 @@ LD_BOUNCES = 3
 DIMS_PER_BOUNCE = 8
 #: Shadow rays stop this fraction short of the sampled light point.
 SHADOW_END_FRACTION = 1.0e-4
-
-
-@wp.struct
-class PathParams:
-    max_depth: int  # segments from the camera (Mitsuba's max_depth)
-
-
-def path_params(settings: RenderSettings) -> PathParams:
-    params = PathParams()
-    params.max_depth = int(settings.max_depth)
-    return params
 
 
 def make_path_trace(features: Features):
@@ -268,7 +256,7 @@ def make_path_trace(features: Features):
 
     @wp.func
     def trace(
-        scene: wp.ref[SceneData], cam: CameraData, params: PathParams, ray: CameraRay, hit: Hit, cs: CameraSample,
+        scene: wp.ref[SceneData], cam: CameraData, params: DepthParams, ray: CameraRay, hit: Hit, cs: CameraSample,
         rec: RayRecord,
     ) -> wp.vec4:
         """Radiance and alpha of one camera sample (the shell gives the primary ray and its hit)."""
@@ -278,5 +266,5 @@ def make_path_trace(features: Features):
     return trace
 
 
-SPEC = IntegratorSpec(make_trace=make_path_trace, params_type=PathParams, make_params=path_params,
+SPEC = IntegratorSpec(make_trace=make_path_trace, params_type=DepthParams, make_params=depth_params,
                       jitter_single_sample=True)

@@ -22,19 +22,8 @@ from ..lights.linking import light_illuminates
 from ..lights.registry import dispatch_for
 from ..record.device import FLAG_MISS, SEG_CAMERA, RayRecord, record_segment
 from ..features import Features
-from ...core.settings import RenderSettings
 from . import IntegratorSpec
-
-
-@wp.struct
-class RaycastParams:
-    max_depth: int  # 1: only emission is seen; >= 2 adds the unshadowed direct light
-
-
-def raycast_params(settings: RenderSettings) -> RaycastParams:
-    params = RaycastParams()
-    params.max_depth = int(settings.max_depth)
-    return params
+from .common import DepthParams, depth_params
 
 
 def make_raycast_trace(features: Features):
@@ -99,7 +88,7 @@ def make_raycast_trace(features: Features):
 
     @wp.func
     def trace(
-        scene: wp.ref[SceneData], cam: CameraData, params: RaycastParams, ray: CameraRay, hit: Hit, cs: CameraSample,
+        scene: wp.ref[SceneData], cam: CameraData, params: DepthParams, ray: CameraRay, hit: Hit, cs: CameraSample,
         rec: RayRecord,
     ) -> wp.vec4:
         """The beauty of one camera sample (the shell gives the primary ray and its hit)."""
@@ -111,4 +100,4 @@ def make_raycast_trace(features: Features):
     return trace
 
 
-SPEC = IntegratorSpec(make_trace=make_raycast_trace, params_type=RaycastParams, make_params=raycast_params)
+SPEC = IntegratorSpec(make_trace=make_raycast_trace, params_type=DepthParams, make_params=depth_params)

@@ -25,24 +25,12 @@ from ..record.device import RayRecord
 from ..accel.device.traverse import spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
 from ..features import Features
-from ...core.settings import RenderSettings
 from . import IntegratorSpec
-from .shading import make_shade_hit
+from .common import DepthParams, depth_params, make_shade_hit
 from .shell import CAMERA_DIMS, hash_uniform
 
 #: Random dimensions per bounce: layer, lobe, u1, u2.
 DIMS_PER_BOUNCE = 4
-
-
-@wp.struct
-class ReferenceParams:
-    max_depth: int  # segments from the camera (Mitsuba's max_depth)
-
-
-def reference_params(settings: RenderSettings) -> ReferenceParams:
-    params = ReferenceParams()
-    params.max_depth = int(settings.max_depth)
-    return params
 
 
 def make_reference_trace(features: Features):
@@ -55,7 +43,7 @@ def make_reference_trace(features: Features):
 
     @wp.func
     def trace(
-        scene: wp.ref[SceneData], cam: CameraData, params: ReferenceParams, ray: CameraRay, hit: Hit, cs: CameraSample,
+        scene: wp.ref[SceneData], cam: CameraData, params: DepthParams, ray: CameraRay, hit: Hit, cs: CameraSample,
         rec: RayRecord,
     ) -> wp.vec4:
         o = ray.o
@@ -106,5 +94,5 @@ def make_reference_trace(features: Features):
     return trace
 
 
-SPEC = IntegratorSpec(make_trace=make_reference_trace, params_type=ReferenceParams, make_params=reference_params,
+SPEC = IntegratorSpec(make_trace=make_reference_trace, params_type=DepthParams, make_params=depth_params,
                       jitter_single_sample=True)

@@ -63,7 +63,7 @@ from ..lights.hits import make_lights_met
 from ..lights.linking import light_illuminates
 from ...core.settings import RenderSettings
 from . import IntegratorSpec
-from .shading import make_shade_hit
+from .common import make_shade_hit
 
 #: Capacity of the per-sample ray stack: enough for glossy_samples rays at the first
 #: hit plus a Fresnel split at every deeper level of max_depth; a ray that finds the

@@ -117,6 +117,21 @@ def in_cone(wi: wp.vec3, axis: wp.vec3, one_minus_cos_max: float) -> bool:
 
 
 @wp.func
+def sample_toward(p: wp.vec3, q: wp.vec3):
+    """(s, d2): the null sample (li = 0, pdf = 0) from ``p`` towards the light point ``q``, carrying wi, dist and
+    p_light = q, and the squared distance d2; q within ``MIN_DISTANCE`` of p: the plain ``null_sample(p)``
+    (callers return it when ``d2 <= MIN_DISTANCE_SQUARED``)."""
+    to = q - p
+    d2 = wp.dot(to, to)
+    s = null_sample(p)
+    if d2 > MIN_DISTANCE_SQUARED:
+        s.dist = wp.sqrt(d2)
+        s.wi = to / s.dist
+        s.p_light = q
+    return s, d2
+
+
+@wp.func
 def area_to_solid_angle(
     p: wp.vec3, q: wp.vec3, n_front: wp.vec3, pdf_area: float, radiance: wp.vec3, two_sided: int
 ) -> LightSample:
@@ -125,18 +140,11 @@ def area_to_solid_angle(
     pdf_w = pdf_area * d^2 / |cos_light|.  A one-sided surface seen from behind gives a
     null sample (li = 0, pdf = 0) that still carries wi, dist and p_light.
     """
-    to = q - p
-    d2 = wp.dot(to, to)
+    s, d2 = sample_toward(p, q)
     if d2 <= MIN_DISTANCE_SQUARED:
-        return null_sample(p)
-    dist = wp.sqrt(d2)
-    wi = to / dist
+        return s
     n = n_front
-    cos_l = -wp.dot(n, wi)
-    s = null_sample(p)
-    s.wi = wi
-    s.dist = dist
-    s.p_light = q
+    cos_l = -wp.dot(n, s.wi)
     if cos_l < 0.0 and two_sided != 0:
         n = -n
         cos_l = -cos_l
@@ -280,6 +288,18 @@ def light_miss(t_max: float) -> LightHit:
     h.t = t_max
     h.le = wp.vec3(0.0, 0.0, 0.0)
     return h
+
+
+@wp.func
+def no_pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
+    """``pdf_li`` of a light no ray can hit (point, line): 0, it has no solid-angle pdf."""
+    return 0.0
+
+
+@wp.func
+def never_hit(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
+    """``intersect`` of a light no ray can hit (point, line): the miss."""
+    return light_miss(t_max)
 
 
 @wp.func

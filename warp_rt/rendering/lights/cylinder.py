@@ -19,6 +19,7 @@ from .common import (
     null_sample,
     RIM_SLACK,
     scaled_length,
+    sample_toward,
     TWO_PI,
 )
 
@@ -158,17 +159,11 @@ def sample_li(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample
     y = light.radius * wp.cos(phi)
     z = light.radius * wp.sin(phi)
     q = light.position + light.axis_x * ((u1 - 0.5) * light.length) + light.axis_y * y + light.axis_z * z
-    to = q - p
-    d2 = wp.dot(to, to)
+    s, d2 = sample_toward(p, q)
     if d2 <= MIN_DISTANCE_SQUARED:
-        return null_sample(p)
-    dist = wp.sqrt(d2)
-    wi = to / dist
+        return s
+    wi = s.wi
     t_front = cylinder_first_front_hit(light, p, wi)
-    s = null_sample(p)
-    s.wi = wi
-    s.dist = dist
-    s.p_light = q
     if t_front <= 0.0:
         return s
     roots = cylinder_roots(light, p, wi)

@@ -23,11 +23,10 @@ the map is black: combine it with BSDF sampling by MIS).
 
 from __future__ import annotations
 
-import numpy as np
 import warp as wp
 
 from ..materials.device.textures import sample_texture
-from ..device.types import WRAP_CLAMP, WRAP_REPEAT, LightData, SceneData
+from ..device.types import WRAP_CLAMP, WRAP_REPEAT, SceneData
 from . import rect
 
 _INV_4PI = wp.constant(0.25 / 3.141592653589793)
@@ -163,37 +162,8 @@ def environment_sample(scene: wp.ref[SceneData], u1: float, u2: float) -> EnvSam
 # subtends (the RectLight's spherical-rectangle sampler, ``rect.sample_li``: the portal is
 # a RECT row whose emitting side is the room's); the pdf is the mixture over all portals.
 # Directions through no portal have NEE pdf 0: BSDF sampling alone finds them, with MIS
-# weight 1, so the estimate stays unbiased when light also enters elsewhere.
-
-
-def portal_rows(lights) -> list:
-    """Host: the PortalLights of the first DomeLight that has any, as RECT LightData rows.
-
-    They are stored after the lights in ``SceneData.light.lights`` (rows num_lights .. num_lights +
-    num_portals - 1), outside every loop over lights.
-    """
-    from ...core.scene import LightKind
-
-    rows = []
-    dome = next((l for l in lights if l.kind == LightKind.DOME and l.portals), None)
-    for m, width, height in (dome.portals if dome is not None else ()):
-        m = np.asarray(m, np.float64)
-        row = LightData()
-        row.kind = int(LightKind.RECT)
-        row.position = wp.vec3(*m[:3, 3])
-        row.axis_x = wp.vec3(*m[:3, 0])
-        row.axis_y = wp.vec3(*m[:3, 1])
-        row.axis_z = wp.vec3(*m[:3, 2])
-        row.radiance = wp.vec3(1.0, 1.0, 1.0)
-        row.width = float(width)
-        row.height = float(height)
-        row.texture = -1
-        row.ies_first = -1
-        row.link_row = -1
-        row.shadow_row = -1
-        row.key_first = -1  # portals keep their pose at the render time
-        rows.append(row)
-    return rows
+# weight 1, so the estimate stays unbiased when light also enters elsewhere.  The host rows:
+# ``upload.portal_rows``.
 
 
 @wp.func

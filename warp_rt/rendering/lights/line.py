@@ -24,7 +24,7 @@ import warp as wp
 
 from ..device.types import LightData
 from ...core.scene import Light, LightKind
-from .common import light_miss, LightHit, LightSample, MIN_DISTANCE_SQUARED, null_sample
+from .common import LightSample, MIN_DISTANCE_SQUARED, never_hit, no_pdf_li, null_sample, sample_toward
 
 KIND = LightKind.LINE
 
@@ -52,29 +52,16 @@ def sample_li(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample
     if len_w <= 0.0:
         return null_sample(p)
     q = light.position + ax * (u1 - 0.5)
-    to = q - p
-    d2 = wp.dot(to, to)
+    s, d2 = sample_toward(p, q)
     if d2 <= MIN_DISTANCE_SQUARED:
-        return null_sample(p)
-    s = null_sample(p)
-    s.dist = wp.sqrt(d2)
-    s.wi = to / s.dist
+        return s
     sin_t = wp.length(wp.cross(s.wi, ax / len_w))
     s.li = light.radiance * (sin_t * len_w / d2)
-    s.p_light = q
     return s
 
 
-@wp.func
-def pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
-    """0: a line has no solid-angle pdf (no ray hits it)."""
-    return 0.0
-
-
-@wp.func
-def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
-    """Never hit: the miss."""
-    return light_miss(t_max)
+pdf_li = no_pdf_li  # 0: no ray hits it, so it has no solid-angle pdf
+intersect = never_hit  # the miss
 
 
 @wp.func

@@ -9,7 +9,7 @@ import warp as wp
 
 from ..device.types import LightData
 from ...core.scene import Light, LightKind
-from .common import far_field_irradiance, light_miss, LightHit, LightSample, MIN_DISTANCE_SQUARED, null_sample
+from .common import far_field_irradiance, LightSample, MIN_DISTANCE_SQUARED, never_hit, no_pdf_li, sample_toward
 
 KIND = LightKind.POINT
 
@@ -27,28 +27,15 @@ def delta(light: LightData) -> bool:
 @wp.func
 def sample_li(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample:
     """The delta sample toward the point: li = I / d^2, pdf 0."""
-    to = light.position - p
-    d2 = wp.dot(to, to)
+    s, d2 = sample_toward(p, light.position)
     if d2 <= MIN_DISTANCE_SQUARED:
-        return null_sample(p)
-    s = null_sample(p)
-    s.dist = wp.sqrt(d2)
-    s.wi = to / s.dist
+        return s
     s.li = light.radiance / d2
-    s.p_light = light.position
     return s
 
 
-@wp.func
-def pdf_li(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
-    """0: a delta light has no solid-angle pdf."""
-    return 0.0
-
-
-@wp.func
-def intersect(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
-    """Never hit: the miss."""
-    return light_miss(t_max)
+pdf_li = no_pdf_li  # 0: no ray hits it, so it has no solid-angle pdf
+intersect = never_hit  # the miss
 
 
 @wp.func

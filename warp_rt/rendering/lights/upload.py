@@ -14,12 +14,30 @@ import numpy as np
 import warp as wp
 
 from ..device.types import EmitterData, LightData, SceneData
-from .dome import portal_rows
 from .hits import light_hit_tables
 from .linking import link_tables
 from .shaping import ies_table, shaping_row_values
 from ...core.scene import LightKind, Scene
 from ..arrays import device_array
+
+
+def posed_row(kind: LightKind, object_to_world) -> LightData:
+    """A LightData row of ``kind`` at the pose ``object_to_world`` [4, 4] (position, local axes), linked to
+    nothing (link_row, shadow_row -1: set by build_emitters, warp_rt.rendering.lights.linking), without IES
+    profile and motion keys (key_first -1: set by build_emitters for a moving light)."""
+    m = np.asarray(object_to_world, np.float64)
+    row = LightData()
+    row.kind = int(kind)
+    row.position = wp.vec3(*m[:3, 3])
+    row.axis_x = wp.vec3(*m[:3, 0])
+    row.axis_y = wp.vec3(*m[:3, 1])
+    row.axis_z = wp.vec3(*m[:3, 2])
+    row.ies_first = -1
+    row.link_row = -1
+    row.shadow_row = -1
+    row.key_first = -1
+    row.key_count = 0
+    return row
 
 
 def light_rows(scene: Scene) -> list:
@@ -28,13 +46,7 @@ def light_rows(scene: Scene) -> list:
     for light in scene.lights:
         if light.kind == LightKind.DOME:
             continue
-        m = np.asarray(light.object_to_world, np.float64)
-        row = LightData()
-        row.kind = int(light.kind)
-        row.position = wp.vec3(*m[:3, 3])
-        row.axis_x = wp.vec3(*m[:3, 0])
-        row.axis_y = wp.vec3(*m[:3, 1])
-        row.axis_z = wp.vec3(*m[:3, 2])
+        row = posed_row(light.kind, light.object_to_world)
         row.radiance = wp.vec3(*light.radiance)
         row.radius = float(light.radius)
         row.width = float(light.width)
@@ -44,11 +56,24 @@ def light_rows(scene: Scene) -> list:
         row.texture = int(light.texture)
         for name, value in shaping_row_values(light.shaping).items():
             setattr(row, name, wp.vec3(*value) if name == "focus_tint" else value)
-        row.ies_first = -1
-        row.link_row = -1  # set by build_emitters (warp_rt.rendering.lights.linking)
-        row.shadow_row = -1
-        row.key_first = -1  # set by build_emitters for a moving light
-        row.key_count = 0
+        rows.append(row)
+    return rows
+
+
+def portal_rows(lights) -> list:
+    """The PortalLights of the first DomeLight that has any, as RECT LightData rows (``dome.py`` samples them).
+
+    They are stored after the lights in ``SceneData.light.lights`` (rows num_lights .. num_lights +
+    num_portals - 1), outside every loop over lights; they keep their pose at the render time.
+    """
+    rows = []
+    dome = next((l for l in lights if l.kind == LightKind.DOME and l.portals), None)
+    for m, width, height in (dome.portals if dome is not None else ()):
+        row = posed_row(LightKind.RECT, m)
+        row.radiance = wp.vec3(1.0, 1.0, 1.0)
+        row.width = float(width)
+        row.height = float(height)
+        row.texture = -1
         rows.append(row)
     return rows
 

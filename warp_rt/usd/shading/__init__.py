@@ -120,38 +120,29 @@ def convert_shader(shader: UsdShade.Shader, material_path: str, warnings: Warnin
     if found is None:
         return None
     model, variant = found
-    if model == "OmniPBR":
-        r = InputReader(shader, model, material_path, warnings, textures, OMNIPBR_DEFAULTS)
-        for name in OMNIPBR_TEXTURES:
-            r.defaults.setdefault(name, None)
-        lobes = omnipbr(r, variant)
-    elif model == "OmniGlass":
-        r = InputReader(shader, model, material_path, warnings, textures, OMNIGLASS_DEFAULTS)
-        lobes = omniglass(r, variant)
-    elif model == "OmniSurface":
-        r = InputReader(shader, model, material_path, warnings, textures, OMNISURFACE_DEFAULTS)
-        lobes = standard_surface(r, OMNISURFACE_NAMES)
-    elif model == "MaterialX standard_surface":
-        r = InputReader(shader, model, material_path, warnings, textures, STANDARD_SURFACE_DEFAULTS)
-        lobes = standard_surface(r)
-    elif model == "MaterialX open_pbr_surface":
-        r = InputReader(shader, model, material_path, warnings, textures, OPEN_PBR_DEFAULTS)
-        lobes = standard_surface(r, OPEN_PBR_NAMES)
-    elif model == "MaterialX gltf_pbr":
-        r = InputReader(shader, model, material_path, warnings, textures, GLTF_PBR_DEFAULTS)
-        lobes = gltf_pbr(r)
-    elif model == "MaterialX UsdPreviewSurface":
-        r = InputReader(shader, model, material_path, warnings, textures, MTLX_PREVIEW_DEFAULTS)
+    defaults, read_lobes = _FAMILIES[model]
+    r = InputReader(shader, model, material_path, warnings, textures, defaults)
+    if read_lobes is None:  # MaterialX UsdPreviewSurface: the Material's fields directly
         out = mtlx_preview(r)
         return Material(path=material_path, model=model, texture_inputs=tuple(out["bindings"]),
                         unmapped=r.unmapped(), **out["values"])
-    elif model == "RenderMan PxrSurface":
-        r = InputReader(shader, model, material_path, warnings, textures, PXR_SURFACE_DEFAULTS)
-        lobes = pxr_surface(r)
-    else:
-        r = InputReader(shader, model, material_path, warnings, textures, PXR_DISNEY_DEFAULTS)
-        lobes = pxr_disney(r)
-    return to_material(material_path, model, lobes, r)
+    return to_material(material_path, model, read_lobes(r, variant), r)
+
+
+#: model (of MDL_MODELS, ID_MODELS) -> (its input defaults, (reader, variant) -> lobes): one line per surface
+#: model. OmniPBR's texture inputs default to None (no texture).
+_FAMILIES = {
+    "OmniPBR": ({**{name: None for name in OMNIPBR_TEXTURES}, **OMNIPBR_DEFAULTS}, omnipbr),
+    "OmniGlass": (OMNIGLASS_DEFAULTS, omniglass),
+    "OmniSurface": (OMNISURFACE_DEFAULTS, lambda r, variant: standard_surface(r, OMNISURFACE_NAMES)),
+    "MaterialX standard_surface": (STANDARD_SURFACE_DEFAULTS, lambda r, variant: standard_surface(r)),
+    "MaterialX open_pbr_surface": (OPEN_PBR_DEFAULTS, lambda r, variant: standard_surface(r, OPEN_PBR_NAMES)),
+    "MaterialX gltf_pbr": (GLTF_PBR_DEFAULTS, lambda r, variant: gltf_pbr(r)),
+    "MaterialX UsdPreviewSurface": (MTLX_PREVIEW_DEFAULTS, None),
+    "RenderMan PxrSurface": (PXR_SURFACE_DEFAULTS, lambda r, variant: pxr_surface(r)),
+    "RenderMan PxrDisney": (PXR_DISNEY_DEFAULTS, lambda r, variant: pxr_disney(r)),
+    "RenderMan PxrDisneyBsdf": (PXR_DISNEY_DEFAULTS, lambda r, variant: pxr_disney(r)),
+}
 
 
 #: Render contexts searched for a surface, in order, before the universal ``outputs:surface``.

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from .odd_polynomial import odd_poly, odd_poly_inverse
+from .radial import dir_from_angle, odd_poly, odd_poly_inverse
 
 KB3_TOLERANCE_PX = wp.constant(1.0e-2)  # float32: px residual of a converged inverse
 
@@ -26,11 +26,5 @@ def kb3_direction(k: wp.vec4, cx: float, cy: float, max_theta: float, u: float, 
     b = v - cy
     r = wp.sqrt(a * a + b * b)
     theta = odd_poly_inverse(k[0], wp.vec4(k[1], k[2], k[3], 0.0), r)
-    ok = wp.abs(kb3_radius(k, theta) - r) < KB3_TOLERANCE_PX and theta >= 0.0 and theta <= max_theta
-    s = wp.sin(theta)
-    x = float(0.0)
-    y = float(0.0)
-    if r > 0.0:
-        x = s * a / r
-        y = s * b / r
-    return wp.vec4(x, y, wp.cos(theta), wp.where(ok, 1.0, 0.0))
+    converged = wp.where(wp.abs(kb3_radius(k, theta) - r) < KB3_TOLERANCE_PX, 1.0, 0.0)
+    return dir_from_angle(a, b, r, theta, max_theta, converged)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import warp as wp
 
 from .kannala_brandt import kb3_direction
-from .odd_polynomial import odd_poly, odd_poly_inverse
+from .radial import dir_from_angle, odd_poly, odd_poly_inverse
 from ...device.types import CameraData
 
 #: Newton iterations of the pinhole inverse, and the residual [normalised image units] of a converged one
@@ -69,21 +69,6 @@ def lens_dir_opencv_pinhole(cam: CameraData, u: float, v: float) -> wp.vec4:
 
 
 @wp.func
-def lens_dir_from_angle(a: float, b: float, td: float, theta: float, max_theta: float, valid_in: float) -> wp.vec4:
-    """Unit direction at angle theta from +z towards the image-plane direction (a, b) / td."""
-    valid = valid_in
-    if theta < 0.0 or theta > max_theta:
-        valid = 0.0
-    s = wp.sin(theta)
-    dx = float(0.0)
-    dy = float(0.0)
-    if td > 0.0:
-        dx = s * a / td
-        dy = s * b / td
-    return wp.vec4(dx, dy, wp.cos(theta), valid)
-
-
-@wp.func
 def lens_dir_opencv_fisheye(cam: CameraData, u: float, v: float) -> wp.vec4:
     """Invert theta_d(theta) by Newton's method; angles beyond 90 degrees allowed."""
     fc = cam.lens_fc
@@ -94,7 +79,7 @@ def lens_dir_opencv_fisheye(cam: CameraData, u: float, v: float) -> wp.vec4:
     valid = float(0.0)
     if wp.abs(odd_poly(1.0, cam.lens_k0, theta) - td) < LENS_TOLERANCE * wp.max(1.0, td):
         valid = 1.0
-    return lens_dir_from_angle(a, b, td, theta, cam.lens_max_theta, valid)
+    return dir_from_angle(a, b, td, theta, cam.lens_max_theta, valid)
 
 
 @wp.func
@@ -106,7 +91,7 @@ def lens_dir_ftheta(cam: CameraData, u: float, v: float) -> wp.vec4:
     r = wp.sqrt(a * a + b * b)
     k = cam.lens_k0
     theta = k[0] + r * (k[1] + r * (k[2] + r * (k[3] + r * cam.lens_k1[0])))
-    return lens_dir_from_angle(a, b, r, theta, cam.lens_max_theta, 1.0)
+    return dir_from_angle(a, b, r, theta, cam.lens_max_theta, 1.0)
 
 
 @wp.func
