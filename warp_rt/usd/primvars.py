@@ -123,11 +123,15 @@ def primvar_bindings(material: Material) -> list[TextureBinding]:
     return [b for b in material.texture_inputs if b.texture == PRIMVAR_TEXTURE]
 
 
-def read_primvar(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> tuple[np.ndarray, str] | None:
-    """Flattened values [N, C] float64 and interpolation of a primvar (constant ones inherited), else None."""
+def read_primvar(prim: Usd.Prim, name: str, time: Usd.TimeCode, inherit: bool = True) -> tuple[np.ndarray, str] | None:
+    """Flattened values [N, C] float64 and interpolation of a primvar, else None (absent, not numeric, not finite).
+
+    ``inherit``: constant primvars of ancestors count (``FindPrimvarWithInheritance``); else only the prim's own.
+    """
     if not name:
         return None
-    pv = UsdGeom.PrimvarsAPI(prim).FindPrimvarWithInheritance(name)
+    api = UsdGeom.PrimvarsAPI(prim)
+    pv = api.FindPrimvarWithInheritance(name) if inherit else api.GetPrimvar(name)
     if not pv or not pv.HasValue():
         return None
     values = pv.ComputeFlattened(time)

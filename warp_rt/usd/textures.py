@@ -31,9 +31,10 @@ import tempfile
 from dataclasses import dataclass
 
 import numpy as np
-from pxr import Ar, Sdf, Usd, UsdGeom, UsdShade
+from pxr import Ar, Sdf, Usd, UsdShade
 
 from ..core.scene import Texture, TextureBinding, WarningLog, WrapMode
+from .primvars import read_primvar
 from .shader_values import constant_input, source_output
 
 TEXTURE_ID = "UsdUVTexture"
@@ -262,17 +263,11 @@ def resolve_st(texture: UsdShade.Shader):
 
 
 def read_texcoords(prim: Usd.Prim, name: str, time: Usd.TimeCode) -> tuple[np.ndarray, str] | None:
-    """Flattened float2 primvar values [N, 2] and interpolation, or None when absent."""
-    primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
-    if not primvar or not primvar.HasValue():
+    """Flattened float2 primvar values [N, 2] (the prim's own primvar) and interpolation, or None when absent."""
+    found = read_primvar(prim, name, time, inherit=False)
+    if found is None or found[0].shape[1] < 2:
         return None
-    values = primvar.ComputeFlattened(time)
-    if values is None:
-        return None
-    arr = np.asarray(values, dtype=np.float64)
-    if arr.ndim != 2 or arr.shape[1] < 2 or not np.all(np.isfinite(arr)):
-        return None
-    return arr[:, :2], str(primvar.GetInterpolation())
+    return found[0][:, :2], found[1]
 
 
 # ---------------------------------------------------------------------------
