@@ -9,6 +9,7 @@ change a result.
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import socket
@@ -23,8 +24,20 @@ from .job import Item, Job
 #: the first time (when MARKER does not exist yet; it is created), as a crash would.
 KILL_ONCE_ENV = "WARP_RT_DATASET_KILL_ONCE"
 
-_SCENES: dict = {}  # (stage path, time code) -> Scene, for items without randomizers
-_STAGES: dict = {}  # stage path -> Usd.Stage (the file as authored), for drawing values
+@functools.lru_cache(maxsize=1)  # one stage at a time per worker keeps memory flat
+def _static_scene(stage: str, time_code):
+    """The Scene of ``stage`` at ``time_code``, for items without randomizers."""
+    from ..usd import load_stage
+
+    return load_stage(stage, time=time_code)
+
+
+@functools.lru_cache(maxsize=1)
+def _authored_stage(stage: str):
+    """``stage`` as authored (a Usd.Stage), for drawing randomized values."""
+    from pxr import Usd
+
+    return Usd.Stage.Open(stage, Usd.Stage.LoadAll)
 
 
 def frame_name(index: int, padding: int) -> str:
@@ -55,19 +68,12 @@ def build_scene(job: Job, item: Item, values: dict | None = None):
     from ..usd import load_stage
 
     if not job.randomizers and not job.camera_randomizer:
-        key = (item.stage, item.time_code)
-        if key not in _SCENES:
-            _SCENES.clear()  # one stage at a time per worker keeps memory flat
-            _SCENES[key] = load_stage(item.stage, time=item.time_code)
-        return _SCENES[key], {"camera": None, "edits": []}
+        return _static_scene(item.stage, item.time_code), {"camera": None, "edits": []}
     from pxr import Sdf, Usd
 
     from .randomizers import apply_values, draw_values
 
-    if item.stage not in _STAGES:
-        _STAGES.clear()
-        _STAGES[item.stage] = Usd.Stage.Open(item.stage, Usd.Stage.LoadAll)
-    base = _STAGES[item.stage]
+    base = _authored_stage(item.stage)
     layer = Sdf.Layer.CreateAnonymous("warp_rt_randomization.usda")
     stage = Usd.Stage.Open(base.GetRootLayer(), layer, Usd.Stage.LoadAll)
     if values is None:
