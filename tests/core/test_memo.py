@@ -36,3 +36,28 @@ def test_device_scene_cache_is_the_decorators():
     from warp_rt.rendering import device_scene
 
     assert device_scene._DEVICE_SCENES is device_scene.device_scene_for.cache
+
+
+def test_key_function_and_the_default_light_rig_once_per_camera_pose():
+    from scene_builders import camera, make_scene
+
+    from warp_rt.core.default_light import with_default_light
+    from warp_rt.core.scene import LightKind
+
+    calls = []
+
+    @per_object(key=lambda pair: pair[0])  # only the first item counts
+    def first(obj, pair):
+        calls.append(pair)
+        return pair
+
+    o = _Obj()
+    assert first(o, (1, "a")) is first(o, (1, "b")) and first(o, (2, "a")) == (2, "a") and len(calls) == 2
+
+    scene = make_scene().replace(default_light=True)
+    a, b = camera(eye=(0, 0, 5)), camera(eye=(0, 0, 5), path="/Other")  # same pose, another prim
+    lit = with_default_light(scene, a)
+    assert with_default_light(scene, b) is lit  # one Scene (and so one device scene) per pose
+    assert with_default_light(scene, camera(eye=(1, 0, 5))) is not lit
+    assert [l.kind for l in lit.lights] == [LightKind.DISTANT, LightKind.DOME] and not lit.default_light
+    assert with_default_light(lit, a) is lit  # already lit: unchanged

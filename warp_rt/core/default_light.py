@@ -18,10 +18,10 @@ adds the rig once it knows the camera (:func:`with_default_light`).
 from __future__ import annotations
 
 import math
-import weakref
 
 import numpy as np
 
+from .memo import per_object
 from .scene import Camera, Light, LightKind, Scene
 
 #: Irradiance of the headlight on a surface facing the camera [W/m^2] (white Lambertian: radiance 0.9).
@@ -38,10 +38,6 @@ DEFAULT_LIGHT_WARNING = ("no light and no emissive material: default light rig u
                          "+ dim dome, see docs/usd.md); --no-default-light turns it off")
 #: The warning recorded when the rig is turned off and the stage has nothing that emits.
 NO_LIGHT_WARNING = "no light and no emissive material: renders black except AOVs (default light turned off)"
-
-# Scenes lit once per (scene, camera): the device scene cache is keyed by the Scene object.
-_LIT: "weakref.WeakKeyDictionary[Scene, dict[bytes, Scene]]" = weakref.WeakKeyDictionary()
-
 
 def has_emitters(lights, materials) -> bool:
     """Whether anything emits: a light, or a material with an emissive colour or texture."""
@@ -84,8 +80,11 @@ def with_default_light(scene: Scene, camera: Camera) -> Scene:
     """
     if not scene.default_light:
         return scene
-    per_camera = _LIT.setdefault(scene, {})
-    key = np.asarray(camera.camera_to_world, np.float64).tobytes()
-    if key not in per_camera:
-        per_camera[key] = scene.replace(lights=scene.lights + default_lights(camera), default_light=False)
-    return per_camera[key]
+    return _lit(scene, camera)
+
+
+@per_object(key=lambda camera: np.asarray(camera.camera_to_world, np.float64).tobytes())
+def _lit(scene: Scene, camera: Camera) -> Scene:
+    """``scene`` lit by the rig for ``camera``, once per (Scene, camera pose): the device scene cache is keyed
+    by the Scene object."""
+    return scene.replace(lights=scene.lights + default_lights(camera), default_light=False)

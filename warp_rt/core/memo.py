@@ -9,26 +9,27 @@ from __future__ import annotations
 import functools
 import weakref
 from collections.abc import Callable, Hashable
-from typing import TypeVar
-
-T = TypeVar("T")
 
 
-def per_object(fn: Callable[[object, Hashable], T]) -> Callable[[object, Hashable], T]:
-    """Memoise ``fn(obj, key)`` once per (``obj``, ``key``), held weakly by ``obj`` (which must be hashable and
-    weak-referenceable, as a Scene is).
+def per_object(fn: Callable | None = None, *, key: Callable[[object], Hashable] | None = None):
+    """Memoise ``fn(obj, arg)`` once per (``obj``, ``key(arg)``) (``key`` None: ``arg`` itself), held weakly
+    by ``obj`` (which must be hashable and weak-referenceable, as a Scene is).
 
-    The wrapper's ``cache`` attribute is the ``WeakKeyDictionary`` obj -> {key: result}; code that has to
-    seed or inspect the cache (the live scene, the tests) reads and writes it.
+    Use as ``@per_object`` or ``@per_object(key=...)``. The wrapper's ``cache`` attribute is the
+    ``WeakKeyDictionary`` obj -> {key: result}; code that has to seed or inspect the cache (the live scene,
+    the tests) reads and writes it.
     """
+    if fn is None:
+        return functools.partial(per_object, key=key)
     cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
     @functools.wraps(fn)
-    def cached(obj, key):
+    def cached(obj, arg):
         per_obj = cache.setdefault(obj, {})
-        if key not in per_obj:
-            per_obj[key] = fn(obj, key)
-        return per_obj[key]
+        k = arg if key is None else key(arg)
+        if k not in per_obj:
+            per_obj[k] = fn(obj, arg)
+        return per_obj[k]
 
     cached.cache = cache
     return cached
