@@ -35,7 +35,8 @@ def test_inverse_matches_numpy_roots_and_the_host_reference(warp_cpu, c0, c):
     assert np.all(np.diff(target) > 0)  # monotonic here: one root each
     th = wp.zeros(len(target), dtype=float)
     back = wp.zeros(len(target), dtype=float)
-    wp.launch(_invert, len(target), inputs=[c0, wp.vec4(*c), wp.array(target.astype(np.float32), dtype=float), th, back])
+    targets = wp.array(target.astype(np.float32), dtype=float)
+    wp.launch(_invert, len(target), inputs=[c0, wp.vec4(*c), targets, th, back])
     device = th.numpy()
     # independent answer: the real root in [0, 2] of the degree-9 polynomial (numpy.roots)
     roots = []

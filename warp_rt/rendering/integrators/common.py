@@ -1,9 +1,10 @@
 """What several integrators share: their Params (``DepthParams``) and the hit-shading preamble.
 
-``make_shade_hit``: the preamble every bounce of whitted, path and reference opens with. At a hit: the shading surface (``materials.device.materials.make_hit_surface``), its material, the
-normal facing the ray and, with ``Features.absorption``, the Beer-Lambert attenuation of a segment
-that ran inside a solid. One factory so the three integrators stay in step; inlined into each
-(``inline=True``: the hot path of every bounce).
+``make_shade_hit``: the preamble every bounce of whitted, path and reference opens with. At a hit: the
+shading surface (``materials.device.materials.make_hit_surface``), its material, the normal facing the
+ray and, with ``Features.absorption``, the Beer-Lambert attenuation of a segment that ran inside a
+solid. One factory so the three integrators stay in step; inlined into each (``inline=True``: the hot
+path of every bounce).
 """
 
 from __future__ import annotations
