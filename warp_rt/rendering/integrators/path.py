@@ -24,14 +24,13 @@ and the first ``LD_BOUNCES`` bounces when the low-discrepancy sampler is on, a
 hash otherwise, so images do not depend on threads or on how passes split samples.
 
 Accumulation, camera samples, AOVs and passes belong to the camera-kernel shell
-(warp_rt.rendering.integrators.shell); this module supplies ``trace`` and ``PathParams``.
+(warp_rt.rendering.integrators.shell); this module supplies ``trace`` (its Params: ``common.DepthParams``).
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-from ..bsdf.dielectric import beer_lambert
 from ..bsdf.flags import FLAG_DIFFUSE, FLAG_GLOSSY, FLAG_GLOSSY_TRANSMISSION
 from ..bsdf.layered import LOBES_ALL, make_bsdf
 from ..bsdf.opaque import MIRROR_ROUGHNESS
@@ -40,11 +39,10 @@ from ..lights.dome import environment_radiance
 from ..lights.hits import make_lights_met
 from ..lights.linking import light_illuminates
 from ..lights.sampler import make_light_sampler
-from ..materials.device.materials import make_hit_surface, make_surface_material
 from ..accel.device.query import make_scene_query
 from ..device.sampling import power_heuristic
 from ..device.sobol import ld_sample
-from ..accel.device.traverse import face_forward, spawn_ray_origin
+from ..accel.device.traverse import spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
 from ..record.device import (
     FLAG_BLOCKED,
@@ -59,8 +57,8 @@ from ..record.device import (
     record_segment,
 )
 from ..features import Features
-from ...core.settings import RenderSettings
 from . import IntegratorSpec
+from .common import DepthParams, depth_params, make_shade_hit
 from .shell import CAMERA_DIMS, hash_uniform
 
 #: Segments before Russian roulette may end a path (Mitsuba's rr_depth default).
@@ -73,22 +71,10 @@ DIMS_PER_BOUNCE = 8
 SHADOW_END_FRACTION = 1.0e-4
 
 
-@wp.struct
-class PathParams:
-    max_depth: int  # segments from the camera (Mitsuba's max_depth)
-
-
-def path_params(settings: RenderSettings) -> PathParams:
-    params = PathParams()
-    params.max_depth = int(settings.max_depth)
-    return params
-
-
 def make_path_trace(features: Features):
     """The path-tracing ``trace`` for ``features`` (see warp_rt.rendering.integrators.shell.TRACE_SIGNATURE)."""
     f = features
-    surface_material = make_surface_material(features.textures)
-    hit_surface = make_hit_surface(features.textures, features.timed)
+    shade_hit = make_shade_hit(features)  # surface, material, facing normal, absorption
     query = make_scene_query(features)  # every ray at the camera sample's time, shadow links included
     scene_intersect = query.intersect
     scene_occluded = query.occluded
@@ -163,13 +149,8 @@ def make_path_trace(features: Features):
                 break
             if depth == 1:
                 alpha = 1.0
-            s = hit_surface(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time)
-            mat = surface_material(scene, s)
+            s, mat, n, beta = shade_hit(scene, cam, hit, o, d, wp.where(depth == 1, t_near0 + hit.t, 0.0), time, beta)
             wo = -d
-            n = face_forward(s.ns, d)
-            if wp.static(f.absorption):
-                if s.front == 0 and mat.thin_walled == 0:  # the segment ran inside this solid
-                    beta = wp.cw_mul(beta, beer_lambert(mat, hit.t))
             # --- emission of the surface hit ------------------------------------------
             if wp.static(f.emission):
                 if s.front != 0 or s.double_sided != 0:
@@ -275,7 +256,7 @@ def make_path_trace(features: Features):
 
     @wp.func
     def trace(
-        scene: wp.ref[SceneData], cam: CameraData, params: PathParams, ray: CameraRay, hit: Hit, cs: CameraSample,
+        scene: wp.ref[SceneData], cam: CameraData, params: DepthParams, ray: CameraRay, hit: Hit, cs: CameraSample,
         rec: RayRecord,
     ) -> wp.vec4:
         """Radiance and alpha of one camera sample (the shell gives the primary ray and its hit)."""
@@ -285,5 +266,5 @@ def make_path_trace(features: Features):
     return trace
 
 
-SPEC = IntegratorSpec(make_trace=make_path_trace, params_type=PathParams, make_params=path_params,
+SPEC = IntegratorSpec(make_trace=make_path_trace, params_type=DepthParams, make_params=depth_params,
                       jitter_single_sample=True)

@@ -11,9 +11,10 @@ from __future__ import annotations
 import warp as wp
 
 from .kannala_brandt import kb3_direction
+from .radial import dir_from_angle, odd_poly, odd_poly_inverse
 from ...device.types import CameraData
 
-#: Newton iterations of the inverses, and the residual [normalised image units] of a converged one
+#: Newton iterations of the pinhole inverse, and the residual [normalised image units] of a converged one
 #: (float32: about 100x the rounding of the normalised coordinates).
 LENS_ITERATIONS = wp.constant(20)
 LENS_TOLERANCE = wp.constant(1.0e-4)
@@ -68,47 +69,17 @@ def lens_dir_opencv_pinhole(cam: CameraData, u: float, v: float) -> wp.vec4:
 
 
 @wp.func
-def fisheye_theta_d(cam: CameraData, theta: float) -> float:
-    k = cam.lens_k0
-    t2 = theta * theta
-    return theta * (1.0 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3]))))
-
-
-@wp.func
-def lens_dir_from_angle(a: float, b: float, td: float, theta: float, max_theta: float, valid_in: float) -> wp.vec4:
-    """Unit direction at angle theta from +z towards the image-plane direction (a, b) / td."""
-    valid = valid_in
-    if theta < 0.0 or theta > max_theta:
-        valid = 0.0
-    s = wp.sin(theta)
-    dx = float(0.0)
-    dy = float(0.0)
-    if td > 0.0:
-        dx = s * a / td
-        dy = s * b / td
-    return wp.vec4(dx, dy, wp.cos(theta), valid)
-
-
-@wp.func
 def lens_dir_opencv_fisheye(cam: CameraData, u: float, v: float) -> wp.vec4:
     """Invert theta_d(theta) by Newton's method; angles beyond 90 degrees allowed."""
     fc = cam.lens_fc
     a = (u - fc[2]) / fc[0]
     b = (v - fc[3]) / fc[1]
     td = wp.sqrt(a * a + b * b)
-    k = cam.lens_k0
-    theta = td
-    for _ in range(LENS_ITERATIONS):
-        t2 = theta * theta
-        f = fisheye_theta_d(cam, theta) - td
-        df = 1.0 + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])))
-        if wp.abs(df) < 1.0e-12:
-            df = 1.0e-12
-        theta = theta - f / df
+    theta = odd_poly_inverse(1.0, cam.lens_k0, td)
     valid = float(0.0)
-    if wp.abs(fisheye_theta_d(cam, theta) - td) < LENS_TOLERANCE * wp.max(1.0, td):
+    if wp.abs(odd_poly(1.0, cam.lens_k0, theta) - td) < LENS_TOLERANCE * wp.max(1.0, td):
         valid = 1.0
-    return lens_dir_from_angle(a, b, td, theta, cam.lens_max_theta, valid)
+    return dir_from_angle(a, b, td, theta, cam.lens_max_theta, valid)
 
 
 @wp.func
@@ -120,7 +91,7 @@ def lens_dir_ftheta(cam: CameraData, u: float, v: float) -> wp.vec4:
     r = wp.sqrt(a * a + b * b)
     k = cam.lens_k0
     theta = k[0] + r * (k[1] + r * (k[2] + r * (k[3] + r * cam.lens_k1[0])))
-    return lens_dir_from_angle(a, b, r, theta, cam.lens_max_theta, 1.0)
+    return dir_from_angle(a, b, r, theta, cam.lens_max_theta, 1.0)
 
 
 @wp.func
