@@ -66,6 +66,59 @@ def _slab4(boxes: wp.array(dtype=wp.vec4), node: int, o: wp.vec3, inv: wp.vec3, 
                    wp.where(t_far[3] >= t_near[3] and t_near[3] <= best, t_near[3], inf))
 
 
+#: _slab4 as native code (``wp.func_native``): the same operations, the same order, Warp's NaN-aware min/max
+#: (native/builtin.h ``_wp_native_fmin``: ``a <= b ? a : (b == b ? b : a)``) on clang's 4-lane vector type, so
+#: the result is _slab4's bit for bit (tests/stability/test_wide_bvh.py).  Warp's own code for _slab4 keeps each
+#: vec4 temporary in memory and tests the lanes one by one (~700 scalar instructions per node in the object
+#: code); this one is ~40 packed ones (vsubps, vmulps, vcmpleps, vblendmps) and runs ~4.8x faster per node
+#: (tools/bench_wide_traversal.py).  On CUDA (where the wide BVH is not used) it is the same code per lane.
+_SLAB4_NATIVE = r"""
+#define WRT_FMIN(a, b) ((a) <= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+#define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+#if defined(__CUDA_ARCH__)
+    wp::vec4 r;
+    const int b = node * 6;
+    for (int k = 0; k < 4; ++k) {
+        const float x1 = (boxes[b][k] - o[0]) * inv[0], y1 = (boxes[b + 1][k] - o[1]) * inv[1];
+        const float z1 = (boxes[b + 2][k] - o[2]) * inv[2], x2 = (boxes[b + 3][k] - o[0]) * inv[0];
+        const float y2 = (boxes[b + 4][k] - o[1]) * inv[1], z2 = (boxes[b + 5][k] - o[2]) * inv[2];
+        const float tn = WRT_FMAX(WRT_FMAX(WRT_FMAX(WRT_FMIN(x1, x2), WRT_FMIN(y1, y2)), WRT_FMIN(z1, z2)), 0.0f);
+        const float tf = WRT_FMIN(WRT_FMIN(WRT_FMAX(x1, x2), WRT_FMAX(y1, y2)), WRT_FMAX(z1, z2));
+        r[k] = (tf >= tn && tn <= best) ? tn : INFINITY;
+    }
+#else
+    typedef float wrt_f4 __attribute__((ext_vector_type(4)));
+    const float* p = reinterpret_cast<const float*>(&boxes[node * 6]);
+    wrt_f4 lx, ly, lz, hx, hy, hz;
+    __builtin_memcpy(&lx, p, 16);
+    __builtin_memcpy(&ly, p + 4, 16);
+    __builtin_memcpy(&lz, p + 8, 16);
+    __builtin_memcpy(&hx, p + 12, 16);
+    __builtin_memcpy(&hy, p + 16, 16);
+    __builtin_memcpy(&hz, p + 20, 16);
+    const float ox = o[0], oy = o[1], oz = o[2], ix = inv[0], iy = inv[1], iz = inv[2];
+    const wrt_f4 x1 = (lx - ox) * ix, y1 = (ly - oy) * iy, z1 = (lz - oz) * iz;
+    const wrt_f4 x2 = (hx - ox) * ix, y2 = (hy - oy) * iy, z2 = (hz - oz) * iz;
+    const wrt_f4 zero = 0.0f, inf = INFINITY;
+    const wrt_f4 a0 = WRT_FMIN(x1, x2), a1 = WRT_FMIN(y1, y2), a2 = WRT_FMIN(z1, z2);
+    const wrt_f4 b0 = WRT_FMAX(x1, x2), b1 = WRT_FMAX(y1, y2), b2 = WRT_FMAX(z1, z2);
+    const wrt_f4 m01 = WRT_FMAX(a0, a1), m012 = WRT_FMAX(m01, a2), tn = WRT_FMAX(m012, zero);
+    const wrt_f4 n01 = WRT_FMIN(b0, b1), tf = WRT_FMIN(n01, b2);
+    const wrt_f4 v = (tf >= tn && tn <= best) ? tn : inf;
+    const wp::vec4 r(v[0], v[1], v[2], v[3]);
+#endif
+#undef WRT_FMIN
+#undef WRT_FMAX
+    return r;
+"""
+
+
+@wp.func_native(_SLAB4_NATIVE)
+def slab4(boxes: wp.array(dtype=wp.vec4), node: int, o: wp.vec3, inv: wp.vec3, best: float) -> wp.vec4:
+    """_slab4 in packed SIMD code (see _SLAB4_NATIVE): the same result bit for bit."""
+    ...
+
+
 @wp.func
 def _edge(ax: float, ay: float, bx: float, by: float) -> float:
     """ax * by - ay * bx as Warp's ``diff_product`` (native/intersect.h): ``fmaf(ax, by, -cd) + fmaf(-ay, bx, cd)``
@@ -115,10 +168,178 @@ def tri_woop(o: wp.vec3, kx: int, ky: int, kz: int, shear: wp.vec3, a: wp.vec3, 
     return wp.vec3(tt * r, u * r, v * r)
 
 
+#: The whole wide-BVH traversal as native code: the Warp-language query below (slab4 for the boxes, tri_woop
+#: for the triangles) written out in C++, operation for operation and in the same order (no contraction into
+#: FMAs: ``#pragma clang fp contract(off)``), so t, u, v and the triangle are the Warp-language query's bit for
+#: bit (tests/stability/test_wide_bvh.py compares them).  What it saves is Warp's code around the arithmetic:
+#: the stack is a plain uninitialised C array (Warp zeroes a vector of STACK_SIZE entries per query), the
+#: vector temporaries stay in registers.  Returns (t, u, v, j): j the leaf-ordered triangle as a float (exact
+#: below 2^24 triangles; accel.wide_bvh.WIDE_MAX_TRIANGLES is 4M), -1 on a miss.
+_TRAVERSE_NATIVE = r"""
+{
+#if !defined(__CUDA_ARCH__)
+#pragma clang fp contract(off)
+#endif
+#define WRT_FMIN(a, b) ((a) <= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+#define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+#define WRT_SWAP(i, k) if (t##k < t##i) { const float tt = t##i; t##i = t##k; t##k = tt; const int rr = r##i; r##i = r##k; r##k = rr; }
+    const float sdx = d[0] == 0.0f ? 1.0e-20f : d[0];
+    const float sdy = d[1] == 0.0f ? 1.0e-20f : d[1];
+    const float sdz = d[2] == 0.0f ? 1.0e-20f : d[2];
+    const float ix = 1.0f / sdx, iy = 1.0f / sdy, iz = 1.0f / sdz;
+    const float ox = o[0], oy = o[1], oz = o[2];
+    int kz = 0;
+    if (fabsf(d[1]) > fabsf(d[0])) kz = 1;
+    if (fabsf(d[2]) > fabsf(d[kz])) kz = 2;
+    int kx = (kz + 1) % 3;
+    int ky = (kx + 1) % 3;
+    if (d[kz] < 0.0f) { const int tmp = kx; kx = ky; ky = tmp; }
+    const float shx = d[kx] / d[kz], shy = d[ky] / d[kz], shz = 1.0f / d[kz];
+    float best = t_max, bu = 0.0f, bv = 0.0f;
+    int bj = -1;
+    int refs[WRT_WIDE_STACK];
+    float dist[WRT_WIDE_STACK];
+    refs[0] = 0;
+    dist[0] = -1.0f;
+    int sp = 1;
+    while (sp > 0) {
+        --sp;
+        const int ref = refs[sp];
+        if (dist[sp] > best) continue;
+        if (ref >= 0) {
+            float t0, t1, t2, t3;
+#if defined(__CUDA_ARCH__)
+            float tv[4];
+            for (int k = 0; k < 4; ++k) {
+                const int b = ref * 6;
+                const float x1 = (wp::index(boxes, b)[k] - ox) * ix, y1 = (wp::index(boxes, b + 1)[k] - oy) * iy;
+                const float z1 = (wp::index(boxes, b + 2)[k] - oz) * iz, x2 = (wp::index(boxes, b + 3)[k] - ox) * ix;
+                const float y2 = (wp::index(boxes, b + 4)[k] - oy) * iy, z2 = (wp::index(boxes, b + 5)[k] - oz) * iz;
+                const float tn = WRT_FMAX(WRT_FMAX(WRT_FMAX(WRT_FMIN(x1, x2), WRT_FMIN(y1, y2)), WRT_FMIN(z1, z2)), 0.0f);
+                const float tf = WRT_FMIN(WRT_FMIN(WRT_FMAX(x1, x2), WRT_FMAX(y1, y2)), WRT_FMAX(z1, z2));
+                tv[k] = (tf >= tn && tn <= best) ? tn : INFINITY;
+            }
+            t0 = tv[0]; t1 = tv[1]; t2 = tv[2]; t3 = tv[3];
+#else
+            typedef float wrt_f4 __attribute__((ext_vector_type(4)));
+            const float* p = reinterpret_cast<const float*>(wp::address(boxes, ref * 6));
+            wrt_f4 lx, ly, lz, hx, hy, hz;
+            __builtin_memcpy(&lx, p, 16);
+            __builtin_memcpy(&ly, p + 4, 16);
+            __builtin_memcpy(&lz, p + 8, 16);
+            __builtin_memcpy(&hx, p + 12, 16);
+            __builtin_memcpy(&hy, p + 16, 16);
+            __builtin_memcpy(&hz, p + 20, 16);
+            const wrt_f4 x1 = (lx - ox) * ix, y1 = (ly - oy) * iy, z1 = (lz - oz) * iz;
+            const wrt_f4 x2 = (hx - ox) * ix, y2 = (hy - oy) * iy, z2 = (hz - oz) * iz;
+            const wrt_f4 zero = 0.0f, inf = INFINITY;
+            const wrt_f4 a0 = WRT_FMIN(x1, x2), a1 = WRT_FMIN(y1, y2), a2 = WRT_FMIN(z1, z2);
+            const wrt_f4 b0 = WRT_FMAX(x1, x2), b1 = WRT_FMAX(y1, y2), b2 = WRT_FMAX(z1, z2);
+            const wrt_f4 m01 = WRT_FMAX(a0, a1), m012 = WRT_FMAX(m01, a2), tn = WRT_FMAX(m012, zero);
+            const wrt_f4 n01 = WRT_FMIN(b0, b1), tf = WRT_FMIN(n01, b2);
+            const wrt_f4 tv = (tf >= tn && tn <= best) ? tn : inf;
+            t0 = tv[0]; t1 = tv[1]; t2 = tv[2]; t3 = tv[3];
+#endif
+            const int* cp = wp::address(children, ref * 4);
+            int r0 = cp[0], r1 = cp[1], r2 = cp[2], r3 = cp[3];
+            if (!any_hit) {
+                WRT_SWAP(0, 1) WRT_SWAP(2, 3) WRT_SWAP(0, 2) WRT_SWAP(1, 3) WRT_SWAP(1, 2)
+            }
+            if (t3 <= best && t3 < INFINITY) { refs[sp] = r3; dist[sp] = t3; ++sp; }
+            if (t2 <= best && t2 < INFINITY) { refs[sp] = r2; dist[sp] = t2; ++sp; }
+            if (t1 <= best && t1 < INFINITY) { refs[sp] = r1; dist[sp] = t1; ++sp; }
+            if (t0 <= best && t0 < INFINITY) { refs[sp] = r0; dist[sp] = t0; ++sp; }
+        } else if (ref < -1) {
+            const int code = -2 - ref;
+            const int start = code >> 3, end = start + (code & 7);
+            for (int j = start; j < end; ++j) {
+                const wp::vec3* tp = wp::address(tri_points, 3 * j);
+                const float ax0 = tp[0][0] - ox, ax1 = tp[0][1] - oy, ax2 = tp[0][2] - oz;
+                const float bx0 = tp[1][0] - ox, bx1 = tp[1][1] - oy, bx2 = tp[1][2] - oz;
+                const float cx0 = tp[2][0] - ox, cx1 = tp[2][1] - oy, cx2 = tp[2][2] - oz;
+                const float aa[3] = {ax0, ax1, ax2}, bb[3] = {bx0, bx1, bx2}, cc[3] = {cx0, cx1, cx2};
+                const float Ax = aa[kx] - shx * aa[kz], Ay = aa[ky] - shy * aa[kz];
+                const float Bx = bb[kx] - shx * bb[kz], By = bb[ky] - shy * bb[kz];
+                const float Cx = cc[kx] - shx * cc[kz], Cy = cc[ky] - shy * cc[kz];
+                // tri_woop's _edge: Warp's diff_product with each fmaf as one float64 expression
+                float cd = Cy * Bx;
+                float U = (float)((double)Cx * (double)By - (double)cd) + (float)((double)cd - (double)Cy * (double)Bx);
+                cd = Ay * Cx;
+                float V = (float)((double)Ax * (double)Cy - (double)cd) + (float)((double)cd - (double)Ay * (double)Cx);
+                cd = By * Ax;
+                float W = (float)((double)Bx * (double)Ay - (double)cd) + (float)((double)cd - (double)By * (double)Ax);
+                if (U == 0.0f || V == 0.0f || W == 0.0f) {
+                    U = (float)((double)Cx * (double)By - (double)Cy * (double)Bx);
+                    V = (float)((double)Ax * (double)Cy - (double)Ay * (double)Cx);
+                    W = (float)((double)Bx * (double)Ay - (double)By * (double)Ax);
+                }
+                if ((U < 0.0f || V < 0.0f || W < 0.0f) && (U > 0.0f || V > 0.0f || W > 0.0f)) continue;
+                const float det = U + V + W;
+                if (det == 0.0f) continue;
+                const float Az = shz * aa[kz], Bz = shz * bb[kz], Cz = shz * cc[kz];
+                const float ua = U * Az, vb = V * Bz, wc = W * Cz;
+                const float uv = ua + vb;
+                const float T = uv + wc;
+                if ((det < 0.0f && T > 0.0f) || (det > 0.0f && T < 0.0f)) continue;
+                const float rd = 1.0f / det;
+                const float t = T * rd;
+                if (t >= 0.0f && (t < best || (t == best && bj >= 0 && wp::index(tri_face, j) < wp::index(tri_face, bj)))) {
+                    best = t;
+                    bu = U * rd;
+                    bv = V * rd;
+                    bj = j;
+                    if (any_hit) return wp::vec4(best, bu, bv, (float)bj);
+                }
+            }
+        }
+    }
+#undef WRT_FMIN
+#undef WRT_FMAX
+#undef WRT_SWAP
+    return wp::vec4(best, bu, bv, (float)bj);
+}
+""".replace("WRT_WIDE_STACK", str(STACK_SIZE))
+
+
+@wp.func_native(_TRAVERSE_NATIVE)
+def wide_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int), tri_points: wp.array(dtype=wp.vec3),
+                  tri_face: wp.array(dtype=int), o: wp.vec3, d: wp.vec3, t_max: float, any_hit: int) -> wp.vec4:
+    """(t, u, v, j) of the closest hit (``any_hit`` 0) or the first hit found: see _TRAVERSE_NATIVE."""
+    ...
+
+
 @functools.cache
-def make_wide_query(any_hit: bool):
+def make_native_query(any_hit: bool):
+    """make_wide_query's query through wide_traverse (the same hits, bit for bit)."""
+    flag = 1 if any_hit else 0
+
+    @wp.func
+    def query(m: WideMesh, o: wp.vec3, d: wp.vec3, t_max: float) -> WideHit:
+        r = wide_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o, d, t_max, flag)
+        hit = WideHit()
+        hit.result = False
+        hit.t = r[0]
+        hit.u = r[1]
+        hit.v = r[2]
+        hit.face = -1
+        j = int(r[3])
+        if j >= 0:
+            hit.result = True
+            if wp.static(not any_hit):
+                hit.face = m.tri_face[j]
+                a = m.tri_points[3 * j]
+                hit.normal = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - a, m.tri_points[3 * j + 2] - a))
+        return hit
+
+    return query
+
+
+@functools.cache
+def make_wide_query(any_hit: bool, native_slab: bool = True):
     """``query(mesh: WideMesh, o, d, t_max) -> WideHit``: closest hit with 0 <= t < t_max, or with
-    ``any_hit`` the first hit found (``result`` only)."""
+    ``any_hit`` the first hit found (``result`` only).  ``native_slab``: the child boxes tested by ``slab4``
+    (packed SIMD) rather than ``_slab4`` (Warp's code for the same operations; kept for the benchmark)."""
+    node_test = slab4 if native_slab else _slab4
 
     @wp.func
     def query(m: WideMesh, o: wp.vec3, d: wp.vec3, t_max: float) -> WideHit:
@@ -153,7 +374,7 @@ def make_wide_query(any_hit: bool):
             if dist[sp] > hit.t:  # entered beyond the closest hit (at it: a tie may be inside)
                 continue
             if ref >= 0:
-                ts = _slab4(m.boxes, ref, o, inv, hit.t)
+                ts = node_test(m.boxes, ref, o, inv, hit.t)
                 t0 = ts[0]
                 t1 = ts[1]
                 t2 = ts[2]
@@ -243,8 +464,9 @@ def make_wide_query(any_hit: bool):
     return query
 
 
-wide_closest_hit = make_wide_query(False)
-wide_any_hit = make_wide_query(True)
+#: The queries the scene query uses (device.query through fast_closest / fast_any): the native traversal.
+wide_closest_hit = make_native_query(False)
+wide_any_hit = make_native_query(True)
 
 
 @wp.func
