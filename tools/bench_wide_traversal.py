@@ -17,6 +17,8 @@ Rows:
   False): the traversal as lever 1 left it.
 * ``wide nslab`` -- the same with the child boxes tested by native packed code (slab4).
 * ``wide native`` -- the whole traversal in native code (make_native_query): what the scene query uses.
+* ``wide packet 2x2`` -- lever 2: the camera rays in 2x2 blocks, each block traversed together
+  (accel.device.wide_packet.packet_traverse).
 * ``mesh_query_ray`` -- Warp's binary BVH (the reference).
 
 Every wide variant's t (bit for bit) and triangle are checked against ``wide warp``'s.
@@ -38,7 +40,10 @@ import warp as wp
 from harness import Report, bumpy_sphere
 
 from warp_rt.rendering.accel.device.wide_bvh import make_native_query, make_wide_query
+from warp_rt.rendering.accel.device.wide_packet import packet_camera_kernel
 from warp_rt.rendering.device.types import WideMesh
+
+
 
 
 def _kernels():
@@ -70,7 +75,7 @@ def _kernels():
 
 
 def bench(points: np.ndarray, tris: np.ndarray, o: np.ndarray, d: np.ndarray, label: str, repeats: int,
-          embree: bool = True) -> dict:
+          embree: bool = True, side: int = 0) -> dict:
     """Time every variant on the rays (o, d) [N, 3]; print the table and the hit checks."""
     from warp_rt.rendering.raycast_api import build_mesh, cast_rays_prebuilt
 
@@ -89,6 +94,10 @@ def bench(points: np.ndarray, tris: np.ndarray, o: np.ndarray, d: np.ndarray, la
         scene.run(o[:1], d[:1])  # commits (builds) the scene
         variants["embree"] = lambda: scene.run(o, d, output=1)
     variants["cast_rays"] = lambda: cast_rays_prebuilt(handle, o, d, 1)
+    if side:
+        outs["wide packet 2x2"] = (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int))
+        variants["wide packet 2x2"] = lambda: wp.launch(packet_camera_kernel, dim=n // 4,
+                                                        inputs=[wide, oa, da, *outs["wide packet 2x2"], side])
     for name, (kern, kind) in _kernels().items():
         outs[name] = (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int))
         arg = wide if kind == "wide" else wp.uint64(int(mesh_id))
@@ -143,7 +152,7 @@ def main(argv=None) -> int:
     out = {}
     o, d = harness.pinhole_rays(args.side, args.side, 3.0, 30.0)
     out["camera"] = bench(points, tris, o, d, f"sphere {len(tris):,} triangles, camera {args.side}^2", args.repeats,
-                          not args.no_embree)
+                          not args.no_embree, args.side if args.side % 2 == 0 else 0)
     if args.inside:
         o, d = inside_rays(points, args.side * args.side)
         out["inside"] = bench(points, tris, o, d, f"sphere {len(tris):,} triangles, rays from inside", args.repeats,

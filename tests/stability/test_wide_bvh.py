@@ -5,7 +5,10 @@ The same triangles, the same padded boxes, the same watertight triangle test: on
 away, at the origin and 1e5 from it; a deliberately deep tree; grazing rays in a mesh's plane;
 triangle soups at tiny and huge scales) the closest triangle is the same and t is the same bits,
 through the renderer's ray cast (scene entry, then the single-mesh fast path with ``geom.wide_on``
-1 or 0).  Shadow rays (any hit) agree too.
+1 or 0).  Shadow rays (any hit) agree too.  The traversal the scene query uses is native code
+(device.wide_bvh.make_native_query); the same traversal in Warp's language (make_wide_query) and the
+packet traversal (device.wide_packet, four rays at a time) give every ray the same t, u, v and triangle
+bit for bit (assert_traversals_agree).
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ from test_deep_bvh import brute_force, deep_mesh
 
 from warp_rt.rendering.accel import wide_bvh
 from warp_rt.rendering.accel.device.cast import cast_kernel
-from warp_rt.rendering.accel.device.wide_bvh import wide_any_hit, wide_closest_hit
+from warp_rt.rendering.accel.device.wide_bvh import make_wide_query, wide_any_hit, wide_closest_hit
+from warp_rt.rendering.accel.device.wide_packet import packet_traverse
 from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
 from warp_rt.rendering.device.types import WideMesh
 from warp_rt.rendering.raycast_api import build_mesh
@@ -85,6 +89,78 @@ def _direct(m: WideMesh, mesh: wp.uint64, o: wp.array(dtype=wp.vec3), d: wp.arra
     out[2 * i + 1] = wp.vec4(wp.where(a, 1.0, 0.0), wp.where(b, 1.0, 0.0), 0.0, 0.0)
 
 
+_warp_closest = make_wide_query(False, False)  # the traversal in Warp's language (its boxes by Warp's code too)
+_warp_any = make_wide_query(True, False)
+
+
+@wp.kernel(enable_backward=False)
+def _variants(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t_max: wp.array(dtype=float),
+              out: wp.array(dtype=wp.vec4)):
+    """Per ray: the native query's (t, u, v, face), the Warp-language query's, (native, Warp-language) any hit."""
+    i = wp.tid()
+    h = wide_closest_hit(m, o[i], d[i], t_max[i])
+    w = _warp_closest(m, o[i], d[i], t_max[i])
+    out[3 * i] = wp.vec4(wp.where(h.result, h.t, -1.0), h.u, h.v, float(h.face))
+    out[3 * i + 1] = wp.vec4(wp.where(w.result, w.t, -1.0), w.u, w.v, float(w.face))
+    out[3 * i + 2] = wp.vec4(wp.where(wide_any_hit(m, o[i], d[i], t_max[i]).result, 1.0, 0.0),
+                             wp.where(_warp_any(m, o[i], d[i], t_max[i]).result, 1.0, 0.0), 0.0, 0.0)
+
+
+@wp.kernel(enable_backward=False)
+def _packets(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t_max: wp.array(dtype=float),
+             out: wp.array(dtype=wp.vec4)):
+    """Rays 4p .. 4p + 3 as one packet (the last ones repeated to fill it): (t, u, v, face) of each."""
+    p = wp.tid()
+    n = o.shape[0]
+    i0 = wp.min(4 * p, n - 1)
+    i1 = wp.min(4 * p + 1, n - 1)
+    i2 = wp.min(4 * p + 2, n - 1)
+    i3 = wp.min(4 * p + 3, n - 1)
+    r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
+                        o[i3], d[i3], wp.vec4(t_max[i0], t_max[i1], t_max[i2], t_max[i3]))
+    for k in range(4):
+        if 4 * p + k < n:
+            j = int(r[k, 3])
+            face = -1
+            t = -1.0
+            if j >= 0:
+                face = m.tri_face[j]
+                t = r[k, 0]
+            out[4 * p + k] = wp.vec4(t, r[k, 1], r[k, 2], float(face))
+
+
+def assert_traversals_agree(wide, o, d, t_max, points, tris, shared: bool | None = True) -> None:
+    """The native traversal (what the scene query uses) and the same traversal in Warp's language give each
+    ray the same t, u, v and triangle, bit for bit, and the same any hit; the packet traversal (4 rays at a
+    time) the same t, and the same triangle but in a tie (see assert_ties)."""
+    n = len(o)
+    m = wide_bvh.wide_struct(wide)
+    oa, da, ta = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3), wp.array(t_max, dtype=float)
+    out = wp.zeros(3 * n, dtype=wp.vec4)
+    wp.launch(_variants, dim=n, inputs=[m, oa, da, ta, out])
+    pk = wp.zeros(n, dtype=wp.vec4)
+    wp.launch(_packets, dim=(n + 3) // 4, inputs=[m, oa, da, ta, pk])
+    r = out.numpy().reshape(-1, 3, 4)
+    native, warp_lang = r[:, 0], r[:, 1]
+    hit = native[:, 0] >= 0
+    np.testing.assert_array_equal(native[:, 0].view(np.uint32), warp_lang[:, 0].view(np.uint32))
+    np.testing.assert_array_equal(native[:, 3], warp_lang[:, 3])
+    np.testing.assert_array_equal(native[hit, 1:3].view(np.uint32), warp_lang[hit, 1:3].view(np.uint32))
+    np.testing.assert_array_equal(r[:, 2, 0], r[:, 2, 1])  # any hit
+    packet = pk.numpy()
+    same = packet[:, 3] == native[:, 3]
+    np.testing.assert_array_equal(packet[same, 0].view(np.uint32), native[same, 0].view(np.uint32))
+    np.testing.assert_array_equal(packet[:, 0], native[:, 0])  # a tie's t: the same value (0.0 ties -0.0)
+    np.testing.assert_array_equal(packet[hit & same, 1:3].view(np.uint32), native[hit & same, 1:3].view(np.uint32))
+    # another triangle only in a tie at a shared edge or vertex (t is the same, checked above): there a leaf's
+    # entry distance can round past the tie's t, so which tied triangle is met first decides, and the packet
+    # visits in its own order
+    a, b = native[~same, 3].astype(np.int64), packet[~same, 3].astype(np.int64)
+    assert (a >= 0).all() and (b >= 0).all()
+    if shared is not None and len(a):
+        assert_ties(points, tris, np.maximum(a, b), np.minimum(a, b), shared)
+
+
 def direct_compare(points, tris, o, d, t_max, shared: bool | None = True) -> np.ndarray:
     """wide_closest_hit / wide_any_hit against mesh_query_ray(_anyhit) on the same padded mesh, any t_max."""
     pm = make_padded_mesh(points, tris, "cpu")
@@ -92,6 +168,7 @@ def direct_compare(points, tris, o, d, t_max, shared: bool | None = True) -> np.
     out = wp.zeros(2 * len(o), dtype=wp.vec4)
     wp.launch(_direct, dim=len(o), inputs=[wide_bvh.wide_struct(wide), pm.mesh.id, wp.array(o, dtype=wp.vec3),
                                            wp.array(d, dtype=wp.vec3), wp.array(t_max, dtype=float), out])
+    assert_traversals_agree(wide, o, d, t_max, points, tris, shared)
     r = out.numpy().reshape(-1, 2, 4)
     np.testing.assert_array_equal(r[:, 0, 0], r[:, 0, 2])  # t (-1: miss)
     differ = r[:, 0, 1] != r[:, 0, 3]  # face: the same, or a tie at a shared edge or vertex
@@ -108,6 +185,9 @@ def test_wide_bvh_hits_as_mesh_query_ray_at_edges_and_vertices(name, offset, dis
     t = assert_same_hits(pts, tris, o, d)
     assert np.isfinite(t).all()  # watertight: the padded boxes let no aimed ray slip between them
     assert np.all(t <= 1.0 + tol)
+    o32, d32 = np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+    assert_traversals_agree(wide_bvh.build_wide_bvh(pts, tris, "cpu"), o32, d32, np.full(len(o), 1e30, np.float32),
+                            pts, tris)
 
 
 def test_deep_tree_fits_the_stack_and_loses_no_hit():
@@ -128,6 +208,10 @@ def test_deep_tree_fits_the_stack_and_loses_no_hit():
     expect = brute_force(points.astype(np.float32).astype(np.float64), tris, o, d)
     np.testing.assert_array_equal(np.isfinite(t), np.isfinite(expect))
     np.testing.assert_allclose(t[np.isfinite(t)], expect[np.isfinite(t)], rtol=1e-5)
+    wide = wide_bvh.build_wide_bvh(points, tris, "cpu")
+    assert wide.depth == wide_bvh.collapse(tree).depth
+    assert_traversals_agree(wide, o.astype(np.float32), d.astype(np.float32), np.full(len(o), 1e30, np.float32),
+                            points, tris)
 
 
 def _grid(n: int, scale: float = 1.0, offset: float = 0.0):

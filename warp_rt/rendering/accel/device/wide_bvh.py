@@ -168,6 +168,47 @@ def tri_woop(o: wp.vec3, kx: int, ky: int, kz: int, shear: wp.vec3, a: wp.vec3, 
     return wp.vec3(tt * r, u * r, v * r)
 
 
+#: tri_woop in C++ (a lambda of the native snippets): the same operations in the same order (the snippets turn FMA
+#: contraction off), t, u, v as tri_woop's bit for bit; false on a miss.
+_TRI_WOOP_NATIVE = r"""
+    auto wrt_tri = [](const wp::vec3* tp, const float ox, const float oy, const float oz, const int kx, const int ky,
+                      const int kz, const float shx, const float shy, const float shz, float& t, float& u,
+                      float& v) -> bool {
+        const float ax0 = tp[0][0] - ox, ax1 = tp[0][1] - oy, ax2 = tp[0][2] - oz;
+        const float bx0 = tp[1][0] - ox, bx1 = tp[1][1] - oy, bx2 = tp[1][2] - oz;
+        const float cx0 = tp[2][0] - ox, cx1 = tp[2][1] - oy, cx2 = tp[2][2] - oz;
+        const float aa[3] = {ax0, ax1, ax2}, bb[3] = {bx0, bx1, bx2}, cc[3] = {cx0, cx1, cx2};
+        const float Ax = aa[kx] - shx * aa[kz], Ay = aa[ky] - shy * aa[kz];
+        const float Bx = bb[kx] - shx * bb[kz], By = bb[ky] - shy * bb[kz];
+        const float Cx = cc[kx] - shx * cc[kz], Cy = cc[ky] - shy * cc[kz];
+        // tri_woop's _edge: Warp's diff_product with each fmaf as one float64 expression
+        float cd = Cy * Bx;
+        float U = (float)((double)Cx * (double)By - (double)cd) + (float)((double)cd - (double)Cy * (double)Bx);
+        cd = Ay * Cx;
+        float V = (float)((double)Ax * (double)Cy - (double)cd) + (float)((double)cd - (double)Ay * (double)Cx);
+        cd = By * Ax;
+        float W = (float)((double)Bx * (double)Ay - (double)cd) + (float)((double)cd - (double)By * (double)Ax);
+        if (U == 0.0f || V == 0.0f || W == 0.0f) {
+            U = (float)((double)Cx * (double)By - (double)Cy * (double)Bx);
+            V = (float)((double)Ax * (double)Cy - (double)Ay * (double)Cx);
+            W = (float)((double)Bx * (double)Ay - (double)By * (double)Ax);
+        }
+        if ((U < 0.0f || V < 0.0f || W < 0.0f) && (U > 0.0f || V > 0.0f || W > 0.0f)) return false;
+        const float det = U + V + W;
+        if (det == 0.0f) return false;
+        const float Az = shz * aa[kz], Bz = shz * bb[kz], Cz = shz * cc[kz];
+        const float ua = U * Az, vb = V * Bz, wc = W * Cz;
+        const float uv = ua + vb;
+        const float T = uv + wc;
+        if ((det < 0.0f && T > 0.0f) || (det > 0.0f && T < 0.0f)) return false;
+        const float rd = 1.0f / det;
+        t = T * rd;
+        u = U * rd;
+        v = V * rd;
+        return true;
+    };
+"""
+
 #: The whole wide-BVH traversal as native code: the Warp-language query below (slab4 for the boxes, tri_woop
 #: for the triangles) written out in C++, operation for operation and in the same order (no contraction into
 #: FMAs: ``#pragma clang fp contract(off)``), so t, u, v and the triangle are the Warp-language query's bit for
@@ -195,6 +236,7 @@ _TRAVERSE_NATIVE = r"""
     int ky = (kx + 1) % 3;
     if (d[kz] < 0.0f) { const int tmp = kx; kx = ky; ky = tmp; }
     const float shx = d[kx] / d[kz], shy = d[ky] / d[kz], shz = 1.0f / d[kz];
+WRT_TRI_WOOP
     float best = t_max, bu = 0.0f, bv = 0.0f;
     int bj = -1;
     int refs[WRT_WIDE_STACK];
@@ -253,40 +295,12 @@ _TRAVERSE_NATIVE = r"""
             const int code = -2 - ref;
             const int start = code >> 3, end = start + (code & 7);
             for (int j = start; j < end; ++j) {
-                const wp::vec3* tp = wp::address(tri_points, 3 * j);
-                const float ax0 = tp[0][0] - ox, ax1 = tp[0][1] - oy, ax2 = tp[0][2] - oz;
-                const float bx0 = tp[1][0] - ox, bx1 = tp[1][1] - oy, bx2 = tp[1][2] - oz;
-                const float cx0 = tp[2][0] - ox, cx1 = tp[2][1] - oy, cx2 = tp[2][2] - oz;
-                const float aa[3] = {ax0, ax1, ax2}, bb[3] = {bx0, bx1, bx2}, cc[3] = {cx0, cx1, cx2};
-                const float Ax = aa[kx] - shx * aa[kz], Ay = aa[ky] - shy * aa[kz];
-                const float Bx = bb[kx] - shx * bb[kz], By = bb[ky] - shy * bb[kz];
-                const float Cx = cc[kx] - shx * cc[kz], Cy = cc[ky] - shy * cc[kz];
-                // tri_woop's _edge: Warp's diff_product with each fmaf as one float64 expression
-                float cd = Cy * Bx;
-                float U = (float)((double)Cx * (double)By - (double)cd) + (float)((double)cd - (double)Cy * (double)Bx);
-                cd = Ay * Cx;
-                float V = (float)((double)Ax * (double)Cy - (double)cd) + (float)((double)cd - (double)Ay * (double)Cx);
-                cd = By * Ax;
-                float W = (float)((double)Bx * (double)Ay - (double)cd) + (float)((double)cd - (double)By * (double)Ax);
-                if (U == 0.0f || V == 0.0f || W == 0.0f) {
-                    U = (float)((double)Cx * (double)By - (double)Cy * (double)Bx);
-                    V = (float)((double)Ax * (double)Cy - (double)Ay * (double)Cx);
-                    W = (float)((double)Bx * (double)Ay - (double)By * (double)Ax);
-                }
-                if ((U < 0.0f || V < 0.0f || W < 0.0f) && (U > 0.0f || V > 0.0f || W > 0.0f)) continue;
-                const float det = U + V + W;
-                if (det == 0.0f) continue;
-                const float Az = shz * aa[kz], Bz = shz * bb[kz], Cz = shz * cc[kz];
-                const float ua = U * Az, vb = V * Bz, wc = W * Cz;
-                const float uv = ua + vb;
-                const float T = uv + wc;
-                if ((det < 0.0f && T > 0.0f) || (det > 0.0f && T < 0.0f)) continue;
-                const float rd = 1.0f / det;
-                const float t = T * rd;
+                float t, u, v;
+                if (!wrt_tri(wp::address(tri_points, 3 * j), ox, oy, oz, kx, ky, kz, shx, shy, shz, t, u, v)) continue;
                 if (t >= 0.0f && (t < best || (t == best && bj >= 0 && wp::index(tri_face, j) < wp::index(tri_face, bj)))) {
                     best = t;
-                    bu = U * rd;
-                    bv = V * rd;
+                    bu = u;
+                    bv = v;
                     bj = j;
                     if (any_hit) return wp::vec4(best, bu, bv, (float)bj);
                 }
@@ -298,7 +312,7 @@ _TRAVERSE_NATIVE = r"""
 #undef WRT_SWAP
     return wp::vec4(best, bu, bv, (float)bj);
 }
-""".replace("WRT_WIDE_STACK", str(STACK_SIZE))
+""".replace("WRT_WIDE_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE)
 
 
 @wp.func_native(_TRAVERSE_NATIVE)

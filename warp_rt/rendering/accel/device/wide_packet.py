@@ -1,0 +1,157 @@
+"""Lever 2 of issue 31, packets: four rays traversed together through the 4-wide BVH (accel.wide_bvh), CPU only.
+
+``packet_traverse`` takes four rays (a 2x2 block of camera pixels, say) and returns each one's closest hit,
+bit for bit the single-ray traversal's (device.wide_bvh.wide_closest_hit; tests/stability/test_wide_bvh.py
+checks it on the hard cases).  On bench_raycast's 1M-triangle sphere and 1024^2 camera it traces 1.12x
+faster than the single-ray native traversal (tools/bench_wide_traversal.py, docs/performance-levers.md);
+the camera kernels do not use it yet (they trace one pixel per thread).  The snippet uses clang's vector
+types: compiling it for CUDA stops with an #error.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from ..wide_bvh import STACK_SIZE
+from ...device.types import WideMesh
+from .wide_bvh import _TRI_WOOP_NATIVE
+
+#: Lever 2, packets: four rays (a 2x2 pixel block) traversed together in native code.  A node's six box vectors
+#: are loaded once for the packet and tested against each ray whose entry distance into it is within that ray's
+#: closest hit so far; a child is pushed when any ray enters it (its per-ray entry distances kept with it, inf
+#: for the rays that do not), nearest first by the packet's smallest entry distance; a leaf's triangles are
+#: loaded once and tested for each ray still in.  Every ray keeps its own closest hit with the single-ray
+#: traversal's tie rule (lowest triangle index at equal t), which does not depend on the visiting order, so each
+#: ray's t, u, v and triangle are the single-ray traversal's bit for bit.
+_PACKET_NATIVE = r"""
+{
+#if defined(__CUDA_ARCH__)
+#error "warp_rt packet_traverse is CPU-only (clang vector types)"
+#endif
+#pragma clang fp contract(off)
+#define WRT_FMIN(a, b) ((a) <= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+#define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+    typedef float wrt_f4 __attribute__((ext_vector_type(4)));
+WRT_TRI_WOOP
+    const wp::vec3 O[4] = {o0, o1, o2, o3};
+    const wp::vec3 D[4] = {d0, d1, d2, d3};
+    float ox[4], oy[4], oz[4], ix[4], iy[4], iz[4], shx[4], shy[4], shz[4], best[4], bu[4], bv[4];
+    int kx[4], ky[4], kz[4], bj[4];
+    for (int r = 0; r < 4; ++r) {
+        const wp::vec3 d = D[r];
+        const float sdx = d[0] == 0.0f ? 1.0e-20f : d[0];
+        const float sdy = d[1] == 0.0f ? 1.0e-20f : d[1];
+        const float sdz = d[2] == 0.0f ? 1.0e-20f : d[2];
+        ix[r] = 1.0f / sdx; iy[r] = 1.0f / sdy; iz[r] = 1.0f / sdz;
+        ox[r] = O[r][0]; oy[r] = O[r][1]; oz[r] = O[r][2];
+        int z = 0;
+        if (fabsf(d[1]) > fabsf(d[0])) z = 1;
+        if (fabsf(d[2]) > fabsf(d[z])) z = 2;
+        int x = (z + 1) % 3;
+        int y = (x + 1) % 3;
+        if (d[z] < 0.0f) { const int tmp = x; x = y; y = tmp; }
+        kx[r] = x; ky[r] = y; kz[r] = z;
+        shx[r] = d[x] / d[z]; shy[r] = d[y] / d[z]; shz[r] = 1.0f / d[z];
+        best[r] = t_max[r]; bu[r] = 0.0f; bv[r] = 0.0f; bj[r] = -1;
+    }
+    int refs[WRT_STACK];
+    wrt_f4 dist[WRT_STACK];
+    refs[0] = 0;
+    dist[0] = -1.0f;
+    int sp = 1;
+    const wrt_f4 zero = 0.0f, inf = INFINITY;
+    while (sp > 0) {
+        --sp;
+        const int ref = refs[sp];
+        const wrt_f4 de = dist[sp];
+        const wrt_f4 bv4 = {best[0], best[1], best[2], best[3]};
+        const auto in = de <= bv4;  // the rays still in this entry (dist > best: entered beyond their hit)
+        if (!(in[0] | in[1] | in[2] | in[3])) continue;
+        if (ref >= 0) {
+            const float* p = reinterpret_cast<const float*>(wp::address(boxes, ref * 6));
+            wrt_f4 lx, ly, lz, hx, hy, hz;
+            __builtin_memcpy(&lx, p, 16);
+            __builtin_memcpy(&ly, p + 4, 16);
+            __builtin_memcpy(&lz, p + 8, 16);
+            __builtin_memcpy(&hx, p + 12, 16);
+            __builtin_memcpy(&hy, p + 16, 16);
+            __builtin_memcpy(&hz, p + 20, 16);
+            wrt_f4 tr[4];
+            for (int r = 0; r < 4; ++r) {
+                if (!in[r]) { tr[r] = inf; continue; }
+                const wrt_f4 x1 = (lx - ox[r]) * ix[r], y1 = (ly - oy[r]) * iy[r], z1 = (lz - oz[r]) * iz[r];
+                const wrt_f4 x2 = (hx - ox[r]) * ix[r], y2 = (hy - oy[r]) * iy[r], z2 = (hz - oz[r]) * iz[r];
+                const wrt_f4 a0 = WRT_FMIN(x1, x2), a1 = WRT_FMIN(y1, y2), a2 = WRT_FMIN(z1, z2);
+                const wrt_f4 b0 = WRT_FMAX(x1, x2), b1 = WRT_FMAX(y1, y2), b2 = WRT_FMAX(z1, z2);
+                const wrt_f4 m01 = WRT_FMAX(a0, a1), m012 = WRT_FMAX(m01, a2), tn = WRT_FMAX(m012, zero);
+                const wrt_f4 n01 = WRT_FMIN(b0, b1), tf = WRT_FMIN(n01, b2);
+                tr[r] = (tf >= tn && tn <= best[r]) ? tn : inf;
+            }
+            // per child c: entry distances of the four rays (transpose), the packet's nearest entry as the key
+            wrt_f4 tc[4];
+            float key[4];
+            int rc[4];
+            const int* cp = wp::address(children, ref * 4);
+            for (int c = 0; c < 4; ++c) {
+                tc[c] = (wrt_f4){tr[0][c], tr[1][c], tr[2][c], tr[3][c]};
+                key[c] = WRT_FMIN(WRT_FMIN(tc[c][0], tc[c][1]), WRT_FMIN(tc[c][2], tc[c][3]));
+                rc[c] = cp[c];
+            }
+#define WRT_PSWAP(i, k) if (key[k] < key[i]) { const float kk = key[i]; key[i] = key[k]; key[k] = kk; \
+    const int rr = rc[i]; rc[i] = rc[k]; rc[k] = rr; const wrt_f4 vv = tc[i]; tc[i] = tc[k]; tc[k] = vv; }
+            WRT_PSWAP(0, 1) WRT_PSWAP(2, 3) WRT_PSWAP(0, 2) WRT_PSWAP(1, 3) WRT_PSWAP(1, 2)
+#undef WRT_PSWAP
+            for (int c = 3; c >= 0; --c) {
+                if (key[c] < INFINITY) { refs[sp] = rc[c]; dist[sp] = tc[c]; ++sp; }
+            }
+        } else if (ref < -1) {
+            const int code = -2 - ref;
+            const int start = code >> 3, end = start + (code & 7);
+            for (int j = start; j < end; ++j) {
+                const wp::vec3* tp = wp::address(tri_points, 3 * j);
+                for (int r = 0; r < 4; ++r) {
+                    if (!in[r]) continue;
+                    float t, u, v;
+                    if (!wrt_tri(tp, ox[r], oy[r], oz[r], kx[r], ky[r], kz[r], shx[r], shy[r], shz[r], t, u, v)) continue;
+                    if (t >= 0.0f && (t < best[r] || (t == best[r] && bj[r] >= 0
+                                                      && wp::index(tri_face, j) < wp::index(tri_face, bj[r])))) {
+                        best[r] = t; bu[r] = u; bv[r] = v; bj[r] = j;
+                    }
+                }
+            }
+        }
+    }
+#undef WRT_FMIN
+#undef WRT_FMAX
+    return wp::mat44(best[0], bu[0], bv[0], (float)bj[0], best[1], bu[1], bv[1], (float)bj[1],
+                     best[2], bu[2], bv[2], (float)bj[2], best[3], bu[3], bv[3], (float)bj[3]);
+}
+""".replace("WRT_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE)
+
+
+@wp.func_native(_PACKET_NATIVE)
+def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int), tri_points: wp.array(dtype=wp.vec3),
+                    tri_face: wp.array(dtype=int), o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
+                    d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> wp.mat44:
+    """Rows r = 0..3: (t, u, v, j) of ray r's closest hit with 0 <= t < t_max[r] (j the leaf-ordered triangle,
+    -1: none; t is then t_max[r])."""
+    ...
+
+
+@wp.kernel(enable_backward=False)
+def packet_camera_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t: wp.array(dtype=float),
+                         f: wp.array(dtype=int), width: int):
+    """One 2x2 block of row-major camera rays per thread (``width`` rays per row, even sides)."""
+    p = wp.tid()
+    half = width // 2
+    i0 = (p // half) * 2 * width + (p % half) * 2
+    i1 = i0 + 1
+    i2 = i0 + width
+    i3 = i2 + 1
+    r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
+                        o[i3], d[i3], wp.vec4(1.0e30))
+    for k in range(4):
+        i = wp.where(k == 0, i0, wp.where(k == 1, i1, wp.where(k == 2, i2, i3)))
+        j = int(r[k, 3])
+        t[i] = wp.where(j >= 0, r[k, 0], -1.0)
+        f[i] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
