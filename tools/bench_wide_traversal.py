@@ -12,13 +12,16 @@ Rows:
 
 * ``embree`` -- embreex ``EmbreeScene.run`` (one thread, its own BVH): the peer of every ratio.
 * ``cast_rays`` -- warp_rt's ``cast_rays_prebuilt(threads=1)``: what tools/bench_raycast.py times
-  (the scene query, whichever traversal it uses).
+  (four consecutive rays a packet on a single mesh with a wide BVH, raycast_api.PACKETS).
+* ``cast_rays, one ray a thread`` -- the same with PACKETS off (cast_kernel: the scene query per ray).
 * ``wide warp`` -- the 4-wide query in Warp's language (device.wide_bvh.make_wide_query, native_slab
   False): the traversal as lever 1 left it.
 * ``wide nslab`` -- the same with the child boxes tested by native packed code (slab4).
 * ``wide native`` -- the whole traversal in native code (make_native_query): what the scene query uses.
 * ``wide packet 2x2`` -- lever 2: the camera rays in 2x2 blocks, each block traversed together
   (accel.device.wide_packet.packet_traverse).
+* ``wide packet 4x1`` -- four consecutive rays as one packet (a row of four pixels for camera rays; any four
+  rays for the others).
 * ``mesh_query_ray`` -- Warp's binary BVH (the reference).
 
 Every wide variant's t (bit for bit) and triangle are checked against ``wide warp``'s.
@@ -40,7 +43,7 @@ import warp as wp
 from harness import Report, bumpy_sphere
 
 from warp_rt.rendering.accel.device.wide_bvh import make_native_query, make_wide_query
-from warp_rt.rendering.accel.device.wide_packet import packet_camera_kernel
+from warp_rt.rendering.accel.device.wide_packet import packet_camera_kernel, packet_rays_kernel
 from warp_rt.rendering.device.types import WideMesh
 
 
@@ -94,10 +97,14 @@ def bench(points: np.ndarray, tris: np.ndarray, o: np.ndarray, d: np.ndarray, la
         scene.run(o[:1], d[:1])  # commits (builds) the scene
         variants["embree"] = lambda: scene.run(o, d, output=1)
     variants["cast_rays"] = lambda: cast_rays_prebuilt(handle, o, d, 1)
+    variants["cast_rays, one ray a thread"] = lambda: single_ray_cast(handle, o, d)
     if side:
         outs["wide packet 2x2"] = (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int))
         variants["wide packet 2x2"] = lambda: wp.launch(packet_camera_kernel, dim=n // 4,
                                                         inputs=[wide, oa, da, *outs["wide packet 2x2"], side])
+    outs["wide packet 4x1"] = (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int))
+    variants["wide packet 4x1"] = lambda: wp.launch(packet_rays_kernel, dim=(n + 3) // 4,
+                                                    inputs=[wide, oa, da, *outs["wide packet 4x1"]])
     for name, (kern, kind) in _kernels().items():
         outs[name] = (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int))
         arg = wide if kind == "wide" else wp.uint64(int(mesh_id))
@@ -114,12 +121,27 @@ def bench(points: np.ndarray, tris: np.ndarray, o: np.ndarray, d: np.ndarray, la
         print(f"  {name}: t bit-identical to wide warp on {same_t:.4%} of rays, same triangle on "
               f"{(f_v == f_ref).mean():.4%}")
     cast = timings["cast_rays"].result
+    single = timings["cast_rays, one ray a thread"].result
+    print(f"  cast_rays (packets) vs one ray a thread: t bit-identical on "
+          f"{(cast['t'].view(np.uint32) == single['t'].view(np.uint32)).mean():.4%}, same triangle on "
+          f"{(cast['prim'] == single['prim']).mean():.4%}")
     if embree:
         res = timings["embree"].result
         hit_e = res["primID"] != -1
         print(f"  cast_rays vs embree: hit/miss agree on {(np.isfinite(cast['t']) == hit_e).mean():.4%}, "
               f"same primitive on {(cast['prim'][hit_e] == res['primID'][hit_e]).mean():.4%} of embree's hits")
     return rep.as_dict()
+
+
+def single_ray_cast(handle, o: np.ndarray, d: np.ndarray) -> dict:
+    """cast_rays_prebuilt (one thread) with its packets off: cast_kernel, one ray per thread."""
+    from warp_rt.rendering import raycast_api
+
+    raycast_api.PACKETS = False
+    try:
+        return raycast_api.cast_rays_prebuilt(handle, o, d, 1)
+    finally:
+        raycast_api.PACKETS = True
 
 
 def wide_struct_of(handle):

@@ -24,7 +24,7 @@ from warp_rt.rendering.accel.device.wide_bvh import make_wide_query, wide_any_hi
 from warp_rt.rendering.accel.device.wide_packet import packet_traverse
 from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
 from warp_rt.rendering.device.types import WideMesh
-from warp_rt.rendering.raycast_api import build_mesh
+from warp_rt.rendering.raycast_api import build_mesh, cast_rays_prebuilt
 
 from .test_watertight import CLOSED_MESHES, aimed_rays
 
@@ -54,6 +54,14 @@ def assert_same_hits(points, tris, o, d, shared: bool | None = True) -> np.ndarr
     same = hit & (wide[1] == ref[1])
     assert_ties(points, tris, ref[1][hit & ~same], wide[1][hit & ~same], shared)
     np.testing.assert_array_equal(wide[2][same], ref[2][same])  # world normals
+    # cast_rays traces four consecutive rays a packet (raycast_api.PACKETS): the single-ray wide cast's answers
+    packed = cast_rays_prebuilt(handle, o, d)
+    np.testing.assert_array_equal(packed["t"], wide[0])
+    alike = packed["prim"] == wide[1]
+    np.testing.assert_array_equal(packed["normal"][alike & hit], wide[2][alike & hit])
+    a, b = wide[1][~alike], packed["prim"][~alike]
+    if shared is not None and len(a):
+        assert_ties(points, tris, np.maximum(a, b), np.minimum(a, b), shared)
     return ref[0]
 
 
@@ -296,3 +304,35 @@ def test_warp_tree_is_read_and_checked():
     assert wide_bvh.tree_from_warp_mesh(pm.mesh, pm.points, len(tris) + 1) is None  # counts disagree
     other = make_padded_mesh(pts, tris, "cpu")
     assert wide_bvh.tree_from_warp_mesh(pm.mesh, other.points, len(tris)) is None  # not this mesh's points
+
+
+@pytest.mark.parametrize("distance", [3.0, 1e4])
+def test_cast_packets_of_camera_rays_as_one_ray_a_thread(distance, monkeypatch):
+    """raycast_api casts coherent rays (here a pinhole's 64 x 64 pixels, from near and from 1e4 away, where
+    the scene entry moves the origins) four at a time: t, triangle and normal as the
+    one-ray-a-thread cast's, but in ties at shared edges and vertices."""
+    from warp_rt.rendering import raycast_api
+    from warp_rt.rendering.accel.device import cast
+
+    pts, tris = _grid(65)
+    pts = pts.copy()
+    pts[:, 2] = 0.05 * np.sin(5 * pts[:, 0]) * np.cos(3 * pts[:, 1])  # a bumpy sheet facing +z
+    handle = build_mesh(pts, tris, "cpu")
+    side = 64
+    half = 0.9 / distance * np.linspace(-1, 1, side)  # the sheet's middle fills the view
+    gx, gy = np.meshgrid(half, half)
+    d = np.stack([gx.ravel(), gy.ravel(), -np.ones(side * side)], -1).astype(np.float32)
+    o = np.tile(np.array([0.1, -0.2, distance], np.float32), (side * side, 1))
+    u = (d / np.linalg.norm(d, axis=1, keepdims=True)).reshape(-1, 4, 3)  # the packets: four pixels of a row
+    assert (np.einsum("pkc,pc->pk", u, u[:, 0]) >= cast.PACKET_COS).all()  # every one traced as a packet
+    packed = raycast_api.cast_rays_prebuilt(handle, o, d, 1)
+    monkeypatch.setattr(raycast_api, "PACKETS", False)
+    single = raycast_api.cast_rays_prebuilt(handle, o, d, 1)
+    hit = np.isfinite(single["t"])
+    assert hit.mean() > 0.9
+    np.testing.assert_array_equal(packed["t"].view(np.uint32), single["t"].view(np.uint32))
+    same = packed["prim"] == single["prim"]
+    np.testing.assert_array_equal(packed["normal"][same & hit], single["normal"][same & hit])
+    a, b = single["prim"][~same], packed["prim"][~same]
+    if len(a):
+        assert_ties(pts, tris, np.maximum(a, b), np.minimum(a, b))

@@ -11,7 +11,7 @@ import numpy as np
 import warp as wp
 
 from .device import init_warp
-from .accel.device.cast import cast_kernel
+from .accel.device.cast import cast_kernel, cast_packet_kernel
 from .parallel import launch_ranges
 from ..core.scene import AnalyticShapes, Instances, Material, MeshPrototype, Scene, StageMetrics, WarningLog
 from .device_scene import DeviceScene, build_device_scene
@@ -20,6 +20,9 @@ from .device_scene import DeviceScene, build_device_scene
 #: (launch overhead ~20 us stays negligible) and RAYS_PER_CHUNK.
 RAYS_PER_CHUNK = 65536
 MIN_RAYS_PER_CHUNK = 4096
+#: Whether a single mesh with a wide BVH (CPU) is cast four consecutive rays at a time (accel.device.wide_packet,
+#: cast_packet_kernel): the same t; the same triangle but in ties at shared edges and vertices.
+PACKETS = True
 
 
 def mesh_scene(points: np.ndarray, triangles: np.ndarray) -> Scene:
@@ -56,10 +59,16 @@ def cast_rays_prebuilt(
 
     from .compile_notice import load_kernels
 
-    load_kernels([cast_kernel], device, "ray casting")
     scenes = handle.data_array()
-    launch_ranges(cast_kernel, n, lambda start: [scenes, start, o, d, t, prim, normal], device, threads,
-                  MIN_RAYS_PER_CHUNK, RAYS_PER_CHUNK)
+    geom = handle.data.geom
+    if PACKETS and geom.single_mesh != 0 and geom.wide_on != 0 and str(device).startswith("cpu"):
+        load_kernels([cast_packet_kernel], device, "ray casting")
+        launch_ranges(cast_packet_kernel, (n + 3) // 4, lambda start: [scenes, start, o, d, t, prim, normal], device,
+                      threads, MIN_RAYS_PER_CHUNK // 4, RAYS_PER_CHUNK // 4)
+    else:
+        load_kernels([cast_kernel], device, "ray casting")
+        launch_ranges(cast_kernel, n, lambda start: [scenes, start, o, d, t, prim, normal], device, threads,
+                      MIN_RAYS_PER_CHUNK, RAYS_PER_CHUNK)
     return {"t": t.numpy(), "prim": prim.numpy(), "normal": normal.numpy()}
 
 

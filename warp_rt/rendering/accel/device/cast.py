@@ -5,10 +5,46 @@ from __future__ import annotations
 import warp as wp
 
 from .query import STATIC_QUERY
+from .wide_packet import packet_traverse
 from .traverse import normal_to_world, scene_entry
 from ...device.types import SceneData
 
 _intersect = STATIC_QUERY.intersect
+
+
+#: Four rays are traced as a packet when their directions are within PACKET_COS of the first's (2.6 degrees)
+#: and their origins within PACKET_SPREAD of the scene's diagonal: neighbouring camera pixels and lidar beams;
+#: bounce rays and random rays are traced one at a time (as a packet they ran 0.88x, tools/bench_wide_traversal.py).
+PACKET_COS = wp.constant(0.999)
+PACKET_SPREAD = wp.constant(0.01)
+
+
+@wp.func
+def coherent(size: float, o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3, d2: wp.vec3, o3: wp.vec3,
+             d3: wp.vec3) -> bool:
+    """Whether four rays are close enough to share a traversal (PACKET_COS, PACKET_SPREAD)."""
+    a = wp.normalize(d0)
+    c = wp.min(wp.min(wp.dot(a, wp.normalize(d1)), wp.dot(a, wp.normalize(d2))), wp.dot(a, wp.normalize(d3)))
+    s = wp.max(wp.max(wp.length(o1 - o0), wp.length(o2 - o0)), wp.length(o3 - o0))
+    return c >= PACKET_COS and s <= PACKET_SPREAD * size
+
+
+@wp.func
+def cast_one(scenes: wp.array(dtype=SceneData), i: int, origins: wp.array(dtype=wp.vec3), dirs: wp.array(dtype=wp.vec3),
+             t_out: wp.array(dtype=float), prim_out: wp.array(dtype=int), normal_out: wp.array(dtype=wp.vec3)):
+    """The closest hit of ray ``i`` through the scene query, written out (cast_kernel's body)."""
+    o = origins[i]
+    d = dirs[i]
+    # rays from afar start just before the scene's box (see traverse.enter_scene), t counted from o
+    t0 = wp.max(scene_entry(scenes[0].geom.box, o, d, 1.0e30), 0.0)
+    hit = _intersect(scenes[0], o + t0 * d, d, 1.0e30, 0.0)
+    if hit.obj < 0:
+        t_out[i] = float(wp.inf)
+        prim_out[i] = -1
+    else:
+        t_out[i] = hit.t + t0
+        prim_out[i] = hit.face
+        normal_out[i] = normal_to_world(scenes[0].geom.obj_world_to_object[hit.obj], hit.n_obj)
 
 
 @wp.kernel(enable_backward=False)
@@ -27,16 +63,71 @@ def cast_kernel(
     ``scenes[0]``: a struct kernel argument is copied into every thread (3 KB per ray here),
     an array element goes to the ``wp.ref`` functions by address (1.09-1.11x rays/s, one thread).
     """
-    i = wp.tid() + start
+    cast_one(scenes, wp.tid() + start, origins, dirs, t_out, prim_out, normal_out)
+
+
+@wp.func
+def _packet_lane(scenes: wp.array(dtype=SceneData), i: int, origins: wp.array(dtype=wp.vec3),
+                 dirs: wp.array(dtype=wp.vec3)) -> wp.vec4:
+    """Ray ``i`` moved to its scene entry and into the mesh's frame: (o', t0) packed as (x, y, z, t0)."""
     o = origins[i]
     d = dirs[i]
-    # rays from afar start just before the scene's box (see traverse.enter_scene), t counted from o
     t0 = wp.max(scene_entry(scenes[0].geom.box, o, d, 1.0e30), 0.0)
-    hit = _intersect(scenes[0], o + t0 * d, d, 1.0e30, 0.0)
-    if hit.obj < 0:
-        t_out[i] = float(wp.inf)
-        prim_out[i] = -1
-    else:
-        t_out[i] = hit.t + t0
-        prim_out[i] = hit.face
-        normal_out[i] = normal_to_world(scenes[0].geom.obj_world_to_object[hit.obj], hit.n_obj)
+    oo = wp.transform_point(scenes[0].geom.obj_world_to_object[0], o + t0 * d)
+    return wp.vec4(oo[0], oo[1], oo[2], t0)
+
+
+@wp.kernel(enable_backward=False)
+def cast_packet_kernel(
+    scenes: wp.array(dtype=SceneData),
+    start: int,
+    origins: wp.array(dtype=wp.vec3),
+    dirs: wp.array(dtype=wp.vec3),
+    t_out: wp.array(dtype=float),
+    prim_out: wp.array(dtype=int),
+    normal_out: wp.array(dtype=wp.vec3),
+):
+    """cast_kernel for a single-mesh scene with a wide BVH (``geom.single_mesh`` and ``geom.wide_on``: the
+    host checks), four consecutive rays per thread traced as one packet (device.wide_packet) when they are
+    coherent, else one at a time.  Launch with
+    dim=(packets in the chunk,); rays 4 (tid + start) .. + 3, the last packet filled up with the last ray.
+
+    The same answers as cast_kernel (t to the bit; the same triangle but in ties at shared edges and
+    vertices, tests/stability/test_wide_bvh.py)."""
+    p = wp.tid() + start
+    n = origins.shape[0]
+    i0 = wp.min(4 * p, n - 1)
+    i1 = wp.min(4 * p + 1, n - 1)
+    i2 = wp.min(4 * p + 2, n - 1)
+    i3 = wp.min(4 * p + 3, n - 1)
+    if not coherent(scenes[0].geom.box.size, origins[i0], dirs[i0], origins[i1], dirs[i1], origins[i2], dirs[i2],
+                    origins[i3], dirs[i3]):
+        for k in range(4):  # rays apart: a packet would visit the union of their paths; one at a time
+            if 4 * p + k < n:
+                cast_one(scenes, 4 * p + k, origins, dirs, t_out, prim_out, normal_out)
+        return
+    w2o = scenes[0].geom.obj_world_to_object[0]
+    a = _packet_lane(scenes, i0, origins, dirs)
+    b = _packet_lane(scenes, i1, origins, dirs)
+    c = _packet_lane(scenes, i2, origins, dirs)
+    e = _packet_lane(scenes, i3, origins, dirs)
+    m = scenes[0].geom.wide
+    r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face,
+                        wp.vec3(a[0], a[1], a[2]), wp.transform_vector(w2o, dirs[i0]),
+                        wp.vec3(b[0], b[1], b[2]), wp.transform_vector(w2o, dirs[i1]),
+                        wp.vec3(c[0], c[1], c[2]), wp.transform_vector(w2o, dirs[i2]),
+                        wp.vec3(e[0], e[1], e[2]), wp.transform_vector(w2o, dirs[i3]), wp.vec4(1.0e30))
+    t0s = wp.vec4(a[3], b[3], c[3], e[3])
+    for k in range(4):
+        i = 4 * p + k
+        if i < n:
+            j = int(r[k, 3])
+            if j < 0 or r[k, 0] >= 1.0e30:
+                t_out[i] = float(wp.inf)
+                prim_out[i] = -1
+            else:
+                t_out[i] = r[k, 0] + t0s[k]
+                prim_out[i] = m.tri_face[j]
+                va = m.tri_points[3 * j]
+                n_obj = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - va, m.tri_points[3 * j + 2] - va))
+                normal_out[i] = normal_to_world(w2o, n_obj)

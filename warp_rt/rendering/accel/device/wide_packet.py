@@ -155,3 +155,23 @@ def packet_camera_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dt
         j = int(r[k, 3])
         t[i] = wp.where(j >= 0, r[k, 0], -1.0)
         f[i] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
+
+
+@wp.kernel(enable_backward=False)
+def packet_rays_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t: wp.array(dtype=float),
+                       f: wp.array(dtype=int)):
+    """Rays 4p .. 4p + 3 (consecutive rays: a row of four camera pixels) as one packet per thread; the last
+    packet repeats the last ray to fill up."""
+    p = wp.tid()
+    n = o.shape[0]
+    i0 = wp.min(4 * p, n - 1)
+    i1 = wp.min(4 * p + 1, n - 1)
+    i2 = wp.min(4 * p + 2, n - 1)
+    i3 = wp.min(4 * p + 3, n - 1)
+    r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
+                        o[i3], d[i3], wp.vec4(1.0e30))
+    for k in range(4):
+        if 4 * p + k < n:
+            j = int(r[k, 3])
+            t[4 * p + k] = wp.where(j >= 0, r[k, 0], -1.0)
+            f[4 * p + k] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
