@@ -902,6 +902,19 @@ def check_flat_traversal(scene) -> list[str]:
     o = lo + (hi - lo) * rng.uniform(-0.25, 1.25, (2000, 3))
     d = lo + (hi - lo) * rng.uniform(0.0, 1.0, (2000, 3)) - o
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-30)
+    # and a pinhole's fan (32 x 32 rays 0.6 degrees apart toward the box's centre): coherent rays, which the
+    # ray-cast API traces four at a time as packets (raycast_api.PACKETS)
+    eye = lo + (hi - lo) * rng.uniform(-0.5, 1.5, 3)
+    ax = (lo + hi) / 2 - eye
+    ax /= max(np.linalg.norm(ax), 1e-30)
+    ux = np.cross(ax, [0.0, 0.0, 1.0] if abs(ax[2]) < 0.9 else [1.0, 0.0, 0.0])
+    ux /= np.linalg.norm(ux)
+    uy = np.cross(ax, ux)
+    g = np.tan(np.radians(np.linspace(-10.0, 10.0, 32)))
+    gx, gy = np.meshgrid(g, g)
+    fan = ax + gx.reshape(-1, 1) * ux + gy.reshape(-1, 1) * uy
+    o = np.concatenate([o, np.tile(eye, (len(fan), 1))])
+    d = np.concatenate([d, fan / np.linalg.norm(fan, axis=1, keepdims=True)])
     o32, d32 = o.astype(np.float32), d.astype(np.float32)
     if not (np.isfinite(o32).all() and np.isfinite(d32).all()):
         return []  # a box beyond float32: no rays to compare
@@ -924,8 +937,9 @@ def check_flat_traversal(scene) -> list[str]:
 
 
 def check_wide_traversal(scene) -> list[str]:
-    """Random rays through the scene's box with its wide BVH (``SceneData.geom.wide_on``, accel.wide_bvh) on
-    and off: the same hits and the same t, bit for bit (the same triangle but for ties: not compared)."""
+    """Random rays through the scene's box and a pinhole's fan of coherent rays (traced as packets) with its
+    wide BVH (``SceneData.geom.wide_on``, accel.wide_bvh) on and off: the same hits and the same t, bit for
+    bit (the same triangle but for ties: not compared)."""
     import numpy as np
 
     from warp_rt.rendering.raycast_api import cast_rays_prebuilt
@@ -939,6 +953,19 @@ def check_wide_traversal(scene) -> list[str]:
     o = lo + (hi - lo) * rng.uniform(-0.25, 1.25, (2000, 3))
     d = lo + (hi - lo) * rng.uniform(0.0, 1.0, (2000, 3)) - o
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-30)
+    # and a pinhole's fan (32 x 32 rays 0.6 degrees apart toward the box's centre): coherent rays, which the
+    # ray-cast API traces four at a time as packets (raycast_api.PACKETS)
+    eye = lo + (hi - lo) * rng.uniform(-0.5, 1.5, 3)
+    ax = (lo + hi) / 2 - eye
+    ax /= max(np.linalg.norm(ax), 1e-30)
+    ux = np.cross(ax, [0.0, 0.0, 1.0] if abs(ax[2]) < 0.9 else [1.0, 0.0, 0.0])
+    ux /= np.linalg.norm(ux)
+    uy = np.cross(ax, ux)
+    g = np.tan(np.radians(np.linspace(-10.0, 10.0, 32)))
+    gx, gy = np.meshgrid(g, g)
+    fan = ax + gx.reshape(-1, 1) * ux + gy.reshape(-1, 1) * uy
+    o = np.concatenate([o, np.tile(eye, (len(fan), 1))])
+    d = np.concatenate([d, fan / np.linalg.norm(fan, axis=1, keepdims=True)])
     o32, d32 = o.astype(np.float32), d.astype(np.float32)
     if not (np.isfinite(o32).all() and np.isfinite(d32).all()):
         return []

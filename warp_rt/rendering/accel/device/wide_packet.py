@@ -54,6 +54,12 @@ WRT_TRI_WOOP
         shx[r] = d[x] / d[z]; shy[r] = d[y] / d[z]; shz[r] = 1.0f / d[z];
         best[r] = t_max[r]; bu[r] = 0.0f; bv[r] = 0.0f; bj[r] = -1;
     }
+    // the four rays share their axes (as neighbouring pixels do): their triangle tests run as one 4-lane test
+    const bool same_axes = kx[1] == kx[0] && kx[2] == kx[0] && kx[3] == kx[0] && kz[1] == kz[0] && kz[2] == kz[0]
+                           && kz[3] == kz[0];
+    const wrt_f4 OX = {ox[0], ox[1], ox[2], ox[3]}, OY = {oy[0], oy[1], oy[2], oy[3]}, OZ = {oz[0], oz[1], oz[2], oz[3]};
+    const wrt_f4 SX = {shx[0], shx[1], shx[2], shx[3]}, SY = {shy[0], shy[1], shy[2], shy[3]};
+    const wrt_f4 SZ = {shz[0], shz[1], shz[2], shz[3]};
     int refs[WRT_STACK];
     wrt_f4 dist[WRT_STACK];
     refs[0] = 0;
@@ -109,6 +115,50 @@ WRT_TRI_WOOP
             const int start = code >> 3, end = start + (code & 7);
             for (int j = start; j < end; ++j) {
                 const wp::vec3* tp = wp::address(tri_points, 3 * j);
+                if (same_axes) {  // wrt_tri on four lanes: the same operations, lane by lane the same results
+                    typedef double wrt_d4 __attribute__((ext_vector_type(4)));
+                    const int x = kx[0], y = ky[0], z = kz[0];
+                    const wrt_f4 aa[3] = {tp[0][0] - OX, tp[0][1] - OY, tp[0][2] - OZ};
+                    const wrt_f4 bb[3] = {tp[1][0] - OX, tp[1][1] - OY, tp[1][2] - OZ};
+                    const wrt_f4 cc[3] = {tp[2][0] - OX, tp[2][1] - OY, tp[2][2] - OZ};
+                    const wrt_f4 Ax = aa[x] - SX * aa[z], Ay = aa[y] - SY * aa[z];
+                    const wrt_f4 Bx = bb[x] - SX * bb[z], By = bb[y] - SY * bb[z];
+                    const wrt_f4 Cx = cc[x] - SX * cc[z], Cy = cc[y] - SY * cc[z];
+#define WRT_D(v) __builtin_convertvector(v, wrt_d4)
+#define WRT_F(v) __builtin_convertvector(v, wrt_f4)
+                    wrt_f4 cd = Cy * Bx;
+                    wrt_f4 U = WRT_F(WRT_D(Cx) * WRT_D(By) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(Cy) * WRT_D(Bx));
+                    cd = Ay * Cx;
+                    wrt_f4 V = WRT_F(WRT_D(Ax) * WRT_D(Cy) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(Ay) * WRT_D(Cx));
+                    cd = By * Ax;
+                    wrt_f4 W = WRT_F(WRT_D(Bx) * WRT_D(Ay) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(By) * WRT_D(Ax));
+                    const auto zero = (U == 0.0f) || (V == 0.0f) || (W == 0.0f);
+                    if (zero[0] | zero[1] | zero[2] | zero[3]) {
+                        U = zero ? WRT_F(WRT_D(Cx) * WRT_D(By) - WRT_D(Cy) * WRT_D(Bx)) : U;
+                        V = zero ? WRT_F(WRT_D(Ax) * WRT_D(Cy) - WRT_D(Ay) * WRT_D(Cx)) : V;
+                        W = zero ? WRT_F(WRT_D(Bx) * WRT_D(Ay) - WRT_D(By) * WRT_D(Ax)) : W;
+                    }
+#undef WRT_D
+#undef WRT_F
+                    const wrt_f4 det = U + V + W;
+                    const wrt_f4 Az = SZ * aa[z], Bz = SZ * bb[z], Cz = SZ * cc[z];
+                    const wrt_f4 ua = U * Az, vb = V * Bz, wc = W * Cz;
+                    const wrt_f4 uv = ua + vb;
+                    const wrt_f4 T = uv + wc;
+                    const auto miss = (((U < 0.0f) || (V < 0.0f) || (W < 0.0f)) && ((U > 0.0f) || (V > 0.0f) || (W > 0.0f)))
+                                      || (det == 0.0f) || ((det < 0.0f) && (T > 0.0f)) || ((det > 0.0f) && (T < 0.0f));
+                    const wrt_f4 rd = 1.0f / det;
+                    const wrt_f4 tv = T * rd, uu = U * rd, vv = V * rd;
+                    for (int r = 0; r < 4; ++r) {
+                        if (!in[r] || miss[r]) continue;
+                        const float t = tv[r];
+                        if (t >= 0.0f && (t < best[r] || (t == best[r] && bj[r] >= 0
+                                                          && wp::index(tri_face, j) < wp::index(tri_face, bj[r])))) {
+                            best[r] = t; bu[r] = uu[r]; bv[r] = vv[r]; bj[r] = j;
+                        }
+                    }
+                    continue;
+                }
                 for (int r = 0; r < 4; ++r) {
                     if (!in[r]) continue;
                     float t, u, v;
