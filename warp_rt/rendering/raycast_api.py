@@ -1,8 +1,9 @@
 """Cast arbitrary rays against a triangle mesh through warp_rt's traversal (for benchmarks).
 
-The rays go through the same two-level traversal the renderer uses
-(top-level ``wp.Bvh`` over objects, then ``wp.mesh_query_ray``), launched over
-ranges of rays by the renderer's launcher (``warp_rt.rendering.parallel.launch_ranges``).
+The rays go through the renderer's scene query (accel.device.query: a single mesh's wide BVH on the CPU,
+else the top-level ``wp.Bvh`` over objects and ``wp.mesh_query_ray``), launched over ranges of rays by the
+renderer's launcher (``warp_rt.rendering.parallel.launch_ranges``); on a single mesh with a wide BVH four
+consecutive coherent rays go through it as one packet (PACKETS, accel.device.wide_packet).
 """
 
 from __future__ import annotations

@@ -1,11 +1,13 @@
 """Lever 2 of issue 31, packets: four rays traversed together through the 4-wide BVH (accel.wide_bvh), CPU only.
 
-``packet_traverse`` takes four rays (a 2x2 block of camera pixels, say) and returns each one's closest hit,
-bit for bit the single-ray traversal's (device.wide_bvh.wide_closest_hit; tests/stability/test_wide_bvh.py
-checks it on the hard cases).  On bench_raycast's 1M-triangle sphere and 1024^2 camera it traces 1.12x
-faster than the single-ray native traversal (tools/bench_wide_traversal.py, docs/performance-levers.md);
-the camera kernels do not use it yet (they trace one pixel per thread).  The snippet uses clang's vector
-types: compiling it for CUDA stops with an #error.
+``packet_traverse`` takes four rays (a 2x2 block or a row of four camera pixels) and returns each one's
+closest hit: t bit for bit the single-ray traversal's (device.wide_bvh.wide_closest_hit), the same triangle
+but in ties at shared edges and vertices (tests/stability/test_wide_bvh.py, assert_traversals_agree).  When
+the four share their axes their triangle tests run on four lanes.  On bench_raycast's 1M-triangle sphere
+(camera 768^2, one core) rows of four trace at 231 ns per ray against the single-ray traversal's 325
+(tools/bench_wide_traversal.py, docs/performance-levers.md).  The ray-cast API uses it for coherent rays
+(accel.device.cast.cast_packet_kernel); the renderer's camera kernels trace one pixel per thread and do
+not.  The snippet uses clang's vector types: compiling it for CUDA stops with an #error.
 """
 
 from __future__ import annotations
