@@ -209,6 +209,51 @@ _TRI_WOOP_NATIVE = r"""
     };
 """
 
+#: tri_woop on four lanes (CPU; clang vector types): four (triangle, ray) pairs sharing the ray's axes x, y, z,
+#: the vertices already less the origins; the same operations as _TRI_WOOP_NATIVE, so lane by lane the same t, u,
+#: v.  Returns the lanes that miss (-1) and the others' t, u, v.  Used for a leaf's triangles against one ray
+#: (make_native_query) and for one triangle against a packet's four rays (device.wide_packet).
+_TRI4_NATIVE = r"""
+    typedef float wrt_v4 __attribute__((ext_vector_type(4)));
+    typedef double wrt_d4 __attribute__((ext_vector_type(4)));
+    typedef int wrt_m4 __attribute__((ext_vector_type(4)));
+    auto wrt_tri4 = [](const wrt_v4* aa, const wrt_v4* bb, const wrt_v4* cc, const int x, const int y, const int z,
+                       const wrt_v4 SX, const wrt_v4 SY, const wrt_v4 SZ, wrt_v4& tv, wrt_v4& uu,
+                       wrt_v4& vv) -> wrt_m4 {
+        const wrt_v4 Ax = aa[x] - SX * aa[z], Ay = aa[y] - SY * aa[z];
+        const wrt_v4 Bx = bb[x] - SX * bb[z], By = bb[y] - SY * bb[z];
+        const wrt_v4 Cx = cc[x] - SX * cc[z], Cy = cc[y] - SY * cc[z];
+#define WRT_D(v) __builtin_convertvector(v, wrt_d4)
+#define WRT_F(v) __builtin_convertvector(v, wrt_v4)
+        wrt_v4 cd = Cy * Bx;
+        wrt_v4 U = WRT_F(WRT_D(Cx) * WRT_D(By) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(Cy) * WRT_D(Bx));
+        cd = Ay * Cx;
+        wrt_v4 V = WRT_F(WRT_D(Ax) * WRT_D(Cy) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(Ay) * WRT_D(Cx));
+        cd = By * Ax;
+        wrt_v4 W = WRT_F(WRT_D(Bx) * WRT_D(Ay) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(By) * WRT_D(Ax));
+        const wrt_m4 zero = (U == 0.0f) || (V == 0.0f) || (W == 0.0f);
+        if (zero[0] | zero[1] | zero[2] | zero[3]) {
+            U = zero ? WRT_F(WRT_D(Cx) * WRT_D(By) - WRT_D(Cy) * WRT_D(Bx)) : U;
+            V = zero ? WRT_F(WRT_D(Ax) * WRT_D(Cy) - WRT_D(Ay) * WRT_D(Cx)) : V;
+            W = zero ? WRT_F(WRT_D(Bx) * WRT_D(Ay) - WRT_D(By) * WRT_D(Ax)) : W;
+        }
+#undef WRT_D
+#undef WRT_F
+        const wrt_v4 det = U + V + W;
+        const wrt_v4 Az = SZ * aa[z], Bz = SZ * bb[z], Cz = SZ * cc[z];
+        const wrt_v4 ua = U * Az, vb = V * Bz, wc = W * Cz;
+        const wrt_v4 uv = ua + vb;
+        const wrt_v4 T = uv + wc;
+        const wrt_m4 miss = (((U < 0.0f) || (V < 0.0f) || (W < 0.0f)) && ((U > 0.0f) || (V > 0.0f) || (W > 0.0f)))
+                            || (det == 0.0f) || ((det < 0.0f) && (T > 0.0f)) || ((det > 0.0f) && (T < 0.0f));
+        const wrt_v4 rd = 1.0f / det;
+        tv = T * rd;
+        uu = U * rd;
+        vv = V * rd;
+        return miss;
+    };
+"""
+
 #: The whole wide-BVH traversal as native code: the Warp-language query below (slab4 for the boxes, tri_woop
 #: for the triangles) written out in C++, operation for operation and in the same order (no contraction into
 #: FMAs: ``#pragma clang fp contract(off)``), so t, u, v and the triangle are the Warp-language query's bit for
@@ -237,6 +282,9 @@ _TRAVERSE_NATIVE = r"""
     if (d[kz] < 0.0f) { const int tmp = kx; kx = ky; ky = tmp; }
     const float shx = d[kx] / d[kz], shy = d[ky] / d[kz], shz = 1.0f / d[kz];
 WRT_TRI_WOOP
+#if !defined(__CUDA_ARCH__)
+WRT_TRI4
+#endif
     float best = t_max, bu = 0.0f, bv = 0.0f;
     int bj = -1;
     int refs[WRT_WIDE_STACK];
@@ -294,6 +342,7 @@ WRT_TRI_WOOP
         } else if (ref < -1) {
             const int code = -2 - ref;
             const int start = code >> 3, end = start + (code & 7);
+#if defined(__CUDA_ARCH__)
             for (int j = start; j < end; ++j) {
                 float t, u, v;
                 if (!wrt_tri(wp::address(tri_points, 3 * j), ox, oy, oz, kx, ky, kz, shx, shy, shz, t, u, v)) continue;
@@ -305,6 +354,34 @@ WRT_TRI_WOOP
                     if (any_hit) return wp::vec4(best, bu, bv, (float)bj);
                 }
             }
+#else
+            // four of the leaf's triangles at a time on four lanes, then taken in order as the scalar loop does
+            const wrt_v4 SX = shx, SY = shy, SZ = shz;
+            for (int j0 = start; j0 < end; j0 += 4) {
+                const int cnt = end - j0 < 4 ? end - j0 : 4;
+                wrt_v4 aa[3], bb[3], cc[3];
+                for (int l = 0; l < 4; ++l) {
+                    const wp::vec3* tp = wp::address(tri_points, 3 * (j0 + (l < cnt ? l : 0)));
+                    aa[0][l] = tp[0][0] - ox; aa[1][l] = tp[0][1] - oy; aa[2][l] = tp[0][2] - oz;
+                    bb[0][l] = tp[1][0] - ox; bb[1][l] = tp[1][1] - oy; bb[2][l] = tp[1][2] - oz;
+                    cc[0][l] = tp[2][0] - ox; cc[1][l] = tp[2][1] - oy; cc[2][l] = tp[2][2] - oz;
+                }
+                wrt_v4 tv, uu, vv;
+                const wrt_m4 miss = wrt_tri4(aa, bb, cc, kx, ky, kz, SX, SY, SZ, tv, uu, vv);
+                for (int l = 0; l < cnt; ++l) {
+                    if (miss[l]) continue;
+                    const int j = j0 + l;
+                    const float t = tv[l];
+                    if (t >= 0.0f && (t < best || (t == best && bj >= 0 && wp::index(tri_face, j) < wp::index(tri_face, bj)))) {
+                        best = t;
+                        bu = uu[l];
+                        bv = vv[l];
+                        bj = j;
+                        if (any_hit) return wp::vec4(best, bu, bv, (float)bj);
+                    }
+                }
+            }
+#endif
         }
     }
 #undef WRT_FMIN
@@ -312,7 +389,7 @@ WRT_TRI_WOOP
 #undef WRT_SWAP
     return wp::vec4(best, bu, bv, (float)bj);
 }
-""".replace("WRT_WIDE_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE)
+""".replace("WRT_WIDE_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE).replace("WRT_TRI4", _TRI4_NATIVE)
 
 
 @wp.func_native(_TRAVERSE_NATIVE)
