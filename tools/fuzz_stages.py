@@ -906,15 +906,16 @@ def check_flat_traversal(scene) -> list[str]:
     # ray-cast API traces four at a time as packets (raycast_api.PACKETS)
     eye = lo + (hi - lo) * rng.uniform(-0.5, 1.5, 3)
     ax = (lo + hi) / 2 - eye
-    ax /= max(np.linalg.norm(ax), 1e-30)
-    ux = np.cross(ax, [0.0, 0.0, 1.0] if abs(ax[2]) < 0.9 else [1.0, 0.0, 0.0])
-    ux /= np.linalg.norm(ux)
-    uy = np.cross(ax, ux)
-    g = np.tan(np.radians(np.linspace(-10.0, 10.0, 32)))
-    gx, gy = np.meshgrid(g, g)
-    fan = ax + gx.reshape(-1, 1) * ux + gy.reshape(-1, 1) * uy
-    o = np.concatenate([o, np.tile(eye, (len(fan), 1))])
-    d = np.concatenate([d, fan / np.linalg.norm(fan, axis=1, keepdims=True)])
+    if np.linalg.norm(ax) > 0:  # (a box of one point has no fan)
+        ax /= np.linalg.norm(ax)
+        ux = np.cross(ax, [0.0, 0.0, 1.0] if abs(ax[2]) < 0.9 else [1.0, 0.0, 0.0])
+        ux /= np.linalg.norm(ux)
+        uy = np.cross(ax, ux)
+        g = np.tan(np.radians(np.linspace(-10.0, 10.0, 32)))
+        gx, gy = np.meshgrid(g, g)
+        fan = ax + gx.reshape(-1, 1) * ux + gy.reshape(-1, 1) * uy
+        o = np.concatenate([o, np.tile(eye, (len(fan), 1))])
+        d = np.concatenate([d, fan / np.linalg.norm(fan, axis=1, keepdims=True)])
     o32, d32 = o.astype(np.float32), d.astype(np.float32)
     if not (np.isfinite(o32).all() and np.isfinite(d32).all()):
         return []  # a box beyond float32: no rays to compare
@@ -957,15 +958,16 @@ def check_wide_traversal(scene) -> list[str]:
     # ray-cast API traces four at a time as packets (raycast_api.PACKETS)
     eye = lo + (hi - lo) * rng.uniform(-0.5, 1.5, 3)
     ax = (lo + hi) / 2 - eye
-    ax /= max(np.linalg.norm(ax), 1e-30)
-    ux = np.cross(ax, [0.0, 0.0, 1.0] if abs(ax[2]) < 0.9 else [1.0, 0.0, 0.0])
-    ux /= np.linalg.norm(ux)
-    uy = np.cross(ax, ux)
-    g = np.tan(np.radians(np.linspace(-10.0, 10.0, 32)))
-    gx, gy = np.meshgrid(g, g)
-    fan = ax + gx.reshape(-1, 1) * ux + gy.reshape(-1, 1) * uy
-    o = np.concatenate([o, np.tile(eye, (len(fan), 1))])
-    d = np.concatenate([d, fan / np.linalg.norm(fan, axis=1, keepdims=True)])
+    if np.linalg.norm(ax) > 0:  # (a box of one point has no fan)
+        ax /= np.linalg.norm(ax)
+        ux = np.cross(ax, [0.0, 0.0, 1.0] if abs(ax[2]) < 0.9 else [1.0, 0.0, 0.0])
+        ux /= np.linalg.norm(ux)
+        uy = np.cross(ax, ux)
+        g = np.tan(np.radians(np.linspace(-10.0, 10.0, 32)))
+        gx, gy = np.meshgrid(g, g)
+        fan = ax + gx.reshape(-1, 1) * ux + gy.reshape(-1, 1) * uy
+        o = np.concatenate([o, np.tile(eye, (len(fan), 1))])
+        d = np.concatenate([d, fan / np.linalg.norm(fan, axis=1, keepdims=True)])
     o32, d32 = o.astype(np.float32), d.astype(np.float32)
     if not (np.isfinite(o32).all() and np.isfinite(d32).all()):
         return []
