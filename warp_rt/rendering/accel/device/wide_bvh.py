@@ -13,6 +13,13 @@ emulated in float64 (``_edge``): t is Warp's to the bit.  Where several triangle
 (a ray through a shared edge or vertex, coincident surfaces) the lowest triangle index wins, whatever
 order the tree visits them in; Warp's binary traversal keeps the first it tests, so there the two may
 name different triangles of the tie (tests/stability/test_wide_bvh.py compares hit for hit).
+
+The queries the scene query uses (``wide_closest_hit``, ``wide_any_hit``) are that traversal written out in
+native code (``make_native_query``: a ``wp.func_native`` C++ snippet on clang's 4-lane vector types, a leaf's
+triangles four at a time), the same operations in the same order, so the same hits bit for bit; Warp's code
+for the Python version keeps its vector temporaries in memory and tests lanes one by one (~1.4x slower,
+tools/bench_wide_traversal.py, docs/performance-levers.md).  ``make_wide_query`` stays as the reference the
+tests compare against.
 """
 
 from __future__ import annotations

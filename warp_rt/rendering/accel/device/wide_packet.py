@@ -16,7 +16,7 @@ import warp as wp
 
 from ..wide_bvh import STACK_SIZE
 from ...device.types import WideMesh
-from .wide_bvh import _TRI_WOOP_NATIVE
+from .wide_bvh import _TRI4_NATIVE, _TRI_WOOP_NATIVE
 
 #: Lever 2, packets: four rays (a 2x2 pixel block) traversed together in native code.  A node's six box vectors
 #: are loaded once for the packet and tested against each ray whose entry distance into it is within that ray's
@@ -35,6 +35,7 @@ _PACKET_NATIVE = r"""
 #define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
     typedef float wrt_f4 __attribute__((ext_vector_type(4)));
 WRT_TRI_WOOP
+WRT_TRI4
     const wp::vec3 O[4] = {o0, o1, o2, o3};
     const wp::vec3 D[4] = {d0, d1, d2, d3};
     float ox[4], oy[4], oz[4], ix[4], iy[4], iz[4], shx[4], shy[4], shz[4], best[4], bu[4], bv[4];
@@ -117,40 +118,12 @@ WRT_TRI_WOOP
             const int start = code >> 3, end = start + (code & 7);
             for (int j = start; j < end; ++j) {
                 const wp::vec3* tp = wp::address(tri_points, 3 * j);
-                if (same_axes) {  // wrt_tri on four lanes: the same operations, lane by lane the same results
-                    typedef double wrt_d4 __attribute__((ext_vector_type(4)));
-                    const int x = kx[0], y = ky[0], z = kz[0];
+                if (same_axes) {  // wrt_tri4: the same operations, lane by lane the same results
                     const wrt_f4 aa[3] = {tp[0][0] - OX, tp[0][1] - OY, tp[0][2] - OZ};
                     const wrt_f4 bb[3] = {tp[1][0] - OX, tp[1][1] - OY, tp[1][2] - OZ};
                     const wrt_f4 cc[3] = {tp[2][0] - OX, tp[2][1] - OY, tp[2][2] - OZ};
-                    const wrt_f4 Ax = aa[x] - SX * aa[z], Ay = aa[y] - SY * aa[z];
-                    const wrt_f4 Bx = bb[x] - SX * bb[z], By = bb[y] - SY * bb[z];
-                    const wrt_f4 Cx = cc[x] - SX * cc[z], Cy = cc[y] - SY * cc[z];
-#define WRT_D(v) __builtin_convertvector(v, wrt_d4)
-#define WRT_F(v) __builtin_convertvector(v, wrt_f4)
-                    wrt_f4 cd = Cy * Bx;
-                    wrt_f4 U = WRT_F(WRT_D(Cx) * WRT_D(By) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(Cy) * WRT_D(Bx));
-                    cd = Ay * Cx;
-                    wrt_f4 V = WRT_F(WRT_D(Ax) * WRT_D(Cy) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(Ay) * WRT_D(Cx));
-                    cd = By * Ax;
-                    wrt_f4 W = WRT_F(WRT_D(Bx) * WRT_D(Ay) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(By) * WRT_D(Ax));
-                    const auto zero = (U == 0.0f) || (V == 0.0f) || (W == 0.0f);
-                    if (zero[0] | zero[1] | zero[2] | zero[3]) {
-                        U = zero ? WRT_F(WRT_D(Cx) * WRT_D(By) - WRT_D(Cy) * WRT_D(Bx)) : U;
-                        V = zero ? WRT_F(WRT_D(Ax) * WRT_D(Cy) - WRT_D(Ay) * WRT_D(Cx)) : V;
-                        W = zero ? WRT_F(WRT_D(Bx) * WRT_D(Ay) - WRT_D(By) * WRT_D(Ax)) : W;
-                    }
-#undef WRT_D
-#undef WRT_F
-                    const wrt_f4 det = U + V + W;
-                    const wrt_f4 Az = SZ * aa[z], Bz = SZ * bb[z], Cz = SZ * cc[z];
-                    const wrt_f4 ua = U * Az, vb = V * Bz, wc = W * Cz;
-                    const wrt_f4 uv = ua + vb;
-                    const wrt_f4 T = uv + wc;
-                    const auto miss = (((U < 0.0f) || (V < 0.0f) || (W < 0.0f)) && ((U > 0.0f) || (V > 0.0f) || (W > 0.0f)))
-                                      || (det == 0.0f) || ((det < 0.0f) && (T > 0.0f)) || ((det > 0.0f) && (T < 0.0f));
-                    const wrt_f4 rd = 1.0f / det;
-                    const wrt_f4 tv = T * rd, uu = U * rd, vv = V * rd;
+                    wrt_f4 tv, uu, vv;
+                    const wrt_m4 miss = wrt_tri4(aa, bb, cc, kx[0], ky[0], kz[0], SX, SY, SZ, tv, uu, vv);
                     for (int r = 0; r < 4; ++r) {
                         if (!in[r] || miss[r]) continue;
                         const float t = tv[r];
@@ -178,7 +151,7 @@ WRT_TRI_WOOP
     return wp::mat44(best[0], bu[0], bv[0], (float)bj[0], best[1], bu[1], bv[1], (float)bj[1],
                      best[2], bu[2], bv[2], (float)bj[2], best[3], bu[3], bv[3], (float)bj[3]);
 }
-""".replace("WRT_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE)
+""".replace("WRT_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE).replace("WRT_TRI4", _TRI4_NATIVE)
 
 
 @wp.func_native(_PACKET_NATIVE)
