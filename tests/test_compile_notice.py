@@ -65,3 +65,59 @@ def test_cli_handler_prints_on_stderr(capsys):
     compile_notice.log.info("compiling kernels for x")
     err = capsys.readouterr().err
     assert err.count("warp-rt: compiling kernels for x") == 1
+
+
+def _record_loads(kernels, calls):
+    """Wrap each kernel's module.load to record (thread id, start, end) in ``calls``."""
+    import threading
+    import time
+
+    for kernel in kernels:
+        module, load = kernel.module, kernel.module.load
+
+        def timed(*args, _load=load, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return _load(*args, **kwargs)
+            finally:
+                calls.append((threading.get_ident(), t0, time.perf_counter()))
+
+        module.load = timed
+
+
+def test_cold_modules_compile_side_by_side_and_serially_with_one_worker(monkeypatch):
+    import threading
+
+    init_warp()
+    monkeypatch.setenv("WARP_RT_COMPILE_WORKERS", "2")
+    assert compile_notice.compile_workers() == 2
+    kernels, calls = [_fresh_kernel(), _fresh_kernel()], []
+    _record_loads(kernels, calls)
+    before = len(compile_notice.LOAD_TIMES)
+    assert compile_notice.load_kernels(kernels, "cpu", "two modules") > 0.0
+    assert len(calls) == 2 and calls[0][0] != calls[1][0]  # two threads ...
+    (_, s0, e0), (_, s1, e1) = calls
+    assert s0 < e1 and s1 < e0  # ... loading at the same time
+    assert [c for _, _, c in compile_notice.LOAD_TIMES[before:]] == [True, True]
+    for kernel in kernels:  # both usable
+        a = wp.zeros(3, dtype=float, device="cpu")
+        wp.launch(kernel, dim=3, inputs=[a], device="cpu")
+        assert (a.numpy() > 0.4).all()
+    monkeypatch.setenv("WARP_RT_COMPILE_WORKERS", "1")
+    kernels, calls = [_fresh_kernel(), _fresh_kernel()], []
+    _record_loads(kernels, calls)
+    compile_notice.load_kernels(kernels, "cpu", "two modules")
+    assert [c[0] for c in calls] == [threading.get_ident()] * 2  # in the caller's thread, one after the other
+    assert calls[0][2] <= calls[1][1]
+
+
+def test_compile_workers_rejects_a_bad_value(monkeypatch):
+    import pytest
+
+    from warp_rt.core.errors import SettingsError
+
+    monkeypatch.setenv("WARP_RT_COMPILE_WORKERS", "two")
+    with pytest.raises(SettingsError, match="WARP_RT_COMPILE_WORKERS='two'"):
+        compile_notice.compile_workers()
+    monkeypatch.delenv("WARP_RT_COMPILE_WORKERS")
+    assert 1 <= compile_notice.compile_workers() <= 4

@@ -17,8 +17,9 @@ from ..core.errors import WarpRtError
 
 #: Integrators warmed unless --integrator is given: the default one and the README's.
 DEFAULT_INTEGRATORS = ("raycast", "path")
-#: The stage warmed when none is named (the README's render command uses it).
-BUNDLED_STAGE = Path(__file__).resolve().parent.parent / "stages" / "cornell_box.usda"
+#: The stage warmed when none is named (the README's render command uses it): the checkout's stages/
+#: (warp_rt/cli/warmup.py -> the repository root; an editable install, as the README's, has it).
+BUNDLED_STAGE = Path(__file__).resolve().parents[2] / "stages" / "cornell_box.usda"
 
 
 def add_parser(sub) -> None:
@@ -35,20 +36,40 @@ def add_parser(sub) -> None:
     w.add_argument("--device", default=default_device(), help="Warp device: cpu or cuda (default $WARP_RT_DEVICE, else cpu)")
 
 
-def warmup(stages: list[str], integrators: tuple[str, ...], aovs: tuple[str, ...], device: str) -> list[tuple[str, str, float]]:
-    """Compile (or load) the kernels of each (stage, integrator); returns (stage, integrator, seconds) rows."""
+def warmup(stages: list[str], integrators: tuple[str, ...], aovs: tuple[str, ...],
+           device: str) -> tuple[float, list[tuple[str, str, float]]]:
+    """Compile (or load) the kernels of each (stage, integrator).
+
+    Returns the seconds the camera kernels took to compile or load, and (stage, integrator, seconds)
+    rows: the seconds of each small render after that.
+
+    The camera kernels of all the pairs are compiled first, side by side (``compile_notice.load_kernels``:
+    one thread per CPU); a 4x4, 1-spp render of each pair then loads whatever else its render uses.  The
+    kernels are those of ``warp-rt render STAGE --integrator I`` with the render's defaults (the settings
+    below differ only in size and samples, which no kernel depends on).
+    """
     from .. import load_stage, render
     from ..core.settings import RenderSettings
+    from ..rendering.compile_notice import load_kernels
+    from ..rendering.integrators.shell import camera_kernel
+    from ..rendering.plan import plan_render
 
-    rows = []
+    jobs = []
     for path in stages:
         scene = load_stage(path)
         for integrator in integrators:
-            settings = RenderSettings(width=4, height=4, spp=1, integrator=integrator, aovs=aovs, device=device)
-            start = time.perf_counter()
-            render(scene, settings)
-            rows.append((path, integrator, time.perf_counter() - start))
-    return rows
+            jobs.append((path, integrator, scene,
+                         RenderSettings(width=4, height=4, spp=1, integrator=integrator, aovs=aovs, device=device)))
+    start = time.perf_counter()
+    load_kernels([camera_kernel(plan_render(scene, s).features) for _, _, scene, s in jobs], device,
+                 f"{len(jobs)} camera kernel{'s' if len(jobs) > 1 else ''}")
+    kernels_s = time.perf_counter() - start
+    rows = []
+    for path, integrator, scene, settings in jobs:
+        start = time.perf_counter()
+        render(scene, settings)
+        rows.append((path, integrator, time.perf_counter() - start))
+    return kernels_s, rows
 
 
 def cmd_warmup(args) -> int:
@@ -61,6 +82,8 @@ def cmd_warmup(args) -> int:
             raise WarpRtError("warmup: no STAGE given and the bundled stages/cornell_box.usda is not here")
         stages = [str(BUNDLED_STAGE)]
     integrators = tuple(args.integrator or DEFAULT_INTEGRATORS)
-    for path, integrator, seconds in warmup(stages, integrators, parse_aov_list(args.aov), args.device):
+    kernels_s, rows = warmup(stages, integrators, parse_aov_list(args.aov), args.device)
+    print(f"camera kernels ready in {kernels_s:.2f} s")
+    for path, integrator, seconds in rows:
         print(f"warmed {path} --integrator {integrator}: {seconds:.2f} s", file=sys.stdout)
     return 0

@@ -68,10 +68,27 @@ def kernels_ready(kernels: Iterable, device: str) -> bool:
     return True
 
 
+def compile_workers() -> int:
+    """Modules ``load_kernels`` compiles at once: ``$WARP_RT_COMPILE_WORKERS``, else the CPUs this process
+    may use (at most 4, Warp's own ``force_load`` default); 1 compiles one after the other."""
+    value = os.environ.get("WARP_RT_COMPILE_WORKERS", "").strip()
+    if value:
+        try:
+            return max(1, int(value))
+        except ValueError:
+            from ..core.errors import SettingsError
+
+            raise SettingsError(f"WARP_RT_COMPILE_WORKERS={value!r}: expected a whole number of threads") from None
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cpus, 4))
+
+
 def load_kernels(kernels: Iterable, device: str, what: str = "this scene") -> float:
     """Load the modules of ``kernels`` on ``device``, announcing and timing any compilation.
 
-    Returns the seconds spent compiling (0.0 when every module was loaded or cached).
+    Modules that must compile are compiled side by side, ``compile_workers()`` at a time (Warp's native
+    compile releases the GIL; code generation stays serial under Warp's own lock).  Returns the
+    seconds spent compiling (0.0 when every module was loaded or cached).
     """
     import warp as wp
 
@@ -91,10 +108,23 @@ def load_kernels(kernels: Iterable, device: str, what: str = "this scene") -> fl
         log.info("compiling kernels for %s on %s (first run only, cached afterwards: %d module%s)...",
                  what, dev, len(cold), "s" if len(cold) > 1 else "")
     start = time.perf_counter()
-    for module, bd, compiling in todo:
+
+    def load(job) -> None:
+        module, bd, compiling = job
         t0 = time.perf_counter()
         module.load(dev, bd)
         LOAD_TIMES.append((module.name, time.perf_counter() - t0, compiling))
+
+    workers = min(len(cold), compile_workers())
+    if workers > 1:  # Warp's native compile releases the GIL: independent modules compile side by side
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="warp_rt-compile") as pool:
+            for future in [pool.submit(load, job) for job in todo]:
+                future.result()
+    else:
+        for job in todo:
+            load(job)
     spent = time.perf_counter() - start
     if cold:
         log.info("compiled kernels in %.1f s", spent)

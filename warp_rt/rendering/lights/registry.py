@@ -42,6 +42,7 @@ import warp as wp
 
 from ..motion.device import light_at
 from ..device.types import LightData, SceneData
+from ..stable_hash import resolve_deferred_statics
 from ...core.scene import Light, LightKind
 from . import cylinder, disk, distant, line, point, rect, sphere
 from .common import LightHit, LightSample, light_miss, null_sample
@@ -265,6 +266,8 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
     def is_delta(scene: wp.ref[SceneData], k: int) -> bool:
         return delta_row(scene.light.lights[k])
 
+    # the chains' loop statics evaluated now: the same hash in every process (rendering.stable_hash)
+    resolve_deferred_statics(sample_row, pdf_row, intersect_row, irradiance_row, delta_row, texture_at)
     return LightDispatch(sample_row, pdf_row, intersect_row, irradiance_row, delta_row,
                          sample_li, pdf_li, le, irradiance, is_delta)
 
