@@ -17,12 +17,14 @@ wrapping the functions that do them (nothing in warp_rt is changed):
 * ``cpu``: the process's CPU seconds (user + system, all threads): on a busy machine the steadier figure.
 
 A tree is a git revision (checked out into a temporary ``git worktree``) or ``.`` (this checkout as
-it is, uncommitted changes included).  Medians over ``--repeats``; the ratio column is each tree
+it is, uncommitted changes included), optionally followed by ``@NAME=VALUE,...``: environment
+variables of its runs (``.@WARP_RT_COMPILE_WORKERS=1``: this checkout compiling one module at a time).  Medians over ``--repeats``; the ratio column is each tree
 against the first.
 
     python tools/bench_first_image.py main .              # before / after, 3 repeats
     python tools/bench_first_image.py . --repeats 5 --warm 2
     python tools/bench_first_image.py . --warmup          # `warp-rt warmup` first, then the "cold" run
+    python tools/bench_first_image.py main . .@WARP_RT_COMPILE_WORKERS=1
 """
 
 from __future__ import annotations
@@ -106,9 +108,9 @@ def readme_argv(out: Path) -> list[str]:
             str(out / "cornell.png"), "--width", "256", "--height", "256", "--integrator", "path", "--spp", "64"]
 
 
-def run_child(tree: Path, cache: Path, argv: list[str]) -> dict:
-    """One process of ``tree`` with kernel cache ``cache``: its phase times and wall seconds."""
-    env = harness.child_env(tree, WARP_CACHE_PATH=str(cache))
+def run_child(tree: Path, cache: Path, argv: list[str], extra: dict[str, str]) -> dict:
+    """One process of ``tree`` with kernel cache ``cache`` (and ``extra`` environment): phase times, wall seconds."""
+    env = harness.child_env(tree, WARP_CACHE_PATH=str(cache), **extra)
     wall, proc = harness.timed_run([sys.executable, "-c", CHILD, *argv], capture_output=True, text=True, env=env,
                                    cwd=tree)
     line = next((x for x in proc.stdout.splitlines() if x.startswith("BENCH")), None)
@@ -123,9 +125,9 @@ def run_child(tree: Path, cache: Path, argv: list[str]) -> dict:
     return out
 
 
-def run_warmup(tree: Path, cache: Path) -> float:
+def run_warmup(tree: Path, cache: Path, extra: dict[str, str]) -> float:
     """``warp-rt warmup`` of ``tree`` into ``cache``: wall seconds."""
-    env = harness.child_env(tree, WARP_CACHE_PATH=str(cache))
+    env = harness.child_env(tree, WARP_CACHE_PATH=str(cache), **extra)
     wall, proc = harness.timed_run([sys.executable, "-m", "warp_rt.cli", "warmup"], capture_output=True, text=True,
                                    env=env, cwd=tree)
     if proc.returncode != 0:
@@ -145,16 +147,22 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     tmp = harness.scratch("bench_first_image")
     trees: dict[str, Path] = {}
-    added = []
+    envs: dict[str, dict[str, str]] = {}
+    added: dict[str, Path] = {}
     try:
-        for k, rev in enumerate(args.trees):
+        for k, spec in enumerate(args.trees):
+            rev, _, env_text = spec.partition("@")
+            name = f"{k}:{spec}"
+            envs[name] = dict(item.split("=", 1) for item in env_text.split(",") if item)
             if rev == ".":
-                trees[f"{k}:."] = ROOT
-                continue
-            tree = tmp / f"tree{k}"
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(tree), rev], check=True)
-            added.append(tree)
-            trees[f"{k}:{rev}"] = tree
+                trees[name] = ROOT
+            elif rev in added:
+                trees[name] = added[rev]
+            else:
+                tree = tmp / f"tree{k}"
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(tree), rev],
+                               check=True)
+                added[rev] = trees[name] = tree
         print(harness.load_line())
         print("command: warp-rt " + " ".join(readme_argv(Path("."))[:1] + ["stages/cornell_box.usda"]
                                              + readme_argv(Path("."))[2:]))
@@ -166,11 +174,11 @@ def main(argv: list[str] | None = None) -> int:
                 cache, out = tmp / f"cache_{name.split(':')[0]}_{rep}", tmp / f"out_{name.split(':')[0]}_{rep}"
                 out.mkdir()
                 if args.warmup:
-                    warmups[name].append(run_warmup(tree, cache))
-                c = run_child(tree, cache, readme_argv(out))
+                    warmups[name].append(run_warmup(tree, cache, envs[name]))
+                c = run_child(tree, cache, readme_argv(out), envs[name])
                 cold[name].append(c)
                 for _ in range(args.warm):
-                    warm[name].append(run_child(tree, cache, readme_argv(out)))
+                    warm[name].append(run_child(tree, cache, readme_argv(out), envs[name]))
                 w = warm[name][-1] if args.warm else {"wall_s": float("nan"), "compiled": []}
                 print(f"  repeat {rep + 1} {name}: cold {c['wall_s']:.2f} s (compiled {len(c['compiled'])} "
                       f"module(s), {c['compile_s']:.2f} s), warm {w['wall_s']:.2f} s "
@@ -205,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         data = {n: {"cold": cold[n], "warm": warm[n], "warmup_s": warmups[n]} for n in trees}
         return harness.finish(args, data)
     finally:
-        for tree in added:
+        for tree in added.values():
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False)
         shutil.rmtree(tmp, ignore_errors=True)
 

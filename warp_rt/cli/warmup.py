@@ -51,7 +51,7 @@ def warmup(stages: list[str], integrators: tuple[str, ...], aovs: tuple[str, ...
     from .. import load_stage, render
     from ..core.settings import RenderSettings
     from ..rendering.compile_notice import load_kernels
-    from ..rendering.integrators.shell import camera_kernel
+    from ..rendering.integrators.shell import camera_kernel, camera_kernels
     from ..rendering.plan import plan_render
 
     jobs = []
@@ -61,8 +61,8 @@ def warmup(stages: list[str], integrators: tuple[str, ...], aovs: tuple[str, ...
             jobs.append((path, integrator, scene,
                          RenderSettings(width=4, height=4, spp=1, integrator=integrator, aovs=aovs, device=device)))
     start = time.perf_counter()
-    load_kernels([camera_kernel(plan_render(scene, s).features) for _, _, scene, s in jobs], device,
-                 f"{len(jobs)} camera kernel{'s' if len(jobs) > 1 else ''}")
+    kernels = [k for _, _, scene, s in jobs for k in camera_kernels(camera_kernel(plan_render(scene, s).features))]
+    load_kernels(kernels, device, f"{len(jobs)} camera kernel{'s' if len(jobs) > 1 else ''}")
     kernels_s = time.perf_counter() - start
     rows = []
     for path, integrator, scene, settings in jobs:

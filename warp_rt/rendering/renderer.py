@@ -98,7 +98,7 @@ def execute(plan: RenderPlan) -> Film:
     else:
         rec = inert_record(settings.device)
     from .integrators import integrator_spec
-    from .integrators.shell import camera_kernel
+    from .integrators.shell import camera_kernel, camera_kernels
 
     kernel = camera_kernel(features)
     params = integrator_spec(settings.integrator).make_params(settings)
@@ -106,7 +106,7 @@ def execute(plan: RenderPlan) -> Film:
     from .compile_notice import load_kernels
     from .interrupt import Interrupted
 
-    load_kernels([kernel], settings.device, f"this scene ({settings.integrator.value})")
+    load_kernels(camera_kernels(kernel), settings.device, f"this scene ({settings.integrator.value})")
     try:
         beauty, aovs, stats = _render_progressive(kernel, params, dev, cam, film, rec, settings, width, height)
     except Interrupted as exc:

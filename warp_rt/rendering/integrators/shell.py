@@ -29,6 +29,7 @@ and ``DIM_TIME``; integrators start at ``CAMERA_DIMS``.
 
 import threading
 from collections import OrderedDict
+from dataclasses import replace
 
 import warp as wp
 
@@ -40,7 +41,7 @@ from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
 from ..device.types import CameraData, SceneData
-from ..features import Features, general_kernel_features, general_kernels
+from ..features import AOV_FLAGS, Features, general_kernel_features, general_kernels
 from . import integrator_spec
 from .aovs import make_aov_writer
 from .guides import make_guides
@@ -160,13 +161,22 @@ def _release(kernel: wp.Kernel) -> None:
     except ImportError:  # another Warp layout: the kernel then lives as long as Warp keeps it
         return
     modules = getattr(wp_context, "user_modules", None)
-    name = getattr(getattr(kernel, "module", None), "name", None)
-    if isinstance(modules, dict) and name is not None and modules.get(name) is kernel.module:
-        del modules[name]
+    for k in camera_kernels(kernel):
+        name = getattr(getattr(k, "module", None), "name", None)
+        if isinstance(modules, dict) and name is not None and modules.get(name) is k.module:
+            del modules[name]
 
 
 def _build_camera_kernel(features: Features) -> wp.Kernel:
-    """Build (not compile: Warp compiles at the first launch) the camera kernel for ``features``."""
+    """Build (not compile: Warp compiles at the first launch) the camera kernel for ``features``.
+
+    With a split AOV pass (``aov_pass_split``) the camera kernel is built without AOVs, so its code and
+    its cache key are the same for every AOV selection: asking for other AOVs compiles the AOV pass only.
+    """
+    aov_pass = None
+    if aov_pass_split(features):
+        aov_pass = _build_aov_kernel(features, make_centre_aov_writer(features))
+        features = replace(features, **{f"aov_{name}": False for name in AOV_FLAGS})
     f = features
     spec = integrator_spec(f.integrator)
     trace = spec.make_trace(features)
@@ -177,14 +187,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     guides = make_guides(features)
     intersect = make_scene_query(features).intersect
     always = wp.constant(int(spec.jitter_single_sample))
-
-    @wp.func
-    def camera_ray_centre(cam: CameraData, x: int, y: int) -> CameraRay:
-        """The chief ray through the centre of pixel (x, y) and of the lens: the AOVs' ray."""
-        cs = CameraSample()
-        cs.p_film = wp.vec2(float(x) + 0.5, float(y) + 0.5)
-        cs.lens = wp.vec2(0.5, 0.5)
-        return generate_camera_ray(cam, cs)
+    write_centre_aovs = make_centre_aov_writer(features)
 
     @wp.kernel(enable_backward=False, module="unique")
     def camera_shell_kernel(
@@ -241,20 +244,78 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             film.guide_emission[y, x] = film.guide_emission[y, x] + g_emission
         if wp.static(f.any_aov):
             if sample_start == 0 and not centred:
-                t_mid = float(0.0)
-                cam_c = cam
-                if wp.static(f.timed):  # the AOVs at the middle of the pixel's exposure
-                    t_mid = shutter_time(cam, x, y, 0.5)
-                    cam_c = camera_at(scenes[0], cam, t_mid)
-                cray = enter_scene(scenes[0].geom.box, camera_ray_centre(cam_c, x, y))
-                chit = intersect(scenes[0], cray.o, cray.d, cray.t_max, t_mid)
-                if wp.static(f.timed):  # written in the render-time scene
-                    to_rest_c = rest_pose_transfer(scenes[0], chit, t_mid)
-                    cray = transfer_ray(cray, to_rest_c)
-                    cam_c = transfer_camera(cam_c, to_rest_c)
-                write_aovs(scenes[0], cam_c, cray, chit, film, y, x)
+                write_centre_aovs(scenes, cam, film, y, x)
 
+    if aov_pass is not None:
+        camera_shell_kernel.aov_pass = aov_pass
     return camera_shell_kernel
+
+
+def aov_pass_split(features: Features) -> bool:
+    """Whether the AOVs of ``features`` are written by a kernel of their own (``_build_aov_kernel``).
+
+    They are when the integrator jitters every sample (path, reference): its AOVs always come from a
+    separate pixel-centre ray, so moving that ray to a second kernel adds no work, and the two kernels
+    compile side by side (``compile_notice.load_kernels``); the camera kernel alone compiles in about
+    three quarters of the time of one holding both.  An integrator whose single sample looks through
+    the pixel centre (raycast, whitted) re-uses that sample's hit for the AOVs and keeps one kernel.
+    """
+    return bool(features.any_aov) and integrator_spec(features.integrator).jitter_single_sample
+
+
+def make_centre_aov_writer(features: Features):
+    """A @wp.func (scenes, cam, film, y, x) writing pixel (y, x)'s AOVs from its pixel-centre ray.
+
+    The chief ray through the centre of the pixel and of the lens, at the middle of the pixel's exposure
+    for timed renders, written in the render-time scene.
+    """
+    f = features
+    write_aovs = make_aov_writer(features)
+    generate_camera_ray = make_generate_camera_ray(features)
+    intersect = make_scene_query(features).intersect
+
+    @wp.func
+    def camera_ray_centre(cam: CameraData, x: int, y: int) -> CameraRay:
+        """The chief ray through the centre of pixel (x, y) and of the lens: the AOVs' ray."""
+        cs = CameraSample()
+        cs.p_film = wp.vec2(float(x) + 0.5, float(y) + 0.5)
+        cs.lens = wp.vec2(0.5, 0.5)
+        return generate_camera_ray(cam, cs)
+
+    @wp.func
+    def write_centre_aovs(scenes: wp.array(dtype=SceneData), cam: CameraData, film: FilmBuffers, y: int, x: int):
+        t_mid = float(0.0)
+        cam_c = cam
+        if wp.static(f.timed):  # the AOVs at the middle of the pixel's exposure
+            t_mid = shutter_time(cam, x, y, 0.5)
+            cam_c = camera_at(scenes[0], cam, t_mid)
+        cray = enter_scene(scenes[0].geom.box, camera_ray_centre(cam_c, x, y))
+        chit = intersect(scenes[0], cray.o, cray.d, cray.t_max, t_mid)
+        if wp.static(f.timed):  # written in the render-time scene
+            to_rest_c = rest_pose_transfer(scenes[0], chit, t_mid)
+            cray = transfer_ray(cray, to_rest_c)
+            cam_c = transfer_camera(cam_c, to_rest_c)
+        write_aovs(scenes[0], cam_c, cray, chit, film, y, x)
+
+    return write_centre_aovs
+
+
+def _build_aov_kernel(features: Features, write_centre_aovs) -> wp.Kernel:
+    """The AOV pass of a split camera kernel (``aov_pass_split``), its own module: launched with dim=(rows,
+    width) on the pass that starts at sample 0 (``launch_samples``); inputs scenes, cam, row0, film."""
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def camera_aov_kernel(scenes: wp.array(dtype=SceneData), cam: CameraData, row0: int, film: FilmBuffers):
+        r, x = wp.tid()
+        write_centre_aovs(scenes, cam, film, r + row0, x)
+
+    return camera_aov_kernel
+
+
+def camera_kernels(kernel: wp.Kernel) -> list[wp.Kernel]:
+    """A camera kernel and its AOV pass, if it has one: what to load before the first launch."""
+    aov = getattr(kernel, "aov_pass", None)
+    return [kernel] if aov is None else [kernel, aov]
 
 
 def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, width: int, height: int,
@@ -271,4 +332,8 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     def inputs(r0: int) -> list:
         return [scenes, cam, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
 
+    aov = getattr(kernel, "aov_pass", None)
+    if aov is not None and start == 0:  # the split AOV pass (aov_pass_split): pixel-centre rays, once
+        launch_rows(aov, width, height, lambda r0: [scenes, cam, row0 + r0, film], settings.device,
+                    settings.threads, None)
     launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows)
