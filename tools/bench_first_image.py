@@ -11,7 +11,9 @@ wrapping the functions that do them (nothing in warp_rt is changed):
 * ``import``: ``import warp`` and ``warp_rt.cli`` (before ``main``); ``warp init`` is ``wp.init()``;
 * ``usd load``: ``warp_rt.load_stage``; ``upload``: the device scene (``renderer.device_scene_for``);
 * ``modules``: every Warp ``Module.load`` (name, seconds, compiled or loaded from the cache), with
-  the Python code generation (``codegen``) and the native compile (``clang``) of the compiled ones;
+  the Python code generation (``codegen``) and the native compile (``clang``, wall and CPU) of the
+  compiled ones; ``compile`` is the wall time during which any module compiled (modules compiled side
+  by side overlap);
 * ``render``: the sample passes (``renderer._render_progressive``); ``write``: EXR and PNG;
 * ``other``: the rest of the process wall time (interpreter start, argument parsing, exit);
 * ``cpu``: the process's CPU seconds (user + system, all threads): on a busy machine the steadier figure.
@@ -76,9 +78,9 @@ def _module_load(self, *a, **k):
     try:
         return _load(self, *a, **k)
     finally:
-        dt = time.perf_counter() - t
-        if dt > 1e-3 or T["clang_s"] > c0:
-            T["modules"].append([self.name, dt, T["clang_s"] > c0])
+        end = time.perf_counter()
+        if end - t > 1e-3 or T["clang_s"] > c0:  # (threads compiling side by side: intervals overlap)
+            T["modules"].append([self.name, end - t, T["clang_s"] > c0, t, end])
 _ctx.Module.load = _module_load
 import warp_rt
 from warp_rt.cli import main
@@ -118,11 +120,21 @@ def run_child(tree: Path, cache: Path, argv: list[str], extra: dict[str, str]) -
         raise SystemExit(f"bench_first_image: child failed in {tree}:\n{proc.stdout}\n{proc.stderr}")
     out = json.loads(line[5:])
     out["wall_s"] = wall
-    out["compile_s"] = sum(s for _, s, compiled in out["modules"] if compiled)
-    out["load_s"] = sum(s for _, s, compiled in out["modules"] if not compiled)
+    out["compile_s"] = _union([(t0, t1) for _, _, compiled, t0, t1 in out["modules"] if compiled])
+    out["load_s"] = sum(s for _, s, compiled, _, _ in out["modules"] if not compiled)
     out["other_s"] = wall - sum(out.get(k, 0.0) for k in PHASES) - out["load_s"]
-    out["compiled"] = [name for name, _, compiled in out["modules"] if compiled]
+    out["compiled"] = [name for name, _, compiled, _, _ in out["modules"] if compiled]
     return out
+
+
+def _union(intervals: list[tuple[float, float]]) -> float:
+    """Seconds covered by the union of (start, end) intervals: the wall time of modules loaded side by side."""
+    total, end = 0.0, float("-inf")
+    for t0, t1 in sorted(intervals):
+        if t1 > end:
+            total += t1 - max(t0, end)
+            end = t1
+    return total
 
 
 def run_warmup(tree: Path, cache: Path, extra: dict[str, str]) -> float:
@@ -201,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         for name in trees:
             mods: dict[str, list[tuple[float, float]]] = {}
             for r in cold[name]:
-                for mname, s, compiled in r["modules"]:
+                for mname, s, compiled, _, _ in r["modules"]:
                     if compiled:
                         mods.setdefault(mname, []).append(s)
             print(f"\n{name}: modules compiled in the cold runs (median seconds; codegen {med(cold[name], 'codegen_s'):.2f} s, "
