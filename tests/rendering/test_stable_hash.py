@@ -94,6 +94,11 @@ def test_second_render_and_render_after_warmup_compile_nothing(tmp_path):
     warm_cache = tmp_path / "warm_cache"
     warmed = _cli(warm_cache, "warmup")
     assert "warmed" in warmed.stdout and "cornell_box.usda --integrator path" in warmed.stdout
+    assert "lidar_demo.usda lidar --sensor /World/Car/Lidar --preset ouster_os1_32" in warmed.stdout
     entries = _cache_entries(warm_cache)
     after = _readme_render(warm_cache, tmp_path)
     assert "compiling kernels" not in after.stderr and _cache_entries(warm_cache) == entries
+    # ... and the README's lidar scan (its files; the 3D screenshot left out)
+    _cli(warm_cache, "lidar", str(ROOT / "stages" / "lidar_demo.usda"), "--sensor", "/World/Car/Lidar", "--preset",
+         "ouster_os1_32", "--time", "12", "-o", str(tmp_path / "cloud.ply"), "--range-image", str(tmp_path / "r.exr"))
+    assert (tmp_path / "cloud.ply").stat().st_size > 1000 and _cache_entries(warm_cache) == entries

@@ -4,7 +4,8 @@ A render's kernel depends on its Features (what the scene and settings call for)
 never on the resolution or the sample count, so a 4x4 render at 1 spp of a stage
 compiles exactly the kernels a full render of it needs; Warp keeps them in its disk
 cache, and the real render then starts at once.  Without a stage it warms the
-bundled Cornell box (the README's command) when the checkout has ``stages/``.
+bundled Cornell box (the README's render command) and the README's lidar scan of
+``stages/lidar_demo.usda`` when the checkout has ``stages/``.
 """
 
 from __future__ import annotations
@@ -20,6 +21,20 @@ DEFAULT_INTEGRATORS = ("raycast", "path")
 #: The stage warmed when none is named (the README's render command uses it): the checkout's stages/
 #: (warp_rt/cli/warmup.py -> the repository root; an editable install, as the README's, has it).
 BUNDLED_STAGE = Path(__file__).resolve().parents[2] / "stages" / "cornell_box.usda"
+#: The README's lidar command, also warmed when no stage is named: stage, sensor prim, preset, time code.
+BUNDLED_LIDAR = (BUNDLED_STAGE.parent / "lidar_demo.usda", "/World/Car/Lidar", "ouster_os1_32", 12.0)
+
+
+def warm_lidar(stage: Path, sensor: str, preset: str, time_code: float, device: str) -> float:
+    """One scan of ``warp-rt lidar STAGE --sensor SENSOR --preset PRESET --time T`` (the command's other
+    options at their defaults): its kernels compiled or loaded; returns the seconds it took."""
+    from ..sensors.lidar import LidarSettings, scan_frame
+    from ..usd import load_stage
+
+    start = time.perf_counter()
+    settings = LidarSettings(preset=preset, time=time_code, device=device).validate()
+    scan_frame(load_stage(str(stage), time=time_code), sensor, settings, 0)
+    return time.perf_counter() - start
 
 
 def add_parser(sub) -> None:
@@ -77,13 +92,18 @@ def cmd_warmup(args) -> int:
     from ..core.settings import parse_aov_list
 
     stages = list(args.stage)
+    lidar = None
     if not stages:
         if not BUNDLED_STAGE.exists():
             raise WarpRtError("warmup: no STAGE given and the bundled stages/cornell_box.usda is not here")
         stages = [str(BUNDLED_STAGE)]
+        lidar = BUNDLED_LIDAR if BUNDLED_LIDAR[0].exists() else None
     integrators = tuple(args.integrator or DEFAULT_INTEGRATORS)
     kernels_s, rows = warmup(stages, integrators, parse_aov_list(args.aov), args.device)
     print(f"camera kernels ready in {kernels_s:.2f} s")
     for path, integrator, seconds in rows:
         print(f"warmed {path} --integrator {integrator}: {seconds:.2f} s", file=sys.stdout)
+    if lidar is not None:
+        seconds = warm_lidar(*lidar, args.device)
+        print(f"warmed {lidar[0]} lidar --sensor {lidar[1]} --preset {lidar[2]} --time {lidar[3]:g}: {seconds:.2f} s")
     return 0
