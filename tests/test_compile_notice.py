@@ -120,4 +120,7 @@ def test_compile_workers_rejects_a_bad_value(monkeypatch):
     with pytest.raises(SettingsError, match="WARP_RT_COMPILE_WORKERS='two'"):
         compile_notice.compile_workers()
     monkeypatch.delenv("WARP_RT_COMPILE_WORKERS")
-    assert 1 <= compile_notice.compile_workers() <= 4
+    import os
+
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert compile_notice.compile_workers() == max(1, min(cpus // 2, 4))  # one at a time on 2 CPUs

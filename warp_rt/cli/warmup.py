@@ -58,8 +58,8 @@ def warmup(stages: list[str], integrators: tuple[str, ...], aovs: tuple[str, ...
     Returns the seconds the camera kernels took to compile or load, and (stage, integrator, seconds)
     rows: the seconds of each small render after that.
 
-    The camera kernels of all the pairs are compiled first, side by side (``compile_notice.load_kernels``:
-    one thread per CPU); a 4x4, 1-spp render of each pair then loads whatever else its render uses.  The
+    The camera kernels of all the pairs are compiled first (``compile_notice.load_kernels``: side by side
+    with 4 CPUs or more); a 4x4, 1-spp render of each pair then loads whatever else its render uses.  The
     kernels are those of ``warp-rt render STAGE --integrator I`` with the render's defaults (the settings
     below differ only in size and samples, which no kernel depends on).
     """

@@ -69,8 +69,12 @@ def kernels_ready(kernels: Iterable, device: str) -> bool:
 
 
 def compile_workers() -> int:
-    """Modules ``load_kernels`` compiles at once: ``$WARP_RT_COMPILE_WORKERS``, else the CPUs this process
-    may use (at most 4, Warp's own ``force_load`` default); 1 compiles one after the other."""
+    """Modules ``load_kernels`` compiles at once: ``$WARP_RT_COMPILE_WORKERS``, else half the CPUs this process
+    may use (at most 4, Warp's own ``force_load`` bound); 1 compiles one after the other.
+
+    Half, because on the project's 2-vCPU machine two compiles side by side took as long as one after
+    the other (the README's two modules: 16.2 s against 16.2 s) and 21% more CPU (a precompiled header
+    per thread); docs/performance-levers.md, section 4."""
     value = os.environ.get("WARP_RT_COMPILE_WORKERS", "").strip()
     if value:
         try:
@@ -80,14 +84,14 @@ def compile_workers() -> int:
 
             raise SettingsError(f"WARP_RT_COMPILE_WORKERS={value!r}: expected a whole number of threads") from None
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return max(1, min(cpus, 4))
+    return max(1, min(cpus // 2, 4))
 
 
 def load_kernels(kernels: Iterable, device: str, what: str = "this scene") -> float:
     """Load the modules of ``kernels`` on ``device``, announcing and timing any compilation.
 
     Modules that must compile are compiled side by side, ``compile_workers()`` at a time (Warp's native
-    compile releases the GIL; code generation stays serial under Warp's own lock).  Returns the
+    compile releases the GIL; code generation stays serial under Warp's own lock; one at a time on 2 CPUs).  Returns the
     seconds spent compiling (0.0 when every module was loaded or cached).
     """
     import warp as wp
