@@ -56,7 +56,7 @@ def capture_envs(scenes: list, settings, features, beauty: bool = True) -> list:
         cams.append(cam)
     from ..rendering.compile_notice import load_kernels
     from ..rendering.integrators import integrator_spec
-    from ..rendering.integrators.shell import aov_kernel, camera_kernel, launch_aovs
+    from ..rendering.integrators.shell import aov_kernel, camera_kernel, camera_kernels, launch_aovs
     from ..rendering.record.upload import inert_record
 
     film = allocate_film(w, h * len(plans), settings.aovs, settings.device,
@@ -69,7 +69,7 @@ def capture_envs(scenes: list, settings, features, beauty: bool = True) -> list:
         beauty_rows, stats = np.zeros((h * len(plans), w, 4), np.float32), {"samplesTaken": 0.0}
     else:
         kernel = camera_kernel(p0.features)
-        load_kernels([kernel], settings.device, f"this scene ({settings.integrator.value})")
+        load_kernels(camera_kernels(kernel), settings.device, f"this scene ({settings.integrator.value})")
         params = integrator_spec(settings.integrator).make_params(settings)
         beauty_rows, aovs, stats = _render_progressive(kernel, params, devs, cams, film, inert_record(settings.device),
                                                        settings, w, h * len(plans))
