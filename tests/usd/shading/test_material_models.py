@@ -651,7 +651,7 @@ def test_standard_surface_metals_and_lambert_match_mitsuba_principled():
     same parameters (principled metallic 1 / diffuse, through tests/mitsuba_bridge.py) -- the glossy-metal
     scene of test_path_vs_mitsuba, its criteria (means within 1 %, 8 x 8 blocks within both renderers' noise)."""
     pytest.importorskip("mitsuba")
-    import test_path_vs_mitsuba as tpm
+    import tests.rendering.integrators.test_path_vs_mitsuba as tpm
 
     ref = tpm.glossy_metal_scene()
     stage = Usd.Stage.CreateInMemory()
