@@ -298,3 +298,13 @@ def test_tests_mirror_the_package_tree():
                and d.name != "data" and "data" not in d.relative_to(tests).parts and any(d.glob("test_*.py"))
                and not (d / "__init__.py").exists()]
     assert not no_init, f"test folders without __init__.py (two test_x.py files would clash): {no_init}"
+
+
+#: The longest a module of warp_rt may grow: past it, a module holds more than one concept.
+MAX_MODULE_LINES = 800
+
+
+def test_no_module_is_over_800_lines():
+    long = {str(p.relative_to(ROOT)): n for p in sorted(PKG.rglob("*.py"))
+            if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES}
+    assert not long, f"modules over {MAX_MODULE_LINES} lines (split them by concept): {long}"
