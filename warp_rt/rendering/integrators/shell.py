@@ -29,7 +29,6 @@ and ``DIM_TIME``; integrators start at ``CAMERA_DIMS``.
 
 import threading
 from collections import OrderedDict
-from dataclasses import replace
 
 import warp as wp
 
@@ -41,7 +40,7 @@ from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
 from ..device.types import CameraData, SceneData
-from ..features import AOV_FLAGS, Features, general_kernel_features, general_kernels
+from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
 from .aovs import make_aov_writer
 from .guides import make_guides
@@ -161,28 +160,31 @@ def _release(kernel: wp.Kernel) -> None:
     """Forget an evicted kernel: Warp registers every ``module="unique"`` module in its global
     ``user_modules`` table (to share identical kernels), which would keep it and its loaded
     binary alive forever.  Only the table entry is dropped (no unload): a launch still holding
-    the kernel keeps it working, and the module is freed with the last reference."""
+    the kernel keeps it working, and the module is freed with the last reference.
+
+    A module that a kernel still cached shares stays registered: Warp gives identical code one module and one
+    kernel object (two Features values can build the same code, and :func:`aov_kernel`'s kernels often do),
+    and were its entry
+    dropped while one kernel still holds it, the next identical kernel would get a second module of the same
+    name, whose CPU binary Warp loads under the same handle: unloading either would unload both.
+    Called with ``_KERNELS_LOCK`` held."""
     try:
         from warp._src import context as wp_context
     except ImportError:  # another Warp layout: the kernel then lives as long as Warp keeps it
         return
     modules = getattr(wp_context, "user_modules", None)
+    in_use = {id(k.module) for cache in (_KERNELS, _AOV_KERNELS) for cached in cache.values()
+              for k in camera_kernels(cached)}
     for k in camera_kernels(kernel):
         name = getattr(getattr(k, "module", None), "name", None)
+        if id(k.module) in in_use:  # Warp shares one module between identical kernels
+            continue
         if isinstance(modules, dict) and name is not None and modules.get(name) is k.module:
             del modules[name]
 
 
 def _build_camera_kernel(features: Features) -> wp.Kernel:
-    """Build (not compile: Warp compiles at the first launch) the camera kernel for ``features``.
-
-    With a split AOV pass (``aov_pass_split``) the camera kernel is built without AOVs, so its code and
-    its cache key are the same for every AOV selection: asking for other AOVs compiles the AOV pass only.
-    """
-    aov_pass = None
-    if aov_pass_split(features):
-        aov_pass = _build_aov_kernel(features)
-        features = replace(features, **{f"aov_{name}": False for name in AOV_FLAGS})
+    """Build (not compile: Warp compiles at the first launch) the camera kernel for ``features``."""
     f = features
     spec = integrator_spec(f.integrator)
     trace = spec.make_trace(features)
@@ -256,21 +258,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if sample_start == 0 and not centred:
                 write_centre_aovs(scenes, env, cam, film, y, rows, x)
 
-    if aov_pass is not None:
-        camera_shell_kernel.aov_pass = aov_pass
     return camera_shell_kernel
-
-
-def aov_pass_split(features: Features) -> bool:
-    """Whether the AOVs of ``features`` are written by a kernel of their own (``_build_aov_kernel``).
-
-    They are when the integrator jitters every sample (path, reference): its AOVs always come from a
-    separate pixel-centre ray, so moving that ray to a second kernel adds no work, and the two kernels
-    compile side by side (``compile_notice.load_kernels``); the camera kernel alone compiles in about
-    three quarters of the time of one holding both.  An integrator whose single sample looks through
-    the pixel centre (raycast, whitted) re-uses that sample's hit for the AOVs and keeps one kernel.
-    """
-    return bool(features.any_aov) and integrator_spec(features.integrator).jitter_single_sample
 
 
 _AOV_KERNELS: "OrderedDict[Features, wp.Kernel]" = OrderedDict()
@@ -328,9 +316,9 @@ def make_centre_aov_writer(features: Features):
 
 
 def _build_aov_kernel(features: Features) -> wp.Kernel:
-    """The AOV kernel of ``features``, its own module: a split camera kernel's AOV pass (``aov_pass_split``,
-    launched by ``launch_samples`` on the pass that starts at sample 0) and :func:`aov_kernel`.  Launched
-    with dim=(rows, width); inputs scenes, cameras (one per env), row0, film."""
+    """The AOV-only kernel of ``features`` (:func:`aov_kernel`), its own module: the camera kernel's pixel-centre
+    AOV ray and writer (``make_centre_aov_writer``) alone.  Launched with dim=(rows, width); inputs scenes,
+    cameras (one per env), row0, film."""
     write_centre_aovs = make_centre_aov_writer(features)
 
     @wp.kernel(enable_backward=False, module="unique")
@@ -347,9 +335,12 @@ def _build_aov_kernel(features: Features) -> wp.Kernel:
 
 
 def camera_kernels(kernel: wp.Kernel) -> list[wp.Kernel]:
-    """A camera kernel and its AOV pass, if it has one: what to load before the first launch."""
-    aov = getattr(kernel, "aov_pass", None)
-    return [kernel] if aov is None else [kernel, aov]
+    """The kernels a render with the camera kernel ``kernel`` launches: what to load before the first launch.
+
+    One, the camera kernel itself.  (A separate AOV pass for the jittering integrators was measured and not
+    kept: Warp returns one kernel object for identical code, so a pass hung on the shared camera kernel was
+    that of whichever AOV set built it last; docs/performance-levers.md.)"""
+    return [kernel]
 
 
 def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height: int) -> None:
@@ -391,8 +382,4 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     def inputs(r0: int) -> list:
         return [scenes, cam_rows, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
 
-    aov = getattr(kernel, "aov_pass", None)
-    if aov is not None and start == 0:  # the split AOV pass (aov_pass_split): pixel-centre rays, once
-        launch_rows(aov, width, height, lambda r0: [scenes, cam_rows, row0 + r0, film], settings.device,
-                    settings.threads, None)
     launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows)
