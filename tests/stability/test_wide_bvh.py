@@ -23,7 +23,8 @@ from warp_rt.rendering.accel.device.cast import cast_kernel
 from warp_rt.rendering.accel.device.wide_bvh import make_wide_query, wide_any_hit, wide_closest_hit
 from warp_rt.rendering.accel.device.wide_packet import packet_traverse
 from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
-from warp_rt.rendering.device.types import WideMesh
+from warp_rt.rendering.accel.device.query import STATIC_QUERY
+from warp_rt.rendering.device.types import SceneData, WideMesh
 from warp_rt.rendering.raycast_api import build_mesh, cast_rays_prebuilt
 
 from .test_watertight import CLOSED_MESHES, aimed_rays
@@ -336,3 +337,100 @@ def test_cast_packets_of_camera_rays_as_one_ray_a_thread(distance, monkeypatch):
     a, b = single["prim"][~same], packed["prim"][~same]
     if len(a):
         assert_ties(pts, tris, np.maximum(a, b), np.minimum(a, b))
+
+
+@wp.kernel(enable_backward=False)
+def _scene_hits(scenes: wp.array(dtype=SceneData), o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
+                t: wp.array(dtype=float), obj: wp.array(dtype=int), face: wp.array(dtype=int),
+                n: wp.array(dtype=wp.vec3), blocked: wp.array(dtype=int)):
+    i = wp.tid()
+    h = STATIC_QUERY.intersect(scenes[0], o[i], d[i], 1.0e30, 0.0)
+    t[i] = h.t
+    obj[i] = h.obj
+    face[i] = h.face
+    n[i] = h.n_obj
+    blocked[i] = int(STATIC_QUERY.occluded(scenes[0], o[i], d[i], 0.9 * h.t, 0.0, -1))
+    if h.obj >= 0:  # a shadow ray just past the hit must find it (any hit through the same per-object test)
+        blocked[i] += 2 * int(STATIC_QUERY.occluded(scenes[0], o[i], d[i], h.t * 1.0001, 0.0, -1))
+
+
+def _rotation(axis, angle: float) -> np.ndarray:
+    a = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    m = np.eye(4)
+    m[:3, :3] = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
+    return m
+
+
+def _instanced_scene():
+    """Two large prototypes (wide BVHs of their own) and a 12-triangle box (below WIDE_OBJECT_MIN_TRIANGLES:
+    wp.mesh_query_ray), placed 14 times: moved, scaled (non-uniformly, one mirrored), rotated."""
+    from scene_builders import make_scene
+
+    from .helpers import box_prototype, uv_sphere_prototype
+
+    protos = (uv_sphere_prototype(1.0, segments=24, rings=12), box_prototype((-1.0, -0.7, -0.3), (1.3, 0.9, 2.1),
+                                                                             subdivisions=4),
+              box_prototype((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0), subdivisions=1))
+    rng = np.random.default_rng(3)
+    placements = []
+    for k in range(14):
+        m = _rotation(rng.normal(size=3), rng.uniform(0, 2 * np.pi))
+        s = np.diag([*rng.uniform(0.3, 1.5, 3), 1.0])
+        if k == 5:
+            s[0, 0] = -s[0, 0]  # a mirroring placement
+        m = m @ s
+        m[:3, 3] = rng.uniform(-6, 6, 3)
+        placements.append((k % 3, m))
+    return make_scene(prototypes=protos, placements=placements), placements
+
+
+def _scene_cast(dev, o, d):
+    n = len(o)
+    out = [wp.zeros(n, dtype=float), wp.zeros(n, dtype=int), wp.zeros(n, dtype=int), wp.zeros(n, dtype=wp.vec3),
+           wp.zeros(n, dtype=int)]
+    wp.launch(_scene_hits, dim=n, inputs=[dev.data_array(), wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3),
+                                          *out])
+    return [a.numpy() for a in out]
+
+
+def test_instanced_objects_hit_as_mesh_query_ray():
+    """The two-level traversal's per-object tests (no flat mesh: as warp_rt.live uploads) through each large
+    prototype's own wide BVH against wp.mesh_query_ray: the same object, triangle, t bit for bit and object-space
+    normal, on rays aimed at every placed vertex and at random points; shadow rays agree."""
+    from warp_rt.rendering.device_scene import build_device_scene
+
+    scene, placements = _instanced_scene()
+    dev = build_device_scene(scene, "cpu", flat=False)
+    g = dev.data.geom
+    assert g.flat_mesh == 0 and g.single_mesh == 0
+    np.testing.assert_array_equal(g.proto_wide_on.numpy(), [1, 1, 0])  # the 12-triangle box keeps mesh_query_ray
+    assert g.proto_wide.numpy().shape == (3,)
+    rng = np.random.default_rng(11)
+    targets = [np.c_[scene.prototypes[p].points, np.ones(len(scene.prototypes[p].points))] @ m.T
+               for p, m in placements]
+    targets = np.concatenate([t[:, :3] for t in targets] + [rng.uniform(-7, 7, (2000, 3))])
+    origins = rng.normal(size=(4, 3)) * 20.0
+    o = np.repeat(origins, len(targets), axis=0).astype(np.float32)
+    d = (np.tile(targets, (4, 1)) - o).astype(np.float32)
+    wide = _scene_cast(dev, o, d)
+    on = g.proto_wide_on
+    g.proto_wide_on = wp.zeros(3, dtype=int)
+    ref = _scene_cast(dev, o, d)
+    g.proto_wide_on = on
+    hit = ref[1] >= 0
+    assert 0.3 < hit.mean() < 0.95
+    np.testing.assert_array_equal(wide[1], ref[1])  # the same object ...
+    np.testing.assert_array_equal(wide[0][hit], ref[0][hit])  # ... at the same t, bit for bit
+    same = hit & (wide[2] == ref[2])
+    other = hit & ~same  # a tie at a shared edge or vertex: the wide BVH names the lowest triangle index
+    aimed = np.tile(np.arange(len(targets)) < len(targets) - 2000, 4)  # at a placed vertex: every tri there ties
+    assert not other[~aimed].any()  # random targets: no tie, the same triangle
+    assert other.sum() < 0.05 * hit.sum()
+    for k in np.flatnonzero(other):
+        tris = scene.prototypes[int(scene.instances.prototype[ref[1][k]])].triangles
+        pts = scene.prototypes[int(scene.instances.prototype[ref[1][k]])].points
+        assert_ties(pts, tris, np.array([ref[2][k]]), np.array([wide[2][k]]))
+    np.testing.assert_array_equal(wide[3][same], ref[3][same])
+    np.testing.assert_array_equal(wide[4], ref[4])  # occlusion short of and just past the hit
+    assert (ref[4][hit] & 2).all() and not (ref[4][hit] & 1).any()

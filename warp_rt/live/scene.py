@@ -294,6 +294,15 @@ class LiveScene:
         t.dev.data = data
         self._stale_lights.discard(k)
 
+    def _drop_wide(self, p: int) -> None:
+        """Prototype ``p``'s per-object wide BVH (upload.attach_proto_wide) no longer matches its moved points: its
+        objects go back to ``wp.mesh_query_ray`` of the refitted mesh (the flag array is shared by every env)."""
+        on = self.base.data.geom.proto_wide_on
+        flags = on.numpy()
+        if flags[p]:
+            flags[p] = 0
+            wp.copy(on, wp.array(flags, dtype=int, device=on.device))
+
     def set_points(self, path: str, points) -> None:
         """New vertex positions [V, 3] (prototype-local, scene units) of mesh ``path``, in every env (prototypes
         are shared by the envs): the mesh's BVH is refitted in place (``wp.Mesh.refit``, padded as at upload),
@@ -322,6 +331,7 @@ class LiveScene:
             wp.copy(mesh.points, build)
             mesh.refit()  # the BVH takes the padded corners' boxes ...
             wp.copy(mesh.points, exact)  # ... and the triangle test the exact vertices (upload.padded_mesh)
+            self._drop_wide(p)
         new = dataclasses.replace(proto, points=pts32)
         self._uploaded = self._uploaded.replace(prototypes=tuple(new if i == p else q for i, q in
                                                                  enumerate(self._uploaded.prototypes)))

@@ -309,12 +309,41 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list, flat_
     return Geometry(meshes, bvh, inst_rows, n_shape, int(memory), single, flat)
 
 
+def _wide_bytes(wide) -> int:
+    return sum(a.capacity for a in (wide.boxes, wide.children, wide.tri_points, wide.tri_face))
+
+
+def attach_proto_wide(data: SceneData, scene: Scene, device: str, keep: list, reach: np.ndarray,
+                      padded_meshes: list) -> tuple[list, int]:
+    """Build a wide BVH per prototype mesh of at least accel.wide_bvh.WIDE_OBJECT_MIN_TRIANGLES triangles (when
+    wide_allowed) for the scene query's per-object tests, and set ``geom.proto_wide`` / ``geom.proto_wide_on``
+    (0 rows keep ``wp.mesh_query_ray``); returns (the WideBvh or None per prototype, their device bytes)."""
+    from ..device.types import WideMesh
+    from .wide_bvh import WIDE_OBJECT_MIN_TRIANGLES, build_wide_bvh, wide_allowed, wide_struct
+
+    wides: list = []
+    for k, proto in enumerate(scene.prototypes):
+        n = len(proto.triangles)
+        ok = padded_meshes[k] is not None and n >= WIDE_OBJECT_MIN_TRIANGLES and wide_allowed(device, n)
+        wides.append(build_wide_bvh(proto.points, proto.triangles, device, float(reach[k]), padded=padded_meshes[k])
+                     if ok else None)
+    keep += [w for w in wides if w is not None]
+    structs = [wide_struct(w) if w is not None else WideMesh() for w in wides] or [WideMesh()]
+    on = np.array([int(w is not None) for w in wides] or [0], np.int32)
+    data.geom.proto_wide = wp.array(structs, dtype=WideMesh, device=device)
+    data.geom.proto_wide_on = device_array(on, int, device, keep)
+    keep.append(data.geom.proto_wide)
+    return wides, sum(_wide_bytes(w) for w in wides if w is not None)
+
+
 def attach_wide_bvh(data: SceneData, scene: Scene, device: str, keep: list, single: int, protos: np.ndarray,
                     reach: np.ndarray, flat: "FlatMesh | None", scene_size: float, padded_meshes: list) -> int:
-    """Build the wide BVH of the fast path's mesh (the single mesh, else the flat mesh) when
-    accel.wide_bvh.wide_allowed says so and set ``geom.wide_on``; returns its device bytes."""
+    """Build the wide BVHs: one per large prototype (attach_proto_wide), and the fast path's (the single mesh's,
+    that prototype's if it has one; else the flat mesh's) when accel.wide_bvh.wide_allowed says so, setting
+    ``geom.wide_on``; returns their device bytes."""
     from .wide_bvh import build_wide_bvh, wide_allowed, wide_struct
 
+    proto_wides, memory = attach_proto_wide(data, scene, device, keep, reach, padded_meshes)
     data.geom.wide_on = 0
     src = None
     if single:
@@ -323,11 +352,14 @@ def attach_wide_bvh(data: SceneData, scene: Scene, device: str, keep: list, sing
     elif flat is not None:
         src = (flat.points, flat.tris, scene_size, flat.padded)  # flat_world_mesh's reach
     if src is None or not wide_allowed(device, len(src[1])):
-        return 0
-    wide = build_wide_bvh(src[0], src[1], device, src[2], padded=src[3])
+        return memory
+    wide = proto_wides[int(protos[0])] if single else None
     if wide is None:
-        return 0
-    keep.append(wide)
+        wide = build_wide_bvh(src[0], src[1], device, src[2], padded=src[3])
+        if wide is None:
+            return memory
+        keep.append(wide)
+        memory += _wide_bytes(wide)
     data.geom.wide = wide_struct(wide)
     data.geom.wide_on = 1
-    return sum(a.capacity for a in (wide.boxes, wide.children, wide.tri_points, wide.tri_face))
+    return memory

@@ -45,6 +45,9 @@ WIDE_BVH = os.environ.get("WARP_RT_WIDE_BVH", "1") != "0"
 #: (tools/bench_wide_bvh.py), so it is used only up to WIDE_NUMPY_MAX_TRIANGLES.
 WIDE_MAX_TRIANGLES = 4_000_000
 WIDE_NUMPY_MAX_TRIANGLES = 400_000
+#: A prototype mesh traced per object (the two-level traversal: live scenes, instancing) gets its own wide BVH
+#: from this many triangles (smaller ones keep ``wp.mesh_query_ray``; WARP_RT_WIDE_OBJECT_MIN overrides it).
+WIDE_OBJECT_MIN_TRIANGLES = int(os.environ.get("WARP_RT_WIDE_OBJECT_MIN", "64"))
 #: Nodes of fewer triangles split at the object median of their longest centroid axis instead of by SAH
 #: (the per-bin tables of the many small nodes are most of the build's time).
 SAH_MIN_COUNT = int(os.environ.get("WARP_RT_WIDE_SAH_MIN", "0"))

@@ -225,6 +225,8 @@ class GeometryTables:
     flat_faces: wp.array(dtype=wp.vec2i)  # [T_flat] (object row, prototype triangle) of each flat_mesh triangle
     wide_on: int  # 1: the single_mesh / flat_mesh fast path traces ``wide`` instead (accel.wide_bvh.wide_allowed)
     wide: WideMesh  # that mesh's triangles in a 4-wide BVH, same faces, same padded boxes
+    proto_wide_on: wp.array(dtype=int)  # [P] 1: the per-object tests of prototype p trace proto_wide[p]
+    proto_wide: wp.array(dtype=WideMesh)  # [P] per-prototype 4-wide BVHs (upload.attach_proto_wide; empty where off)
 
 
 @wp.struct

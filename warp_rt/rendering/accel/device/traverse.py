@@ -30,6 +30,7 @@ from ...device.constants import (
     SLAB_EXIT_WIDENING,
 )
 from .shapes import ray_shape
+from .wide_bvh import WideHit, wide_any_hit, wide_closest_hit
 from ...materials.device.textures import binding_value
 from ...device.types import OBJ_MESH, Hit, SceneBox, SceneData, Surface
 
@@ -178,7 +179,18 @@ def object_closest_hit(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec
     hit.obj = -1
     hit.face = -1
     if kind == OBJ_MESH:
-        q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max)
+        proto = scene.geom.obj_proto[i]
+        q = WideHit()
+        if scene.geom.proto_wide_on[proto] != 0:  # a large prototype: its 4-wide BVH (the same hits)
+            q = wide_closest_hit(scene.geom.proto_wide[proto], oo, dd, t_max)
+        else:
+            mq = wp.mesh_query_ray(scene.geom.proto_mesh[proto], oo, dd, t_max)
+            q.result = mq.result
+            q.t = mq.t
+            q.u = mq.u
+            q.v = mq.v
+            q.face = mq.face
+            q.normal = mq.normal
         if q.result and q.t < t_max:
             hit.t = q.t
             hit.obj = i
@@ -204,7 +216,10 @@ def object_occludes(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, 
     if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
         return mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0
     if kind == OBJ_MESH:
-        return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max)
+        proto = scene.geom.obj_proto[i]
+        if scene.geom.proto_wide_on[proto] != 0:
+            return wide_any_hit(scene.geom.proto_wide[proto], oo, dd, t_max).result
+        return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[proto], oo, dd, t_max)
     r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
     return r[0] < t_max
 
