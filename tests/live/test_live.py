@@ -387,10 +387,19 @@ def test_warnings_once_per_live_scene(tmp_path, caplog):
     live.close()
 
 
-def test_set_points_refits_the_mesh_and_equals_the_authored_points(stage, tmp_path, monkeypatch):
+@pytest.mark.parametrize("wide", [False, True])
+def test_set_points_refits_the_mesh_and_equals_the_authored_points(stage, tmp_path, monkeypatch, wide):
+    """With ``wide`` the ground (2 triangles) gets a per-object wide BVH (WIDE_OBJECT_MIN_TRIANGLES 1): moving its
+    points drops it (its objects go back to the refitted mesh's wp.mesh_query_ray), the scan as the authored one."""
     from pxr import Gf, Usd, UsdGeom
 
     import warp_rt.rendering.accel.padded_mesh as pm
+    import warp_rt.rendering.accel.wide_bvh as wb
+
+    if wide:
+        if not wb.WIDE_BVH:
+            pytest.skip("WARP_RT_WIDE_BVH=0")
+        monkeypatch.setattr(wb, "WIDE_OBJECT_MIN_TRIANGLES", 1)
 
     s = 30.0
     raised = np.array([(-s, -s, 0.1), (s, -s, 0.4), (s, s, 0.4), (-s, s, 0.1)])  # a tilted plane
@@ -399,6 +408,8 @@ def test_set_points_refits_the_mesh_and_equals_the_authored_points(stage, tmp_pa
     UsdGeom.Mesh(st.GetPrimAtPath("/World/Ground")).GetPointsAttr().Set([Gf.Vec3f(*p) for p in raised])
     st.GetRootLayer().Save()
     live = LiveScene.open(stage)
+    ground = [i for i, p in enumerate(live._uploaded.prototypes) if p.path == "/World/Ground"][0]
+    assert live.base.data.geom.proto_wide_on.numpy()[ground] == int(wide)
     lidar = live.lidar("/World/Lidar", LIDAR)
     lidar.scan()
     built = []
@@ -407,6 +418,7 @@ def test_set_points_refits_the_mesh_and_equals_the_authored_points(stage, tmp_pa
     ref = scan(warp_rt.load_stage(path), "/World/Lidar", LIDAR)
     assert np.array_equal(lidar.scan(), ref)
     assert not built  # refitted, not rebuilt
+    assert live.base.data.geom.proto_wide_on.numpy()[ground] == 0
     with pytest.raises(SettingsError, match="shape"):
         live.set_points("/World/Ground", raised[:3])
     with pytest.raises(SettingsError, match="/World/Nope"):

@@ -295,13 +295,17 @@ class LiveScene:
         self._stale_lights.discard(k)
 
     def _drop_wide(self, p: int) -> None:
-        """Prototype ``p``'s per-object wide BVH (upload.attach_proto_wide) no longer matches its moved points: its
-        objects go back to ``wp.mesh_query_ray`` of the refitted mesh (the flag array is shared by every env)."""
-        on = self.base.data.geom.proto_wide_on
-        flags = on.numpy()
+        """Prototype ``p``'s wide BVHs (its own, upload.attach_proto_wide, shared by every env; the single-mesh fast
+        path's, a flag per env) no longer match its moved points: they go back to the refitted mesh's
+        ``wp.mesh_query_ray``."""
+        geom = self.base.data.geom
+        flags = geom.proto_wide_on.numpy()
         if flags[p]:
             flags[p] = 0
-            wp.copy(on, wp.array(flags, dtype=int, device=on.device))
+            wp.copy(geom.proto_wide_on, wp.array(flags, dtype=int, device=geom.proto_wide_on.device))
+        if geom.single_mesh and geom.wide_on and int(geom.obj_proto.numpy()[0]) == p:  # the single-mesh fast path's
+            for g in [geom] + [t.geom for t in self.tables] + [t.dev.data.geom for t in self.tables]:
+                g.wide_on = 0
 
     def set_points(self, path: str, points) -> None:
         """New vertex positions [V, 3] (prototype-local, scene units) of mesh ``path``, in every env (prototypes
