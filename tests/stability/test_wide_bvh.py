@@ -285,6 +285,10 @@ def test_not_selected_on_gpu_or_when_off_or_too_big(monkeypatch):
     assert not wide_bvh.wide_allowed("cpu", 1000)
     pts, tris = _grid(5)
     assert build_mesh(pts, tris, "cpu").data.geom.wide_on == 0
+    from warp_rt.rendering.device_scene import build_device_scene
+
+    dev = build_device_scene(_instanced_scene()[0], "cpu", flat=False)  # WARP_RT_WIDE_BVH=0: no per-object one
+    np.testing.assert_array_equal(dev.data.geom.proto_wide_on.numpy(), [0, 0, 0])
 
 
 def test_warp_tree_is_read_and_checked():

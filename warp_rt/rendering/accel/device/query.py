@@ -14,7 +14,9 @@ What the scene calls for is composed here, under ``wp.static``, and nowhere else
   and no top level; ``geom.flat_mesh``, static meshes flattened into one world-space BVH) in front of the
   top-level ``wp.Bvh`` over object bounds.  Either fast path traces a 4-wide BVH of the same triangles
   instead of ``wp.mesh_query_ray`` when the upload built one (``geom.wide_on``: accel.wide_bvh.wide_allowed;
-  the same hits, tests/test_wide_bvh.py).
+  the same hits, tests/test_wide_bvh.py).  The per-object tests of the top-level loop (live scenes, instancing,
+  motion, light links) trace a prototype's own 4-wide BVH likewise (``geom.proto_wide_on[proto]``,
+  upload.attach_proto_wide: prototypes of at least accel.wide_bvh.WIDE_OBJECT_MIN_TRIANGLES triangles).
 - **Motion** (``timed``: ``Features.timed``): every object where it is at ``time`` (its motion keys; a deforming
   mesh's points blended at ``time``: device.motion), the top-level boxes sweeping the motion, hits
   resolved where the object is then.  Without it, ``time`` is ignored and the code is the static scene's

@@ -3,7 +3,10 @@
 Two levels: a top-level ``wp.Bvh`` over object bounds in world space, then per
 object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test; the
 BVH is padded, warp_rt.rendering.accel.padded_mesh; camera rays from afar start at the scene's
-box, ``enter_scene``) in the object's frame, or a closed-form analytic shape.  A world
+box, ``enter_scene``) in the object's frame, or, for a prototype of at least
+accel.wide_bvh.WIDE_OBJECT_MIN_TRIANGLES triangles on the CPU, a 4-wide BVH of the same padded
+triangles (``geom.proto_wide``, device.wide_bvh's native traversal: the same hits), or a
+closed-form analytic shape.  A world
 ray is carried into an object's frame without normalising its direction, so ``t``
 means the same in both frames.  A static scene of a few mesh objects and no analytic shapes
 has their triangles flattened into one world-space BVH as well (``scene.geom.flat_mesh``,
