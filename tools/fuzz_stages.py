@@ -46,7 +46,7 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   differently from the two-level traversal (``check_flat_traversal``: hit or miss on more than 1%
   of the rays, or t off by more than 1e-3 relative on more than 1% of the common hits);
 * a scene traced through its wide BVH (``SceneData.geom.wide_on``) gives another t than ``wp.mesh_query_ray``
-  on any ray (``check_wide_traversal``, bit for bit);
+  on any ray (``check_wide_traversal``, bit for bit; the per-object wide BVHs too, through a two-level upload);
 * the worker dies (a crash in native code) or a case runs past ``--case-timeout``
   (a hang); the worker is then restarted.
 
@@ -1064,15 +1064,28 @@ def check_flat_traversal(scene) -> list[str]:
 
 def check_wide_traversal(scene) -> list[str]:
     """Random rays through the scene's box and a pinhole's fan of coherent rays (traced as packets) with its
-    wide BVH (``SceneData.geom.wide_on``, accel.wide_bvh) on and off: the same hits and the same t, bit for
-    bit (the same triangle but for ties: not compared)."""
+    wide BVHs (the fast path's ``SceneData.geom.wide_on`` and the per-object ``geom.proto_wide_on``,
+    accel.wide_bvh) on and off: the same hits and the same t, bit for bit (the same triangle but for ties: not
+    compared).  A scene of several objects is also uploaded without the flat mesh (as warp_rt.live does), so the
+    per-object wide BVHs are the ones traced."""
+    from warp_rt.rendering.device_scene import build_device_scene, device_scene_for
+
+    problems = _check_wide(scene, device_scene_for(scene, "cpu"))
+    if len(scene.instances.prototype) > 1:
+        problems += [f"two-level upload: {p}" for p in _check_wide(scene, build_device_scene(scene, "cpu", flat=False))]
+    return problems
+
+
+def _check_wide(scene, ds) -> list[str]:
+    """check_wide_traversal on one device scene ``ds`` of ``scene``."""
     import numpy as np
+    import warp as wp
 
     from warp_rt.rendering.raycast_api import cast_rays_prebuilt
-    from warp_rt.rendering.device_scene import device_scene_for
 
-    ds = device_scene_for(scene, "cpu")
-    if not ds.data.geom.wide_on:
+    geom = ds.data.geom
+    protos_on = geom.proto_wide_on
+    if not geom.wide_on and not protos_on.numpy().any():
         return []
     lo, hi = (np.asarray(v, np.float64) for v in scene.bounds())
     rng = np.random.default_rng(6)
@@ -1093,15 +1106,19 @@ def check_wide_traversal(scene) -> list[str]:
         fan = ax + gx.reshape(-1, 1) * ux + gy.reshape(-1, 1) * uy
         o = np.concatenate([o, np.tile(eye, (len(fan), 1))])
         d = np.concatenate([d, fan / np.linalg.norm(fan, axis=1, keepdims=True)])
-    o32, d32 = o.astype(np.float32), d.astype(np.float32)
+    with np.errstate(over="ignore"):  # a box near the float32 limit: such rays are skipped just below
+        o32, d32 = o.astype(np.float32), d.astype(np.float32)
     if not (np.isfinite(o32).all() and np.isfinite(d32).all()):
         return []
+    wide_on = geom.wide_on
     try:
         t_wide = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
-        ds.data.geom.wide_on = 0
+        geom.wide_on = 0
+        geom.proto_wide_on = wp.zeros_like(protos_on)
         t_ref = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
     finally:
-        ds.data.geom.wide_on = 1
+        geom.wide_on = wide_on
+        geom.proto_wide_on = protos_on
     if not np.array_equal(t_wide, t_ref, equal_nan=True):
         return [f"wide BVH: t differs from mesh_query_ray on {np.mean(t_wide != t_ref):.2%} of rays"]
     return []
