@@ -294,6 +294,19 @@ class LiveScene:
         t.dev.data = data
         self._stale_lights.discard(k)
 
+    def _drop_wide(self, p: int) -> None:
+        """Prototype ``p``'s wide BVHs (its own, upload.attach_proto_wide, shared by every env; the single-mesh fast
+        path's, a flag per env) no longer match its moved points: they go back to the refitted mesh's
+        ``wp.mesh_query_ray``."""
+        geom = self.base.data.geom
+        flags = geom.proto_wide_on.numpy()
+        if flags[p]:
+            flags[p] = 0
+            wp.copy(geom.proto_wide_on, wp.array(flags, dtype=int, device=geom.proto_wide_on.device))
+        if geom.single_mesh and geom.wide_on and int(geom.obj_proto.numpy()[0]) == p:  # the single-mesh fast path's
+            for g in [geom] + [t.geom for t in self.tables] + [t.dev.data.geom for t in self.tables]:
+                g.wide_on = 0
+
     def set_points(self, path: str, points) -> None:
         """New vertex positions [V, 3] (prototype-local, scene units) of mesh ``path``, in every env (prototypes
         are shared by the envs): the mesh's BVH is refitted in place (``wp.Mesh.refit``, padded as at upload),
@@ -322,6 +335,7 @@ class LiveScene:
             wp.copy(mesh.points, build)
             mesh.refit()  # the BVH takes the padded corners' boxes ...
             wp.copy(mesh.points, exact)  # ... and the triangle test the exact vertices (upload.padded_mesh)
+            self._drop_wide(p)
         new = dataclasses.replace(proto, points=pts32)
         self._uploaded = self._uploaded.replace(prototypes=tuple(new if i == p else q for i, q in
                                                                  enumerate(self._uploaded.prototypes)))

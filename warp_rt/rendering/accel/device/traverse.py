@@ -3,7 +3,10 @@
 Two levels: a top-level ``wp.Bvh`` over object bounds in world space, then per
 object either Warp's own mesh BVH (``wp.mesh_query_ray``, a watertight test; the
 BVH is padded, warp_rt.rendering.accel.padded_mesh; camera rays from afar start at the scene's
-box, ``enter_scene``) in the object's frame, or a closed-form analytic shape.  A world
+box, ``enter_scene``) in the object's frame, or, for a prototype of at least
+accel.wide_bvh.WIDE_OBJECT_MIN_TRIANGLES triangles on the CPU, a 4-wide BVH of the same padded
+triangles (``geom.proto_wide``, device.wide_bvh's native traversal: the same hits), or a
+closed-form analytic shape.  A world
 ray is carried into an object's frame without normalising its direction, so ``t``
 means the same in both frames.  A static scene of a few mesh objects and no analytic shapes
 has their triangles flattened into one world-space BVH as well (``scene.geom.flat_mesh``,
@@ -30,6 +33,7 @@ from ...device.constants import (
     SLAB_EXIT_WIDENING,
 )
 from .shapes import ray_shape
+from .wide_bvh import WideHit, wide_any_hit, wide_closest_hit
 from ...materials.device.textures import binding_value
 from ...device.types import OBJ_MESH, Hit, SceneBox, SceneData, Surface
 
@@ -178,7 +182,18 @@ def object_closest_hit(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec
     hit.obj = -1
     hit.face = -1
     if kind == OBJ_MESH:
-        q = wp.mesh_query_ray(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max)
+        proto = scene.geom.obj_proto[i]
+        q = WideHit()
+        if scene.geom.proto_wide_on[proto] != 0:  # a large prototype: its 4-wide BVH (the same hits)
+            q = wide_closest_hit(scene.geom.proto_wide[proto], oo, dd, t_max)
+        else:
+            mq = wp.mesh_query_ray(scene.geom.proto_mesh[proto], oo, dd, t_max)
+            q.result = mq.result
+            q.t = mq.t
+            q.u = mq.u
+            q.v = mq.v
+            q.face = mq.face
+            q.normal = mq.normal
         if q.result and q.t < t_max:
             hit.t = q.t
             hit.obj = i
@@ -204,7 +219,10 @@ def object_occludes(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec3, 
     if kind == OBJ_MESH and scene.tex.alpha_cutouts != 0:
         return mesh_hit_cutouts(scene, i, oo, dd, t_max).obj >= 0
     if kind == OBJ_MESH:
-        return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[scene.geom.obj_proto[i]], oo, dd, t_max)
+        proto = scene.geom.obj_proto[i]
+        if scene.geom.proto_wide_on[proto] != 0:
+            return wide_any_hit(scene.geom.proto_wide[proto], oo, dd, t_max).result
+        return wp.mesh_query_ray_anyhit(scene.geom.proto_mesh[proto], oo, dd, t_max)
     r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
     return r[0] < t_max
 
