@@ -164,7 +164,20 @@ def scene_with_only(scene: Scene, instance_id: int) -> Scene:
         sh.kind[srows], sh.object_to_world[srows], sh.params[srows], sh.material[srows], sh.double_sided[srows],
         sh.instance_id[srows], sh.semantic_id[srows], tuple(sh.path[int(i)] for i in srows),
     )
-    return scene.replace(prototypes=tuple(scene.prototypes[i] for i in used), instances=instances, shapes=shapes)
+    motion = scene.motion
+    if motion is not None:  # its rows and prototypes renumbered as the tables' (others' keys dropped)
+        import dataclasses
+
+        row_of = {int(old): new for new, old in enumerate(rows)}
+        srow_of = {int(old): new for new, old in enumerate(srows)}
+        motion = dataclasses.replace(
+            motion,
+            instances={row_of[r]: k for r, k in motion.instances.items() if r in row_of},
+            shapes={srow_of[r]: k for r, k in motion.shapes.items() if r in srow_of},
+            prototypes={remap[p]: k for p, k in motion.prototypes.items() if p in remap},
+        )
+    return scene.replace(prototypes=tuple(scene.prototypes[i] for i in used), instances=instances, shapes=shapes,
+                         motion=motion)
 
 
 def intrinsics(model) -> np.ndarray:
