@@ -1010,25 +1010,18 @@ def check_live_radar(scene, spec) -> list[str]:
     return problems
 
 
-def check_flat_traversal(scene) -> list[str]:
-    """Random rays through the scene's box with its flattened BVH on and off (when it has one)."""
+def _box_rays(scene, seed: int):
+    """The traversal checks' rays: 2,000 random rays through the scene's box (from up to a quarter of it
+    outside) and a pinhole's fan (32 x 32 rays 0.6 degrees apart toward the box's centre): coherent rays, which
+    the ray-cast API traces four at a time as packets (raycast_api.PACKETS).  (origins, directions) as float32
+    [N, 3], or None for a box beyond float32."""
     import numpy as np
-    import warp as wp
 
-    from warp_rt.rendering.raycast_api import cast_rays_prebuilt
-    from warp_rt.rendering.device_scene import device_scene_for
-
-    ds = device_scene_for(scene, "cpu")
-    flat = ds.data.geom.flat_mesh
-    if int(flat) == 0:
-        return []
     lo, hi = (np.asarray(v, np.float64) for v in scene.bounds())
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(seed)
     o = lo + (hi - lo) * rng.uniform(-0.25, 1.25, (2000, 3))
     d = lo + (hi - lo) * rng.uniform(0.0, 1.0, (2000, 3)) - o
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-30)
-    # and a pinhole's fan (32 x 32 rays 0.6 degrees apart toward the box's centre): coherent rays, which the
-    # ray-cast API traces four at a time as packets (raycast_api.PACKETS)
     eye = lo + (hi - lo) * rng.uniform(-0.5, 1.5, 3)
     ax = (lo + hi) / 2 - eye
     if np.linalg.norm(ax) > 0:  # (a box of one point has no fan)
@@ -1041,9 +1034,29 @@ def check_flat_traversal(scene) -> list[str]:
         fan = ax + gx.reshape(-1, 1) * ux + gy.reshape(-1, 1) * uy
         o = np.concatenate([o, np.tile(eye, (len(fan), 1))])
         d = np.concatenate([d, fan / np.linalg.norm(fan, axis=1, keepdims=True)])
-    o32, d32 = o.astype(np.float32), d.astype(np.float32)
+    with np.errstate(over="ignore"):  # a box near the float32 limit: such rays are skipped
+        o32, d32 = o.astype(np.float32), d.astype(np.float32)
     if not (np.isfinite(o32).all() and np.isfinite(d32).all()):
+        return None
+    return o32, d32
+
+
+def check_flat_traversal(scene) -> list[str]:
+    """Random rays through the scene's box with its flattened BVH on and off (when it has one)."""
+    import numpy as np
+    import warp as wp
+
+    from warp_rt.rendering.raycast_api import cast_rays_prebuilt
+    from warp_rt.rendering.device_scene import device_scene_for
+
+    ds = device_scene_for(scene, "cpu")
+    flat = ds.data.geom.flat_mesh
+    if int(flat) == 0:
+        return []
+    rays = _box_rays(scene, seed=5)
+    if rays is None:
         return []  # a box beyond float32: no rays to compare
+    o32, d32 = rays
     try:
         t_flat = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
         ds.data.geom.flat_mesh = wp.uint64(0)
@@ -1087,29 +1100,10 @@ def _check_wide(scene, ds) -> list[str]:
     protos_on = geom.proto_wide_on
     if not geom.wide_on and not protos_on.numpy().any():
         return []
-    lo, hi = (np.asarray(v, np.float64) for v in scene.bounds())
-    rng = np.random.default_rng(6)
-    o = lo + (hi - lo) * rng.uniform(-0.25, 1.25, (2000, 3))
-    d = lo + (hi - lo) * rng.uniform(0.0, 1.0, (2000, 3)) - o
-    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-30)
-    # and a pinhole's fan (32 x 32 rays 0.6 degrees apart toward the box's centre): coherent rays, which the
-    # ray-cast API traces four at a time as packets (raycast_api.PACKETS)
-    eye = lo + (hi - lo) * rng.uniform(-0.5, 1.5, 3)
-    ax = (lo + hi) / 2 - eye
-    if np.linalg.norm(ax) > 0:  # (a box of one point has no fan)
-        ax /= np.linalg.norm(ax)
-        ux = np.cross(ax, [0.0, 0.0, 1.0] if abs(ax[2]) < 0.9 else [1.0, 0.0, 0.0])
-        ux /= np.linalg.norm(ux)
-        uy = np.cross(ax, ux)
-        g = np.tan(np.radians(np.linspace(-10.0, 10.0, 32)))
-        gx, gy = np.meshgrid(g, g)
-        fan = ax + gx.reshape(-1, 1) * ux + gy.reshape(-1, 1) * uy
-        o = np.concatenate([o, np.tile(eye, (len(fan), 1))])
-        d = np.concatenate([d, fan / np.linalg.norm(fan, axis=1, keepdims=True)])
-    with np.errstate(over="ignore"):  # a box near the float32 limit: such rays are skipped just below
-        o32, d32 = o.astype(np.float32), d.astype(np.float32)
-    if not (np.isfinite(o32).all() and np.isfinite(d32).all()):
+    rays = _box_rays(scene, seed=6)
+    if rays is None:
         return []
+    o32, d32 = rays
     wide_on = geom.wide_on
     try:
         t_wide = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
