@@ -23,6 +23,12 @@ from ..core.startup import end_startup
 #: per-launch overhead (~20 us) stays negligible.
 MAX_ROWS_PER_CHUNK = 16
 
+#: Pixel samples a row launch should hold at most (``launch_rows``' ``samples``): a pass of many samples
+#: per pixel gets rows of fewer rows each, so the thread that finishes first waits at most one such chunk
+#: (~10-20 ms on this project's CPUs) for the other, not 16 rows of 32 spp (the README render lost ~5-10%
+#: of its wall time to that tail on 2 cores, docs/performance.md).
+MAX_SAMPLES_PER_CHUNK = 8192
+
 #: 1D launches (rays, beams): about this many chunks per thread, so a slow chunk does not idle the others.
 CHUNKS_PER_THREAD = 4
 
@@ -35,9 +41,16 @@ def default_threads() -> int:
     return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
-def row_chunks(height: int, threads: int) -> list[tuple[int, int]]:
-    """(row0, rows) pairs covering [0, height)."""
+def row_chunks(height: int, threads: int, row_samples: int = 0) -> list[tuple[int, int]]:
+    """(row0, rows) pairs covering [0, height).
+
+    Args:
+        row_samples: pixel samples one row of the launch takes (width x samples per pixel; 0: unknown):
+            chunks then hold at most ``MAX_SAMPLES_PER_CHUNK`` of them (one row at least).
+    """
     rows = max(1, min(MAX_ROWS_PER_CHUNK, height // max(1, 4 * threads)))
+    if row_samples > 0:
+        rows = max(1, min(rows, MAX_SAMPLES_PER_CHUNK // row_samples))
     return [(r, min(rows, height - r)) for r in range(0, height, rows)]
 
 
@@ -56,6 +69,7 @@ def launch_rows(
     device: str,
     threads: int | None = None,
     on_rows: Callable[[int], None] | None = None,
+    samples: int = 0,
 ) -> None:
     """Launch ``kernel`` with dim=(rows, width) over all rows.
 
@@ -64,6 +78,8 @@ def launch_rows(
         threads: CPU worker threads (None: one per core).  Ignored on CUDA, where
             one launch covers the image.
         on_rows: called with the number of rows finished (for progress bars).
+        samples: samples each pixel takes in this launch (0: unknown): bounds the work per chunk
+            (``row_chunks``); which thread runs which rows never changes a pixel.
     """
     end_startup()  # the work has begun (warp_rt.core.startup)
     if not str(device).startswith("cpu"):
@@ -73,7 +89,8 @@ def launch_rows(
             on_rows(height)
         return
     threads = threads or default_threads()
-    _launch_chunks(kernel, row_chunks(height, threads), lambda rows: (rows, width), inputs, device, threads, on_rows)
+    _launch_chunks(kernel, row_chunks(height, threads, width * max(0, samples)), lambda rows: (rows, width), inputs,
+                   device, threads, on_rows)
 
 
 def launch_ranges(

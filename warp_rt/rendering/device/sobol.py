@@ -79,15 +79,19 @@ def hash_combine(seed: wp.uint32, v: wp.uint32) -> wp.uint32:
 
 
 @wp.func
-def nested_uniform_scramble(x: wp.uint32, seed: wp.uint32) -> wp.uint32:
-    """Owen scramble of a 32-bit fixed-point coordinate (Burley 2020, improved hash of its errata)."""
-    x = reverse_bits(x)
+def owen_hash(x: wp.uint32, seed: wp.uint32) -> wp.uint32:
+    """The hash inside :func:`nested_uniform_scramble` (on bit-reversed coordinates)."""
     x = x ^ (x * _K3D20ADEA)
     x = x + seed
     x = x * ((seed >> wp.uint32(16)) | wp.uint32(1))
     x = x ^ (x * _K05526C56)
-    x = x ^ (x * _K53A22864)
-    return reverse_bits(x)
+    return x ^ (x * _K53A22864)
+
+
+@wp.func
+def nested_uniform_scramble(x: wp.uint32, seed: wp.uint32) -> wp.uint32:
+    """Owen scramble of a 32-bit fixed-point coordinate (Burley 2020, improved hash of its errata)."""
+    return reverse_bits(owen_hash(reverse_bits(x), seed))
 
 
 @wp.func
@@ -113,13 +117,68 @@ def pixel_seed(seed: int, pixel: int) -> wp.uint32:
     return hash_u32(hash_combine(hash_u32(wp.uint32(seed)), wp.uint32(pixel)))
 
 
+def reversed_directions() -> np.ndarray:
+    """[4, 32] uint32: row k, entry c is ``reverse_bits(D_k[31 - c])`` (``D``: :func:`sobol_directions`).
+
+    ``reverse_bits(sobol_u32(reverse_bits(z), k))`` is the XOR of the entries c whose bit c of z is set, so the
+    scrambles around the Sobol matrix need no bit reversal between them (:func:`ld_sample`)."""
+    dirs = sobol_directions()
+    rev = np.array([[int(f"{int(v):032b}"[::-1], 2) for v in row] for row in dirs], np.uint64)
+    return rev[:, ::-1].astype(np.uint32)
+
+
+_REV = reversed_directions()
+_R1 = wp.constant(wp.types.vector(length=32, dtype=wp.uint32)(*[int(x) for x in _REV[1]]))
+_R2 = wp.constant(wp.types.vector(length=32, dtype=wp.uint32)(*[int(x) for x in _REV[2]]))
+_R3 = wp.constant(wp.types.vector(length=32, dtype=wp.uint32)(*[int(x) for x in _REV[3]]))
+_ZERO = wp.constant(wp.uint32(0))
+_ONE = wp.constant(wp.uint32(1))
+
+
 @wp.func
-def ld_sample(pix_seed: wp.uint32, index: int, dim: int) -> float:
-    """Dimension ``dim`` of sample ``index``: Owen-scrambled, shuffled 4D Sobol padded by groups of four."""
-    group = dim // 4
-    group_seed = hash_u32(hash_combine(pix_seed, wp.uint32(group)))
-    shuffled = nested_uniform_scramble(wp.uint32(index), group_seed)
-    x = sobol_u32(shuffled, dim - 4 * group)
-    x = nested_uniform_scramble(x, hash_combine(group_seed, wp.uint32(dim - 4 * group + 1)))
+def sobol_reversed(z: wp.uint32, k: int) -> wp.uint32:
+    """``reverse_bits(sobol_u32(reverse_bits(z), k))`` for k in 0..3: branch-free over the 32 bits of z."""
+    if k == 0:  # van der Corput: sobol_u32(i, 0) is reverse_bits(i)
+        return reverse_bits(z)
+    x = wp.uint32(0)
+    if k == 1:
+        for c in range(32):
+            x = x ^ (_R1[c] & (_ZERO - ((z >> wp.uint32(c)) & _ONE)))
+    elif k == 2:
+        for c in range(32):
+            x = x ^ (_R2[c] & (_ZERO - ((z >> wp.uint32(c)) & _ONE)))
+    else:
+        for c in range(32):
+            x = x ^ (_R3[c] & (_ZERO - ((z >> wp.uint32(c)) & _ONE)))
+    return x
+
+
+@wp.func
+def _ld_unit(z: wp.uint32, group_seed: wp.uint32, k: int) -> float:
+    """Coordinate k (0..3) of the group whose shuffled index is ``reverse_bits(z)``, as a float in [0, 1)."""
+    x = reverse_bits(owen_hash(sobol_reversed(z, k), hash_combine(group_seed, wp.uint32(k + 1))))
     # top 24 bits -> a float in [0, 1) exactly representable (never rounds up to 1.0)
     return float(x >> wp.uint32(8)) * (1.0 / 16777216.0)
+
+
+@wp.func
+def ld_sample(pix_seed: wp.uint32, index: int, dim: int) -> float:
+    """Dimension ``dim`` of sample ``index``: Owen-scrambled, shuffled 4D Sobol padded by groups of four.
+
+    The value is ``nested_uniform_scramble(sobol_u32(nested_uniform_scramble(index, gs), k), hash_combine(gs, k + 1))``
+    (``gs``: the group's seed, k = dim mod 4) to the bit, computed with two bit reversals instead of four
+    (tests/rendering/device/test_sobol.py checks it against a numpy transcription of that formula)."""
+    group = dim // 4
+    group_seed = hash_u32(hash_combine(pix_seed, wp.uint32(group)))
+    z = owen_hash(reverse_bits(wp.uint32(index)), group_seed)  # reverse_bits of the shuffled index
+    return _ld_unit(z, group_seed, dim - 4 * group)
+
+
+@wp.func
+def ld_sample4(pix_seed: wp.uint32, index: int, group: int) -> wp.vec4:
+    """Dimensions ``4 group`` .. ``4 group + 3`` of sample ``index`` (each :func:`ld_sample`'s to the bit), the
+    group's seed and shuffled index computed once."""
+    group_seed = hash_u32(hash_combine(pix_seed, wp.uint32(group)))
+    z = owen_hash(reverse_bits(wp.uint32(index)), group_seed)
+    return wp.vec4(_ld_unit(z, group_seed, 0), _ld_unit(z, group_seed, 1), _ld_unit(z, group_seed, 2),
+                   _ld_unit(z, group_seed, 3))

@@ -41,7 +41,7 @@ from ..lights.linking import light_illuminates
 from ..lights.sampler import make_light_sampler
 from ..accel.device.query import make_scene_query
 from ..device.sampling import power_heuristic
-from ..device.sobol import ld_sample
+from ..device.sobol import ld_sample4
 from ..accel.device.traverse import spawn_ray_origin
 from ..device.types import CameraData, Hit, SceneData
 from ..record.device import (
@@ -78,6 +78,8 @@ def make_path_trace(features: Features):
     query = make_scene_query(features)  # every ray at the camera sample's time, shadow links included
     scene_intersect = query.intersect
     scene_occluded = query.occluded
+    if CAMERA_DIMS % 4 or DIMS_PER_BOUNCE % 4:  # a bounce's dimensions are whole groups of four (sample_dims)
+        raise ValueError("path: CAMERA_DIMS and DIMS_PER_BOUNCE must be multiples of 4")
     ld_dims = wp.constant(CAMERA_DIMS + DIMS_PER_BOUNCE * LD_BOUNCES)
     rr_depth = wp.constant(RR_DEPTH)
     shadow_end = wp.constant(SHADOW_END_FRACTION)
@@ -88,11 +90,14 @@ def make_path_trace(features: Features):
     lobes_diffuse = wp.constant(int(FLAG_DIFFUSE) | int(FLAG_GLOSSY_TRANSMISSION))
 
     @wp.func
-    def sample_dim(seed: wp.uint32, index: int, dim: int) -> float:
+    def sample_dims(seed: wp.uint32, index: int, dim: int) -> wp.vec4:
+        """Dimensions dim .. dim + 3 (dim a multiple of 4: one group of the padded Sobol sequence) of the
+        sample: what four calls of ``ld_sample`` / ``hash_uniform`` give, the group's scramble computed once."""
         if wp.static(f.sampler_sobol):
             if dim < ld_dims:
-                return ld_sample(seed, index, dim)
-        return hash_uniform(seed, index, dim)
+                return ld_sample4(seed, index, dim // 4)
+        return wp.vec4(hash_uniform(seed, index, dim), hash_uniform(seed, index, dim + 1),
+                       hash_uniform(seed, index, dim + 2), hash_uniform(seed, index, dim + 3))
 
     @wp.func
     def trace_path(
@@ -173,10 +178,11 @@ def make_path_trace(features: Features):
             nee = opacity > 0.0
             if wp.static(f.rough_transmission):
                 nee = nee or bsdf.dielectric.rough(mat) != 0  # GGX transmission: lights behind get NEE too
+            u_nee = sample_dims(seed, index, base)  # light group, light u1, u2, layer
             if n_groups > 0 and nee:
-                ug = sample_dim(seed, index, base + 0)
-                u1 = sample_dim(seed, index, base + 1)
-                u2 = sample_dim(seed, index, base + 2)
+                ug = u_nee[0]
+                u1 = u_nee[1]
+                u2 = u_nee[2]
                 ls = sample_li(scene, s.p, ug, u1, u2, time)
                 wi = ls.wi
                 li = ls.li
@@ -220,10 +226,11 @@ def make_path_trace(features: Features):
                                            beta, radiance - nee0, depth + 1, index,
                                            wp.where(blocked, int(FLAG_BLOCKED), 0))
             # --- continue the path: one sample of the layered BSDF (warp_rt.rendering.bsdf.layered) ----
-            u_layer = sample_dim(seed, index, base + 3)
-            u_lobe = sample_dim(seed, index, base + 4)
-            v1 = sample_dim(seed, index, base + 5)
-            v2 = sample_dim(seed, index, base + 6)
+            u_bsdf = sample_dims(seed, index, base + 4)  # lobe, bsdf u1, u2, roulette
+            u_layer = u_nee[3]
+            u_lobe = u_bsdf[0]
+            v1 = u_bsdf[1]
+            v2 = u_bsdf[2]
             bs = bsdf.sample(mat, s, n, wo, u_layer, u_lobe, v1, v2)
             if bs.flags == 0:
                 break
@@ -243,7 +250,7 @@ def make_path_trace(features: Features):
             if wp.static(f.russian_roulette):
                 if depth >= rr_depth:
                     q = wp.min(wp.max(beta), 0.95)
-                    if sample_dim(seed, index, base + 7) >= q:
+                    if u_bsdf[3] >= q:
                         break
                     beta = beta / q
             prev_p = s.p

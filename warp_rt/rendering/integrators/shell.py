@@ -382,4 +382,4 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     def inputs(r0: int) -> list:
         return [scenes, cam_rows, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
 
-    launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows)
+    launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows, samples=count)
