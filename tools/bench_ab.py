@@ -17,6 +17,7 @@ Usage::
     python tools/bench_ab.py HEAD~1 HEAD                       # Cornell box, path, 128x96, 16 spp
     python tools/bench_ab.py main my-branch --integrator whitted --stage stages/mirror_glass.usda
     python tools/bench_ab.py HEAD HEAD --repeats 9             # noise floor: two copies of one revision
+    python tools/bench_ab.py main HEAD --cpu                   # CPU seconds instead of wall (a busy machine)
 """
 
 from __future__ import annotations
@@ -45,9 +46,9 @@ t = time.perf_counter()
 film = warp_rt.render(scene, st)
 print(json.dumps({"first": time.perf_counter() - t, "mean": float(np.mean(film.beauty))}), flush=True)
 for _ in sys.stdin:
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     warp_rt.render(scene, st)
-    print(json.dumps({"wall": time.perf_counter() - t}), flush=True)
+    print(json.dumps({"wall": time.perf_counter() - t, "cpu": time.process_time() - c}), flush=True)
 """
 
 
@@ -61,6 +62,9 @@ def main(argv=None) -> int:
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--pin", default="0", help="CPU list, e.g. 0 or 0-1 ('' : no pinning)")
+    ap.add_argument("--cpu", action="store_true",
+                    help="time each render in CPU seconds of its process (user + system, every thread) instead of "
+                         "wall seconds: on a shared machine the steadier figure for a one-thread render")
     args = harness.apply_quick(ap.parse_args(argv), width=16, height=12, spp=1)
     job = json.dumps({k: getattr(args, k) for k in ("stage", "integrator", "width", "height", "spp", "threads")})
     tmp = harness.scratch("bench_ab")
@@ -89,8 +93,9 @@ def main(argv=None) -> int:
             for name, p in workers.items():
                 p.stdin.write("go\n")
                 p.stdin.flush()
-                times[name].append(json.loads(p.stdout.readline())["wall"])
-        report = harness.Report("render seconds per revision (speedup > 1: faster than the first)", kind="speedup")
+                times[name].append(json.loads(p.stdout.readline())["cpu" if args.cpu else "wall"])
+        unit = "CPU seconds" if args.cpu else "seconds"
+        report = harness.Report(f"render {unit} per revision (speedup > 1: faster than the first)", kind="speedup")
         for name, ts in times.items():
             report.add(name, harness.Timing(ts), image_mean=round(means[name], 6))
         report.print()

@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from warp_rt.rendering.device.sobol import ld_sample, pixel_seed, sobol_directions, sobol_u32
+from warp_rt.rendering.device.sobol import (
+    ld_sample,
+    ld_sample4,
+    pixel_seed,
+    reversed_directions,
+    sobol_directions,
+    sobol_u32,
+)
 
 
 @wp.kernel
@@ -100,3 +107,117 @@ def test_lower_error_than_independent_samples():
     err_ld = np.sqrt(np.mean((f(ld[..., 0], ld[..., 1]).mean(1) - exact) ** 2))
     err_iid = np.sqrt(np.mean((f(iid[..., 0], iid[..., 1]).mean(1) - exact) ** 2))
     assert err_ld < err_iid / 5.0, (err_ld, err_iid)
+
+
+# --- ld_sample against an independent transcription of its formula -------------------------------------------
+# Burley 2020 as the original code wrote it: nested_uniform_scramble(sobol_u32(nested_uniform_scramble(i, gs), k),
+# hash_combine(gs, k + 1)), with four bit reversals per value; warp_rt's ld_sample / ld_sample4 take shortcuts
+# (two reversals, a group computed once) that must give the same bits.
+
+_M32 = np.uint64(0xFFFFFFFF)
+
+
+def _u32(x):
+    return np.asarray(x, np.uint64) & _M32
+
+
+def _np_reverse_bits(x):
+    x = _u32(x)
+    out = np.zeros_like(x)
+    for b in range(32):
+        out |= ((x >> np.uint64(b)) & np.uint64(1)) << np.uint64(31 - b)
+    return out
+
+
+def _np_hash_u32(x):
+    x = _u32(x)
+    x ^= x >> np.uint64(16)
+    x = _u32(x * np.uint64(0x7FEB352D))
+    x ^= x >> np.uint64(15)
+    x = _u32(x * np.uint64(0x846CA68B))
+    return x ^ (x >> np.uint64(16))
+
+
+def _np_hash_combine(seed, v):
+    seed, v = _u32(seed), _u32(v)
+    return seed ^ _u32(v + np.uint64(0x9E3779B9) + _u32(seed << np.uint64(6)) + (seed >> np.uint64(2)))
+
+
+def _np_scramble(x, seed):
+    x = _np_reverse_bits(x)
+    x ^= _u32(x * np.uint64(0x3D20ADEA))
+    x = _u32(x + seed)
+    x = _u32(x * ((seed >> np.uint64(16)) | np.uint64(1)))
+    x ^= _u32(x * np.uint64(0x05526C56))
+    x ^= _u32(x * np.uint64(0x53A22864))
+    return _np_reverse_bits(x)
+
+
+def _np_sobol(index, k):
+    dirs = sobol_directions().astype(np.uint64)
+    index = _u32(index)
+    x = np.zeros_like(index)
+    for b in range(32):
+        x ^= np.where((index >> np.uint64(b)) & np.uint64(1), dirs[k][b], np.uint64(0))
+    return x
+
+
+def np_ld_sample(pix_seed, index, dim):
+    """ld_sample's value in numpy (uint32 arithmetic in uint64, masked), elementwise over equal-shaped arrays."""
+    dim = np.asarray(dim, np.int64)
+    group = dim // 4
+    k = dim - 4 * group
+    gs = _np_hash_u32(_np_hash_combine(pix_seed, group))
+    shuffled = _np_scramble(index, gs)
+    x = np.zeros_like(shuffled)
+    for kk in range(4):
+        x = np.where(k == kk, _np_sobol(shuffled, kk), x)
+    x = _np_scramble(x, _np_hash_combine(gs, k + 1))
+    return ((x >> np.uint64(8)).astype(np.float64) * (1.0 / 16777216.0)).astype(np.float32)
+
+
+@wp.kernel
+def ld_values_kernel(seeds: wp.array(dtype=wp.uint32), index: wp.array(dtype=int), dims: int,
+                     one: wp.array2d(dtype=float), four: wp.array2d(dtype=float)):
+    i = wp.tid()
+    for d in range(dims):
+        one[i, d] = ld_sample(seeds[i], index[i], d)
+    for g in range(dims // 4):
+        v = ld_sample4(seeds[i], index[i], g)
+        for j in range(4):
+            four[i, 4 * g + j] = v[j]
+
+
+def test_ld_sample_and_groups_of_four_match_the_formula_bit_for_bit():
+    """Random pixel seeds, sample indices from 0 to 2^31 - 1 and 32 dimensions (8 groups): ld_sample and
+    ld_sample4 give the numpy transcription's float32 exactly."""
+    rng = np.random.default_rng(31)
+    n, dims = 4096, 32
+    seeds = rng.integers(0, 2**32, n, dtype=np.uint64).astype(np.uint32)
+    index = np.concatenate([np.arange(64), rng.integers(0, 2**31, n - 65), [2**31 - 1]]).astype(np.int32)
+    one = wp.zeros((n, dims), dtype=float, device="cpu")
+    four = wp.zeros((n, dims), dtype=float, device="cpu")
+    wp.launch(ld_values_kernel, dim=n, inputs=[wp.array(seeds, dtype=wp.uint32, device="cpu"),
+                                               wp.array(index, dtype=int, device="cpu"), dims, one, four],
+              device="cpu")
+    d = np.broadcast_to(np.arange(dims), (n, dims))
+    expected = np_ld_sample(seeds.astype(np.uint64)[:, None], index.astype(np.uint64)[:, None], d)
+    np.testing.assert_array_equal(one.numpy(), expected)
+    np.testing.assert_array_equal(four.numpy(), expected)
+
+
+def test_reversed_directions_are_the_reversed_matrix():
+    """Row k, entry c of reversed_directions is reverse_bits(D_k[31 - c]) (row 0, van der Corput: 1 << (31 - c)),
+    and the XOR of row k's entries over the set bits of z is reverse_bits(sobol_u32(reverse_bits(z), k))."""
+    rev = reversed_directions().astype(np.uint64)
+    dirs = sobol_directions().astype(np.uint64)
+    np.testing.assert_array_equal(rev, _np_reverse_bits(dirs[:, ::-1]))
+    np.testing.assert_array_equal(rev[0], [1 << (31 - c) for c in range(32)])
+    z = np.uint64(0xB5E3A1C7)
+    for k in range(4):
+        bits = [(int(z) >> c) & 1 for c in range(32)]
+        acc = np.uint64(0)
+        for c in range(32):
+            if bits[c]:
+                acc ^= rev[k][c]
+        assert acc == _np_reverse_bits(_np_sobol(_np_reverse_bits(z), k))

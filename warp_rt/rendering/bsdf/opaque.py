@@ -104,13 +104,16 @@ def make_opaque_lobes(features: Features) -> OpaqueLobes:
     @wp.func
     def lobe_probabilities(mat: MaterialData, cos_o: float) -> wp.vec3:
         """(diffuse + sheen, specular, clearcoat) selection probabilities ~ each lobe's albedo bound at wo."""
-        f0 = preview_f0(mat)
-        f90 = preview_f90(f0)
-        es = preview_specular_albedo_bound(max3(f0), f90, cos_o, mat.roughness)
-        cc = wp.clamp(mat.clearcoat, 0.0, 1.0)
-        c_f0 = coat_f0(mat)
-        cc_f90 = preview_f90(wp.vec3(c_f0, c_f0, c_f0))
-        ec = cc * preview_specular_albedo_bound(c_f0, cc_f90, cos_o, mat.clearcoat_roughness)
+        es = float(0.0)  # without Features.specular every material has F0 = F90 = 0 and no clearcoat, which make
+        ec = float(0.0)  # es and ec exactly 0 (f0 + (f90 - f0) B = 0 + 0 B; 0 x bound): the same bits, not computed
+        if wp.static(f.specular):
+            f0 = preview_f0(mat)
+            f90 = preview_f90(f0)
+            es = preview_specular_albedo_bound(max3(f0), f90, cos_o, mat.roughness)
+            cc = wp.clamp(mat.clearcoat, 0.0, 1.0)
+            c_f0 = coat_f0(mat)
+            cc_f90 = preview_f90(wp.vec3(c_f0, c_f0, c_f0))
+            ec = cc * preview_specular_albedo_bound(c_f0, cc_f90, cos_o, mat.clearcoat_roughness)
         t = 1.0 - ec
         wd = (1.0 - es) * wp.max(max3(preview_diffuse(mat)), 0.0)
         if wp.static(f.sheen):  # the sheen lobe (broad) is sampled with the diffuse lobe's cosine hemisphere
@@ -128,32 +131,38 @@ def make_opaque_lobes(features: Features) -> OpaqueLobes:
         cos_i = wp.dot(n, wi)
         if cos_o <= 0.0 or cos_i <= 0.0:
             return wp.vec3(0.0, 0.0, 0.0)
-        sin2_o = len2(wp.cross(n, wo))
-        sin2_i = len2(wp.cross(n, wi))
         h = wp.normalize(wo + wi)
         cos_h = wp.dot(n, h)
-        sin2_h = len2(wp.cross(n, h))
-        wo_h = wp.dot(wo, h)
         glossy = (lobes & FLAG_GLOSSY) != 0
         diffuse = (lobes & FLAG_DIFFUSE) != 0
 
         # base: Schlick-GGX specular over a coupled diffuse lobe
-        f0 = preview_f0(mat)
-        f90 = preview_f90(f0)
-        f0_max = max3(f0)
-        rough = wp.clamp(mat.roughness, 0.0, 1.0)
         base = wp.vec3(0.0, 0.0, 0.0)
-        if glossy:
-            base = fresnel_schlick(wo_h, f0, f90) * ggx_reflection_fcos(
-                cos_h, sin2_h, cos_o, sin2_o, cos_i, sin2_i, roughness_to_alpha(rough)
-            )
+        # Without Features.specular (F0 = F90 = 0, no clearcoat on every material) the specular lobe is
+        # Fresnel 0 times a finite GGX term, +0, and the diffuse coupling kd is (1 - 0)(1 - 0) / (1 - 0) = 1:
+        # both are then taken as these constants, the same bits without the table look-ups.
+        kd = float(1.0)  # noqa: UP018 - Warp: float() declares a mutable local
+        if wp.static(f.specular):
+            sin2_o = len2(wp.cross(n, wo))
+            sin2_i = len2(wp.cross(n, wi))
+            sin2_h = len2(wp.cross(n, h))
+            wo_h = wp.dot(wo, h)
+            f0 = preview_f0(mat)
+            f90 = preview_f90(f0)
+            f0_max = max3(f0)
+            rough = wp.clamp(mat.roughness, 0.0, 1.0)
+            if glossy:
+                base = fresnel_schlick(wo_h, f0, f90) * ggx_reflection_fcos(
+                    cos_h, sin2_h, cos_o, sin2_o, cos_i, sin2_i, roughness_to_alpha(rough)
+                )
+            if diffuse:
+                norm = 1.0 - albedo_bound_avg(f0_max, f90, rough)
+                kd = 0.0
+                if norm > _KD_NORM_MIN:
+                    es_o = preview_specular_albedo_bound(f0_max, f90, cos_o, rough)
+                    es_i = preview_specular_albedo_bound(f0_max, f90, cos_i, rough)
+                    kd = (1.0 - es_o) * (1.0 - es_i) / norm
         if diffuse:
-            norm = 1.0 - albedo_bound_avg(f0_max, f90, rough)
-            kd = float(0.0)  # noqa: UP018 - Warp: float() declares a mutable local
-            if norm > _KD_NORM_MIN:
-                es_o = preview_specular_albedo_bound(f0_max, f90, cos_o, rough)
-                es_i = preview_specular_albedo_bound(f0_max, f90, cos_i, rough)
-                kd = (1.0 - es_o) * (1.0 - es_i) / norm
             rough_diffuse = int(0)
             if wp.static(f.oren_nayar):
                 if mat.diffuse_roughness > 0.0:  # EON (warp_rt.rendering.bsdf.oren_nayar); 0: exactly Lambert below
@@ -169,6 +178,8 @@ def make_opaque_lobes(features: Features) -> OpaqueLobes:
                     base = base + mat.sheen * sheen_fcos(cos_h, cos_o, cos_i, mat.sheen_roughness)
 
         # clearcoat layered on top
+        if wp.static(not f.specular):  # no clearcoat (it turns Features.specular on)
+            return base
         cc = wp.clamp(mat.clearcoat, 0.0, 1.0)
         if cc <= 0.0:
             return base
@@ -196,10 +207,12 @@ def make_opaque_lobes(features: Features) -> OpaqueLobes:
         if cos_o <= 0.0 or cos_i <= 0.0:
             return 0.0
         p = lobe_probabilities(mat, cos_o)
+        pdf = p[0] * cos_i * _INV_PI
+        if wp.static(not f.specular):  # p[1] = p[2] = 0 (lobe_probabilities)
+            return pdf
         frame = basis_from_normal(n)
         wo_l = to_local(frame, wo)
         wi_l = to_local(frame, wi)
-        pdf = p[0] * cos_i * _INV_PI
         if p[1] > 0.0:
             pdf += p[1] * ggx_pdf_vndf_reflect(wo_l, wi_l, roughness_to_alpha(mat.roughness))
         if p[2] > 0.0:
