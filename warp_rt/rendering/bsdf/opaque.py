@@ -178,26 +178,26 @@ def make_opaque_lobes(features: Features) -> OpaqueLobes:
                     base = base + mat.sheen * sheen_fcos(cos_h, cos_o, cos_i, mat.sheen_roughness)
 
         # clearcoat layered on top
-        if wp.static(not f.specular):  # no clearcoat (it turns Features.specular on)
-            return base
-        cc = wp.clamp(mat.clearcoat, 0.0, 1.0)
-        if cc <= 0.0:
-            return base
-        cc_rough = wp.clamp(mat.clearcoat_roughness, 0.0, 1.0)
-        c_f0 = coat_f0(mat)
-        cc_f90 = preview_f90(wp.vec3(c_f0, c_f0, c_f0))
-        ec_o = preview_specular_albedo_bound(c_f0, cc_f90, cos_o, cc_rough)
-        ec_i = preview_specular_albedo_bound(c_f0, cc_f90, cos_i, cc_rough)
-        t = (1.0 - cc * ec_o) * (1.0 - cc * ec_i)
-        under = base * t
-        if wp.static(f.coat_color):  # light reaching the base crosses the coat twice
-            c = wp.vec3(1.0, 1.0, 1.0) - mat.coat_absorb
-            under = wp.cw_mul(under, wp.vec3(1.0 - cc, 1.0 - cc, 1.0 - cc) + cc * wp.cw_mul(c, c))
-        if glossy:
-            fc = c_f0 + (cc_f90 - c_f0) * schlick_weight(wo_h)
-            coat = fc * ggx_reflection_fcos(cos_h, sin2_h, cos_o, sin2_o, cos_i, sin2_i, roughness_to_alpha(cc_rough))
-            under = under + wp.vec3(cc * coat, cc * coat, cc * coat)
-        return under
+        if wp.static(f.specular):  # no clearcoat otherwise (it turns Features.specular on)
+            cc = wp.clamp(mat.clearcoat, 0.0, 1.0)
+            if cc <= 0.0:
+                return base
+            cc_rough = wp.clamp(mat.clearcoat_roughness, 0.0, 1.0)
+            c_f0 = coat_f0(mat)
+            cc_f90 = preview_f90(wp.vec3(c_f0, c_f0, c_f0))
+            ec_o = preview_specular_albedo_bound(c_f0, cc_f90, cos_o, cc_rough)
+            ec_i = preview_specular_albedo_bound(c_f0, cc_f90, cos_i, cc_rough)
+            t = (1.0 - cc * ec_o) * (1.0 - cc * ec_i)
+            under = base * t
+            if wp.static(f.coat_color):  # light reaching the base crosses the coat twice
+                c = wp.vec3(1.0, 1.0, 1.0) - mat.coat_absorb
+                under = wp.cw_mul(under, wp.vec3(1.0 - cc, 1.0 - cc, 1.0 - cc) + cc * wp.cw_mul(c, c))
+            if glossy:
+                fc = c_f0 + (cc_f90 - c_f0) * schlick_weight(wo_h)
+                coat = fc * ggx_reflection_fcos(cos_h, sin2_h, cos_o, sin2_o, cos_i, sin2_i, roughness_to_alpha(cc_rough))
+                under = under + wp.vec3(cc * coat, cc * coat, cc * coat)
+            return under
+        return base
 
     @wp.func
     def opaque_pdf(mat: MaterialData, n: wp.vec3, wo: wp.vec3, wi: wp.vec3) -> float:
