@@ -6,10 +6,10 @@ import numpy as np
 import warp as wp
 
 from warp_rt.rendering.device.sobol import (
+    REVERSED_DIRECTIONS,
     ld_sample,
     ld_sample4,
     pixel_seed,
-    reversed_directions,
     sobol_directions,
     sobol_u32,
 )
@@ -207,9 +207,9 @@ def test_ld_sample_and_groups_of_four_match_the_formula_bit_for_bit():
 
 
 def test_reversed_directions_are_the_reversed_matrix():
-    """Row k, entry c of reversed_directions is reverse_bits(D_k[31 - c]) (row 0, van der Corput: 1 << (31 - c)),
+    """Row k, entry c of REVERSED_DIRECTIONS is reverse_bits(D_k[31 - c]) (row 0, van der Corput: 1 << (31 - c)),
     and the XOR of row k's entries over the set bits of z is reverse_bits(sobol_u32(reverse_bits(z), k))."""
-    rev = reversed_directions().astype(np.uint64)
+    rev = REVERSED_DIRECTIONS.astype(np.uint64)
     dirs = sobol_directions().astype(np.uint64)
     np.testing.assert_array_equal(rev, _np_reverse_bits(dirs[:, ::-1]))
     np.testing.assert_array_equal(rev[0], [1 << (31 - c) for c in range(32)])

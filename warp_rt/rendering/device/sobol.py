@@ -117,17 +117,12 @@ def pixel_seed(seed: int, pixel: int) -> wp.uint32:
     return hash_u32(hash_combine(hash_u32(wp.uint32(seed)), wp.uint32(pixel)))
 
 
-def reversed_directions() -> np.ndarray:
-    """[4, 32] uint32: row k, entry c is ``reverse_bits(D_k[31 - c])`` (``D``: :func:`sobol_directions`).
-
-    ``reverse_bits(sobol_u32(reverse_bits(z), k))`` is the XOR of the entries c whose bit c of z is set, so the
-    scrambles around the Sobol matrix need no bit reversal between them (:func:`ld_sample`)."""
-    dirs = sobol_directions()
-    rev = np.array([[int(f"{int(v):032b}"[::-1], 2) for v in row] for row in dirs], np.uint64)
-    return rev[:, ::-1].astype(np.uint32)
-
-
-_REV = reversed_directions()
+#: [4, 32] uint32: row k, entry c is ``reverse_bits(D_k[31 - c])`` (``D``: :func:`sobol_directions`), so that
+#: ``reverse_bits(sobol_u32(reverse_bits(z), k))`` is the XOR of the entries c whose bit c of z is set: the
+#: scrambles around the Sobol matrix then need no bit reversal between them (:func:`ld_sample`).
+REVERSED_DIRECTIONS = np.array([[int(f"{int(v):032b}"[::-1], 2) for v in row] for row in _DIRS],
+                               np.uint64)[:, ::-1].astype(np.uint32)
+_REV = REVERSED_DIRECTIONS
 _R1 = wp.constant(wp.types.vector(length=32, dtype=wp.uint32)(*[int(x) for x in _REV[1]]))
 _R2 = wp.constant(wp.types.vector(length=32, dtype=wp.uint32)(*[int(x) for x in _REV[2]]))
 _R3 = wp.constant(wp.types.vector(length=32, dtype=wp.uint32)(*[int(x) for x in _REV[3]]))
