@@ -47,6 +47,9 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   of the rays, or t off by more than 1e-3 relative on more than 1% of the common hits);
 * a scene traced through its wide BVH (``SceneData.geom.wide_on``) gives another t than ``wp.mesh_query_ray``
   on any ray (``check_wide_traversal``, bit for bit; the per-object wide BVHs too, through a two-level upload);
+* a scene whose Features leave ``specular`` off (every material F0 = 0, no clearcoat) renders another path
+  image, bit for bit, than with ``specular`` forced on (``check_lambert_lobes``: bsdf.opaque's Lambert-only
+  lobes take the specular terms as the constants they equal there);
 * the worker dies (a crash in native code) or a case runs past ``--case-timeout``
   (a hang); the worker is then restarted.
 
@@ -1075,6 +1078,26 @@ def check_flat_traversal(scene) -> list[str]:
     return problems
 
 
+def check_lambert_lobes(scene, settings) -> list[str]:
+    """The path render of ``settings`` with the scene's Features and with ``specular`` forced on, when the Features
+    leave it off: the same beauty and AOVs bit for bit (NaN for NaN)."""
+    import dataclasses
+
+    import numpy as np
+
+    from warp_rt.rendering.plan import plan_render
+    from warp_rt.rendering.renderer import render_with_features
+
+    features = plan_render(scene, settings).features
+    if features.specular:
+        return []
+    lambert = render_with_features(scene, settings, features)
+    general = render_with_features(scene, settings, dataclasses.replace(features, specular=True))
+    same = np.array_equal(lambert.beauty, general.beauty, equal_nan=True) and all(
+        np.array_equal(lambert.aovs[k], general.aovs[k], equal_nan=True) for k in lambert.aovs)
+    return [] if same else ["Lambert-only lobes: the path image differs from the one with specular forced on"]
+
+
 def check_wide_traversal(scene) -> list[str]:
     """Random rays through the scene's box and a pinhole's fan of coherent rays (traced as packets) with its
     wide BVHs (the fast path's ``SceneData.geom.wide_on`` and the per-object ``geom.proto_wide_on``,
@@ -1173,6 +1196,12 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
             return {"status": "finding", "message": f"render({integrator}) raised {type(err).__name__}: {err}",
                     "traceback": traceback.format_exc()}
         problems += check_film(film, integrator)
+        if integrator == "path" and not problems:
+            try:
+                problems += check_lambert_lobes(scene, settings)
+            except Exception as err:  # noqa: BLE001
+                return {"status": "finding", "message": f"Lambert lobes check raised {type(err).__name__}: {err}",
+                        "traceback": traceback.format_exc()}
         if integrator == "raycast":
             raycast_film = film
         if integrator == "raycast" and not problems:
