@@ -144,3 +144,25 @@ def test_the_specialisation_is_only_exact_for_f0_zero():
     assert max_specular(shiny) > 0.0
     mat = device_material(shiny)
     assert not np.array_equal(run("plain", False, mat), run("plain", True, mat))
+
+
+@pytest.mark.specialised_kernels
+def test_cornell_box_path_image_is_the_general_lobes_image():
+    """The README scene (every material F0 = 0: Features.specular off) rendered by path with its own kernel and with
+    ``specular`` forced on: the same beauty and AOVs bit for bit (what tools/fuzz_stages.py's check_lambert_lobes
+    checks on random stages)."""
+    import warp_rt
+    from warp_rt.rendering.plan import plan_render
+    from warp_rt.rendering.renderer import render_with_features
+
+    scene = warp_rt.load_stage("stages/cornell_box.usda")
+    settings = warp_rt.RenderSettings(width=24, height=20, integrator="path", spp=4, progress=False)
+    features = plan_render(scene, settings).features
+    assert not features.specular
+    lambert = render_with_features(scene, settings, features)
+    general = render_with_features(scene, settings, dataclasses.replace(features, specular=True))
+    assert np.array_equal(lambert.beauty, general.beauty)
+    assert lambert.aovs.keys() == general.aovs.keys()
+    for k in lambert.aovs:
+        assert np.array_equal(lambert.aovs[k], general.aovs[k], equal_nan=True), k
+    assert float(lambert.beauty[..., :3].mean()) > 0.05
