@@ -15,6 +15,7 @@ the separation, thus yields two echoes, as a real sensor does.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,40 +67,15 @@ def group_returns(range_m: np.ndarray, power: np.ndarray, instance_id: np.ndarra
     """
     check_mode(mode)
     n, s = range_m.shape
-    r = np.asarray(range_m, np.float64)
-    p = np.asarray(power, np.float64)
-    valid = np.isfinite(r) & (r >= min_range_m) & (r <= max_range_m) & (p > 0.0)
     if s == 1:  # one ray per beam: each hit is the beam's only echo, whatever the mode
+        r = np.asarray(range_m, np.float64)
+        p = np.asarray(power, np.float64)
+        valid = np.isfinite(r) & (r >= min_range_m) & (r <= max_range_m) & (p > 0.0)
         beam = np.nonzero(valid[:, 0])[0]
         return Echoes(beam.astype(np.int64), r[beam, 0], p[beam, 0], np.zeros(len(beam), np.uint8),
                       np.asarray(instance_id)[beam, 0], np.asarray(semantic_id)[beam, 0])
-    r = np.where(valid, r, np.inf)
-    order = np.argsort(r, axis=1, kind="stable")
-    rs = np.take_along_axis(r, order, axis=1)
-    ps = np.take_along_axis(p, order, axis=1)
-    vs = np.isfinite(rs)
-    ins = np.take_along_axis(np.asarray(instance_id), order, axis=1)
-    sem = np.take_along_axis(np.asarray(semantic_id), order, axis=1)
-    gap = np.zeros((n, s), bool)
-    if s > 1:
-        with np.errstate(invalid="ignore"):  # inf - inf after the last valid sub-ray: not a gap that matters
-            gap[:, 1:] = (rs[:, 1:] - rs[:, :-1]) > min_separation_m
-    cid = np.cumsum(gap, axis=1)  # echo index along the sorted sub-rays (valid ones come first)
-    rows, cols = np.nonzero(vs)
-    key = rows * s + cid[rows, cols]
-    psum = np.zeros(n * s)
-    prsum = np.zeros(n * s)
-    np.add.at(psum, key, ps[rows, cols])
-    np.add.at(prsum, key, ps[rows, cols] * rs[rows, cols])
-    # ids of the strongest sub-ray of each echo
-    strongest_first = np.lexsort((-ps[rows, cols], key))
-    uniq, first_idx = np.unique(key[strongest_first], return_index=True)
-    pick = strongest_first[first_idx]
-    ids_inst = np.zeros(n * s, np.uint32)
-    ids_sem = np.zeros(n * s, np.uint32)
-    ids_inst[uniq] = ins[rows[pick], cols[pick]]
-    ids_sem[uniq] = sem[rows[pick], cols[pick]]
-    psum = psum.reshape(n, s)
+    psum, prsum, ids_inst, ids_sem = _echo_sums(range_m, power, instance_id, semantic_id, min_range_m, max_range_m,
+                                                min_separation_m)
     exists = psum > 0.0
     count = exists.sum(axis=1)
     has = count > 0
@@ -126,8 +102,98 @@ def group_returns(range_m: np.ndarray, power: np.ndarray, instance_id: np.ndarra
         parts_echo.append(echo[ok])
     beam = np.concatenate(parts_beam)
     echo = np.concatenate(parts_echo)
-    order = np.lexsort((echo, beam))
-    beam, echo = beam[order], echo[order]
+    if len(chosen) > 1:  # one echo per beam: already in beam order
+        order = np.lexsort((echo, beam))
+        beam, echo = beam[order], echo[order]
     k = beam * s + echo
     pw = psum.reshape(-1)[k]
-    return Echoes(beam.astype(np.int64), prsum[k] / pw, pw, echo.astype(np.uint8), ids_inst[k], ids_sem[k])
+    return Echoes(beam.astype(np.int64), prsum.reshape(-1)[k] / pw, pw, echo.astype(np.uint8),
+                  ids_inst.reshape(-1)[k], ids_sem.reshape(-1)[k])
+
+
+@functools.cache
+def _echo_kernel():
+    """The per-beam grouping kernel (compiled once, on first use; float64 sums as numpy's)."""
+    import warp as wp
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def echo_sums(s: int, rng: wp.array(dtype=wp.float64), pw: wp.array(dtype=wp.float64),
+                  pr: wp.array(dtype=wp.float64), inst: wp.array(dtype=wp.uint32), sem: wp.array(dtype=wp.uint32),
+                  min_r: wp.float64, max_r: wp.float64, sep: wp.float64, order: wp.array(dtype=int),
+                  psum: wp.array(dtype=wp.float64), prsum: wp.array(dtype=wp.float64),
+                  out_inst: wp.array(dtype=wp.uint32), out_sem: wp.array(dtype=wp.uint32)):
+        """dim = beams; arrays [beams x s], row beam x s + sub-ray.  A beam's valid sub-rays (finite, in
+        [min_r, max_r], power > 0) stable-sorted by range (insertion: equal ranges keep their sub-ray order), cut
+        into echoes where the gap to the previous exceeds ``sep``; each echo's power and power x range (``pr``)
+        summed in float64 in that order, and the ids of its first most powerful sub-ray, at row beam x s + echo
+        (the rows past the beam's last echo are 0)."""
+        i = wp.tid()
+        base = i * s
+        m = int(0)
+        for j in range(s):
+            r = rng[base + j]
+            p = pw[base + j]
+            psum[base + j] = wp.float64(0.0)
+            prsum[base + j] = wp.float64(0.0)
+            out_inst[base + j] = wp.uint32(0)
+            out_sem[base + j] = wp.uint32(0)
+            if r - r == wp.float64(0.0) and r >= min_r and r <= max_r and p > wp.float64(0.0):
+                k = m
+                while k > 0 and rng[base + order[base + k - 1]] > r:
+                    order[base + k] = order[base + k - 1]
+                    k -= 1
+                order[base + k] = j
+                m += 1
+        c = int(-1)
+        prev = wp.float64(0.0)
+        best = wp.float64(0.0)
+        for q in range(m):
+            j = order[base + q]
+            r = rng[base + j]
+            p = pw[base + j]
+            if q == 0 or r - prev > sep:
+                c += 1
+                best = wp.float64(0.0)
+            prev = r
+            psum[base + c] = psum[base + c] + p
+            prsum[base + c] = prsum[base + c] + pr[base + j]  # the product made on the host: never fused (FMA)
+            if p > best:
+                best = p
+                out_inst[base + c] = inst[base + j]
+                out_sem[base + c] = sem[base + j]
+
+    return echo_sums
+
+
+def _echo_sums(range_m: np.ndarray, power: np.ndarray, instance_id: np.ndarray, semantic_id: np.ndarray,
+               min_range_m: float, max_range_m: float, min_separation_m: float) -> tuple:
+    """[N, S] per-beam echoes of sub-ray hits, on the CPU (the hits are host arrays): (power sum float64, power x
+    range sum float64, instance id uint32, semantic id uint32), echo e of beam b at [b, e], nearest echo first.
+
+    One Warp kernel thread per beam (a beam's S sub-rays sorted in place): the numbers of sorting every beam's
+    sub-rays with numpy and scattering them with ``np.add.at``, bit for bit (the same float64 operations in the
+    same order; tests/sensors/lidar/test_returns.py checks it against a per-beam reference), without that
+    path's sorts and scatters of N x S rows (12 ms of a VLP-16 scan's ~40 on the CPU, docs/live.md).
+    """
+    import warp as wp
+
+    from ...rendering.device import init_warp
+
+    init_warp()
+    n, s = range_m.shape
+    r64 = np.ascontiguousarray(range_m, np.float64).reshape(-1)
+    p64 = np.ascontiguousarray(power, np.float64).reshape(-1)
+    with np.errstate(invalid="ignore"):  # inf x 0 on a miss: never read (not a valid sub-ray)
+        pr = r64 * p64
+    ids = [np.ascontiguousarray(a, np.uint32).reshape(-1) for a in (instance_id, semantic_id)]
+    out = [np.empty(n * s, np.float64), np.empty(n * s, np.float64), np.empty(n * s, np.uint32),
+           np.empty(n * s, np.uint32)]
+    if n:
+        def view(a):  # a Warp array over the numpy buffer (CPU: no copy)
+            return wp.array(a, dtype=wp.float64 if a.dtype == np.float64 else wp.uint32, device="cpu", copy=False)
+
+        order = wp.empty(n * s, dtype=int, device="cpu")
+        wp.launch(_echo_kernel(), dim=n, inputs=[s, view(r64), view(p64), view(pr), view(ids[0]), view(ids[1]),
+                                                 float(min_range_m), float(max_range_m), float(min_separation_m),
+                                                 order, *(view(a) for a in out)], device="cpu")
+    return tuple(a.reshape(n, s) for a in out)
