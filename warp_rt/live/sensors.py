@@ -133,6 +133,9 @@ class LiveCamera(_LiveSensor):
                                     "made from the beauty's samples)")
         self.features = _blur_features(live, self.settings) if live.motion_blur else None
         self._computed = None  # (live.scene it was computed for, Features)
+        from .capture import CaptureCache
+
+        self._kept = CaptureCache()  # plans, camera rows and film reused from step to step (live.capture)
 
     def _features(self, scene):
         """The Features of every env's render (computed once per live scene state: envs and steps differ only in
@@ -150,7 +153,7 @@ class LiveCamera(_LiveSensor):
         from .capture import capture_envs
 
         scenes = [self.live.env_scene(k) for k in envs]
-        return capture_envs(scenes, self.settings, self._features(scenes[0]), self.beauty)
+        return capture_envs(scenes, self.settings, self._features(scenes[0]), self.beauty, self._kept, envs)
 
     def _capture(self, envs: list) -> list:
         films = self.films(envs)

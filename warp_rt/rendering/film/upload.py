@@ -45,9 +45,22 @@ def allocate_film(width: int, height: int, aovs: tuple[str, ...], device: str, g
     return buf
 
 
-def film_to_numpy(buf: FilmBuffers, aovs: tuple[str, ...]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Copy buffers to host arrays in the shapes warp_rt.core.film.Film documents."""
-    beauty = buf.beauty.numpy().astype(np.float32)
+_GUIDES = ("guide_albedo", "guide_normal", "guide_emission")
+
+
+def clear_film(buf: FilmBuffers) -> FilmBuffers:
+    """Zero every buffer of ``buf`` in place (a film reused for another launch: warp_rt.live's captures), as
+    :func:`allocate_film` leaves them; returns ``buf``."""
+    for name in ("beauty", *_DTYPES, *_GUIDES):
+        getattr(buf, name).zero_()
+    return buf
+
+
+def film_to_numpy(buf: FilmBuffers, aovs: tuple[str, ...], beauty: bool = True
+                  ) -> tuple[np.ndarray | None, dict[str, np.ndarray]]:
+    """Copy buffers to host arrays in the shapes warp_rt.core.film.Film documents (``beauty=False``: the AOVs
+    only, None for the beauty)."""
+    beauty = buf.beauty.numpy().astype(np.float32) if beauty else None
     out = {}
     for name in aovs:
         arr = getattr(buf, name).numpy()
