@@ -1,5 +1,10 @@
 """Live scene vs rebuilding the Scene every step: per-step time (update + VLP-16 scan + 320x240 depth capture).
 
+The live step is the update, the lidar scan and the depth camera's capture (the AOV-only kernel,
+``live.camera(..., beauty=False)``, what ``live.depth_camera`` launches); the same step with the full camera kernel
+(``capture_all`` with the beauty) is printed beside it.  The rebuild peer renders with the batch path's camera
+kernel (the batch path has no AOV-only render: ~4 ms of its ~700 ms step).
+
 Generates a stage of >= 200,000 triangles (a 199,712-triangle wall grid, a ground, 10 boxes that move every
 step), a lidar and a camera.  For envs 1, 4, 16, 64 (``--envs``) it times, per step: the update
 (``set_transforms`` of the 10 boxes), the lidar scan of every env and a raycast ``distance_to_image_plane``
@@ -187,7 +192,7 @@ def main() -> int:
         lidar = live.lidar("/World/Lidar", ls)
         cam = live.camera("/World/Camera", rs)
         depth = live.camera("/World/Camera", rs, beauty=False)  # the depth-only path (AOV-only kernel)
-        t = {name: [] for name in ("update", "scan", "capture", "step", "depth", "loop")}
+        t = {name: [] for name in ("update", "scan", "capture", "step", "step_full", "depth", "loop")}
         for step in range(args.repeats + 1):
             poses = box_poses(step, envs, args.boxes)
             marks = [clock()]
@@ -198,7 +203,7 @@ def main() -> int:
             marks.append(clock())
             films = cam.capture_all()
             marks.append(clock())
-            depth_films = depth.capture_all()  # interleaved peers: the depth-only capture of every env ...
+            depth_films = depth.capture_all()  # the depth camera's path: the AOV-only kernel, every env
             marks.append(clock())
             if envs > 1:  # ... and one capture (one launch) per env, as before capture_all had one launch
                 for k in range(envs):
@@ -207,17 +212,25 @@ def main() -> int:
             if step:  # step 0 compiles
                 for name, (a, b) in zip(("update", "scan", "capture", "depth", "loop"), zip(marks, marks[1:])):
                     t[name].append((a, b))
-                t["step"].append((marks[0], marks[3]))
+                t["step_full"].append((marks[0], marks[3]))  # update + scan + capture (camera kernel)
+                # update + scan + depth capture (AOV-only): the live step of a lidar and a depth camera
+                span = tuple(marks[2][i] - marks[0][i] + marks[4][i] - marks[3][i] for i in (0, 1))
+                t["step"].append(((0.0, 0.0), span))
         assert np.array_equal(depth_films[0].aovs["distance_to_camera"], films[0].aovs["distance_to_camera"],
                               equal_nan=True)
         med = {name: _median(v) for name, v in t.items() if v}
         wall, cpu = med["step"]
+        full_wall, full_cpu = med["step_full"]
         rays = envs * (beams + 320 * 240)  # lidar beams + pixels, every env
         print(f"live envs {envs:3d}: step {wall * 1e3:8.1f} ms (update {med['update'][0] * 1e3:6.2f} ms = "
-              f"{med['update'][0] / wall:5.1%}, scan {med['scan'][0] * 1e3:7.1f}, capture "
-              f"{med['capture'][0] * 1e3:7.1f}); per env {wall / envs * 1e3:7.1f} ms wall, {cpu / envs * 1e3:7.1f} ms "
-              f"CPU; {rays / cpu / 1e6:.2f} M rays per CPU-second; rebuild / live per env {rb / (wall / envs):.1f}x wall, "
-              f"{rb_cpu / (cpu / envs):.1f}x CPU")
+              f"{med['update'][0] / wall:5.1%}, scan {med['scan'][0] * 1e3:7.1f}, depth capture "
+              f"{med['depth'][0] * 1e3:7.1f}); per env {wall / envs * 1e3:7.1f} ms wall, {cpu / envs * 1e3:7.1f} ms "
+              f"CPU (update {med['update'][1] / envs * 1e3:.2f}, scan {med['scan'][1] / envs * 1e3:.1f}, depth "
+              f"{med['depth'][1] / envs * 1e3:.1f}); {rays / cpu / 1e6:.2f} M rays per CPU-second; rebuild / live per "
+              f"env {rb / (wall / envs):.1f}x wall, {rb_cpu / (cpu / envs):.1f}x CPU")
+        print(f"  with the full camera kernel (capture_all, beauty too): per env {full_wall / envs * 1e3:7.1f} ms wall, "
+              f"{full_cpu / envs * 1e3:7.1f} ms CPU; rebuild / live per env {rb / (full_wall / envs):.1f}x wall, "
+              f"{rb_cpu / (full_cpu / envs):.1f}x CPU")
         pix = 320 * 240 * envs
         line = (f"  depth capture_all: full camera kernel {med['capture'][1] / envs * 1e3:6.1f} ms CPU per env "
                 f"({pix / med['capture'][1] / 1e6:.2f} M rays per CPU-s), AOV-only {med['depth'][1] / envs * 1e3:6.1f} ms "
@@ -228,6 +241,8 @@ def main() -> int:
         print(line)
         res = {"step_ms": wall * 1e3, "step_cpu_ms": cpu * 1e3, "per_env_ms": wall / envs * 1e3,
                "per_env_cpu_ms": cpu / envs * 1e3, "depth_cpu_ms_per_env": med["depth"][1] / envs * 1e3,
+               "scan_cpu_ms_per_env": med["scan"][1] / envs * 1e3,
+               "full_step_cpu_ms_per_env": full_cpu / envs * 1e3, "rebuild_ratio_cpu": rb_cpu / (cpu / envs),
                "capture_cpu_ms_per_env": med["capture"][1] / envs * 1e3}
         peer = newton_peer(scene, envs, args.repeats, args.boxes, films[0].aovs["distance_to_camera"])
         if peer is not None:

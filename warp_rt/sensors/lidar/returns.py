@@ -133,10 +133,6 @@ def _echo_kernel():
         for j in range(s):
             r = rng[base + j]
             p = pw[base + j]
-            psum[base + j] = wp.float64(0.0)
-            prsum[base + j] = wp.float64(0.0)
-            out_inst[base + j] = wp.uint32(0)
-            out_sem[base + j] = wp.uint32(0)
             if r - r == wp.float64(0.0) and r >= min_r and r <= max_r and p > wp.float64(0.0):
                 k = m
                 while k > 0 and rng[base + order[base + k - 1]] > r:
@@ -144,23 +140,44 @@ def _echo_kernel():
                     k -= 1
                 order[base + k] = j
                 m += 1
-        c = int(-1)
+        c = int(0)  # echoes written
         prev = wp.float64(0.0)
+        acc_p = wp.float64(0.0)
+        acc_pr = wp.float64(0.0)
         best = wp.float64(0.0)
+        best_i = wp.uint32(0)
+        best_s = wp.uint32(0)
         for q in range(m):
             j = order[base + q]
             r = rng[base + j]
             p = pw[base + j]
-            if q == 0 or r - prev > sep:
+            if q > 0 and r - prev > sep:  # the echo so far ends here: written; the next one starts from 0
+                psum[base + c] = acc_p
+                prsum[base + c] = acc_pr
+                out_inst[base + c] = best_i
+                out_sem[base + c] = best_s
                 c += 1
+                acc_p = wp.float64(0.0)
+                acc_pr = wp.float64(0.0)
                 best = wp.float64(0.0)
-            prev = r
-            psum[base + c] = psum[base + c] + p
-            prsum[base + c] = prsum[base + c] + pr[base + j]  # the product made on the host: never fused (FMA)
             if p > best:
                 best = p
-                out_inst[base + c] = inst[base + j]
-                out_sem[base + c] = sem[base + j]
+                best_i = inst[base + j]
+                best_s = sem[base + j]
+            prev = r
+            acc_p = acc_p + p
+            acc_pr = acc_pr + pr[base + j]  # the product made on the host: never fused into an FMA
+        if m > 0:
+            psum[base + c] = acc_p
+            prsum[base + c] = acc_pr
+            out_inst[base + c] = best_i
+            out_sem[base + c] = best_s
+            c += 1
+        for q in range(c, s):
+            psum[base + q] = wp.float64(0.0)
+            prsum[base + q] = wp.float64(0.0)
+            out_inst[base + q] = wp.uint32(0)
+            out_sem[base + q] = wp.uint32(0)
 
     return echo_sums
 
