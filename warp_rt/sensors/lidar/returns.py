@@ -74,28 +74,20 @@ def group_returns(range_m: np.ndarray, power: np.ndarray, instance_id: np.ndarra
         beam = np.nonzero(valid[:, 0])[0]
         return Echoes(beam.astype(np.int64), r[beam, 0], p[beam, 0], np.zeros(len(beam), np.uint8),
                       np.asarray(instance_id)[beam, 0], np.asarray(semantic_id)[beam, 0])
-    psum, prsum, ids_inst, ids_sem = _echo_sums(range_m, power, instance_id, semantic_id, min_range_m, max_range_m,
-                                                min_separation_m)
-    exists = psum > 0.0
-    count = exists.sum(axis=1)
+    psum, prsum, ids_inst, ids_sem, count, strongest, second = _echo_sums(
+        range_m, power, instance_id, semantic_id, min_range_m, max_range_m, min_separation_m)
     has = count > 0
     beams = np.arange(n)
     if mode == "first":
         chosen = [(has, np.zeros(n, np.int64))]
     elif mode == "last":
         chosen = [(has, np.maximum(count - 1, 0))]
+    elif mode == "strongest":
+        chosen = [(has, strongest)]
     else:
-        strongest = np.argmax(psum, axis=1)
-        if mode == "strongest":
-            chosen = [(has, strongest)]
-        else:
-            last = np.maximum(count - 1, 0)
-            masked = psum.copy()
-            masked[beams, strongest] = -1.0
-            second = np.argmax(masked, axis=1)
-            other = np.where(last != strongest, last, second)
-            other_ok = has & (count > 1)
-            chosen = [(has, strongest), (other_ok, other)]
+        last = np.maximum(count - 1, 0)
+        other = np.where(last != strongest, last, second)
+        chosen = [(has, strongest), (has & (count > 1), other)]
     parts_beam, parts_echo = [], []
     for ok, echo in chosen:
         parts_beam.append(beams[ok])
@@ -121,12 +113,14 @@ def _echo_kernel():
                   pr: wp.array(dtype=wp.float64), inst: wp.array(dtype=wp.uint32), sem: wp.array(dtype=wp.uint32),
                   min_r: wp.float64, max_r: wp.float64, sep: wp.float64, order: wp.array(dtype=int),
                   psum: wp.array(dtype=wp.float64), prsum: wp.array(dtype=wp.float64),
-                  out_inst: wp.array(dtype=wp.uint32), out_sem: wp.array(dtype=wp.uint32)):
+                  out_inst: wp.array(dtype=wp.uint32), out_sem: wp.array(dtype=wp.uint32),
+                  count: wp.array(dtype=int), strongest: wp.array(dtype=int), second: wp.array(dtype=int)):
         """dim = beams; arrays [beams x s], row beam x s + sub-ray.  A beam's valid sub-rays (finite, in
         [min_r, max_r], power > 0) stable-sorted by range (insertion: equal ranges keep their sub-ray order), cut
         into echoes where the gap to the previous exceeds ``sep``; each echo's power and power x range (``pr``)
         summed in float64 in that order, and the ids of its first most powerful sub-ray, at row beam x s + echo
-        (the rows past the beam's last echo are 0)."""
+        (the rows past the beam's last echo are 0); per beam its echo count, its first most powerful echo and the
+        first most powerful of the others (0 where there is none), as numpy's argmax over the power sums."""
         i = wp.tid()
         base = i * s
         m = int(0)
@@ -178,6 +172,19 @@ def _echo_kernel():
             prsum[base + q] = wp.float64(0.0)
             out_inst[base + q] = wp.uint32(0)
             out_sem[base + q] = wp.uint32(0)
+        top = int(0)
+        for q in range(1, c):
+            if psum[base + q] > psum[base + top]:
+                top = q
+        runner = int(0)
+        if top == 0 and c > 1:
+            runner = 1
+        for q in range(c):
+            if q != top and psum[base + q] > psum[base + runner]:
+                runner = q
+        count[i] = c
+        strongest[i] = top
+        second[i] = runner
 
     return echo_sums
 
@@ -185,7 +192,8 @@ def _echo_kernel():
 def _echo_sums(range_m: np.ndarray, power: np.ndarray, instance_id: np.ndarray, semantic_id: np.ndarray,
                min_range_m: float, max_range_m: float, min_separation_m: float) -> tuple:
     """[N, S] per-beam echoes of sub-ray hits, on the CPU (the hits are host arrays): (power sum float64, power x
-    range sum float64, instance id uint32, semantic id uint32), echo e of beam b at [b, e], nearest echo first.
+    range sum float64, instance id uint32, semantic id uint32), echo e of beam b at [b, e], nearest echo first;
+    then [N] int64 each beam's echo count, its strongest echo and the strongest of the others.
 
     One Warp kernel thread per beam (a beam's S sub-rays sorted in place): the numbers of sorting every beam's
     sub-rays with numpy and scattering them with ``np.add.at``, bit for bit (the same float64 operations in the
@@ -205,12 +213,15 @@ def _echo_sums(range_m: np.ndarray, power: np.ndarray, instance_id: np.ndarray, 
     ids = [np.ascontiguousarray(a, np.uint32).reshape(-1) for a in (instance_id, semantic_id)]
     out = [np.empty(n * s, np.float64), np.empty(n * s, np.float64), np.empty(n * s, np.uint32),
            np.empty(n * s, np.uint32)]
+    per_beam = [np.zeros(n, np.int32) for _ in range(3)]
     if n:
         def view(a):  # a Warp array over the numpy buffer (CPU: no copy)
-            return wp.array(a, dtype=wp.float64 if a.dtype == np.float64 else wp.uint32, device="cpu", copy=False)
+            dtype = {np.dtype(np.float64): wp.float64, np.dtype(np.uint32): wp.uint32, np.dtype(np.int32): int}[a.dtype]
+            return wp.array(a, dtype=dtype, device="cpu", copy=False)
 
         order = wp.empty(n * s, dtype=int, device="cpu")
         wp.launch(_echo_kernel(), dim=n, inputs=[s, view(r64), view(p64), view(pr), view(ids[0]), view(ids[1]),
                                                  float(min_range_m), float(max_range_m), float(min_separation_m),
-                                                 order, *(view(a) for a in out)], device="cpu")
-    return tuple(a.reshape(n, s) for a in out)
+                                                 order, *(view(a) for a in out), *(view(a) for a in per_beam)],
+                  device="cpu")
+    return (*(a.reshape(n, s) for a in out), *(a.astype(np.int64) for a in per_beam))
