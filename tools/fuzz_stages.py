@@ -32,13 +32,15 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   or give boxes outside the image, a tight box outside its loose box, a visible
   fraction outside [0, 1] or a non-finite 3D box;
 * the lidar scan (``check_lidar``: a small lidar at the origin with divergence and dual returns) gives
-  non-finite points, negative intensity, ranges beyond its maximum, or a cloud that depends on threads;
+  non-finite points, negative intensity, ranges beyond its maximum, or a cloud that depends on threads,
+  or its sub-ray hits grouped into echoes unlike the per-beam reference (tests/lidar_returns_reference.py);
 * the MCAP recording of the raycast film and a lidar scan (``check_recording``, warp_rt.io), decoded
   with rosbags, does not give back the cloud's bytes, the image's pixels or camera.json's K;
 * a live scene (``check_live``: random env counts, the first object moved by huge, tiny, mirrored,
   singular, NaN or beyond-float32 transforms) raises anything but a one-line SettingsError, changes a
   scan on a refused move, lets one env see another's move, or gives an env a scan unlike a one-env
-  live scene with the same pose (or unlike itself with 2 threads);
+  live scene with the same pose (or unlike itself with 2 threads), or a camera that, after a move, captures
+  unlike a new camera (what a live camera keeps from step to step: live.capture.CaptureCache);
 * with ``--radar``, the radar scan (``check_radar``: a small FMCW radar at the origin, forward and
   backward) gives non-finite detections or ADC samples, ranges or velocities outside its limits, or
   results that depend on threads;
@@ -737,6 +739,7 @@ def check_lidar(scene) -> list[str]:
     problems = []
     if clouds[0].tobytes() != clouds[1].tobytes():
         problems.append("lidar: cloud differs between 1 and 2 threads")
+    problems += _check_lidar_returns(scene, spec)
     for name in ("x", "y", "z", "intensity", "reflectivity", "azimuth", "elevation", "time"):
         if not np.all(np.isfinite(pts[name])):
             problems.append(f"lidar: {name} has NaN/Inf")
@@ -746,6 +749,26 @@ def check_lidar(scene) -> list[str]:
     r = np.sqrt(pts["x"].astype(np.float64) ** 2 + pts["y"] ** 2 + pts["z"] ** 2)
     if len(pts) and (r.max() > spec.max_range_m * 1.01 + 10 * spec.range_sigma_m):
         problems.append(f"lidar: range {r.max():g} m beyond the maximum (metersPerUnit {mpu:g})")
+    return problems
+
+
+def _check_lidar_returns(scene, spec) -> list[str]:
+    """The stage's sub-ray hits grouped into echoes (sensors.lidar.returns' per-beam kernel) equal the independent
+    per-beam reference of tests/lidar_returns_reference.py, bit for bit, in every return mode."""
+    import numpy as np
+
+    from warp_rt.sensors.lidar import LidarSettings, _plan, _trace
+    from warp_rt.sensors.lidar.returns import RETURN_MODES, group_returns
+
+    ref = harness.tests_module("lidar_returns_reference")  # validated by tests/sensors/lidar/test_returns.py
+    hits = _trace(_plan(scene, np.eye(4), LidarSettings(spec=spec, noise=False, threads=1), 0))
+    problems = []
+    for mode in RETURN_MODES:
+        args = (hits["range"], hits["power"], hits["instance_id"], hits["semantic_id"], spec.min_range_m,
+                spec.max_range_m, spec.min_echo_separation_m, mode)
+        bad = ref.differences(group_returns(*args), ref.reference_returns(*args))
+        if bad:
+            problems.append(f"lidar: {mode} returns differ from the per-beam reference ({', '.join(bad)})")
     return problems
 
 
@@ -855,7 +878,7 @@ def check_live(scene, live_spec: dict, camera_settings=None) -> list[str]:
                 one.close()
         problems += _check_live_device_transforms(scene, paths[0], envs, live_spec["moves"])
         if camera_settings is not None:
-            problems += _check_live_capture_all(live, camera_settings)
+            problems += _check_live_capture_all(live, camera_settings, paths[0])
     finally:
         live.close()
     return problems
@@ -896,16 +919,32 @@ def _check_live_device_transforms(scene, path: str, envs: int, moves: list) -> l
     return problems
 
 
-def _check_live_capture_all(live, settings) -> list[str]:
-    """capture_all (one launch over every env) equals each env's capture, beauty and AOVs, byte for byte."""
+def _check_live_capture_all(live, settings, path: str) -> list[str]:
+    """capture_all (one launch over every env) equals each env's capture, beauty and AOVs, byte for byte; after
+    env 0's ``path`` moves, the same camera (its plans and film kept from the last step: live.capture.CaptureCache)
+    captures every env as a new camera does."""
+    import numpy as np
+
+    from warp_rt import SettingsError
+
+    def same(a, b) -> bool:
+        return a.beauty.tobytes() == b.beauty.tobytes() and all(a.aovs[n].tobytes() == b.aovs[n].tobytes()
+                                                                 for n in b.aovs)
+
     problems = []
     cam = live.camera(None, settings)
     for k, film in enumerate(cam.capture_all()):
-        one = cam.capture(k)
-        same = film.beauty.tobytes() == one.beauty.tobytes() and all(
-            film.aovs[n].tobytes() == one.aovs[n].tobytes() for n in one.aovs)
-        if not same:
+        if not same(film, cam.capture(k)):
             problems.append(f"live: capture_all env {k} differs from capture(env={k})")
+    m = np.eye(4)
+    m[3, :3] = (0.125, -0.25, 0.0625)
+    try:
+        live.set_transform(path, m, env=0)
+    except SettingsError:
+        return problems  # a prim the live scene refuses to move (checked above)
+    for k, (kept, fresh) in enumerate(zip(cam.capture_all(), live.camera(None, settings).capture_all())):
+        if not same(kept, fresh):
+            problems.append(f"live: env {k} after a move: the kept camera's capture differs from a new camera's")
     return problems
 
 

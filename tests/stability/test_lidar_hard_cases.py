@@ -69,6 +69,36 @@ def test_grazing_beams_with_divergence_and_dual_returns():
         assert np.all(np.diff(r) >= 0)
 
 
+@pytest.mark.parametrize("returns", ["strongest", "dual", "last"])
+def test_widest_footprints_on_edges_group_as_the_per_beam_reference(returns):
+    """217 sub-rays per beam (sub_ray_rings=8, the most) over box edges in front of a far wall and grazing a plane:
+    every beam's hits, grouped into echoes by the lidar (sensors.lidar.returns' per-beam kernel), equal an
+    independent per-beam reference (tests/lidar_returns_reference.py) bit for bit; the cloud is finite and the
+    same on 1 and 2 threads."""
+    from lidar_returns_reference import differences, reference_returns
+
+    from warp_rt.sensors.lidar import _plan, _trace
+    from warp_rt.sensors.lidar.returns import group_returns
+
+    wall = translate(6.0, 0, 0) @ FACE_MINUS_X
+    scene = make_scene(prototypes=[quad_prototype(400.0, path="/Ground"), box_prototype((-0.4, -0.4, -0.3), (0.4, 0.4, 0.3)),
+                                   quad_prototype(20.0, path="/Wall")],
+                       placements=[(0, np.eye(4)), (1, translate(2.0, 0.0, 0.3)), (2, wall)])
+    spec = fan([-8.0, -2.0, 0.0, 4.0], columns=60, max_range=60.0, min_range=0.01, divergence_h_rad=0.05,
+               divergence_v_rad=0.03, sub_ray_rings=8, min_echo_separation_m=0.05)
+    settings = LidarSettings(spec=spec, threads=1, returns=returns, noise=False)
+    checked_scan(scene, translate(0, 0, 0.3), spec, returns=returns, noise=False)
+    plan = _plan(scene, translate(0, 0, 0.3), settings, 0)
+    hits = _trace(plan)
+    assert hits["range"].shape == (240, 217)
+    args = (hits["range"], hits["power"], hits["instance_id"], hits["semantic_id"], spec.min_range_m,
+            spec.max_range_m, spec.min_echo_separation_m, returns)
+    got, want = group_returns(*args), reference_returns(*args)
+    assert differences(got, want) == []
+    if returns == "dual":
+        assert np.any(np.bincount(got.beam) == 2)  # footprints split over the box's edges: two echoes
+
+
 def test_sensor_inside_a_closed_box_and_a_sphere():
     box = box_prototype((-2, -3, -1), (2, 3, 4), subdivisions=2)
     scene = make_scene(prototypes=[box], placements=[(0, np.eye(4))])
