@@ -419,12 +419,12 @@ def scan_frames(scenes: list, sensors: list, settings: LidarSettings | None = No
     st = p0["settings"]
     refl = p0["where"].reflectance(p0["scene"], p0["slices"][0][3]) if st.intensity else np.full(1, -1.0, np.float32)
     devs = [device_scene_for(p["scene"], st.device) for p in plans]
-    envs = len(plans)  # beam b of env e at row b * envs + e (trace_beams: interleaved)
+    envs = len(plans)  # beam b of env e at input row b * envs + e (trace_beams: interleaved)
     rays = [np.stack([p[key] for p in plans], axis=1).reshape(n * envs, -1) for key in ("origin_w", "dir_w", "up_w")]
     hits = trace_beams(devs, *rays, p0["offsets"], p0["spec"].max_range_m / p0["mpu"] * (1.0 + 1e-6), p0["mpu"],
                        refl, p0["spec"].attenuation_per_m, p0["features"], st.threads)
-    return [_finish(p, {k: np.ascontiguousarray(v.reshape(n, envs, *v.shape[1:])[:, e]) for k, v in hits.items()})
-            for e, p in enumerate(plans)]
+    # the hits come env-major (trace_beams): env e's rows are one contiguous block
+    return [_finish(p, {k: v[e * n:(e + 1) * n] for k, v in hits.items()}) for e, p in enumerate(plans)]
 
 
 def scan(scene, sensor, settings: LidarSettings | None = None, frame: int = 0) -> np.ndarray:

@@ -84,14 +84,16 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
         Inputs: world-space beam origins, unit directions and the sensor's up axis [N]; sub-ray offsets
         [S] (tan of the horizontal and vertical angle off the beam axis, footprint weight, sum 1);
         t_max in scene units; the reflectance per instance id (< 0: the material's albedo luminance).
-        Outputs [N * S], row beam * S + s: range [m] (+inf on a miss), received power, instance id,
-        semantic id.  The scene is an array passed on as ``scenes[e]`` (by reference: no 3 KB struct copy per
-        beam, device.cast.cast_kernel); beam i belongs to env e = i mod num_envs (warp_rt.live: the envs'
-        beams interleaved, beam b of env e at b * num_envs + e, so the same beam of each env runs next while
-        the shared prototype BVHs are in cache; one launch; a single scene: num_envs = 1, e = 0).
+        Outputs [N * S]: range [m] (+inf on a miss), received power, instance id, semantic id.  The scene is
+        an array passed on as ``scenes[e]`` (by reference: no 3 KB struct copy per beam, device.cast.cast_kernel);
+        beam i belongs to env e = i mod num_envs (warp_rt.live: the envs' beams interleaved, beam b of env e at
+        b * num_envs + e, so the same beam of each env runs next while the shared prototype BVHs are in cache;
+        one launch; a single scene: num_envs = 1, e = 0), and its outputs go env-major, to rows
+        (e * N / num_envs + b) * S + s: each env's hits one contiguous block (beam * S + s for one scene).
         """
         i = wp.tid() + start
         e = i % num_envs
+        out0 = (e * (origins.shape[0] // num_envs) + i // num_envs) * num_sub  # this beam's first output row
         o = origins[i]
         d = dirs[i]
         h = wp.vec3(0.0)
@@ -113,7 +115,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                 off = sub_offsets[s]
                 dd = wp.normalize(d + off[0] * h + off[1] * v)
                 w = off[2]
-            row = i * n + s
+            row = out0 + s
             t0 = wp.max(scene_entry(scenes[e].geom.box, o, dd, t_max), 0.0)
             hit = _intersect(scenes[e], o + t0 * dd, dd, t_max - t0, 0.0)
             if hit.obj < 0 or t0 < 0.0:
@@ -181,7 +183,9 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
     """Trace N beams (world origins/directions [N, 3], scene units) with S sub-rays each.
 
     ``dev``: a DeviceScene, or a list of E of them on one device (warp_rt.live's envs): the beams are then
-    interleaved, beam b of env e at row ``b * E + e``, traced in ``dev[e]``, all in one launch.
+    interleaved, beam b of env e at input row ``b * E + e``, traced in ``dev[e]``, all in one launch, and their
+    results are returned env-major: env e's beam b at output row ``e * N / E + b`` (each env's hits one
+    contiguous block).
 
     Returns range [N, S] float32 metres (+inf: no hit within max range), power [N, S] float32,
     instance_id / semantic_id [N, S] uint32.  Same result for any thread count (no randomness here).
