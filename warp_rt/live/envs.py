@@ -92,13 +92,14 @@ class EnvTables:
         self.dev = DeviceScene(data, base.device, base.meshes, self.bvh, base.keep + self.keep,
                                base.num_objects, base.memory_bytes, base.texture_bytes, base.camera_keys)
 
-    def write(self, obj_rows: np.ndarray, mats: np.ndarray) -> None:
+    def write(self, obj_rows: np.ndarray, mats: np.ndarray, inverses: np.ndarray | None = None) -> None:
         """Object rows ``obj_rows`` take the column-convention float64 matrices ``mats`` [n, 4, 4]: their rows
-        (float32, inverse from float64 as a batch upload computes it) and raw world boxes; ``refit`` follows."""
+        (float32, inverse from float64 as a batch upload computes it; ``inverses``: ``np.linalg.inv(mats)``
+        already computed by the caller) and raw world boxes; ``refit`` follows."""
         if len(obj_rows) == 0:
             return
         self.o2w[obj_rows] = mats
-        w2o = np.linalg.inv(mats)
+        w2o = np.linalg.inv(mats) if inverses is None else inverses
         o2w32 = mats.astype(np.float32)
         w2o32 = w2o.astype(np.float32)
         geom = self.geom

@@ -7,6 +7,8 @@ last row, ``p_world = p_local * M``); inside, warp_rt keeps column-convention fl
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,6 +42,11 @@ class PrimRows:
     light_rel: list
     cameras: np.ndarray  # rows of Scene.cameras
     camera_rel: list
+
+    @functools.cached_property
+    def world0_inverse(self) -> np.ndarray:
+        """[4, 4] inverse of ``world0`` (computed once: every move of the prim's sensors divides by it)."""
+        return np.linalg.inv(self.world0)
 
 
 def _relative(world0: np.ndarray, m: np.ndarray):

@@ -188,15 +188,17 @@ class LiveScene:
                         and np.abs(inv).max() <= FLOAT32_MAX):
                     raise SettingsError(f"live scene: {rows.path}: transform (env {k}) puts an object beyond float32 "
                                         "(or makes it singular)")
-            plans.append((k, inst, shp, objs))
-        for k, inst, shp, objs in plans:  # everything checked: now write
+            else:
+                inv = None
+            plans.append((k, inst, shp, objs, inv))
+        for k, inst, shp, objs, inv in plans:  # everything checked: now write
             self._snapshot(k)
             if len(rows.inst):
                 self.inst_o2w[k][rows.inst] = np.stack(inst)
             if len(rows.shapes):
                 self.shape_o2w[k][rows.shapes] = np.stack(shp)
             if objs:
-                self.tables[k].write(np.array([r for r, _ in objs], np.int64), np.stack([m for _, m in objs]))
+                self.tables[k].write(np.array([r for r, _ in objs], np.int64), np.stack([m for _, m in objs]), inv)
             world = per_env[k]
             if len(rows.lights):
                 lights = list(self.lights[k])
@@ -210,7 +212,7 @@ class LiveScene:
                     cams[i] = dataclasses.replace(cams[i], camera_to_world=compose(world, r))
                 self.cameras[k] = tuple(cams)
             self._scenes[k] = None
-            self._sensor_moves.setdefault(k, {})[rows.path] = world @ np.linalg.inv(rows.world0)
+            self._sensor_moves.setdefault(k, {})[rows.path] = world @ rows.world0_inverse
             if self._moves_emitters(rows):
                 self._relight(k)
         self.updates += 1

@@ -195,16 +195,18 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
     n = int(origins.shape[0])
     offs = offsets if features.sub_rays and offsets is not None else np.array([[0.0, 0.0, 1.0]], np.float32)
     s = int(offs.shape[0])
-    o = wp.array(np.ascontiguousarray(origins, np.float32), dtype=wp.vec3, device=device)
-    d = wp.array(np.ascontiguousarray(dirs, np.float32), dtype=wp.vec3, device=device)
-    u = wp.array(np.ascontiguousarray(ups, np.float32), dtype=wp.vec3, device=device)
-    off = wp.array(np.ascontiguousarray(offs, np.float32), dtype=wp.vec3, device=device)
-    refl = wp.array(np.ascontiguousarray(reflectance, np.float32).reshape(-1) if len(reflectance) else
-                    np.full(1, -1.0, np.float32), dtype=float, device=device)
-    rng = wp.zeros(n * s, dtype=float, device=device)
-    pw = wp.zeros(n * s, dtype=float, device=device)
-    inst = wp.zeros(n * s, dtype=wp.uint32, device=device)
-    sem = wp.zeros(n * s, dtype=wp.uint32, device=device)
+    host = str(device).startswith("cpu")
+
+    def upload(a: np.ndarray, dtype):  # float32 copies made here: on the CPU the kernel reads them in place
+        return wp.array(np.ascontiguousarray(a, np.float32), dtype=dtype, device=device, copy=not host)
+
+    o, d, u, off = (upload(a, wp.vec3) for a in (origins, dirs, ups, offs))
+    refl = upload(np.asarray(reflectance).reshape(-1) if len(reflectance) else np.full(1, -1.0), float)
+    # every output row is written by the kernel (a miss too): no zeroing
+    rng = wp.empty(n * s, dtype=float, device=device)
+    pw = wp.empty(n * s, dtype=float, device=device)
+    inst = wp.empty(n * s, dtype=wp.uint32, device=device)
+    sem = wp.empty(n * s, dtype=wp.uint32, device=device)
     kernel = make_lidar_kernel(features)
 
     from ...rendering.arrays import struct_array
