@@ -39,8 +39,8 @@ class CaptureCache:
 
 def _plans(scenes: list, settings, features, cache: CaptureCache | None, keys) -> list:
     """[(plan, CameraData)] of each scene: ``plan_render``'s, or the cached plan of that env given the step's
-    Scene when nothing it was made from changed (the camera objects, the time code, no default light), which
-    ``plan_render`` would make equal to it field for field."""
+    Scene when nothing it was made from changed (the camera objects, the time code, no default light, the
+    Features), which ``plan_render`` would make equal to it field for field."""
     from ..rendering.plan import plan_render
     from ..rendering.renderer import camera_data
 
@@ -48,7 +48,8 @@ def _plans(scenes: list, settings, features, cache: CaptureCache | None, keys) -
     for key, s in zip(keys if keys is not None else range(len(scenes)), scenes):
         hit = cache.plans.get(key) if cache is not None else None
         if (hit is not None and hit[0].scene.cameras is s.cameras and _same_time(hit[0].scene.time, s.time)
-                and not s.default_light and any(c is hit[0].camera for c in s.cameras)):
+                and not s.default_light and any(c is hit[0].camera for c in s.cameras)
+                and (features is None or hit[0].features == features)):
             plan, cam = dataclasses.replace(hit[0], scene=s), hit[1]
         else:
             plan = plan_render(s, settings, features)
