@@ -29,6 +29,7 @@ from harness import bumpy_sphere as make_mesh
 from warp_rt.rendering.accel.device.wide_bvh import WideMesh, wide_any_hit, wide_closest_hit
 from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
 from warp_rt.rendering.accel.wide_bvh import build_wide_bvh
+from warp_rt.rendering.accel.wide_bvh import wide_struct as wide_bvh_struct
 
 
 @wp.kernel(enable_backward=False)
@@ -67,9 +68,7 @@ def wide_struct(points, tris, padded=None) -> tuple[WideMesh, object, float]:
     t0 = time.perf_counter()
     wb = build_wide_bvh(points, tris, padded=padded)
     build = time.perf_counter() - t0
-    m = WideMesh()
-    m.boxes, m.children, m.tri_points, m.tri_face = wb.boxes, wb.children, wb.tri_points, wb.tri_face
-    return m, wb, build
+    return wide_bvh_struct(wb), wb, build
 
 
 def cornell_world() -> tuple[np.ndarray, np.ndarray]:

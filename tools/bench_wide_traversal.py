@@ -13,15 +13,21 @@ Rows:
 * ``embree`` -- embreex ``EmbreeScene.run`` (one thread, its own BVH): the peer of every ratio.
 * ``cast_rays`` -- warp_rt's ``cast_rays_prebuilt(threads=1)``: what tools/bench_raycast.py times
   (four consecutive rays a packet on a single mesh with a wide BVH, raycast_api.PACKETS).
+* ``cast_rays, 4-lane packets`` -- the same with accel.wide_bvh.PACKET16 off (packet_traverse: the packet's
+  rays one by one against a node's four boxes, one triangle at a time against the four rays).
 * ``cast_rays, one ray a thread`` -- the same with PACKETS off (cast_kernel: the scene query per ray).
 * ``wide warp`` -- the 4-wide query in Warp's language (device.wide_bvh.make_wide_query, native_slab
   False): the traversal as lever 1 left it.
 * ``wide nslab`` -- the same with the child boxes tested by native packed code (slab4).
-* ``wide native`` -- the whole traversal in native code (make_native_query): what the scene query uses.
+* ``wide native`` -- the whole traversal in native code (make_native_query), a leaf's vertices gathered from
+  tri_points.
+* ``wide native soa`` -- the same with a leaf's vertices loaded from tri_soa (accel.wide_bvh.SOA_LEAVES).
 * ``wide packet 2x2`` -- lever 2: the camera rays in 2x2 blocks, each block traversed together
   (accel.device.wide_packet.packet_traverse).
 * ``wide packet 4x1`` -- four consecutive rays as one packet (a row of four pixels for camera rays; any four
   rays for the others).
+* ``wide packet16 4x1`` -- the same on sixteen lanes (packet_traverse16: the four rays against a node's
+  boxes at once, against a leaf's block of four triangles at once).
 * ``mesh_query_ray`` -- Warp's binary BVH (the reference).
 
 Every wide variant's t (bit for bit) and triangle are checked against ``wide warp``'s.
@@ -43,7 +49,7 @@ import warp as wp
 from harness import Report, bumpy_sphere
 
 from warp_rt.rendering.accel.device.wide_bvh import make_native_query, make_wide_query
-from warp_rt.rendering.accel.device.wide_packet import packet_camera_kernel, packet_rays_kernel
+from warp_rt.rendering.accel.device.wide_packet import packet16_rays_kernel, packet_camera_kernel, packet_rays_kernel
 from warp_rt.rendering.device.types import WideMesh
 
 
@@ -73,7 +79,8 @@ def _kernels():
 
     return {"wide warp": (kernel_of(make_wide_query(False, False)), "wide"),
             "wide nslab": (kernel_of(make_wide_query(False, True)), "wide"),
-            "wide native": (kernel_of(make_native_query(False)), "wide"),
+            "wide native": (kernel_of(make_native_query(False, False)), "wide"),
+            "wide native soa": (kernel_of(make_native_query(False, True)), "wide"),
             "mesh_query_ray": (ref, "mesh")}
 
 
@@ -97,6 +104,7 @@ def bench(points: np.ndarray, tris: np.ndarray, o: np.ndarray, d: np.ndarray, la
         scene.run(o[:1], d[:1])  # commits (builds) the scene
         variants["embree"] = lambda: scene.run(o, d, output=1)
     variants["cast_rays"] = lambda: cast_rays_prebuilt(handle, o, d, 1)
+    variants["cast_rays, 4-lane packets"] = lambda: four_lane_cast(handle, o, d)
     variants["cast_rays, one ray a thread"] = lambda: single_ray_cast(handle, o, d)
     if side:
         outs["wide packet 2x2"] = (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int))
@@ -105,6 +113,9 @@ def bench(points: np.ndarray, tris: np.ndarray, o: np.ndarray, d: np.ndarray, la
     outs["wide packet 4x1"] = (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int))
     variants["wide packet 4x1"] = lambda: wp.launch(packet_rays_kernel, dim=(n + 3) // 4,
                                                     inputs=[wide, oa, da, *outs["wide packet 4x1"]])
+    outs["wide packet16 4x1"] = (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int))
+    variants["wide packet16 4x1"] = lambda: wp.launch(packet16_rays_kernel, dim=(n + 3) // 4,
+                                                      inputs=[wide, oa, da, *outs["wide packet16 4x1"]])
     for name, (kern, kind) in _kernels().items():
         outs[name] = (wp.zeros(n, dtype=float), wp.zeros(n, dtype=int))
         arg = wide if kind == "wide" else wp.uint64(int(mesh_id))
@@ -142,6 +153,18 @@ def single_ray_cast(handle, o: np.ndarray, d: np.ndarray) -> dict:
         return raycast_api.cast_rays_prebuilt(handle, o, d, 1)
     finally:
         raycast_api.PACKETS = True
+
+
+def four_lane_cast(handle, o: np.ndarray, d: np.ndarray) -> dict:
+    """cast_rays_prebuilt (one thread) with its packets traversed ray by ray on four lanes (PACKET16 off)."""
+    from warp_rt.rendering import raycast_api
+    from warp_rt.rendering.accel import wide_bvh
+
+    was, wide_bvh.PACKET16 = wide_bvh.PACKET16, False
+    try:
+        return raycast_api.cast_rays_prebuilt(handle, o, d, 1)
+    finally:
+        wide_bvh.PACKET16 = was
 
 
 def wide_struct_of(handle):

@@ -20,8 +20,8 @@ from tests.rendering.accel.test_deep_bvh import brute_force, deep_mesh
 
 from warp_rt.rendering.accel import wide_bvh
 from warp_rt.rendering.accel.device.cast import cast_kernel
-from warp_rt.rendering.accel.device.wide_bvh import make_wide_query, wide_any_hit, wide_closest_hit
-from warp_rt.rendering.accel.device.wide_packet import packet_traverse
+from warp_rt.rendering.accel.device.wide_bvh import make_native_query, make_wide_query, wide_any_hit, wide_closest_hit
+from warp_rt.rendering.accel.device.wide_packet import packet_traverse, packet_traverse16
 from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
 from warp_rt.rendering.accel.device.query import STATIC_QUERY
 from warp_rt.rendering.device.types import SceneData, WideMesh
@@ -44,7 +44,8 @@ def assert_same_hits(points, tris, o, d, shared: bool | None = True) -> np.ndarr
     Returns t."""
     handle = build_mesh(points, tris, "cpu")
     assert handle.data.geom.single_mesh == 1
-    assert handle.data.geom.wide.tri_face.shape[0] == len(tris), "the upload must build the wide BVH"
+    faces = handle.data.geom.wide.tri_face.numpy()  # the upload built it (accel.wide_bvh.wide_allowed)
+    assert sorted(faces[faces >= 0].tolist()) == list(range(len(tris)))  # each triangle once, -1 pads
     o = np.ascontiguousarray(o, np.float32)
     d = np.ascontiguousarray(d, np.float32)
     ref = _cast(handle, o, d, 0)
@@ -100,33 +101,44 @@ def _direct(m: WideMesh, mesh: wp.uint64, o: wp.array(dtype=wp.vec3), d: wp.arra
 
 _warp_closest = make_wide_query(False, False)  # the traversal in Warp's language (its boxes by Warp's code too)
 _warp_any = make_wide_query(True, False)
+_gather_closest = make_native_query(False, not wide_bvh.SOA_LEAVES)  # the other leaf layout
 
 
 @wp.kernel(enable_backward=False)
 def _variants(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t_max: wp.array(dtype=float),
               out: wp.array(dtype=wp.vec4)):
-    """Per ray: the native query's (t, u, v, face), the Warp-language query's, (native, Warp-language) any hit."""
+    """Per ray: the native query's (t, u, v, face), the Warp-language query's, (native, Warp-language) any hit,
+    the native query's with a leaf's vertices gathered from tri_points (accel.wide_bvh.SOA_LEAVES off)."""
     i = wp.tid()
     h = wide_closest_hit(m, o[i], d[i], t_max[i])
     w = _warp_closest(m, o[i], d[i], t_max[i])
-    out[3 * i] = wp.vec4(wp.where(h.result, h.t, -1.0), h.u, h.v, float(h.face))
-    out[3 * i + 1] = wp.vec4(wp.where(w.result, w.t, -1.0), w.u, w.v, float(w.face))
-    out[3 * i + 2] = wp.vec4(wp.where(wide_any_hit(m, o[i], d[i], t_max[i]).result, 1.0, 0.0),
+    g = _gather_closest(m, o[i], d[i], t_max[i])
+    out[4 * i] = wp.vec4(wp.where(h.result, h.t, -1.0), h.u, h.v, float(h.face))
+    out[4 * i + 1] = wp.vec4(wp.where(w.result, w.t, -1.0), w.u, w.v, float(w.face))
+    out[4 * i + 3] = wp.vec4(wp.where(g.result, g.t, -1.0), g.u, g.v, float(g.face))
+    out[4 * i + 2] = wp.vec4(wp.where(wide_any_hit(m, o[i], d[i], t_max[i]).result, 1.0, 0.0),
                              wp.where(_warp_any(m, o[i], d[i], t_max[i]).result, 1.0, 0.0), 0.0, 0.0)
 
 
 @wp.kernel(enable_backward=False)
 def _packets(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t_max: wp.array(dtype=float),
-             out: wp.array(dtype=wp.vec4)):
-    """Rays 4p .. 4p + 3 as one packet (the last ones repeated to fill it): (t, u, v, face) of each."""
+             lanes16: int, out: wp.array(dtype=wp.vec4)):
+    """Rays 4p .. 4p + 3 as one packet (the last ones repeated to fill it): (t, u, v, face) of each, through
+    packet_traverse16 (``lanes16``) or packet_traverse."""
     p = wp.tid()
     n = o.shape[0]
     i0 = wp.min(4 * p, n - 1)
     i1 = wp.min(4 * p + 1, n - 1)
     i2 = wp.min(4 * p + 2, n - 1)
     i3 = wp.min(4 * p + 3, n - 1)
-    r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
-                        o[i3], d[i3], wp.vec4(t_max[i0], t_max[i1], t_max[i2], t_max[i3]))
+    tm = wp.vec4(t_max[i0], t_max[i1], t_max[i2], t_max[i3])
+    r = wp.mat44()
+    if lanes16 != 0:
+        r = packet_traverse16(m.boxes, m.children, m.tri_points, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1],
+                              o[i2], d[i2], o[i3], d[i3], tm)
+    else:
+        r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
+                            o[i3], d[i3], tm)
     for k in range(4):
         if 4 * p + k < n:
             j = int(r[k, 3])
@@ -145,18 +157,25 @@ def assert_traversals_agree(wide, o, d, t_max, points, tris, shared: bool | None
     n = len(o)
     m = wide_bvh.wide_struct(wide)
     oa, da, ta = wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3), wp.array(t_max, dtype=float)
-    out = wp.zeros(3 * n, dtype=wp.vec4)
+    out = wp.zeros(4 * n, dtype=wp.vec4)
     wp.launch(_variants, dim=n, inputs=[m, oa, da, ta, out])
-    pk = wp.zeros(n, dtype=wp.vec4)
-    wp.launch(_packets, dim=(n + 3) // 4, inputs=[m, oa, da, ta, pk])
-    r = out.numpy().reshape(-1, 3, 4)
+    packets = []
+    for lanes16 in (0, 1):
+        pk = wp.zeros(n, dtype=wp.vec4)
+        wp.launch(_packets, dim=(n + 3) // 4, inputs=[m, oa, da, ta, lanes16, pk])
+        packets.append(pk.numpy())
+    # sixteen lanes (a node's boxes, a leaf's block of four triangles against the four rays at once): the same
+    # operations as four, so the same t, u, v and triangle on every ray, ties included (the same visiting order)
+    np.testing.assert_array_equal(packets[1].view(np.uint32), packets[0].view(np.uint32))
+    r = out.numpy().reshape(-1, 4, 4)
     native, warp_lang = r[:, 0], r[:, 1]
+    np.testing.assert_array_equal(r[:, 3].view(np.uint32), native.view(np.uint32))  # SoA leaves or gathered
     hit = native[:, 0] >= 0
     np.testing.assert_array_equal(native[:, 0].view(np.uint32), warp_lang[:, 0].view(np.uint32))
     np.testing.assert_array_equal(native[:, 3], warp_lang[:, 3])
     np.testing.assert_array_equal(native[hit, 1:3].view(np.uint32), warp_lang[hit, 1:3].view(np.uint32))
     np.testing.assert_array_equal(r[:, 2, 0], r[:, 2, 1])  # any hit
-    packet = pk.numpy()
+    packet = packets[0]
     same = packet[:, 3] == native[:, 3]
     np.testing.assert_array_equal(packet[same, 0].view(np.uint32), native[same, 0].view(np.uint32))
     np.testing.assert_array_equal(packet[:, 0], native[:, 0])  # a tie's t: the same value (0.0 ties -0.0)

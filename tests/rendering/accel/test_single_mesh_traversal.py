@@ -50,7 +50,8 @@ def test_single_mesh_fast_path_equals_two_level_traversal():
     np.testing.assert_array_equal(fast[1][hits], slow[1][hits])
     np.testing.assert_array_equal(fast[2][hits], slow[2][hits])
     # the fast path through the wide BVH (accel.wide_bvh): the same answers, bit for bit
-    assert handle.data.geom.wide.tri_face.shape[0] == len(tris)  # the upload built it (accel.wide_bvh.wide_allowed)
+    faces = handle.data.geom.wide.tri_face.numpy()  # the upload built it (accel.wide_bvh.wide_allowed)
+    assert sorted(faces[faces >= 0].tolist()) == list(range(len(tris)))  # each triangle once, -1 pads
     wide = _cast(handle, o, d, 1, 1)
     np.testing.assert_array_equal(np.isfinite(wide[0]), hits)
     np.testing.assert_array_equal(wide[0][hits], slow[0][hits])

@@ -53,6 +53,15 @@ WIDE_OBJECT_MIN_TRIANGLES = int(os.environ.get("WARP_RT_WIDE_OBJECT_MIN", "24"))
 #: Nodes of fewer triangles split at the object median of their longest centroid axis instead of by SAH
 #: (the per-bin tables of the many small nodes are most of the build's time).
 SAH_MIN_COUNT = int(os.environ.get("WARP_RT_WIDE_SAH_MIN", "0"))
+#: Whether the native traversal tests a leaf's triangles from tri_soa (four triangles' vertices side by side, nine
+#: vec4 loads a block of four; device.wide_bvh) rather than gathering them from tri_points (36 scalar loads).  The
+#: same operations on the same values either way, so the same hits bit for bit; WARP_RT_WIDE_SOA=0 turns it off
+#: at import (A/B runs of tools/bench_wide_traversal.py).
+SOA_LEAVES = os.environ.get("WARP_RT_WIDE_SOA", "1") != "0"
+#: Whether the ray-cast API's packets of four rays (accel.device.cast) traverse on sixteen lanes
+#: (device.wide_packet.packet_traverse16: a node's boxes and a leaf's block of four triangles against the four rays
+#: at once) rather than ray by ray on four; the same results.  WARP_RT_WIDE_P16=0 turns it off at import.
+PACKET16 = os.environ.get("WARP_RT_WIDE_P16", "1") != "0"
 #: Children per wide node.
 WIDTH = 4
 #: Entries of the traversal's stack (device.wide_bvh); the builder checks that the tree fits it.
@@ -228,11 +237,12 @@ class WideBvh:
 
     boxes: wp.array  # [6 W] vec4: lo_x, lo_y, lo_z, hi_x, hi_y, hi_z of the 4 children
     children: wp.array  # [4 W] int
-    tri_points: wp.array  # [3 T] vec3: exact vertices in leaf order
-    tri_face: wp.array  # [T] int: the mesh's triangle index of each leaf-ordered triangle
+    tri_points: wp.array  # [3 T'] vec3: exact vertices in leaf order, each leaf from a multiple of 4 (pad_leaves)
+    tri_face: wp.array  # [T'] int: the mesh's triangle index of each leaf-ordered triangle (padding: -1)
     depth: int
     nodes: int
     source: str = "numpy"  # "warp": collapsed from the padded wp.Mesh's own SAH tree; "numpy": build_binary
+    tri_soa: wp.array | None = None  # [9 T' / 4] vec4: per block of 4 leaf slots a.x, a.y, a.z, b.x, ..., c.z
 
 
 def wide_allowed(device: str, triangles: int) -> bool:
@@ -248,6 +258,7 @@ def wide_struct(wide: WideBvh):
 
     m = WideMesh()
     m.boxes, m.children, m.tri_points, m.tri_face = wide.boxes, wide.children, wide.tri_points, wide.tri_face
+    m.tri_soa = wide.tri_soa
     return m
 
 
@@ -335,11 +346,36 @@ def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", re
         wide = collapse(build_binary(corners.min(1), corners.max(1)))
     else:
         exact = padded.points.numpy()  # the padded mesh's exact corners, the vertices mesh_query_ray tests
-    ex = exact.reshape(-1, 3, 3)[wide.order].reshape(-1, 3)
+    children, slots = pad_leaves(wide.children, wide.order)
+    ex = exact.reshape(-1, 3, 3)[wide.order[np.maximum(slots, 0)]]  # [T', 3, 3]; padding repeats a triangle
+    soa = ex.reshape(-1, 4, 3, 3).transpose(0, 2, 3, 1).reshape(-1, 4)  # per block: vertex, axis, lane
     return WideBvh(
         wp.array(wide.boxes.reshape(-1, 4), dtype=wp.vec4, device=device),
-        wp.array(wide.children.reshape(-1), dtype=int, device=device),
-        wp.array(np.ascontiguousarray(ex), dtype=wp.vec3, device=device),
-        wp.array(wide.order.astype(np.int32), dtype=int, device=device),
+        wp.array(children.reshape(-1), dtype=int, device=device),
+        wp.array(np.ascontiguousarray(ex.reshape(-1, 3)), dtype=wp.vec3, device=device),
+        wp.array(np.where(slots >= 0, wide.order[np.maximum(slots, 0)], -1).astype(np.int32), dtype=int,
+                 device=device),
         wide.depth, len(wide.boxes), source,
+        wp.array(np.ascontiguousarray(soa), dtype=wp.vec4, device=device),
     )
+
+
+def pad_leaves(children: np.ndarray, order: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The leaves moved to start at multiples of 4 (so a leaf's triangles fill whole blocks of tri_soa), in
+    the same order: (the children [W, 4] with the new leaf starts, per new slot [T'] its slot in ``order``,
+    -1 for padding).  T' is the sum of the leaf counts rounded up to 4 (1.2-1.3 T for Warp's leaves of 1-4)."""
+    ch = children.astype(np.int64)
+    is_leaf = ch < EMPTY
+    code = -2 - ch[is_leaf]
+    start, count = code >> 3, code & 7
+    by_start = np.argsort(start, kind="stable")
+    size = (count[by_start] + 3) // 4 * 4
+    new_start = np.empty_like(start)
+    new_start[by_start] = np.concatenate([[0], np.cumsum(size)[:-1]])
+    ch[is_leaf] = -(2 + new_start * 8 + count)
+    total = int(size.sum()) or 4
+    slots = np.full(total, -1, np.int64)
+    rep = np.repeat(np.arange(len(start)), count)
+    within = np.arange(len(rep)) - np.repeat(np.cumsum(count) - count, count)
+    slots[new_start[rep] + within] = start[rep] + within
+    return ch.astype(np.int32), slots

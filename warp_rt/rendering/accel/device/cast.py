@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import functools
+
 import warp as wp
 
 from .query import STATIC_QUERY
-from .wide_packet import packet_traverse
+from .wide_packet import packet_traverse, packet_traverse16
 from .traverse import normal_to_world, scene_entry
 from ...device.types import SceneData
 
@@ -77,57 +79,79 @@ def _packet_lane(scenes: wp.array(dtype=SceneData), i: int, origins: wp.array(dt
     return wp.vec4(oo[0], oo[1], oo[2], t0)
 
 
-@wp.kernel(enable_backward=False)
-def cast_packet_kernel(
-    scenes: wp.array(dtype=SceneData),
-    start: int,
-    origins: wp.array(dtype=wp.vec3),
-    dirs: wp.array(dtype=wp.vec3),
-    t_out: wp.array(dtype=float),
-    prim_out: wp.array(dtype=int),
-    normal_out: wp.array(dtype=wp.vec3),
-):
-    """cast_kernel for a single-mesh scene with a wide BVH (``geom.single_mesh`` and ``geom.wide_on``: the
-    host checks), four consecutive rays per thread traced as one packet (device.wide_packet) when they are
-    coherent, else one at a time.  Launch with
-    dim=(packets in the chunk,); rays 4 (tid + start) .. + 3, the last packet filled up with the last ray.
+@functools.cache
+def make_cast_packet_kernel(p16: bool) -> wp.Kernel:
+    """cast_packet_kernel (below) with its packets through device.wide_packet.packet_traverse16 (``p16``) or
+    packet_traverse: the same results.  raycast_api takes ``packet_kernel()``."""
 
-    The same answers as cast_kernel (t to the bit; the same triangle but in ties at shared edges and
-    vertices, tests/stability/test_wide_bvh.py)."""
-    p = wp.tid() + start
-    n = origins.shape[0]
-    i0 = wp.min(4 * p, n - 1)
-    i1 = wp.min(4 * p + 1, n - 1)
-    i2 = wp.min(4 * p + 2, n - 1)
-    i3 = wp.min(4 * p + 3, n - 1)
-    if not coherent(scenes[0].geom.box.size, origins[i0], dirs[i0], origins[i1], dirs[i1], origins[i2], dirs[i2],
-                    origins[i3], dirs[i3]):
-        for k in range(4):  # rays apart: a packet would visit the union of their paths; one at a time
-            if 4 * p + k < n:
-                cast_one(scenes, 4 * p + k, origins, dirs, t_out, prim_out, normal_out)
-        return
-    w2o = scenes[0].geom.obj_world_to_object[0]
-    a = _packet_lane(scenes, i0, origins, dirs)
-    b = _packet_lane(scenes, i1, origins, dirs)
-    c = _packet_lane(scenes, i2, origins, dirs)
-    e = _packet_lane(scenes, i3, origins, dirs)
-    m = scenes[0].geom.wide
-    r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face,
-                        wp.vec3(a[0], a[1], a[2]), wp.transform_vector(w2o, dirs[i0]),
-                        wp.vec3(b[0], b[1], b[2]), wp.transform_vector(w2o, dirs[i1]),
-                        wp.vec3(c[0], c[1], c[2]), wp.transform_vector(w2o, dirs[i2]),
-                        wp.vec3(e[0], e[1], e[2]), wp.transform_vector(w2o, dirs[i3]), wp.vec4(1.0e30))
-    t0s = wp.vec4(a[3], b[3], c[3], e[3])
-    for k in range(4):
-        i = 4 * p + k
-        if i < n:
-            j = int(r[k, 3])
-            if j < 0 or r[k, 0] >= 1.0e30:
-                t_out[i] = float(wp.inf)
-                prim_out[i] = -1
-            else:
-                t_out[i] = r[k, 0] + t0s[k]
-                prim_out[i] = m.tri_face[j]
-                va = m.tri_points[3 * j]
-                n_obj = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - va, m.tri_points[3 * j + 2] - va))
-                normal_out[i] = normal_to_world(w2o, n_obj)
+    @wp.kernel(enable_backward=False, module="unique")
+    def cast_packet_kernel(
+        scenes: wp.array(dtype=SceneData),
+        start: int,
+        origins: wp.array(dtype=wp.vec3),
+        dirs: wp.array(dtype=wp.vec3),
+        t_out: wp.array(dtype=float),
+        prim_out: wp.array(dtype=int),
+        normal_out: wp.array(dtype=wp.vec3),
+    ):
+        """cast_kernel for a single-mesh scene with a wide BVH (``geom.single_mesh`` and ``geom.wide_on``: the
+        host checks), four consecutive rays per thread traced as one packet (device.wide_packet) when they are
+        coherent, else one at a time.  Launch with
+        dim=(packets in the chunk,); rays 4 (tid + start) .. + 3, the last packet filled up with the last ray.
+
+        The same answers as cast_kernel (t to the bit; the same triangle but in ties at shared edges and
+        vertices, tests/stability/test_wide_bvh.py)."""
+        p = wp.tid() + start
+        n = origins.shape[0]
+        i0 = wp.min(4 * p, n - 1)
+        i1 = wp.min(4 * p + 1, n - 1)
+        i2 = wp.min(4 * p + 2, n - 1)
+        i3 = wp.min(4 * p + 3, n - 1)
+        if not coherent(scenes[0].geom.box.size, origins[i0], dirs[i0], origins[i1], dirs[i1], origins[i2], dirs[i2],
+                        origins[i3], dirs[i3]):
+            for k in range(4):  # rays apart: a packet would visit the union of their paths; one at a time
+                if 4 * p + k < n:
+                    cast_one(scenes, 4 * p + k, origins, dirs, t_out, prim_out, normal_out)
+            return
+        w2o = scenes[0].geom.obj_world_to_object[0]
+        a = _packet_lane(scenes, i0, origins, dirs)
+        b = _packet_lane(scenes, i1, origins, dirs)
+        c = _packet_lane(scenes, i2, origins, dirs)
+        e = _packet_lane(scenes, i3, origins, dirs)
+        m = scenes[0].geom.wide
+        r = wp.mat44()
+        if wp.static(p16):
+            r = packet_traverse16(m.boxes, m.children, m.tri_points, m.tri_face, m.tri_soa,
+                                  wp.vec3(a[0], a[1], a[2]), wp.transform_vector(w2o, dirs[i0]),
+                                  wp.vec3(b[0], b[1], b[2]), wp.transform_vector(w2o, dirs[i1]),
+                                  wp.vec3(c[0], c[1], c[2]), wp.transform_vector(w2o, dirs[i2]),
+                                  wp.vec3(e[0], e[1], e[2]), wp.transform_vector(w2o, dirs[i3]), wp.vec4(1.0e30))
+        else:
+            r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face,
+                                wp.vec3(a[0], a[1], a[2]), wp.transform_vector(w2o, dirs[i0]),
+                                wp.vec3(b[0], b[1], b[2]), wp.transform_vector(w2o, dirs[i1]),
+                                wp.vec3(c[0], c[1], c[2]), wp.transform_vector(w2o, dirs[i2]),
+                                wp.vec3(e[0], e[1], e[2]), wp.transform_vector(w2o, dirs[i3]), wp.vec4(1.0e30))
+        t0s = wp.vec4(a[3], b[3], c[3], e[3])
+        for k in range(4):
+            i = 4 * p + k
+            if i < n:
+                j = int(r[k, 3])
+                if j < 0 or r[k, 0] >= 1.0e30:
+                    t_out[i] = float(wp.inf)
+                    prim_out[i] = -1
+                else:
+                    t_out[i] = r[k, 0] + t0s[k]
+                    prim_out[i] = m.tri_face[j]
+                    va = m.tri_points[3 * j]
+                    n_obj = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - va, m.tri_points[3 * j + 2] - va))
+                    normal_out[i] = normal_to_world(w2o, n_obj)
+
+    return cast_packet_kernel
+
+
+def packet_kernel() -> wp.Kernel:
+    """The packet kernel accel.wide_bvh.PACKET16 selects (read at each call, so a bench can switch it)."""
+    from .. import wide_bvh
+
+    return make_cast_packet_kernel(bool(wide_bvh.PACKET16))

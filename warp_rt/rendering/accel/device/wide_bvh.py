@@ -28,7 +28,7 @@ import functools
 
 import warp as wp
 
-from ..wide_bvh import STACK_SIZE
+from ..wide_bvh import SOA_LEAVES, STACK_SIZE
 from ...device.types import WideMesh
 
 _STACK_SIZE = wp.constant(STACK_SIZE)
@@ -221,6 +221,7 @@ _TRI_WOOP_NATIVE = r"""
 #: v.  Returns the lanes that miss (-1) and the others' t, u, v.  Used for a leaf's triangles against one ray
 #: (make_native_query) and for one triangle against a packet's four rays (device.wide_packet).
 _TRI4_NATIVE = r"""
+#define WRT_ANY(m) (m[0] | m[1] | m[2] | m[3])
     typedef float wrt_v4 __attribute__((ext_vector_type(4)));
     typedef double wrt_d4 __attribute__((ext_vector_type(4)));
     typedef int wrt_m4 __attribute__((ext_vector_type(4)));
@@ -239,7 +240,7 @@ _TRI4_NATIVE = r"""
         cd = By * Ax;
         wrt_v4 W = WRT_F(WRT_D(Bx) * WRT_D(Ay) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(By) * WRT_D(Ax));
         const wrt_m4 zero = (U == 0.0f) || (V == 0.0f) || (W == 0.0f);
-        if (zero[0] | zero[1] | zero[2] | zero[3]) {
+        if (WRT_ANY(zero)) {
             U = zero ? WRT_F(WRT_D(Cx) * WRT_D(By) - WRT_D(Cy) * WRT_D(Bx)) : U;
             V = zero ? WRT_F(WRT_D(Ax) * WRT_D(Cy) - WRT_D(Ay) * WRT_D(Cx)) : V;
             W = zero ? WRT_F(WRT_D(Bx) * WRT_D(Ay) - WRT_D(By) * WRT_D(Ax)) : W;
@@ -259,7 +260,14 @@ _TRI4_NATIVE = r"""
         vv = V * rd;
         return miss;
     };
+#undef WRT_ANY
 """
+
+#: _TRI4_NATIVE on sixteen lanes (``wrt_tri16``; AVX-512 holds them in one register, their float64 halves in two):
+#: the packet traversal's four rays against a block of four triangles at once (device.wide_packet).
+_TRI16_NATIVE = (_TRI4_NATIVE.replace("wrt_v4", "wrt_v16").replace("wrt_d4", "wrt_d16").replace("wrt_m4", "wrt_m16")
+                 .replace("ext_vector_type(4)", "ext_vector_type(16)").replace("wrt_tri4", "wrt_tri16")
+                 .replace("(m[0] | m[1] | m[2] | m[3])", "(__builtin_reduce_or(m) != 0)"))
 
 #: The whole wide-BVH traversal as native code: the Warp-language query below (slab4 for the boxes, tri_woop
 #: for the triangles) written out in C++, operation for operation and in the same order (no contraction into
@@ -367,12 +375,23 @@ WRT_TRI4
             for (int j0 = start; j0 < end; j0 += 4) {
                 const int cnt = end - j0 < 4 ? end - j0 : 4;
                 wrt_v4 aa[3], bb[3], cc[3];
+#if WRT_SOA
+                // the block's nine vectors (leaves start at multiples of 4): the same values as the gather below
+                const float* q = reinterpret_cast<const float*>(wp::address(tri_soa, (j0 >> 2) * 9));
+                __builtin_memcpy(&aa[0], q, 16); __builtin_memcpy(&aa[1], q + 4, 16); __builtin_memcpy(&aa[2], q + 8, 16);
+                __builtin_memcpy(&bb[0], q + 12, 16); __builtin_memcpy(&bb[1], q + 16, 16);
+                __builtin_memcpy(&bb[2], q + 20, 16); __builtin_memcpy(&cc[0], q + 24, 16);
+                __builtin_memcpy(&cc[1], q + 28, 16); __builtin_memcpy(&cc[2], q + 32, 16);
+                aa[0] -= ox; aa[1] -= oy; aa[2] -= oz; bb[0] -= ox; bb[1] -= oy; bb[2] -= oz;
+                cc[0] -= ox; cc[1] -= oy; cc[2] -= oz;
+#else
                 for (int l = 0; l < 4; ++l) {
                     const wp::vec3* tp = wp::address(tri_points, 3 * (j0 + (l < cnt ? l : 0)));
                     aa[0][l] = tp[0][0] - ox; aa[1][l] = tp[0][1] - oy; aa[2][l] = tp[0][2] - oz;
                     bb[0][l] = tp[1][0] - ox; bb[1][l] = tp[1][1] - oy; bb[2][l] = tp[1][2] - oz;
                     cc[0][l] = tp[2][0] - ox; cc[1][l] = tp[2][1] - oy; cc[2][l] = tp[2][2] - oz;
                 }
+#endif
                 wrt_v4 tv, uu, vv;
                 const wrt_m4 miss = wrt_tri4(aa, bb, cc, kx, ky, kz, SX, SY, SZ, tv, uu, vv);
                 for (int l = 0; l < cnt; ++l) {
@@ -399,21 +418,33 @@ WRT_TRI4
 """.replace("WRT_WIDE_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE).replace("WRT_TRI4", _TRI4_NATIVE)
 
 
-@wp.func_native(_TRAVERSE_NATIVE)
+@wp.func_native(_TRAVERSE_NATIVE.replace("WRT_SOA", "0"))
 def wide_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int), tri_points: wp.array(dtype=wp.vec3),
                   tri_face: wp.array(dtype=int), o: wp.vec3, d: wp.vec3, t_max: float, any_hit: int) -> wp.vec4:
     """(t, u, v, j) of the closest hit (``any_hit`` 0) or the first hit found: see _TRAVERSE_NATIVE."""
     ...
 
 
+@wp.func_native(_TRAVERSE_NATIVE.replace("WRT_SOA", "1"))
+def wide_traverse_soa(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int),
+                      tri_points: wp.array(dtype=wp.vec3), tri_face: wp.array(dtype=int),
+                      tri_soa: wp.array(dtype=wp.vec4), o: wp.vec3, d: wp.vec3, t_max: float, any_hit: int) -> wp.vec4:
+    """wide_traverse with a leaf's triangles loaded from tri_soa (accel.wide_bvh.SOA_LEAVES): the same results."""
+    ...
+
+
 @functools.cache
-def make_native_query(any_hit: bool):
-    """make_wide_query's query through wide_traverse (the same hits, bit for bit)."""
+def make_native_query(any_hit: bool, soa: bool = SOA_LEAVES):
+    """make_wide_query's query through wide_traverse (the same hits, bit for bit); ``soa``: through
+    wide_traverse_soa (the leaves' vertices from tri_soa, the same hits)."""
     flag = 1 if any_hit else 0
 
     @wp.func
     def query(m: WideMesh, o: wp.vec3, d: wp.vec3, t_max: float) -> WideHit:
-        r = wide_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o, d, t_max, flag)
+        if wp.static(soa):
+            r = wide_traverse_soa(m.boxes, m.children, m.tri_points, m.tri_face, m.tri_soa, o, d, t_max, flag)
+        else:
+            r = wide_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o, d, t_max, flag)
         hit = WideHit()
         hit.result = False
         hit.t = r[0]

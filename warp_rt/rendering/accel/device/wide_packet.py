@@ -16,7 +16,7 @@ import warp as wp
 
 from ..wide_bvh import STACK_SIZE
 from ...device.types import WideMesh
-from .wide_bvh import _TRI4_NATIVE, _TRI_WOOP_NATIVE
+from .wide_bvh import _TRI16_NATIVE, _TRI4_NATIVE, _TRI_WOOP_NATIVE
 
 #: Lever 2, packets: four rays (a 2x2 pixel block) traversed together in native code.  A node's six box vectors
 #: are loaded once for the packet and tested against each ray whose entry distance into it is within that ray's
@@ -63,6 +63,18 @@ WRT_TRI4
     const wrt_f4 OX = {ox[0], ox[1], ox[2], ox[3]}, OY = {oy[0], oy[1], oy[2], oy[3]}, OZ = {oz[0], oz[1], oz[2], oz[3]};
     const wrt_f4 SX = {shx[0], shx[1], shx[2], shx[3]}, SY = {shy[0], shy[1], shy[2], shy[3]};
     const wrt_f4 SZ = {shz[0], shz[1], shz[2], shz[3]};
+#if WRT_P16
+    // sixteen lanes, lane 4 r + c: ray r against child c (or triangle c of a leaf block)
+    typedef float wrt_f16 __attribute__((ext_vector_type(16)));
+#define WRT_RAYS16(v) __builtin_shufflevector(v, v, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3)
+#define WRT_KIDS16(v) __builtin_shufflevector(v, v, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3)
+WRT_TRI16
+    const wrt_f4 IX = {ix[0], ix[1], ix[2], ix[3]}, IY = {iy[0], iy[1], iy[2], iy[3]}, IZ = {iz[0], iz[1], iz[2], iz[3]};
+    const wrt_f16 OX16 = WRT_RAYS16(OX), OY16 = WRT_RAYS16(OY), OZ16 = WRT_RAYS16(OZ);
+    const wrt_f16 IX16 = WRT_RAYS16(IX), IY16 = WRT_RAYS16(IY), IZ16 = WRT_RAYS16(IZ);
+    const wrt_f16 SX16 = WRT_RAYS16(SX), SY16 = WRT_RAYS16(SY), SZ16 = WRT_RAYS16(SZ);
+    const wrt_f16 zero16 = 0.0f, inf16 = INFINITY;
+#endif
     int refs[WRT_STACK];
     wrt_f4 dist[WRT_STACK];
     refs[0] = 0;
@@ -85,6 +97,26 @@ WRT_TRI4
             __builtin_memcpy(&hx, p + 12, 16);
             __builtin_memcpy(&hy, p + 16, 16);
             __builtin_memcpy(&hz, p + 20, 16);
+            wrt_f4 tc[4];
+#if WRT_P16
+            {  // the same operations as the loop below, the four rays at once
+                const wrt_f16 LX = WRT_KIDS16(lx), LY = WRT_KIDS16(ly), LZ = WRT_KIDS16(lz);
+                const wrt_f16 HX = WRT_KIDS16(hx), HY = WRT_KIDS16(hy), HZ = WRT_KIDS16(hz);
+                const wrt_f16 x1 = (LX - OX16) * IX16, y1 = (LY - OY16) * IY16, z1 = (LZ - OZ16) * IZ16;
+                const wrt_f16 x2 = (HX - OX16) * IX16, y2 = (HY - OY16) * IY16, z2 = (HZ - OZ16) * IZ16;
+                const wrt_f16 a0 = WRT_FMIN(x1, x2), a1 = WRT_FMIN(y1, y2), a2 = WRT_FMIN(z1, z2);
+                const wrt_f16 b0 = WRT_FMAX(x1, x2), b1 = WRT_FMAX(y1, y2), b2 = WRT_FMAX(z1, z2);
+                const wrt_f16 m01 = WRT_FMAX(a0, a1), m012 = WRT_FMAX(m01, a2), tn = WRT_FMAX(m012, zero16);
+                const wrt_f16 n01 = WRT_FMIN(b0, b1), tf = WRT_FMIN(n01, b2);
+                const wrt_f16 B16 = WRT_RAYS16(bv4);
+                const auto in16 = WRT_RAYS16(in);
+                const wrt_f16 tr = ((in16 != 0) & (tf >= tn) & (tn <= B16)) ? tn : inf16;
+                tc[0] = __builtin_shufflevector(tr, tr, 0, 4, 8, 12);
+                tc[1] = __builtin_shufflevector(tr, tr, 1, 5, 9, 13);
+                tc[2] = __builtin_shufflevector(tr, tr, 2, 6, 10, 14);
+                tc[3] = __builtin_shufflevector(tr, tr, 3, 7, 11, 15);
+            }
+#else
             wrt_f4 tr[4];
             for (int r = 0; r < 4; ++r) {
                 if (!in[r]) { tr[r] = inf; continue; }
@@ -96,13 +128,14 @@ WRT_TRI4
                 const wrt_f4 n01 = WRT_FMIN(b0, b1), tf = WRT_FMIN(n01, b2);
                 tr[r] = (tf >= tn && tn <= best[r]) ? tn : inf;
             }
-            // per child c: entry distances of the four rays (transpose), the packet's nearest entry as the key
-            wrt_f4 tc[4];
+            // per child c: entry distances of the four rays (transpose)
+            for (int c = 0; c < 4; ++c) tc[c] = (wrt_f4){tr[0][c], tr[1][c], tr[2][c], tr[3][c]};
+#endif
+            // the packet's nearest entry as the key
             float key[4];
             int rc[4];
             const int* cp = wp::address(children, ref * 4);
             for (int c = 0; c < 4; ++c) {
-                tc[c] = (wrt_f4){tr[0][c], tr[1][c], tr[2][c], tr[3][c]};
                 key[c] = WRT_FMIN(WRT_FMIN(tc[c][0], tc[c][1]), WRT_FMIN(tc[c][2], tc[c][3]));
                 rc[c] = cp[c];
             }
@@ -116,6 +149,34 @@ WRT_TRI4
         } else if (ref < -1) {
             const int code = -2 - ref;
             const int start = code >> 3, end = start + (code & 7);
+#if WRT_P16
+            if (same_axes) {  // a block of four triangles (tri_soa) against the four rays: wrt_tri16, the same results
+                for (int j0 = start; j0 < end; j0 += 4) {
+                    const int cnt = end - j0 < 4 ? end - j0 : 4;
+                    const float* q = reinterpret_cast<const float*>(wp::address(tri_soa, (j0 >> 2) * 9));
+                    wrt_f4 v[9];
+                    __builtin_memcpy(v, q, 144);
+                    const wrt_f16 aa[3] = {WRT_KIDS16(v[0]) - OX16, WRT_KIDS16(v[1]) - OY16, WRT_KIDS16(v[2]) - OZ16};
+                    const wrt_f16 bb[3] = {WRT_KIDS16(v[3]) - OX16, WRT_KIDS16(v[4]) - OY16, WRT_KIDS16(v[5]) - OZ16};
+                    const wrt_f16 cc[3] = {WRT_KIDS16(v[6]) - OX16, WRT_KIDS16(v[7]) - OY16, WRT_KIDS16(v[8]) - OZ16};
+                    wrt_f16 tv, uu, vv;
+                    const wrt_m16 miss = wrt_tri16(aa, bb, cc, kx[0], ky[0], kz[0], SX16, SY16, SZ16, tv, uu, vv);
+                    for (int r = 0; r < 4; ++r) {
+                        if (!in[r]) continue;
+                        for (int l = 0; l < cnt; ++l) {
+                            if (miss[4 * r + l]) continue;
+                            const int j = j0 + l;
+                            const float t = tv[4 * r + l];
+                            if (t >= 0.0f && (t < best[r] || (t == best[r] && bj[r] >= 0
+                                                              && wp::index(tri_face, j) < wp::index(tri_face, bj[r])))) {
+                                best[r] = t; bu[r] = uu[4 * r + l]; bv[r] = vv[4 * r + l]; bj[r] = j;
+                            }
+                        }
+                    }
+                }
+                continue;
+            }
+#endif
             for (int j = start; j < end; ++j) {
                 const wp::vec3* tp = wp::address(tri_points, 3 * j);
                 if (same_axes) {  // wrt_tri4: the same operations, lane by lane the same results
@@ -148,13 +209,28 @@ WRT_TRI4
     }
 #undef WRT_FMIN
 #undef WRT_FMAX
+#if WRT_P16
+#undef WRT_RAYS16
+#undef WRT_KIDS16
+#endif
     return wp::mat44(best[0], bu[0], bv[0], (float)bj[0], best[1], bu[1], bv[1], (float)bj[1],
                      best[2], bu[2], bv[2], (float)bj[2], best[3], bu[3], bv[3], (float)bj[3]);
 }
 """.replace("WRT_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE).replace("WRT_TRI4", _TRI4_NATIVE)
+_PACKET_NATIVE = _PACKET_NATIVE.replace("WRT_TRI16", _TRI16_NATIVE)
 
 
-@wp.func_native(_PACKET_NATIVE)
+@wp.func_native(_PACKET_NATIVE.replace("WRT_P16", "1"))
+def packet_traverse16(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int),
+                      tri_points: wp.array(dtype=wp.vec3), tri_face: wp.array(dtype=int),
+                      tri_soa: wp.array(dtype=wp.vec4), o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3,
+                      o2: wp.vec3, d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> wp.mat44:
+    """packet_traverse on sixteen lanes: a node's boxes against the four rays at once, a leaf's blocks of four
+    triangles (tri_soa) against them at once (accel.wide_bvh.PACKET16); the same results bit for bit."""
+    ...
+
+
+@wp.func_native(_PACKET_NATIVE.replace("WRT_P16", "0"))
 def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int), tri_points: wp.array(dtype=wp.vec3),
                     tri_face: wp.array(dtype=int), o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
                     d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> wp.mat44:
@@ -180,6 +256,25 @@ def packet_camera_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dt
         j = int(r[k, 3])
         t[i] = wp.where(j >= 0, r[k, 0], -1.0)
         f[i] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
+
+
+@wp.kernel(enable_backward=False)
+def packet16_rays_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
+                         t: wp.array(dtype=float), f: wp.array(dtype=int)):
+    """packet_rays_kernel through packet_traverse16."""
+    p = wp.tid()
+    n = o.shape[0]
+    i0 = wp.min(4 * p, n - 1)
+    i1 = wp.min(4 * p + 1, n - 1)
+    i2 = wp.min(4 * p + 2, n - 1)
+    i3 = wp.min(4 * p + 3, n - 1)
+    r = packet_traverse16(m.boxes, m.children, m.tri_points, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1],
+                          o[i2], d[i2], o[i3], d[i3], wp.vec4(1.0e30))
+    for k in range(4):
+        if 4 * p + k < n:
+            j = int(r[k, 3])
+            t[4 * p + k] = wp.where(j >= 0, r[k, 0], -1.0)
+            f[4 * p + k] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
 
 
 @wp.kernel(enable_backward=False)
