@@ -52,10 +52,13 @@ def cast_rays_prebuilt(
     """Closest hits of rays [N, 3] (float32): t [N] (inf on miss), prim [N], normal [N, 3]."""
     device = handle.device
     n = len(origins)
-    o = wp.array(np.ascontiguousarray(origins, np.float32), dtype=wp.vec3, device=device)
-    d = wp.array(np.ascontiguousarray(dirs, np.float32), dtype=wp.vec3, device=device)
-    t = wp.zeros(n, dtype=float, device=device)
-    prim = wp.zeros(n, dtype=int, device=device)
+    # on the CPU the kernels read the caller's float32 arrays in place (copy=False); t and prim are written for
+    # every ray, the normal only on a hit (zero elsewhere)
+    copy = not str(device).startswith("cpu")
+    o = wp.array(np.ascontiguousarray(origins, np.float32), dtype=wp.vec3, device=device, copy=copy)
+    d = wp.array(np.ascontiguousarray(dirs, np.float32), dtype=wp.vec3, device=device, copy=copy)
+    t = wp.empty(n, dtype=float, device=device)
+    prim = wp.empty(n, dtype=int, device=device)
     normal = wp.zeros(n, dtype=wp.vec3, device=device)
 
     from .compile_notice import load_kernels

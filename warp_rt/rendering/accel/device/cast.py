@@ -7,6 +7,7 @@ import functools
 import warp as wp
 
 from .query import STATIC_QUERY
+from .wide_bvh import soa_normal
 from .wide_packet import packet_traverse, packet_traverse16
 from .traverse import normal_to_world, scene_entry
 from ...device.types import SceneData
@@ -143,8 +144,12 @@ def make_cast_packet_kernel(p16: bool) -> wp.Kernel:
                 else:
                     t_out[i] = r[k, 0] + t0s[k]
                     prim_out[i] = m.tri_face[j]
-                    va = m.tri_points[3 * j]
-                    n_obj = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - va, m.tri_points[3 * j + 2] - va))
+                    n_obj = wp.vec3()
+                    if wp.static(p16):
+                        n_obj = soa_normal(m, j)
+                    else:
+                        va = m.tri_points[3 * j]
+                        n_obj = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - va, m.tri_points[3 * j + 2] - va))
                     normal_out[i] = normal_to_world(w2o, n_obj)
 
     return cast_packet_kernel

@@ -433,6 +433,18 @@ def wide_traverse_soa(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=i
     ...
 
 
+@wp.func
+def soa_normal(m: WideMesh, j: int) -> wp.vec3:
+    """normalize(cross(b - a, c - a)) of leaf-ordered triangle ``j`` from tri_soa (the values of tri_points, so
+    the same bits; the block was just tested, so it is in cache where tri_points' copy is not)."""
+    b = (j >> 2) * 9
+    k = j & 3
+    s = m.tri_soa
+    a = wp.vec3(s[b][k], s[b + 1][k], s[b + 2][k])
+    return wp.normalize(wp.cross(wp.vec3(s[b + 3][k], s[b + 4][k], s[b + 5][k]) - a,
+                                 wp.vec3(s[b + 6][k], s[b + 7][k], s[b + 8][k]) - a))
+
+
 @functools.cache
 def make_native_query(any_hit: bool, soa: bool = SOA_LEAVES):
     """make_wide_query's query through wide_traverse (the same hits, bit for bit); ``soa``: through
@@ -456,8 +468,11 @@ def make_native_query(any_hit: bool, soa: bool = SOA_LEAVES):
             hit.result = True
             if wp.static(not any_hit):
                 hit.face = m.tri_face[j]
-                a = m.tri_points[3 * j]
-                hit.normal = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - a, m.tri_points[3 * j + 2] - a))
+                if wp.static(soa):
+                    hit.normal = soa_normal(m, j)
+                else:
+                    a = m.tri_points[3 * j]
+                    hit.normal = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - a, m.tri_points[3 * j + 2] - a))
         return hit
 
     return query
