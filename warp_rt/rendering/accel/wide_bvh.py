@@ -66,15 +66,6 @@ PACKET16 = os.environ.get("WARP_RT_WIDE_P16", "1") != "0"
 WIDTH = 4
 #: Entries of the traversal's stack (device.wide_bvh); the builder checks that the tree fits it.
 STACK_SIZE = 192
-#: Entries of the 8-wide traversal's stack (7 pushed per level at most).
-STACK_SIZE8 = 512
-
-
-def stack_size(width: int) -> int:
-    """The traversal stack of a ``width``-wide tree."""
-    return STACK_SIZE if width == 4 else STACK_SIZE8
-
-
 #: Wide node slot sentinels.
 EMPTY = -1
 #: Most triangles one leaf reference can hold (3 bits of count).
@@ -192,49 +183,11 @@ class WideTree:
     root_leaf: bool  # the whole mesh is one leaf (the root wide node holds it in slot 0)
 
 
-def _open(kid: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """[n, w] binary nodes (-1: empty) -> [n, 2 w]: each inner node replaced by its two children, a leaf or an
-    empty slot kept (followed by an empty slot)."""
-    inner = (kid >= 0) & (left[np.maximum(kid, 0)] >= 0)
-    k = np.maximum(kid, 0)
-    return np.stack([np.where(inner, left[k], kid), np.where(inner, right[k], EMPTY)], -1).reshape(len(kid), -1)
-
-
-GREEDY8 = os.environ.get("WARP_RT_WIDE_GREEDY8", "1") != "0"
-
-
-def _greedy(frontier: np.ndarray, tree: BinaryTree, width: int) -> np.ndarray:
-    """[n, width] children of the wide nodes headed by ``frontier``: starting from the two children, the inner
-    child of largest surface area opened until ``width`` slots are filled (or only leaves are left)."""
+def collapse(tree: BinaryTree, root: int = 0) -> WideTree:
+    """The binary tree collapsed into 4-wide nodes: a wide node holds its binary node's grandchildren
+    (a leaf child stands for itself), one vectorised pass per wide level."""
     left, right = tree.left, tree.right
-    n = len(frontier)
-    kid = np.full((n, width), EMPTY, np.int64)
-    kid[:, 0], kid[:, 1] = left[frontier], right[frontier]
-    count = np.full(n, 2, np.int64)
-    area = _half_area(tree.lo, tree.hi)
-    rows = np.arange(n)
-    for _ in range(width - 2):
-        k = np.maximum(kid, 0)
-        a = np.where((kid >= 0) & (left[k] >= 0), area[k], -1.0)
-        c = np.argmax(a, axis=1)
-        ok = (a[rows, c] >= 0) & (count < width)
-        if not ok.any():
-            break
-        r, cc = rows[ok], c[ok]
-        node = kid[r, cc]
-        kid[r, cc] = left[node]
-        kid[r, count[ok]] = right[node]
-        count[ok] += 1
-    return kid
-
-
-def collapse(tree: BinaryTree, root: int = 0, width: int = WIDTH, stack: int = STACK_SIZE) -> WideTree:
-    """The binary tree collapsed into ``width``-wide nodes (4 or 8): a wide node holds its binary node's
-    descendants ``log2(width)`` levels down (a leaf above them stands for itself), one vectorised pass per wide
-    level.  Raises ValueError when the tree is too deep for a traversal stack of ``stack`` entries."""
-    left, right = tree.left, tree.right
-    opens = {4: 2, 8: 3}[width]
-    parts = []  # per wide level: [n, width] binary children (-1: empty)
+    parts = []  # per wide level: [n, 4] binary children (-1: empty)
     frontier = np.array([root], np.int64)
     first = 0
     wide_ids = {}
@@ -242,14 +195,12 @@ def collapse(tree: BinaryTree, root: int = 0, width: int = WIDTH, stack: int = S
     while len(frontier):
         depth += 1
         if left[frontier[0]] < 0 and depth == 1:  # the root is a leaf: one wide node holding it
-            kid = np.full((1, width), EMPTY, np.int64)
-            kid[0, 0] = frontier[0]
-        elif GREEDY8 and width == 8:
-            kid = _greedy(frontier, tree, width)
+            kid = np.array([[frontier[0], -1, -1, -1]], np.int64)
         else:
-            kid = frontier[:, None]
-            for _ in range(opens):
-                kid = _open(kid, left, right)
+            ln, rn = left[frontier], right[frontier]
+            lin, rin = left[ln] >= 0, left[rn] >= 0
+            kid = np.stack([np.where(lin, left[ln], ln), np.where(lin, right[ln], -1),
+                            np.where(rin, left[rn], rn), np.where(rin, right[rn], -1)], -1)
         parts.append(kid)
         wide_ids[depth] = (frontier, first)
         first += len(frontier)
@@ -262,21 +213,21 @@ def collapse(tree: BinaryTree, root: int = 0, width: int = WIDTH, stack: int = S
     for frontier_nodes, start in wide_ids.values():
         head[frontier_nodes] = start + np.arange(len(frontier_nodes))
     used = kid >= 0
-    boxes = np.full((w, 6, width), np.inf, np.float32)  # an empty slot: lo = hi = +inf, missed by every ray
+    boxes = np.full((w, 6, WIDTH), np.inf, np.float32)  # an empty slot: lo = hi = +inf, missed by every ray
     ki = np.where(used, kid, 0)
     boxes[:, :3] = np.where(used[:, None], tree.lo[ki].transpose(0, 2, 1), np.float32(np.inf))
     boxes[:, 3:] = np.where(used[:, None], tree.hi[ki].transpose(0, 2, 1), np.float32(np.inf))
     is_leaf = used & (tree.left[ki] < 0)
     if (tree.count[ki][is_leaf] > MAX_LEAF_COUNT).any():
         raise ValueError("wide BVH leaf over MAX_LEAF_COUNT triangles")
-    ch = np.full((w, width), EMPTY, np.int64)
+    ch = np.full((w, WIDTH), EMPTY, np.int64)
     ch[is_leaf] = -(2 + tree.start[ki][is_leaf] * 8 + tree.count[ki][is_leaf])
     inner = used & ~is_leaf
     ch[inner] = head[kid[inner]]
     boxes = boxes.reshape(w, -1)
 
-    if (width - 1) * depth + 1 > stack:
-        raise ValueError(f"wide BVH of {depth} levels exceeds the traversal stack ({stack} entries)")
+    if (WIDTH - 1) * depth + 1 > STACK_SIZE:
+        raise ValueError(f"wide BVH of {depth} levels exceeds the traversal stack ({STACK_SIZE} entries)")
     return WideTree(boxes, ch.astype(np.int32), tree.order, depth, bool(tree.left[root] < 0))
 
 
@@ -292,7 +243,6 @@ class WideBvh:
     nodes: int
     source: str = "numpy"  # "warp": collapsed from the padded wp.Mesh's own SAH tree; "numpy": build_binary
     tri_soa: wp.array | None = None  # [9 T' / 4] vec4: per block of 4 leaf slots a.x, a.y, a.z, b.x, ..., c.z
-    width: int = WIDTH  # children per node (boxes: 6 width / 4 vec4 per node)
 
 
 def wide_allowed(device: str, triangles: int) -> bool:
@@ -367,7 +317,7 @@ def tree_from_warp_mesh(mesh: wp.Mesh, points: wp.array, n_tri: int) -> tuple[Bi
 
 
 def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", reach: float = 0.0,
-                   padded=None, width: int = WIDTH) -> WideBvh | None:
+                   padded=None) -> WideBvh | None:
     """Wide BVH over the triangles ``tris`` [T, 3] of ``points`` [V, 3], boxes padded as the renderer's
     meshes (accel.padded_mesh.bvh_pad with ``reach``).
 
@@ -384,7 +334,7 @@ def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", re
     got = tree_from_warp_mesh(padded.mesh, padded.points, len(tris)) if padded is not None else None
     if got is not None and got[0].count.max(initial=0) <= MAX_LEAF_COUNT:
         try:
-            wide, source = collapse(*got, width=width, stack=stack_size(width)), "warp"
+            wide, source = collapse(*got), "warp"
         except ValueError:  # deeper than the stack: the numpy build bounds the depth
             wide = None
     if wide is None and padded is not None and len(tris) > WIDE_NUMPY_MAX_TRIANGLES:
@@ -393,7 +343,7 @@ def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", re
         pad32 = float(round_up(np.array([bvh_pad(points, reach)]))[0])
         build, exact = padded_corners_host(points, tris, pad32)
         corners = build.reshape(-1, 3, 3)
-        wide = collapse(build_binary(corners.min(1), corners.max(1)), width=width, stack=stack_size(width))
+        wide = collapse(build_binary(corners.min(1), corners.max(1)))
     else:
         exact = padded.points.numpy()  # the padded mesh's exact corners, the vertices mesh_query_ray tests
     children, slots = pad_leaves(wide.children, wide.order)
@@ -406,7 +356,7 @@ def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", re
         wp.array(np.where(slots >= 0, wide.order[np.maximum(slots, 0)], -1).astype(np.int32), dtype=int,
                  device=device),
         wide.depth, len(wide.boxes), source,
-        wp.array(np.ascontiguousarray(soa), dtype=wp.vec4, device=device), width,
+        wp.array(np.ascontiguousarray(soa), dtype=wp.vec4, device=device),
     )
 
 
