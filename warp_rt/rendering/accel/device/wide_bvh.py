@@ -436,7 +436,7 @@ def wide_traverse_soa(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=i
 @wp.func
 def soa_normal(m: WideMesh, j: int) -> wp.vec3:
     """normalize(cross(b - a, c - a)) of leaf-ordered triangle ``j`` from tri_soa (the values of tri_points, so
-    the same bits; the block was just tested, so it is in cache where tri_points' copy is not)."""
+    the same bits; the block was just tested, so it is in cache where tri_points' copy may not be)."""
     b = (j >> 2) * 9
     k = j & 3
     s = m.tri_soa

@@ -40,12 +40,10 @@ WRT_TRI4
     const wp::vec3 D[4] = {d0, d1, d2, d3};
     float ox[4], oy[4], oz[4], ix[4], iy[4], iz[4], shx[4], shy[4], shz[4], best[4], bu[4], bv[4];
     int kx[4], ky[4], kz[4], bj[4];
+    wrt_f4 DX, DY, DZ, DKX, DKY, DKZ;
     for (int r = 0; r < 4; ++r) {
         const wp::vec3 d = D[r];
-        const float sdx = d[0] == 0.0f ? 1.0e-20f : d[0];
-        const float sdy = d[1] == 0.0f ? 1.0e-20f : d[1];
-        const float sdz = d[2] == 0.0f ? 1.0e-20f : d[2];
-        ix[r] = 1.0f / sdx; iy[r] = 1.0f / sdy; iz[r] = 1.0f / sdz;
+        DX[r] = d[0]; DY[r] = d[1]; DZ[r] = d[2];
         ox[r] = O[r][0]; oy[r] = O[r][1]; oz[r] = O[r][2];
         int z = 0;
         if (fabsf(d[1]) > fabsf(d[0])) z = 1;
@@ -54,8 +52,18 @@ WRT_TRI4
         int y = (x + 1) % 3;
         if (d[z] < 0.0f) { const int tmp = x; x = y; y = tmp; }
         kx[r] = x; ky[r] = y; kz[r] = z;
-        shx[r] = d[x] / d[z]; shy[r] = d[y] / d[z]; shz[r] = 1.0f / d[z];
+        DKX[r] = d[x]; DKY[r] = d[y]; DKZ[r] = d[z];
         best[r] = t_max[r]; bu[r] = 0.0f; bv[r] = 0.0f; bj[r] = -1;
+    }
+    {  // the divisions of the four rays at once (IEEE division: the values of one ray at a time)
+        const wrt_f4 tiny = 1.0e-20f, one = 1.0f;
+        const wrt_f4 ivx = one / ((DX == 0.0f) ? tiny : DX), ivy = one / ((DY == 0.0f) ? tiny : DY);
+        const wrt_f4 ivz = one / ((DZ == 0.0f) ? tiny : DZ);
+        const wrt_f4 svx = DKX / DKZ, svy = DKY / DKZ, svz = one / DKZ;
+        for (int r = 0; r < 4; ++r) {
+            ix[r] = ivx[r]; iy[r] = ivy[r]; iz[r] = ivz[r];
+            shx[r] = svx[r]; shy[r] = svy[r]; shz[r] = svz[r];
+        }
     }
     // the four rays share their axes (as neighbouring pixels do): their triangle tests run as one 4-lane test
     const bool same_axes = kx[1] == kx[0] && kx[2] == kx[0] && kx[3] == kx[0] && kz[1] == kz[0] && kz[2] == kz[0]
