@@ -19,9 +19,7 @@ Rows:
 * ``wide warp`` -- the 4-wide query in Warp's language (device.wide_bvh.make_wide_query, native_slab
   False): the traversal as lever 1 left it.
 * ``wide nslab`` -- the same with the child boxes tested by native packed code (slab4).
-* ``wide native`` -- the whole traversal in native code (make_native_query), a leaf's vertices gathered from
-  tri_points.
-* ``wide native soa`` -- the same with a leaf's vertices loaded from tri_soa (accel.wide_bvh.SOA_LEAVES).
+* ``wide native`` -- the whole traversal in native code (make_native_query): what the scene query uses.
 * ``wide packet 2x2`` -- lever 2: the camera rays in 2x2 blocks, each block traversed together
   (accel.device.wide_packet.packet_traverse).
 * ``wide packet 4x1`` -- four consecutive rays as one packet (a row of four pixels for camera rays; any four
@@ -79,8 +77,7 @@ def _kernels():
 
     return {"wide warp": (kernel_of(make_wide_query(False, False)), "wide"),
             "wide nslab": (kernel_of(make_wide_query(False, True)), "wide"),
-            "wide native": (kernel_of(make_native_query(False, False)), "wide"),
-            "wide native soa": (kernel_of(make_native_query(False, True)), "wide"),
+            "wide native": (kernel_of(make_native_query(False)), "wide"),
             "mesh_query_ray": (ref, "mesh")}
 
 

@@ -1079,7 +1079,8 @@ def check_wide_traversal(scene) -> list[str]:
     """Random rays through the scene's box and a pinhole's fan of coherent rays (traced as packets) with its
     wide BVHs (the fast path's ``SceneData.geom.wide_on`` and the per-object ``geom.proto_wide_on``,
     accel.wide_bvh) on and off: the same hits and the same t, bit for bit (the same triangle but for ties: not
-    compared).  A scene of several objects is also uploaded without the flat mesh (as warp_rt.live does), so the
+    compared); and the packets on sixteen lanes (accel.wide_bvh.PACKET16), on four and one ray a thread: the
+    same t bit for bit, the same normal where the triangle is the same.  A scene of several objects is also uploaded without the flat mesh (as warp_rt.live does), so the
     per-object wide BVHs are the ones traced."""
     from warp_rt.rendering.device_scene import build_device_scene, device_scene_for
 
@@ -1105,17 +1106,38 @@ def _check_wide(scene, ds) -> list[str]:
         return []
     o32, d32 = rays
     wide_on = geom.wide_on
+    from warp_rt.rendering import raycast_api
+    from warp_rt.rendering.accel import wide_bvh
+
+    problems = []
     try:
-        t_wide = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
+        wide = cast_rays_prebuilt(ds, o32, d32, threads=1)
+        t_wide = wide["t"]
+        # the packets' other variants: four lanes (PACKET16 off) and one ray a thread (PACKETS off)
+        wide_bvh.PACKET16 = False
+        t_p4 = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
+        wide_bvh.PACKET16 = True
+        raycast_api.PACKETS = False
+        single = cast_rays_prebuilt(ds, o32, d32, threads=1)
+        raycast_api.PACKETS = True
+        for name, t in (("four-lane packets", t_p4), ("one ray a thread", single["t"])):
+            if not np.array_equal(t.view(np.uint32), t_wide.view(np.uint32)):
+                problems.append(f"wide BVH: sixteen-lane packets' t differs from {name}'s on "
+                                f"{np.mean(t != t_wide):.2%} of rays")
+        same = (single["prim"] == wide["prim"]) & np.isfinite(t_wide)
+        if not np.array_equal(single["normal"][same].view(np.uint32), wide["normal"][same].view(np.uint32)):
+            problems.append("wide BVH: the packets' normals differ from one ray a thread's")
         geom.wide_on = 0
         geom.proto_wide_on = wp.zeros_like(protos_on)
         t_ref = cast_rays_prebuilt(ds, o32, d32, threads=1)["t"]
     finally:
         geom.wide_on = wide_on
         geom.proto_wide_on = protos_on
+        wide_bvh.PACKET16 = True
+        raycast_api.PACKETS = True
     if not np.array_equal(t_wide, t_ref, equal_nan=True):
-        return [f"wide BVH: t differs from mesh_query_ray on {np.mean(t_wide != t_ref):.2%} of rays"]
-    return []
+        problems.append(f"wide BVH: t differs from mesh_query_ray on {np.mean(t_wide != t_ref):.2%} of rays")
+    return problems
 
 
 def run_case(spec: dict, workdir: str) -> dict:

@@ -19,8 +19,10 @@ import warp as wp
 from tests.rendering.accel.test_deep_bvh import brute_force, deep_mesh
 
 from warp_rt.rendering.accel import wide_bvh
-from warp_rt.rendering.accel.device.cast import cast_kernel
-from warp_rt.rendering.accel.device.wide_bvh import make_native_query, make_wide_query, wide_any_hit, wide_closest_hit
+from warp_rt.rendering.accel.device.cast import cast_kernel, packet_normals
+from warp_rt.rendering.accel.device.traverse import normal_to_world
+from warp_rt.rendering.accel.device.wide_bvh import (make_wide_query, soa_normal, wide_any_hit,
+                                                     wide_closest_hit)
 from warp_rt.rendering.accel.device.wide_packet import packet_traverse, packet_traverse16
 from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
 from warp_rt.rendering.accel.device.query import STATIC_QUERY
@@ -101,18 +103,18 @@ def _direct(m: WideMesh, mesh: wp.uint64, o: wp.array(dtype=wp.vec3), d: wp.arra
 
 _warp_closest = make_wide_query(False, False)  # the traversal in Warp's language (its boxes by Warp's code too)
 _warp_any = make_wide_query(True, False)
-_gather_closest = make_native_query(False, not wide_bvh.SOA_LEAVES)  # the other leaf layout
+_nslab_closest = make_wide_query(False, True)  # the Warp-language query, its boxes by native slab4
 
 
 @wp.kernel(enable_backward=False)
 def _variants(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t_max: wp.array(dtype=float),
               out: wp.array(dtype=wp.vec4)):
     """Per ray: the native query's (t, u, v, face), the Warp-language query's, (native, Warp-language) any hit,
-    the native query's with a leaf's vertices gathered from tri_points (accel.wide_bvh.SOA_LEAVES off)."""
+    the Warp-language query's with its boxes tested by the native slab4."""
     i = wp.tid()
     h = wide_closest_hit(m, o[i], d[i], t_max[i])
     w = _warp_closest(m, o[i], d[i], t_max[i])
-    g = _gather_closest(m, o[i], d[i], t_max[i])
+    g = _nslab_closest(m, o[i], d[i], t_max[i])
     out[4 * i] = wp.vec4(wp.where(h.result, h.t, -1.0), h.u, h.v, float(h.face))
     out[4 * i + 1] = wp.vec4(wp.where(w.result, w.t, -1.0), w.u, w.v, float(w.face))
     out[4 * i + 3] = wp.vec4(wp.where(g.result, g.t, -1.0), g.u, g.v, float(g.face))
@@ -134,10 +136,10 @@ def _packets(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3)
     tm = wp.vec4(t_max[i0], t_max[i1], t_max[i2], t_max[i3])
     r = wp.mat44()
     if lanes16 != 0:
-        r = packet_traverse16(m.boxes, m.children, m.tri_points, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1],
+        r = packet_traverse16(m.boxes, m.children, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1],
                               o[i2], d[i2], o[i3], d[i3], tm)
     else:
-        r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
+        r = packet_traverse(m.boxes, m.children, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
                             o[i3], d[i3], tm)
     for k in range(4):
         if 4 * p + k < n:
@@ -169,7 +171,7 @@ def assert_traversals_agree(wide, o, d, t_max, points, tris, shared: bool | None
     np.testing.assert_array_equal(packets[1].view(np.uint32), packets[0].view(np.uint32))
     r = out.numpy().reshape(-1, 4, 4)
     native, warp_lang = r[:, 0], r[:, 1]
-    np.testing.assert_array_equal(r[:, 3].view(np.uint32), native.view(np.uint32))  # SoA leaves or gathered
+    np.testing.assert_array_equal(r[:, 3].view(np.uint32), warp_lang.view(np.uint32))  # slab4 or _slab4
     hit = native[:, 0] >= 0
     np.testing.assert_array_equal(native[:, 0].view(np.uint32), warp_lang[:, 0].view(np.uint32))
     np.testing.assert_array_equal(native[:, 3], warp_lang[:, 3])
@@ -240,6 +242,72 @@ def test_deep_tree_fits_the_stack_and_loses_no_hit():
     assert wide.depth == wide_bvh.collapse(tree).depth
     assert_traversals_agree(wide, o.astype(np.float32), d.astype(np.float32), np.full(len(o), 1e30, np.float32),
                             points, tris)
+
+
+def test_leaves_in_blocks_of_four():
+    """pad_leaves moves every leaf to a multiple of 4 (one or two tri_soa blocks), in the same order, each triangle
+    once (-1 pads), and tri_soa holds each slot's triangle's exact vertices in its lane; a leaf of 7 takes two
+    blocks."""
+    children = np.array([[-(2 + 0 * 8 + 7), -(2 + 7 * 8 + 1), 1, -1], [-(2 + 8 * 8 + 3), -1, -1, -1]], np.int32)
+    ch, slots = wide_bvh.pad_leaves(children, np.arange(11))
+    np.testing.assert_array_equal(ch, [[-(2 + 0 * 8 + 7), -(2 + 8 * 8 + 1), 1, -1], [-(2 + 12 * 8 + 3), -1, -1, -1]])
+    np.testing.assert_array_equal(slots, [0, 1, 2, 3, 4, 5, 6, -1, 7, -1, -1, -1, 8, 9, 10, -1])
+    for points, tris in (deep_mesh(), _grid(33)):
+        pm = make_padded_mesh(points, tris, "cpu")
+        for wide in (wide_bvh.build_wide_bvh(points, tris, "cpu"),
+                     wide_bvh.build_wide_bvh(points, tris, "cpu", padded=pm)):
+            _assert_blocks(wide, pm, len(tris))
+
+
+def _assert_blocks(wide, pm, n_tri: int) -> None:
+    """test_leaves_in_blocks_of_four on one wide BVH of ``n_tri`` triangles (``pm`` its padded mesh)."""
+    refs = wide.children.numpy()
+    code = -2 - refs[refs < -1]
+    start, count = code >> 3, code & 7
+    assert (start % 4 == 0).all() and (count >= 1).all()
+    face = wide.tri_face.numpy()
+    assert sorted(face[face >= 0].tolist()) == list(range(n_tri))
+    inside = np.zeros(len(face), bool)
+    for a, c in zip(start, count):
+        inside[a:a + c] = True
+    np.testing.assert_array_equal(face >= 0, inside)  # the leaves' slots hold triangles, the rest pads
+    soa = wide.tri_soa.numpy().reshape(-1, 3, 3, 4).transpose(0, 3, 1, 2).reshape(-1, 3, 3)
+    exact = pm.points.numpy().reshape(-1, 3, 3)  # the padded mesh's exact corners, as mesh_query_ray's
+    np.testing.assert_array_equal(soa[face >= 0].view(np.uint32), exact[face[face >= 0]].view(np.uint32))
+
+
+@wp.kernel(enable_backward=False)
+def _normals(m: WideMesh, hits: wp.array(dtype=wp.mat44), w2o: wp.mat44, out: wp.array(dtype=wp.vec3)):
+    p = wp.tid()
+    h = hits[p]
+    nn = packet_normals(m.tri_soa, h, w2o)
+    for k in range(4):
+        out[8 * p + k] = wp.vec3(nn[k, 0], nn[k, 1], nn[k, 2])
+        out[8 * p + 4 + k] = normal_to_world(w2o, soa_normal(m, int(h[k, 3])))
+
+
+def test_packet_normals_as_one_ray_at_a_time():
+    """The packets' normals, four at a time on four lanes (cast.packet_normals), are normal_to_world(soa_normal)
+    bit for bit, under a rotated, unevenly scaled, sheared object frame too."""
+    pts, tris = _grid(33)
+    pts = pts.copy()
+    pts[:, 2] = 0.3 * np.sin(4 * pts[:, 0]) * np.cos(2 * pts[:, 1])
+    wide = wide_bvh.build_wide_bvh(pts, tris, "cpu")
+    face = wide.tri_face.numpy()
+    rng = np.random.default_rng(3)
+    j = rng.choice(np.flatnonzero(face >= 0), (500, 4)).astype(np.float32)
+    hits = np.zeros((500, 4, 4), np.float32)
+    hits[:, :, 3] = j
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    m = np.eye(4, dtype=np.float32)
+    m[:3, :3] = q @ np.diag([0.5, 2.0, 7.0]) @ np.array([[1, 0.3, 0], [0, 1, 0], [0, 0, 1]])
+    for w2o in (np.eye(4, dtype=np.float32), m.astype(np.float32)):
+        out = wp.zeros(8 * 500, dtype=wp.vec3)
+        wp.launch(_normals, dim=500, inputs=[wide_bvh.wide_struct(wide), wp.array(hits, dtype=wp.mat44),
+                                             wp.mat44(*w2o.ravel().tolist()), out])
+        r = out.numpy().reshape(500, 2, 4, 3)
+        np.testing.assert_array_equal(r[:, 0].view(np.uint32), r[:, 1].view(np.uint32))
+        assert np.allclose(np.linalg.norm(r[:, 0], axis=-1), 1.0, atol=1e-6)
 
 
 def _grid(n: int, scale: float = 1.0, offset: float = 0.0):

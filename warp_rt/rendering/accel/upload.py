@@ -310,7 +310,7 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list, flat_
 
 
 def _wide_bytes(wide) -> int:
-    return sum(a.capacity for a in (wide.boxes, wide.children, wide.tri_points, wide.tri_face, wide.tri_soa))
+    return sum(a.capacity for a in (wide.boxes, wide.children, wide.tri_face, wide.tri_soa))
 
 
 def attach_proto_wide(data: SceneData, scene: Scene, device: str, keep: list, reach: np.ndarray,

@@ -19,7 +19,10 @@ hi_y[0..3], hi_z[0..3]``, and 4 child references (>= 0: a wide node; < -1: a lea
 ones of accel.padded_mesh (the corners pushed outwards and rounded outwards, ``padded_corners``), so
 rays through shared edges and vertices never slip between boxes, exactly as with the padded
 ``wp.Mesh``; a node's box is a min/max of those float32 values and so exact.  The triangles keep
-their exact vertices (device.wide_bvh tests them with Warp's watertight test, written out).
+their exact vertices (device.wide_bvh tests them with Warp's watertight test, written out), stored for the
+4-lane test (docs/performance-levers.md section 5): every leaf starts at a multiple of 4 in the leaf order
+(pad_leaves), and each block of 4 slots holds its triangles' vertices side by side, ``tri_soa``: 9 vec4 (a.x,
+a.y, a.z, b.x, ..., c.z of the 4 slots), so a leaf's test loads 9 vectors instead of gathering 36 floats.
 """
 
 from __future__ import annotations
@@ -53,11 +56,6 @@ WIDE_OBJECT_MIN_TRIANGLES = int(os.environ.get("WARP_RT_WIDE_OBJECT_MIN", "24"))
 #: Nodes of fewer triangles split at the object median of their longest centroid axis instead of by SAH
 #: (the per-bin tables of the many small nodes are most of the build's time).
 SAH_MIN_COUNT = int(os.environ.get("WARP_RT_WIDE_SAH_MIN", "0"))
-#: Whether the native traversal tests a leaf's triangles from tri_soa (four triangles' vertices side by side, nine
-#: vec4 loads a block of four; device.wide_bvh) rather than gathering them from tri_points (36 scalar loads).  The
-#: same operations on the same values either way, so the same hits bit for bit; WARP_RT_WIDE_SOA=0 turns it off
-#: at import (A/B runs of tools/bench_wide_traversal.py).
-SOA_LEAVES = os.environ.get("WARP_RT_WIDE_SOA", "1") != "0"
 #: Whether the ray-cast API's packets of four rays (accel.device.cast) traverse on sixteen lanes
 #: (device.wide_packet.packet_traverse16: a node's boxes and a leaf's block of four triangles against the four rays
 #: at once) rather than ray by ray on four; the same results.  WARP_RT_WIDE_P16=0 turns it off at import.
@@ -237,12 +235,11 @@ class WideBvh:
 
     boxes: wp.array  # [6 W] vec4: lo_x, lo_y, lo_z, hi_x, hi_y, hi_z of the 4 children
     children: wp.array  # [4 W] int
-    tri_points: wp.array  # [3 T'] vec3: exact vertices in leaf order, each leaf from a multiple of 4 (pad_leaves)
     tri_face: wp.array  # [T'] int: the mesh's triangle index of each leaf-ordered triangle (padding: -1)
+    tri_soa: wp.array  # [9 T' / 4] vec4: the exact vertices, per block of 4 leaf slots a.x, a.y, a.z, b.x, ..., c.z
     depth: int
     nodes: int
     source: str = "numpy"  # "warp": collapsed from the padded wp.Mesh's own SAH tree; "numpy": build_binary
-    tri_soa: wp.array | None = None  # [9 T' / 4] vec4: per block of 4 leaf slots a.x, a.y, a.z, b.x, ..., c.z
 
 
 def wide_allowed(device: str, triangles: int) -> bool:
@@ -257,8 +254,7 @@ def wide_struct(wide: WideBvh):
     from ..device.types import WideMesh
 
     m = WideMesh()
-    m.boxes, m.children, m.tri_points, m.tri_face = wide.boxes, wide.children, wide.tri_points, wide.tri_face
-    m.tri_soa = wide.tri_soa
+    m.boxes, m.children, m.tri_face, m.tri_soa = wide.boxes, wide.children, wide.tri_face, wide.tri_soa
     return m
 
 
@@ -352,11 +348,10 @@ def build_wide_bvh(points: np.ndarray, tris: np.ndarray, device: str = "cpu", re
     return WideBvh(
         wp.array(wide.boxes.reshape(-1, 4), dtype=wp.vec4, device=device),
         wp.array(children.reshape(-1), dtype=int, device=device),
-        wp.array(np.ascontiguousarray(ex.reshape(-1, 3)), dtype=wp.vec3, device=device),
         wp.array(np.where(slots >= 0, wide.order[np.maximum(slots, 0)], -1).astype(np.int32), dtype=int,
                  device=device),
-        wide.depth, len(wide.boxes), source,
         wp.array(np.ascontiguousarray(soa), dtype=wp.vec4, device=device),
+        wide.depth, len(wide.boxes), source,
     )
 
 

@@ -196,9 +196,8 @@ class WideMesh:
 
     boxes: wp.array(dtype=wp.vec4)  # [6 W] per wide node lo_x, lo_y, lo_z, hi_x, hi_y, hi_z of its 4 children
     children: wp.array(dtype=int)  # [4 W] >= 0 wide node, < -1 leaf -(2 + 8 start + count), -1 empty
-    tri_points: wp.array(dtype=wp.vec3)  # [3 T] exact vertices in leaf order, leaves from multiples of 4
-    tri_face: wp.array(dtype=int)  # [T] the mesh's triangle index of each leaf-ordered triangle
-    tri_soa: wp.array(dtype=wp.vec4)  # [9 T / 4] per 4 leaf slots: a.x, a.y, a.z, b.x, ..., c.z of the 4 side by side
+    tri_face: wp.array(dtype=int)  # [T] the mesh's triangle index of each leaf slot (leaves from multiples of 4; -1 pads)
+    tri_soa: wp.array(dtype=wp.vec4)  # [9 T / 4] exact vertices per 4 leaf slots: a.x, a.y, a.z, b.x, ..., c.z side by side
 
 
 @wp.struct

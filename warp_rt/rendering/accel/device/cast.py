@@ -7,6 +7,7 @@ import functools
 import warp as wp
 
 from .query import STATIC_QUERY
+from .wide_bvh import soa_normal
 from .wide_packet import packet_traverse, packet_traverse16
 from .traverse import normal_to_world, scene_entry
 from ...device.types import SceneData
@@ -176,13 +177,13 @@ def make_cast_packet_kernel(p16: bool) -> wp.Kernel:
         m = scenes[0].geom.wide
         r = wp.mat44()
         if wp.static(p16):
-            r = packet_traverse16(m.boxes, m.children, m.tri_points, m.tri_face, m.tri_soa,
+            r = packet_traverse16(m.boxes, m.children, m.tri_face, m.tri_soa,
                                   wp.vec3(a[0], a[1], a[2]), wp.transform_vector(w2o, dirs[i0]),
                                   wp.vec3(b[0], b[1], b[2]), wp.transform_vector(w2o, dirs[i1]),
                                   wp.vec3(c[0], c[1], c[2]), wp.transform_vector(w2o, dirs[i2]),
                                   wp.vec3(e[0], e[1], e[2]), wp.transform_vector(w2o, dirs[i3]), wp.vec4(1.0e30))
         else:
-            r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face,
+            r = packet_traverse(m.boxes, m.children, m.tri_face, m.tri_soa,
                                 wp.vec3(a[0], a[1], a[2]), wp.transform_vector(w2o, dirs[i0]),
                                 wp.vec3(b[0], b[1], b[2]), wp.transform_vector(w2o, dirs[i1]),
                                 wp.vec3(c[0], c[1], c[2]), wp.transform_vector(w2o, dirs[i2]),
@@ -204,9 +205,7 @@ def make_cast_packet_kernel(p16: bool) -> wp.Kernel:
                     if wp.static(p16):
                         normal_out[i] = wp.vec3(normals[k, 0], normals[k, 1], normals[k, 2])
                     else:
-                        va = m.tri_points[3 * j]
-                        n_obj = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - va, m.tri_points[3 * j + 2] - va))
-                        normal_out[i] = normal_to_world(w2o, n_obj)
+                        normal_out[i] = normal_to_world(w2o, soa_normal(m, j))
 
     return cast_packet_kernel
 

@@ -8,8 +8,12 @@ accel.wide_bvh.STACK_SIZE entries; the builder guarantees the tree fits it (no h
 tree, unlike a fixed stack that overflows).
 
 The triangle test is Warp's own watertight test (``intersect_ray_tri_woop``, native/intersect.h,
-Woop, Benthin and Wald 2013) written out operation for operation, its FMA-compensated a*b - c*d
-emulated in float64 (``_edge``): t is Warp's to the bit.  Where several triangles are met at the same t
+Woop, Benthin and Wald 2013) written out operation for operation: t is Warp's to the bit.  Its
+FMA-compensated a*b - c*d (``diff_product``) is emulated in float64 in the Warp-language query (``_edge``: Warp's
+Python has no fma) and is the fused multiply-add itself in the native ones (``fmaf``; on four and sixteen lanes
+``__builtin_elementwise_fma``: 7% faster packets than the float64 emulation, docs/performance-levers.md); the two
+differ only where the float64 result falls on a float32 halfway point, which no test ray meets (the tests
+compare them bit for bit, and both with ``wp.mesh_query_ray``).  Where several triangles are met at the same t
 (a ray through a shared edge or vertex, coincident surfaces) the lowest triangle index wins, whatever
 order the tree visits them in; Warp's binary traversal keeps the first it tests, so there the two may
 name different triangles of the tie (tests/stability/test_wide_bvh.py compares hit for hit).
@@ -28,7 +32,7 @@ import functools
 
 import warp as wp
 
-from ..wide_bvh import SOA_LEAVES, STACK_SIZE
+from ..wide_bvh import STACK_SIZE
 from ...device.types import WideMesh
 
 _STACK_SIZE = wp.constant(STACK_SIZE)
@@ -176,8 +180,13 @@ def tri_woop(o: wp.vec3, kx: int, ky: int, kz: int, shear: wp.vec3, a: wp.vec3, 
 
 
 #: tri_woop in C++ (a lambda of the native snippets): the same operations in the same order (the snippets turn FMA
-#: contraction off), t, u, v as tri_woop's bit for bit; false on a miss.
+#: contraction off; diff_product's fmaf is Warp's own, which tri_woop emulates), t, u, v as tri_woop's bit for bit
+#: (see the module docstring); false on a miss.
 _TRI_WOOP_NATIVE = r"""
+#define WRT_SOA_TRI(name, j) wp::vec3 name[3]; { \
+        const float* q_ = reinterpret_cast<const float*>(wp::address(tri_soa, ((j) >> 2) * 9)) + ((j) & 3); \
+        name[0] = wp::vec3(q_[0], q_[4], q_[8]); name[1] = wp::vec3(q_[12], q_[16], q_[20]); \
+        name[2] = wp::vec3(q_[24], q_[28], q_[32]); }
     auto wrt_tri = [](const wp::vec3* tp, const float ox, const float oy, const float oz, const int kx, const int ky,
                       const int kz, const float shx, const float shy, const float shz, float& t, float& u,
                       float& v) -> bool {
@@ -188,13 +197,13 @@ _TRI_WOOP_NATIVE = r"""
         const float Ax = aa[kx] - shx * aa[kz], Ay = aa[ky] - shy * aa[kz];
         const float Bx = bb[kx] - shx * bb[kz], By = bb[ky] - shy * bb[kz];
         const float Cx = cc[kx] - shx * cc[kz], Cy = cc[ky] - shy * cc[kz];
-        // tri_woop's _edge: Warp's diff_product with each fmaf as one float64 expression
+        // Warp's diff_product (native/intersect.h) with its fmaf (tri_woop's _edge emulates it in float64)
         float cd = Cy * Bx;
-        float U = (float)((double)Cx * (double)By - (double)cd) + (float)((double)cd - (double)Cy * (double)Bx);
+        float U = fmaf(Cx, By, -cd) + fmaf(-Cy, Bx, cd);
         cd = Ay * Cx;
-        float V = (float)((double)Ax * (double)Cy - (double)cd) + (float)((double)cd - (double)Ay * (double)Cx);
+        float V = fmaf(Ax, Cy, -cd) + fmaf(-Ay, Cx, cd);
         cd = By * Ax;
-        float W = (float)((double)Bx * (double)Ay - (double)cd) + (float)((double)cd - (double)By * (double)Ax);
+        float W = fmaf(Bx, Ay, -cd) + fmaf(-By, Ax, cd);
         if (U == 0.0f || V == 0.0f || W == 0.0f) {
             U = (float)((double)Cx * (double)By - (double)Cy * (double)Bx);
             V = (float)((double)Ax * (double)Cy - (double)Ay * (double)Cx);
@@ -233,12 +242,13 @@ _TRI4_NATIVE = r"""
         const wrt_v4 Cx = cc[x] - SX * cc[z], Cy = cc[y] - SY * cc[z];
 #define WRT_D(v) __builtin_convertvector(v, wrt_d4)
 #define WRT_F(v) __builtin_convertvector(v, wrt_v4)
+        // Warp's diff_product with its fmaf on every lane (a fused multiply-add: one rounding)
         wrt_v4 cd = Cy * Bx;
-        wrt_v4 U = WRT_F(WRT_D(Cx) * WRT_D(By) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(Cy) * WRT_D(Bx));
+        wrt_v4 U = __builtin_elementwise_fma(Cx, By, -cd) + __builtin_elementwise_fma(-Cy, Bx, cd);
         cd = Ay * Cx;
-        wrt_v4 V = WRT_F(WRT_D(Ax) * WRT_D(Cy) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(Ay) * WRT_D(Cx));
+        wrt_v4 V = __builtin_elementwise_fma(Ax, Cy, -cd) + __builtin_elementwise_fma(-Ay, Cx, cd);
         cd = By * Ax;
-        wrt_v4 W = WRT_F(WRT_D(Bx) * WRT_D(Ay) - WRT_D(cd)) + WRT_F(WRT_D(cd) - WRT_D(By) * WRT_D(Ax));
+        wrt_v4 W = __builtin_elementwise_fma(Bx, Ay, -cd) + __builtin_elementwise_fma(-By, Ax, cd);
         const wrt_m4 zero = (U == 0.0f) || (V == 0.0f) || (W == 0.0f);
         if (WRT_ANY(zero)) {
             U = zero ? WRT_F(WRT_D(Cx) * WRT_D(By) - WRT_D(Cy) * WRT_D(Bx)) : U;
@@ -263,7 +273,7 @@ _TRI4_NATIVE = r"""
 #undef WRT_ANY
 """
 
-#: _TRI4_NATIVE on sixteen lanes (``wrt_tri16``; AVX-512 holds them in one register, their float64 halves in two):
+#: _TRI4_NATIVE on sixteen lanes (``wrt_tri16``; AVX-512 holds them in one register; the float64 fallback's in two):
 #: the packet traversal's four rays against a block of four triangles at once (device.wide_packet).
 _TRI16_NATIVE = (_TRI4_NATIVE.replace("wrt_v4", "wrt_v16").replace("wrt_d4", "wrt_d16").replace("wrt_m4", "wrt_m16")
                  .replace("ext_vector_type(4)", "ext_vector_type(16)").replace("wrt_tri4", "wrt_tri16")
@@ -360,7 +370,8 @@ WRT_TRI4
 #if defined(__CUDA_ARCH__)
             for (int j = start; j < end; ++j) {
                 float t, u, v;
-                if (!wrt_tri(wp::address(tri_points, 3 * j), ox, oy, oz, kx, ky, kz, shx, shy, shz, t, u, v)) continue;
+                WRT_SOA_TRI(tp, j)
+                if (!wrt_tri(tp, ox, oy, oz, kx, ky, kz, shx, shy, shz, t, u, v)) continue;
                 if (t >= 0.0f && (t < best || (t == best && bj >= 0 && wp::index(tri_face, j) < wp::index(tri_face, bj)))) {
                     best = t;
                     bu = u;
@@ -375,8 +386,7 @@ WRT_TRI4
             for (int j0 = start; j0 < end; j0 += 4) {
                 const int cnt = end - j0 < 4 ? end - j0 : 4;
                 wrt_v4 aa[3], bb[3], cc[3];
-#if WRT_SOA
-                // the block's nine vectors (leaves start at multiples of 4): the same values as the gather below
+                // the block's nine vectors (leaves start at multiples of 4)
                 const float* q = reinterpret_cast<const float*>(wp::address(tri_soa, (j0 >> 2) * 9));
                 __builtin_memcpy(&aa[0], q, 16); __builtin_memcpy(&aa[1], q + 4, 16); __builtin_memcpy(&aa[2], q + 8, 16);
                 __builtin_memcpy(&bb[0], q + 12, 16); __builtin_memcpy(&bb[1], q + 16, 16);
@@ -384,14 +394,6 @@ WRT_TRI4
                 __builtin_memcpy(&cc[1], q + 28, 16); __builtin_memcpy(&cc[2], q + 32, 16);
                 aa[0] -= ox; aa[1] -= oy; aa[2] -= oz; bb[0] -= ox; bb[1] -= oy; bb[2] -= oz;
                 cc[0] -= ox; cc[1] -= oy; cc[2] -= oz;
-#else
-                for (int l = 0; l < 4; ++l) {
-                    const wp::vec3* tp = wp::address(tri_points, 3 * (j0 + (l < cnt ? l : 0)));
-                    aa[0][l] = tp[0][0] - ox; aa[1][l] = tp[0][1] - oy; aa[2][l] = tp[0][2] - oz;
-                    bb[0][l] = tp[1][0] - ox; bb[1][l] = tp[1][1] - oy; bb[2][l] = tp[1][2] - oz;
-                    cc[0][l] = tp[2][0] - ox; cc[1][l] = tp[2][1] - oy; cc[2][l] = tp[2][2] - oz;
-                }
-#endif
                 wrt_v4 tv, uu, vv;
                 const wrt_m4 miss = wrt_tri4(aa, bb, cc, kx, ky, kz, SX, SY, SZ, tv, uu, vv);
                 for (int l = 0; l < cnt; ++l) {
@@ -418,25 +420,24 @@ WRT_TRI4
 """.replace("WRT_WIDE_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE).replace("WRT_TRI4", _TRI4_NATIVE)
 
 
-@wp.func_native(_TRAVERSE_NATIVE.replace("WRT_SOA", "0"))
-def wide_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int), tri_points: wp.array(dtype=wp.vec3),
-                  tri_face: wp.array(dtype=int), o: wp.vec3, d: wp.vec3, t_max: float, any_hit: int) -> wp.vec4:
+@wp.func_native(_TRAVERSE_NATIVE)
+def wide_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int), tri_face: wp.array(dtype=int),
+                  tri_soa: wp.array(dtype=wp.vec4), o: wp.vec3, d: wp.vec3, t_max: float, any_hit: int) -> wp.vec4:
     """(t, u, v, j) of the closest hit (``any_hit`` 0) or the first hit found: see _TRAVERSE_NATIVE."""
     ...
 
 
-@wp.func_native(_TRAVERSE_NATIVE.replace("WRT_SOA", "1"))
-def wide_traverse_soa(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int),
-                      tri_points: wp.array(dtype=wp.vec3), tri_face: wp.array(dtype=int),
-                      tri_soa: wp.array(dtype=wp.vec4), o: wp.vec3, d: wp.vec3, t_max: float, any_hit: int) -> wp.vec4:
-    """wide_traverse with a leaf's triangles loaded from tri_soa (accel.wide_bvh.SOA_LEAVES): the same results."""
-    ...
+@wp.func
+def soa_vertex(m: WideMesh, j: int, k: int) -> wp.vec3:
+    """Vertex ``k`` (0, 1, 2) of leaf-ordered triangle ``j``: lane j % 4 of its block of tri_soa."""
+    b = (j >> 2) * 9 + 3 * k
+    lane = j & 3
+    return wp.vec3(m.tri_soa[b][lane], m.tri_soa[b + 1][lane], m.tri_soa[b + 2][lane])
 
 
 @wp.func
 def soa_normal(m: WideMesh, j: int) -> wp.vec3:
-    """normalize(cross(b - a, c - a)) of leaf-ordered triangle ``j`` from tri_soa (the values of tri_points, so
-    the same bits; the block was just tested, so it is in cache where tri_points' copy may not be)."""
+    """normalize(cross(b - a, c - a)) of leaf-ordered triangle ``j`` from tri_soa (the mesh's exact vertices)."""
     b = (j >> 2) * 9
     k = j & 3
     s = m.tri_soa
@@ -446,17 +447,13 @@ def soa_normal(m: WideMesh, j: int) -> wp.vec3:
 
 
 @functools.cache
-def make_native_query(any_hit: bool, soa: bool = SOA_LEAVES):
-    """make_wide_query's query through wide_traverse (the same hits, bit for bit); ``soa``: through
-    wide_traverse_soa (the leaves' vertices from tri_soa, the same hits)."""
+def make_native_query(any_hit: bool):
+    """make_wide_query's query through wide_traverse (the same hits, bit for bit)."""
     flag = 1 if any_hit else 0
 
     @wp.func
     def query(m: WideMesh, o: wp.vec3, d: wp.vec3, t_max: float) -> WideHit:
-        if wp.static(soa):
-            r = wide_traverse_soa(m.boxes, m.children, m.tri_points, m.tri_face, m.tri_soa, o, d, t_max, flag)
-        else:
-            r = wide_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o, d, t_max, flag)
+        r = wide_traverse(m.boxes, m.children, m.tri_face, m.tri_soa, o, d, t_max, flag)
         hit = WideHit()
         hit.result = False
         hit.t = r[0]
@@ -468,11 +465,7 @@ def make_native_query(any_hit: bool, soa: bool = SOA_LEAVES):
             hit.result = True
             if wp.static(not any_hit):
                 hit.face = m.tri_face[j]
-                if wp.static(soa):
-                    hit.normal = soa_normal(m, j)
-                else:
-                    a = m.tri_points[3 * j]
-                    hit.normal = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - a, m.tri_points[3 * j + 2] - a))
+                hit.normal = soa_normal(m, j)
         return hit
 
     return query
@@ -585,8 +578,7 @@ def make_wide_query(any_hit: bool, native_slab: bool = True):
                 code = -2 - ref
                 start = code >> 3
                 for j in range(start, start + (code & 7)):
-                    r = tri_woop(o, kx, ky, kz, shear, m.tri_points[3 * j], m.tri_points[3 * j + 1],
-                                 m.tri_points[3 * j + 2])
+                    r = tri_woop(o, kx, ky, kz, shear, soa_vertex(m, j, 0), soa_vertex(m, j, 1), soa_vertex(m, j, 2))
                     # a tie (an edge or vertex shared by triangles met at the same t) goes to the lowest
                     # triangle index, whatever the order the tree visits them in
                     if r[0] >= 0.0 and (r[0] < hit.t or (r[0] == hit.t and best_j >= 0
@@ -601,8 +593,7 @@ def make_wide_query(any_hit: bool, native_slab: bool = True):
         if best_j >= 0:
             hit.result = True
             hit.face = m.tri_face[best_j]
-            a = m.tri_points[3 * best_j]
-            hit.normal = wp.normalize(wp.cross(m.tri_points[3 * best_j + 1] - a, m.tri_points[3 * best_j + 2] - a))
+            hit.normal = soa_normal(m, best_j)
         return hit
 
     return query

@@ -186,7 +186,7 @@ WRT_TRI16
             }
 #endif
             for (int j = start; j < end; ++j) {
-                const wp::vec3* tp = wp::address(tri_points, 3 * j);
+                WRT_SOA_TRI(tp, j)
                 if (same_axes) {  // wrt_tri4: the same operations, lane by lane the same results
                     const wrt_f4 aa[3] = {tp[0][0] - OX, tp[0][1] - OY, tp[0][2] - OZ};
                     const wrt_f4 bb[3] = {tp[1][0] - OX, tp[1][1] - OY, tp[1][2] - OZ};
@@ -229,8 +229,7 @@ _PACKET_NATIVE = _PACKET_NATIVE.replace("WRT_TRI16", _TRI16_NATIVE)
 
 
 @wp.func_native(_PACKET_NATIVE.replace("WRT_P16", "1"))
-def packet_traverse16(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int),
-                      tri_points: wp.array(dtype=wp.vec3), tri_face: wp.array(dtype=int),
+def packet_traverse16(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int), tri_face: wp.array(dtype=int),
                       tri_soa: wp.array(dtype=wp.vec4), o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3,
                       o2: wp.vec3, d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> wp.mat44:
     """packet_traverse on sixteen lanes: a node's boxes against the four rays at once, a leaf's blocks of four
@@ -239,8 +238,8 @@ def packet_traverse16(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=i
 
 
 @wp.func_native(_PACKET_NATIVE.replace("WRT_P16", "0"))
-def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int), tri_points: wp.array(dtype=wp.vec3),
-                    tri_face: wp.array(dtype=int), o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
+def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int), tri_face: wp.array(dtype=int),
+                    tri_soa: wp.array(dtype=wp.vec4), o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
                     d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> wp.mat44:
     """Rows r = 0..3: (t, u, v, j) of ray r's closest hit with 0 <= t < t_max[r] (j the leaf-ordered triangle,
     -1: none; t is then t_max[r])."""
@@ -257,7 +256,7 @@ def packet_camera_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dt
     i1 = i0 + 1
     i2 = i0 + width
     i3 = i2 + 1
-    r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
+    r = packet_traverse(m.boxes, m.children, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
                         o[i3], d[i3], wp.vec4(1.0e30))
     for k in range(4):
         i = wp.where(k == 0, i0, wp.where(k == 1, i1, wp.where(k == 2, i2, i3)))
@@ -276,7 +275,7 @@ def packet16_rays_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dt
     i1 = wp.min(4 * p + 1, n - 1)
     i2 = wp.min(4 * p + 2, n - 1)
     i3 = wp.min(4 * p + 3, n - 1)
-    r = packet_traverse16(m.boxes, m.children, m.tri_points, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1],
+    r = packet_traverse16(m.boxes, m.children, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1],
                           o[i2], d[i2], o[i3], d[i3], wp.vec4(1.0e30))
     for k in range(4):
         if 4 * p + k < n:
@@ -296,7 +295,7 @@ def packet_rays_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtyp
     i1 = wp.min(4 * p + 1, n - 1)
     i2 = wp.min(4 * p + 2, n - 1)
     i3 = wp.min(4 * p + 3, n - 1)
-    r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
+    r = packet_traverse(m.boxes, m.children, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
                         o[i3], d[i3], wp.vec4(1.0e30))
     for k in range(4):
         if 4 * p + k < n:
