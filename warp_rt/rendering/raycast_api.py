@@ -12,7 +12,7 @@ import numpy as np
 import warp as wp
 
 from .device import init_warp
-from .accel.device.cast import cast_kernel, packet_kernel
+from .accel.device.cast import cast_kernel, make_cast_packet_kernel
 from .parallel import launch_ranges
 from ..core.scene import AnalyticShapes, Instances, Material, MeshPrototype, Scene, StageMetrics, WarningLog
 from .device_scene import DeviceScene, build_device_scene
@@ -66,7 +66,9 @@ def cast_rays_prebuilt(
     scenes = handle.data_array()
     geom = handle.data.geom
     if PACKETS and geom.single_mesh != 0 and geom.wide_on != 0 and str(device).startswith("cpu"):
-        kernel = packet_kernel()
+        from .accel import wide_bvh
+
+        kernel = make_cast_packet_kernel(bool(wide_bvh.PACKET16))  # read at each call: a bench switches it
         load_kernels([kernel], device, "ray casting")
         launch_ranges(kernel, (n + 3) // 4, lambda start: [scenes, start, o, d, t, prim, normal], device,
                       threads, MIN_RAYS_PER_CHUNK // 4, RAYS_PER_CHUNK // 4)

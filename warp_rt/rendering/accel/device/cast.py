@@ -138,7 +138,7 @@ def packet_normals(tri_soa: wp.array(dtype=wp.vec4), hits: wp.mat44, m: wp.mat44
 @functools.cache
 def make_cast_packet_kernel(p16: bool) -> wp.Kernel:
     """cast_packet_kernel (below) with its packets through device.wide_packet.packet_traverse16 (``p16``) or
-    packet_traverse: the same results.  raycast_api takes ``packet_kernel()``."""
+    packet_traverse: the same results (raycast_api picks one by accel.wide_bvh.PACKET16)."""
 
     @wp.kernel(enable_backward=False, module="unique")
     def cast_packet_kernel(
@@ -209,9 +209,3 @@ def make_cast_packet_kernel(p16: bool) -> wp.Kernel:
 
     return cast_packet_kernel
 
-
-def packet_kernel() -> wp.Kernel:
-    """The packet kernel accel.wide_bvh.PACKET16 selects (read at each call, so a bench can switch it)."""
-    from .. import wide_bvh
-
-    return make_cast_packet_kernel(bool(wide_bvh.PACKET16))
