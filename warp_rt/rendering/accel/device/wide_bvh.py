@@ -396,6 +396,11 @@ WRT_TRI4
                 cc[0] -= ox; cc[1] -= oy; cc[2] -= oz;
                 wrt_v4 tv, uu, vv;
                 const wrt_m4 miss = wrt_tri4(aa, bb, cc, kx, ky, kz, SX, SY, SZ, tv, uu, vv);
+                {  // no lane can change the hit (most blocks): skip the lane-by-lane updates below
+                    const wrt_m4 slot = {0, 1, 2, 3};
+                    const wrt_m4 cand = (miss == 0) & (slot < cnt) & (tv >= 0.0f) & (tv <= best);
+                    if ((cand[0] | cand[1] | cand[2] | cand[3]) == 0) continue;
+                }
                 for (int l = 0; l < cnt; ++l) {
                     if (miss[l]) continue;
                     const int j = j0 + l;

@@ -169,6 +169,13 @@ WRT_TRI16
                     const wrt_f16 cc[3] = {WRT_KIDS16(v[6]) - OX16, WRT_KIDS16(v[7]) - OY16, WRT_KIDS16(v[8]) - OZ16};
                     wrt_f16 tv, uu, vv;
                     const wrt_m16 miss = wrt_tri16(aa, bb, cc, kx[0], ky[0], kz[0], SX16, SY16, SZ16, tv, uu, vv);
+                    {  // no lane can change a ray's hit (most blocks): skip the lane-by-lane updates below
+                        const wrt_f4 bnow = {best[0], best[1], best[2], best[3]};
+                        const wrt_m16 slot = {0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3};
+                        const wrt_m16 cand = (miss == 0) & (WRT_RAYS16(in) != 0) & (slot < cnt) & (tv >= 0.0f)
+                                             & (tv <= WRT_RAYS16(bnow));
+                        if (__builtin_reduce_or(cand) == 0) continue;
+                    }
                     for (int r = 0; r < 4; ++r) {
                         if (!in[r]) continue;
                         for (int l = 0; l < cnt; ++l) {
