@@ -147,6 +147,13 @@ WRT_TRI16
                 key[c] = WRT_FMIN(WRT_FMIN(tc[c][0], tc[c][1]), WRT_FMIN(tc[c][2], tc[c][3]));
                 rc[c] = cp[c];
             }
+            const int hits = (key[0] < INFINITY) + (key[1] < INFINITY) + (key[2] < INFINITY) + (key[3] < INFINITY);
+            if (hits <= 1) {  // nothing to order (the exchanges below are data-dependent branches)
+                for (int c = 0; c < 4; ++c) {
+                    if (key[c] < INFINITY) { refs[sp] = rc[c]; dist[sp] = tc[c]; ++sp; }
+                }
+                continue;
+            }
 #define WRT_PSWAP(i, k) if (key[k] < key[i]) { const float kk = key[i]; key[i] = key[k]; key[k] = kk; \
     const int rr = rc[i]; rc[i] = rc[k]; rc[k] = rr; const wrt_f4 vv = tc[i]; tc[i] = tc[k]; tc[k] = vv; }
             WRT_PSWAP(0, 1) WRT_PSWAP(2, 3) WRT_PSWAP(0, 2) WRT_PSWAP(1, 3) WRT_PSWAP(1, 2)
