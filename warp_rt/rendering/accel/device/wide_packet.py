@@ -3,10 +3,13 @@
 ``packet_traverse`` takes four rays (a 2x2 block or a row of four camera pixels) and returns each one's
 closest hit: t bit for bit the single-ray traversal's (device.wide_bvh.wide_closest_hit), the same triangle
 but in ties at shared edges and vertices (tests/stability/test_wide_bvh.py, assert_traversals_agree).  When
-the four share their axes their triangle tests run on four lanes.  On bench_raycast's 1M-triangle sphere
-(camera 768^2, one core) rows of four trace at 231 ns per ray against the single-ray traversal's 325
-(tools/bench_wide_traversal.py, docs/performance-levers.md).  The ray-cast API uses it for coherent rays
-(accel.device.cast.cast_packet_kernel); the renderer's camera kernels trace one pixel per thread and do
+the four share their axes their triangle tests run on four lanes.  ``packet_traverse16`` (what the ray-cast API
+uses, accel.wide_bvh.PACKET16) runs the same operations on sixteen lanes: a node's four boxes against the four
+rays at once, a leaf's block of four triangles (WideMesh.tri_soa) against them at once; each ray's results are
+packet_traverse's bit for bit.  On bench_raycast's 1M-triangle sphere (camera 1024^2, one core) it traces at
+172.6 ns per ray against packet_traverse's 199.2 and embree's ~185 (tools/bench_wide_traversal.py,
+docs/performance-levers.md section 2b).  The ray-cast API uses it for coherent rays
+(accel.device.cast.make_cast_packet_kernel); the renderer's camera kernels trace one pixel per thread and do
 not.  The snippet uses clang's vector types: compiling it for CUDA stops with an #error.
 """
 
