@@ -12,7 +12,7 @@ import numpy as np
 import warp as wp
 
 from .device import init_warp
-from .accel.device.cast import cast_kernel, cast_packet_kernel
+from .accel.device.cast import cast_kernel, make_cast_packet_kernel
 from .parallel import launch_ranges
 from ..core.scene import AnalyticShapes, Instances, Material, MeshPrototype, Scene, StageMetrics, WarningLog
 from .device_scene import DeviceScene, build_device_scene
@@ -52,10 +52,13 @@ def cast_rays_prebuilt(
     """Closest hits of rays [N, 3] (float32): t [N] (inf on miss), prim [N], normal [N, 3]."""
     device = handle.device
     n = len(origins)
-    o = wp.array(np.ascontiguousarray(origins, np.float32), dtype=wp.vec3, device=device)
-    d = wp.array(np.ascontiguousarray(dirs, np.float32), dtype=wp.vec3, device=device)
-    t = wp.zeros(n, dtype=float, device=device)
-    prim = wp.zeros(n, dtype=int, device=device)
+    # on the CPU the kernels read the caller's float32 arrays in place (copy=False); t and prim are written for
+    # every ray, the normal only on a hit (zero elsewhere)
+    copy = not str(device).startswith("cpu")
+    o = wp.array(np.ascontiguousarray(origins, np.float32), dtype=wp.vec3, device=device, copy=copy)
+    d = wp.array(np.ascontiguousarray(dirs, np.float32), dtype=wp.vec3, device=device, copy=copy)
+    t = wp.empty(n, dtype=float, device=device)
+    prim = wp.empty(n, dtype=int, device=device)
     normal = wp.zeros(n, dtype=wp.vec3, device=device)
 
     from .compile_notice import load_kernels
@@ -63,8 +66,11 @@ def cast_rays_prebuilt(
     scenes = handle.data_array()
     geom = handle.data.geom
     if PACKETS and geom.single_mesh != 0 and geom.wide_on != 0 and str(device).startswith("cpu"):
-        load_kernels([cast_packet_kernel], device, "ray casting")
-        launch_ranges(cast_packet_kernel, (n + 3) // 4, lambda start: [scenes, start, o, d, t, prim, normal], device,
+        from .accel import wide_bvh
+
+        kernel = make_cast_packet_kernel(bool(wide_bvh.PACKET16))  # read at each call: a bench switches it
+        load_kernels([kernel], device, "ray casting")
+        launch_ranges(kernel, (n + 3) // 4, lambda start: [scenes, start, o, d, t, prim, normal], device,
                       threads, MIN_RAYS_PER_CHUNK // 4, RAYS_PER_CHUNK // 4)
     else:
         load_kernels([cast_kernel], device, "ray casting")
