@@ -317,7 +317,7 @@ def test_cast_packets_of_camera_rays_as_one_ray_a_thread(distance, monkeypatch):
     the scene entry moves the origins) four at a time: t, triangle and normal as the
     one-ray-a-thread cast's, but in ties at shared edges and vertices."""
     from warp_rt.rendering import raycast_api
-    from warp_rt.rendering.accel.device import cast
+    from warp_rt.rendering.accel.device import wide_packet
 
     pts, tris = _grid(65)
     pts = pts.copy()
@@ -329,7 +329,7 @@ def test_cast_packets_of_camera_rays_as_one_ray_a_thread(distance, monkeypatch):
     d = np.stack([gx.ravel(), gy.ravel(), -np.ones(side * side)], -1).astype(np.float32)
     o = np.tile(np.array([0.1, -0.2, distance], np.float32), (side * side, 1))
     u = (d / np.linalg.norm(d, axis=1, keepdims=True)).reshape(-1, 4, 3)  # the packets: four pixels of a row
-    assert (np.einsum("pkc,pc->pk", u, u[:, 0]) >= cast.PACKET_COS).all()  # every one traced as a packet
+    assert (np.einsum("pkc,pc->pk", u, u[:, 0]) >= wide_packet.PACKET_COS).all()  # every one traced as a packet
     packed = raycast_api.cast_rays_prebuilt(handle, o, d, 1)
     monkeypatch.setattr(raycast_api, "PACKETS", False)
     single = raycast_api.cast_rays_prebuilt(handle, o, d, 1)

@@ -35,11 +35,12 @@ import warp as wp
 from ..camera.device.camera import CameraRay, CameraSample, make_generate_camera_ray
 from ..film.device import FilmBuffers
 from ..motion.device import camera_at, rest_pose_transfer, shutter_time, transfer_camera, transfer_ray
-from ..accel.device.query import make_scene_query
+from ..accel.device.query import make_scene_query, packet_hit, packet_intersect, packet_ready
+from ..accel.device.wide_packet import coherent
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
-from ..device.types import CameraData, SceneData
+from ..device.types import CameraData, Hit, SceneData
 from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
 from .aovs import make_aov_writer
@@ -197,24 +198,15 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     always = wp.constant(int(spec.jitter_single_sample))
     write_centre_aovs = make_centre_aov_writer(features)
 
-    @wp.kernel(enable_backward=False, module="unique")
-    def camera_shell_kernel(
-        scenes: wp.array(dtype=SceneData),
-        cams: wp.array(dtype=CameraData),
-        params: Params,
-        row0: int,
-        sample_start: int,
-        sample_count: int,
-        total_spp: int,
-        seed: int,
-        film: FilmBuffers,
-        rec: RayRecord,
-    ):
-        r, x = wp.tid()
-        rows = r + row0  # the film's row: row y of env e is film row y * envs + e (envs interleaved: the same
-        envs = cams.shape[0]  # rays run one after the other through the envs' shared prototype BVHs)
-        y = rows // envs  # the row in env's image (its pixels' seeds are a one-env render's)
-        env = rows - y * envs
+    @wp.func
+    def shade_pixel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData), params: Params, rows: int,
+                    x: int, sample_start: int, sample_count: int, total_spp: int, seed: int, film: FilmBuffers,
+                    rec: RayRecord, given: int, ray0: CameraRay, hit0: Hit):
+        """Every sample of pixel x of film row ``rows``; with ``given``, its first sample's primary ray and hit are
+        ``ray0`` and ``hit0`` (a tile's packet traced them: the ones this would trace)."""
+        envs = cams.shape[0]  # the film's row: row y of env e is film row y * envs + e (envs interleaved: the same
+        y = rows // envs  # rays run one after the other through the envs' shared prototype BVHs); y the row in
+        env = rows - y * envs  # env's image (its pixels' seeds are a one-env render's)
         cam = cams[env]
         pixel = y * cam.width + x
         ps = pixel_seed(seed, pixel)
@@ -230,8 +222,11 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
                 cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
                 cam_s = camera_at(scenes[env], cam, cs.time)
-            ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
-            hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
+            ray = ray0
+            hit = hit0
+            if given == 0 or k > 0:
+                ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
+                hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
             c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
             if wp.static(f.timed):  # guides and AOVs: the render-time scene
                 to_rest = rest_pose_transfer(scenes[env], hit, cs.time)
@@ -257,6 +252,82 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         if wp.static(f.any_aov):
             if sample_start == 0 and not centred:
                 write_centre_aovs(scenes, env, cam, film, y, rows, x)
+
+    @wp.func
+    def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
+        """Pixel (x, y)'s primary ray of sample ``sample_start`` (static scenes), before its scene entry."""
+        pixel = y * cam.width + x
+        return generate_camera_ray(cam, camera_sample(pixel_seed(seed, pixel), sample_start, pixel, x, y, total_spp))
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def camera_shell_kernel(
+        scenes: wp.array(dtype=SceneData),
+        cams: wp.array(dtype=CameraData),
+        params: Params,
+        row0: int,
+        sample_start: int,
+        sample_count: int,
+        total_spp: int,
+        seed: int,
+        tiles: int,
+        film: FilmBuffers,
+        rec: RayRecord,
+    ):
+        r, x = wp.tid()
+        if tiles == 0:  # one pixel per thread: film row r + row0, column x
+            shade_pixel(scenes, cams, params, r + row0, x, sample_start, sample_count, total_spp, seed, film, rec, 0,
+                        CameraRay(), Hit())
+            return
+        # a 2x2 tile per thread (launch_samples: tile_launch): env's image rows 2 ty, 2 ty + 1, columns 2 x, 2 x + 1
+        envs = cams.shape[0]
+        ty = (r + row0) // envs
+        env = r + row0 - ty * envs
+        cam = cams[env]
+        xa = 2 * x
+        ya = 2 * ty
+        xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
+        yb = wp.min(ya + 1, cam.height - 1)
+        given = int(0)
+        ra = CameraRay()
+        rb = CameraRay()
+        rc = CameraRay()
+        rd = CameraRay()
+        ha = Hit()
+        hb = Hit()
+        hc = Hit()
+        hd = Hit()
+        if wp.static(not f.timed):
+            if sample_count > 0 and packet_ready(scenes[env]):
+                ra = first_ray(cam, seed, sample_start, total_spp, xa, ya)
+                rb = first_ray(cam, seed, sample_start, total_spp, xb, ya)
+                rc = first_ray(cam, seed, sample_start, total_spp, xa, yb)
+                rd = first_ray(cam, seed, sample_start, total_spp, xb, yb)
+                if coherent(scenes[env].geom.box.size, ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d):
+                    box = scenes[env].geom.box
+                    ra = enter_scene(box, ra)
+                    rb = enter_scene(box, rb)
+                    rc = enter_scene(box, rc)
+                    rd = enter_scene(box, rd)
+                    p = packet_intersect(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                         wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+                    ha = packet_hit(scenes[env], p, 0, ra.t_max)
+                    hb = packet_hit(scenes[env], p, 1, rb.t_max)
+                    hc = packet_hit(scenes[env], p, 2, rc.t_max)
+                    hd = packet_hit(scenes[env], p, 3, rd.t_max)
+                    given = 1
+        row_a = ya * envs + env
+        shade_pixel(scenes, cams, params, row_a, xa, sample_start, sample_count, total_spp, seed, film, rec, given,
+                    ra, ha)
+        if xa + 1 < cam.width:
+            shade_pixel(scenes, cams, params, row_a, xa + 1, sample_start, sample_count, total_spp, seed, film, rec,
+                        given, rb, hb)
+        if ya + 1 < cam.height:
+            row_b = row_a + envs
+            shade_pixel(scenes, cams, params, row_b, xa, sample_start, sample_count, total_spp, seed, film, rec,
+                        given, rc, hc)
+            if xa + 1 < cam.width:
+                shade_pixel(scenes, cams, params, row_b, xa + 1, sample_start, sample_count, total_spp, seed, film,
+                            rec, given, rd, hd)
 
     return camera_shell_kernel
 
@@ -356,6 +427,25 @@ def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height:
     launch_rows(kernel, width, height, lambda r0: [scenes, cam_rows, r0, film], settings.device, settings.threads)
 
 
+#: Whether launch_samples traces the primary rays of a static scene whose intersect is one wide BVH (CPU) as 2x2
+#: pixel packets (``packet_tiles``); off: one pixel per thread (the tests compare the two).
+PACKET_TILES = True
+
+
+def packet_tiles(devs: list, device: str, row0: int) -> bool:
+    """Whether the camera kernel runs one 2x2 pixel tile per thread, its four first-sample rays traced as one packet
+    (accel.device.query.packet_intersect) when they are coherent: on the CPU (the packet traversal's clang vector
+    types), for a scene whose every env traces one wide BVH (``geom.wide_on`` with the
+    single-mesh or flat-mesh fast path, as the ray-cast API's host check), over the whole image (``row0`` 0: a band
+    of warp_rt.rendering.tiles keeps one pixel per thread).  The images are the one-pixel-per-thread kernel's (t to
+    the bit; the same triangle but in ties at shared edges and vertices).  A timed kernel (``Features.timed``) has
+    no packet path: its tiles trace pixel by pixel."""
+    if not PACKET_TILES or row0 != 0 or not str(device).startswith("cpu"):
+        return False
+    return all(d.data.geom.wide_on != 0 and (d.data.geom.single_mesh != 0 or int(d.data.geom.flat_mesh) != 0)
+               for d in devs)
+
+
 def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, width: int, height: int,
                    start: int, count: int, on_rows=None, row0: int = 0) -> None:
     """Add samples ``[start, start + count)`` of every pixel to the film (thread pool on CPU).
@@ -369,6 +459,11 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     same image row in each env, through the envs' shared prototype BVHs while they are in cache), env e traced
     in ``dev[e]`` through ``cam[e]``, all in one launch; each env's image is, bit for bit, the one-env launch of
     its scene and camera.
+
+    Where ``packet_tiles`` says so, the launch runs over 2x2 pixel tiles: launch row T is the tiles of env
+    T mod E's image rows 2 (T // E) and 2 (T // E) + 1, so the thread pool's row ranges (parallel.launch_rows)
+    never split a tile and the image is the same for any number of threads (``on_rows`` then counts two rows
+    per tile row).
     """
     from ..arrays import struct_array
     from ..parallel import launch_rows
@@ -378,8 +473,15 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     # by reference into the kernel: no 3 KB copy per pixel and pass
     scenes = struct_array([d.data for d in devs], SceneData, settings.device)
     cam_rows = struct_array(cams, CameraData, settings.device)
+    tiles = int(packet_tiles(devs, settings.device, row0))
 
     def inputs(r0: int) -> list:
-        return [scenes, cam_rows, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
+        return [scenes, cam_rows, params, row0 + r0, start, count, settings.spp, settings.seed, tiles, film, rec]
 
+    if tiles:
+        envs = len(cams)
+        rows = envs * ((height // envs + 1) // 2)
+        progress = (lambda n: on_rows(2 * n)) if on_rows else None
+        launch_rows(kernel, (width + 1) // 2, rows, inputs, settings.device, settings.threads, progress)
+        return
     launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows)

@@ -4,29 +4,12 @@ from __future__ import annotations
 
 import warp as wp
 
-from .query import STATIC_QUERY
-from .wide_packet import packet_traverse
+from .query import STATIC_QUERY, packet_hit, packet_intersect
+from .wide_packet import coherent
 from .traverse import normal_to_world, scene_entry
-from ...device.types import SceneData
+from ...device.types import Hit, SceneData
 
 _intersect = STATIC_QUERY.intersect
-
-
-#: Four rays are traced as a packet when their directions are within PACKET_COS of the first's (2.6 degrees)
-#: and their origins within PACKET_SPREAD of the scene's diagonal: neighbouring camera pixels and lidar beams;
-#: bounce rays and random rays are traced one at a time (as a packet they ran 0.88x, tools/bench_wide_traversal.py).
-PACKET_COS = wp.constant(0.999)
-PACKET_SPREAD = wp.constant(0.01)
-
-
-@wp.func
-def coherent(size: float, o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3, d2: wp.vec3, o3: wp.vec3,
-             d3: wp.vec3) -> bool:
-    """Whether four rays are close enough to share a traversal (PACKET_COS, PACKET_SPREAD)."""
-    a = wp.normalize(d0)
-    c = wp.min(wp.min(wp.dot(a, wp.normalize(d1)), wp.dot(a, wp.normalize(d2))), wp.dot(a, wp.normalize(d3)))
-    s = wp.max(wp.max(wp.length(o1 - o0), wp.length(o2 - o0)), wp.length(o3 - o0))
-    return c >= PACKET_COS and s <= PACKET_SPREAD * size
 
 
 @wp.func
@@ -36,8 +19,21 @@ def cast_one(scenes: wp.array(dtype=SceneData), i: int, origins: wp.array(dtype=
     o = origins[i]
     d = dirs[i]
     # rays from afar start just before the scene's box (see traverse.enter_scene), t counted from o
-    t0 = wp.max(scene_entry(scenes[0].geom.box, o, d, 1.0e30), 0.0)
-    hit = _intersect(scenes[0], o + t0 * d, d, 1.0e30, 0.0)
+    t0 = _entry(scenes, o, d)
+    write_hit(scenes, i, _intersect(scenes[0], o + t0 * d, d, 1.0e30, 0.0), t0, t_out, prim_out, normal_out)
+
+
+@wp.func
+def _entry(scenes: wp.array(dtype=SceneData), o: wp.vec3, d: wp.vec3) -> float:
+    """The distance along the ray (o, d) to just before the scene's box, 0 from inside (traverse.scene_entry)."""
+    return wp.max(scene_entry(scenes[0].geom.box, o, d, 1.0e30), 0.0)
+
+
+@wp.func
+def write_hit(scenes: wp.array(dtype=SceneData), i: int, hit: Hit, t0: float, t_out: wp.array(dtype=float),
+              prim_out: wp.array(dtype=int), normal_out: wp.array(dtype=wp.vec3)):
+    """Ray ``i``'s hit (its t counted from the ray's entry ``t0``) written out: t (inf on a miss), triangle, world
+    normal."""
     if hit.obj < 0:
         t_out[i] = float(wp.inf)
         prim_out[i] = -1
@@ -64,17 +60,6 @@ def cast_kernel(
     an array element goes to the ``wp.ref`` functions by address (1.09-1.11x rays/s, one thread).
     """
     cast_one(scenes, wp.tid() + start, origins, dirs, t_out, prim_out, normal_out)
-
-
-@wp.func
-def _packet_lane(scenes: wp.array(dtype=SceneData), i: int, origins: wp.array(dtype=wp.vec3),
-                 dirs: wp.array(dtype=wp.vec3)) -> wp.vec4:
-    """Ray ``i`` moved to its scene entry and into the mesh's frame: (o', t0) packed as (x, y, z, t0)."""
-    o = origins[i]
-    d = dirs[i]
-    t0 = wp.max(scene_entry(scenes[0].geom.box, o, d, 1.0e30), 0.0)
-    oo = wp.transform_point(scenes[0].geom.obj_world_to_object[0], o + t0 * d)
-    return wp.vec4(oo[0], oo[1], oo[2], t0)
 
 
 @wp.kernel(enable_backward=False)
@@ -106,28 +91,11 @@ def cast_packet_kernel(
             if 4 * p + k < n:
                 cast_one(scenes, 4 * p + k, origins, dirs, t_out, prim_out, normal_out)
         return
-    w2o = scenes[0].geom.obj_world_to_object[0]
-    a = _packet_lane(scenes, i0, origins, dirs)
-    b = _packet_lane(scenes, i1, origins, dirs)
-    c = _packet_lane(scenes, i2, origins, dirs)
-    e = _packet_lane(scenes, i3, origins, dirs)
-    m = scenes[0].geom.wide
-    r = packet_traverse(m.boxes, m.children, m.tri_points, m.tri_face,
-                        wp.vec3(a[0], a[1], a[2]), wp.transform_vector(w2o, dirs[i0]),
-                        wp.vec3(b[0], b[1], b[2]), wp.transform_vector(w2o, dirs[i1]),
-                        wp.vec3(c[0], c[1], c[2]), wp.transform_vector(w2o, dirs[i2]),
-                        wp.vec3(e[0], e[1], e[2]), wp.transform_vector(w2o, dirs[i3]), wp.vec4(1.0e30))
-    t0s = wp.vec4(a[3], b[3], c[3], e[3])
+    t0 = wp.vec4(_entry(scenes, origins[i0], dirs[i0]), _entry(scenes, origins[i1], dirs[i1]),
+                 _entry(scenes, origins[i2], dirs[i2]), _entry(scenes, origins[i3], dirs[i3]))
+    r = packet_intersect(scenes[0], origins[i0] + t0[0] * dirs[i0], dirs[i0], origins[i1] + t0[1] * dirs[i1], dirs[i1],
+                         origins[i2] + t0[2] * dirs[i2], dirs[i2], origins[i3] + t0[3] * dirs[i3], dirs[i3],
+                         wp.vec4(1.0e30))
     for k in range(4):
-        i = 4 * p + k
-        if i < n:
-            j = int(r[k, 3])
-            if j < 0 or r[k, 0] >= 1.0e30:
-                t_out[i] = float(wp.inf)
-                prim_out[i] = -1
-            else:
-                t_out[i] = r[k, 0] + t0s[k]
-                prim_out[i] = m.tri_face[j]
-                va = m.tri_points[3 * j]
-                n_obj = wp.normalize(wp.cross(m.tri_points[3 * j + 1] - va, m.tri_points[3 * j + 2] - va))
-                normal_out[i] = normal_to_world(w2o, n_obj)
+        if 4 * p + k < n:
+            write_hit(scenes, 4 * p + k, packet_hit(scenes[0], r, k, 1.0e30), t0[k], t_out, prim_out, normal_out)

@@ -29,6 +29,12 @@ What the scene calls for is composed here, under ``wp.static``, and nowhere else
 
 There is one loop over the top level (``make_object_loop``), generated for closest hits and for any hit.
 Kernels that are not built per render Features (the ray-cast API, tests) use :data:`STATIC_QUERY`.
+
+Next to it, the **packet entry** of a static scene on a fast path with a wide BVH (``packet_ready``): four
+coherent rays (accel.device.wide_packet.coherent) traced together (``packet_intersect``), each ray's Hit read
+out by ``packet_hit``; for those scenes, the Hit ``intersect`` gives each ray (t bit for bit; the same triangle
+but in ties at shared edges and vertices, tests/stability/test_wide_bvh.py).  The ray-cast API
+(accel.device.cast) and the camera kernel's 2x2 pixel tiles (integrators.shell) use it.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ import warp as wp
 
 from ...motion.device import deform_hit, object_world_to_object, resolve_moving_surface
 from .wide_bvh import fast_any, fast_closest
+from .wide_packet import packet_traverse
 from .traverse import flat_normal_to_object, object_closest_hit, object_occludes, resolve_surface
 from ...device.types import OBJ_MESH, Hit, SceneData, Surface
 
@@ -215,6 +222,60 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
         return resolve_surface(scene, hit, o, d)
 
     return SceneQuery(intersect, occluded, resolve, timed, links)
+
+
+@wp.func
+def packet_ready(scene: wp.ref[SceneData]) -> bool:
+    """Whether a static scene's intersect is one wide BVH (``geom.wide_on`` and the single-mesh or flat-mesh fast
+    path), so that ``packet_intersect`` gives its hits.  CPU only (no wide BVH is built on CUDA)."""
+    return scene.geom.wide_on != 0 and (scene.geom.single_mesh != 0 or scene.geom.flat_mesh != wp.uint64(0))
+
+
+@wp.func
+def packet_intersect(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
+                     d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> wp.mat44:
+    """Four world rays (origins o0..o3, directions d0..d3, ray k's hits with 0 <= t < t_max[k]) through the wide BVH
+    of a ``packet_ready`` static scene as one packet (accel.device.wide_packet.packet_traverse); row k of the result
+    is ray k's (t, u, v, leaf triangle), read out by ``packet_hit``."""
+    if scene.geom.single_mesh != 0:  # intersect's single-mesh path: the rays in the mesh's frame
+        m = scene.geom.obj_world_to_object[0]
+        o0 = wp.transform_point(m, o0)
+        d0 = wp.transform_vector(m, d0)
+        o1 = wp.transform_point(m, o1)
+        d1 = wp.transform_vector(m, d1)
+        o2 = wp.transform_point(m, o2)
+        d2 = wp.transform_vector(m, d2)
+        o3 = wp.transform_point(m, o3)
+        d3 = wp.transform_vector(m, d3)
+    w = scene.geom.wide
+    return packet_traverse(w.boxes, w.children, w.tri_points, w.tri_face, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+
+
+@wp.func
+def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> Hit:
+    """Ray k's Hit of ``packet_intersect``'s result ``r`` (its ``t_max``): the one ``intersect`` gives that ray."""
+    hit = Hit()
+    hit.t = t_max
+    hit.obj = -1
+    hit.face = -1
+    j = int(r[k, 3])
+    if j >= 0 and r[k, 0] < t_max:
+        w = scene.geom.wide
+        a = w.tri_points[3 * j]
+        n = wp.normalize(wp.cross(w.tri_points[3 * j + 1] - a, w.tri_points[3 * j + 2] - a))
+        hit.t = r[k, 0]
+        hit.u = r[k, 1]
+        hit.v = r[k, 2]
+        if scene.geom.single_mesh != 0:
+            hit.obj = 0
+            hit.face = w.tri_face[j]
+            hit.n_obj = n
+        else:  # the flat mesh: its triangle's object and face, the normal in the object's frame
+            of = scene.geom.flat_faces[w.tri_face[j]]
+            hit.obj = of[0]
+            hit.face = of[1]
+            hit.n_obj = flat_normal_to_object(scene.geom.obj_object_to_world[of[0]], n)
+    return hit
 
 
 def make_scene_query(features: Any = None, timed: bool = False, shadow_links: bool = False) -> SceneQuery:

@@ -5,9 +5,10 @@ closest hit: t bit for bit the single-ray traversal's (device.wide_bvh.wide_clos
 but in ties at shared edges and vertices (tests/stability/test_wide_bvh.py, assert_traversals_agree).  When
 the four share their axes their triangle tests run on four lanes.  On bench_raycast's 1M-triangle sphere
 (camera 768^2, one core) rows of four trace at 231 ns per ray against the single-ray traversal's 325
-(tools/bench_wide_traversal.py, docs/performance-levers.md).  The ray-cast API uses it for coherent rays
-(accel.device.cast.cast_packet_kernel); the renderer's camera kernels trace one pixel per thread and do
-not.  The snippet uses clang's vector types: compiling it for CUDA stops with an #error.
+(tools/bench_wide_traversal.py, docs/performance-levers.md).  The scene query's packet entry
+(accel.device.query.packet_intersect) hands it the rays of the ray-cast API (accel.device.cast.cast_packet_kernel)
+and the camera kernel's 2x2 pixel tiles (integrators.shell) when ``coherent`` says they are close.  The snippet
+uses clang's vector types: on CUDA (where no wide BVH is built, so it is never called) it compiles to a trap.
 """
 
 from __future__ import annotations
@@ -28,8 +29,11 @@ from .wide_bvh import _TRI4_NATIVE, _TRI_WOOP_NATIVE
 _PACKET_NATIVE = r"""
 {
 #if defined(__CUDA_ARCH__)
-#error "warp_rt packet_traverse is CPU-only (clang vector types)"
-#endif
+    // CPU only (clang vector types): no wide BVH is built on CUDA (accel.wide_bvh.wide_allowed), so the packet
+    // paths (geom.wide_on) never run there; the kernels that hold them still compile
+    __trap();
+    return wp::mat44();
+#else
 #pragma clang fp contract(off)
 #define WRT_FMIN(a, b) ((a) <= (b) ? (a) : ((b) == (b) ? (b) : (a)))
 #define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
@@ -150,8 +154,27 @@ WRT_TRI4
 #undef WRT_FMAX
     return wp::mat44(best[0], bu[0], bv[0], (float)bj[0], best[1], bu[1], bv[1], (float)bj[1],
                      best[2], bu[2], bv[2], (float)bj[2], best[3], bu[3], bv[3], (float)bj[3]);
+#endif
 }
 """.replace("WRT_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE).replace("WRT_TRI4", _TRI4_NATIVE)
+
+
+#: Four rays are traced as a packet when their directions are within PACKET_COS of the first's (2.6 degrees)
+#: and their origins within PACKET_SPREAD of the scene's diagonal: neighbouring camera pixels and lidar beams;
+#: bounce rays and random rays are traced one at a time (as a packet they ran 0.88x, tools/bench_wide_traversal.py).
+PACKET_COS = wp.constant(0.999)
+PACKET_SPREAD = wp.constant(0.01)
+
+
+@wp.func
+def coherent(size: float, o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3, d2: wp.vec3, o3: wp.vec3,
+             d3: wp.vec3) -> bool:
+    """Whether four rays are close enough to share a traversal (PACKET_COS, PACKET_SPREAD; ``size`` the scene's
+    diagonal)."""
+    a = wp.normalize(d0)
+    c = wp.min(wp.min(wp.dot(a, wp.normalize(d1)), wp.dot(a, wp.normalize(d2))), wp.dot(a, wp.normalize(d3)))
+    s = wp.max(wp.max(wp.length(o1 - o0), wp.length(o2 - o0)), wp.length(o3 - o0))
+    return c >= PACKET_COS and s <= PACKET_SPREAD * size
 
 
 @wp.func_native(_PACKET_NATIVE)
