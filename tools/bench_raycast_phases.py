@@ -3,16 +3,19 @@
 
 The displaced sphere of ``tools/bench_raycast.py`` (``--triangles``, default 1M) seen by its pinhole camera
 (``--width`` x ``--height``), every kernel launched over the whole image on ONE thread (one ``wp.launch``),
-the phases timed interleaved (A, B, C, ... per round), medians over ``--repeats`` rounds:
+the phases timed interleaved (A, B, C, ... per round) in CPU seconds of this process (one thread: the time it ran,
+whatever else the machine runs), medians over ``--repeats`` rounds:
 
 * ``camera rays``: the pixel-centre camera ray and its scene-box entry (what the camera kernel does before
   its intersect), one float written per pixel;
 * ``rays + intersect``: the same and the scene query's ``intersect`` (one ray per pixel), t written;
-* ``rays + intersect (packets)``: the same through the 2x2 pixel packets of the camera kernel
-  (``shell.camera_kernel`` launched with tiles, t written by the AOV writer as in the render);
+* ``rays + intersect + hit_surface`` (``+ surface_material``): the hit resolved to its surface (and material),
+  as the AOV writer and the raycast shading each do;
+* ``rays + packet intersect (2x2)``: a 2x2 pixel tile per thread, its four rays through the scene query's
+  packet entry (``query.packet_intersect``);
 * ``AOV kernel``: ``shell.aov_kernel`` (ray, intersect, every AOV written; live depth cameras run it);
 * ``camera kernel``: the raycast render's kernel (``shell.camera_kernel``: ray, intersect, beauty shading,
-  every AOV), one pixel per thread and, where the scene qualifies, 2x2 tiles;
+  every AOV), one pixel per thread, and its 2x2-tile twin (``shell.tile_kernel_of``: the four rays as one packet);
 * ``cast_rays``: ``raycast_api.cast_rays_prebuilt`` on the same rays (one thread; packets of four);
 * ``embree``: ``embreex``'s ``run`` on the same rays.
 
@@ -22,6 +25,8 @@ Usage::
     python tools/bench_raycast_phases.py --quick
 """
 
+
+import time
 
 import harness
 import numpy as np
@@ -42,13 +47,15 @@ def main(argv: list[str] | None = None) -> int:
     import bench_raycast
     from warp_rt.core.settings import RenderSettings
     from warp_rt.rendering import raycast_api
-    from warp_rt.rendering.accel.device.query import make_scene_query, packet_hit, packet_intersect
+    from warp_rt.rendering.accel.device import query
+    from warp_rt.rendering.accel.device.query import make_scene_query
     from warp_rt.rendering.accel.device.traverse import enter_scene
     from warp_rt.rendering.camera.device.camera import CameraRay, CameraSample, make_generate_camera_ray
     from warp_rt.rendering.device.types import CameraData, SceneData
     from warp_rt.rendering.device_scene import device_scene_for
     from warp_rt.rendering.film.upload import allocate_film
     from warp_rt.rendering.integrators import integrator_spec
+    from warp_rt.rendering.materials.device.materials import make_hit_surface, make_surface_material
     from warp_rt.rendering.integrators.shell import aov_kernel, camera_kernel
     from warp_rt.rendering.arrays import struct_array
     from warp_rt.rendering.plan import plan_render
@@ -71,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     params = integrator_spec(settings.integrator).make_params(settings)
     generate = make_generate_camera_ray(features)
     intersect = make_scene_query(features).intersect
+    hit_surface = make_hit_surface(features.textures)
+    surface_material = make_surface_material(features.textures)
     out = wp.zeros((h, w), dtype=float, device="cpu")
 
     @wp.func
@@ -93,6 +102,25 @@ def main(argv: list[str] | None = None) -> int:
         ray = enter_scene(scenes[0].geom.box, centre_ray(cams[0], x, y))
         hit = intersect(scenes[0], ray.o, ray.d, ray.t_max, 0.0)
         out[y, x] = hit.t
+
+    def surface_kernel(with_material: bool):
+        @wp.kernel(enable_backward=False, module="unique")
+        def kernel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData), out: wp.array2d(dtype=float)):
+            y, x = wp.tid()
+            ray = enter_scene(scenes[0].geom.box, centre_ray(cams[0], x, y))
+            hit = intersect(scenes[0], ray.o, ray.d, ray.t_max, 0.0)
+            v = hit.t
+            if hit.obj >= 0:
+                sf = hit_surface(scenes[0], cams[0], hit, ray.o, ray.d, ray.t_near + hit.t, 0.0)
+                v = sf.p[0] + sf.ns[1]
+                if wp.static(with_material):
+                    v = v + surface_material(scenes[0], sf).diffuse[0]
+            out[y, x] = v
+
+        return kernel
+
+    packets = hasattr(query, "packet_intersect")  # a tree with the scene query's packet entry (tools/bench_ab.py)
+    packet_intersect, packet_hit = (query.packet_intersect, query.packet_hit) if packets else (None, None)
 
     @wp.kernel(enable_backward=False, module="unique")
     def packet_kernel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData),
@@ -120,17 +148,20 @@ def main(argv: list[str] | None = None) -> int:
     def launch(kernel, inputs, dim):
         return lambda: (wp.launch(kernel, dim=dim, inputs=inputs, device="cpu"), wp.synchronize())
 
-    tiled = "tiles" in [a.label for a in cam_k.adj.args]  # the camera kernel takes 2x2 tiles
+    tile_k = getattr(cam_k, "warp_rt_tile_kernel", None)  # the camera kernel's 2x2-tile twin (shell.tile_kernel_of)
+    tiled = tile_k is not None
 
     def camera(tiles: int):
         dim = ((h + 1) // 2, (w + 1) // 2) if tiles else (h, w)
-        mode = [tiles] if tiled else []
-        return launch(cam_k, [scenes, cams, params, 0, 0, 1, 1, settings.seed, *mode, film, rec], dim)
+        return launch(tile_k if tiles else cam_k, [scenes, cams, params, 0, 0, 1, 1, settings.seed, film, rec], dim)
 
     variants = {
         "camera rays": launch(rays_kernel, [scenes, cams, out], (h, w)),
         "rays + intersect": launch(intersect_kernel, [scenes, cams, out], (h, w)),
-        "rays + packet intersect (2x2)": launch(packet_kernel, [scenes, cams, out], (h // 2, w // 2)),
+        "rays + intersect + hit_surface": launch(surface_kernel(False), [scenes, cams, out], (h, w)),
+        "  + surface_material": launch(surface_kernel(True), [scenes, cams, out], (h, w)),
+        **({"rays + packet intersect (2x2)": launch(packet_kernel, [scenes, cams, out], (h // 2, w // 2))}
+           if packets else {}),
         "AOV kernel (aov_kernel)": launch(aov_k, [scenes, cams, 0, film], (h, w)),
         "camera kernel, one pixel per thread": camera(0),
         **({"camera kernel, 2x2 tiles": camera(1)} if tiled else {}),
@@ -146,14 +177,14 @@ def main(argv: list[str] | None = None) -> int:
         variants["embree (embreex)"] = lambda: es.run(origins, dirs, output=1)
     except ImportError:
         print("embreex not installed: no embree row")
-    timings = interleaved(variants, args.repeats, warmup=1)
+    timings = interleaved(variants, args.repeats, warmup=1, clock=time.process_time)
     print(harness.load_line())
     print(f"mesh {len(triangles):,} triangles, {w}x{h} pixels, one thread, median of {args.repeats} interleaved rounds")
     ref = timings.get("embree (embreex)")
-    print(f"{'phase':40} {'median [s]':>10} {'ns/ray':>8} {'vs embree':>9}")
+    print(f"{'phase (CPU seconds)':40} {'median [s]':>10} {'min [s]':>8} {'ns/ray':>8} {'vs embree':>9}")
     for name, t in timings.items():
         ratio = f"{ref.median / t.median:9.2f}" if ref else "        -"
-        print(f"{name:40} {t.median:10.4f} {t.median / (w * h) * 1e9:8.1f} {ratio}")
+        print(f"{name:40} {t.median:10.4f} {t.min:8.4f} {t.median / (w * h) * 1e9:8.1f} {ratio}")
     return harness.finish(args, {name: t.as_dict() for name, t in timings.items()})
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field, fields, replace
 
+import numpy as np
+
 from ..core.scene import LightKind, Material, Scene
 from ..core.settings import FresnelMode, Integrator, RenderSettings, Sampler
 
@@ -154,7 +156,11 @@ def used_materials(scene: Scene) -> list[Material]:
     used: set[int] = set(int(m) for m in scene.shapes.material)
     drawn = set(int(p) for p in scene.instances.prototype)
     for index in drawn:
-        used.update(int(m) for m in set(scene.prototypes[index].triangle_materials.tolist()))
+        tm = np.asarray(scene.prototypes[index].triangle_materials)
+        if len(tm) and tm.min() == tm.max():  # one material (the usual mesh): 0.5 ms, not 25 ms, for 1M triangles
+            used.add(int(tm[0]))
+        else:
+            used.update(int(m) for m in np.unique(tm))
     return [scene.materials[i] for i in sorted(used) if 0 <= i < len(scene.materials)]
 
 

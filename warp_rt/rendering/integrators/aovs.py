@@ -21,7 +21,8 @@ def make_aov_writer(features: Features):
     hit_surface = make_hit_surface(features.textures)  # the render-time scene (timed False)
 
     @wp.func
-    def write_aovs(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit, film: FilmBuffers, y: int, x: int):
+    def write_aovs(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit, film: wp.ref[FilmBuffers], y: int,
+                   x: int):
         """Distances (inf on a miss), facing shading normal, albedo, position, ids (0 on a miss)."""
         if hit.obj < 0:
             if wp.static(f.aov_distance_to_image_plane):

@@ -175,8 +175,8 @@ def _release(kernel: wp.Kernel) -> None:
         return
     modules = getattr(wp_context, "user_modules", None)
     in_use = {id(k.module) for cache in (_KERNELS, _AOV_KERNELS) for cached in cache.values()
-              for k in camera_kernels(cached)}
-    for k in camera_kernels(kernel):
+              for k in _kernels_of(cached)}
+    for k in _kernels_of(kernel):
         name = getattr(getattr(k, "module", None), "name", None)
         if id(k.module) in in_use:  # Warp shares one module between identical kernels
             continue
@@ -198,16 +198,14 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     always = wp.constant(int(spec.jitter_single_sample))
     write_centre_aovs = make_centre_aov_writer(features)
 
-    @wp.func
-    def shade_pixel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData), params: Params, rows: int,
-                    x: int, sample_start: int, sample_count: int, total_spp: int, seed: int, film: FilmBuffers,
-                    rec: RayRecord, given: int, ray0: CameraRay, hit0: Hit):
-        """Every sample of pixel x of film row ``rows``; with ``given``, its first sample's primary ray and hit are
-        ``ray0`` and ``hit0`` (a tile's packet traced them: the ones this would trace)."""
-        envs = cams.shape[0]  # the film's row: row y of env e is film row y * envs + e (envs interleaved: the same
-        y = rows // envs  # rays run one after the other through the envs' shared prototype BVHs); y the row in
-        env = rows - y * envs  # env's image (its pixels' seeds are a one-env render's)
-        cam = cams[env]
+    @wp.func(inline=True)
+    def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
+                    y: int, sample_start: int, sample_count: int, total_spp: int, seed: int,
+                    film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit):
+        """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
+        primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace).
+        Inlined into the two kernels (a call per pixel ran 1.1x slower)."""
+        rows = y * envs + env
         pixel = y * cam.width + x
         ps = pixel_seed(seed, pixel)
         centred = always == 0 and total_spp == 1
@@ -259,35 +257,17 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         pixel = y * cam.width + x
         return generate_camera_ray(cam, camera_sample(pixel_seed(seed, pixel), sample_start, pixel, x, y, total_spp))
 
-    @wp.kernel(enable_backward=False, module="unique")
-    def camera_shell_kernel(
-        scenes: wp.array(dtype=SceneData),
-        cams: wp.array(dtype=CameraData),
-        params: Params,
-        row0: int,
-        sample_start: int,
-        sample_count: int,
-        total_spp: int,
-        seed: int,
-        tiles: int,
-        film: FilmBuffers,
-        rec: RayRecord,
-    ):
-        r, x = wp.tid()
-        if tiles == 0:  # one pixel per thread: film row r + row0, column x
-            shade_pixel(scenes, cams, params, r + row0, x, sample_start, sample_count, total_spp, seed, film, rec, 0,
-                        CameraRay(), Hit())
-            return
-        # a 2x2 tile per thread (launch_samples: tile_launch): env's image rows 2 ty, 2 ty + 1, columns 2 x, 2 x + 1
-        envs = cams.shape[0]
-        ty = (r + row0) // envs
-        env = r + row0 - ty * envs
-        cam = cams[env]
-        xa = 2 * x
-        ya = 2 * ty
-        xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
-        yb = wp.min(ya + 1, cam.height - 1)
-        given = int(0)
+    @wp.func(inline=True)
+    def shade_tile(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, tx: int,
+                   q: int, sample_start: int, sample_count: int, total_spp: int, seed: int, film: wp.ref[FilmBuffers],
+                   rec: wp.ref[RayRecord]):
+        """Every sample of the 2x2 tile (tx, q) of env ``env``'s image: pixels (2 tx + i, 2 q + j), i, j in {0, 1};
+        the four first-sample rays traced as one packet when the scene's intersect is one wide BVH and they are
+        coherent (camera_tile_kernel's body: a kernel of its own, the one-pixel kernel ran 1.08x slower with it
+        inside)."""
+        xa = 2 * tx
+        ya = 2 * q
+        given = int(0)  # the four first-sample rays and hits traced as one packet
         ra = CameraRay()
         rb = CameraRay()
         rc = CameraRay()
@@ -298,6 +278,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         hd = Hit()
         if wp.static(not f.timed):
             if sample_count > 0 and packet_ready(scenes[env]):
+                xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
+                yb = wp.min(ya + 1, cam.height - 1)
                 ra = first_ray(cam, seed, sample_start, total_spp, xa, ya)
                 rb = first_ray(cam, seed, sample_start, total_spp, xb, ya)
                 rc = first_ray(cam, seed, sample_start, total_spp, xa, yb)
@@ -315,20 +297,67 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                     hc = packet_hit(scenes[env], p, 2, rc.t_max)
                     hd = packet_hit(scenes[env], p, 3, rd.t_max)
                     given = 1
-        row_a = ya * envs + env
-        shade_pixel(scenes, cams, params, row_a, xa, sample_start, sample_count, total_spp, seed, film, rec, given,
-                    ra, ha)
-        if xa + 1 < cam.width:
-            shade_pixel(scenes, cams, params, row_a, xa + 1, sample_start, sample_count, total_spp, seed, film, rec,
-                        given, rb, hb)
-        if ya + 1 < cam.height:
-            row_b = row_a + envs
-            shade_pixel(scenes, cams, params, row_b, xa, sample_start, sample_count, total_spp, seed, film, rec,
-                        given, rc, hc)
-            if xa + 1 < cam.width:
-                shade_pixel(scenes, cams, params, row_b, xa + 1, sample_start, sample_count, total_spp, seed, film,
-                            rec, given, rd, hd)
+        lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
+        for lane in range(lanes):
+            x = xa + lane % 2
+            y = ya + lane // 2
+            if x < cam.width and y < cam.height:
+                ray0 = ra  # this lane's packet ray and hit
+                hit0 = ha
+                if lane == 1:
+                    ray0 = rb
+                    hit0 = hb
+                elif lane == 2:
+                    ray0 = rc
+                    hit0 = hc
+                elif lane == 3:
+                    ray0 = rd
+                    hit0 = hd
+                shade_pixel(scenes, cam, env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film,
+                            rec, given, ray0, hit0)
 
+    @wp.kernel(enable_backward=False, module="unique")
+    def camera_shell_kernel(
+        scenes: wp.array(dtype=SceneData),
+        cams: wp.array(dtype=CameraData),
+        params: Params,
+        row0: int,
+        sample_start: int,
+        sample_count: int,
+        total_spp: int,
+        seed: int,
+        film: FilmBuffers,
+        rec: RayRecord,
+    ):
+        r, x = wp.tid()
+        envs = cams.shape[0]  # the film's row: row y of env e is film row y * envs + e (envs interleaved: the same
+        y = (r + row0) // envs  # rays run one after the other through the envs' shared prototype BVHs); y the row
+        env = r + row0 - y * envs  # in env's image (its pixels' seeds are a one-env render's)
+        shade_pixel(scenes, cams[env], env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film, rec,
+                    0, CameraRay(), Hit())
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def camera_tile_kernel(
+        scenes: wp.array(dtype=SceneData),
+        cams: wp.array(dtype=CameraData),
+        params: Params,
+        row0: int,
+        sample_start: int,
+        sample_count: int,
+        total_spp: int,
+        seed: int,
+        film: FilmBuffers,
+        rec: RayRecord,
+    ):
+        r, tx = wp.tid()
+        envs = cams.shape[0]  # launch row T: the tiles of env T mod envs's image rows 2 (T // envs) and 2 (T // envs) + 1
+        q = (r + row0) // envs
+        env = r + row0 - q * envs
+        shade_tile(scenes, cams[env], env, envs, params, tx, q, sample_start, sample_count, total_spp, seed, film, rec)
+
+    # its own module, compiled at its first launch (launch_samples): scenes that cannot use it never compile it; a
+    # timed kernel has none (its tiles would trace pixel by pixel)
+    camera_shell_kernel.warp_rt_tile_kernel = None if f.timed else camera_tile_kernel
     return camera_shell_kernel
 
 
@@ -368,7 +397,7 @@ def make_centre_aov_writer(features: Features):
         return generate_camera_ray(cam, cs)
 
     @wp.func
-    def write_centre_aovs(scenes: wp.array(dtype=SceneData), env: int, cam: CameraData, film: FilmBuffers,
+    def write_centre_aovs(scenes: wp.array(dtype=SceneData), env: int, cam: CameraData, film: wp.ref[FilmBuffers],
                           y: int, row: int, x: int):
         t_mid = float(0.0)
         cam_c = cam
@@ -405,10 +434,19 @@ def _build_aov_kernel(features: Features) -> wp.Kernel:
     return aov_shell_kernel
 
 
+def _kernels_of(kernel: wp.Kernel) -> list[wp.Kernel]:
+    """Every kernel a cached camera kernel holds: itself and its tile kernel (tile_kernel_of)."""
+    tile = tile_kernel_of(kernel)
+    return camera_kernels(kernel) + ([] if tile is None else [tile])
+
+
 def camera_kernels(kernel: wp.Kernel) -> list[wp.Kernel]:
     """The kernels a render with the camera kernel ``kernel`` launches: what to load before the first launch.
 
-    One, the camera kernel itself.  (A separate AOV pass for the jittering integrators was measured and not
+    One, the camera kernel itself; its tile kernel (tile_kernel_of), which launch_samples runs instead where
+    packet_tiles says so, compiles at its first launch, so that scenes that cannot use it never compile it (Warp's
+    one kernel object for identical code is harmless there: the tile kernel's code follows from the camera
+    kernel's).  (A separate AOV pass for the jittering integrators was measured and not
     kept: Warp returns one kernel object for identical code, so a pass hung on the shared camera kernel was
     that of whichever AOV set built it last; docs/performance-levers.md.)"""
     return [kernel]
@@ -425,6 +463,12 @@ def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height:
     scenes = struct_array([d.data for d in devs], SceneData, settings.device)
     cam_rows = struct_array(cams, CameraData, settings.device)
     launch_rows(kernel, width, height, lambda r0: [scenes, cam_rows, r0, film], settings.device, settings.threads)
+
+
+def tile_kernel_of(kernel: wp.Kernel) -> wp.Kernel | None:
+    """The 2x2-tile twin of the camera kernel ``kernel`` (the same inputs; launch rows and columns count tiles,
+    launch_samples), None for a timed kernel or a kernel of another kind."""
+    return getattr(kernel, "warp_rt_tile_kernel", None)
 
 
 #: Whether launch_samples traces the primary rays of a static scene whose intersect is one wide BVH (CPU) as 2x2
@@ -460,10 +504,10 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     in ``dev[e]`` through ``cam[e]``, all in one launch; each env's image is, bit for bit, the one-env launch of
     its scene and camera.
 
-    Where ``packet_tiles`` says so, the launch runs over 2x2 pixel tiles: launch row T is the tiles of env
-    T mod E's image rows 2 (T // E) and 2 (T // E) + 1, so the thread pool's row ranges (parallel.launch_rows)
-    never split a tile and the image is the same for any number of threads (``on_rows`` then counts two rows
-    per tile row).
+    Where ``packet_tiles`` says so, the camera kernel's tile kernel (``tile_kernel_of``) runs instead, over 2x2
+    pixel tiles: launch row T is the tiles of env T mod E's image rows 2 (T // E) and 2 (T // E) + 1, so the
+    thread pool's row ranges (parallel.launch_rows) never split a tile and the image is the same for any number of
+    threads (``on_rows`` then counts two rows per tile row).
     """
     from ..arrays import struct_array
     from ..parallel import launch_rows
@@ -473,15 +517,15 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     # by reference into the kernel: no 3 KB copy per pixel and pass
     scenes = struct_array([d.data for d in devs], SceneData, settings.device)
     cam_rows = struct_array(cams, CameraData, settings.device)
-    tiles = int(packet_tiles(devs, settings.device, row0))
 
     def inputs(r0: int) -> list:
-        return [scenes, cam_rows, params, row0 + r0, start, count, settings.spp, settings.seed, tiles, film, rec]
+        return [scenes, cam_rows, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
 
-    if tiles:
+    tile_kernel = tile_kernel_of(kernel)
+    if tile_kernel is not None and packet_tiles(devs, settings.device, row0):
         envs = len(cams)
         rows = envs * ((height // envs + 1) // 2)
         progress = (lambda n: on_rows(2 * n)) if on_rows else None
-        launch_rows(kernel, (width + 1) // 2, rows, inputs, settings.device, settings.threads, progress)
+        launch_rows(tile_kernel, (width + 1) // 2, rows, inputs, settings.device, settings.threads, progress)
         return
     launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows)

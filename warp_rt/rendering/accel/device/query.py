@@ -231,7 +231,7 @@ def packet_ready(scene: wp.ref[SceneData]) -> bool:
     return scene.geom.wide_on != 0 and (scene.geom.single_mesh != 0 or scene.geom.flat_mesh != wp.uint64(0))
 
 
-@wp.func
+@wp.func(inline=False)
 def packet_intersect(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
                      d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> wp.mat44:
     """Four world rays (origins o0..o3, directions d0..d3, ray k's hits with 0 <= t < t_max[k]) through the wide BVH
