@@ -47,6 +47,8 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   of the rays, or t off by more than 1e-3 relative on more than 1% of the common hits);
 * a scene traced through its wide BVH (``SceneData.geom.wide_on``) gives another t than ``wp.mesh_query_ray``
   on any ray (``check_wide_traversal``, bit for bit; the per-object wide BVHs too, through a two-level upload);
+* a raycast film rendered in 2x2 pixel tiles traced as packets (``check_packet_tiles``) differs from the
+  one-pixel-per-thread render in hit or miss on any pixel, or in any array on more than 1% of the pixels (ties);
 * the worker dies (a crash in native code) or a case runs past ``--case-timeout``
   (a hang); the worker is then restarted.
 
@@ -1075,6 +1077,47 @@ def check_flat_traversal(scene) -> list[str]:
     return problems
 
 
+def check_packet_tiles(scene, film) -> list[str]:
+    """The raycast film rendered again one pixel per thread (integrators.shell.PACKET_TILES off) when its render ran
+    2x2 pixel tiles traced as packets (``shell.packet_tiles``): hit and miss on every pixel as the packet render's,
+    beauty and every AOV the same on all but ties (a ray through an edge shared by two triangles at the same t may
+    name the other one: at most 1% of the pixels, their distances within 1e-5 relative)."""
+    import numpy as np
+
+    from warp_rt.rendering.device_scene import device_scene_for
+    from warp_rt.rendering.integrators import shell
+    from warp_rt.rendering.renderer import render
+
+    settings = film.plan.settings
+    if not shell.packet_tiles([device_scene_for(scene, settings.device)], settings.device, 0):
+        return []
+    shell.PACKET_TILES = False
+    try:
+        single = render(scene, settings)
+    finally:
+        shell.PACKET_TILES = True
+    problems = []
+    d_tiles = np.asarray(film.aovs.get("distance_to_camera", np.zeros(1)))
+    d_single = np.asarray(single.aovs.get("distance_to_camera", np.zeros(1)))
+    if not np.array_equal(np.isfinite(d_tiles), np.isfinite(d_single)):
+        problems.append("packet tiles: hit/miss differs from the one-pixel-per-thread render")
+    both = np.isfinite(d_tiles) & np.isfinite(d_single)
+    if both.any() and not np.allclose(d_tiles[both], d_single[both], rtol=1e-5, atol=0.0):
+        problems.append("packet tiles: distance_to_camera off by more than 1e-5 relative")
+    for name, a, b in [("beauty", film.beauty, single.beauty)] + [(k, film.aovs[k], single.aovs.get(k))
+                                                                  for k in film.aovs]:
+        a, b = np.asarray(a), np.asarray(b)
+        if a.shape != b.shape:
+            problems.append(f"packet tiles: {name} shape {a.shape} against {b.shape}")
+            continue
+        same = (a == b) | (np.isnan(a) & np.isnan(b)) if a.dtype.kind == "f" else a == b
+        same = same.reshape(a.shape[0], a.shape[1], -1).all(-1)
+        if np.mean(~same) > 0.01:
+            problems.append(f"packet tiles: {name} differs from the one-pixel-per-thread render on "
+                            f"{np.mean(~same):.1%} of the pixels")
+    return problems
+
+
 def check_wide_traversal(scene) -> list[str]:
     """Random rays through the scene's box and a pinhole's fan of coherent rays (traced as packets) with its
     wide BVHs (the fast path's ``SceneData.geom.wide_on`` and the per-object ``geom.proto_wide_on``,
@@ -1198,6 +1241,8 @@ def _load_and_render(spec: dict, path: str, must_refuse: bool, start: float) -> 
     try:
         problems += check_flat_traversal(scene)
         problems += check_wide_traversal(scene)
+        if raycast_film is not None:
+            problems += check_packet_tiles(scene, raycast_film)
     except Exception as err:  # noqa: BLE001
         return {"status": "finding", "message": f"flat traversal check raised {type(err).__name__}: {err}",
                 "traceback": traceback.format_exc()}
