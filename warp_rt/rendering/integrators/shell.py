@@ -35,11 +35,12 @@ import warp as wp
 from ..camera.device.camera import CameraRay, CameraSample, make_generate_camera_ray
 from ..film.device import FilmBuffers
 from ..motion.device import camera_at, rest_pose_transfer, shutter_time, transfer_camera, transfer_ray
-from ..accel.device.query import make_scene_query
+from ..accel.device.query import make_scene_query, packet_hit, packet_intersect, packet_ready
+from ..accel.device.wide_packet import coherent
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
-from ..device.types import CameraData, SceneData
+from ..device.types import CameraData, Hit, SceneData
 from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
 from .aovs import make_aov_writer
@@ -174,8 +175,8 @@ def _release(kernel: wp.Kernel) -> None:
         return
     modules = getattr(wp_context, "user_modules", None)
     in_use = {id(k.module) for cache in (_KERNELS, _AOV_KERNELS) for cached in cache.values()
-              for k in camera_kernels(cached)}
-    for k in camera_kernels(kernel):
+              for k in _kernels_of(cached)}
+    for k in _kernels_of(kernel):
         name = getattr(getattr(k, "module", None), "name", None)
         if id(k.module) in in_use:  # Warp shares one module between identical kernels
             continue
@@ -197,25 +198,14 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     always = wp.constant(int(spec.jitter_single_sample))
     write_centre_aovs = make_centre_aov_writer(features)
 
-    @wp.kernel(enable_backward=False, module="unique")
-    def camera_shell_kernel(
-        scenes: wp.array(dtype=SceneData),
-        cams: wp.array(dtype=CameraData),
-        params: Params,
-        row0: int,
-        sample_start: int,
-        sample_count: int,
-        total_spp: int,
-        seed: int,
-        film: FilmBuffers,
-        rec: RayRecord,
-    ):
-        r, x = wp.tid()
-        rows = r + row0  # the film's row: row y of env e is film row y * envs + e (envs interleaved: the same
-        envs = cams.shape[0]  # rays run one after the other through the envs' shared prototype BVHs)
-        y = rows // envs  # the row in env's image (its pixels' seeds are a one-env render's)
-        env = rows - y * envs
-        cam = cams[env]
+    @wp.func(inline=True)
+    def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
+                    y: int, sample_start: int, sample_count: int, total_spp: int, seed: int,
+                    film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit):
+        """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
+        primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace).
+        Inlined into the two kernels (a call per pixel ran 1.1x slower)."""
+        rows = y * envs + env
         pixel = y * cam.width + x
         ps = pixel_seed(seed, pixel)
         centred = always == 0 and total_spp == 1
@@ -230,8 +220,11 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
                 cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
                 cam_s = camera_at(scenes[env], cam, cs.time)
-            ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
-            hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
+            ray = ray0
+            hit = hit0
+            if given == 0 or k > 0:
+                ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
+                hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
             c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
             if wp.static(f.timed):  # guides and AOVs: the render-time scene
                 to_rest = rest_pose_transfer(scenes[env], hit, cs.time)
@@ -258,6 +251,115 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if sample_start == 0 and not centred:
                 write_centre_aovs(scenes, env, cam, film, y, rows, x)
 
+    @wp.func
+    def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
+        """Pixel (x, y)'s primary ray of sample ``sample_start`` (static scenes), before its scene entry."""
+        pixel = y * cam.width + x
+        return generate_camera_ray(cam, camera_sample(pixel_seed(seed, pixel), sample_start, pixel, x, y, total_spp))
+
+    @wp.func(inline=True)
+    def shade_tile(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, tx: int,
+                   q: int, sample_start: int, sample_count: int, total_spp: int, seed: int, film: wp.ref[FilmBuffers],
+                   rec: wp.ref[RayRecord]):
+        """Every sample of the 2x2 tile (tx, q) of env ``env``'s image: pixels (2 tx + i, 2 q + j), i, j in {0, 1};
+        the four first-sample rays traced as one packet when the scene's intersect is one wide BVH and they are
+        coherent (camera_tile_kernel's body: a kernel of its own, the one-pixel kernel ran 1.08x slower with it
+        inside)."""
+        xa = 2 * tx
+        ya = 2 * q
+        given = int(0)  # the four first-sample rays and hits traced as one packet
+        ra = CameraRay()
+        rb = CameraRay()
+        rc = CameraRay()
+        rd = CameraRay()
+        ha = Hit()
+        hb = Hit()
+        hc = Hit()
+        hd = Hit()
+        if wp.static(not f.timed):
+            if sample_count > 0 and packet_ready(scenes[env]):
+                xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
+                yb = wp.min(ya + 1, cam.height - 1)
+                ra = first_ray(cam, seed, sample_start, total_spp, xa, ya)
+                rb = first_ray(cam, seed, sample_start, total_spp, xb, ya)
+                rc = first_ray(cam, seed, sample_start, total_spp, xa, yb)
+                rd = first_ray(cam, seed, sample_start, total_spp, xb, yb)
+                if coherent(scenes[env].geom.box.size, ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d):
+                    box = scenes[env].geom.box
+                    ra = enter_scene(box, ra)
+                    rb = enter_scene(box, rb)
+                    rc = enter_scene(box, rc)
+                    rd = enter_scene(box, rd)
+                    p = packet_intersect(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                         wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+                    ha = packet_hit(scenes[env], p, 0, ra.t_max)
+                    hb = packet_hit(scenes[env], p, 1, rb.t_max)
+                    hc = packet_hit(scenes[env], p, 2, rc.t_max)
+                    hd = packet_hit(scenes[env], p, 3, rd.t_max)
+                    given = 1
+        lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
+        for lane in range(lanes):
+            x = xa + lane % 2
+            y = ya + lane // 2
+            if x < cam.width and y < cam.height:
+                ray0 = ra  # this lane's packet ray and hit
+                hit0 = ha
+                if lane == 1:
+                    ray0 = rb
+                    hit0 = hb
+                elif lane == 2:
+                    ray0 = rc
+                    hit0 = hc
+                elif lane == 3:
+                    ray0 = rd
+                    hit0 = hd
+                shade_pixel(scenes, cam, env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film,
+                            rec, given, ray0, hit0)
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def camera_shell_kernel(
+        scenes: wp.array(dtype=SceneData),
+        cams: wp.array(dtype=CameraData),
+        params: Params,
+        row0: int,
+        sample_start: int,
+        sample_count: int,
+        total_spp: int,
+        seed: int,
+        film: FilmBuffers,
+        rec: RayRecord,
+    ):
+        r, x = wp.tid()
+        envs = cams.shape[0]  # the film's row: row y of env e is film row y * envs + e (envs interleaved: the same
+        y = (r + row0) // envs  # rays run one after the other through the envs' shared prototype BVHs); y the row
+        env = r + row0 - y * envs  # in env's image (its pixels' seeds are a one-env render's)
+        shade_pixel(scenes, cams[env], env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film, rec,
+                    0, CameraRay(), Hit())
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def camera_tile_kernel(
+        scenes: wp.array(dtype=SceneData),
+        cams: wp.array(dtype=CameraData),
+        params: Params,
+        row0: int,
+        sample_start: int,
+        sample_count: int,
+        total_spp: int,
+        seed: int,
+        film: FilmBuffers,
+        rec: RayRecord,
+    ):
+        r, tx = wp.tid()
+        envs = cams.shape[0]  # launch row T: the tiles of env T mod envs's image rows 2 (T // envs) and 2 (T // envs) + 1
+        q = (r + row0) // envs
+        env = r + row0 - q * envs
+        shade_tile(scenes, cams[env], env, envs, params, tx, q, sample_start, sample_count, total_spp, seed, film, rec)
+
+    # its own module, compiled at its first launch (launch_samples): scenes that cannot use it never compile it; a
+    # timed kernel has none (its tiles would trace pixel by pixel), nor do the integrators that take many samples:
+    # only a pass's first sample has its packet, and the path kernel's twin would double a first render's compile
+    # (10-14 s on 2 cores) for a few per cent of its primary rays
+    camera_shell_kernel.warp_rt_tile_kernel = camera_tile_kernel if (not f.timed and f.integrator == "raycast") else None
     return camera_shell_kernel
 
 
@@ -297,7 +399,7 @@ def make_centre_aov_writer(features: Features):
         return generate_camera_ray(cam, cs)
 
     @wp.func
-    def write_centre_aovs(scenes: wp.array(dtype=SceneData), env: int, cam: CameraData, film: FilmBuffers,
+    def write_centre_aovs(scenes: wp.array(dtype=SceneData), env: int, cam: CameraData, film: wp.ref[FilmBuffers],
                           y: int, row: int, x: int):
         t_mid = float(0.0)
         cam_c = cam
@@ -334,13 +436,30 @@ def _build_aov_kernel(features: Features) -> wp.Kernel:
     return aov_shell_kernel
 
 
+def _kernels_of(kernel: wp.Kernel) -> list[wp.Kernel]:
+    """Every kernel a cached camera kernel holds: itself and its tile kernel (tile_kernel_of)."""
+    tile = tile_kernel_of(kernel)
+    return camera_kernels(kernel) + ([] if tile is None else [tile])
+
+
 def camera_kernels(kernel: wp.Kernel) -> list[wp.Kernel]:
     """The kernels a render with the camera kernel ``kernel`` launches: what to load before the first launch.
 
-    One, the camera kernel itself.  (A separate AOV pass for the jittering integrators was measured and not
+    One, the camera kernel itself; its tile kernel (tile_kernel_of), which launch_samples runs instead where
+    packet_tiles says so, compiles at its first launch, so that scenes that cannot use it never compile it (Warp's
+    one kernel object for identical code is harmless there: the tile kernel's code follows from the camera
+    kernel's).  (A separate AOV pass for the jittering integrators was measured and not
     kept: Warp returns one kernel object for identical code, so a pass hung on the shared camera kernel was
     that of whichever AOV set built it last; docs/performance-levers.md.)"""
     return [kernel]
+
+
+def launched_kernels(kernel: wp.Kernel, devs: list, device: str) -> list[wp.Kernel]:
+    """The one kernel a whole-image render (launch_samples, row0 0) with the camera kernel ``kernel`` launches on
+    the device scenes ``devs``: its tile kernel where packet_tiles says so, else itself (what to load, and compile
+    with the compile notice, before the first launch; the other is never compiled)."""
+    tile = tile_kernel_of(kernel)
+    return [tile] if tile is not None and packet_tiles(list(devs), device, 0) else camera_kernels(kernel)
 
 
 def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height: int) -> None:
@@ -356,6 +475,31 @@ def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height:
     launch_rows(kernel, width, height, lambda r0: [scenes, cam_rows, r0, film], settings.device, settings.threads)
 
 
+def tile_kernel_of(kernel: wp.Kernel) -> wp.Kernel | None:
+    """The 2x2-tile twin of the camera kernel ``kernel`` (the same inputs; launch rows and columns count tiles,
+    launch_samples), None for a timed kernel or a kernel of another kind."""
+    return getattr(kernel, "warp_rt_tile_kernel", None)
+
+
+#: Whether launch_samples traces the primary rays of a static scene whose intersect is one wide BVH (CPU) as 2x2
+#: pixel packets (``packet_tiles``); off: one pixel per thread (the tests compare the two).
+PACKET_TILES = True
+
+
+def packet_tiles(devs: list, device: str, row0: int) -> bool:
+    """Whether the camera kernel runs one 2x2 pixel tile per thread, its four first-sample rays traced as one packet
+    (accel.device.query.packet_intersect) when they are coherent: on the CPU (the packet traversal's clang vector
+    types), for a scene whose every env traces one wide BVH (``geom.wide_on`` with the
+    single-mesh or flat-mesh fast path, as the ray-cast API's host check), over the whole image (``row0`` 0: a band
+    of warp_rt.rendering.tiles keeps one pixel per thread).  The images are the one-pixel-per-thread kernel's (t to
+    the bit; the same triangle but in ties at shared edges and vertices).  A timed kernel (``Features.timed``) has
+    no packet path: its tiles trace pixel by pixel."""
+    if not PACKET_TILES or row0 != 0 or not str(device).startswith("cpu"):
+        return False
+    return all(d.data.geom.wide_on != 0 and (d.data.geom.single_mesh != 0 or int(d.data.geom.flat_mesh) != 0)
+               for d in devs)
+
+
 def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, width: int, height: int,
                    start: int, count: int, on_rows=None, row0: int = 0) -> None:
     """Add samples ``[start, start + count)`` of every pixel to the film (thread pool on CPU).
@@ -369,6 +513,11 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     same image row in each env, through the envs' shared prototype BVHs while they are in cache), env e traced
     in ``dev[e]`` through ``cam[e]``, all in one launch; each env's image is, bit for bit, the one-env launch of
     its scene and camera.
+
+    Where ``packet_tiles`` says so, the camera kernel's tile kernel (``tile_kernel_of``) runs instead, over 2x2
+    pixel tiles: launch row T is the tiles of env T mod E's image rows 2 (T // E) and 2 (T // E) + 1, so the
+    thread pool's row ranges (parallel.launch_rows) never split a tile and the image is the same for any number of
+    threads (``on_rows`` then counts two rows per tile row).
     """
     from ..arrays import struct_array
     from ..parallel import launch_rows
@@ -382,4 +531,12 @@ def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, wid
     def inputs(r0: int) -> list:
         return [scenes, cam_rows, params, row0 + r0, start, count, settings.spp, settings.seed, film, rec]
 
+    tile_kernel = tile_kernel_of(kernel)
+    if tile_kernel is not None and packet_tiles(devs, settings.device, row0):
+        envs = len(cams)
+        rows = envs * ((height // envs + 1) // 2)
+        progress = (lambda n: on_rows(2 * n)) if on_rows else None
+        launch_rows(tile_kernel, (width + 1) // 2, rows, inputs, settings.device, settings.threads, progress,
+                    samples=4 * count)  # a tile is four pixels
+        return
     launch_rows(kernel, width, height, inputs, settings.device, settings.threads, on_rows, samples=count)

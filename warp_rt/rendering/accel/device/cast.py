@@ -8,36 +8,11 @@ import warp as wp
 
 from .query import STATIC_QUERY
 from .wide_bvh import soa_normal
-from .wide_packet import packet_traverse, packet_traverse16
+from .wide_packet import coherent, packet_traverse, packet_traverse16
 from .traverse import normal_to_world, scene_entry
 from ...device.types import SceneData
 
 _intersect = STATIC_QUERY.intersect
-
-
-#: Four rays are traced as a packet when their directions are within PACKET_COS of the first's (2.6 degrees)
-#: and their origins within PACKET_SPREAD of the scene's diagonal: neighbouring camera pixels and lidar beams;
-#: bounce rays and random rays are traced one at a time (as a packet they ran 0.88x, tools/bench_wide_traversal.py).
-PACKET_COS = wp.constant(0.999)
-PACKET_SPREAD = wp.constant(0.01)
-
-
-@wp.func
-def coherent(size: float, o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3, d2: wp.vec3, o3: wp.vec3,
-             d3: wp.vec3) -> bool:
-    """Whether four rays are close enough to share a traversal (PACKET_COS, PACKET_SPREAD): the cosines and
-    distances compared squared (no square root, no division; the gate only picks packet or one ray at a time,
-    whose answers agree)."""
-    n0 = wp.dot(d0, d0)
-    c1 = wp.dot(d0, d1)
-    c2 = wp.dot(d0, d2)
-    c3 = wp.dot(d0, d3)
-    k = PACKET_COS * PACKET_COS * n0
-    near = (c1 > 0.0 and c1 * c1 >= k * wp.dot(d1, d1) and c2 > 0.0 and c2 * c2 >= k * wp.dot(d2, d2)
-            and c3 > 0.0 and c3 * c3 >= k * wp.dot(d3, d3))
-    r = PACKET_SPREAD * size
-    s = wp.max(wp.max(wp.length_sq(o1 - o0), wp.length_sq(o2 - o0)), wp.length_sq(o3 - o0))
-    return near and s <= r * r
 
 
 @wp.func

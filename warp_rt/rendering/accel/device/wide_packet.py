@@ -3,14 +3,15 @@
 ``packet_traverse`` takes four rays (a 2x2 block or a row of four camera pixels) and returns each one's
 closest hit: t bit for bit the single-ray traversal's (device.wide_bvh.wide_closest_hit), the same triangle
 but in ties at shared edges and vertices (tests/stability/test_wide_bvh.py, assert_traversals_agree).  When
-the four share their axes their triangle tests run on four lanes.  ``packet_traverse16`` (what the ray-cast API
-uses, accel.wide_bvh.PACKET16) runs the same operations on sixteen lanes: a node's four boxes against the four
+the four share their axes their triangle tests run on four lanes.  ``packet_traverse16`` (what the packet paths
+use, accel.wide_bvh.PACKET16) runs the same operations on sixteen lanes: a node's four boxes against the four
 rays at once, a leaf's block of four triangles (WideMesh.tri_soa) against them at once; each ray's results are
 packet_traverse's bit for bit.  On bench_raycast's 1M-triangle sphere (camera 1024^2, one core) it traces at
 172.6 ns per ray against packet_traverse's 199.2 and embree's ~185 (tools/bench_wide_traversal.py,
-docs/performance-levers.md section 2b).  The ray-cast API uses it for coherent rays
-(accel.device.cast.make_cast_packet_kernel); the renderer's camera kernels trace one pixel per thread and do
-not.  The snippet uses clang's vector types: compiling it for CUDA stops with an #error.
+docs/performance-levers.md section 2b).  The scene query's packet entry (accel.device.query.packet_intersect)
+hands it the rays of the ray-cast API (accel.device.cast) and the camera kernel's 2x2 pixel tiles
+(integrators.shell) when ``coherent`` says they are close.  The snippet uses clang's vector types: on CUDA (where
+no wide BVH is built, so it is never called) it compiles to a trap.
 """
 
 from __future__ import annotations
@@ -31,8 +32,11 @@ from .wide_bvh import _TRI16_NATIVE, _TRI4_NATIVE, _TRI_WOOP_NATIVE
 _PACKET_NATIVE = r"""
 {
 #if defined(__CUDA_ARCH__)
-#error "warp_rt packet_traverse is CPU-only (clang vector types)"
-#endif
+    // CPU only (clang vector types): no wide BVH is built on CUDA (accel.wide_bvh.wide_allowed), so the packet
+    // paths (geom.wide_on) never run there; the kernels that hold them still compile
+    __trap();
+    return wp::mat44();
+#else
 #pragma clang fp contract(off)
 #define WRT_FMIN(a, b) ((a) <= (b) ? (a) : ((b) == (b) ? (b) : (a)))
 #define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
@@ -240,9 +244,35 @@ WRT_TRI16
 #endif
     return wp::mat44(best[0], bu[0], bv[0], (float)bj[0], best[1], bu[1], bv[1], (float)bj[1],
                      best[2], bu[2], bv[2], (float)bj[2], best[3], bu[3], bv[3], (float)bj[3]);
+#endif
 }
 """.replace("WRT_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE).replace("WRT_TRI4", _TRI4_NATIVE)
 _PACKET_NATIVE = _PACKET_NATIVE.replace("WRT_TRI16", _TRI16_NATIVE)
+
+
+#: Four rays are traced as a packet when their directions are within PACKET_COS of the first's (2.6 degrees)
+#: and their origins within PACKET_SPREAD of the scene's diagonal: neighbouring camera pixels and lidar beams;
+#: bounce rays and random rays are traced one at a time (as a packet they ran 0.88x, tools/bench_wide_traversal.py).
+PACKET_COS = wp.constant(0.999)
+PACKET_SPREAD = wp.constant(0.01)
+
+
+@wp.func
+def coherent(size: float, o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3, d2: wp.vec3, o3: wp.vec3,
+             d3: wp.vec3) -> bool:
+    """Whether four rays are close enough to share a traversal (PACKET_COS, PACKET_SPREAD; ``size`` the scene's
+    diagonal): the cosines and distances compared squared (no square root, no division; the gate only picks
+    packet or one ray at a time, whose answers agree)."""
+    n0 = wp.dot(d0, d0)
+    c1 = wp.dot(d0, d1)
+    c2 = wp.dot(d0, d2)
+    c3 = wp.dot(d0, d3)
+    k = PACKET_COS * PACKET_COS * n0
+    near = (c1 > 0.0 and c1 * c1 >= k * wp.dot(d1, d1) and c2 > 0.0 and c2 * c2 >= k * wp.dot(d2, d2)
+            and c3 > 0.0 and c3 * c3 >= k * wp.dot(d3, d3))
+    r = PACKET_SPREAD * size
+    s = wp.max(wp.max(wp.length_sq(o1 - o0), wp.length_sq(o2 - o0)), wp.length_sq(o3 - o0))
+    return near and s <= r * r
 
 
 @wp.func_native(_PACKET_NATIVE.replace("WRT_P16", "1"))
