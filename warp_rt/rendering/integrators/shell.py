@@ -251,6 +251,34 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if sample_start == 0 and not centred:
                 write_centre_aovs(scenes, env, cam, film, y, rows, x)
 
+    @wp.kernel(enable_backward=False, module="unique")
+    def camera_shell_kernel(
+        scenes: wp.array(dtype=SceneData),
+        cams: wp.array(dtype=CameraData),
+        params: Params,
+        row0: int,
+        sample_start: int,
+        sample_count: int,
+        total_spp: int,
+        seed: int,
+        film: FilmBuffers,
+        rec: RayRecord,
+    ):
+        r, x = wp.tid()
+        envs = cams.shape[0]  # the film's row: row y of env e is film row y * envs + e (envs interleaved: the same
+        y = (r + row0) // envs  # rays run one after the other through the envs' shared prototype BVHs); y the row
+        env = r + row0 - y * envs  # in env's image (its pixels' seeds are a one-env render's)
+        shade_pixel(scenes, cams[env], env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film, rec,
+                    0, CameraRay(), Hit())
+
+    # the 2x2-tile twin (launch_samples), its own module compiled at its first launch: scenes that cannot use it
+    # never compile it.  A timed kernel has none (its tiles would trace pixel by pixel), nor do the integrators that
+    # take many samples: only a pass's first sample has its packet, and the path kernel's twin would double a first
+    # render's compile (10-14 s on 2 cores) for a few per cent of its primary rays
+    camera_shell_kernel.warp_rt_tile_kernel = None
+    if f.timed or f.integrator != "raycast":
+        return camera_shell_kernel
+
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
         """Pixel (x, y)'s primary ray of sample ``sample_start`` (static scenes), before its scene entry."""
@@ -276,27 +304,26 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         hb = Hit()
         hc = Hit()
         hd = Hit()
-        if wp.static(not f.timed):
-            if sample_count > 0 and packet_ready(scenes[env]):
-                xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
-                yb = wp.min(ya + 1, cam.height - 1)
-                ra = first_ray(cam, seed, sample_start, total_spp, xa, ya)
-                rb = first_ray(cam, seed, sample_start, total_spp, xb, ya)
-                rc = first_ray(cam, seed, sample_start, total_spp, xa, yb)
-                rd = first_ray(cam, seed, sample_start, total_spp, xb, yb)
-                if coherent(scenes[env].geom.box.size, ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d):
-                    box = scenes[env].geom.box
-                    ra = enter_scene(box, ra)
-                    rb = enter_scene(box, rb)
-                    rc = enter_scene(box, rc)
-                    rd = enter_scene(box, rd)
-                    p = packet_intersect(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
-                                         wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
-                    ha = packet_hit(scenes[env], p, 0, ra.t_max)
-                    hb = packet_hit(scenes[env], p, 1, rb.t_max)
-                    hc = packet_hit(scenes[env], p, 2, rc.t_max)
-                    hd = packet_hit(scenes[env], p, 3, rd.t_max)
-                    given = 1
+        if sample_count > 0 and packet_ready(scenes[env]):
+            xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
+            yb = wp.min(ya + 1, cam.height - 1)
+            ra = first_ray(cam, seed, sample_start, total_spp, xa, ya)
+            rb = first_ray(cam, seed, sample_start, total_spp, xb, ya)
+            rc = first_ray(cam, seed, sample_start, total_spp, xa, yb)
+            rd = first_ray(cam, seed, sample_start, total_spp, xb, yb)
+            if coherent(scenes[env].geom.box.size, ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d):
+                box = scenes[env].geom.box
+                ra = enter_scene(box, ra)
+                rb = enter_scene(box, rb)
+                rc = enter_scene(box, rc)
+                rd = enter_scene(box, rd)
+                p = packet_intersect(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                     wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+                ha = packet_hit(scenes[env], p, 0, ra.t_max)
+                hb = packet_hit(scenes[env], p, 1, rb.t_max)
+                hc = packet_hit(scenes[env], p, 2, rc.t_max)
+                hd = packet_hit(scenes[env], p, 3, rd.t_max)
+                given = 1
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):
             x = xa + lane % 2
@@ -317,26 +344,6 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                             rec, given, ray0, hit0)
 
     @wp.kernel(enable_backward=False, module="unique")
-    def camera_shell_kernel(
-        scenes: wp.array(dtype=SceneData),
-        cams: wp.array(dtype=CameraData),
-        params: Params,
-        row0: int,
-        sample_start: int,
-        sample_count: int,
-        total_spp: int,
-        seed: int,
-        film: FilmBuffers,
-        rec: RayRecord,
-    ):
-        r, x = wp.tid()
-        envs = cams.shape[0]  # the film's row: row y of env e is film row y * envs + e (envs interleaved: the same
-        y = (r + row0) // envs  # rays run one after the other through the envs' shared prototype BVHs); y the row
-        env = r + row0 - y * envs  # in env's image (its pixels' seeds are a one-env render's)
-        shade_pixel(scenes, cams[env], env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film, rec,
-                    0, CameraRay(), Hit())
-
-    @wp.kernel(enable_backward=False, module="unique")
     def camera_tile_kernel(
         scenes: wp.array(dtype=SceneData),
         cams: wp.array(dtype=CameraData),
@@ -355,11 +362,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         env = r + row0 - q * envs
         shade_tile(scenes, cams[env], env, envs, params, tx, q, sample_start, sample_count, total_spp, seed, film, rec)
 
-    # its own module, compiled at its first launch (launch_samples): scenes that cannot use it never compile it; a
-    # timed kernel has none (its tiles would trace pixel by pixel), nor do the integrators that take many samples:
-    # only a pass's first sample has its packet, and the path kernel's twin would double a first render's compile
-    # (10-14 s on 2 cores) for a few per cent of its primary rays
-    camera_shell_kernel.warp_rt_tile_kernel = camera_tile_kernel if (not f.timed and f.integrator == "raycast") else None
+    camera_shell_kernel.warp_rt_tile_kernel = camera_tile_kernel
     return camera_shell_kernel
 
 
@@ -477,7 +480,7 @@ def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height:
 
 def tile_kernel_of(kernel: wp.Kernel) -> wp.Kernel | None:
     """The 2x2-tile twin of the camera kernel ``kernel`` (the same inputs; launch rows and columns count tiles,
-    launch_samples), None for a timed kernel or a kernel of another kind."""
+    launch_samples), None for a timed kernel or another integrator's (_build_camera_kernel)."""
     return getattr(kernel, "warp_rt_tile_kernel", None)
 
 
@@ -492,8 +495,8 @@ def packet_tiles(devs: list, device: str, row0: int) -> bool:
     types), for a scene whose every env traces one wide BVH (``geom.wide_on`` with the
     single-mesh or flat-mesh fast path, as the ray-cast API's host check), over the whole image (``row0`` 0: a band
     of warp_rt.rendering.tiles keeps one pixel per thread).  The images are the one-pixel-per-thread kernel's (t to
-    the bit; the same triangle but in ties at shared edges and vertices).  A timed kernel (``Features.timed``) has
-    no packet path: its tiles trace pixel by pixel."""
+    the bit; the same triangle but in ties at shared edges and vertices).  Only a static raycast kernel has a tile
+    kernel (tile_kernel_of)."""
     if not PACKET_TILES or row0 != 0 or not str(device).startswith("cpu"):
         return False
     return all(d.data.geom.wide_on != 0 and (d.data.geom.single_mesh != 0 or int(d.data.geom.flat_mesh) != 0)
