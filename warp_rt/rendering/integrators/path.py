@@ -89,7 +89,7 @@ def make_path_trace(features: Features):
     lobes_all = wp.constant(LOBES_ALL)
     lobes_diffuse = wp.constant(int(FLAG_DIFFUSE) | int(FLAG_GLOSSY_TRANSMISSION))
 
-    @wp.func
+    @wp.func(inline=True)  # forced: two per bounce, out of line at the kernel's inline threshold (compile_flags)
     def sample_dims(seed: wp.uint32, index: int, dim: int) -> wp.vec4:
         """Dimensions dim .. dim + 3 (dim a multiple of 4: one group of the padded Sobol sequence) of the
         sample: what four calls of ``ld_sample`` / ``hash_uniform`` give, the group's scramble computed once."""

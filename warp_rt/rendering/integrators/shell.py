@@ -41,6 +41,7 @@ from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
 from ..device.types import CameraData, Hit, SceneData
+from ..compile_flags import camera_module_options
 from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
 from .aovs import make_aov_writer
@@ -251,7 +252,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if sample_start == 0 and not centred:
                 write_centre_aovs(scenes, env, cam, film, y, rows, x)
 
-    @wp.kernel(enable_backward=False, module="unique")
+    # the path kernel compiles with a lower LLVM inline threshold (rendering.compile_flags: 0.63x the compile)
+    @wp.kernel(enable_backward=False, module="unique", module_options=camera_module_options(f.integrator) or None)
     def camera_shell_kernel(
         scenes: wp.array(dtype=SceneData),
         cams: wp.array(dtype=CameraData),

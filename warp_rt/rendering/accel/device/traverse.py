@@ -351,7 +351,7 @@ def hit_point(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.
     return wp.transform_point(scene.geom.obj_object_to_world[hit.obj], hit_point_object(scene, hit, o, d))
 
 
-@wp.func
+@wp.func(inline=True)  # forced: hot in every integrator, whatever the inline threshold (rendering.compile_flags)
 def resolve_surface(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) -> Surface:
     """World-space position, normals, material and ids of a hit (``hit.obj >= 0``)."""
     s = Surface()

@@ -456,7 +456,9 @@ def make_native_query(any_hit: bool):
     """make_wide_query's query through wide_traverse (the same hits, bit for bit)."""
     flag = 1 if any_hit else 0
 
-    @wp.func
+    # forced inline: the path kernel compiles with a lower inline threshold (rendering.compile_flags), and a call
+    # per ray there cost its render ~10%
+    @wp.func(inline=True)
     def query(m: WideMesh, o: wp.vec3, d: wp.vec3, t_max: float) -> WideHit:
         r = wide_traverse(m.boxes, m.children, m.tri_face, m.tri_soa, o, d, t_max, flag)
         hit = WideHit()

@@ -1,0 +1,67 @@
+"""CPU compiler flags of the camera kernels: Warp's own, with LLVM's inline threshold lowered for the path kernel.
+
+Warp (1.20.1) compiles every CPU module with ``-mllvm=-inline-threshold=9000`` (``wp.config.cpu_compiler_flags``):
+LLVM then inlines nearly every call.  In the path camera kernel that is most of its native compile, and
+the render does not need it all: at a threshold of 2000, with the hot callees forced inline at any
+threshold (the wide BVH's native query, ``traverse.resolve_surface``, the path's ``sample_dims``), the README
+render's kernel compiles in 0.63x the CPU time and renders in 0.99x the time, the same image bit for bit
+(docs/performance-levers.md, section 4c).  A threshold of 1000 compiles in 0.56-0.62x and renders 1.11x
+slower; 3000 compiles in 0.71x.
+
+Only the path integrator's camera kernel takes a lowered threshold (:data:`CAMERA_INLINE_THRESHOLD`): the
+other integrators were not measured at other thresholds and keep Warp's flags.  ``$WARP_RT_INLINE_THRESHOLD``
+sets the threshold of every camera kernel (a whole number), or keeps Warp's flags everywhere (``warp``).
+Flags set in ``wp.config.cpu_compiler_flags`` without Warp's inline-threshold option are left alone.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+#: LLVM inline threshold of the camera kernel per integrator (an integrator not named: Warp's flags).
+CAMERA_INLINE_THRESHOLD = {"path": 2000}
+#: Environment variable: a whole number (every camera kernel's threshold) or ``warp`` (Warp's flags as they are).
+INLINE_THRESHOLD_ENV = "WARP_RT_INLINE_THRESHOLD"
+
+_THRESHOLD_FLAG = re.compile(r"-mllvm=-inline-threshold=\d+")
+
+
+def inline_threshold(integrator: str) -> int | None:
+    """The inline threshold of ``integrator``'s camera kernel: ``$WARP_RT_INLINE_THRESHOLD``, else
+    :data:`CAMERA_INLINE_THRESHOLD`; None keeps Warp's flags.
+
+    Raises:
+        SettingsError: the environment variable is neither a positive whole number nor ``warp``.
+    """
+    value = os.environ.get(INLINE_THRESHOLD_ENV, "").strip()
+    if not value:
+        return CAMERA_INLINE_THRESHOLD.get(integrator)
+    if value.lower() == "warp":
+        return None
+    try:
+        threshold = int(value)
+    except ValueError:
+        threshold = 0
+    if threshold <= 0:
+        from ..core.errors import SettingsError
+
+        raise SettingsError(f"{INLINE_THRESHOLD_ENV}={value!r}: expected a positive whole number or 'warp'")
+    return threshold
+
+
+def cpu_flags_with_threshold(flags: str | None, threshold: int | None) -> str | None:
+    """``flags`` with Warp's ``-mllvm=-inline-threshold=N`` set to ``threshold``; None (keep the flags
+    as they are) when ``threshold`` is None or ``flags`` has no such option."""
+    if threshold is None or flags is None or not _THRESHOLD_FLAG.search(flags):
+        return None
+    return _THRESHOLD_FLAG.sub(f"-mllvm=-inline-threshold={int(threshold)}", flags)
+
+
+def camera_module_options(integrator: str) -> dict:
+    """The ``module_options`` of ``integrator``'s camera kernel (``@wp.kernel(module="unique")``): the CPU
+    compiler flags of :func:`inline_threshold`, or none (Warp's)."""
+    import warp as wp
+
+    flags = cpu_flags_with_threshold(wp.config.cpu_compiler_flags, inline_threshold(integrator))
+    return {} if flags is None else {"cpu_compiler_flags": flags}
