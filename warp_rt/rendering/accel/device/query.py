@@ -122,7 +122,7 @@ def make_object_loop(timed: bool, any_hit: bool, links: bool):
     """
     world_to_object, closest, blocks = make_object_ops(timed)
 
-    @wp.func(inline=True)
+    @wp.func  # not forced inline: LLVM's choice (one copy per call site of intersect was compile time, section 4c)
     def object_loop(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float,
                     skip_row: int) -> Hit:
         hit = Hit()
@@ -158,7 +158,7 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
     closest_loop = make_object_loop(timed, False, False)
     any_loop = make_object_loop(timed, True, links)
 
-    @wp.func(inline=True)
+    @wp.func  # not forced inline (intersect and occluded): at the path kernel's inline threshold LLVM keeps them
     def intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
         """Closest hit with 0 <= t < t_max (``hit.obj == -1`` on a miss) at ``time``."""
         if wp.static(static):
@@ -195,7 +195,7 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
                 return hit
         return closest_loop(scene, o, d, t_max, time, -1)
 
-    @wp.func(inline=True)
+    @wp.func  # as intersect (docs/performance-levers.md, section 4c: 0.89x its compile, the same render)
     def occluded(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float, light: int) -> bool:
         """True when anything lies on the ray with 0 <= t < t_max at ``time`` (shadow rays toward light row
         ``light``: its shadow link's left-out blockers are passed through; -1 for no UsdLux light)."""
