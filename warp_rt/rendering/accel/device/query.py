@@ -158,7 +158,7 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
     closest_loop = make_object_loop(timed, False, False)
     any_loop = make_object_loop(timed, True, links)
 
-    @wp.func  # not forced inline (intersect and occluded): at the path kernel's inline threshold LLVM keeps them
+    @wp.func  # not forced inline (nor occluded): in the path kernel (threshold 2000) one copy serves its 3 call sites
     def intersect(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
         """Closest hit with 0 <= t < t_max (``hit.obj == -1`` on a miss) at ``time``."""
         if wp.static(static):
