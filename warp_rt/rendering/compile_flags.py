@@ -5,8 +5,8 @@ LLVM then inlines nearly every call.  In the path camera kernel that is most of 
 the render does not need it all: at a threshold of 2000, with the hot callees forced inline at any
 threshold (the wide BVH's native query, ``traverse.resolve_surface``, the path's ``sample_dims``), the README
 render's kernel compiles in 0.63x the CPU time and renders in 0.99x the time, the same image bit for bit
-(docs/performance-levers.md, section 4c).  A threshold of 1000 compiles in 0.56-0.62x and renders 1.11x
-slower; 3000 compiles in 0.71x.
+(docs/performance-levers.md, section 4c; with the scene query no longer forced inline, 0.56-0.63x of
+main's).  A threshold of 1000 compiles in 0.56-0.62x and renders 1.11x slower; 3000 compiles in 0.71x.
 
 Only the path integrator's camera kernel takes a lowered threshold (:data:`CAMERA_INLINE_THRESHOLD`): the
 other integrators were not measured at other thresholds and keep Warp's flags.  ``$WARP_RT_INLINE_THRESHOLD``
