@@ -1,16 +1,17 @@
 #!/usr/bin/env python
-"""The path camera kernel at several LLVM inline thresholds: native compile CPU and render CPU, interleaved.
+"""A camera kernel at several LLVM inline thresholds: native compile CPU and render CPU, interleaved.
 
-Compile: the README render's path kernel (Cornell box, default AOVs) is generated once in a fresh
+Compile: the camera kernel (by default the README render's: Cornell box, path, default AOVs) is generated once in a fresh
 process (``WARP_RT_INLINE_THRESHOLD=warp``, so the source is this tree's), then its ``.cpp`` is compiled
 by Warp's in-process clang (``warp._src.build.build_cpu``, no precompiled header) with Warp's
 ``cpu_compiler_flags`` at each ``--thresholds`` value in turn, ``--repeats`` rounds: CPU seconds, medians,
 ratio to the first threshold.  Render: one long-lived worker per threshold (``$WARP_RT_INLINE_THRESHOLD``,
-its own kernel cache), pinned to ``--pin``, renders of the Cornell box path 128x96 16 spp on one thread
+its own kernel cache), pinned to ``--pin``, renders of the stage at 128x96 (``--spp``, default 16) on one thread
 requested round-robin: CPU seconds, medians, ratio; each worker's image sum (the same image is expected).
 
     python tools/bench_inline_threshold.py                            # 9000 (Warp's) 2000 1000
     python tools/bench_inline_threshold.py --thresholds 9000 3000 2000 --repeats 11
+    python tools/bench_inline_threshold.py --integrator whitted --stage stages/mirror_glass.usda --spp 1
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ def keep(*a, **k):
     return orig(*a, **k)
 B.build_cpu = keep
 import warp_rt
-scene = warp_rt.load_stage("stages/cornell_box.usda")
-warp_rt.render(scene, warp_rt.RenderSettings(width=8, height=8, integrator="path", spp=1, threads=1))
+scene = warp_rt.load_stage(sys.argv[3])
+warp_rt.render(scene, warp_rt.RenderSettings(width=8, height=8, integrator=sys.argv[4], spp=1, threads=1))
 """
 
 COMPILE = r"""
@@ -62,8 +63,8 @@ import warp as wp
 wp.config.quiet = True
 wp.config.kernel_cache_dir = sys.argv[1]
 import warp_rt
-scene = warp_rt.load_stage("stages/cornell_box.usda")
-st = warp_rt.RenderSettings(width=128, height=96, integrator="path", spp=16, threads=1)
+scene = warp_rt.load_stage(sys.argv[2])
+st = warp_rt.RenderSettings(width=128, height=96, integrator=sys.argv[3], spp=int(sys.argv[4]), threads=1)
 film = warp_rt.render(scene, st)
 print(json.dumps({"sum": float(np.sum(film.beauty.astype(np.float64)))}), flush=True)
 for _ in sys.stdin:
@@ -77,6 +78,9 @@ def main(argv=None) -> int:
     ap = harness.arg_parser(__doc__, repeats=5)
     ap.add_argument("--thresholds", nargs="+", default=["9000", "2000", "1000"],
                     help="LLVM inline thresholds (the first is the baseline; Warp's default is 9000)")
+    ap.add_argument("--stage", default="stages/cornell_box.usda", help="stage path inside the checkout")
+    ap.add_argument("--integrator", default="path")
+    ap.add_argument("--spp", type=int, default=16, help="samples per pixel of the timed renders (128x96)")
     ap.add_argument("--pin", default="0", help="the render workers' CPU ('' : no pinning)")
     ap.add_argument("--no-compile", action="store_true", help="only the render comparison")
     args = ap.parse_args(argv)
@@ -85,7 +89,8 @@ def main(argv=None) -> int:
     data: dict = {"thresholds": args.thresholds, "compile_cpu_s": {}, "render_cpu_s": {}}
     if not args.no_compile:
         cpp = work / "path_kernel.cpp"
-        subprocess.run([sys.executable, "-c", SOURCE, str(cpp), str(work / "source_cache")], cwd=ROOT,
+        subprocess.run([sys.executable, "-c", SOURCE, str(cpp), str(work / "source_cache"), args.stage,
+                        args.integrator], cwd=ROOT,
                        env=harness.child_env(WARP_RT_INLINE_THRESHOLD="warp"), check=True)
         times: dict[str, list[float]] = {t: [] for t in args.thresholds}
         for _ in range(args.repeats):
@@ -94,7 +99,7 @@ def main(argv=None) -> int:
                                    env=harness.child_env(), check=True, capture_output=True, text=True)
                 times[t].append(json.loads(r.stdout.strip().splitlines()[-1])["cpu"])
         base = statistics.median(times[args.thresholds[0]])
-        print(f"native compile of the path kernel ({sum(1 for _ in open(cpp))} lines), CPU seconds:")
+        print(f"native compile of the {args.integrator} kernel ({sum(1 for _ in open(cpp))} lines), CPU seconds:")
         for t in args.thresholds:
             m = statistics.median(times[t])
             data["compile_cpu_s"][t] = times[t]
@@ -103,7 +108,8 @@ def main(argv=None) -> int:
     pin = ["taskset", "-c", args.pin] if args.pin else []
     workers = {}
     for t in args.thresholds:
-        p = subprocess.Popen([*pin, sys.executable, "-c", WORKER, str(work / f"cache{t}")], cwd=ROOT, text=True,
+        p = subprocess.Popen([*pin, sys.executable, "-c", WORKER, str(work / f"cache{t}"), args.stage, args.integrator,
+                              str(args.spp)], cwd=ROOT, text=True,
                              env=harness.child_env(WARP_RT_INLINE_THRESHOLD=t), stdin=subprocess.PIPE,
                              stdout=subprocess.PIPE)
         workers[t] = (p, json.loads(p.stdout.readline())["sum"])
@@ -114,7 +120,7 @@ def main(argv=None) -> int:
             p.stdin.flush()
             renders[t].append(json.loads(p.stdout.readline())["cpu"])
     base = statistics.median(renders[args.thresholds[0]])
-    print("render CPU seconds, Cornell box path 128x96 16 spp, 1 thread (time ratio > 1: slower):")
+    print(f"render CPU seconds, {args.stage} {args.integrator} 128x96 {args.spp} spp, 1 thread (time ratio > 1: slower):")
     for t, (p, total) in workers.items():
         p.stdin.close()
         p.wait()
