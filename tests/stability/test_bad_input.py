@@ -461,3 +461,25 @@ def test_camera_beyond_float32_range(tmp_path, capsys):
         warp_rt.load_stage(str(bad))
     assert_one_line(info.value, "/cam")
     assert_cli_refuses([bad], capsys, tmp_path, "/cam")
+
+
+def test_bad_inline_threshold_environment_is_one_line(tmp_path):
+    """``$WARP_RT_INLINE_THRESHOLD`` (rendering.compile_flags) that is neither a whole number nor ``warp``: one
+    line, exit 2, no file, refused before anything compiles.  A fresh process: within one, a kernel cached by
+    an earlier test would not read the variable again."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    stage = Path(__file__).resolve().parents[2] / "stages" / "cornell_box.usda"
+    out = tmp_path / "out.exr"
+    env = dict(os.environ, WARP_RT_INLINE_THRESHOLD="fast")
+    r = subprocess.run([sys.executable, "-m", "warp_rt.cli", "render", str(stage), "--integrator", "path", "--width",
+                        "8", "--height", "6", "--spp", "1", "-o", str(out)], env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 2, r.stderr
+    errors = [line for line in r.stderr.splitlines() if line.startswith("warp-rt: error:")]
+    assert errors == ["warp-rt: error: WARP_RT_INLINE_THRESHOLD='fast': expected a positive whole number or 'warp'"]
+    assert "Traceback" not in r.stderr and "compiling" not in r.stderr
+    assert list(tmp_path.iterdir()) == []
