@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """A camera kernel at several LLVM inline thresholds: native compile CPU and render CPU, interleaved.
 
-Compile: the camera kernel (by default the README render's: Cornell box, path, default AOVs) is generated once in a fresh
+Compile: the camera kernel (by default the README render's: Cornell box, path, default AOVs) is generated in a fresh
 process (``WARP_RT_INLINE_THRESHOLD=warp``, so the source is this tree's), then its ``.cpp`` is compiled
 by Warp's in-process clang (``warp._src.build.build_cpu``, no precompiled header) with Warp's
 ``cpu_compiler_flags`` at each ``--thresholds`` value in turn, ``--repeats`` rounds: CPU seconds, medians,
@@ -120,7 +120,8 @@ def main(argv=None) -> int:
             p.stdin.flush()
             renders[t].append(json.loads(p.stdout.readline())["cpu"])
     base = statistics.median(renders[args.thresholds[0]])
-    print(f"render CPU seconds, {args.stage} {args.integrator} 128x96 {args.spp} spp, 1 thread (time ratio > 1: slower):")
+    print(f"render CPU seconds, {args.stage} {args.integrator} 128x96 {args.spp} spp, 1 thread "
+          "(time ratio > 1: slower):")
     for t, (p, total) in workers.items():
         p.stdin.close()
         p.wait()

@@ -45,8 +45,9 @@ def test_flags_without_warps_threshold_or_no_threshold_are_left_alone():
 def test_threshold_per_integrator_and_environment(monkeypatch):
     monkeypatch.delenv(INLINE_THRESHOLD_ENV, raising=False)
     assert inline_threshold("path") == CAMERA_INLINE_THRESHOLD["path"] == 2000
+    assert inline_threshold("whitted") == CAMERA_INLINE_THRESHOLD["whitted"] == 2000
     assert inline_threshold("raycast") is None
-    assert inline_threshold("whitted") is None
+    assert inline_threshold("reference") is None
     monkeypatch.setenv(INLINE_THRESHOLD_ENV, "1500")
     assert inline_threshold("raycast") == 1500
     assert inline_threshold("path") == 1500

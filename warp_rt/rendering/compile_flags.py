@@ -1,4 +1,4 @@
-"""CPU compiler flags of the camera kernels: Warp's own, with LLVM's inline threshold lowered for the path kernel.
+"""CPU compiler flags of the camera kernels: Warp's own, with LLVM's inline threshold lowered for path and whitted.
 
 Warp (1.20.1) compiles every CPU module with ``-mllvm=-inline-threshold=9000`` (``wp.config.cpu_compiler_flags``):
 LLVM then inlines nearly every call.  In the path camera kernel that is most of its native compile, and
@@ -8,8 +8,9 @@ render's kernel compiles in 0.63x the CPU time and renders in 0.99x the time, th
 (docs/performance-levers.md, section 4c; with the scene query no longer forced inline, 0.56-0.63x of
 main's).  A threshold of 1000 compiles in 0.56-0.62x and renders 1.11x slower; 3000 compiles in 0.71x.
 
-Only the path integrator's camera kernel takes a lowered threshold (:data:`CAMERA_INLINE_THRESHOLD`): the
-other integrators were not measured at other thresholds and keep Warp's flags.  ``$WARP_RT_INLINE_THRESHOLD``
+The whitted kernel compiles in 0.68x at 2000 and renders in 1.00x the time (mirror_glass); the reference
+kernel gained only 0.96x, and raycast's 2x2-tile twin is a module of its own: those two keep Warp's flags
+(:data:`CAMERA_INLINE_THRESHOLD` names the integrators that take a lowered threshold).  ``$WARP_RT_INLINE_THRESHOLD``
 sets the threshold of every camera kernel (a whole number), or keeps Warp's flags everywhere (``warp``).
 Flags set in ``wp.config.cpu_compiler_flags`` without Warp's inline-threshold option are left alone.
 """
@@ -20,7 +21,7 @@ import os
 import re
 
 #: LLVM inline threshold of the camera kernel per integrator (an integrator not named: Warp's flags).
-CAMERA_INLINE_THRESHOLD = {"path": 2000}
+CAMERA_INLINE_THRESHOLD = {"path": 2000, "whitted": 2000}
 #: Environment variable: a whole number (every camera kernel's threshold) or ``warp`` (Warp's flags as they are).
 INLINE_THRESHOLD_ENV = "WARP_RT_INLINE_THRESHOLD"
 

@@ -252,7 +252,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if sample_start == 0 and not centred:
                 write_centre_aovs(scenes, env, cam, film, y, rows, x)
 
-    # the path kernel compiles with a lower LLVM inline threshold (rendering.compile_flags: 0.63x the compile)
+    # path and whitted compile with a lower LLVM inline threshold (rendering.compile_flags: 0.56-0.68x the compile)
     @wp.kernel(enable_backward=False, module="unique", module_options=camera_module_options(f.integrator) or None)
     def camera_shell_kernel(
         scenes: wp.array(dtype=SceneData),
