@@ -69,7 +69,7 @@ def test_module_options_follow_wp_config(monkeypatch):
     assert camera_module_options("path") == {}
 
 
-def test_path_camera_kernel_carries_the_flags(monkeypatch):
+def test_path_and_whitted_kernels_carry_the_flags(monkeypatch):
     """The kernel object the renderer launches has the module option (building it compiles nothing)."""
     from warp_rt import load_stage
     from warp_rt.core.settings import RenderSettings
@@ -80,9 +80,16 @@ def test_path_camera_kernel_carries_the_flags(monkeypatch):
     scene = load_stage(str(CORNELL))
     expected = cpu_flags_with_threshold(wp.config.cpu_compiler_flags, 2000)
     path = _build_camera_kernel(compute_features(scene, RenderSettings(integrator="path", width=8, height=8)))
+    whitted = _build_camera_kernel(compute_features(scene, RenderSettings(integrator="whitted", width=8, height=8)))
     raycast = _build_camera_kernel(compute_features(scene, RenderSettings(integrator="raycast", width=8, height=8)))
     if expected is not None:  # Warp's default flags (x86-64 and others carry the threshold option)
         assert path.module.options["cpu_compiler_flags"] == expected
+        assert whitted.module.options["cpu_compiler_flags"] == expected
+        # Warp's flags instead: another module and cache key (a kernel compiled one way is never loaded for the other)
+        monkeypatch.setenv(INLINE_THRESHOLD_ENV, "warp")
+        path_warp = _build_camera_kernel(compute_features(scene, RenderSettings(integrator="path", width=8, height=8)))
+        assert path_warp.module.options.get("cpu_compiler_flags") in (None, wp.config.cpu_compiler_flags)
+        assert path_warp.module.get_module_hash() != path.module.get_module_hash()
     assert raycast.module.options.get("cpu_compiler_flags") in (None, wp.config.cpu_compiler_flags)
 
 
