@@ -38,6 +38,10 @@ Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
    transform to key its motion raised numpy's LinAlgError out of ``load_stage`` (1, eleventh run, the first
    with moving lights in the fuzzer).  Any prim whose transform is singular at the render time is now left
    unblurred with one warning.
+15. A Points sphere scaled by 1e6, seen from close by: its 64-segment outline (inscribed, within 0.12 % of
+   a 1e6 radius) projected wholly below an 8x6 image while the renderer saw it in rows 4-5.  The extent,
+   clipped to the image's bottom edge, gave a loose box ending at row 6, outside the image (1, a dataset
+   case of the twelfth run).  Loose boxes are now clamped to the image before they take in the tight box.
 """
 
 from __future__ import annotations
@@ -317,3 +321,40 @@ def test_14_singular_moving_light_is_not_blurred(tmp_path, prim):
     assert_one_warning(scene, "transform singular at the render time: not motion blurred", "/lamp")
     assert scene.motion is None or not scene.motion.lights
     render(scene, width=12, height=8, integrator="path", check_threads=False)  # finite, >= 0
+
+
+@pytest.mark.parametrize("extent, tight, box", [
+    ((0.0, 6.0, 8.0, 6.0), (0, 4, 7, 4), (0, 4, 7, 5)),  # the finding: the extent on the bottom edge
+    ((8.0, 0.0, 8.0, 6.0), (5, 1, 6, 2), (5, 0, 7, 5)),  # on the right edge
+    ((1.5, 2.25, 3.0, 4.0), (2, 3, 2, 3), (1, 2, 2, 3)),  # inside: the pixels it touches
+    ((0.0, 0.0, 0.0, 0.0), (0, 0, 0, 0), (0, 0, 0, 0)),  # a point on the top-left corner
+])
+def test_15_loose_box_stays_in_the_image_and_holds_the_tight_box(extent, tight, box):
+    from warp_rt.datasets.annotations import loose_pixels
+
+    assert loose_pixels(extent, tight, 8, 6) == box
+
+
+def test_15_an_outline_projected_off_the_image_still_gives_a_loose_box_inside_it(tmp_path, monkeypatch):
+    """The renderer sees the ball while its outline projects below the image (as the fuzzer's 1e6-scaled
+    sphere did): every box stays in the image and the loose one holds the tight one."""
+    from datasets_helpers import stage_text
+
+    import warp_rt.datasets.annotations as annotations
+    from warp_rt.core.camera_model import camera_model
+    from warp_rt.rendering.plan import select_camera
+
+    scene = warp_rt.load_stage(write(tmp_path, stage_text().split("\n", 1)[1]))
+    settings = warp_rt.RenderSettings(width=8, height=6, integrator="raycast", aovs=("instance_id",), threads=1)
+    film = warp_rt.render(scene, settings)
+    ids = film.aovs["instance_id"]
+    assert ids.max() > 0
+    model = camera_model(select_camera(scene, settings, 8, 6), 8, 6, scene.conform_policy)
+    monkeypatch.setattr(annotations, "projected_extent", lambda model, world: (-3.0, 9.0, 11.0, 20.0))
+    found = annotations.annotate(scene, film, model, settings)
+    assert {a.instance_id for a in found} == {int(i) for i in np.unique(ids) if i}
+    for a in found:
+        x0, y0, x1, y1 = a.loose
+        t0, s0, t1, s1 = a.tight
+        assert 0 <= x0 <= t0 <= t1 <= x1 <= 7 and 0 <= y0 <= s0 <= s1 <= y1 <= 5
+        assert (x0, x1, y1) == (0, 7, 5)  # the whole width, down to the last row

@@ -137,6 +137,26 @@ def projected_extent(
     return float(u.min()), float(v.min()), float(u.max()), float(v.max())
 
 
+def loose_pixels(extent: tuple[float, float, float, float], tight: tuple[int, int, int, int],
+                 width: int, height: int) -> tuple[int, int, int, int]:
+    """The inclusive pixel box ``(x_min, y_min, x_max, y_max)`` that a continuous extent touches, in the image.
+
+    Args:
+        extent: ``(u0, v0, u1, v1)`` [px], already clipped to ``[0, width] x [0, height]``.
+        tight: the instance's tight pixel box; the loose box always holds it (a projection rounded at huge
+            coordinates, or an extent that lies on the image's edge, can miss a visible pixel).
+        width, height: the image size [px].
+
+    An extent on the right or bottom edge (``u0 == width``) touches no pixel of its own; its pixel indices are
+    clamped to the last column or row, so the box never leaves the image.
+    """
+    u0, v0, u1, v1 = extent
+    x0, y0 = min(int(np.floor(u0)), width - 1), min(int(np.floor(v0)), height - 1)
+    x1 = min(max(int(np.ceil(u1)) - 1, x0), width - 1)
+    y1 = min(max(int(np.ceil(v1)) - 1, y0), height - 1)
+    return min(x0, tight[0]), min(y0, tight[1]), max(x1, tight[2]), max(y1, tight[3])
+
+
 def semantic_of_instances(scene: Scene) -> dict[int, int]:
     out: dict[int, int] = {}
     for ids, sems in ((scene.instances.instance_id, scene.instances.semantic_id),
@@ -220,9 +240,7 @@ def annotate(scene: Scene, film, model, settings) -> list[InstanceAnnotation]:
         u0, u1 = (float(np.clip(x, 0.0, width)) for x in (full[0], full[2]))
         v0, v1 = (float(np.clip(y, 0.0, height)) for y in (full[1], full[3]))
         extent = (u0, v0, u1, v1)
-        loose = (int(np.floor(u0)), int(np.floor(v0)), max(int(np.ceil(u1)) - 1, int(np.floor(u0))),
-                 max(int(np.ceil(v1)) - 1, int(np.floor(v0))))
-        loose = (min(loose[0], tight[0]), min(loose[1], tight[1]), max(loose[2], tight[2]), max(loose[3], tight[3]))
+        loose = loose_pixels(extent, tight, width, height)
         alone = render(scene_with_only(scene, iid), alone_settings)
         alone_pixels = int(np.count_nonzero(alone.aovs["instance_id"] == iid))
         visible = int(xs.size)
