@@ -149,6 +149,7 @@ def main() -> int:
     import warp_rt
     from warp_rt import RenderSettings
     from warp_rt.live import LiveScene
+    from warp_rt.rendering.integrators import shell
     from warp_rt.sensors.lidar import LidarSettings, scan
 
     tmp = Path(tempfile.mkdtemp())
@@ -192,7 +193,7 @@ def main() -> int:
         lidar = live.lidar("/World/Lidar", ls)
         cam = live.camera("/World/Camera", rs)
         depth = live.camera("/World/Camera", rs, beauty=False)  # the depth-only path (AOV-only kernel)
-        t = {name: [] for name in ("update", "scan", "capture", "step", "step_full", "depth", "loop")}
+        t = {name: [] for name in ("update", "scan", "capture", "step", "step_full", "depth", "loop", "per_ray")}
         for step in range(args.repeats + 1):
             poses = box_poses(step, envs, args.boxes)
             marks = [clock()]
@@ -205,6 +206,11 @@ def main() -> int:
             marks.append(clock())
             depth_films = depth.capture_all()  # the depth camera's path: the AOV-only kernel, every env
             marks.append(clock())
+            shell.PACKET_TILES = False  # A/B: the same capture one pixel (one ray) per thread, as before the packets
+            c0 = clock()
+            per_ray = depth.capture_all()
+            c1 = clock()
+            shell.PACKET_TILES = True
             if envs > 1:  # ... and one capture (one launch) per env, as before capture_all had one launch
                 for k in range(envs):
                     cam.capture(k)
@@ -212,12 +218,16 @@ def main() -> int:
             if step:  # step 0 compiles
                 for name, (a, b) in zip(("update", "scan", "capture", "depth", "loop"), zip(marks, marks[1:])):
                     t[name].append((a, b))
+                t["per_ray"].append((c0, c1))
                 t["step_full"].append((marks[0], marks[3]))  # update + scan + capture (camera kernel)
                 # update + scan + depth capture (AOV-only): the live step of a lidar and a depth camera
                 span = tuple(marks[2][i] - marks[0][i] + marks[4][i] - marks[3][i] for i in (0, 1))
                 t["step"].append(((0.0, 0.0), span))
         assert np.array_equal(depth_films[0].aovs["distance_to_camera"], films[0].aovs["distance_to_camera"],
                               equal_nan=True)
+        for a, b in zip(depth_films, per_ray):  # packets or one ray at a time: the same depth, bit for bit
+            for name in ("distance_to_image_plane", "distance_to_camera"):
+                assert np.array_equal(a.aovs[name].view(np.uint32), b.aovs[name].view(np.uint32)), name
         med = {name: _median(v) for name, v in t.items() if v}
         wall, cpu = med["step"]
         full_wall, full_cpu = med["step_full"]
@@ -253,7 +263,12 @@ def main() -> int:
                   f"{theirs / 1e6:.2f} M rays per CPU-s; warp_rt depth-only / newton rays per CPU-s "
                   f"{ours / theirs:.2f}x (full camera kernel {pix / med['capture'][1] / theirs:.2f}x); "
                   f"median |depth diff| {diff:.2e} m")
-            res.update(newton_cpu_ms=n_cpu * 1e3, newton_ratio=ours / theirs)
+            single = pix / med["per_ray"][1]
+            print(f"  AOV-only one ray per thread (shell.PACKET_TILES off, the path before 2x2 packets): "
+                  f"{med['per_ray'][1] / envs * 1e3:6.1f} ms CPU per env, {single / theirs:.2f}x newton; packets / "
+                  f"one ray {med['per_ray'][1] / med['depth'][1]:.2f}x")
+            res.update(newton_cpu_ms=n_cpu * 1e3, newton_ratio=ours / theirs, per_ray_newton_ratio=single / theirs,
+                       per_ray_cpu_ms_per_env=med["per_ray"][1] / envs * 1e3)
         results[envs] = res
         live.close()
     return harness.finish(args, {"envs": args.envs, "boxes": args.boxes, "results": results})

@@ -119,19 +119,20 @@ def capture_envs(scenes: list, settings, features, beauty: bool = True, cache: C
         cams.append(cam)
     from ..rendering.compile_notice import load_kernels
     from ..rendering.integrators import integrator_spec
-    from ..rendering.integrators.shell import aov_kernel, camera_kernel, camera_kernels, launch_aovs
+    from ..rendering.integrators.shell import aov_kernel, camera_kernel, launch_aovs, launched_kernels
     from ..rendering.record.upload import inert_record
 
     film = _film(cache, w, h * len(plans), settings.aovs, settings.device, p0.features.denoise_guides and not lean)
     if lean:
         kernel = aov_kernel(p0.features)
-        load_kernels([kernel], settings.device, "this scene (AOVs only)")
+        load_kernels(launched_kernels(kernel, devs, settings.device), settings.device, "this scene (AOVs only)")
         launch_aovs(kernel, devs, cams, film, settings, w, h * len(plans))
         _, aovs = film_to_numpy(film, settings.aovs, beauty=False)
         beauty_rows, stats = None, {"samplesTaken": 0.0}
     else:
         kernel = camera_kernel(p0.features)
-        load_kernels(camera_kernels(kernel), settings.device, f"this scene ({settings.integrator.value})")
+        load_kernels(launched_kernels(kernel, devs, settings.device), settings.device,
+                     f"this scene ({settings.integrator.value})")
         params = integrator_spec(settings.integrator).make_params(settings)
         beauty_rows, aovs, stats = _render_progressive(kernel, params, devs, cams, film, inert_record(settings.device),
                                                        settings, w, h * len(plans))

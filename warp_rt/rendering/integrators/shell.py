@@ -35,7 +35,7 @@ import warp as wp
 from ..camera.device.camera import CameraRay, CameraSample, make_generate_camera_ray
 from ..film.device import FilmBuffers
 from ..motion.device import camera_at, rest_pose_transfer, shutter_time, transfer_camera, transfer_ray
-from ..accel.device.query import make_scene_query, packet_hit, packet_intersect, packet_ready
+from ..accel.device.query import make_scene_query, packet_closest, packet_scene
 from ..accel.device.wide_packet import coherent
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
@@ -304,7 +304,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         hb = Hit()
         hc = Hit()
         hd = Hit()
-        if sample_count > 0 and packet_ready(scenes[env]):
+        if sample_count > 0 and packet_scene(scenes[env]):
             xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
             yb = wp.min(ya + 1, cam.height - 1)
             ra = first_ray(cam, seed, sample_start, total_spp, xa, ya)
@@ -317,12 +317,12 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 rb = enter_scene(box, rb)
                 rc = enter_scene(box, rc)
                 rd = enter_scene(box, rd)
-                p = packet_intersect(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
-                                     wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
-                ha = packet_hit(scenes[env], p, 0, ra.t_max)
-                hb = packet_hit(scenes[env], p, 1, rb.t_max)
-                hc = packet_hit(scenes[env], p, 2, rc.t_max)
-                hd = packet_hit(scenes[env], p, 3, rd.t_max)
+                p = packet_closest(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                   wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+                ha = p.h0
+                hb = p.h1
+                hc = p.h2
+                hd = p.h3
                 given = 1
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):
@@ -381,25 +381,32 @@ def aov_kernel(features: Features) -> wp.Kernel:
     return _cached(_AOV_KERNELS, features, _build_aov_kernel)
 
 
-def make_centre_aov_writer(features: Features):
-    """A @wp.func (scenes, env, cam, film, y, row, x) writing the AOVs of env ``env``'s pixel (y, x) into film
-    row ``row`` from its pixel-centre ray.
-
-    The chief ray through the centre of the pixel and of the lens, at the middle of the pixel's exposure
-    for timed renders, written in the render-time scene.
-    """
-    f = features
-    write_aovs = make_aov_writer(features)
+def make_centre_ray(features: Features):
+    """A @wp.func (cam, x, y) -> CameraRay: the chief ray through the centre of pixel (x, y) and of the lens, the
+    AOVs' ray (before its scene entry)."""
     generate_camera_ray = make_generate_camera_ray(features)
-    intersect = make_scene_query(features).intersect
 
     @wp.func
     def camera_ray_centre(cam: CameraData, x: int, y: int) -> CameraRay:
-        """The chief ray through the centre of pixel (x, y) and of the lens: the AOVs' ray."""
         cs = CameraSample()
         cs.p_film = wp.vec2(float(x) + 0.5, float(y) + 0.5)
         cs.lens = wp.vec2(0.5, 0.5)
         return generate_camera_ray(cam, cs)
+
+    return camera_ray_centre
+
+
+def make_centre_aov_writer(features: Features):
+    """A @wp.func (scenes, env, cam, film, y, row, x) writing the AOVs of env ``env``'s pixel (y, x) into film
+    row ``row`` from its pixel-centre ray.
+
+    The chief ray through the centre of the pixel and of the lens (make_centre_ray), at the middle of the pixel's
+    exposure for timed renders, written in the render-time scene.
+    """
+    f = features
+    write_aovs = make_aov_writer(features)
+    camera_ray_centre = make_centre_ray(features)
+    intersect = make_scene_query(features).intersect
 
     @wp.func
     def write_centre_aovs(scenes: wp.array(dtype=SceneData), env: int, cam: CameraData, film: wp.ref[FilmBuffers],
@@ -423,8 +430,12 @@ def make_centre_aov_writer(features: Features):
 def _build_aov_kernel(features: Features) -> wp.Kernel:
     """The AOV-only kernel of ``features`` (:func:`aov_kernel`), its own module: the camera kernel's pixel-centre
     AOV ray and writer (``make_centre_aov_writer``) alone.  Launched with dim=(rows, width); inputs scenes,
-    cameras (one per env), row0, film."""
+    cameras (one per env), row0, film.  Its 2x2-tile twin (tile_kernel_of; launch_aovs runs it where packet_tiles
+    says so) traces a tile's four centre rays as one packet (accel.device.query.packet_closest) when they are
+    coherent: the same hits, so the same AOVs (t to the bit; the same triangle but in ties)."""
     write_centre_aovs = make_centre_aov_writer(features)
+    write_aovs = make_aov_writer(features)
+    camera_ray_centre = make_centre_ray(features)
 
     @wp.kernel(enable_backward=False, module="unique")
     def aov_shell_kernel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData), row0: int,
@@ -436,6 +447,47 @@ def _build_aov_kernel(features: Features) -> wp.Kernel:
         env = rows - y * envs
         write_centre_aovs(scenes, env, cams[env], film, y, rows, x)
 
+    @wp.kernel(enable_backward=False, module="unique")
+    def aov_tile_kernel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData), row0: int,
+                        film: FilmBuffers):
+        r, tx = wp.tid()
+        envs = cams.shape[0]  # launch row T: the tiles of env T mod envs's image rows 2 (T // envs) and 2 (T // envs) + 1
+        q = (r + row0) // envs
+        env = r + row0 - q * envs
+        cam = cams[env]
+        xa = 2 * tx
+        ya = 2 * q
+        if packet_scene(scenes[env]):
+            xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
+            yb = wp.min(ya + 1, cam.height - 1)
+            ra = camera_ray_centre(cam, xa, ya)
+            rb = camera_ray_centre(cam, xb, ya)
+            rc = camera_ray_centre(cam, xa, yb)
+            rd = camera_ray_centre(cam, xb, yb)
+            box = scenes[env].geom.box
+            if coherent(box.size, ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d):
+                ra = enter_scene(box, ra)
+                rb = enter_scene(box, rb)
+                rc = enter_scene(box, rc)
+                rd = enter_scene(box, rd)
+                p = packet_closest(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                   wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+                write_aovs(scenes[env], cam, ra, p.h0, film, ya * envs + env, xa)
+                if xa + 1 < cam.width:
+                    write_aovs(scenes[env], cam, rb, p.h1, film, ya * envs + env, xa + 1)
+                if ya + 1 < cam.height:
+                    write_aovs(scenes[env], cam, rc, p.h2, film, (ya + 1) * envs + env, xa)
+                    if xa + 1 < cam.width:
+                        write_aovs(scenes[env], cam, rd, p.h3, film, (ya + 1) * envs + env, xa + 1)
+                return
+        lanes = int(4)  # a loop, not unrolled: one inlined copy of the pixel's writer
+        for lane in range(lanes):
+            x = xa + lane % 2
+            y = ya + lane // 2
+            if x < cam.width and y < cam.height:
+                write_centre_aovs(scenes, env, cam, film, y, y * envs + env, x)
+
+    aov_shell_kernel.warp_rt_tile_kernel = aov_tile_kernel
     return aov_shell_kernel
 
 
@@ -475,6 +527,12 @@ def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height:
     cams = cam if isinstance(cam, (list, tuple)) else [cam]
     scenes = struct_array([d.data for d in devs], SceneData, settings.device)
     cam_rows = struct_array(cams, CameraData, settings.device)
+    tile_kernel = tile_kernel_of(kernel)
+    if tile_kernel is not None and packet_tiles(devs, settings.device, 0):  # 2x2 tiles, as launch_samples
+        rows = len(cams) * ((height // len(cams) + 1) // 2)
+        launch_rows(tile_kernel, (width + 1) // 2, rows, lambda r0: [scenes, cam_rows, r0, film], settings.device,
+                    settings.threads)
+        return
     launch_rows(kernel, width, height, lambda r0: [scenes, cam_rows, r0, film], settings.device, settings.threads)
 
 
@@ -490,17 +548,28 @@ PACKET_TILES = True
 
 
 def packet_tiles(devs: list, device: str, row0: int) -> bool:
-    """Whether the camera kernel runs one 2x2 pixel tile per thread, its four first-sample rays traced as one packet
-    (accel.device.query.packet_intersect) when they are coherent: on the CPU (the packet traversal's clang vector
-    types), for a scene whose every env traces one wide BVH (``geom.wide_on`` with the
-    single-mesh or flat-mesh fast path, as the ray-cast API's host check), over the whole image (``row0`` 0: a band
-    of warp_rt.rendering.tiles keeps one pixel per thread).  The images are the one-pixel-per-thread kernel's (t to
-    the bit; the same triangle but in ties at shared edges and vertices).  Only a static raycast kernel has a tile
-    kernel (tile_kernel_of)."""
+    """Whether the camera kernel (or the AOV-only kernel) runs one 2x2 pixel tile per thread, its four
+    first-sample rays traced as one packet (accel.device.query.packet_closest) when they are coherent: on the CPU
+    (the packet traversal's clang vector types), for a scene whose every env is a ``packet_host`` scene, over the
+    whole image (``row0`` 0: a band of warp_rt.rendering.tiles keeps one pixel per thread).  The images are the
+    one-pixel-per-thread kernel's (t to the bit; the same triangle but in ties at shared edges and vertices).
+    Only a static raycast kernel and the AOV-only kernel have a tile kernel (tile_kernel_of)."""
     if not PACKET_TILES or row0 != 0 or not str(device).startswith("cpu"):
         return False
-    return all(d.data.geom.wide_on != 0 and (d.data.geom.single_mesh != 0 or int(d.data.geom.flat_mesh) != 0)
-               for d in devs)
+    return all(packet_host(d) for d in devs)
+
+
+def packet_host(dev) -> bool:
+    """The host side of accel.device.query.packet_scene, where packets pay: one wide BVH (``geom.wide_on`` with
+    the single-mesh or flat-mesh fast path), or a top level without cut-outs with at least one prototype traced
+    through its own wide BVH (``geom.proto_wide_on``; warp_rt.live's envs)."""
+    g = dev.data.geom
+    if g.single_mesh != 0 or int(g.flat_mesh) != 0:
+        return g.wide_on != 0
+    if dev.data.tex.alpha_cutouts != 0:
+        return False
+    on = g.proto_wide_on  # a few ints (the live envs share env 0's)
+    return on is not None and on.shape[0] > 0 and bool(on.numpy().any())
 
 
 def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, width: int, height: int,

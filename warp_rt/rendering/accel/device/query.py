@@ -277,6 +277,205 @@ def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> H
     return hit
 
 
+#: Wide-BVH objects a packet ray defers to the packet stage of ``packet_closest``'s top-level entry (more: the rest
+#: are tested ray by ray as the top-level loop meets them, the same hits).
+PACKET_WIDE_OBJECTS = 4
+_WideRows = wp.types.vector(length=PACKET_WIDE_OBJECTS, dtype=wp.int32)
+_PACKET_WIDE_OBJECTS = wp.constant(PACKET_WIDE_OBJECTS)
+#: A packet lane's t_max for a ray left out of an object's packet: below the root's entry distance (-1), so the
+#: ray is never in (accel.device.wide_packet).
+_LANE_OFF = wp.constant(-2.0)
+
+
+@wp.struct
+class PacketHits:
+    """The Hits of a packet's four rays (``packet_closest``), ray k's in ``h<k>``."""
+
+    h0: Hit
+    h1: Hit
+    h2: Hit
+    h3: Hit
+
+
+@wp.struct
+class _LanePass:
+    """One packet ray through the top level: its closest hit among the objects tested so far, and the object rows
+    with a wide BVH it entered, left for the packet stage (``wide[:n]``)."""
+
+    hit: Hit
+    wide: _WideRows
+    n: int
+
+
+@wp.func
+def packet_scene(scene: wp.ref[SceneData]) -> bool:
+    """Whether ``packet_closest`` gives a static scene's closest hits: ``packet_ready`` (one wide BVH), or a
+    top-level scene without cut-outs (the per-object tests are then wide BVHs, ``wp.mesh_query_ray`` and analytic
+    shapes, the static intersect's own).  CPU only, as packet_ready."""
+    if packet_ready(scene):
+        return True
+    return scene.geom.single_mesh == 0 and scene.geom.flat_mesh == wp.uint64(0) and scene.tex.alpha_cutouts == 0
+
+
+@wp.func
+def _lane_pass(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float) -> _LanePass:
+    """The static closest-hit loop over the top level for one ray, but the mesh objects with a wide BVH (up to
+    PACKET_WIDE_OBJECTS) are only recorded; the others are tested as the loop meets them."""
+    r = _LanePass()
+    r.hit.t = t_max
+    r.hit.obj = -1
+    r.hit.face = -1
+    r.n = 0
+    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
+    i = int(0)
+    while wp.bvh_query_next(query, i, r.hit.t):
+        if r.n < _PACKET_WIDE_OBJECTS and scene.geom.obj_kind[i] == OBJ_MESH:
+            if scene.geom.proto_wide_on[scene.geom.obj_proto[i]] != 0:
+                r.wide[r.n] = i
+                r.n += 1
+                continue
+        m = scene.geom.obj_world_to_object[i]
+        h = object_closest_hit(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), r.hit.t)
+        if h.obj >= 0 and h.t < r.hit.t:
+            r.hit = h
+    return r
+
+
+@wp.func
+def _entered(p: _LanePass, i: int) -> int:
+    """1 when object row ``i`` is among the lane's deferred wide objects, else 0."""
+    for j in range(p.n):
+        if p.wide[j] == i:
+            return 1
+    return 0
+
+
+@wp.func
+def _object_hit(scene: wp.ref[SceneData], i: int, r: wp.mat44, k: int, lanes: int, h: Hit) -> Hit:
+    """Ray k's Hit after object row ``i``'s packet ``r`` (packet_traverse16's rows): ``h`` unless ray k was in the
+    packet (bit k of ``lanes``) and met a triangle nearer than ``h``."""
+    j = int(r[k, 3])
+    if ((lanes >> k) & 1) == 0 or j < 0 or not (r[k, 0] < h.t):
+        return h
+    w = scene.geom.proto_wide[scene.geom.obj_proto[i]]
+    out = Hit()
+    out.t = r[k, 0]
+    out.obj = i
+    out.face = w.tri_face[j]
+    out.u = r[k, 1]
+    out.v = r[k, 2]
+    out.n_obj = soa_normal(w, j)
+    return out
+
+
+@wp.func
+def _lane_ray(m: wp.mat44, lanes: int, k: int, o: wp.vec3, d: wp.vec3, of: wp.vec3,
+              df: wp.vec3) -> wp.spatial_vector:
+    """Ray k (o, d) in the object's frame (world_to_object ``m``), or, left out of the packet, the first packet
+    ray's (of, df): the left-out lanes then share the packet's axes.  (origin, direction) as a spatial vector."""
+    if ((lanes >> k) & 1) == 0:
+        return wp.spatial_vector(wp.transform_point(m, of), wp.transform_vector(m, df))
+    return wp.spatial_vector(wp.transform_point(m, o), wp.transform_vector(m, d))
+
+
+@wp.func
+def _lane_t(lanes: int, k: int, h: Hit) -> float:
+    return wp.where(((lanes >> k) & 1) != 0, h.t, _LANE_OFF)
+
+
+@wp.func(inline=False)
+def _top_level_packet(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
+                      d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketHits:
+    """``packet_closest`` of a top-level scene: each ray walks the top level alone (a few objects), testing the
+    objects without a wide BVH as it meets them (_lane_pass); then every wide object any ray entered is traced
+    once, through packet_traverse16 by the rays that entered it (each within its closest hit so far), or by the
+    single-ray object test when one ray did.  Each ray's closest hit is the minimum over the objects it enters,
+    whatever the order: t, object and triangle the static intersect's (but in ties)."""
+    a0 = _lane_pass(scene, o0, d0, t_max[0])
+    a1 = _lane_pass(scene, o1, d1, t_max[1])
+    a2 = _lane_pass(scene, o2, d2, t_max[2])
+    a3 = _lane_pass(scene, o3, d3, t_max[3])
+    out = PacketHits()
+    out.h0 = a0.hit
+    out.h1 = a1.hit
+    out.h2 = a2.hit
+    out.h3 = a3.hit
+    for k in range(4):  # ray k's deferred objects that no earlier ray entered
+        a = a0
+        ok = o0
+        dk = d0
+        if k == 1:
+            a = a1
+            ok = o1
+            dk = d1
+        elif k == 2:
+            a = a2
+            ok = o2
+            dk = d2
+        elif k == 3:
+            a = a3
+            ok = o3
+            dk = d3
+        for j in range(a.n):
+            i = a.wide[j]
+            lanes = _entered(a0, i) | (_entered(a1, i) << 1) | (_entered(a2, i) << 2) | (_entered(a3, i) << 3)
+            if (lanes & ((1 << k) - 1)) != 0:
+                continue  # an earlier ray's: traced already
+            m = scene.geom.obj_world_to_object[i]
+            if lanes == (1 << k):  # ray k alone: the single-ray test
+                hk = out.h0
+                if k == 1:
+                    hk = out.h1
+                elif k == 2:
+                    hk = out.h2
+                elif k == 3:
+                    hk = out.h3
+                h = object_closest_hit(scene, i, wp.transform_point(m, ok), wp.transform_vector(m, dk), hk.t)
+                if h.obj >= 0 and h.t < hk.t:
+                    if k == 0:
+                        out.h0 = h
+                    elif k == 1:
+                        out.h1 = h
+                    elif k == 2:
+                        out.h2 = h
+                    else:
+                        out.h3 = h
+                continue
+            r0 = _lane_ray(m, lanes, 0, o0, d0, ok, dk)
+            r1 = _lane_ray(m, lanes, 1, o1, d1, ok, dk)
+            r2 = _lane_ray(m, lanes, 2, o2, d2, ok, dk)
+            r3 = _lane_ray(m, lanes, 3, o3, d3, ok, dk)
+            w = scene.geom.proto_wide[scene.geom.obj_proto[i]]
+            tm = wp.vec4(_lane_t(lanes, 0, out.h0), _lane_t(lanes, 1, out.h1), _lane_t(lanes, 2, out.h2),
+                         _lane_t(lanes, 3, out.h3))
+            r = packet_traverse16(w.boxes, w.children, w.tri_face, w.tri_soa, wp.spatial_top(r0),
+                                  wp.spatial_bottom(r0), wp.spatial_top(r1), wp.spatial_bottom(r1), wp.spatial_top(r2),
+                                  wp.spatial_bottom(r2), wp.spatial_top(r3), wp.spatial_bottom(r3), tm)
+            out.h0 = _object_hit(scene, i, r, 0, lanes, out.h0)
+            out.h1 = _object_hit(scene, i, r, 1, lanes, out.h1)
+            out.h2 = _object_hit(scene, i, r, 2, lanes, out.h2)
+            out.h3 = _object_hit(scene, i, r, 3, lanes, out.h3)
+    return out
+
+
+@wp.func
+def packet_closest(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
+                   d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketHits:
+    """The static intersect of four coherent world rays (ray k's hits with 0 <= t < t_max[k]) as one packet, for a
+    ``packet_scene``: one wide BVH (packet_intersect, packet_hit) or the top level, whose wide objects the rays
+    that enter them trace together.  Each ray's Hit is the one ``intersect`` gives it: t bit for bit, the same
+    object and triangle but in ties (a shared edge or vertex, coincident surfaces of two objects)."""
+    if packet_ready(scene):
+        p = packet_intersect(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+        out = PacketHits()
+        out.h0 = packet_hit(scene, p, 0, t_max[0])
+        out.h1 = packet_hit(scene, p, 1, t_max[1])
+        out.h2 = packet_hit(scene, p, 2, t_max[2])
+        out.h3 = packet_hit(scene, p, 3, t_max[3])
+        return out
+    return _top_level_packet(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+
+
 def make_scene_query(features: Any = None, timed: bool = False, shadow_links: bool = False) -> SceneQuery:
     """The scene query compiled for ``features``: anything with the render Features' ``timed`` and
     ``light_linking`` switches (a sensor's features may lack them: off), or None and the switches given
