@@ -23,10 +23,11 @@ from warp_rt.rendering.accel.device.cast import cast_kernel, packet_normals
 from warp_rt.rendering.accel.device.traverse import normal_to_world
 from warp_rt.rendering.accel.device.wide_bvh import (make_wide_query, soa_normal, wide_any_hit,
                                                      wide_closest_hit)
+from warp_rt.rendering.accel.device import wide_packet
 from warp_rt.rendering.accel.device.wide_packet import packet_traverse, packet_traverse16
 from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
-from warp_rt.rendering.accel.device.query import STATIC_QUERY
-from warp_rt.rendering.device.types import SceneData, WideMesh
+from warp_rt.rendering.accel.device.query import STATIC_QUERY, packet_closest
+from warp_rt.rendering.device.types import Hit, SceneData, WideMesh
 from warp_rt.rendering.raycast_api import build_mesh, cast_rays_prebuilt
 
 from .test_watertight import CLOSED_MESHES, aimed_rays
@@ -404,7 +405,6 @@ def test_cast_packets_of_camera_rays_as_one_ray_a_thread(distance, monkeypatch):
     the scene entry moves the origins) four at a time: t, triangle and normal as the
     one-ray-a-thread cast's, but in ties at shared edges and vertices."""
     from warp_rt.rendering import raycast_api
-    from warp_rt.rendering.accel.device import wide_packet
 
     pts, tris = _grid(65)
     pts = pts.copy()
@@ -525,3 +525,200 @@ def test_instanced_objects_hit_as_mesh_query_ray():
     np.testing.assert_array_equal(wide[3][same], ref[3][same])
     np.testing.assert_array_equal(wide[4], ref[4])  # occlusion short of and just past the hit
     assert (ref[4][hit] & 2).all() and not (ref[4][hit] & 1).any()
+
+
+# ---- the top-level packet entry (query.packet_closest): four rays through the top level, the wide objects that
+# several of them enter traced as one packet; each ray's hit is the per-ray intersect's -------------------------
+
+@wp.func
+def _put(h: Hit, i: int, t: wp.array(dtype=float), obj: wp.array(dtype=int), face: wp.array(dtype=int),
+         n: wp.array(dtype=wp.vec3)):
+    t[i] = h.t
+    obj[i] = h.obj
+    face[i] = h.face
+    n[i] = h.n_obj
+
+
+@wp.kernel(enable_backward=False)
+def _scene_packets(scenes: wp.array(dtype=SceneData), o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
+                   t_max: wp.array(dtype=float), t: wp.array(dtype=float), obj: wp.array(dtype=int),
+                   face: wp.array(dtype=int), n: wp.array(dtype=wp.vec3)):
+    """Rays 4p .. 4p + 3 as one packet (packet_closest), each with its own t_max."""
+    p = wp.tid()
+    i = 4 * p
+    r = packet_closest(scenes[0], o[i], d[i], o[i + 1], d[i + 1], o[i + 2], d[i + 2], o[i + 3], d[i + 3],
+                       wp.vec4(t_max[i], t_max[i + 1], t_max[i + 2], t_max[i + 3]))
+    _put(r.h0, i, t, obj, face, n)
+    _put(r.h1, i + 1, t, obj, face, n)
+    _put(r.h2, i + 2, t, obj, face, n)
+    _put(r.h3, i + 3, t, obj, face, n)
+
+
+@wp.kernel(enable_backward=False)
+def _scene_rays(scenes: wp.array(dtype=SceneData), o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
+                t_max: wp.array(dtype=float), t: wp.array(dtype=float), obj: wp.array(dtype=int),
+                face: wp.array(dtype=int), n: wp.array(dtype=wp.vec3)):
+    """The per-ray static intersect (one ray a thread)."""
+    i = wp.tid()
+    _put(STATIC_QUERY.intersect(scenes[0], o[i], d[i], t_max[i], 0.0), i, t, obj, face, n)
+
+
+@wp.kernel(enable_backward=False)
+def _packet_walk(scenes: wp.array(dtype=SceneData), o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
+                 count: wp.array(dtype=int), full: wp.array(dtype=int)):
+    """Per packet: the objects its top-level walk lists (-1: too many) and how many all four rays entered."""
+    p = wp.tid()
+    i = 4 * p
+    r = wide_packet.packet_objects(scenes[0].geom.bvh, o[i], d[i], o[i + 1], d[i + 1], o[i + 2], d[i + 2], o[i + 3],
+                                   d[i + 3], wp.vec4(1.0e30))
+    count[p] = r[0]
+    for e in range(r[0]):
+        if r[2 + 2 * e] == 15:
+            full[p] += 1
+
+
+def _walks(dev, o, d) -> tuple[np.ndarray, np.ndarray]:
+    count, full = wp.zeros(len(o) // 4, dtype=int), wp.zeros(len(o) // 4, dtype=int)
+    wp.launch(_packet_walk, dim=len(o) // 4, inputs=[dev.data_array(), wp.array(o, dtype=wp.vec3),
+                                                     wp.array(d, dtype=wp.vec3), count, full])
+    return count.numpy(), full.numpy()
+
+
+def _trace(kernel, dev, o, d, t_max, dim: int):
+    n = len(o)
+    out = [wp.zeros(n, dtype=float), wp.zeros(n, dtype=int), wp.zeros(n, dtype=int), wp.zeros(n, dtype=wp.vec3)]
+    wp.launch(kernel, dim=dim, inputs=[dev.data_array(), wp.array(o, dtype=wp.vec3), wp.array(d, dtype=wp.vec3),
+                                       wp.array(t_max, dtype=float), *out])
+    return [a.numpy() for a in out]
+
+
+def assert_packets_agree(scene, dev, o, d, t_max=None, twins=()) -> np.ndarray:
+    """packet_closest on rays 4p .. 4p + 3 against the per-ray intersect: t bit for bit on every ray, the same object
+    (but between the object rows of a ``twins`` pair: the same prototype at the same place, a tie), the same
+    triangle but in a tie at a shared edge or vertex (assert_ties), the same object-space normal.  Returns the
+    per-ray hits' object rows."""
+    n = len(o)
+    assert n % 4 == 0
+    o, d = np.ascontiguousarray(o, np.float32), np.ascontiguousarray(d, np.float32)
+    t_max = np.full(n, 1e30, np.float32) if t_max is None else np.ascontiguousarray(t_max, np.float32)
+    ref = _trace(_scene_rays, dev, o, d, t_max, n)
+    got = _trace(_scene_packets, dev, o, d, t_max, n // 4)
+    np.testing.assert_array_equal(got[0].view(np.uint32), ref[0].view(np.uint32))
+    other = got[1] != ref[1]
+    pairs = {frozenset(p) for p in twins}
+    assert all(frozenset((a, b)) in pairs for a, b in zip(ref[1][other], got[1][other])), "another object, no tie"
+    same = ~other & (ref[1] >= 0)
+    tie = same & (got[2] != ref[2])
+    for k in np.flatnonzero(tie):
+        proto = scene.prototypes[int(scene.instances.prototype[ref[1][k]])]
+        assert_ties(proto.points, proto.triangles, np.array([max(ref[2][k], got[2][k])]),
+                    np.array([min(ref[2][k], got[2][k])]))
+    alike = same & ~tie
+    np.testing.assert_array_equal(got[3][alike], ref[3][alike])
+    return ref[1]
+
+
+def _packet_rays(eye, target, spread: float, count: int, rng, pixel: float = 2e-3):
+    """``count`` 2x2 packets of a pinhole at ``eye``: packet centres within ``spread`` of the direction to
+    ``target``, the four rays ``pixel`` apart (wide_packet.coherent's neighbouring pixels)."""
+    base = np.asarray(target, np.float64) - np.asarray(eye, np.float64)
+    base /= np.linalg.norm(base)
+    u = np.cross(base, [0.3, 0.2, 1.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(base, u)
+    c = rng.uniform(-spread, spread, (count, 2))
+    offs = np.array([[0, 0], [1, 0], [0, 1], [1, 1]], np.float64) * pixel
+    uv = (c[:, None, :] + offs[None]).reshape(-1, 2)
+    d = base + uv[:, :1] * u + uv[:, 1:] * v
+    return np.broadcast_to(np.asarray(eye, np.float64), d.shape), d
+
+
+def test_top_level_packets_hit_as_the_per_ray_intersect():
+    """The 14 placed objects (wide BVHs of two prototypes, a 12-triangle box through wp.mesh_query_ray, moved,
+    scaled, mirrored, rotated): coherent camera packets from four sides, packets aimed at placed vertices (rays
+    through shared edges and vertices), incoherent packets (the four rays from different origins: each enters
+    different objects) and random per-ray t_max (some rays stop short): the per-ray intersect's hits."""
+    from warp_rt.rendering.device_scene import build_device_scene
+
+    scene, placements = _instanced_scene()
+    dev = build_device_scene(scene, "cpu", flat=False)
+    rng = np.random.default_rng(21)
+    o, d = [], []
+    for eye in ((18.0, 2.0, 3.0), (-15.0, -9.0, 6.0), (1.0, 20.0, -4.0), (0.5, -1.0, 0.3)):  # the last inside
+        a, b = _packet_rays(eye, (0.0, 0.0, 0.0), 0.5, 1500, rng)
+        o.append(a)
+        d.append(b)
+    verts = np.concatenate([(np.c_[scene.prototypes[p].points, np.ones(len(scene.prototypes[p].points))] @ m.T)[:, :3]
+                            for p, m in placements])
+    aim = verts[rng.choice(len(verts), 800)]
+    eye = rng.normal(size=(800, 3)) * 15.0
+    o.append(np.repeat(eye, 4, 0))
+    d.append(np.repeat(aim - eye, 4, 0) + rng.normal(size=(3200, 3)) * 1e-4)
+    d[-1][::4] = aim - eye  # the packet's first ray exactly at the vertex
+    o.append(rng.normal(size=(4000, 3)) * 15.0)  # incoherent: lanes with different origins and objects
+    d.append(rng.uniform(-6, 6, (4000, 3)) - o[-1])
+    o, d = np.concatenate(o), np.concatenate(d)
+    objs = assert_packets_agree(scene, dev, o, d)
+    assert 0.15 < (objs >= 0).mean() < 0.95 and len(np.unique(objs[objs >= 0])) == 14
+    wide = dev.data.geom.proto_wide_on.numpy()[scene.instances.prototype[np.maximum(objs, 0)]] == 1
+    assert ((objs >= 0) & wide).sum() > 2000 and ((objs >= 0) & ~wide).sum() > 300  # both kinds of object hit
+    full = _trace(_scene_rays, dev, o, d, np.full(len(o), 1e30, np.float32), len(o))[0]
+    t_max = np.where(rng.uniform(size=len(o)) < 0.5, full * rng.uniform(0.3, 1.2, len(o)), 1e30).astype(np.float32)
+    short = assert_packets_agree(scene, dev, o, d, t_max)
+    assert ((short < 0) & (objs >= 0)).sum() > 500  # rays stopped short of their hit
+
+
+def test_top_level_packets_in_hard_cases():
+    """Overlapping objects (a sphere placed twice at the same place: ties between objects; spheres overlapping),
+    packets entering more objects than the packet's top-level walk lists (wide_packet.PACKET_OBJECTS: ray by ray),
+    huge (1e4) and tiny (1e-3) placements, an analytic sphere, and grazing rays in a box face's plane."""
+    from scene_builders import make_scene
+    from scene_builders import translate as translate4
+
+    from warp_rt.core.scene import ShapeKind
+    from warp_rt.rendering.device_scene import build_device_scene
+
+    from .helpers import box_prototype, uv_sphere_prototype
+
+    protos = (uv_sphere_prototype(1.0, segments=24, rings=12), box_prototype((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0),
+                                                                             subdivisions=3))
+    row = wide_packet.PACKET_OBJECTS + 3
+    placements = [(0, translate4(2.5 * k, 0.0, 0.0)) for k in range(row)]  # a row of spheres
+    placements += [(0, translate4(0.0, 0.0, 0.0)), (0, translate4(0.6, 0.4, 0.0))]  # coincident, overlapping
+    placements += [(1, translate4(0.0, 6.0, 0.0)), (1, translate4(0.0, -30.0, 0.0) @ np.diag([1e4, 1e4, 1e4, 1.0])
+                                                    @ translate4(0.0, -1.0, 0.0)),
+                   (1, translate4(0.0, 3.0, 3.0) @ np.diag([1e-3, 1e-3, 1e-3, 1.0]))]
+    scene = make_scene(prototypes=protos, placements=placements,
+                       shapes=((ShapeKind.SPHERE, translate4(4.0, 3.0, 0.0), (0.8,), 0),))
+    dev = build_device_scene(scene, "cpu", flat=False)
+    assert dev.data.geom.proto_wide_on.numpy().tolist() == [1, 1]
+    rng = np.random.default_rng(8)
+    o, d = [], []
+    a, b = _packet_rays((-12.0, 0.05, 0.02), (2.5 * row, 0.0, 0.0), 0.04, 600, rng)  # along the row of spheres
+    o.append(a)
+    d.append(b)
+    views = (((3.0, -8.0, 2.0), (0.3, 0.2, 0.0), 0.3), ((0.0, 3.0, 3.02), (0.0, 3.0, 3.0), 0.08),
+             ((0.0, 2.0, 0.0), (0.0, -30.0, 0.0), 0.5), ((4.0, -6.0, 1.0), (4.0, 3.0, 0.0), 0.1))
+    for eye, target, spread in views:  # overlapping spheres, the tiny box, the huge one, the analytic sphere
+        a, b = _packet_rays(eye, target, spread, 600, rng)
+        o.append(a)
+        d.append(b)
+    # grazing: packets in the plane z = 1 of the box at y = 6 (its top face) and just above and below it
+    gz = np.repeat(np.array([1.0, 1.0 + 1e-6, 1.0 - 1e-6, 1.0]), 150)
+    start = np.stack([np.full(600, -5.0), 6.0 + rng.uniform(-0.9, 0.9, 600), gz], -1)
+    o.append(np.repeat(start, 4, 0))
+    dg = np.tile([[1.0, 0.0, 0.0], [1.0, 1e-3, 0.0], [1.0, 0.0, 1e-9], [1.0, -1e-3, 0.0]], (600, 1))
+    d.append(dg)
+    o, d = np.concatenate(o), np.concatenate(d)
+    twins = [(0, row)]  # sphere 0 and the coincident one
+    objs = assert_packets_agree(scene, dev, o, d, twins=twins)
+    hits = np.bincount(objs[objs >= 0], minlength=len(placements) + 1)
+    assert (hits[[row + 1, row + 2, row + 3, row + 4]] > 50).all()  # overlapping, the boxes: huge and tiny
+    assert hits[len(placements)] > 0  # the analytic sphere
+    assert hits[0] + hits[row] > 100
+    # along the row: most rays hit its first sphere (or its twin), every sphere of the row entered by the top level
+    assert (np.isin(objs[:2400], [0, row])).mean() > 0.9
+    count, full = _walks(dev, o.astype(np.float32), d.astype(np.float32))
+    along = count[:600]  # along the row: more than PACKET_OBJECTS (ray by ray), or many within it
+    assert (along == -1).mean() > 0.2 and (along > wide_packet.PACKET_OBJECTS // 2).mean() > 0.2
+    assert (count[600:] > 0).mean() > 0.5 and (full[600:] > 0).mean() > 0.5  # the others: objects all four enter

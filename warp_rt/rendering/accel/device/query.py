@@ -46,7 +46,7 @@ import warp as wp
 
 from ...motion.device import deform_hit, object_world_to_object, resolve_moving_surface
 from .wide_bvh import fast_any, fast_closest, soa_normal
-from .wide_packet import packet_traverse16
+from .wide_packet import packet_objects, packet_traverse16
 from .traverse import flat_normal_to_object, object_closest_hit, object_occludes, resolve_surface
 from ...device.types import OBJ_MESH, Hit, SceneData, Surface
 
@@ -224,6 +224,10 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
     return SceneQuery(intersect, occluded, resolve, timed, links)
 
 
+#: The static closest-hit loop over the top level (the packets' fallback for a packet entering many objects).
+_CLOSEST_LOOP = make_object_loop(False, False, False)
+
+
 @wp.func
 def packet_ready(scene: wp.ref[SceneData]) -> bool:
     """Whether a static scene's intersect is one wide BVH (``geom.wide_on`` and the single-mesh or flat-mesh fast
@@ -277,11 +281,6 @@ def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> H
     return hit
 
 
-#: Wide-BVH objects a packet ray defers to the packet stage of ``packet_closest``'s top-level entry (more: the rest
-#: are tested ray by ray as the top-level loop meets them, the same hits).
-PACKET_WIDE_OBJECTS = 4
-_WideRows = wp.types.vector(length=PACKET_WIDE_OBJECTS, dtype=wp.int32)
-_PACKET_WIDE_OBJECTS = wp.constant(PACKET_WIDE_OBJECTS)
 #: A packet lane's t_max for a ray left out of an object's packet: below the root's entry distance (-1), so the
 #: ray is never in (accel.device.wide_packet).
 _LANE_OFF = wp.constant(-2.0)
@@ -297,16 +296,6 @@ class PacketHits:
     h3: Hit
 
 
-@wp.struct
-class _LanePass:
-    """One packet ray through the top level: its closest hit among the objects tested so far, and the object rows
-    with a wide BVH it entered, left for the packet stage (``wide[:n]``)."""
-
-    hit: Hit
-    wide: _WideRows
-    n: int
-
-
 @wp.func
 def packet_scene(scene: wp.ref[SceneData]) -> bool:
     """Whether ``packet_closest`` gives a static scene's closest hits: ``packet_ready`` (one wide BVH), or a
@@ -318,36 +307,19 @@ def packet_scene(scene: wp.ref[SceneData]) -> bool:
 
 
 @wp.func
-def _lane_pass(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float) -> _LanePass:
-    """The static closest-hit loop over the top level for one ray, but the mesh objects with a wide BVH (up to
-    PACKET_WIDE_OBJECTS) are only recorded; the others are tested as the loop meets them."""
-    r = _LanePass()
-    r.hit.t = t_max
-    r.hit.obj = -1
-    r.hit.face = -1
-    r.n = 0
-    query = wp.bvh_query_ray(scene.geom.bvh, o, d)
-    i = int(0)
-    while wp.bvh_query_next(query, i, r.hit.t):
-        if r.n < _PACKET_WIDE_OBJECTS and scene.geom.obj_kind[i] == OBJ_MESH:
-            if scene.geom.proto_wide_on[scene.geom.obj_proto[i]] != 0:
-                r.wide[r.n] = i
-                r.n += 1
-                continue
-        m = scene.geom.obj_world_to_object[i]
-        h = object_closest_hit(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), r.hit.t)
-        if h.obj >= 0 and h.t < r.hit.t:
-            r.hit = h
-    return r
+def _wide_object(scene: wp.ref[SceneData], i: int) -> bool:
+    """Whether object row ``i`` is a mesh traced through its prototype's wide BVH."""
+    return scene.geom.obj_kind[i] == OBJ_MESH and scene.geom.proto_wide_on[scene.geom.obj_proto[i]] != 0
 
 
 @wp.func
-def _entered(p: _LanePass, i: int) -> int:
-    """1 when object row ``i`` is among the lane's deferred wide objects, else 0."""
-    for j in range(p.n):
-        if p.wide[j] == i:
-            return 1
-    return 0
+def _closer(scene: wp.ref[SceneData], i: int, m: wp.mat44, o: wp.vec3, d: wp.vec3, h: Hit) -> Hit:
+    """``h`` or object row i's hit of the world ray (o, d) (world_to_object ``m``) when nearer: the per-ray
+    loop's step."""
+    g = object_closest_hit(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), h.t)
+    if g.obj >= 0 and g.t < h.t:
+        return g
+    return h
 
 
 @wp.func
@@ -369,13 +341,15 @@ def _object_hit(scene: wp.ref[SceneData], i: int, r: wp.mat44, k: int, lanes: in
 
 
 @wp.func
-def _lane_ray(m: wp.mat44, lanes: int, k: int, o: wp.vec3, d: wp.vec3, of: wp.vec3,
-              df: wp.vec3) -> wp.spatial_vector:
-    """Ray k (o, d) in the object's frame (world_to_object ``m``), or, left out of the packet, the first packet
-    ray's (of, df): the left-out lanes then share the packet's axes.  (origin, direction) as a spatial vector."""
-    if ((lanes >> k) & 1) == 0:
-        return wp.spatial_vector(wp.transform_point(m, of), wp.transform_vector(m, df))
-    return wp.spatial_vector(wp.transform_point(m, o), wp.transform_vector(m, d))
+def _lane_o(m: wp.mat44, lanes: int, k: int, o: wp.vec3, of: wp.vec3) -> wp.vec3:
+    """Ray k's origin in the object's frame, or, left out of the packet, the packet's first ray's (``of``): the
+    left-out lanes then share the packet's axes (_lane_d likewise)."""
+    return wp.transform_point(m, wp.where(((lanes >> k) & 1) != 0, o, of))
+
+
+@wp.func
+def _lane_d(m: wp.mat44, lanes: int, k: int, d: wp.vec3, df: wp.vec3) -> wp.vec3:
+    return wp.transform_vector(m, wp.where(((lanes >> k) & 1) != 0, d, df))
 
 
 @wp.func
@@ -383,78 +357,86 @@ def _lane_t(lanes: int, k: int, h: Hit) -> float:
     return wp.where(((lanes >> k) & 1) != 0, h.t, _LANE_OFF)
 
 
+@wp.func
+def _miss(t_max: float) -> Hit:
+    h = Hit()
+    h.t = t_max
+    h.obj = -1
+    h.face = -1
+    return h
+
+
 @wp.func(inline=False)
 def _top_level_packet(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
                       d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketHits:
-    """``packet_closest`` of a top-level scene: each ray walks the top level alone (a few objects), testing the
-    objects without a wide BVH as it meets them (_lane_pass); then every wide object any ray entered is traced
-    once, through packet_traverse16 by the rays that entered it (each within its closest hit so far), or by the
-    single-ray object test when one ray did.  Each ray's closest hit is the minimum over the objects it enters,
-    whatever the order: t, object and triangle the static intersect's (but in ties)."""
-    a0 = _lane_pass(scene, o0, d0, t_max[0])
-    a1 = _lane_pass(scene, o1, d1, t_max[1])
-    a2 = _lane_pass(scene, o2, d2, t_max[2])
-    a3 = _lane_pass(scene, o3, d3, t_max[3])
+    """``packet_closest`` of a top-level scene: the top level walked once for the four rays
+    (wide_packet.packet_objects: each object any of them enters, with the rays that do); the objects without a wide
+    BVH tested ray by ray, then each wide object traced once, through packet_traverse16 by the rays that entered
+    it (each within its closest hit so far), or by the single-ray object test when one ray did.  Each ray's closest
+    hit is the minimum over the objects it enters, whatever the order: t, object and triangle the static
+    intersect's (but in ties).  A packet entering more than wide_packet.PACKET_OBJECTS objects goes ray by ray."""
     out = PacketHits()
-    out.h0 = a0.hit
-    out.h1 = a1.hit
-    out.h2 = a2.hit
-    out.h3 = a3.hit
-    for k in range(4):  # ray k's deferred objects that no earlier ray entered
-        a = a0
-        ok = o0
-        dk = d0
-        if k == 1:
-            a = a1
-            ok = o1
-            dk = d1
-        elif k == 2:
-            a = a2
-            ok = o2
-            dk = d2
-        elif k == 3:
-            a = a3
-            ok = o3
-            dk = d3
-        for j in range(a.n):
-            i = a.wide[j]
-            lanes = _entered(a0, i) | (_entered(a1, i) << 1) | (_entered(a2, i) << 2) | (_entered(a3, i) << 3)
-            if (lanes & ((1 << k) - 1)) != 0:
-                continue  # an earlier ray's: traced already
-            m = scene.geom.obj_world_to_object[i]
-            if lanes == (1 << k):  # ray k alone: the single-ray test
-                hk = out.h0
-                if k == 1:
-                    hk = out.h1
-                elif k == 2:
-                    hk = out.h2
-                elif k == 3:
-                    hk = out.h3
-                h = object_closest_hit(scene, i, wp.transform_point(m, ok), wp.transform_vector(m, dk), hk.t)
-                if h.obj >= 0 and h.t < hk.t:
-                    if k == 0:
-                        out.h0 = h
-                    elif k == 1:
-                        out.h1 = h
-                    elif k == 2:
-                        out.h2 = h
-                    else:
-                        out.h3 = h
-                continue
-            r0 = _lane_ray(m, lanes, 0, o0, d0, ok, dk)
-            r1 = _lane_ray(m, lanes, 1, o1, d1, ok, dk)
-            r2 = _lane_ray(m, lanes, 2, o2, d2, ok, dk)
-            r3 = _lane_ray(m, lanes, 3, o3, d3, ok, dk)
-            w = scene.geom.proto_wide[scene.geom.obj_proto[i]]
-            tm = wp.vec4(_lane_t(lanes, 0, out.h0), _lane_t(lanes, 1, out.h1), _lane_t(lanes, 2, out.h2),
-                         _lane_t(lanes, 3, out.h3))
-            r = packet_traverse16(w.boxes, w.children, w.tri_face, w.tri_soa, wp.spatial_top(r0),
-                                  wp.spatial_bottom(r0), wp.spatial_top(r1), wp.spatial_bottom(r1), wp.spatial_top(r2),
-                                  wp.spatial_bottom(r2), wp.spatial_top(r3), wp.spatial_bottom(r3), tm)
-            out.h0 = _object_hit(scene, i, r, 0, lanes, out.h0)
-            out.h1 = _object_hit(scene, i, r, 1, lanes, out.h1)
-            out.h2 = _object_hit(scene, i, r, 2, lanes, out.h2)
-            out.h3 = _object_hit(scene, i, r, 3, lanes, out.h3)
+    objs = packet_objects(scene.geom.bvh, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+    n = objs[0]
+    if n < 0:  # many objects: the per-ray loop
+        out.h0 = _CLOSEST_LOOP(scene, o0, d0, t_max[0], 0.0, -1)
+        out.h1 = _CLOSEST_LOOP(scene, o1, d1, t_max[1], 0.0, -1)
+        out.h2 = _CLOSEST_LOOP(scene, o2, d2, t_max[2], 0.0, -1)
+        out.h3 = _CLOSEST_LOOP(scene, o3, d3, t_max[3], 0.0, -1)
+        return out
+    out.h0 = _miss(t_max[0])
+    out.h1 = _miss(t_max[1])
+    out.h2 = _miss(t_max[2])
+    out.h3 = _miss(t_max[3])
+    for e in range(n):  # the small objects, analytic shapes: ray by ray
+        i = objs[1 + 2 * e]
+        if _wide_object(scene, i):
+            continue
+        lanes = objs[2 + 2 * e]
+        m = scene.geom.obj_world_to_object[i]
+        if (lanes & 1) != 0:
+            out.h0 = _closer(scene, i, m, o0, d0, out.h0)
+        if (lanes & 2) != 0:
+            out.h1 = _closer(scene, i, m, o1, d1, out.h1)
+        if (lanes & 4) != 0:
+            out.h2 = _closer(scene, i, m, o2, d2, out.h2)
+        if (lanes & 8) != 0:
+            out.h3 = _closer(scene, i, m, o3, d3, out.h3)
+    for e in range(n):  # the wide objects, within the rays' closest hits so far
+        i = objs[1 + 2 * e]
+        if not _wide_object(scene, i):
+            continue
+        lanes = objs[2 + 2 * e]
+        m = scene.geom.obj_world_to_object[i]
+        if lanes == 1 or lanes == 2 or lanes == 4 or lanes == 8:  # one ray: the single-ray test
+            if lanes == 1:
+                out.h0 = _closer(scene, i, m, o0, d0, out.h0)
+            elif lanes == 2:
+                out.h1 = _closer(scene, i, m, o1, d1, out.h1)
+            elif lanes == 4:
+                out.h2 = _closer(scene, i, m, o2, d2, out.h2)
+            else:
+                out.h3 = _closer(scene, i, m, o3, d3, out.h3)
+            continue
+        of = o0  # the first ray in the packet: the left-out lanes' stand-in
+        df = d0
+        if (lanes & 1) == 0:
+            of = o1
+            df = d1
+            if (lanes & 2) == 0:
+                of = o2
+                df = d2
+        w = scene.geom.proto_wide[scene.geom.obj_proto[i]]
+        tm = wp.vec4(_lane_t(lanes, 0, out.h0), _lane_t(lanes, 1, out.h1), _lane_t(lanes, 2, out.h2),
+                     _lane_t(lanes, 3, out.h3))
+        r = packet_traverse16(w.boxes, w.children, w.tri_face, w.tri_soa, _lane_o(m, lanes, 0, o0, of),
+                              _lane_d(m, lanes, 0, d0, df), _lane_o(m, lanes, 1, o1, of), _lane_d(m, lanes, 1, d1, df),
+                              _lane_o(m, lanes, 2, o2, of), _lane_d(m, lanes, 2, d2, df), _lane_o(m, lanes, 3, o3, of),
+                              _lane_d(m, lanes, 3, d3, df), tm)
+        out.h0 = _object_hit(scene, i, r, 0, lanes, out.h0)
+        out.h1 = _object_hit(scene, i, r, 1, lanes, out.h1)
+        out.h2 = _object_hit(scene, i, r, 2, lanes, out.h2)
+        out.h3 = _object_hit(scene, i, r, 3, lanes, out.h3)
     return out
 
 

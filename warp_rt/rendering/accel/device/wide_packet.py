@@ -349,3 +349,71 @@ def packet_rays_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtyp
             j = int(r[k, 3])
             t[4 * p + k] = wp.where(j >= 0, r[k, 0], -1.0)
             f[4 * p + k] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
+
+
+#: Objects one packet's top-level walk lists (``packet_objects``); a packet that enters more goes ray by ray.
+PACKET_OBJECTS = 16
+PacketObjects = wp.types.vector(length=2 * PACKET_OBJECTS + 1, dtype=wp.int32)
+
+_OBJECTS_NATIVE = r"""
+{
+    // the top-level wp.Bvh walked once for four rays: Warp's own node and item tests (bvh_query_ray /
+    // bvh_query_next: wp::intersect_ray_aabb with 1 / dir, kept when t < t_max), per ray, so each ray's list holds
+    // every object bvh_query_next would give it with max_dist t_max (a superset of those the per-ray loop tests)
+    wp::vec_t<WRT_LEN, int> out;
+    const wp::BVH bvh = wp::bvh_get(bvh_id);
+    const wp::vec3 O[4] = {o0, o1, o2, o3};
+    const wp::vec3 R[4] = {1.0f / d0, 1.0f / d1, 1.0f / d2, 1.0f / d3};
+    int stack[64];
+    stack[0] = *bvh.root;
+    int sp = 1, n = 0;
+    while (sp > 0) {
+        const int node = stack[--sp];
+        const wp::BVHPackedNodeHalf lo = bvh.node_lowers[node], hi = bvh.node_uppers[node];
+        int mask = 0;
+        for (int r = 0; r < 4; ++r) {
+            float t = FLT_MAX;
+            if (wp::intersect_ray_aabb(O[r], R[r], reinterpret_cast<const wp::vec3&>(lo),
+                                       reinterpret_cast<const wp::vec3&>(hi), t) && !(t >= t_max[r]))
+                mask |= 1 << r;
+        }
+        if (!mask) continue;
+        if (!lo.b) {
+            if (sp + 2 > 64) { out[0] = -1; return out; }
+            stack[sp++] = lo.i;
+            stack[sp++] = hi.i;
+            continue;
+        }
+        const int start = lo.i, end = hi.i;
+        for (int p = start; p < end; ++p) {
+            const int prim = bvh.primitive_indices[p];
+            int m = mask;
+            if (end - start > 1) {  // a packed leaf: each item's own box (a one-item leaf's box is the item's)
+                m = 0;
+                for (int r = 0; r < 4; ++r) {
+                    float t = FLT_MAX;
+                    if (((mask >> r) & 1) && wp::intersect_ray_aabb(O[r], R[r], bvh.item_lowers[prim],
+                                                                    bvh.item_uppers[prim], t) && !(t >= t_max[r]))
+                        m |= 1 << r;
+                }
+                if (!m) continue;
+            }
+            if (n == WRT_MAX) { out[0] = -1; return out; }
+            out[1 + 2 * n] = prim;
+            out[2 + 2 * n] = m;
+            ++n;
+        }
+    }
+    out[0] = n;
+    return out;
+}
+""".replace("WRT_LEN", str(2 * PACKET_OBJECTS + 1)).replace("WRT_MAX", str(PACKET_OBJECTS))
+
+
+@wp.func_native(_OBJECTS_NATIVE)
+def packet_objects(bvh_id: wp.uint64, o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3, d2: wp.vec3,
+                   o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketObjects:
+    """The objects (item rows) of the top-level BVH ``bvh_id`` that four rays enter (ray r within t_max[r]), walked
+    once for the four: [0] the count n (-1: more than PACKET_OBJECTS, or a tree deeper than the walk's stack), then
+    n pairs (object row, lane mask: bit r for ray r)."""
+    ...
