@@ -54,6 +54,9 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   lobes take the specular terms as the constants they equal there);
 * a raycast film rendered in 2x2 pixel tiles traced as packets (``check_packet_tiles``) differs from the
   one-pixel-per-thread render in hit or miss on any pixel, or in any array on more than 1% of the pixels (ties);
+* a live scene with random transforms, every prototype its own wide BVH, captures depth in 2x2 packet tiles
+  through the top level (``check_live_packets``) unlike one ray per thread: distances on any pixel (bit for bit),
+  other AOVs on more than 1% of the pixels (ties);
 * the worker dies (a crash in native code) or a case runs past ``--case-timeout``
   (a hang); the worker is then restarted.
 
@@ -884,6 +887,72 @@ def check_live(scene, live_spec: dict, camera_settings=None) -> list[str]:
         problems += _check_live_device_transforms(scene, paths[0], envs, live_spec["moves"])
         if camera_settings is not None:
             problems += _check_live_capture_all(live, camera_settings, paths[0])
+    finally:
+        live.close()
+    if camera_settings is not None:
+        problems += check_live_packets(scene, paths, envs, live_spec["moves"], camera_settings)
+    return problems
+
+
+def check_live_packets(scene, paths: list, envs: int, moves: list, settings) -> list[str]:
+    """A live scene whose every prototype has a wide BVH of its own (WIDE_OBJECT_MIN_TRIANGLES 1), its objects
+    given random transforms in every env (rotated, scaled 1e-2 to 1e2, moved; the fuzz case's moves on the first):
+    the depth camera's AOV-only capture_all in 2x2 packet tiles (query.packet_closest through the top level)
+    equals the one-ray-per-thread capture (shell.PACKET_TILES off): the distances bit for bit on every pixel, the
+    other AOVs on all but ties (at most 1% of the pixels)."""
+    import numpy as np
+
+    from warp_rt import SettingsError
+    from warp_rt.live import LiveScene
+    from warp_rt.rendering.accel import wide_bvh
+    from warp_rt.rendering.integrators import shell
+
+    keep = wide_bvh.WIDE_OBJECT_MIN_TRIANGLES
+    wide_bvh.WIDE_OBJECT_MIN_TRIANGLES = 1
+    try:
+        live = LiveScene(scene, envs=envs)
+    finally:
+        wide_bvh.WIDE_OBJECT_MIN_TRIANGLES = keep
+    problems = []
+    try:
+        if not wide_bvh.packet_host(live.base.data):  # cut-outs, or no mesh: no top-level packets
+            return []
+        rng = np.random.default_rng(len(paths) * 7 + envs)
+        for k in range(envs):
+            for j, path in enumerate(paths[:6]):
+                q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+                m = np.eye(4)
+                m[:3, :3] = q * 10.0 ** rng.uniform(-2, 2)
+                m[3, :3] = rng.normal(size=3) * 2.0
+                if j == 0 and moves:
+                    _, scale, offset, yaw = moves[k % len(moves)]
+                    c, s_ = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+                    m[:3, :3] = scale * np.array([[c, s_, 0], [-s_, c, 0], [0, 0, 1]])
+                    m[3, :3] = offset
+                try:
+                    live.set_transform(path, m, env=k)
+                except SettingsError:
+                    pass  # refused with one line (check_live checks that)
+        aovs = ("distance_to_camera", "distance_to_image_plane", "normals", "instance_id")
+        cam = live.camera(None, settings.replace(aovs=aovs, spp=1, denoise=False, integrator="raycast"),
+                          beauty=False)
+        tiles = cam.capture_all()
+        shell.PACKET_TILES = False
+        try:
+            single = cam.capture_all()
+        finally:
+            shell.PACKET_TILES = True
+        for k, (a, b) in enumerate(zip(tiles, single)):
+            for name in aovs:
+                x, y = np.asarray(a.aovs[name]), np.asarray(b.aovs[name])
+                if name.startswith("distance"):
+                    if x.tobytes() != y.tobytes():
+                        problems.append(f"live packets: env {k} {name} differs from one ray per thread's")
+                    continue
+                diff = (x != y).reshape(x.shape[0], x.shape[1], -1).any(-1)
+                if np.mean(diff) > 0.01:
+                    problems.append(f"live packets: env {k} {name} differs from one ray per thread's on "
+                                    f"{np.mean(diff):.1%} of the pixels")
     finally:
         live.close()
     return problems

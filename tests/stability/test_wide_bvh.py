@@ -26,7 +26,7 @@ from warp_rt.rendering.accel.device.wide_bvh import (make_wide_query, soa_normal
 from warp_rt.rendering.accel.device import wide_packet
 from warp_rt.rendering.accel.device.wide_packet import packet_traverse, packet_traverse16
 from warp_rt.rendering.accel.padded_mesh import make_padded_mesh
-from warp_rt.rendering.accel.device.query import STATIC_QUERY, packet_closest
+from warp_rt.rendering.accel.device.query import LANE_OFF, STATIC_QUERY, packet_closest
 from warp_rt.rendering.device.types import Hit, SceneData, WideMesh
 from warp_rt.rendering.raycast_api import build_mesh, cast_rays_prebuilt
 
@@ -664,6 +664,7 @@ def test_top_level_packets_hit_as_the_per_ray_intersect():
     assert ((objs >= 0) & wide).sum() > 2000 and ((objs >= 0) & ~wide).sum() > 300  # both kinds of object hit
     full = _trace(_scene_rays, dev, o, d, np.full(len(o), 1e30, np.float32), len(o))[0]
     t_max = np.where(rng.uniform(size=len(o)) < 0.5, full * rng.uniform(0.3, 1.2, len(o)), 1e30).astype(np.float32)
+    t_max[rng.uniform(size=len(o)) < 0.1] = LANE_OFF  # lanes left out (a lidar beam's group past its last sub-ray)
     short = assert_packets_agree(scene, dev, o, d, t_max)
     assert ((short < 0) & (objs >= 0)).sum() > 500  # rays stopped short of their hit
 

@@ -249,6 +249,20 @@ def wide_allowed(device: str, triangles: int) -> bool:
     return WIDE_BVH and 0 < triangles <= WIDE_MAX_TRIANGLES and wp.get_device(device).is_cpu
 
 
+def packet_host(data) -> bool:
+    """The host side of accel.device.query.packet_scene, where packets pay, for a device scene's SceneData
+    ``data``: one wide BVH (``geom.wide_on`` with the single-mesh or flat-mesh fast path), or a top level without
+    cut-outs with at least one prototype traced through its own wide BVH (``geom.proto_wide_on``: warp_rt.live's
+    envs).  The callers also ask for the CPU (integrators.shell.packet_tiles, sensors.lidar.kernels)."""
+    g = data.geom
+    if g.single_mesh != 0 or int(g.flat_mesh) != 0:
+        return g.wide_on != 0
+    if data.tex.alpha_cutouts != 0:
+        return False
+    on = g.proto_wide_on  # a few ints (the live envs share env 0's)
+    return on is not None and on.shape[0] > 0 and bool(on.numpy().any())
+
+
 def wide_struct(wide: WideBvh):
     """The device struct (device.types.WideMesh) of a built wide BVH."""
     from ..device.types import WideMesh

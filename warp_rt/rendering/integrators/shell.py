@@ -37,6 +37,7 @@ from ..film.device import FilmBuffers
 from ..motion.device import camera_at, rest_pose_transfer, shutter_time, transfer_camera, transfer_ray
 from ..accel.device.query import make_scene_query, packet_closest, packet_scene
 from ..accel.device.wide_packet import coherent
+from ..accel.wide_bvh import packet_host
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
@@ -550,26 +551,14 @@ PACKET_TILES = True
 def packet_tiles(devs: list, device: str, row0: int) -> bool:
     """Whether the camera kernel (or the AOV-only kernel) runs one 2x2 pixel tile per thread, its four
     first-sample rays traced as one packet (accel.device.query.packet_closest) when they are coherent: on the CPU
-    (the packet traversal's clang vector types), for a scene whose every env is a ``packet_host`` scene, over the
+    (the packet traversal's clang vector types), for a scene whose every env is a ``packet_host`` scene
+    (accel.wide_bvh: one wide BVH, or a top level holding wide BVHs), over the
     whole image (``row0`` 0: a band of warp_rt.rendering.tiles keeps one pixel per thread).  The images are the
     one-pixel-per-thread kernel's (t to the bit; the same triangle but in ties at shared edges and vertices).
     Only a static raycast kernel and the AOV-only kernel have a tile kernel (tile_kernel_of)."""
     if not PACKET_TILES or row0 != 0 or not str(device).startswith("cpu"):
         return False
-    return all(packet_host(d) for d in devs)
-
-
-def packet_host(dev) -> bool:
-    """The host side of accel.device.query.packet_scene, where packets pay: one wide BVH (``geom.wide_on`` with
-    the single-mesh or flat-mesh fast path), or a top level without cut-outs with at least one prototype traced
-    through its own wide BVH (``geom.proto_wide_on``; warp_rt.live's envs)."""
-    g = dev.data.geom
-    if g.single_mesh != 0 or int(g.flat_mesh) != 0:
-        return g.wide_on != 0
-    if dev.data.tex.alpha_cutouts != 0:
-        return False
-    on = g.proto_wide_on  # a few ints (the live envs share env 0's)
-    return on is not None and on.shape[0] > 0 and bool(on.numpy().any())
+    return all(packet_host(d.data) for d in devs)
 
 
 def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, width: int, height: int,

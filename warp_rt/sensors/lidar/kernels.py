@@ -22,9 +22,10 @@ import numpy as np
 import warp as wp
 
 from ...rendering.materials.device.materials import make_surface_material
-from ...rendering.accel.device.query import STATIC_QUERY
+from ...rendering.accel.device.query import LANE_OFF, STATIC_QUERY, packet_closest, packet_scene
 from ...rendering.accel.device.traverse import normal_to_world, scene_entry
-from ...rendering.device.types import OBJ_MESH, SceneData
+from ...rendering.accel.device.wide_packet import coherent
+from ...rendering.device.types import OBJ_MESH, Hit, SceneData
 from ...rendering.parallel import launch_ranges
 
 #: Beams per launch in the CPU thread pool (warp_rt.rendering.parallel.launch_ranges): between
@@ -38,6 +39,9 @@ _PARALLEL = wp.constant(1.0e-6)
 _MIN_POWER_RANGE = wp.constant(MIN_POWER_RANGE_M)
 #: Rec. 709 luminance weights (albedo luminance as the reflectance at the laser wavelength).
 _LUMA = wp.constant(wp.vec3(0.2126, 0.7152, 0.0722))
+#: Whether a beam's divergence sub-rays are traced four at a time as packets (accel.device.query.packet_closest) on
+#: the CPU where accel.wide_bvh.packet_host says they pay; off: one at a time (the tests compare the two).
+PACKETS = True
 #: Beams are traced in the scene at the scan's slice time (moving objects: sensors.lidar.motion's slices).
 _intersect = STATIC_QUERY.intersect
 _resolve = STATIC_QUERY.resolve
@@ -60,6 +64,46 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
     textured = bool(features.textures)
     surface_material = make_surface_material(features.textures)
 
+    @wp.func
+    def record(scenes: wp.array(dtype=SceneData), e: int, row: int, hit: Hit, t0: float, o: wp.vec3, dd: wp.vec3,
+               w: float, meters_per_unit: float, reflectance: wp.array(dtype=float), attenuation: float,
+               out_range: wp.array(dtype=float), out_power: wp.array(dtype=float),
+               out_instance: wp.array(dtype=wp.uint32), out_semantic: wp.array(dtype=wp.uint32)):
+        """Output row ``row``: sub-ray (o + t0 dd, dd)'s hit (footprint weight w) as range, power and ids."""
+        if hit.obj < 0 or t0 < 0.0:
+            out_range[row] = float(wp.inf)
+            out_power[row] = 0.0
+            out_instance[row] = wp.uint32(0)
+            out_semantic[row] = wp.uint32(0)
+            return
+        r = (hit.t + t0) * meters_per_unit
+        out_range[row] = r
+        out_instance[row] = scenes[e].geom.obj_instance_id[hit.obj]
+        out_semantic[row] = scenes[e].geom.obj_semantic_id[hit.obj]
+        p = w
+        if wp.static(intensity):
+            rho = float(-1.0)
+            iid = int(scenes[e].geom.obj_instance_id[hit.obj])
+            if iid < reflectance.shape[0]:
+                rho = reflectance[iid]
+            cos_inc = float(0.0)
+            if wp.static(textured):  # the full surface (uv) for textured albedo
+                surf = _resolve(scenes[e], hit, o + t0 * dd, dd, 0.0)
+                cos_inc = surf.cos_view
+                if rho < 0.0:
+                    rho = wp.clamp(wp.dot(surface_material(scenes[e], surf).diffuse, _LUMA), 0.0, 1.0)
+            else:  # constants only: the geometric normal and the material row are enough
+                ng = normal_to_world(scenes[e].geom.obj_world_to_object[hit.obj], hit.n_obj)
+                cos_inc = wp.abs(wp.dot(dd, ng))
+                if rho < 0.0:
+                    mat = scenes[e].geom.obj_material[hit.obj]
+                    if scenes[e].geom.obj_kind[hit.obj] == OBJ_MESH:
+                        mat = scenes[e].geom.tri_material[scenes[e].geom.proto_tri_offset[scenes[e].geom.obj_proto[hit.obj]] + hit.face]
+                    rho = wp.clamp(wp.dot(scenes[e].mat.materials[mat].diffuse, _LUMA), 0.0, 1.0)
+            rr = wp.max(r, _MIN_POWER_RANGE)
+            p = w * rho * cos_inc / (rr * rr) * wp.exp(-2.0 * attenuation * r)
+        out_power[row] = p
+
     @wp.kernel(enable_backward=False, module="unique")
     def lidar_kernel(
         scenes: wp.array(dtype=SceneData),
@@ -74,6 +118,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
         meters_per_unit: float,
         reflectance: wp.array(dtype=float),
         attenuation: float,
+        packets: int,
         out_range: wp.array(dtype=float),
         out_power: wp.array(dtype=float),
         out_instance: wp.array(dtype=wp.uint32),
@@ -83,7 +128,9 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
 
         Inputs: world-space beam origins, unit directions and the sensor's up axis [N]; sub-ray offsets
         [S] (tan of the horizontal and vertical angle off the beam axis, footprint weight, sum 1);
-        t_max in scene units; the reflectance per instance id (< 0: the material's albedo luminance).
+        t_max in scene units; the reflectance per instance id (< 0: the material's albedo luminance); ``packets``
+        (the host's PACKETS check): a beam's sub-rays four at a time as one packet (the scene query's
+        packet_closest) where the scene allows it and they are coherent, the same hits as one at a time.
         Outputs [N * S]: range [m] (+inf on a miss), received power, instance id, semantic id.  The scene is
         an array passed on as ``scenes[e]`` (by reference: no 3 KB struct copy per beam, device.cast.cast_kernel);
         beam i belongs to env e = i mod num_envs (warp_rt.live: the envs' beams interleaved, beam b of env e at
@@ -108,51 +155,58 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                 h = wp.cross(wp.vec3(0.0, 1.0, 0.0), d)
             h = wp.normalize(h)
             v = wp.cross(d, h)
-        for s in range(n):
+        grouped = packets != 0 and n > 1 and packet_scene(scenes[e])
+        s = int(0)
+        while s < n:
+            if wp.static(sub_rays):
+                if grouped and n - s > 1:  # sub-rays s .. s + 3 (past the last: the last again) as one packet
+                    d0 = _sub_dir(d, h, v, sub_offsets[s])
+                    d1 = _sub_dir(d, h, v, sub_offsets[s + 1])
+                    d2 = _sub_dir(d, h, v, sub_offsets[wp.min(s + 2, n - 1)])
+                    d3 = _sub_dir(d, h, v, sub_offsets[wp.min(s + 3, n - 1)])
+                    box = scenes[e].geom.box
+                    if coherent(box.size, o, d0, o, d1, o, d2, o, d3):
+                        t00 = wp.max(scene_entry(box, o, d0, t_max), 0.0)
+                        t01 = wp.max(scene_entry(box, o, d1, t_max), 0.0)
+                        t02 = wp.max(scene_entry(box, o, d2, t_max), 0.0)
+                        t03 = wp.max(scene_entry(box, o, d3, t_max), 0.0)
+                        # lanes past the last sub-ray: off (a t_max no ray is ever in)
+                        tm = wp.vec4(t_max - t00, t_max - t01, wp.where(s + 2 < n, t_max - t02, LANE_OFF),
+                                     wp.where(s + 3 < n, t_max - t03, LANE_OFF))
+                        q = packet_closest(scenes[e], o + t00 * d0, d0, o + t01 * d1, d1, o + t02 * d2, d2,
+                                           o + t03 * d3, d3, tm)
+                        record(scenes, e, out0 + s, q.h0, t00, o, d0, sub_offsets[s][2], meters_per_unit,
+                               reflectance, attenuation, out_range, out_power, out_instance, out_semantic)
+                        record(scenes, e, out0 + s + 1, q.h1, t01, o, d1, sub_offsets[s + 1][2], meters_per_unit,
+                               reflectance, attenuation, out_range, out_power, out_instance, out_semantic)
+                        if s + 2 < n:
+                            record(scenes, e, out0 + s + 2, q.h2, t02, o, d2, sub_offsets[s + 2][2],
+                                   meters_per_unit, reflectance, attenuation, out_range, out_power, out_instance,
+                                   out_semantic)
+                        if s + 3 < n:
+                            record(scenes, e, out0 + s + 3, q.h3, t03, o, d3, sub_offsets[s + 3][2],
+                                   meters_per_unit, reflectance, attenuation, out_range, out_power, out_instance,
+                                   out_semantic)
+                        s += 4
+                        continue
             dd = d
             w = float(1.0)
             if wp.static(sub_rays):
-                off = sub_offsets[s]
-                dd = wp.normalize(d + off[0] * h + off[1] * v)
-                w = off[2]
-            row = out0 + s
+                dd = _sub_dir(d, h, v, sub_offsets[s])
+                w = sub_offsets[s][2]
             t0 = wp.max(scene_entry(scenes[e].geom.box, o, dd, t_max), 0.0)
             hit = _intersect(scenes[e], o + t0 * dd, dd, t_max - t0, 0.0)
-            if hit.obj < 0 or t0 < 0.0:
-                out_range[row] = float(wp.inf)
-                out_power[row] = 0.0
-                out_instance[row] = wp.uint32(0)
-                out_semantic[row] = wp.uint32(0)
-            else:
-                r = (hit.t + t0) * meters_per_unit
-                out_range[row] = r
-                out_instance[row] = scenes[e].geom.obj_instance_id[hit.obj]
-                out_semantic[row] = scenes[e].geom.obj_semantic_id[hit.obj]
-                p = w
-                if wp.static(intensity):
-                    rho = float(-1.0)
-                    iid = int(scenes[e].geom.obj_instance_id[hit.obj])
-                    if iid < reflectance.shape[0]:
-                        rho = reflectance[iid]
-                    cos_inc = float(0.0)
-                    if wp.static(textured):  # the full surface (uv) for textured albedo
-                        surf = _resolve(scenes[e], hit, o + t0 * dd, dd, 0.0)
-                        cos_inc = surf.cos_view
-                        if rho < 0.0:
-                            rho = wp.clamp(wp.dot(surface_material(scenes[e], surf).diffuse, _LUMA), 0.0, 1.0)
-                    else:  # constants only: the geometric normal and the material row are enough
-                        ng = normal_to_world(scenes[e].geom.obj_world_to_object[hit.obj], hit.n_obj)
-                        cos_inc = wp.abs(wp.dot(dd, ng))
-                        if rho < 0.0:
-                            mat = scenes[e].geom.obj_material[hit.obj]
-                            if scenes[e].geom.obj_kind[hit.obj] == OBJ_MESH:
-                                mat = scenes[e].geom.tri_material[scenes[e].geom.proto_tri_offset[scenes[e].geom.obj_proto[hit.obj]] + hit.face]
-                            rho = wp.clamp(wp.dot(scenes[e].mat.materials[mat].diffuse, _LUMA), 0.0, 1.0)
-                    rr = wp.max(r, _MIN_POWER_RANGE)
-                    p = w * rho * cos_inc / (rr * rr) * wp.exp(-2.0 * attenuation * r)
-                out_power[row] = p
+            record(scenes, e, out0 + s, hit, t0, o, dd, w, meters_per_unit, reflectance, attenuation, out_range,
+                   out_power, out_instance, out_semantic)
+            s += 1
 
     return lidar_kernel
+
+
+@wp.func
+def _sub_dir(d: wp.vec3, h: wp.vec3, v: wp.vec3, off: wp.vec3) -> wp.vec3:
+    """A sub-ray's unit direction: the beam's d turned by the offset's tangents along h and v."""
+    return wp.normalize(d + off[0] * h + off[1] * v)
 
 
 def sub_ray_offsets(divergence_h_rad: float, divergence_v_rad: float, rings: int) -> np.ndarray:
@@ -213,9 +267,13 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
 
     scenes = struct_array([x.data for x in devs], SceneData, device)
 
+    from ...rendering.accel.wide_bvh import packet_host
+
+    packets = int(PACKETS and host and s > 1 and all(packet_host(x.data) for x in devs))
+
     def args(start: int) -> list:
         return [scenes, start, len(devs), o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
-                float(attenuation_per_m), rng, pw, inst, sem]
+                float(attenuation_per_m), packets, rng, pw, inst, sem]
 
     launch_ranges(kernel, n, args, device, threads, MIN_BEAMS_PER_CHUNK, BEAMS_PER_CHUNK)
     return {"range": rng.numpy().reshape(n, s), "power": pw.numpy().reshape(n, s),

@@ -281,9 +281,10 @@ def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> H
     return hit
 
 
-#: A packet lane's t_max for a ray left out of an object's packet: below the root's entry distance (-1), so the
-#: ray is never in (accel.device.wide_packet).
-_LANE_OFF = wp.constant(-2.0)
+#: A packet lane's t_max that leaves its ray out (a lane past a group's last ray, a ray left out of an object's
+#: packet): below the root's entry distance (-1), so the ray is never in (accel.device.wide_packet), and no hit
+#: has t below it: the lane's Hit is a miss.
+LANE_OFF = wp.constant(-2.0)
 
 
 @wp.struct
@@ -354,7 +355,7 @@ def _lane_d(m: wp.mat44, lanes: int, k: int, d: wp.vec3, df: wp.vec3) -> wp.vec3
 
 @wp.func
 def _lane_t(lanes: int, k: int, h: Hit) -> float:
-    return wp.where(((lanes >> k) & 1) != 0, h.t, _LANE_OFF)
+    return wp.where(((lanes >> k) & 1) != 0, h.t, LANE_OFF)
 
 
 @wp.func
