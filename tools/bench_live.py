@@ -9,7 +9,9 @@ Generates a stage of >= 200,000 triangles (a 199,712-triangle wall grid, a groun
 step), a lidar and a camera.  For envs 1, 4, 16, 64 (``--envs``) it times, per step: the update
 (``set_transforms`` of the 10 boxes), the lidar scan of every env and a raycast ``distance_to_image_plane``
 capture of every env (``capture_all``: one launch); interleaved with it, the same depth by the AOV-only kernel
-(``live.camera(..., beauty=False)``) and one capture per env (one launch each); and the peers: today's only way,
+(``live.camera(..., beauty=False)``), that capture again one ray per thread (``shell.PACKET_TILES`` off: the path
+before the top level's 2x2 packets, asserted bit for bit the same) and the scan one sub-ray at a time (the lidar's
+``PACKETS`` off), and one capture per env (one launch each); and the peers: today's only way,
 ``scene.replace(instances=...)`` + a fresh upload + scan + render, single env, and Newton's ``SensorCamera`` on
 the same geometry (rays per CPU-second: the per-core rate, which other jobs on a shared machine move far less
 than wall time).  Prints medians, per-env costs and ratios.  Timings only here, never in tests.
@@ -150,6 +152,7 @@ def main() -> int:
     from warp_rt import RenderSettings
     from warp_rt.live import LiveScene
     from warp_rt.rendering.integrators import shell
+    from warp_rt.sensors.lidar import kernels as lidar_kernels
     from warp_rt.sensors.lidar import LidarSettings, scan
 
     tmp = Path(tempfile.mkdtemp())
@@ -193,7 +196,8 @@ def main() -> int:
         lidar = live.lidar("/World/Lidar", ls)
         cam = live.camera("/World/Camera", rs)
         depth = live.camera("/World/Camera", rs, beauty=False)  # the depth-only path (AOV-only kernel)
-        t = {name: [] for name in ("update", "scan", "capture", "step", "step_full", "depth", "loop", "per_ray")}
+        t = {name: [] for name in ("update", "scan", "capture", "step", "step_full", "depth", "loop", "per_ray",
+                                   "scan_per_ray")}
         for step in range(args.repeats + 1):
             poses = box_poses(step, envs, args.boxes)
             marks = [clock()]
@@ -211,6 +215,11 @@ def main() -> int:
             per_ray = depth.capture_all()
             c1 = clock()
             shell.PACKET_TILES = True
+            lidar_kernels.PACKETS = False  # ... and the scan one sub-ray at a time
+            s0 = clock()
+            lidar.scan_all()
+            s1 = clock()
+            lidar_kernels.PACKETS = True
             if envs > 1:  # ... and one capture (one launch) per env, as before capture_all had one launch
                 for k in range(envs):
                     cam.capture(k)
@@ -219,6 +228,7 @@ def main() -> int:
                 for name, (a, b) in zip(("update", "scan", "capture", "depth", "loop"), zip(marks, marks[1:])):
                     t[name].append((a, b))
                 t["per_ray"].append((c0, c1))
+                t["scan_per_ray"].append((s0, s1))
                 t["step_full"].append((marks[0], marks[3]))  # update + scan + capture (camera kernel)
                 # update + scan + depth capture (AOV-only): the live step of a lidar and a depth camera
                 span = tuple(marks[2][i] - marks[0][i] + marks[4][i] - marks[3][i] for i in (0, 1))
@@ -269,6 +279,9 @@ def main() -> int:
                   f"one ray {med['per_ray'][1] / med['depth'][1]:.2f}x")
             res.update(newton_cpu_ms=n_cpu * 1e3, newton_ratio=ours / theirs, per_ray_newton_ratio=single / theirs,
                        per_ray_cpu_ms_per_env=med["per_ray"][1] / envs * 1e3)
+        print(f"  scan one sub-ray at a time (lidar kernels.PACKETS off): {med['scan_per_ray'][1] / envs * 1e3:6.1f} ms "
+              f"CPU per env against {med['scan'][1] / envs * 1e3:6.1f} with packets ({med['scan_per_ray'][1] / med['scan'][1]:.2f}x)")
+        res.update(scan_per_ray_cpu_ms_per_env=med["scan_per_ray"][1] / envs * 1e3)
         results[envs] = res
         live.close()
     return harness.finish(args, {"envs": args.envs, "boxes": args.boxes, "results": results})
