@@ -291,8 +291,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                    q: int, sample_start: int, sample_count: int, total_spp: int, seed: int, film: wp.ref[FilmBuffers],
                    rec: wp.ref[RayRecord]):
         """Every sample of the 2x2 tile (tx, q) of env ``env``'s image: pixels (2 tx + i, 2 q + j), i, j in {0, 1};
-        the four first-sample rays traced as one packet when the scene's intersect is one wide BVH and they are
-        coherent (camera_tile_kernel's body: a kernel of its own, the one-pixel kernel ran 1.08x slower with it
+        the four first-sample rays traced as one packet (query.packet_closest: one wide BVH, or the top level) when
+        the scene allows it (query.packet_scene) and they are coherent (camera_tile_kernel's body: a kernel of its own, the one-pixel kernel ran 1.08x slower with it
         inside)."""
         xa = 2 * tx
         ya = 2 * q
@@ -538,13 +538,15 @@ def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height:
 
 
 def tile_kernel_of(kernel: wp.Kernel) -> wp.Kernel | None:
-    """The 2x2-tile twin of the camera kernel ``kernel`` (the same inputs; launch rows and columns count tiles,
-    launch_samples), None for a timed kernel or another integrator's (_build_camera_kernel)."""
+    """The 2x2-tile twin of the camera kernel or AOV-only kernel ``kernel`` (the same inputs; launch rows and columns
+    count tiles, launch_samples, launch_aovs), None for a timed kernel or another integrator's
+    (_build_camera_kernel)."""
     return getattr(kernel, "warp_rt_tile_kernel", None)
 
 
-#: Whether launch_samples traces the primary rays of a static scene whose intersect is one wide BVH (CPU) as 2x2
-#: pixel packets (``packet_tiles``); off: one pixel per thread (the tests compare the two).
+#: Whether launch_samples and launch_aovs trace the primary rays of a static scene that packets pay for (CPU: one
+#: wide BVH, or a top level holding wide BVHs) as 2x2 pixel packets (``packet_tiles``); off: one pixel per thread
+#: (the tests compare the two).
 PACKET_TILES = True
 
 
@@ -554,7 +556,8 @@ def packet_tiles(devs: list, device: str, row0: int) -> bool:
     (the packet traversal's clang vector types), for a scene whose every env is a ``packet_host`` scene
     (accel.wide_bvh: one wide BVH, or a top level holding wide BVHs), over the
     whole image (``row0`` 0: a band of warp_rt.rendering.tiles keeps one pixel per thread).  The images are the
-    one-pixel-per-thread kernel's (t to the bit; the same triangle but in ties at shared edges and vertices).
+    one-pixel-per-thread kernel's (t to the bit; the same object and triangle but in ties at shared edges and
+    vertices).
     Only a static raycast kernel and the AOV-only kernel have a tile kernel (tile_kernel_of)."""
     if not PACKET_TILES or row0 != 0 or not str(device).startswith("cpu"):
         return False

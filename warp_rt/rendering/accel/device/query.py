@@ -30,11 +30,15 @@ What the scene calls for is composed here, under ``wp.static``, and nowhere else
 There is one loop over the top level (``make_object_loop``), generated for closest hits and for any hit.
 Kernels that are not built per render Features (the ray-cast API, tests) use :data:`STATIC_QUERY`.
 
-Next to it, the **packet entry** of a static scene on a fast path with a wide BVH (``packet_ready``): four
-coherent rays (accel.device.wide_packet.coherent) traced together (``packet_intersect``), each ray's Hit read
-out by ``packet_hit``; for those scenes, the Hit ``intersect`` gives each ray (t bit for bit; the same triangle
-but in ties at shared edges and vertices, tests/stability/test_wide_bvh.py).  The ray-cast API
-(accel.device.cast) and the camera kernel's 2x2 pixel tiles (integrators.shell) use it.
+Next to it, the **packet entry** of a static scene: four coherent rays (accel.device.wide_packet.coherent) traced
+together.  ``packet_closest`` (``packet_scene``: one wide BVH, or a top level without cut-outs) gives each ray the
+Hit ``intersect`` gives it (t bit for bit; the same object and triangle but in ties at shared edges and vertices
+or coincident surfaces, tests/stability/test_wide_bvh.py): on a fast path with a wide BVH (``packet_ready``)
+through ``packet_intersect`` / ``packet_hit``; through the top level (warp_rt.live's envs, instancing) by walking
+it once for the four (wide_packet.packet_objects), testing the small objects ray by ray and tracing each wide
+object once for the rays that enter it (packet_traverse16, each ray within its own closest hit so far).  The
+camera kernel's and the AOV-only kernel's 2x2 pixel tiles (integrators.shell) and the lidar's sub-rays
+(sensors.lidar.kernels) use it; the ray-cast API (accel.device.cast) uses packet_traverse on its single mesh.
 """
 
 from __future__ import annotations

@@ -8,10 +8,11 @@ use, accel.wide_bvh.PACKET16) runs the same operations on sixteen lanes: a node'
 rays at once, a leaf's block of four triangles (WideMesh.tri_soa) against them at once; each ray's results are
 packet_traverse's bit for bit.  On bench_raycast's 1M-triangle sphere (camera 1024^2, one core) it traces at
 172.6 ns per ray against packet_traverse's 199.2 and embree's ~185 (tools/bench_wide_traversal.py,
-docs/performance-levers.md section 2b).  The scene query's packet entry (accel.device.query.packet_intersect)
-hands it the rays of the ray-cast API (accel.device.cast) and the camera kernel's 2x2 pixel tiles
-(integrators.shell) when ``coherent`` says they are close.  The snippet uses clang's vector types: on CUDA (where
-no wide BVH is built, so it is never called) it compiles to a trap.
+docs/performance-levers.md section 2b).  The scene query's packet entry (accel.device.query.packet_closest)
+hands it the rays of the camera kernels' 2x2 pixel tiles (integrators.shell) and the lidar's sub-rays, through one
+wide BVH or through the top level (``packet_objects``: the top-level wp.Bvh walked once for four rays), and the
+ray-cast API (accel.device.cast) its own, when ``coherent`` says they are close.  The snippet uses clang's vector
+types: on CUDA (where no wide BVH is built, so it is never called) it compiles to a trap.
 """
 
 from __future__ import annotations
