@@ -934,8 +934,9 @@ def check_live_packets(scene, paths: list, envs: int, moves: list, settings) -> 
                 except SettingsError:
                     pass  # refused with one line (check_live checks that)
         aovs = ("distance_to_camera", "distance_to_image_plane", "normals", "instance_id")
-        cam = live.camera(None, settings.replace(aovs=aovs, spp=1, denoise=False, integrator="raycast"),
-                          beauty=False)
+        # 96 pixels across: a tile's rays within wide_packet.coherent's 2.6 degrees for views up to ~120 degrees
+        cam = live.camera(None, settings.replace(aovs=aovs, spp=1, denoise=False, integrator="raycast", width=96,
+                                                 height=72), beauty=False)
         tiles = cam.capture_all()
         shell.PACKET_TILES = False
         try:
