@@ -92,15 +92,14 @@ def test_live_lidar_sub_ray_packets_equal_one_at_a_time_and_the_batch_scan(tmp_p
     live.set_transform("/World/Ball", MOVE_BALL, env=1)
     settings = LidarSettings(preset="velodyne_vlp16", noise=False, threads=2)
     lidar = live.lidar("/World/Lidar", settings)
-    flags = []  # the kernel's ``packets`` input of each launch
-    real = lk.launch_ranges
-    monkeypatch.setattr(lk, "launch_ranges", lambda kernel, n, args, *a, **k: flags.append(args(0)[12]) or real(
-        kernel, n, args, *a, **k))
+    flags = []  # the packets switch of each scan's kernel (LidarFeatures.packets)
+    real = lk.make_lidar_kernel
+    monkeypatch.setattr(lk, "make_lidar_kernel", lambda features: flags.append(features.packets) or real(features))
     packets = lidar.scan_all_results()
-    assert flags == [1]
+    assert flags == [True]
     monkeypatch.setattr(lk, "PACKETS", False)
     single = lidar.scan_all_results()
-    assert flags == [1, 0]
+    assert flags == [True, False]
     ref = scan_frame(warp_rt.load_stage(moved), "/World/Lidar", settings)
     monkeypatch.setattr(lk, "PACKETS", True)
     for k in range(2):

@@ -14,6 +14,7 @@ frozen Features value.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -40,7 +41,8 @@ _MIN_POWER_RANGE = wp.constant(MIN_POWER_RANGE_M)
 #: Rec. 709 luminance weights (albedo luminance as the reflectance at the laser wavelength).
 _LUMA = wp.constant(wp.vec3(0.2126, 0.7152, 0.0722))
 #: Whether a beam's divergence sub-rays are traced four at a time as packets (accel.device.query.packet_closest) on
-#: the CPU where accel.wide_bvh.packet_host says they pay; off: one at a time (the tests compare the two).
+#: the CPU where accel.wide_bvh.packet_host says they pay (LidarFeatures.packets: that kernel, ~2.7 s more to
+#: compile cold, is built only for those scenes); off: one at a time (the tests compare the two).
 PACKETS = True
 #: Beams are traced in the scene at the scan's slice time (moving objects: sensors.lidar.motion's slices).
 _intersect = STATIC_QUERY.intersect
@@ -54,6 +56,7 @@ class LidarFeatures:
     sub_rays: bool = False  # divergence sampled by several sub-rays per beam
     intensity: bool = True  # received power from the lidar equation (else: footprint weight only)
     textures: bool = False  # material inputs may come from textures (albedo lookups read them)
+    packets: bool = False  # sub-rays four at a time through the scene query's packet entry (trace_beams decides)
 
 
 @functools.cache
@@ -62,6 +65,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
     sub_rays = bool(features.sub_rays)
     intensity = bool(features.intensity)
     textured = bool(features.textures)
+    packets = bool(features.packets) and sub_rays
     surface_material = make_surface_material(features.textures)
 
     @wp.func
@@ -118,7 +122,6 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
         meters_per_unit: float,
         reflectance: wp.array(dtype=float),
         attenuation: float,
-        packets: int,
         out_range: wp.array(dtype=float),
         out_power: wp.array(dtype=float),
         out_instance: wp.array(dtype=wp.uint32),
@@ -128,9 +131,9 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
 
         Inputs: world-space beam origins, unit directions and the sensor's up axis [N]; sub-ray offsets
         [S] (tan of the horizontal and vertical angle off the beam axis, footprint weight, sum 1);
-        t_max in scene units; the reflectance per instance id (< 0: the material's albedo luminance); ``packets``
-        (the host's PACKETS check): a beam's sub-rays four at a time as one packet (the scene query's
-        packet_closest) where the scene allows it and they are coherent, the same hits as one at a time.
+        t_max in scene units; the reflectance per instance id (< 0: the material's albedo luminance).  With
+        ``features.packets`` a beam's sub-rays go four at a time as one packet (the scene query's packet_closest)
+        where the scene allows it and they are coherent: the same hits as one at a time.
         Outputs [N * S]: range [m] (+inf on a miss), received power, instance id, semantic id.  The scene is
         an array passed on as ``scenes[e]`` (by reference: no 3 KB struct copy per beam, device.cast.cast_kernel);
         beam i belongs to env e = i mod num_envs (warp_rt.live: the envs' beams interleaved, beam b of env e at
@@ -155,10 +158,12 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                 h = wp.cross(wp.vec3(0.0, 1.0, 0.0), d)
             h = wp.normalize(h)
             v = wp.cross(d, h)
-        grouped = packets != 0 and n > 1 and packet_scene(scenes[e])
+        grouped = False
+        if wp.static(packets):
+            grouped = n > 1 and packet_scene(scenes[e])
         s = int(0)
         while s < n:
-            if wp.static(sub_rays):
+            if wp.static(packets):
                 if grouped and n - s > 1:  # sub-rays s .. s + 3 (past the last: the last again) as one packet
                     d0 = _sub_dir(d, h, v, sub_offsets[s])
                     d1 = _sub_dir(d, h, v, sub_offsets[s + 1])
@@ -254,6 +259,10 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
     def upload(a: np.ndarray, dtype):  # float32 copies made here: on the CPU the kernel reads them in place
         return wp.array(np.ascontiguousarray(a, np.float32), dtype=dtype, device=device, copy=not host)
 
+    from ...rendering.accel.wide_bvh import packet_host
+
+    if PACKETS and host and s > 1 and all(packet_host(x.data) for x in devs):  # a kernel of its own: compiled
+        features = dataclasses.replace(features, packets=True)  # only where packets pay
     o, d, u, off = (upload(a, wp.vec3) for a in (origins, dirs, ups, offs))
     refl = upload(np.asarray(reflectance).reshape(-1) if len(reflectance) else np.full(1, -1.0), float)
     # every output row is written by the kernel (a miss too): no zeroing
@@ -267,13 +276,9 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
 
     scenes = struct_array([x.data for x in devs], SceneData, device)
 
-    from ...rendering.accel.wide_bvh import packet_host
-
-    packets = int(PACKETS and host and s > 1 and all(packet_host(x.data) for x in devs))
-
     def args(start: int) -> list:
         return [scenes, start, len(devs), o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
-                float(attenuation_per_m), packets, rng, pw, inst, sem]
+                float(attenuation_per_m), rng, pw, inst, sem]
 
     launch_ranges(kernel, n, args, device, threads, MIN_BEAMS_PER_CHUNK, BEAMS_PER_CHUNK)
     return {"range": rng.numpy().reshape(n, s), "power": pw.numpy().reshape(n, s),
