@@ -32,7 +32,7 @@ def _bumpy_sheet(n: int = 41) -> tuple[np.ndarray, np.ndarray]:
     return pts, np.concatenate([np.stack([a, b, c], -1), np.stack([b, d, c], -1)]).astype(np.int32)
 
 
-def _scene(focal: float, copies: int = 1):
+def _scene(focal: float, copies: int = 1, shapes=()):
     """The sheet (``copies`` side by side: 2 or more take the flat-mesh fast path), turned and moved off the origin
     (the single-mesh path traces in the mesh's frame), seen from 6.5 units with focal length ``focal``."""
     pts, tris = _bumpy_sheet()
@@ -40,7 +40,7 @@ def _scene(focal: float, copies: int = 1):
     turn = np.eye(4)
     turn[:3, :3] = [[0.96, -0.28, 0.0], [0.28, 0.96, 0.0], [0.0, 0.0, 1.0]]
     placements = [(0, translate(0.2 + 2.5 * k, -0.1, 0.3) @ turn) for k in range(copies)]
-    return make_scene([proto], placements, materials=(Material(diffuse_color=(0.6, 0.5, 0.4)),),
+    return make_scene([proto], placements, shapes=shapes, materials=(Material(diffuse_color=(0.6, 0.5, 0.4)),),
                       lights=(point_light((1.0, 2.0, 4.0)),),
                       cameras=(camera(eye=(0.3, 0.2, 6.8), target=(0.2, -0.1, 0.3), focal=focal),))
 
@@ -120,3 +120,37 @@ def test_packet_tiles_only_for_one_wide_bvh_on_the_cpu():
     assert shell.packet_tiles([dev], "cpu", 0)
     assert not shell.packet_tiles([dev], "cpu", 8)  # a band
     assert not shell.packet_tiles([dev], "cuda:0", 0)
+
+
+def _top_level_scene():
+    """Two sheets and an analytic sphere (no flat mesh: the batch upload keeps the top level, as warp_rt.live's),
+    the sheets' prototype with a wide BVH of its own (its 3,200 triangles)."""
+    from warp_rt.core.scene import ShapeKind
+
+    return _scene(NARROW_FOCAL, copies=2, shapes=((ShapeKind.SPHERE, translate(1.4, 0.4, 0.6), (0.45,), 0),))
+
+
+def test_packet_tiles_through_the_top_level_equal_one_pixel_per_thread(monkeypatch):
+    """The tiles of a two-level scene (query.packet_closest: the top level walked once per tile, the sheets traced
+    as packets, the sphere ray by ray): beauty and every AOV as one pixel per thread's, bit for bit, the sheets
+    and the sphere all in view; the host check takes it, and leaves it with no wide BVH or with cut-outs."""
+    import warp as wp
+
+    from warp_rt.rendering.device_scene import build_device_scene
+
+    scene = _top_level_scene()
+    dev = build_device_scene(scene, "cpu")
+    g = dev.data.geom
+    assert g.flat_mesh == 0 and g.single_mesh == 0 and g.proto_wide_on.numpy().tolist() == [1]
+    assert shell.packet_tiles([dev], "cpu", 0)
+    on = g.proto_wide_on
+    g.proto_wide_on = wp.zeros_like(on)
+    assert not shell.packet_tiles([dev], "cpu", 0)  # no wide BVH: packets would not pay
+    g.proto_wide_on = on
+    dev.data.tex.alpha_cutouts = 1
+    assert not shell.packet_tiles([dev], "cpu", 0)  # cut-outs: the per-ray path
+    tiled = _render(scene, monkeypatch, True)
+    single = _render(scene, monkeypatch, False)
+    _assert_same(tiled, single)
+    ids = np.asarray(single.aovs["instance_id"])
+    assert set(np.unique(ids).tolist()) >= {0, 1, 2, 3}  # a miss, both sheets and the sphere
