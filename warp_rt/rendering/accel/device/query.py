@@ -30,11 +30,15 @@ What the scene calls for is composed here, under ``wp.static``, and nowhere else
 There is one loop over the top level (``make_object_loop``), generated for closest hits and for any hit.
 Kernels that are not built per render Features (the ray-cast API, tests) use :data:`STATIC_QUERY`.
 
-Next to it, the **packet entry** of a static scene on a fast path with a wide BVH (``packet_ready``): four
-coherent rays (accel.device.wide_packet.coherent) traced together (``packet_intersect``), each ray's Hit read
-out by ``packet_hit``; for those scenes, the Hit ``intersect`` gives each ray (t bit for bit; the same triangle
-but in ties at shared edges and vertices, tests/stability/test_wide_bvh.py).  The ray-cast API
-(accel.device.cast) and the camera kernel's 2x2 pixel tiles (integrators.shell) use it.
+Next to it, the **packet entry** of a static scene: four coherent rays (accel.device.wide_packet.coherent) traced
+together.  ``packet_closest`` (``packet_scene``: one wide BVH, or a top level without cut-outs) gives each ray the
+Hit ``intersect`` gives it (t bit for bit; the same object and triangle but in ties at shared edges and vertices
+or coincident surfaces, tests/stability/test_wide_bvh.py): on a fast path with a wide BVH (``packet_ready``)
+through ``packet_intersect`` / ``packet_hit``; through the top level (warp_rt.live's envs, instancing) by walking
+it once for the four (wide_packet.packet_objects), testing the small objects ray by ray and tracing each wide
+object once for the rays that enter it (packet_traverse16, each ray within its own closest hit so far).  The
+camera kernel's and the AOV-only kernel's 2x2 pixel tiles (integrators.shell) and the lidar's sub-rays
+(sensors.lidar.kernels) use it; the ray-cast API (accel.device.cast) uses packet_traverse on its single mesh.
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ import warp as wp
 
 from ...motion.device import deform_hit, object_world_to_object, resolve_moving_surface
 from .wide_bvh import fast_any, fast_closest, soa_normal
-from .wide_packet import packet_traverse16
+from .wide_packet import packet_objects, packet_traverse16
 from .traverse import flat_normal_to_object, object_closest_hit, object_occludes, resolve_surface
 from ...device.types import OBJ_MESH, Hit, SceneData, Surface
 
@@ -224,6 +228,10 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
     return SceneQuery(intersect, occluded, resolve, timed, links)
 
 
+#: The static closest-hit loop over the top level (the packets' fallback for a packet entering many objects).
+_CLOSEST_LOOP = make_object_loop(False, False, False)
+
+
 @wp.func
 def packet_ready(scene: wp.ref[SceneData]) -> bool:
     """Whether a static scene's intersect is one wide BVH (``geom.wide_on`` and the single-mesh or flat-mesh fast
@@ -275,6 +283,184 @@ def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> H
             hit.face = of[1]
             hit.n_obj = flat_normal_to_object(scene.geom.obj_object_to_world[of[0]], n)
     return hit
+
+
+#: A packet lane's t_max that leaves its ray out (a lane past a group's last ray, a ray left out of an object's
+#: packet): below the root's entry distance (-1), so the ray is never in (accel.device.wide_packet), and no hit
+#: has t below it: the lane's Hit is a miss.
+LANE_OFF = wp.constant(-2.0)
+
+
+@wp.struct
+class PacketHits:
+    """The Hits of a packet's four rays (``packet_closest``), ray k's in ``h<k>``."""
+
+    h0: Hit
+    h1: Hit
+    h2: Hit
+    h3: Hit
+
+
+@wp.func
+def packet_scene(scene: wp.ref[SceneData]) -> bool:
+    """Whether ``packet_closest`` gives a static scene's closest hits: ``packet_ready`` (one wide BVH), or a
+    top-level scene without cut-outs (the per-object tests are then wide BVHs, ``wp.mesh_query_ray`` and analytic
+    shapes, the static intersect's own).  CPU only, as packet_ready."""
+    if packet_ready(scene):
+        return True
+    return scene.geom.single_mesh == 0 and scene.geom.flat_mesh == wp.uint64(0) and scene.tex.alpha_cutouts == 0
+
+
+@wp.func
+def _wide_object(scene: wp.ref[SceneData], i: int) -> bool:
+    """Whether object row ``i`` is a mesh traced through its prototype's wide BVH."""
+    return scene.geom.obj_kind[i] == OBJ_MESH and scene.geom.proto_wide_on[scene.geom.obj_proto[i]] != 0
+
+
+@wp.func
+def _closer(scene: wp.ref[SceneData], i: int, m: wp.mat44, o: wp.vec3, d: wp.vec3, h: Hit) -> Hit:
+    """``h`` or object row i's hit of the world ray (o, d) (world_to_object ``m``) when nearer: the per-ray
+    loop's step."""
+    g = object_closest_hit(scene, i, wp.transform_point(m, o), wp.transform_vector(m, d), h.t)
+    if g.obj >= 0 and g.t < h.t:
+        return g
+    return h
+
+
+@wp.func
+def _object_hit(scene: wp.ref[SceneData], i: int, r: wp.mat44, k: int, lanes: int, h: Hit) -> Hit:
+    """Ray k's Hit after object row ``i``'s packet ``r`` (packet_traverse16's rows): ``h`` unless ray k was in the
+    packet (bit k of ``lanes``) and met a triangle nearer than ``h``."""
+    j = int(r[k, 3])
+    if ((lanes >> k) & 1) == 0 or j < 0 or not (r[k, 0] < h.t):
+        return h
+    w = scene.geom.proto_wide[scene.geom.obj_proto[i]]
+    out = Hit()
+    out.t = r[k, 0]
+    out.obj = i
+    out.face = w.tri_face[j]
+    out.u = r[k, 1]
+    out.v = r[k, 2]
+    out.n_obj = soa_normal(w, j)
+    return out
+
+
+@wp.func
+def _lane_o(m: wp.mat44, lanes: int, k: int, o: wp.vec3, of: wp.vec3) -> wp.vec3:
+    """Ray k's origin in the object's frame, or, left out of the packet, the packet's first ray's (``of``): the
+    left-out lanes then share the packet's axes (_lane_d likewise)."""
+    return wp.transform_point(m, wp.where(((lanes >> k) & 1) != 0, o, of))
+
+
+@wp.func
+def _lane_d(m: wp.mat44, lanes: int, k: int, d: wp.vec3, df: wp.vec3) -> wp.vec3:
+    return wp.transform_vector(m, wp.where(((lanes >> k) & 1) != 0, d, df))
+
+
+@wp.func
+def _lane_t(lanes: int, k: int, h: Hit) -> float:
+    return wp.where(((lanes >> k) & 1) != 0, h.t, LANE_OFF)
+
+
+@wp.func
+def _miss(t_max: float) -> Hit:
+    h = Hit()
+    h.t = t_max
+    h.obj = -1
+    h.face = -1
+    return h
+
+
+@wp.func(inline=False)
+def _top_level_packet(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
+                      d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketHits:
+    """``packet_closest`` of a top-level scene: the top level walked once for the four rays
+    (wide_packet.packet_objects: each object any of them enters, with the rays that do); the objects without a wide
+    BVH tested ray by ray, then each wide object traced once, through packet_traverse16 by the rays that entered
+    it (each within its closest hit so far), or by the single-ray object test when one ray did.  Each ray's closest
+    hit is the minimum over the objects it enters, whatever the order: t, object and triangle the static
+    intersect's (but in ties).  A packet entering more than wide_packet.PACKET_OBJECTS objects goes ray by ray."""
+    out = PacketHits()
+    objs = packet_objects(scene.geom.bvh, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+    n = objs[0]
+    if n < 0:  # many objects: the per-ray loop
+        out.h0 = _CLOSEST_LOOP(scene, o0, d0, t_max[0], 0.0, -1)
+        out.h1 = _CLOSEST_LOOP(scene, o1, d1, t_max[1], 0.0, -1)
+        out.h2 = _CLOSEST_LOOP(scene, o2, d2, t_max[2], 0.0, -1)
+        out.h3 = _CLOSEST_LOOP(scene, o3, d3, t_max[3], 0.0, -1)
+        return out
+    out.h0 = _miss(t_max[0])
+    out.h1 = _miss(t_max[1])
+    out.h2 = _miss(t_max[2])
+    out.h3 = _miss(t_max[3])
+    for e in range(n):  # the small objects, analytic shapes: ray by ray
+        i = objs[1 + 2 * e]
+        if _wide_object(scene, i):
+            continue
+        lanes = objs[2 + 2 * e]
+        m = scene.geom.obj_world_to_object[i]
+        if (lanes & 1) != 0:
+            out.h0 = _closer(scene, i, m, o0, d0, out.h0)
+        if (lanes & 2) != 0:
+            out.h1 = _closer(scene, i, m, o1, d1, out.h1)
+        if (lanes & 4) != 0:
+            out.h2 = _closer(scene, i, m, o2, d2, out.h2)
+        if (lanes & 8) != 0:
+            out.h3 = _closer(scene, i, m, o3, d3, out.h3)
+    for e in range(n):  # the wide objects, within the rays' closest hits so far
+        i = objs[1 + 2 * e]
+        if not _wide_object(scene, i):
+            continue
+        lanes = objs[2 + 2 * e]
+        m = scene.geom.obj_world_to_object[i]
+        if lanes == 1 or lanes == 2 or lanes == 4 or lanes == 8:  # one ray: the single-ray test
+            if lanes == 1:
+                out.h0 = _closer(scene, i, m, o0, d0, out.h0)
+            elif lanes == 2:
+                out.h1 = _closer(scene, i, m, o1, d1, out.h1)
+            elif lanes == 4:
+                out.h2 = _closer(scene, i, m, o2, d2, out.h2)
+            else:
+                out.h3 = _closer(scene, i, m, o3, d3, out.h3)
+            continue
+        of = o0  # the first ray in the packet: the left-out lanes' stand-in
+        df = d0
+        if (lanes & 1) == 0:
+            of = o1
+            df = d1
+            if (lanes & 2) == 0:
+                of = o2
+                df = d2
+        w = scene.geom.proto_wide[scene.geom.obj_proto[i]]
+        tm = wp.vec4(_lane_t(lanes, 0, out.h0), _lane_t(lanes, 1, out.h1), _lane_t(lanes, 2, out.h2),
+                     _lane_t(lanes, 3, out.h3))
+        r = packet_traverse16(w.boxes, w.children, w.tri_face, w.tri_soa, _lane_o(m, lanes, 0, o0, of),
+                              _lane_d(m, lanes, 0, d0, df), _lane_o(m, lanes, 1, o1, of), _lane_d(m, lanes, 1, d1, df),
+                              _lane_o(m, lanes, 2, o2, of), _lane_d(m, lanes, 2, d2, df), _lane_o(m, lanes, 3, o3, of),
+                              _lane_d(m, lanes, 3, d3, df), tm)
+        out.h0 = _object_hit(scene, i, r, 0, lanes, out.h0)
+        out.h1 = _object_hit(scene, i, r, 1, lanes, out.h1)
+        out.h2 = _object_hit(scene, i, r, 2, lanes, out.h2)
+        out.h3 = _object_hit(scene, i, r, 3, lanes, out.h3)
+    return out
+
+
+@wp.func
+def packet_closest(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
+                   d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketHits:
+    """The static intersect of four coherent world rays (ray k's hits with 0 <= t < t_max[k]) as one packet, for a
+    ``packet_scene``: one wide BVH (packet_intersect, packet_hit) or the top level, whose wide objects the rays
+    that enter them trace together.  Each ray's Hit is the one ``intersect`` gives it: t bit for bit, the same
+    object and triangle but in ties (a shared edge or vertex, coincident surfaces of two objects)."""
+    if packet_ready(scene):
+        p = packet_intersect(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+        out = PacketHits()
+        out.h0 = packet_hit(scene, p, 0, t_max[0])
+        out.h1 = packet_hit(scene, p, 1, t_max[1])
+        out.h2 = packet_hit(scene, p, 2, t_max[2])
+        out.h3 = packet_hit(scene, p, 3, t_max[3])
+        return out
+    return _top_level_packet(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
 
 
 def make_scene_query(features: Any = None, timed: bool = False, shadow_links: bool = False) -> SceneQuery:
