@@ -87,7 +87,8 @@ def execute(plan: RenderPlan) -> Film:
         from .film.denoise import require_oidn
 
         require_oidn()  # before any work: a one-line error naming --denoise
-    film = allocate_film(width, height, settings.aovs, settings.device, guides=features.denoise_guides)
+    # not zeroed: the first pass writes every pixel of every buffer; the Film's arrays are then these buffers
+    film = allocate_film(width, height, settings.aovs, settings.device, guides=features.denoise_guides, zeroed=False)
     from .record.upload import allocate_record, inert_record, record_to_numpy
 
     if plan.record_pixels:
@@ -110,7 +111,8 @@ def execute(plan: RenderPlan) -> Film:
     load_kernels(launched_kernels(kernel, devs, settings.device), settings.device,
                  f"this scene ({settings.integrator.value})")
     try:
-        beauty, aovs, stats = _render_progressive(kernel, params, dev, cam, film, rec, settings, width, height)
+        beauty, aovs, stats = _render_progressive(kernel, params, dev, cam, film, rec, settings, width, height,
+                                                  own_film=True)
     except Interrupted as exc:
         if exc.partial is not None:  # --keep-partial: a Film of the finished passes
             beauty, aovs, stats = exc.partial
@@ -149,9 +151,13 @@ def id_maps(scene: Scene) -> dict:
     }
 
 
-def _render_progressive(kernel, params, dev, cam, film, rec, settings: RenderSettings, width: int, height: int):
+def _render_progressive(kernel, params, dev, cam, film, rec, settings: RenderSettings, width: int, height: int,
+                        own_film: bool = False):
     """Samples in passes for every integrator (time budget, target error, progress with the error estimate,
-    interruption with --keep-partial)."""
+    interruption with --keep-partial).
+
+    ``own_film``: ``film`` is this render's alone (not reused after it): the beauty and AOVs returned are then its
+    CPU buffers themselves, not copies (False: copies, for a film a caller reuses, as warp_rt.live's)."""
     from .film.upload import film_to_numpy
     from .integrators.shell import launch_samples
     from .interrupt import Interrupted, clear_progress, interruption_behind, report_progress
@@ -199,8 +205,13 @@ def _render_progressive(kernel, params, dev, cam, film, rec, settings: RenderSet
         raise Interrupted.from_exception(stop, partial=partial) from None
     if bar:
         bar.close()
-    sums, aovs = film_to_numpy(film, settings.aovs)
-    beauty, aovs = resolve(sums, film.variance.numpy(), aovs, result.samples)
+    # the sums are a copy, or the render's own film: the mean is taken in place (the bits of resolve's
+    # (sums / n).astype(float32): the same float32 division; none for one sample)
+    beauty, aovs = film_to_numpy(film, settings.aovs, copy=not own_film)
+    if "variance" in aovs:
+        aovs["variance"] = mean_variance(beauty, film.variance.numpy(), max(result.samples, 1))
+    if result.samples > 1:
+        np.divide(beauty, result.samples, out=beauty)
     if settings.denoise:
         from .film.denoise import denoise_rgb
 

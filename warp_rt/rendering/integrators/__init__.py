@@ -33,12 +33,17 @@ class IntegratorSpec:
         make_params: RenderSettings (validated) -> a filled ``params_type``.
         jitter_single_sample: jitter the pixel position even when the render takes one
             sample per pixel (path); otherwise one sample looks through the pixel centre.
+        make_trace_resolved: optional, Features -> ``@wp.func trace_resolved(scene, cam, params, ray, hit, s, mat,
+            cs, rec) -> wp.vec4``: ``trace`` of a primary hit the shell resolved (``s``: the hit's Surface from
+            ``make_hit_surface(features.textures)``, ``mat``: its material; not read on a miss).  With it, a static
+            kernel's shell resolves the pixel-centre hit once and writes the AOVs from the same Surface (raycast).
     """
 
     make_trace: Callable
     params_type: type
     make_params: Callable
     jitter_single_sample: bool = False
+    make_trace_resolved: Callable | None = None
 
 
 #: Integrator -> its module under warp_rt.rendering.integrators (imported on first use).

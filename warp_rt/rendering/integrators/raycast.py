@@ -15,7 +15,7 @@ import warp as wp
 from ..camera.device.camera import CameraRay, CameraSample
 from ..materials.device.materials import make_hit_surface, make_surface_material
 from ..accel.device.traverse import face_forward, resolve_surface
-from ..device.types import CameraData, Hit, SceneData
+from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..lights.dome import environment_radiance
 from ..lights.emissive_triangles import make_emitter_ops
 from ..lights.linking import light_illuminates
@@ -27,15 +27,39 @@ from .common import DepthParams, depth_params
 
 
 def make_raycast_trace(features: Features):
-    """The raycast ``trace`` for ``features`` (see warp_rt.rendering.integrators.shell.TRACE_SIGNATURE)."""
-    f = features
+    """The raycast ``trace`` for ``features`` (see warp_rt.rendering.integrators.shell.TRACE_SIGNATURE): the hit
+    resolved (at the sample's time), then :func:`make_raycast_trace_resolved`'s shading."""
     surface_material = make_surface_material(features.textures)
     hit_surface = make_hit_surface(features.textures, features.timed)
+    trace_resolved = make_raycast_trace_resolved(features)
+
+    @wp.func
+    def trace(
+        scene: wp.ref[SceneData], cam: CameraData, params: DepthParams, ray: CameraRay, hit: Hit, cs: CameraSample,
+        rec: RayRecord,
+    ) -> wp.vec4:
+        """The beauty of one camera sample (the shell gives the primary ray and its hit)."""
+        if hit.obj < 0:
+            return trace_resolved(scene, cam, params, ray, hit, Surface(), MaterialData(), cs, rec)
+        s = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
+        return trace_resolved(scene, cam, params, ray, hit, s, surface_material(scene, s), cs, rec)
+
+    return trace
+
+
+def make_raycast_trace_resolved(features: Features):
+    """The raycast ``trace_resolved(scene, cam, params, ray, hit, s, mat, cs, rec) -> wp.vec4`` for ``features``:
+    the beauty of a camera sample whose hit the caller resolved (``s``: ``make_hit_surface(features.textures,
+    features.timed)`` at the ray's eye distance and the sample's time, ``mat``: its material; neither read on a
+    miss).  The shell of a static kernel resolves the pixel-centre hit once for this and the AOVs
+    (IntegratorSpec.make_trace_resolved)."""
+    f = features
     light_irradiance = dispatch_for(features).irradiance
     emitter_irradiance = make_emitter_ops(features.moving_lights).irradiance
 
     @wp.func
-    def shade(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit, max_depth: int, time: float) -> wp.vec4:
+    def shade(scene: wp.ref[SceneData], ray: CameraRay, hit: Hit, s: Surface, mat: MaterialData, max_depth: int,
+              time: float) -> wp.vec4:
         """Beauty of one camera ray: emission, unshadowed Lambert under the lights, ambient dome.
 
         The dome is seen through environment_radiance (its texture included); as ambient
@@ -46,8 +70,6 @@ def make_raycast_trace(features: Features):
             if wp.static(f.environment):
                 bg = environment_radiance(scene, ray.d)
             return wp.vec4(bg[0], bg[1], bg[2], 0.0)
-        s = hit_surface(scene, cam, hit, ray.o, ray.d, ray.t_near + hit.t, time)
-        mat = surface_material(scene, s)
         n = face_forward(s.ns, ray.d)
         c = wp.vec3(0.0, 0.0, 0.0)
         if wp.static(f.emission):
@@ -87,17 +109,17 @@ def make_raycast_trace(features: Features):
                            k, 0)
 
     @wp.func
-    def trace(
-        scene: wp.ref[SceneData], cam: CameraData, params: DepthParams, ray: CameraRay, hit: Hit, cs: CameraSample,
-        rec: RayRecord,
+    def trace_resolved(
+        scene: wp.ref[SceneData], cam: CameraData, params: DepthParams, ray: CameraRay, hit: Hit, s: Surface,
+        mat: MaterialData, cs: CameraSample, rec: RayRecord,
     ) -> wp.vec4:
-        """The beauty of one camera sample (the shell gives the primary ray and its hit)."""
-        c = shade(scene, cam, ray, hit, params.max_depth, cs.time)
+        c = shade(scene, ray, hit, s, mat, params.max_depth, cs.time)
         if wp.static(f.record):
             record_camera_ray(scene, rec, cs.pixel, ray, hit, c, cs.index)
         return c
 
-    return trace
+    return trace_resolved
 
 
-SPEC = IntegratorSpec(make_trace=make_raycast_trace, params_type=DepthParams, make_params=depth_params)
+SPEC = IntegratorSpec(make_trace=make_raycast_trace, params_type=DepthParams, make_params=depth_params,
+                      make_trace_resolved=make_raycast_trace_resolved)

@@ -40,10 +40,11 @@ from ..accel.device.wide_packet import coherent
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
-from ..device.types import CameraData, Hit, SceneData
+from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
-from .aovs import make_aov_writer
+from ..materials.device.materials import make_hit_surface, make_surface_material
+from .aovs import make_aov_writer, make_resolved_aov_writer
 from .guides import make_guides
 
 #: Random dimensions of the camera sample (the low-discrepancy sequence's first group of four).
@@ -197,6 +198,13 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     intersect = make_scene_query(features).intersect
     always = wp.constant(int(spec.jitter_single_sample))
     write_centre_aovs = make_centre_aov_writer(features)
+    # a static kernel of an integrator that can shade a resolved hit (raycast) resolves the primary hit once, for
+    # its shading and for the AOVs of the pixel-centre sample (the same Surface the two would each resolve)
+    resolved = spec.make_trace_resolved is not None and not f.timed
+    trace_resolved = spec.make_trace_resolved(features) if resolved else None
+    write_resolved_aovs = make_resolved_aov_writer(features)
+    hit_surface = make_hit_surface(features.textures)
+    surface_material = make_surface_material(features.textures)
 
     @wp.func(inline=True)
     def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
@@ -225,7 +233,15 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             if given == 0 or k > 0:
                 ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
                 hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
-            c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
+            if wp.static(resolved):  # the hit resolved once: the shading's and the AOVs' Surface
+                sf = Surface()
+                mat = MaterialData()
+                if hit.obj >= 0:
+                    sf = hit_surface(scenes[env], cam_s, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
+                    mat = surface_material(scenes[env], sf)
+                c = trace_resolved(scenes[env], cam_s, params, ray, hit, sf, mat, cs, rec)
+            else:
+                c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
             if wp.static(f.timed):  # guides and AOVs: the render-time scene
                 to_rest = rest_pose_transfer(scenes[env], hit, cs.time)
                 ray = transfer_ray(ray, to_rest)
@@ -240,13 +256,24 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 g_emission = g_emission + g.emission
             if wp.static(f.any_aov):
                 if centred and cs.index == 0:
-                    write_aovs(scenes[env], cam_s, ray, hit, film, rows, x)
-        film.beauty[rows, x] = film.beauty[rows, x] + acc
-        film.variance[rows, x] = film.variance[rows, x] + sq
-        if wp.static(f.denoise_guides):
-            film.guide_albedo[rows, x] = film.guide_albedo[rows, x] + g_albedo
-            film.guide_normal[rows, x] = film.guide_normal[rows, x] + g_normal
-            film.guide_emission[rows, x] = film.guide_emission[rows, x] + g_emission
+                    if wp.static(resolved):
+                        write_resolved_aovs(scenes[env], cam_s, ray, hit, sf, mat, film, rows, x)
+                    else:
+                        write_aovs(scenes[env], cam_s, ray, hit, film, rows, x)
+        if sample_start == 0:  # the first pass writes the sums (the renderer's film is not zeroed: 0 + s is s)
+            film.beauty[rows, x] = acc
+            film.variance[rows, x] = sq
+            if wp.static(f.denoise_guides):
+                film.guide_albedo[rows, x] = g_albedo
+                film.guide_normal[rows, x] = g_normal
+                film.guide_emission[rows, x] = g_emission
+        else:
+            film.beauty[rows, x] = film.beauty[rows, x] + acc
+            film.variance[rows, x] = film.variance[rows, x] + sq
+            if wp.static(f.denoise_guides):
+                film.guide_albedo[rows, x] = film.guide_albedo[rows, x] + g_albedo
+                film.guide_normal[rows, x] = film.guide_normal[rows, x] + g_normal
+                film.guide_emission[rows, x] = film.guide_emission[rows, x] + g_emission
         if wp.static(f.any_aov):
             if sample_start == 0 and not centred:
                 write_centre_aovs(scenes, env, cam, film, y, rows, x)
