@@ -18,6 +18,13 @@ Usage::
     python tools/bench_ab.py main my-branch --integrator whitted --stage stages/mirror_glass.usda
     python tools/bench_ab.py HEAD HEAD --repeats 9             # noise floor: two copies of one revision
     python tools/bench_ab.py main HEAD --cpu                   # CPU seconds instead of wall (a busy machine)
+    python tools/bench_ab.py main HEAD --sphere 1000000 --integrator raycast --spp 1 --width 1024 --height 1024 \
+        --aov all --cpu --embree                               # the ray-cast goal: bench_raycast's render vs embree
+
+``--sphere N`` renders ``tools/bench_raycast.py``'s displaced sphere of N triangles and its camera instead of a
+stage (each revision's own ``make_scene``); ``--embree`` adds a worker timing ``embreex`` on the same mesh and
+pixel-centre rays in the same rounds (one thread; ``--cpu``: CPU seconds), so each revision's rate per core is
+given against it (``vs embree``: embree's median over the revision's).
 """
 
 from __future__ import annotations
@@ -39,15 +46,41 @@ wp.config.kernel_cache_dir = os.environ["BENCH_AB_CACHE"]
 import numpy as np
 import warp_rt
 a = json.loads(sys.argv[1])
-scene = warp_rt.load_stage(a["stage"])
+if a["sphere"]:
+    sys.path.insert(0, "tools")
+    import bench_raycast, harness
+    scene = bench_raycast.make_scene(*harness.bumpy_sphere(a["sphere"]), a["width"], a["height"])
+else:
+    scene = warp_rt.load_stage(a["stage"])
+aovs = {} if a["aov"] is None else {"aovs": () if a["aov"] == "none" else tuple(warp_rt.RenderSettings().aovs)}
 st = warp_rt.RenderSettings(width=a["width"], height=a["height"], integrator=a["integrator"], spp=a["spp"],
-                            threads=a["threads"])
+                            threads=a["threads"], **aovs)
 t = time.perf_counter()
 film = warp_rt.render(scene, st)
 print(json.dumps({"first": time.perf_counter() - t, "mean": float(np.mean(film.beauty))}), flush=True)
 for _ in sys.stdin:
     t, c = time.perf_counter(), time.process_time()
     warp_rt.render(scene, st)
+    print(json.dumps({"wall": time.perf_counter() - t, "cpu": time.process_time() - c}), flush=True)
+"""
+
+EMBREE_WORKER = r"""
+import json, sys, time
+sys.path.insert(0, "tools")
+import bench_raycast, harness
+from embreex import rtcore_scene
+from embreex.mesh_construction import TriangleMesh
+a = json.loads(sys.argv[1])
+points, triangles = harness.bumpy_sphere(a["sphere"])
+origins, dirs = bench_raycast.make_rays(a["width"], a["height"])
+scene = rtcore_scene.EmbreeScene()
+TriangleMesh(scene, points, triangles)
+t = time.perf_counter()
+scene.run(origins, dirs, output=1)  # the first query commits the scene (builds the BVH)
+print(json.dumps({"first": time.perf_counter() - t, "mean": 0.0}), flush=True)
+for _ in sys.stdin:
+    t, c = time.perf_counter(), time.process_time()
+    scene.run(origins, dirs, output=1)
     print(json.dumps({"wall": time.perf_counter() - t, "cpu": time.process_time() - c}), flush=True)
 """
 
@@ -61,12 +94,20 @@ def main(argv=None) -> int:
     ap.add_argument("--height", type=int, default=96)
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--sphere", type=int, default=0, metavar="TRIANGLES",
+                    help="render bench_raycast.py's displaced sphere of about this many triangles, not --stage")
+    ap.add_argument("--aov", choices=("all", "none"), default=None, help="the AOVs rendered (default: the settings')")
+    ap.add_argument("--embree", action="store_true",
+                    help="with --sphere: time embreex on the same rays in the same rounds (the ray-cast goal's peer)")
     ap.add_argument("--pin", default="0", help="CPU list, e.g. 0 or 0-1 ('' : no pinning)")
     ap.add_argument("--cpu", action="store_true",
                     help="time each render in CPU seconds of its process (user + system, every thread) instead of "
                          "wall seconds: on a shared machine the steadier figure for a one-thread render")
     args = harness.apply_quick(ap.parse_args(argv), width=16, height=12, spp=1)
-    job = json.dumps({k: getattr(args, k) for k in ("stage", "integrator", "width", "height", "spp", "threads")})
+    if args.embree and not args.sphere:
+        ap.error("--embree needs --sphere (embree traces the sphere's pixel-centre rays)")
+    job = json.dumps({k: getattr(args, k) for k in ("stage", "integrator", "width", "height", "spp", "threads",
+                                                    "sphere", "aov")})
     tmp = harness.scratch("bench_ab")
     pin = harness.parse_cpus(args.pin) if args.pin else None
     trees, workers = [], {}
@@ -80,8 +121,15 @@ def main(argv=None) -> int:
             with harness.pinned(pin):  # the child inherits this affinity
                 workers[name] = subprocess.Popen([sys.executable, "-c", WORKER, job], cwd=tree, env=env, text=True,
                                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        if args.embree:
+            with harness.pinned(pin):
+                workers["embree"] = subprocess.Popen([sys.executable, "-c", EMBREE_WORKER, job], cwd=trees[0],
+                                                     env=harness.child_env(trees[0]), text=True,
+                                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         print(harness.load_line())
-        print(f"{args.stage} {args.integrator} {args.width}x{args.height} {args.spp} spp, {args.threads} thread(s), "
+        what = f"bench_raycast sphere of {args.sphere:,} triangles" if args.sphere else args.stage
+        print(f"{what} {args.integrator} {args.width}x{args.height} {args.spp} spp, aovs {args.aov or 'default'}, "
+              f"{args.threads} thread(s), "
               f"pinned to CPU {args.pin or '-'}, {args.repeats} interleaved renders per revision")
         means = {}
         for name, p in workers.items():
@@ -96,9 +144,14 @@ def main(argv=None) -> int:
                 times[name].append(json.loads(p.stdout.readline())["cpu" if args.cpu else "wall"])
         unit = "CPU seconds" if args.cpu else "seconds"
         report = harness.Report(f"render {unit} per revision (speedup > 1: faster than the first)", kind="speedup")
+        embree = harness.Timing(times.pop("embree")) if args.embree else None
         for name, ts in times.items():
-            report.add(name, harness.Timing(ts), image_mean=round(means[name], 6))
+            extra = {"vs_embree": round(embree.median / harness.Timing(ts).median, 3)} if embree else {}
+            report.add(name, harness.Timing(ts), image_mean=round(means[name], 6), **extra)
+        if embree:
+            report.add("embree (embreex, one thread)", embree)
         report.print()
+        print(harness.load_line(), "at the end")
         return harness.finish(args, report.as_dict())
     finally:
         for p in workers.values():

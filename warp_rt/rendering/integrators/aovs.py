@@ -26,9 +26,9 @@ def make_resolved_aov_writer(features: Features):
     or from a miss (``hit.obj < 0``: ``sf`` and ``mat`` are not read).  The camera shell of an integrator that
     resolves the primary hit itself (IntegratorSpec.make_trace_resolved) shares them: the hit is resolved once per
     pixel.  (Cached per Features.)"""
-    write_miss_aovs, write_hit_aovs = _make_aov_parts(features)
+    write_miss_aovs, write_hit_aovs = make_aov_parts(features)
 
-    @wp.func
+    @wp.func(inline=True)
     def write_resolved_aovs(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit, sf: Surface,
                             mat: MaterialData, film: wp.ref[FilmBuffers], y: int, x: int):
         if hit.obj < 0:
@@ -47,7 +47,7 @@ def make_aov_writer(features: Features):
     f = features
     surface_material = make_surface_material(features.textures)
     hit_surface = make_hit_surface(features.textures)  # the render-time scene (timed False)
-    write_miss_aovs, write_hit_aovs = _make_aov_parts(features)
+    write_miss_aovs, write_hit_aovs = make_aov_parts(features)
 
     @wp.func
     def write_aovs(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit, film: wp.ref[FilmBuffers],
@@ -66,12 +66,12 @@ def make_aov_writer(features: Features):
 
 
 @functools.cache
-def _make_aov_parts(features: Features):
+def make_aov_parts(features: Features):
     """The two @wp.func of the AOV writes: ``write_miss_aovs(film, y, x)`` and
     ``write_hit_aovs(cam, ray, sf, mat, film, y, x)`` (``mat`` read only for albedo and occlusion)."""
     f = features
 
-    @wp.func
+    @wp.func(inline=True)
     def write_miss_aovs(film: wp.ref[FilmBuffers], y: int, x: int):
         """A miss: distances inf, occlusion 1, the others 0 (every pixel written: the film is not zeroed)."""
         if wp.static(f.aov_distance_to_image_plane):
@@ -91,7 +91,7 @@ def _make_aov_parts(features: Features):
         if wp.static(f.aov_semantic_id):
             film.semantic_id[y, x] = wp.uint32(0)
 
-    @wp.func
+    @wp.func(inline=True)
     def write_hit_aovs(cam: CameraData, ray: CameraRay, sf: Surface, mat: MaterialData, film: wp.ref[FilmBuffers],
                        y: int, x: int):
         """A hit resolved to ``sf`` (its material ``mat``): distances, facing shading normal, albedo, occlusion,

@@ -57,7 +57,7 @@ def make_raycast_trace_resolved(features: Features):
     light_irradiance = dispatch_for(features).irradiance
     emitter_irradiance = make_emitter_ops(features.moving_lights).irradiance
 
-    @wp.func
+    @wp.func(inline=True)
     def shade(scene: wp.ref[SceneData], ray: CameraRay, hit: Hit, s: Surface, mat: MaterialData, max_depth: int,
               time: float) -> wp.vec4:
         """Beauty of one camera ray: emission, unshadowed Lambert under the lights, ambient dome.
@@ -108,7 +108,7 @@ def make_raycast_trace_resolved(features: Features):
             record_segment(rec, pixel, ray.o, s.p, SEG_CAMERA, s.instance_id, face_forward(s.ns, ray.d), one, rgb, 1,
                            k, 0)
 
-    @wp.func
+    @wp.func(inline=True)
     def trace_resolved(
         scene: wp.ref[SceneData], cam: CameraData, params: DepthParams, ray: CameraRay, hit: Hit, s: Surface,
         mat: MaterialData, cs: CameraSample, rec: RayRecord,

@@ -44,7 +44,7 @@ from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
 from ..materials.device.materials import make_hit_surface, make_surface_material
-from .aovs import make_aov_writer, make_resolved_aov_writer
+from .aovs import make_aov_parts, make_aov_writer
 from .guides import make_guides
 
 #: Random dimensions of the camera sample (the low-discrepancy sequence's first group of four).
@@ -67,6 +67,7 @@ KERNEL_CACHE_SIZE = 32
 
 _KERNELS: "OrderedDict[Features, wp.Kernel]" = OrderedDict()
 _KERNELS_LOCK = threading.Lock()
+_EXP = {}
 
 
 @wp.func
@@ -200,9 +201,9 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     write_centre_aovs = make_centre_aov_writer(features)
     # a static kernel of an integrator that can shade a resolved hit (raycast) resolves the primary hit once, for
     # its shading and for the AOVs of the pixel-centre sample (the same Surface the two would each resolve)
-    resolved = spec.make_trace_resolved is not None and not f.timed
+    resolved = spec.make_trace_resolved is not None and not f.timed and _EXP.get('share', True)
     trace_resolved = spec.make_trace_resolved(features) if resolved else None
-    write_resolved_aovs = make_resolved_aov_writer(features)
+    write_miss_aovs, write_hit_aovs = make_aov_parts(features)
     hit_surface = make_hit_surface(features.textures)
     surface_material = make_surface_material(features.textures)
 
@@ -234,12 +235,20 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
                 hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
             if wp.static(resolved):  # the hit resolved once: the shading's and the AOVs' Surface
-                sf = Surface()
-                mat = MaterialData()
+                aov_here = centred and cs.index == 0  # this sample's ray is the pixel-centre AOV ray
+                c = wp.vec4(0.0)
                 if hit.obj >= 0:
                     sf = hit_surface(scenes[env], cam_s, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
                     mat = surface_material(scenes[env], sf)
-                c = trace_resolved(scenes[env], cam_s, params, ray, hit, sf, mat, cs, rec)
+                    c = trace_resolved(scenes[env], cam_s, params, ray, hit, sf, mat, cs, rec)
+                    if wp.static(f.any_aov):
+                        if aov_here:
+                            write_hit_aovs(cam_s, ray, sf, mat, film, rows, x)
+                else:
+                    c = trace_resolved(scenes[env], cam_s, params, ray, hit, Surface(), MaterialData(), cs, rec)
+                    if wp.static(f.any_aov):
+                        if aov_here:
+                            write_miss_aovs(film, rows, x)
             else:
                 c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
             if wp.static(f.timed):  # guides and AOVs: the render-time scene
@@ -255,12 +264,10 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 g_normal = g_normal + g.normal
                 g_emission = g_emission + g.emission
             if wp.static(f.any_aov):
-                if centred and cs.index == 0:
-                    if wp.static(resolved):
-                        write_resolved_aovs(scenes[env], cam_s, ray, hit, sf, mat, film, rows, x)
-                    else:
+                if wp.static(not resolved):  # (written above where the hit was resolved)
+                    if centred and cs.index == 0:
                         write_aovs(scenes[env], cam_s, ray, hit, film, rows, x)
-        if sample_start == 0:  # the first pass writes the sums (the renderer's film is not zeroed: 0 + s is s)
+        if wp.static(_EXP.get('first', True)) and sample_start == 0:  # the first pass writes the sums (the renderer's film is not zeroed: 0 + s is s)
             film.beauty[rows, x] = acc
             film.variance[rows, x] = sq
             if wp.static(f.denoise_guides):
