@@ -151,7 +151,6 @@ def main(argv=None) -> int:
         if embree:
             report.add("embree (embreex, one thread)", embree)
         report.print()
-        print(harness.load_line(), "at the end")
         return harness.finish(args, report.as_dict())
     finally:
         for p in workers.values():
