@@ -9,7 +9,8 @@ import pytest
 
 import warp_rt
 from warp_rt.rendering import parallel
-from warp_rt.rendering.parallel import MAX_ROWS_PER_CHUNK, MAX_SAMPLES_PER_CHUNK, row_chunks
+from warp_rt.rendering.parallel import (MAX_ROWS_PER_CHUNK, MAX_SAMPLES_PER_CHUNK, MAX_SAMPLES_PER_CHUNK_ONE_THREAD,
+                                        row_chunks)
 
 STAGE = "stages/cornell_box.usda"
 
@@ -24,8 +25,9 @@ def test_chunks_cover_every_row_once(height, threads, row_samples):
     assert all(n >= 1 for _, n in chunks)
     largest = max(n for _, n in chunks)
     assert largest <= max(1, min(MAX_ROWS_PER_CHUNK, height // (4 * threads)))
-    if row_samples > 0:  # at most MAX_SAMPLES_PER_CHUNK pixel samples a chunk, one row at least
-        assert largest <= max(1, MAX_SAMPLES_PER_CHUNK // row_samples)
+    if row_samples > 0:  # at most MAX_SAMPLES_PER_CHUNK pixel samples a chunk (one thread: its own bound), one row
+        cap = MAX_SAMPLES_PER_CHUNK_ONE_THREAD if threads == 1 else MAX_SAMPLES_PER_CHUNK  # at least
+        assert largest <= max(1, cap // row_samples)
 
 
 def test_chunk_rows_shrink_with_the_samples_of_a_pass():
@@ -34,6 +36,10 @@ def test_chunk_rows_shrink_with_the_samples_of_a_pass():
     assert row_chunks(256, 2, 256 * 8)[0][1] == 4
     assert row_chunks(256, 2, 256 * 32)[0][1] == 1
     assert row_chunks(256, 2)[0][1] == 16  # samples unknown: as before
+    # one thread: no thread waits on another's chunk, so 8x the samples (fewer launches; progress stays fine-grained)
+    assert row_chunks(1024, 1, 512 * 4)[0][1] == 16  # the 1024 x 1024 raycast render's tile rows: 32 launches
+    assert row_chunks(1024, 2, 512 * 4)[0][1] == 4  # two threads: 128
+    assert row_chunks(256, 1, 256 * 32)[0][1] == 8
 
 
 def test_the_image_does_not_depend_on_the_chunks(monkeypatch):

@@ -28,6 +28,11 @@ MAX_ROWS_PER_CHUNK = 16
 #: (~10-20 ms on this project's CPUs) for the other, not 16 rows of 32 spp (the README render lost ~5-10%
 #: of its wall time to that tail on 2 cores, docs/performance.md).
 MAX_SAMPLES_PER_CHUNK = 8192
+#: The same bound for one thread, where no other thread waits on a chunk: it only keeps progress reports and
+#: interruption (a signal is handled between launches) within ~0.05-0.5 s, while the launches' own cost (~0.1 ms
+#: each: the kernel's arguments packed) stays below 1% (a 1024 x 1024 raycast render took 128 launches of 8,192
+#: samples, ~4% of its time).
+MAX_SAMPLES_PER_CHUNK_ONE_THREAD = 65536
 
 #: 1D launches (rays, beams): about this many chunks per thread, so a slow chunk does not idle the others.
 CHUNKS_PER_THREAD = 4
@@ -46,11 +51,13 @@ def row_chunks(height: int, threads: int, row_samples: int = 0) -> list[tuple[in
 
     Args:
         row_samples: pixel samples one row of the launch takes (width x samples per pixel; 0: unknown):
-            chunks then hold at most ``MAX_SAMPLES_PER_CHUNK`` of them (one row at least).
+            chunks then hold at most ``MAX_SAMPLES_PER_CHUNK`` of them (``MAX_SAMPLES_PER_CHUNK_ONE_THREAD`` for one
+            thread), one row at least.
     """
     rows = max(1, min(MAX_ROWS_PER_CHUNK, height // max(1, 4 * threads)))
     if row_samples > 0:
-        rows = max(1, min(rows, MAX_SAMPLES_PER_CHUNK // row_samples))
+        cap = MAX_SAMPLES_PER_CHUNK_ONE_THREAD if threads == 1 else MAX_SAMPLES_PER_CHUNK
+        rows = max(1, min(rows, cap // row_samples))
     return [(r, min(rows, height - r)) for r in range(0, height, rows)]
 
 

@@ -13,9 +13,11 @@ One kernel factory owns, in this order, for each pixel of a row range:
    luminance (and, with ``Features.denoise_guides``, the denoiser's albedo and normal
    guides of the primary hit: ``integrators/guides.py``), for samples ``[sample_start, sample_start + sample_count)``; the host
    divides by the samples taken (so progressive passes, ``--time-budget`` and
-   ``--target-error`` work for every integrator);
+   ``--target-error`` work for every integrator); the pass of sample 0 writes the sums instead of adding (the
+   renderer's film is not zeroed);
 4. the ground-truth AOVs from the pixel-centre ray (re-using the primary hit when
-   the only sample looks through the centre).
+   the only sample looks through the centre, and, for an integrator with ``make_trace_resolved`` (raycast), the
+   Surface its shading resolved: one resolve per pixel).
 
 An integrator supplies only ``trace`` and a Params struct (warp_rt.rendering.integrators.IntegratorSpec).
 Kernels are cached here by the frozen Features value (which names the integrator), in an LRU
@@ -67,7 +69,6 @@ KERNEL_CACHE_SIZE = 32
 
 _KERNELS: "OrderedDict[Features, wp.Kernel]" = OrderedDict()
 _KERNELS_LOCK = threading.Lock()
-_EXP = {}
 
 
 @wp.func
@@ -135,8 +136,9 @@ def camera_kernel(features: Features) -> wp.Kernel:
 
     Launch with dim=(rows, width); film row = tid row + ``row0``.  Inputs: scenes and cameras (one per env:
     film row R is row R // envs of env R mod envs, launch_samples), the integrator's Params, row0, sample_start, sample_count, total_spp (samples the render
-    will take: 1 means the pixel centre), seed.  Outputs: film (beauty and variance are
-    added to; AOVs written when sample_start == 0), rec.  With ``$WARP_RT_ALL_EFFECTS_KERNEL=1``: the
+    will take: 1 means the pixel centre), seed.  Outputs: film (beauty and variance (and the guides) written when
+    sample_start == 0, added to after; every enabled AOV's pixel written when sample_start == 0, misses included:
+    the film need not be zeroed), rec.  With ``$WARP_RT_ALL_EFFECTS_KERNEL=1``: the
     general kernel of ``features`` (every effect and AOV: features.general_kernel_features; the test suite's).
     """
     if general_kernels():
@@ -201,89 +203,112 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     write_centre_aovs = make_centre_aov_writer(features)
     # a static kernel of an integrator that can shade a resolved hit (raycast) resolves the primary hit once, for
     # its shading and for the AOVs of the pixel-centre sample (the same Surface the two would each resolve)
-    resolved = spec.make_trace_resolved is not None and not f.timed and _EXP.get('share', True)
+    resolved = SHARED_RESOLVE and spec.make_trace_resolved is not None and not f.timed
     trace_resolved = spec.make_trace_resolved(features) if resolved else None
     write_miss_aovs, write_hit_aovs = make_aov_parts(features)
     hit_surface = make_hit_surface(features.textures)
     surface_material = make_surface_material(features.textures)
 
-    @wp.func(inline=True)
-    def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
-                    y: int, sample_start: int, sample_count: int, total_spp: int, seed: int,
-                    film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit):
-        """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
-        primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace).
-        Inlined into the two kernels (a call per pixel ran 1.1x slower)."""
-        rows = y * envs + env
-        pixel = y * cam.width + x
-        ps = pixel_seed(seed, pixel)
-        centred = always == 0 and total_spp == 1
-        acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
-        sq = float(0.0)
-        g_albedo = wp.vec3(0.0)
-        g_normal = wp.vec3(0.0)
-        g_emission = wp.vec3(0.0)
-        for k in range(sample_count):
-            cs = camera_sample(ps, sample_start + k, pixel, x, y, total_spp)
-            cam_s = cam
-            if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
-                cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
-                cam_s = camera_at(scenes[env], cam, cs.time)
-            ray = ray0
-            hit = hit0
-            if given == 0 or k > 0:
-                ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
-                hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
-            if wp.static(resolved):  # the hit resolved once: the shading's and the AOVs' Surface
-                aov_here = centred and cs.index == 0  # this sample's ray is the pixel-centre AOV ray
-                c = wp.vec4(0.0)
-                if hit.obj >= 0:
-                    sf = hit_surface(scenes[env], cam_s, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
-                    mat = surface_material(scenes[env], sf)
-                    c = trace_resolved(scenes[env], cam_s, params, ray, hit, sf, mat, cs, rec)
-                    if wp.static(f.any_aov):
-                        if aov_here:
-                            write_hit_aovs(cam_s, ray, sf, mat, film, rows, x)
+    @wp.func(inline=False)
+    def intersect_apart(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
+        """The scene query's intersect as a call of its own (the tile kernel's pixels whose packet did not trace
+        them)."""
+        return intersect(scene, o, d, t_max, time)
+
+    @wp.func(inline=False)
+    def write_centre_aovs_apart(scenes: wp.array(dtype=SceneData), env: int, cam: CameraData,
+                                film: wp.ref[FilmBuffers], y: int, row: int, x: int):
+        """write_centre_aovs as a call of its own (the tile kernel's jittered samples)."""
+        write_centre_aovs(scenes, env, cam, film, y, row, x)
+
+    def make_shade_pixel(apart: bool):
+        """The pixel's samples, inlined into a kernel; with ``apart``, the primary intersect of the samples no packet
+        traced and the pixel-centre AOVs of jittered samples are calls (the tile kernel: its hot path, the packet's
+        first sample through the pixel centre, ran 1.08x faster without that code inlined beside it)."""
+        primary_hit = intersect_apart if apart else intersect
+        centre_aovs = write_centre_aovs_apart if apart else write_centre_aovs
+
+        @wp.func(inline=True)
+        def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
+                        y: int, sample_start: int, sample_count: int, total_spp: int, seed: int,
+                        film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit):
+            """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
+            primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace).
+            Inlined into the two kernels (a call per pixel ran 1.1x slower)."""
+            rows = y * envs + env
+            pixel = y * cam.width + x
+            ps = pixel_seed(seed, pixel)
+            centred = always == 0 and total_spp == 1
+            acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
+            sq = float(0.0)
+            g_albedo = wp.vec3(0.0)
+            g_normal = wp.vec3(0.0)
+            g_emission = wp.vec3(0.0)
+            for k in range(sample_count):
+                cs = camera_sample(ps, sample_start + k, pixel, x, y, total_spp)
+                cam_s = cam
+                if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
+                    cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
+                    cam_s = camera_at(scenes[env], cam, cs.time)
+                ray = ray0
+                hit = hit0
+                if given == 0 or k > 0:
+                    ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
+                    hit = primary_hit(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
+                if wp.static(resolved):  # the hit resolved once: the shading's and the AOVs' Surface
+                    aov_here = centred and cs.index == 0  # this sample's ray is the pixel-centre AOV ray
+                    c = wp.vec4(0.0)
+                    if hit.obj >= 0:
+                        sf = hit_surface(scenes[env], cam_s, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
+                        mat = surface_material(scenes[env], sf)
+                        c = trace_resolved(scenes[env], cam_s, params, ray, hit, sf, mat, cs, rec)
+                        if wp.static(f.any_aov):
+                            if aov_here:
+                                write_hit_aovs(cam_s, ray, sf, mat, film, rows, x)
+                    else:
+                        c = trace_resolved(scenes[env], cam_s, params, ray, hit, Surface(), MaterialData(), cs, rec)
+                        if wp.static(f.any_aov):
+                            if aov_here:
+                                write_miss_aovs(film, rows, x)
                 else:
-                    c = trace_resolved(scenes[env], cam_s, params, ray, hit, Surface(), MaterialData(), cs, rec)
-                    if wp.static(f.any_aov):
-                        if aov_here:
-                            write_miss_aovs(film, rows, x)
+                    c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
+                if wp.static(f.timed):  # guides and AOVs: the render-time scene
+                    to_rest = rest_pose_transfer(scenes[env], hit, cs.time)
+                    ray = transfer_ray(ray, to_rest)
+                    cam_s = transfer_camera(cam_s, to_rest)
+                acc = acc + c
+                lum = luminance(wp.vec3(c[0], c[1], c[2]))
+                sq = sq + lum * lum
+                if wp.static(f.denoise_guides):
+                    g = guides(scenes[env], cam, ray, hit)
+                    g_albedo = g_albedo + g.albedo
+                    g_normal = g_normal + g.normal
+                    g_emission = g_emission + g.emission
+                if wp.static(f.any_aov):
+                    if wp.static(not resolved):  # (written above where the hit was resolved)
+                        if centred and cs.index == 0:
+                            write_aovs(scenes[env], cam_s, ray, hit, film, rows, x)
+            if sample_start == 0:  # the first pass writes the sums (the renderer's film is not zeroed; 0 + s is s)
+                film.beauty[rows, x] = acc
+                film.variance[rows, x] = sq
+                if wp.static(f.denoise_guides):
+                    film.guide_albedo[rows, x] = g_albedo
+                    film.guide_normal[rows, x] = g_normal
+                    film.guide_emission[rows, x] = g_emission
             else:
-                c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
-            if wp.static(f.timed):  # guides and AOVs: the render-time scene
-                to_rest = rest_pose_transfer(scenes[env], hit, cs.time)
-                ray = transfer_ray(ray, to_rest)
-                cam_s = transfer_camera(cam_s, to_rest)
-            acc = acc + c
-            lum = luminance(wp.vec3(c[0], c[1], c[2]))
-            sq = sq + lum * lum
-            if wp.static(f.denoise_guides):
-                g = guides(scenes[env], cam, ray, hit)
-                g_albedo = g_albedo + g.albedo
-                g_normal = g_normal + g.normal
-                g_emission = g_emission + g.emission
+                film.beauty[rows, x] = film.beauty[rows, x] + acc
+                film.variance[rows, x] = film.variance[rows, x] + sq
+                if wp.static(f.denoise_guides):
+                    film.guide_albedo[rows, x] = film.guide_albedo[rows, x] + g_albedo
+                    film.guide_normal[rows, x] = film.guide_normal[rows, x] + g_normal
+                    film.guide_emission[rows, x] = film.guide_emission[rows, x] + g_emission
             if wp.static(f.any_aov):
-                if wp.static(not resolved):  # (written above where the hit was resolved)
-                    if centred and cs.index == 0:
-                        write_aovs(scenes[env], cam_s, ray, hit, film, rows, x)
-        if wp.static(_EXP.get('first', True)) and sample_start == 0:  # the first pass writes the sums (the renderer's film is not zeroed: 0 + s is s)
-            film.beauty[rows, x] = acc
-            film.variance[rows, x] = sq
-            if wp.static(f.denoise_guides):
-                film.guide_albedo[rows, x] = g_albedo
-                film.guide_normal[rows, x] = g_normal
-                film.guide_emission[rows, x] = g_emission
-        else:
-            film.beauty[rows, x] = film.beauty[rows, x] + acc
-            film.variance[rows, x] = film.variance[rows, x] + sq
-            if wp.static(f.denoise_guides):
-                film.guide_albedo[rows, x] = film.guide_albedo[rows, x] + g_albedo
-                film.guide_normal[rows, x] = film.guide_normal[rows, x] + g_normal
-                film.guide_emission[rows, x] = film.guide_emission[rows, x] + g_emission
-        if wp.static(f.any_aov):
-            if sample_start == 0 and not centred:
-                write_centre_aovs(scenes, env, cam, film, y, rows, x)
+                if sample_start == 0 and not centred:
+                    centre_aovs(scenes, env, cam, film, y, rows, x)
+
+        return shade_pixel
+
+    shade_pixel = make_shade_pixel(False)
 
     @wp.kernel(enable_backward=False, module="unique")
     def camera_shell_kernel(
@@ -312,6 +337,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     camera_shell_kernel.warp_rt_tile_kernel = None
     if f.timed or f.integrator != "raycast":
         return camera_shell_kernel
+
+    shade_tile_pixel = make_shade_pixel(True)
 
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
@@ -374,8 +401,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 elif lane == 3:
                     ray0 = rd
                     hit0 = hd
-                shade_pixel(scenes, cam, env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film,
-                            rec, given, ray0, hit0)
+                shade_tile_pixel(scenes, cam, env, envs, params, x, y, sample_start, sample_count, total_spp, seed,
+                                 film, rec, given, ray0, hit0)
 
     @wp.kernel(enable_backward=False, module="unique")
     def camera_tile_kernel(
@@ -517,6 +544,11 @@ def tile_kernel_of(kernel: wp.Kernel) -> wp.Kernel | None:
     launch_samples), None for a timed kernel or another integrator's (_build_camera_kernel)."""
     return getattr(kernel, "warp_rt_tile_kernel", None)
 
+
+#: Whether a static camera kernel of an integrator with ``IntegratorSpec.make_trace_resolved`` (raycast) resolves the
+#: primary hit once per sample for its shading and the pixel-centre AOVs (off: each resolves it, as the other
+#: integrators do; the same image bit for bit, the tests compare the two).  Read when a kernel is built.
+SHARED_RESOLVE = True
 
 #: Whether launch_samples traces the primary rays of a static scene whose intersect is one wide BVH (CPU) as 2x2
 #: pixel packets (``packet_tiles``); off: one pixel per thread (the tests compare the two).
