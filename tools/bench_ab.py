@@ -9,8 +9,9 @@ alike (the harness's interleaving, across processes).  ``--pin CPU`` runs every 
 machine are not alike, and a variant left on the busier one looks slower than it is.
 
 Prints per revision the min and median render time over ``--repeats`` and the ratio to the first
-revision (> 1: faster), plus each image's mean (the same image is expected unless the change
-alters sampling).
+revision (> 1: faster), each image's mean (the same image is expected unless the change
+alters sampling), and the split of the median render: ``launches_s`` inside ``launch_samples`` (the kernels),
+``host_s`` the rest (plan, film, copies to numpy: the host work per frame).
 
 Usage::
 
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import statistics
 import subprocess
 import sys
 
@@ -55,13 +57,24 @@ else:
 aovs = {} if a["aov"] is None else {"aovs": () if a["aov"] == "none" else tuple(warp_rt.RenderSettings().aovs)}
 st = warp_rt.RenderSettings(width=a["width"], height=a["height"], integrator=a["integrator"], spp=a["spp"],
                             threads=a["threads"], **aovs)
+from warp_rt.rendering.integrators import shell
+launched = [0.0, 0.0]  # wall, CPU seconds inside launch_samples (the kernels' launches) in this render
+real_launch = shell.launch_samples
+def timed_launch(*args, **kw):
+    t, c = time.perf_counter(), time.process_time()
+    real_launch(*args, **kw)
+    launched[0] += time.perf_counter() - t
+    launched[1] += time.process_time() - c
+shell.launch_samples = timed_launch
 t = time.perf_counter()
 film = warp_rt.render(scene, st)
 print(json.dumps({"first": time.perf_counter() - t, "mean": float(np.mean(film.beauty))}), flush=True)
 for _ in sys.stdin:
+    launched[:] = [0.0, 0.0]
     t, c = time.perf_counter(), time.process_time()
     warp_rt.render(scene, st)
-    print(json.dumps({"wall": time.perf_counter() - t, "cpu": time.process_time() - c}), flush=True)
+    print(json.dumps({"wall": time.perf_counter() - t, "cpu": time.process_time() - c, "launch_wall": launched[0],
+                      "launch_cpu": launched[1]}), flush=True)
 """
 
 EMBREE_WORKER = r"""
@@ -137,17 +150,23 @@ def main(argv=None) -> int:
             means[name] = r["mean"]
             print(f"  {name}: first render (compile + load) {r['first']:.1f} s")
         times = {name: [] for name in workers}
+        launches = {name: [] for name in workers}  # seconds inside launch_samples: the rest is host work
         for _ in range(args.repeats):  # A, B, A, B, ...: each worker times its own render
             for name, p in workers.items():
                 p.stdin.write("go\n")
                 p.stdin.flush()
-                times[name].append(json.loads(p.stdout.readline())["cpu" if args.cpu else "wall"])
+                r = json.loads(p.stdout.readline())
+                times[name].append(r["cpu" if args.cpu else "wall"])
+                launches[name].append(r.get("launch_cpu" if args.cpu else "launch_wall", 0.0))
         unit = "CPU seconds" if args.cpu else "seconds"
         report = harness.Report(f"render {unit} per revision (speedup > 1: faster than the first)", kind="speedup")
         embree = harness.Timing(times.pop("embree")) if args.embree else None
         for name, ts in times.items():
             extra = {"vs_embree": round(embree.median / harness.Timing(ts).median, 3)} if embree else {}
-            report.add(name, harness.Timing(ts), image_mean=round(means[name], 6), **extra)
+            kernel = statistics.median(launches[name])
+            host = statistics.median(t - k for t, k in zip(ts, launches[name]))
+            report.add(name, harness.Timing(ts), image_mean=round(means[name], 6), launches_s=round(kernel, 4),
+                       host_s=round(host, 4), **extra)
         if embree:
             report.add("embree (embreex, one thread)", embree)
         report.print()
