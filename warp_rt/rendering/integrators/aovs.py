@@ -19,31 +19,11 @@ from ..features import Features
 
 
 @functools.cache
-def make_resolved_aov_writer(features: Features):
-    """A @wp.func ``write_resolved_aovs(scene, cam, ray, hit, sf, mat, film, y, x)`` writing the enabled AOVs of
-    pixel (y, x) from a hit already resolved (``sf``: ``make_hit_surface(features.textures)`` of the hit at the
-    ray's eye distance in the render-time scene, ``mat``: ``make_surface_material(features.textures)`` of ``sf``),
-    or from a miss (``hit.obj < 0``: ``sf`` and ``mat`` are not read).  The camera shell of an integrator that
-    resolves the primary hit itself (IntegratorSpec.make_trace_resolved) shares them: the hit is resolved once per
-    pixel.  (Cached per Features.)"""
-    write_miss_aovs, write_hit_aovs = make_aov_parts(features)
-
-    @wp.func(inline=True)
-    def write_resolved_aovs(scene: wp.ref[SceneData], cam: CameraData, ray: CameraRay, hit: Hit, sf: Surface,
-                            mat: MaterialData, film: wp.ref[FilmBuffers], y: int, x: int):
-        if hit.obj < 0:
-            write_miss_aovs(film, y, x)
-        else:
-            write_hit_aovs(cam, ray, sf, mat, film, y, x)
-
-    return write_resolved_aovs
-
-
-@functools.cache
 def make_aov_writer(features: Features):
     """A @wp.func ``write_aovs(scene, cam, ray, hit, film, y, x)`` writing the enabled AOVs of pixel (y, x) from a
-    hit (or a miss), the hit resolved here in the render-time scene (timed False): the writes of
-    :func:`make_resolved_aov_writer` (cached per Features)."""
+    hit (or a miss), the hit resolved here in the render-time scene (timed False), then :func:`make_aov_parts`'
+    writes (cached per Features).  The camera shell of an integrator that resolves the primary hit itself
+    (IntegratorSpec.make_trace_resolved) calls those parts with its own Surface: one resolve per pixel."""
     f = features
     surface_material = make_surface_material(features.textures)
     hit_surface = make_hit_surface(features.textures)  # the render-time scene (timed False)
