@@ -13,9 +13,11 @@ One kernel factory owns, in this order, for each pixel of a row range:
    luminance (and, with ``Features.denoise_guides``, the denoiser's albedo and normal
    guides of the primary hit: ``integrators/guides.py``), for samples ``[sample_start, sample_start + sample_count)``; the host
    divides by the samples taken (so progressive passes, ``--time-budget`` and
-   ``--target-error`` work for every integrator);
+   ``--target-error`` work for every integrator); the pass of sample 0 writes the sums instead of adding (the
+   renderer's film is not zeroed);
 4. the ground-truth AOVs from the pixel-centre ray (re-using the primary hit when
-   the only sample looks through the centre).
+   the only sample looks through the centre, and, for an integrator with ``make_trace_resolved`` (raycast), the
+   Surface its shading resolved: one resolve per pixel).
 
 An integrator supplies only ``trace`` and a Params struct (warp_rt.rendering.integrators.IntegratorSpec).
 Kernels are cached here by the frozen Features value (which names the integrator), in an LRU
@@ -35,16 +37,18 @@ import warp as wp
 from ..camera.device.camera import CameraRay, CameraSample, make_generate_camera_ray
 from ..film.device import FilmBuffers
 from ..motion.device import camera_at, rest_pose_transfer, shutter_time, transfer_camera, transfer_ray
-from ..accel.device.query import make_scene_query, packet_hit, packet_intersect, packet_ready
+from ..accel.device.query import make_scene_query, packet_closest, packet_scene
 from ..accel.device.wide_packet import coherent
+from ..accel.wide_bvh import packet_host
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
 from ..accel.device.traverse import enter_scene
-from ..device.types import CameraData, Hit, SceneData
+from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..compile_flags import camera_module_options
 from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
-from .aovs import make_aov_writer
+from ..materials.device.materials import make_hit_surface, make_surface_material
+from .aovs import make_aov_parts, make_aov_writer
 from .guides import make_guides
 
 #: Random dimensions of the camera sample (the low-discrepancy sequence's first group of four).
@@ -134,8 +138,9 @@ def camera_kernel(features: Features) -> wp.Kernel:
 
     Launch with dim=(rows, width); film row = tid row + ``row0``.  Inputs: scenes and cameras (one per env:
     film row R is row R // envs of env R mod envs, launch_samples), the integrator's Params, row0, sample_start, sample_count, total_spp (samples the render
-    will take: 1 means the pixel centre), seed.  Outputs: film (beauty and variance are
-    added to; AOVs written when sample_start == 0), rec.  With ``$WARP_RT_ALL_EFFECTS_KERNEL=1``: the
+    will take: 1 means the pixel centre), seed.  Outputs: film (beauty and variance (and the guides) written when
+    sample_start == 0, added to after; every enabled AOV's pixel written when sample_start == 0, misses included:
+    the film need not be zeroed), rec.  With ``$WARP_RT_ALL_EFFECTS_KERNEL=1``: the
     general kernel of ``features`` (every effect and AOV: features.general_kernel_features; the test suite's).
     """
     if general_kernels():
@@ -198,59 +203,114 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     intersect = make_scene_query(features).intersect
     always = wp.constant(int(spec.jitter_single_sample))
     write_centre_aovs = make_centre_aov_writer(features)
+    # a static kernel of an integrator that can shade a resolved hit (raycast) resolves the primary hit once, for
+    # its shading and for the AOVs of the pixel-centre sample (the same Surface the two would each resolve)
+    resolved = SHARED_RESOLVE and spec.make_trace_resolved is not None and not f.timed
+    trace_resolved = spec.make_trace_resolved(features) if resolved else None
+    write_miss_aovs, write_hit_aovs = make_aov_parts(features)
+    hit_surface = make_hit_surface(features.textures)
+    surface_material = make_surface_material(features.textures)
 
-    @wp.func(inline=True)
-    def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
-                    y: int, sample_start: int, sample_count: int, total_spp: int, seed: int,
-                    film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit):
-        """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
-        primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace).
-        Inlined into the two kernels (a call per pixel ran 1.1x slower)."""
-        rows = y * envs + env
-        pixel = y * cam.width + x
-        ps = pixel_seed(seed, pixel)
-        centred = always == 0 and total_spp == 1
-        acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
-        sq = float(0.0)
-        g_albedo = wp.vec3(0.0)
-        g_normal = wp.vec3(0.0)
-        g_emission = wp.vec3(0.0)
-        for k in range(sample_count):
-            cs = camera_sample(ps, sample_start + k, pixel, x, y, total_spp)
-            cam_s = cam
-            if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
-                cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
-                cam_s = camera_at(scenes[env], cam, cs.time)
-            ray = ray0
-            hit = hit0
-            if given == 0 or k > 0:
-                ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
-                hit = intersect(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
-            c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
-            if wp.static(f.timed):  # guides and AOVs: the render-time scene
-                to_rest = rest_pose_transfer(scenes[env], hit, cs.time)
-                ray = transfer_ray(ray, to_rest)
-                cam_s = transfer_camera(cam_s, to_rest)
-            acc = acc + c
-            lum = luminance(wp.vec3(c[0], c[1], c[2]))
-            sq = sq + lum * lum
-            if wp.static(f.denoise_guides):
-                g = guides(scenes[env], cam, ray, hit)
-                g_albedo = g_albedo + g.albedo
-                g_normal = g_normal + g.normal
-                g_emission = g_emission + g.emission
+    @wp.func(inline=False)
+    def intersect_apart(scene: wp.ref[SceneData], o: wp.vec3, d: wp.vec3, t_max: float, time: float) -> Hit:
+        """The scene query's intersect as a call of its own (the tile kernel's pixels whose packet did not trace
+        them)."""
+        return intersect(scene, o, d, t_max, time)
+
+    @wp.func(inline=False)
+    def write_centre_aovs_apart(scenes: wp.array(dtype=SceneData), env: int, cam: CameraData,
+                                film: wp.ref[FilmBuffers], y: int, row: int, x: int):
+        """write_centre_aovs as a call of its own (the tile kernel's jittered samples)."""
+        write_centre_aovs(scenes, env, cam, film, y, row, x)
+
+    def make_shade_pixel(apart: bool):
+        """The pixel's samples, inlined into a kernel; with ``apart``, the primary intersect of the samples no packet
+        traced and the pixel-centre AOVs of jittered samples are calls (the tile kernel: its hot path, the packet's
+        first sample through the pixel centre, ran 1.08x faster without that code inlined beside it)."""
+        primary_hit = intersect_apart if apart else intersect
+        centre_aovs = write_centre_aovs_apart if apart else write_centre_aovs
+
+        @wp.func(inline=True)
+        def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
+                        y: int, sample_start: int, sample_count: int, total_spp: int, seed: int,
+                        film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit):
+            """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
+            primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace).
+            Inlined into the two kernels (a call per pixel ran 1.1x slower)."""
+            rows = y * envs + env
+            pixel = y * cam.width + x
+            ps = pixel_seed(seed, pixel)
+            centred = always == 0 and total_spp == 1
+            acc = wp.vec4(0.0, 0.0, 0.0, 0.0)
+            sq = float(0.0)
+            g_albedo = wp.vec3(0.0)
+            g_normal = wp.vec3(0.0)
+            g_emission = wp.vec3(0.0)
+            for k in range(sample_count):
+                cs = camera_sample(ps, sample_start + k, pixel, x, y, total_spp)
+                cam_s = cam
+                if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
+                    cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
+                    cam_s = camera_at(scenes[env], cam, cs.time)
+                ray = ray0
+                hit = hit0
+                if given == 0 or k > 0:
+                    ray = enter_scene(scenes[env].geom.box, generate_camera_ray(cam_s, cs))
+                    hit = primary_hit(scenes[env], ray.o, ray.d, ray.t_max, cs.time)
+                if wp.static(resolved):  # the hit resolved once: the shading's and the AOVs' Surface
+                    aov_here = centred and cs.index == 0  # this sample's ray is the pixel-centre AOV ray
+                    c = wp.vec4(0.0)
+                    if hit.obj >= 0:
+                        sf = hit_surface(scenes[env], cam_s, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
+                        mat = surface_material(scenes[env], sf)
+                        c = trace_resolved(scenes[env], cam_s, params, ray, hit, sf, mat, cs, rec)
+                        if wp.static(f.any_aov):
+                            if aov_here:
+                                write_hit_aovs(cam_s, ray, sf, mat, film, rows, x)
+                    else:
+                        c = trace_resolved(scenes[env], cam_s, params, ray, hit, Surface(), MaterialData(), cs, rec)
+                        if wp.static(f.any_aov):
+                            if aov_here:
+                                write_miss_aovs(film, rows, x)
+                else:
+                    c = trace(scenes[env], cam_s, params, ray, hit, cs, rec)  # shading and its rays at cs.time
+                if wp.static(f.timed):  # guides and AOVs: the render-time scene
+                    to_rest = rest_pose_transfer(scenes[env], hit, cs.time)
+                    ray = transfer_ray(ray, to_rest)
+                    cam_s = transfer_camera(cam_s, to_rest)
+                acc = acc + c
+                lum = luminance(wp.vec3(c[0], c[1], c[2]))
+                sq = sq + lum * lum
+                if wp.static(f.denoise_guides):
+                    g = guides(scenes[env], cam, ray, hit)
+                    g_albedo = g_albedo + g.albedo
+                    g_normal = g_normal + g.normal
+                    g_emission = g_emission + g.emission
+                if wp.static(f.any_aov):
+                    if wp.static(not resolved):  # (written above where the hit was resolved)
+                        if centred and cs.index == 0:
+                            write_aovs(scenes[env], cam_s, ray, hit, film, rows, x)
+            if sample_start == 0:  # the first pass writes the sums (the renderer's film is not zeroed; 0 + s is s)
+                film.beauty[rows, x] = acc
+                film.variance[rows, x] = sq
+                if wp.static(f.denoise_guides):
+                    film.guide_albedo[rows, x] = g_albedo
+                    film.guide_normal[rows, x] = g_normal
+                    film.guide_emission[rows, x] = g_emission
+            else:
+                film.beauty[rows, x] = film.beauty[rows, x] + acc
+                film.variance[rows, x] = film.variance[rows, x] + sq
+                if wp.static(f.denoise_guides):
+                    film.guide_albedo[rows, x] = film.guide_albedo[rows, x] + g_albedo
+                    film.guide_normal[rows, x] = film.guide_normal[rows, x] + g_normal
+                    film.guide_emission[rows, x] = film.guide_emission[rows, x] + g_emission
             if wp.static(f.any_aov):
-                if centred and cs.index == 0:
-                    write_aovs(scenes[env], cam_s, ray, hit, film, rows, x)
-        film.beauty[rows, x] = film.beauty[rows, x] + acc
-        film.variance[rows, x] = film.variance[rows, x] + sq
-        if wp.static(f.denoise_guides):
-            film.guide_albedo[rows, x] = film.guide_albedo[rows, x] + g_albedo
-            film.guide_normal[rows, x] = film.guide_normal[rows, x] + g_normal
-            film.guide_emission[rows, x] = film.guide_emission[rows, x] + g_emission
-        if wp.static(f.any_aov):
-            if sample_start == 0 and not centred:
-                write_centre_aovs(scenes, env, cam, film, y, rows, x)
+                if sample_start == 0 and not centred:
+                    centre_aovs(scenes, env, cam, film, y, rows, x)
+
+        return shade_pixel
+
+    shade_pixel = make_shade_pixel(False)
 
     # path and whitted compile with a lower LLVM inline threshold (rendering.compile_flags: 0.56-0.68x the compile)
     @wp.kernel(enable_backward=False, module="unique", module_options=camera_module_options(f.integrator) or None)
@@ -281,6 +341,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     if f.timed or f.integrator != "raycast":
         return camera_shell_kernel
 
+    shade_tile_pixel = make_shade_pixel(True)
+
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
         """Pixel (x, y)'s primary ray of sample ``sample_start`` (static scenes), before its scene entry."""
@@ -292,8 +354,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                    q: int, sample_start: int, sample_count: int, total_spp: int, seed: int, film: wp.ref[FilmBuffers],
                    rec: wp.ref[RayRecord]):
         """Every sample of the 2x2 tile (tx, q) of env ``env``'s image: pixels (2 tx + i, 2 q + j), i, j in {0, 1};
-        the four first-sample rays traced as one packet when the scene's intersect is one wide BVH and they are
-        coherent (camera_tile_kernel's body: a kernel of its own, the one-pixel kernel ran 1.08x slower with it
+        the four first-sample rays traced as one packet (query.packet_closest: one wide BVH, or the top level) when
+        the scene allows it (query.packet_scene) and they are coherent (camera_tile_kernel's body: a kernel of its own, the one-pixel kernel ran 1.08x slower with it
         inside)."""
         xa = 2 * tx
         ya = 2 * q
@@ -306,7 +368,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         hb = Hit()
         hc = Hit()
         hd = Hit()
-        if sample_count > 0 and packet_ready(scenes[env]):
+        if sample_count > 0 and packet_scene(scenes[env]):
             xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
             yb = wp.min(ya + 1, cam.height - 1)
             ra = first_ray(cam, seed, sample_start, total_spp, xa, ya)
@@ -319,12 +381,12 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 rb = enter_scene(box, rb)
                 rc = enter_scene(box, rc)
                 rd = enter_scene(box, rd)
-                p = packet_intersect(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
-                                     wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
-                ha = packet_hit(scenes[env], p, 0, ra.t_max)
-                hb = packet_hit(scenes[env], p, 1, rb.t_max)
-                hc = packet_hit(scenes[env], p, 2, rc.t_max)
-                hd = packet_hit(scenes[env], p, 3, rd.t_max)
+                p = packet_closest(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                   wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+                ha = p.h0
+                hb = p.h1
+                hc = p.h2
+                hd = p.h3
                 given = 1
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):
@@ -342,8 +404,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 elif lane == 3:
                     ray0 = rd
                     hit0 = hd
-                shade_pixel(scenes, cam, env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film,
-                            rec, given, ray0, hit0)
+                shade_tile_pixel(scenes, cam, env, envs, params, x, y, sample_start, sample_count, total_spp, seed,
+                                 film, rec, given, ray0, hit0)
 
     @wp.kernel(enable_backward=False, module="unique")
     def camera_tile_kernel(
@@ -383,25 +445,32 @@ def aov_kernel(features: Features) -> wp.Kernel:
     return _cached(_AOV_KERNELS, features, _build_aov_kernel)
 
 
-def make_centre_aov_writer(features: Features):
-    """A @wp.func (scenes, env, cam, film, y, row, x) writing the AOVs of env ``env``'s pixel (y, x) into film
-    row ``row`` from its pixel-centre ray.
-
-    The chief ray through the centre of the pixel and of the lens, at the middle of the pixel's exposure
-    for timed renders, written in the render-time scene.
-    """
-    f = features
-    write_aovs = make_aov_writer(features)
+def make_centre_ray(features: Features):
+    """A @wp.func (cam, x, y) -> CameraRay: the chief ray through the centre of pixel (x, y) and of the lens, the
+    AOVs' ray (before its scene entry)."""
     generate_camera_ray = make_generate_camera_ray(features)
-    intersect = make_scene_query(features).intersect
 
     @wp.func
     def camera_ray_centre(cam: CameraData, x: int, y: int) -> CameraRay:
-        """The chief ray through the centre of pixel (x, y) and of the lens: the AOVs' ray."""
         cs = CameraSample()
         cs.p_film = wp.vec2(float(x) + 0.5, float(y) + 0.5)
         cs.lens = wp.vec2(0.5, 0.5)
         return generate_camera_ray(cam, cs)
+
+    return camera_ray_centre
+
+
+def make_centre_aov_writer(features: Features):
+    """A @wp.func (scenes, env, cam, film, y, row, x) writing the AOVs of env ``env``'s pixel (y, x) into film
+    row ``row`` from its pixel-centre ray.
+
+    The chief ray through the centre of the pixel and of the lens (make_centre_ray), at the middle of the pixel's
+    exposure for timed renders, written in the render-time scene.
+    """
+    f = features
+    write_aovs = make_aov_writer(features)
+    camera_ray_centre = make_centre_ray(features)
+    intersect = make_scene_query(features).intersect
 
     @wp.func
     def write_centre_aovs(scenes: wp.array(dtype=SceneData), env: int, cam: CameraData, film: wp.ref[FilmBuffers],
@@ -425,8 +494,12 @@ def make_centre_aov_writer(features: Features):
 def _build_aov_kernel(features: Features) -> wp.Kernel:
     """The AOV-only kernel of ``features`` (:func:`aov_kernel`), its own module: the camera kernel's pixel-centre
     AOV ray and writer (``make_centre_aov_writer``) alone.  Launched with dim=(rows, width); inputs scenes,
-    cameras (one per env), row0, film."""
+    cameras (one per env), row0, film.  Its 2x2-tile twin (tile_kernel_of; launch_aovs runs it where packet_tiles
+    says so) traces a tile's four centre rays as one packet (accel.device.query.packet_closest) when they are
+    coherent: the same hits, so the same AOVs (t to the bit; the same triangle but in ties)."""
     write_centre_aovs = make_centre_aov_writer(features)
+    write_aovs = make_aov_writer(features)
+    camera_ray_centre = make_centre_ray(features)
 
     @wp.kernel(enable_backward=False, module="unique")
     def aov_shell_kernel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData), row0: int,
@@ -438,6 +511,47 @@ def _build_aov_kernel(features: Features) -> wp.Kernel:
         env = rows - y * envs
         write_centre_aovs(scenes, env, cams[env], film, y, rows, x)
 
+    @wp.kernel(enable_backward=False, module="unique")
+    def aov_tile_kernel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData), row0: int,
+                        film: FilmBuffers):
+        r, tx = wp.tid()
+        envs = cams.shape[0]  # launch row T: the tiles of env T mod envs's image rows 2 (T // envs) and 2 (T // envs) + 1
+        q = (r + row0) // envs
+        env = r + row0 - q * envs
+        cam = cams[env]
+        xa = 2 * tx
+        ya = 2 * q
+        if packet_scene(scenes[env]):
+            xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
+            yb = wp.min(ya + 1, cam.height - 1)
+            ra = camera_ray_centre(cam, xa, ya)
+            rb = camera_ray_centre(cam, xb, ya)
+            rc = camera_ray_centre(cam, xa, yb)
+            rd = camera_ray_centre(cam, xb, yb)
+            box = scenes[env].geom.box
+            if coherent(box.size, ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d):
+                ra = enter_scene(box, ra)
+                rb = enter_scene(box, rb)
+                rc = enter_scene(box, rc)
+                rd = enter_scene(box, rd)
+                p = packet_closest(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                   wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+                write_aovs(scenes[env], cam, ra, p.h0, film, ya * envs + env, xa)
+                if xa + 1 < cam.width:
+                    write_aovs(scenes[env], cam, rb, p.h1, film, ya * envs + env, xa + 1)
+                if ya + 1 < cam.height:
+                    write_aovs(scenes[env], cam, rc, p.h2, film, (ya + 1) * envs + env, xa)
+                    if xa + 1 < cam.width:
+                        write_aovs(scenes[env], cam, rd, p.h3, film, (ya + 1) * envs + env, xa + 1)
+                return
+        lanes = int(4)  # a loop, not unrolled: one inlined copy of the pixel's writer
+        for lane in range(lanes):
+            x = xa + lane % 2
+            y = ya + lane // 2
+            if x < cam.width and y < cam.height:
+                write_centre_aovs(scenes, env, cam, film, y, y * envs + env, x)
+
+    aov_shell_kernel.warp_rt_tile_kernel = aov_tile_kernel
     return aov_shell_kernel
 
 
@@ -477,32 +591,45 @@ def launch_aovs(kernel: wp.Kernel, dev, cam, film, settings, width: int, height:
     cams = cam if isinstance(cam, (list, tuple)) else [cam]
     scenes = struct_array([d.data for d in devs], SceneData, settings.device)
     cam_rows = struct_array(cams, CameraData, settings.device)
+    tile_kernel = tile_kernel_of(kernel)
+    if tile_kernel is not None and packet_tiles(devs, settings.device, 0):  # 2x2 tiles, as launch_samples
+        rows = len(cams) * ((height // len(cams) + 1) // 2)
+        launch_rows(tile_kernel, (width + 1) // 2, rows, lambda r0: [scenes, cam_rows, r0, film], settings.device,
+                    settings.threads)
+        return
     launch_rows(kernel, width, height, lambda r0: [scenes, cam_rows, r0, film], settings.device, settings.threads)
 
 
 def tile_kernel_of(kernel: wp.Kernel) -> wp.Kernel | None:
-    """The 2x2-tile twin of the camera kernel ``kernel`` (the same inputs; launch rows and columns count tiles,
-    launch_samples), None for a timed kernel or another integrator's (_build_camera_kernel)."""
+    """The 2x2-tile twin of the camera kernel or AOV-only kernel ``kernel`` (the same inputs; launch rows and columns
+    count tiles, launch_samples, launch_aovs), None for a timed kernel or another integrator's
+    (_build_camera_kernel)."""
     return getattr(kernel, "warp_rt_tile_kernel", None)
 
 
-#: Whether launch_samples traces the primary rays of a static scene whose intersect is one wide BVH (CPU) as 2x2
-#: pixel packets (``packet_tiles``); off: one pixel per thread (the tests compare the two).
+#: Whether a static camera kernel of an integrator with ``IntegratorSpec.make_trace_resolved`` (raycast) resolves the
+#: primary hit once per sample for its shading and the pixel-centre AOVs (off: each resolves it, as the other
+#: integrators do; the same image bit for bit, the tests compare the two).  Read when a kernel is built.
+SHARED_RESOLVE = True
+
+#: Whether launch_samples and launch_aovs trace the primary rays of a static scene that packets pay for (CPU: one
+#: wide BVH, or a top level holding wide BVHs) as 2x2 pixel packets (``packet_tiles``); off: one pixel per thread
+#: (the tests compare the two).
 PACKET_TILES = True
 
 
 def packet_tiles(devs: list, device: str, row0: int) -> bool:
-    """Whether the camera kernel runs one 2x2 pixel tile per thread, its four first-sample rays traced as one packet
-    (accel.device.query.packet_intersect) when they are coherent: on the CPU (the packet traversal's clang vector
-    types), for a scene whose every env traces one wide BVH (``geom.wide_on`` with the
-    single-mesh or flat-mesh fast path, as the ray-cast API's host check), over the whole image (``row0`` 0: a band
-    of warp_rt.rendering.tiles keeps one pixel per thread).  The images are the one-pixel-per-thread kernel's (t to
-    the bit; the same triangle but in ties at shared edges and vertices).  Only a static raycast kernel has a tile
-    kernel (tile_kernel_of)."""
+    """Whether the camera kernel (or the AOV-only kernel) runs one 2x2 pixel tile per thread, its four
+    first-sample rays traced as one packet (accel.device.query.packet_closest) when they are coherent: on the CPU
+    (the packet traversal's clang vector types), for a scene whose every env is a ``packet_host`` scene
+    (accel.wide_bvh: one wide BVH, or a top level holding wide BVHs), over the
+    whole image (``row0`` 0: a band of warp_rt.rendering.tiles keeps one pixel per thread).  The images are the
+    one-pixel-per-thread kernel's (t to the bit; the same object and triangle but in ties at shared edges and
+    vertices).
+    Only a static raycast kernel and the AOV-only kernel have a tile kernel (tile_kernel_of)."""
     if not PACKET_TILES or row0 != 0 or not str(device).startswith("cpu"):
         return False
-    return all(d.data.geom.wide_on != 0 and (d.data.geom.single_mesh != 0 or int(d.data.geom.flat_mesh) != 0)
-               for d in devs)
+    return all(packet_host(d.data) for d in devs)
 
 
 def launch_samples(kernel: wp.Kernel, params, dev, cam, film, rec, settings, width: int, height: int,
