@@ -31,6 +31,7 @@ given against it (``vs embree``: embree's median over the revision's).
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import statistics
 import subprocess
@@ -40,6 +41,14 @@ import harness
 
 ROOT = harness.ROOT
 
+def worker_env(tree, **extra: str) -> dict[str, str]:
+    """A worker's environment: ``tree``'s warp_rt first on PYTHONPATH, then ``tree``'s tools/ (bench_raycast, harness)."""
+    env = harness.child_env(tree, **extra)
+    parts = [str(tree), os.path.join(str(tree), "tools"), os.environ.get("PYTHONPATH", "")]
+    env["PYTHONPATH"] = os.pathsep.join(p for p in parts if p)
+    return env
+
+
 WORKER = r"""
 import json, os, sys, time
 import warp as wp
@@ -48,8 +57,7 @@ wp.config.kernel_cache_dir = os.environ["BENCH_AB_CACHE"]
 import numpy as np
 import warp_rt
 a = json.loads(sys.argv[1])
-if a["sphere"]:
-    sys.path.insert(0, "tools")
+if a["sphere"]:  # tools/ is on the worker's PYTHONPATH (worker_env)
     import bench_raycast, harness
     scene = bench_raycast.make_scene(*harness.bumpy_sphere(a["sphere"]), a["width"], a["height"])
 else:
@@ -79,8 +87,7 @@ for _ in sys.stdin:
 
 EMBREE_WORKER = r"""
 import json, sys, time
-sys.path.insert(0, "tools")
-import bench_raycast, harness
+import bench_raycast, harness  # tools/ is on the worker's PYTHONPATH (worker_env)
 from embreex import rtcore_scene
 from embreex.mesh_construction import TriangleMesh
 a = json.loads(sys.argv[1])
@@ -129,7 +136,7 @@ def main(argv=None) -> int:
             tree = tmp / f"tree{k}"
             subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(tree), rev], check=True)
             trees.append(tree)
-            env = harness.child_env(tree, BENCH_AB_CACHE=str(tmp / f"cache{k}"))
+            env = worker_env(tree, BENCH_AB_CACHE=str(tmp / f"cache{k}"))
             name = f"{k}:{rev}"
             with harness.pinned(pin):  # the child inherits this affinity
                 workers[name] = subprocess.Popen([sys.executable, "-c", WORKER, job], cwd=tree, env=env, text=True,
@@ -137,7 +144,7 @@ def main(argv=None) -> int:
         if args.embree:
             with harness.pinned(pin):
                 workers["embree"] = subprocess.Popen([sys.executable, "-c", EMBREE_WORKER, job], cwd=trees[0],
-                                                     env=harness.child_env(trees[0]), text=True,
+                                                     env=worker_env(trees[0]), text=True,
                                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         print(harness.load_line())
         what = f"bench_raycast sphere of {args.sphere:,} triangles" if args.sphere else args.stage
