@@ -313,43 +313,33 @@ def packet_camera_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dt
         f[i] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
 
 
-@wp.kernel(enable_backward=False)
-def packet16_rays_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
-                         t: wp.array(dtype=float), f: wp.array(dtype=int)):
-    """packet_rays_kernel through packet_traverse16."""
-    p = wp.tid()
-    n = o.shape[0]
-    i0 = wp.min(4 * p, n - 1)
-    i1 = wp.min(4 * p + 1, n - 1)
-    i2 = wp.min(4 * p + 2, n - 1)
-    i3 = wp.min(4 * p + 3, n - 1)
-    r = packet_traverse16(m.boxes, m.children, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1],
-                          o[i2], d[i2], o[i3], d[i3], wp.vec4(1.0e30))
-    for k in range(4):
-        if 4 * p + k < n:
-            j = int(r[k, 3])
-            t[4 * p + k] = wp.where(j >= 0, r[k, 0], -1.0)
-            f[4 * p + k] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
+def make_packet_rays_kernel(traverse) -> wp.Kernel:
+    """A kernel tracing rays 4p .. 4p + 3 (consecutive rays: a row of four camera pixels) as one packet per thread
+    through ``traverse`` (packet_traverse or packet_traverse16); the last packet repeats the last ray to fill up."""
+
+    @wp.kernel(enable_backward=False, module="unique")
+    def packet_rays(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t: wp.array(dtype=float),
+                    f: wp.array(dtype=int)):
+        p = wp.tid()
+        n = o.shape[0]
+        i0 = wp.min(4 * p, n - 1)
+        i1 = wp.min(4 * p + 1, n - 1)
+        i2 = wp.min(4 * p + 2, n - 1)
+        i3 = wp.min(4 * p + 3, n - 1)
+        r = traverse(m.boxes, m.children, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
+                     o[i3], d[i3], wp.vec4(1.0e30))
+        for k in range(4):
+            if 4 * p + k < n:
+                j = int(r[k, 3])
+                t[4 * p + k] = wp.where(j >= 0, r[k, 0], -1.0)
+                f[4 * p + k] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
+
+    return packet_rays
 
 
-@wp.kernel(enable_backward=False)
-def packet_rays_kernel(m: WideMesh, o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3), t: wp.array(dtype=float),
-                       f: wp.array(dtype=int)):
-    """Rays 4p .. 4p + 3 (consecutive rays: a row of four camera pixels) as one packet per thread; the last
-    packet repeats the last ray to fill up."""
-    p = wp.tid()
-    n = o.shape[0]
-    i0 = wp.min(4 * p, n - 1)
-    i1 = wp.min(4 * p + 1, n - 1)
-    i2 = wp.min(4 * p + 2, n - 1)
-    i3 = wp.min(4 * p + 3, n - 1)
-    r = packet_traverse(m.boxes, m.children, m.tri_face, m.tri_soa, o[i0], d[i0], o[i1], d[i1], o[i2], d[i2],
-                        o[i3], d[i3], wp.vec4(1.0e30))
-    for k in range(4):
-        if 4 * p + k < n:
-            j = int(r[k, 3])
-            t[4 * p + k] = wp.where(j >= 0, r[k, 0], -1.0)
-            f[4 * p + k] = wp.where(j >= 0, m.tri_face[wp.max(j, 0)], -1)
+#: Four consecutive rays per thread through the 4-lane and the 16-lane packets (tools/bench_wide_traversal.py).
+packet_rays_kernel = make_packet_rays_kernel(packet_traverse)
+packet16_rays_kernel = make_packet_rays_kernel(packet_traverse16)
 
 
 #: Objects one packet's top-level walk lists (``packet_objects``); a packet that enters more goes ray by ray.
