@@ -2,9 +2,20 @@
 
 Disabled AOVs get a 1x1 array so every kernel variant has the same signature
 (``warp_rt.rendering.film.device.FilmBuffers``).
+
+A render's CPU film (``allocate_film(zeroed=False)``: the renderer's, whose buffers become the Film's arrays) takes
+its full-size buffers from a pool of host memory that earlier Films no longer hold (``empty_host``): a buffer
+returns to the pool when the last array viewing it is gone (the Film dropped), and the next render of that size
+writes into memory already mapped.  Fresh memory is mapped by the kernel's first write to each page: for the
+raycast render of tools/bench_raycast.py with every AOV (72 bytes a pixel) that was ~40 ns a pixel, 12% of its
+kernel time (docs/performance.md).  A Film that is kept keeps its buffers: no render writes into them.
 """
 
 from __future__ import annotations
+
+import os
+import threading
+import weakref
 
 import numpy as np
 import warp as wp
@@ -25,6 +36,71 @@ _DTYPES = {
 }
 
 
+#: Bytes of released film memory the pool keeps for the next renders (``$WARP_RT_FILM_POOL_MB``; 0: none, every
+#: render's film freshly allocated).  One 1024 x 1024 render with every AOV holds 76 MB.
+FILM_POOL_BYTES = int(float(os.environ.get("WARP_RT_FILM_POOL_MB", "256")) * (1 << 20))
+#: Buffers below this size are allocated as before (few pages to map).
+FILM_POOL_MIN_BYTES = 1 << 18
+
+
+class _HostPool:
+    """Released host memory blocks by size (numpy byte arrays), at most FILM_POOL_BYTES in all; thread-safe."""
+
+    def __init__(self) -> None:
+        self._free: dict[int, list[np.ndarray]] = {}
+        self._bytes = 0
+        self._lock = threading.Lock()
+
+    def take(self, nbytes: int) -> np.ndarray:
+        """A block of ``nbytes`` bytes: a released one (its pages mapped), else a new one."""
+        with self._lock:
+            blocks = self._free.get(nbytes)
+            if blocks:
+                self._bytes -= nbytes
+                return blocks.pop()
+        return np.empty(nbytes, np.uint8)
+
+    def give(self, block: np.ndarray) -> None:
+        """Return a block no array views any more (dropped when the pool is full)."""
+        with self._lock:
+            if self._bytes + block.nbytes <= FILM_POOL_BYTES:
+                self._free.setdefault(block.nbytes, []).append(block)
+                self._bytes += block.nbytes
+
+    def clear(self) -> int:
+        """Drop every pooled block; returns the bytes released."""
+        with self._lock:
+            freed, self._bytes = self._bytes, 0
+            self._free.clear()
+        return freed
+
+    @property
+    def pooled_bytes(self) -> int:
+        return self._bytes
+
+
+_POOL = _HostPool()
+
+
+def clear_film_pool() -> int:
+    """Release the film memory kept for later renders (see the module docstring); returns its bytes."""
+    return _POOL.clear()
+
+
+def empty_host(shape: tuple[int, ...], dtype, device: str) -> wp.array:
+    """``wp.empty(shape, dtype, device)``, on the CPU from the pool of released film memory (uninitialised: it may
+    hold an earlier render's pixels).  The block returns to the pool when the array and every view of it are
+    gone (``weakref.finalize``); GPU arrays and small ones are plain ``wp.empty``."""
+    nbytes = int(np.prod(shape)) * wp.types.type_size_in_bytes(dtype)
+    if FILM_POOL_BYTES <= 0 or nbytes < FILM_POOL_MIN_BYTES or not wp.get_device(device).is_cpu:
+        return wp.empty(shape, dtype=dtype, device=device)
+    block = _POOL.take(nbytes)
+    arr = wp.array(ptr=block.ctypes.data, dtype=dtype, shape=shape, device=device)  # a view: Warp frees nothing
+    arr.warp_rt_block = block  # the memory lives as long as the array (and its numpy views, whose base it is)
+    weakref.finalize(arr, _POOL.give, block).atexit = False
+    return arr
+
+
 def allocate_film(width: int, height: int, aovs: tuple[str, ...], device: str, guides: bool = False,
                   zeroed: bool = True) -> FilmBuffers:
     """Buffers for the beauty pass and the requested AOVs (and the denoiser guides with ``guides``).
@@ -35,12 +111,13 @@ def allocate_film(width: int, height: int, aovs: tuple[str, ...], device: str, g
             launch is the camera kernel's pass of sample 0 over every pixel, which writes every pixel of every
             buffer (the sums and every enabled AOV, misses included: integrators.shell and integrators.aovs), so
             the image is the zeroed film's bit for bit.  The 1x1 buffers of disabled outputs are zeroed either way.
+            Uninitialised CPU buffers come from the pool of released film memory (empty_host).
     """
     from ..features import general_kernels
 
     if general_kernels():
         aovs = tuple(_DTYPES)
-    make = wp.zeros if zeroed else wp.empty
+    make = wp.zeros if zeroed else empty_host
     buf = FilmBuffers()
     buf.beauty = make((height, width), dtype=wp.vec4, device=device)
     for name, dtype in _DTYPES.items():
