@@ -49,7 +49,7 @@ class _HostPool:
     def __init__(self) -> None:
         self._free: dict[int, list[np.ndarray]] = {}
         self._bytes = 0
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # re-entrant: a finalizer (give) may run in a collection inside take or give
 
     def take(self, nbytes: int) -> np.ndarray:
         """A block of ``nbytes`` bytes: a released one (its pages mapped), else a new one."""
