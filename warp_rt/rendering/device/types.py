@@ -350,9 +350,6 @@ class Hit:
     u: float  # barycentrics: p = u * p0 + v * p1 + (1 - u - v) * p2
     v: float
     n_obj: wp.vec3  # geometric normal in object space (unnormalised allowed)
-    slot: int  # the 4-wide BVH leaf slot that found a mesh hit, whose tri_soa holds its vertices (traverse.hit_triangle):
-    # 1 + slot of the object's prototype's geom.proto_wide, -(1 + slot) of geom.wide (the single-mesh fast path);
-    # 0 (a default Hit()): none, the vertices are read from the wp.Mesh (mesh_query_ray, the flat mesh, deforming)
 
 
 @wp.struct

@@ -181,7 +181,6 @@ def make_query_funcs(timed: bool, links: bool) -> SceneQuery:
                     hit.u = q.u
                     hit.v = q.v
                     hit.n_obj = q.normal
-                    hit.slot = -q.slot  # geom.wide's slot (types.Hit.slot; 0: mesh_query_ray's hit)
                 return hit
             if scene.geom.flat_mesh != wp.uint64(0):  # static mesh objects, flattened into one world-space BVH
                 hit = Hit()
@@ -278,9 +277,7 @@ def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> H
             hit.obj = 0
             hit.face = w.tri_face[j]
             hit.n_obj = n
-            hit.slot = -1 - j  # geom.wide's slot j (types.Hit.slot)
-        else:  # the flat mesh: its triangle's object and face, the normal in the object's frame (its vertices are
-            # world-space ones: the Hit keeps slot 0, resolved from the prototype's wp.Mesh)
+        else:  # the flat mesh: its triangle's object and face, the normal in the object's frame
             of = scene.geom.flat_faces[w.tri_face[j]]
             hit.obj = of[0]
             hit.face = of[1]
@@ -345,7 +342,6 @@ def _object_hit(scene: wp.ref[SceneData], i: int, r: wp.mat44, k: int, lanes: in
     out.u = r[k, 1]
     out.v = r[k, 2]
     out.n_obj = soa_normal(w, j)
-    out.slot = j + 1  # the prototype's wide BVH's slot j (types.Hit.slot)
     return out
 
 

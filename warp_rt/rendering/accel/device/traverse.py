@@ -33,7 +33,7 @@ from ...device.constants import (
     SLAB_EXIT_WIDENING,
 )
 from .shapes import ray_shape
-from .wide_bvh import WideHit, soa_triangle, wide_any_hit, wide_closest_hit
+from .wide_bvh import WideHit, wide_any_hit, wide_closest_hit
 from ...materials.device.textures import binding_value
 from ...device.types import OBJ_MESH, Hit, SceneBox, SceneData, Surface
 
@@ -201,7 +201,6 @@ def object_closest_hit(scene: wp.ref[SceneData], i: int, oo: wp.vec3, dd: wp.vec
             hit.u = q.u
             hit.v = q.v
             hit.n_obj = q.normal
-            hit.slot = q.slot  # the prototype's wide BVH's slot (0: mesh_query_ray's hit)
     else:
         r = ray_shape(kind, oo, dd, scene.geom.obj_params[i], t_max)
         if r[0] < t_max:
@@ -240,9 +239,8 @@ def normal_to_world(m_world_to_object: wp.mat44, n_obj: wp.vec3) -> wp.vec3:
 
 
 @wp.func
-def surface_uv_frame(scene: wp.ref[SceneData], surf: Surface, tri_v: wp.mat33, hit: Hit) -> Surface:
-    """surf with uv (interpolated st), dpdu, dpdv (world-space triangle derivatives) and has_uv set; ``tri_v``: the
-    hit triangle's object-space vertices (hit_triangle)."""
+def surface_uv_frame(scene: wp.ref[SceneData], surf: Surface, proto: int, hit: Hit) -> Surface:
+    """surf with uv (interpolated st), dpdu, dpdv (world-space triangle derivatives) and has_uv set."""
     s = surf
     tri = s.tri
     w = 1.0 - hit.u - hit.v
@@ -250,9 +248,10 @@ def surface_uv_frame(scene: wp.ref[SceneData], surf: Surface, tri_v: wp.mat33, h
     t1 = scene.tex.corner_uvs[3 * tri + 1]
     t2 = scene.tex.corner_uvs[3 * tri + 2]
     s.uv = hit.u * t0 + hit.v * t1 + w * t2
-    p0 = tri_v[0]
-    p1 = tri_v[1]
-    p2 = tri_v[2]
+    mesh = wp.mesh_get(scene.geom.proto_mesh[proto])
+    p0 = mesh.points[mesh.indices[3 * hit.face]]
+    p1 = mesh.points[mesh.indices[3 * hit.face + 1]]
+    p2 = mesh.points[mesh.indices[3 * hit.face + 2]]
     m = scene.geom.obj_object_to_world[s.obj]
     dp1 = wp.transform_vector(m, p0 - p2)
     dp2 = wp.transform_vector(m, p1 - p2)
@@ -294,23 +293,23 @@ def project_to_shape(kind: int, p: wp.vec3, params: wp.vec4, n_obj: wp.vec3) -> 
 
 
 @wp.func
-def hit_extent(scene: wp.ref[SceneData], hit: Hit, p_obj: wp.vec3, tri_v: wp.mat33) -> float:
+def hit_extent(scene: wp.ref[SceneData], hit: Hit, p_obj: wp.vec3) -> float:
     """World-space size that bounds the rounding of an intersection test for a ray starting at the hit.
 
     A triangle test (Warp's watertight Woop test) works with the vertices relative to the
     ray's origin, so a ray leaving the surface has an error in t of a few ulps of the
     largest |vertex - origin|: the triangle's extent around the hit, not the hit's own
     magnitude (a 2000-unit floor re-hits itself from 1e-6 above it).  Analytic shapes are
-    solved in units of their size (spheres, cylinders); a plane's t = -z / d_z is exact.  ``tri_v``: a mesh hit's
-    triangle (hit_triangle; not read for analytic shapes).
+    solved in units of their size (spheres, cylinders); a plane's t = -z / d_z is exact.
     """
     i = hit.obj
     m = scene.geom.obj_object_to_world[i]
     kind = scene.geom.obj_kind[i]
     if kind == OBJ_MESH:
-        e0 = _max_abs(wp.transform_vector(m, tri_v[0] - p_obj))
-        e1 = _max_abs(wp.transform_vector(m, tri_v[1] - p_obj))
-        e2 = _max_abs(wp.transform_vector(m, tri_v[2] - p_obj))
+        mesh = wp.mesh_get(scene.geom.proto_mesh[scene.geom.obj_proto[i]])
+        e0 = _max_abs(wp.transform_vector(m, mesh.points[mesh.indices[3 * hit.face]] - p_obj))
+        e1 = _max_abs(wp.transform_vector(m, mesh.points[mesh.indices[3 * hit.face + 1]] - p_obj))
+        e2 = _max_abs(wp.transform_vector(m, mesh.points[mesh.indices[3 * hit.face + 2]] - p_obj))
         return wp.max(wp.max(e0, e1), e2)
     if kind == 3:  # plane
         return 0.0
@@ -321,35 +320,17 @@ def hit_extent(scene: wp.ref[SceneData], hit: Hit, p_obj: wp.vec3, tri_v: wp.mat
     return size * scale
 
 
-@wp.func(inline=True)
-def hit_triangle(scene: wp.ref[SceneData], hit: Hit) -> wp.mat33:
-    """The object-space vertices of a mesh hit's triangle (rows: its corners 0, 1, 2): from the tri_soa block of the
-    wide BVH leaf slot that found it (``hit.slot``: the floats the traversal just loaded), else from the prototype's
-    wp.Mesh.  The two hold the same floats (accel.wide_bvh.build_wide_bvh copies the padded mesh's exact corners),
-    so the hit resolves to the same bits either way (tests/rendering/accel/test_soa_resolve.py); the wide slot
-    saves the mesh's index and point gathers (two dependent loads per corner)."""
-    if hit.slot > 0:  # a per-object test's hit: the prototype's own wide BVH
-        return soa_triangle(scene.geom.proto_wide[scene.geom.obj_proto[hit.obj]].tri_soa, hit.slot - 1)
-    if hit.slot < 0:  # the single-mesh fast path's wide BVH
-        return soa_triangle(scene.geom.wide.tri_soa, -1 - hit.slot)
-    mesh = wp.mesh_get(scene.geom.proto_mesh[scene.geom.obj_proto[hit.obj]])
-    return wp.matrix_from_rows(mesh.points[mesh.indices[3 * hit.face]], mesh.points[mesh.indices[3 * hit.face + 1]],
-                               mesh.points[mesh.indices[3 * hit.face + 2]])
-
-
-@wp.func
-def mesh_point(hit: Hit, tri_v: wp.mat33) -> wp.vec3:
-    """The hit's barycentric point of its triangle ``tri_v`` (hit_triangle)."""
-    return hit.u * tri_v[0] + hit.v * tri_v[1] + (1.0 - hit.u - hit.v) * tri_v[2]
-
-
 @wp.func
 def hit_point_object(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.vec3:
     """The hit in the object's frame (see hit_point)."""
     i = hit.obj
     kind = scene.geom.obj_kind[i]
     if kind == OBJ_MESH:
-        return mesh_point(hit, hit_triangle(scene, hit))
+        mesh = wp.mesh_get(scene.geom.proto_mesh[scene.geom.obj_proto[i]])
+        p0 = mesh.points[mesh.indices[3 * hit.face]]
+        p1 = mesh.points[mesh.indices[3 * hit.face + 1]]
+        p2 = mesh.points[mesh.indices[3 * hit.face + 2]]
+        return hit.u * p0 + hit.v * p1 + (1.0 - hit.u - hit.v) * p2
     w2o = scene.geom.obj_world_to_object[i]
     oo = wp.transform_point(w2o, o)
     dd = wp.transform_vector(w2o, d)
@@ -376,16 +357,9 @@ def resolve_surface(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) 
     s = Surface()
     i = hit.obj
     m = scene.geom.obj_world_to_object[i]
-    is_mesh = scene.geom.obj_kind[i] == OBJ_MESH
-    tri_v = wp.mat33(0.0)
-    p_obj = wp.vec3(0.0)
-    if is_mesh:  # the triangle read once: the point, the extent and the uv frame
-        tri_v = hit_triangle(scene, hit)
-        p_obj = mesh_point(hit, tri_v)
-    else:
-        p_obj = hit_point_object(scene, hit, o, d)
+    p_obj = hit_point_object(scene, hit, o, d)
     s.p = wp.transform_point(scene.geom.obj_object_to_world[i], p_obj)
-    s.offset = _OFFSET_ABS + _OFFSET_REL * wp.max(_max_abs(s.p), hit_extent(scene, hit, p_obj, tri_v))
+    s.offset = _OFFSET_ABS + _OFFSET_REL * wp.max(_max_abs(s.p), hit_extent(scene, hit, p_obj))
     s.ng = normal_to_world(m, hit.n_obj)
     s.ns = s.ng
     s.front = wp.where(wp.dot(d, s.ng) < 0.0, 1, 0)
@@ -395,13 +369,13 @@ def resolve_surface(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) 
     s.obj = i
     s.tri = -1
     s.cos_view = wp.abs(wp.dot(wp.normalize(d), s.ng))
-    if is_mesh:
+    if scene.geom.obj_kind[i] == OBJ_MESH:
         proto = scene.geom.obj_proto[i]
         tri = scene.geom.proto_tri_offset[proto] + hit.face
         s.tri = tri
         s.material = scene.geom.tri_material[tri]
         if scene.tex.proto_has_uvs[proto] != 0:
-            s = surface_uv_frame(scene, s, tri_v, hit)
+            s = surface_uv_frame(scene, s, proto, hit)
         if scene.tex.has_corner_primvars != 0:
             s.primvar = (hit.u * scene.tex.corner_primvars[3 * tri] + hit.v * scene.tex.corner_primvars[3 * tri + 1]
                          + (1.0 - hit.u - hit.v) * scene.tex.corner_primvars[3 * tri + 2])

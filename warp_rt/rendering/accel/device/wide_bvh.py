@@ -51,7 +51,6 @@ class WideHit:
     v: float
     face: int
     normal: wp.vec3
-    slot: int  # 1 + the leaf slot of the hit (its vertices in tri_soa); 0: none (a miss, mesh_query_ray)
 
 
 @wp.func
@@ -442,17 +441,6 @@ def soa_vertex(m: WideMesh, j: int, k: int) -> wp.vec3:
 
 
 @wp.func
-def soa_triangle(tri_soa: wp.array(dtype=wp.vec4), j: int) -> wp.mat33:
-    """The three vertices of leaf-ordered triangle ``j`` (rows 0, 1, 2: its corners 0, 1, 2, the floats the
-    traversal tested, which are the padded wp.Mesh's points bit for bit: accel.wide_bvh.build_wide_bvh)."""
-    b = (j >> 2) * 9
-    k = j & 3
-    return wp.matrix_from_rows(wp.vec3(tri_soa[b][k], tri_soa[b + 1][k], tri_soa[b + 2][k]),
-                               wp.vec3(tri_soa[b + 3][k], tri_soa[b + 4][k], tri_soa[b + 5][k]),
-                               wp.vec3(tri_soa[b + 6][k], tri_soa[b + 7][k], tri_soa[b + 8][k]))
-
-
-@wp.func
 def soa_normal(m: WideMesh, j: int) -> wp.vec3:
     """normalize(cross(b - a, c - a)) of leaf-ordered triangle ``j`` from tri_soa (the mesh's exact vertices)."""
     b = (j >> 2) * 9
@@ -485,7 +473,6 @@ def make_native_query(any_hit: bool):
             if wp.static(not any_hit):
                 hit.face = m.tri_face[j]
                 hit.normal = soa_normal(m, j)
-                hit.slot = j + 1
         return hit
 
     return query
@@ -614,7 +601,6 @@ def make_wide_query(any_hit: bool, native_slab: bool = True):
             hit.result = True
             hit.face = m.tri_face[best_j]
             hit.normal = soa_normal(m, best_j)
-            hit.slot = best_j + 1
         return hit
 
     return query
