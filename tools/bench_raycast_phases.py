@@ -13,9 +13,13 @@ whatever else the machine runs), medians over ``--repeats`` rounds:
   as the AOV writer and the raycast shading each do;
 * ``rays + packet intersect (2x2)``: a 2x2 pixel tile per thread, its four rays through the scene query's
   packet entry (``query.packet_intersect``);
+* ``  + hit_surface``: the packet's hits (``query.packet_closest``) resolved to their surfaces, as the tile
+  kernel's AOVs need them;
 * ``AOV kernel``: ``shell.aov_kernel`` (ray, intersect, every AOV written; live depth cameras run it);
 * ``camera kernel``: the raycast render's kernel (``shell.camera_kernel``: ray, intersect, beauty shading,
-  every AOV), one pixel per thread, and its 2x2-tile twin (``shell.tile_kernel_of``: the four rays as one packet);
+  every AOV), one pixel per thread, and its 2x2-tile twin (``shell.tile_kernel_of``: the four rays as one packet),
+  into one film; ``..., a fresh film`` allocates the film (``allocate_film(zeroed=False)``, as ``render`` does)
+  before each launch: with a tree whose film memory is pooled (``film.upload.empty_host``) the dropped film's;
 * ``cast_rays``: ``raycast_api.cast_rays_prebuilt`` on the same rays (one thread; packets of four);
 * ``embree``: ``embreex``'s ``run`` on the same rays.
 
@@ -51,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     from warp_rt.rendering.accel.device.query import make_scene_query
     from warp_rt.rendering.accel.device.traverse import enter_scene
     from warp_rt.rendering.camera.device.camera import CameraRay, CameraSample, make_generate_camera_ray
-    from warp_rt.rendering.device.types import CameraData, SceneData
+    from warp_rt.rendering.device.types import CameraData, Hit, SceneData
     from warp_rt.rendering.device_scene import device_scene_for
     from warp_rt.rendering.film.upload import allocate_film
     from warp_rt.rendering.integrators import integrator_spec
@@ -140,6 +144,34 @@ def main(argv: list[str] | None = None) -> int:
         out[y + 1, x] = packet_hit(scenes[0], p, 2, rc.t_max).t
         out[y + 1, x + 1] = packet_hit(scenes[0], p, 3, rd.t_max).t
 
+    @wp.func
+    def surface_value(scene: wp.ref[SceneData], cam: CameraData, g: Hit, r: CameraRay) -> float:
+        v = g.t
+        if g.obj >= 0:
+            sf = hit_surface(scene, cam, g, r.o, r.d, r.t_near + g.t, 0.0)
+            v = sf.p[0] + sf.ns[1]
+        return v
+
+    def packet_surface_kernel():
+        @wp.kernel(enable_backward=False, module="unique")
+        def kernel(scenes: wp.array(dtype=SceneData), cams: wp.array(dtype=CameraData), out: wp.array2d(dtype=float)):
+            ty, tx = wp.tid()
+            x = 2 * tx
+            y = 2 * ty
+            box = scenes[0].geom.box
+            ra = enter_scene(box, centre_ray(cams[0], x, y))
+            rb = enter_scene(box, centre_ray(cams[0], x + 1, y))
+            rc = enter_scene(box, centre_ray(cams[0], x, y + 1))
+            rd = enter_scene(box, centre_ray(cams[0], x + 1, y + 1))
+            p = query.packet_closest(scenes[0], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                     wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+            out[y, x] = surface_value(scenes[0], cams[0], p.h0, ra)
+            out[y, x + 1] = surface_value(scenes[0], cams[0], p.h1, rb)
+            out[y + 1, x] = surface_value(scenes[0], cams[0], p.h2, rc)
+            out[y + 1, x + 1] = surface_value(scenes[0], cams[0], p.h3, rd)
+
+        return kernel
+
     cam_k = camera_kernel(features)
     aov_k = aov_kernel(features)
     o32, d32 = np.ascontiguousarray(origins, np.float32), np.ascontiguousarray(dirs, np.float32)
@@ -151,9 +183,16 @@ def main(argv: list[str] | None = None) -> int:
     tile_k = getattr(cam_k, "warp_rt_tile_kernel", None)  # the camera kernel's 2x2-tile twin (shell.tile_kernel_of)
     tiled = tile_k is not None
 
-    def camera(tiles: int):
+    def camera(tiles: int, fresh: bool = False):
         dim = ((h + 1) // 2, (w + 1) // 2) if tiles else (h, w)
-        return launch(tile_k if tiles else cam_k, [scenes, cams, params, 0, 0, 1, 1, settings.seed, film, rec], dim)
+        kernel = tile_k if tiles else cam_k
+
+        def run():
+            buf = allocate_film(w, h, settings.aovs, "cpu", guides=features.denoise_guides, zeroed=False) if fresh else film
+            wp.launch(kernel, dim=dim, inputs=[scenes, cams, params, 0, 0, 1, 1, settings.seed, buf, rec], device="cpu")
+            wp.synchronize()
+
+        return run
 
     variants = {
         "camera rays": launch(rays_kernel, [scenes, cams, out], (h, w)),
@@ -162,9 +201,12 @@ def main(argv: list[str] | None = None) -> int:
         "  + surface_material": launch(surface_kernel(True), [scenes, cams, out], (h, w)),
         **({"rays + packet intersect (2x2)": launch(packet_kernel, [scenes, cams, out], (h // 2, w // 2))}
            if packets else {}),
+        **({"  + hit_surface": launch(packet_surface_kernel(), [scenes, cams, out], (h // 2, w // 2))}
+           if hasattr(query, "packet_closest") else {}),
         "AOV kernel (aov_kernel)": launch(aov_k, [scenes, cams, 0, film], (h, w)),
         "camera kernel, one pixel per thread": camera(0),
-        **({"camera kernel, 2x2 tiles": camera(1)} if tiled else {}),
+        **({"camera kernel, 2x2 tiles": camera(1), "camera kernel, 2x2 tiles, a fresh film": camera(1, True)}
+           if tiled else {}),
         "cast_rays (packets of 4)": lambda: raycast_api.cast_rays_prebuilt(handle, o32, d32, 1),
     }
     try:

@@ -39,8 +39,9 @@ _DTYPES = {
 #: Bytes of released film memory the pool keeps for the next renders (``$WARP_RT_FILM_POOL_MB``; 0: none, every
 #: render's film freshly allocated).  One 1024 x 1024 render with every AOV holds 76 MB.
 FILM_POOL_BYTES = int(float(os.environ.get("WARP_RT_FILM_POOL_MB", "256")) * (1 << 20))
-#: Buffers below this size are allocated as before (few pages to map).
-FILM_POOL_MIN_BYTES = 1 << 18
+#: Buffers below this size are allocated as before (glibc's malloc serves them from its heap, whose pages stay mapped;
+#: larger ones it maps afresh: 128 KiB, its default M_MMAP_THRESHOLD).
+FILM_POOL_MIN_BYTES = 1 << 17
 
 
 class _HostPool:
