@@ -1,9 +1,10 @@
 """Kernel-cache keys that do not depend on what the process built before, and warm runs that compile nothing.
 
-The camera kernel of a stage with lights calls the light dispatch, whose chains hold ``wp.static``
-expressions inside unrolled loops; Warp hashes those only once code has been generated for them
-(``warp_rt.rendering.stable_hash``).  Each check runs in fresh processes, since the order of what a
-process builds is the subject.
+The camera kernel of a stage with lights calls the light dispatch.  Its chains once held ``wp.static``
+expressions inside unrolled loops, which Warp (1.20.1) hashes only once code has been generated for them, so a
+kernel's cache key depended on what the process had built before; the chains are now links that name each kind's
+function by closure (``warp_rt.rendering.lights.registry``).  Each check runs in fresh processes, since the order
+of what a process builds is the subject.
 """
 
 from __future__ import annotations
@@ -27,11 +28,6 @@ import json, sys
 import warp as wp
 wp.config.quiet = True
 from warp._src import context as C
-if sys.argv[1] == "unfixed":
-    import warp_rt.rendering.stable_hash as sh
-    sh.resolve_deferred_statics = lambda *funcs: None
-    import warp_rt.rendering.lights.registry as reg
-    reg.resolve_deferred_statics = sh.resolve_deferred_statics
 from warp_rt import load_stage
 from warp_rt.core.settings import RenderSettings, parse_aov_list
 from warp_rt.rendering.features import compute_features
@@ -44,24 +40,35 @@ first = sys.argv[3]
 if first != "none":
     m = kernel(first).module
     C.ModuleBuilder(m, m.resolve_options(wp.config, block_dim=1) | {"output_arch": None, "block_dim": 1})
-print(json.dumps({i: kernel(i).module.get_module_identifier(1) for i in sys.argv[4:]}))
+keys = {i: kernel(i).module.get_module_identifier(1) for i in sys.argv[4:]}
+# no function those kernels call (transitively) holds a wp.static that only code generation can evaluate
+seen, todo, unresolved = set(), [kernel(i).adj for i in sys.argv[4:]], set()
+while todo:
+    adj = todo.pop()
+    for func in adj.get_references()[2]:
+        if func not in seen:
+            seen.add(func)
+            todo.append(func.adj)
+            if func.adj.has_unresolved_static_expressions:
+                unresolved.add(func.key)
+keys["unresolved"] = sorted(unresolved)
+keys["callees"] = len(seen)
+print(json.dumps(keys))
 """
 
 
-def _keys(mode: str, stage: Path, first: str, *integrators: str) -> dict[str, str]:
-    proc = subprocess.run([sys.executable, "-c", KEYS, mode, str(stage), first, *integrators], capture_output=True,
+def _keys(stage: Path, first: str, *integrators: str) -> dict[str, str]:
+    proc = subprocess.run([sys.executable, "-c", KEYS, "-", str(stage), first, *integrators], capture_output=True,
                           text=True, check=True, env=dict(os.environ, WARP_RT_ALL_EFFECTS_KERNEL="0"))
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 @pytest.mark.subprocess
 def test_camera_kernel_key_is_the_same_whatever_was_built_before():
-    fresh = _keys("fixed", MIRROR, "none", "path", "raycast")
+    fresh = _keys(MIRROR, "none", "path", "raycast")
+    assert fresh["unresolved"] == [] and fresh["callees"] > 100  # the walk did reach the light dispatch
     for first in ("whitted", "path"):
-        assert _keys("fixed", MIRROR, first, "path", "raycast") == fresh
-    # the case is a real one: without the fix, building the whitted kernel first changes the path kernel's key
-    unfixed_fresh = _keys("unfixed", MIRROR, "none", "path")
-    assert _keys("unfixed", MIRROR, "whitted", "path")["path"] != unfixed_fresh["path"]
+        assert _keys(MIRROR, first, "path", "raycast") == fresh
 
 
 def _cache_entries(cache: Path) -> set[str]:

@@ -199,35 +199,37 @@ def test_light_at_poses_the_row_as_the_host_interpolates_its_keys():
         np.testing.assert_allclose(got, np.asarray(lights[0].object_to_world), atol=1e-6)
 
 
-def test_the_kinds_code_is_in_the_kernel_cache_hash(monkeypatch):
-    """The dispatch calls each kind's functions through a ``wp.static`` evaluated at code generation,
-    which Warp's module hash (its kernel-cache key) does not see: an edited kind function kept loading
-    the stale kernel from ~/.cache/warp (found when capping common.planar_irradiance).  The chains carry
-    ``registry.sources_digest``: another digest is another module hash; and the digest covers the kind
-    modules and the shared code they call."""
+def _irradiance_row_hash() -> bytes:
+    """The module hash of a kernel calling the dispatch's irradiance chain, made afresh."""
     from warp_rt.rendering.lights import registry
 
-    hashes = []
-    for digest in (1, 2):
-        monkeypatch.setattr(registry, "sources_digest", lambda modules, d=digest: d)
-        irradiance_row = registry.make_light_dispatch.__wrapped__(registry.ALL_KINDS).irradiance_row
+    irradiance_row = registry.make_light_dispatch.__wrapped__(registry.ALL_KINDS).irradiance_row
 
-        @wp.kernel(enable_backward=False, module="unique")
-        def kernel(light: LightData, out: wp.array(dtype=wp.vec3)):
-            out[0] = irradiance_row(light, wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 1.0))
+    @wp.kernel(enable_backward=False, module="unique")
+    def kernel(light: LightData, out: wp.array(dtype=wp.vec3)):
+        out[0] = irradiance_row(light, wp.vec3(0.0, 0.0, 0.0), wp.vec3(0.0, 0.0, 1.0))
 
-        hashes.append(kernel.module.get_module_hash(1))
-    assert hashes[0] != hashes[1]
-    read = registry.source_modules(registry.KIND_MODULES)
-    assert {m.__name__ for m in registry.KIND_MODULES} | {"warp_rt.rendering.lights.common", "warp_rt.rendering.device.sampling"} <= read
+    return kernel.module.get_module_hash(1)
 
 
-def test_sources_digest_without_readable_sources(monkeypatch):
-    """A zipped or frozen install has no readable source files: the digest falls back to the version."""
-    from warp_rt.rendering.lights import common, registry
+@wp.func
+def _edited_planar_irradiance(light: LightData, p: wp.vec3, n: wp.vec3, area: float) -> wp.vec3:
+    """Stands in for an edit of common.planar_irradiance (another body)."""
+    return wp.vec3(area, 0.0, 0.0)
 
-    before = registry.sources_digest(registry.KIND_MODULES)
-    monkeypatch.setattr(common, "__file__", "/nonexistent/common.py")
-    after = registry.sources_digest(registry.KIND_MODULES)
-    assert isinstance(after, int) and 0 <= after < 2 ** 31 and after != before
-    assert registry.sources_digest(registry.KIND_MODULES) == after
+
+def test_the_kinds_code_is_in_the_kernel_cache_hash(monkeypatch):
+    """The kernel-cache key covers the code each kind runs, down to the shared functions it calls: an edited
+    kind function once kept loading the stale kernel from ~/.cache/warp (found when capping
+    common.planar_irradiance), when the dispatch called the kinds through loop statics that Warp evaluates only
+    at code generation.  The chain's links name each kind's function by closure, so Warp's own transitive hash
+    sees them: an edited callee two calls below the chain is another module hash, and the original code gives
+    the original hash back."""
+    from warp_rt.rendering.lights import rect
+
+    before = _irradiance_row_hash()
+    assert _irradiance_row_hash() == before  # the same code, made again: the same key
+    monkeypatch.setattr(rect, "planar_irradiance", _edited_planar_irradiance)
+    assert _irradiance_row_hash() != before
+    monkeypatch.undo()
+    assert _irradiance_row_hash() == before

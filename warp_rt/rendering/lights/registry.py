@@ -16,9 +16,10 @@ with these exact signatures (pbrt-v4's ``Light`` interface, one file per kind):
 * optionally ``texture_factor(scene, k, light, q) -> vec3`` (light = scene.lights[k]): a texture on the emission at the
   light point q (RectLight ``texture:file``), applied only when ``Features.textures``.
 
-``make_light_dispatch(kinds, textures, shaping)`` builds, for the kinds given, one ``wp.func``
-per operation whose body is the unrolled chain ``if light.kind == K: return module.op(...)``
-(``wp.static`` over the registry, like pbrt's ``TaggedPointer::Dispatch``); the emission
+``make_light_dispatch(kinds, textures, shaping)`` builds, for the kinds given, one chain of ``wp.func``
+links per operation, ``if light.kind == K: return module.op(...)`` else the next link (generated over the
+registry, like pbrt's ``TaggedPointer::Dispatch``).  A link names its kind's function by closure, so Warp's
+kernel-cache hash covers every kind's code without generating any code first; the emission
 factors every kind shares (UsdLux ShapingAPI, ``shaping.py``) and the texture factors are
 applied there, in one place.  Kinds absent from ``kinds`` are not compiled in.
 
@@ -32,9 +33,6 @@ module here with the functions above, and one line in ``KIND_MODULES``.
 from __future__ import annotations
 
 import functools
-import hashlib
-import sys
-from pathlib import Path
 from types import ModuleType
 from typing import NamedTuple
 
@@ -42,7 +40,6 @@ import warp as wp
 
 from ..motion.device import light_at
 from ..device.types import LightData, SceneData
-from ..stable_hash import resolve_deferred_statics
 from ...core.scene import Light, LightKind
 from . import cylinder, disk, distant, line, point, rect, sphere
 from .common import LightHit, LightSample, light_miss, null_sample
@@ -107,47 +104,6 @@ class LightDispatch(NamedTuple):
     is_delta: object
 
 
-def source_modules(modules) -> set[str]:
-    """Names of ``modules`` and of every warp_rt module their Warp functions (or imported modules) come
-    from, transitively: the code a generated chain runs."""
-    seen: set[str] = set()
-    todo = list(modules)
-    while todo:
-        module = todo.pop()
-        if module.__name__ in seen:
-            continue
-        seen.add(module.__name__)
-        for value in vars(module).values():
-            name = None
-            if isinstance(value, wp.Function):
-                name = getattr(getattr(value, "func", None), "__module__", None)
-            elif isinstance(value, ModuleType):
-                name = value.__name__
-            if name and name.startswith("warp_rt.") and name not in seen and name in sys.modules:
-                todo.append(sys.modules[name])
-    return seen
-
-
-def sources_digest(modules) -> int:
-    """A 31-bit digest of the source files of ``source_modules(modules)``.
-
-    The generated chains call each kind's functions through ``wp.static(samplers[i])`` inside the
-    unrolled loop: Warp (1.20.1) evaluates such a static at code generation, after it has looked the
-    module up in the kernel cache by its hash, so the hash misses them and an edited kind function
-    (``common.planar_irradiance``, say) would leave a stale kernel in ``~/.cache/warp``.  Each chain
-    therefore holds this digest as a static constant, which the hash does see."""
-    digest = hashlib.sha256()
-    for name in sorted(source_modules(modules)):
-        digest.update(name.encode())
-        try:
-            digest.update(Path(sys.modules[name].__file__).read_bytes())
-        except (OSError, TypeError):  # no readable source (a zipped or frozen install): its version stands in
-            from ...core import __version__
-
-            digest.update(str(__version__).encode())
-    return int.from_bytes(digest.digest()[:4], "little") & 0x7FFFFFFF
-
-
 @functools.cache
 def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
                         textures: bool = False, shaping: bool = False, moving: bool = False) -> LightDispatch:
@@ -164,63 +120,23 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
     deltas = [m.delta for m in modules]
     texs = [getattr(m, "texture_factor", None) if textures else None for m in modules]
     has_tex = [t is not None for t in texs]
-    texs = [t if t is not None else _no_texture for t in texs]
     distant_tag = int(LightKind.DISTANT)
-    sources = sources_digest(modules)  # in every chain: the kernel cache's hash sees the kinds' code
 
     # --- the generated chains: ``if light.kind == K: return module.op(...)`` per kind -------------
-
-    @wp.func
-    def sample_row(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample:
-        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
-        for i in range(wp.static(n)):
-            if light.kind == wp.static(tags[i]):
-                return wp.static(samplers[i])(light, p, u1, u2)
-        return null_sample(p)
-
-    @wp.func
-    def pdf_row(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
-        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
-        for i in range(wp.static(n)):
-            if light.kind == wp.static(tags[i]):
-                return wp.static(pdfs[i])(light, p, wi)
-        return 0.0
-
-    @wp.func
-    def intersect_row(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
-        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
-        for i in range(wp.static(n)):
-            if light.kind == wp.static(tags[i]):
-                return wp.static(hits[i])(light, o, d, t_max)
-        return light_miss(t_max)
-
-    @wp.func
-    def irradiance_row(light: LightData, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
-        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
-        for i in range(wp.static(n)):
-            if light.kind == wp.static(tags[i]):
-                return wp.static(irrs[i])(light, p, n_surface)
-        return wp.vec3(0.0, 0.0, 0.0)
-
-    @wp.func
-    def delta_row(light: LightData) -> bool:
-        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
-        for i in range(wp.static(n)):
-            if light.kind == wp.static(tags[i]):
-                return wp.static(deltas[i])(light)
-        return False
+    # (each link a closure over its tag, the kind's function and the rest of the chain: Warp resolves and
+    # hashes them when the link is declared, so no code generation is needed to know the kernel's hash)
+    sample_row, pdf_row, intersect_row, irradiance_row, delta_row = _no_sample, _no_pdf, _no_hit, _no_irradiance, _no_delta
+    texture_at = _no_texture
+    for i in reversed(range(n)):
+        sample_row = _sample_link(tags[i], samplers[i], sample_row)
+        pdf_row = _pdf_link(tags[i], pdfs[i], pdf_row)
+        intersect_row = _intersect_link(tags[i], hits[i], intersect_row)
+        irradiance_row = _irradiance_link(tags[i], irrs[i], irradiance_row)
+        delta_row = _delta_link(tags[i], deltas[i], delta_row)
+        if has_tex[i]:
+            texture_at = _texture_link(tags[i], texs[i], texture_at)
 
     # --- on scene rows: the emission factors every kind shares, in one place ---------------------
-
-    @wp.func
-    def texture_at(scene: wp.ref[SceneData], k: int, light: LightData, q: wp.vec3) -> wp.vec3:
-        code = wp.static(sources)  # noqa: F841 (hashed, see sources_digest)
-        f = wp.vec3(1.0, 1.0, 1.0)
-        for i in range(wp.static(n)):
-            if wp.static(has_tex[i]):
-                if light.kind == wp.static(tags[i]):
-                    f = wp.static(texs[i])(scene, k, light, q)
-        return f
 
     @wp.func
     def row_at(scene: wp.ref[SceneData], k: int, time: float) -> LightData:
@@ -266,15 +182,108 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
     def is_delta(scene: wp.ref[SceneData], k: int) -> bool:
         return delta_row(scene.light.lights[k])
 
-    # the chains' loop statics evaluated now: the same hash in every process (rendering.stable_hash)
-    resolve_deferred_statics(sample_row, pdf_row, intersect_row, irradiance_row, delta_row, texture_at)
     return LightDispatch(sample_row, pdf_row, intersect_row, irradiance_row, delta_row,
                          sample_li, pdf_li, le, irradiance, is_delta)
 
 
+# --- the chains' links and ends: ``if light.kind == tag: return op(...)``, else the rest of the chain ---------
+# A link refers to its tag, the kind's function and the rest by closure: Warp hashes all three with the link
+# when the kernel is hashed, so the kernel-cache key is the same in every process and covers the kinds' code.
+
+
+def _sample_link(tag: int, op, rest):
+    @wp.func
+    def sample_link(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample:
+        if light.kind == tag:
+            return op(light, p, u1, u2)
+        return rest(light, p, u1, u2)
+
+    return sample_link
+
+
+def _pdf_link(tag: int, op, rest):
+    @wp.func
+    def pdf_link(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
+        if light.kind == tag:
+            return op(light, p, wi)
+        return rest(light, p, wi)
+
+    return pdf_link
+
+
+def _intersect_link(tag: int, op, rest):
+    @wp.func
+    def intersect_link(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
+        if light.kind == tag:
+            return op(light, o, d, t_max)
+        return rest(light, o, d, t_max)
+
+    return intersect_link
+
+
+def _irradiance_link(tag: int, op, rest):
+    @wp.func
+    def irradiance_link(light: LightData, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
+        if light.kind == tag:
+            return op(light, p, n_surface)
+        return rest(light, p, n_surface)
+
+    return irradiance_link
+
+
+def _delta_link(tag: int, op, rest):
+    @wp.func
+    def delta_link(light: LightData) -> bool:
+        if light.kind == tag:
+            return op(light)
+        return rest(light)
+
+    return delta_link
+
+
+def _texture_link(tag: int, op, rest):
+    @wp.func
+    def texture_link(scene: wp.ref[SceneData], k: int, light: LightData, q: wp.vec3) -> wp.vec3:
+        if light.kind == tag:
+            return op(scene, k, light, q)
+        return rest(scene, k, light, q)
+
+    return texture_link
+
+
+@wp.func
+def _no_sample(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample:
+    """End of the sample chain: a kind not compiled in contributes nothing."""
+    return null_sample(p)
+
+
+@wp.func
+def _no_pdf(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
+    """End of the pdf chain."""
+    return 0.0
+
+
+@wp.func
+def _no_hit(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
+    """End of the intersect chain: the miss."""
+    return light_miss(t_max)
+
+
+@wp.func
+def _no_irradiance(light: LightData, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
+    """End of the irradiance chain."""
+    return wp.vec3(0.0, 0.0, 0.0)
+
+
+@wp.func
+def _no_delta(light: LightData) -> bool:
+    """End of the delta chain."""
+    return False
+
+
 @wp.func
 def _no_texture(scene: wp.ref[SceneData], k: int, light: LightData, q: wp.vec3) -> wp.vec3:
-    """Placeholder of kinds without a texture (never called: gated by wp.static)."""
+    """End of the texture chain (and the whole chain of kinds without a texture): no factor."""
     return wp.vec3(1.0, 1.0, 1.0)
 
 
