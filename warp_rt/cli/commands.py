@@ -459,7 +459,7 @@ def main(argv: list[str] | None = None) -> int:
     from ..core import startup
 
     if argv is None:  # the command itself: no garbage collection while it starts (warp_rt.core.startup)
-        startup.pause_collection()
+        startup.begin_command()
     try:
         return _main(argv)
     finally:

@@ -8,7 +8,10 @@ time here).  The command pauses it (``pause_collection``) and, once the work beg
 ``parallel``, a dataset job handed to its executor, or the command's end), moves everything alive
 to the permanent generation (``gc.freeze``) and resumes it: later garbage is collected as usual
 and never has to walk the start-up's objects.  Only the command does this (``cli.main`` with
-``argv=None``); ``import warp_rt`` from a program changes nothing.
+``argv=None`` calls ``begin_command``); ``import warp_rt`` from a program changes nothing.
+
+``is_command`` tells the other start-up policies of the command that they apply (its first module compiled
+without a precompiled header: ``rendering.compile_flags.first_compile_without_pch``).
 """
 
 from __future__ import annotations
@@ -16,6 +19,19 @@ from __future__ import annotations
 import gc
 
 _paused = False
+_command = False
+
+
+def begin_command() -> None:
+    """This process is the ``warp-rt`` command: its start-up policies apply (``pause_collection`` now)."""
+    global _command
+    _command = True
+    pause_collection()
+
+
+def is_command() -> bool:
+    """Whether ``begin_command`` was called in this process."""
+    return _command
 
 
 def pause_collection() -> None:

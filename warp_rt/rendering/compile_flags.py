@@ -66,3 +66,38 @@ def camera_module_options(integrator: str) -> dict:
 
     flags = cpu_flags_with_threshold(wp.config.cpu_compiler_flags, inline_threshold(integrator))
     return {} if flags is None else {"cpu_compiler_flags": flags}
+
+
+def first_compile_without_pch() -> None:
+    """From now on, compile the first CPU module of each thread without a precompiled header (the command's
+    policy: ``cli.main`` installs it for ``warp-rt`` itself; a program importing warp_rt keeps Warp's).
+
+    Warp (1.20.1) builds a precompiled header of its native headers per thread before the thread's first
+    CPU module, so that later modules skip parsing them; it makes none across processes.  For the first
+    module it costs more than it saves: building the header took 1.6-2.9 s here against a parse of ~0.9 s,
+    and the README render compiles one module (its compile took 4.7-5.5 s without the header against
+    6.1-6.9 s with it).  The thread's second module builds the header and later ones use it, as before.
+    The machine code differs only in layout (the headers' declarations come in another order): the 198
+    images and AOVs of docs/performance-levers.md's same-images check are bit-identical either way.  Leaves
+    Warp as it is where ``warp._src.build.build_cpu`` is not there (another Warp layout).
+    """
+    import threading
+
+    try:
+        import warp._src.build as build
+    except ImportError:  # another Warp layout
+        return
+    original = getattr(build, "build_cpu", None)
+    if original is None or getattr(original, "_warp_rt_first_without_pch", False):
+        return
+    seen = threading.local()
+
+    def build_cpu(*args, use_precompiled_headers: bool = False, pch_dir=None, **kwargs):
+        if not getattr(seen, "compiled", False):  # this thread's first module: no header to build
+            seen.compiled = True
+            use_precompiled_headers, pch_dir = False, None
+        return original(*args, use_precompiled_headers=use_precompiled_headers, pch_dir=pch_dir, **kwargs)
+
+    build_cpu._warp_rt_first_without_pch = True  # type: ignore[attr-defined]
+    build_cpu.__wrapped__ = original  # type: ignore[attr-defined]
+    build.build_cpu = build_cpu

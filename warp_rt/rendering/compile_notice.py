@@ -108,6 +108,12 @@ def load_kernels(kernels: Iterable, device: str, what: str = "this scene") -> fl
         if not _is_loaded(module, dev, bd):
             todo.append((module, bd, not _in_cache(module, dev, bd)))
     cold = [m for m, _, c in todo if c]
+    from ..core.startup import end_startup, is_command
+
+    if cold and is_command() and dev.is_cpu:
+        from .compile_flags import first_compile_without_pch
+
+        first_compile_without_pch()  # the command compiles one module, or few: the first needs no header
     if cold:
         log.info("compiling kernels for %s on %s (first run only, cached afterwards: %d module%s)...",
                  what, dev, len(cold), "s" if len(cold) > 1 else "")
@@ -132,8 +138,6 @@ def load_kernels(kernels: Iterable, device: str, what: str = "this scene") -> fl
     spent = time.perf_counter() - start
     if cold:
         log.info("compiled kernels in %.1f s", spent)
-    from ..core.startup import end_startup
-
     end_startup()  # the kernels are loaded: the command's start-up is over
     return spent if cold else 0.0
 
