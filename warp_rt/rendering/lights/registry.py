@@ -192,7 +192,7 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
 
 
 def _sample_link(tag: int, op, rest):
-    @wp.func(inline=True)  # the chain is one if-cascade in its caller, as when it was a loop
+    @wp.func
     def sample_link(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample:
         if light.kind == tag:
             return op(light, p, u1, u2)
@@ -202,7 +202,7 @@ def _sample_link(tag: int, op, rest):
 
 
 def _pdf_link(tag: int, op, rest):
-    @wp.func(inline=True)  # the chain is one if-cascade in its caller, as when it was a loop
+    @wp.func
     def pdf_link(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
         if light.kind == tag:
             return op(light, p, wi)
@@ -212,7 +212,7 @@ def _pdf_link(tag: int, op, rest):
 
 
 def _intersect_link(tag: int, op, rest):
-    @wp.func(inline=True)  # the chain is one if-cascade in its caller, as when it was a loop
+    @wp.func
     def intersect_link(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
         if light.kind == tag:
             return op(light, o, d, t_max)
@@ -222,7 +222,7 @@ def _intersect_link(tag: int, op, rest):
 
 
 def _irradiance_link(tag: int, op, rest):
-    @wp.func(inline=True)  # the chain is one if-cascade in its caller, as when it was a loop
+    @wp.func
     def irradiance_link(light: LightData, p: wp.vec3, n_surface: wp.vec3) -> wp.vec3:
         if light.kind == tag:
             return op(light, p, n_surface)
@@ -232,7 +232,7 @@ def _irradiance_link(tag: int, op, rest):
 
 
 def _delta_link(tag: int, op, rest):
-    @wp.func(inline=True)  # the chain is one if-cascade in its caller, as when it was a loop
+    @wp.func
     def delta_link(light: LightData) -> bool:
         if light.kind == tag:
             return op(light)
@@ -242,7 +242,7 @@ def _delta_link(tag: int, op, rest):
 
 
 def _texture_link(tag: int, op, rest):
-    @wp.func(inline=True)  # the chain is one if-cascade in its caller, as when it was a loop
+    @wp.func
     def texture_link(scene: wp.ref[SceneData], k: int, light: LightData, q: wp.vec3) -> wp.vec3:
         if light.kind == tag:
             return op(scene, k, light, q)
