@@ -118,3 +118,85 @@ def test_same_image_as_warps_flags(tmp_path):
     assert images["lowered"].shape == (16, 24, 4)
     assert float(images["lowered"][..., :3].mean()) > 0.05  # a lit image, not an empty film
     assert np.array_equal(images["lowered"], images["warp"], equal_nan=True)
+
+
+# --- the command's first module of a thread, compiled without a precompiled header ------------------------
+
+def test_first_compile_of_each_thread_goes_without_a_header(monkeypatch):
+    """The wrapper turns the header off for a thread's first compile only, leaves later compiles and other
+    threads' later compiles as Warp asked, and installs once."""
+    import threading
+
+    import warp._src.build as build
+
+    from warp_rt.rendering.compile_flags import first_compile_without_pch
+
+    calls = []
+
+    def fake_build_cpu(obj, cpp, *, use_precompiled_headers=False, pch_dir=None, **kwargs):
+        calls.append((threading.current_thread().name, obj, use_precompiled_headers, pch_dir))
+
+    monkeypatch.setattr(build, "build_cpu", fake_build_cpu)
+    first_compile_without_pch()
+    first_compile_without_pch()  # a second install changes nothing
+    assert build.build_cpu.__wrapped__ is fake_build_cpu
+    build.build_cpu("a.o", "a.cpp", use_precompiled_headers=True, pch_dir="/tmp/h", mode="release")
+    build.build_cpu("b.o", "b.cpp", use_precompiled_headers=True, pch_dir="/tmp/h")
+    build.build_cpu("c.o", "c.cpp", use_precompiled_headers=False, pch_dir=None)  # Warp's own choice kept
+    worker = threading.Thread(target=lambda: [build.build_cpu(f"{n}.o", f"{n}.cpp", use_precompiled_headers=True,
+                                                              pch_dir="/tmp/w") for n in "de"], name="other")
+    worker.start()
+    worker.join()
+    main = threading.current_thread().name
+    assert calls == [(main, "a.o", False, None), (main, "b.o", True, "/tmp/h"), (main, "c.o", False, None),
+                     ("other", "d.o", False, None), ("other", "e.o", True, "/tmp/w")]
+
+
+#: Loads two small modules through ``load_kernels`` in a fresh process and an empty cache, as the command
+#: (``core.startup.begin_command``) or as a program, recording the header flag of each native compile, and
+#: checks that both modules compute what they should.
+TWO_MODULES = r"""
+import json, sys
+import numpy as np
+import warp as wp
+import warp._src.build as build
+seen = []
+real = build.build_cpu
+def recording(*args, use_precompiled_headers=False, pch_dir=None, **kwargs):
+    seen.append(bool(use_precompiled_headers))
+    return real(*args, use_precompiled_headers=use_precompiled_headers, pch_dir=pch_dir, **kwargs)
+build.build_cpu = recording
+from warp_rt.core import startup
+from warp_rt.rendering.compile_notice import load_kernels
+if sys.argv[1] == "command":
+    startup.begin_command()
+@wp.kernel(module="unique")
+def twice(a: wp.array(dtype=float)):
+    i = wp.tid()
+    a[i] = 2.0 * float(i)
+@wp.kernel(module="unique")
+def square(a: wp.array(dtype=float)):
+    i = wp.tid()
+    a[i] = float(i) * float(i)
+out = []
+for k in (twice, square):
+    load_kernels([k], "cpu")
+    a = wp.zeros(4, dtype=float, device="cpu")
+    wp.launch(k, dim=4, inputs=[a], device="cpu")
+    out.append(a.numpy().tolist())
+print(json.dumps({"headers": seen, "out": out}))
+"""
+
+
+@pytest.mark.subprocess
+@pytest.mark.parametrize("mode, headers", [("command", [False, True]), ("program", [True, True])])
+def test_the_command_compiles_its_first_module_without_a_header(tmp_path, mode, headers):
+    import json
+
+    env = dict(os.environ, WARP_CACHE_PATH=str(tmp_path / "cache"))
+    script = tmp_path / "two_modules.py"  # Warp reads a kernel's source from its file
+    script.write_text(TWO_MODULES)
+    proc = subprocess.run([sys.executable, str(script), mode], capture_output=True, text=True, env=env, check=True)
+    got = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert got["headers"] == headers  # a program keeps Warp's header; the command skips it for one module
+    assert got["out"] == [[0.0, 2.0, 4.0, 6.0], [0.0, 1.0, 4.0, 9.0]]
