@@ -7,10 +7,12 @@ test.  Camera rays (``--side`` squared) through the scene query's closest hit an
 ``geom.proto_wide_on`` as uploaded (the prototype's wide BVH) and zeroed (``wp.mesh_query_ray``) interleaved in
 one process on the same device scene; every ray's object, triangle and t are compared.  Prints ns per ray and
 the ratio mesh_query_ray / wide (> 1: the wide BVH is faster): where WIDE_OBJECT_MIN_TRIANGLES should sit.
+``--triangles 2`` is a quad and ``12`` a box (a live scene's ground and moving boxes) instead of the sphere.
 
 Usage::
 
     taskset -c 0 python tools/bench_wide_objects.py --triangles 24 60 112 480 4900 --side 192 --repeats 5
+    taskset -c 0 python tools/bench_wide_objects.py --triangles 2 12 24 --side 192 --repeats 7
 """
 
 from __future__ import annotations
@@ -47,8 +49,20 @@ def _any(scenes: wp.array(dtype=SceneData), o: wp.array(dtype=wp.vec3), d: wp.ar
     hit[i] = int(STATIC_QUERY.occluded(scenes[0], o[i], d[i], 1.0e30, 0.0, -1))
 
 
+def small_mesh(triangles: int) -> tuple[np.ndarray, np.ndarray]:
+    """A unit quad (2 triangles: a live scene's ground), a unit box (12: its moving boxes), else the bumpy sphere."""
+    if triangles == 2:
+        p = np.array([[-0.5, -0.5, 0.0], [0.5, -0.5, 0.0], [0.5, 0.5, 0.0], [-0.5, 0.5, 0.0]], np.float32)
+        return p, np.array([[0, 1, 2], [0, 2, 3]], np.int32)
+    if triangles == 12:
+        p = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)], np.float32)
+        quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+        return p, np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], np.int32)
+    return bumpy_sphere(triangles)
+
+
 def grid_scene(triangles: int):
-    p, t = bumpy_sphere(triangles)
+    p, t = small_mesh(triangles)
     rng = np.random.default_rng(5)
     placements = []
     for k in range(36):

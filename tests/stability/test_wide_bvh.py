@@ -454,8 +454,8 @@ def _rotation(axis, angle: float) -> np.ndarray:
 
 
 def _instanced_scene():
-    """Two large prototypes (wide BVHs of their own) and a 12-triangle box (below WIDE_OBJECT_MIN_TRIANGLES:
-    wp.mesh_query_ray), placed 14 times: moved, scaled (non-uniformly, one mirrored), rotated."""
+    """Two large prototypes (wide BVHs of their own) and a 12-triangle box (kept below WIDE_OBJECT_MIN_TRIANGLES by
+    the tests that mix both: wp.mesh_query_ray), placed 14 times: moved, scaled (non-uniformly, one mirrored), rotated."""
     from scene_builders import make_scene
 
     from .helpers import box_prototype, uv_sphere_prototype
@@ -485,11 +485,14 @@ def _scene_cast(dev, o, d):
     return [a.numpy() for a in out]
 
 
-def test_instanced_objects_hit_as_mesh_query_ray():
+def test_instanced_objects_hit_as_mesh_query_ray(monkeypatch):
     """The two-level traversal's per-object tests (no flat mesh: as warp_rt.live uploads) through each large
     prototype's own wide BVH against wp.mesh_query_ray: the same object, triangle, t bit for bit and object-space
     normal, on rays aimed at every placed vertex and at random points; shadow rays agree."""
+    import warp_rt.rendering.accel.wide_bvh as wb
     from warp_rt.rendering.device_scene import build_device_scene
+
+    monkeypatch.setattr(wb, "WIDE_OBJECT_MIN_TRIANGLES", 13)  # the 12-triangle box stays with wp.mesh_query_ray
 
     scene, placements = _instanced_scene()
     dev = build_device_scene(scene, "cpu", flat=False)
@@ -633,13 +636,15 @@ def _packet_rays(eye, target, spread: float, count: int, rng, pixel: float = 2e-
     return np.broadcast_to(np.asarray(eye, np.float64), d.shape), d
 
 
-def test_top_level_packets_hit_as_the_per_ray_intersect():
+def test_top_level_packets_hit_as_the_per_ray_intersect(monkeypatch):
     """The 14 placed objects (wide BVHs of two prototypes, a 12-triangle box through wp.mesh_query_ray, moved,
     scaled, mirrored, rotated): coherent camera packets from four sides, packets aimed at placed vertices (rays
     through shared edges and vertices), incoherent packets (the four rays from different origins: each enters
     different objects) and random per-ray t_max (some rays stop short): the per-ray intersect's hits."""
+    import warp_rt.rendering.accel.wide_bvh as wb
     from warp_rt.rendering.device_scene import build_device_scene
 
+    monkeypatch.setattr(wb, "WIDE_OBJECT_MIN_TRIANGLES", 13)  # the 12-triangle box stays with wp.mesh_query_ray
     scene, placements = _instanced_scene()
     dev = build_device_scene(scene, "cpu", flat=False)
     rng = np.random.default_rng(21)

@@ -50,9 +50,10 @@ WIDE_MAX_TRIANGLES = 4_000_000
 WIDE_NUMPY_MAX_TRIANGLES = 400_000
 #: A prototype mesh traced per object (the two-level traversal: live scenes, instancing) gets its own wide BVH
 #: from this many triangles (smaller ones keep ``wp.mesh_query_ray``; WARP_RT_WIDE_OBJECT_MIN overrides it).
-#: tools/bench_wide_objects.py: the wide BVH is 1.18x faster already at 24 triangles, 1.5x at 5,000; the smallest
-#: mesh measured sets the bound.
-WIDE_OBJECT_MIN_TRIANGLES = int(os.environ.get("WARP_RT_WIDE_OBJECT_MIN", "24"))
+#: tools/bench_wide_objects.py: the wide BVH is 1.14-1.16x faster for a 12-triangle box (a live scene's moving
+#: boxes), 1.21-1.24x at 24 triangles, 1.5x at 5,000; for a 2-triangle quad it is as fast (0.98-1.01x), so the
+#: smallest mesh that gains sets the bound.
+WIDE_OBJECT_MIN_TRIANGLES = int(os.environ.get("WARP_RT_WIDE_OBJECT_MIN", "12"))
 #: Nodes of fewer triangles split at the object median of their longest centroid axis instead of by SAH
 #: (the per-bin tables of the many small nodes are most of the build's time).
 SAH_MIN_COUNT = int(os.environ.get("WARP_RT_WIDE_SAH_MIN", "0"))
