@@ -77,6 +77,35 @@ def _slab4(boxes: wp.array(dtype=wp.vec4), node: int, o: wp.vec3, inv: wp.vec3, 
                    wp.where(t_far[3] >= t_near[3] and t_near[3] <= best, t_near[3], inf))
 
 
+#: The slab test every native traversal shares (the one-ray node test and traversal below, device.wide_packet's
+#: packets on 4 and 16 lanes, CUDA's per-lane loops), written once so that every site runs the same operations in
+#: the same order: Warp's NaN-aware min/max (native/builtin.h ``_wp_native_fmin``: ``a <= b ? a : (b == b ? b :
+#: a)``); ``WRT_SLAB(T, zero, x1, y1, z1, x2, y2, z2, tn, tf)``, the entry and exit distances ``tn``, ``tf`` (type
+#: ``T``: float or a clang vector) of the boxes whose slab distances are x1 .. z2, tn clamped at ``zero``; and
+#: ``WRT_BOXES(p)``, a node's 24 floats (min x, y, z and max x, y, z of its four children) as six 4-lane vectors
+#: ``lx`` .. ``hz``.  A snippet splices ``WRT_SLAB_MACROS`` in where it starts and ``WRT_SLAB_UNDEF`` where it ends.
+_SLAB_MACROS = r"""
+#define WRT_FMIN(a, b) ((a) <= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+#define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+#define WRT_SLAB(T, zero, x1, y1, z1, x2, y2, z2, tn, tf) \
+    const T tn##_a0 = WRT_FMIN(x1, x2), tn##_a1 = WRT_FMIN(y1, y2), tn##_a2 = WRT_FMIN(z1, z2); \
+    const T tf##_b0 = WRT_FMAX(x1, x2), tf##_b1 = WRT_FMAX(y1, y2), tf##_b2 = WRT_FMAX(z1, z2); \
+    const T tn##_m01 = WRT_FMAX(tn##_a0, tn##_a1), tn##_m012 = WRT_FMAX(tn##_m01, tn##_a2); \
+    const T tn = WRT_FMAX(tn##_m012, zero); \
+    const T tf##_n01 = WRT_FMIN(tf##_b0, tf##_b1); \
+    const T tf = WRT_FMIN(tf##_n01, tf##_b2);
+#define WRT_BOXES(p) wrt_f4 lx, ly, lz, hx, hy, hz; \
+    __builtin_memcpy(&lx, p, 16); __builtin_memcpy(&ly, p + 4, 16); __builtin_memcpy(&lz, p + 8, 16); \
+    __builtin_memcpy(&hx, p + 12, 16); __builtin_memcpy(&hy, p + 16, 16); __builtin_memcpy(&hz, p + 20, 16);
+"""
+_SLAB_UNDEF = r"""
+#undef WRT_FMIN
+#undef WRT_FMAX
+#undef WRT_SLAB
+#undef WRT_BOXES
+"""
+
+
 #: _slab4 as native code (``wp.func_native``): the same operations, the same order, Warp's NaN-aware min/max
 #: (native/builtin.h ``_wp_native_fmin``: ``a <= b ? a : (b == b ? b : a)``) on clang's 4-lane vector type, so
 #: the result is _slab4's bit for bit (tests/stability/test_wide_bvh.py).  Warp's own code for _slab4 keeps each
@@ -84,8 +113,7 @@ def _slab4(boxes: wp.array(dtype=wp.vec4), node: int, o: wp.vec3, inv: wp.vec3, 
 #: code); this one is ~40 packed ones (vsubps, vmulps, vcmpleps, vblendmps) and runs ~4.8x faster per node
 #: (tools/bench_wide_traversal.py).  On CUDA (where the wide BVH is not used) it is the same code per lane.
 _SLAB4_NATIVE = r"""
-#define WRT_FMIN(a, b) ((a) <= (b) ? (a) : ((b) == (b) ? (b) : (a)))
-#define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+WRT_SLAB_MACROS
 #if defined(__CUDA_ARCH__)
     wp::vec4 r;
     const int b = node * 6;
@@ -93,35 +121,24 @@ _SLAB4_NATIVE = r"""
         const float x1 = (boxes[b][k] - o[0]) * inv[0], y1 = (boxes[b + 1][k] - o[1]) * inv[1];
         const float z1 = (boxes[b + 2][k] - o[2]) * inv[2], x2 = (boxes[b + 3][k] - o[0]) * inv[0];
         const float y2 = (boxes[b + 4][k] - o[1]) * inv[1], z2 = (boxes[b + 5][k] - o[2]) * inv[2];
-        const float tn = WRT_FMAX(WRT_FMAX(WRT_FMAX(WRT_FMIN(x1, x2), WRT_FMIN(y1, y2)), WRT_FMIN(z1, z2)), 0.0f);
-        const float tf = WRT_FMIN(WRT_FMIN(WRT_FMAX(x1, x2), WRT_FMAX(y1, y2)), WRT_FMAX(z1, z2));
+        WRT_SLAB(float, 0.0f, x1, y1, z1, x2, y2, z2, tn, tf)
         r[k] = (tf >= tn && tn <= best) ? tn : INFINITY;
     }
 #else
     typedef float wrt_f4 __attribute__((ext_vector_type(4)));
     const float* p = reinterpret_cast<const float*>(&boxes[node * 6]);
-    wrt_f4 lx, ly, lz, hx, hy, hz;
-    __builtin_memcpy(&lx, p, 16);
-    __builtin_memcpy(&ly, p + 4, 16);
-    __builtin_memcpy(&lz, p + 8, 16);
-    __builtin_memcpy(&hx, p + 12, 16);
-    __builtin_memcpy(&hy, p + 16, 16);
-    __builtin_memcpy(&hz, p + 20, 16);
+    WRT_BOXES(p)
     const float ox = o[0], oy = o[1], oz = o[2], ix = inv[0], iy = inv[1], iz = inv[2];
     const wrt_f4 x1 = (lx - ox) * ix, y1 = (ly - oy) * iy, z1 = (lz - oz) * iz;
     const wrt_f4 x2 = (hx - ox) * ix, y2 = (hy - oy) * iy, z2 = (hz - oz) * iz;
     const wrt_f4 zero = 0.0f, inf = INFINITY;
-    const wrt_f4 a0 = WRT_FMIN(x1, x2), a1 = WRT_FMIN(y1, y2), a2 = WRT_FMIN(z1, z2);
-    const wrt_f4 b0 = WRT_FMAX(x1, x2), b1 = WRT_FMAX(y1, y2), b2 = WRT_FMAX(z1, z2);
-    const wrt_f4 m01 = WRT_FMAX(a0, a1), m012 = WRT_FMAX(m01, a2), tn = WRT_FMAX(m012, zero);
-    const wrt_f4 n01 = WRT_FMIN(b0, b1), tf = WRT_FMIN(n01, b2);
+    WRT_SLAB(wrt_f4, zero, x1, y1, z1, x2, y2, z2, tn, tf)
     const wrt_f4 v = (tf >= tn && tn <= best) ? tn : inf;
     const wp::vec4 r(v[0], v[1], v[2], v[3]);
 #endif
-#undef WRT_FMIN
-#undef WRT_FMAX
+WRT_SLAB_UNDEF
     return r;
-"""
+""".replace("WRT_SLAB_MACROS", _SLAB_MACROS).replace("WRT_SLAB_UNDEF", _SLAB_UNDEF)
 
 
 @wp.func_native(_SLAB4_NATIVE)
@@ -291,8 +308,7 @@ _TRAVERSE_NATIVE = r"""
 #if !defined(__CUDA_ARCH__)
 #pragma clang fp contract(off)
 #endif
-#define WRT_FMIN(a, b) ((a) <= (b) ? (a) : ((b) == (b) ? (b) : (a)))
-#define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+WRT_SLAB_MACROS
 #define WRT_SWAP(i, k) if (t##k < t##i) { const float tt = t##i; t##i = t##k; t##k = tt; const int rr = r##i; r##i = r##k; r##k = rr; }
     const float sdx = d[0] == 0.0f ? 1.0e-20f : d[0];
     const float sdy = d[1] == 0.0f ? 1.0e-20f : d[1];
@@ -330,28 +346,18 @@ WRT_TRI4
                 const float x1 = (wp::index(boxes, b)[k] - ox) * ix, y1 = (wp::index(boxes, b + 1)[k] - oy) * iy;
                 const float z1 = (wp::index(boxes, b + 2)[k] - oz) * iz, x2 = (wp::index(boxes, b + 3)[k] - ox) * ix;
                 const float y2 = (wp::index(boxes, b + 4)[k] - oy) * iy, z2 = (wp::index(boxes, b + 5)[k] - oz) * iz;
-                const float tn = WRT_FMAX(WRT_FMAX(WRT_FMAX(WRT_FMIN(x1, x2), WRT_FMIN(y1, y2)), WRT_FMIN(z1, z2)), 0.0f);
-                const float tf = WRT_FMIN(WRT_FMIN(WRT_FMAX(x1, x2), WRT_FMAX(y1, y2)), WRT_FMAX(z1, z2));
+                WRT_SLAB(float, 0.0f, x1, y1, z1, x2, y2, z2, tn, tf)
                 tv[k] = (tf >= tn && tn <= best) ? tn : INFINITY;
             }
             t0 = tv[0]; t1 = tv[1]; t2 = tv[2]; t3 = tv[3];
 #else
             typedef float wrt_f4 __attribute__((ext_vector_type(4)));
             const float* p = reinterpret_cast<const float*>(wp::address(boxes, ref * 6));
-            wrt_f4 lx, ly, lz, hx, hy, hz;
-            __builtin_memcpy(&lx, p, 16);
-            __builtin_memcpy(&ly, p + 4, 16);
-            __builtin_memcpy(&lz, p + 8, 16);
-            __builtin_memcpy(&hx, p + 12, 16);
-            __builtin_memcpy(&hy, p + 16, 16);
-            __builtin_memcpy(&hz, p + 20, 16);
+            WRT_BOXES(p)
             const wrt_f4 x1 = (lx - ox) * ix, y1 = (ly - oy) * iy, z1 = (lz - oz) * iz;
             const wrt_f4 x2 = (hx - ox) * ix, y2 = (hy - oy) * iy, z2 = (hz - oz) * iz;
             const wrt_f4 zero = 0.0f, inf = INFINITY;
-            const wrt_f4 a0 = WRT_FMIN(x1, x2), a1 = WRT_FMIN(y1, y2), a2 = WRT_FMIN(z1, z2);
-            const wrt_f4 b0 = WRT_FMAX(x1, x2), b1 = WRT_FMAX(y1, y2), b2 = WRT_FMAX(z1, z2);
-            const wrt_f4 m01 = WRT_FMAX(a0, a1), m012 = WRT_FMAX(m01, a2), tn = WRT_FMAX(m012, zero);
-            const wrt_f4 n01 = WRT_FMIN(b0, b1), tf = WRT_FMIN(n01, b2);
+            WRT_SLAB(wrt_f4, zero, x1, y1, z1, x2, y2, z2, tn, tf)
             const wrt_f4 tv = (tf >= tn && tn <= best) ? tn : inf;
             t0 = tv[0]; t1 = tv[1]; t2 = tv[2]; t3 = tv[3];
 #endif
@@ -417,12 +423,12 @@ WRT_TRI4
 #endif
         }
     }
-#undef WRT_FMIN
-#undef WRT_FMAX
+WRT_SLAB_UNDEF
 #undef WRT_SWAP
     return wp::vec4(best, bu, bv, (float)bj);
 }
 """.replace("WRT_WIDE_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE).replace("WRT_TRI4", _TRI4_NATIVE)
+_TRAVERSE_NATIVE = _TRAVERSE_NATIVE.replace("WRT_SLAB_MACROS", _SLAB_MACROS).replace("WRT_SLAB_UNDEF", _SLAB_UNDEF)
 
 
 @wp.func_native(_TRAVERSE_NATIVE)

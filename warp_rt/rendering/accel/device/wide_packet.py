@@ -21,7 +21,7 @@ import warp as wp
 
 from ..wide_bvh import STACK_SIZE
 from ...device.types import WideMesh
-from .wide_bvh import _TRI16_NATIVE, _TRI4_NATIVE, _TRI_WOOP_NATIVE
+from .wide_bvh import _SLAB_MACROS, _SLAB_UNDEF, _TRI16_NATIVE, _TRI4_NATIVE, _TRI_WOOP_NATIVE
 
 #: Lever 2, packets: four rays (a 2x2 pixel block) traversed together in native code.  A node's six box vectors
 #: are loaded once for the packet and tested against each ray whose entry distance into it is within that ray's
@@ -39,8 +39,7 @@ _PACKET_NATIVE = r"""
     return wp::mat44();
 #else
 #pragma clang fp contract(off)
-#define WRT_FMIN(a, b) ((a) <= (b) ? (a) : ((b) == (b) ? (b) : (a)))
-#define WRT_FMAX(a, b) ((a) >= (b) ? (a) : ((b) == (b) ? (b) : (a)))
+WRT_SLAB_MACROS
     typedef float wrt_f4 __attribute__((ext_vector_type(4)));
 WRT_TRI_WOOP
 WRT_TRI4
@@ -106,13 +105,7 @@ WRT_TRI16
         if (!(in[0] | in[1] | in[2] | in[3])) continue;
         if (ref >= 0) {
             const float* p = reinterpret_cast<const float*>(wp::address(boxes, ref * 6));
-            wrt_f4 lx, ly, lz, hx, hy, hz;
-            __builtin_memcpy(&lx, p, 16);
-            __builtin_memcpy(&ly, p + 4, 16);
-            __builtin_memcpy(&lz, p + 8, 16);
-            __builtin_memcpy(&hx, p + 12, 16);
-            __builtin_memcpy(&hy, p + 16, 16);
-            __builtin_memcpy(&hz, p + 20, 16);
+            WRT_BOXES(p)
             wrt_f4 tc[4];
 #if WRT_P16
             {  // the same operations as the loop below, the four rays at once
@@ -120,10 +113,7 @@ WRT_TRI16
                 const wrt_f16 HX = WRT_KIDS16(hx), HY = WRT_KIDS16(hy), HZ = WRT_KIDS16(hz);
                 const wrt_f16 x1 = (LX - OX16) * IX16, y1 = (LY - OY16) * IY16, z1 = (LZ - OZ16) * IZ16;
                 const wrt_f16 x2 = (HX - OX16) * IX16, y2 = (HY - OY16) * IY16, z2 = (HZ - OZ16) * IZ16;
-                const wrt_f16 a0 = WRT_FMIN(x1, x2), a1 = WRT_FMIN(y1, y2), a2 = WRT_FMIN(z1, z2);
-                const wrt_f16 b0 = WRT_FMAX(x1, x2), b1 = WRT_FMAX(y1, y2), b2 = WRT_FMAX(z1, z2);
-                const wrt_f16 m01 = WRT_FMAX(a0, a1), m012 = WRT_FMAX(m01, a2), tn = WRT_FMAX(m012, zero16);
-                const wrt_f16 n01 = WRT_FMIN(b0, b1), tf = WRT_FMIN(n01, b2);
+                WRT_SLAB(wrt_f16, zero16, x1, y1, z1, x2, y2, z2, tn, tf)
                 const wrt_f16 B16 = WRT_RAYS16(bv4);
                 const auto in16 = WRT_RAYS16(in);
                 const wrt_f16 tr = ((in16 != 0) & (tf >= tn) & (tn <= B16)) ? tn : inf16;
@@ -138,10 +128,7 @@ WRT_TRI16
                 if (!in[r]) { tr[r] = inf; continue; }
                 const wrt_f4 x1 = (lx - ox[r]) * ix[r], y1 = (ly - oy[r]) * iy[r], z1 = (lz - oz[r]) * iz[r];
                 const wrt_f4 x2 = (hx - ox[r]) * ix[r], y2 = (hy - oy[r]) * iy[r], z2 = (hz - oz[r]) * iz[r];
-                const wrt_f4 a0 = WRT_FMIN(x1, x2), a1 = WRT_FMIN(y1, y2), a2 = WRT_FMIN(z1, z2);
-                const wrt_f4 b0 = WRT_FMAX(x1, x2), b1 = WRT_FMAX(y1, y2), b2 = WRT_FMAX(z1, z2);
-                const wrt_f4 m01 = WRT_FMAX(a0, a1), m012 = WRT_FMAX(m01, a2), tn = WRT_FMAX(m012, zero);
-                const wrt_f4 n01 = WRT_FMIN(b0, b1), tf = WRT_FMIN(n01, b2);
+                WRT_SLAB(wrt_f4, zero, x1, y1, z1, x2, y2, z2, tn, tf)
                 tr[r] = (tf >= tn && tn <= best[r]) ? tn : inf;
             }
             // per child c: entry distances of the four rays (transpose)
@@ -237,8 +224,7 @@ WRT_TRI16
             }
         }
     }
-#undef WRT_FMIN
-#undef WRT_FMAX
+WRT_SLAB_UNDEF
 #if WRT_P16
 #undef WRT_RAYS16
 #undef WRT_KIDS16
@@ -248,7 +234,8 @@ WRT_TRI16
 #endif
 }
 """.replace("WRT_STACK", str(STACK_SIZE)).replace("WRT_TRI_WOOP", _TRI_WOOP_NATIVE).replace("WRT_TRI4", _TRI4_NATIVE)
-_PACKET_NATIVE = _PACKET_NATIVE.replace("WRT_TRI16", _TRI16_NATIVE)
+_PACKET_NATIVE = (_PACKET_NATIVE.replace("WRT_TRI16", _TRI16_NATIVE).replace("WRT_SLAB_MACROS", _SLAB_MACROS)
+                  .replace("WRT_SLAB_UNDEF", _SLAB_UNDEF))
 
 
 #: Four rays are traced as a packet when their directions are within PACKET_COS of the first's (2.6 degrees)
