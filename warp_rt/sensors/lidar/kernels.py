@@ -40,9 +40,11 @@ _PARALLEL = wp.constant(1.0e-6)
 _MIN_POWER_RANGE = wp.constant(MIN_POWER_RANGE_M)
 #: Rec. 709 luminance weights (albedo luminance as the reflectance at the laser wavelength).
 _LUMA = wp.constant(wp.vec3(0.2126, 0.7152, 0.0722))
-#: Whether a beam's divergence sub-rays are traced four at a time as packets (accel.device.query.packet_closest) on
-#: the CPU where accel.wide_bvh.packet_host says they pay (LidarFeatures.packets: that kernel, ~2.7 s more to
-#: compile cold, is built only for those scenes); off: one at a time (the tests compare the two).
+#: Whether rays are traced four at a time as packets (accel.device.query.packet_closest) on the CPU where
+#: accel.wide_bvh.packet_host says they pay (LidarFeatures.packets: that kernel, ~2.7 s more to compile cold, is
+#: built only for those scenes): a beam's divergence sub-rays, or, for beams of one ray (no divergence: the Isaac
+#: presets), four consecutive beams of the firing order (a column's channels, a grid's row); off: one at a time
+#: (the tests compare the two).
 PACKETS = True
 #: Beams are traced in the scene at the scan's slice time (moving objects: sensors.lidar.motion's slices).
 _intersect = STATIC_QUERY.intersect
@@ -56,7 +58,8 @@ class LidarFeatures:
     sub_rays: bool = False  # divergence sampled by several sub-rays per beam
     intensity: bool = True  # received power from the lidar equation (else: footprint weight only)
     textures: bool = False  # material inputs may come from textures (albedo lookups read them)
-    packets: bool = False  # sub-rays four at a time through the scene query's packet entry (trace_beams decides)
+    packets: bool = False  # four rays at a time through the scene query's packet entry: sub-rays, else beams
+    #                         (trace_beams decides; with one ray a beam it launches a thread per four beams)
 
 
 @functools.cache
@@ -66,6 +69,7 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
     intensity = bool(features.intensity)
     textured = bool(features.textures)
     packets = bool(features.packets) and sub_rays
+    columns = bool(features.packets) and not sub_rays  # one ray a beam: four consecutive beams (a column) at once
     surface_material = make_surface_material(features.textures)
 
     @wp.func
@@ -108,6 +112,70 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
             p = w * rho * cos_inc / (rr * rr) * wp.exp(-2.0 * attenuation * r)
         out_power[row] = p
 
+    @wp.func
+    def beam_alone(scenes: wp.array(dtype=SceneData), e: int, row: int, o: wp.vec3, d: wp.vec3, t_max: float,
+                   meters_per_unit: float, reflectance: wp.array(dtype=float), attenuation: float,
+                   out_range: wp.array(dtype=float), out_power: wp.array(dtype=float),
+                   out_instance: wp.array(dtype=wp.uint32), out_semantic: wp.array(dtype=wp.uint32)):
+        """One ray (o, d) through the scene query, recorded at output row ``row`` (footprint weight 1)."""
+        t0 = wp.max(scene_entry(scenes[e].geom.box, o, d, t_max), 0.0)
+        hit = _intersect(scenes[e], o + t0 * d, d, t_max - t0, 0.0)
+        record(scenes, e, row, hit, t0, o, d, 1.0, meters_per_unit, reflectance, attenuation, out_range, out_power,
+               out_instance, out_semantic)
+
+    @wp.func
+    def column_of_four(scenes: wp.array(dtype=SceneData), k: int, num_envs: int, origins: wp.array(dtype=wp.vec3),
+                       dirs: wp.array(dtype=wp.vec3), t_max: float, meters_per_unit: float,
+                       reflectance: wp.array(dtype=float), attenuation: float, out_range: wp.array(dtype=float),
+                       out_power: wp.array(dtype=float), out_instance: wp.array(dtype=wp.uint32),
+                       out_semantic: wp.array(dtype=wp.uint32)):
+        """Beams 4 b .. 4 b + 3 of env e (k = b * num_envs + e; fewer at the end of the env's beams) as one packet
+        through the scene query's packet_closest where the scene allows it and they are coherent, else one by one:
+        the same hits either way.  Beam j of env e is input row j * num_envs + e and output row e * N / num_envs + j
+        (one ray a beam), as in lidar_kernel."""
+        e = k % num_envs
+        per_env = origins.shape[0] // num_envs
+        b = (k // num_envs) * 4
+        m = wp.min(4, per_env - b)  # beams in this group
+        row = e * per_env + b
+        o0 = origins[b * num_envs + e]
+        d0 = dirs[b * num_envs + e]
+        if m > 1 and packet_scene(scenes[e]):  # lanes past the last beam: the last again, off
+            i1 = (b + 1) * num_envs + e
+            i2 = (b + wp.min(2, m - 1)) * num_envs + e
+            i3 = (b + wp.min(3, m - 1)) * num_envs + e
+            o1 = origins[i1]
+            d1 = dirs[i1]
+            o2 = origins[i2]
+            d2 = dirs[i2]
+            o3 = origins[i3]
+            d3 = dirs[i3]
+            box = scenes[e].geom.box
+            if coherent(box.size, o0, d0, o1, d1, o2, d2, o3, d3):
+                t00 = wp.max(scene_entry(box, o0, d0, t_max), 0.0)
+                t01 = wp.max(scene_entry(box, o1, d1, t_max), 0.0)
+                t02 = wp.max(scene_entry(box, o2, d2, t_max), 0.0)
+                t03 = wp.max(scene_entry(box, o3, d3, t_max), 0.0)
+                tm = wp.vec4(t_max - t00, t_max - t01, wp.where(m > 2, t_max - t02, LANE_OFF),
+                             wp.where(m > 3, t_max - t03, LANE_OFF))
+                q = packet_closest(scenes[e], o0 + t00 * d0, d0, o1 + t01 * d1, d1, o2 + t02 * d2, d2,
+                                   o3 + t03 * d3, d3, tm)
+                record(scenes, e, row, q.h0, t00, o0, d0, 1.0, meters_per_unit, reflectance, attenuation, out_range,
+                       out_power, out_instance, out_semantic)
+                record(scenes, e, row + 1, q.h1, t01, o1, d1, 1.0, meters_per_unit, reflectance, attenuation,
+                       out_range, out_power, out_instance, out_semantic)
+                if m > 2:
+                    record(scenes, e, row + 2, q.h2, t02, o2, d2, 1.0, meters_per_unit, reflectance, attenuation,
+                           out_range, out_power, out_instance, out_semantic)
+                if m > 3:
+                    record(scenes, e, row + 3, q.h3, t03, o3, d3, 1.0, meters_per_unit, reflectance, attenuation,
+                           out_range, out_power, out_instance, out_semantic)
+                return
+        for j in range(m):
+            i = (b + j) * num_envs + e
+            beam_alone(scenes, e, row + j, origins[i], dirs[i], t_max, meters_per_unit, reflectance, attenuation,
+                       out_range, out_power, out_instance, out_semantic)
+
     @wp.kernel(enable_backward=False, module="unique")
     def lidar_kernel(
         scenes: wp.array(dtype=SceneData),
@@ -141,6 +209,10 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
         one launch; a single scene: num_envs = 1, e = 0), and its outputs go env-major, to rows
         (e * N / num_envs + b) * S + s: each env's hits one contiguous block (beam * S + s for one scene).
         """
+        if wp.static(columns):  # a thread per four beams (trace_beams launches that many)
+            column_of_four(scenes, wp.tid() + start, num_envs, origins, dirs, t_max, meters_per_unit, reflectance,
+                           attenuation, out_range, out_power, out_instance, out_semantic)
+            return
         i = wp.tid() + start
         e = i % num_envs
         out0 = (e * (origins.shape[0] // num_envs) + i // num_envs) * num_sub  # this beam's first output row
@@ -261,8 +333,11 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
 
     from ...rendering.accel.wide_bvh import packet_host
 
-    if PACKETS and host and s > 1 and all(packet_host(x.data) for x in devs):  # a kernel of its own: compiled
+    if PACKETS and host and all(packet_host(x.data) for x in devs):  # a kernel of its own: compiled
         features = dataclasses.replace(features, packets=True)  # only where packets pay
+    threads_n = n  # one thread a beam; four beams a thread for column packets (one ray a beam)
+    if features.packets and s == 1:
+        threads_n = len(devs) * (-(-(n // len(devs)) // 4))
     o, d, u, off = (upload(a, wp.vec3) for a in (origins, dirs, ups, offs))
     refl = upload(np.asarray(reflectance).reshape(-1) if len(reflectance) else np.full(1, -1.0), float)
     # every output row is written by the kernel (a miss too): no zeroing
@@ -280,6 +355,6 @@ def trace_beams(dev, origins: np.ndarray, dirs: np.ndarray, ups: np.ndarray, off
         return [scenes, start, len(devs), o, d, u, off, s, float(max_range_scene), float(meters_per_unit), refl,
                 float(attenuation_per_m), rng, pw, inst, sem]
 
-    launch_ranges(kernel, n, args, device, threads, MIN_BEAMS_PER_CHUNK, BEAMS_PER_CHUNK)
+    launch_ranges(kernel, threads_n, args, device, threads, MIN_BEAMS_PER_CHUNK, BEAMS_PER_CHUNK)
     return {"range": rng.numpy().reshape(n, s), "power": pw.numpy().reshape(n, s),
             "instance_id": inst.numpy().reshape(n, s), "semantic_id": sem.numpy().reshape(n, s)}
