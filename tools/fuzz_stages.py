@@ -33,7 +33,8 @@ A case fails (a *finding*, written to ``--out`` as ``<n>.json`` + ``<n>.usda``) 
   fraction outside [0, 1] or a non-finite 3D box;
 * the lidar scan (``check_lidar``: a small lidar at the origin with divergence and dual returns) gives
   non-finite points, negative intensity, ranges beyond its maximum, or a cloud that depends on threads,
-  or its sub-ray hits grouped into echoes unlike the per-beam reference (tests/lidar_returns_reference.py);
+  or its sub-ray hits grouped into echoes unlike the per-beam reference (tests/lidar_returns_reference.py),
+  or an ideal-beam lidar's column packets give another cloud than one beam a thread;
 * the MCAP recording of the raycast film and a lidar scan (``check_recording``, warp_rt.io), decoded
   with rosbags, does not give back the cloud's bytes, the image's pixels or camera.json's K;
 * a live scene (``check_live``: random env counts, the first object moved by huge, tiny, mirrored,
@@ -748,6 +749,7 @@ def check_lidar(scene) -> list[str]:
     if clouds[0].tobytes() != clouds[1].tobytes():
         problems.append("lidar: cloud differs between 1 and 2 threads")
     problems += _check_lidar_returns(scene, spec)
+    problems += _check_lidar_columns(scene)
     for name in ("x", "y", "z", "intensity", "reflectivity", "azimuth", "elevation", "time"):
         if not np.all(np.isfinite(pts[name])):
             problems.append(f"lidar: {name} has NaN/Inf")
@@ -758,6 +760,29 @@ def check_lidar(scene) -> list[str]:
     if len(pts) and (r.max() > spec.max_range_m * 1.01 + 10 * spec.range_sigma_m):
         problems.append(f"lidar: range {r.max():g} m beyond the maximum (metersPerUnit {mpu:g})")
     return problems
+
+
+def _check_lidar_columns(scene) -> list[str]:
+    """An ideal-beam lidar (no divergence) whose neighbouring columns are 0.5 degrees apart, so that its beams go
+    four at a time as packets where the scene allows (sensors.lidar.kernels.PACKETS): the cloud equals the one
+    beam a thread's, byte for byte."""
+    import numpy as np
+
+    from warp_rt.sensors.lidar import LidarSettings, LidarSpec, kernels, scan
+
+    spec = LidarSpec(name="fuzz-ideal", pattern="rotating",
+                     pattern_params={"elevation_deg": LIDAR_ELEVATIONS, "columns": 720, "rate_hz": 10.0},
+                     min_range_m=1e-3, max_range_m=1e4).validate()
+    settings = LidarSettings(spec=spec, noise=False, threads=2)
+    packed = scan(scene, np.eye(4), settings)
+    kernels.PACKETS = False
+    try:
+        single = scan(scene, np.eye(4), settings)
+    finally:
+        kernels.PACKETS = True
+    if packed.tobytes() != single.tobytes():
+        return ["lidar: the ideal beams' column packets differ from one beam a thread"]
+    return []
 
 
 def _check_lidar_returns(scene, spec) -> list[str]:

@@ -106,3 +106,35 @@ def test_column_packets_of_interleaved_envs(monkeypatch):
         assert packed[name].tobytes() == single[name].tobytes(), name
         assert packed[name][per_env:2 * per_env].tobytes() == alone[name].tobytes(), name
     assert not np.array_equal(packed["range"][:per_env], packed["range"][per_env:2 * per_env])  # the envs differ
+
+
+@pytest.mark.parametrize("offset", [0.0, 1.0e4])
+def test_column_packets_through_shared_vertices_and_edges(monkeypatch, offset):
+    """Hard cases: consecutive beams aimed exactly at a triangulated grid's shared vertices and edge midpoints
+    (ties between neighbouring triangles), near and 1e4 from the origin: one beam a thread's outputs."""
+    from warp_rt.core.scene import MeshPrototype
+    from warp_rt.rendering.device_scene import build_device_scene
+
+    n = 24
+    xs = np.linspace(-3.0, 3.0, n + 1)
+    gx, gy = np.meshgrid(xs, xs)
+    pts = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], 1) + offset
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    tris = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    proto = MeshPrototype("/Grid", pts.astype(np.float32), tris.astype(np.int32), None,
+                          np.zeros(len(tris), np.int32), False)
+    dev = build_device_scene(make_scene(prototypes=[proto], placements=[(0, np.eye(4))]), "cpu")
+    eye = np.array([offset + 0.1, offset - 0.2, 8.0])
+    mids = (pts[a] + pts[b]) / 2.0
+    aims = np.concatenate([pts, mids, (pts[a] + pts[c]) / 2.0])  # vertices, edges, diagonals (row by row)
+    d = aims - eye
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    o = np.broadcast_to(eye, d.shape).copy()
+    packed, flags = _trace(dev, o, d, monkeypatch, True)
+    single, _ = _trace(dev, o, d, monkeypatch, False)
+    assert flags == [True]
+    inner = np.all(np.abs(aims[:, :2] - offset) < 2.999, axis=1)  # the grid's outer edges may be missed
+    assert np.isfinite(single["range"][inner]).all()  # watertight: no interior vertex or edge lets a beam through
+    for name in OUTPUTS:
+        assert packed[name].tobytes() == single[name].tobytes(), name
