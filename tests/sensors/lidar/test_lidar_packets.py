@@ -125,7 +125,7 @@ def test_column_packets_through_shared_vertices_and_edges(monkeypatch, offset):
     proto = MeshPrototype("/Grid", pts.astype(np.float32), tris.astype(np.int32), None,
                           np.zeros(len(tris), np.int32), False)
     dev = build_device_scene(make_scene(prototypes=[proto], placements=[(0, np.eye(4))]), "cpu")
-    eye = np.array([offset + 0.1, offset - 0.2, 8.0])
+    eye = np.array([offset + 0.1, offset - 0.2, 30.0])  # neighbouring aims ~0.5 degrees apart: packets
     mids = (pts[a] + pts[b]) / 2.0
     aims = np.concatenate([pts, mids, (pts[a] + pts[c]) / 2.0])  # vertices, edges, diagonals (row by row)
     d = aims - eye
