@@ -1335,8 +1335,18 @@ def _check_wide(scene, ds) -> list[str]:
         geom.proto_wide_on = protos_on
         wide_bvh.PACKET16 = True
         raycast_api.PACKETS = True
-    if not np.array_equal(t_wide, t_ref, equal_nan=True):
-        problems.append(f"wide BVH: t differs from mesh_query_ray on {np.mean(t_wide != t_ref):.2%} of rays")
+    # issue 31's rule: the same hits as wp.mesh_query_ray, t within 1e-6 relative.  Bit for bit almost always; where
+    # two triangles coincide to float32 rounding (a capsule of height 1e-7 at 1e12: its caps) the two trees may
+    # return the other of the two, an ulp or two apart (tests/stability/test_fuzz_regressions.py, finding 16)
+    hit_w, hit_r = np.isfinite(t_wide), np.isfinite(t_ref)
+    if not np.array_equal(hit_w, hit_r):
+        problems.append(f"wide BVH: hit or miss differs from mesh_query_ray on {np.mean(hit_w != hit_r):.2%} of rays")
+    both = hit_w & hit_r
+    rel = np.abs(t_wide[both].astype(np.float64) - t_ref[both]) / np.maximum(np.abs(t_ref[both].astype(np.float64)),
+                                                                             1e-30)
+    if rel.size and rel.max() > 1e-6:
+        problems.append(f"wide BVH: t differs from mesh_query_ray by more than 1e-6 relative on "
+                        f"{np.mean(rel > 1e-6):.2%} of the hits")
     return problems
 
 

@@ -42,6 +42,13 @@ Findings (runs of ``python tools/fuzz_stages.py --minutes 10``):
    a 1e6 radius) projected wholly below an 8x6 image while the renderer saw it in rows 4-5.  The extent,
    clipped to the image's bottom edge, gave a loose box ending at row 6, outside the image (1, a dataset
    case of the twelfth run).  Loose boxes are now clamped to the image before they take in the tight box.
+16. A Capsule of radius 1e6 and height 1.2e-7 (its two caps coincide) placed by a matrix with 1e6 entries, so
+   that its world coordinates reach 1e12: on 2.9% of the rays the per-object wide BVH's t differed from
+   ``wp.mesh_query_ray``'s by an ulp or two (at most 1.4e-7 relative), on the other of two coincident triangles
+   (3 findings, a run on the final main of issue 31; present before that work too).  Which of two triangles
+   that coincide to float32 rounding is nearer is decided by rounding: the wide BVH's hit was the nearer on
+   all 87 differing rays of the finding and on 25 of the test's 26, mesh_query_ray's on one.  Issue 31's rule
+   is the same hits with t within 1e-6 relative; the fuzzer's check now applies it instead of bit equality.
 """
 
 from __future__ import annotations
@@ -358,3 +365,45 @@ def test_15_an_outline_projected_off_the_image_still_gives_a_loose_box_inside_it
         t0, s0, t1, s1 = a.tight
         assert 0 <= x0 <= t0 <= t1 <= x1 <= 7 and 0 <= y0 <= s0 <= s1 <= y1 <= 5
         assert (x0, x1, y1) == (0, 7, 5)  # the whole width, down to the last row
+
+
+CAPSULE_1E12 = """def Capsule "C" {
+    uniform token axis = "Y"
+    double height = 1.192092896e-7
+    double radius = 1000000
+    matrix4d xformOp:transform = ( (-0.32317429780960083, 0, 1000000, 0), (0.000001, -0, -5.128403186798096, 0), (0, 1000000, 6.676308631896973, 0), (-1.856064796447754, -5.7668232917785645, 0, 1) )
+    uniform token[] xformOpOrder = ["xformOp:transform"]
+}
+"""
+
+
+def test_16_coincident_caps_at_1e12_hit_as_mesh_query_ray_within_1e_6(tmp_path):
+    """The fuzzer's capsule (finding 16) through its per-object wide BVH against wp.mesh_query_ray, rays from far
+    around it aimed at its vertices: the same rays hit, with t within 1e-6 relative (issue 31's rule)."""
+    from warp_rt.rendering.device_scene import build_device_scene
+    from warp_rt.rendering.raycast_api import cast_rays_prebuilt
+
+    scene = warp_rt.load_stage(write(tmp_path, CAPSULE_1E12 + CAPSULE_1E12.replace('"C"', '"D"')))
+    dev = build_device_scene(scene, "cpu", flat=False)
+    g = dev.data.geom
+    wide_on = g.proto_wide_on
+    assert wide_on.numpy().any()
+    proto = scene.prototypes[int(scene.instances.prototype[0])]
+    m = scene.instances.object_to_world[0]
+    world = (np.c_[proto.points, np.ones(len(proto.points))] @ m.T)[:, :3]
+    rng = np.random.default_rng(16)
+    aim = world[rng.choice(len(world), 1500)]
+    centre, size = world.mean(0), np.ptp(world, 0).max()
+    eye = centre + rng.normal(size=(1500, 3)) * 3.0 * size
+    d = aim - eye
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    o32, d32 = eye.astype(np.float32), d.astype(np.float32)
+    wide = cast_rays_prebuilt(dev, o32, d32, threads=1)["t"].astype(np.float64)
+    g.proto_wide_on = wp.zeros_like(wide_on)
+    try:
+        ref = cast_rays_prebuilt(dev, o32, d32, threads=1)["t"].astype(np.float64)
+    finally:
+        g.proto_wide_on = wide_on
+    hit = np.isfinite(ref)
+    assert hit.mean() > 0.25 and np.array_equal(np.isfinite(wide), hit)  # a near-flat disk: many rays graze past
+    assert np.all(np.abs(wide[hit] - ref[hit]) <= 1e-6 * ref[hit])
