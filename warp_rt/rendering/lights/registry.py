@@ -42,7 +42,7 @@ from ..motion.device import light_at
 from ..device.types import LightData, SceneData
 from ...core.scene import Light, LightKind
 from . import cylinder, disk, distant, line, point, rect, sphere
-from .common import LightHit, LightSample, light_miss, null_sample
+from .common import LightHit, LightSample, never_hit, no_pdf_li, null_sample
 from .shaping import shaping_factor
 
 #: Every UsdLux kind stored in the light table, in dispatch order (most common first).
@@ -125,7 +125,9 @@ def make_light_dispatch(kinds: tuple[LightKind, ...] = ALL_KINDS,
     # --- the generated chains: ``if light.kind == K: return module.op(...)`` per kind -------------
     # (each link a closure over its tag, the kind's function and the rest of the chain: Warp resolves and
     # hashes them when the link is declared, so no code generation is needed to know the kernel's hash)
-    sample_row, pdf_row, intersect_row, irradiance_row, delta_row = _no_sample, _no_pdf, _no_hit, _no_irradiance, _no_delta
+    # the chains' ends: what a kind not compiled in gives (common's no_pdf_li and never_hit serve the point lights too)
+    sample_row, pdf_row, intersect_row = _no_sample, no_pdf_li, never_hit
+    irradiance_row, delta_row = _no_irradiance, _no_delta
     texture_at = _no_texture
     for i in reversed(range(n)):
         sample_row = _sample_link(tags[i], samplers[i], sample_row)
@@ -255,18 +257,6 @@ def _texture_link(tag: int, op, rest):
 def _no_sample(light: LightData, p: wp.vec3, u1: float, u2: float) -> LightSample:
     """End of the sample chain: a kind not compiled in contributes nothing."""
     return null_sample(p)
-
-
-@wp.func
-def _no_pdf(light: LightData, p: wp.vec3, wi: wp.vec3) -> float:
-    """End of the pdf chain."""
-    return 0.0
-
-
-@wp.func
-def _no_hit(light: LightData, o: wp.vec3, d: wp.vec3, t_max: float) -> LightHit:
-    """End of the intersect chain: the miss."""
-    return light_miss(t_max)
 
 
 @wp.func

@@ -113,15 +113,47 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
         out_power[row] = p
 
     @wp.func
-    def beam_alone(scenes: wp.array(dtype=SceneData), e: int, row: int, o: wp.vec3, d: wp.vec3, t_max: float,
-                   meters_per_unit: float, reflectance: wp.array(dtype=float), attenuation: float,
-                   out_range: wp.array(dtype=float), out_power: wp.array(dtype=float),
-                   out_instance: wp.array(dtype=wp.uint32), out_semantic: wp.array(dtype=wp.uint32)):
-        """One ray (o, d) through the scene query, recorded at output row ``row`` (footprint weight 1)."""
+    def ray_alone(scenes: wp.array(dtype=SceneData), e: int, row: int, o: wp.vec3, d: wp.vec3, w: float, t_max: float,
+                  meters_per_unit: float, reflectance: wp.array(dtype=float), attenuation: float,
+                  out_range: wp.array(dtype=float), out_power: wp.array(dtype=float),
+                  out_instance: wp.array(dtype=wp.uint32), out_semantic: wp.array(dtype=wp.uint32)):
+        """One ray (o, d) of footprint weight w through the scene query, recorded at output row ``row``."""
         t0 = wp.max(scene_entry(scenes[e].geom.box, o, d, t_max), 0.0)
         hit = _intersect(scenes[e], o + t0 * d, d, t_max - t0, 0.0)
-        record(scenes, e, row, hit, t0, o, d, 1.0, meters_per_unit, reflectance, attenuation, out_range, out_power,
+        record(scenes, e, row, hit, t0, o, d, w, meters_per_unit, reflectance, attenuation, out_range, out_power,
                out_instance, out_semantic)
+
+    @wp.func
+    def rays_as_packet(scenes: wp.array(dtype=SceneData), e: int, row: int, m: int, o0: wp.vec3, d0: wp.vec3,
+                       o1: wp.vec3, d1: wp.vec3, o2: wp.vec3, d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, w: wp.vec4,
+                       t_max: float, meters_per_unit: float, reflectance: wp.array(dtype=float), attenuation: float,
+                       out_range: wp.array(dtype=float), out_power: wp.array(dtype=float),
+                       out_instance: wp.array(dtype=wp.uint32), out_semantic: wp.array(dtype=wp.uint32)) -> bool:
+        """The first ``m`` (2 to 4) of four rays (weights w) as one packet through the scene query's packet_closest,
+        recorded at output rows row .. row + m - 1; lanes from m on repeat a ray and are off.  False (nothing
+        recorded) when the rays are not coherent enough to share a traversal: the caller traces them one by one."""
+        box = scenes[e].geom.box
+        if not coherent(box.size, o0, d0, o1, d1, o2, d2, o3, d3):
+            return False
+        t00 = wp.max(scene_entry(box, o0, d0, t_max), 0.0)
+        t01 = wp.max(scene_entry(box, o1, d1, t_max), 0.0)
+        t02 = wp.max(scene_entry(box, o2, d2, t_max), 0.0)
+        t03 = wp.max(scene_entry(box, o3, d3, t_max), 0.0)
+        # lanes past the last ray: off (a t_max no ray is ever in)
+        tm = wp.vec4(t_max - t00, t_max - t01, wp.where(m > 2, t_max - t02, LANE_OFF),
+                     wp.where(m > 3, t_max - t03, LANE_OFF))
+        q = packet_closest(scenes[e], o0 + t00 * d0, d0, o1 + t01 * d1, d1, o2 + t02 * d2, d2, o3 + t03 * d3, d3, tm)
+        record(scenes, e, row, q.h0, t00, o0, d0, w[0], meters_per_unit, reflectance, attenuation, out_range,
+               out_power, out_instance, out_semantic)
+        record(scenes, e, row + 1, q.h1, t01, o1, d1, w[1], meters_per_unit, reflectance, attenuation, out_range,
+               out_power, out_instance, out_semantic)
+        if m > 2:
+            record(scenes, e, row + 2, q.h2, t02, o2, d2, w[2], meters_per_unit, reflectance, attenuation, out_range,
+                   out_power, out_instance, out_semantic)
+        if m > 3:
+            record(scenes, e, row + 3, q.h3, t03, o3, d3, w[3], meters_per_unit, reflectance, attenuation, out_range,
+                   out_power, out_instance, out_semantic)
+        return True
 
     @wp.func
     def column_of_four(scenes: wp.array(dtype=SceneData), k: int, num_envs: int, origins: wp.array(dtype=wp.vec3),
@@ -130,51 +162,28 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
                        out_power: wp.array(dtype=float), out_instance: wp.array(dtype=wp.uint32),
                        out_semantic: wp.array(dtype=wp.uint32)):
         """Beams 4 b .. 4 b + 3 of env e (k = b * num_envs + e; fewer at the end of the env's beams) as one packet
-        through the scene query's packet_closest where the scene allows it and they are coherent, else one by one:
-        the same hits either way.  Beam j of env e is input row j * num_envs + e and output row e * N / num_envs + j
-        (one ray a beam), as in lidar_kernel."""
+        where the scene allows it and they are coherent, else one by one: the same hits either way.  Beam j of
+        env e is input row j * num_envs + e and output row e * N / num_envs + j (one ray a beam), as in
+        lidar_kernel."""
         e = k % num_envs
         per_env = origins.shape[0] // num_envs
         b = (k // num_envs) * 4
         m = wp.min(4, per_env - b)  # beams in this group
         row = e * per_env + b
-        o0 = origins[b * num_envs + e]
-        d0 = dirs[b * num_envs + e]
-        if m > 1 and packet_scene(scenes[e]):  # lanes past the last beam: the last again, off
+        traced = False
+        if m > 1 and packet_scene(scenes[e]):  # lanes past the last beam: the last again
+            i0 = b * num_envs + e
             i1 = (b + 1) * num_envs + e
             i2 = (b + wp.min(2, m - 1)) * num_envs + e
             i3 = (b + wp.min(3, m - 1)) * num_envs + e
-            o1 = origins[i1]
-            d1 = dirs[i1]
-            o2 = origins[i2]
-            d2 = dirs[i2]
-            o3 = origins[i3]
-            d3 = dirs[i3]
-            box = scenes[e].geom.box
-            if coherent(box.size, o0, d0, o1, d1, o2, d2, o3, d3):
-                t00 = wp.max(scene_entry(box, o0, d0, t_max), 0.0)
-                t01 = wp.max(scene_entry(box, o1, d1, t_max), 0.0)
-                t02 = wp.max(scene_entry(box, o2, d2, t_max), 0.0)
-                t03 = wp.max(scene_entry(box, o3, d3, t_max), 0.0)
-                tm = wp.vec4(t_max - t00, t_max - t01, wp.where(m > 2, t_max - t02, LANE_OFF),
-                             wp.where(m > 3, t_max - t03, LANE_OFF))
-                q = packet_closest(scenes[e], o0 + t00 * d0, d0, o1 + t01 * d1, d1, o2 + t02 * d2, d2,
-                                   o3 + t03 * d3, d3, tm)
-                record(scenes, e, row, q.h0, t00, o0, d0, 1.0, meters_per_unit, reflectance, attenuation, out_range,
-                       out_power, out_instance, out_semantic)
-                record(scenes, e, row + 1, q.h1, t01, o1, d1, 1.0, meters_per_unit, reflectance, attenuation,
-                       out_range, out_power, out_instance, out_semantic)
-                if m > 2:
-                    record(scenes, e, row + 2, q.h2, t02, o2, d2, 1.0, meters_per_unit, reflectance, attenuation,
-                           out_range, out_power, out_instance, out_semantic)
-                if m > 3:
-                    record(scenes, e, row + 3, q.h3, t03, o3, d3, 1.0, meters_per_unit, reflectance, attenuation,
-                           out_range, out_power, out_instance, out_semantic)
-                return
-        for j in range(m):
-            i = (b + j) * num_envs + e
-            beam_alone(scenes, e, row + j, origins[i], dirs[i], t_max, meters_per_unit, reflectance, attenuation,
-                       out_range, out_power, out_instance, out_semantic)
+            traced = rays_as_packet(scenes, e, row, m, origins[i0], dirs[i0], origins[i1], dirs[i1], origins[i2],
+                                    dirs[i2], origins[i3], dirs[i3], wp.vec4(1.0), t_max, meters_per_unit,
+                                    reflectance, attenuation, out_range, out_power, out_instance, out_semantic)
+        if not traced:
+            for j in range(m):
+                i = (b + j) * num_envs + e
+                ray_alone(scenes, e, row + j, origins[i], dirs[i], 1.0, t_max, meters_per_unit, reflectance,
+                          attenuation, out_range, out_power, out_instance, out_semantic)
 
     @wp.kernel(enable_backward=False, module="unique")
     def lidar_kernel(
@@ -237,33 +246,15 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
         while s < n:
             if wp.static(packets):
                 if grouped and n - s > 1:  # sub-rays s .. s + 3 (past the last: the last again) as one packet
-                    d0 = _sub_dir(d, h, v, sub_offsets[s])
-                    d1 = _sub_dir(d, h, v, sub_offsets[s + 1])
-                    d2 = _sub_dir(d, h, v, sub_offsets[wp.min(s + 2, n - 1)])
-                    d3 = _sub_dir(d, h, v, sub_offsets[wp.min(s + 3, n - 1)])
-                    box = scenes[e].geom.box
-                    if coherent(box.size, o, d0, o, d1, o, d2, o, d3):
-                        t00 = wp.max(scene_entry(box, o, d0, t_max), 0.0)
-                        t01 = wp.max(scene_entry(box, o, d1, t_max), 0.0)
-                        t02 = wp.max(scene_entry(box, o, d2, t_max), 0.0)
-                        t03 = wp.max(scene_entry(box, o, d3, t_max), 0.0)
-                        # lanes past the last sub-ray: off (a t_max no ray is ever in)
-                        tm = wp.vec4(t_max - t00, t_max - t01, wp.where(s + 2 < n, t_max - t02, LANE_OFF),
-                                     wp.where(s + 3 < n, t_max - t03, LANE_OFF))
-                        q = packet_closest(scenes[e], o + t00 * d0, d0, o + t01 * d1, d1, o + t02 * d2, d2,
-                                           o + t03 * d3, d3, tm)
-                        record(scenes, e, out0 + s, q.h0, t00, o, d0, sub_offsets[s][2], meters_per_unit,
-                               reflectance, attenuation, out_range, out_power, out_instance, out_semantic)
-                        record(scenes, e, out0 + s + 1, q.h1, t01, o, d1, sub_offsets[s + 1][2], meters_per_unit,
-                               reflectance, attenuation, out_range, out_power, out_instance, out_semantic)
-                        if s + 2 < n:
-                            record(scenes, e, out0 + s + 2, q.h2, t02, o, d2, sub_offsets[s + 2][2],
-                                   meters_per_unit, reflectance, attenuation, out_range, out_power, out_instance,
-                                   out_semantic)
-                        if s + 3 < n:
-                            record(scenes, e, out0 + s + 3, q.h3, t03, o, d3, sub_offsets[s + 3][2],
-                                   meters_per_unit, reflectance, attenuation, out_range, out_power, out_instance,
-                                   out_semantic)
+                    s2 = wp.min(s + 2, n - 1)
+                    s3 = wp.min(s + 3, n - 1)
+                    if rays_as_packet(scenes, e, out0 + s, wp.min(4, n - s), o, _sub_dir(d, h, v, sub_offsets[s]), o,
+                                      _sub_dir(d, h, v, sub_offsets[s + 1]), o, _sub_dir(d, h, v, sub_offsets[s2]), o,
+                                      _sub_dir(d, h, v, sub_offsets[s3]),
+                                      wp.vec4(sub_offsets[s][2], sub_offsets[s + 1][2], sub_offsets[s2][2],
+                                              sub_offsets[s3][2]),
+                                      t_max, meters_per_unit, reflectance, attenuation, out_range, out_power,
+                                      out_instance, out_semantic):
                         s += 4
                         continue
             dd = d
@@ -271,10 +262,8 @@ def make_lidar_kernel(features: LidarFeatures) -> wp.Kernel:
             if wp.static(sub_rays):
                 dd = _sub_dir(d, h, v, sub_offsets[s])
                 w = sub_offsets[s][2]
-            t0 = wp.max(scene_entry(scenes[e].geom.box, o, dd, t_max), 0.0)
-            hit = _intersect(scenes[e], o + t0 * dd, dd, t_max - t0, 0.0)
-            record(scenes, e, out0 + s, hit, t0, o, dd, w, meters_per_unit, reflectance, attenuation, out_range,
-                   out_power, out_instance, out_semantic)
+            ray_alone(scenes, e, out0 + s, o, dd, w, t_max, meters_per_unit, reflectance, attenuation, out_range,
+                      out_power, out_instance, out_semantic)
             s += 1
 
     return lidar_kernel
