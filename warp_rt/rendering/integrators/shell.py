@@ -342,6 +342,33 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         return camera_shell_kernel
 
     shade_tile_pixel = make_shade_pixel(True)
+    # the tile's hot case: one centred sample per pixel (spp 1, the first pass), its packet traced, the hit resolved
+    # once (a static raycast kernel), no guides: the four lanes shaded one after the other, unrolled
+    centre_fast = resolved and not f.denoise_guides
+
+    @wp.func(inline=True)
+    def shade_centre(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
+                     y: int, seed: int, film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], ray: CameraRay, hit: Hit):
+        """shade_pixel's work for pixel (x, y) of a pass with one sample (sample 0, ``total_spp`` 1, centred)
+        whose packet traced its ray and hit: the same operations in the same order, so the same bits."""
+        rows = y * envs + env
+        pixel = y * cam.width + x
+        cs = camera_sample(pixel_seed(seed, pixel), 0, pixel, x, y, 1)
+        c = wp.vec4(0.0)
+        if hit.obj >= 0:
+            sf = hit_surface(scenes[env], cam, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
+            mat = surface_material(scenes[env], sf)
+            c = trace_resolved(scenes[env], cam, params, ray, hit, sf, mat, cs, rec)
+            if wp.static(f.any_aov):
+                write_hit_aovs(cam, ray, sf, mat, film, rows, x)
+        else:
+            c = trace_resolved(scenes[env], cam, params, ray, hit, Surface(), MaterialData(), cs, rec)
+            if wp.static(f.any_aov):
+                write_miss_aovs(film, rows, x)
+        acc = wp.vec4(0.0, 0.0, 0.0, 0.0) + c
+        lum = luminance(wp.vec3(c[0], c[1], c[2]))
+        film.beauty[rows, x] = acc
+        film.variance[rows, x] = float(0.0) + lum * lum
 
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
@@ -388,6 +415,16 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 hc = p.h2
                 hd = p.h3
                 given = 1
+                if wp.static(centre_fast):
+                    if sample_count == 1 and sample_start == 0 and total_spp == 1 and always == 0:
+                        shade_centre(scenes, cam, env, envs, params, xa, ya, seed, film, rec, ra, ha)
+                        if xa + 1 < cam.width:
+                            shade_centre(scenes, cam, env, envs, params, xa + 1, ya, seed, film, rec, rb, hb)
+                        if ya + 1 < cam.height:
+                            shade_centre(scenes, cam, env, envs, params, xa, ya + 1, seed, film, rec, rc, hc)
+                            if xa + 1 < cam.width:
+                                shade_centre(scenes, cam, env, envs, params, xa + 1, ya + 1, seed, film, rec, rd, hd)
+                        return
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):
             x = xa + lane % 2
