@@ -345,6 +345,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     # the tile's hot case: one centred sample per pixel (spp 1, the first pass), its packet traced, the hit resolved
     # once (a static raycast kernel), no guides: the four lanes shaded one after the other, unrolled
     centre_fast = resolved and not f.denoise_guides
+    hit_surface_inline = make_hit_surface(features.textures, inline=True)  # out of line, every field is computed
 
     @wp.func(inline=True)
     def shade_centre(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
@@ -356,7 +357,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         cs = camera_sample(pixel_seed(seed, pixel), 0, pixel, x, y, 1)
         c = wp.vec4(0.0)
         if hit.obj >= 0:
-            sf = hit_surface(scenes[env], cam, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
+            sf = hit_surface_inline(scenes[env], cam, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
             mat = surface_material(scenes[env], sf)
             c = trace_resolved(scenes[env], cam, params, ray, hit, sf, mat, cs, rec)
             if wp.static(f.any_aov):

@@ -150,7 +150,7 @@ surface_shading_normal = make_surface_shading_normal(True)
 
 
 @functools.cache
-def make_hit_surface(textured: bool, timed: bool = False):
+def make_hit_surface(textured: bool, timed: bool = False, inline: bool = False):
     """``hit_surface(scene, cam, hit, o, d, eye_distance, time) -> Surface``: the one place every integrator
     turns a hit into shading data.
 
@@ -159,14 +159,15 @@ def make_hit_surface(textured: bool, timed: bool = False):
     without, ``time`` is ignored), then, with ``textured``, the ray-cone width for mip selection
     (``eye_distance`` > 0: a camera ray's distance from the eye; 0: finest level, for secondary rays)
     and the normal-mapped shading normal.  The AOVs and denoiser guides (the render-time scene) take
-    ``timed`` False.
+    ``timed`` False.  With ``inline``, forced inline (the raycast tile kernel's four unrolled lanes: called out of
+    line, it computes every Surface field, the unread ones too).
     """
     if hasattr(textured, "textures"):  # the old signature took Features: refused, not read as True
         raise TypeError(f"pass features.textures (a bool), not a {type(textured).__name__}")
     resolve = make_scene_query(timed=bool(timed)).resolve
     finish = make_finish_surface(bool(textured))
 
-    @wp.func
+    @wp.func(inline=True if inline else None)
     def hit_surface(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float,
                     time: float) -> Surface:
         return finish(scene, cam, resolve(scene, hit, o, d, time), eye_distance)
