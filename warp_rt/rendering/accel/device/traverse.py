@@ -326,7 +326,11 @@ def hit_point_object(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3)
     i = hit.obj
     kind = scene.geom.obj_kind[i]
     if kind == OBJ_MESH:
-        return o + hit.t * d
+        mesh = wp.mesh_get(scene.geom.proto_mesh[scene.geom.obj_proto[i]])
+        p0 = mesh.points[mesh.indices[3 * hit.face]]
+        p1 = mesh.points[mesh.indices[3 * hit.face + 1]]
+        p2 = mesh.points[mesh.indices[3 * hit.face + 2]]
+        return hit.u * p0 + hit.v * p1 + (1.0 - hit.u - hit.v) * p2
     w2o = scene.geom.obj_world_to_object[i]
     oo = wp.transform_point(w2o, o)
     dd = wp.transform_vector(w2o, d)
