@@ -42,12 +42,12 @@ from ..accel.device.wide_packet import coherent
 from ..accel.wide_bvh import packet_host
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
-from ..accel.device.traverse import enter_scene
+from ..accel.device.traverse import enter_scene, hit_point_object
 from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..compile_flags import camera_module_options
 from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
-from ..materials.device.materials import make_hit_surface, make_surface_material
+from ..materials.device.materials import make_hit_surface, make_hit_surface_at, make_surface_material
 from .aovs import make_aov_parts, make_aov_writer
 from .guides import make_guides
 
@@ -345,19 +345,24 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     # the tile's hot case: one centred sample per pixel (spp 1, the first pass), its packet traced, the hit resolved
     # once (a static raycast kernel), no guides: the four lanes shaded one after the other, unrolled
     centre_fast = resolved and not f.denoise_guides
-    hit_surface_inline = make_hit_surface(features.textures, inline=True)  # out of line, every field is computed
+    hit_surface_at = make_hit_surface_at(features.textures)
 
     @wp.func(inline=True)
     def shade_centre(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
-                     y: int, seed: int, film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], ray: CameraRay, hit: Hit):
+                     y: int, seed: int, film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], ray: CameraRay, hit: Hit,
+                     points: int, p_obj: wp.vec3):
         """shade_pixel's work for pixel (x, y) of a pass with one sample (sample 0, ``total_spp`` 1, centred)
-        whose packet traced its ray and hit: the same operations in the same order, so the same bits."""
+        whose packet traced its ray and hit: the same operations in the same order, so the same bits.  With
+        ``points``, ``p_obj`` is the hit's object-space point (query.PacketHits), else it is gathered here."""
         rows = y * envs + env
         pixel = y * cam.width + x
         cs = camera_sample(pixel_seed(seed, pixel), 0, pixel, x, y, 1)
         c = wp.vec4(0.0)
         if hit.obj >= 0:
-            sf = hit_surface_inline(scenes[env], cam, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
+            p = p_obj
+            if points == 0:
+                p = hit_point_object(scenes[env], hit, ray.o, ray.d)
+            sf = hit_surface_at(scenes[env], cam, hit, p, ray.d, ray.t_near + hit.t)
             mat = surface_material(scenes[env], sf)
             c = trace_resolved(scenes[env], cam, params, ray, hit, sf, mat, cs, rec)
             if wp.static(f.any_aov):
@@ -418,13 +423,13 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 given = 1
                 if wp.static(centre_fast):
                     if sample_count == 1 and sample_start == 0 and total_spp == 1 and always == 0:
-                        shade_centre(scenes, cam, env, envs, params, xa, ya, seed, film, rec, ra, ha)
+                        shade_centre(scenes, cam, env, envs, params, xa, ya, seed, film, rec, ra, ha, p.points, p.p0)
                         if xa + 1 < cam.width:
-                            shade_centre(scenes, cam, env, envs, params, xa + 1, ya, seed, film, rec, rb, hb)
+                            shade_centre(scenes, cam, env, envs, params, xa + 1, ya, seed, film, rec, rb, hb, p.points, p.p1)
                         if ya + 1 < cam.height:
-                            shade_centre(scenes, cam, env, envs, params, xa, ya + 1, seed, film, rec, rc, hc)
+                            shade_centre(scenes, cam, env, envs, params, xa, ya + 1, seed, film, rec, rc, hc, p.points, p.p2)
                             if xa + 1 < cam.width:
-                                shade_centre(scenes, cam, env, envs, params, xa + 1, ya + 1, seed, film, rec, rd, hd)
+                                shade_centre(scenes, cam, env, envs, params, xa + 1, ya + 1, seed, film, rec, rd, hd, p.points, p.p3)
                         return
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):

@@ -49,7 +49,7 @@ from typing import Any, NamedTuple
 import warp as wp
 
 from ...motion.device import deform_hit, object_world_to_object, resolve_moving_surface
-from .wide_bvh import fast_any, fast_closest, soa_normal
+from .wide_bvh import fast_any, fast_closest, soa_normal, soa_point
 from .wide_packet import packet_objects, packet_traverse16
 from .traverse import flat_normal_to_object, object_closest_hit, object_occludes, resolve_surface
 from ...device.types import OBJ_MESH, Hit, SceneData, Surface
@@ -293,12 +293,19 @@ LANE_OFF = wp.constant(-2.0)
 
 @wp.struct
 class PacketHits:
-    """The Hits of a packet's four rays (``packet_closest``), ray k's in ``h<k>``."""
+    """The Hits of a packet's four rays (``packet_closest``), ray k's in ``h<k>``; with ``points`` 1 (a single-mesh
+    packet), hit k's object-space point (traverse.hit_point_object's, bit for bit) in ``p<k>``, for
+    traverse.resolve_surface_at (0: not set)."""
 
     h0: Hit
     h1: Hit
     h2: Hit
     h3: Hit
+    p0: wp.vec3
+    p1: wp.vec3
+    p2: wp.vec3
+    p3: wp.vec3
+    points: int
 
 
 @wp.func
@@ -459,6 +466,13 @@ def packet_closest(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.ve
         out.h1 = packet_hit(scene, p, 1, t_max[1])
         out.h2 = packet_hit(scene, p, 2, t_max[2])
         out.h3 = packet_hit(scene, p, 3, t_max[3])
+        if scene.geom.single_mesh != 0:  # the leaf slots' vertices, just loaded by the traversal (a miss: slot 0's)
+            out.points = 1
+            w = scene.geom.wide
+            out.p0 = soa_point(w, wp.max(int(p[0, 3]), 0), p[0, 1], p[0, 2])
+            out.p1 = soa_point(w, wp.max(int(p[1, 3]), 0), p[1, 1], p[1, 2])
+            out.p2 = soa_point(w, wp.max(int(p[2, 3]), 0), p[2, 1], p[2, 2])
+            out.p3 = soa_point(w, wp.max(int(p[3, 3]), 0), p[3, 1], p[3, 2])
         return out
     return _top_level_packet(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
 

@@ -457,6 +457,17 @@ def soa_normal(m: WideMesh, j: int) -> wp.vec3:
                                  wp.vec3(s[b + 6][k], s[b + 7][k], s[b + 8][k]) - a))
 
 
+@wp.func
+def soa_point(m: WideMesh, j: int, u: float, v: float) -> wp.vec3:
+    """The point of barycentrics (u, v) of leaf-ordered triangle ``j`` from tri_soa: ``u a + v b + (1 - u - v) c``,
+    traverse.hit_point_object's expression on the same floats (the padded mesh's corners), so its bits."""
+    b = (j >> 2) * 9
+    k = j & 3
+    s = m.tri_soa
+    return (u * wp.vec3(s[b][k], s[b + 1][k], s[b + 2][k]) + v * wp.vec3(s[b + 3][k], s[b + 4][k], s[b + 5][k])
+            + (1.0 - u - v) * wp.vec3(s[b + 6][k], s[b + 7][k], s[b + 8][k]))
+
+
 @functools.cache
 def make_native_query(any_hit: bool):
     """make_wide_query's query through wide_traverse (the same hits, bit for bit)."""

@@ -22,6 +22,7 @@ import warp as wp
 
 from .textures import binding_value, camera_cone_width
 from ...accel.device.query import make_scene_query
+from ...accel.device.traverse import resolve_surface_at
 from ...device.types import (
     CameraData,
     Hit,
@@ -150,7 +151,7 @@ surface_shading_normal = make_surface_shading_normal(True)
 
 
 @functools.cache
-def make_hit_surface(textured: bool, timed: bool = False, inline: bool = False):
+def make_hit_surface(textured: bool, timed: bool = False):
     """``hit_surface(scene, cam, hit, o, d, eye_distance, time) -> Surface``: the one place every integrator
     turns a hit into shading data.
 
@@ -159,20 +160,35 @@ def make_hit_surface(textured: bool, timed: bool = False, inline: bool = False):
     without, ``time`` is ignored), then, with ``textured``, the ray-cone width for mip selection
     (``eye_distance`` > 0: a camera ray's distance from the eye; 0: finest level, for secondary rays)
     and the normal-mapped shading normal.  The AOVs and denoiser guides (the render-time scene) take
-    ``timed`` False.  With ``inline``, forced inline (the raycast tile kernel's four unrolled lanes: called out of
-    line, it computes every Surface field, the unread ones too).
+    ``timed`` False.
     """
     if hasattr(textured, "textures"):  # the old signature took Features: refused, not read as True
         raise TypeError(f"pass features.textures (a bool), not a {type(textured).__name__}")
     resolve = make_scene_query(timed=bool(timed)).resolve
     finish = make_finish_surface(bool(textured))
 
-    @wp.func(inline=True if inline else None)
+    @wp.func
     def hit_surface(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, o: wp.vec3, d: wp.vec3, eye_distance: float,
                     time: float) -> Surface:
         return finish(scene, cam, resolve(scene, hit, o, d, time), eye_distance)
 
     return hit_surface
+
+
+@functools.cache
+def make_hit_surface_at(textured: bool):
+    """``hit_surface_at(scene, cam, hit, p_obj, d, eye_distance) -> Surface``: make_hit_surface's Surface (a static
+    scene) of a hit whose object-space point ``p_obj`` the caller has (traverse.resolve_surface_at: a packet's
+    single-mesh hit, accel.device.query.PacketHits), forced inline (the raycast tile kernel's unrolled pixels:
+    out of line, every Surface field would be computed, the unread ones too)."""
+    finish = make_finish_surface(bool(textured))
+
+    @wp.func(inline=True)
+    def hit_surface_at(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, p_obj: wp.vec3, d: wp.vec3,
+                       eye_distance: float) -> Surface:
+        return finish(scene, cam, resolve_surface_at(scene, hit, p_obj, d), eye_distance)
+
+    return hit_surface_at
 
 
 @functools.cache
