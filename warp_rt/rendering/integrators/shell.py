@@ -47,7 +47,7 @@ from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..compile_flags import camera_module_options
 from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
-from ..materials.device.materials import make_hit_surface, make_hit_surface_at, make_surface_material
+from ..materials.device.materials import make_hit_surface_at, make_surface_material
 from .aovs import make_aov_parts, make_aov_writer
 from .guides import make_guides
 
@@ -208,7 +208,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     resolved = SHARED_RESOLVE and spec.make_trace_resolved is not None and not f.timed
     trace_resolved = spec.make_trace_resolved(features) if resolved else None
     write_miss_aovs, write_hit_aovs = make_aov_parts(features)
-    hit_surface = make_hit_surface(features.textures)
+    hit_surface_at = make_hit_surface_at(features.textures)  # make_hit_surface's of a static scene, the point given
     surface_material = make_surface_material(features.textures)
 
     @wp.func(inline=False)
@@ -233,10 +233,13 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         @wp.func(inline=True)
         def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
                         y: int, sample_start: int, sample_count: int, total_spp: int, seed: int,
-                        film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit):
+                        film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit,
+                        points: int, p0: wp.vec3):
             """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
-            primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace).
-            Inlined into the two kernels (a call per pixel ran 1.1x slower)."""
+            primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace),
+            and with ``points`` too, ``p0`` is that hit's object-space point (query.PacketHits: read from the leaf slot,
+            not gathered from the mesh; the same floats).  Inlined into the two kernels (a call per pixel ran 1.1x
+            slower)."""
             rows = y * envs + env
             pixel = y * cam.width + x
             ps = pixel_seed(seed, pixel)
@@ -261,7 +264,10 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                     aov_here = centred and cs.index == 0  # this sample's ray is the pixel-centre AOV ray
                     c = wp.vec4(0.0)
                     if hit.obj >= 0:
-                        sf = hit_surface(scenes[env], cam_s, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
+                        p_obj = p0  # the packet's point of its hit, else hit_surface's gather
+                        if given == 0 or k > 0 or points == 0:
+                            p_obj = hit_point_object(scenes[env], hit, ray.o, ray.d)
+                        sf = hit_surface_at(scenes[env], cam_s, hit, p_obj, ray.d, ray.t_near + hit.t)
                         mat = surface_material(scenes[env], sf)
                         c = trace_resolved(scenes[env], cam_s, params, ray, hit, sf, mat, cs, rec)
                         if wp.static(f.any_aov):
@@ -331,7 +337,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         y = (r + row0) // envs  # rays run one after the other through the envs' shared prototype BVHs); y the row
         env = r + row0 - y * envs  # in env's image (its pixels' seeds are a one-env render's)
         shade_pixel(scenes, cams[env], env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film, rec,
-                    0, CameraRay(), Hit())
+                    0, CameraRay(), Hit(), 0, wp.vec3())
 
     # the 2x2-tile twin (launch_samples), its own module compiled at its first launch: scenes that cannot use it
     # never compile it.  A timed kernel has none (its tiles would trace pixel by pixel), nor do the integrators that
@@ -342,40 +348,6 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         return camera_shell_kernel
 
     shade_tile_pixel = make_shade_pixel(True)
-    # the tile's hot case: one centred sample per pixel (spp 1, the first pass), its packet traced, the hit resolved
-    # once (a static raycast kernel), no guides: the four lanes shaded one after the other, unrolled
-    centre_fast = resolved and not f.denoise_guides
-    hit_surface_at = make_hit_surface_at(features.textures)
-
-    @wp.func(inline=True)
-    def shade_centre(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
-                     y: int, seed: int, film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], ray: CameraRay, hit: Hit,
-                     points: int, p_obj: wp.vec3):
-        """shade_pixel's work for pixel (x, y) of a pass with one sample (sample 0, ``total_spp`` 1, centred)
-        whose packet traced its ray and hit: the same operations in the same order, so the same bits.  With
-        ``points``, ``p_obj`` is the hit's object-space point (query.PacketHits), else it is gathered here."""
-        rows = y * envs + env
-        pixel = y * cam.width + x
-        cs = camera_sample(pixel_seed(seed, pixel), 0, pixel, x, y, 1)
-        c = wp.vec4(0.0)
-        if hit.obj >= 0:
-            p = p_obj
-            if points == 0:
-                p = hit_point_object(scenes[env], hit, ray.o, ray.d)
-            sf = hit_surface_at(scenes[env], cam, hit, p, ray.d, ray.t_near + hit.t)
-            mat = surface_material(scenes[env], sf)
-            c = trace_resolved(scenes[env], cam, params, ray, hit, sf, mat, cs, rec)
-            if wp.static(f.any_aov):
-                write_hit_aovs(cam, ray, sf, mat, film, rows, x)
-        else:
-            c = trace_resolved(scenes[env], cam, params, ray, hit, Surface(), MaterialData(), cs, rec)
-            if wp.static(f.any_aov):
-                write_miss_aovs(film, rows, x)
-        acc = wp.vec4(0.0, 0.0, 0.0, 0.0) + c
-        lum = luminance(wp.vec3(c[0], c[1], c[2]))
-        film.beauty[rows, x] = acc
-        film.variance[rows, x] = float(0.0) + lum * lum
-
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
         """Pixel (x, y)'s primary ray of sample ``sample_start`` (static scenes), before its scene entry."""
@@ -401,6 +373,11 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         hb = Hit()
         hc = Hit()
         hd = Hit()
+        points = int(0)  # with the four hits' object-space points (a single-mesh packet)
+        pa = wp.vec3()
+        pb = wp.vec3()
+        pc = wp.vec3()
+        pd = wp.vec3()
         if sample_count > 0 and packet_scene(scenes[env]):
             xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
             yb = wp.min(ya + 1, cam.height - 1)
@@ -420,35 +397,34 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 hb = p.h1
                 hc = p.h2
                 hd = p.h3
+                points = p.points
+                pa = p.p0
+                pb = p.p1
+                pc = p.p2
+                pd = p.p3
                 given = 1
-                if wp.static(centre_fast):
-                    if sample_count == 1 and sample_start == 0 and total_spp == 1 and always == 0:
-                        shade_centre(scenes, cam, env, envs, params, xa, ya, seed, film, rec, ra, ha, p.points, p.p0)
-                        if xa + 1 < cam.width:
-                            shade_centre(scenes, cam, env, envs, params, xa + 1, ya, seed, film, rec, rb, hb, p.points, p.p1)
-                        if ya + 1 < cam.height:
-                            shade_centre(scenes, cam, env, envs, params, xa, ya + 1, seed, film, rec, rc, hc, p.points, p.p2)
-                            if xa + 1 < cam.width:
-                                shade_centre(scenes, cam, env, envs, params, xa + 1, ya + 1, seed, film, rec, rd, hd, p.points, p.p3)
-                        return
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):
             x = xa + lane % 2
             y = ya + lane // 2
             if x < cam.width and y < cam.height:
-                ray0 = ra  # this lane's packet ray and hit
+                ray0 = ra  # this lane's packet ray, hit and point
                 hit0 = ha
+                p0 = pa
                 if lane == 1:
                     ray0 = rb
                     hit0 = hb
+                    p0 = pb
                 elif lane == 2:
                     ray0 = rc
                     hit0 = hc
+                    p0 = pc
                 elif lane == 3:
                     ray0 = rd
                     hit0 = hd
+                    p0 = pd
                 shade_tile_pixel(scenes, cam, env, envs, params, x, y, sample_start, sample_count, total_spp, seed,
-                                 film, rec, given, ray0, hit0)
+                                 film, rec, given, ray0, hit0, points, p0)
 
     @wp.kernel(enable_backward=False, module="unique")
     def camera_tile_kernel(
