@@ -348,6 +348,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         return camera_shell_kernel
 
     shade_tile_pixel = make_shade_pixel(True)
+    points_on = PACKET_POINTS
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
         """Pixel (x, y)'s primary ray of sample ``sample_start`` (static scenes), before its scene entry."""
@@ -397,11 +398,12 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 hb = p.h1
                 hc = p.h2
                 hd = p.h3
-                points = p.points
-                pa = p.p0
-                pb = p.p1
-                pc = p.p2
-                pd = p.p3
+                if wp.static(points_on):
+                    points = p.points
+                    pa = p.p0
+                    pb = p.p1
+                    pc = p.p2
+                    pd = p.p3
                 given = 1
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):
@@ -630,6 +632,11 @@ def tile_kernel_of(kernel: wp.Kernel) -> wp.Kernel | None:
 #: primary hit once per sample for its shading and the pixel-centre AOVs (off: each resolves it, as the other
 #: integrators do; the same image bit for bit, the tests compare the two).  Read when a kernel is built.
 SHARED_RESOLVE = True
+
+#: Whether the tile kernel resolves a single-mesh packet's hits at the points the packet read from its leaf slots
+#: (query.PacketHits) instead of gathering the triangle from the mesh (the same floats; the tests compare the two).
+#: Read when a kernel is built.
+PACKET_POINTS = True
 
 #: Whether launch_samples and launch_aovs trace the primary rays of a static scene that packets pay for (CPU: one
 #: wide BVH, or a top level holding wide BVHs) as 2x2 pixel packets (``packet_tiles``); off: one pixel per thread
