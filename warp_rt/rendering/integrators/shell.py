@@ -42,7 +42,7 @@ from ..accel.device.wide_packet import coherent
 from ..accel.wide_bvh import packet_host
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
-from ..accel.device.traverse import enter_scene, hit_point_object
+from ..accel.device.traverse import enter_scene, hit_point_object, normal_to_world
 from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..compile_flags import camera_module_options
 from ..features import Features, general_kernel_features, general_kernels
@@ -234,11 +234,11 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
                         y: int, sample_start: int, sample_count: int, total_spp: int, seed: int,
                         film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit,
-                        points: int, p0: wp.vec3):
+                        geometry: int, p0: wp.vec3, n0: wp.vec3):
             """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
             primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace),
-            and with ``points`` too, ``p0`` is that hit's object-space point (query.PacketHits: read from the leaf slot,
-            not gathered from the mesh; the same floats).  Inlined into the two kernels (a call per pixel ran 1.1x
+            and with ``geometry`` too, ``p0`` and ``n0`` are that hit's object-space point and world-space geometric
+            normal (query.PacketHits: from the leaf slot, not gathered from the mesh; the same floats).  Inlined into the two kernels (a call per pixel ran 1.1x
             slower)."""
             rows = y * envs + env
             pixel = y * cam.width + x
@@ -264,10 +264,12 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                     aov_here = centred and cs.index == 0  # this sample's ray is the pixel-centre AOV ray
                     c = wp.vec4(0.0)
                     if hit.obj >= 0:
-                        p_obj = p0  # the packet's point of its hit, else hit_surface's gather
-                        if given == 0 or k > 0 or points == 0:
+                        p_obj = p0  # the packet's point and normal of its hit, else hit_surface's
+                        ng = n0
+                        if given == 0 or k > 0 or geometry == 0:
                             p_obj = hit_point_object(scenes[env], hit, ray.o, ray.d)
-                        sf = hit_surface_at(scenes[env], cam_s, hit, p_obj, ray.d, ray.t_near + hit.t)
+                            ng = normal_to_world(scenes[env].geom.obj_world_to_object[hit.obj], hit.n_obj)
+                        sf = hit_surface_at(scenes[env], cam_s, hit, p_obj, ng, ray.d, ray.t_near + hit.t)
                         mat = surface_material(scenes[env], sf)
                         c = trace_resolved(scenes[env], cam_s, params, ray, hit, sf, mat, cs, rec)
                         if wp.static(f.any_aov):
@@ -337,7 +339,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         y = (r + row0) // envs  # rays run one after the other through the envs' shared prototype BVHs); y the row
         env = r + row0 - y * envs  # in env's image (its pixels' seeds are a one-env render's)
         shade_pixel(scenes, cams[env], env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film, rec,
-                    0, CameraRay(), Hit(), 0, wp.vec3())
+                    0, CameraRay(), Hit(), 0, wp.vec3(), wp.vec3())
 
     # the 2x2-tile twin (launch_samples), its own module compiled at its first launch: scenes that cannot use it
     # never compile it.  A timed kernel has none (its tiles would trace pixel by pixel), nor do the integrators that
@@ -349,6 +351,35 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
 
     shade_tile_pixel = make_shade_pixel(True)
     points_on = PACKET_POINTS
+    centre_fast = resolved and not f.denoise_guides and CENTRE_UNROLLED
+
+    @wp.func(inline=True)
+    def shade_centre(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
+                     y: int, seed: int, film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], ray: CameraRay, hit: Hit,
+                     geometry: int, p_obj: wp.vec3, n: wp.vec3):
+        rows = y * envs + env
+        pixel = y * cam.width + x
+        cs = camera_sample(pixel_seed(seed, pixel), 0, pixel, x, y, 1)
+        c = wp.vec4(0.0)
+        if hit.obj >= 0:
+            p = p_obj
+            ng = n
+            if geometry == 0:
+                p = hit_point_object(scenes[env], hit, ray.o, ray.d)
+                ng = normal_to_world(scenes[env].geom.obj_world_to_object[hit.obj], hit.n_obj)
+            sf = hit_surface_at(scenes[env], cam, hit, p, ng, ray.d, ray.t_near + hit.t)
+            mat = surface_material(scenes[env], sf)
+            c = trace_resolved(scenes[env], cam, params, ray, hit, sf, mat, cs, rec)
+            if wp.static(f.any_aov):
+                write_hit_aovs(cam, ray, sf, mat, film, rows, x)
+        else:
+            c = trace_resolved(scenes[env], cam, params, ray, hit, Surface(), MaterialData(), cs, rec)
+            if wp.static(f.any_aov):
+                write_miss_aovs(film, rows, x)
+        acc = wp.vec4(0.0, 0.0, 0.0, 0.0) + c
+        lum = luminance(wp.vec3(c[0], c[1], c[2]))
+        film.beauty[rows, x] = acc
+        film.variance[rows, x] = float(0.0) + lum * lum
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
         """Pixel (x, y)'s primary ray of sample ``sample_start`` (static scenes), before its scene entry."""
@@ -374,11 +405,15 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         hb = Hit()
         hc = Hit()
         hd = Hit()
-        points = int(0)  # with the four hits' object-space points (a single-mesh packet)
+        geometry = int(0)  # with the four hits' object-space points and world normals (a single-mesh packet)
         pa = wp.vec3()
         pb = wp.vec3()
         pc = wp.vec3()
         pd = wp.vec3()
+        na = wp.vec3()
+        nb = wp.vec3()
+        nc = wp.vec3()
+        nd = wp.vec3()
         if sample_count > 0 and packet_scene(scenes[env]):
             xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
             yb = wp.min(ya + 1, cam.height - 1)
@@ -399,12 +434,27 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 hc = p.h2
                 hd = p.h3
                 if wp.static(points_on):
-                    points = p.points
+                    geometry = p.geometry
                     pa = p.p0
                     pb = p.p1
                     pc = p.p2
                     pd = p.p3
+                    na = p.n0
+                    nb = p.n1
+                    nc = p.n2
+                    nd = p.n3
                 given = 1
+                if wp.static(centre_fast):
+                    if sample_count == 1 and sample_start == 0 and total_spp == 1 and always == 0:
+                        shade_centre(scenes, cam, env, envs, params, xa, ya, seed, film, rec, ra, ha, geometry, pa, na)
+                        if xa + 1 < cam.width:
+                            shade_centre(scenes, cam, env, envs, params, xa + 1, ya, seed, film, rec, rb, hb, geometry, pb, nb)
+                        if ya + 1 < cam.height:
+                            shade_centre(scenes, cam, env, envs, params, xa, ya + 1, seed, film, rec, rc, hc, geometry, pc, nc)
+                            if xa + 1 < cam.width:
+                                shade_centre(scenes, cam, env, envs, params, xa + 1, ya + 1, seed, film, rec, rd, hd,
+                                             geometry, pd, nd)
+                        return
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):
             x = xa + lane % 2
@@ -413,20 +463,24 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 ray0 = ra  # this lane's packet ray, hit and point
                 hit0 = ha
                 p0 = pa
+                n0 = na
                 if lane == 1:
                     ray0 = rb
                     hit0 = hb
                     p0 = pb
+                    n0 = nb
                 elif lane == 2:
                     ray0 = rc
                     hit0 = hc
                     p0 = pc
+                    n0 = nc
                 elif lane == 3:
                     ray0 = rd
                     hit0 = hd
                     p0 = pd
+                    n0 = nd
                 shade_tile_pixel(scenes, cam, env, envs, params, x, y, sample_start, sample_count, total_spp, seed,
-                                 film, rec, given, ray0, hit0, points, p0)
+                                 film, rec, given, ray0, hit0, geometry, p0, n0)
 
     @wp.kernel(enable_backward=False, module="unique")
     def camera_tile_kernel(
@@ -637,6 +691,7 @@ SHARED_RESOLVE = True
 #: (query.PacketHits) instead of gathering the triangle from the mesh (the same floats; the tests compare the two).
 #: Read when a kernel is built.
 PACKET_POINTS = True
+CENTRE_UNROLLED = False
 
 #: Whether launch_samples and launch_aovs trace the primary rays of a static scene that packets pay for (CPU: one
 #: wide BVH, or a top level holding wide BVHs) as 2x2 pixel packets (``packet_tiles``); off: one pixel per thread

@@ -8,7 +8,7 @@ import warp as wp
 
 from .query import STATIC_QUERY
 from .wide_bvh import soa_normal
-from .wide_packet import coherent, packet_traverse, packet_traverse16
+from .wide_packet import coherent, packet_normals, packet_traverse, packet_traverse16
 from .traverse import normal_to_world, scene_entry
 from ...device.types import SceneData
 
@@ -61,53 +61,6 @@ def _packet_lane(scenes: wp.array(dtype=SceneData), i: int, origins: wp.array(dt
     t0 = wp.max(scene_entry(scenes[0].geom.box, o, d, 1.0e30), 0.0)
     oo = wp.transform_point(scenes[0].geom.obj_world_to_object[0], o + t0 * d)
     return wp.vec4(oo[0], oo[1], oo[2], t0)
-
-
-@wp.func_native(r"""
-#if defined(__CUDA_ARCH__)
-#error "warp_rt packet_normals is CPU-only (clang vector types)"
-#endif
-    typedef float wrt_f4 __attribute__((ext_vector_type(4)));
-    wrt_f4 ax, ay, az, bx, by, bz, cx, cy, cz;
-    for (int r = 0; r < 4; ++r) {
-        const int j = hits.data[r][3] >= 0.0f ? (int)hits.data[r][3] : 0;
-        const float* q = reinterpret_cast<const float*>(wp::address(tri_soa, (j >> 2) * 9)) + (j & 3);
-        ax[r] = q[0]; ay[r] = q[4]; az[r] = q[8]; bx[r] = q[12]; by[r] = q[16]; bz[r] = q[20];
-        cx[r] = q[24]; cy[r] = q[28]; cz[r] = q[32];
-    }
-    // wp::normalize(wp::cross(b - a, c - a)) (native/vec.h), each expression as written there
-    const wrt_f4 ex = bx - ax, ey = by - ay, ez = bz - az, fx = cx - ax, fy = cy - ay, fz = cz - az;
-    const wrt_f4 nx = ey * fz - ez * fy;
-    const wrt_f4 ny = ez * fx - ex * fz;
-    const wrt_f4 nz = ex * fy - ey * fx;
-    wrt_f4 l2 = nx * nx;
-    l2 += ny * ny;
-    l2 += nz * nz;
-    wrt_f4 l = __builtin_elementwise_sqrt(l2);
-    const wrt_f4 zero = 0.0f;
-    const wrt_f4 ux = l > 0.0f ? nx / l : zero, uy = l > 0.0f ? ny / l : zero, uz = l > 0.0f ? nz / l : zero;
-    wrt_f4 wx, wy, wz;
-    {  // traverse.normal_to_world: Warp's code, one operation per statement (no contraction)
-#pragma clang fp contract(off)
-        wx = m.data[0][0] * ux + m.data[1][0] * uy + m.data[2][0] * uz;
-        wy = m.data[0][1] * ux + m.data[1][1] * uy + m.data[2][1] * uz;
-        wz = m.data[0][2] * ux + m.data[1][2] * uy + m.data[2][2] * uz;
-    }
-    wrt_f4 w2 = wx * wx;
-    w2 += wy * wy;
-    w2 += wz * wz;
-    l = __builtin_elementwise_sqrt(w2);
-    const wrt_f4 ox = l > 0.0f ? wx / l : zero, oy = l > 0.0f ? wy / l : zero, oz = l > 0.0f ? wz / l : zero;
-    return wp::mat44(ox[0], oy[0], oz[0], 0.0f, ox[1], oy[1], oz[1], 0.0f, ox[2], oy[2], oz[2], 0.0f,
-                     ox[3], oy[3], oz[3], 0.0f);
-""")
-def packet_normals(tri_soa: wp.array(dtype=wp.vec4), hits: wp.mat44, m: wp.mat44) -> wp.mat44:
-    """Rows r = 0..3: normal_to_world(m, soa_normal(j_r)) of the packet's hits (j_r = hits[r, 3]; rows of misses
-    are not meaningful), the four at once: the divisions and square roots on four lanes (one at a time they
-    cost the packet kernel ~10 ns per ray).  The operations of the Warp functions, each expression as written
-    in native/vec.h and compiled with the same flags, so the same bits (tests/stability/test_wide_bvh.py
-    compares the packets' normals with cast_one's)."""
-    ...
 
 
 @functools.cache

@@ -50,7 +50,7 @@ import warp as wp
 
 from ...motion.device import deform_hit, object_world_to_object, resolve_moving_surface
 from .wide_bvh import fast_any, fast_closest, soa_normal, soa_point
-from .wide_packet import packet_objects, packet_traverse16
+from .wide_packet import packet_normals, packet_objects, packet_traverse16
 from .traverse import flat_normal_to_object, object_closest_hit, object_occludes, resolve_surface
 from ...device.types import OBJ_MESH, Hit, SceneData, Surface
 
@@ -293,9 +293,10 @@ LANE_OFF = wp.constant(-2.0)
 
 @wp.struct
 class PacketHits:
-    """The Hits of a packet's four rays (``packet_closest``), ray k's in ``h<k>``; with ``points`` 1 (a single-mesh
-    packet), hit k's object-space point (traverse.hit_point_object's, bit for bit) in ``p<k>``, for
-    traverse.resolve_surface_at (0: not set)."""
+    """The Hits of a packet's four rays (``packet_closest``), ray k's in ``h<k>``; with ``geometry`` 1 (a single-mesh
+    packet), hit k's object-space point (traverse.hit_point_object's, bit for bit) in ``p<k>`` and its world-space
+    geometric normal (traverse.normal_to_world's of its n_obj) in ``n<k>``, for traverse.resolve_surface_at (0: not
+    set; neither is meaningful for a miss)."""
 
     h0: Hit
     h1: Hit
@@ -305,7 +306,11 @@ class PacketHits:
     p1: wp.vec3
     p2: wp.vec3
     p3: wp.vec3
-    points: int
+    n0: wp.vec3
+    n1: wp.vec3
+    n2: wp.vec3
+    n3: wp.vec3
+    geometry: int
 
 
 @wp.func
@@ -467,8 +472,13 @@ def packet_closest(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.ve
         out.h2 = packet_hit(scene, p, 2, t_max[2])
         out.h3 = packet_hit(scene, p, 3, t_max[3])
         if scene.geom.single_mesh != 0:  # the leaf slots' vertices, just loaded by the traversal (a miss: slot 0's)
-            out.points = 1
+            out.geometry = 1
             w = scene.geom.wide
+            n = packet_normals(w.tri_soa, p, scene.geom.obj_world_to_object[0])  # the four at once
+            out.n0 = wp.vec3(n[0, 0], n[0, 1], n[0, 2])
+            out.n1 = wp.vec3(n[1, 0], n[1, 1], n[1, 2])
+            out.n2 = wp.vec3(n[2, 0], n[2, 1], n[2, 2])
+            out.n3 = wp.vec3(n[3, 0], n[3, 1], n[3, 2])
             out.p0 = soa_point(w, wp.max(int(p[0, 3]), 0), p[0, 1], p[0, 2])
             out.p1 = soa_point(w, wp.max(int(p[1, 3]), 0), p[1, 1], p[1, 2])
             out.p2 = soa_point(w, wp.max(int(p[2, 3]), 0), p[2, 1], p[2, 2])

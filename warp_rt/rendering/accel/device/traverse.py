@@ -354,19 +354,21 @@ def hit_point(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) -> wp.
 @wp.func(inline=True)  # forced: hot in every integrator, whatever the inline threshold (rendering.compile_flags)
 def resolve_surface(scene: wp.ref[SceneData], hit: Hit, o: wp.vec3, d: wp.vec3) -> Surface:
     """World-space position, normals, material and ids of a hit (``hit.obj >= 0``)."""
-    return resolve_surface_at(scene, hit, hit_point_object(scene, hit, o, d), d)
+    return resolve_surface_at(scene, hit, hit_point_object(scene, hit, o, d),
+                              normal_to_world(scene.geom.obj_world_to_object[hit.obj], hit.n_obj), d)
 
 
 @wp.func(inline=True)  # forced, as resolve_surface
-def resolve_surface_at(scene: wp.ref[SceneData], hit: Hit, p_obj: wp.vec3, d: wp.vec3) -> Surface:
-    """resolve_surface of a hit whose object-space point ``p_obj`` (hit_point_object's) the caller has: a packet's
-    single-mesh hit reads it from the leaf slot the traversal just loaded (accel.device.query.packet_closest)."""
+def resolve_surface_at(scene: wp.ref[SceneData], hit: Hit, p_obj: wp.vec3, ng: wp.vec3, d: wp.vec3) -> Surface:
+    """resolve_surface of a hit whose object-space point ``p_obj`` (hit_point_object's) and world-space geometric
+    normal ``ng`` (normal_to_world's of ``hit.n_obj``) the caller has: a packet's single-mesh hits come with both,
+    computed from the leaf slots the traversal just loaded (accel.device.query.packet_closest)."""
     s = Surface()
     i = hit.obj
     m = scene.geom.obj_world_to_object[i]
     s.p = wp.transform_point(scene.geom.obj_object_to_world[i], p_obj)
     s.offset = _OFFSET_ABS + _OFFSET_REL * wp.max(_max_abs(s.p), hit_extent(scene, hit, p_obj))
-    s.ng = normal_to_world(m, hit.n_obj)
+    s.ng = ng
     s.ns = s.ng
     s.front = wp.where(wp.dot(d, s.ng) < 0.0, 1, 0)
     s.instance_id = scene.geom.obj_instance_id[i]

@@ -177,16 +177,16 @@ def make_hit_surface(textured: bool, timed: bool = False):
 
 @functools.cache
 def make_hit_surface_at(textured: bool):
-    """``hit_surface_at(scene, cam, hit, p_obj, d, eye_distance) -> Surface``: make_hit_surface's Surface (a static
-    scene) of a hit whose object-space point ``p_obj`` the caller has (traverse.resolve_surface_at: a packet's
-    single-mesh hit, accel.device.query.PacketHits), forced inline (the raycast tile kernel's unrolled pixels:
+    """``hit_surface_at(scene, cam, hit, p_obj, ng, d, eye_distance) -> Surface``: make_hit_surface's Surface (a
+    static scene) of a hit whose object-space point ``p_obj`` and world-space geometric normal ``ng`` the caller has
+    (traverse.resolve_surface_at: a packet's single-mesh hit, accel.device.query.PacketHits), forced inline (the raycast tile kernel's unrolled pixels:
     out of line, every Surface field would be computed, the unread ones too)."""
     finish = make_finish_surface(bool(textured))
 
     @wp.func(inline=True)
-    def hit_surface_at(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, p_obj: wp.vec3, d: wp.vec3,
-                       eye_distance: float) -> Surface:
-        return finish(scene, cam, resolve_surface_at(scene, hit, p_obj, d), eye_distance)
+    def hit_surface_at(scene: wp.ref[SceneData], cam: CameraData, hit: Hit, p_obj: wp.vec3, ng: wp.vec3,
+                       d: wp.vec3, eye_distance: float) -> Surface:
+        return finish(scene, cam, resolve_surface_at(scene, hit, p_obj, ng, d), eye_distance)
 
     return hit_surface_at
 
