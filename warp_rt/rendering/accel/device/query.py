@@ -50,7 +50,7 @@ import warp as wp
 
 from ...motion.device import deform_hit, object_world_to_object, resolve_moving_surface
 from .wide_bvh import fast_any, fast_closest, soa_normal, soa_point
-from .wide_packet import packet_normals, packet_objects, packet_traverse16
+from .wide_packet import packet_normals_to_world, packet_objects, packet_soa_normals, packet_traverse16
 from .traverse import flat_normal_to_object, object_closest_hit, object_occludes, resolve_surface
 from ...device.types import OBJ_MESH, Hit, SceneData, Surface
 
@@ -262,6 +262,12 @@ def packet_intersect(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.
 @wp.func
 def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> Hit:
     """Ray k's Hit of ``packet_intersect``'s result ``r`` (its ``t_max``): the one ``intersect`` gives that ray."""
+    return packet_hit_normal(scene, r, k, t_max, soa_normal(scene.geom.wide, wp.max(int(r[k, 3]), 0)))
+
+
+@wp.func
+def packet_hit_normal(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float, n: wp.vec3) -> Hit:
+    """packet_hit with its triangle's soa_normal ``n`` given (wide_packet.packet_soa_normals: the four at once)."""
     hit = Hit()
     hit.t = t_max
     hit.obj = -1
@@ -269,7 +275,6 @@ def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> H
     j = int(r[k, 3])
     if j >= 0 and r[k, 0] < t_max:
         w = scene.geom.wide
-        n = soa_normal(w, j)
         hit.t = r[k, 0]
         hit.u = r[k, 1]
         hit.v = r[k, 2]
@@ -466,15 +471,16 @@ def packet_closest(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.ve
     object and triangle but in ties (a shared edge or vertex, coincident surfaces of two objects)."""
     if packet_ready(scene):
         p = packet_intersect(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+        w = scene.geom.wide
+        no = packet_soa_normals(w.tri_soa, p)  # the four triangles' normals at once
         out = PacketHits()
-        out.h0 = packet_hit(scene, p, 0, t_max[0])
-        out.h1 = packet_hit(scene, p, 1, t_max[1])
-        out.h2 = packet_hit(scene, p, 2, t_max[2])
-        out.h3 = packet_hit(scene, p, 3, t_max[3])
+        out.h0 = packet_hit_normal(scene, p, 0, t_max[0], wp.vec3(no[0, 0], no[0, 1], no[0, 2]))
+        out.h1 = packet_hit_normal(scene, p, 1, t_max[1], wp.vec3(no[1, 0], no[1, 1], no[1, 2]))
+        out.h2 = packet_hit_normal(scene, p, 2, t_max[2], wp.vec3(no[2, 0], no[2, 1], no[2, 2]))
+        out.h3 = packet_hit_normal(scene, p, 3, t_max[3], wp.vec3(no[3, 0], no[3, 1], no[3, 2]))
         if scene.geom.single_mesh != 0:  # the leaf slots' vertices, just loaded by the traversal (a miss: slot 0's)
             out.geometry = 1
-            w = scene.geom.wide
-            n = packet_normals(w.tri_soa, p, scene.geom.obj_world_to_object[0])  # the four at once
+            n = packet_normals_to_world(no, scene.geom.obj_world_to_object[0])
             out.n0 = wp.vec3(n[0, 0], n[0, 1], n[0, 2])
             out.n1 = wp.vec3(n[1, 0], n[1, 1], n[1, 2])
             out.n2 = wp.vec3(n[2, 0], n[2, 1], n[2, 2])

@@ -283,7 +283,7 @@ def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int
 
 @wp.func_native(r"""
 #if defined(__CUDA_ARCH__)
-#error "warp_rt packet_normals is CPU-only (clang vector types)"
+#error "warp_rt packet_soa_normals is CPU-only (clang vector types)"
 #endif
     typedef float wrt_f4 __attribute__((ext_vector_type(4)));
     wrt_f4 ax, ay, az, bx, by, bz, cx, cy, cz;
@@ -304,6 +304,25 @@ def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int
     wrt_f4 l = __builtin_elementwise_sqrt(l2);
     const wrt_f4 zero = 0.0f;
     const wrt_f4 ux = l > 0.0f ? nx / l : zero, uy = l > 0.0f ? ny / l : zero, uz = l > 0.0f ? nz / l : zero;
+    return wp::mat44(ux[0], uy[0], uz[0], 0.0f, ux[1], uy[1], uz[1], 0.0f, ux[2], uy[2], uz[2], 0.0f,
+                     ux[3], uy[3], uz[3], 0.0f);
+""")
+def packet_soa_normals(tri_soa: wp.array(dtype=wp.vec4), hits: wp.mat44) -> wp.mat44:
+    """Rows r = 0..3: soa_normal(j_r) of the packet's hits (j_r = hits[r, 3]; rows of misses are not meaningful,
+    slot 0's), the four at once: the divisions and square roots on four lanes (one at a time they cost the packet
+    kernel ~10 ns per ray).  The operations of the Warp functions, each expression as written in native/vec.h and
+    compiled with the same flags, so the same bits (tests/stability/test_wide_bvh.py)."""
+    ...
+
+
+@wp.func_native(r"""
+#if defined(__CUDA_ARCH__)
+#error "warp_rt packet_normals_to_world is CPU-only (clang vector types)"
+#endif
+    typedef float wrt_f4 __attribute__((ext_vector_type(4)));
+    const wrt_f4 ux = {n.data[0][0], n.data[1][0], n.data[2][0], n.data[3][0]};
+    const wrt_f4 uy = {n.data[0][1], n.data[1][1], n.data[2][1], n.data[3][1]};
+    const wrt_f4 uz = {n.data[0][2], n.data[1][2], n.data[2][2], n.data[3][2]};
     wrt_f4 wx, wy, wz;
     {  // traverse.normal_to_world: Warp's code, one operation per statement (no contraction)
 #pragma clang fp contract(off)
@@ -314,19 +333,25 @@ def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int
     wrt_f4 w2 = wx * wx;
     w2 += wy * wy;
     w2 += wz * wz;
-    l = __builtin_elementwise_sqrt(w2);
+    const wrt_f4 l = __builtin_elementwise_sqrt(w2);
+    const wrt_f4 zero = 0.0f;
     const wrt_f4 ox = l > 0.0f ? wx / l : zero, oy = l > 0.0f ? wy / l : zero, oz = l > 0.0f ? wz / l : zero;
     return wp::mat44(ox[0], oy[0], oz[0], 0.0f, ox[1], oy[1], oz[1], 0.0f, ox[2], oy[2], oz[2], 0.0f,
                      ox[3], oy[3], oz[3], 0.0f);
 """)
+def packet_normals_to_world(n: wp.mat44, m: wp.mat44) -> wp.mat44:
+    """Rows r = 0..3: traverse.normal_to_world(m, row r of ``n``), the four at once (the same bits, as
+    packet_soa_normals)."""
+    ...
+
+
+@wp.func
 def packet_normals(tri_soa: wp.array(dtype=wp.vec4), hits: wp.mat44, m: wp.mat44) -> wp.mat44:
     """Rows r = 0..3: normal_to_world(m, soa_normal(j_r)) of the packet's hits (j_r = hits[r, 3]; rows of misses
-    are not meaningful), the four at once: the divisions and square roots on four lanes (one at a time they
-    cost the packet kernel ~10 ns per ray).  The operations of the Warp functions, each expression as written
-    in native/vec.h and compiled with the same flags, so the same bits (tests/stability/test_wide_bvh.py
-    compares the packets' normals with cast_one's).  The ray-cast API's packets (accel.device.cast) and the
-    scene query's (query.packet_closest: the raycast tile kernel's surfaces) use it."""
-    ...
+    are not meaningful): packet_soa_normals then packet_normals_to_world, bit for bit the one-at-a-time Warp
+    functions (tests/stability/test_wide_bvh.py compares the packets' normals with cast_one's).  The ray-cast API's
+    packets (accel.device.cast) use it."""
+    return packet_normals_to_world(packet_soa_normals(tri_soa, hits), m)
 
 
 @wp.kernel(enable_backward=False)
