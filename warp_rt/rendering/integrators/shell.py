@@ -100,7 +100,8 @@ def make_camera_dim(features: Features):
 
 
 def make_camera_sample(features: Features, jitter_single_sample: bool):
-    """The one producer of CameraSample: (seed, index, pixel, x, y, total_spp) -> CameraSample.
+    """The one producer of CameraSample: (render seed, index, pixel, x, y, total_spp) -> CameraSample, its seed the
+    pixel's (``pixel_seed``: computed here, so that a kernel that reads neither it nor the jitter drops it).
 
     The pixel position comes from ``DIM_PIXEL_X/Y`` and, for a camera with depth of field,
     the aperture sample from ``DIM_LENS_U/V`` (Sobol with ``--sampler sobol``, else the hash):
@@ -116,7 +117,8 @@ def make_camera_sample(features: Features, jitter_single_sample: bool):
     dim_v = wp.constant(DIM_LENS_V)
 
     @wp.func
-    def camera_sample(seed: wp.uint32, index: int, pixel: int, x: int, y: int, total_spp: int) -> CameraSample:
+    def camera_sample(render_seed: int, index: int, pixel: int, x: int, y: int, total_spp: int) -> CameraSample:
+        seed = pixel_seed(render_seed, pixel)
         cs = CameraSample()
         cs.seed = seed
         cs.index = index
@@ -238,8 +240,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
             primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace),
             and with ``geometry`` too, ``p0`` and ``n0`` are that hit's object-space point and world-space geometric
-            normal (query.PacketHits: from the leaf slot, not gathered from the mesh; the same floats).  Inlined into the two kernels (a call per pixel ran 1.1x
-            slower)."""
+            normal (query.PacketHits: from the leaf slot, not gathered from the mesh; the same floats).  Inlined
+            into the two kernels (a call per pixel ran 1.1x slower)."""
             rows = y * envs + env
             pixel = y * cam.width + x
             ps = pixel_seed(seed, pixel)
@@ -250,7 +252,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             g_normal = wp.vec3(0.0)
             g_emission = wp.vec3(0.0)
             for k in range(sample_count):
-                cs = camera_sample(ps, sample_start + k, pixel, x, y, total_spp)
+                cs = camera_sample(seed, sample_start + k, pixel, x, y, total_spp)
                 cam_s = cam
                 if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
                     cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
@@ -359,7 +361,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                      geometry: int, p_obj: wp.vec3, n: wp.vec3):
         rows = y * envs + env
         pixel = y * cam.width + x
-        cs = camera_sample(pixel_seed(seed, pixel), 0, pixel, x, y, 1)
+        cs = camera_sample(seed, 0, pixel, x, y, 1)
         c = wp.vec4(0.0)
         if hit.obj >= 0:
             p = p_obj
@@ -384,7 +386,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
         """Pixel (x, y)'s primary ray of sample ``sample_start`` (static scenes), before its scene entry."""
         pixel = y * cam.width + x
-        return generate_camera_ray(cam, camera_sample(pixel_seed(seed, pixel), sample_start, pixel, x, y, total_spp))
+        return generate_camera_ray(cam, camera_sample(seed, sample_start, pixel, x, y, total_spp))
 
     @wp.func(inline=True)
     def shade_tile(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, tx: int,
