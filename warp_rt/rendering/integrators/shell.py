@@ -100,8 +100,7 @@ def make_camera_dim(features: Features):
 
 
 def make_camera_sample(features: Features, jitter_single_sample: bool):
-    """The one producer of CameraSample: (render seed, index, pixel, x, y, total_spp) -> CameraSample, its seed the
-    pixel's (``pixel_seed``: computed here, so that a kernel that reads neither it nor the jitter drops it).
+    """The one producer of CameraSample: (seed, index, pixel, x, y, total_spp) -> CameraSample.
 
     The pixel position comes from ``DIM_PIXEL_X/Y`` and, for a camera with depth of field,
     the aperture sample from ``DIM_LENS_U/V`` (Sobol with ``--sampler sobol``, else the hash):
@@ -117,8 +116,7 @@ def make_camera_sample(features: Features, jitter_single_sample: bool):
     dim_v = wp.constant(DIM_LENS_V)
 
     @wp.func
-    def camera_sample(render_seed: int, index: int, pixel: int, x: int, y: int, total_spp: int) -> CameraSample:
-        seed = pixel_seed(render_seed, pixel)
+    def camera_sample(seed: wp.uint32, index: int, pixel: int, x: int, y: int, total_spp: int) -> CameraSample:
         cs = CameraSample()
         cs.seed = seed
         cs.index = index
@@ -252,7 +250,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
             g_normal = wp.vec3(0.0)
             g_emission = wp.vec3(0.0)
             for k in range(sample_count):
-                cs = camera_sample(seed, sample_start + k, pixel, x, y, total_spp)
+                cs = camera_sample(ps, sample_start + k, pixel, x, y, total_spp)
                 cam_s = cam
                 if wp.static(f.timed):  # motion blur / rolling shutter: the sample's time, the camera then
                     cs.time = shutter_time(cam, x, y, hash_uniform(ps, cs.index, DIM_TIME))
@@ -352,41 +350,13 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         return camera_shell_kernel
 
     shade_tile_pixel = make_shade_pixel(True)
-    points_on = PACKET_POINTS
-    centre_fast = resolved and not f.denoise_guides and CENTRE_UNROLLED
+    geometry_on = PACKET_GEOMETRY
 
-    @wp.func(inline=True)
-    def shade_centre(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
-                     y: int, seed: int, film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], ray: CameraRay, hit: Hit,
-                     geometry: int, p_obj: wp.vec3, n: wp.vec3):
-        rows = y * envs + env
-        pixel = y * cam.width + x
-        cs = camera_sample(seed, 0, pixel, x, y, 1)
-        c = wp.vec4(0.0)
-        if hit.obj >= 0:
-            p = p_obj
-            ng = n
-            if geometry == 0:
-                p = hit_point_object(scenes[env], hit, ray.o, ray.d)
-                ng = normal_to_world(scenes[env].geom.obj_world_to_object[hit.obj], hit.n_obj)
-            sf = hit_surface_at(scenes[env], cam, hit, p, ng, ray.d, ray.t_near + hit.t)
-            mat = surface_material(scenes[env], sf)
-            c = trace_resolved(scenes[env], cam, params, ray, hit, sf, mat, cs, rec)
-            if wp.static(f.any_aov):
-                write_hit_aovs(cam, ray, sf, mat, film, rows, x)
-        else:
-            c = trace_resolved(scenes[env], cam, params, ray, hit, Surface(), MaterialData(), cs, rec)
-            if wp.static(f.any_aov):
-                write_miss_aovs(film, rows, x)
-        acc = wp.vec4(0.0, 0.0, 0.0, 0.0) + c
-        lum = luminance(wp.vec3(c[0], c[1], c[2]))
-        film.beauty[rows, x] = acc
-        film.variance[rows, x] = float(0.0) + lum * lum
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
         """Pixel (x, y)'s primary ray of sample ``sample_start`` (static scenes), before its scene entry."""
         pixel = y * cam.width + x
-        return generate_camera_ray(cam, camera_sample(seed, sample_start, pixel, x, y, total_spp))
+        return generate_camera_ray(cam, camera_sample(pixel_seed(seed, pixel), sample_start, pixel, x, y, total_spp))
 
     @wp.func(inline=True)
     def shade_tile(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, tx: int,
@@ -435,7 +405,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 hb = p.h1
                 hc = p.h2
                 hd = p.h3
-                if wp.static(points_on):
+                if wp.static(geometry_on):
                     geometry = p.geometry
                     pa = p.p0
                     pb = p.p1
@@ -446,23 +416,12 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                     nc = p.n2
                     nd = p.n3
                 given = 1
-                if wp.static(centre_fast):
-                    if sample_count == 1 and sample_start == 0 and total_spp == 1 and always == 0:
-                        shade_centre(scenes, cam, env, envs, params, xa, ya, seed, film, rec, ra, ha, geometry, pa, na)
-                        if xa + 1 < cam.width:
-                            shade_centre(scenes, cam, env, envs, params, xa + 1, ya, seed, film, rec, rb, hb, geometry, pb, nb)
-                        if ya + 1 < cam.height:
-                            shade_centre(scenes, cam, env, envs, params, xa, ya + 1, seed, film, rec, rc, hc, geometry, pc, nc)
-                            if xa + 1 < cam.width:
-                                shade_centre(scenes, cam, env, envs, params, xa + 1, ya + 1, seed, film, rec, rd, hd,
-                                             geometry, pd, nd)
-                        return
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):
             x = xa + lane % 2
             y = ya + lane // 2
             if x < cam.width and y < cam.height:
-                ray0 = ra  # this lane's packet ray, hit and point
+                ray0 = ra  # this lane's packet ray and hit (its point and normal)
                 hit0 = ha
                 p0 = pa
                 n0 = na
@@ -689,11 +648,11 @@ def tile_kernel_of(kernel: wp.Kernel) -> wp.Kernel | None:
 #: integrators do; the same image bit for bit, the tests compare the two).  Read when a kernel is built.
 SHARED_RESOLVE = True
 
-#: Whether the tile kernel resolves a single-mesh packet's hits at the points the packet read from its leaf slots
-#: (query.PacketHits) instead of gathering the triangle from the mesh (the same floats; the tests compare the two).
-#: Read when a kernel is built.
-PACKET_POINTS = True
-CENTRE_UNROLLED = False
+#: Whether the raycast tile kernel resolves a single-mesh packet's hits with the object-space points and world normals
+#: that the packet computed from its leaf slots (query.PacketHits: the vertices the traversal just loaded, the normals
+#: four at once) instead of gathering each triangle from the mesh and normalizing its normal alone (the same floats;
+#: the tests compare the two).  Read when a kernel is built.
+PACKET_GEOMETRY = True
 
 #: Whether launch_samples and launch_aovs trace the primary rays of a static scene that packets pay for (CPU: one
 #: wide BVH, or a top level holding wide BVHs) as 2x2 pixel packets (``packet_tiles``); off: one pixel per thread
