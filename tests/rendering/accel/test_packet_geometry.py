@@ -15,10 +15,10 @@ from scene_builders import camera, make_scene, point_light, translate
 
 from warp_rt.core.scene import Material, MeshPrototype
 from warp_rt.core.settings import AOV_CHANNELS, RenderSettings
-from warp_rt.rendering.accel.device.query import packet_closest, packet_scene
+from warp_rt.rendering.accel.device.query import packet_closest, packet_closest_geometry, packet_scene
 from warp_rt.rendering.accel.device.traverse import hit_point_object, normal_to_world
 from warp_rt.rendering.arrays import struct_array
-from warp_rt.rendering.device.types import SceneData
+from warp_rt.rendering.device.types import Hit, SceneData
 from warp_rt.rendering.device_scene import build_device_scene
 from warp_rt.rendering.integrators import shell
 from warp_rt.rendering.renderer import render
@@ -54,18 +54,29 @@ def _scene(copies: int = 1):
                       cameras=(camera(eye=(0.3, 0.2, 6.8), target=(0.2, -0.1, 0.3), focal=45.0),))
 
 
+@wp.func
+def _same_hit(a: Hit, b: Hit) -> bool:
+    return (a.t == b.t and a.obj == b.obj and a.face == b.face and a.u == b.u and a.v == b.v
+            and a.n_obj == b.n_obj)
+
+
 @wp.kernel(enable_backward=False)
 def _packet_geometry(scenes: wp.array(dtype=SceneData), o: wp.array(dtype=wp.vec3), d: wp.array(dtype=wp.vec3),
                      obj: wp.array(dtype=int), geometry: wp.array(dtype=int), given: wp.array(dtype=wp.vec3),
-                     gathered: wp.array(dtype=wp.vec3)):
-    """Packet p of rays 4p..4p+3: its hits' objects, its geometry flag, and per ray (point, normal) as the packet
-    gives them (``given``) and as the one-ray resolve computes them from the hit (``gathered``), 2 rows a ray."""
+                     gathered: wp.array(dtype=wp.vec3), same: wp.array(dtype=int)):
+    """Packet p of rays 4p..4p+3: its hits' objects, its geometry flag, per ray (point, normal) as the packet
+    gives them (``given``) and as the one-ray resolve computes them from the hit (``gathered``), 2 rows a ray, and
+    whether packet_closest gives the same hits (t, object, face, u, v, n_obj) and no geometry."""
     p = wp.tid()
     i = 4 * p
     ok = packet_scene(scenes[0])
-    q = packet_closest(scenes[0], o[i], d[i], o[i + 1], d[i + 1], o[i + 2], d[i + 2], o[i + 3], d[i + 3],
+    q = packet_closest_geometry(scenes[0], o[i], d[i], o[i + 1], d[i + 1], o[i + 2], d[i + 2], o[i + 3], d[i + 3],
                        wp.vec4(1.0e30))
     geometry[p] = wp.where(ok, q.geometry, -1)
+    g = packet_closest(scenes[0], o[i], d[i], o[i + 1], d[i + 1], o[i + 2], d[i + 2], o[i + 3], d[i + 3],
+                       wp.vec4(1.0e30))
+    same[p] = wp.where(g.geometry == 0 and _same_hit(g.h0, q.h0) and _same_hit(g.h1, q.h1) and _same_hit(g.h2, q.h2)
+                       and _same_hit(g.h3, q.h3), 1, 0)
     for k in range(4):
         h = q.h0
         pk = q.p0
@@ -106,8 +117,10 @@ def _packets(scene) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     flags = wp.zeros(n, dtype=int)
     given = wp.zeros(8 * n, dtype=wp.vec3)
     gathered = wp.zeros(8 * n, dtype=wp.vec3)
+    same = wp.zeros(n, dtype=int)
     wp.launch(_packet_geometry, dim=n, inputs=[struct_array([dev.data], SceneData, "cpu"), wp.array(o, dtype=wp.vec3),
-                                               wp.array(d, dtype=wp.vec3), obj, flags, given, gathered])
+                                               wp.array(d, dtype=wp.vec3), obj, flags, given, gathered, same])
+    assert same.numpy().tolist() == [1] * n  # packet_closest: the same hits, no geometry
     return obj.numpy(), flags.numpy(), given.numpy().reshape(-1, 2, 3), gathered.numpy().reshape(-1, 2, 3)
 
 

@@ -37,7 +37,7 @@ import warp as wp
 from ..camera.device.camera import CameraRay, CameraSample, make_generate_camera_ray
 from ..film.device import FilmBuffers
 from ..motion.device import camera_at, rest_pose_transfer, shutter_time, transfer_camera, transfer_ray
-from ..accel.device.query import make_scene_query, packet_closest, packet_scene
+from ..accel.device.query import make_scene_query, packet_closest, packet_closest_geometry, packet_scene
 from ..accel.device.wide_packet import coherent
 from ..accel.wide_bvh import packet_host
 from ..record.device import RayRecord
@@ -351,6 +351,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
 
     shade_tile_pixel = make_shade_pixel(True)
     geometry_on = PACKET_GEOMETRY
+    packet_trace = packet_closest_geometry if geometry_on else packet_closest
 
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
@@ -399,8 +400,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 rb = enter_scene(box, rb)
                 rc = enter_scene(box, rc)
                 rd = enter_scene(box, rd)
-                p = packet_closest(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
-                                   wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+                p = packet_trace(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                 wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
                 ha = p.h0
                 hb = p.h1
                 hc = p.h2

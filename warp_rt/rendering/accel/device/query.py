@@ -463,22 +463,43 @@ def _top_level_packet(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp
 
 
 @wp.func
+def _wide_packet_hits(scene: wp.ref[SceneData], p: wp.mat44, no: wp.mat44, t_max: wp.vec4) -> PacketHits:
+    """The Hits of ``packet_intersect``'s result ``p`` (``no``: its triangles' soa normals, packet_soa_normals)."""
+    out = PacketHits()
+    out.h0 = packet_hit_normal(scene, p, 0, t_max[0], wp.vec3(no[0, 0], no[0, 1], no[0, 2]))
+    out.h1 = packet_hit_normal(scene, p, 1, t_max[1], wp.vec3(no[1, 0], no[1, 1], no[1, 2]))
+    out.h2 = packet_hit_normal(scene, p, 2, t_max[2], wp.vec3(no[2, 0], no[2, 1], no[2, 2]))
+    out.h3 = packet_hit_normal(scene, p, 3, t_max[3], wp.vec3(no[3, 0], no[3, 1], no[3, 2]))
+    return out
+
+
+@wp.func
 def packet_closest(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
                    d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketHits:
     """The static intersect of four coherent world rays (ray k's hits with 0 <= t < t_max[k]) as one packet, for a
-    ``packet_scene``: one wide BVH (packet_intersect, packet_hit) or the top level, whose wide objects the rays
-    that enter them trace together.  Each ray's Hit is the one ``intersect`` gives it: t bit for bit, the same
-    object and triangle but in ties (a shared edge or vertex, coincident surfaces of two objects)."""
+    ``packet_scene``: one wide BVH (packet_intersect, the four triangles' normals at once, packet_hit_normal) or the
+    top level, whose wide objects the rays that enter them trace together.  Each ray's Hit is the one ``intersect``
+    gives it: t bit for bit, the same object and triangle but in ties (a shared edge or vertex, coincident surfaces
+    of two objects).  No geometry (``geometry`` 0: packet_closest_geometry gives it)."""
+    if packet_ready(scene):
+        p = packet_intersect(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+        return _wide_packet_hits(scene, p, packet_soa_normals(scene.geom.wide.tri_soa, p), t_max)
+    return _top_level_packet(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+
+
+@wp.func
+def packet_closest_geometry(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3,
+                            o2: wp.vec3, d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketHits:
+    """packet_closest, and for a single-mesh packet (``geometry`` 1) each hit's object-space point and world-space
+    geometric normal (PacketHits), from the leaf slots' vertices the traversal just loaded, the normals four at once
+    (packet_normals_to_world): what traverse.resolve_surface_at takes, so that the resolve gathers nothing from the
+    mesh (the raycast tile kernel, integrators.shell.PACKET_GEOMETRY)."""
     if packet_ready(scene):
         p = packet_intersect(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
         w = scene.geom.wide
-        no = packet_soa_normals(w.tri_soa, p)  # the four triangles' normals at once
-        out = PacketHits()
-        out.h0 = packet_hit_normal(scene, p, 0, t_max[0], wp.vec3(no[0, 0], no[0, 1], no[0, 2]))
-        out.h1 = packet_hit_normal(scene, p, 1, t_max[1], wp.vec3(no[1, 0], no[1, 1], no[1, 2]))
-        out.h2 = packet_hit_normal(scene, p, 2, t_max[2], wp.vec3(no[2, 0], no[2, 1], no[2, 2]))
-        out.h3 = packet_hit_normal(scene, p, 3, t_max[3], wp.vec3(no[3, 0], no[3, 1], no[3, 2]))
-        if scene.geom.single_mesh != 0:  # the leaf slots' vertices, just loaded by the traversal (a miss: slot 0's)
+        no = packet_soa_normals(w.tri_soa, p)
+        out = _wide_packet_hits(scene, p, no, t_max)
+        if scene.geom.single_mesh != 0:  # a miss's row: slot 0's (not meaningful)
             out.geometry = 1
             n = packet_normals_to_world(no, scene.geom.obj_world_to_object[0])
             out.n0 = wp.vec3(n[0, 0], n[0, 1], n[0, 2])
