@@ -364,9 +364,10 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                    q: int, sample_start: int, sample_count: int, total_spp: int, seed: int, film: wp.ref[FilmBuffers],
                    rec: wp.ref[RayRecord]):
         """Every sample of the 2x2 tile (tx, q) of env ``env``'s image: pixels (2 tx + i, 2 q + j), i, j in {0, 1};
-        the four first-sample rays traced as one packet (query.packet_closest: one wide BVH, or the top level) when
-        the scene allows it (query.packet_scene) and they are coherent (camera_tile_kernel's body: a kernel of its own, the one-pixel kernel ran 1.08x slower with it
-        inside)."""
+        the four first-sample rays traced as one packet (query.packet_closest_geometry: one wide BVH, or the top
+        level; with PACKET_GEOMETRY a single mesh's hits come with their points and normals, which the resolve then
+        takes) when the scene allows it (query.packet_scene) and they are coherent (camera_tile_kernel's body: a
+        kernel of its own, the one-pixel kernel ran 1.08x slower with it inside)."""
         xa = 2 * tx
         ya = 2 * q
         given = int(0)  # the four first-sample rays and hits traced as one packet

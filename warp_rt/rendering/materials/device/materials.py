@@ -179,8 +179,8 @@ def make_hit_surface(textured: bool, timed: bool = False):
 def make_hit_surface_at(textured: bool):
     """``hit_surface_at(scene, cam, hit, p_obj, ng, d, eye_distance) -> Surface``: make_hit_surface's Surface (a
     static scene) of a hit whose object-space point ``p_obj`` and world-space geometric normal ``ng`` the caller has
-    (traverse.resolve_surface_at: a packet's single-mesh hit, accel.device.query.PacketHits), forced inline (the raycast tile kernel's unrolled pixels:
-    out of line, every Surface field would be computed, the unread ones too)."""
+    (traverse.resolve_surface_at: a packet's single-mesh hit, accel.device.query.PacketHits; the raycast shell),
+    forced inline (out of line, every Surface field would be computed, the unread ones too)."""
     finish = make_finish_surface(bool(textured))
 
     @wp.func(inline=True)
