@@ -173,3 +173,47 @@ def test_tile_kernel_with_packet_geometry_renders_the_gathering_image(spp, monke
     assert np.asarray(a.beauty)[hit][:, :3].max() > 0.0  # lit
     np.testing.assert_allclose(depth[hit], np.linalg.norm(np.asarray(a.aovs["position"])[hit] - [0.3, 0.2, 6.8],
                                                           axis=-1), rtol=2e-6)
+
+
+def test_uniform_materials_per_prototype():
+    """accel.upload.uniform_materials: a prototype's one material, -1 where its triangles mix materials or it has
+    none; one entry for no prototypes."""
+    from warp_rt.rendering.accel.upload import uniform_materials
+
+    parts = [np.array([2, 2, 2]), np.array([0, 1, 0]), np.zeros(0, np.int32), np.array([5])]
+    assert uniform_materials(parts).tolist() == [2, -1, -1, 5]
+    assert uniform_materials([]).tolist() == [-1]
+
+
+def test_resolve_with_the_prototype_material_is_the_per_triangle_one():
+    """A mesh of two materials (the resolve reads each triangle's row) beside a mesh of one (the prototype's
+    material, no per-triangle row): the render's beauty and albedo are those of a device scene that reads every
+    triangle's row (proto_material all -1), bit for bit, and each albedo is its triangle's material's."""
+    from warp_rt.rendering.device_scene import device_scene_for
+
+    pts, tris = _sheet(9)
+    mixed = np.arange(len(tris), dtype=np.int32) % 2  # materials 0 and 1, alternating
+    protos = [MeshPrototype("/Mixed", pts, tris, None, mixed, True),
+              MeshPrototype("/One", pts, tris, None, np.full(len(tris), 2, np.int32), True)]
+    materials = (Material(diffuse_color=(0.6, 0.5, 0.4)), Material(diffuse_color=(0.1, 0.7, 0.2)),
+                 Material(diffuse_color=(0.3, 0.3, 0.9)))
+    scene = make_scene(protos, [(0, translate(-1.3, 0.0, 0.0)), (1, translate(1.3, 0.0, 0.0))], materials=materials,
+                       lights=(point_light((1.0, 2.0, 4.0)),),
+                       cameras=(camera(eye=(0.0, 0.0, 7.5), target=(0.0, 0.0, 0.0), focal=30.0),))
+    settings = RenderSettings(width=WIDTH, height=HEIGHT, spp=1, integrator="raycast", seed=7,
+                              aovs=("albedo", "instance_id"))
+    dev = device_scene_for(scene, settings.device)
+    assert dev.data.geom.proto_material.numpy().tolist() == [-1, 2]
+    uniform = render(scene, settings)
+    keep = dev.data.geom.proto_material
+    dev.data.geom.proto_material = wp.array([-1, -1], dtype=int)
+    try:
+        gathered = render(scene, settings)
+    finally:
+        dev.data.geom.proto_material = keep
+    np.testing.assert_array_equal(_bits(uniform.beauty), _bits(gathered.beauty))
+    np.testing.assert_array_equal(_bits(uniform.aovs["albedo"]), _bits(gathered.aovs["albedo"]))
+    albedo, ids = np.asarray(uniform.aovs["albedo"]), np.asarray(uniform.aovs["instance_id"])
+    assert np.allclose(albedo[ids == 2], materials[2].diffuse_color)
+    seen = {tuple(np.round(a.astype(np.float64), 4).tolist()) for a in albedo[ids == 1]}
+    assert seen == {tuple(np.round(materials[k].diffuse_color, 4).tolist()) for k in (0, 1)}

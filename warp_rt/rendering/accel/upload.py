@@ -40,6 +40,14 @@ class Geometry:
         return len(self.inst_rows) + self.n_shape
 
 
+def uniform_materials(material_parts: list[np.ndarray]) -> np.ndarray:
+    """[P] int32: prototype p's material when every one of its triangles has it (``material_parts[p]``: its
+    triangles' materials), else -1 (mixed, or no triangles: the resolve reads the triangle's row of tri_material,
+    traverse.resolve_surface_at).  At least one entry (no prototypes: [-1])."""
+    out = [int(m[0]) if len(m) and bool(np.all(m == m[0])) else -1 for m in material_parts]
+    return np.array(out or [-1], np.int32)
+
+
 def single_mesh_object(kinds: np.ndarray, protos: np.ndarray, mesh_ids: list, alpha_cutouts: int) -> int:
     """1 when the scene's only object is a non-empty mesh without cut-outs, else 0.
 
@@ -291,6 +299,8 @@ def build_geometry(scene: Scene, data: SceneData, device: str, keep: list, flat_
     data.geom.proto_has_normals = device_array(np.array(has_normals, np.int32).reshape(-1), int, device, keep)
     data.geom.corner_normals = device_array(corner_normals, wp.vec3, device, keep)
     data.geom.tri_material = device_array(tri_material, int, device, keep)
+    data.geom.proto_material = device_array(
+        uniform_materials([np.asarray(p.triangle_materials, np.int32) for p in scene.prototypes]), int, device, keep)
     flat = None
     proto_tris = np.array([len(p.triangles) for p in scene.prototypes], np.int64)
     cutouts = int(bool(cutout_inputs(scene)))  # tested per candidate hit: no traversal shortcut

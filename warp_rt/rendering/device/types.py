@@ -219,6 +219,7 @@ class GeometryTables:
     proto_has_normals: wp.array(dtype=int)  # [P]
     corner_normals: wp.array(dtype=wp.vec3)  # [3 * T_total] prototype-local shading normals
     tri_material: wp.array(dtype=int)  # [T_total]
+    proto_material: wp.array(dtype=int)  # [P] the material every triangle of prototype p has, -1: not one for all
     obj_object_to_world: wp.array(dtype=wp.mat44)  # [O] (for world-space texture derivatives)
     single_mesh: int  # 1 when the scene is one mesh object without cut-outs: traversal skips the top level
     flat_mesh: wp.uint64  # every mesh object's triangles in world space, one BVH (upload.geometry.flat_world_mesh); 0: none

@@ -381,7 +381,9 @@ def resolve_surface_at(scene: wp.ref[SceneData], hit: Hit, p_obj: wp.vec3, ng: w
         proto = scene.geom.obj_proto[i]
         tri = scene.geom.proto_tri_offset[proto] + hit.face
         s.tri = tri
-        s.material = scene.geom.tri_material[tri]
+        s.material = scene.geom.proto_material[proto]  # one material for the prototype: no per-triangle row
+        if s.material < 0:
+            s.material = scene.geom.tri_material[tri]
         if scene.tex.proto_has_uvs[proto] != 0:
             s = surface_uv_frame(scene, s, proto, hit)
         if scene.tex.has_corner_primvars != 0:
