@@ -283,8 +283,11 @@ def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int
 
 @wp.func_native(r"""
 #if defined(__CUDA_ARCH__)
-#error "warp_rt packet_soa_normals is CPU-only (clang vector types)"
-#endif
+    // CPU only (clang vector types): the packet paths never run on CUDA, where the kernels that hold them
+    // (query.packet_closest: the lidar's, the AOV-only kernel's) still compile
+    __trap();
+    return wp::mat44();
+#else
     typedef float wrt_f4 __attribute__((ext_vector_type(4)));
     wrt_f4 ax, ay, az, bx, by, bz, cx, cy, cz;
     for (int r = 0; r < 4; ++r) {
@@ -306,6 +309,7 @@ def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int
     const wrt_f4 ux = l > 0.0f ? nx / l : zero, uy = l > 0.0f ? ny / l : zero, uz = l > 0.0f ? nz / l : zero;
     return wp::mat44(ux[0], uy[0], uz[0], 0.0f, ux[1], uy[1], uz[1], 0.0f, ux[2], uy[2], uz[2], 0.0f,
                      ux[3], uy[3], uz[3], 0.0f);
+#endif
 """)
 def packet_soa_normals(tri_soa: wp.array(dtype=wp.vec4), hits: wp.mat44) -> wp.mat44:
     """Rows r = 0..3: soa_normal(j_r) of the packet's hits (j_r = hits[r, 3]; rows of misses are not meaningful,
@@ -317,8 +321,11 @@ def packet_soa_normals(tri_soa: wp.array(dtype=wp.vec4), hits: wp.mat44) -> wp.m
 
 @wp.func_native(r"""
 #if defined(__CUDA_ARCH__)
-#error "warp_rt packet_normals_to_world is CPU-only (clang vector types)"
-#endif
+    // CPU only (clang vector types): the packet paths never run on CUDA, where the kernels that hold them
+    // (query.packet_closest: the lidar's, the AOV-only kernel's) still compile
+    __trap();
+    return wp::mat44();
+#else
     typedef float wrt_f4 __attribute__((ext_vector_type(4)));
     const wrt_f4 ux = {n.data[0][0], n.data[1][0], n.data[2][0], n.data[3][0]};
     const wrt_f4 uy = {n.data[0][1], n.data[1][1], n.data[2][1], n.data[3][1]};
@@ -338,6 +345,7 @@ def packet_soa_normals(tri_soa: wp.array(dtype=wp.vec4), hits: wp.mat44) -> wp.m
     const wrt_f4 ox = l > 0.0f ? wx / l : zero, oy = l > 0.0f ? wy / l : zero, oz = l > 0.0f ? wz / l : zero;
     return wp::mat44(ox[0], oy[0], oz[0], 0.0f, ox[1], oy[1], oz[1], 0.0f, ox[2], oy[2], oz[2], 0.0f,
                      ox[3], oy[3], oz[3], 0.0f);
+#endif
 """)
 def packet_normals_to_world(n: wp.mat44, m: wp.mat44) -> wp.mat44:
     """Rows r = 0..3: traverse.normal_to_world(m, row r of ``n``), the four at once (the same bits, as
