@@ -37,17 +37,17 @@ import warp as wp
 from ..camera.device.camera import CameraRay, CameraSample, make_generate_camera_ray
 from ..film.device import FilmBuffers
 from ..motion.device import camera_at, rest_pose_transfer, shutter_time, transfer_camera, transfer_ray
-from ..accel.device.query import make_scene_query, packet_closest, packet_scene
+from ..accel.device.query import make_scene_query, packet_closest, packet_closest_geometry, packet_scene
 from ..accel.device.wide_packet import coherent
 from ..accel.wide_bvh import packet_host
 from ..record.device import RayRecord
 from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
-from ..accel.device.traverse import enter_scene
+from ..accel.device.traverse import enter_scene, hit_point_object, normal_to_world
 from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..compile_flags import camera_module_options
 from ..features import Features, general_kernel_features, general_kernels
 from . import integrator_spec
-from ..materials.device.materials import make_hit_surface, make_surface_material
+from ..materials.device.materials import make_hit_surface_at, make_surface_material
 from .aovs import make_aov_parts, make_aov_writer
 from .guides import make_guides
 
@@ -208,7 +208,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
     resolved = SHARED_RESOLVE and spec.make_trace_resolved is not None and not f.timed
     trace_resolved = spec.make_trace_resolved(features) if resolved else None
     write_miss_aovs, write_hit_aovs = make_aov_parts(features)
-    hit_surface = make_hit_surface(features.textures)
+    hit_surface_at = make_hit_surface_at(features.textures)  # make_hit_surface's of a static scene, the point given
     surface_material = make_surface_material(features.textures)
 
     @wp.func(inline=False)
@@ -233,10 +233,13 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         @wp.func(inline=True)
         def shade_pixel(scenes: wp.array(dtype=SceneData), cam: CameraData, env: int, envs: int, params: Params, x: int,
                         y: int, sample_start: int, sample_count: int, total_spp: int, seed: int,
-                        film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit):
+                        film: wp.ref[FilmBuffers], rec: wp.ref[RayRecord], given: int, ray0: CameraRay, hit0: Hit,
+                        geometry: int, p0: wp.vec3, n0: wp.vec3):
             """Every sample of env ``env``'s pixel (x, y) (film row y * envs + env); with ``given``, its first sample's
-            primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace).
-            Inlined into the two kernels (a call per pixel ran 1.1x slower)."""
+            primary ray and hit are ``ray0`` and ``hit0`` (its tile's packet traced them: the ones this would trace),
+            and with ``geometry`` too, ``p0`` and ``n0`` are that hit's object-space point and world-space geometric
+            normal (query.PacketHits: from the leaf slot, not gathered from the mesh; the same floats).  Inlined
+            into the two kernels (a call per pixel ran 1.1x slower)."""
             rows = y * envs + env
             pixel = y * cam.width + x
             ps = pixel_seed(seed, pixel)
@@ -261,7 +264,12 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                     aov_here = centred and cs.index == 0  # this sample's ray is the pixel-centre AOV ray
                     c = wp.vec4(0.0)
                     if hit.obj >= 0:
-                        sf = hit_surface(scenes[env], cam_s, hit, ray.o, ray.d, ray.t_near + hit.t, cs.time)
+                        p_obj = p0  # the packet's point and normal of its hit, else hit_surface's
+                        ng = n0
+                        if given == 0 or k > 0 or geometry == 0:
+                            p_obj = hit_point_object(scenes[env], hit, ray.o, ray.d)
+                            ng = normal_to_world(scenes[env].geom.obj_world_to_object[hit.obj], hit.n_obj)
+                        sf = hit_surface_at(scenes[env], cam_s, hit, p_obj, ng, ray.d, ray.t_near + hit.t)
                         mat = surface_material(scenes[env], sf)
                         c = trace_resolved(scenes[env], cam_s, params, ray, hit, sf, mat, cs, rec)
                         if wp.static(f.any_aov):
@@ -331,7 +339,7 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         y = (r + row0) // envs  # rays run one after the other through the envs' shared prototype BVHs); y the row
         env = r + row0 - y * envs  # in env's image (its pixels' seeds are a one-env render's)
         shade_pixel(scenes, cams[env], env, envs, params, x, y, sample_start, sample_count, total_spp, seed, film, rec,
-                    0, CameraRay(), Hit())
+                    0, CameraRay(), Hit(), 0, wp.vec3(), wp.vec3())
 
     # the 2x2-tile twin (launch_samples), its own module compiled at its first launch: scenes that cannot use it
     # never compile it.  A timed kernel has none (its tiles would trace pixel by pixel), nor do the integrators that
@@ -342,6 +350,8 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         return camera_shell_kernel
 
     shade_tile_pixel = make_shade_pixel(True)
+    geometry_on = PACKET_GEOMETRY
+    packet_trace = packet_closest_geometry if geometry_on else packet_closest
 
     @wp.func
     def first_ray(cam: CameraData, seed: int, sample_start: int, total_spp: int, x: int, y: int) -> CameraRay:
@@ -354,9 +364,10 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                    q: int, sample_start: int, sample_count: int, total_spp: int, seed: int, film: wp.ref[FilmBuffers],
                    rec: wp.ref[RayRecord]):
         """Every sample of the 2x2 tile (tx, q) of env ``env``'s image: pixels (2 tx + i, 2 q + j), i, j in {0, 1};
-        the four first-sample rays traced as one packet (query.packet_closest: one wide BVH, or the top level) when
-        the scene allows it (query.packet_scene) and they are coherent (camera_tile_kernel's body: a kernel of its own, the one-pixel kernel ran 1.08x slower with it
-        inside)."""
+        the four first-sample rays traced as one packet (query.packet_closest_geometry: one wide BVH, or the top
+        level; with PACKET_GEOMETRY a single mesh's hits come with their points and normals, which the resolve then
+        takes) when the scene allows it (query.packet_scene) and they are coherent (camera_tile_kernel's body: a
+        kernel of its own, the one-pixel kernel ran 1.08x slower with it inside)."""
         xa = 2 * tx
         ya = 2 * q
         given = int(0)  # the four first-sample rays and hits traced as one packet
@@ -368,6 +379,15 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
         hb = Hit()
         hc = Hit()
         hd = Hit()
+        geometry = int(0)  # with the four hits' object-space points and world normals (a single-mesh packet)
+        pa = wp.vec3()
+        pb = wp.vec3()
+        pc = wp.vec3()
+        pd = wp.vec3()
+        na = wp.vec3()
+        nb = wp.vec3()
+        nc = wp.vec3()
+        nd = wp.vec3()
         if sample_count > 0 and packet_scene(scenes[env]):
             xb = wp.min(xa + 1, cam.width - 1)  # a tile past the image's edge repeats its last column / row
             yb = wp.min(ya + 1, cam.height - 1)
@@ -381,31 +401,49 @@ def _build_camera_kernel(features: Features) -> wp.Kernel:
                 rb = enter_scene(box, rb)
                 rc = enter_scene(box, rc)
                 rd = enter_scene(box, rd)
-                p = packet_closest(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
-                                   wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
+                p = packet_trace(scenes[env], ra.o, ra.d, rb.o, rb.d, rc.o, rc.d, rd.o, rd.d,
+                                 wp.vec4(ra.t_max, rb.t_max, rc.t_max, rd.t_max))
                 ha = p.h0
                 hb = p.h1
                 hc = p.h2
                 hd = p.h3
+                if wp.static(geometry_on):
+                    geometry = p.geometry
+                    pa = p.p0
+                    pb = p.p1
+                    pc = p.p2
+                    pd = p.p3
+                    na = p.n0
+                    nb = p.n1
+                    nc = p.n2
+                    nd = p.n3
                 given = 1
         lanes = int(4)  # a loop, not unrolled: one inlined copy of shade_pixel for the four lanes
         for lane in range(lanes):
             x = xa + lane % 2
             y = ya + lane // 2
             if x < cam.width and y < cam.height:
-                ray0 = ra  # this lane's packet ray and hit
+                ray0 = ra  # this lane's packet ray and hit (its point and normal)
                 hit0 = ha
+                p0 = pa
+                n0 = na
                 if lane == 1:
                     ray0 = rb
                     hit0 = hb
+                    p0 = pb
+                    n0 = nb
                 elif lane == 2:
                     ray0 = rc
                     hit0 = hc
+                    p0 = pc
+                    n0 = nc
                 elif lane == 3:
                     ray0 = rd
                     hit0 = hd
+                    p0 = pd
+                    n0 = nd
                 shade_tile_pixel(scenes, cam, env, envs, params, x, y, sample_start, sample_count, total_spp, seed,
-                                 film, rec, given, ray0, hit0)
+                                 film, rec, given, ray0, hit0, geometry, p0, n0)
 
     @wp.kernel(enable_backward=False, module="unique")
     def camera_tile_kernel(
@@ -611,6 +649,12 @@ def tile_kernel_of(kernel: wp.Kernel) -> wp.Kernel | None:
 #: primary hit once per sample for its shading and the pixel-centre AOVs (off: each resolves it, as the other
 #: integrators do; the same image bit for bit, the tests compare the two).  Read when a kernel is built.
 SHARED_RESOLVE = True
+
+#: Whether the raycast tile kernel resolves a single-mesh packet's hits with the object-space points and world normals
+#: that the packet computed from its leaf slots (query.PacketHits: the vertices the traversal just loaded, the normals
+#: four at once) instead of gathering each triangle from the mesh and normalizing its normal alone (the same floats;
+#: the tests compare the two).  Read when a kernel is built.
+PACKET_GEOMETRY = True
 
 #: Whether launch_samples and launch_aovs trace the primary rays of a static scene that packets pay for (CPU: one
 #: wide BVH, or a top level holding wide BVHs) as 2x2 pixel packets (``packet_tiles``); off: one pixel per thread

@@ -49,8 +49,8 @@ from typing import Any, NamedTuple
 import warp as wp
 
 from ...motion.device import deform_hit, object_world_to_object, resolve_moving_surface
-from .wide_bvh import fast_any, fast_closest, soa_normal
-from .wide_packet import packet_objects, packet_traverse16
+from .wide_bvh import fast_any, fast_closest, soa_normal, soa_point
+from .wide_packet import packet_normals_to_world, packet_objects, packet_soa_normals, packet_traverse16
 from .traverse import flat_normal_to_object, object_closest_hit, object_occludes, resolve_surface
 from ...device.types import OBJ_MESH, Hit, SceneData, Surface
 
@@ -262,6 +262,12 @@ def packet_intersect(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.
 @wp.func
 def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> Hit:
     """Ray k's Hit of ``packet_intersect``'s result ``r`` (its ``t_max``): the one ``intersect`` gives that ray."""
+    return packet_hit_normal(scene, r, k, t_max, soa_normal(scene.geom.wide, wp.max(int(r[k, 3]), 0)))
+
+
+@wp.func
+def packet_hit_normal(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float, n: wp.vec3) -> Hit:
+    """packet_hit with its triangle's soa_normal ``n`` given (wide_packet.packet_soa_normals: the four at once)."""
     hit = Hit()
     hit.t = t_max
     hit.obj = -1
@@ -269,7 +275,6 @@ def packet_hit(scene: wp.ref[SceneData], r: wp.mat44, k: int, t_max: float) -> H
     j = int(r[k, 3])
     if j >= 0 and r[k, 0] < t_max:
         w = scene.geom.wide
-        n = soa_normal(w, j)
         hit.t = r[k, 0]
         hit.u = r[k, 1]
         hit.v = r[k, 2]
@@ -293,12 +298,24 @@ LANE_OFF = wp.constant(-2.0)
 
 @wp.struct
 class PacketHits:
-    """The Hits of a packet's four rays (``packet_closest``), ray k's in ``h<k>``."""
+    """The Hits of a packet's four rays (``packet_closest``), ray k's in ``h<k>``; with ``geometry`` 1 (a single-mesh
+    packet), hit k's object-space point (traverse.hit_point_object's, bit for bit) in ``p<k>`` and its world-space
+    geometric normal (traverse.normal_to_world's of its n_obj) in ``n<k>``, for traverse.resolve_surface_at (0: not
+    set; neither is meaningful for a miss)."""
 
     h0: Hit
     h1: Hit
     h2: Hit
     h3: Hit
+    p0: wp.vec3
+    p1: wp.vec3
+    p2: wp.vec3
+    p3: wp.vec3
+    n0: wp.vec3
+    n1: wp.vec3
+    n2: wp.vec3
+    n3: wp.vec3
+    geometry: int
 
 
 @wp.func
@@ -446,19 +463,53 @@ def _top_level_packet(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp
 
 
 @wp.func
+def _wide_packet_hits(scene: wp.ref[SceneData], p: wp.mat44, no: wp.mat44, t_max: wp.vec4) -> PacketHits:
+    """The Hits of ``packet_intersect``'s result ``p`` (``no``: its triangles' soa normals, packet_soa_normals)."""
+    out = PacketHits()
+    out.h0 = packet_hit_normal(scene, p, 0, t_max[0], wp.vec3(no[0, 0], no[0, 1], no[0, 2]))
+    out.h1 = packet_hit_normal(scene, p, 1, t_max[1], wp.vec3(no[1, 0], no[1, 1], no[1, 2]))
+    out.h2 = packet_hit_normal(scene, p, 2, t_max[2], wp.vec3(no[2, 0], no[2, 1], no[2, 2]))
+    out.h3 = packet_hit_normal(scene, p, 3, t_max[3], wp.vec3(no[3, 0], no[3, 1], no[3, 2]))
+    return out
+
+
+@wp.func
 def packet_closest(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3, o2: wp.vec3,
                    d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketHits:
     """The static intersect of four coherent world rays (ray k's hits with 0 <= t < t_max[k]) as one packet, for a
-    ``packet_scene``: one wide BVH (packet_intersect, packet_hit) or the top level, whose wide objects the rays
-    that enter them trace together.  Each ray's Hit is the one ``intersect`` gives it: t bit for bit, the same
-    object and triangle but in ties (a shared edge or vertex, coincident surfaces of two objects)."""
+    ``packet_scene``: one wide BVH (packet_intersect, the four triangles' normals at once, packet_hit_normal) or the
+    top level, whose wide objects the rays that enter them trace together.  Each ray's Hit is the one ``intersect``
+    gives it: t bit for bit, the same object and triangle but in ties (a shared edge or vertex, coincident surfaces
+    of two objects).  No geometry (``geometry`` 0: packet_closest_geometry gives it)."""
     if packet_ready(scene):
         p = packet_intersect(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
-        out = PacketHits()
-        out.h0 = packet_hit(scene, p, 0, t_max[0])
-        out.h1 = packet_hit(scene, p, 1, t_max[1])
-        out.h2 = packet_hit(scene, p, 2, t_max[2])
-        out.h3 = packet_hit(scene, p, 3, t_max[3])
+        return _wide_packet_hits(scene, p, packet_soa_normals(scene.geom.wide.tri_soa, p), t_max)
+    return _top_level_packet(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+
+
+@wp.func
+def packet_closest_geometry(scene: wp.ref[SceneData], o0: wp.vec3, d0: wp.vec3, o1: wp.vec3, d1: wp.vec3,
+                            o2: wp.vec3, d2: wp.vec3, o3: wp.vec3, d3: wp.vec3, t_max: wp.vec4) -> PacketHits:
+    """packet_closest, and for a single-mesh packet (``geometry`` 1) each hit's object-space point and world-space
+    geometric normal (PacketHits), from the leaf slots' vertices the traversal just loaded, the normals four at once
+    (packet_normals_to_world): what traverse.resolve_surface_at takes, so that the resolve gathers nothing from the
+    mesh (the raycast tile kernel, integrators.shell.PACKET_GEOMETRY)."""
+    if packet_ready(scene):
+        p = packet_intersect(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
+        w = scene.geom.wide
+        no = packet_soa_normals(w.tri_soa, p)
+        out = _wide_packet_hits(scene, p, no, t_max)
+        if scene.geom.single_mesh != 0:  # a miss's row: slot 0's (not meaningful)
+            out.geometry = 1
+            n = packet_normals_to_world(no, scene.geom.obj_world_to_object[0])
+            out.n0 = wp.vec3(n[0, 0], n[0, 1], n[0, 2])
+            out.n1 = wp.vec3(n[1, 0], n[1, 1], n[1, 2])
+            out.n2 = wp.vec3(n[2, 0], n[2, 1], n[2, 2])
+            out.n3 = wp.vec3(n[3, 0], n[3, 1], n[3, 2])
+            out.p0 = soa_point(w, wp.max(int(p[0, 3]), 0), p[0, 1], p[0, 2])
+            out.p1 = soa_point(w, wp.max(int(p[1, 3]), 0), p[1, 1], p[1, 2])
+            out.p2 = soa_point(w, wp.max(int(p[2, 3]), 0), p[2, 1], p[2, 2])
+            out.p3 = soa_point(w, wp.max(int(p[3, 3]), 0), p[3, 1], p[3, 2])
         return out
     return _top_level_packet(scene, o0, d0, o1, d1, o2, d2, o3, d3, t_max)
 
