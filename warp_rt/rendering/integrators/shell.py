@@ -41,7 +41,7 @@ from ..accel.device.query import make_scene_query, packet_closest, packet_scene
 from ..accel.device.wide_packet import coherent
 from ..accel.wide_bvh import packet_host
 from ..record.device import RayRecord
-from ..device.sobol import hash_combine, hash_u32, ld_sample, pixel_seed
+from ..device.sobol import hash_combine, hash_u32, ld_sample4, pixel_seed
 from ..accel.device.traverse import enter_scene
 from ..device.types import CameraData, Hit, MaterialData, SceneData, Surface
 from ..compile_flags import camera_module_options
@@ -86,17 +86,22 @@ def luminance(c: wp.vec3) -> float:
     return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
 
 
-def make_camera_dim(features: Features):
-    """A @wp.func (seed, index, dim) -> uniform for the camera sample: Sobol when the sampler is, else the hash."""
+def make_camera_dims(features: Features):
+    """A @wp.func (seed, index) -> vec4: the camera sample's dimensions ``DIM_PIXEL_X`` .. ``DIM_LENS_V``
+    (0 .. 3: one group of the padded Sobol sequence, its scramble computed once, each value ``ld_sample``'s
+    to the bit) when the sampler is Sobol, else the hash of each dimension."""
     sobol = features.sampler_sobol
+    if (DIM_PIXEL_X, DIM_PIXEL_Y, DIM_LENS_U, DIM_LENS_V) != (0, 1, 2, 3):
+        raise ValueError("shell: the camera dimensions must be the first group of four")
 
-    @wp.func
-    def camera_dim(seed: wp.uint32, index: int, dim: int) -> float:
+    @wp.func(inline=True)
+    def camera_dims(seed: wp.uint32, index: int) -> wp.vec4:
         if wp.static(sobol):
-            return ld_sample(seed, index, dim)
-        return hash_uniform(seed, index, dim)
+            return ld_sample4(seed, index, 0)
+        return wp.vec4(hash_uniform(seed, index, 0), hash_uniform(seed, index, 1), hash_uniform(seed, index, 2),
+                       hash_uniform(seed, index, 3))
 
-    return camera_dim
+    return camera_dims
 
 
 def make_camera_sample(features: Features, jitter_single_sample: bool):
@@ -107,13 +112,9 @@ def make_camera_sample(features: Features, jitter_single_sample: bool):
     both only when the sample is jittered (``jitter_single_sample`` or more than one sample
     per pixel); a single centred sample looks through the pixel and lens centres (the chief ray).
     """
-    camera_dim = make_camera_dim(features)
+    camera_dims = make_camera_dims(features)
     dof = bool(features.depth_of_field)
     always = wp.constant(int(jitter_single_sample))
-    dim_x = wp.constant(DIM_PIXEL_X)
-    dim_y = wp.constant(DIM_PIXEL_Y)
-    dim_u = wp.constant(DIM_LENS_U)
-    dim_v = wp.constant(DIM_LENS_V)
 
     @wp.func
     def camera_sample(seed: wp.uint32, index: int, pixel: int, x: int, y: int, total_spp: int) -> CameraSample:
@@ -125,9 +126,10 @@ def make_camera_sample(features: Features, jitter_single_sample: bool):
         cs.lens = wp.vec2(0.5, 0.5)
         cs.time = 0.0  # timed kernels: the shell sets it (shutter_time) before the primary ray
         if always != 0 or total_spp > 1:
-            cs.p_film = wp.vec2(float(x) + camera_dim(seed, index, dim_x), float(y) + camera_dim(seed, index, dim_y))
+            u = camera_dims(seed, index)
+            cs.p_film = wp.vec2(float(x) + u[0], float(y) + u[1])
             if wp.static(dof):
-                cs.lens = wp.vec2(camera_dim(seed, index, dim_u), camera_dim(seed, index, dim_v))
+                cs.lens = wp.vec2(u[2], u[3])
         return cs
 
     return camera_sample
