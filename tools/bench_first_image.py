@@ -27,11 +27,17 @@ against the first.
     python tools/bench_first_image.py . --repeats 5 --warm 2
     python tools/bench_first_image.py . --warmup          # `warp-rt warmup` first, then the "cold" run
     python tools/bench_first_image.py main . .@WARP_RT_COMPILE_WORKERS=1
+    python tools/bench_first_image.py . .@PYTHONDONTWRITEBYTECODE=   # bytecode cached after the cold run, as by default
+
+Where ``PYTHONDONTWRITEBYTECODE`` is set (this project's sandbox sets it), every run compiles warp_rt's
+~160 modules to bytecode again; a user's Python writes ``__pycache__`` on the first (cold) run and reads it
+on the warm ones.  The script prints a note for each tree that runs with it set.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import statistics
 import subprocess
@@ -176,6 +182,11 @@ def main(argv: list[str] | None = None) -> int:
                                check=True)
                 added[rev] = trees[name] = tree
         print(harness.load_line())
+        for name in trees:
+            if (envs[name].get("PYTHONDONTWRITEBYTECODE", os.environ.get("PYTHONDONTWRITEBYTECODE")) or ""):
+                print(f"note: {name} runs with PYTHONDONTWRITEBYTECODE set, so every run compiles warp_rt's .py files "
+                      "again (a user's Python caches them after the first run; "
+                      f"'{name.split(':', 1)[1].split('@')[0]}@PYTHONDONTWRITEBYTECODE=' measures that)")
         print("command: warp-rt " + " ".join(readme_argv(Path("."))[:1] + ["stages/cornell_box.usda"]
                                              + readme_argv(Path("."))[2:]))
         cold: dict[str, list[dict]] = {n: [] for n in trees}
