@@ -29,7 +29,7 @@ against the first.
     python tools/bench_first_image.py main . .@WARP_RT_COMPILE_WORKERS=1
     python tools/bench_first_image.py . .@PYTHONDONTWRITEBYTECODE=   # bytecode cached after the cold run, as by default
 
-Where ``PYTHONDONTWRITEBYTECODE`` is set (this project's sandbox sets it), every run compiles warp_rt's
+Where ``PYTHONDONTWRITEBYTECODE`` is set (the development VM sets it), every run compiles warp_rt's
 ~160 modules to bytecode again; a user's Python writes ``__pycache__`` on the first (cold) run and reads it
 on the warm ones.  The script prints a note for each tree that runs with it set.
 """
