@@ -1,7 +1,5 @@
 """``python -m warp_rt.cli``: the ``warp-rt`` command."""
 
-import sys
+from .commands import run
 
-from .commands import main
-
-sys.exit(main())
+run()

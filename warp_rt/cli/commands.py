@@ -12,6 +12,7 @@ import math
 import sys
 import time
 from enum import Enum
+from typing import NoReturn
 
 from ..core.errors import WarpRtError
 from ..core.settings import AOV_NAMES, Integrator, RenderSettings, parse_aov_list
@@ -453,6 +454,14 @@ def cmd_radar(args) -> int:
     from .radar import cmd_radar as _cmd
 
     return _cmd(args)
+
+
+def run() -> NoReturn:
+    """The ``warp-rt`` console script and ``python -m warp_rt.cli``: :func:`main` on ``sys.argv``, then the
+    process ends with its status without the interpreter's teardown (``core.startup.exit_command``)."""
+    from ..core import startup
+
+    startup.exit_command(main())
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -12,11 +12,23 @@ and never has to walk the start-up's objects.  Only the command does this (``cli
 
 ``is_command`` tells the other start-up policies of the command that they apply (its first module compiled
 without a precompiled header: ``rendering.compile_flags.first_compile_without_pch``).
+
+The end of the process: ``exit_command`` ends the command without Python's interpreter teardown (every
+module torn down, every object freed, Warp's JIT modules unloaded: 0.1-0.2 s after a render, nothing
+a finished command needs), once its atexit callbacks have run and its output is flushed.
 """
 
 from __future__ import annotations
 
+import atexit
 import gc
+import os
+import sys
+import threading
+from typing import NoReturn
+
+#: Set (to anything but empty) to end the command with Python's full teardown (profilers, leak checkers).
+FULL_EXIT_VARIABLE = "WARP_RT_FULL_EXIT"
 
 _paused = False
 _command = False
@@ -49,3 +61,24 @@ def end_startup() -> None:
         _paused = False
         gc.freeze()
         gc.enable()
+
+
+def exit_command(code: int) -> NoReturn:
+    """End the ``warp-rt`` process with exit status ``code``, skipping the interpreter's teardown.
+
+    The atexit callbacks run first (logging's flush, Ray's shutdown, coverage tools), then standard output
+    and error are flushed, then ``os._exit``.  The full ``sys.exit`` is kept while a non-daemon thread other
+    than the main one is alive (its work must finish; the renderer's row workers are daemons and idle by
+    then) and when ``$WARP_RT_FULL_EXIT`` is set.  Files a command writes are closed before it returns
+    (warp_rt.atomic), so none waits for the teardown to be flushed.
+    """
+    others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+    if others or os.environ.get(FULL_EXIT_VARIABLE):
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream: nothing left to say
+            pass
+    os._exit(code)
