@@ -15,7 +15,8 @@ wrapping the functions that do them (nothing in warp_rt is changed):
   compiled ones; ``compile`` is the wall time during which any module compiled (modules compiled side
   by side overlap);
 * ``render``: the sample passes (``renderer._render_progressive``); ``write``: EXR and PNG;
-* ``other``: the rest of the process wall time (interpreter start, argument parsing, exit);
+* ``other``: the rest of the process wall time (interpreter start, argument parsing, exit: as ``cli.run``
+  ends the command, ``core.startup.exit_command``, in trees that have it);
 * ``cpu``: the process's CPU seconds (user + system, all threads): on a busy machine the steadier figure.
 
 A tree is a git revision (checked out into a temporary ``git worktree``) or ``.`` (this checkout as
@@ -105,6 +106,8 @@ T["process_s"] = time.perf_counter() - t_start
 _t = os.times()
 T["cpu_s"] = _t.user + _t.system
 print("BENCH" + json.dumps(T), flush=True)
+from warp_rt.core import startup as _startup
+getattr(_startup, "exit_command", sys.exit)(rc)  # the process ends as the command's does (``cli.run``)
 """
 
 PHASES = ("import_s", "warp_init_s", "usd_load_s", "upload_s", "compile_s", "render_s", "write_s")
