@@ -61,16 +61,15 @@ for obj in gc.get_objects():
     if isinstance(obj, context.ModuleExec) and obj.device.is_cpu and obj.handle and obj.binary_path:
         if "camera_shell_kernel" not in obj.binary_path:
             continue
-        for line in subprocess.run(["nm", "--defined-only", obj.binary_path], capture_output=True,
-                                   text=True).stdout.splitlines():
-            parts = line.split()
-            if len(parts) == 3 and parts[1] == "T" and parts[2].endswith("_cpu_forward"):
-                address = lookup(obj.handle.encode(), parts[2].encode())
+        symbols = [x.split() for x in subprocess.run(["nm", "-S", "--defined-only", obj.binary_path],
+                                                     capture_output=True, text=True).stdout.splitlines()]
+        functions = [x for x in symbols if len(x) == 4 and x[2] in "tT"]  # offset, size, kind, name
+        extent = max((int(x[0], 16) + int(x[1], 16) for x in functions), default=0)
+        for offset, _, kind, name in functions:
+            if kind == "T" and name.endswith("_cpu_forward"):
+                address = lookup(obj.handle.encode(), name.encode())
                 if address:
-                    best = {"object": obj.binary_path, "base": address - int(parts[0], 16),
-                            "size": max(int(x.split()[0], 16) for x in subprocess.run(
-                                ["nm", "-S", "--defined-only", obj.binary_path], capture_output=True,
-                                text=True).stdout.splitlines() if len(x.split()) == 4 and x.split()[2] in "tT")}
+                    best = {"object": obj.binary_path, "base": address - int(offset, 16), "size": extent}
 if best is None:
     sys.exit("profile_kernel: the camera kernel's module was not found among the loaded CPU modules")
 t = time.process_time()
@@ -133,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         info = json.loads(line[len("PROFILE"):])
         ips = subprocess.run(["perf", "script", "-i", str(data), "-F", "ip"], capture_output=True, text=True,
                              check=True).stdout.split()
-    base, end = info["base"], info["base"] + info["size"] + 0x10000
+    base, end = info["base"], info["base"] + info["size"]  # the module's functions, end to end
     samples = collections.Counter(int(x, 16) - base for x in ips if base <= int(x, 16) < end)
     inside = sum(samples.values())
     if inside == 0:
