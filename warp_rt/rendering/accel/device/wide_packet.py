@@ -281,14 +281,31 @@ def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int
     ...
 
 
-@wp.func_native(r"""
+def make_four_unit_rows(body: str) -> str:
+    """A native snippet returning rows r = 0..3 of a mat44 as the unit vectors (vx, vy, vz)[r] that ``body`` leaves in
+    ``wrt_f4 vx, vy, vz`` (clang vectors), normalized four at once as wp::normalize does (native/vec.h): the squared
+    length summed in its order, a zero vector left zero.  CPU only: on CUDA it traps, so that the kernels that hold
+    it (query.packet_closest: the lidar's, the AOV-only kernel's) still compile there, where no packet path runs."""
+    return (r"""
 #if defined(__CUDA_ARCH__)
-    // CPU only (clang vector types): the packet paths never run on CUDA, where the kernels that hold them
-    // (query.packet_closest: the lidar's, the AOV-only kernel's) still compile
     __trap();
     return wp::mat44();
 #else
     typedef float wrt_f4 __attribute__((ext_vector_type(4)));
+""" + body + r"""
+    wrt_f4 l2 = vx * vx;
+    l2 += vy * vy;
+    l2 += vz * vz;
+    const wrt_f4 l = __builtin_elementwise_sqrt(l2);
+    const wrt_f4 zero = 0.0f;
+    const wrt_f4 ux = l > 0.0f ? vx / l : zero, uy = l > 0.0f ? vy / l : zero, uz = l > 0.0f ? vz / l : zero;
+    return wp::mat44(ux[0], uy[0], uz[0], 0.0f, ux[1], uy[1], uz[1], 0.0f, ux[2], uy[2], uz[2], 0.0f,
+                     ux[3], uy[3], uz[3], 0.0f);
+#endif
+""")
+
+
+@wp.func_native(make_four_unit_rows(r"""
     wrt_f4 ax, ay, az, bx, by, bz, cx, cy, cz;
     for (int r = 0; r < 4; ++r) {
         const int j = hits.data[r][3] >= 0.0f ? (int)hits.data[r][3] : 0;
@@ -298,19 +315,10 @@ def packet_traverse(boxes: wp.array(dtype=wp.vec4), children: wp.array(dtype=int
     }
     // wp::normalize(wp::cross(b - a, c - a)) (native/vec.h), each expression as written there
     const wrt_f4 ex = bx - ax, ey = by - ay, ez = bz - az, fx = cx - ax, fy = cy - ay, fz = cz - az;
-    const wrt_f4 nx = ey * fz - ez * fy;
-    const wrt_f4 ny = ez * fx - ex * fz;
-    const wrt_f4 nz = ex * fy - ey * fx;
-    wrt_f4 l2 = nx * nx;
-    l2 += ny * ny;
-    l2 += nz * nz;
-    wrt_f4 l = __builtin_elementwise_sqrt(l2);
-    const wrt_f4 zero = 0.0f;
-    const wrt_f4 ux = l > 0.0f ? nx / l : zero, uy = l > 0.0f ? ny / l : zero, uz = l > 0.0f ? nz / l : zero;
-    return wp::mat44(ux[0], uy[0], uz[0], 0.0f, ux[1], uy[1], uz[1], 0.0f, ux[2], uy[2], uz[2], 0.0f,
-                     ux[3], uy[3], uz[3], 0.0f);
-#endif
-""")
+    const wrt_f4 vx = ey * fz - ez * fy;
+    const wrt_f4 vy = ez * fx - ex * fz;
+    const wrt_f4 vz = ex * fy - ey * fx;
+"""))
 def packet_soa_normals(tri_soa: wp.array(dtype=wp.vec4), hits: wp.mat44) -> wp.mat44:
     """Rows r = 0..3: soa_normal(j_r) of the packet's hits (j_r = hits[r, 3]; rows of misses are not meaningful,
     slot 0's), the four at once: the divisions and square roots on four lanes (one at a time they cost the packet
@@ -319,34 +327,18 @@ def packet_soa_normals(tri_soa: wp.array(dtype=wp.vec4), hits: wp.mat44) -> wp.m
     ...
 
 
-@wp.func_native(r"""
-#if defined(__CUDA_ARCH__)
-    // CPU only (clang vector types): the packet paths never run on CUDA, where the kernels that hold them
-    // (query.packet_closest: the lidar's, the AOV-only kernel's) still compile
-    __trap();
-    return wp::mat44();
-#else
-    typedef float wrt_f4 __attribute__((ext_vector_type(4)));
-    const wrt_f4 ux = {n.data[0][0], n.data[1][0], n.data[2][0], n.data[3][0]};
-    const wrt_f4 uy = {n.data[0][1], n.data[1][1], n.data[2][1], n.data[3][1]};
-    const wrt_f4 uz = {n.data[0][2], n.data[1][2], n.data[2][2], n.data[3][2]};
-    wrt_f4 wx, wy, wz;
+@wp.func_native(make_four_unit_rows(r"""
+    const wrt_f4 nx = {n.data[0][0], n.data[1][0], n.data[2][0], n.data[3][0]};
+    const wrt_f4 ny = {n.data[0][1], n.data[1][1], n.data[2][1], n.data[3][1]};
+    const wrt_f4 nz = {n.data[0][2], n.data[1][2], n.data[2][2], n.data[3][2]};
+    wrt_f4 vx, vy, vz;
     {  // traverse.normal_to_world: Warp's code, one operation per statement (no contraction)
 #pragma clang fp contract(off)
-        wx = m.data[0][0] * ux + m.data[1][0] * uy + m.data[2][0] * uz;
-        wy = m.data[0][1] * ux + m.data[1][1] * uy + m.data[2][1] * uz;
-        wz = m.data[0][2] * ux + m.data[1][2] * uy + m.data[2][2] * uz;
+        vx = m.data[0][0] * nx + m.data[1][0] * ny + m.data[2][0] * nz;
+        vy = m.data[0][1] * nx + m.data[1][1] * ny + m.data[2][1] * nz;
+        vz = m.data[0][2] * nx + m.data[1][2] * ny + m.data[2][2] * nz;
     }
-    wrt_f4 w2 = wx * wx;
-    w2 += wy * wy;
-    w2 += wz * wz;
-    const wrt_f4 l = __builtin_elementwise_sqrt(w2);
-    const wrt_f4 zero = 0.0f;
-    const wrt_f4 ox = l > 0.0f ? wx / l : zero, oy = l > 0.0f ? wy / l : zero, oz = l > 0.0f ? wz / l : zero;
-    return wp::mat44(ox[0], oy[0], oz[0], 0.0f, ox[1], oy[1], oz[1], 0.0f, ox[2], oy[2], oz[2], 0.0f,
-                     ox[3], oy[3], oz[3], 0.0f);
-#endif
-""")
+"""))
 def packet_normals_to_world(n: wp.mat44, m: wp.mat44) -> wp.mat44:
     """Rows r = 0..3: traverse.normal_to_world(m, row r of ``n``), the four at once (the same bits, as
     packet_soa_normals)."""
